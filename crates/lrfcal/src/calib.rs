@@ -1,0 +1,4 @@
+//! stub
+pub struct Calibration;
+pub struct Options;
+pub fn calibrate() {}

@@ -1,0 +1,187 @@
+//! Division distortion with its own centre (paper eq. 2):
+//! `x_u - e = (x_d - e) / (1 + l1 r_d^2 + l2 r_d^4)`, `r_d = |x_d - e|` in pixels.
+//!
+//! Undistorting is closed form. Distorting (projecting) solves the 1-D equation
+//! `r_d = r_u (1 + l1 r_d^2 + l2 r_d^4)` for the root nearest `r_u` (Newton from `r_u`, guarded by
+//! bisection); where no root exists (strong pincushion far out) the point cannot be imaged.
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+/// Division model parameters. `l1` is in px^-2, `l2` in px^-4; barrel lenses have `l1 < 0`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Division {
+    /// Distortion centre `e = (du, dv)` in pixels.
+    pub center: [f64; 2],
+    pub l1: f64,
+    pub l2: f64,
+}
+
+impl Division {
+    pub fn new(center: [f64; 2], l1: f64, l2: f64) -> Self {
+        Self { center, l1, l2 }
+    }
+
+    /// Distortion factor `k(r_d) = 1 + l1 r_d^2 + l2 r_d^4`.
+    #[inline]
+    pub fn factor(&self, rd2: f64) -> f64 {
+        1.0 + self.l1 * rd2 + self.l2 * rd2 * rd2
+    }
+
+    /// Closed-form undistortion of a distorted pixel (eq. 2). `None` when the factor vanishes
+    /// (outside the model's valid region).
+    pub fn undistort(&self, xd: &Vector2<f64>) -> Option<Vector2<f64>> {
+        let e = Vector2::new(self.center[0], self.center[1]);
+        let d = xd - e;
+        let k = self.factor(d.norm_squared());
+        if k <= 1e-9 {
+            return None;
+        }
+        Some(e + d / k)
+    }
+
+    /// Distorted radius for an undistorted radius `r_u` (both from the centre): the root of
+    /// `g(r) = r - r_u k(r)` on the branch nearest `r_u`. `None` where no real root exists.
+    pub fn distort_radius(&self, ru: f64) -> Option<f64> {
+        distort_radius(self.l1, self.l2, ru)
+    }
+
+    /// Distort an ideal pixel. `None` when the point lies beyond the model's image circle.
+    pub fn distort(&self, xu: &Vector2<f64>) -> Option<Vector2<f64>> {
+        let e = Vector2::new(self.center[0], self.center[1]);
+        let d = xu - e;
+        let ru = d.norm();
+        let rd = self.distort_radius(ru)?;
+        Some(e + d * self.factor(rd * rd))
+    }
+
+    /// Largest distorted radius up to which `r_u(r_d) = r_d / k(r_d)` is increasing (the monotonic
+    /// region where distortion is invertible); `f64::INFINITY` when it always is.
+    pub fn monotonic_radius(&self) -> f64 {
+        // d r_u / d r_d = (k - r k') / k^2 = (1 - l1 r^2 - 3 l2 r^4) / k^2
+        let (a, b) = (3.0 * self.l2, self.l1);
+        // solve a t^2 + b t - 1 = 0 for t = r^2 > 0
+        let t = if a.abs() < 1e-300 {
+            if b > 0.0 {
+                1.0 / b
+            } else {
+                f64::INFINITY
+            }
+        } else {
+            let disc = b * b + 4.0 * a;
+            if disc < 0.0 {
+                f64::INFINITY
+            } else {
+                let s = disc.sqrt();
+                let roots = [(-b + s) / (2.0 * a), (-b - s) / (2.0 * a)];
+                roots
+                    .into_iter()
+                    .filter(|t| *t > 0.0)
+                    .fold(f64::INFINITY, f64::min)
+            }
+        };
+        let mut r = t.sqrt();
+        // also stop where the factor itself vanishes (l1 < 0)
+        let mut lo = 0.0;
+        let mut hi = if r.is_finite() { r } else { 1e7 };
+        if self.factor(hi * hi) <= 0.0 {
+            for _ in 0..100 {
+                let m = 0.5 * (lo + hi);
+                if self.factor(m * m) > 0.0 {
+                    lo = m
+                } else {
+                    hi = m
+                }
+            }
+            r = lo;
+        }
+        r
+    }
+}
+
+/// Root of `r - r_u (1 + l1 r^2 + l2 r^4) = 0` nearest `r_u` (see [`Division::distort_radius`]).
+pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
+    if !ru.is_finite() || ru < 0.0 {
+        return None;
+    }
+    if ru == 0.0 {
+        return Some(0.0);
+    }
+    let g = |r: f64| r - ru * (1.0 + l1 * r * r + l2 * r * r * r * r);
+    let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
+    // Bracket on [0, hi]: g(0) = -ru < 0; grow hi until g(hi) > 0 while g stays increasing.
+    let mut r = ru;
+    for _ in 0..60 {
+        let d = dg(r);
+        if d <= 1e-12 {
+            break;
+        }
+        let step = g(r) / d;
+        let next = r - step;
+        if !next.is_finite() || next < 0.0 {
+            break;
+        }
+        r = next;
+        if step.abs() <= 1e-13 * (1.0 + r) {
+            return (g(r).abs() <= 1e-8 * (1.0 + ru)).then_some(r);
+        }
+    }
+    // Newton failed: bisection on the first sign change of g scanning outward from 0.
+    let mut lo = 0.0;
+    let mut hi = ru.max(1.0);
+    let mut found = false;
+    for _ in 0..200 {
+        if g(hi) > 0.0 {
+            found = true;
+            break;
+        }
+        if dg(hi) <= 0.0 {
+            break; // g turned down before crossing zero: no root
+        }
+        lo = hi;
+        hi *= 1.5;
+    }
+    if !found {
+        return None;
+    }
+    for _ in 0..200 {
+        let m = 0.5 * (lo + hi);
+        if g(m) > 0.0 {
+            hi = m
+        } else {
+            lo = m
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_both_signs() {
+        for &(l1, l2) in &[(6.15e-7, 1.6e-13), (-8e-7, 2e-13), (0.0, 0.0), (-3e-6, 0.0)] {
+            let d = Division::new([509.0, 380.0], l1, l2);
+            let rmax = d.monotonic_radius().min(700.0) * 0.95;
+            for i in 0..50 {
+                let a = i as f64 * 0.37;
+                let r = rmax * (i as f64 / 50.0);
+                let xd = Vector2::new(509.0 + r * a.cos(), 380.0 + r * a.sin());
+                let xu = d.undistort(&xd).unwrap();
+                let back = d.distort(&xu).unwrap();
+                assert!((back - xd).norm() < 1e-7, "{l1} {l2} {xd} {back}");
+            }
+        }
+    }
+
+    #[test]
+    fn no_root_beyond_image_circle() {
+        // Strong pincushion-type division: r_u(r_d) peaks, beyond the peak nothing is imaged.
+        let d = Division::new([0.0, 0.0], 1e-5, 0.0);
+        let rmax = d.monotonic_radius();
+        let ru_max = rmax / d.factor(rmax * rmax);
+        assert!(d.distort_radius(ru_max * 1.01).is_none());
+        assert!(d.distort_radius(ru_max * 0.99).is_some());
+    }
+}

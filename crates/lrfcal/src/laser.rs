@@ -1,0 +1,68 @@
+//! The 1-D laser beam: origin `O` and unit direction `d` in the camera frame, with the spot of view
+//! `i` at `P_i = O + rho_i d` (paper section 3.2).
+//!
+//! Roll about the beam is not observable for a 1-D LRF, so the frame `R_l2c` is a convention
+//! (paper-notes): `X_l = normalize(Y_c x d)`, `Y_l = d x X_l`, `R_l2c = [X_l Y_l d]`, `t_l2c = O`,
+//! which gives `R = I` for a beam along the optical axis. (The paper's "X_l parallel to the camera
+//! xy plane" is degenerate exactly there.)
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Beam {
+    /// Origin (range zero point), mm, camera frame.
+    pub origin: Vector3<f64>,
+    /// Unit direction, camera frame, pointing away from the rig.
+    pub direction: Vector3<f64>,
+}
+
+impl Beam {
+    pub fn new(origin: Vector3<f64>, direction: Vector3<f64>) -> Self {
+        Self { origin, direction: direction.normalize() }
+    }
+
+    /// Point at range `rho` along the beam.
+    pub fn point(&self, rho: f64) -> Vector3<f64> {
+        self.origin + self.direction * rho
+    }
+
+    /// Range at which the beam meets the plane `(n, p)`; `None` if parallel.
+    pub fn hit(&self, n: &Vector3<f64>, p: &Vector3<f64>) -> Option<f64> {
+        crate::geometry::lines::ray_plane(&self.origin, &self.direction, n, p)
+    }
+
+    /// Laser-to-camera rotation under the convention above (`X_c = R X_l + t`).
+    pub fn rotation(&self) -> Matrix3<f64> {
+        let d = self.direction;
+        let mut x = Vector3::y().cross(&d);
+        if x.norm() < 1e-9 {
+            // beam along the camera's y axis: fall back to Z_c x d
+            x = Vector3::z().cross(&d);
+        }
+        let x = x.normalize();
+        let y = d.cross(&x);
+        Matrix3::from_columns(&[x, y, d])
+    }
+
+    /// Angle between two beams' directions, degrees.
+    pub fn angle_deg(&self, other: &Beam) -> f64 {
+        self.direction.dot(&other.direction).clamp(-1.0, 1.0).acos().to_degrees()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn convention_identity_on_axis() {
+        let b = Beam::new(Vector3::new(50.0, 0.0, 0.0), Vector3::z());
+        assert!((b.rotation() - Matrix3::identity()).norm() < 1e-12);
+        let b = Beam::new(Vector3::zeros(), Vector3::new(0.1, -0.2, 1.0));
+        let r = b.rotation();
+        assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-12);
+        assert!((r.column(2) - b.direction).norm() < 1e-12);
+        assert!((r.determinant() - 1.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,26 @@
+//! # lrfcal
+//!
+//! Calibration of a camera combined with a laser range finder (LRF) from checkerboard views, after
+//! Zhang, Zhao, Liu, Yan & Ma, "A Convenient Calibration Method for LRF-Camera Combination Systems
+//! Based on a Checkerboard", Sensors 19(6):1315, 2019.
+//!
+//! Data flows one way:
+//! [`obs`] (observations) -> [`init`] (linear, non-iterative estimate, paper section 4)
+//! -> [`refine`] (joint Levenberg-Marquardt, section 4.4, with covariance)
+//! -> [`calib::Calibration`] (parameters, uncertainty, metrics).
+//! [`sim`] makes ground-truth data; [`camera`] and [`geometry`] are the models underneath.
+
+pub mod calib;
+pub mod camera;
+pub mod error;
+pub mod geometry;
+pub mod init;
+pub mod laser;
+pub mod metrics;
+pub mod obs;
+pub mod refine;
+pub mod sim;
+
+pub use calib::{calibrate, Calibration, Options};
+pub use error::{Error, Result};
+pub use obs::{Board, Observations, View};
