@@ -1,4 +1,1127 @@
-//! stub
-pub struct Calibration;
-pub struct Options;
-pub fn calibrate() {}
+//! The calibration pipeline: validate observations -> linear estimate ([`crate::init`]) -> joint
+//! refinement ([`crate::refine`]) with noise re-estimation and outlier rejection -> covariance ->
+//! [`Calibration`] (the result file).
+
+use crate::camera::{Brown, Camera, Distortion, Division, Intrinsics, ModelKind};
+use crate::error::{Error, Result};
+use crate::geometry::{Pose, PoseRecord};
+use crate::init::{linear_estimate, LinearEstimate};
+use crate::laser::Beam;
+use crate::obs::Observations;
+use crate::refine::lm::{covariance, minimize, Normal, Problem};
+use crate::refine::model::*;
+use nalgebra::{DMatrix, Matrix3, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Result file format version.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Where the distortion centre comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CenterMode {
+    /// Estimated (default).
+    #[default]
+    Free,
+    /// Tied to the principal point.
+    Tied,
+}
+
+/// Camera model choices.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelOptions {
+    pub kind: ModelKind,
+    pub estimate_skew: bool,
+    pub center: CenterMode,
+    /// Two division coefficients (default) or one.
+    pub two_coeffs: bool,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        Self {
+            kind: ModelKind::Division,
+            estimate_skew: false,
+            center: CenterMode::Free,
+            two_coeffs: true,
+        }
+    }
+}
+
+/// The cost of the refinement.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CostKind {
+    /// Maximum likelihood: residuals weighted by the noise of each kind (default).
+    #[default]
+    Ml,
+    /// Paper eq. 33: corners weight 1, spot weight gamma, ranges weight 1 per mm.
+    Paper,
+}
+
+/// How the laser is seen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LaserMode {
+    /// Visible when at least 2 views have a spot pixel.
+    #[default]
+    Auto,
+    Visible,
+    Invisible,
+}
+
+/// Range model `measured = scale * true + offset`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RangeModel {
+    #[default]
+    None,
+    Offset,
+    Scale,
+    OffsetScale,
+}
+
+/// Calibration options.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Options {
+    pub model: ModelOptions,
+    pub cost: CostKind,
+    /// Spot weight of the paper's cost (eq. 33).
+    pub gamma: f64,
+    /// Range noise (mm), the weight of the range residuals (not estimated: range residuals are
+    /// partly absorbed by the board poses, so their RMS underestimates the noise).
+    pub sigma_range_mm: f64,
+    /// Huber threshold on normalised residuals (`None`: plain least squares).
+    pub huber: Option<f64>,
+    /// Reject views whose spot, range or corners are outliers (reported by name).
+    pub reject_outliers: bool,
+    pub laser: LaserMode,
+    pub range_model: RangeModel,
+    pub max_iter: usize,
+    /// RANSAC inlier threshold of the invisible-beam solve (mm).
+    pub ransac_threshold_mm: f64,
+    /// Skip the refinement: report the linear estimate.
+    pub linear_only: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            model: ModelOptions::default(),
+            cost: CostKind::Ml,
+            gamma: 5.0,
+            sigma_range_mm: 1.0,
+            huber: None,
+            reject_outliers: true,
+            laser: LaserMode::Auto,
+            range_model: RangeModel::None,
+            max_iter: 100,
+            ransac_threshold_mm: 20.0,
+            linear_only: false,
+        }
+    }
+}
+
+/// A warning, optionally tied to a view.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Warning {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub view: Option<String>,
+    pub message: String,
+}
+
+impl Warning {
+    pub fn view(name: &str, message: String) -> Self {
+        Self {
+            view: Some(name.to_string()),
+            message,
+        }
+    }
+    pub fn global(message: String) -> Self {
+        Self {
+            view: None,
+            message,
+        }
+    }
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.view {
+            Some(v) => write!(f, "view '{v}': {}", self.message),
+            None => write!(f, "{}", self.message),
+        }
+    }
+}
+
+/// Camera part of the result.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CameraResult {
+    pub model: ModelKind,
+    pub image_size: [u32; 2],
+    pub fx: f64,
+    pub fy: f64,
+    pub skew: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// Division model: centre (px) and `[l1 (px^-2), l2 (px^-4)]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distortion_center: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lambda: Option<[f64; 2]>,
+    /// Brown model: OpenCV `[k1, k2, p1, p2, k3]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub brown: Option<[f64; 5]>,
+}
+
+/// Laser part of the result. `rotation`/`translation` map laser to camera: `X_c = R X_l + t`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LaserResult {
+    pub kind: String,
+    pub visible: bool,
+    pub origin: [f64; 3],
+    pub direction: [f64; 3],
+    pub rotation: [[f64; 3]; 3],
+    pub translation: [f64; 3],
+    pub range_model: RangeModel,
+    pub range_scale: f64,
+    pub range_offset_mm: f64,
+    /// Span of the ranges used (mm).
+    pub range_span_mm: [f64; 2],
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Metrics {
+    pub reprojection_rms_px: f64,
+    /// Mean corner reprojection distance (eq. 37).
+    #[serde(rename = "E_rp")]
+    pub e_rp: f64,
+    /// Eq. 35: mean over corners of (corner distance + gamma * spot distance per view).
+    #[serde(rename = "E_dr")]
+    pub e_dr: f64,
+    pub spot_rms_px: Option<f64>,
+    pub range_rms_mm: Option<f64>,
+    /// Noise levels used as weights (estimated or given).
+    pub sigma_corner_px: f64,
+    pub sigma_spot_px: f64,
+    pub sigma_range_mm: f64,
+    pub iterations: usize,
+    pub cost: CostKind,
+}
+
+/// Standard deviations (1 sigma) of the estimated parameters (0 when fixed).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Uncertainty {
+    pub fx: f64,
+    pub fy: f64,
+    pub skew: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub distortion_center: [f64; 2],
+    pub lambda: [f64; 2],
+    pub brown: [f64; 5],
+    pub origin_mm: [f64; 3],
+    /// Direction uncertainty as an angle (deg, 1 sigma, root of the two tangent variances).
+    pub direction_deg: f64,
+    pub range_scale: f64,
+    pub range_offset_mm: f64,
+    /// Correlation of du with u0 and of dv with v0 (near +-1: the data cannot separate them).
+    pub corr_center_principal: [f64; 2],
+    /// Residual variance factor the covariance was scaled by.
+    pub variance_factor: f64,
+}
+
+/// Per-view outcome.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ViewResult {
+    pub name: String,
+    pub used: bool,
+    pub laser_used: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    pub n_corners: usize,
+    pub corner_rms_px: Option<f64>,
+    pub spot_residual_px: Option<f64>,
+    pub range_residual_mm: Option<f64>,
+    pub range_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<PoseRecord>,
+    /// Per-corner residuals `[index, du, dv]` (for plots).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub residuals: Vec<[f64; 3]>,
+}
+
+/// Parameter labels of [`Calibration::covariance`].
+pub const PARAM_NAMES: [&str; NG] = [
+    "fu",
+    "fv",
+    "skew",
+    "u0",
+    "v0",
+    "c0",
+    "c1",
+    "c2",
+    "c3",
+    "c4",
+    "Ox",
+    "Oy",
+    "Oz",
+    "dir_a",
+    "dir_b",
+    "range_scale",
+    "range_offset",
+];
+
+/// The calibration result (the result JSON).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Calibration {
+    pub format_version: u32,
+    pub camera: CameraResult,
+    pub laser: Option<LaserResult>,
+    pub metrics: Metrics,
+    pub uncertainty: Uncertainty,
+    pub views: Vec<ViewResult>,
+    pub warnings: Vec<Warning>,
+    pub board: crate::obs::Board,
+    /// Covariance of the global parameters in the layout of [`PARAM_NAMES`] (division `c0, c1`
+    /// are `l1 S^2, l2 S^4` with `S = covariance_scale`).
+    pub covariance: Vec<Vec<f64>>,
+    pub covariance_scale: f64,
+}
+
+impl Calibration {
+    /// The camera model.
+    pub fn camera(&self) -> Camera {
+        let c = &self.camera;
+        let intrinsics = Intrinsics::new(c.fx, c.fy, c.skew, c.cx, c.cy);
+        let distortion = match c.model {
+            ModelKind::Division => {
+                let e = c.distortion_center.unwrap_or([c.cx, c.cy]);
+                let l = c.lambda.unwrap_or([0.0, 0.0]);
+                Distortion::Division(Division::new(e, l[0], l[1]))
+            }
+            ModelKind::Brown => Distortion::Brown(Brown::from_coeffs(c.brown.unwrap_or([0.0; 5]))),
+        };
+        Camera {
+            intrinsics,
+            distortion,
+        }
+    }
+
+    /// The beam, if calibrated.
+    pub fn beam(&self) -> Option<Beam> {
+        self.laser
+            .as_ref()
+            .map(|l| Beam::new(Vector3::from(l.origin), Vector3::from(l.direction)))
+    }
+
+    /// 3-D point (camera frame, mm) of a range reading, through the range model.
+    pub fn laser_point(&self, range_mm: f64) -> Option<Vector3<f64>> {
+        let l = self.laser.as_ref()?;
+        let true_range = (range_mm - l.range_offset_mm) / l.range_scale;
+        Some(self.beam()?.point(true_range))
+    }
+
+    /// Where the spot of a range reading appears in the (distorted) image.
+    pub fn spot_pixel(&self, range_mm: f64) -> Option<Vector2<f64>> {
+        self.camera().project(&self.laser_point(range_mm)?)
+    }
+
+    /// Ideal (undistorted) pixel of a distorted pixel.
+    pub fn undistort(&self, px: &Vector2<f64>) -> Option<Vector2<f64>> {
+        self.camera().undistort(px)
+    }
+
+    /// Viewing ray (unit, camera frame) of a distorted pixel.
+    pub fn ray(&self, px: &Vector2<f64>) -> Option<Vector3<f64>> {
+        self.camera().ray(px).map(|r| r.normalize())
+    }
+}
+
+/// Validate and clean observations: bad values become "not seen" with a warning naming the view.
+pub fn sanitize(obs: &Observations) -> Result<(Observations, Vec<Warning>)> {
+    let [w, h] = obs.image_size;
+    if w == 0 || h == 0 {
+        return Err(Error::Invalid(format!(
+            "image_size {w}x{h}: both must be positive"
+        )));
+    }
+    let b = &obs.board;
+    if b.cols < 2 || b.rows < 2 || !(b.square_mm.is_finite() && b.square_mm > 0.0) {
+        return Err(Error::Invalid(format!(
+            "board {}x{} inner corners, square {} mm: need at least 2x2 corners and a positive square size",
+            b.cols, b.rows, b.square_mm
+        )));
+    }
+    if obs.views.is_empty() {
+        return Err(Error::TooFewViews {
+            usable: 0,
+            needed: 3,
+            hint: "the observation file has no views".into(),
+        });
+    }
+    let mut out = obs.clone();
+    let mut warns = Vec::new();
+    let mut names = std::collections::HashSet::new();
+    let inside = |p: &[f64; 2]| {
+        p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= w as f64 - 0.5 && p[1] <= h as f64 - 0.5
+    };
+    for v in &mut out.views {
+        if !names.insert(v.name.clone()) {
+            warns.push(Warning::view(
+                &v.name,
+                "duplicate view name: names in reports will be ambiguous".into(),
+            ));
+        }
+        if v.corners.len() != b.len() {
+            return Err(Error::BadView {
+                view: v.name.clone(),
+                reason: format!(
+                    "{} corner entries but the board has {}x{} = {} inner corners; fix the board size or the file",
+                    v.corners.len(),
+                    b.cols,
+                    b.rows,
+                    b.len()
+                ),
+            });
+        }
+        let mut bad = 0;
+        for c in &mut v.corners {
+            if let Some(p) = c {
+                if !(p[0].is_finite() && p[1].is_finite()) || !inside(p) {
+                    *c = None;
+                    bad += 1;
+                }
+            }
+        }
+        if bad > 0 {
+            warns.push(Warning::view(
+                &v.name,
+                format!("{bad} corners NaN or outside the image: ignored"),
+            ));
+        }
+        if let Some(p) = v.laser_px {
+            if !(p[0].is_finite() && p[1].is_finite()) || !inside(&p) {
+                warns.push(Warning::view(
+                    &v.name,
+                    format!(
+                        "laser spot ({}, {}) NaN or outside the image: ignored",
+                        p[0], p[1]
+                    ),
+                ));
+                v.laser_px = None;
+            }
+        }
+        if let Some(r) = v.range_mm {
+            if !(r.is_finite() && r > 0.0) {
+                warns.push(Warning::view(
+                    &v.name,
+                    format!("range {r} mm is not a positive number: ignored"),
+                ));
+                v.range_mm = None;
+            }
+        }
+    }
+    Ok((out, warns))
+}
+
+fn state_from_linear(lin: &LinearEstimate, scale: f64, n: usize) -> State {
+    let k = &lin.camera.intrinsics;
+    let mut g = [0.0; NG];
+    g[I_FU] = k.fu;
+    g[I_FV] = k.fv;
+    g[I_SKEW] = k.skew;
+    g[I_U0] = k.u0;
+    g[I_V0] = k.v0;
+    match &lin.camera.distortion {
+        Distortion::Division(d) => {
+            g[I_C] = d.l1 * scale * scale;
+            g[I_C + 1] = d.l2 * scale.powi(4);
+            g[I_C + 2] = d.center[0];
+            g[I_C + 3] = d.center[1];
+        }
+        Distortion::Brown(b) => g[I_C..I_C + 5].copy_from_slice(&b.coeffs()),
+    }
+    let beam = lin
+        .beam
+        .unwrap_or(Beam::new(Vector3::zeros(), Vector3::z()));
+    g[I_O..I_O + 3].copy_from_slice(beam.origin.as_slice());
+    let mut rot = vec![Matrix3::identity(); n];
+    let mut trans = vec![Vector3::new(0.0, 0.0, 1000.0); n];
+    for (i, p) in lin.poses.iter().enumerate() {
+        if let Some(p) = p {
+            rot[i] = p.r;
+            trans[i] = p.t;
+        }
+    }
+    State {
+        g,
+        dir: beam.direction,
+        rot,
+        trans,
+    }
+}
+
+/// Camera from a state.
+pub fn camera_of(s: &State, kind: ModelKind, tied: bool, scale: f64) -> Camera {
+    let g = &s.g;
+    let intr = Intrinsics::new(g[I_FU], g[I_FV], g[I_SKEW], g[I_U0], g[I_V0]);
+    let distortion = match kind {
+        ModelKind::Division => {
+            let c = if tied {
+                [g[I_U0], g[I_V0]]
+            } else {
+                [g[I_C + 2], g[I_C + 3]]
+            };
+            Distortion::Division(Division::new(
+                c,
+                g[I_C] / (scale * scale),
+                g[I_C + 1] / scale.powi(4),
+            ))
+        }
+        ModelKind::Brown => Distortion::Brown(Brown::from_coeffs([
+            g[I_C],
+            g[I_C + 1],
+            g[I_C + 2],
+            g[I_C + 3],
+            g[I_C + 4],
+        ])),
+    };
+    Camera {
+        intrinsics: intr,
+        distortion,
+    }
+}
+
+/// Everything a refinement run produced, before it is written up.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    pub state: State,
+    pub cfg: Config,
+    pub usage: Usage,
+    pub iterations: usize,
+    pub cost: f64,
+    /// Unscaled `(J^T J)^-1` of the global parameters (weighted residuals).
+    pub cov: DMatrix<f64>,
+    pub n_residuals: usize,
+    pub n_free: usize,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Calibrate from observations.
+pub fn calibrate(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
+    let (obs, mut warnings) = sanitize(obs_in)?;
+    let lin = linear_estimate(&obs, &opts.model, opts.ransac_threshold_mm)?;
+    warnings.extend(lin.warnings.iter().cloned());
+    let n = obs.views.len();
+    let [w, h] = obs.image_size;
+    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let n_spots = (0..n)
+        .filter(|&i| lin.poses[i].is_some() && obs.views[i].laser_px.is_some())
+        .count();
+    let visible = match opts.laser {
+        LaserMode::Auto => n_spots >= 2,
+        LaserMode::Visible => {
+            if n_spots < 2 {
+                return Err(Error::Laser(format!(
+                    "--laser visible but only {n_spots} views have a spot pixel; use --laser invisible (needs >= 6 views with ranges)"
+                )));
+            }
+            true
+        }
+        LaserMode::Invisible => false,
+    };
+    let has_beam = lin.beam.is_some();
+    let tied = opts.model.center == CenterMode::Tied;
+    let mut fixed = [false; NG];
+    fixed[I_SKEW] = !opts.model.estimate_skew;
+    match opts.model.kind {
+        ModelKind::Division => {
+            fixed[I_C + 4] = true;
+            fixed[I_C + 1] = !opts.model.two_coeffs;
+            fixed[I_C + 2] = tied;
+            fixed[I_C + 3] = tied;
+        }
+        ModelKind::Brown => {}
+    }
+    if !has_beam {
+        for f in fixed.iter_mut().skip(I_O) {
+            *f = true;
+        }
+        warnings.push(Warning::global(
+            "laser not calibrated: no beam could be estimated from the data (camera-only result)"
+                .into(),
+        ));
+    }
+    let (fix_s, fix_b) = match opts.range_model {
+        RangeModel::None => (true, true),
+        RangeModel::Offset => (true, false),
+        RangeModel::Scale => (false, true),
+        RangeModel::OffsetScale => (false, false),
+    };
+    fixed[I_RS] |= fix_s;
+    fixed[I_RB] |= fix_b;
+    if !visible && has_beam && !fix_s {
+        warnings.push(Warning::global(
+            "beam invisible: a range scale and the board's square size are not separable; the scale is relative to the board's stated square size".into(),
+        ));
+    }
+    let usage = Usage {
+        corners: lin.poses.iter().map(|p| p.is_some()).collect(),
+        spot: (0..n)
+            .map(|i| has_beam && visible && lin.laser_inlier[i])
+            .collect(),
+        range: (0..n)
+            .map(|i| has_beam && lin.laser_inlier[i] && obs.views[i].range_mm.is_some())
+            .collect(),
+    };
+    let s0 = state_from_linear(&lin, scale, n);
+    let sigma_r0 = opts.sigma_range_mm;
+    let (w_c, w_s, w_r) = match opts.cost {
+        CostKind::Ml => (1.0, 1.0, 1.0 / sigma_r0),
+        CostKind::Paper => (1.0, opts.gamma, 1.0),
+    };
+    let cfg = Config {
+        kind: opts.model.kind,
+        tied,
+        scale,
+        fixed,
+        w_corner: w_c,
+        w_spot: w_s,
+        w_range: w_r,
+        huber: opts.huber,
+    };
+    let sol = if opts.linear_only {
+        let p = JointProblem::new(&obs, cfg.clone(), usage.clone());
+        finish(&p, s0, 0)
+    } else {
+        refine_loop(&obs, cfg, usage, s0, opts, &mut warnings)
+    };
+    Ok(write_up(&obs, &sol, &lin, opts, visible, warnings))
+}
+
+fn finish(p: &JointProblem, s: State, iterations: usize) -> Solution {
+    let mut ne = Normal::zeros(NG, p.n_blocks());
+    let cost = p.linearize(&s, &mut ne);
+    let fixed = p.fixed();
+    ne.fix(&fixed);
+    let cov = covariance(&ne, &fixed)
+        .map(|c| c.0)
+        .unwrap_or_else(|| DMatrix::from_element(NG, NG, f64::NAN));
+    let mut n_res = 0;
+    let mut n_views = 0;
+    for (i, v) in p.obs.views.iter().enumerate() {
+        if p.usage.corners[i] {
+            n_res += 2 * v.n_corners();
+            n_views += 1;
+        }
+        if p.usage.spot[i] && v.laser_px.is_some() {
+            n_res += 2;
+        }
+        if p.usage.range[i] && v.range_mm.is_some() {
+            n_res += 1;
+        }
+    }
+    let n_free = fixed.iter().filter(|f| !**f).count() + 6 * n_views;
+    Solution {
+        state: s,
+        cfg: p.cfg.clone(),
+        usage: p.usage.clone(),
+        iterations,
+        cost,
+        cov,
+        n_residuals: n_res,
+        n_free,
+    }
+}
+
+/// Refinement with noise re-estimation (ML) and outlier rejection.
+fn refine_loop(
+    obs: &Observations,
+    mut cfg: Config,
+    mut usage: Usage,
+    s0: State,
+    opts: &Options,
+    warnings: &mut Vec<Warning>,
+) -> Solution {
+    let mut s = s0;
+    let mut iters = 0;
+    let n = obs.views.len();
+    let passes = if opts.cost == CostKind::Ml { 3 } else { 1 };
+    let mut rejected_rounds = 0;
+    let mut pass = 0;
+    loop {
+        let p = JointProblem::new(obs, cfg.clone(), usage.clone());
+        let (s1, rep) = minimize(&p, s.clone(), opts.max_iter);
+        iters += rep.iterations;
+        s = s1;
+        pass += 1;
+        // residual statistics
+        let res: Vec<_> = (0..n).map(|i| p.raw_residuals(&s, i)).collect();
+        let mut changed = false;
+        if opts.cost == CostKind::Ml {
+            let (mut sc, mut nc, mut ss, mut ns, mut sr, mut nr) =
+                (0.0, 0usize, 0.0, 0usize, 0.0, 0usize);
+            let mut nv = 0;
+            for (i, r) in res.iter().enumerate() {
+                if usage.corners[i] {
+                    nv += 1;
+                    for (_, c) in &r.corners {
+                        sc += c[0] * c[0] + c[1] * c[1];
+                        nc += 2;
+                    }
+                }
+                if usage.spot[i] {
+                    if let Some(sp) = r.spot {
+                        ss += sp[0] * sp[0] + sp[1] * sp[1];
+                        ns += 2;
+                    }
+                }
+                if usage.range[i] {
+                    if let Some(rr) = r.range {
+                        sr += rr * rr;
+                        nr += 1;
+                    }
+                }
+            }
+            let n_cam = cfg.fixed[..10].iter().filter(|f| !**f).count();
+            let sig_c = (sc / (nc as f64 - 6.0 * nv as f64 - n_cam as f64).max(1.0))
+                .sqrt()
+                .max(1e-6);
+            let sig_s = if ns >= 8 {
+                (ss / (ns as f64 - 2.0)).sqrt().max(1e-3)
+            } else {
+                sig_c
+            };
+            let _ = (sr, nr);
+            let sig_r = opts.sigma_range_mm;
+            let (nw_c, nw_s, nw_r) = (1.0 / sig_c, 1.0 / sig_s, 1.0 / sig_r);
+            if ((nw_c / cfg.w_corner) - 1.0).abs() > 0.02
+                || ((nw_s / cfg.w_spot) - 1.0).abs() > 0.02
+                || ((nw_r / cfg.w_range) - 1.0).abs() > 0.02
+            {
+                changed = true;
+            }
+            cfg.w_corner = nw_c;
+            cfg.w_spot = nw_s;
+            cfg.w_range = nw_r;
+        }
+        if opts.reject_outliers && rejected_rounds < 3 {
+            let rej = find_outliers(obs, &res, &usage, &cfg);
+            if !rej.is_empty() {
+                rejected_rounds += 1;
+                for (i, what, why) in rej {
+                    match what {
+                        Outlier::View => usage.corners[i] = false,
+                        Outlier::Spot => usage.spot[i] = false,
+                        Outlier::Range => usage.range[i] = false,
+                    }
+                    if what == Outlier::View {
+                        usage.spot[i] = false;
+                        usage.range[i] = false;
+                    }
+                    warnings.push(Warning::view(&obs.views[i].name, why));
+                }
+                changed = true;
+            }
+        }
+        if !changed || pass >= passes + 3 {
+            let p = JointProblem::new(obs, cfg.clone(), usage.clone());
+            return finish(&p, s, iters);
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Outlier {
+    View,
+    Spot,
+    Range,
+}
+
+/// Outliers by robust scale (median absolute residual): corners of a view, one spot, one range.
+fn find_outliers(
+    obs: &Observations,
+    res: &[ViewResiduals<f64>],
+    usage: &Usage,
+    _cfg: &Config,
+) -> Vec<(usize, Outlier, String)> {
+    let mut out = Vec::new();
+    let rms: Vec<Option<f64>> = res
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            (usage.corners[i] && !r.corners.is_empty()).then(|| {
+                (r.corners
+                    .iter()
+                    .map(|(_, c)| c[0] * c[0] + c[1] * c[1])
+                    .sum::<f64>()
+                    / r.corners.len() as f64)
+                    .sqrt()
+            })
+        })
+        .collect();
+    let med = median(rms.iter().flatten().copied().collect());
+    let active = rms.iter().flatten().count();
+    if active > 4 {
+        // the worst view only, one per round: one bad board inflates its neighbours' residuals
+        if let Some((i, r)) = rms
+            .iter()
+            .enumerate()
+            .filter_map(|(i, r)| r.map(|r| (i, r)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+        {
+            if r > 4.0 * med && r > 0.5 {
+                out.push((i, Outlier::View, format!(
+                    "corner RMS {r:.2} px is {:.0}x the median view ({med:.2} px): board mis-detected? view rejected",
+                    r / med
+                )));
+            }
+        }
+    }
+    let spots: Vec<(usize, f64)> = res
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| usage.spot[*i])
+        .filter_map(|(i, r)| r.spot.map(|s| (i, (s[0] * s[0] + s[1] * s[1]).sqrt())))
+        .collect();
+    if spots.len() >= 5 {
+        let m = median(spots.iter().map(|s| s.1).collect()).max(0.05);
+        if let Some(&(i, r)) = spots.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+            // |2-D Gaussian| has median 1.18 sigma
+            if r > 6.0 * m {
+                out.push((i, Outlier::Spot, format!(
+                    "laser spot residual {r:.2} px is {:.0}x the median ({m:.2} px): reflection or wrong blob? spot not used",
+                    r / m
+                )));
+            }
+        }
+    }
+    let ranges: Vec<(usize, f64)> = res
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| usage.range[*i])
+        .filter_map(|(i, r)| r.range.map(|x| (i, x.abs())))
+        .collect();
+    if ranges.len() >= 6 {
+        let m = median(ranges.iter().map(|s| s.1).collect()).max(0.1);
+        if let Some(&(i, r)) = ranges.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+            // |1-D Gaussian| has median 0.67 sigma: 8x median ~ 5.4 sigma
+            if r > 8.0 * m && r > 3.0 {
+                let v = &obs.views[i];
+                out.push((i, Outlier::Range, format!(
+                    "range {:.1} mm is {r:.1} mm off the beam-plane intersection ({:.0}x the median residual): range not used",
+                    v.range_mm.unwrap_or(f64::NAN),
+                    r / m
+                )));
+            }
+        }
+    }
+    out
+}
+
+fn write_up(
+    obs: &Observations,
+    sol: &Solution,
+    lin: &LinearEstimate,
+    opts: &Options,
+    visible: bool,
+    mut warnings: Vec<Warning>,
+) -> Calibration {
+    let p = JointProblem::new(obs, sol.cfg.clone(), sol.usage.clone());
+    let s = &sol.state;
+    let cfg = &sol.cfg;
+    let camera = camera_of(s, cfg.kind, cfg.tied, cfg.scale);
+    let dof = (sol.n_residuals as f64 - sol.n_free as f64).max(1.0);
+    let vf = 2.0 * sol.cost / dof;
+    let cov = &sol.cov * vf;
+    let mut views = Vec::with_capacity(obs.views.len());
+    let (mut sum_d, mut sum_d2, mut n_c) = (0.0, 0.0, 0usize);
+    let (mut e_dr_sum, mut sp2, mut nsp, mut rr2, mut nrr) = (0.0, 0.0, 0usize, 0.0, 0usize);
+    for (i, v) in obs.views.iter().enumerate() {
+        let r = p.raw_residuals(s, i);
+        let used = sol.usage.corners[i];
+        let mut vr = ViewResult {
+            name: v.name.clone(),
+            used,
+            laser_used: sol.usage.spot[i] || sol.usage.range[i],
+            reason: None,
+            n_corners: v.n_corners(),
+            corner_rms_px: None,
+            spot_residual_px: None,
+            range_residual_mm: None,
+            range_mm: v.range_mm,
+            pose: None,
+            residuals: vec![],
+        };
+        if used {
+            let d2: Vec<f64> = r
+                .corners
+                .iter()
+                .map(|(_, c)| c[0] * c[0] + c[1] * c[1])
+                .collect();
+            vr.corner_rms_px = Some((d2.iter().sum::<f64>() / d2.len().max(1) as f64).sqrt());
+            for d in &d2 {
+                sum_d += d.sqrt();
+                sum_d2 += d;
+                e_dr_sum += d.sqrt();
+            }
+            n_c += d2.len();
+            vr.residuals = r
+                .corners
+                .iter()
+                .map(|(j, c)| [*j as f64, c[0], c[1]])
+                .collect();
+            vr.pose = Some(
+                (&Pose {
+                    r: s.rot[i],
+                    t: s.trans[i],
+                })
+                    .into(),
+            );
+            if let Some(sp) = r.spot.filter(|_| visible) {
+                let d = (sp[0] * sp[0] + sp[1] * sp[1]).sqrt();
+                vr.spot_residual_px = Some(d);
+                if sol.usage.spot[i] {
+                    e_dr_sum += opts.gamma * d;
+                    sp2 += d * d;
+                    nsp += 1;
+                }
+            }
+            if lin.beam.is_some() {
+                vr.range_residual_mm = r.range;
+                if let (true, Some(x)) = (sol.usage.range[i], r.range) {
+                    rr2 += x * x;
+                    nrr += 1;
+                }
+            }
+        }
+        vr.reason = warnings
+            .iter()
+            .rev()
+            .find(|w| w.view.as_deref() == Some(&v.name))
+            .map(|w| w.message.clone());
+        views.push(vr);
+    }
+    let metrics = Metrics {
+        reprojection_rms_px: (sum_d2 / n_c.max(1) as f64).sqrt(),
+        e_rp: sum_d / n_c.max(1) as f64,
+        e_dr: e_dr_sum / n_c.max(1) as f64,
+        spot_rms_px: (nsp > 0).then(|| (sp2 / nsp as f64).sqrt()),
+        range_rms_mm: (nrr > 0).then(|| (rr2 / nrr as f64).sqrt()),
+        sigma_corner_px: 1.0 / cfg.w_corner,
+        sigma_spot_px: 1.0 / cfg.w_spot,
+        sigma_range_mm: 1.0 / cfg.w_range,
+        iterations: sol.iterations,
+        cost: opts.cost,
+    };
+    let unc = uncertainty_of(&cov, cfg, vf);
+    let cam_res = match camera.distortion {
+        Distortion::Division(d) => {
+            if !cfg.tied {
+                let worst = unc.corr_center_principal[0]
+                    .abs()
+                    .max(unc.corr_center_principal[1].abs());
+                if worst > 0.95 {
+                    warnings.push(Warning::global(format!(
+                        "distortion centre and principal point are {:.0}% correlated: the data barely separate them (std u0 {:.1} px, du {:.1} px); add views with the board near the image corners, or use --center tied",
+                        worst * 100.0, unc.cx, unc.distortion_center[0]
+                    )));
+                }
+            }
+            CameraResult {
+                model: ModelKind::Division,
+                image_size: obs.image_size,
+                fx: camera.intrinsics.fu,
+                fy: camera.intrinsics.fv,
+                skew: camera.intrinsics.skew,
+                cx: camera.intrinsics.u0,
+                cy: camera.intrinsics.v0,
+                distortion_center: Some(d.center),
+                lambda: Some([d.l1, d.l2]),
+                brown: None,
+            }
+        }
+        Distortion::Brown(b) => CameraResult {
+            model: ModelKind::Brown,
+            image_size: obs.image_size,
+            fx: camera.intrinsics.fu,
+            fy: camera.intrinsics.fv,
+            skew: camera.intrinsics.skew,
+            cx: camera.intrinsics.u0,
+            cy: camera.intrinsics.v0,
+            distortion_center: None,
+            lambda: None,
+            brown: Some(b.coeffs()),
+        },
+    };
+    let laser = lin.beam.map(|_| {
+        let beam = Beam::new(Vector3::new(s.g[I_O], s.g[I_O + 1], s.g[I_O + 2]), s.dir);
+        let r = beam.rotation();
+        let used: Vec<f64> = obs
+            .views
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| sol.usage.range[*i])
+            .filter_map(|(_, v)| v.range_mm)
+            .collect();
+        let span = [
+            used.iter().copied().fold(f64::INFINITY, f64::min),
+            used.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        ];
+        LaserResult {
+            kind: "1d".into(),
+            visible,
+            origin: [beam.origin.x, beam.origin.y, beam.origin.z],
+            direction: [beam.direction.x, beam.direction.y, beam.direction.z],
+            rotation: [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[(i, j)])),
+            translation: [beam.origin.x, beam.origin.y, beam.origin.z],
+            range_model: opts.range_model,
+            range_scale: 1.0 + s.g[I_RS],
+            range_offset_mm: s.g[I_RB],
+            range_span_mm: span,
+        }
+    });
+    let used_views = sol.usage.corners.iter().filter(|u| **u).count();
+    if used_views < 3 {
+        warnings.push(Warning::global(format!(
+            "only {used_views} views survived: the result is not trustworthy"
+        )));
+    }
+    Calibration {
+        format_version: FORMAT_VERSION,
+        camera: cam_res,
+        laser,
+        metrics,
+        uncertainty: unc,
+        views,
+        warnings,
+        board: obs.board,
+        covariance: (0..NG)
+            .map(|i| (0..NG).map(|j| cov[(i, j)]).collect())
+            .collect(),
+        covariance_scale: cfg.scale,
+    }
+}
+
+/// Standard deviations and correlations from a covariance of the global parameters.
+pub fn uncertainty_of(cov: &DMatrix<f64>, cfg: &Config, variance_factor: f64) -> Uncertainty {
+    let sd = |k: usize| cov[(k, k)].max(0.0).sqrt();
+    let corr = |a: usize, b: usize| {
+        let d = (cov[(a, a)] * cov[(b, b)]).sqrt();
+        if d > 0.0 {
+            cov[(a, b)] / d
+        } else {
+            0.0
+        }
+    };
+    let sc2 = cfg.scale * cfg.scale;
+    let mut unc = Uncertainty {
+        fx: sd(I_FU),
+        fy: sd(I_FV),
+        skew: sd(I_SKEW),
+        cx: sd(I_U0),
+        cy: sd(I_V0),
+        origin_mm: [sd(I_O), sd(I_O + 1), sd(I_O + 2)],
+        direction_deg: (cov[(I_DIR, I_DIR)].max(0.0) + cov[(I_DIR + 1, I_DIR + 1)].max(0.0))
+            .sqrt()
+            .to_degrees(),
+        range_scale: sd(I_RS),
+        range_offset_mm: sd(I_RB),
+        variance_factor,
+        ..Default::default()
+    };
+    match cfg.kind {
+        ModelKind::Division => {
+            unc.lambda = [sd(I_C) / sc2, sd(I_C + 1) / (sc2 * sc2)];
+            if cfg.tied {
+                unc.distortion_center = [unc.cx, unc.cy];
+                unc.corr_center_principal = [1.0, 1.0];
+            } else {
+                unc.distortion_center = [sd(I_C + 2), sd(I_C + 3)];
+                unc.corr_center_principal = [corr(I_C + 2, I_U0), corr(I_C + 3, I_V0)];
+            }
+        }
+        ModelKind::Brown => {
+            unc.brown = [sd(I_C), sd(I_C + 1), sd(I_C + 2), sd(I_C + 3), sd(I_C + 4)]
+        }
+    }
+    unc
+}
+
+/// The Cramer-Rao bound of this model for simulated data: the covariance of the ML estimate at the
+/// true parameters with the true noise levels (same Jacobian code as the refinement), as standard
+/// deviations. Every view with a spot (and a range) contributes, as in the simulation.
+pub fn cramer_rao(
+    obs: &Observations,
+    truth: &crate::sim::Truth,
+    noise: &crate::sim::Noise,
+    opts: &Options,
+) -> Option<(Uncertainty, DMatrix<f64>)> {
+    let n = obs.views.len();
+    let [w, h] = obs.image_size;
+    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let tied = opts.model.center == CenterMode::Tied;
+    let mut g = [0.0; NG];
+    let k = &truth.camera.intrinsics;
+    g[I_FU] = k.fu;
+    g[I_FV] = k.fv;
+    g[I_SKEW] = k.skew;
+    g[I_U0] = k.u0;
+    g[I_V0] = k.v0;
+    match &truth.camera.distortion {
+        Distortion::Division(d) => {
+            g[I_C] = d.l1 * scale * scale;
+            g[I_C + 1] = d.l2 * scale.powi(4);
+            g[I_C + 2] = d.center[0];
+            g[I_C + 3] = d.center[1];
+        }
+        Distortion::Brown(b) => g[I_C..I_C + 5].copy_from_slice(&b.coeffs()),
+    }
+    g[I_O..I_O + 3].copy_from_slice(truth.beam.origin.as_slice());
+    let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
+    let state = State {
+        g,
+        dir: truth.beam.direction,
+        rot: poses.iter().map(|p| p.r).collect(),
+        trans: poses.iter().map(|p| p.t).collect(),
+    };
+    let mut fixed = [false; NG];
+    fixed[I_SKEW] = !opts.model.estimate_skew;
+    if opts.model.kind == ModelKind::Division {
+        fixed[I_C + 4] = true;
+        fixed[I_C + 1] = !opts.model.two_coeffs;
+        fixed[I_C + 2] = tied;
+        fixed[I_C + 3] = tied;
+    }
+    fixed[I_RS] = matches!(opts.range_model, RangeModel::None | RangeModel::Offset);
+    fixed[I_RB] = matches!(opts.range_model, RangeModel::None | RangeModel::Scale);
+    let cfg = Config {
+        kind: opts.model.kind,
+        tied,
+        scale,
+        fixed,
+        w_corner: 1.0 / noise.corner_px.max(1e-9),
+        w_spot: 1.0 / noise.spot_px.max(1e-9),
+        w_range: 1.0 / noise.range_mm.max(1e-9),
+        huber: None,
+    };
+    let usage = Usage {
+        corners: vec![true; n],
+        spot: obs.views.iter().map(|v| v.laser_px.is_some()).collect(),
+        range: obs.views.iter().map(|v| v.range_mm.is_some()).collect(),
+    };
+    let p = JointProblem::new(obs, cfg.clone(), usage);
+    let mut ne = Normal::zeros(NG, n);
+    p.linearize(&state, &mut ne);
+    ne.fix(&fixed);
+    let (cov, _) = covariance(&ne, &fixed)?;
+    Some((uncertainty_of(&cov, &cfg, 1.0), cov))
+}

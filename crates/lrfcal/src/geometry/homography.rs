@@ -8,7 +8,11 @@ pub fn normalizing_transform(pts: &[Vector2<f64>]) -> Matrix3<f64> {
     let n = pts.len().max(1) as f64;
     let c = pts.iter().fold(Vector2::zeros(), |a, p| a + p) / n;
     let d = pts.iter().map(|p| (p - c).norm()).sum::<f64>() / n;
-    let s = if d > 1e-12 { std::f64::consts::SQRT_2 / d } else { 1.0 };
+    let s = if d > 1e-12 {
+        std::f64::consts::SQRT_2 / d
+    } else {
+        1.0
+    };
     Matrix3::new(s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0)
 }
 
@@ -20,15 +24,23 @@ pub fn apply(h: &Matrix3<f64>, p: &Vector2<f64>) -> Vector2<f64> {
 /// Null vector of `A` (right singular vector of the smallest singular value) and the two smallest
 /// singular values `(s_min, s_next)`, for conditioning checks.
 pub fn null_vector(a: &DMatrix<f64>) -> (Vec<f64>, f64, f64) {
-    // A^T A is small (9x9): its symmetric eigen-decomposition is cheaper than the SVD of A.
-    let ata = a.transpose() * a;
-    let eig = ata.symmetric_eigen();
-    let mut idx: Vec<usize> = (0..eig.eigenvalues.len()).collect();
-    idx.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
-    let v = eig.eigenvectors.column(idx[0]).iter().copied().collect();
-    let s0 = eig.eigenvalues[idx[0]].max(0.0).sqrt();
-    let s1 = eig.eigenvalues[idx[1]].max(0.0).sqrt();
-    (v, s0, s1)
+    // SVD of A itself (not A^T A, which squares the condition number). A wide matrix is padded
+    // with zero rows so the SVD has all right singular vectors.
+    let n = a.ncols();
+    let a = if a.nrows() < n {
+        a.clone().insert_rows(a.nrows(), n - a.nrows(), 0.0)
+    } else {
+        a.clone()
+    };
+    let svd = a.svd(false, true);
+    let Some(vt) = svd.v_t else {
+        return (vec![0.0; n], 0.0, 0.0);
+    };
+    let s = &svd.singular_values;
+    let mut idx: Vec<usize> = (0..s.len()).collect();
+    idx.sort_by(|&i, &j| s[i].total_cmp(&s[j]));
+    let v = vt.row(idx[0]).iter().copied().collect();
+    (v, s[idx[0]], s[idx[1]])
 }
 
 /// DLT homography from `>= 4` correspondences `(board xy, pixel)`, normalised on both sides.

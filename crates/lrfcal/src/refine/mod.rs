@@ -1,1 +1,5 @@
-//! stub
+//! Joint refinement (paper section 4.4): the problem ([`model`]), the Schur-complement
+//! Levenberg-Marquardt solver ([`lm`]) and the covariance of the solution.
+
+pub mod lm;
+pub mod model;

@@ -1,0 +1,155 @@
+//! Linear beam estimates (paper eqs. 28-32 and paper-notes steps 5-7).
+//!
+//! *Visible beam*: each spot pixel is undistorted, back-projected as `K^-1 x_u` (eq. 31 drops the
+//! principal point and skew; we do not) and intersected with its board plane (eqs. 28-30); a 3-D
+//! line is fitted to the spots (eq. 32, SVD of the centred points), oriented along increasing
+//! range, and its origin placed with the ranges: `O = mean(P_i - rho_i d)`.
+//!
+//! *Invisible beam* (not in the paper; real altimeters): each view gives
+//! `n_i . (O + rho_i d) = n_i . p_i` for its board plane, linear in `(O, d)`; >= 6 views in general
+//! position, with RANSAC over views.
+
+use crate::camera::Camera;
+use crate::geometry::lines::{fit_line, ray_plane};
+use crate::geometry::Pose;
+use crate::laser::Beam;
+use nalgebra::{DMatrix, DVector, Vector2, Vector3};
+use rand::seq::index::sample;
+use rand::SeedableRng;
+
+/// 3-D spot on the board plane of `pose` seen at distorted pixel `px` (eqs. 28-31).
+pub fn spot_point(camera: &Camera, pose: &Pose, px: &Vector2<f64>) -> Option<Vector3<f64>> {
+    let ray = camera.ray(px)?;
+    let (n, p) = pose.plane();
+    let s = ray_plane(&Vector3::zeros(), &ray, &n, &p)?;
+    (s > 0.0).then(|| ray * s)
+}
+
+/// Beam from 3-D spots and their ranges (`None` range: spot used for the line only).
+pub fn beam_from_spots(spots: &[Vector3<f64>], ranges: &[Option<f64>]) -> Option<Beam> {
+    let (c, mut d) = fit_line(spots)?;
+    // orient along increasing range (or away from the camera when ranges are missing)
+    let mut corr = 0.0;
+    let with: Vec<(Vector3<f64>, f64)> = spots
+        .iter()
+        .zip(ranges)
+        .filter_map(|(p, r)| r.map(|r| (*p, r)))
+        .collect();
+    if with.len() >= 2 {
+        let rm = with.iter().map(|w| w.1).sum::<f64>() / with.len() as f64;
+        for (p, r) in &with {
+            corr += (p - c).dot(&d) * (r - rm);
+        }
+    } else {
+        corr = d.dot(&c);
+    }
+    if corr < 0.0 {
+        d = -d;
+    }
+    if with.is_empty() {
+        return None;
+    }
+    let o = with
+        .iter()
+        .fold(Vector3::zeros(), |a, (p, r)| a + (p - d * *r))
+        / with.len() as f64;
+    Some(Beam::new(o, d))
+}
+
+/// Point-on-plane solve for `(O, d)` from planes `(n_i, p_i)` and ranges (paper-notes step 7).
+pub fn beam_from_planes(planes: &[(Vector3<f64>, Vector3<f64>)], ranges: &[f64]) -> Option<Beam> {
+    let m = planes.len();
+    if m < 6 {
+        return None;
+    }
+    let mut a = DMatrix::zeros(m, 6);
+    let mut b = DVector::zeros(m);
+    for (k, ((n, p), r)) in planes.iter().zip(ranges).enumerate() {
+        for j in 0..3 {
+            a[(k, j)] = n[j];
+            a[(k, 3 + j)] = r * n[j];
+        }
+        b[k] = n.dot(p);
+    }
+    let x = a.svd(true, true).solve(&b, 1e-12).ok()?;
+    let mut d = Vector3::new(x[3], x[4], x[5]);
+    if d.norm() < 1e-9 {
+        return None;
+    }
+    d = d.normalize();
+    // with d fixed (unit), re-solve O: n_i . O = n_i . p_i - rho_i n_i . d
+    let mut a3 = DMatrix::zeros(m, 3);
+    let mut b3 = DVector::zeros(m);
+    for (k, ((n, p), r)) in planes.iter().zip(ranges).enumerate() {
+        for j in 0..3 {
+            a3[(k, j)] = n[j];
+        }
+        b3[k] = n.dot(p) - r * n.dot(&d);
+    }
+    let o = a3.svd(true, true).solve(&b3, 1e-12).ok()?;
+    Some(Beam::new(Vector3::new(o[0], o[1], o[2]), d))
+}
+
+/// Signed point-to-plane distance of the predicted spot of view `k` (mm).
+pub fn plane_residual(beam: &Beam, plane: &(Vector3<f64>, Vector3<f64>), range: f64) -> f64 {
+    plane.0.dot(&(beam.point(range) - plane.1))
+}
+
+/// RANSAC over views for the invisible beam: minimal samples of 6 views, inliers within
+/// `threshold_mm` of their plane, refit on the largest consensus. Returns the beam and the inlier
+/// mask.
+pub fn beam_from_planes_ransac(
+    planes: &[(Vector3<f64>, Vector3<f64>)],
+    ranges: &[f64],
+    threshold_mm: f64,
+    seed: u64,
+) -> Option<(Beam, Vec<bool>)> {
+    let m = planes.len();
+    if m < 6 {
+        return None;
+    }
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let score = |b: &Beam| -> Vec<bool> {
+        planes
+            .iter()
+            .zip(ranges)
+            .map(|(pl, r)| plane_residual(b, pl, *r).abs() <= threshold_mm)
+            .collect()
+    };
+    let mut best: Option<(Beam, Vec<bool>)> = beam_from_planes(planes, ranges).map(|b| {
+        let s = score(&b);
+        (b, s)
+    });
+    let iters = if m <= 8 { 1 } else { 300 };
+    for _ in 0..iters {
+        let idx = sample(&mut rng, m, 6).into_vec();
+        let pl: Vec<_> = idx.iter().map(|&i| planes[i]).collect();
+        let rg: Vec<_> = idx.iter().map(|&i| ranges[i]).collect();
+        if let Some(b) = beam_from_planes(&pl, &rg) {
+            let s = score(&b);
+            let n = s.iter().filter(|x| **x).count();
+            if best
+                .as_ref()
+                .is_none_or(|(_, bs)| n > bs.iter().filter(|x| **x).count())
+            {
+                best = Some((b, s));
+            }
+        }
+    }
+    let (_, mask) = best?;
+    let pl: Vec<_> = planes
+        .iter()
+        .zip(&mask)
+        .filter(|(_, k)| **k)
+        .map(|(p, _)| *p)
+        .collect();
+    let rg: Vec<_> = ranges
+        .iter()
+        .zip(&mask)
+        .filter(|(_, k)| **k)
+        .map(|(r, _)| *r)
+        .collect();
+    let b = beam_from_planes(&pl, &rg)?;
+    let mask = score(&b);
+    Some((b, mask))
+}

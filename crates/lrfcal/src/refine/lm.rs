@@ -1,0 +1,217 @@
+//! Levenberg-Marquardt on problems with a small global block and many 6-parameter per-view blocks
+//! (board poses). The normal equations are reduced by a Schur complement over the per-view blocks,
+//! so one iteration costs O(views) and the dense solve is only the global block's size.
+//!
+//! Minimises `1/2 |r|^2`; each step solves `(J^T J + mu D) delta = -J^T r` with Marquardt's
+//! diagonal `D` (scale invariant, which matters when parameters differ by orders of magnitude).
+
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+
+pub type M6 = SMatrix<f64, 6, 6>;
+pub type V6 = SVector<f64, 6>;
+
+/// Per-view block of the normal equations.
+#[derive(Clone, Debug)]
+pub struct Block {
+    /// `J_i^T J_i` (6x6).
+    pub c: M6,
+    /// `J_g^T J_i` (global x 6).
+    pub b: DMatrix<f64>,
+    /// `J_i^T r`.
+    pub r: V6,
+}
+
+/// Normal equations `J^T J`, `J^T r` in block form.
+#[derive(Clone, Debug)]
+pub struct Normal {
+    pub a: DMatrix<f64>,
+    pub g: DVector<f64>,
+    pub blocks: Vec<Block>,
+}
+
+impl Normal {
+    pub fn zeros(n_global: usize, n_blocks: usize) -> Self {
+        Self {
+            a: DMatrix::zeros(n_global, n_global),
+            g: DVector::zeros(n_global),
+            blocks: vec![
+                Block {
+                    c: M6::zeros(),
+                    b: DMatrix::zeros(n_global, 6),
+                    r: V6::zeros()
+                };
+                n_blocks
+            ],
+        }
+    }
+
+    /// Zero the rows and columns of fixed global parameters (unit diagonal keeps it solvable).
+    pub fn fix(&mut self, fixed: &[bool]) {
+        for (k, &f) in fixed.iter().enumerate() {
+            if f {
+                self.a.row_mut(k).fill(0.0);
+                self.a.column_mut(k).fill(0.0);
+                self.a[(k, k)] = 1.0;
+                self.g[k] = 0.0;
+                for bl in &mut self.blocks {
+                    bl.b.row_mut(k).fill(0.0);
+                }
+            }
+        }
+        // a view block with no residual (unused view) is made inert
+        for bl in &mut self.blocks {
+            if bl.c.diagonal().iter().all(|d| *d == 0.0) {
+                bl.c = M6::identity();
+            }
+        }
+    }
+}
+
+/// A least-squares problem in block form.
+pub trait Problem {
+    type State: Clone;
+    fn n_global(&self) -> usize;
+    fn n_blocks(&self) -> usize;
+    /// Fixed global parameters.
+    fn fixed(&self) -> Vec<bool>;
+    /// Fill the normal equations at `s`; returns the cost `1/2 |r|^2`.
+    fn linearize(&self, s: &Self::State, ne: &mut Normal) -> f64;
+    /// Cost at `s`; `f64::INFINITY` where the model cannot be evaluated.
+    fn cost(&self, s: &Self::State) -> f64;
+    /// Apply a step (global part, per-view parts).
+    fn apply(&self, s: &Self::State, dg: &DVector<f64>, db: &[V6]) -> Self::State;
+}
+
+/// Solve the damped system by the Schur complement. `None` if singular.
+pub fn solve(ne: &Normal, mu: f64) -> Option<(DVector<f64>, Vec<V6>)> {
+    let n = ne.a.nrows();
+    let mut s = ne.a.clone();
+    for k in 0..n {
+        s[(k, k)] += mu * ne.a[(k, k)].max(1e-12);
+    }
+    let mut rhs = -ne.g.clone();
+    let mut cinv = Vec::with_capacity(ne.blocks.len());
+    for bl in &ne.blocks {
+        let mut c = bl.c;
+        for k in 0..6 {
+            c[(k, k)] += mu * bl.c[(k, k)].max(1e-12);
+        }
+        let ci = c.cholesky()?.inverse();
+        let bci = &bl.b * ci; // g x 6
+        s -= &bci * bl.b.transpose();
+        rhs += &bci * bl.r; // - (-B C^-1 r_i)
+        cinv.push(ci);
+    }
+    // Jacobi-scaled Cholesky of the reduced system
+    let d: DVector<f64> = s
+        .diagonal()
+        .map(|x| if x > 0.0 { 1.0 / x.sqrt() } else { 1.0 });
+    let ss = DMatrix::from_fn(n, n, |i, j| s[(i, j)] * d[i] * d[j]);
+    let y = ss.cholesky()?.solve(&rhs.component_mul(&d));
+    let dg = y.component_mul(&d);
+    let db = ne
+        .blocks
+        .iter()
+        .zip(&cinv)
+        .map(|(bl, ci)| ci * (-bl.r - bl.b.transpose() * &dg))
+        .collect();
+    Some((dg, db))
+}
+
+/// Covariance of the global parameters (`(J^T J)^-1` restricted to the global block, i.e. the
+/// inverse Schur complement) and the 6x6 marginal covariance of each view block. Fixed parameters
+/// get zero variance.
+pub fn covariance(ne: &Normal, fixed: &[bool]) -> Option<(DMatrix<f64>, Vec<M6>)> {
+    let n = ne.a.nrows();
+    let mut s = ne.a.clone();
+    let mut cinv = Vec::with_capacity(ne.blocks.len());
+    for bl in &ne.blocks {
+        let ci = bl.c.cholesky()?.inverse();
+        s -= &bl.b * ci * bl.b.transpose();
+        cinv.push(ci);
+    }
+    let d: DVector<f64> = s
+        .diagonal()
+        .map(|x| if x > 0.0 { 1.0 / x.sqrt() } else { 1.0 });
+    let ss = DMatrix::from_fn(n, n, |i, j| s[(i, j)] * d[i] * d[j]);
+    let inv = ss.cholesky()?.inverse();
+    let mut cov = DMatrix::from_fn(n, n, |i, j| inv[(i, j)] * d[i] * d[j]);
+    for (k, &f) in fixed.iter().enumerate() {
+        if f {
+            cov.row_mut(k).fill(0.0);
+            cov.column_mut(k).fill(0.0);
+        }
+    }
+    let blocks = ne
+        .blocks
+        .iter()
+        .zip(&cinv)
+        .map(|(bl, ci)| {
+            let x = bl.b.transpose() * &cov * &bl.b; // 6x6 dynamic
+            ci + ci * M6::from_fn(|i, j| x[(i, j)]) * ci
+        })
+        .collect();
+    Some((cov, blocks))
+}
+
+/// Outcome of a run.
+#[derive(Clone, Debug)]
+pub struct Report {
+    pub iterations: usize,
+    pub initial_cost: f64,
+    pub final_cost: f64,
+    pub converged: bool,
+}
+
+/// Levenberg-Marquardt from `s0`.
+pub fn minimize<P: Problem>(p: &P, s0: P::State, max_iter: usize) -> (P::State, Report) {
+    let fixed = p.fixed();
+    let mut s = s0;
+    let mut ne = Normal::zeros(p.n_global(), p.n_blocks());
+    let mut cost = p.linearize(&s, &mut ne);
+    ne.fix(&fixed);
+    let initial_cost = cost;
+    let mut mu = 1e-4;
+    let mut converged = false;
+    let mut it = 0;
+    while it < max_iter {
+        it += 1;
+        let Some((dg, db)) = solve(&ne, mu) else {
+            mu *= 10.0;
+            if mu > 1e12 {
+                break;
+            }
+            continue;
+        };
+        let trial = p.apply(&s, &dg, &db);
+        let c = p.cost(&trial);
+        if c.is_finite() && c <= cost {
+            let rel = (cost - c) / cost.max(1e-300);
+            s = trial;
+            mu = (mu / 3.0).max(1e-12);
+            let mut ne2 = Normal::zeros(p.n_global(), p.n_blocks());
+            cost = p.linearize(&s, &mut ne2);
+            ne2.fix(&fixed);
+            ne = ne2;
+            if rel < 1e-13 || cost < 1e-28 {
+                converged = true;
+                break;
+            }
+        } else {
+            mu *= 4.0;
+            if mu > 1e12 {
+                converged = true; // no descent direction left at this precision
+                break;
+            }
+        }
+    }
+    (
+        s,
+        Report {
+            iterations: it,
+            initial_cost,
+            final_cost: cost,
+            converged,
+        },
+    )
+}

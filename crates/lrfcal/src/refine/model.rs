@@ -1,0 +1,431 @@
+//! The joint problem of paper section 4.4 (eq. 33): corner reprojection, laser-spot reprojection
+//! (the spot is where the beam meets board plane `i`) and range residuals, over the camera,
+//! every board pose (CGR increments, eq. 34) and the beam.
+//!
+//! Global parameter layout (17): `fu fv skew u0 v0 | c0..c4 | Ox Oy Oz | a b | ds db`.
+//! Division: `c0 = l1 S^2`, `c1 = l2 S^4` (`S` = half image diagonal, for conditioning),
+//! `c2, c3 = du, dv`; Brown: `k1 k2 p1 p2 k3`. `(a, b)` move the direction in its tangent plane;
+//! the range model is `measured = (1 + ds) * true + db`.
+
+use crate::camera::division::distort_radius;
+use crate::camera::ModelKind;
+use crate::geometry::lines::tangent_basis;
+use crate::geometry::rotation::{cgr, cgr_to_matrix};
+use crate::obs::Observations;
+use crate::refine::lm::{Normal, Problem, V6};
+use nalgebra::{DVector, Matrix3, SMatrix, SVector, Vector3};
+use num_dual::{DualNum, DualSVec64};
+
+pub const NG: usize = 17;
+pub const I_FU: usize = 0;
+pub const I_FV: usize = 1;
+pub const I_SKEW: usize = 2;
+pub const I_U0: usize = 3;
+pub const I_V0: usize = 4;
+pub const I_C: usize = 5;
+pub const I_O: usize = 10;
+pub const I_DIR: usize = 13;
+pub const I_RS: usize = 15;
+pub const I_RB: usize = 16;
+
+/// Parameter state.
+#[derive(Clone, Debug)]
+pub struct State {
+    /// Global parameters; entries `I_DIR..I_DIR+2` are always 0 (tangent increments).
+    pub g: [f64; NG],
+    pub dir: Vector3<f64>,
+    pub rot: Vec<Matrix3<f64>>,
+    pub trans: Vec<Vector3<f64>>,
+}
+
+/// Static configuration of the problem.
+#[derive(Clone, Debug)]
+pub struct Config {
+    pub kind: ModelKind,
+    /// Distortion centre tied to the principal point.
+    pub tied: bool,
+    /// Pixel length scaling the division coefficients.
+    pub scale: f64,
+    pub fixed: [bool; NG],
+    /// Residual weights (1 / sigma): corners, spots, ranges.
+    pub w_corner: f64,
+    pub w_spot: f64,
+    pub w_range: f64,
+    /// Huber threshold on weighted residuals (`None`: plain least squares).
+    pub huber: Option<f64>,
+}
+
+/// Which measurements of each view enter the cost.
+#[derive(Clone, Debug)]
+pub struct Usage {
+    pub corners: Vec<bool>,
+    pub spot: Vec<bool>,
+    pub range: Vec<bool>,
+}
+
+pub struct JointProblem<'a> {
+    pub obs: &'a Observations,
+    pub cfg: Config,
+    pub usage: Usage,
+    board: Vec<Vector3<f64>>,
+}
+
+impl<'a> JointProblem<'a> {
+    pub fn new(obs: &'a Observations, cfg: Config, usage: Usage) -> Self {
+        Self {
+            obs,
+            cfg,
+            usage,
+            board: obs.board.points(),
+        }
+    }
+}
+
+/// Distorted pixel of a camera-frame point, generic for automatic differentiation.
+/// The division model's root solve runs in `f64`; one Newton step in `T` then carries the exact
+/// derivative (implicit function theorem), since the `f64` root already satisfies the equation.
+pub fn project_generic<T: DualNum<Primitive = f64> + Copy>(
+    cam: &[T],
+    kind: ModelKind,
+    tied: bool,
+    scale: f64,
+    p: [T; 3],
+) -> Option<[T; 2]> {
+    if p[2].re() <= 1e-9 {
+        return None;
+    }
+    let x = p[0] / p[2];
+    let y = p[1] / p[2];
+    let (fu, fv, sk, u0, v0) = (cam[0], cam[1], cam[2], cam[3], cam[4]);
+    match kind {
+        ModelKind::Division => {
+            let uu = fu * x + sk * y + u0;
+            let vu = fv * y + v0;
+            let (du, dv) = if tied { (u0, v0) } else { (cam[7], cam[8]) };
+            let l1 = cam[5] * (1.0 / (scale * scale));
+            let l2 = cam[6] * (1.0 / scale.powi(4));
+            let dx = uu - du;
+            let dy = vu - dv;
+            let ru2 = dx * dx + dy * dy;
+            if ru2.re() < 1e-18 {
+                return Some([uu, vu]);
+            }
+            let ru = ru2.sqrt();
+            let r0 = distort_radius(l1.re(), l2.re(), ru.re())?;
+            let r = T::from(r0);
+            let g = r - ru * (T::from(1.0) + l1 * r * r + l2 * r * r * r * r);
+            let dg = T::from(1.0) - ru * (l1 * r * 2.0 + l2 * r * r * r * 4.0);
+            let rd = r - g / dg;
+            let k = T::from(1.0) + l1 * rd * rd + l2 * rd * rd * rd * rd;
+            Some([du + dx * k, dv + dy * k])
+        }
+        ModelKind::Brown => {
+            let (k1, k2, p1, p2, k3) = (cam[5], cam[6], cam[7], cam[8], cam[9]);
+            let r2 = x * x + y * y;
+            let radial = T::from(1.0) + r2 * (k1 + r2 * (k2 + r2 * k3));
+            let xd = x * radial + p1 * x * y * 2.0 + p2 * (r2 + x * x * 2.0);
+            let yd = y * radial + p1 * (r2 + y * y * 2.0) + p2 * x * y * 2.0;
+            Some([fu * xd + sk * yd + u0, fv * yd + v0])
+        }
+    }
+}
+
+fn pose_apply<T: DualNum<Primitive = f64> + Copy>(
+    dp: &[T],
+    r0: &Matrix3<f64>,
+    x: &Vector3<f64>,
+) -> [T; 3] {
+    // R = cgr(ds) R0, t = t (absolute)
+    let q = r0 * x;
+    let m = cgr_to_matrix([dp[0], dp[1], dp[2]]);
+    let mut out = [T::from(0.0); 3];
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = m[i][0] * q.x + m[i][1] * q.y + m[i][2] * q.z + dp[3 + i];
+    }
+    out
+}
+
+/// Predicted spot point and beam parameter `tau` (distance from O) for view `i`.
+fn laser_predict<T: DualNum<Primitive = f64> + Copy>(
+    g: &[T],
+    dir0: &Vector3<f64>,
+    dp: &[T],
+    r0: &Matrix3<f64>,
+) -> Option<([T; 3], T)> {
+    let (b1, b2) = tangent_basis(dir0);
+    let (a, b) = (g[I_DIR], g[I_DIR + 1]);
+    let mut d = [T::from(0.0); 3];
+    for k in 0..3 {
+        d[k] = a * b1[k] + b * b2[k] + dir0[k];
+    }
+    let dn = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    for dk in &mut d {
+        *dk /= dn;
+    }
+    let o = [g[I_O], g[I_O + 1], g[I_O + 2]];
+    // board normal = R e_z, point = t
+    let m = cgr_to_matrix([dp[0], dp[1], dp[2]]);
+    let mut n = [T::from(0.0); 3];
+    for (i, ni) in n.iter_mut().enumerate() {
+        *ni = m[i][0] * r0[(0, 2)] + m[i][1] * r0[(1, 2)] + m[i][2] * r0[(2, 2)];
+    }
+    let t = [dp[3], dp[4], dp[5]];
+    let num = n[0] * (t[0] - o[0]) + n[1] * (t[1] - o[1]) + n[2] * (t[2] - o[2]);
+    let den = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
+    if den.re().abs() < 1e-9 {
+        return None;
+    }
+    let tau = num / den;
+    Some((
+        [o[0] + d[0] * tau, o[1] + d[1] * tau, o[2] + d[2] * tau],
+        tau,
+    ))
+}
+
+/// Residuals of one view, generic: `(corner residuals (2 per corner used), spot (2), range (1))`.
+/// Residuals are *weighted* (divided by their sigma).
+pub struct ViewResiduals<T> {
+    pub corners: Vec<(usize, [T; 2])>,
+    pub spot: Option<[T; 2]>,
+    pub range: Option<T>,
+}
+
+impl JointProblem<'_> {
+    /// Unweighted residuals in f64 at state `s` for view `i`: corner (px), spot (px), range (mm).
+    pub fn raw_residuals(&self, s: &State, i: usize) -> ViewResiduals<f64> {
+        let v = &self.obs.views[i];
+        let mut dp = [0.0; 6];
+        dp[3..6].copy_from_slice(s.trans[i].as_slice());
+        let cam = &s.g[0..10];
+        let mut out = ViewResiduals {
+            corners: vec![],
+            spot: None,
+            range: None,
+        };
+        for (j, c) in v.corners.iter().enumerate() {
+            if let Some(c) = c {
+                let pc = pose_apply(&dp, &s.rot[i], &self.board[j]);
+                if let Some(x) =
+                    project_generic(cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pc)
+                {
+                    out.corners.push((j, [x[0] - c[0], x[1] - c[1]]));
+                }
+            }
+        }
+        if let Some((p, tau)) = laser_predict(&s.g, &s.dir, &dp, &s.rot[i]) {
+            if let Some(px) = v.laser_px {
+                if let Some(x) =
+                    project_generic(cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, p)
+                {
+                    out.spot = Some([x[0] - px[0], x[1] - px[1]]);
+                }
+            }
+            if let Some(r) = v.range_mm {
+                out.range = Some(r - ((1.0 + s.g[I_RS]) * tau + s.g[I_RB]));
+            }
+        }
+        out
+    }
+
+    fn huber_w(&self, norm: f64) -> f64 {
+        match self.cfg.huber {
+            Some(k) if norm > k => (k / norm).sqrt(),
+            _ => 1.0,
+        }
+    }
+}
+
+fn jac<const N: usize>(x: &DualSVec64<N>) -> SVector<f64, N> {
+    x.eps.0.unwrap_or_else(SVector::zeros)
+}
+
+const NC: usize = 13; // corner residual: 10 camera + 3 camera-frame point
+const NL: usize = 23; // laser residual: 17 global + 6 pose
+
+impl Problem for JointProblem<'_> {
+    type State = State;
+
+    fn n_global(&self) -> usize {
+        NG
+    }
+
+    fn n_blocks(&self) -> usize {
+        self.obs.views.len()
+    }
+
+    fn fixed(&self) -> Vec<bool> {
+        self.cfg.fixed.to_vec()
+    }
+
+    fn linearize(&self, s: &State, ne: &mut Normal) -> f64 {
+        let mut cost = 0.0;
+        for (i, v) in self.obs.views.iter().enumerate() {
+            let bl = &mut ne.blocks[i];
+            if self.usage.corners[i] {
+                // Duals over (camera 10, camera-frame point 3); the pose part follows by the chain
+                // rule: at the zero CGR increment d(R q)/ds = -2 [q]x and d/dt = I.
+                let mut cam = [DualSVec64::<NC>::from_re(0.0); 10];
+                for (k, c) in cam.iter_mut().enumerate() {
+                    *c = DualSVec64::from_re(s.g[k]).derivative(k);
+                }
+                for (j, c) in v.corners.iter().enumerate() {
+                    let Some(c) = c else { continue };
+                    let q = s.rot[i] * self.board[j];
+                    let pc = q + s.trans[i];
+                    let pd = [0, 1, 2].map(|k| DualSVec64::<NC>::from_re(pc[k]).derivative(10 + k));
+                    let Some(x) =
+                        project_generic(&cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pd)
+                    else {
+                        continue;
+                    };
+                    let wc = self.cfg.w_corner;
+                    let r = [(x[0] - c[0]) * wc, (x[1] - c[1]) * wc];
+                    let w = self.huber_w((r[0].re * r[0].re + r[1].re * r[1].re).sqrt());
+                    // d pc / d pose (3x6)
+                    let mut dpose = SMatrix::<f64, 3, 6>::zeros();
+                    let qx = Matrix3::new(0.0, -q.z, q.y, q.z, 0.0, -q.x, -q.y, q.x, 0.0);
+                    dpose.fixed_view_mut::<3, 3>(0, 0).copy_from(&(qx * -2.0));
+                    dpose
+                        .fixed_view_mut::<3, 3>(0, 3)
+                        .copy_from(&Matrix3::identity());
+                    for rr in r {
+                        let jv = jac(&rr) * w;
+                        let res = rr.re * w;
+                        cost += 0.5 * res * res;
+                        let jg = jv.fixed_rows::<10>(0);
+                        let jp: SVector<f64, 6> = dpose.transpose() * jv.fixed_rows::<3>(10);
+                        for a in 0..10 {
+                            if jg[a] == 0.0 {
+                                continue;
+                            }
+                            for b in 0..10 {
+                                ne.a[(a, b)] += jg[a] * jg[b];
+                            }
+                            for b in 0..6 {
+                                bl.b[(a, b)] += jg[a] * jp[b];
+                            }
+                            ne.g[a] += jg[a] * res;
+                        }
+                        bl.c += jp * jp.transpose();
+                        bl.r += jp * res;
+                    }
+                }
+            }
+            let want_spot = self.usage.spot[i] && v.laser_px.is_some();
+            let want_range = self.usage.range[i] && v.range_mm.is_some();
+            if want_spot || want_range {
+                let mut g = [DualSVec64::<NL>::from_re(0.0); NG];
+                for (k, x) in g.iter_mut().enumerate() {
+                    *x = DualSVec64::from_re(s.g[k]).derivative(k);
+                }
+                let mut dp = [DualSVec64::<NL>::from_re(0.0); 6];
+                for (k, d) in dp.iter_mut().enumerate() {
+                    let re = if k < 3 { 0.0 } else { s.trans[i][k - 3] };
+                    *d = DualSVec64::from_re(re).derivative(NG + k);
+                }
+                let Some((p, tau)) = laser_predict(&g, &s.dir, &dp, &s.rot[i]) else {
+                    continue;
+                };
+                let mut rows: Vec<DualSVec64<NL>> = Vec::with_capacity(3);
+                if want_spot {
+                    if let (Some(px), Some(x)) = (
+                        v.laser_px,
+                        project_generic(&g[0..10], self.cfg.kind, self.cfg.tied, self.cfg.scale, p),
+                    ) {
+                        let r = [
+                            (x[0] - px[0]) * self.cfg.w_spot,
+                            (x[1] - px[1]) * self.cfg.w_spot,
+                        ];
+                        let w = self.huber_w((r[0].re * r[0].re + r[1].re * r[1].re).sqrt());
+                        rows.extend(r.map(|x| x * w));
+                    }
+                }
+                if want_range {
+                    if let Some(rm) = v.range_mm {
+                        let pred = (g[I_RS] + 1.0) * tau + g[I_RB];
+                        let r = (pred - rm) * self.cfg.w_range;
+                        let w = self.huber_w(r.re.abs());
+                        rows.push(r * w);
+                    }
+                }
+                for rr in rows {
+                    let jv = jac(&rr);
+                    let res = rr.re;
+                    cost += 0.5 * res * res;
+                    let jg = jv.fixed_rows::<NG>(0);
+                    let jp = jv.fixed_rows::<6>(NG);
+                    for a in 0..NG {
+                        if jg[a] == 0.0 {
+                            continue;
+                        }
+                        for b in 0..NG {
+                            ne.a[(a, b)] += jg[a] * jg[b];
+                        }
+                        for b in 0..6 {
+                            bl.b[(a, b)] += jg[a] * jp[b];
+                        }
+                        ne.g[a] += jg[a] * res;
+                    }
+                    bl.c += jp * jp.transpose();
+                    bl.r += jp * res;
+                }
+            }
+        }
+        cost
+    }
+
+    fn cost(&self, s: &State) -> f64 {
+        let mut cost = 0.0;
+        for i in 0..self.obs.views.len() {
+            let r = self.raw_residuals(s, i);
+            let v = &self.obs.views[i];
+            if self.usage.corners[i] {
+                if r.corners.len() != v.n_corners() {
+                    return f64::INFINITY;
+                }
+                for (_, c) in &r.corners {
+                    let n = (c[0] * c[0] + c[1] * c[1]).sqrt() * self.cfg.w_corner;
+                    cost += 0.5 * huber_rho(n, self.cfg.huber);
+                }
+            }
+            if self.usage.spot[i] && v.laser_px.is_some() {
+                let Some(sp) = r.spot else {
+                    return f64::INFINITY;
+                };
+                let n = (sp[0] * sp[0] + sp[1] * sp[1]).sqrt() * self.cfg.w_spot;
+                cost += 0.5 * huber_rho(n, self.cfg.huber);
+            }
+            if self.usage.range[i] && v.range_mm.is_some() {
+                let Some(rr) = r.range else {
+                    return f64::INFINITY;
+                };
+                cost += 0.5 * huber_rho(rr.abs() * self.cfg.w_range, self.cfg.huber);
+            }
+        }
+        cost
+    }
+
+    fn apply(&self, s: &State, dg: &DVector<f64>, db: &[V6]) -> State {
+        let mut n = s.clone();
+        for k in 0..NG {
+            if k != I_DIR && k != I_DIR + 1 {
+                n.g[k] += dg[k];
+            }
+        }
+        let (b1, b2) = tangent_basis(&s.dir);
+        n.dir = (s.dir + b1 * dg[I_DIR] + b2 * dg[I_DIR + 1]).normalize();
+        for (i, d) in db.iter().enumerate() {
+            n.rot[i] = cgr(&Vector3::new(d[0], d[1], d[2])) * s.rot[i];
+            n.trans[i] += Vector3::new(d[3], d[4], d[5]);
+        }
+        n
+    }
+}
+
+/// Huber's rho on a residual norm (times 2, to match `r^2` below the threshold).
+pub fn huber_rho(n: f64, k: Option<f64>) -> f64 {
+    match k {
+        Some(k) if n > k => 2.0 * k * n - k * k,
+        _ => n * n,
+    }
+}
