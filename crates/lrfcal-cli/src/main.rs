@@ -1,1 +1,63 @@
-fn main() {}
+//! `lrfcal`: command-line front-end. Each subcommand lives in its own module; the math is in the
+//! `lrfcal` library.
+
+mod calibrate_cmd;
+mod demo_cmd;
+mod export_cmd;
+mod fsutil;
+mod lrf_cmd;
+mod report_cmd;
+mod simulate_cmd;
+mod study_cmd;
+mod validate_cmd;
+
+use clap::{Parser, Subcommand};
+
+/// Camera + laser range finder calibration from checkerboard views.
+#[derive(Parser)]
+#[command(name = "lrfcal", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a Table-2 rig, calibrate it and print estimate vs truth (no input needed).
+    Demo(demo_cmd::Args),
+    /// Calibrate from an observation file (or a dataset folder).
+    Calibrate(calibrate_cmd::Args),
+    /// Write simulated observations (and ground truth) for a scenario.
+    Simulate(simulate_cmd::Args),
+    /// Monte Carlo studies of the paper's section 5.1 against the Cramer-Rao bound.
+    Study(study_cmd::Args),
+    /// Self-contained HTML report of a result file.
+    Report(report_cmd::Args),
+    /// Export a result to OpenCV / ROS / Kalibr formats.
+    Export(export_cmd::Args),
+    /// Hold-out validation of a calibration.
+    Validate(validate_cmd::Args),
+    /// 2-D / 3-D LRF calibration helpers.
+    Lrf(lrf_cmd::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::Demo(a) => demo_cmd::run(a),
+        Command::Calibrate(a) => calibrate_cmd::run(a),
+        Command::Simulate(a) => simulate_cmd::run(a),
+        Command::Study(a) => study_cmd::run(a),
+        Command::Report(a) => report_cmd::run(a),
+        Command::Export(a) => export_cmd::run(a),
+        Command::Validate(a) => validate_cmd::run(a),
+        Command::Lrf(a) => lrf_cmd::run(a),
+    };
+    match r {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(fsutil::exit_code(&e))
+        }
+    }
+}

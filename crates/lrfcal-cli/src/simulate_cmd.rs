@@ -1,0 +1,70 @@
+//! `lrfcal simulate`: point-level observations + ground truth for a scenario.
+
+use crate::fsutil::write_atomic;
+use anyhow::{Context, Result};
+use clap::ValueEnum;
+use lrfcal::sim::{Noise, Rig, Scenario};
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ScenarioArg {
+    Table2,
+    WideAngle,
+    TiltedBeam,
+}
+
+impl From<ScenarioArg> for Scenario {
+    fn from(s: ScenarioArg) -> Self {
+        match s {
+            ScenarioArg::Table2 => Scenario::Table2,
+            ScenarioArg::WideAngle => Scenario::WideAngle,
+            ScenarioArg::TiltedBeam => Scenario::TiltedBeam,
+        }
+    }
+}
+
+/// Arguments of `lrfcal simulate`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(long, value_enum, default_value = "table2")]
+    pub scenario: ScenarioArg,
+    /// Number of views.
+    #[arg(long, default_value_t = 12)]
+    pub views: usize,
+    /// Corner noise (px).
+    #[arg(long, default_value_t = 0.5)]
+    pub corner_noise: f64,
+    /// Spot noise (px).
+    #[arg(long, default_value_t = 0.5)]
+    pub spot_noise: f64,
+    /// Range noise (mm).
+    #[arg(long, default_value_t = 1.0)]
+    pub range_noise: f64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Beam invisible to the camera (no spot pixels).
+    #[arg(long)]
+    pub invisible: bool,
+    /// Output folder: observations.json and truth.json.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    for (n, v) in [("--corner-noise", a.corner_noise), ("--spot-noise", a.spot_noise), ("--range-noise", a.range_noise)] {
+        if !(v.is_finite() && v >= 0.0) {
+            anyhow::bail!("{n} {v} must be a non-negative number");
+        }
+    }
+    if a.views < 1 || a.views > 10_000 {
+        anyhow::bail!("--views {} must be between 1 and 10000", a.views);
+    }
+    let rig = Rig::scenario(a.scenario.into());
+    let (obs, truth) = rig
+        .simulate(a.views, Noise::new(a.corner_noise, a.spot_noise, a.range_noise), a.seed, a.invisible)
+        .context("could not place the boards for this scenario")?;
+    write_atomic(&a.output.join("observations.json"), serde_json::to_string_pretty(&obs)?.as_bytes())?;
+    write_atomic(&a.output.join("truth.json"), serde_json::to_string_pretty(&truth)?.as_bytes())?;
+    println!("wrote {} views to {}/observations.json (+ truth.json)", obs.views.len(), a.output.display());
+    Ok(())
+}
