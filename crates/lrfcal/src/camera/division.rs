@@ -110,7 +110,12 @@ pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
     let g = |r: f64| r - ru * (1.0 + l1 * r * r + l2 * r * r * r * r);
     let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
     // Bracket on [0, hi]: g(0) = -ru < 0; grow hi until g(hi) > 0 while g stays increasing.
-    let mut r = ru;
+    // first-order start (the fixed point r = r_u k(r) after one step), then Newton
+    let ru2 = ru * ru;
+    let mut r = ru * (1.0 + l1 * ru2 + l2 * ru2 * ru2);
+    if !(r.is_finite() && r > 0.0 && dg(r) > 1e-12) {
+        r = ru;
+    }
     for _ in 0..60 {
         let d = dg(r);
         if d <= 1e-12 {
@@ -122,7 +127,8 @@ pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
             break;
         }
         r = next;
-        if step.abs() <= 1e-13 * (1.0 + r) {
+        // quadratic convergence: after a step of 1e-9 r the error is ~1e-18 r
+        if step.abs() <= 1e-9 * r {
             return (g(r).abs() <= 1e-8 * (1.0 + ru)).then_some(r);
         }
     }

@@ -187,13 +187,19 @@ pub fn minimize<P: Problem>(p: &P, s0: P::State, max_iter: usize) -> (P::State, 
         let c = p.cost(&trial);
         if c.is_finite() && c <= cost {
             let rel = (cost - c) / cost.max(1e-300);
+            let cost_before = cost;
             s = trial;
-            mu = (mu / 3.0).max(1e-12);
+            // shrink fast: the centre/principal-point valley is narrow, so even a small damping
+            // slows the approach to the minimum to a crawl
+            mu = (mu / 10.0).max(1e-15);
             let mut ne2 = Normal::zeros(p.n_global(), p.n_blocks());
             cost = p.linearize(&s, &mut ne2);
             ne2.fix(&fixed);
             ne = ne2;
-            if rel < 1e-13 || cost < 1e-28 {
+            // Stop when the decrease is far below one unit of weighted cost (parameters then sit
+            // within ~1e-3 standard deviations of the minimum; Gauss-Newton converges only
+            // linearly on noisy data) or below round-off.
+            if cost_before - cost < 1e-6 || rel < 1e-13 || cost < 1e-28 {
                 converged = true;
                 break;
             }

@@ -130,6 +130,102 @@ pub fn project_generic<T: DualNum<Primitive = f64> + Copy>(
     }
 }
 
+/// Division-model projection of a camera-frame point with its analytic Jacobian: returns the
+/// distorted pixel, `d x_d / d camera[0..10]` and `d x_d / d p`. Derivation: with
+/// `delta = x_u - e`, `r_u = |delta|`, `r_d = r_u k(r_d)` and `D = 1 - r_u k'(r_d)`:
+/// `dr_d = (k dr_u + r_u (r_d^2 dl1 + r_d^4 dl2)) / D`, `dk = k' dr_d + r_d^2 dl1 + r_d^4 dl2`,
+/// `dx_d = de + k d delta + delta dk` (implicit function theorem on eq. 2).
+pub fn division_project_jac(
+    cam: &[f64],
+    tied: bool,
+    scale: f64,
+    p: &Vector3<f64>,
+) -> Option<([f64; 2], SMatrix<f64, 2, 10>, SMatrix<f64, 2, 3>)> {
+    if p.z <= 1e-9 {
+        return None;
+    }
+    let iz = 1.0 / p.z;
+    let (x, y) = (p.x * iz, p.y * iz);
+    let (fu, fv, sk, u0, v0) = (cam[0], cam[1], cam[2], cam[3], cam[4]);
+    let (s2, s4) = (1.0 / (scale * scale), 1.0 / scale.powi(4));
+    let (l1, l2) = (cam[5] * s2, cam[6] * s4);
+    let xu = [fu * x + sk * y + u0, fv * y + v0];
+    let e = if tied { [u0, v0] } else { [cam[7], cam[8]] };
+    let d = [xu[0] - e[0], xu[1] - e[1]];
+    let ru = (d[0] * d[0] + d[1] * d[1]).sqrt();
+    let (rd, k, kp) = if ru < 1e-9 {
+        (0.0, 1.0, 0.0)
+    } else {
+        let rd = distort_radius(l1, l2, ru)?;
+        let rd2 = rd * rd;
+        (
+            rd,
+            1.0 + l1 * rd2 + l2 * rd2 * rd2,
+            2.0 * l1 * rd + 4.0 * l2 * rd2 * rd,
+        )
+    };
+    let den = 1.0 - ru * kp;
+    if den.abs() < 1e-12 {
+        return None;
+    }
+    let xd = [e[0] + d[0] * k, e[1] + d[1] * k];
+    // columns: 10 camera parameters then 3 point coordinates; per column (dxu, de, dl1, dl2)
+    let dxdp = [[iz, 0.0, -x * iz], [0.0, iz, -y * iz]];
+    let mut jc = SMatrix::<f64, 2, 10>::zeros();
+    let mut jp = SMatrix::<f64, 2, 3>::zeros();
+    let rd2 = rd * rd;
+    for col in 0..13 {
+        let mut dxu = [0.0; 2];
+        let mut de = [0.0; 2];
+        let (mut dl1, mut dl2) = (0.0, 0.0);
+        match col {
+            0 => dxu[0] = x,
+            1 => dxu[1] = y,
+            2 => dxu[0] = y,
+            3 => {
+                dxu[0] = 1.0;
+                if tied {
+                    de[0] = 1.0;
+                }
+            }
+            4 => {
+                dxu[1] = 1.0;
+                if tied {
+                    de[1] = 1.0;
+                }
+            }
+            5 => dl1 = s2,
+            6 => dl2 = s4,
+            7 if !tied => de[0] = 1.0,
+            8 if !tied => de[1] = 1.0,
+            7..=9 => continue,
+            _ => {
+                let j = col - 10;
+                dxu[0] = fu * dxdp[0][j] + sk * dxdp[1][j];
+                dxu[1] = fv * dxdp[1][j];
+            }
+        }
+        let dd = [dxu[0] - de[0], dxu[1] - de[1]];
+        let (dk, ok) = if ru < 1e-9 {
+            (0.0, true)
+        } else {
+            let dru = (d[0] * dd[0] + d[1] * dd[1]) / ru;
+            let drd = (k * dru + ru * (rd2 * dl1 + rd2 * rd2 * dl2)) / den;
+            (kp * drd + rd2 * dl1 + rd2 * rd2 * dl2, true)
+        };
+        debug_assert!(ok);
+        let dxd = [de[0] + k * dd[0] + d[0] * dk, de[1] + k * dd[1] + d[1] * dk];
+        if col < 10 {
+            jc[(0, col)] = dxd[0];
+            jc[(1, col)] = dxd[1];
+        } else {
+            jp[(0, col - 10)] = dxd[0];
+            jp[(1, col - 10)] = dxd[1];
+        }
+    }
+    Some((xd, jc, jp))
+}
+
 fn pose_apply<T: DualNum<Primitive = f64> + Copy>(
     dp: &[T],
     r0: &Matrix3<f64>,
@@ -268,19 +364,45 @@ impl Problem for JointProblem<'_> {
                 for (k, c) in cam.iter_mut().enumerate() {
                     *c = DualSVec64::from_re(s.g[k]).derivative(k);
                 }
+                let mut acc_a = SMatrix::<f64, 10, 10>::zeros();
+                let mut acc_b = SMatrix::<f64, 10, 6>::zeros();
+                let mut acc_g = SVector::<f64, 10>::zeros();
                 for (j, c) in v.corners.iter().enumerate() {
                     let Some(c) = c else { continue };
                     let q = s.rot[i] * self.board[j];
                     let pc = q + s.trans[i];
-                    let pd = [0, 1, 2].map(|k| DualSVec64::<NC>::from_re(pc[k]).derivative(10 + k));
-                    let Some(x) =
-                        project_generic(&cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pd)
-                    else {
-                        continue;
+                    // residual and Jacobian rows (camera 10 | point 3)
+                    let (x, jcam, jpt) = if self.cfg.kind == ModelKind::Division {
+                        let Some((x, jc, jp)) =
+                            division_project_jac(&s.g[0..10], self.cfg.tied, self.cfg.scale, &pc)
+                        else {
+                            continue;
+                        };
+                        (x, jc, jp)
+                    } else {
+                        let pd =
+                            [0, 1, 2].map(|k| DualSVec64::<NC>::from_re(pc[k]).derivative(10 + k));
+                        let Some(x) =
+                            project_generic(&cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pd)
+                        else {
+                            continue;
+                        };
+                        let (j0, j1) = (jac(&x[0]), jac(&x[1]));
+                        let jc = SMatrix::<f64, 2, 10>::from_fn(
+                            |r, k| if r == 0 { j0[k] } else { j1[k] },
+                        );
+                        let jp = SMatrix::<f64, 2, 3>::from_fn(|r, k| {
+                            if r == 0 {
+                                j0[10 + k]
+                            } else {
+                                j1[10 + k]
+                            }
+                        });
+                        ([x[0].re, x[1].re], jc, jp)
                     };
                     let wc = self.cfg.w_corner;
                     let r = [(x[0] - c[0]) * wc, (x[1] - c[1]) * wc];
-                    let w = self.huber_w((r[0].re * r[0].re + r[1].re * r[1].re).sqrt());
+                    let w = self.huber_w((r[0] * r[0] + r[1] * r[1]).sqrt());
                     // d pc / d pose (3x6)
                     let mut dpose = SMatrix::<f64, 3, 6>::zeros();
                     let qx = Matrix3::new(0.0, -q.z, q.y, q.z, 0.0, -q.x, -q.y, q.x, 0.0);
@@ -288,27 +410,27 @@ impl Problem for JointProblem<'_> {
                     dpose
                         .fixed_view_mut::<3, 3>(0, 3)
                         .copy_from(&Matrix3::identity());
-                    for rr in r {
-                        let jv = jac(&rr) * w;
-                        let res = rr.re * w;
+                    let jpose = jpt * dpose; // 2x6
+                    for row in 0..2 {
+                        let res = r[row] * w;
+                        let jg: SVector<f64, 10> = jcam.row(row).transpose() * (wc * w);
+                        let jp: SVector<f64, 6> = jpose.row(row).transpose() * (wc * w);
                         cost += 0.5 * res * res;
-                        let jg = jv.fixed_rows::<10>(0);
-                        let jp: SVector<f64, 6> = dpose.transpose() * jv.fixed_rows::<3>(10);
-                        for a in 0..10 {
-                            if jg[a] == 0.0 {
-                                continue;
-                            }
-                            for b in 0..10 {
-                                ne.a[(a, b)] += jg[a] * jg[b];
-                            }
-                            for b in 0..6 {
-                                bl.b[(a, b)] += jg[a] * jp[b];
-                            }
-                            ne.g[a] += jg[a] * res;
-                        }
+                        acc_a += jg * jg.transpose();
+                        acc_b += jg * jp.transpose();
+                        acc_g += jg * res;
                         bl.c += jp * jp.transpose();
                         bl.r += jp * res;
                     }
+                }
+                for a in 0..10 {
+                    for b in 0..10 {
+                        ne.a[(a, b)] += acc_a[(a, b)];
+                    }
+                    for b in 0..6 {
+                        bl.b[(a, b)] += acc_b[(a, b)];
+                    }
+                    ne.g[a] += acc_g[a];
                 }
             }
             let want_spot = self.usage.spot[i] && v.laser_px.is_some();
@@ -427,5 +549,53 @@ pub fn huber_rho(n: f64, k: Option<f64>) -> f64 {
     match k {
         Some(k) if n > k => 2.0 * k * n - k * k,
         _ => n * n,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn analytic_division_jacobian_matches_autodiff() {
+        let scale = 640.0;
+        for tied in [false, true] {
+            for (l1, l2) in [(6.15e-7, 1.6e-13), (-1.2e-6, 3e-13)] {
+                let cam = [
+                    850.0,
+                    845.0,
+                    0.3,
+                    512.0,
+                    384.0,
+                    l1 * scale * scale,
+                    l2 * scale.powi(4),
+                    509.0,
+                    380.0,
+                    0.0,
+                ];
+                let p = Vector3::new(80.0, -45.0, 400.0);
+                let (x, jc, jp) = division_project_jac(&cam, tied, scale, &p).unwrap();
+                let cd: Vec<DualSVec64<13>> = (0..10)
+                    .map(|k| DualSVec64::from_re(cam[k]).derivative(k))
+                    .collect();
+                let pd = [0, 1, 2].map(|k| DualSVec64::<13>::from_re(p[k]).derivative(10 + k));
+                let xd = project_generic(&cd, ModelKind::Division, tied, scale, pd).unwrap();
+                for r in 0..2 {
+                    assert!((xd[r].re - x[r]).abs() < 1e-9);
+                    let j = jac(&xd[r]);
+                    for k in 0..10 {
+                        assert!(
+                            (j[k] - jc[(r, k)]).abs() < 1e-7 * (1.0 + j[k].abs()),
+                            "tied {tied} r {r} k {k}: {} vs {}",
+                            j[k],
+                            jc[(r, k)]
+                        );
+                    }
+                    for k in 0..3 {
+                        assert!((j[10 + k] - jp[(r, k)]).abs() < 1e-7 * (1.0 + j[10 + k].abs()));
+                    }
+                }
+            }
+        }
     }
 }
