@@ -25,10 +25,7 @@ fn rigs() -> Vec<(&'static str, lrfcal::Observations)> {
 
 fn bench(c: &mut Criterion) {
     let opts = Options::default();
-    let lin = Options {
-        linear_only: true,
-        ..Options::default()
-    };
+
     for (name, obs) in rigs() {
         c.bench_function(
             &format!("calibrate (linear + LM + covariance), {name}"),

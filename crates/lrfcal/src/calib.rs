@@ -388,7 +388,7 @@ pub fn sanitize(obs: &Observations) -> Result<(Observations, Vec<Warning>)> {
         let mut bad = 0;
         for c in &mut v.corners {
             if let Some(p) = c {
-                if !(p[0].is_finite() && p[1].is_finite()) || !inside(p) {
+                if !(p[0].is_finite() && p[1].is_finite() && inside(p)) {
                     *c = None;
                     bad += 1;
                 }
@@ -401,7 +401,7 @@ pub fn sanitize(obs: &Observations) -> Result<(Observations, Vec<Warning>)> {
             ));
         }
         if let Some(p) = v.laser_px {
-            if !(p[0].is_finite() && p[1].is_finite()) || !inside(&p) {
+            if !(p[0].is_finite() && p[1].is_finite() && inside(&p)) {
                 warns.push(Warning::view(
                     &v.name,
                     format!(
@@ -576,10 +576,10 @@ pub fn calibrate(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
     let usage = Usage {
         corners: lin.poses.iter().map(|p| p.is_some()).collect(),
         spot: (0..n)
-            .map(|i| has_beam && visible && lin.laser_inlier[i])
+            .map(|i| has_beam && visible && lin.spot_inlier[i])
             .collect(),
         range: (0..n)
-            .map(|i| has_beam && lin.laser_inlier[i] && obs.views[i].range_mm.is_some())
+            .map(|i| has_beam && lin.range_inlier[i] && obs.views[i].range_mm.is_some())
             .collect(),
     };
     let s0 = state_from_linear(&lin, scale, n);
@@ -713,6 +713,18 @@ fn refine_loop(
             cfg.w_spot = nw_s;
             cfg.w_range = nw_r;
         }
+        if pass == 1
+            && readmit(
+                obs,
+                &p,
+                &s,
+                &linear_usage_candidates(obs, &usage),
+                &mut usage,
+                warnings,
+            )
+        {
+            changed = true;
+        }
         if opts.reject_outliers && rejected_rounds < 3 {
             let rej = find_outliers(obs, &res, &usage, &cfg);
             if !rej.is_empty() {
@@ -744,6 +756,81 @@ enum Outlier {
     View,
     Spot,
     Range,
+}
+
+/// Laser measurements present in the data but not in use (linear-stage suspects).
+fn linear_usage_candidates(obs: &Observations, usage: &Usage) -> Vec<(usize, Outlier)> {
+    let mut out = Vec::new();
+    for (i, v) in obs.views.iter().enumerate() {
+        if !usage.corners[i] {
+            continue;
+        }
+        if v.laser_px.is_some() && !usage.spot[i] && usage.spot.iter().any(|u| *u) {
+            out.push((i, Outlier::Spot));
+        }
+        if v.range_mm.is_some() && !usage.range[i] && usage.range.iter().any(|u| *u) {
+            out.push((i, Outlier::Range));
+        }
+    }
+    out
+}
+
+/// Re-admit laser measurements that the (noisier) linear stage set aside but that fit the refined
+/// model: within 4 robust standard deviations of the measurements in use. Their warnings go.
+fn readmit(
+    obs: &Observations,
+    p: &JointProblem,
+    s: &State,
+    cands: &[(usize, Outlier)],
+    usage: &mut Usage,
+    warnings: &mut Vec<Warning>,
+) -> bool {
+    if cands.is_empty() {
+        return false;
+    }
+    let res: Vec<_> = (0..obs.views.len())
+        .map(|i| p.raw_residuals(s, i))
+        .collect();
+    let spot_abs: Vec<f64> = res
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| usage.spot[*i])
+        .filter_map(|(_, r)| r.spot.map(|x| x[0].hypot(x[1])))
+        .collect();
+    let range_abs: Vec<f64> = res
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| usage.range[*i])
+        .filter_map(|(_, r)| r.range.map(f64::abs))
+        .collect();
+    // robust sigmas: the median of |2-D Gaussian| is 1.1774 sigma, of |1-D Gaussian| 0.6745 sigma
+    let sig_s = (median(spot_abs) / 1.1774).max(0.05);
+    let sig_r = (median(range_abs) / 0.6745).max(0.1);
+    let mut any = false;
+    for &(i, what) in cands {
+        let ok = match what {
+            Outlier::Spot => res[i].spot.is_some_and(|x| x[0].hypot(x[1]) < 4.0 * sig_s),
+            Outlier::Range => res[i].range.is_some_and(|x| x.abs() < 4.0 * sig_r),
+            Outlier::View => false,
+        };
+        if ok {
+            any = true;
+            let needle = if what == Outlier::Spot {
+                "spot not used"
+            } else {
+                "range not used"
+            };
+            warnings.retain(|w| {
+                !(w.view.as_deref() == Some(obs.views[i].name.as_str())
+                    && w.message.contains(needle))
+            });
+            match what {
+                Outlier::Spot => usage.spot[i] = true,
+                _ => usage.range[i] = true,
+            }
+        }
+    }
+    any
 }
 
 /// Outliers by robust scale (median absolute residual): corners of a view, one spot, one range.
@@ -989,6 +1076,7 @@ fn write_up(
             range_span_mm: span,
         }
     });
+    degeneracy_warnings(&cov, &camera, obs.image_size, laser.as_ref(), &mut warnings);
     let used_views = sol.usage.corners.iter().filter(|u| **u).count();
     if used_views < 3 {
         warnings.push(Warning::global(format!(
@@ -1124,4 +1212,56 @@ pub fn cramer_rao(
     ne.fix(&fixed);
     let (cov, _) = covariance(&ne, &fixed)?;
     Some((uncertainty_of(&cov, &cfg, 1.0), cov))
+}
+
+/// Degeneracy read off the refined covariance (not thresholds on the inputs): a parameter whose
+/// standard deviation is a large fraction of its range is unobserved by these views.
+fn degeneracy_warnings(
+    cov: &DMatrix<f64>,
+    camera: &Camera,
+    image_size: [u32; 2],
+    laser: Option<&LaserResult>,
+    warnings: &mut Vec<Warning>,
+) {
+    if cov.iter().any(|x| !x.is_finite()) {
+        warnings.push(Warning::global(
+            "degenerate: the normal equations are singular, some parameter is not determined by these views; vary the board tilt and distance".into(),
+        ));
+        return;
+    }
+    let sd = |k: usize| cov[(k, k)].max(0.0).sqrt();
+    let f = camera.intrinsics.fu;
+    if sd(I_FU) / f > 0.05 || sd(I_FV) / f > 0.05 {
+        warnings.push(Warning::global(format!(
+            "degenerate: focal length unobserved (std {:.1} px = {:.1}%): boards nearly parallel to each other; tilt the board 20-45 degrees about different axes",
+            sd(I_FU),
+            100.0 * sd(I_FU) / f
+        )));
+    }
+    let w = image_size[0].max(image_size[1]) as f64;
+    if sd(I_U0) > 0.1 * w || sd(I_V0) > 0.1 * w {
+        warnings.push(Warning::global(format!(
+            "degenerate: principal point unobserved (std {:.1}, {:.1} px); tilt the board about both image axes",
+            sd(I_U0),
+            sd(I_V0)
+        )));
+    }
+    if let Some(l) = laser {
+        let d = Vector3::from(l.direction);
+        let so = cov.fixed_view::<3, 3>(I_O, I_O).into_owned();
+        let along = (d.transpose() * so * d)[(0, 0)].max(0.0).sqrt();
+        let dir = (cov[(I_DIR, I_DIR)].max(0.0) + cov[(I_DIR + 1, I_DIR + 1)].max(0.0))
+            .sqrt()
+            .to_degrees();
+        if dir > 5.0 {
+            warnings.push(Warning::global(format!(
+                "degenerate: beam direction unobserved (std {dir:.1} deg): the spots are too close together; place the board at several distances along the beam"
+            )));
+        }
+        if along > 50.0 {
+            warnings.push(Warning::global(format!(
+                "degenerate: beam origin along the beam unobserved (std {along:.0} mm): vary the board distance between views"
+            )));
+        }
+    }
 }

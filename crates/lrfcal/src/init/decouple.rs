@@ -24,7 +24,7 @@ pub struct Decoupled {
 /// `scale`: length used to normalise pixel radii (e.g. half the image diagonal);
 /// `two_coeffs`: estimate `l2` too (else `l2 = 0`).
 pub fn decouple(
-    views: &[(Vec<Vector2<f64>>, Vec<Vector2<f64>>)],
+    views: &[crate::init::ViewPair],
     center: Vector2<f64>,
     scale: f64,
     two_coeffs: bool,

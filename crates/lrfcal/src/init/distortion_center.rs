@@ -65,10 +65,7 @@ pub fn fundamental_of_distortion(
 }
 
 /// Estimate the common distortion centre from all views (`image_size` for the fallback).
-pub fn estimate_center(
-    views: &[(Vec<Vector2<f64>>, Vec<Vector2<f64>>)],
-    image_size: [u32; 2],
-) -> CenterEstimate {
+pub fn estimate_center(views: &[crate::init::ViewPair], image_size: [u32; 2]) -> CenterEstimate {
     let (w, h) = (image_size[0] as f64, image_size[1] as f64);
     let c0 = Vector2::new((w - 1.0) / 2.0, (h - 1.0) / 2.0);
     // shared image normalisation: centre and scale of the image

@@ -56,6 +56,123 @@ pub fn beam_from_spots(spots: &[Vector3<f64>], ranges: &[Option<f64>]) -> Option
     Some(Beam::new(o, d))
 }
 
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
+}
+
+/// [`beam_from_spots`] with outlier trimming: spots far off the line through the others (a
+/// reflection, a wrong blob) and ranges that disagree with the others' origin (a bad reading) are
+/// dropped. Returns the beam and the masks of spots and ranges kept.
+pub fn robust_beam_from_spots(
+    spots: &[Vector3<f64>],
+    ranges: &[Option<f64>],
+) -> (Option<Beam>, Vec<bool>, Vec<bool>) {
+    let n = spots.len();
+    // Least median of squares over lines through pairs of spots: robust to a high-leverage
+    // outlier (the nearest or farthest spot), which plain trimming of a least-squares fit is not.
+    let dist_to = |c: &Vector3<f64>, d: &Vector3<f64>| -> Vec<f64> {
+        spots
+            .iter()
+            .map(|p| ((p - c) - d * (p - c).dot(d)).norm())
+            .collect()
+    };
+    let mut keep = vec![true; n];
+    if n >= 4 {
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        for i in 0..n {
+            for j in i + 1..n {
+                let dv = spots[j] - spots[i];
+                if dv.norm() < 1e-9 {
+                    continue;
+                }
+                let dist = dist_to(&spots[i], &dv.normalize());
+                let med = median(dist.clone());
+                if best.as_ref().is_none_or(|b| med < b.0) {
+                    best = Some((med, dist));
+                }
+            }
+        }
+        if let Some((med, dist)) = best {
+            // 1 mm floor: good spots scatter by a fraction of a mm at these ranges
+            let thr = (6.0 * 1.4826 * med).max(1.0);
+            keep = dist.iter().map(|d| *d <= thr).collect();
+            // refit on the consensus and re-test (the pair line is noisier than the fit)
+            let pts: Vec<Vector3<f64>> = spots
+                .iter()
+                .zip(&keep)
+                .filter(|(_, k)| **k)
+                .map(|(p, _)| *p)
+                .collect();
+            if let Some((c, d)) = fit_line(&pts) {
+                let dist = dist_to(&c, &d);
+                let med = median(
+                    dist.iter()
+                        .zip(&keep)
+                        .filter(|(_, k)| **k)
+                        .map(|(x, _)| *x)
+                        .collect(),
+                );
+                let thr = (6.0 * 1.4826 * med).max(1.0);
+                keep = dist.iter().map(|x| *x <= thr).collect();
+            }
+        }
+    }
+    let sp: Vec<Vector3<f64>> = spots
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(p, _)| *p)
+        .collect();
+    let rg: Vec<Option<f64>> = ranges
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(r, _)| *r)
+        .collect();
+    let Some(beam) = beam_from_spots(&sp, &rg) else {
+        return (None, keep, vec![false; n]);
+    };
+    // ranges: each view's own origin estimate along the beam, robustly
+    let along: Vec<Option<f64>> = spots
+        .iter()
+        .zip(ranges)
+        .map(|(p, r)| r.map(|r| (p - beam.origin).dot(&beam.direction) - r))
+        .collect();
+    let vals: Vec<f64> = along
+        .iter()
+        .zip(&keep)
+        .filter_map(|(a, k)| if *k { *a } else { None })
+        .collect();
+    let m = median(vals.clone());
+    let mad = 1.4826 * median(vals.iter().map(|x| (x - m).abs()).collect());
+    let mut range_ok: Vec<bool> = along
+        .iter()
+        .map(|a| a.is_some_and(|a| (a - m).abs() <= (6.0 * mad).max(10.0)))
+        .collect();
+    for (r, k) in range_ok.iter_mut().zip(&keep) {
+        *r &= *k;
+    }
+    let rg: Vec<Option<f64>> = ranges
+        .iter()
+        .zip(&range_ok)
+        .map(|(r, k)| if *k { *r } else { None })
+        .collect();
+    let beam = beam_from_spots(
+        &sp,
+        &rg.iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(r, _)| *r)
+            .collect::<Vec<_>>(),
+    );
+    (beam, keep, range_ok)
+}
+
 /// Point-on-plane solve for `(O, d)` from planes `(n_i, p_i)` and ranges (paper-notes step 7).
 pub fn beam_from_planes(planes: &[(Vector3<f64>, Vector3<f64>)], ranges: &[f64]) -> Option<Beam> {
     let m = planes.len();

@@ -14,7 +14,10 @@ use crate::geometry::homography::dlt;
 use crate::geometry::Pose;
 use crate::laser::Beam;
 use crate::obs::Observations;
-use nalgebra::Vector2;
+use nalgebra::{Matrix3, Vector2};
+
+/// One view's `(board xy, distorted pixel)` correspondences.
+pub type ViewPair = (Vec<Vector2<f64>>, Vec<Vector2<f64>>);
 
 /// Minimum corners for a view to enter the linear stages (F_H has 8 degrees of freedom).
 pub const MIN_CORNERS: usize = 12;
@@ -27,14 +30,16 @@ pub struct LinearEstimate {
     pub poses: Vec<Option<Pose>>,
     /// The beam (`None` when the laser data do not determine it).
     pub beam: Option<Beam>,
-    /// Per view: laser data used for the beam (false: missing or RANSAC outlier).
-    pub laser_inlier: Vec<bool>,
+    /// Per view: spot pixel used (false: missing or outlier).
+    pub spot_inlier: Vec<bool>,
+    /// Per view: range used (false: missing or outlier).
+    pub range_inlier: Vec<bool>,
     pub center: distortion_center::CenterEstimate,
     pub warnings: Vec<Warning>,
 }
 
 /// `(board xy, pixel)` pairs per view, `None` for views with too few corners.
-pub fn view_pairs(obs: &Observations) -> Vec<Option<(Vec<Vector2<f64>>, Vec<Vector2<f64>>)>> {
+pub fn view_pairs(obs: &Observations) -> Vec<Option<ViewPair>> {
     obs.views
         .iter()
         .map(|v| {
@@ -49,47 +54,27 @@ pub fn view_pairs(obs: &Observations) -> Vec<Option<(Vec<Vector2<f64>>, Vec<Vect
         .collect()
 }
 
-/// Run the linear stages.
-pub fn linear_estimate(
+/// Camera, per-view homographies and centre from the views `idx` (stages 1-3).
+fn camera_stage(
     obs: &Observations,
+    pairs: &[Option<ViewPair>],
+    idx: &[usize],
     model: &ModelOptions,
-    invisible_threshold_mm: f64,
-) -> Result<LinearEstimate> {
-    let pairs = view_pairs(obs);
-    let mut warnings = Vec::new();
-    let idx: Vec<usize> = (0..pairs.len()).filter(|&i| pairs[i].is_some()).collect();
-    for (i, p) in pairs.iter().enumerate() {
-        if p.is_none() {
-            warnings.push(Warning::view(
-                &obs.views[i].name,
-                format!("fewer than {MIN_CORNERS} corners: view not used; retake it with the whole board in the image"),
-            ));
-        }
-    }
-    let need = if model.estimate_skew { 3 } else { 3 };
-    if idx.len() < need {
-        return Err(Error::TooFewViews {
-            usable: idx.len(),
-            needed: need,
-            hint: "add views of the board at different tilts".into(),
-        });
-    }
-    let used: Vec<(Vec<Vector2<f64>>, Vec<Vector2<f64>>)> = idx
+) -> Result<(
+    Camera,
+    Vec<Matrix3<f64>>,
+    distortion_center::CenterEstimate,
+    f64,
+)> {
+    let used: Vec<ViewPair> = idx
         .iter()
         .map(|&i| pairs[i].clone().unwrap_or_default())
         .collect();
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
-
     let center = distortion_center::estimate_center(&used, obs.image_size);
     let (hs, distortion) = match model.kind {
         ModelKind::Division => {
-            if center.fallback && model.center == CenterMode::Free {
-                warnings.push(Warning::global(format!(
-                    "distortion too weak to place its centre (F_H stack ratio {:.3}): using the image centre as the initial centre",
-                    center.ratio
-                )));
-            }
             let d = decouple::decouple(&used, center.center, scale, model.two_coeffs).ok_or(
                 Error::Numerical {
                     stage: "decoupling (eq. 19)",
@@ -119,11 +104,6 @@ pub fn linear_estimate(
         unobserved: "focal length and principal point".into(),
         fix: "tilt the board by 20-45 degrees about different axes between views".into(),
     })?;
-    if ratio > 0.5 {
-        warnings.push(Warning::global(format!(
-            "closed-form intrinsics poorly conditioned (singular value ratio {ratio:.2}): boards may be nearly parallel"
-        )));
-    }
     let mut camera = Camera {
         intrinsics: intr,
         distortion,
@@ -131,6 +111,145 @@ pub fn linear_estimate(
     if let (Distortion::Division(d), CenterMode::Tied) = (&mut camera.distortion, model.center) {
         d.center = [intr.u0, intr.v0];
     }
+    Ok((camera, hs, center, ratio))
+}
+
+/// RMS residual (px) of a view's own homography fitted to its corners after undistortion with the
+/// linear distortion estimate: independent of the shared intrinsics and poses, so one mislabelled
+/// board stands out even when it has pulled the shared estimate.
+fn view_rms(camera: &Camera, pair: &ViewPair) -> f64 {
+    let mut b = Vec::with_capacity(pair.0.len());
+    let mut u = Vec::with_capacity(pair.0.len());
+    for (bp, x) in pair.0.iter().zip(&pair.1) {
+        if let Some(xu) = camera.undistort(x) {
+            b.push(*bp);
+            u.push(xu);
+        }
+    }
+    let Some(h) = dlt(&b, &u) else {
+        return f64::INFINITY;
+    };
+    let s: f64 = b
+        .iter()
+        .zip(&u)
+        .map(|(bp, x)| (crate::geometry::homography::apply(&h, bp) - x).norm_squared())
+        .sum();
+    (s / b.len().max(1) as f64).sqrt()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Run the linear stages, rejecting views that do not fit the linear model (a mislabelled board
+/// would otherwise corrupt the shared distortion centre and intrinsics).
+pub fn linear_estimate(
+    obs: &Observations,
+    model: &ModelOptions,
+    invisible_threshold_mm: f64,
+) -> Result<LinearEstimate> {
+    let pairs = view_pairs(obs);
+    let mut warnings = Vec::new();
+    let mut idx: Vec<usize> = (0..pairs.len()).filter(|&i| pairs[i].is_some()).collect();
+    for (i, p) in pairs.iter().enumerate() {
+        if p.is_none() {
+            warnings.push(Warning::view(
+                &obs.views[i].name,
+                format!("fewer than {MIN_CORNERS} corners: view not used; retake it with the whole board in the image"),
+            ));
+        }
+    }
+    let need = 3;
+    if idx.len() < need {
+        return Err(Error::TooFewViews {
+            usable: idx.len(),
+            needed: need,
+            hint: "add views of the board at different tilts".into(),
+        });
+    }
+    let mut stage = camera_stage(obs, &pairs, &idx, model);
+    if stage.is_err() && idx.len() > need {
+        // one bad view can make the closed form fail: retry without each view in turn
+        let mut best: Option<(usize, f64)> = None;
+        for k in 0..idx.len() {
+            let sub: Vec<usize> = idx
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != k)
+                .map(|(_, &i)| i)
+                .collect();
+            if let Ok((cam, hs, _, _)) = camera_stage(obs, &pairs, &sub, model) {
+                let _ = hs;
+                let errs: Vec<f64> = sub
+                    .iter()
+                    .map(|&i| {
+                        pairs[i]
+                            .as_ref()
+                            .map_or(f64::INFINITY, |p| view_rms(&cam, p))
+                    })
+                    .collect();
+                let m = median(errs);
+                if best.is_none_or(|b| m < b.1) {
+                    best = Some((k, m));
+                }
+            }
+        }
+        if let Some((k, _)) = best {
+            let i = idx.remove(k);
+            warnings.push(Warning::view(
+                &obs.views[i].name,
+                "the closed-form intrinsics fail with this view and succeed without it: view rejected (mis-detected board?)".into(),
+            ));
+            stage = camera_stage(obs, &pairs, &idx, model);
+        }
+    }
+    let (mut camera, mut hs, mut center, mut ratio) = stage?;
+    // iterative rejection of views that the linear model does not fit
+    loop {
+        let errs: Vec<f64> = idx
+            .iter()
+            .map(|&i| {
+                pairs[i]
+                    .as_ref()
+                    .map_or(f64::INFINITY, |p| view_rms(&camera, p))
+            })
+            .collect();
+        let med = median(errs.clone());
+        let (k, worst) = errs
+            .iter()
+            .enumerate()
+            .fold((0, 0.0), |a, (k, &e)| if e > a.1 { (k, e) } else { a });
+        if idx.len() <= need || !(worst > 5.0 * med && worst > 2.0) {
+            break;
+        }
+        let i = idx[k];
+        let sub: Vec<usize> = idx.iter().copied().filter(|&j| j != i).collect();
+        let Ok(next) = camera_stage(obs, &pairs, &sub, model) else {
+            break;
+        };
+        warnings.push(Warning::view(
+            &obs.views[i].name,
+            format!("linear-stage corner RMS {worst:.1} px is {:.0}x the median view ({med:.2} px): mis-detected board? view rejected", worst / med),
+        ));
+        idx = sub;
+        (camera, hs, center, ratio) = next;
+    }
+    if center.fallback && model.center == CenterMode::Free && model.kind == ModelKind::Division {
+        warnings.push(Warning::global(format!(
+            "distortion too weak to place its centre (F_H stack ratio {:.3}): using the image centre as the initial centre",
+            center.ratio
+        )));
+    }
+    if ratio > 0.5 {
+        warnings.push(Warning::global(format!(
+            "closed-form intrinsics poorly conditioned (singular value ratio {ratio:.2}): boards may be nearly parallel"
+        )));
+    }
+    let intr = camera.intrinsics;
     let mut poses = vec![None; obs.views.len()];
     for (k, &i) in idx.iter().enumerate() {
         poses[i] = zhang::pose_from_homography(&intr, &hs[k]);
@@ -141,13 +260,14 @@ pub fn linear_estimate(
             ));
         }
     }
-    let (beam, laser_inlier) =
+    let (beam, spot_inlier, range_inlier) =
         initial_beam(obs, &camera, &poses, invisible_threshold_mm, &mut warnings);
     Ok(LinearEstimate {
         camera,
         poses,
         beam,
-        laser_inlier,
+        spot_inlier,
+        range_inlier,
         center,
         warnings,
     })
@@ -160,7 +280,7 @@ fn initial_beam(
     poses: &[Option<Pose>],
     threshold_mm: f64,
     warnings: &mut Vec<Warning>,
-) -> (Option<Beam>, Vec<bool>) {
+) -> (Option<Beam>, Vec<bool>, Vec<bool>) {
     let n = obs.views.len();
     let mut spots = Vec::new();
     let mut ranges = Vec::new();
@@ -175,17 +295,33 @@ fn initial_beam(
         }
     }
     if spots.len() >= 2 {
-        let beam = laser::beam_from_spots(&spots, &ranges);
-        let mut mask = vec![false; n];
-        for &i in &which {
-            mask[i] = true;
+        let (beam, spot_ok, range_ok) = laser::robust_beam_from_spots(&spots, &ranges);
+        let mut sm = vec![false; n];
+        let mut rm = vec![false; n];
+        for (k, &i) in which.iter().enumerate() {
+            sm[i] = spot_ok[k];
+            rm[i] = range_ok[k];
+            if !spot_ok[k] {
+                warnings.push(Warning::view(&obs.views[i].name, "laser spot is off the line through the other spots (reflection or wrong blob?): spot not used".into()));
+            } else if ranges[k].is_some() && !range_ok[k] {
+                warnings.push(Warning::view(
+                    &obs.views[i].name,
+                    format!("range {:.1} mm disagrees with the other views' beam origin: range not used", ranges[k].unwrap_or(f64::NAN)),
+                ));
+            }
+        }
+        // views with a range but no spot still constrain the beam through their plane
+        for (i, v) in obs.views.iter().enumerate() {
+            if poses[i].is_some() && v.range_mm.is_some() && v.laser_px.is_none() {
+                rm[i] = true;
+            }
         }
         if beam.is_none() {
             warnings.push(Warning::global(
                 "laser spots seen but no view has a range: the beam origin cannot be placed".into(),
             ));
         }
-        return (beam, mask);
+        return (beam, sm, rm);
     }
     // invisible beam
     let mut planes = Vec::new();
@@ -199,14 +335,14 @@ fn initial_beam(
         }
     }
     if planes.is_empty() {
-        return (None, vec![false; n]);
+        return (None, vec![false; n], vec![false; n]);
     }
     if planes.len() < 6 {
         warnings.push(Warning::global(format!(
             "beam not visible and only {} views with a range: the invisible-beam solve needs at least 6",
             planes.len()
         )));
-        return (None, vec![false; n]);
+        return (None, vec![false; n], vec![false; n]);
     }
     match laser::beam_from_planes_ransac(&planes, &rs, threshold_mm, 7) {
         Some((b, inl)) => {
@@ -216,17 +352,17 @@ fn initial_beam(
                 if !inl[k] {
                     warnings.push(Warning::view(
                         &obs.views[i].name,
-                        format!("range is a RANSAC outlier (more than {threshold_mm:.0} mm off its board plane): laser data of this view not used"),
+                        format!("range is a RANSAC outlier (more than {threshold_mm:.0} mm off its board plane): range not used"),
                     ));
                 }
             }
-            (Some(b), mask)
+            (Some(b), vec![false; n], mask)
         }
         None => {
             warnings.push(Warning::global(
                 "invisible-beam solve failed: planes and ranges do not determine a line".into(),
             ));
-            (None, vec![false; n])
+            (None, vec![false; n], vec![false; n])
         }
     }
 }

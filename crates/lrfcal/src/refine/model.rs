@@ -411,8 +411,8 @@ impl Problem for JointProblem<'_> {
                         .fixed_view_mut::<3, 3>(0, 3)
                         .copy_from(&Matrix3::identity());
                     let jpose = jpt * dpose; // 2x6
-                    for row in 0..2 {
-                        let res = r[row] * w;
+                    for (row, &rv) in r.iter().enumerate() {
+                        let res = rv * w;
                         let jg: SVector<f64, 10> = jcam.row(row).transpose() * (wc * w);
                         let jp: SVector<f64, 6> = jpose.row(row).transpose() * (wc * w);
                         cost += 0.5 * res * res;

@@ -1,0 +1,162 @@
+//! Bad input to the calibration core: each case gives a named error or warning, never a panic and
+//! never a silent result.
+
+use lrfcal::sim::{Noise, Rig};
+use lrfcal::{calibrate, Error, Options};
+
+fn sim(n: usize, seed: u64) -> lrfcal::Observations {
+    Rig::table2()
+        .simulate(n, Noise::new(0.3, 0.3, 1.0), seed, false)
+        .expect("sim")
+        .0
+}
+
+fn warned(cal: &lrfcal::Calibration, view: Option<&str>, needle: &str) -> bool {
+    cal.warnings
+        .iter()
+        .any(|w| w.view.as_deref() == view && w.message.contains(needle))
+}
+
+#[test]
+fn too_few_views() {
+    let obs = sim(2, 1);
+    match calibrate(&obs, &Options::default()) {
+        Err(Error::TooFewViews {
+            usable: 2,
+            needed: 3,
+            ..
+        }) => {}
+        other => panic!("expected TooFewViews, got {other:?}"),
+    }
+    let mut obs = sim(12, 1);
+    obs.views.clear();
+    assert!(matches!(
+        calibrate(&obs, &Options::default()),
+        Err(Error::TooFewViews { .. })
+    ));
+}
+
+#[test]
+fn nan_and_out_of_image_corners_are_dropped_with_a_warning() {
+    let mut obs = sim(12, 2);
+    obs.views[3].corners[5] = Some([f64::NAN, 10.0]);
+    obs.views[4].corners[0] = Some([5000.0, 10.0]);
+    let cal = calibrate(&obs, &Options::default()).expect("calibrate");
+    assert!(warned(&cal, Some("0004"), "NaN or outside"));
+    assert!(warned(&cal, Some("0005"), "NaN or outside"));
+    assert_eq!(cal.views[3].n_corners, 69);
+    assert!(cal.metrics.reprojection_rms_px < 0.6);
+}
+
+#[test]
+fn bad_ranges_and_spots_are_ignored_with_a_warning() {
+    let mut obs = sim(12, 3);
+    obs.views[0].range_mm = Some(-5.0);
+    obs.views[1].range_mm = Some(f64::NAN);
+    obs.views[2].laser_px = Some([f64::INFINITY, 3.0]);
+    let cal = calibrate(&obs, &Options::default()).expect("calibrate");
+    assert!(warned(&cal, Some("0001"), "not a positive number"));
+    assert!(warned(&cal, Some("0002"), "not a positive number"));
+    assert!(warned(&cal, Some("0003"), "laser spot"));
+    assert!(cal.laser.is_some());
+}
+
+#[test]
+fn wrong_corner_count_names_the_view() {
+    let mut obs = sim(12, 4);
+    obs.views[6].corners.pop();
+    match calibrate(&obs, &Options::default()) {
+        Err(Error::BadView { view, reason }) => {
+            assert_eq!(view, "0007");
+            assert!(reason.contains("10x7"), "{reason}");
+        }
+        other => panic!("expected BadView, got {other:?}"),
+    }
+}
+
+#[test]
+fn invalid_board_and_image_size() {
+    let mut obs = sim(5, 5);
+    obs.board.square_mm = 0.0;
+    assert!(matches!(
+        calibrate(&obs, &Options::default()),
+        Err(Error::Invalid(_))
+    ));
+    let mut obs = sim(5, 5);
+    obs.image_size = [0, 768];
+    assert!(matches!(
+        calibrate(&obs, &Options::default()),
+        Err(Error::Invalid(_))
+    ));
+}
+
+#[test]
+fn parallel_boards_are_reported_as_degenerate() {
+    let mut rig = Rig::table2();
+    rig.max_tilt_deg = 0.5;
+    let (obs, _) = rig
+        .simulate(12, Noise::new(0.3, 0.3, 1.0), 6, false)
+        .expect("sim");
+    match calibrate(&obs, &Options::default()) {
+        Err(Error::Degenerate { unobserved, .. }) => assert!(unobserved.contains("focal")),
+        Ok(cal) => assert!(
+            cal.warnings
+                .iter()
+                .any(|w| w.message.contains("degenerate") && w.message.contains("focal")),
+            "no degeneracy warning: {:?}",
+            cal.warnings
+        ),
+        Err(e) => panic!("unexpected error {e}"),
+    }
+}
+
+#[test]
+fn boards_at_one_distance_leave_the_beam_unobserved() {
+    let mut rig = Rig::table2();
+    rig.range_span = [400.0, 400.5];
+    let (obs, _) = rig
+        .simulate(12, Noise::new(0.3, 0.3, 1.0), 7, false)
+        .expect("sim");
+    let cal = calibrate(&obs, &Options::default()).expect("calibrate");
+    assert!(
+        cal.warnings
+            .iter()
+            .any(|w| w.message.contains("degenerate: beam")),
+        "no beam degeneracy warning: {:?}",
+        cal.warnings
+    );
+}
+
+#[test]
+fn one_spot_and_few_ranges_give_camera_only_result() {
+    let mut obs = sim(8, 8);
+    for (i, v) in obs.views.iter_mut().enumerate() {
+        if i > 0 {
+            v.laser_px = None;
+        }
+        if i > 3 {
+            v.range_mm = None;
+        }
+    }
+    let cal = calibrate(&obs, &Options::default()).expect("calibrate");
+    assert!(cal.laser.is_none());
+    assert!(cal
+        .warnings
+        .iter()
+        .any(|w| w.message.contains("at least 6")));
+}
+
+#[test]
+fn forced_visible_without_spots_is_an_error() {
+    let (obs, _) = Rig::table2()
+        .simulate(8, Noise::none(), 9, true)
+        .expect("sim");
+    let opts = Options {
+        laser: lrfcal::calib::LaserMode::Visible,
+        ..Options::default()
+    };
+    match calibrate(&obs, &opts) {
+        Err(Error::Laser(m)) => assert!(m.contains("--laser invisible")),
+        other => panic!("expected Laser error, got {other:?}"),
+    }
+}
