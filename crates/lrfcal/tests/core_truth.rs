@@ -1,4 +1,5 @@
 //! Calibration core against ground truth from the point-level simulator (issue #2 targets).
+#![allow(clippy::type_complexity)]
 
 use lrfcal::calib::{cramer_rao, CenterMode, CostKind, ModelOptions};
 use lrfcal::camera::{Brown, Camera, Distortion, Intrinsics, ModelKind};
