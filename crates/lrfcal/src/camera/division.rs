@@ -99,7 +99,34 @@ impl Division {
     }
 }
 
-/// Root of `r - r_u (1 + l1 r^2 + l2 r^4) = 0` nearest `r_u` (see [`Division::distort_radius`]).
+/// Smallest positive radius where `k(r) = 1 + l1 r^2 + l2 r^4` vanishes (`INFINITY` if none).
+pub fn first_factor_zero(l1: f64, l2: f64) -> f64 {
+    // roots of l2 t^2 + l1 t + 1 = 0 in t = r^2
+    let t = if l2.abs() < 1e-300 {
+        if l1 < 0.0 {
+            -1.0 / l1
+        } else {
+            f64::INFINITY
+        }
+    } else {
+        let disc = l1 * l1 - 4.0 * l2;
+        if disc < 0.0 {
+            f64::INFINITY
+        } else {
+            let s = disc.sqrt();
+            [(-l1 - s) / (2.0 * l2), (-l1 + s) / (2.0 * l2)]
+                .into_iter()
+                .filter(|t| *t > 0.0)
+                .fold(f64::INFINITY, f64::min)
+        }
+    };
+    t.sqrt()
+}
+
+/// Distorted radius of an undistorted radius: the root of `g(r) = r - r_u k(r)` on the main branch
+/// (the smallest positive root, where `r_u(r_d) = r_d / k(r_d)` is increasing and `k > 0`).
+/// Newton from a first-order start, checked to be on that branch; else a bracketing scan from 0
+/// and bisection. `None` where the main branch does not reach `r_u` (outside the image circle).
 pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
     if !ru.is_finite() || ru < 0.0 {
         return None;
@@ -107,45 +134,53 @@ pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
     if ru == 0.0 {
         return Some(0.0);
     }
-    let g = |r: f64| r - ru * (1.0 + l1 * r * r + l2 * r * r * r * r);
+    let k = |r: f64| 1.0 + l1 * r * r + l2 * r * r * r * r;
+    let g = |r: f64| r - ru * k(r);
     let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
-    // Bracket on [0, hi]: g(0) = -ru < 0; grow hi until g(hi) > 0 while g stays increasing.
-    // first-order start (the fixed point r = r_u k(r) after one step), then Newton
+    let rc = first_factor_zero(l1, l2);
+    // fast path: first-order start (one fixed-point step), then Newton
     let ru2 = ru * ru;
     let mut r = ru * (1.0 + l1 * ru2 + l2 * ru2 * ru2);
-    if !(r.is_finite() && r > 0.0 && dg(r) > 1e-12) {
-        r = ru;
+    if !(r.is_finite() && r > 0.0 && r < rc && dg(r) > 1e-12) {
+        r = ru.min(0.5 * rc);
     }
-    for _ in 0..60 {
+    for _ in 0..30 {
         let d = dg(r);
         if d <= 1e-12 {
             break;
         }
         let step = g(r) / d;
         let next = r - step;
-        if !next.is_finite() || next < 0.0 {
+        if !next.is_finite() || next <= 0.0 {
             break;
         }
         r = next;
         // quadratic convergence: after a step of 1e-9 r the error is ~1e-18 r
         if step.abs() <= 1e-9 * r {
-            return (g(r).abs() <= 1e-8 * (1.0 + ru)).then_some(r);
+            let on_branch = r < rc && k(r) > 0.0 && dg(r) > 0.0;
+            if on_branch && g(r).abs() <= 1e-8 * (1.0 + ru) {
+                return Some(r);
+            }
+            break;
         }
     }
-    // Newton failed: bisection on the first sign change of g scanning outward from 0.
+    // slow path: scan outward from 0 for the first sign change of g while g still increases
     let mut lo = 0.0;
-    let mut hi = ru.max(1.0);
+    let mut hi = (ru / 64.0).max(1e-9);
     let mut found = false;
-    for _ in 0..200 {
+    for _ in 0..400 {
+        if hi >= rc {
+            hi = rc * (1.0 - 1e-12);
+        }
         if g(hi) > 0.0 {
             found = true;
             break;
         }
-        if dg(hi) <= 0.0 {
-            break; // g turned down before crossing zero: no root
+        if dg(hi) <= 0.0 || hi >= rc * (1.0 - 1e-11) {
+            break; // g turned down (or k vanished) before crossing zero: no root on the branch
         }
         lo = hi;
-        hi *= 1.5;
+        hi *= 1.2;
     }
     if !found {
         return None;
@@ -156,6 +191,9 @@ pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
             hi = m
         } else {
             lo = m
+        }
+        if hi - lo <= 1e-14 * hi {
+            break;
         }
     }
     Some(0.5 * (lo + hi))
