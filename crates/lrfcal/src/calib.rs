@@ -576,12 +576,30 @@ pub fn calibrate(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
     let usage = Usage {
         corners: lin.poses.iter().map(|p| p.is_some()).collect(),
         spot: (0..n)
-            .map(|i| has_beam && visible && lin.spot_inlier[i])
+            // --keep-outliers: the linear stage's suspects go back in (it still used a robust fit)
+            .map(|i| {
+                has_beam
+                    && visible
+                    && (lin.spot_inlier[i]
+                        || (!opts.reject_outliers
+                            && obs.views[i].laser_px.is_some()
+                            && lin.poses[i].is_some()))
+            })
             .collect(),
         range: (0..n)
-            .map(|i| has_beam && lin.range_inlier[i] && obs.views[i].range_mm.is_some())
+            .map(|i| {
+                has_beam
+                    && (lin.range_inlier[i] || !opts.reject_outliers)
+                    && lin.poses[i].is_some()
+                    && obs.views[i].range_mm.is_some()
+            })
             .collect(),
     };
+    if !opts.reject_outliers {
+        warnings.retain(|w| {
+            !(w.message.contains("spot not used") || w.message.contains("range not used"))
+        });
+    }
     let s0 = state_from_linear(&lin, scale, n);
     let sigma_r0 = opts.sigma_range_mm;
     let (w_c, w_s, w_r) = match opts.cost {

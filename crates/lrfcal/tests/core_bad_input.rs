@@ -160,3 +160,66 @@ fn forced_visible_without_spots_is_an_error() {
         other => panic!("expected Laser error, got {other:?}"),
     }
 }
+
+/// A beam through the camera centre puts every spot on one image point. For this method that is
+/// not degenerate (the board planes place the spots, the ranges the origin): the result is as
+/// good as with an offset beam, and no degeneracy is claimed.
+#[test]
+fn beam_through_camera_centre_is_not_degenerate() {
+    let mut rig = Rig::table2();
+    rig.beam = lrfcal::laser::Beam::new(nalgebra::Vector3::zeros(), nalgebra::Vector3::z());
+    let (obs, truth) = rig
+        .simulate(12, Noise::new(0.5, 0.5, 1.0), 1, false)
+        .expect("sim");
+    let cal = calibrate(&obs, &Options::default()).expect("calibrate");
+    assert!(
+        !cal.warnings
+            .iter()
+            .any(|w| w.message.contains("degenerate")),
+        "{:?}",
+        cal.warnings
+    );
+    let b = cal.beam().expect("beam");
+    let u = &cal.uncertainty;
+    let o_sd = (u.origin_mm.iter().map(|x| x * x).sum::<f64>()).sqrt();
+    assert!((b.origin - truth.beam.origin).norm() < 4.0 * o_sd && o_sd < 3.0);
+    assert!(u.direction_deg < 1.0);
+}
+
+/// Huber loss without rejection: a 100 mm range outlier pulls the plain least-squares origin by
+/// millimetres; the robust loss keeps it near the clean solution.
+#[test]
+fn huber_loss_limits_an_outlier() {
+    let (obs, truth) = Rig::table2()
+        .simulate(12, Noise::new(0.5, 0.5, 1.0), 21, false)
+        .expect("sim");
+    let mut bad = obs.clone();
+    *bad.views[3].range_mm.as_mut().expect("range") += 100.0;
+    let base = Options {
+        reject_outliers: false,
+        ..Options::default()
+    };
+    let plain = calibrate(&bad, &base).expect("plain");
+    let huber = calibrate(
+        &bad,
+        &Options {
+            huber: Some(2.0),
+            ..base.clone()
+        },
+    )
+    .expect("huber");
+    let err = |c: &lrfcal::Calibration| (c.beam().expect("beam").origin - truth.beam.origin).norm();
+    let clean = calibrate(&obs, &base).expect("clean");
+    assert!(
+        err(&huber) < 0.5 * err(&plain),
+        "huber {} vs plain {}",
+        err(&huber),
+        err(&plain)
+    );
+    assert!(
+        err(&huber) < err(&clean) + 1.5,
+        "huber {} vs clean {}",
+        err(&huber),
+        err(&clean)
+    );
+}
