@@ -114,27 +114,22 @@ fn camera_stage(
     Ok((camera, hs, center, ratio))
 }
 
-/// RMS residual (px) of a view's own homography fitted to its corners after undistortion with the
-/// linear distortion estimate: independent of the shared intrinsics and poses, so one mislabelled
-/// board stands out even when it has pulled the shared estimate.
-fn view_rms(camera: &Camera, pair: &ViewPair) -> f64 {
-    let mut b = Vec::with_capacity(pair.0.len());
-    let mut u = Vec::with_capacity(pair.0.len());
+/// RMS residual (px) of a view's undistorted corners against its decoupled homography (eq. 21):
+/// consistent with the shared distortion but free of the shared intrinsics and poses, so a
+/// mislabelled board stands out even when it has pulled the shared estimate.
+fn view_rms(camera: &Camera, h: &Matrix3<f64>, pair: &ViewPair) -> f64 {
+    let mut s = 0.0;
+    let mut n = 0usize;
     for (bp, x) in pair.0.iter().zip(&pair.1) {
         if let Some(xu) = camera.undistort(x) {
-            b.push(*bp);
-            u.push(xu);
+            s += (crate::geometry::homography::apply(h, bp) - xu).norm_squared();
+            n += 1;
         }
     }
-    let Some(h) = dlt(&b, &u) else {
+    if n < pair.0.len() / 2 {
         return f64::INFINITY;
-    };
-    let s: f64 = b
-        .iter()
-        .zip(&u)
-        .map(|(bp, x)| (crate::geometry::homography::apply(&h, bp) - x).norm_squared())
-        .sum();
-    (s / b.len().max(1) as f64).sqrt()
+    }
+    (s / n.max(1) as f64).sqrt()
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -183,13 +178,13 @@ pub fn linear_estimate(
                 .map(|(_, &i)| i)
                 .collect();
             if let Ok((cam, hs, _, _)) = camera_stage(obs, &pairs, &sub, model) {
-                let _ = hs;
                 let errs: Vec<f64> = sub
                     .iter()
-                    .map(|&i| {
+                    .zip(&hs)
+                    .map(|(&i, h)| {
                         pairs[i]
                             .as_ref()
-                            .map_or(f64::INFINITY, |p| view_rms(&cam, p))
+                            .map_or(f64::INFINITY, |p| view_rms(&cam, h, p))
                     })
                     .collect();
                 let m = median(errs);
@@ -212,10 +207,11 @@ pub fn linear_estimate(
     loop {
         let errs: Vec<f64> = idx
             .iter()
-            .map(|&i| {
+            .zip(&hs)
+            .map(|(&i, h)| {
                 pairs[i]
                     .as_ref()
-                    .map_or(f64::INFINITY, |p| view_rms(&camera, p))
+                    .map_or(f64::INFINITY, |p| view_rms(&camera, h, p))
             })
             .collect();
         let med = median(errs.clone());
