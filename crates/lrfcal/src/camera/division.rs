@@ -138,25 +138,38 @@ pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
     let g = |r: f64| r - ru * k(r);
     let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
     let rc = first_factor_zero(l1, l2);
-    // fast path: first-order start (one fixed-point step), then Newton
-    let ru2 = ru * ru;
-    let mut r = ru * (1.0 + l1 * ru2 + l2 * ru2 * ru2);
+    // fast path: start from the exact root of the one-coefficient model (l2 = 0), in the stable
+    // form r = 2 r_u / (1 + sqrt(1 - 4 l1 r_u^2)); Newton then needs one or two steps for l2
+    let disc = 1.0 - 4.0 * l1 * ru * ru;
+    let mut r = if disc >= 0.0 {
+        2.0 * ru / (1.0 + disc.sqrt())
+    } else {
+        ru
+    };
     if !(r.is_finite() && r > 0.0 && r < rc && dg(r) > 1e-12) {
         r = ru.min(0.5 * rc);
     }
+    // Halley's method (cubic convergence: two or three steps from the l2 = 0 start)
+    let d2g = |r: f64| -ru * (2.0 * l1 + 12.0 * l2 * r * r);
     for _ in 0..30 {
         let d = dg(r);
         if d <= 1e-12 {
             break;
         }
-        let step = g(r) / d;
+        let gv = g(r);
+        let den = 2.0 * d * d - gv * d2g(r);
+        let step = if den.abs() > 1e-300 {
+            2.0 * gv * d / den
+        } else {
+            gv / d
+        };
         let next = r - step;
         if !next.is_finite() || next <= 0.0 {
             break;
         }
         r = next;
-        // quadratic convergence: after a step of 1e-9 r the error is ~1e-18 r
-        if step.abs() <= 1e-9 * r {
+        // cubic convergence: after a step of 1e-6 r the error is ~1e-18 r
+        if step.abs() <= 1e-6 * r {
             let on_branch = r < rc && k(r) > 0.0 && dg(r) > 0.0;
             if on_branch && g(r).abs() <= 1e-8 * (1.0 + ru) {
                 return Some(r);

@@ -57,12 +57,11 @@ pub fn beam_from_spots(spots: &[Vector3<f64>], ranges: &[Option<f64>]) -> Option
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
     if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
+        return f64::NAN;
     }
+    let k = v.len() / 2;
+    *v.select_nth_unstable_by(k, f64::total_cmp).1
 }
 
 /// [`beam_from_spots`] with outlier trimming: spots far off the line through the others (a
@@ -84,8 +83,19 @@ pub fn robust_beam_from_spots(
     let mut keep = vec![true; n];
     if n >= 4 {
         let mut best: Option<(f64, Vec<f64>)> = None;
+        // all pairs up to ~30 spots; beyond, a deterministic spread of ~450 pairs
+        let stride = if n <= 30 {
+            1
+        } else {
+            (n * (n - 1) / 2) / 450 + 1
+        };
+        let mut pair = 0usize;
         for i in 0..n {
             for j in i + 1..n {
+                pair += 1;
+                if pair % stride != 0 {
+                    continue;
+                }
                 let dv = spots[j] - spots[i];
                 if dv.norm() < 1e-9 {
                     continue;
