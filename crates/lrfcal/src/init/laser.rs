@@ -93,7 +93,7 @@ pub fn robust_beam_from_spots(
         for i in 0..n {
             for j in i + 1..n {
                 pair += 1;
-                if pair % stride != 0 {
+                if !pair.is_multiple_of(stride) {
                     continue;
                 }
                 let dv = spots[j] - spots[i];
