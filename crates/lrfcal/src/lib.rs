@@ -12,9 +12,11 @@
 
 pub mod calib;
 pub mod camera;
+pub mod detect;
 pub mod error;
 pub mod geometry;
 pub mod init;
+pub mod io;
 pub mod laser;
 pub mod metrics;
 pub mod obs;

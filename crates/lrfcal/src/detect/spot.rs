@@ -1,0 +1,367 @@
+//! Laser spot detection inside the detected board.
+//!
+//! 1. A homography of all corners maps the pixels around the board to board coordinates; only
+//!    pixels inside the inner-corner area plus half a square are searched (reflections and
+//!    saturated blobs elsewhere are ignored). Pixels near checker edges are left out of the
+//!    search; the level of every square is its median (robust to the spot).
+//! 2. The excess over the square level, smoothed 3x3, peaks at the spot; its height over the
+//!    robust noise of the excess map is the detection SNR.
+//! 3. Fine fit: around the peak, the board albedo is predicted per pixel from a homography of the
+//!    nearby corners (edges blurred like the corners' fitted edge width, levels from the nearby
+//!    white and black squares) and the model `v = L(p) (1 + a exp(-d^T Q d / 2))` (elliptical
+//!    Gaussian: the board-plane spot seen under perspective) is fitted by Levenberg-Marquardt,
+//!    leaving out saturated pixels (>= 253), so a clipped core is recovered from its rim. Dividing
+//!    by the albedo keeps the centre from being pulled onto white squares.
+
+use super::imgops::Plane;
+use crate::geometry::homography::{apply, dlt};
+use crate::obs::Board;
+use nalgebra::{Matrix3, SMatrix, SVector, Vector2};
+
+/// A detected spot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spot {
+    /// Sub-pixel centre (distorted pixel).
+    pub px: [f64; 2],
+    /// Peak excess over the robust noise of the excess map.
+    pub snr: f64,
+    /// Geometric-mean sigma of the fitted Gaussian, px.
+    pub sigma_px: f64,
+    /// Saturated pixels left out of the fit.
+    pub saturated: usize,
+    /// In [0, 1].
+    pub confidence: f64,
+}
+
+fn median(v: &mut [f32]) -> Option<f32> {
+    if v.is_empty() {
+        return None;
+    }
+    let m = v.len() / 2;
+    let (_, x, _) = v.select_nth_unstable_by(m, |a, b| a.total_cmp(b));
+    Some(*x)
+}
+
+/// Find the spot in channel `chan` given the refined corners (row-major, complete) of `board`
+/// and the corners' edge width `edge_w` (px). `None` when no spot stands out.
+pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) -> Option<Spot> {
+    let (cols, rows, sq) = (board.cols, board.rows, board.square_mm);
+    if corners.len() != cols * rows {
+        return None;
+    }
+    let bpts: Vec<Vector2<f64>> = (0..cols * rows)
+        .map(|i| Vector2::new((i % cols) as f64, (i / cols) as f64))
+        .collect();
+    let ipts: Vec<Vector2<f64>> = corners.iter().map(|c| Vector2::new(c[0], c[1])).collect();
+    let h = dlt(&bpts, &ipts)?;
+    let hinv = h.try_inverse()?;
+    // mean cell size in px
+    let cell = {
+        let a = corners[0];
+        let b = corners[cols - 1];
+        let c = corners[(rows - 1) * cols];
+        0.5 * ((b[0] - a[0]).hypot(b[1] - a[1]) / (cols - 1) as f64
+            + (c[0] - a[0]).hypot(c[1] - a[1]) / (rows - 1) as f64)
+    };
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for c in corners {
+        x0 = x0.min(c[0]);
+        y0 = y0.min(c[1]);
+        x1 = x1.max(c[0]);
+        y1 = y1.max(c[1]);
+    }
+    let xa = (x0 - cell).floor().max(0.0) as usize;
+    let ya = (y0 - cell).floor().max(0.0) as usize;
+    let xb = ((x1 + cell).ceil() as usize).min(chan.w - 1);
+    let yb = ((y1 + cell).ceil() as usize).min(chan.h - 1);
+    let (bw, bh) = (xb - xa + 1, yb - ya + 1);
+    // per pixel: square id (or none) ; per square: values
+    let nsq_x = cols + 1;
+    let mut sq_vals: Vec<Vec<f32>> = vec![Vec::new(); (cols + 1) * (rows + 1)];
+    let mut sq_of = vec![u32::MAX; bw * bh];
+    let edge_margin = 2.0 + edge_w;
+    for y in ya..=yb {
+        for x in xa..=xb {
+            let b = apply(&hinv, &Vector2::new(x as f64, y as f64));
+            if !(b.x >= -0.5 && b.y >= -0.5 && b.x <= cols as f64 - 0.5 && b.y <= rows as f64 - 0.5)
+            {
+                continue;
+            }
+            let dl = (b.x - b.x.round()).abs().min((b.y - b.y.round()).abs()) * cell;
+            if dl < edge_margin {
+                continue;
+            }
+            let id = (b.y.floor() + 1.0) as usize * nsq_x + (b.x.floor() + 1.0) as usize;
+            if id < sq_vals.len() {
+                sq_vals[id].push(chan.at(x, y));
+                sq_of[(y - ya) * bw + (x - xa)] = id as u32;
+            }
+        }
+    }
+    let levels: Vec<Option<f32>> = sq_vals.iter_mut().map(|v| median(v)).collect();
+    let mut exc = vec![f32::NAN; bw * bh];
+    for (i, &id) in sq_of.iter().enumerate() {
+        if id != u32::MAX {
+            if let Some(l) = levels[id as usize] {
+                exc[i] = chan.at(xa + i % bw, ya + i / bw) - l;
+            }
+        }
+    }
+    // 3x3 smoothing over valid pixels
+    let mut sm = vec![f32::NAN; bw * bh];
+    for y in 1..bh.saturating_sub(1) {
+        for x in 1..bw.saturating_sub(1) {
+            if exc[y * bw + x].is_nan() {
+                continue;
+            }
+            let (mut s, mut n) = (0.0, 0);
+            for dy in 0..3 {
+                for dx in 0..3 {
+                    let e = exc[(y + dy - 1) * bw + x + dx - 1];
+                    if !e.is_nan() {
+                        s += e;
+                        n += 1;
+                    }
+                }
+            }
+            if n >= 5 {
+                sm[y * bw + x] = s / n as f32;
+            }
+        }
+    }
+    let mut valid: Vec<f32> = sm.iter().copied().filter(|v| !v.is_nan()).collect();
+    if valid.len() < 50 {
+        return None;
+    }
+    let med = median(&mut valid)?;
+    let mut dev: Vec<f32> = valid.iter().map(|v| (v - med).abs()).collect();
+    let mad = (1.4826 * median(&mut dev)?).max(0.3);
+    let (mut best, mut bi) = (f32::MIN, 0);
+    for (i, &v) in sm.iter().enumerate() {
+        if !v.is_nan() && v > best {
+            best = v;
+            bi = i;
+        }
+    }
+    let snr = ((best - med) / mad) as f64;
+    if snr < 5.0 {
+        return None;
+    }
+    let peak = [(xa + bi % bw) as f64, (ya + bi / bw) as f64];
+
+    // ---- fine fit ----
+    let pb = apply(&hinv, &Vector2::new(peak[0], peak[1]));
+    let (pc, pr) = (pb.x.round() as i64, pb.y.round() as i64);
+    let mut lb = Vec::new();
+    let mut li = Vec::new();
+    for r in (pr - 2).max(0)..=(pr + 2).min(rows as i64 - 1) {
+        for c in (pc - 2).max(0)..=(pc + 2).min(cols as i64 - 1) {
+            lb.push(Vector2::new(c as f64, r as f64));
+            li.push(ipts[r as usize * cols + c as usize]);
+        }
+    }
+    let hl = dlt(&lb, &li)?;
+    let hlinv = hl.try_inverse()?;
+    // local white / black levels from the square medians around the peak, by parity
+    let (mut even, mut odd) = (Vec::new(), Vec::new());
+    for r in (pr - 2).max(-1)..=(pr + 2).min(rows as i64) {
+        for c in (pc - 2).max(-1)..=(pc + 2).min(cols as i64) {
+            if let Some(l) = levels
+                .get(((r + 1) as usize) * nsq_x + (c + 1) as usize)
+                .copied()
+                .flatten()
+            {
+                if (r + c).rem_euclid(2) == 0 {
+                    even.push(l)
+                } else {
+                    odd.push(l)
+                }
+            }
+        }
+    }
+    let le = median(&mut even)? as f64;
+    let lo = median(&mut odd)? as f64;
+    let _ = sq;
+    let mut sigma0 = 2.5;
+    let mut p = SVector::<f64, 6>::new(
+        peak[0],
+        peak[1],
+        1.0,
+        1.0 / (sigma0 * sigma0),
+        0.0,
+        1.0 / (sigma0 * sigma0),
+    );
+    let mut saturated = 0;
+    let mut ok = false;
+    for _pass in 0..2 {
+        let rw = (4.0 * sigma0).clamp(6.0, 40.0);
+        let pts = spot_window(
+            chan,
+            [p[0], p[1]],
+            rw,
+            &hlinv,
+            cell,
+            edge_w,
+            le,
+            lo,
+            &mut saturated,
+        );
+        if pts.len() < 10 {
+            return None;
+        }
+        if !fit_gauss(&pts, &mut p) {
+            break;
+        }
+        ok = true;
+        let det = p[3] * p[5] - p[4] * p[4];
+        if det <= 0.0 || p[3] <= 0.0 {
+            return None;
+        }
+        sigma0 = det.powf(-0.25);
+    }
+    if !ok
+        || !p[0].is_finite()
+        || (p[0] - peak[0]).hypot(p[1] - peak[1]) > 3.0 * sigma0 + 3.0
+        || !(0.3..60.0).contains(&sigma0)
+        || p[2] <= 0.0
+    {
+        return None;
+    }
+    let confidence = (1.0 - (-(snr / 10.0).powi(2)).exp()).clamp(0.0, 1.0);
+    Some(Spot {
+        px: [p[0], p[1]],
+        snr,
+        sigma_px: sigma0,
+        saturated,
+        confidence,
+    })
+}
+
+/// Pixels (x, y, value, predicted albedo level) of the fit window.
+#[allow(clippy::too_many_arguments)]
+fn spot_window(
+    chan: &Plane,
+    c: [f64; 2],
+    r: f64,
+    hlinv: &Matrix3<f64>,
+    cell: f64,
+    edge_w: f64,
+    le: f64,
+    lo: f64,
+    saturated: &mut usize,
+) -> Vec<[f64; 4]> {
+    *saturated = 0;
+    let x0 = (c[0] - r).ceil().max(0.0) as i64;
+    let x1 = (c[0] + r).floor().min(chan.w as f64 - 1.0) as i64;
+    let y0 = (c[1] - r).ceil().max(0.0) as i64;
+    let y1 = (c[1] + r).floor().min(chan.h as f64 - 1.0) as i64;
+    let w = edge_w.max(0.3);
+    let mut out = Vec::new();
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            if (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2) > r * r {
+                continue;
+            }
+            let v = chan.at(x as usize, y as usize) as f64;
+            if v >= 253.0 {
+                *saturated += 1;
+                continue;
+            }
+            let b = apply(hlinv, &Vector2::new(x as f64, y as f64));
+            // smooth parity: +1 on "even" squares (floor(bx) + floor(by) even)
+            let sp = |t: f64| {
+                let k = t.round();
+                let right = if (k as i64).rem_euclid(2) == 0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+                right * ((t - k) * cell / w).tanh()
+            };
+            let par = sp(b.x) * sp(b.y);
+            let level = 0.5 * (le + lo) + 0.5 * (le - lo) * par;
+            if level < 1.0 {
+                continue;
+            }
+            out.push([x as f64, y as f64, v, level]);
+        }
+    }
+    out
+}
+
+/// LM fit of v = L (1 + a exp(-0.5 d^T Q d)); p = (x0, y0, a, q11, q12, q22).
+fn fit_gauss(pts: &[[f64; 4]], p: &mut SVector<f64, 6>) -> bool {
+    let eval = |p: &SVector<f64, 6>, q: &[f64; 4], g: Option<&mut [f64; 6]>| -> f64 {
+        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+        let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
+        let ex = (-e.min(50.0)).exp();
+        let l = q[3];
+        if let Some(g) = g {
+            let ae = l * p[2] * ex;
+            g[0] = ae * (p[3] * dx + p[4] * dy);
+            g[1] = ae * (p[4] * dx + p[5] * dy);
+            g[2] = l * ex;
+            g[3] = -ae * 0.5 * dx * dx;
+            g[4] = -ae * dx * dy;
+            g[5] = -ae * 0.5 * dy * dy;
+        }
+        l * (1.0 + p[2] * ex) - q[2]
+    };
+    // linear init of amplitude a
+    {
+        let (mut num, mut den) = (0.0, 0.0);
+        let mut g = [0.0; 6];
+        for q in pts {
+            eval(p, q, Some(&mut g));
+            num += g[2] * (q[2] - q[3]);
+            den += g[2] * g[2];
+        }
+        if den > 0.0 {
+            p[2] = (num / den).max(0.05);
+        }
+    }
+    let cost = |p: &SVector<f64, 6>| pts.iter().map(|q| eval(p, q, None).powi(2)).sum::<f64>();
+    let mut c0 = cost(p);
+    let mut lambda = 1e-3;
+    let mut g = [0.0; 6];
+    for _ in 0..30 {
+        let mut jtj = SMatrix::<f64, 6, 6>::zeros();
+        let mut jtr = SVector::<f64, 6>::zeros();
+        for q in pts {
+            let r = eval(p, q, Some(&mut g));
+            let gv = SVector::<f64, 6>::from_column_slice(&g);
+            jtj += gv * gv.transpose();
+            jtr += gv * r;
+        }
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut a = jtj;
+            for i in 0..6 {
+                a[(i, i)] += lambda * (jtj[(i, i)] + 1e-12);
+            }
+            let Some(ch) = a.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let step = ch.solve(&jtr);
+            let np = *p - step;
+            let c1 = cost(&np);
+            if c1.is_finite() && c1 <= c0 && np[3] > 0.0 && np[5] > 0.0 {
+                let small = step[0].abs() < 1e-6 && step[1].abs() < 1e-6;
+                *p = np;
+                c0 = c1;
+                lambda = (lambda * 0.3).max(1e-10);
+                improved = true;
+                if small {
+                    return true;
+                }
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    p.iter().all(|v| v.is_finite())
+}

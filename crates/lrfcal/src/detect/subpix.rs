@@ -1,0 +1,229 @@
+//! Sub-pixel corner refinement: least-squares fit of a local X-junction model to the pixels of a
+//! disc whose radius adapts to the local square size.
+//!
+//! Model, for pixel `p` and `d = p - c`:
+//! `I(p) = m + m_x d_x + m_y d_y + A tanh(s1 / w) tanh(s2 / w)`,
+//! `s_i = n_i . d + k_i (t_i . d)^2` with `t_i = (cos th_i, sin th_i)`, `n_i = (-sin th_i, cos th_i)`.
+//! Two edges through the corner `c` at any angles (perspective), each with a curvature `k_i`
+//! (lens distortion bends lines), a common blur width `w`, and a linear shading (vignetting).
+//! An ideal blurred X-junction is point-symmetric about its centre, so the fit is unbiased
+//! whatever the blur or the edge profile; the curvature terms remove the bias a bent edge would
+//! otherwise cause (`k R^2 / 3`). Levenberg-Marquardt on the 11 parameters, two passes with the
+//! disc re-centred on the estimate.
+
+use super::imgops::Plane;
+use nalgebra::{SMatrix, SVector};
+
+const NP: usize = 11;
+
+/// A refined corner.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refined {
+    pub pos: [f64; 2],
+    /// RMS of the fit residual (gray levels).
+    pub rms: f64,
+    /// |A|: half the dark/bright difference (gray levels).
+    pub contrast: f64,
+    /// Edge width `w` (px).
+    pub width: f64,
+}
+
+/// Refine a corner near `init` with edge directions `dirs` (any length, sign irrelevant) and disc
+/// radius `radius` px. Pixels within `exclude.1` of `exclude.0` are left out (e.g. the laser
+/// spot). `None` when the fit fails or moves too far.
+pub fn refine(
+    img: &Plane,
+    init: [f64; 2],
+    dirs: [[f64; 2]; 2],
+    radius: f64,
+    exclude: Option<([f64; 2], f64)>,
+) -> Option<Refined> {
+    let th = [dirs[0][1].atan2(dirs[0][0]), dirs[1][1].atan2(dirs[1][0])];
+    let mut p = SVector::<f64, NP>::zeros();
+    p[0] = init[0];
+    p[1] = init[1];
+    p[2] = th[0];
+    p[3] = th[1];
+    p[6] = 0.8;
+    let mut center = init;
+    let mut last = None;
+    for pass in 0..2 {
+        let pts = window(img, center, radius, exclude);
+        if pts.len() < 12 {
+            return None;
+        }
+        if pass == 0 {
+            init_linear(&pts, &mut p)?;
+        }
+        let r = lm(&pts, &mut p, if pass == 0 { 12 } else { 8 })?;
+        let moved = (p[0] - init[0]).hypot(p[1] - init[1]);
+        if !p.iter().all(|v| v.is_finite())
+            || moved > (0.5 * radius).max(1.5)
+            || p[6].abs() > radius
+            || p[6].abs() < 0.05
+        {
+            return None;
+        }
+        center = [p[0], p[1]];
+        last = Some(Refined {
+            pos: center,
+            rms: r,
+            contrast: p[10].abs(),
+            width: p[6].abs(),
+        });
+    }
+    last
+}
+
+/// Pixels (x, y, value) within `r` of `c`.
+fn window(img: &Plane, c: [f64; 2], r: f64, exclude: Option<([f64; 2], f64)>) -> Vec<[f64; 3]> {
+    let x0 = (c[0] - r).ceil().max(0.0) as i64;
+    let x1 = (c[0] + r).floor().min(img.w as f64 - 1.0) as i64;
+    let y0 = (c[1] - r).ceil().max(0.0) as i64;
+    let y1 = (c[1] + r).floor().min(img.h as f64 - 1.0) as i64;
+    let mut v = Vec::with_capacity(((2.0 * r + 1.0) * (2.0 * r + 1.0)) as usize);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let (dx, dy) = (x as f64 - c[0], y as f64 - c[1]);
+            if dx * dx + dy * dy > r * r {
+                continue;
+            }
+            if let Some((e, er)) = exclude {
+                if (x as f64 - e[0]).powi(2) + (y as f64 - e[1]).powi(2) < er * er {
+                    continue;
+                }
+            }
+            v.push([x as f64, y as f64, img.at(x as usize, y as usize) as f64]);
+        }
+    }
+    v
+}
+
+/// Model value and gradient wrt the parameters.
+#[inline]
+fn model(p: &SVector<f64, NP>, x: f64, y: f64, grad: &mut [f64; NP]) -> f64 {
+    let (dx, dy) = (x - p[0], y - p[1]);
+    let w = p[6];
+    let mut s = [0.0; 2];
+    let mut f = [0.0; 2];
+    let mut tt = [0.0; 2];
+    let mut nn = [0.0; 2];
+    let mut t = [[0.0; 2]; 2];
+    let mut n = [[0.0; 2]; 2];
+    for i in 0..2 {
+        let (sn, cs) = p[2 + i].sin_cos();
+        t[i] = [cs, sn];
+        n[i] = [-sn, cs];
+        tt[i] = cs * dx + sn * dy;
+        nn[i] = -sn * dx + cs * dy;
+        s[i] = nn[i] + p[4 + i] * tt[i] * tt[i];
+        f[i] = (s[i] / w).tanh();
+    }
+    let a = p[10];
+    let val = p[7] + p[8] * dx + p[9] * dy + a * f[0] * f[1];
+    // dI/ds_i
+    let dfs = [(1.0 - f[0] * f[0]) / w, (1.0 - f[1] * f[1]) / w];
+    let dis = [a * f[1] * dfs[0], a * f[0] * dfs[1]];
+    let mut gcx = -p[8];
+    let mut gcy = -p[9];
+    for i in 0..2 {
+        // ds/dc = -n - 2 k (t.d) t
+        let k2 = 2.0 * p[4 + i] * tt[i];
+        gcx += dis[i] * (-n[i][0] - k2 * t[i][0]);
+        gcy += dis[i] * (-n[i][1] - k2 * t[i][1]);
+        // ds/dth = -t.d + 2 k (t.d)(n.d)
+        grad[2 + i] = dis[i] * (-tt[i] + k2 * nn[i]);
+        grad[4 + i] = dis[i] * tt[i] * tt[i];
+    }
+    grad[0] = gcx;
+    grad[1] = gcy;
+    grad[6] = -(dis[0] * s[0] + dis[1] * s[1]) / w;
+    grad[7] = 1.0;
+    grad[8] = dx;
+    grad[9] = dy;
+    grad[10] = f[0] * f[1];
+    val
+}
+
+/// Linear least squares for (m, mx, my, A) with the geometry fixed.
+fn init_linear(pts: &[[f64; 3]], p: &mut SVector<f64, NP>) -> Option<()> {
+    let mut ata = SMatrix::<f64, 4, 4>::zeros();
+    let mut atb = SVector::<f64, 4>::zeros();
+    let mut g = [0.0; NP];
+    p[10] = 0.0;
+    for q in pts {
+        model(p, q[0], q[1], &mut g);
+        let row = SVector::<f64, 4>::new(1.0, g[8], g[9], g[10]);
+        ata += row * row.transpose();
+        atb += row * q[2];
+    }
+    let sol = ata.cholesky()?.solve(&atb);
+    p[7] = sol[0];
+    p[8] = sol[1];
+    p[9] = sol[2];
+    p[10] = sol[3];
+    Some(())
+}
+
+fn cost(pts: &[[f64; 3]], p: &SVector<f64, NP>) -> f64 {
+    let mut g = [0.0; NP];
+    pts.iter()
+        .map(|q| (model(p, q[0], q[1], &mut g) - q[2]).powi(2))
+        .sum()
+}
+
+/// Levenberg-Marquardt; returns the residual RMS.
+fn lm(pts: &[[f64; 3]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
+    let mut lambda = 1e-3;
+    let mut g = [0.0; NP];
+    let mut c0 = cost(pts, p);
+    for _ in 0..iters {
+        let mut jtj = SMatrix::<f64, NP, NP>::zeros();
+        let mut jtr = SVector::<f64, NP>::zeros();
+        for q in pts {
+            let r = model(p, q[0], q[1], &mut g) - q[2];
+            for i in 0..NP {
+                let gi = g[i];
+                jtr[i] += gi * r;
+                for j in i..NP {
+                    jtj[(i, j)] += gi * g[j];
+                }
+            }
+        }
+        for i in 0..NP {
+            for j in 0..i {
+                jtj[(i, j)] = jtj[(j, i)];
+            }
+        }
+        let mut improved = false;
+        for _ in 0..6 {
+            let mut a = jtj;
+            for i in 0..NP {
+                a[(i, i)] += lambda * (jtj[(i, i)] + 1e-9);
+            }
+            let Some(ch) = a.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let step = ch.solve(&jtr);
+            let np = *p - step;
+            let c1 = cost(pts, &np);
+            if c1 <= c0 {
+                *p = np;
+                let small = step[0].abs() < 1e-5 && step[1].abs() < 1e-5;
+                c0 = c1;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = true;
+                if small {
+                    return Some((c0 / pts.len() as f64).sqrt());
+                }
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    Some((c0 / pts.len() as f64).sqrt())
+}

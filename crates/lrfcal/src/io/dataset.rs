@@ -1,0 +1,320 @@
+//! Dataset folder loading (see the module docs of [`crate::io`]).
+
+use super::IoError;
+use crate::obs::Board;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// One image of a dataset with its range reading.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImageEntry {
+    /// File name inside `images/` (the view name).
+    pub name: String,
+    pub path: PathBuf,
+    /// Range in mm; `None`: no reading.
+    pub range_mm: Option<f64>,
+}
+
+/// A non-fatal problem found while loading; the view concerned is skipped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DatasetWarning {
+    pub file: PathBuf,
+    pub message: String,
+}
+
+impl std::fmt::Display for DatasetWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.file.display(), self.message)
+    }
+}
+
+/// A loaded dataset folder: board, images (sorted by name) with ranges, common image size.
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    pub root: PathBuf,
+    pub board: Board,
+    pub images: Vec<ImageEntry>,
+    pub image_size: [u32; 2],
+    pub warnings: Vec<DatasetWarning>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BoardToml {
+    cols: usize,
+    rows: usize,
+    square_mm: f64,
+}
+
+fn strip_bom(s: &str) -> &str {
+    s.strip_prefix('\u{feff}').unwrap_or(s)
+}
+
+/// Parse `board.toml` text (`path` only names the file in errors).
+pub fn parse_board_toml(text: &str, path: &Path) -> Result<Board, IoError> {
+    let text = strip_bom(text);
+    let b: BoardToml = toml::from_str(text).map_err(|e| {
+        let line = e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        IoError::Parse {
+            path: path.to_path_buf(),
+            line,
+            msg: e.message().to_string(),
+        }
+    })?;
+    let bad = |msg: String| IoError::Parse {
+        path: path.to_path_buf(),
+        line: None,
+        msg,
+    };
+    if b.cols < 2 || b.rows < 2 {
+        return Err(bad(format!(
+            "cols = {}, rows = {}: both must be >= 2 (they count INNER corners, i.e. squares - 1)",
+            b.cols, b.rows
+        )));
+    }
+    if b.cols > 200 || b.rows > 200 {
+        return Err(bad(format!(
+            "cols = {}, rows = {}: implausibly large board",
+            b.cols, b.rows
+        )));
+    }
+    if !(b.square_mm.is_finite() && b.square_mm > 0.0) {
+        return Err(bad(format!(
+            "square_mm = {}: must be a positive number of millimetres",
+            b.square_mm
+        )));
+    }
+    Ok(Board {
+        cols: b.cols,
+        rows: b.rows,
+        square_mm: b.square_mm,
+    })
+}
+
+/// Parse `ranges.csv` text: header `image,range_mm`, one row per image, empty range = no reading.
+/// Returns `(image name, range, line number)` rows.
+pub fn parse_ranges_csv(
+    text: &str,
+    path: &Path,
+) -> Result<Vec<(String, Option<f64>, usize)>, IoError> {
+    let text = strip_bom(text);
+    let err = |line: usize, msg: String| IoError::Parse {
+        path: path.to_path_buf(),
+        line: Some(line),
+        msg,
+    };
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim_end_matches('\r').trim()));
+    let header = loop {
+        match lines.next() {
+            Some((_, "")) => continue,
+            Some((n, l)) => break (n, l),
+            None => {
+                return Err(err(
+                    1,
+                    "empty file; expected the header `image,range_mm`".into(),
+                ))
+            }
+        }
+    };
+    let cols: Vec<String> = header
+        .1
+        .split(',')
+        .map(|s| s.trim().to_ascii_lowercase())
+        .collect();
+    if cols.len() != 2 || cols[0] != "image" || cols[1] != "range_mm" {
+        return Err(err(
+            header.0,
+            format!("header is `{}`; expected `image,range_mm`", header.1),
+        ));
+    }
+    let mut out = Vec::new();
+    let mut seen = BTreeMap::new();
+    for (n, l) in lines {
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        let f: Vec<&str> = l.split(',').map(str::trim).collect();
+        if f.len() != 2 {
+            return Err(err(
+                n,
+                format!(
+                    "`{l}`: expected 2 fields `image,range_mm`, found {}",
+                    f.len()
+                ),
+            ));
+        }
+        let name = f[0].trim_matches('"').to_string();
+        if name.is_empty() {
+            return Err(err(n, "empty image name".into()));
+        }
+        let range = if f[1].is_empty() {
+            None
+        } else {
+            let v: f64 = f[1].parse().map_err(|_| {
+                err(
+                    n,
+                    format!(
+                        "range `{}` of {name} is not a number (leave it empty for no reading)",
+                        f[1]
+                    ),
+                )
+            })?;
+            if !v.is_finite() || v < 0.0 {
+                return Err(err(
+                    n,
+                    format!("range {v} of {name}: must be a finite number >= 0 mm"),
+                ));
+            }
+            Some(v)
+        };
+        if let Some(prev) = seen.insert(name.clone(), n) {
+            return Err(err(n, format!("{name} already listed on line {prev}")));
+        }
+        out.push((name, range, n));
+    }
+    Ok(out)
+}
+
+fn is_image_name(p: &Path) -> bool {
+    matches!(
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref(),
+        Some("png" | "jpg" | "jpeg")
+    )
+}
+
+/// Decode an image file (PNG or JPEG) as RGB8; errors name the file.
+pub fn load_image(path: &Path) -> Result<image::RgbImage, IoError> {
+    let reader = image::ImageReader::open(path)
+        .map_err(|e| IoError::io(path, e))?
+        .with_guessed_format()
+        .map_err(|e| IoError::io(path, e))?;
+    let img = reader.decode().map_err(|e| IoError::Image {
+        path: path.to_path_buf(),
+        msg: format!("{e} (truncated or corrupt file?)"),
+    })?;
+    Ok(img.into_rgb8())
+}
+
+impl Dataset {
+    /// Load a dataset folder: reads `board.toml`, `ranges.csv`, lists `images/` and reads every
+    /// image header (sizes must agree). Images are not decoded here.
+    pub fn open(root: impl AsRef<Path>) -> Result<Self, IoError> {
+        let root = root.as_ref().to_path_buf();
+        if !root.is_dir() {
+            return Err(IoError::NotFound {
+                path: root,
+                hint: " (expected a dataset folder with board.toml, ranges.csv and images/)".into(),
+            });
+        }
+        let board_path = root.join("board.toml");
+        let board_text = std::fs::read_to_string(&board_path).map_err(|e| {
+            match IoError::io(&board_path, e) {
+                IoError::NotFound { path, .. } => IoError::NotFound {
+                    path,
+                    hint:
+                        " (write e.g. `cols = 10`, `rows = 7` (inner corners), `square_mm = 15.0`)"
+                            .into(),
+                },
+                other => other,
+            }
+        })?;
+        let board = parse_board_toml(&board_text, &board_path)?;
+
+        let img_dir = root.join("images");
+        if !img_dir.is_dir() {
+            return Err(IoError::NotFound {
+                path: img_dir,
+                hint: " (the folder of *.png / *.jpg views)".into(),
+            });
+        }
+        let mut files: BTreeMap<String, PathBuf> = BTreeMap::new();
+        for e in std::fs::read_dir(&img_dir).map_err(|e| IoError::io(&img_dir, e))? {
+            let e = e.map_err(|e| IoError::io(&img_dir, e))?;
+            let p = e.path();
+            if p.is_file() && is_image_name(&p) {
+                files.insert(e.file_name().to_string_lossy().into_owned(), p);
+            }
+        }
+
+        let mut warnings = Vec::new();
+        let ranges_path = root.join("ranges.csv");
+        let rows: Vec<(String, Option<f64>, usize)> = match std::fs::read_to_string(&ranges_path) {
+            Ok(t) => parse_ranges_csv(&t, &ranges_path)?,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(IoError::NotFound {
+                path: ranges_path,
+                hint: " (header `image,range_mm`; leave the range empty where there is no reading)"
+                    .into(),
+            }),
+            Err(e) => return Err(IoError::io(&ranges_path, e)),
+        };
+        let mut images = Vec::new();
+        let mut listed = std::collections::BTreeSet::new();
+        for (name, range, line) in rows {
+            listed.insert(name.clone());
+            match files.get(&name) {
+                Some(p) => images.push(ImageEntry { name, path: p.clone(), range_mm: range }),
+                None => warnings.push(DatasetWarning {
+                    file: ranges_path.clone(),
+                    message: format!("line {line}: {name} is listed but images/{name} does not exist; view skipped"),
+                }),
+            }
+        }
+        for (name, p) in &files {
+            if !listed.contains(name) {
+                warnings.push(DatasetWarning {
+                    file: p.clone(),
+                    message: format!("not listed in ranges.csv; view skipped (add `{name},` for a view without range)"),
+                });
+            }
+        }
+        images.sort_by(|a, b| a.name.cmp(&b.name));
+        if images.is_empty() {
+            return Err(IoError::Empty {
+                path: root,
+                msg: "no image of images/ is listed in ranges.csv".into(),
+            });
+        }
+        let mut size: Option<[u32; 2]> = None;
+        for im in &images {
+            let (w, h) = image::ImageReader::open(&im.path)
+                .map_err(|e| IoError::io(&im.path, e))?
+                .with_guessed_format()
+                .map_err(|e| IoError::io(&im.path, e))?
+                .into_dimensions()
+                .map_err(|e| IoError::Image {
+                    path: im.path.clone(),
+                    msg: e.to_string(),
+                })?;
+            match size {
+                None => size = Some([w, h]),
+                Some([sw, sh]) if (sw, sh) != (w, h) => {
+                    return Err(IoError::ImageSize {
+                        path: im.path.clone(),
+                        got_w: w,
+                        got_h: h,
+                        want_w: sw,
+                        want_h: sh,
+                    })
+                }
+                _ => {}
+            }
+        }
+        let image_size = size.unwrap_or([0, 0]);
+        Ok(Self {
+            root,
+            board,
+            images,
+            image_size,
+            warnings,
+        })
+    }
+}
