@@ -201,7 +201,7 @@ pub fn detect_image(
             _ => DetectError::NotFound,
         });
     };
-    let mut out = refine_all(&cg, board, &raw, None);
+    let mut out = refine_all(&cg, board, &raw);
     out.oriented_by_colour = by_colour;
     out.attempt = attempt;
     if laser != LaserMode::Invisible {
@@ -216,24 +216,39 @@ pub fn detect_image(
             .zip(&raw)
             .map(|(c, r)| c.unwrap_or(*r))
             .collect();
-        let sp = spot::find_spot(&chan, board, &corners, out.edge_width_px)
+        let mut sp = spot::find_spot(&chan, board, &corners, out.edge_width_px)
             .filter(|s| laser == LaserMode::Visible || s.snr >= 8.0);
-        if let Some(s) = sp {
-            // re-refine the corners whose window touches the spot, without the spot pixels
-            let ex = (s.px, 3.0 * s.sigma_px + 1.0);
-            let again = refine_all(&cg, board, &raw, Some(ex));
+        if let Some(s0) = sp {
+            // the spot changes the corners near it: refit them with the spot term, then the spot
+            // with the corrected corners
+            let near = |c: &[f64; 2], s: &Spot| {
+                (c[0] - s.px[0]).hypot(c[1] - s.px[1]) < 4.0 * s.sigma_px + 10.0
+            };
+            let mut fixed = corners.clone();
             for (i, c) in raw.iter().enumerate() {
-                if (c[0] - s.px[0]).hypot(c[1] - s.px[1]) < ex.1 + 10.0 {
-                    if let Some(p) = again.corners[i] {
-                        out.corners[i] = Some(p);
+                if near(c, &s0) {
+                    let shape = subpix::SpotShape {
+                        center: s0.px,
+                        q: s0.q,
+                    };
+                    if let Some(rf) = refine_one(&cg, board, &raw, i, Some(shape)) {
+                        out.corners[i] = Some(rf.pos);
+                        fixed[i] = rf.pos;
                     }
                 }
             }
-            if s.saturated > 0 {
-                out.notes.push(format!(
-                    "spot saturated ({} px left out of the fit)",
-                    s.saturated
-                ));
+            if let Some(s1) = spot::find_spot(&chan, board, &fixed, out.edge_width_px) {
+                if (s1.px[0] - s0.px[0]).hypot(s1.px[1] - s0.px[1]) < 2.0 * s0.sigma_px + 2.0 {
+                    sp = Some(s1);
+                }
+            }
+            if let Some(s) = sp {
+                if s.saturated > 0 {
+                    out.notes.push(format!(
+                        "spot saturated ({} px left out of the fit)",
+                        s.saturated
+                    ));
+                }
             }
         } else if laser == LaserMode::Visible {
             out.notes.push("no laser spot found on the board".into());
@@ -243,50 +258,54 @@ pub fn detect_image(
     Ok(out)
 }
 
-fn refine_all(
+/// Refine corner `i` of the raw grid (disc radius from its nearest neighbour).
+fn refine_one(
     cg: &Plane,
     board: &Board,
     raw: &[[f64; 2]],
-    exclude: Option<([f64; 2], f64)>,
-) -> ImageDetection {
+    i: usize,
+    spot: Option<subpix::SpotShape>,
+) -> Option<subpix::Refined> {
     let (cols, rows) = (board.cols, board.rows);
-    let at = |c: usize, r: usize| raw[r * cols + c];
+    let (c, r) = (i % cols, i / cols);
+    let p = raw[i];
+    let nb = |dc: i64, dr: i64| -> Option<[f64; 2]> {
+        let (cc, rr) = (c as i64 + dc, r as i64 + dr);
+        (cc >= 0 && rr >= 0 && cc < cols as i64 && rr < rows as i64)
+            .then(|| raw[rr as usize * cols + cc as usize])
+    };
+    let dir = |a: Option<[f64; 2]>, b: Option<[f64; 2]>| -> [f64; 2] {
+        match (a, b) {
+            (Some(a), Some(b)) => [a[0] - b[0], a[1] - b[1]],
+            (Some(a), None) => [a[0] - p[0], a[1] - p[1]],
+            (None, Some(b)) => [p[0] - b[0], p[1] - b[1]],
+            _ => [1.0, 0.0],
+        }
+    };
+    let du = dir(nb(1, 0), nb(-1, 0));
+    let dv = dir(nb(0, 1), nb(0, -1));
+    let dmin = [nb(1, 0), nb(-1, 0), nb(0, 1), nb(0, -1)]
+        .iter()
+        .flatten()
+        .map(|q| (q[0] - p[0]).hypot(q[1] - p[1]))
+        .fold(f64::MAX, f64::min);
+    let radius = (0.45 * dmin).clamp(2.5, 8.0);
+    subpix::refine(cg, p, [du, dv], radius, spot)
+}
+
+fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
     let mut corners = Vec::with_capacity(raw.len());
     let (mut unrefined, mut wsum, mut wn) = (0, 0.0, 0);
-    for r in 0..rows {
-        for c in 0..cols {
-            let p = at(c, r);
-            let nb = |dc: i64, dr: i64| -> Option<[f64; 2]> {
-                let (cc, rr) = (c as i64 + dc, r as i64 + dr);
-                (cc >= 0 && rr >= 0 && cc < cols as i64 && rr < rows as i64)
-                    .then(|| at(cc as usize, rr as usize))
-            };
-            let dir = |a: Option<[f64; 2]>, b: Option<[f64; 2]>| -> [f64; 2] {
-                match (a, b) {
-                    (Some(a), Some(b)) => [a[0] - b[0], a[1] - b[1]],
-                    (Some(a), None) => [a[0] - p[0], a[1] - p[1]],
-                    (None, Some(b)) => [p[0] - b[0], p[1] - b[1]],
-                    _ => [1.0, 0.0],
-                }
-            };
-            let du = dir(nb(1, 0), nb(-1, 0));
-            let dv = dir(nb(0, 1), nb(0, -1));
-            let dmin = [nb(1, 0), nb(-1, 0), nb(0, 1), nb(0, -1)]
-                .iter()
-                .flatten()
-                .map(|q| (q[0] - p[0]).hypot(q[1] - p[1]))
-                .fold(f64::MAX, f64::min);
-            let radius = (0.45 * dmin).clamp(2.5, 8.0);
-            match subpix::refine(cg, p, [du, dv], radius, exclude) {
-                Some(rf) => {
-                    corners.push(Some(rf.pos));
-                    wsum += rf.width;
-                    wn += 1;
-                }
-                None => {
-                    unrefined += 1;
-                    corners.push(Some(p));
-                }
+    for (i, p) in raw.iter().enumerate() {
+        match refine_one(cg, board, raw, i, None) {
+            Some(rf) => {
+                corners.push(Some(rf.pos));
+                wsum += rf.width;
+                wn += 1;
+            }
+            None => {
+                unrefined += 1;
+                corners.push(Some(*p));
             }
         }
     }

@@ -16,7 +16,7 @@
 use super::imgops::Plane;
 use crate::geometry::homography::{apply, dlt};
 use crate::obs::Board;
-use nalgebra::{Matrix3, SMatrix, SVector, Vector2};
+use nalgebra::{SMatrix, SVector, Vector2};
 
 /// A detected spot.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -31,6 +31,10 @@ pub struct Spot {
     pub saturated: usize,
     /// In [0, 1].
     pub confidence: f64,
+    /// Fitted shape `exp(-d^T Q d / 2)`, `Q = [[q0, q1], [q1, q2]]` (px^-2).
+    pub q: [f64; 3],
+    /// Fitted relative amplitude over the albedo.
+    pub amplitude: f64,
 }
 
 fn median(v: &mut [f32]) -> Option<f32> {
@@ -45,24 +49,10 @@ fn median(v: &mut [f32]) -> Option<f32> {
 /// Find the spot in channel `chan` given the refined corners (row-major, complete) of `board`
 /// and the corners' edge width `edge_w` (px). `None` when no spot stands out.
 pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) -> Option<Spot> {
-    let (cols, rows, sq) = (board.cols, board.rows, board.square_mm);
-    if corners.len() != cols * rows {
+    let (cols, rows) = (board.cols, board.rows);
+    if corners.len() != cols * rows || cols < 2 || rows < 2 {
         return None;
     }
-    let bpts: Vec<Vector2<f64>> = (0..cols * rows)
-        .map(|i| Vector2::new((i % cols) as f64, (i / cols) as f64))
-        .collect();
-    let ipts: Vec<Vector2<f64>> = corners.iter().map(|c| Vector2::new(c[0], c[1])).collect();
-    let h = dlt(&bpts, &ipts)?;
-    let hinv = h.try_inverse()?;
-    // mean cell size in px
-    let cell = {
-        let a = corners[0];
-        let b = corners[cols - 1];
-        let c = corners[(rows - 1) * cols];
-        0.5 * ((b[0] - a[0]).hypot(b[1] - a[1]) / (cols - 1) as f64
-            + (c[0] - a[0]).hypot(c[1] - a[1]) / (rows - 1) as f64)
-    };
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for c in corners {
         x0 = x0.min(c[0]);
@@ -70,47 +60,104 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
         x1 = x1.max(c[0]);
         y1 = y1.max(c[1]);
     }
-    let xa = (x0 - cell).floor().max(0.0) as usize;
-    let ya = (y0 - cell).floor().max(0.0) as usize;
-    let xb = ((x1 + cell).ceil() as usize).min(chan.w - 1);
-    let yb = ((y1 + cell).ceil() as usize).min(chan.h - 1);
+    let xa = x0.floor().max(0.0) as usize;
+    let ya = y0.floor().max(0.0) as usize;
+    let xb = (x1.ceil().max(0.0) as usize).min(chan.w - 1);
+    let yb = (y1.ceil().max(0.0) as usize).min(chan.h - 1);
+    if xb <= xa + 2 || yb <= ya + 2 {
+        return None;
+    }
     let (bw, bh) = (xb - xa + 1, yb - ya + 1);
-    // per pixel: square id (or none) ; per square: values
-    let nsq_x = cols + 1;
-    let mut sq_vals: Vec<Vec<f32>> = vec![Vec::new(); (cols + 1) * (rows + 1)];
-    let mut sq_of = vec![u32::MAX; bw * bh];
-    let edge_margin = 2.0 + edge_w;
-    for y in ya..=yb {
-        for x in xa..=xb {
-            let b = apply(&hinv, &Vector2::new(x as f64, y as f64));
-            if !(b.x >= -0.5 && b.y >= -0.5 && b.x <= cols as f64 - 0.5 && b.y <= rows as f64 - 0.5)
-            {
+    // per pixel: board coordinates in squares (NaN outside the inner-corner area) and the local
+    // cell size in px, from the homography of the cell's four corners
+    let mut bc = vec![[f32::NAN; 3]; bw * bh];
+    let unit = [
+        Vector2::new(0.0, 0.0),
+        Vector2::new(1.0, 0.0),
+        Vector2::new(0.0, 1.0),
+        Vector2::new(1.0, 1.0),
+    ];
+    for r in 0..rows - 1 {
+        for c in 0..cols - 1 {
+            let q = [
+                corners[r * cols + c],
+                corners[r * cols + c + 1],
+                corners[(r + 1) * cols + c],
+                corners[(r + 1) * cols + c + 1],
+            ];
+            let qi: Vec<Vector2<f64>> = q.iter().map(|p| Vector2::new(p[0], p[1])).collect();
+            let Some(hinv) = dlt(&unit, &qi).and_then(|h| h.try_inverse()) else {
                 continue;
+            };
+            let size = 0.25
+                * ((q[1][0] - q[0][0]).hypot(q[1][1] - q[0][1])
+                    + (q[3][0] - q[2][0]).hypot(q[3][1] - q[2][1])
+                    + (q[2][0] - q[0][0]).hypot(q[2][1] - q[0][1])
+                    + (q[3][0] - q[1][0]).hypot(q[3][1] - q[1][1]));
+            let fx0 = q
+                .iter()
+                .map(|p| p[0])
+                .fold(f64::MAX, f64::min)
+                .floor()
+                .max(xa as f64) as usize;
+            let fx1 = (q.iter().map(|p| p[0]).fold(f64::MIN, f64::max).ceil() as usize).min(xb);
+            let fy0 = q
+                .iter()
+                .map(|p| p[1])
+                .fold(f64::MAX, f64::min)
+                .floor()
+                .max(ya as f64) as usize;
+            let fy1 = (q.iter().map(|p| p[1]).fold(f64::MIN, f64::max).ceil() as usize).min(yb);
+            for y in fy0..=fy1 {
+                for x in fx0..=fx1 {
+                    let b = apply(&hinv, &Vector2::new(x as f64, y as f64));
+                    if (0.0..=1.0).contains(&b.x) && (0.0..=1.0).contains(&b.y) {
+                        bc[(y - ya) * bw + (x - xa)] = [
+                            (c as f64 + b.x) as f32,
+                            (r as f64 + b.y) as f32,
+                            size as f32,
+                        ];
+                    }
+                }
             }
-            let dl = (b.x - b.x.round()).abs().min((b.y - b.y.round()).abs()) * cell;
-            if dl < edge_margin {
-                continue;
-            }
-            let id = (b.y.floor() + 1.0) as usize * nsq_x + (b.x.floor() + 1.0) as usize;
-            if id < sq_vals.len() {
-                sq_vals[id].push(chan.at(x, y));
-                sq_of[(y - ya) * bw + (x - xa)] = id as u32;
-            }
+        }
+    }
+    let nsq_x = cols - 1;
+    let mut sq_vals: Vec<Vec<f32>> = vec![Vec::new(); (cols - 1) * (rows - 1)];
+    let edge_margin = 1.5 + 2.0 * edge_w;
+    let sq_of = |b: [f32; 3]| -> Option<usize> {
+        if b[0].is_nan() {
+            return None;
+        }
+        let (fx, fy) = (
+            b[0].floor().min(cols as f32 - 2.0),
+            b[1].floor().min(rows as f32 - 2.0),
+        );
+        Some(fy as usize * nsq_x + fx as usize)
+    };
+    for (i, b) in bc.iter().enumerate() {
+        let Some(id) = sq_of(*b) else { continue };
+        let dl = (b[0] - b[0].round()).abs().min((b[1] - b[1].round()).abs()) as f64 * b[2] as f64;
+        if dl >= edge_margin {
+            sq_vals[id].push(chan.at(xa + i % bw, ya + i / bw));
         }
     }
     let levels: Vec<Option<f32>> = sq_vals.iter_mut().map(|v| median(v)).collect();
     let mut exc = vec![f32::NAN; bw * bh];
-    for (i, &id) in sq_of.iter().enumerate() {
-        if id != u32::MAX {
-            if let Some(l) = levels[id as usize] {
-                exc[i] = chan.at(xa + i % bw, ya + i / bw) - l;
-            }
+    for (i, b) in bc.iter().enumerate() {
+        let Some(id) = sq_of(*b) else { continue };
+        let dl = (b[0] - b[0].round()).abs().min((b[1] - b[1].round()).abs()) as f64 * b[2] as f64;
+        if dl < edge_margin {
+            continue;
+        }
+        if let Some(l) = levels[id] {
+            exc[i] = chan.at(xa + i % bw, ya + i / bw) - l;
         }
     }
     // 3x3 smoothing over valid pixels
     let mut sm = vec![f32::NAN; bw * bh];
-    for y in 1..bh.saturating_sub(1) {
-        for x in 1..bw.saturating_sub(1) {
+    for y in 1..bh - 1 {
+        for x in 1..bw - 1 {
             if exc[y * bw + x].is_nan() {
                 continue;
             }
@@ -150,27 +197,13 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
     let peak = [(xa + bi % bw) as f64, (ya + bi / bw) as f64];
 
     // ---- fine fit ----
-    let pb = apply(&hinv, &Vector2::new(peak[0], peak[1]));
-    let (pc, pr) = (pb.x.round() as i64, pb.y.round() as i64);
-    let mut lb = Vec::new();
-    let mut li = Vec::new();
-    for r in (pr - 2).max(0)..=(pr + 2).min(rows as i64 - 1) {
-        for c in (pc - 2).max(0)..=(pc + 2).min(cols as i64 - 1) {
-            lb.push(Vector2::new(c as f64, r as f64));
-            li.push(ipts[r as usize * cols + c as usize]);
-        }
-    }
-    let hl = dlt(&lb, &li)?;
-    let hlinv = hl.try_inverse()?;
+    let pb = bc[bi];
+    let (pc, pr) = (pb[0].floor() as i64, pb[1].floor() as i64);
     // local white / black levels from the square medians around the peak, by parity
     let (mut even, mut odd) = (Vec::new(), Vec::new());
-    for r in (pr - 2).max(-1)..=(pr + 2).min(rows as i64) {
-        for c in (pc - 2).max(-1)..=(pc + 2).min(cols as i64) {
-            if let Some(l) = levels
-                .get(((r + 1) as usize) * nsq_x + (c + 1) as usize)
-                .copied()
-                .flatten()
-            {
+    for r in (pr - 2).max(0)..=(pr + 2).min(rows as i64 - 2) {
+        for c in (pc - 2).max(0)..=(pc + 2).min(cols as i64 - 2) {
+            if let Some(l) = levels[r as usize * nsq_x + c as usize] {
                 if (r + c).rem_euclid(2) == 0 {
                     even.push(l)
                 } else {
@@ -181,7 +214,13 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
     }
     let le = median(&mut even)? as f64;
     let lo = median(&mut odd)? as f64;
-    let _ = sq;
+    let grid = Lookup {
+        bc: &bc,
+        xa,
+        ya,
+        bw,
+        bh,
+    };
     let mut sigma0 = 2.5;
     let mut p = SVector::<f64, 6>::new(
         peak[0],
@@ -199,8 +238,7 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
             chan,
             [p[0], p[1]],
             rw,
-            &hlinv,
-            cell,
+            &grid,
             edge_w,
             le,
             lo,
@@ -234,7 +272,28 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
         sigma_px: sigma0,
         saturated,
         confidence,
+        q: [p[3], p[4], p[5]],
+        amplitude: p[2],
     })
+}
+
+struct Lookup<'a> {
+    bc: &'a [[f32; 3]],
+    xa: usize,
+    ya: usize,
+    bw: usize,
+    bh: usize,
+}
+
+impl Lookup<'_> {
+    fn get(&self, x: i64, y: i64) -> Option<[f32; 3]> {
+        let (u, v) = (x - self.xa as i64, y - self.ya as i64);
+        if u < 0 || v < 0 || u >= self.bw as i64 || v >= self.bh as i64 {
+            return None;
+        }
+        let b = self.bc[v as usize * self.bw + u as usize];
+        (!b[0].is_nan()).then_some(b)
+    }
 }
 
 /// Pixels (x, y, value, predicted albedo level) of the fit window.
@@ -243,8 +302,7 @@ fn spot_window(
     chan: &Plane,
     c: [f64; 2],
     r: f64,
-    hlinv: &Matrix3<f64>,
-    cell: f64,
+    grid: &Lookup,
     edge_w: f64,
     le: f64,
     lo: f64,
@@ -267,7 +325,8 @@ fn spot_window(
                 *saturated += 1;
                 continue;
             }
-            let b = apply(hlinv, &Vector2::new(x as f64, y as f64));
+            let Some(b) = grid.get(x, y) else { continue };
+            let (bx, by, cell) = (b[0] as f64, b[1] as f64, b[2] as f64);
             // smooth parity: +1 on "even" squares (floor(bx) + floor(by) even)
             let sp = |t: f64| {
                 let k = t.round();
@@ -278,7 +337,7 @@ fn spot_window(
                 };
                 right * ((t - k) * cell / w).tanh()
             };
-            let par = sp(b.x) * sp(b.y);
+            let par = sp(bx) * sp(by);
             let level = 0.5 * (le + lo) + 0.5 * (le - lo) * par;
             if level < 1.0 {
                 continue;

@@ -14,7 +14,15 @@
 use super::imgops::Plane;
 use nalgebra::{SMatrix, SVector};
 
-const NP: usize = 11;
+const NP: usize = 12;
+
+/// A known spot shape in the window: `g(p) = exp(-d^T Q d / 2)`, `d = p - center`; the model is
+/// multiplied by `1 + b g(p)` with `b` free.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotShape {
+    pub center: [f64; 2],
+    pub q: [f64; 3],
+}
 
 /// A refined corner.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,7 +44,7 @@ pub fn refine(
     init: [f64; 2],
     dirs: [[f64; 2]; 2],
     radius: f64,
-    exclude: Option<([f64; 2], f64)>,
+    spot: Option<SpotShape>,
 ) -> Option<Refined> {
     let th = [dirs[0][1].atan2(dirs[0][0]), dirs[1][1].atan2(dirs[1][0])];
     let mut p = SVector::<f64, NP>::zeros();
@@ -48,7 +56,7 @@ pub fn refine(
     let mut center = init;
     let mut last = None;
     for pass in 0..2 {
-        let pts = window(img, center, radius, exclude);
+        let pts = window(img, center, radius, spot);
         if pts.len() < 12 {
             return None;
         }
@@ -76,7 +84,7 @@ pub fn refine(
 }
 
 /// Pixels (x, y, value) within `r` of `c`.
-fn window(img: &Plane, c: [f64; 2], r: f64, exclude: Option<([f64; 2], f64)>) -> Vec<[f64; 3]> {
+fn window(img: &Plane, c: [f64; 2], r: f64, spot: Option<SpotShape>) -> Vec<[f64; 4]> {
     let x0 = (c[0] - r).ceil().max(0.0) as i64;
     let x1 = (c[0] + r).floor().min(img.w as f64 - 1.0) as i64;
     let y0 = (c[1] - r).ceil().max(0.0) as i64;
@@ -88,12 +96,14 @@ fn window(img: &Plane, c: [f64; 2], r: f64, exclude: Option<([f64; 2], f64)>) ->
             if dx * dx + dy * dy > r * r {
                 continue;
             }
-            if let Some((e, er)) = exclude {
-                if (x as f64 - e[0]).powi(2) + (y as f64 - e[1]).powi(2) < er * er {
-                    continue;
+            let g = match spot {
+                Some(s) => {
+                    let (ex, ey) = (x as f64 - s.center[0], y as f64 - s.center[1]);
+                    (-0.5 * (s.q[0] * ex * ex + 2.0 * s.q[1] * ex * ey + s.q[2] * ey * ey)).exp()
                 }
-            }
-            v.push([x as f64, y as f64, img.at(x as usize, y as usize) as f64]);
+                None => 0.0,
+            };
+            v.push([x as f64, y as f64, img.at(x as usize, y as usize) as f64, g]);
         }
     }
     v
@@ -101,7 +111,7 @@ fn window(img: &Plane, c: [f64; 2], r: f64, exclude: Option<([f64; 2], f64)>) ->
 
 /// Model value and gradient wrt the parameters.
 #[inline]
-fn model(p: &SVector<f64, NP>, x: f64, y: f64, grad: &mut [f64; NP]) -> f64 {
+fn model(p: &SVector<f64, NP>, x: f64, y: f64, gs: f64, grad: &mut [f64; NP]) -> f64 {
     let (dx, dy) = (x - p[0], y - p[1]);
     let w = p[6];
     let mut s = [0.0; 2];
@@ -142,17 +152,27 @@ fn model(p: &SVector<f64, NP>, x: f64, y: f64, grad: &mut [f64; NP]) -> f64 {
     grad[8] = dx;
     grad[9] = dy;
     grad[10] = f[0] * f[1];
-    val
+    if gs > 1e-6 {
+        let k = 1.0 + p[11] * gs;
+        for g in grad.iter_mut().take(11) {
+            *g *= k;
+        }
+        grad[11] = val * gs;
+        val * k
+    } else {
+        grad[11] = 0.0;
+        val
+    }
 }
 
 /// Linear least squares for (m, mx, my, A) with the geometry fixed.
-fn init_linear(pts: &[[f64; 3]], p: &mut SVector<f64, NP>) -> Option<()> {
+fn init_linear(pts: &[[f64; 4]], p: &mut SVector<f64, NP>) -> Option<()> {
     let mut ata = SMatrix::<f64, 4, 4>::zeros();
     let mut atb = SVector::<f64, 4>::zeros();
     let mut g = [0.0; NP];
     p[10] = 0.0;
     for q in pts {
-        model(p, q[0], q[1], &mut g);
+        model(p, q[0], q[1], 0.0, &mut g);
         let row = SVector::<f64, 4>::new(1.0, g[8], g[9], g[10]);
         ata += row * row.transpose();
         atb += row * q[2];
@@ -165,15 +185,15 @@ fn init_linear(pts: &[[f64; 3]], p: &mut SVector<f64, NP>) -> Option<()> {
     Some(())
 }
 
-fn cost(pts: &[[f64; 3]], p: &SVector<f64, NP>) -> f64 {
+fn cost(pts: &[[f64; 4]], p: &SVector<f64, NP>) -> f64 {
     let mut g = [0.0; NP];
     pts.iter()
-        .map(|q| (model(p, q[0], q[1], &mut g) - q[2]).powi(2))
+        .map(|q| (model(p, q[0], q[1], q[3], &mut g) - q[2]).powi(2))
         .sum()
 }
 
 /// Levenberg-Marquardt; returns the residual RMS.
-fn lm(pts: &[[f64; 3]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
+fn lm(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
     let mut lambda = 1e-3;
     let mut g = [0.0; NP];
     let mut c0 = cost(pts, p);
@@ -181,7 +201,7 @@ fn lm(pts: &[[f64; 3]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
         let mut jtj = SMatrix::<f64, NP, NP>::zeros();
         let mut jtr = SVector::<f64, NP>::zeros();
         for q in pts {
-            let r = model(p, q[0], q[1], &mut g) - q[2];
+            let r = model(p, q[0], q[1], q[3], &mut g) - q[2];
             for i in 0..NP {
                 let gi = g[i];
                 jtr[i] += gi * r;

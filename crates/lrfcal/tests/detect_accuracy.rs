@@ -1,0 +1,132 @@
+//! Corner and spot accuracy on rendered images against the noise-free truth (Table 2 rig).
+
+use lrfcal::camera::{Camera, Distortion, Division, Intrinsics};
+use lrfcal::detect::{detect_image, ChessboardDetector, LaserMode};
+use lrfcal::geometry::Pose;
+use lrfcal::sim::render::{corner_truth, render, RenderOptions};
+use lrfcal::sim::{Noise, Rig};
+
+fn rig_1280() -> Rig {
+    let mut r = Rig::table2();
+    r.image_size = [1280, 1024];
+    r.camera = Camera {
+        intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 640.0, 512.0),
+        distortion: Distortion::Division(Division::new([637.0, 508.0], 6.15e-7, 1.6e-13)),
+    };
+    r
+}
+
+struct Stats {
+    corner_rms: f64,
+    corner_max: f64,
+    spot_rms: f64,
+    spots: usize,
+    boards: usize,
+}
+
+fn run(rig: &Rig, n: usize, seed: u64, opts: &RenderOptions) -> Stats {
+    let (_, truth) = rig.simulate(n, Noise::none(), seed, false).expect("poses");
+    let det = ChessboardDetector::default();
+    let (mut se, mut cnt, mut mx) = (0.0, 0usize, 0f64);
+    let (mut sse, mut sn, mut boards) = (0.0, 0usize, 0usize);
+    for k in 0..n {
+        let pose: Pose = (&truth.poses[k]).into();
+        let spot = rig.beam.point(truth.ranges_mm[k]);
+        let mut o = *opts;
+        o.seed = seed * 1000 + k as u64;
+        let img = render(rig, &pose, Some(spot), &o);
+        let tc = corner_truth(rig, &pose);
+        let d = match detect_image(&img, &rig.board, LaserMode::Auto, true, &det) {
+            Ok(d) => d,
+            Err(e) => {
+                eprintln!("view {k}: {e}");
+                continue;
+            }
+        };
+        boards += 1;
+        for (c, t) in d.corners.iter().zip(&tc) {
+            let (c, t) = (c.unwrap(), t.unwrap());
+            let e = (c[0] - t[0]).hypot(c[1] - t[1]);
+            se += e * e;
+            cnt += 1;
+            mx = mx.max(e);
+            if e > 0.1 {
+                let sp = truth.spots_px[k];
+                eprintln!(
+                    "view {k}: corner error {e:.3} px at ({:.0}, {:.0}), {:.1} px from the spot",
+                    t[0],
+                    t[1],
+                    (t[0] - sp[0]).hypot(t[1] - sp[1])
+                );
+            }
+        }
+        if let Some(s) = d.spot {
+            let t = truth.spots_px[k];
+            let e = (s.px[0] - t[0]).hypot(s.px[1] - t[1]);
+            sse += e * e;
+            sn += 1;
+            if e > 0.3 {
+                eprintln!(
+                    "view {k}: spot error {e:.3} px (snr {:.1}, sat {})",
+                    s.snr, s.saturated
+                );
+            }
+        } else if o.spot.is_some() {
+            eprintln!("view {k}: spot not found");
+        }
+    }
+    let st = Stats {
+        corner_rms: (se / cnt.max(1) as f64).sqrt(),
+        corner_max: mx,
+        spot_rms: (sse / sn.max(1) as f64).sqrt(),
+        spots: sn,
+        boards,
+    };
+    eprintln!(
+        "{}x{}: boards {}/{n}, corner RMS {:.4} px, max {:.4} px; spot RMS {:.4} px over {} spots",
+        rig.image_size[0],
+        rig.image_size[1],
+        st.boards,
+        st.corner_rms,
+        st.corner_max,
+        st.spot_rms,
+        st.spots
+    );
+    st
+}
+
+#[test]
+fn corners_and_spot_1024x768() {
+    let s = run(&Rig::table2(), 8, 11, &RenderOptions::default());
+    assert_eq!(s.boards, 8);
+    assert!(s.corner_rms <= 0.03, "corner RMS {}", s.corner_rms);
+    assert!(s.corner_max <= 0.3, "corner max {}", s.corner_max);
+    assert!(s.spots >= 7);
+    assert!(s.spot_rms <= 0.15, "spot RMS {}", s.spot_rms);
+}
+
+#[test]
+fn corners_and_spot_1280x1024() {
+    let s = run(&rig_1280(), 6, 12, &RenderOptions::default());
+    assert_eq!(s.boards, 6);
+    assert!(s.corner_rms <= 0.03, "corner RMS {}", s.corner_rms);
+    assert!(s.corner_max <= 0.3, "corner max {}", s.corner_max);
+    assert!(s.spots >= 5);
+    assert!(s.spot_rms <= 0.15, "spot RMS {}", s.spot_rms);
+}
+
+#[test]
+fn clean_render_corners_are_exact() {
+    // no blur, no noise: the renderer and the refinement together must be near-exact
+    let s = run(
+        &Rig::table2(),
+        3,
+        5,
+        &RenderOptions {
+            spot: None,
+            ..RenderOptions::clean()
+        },
+    );
+    assert_eq!(s.boards, 3);
+    assert!(s.corner_rms <= 0.01, "corner RMS {}", s.corner_rms);
+}
