@@ -1,14 +1,14 @@
 //! Laser spot detection inside the detected board.
 //!
-//! 1. A homography of all corners maps the pixels around the board to board coordinates; only
-//!    pixels inside the inner-corner area plus half a square are searched (reflections and
+//! 1. The homography of each cell's four corners maps its pixels to board coordinates; only
+//!    pixels inside the inner-corner area are searched (reflections and
 //!    saturated blobs elsewhere are ignored). Pixels near checker edges are left out of the
 //!    search; the level of every square is its median (robust to the spot).
 //! 2. The excess over the square level, smoothed 3x3, peaks at the spot; its height over the
 //!    robust noise of the excess map is the detection SNR.
-//! 3. Fine fit: around the peak, the board albedo is predicted per pixel from a homography of the
-//!    nearby corners (edges blurred like the corners' fitted edge width, levels from the nearby
-//!    white and black squares) and the model `v = L(p) (1 + a exp(-d^T Q d / 2))` (elliptical
+//! 3. Fine fit: around the peak, the board albedo is predicted per pixel from the homography of
+//!    its cell's four corners (levels from the nearby white and black squares; the band along the
+//!    edges, where the blurred profile is only approximately known, is left out) and the model `v = L(p) (1 + a exp(-d^T Q d / 2))` (elliptical
 //!    Gaussian: the board-plane spot seen under perspective) is fitted by Levenberg-Marquardt,
 //!    leaving out saturated pixels (>= 253), so a clipped core is recovered from its rim. Dividing
 //!    by the albedo keeps the centre from being pulled onto white squares.
@@ -337,6 +337,12 @@ fn spot_window(
                 };
                 right * ((t - k) * cell / w).tanh()
             };
+            // the edge profile is only approximately predicted: leave the edge band out
+            // (least squares on a subset stays unbiased where the model holds)
+            let dl = (bx - bx.round()).abs().min((by - by.round()).abs()) * cell;
+            if dl < 1.0 + 1.5 * w {
+                continue;
+            }
             let par = sp(bx) * sp(by);
             let level = 0.5 * (le + lo) + 0.5 * (le - lo) * par;
             if level < 1.0 {
