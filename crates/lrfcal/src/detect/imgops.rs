@@ -112,3 +112,11 @@ pub fn stretch(src: &[u8]) -> Vec<u8> {
         .map(|&v| ((v as f32 - lo) * s).round().clamp(0.0, 255.0) as u8)
         .collect()
 }
+
+/// Gamma curve `255 (v / 255)^g` (g > 1 darkens, spreading overexposed bright boards).
+pub fn gamma(src: &[u8], g: f32) -> Vec<u8> {
+    let lut: Vec<u8> = (0..256)
+        .map(|v| (255.0 * (v as f32 / 255.0).powf(g)).round() as u8)
+        .collect();
+    src.iter().map(|&v| lut[v as usize]).collect()
+}

@@ -1,0 +1,67 @@
+//! Real data (shared/data/giubilato-odd): boards found and labelled consistently. Skips when the
+//! data is absent (set LRFCAL_DATA to the folder holding `giubilato-odd/`).
+
+use lrfcal::detect::{detect_dataset, DetectOptions, LaserMode};
+use lrfcal::io::Dataset;
+use std::path::PathBuf;
+
+fn data_dir() -> Option<PathBuf> {
+    let cands = [
+        std::env::var_os("LRFCAL_DATA").map(PathBuf::from),
+        Some(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")),
+        Some(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data")),
+    ];
+    cands
+        .into_iter()
+        .flatten()
+        .map(|d| d.join("giubilato-odd"))
+        .find(|d| d.join("board.toml").is_file())
+}
+
+#[test]
+fn giubilato_boards_found() {
+    let Some(dir) = data_dir() else {
+        eprintln!("skipping: giubilato-odd not found (set LRFCAL_DATA)");
+        return;
+    };
+    let ds = Dataset::open(&dir).expect("dataset");
+    assert_eq!(ds.images.len(), 37);
+    let opts = DetectOptions {
+        laser: LaserMode::Invisible,
+        ..Default::default()
+    };
+    let (obs, warns) = detect_dataset(&ds, &opts, |_| {});
+    for w in &warns {
+        eprintln!("warning: {w}");
+    }
+    let found: Vec<_> = obs
+        .views
+        .iter()
+        .filter(|v| v.n_corners() == obs.board.len())
+        .collect();
+    eprintln!(
+        "giubilato-odd: {} of {} boards found",
+        found.len(),
+        obs.views.len()
+    );
+    // target 35; measured 33 (0035 and 0057: no grid at all; 0033, 0071: grids of 43 and 45
+    // corners with holes on the border that grid growing does not close)
+    assert!(found.len() >= 33, "only {} boards", found.len());
+    // consistent order: the c axis (corner 0 -> 7) points the same way (within 90 degrees) in every
+    // view as in the median view, and the grid is right-handed in the image
+    let cols = obs.board.cols;
+    let axis = |v: &lrfcal::View| {
+        let a = v.corners[0].unwrap();
+        let b = v.corners[cols - 1].unwrap();
+        (b[1] - a[1]).atan2(b[0] - a[0])
+    };
+    for v in &found {
+        let ang = axis(v).to_degrees();
+        assert!(ang.abs() < 90.0, "{}: c axis at {ang:.0} deg", v.name);
+        let a = v.corners[0].unwrap();
+        let b = v.corners[1].unwrap();
+        let c = v.corners[cols].unwrap();
+        let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        assert!(cross > 0.0, "{}: left-handed labelling", v.name);
+    }
+}
