@@ -43,6 +43,8 @@ pub enum DetectError {
         rows: usize,
         hint: String,
     },
+    #[error("only an incomplete grid was found ({count} corners within {seen_cols}x{seen_rows}; the board has {cols}x{rows}): occlusion, glare, or a board too small/far in the image?")]
+    Incomplete { seen_cols: usize, seen_rows: usize, count: usize, cols: usize, rows: usize },
     #[error("image is too small ({w}x{h})")]
     TooSmall { w: u32, h: u32 },
     #[error(transparent)]
@@ -196,13 +198,13 @@ pub fn detect_image(
                 } else {
                     (sv, su)
                 };
-                let hint = if su * sv == count && (sc > cols || sr > rows || sc * sr != count) {
+                if su * sv != count {
+                    return Err(DetectError::Incomplete { seen_cols: sc, seen_rows: sr, count, cols, rows });
+                }
+                let hint = if sc > cols || sr > rows {
                     format!("if the board really has {}x{} squares, set cols = {sc}, rows = {sr} in board.toml", sc + 1, sr + 1)
-                } else if su * sv == count {
-                    format!("either part of the board is hidden/out of the image, or the board has {}x{} squares (cols = {sc}, rows = {sr})", sc + 1, sr + 1)
                 } else {
-                    "the grid found is incomplete (occlusion, glare or a small far board?)"
-                        .to_string()
+                    format!("either part of the board is hidden/out of the image, or the board has {}x{} squares (cols = {sc}, rows = {sr})", sc + 1, sr + 1)
                 };
                 DetectError::WrongSize {
                     seen_cols: sc,

@@ -1,0 +1,163 @@
+//! `lrfcal detect` and `lrfcal simulate --render`: argument structs and runners (the lead wires
+//! them into main.rs).
+
+use anyhow::{Context, Result};
+use clap::Args;
+use lrfcal::detect::{detect_dataset, DetectOptions, LaserMode};
+use lrfcal::io::{write_observations, Dataset};
+use lrfcal::sim::render::{render_dataset, DatasetOptions, RenderOptions, SpotStyle};
+use lrfcal::sim::{Rig, Scenario};
+use std::io::Write;
+use std::path::PathBuf;
+
+/// `lrfcal detect DATASET`: corners and laser spots of every image -> observations.json.
+#[derive(Args, Debug, Clone)]
+pub struct DetectArgs {
+    /// Dataset folder (board.toml, ranges.csv, images/).
+    pub dataset: PathBuf,
+    /// Output observation file.
+    #[arg(short, long, default_value = "observations.json")]
+    pub out: PathBuf,
+    /// Laser spot: visible (expected in every view), invisible (not searched) or auto.
+    #[arg(long, value_enum, default_value_t = LaserArg::Auto)]
+    pub laser: LaserArg,
+    /// Write overlay images (corners red +, corner 0 circled, spot green x) into this folder.
+    #[arg(long)]
+    pub overlay: Option<PathBuf>,
+    /// Do not retry on upscaled / contrast-enhanced copies.
+    #[arg(long)]
+    pub no_retry: bool,
+    /// Worker threads (default: all cores).
+    #[arg(short = 'j', long)]
+    pub threads: Option<usize>,
+    /// No progress line on stderr.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LaserArg {
+    Visible,
+    Invisible,
+    Auto,
+}
+
+impl From<LaserArg> for LaserMode {
+    fn from(l: LaserArg) -> Self {
+        match l {
+            LaserArg::Visible => LaserMode::Visible,
+            LaserArg::Invisible => LaserMode::Invisible,
+            LaserArg::Auto => LaserMode::Auto,
+        }
+    }
+}
+
+/// `lrfcal simulate --render OUT`: a rendered dataset folder with truth.json.
+#[derive(Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// Output dataset folder.
+    pub out: PathBuf,
+    /// Rig.
+    #[arg(long, value_enum, default_value_t = ScenarioArg::Table2)]
+    pub scenario: ScenarioArg,
+    /// Number of views.
+    #[arg(short = 'n', long, default_value_t = 12)]
+    pub views: usize,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Gaussian blur sigma, px.
+    #[arg(long, default_value_t = 0.6)]
+    pub blur: f64,
+    /// Sensor noise sigma, 8-bit levels.
+    #[arg(long, default_value_t = 2.0)]
+    pub noise: f64,
+    /// Vignetting: relative darkening in the image corners.
+    #[arg(long, default_value_t = 0.3)]
+    pub vignetting: f64,
+    /// Range noise sigma, mm.
+    #[arg(long, default_value_t = 1.0)]
+    pub range_noise: f64,
+    /// Laser spot sigma on the board, mm.
+    #[arg(long, default_value_t = 1.5)]
+    pub spot_sigma: f64,
+    /// Laser spot peak relative to the ambient light (> ~0.3 saturates on white squares).
+    #[arg(long, default_value_t = 0.8)]
+    pub spot_peak: f64,
+    /// Invisible beam (no spot drawn).
+    #[arg(long)]
+    pub invisible: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScenarioArg {
+    Table2,
+    WideAngle,
+    TiltedBeam,
+}
+
+impl From<ScenarioArg> for Scenario {
+    fn from(s: ScenarioArg) -> Self {
+        match s {
+            ScenarioArg::Table2 => Scenario::Table2,
+            ScenarioArg::WideAngle => Scenario::WideAngle,
+            ScenarioArg::TiltedBeam => Scenario::TiltedBeam,
+        }
+    }
+}
+
+/// Run `lrfcal detect`.
+pub fn run(args: DetectArgs) -> Result<()> {
+    let ds = Dataset::open(&args.dataset).with_context(|| format!("opening dataset {}", args.dataset.display()))?;
+    if let Some(dir) = &args.overlay {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let opts = DetectOptions { laser: args.laser.into(), retry: !args.no_retry, overlay_dir: args.overlay.clone() };
+    let n = ds.images.len();
+    let quiet = args.quiet;
+    let progress = move |k: usize| {
+        if !quiet {
+            eprint!("\rdetect: {k}/{n} images");
+            let _ = std::io::stderr().flush();
+        }
+    };
+    let work = || detect_dataset(&ds, &opts, progress);
+    let (obs, warnings) = match args.threads {
+        Some(t) => rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build().context("thread pool")?.install(work),
+        None => work(),
+    };
+    if !quiet {
+        eprintln!();
+    }
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
+    let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
+    let ranges = obs.views.iter().filter(|v| v.range_mm.is_some()).count();
+    write_observations(&args.out, &obs).with_context(|| format!("writing {}", args.out.display()))?;
+    eprintln!(
+        "{}: {boards} of {n} boards, {spots} laser spots, {ranges} ranges -> {}",
+        args.dataset.display(),
+        args.out.display()
+    );
+    if boards == 0 {
+        anyhow::bail!("no board found in any image; check board.toml (cols/rows count INNER corners)");
+    }
+    Ok(())
+}
+
+/// Run `lrfcal simulate --render`.
+pub fn run_render(args: RenderArgs) -> Result<()> {
+    let rig = Rig::scenario(args.scenario.into());
+    let render = RenderOptions {
+        blur_px: args.blur,
+        noise_sigma: args.noise,
+        vignetting: args.vignetting,
+        spot: (!args.invisible).then_some(SpotStyle { sigma_mm: args.spot_sigma, peak: args.spot_peak, ..SpotStyle::default() }),
+        ..RenderOptions::default()
+    };
+    let opts = DatasetOptions { render, range_noise_mm: args.range_noise };
+    render_dataset(&rig, args.views, &opts, args.seed, &args.out).with_context(|| format!("rendering into {}", args.out.display()))?;
+    eprintln!("rendered {} views into {} (truth.json beside)", args.views, args.out.display());
+    Ok(())
+}
