@@ -8,36 +8,69 @@ use lrfcal::sim::render::{render, RenderOptions};
 use lrfcal::sim::{Noise, Rig};
 
 fn bench(c: &mut Criterion) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
     let rig = Rig::table2();
     let (_, truth) = rig.simulate(4, Noise::none(), 3, false).expect("poses");
     let imgs: Vec<_> = (0..4)
         .map(|k| {
             let pose: Pose = (&truth.poses[k]).into();
-            render(&rig, &pose, Some(rig.beam.point(truth.ranges_mm[k])), &RenderOptions { seed: k as u64, ..Default::default() })
+            render(
+                &rig,
+                &pose,
+                Some(rig.beam.point(truth.ranges_mm[k])),
+                &RenderOptions {
+                    seed: k as u64,
+                    ..Default::default()
+                },
+            )
         })
         .collect();
     let det = ChessboardDetector::default();
     let mut g = c.benchmark_group("detect");
     g.sample_size(20);
-    g.bench_function("1024x768 board+refine+spot (4 images, per image = /4)", |b| {
-        b.iter(|| {
-            pool.install(|| {
-                for im in &imgs {
-                    let d = detect_image(im, &rig.board, LaserMode::Auto, true, &det).expect("board");
-                    std::hint::black_box(d);
-                }
+    g.bench_function(
+        "1024x768 board+refine+spot (4 images, per image = /4)",
+        |b| {
+            b.iter(|| {
+                pool.install(|| {
+                    for im in &imgs {
+                        let d = detect_image(im, &rig.board, LaserMode::Auto, true, &det)
+                            .expect("board");
+                        std::hint::black_box(d);
+                    }
+                })
             })
-        })
-    });
+        },
+    );
     let pose: Pose = (&truth.poses[0]).into();
     g.bench_function("render 1024x768", |b| {
-        b.iter(|| pool.install(|| std::hint::black_box(render(&rig, &pose, Some(rig.beam.point(truth.ranges_mm[0])), &RenderOptions::default()))))
+        b.iter(|| {
+            pool.install(|| {
+                std::hint::black_box(render(
+                    &rig,
+                    &pose,
+                    Some(rig.beam.point(truth.ranges_mm[0])),
+                    &RenderOptions::default(),
+                ))
+            })
+        })
     });
     let mut big = rig.clone();
     big.image_size = [1280, 1024];
     g.bench_function("render 1280x1024", |b| {
-        b.iter(|| pool.install(|| std::hint::black_box(render(&big, &pose, Some(rig.beam.point(truth.ranges_mm[0])), &RenderOptions::default()))))
+        b.iter(|| {
+            pool.install(|| {
+                std::hint::black_box(render(
+                    &big,
+                    &pose,
+                    Some(rig.beam.point(truth.ranges_mm[0])),
+                    &RenderOptions::default(),
+                ))
+            })
+        })
     });
     g.finish();
 }

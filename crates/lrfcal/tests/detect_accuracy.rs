@@ -119,11 +119,23 @@ fn corners_and_spot_1280x1024() {
 #[test]
 fn blurred_noise_free_corners() {
     // blur only: what is left is the model error of the refinement (tanh edge profile)
-    let o = RenderOptions { spot: None, blur_px: 0.6, ..RenderOptions::clean() };
+    let o = RenderOptions {
+        spot: None,
+        blur_px: 0.6,
+        ..RenderOptions::clean()
+    };
     let s = run(&Rig::table2(), 3, 5, &o);
     assert_eq!(s.boards, 3);
     assert!(s.corner_rms <= 0.015, "corner RMS {}", s.corner_rms);
     // no blur at all: the box-filtered edge fits the tanh profile less well (still < 0.03)
-    let s = run(&Rig::table2(), 3, 5, &RenderOptions { spot: None, ..RenderOptions::clean() });
+    let s = run(
+        &Rig::table2(),
+        3,
+        5,
+        &RenderOptions {
+            spot: None,
+            ..RenderOptions::clean()
+        },
+    );
     assert!(s.corner_rms <= 0.03, "corner RMS {}", s.corner_rms);
 }

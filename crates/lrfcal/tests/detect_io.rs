@@ -1,17 +1,26 @@
 //! Dataset loading: good and bad inputs, errors naming the file and line; atomic write;
 //! observation JSON round trip.
 
-use lrfcal::io::{parse_board_toml, parse_ranges_csv, read_observations, write_atomic, write_observations, Dataset, IoError};
+use lrfcal::io::{
+    parse_board_toml, parse_ranges_csv, read_observations, write_atomic, write_observations,
+    Dataset, IoError,
+};
 use lrfcal::obs::{Board, Observations, View};
 use std::path::Path;
 
 fn png(path: &Path, w: u32, h: u32) {
-    image::RgbImage::from_pixel(w, h, image::Rgb([128, 128, 128])).save(path).unwrap();
+    image::RgbImage::from_pixel(w, h, image::Rgb([128, 128, 128]))
+        .save(path)
+        .unwrap();
 }
 
 fn dataset(dir: &Path, ranges: &str) {
     std::fs::create_dir_all(dir.join("images")).unwrap();
-    std::fs::write(dir.join("board.toml"), "cols = 8\nrows = 6\nsquare_mm = 38.7\n").unwrap();
+    std::fs::write(
+        dir.join("board.toml"),
+        "cols = 8\nrows = 6\nsquare_mm = 38.7\n",
+    )
+    .unwrap();
     std::fs::write(dir.join("ranges.csv"), ranges).unwrap();
     png(&dir.join("images/a.png"), 64, 48);
     png(&dir.join("images/b.png"), 64, 48);
@@ -20,9 +29,19 @@ fn dataset(dir: &Path, ranges: &str) {
 #[test]
 fn loads_with_bom_crlf_and_empty_range() {
     let t = tempfile::tempdir().unwrap();
-    dataset(t.path(), "\u{feff}image,range_mm\r\na.png,560\r\nb.png,\r\n");
+    dataset(
+        t.path(),
+        "\u{feff}image,range_mm\r\na.png,560\r\nb.png,\r\n",
+    );
     let ds = Dataset::open(t.path()).unwrap();
-    assert_eq!(ds.board, Board { cols: 8, rows: 6, square_mm: 38.7 });
+    assert_eq!(
+        ds.board,
+        Board {
+            cols: 8,
+            rows: 6,
+            square_mm: 38.7
+        }
+    );
     assert_eq!(ds.images.len(), 2);
     assert_eq!(ds.images[0].range_mm, Some(560.0));
     assert_eq!(ds.images[1].range_mm, None);
@@ -37,8 +56,16 @@ fn listed_but_absent_and_unlisted_are_warnings() {
     let ds = Dataset::open(t.path()).unwrap();
     assert_eq!(ds.images.len(), 1);
     let w: Vec<String> = ds.warnings.iter().map(|w| w.to_string()).collect();
-    assert!(w.iter().any(|m| m.contains("line 3") && m.contains("c.png")), "{w:?}");
-    assert!(w.iter().any(|m| m.contains("b.png") && m.contains("not listed")), "{w:?}");
+    assert!(
+        w.iter()
+            .any(|m| m.contains("line 3") && m.contains("c.png")),
+        "{w:?}"
+    );
+    assert!(
+        w.iter()
+            .any(|m| m.contains("b.png") && m.contains("not listed")),
+        "{w:?}"
+    );
 }
 
 #[test]
@@ -54,24 +81,38 @@ fn bad_ranges_name_file_and_line() {
     ] {
         let e = parse_ranges_csv(text, p).unwrap_err();
         let m = e.to_string();
-        assert!(m.contains("DS/ranges.csv") && m.contains(&format!("line {line}")) && m.contains(what), "{m}");
+        assert!(
+            m.contains("DS/ranges.csv") && m.contains(&format!("line {line}")) && m.contains(what),
+            "{m}"
+        );
     }
 }
 
 #[test]
 fn bad_board_toml() {
     let p = Path::new("b.toml");
-    assert!(parse_board_toml("cols = 8\nrows = 6\n", p).unwrap_err().to_string().contains("square_mm"));
-    assert!(parse_board_toml("cols = 1\nrows = 6\nsquare_mm = 3\n", p).unwrap_err().to_string().contains("INNER"));
+    assert!(parse_board_toml("cols = 8\nrows = 6\n", p)
+        .unwrap_err()
+        .to_string()
+        .contains("square_mm"));
+    assert!(parse_board_toml("cols = 1\nrows = 6\nsquare_mm = 3\n", p)
+        .unwrap_err()
+        .to_string()
+        .contains("INNER"));
     assert!(parse_board_toml("cols = 8\nrows = 6\nsquare_mm = -3\n", p).is_err());
-    let e = parse_board_toml("cols = 8\nrows = six\nsquare_mm = 3\n", p).unwrap_err().to_string();
+    let e = parse_board_toml("cols = 8\nrows = six\nsquare_mm = 3\n", p)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("line 2"), "{e}");
 }
 
 #[test]
 fn missing_things() {
     let t = tempfile::tempdir().unwrap();
-    assert!(matches!(Dataset::open(t.path().join("nope")), Err(IoError::NotFound { .. })));
+    assert!(matches!(
+        Dataset::open(t.path().join("nope")),
+        Err(IoError::NotFound { .. })
+    ));
     dataset(t.path(), "image,range_mm\na.png,1\n");
     std::fs::remove_file(t.path().join("ranges.csv")).unwrap();
     let e = Dataset::open(t.path()).unwrap_err().to_string();
@@ -93,11 +134,16 @@ fn different_sizes_and_truncated_images() {
     let bytes = std::fs::read(t.path().join("images/b.png")).unwrap();
     std::fs::write(t.path().join("images/b.png"), &bytes[..bytes.len() / 2]).unwrap();
     let ds = Dataset::open(t.path()).unwrap();
-    let e = lrfcal::io::load_image(&ds.images[1].path).unwrap_err().to_string();
+    let e = lrfcal::io::load_image(&ds.images[1].path)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("b.png"), "{e}");
     let (obs, warns) = lrfcal::detect::detect_dataset(&ds, &Default::default(), |_| {});
     assert_eq!(obs.views.len(), 2);
-    assert!(warns.iter().any(|w| w.to_string().contains("b.png")), "{warns:?}");
+    assert!(
+        warns.iter().any(|w| w.to_string().contains("b.png")),
+        "{warns:?}"
+    );
     // garbage with an image name: error at open, naming the file
     std::fs::write(t.path().join("images/b.png"), b"not an image").unwrap();
     let e = Dataset::open(t.path()).unwrap_err().to_string();
@@ -110,7 +156,11 @@ fn atomic_write_and_observation_round_trip() {
     let p = t.path().join("obs.json");
     let obs = Observations {
         image_size: [640, 480],
-        board: Board { cols: 2, rows: 2, square_mm: 10.0 },
+        board: Board {
+            cols: 2,
+            rows: 2,
+            square_mm: 10.0,
+        },
         views: vec![View {
             name: "a".into(),
             corners: vec![Some([1.0, 2.0]), None, Some([3.0, 4.0]), Some([5.0, 6.0])],
@@ -121,7 +171,10 @@ fn atomic_write_and_observation_round_trip() {
     };
     write_observations(&p, &obs).unwrap();
     assert_eq!(read_observations(&p).unwrap(), obs);
-    let names: Vec<_> = std::fs::read_dir(t.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let names: Vec<_> = std::fs::read_dir(t.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(names.len(), 1, "temporary file left behind: {names:?}");
     write_atomic(&p, b"{\"image_size\": [1, 1]}").unwrap();
     let e = read_observations(&p).unwrap_err().to_string();

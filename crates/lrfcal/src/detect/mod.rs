@@ -44,7 +44,13 @@ pub enum DetectError {
         hint: String,
     },
     #[error("only an incomplete grid was found ({count} corners within {seen_cols}x{seen_rows}; the board has {cols}x{rows}): occlusion, glare, or a board too small/far in the image?")]
-    Incomplete { seen_cols: usize, seen_rows: usize, count: usize, cols: usize, rows: usize },
+    Incomplete {
+        seen_cols: usize,
+        seen_rows: usize,
+        count: usize,
+        cols: usize,
+        rows: usize,
+    },
     #[error("image is too small ({w}x{h})")]
     TooSmall { w: u32, h: u32 },
     #[error(transparent)]
@@ -199,7 +205,13 @@ pub fn detect_image(
                     (sv, su)
                 };
                 if su * sv != count {
-                    return Err(DetectError::Incomplete { seen_cols: sc, seen_rows: sr, count, cols, rows });
+                    return Err(DetectError::Incomplete {
+                        seen_cols: sc,
+                        seen_rows: sr,
+                        count,
+                        cols,
+                        rows,
+                    });
                 }
                 let hint = if sc > cols || sr > rows {
                     format!("if the board really has {}x{} squares, set cols = {sc}, rows = {sr} in board.toml", sc + 1, sr + 1)
