@@ -148,15 +148,67 @@ pub struct Args {
     pub flags: CalibFlags,
 }
 
+/// Observations from `--observations` or by detection in the dataset folder.
 pub fn load_observations(a: &Args) -> Result<Observations> {
     match (&a.observations, &a.dataset) {
         (Some(p), _) => read_json(p, "observation"),
-        (None, Some(d)) => anyhow::bail!(
-            "dataset folders need the image front-end ({}); pass --observations OBS.json",
-            d.display()
-        ),
+        (None, Some(d)) => detect_folder(d, a.flags.laser),
         (None, None) => anyhow::bail!("give a DATASET folder or --observations OBS.json"),
     }
+}
+
+/// Run the image front-end on a dataset folder, printing its warnings and what it decided about
+/// the laser.
+pub fn detect_folder(dir: &std::path::Path, laser: Laser) -> Result<Observations> {
+    use lrfcal::detect::{detect_dataset, DetectOptions, LaserMode as DetLaser};
+    let ds = lrfcal::io::Dataset::open(dir)
+        .with_context(|| format!("cannot open dataset {}", dir.display()))?;
+    let mode = match laser {
+        Laser::Auto => DetLaser::Auto,
+        Laser::Visible => DetLaser::Visible,
+        Laser::Invisible => DetLaser::Invisible,
+    };
+    let opts = DetectOptions {
+        laser: mode,
+        retry: true,
+        overlay_dir: None,
+    };
+    let n = ds.images.len();
+    let (obs, warnings) = detect_dataset(&ds, &opts, |k| {
+        use std::io::Write;
+        eprint!("\rdetecting: {k}/{n} images");
+        let _ = std::io::stderr().flush();
+    });
+    eprintln!();
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
+    let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
+    eprintln!(
+        "{}: board found in {boards} of {n} images, laser spot in {spots}",
+        dir.display()
+    );
+    if matches!(laser, Laser::Auto) {
+        eprintln!(
+            "laser: {}",
+            if spots >= 2 {
+                "visible (spots found), calibrating with spot and range residuals"
+            } else {
+                "invisible (no spots found), calibrating from board planes and ranges"
+            }
+        );
+    }
+    if boards == 0 {
+        anyhow::bail!(
+            "no board found in any image of {}; check board.toml (cols/rows count INNER corners)",
+            dir.display()
+        );
+    }
+    // views without a board carry no information for the calibration
+    let mut obs = obs;
+    obs.views.retain(|v| v.n_corners() > 0);
+    Ok(obs)
 }
 
 pub fn run(a: Args) -> Result<()> {

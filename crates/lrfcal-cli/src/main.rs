@@ -3,6 +3,7 @@
 
 mod calibrate_cmd;
 mod demo_cmd;
+mod detect_cmd;
 mod export_cmd;
 mod fsutil;
 mod lrf_cmd;
@@ -25,8 +26,10 @@ struct Cli {
 enum Command {
     /// Simulate a Table-2 rig, calibrate it and print estimate vs truth (no input needed).
     Demo(demo_cmd::Args),
-    /// Calibrate from an observation file (or a dataset folder).
+    /// Calibrate from a dataset folder (images + ranges) or an observation file.
     Calibrate(calibrate_cmd::Args),
+    /// Detect board corners and laser spots in a dataset folder -> observation file.
+    Detect(detect_cmd::DetectArgs),
     /// Write simulated observations (and ground truth) for a scenario.
     Simulate(simulate_cmd::Args),
     /// Monte Carlo studies of the paper's section 5.1 against the Cramer-Rao bound.
@@ -46,6 +49,7 @@ fn main() -> std::process::ExitCode {
     let r = match cli.command {
         Command::Demo(a) => demo_cmd::run(a),
         Command::Calibrate(a) => calibrate_cmd::run(a),
+        Command::Detect(a) => detect_cmd::run(a),
         Command::Simulate(a) => simulate_cmd::run(a),
         Command::Study(a) => study_cmd::run(a),
         Command::Report(a) => report_cmd::run(a),

@@ -2,6 +2,8 @@
 //! in the image and the spot on the board, and Gaussian noise on corners, spots and ranges.
 //! Deterministic for a given seed (PCG64).
 
+pub mod render;
+
 use crate::camera::{Camera, Distortion, Division, Intrinsics};
 use crate::geometry::rotation::cgr;
 use crate::geometry::Pose;
