@@ -671,6 +671,28 @@ fn refine_loop(
 ) -> Solution {
     let mut s = s0;
     let mut iters = 0;
+    // A free distortion centre and the principal point form a flat, curved valley (they are
+    // nearly degenerate when close); from a poor linear start LM can crawl along it. Solve with
+    // the centre tied to the principal point first (well conditioned), then free it from there.
+    if cfg.kind == ModelKind::Division && !cfg.tied && !cfg.fixed[I_C + 2] {
+        let mut tied = cfg.clone();
+        tied.tied = true;
+        tied.fixed[I_C + 2] = true;
+        tied.fixed[I_C + 3] = true;
+        let p = JointProblem::new(obs, tied, usage.clone());
+        let (s1, rep) = minimize(&p, s.clone(), opts.max_iter);
+        iters += rep.iterations;
+        if rep.final_cost.is_finite() {
+            let free = JointProblem::new(obs, cfg.clone(), usage.clone());
+            let mut cand = s1;
+            cand.g[I_C + 2] = cand.g[I_U0];
+            cand.g[I_C + 3] = cand.g[I_V0];
+            // keep whichever start is better for the free model
+            if free.cost(&cand) < free.cost(&s) {
+                s = cand;
+            }
+        }
+    }
     let n = obs.views.len();
     let passes = if opts.cost == CostKind::Ml { 3 } else { 1 };
     let mut rejected_rounds = 0;
