@@ -13,6 +13,9 @@
 pub mod calib;
 pub mod camera;
 pub mod error;
+pub mod export;
+pub mod report;
+pub mod undistort;
 pub mod geometry;
 pub mod init;
 pub mod laser;

@@ -1,0 +1,2 @@
+//! HTML report.
+pub fn render_html() {}
