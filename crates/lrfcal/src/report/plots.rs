@@ -46,15 +46,19 @@ pub fn view_bars(cal: &Calibration) -> String {
     let n = cal.views.len().max(1);
     let w = (240 + 28 * n as u32).clamp(560, 1200);
     svg("per-view errors", w, 380, |root| {
-        let ymax = cal
+        // Scale to the typical bar: an outlier beyond 4x the median is clipped and labelled.
+        let mut vals: Vec<f64> = cal
             .views
             .iter()
             .flat_map(|v| [v.corner_rms_px, v.spot_residual_px])
             .flatten()
             .filter(|x| x.is_finite())
-            .fold(0.0, f64::max)
-            .max(1e-3)
-            * 1.25;
+            .collect();
+        vals.sort_by(f64::total_cmp);
+        let median = vals.get(vals.len() / 2).copied().unwrap_or(1.0);
+        let top = vals.last().copied().unwrap_or(1.0);
+        let ymax = top.min(4.0 * median).max(1e-3) * 1.25;
+        let clip = |r: f64| r.min(ymax);
         let names: Vec<String> = cal.views.iter().map(|v| v.name.clone()).collect();
         let mut chart = ChartBuilder::on(root)
             .caption("Per-view reprojection error", TITLE)
@@ -85,7 +89,7 @@ pub fn view_bars(cal: &Calibration) -> String {
                 let x = i as f64;
                 let c = if v.used { blue.filled() } else { RGBColor(170, 170, 170).filled() };
                 v.corner_rms_px
-                    .map(|r| Rectangle::new([(x - 0.38, 0.0), (x, r)], c))
+                    .map(|r| Rectangle::new([(x - 0.38, 0.0), (x, clip(r))], c))
             }))?
             .label("corner RMS")
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], blue.filled()));
@@ -94,10 +98,19 @@ pub fn view_bars(cal: &Calibration) -> String {
                 let x = i as f64;
                 let c = if v.laser_used { orange.filled() } else { RGBColor(210, 210, 210).filled() };
                 v.spot_residual_px
-                    .map(|r| Rectangle::new([(x, 0.0), (x + 0.38, r)], c))
+                    .map(|r| Rectangle::new([(x, 0.0), (x + 0.38, clip(r))], c))
             }))?
             .label("laser spot residual")
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], orange.filled()));
+        chart.draw_series(cal.views.iter().enumerate().flat_map(|(i, v)| {
+            [v.corner_rms_px, v.spot_residual_px]
+                .into_iter()
+                .flatten()
+                .filter(|r| *r > ymax)
+                .map(move |r| {
+                    Text::new(format!("{r:.1}"), (i as f64 - 0.3, ymax * 0.97), ("sans-serif", 12).into_font())
+                })
+        }))?;
         chart
             .draw_series(
                 cal.views

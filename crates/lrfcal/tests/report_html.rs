@@ -1,0 +1,119 @@
+//! The HTML report: self-contained, every plot present, numbers and names from the calibration.
+
+use lrfcal::report::{render_html, PLOT_CLASS, YAW_STEPS};
+use lrfcal::sim::{Noise, Rig};
+
+fn setup() -> (lrfcal::Observations, lrfcal::Calibration) {
+    let (mut obs, _) = Rig::table2().simulate(12, Noise::new(0.5, 0.5, 1.0), 1, false).unwrap();
+    // one bad view, to be rejected and shown as such
+    obs.views[3].laser_px = obs.views[3].laser_px.map(|p| [p[0] + 60.0, p[1] - 40.0]);
+    obs.views[5].name = "<odd & name>".into();
+    let cal = lrfcal::calibrate(&obs, &Default::default()).unwrap();
+    (obs, cal)
+}
+
+fn count(h: &str, pat: &str) -> usize {
+    h.matches(pat).count()
+}
+
+#[test]
+fn report_has_every_plot_and_no_external_resource() {
+    let (obs, cal) = setup();
+    for html in [render_html(&cal, Some(&obs)), render_html(&cal, None)] {
+        if std::env::var_os("LRFCAL_REPORT_OUT").is_some() {
+            std::fs::write(std::env::var("LRFCAL_REPORT_OUT").unwrap(), &html).unwrap();
+        }
+        assert!(html.starts_with("<!DOCTYPE html>"));
+        assert!(html.trim_end().ends_with("</html>"));
+        let figures = count(&html, &format!("<figure class=\"{PLOT_CLASS}\""));
+        assert_eq!(figures, 8, "8 figures");
+        // 7 single plots + the 3-D slider's pre-rendered angles
+        assert_eq!(count(&html, "<svg"), 7 + YAW_STEPS);
+        assert_eq!(count(&html, "</svg>"), 7 + YAW_STEPS);
+        assert_eq!(count(&html, "plot-error"), count(&html, ".plot-error"), "no plot failed");
+        // offline: nothing fetched
+        for bad in ["http://", "https://", "<link", "src=\"", "@import", "url("] {
+            let n = html.matches(bad).filter(|_| true).count();
+            let allowed = if bad == "http://" { count(&html, "http://www.w3.org/") } else { 0 };
+            assert_eq!(n, allowed, "external reference {bad}");
+        }
+        // names escaped, parameters and views present
+        assert!(html.contains("&lt;odd &amp; name&gt;"));
+        assert!(!html.contains("<odd & name>"));
+        assert!(html.contains(&format!("{:.4}", cal.camera.fx)));
+        assert!(html.contains(&format!("{:.4}", cal.uncertainty.fx)));
+        assert!(html.contains("laser-to-camera"));
+        assert_eq!(count(&html, "<tr class=\"used\">") + count(&html, "<tr class=\"rejected\">"), cal.views.len());
+    }
+}
+
+#[test]
+fn rejected_views_and_reasons_shown() {
+    let (obs, cal) = setup();
+    let html = render_html(&cal, Some(&obs));
+    let r = cal.views[3].reason.as_deref().expect("the corrupted spot should be flagged");
+    assert!(r.contains("spot"), "{r}");
+    for v in &cal.views {
+        if let Some(r) = &v.reason {
+            assert!(html.contains(&lrfcal::report::esc(r)), "reason '{r}' missing");
+        }
+    }
+    for w in &cal.warnings {
+        assert!(html.contains(&lrfcal::report::esc(&w.to_string())));
+    }
+}
+
+#[test]
+fn coverage_flags_empty_border() {
+    // Table-2 boards stay near the centre at these ranges: some border cells are empty.
+    let (obs, cal) = setup();
+    let corners = lrfcal::report::data::corners(&cal, Some(&obs));
+    let cov = lrfcal::report::data::Coverage::of(cal.camera.image_size, &corners, 8, 6);
+    let (_, eb, _) = cov.empty();
+    let html = render_html(&cal, Some(&obs));
+    assert_eq!(eb > 0, html.contains("border cells of the 8x6 grid have no corners"));
+    // corners rebuilt from poses + residuals match the observations
+    let rebuilt = lrfcal::report::data::corners(&cal, None);
+    for rv in &rebuilt {
+        let ov = &obs.views[rv.view];
+        let cal_v = &cal.views[rv.view];
+        for (r, p) in cal_v.residuals.iter().zip(&rv.px) {
+            let o = ov.corners[r[0] as usize].unwrap();
+            assert!((o[0] - p[0]).abs() < 1e-6 && (o[1] - p[1]).abs() < 1e-6);
+        }
+    }
+}
+
+#[test]
+fn distortion_field_and_contours() {
+    let (_, cal) = setup();
+    let f = lrfcal::report::data::Field::of(&cal, 33, 25);
+    // Table-2 pincushion: ideal pixels move inwards, ~28 % of the corner radius
+    let max = f.max_norm();
+    assert!(max > 100.0 && max < 250.0, "{max}");
+    for l in lrfcal::report::plots::contour_levels(max) {
+        let segs = f.contour(l);
+        assert!(!segs.is_empty(), "level {l}");
+        // every contour point lies at about |disp| = level: check against the model
+        let cam = cal.camera();
+        for s in segs.iter().take(50) {
+            let p = nalgebra::Vector2::new(s[0].0, s[0].1);
+            let d = (cam.undistort(&p).unwrap() - p).norm();
+            assert!((d - l).abs() < 0.1 * l + 0.5, "level {l}: {d}");
+        }
+    }
+}
+
+#[test]
+fn report_without_laser() {
+    let (obs, mut cal) = setup();
+    cal.laser = None;
+    for v in &mut cal.views {
+        v.spot_residual_px = None;
+        v.range_residual_mm = None;
+    }
+    let html = render_html(&cal, Some(&obs));
+    assert_eq!(count(&html, "<figure class=\"plot\""), 7);
+    assert!(html.contains("No laser readings"));
+    assert!(!html.contains("plot '"));
+}
