@@ -6,9 +6,11 @@ mod demo_cmd;
 mod export_cmd;
 mod fsutil;
 mod lrf_cmd;
+mod project_cmd;
 mod report_cmd;
 mod simulate_cmd;
 mod study_cmd;
+mod undistort_cmd;
 mod validate_cmd;
 
 use clap::{Parser, Subcommand};
@@ -35,6 +37,10 @@ enum Command {
     Report(report_cmd::Args),
     /// Export a result to OpenCV / ROS / Kalibr formats.
     Export(export_cmd::Args),
+    /// Undistort images with a calibration.
+    Undistort(undistort_cmd::Args),
+    /// Spot pixel and 3-D point of a range reading, or the ray of a pixel.
+    Project(project_cmd::Args),
     /// Hold-out validation of a calibration.
     Validate(validate_cmd::Args),
     /// 2-D / 3-D LRF calibration helpers.
@@ -50,6 +56,8 @@ fn main() -> std::process::ExitCode {
         Command::Study(a) => study_cmd::run(a),
         Command::Report(a) => report_cmd::run(a),
         Command::Export(a) => export_cmd::run(a),
+        Command::Undistort(a) => undistort_cmd::run(a),
+        Command::Project(a) => project_cmd::run(a),
         Command::Validate(a) => validate_cmd::run(a),
         Command::Lrf(a) => lrf_cmd::run(a),
     };
