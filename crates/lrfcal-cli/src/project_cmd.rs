@@ -131,3 +131,65 @@ pub fn run(a: Args) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A temp folder with a calibrated Table-2 `result.json`.
+    pub fn fixture(tag: &str) -> (PathBuf, Calibration) {
+        let d = std::env::temp_dir().join(format!("lrfcal-cli-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        let (obs, _) = lrfcal::sim::Rig::table2()
+            .simulate(12, lrfcal::sim::Noise::new(0.5, 0.5, 1.0), 1, false)
+            .unwrap();
+        let cal = lrfcal::calibrate(&obs, &Default::default()).unwrap();
+        std::fs::write(d.join("result.json"), serde_json::to_string(&cal).unwrap()).unwrap();
+        (d, cal)
+    }
+
+    #[test]
+    fn loader_messages() {
+        let (d, cal) = fixture("load");
+        let ok = load_result(&d.join("result.json")).unwrap();
+        assert_eq!(ok.camera.fx, cal.camera.fx);
+        let mut v: serde_json::Value = serde_json::to_value(&cal).unwrap();
+        v["format_version"] = 99.into();
+        std::fs::write(d.join("v99.json"), v.to_string()).unwrap();
+        let e = format!("{:#}", load_result(&d.join("v99.json")).unwrap_err());
+        assert!(e.contains("format 99") && e.contains("reads format 1"), "{e}");
+        let mut v: serde_json::Value = serde_json::to_value(&cal).unwrap();
+        v["camera"].as_object_mut().unwrap().remove("cy");
+        std::fs::write(d.join("missing.json"), v.to_string()).unwrap();
+        let e = format!("{:#}", load_result(&d.join("missing.json")).unwrap_err());
+        assert!(e.contains("missing field `cy`"), "{e}");
+        std::fs::write(d.join("obs.json"), r#"{"image_size":[1,1],"board":{},"views":[]}"#).unwrap();
+        let e = format!("{:#}", load_result(&d.join("obs.json")).unwrap_err());
+        assert!(e.contains("not an lrfcal result file"), "{e}");
+        std::fs::write(d.join("junk.json"), "not json").unwrap();
+        assert!(load_result(&d.join("junk.json")).is_err());
+        assert!(load_result(&d.join("absent.json")).is_err());
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn range_span_warning() {
+        let (d, cal) = fixture("range");
+        let [a, b] = cal.laser.as_ref().unwrap().range_span_mm;
+        assert!(range_warning(&cal, 0.5 * (a + b)).is_none());
+        assert!(range_warning(&cal, b + 100.0).unwrap().contains("outside the calibrated span"));
+        assert!(range_warning(&cal, a - 1.0).is_some());
+        // project itself succeeds (a warning, not an error) and pixel parsing is strict
+        let args = Args {
+            calib: d.join("result.json"),
+            range: vec![b * 3.0],
+            pixel: vec![[10.0, 20.0]],
+            json: true,
+        };
+        run(args).unwrap();
+        assert!(parse_pixel("1,2").is_ok());
+        assert!(parse_pixel("1;2").is_err() && parse_pixel("a,2").is_err() && parse_pixel("1,2,3").is_err());
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}

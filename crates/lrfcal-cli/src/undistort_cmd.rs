@@ -85,3 +85,38 @@ fn encode(img: image::DynamicImage, dst: &std::path::Path) -> Result<Vec<u8>> {
         .with_context(|| format!("cannot encode {}", dst.display()))?;
     Ok(buf.into_inner())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn undistorts_png_and_rejects_wrong_size() {
+        let (d, cal) = crate::project_cmd::tests::fixture("undist");
+        let [w, h] = cal.camera.image_size;
+        let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x % 256) as u8, (y % 256) as u8, 128]));
+        img.save(d.join("a.png")).unwrap();
+        image::GrayImage::from_pixel(w / 2, h / 2, image::Luma([9])).save(d.join("small.png")).unwrap();
+        let out = d.join("out");
+        let ok = run(Args {
+            calib: d.join("result.json"),
+            images: vec![d.join("a.png")],
+            output: out.clone(),
+            camera: "crop".into(),
+        });
+        ok.unwrap();
+        let u = image::open(out.join("a.png")).unwrap();
+        assert_eq!((u.width(), u.height()), (w, h));
+        let e = run(Args {
+            calib: d.join("result.json"),
+            images: vec![d.join("small.png")],
+            output: out.clone(),
+            camera: "same".into(),
+        })
+        .unwrap_err();
+        assert!(format!("{e:#}").contains("1 of 1 images failed"));
+        assert!(!out.join("small.png").exists());
+        assert!(parse_camera("2").is_err() && parse_camera("0.5").is_ok() && parse_camera("full").is_ok());
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}

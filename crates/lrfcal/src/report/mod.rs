@@ -61,7 +61,7 @@ const CSS: &str = "body{font-family:sans-serif;margin:24px;color:#222;max-width:
 h1{font-size:1.6em}h2{margin-top:1.6em;border-bottom:1px solid #ccc}\
 table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}\
 th{background:#f3f3f3}td.l,th.l{text-align:left}tr.rejected td{color:#a00;background:#fff3f3}\
-.grid{display:flex;flex-wrap:wrap;gap:18px}figure{margin:0}figcaption{font-size:.9em;color:#555;max-width:640px}\
+.grid{display:flex;flex-wrap:wrap;gap:18px}figure{margin:0}figcaption{font-size:.9em;color:#555;max-width:600px}\
 .warn{color:#a35a00}.flag{color:#b00;font-weight:bold}.plot-error{color:#fff;background:#b00;padding:8px}\
 svg{display:block}";
 
@@ -223,7 +223,7 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
     let _ = writeln!(s, "</table>");
 
     // Residuals
-    let _ = writeln!(s, "<h2>Residuals</h2><div class=\"grid\">");
+    let _ = writeln!(s, "<h2 id=\"residuals\">Residuals</h2><div class=\"grid\">");
     figure(&mut s, "per-view", "Corner RMS and laser spot residual per view; rejected views are grey and crossed in red.", &plots::view_bars(cal));
     figure(&mut s, "scatter", "Corner residuals of all used views, one colour per view (cf. the paper's Figure 9).", &plots::residual_scatter(cal));
     let _ = writeln!(s, "</div>");

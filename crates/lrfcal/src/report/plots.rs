@@ -57,7 +57,7 @@ pub fn view_bars(cal: &Calibration) -> String {
         vals.sort_by(f64::total_cmp);
         let median = vals.get(vals.len() / 2).copied().unwrap_or(1.0);
         let top = vals.last().copied().unwrap_or(1.0);
-        let ymax = top.min(4.0 * median).max(1e-3) * 1.25;
+        let ymax = top.min(4.0 * median).max(1e-3) * 1.7; // headroom for the legend
         let clip = |r: f64| r.min(ymax);
         let names: Vec<String> = cal.views.iter().map(|v| v.name.clone()).collect();
         let mut chart = ChartBuilder::on(root)
@@ -206,8 +206,8 @@ fn image_dims(cal: &Calibration, width: u32) -> (u32, f64, f64) {
 /// Where the corners fell, on a grid of cells; empty cells hatched (red on the border, where
 /// coverage decides the distortion estimate).
 pub fn coverage(cal: &Calibration, corners: &[ViewCorners], cov: &Coverage) -> String {
-    let (height, w, h) = image_dims(cal, 640);
-    svg("corner coverage", 640, height, |root| {
+    let (height, w, h) = image_dims(cal, 600);
+    svg("corner coverage", 600, height, |root| {
         let mut chart = ChartBuilder::on(root)
             .caption("Corner coverage of the image", TITLE)
             .margin(12)
@@ -294,8 +294,8 @@ pub fn contour_levels(max: f64) -> Vec<f64> {
 
 /// Distortion field: |undistort(p) - p| as colour and contours, the displacement as arrows.
 pub fn distortion_field(cal: &Calibration, field: &Field) -> String {
-    let (height, w, h) = image_dims(cal, 640);
-    svg("distortion field", 640, height, |root| {
+    let (height, w, h) = image_dims(cal, 600);
+    svg("distortion field", 600, height, |root| {
         let max = field.max_norm().max(1e-9);
         let mut chart = ChartBuilder::on(root)
             .caption(format!("Distortion field (max {max:.1} px)"), TITLE)
