@@ -70,7 +70,8 @@ pub fn run(a: Args) -> Result<()> {
     if cal.laser.is_some() {
         eprintln!("laser extrinsic written as laser-to-camera: X_camera = R * X_laser + t");
     }
-    if fit.max_error_px > 1.0 && model != Some(NearestModel::Rational8) && format != Format::Kalibr {
+    if fit.max_error_px > 1.0 && model != Some(NearestModel::Rational8) && format != Format::Kalibr
+    {
         eprintln!("note: max fit error above 1 px; --model rational may fit better");
     }
     Ok(())

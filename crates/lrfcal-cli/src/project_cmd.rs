@@ -11,8 +11,12 @@ use std::path::{Path, PathBuf};
 pub fn load_result(path: &Path) -> Result<Calibration> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read result file {}", path.display()))?;
-    let v: serde_json::Value = serde_json::from_str(&text)
-        .with_context(|| format!("{} is not JSON (expected an lrfcal result file)", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{} is not JSON (expected an lrfcal result file)",
+            path.display()
+        )
+    })?;
     match v.get("format_version").and_then(|x| x.as_u64()) {
         None => bail!(
             "{} has no format_version: not an lrfcal result file (an observation file? results come from `lrfcal calibrate -o result.json`)",
@@ -26,11 +30,24 @@ pub fn load_result(path: &Path) -> Result<Calibration> {
         _ => {}
     }
     let cal: Calibration = serde_json::from_value(v).with_context(|| {
-        format!("{} is not a complete lrfcal result file (format {FORMAT_VERSION})", path.display())
+        format!(
+            "{} is not a complete lrfcal result file (format {FORMAT_VERSION})",
+            path.display()
+        )
     })?;
     let c = &cal.camera;
-    if !(c.fx.is_finite() && c.fy.is_finite() && c.fx > 0.0 && c.fy > 0.0) || c.image_size[0] == 0 || c.image_size[1] == 0 {
-        bail!("{}: the camera in this result is invalid (fx {}, fy {}, image {}x{})", path.display(), c.fx, c.fy, c.image_size[0], c.image_size[1]);
+    if !(c.fx.is_finite() && c.fy.is_finite() && c.fx > 0.0 && c.fy > 0.0)
+        || c.image_size[0] == 0
+        || c.image_size[1] == 0
+    {
+        bail!(
+            "{}: the camera in this result is invalid (fx {}, fy {}, image {}x{})",
+            path.display(),
+            c.fx,
+            c.fy,
+            c.image_size[0],
+            c.image_size[1]
+        );
     }
     Ok(cal)
 }
@@ -66,8 +83,12 @@ fn parse_pixel(s: &str) -> std::result::Result<[f64; 2], String> {
     if parts.len() != 2 {
         return Err(format!("'{s}': expected U,V (e.g. 512.5,384)"));
     }
-    let u: f64 = parts[0].parse().map_err(|_| format!("'{}' is not a number", parts[0]))?;
-    let v: f64 = parts[1].parse().map_err(|_| format!("'{}' is not a number", parts[1]))?;
+    let u: f64 = parts[0]
+        .parse()
+        .map_err(|_| format!("'{}' is not a number", parts[0]))?;
+    let v: f64 = parts[1]
+        .parse()
+        .map_err(|_| format!("'{}' is not a number", parts[1]))?;
     if !(u.is_finite() && v.is_finite()) {
         return Err(format!("'{s}': not finite"));
     }
@@ -85,7 +106,10 @@ pub fn run(a: Args) -> Result<()> {
             bail!("range {r} is not a number");
         }
         if cal.laser.is_none() {
-            bail!("{} has no laser calibration: --range needs one", a.calib.display());
+            bail!(
+                "{} has no laser calibration: --range needs one",
+                a.calib.display()
+            );
         }
         if let Some(w) = range_warning(&cal, r) {
             eprintln!("{w}");
@@ -95,11 +119,16 @@ pub fn run(a: Args) -> Result<()> {
             .with_context(|| format!("range {r} mm: no laser point"))?;
         let px = cal.spot_pixel(r);
         let [w, h] = cal.camera.image_size;
-        let inside = px.is_some_and(|q| q.x >= -0.5 && q.y >= -0.5 && q.x <= w as f64 - 0.5 && q.y <= h as f64 - 0.5);
+        let inside = px.is_some_and(|q| {
+            q.x >= -0.5 && q.y >= -0.5 && q.x <= w as f64 - 0.5 && q.y <= h as f64 - 0.5
+        });
         if a.json {
             out.push(serde_json::json!({"range_mm": r, "point_mm": [p.x, p.y, p.z], "spot_px": px.map(|q| [q.x, q.y]), "in_image": inside}));
         } else {
-            println!("range {r} mm -> 3-D point ({:.3}, {:.3}, {:.3}) mm (camera frame)", p.x, p.y, p.z);
+            println!(
+                "range {r} mm -> 3-D point ({:.3}, {:.3}, {:.3}) mm (camera frame)",
+                p.x, p.y, p.z
+            );
             match px {
                 Some(q) => println!(
                     "  spot pixel ({:.3}, {:.3}){}",
@@ -107,7 +136,9 @@ pub fn run(a: Args) -> Result<()> {
                     q.y,
                     if inside { "" } else { "  (outside the image)" }
                 ),
-                None => println!("  spot pixel: not imaged (behind the camera or outside the lens model)"),
+                None => println!(
+                    "  spot pixel: not imaged (behind the camera or outside the lens model)"
+                ),
             }
         }
     }
@@ -115,10 +146,17 @@ pub fn run(a: Args) -> Result<()> {
         let p = Vector2::new(px[0], px[1]);
         let [w, h] = cal.camera.image_size;
         if p.x < -0.5 || p.y < -0.5 || p.x > w as f64 - 0.5 || p.y > h as f64 - 0.5 {
-            eprintln!("warning: pixel ({}, {}) is outside the {w}x{h} calibrated image", p.x, p.y);
+            eprintln!(
+                "warning: pixel ({}, {}) is outside the {w}x{h} calibrated image",
+                p.x, p.y
+            );
         }
         let (Some(u), Some(ray)) = (cal.undistort(&p), cal.ray(&p)) else {
-            bail!("pixel ({}, {}) is outside the region where the lens model is defined", p.x, p.y);
+            bail!(
+                "pixel ({}, {}) is outside the region where the lens model is defined",
+                p.x,
+                p.y
+            );
         };
         if a.json {
             out.push(serde_json::json!({"pixel": px, "ideal_px": [u.x, u.y], "ray": [ray.x, ray.y, ray.z]}));
@@ -158,13 +196,20 @@ pub(crate) mod tests {
         v["format_version"] = 99.into();
         std::fs::write(d.join("v99.json"), v.to_string()).unwrap();
         let e = format!("{:#}", load_result(&d.join("v99.json")).unwrap_err());
-        assert!(e.contains("format 99") && e.contains("reads format 1"), "{e}");
+        assert!(
+            e.contains("format 99") && e.contains("reads format 1"),
+            "{e}"
+        );
         let mut v: serde_json::Value = serde_json::to_value(&cal).unwrap();
         v["camera"].as_object_mut().unwrap().remove("cy");
         std::fs::write(d.join("missing.json"), v.to_string()).unwrap();
         let e = format!("{:#}", load_result(&d.join("missing.json")).unwrap_err());
         assert!(e.contains("missing field `cy`"), "{e}");
-        std::fs::write(d.join("obs.json"), r#"{"image_size":[1,1],"board":{},"views":[]}"#).unwrap();
+        std::fs::write(
+            d.join("obs.json"),
+            r#"{"image_size":[1,1],"board":{},"views":[]}"#,
+        )
+        .unwrap();
         let e = format!("{:#}", load_result(&d.join("obs.json")).unwrap_err());
         assert!(e.contains("not an lrfcal result file"), "{e}");
         std::fs::write(d.join("junk.json"), "not json").unwrap();
@@ -178,7 +223,9 @@ pub(crate) mod tests {
         let (d, cal) = fixture("range");
         let [a, b] = cal.laser.as_ref().unwrap().range_span_mm;
         assert!(range_warning(&cal, 0.5 * (a + b)).is_none());
-        assert!(range_warning(&cal, b + 100.0).unwrap().contains("outside the calibrated span"));
+        assert!(range_warning(&cal, b + 100.0)
+            .unwrap()
+            .contains("outside the calibrated span"));
         assert!(range_warning(&cal, a - 1.0).is_some());
         // project itself succeeds (a warning, not an error) and pixel parsing is strict
         let args = Args {
@@ -189,7 +236,11 @@ pub(crate) mod tests {
         };
         run(args).unwrap();
         assert!(parse_pixel("1,2").is_ok());
-        assert!(parse_pixel("1;2").is_err() && parse_pixel("a,2").is_err() && parse_pixel("1,2,3").is_err());
+        assert!(
+            parse_pixel("1;2").is_err()
+                && parse_pixel("a,2").is_err()
+                && parse_pixel("1,2,3").is_err()
+        );
         let _ = std::fs::remove_dir_all(&d);
     }
 }

@@ -27,7 +27,10 @@ pub fn run(a: Args) -> Result<()> {
         if o.image_size != cal.camera.image_size {
             anyhow::bail!(
                 "observations are {}x{} but the result is for {}x{}: not the same data",
-                o.image_size[0], o.image_size[1], cal.camera.image_size[0], cal.camera.image_size[1]
+                o.image_size[0],
+                o.image_size[1],
+                cal.camera.image_size[0],
+                cal.camera.image_size[1]
             );
         }
     }

@@ -46,19 +46,30 @@ pub fn run(a: Args) -> Result<()> {
     let mut failed = 0;
     for p in &a.images {
         let r = (|| -> Result<PathBuf> {
-            let img = image::open(p).with_context(|| format!("cannot read image {}", p.display()))?;
+            let img =
+                image::open(p).with_context(|| format!("cannot read image {}", p.display()))?;
             let size = [img.width(), img.height()];
             let name = p.file_name().context("image path has no file name")?;
             let dst = a.output.join(name);
             let bytes = match img {
                 image::DynamicImage::ImageLuma8(g) => {
                     let o = map.remap(g.as_raw(), size, 1)?;
-                    encode(image::GrayImage::from_raw(size[0], size[1], o).context("buffer")?.into(), &dst)?
+                    encode(
+                        image::GrayImage::from_raw(size[0], size[1], o)
+                            .context("buffer")?
+                            .into(),
+                        &dst,
+                    )?
                 }
                 other => {
                     let rgb = other.to_rgb8();
                     let o = map.remap(rgb.as_raw(), size, 3)?;
-                    encode(image::RgbImage::from_raw(size[0], size[1], o).context("buffer")?.into(), &dst)?
+                    encode(
+                        image::RgbImage::from_raw(size[0], size[1], o)
+                            .context("buffer")?
+                            .into(),
+                        &dst,
+                    )?
                 }
             };
             crate::fsutil::write_atomic(&dst, &bytes)?;
@@ -94,9 +105,13 @@ mod tests {
     fn undistorts_png_and_rejects_wrong_size() {
         let (d, cal) = crate::project_cmd::tests::fixture("undist");
         let [w, h] = cal.camera.image_size;
-        let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x % 256) as u8, (y % 256) as u8, 128]));
+        let img = image::RgbImage::from_fn(w, h, |x, y| {
+            image::Rgb([(x % 256) as u8, (y % 256) as u8, 128])
+        });
         img.save(d.join("a.png")).unwrap();
-        image::GrayImage::from_pixel(w / 2, h / 2, image::Luma([9])).save(d.join("small.png")).unwrap();
+        image::GrayImage::from_pixel(w / 2, h / 2, image::Luma([9]))
+            .save(d.join("small.png"))
+            .unwrap();
         let out = d.join("out");
         let ok = run(Args {
             calib: d.join("result.json"),
@@ -116,7 +131,11 @@ mod tests {
         .unwrap_err();
         assert!(format!("{e:#}").contains("1 of 1 images failed"));
         assert!(!out.join("small.png").exists());
-        assert!(parse_camera("2").is_err() && parse_camera("0.5").is_ok() && parse_camera("full").is_ok());
+        assert!(
+            parse_camera("2").is_err()
+                && parse_camera("0.5").is_ok()
+                && parse_camera("full").is_ok()
+        );
         let _ = std::fs::remove_dir_all(&d);
     }
 }

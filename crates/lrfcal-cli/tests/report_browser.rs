@@ -9,7 +9,11 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_lrfcal");
 
 fn chromium() -> Option<String> {
-    let cands = [std::env::var("CHROMIUM").ok(), Some("chromium".into()), Some("chromium-browser".into())];
+    let cands = [
+        std::env::var("CHROMIUM").ok(),
+        Some("chromium".into()),
+        Some("chromium-browser".into()),
+    ];
     cands.into_iter().flatten().find(|c| {
         Command::new(c)
             .arg("--version")
@@ -29,7 +33,11 @@ fn tmpdir(tag: &str) -> PathBuf {
 
 fn run_ok(args: &[&str]) {
     let o = Command::new(BIN).args(args).output().unwrap();
-    assert!(o.status.success(), "lrfcal {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "lrfcal {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 /// Run chromium headless with a watchdog; returns (stdout, stderr).
@@ -86,8 +94,21 @@ fn report_renders_in_headless_chromium() {
     let d = tmpdir("browser");
     let ds = |p: &str| d.join(p).to_string_lossy().into_owned();
     run_ok(&["simulate", "-o", &ds("sim"), "--seed", "3"]);
-    run_ok(&["calibrate", "--observations", &ds("sim/observations.json"), "-o", &ds("result.json")]);
-    run_ok(&["report", &ds("result.json"), "-o", &ds("report.html"), "--obs", &ds("sim/observations.json")]);
+    run_ok(&[
+        "calibrate",
+        "--observations",
+        &ds("sim/observations.json"),
+        "-o",
+        &ds("result.json"),
+    ]);
+    run_ok(&[
+        "report",
+        &ds("result.json"),
+        "-o",
+        &ds("report.html"),
+        "--obs",
+        &ds("sim/observations.json"),
+    ]);
     let html = std::fs::read_to_string(d.join("report.html")).unwrap();
     let n_fig = html.matches("<figure class=\"plot\"").count();
     let n_svg = html.matches("<svg").count();
@@ -97,12 +118,16 @@ fn report_renders_in_headless_chromium() {
     let url = format!("file://{}", d.join("report.html").display());
     let (dom, log) = headless(&chrome, &d.join("profile"), &["--dump-dom".into()], &url);
     assert!(dom.contains("<svg"), "DOM has no SVG; chromium log:\n{log}");
-    assert!(!dom.contains("class=\"plot-error\""), "a plot failed to render");
+    assert!(
+        !dom.contains("class=\"plot-error\""),
+        "a plot failed to render"
+    );
     for bad in ["Uncaught", "SyntaxError", "ReferenceError", "TypeError"] {
         assert!(!log.contains(bad), "JavaScript error in the report: {log}");
     }
     // the page's own self-check ran (so its scripts ran) and saw every SVG as an element
-    let count = attr(&dom, "data-svg-count").unwrap_or_else(|| panic!("self-check did not run; log:\n{log}"));
+    let count = attr(&dom, "data-svg-count")
+        .unwrap_or_else(|| panic!("self-check did not run; log:\n{log}"));
     assert_eq!(count, n_svg, "browser parsed {count} SVG of {n_svg}");
     let visible = attr(&dom, "data-svg-visible").unwrap();
     assert_eq!(visible, 8, "7 plots + one angle of the 3-D view laid out");
@@ -111,11 +136,19 @@ fn report_renders_in_headless_chromium() {
     let _ = headless(
         &chrome,
         &d.join("profile2"),
-        &[format!("--screenshot={}", png.display()), "--window-size=1280,2000".into(), "--hide-scrollbars".into()],
+        &[
+            format!("--screenshot={}", png.display()),
+            "--window-size=1280,2000".into(),
+            "--hide-scrollbars".into(),
+        ],
         &url,
     );
     let bytes = std::fs::read(&png).expect("screenshot written");
-    assert!(bytes.starts_with(b"\x89PNG") && bytes.len() > 20_000, "screenshot {} bytes", bytes.len());
+    assert!(
+        bytes.starts_with(b"\x89PNG") && bytes.len() > 20_000,
+        "screenshot {} bytes",
+        bytes.len()
+    );
     if let Ok(dst) = std::env::var("LRFCAL_SCREENSHOT") {
         std::fs::copy(&png, dst).unwrap();
     }

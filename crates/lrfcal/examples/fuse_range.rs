@@ -25,7 +25,8 @@ fn run() -> Result<(), String> {
     let cal: Calibration = match args.first() {
         Some(path) => {
             let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
-            serde_json::from_str(&text).map_err(|e| format!("{path} is not an lrfcal result: {e}"))?
+            serde_json::from_str(&text)
+                .map_err(|e| format!("{path} is not an lrfcal result: {e}"))?
         }
         None => {
             eprintln!("no result file given: calibrating a simulated Table-2 rig");
@@ -36,7 +37,9 @@ fn run() -> Result<(), String> {
         }
     };
     let range: f64 = match args.get(1) {
-        Some(s) => s.parse().map_err(|_| format!("range '{s}' is not a number"))?,
+        Some(s) => s
+            .parse()
+            .map_err(|_| format!("range '{s}' is not a number"))?,
         None => 480.0,
     };
     let pixel: Vector2<f64> = match args.get(2) {
@@ -58,7 +61,10 @@ fn run() -> Result<(), String> {
     }
     // 1. the laser point in the camera frame, and where its spot appears
     let p = cal.laser_point(range).ok_or("no laser point")?;
-    println!("laser point at {range} mm: ({:.2}, {:.2}, {:.2}) mm", p.x, p.y, p.z);
+    println!(
+        "laser point at {range} mm: ({:.2}, {:.2}, {:.2}) mm",
+        p.x, p.y, p.z
+    );
     if let Some(s) = cal.spot_pixel(range) {
         println!("its spot in the image: ({:.2}, {:.2}) px", s.x, s.y);
     }

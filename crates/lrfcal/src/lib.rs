@@ -14,16 +14,16 @@ pub mod calib;
 pub mod camera;
 pub mod error;
 pub mod export;
-pub mod report;
-pub mod undistort;
 pub mod geometry;
 pub mod init;
 pub mod laser;
 pub mod metrics;
 pub mod obs;
 pub mod refine;
+pub mod report;
 pub mod sim;
 pub mod summary;
+pub mod undistort;
 
 pub use calib::{calibrate, Calibration, Options};
 pub use error::{Error, Result};

@@ -72,17 +72,24 @@ impl UndistortMap {
     /// Build the map for images of `size` (the calibrated size).
     pub fn new(cam: &Camera, size: [u32; 2], out: OutputCamera) -> Result<Self, UndistortError> {
         if size[0] < 2 || size[1] < 2 {
-            return Err(UndistortError::Invalid(format!("image size {}x{}", size[0], size[1])));
+            return Err(UndistortError::Invalid(format!(
+                "image size {}x{}",
+                size[0], size[1]
+            )));
         }
         let (w, h) = (size[0] as f64, size[1] as f64);
         let (s, t) = match out {
             OutputCamera::Same => (1.0, [0.0, 0.0]),
             OutputCamera::Alpha(a) => {
                 if !(0.0..=1.0).contains(&a) {
-                    return Err(UndistortError::Invalid(format!("alpha {a} is not in [0, 1]")));
+                    return Err(UndistortError::Invalid(format!(
+                        "alpha {a} is not in [0, 1]"
+                    )));
                 }
                 let edges = boundary(size, 64).map(|e| {
-                    e.iter().filter_map(|p| cam.undistort(p)).collect::<Vec<_>>()
+                    e.iter()
+                        .filter_map(|p| cam.undistort(p))
+                        .collect::<Vec<_>>()
                 });
                 if edges.iter().any(|e| e.len() < 2) {
                     return Err(UndistortError::Invalid(
@@ -90,7 +97,14 @@ impl UndistortMap {
                     ));
                 }
                 let fold = |e: &Vec<Vector2<f64>>, f: &dyn Fn(&Vector2<f64>) -> f64, max: bool| {
-                    e.iter().map(f).fold(if max { f64::NEG_INFINITY } else { f64::INFINITY }, |a, b| if max { a.max(b) } else { a.min(b) })
+                    e.iter().map(f).fold(
+                        if max {
+                            f64::NEG_INFINITY
+                        } else {
+                            f64::INFINITY
+                        },
+                        |a, b| if max { a.max(b) } else { a.min(b) },
+                    )
                 };
                 let all: Vec<Vector2<f64>> = edges.iter().flatten().copied().collect();
                 let outer = [
@@ -127,7 +141,10 @@ impl UndistortMap {
         let map: Vec<[f32; 2]> = (0..size[1] as usize * size[0] as usize)
             .into_par_iter()
             .map(|idx| {
-                let o = Vector2::new((idx % size[0] as usize) as f64, (idx / size[0] as usize) as f64);
+                let o = Vector2::new(
+                    (idx % size[0] as usize) as f64,
+                    (idx / size[0] as usize) as f64,
+                );
                 let q = (o - Vector2::new(t[0], t[1])) / s;
                 let r = k.ray(&q);
                 match cam.project(&Vector3::new(r.x, r.y, 1.0)) {
@@ -147,8 +164,11 @@ impl UndistortMap {
 
     /// Source (distorted) pixel of output pixel `(x, y)`.
     pub fn source(&self, x: u32, y: u32) -> Option<Vector2<f64>> {
-        let m = self.map.get(y as usize * self.size[0] as usize + x as usize)?;
-        m[0].is_finite().then(|| Vector2::new(m[0] as f64, m[1] as f64))
+        let m = self
+            .map
+            .get(y as usize * self.size[0] as usize + x as usize)?;
+        m[0].is_finite()
+            .then(|| Vector2::new(m[0] as f64, m[1] as f64))
     }
 
     /// Output pixel of an ideal pixel of the calibrated `K` (`o = s q + t`).
@@ -169,7 +189,12 @@ impl UndistortMap {
 
     /// Bilinear remap of an 8-bit row-major buffer with `channels` interleaved channels; black
     /// where the source falls outside the image.
-    pub fn remap(&self, src: &[u8], size: [u32; 2], channels: usize) -> Result<Vec<u8>, UndistortError> {
+    pub fn remap(
+        &self,
+        src: &[u8],
+        size: [u32; 2],
+        channels: usize,
+    ) -> Result<Vec<u8>, UndistortError> {
         if size != self.size {
             return Err(UndistortError::SizeMismatch {
                 got_w: size[0],
@@ -190,26 +215,28 @@ impl UndistortMap {
             });
         }
         let mut out = vec![0u8; want];
-        out.par_chunks_mut(w * channels).enumerate().for_each(|(y, row)| {
-            for x in 0..w {
-                let m = self.map[y * w + x];
-                let (u, v) = (m[0], m[1]);
-                if !(u >= 0.0 && v >= 0.0 && u <= (w - 1) as f32 && v <= (h - 1) as f32) {
-                    continue;
+        out.par_chunks_mut(w * channels)
+            .enumerate()
+            .for_each(|(y, row)| {
+                for x in 0..w {
+                    let m = self.map[y * w + x];
+                    let (u, v) = (m[0], m[1]);
+                    if !(u >= 0.0 && v >= 0.0 && u <= (w - 1) as f32 && v <= (h - 1) as f32) {
+                        continue;
+                    }
+                    let (x0, y0) = (u.floor() as usize, v.floor() as usize);
+                    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+                    let (fx, fy) = (u - x0 as f32, v - y0 as f32);
+                    for c in 0..channels {
+                        let p = |xx: usize, yy: usize| src[(yy * w + xx) * channels + c] as f32;
+                        let val = p(x0, y0) * (1.0 - fx) * (1.0 - fy)
+                            + p(x1, y0) * fx * (1.0 - fy)
+                            + p(x0, y1) * (1.0 - fx) * fy
+                            + p(x1, y1) * fx * fy;
+                        row[x * channels + c] = val.round().clamp(0.0, 255.0) as u8;
+                    }
                 }
-                let (x0, y0) = (u.floor() as usize, v.floor() as usize);
-                let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-                let (fx, fy) = (u - x0 as f32, v - y0 as f32);
-                for c in 0..channels {
-                    let p = |xx: usize, yy: usize| src[(yy * w + xx) * channels + c] as f32;
-                    let val = p(x0, y0) * (1.0 - fx) * (1.0 - fy)
-                        + p(x1, y0) * fx * (1.0 - fy)
-                        + p(x0, y1) * (1.0 - fx) * fy
-                        + p(x1, y1) * fx * fy;
-                    row[x * channels + c] = val.round().clamp(0.0, 255.0) as u8;
-                }
-            }
-        });
+            });
         Ok(out)
     }
 }
@@ -220,7 +247,10 @@ mod tests {
     use crate::sim::{Rig, Scenario};
 
     fn in_img(p: &Vector2<f64>, size: [u32; 2]) -> bool {
-        p.x >= -1e-6 && p.y >= -1e-6 && p.x <= size[0] as f64 - 1.0 + 1e-6 && p.y <= size[1] as f64 - 1.0 + 1e-6
+        p.x >= -1e-6
+            && p.y >= -1e-6
+            && p.x <= size[0] as f64 - 1.0 + 1e-6
+            && p.y <= size[1] as f64 - 1.0 + 1e-6
     }
 
     #[test]
@@ -232,7 +262,10 @@ mod tests {
                 for x in (0..rig.image_size[0]).step_by(13) {
                     if let Some(src) = m.source(x, y) {
                         let q = rig.camera.undistort(&src).unwrap();
-                        assert!((q - Vector2::new(x as f64, y as f64)).norm() < 1e-3, "{x} {y} {q}");
+                        assert!(
+                            (q - Vector2::new(x as f64, y as f64)).norm() < 1e-3,
+                            "{x} {y} {q}"
+                        );
                         n += 1;
                     }
                 }
@@ -246,13 +279,23 @@ mod tests {
         for rig in [Rig::table2(), Rig::scenario(Scenario::WideAngle)] {
             let size = rig.image_size;
             let crop = UndistortMap::new(&rig.camera, size, OutputCamera::Alpha(0.0)).unwrap();
-            assert!(crop.valid_fraction() > 0.999, "crop {}", crop.valid_fraction());
+            assert!(
+                crop.valid_fraction() > 0.999,
+                "crop {}",
+                crop.valid_fraction()
+            );
             let full = UndistortMap::new(&rig.camera, size, OutputCamera::Alpha(1.0)).unwrap();
             // every source border pixel lands inside the full output
             for e in boundary(size, 40) {
                 for p in e {
                     let o = full.output_of_ideal(&rig.camera.undistort(&p).unwrap());
-                    assert!(o.x >= -0.6 && o.y >= -0.6 && o.x <= size[0] as f64 - 0.4 && o.y <= size[1] as f64 - 0.4, "{o}");
+                    assert!(
+                        o.x >= -0.6
+                            && o.y >= -0.6
+                            && o.x <= size[0] as f64 - 0.4
+                            && o.y <= size[1] as f64 - 0.4,
+                        "{o}"
+                    );
                 }
             }
             assert!(full.valid_fraction() < 1.0);
@@ -272,7 +315,10 @@ mod tests {
         let mut src = vec![0u8; (size[0] * size[1]) as usize];
         for y in 0..size[1] {
             for x in 0..size[0] {
-                let q = rig.camera.undistort(&Vector2::new(x as f64, y as f64)).unwrap();
+                let q = rig
+                    .camera
+                    .undistort(&Vector2::new(x as f64, y as f64))
+                    .unwrap();
                 src[(y * size[0] + x) as usize] = g(q).round() as u8;
             }
         }
@@ -287,7 +333,13 @@ mod tests {
             }
         }
         assert!(err / (n as f64) < 3.0, "mean abs error {}", err / n as f64);
-        assert!(matches!(m.remap(&src, [320, 240], 1), Err(UndistortError::SizeMismatch { .. })));
-        assert!(matches!(m.remap(&src[1..], size, 1), Err(UndistortError::Buffer { .. })));
+        assert!(matches!(
+            m.remap(&src, [320, 240], 1),
+            Err(UndistortError::SizeMismatch { .. })
+        ));
+        assert!(matches!(
+            m.remap(&src[1..], size, 1),
+            Err(UndistortError::Buffer { .. })
+        ));
     }
 }

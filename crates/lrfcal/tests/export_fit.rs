@@ -8,7 +8,9 @@ use lrfcal::Calibration;
 use nalgebra::Vector2;
 
 pub fn calibration_of(rig: &Rig, seed: u64) -> Calibration {
-    let (obs, _) = rig.simulate(12, Noise::new(0.5, 0.5, 1.0), seed, false).unwrap();
+    let (obs, _) = rig
+        .simulate(12, Noise::new(0.5, 0.5, 1.0), seed, false)
+        .unwrap();
     lrfcal::calibrate(&obs, &Default::default()).unwrap()
 }
 
@@ -52,13 +54,20 @@ fn check_stated_bound(cal: &Calibration, f: &lrfcal::export::BrownFit) {
     let mut worst = 0.0f64;
     for j in 0..37 {
         for i in 0..53 {
-            let px = Vector2::new((w - 1) as f64 * (i as f64 + 0.31) / 53.0, (h - 1) as f64 * (j as f64 + 0.57) / 37.0);
+            let px = Vector2::new(
+                (w - 1) as f64 * (i as f64 + 0.31) / 53.0,
+                (h - 1) as f64 * (j as f64 + 0.57) / 37.0,
+            );
             let r = cam.ray(&px).unwrap();
             let back = f.project(&Vector2::new(r.x, r.y));
             worst = worst.max((back - px).norm());
         }
     }
-    assert!(worst <= f.max_error_px * 1.05 + 1e-6, "off-grid error {worst} above stated max {}", f.max_error_px);
+    assert!(
+        worst <= f.max_error_px * 1.05 + 1e-6,
+        "off-grid error {worst} above stated max {}",
+        f.max_error_px
+    );
 }
 
 // Bounds measured with `cargo test --release -p lrfcal --test export_fit -- --nocapture`. The
@@ -92,13 +101,20 @@ fn barrel_lens_wide_angle() {
     assert!(b5.rms_error_px < 0.2, "Brown-5 rms {}", b5.rms_error_px);
     check_stated_bound(&cal, &b5);
     let r8 = fit(&cal, NearestModel::Rational8);
-    assert!(r8.max_error_px < 2.6 && r8.rms_error_px <= b5.rms_error_px + 1e-9, "rational max {}", r8.max_error_px);
+    assert!(
+        r8.max_error_px < 2.6 && r8.rms_error_px <= b5.rms_error_px + 1e-9,
+        "rational max {}",
+        r8.max_error_px
+    );
     check_stated_bound(&cal, &r8);
 }
 
 #[test]
 fn centred_lenses_fit_closely() {
-    for (rig, b5_max) in [(Rig::table2(), 2.0), (Rig::scenario(Scenario::WideAngle), 1.0)] {
+    for (rig, b5_max) in [
+        (Rig::table2(), 2.0),
+        (Rig::scenario(Scenario::WideAngle), 1.0),
+    ] {
         let mut cal = exact(&rig);
         cal.camera.distortion_center = Some([cal.camera.cx, cal.camera.cy]);
         let b5 = fit(&cal, NearestModel::Brown5);

@@ -11,7 +11,9 @@ use std::collections::BTreeMap;
 fn cal() -> Calibration {
     let mut rig = Rig::scenario(lrfcal::sim::Scenario::TiltedBeam);
     rig.range_span = [250.0, 650.0];
-    let (obs, _) = rig.simulate(12, Noise::new(0.5, 0.5, 1.0), 1, false).unwrap();
+    let (obs, _) = rig
+        .simulate(12, Noise::new(0.5, 0.5, 1.0), 1, false)
+        .unwrap();
     lrfcal::calibrate(&obs, &Default::default()).unwrap()
 }
 
@@ -48,7 +50,10 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
 fn opencv_yaml_round_trip() {
     let cal = cal();
     let (text, fit) = export(&cal, Format::OpencvYaml, None).unwrap();
-    assert!(text.starts_with("%YAML:1.0\n---\n"), "OpenCV needs its header");
+    assert!(
+        text.starts_with("%YAML:1.0\n---\n"),
+        "OpenCV needs its header"
+    );
     assert!(text.contains("camera_matrix: !!opencv-matrix"));
     // OpenCV's "%YAML:1.0" is not a YAML 1.2 directive: a generic parser reads the rest.
     let body = text.strip_prefix("%YAML:1.0\n").unwrap();
@@ -64,8 +69,16 @@ fn opencv_yaml_round_trip() {
     for (a, b) in f.distortion_coefficients.data.iter().zip(&fit.coeffs) {
         assert!(close(*a, *b, 1e-15));
     }
-    assert!(close(f.distortion_fit_max_error_px, fit.max_error_px, 1e-15));
-    assert!(close(f.distortion_fit_rms_error_px, fit.rms_error_px, 1e-15));
+    assert!(close(
+        f.distortion_fit_max_error_px,
+        fit.max_error_px,
+        1e-15
+    ));
+    assert!(close(
+        f.distortion_fit_rms_error_px,
+        fit.rms_error_px,
+        1e-15
+    ));
     assert!(text.contains(&format!("max error {:.4} px", fit.max_error_px)));
     assert!(f.laser_transform_direction.starts_with("laser-to-camera"));
     // The 4x4, the translation + quaternion and the inverse agree and map laser to camera:
@@ -77,7 +90,11 @@ fn opencv_yaml_round_trip() {
     for i in 0..3 {
         assert!(close(o[i], l.origin[i], 1e-12));
         assert!(close(z[i], l.direction[i], 1e-9), "{z} {:?}", l.direction);
-        assert!(close(f.laser_translation_mm.data[i], l.translation[i], 1e-15));
+        assert!(close(
+            f.laser_translation_mm.data[i],
+            l.translation[i],
+            1e-15
+        ));
     }
     let q = &f.laser_quaternion_xyzw.data;
     let uq = UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]));
@@ -118,10 +135,19 @@ fn ros_camera_info_round_trip() {
         assert_eq!([f.image_width, f.image_height], cal.camera.image_size);
         assert!(!f.camera_name.is_empty());
         assert_eq!(f.distortion_model, name);
-        assert_eq!((f.distortion_coefficients.rows, f.distortion_coefficients.cols), (1, n));
+        assert_eq!(
+            (
+                f.distortion_coefficients.rows,
+                f.distortion_coefficients.cols
+            ),
+            (1, n)
+        );
         assert_eq!(f.distortion_coefficients.data, fit.coeffs);
         assert_eq!(f.camera_matrix.data.len(), 9);
-        assert_eq!(f.rectification_matrix.data, vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+        assert_eq!(
+            f.rectification_matrix.data,
+            vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        );
         assert_eq!((f.projection_matrix.rows, f.projection_matrix.cols), (3, 4));
         assert_eq!(f.projection_matrix.data[0], fit.fx);
         assert_eq!(f.projection_matrix.data[2], fit.cx);
@@ -164,11 +190,20 @@ fn json_round_trip() {
     let cal = cal();
     let (text, fit) = export(&cal, Format::Json, None).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    assert!(close(v["nearest"]["max_error_px"].as_f64().unwrap(), fit.max_error_px, 1e-15));
-    assert!(close(v["native"]["fx"].as_f64().unwrap(), cal.camera.fx, 1e-15));
+    assert!(close(
+        v["nearest"]["max_error_px"].as_f64().unwrap(),
+        fit.max_error_px,
+        1e-15
+    ));
+    assert!(close(
+        v["native"]["fx"].as_f64().unwrap(),
+        cal.camera.fx,
+        1e-15
+    ));
     let e = LaserExtrinsic::of(&cal).unwrap();
     assert_eq!(v["laser_extrinsic"]["direction"], e.direction);
-    let q: Vec<f64> = serde_json::from_value(v["laser_extrinsic"]["quaternion_xyzw"].clone()).unwrap();
+    let q: Vec<f64> =
+        serde_json::from_value(v["laser_extrinsic"]["quaternion_xyzw"].clone()).unwrap();
     assert!((Vector3::new(q[0], q[1], q[2]).norm_squared() + q[3] * q[3] - 1.0).abs() < 1e-12);
     assert!(q[3] >= 0.0);
 }
@@ -176,7 +211,13 @@ fn json_round_trip() {
 #[test]
 fn yaml_numbers_are_floats_everywhere() {
     use lrfcal::export::yaml_num;
-    for (x, s) in [(0.0, "0.0"), (850.0, "850.0"), (1e-7, "1.0e-7"), (-2.5e-12, "-2.5e-12"), (3.2e12, "3.2e+12")] {
+    for (x, s) in [
+        (0.0, "0.0"),
+        (850.0, "850.0"),
+        (1e-7, "1.0e-7"),
+        (-2.5e-12, "-2.5e-12"),
+        (3.2e12, "3.2e+12"),
+    ] {
         assert_eq!(yaml_num(x), s);
         let back: f64 = serde_saphyr::from_str(&yaml_num(x)).unwrap();
         assert_eq!(back, x);
@@ -187,7 +228,12 @@ fn yaml_numbers_are_floats_everywhere() {
 fn no_laser_still_exports_camera() {
     let mut cal = cal();
     cal.laser = None;
-    for f in [Format::OpencvYaml, Format::Ros, Format::Kalibr, Format::Json] {
+    for f in [
+        Format::OpencvYaml,
+        Format::Ros,
+        Format::Kalibr,
+        Format::Json,
+    ] {
         let (text, _) = export(&cal, f, None).unwrap();
         assert!(!text.contains("T_cam_laser"));
     }

@@ -4,7 +4,9 @@ use lrfcal::report::{render_html, PLOT_CLASS, YAW_STEPS};
 use lrfcal::sim::{Noise, Rig};
 
 fn setup() -> (lrfcal::Observations, lrfcal::Calibration) {
-    let (mut obs, _) = Rig::table2().simulate(12, Noise::new(0.5, 0.5, 1.0), 1, false).unwrap();
+    let (mut obs, _) = Rig::table2()
+        .simulate(12, Noise::new(0.5, 0.5, 1.0), 1, false)
+        .unwrap();
     // one bad view, to be rejected and shown as such
     obs.views[3].laser_px = obs.views[3].laser_px.map(|p| [p[0] + 60.0, p[1] - 40.0]);
     obs.views[5].name = "<odd & name>".into();
@@ -30,11 +32,19 @@ fn report_has_every_plot_and_no_external_resource() {
         // 7 single plots + the 3-D slider's pre-rendered angles
         assert_eq!(count(&html, "<svg"), 7 + YAW_STEPS);
         assert_eq!(count(&html, "</svg>"), 7 + YAW_STEPS);
-        assert_eq!(count(&html, "plot-error"), count(&html, ".plot-error"), "no plot failed");
+        assert_eq!(
+            count(&html, "plot-error"),
+            count(&html, ".plot-error"),
+            "no plot failed"
+        );
         // offline: nothing fetched
         for bad in ["http://", "https://", "<link", "src=\"", "@import", "url("] {
             let n = html.matches(bad).filter(|_| true).count();
-            let allowed = if bad == "http://" { count(&html, "http://www.w3.org/") } else { 0 };
+            let allowed = if bad == "http://" {
+                count(&html, "http://www.w3.org/")
+            } else {
+                0
+            };
             assert_eq!(n, allowed, "external reference {bad}");
         }
         // names escaped, parameters and views present
@@ -43,7 +53,10 @@ fn report_has_every_plot_and_no_external_resource() {
         assert!(html.contains(&format!("{:.4}", cal.camera.fx)));
         assert!(html.contains(&format!("{:.4}", cal.uncertainty.fx)));
         assert!(html.contains("laser-to-camera"));
-        assert_eq!(count(&html, "<tr class=\"used\">") + count(&html, "<tr class=\"rejected\">"), cal.views.len());
+        assert_eq!(
+            count(&html, "<tr class=\"used\">") + count(&html, "<tr class=\"rejected\">"),
+            cal.views.len()
+        );
     }
 }
 
@@ -51,11 +64,17 @@ fn report_has_every_plot_and_no_external_resource() {
 fn rejected_views_and_reasons_shown() {
     let (obs, cal) = setup();
     let html = render_html(&cal, Some(&obs));
-    let r = cal.views[3].reason.as_deref().expect("the corrupted spot should be flagged");
+    let r = cal.views[3]
+        .reason
+        .as_deref()
+        .expect("the corrupted spot should be flagged");
     assert!(r.contains("spot"), "{r}");
     for v in &cal.views {
         if let Some(r) = &v.reason {
-            assert!(html.contains(&lrfcal::report::esc(r)), "reason '{r}' missing");
+            assert!(
+                html.contains(&lrfcal::report::esc(r)),
+                "reason '{r}' missing"
+            );
         }
     }
     for w in &cal.warnings {
@@ -71,7 +90,10 @@ fn coverage_flags_empty_border() {
     let cov = lrfcal::report::data::Coverage::of(cal.camera.image_size, &corners, 8, 6);
     let (_, eb, _) = cov.empty();
     let html = render_html(&cal, Some(&obs));
-    assert_eq!(eb > 0, html.contains("border cells of the 8x6 grid have no corners"));
+    assert_eq!(
+        eb > 0,
+        html.contains("border cells of the 8x6 grid have no corners")
+    );
     // corners rebuilt from poses + residuals match the observations
     let rebuilt = lrfcal::report::data::corners(&cal, None);
     for rv in &rebuilt {

@@ -138,14 +138,12 @@ pub fn distort(model: NearestModel, c: &[f64], n: &Vector2<f64>) -> Vector2<f64>
     )
 }
 
+/// `(normalised ideal point, distorted pixel)` pairs.
+type Samples = Vec<(Vector2<f64>, Vector2<f64>)>;
+
 /// `(normalised ideal point, distorted pixel)` samples on an `nx` x `ny` grid spanning the image;
 /// also returns how many grid pixels our model could not map.
-fn samples(
-    cam: &Camera,
-    size: [u32; 2],
-    nx: usize,
-    ny: usize,
-) -> (Vec<(Vector2<f64>, Vector2<f64>)>, usize) {
+fn samples(cam: &Camera, size: [u32; 2], nx: usize, ny: usize) -> (Samples, usize) {
     let (w, h) = (size[0] as f64 - 1.0, size[1] as f64 - 1.0);
     let mut out = Vec::with_capacity(nx * ny);
     let mut skipped = 0;

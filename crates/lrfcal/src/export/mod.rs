@@ -221,8 +221,16 @@ pub fn opencv_yaml(cal: &Calibration, fit: &BrownFit) -> String {
         fit.coeffs.len(),
         &fit.coeffs,
     );
-    let _ = writeln!(s, "distortion_fit_max_error_px: {}", yaml_num(fit.max_error_px));
-    let _ = writeln!(s, "distortion_fit_rms_error_px: {}", yaml_num(fit.rms_error_px));
+    let _ = writeln!(
+        s,
+        "distortion_fit_max_error_px: {}",
+        yaml_num(fit.max_error_px)
+    );
+    let _ = writeln!(
+        s,
+        "distortion_fit_rms_error_px: {}",
+        yaml_num(fit.rms_error_px)
+    );
     let _ = writeln!(
         s,
         "reprojection_rms_px: {}",

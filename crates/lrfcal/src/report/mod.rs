@@ -119,8 +119,22 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
     match c.model {
         ModelKind::Division => {
             if let (Some(e), Some(l)) = (c.distortion_center, c.lambda) {
-                row(&mut s, "distortion centre du", e[0], u.distortion_center[0], "px", false);
-                row(&mut s, "distortion centre dv", e[1], u.distortion_center[1], "px", false);
+                row(
+                    &mut s,
+                    "distortion centre du",
+                    e[0],
+                    u.distortion_center[0],
+                    "px",
+                    false,
+                );
+                row(
+                    &mut s,
+                    "distortion centre dv",
+                    e[1],
+                    u.distortion_center[1],
+                    "px",
+                    false,
+                );
                 row(&mut s, "l1", l[0], u.lambda[0], "px^-2", true);
                 row(&mut s, "l2", l[1], u.lambda[1], "px^-4", true);
             }
@@ -135,7 +149,14 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
     }
     if let Some(l) = &cal.laser {
         for k in 0..3 {
-            row(&mut s, &format!("beam origin {}", ["X", "Y", "Z"][k]), l.origin[k], u.origin_mm[k], "mm", false);
+            row(
+                &mut s,
+                &format!("beam origin {}", ["X", "Y", "Z"][k]),
+                l.origin[k],
+                u.origin_mm[k],
+                "mm",
+                false,
+            );
         }
         let d = l.direction;
         let _ = writeln!(
@@ -144,8 +165,22 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
             d[0], d[1], d[2], u.direction_deg
         );
         if l.range_model != crate::calib::RangeModel::None {
-            row(&mut s, "range scale", l.range_scale, u.range_scale, "", false);
-            row(&mut s, "range offset", l.range_offset_mm, u.range_offset_mm, "mm", false);
+            row(
+                &mut s,
+                "range scale",
+                l.range_scale,
+                u.range_scale,
+                "",
+                false,
+            );
+            row(
+                &mut s,
+                "range offset",
+                l.range_offset_mm,
+                u.range_offset_mm,
+                "mm",
+                false,
+            );
         }
     }
     let _ = writeln!(s, "</table>");
@@ -224,8 +259,18 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
 
     // Residuals
     let _ = writeln!(s, "<h2 id=\"residuals\">Residuals</h2><div class=\"grid\">");
-    figure(&mut s, "per-view", "Corner RMS and laser spot residual per view; rejected views are grey and crossed in red.", &plots::view_bars(cal));
-    figure(&mut s, "scatter", "Corner residuals of all used views, one colour per view (cf. the paper's Figure 9).", &plots::residual_scatter(cal));
+    figure(
+        &mut s,
+        "per-view",
+        "Corner RMS and laser spot residual per view; rejected views are grey and crossed in red.",
+        &plots::view_bars(cal),
+    );
+    figure(
+        &mut s,
+        "scatter",
+        "Corner residuals of all used views, one colour per view (cf. the paper's Figure 9).",
+        &plots::residual_scatter(cal),
+    );
     let _ = writeln!(s, "</div>");
 
     // Coverage and distortion
@@ -242,7 +287,10 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
     } else if empty > 0 {
         let _ = writeln!(s, "<p class=\"warn\" id=\"coverage-flag\">{empty} interior cells of the 8x6 grid have no corners.</p>");
     } else {
-        let _ = writeln!(s, "<p id=\"coverage-flag\">Every cell of the 8x6 grid has corners.</p>");
+        let _ = writeln!(
+            s,
+            "<p id=\"coverage-flag\">Every cell of the 8x6 grid has corners.</p>"
+        );
     }
     let field = data::Field::of(cal, 33, 25);
     let _ = writeln!(s, "<div class=\"grid\">");
@@ -259,7 +307,11 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
         let _ = write!(
             rot,
             "<div class=\"yaw\" data-k=\"{k}\"{}>{}</div>",
-            if k == 0 { "" } else { " style=\"display:none\"" },
+            if k == 0 {
+                ""
+            } else {
+                " style=\"display:none\""
+            },
             plots::scene_3d(&scene, yaw, 0.35)
         );
     }
@@ -271,19 +323,39 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
         YAW_STEPS - 1
     );
     figure(&mut s, "scene-3d", "Camera frustum (black), board poses (one colour per view), laser beam (red) and the spots at the measured ranges (cf. the paper's Figure 10). Drag the slider to turn the view.", &rot);
-    figure(&mut s, "scene-top", "Top view (x-z plane).", &plots::scene_2d(&scene, "Top view", [0, 2], ["x (mm)", "z (mm)"]));
-    figure(&mut s, "scene-side", "Side view (z-y plane).", &plots::scene_2d(&scene, "Side view", [2, 1], ["z (mm)", "y up (mm)"]));
+    figure(
+        &mut s,
+        "scene-top",
+        "Top view (x-z plane).",
+        &plots::scene_2d(&scene, "Top view", [0, 2], ["x (mm)", "z (mm)"]),
+    );
+    figure(
+        &mut s,
+        "scene-side",
+        "Side view (z-y plane).",
+        &plots::scene_2d(&scene, "Side view", [2, 1], ["z (mm)", "y up (mm)"]),
+    );
     let _ = writeln!(s, "</div>");
 
     // Laser
     let _ = writeln!(s, "<h2>Laser residuals against range</h2>");
-    let has_laser = cal.views.iter().any(|v| v.range_mm.is_some() && (v.spot_residual_px.is_some() || v.range_residual_mm.is_some()));
+    let has_laser = cal.views.iter().any(|v| {
+        v.range_mm.is_some() && (v.spot_residual_px.is_some() || v.range_residual_mm.is_some())
+    });
     if has_laser {
         figure(&mut s, "laser-range", "Spot and range residuals against the range reading. A trend in the range residual means a range scale error, a constant shift an offset (see --range-model).", &plots::laser_vs_range(cal));
     } else {
-        let _ = writeln!(s, "<p id=\"no-laser\">No laser readings in this calibration.</p>");
+        let _ = writeln!(
+            s,
+            "<p id=\"no-laser\">No laser readings in this calibration.</p>"
+        );
     }
-    let _ = writeln!(s, "<p style=\"color:#888\">Generated by lrfcal {} (result format {}).</p>", env!("CARGO_PKG_VERSION"), cal.format_version);
+    let _ = writeln!(
+        s,
+        "<p style=\"color:#888\">Generated by lrfcal {} (result format {}).</p>",
+        env!("CARGO_PKG_VERSION"),
+        cal.format_version
+    );
     // Self-check, read by the headless-browser test: how many plot SVGs the browser parsed and
     // how many it laid out with a non-zero size.
     let _ = writeln!(

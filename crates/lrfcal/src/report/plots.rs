@@ -87,7 +87,11 @@ pub fn view_bars(cal: &Calibration) -> String {
         chart
             .draw_series(cal.views.iter().enumerate().filter_map(|(i, v)| {
                 let x = i as f64;
-                let c = if v.used { blue.filled() } else { RGBColor(170, 170, 170).filled() };
+                let c = if v.used {
+                    blue.filled()
+                } else {
+                    RGBColor(170, 170, 170).filled()
+                };
                 v.corner_rms_px
                     .map(|r| Rectangle::new([(x - 0.38, 0.0), (x, clip(r))], c))
             }))?
@@ -96,7 +100,11 @@ pub fn view_bars(cal: &Calibration) -> String {
         chart
             .draw_series(cal.views.iter().enumerate().filter_map(|(i, v)| {
                 let x = i as f64;
-                let c = if v.laser_used { orange.filled() } else { RGBColor(210, 210, 210).filled() };
+                let c = if v.laser_used {
+                    orange.filled()
+                } else {
+                    RGBColor(210, 210, 210).filled()
+                };
                 v.spot_residual_px
                     .map(|r| Rectangle::new([(x, 0.0), (x + 0.38, clip(r))], c))
             }))?
@@ -108,7 +116,11 @@ pub fn view_bars(cal: &Calibration) -> String {
                 .flatten()
                 .filter(|r| *r > ymax)
                 .map(move |r| {
-                    Text::new(format!("{r:.1}"), (i as f64 - 0.3, ymax * 0.97), ("sans-serif", 12).into_font())
+                    Text::new(
+                        format!("{r:.1}"),
+                        (i as f64 - 0.3, ymax * 0.97),
+                        ("sans-serif", 12).into_font(),
+                    )
                 })
         }))?;
         chart
@@ -223,40 +235,46 @@ pub fn coverage(cal: &Calibration, corners: &[ViewCorners], cov: &Coverage) -> S
             .draw()?;
         let (cw, ch) = (w / cov.nx as f64, h / cov.ny as f64);
         let maxc = cov.counts.iter().copied().max().unwrap_or(1).max(1) as f64;
-        chart.draw_series((0..cov.ny).flat_map(|j| (0..cov.nx).map(move |i| (i, j))).map(
-            |(i, j)| {
-                let c = cov.counts[j * cov.nx + i];
-                let x0 = i as f64 * cw - 0.5;
-                let y0 = j as f64 * ch - 0.5;
-                let style = if c == 0 {
-                    if cov.is_border(i, j) {
-                        RGBColor(220, 40, 40).mix(0.35).filled()
+        chart.draw_series(
+            (0..cov.ny)
+                .flat_map(|j| (0..cov.nx).map(move |i| (i, j)))
+                .map(|(i, j)| {
+                    let c = cov.counts[j * cov.nx + i];
+                    let x0 = i as f64 * cw - 0.5;
+                    let y0 = j as f64 * ch - 0.5;
+                    let style = if c == 0 {
+                        if cov.is_border(i, j) {
+                            RGBColor(220, 40, 40).mix(0.35).filled()
+                        } else {
+                            RGBColor(255, 160, 0).mix(0.3).filled()
+                        }
                     } else {
-                        RGBColor(255, 160, 0).mix(0.3).filled()
-                    }
-                } else {
-                    RGBColor(31, 119, 180)
-                        .mix(0.05 + 0.25 * c as f64 / maxc)
-                        .filled()
-                };
-                Rectangle::new([(x0, y0), (x0 + cw, y0 + ch)], style)
-            },
-        ))?;
-        chart.draw_series((0..cov.ny).flat_map(|j| (0..cov.nx).map(move |i| (i, j))).map(
-            |(i, j)| {
-                let x0 = i as f64 * cw - 0.5;
-                let y0 = j as f64 * ch - 0.5;
-                Rectangle::new([(x0, y0), (x0 + cw, y0 + ch)], BLACK.mix(0.15))
-            },
-        ))?;
+                        RGBColor(31, 119, 180)
+                            .mix(0.05 + 0.25 * c as f64 / maxc)
+                            .filled()
+                    };
+                    Rectangle::new([(x0, y0), (x0 + cw, y0 + ch)], style)
+                }),
+        )?;
+        chart.draw_series(
+            (0..cov.ny)
+                .flat_map(|j| (0..cov.nx).map(move |i| (i, j)))
+                .map(|(i, j)| {
+                    let x0 = i as f64 * cw - 0.5;
+                    let y0 = j as f64 * ch - 0.5;
+                    Rectangle::new([(x0, y0), (x0 + cw, y0 + ch)], BLACK.mix(0.15))
+                }),
+        )?;
         for v in corners {
             if v.used {
                 let c = view_color(v.view);
-                chart.draw_series(v.px.iter().map(move |p| Circle::new((p[0], p[1]), 2, c.filled())))?;
+                chart.draw_series(
+                    v.px.iter()
+                        .map(move |p| Circle::new((p[0], p[1]), 2, c.filled())),
+                )?;
             } else {
                 chart.draw_series(
-                    v.px
-                        .iter()
+                    v.px.iter()
                         .map(|p| Cross::new((p[0], p[1]), 3, RGBColor(120, 120, 120))),
                 )?;
             }
@@ -268,7 +286,12 @@ pub fn coverage(cal: &Calibration, corners: &[ViewCorners], cov: &Coverage) -> S
 fn heat(t: f64) -> RGBColor {
     // blue -> green -> yellow -> red
     let t = t.clamp(0.0, 1.0);
-    let stops = [(49.0, 54.0, 149.0), (69.0, 160.0, 120.0), (254.0, 224.0, 80.0), (215.0, 48.0, 39.0)];
+    let stops = [
+        (49.0, 54.0, 149.0),
+        (69.0, 160.0, 120.0),
+        (254.0, 224.0, 80.0),
+        (215.0, 48.0, 39.0),
+    ];
     let x = t * 3.0;
     let k = (x.floor() as usize).min(2);
     let f = x - k as f64;
@@ -317,7 +340,10 @@ pub fn distortion_field(cal: &Calibration, field: &Field) -> String {
                 None => BLACK.mix(0.6).filled(),
             };
             Rectangle::new(
-                [(p.x - sx / 2.0, p.y - sy / 2.0), (p.x + sx / 2.0, p.y + sy / 2.0)],
+                [
+                    (p.x - sx / 2.0, p.y - sy / 2.0),
+                    (p.x + sx / 2.0, p.y + sy / 2.0),
+                ],
                 style,
             )
         }))?;
@@ -342,7 +368,9 @@ pub fn distortion_field(cal: &Calibration, field: &Field) -> String {
         for j in (0..field.ny).step_by(step) {
             for i in (0..field.nx).step_by(step) {
                 let k = j * field.nx + i;
-                let (p, Some(d)) = (field.px[k], field.disp[k]) else { continue };
+                let (p, Some(d)) = (field.px[k], field.disp[k]) else {
+                    continue;
+                };
                 let q = p + d * scale;
                 let dir = (q - p).try_normalize(1e-12);
                 let mut pts = vec![(p.x, p.y), (q.x, q.y)];
@@ -356,9 +384,16 @@ pub fn distortion_field(cal: &Calibration, field: &Field) -> String {
                 chart.draw_series(std::iter::once(PathElement::new(pts, BLACK.mix(0.75))))?;
             }
         }
-        let e = cal.camera.distortion_center.unwrap_or([cal.camera.cx, cal.camera.cy]);
+        let e = cal
+            .camera
+            .distortion_center
+            .unwrap_or([cal.camera.cx, cal.camera.cy]);
         chart
-            .draw_series(std::iter::once(Cross::new((e[0], e[1]), 7, RED.stroke_width(2))))?
+            .draw_series(std::iter::once(Cross::new(
+                (e[0], e[1]),
+                7,
+                RED.stroke_width(2),
+            )))?
             .label("distortion centre")
             .legend(|(x, y)| Cross::new((x + 6, y), 5, RED.stroke_width(2)));
         chart
@@ -392,13 +427,21 @@ fn scene_cube(scene: &Scene) -> [(f64, f64); 3] {
             }
         }
     };
-    scene.boards.iter().flat_map(|b| b.1.iter()).for_each(&mut add);
+    scene
+        .boards
+        .iter()
+        .flat_map(|b| b.1.iter())
+        .for_each(&mut add);
     scene.spots.iter().for_each(|s| add(&s.1));
     scene.beam.iter().flatten().for_each(&mut add);
     scene.frustum.iter().flatten().for_each(&mut add);
     let ext = (0..3).map(|k| hi[k] - lo[k]).fold(1.0, f64::max) * 1.05;
     [0, 1, 2].map(|k| {
-        let c = if lo[k].is_finite() { 0.5 * (lo[k] + hi[k]) } else { 0.0 };
+        let c = if lo[k].is_finite() {
+            0.5 * (lo[k] + hi[k])
+        } else {
+            0.0
+        };
         (c - ext / 2.0, c + ext / 2.0)
     })
 }
@@ -408,7 +451,10 @@ pub fn scene_3d(scene: &Scene, yaw: f64, pitch: f64) -> String {
     svg("3-D scene", 620, 560, |root| {
         let [xr, yr, zr] = scene_cube(scene);
         let mut chart = ChartBuilder::on(root)
-            .caption("Camera, boards and laser beam (mm; x right, y up, z forward)", TITLE)
+            .caption(
+                "Camera, boards and laser beam (mm; x right, y up, z forward)",
+                TITLE,
+            )
             .margin(12)
             .build_cartesian_3d(xr.0..xr.1, yr.0..yr.1, zr.0..zr.1)?;
         chart.with_projection(|mut p| {
@@ -547,10 +593,17 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
         let spot_r = pts(&|v| v.spot_residual_px, false);
         let rng_u = pts(&|v| v.range_residual_mm, true);
         let rng_r = pts(&|v| v.range_residual_mm, false);
-        let all_r: Vec<f64> = cal.views.iter().filter_map(|v| v.range_mm).filter(|x| x.is_finite()).collect();
+        let all_r: Vec<f64> = cal
+            .views
+            .iter()
+            .filter_map(|v| v.range_mm)
+            .filter(|x| x.is_finite())
+            .collect();
         let (r0, r1) = all_r
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(*x), b.max(*x)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(*x), b.max(*x))
+            });
         let (r0, r1) = if r0.is_finite() && r1 > r0 {
             let pad = 0.05 * (r1 - r0);
             (r0 - pad, r1 + pad)
@@ -558,35 +611,73 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
             (0.0, 1000.0)
         };
         let areas = root.split_evenly((2, 1));
-        let smax = spot_u.iter().chain(&spot_r).map(|p| p.1).fold(0.0, f64::max).max(1e-3) * 1.2;
+        let smax = spot_u
+            .iter()
+            .chain(&spot_r)
+            .map(|p| p.1)
+            .fold(0.0, f64::max)
+            .max(1e-3)
+            * 1.2;
         let mut c1 = ChartBuilder::on(&areas[0])
             .caption("Laser spot residual vs range", TITLE)
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d(r0..r1, 0.0..smax)?;
-        c1.configure_mesh().x_desc("range reading (mm)").y_desc("spot residual (px)").label_style(FONT).draw()?;
-        c1.draw_series(spot_u.iter().map(|p| Circle::new(*p, 4, RGBColor(255, 127, 14).filled())))?
-            .label("used")
-            .legend(|(x, y)| Circle::new((x + 6, y), 4, RGBColor(255, 127, 14).filled()));
+        c1.configure_mesh()
+            .x_desc("range reading (mm)")
+            .y_desc("spot residual (px)")
+            .label_style(FONT)
+            .draw()?;
+        c1.draw_series(
+            spot_u
+                .iter()
+                .map(|p| Circle::new(*p, 4, RGBColor(255, 127, 14).filled())),
+        )?
+        .label("used")
+        .legend(|(x, y)| Circle::new((x + 6, y), 4, RGBColor(255, 127, 14).filled()));
         if !spot_r.is_empty() {
-            c1.draw_series(spot_r.iter().map(|p| Cross::new(*p, 5, RED.stroke_width(2))))?
-                .label("rejected")
-                .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
+            c1.draw_series(
+                spot_r
+                    .iter()
+                    .map(|p| Cross::new(*p, 5, RED.stroke_width(2))),
+            )?
+            .label("rejected")
+            .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
         }
-        c1.configure_series_labels().background_style(WHITE.mix(0.85)).label_font(FONT).draw()?;
-        let rm = rng_u.iter().chain(&rng_r).map(|p| p.1.abs()).fold(0.0, f64::max).max(1e-3) * 1.2;
+        c1.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .label_font(FONT)
+            .draw()?;
+        let rm = rng_u
+            .iter()
+            .chain(&rng_r)
+            .map(|p| p.1.abs())
+            .fold(0.0, f64::max)
+            .max(1e-3)
+            * 1.2;
         let mut c2 = ChartBuilder::on(&areas[1])
             .caption("Range residual (measured - predicted) vs range", TITLE)
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d(r0..r1, -rm..rm)?;
-        c2.configure_mesh().x_desc("range reading (mm)").y_desc("range residual (mm)").label_style(FONT).draw()?;
-        c2.draw_series(std::iter::once(PathElement::new(vec![(r0, 0.0), (r1, 0.0)], BLACK.mix(0.4))))?;
-        c2.draw_series(rng_u.iter().map(|p| Circle::new(*p, 4, RGBColor(31, 119, 180).filled())))?
-            .label("used")
-            .legend(|(x, y)| Circle::new((x + 6, y), 4, RGBColor(31, 119, 180).filled()));
+        c2.configure_mesh()
+            .x_desc("range reading (mm)")
+            .y_desc("range residual (mm)")
+            .label_style(FONT)
+            .draw()?;
+        c2.draw_series(std::iter::once(PathElement::new(
+            vec![(r0, 0.0), (r1, 0.0)],
+            BLACK.mix(0.4),
+        )))?;
+        c2.draw_series(
+            rng_u
+                .iter()
+                .map(|p| Circle::new(*p, 4, RGBColor(31, 119, 180).filled())),
+        )?
+        .label("used")
+        .legend(|(x, y)| Circle::new((x + 6, y), 4, RGBColor(31, 119, 180).filled()));
         if !rng_r.is_empty() {
             c2.draw_series(rng_r.iter().map(|p| Cross::new(*p, 5, RED.stroke_width(2))))?
                 .label("rejected")
@@ -598,9 +689,17 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
                 RGBColor(31, 119, 180).stroke_width(2),
             )))?
             .label(format!("trend: {:+.3} mm per m of range", b * 1000.0))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RGBColor(31, 119, 180).stroke_width(2)));
+            .legend(|(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 14, y)],
+                    RGBColor(31, 119, 180).stroke_width(2),
+                )
+            });
         }
-        c2.configure_series_labels().background_style(WHITE.mix(0.85)).label_font(FONT).draw()?;
+        c2.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .label_font(FONT)
+            .draw()?;
         Ok(())
     })
 }
