@@ -139,3 +139,24 @@ fn report_without_laser() {
     assert!(html.contains("No laser readings"));
     assert!(!html.contains("plot '"));
 }
+
+#[test]
+fn degenerate_results_do_not_panic() {
+    let (_, cal) = setup();
+    let mut a = cal.clone();
+    a.camera.image_size = [0, 0];
+    a.metrics.reprojection_rms_px = f64::NAN;
+    let _ = render_html(&a, None);
+    let mut b = cal.clone();
+    b.views.clear();
+    let html = render_html(&b, None);
+    assert!(html.contains("</html>"));
+    let mut c = cal;
+    for v in &mut c.views {
+        v.pose = None;
+        v.residuals.clear();
+        v.corner_rms_px = Some(f64::INFINITY);
+    }
+    c.camera.lambda = Some([-1e-3, 0.0]); // model undefined over most of the image
+    let _ = render_html(&c, None);
+}
