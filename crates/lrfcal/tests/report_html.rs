@@ -160,3 +160,35 @@ fn degenerate_results_do_not_panic() {
     c.camera.lambda = Some([-1e-3, 0.0]); // model undefined over most of the image
     let _ = render_html(&c, None);
 }
+
+#[test]
+fn range_scale_error_shows_as_a_trend() {
+    // ranges read 3 % long, calibrated without a range model: the range-residual trend line of
+    // the report's laser plot must show it (positive slope), and not without the error.
+    let slope = |scale: f64| {
+        let (mut obs, _) = Rig::table2()
+            .simulate(16, Noise::new(0.3, 0.3, 0.3), 4, false)
+            .unwrap();
+        for v in &mut obs.views {
+            v.range_mm = v.range_mm.map(|r| r * scale);
+        }
+        let cal = lrfcal::calibrate(&obs, &Default::default()).unwrap();
+        let pts: Vec<(f64, f64)> = cal
+            .views
+            .iter()
+            .filter(|v| v.laser_used)
+            .filter_map(|v| Some((v.range_mm?, v.range_residual_mm?)))
+            .collect();
+        let html = render_html(&cal, Some(&obs));
+        let (_, b) = lrfcal::report::plots::line_fit(&pts).unwrap();
+        assert!(html.contains(&format!("trend: {:+.3} mm per m", b * 1000.0)));
+        b * 1000.0
+    };
+    let bad = slope(1.03);
+    let good = slope(1.0);
+    eprintln!("trend mm/m: 3 % scale error {bad:.3}, none {good:.3}");
+    assert!(
+        bad.abs() > 3.0 * good.abs().max(0.5),
+        "bad {bad} good {good}"
+    );
+}

@@ -617,7 +617,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
             .map(|p| p.1)
             .fold(0.0, f64::max)
             .max(1e-3)
-            * 1.2;
+            * 1.5;
         let mut c1 = ChartBuilder::on(&areas[0])
             .caption("Laser spot residual vs range", TITLE)
             .margin(12)
@@ -646,6 +646,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
             .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
         }
         c1.configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
             .background_style(WHITE.mix(0.85))
             .label_font(FONT)
             .draw()?;
@@ -655,7 +656,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
             .map(|p| p.1.abs())
             .fold(0.0, f64::max)
             .max(1e-3)
-            * 1.2;
+            * 1.6;
         let mut c2 = ChartBuilder::on(&areas[1])
             .caption("Range residual (measured - predicted) vs range", TITLE)
             .margin(12)
@@ -697,6 +698,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
             });
         }
         c2.configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
             .background_style(WHITE.mix(0.85))
             .label_font(FONT)
             .draw()?;
