@@ -144,6 +144,12 @@ pub struct Args {
     /// Result JSON to write.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// Also write the self-contained HTML report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Also write the detected observations here (dataset input only).
+    #[arg(long)]
+    pub save_observations: Option<PathBuf>,
     #[command(flatten)]
     pub flags: CalibFlags,
 }
@@ -219,6 +225,14 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(o) = &a.output {
         write_atomic(o, serde_json::to_string_pretty(&cal)?.as_bytes())?;
         println!("wrote {}", o.display());
+    }
+    if let Some(o) = &a.save_observations {
+        write_atomic(o, serde_json::to_string_pretty(&obs)?.as_bytes())?;
+        println!("wrote {}", o.display());
+    }
+    if let Some(r) = &a.report {
+        write_atomic(r, lrfcal::report::render_html(&cal, Some(&obs)).as_bytes())?;
+        println!("wrote {}", r.display());
     }
     Ok(())
 }

@@ -14,6 +14,7 @@ pub mod calib;
 pub mod camera;
 pub mod detect;
 pub mod error;
+pub mod export;
 pub mod geometry;
 pub mod init;
 pub mod io;
@@ -21,8 +22,10 @@ pub mod laser;
 pub mod metrics;
 pub mod obs;
 pub mod refine;
+pub mod report;
 pub mod sim;
 pub mod summary;
+pub mod undistort;
 
 pub use calib::{calibrate, Calibration, Options};
 pub use error::{Error, Result};
