@@ -1,9 +1,190 @@
-//! `lrfcal study` (not implemented yet).
+//! `lrfcal study noise|views|range-noise`: the paper's Monte Carlo studies (section 5.1, Figures
+//! 4-6) with the Cramer-Rao bound beside every curve. Writes `summary.csv`, `trials.csv`,
+//! `<study>.md` and `<study>.svg` into the output folder and prints the efficiency table.
+
+use anyhow::{Context, Result};
+use lrfcal::calib::CenterMode;
+use lrfcal::sim::Scenario;
+use lrfcal::study::{self, Estimator, PoseSet, StudyConfig, StudyKind};
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Kind {
+    /// Figure 4: corner/spot noise 0.1 to 1.5 px, 12 views, 1 mm range noise.
+    Noise,
+    /// Figure 5: 3 to 15 views at 0.5 px, 1 mm.
+    Views,
+    /// Figure 6: range noise 1 to 15 mm at 0.5 px, 12 views.
+    RangeNoise,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum ScenarioArg {
+    /// The paper's Table 2 rig.
+    Table2,
+    /// A 640x480 wide-angle barrel lens (l1 < 0), 8x6 board of 38.7 mm.
+    WideAngle,
+    /// The Table 2 camera with a beam tilted 5 degrees off the optical axis.
+    TiltedBeam,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum PosesArg {
+    /// The scenario's pose distribution (Table 2: spot at 250-650 mm, tilt <= 45 deg).
+    Default,
+    /// Tilt up to 70 deg.
+    Tilted,
+    /// Ranges scaled by 0.6 (Table 2: 150-390 mm).
+    Near,
+    /// Both.
+    NearTilted,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum CenterArg {
+    /// Distortion centre estimated (the paper's model).
+    Free,
+    /// Distortion centre tied to the principal point (the simulated lens is centred on it).
+    Tied,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum ModelArg {
+    /// Division model: ML, paper cost, linear stages.
+    Division,
+    /// Brown model only (ML cost), errors without a bound.
+    Brown,
+    /// Both: the paper's Table 4 comparison.
+    Both,
+}
 
 /// Arguments of `lrfcal study`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Which study.
+    #[arg(value_enum)]
+    pub kind: Kind,
+    /// Trials per point.
+    #[arg(long, default_value_t = 100)]
+    pub trials: usize,
+    /// Study seed (trial seeds are derived from it, the point and the trial index).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder (default: study-<kind>).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "table2")]
+    pub scenario: ScenarioArg,
+    #[arg(long, value_enum, default_value = "default")]
+    pub poses: PosesArg,
+    #[arg(long, value_enum, default_value = "free")]
+    pub center: CenterArg,
+    #[arg(long, value_enum, default_value = "division")]
+    pub model: ModelArg,
+    /// Override the studied values (comma-separated px, views or mm).
+    #[arg(long, value_delimiter = ',')]
+    pub levels: Option<Vec<f64>>,
+    /// Views per trial where not varied.
+    #[arg(long, default_value_t = 12)]
+    pub views: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
 
-pub fn run(_a: Args) -> anyhow::Result<()> {
-    anyhow::bail!("'lrfcal study' is not implemented in this build")
+/// The study configuration of the arguments.
+pub fn config(a: &Args) -> StudyConfig {
+    let kind = match a.kind {
+        Kind::Noise => StudyKind::Noise,
+        Kind::Views => StudyKind::Views,
+        Kind::RangeNoise => StudyKind::RangeNoise,
+    };
+    let mut c = StudyConfig::new(kind);
+    c.trials = a.trials;
+    c.seed = a.seed;
+    c.views = a.views;
+    c.scenario = match a.scenario {
+        ScenarioArg::Table2 => Scenario::Table2,
+        ScenarioArg::WideAngle => Scenario::WideAngle,
+        ScenarioArg::TiltedBeam => Scenario::TiltedBeam,
+    };
+    c.poses = match a.poses {
+        PosesArg::Default => PoseSet::Default,
+        PosesArg::Tilted => PoseSet::Tilted,
+        PosesArg::Near => PoseSet::Near,
+        PosesArg::NearTilted => PoseSet::NearTilted,
+    };
+    c.center = match a.center {
+        CenterArg::Free => CenterMode::Free,
+        CenterArg::Tied => CenterMode::Tied,
+    };
+    c.estimators = match a.model {
+        ModelArg::Division => vec![Estimator::Ml, Estimator::Paper, Estimator::Linear],
+        ModelArg::Brown => vec![Estimator::Brown],
+        ModelArg::Both => vec![
+            Estimator::Ml,
+            Estimator::Paper,
+            Estimator::Linear,
+            Estimator::Brown,
+        ],
+    };
+    if let Some(l) = &a.levels {
+        c.levels = l.clone();
+    }
+    c
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let cfg = config(&a);
+    let dir = a
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("study-{}", cfg.kind.name())));
+    let n_jobs = (cfg.trials * cfg.levels.len()) as u64;
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(n_jobs);
+        if let Ok(st) = indicatif::ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} trials, {elapsed} (eta {eta})",
+        ) {
+            b.set_style(st.progress_chars("=> "));
+        }
+        b.set_message(format!("study {}", cfg.kind.name()));
+        b
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .context("cannot start the worker threads")?;
+    let t0 = std::time::Instant::now();
+    let res = pool.install(|| study::run_study(&cfg, &|| bar.inc(1)))?;
+    let dt = t0.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    let name = cfg.kind.name();
+    let md = study::report::markdown(&res);
+    crate::fsutil::write_atomic(
+        &dir.join("summary.csv"),
+        study::report::summary_csv(&res).as_bytes(),
+    )?;
+    crate::fsutil::write_atomic(
+        &dir.join("trials.csv"),
+        study::report::trials_csv(&res).as_bytes(),
+    )?;
+    crate::fsutil::write_atomic(&dir.join(format!("{name}.md")), md.as_bytes())?;
+    let svg = study::plot::figure_svg(&res)?;
+    crate::fsutil::write_atomic(&dir.join(format!("{name}.svg")), svg.as_bytes())?;
+    println!("{md}");
+    println!(
+        "{} trials x {} estimators + bound in {:.1} s on {} threads; outputs in {}",
+        res.trials.len(),
+        cfg.estimators.len(),
+        dt,
+        pool.current_num_threads(),
+        dir.display()
+    );
+    Ok(())
 }

@@ -20,6 +20,7 @@ pub mod metrics;
 pub mod obs;
 pub mod refine;
 pub mod sim;
+pub mod study;
 pub mod summary;
 
 pub use calib::{calibrate, Calibration, Options};
