@@ -38,6 +38,9 @@ pub enum PosesArg {
     Near,
     /// Both.
     NearTilted,
+    /// Ranges from 0.6x the nearest to 2.3x the farthest (Table 2: 150-1500 mm, the span of the
+    /// paper's real experiment).
+    Deep,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -116,6 +119,7 @@ pub fn config(a: &Args) -> StudyConfig {
         PosesArg::Tilted => PoseSet::Tilted,
         PosesArg::Near => PoseSet::Near,
         PosesArg::NearTilted => PoseSet::NearTilted,
+        PosesArg::Deep => PoseSet::Deep,
     };
     c.center = match a.center {
         CenterArg::Free => CenterMode::Free,

@@ -96,6 +96,8 @@ pub enum PoseSet {
     Near,
     /// Both.
     NearTilted,
+    /// A deep range span (Table 2: 150-1500 mm, the span of the paper's real experiment).
+    Deep,
 }
 
 impl PoseSet {
@@ -105,6 +107,7 @@ impl PoseSet {
             PoseSet::Tilted => "tilted",
             PoseSet::Near => "near",
             PoseSet::NearTilted => "near-tilted",
+            PoseSet::Deep => "deep",
         }
     }
 }
@@ -205,6 +208,7 @@ impl StudyConfig {
                 r.range_span = [0.6 * lo, 0.6 * hi];
                 r.max_tilt_deg = 70.0;
             }
+            PoseSet::Deep => r.range_span = [0.6 * lo, hi * 1500.0 / 650.0],
         }
         if self.center == CenterMode::Tied {
             if let Distortion::Division(d) = &mut r.camera.distortion {

@@ -18,6 +18,11 @@ fn g(x: f64) -> String {
     format!("{x:.d$}")
 }
 
+/// A studied value as written: shortest round-trip form (`0.1`, `12`, `1.5`).
+fn gx(x: f64) -> String {
+    format!("{x}")
+}
+
 /// Three significant digits for tables, "-" for NaN.
 fn g3(x: f64) -> String {
     if !x.is_finite() {
@@ -64,10 +69,10 @@ pub fn summary_csv(r: &StudyResult) -> String {
         let pre = format!(
             "{head},{},{},{},{},{}",
             pt.index,
-            g(pt.x),
+            gx(pt.x),
             pt.views,
-            g(pt.noise.corner_px),
-            g(pt.noise.range_mm)
+            gx(pt.noise.corner_px),
+            gx(pt.noise.range_mm)
         );
         let row = |s: &mut String, est: &str, n: usize, f: usize, col: usize, cs: &ColumnStats| {
             let _ = writeln!(
@@ -139,7 +144,7 @@ pub fn trials_csv(r: &StudyResult) -> String {
     s.push('\n');
     for t in &r.trials {
         let x = r.points.get(t.point).map(|p| p.point.x).unwrap_or(f64::NAN);
-        let pre = format!("{},{},{},{}", t.point, g(x), t.trial, t.seed);
+        let pre = format!("{},{},{},{}", t.point, gx(x), t.trial, t.seed);
         for (k, e) in r.config.estimators.iter().enumerate() {
             let _ = write!(s, "{pre},{},", e.name());
             match t.errors.get(k).copied().flatten() {
@@ -250,7 +255,7 @@ pub fn markdown(r: &StudyResult) -> String {
             let _ = write!(
                 s,
                 "| {} | {} | {}/{} | {} ± {} |",
-                g3(p.point.x),
+                gx(p.point.x),
                 e.estimator.label(),
                 e.n_ok,
                 e.n_ok + e.n_failed,
@@ -262,7 +267,7 @@ pub fn markdown(r: &StudyResult) -> String {
             }
             s.push('\n');
         }
-        let _ = write!(s, "| {} | **bound** | {} | - |", g3(p.point.x), p.bound[0].n);
+        let _ = write!(s, "| {} | **bound** | {} | - |", gx(p.point.x), p.bound[0].n);
         for b in &p.bound {
             let _ = write!(s, " **{}** |", g3(b.bound_mean));
         }
@@ -286,7 +291,7 @@ pub fn markdown(r: &StudyResult) -> String {
     s.push_str("\n|---|---|---|---|---|---|---|---|\n");
     for p in &r.points {
         for e in p.estimators.iter().filter(|e| rated.contains(&e.estimator)) {
-            let _ = write!(s, "| {} | {} |", g3(p.point.x), e.estimator.label());
+            let _ = write!(s, "| {} | {} |", gx(p.point.x), e.estimator.label());
             for cs in &e.cols {
                 let _ = write!(
                     s,
@@ -308,7 +313,7 @@ pub fn markdown(r: &StudyResult) -> String {
     s.push_str("\n|---|---|---|---|---|---|---|---|\n");
     for p in &r.points {
         for e in p.estimators.iter().filter(|e| rated.contains(&e.estimator)) {
-            let _ = write!(s, "| {} | {} |", g3(p.point.x), e.estimator.label());
+            let _ = write!(s, "| {} | {} |", gx(p.point.x), e.estimator.label());
             for cs in &e.cols {
                 let _ = write!(s, " {:.2} |", cs.mean_ratio);
             }
@@ -336,7 +341,7 @@ pub fn markdown(r: &StudyResult) -> String {
                         s,
                         "- {} = {}: {} {} ratio {:.2} [{:.2}, {:.2}] > {target}: {v}",
                         xl,
-                        g3(p.point.x),
+                        gx(p.point.x),
                         e.estimator.label(),
                         COLUMNS[k],
                         cs.ratio,
@@ -350,7 +355,7 @@ pub fn markdown(r: &StudyResult) -> String {
                     s,
                     "- {} = {}: {} failed on {} of {} trials",
                     xl,
-                    g3(p.point.x),
+                    gx(p.point.x),
                     e.estimator.label(),
                     e.n_failed,
                     e.n_ok + e.n_failed
@@ -377,7 +382,7 @@ pub fn markdown(r: &StudyResult) -> String {
                 .iter()
                 .filter(|e| matches!(e.estimator, Estimator::Ml | Estimator::Brown))
             {
-                let _ = write!(s, "| {} | {} |", g3(p.point.x), e.estimator.label());
+                let _ = write!(s, "| {} | {} |", gx(p.point.x), e.estimator.label());
                 for cs in &e.cols {
                     let _ = write!(s, " {} |", g3(cs.mean));
                 }
