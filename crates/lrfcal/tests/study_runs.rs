@@ -121,7 +121,10 @@ fn tied_center_and_brown_model_run() {
         assert!(c.ratio < 2.0, "{c:?}");
     }
     // no bound for the mis-specified Brown model, but errors and E_rp
-    assert!(brown.cols.iter().all(|c| c.ratio.is_nan() && c.mean.is_finite()));
+    assert!(brown
+        .cols
+        .iter()
+        .all(|c| c.ratio.is_nan() && c.mean.is_finite()));
     assert!(brown.e_rp[0] > 0.0 && brown.e_rp[0] < 2.0);
     let md = report::markdown(&r);
     assert!(md.contains("Table 4 comparison"));
@@ -144,7 +147,12 @@ fn outputs_have_the_expected_shape() {
     assert!(tl.iter().all(|l| l.split(',').count() == tn), "{tcsv}");
     let svg = study::plot::figure_svg(&r).expect("svg");
     assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
-    for t in ["(a) E_dr", "(c) beam origin", "(d) beam direction", "Cramer-Rao"] {
+    for t in [
+        "(a) E_dr",
+        "(c) beam origin",
+        "(d) beam direction",
+        "Cramer-Rao",
+    ] {
         assert!(svg.contains(t), "missing {t}");
     }
 }

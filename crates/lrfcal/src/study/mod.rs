@@ -445,7 +445,10 @@ pub fn run_trial(cfg: &StudyConfig, rig: &Rig, p: &StudyPoint, trial: usize) -> 
             BoundMoments::mat3(&o, 1.0),
             BoundMoments::mat2(&d, 180.0 / std::f64::consts::PI),
         ];
-        if cols.iter().all(|c| c.trace.is_finite() && c.mean_norm.is_finite()) {
+        if cols
+            .iter()
+            .all(|c| c.trace.is_finite() && c.mean_norm.is_finite())
+        {
             rec.bound = Some(TrialBound { cols });
         }
     }
@@ -472,10 +475,7 @@ pub fn run_study(
             r
         })
         .collect();
-    let summaries = points
-        .iter()
-        .map(|p| summarize(cfg, p, &trials))
-        .collect();
+    let summaries = points.iter().map(|p| summarize(cfg, p, &trials)).collect();
     Ok(StudyResult {
         config: cfg.clone(),
         trials,

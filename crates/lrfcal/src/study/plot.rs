@@ -49,17 +49,13 @@ fn panel<DB: DrawingBackend>(
     if xs.is_empty() || ys.is_empty() {
         return Ok(());
     }
-    let (x0, x1) = xs
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, &x| {
-            (a.0.min(x), a.1.max(x))
-        });
+    let (x0, x1) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, &x| {
+        (a.0.min(x), a.1.max(x))
+    });
     let pad = if x1 > x0 { 0.04 * (x1 - x0) } else { 0.5 };
-    let (y0, y1) = ys
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, &y| {
-            (a.0.min(y), a.1.max(y))
-        });
+    let (y0, y1) = ys.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, &y| {
+        (a.0.min(y), a.1.max(y))
+    });
     let (y0, y1) = (y0 / 1.3, y1 * 1.3);
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 20))
@@ -125,7 +121,11 @@ fn legend<DB: DrawingBackend>(
 ) -> Result<(), StudyError> {
     let font = ("sans-serif", 17).into_font();
     let mut y = 40;
-    let entry = |yref: &mut i32, who: Option<Estimator>, label: &str, style: usize| -> Result<(), StudyError> {
+    let entry = |yref: &mut i32,
+                 who: Option<Estimator>,
+                 label: &str,
+                 style: usize|
+     -> Result<(), StudyError> {
         let yy = *yref;
         let st = ShapeStyle {
             color: color(who).to_rgba(),
@@ -145,8 +145,12 @@ fn legend<DB: DrawingBackend>(
             area.draw(&TriangleMarker::new(((xa + xb) / 2, y), 5, st))
                 .map_err(perr)?;
         }
-        area.draw(&Text::new(label.to_string(), (xb + 14, y - 9), font.clone()))
-            .map_err(perr)?;
+        area.draw(&Text::new(
+            label.to_string(),
+            (xb + 14, y - 9),
+            font.clone(),
+        ))
+        .map_err(perr)?;
         *yref += 34;
         Ok(())
     };
@@ -235,10 +239,28 @@ pub fn figure_svg(r: &StudyResult) -> Result<String, StudyError> {
         };
         let dr: Vec<Curve> = (0..ests.len()).map(|k| est_curve(k, None, 0)).collect();
         panel(&areas[0], "(a) E_dr (eq. 35)", xl, "E_dr (px)", &dr)?;
-        panel(&areas[1], "(b) focal length E_fu, E_fv", xl, "error (%)", &pair(0, 1))?;
-        panel(&areas[2], "(b) principal point E_u0, E_v0", xl, "error (%)", &pair(2, 3))?;
+        panel(
+            &areas[1],
+            "(b) focal length E_fu, E_fv",
+            xl,
+            "error (%)",
+            &pair(0, 1),
+        )?;
+        panel(
+            &areas[2],
+            "(b) principal point E_u0, E_v0",
+            xl,
+            "error (%)",
+            &pair(2, 3),
+        )?;
         panel(&areas[3], "(c) beam origin E_t", xl, "E_t (mm)", &single(4))?;
-        panel(&areas[4], "(d) beam direction E_R", xl, "E_R (deg)", &single(5))?;
+        panel(
+            &areas[4],
+            "(d) beam direction E_R",
+            xl,
+            "E_R (deg)",
+            &single(5),
+        )?;
         legend(&areas[5], ests)?;
         root.present().map_err(perr)?;
     }

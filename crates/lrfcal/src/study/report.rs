@@ -267,7 +267,12 @@ pub fn markdown(r: &StudyResult) -> String {
             }
             s.push('\n');
         }
-        let _ = write!(s, "| {} | **bound** | {} | - |", gx(p.point.x), p.bound[0].n);
+        let _ = write!(
+            s,
+            "| {} | **bound** | {} | - |",
+            gx(p.point.x),
+            p.bound[0].n
+        );
         for b in &p.bound {
             let _ = write!(s, " **{}** |", g3(b.bound_mean));
         }
@@ -293,11 +298,7 @@ pub fn markdown(r: &StudyResult) -> String {
         for e in p.estimators.iter().filter(|e| rated.contains(&e.estimator)) {
             let _ = write!(s, "| {} | {} |", gx(p.point.x), e.estimator.label());
             for cs in &e.cols {
-                let _ = write!(
-                    s,
-                    " {:.2} [{:.2}, {:.2}] |",
-                    cs.ratio, cs.ci[0], cs.ci[1]
-                );
+                let _ = write!(s, " {:.2} [{:.2}, {:.2}] |", cs.ratio, cs.ci[0], cs.ci[1]);
             }
             s.push('\n');
         }

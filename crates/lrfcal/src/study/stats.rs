@@ -236,6 +236,9 @@ mod tests {
         assert!(c.ci[0] < 1.0 && c.ci[1] > 1.0, "{c:?}");
         // 100 trials: the interval is about +-14 %
         let ci = ratio_ci(1.0, 100.0);
-        assert!(ci[0] > 0.85 && ci[0] < 0.9 && ci[1] > 1.12 && ci[1] < 1.2, "{ci:?}");
+        assert!(
+            ci[0] > 0.85 && ci[0] < 0.9 && ci[1] > 1.12 && ci[1] < 1.2,
+            "{ci:?}"
+        );
     }
 }
