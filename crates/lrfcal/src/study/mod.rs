@@ -258,10 +258,8 @@ impl StudyConfig {
                 ));
             }
             let n = p.noise;
-            if !(n.corner_px > 0.0 && n.range_mm > 0.0)
-                || !n.corner_px.is_finite()
-                || !n.range_mm.is_finite()
-            {
+            let ok = |v: f64| v.is_finite() && v > 0.0;
+            if !(ok(n.corner_px) && ok(n.range_mm)) {
                 return bad(format!(
                     "noise must be positive and finite (level {}: {} px, {} mm)",
                     p.x, n.corner_px, n.range_mm

@@ -72,6 +72,13 @@ fn panel<DB: DrawingBackend>(
         .y_labels(8)
         .label_style(("sans-serif", 13))
         .axis_desc_style(("sans-serif", 14))
+        .x_label_formatter(&|x| {
+            if (x - x.round()).abs() < 1e-9 {
+                format!("{x:.0}")
+            } else {
+                format!("{x:.1}")
+            }
+        })
         .y_label_formatter(&|y| {
             if *y >= 100.0 {
                 format!("{y:.0}")

@@ -34,7 +34,7 @@ fn chi2_quantile(k: f64, upper: bool) -> f64 {
 
 /// 95 % confidence interval of an RMS ratio `r` from `k` effective degrees of freedom.
 pub fn ratio_ci(r: f64, k: f64) -> [f64; 2] {
-    if !(k > 0.0) || !r.is_finite() {
+    if k.is_nan() || k <= 0.0 || !r.is_finite() {
         return [f64::NAN, f64::NAN];
     }
     [
