@@ -24,6 +24,7 @@ pub mod obs;
 pub mod refine;
 pub mod report;
 pub mod sim;
+pub mod study;
 pub mod summary;
 pub mod undistort;
 
