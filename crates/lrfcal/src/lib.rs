@@ -16,6 +16,7 @@ pub mod error;
 pub mod geometry;
 pub mod init;
 pub mod laser;
+pub mod lrf;
 pub mod metrics;
 pub mod obs;
 pub mod refine;

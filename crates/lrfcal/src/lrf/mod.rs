@@ -1,0 +1,931 @@
+//! 2-D line-scan LRFs and 3-D LiDARs calibrated with the same checkerboard, the same camera
+//! calibration and the same refinement machinery as the 1-D case (project issue #6).
+//!
+//! Pipeline of [`calibrate_scans`]:
+//! 1. camera-only calibration ([`crate::calibrate`], corners only) -> board planes
+//!    `n_i . X = d_i` in the camera frame;
+//! 2. board candidates in every scan ([`segment`]): straight segments (2-D) or bounded plane
+//!    regions (3-D), gated by the board's size; a user [`Region`] when automation fails;
+//! 3. which candidate is the board: RANSAC over views of the closed-form extrinsic
+//!    ([`closed_form`]: Zhang-Pless for 2-D, plane-to-plane for 3-D), then every view's board
+//!    points re-taken *guided* by that extrinsic (points within the printed pattern's rectangle and
+//!    near its plane);
+//! 4. joint Levenberg-Marquardt ([`problem`]) over camera, extrinsic and board poses with corner
+//!    and point-to-plane residuals weighted by their noise (re-estimated), outlier points
+//!    rejected; covariance -> uncertainty of the 6-DOF extrinsic, observability warnings.
+//!
+//! Convention: `X_c = R X_l + t` (laser to camera, mm), like the 1-D result.
+
+pub mod closed_form;
+pub mod dataset;
+pub mod io;
+pub mod problem;
+pub mod segment;
+pub mod sim;
+
+use crate::calib::{uncertainty_of, CameraResult, CenterMode, LaserResult, Options, RangeModel, Uncertainty, Warning};
+use crate::camera::ModelKind;
+use crate::error::{Error, Result};
+use crate::geometry::{Pose, PoseRecord};
+use crate::obs::Observations;
+use crate::refine::lm::{covariance, minimize, Normal, Problem};
+use closed_form::PlanePoints;
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use problem::{Config, NoiseModel, ScanProblem, State, I_ER, NG};
+use rand::{Rng, SeedableRng};
+use segment::{Candidate, Gate};
+use serde::{Deserialize, Serialize};
+
+pub use segment::Region;
+
+/// Result format version of [`LrfCalibration`].
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Kind of range sensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum LrfKind {
+    #[serde(rename = "2d")]
+    TwoD,
+    #[serde(rename = "3d")]
+    ThreeD,
+}
+
+impl LrfKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LrfKind::TwoD => "2d",
+            LrfKind::ThreeD => "3d",
+        }
+    }
+}
+
+/// Options of [`calibrate_scans`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrfOptions {
+    /// `None`: 2-D if every scan point has `z = 0`, else 3-D.
+    pub kind: Option<LrfKind>,
+    /// Camera model and camera-only calibration options.
+    pub camera: Options,
+    /// Scan noise (mm, 1 sigma). `None`: estimated from the residuals.
+    pub sigma_scan_mm: Option<f64>,
+    /// Prior scan noise used by the segmentation thresholds (mm).
+    pub sigma_prior_mm: f64,
+    pub noise: NoiseModel,
+    /// Only points inside this region are considered.
+    pub region: Region,
+    /// Physical board size `[long, short]` (mm) for the size gate; default: up to twice the
+    /// printed pattern plus 100 mm.
+    pub board_size_mm: Option<[f64; 2]>,
+    /// 3-D region growing neighbour distance (mm); default `0.3 x` the pattern's short side,
+    /// within 40..150 mm.
+    pub cluster_mm: Option<f64>,
+    /// Board points are taken this far inside the printed pattern's outer edge (mm).
+    pub edge_guard_mm: f64,
+    /// Reject outlier scan points (> 4 robust sigma) and inconsistent views.
+    pub reject_outliers: bool,
+    /// Board points per view entering the refinement (evenly subsampled above this).
+    pub max_points_per_view: usize,
+    /// Refine the camera jointly with the laser (else the camera-only result is held fixed).
+    pub joint: bool,
+    pub max_iter: usize,
+}
+
+impl Default for LrfOptions {
+    fn default() -> Self {
+        Self {
+            kind: None,
+            camera: Options::default(),
+            sigma_scan_mm: None,
+            sigma_prior_mm: 10.0,
+            noise: NoiseModel::Range,
+            region: Region::default(),
+            board_size_mm: None,
+            cluster_mm: None,
+            edge_guard_mm: 15.0,
+            reject_outliers: true,
+            max_points_per_view: 3000,
+            joint: true,
+            max_iter: 100,
+        }
+    }
+}
+
+/// Laser part of the result: the same keys as the 1-D [`LaserResult`] (`kind` is `"2d"` /
+/// `"3d"`, `origin = translation`, `direction` = the laser's z axis in the camera frame, i.e. the
+/// scan-plane normal of a 2-D scanner) plus the extrinsic's uncertainty.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrfLaser {
+    #[serde(flatten)]
+    pub base: LaserResult,
+    /// 1 sigma of the rotation about the camera's x, y, z axes (deg).
+    pub rotation_std_deg: [f64; 3],
+    /// 1 sigma of the translation (mm).
+    pub translation_std_mm: [f64; 3],
+    /// 6x6 covariance of `(rotation vector (rad, camera axes), translation (mm))`.
+    pub covariance: Vec<Vec<f64>>,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct LrfMetrics {
+    pub reprojection_rms_px: f64,
+    /// Point-to-plane distance of the board points to the camera's board planes (mm).
+    pub point_plane_median_mm: f64,
+    pub point_plane_rms_mm: f64,
+    pub sigma_corner_px: f64,
+    pub sigma_scan_mm: f64,
+    pub iterations: usize,
+    pub n_board_points: usize,
+    pub n_outlier_points: usize,
+    /// RMS point-to-plane distance of the closed-form estimate (mm).
+    pub closed_form_rms_mm: f64,
+}
+
+/// Per-view outcome.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrfViewResult {
+    pub name: String,
+    pub used: bool,
+    pub laser_used: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    pub n_corners: usize,
+    pub corner_rms_px: Option<f64>,
+    pub n_scan_points: usize,
+    pub n_candidates: usize,
+    pub n_board_points: usize,
+    pub n_outliers: usize,
+    pub point_plane_median_mm: Option<f64>,
+    pub point_plane_rms_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<PoseRecord>,
+    /// Indices (into the view's `scan_points`) of the board points used.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub board_point_indices: Vec<usize>,
+}
+
+/// The result file of a 2-D / 3-D calibration.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrfCalibration {
+    pub format_version: u32,
+    pub camera: CameraResult,
+    pub laser: LrfLaser,
+    pub metrics: LrfMetrics,
+    /// Camera uncertainty of the joint solve (laser fields of the 1-D layout are 0).
+    pub uncertainty: Uncertainty,
+    /// The camera-only calibration the joint solve started from, for comparison.
+    pub camera_only: CameraResult,
+    pub camera_only_uncertainty: Uncertainty,
+    pub views: Vec<LrfViewResult>,
+    pub warnings: Vec<Warning>,
+    pub board: crate::obs::Board,
+    /// Covariance of the 16 global parameters (camera 10 as `calib::PARAM_NAMES[..10]`,
+    /// extrinsic CGR increment 3, translation 3).
+    pub covariance: Vec<Vec<f64>>,
+}
+
+impl LrfCalibration {
+    /// Laser-to-camera pose.
+    pub fn extrinsic(&self) -> Pose {
+        Pose {
+            r: Matrix3::from_fn(|i, j| self.laser.base.rotation[i][j]),
+            t: Vector3::from(self.laser.base.translation),
+        }
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let k = v.len() / 2;
+    v.select_nth_unstable_by(k, f64::total_cmp);
+    v[k]
+}
+
+/// Infer the sensor kind from the points: 2-D when every point has `z = 0`.
+pub fn infer_kind(obs: &Observations) -> Option<LrfKind> {
+    let mut any = false;
+    for v in &obs.views {
+        for p in &v.scan_points {
+            any = true;
+            if p[2] != 0.0 {
+                return Some(LrfKind::ThreeD);
+            }
+        }
+    }
+    any.then_some(LrfKind::TwoD)
+}
+
+/// Size gate from the board and options.
+pub fn gate_of(board: &crate::obs::Board, opts: &LrfOptions) -> Gate {
+    let w = (board.cols + 1) as f64 * board.square_mm;
+    let h = (board.rows + 1) as f64 * board.square_mm;
+    let pattern = [w.max(h), w.min(h)];
+    let max = match opts.board_size_mm {
+        Some([a, b]) => [a.max(b).max(pattern[0]), a.min(b).max(pattern[1])],
+        None => [2.0 * pattern[0] + 100.0, 2.0 * pattern[1] + 100.0],
+    };
+    Gate { pattern, max }
+}
+
+/// Camera-frame board plane of a pose, oriented so that `d > 0`.
+fn plane_of(p: &Pose) -> (Vector3<f64>, f64) {
+    let n = p.r.column(2).into_owned();
+    let d = n.dot(&p.t);
+    if d < 0.0 {
+        (-n, -d)
+    } else {
+        (n, d)
+    }
+}
+
+fn v3(p: &[f64; 3]) -> Vector3<f64> {
+    Vector3::new(p[0], p[1], p[2])
+}
+
+/// Median absolute point-to-plane distance of `pts` to `(n, d)` under `e`.
+fn med_err(pts: &[Vector3<f64>], n: &Vector3<f64>, d: f64, e: &Pose) -> f64 {
+    median(pts.iter().map(|p| (n.dot(&(e.r * p + e.t)) - d).abs()).collect())
+}
+
+/// The views' candidates and planes, for the selection.
+struct ViewData {
+    plane: Option<(Vector3<f64>, f64)>,
+    cands: Vec<Candidate>,
+}
+
+fn cand_points(points: &[[f64; 3]], c: &Candidate, max: usize) -> Vec<Vector3<f64>> {
+    let step = (c.indices.len() / max.max(1)).max(1);
+    c.indices.iter().step_by(step).map(|&i| v3(&points[i])).collect()
+}
+
+/// Pick one candidate per view consistent with a common extrinsic (RANSAC over views).
+/// Returns the extrinsic and the chosen candidate index per view.
+fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, warnings: &mut Vec<Warning>) -> Option<(Pose, Vec<Option<usize>>)> {
+    let usable: Vec<usize> = (0..vd.len()).filter(|&i| vd[i].plane.is_some() && !vd[i].cands.is_empty()).collect();
+    if usable.len() < 3 {
+        return None;
+    }
+    let pts: Vec<Vec<Vec<Vector3<f64>>>> = vd
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v.cands.iter().map(|c| cand_points(&obs.views[i].scan_points, c, 200)).collect())
+        .collect();
+    let hyp = |choice: &[(usize, usize)]| -> Option<Pose> {
+        match kind {
+            LrfKind::ThreeD => {
+                let cam: Vec<_> = choice.iter().map(|&(i, _)| vd[i].plane.unwrap_or_default()).collect();
+                let las: Vec<_> = choice.iter().map(|&(i, c)| (vd[i].cands[c].normal, vd[i].cands[c].offset)).collect();
+                let e = closed_form::plane_to_plane(&cam, &las)?;
+                let pp: Vec<PlanePoints> = choice
+                    .iter()
+                    .map(|&(i, c)| {
+                        let (n, d) = vd[i].plane.unwrap_or_default();
+                        PlanePoints { n, d, points: pts[i][c].clone() }
+                    })
+                    .collect();
+                Some(closed_form::polish(&pp, &e, 10).0)
+            }
+            LrfKind::TwoD => {
+                let pp: Vec<PlanePoints> = choice
+                    .iter()
+                    .map(|&(i, c)| {
+                        let (n, d) = vd[i].plane.unwrap_or_default();
+                        PlanePoints { n, d, points: pts[i][c].clone() }
+                    })
+                    .collect();
+                if pp.len() >= 5 {
+                    closed_form::linear_2d(&pp).map(|e| closed_form::polish(&pp, &e, 20).0)
+                } else {
+                    closed_form::search(&pp, 2000, 3).map(|x| x.0)
+                }
+            }
+        }
+    };
+    let score = |e: &Pose| -> (usize, f64, Vec<Option<usize>>) {
+        let mut n_ok = 0;
+        let mut sum = 0.0;
+        let mut pick = vec![None; vd.len()];
+        for &i in &usable {
+            let (n, d) = vd[i].plane.unwrap_or_default();
+            let mut best: Option<(f64, usize)> = None;
+            for (c, cand) in vd[i].cands.iter().enumerate() {
+                if kind == LrfKind::ThreeD && (e.r * cand.normal).dot(&n) < 0.94 {
+                    continue;
+                }
+                let err = med_err(&pts[i][c], &n, d, e);
+                // prefer the larger of near-equal fits
+                let key = err / (cand.indices.len() as f64).powf(0.1);
+                if err < thr && best.is_none_or(|b| key < b.0) {
+                    best = Some((key, c));
+                }
+            }
+            if let Some((k, c)) = best {
+                n_ok += 1;
+                sum += k;
+                pick[i] = Some(c);
+            }
+        }
+        (n_ok, sum, pick)
+    };
+    let m = if kind == LrfKind::ThreeD { 3 } else { 5.min(usable.len()) };
+    let single = usable.iter().all(|&i| vd[i].cands.len() == 1);
+    let mut best: Option<(usize, f64, Pose, Vec<Option<usize>>)> = None;
+    let consider = |e: Pose, best: &mut Option<(usize, f64, Pose, Vec<Option<usize>>)>| {
+        let (n_ok, sum, pick) = score(&e);
+        if best.as_ref().is_none_or(|b| n_ok > b.0 || (n_ok == b.0 && sum < b.1)) {
+            *best = Some((n_ok, sum, e, pick));
+        }
+    };
+    if single {
+        let choice: Vec<(usize, usize)> = usable.iter().map(|&i| (i, 0)).collect();
+        if let Some(e) = hyp(&choice) {
+            consider(e, &mut best);
+        }
+    }
+    let enough = |b: &Option<(usize, f64, Pose, Vec<Option<usize>>)>| b.as_ref().is_some_and(|b| b.0 == usable.len());
+    if !enough(&best) {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let iters = if kind == LrfKind::ThreeD { 400 } else { 150 };
+        for _ in 0..iters {
+            let mut idx = usable.clone();
+            for k in 0..m {
+                let j = rng.random_range(k..idx.len());
+                idx.swap(k, j);
+            }
+            let choice: Vec<(usize, usize)> = idx[..m].iter().map(|&i| (i, rng.random_range(0..vd[i].cands.len()))).collect();
+            if kind == LrfKind::ThreeD {
+                // normals of the chosen views must span 3-D
+                let nm = Matrix3::from_columns(&[0, 1, 2].map(|k| vd[choice[k].0].plane.unwrap_or_default().0));
+                if nm.determinant().abs() < 0.05 {
+                    continue;
+                }
+            }
+            if let Some(e) = hyp(&choice) {
+                consider(e, &mut best);
+            }
+            if enough(&best) {
+                break;
+            }
+        }
+    }
+    let (n_ok, _, mut e, mut pick) = best?;
+    if n_ok < 3 {
+        return None;
+    }
+    // refit on all consistent views, re-score once
+    for _ in 0..2 {
+        let pp: Vec<PlanePoints> = (0..vd.len())
+            .filter_map(|i| {
+                let c = pick[i]?;
+                let (n, d) = vd[i].plane?;
+                Some(PlanePoints { n, d, points: pts[i][c].clone() })
+            })
+            .collect();
+        e = closed_form::polish(&pp, &e, 50).0;
+        pick = score(&e).2;
+    }
+    for &i in &usable {
+        if pick[i].is_none() {
+            warnings.push(Warning::view(&obs.views[i].name, format!("none of the {} board-sized pieces of the scan agrees with the other views' extrinsic", vd[i].cands.len())));
+        }
+    }
+    Some((e, pick))
+}
+
+/// Board points of a view guided by an extrinsic: inside the printed pattern (shrunk by the edge
+/// guard) and within `gz` of the board plane.
+fn guided(points: &[[f64; 3]], keep: &[bool], pose: &Pose, e: &Pose, board: &crate::obs::Board, guard: f64, gz: f64) -> Vec<usize> {
+    let sq = board.square_mm;
+    let (x0, x1) = (-sq + guard, board.cols as f64 * sq - guard);
+    let (y0, y1) = (-sq + guard, board.rows as f64 * sq - guard);
+    let inv = pose.inverse();
+    (0..points.len())
+        .filter(|&k| keep[k])
+        .filter(|&k| {
+            let b = inv.apply(&(e.r * v3(&points[k]) + e.t));
+            b.z.abs() < gz && b.x >= x0 && b.x <= x1 && b.y >= y0 && b.y <= y1
+        })
+        .collect()
+}
+
+fn camera_fixed(o: &Options) -> [bool; NG] {
+    let mut f = [false; NG];
+    f[2] = !o.model.estimate_skew;
+    if o.model.kind == ModelKind::Division {
+        f[9] = true;
+        f[6] = !o.model.two_coeffs;
+        let tied = o.model.center == CenterMode::Tied;
+        f[7] = tied;
+        f[8] = tied;
+    }
+    f
+}
+
+fn cam_slots(c: &CameraResult, scale: f64) -> [f64; 10] {
+    let mut g = [0.0; 10];
+    g[0] = c.fx;
+    g[1] = c.fy;
+    g[2] = c.skew;
+    g[3] = c.cx;
+    g[4] = c.cy;
+    match c.model {
+        ModelKind::Division => {
+            let l = c.lambda.unwrap_or([0.0; 2]);
+            let e = c.distortion_center.unwrap_or([c.cx, c.cy]);
+            g[5] = l[0] * scale * scale;
+            g[6] = l[1] * scale.powi(4);
+            g[7] = e[0];
+            g[8] = e[1];
+        }
+        ModelKind::Brown => g[5..10].copy_from_slice(&c.brown.unwrap_or([0.0; 5])),
+    }
+    g
+}
+
+fn camera_result(g: &[f64; 10], kind: ModelKind, tied: bool, scale: f64, image_size: [u32; 2]) -> CameraResult {
+    let (dc, lambda, brown) = match kind {
+        ModelKind::Division => (
+            Some(if tied { [g[3], g[4]] } else { [g[7], g[8]] }),
+            Some([g[5] / (scale * scale), g[6] / scale.powi(4)]),
+            None,
+        ),
+        ModelKind::Brown => (None, None, Some([g[5], g[6], g[7], g[8], g[9]])),
+    };
+    CameraResult { model: kind, image_size, fx: g[0], fy: g[1], skew: g[2], cx: g[3], cy: g[4], distortion_center: dc, lambda, brown }
+}
+
+/// 17x17 covariance in the 1-D layout from the 16x16 one (camera part only).
+fn cov17(cov: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut c = DMatrix::zeros(17, 17);
+    for i in 0..10 {
+        for j in 0..10 {
+            c[(i, j)] = cov[(i, j)];
+        }
+    }
+    c
+}
+
+fn model_cfg(o: &Options, scale: f64) -> crate::refine::model::Config {
+    let mut fixed = [false; 17];
+    fixed[..10].copy_from_slice(&camera_fixed(o)[..10]);
+    crate::refine::model::Config {
+        kind: o.model.kind,
+        tied: o.model.center == CenterMode::Tied,
+        scale,
+        fixed,
+        w_corner: 1.0,
+        w_spot: 1.0,
+        w_range: 1.0,
+        huber: None,
+    }
+}
+
+/// Extrinsic std and 6x6 covariance (rotation vector = 2 x CGR increment).
+fn extrinsic_cov(cov: &DMatrix<f64>) -> ([f64; 3], [f64; 3], Vec<Vec<f64>>) {
+    let sc = |k: usize| if k < 3 { 2.0 } else { 1.0 };
+    let c6: Vec<Vec<f64>> = (0..6).map(|i| (0..6).map(|j| cov[(I_ER + i, I_ER + j)] * sc(i) * sc(j)).collect()).collect();
+    let rs = [0, 1, 2].map(|k| c6[k][k].max(0.0).sqrt().to_degrees());
+    let ts = [3, 4, 5].map(|k| c6[k][k].max(0.0).sqrt());
+    (rs, ts, c6)
+}
+
+/// Calibrate a camera and a 2-D or 3-D range sensor from checkerboard views whose
+/// `scan_points` hold each view's scan (laser frame, mm; the whole scene or only the board).
+/// Views without a scan, or whose scan holds no board, still calibrate the camera.
+pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCalibration> {
+    let mut warnings = Vec::new();
+    let kind = match opts.kind {
+        Some(k) => k,
+        None => infer_kind(obs_in).ok_or_else(|| Error::Laser("no view has scan points: give scans/NAME.csv|pcd|ply|xyz beside the images".into()))?,
+    };
+    // clean scans: NaN / inf / zero points
+    let mut obs = obs_in.clone();
+    for v in &mut obs.views {
+        let (pts, nf, nz) = io::clean_points(&v.scan_points);
+        if nf + nz > 0 {
+            warnings.push(Warning::view(&v.name, format!("scan: {nf} NaN/inf and {nz} zero-range points dropped")));
+            v.scan_points = pts;
+        }
+        if kind == LrfKind::TwoD && v.scan_points.iter().any(|p| p[2] != 0.0) {
+            warnings.push(Warning::view(&v.name, "2-D scan with non-zero z: z ignored".into()));
+            for p in &mut v.scan_points {
+                p[2] = 0.0;
+            }
+        }
+    }
+    // 1. camera only
+    let mut cam_obs = obs.clone();
+    for v in &mut cam_obs.views {
+        v.laser_px = None;
+        v.range_mm = None;
+        v.scan_points.clear();
+    }
+    let cam_opts = Options { reject_outliers: opts.camera.reject_outliers, ..opts.camera.clone() };
+    let cal0 = crate::calibrate(&cam_obs, &cam_opts)?;
+    warnings.extend(cal0.warnings.iter().filter(|w| !w.message.starts_with("laser not calibrated")).cloned());
+    let n = obs.views.len();
+    let poses0: Vec<Option<Pose>> = cal0.views.iter().map(|v| if v.used { v.pose.as_ref().map(Pose::from) } else { None }).collect();
+    // 2. candidates
+    let gate = gate_of(&obs.board, opts);
+    let sig = opts.sigma_prior_mm.max(0.1);
+    let cluster = opts.cluster_mm.unwrap_or((0.3 * gate.pattern[1]).clamp(40.0, 150.0));
+    let inlier = (3.0 * sig).max(15.0);
+    let keeps: Vec<Vec<bool>> = obs.views.iter().map(|v| v.scan_points.iter().map(|p| opts.region.contains(p)).collect()).collect();
+    let vd: Vec<ViewData> = {
+        use rayon::prelude::*;
+        (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let v = &obs.views[i];
+                let cands = if v.scan_points.is_empty() || poses0[i].is_none() {
+                    vec![]
+                } else {
+                    match kind {
+                        LrfKind::TwoD => segment::candidates_2d(&v.scan_points, &keeps[i], &gate, sig),
+                        LrfKind::ThreeD => segment::candidates_3d(&v.scan_points, &keeps[i], &gate, cluster, inlier),
+                    }
+                };
+                ViewData { plane: poses0[i].as_ref().map(plane_of), cands }
+            })
+            .collect()
+    };
+    for (i, v) in obs.views.iter().enumerate() {
+        if v.scan_points.is_empty() {
+            warnings.push(Warning::view(&v.name, "no scan for this view: camera only".into()));
+        } else if poses0[i].is_none() {
+            warnings.push(Warning::view(&v.name, "scan not used: the board was not found in the image".into()));
+        } else if vd[i].cands.is_empty() {
+            warnings.push(Warning::view(&v.name, format!("no board-sized {} found in the scan ({} points{}): give a region (--region-angle / --region-box) if the board is there", if kind == LrfKind::TwoD { "straight segment" } else { "plane" }, v.scan_points.len(), if opts.region.is_empty() { "" } else { ", inside the region" })));
+        }
+    }
+    // 3. selection
+    let thr_sel = (5.0 * sig).max(40.0);
+    let (mut ext, pick) = select(kind, &obs, &vd, thr_sel, &mut warnings).ok_or_else(|| Error::Laser(format!(
+        "fewer than 3 views with a board found in the scan and the image ({} views with a candidate); the extrinsic needs >= 3 boards with non-parallel planes",
+        vd.iter().filter(|v| v.plane.is_some() && !v.cands.is_empty()).count()
+    )))?;
+    // closed form on the selected candidates (all of them), for the record
+    let sel_pp: Vec<PlanePoints> = (0..n)
+        .filter_map(|i| {
+            let c = pick[i]?;
+            let (nn, d) = vd[i].plane?;
+            Some(PlanePoints { n: nn, d, points: cand_points(&obs.views[i].scan_points, &vd[i].cands[c], 400) })
+        })
+        .collect();
+    let cf = match kind {
+        LrfKind::ThreeD => {
+            let cam: Vec<_> = (0..n).filter(|&i| pick[i].is_some()).filter_map(|i| vd[i].plane).collect();
+            let las: Vec<_> = (0..n).filter_map(|i| pick[i].map(|c| (vd[i].cands[c].normal, vd[i].cands[c].offset))).collect();
+            closed_form::plane_to_plane(&cam, &las).map(|e| closed_form::polish(&sel_pp, &e, 50))
+        }
+        LrfKind::TwoD => closed_form::extrinsic_2d(&sel_pp),
+    };
+    if let Some((e, c)) = cf {
+        if c <= closed_form::rms(&sel_pp, &ext) {
+            ext = e;
+        }
+    }
+    // guided board points (twice: the second with the polished extrinsic)
+    let mut board_idx: Vec<Vec<usize>> = vec![vec![]; n];
+    let mut cf_rms = closed_form::rms(&sel_pp, &ext);
+    for _ in 0..2 {
+        let gz = (3.0 * sig).max(4.0 * cf_rms).max(15.0);
+        for i in 0..n {
+            if let Some(p) = &poses0[i] {
+                board_idx[i] = guided(&obs.views[i].scan_points, &keeps[i], p, &ext, &obs.board, opts.edge_guard_mm, gz);
+            }
+        }
+        let pp: Vec<PlanePoints> = (0..n)
+            .filter(|&i| board_idx[i].len() >= min_points(kind))
+            .filter_map(|i| {
+                let (nn, d) = vd[i].plane?;
+                Some(PlanePoints { n: nn, d, points: board_idx[i].iter().map(|&k| v3(&obs.views[i].scan_points[k])).collect() })
+            })
+            .collect();
+        if pp.len() < 3 {
+            break;
+        }
+        let (e, c) = closed_form::polish(&pp, &ext, 50);
+        ext = e;
+        cf_rms = c;
+    }
+    for i in 0..n {
+        if poses0[i].is_some() && !obs.views[i].scan_points.is_empty() && board_idx[i].len() < min_points(kind) {
+            if !board_idx[i].is_empty() || !vd[i].cands.is_empty() {
+                warnings.push(Warning::view(&obs.views[i].name, format!("only {} scan points on the board (need {}): laser data of this view not used", board_idx[i].len(), min_points(kind))));
+            }
+            board_idx[i].clear();
+        }
+    }
+    refine_and_write(&obs, kind, opts, &cal0, &poses0, ext, board_idx, vd.iter().map(|v| v.cands.len()).collect(), cf_rms, warnings)
+}
+
+fn min_points(kind: LrfKind) -> usize {
+    match kind {
+        LrfKind::TwoD => 5,
+        LrfKind::ThreeD => 20,
+    }
+}
+
+fn subsample(idx: &[usize], max: usize) -> Vec<usize> {
+    if idx.len() <= max || max == 0 {
+        return idx.to_vec();
+    }
+    (0..max).map(|k| idx[k * idx.len() / max]).collect()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn refine_and_write(
+    obs: &Observations,
+    kind: LrfKind,
+    opts: &LrfOptions,
+    cal0: &crate::Calibration,
+    poses0: &[Option<Pose>],
+    ext0: Pose,
+    board_idx: Vec<Vec<usize>>,
+    n_cands: Vec<usize>,
+    cf_rms: f64,
+    mut warnings: Vec<Warning>,
+) -> Result<LrfCalibration> {
+    let n = obs.views.len();
+    let [w, h] = obs.image_size;
+    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let tied = opts.camera.model.center == CenterMode::Tied;
+    let mut fixed = camera_fixed(&opts.camera);
+    if !opts.joint {
+        for f in fixed.iter_mut().take(10) {
+            *f = true;
+        }
+    }
+    let use_corners: Vec<bool> = poses0.iter().map(|p| p.is_some()).collect();
+    let mut idx: Vec<Vec<usize>> = board_idx.iter().map(|b| subsample(b, opts.max_points_per_view)).collect();
+    let sig_c0 = cal0.metrics.sigma_corner_px.max(1e-3);
+    let sig_s0 = opts.sigma_scan_mm.unwrap_or((cf_rms).max(0.5));
+    let mut cfg = Config { kind: opts.camera.model.kind, tied, scale, fixed, w_corner: 1.0 / sig_c0, w_scan: 1.0 / sig_s0, noise: opts.noise };
+    let mut s = State {
+        cam: cam_slots(&cal0.camera, scale),
+        er: ext0.r,
+        et: ext0.t,
+        rot: poses0.iter().map(|p| p.map(|p| p.r).unwrap_or_else(Matrix3::identity)).collect(),
+        trans: poses0.iter().map(|p| p.map(|p| p.t).unwrap_or(Vector3::new(0.0, 0.0, 1000.0))).collect(),
+    };
+    let pts_of = |idx: &[Vec<usize>]| -> Vec<Vec<Vector3<f64>>> { (0..n).map(|i| idx[i].iter().map(|&k| v3(&obs.views[i].scan_points[k])).collect()).collect() };
+    let mut n_out = vec![0usize; n];
+    let mut iters = 0;
+    let mut views_dropped = vec![false; n];
+    for pass in 0..6 {
+        let p = ScanProblem::new(obs, cfg.clone(), use_corners.clone(), pts_of(&idx));
+        let (s1, rep) = minimize(&p, s.clone(), opts.max_iter);
+        iters += rep.iterations;
+        s = s1;
+        // noise re-estimation
+        let (mut sc, mut nc, mut nv) = (0.0, 0usize, 0usize);
+        let mut all_m = vec![];
+        for i in 0..n {
+            if use_corners[i] {
+                nv += 1;
+                for (_, c) in p.corner_residuals(&s, i) {
+                    sc += c[0] * c[0] + c[1] * c[1];
+                    nc += 2;
+                }
+            }
+            all_m.extend(p.scan_residuals(&s, i).into_iter().map(|x| x.1));
+        }
+        let n_cam = cfg.fixed[..10].iter().filter(|f| !**f).count();
+        let sig_c = (sc / (nc as f64 - 6.0 * nv as f64 - n_cam as f64).max(1.0)).sqrt().max(1e-6);
+        let n_pts = all_m.len();
+        let n_lviews = idx.iter().filter(|x| !x.is_empty()).count();
+        let dof_s = (n_pts as f64 - 3.0 * n_lviews as f64 - 6.0).max(1.0);
+        let sig_s = opts.sigma_scan_mm.unwrap_or_else(|| (all_m.iter().map(|x| x * x).sum::<f64>() / dof_s).sqrt().max(1e-3));
+        let mut changed = ((sig_c * cfg.w_corner) - 1.0).abs() > 0.02 || ((sig_s * cfg.w_scan) - 1.0).abs() > 0.02;
+        cfg.w_corner = 1.0 / sig_c;
+        cfg.w_scan = 1.0 / sig_s;
+        if opts.reject_outliers && pass < 5 {
+            let robust = 1.4826 * median(all_m.iter().map(|x| x.abs()).collect());
+            let lim = 4.0 * robust.max(1e-6);
+            // view-level: median residual far above the others'
+            let meds: Vec<Option<f64>> = (0..n).map(|i| (!idx[i].is_empty()).then(|| median(p.scan_residuals(&s, i).iter().map(|x| x.0.abs()).collect()))).collect();
+            let gm = median(meds.iter().flatten().copied().collect());
+            if meds.iter().flatten().count() > 4 {
+                if let Some((wi, wm)) = meds.iter().enumerate().filter_map(|(i, m)| m.map(|m| (i, m))).max_by(|a, b| a.1.total_cmp(&b.1)) {
+                    if wm > 6.0 * gm && wm > 3.0 * sig_s {
+                        warnings.push(Warning::view(&obs.views[wi].name, format!("scan board points lie a median {wm:.1} mm from the board plane ({:.0}x the other views): laser data of this view not used", wm / gm)));
+                        idx[wi].clear();
+                        views_dropped[wi] = true;
+                        changed = true;
+                    }
+                }
+            }
+            for i in 0..n {
+                if idx[i].is_empty() {
+                    continue;
+                }
+                let r = p.scan_residuals(&s, i);
+                let keep: Vec<usize> = idx[i].iter().zip(&r).filter(|(_, x)| x.1.abs() <= lim).map(|(k, _)| *k).collect();
+                if keep.len() < idx[i].len() {
+                    n_out[i] += idx[i].len() - keep.len();
+                    idx[i] = keep;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    let p = ScanProblem::new(obs, cfg.clone(), use_corners.clone(), pts_of(&idx));
+    let mut ne = Normal::zeros(NG, n);
+    let cost = p.linearize(&s, &mut ne);
+    let fixedv = p.fixed();
+    ne.fix(&fixedv);
+    let cov = covariance(&ne, &fixedv).map(|c| c.0).unwrap_or_else(|| DMatrix::from_element(NG, NG, f64::NAN));
+    let n_res: usize = (0..n).map(|i| if use_corners[i] { 2 * obs.views[i].n_corners() } else { 0 } + idx[i].len()).sum();
+    let n_free = fixedv.iter().filter(|f| !**f).count() + 6 * use_corners.iter().filter(|u| **u).count();
+    let vf = 2.0 * cost / (n_res as f64 - n_free as f64).max(1.0);
+    let cov = cov * vf;
+    // write-up
+    let (rs, ts, c6) = extrinsic_cov(&cov);
+    observability(obs, &s, &idx, &c6, kind, &mut warnings);
+    let mut views = Vec::with_capacity(n);
+    let (mut all_f, mut c2, mut nc) = (vec![], 0.0, 0usize);
+    let mut ranges = vec![];
+    for i in 0..n {
+        let v = &obs.views[i];
+        let cr = if use_corners[i] { p.corner_residuals(&s, i) } else { vec![] };
+        let d2: Vec<f64> = cr.iter().map(|(_, c)| c[0] * c[0] + c[1] * c[1]).collect();
+        c2 += d2.iter().sum::<f64>();
+        nc += d2.len();
+        let f: Vec<f64> = p.scan_residuals(&s, i).iter().map(|x| x.0).collect();
+        all_f.extend(f.iter().copied());
+        ranges.extend(idx[i].iter().map(|&k| v3(&v.scan_points[k]).norm()));
+        views.push(LrfViewResult {
+            name: v.name.clone(),
+            used: use_corners[i],
+            laser_used: !idx[i].is_empty(),
+            reason: warnings.iter().rev().find(|w| w.view.as_deref() == Some(&v.name)).map(|w| w.message.clone()),
+            n_corners: v.n_corners(),
+            corner_rms_px: (!d2.is_empty()).then(|| (d2.iter().sum::<f64>() / d2.len() as f64).sqrt()),
+            n_scan_points: v.scan_points.len(),
+            n_candidates: n_cands[i],
+            n_board_points: board_idx[i].len(),
+            n_outliers: n_out[i],
+            point_plane_median_mm: (!f.is_empty()).then(|| median(f.iter().map(|x| x.abs()).collect())),
+            point_plane_rms_mm: (!f.is_empty()).then(|| (f.iter().map(|x| x * x).sum::<f64>() / f.len() as f64).sqrt()),
+            pose: use_corners[i].then(|| (&Pose { r: s.rot[i], t: s.trans[i] }).into()),
+            board_point_indices: idx[i].clone(),
+        });
+    }
+    let _ = views_dropped;
+    let camera = camera_result(&s.cam, cfg.kind, tied, scale, obs.image_size);
+    let mcfg = model_cfg(&opts.camera, scale);
+    let unc = uncertainty_of(&cov17(&cov), &mcfg, vf);
+    let r = s.er;
+    let dir = r.column(2).into_owned();
+    let base = LaserResult {
+        kind: kind.as_str().into(),
+        visible: false,
+        origin: [s.et.x, s.et.y, s.et.z],
+        direction: [dir.x, dir.y, dir.z],
+        rotation: [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[(i, j)])),
+        translation: [s.et.x, s.et.y, s.et.z],
+        range_model: RangeModel::None,
+        range_scale: 1.0,
+        range_offset_mm: 0.0,
+        range_span_mm: [ranges.iter().copied().fold(f64::INFINITY, f64::min), ranges.iter().copied().fold(f64::NEG_INFINITY, f64::max)],
+    };
+    let metrics = LrfMetrics {
+        reprojection_rms_px: (c2 / nc.max(1) as f64).sqrt(),
+        point_plane_median_mm: median(all_f.iter().map(|x| x.abs()).collect()),
+        point_plane_rms_mm: (all_f.iter().map(|x| x * x).sum::<f64>() / all_f.len().max(1) as f64).sqrt(),
+        sigma_corner_px: 1.0 / cfg.w_corner,
+        sigma_scan_mm: 1.0 / cfg.w_scan,
+        iterations: iters,
+        n_board_points: all_f.len(),
+        n_outlier_points: n_out.iter().sum(),
+        closed_form_rms_mm: cf_rms,
+    };
+    Ok(LrfCalibration {
+        format_version: FORMAT_VERSION,
+        camera,
+        laser: LrfLaser { base, rotation_std_deg: rs, translation_std_mm: ts, covariance: c6 },
+        metrics,
+        uncertainty: unc,
+        camera_only: cal0.camera.clone(),
+        camera_only_uncertainty: cal0.uncertainty.clone(),
+        views,
+        warnings,
+        board: obs.board,
+        covariance: (0..NG).map(|i| (0..NG).map(|j| cov[(i, j)]).collect()).collect(),
+    })
+}
+
+/// Observability warnings: board normals spread (plane constraints leave the translation along a
+/// common rotation axis free) and the weakest direction of the extrinsic covariance.
+fn observability(obs: &Observations, s: &State, idx: &[Vec<usize>], c6: &[Vec<f64>], kind: LrfKind, warnings: &mut Vec<Warning>) {
+    let mut m = Matrix3::zeros();
+    let mut k = 0;
+    for i in 0..obs.views.len() {
+        if !idx[i].is_empty() {
+            let nn = s.rot[i].column(2).into_owned();
+            m += nn * nn.transpose();
+            k += 1;
+        }
+    }
+    if k >= 3 {
+        let e = (m / k as f64).symmetric_eigen();
+        let i0 = e.eigenvalues.imin();
+        let ratio = (e.eigenvalues[i0].max(0.0) / e.eigenvalues.max()).sqrt();
+        if ratio < 0.15 {
+            let a = e.eigenvectors.column(i0);
+            warnings.push(Warning::global(format!(
+                "the board normals nearly all lie in one plane (spread ratio {ratio:.3}): the boards are all rotated about one axis, ({:.2}, {:.2}, {:.2}) in the camera frame, which leaves the translation along it {}; tilt the board about a second axis",
+                a[0], a[1], a[2], if kind == LrfKind::ThreeD { "unconstrained by the planes" } else { "and the rotation weakly constrained" }
+            )));
+        }
+    }
+    let cm = nalgebra::Matrix3::from_fn(|i, j| c6[i][j]);
+    let ct = nalgebra::Matrix3::from_fn(|i, j| c6[3 + i][3 + j]);
+    let er = cm.symmetric_eigen();
+    let et = ct.symmetric_eigen();
+    let (ir, it) = (er.eigenvalues.imax(), et.eigenvalues.imax());
+    let rstd = er.eigenvalues[ir].max(0.0).sqrt().to_degrees();
+    let tstd = et.eigenvalues[it].max(0.0).sqrt();
+    if !(rstd.is_finite() && tstd.is_finite()) {
+        warnings.push(Warning::global("the extrinsic's covariance could not be computed: the data do not determine it".into()));
+        return;
+    }
+    if rstd > 1.0 {
+        let a = er.eigenvectors.column(ir);
+        warnings.push(Warning::global(format!("extrinsic rotation weakly determined: {rstd:.2} deg (1 sigma) about ({:.2}, {:.2}, {:.2}); add views with other board tilts", a[0], a[1], a[2])));
+    }
+    if tstd > 20.0 {
+        let a = et.eigenvectors.column(it);
+        warnings.push(Warning::global(format!("extrinsic translation weakly determined: {tstd:.1} mm (1 sigma) along ({:.2}, {:.2}, {:.2}); add views with other board tilts", a[0], a[1], a[2])));
+    }
+}
+
+/// Cramer-Rao bound of the extrinsic (and camera) for simulated data: the covariance of the ML
+/// estimate at the true parameters with the true noise levels, from the same residual code, over
+/// the same board points the estimate used (`board_idx` per view; their true positions are where
+/// each point's ray meets the true board plane). Returns (rotation std deg, translation std mm,
+/// 16x16 covariance).
+pub fn cramer_rao(obs: &Observations, truth: &sim::LrfTruth, board_idx: &[Vec<usize>], opts: &LrfOptions) -> Option<([f64; 3], [f64; 3], DMatrix<f64>)> {
+    let n = obs.views.len();
+    let [w, h] = obs.image_size;
+    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let tied = opts.camera.model.center == CenterMode::Tied;
+    let k = &truth.camera.intrinsics;
+    let mut g = [0.0; 10];
+    g[0] = k.fu;
+    g[1] = k.fv;
+    g[2] = k.skew;
+    g[3] = k.u0;
+    g[4] = k.v0;
+    match &truth.camera.distortion {
+        crate::camera::Distortion::Division(d) => {
+            g[5] = d.l1 * scale * scale;
+            g[6] = d.l2 * scale.powi(4);
+            g[7] = d.center[0];
+            g[8] = d.center[1];
+        }
+        crate::camera::Distortion::Brown(b) => g[5..10].copy_from_slice(&b.coeffs()),
+    }
+    let e = Pose::from(&truth.extrinsic);
+    let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
+    let s = State { cam: g, er: e.r, et: e.t, rot: poses.iter().map(|p| p.r).collect(), trans: poses.iter().map(|p| p.t).collect() };
+    // true points along the measured rays
+    let pts: Vec<Vec<Vector3<f64>>> = (0..n)
+        .map(|i| {
+            let (nn, d) = plane_of(&poses[i]);
+            board_idx.get(i).map(|b| b.as_slice()).unwrap_or(&[])
+                .iter()
+                .filter_map(|&kk| {
+                    let u = v3(&obs.views[i].scan_points[kk]).normalize();
+                    // n . (R u rho + t) = d
+                    let den = nn.dot(&(e.r * u));
+                    (den.abs() > 1e-9).then(|| u * ((d - nn.dot(&e.t)) / den))
+                })
+                .collect()
+        })
+        .collect();
+    let mut fixed = camera_fixed(&opts.camera);
+    if !opts.joint {
+        for f in fixed.iter_mut().take(10) {
+            *f = true;
+        }
+    }
+    let cfg = Config { kind: opts.camera.model.kind, tied, scale, fixed, w_corner: 1.0 / truth.noise_corner_px.max(1e-9), w_scan: 1.0 / truth.noise_scan_mm.max(1e-9), noise: opts.noise };
+    let p = ScanProblem::new(obs, cfg, vec![true; n], pts);
+    let mut ne = Normal::zeros(NG, n);
+    p.linearize(&s, &mut ne);
+    ne.fix(&fixed);
+    let (cov, _) = covariance(&ne, &fixed)?;
+    let (rs, ts, _) = extrinsic_cov(&cov);
+    Some((rs, ts, cov))
+}
+
+/// Errors of an estimated extrinsic against the truth: (rotation angle deg, translation mm).
+pub fn extrinsic_errors(est: &Pose, truth: &Pose) -> (f64, f64) {
+    (crate::geometry::rotation::angle_between_deg(&est.r, &truth.r), (est.t - truth.t).norm())
+}

@@ -1,0 +1,273 @@
+//! The joint refinement: corners (camera) and scan points (laser) over the camera, the 6-DOF
+//! laser-to-camera extrinsic and every board pose, solved by the Schur-complement
+//! Levenberg-Marquardt of [`crate::refine::lm`].
+//!
+//! Global layout (16): camera `fu fv skew u0 v0 c0..c4` (as [`crate::refine::model`]) then the
+//! extrinsic `s_e (3, CGR increment, R = cgr(s_e) R_0) | t_e (3, mm)`. Per view: the board pose
+//! `(s_i, t_i)`, same parameterisation as the 1-D problem.
+//!
+//! Scan residual of a point `p` (laser frame) on board `i` with camera-frame normal
+//! `n_i = R_i e_z` through `t_i`: the point-to-plane distance `f = n_i . (R p + t - t_i)`. With
+//! [`NoiseModel::Range`] (default) it is divided by `g = n_i . (R u)`, `u = p / |p|`: then
+//! `f / g` is the range error along the ray, the exact maximum-likelihood residual for range noise
+//! (the Zhang & Pless cost weighted by the scanner's noise).
+
+use crate::camera::ModelKind;
+use crate::geometry::rotation::cgr;
+use crate::obs::Observations;
+use crate::refine::lm::{Normal, Problem, V6};
+use crate::refine::model::project_generic;
+use nalgebra::{DVector, Matrix3, SMatrix, SVector, Vector3};
+use num_dual::DualSVec64;
+use serde::{Deserialize, Serialize};
+
+pub const NG: usize = 16;
+pub const I_ER: usize = 10;
+pub const I_ET: usize = 13;
+
+/// How scan noise enters the residual.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NoiseModel {
+    /// Noise along the ray (range noise): residual = point-to-plane / cos(incidence).
+    #[default]
+    Range,
+    /// Isotropic: plain point-to-plane distance.
+    Isotropic,
+}
+
+#[derive(Clone, Debug)]
+pub struct State {
+    pub cam: [f64; 10],
+    pub er: Matrix3<f64>,
+    pub et: Vector3<f64>,
+    pub rot: Vec<Matrix3<f64>>,
+    pub trans: Vec<Vector3<f64>>,
+}
+
+#[derive(Clone, Debug)]
+pub struct Config {
+    pub kind: ModelKind,
+    pub tied: bool,
+    pub scale: f64,
+    pub fixed: [bool; NG],
+    pub w_corner: f64,
+    pub w_scan: f64,
+    pub noise: NoiseModel,
+}
+
+pub struct ScanProblem<'a> {
+    pub obs: &'a Observations,
+    pub cfg: Config,
+    /// Views whose corners enter.
+    pub use_corners: Vec<bool>,
+    /// Board points per view (laser frame, mm).
+    pub pts: Vec<Vec<Vector3<f64>>>,
+    board: Vec<Vector3<f64>>,
+}
+
+const MIN_COS: f64 = 0.05;
+
+impl<'a> ScanProblem<'a> {
+    pub fn new(obs: &'a Observations, cfg: Config, use_corners: Vec<bool>, pts: Vec<Vec<Vector3<f64>>>) -> Self {
+        Self { obs, cfg, use_corners, pts, board: obs.board.points() }
+    }
+
+    /// Unweighted scan residuals of view `i`: `(point-to-plane mm, model residual mm)`.
+    pub fn scan_residuals(&self, s: &State, i: usize) -> Vec<(f64, f64)> {
+        let n = s.rot[i].column(2).into_owned();
+        let ti = s.trans[i];
+        self.pts[i]
+            .iter()
+            .map(|p| {
+                let x = s.er * p + s.et;
+                let f = n.dot(&(x - ti));
+                let m = match self.cfg.noise {
+                    NoiseModel::Isotropic => f,
+                    NoiseModel::Range => {
+                        let g = n.dot(&(s.er * p.normalize()));
+                        f / clamp_cos(g)
+                    }
+                };
+                (f, m)
+            })
+            .collect()
+    }
+
+    /// Corner residuals (px) of view `i`.
+    pub fn corner_residuals(&self, s: &State, i: usize) -> Vec<(usize, [f64; 2])> {
+        let v = &self.obs.views[i];
+        let mut out = vec![];
+        for (j, c) in v.corners.iter().enumerate() {
+            if let Some(c) = c {
+                let pc = s.rot[i] * self.board[j] + s.trans[i];
+                if let Some(x) = project_generic(&s.cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, [pc.x, pc.y, pc.z]) {
+                    out.push((j, [x[0] - c[0], x[1] - c[1]]));
+                }
+            }
+        }
+        out
+    }
+}
+
+fn clamp_cos(g: f64) -> f64 {
+    if g.abs() < MIN_COS {
+        MIN_COS.copysign(g)
+    } else {
+        g
+    }
+}
+
+fn skew(q: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -q.z, q.y, q.z, 0.0, -q.x, -q.y, q.x, 0.0)
+}
+
+const NC: usize = 13;
+
+impl Problem for ScanProblem<'_> {
+    type State = State;
+    fn n_global(&self) -> usize {
+        NG
+    }
+    fn n_blocks(&self) -> usize {
+        self.obs.views.len()
+    }
+    fn fixed(&self) -> Vec<bool> {
+        self.cfg.fixed.to_vec()
+    }
+
+    fn linearize(&self, s: &State, ne: &mut Normal) -> f64 {
+        let mut cost = 0.0;
+        for (i, v) in self.obs.views.iter().enumerate() {
+            let bl = &mut ne.blocks[i];
+            if self.use_corners[i] {
+                let mut cam = [DualSVec64::<NC>::from_re(0.0); 10];
+                for (k, c) in cam.iter_mut().enumerate() {
+                    *c = DualSVec64::from_re(s.cam[k]).derivative(k);
+                }
+                for (j, c) in v.corners.iter().enumerate() {
+                    let Some(c) = c else { continue };
+                    let q = s.rot[i] * self.board[j];
+                    let pc = q + s.trans[i];
+                    let pd = [0, 1, 2].map(|k| DualSVec64::<NC>::from_re(pc[k]).derivative(10 + k));
+                    let Some(x) = project_generic(&cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pd) else { continue };
+                    let wc = self.cfg.w_corner;
+                    let mut dpose = SMatrix::<f64, 3, 6>::zeros();
+                    dpose.fixed_view_mut::<3, 3>(0, 0).copy_from(&(skew(&q) * -2.0));
+                    dpose.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+                    for (k, rr) in x.iter().enumerate() {
+                        let jv: SVector<f64, NC> = rr.eps.0.unwrap_or_else(SVector::zeros) * wc;
+                        let res = (rr.re - c[k]) * wc;
+                        cost += 0.5 * res * res;
+                        let jg = jv.fixed_rows::<10>(0);
+                        let jp: SVector<f64, 6> = dpose.transpose() * jv.fixed_rows::<3>(10);
+                        for a in 0..10 {
+                            if jg[a] == 0.0 {
+                                continue;
+                            }
+                            for b in 0..10 {
+                                ne.a[(a, b)] += jg[a] * jg[b];
+                            }
+                            for b in 0..6 {
+                                bl.b[(a, b)] += jg[a] * jp[b];
+                            }
+                            ne.g[a] += jg[a] * res;
+                        }
+                        bl.c += jp * jp.transpose();
+                        bl.r += jp * res;
+                    }
+                }
+            }
+            if self.pts[i].is_empty() {
+                continue;
+            }
+            let n0 = s.rot[i].column(2).into_owned();
+            let ti = s.trans[i];
+            let w = self.cfg.w_scan;
+            let mut a6 = SMatrix::<f64, 6, 6>::zeros();
+            let mut b66 = SMatrix::<f64, 6, 6>::zeros(); // ext x pose
+            let mut g6 = SVector::<f64, 6>::zeros();
+            for p in &self.pts[i] {
+                let q = s.er * p;
+                let x = q + s.et;
+                let f = n0.dot(&(x - ti));
+                // d f: ext (s_e, t_e), pose (s_i, t_i)
+                let dfe_s = q.cross(&n0) * 2.0;
+                let dfp_s = n0.cross(&(x - ti)) * 2.0;
+                let (r, je, jp) = match self.cfg.noise {
+                    NoiseModel::Isotropic => {
+                        let je = SVector::<f64, 6>::new(dfe_s.x, dfe_s.y, dfe_s.z, n0.x, n0.y, n0.z);
+                        let jp = SVector::<f64, 6>::new(dfp_s.x, dfp_s.y, dfp_s.z, -n0.x, -n0.y, -n0.z);
+                        (f, je, jp)
+                    }
+                    NoiseModel::Range => {
+                        let ru = s.er * p.normalize();
+                        let g0 = n0.dot(&ru);
+                        let g = clamp_cos(g0);
+                        let r = f / g;
+                        let (dge_s, dgp_s) = if g0.abs() < MIN_COS {
+                            (Vector3::zeros(), Vector3::zeros())
+                        } else {
+                            (ru.cross(&n0) * 2.0, n0.cross(&ru) * 2.0)
+                        };
+                        let e_s = (dfe_s - dge_s * r) / g;
+                        let p_s = (dfp_s - dgp_s * r) / g;
+                        let nt = n0 / g;
+                        let je = SVector::<f64, 6>::new(e_s.x, e_s.y, e_s.z, nt.x, nt.y, nt.z);
+                        let jp = SVector::<f64, 6>::new(p_s.x, p_s.y, p_s.z, -nt.x, -nt.y, -nt.z);
+                        (r, je, jp)
+                    }
+                };
+                let res = r * w;
+                let (je, jp) = (je * w, jp * w);
+                cost += 0.5 * res * res;
+                a6 += je * je.transpose();
+                b66 += je * jp.transpose();
+                g6 += je * res;
+                bl.c += jp * jp.transpose();
+                bl.r += jp * res;
+            }
+            for a in 0..6 {
+                for b in 0..6 {
+                    ne.a[(I_ER + a, I_ER + b)] += a6[(a, b)];
+                    bl.b[(I_ER + a, b)] += b66[(a, b)];
+                }
+                ne.g[I_ER + a] += g6[a];
+            }
+        }
+        cost
+    }
+
+    fn cost(&self, s: &State) -> f64 {
+        let mut cost = 0.0;
+        for i in 0..self.obs.views.len() {
+            if self.use_corners[i] {
+                let r = self.corner_residuals(s, i);
+                if r.len() != self.obs.views[i].n_corners() {
+                    return f64::INFINITY;
+                }
+                for (_, c) in r {
+                    cost += 0.5 * (c[0] * c[0] + c[1] * c[1]) * self.cfg.w_corner.powi(2);
+                }
+            }
+            for (_, m) in self.scan_residuals(s, i) {
+                cost += 0.5 * (m * self.cfg.w_scan).powi(2);
+            }
+        }
+        cost
+    }
+
+    fn apply(&self, s: &State, dg: &DVector<f64>, db: &[V6]) -> State {
+        let mut n = s.clone();
+        for k in 0..10 {
+            n.cam[k] += dg[k];
+        }
+        n.er = cgr(&Vector3::new(dg[I_ER], dg[I_ER + 1], dg[I_ER + 2])) * s.er;
+        n.et += Vector3::new(dg[I_ET], dg[I_ET + 1], dg[I_ET + 2]);
+        for (i, d) in db.iter().enumerate() {
+            n.rot[i] = cgr(&Vector3::new(d[0], d[1], d[2])) * s.rot[i];
+            n.trans[i] += Vector3::new(d[3], d[4], d[5]);
+        }
+        n
+    }
+}

@@ -1,0 +1,309 @@
+//! Simulator of 2-D line-scan LRFs and multi-beam 3-D LiDARs looking at the same checkerboard as
+//! the camera, inside a box-shaped room (so the board has to be found among walls, floor and
+//! ceiling). Range noise is Gaussian along each ray; the ray directions are exact, so the true
+//! point of any measured point is where its ray meets the true board plane (used by the
+//! Cramer-Rao bound, [`super::cramer_rao`]).
+
+use super::LrfKind;
+use crate::camera::{Camera, Distortion, Division, Intrinsics};
+use crate::geometry::rotation::cgr;
+use crate::geometry::{Pose, PoseRecord};
+use crate::obs::{Board, Observations, View};
+use nalgebra::{Matrix3, Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+
+/// The scanning sensor.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Scanner {
+    pub kind: LrfKind,
+    /// Horizontal field of view (deg), centred on the laser's +x axis.
+    pub fov_deg: f64,
+    /// Angular step within a scan line (deg).
+    pub step_deg: f64,
+    /// 3-D: number of beams (rings), evenly spread over `vfov_deg`.
+    pub beams: usize,
+    /// 3-D: elevation span `[min, max]` (deg).
+    pub vfov_deg: [f64; 2],
+    /// Range noise (mm, 1 sigma, along the ray).
+    pub noise_mm: f64,
+    pub max_range_mm: f64,
+}
+
+impl Scanner {
+    /// A Hokuyo-like 2-D scanner: 270 deg, 0.25 deg steps, 10 mm noise.
+    pub fn line_scanner() -> Self {
+        Self {
+            kind: LrfKind::TwoD,
+            fov_deg: 270.0,
+            step_deg: 0.25,
+            beams: 1,
+            vfov_deg: [0.0, 0.0],
+            noise_mm: 10.0,
+            max_range_mm: 30_000.0,
+        }
+    }
+    /// A 16-beam LiDAR (VLP-16-like): 360 deg, 0.2 deg steps, +-15 deg, 10 mm noise
+    /// (28 800 points per scan).
+    pub fn lidar16() -> Self {
+        Self {
+            kind: LrfKind::ThreeD,
+            fov_deg: 360.0,
+            step_deg: 0.2,
+            beams: 16,
+            vfov_deg: [-15.0, 15.0],
+            noise_mm: 10.0,
+            max_range_mm: 100_000.0,
+        }
+    }
+
+    /// Unit ray directions of one scan, in the laser frame.
+    pub fn rays(&self) -> Vec<Vector3<f64>> {
+        let n = ((self.fov_deg / self.step_deg).round() as usize).max(1);
+        let a0 = -self.fov_deg / 2.0;
+        let elevations: Vec<f64> = if self.kind == LrfKind::TwoD || self.beams <= 1 {
+            vec![0.0]
+        } else {
+            (0..self.beams)
+                .map(|k| self.vfov_deg[0] + (self.vfov_deg[1] - self.vfov_deg[0]) * k as f64 / (self.beams - 1) as f64)
+                .collect()
+        };
+        let mut out = Vec::with_capacity(n * elevations.len());
+        for e in &elevations {
+            let (se, ce) = e.to_radians().sin_cos();
+            for k in 0..n {
+                let a = (a0 + self.step_deg * k as f64).to_radians();
+                out.push(Vector3::new(ce * a.cos(), ce * a.sin(), se));
+            }
+        }
+        out
+    }
+}
+
+/// Camera + scanner rig.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrfRig {
+    pub image_size: [u32; 2],
+    pub camera: Camera,
+    pub board: Board,
+    /// Physical board border beyond the printed squares (mm).
+    pub board_margin_mm: f64,
+    /// Laser to camera: `X_c = R X_l + t`.
+    pub extrinsic: PoseRecord,
+    pub scanner: Scanner,
+    /// Board centre distance from the camera (mm).
+    pub distance_mm: [f64; 2],
+    pub max_tilt_deg: f64,
+    pub max_roll_deg: f64,
+    pub margin_px: f64,
+    /// Room walls in the laser frame: `[x_min, x_max, y_min, y_max, z_min (floor), z_max]` (mm).
+    pub room_mm: [f64; 6],
+    /// Minimum laser points on the board for a pose to be accepted.
+    pub min_board_points: usize,
+}
+
+/// Ground truth of a simulated dataset.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrfTruth {
+    pub camera: Camera,
+    pub extrinsic: PoseRecord,
+    pub poses: Vec<PoseRecord>,
+    pub noise_corner_px: f64,
+    pub noise_scan_mm: f64,
+    /// Number of simulated points that hit the board, per view.
+    pub board_hits: Vec<usize>,
+}
+
+/// Laser axes (x forward, y left, z up) in camera axes (x right, y down, z forward).
+pub fn lidar_to_camera_axes() -> Matrix3<f64> {
+    Matrix3::new(0.0, -1.0, 0.0, 0.0, 0.0, -1.0, 1.0, 0.0, 0.0)
+}
+
+impl LrfRig {
+    /// A 1024x768 camera (fu = fv = 850, mild division distortion), an 8x6-inner-corner board of
+    /// 50 mm squares (25 mm border), boards 1.0-2.5 m away, and the given scanner mounted
+    /// 120 mm below and 60 mm beside the camera, rotated by a few degrees from the nominal axes.
+    pub fn new(scanner: Scanner) -> Self {
+        let r = cgr(&Vector3::new(0.02, -0.025, 0.012)) * lidar_to_camera_axes();
+        Self {
+            image_size: [1024, 768],
+            camera: Camera {
+                intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 512.0, 384.0),
+                distortion: Distortion::Division(Division::new([509.0, 380.0], 6.15e-7, 1.6e-13)),
+            },
+            board: Board { cols: 8, rows: 6, square_mm: 50.0 },
+            board_margin_mm: 25.0,
+            extrinsic: (&Pose { r, t: Vector3::new(60.0, 120.0, -40.0) }).into(),
+            scanner,
+            distance_mm: [1000.0, 2500.0],
+            max_tilt_deg: 50.0,
+            max_roll_deg: 25.0,
+            margin_px: 5.0,
+            room_mm: [-4000.0, 7000.0, -5000.0, 5000.0, -1300.0, 2200.0],
+            min_board_points: 0,
+        }
+    }
+
+    pub fn kind(&self) -> LrfKind {
+        self.scanner.kind
+    }
+
+    /// Physical board rectangle in board coordinates: `[x0, x1, y0, y1]` (mm).
+    pub fn board_rect(&self) -> [f64; 4] {
+        let b = &self.board;
+        let m = b.square_mm + self.board_margin_mm;
+        [-m, (b.cols - 1) as f64 * b.square_mm + m, -m, (b.rows - 1) as f64 * b.square_mm + m]
+    }
+
+    fn room_hit(&self, u: &Vector3<f64>) -> Option<f64> {
+        let r = &self.room_mm;
+        let mut best = f64::INFINITY;
+        for (axis, lo, hi) in [(0, r[0], r[1]), (1, r[2], r[3]), (2, r[4], r[5])] {
+            let c = u[axis];
+            if c.abs() < 1e-12 {
+                continue;
+            }
+            let s = if c > 0.0 { hi / c } else { lo / c };
+            if s > 0.0 && s < best {
+                best = s;
+            }
+        }
+        (best.is_finite() && best <= self.scanner.max_range_mm).then_some(best)
+    }
+
+    /// Range along laser ray `u` to the board with pose `pose` (camera frame), if it hits.
+    fn board_hit(&self, pose: &Pose, u: &Vector3<f64>) -> Option<f64> {
+        let e = Pose::from(&self.extrinsic);
+        // ray in the board frame: origin o_b, direction v_b
+        let inv = pose.inverse();
+        let o_b = inv.apply(&e.t);
+        let v_b = inv.r * (e.r * u);
+        if v_b.z.abs() < 1e-9 {
+            return None;
+        }
+        let s = -o_b.z / v_b.z;
+        if s <= 0.0 {
+            return None;
+        }
+        let p = o_b + v_b * s;
+        let [x0, x1, y0, y1] = self.board_rect();
+        (p.x >= x0 && p.x <= x1 && p.y >= y0 && p.y <= y1).then_some(s)
+    }
+
+    fn in_image(&self, p: &Vector2<f64>) -> bool {
+        let m = self.margin_px;
+        p.x >= m && p.y >= m && p.x <= self.image_size[0] as f64 - 1.0 - m && p.y <= self.image_size[1] as f64 - 1.0 - m
+    }
+
+    /// Sample a board pose seen whole by the camera and hit by at least `min_hits` laser rays.
+    fn sample_pose(&self, rng: &mut Pcg64, rays: &[Vector3<f64>], min_hits: usize) -> Option<Pose> {
+        let b = &self.board;
+        let c = Vector3::new((b.cols - 1) as f64 * b.square_mm / 2.0, (b.rows - 1) as f64 * b.square_mm / 2.0, 0.0);
+        let e = Pose::from(&self.extrinsic);
+        let k = &self.camera.intrinsics;
+        for _ in 0..2000 {
+            let dist = rng.random_range(self.distance_mm[0]..=self.distance_mm[1]);
+            // board centre: on the scan plane for a 2-D scanner, anywhere in view for a 3-D one
+            let centre = if self.kind() == LrfKind::TwoD {
+                let az = rng.random_range(-0.5..0.5f64);
+                let dir_l = Vector3::new(az.cos(), az.sin(), 0.0);
+                let p = e.r * (dir_l * dist) + e.t;
+                p + e.r * Vector3::z() * rng.random_range(-0.2..0.2) * b.square_mm * (b.rows as f64)
+            } else {
+                let u = rng.random_range(0.2..0.8) * self.image_size[0] as f64;
+                let v = rng.random_range(0.2..0.8) * self.image_size[1] as f64;
+                let ray = Vector3::new((u - k.u0) / k.fu, (v - k.v0) / k.fv, 1.0).normalize();
+                ray * dist
+            };
+            // face the camera, then tilt and roll
+            let zc = centre.normalize();
+            let xc = Vector3::y().cross(&zc).normalize();
+            let yc = zc.cross(&xc);
+            let face = Matrix3::from_columns(&[xc, yc, zc]);
+            let tilt = rng.random_range(0.0..=self.max_tilt_deg).to_radians();
+            let az = rng.random_range(0.0..std::f64::consts::TAU);
+            let roll = rng.random_range(-self.max_roll_deg..=self.max_roll_deg).to_radians();
+            let axis = Vector3::new(az.cos(), az.sin(), 0.0);
+            let r = face * cgr(&(axis * (tilt / 2.0).tan())) * cgr(&(Vector3::z() * (roll / 2.0).tan()));
+            let pose = Pose { r, t: centre - r * c };
+            let ok = (0..b.len()).all(|i| {
+                let pc = pose.apply(&b.point(i));
+                pc.z > 1.0 && self.camera.project(&pc).is_some_and(|x| self.in_image(&x))
+            });
+            if !ok {
+                continue;
+            }
+            let hits = rays.iter().filter(|u| self.board_hit(&pose, u).is_some()).count();
+            if hits >= min_hits {
+                return Some(pose);
+            }
+        }
+        None
+    }
+
+    /// Simulate `n` views: corners with `corner_px` noise and a whole-scene scan per view
+    /// (board + room) with the scanner's range noise, in the laser frame (mm). Deterministic.
+    pub fn simulate(&self, n: usize, corner_px: f64, seed: u64) -> Option<(Observations, LrfTruth)> {
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let gc = Normal::new(0.0, corner_px.max(0.0)).ok()?;
+        let gr = Normal::new(0.0, self.scanner.noise_mm.max(0.0)).ok()?;
+        let rays = self.scanner.rays();
+        let min_hits = if self.min_board_points > 0 {
+            self.min_board_points
+        } else if self.kind() == LrfKind::TwoD {
+            15
+        } else {
+            60
+        };
+        let mut views = Vec::with_capacity(n);
+        let mut truth = LrfTruth {
+            camera: self.camera,
+            extrinsic: self.extrinsic,
+            poses: vec![],
+            noise_corner_px: corner_px,
+            noise_scan_mm: self.scanner.noise_mm,
+            board_hits: vec![],
+        };
+        for k in 0..n {
+            let pose = self.sample_pose(&mut rng, &rays, min_hits)?;
+            let corners = (0..self.board.len())
+                .map(|i| {
+                    let x = self.camera.project(&pose.apply(&self.board.point(i)))?;
+                    Some([x.x + gc.sample(&mut rng), x.y + gc.sample(&mut rng)])
+                })
+                .collect();
+            let mut pts = Vec::with_capacity(rays.len());
+            let mut hits = 0;
+            for u in &rays {
+                let rb = self.board_hit(&pose, u);
+                let rr = self.room_hit(u);
+                let range = match (rb, rr) {
+                    (Some(b), Some(r)) if b < r => {
+                        hits += 1;
+                        b
+                    }
+                    (Some(b), None) => {
+                        hits += 1;
+                        b
+                    }
+                    (_, Some(r)) => r,
+                    (None, None) => continue,
+                };
+                let m = range + gr.sample(&mut rng);
+                pts.push([u.x * m, u.y * m, u.z * m]);
+            }
+            views.push(View {
+                name: format!("{:04}", k + 1),
+                corners,
+                laser_px: None,
+                range_mm: None,
+                scan_points: pts,
+            });
+            truth.poses.push((&pose).into());
+            truth.board_hits.push(hits);
+        }
+        Some((Observations { image_size: self.image_size, board: self.board, views }, truth))
+    }
+}
