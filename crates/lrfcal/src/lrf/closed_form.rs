@@ -82,7 +82,7 @@ pub fn linear_2d(obs: &[PlanePoints]) -> Option<Pose> {
             for k in 0..3 {
                 row[k] = x * o.n[k];
                 row[3 + k] = y * o.n[k];
-                row[6 + k] = o.n[k] / s;
+                row[6 + k] = o.n[k];
             }
             ata += &row * row.transpose() * w;
             atb += &row * (o.d / s) * w;
@@ -90,7 +90,7 @@ pub fn linear_2d(obs: &[PlanePoints]) -> Option<Pose> {
     }
     let svd = ata.clone().svd(true, true);
     let sv = &svd.singular_values;
-    if sv.min() <= 1e-9 * sv.max() {
+    if sv.min() <= 1e-12 * sv.max() {
         return None;
     }
     let h = svd.solve(&atb, 0.0).ok()?;

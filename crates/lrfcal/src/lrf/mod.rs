@@ -88,6 +88,9 @@ pub struct LrfOptions {
     /// Refine the camera jointly with the laser (else the camera-only result is held fixed).
     pub joint: bool,
     pub max_iter: usize,
+    /// Largest distance between the camera and the laser (mm): a board candidate must be about
+    /// as far from the laser as the board is from the camera, within this plus the board's size.
+    pub max_sensor_offset_mm: f64,
 }
 
 impl Default for LrfOptions {
@@ -106,6 +109,7 @@ impl Default for LrfOptions {
             max_points_per_view: 3000,
             joint: true,
             max_iter: 100,
+            max_sensor_offset_mm: 500.0,
         }
     }
 }
@@ -294,10 +298,9 @@ fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, warnings
                         PlanePoints { n, d, points: pts[i][c].clone() }
                     })
                     .collect();
-                if pp.len() >= 5 {
-                    closed_form::linear_2d(&pp).map(|e| closed_form::polish(&pp, &e, 20).0)
-                } else {
-                    closed_form::search(&pp, 2000, 3).map(|x| x.0)
+                match closed_form::linear_2d(&pp) {
+                    Some(e) => Some(closed_form::polish(&pp, &e, 20).0),
+                    None => closed_form::search(&pp, 1000, 3).map(|x| x.0),
                 }
             }
         }
@@ -346,14 +349,30 @@ fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, warnings
     let enough = |b: &Option<(usize, f64, Pose, Vec<Option<usize>>)>| b.as_ref().is_some_and(|b| b.0 == usable.len());
     if !enough(&best) {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
-        let iters = if kind == LrfKind::ThreeD { 400 } else { 150 };
+        let iters = if kind == LrfKind::ThreeD { 400 } else { 600 };
         for _ in 0..iters {
             let mut idx = usable.clone();
             for k in 0..m {
                 let j = rng.random_range(k..idx.len());
                 idx.swap(k, j);
             }
-            let choice: Vec<(usize, usize)> = idx[..m].iter().map(|&i| (i, rng.random_range(0..vd[i].cands.len()))).collect();
+            // candidates drawn in proportion to their number of points (the board is near)
+            let choice: Vec<(usize, usize)> = idx[..m]
+                .iter()
+                .map(|&i| {
+                    let tot: usize = vd[i].cands.iter().map(|c| c.indices.len()).sum();
+                    let mut x = rng.random_range(0..tot.max(1));
+                    let mut pick = 0;
+                    for (k, c) in vd[i].cands.iter().enumerate() {
+                        if x < c.indices.len() {
+                            pick = k;
+                            break;
+                        }
+                        x -= c.indices.len();
+                    }
+                    (i, pick)
+                })
+                .collect();
             if kind == LrfKind::ThreeD {
                 // normals of the chosen views must span 3-D
                 let nm = Matrix3::from_columns(&[0, 1, 2].map(|k| vd[choice[k].0].plane.unwrap_or_default().0));
@@ -545,6 +564,16 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                         LrfKind::TwoD => segment::candidates_2d(&v.scan_points, &keeps[i], &gate, sig),
                         LrfKind::ThreeD => segment::candidates_3d(&v.scan_points, &keeps[i], &gate, cluster, inlier),
                     }
+                };
+                // rigidly mounted sensors are close: the board is about as far from the laser as
+                // from the camera
+                let cands = match &poses0[i] {
+                    Some(p) => {
+                        let bc = p.apply(&Vector3::new((obs.board.cols - 1) as f64 * obs.board.square_mm / 2.0, (obs.board.rows - 1) as f64 * obs.board.square_mm / 2.0, 0.0)).norm();
+                        let tol = opts.max_sensor_offset_mm + 0.5 * gate.diag_max();
+                        cands.into_iter().filter(|c| (c.centroid.norm() - bc).abs() <= tol).collect()
+                    }
+                    None => cands,
                 };
                 ViewData { plane: poses0[i].as_ref().map(plane_of), cands }
             })
