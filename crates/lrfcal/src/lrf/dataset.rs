@@ -101,3 +101,47 @@ pub fn attach_scans(obs: &mut Observations, dataset: &Path, unit: Option<Unit>) 
     }
     rep
 }
+
+/// Open a dataset folder for 2-D / 3-D calibration: `board.toml` (the `scan_*` keys of this
+/// module are taken out before the board parser sees it), `images/`, `scans/`; `ranges.csv` is
+/// optional here (a 2-D / 3-D sensor has no single range).
+pub fn open(root: &Path) -> Result<crate::io::Dataset, crate::io::IoError> {
+    use crate::io::{Dataset, ImageEntry, IoError};
+    if root.join("ranges.csv").is_file() {
+        return Dataset::open(root);
+    }
+    let bp = root.join("board.toml");
+    let text = std::fs::read_to_string(&bp).map_err(|e| IoError::Io { path: bp.clone(), source: e })?;
+    let filtered: String = text.lines().filter(|l| !l.trim_start().starts_with("scan_")).map(|l| format!("{l}\n")).collect();
+    let board = crate::io::parse_board_toml(&filtered, &bp)?;
+    let dir = root.join("images");
+    let mut images = vec![];
+    let rd = std::fs::read_dir(&dir).map_err(|e| IoError::Io { path: dir.clone(), source: e })?;
+    for e in rd.flatten() {
+        let p = e.path();
+        let ext = p.extension().map(|x| x.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+        if p.is_file() && matches!(ext.as_str(), "png" | "jpg" | "jpeg") {
+            images.push(ImageEntry { name: e.file_name().to_string_lossy().into_owned(), path: p, range_mm: None });
+        }
+    }
+    images.sort_by(|a, b| a.name.cmp(&b.name));
+    let first = images.first().ok_or_else(|| IoError::Empty { path: dir.clone(), msg: "no *.png / *.jpg in images/".into() })?;
+    let (w, h) = image::ImageReader::open(&first.path)
+        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| IoError::Io { path: first.path.clone(), source: e })?
+        .into_dimensions()
+        .map_err(|e| IoError::Image { path: first.path.clone(), msg: e.to_string() })?;
+    Ok(Dataset { root: root.to_path_buf(), board, images, image_size: [w, h], warnings: vec![] })
+}
+
+/// Detect the corners of every image and attach every scan: observations ready for
+/// [`super::calibrate_scans`], plus the warnings (detection and scans).
+pub fn load(root: &Path, unit: Option<Unit>) -> Result<(Observations, Vec<Warning>), crate::io::IoError> {
+    let ds = open(root)?;
+    let opts = crate::detect::DetectOptions { laser: crate::detect::LaserMode::Invisible, ..Default::default() };
+    let (mut obs, dw) = crate::detect::detect_dataset(&ds, &opts, |_| {});
+    let mut warnings: Vec<Warning> = dw.into_iter().map(|w| Warning { view: w.view, message: w.message }).collect();
+    let rep = attach_scans(&mut obs, root, unit);
+    warnings.extend(rep.warnings);
+    Ok((obs, warnings))
+}

@@ -404,11 +404,6 @@ fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, warnings
         e = closed_form::polish(&pp, &e, 50).0;
         pick = score(&e).2;
     }
-    for &i in &usable {
-        if pick[i].is_none() {
-            warnings.push(Warning::view(&obs.views[i].name, format!("none of the {} board-sized pieces of the scan agrees with the other views' extrinsic", vd[i].cands.len())));
-        }
-    }
     Some((e, pick))
 }
 
@@ -642,7 +637,7 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     for i in 0..n {
         if poses0[i].is_some() && !obs.views[i].scan_points.is_empty() && board_idx[i].len() < min_points(kind) {
             if !board_idx[i].is_empty() || !vd[i].cands.is_empty() {
-                warnings.push(Warning::view(&obs.views[i].name, format!("only {} scan points on the board (need {}): laser data of this view not used", board_idx[i].len(), min_points(kind))));
+                warnings.push(Warning::view(&obs.views[i].name, format!("only {} scan points on the board (need {}; {} board-sized pieces in the scan, {} agreeing with the other views): laser data of this view not used", board_idx[i].len(), min_points(kind), vd[i].cands.len(), if pick[i].is_some() { "one" } else { "none" })));
             }
             board_idx[i].clear();
         }
