@@ -1,9 +1,291 @@
-//! `lrfcal lrf` (not implemented yet).
+//! `lrfcal lrf ...`: 2-D line-scan LRFs and 3-D LiDARs with the same board.
+//! `calibrate` (dataset folder or observations + scans), `simulate` (writes a dataset of
+//! observations + scan files + truth), `study` (Monte Carlo errors against the Cramer-Rao bound).
+
+use crate::calibrate_cmd::CalibFlags;
+use crate::fsutil::{read_json, write_atomic};
+use anyhow::{Context, Result};
+use clap::{Subcommand, ValueEnum};
+use lrfcal::geometry::Pose;
+use lrfcal::lrf::io::Unit;
+use lrfcal::lrf::sim::{LrfRig, LrfTruth, Scanner};
+use lrfcal::lrf::{calibrate_scans, cramer_rao, extrinsic_errors, LrfCalibration, LrfKind, LrfOptions, Region};
+use lrfcal::Observations;
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, ValueEnum, PartialEq)]
+pub enum Kind {
+    #[value(name = "1d")]
+    One,
+    #[value(name = "2d")]
+    Two,
+    #[value(name = "3d")]
+    Three,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum UnitArg {
+    Mm,
+    M,
+}
 
 /// Arguments of `lrfcal lrf`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
 
-pub fn run(_a: Args) -> anyhow::Result<()> {
-    anyhow::bail!("'lrfcal lrf' is not implemented in this build")
+#[derive(Subcommand)]
+enum Cmd {
+    /// Calibrate camera + 2-D/3-D scanner from a dataset folder (images/, scans/, board.toml).
+    Calibrate(CalArgs),
+    /// Write a simulated 2-D/3-D dataset (observations.json, scans/*.xyz|csv, truth.json).
+    Simulate(SimArgs),
+    /// Monte Carlo study: extrinsic errors against the Cramer-Rao bound.
+    Study(StudyArgs),
+}
+
+#[derive(clap::Args)]
+pub struct CalArgs {
+    /// Dataset folder: board.toml, images/, scans/NAME.{csv,pcd,ply,xyz}.
+    pub dataset: Option<PathBuf>,
+    /// Observation file (corners) instead of detecting the images; scans from --scans.
+    #[arg(long)]
+    pub observations: Option<PathBuf>,
+    /// Folder holding scans/ for --observations (default: the observation file's folder).
+    #[arg(long)]
+    pub scans: Option<PathBuf>,
+    /// Sensor kind (default: inferred: 2d when every point has z = 0).
+    #[arg(long, value_enum)]
+    pub lrf: Option<Kind>,
+    /// Unit of the scan files (default: board.toml `scan_unit`, else guessed per file).
+    #[arg(long, value_enum)]
+    pub scan_unit: Option<UnitArg>,
+    /// Scan noise in mm (default: estimated).
+    #[arg(long)]
+    pub scan_sigma: Option<f64>,
+    /// Only points with bearing in FROM,TO degrees (about the laser z axis).
+    #[arg(long, value_delimiter = ',', num_args = 2)]
+    pub region_angle: Option<Vec<f64>>,
+    /// Only points inside XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX (mm, laser frame).
+    #[arg(long, value_delimiter = ',', num_args = 6)]
+    pub region_box: Option<Vec<f64>>,
+    /// Physical board size LONG,SHORT in mm (size gate of the board search).
+    #[arg(long, value_delimiter = ',', num_args = 2)]
+    pub board_size: Option<Vec<f64>>,
+    /// Hold the camera at its camera-only calibration (no joint refinement).
+    #[arg(long)]
+    pub fixed_camera: bool,
+    /// Result JSON to write.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub flags: CalibFlags,
+}
+
+#[derive(clap::Args)]
+pub struct SimArgs {
+    #[arg(long, value_enum, default_value = "3d")]
+    pub lrf: Kind,
+    #[arg(long, default_value_t = 12)]
+    pub views: usize,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Corner noise (px).
+    #[arg(long, default_value_t = 0.3)]
+    pub corner_noise: f64,
+    /// Scan range noise (mm).
+    #[arg(long, default_value_t = 10.0)]
+    pub scan_noise: f64,
+    /// Angular step of the scanner (deg).
+    #[arg(long)]
+    pub step_deg: Option<f64>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct StudyArgs {
+    #[arg(long, value_enum, default_value = "3d")]
+    pub lrf: Kind,
+    #[arg(long, default_value_t = 12)]
+    pub views: usize,
+    #[arg(long, default_value_t = 100)]
+    pub trials: usize,
+    #[arg(long, default_value_t = 0.3)]
+    pub corner_noise: f64,
+    #[arg(long, default_value_t = 10.0)]
+    pub scan_noise: f64,
+    #[arg(long)]
+    pub step_deg: Option<f64>,
+    /// JSON with the per-trial numbers.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    match a.cmd {
+        Cmd::Calibrate(c) => calibrate(c),
+        Cmd::Simulate(s) => simulate(s),
+        Cmd::Study(s) => study(s),
+    }
+}
+
+fn unit(u: Option<UnitArg>) -> Option<Unit> {
+    u.map(|u| match u {
+        UnitArg::Mm => Unit::Mm,
+        UnitArg::M => Unit::M,
+    })
+}
+
+/// Options of `lrf calibrate`.
+pub fn options(c: &CalArgs) -> Result<LrfOptions> {
+    let mut o = LrfOptions { camera: c.flags.options()?, ..Default::default() };
+    o.kind = match c.lrf {
+        Some(Kind::Two) => Some(LrfKind::TwoD),
+        Some(Kind::Three) => Some(LrfKind::ThreeD),
+        Some(Kind::One) => anyhow::bail!("--lrf 1d: use `lrfcal calibrate` (single-beam LRF with ranges.csv)"),
+        None => None,
+    };
+    if let Some(s) = c.scan_sigma {
+        anyhow::ensure!(s.is_finite() && s > 0.0, "--scan-sigma {s} must be a positive number of mm");
+        o.sigma_scan_mm = Some(s);
+    }
+    o.region = Region {
+        angle_deg: c.region_angle.as_ref().map(|v| [v[0], v[1]]),
+        box_mm: c.region_box.as_ref().map(|v| [v[0], v[1], v[2], v[3], v[4], v[5]]),
+    };
+    o.board_size_mm = c.board_size.as_ref().map(|v| [v[0], v[1]]);
+    o.joint = !c.fixed_camera;
+    Ok(o)
+}
+
+fn calibrate(c: CalArgs) -> Result<()> {
+    let opts = options(&c)?;
+    let (obs, mut warns) = match (&c.observations, &c.dataset) {
+        (Some(p), _) => {
+            let mut obs: Observations = read_json(p, "observation")?;
+            let dir = c.scans.clone().or_else(|| p.parent().map(|d| d.to_path_buf())).unwrap_or_default();
+            let rep = lrfcal::lrf::dataset::attach_scans(&mut obs, &dir, unit(c.scan_unit));
+            (obs, rep.warnings)
+        }
+        (None, Some(d)) => lrfcal::lrf::dataset::load(d, unit(c.scan_unit)).with_context(|| format!("cannot load dataset {}", d.display()))?,
+        (None, None) => anyhow::bail!("give a DATASET folder or --observations OBS.json"),
+    };
+    let cal = calibrate_scans(&obs, &opts).context("calibration failed")?;
+    warns.extend(cal.warnings.iter().cloned());
+    print!("{}", summary(&cal));
+    for w in &warns {
+        println!("warning: {w}");
+    }
+    if let Some(o) = &c.output {
+        write_atomic(o, serde_json::to_string_pretty(&cal)?.as_bytes())?;
+        println!("wrote {}", o.display());
+    }
+    Ok(())
+}
+
+/// Text summary of a 2-D / 3-D result.
+pub fn summary(c: &LrfCalibration) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let (k, u, k0, u0) = (&c.camera, &c.uncertainty, &c.camera_only, &c.camera_only_uncertainty);
+    let _ = writeln!(s, "camera ({:?}, {}x{})        joint                 camera only", k.model, k.image_size[0], k.image_size[1]);
+    for (n, a, sa, b, sb) in [("fx", k.fx, u.fx, k0.fx, u0.fx), ("fy", k.fy, u.fy, k0.fy, u0.fy), ("cx", k.cx, u.cx, k0.cx, u0.cx), ("cy", k.cy, u.cy, k0.cy, u0.cy)] {
+        let _ = writeln!(s, "  {n}  {a:12.3} +- {sa:8.3} px   {b:12.3} +- {sb:8.3} px");
+    }
+    let l = &c.laser;
+    let _ = writeln!(s, "laser ({}): X_c = R X_l + t", l.base.kind);
+    for row in &l.base.rotation {
+        let _ = writeln!(s, "  R  [{:+.6} {:+.6} {:+.6}]", row[0], row[1], row[2]);
+    }
+    let t = l.base.translation;
+    let ts = l.translation_std_mm;
+    let rs = l.rotation_std_deg;
+    let _ = writeln!(s, "  t  ({:.2} +- {:.2}, {:.2} +- {:.2}, {:.2} +- {:.2}) mm", t[0], ts[0], t[1], ts[1], t[2], ts[2]);
+    let _ = writeln!(s, "  rotation std about camera x/y/z: {:.4} / {:.4} / {:.4} deg", rs[0], rs[1], rs[2]);
+    let m = &c.metrics;
+    let _ = writeln!(s, "corner RMS {:.3} px; point-to-plane median {:.2} mm, RMS {:.2} mm ({} board points, {} outliers); sigma scan {:.2} mm", m.reprojection_rms_px, m.point_plane_median_mm, m.point_plane_rms_mm, m.n_board_points, m.n_outlier_points, m.sigma_scan_mm);
+    let _ = writeln!(s, "{:<16} {:>7} {:>6} {:>8} {:>8} {:>9} {:>9}", "view", "corners", "cands", "board", "outliers", "med mm", "rms mm");
+    for v in &c.views {
+        let f = |x: Option<f64>| x.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into());
+        let _ = writeln!(s, "{:<16} {:>7} {:>6} {:>8} {:>8} {:>9} {:>9}", v.name, v.n_corners, v.n_candidates, v.n_board_points, v.n_outliers, f(v.point_plane_median_mm), f(v.point_plane_rms_mm));
+    }
+    s
+}
+
+fn rig(kind: Kind, scan_noise: f64, step: Option<f64>) -> Result<LrfRig> {
+    let mut sc = match kind {
+        Kind::Two => Scanner::line_scanner(),
+        Kind::Three => Scanner::lidar16(),
+        Kind::One => anyhow::bail!("--lrf 1d: use `lrfcal simulate`"),
+    };
+    anyhow::ensure!(scan_noise.is_finite() && scan_noise >= 0.0, "--scan-noise must be >= 0");
+    sc.noise_mm = scan_noise;
+    if let Some(s) = step {
+        anyhow::ensure!(s > 0.0 && s < 10.0, "--step-deg {s} out of range");
+        sc.step_deg = s;
+    }
+    Ok(LrfRig::new(sc))
+}
+
+fn simulate(a: SimArgs) -> Result<()> {
+    let rig = rig(a.lrf, a.scan_noise, a.step_deg)?;
+    let (mut obs, truth) = rig.simulate(a.views, a.corner_noise, a.seed).context("could not place the boards")?;
+    std::fs::create_dir_all(a.out.join("scans"))?;
+    for v in &mut obs.views {
+        let (name, bytes) = match a.lrf {
+            Kind::Two => (format!("{}.csv", v.name), lrfcal::lrf::io::write_csv_2d(&v.scan_points, true)),
+            _ => (format!("{}.xyz", v.name), lrfcal::lrf::io::write_xyz(&v.scan_points)),
+        };
+        write_atomic(&a.out.join("scans").join(name), &bytes)?;
+        v.scan_points.clear();
+    }
+    write_atomic(&a.out.join("observations.json"), serde_json::to_string_pretty(&obs)?.as_bytes())?;
+    write_atomic(&a.out.join("truth.json"), serde_json::to_string_pretty(&truth)?.as_bytes())?;
+    println!("wrote {} views to {} (observations.json, scans/, truth.json)", obs.views.len(), a.out.display());
+    Ok(())
+}
+
+fn study(a: StudyArgs) -> Result<()> {
+    let rig = rig(a.lrf, a.scan_noise, a.step_deg)?;
+    let opts = LrfOptions::default();
+    let mut rows = vec![];
+    let (mut se_r, mut se_t, mut sc_r, mut sc_t, mut n) = (0.0, 0.0, 0.0, 0.0, 0usize);
+    for k in 0..a.trials {
+        let Some((obs, truth)) = rig.simulate(a.views, a.corner_noise, 1000 + k as u64) else { continue };
+        let cal = match calibrate_scans(&obs, &opts) {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("trial {k}: {e}");
+                continue;
+            }
+        };
+        let tp = Pose::from(&truth.extrinsic);
+        let (er, et) = extrinsic_errors(&cal.extrinsic(), &tp);
+        let idx: Vec<Vec<usize>> = cal.views.iter().map(|v| v.board_point_indices.clone()).collect();
+        let Some((rs, ts, _)) = cramer_rao(&obs, &truth, &idx, &opts) else { continue };
+        let cr2: f64 = rs.iter().map(|x| x * x).sum();
+        let ct2: f64 = ts.iter().map(|x| x * x).sum();
+        se_r += er * er;
+        se_t += et * et;
+        sc_r += cr2;
+        sc_t += ct2;
+        n += 1;
+        rows.push(serde_json::json!({"trial": k, "rot_err_deg": er, "trans_err_mm": et, "crb_rot_deg": cr2.sqrt(), "crb_trans_mm": ct2.sqrt()}));
+    }
+    anyhow::ensure!(n > 0, "no trial succeeded");
+    let (rr, rt) = ((se_r / n as f64).sqrt(), (se_t / n as f64).sqrt());
+    let (br, bt) = ((sc_r / n as f64).sqrt(), (sc_t / n as f64).sqrt());
+    println!("{} views, {} trials ({} ok), corner noise {} px, scan noise {} mm", a.views, a.trials, n, a.corner_noise, a.scan_noise);
+    println!("rotation:    RMS error {rr:.4} deg, Cramer-Rao {br:.4} deg, ratio {:.3}", rr / br);
+    println!("translation: RMS error {rt:.3} mm, Cramer-Rao {bt:.3} mm, ratio {:.3}", rt / bt);
+    let _: Option<LrfTruth> = None;
+    if let Some(o) = &a.output {
+        let j = serde_json::json!({"views": a.views, "trials": rows, "rms_rot_deg": rr, "crb_rot_deg": br, "rms_trans_mm": rt, "crb_trans_mm": bt});
+        write_atomic(o, serde_json::to_string_pretty(&j)?.as_bytes())?;
+    }
+    Ok(())
 }

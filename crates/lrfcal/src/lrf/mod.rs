@@ -265,7 +265,7 @@ fn cand_points(points: &[[f64; 3]], c: &Candidate, max: usize) -> Vec<Vector3<f6
 
 /// Pick one candidate per view consistent with a common extrinsic (RANSAC over views).
 /// Returns the extrinsic and the chosen candidate index per view.
-fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, warnings: &mut Vec<Warning>) -> Option<(Pose, Vec<Option<usize>>)> {
+fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, _warnings: &mut Vec<Warning>) -> Option<(Pose, Vec<Option<usize>>)> {
     let usable: Vec<usize> = (0..vd.len()).filter(|&i| vd[i].plane.is_some() && !vd[i].cands.is_empty()).collect();
     if usable.len() < 3 {
         return None;
