@@ -9,7 +9,9 @@ use clap::{Subcommand, ValueEnum};
 use lrfcal::geometry::Pose;
 use lrfcal::lrf::io::Unit;
 use lrfcal::lrf::sim::{LrfRig, LrfTruth, Scanner};
-use lrfcal::lrf::{calibrate_scans, cramer_rao, extrinsic_errors, LrfCalibration, LrfKind, LrfOptions, Region};
+use lrfcal::lrf::{
+    calibrate_scans, cramer_rao, extrinsic_errors, LrfCalibration, LrfKind, LrfOptions, Region,
+};
 use lrfcal::Observations;
 use std::path::PathBuf;
 
@@ -142,20 +144,31 @@ fn unit(u: Option<UnitArg>) -> Option<Unit> {
 
 /// Options of `lrf calibrate`.
 pub fn options(c: &CalArgs) -> Result<LrfOptions> {
-    let mut o = LrfOptions { camera: c.flags.options()?, ..Default::default() };
+    let mut o = LrfOptions {
+        camera: c.flags.options()?,
+        ..Default::default()
+    };
     o.kind = match c.lrf {
         Some(Kind::Two) => Some(LrfKind::TwoD),
         Some(Kind::Three) => Some(LrfKind::ThreeD),
-        Some(Kind::One) => anyhow::bail!("--lrf 1d: use `lrfcal calibrate` (single-beam LRF with ranges.csv)"),
+        Some(Kind::One) => {
+            anyhow::bail!("--lrf 1d: use `lrfcal calibrate` (single-beam LRF with ranges.csv)")
+        }
         None => None,
     };
     if let Some(s) = c.scan_sigma {
-        anyhow::ensure!(s.is_finite() && s > 0.0, "--scan-sigma {s} must be a positive number of mm");
+        anyhow::ensure!(
+            s.is_finite() && s > 0.0,
+            "--scan-sigma {s} must be a positive number of mm"
+        );
         o.sigma_scan_mm = Some(s);
     }
     o.region = Region {
         angle_deg: c.region_angle.as_ref().map(|v| [v[0], v[1]]),
-        box_mm: c.region_box.as_ref().map(|v| [v[0], v[1], v[2], v[3], v[4], v[5]]),
+        box_mm: c
+            .region_box
+            .as_ref()
+            .map(|v| [v[0], v[1], v[2], v[3], v[4], v[5]]),
     };
     o.board_size_mm = c.board_size.as_ref().map(|v| [v[0], v[1]]);
     o.joint = !c.fixed_camera;
@@ -167,11 +180,16 @@ fn calibrate(c: CalArgs) -> Result<()> {
     let (obs, mut warns) = match (&c.observations, &c.dataset) {
         (Some(p), _) => {
             let mut obs: Observations = read_json(p, "observation")?;
-            let dir = c.scans.clone().or_else(|| p.parent().map(|d| d.to_path_buf())).unwrap_or_default();
+            let dir = c
+                .scans
+                .clone()
+                .or_else(|| p.parent().map(|d| d.to_path_buf()))
+                .unwrap_or_default();
             let rep = lrfcal::lrf::dataset::attach_scans(&mut obs, &dir, unit(c.scan_unit));
             (obs, rep.warnings)
         }
-        (None, Some(d)) => lrfcal::lrf::dataset::load(d, unit(c.scan_unit)).with_context(|| format!("cannot load dataset {}", d.display()))?,
+        (None, Some(d)) => lrfcal::lrf::dataset::load(d, unit(c.scan_unit))
+            .with_context(|| format!("cannot load dataset {}", d.display()))?,
         (None, None) => anyhow::bail!("give a DATASET folder or --observations OBS.json"),
     };
     let cal = calibrate_scans(&obs, &opts).context("calibration failed")?;
@@ -191,10 +209,27 @@ fn calibrate(c: CalArgs) -> Result<()> {
 pub fn summary(c: &LrfCalibration) -> String {
     use std::fmt::Write;
     let mut s = String::new();
-    let (k, u, k0, u0) = (&c.camera, &c.uncertainty, &c.camera_only, &c.camera_only_uncertainty);
-    let _ = writeln!(s, "camera ({:?}, {}x{})        joint                 camera only", k.model, k.image_size[0], k.image_size[1]);
-    for (n, a, sa, b, sb) in [("fx", k.fx, u.fx, k0.fx, u0.fx), ("fy", k.fy, u.fy, k0.fy, u0.fy), ("cx", k.cx, u.cx, k0.cx, u0.cx), ("cy", k.cy, u.cy, k0.cy, u0.cy)] {
-        let _ = writeln!(s, "  {n}  {a:12.3} +- {sa:8.3} px   {b:12.3} +- {sb:8.3} px");
+    let (k, u, k0, u0) = (
+        &c.camera,
+        &c.uncertainty,
+        &c.camera_only,
+        &c.camera_only_uncertainty,
+    );
+    let _ = writeln!(
+        s,
+        "camera ({:?}, {}x{})        joint                 camera only",
+        k.model, k.image_size[0], k.image_size[1]
+    );
+    for (n, a, sa, b, sb) in [
+        ("fx", k.fx, u.fx, k0.fx, u0.fx),
+        ("fy", k.fy, u.fy, k0.fy, u0.fy),
+        ("cx", k.cx, u.cx, k0.cx, u0.cx),
+        ("cy", k.cy, u.cy, k0.cy, u0.cy),
+    ] {
+        let _ = writeln!(
+            s,
+            "  {n}  {a:12.3} +- {sa:8.3} px   {b:12.3} +- {sb:8.3} px"
+        );
     }
     let l = &c.laser;
     let _ = writeln!(s, "laser ({}): X_c = R X_l + t", l.base.kind);
@@ -204,14 +239,36 @@ pub fn summary(c: &LrfCalibration) -> String {
     let t = l.base.translation;
     let ts = l.translation_std_mm;
     let rs = l.rotation_std_deg;
-    let _ = writeln!(s, "  t  ({:.2} +- {:.2}, {:.2} +- {:.2}, {:.2} +- {:.2}) mm", t[0], ts[0], t[1], ts[1], t[2], ts[2]);
-    let _ = writeln!(s, "  rotation std about camera x/y/z: {:.4} / {:.4} / {:.4} deg", rs[0], rs[1], rs[2]);
+    let _ = writeln!(
+        s,
+        "  t  ({:.2} +- {:.2}, {:.2} +- {:.2}, {:.2} +- {:.2}) mm",
+        t[0], ts[0], t[1], ts[1], t[2], ts[2]
+    );
+    let _ = writeln!(
+        s,
+        "  rotation std about camera x/y/z: {:.4} / {:.4} / {:.4} deg",
+        rs[0], rs[1], rs[2]
+    );
     let m = &c.metrics;
     let _ = writeln!(s, "corner RMS {:.3} px; point-to-plane median {:.2} mm, RMS {:.2} mm ({} board points, {} outliers); sigma scan {:.2} mm", m.reprojection_rms_px, m.point_plane_median_mm, m.point_plane_rms_mm, m.n_board_points, m.n_outlier_points, m.sigma_scan_mm);
-    let _ = writeln!(s, "{:<16} {:>7} {:>6} {:>8} {:>8} {:>9} {:>9}", "view", "corners", "cands", "board", "outliers", "med mm", "rms mm");
+    let _ = writeln!(
+        s,
+        "{:<16} {:>7} {:>6} {:>8} {:>8} {:>9} {:>9}",
+        "view", "corners", "cands", "board", "outliers", "med mm", "rms mm"
+    );
     for v in &c.views {
         let f = |x: Option<f64>| x.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into());
-        let _ = writeln!(s, "{:<16} {:>7} {:>6} {:>8} {:>8} {:>9} {:>9}", v.name, v.n_corners, v.n_candidates, v.n_board_points, v.n_outliers, f(v.point_plane_median_mm), f(v.point_plane_rms_mm));
+        let _ = writeln!(
+            s,
+            "{:<16} {:>7} {:>6} {:>8} {:>8} {:>9} {:>9}",
+            v.name,
+            v.n_corners,
+            v.n_candidates,
+            v.n_board_points,
+            v.n_outliers,
+            f(v.point_plane_median_mm),
+            f(v.point_plane_rms_mm)
+        );
     }
     s
 }
@@ -222,7 +279,10 @@ fn rig(kind: Kind, scan_noise: f64, step: Option<f64>) -> Result<LrfRig> {
         Kind::Three => Scanner::lidar16(),
         Kind::One => anyhow::bail!("--lrf 1d: use `lrfcal simulate`"),
     };
-    anyhow::ensure!(scan_noise.is_finite() && scan_noise >= 0.0, "--scan-noise must be >= 0");
+    anyhow::ensure!(
+        scan_noise.is_finite() && scan_noise >= 0.0,
+        "--scan-noise must be >= 0"
+    );
     sc.noise_mm = scan_noise;
     if let Some(s) = step {
         anyhow::ensure!(s > 0.0 && s < 10.0, "--step-deg {s} out of range");
@@ -233,19 +293,37 @@ fn rig(kind: Kind, scan_noise: f64, step: Option<f64>) -> Result<LrfRig> {
 
 fn simulate(a: SimArgs) -> Result<()> {
     let rig = rig(a.lrf, a.scan_noise, a.step_deg)?;
-    let (mut obs, truth) = rig.simulate(a.views, a.corner_noise, a.seed).context("could not place the boards")?;
+    let (mut obs, truth) = rig
+        .simulate(a.views, a.corner_noise, a.seed)
+        .context("could not place the boards")?;
     std::fs::create_dir_all(a.out.join("scans"))?;
     for v in &mut obs.views {
         let (name, bytes) = match a.lrf {
-            Kind::Two => (format!("{}.csv", v.name), lrfcal::lrf::io::write_csv_2d(&v.scan_points, true)),
-            _ => (format!("{}.xyz", v.name), lrfcal::lrf::io::write_xyz(&v.scan_points)),
+            Kind::Two => (
+                format!("{}.csv", v.name),
+                lrfcal::lrf::io::write_csv_2d(&v.scan_points, true),
+            ),
+            _ => (
+                format!("{}.xyz", v.name),
+                lrfcal::lrf::io::write_xyz(&v.scan_points),
+            ),
         };
         write_atomic(&a.out.join("scans").join(name), &bytes)?;
         v.scan_points.clear();
     }
-    write_atomic(&a.out.join("observations.json"), serde_json::to_string_pretty(&obs)?.as_bytes())?;
-    write_atomic(&a.out.join("truth.json"), serde_json::to_string_pretty(&truth)?.as_bytes())?;
-    println!("wrote {} views to {} (observations.json, scans/, truth.json)", obs.views.len(), a.out.display());
+    write_atomic(
+        &a.out.join("observations.json"),
+        serde_json::to_string_pretty(&obs)?.as_bytes(),
+    )?;
+    write_atomic(
+        &a.out.join("truth.json"),
+        serde_json::to_string_pretty(&truth)?.as_bytes(),
+    )?;
+    println!(
+        "wrote {} views to {} (observations.json, scans/, truth.json)",
+        obs.views.len(),
+        a.out.display()
+    );
     Ok(())
 }
 
@@ -255,7 +333,9 @@ fn study(a: StudyArgs) -> Result<()> {
     let mut rows = vec![];
     let (mut se_r, mut se_t, mut sc_r, mut sc_t, mut n) = (0.0, 0.0, 0.0, 0.0, 0usize);
     for k in 0..a.trials {
-        let Some((obs, truth)) = rig.simulate(a.views, a.corner_noise, 1000 + k as u64) else { continue };
+        let Some((obs, truth)) = rig.simulate(a.views, a.corner_noise, 1000 + k as u64) else {
+            continue;
+        };
         let cal = match calibrate_scans(&obs, &opts) {
             Ok(c) => c,
             Err(e) => {
@@ -265,8 +345,14 @@ fn study(a: StudyArgs) -> Result<()> {
         };
         let tp = Pose::from(&truth.extrinsic);
         let (er, et) = extrinsic_errors(&cal.extrinsic(), &tp);
-        let idx: Vec<Vec<usize>> = cal.views.iter().map(|v| v.board_point_indices.clone()).collect();
-        let Some((rs, ts, _)) = cramer_rao(&obs, &truth, &idx, &opts) else { continue };
+        let idx: Vec<Vec<usize>> = cal
+            .views
+            .iter()
+            .map(|v| v.board_point_indices.clone())
+            .collect();
+        let Some((rs, ts, _)) = cramer_rao(&obs, &truth, &idx, &opts) else {
+            continue;
+        };
         let cr2: f64 = rs.iter().map(|x| x * x).sum();
         let ct2: f64 = ts.iter().map(|x| x * x).sum();
         se_r += er * er;
@@ -279,9 +365,18 @@ fn study(a: StudyArgs) -> Result<()> {
     anyhow::ensure!(n > 0, "no trial succeeded");
     let (rr, rt) = ((se_r / n as f64).sqrt(), (se_t / n as f64).sqrt());
     let (br, bt) = ((sc_r / n as f64).sqrt(), (sc_t / n as f64).sqrt());
-    println!("{} views, {} trials ({} ok), corner noise {} px, scan noise {} mm", a.views, a.trials, n, a.corner_noise, a.scan_noise);
-    println!("rotation:    RMS error {rr:.4} deg, Cramer-Rao {br:.4} deg, ratio {:.3}", rr / br);
-    println!("translation: RMS error {rt:.3} mm, Cramer-Rao {bt:.3} mm, ratio {:.3}", rt / bt);
+    println!(
+        "{} views, {} trials ({} ok), corner noise {} px, scan noise {} mm",
+        a.views, a.trials, n, a.corner_noise, a.scan_noise
+    );
+    println!(
+        "rotation:    RMS error {rr:.4} deg, Cramer-Rao {br:.4} deg, ratio {:.3}",
+        rr / br
+    );
+    println!(
+        "translation: RMS error {rt:.3} mm, Cramer-Rao {bt:.3} mm, ratio {:.3}",
+        rt / bt
+    );
     let _: Option<LrfTruth> = None;
     if let Some(o) = &a.output {
         let j = serde_json::json!({"views": a.views, "trials": rows, "rms_rot_deg": rr, "crb_rot_deg": br, "rms_trans_mm": rt, "crb_trans_mm": bt});

@@ -33,7 +33,13 @@ pub struct PlanePoints {
 
 /// Signed point-to-plane distances (mm) of every point under `pose`.
 pub fn residuals(obs: &[PlanePoints], pose: &Pose) -> Vec<f64> {
-    obs.iter().flat_map(|o| o.points.iter().map(move |p| o.n.dot(&(pose.r * p + pose.t)) - o.d)).collect()
+    obs.iter()
+        .flat_map(|o| {
+            o.points
+                .iter()
+                .map(move |p| o.n.dot(&(pose.r * p + pose.t)) - o.d)
+        })
+        .collect()
 }
 
 /// RMS point-to-plane distance (mm).
@@ -64,7 +70,10 @@ pub fn linear_2d(obs: &[PlanePoints]) -> Option<Pose> {
     }
     // normalise: scale points so that the system is well conditioned
     let s = {
-        let m: f64 = obs.iter().flat_map(|o| o.points.iter().map(|p| p.norm())).sum::<f64>()
+        let m: f64 = obs
+            .iter()
+            .flat_map(|o| o.points.iter().map(|p| p.norm()))
+            .sum::<f64>()
             / obs.iter().map(|o| o.points.len()).sum::<usize>().max(1) as f64;
         if m > 0.0 {
             m
@@ -106,7 +115,10 @@ pub fn linear_2d(obs: &[PlanePoints]) -> Option<Pose> {
 
 /// Plane-to-plane solution (3-D scans): `laser_planes[i] = (m_i, e_i)` fitted in the scan with
 /// `e_i > 0`. Needs >= 3 boards with non-parallel normals.
-pub fn plane_to_plane(cam: &[(Vector3<f64>, f64)], laser_planes: &[(Vector3<f64>, f64)]) -> Option<Pose> {
+pub fn plane_to_plane(
+    cam: &[(Vector3<f64>, f64)],
+    laser_planes: &[(Vector3<f64>, f64)],
+) -> Option<Pose> {
     if cam.len() < 3 || cam.len() != laser_planes.len() {
         return None;
     }
@@ -189,7 +201,11 @@ pub fn search(obs: &[PlanePoints], samples: usize, seed: u64) -> Option<(Pose, f
         .iter()
         .map(|o| {
             let step = (o.points.len() / 20).max(1);
-            PlanePoints { n: o.n, d: o.d, points: o.points.iter().step_by(step).copied().collect() }
+            PlanePoints {
+                n: o.n,
+                d: o.d,
+                points: o.points.iter().step_by(step).copied().collect(),
+            }
         })
         .collect();
     let mut rng = Pcg64::seed_from_u64(seed);
@@ -208,9 +224,13 @@ pub fn search(obs: &[PlanePoints], samples: usize, seed: u64) -> Option<(Pose, f
                 break v / n;
             }
         };
-        let uq = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+        let uq = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[0], q[1], q[2], q[3],
+        ));
         let r = uq.to_rotation_matrix().into_inner();
-        let Some(t) = solve_t(&thin, &r) else { continue };
+        let Some(t) = solve_t(&thin, &r) else {
+            continue;
+        };
         let p = Pose { r, t };
         scored.push((rms(&thin, &p), p));
     }
@@ -231,7 +251,11 @@ pub fn search(obs: &[PlanePoints], samples: usize, seed: u64) -> Option<(Pose, f
 pub fn extrinsic_2d(obs: &[PlanePoints]) -> Option<(Pose, f64)> {
     let lin = linear_2d(obs).map(|p| polish(obs, &p, 50));
     let good = lin.as_ref().is_some_and(|(_, c)| c.is_finite());
-    let srch = if good && obs.len() >= 6 { None } else { search(obs, 3000, 7) };
+    let srch = if good && obs.len() >= 6 {
+        None
+    } else {
+        search(obs, 3000, 7)
+    };
     match (lin, srch) {
         (Some(a), Some(b)) => Some(if a.1 <= b.1 { a } else { b }),
         (a, b) => a.or(b),

@@ -9,9 +9,15 @@ use std::path::{Path, PathBuf};
 
 /// The scan file of view `name` (image file name or stem), if any.
 pub fn scan_path(dataset: &Path, name: &str) -> Option<PathBuf> {
-    let stem = Path::new(name).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| name.to_string());
+    let stem = Path::new(name)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| name.to_string());
     let dir = dataset.join("scans");
-    EXTENSIONS.iter().map(|e| dir.join(format!("{stem}.{e}"))).find(|p| p.is_file())
+    EXTENSIONS
+        .iter()
+        .map(|e| dir.join(format!("{stem}.{e}")))
+        .find(|p| p.is_file())
 }
 
 /// `scan_unit` (or `scan_units`) from `board.toml`, if present.
@@ -21,7 +27,13 @@ pub fn unit_from_board_toml(dataset: &Path) -> Option<Unit> {
         let l = line.split('#').next().unwrap_or("").trim();
         if let Some((k, v)) = l.split_once('=') {
             if matches!(k.trim(), "scan_unit" | "scan_units") {
-                return match v.trim().trim_matches('"').trim_matches('\'').to_ascii_lowercase().as_str() {
+                return match v
+                    .trim()
+                    .trim_matches('"')
+                    .trim_matches('\'')
+                    .to_ascii_lowercase()
+                    .as_str()
+                {
                     "mm" | "millimetre" | "millimeter" => Some(Unit::Mm),
                     "m" | "metre" | "meter" => Some(Unit::M),
                     _ => None,
@@ -49,7 +61,16 @@ pub fn attach_scans(obs: &mut Observations, dataset: &Path, unit: Option<Unit>) 
     let mut guessed: Vec<(usize, Unit, Option<Unit>)> = vec![];
     for (i, v) in obs.views.iter_mut().enumerate() {
         let Some(path) = scan_path(dataset, &v.name) else {
-            rep.warnings.push(Warning::view(&v.name, format!("no scan file scans/{}.{{csv,pcd,ply,xyz}}: camera only", Path::new(&v.name).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default())));
+            rep.warnings.push(Warning::view(
+                &v.name,
+                format!(
+                    "no scan file scans/{}.{{csv,pcd,ply,xyz}}: camera only",
+                    Path::new(&v.name)
+                        .file_stem()
+                        .map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_default()
+                ),
+            ));
             rep.files.push(None);
             rep.dims.push(0);
             continue;
@@ -57,7 +78,8 @@ pub fn attach_scans(obs: &mut Observations, dataset: &Path, unit: Option<Unit>) 
         let raw = match read_scan(&path) {
             Ok(r) => r,
             Err(e) => {
-                rep.warnings.push(Warning::view(&v.name, format!("scan not read: {e}")));
+                rep.warnings
+                    .push(Warning::view(&v.name, format!("scan not read: {e}")));
                 rep.files.push(Some(path));
                 rep.dims.push(0);
                 continue;
@@ -65,10 +87,19 @@ pub fn attach_scans(obs: &mut Observations, dataset: &Path, unit: Option<Unit>) 
         };
         let (pts, nf, nz) = clean_points(&raw.points);
         if nf + nz > 0 {
-            rep.warnings.push(Warning::view(&v.name, format!("{}: {nf} NaN/inf and {nz} zero points dropped", path.display())));
+            rep.warnings.push(Warning::view(
+                &v.name,
+                format!(
+                    "{}: {nf} NaN/inf and {nz} zero points dropped",
+                    path.display()
+                ),
+            ));
         }
         if pts.is_empty() {
-            rep.warnings.push(Warning::view(&v.name, format!("{}: no valid points: camera only", path.display())));
+            rep.warnings.push(Warning::view(
+                &v.name,
+                format!("{}: no valid points: camera only", path.display()),
+            ));
         }
         let g = guess_unit(&pts);
         let u = raw.unit.or(unit).or(g).unwrap_or(Unit::Mm);
@@ -111,36 +142,80 @@ pub fn open(root: &Path) -> Result<crate::io::Dataset, crate::io::IoError> {
         return Dataset::open(root);
     }
     let bp = root.join("board.toml");
-    let text = std::fs::read_to_string(&bp).map_err(|e| IoError::Io { path: bp.clone(), source: e })?;
-    let filtered: String = text.lines().filter(|l| !l.trim_start().starts_with("scan_")).map(|l| format!("{l}\n")).collect();
+    let text = std::fs::read_to_string(&bp).map_err(|e| IoError::Io {
+        path: bp.clone(),
+        source: e,
+    })?;
+    let filtered: String = text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("scan_"))
+        .map(|l| format!("{l}\n"))
+        .collect();
     let board = crate::io::parse_board_toml(&filtered, &bp)?;
     let dir = root.join("images");
     let mut images = vec![];
-    let rd = std::fs::read_dir(&dir).map_err(|e| IoError::Io { path: dir.clone(), source: e })?;
+    let rd = std::fs::read_dir(&dir).map_err(|e| IoError::Io {
+        path: dir.clone(),
+        source: e,
+    })?;
     for e in rd.flatten() {
         let p = e.path();
-        let ext = p.extension().map(|x| x.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+        let ext = p
+            .extension()
+            .map(|x| x.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default();
         if p.is_file() && matches!(ext.as_str(), "png" | "jpg" | "jpeg") {
-            images.push(ImageEntry { name: e.file_name().to_string_lossy().into_owned(), path: p, range_mm: None });
+            images.push(ImageEntry {
+                name: e.file_name().to_string_lossy().into_owned(),
+                path: p,
+                range_mm: None,
+            });
         }
     }
     images.sort_by(|a, b| a.name.cmp(&b.name));
-    let first = images.first().ok_or_else(|| IoError::Empty { path: dir.clone(), msg: "no *.png / *.jpg in images/".into() })?;
+    let first = images.first().ok_or_else(|| IoError::Empty {
+        path: dir.clone(),
+        msg: "no *.png / *.jpg in images/".into(),
+    })?;
     let (w, h) = image::ImageReader::open(&first.path)
         .and_then(|r| r.with_guessed_format())
-        .map_err(|e| IoError::Io { path: first.path.clone(), source: e })?
+        .map_err(|e| IoError::Io {
+            path: first.path.clone(),
+            source: e,
+        })?
         .into_dimensions()
-        .map_err(|e| IoError::Image { path: first.path.clone(), msg: e.to_string() })?;
-    Ok(Dataset { root: root.to_path_buf(), board, images, image_size: [w, h], warnings: vec![] })
+        .map_err(|e| IoError::Image {
+            path: first.path.clone(),
+            msg: e.to_string(),
+        })?;
+    Ok(Dataset {
+        root: root.to_path_buf(),
+        board,
+        images,
+        image_size: [w, h],
+        warnings: vec![],
+    })
 }
 
 /// Detect the corners of every image and attach every scan: observations ready for
 /// [`super::calibrate_scans`], plus the warnings (detection and scans).
-pub fn load(root: &Path, unit: Option<Unit>) -> Result<(Observations, Vec<Warning>), crate::io::IoError> {
+pub fn load(
+    root: &Path,
+    unit: Option<Unit>,
+) -> Result<(Observations, Vec<Warning>), crate::io::IoError> {
     let ds = open(root)?;
-    let opts = crate::detect::DetectOptions { laser: crate::detect::LaserMode::Invisible, ..Default::default() };
+    let opts = crate::detect::DetectOptions {
+        laser: crate::detect::LaserMode::Invisible,
+        ..Default::default()
+    };
     let (mut obs, dw) = crate::detect::detect_dataset(&ds, &opts, |_| {});
-    let mut warnings: Vec<Warning> = dw.into_iter().map(|w| Warning { view: w.view, message: w.message }).collect();
+    let mut warnings: Vec<Warning> = dw
+        .into_iter()
+        .map(|w| Warning {
+            view: w.view,
+            message: w.message,
+        })
+        .collect();
     let rep = attach_scans(&mut obs, root, unit);
     warnings.extend(rep.warnings);
     Ok((obs, warnings))

@@ -88,7 +88,8 @@ pub fn read_scan(path: &Path) -> Result<RawScan, ScanIoError> {
 }
 
 fn text_of<'a>(path: &Path, bytes: &'a [u8]) -> Result<&'a str, ScanIoError> {
-    let t = std::str::from_utf8(bytes).map_err(|e| perr(path, None, format!("not UTF-8 text: {e}")))?;
+    let t =
+        std::str::from_utf8(bytes).map_err(|e| perr(path, None, format!("not UTF-8 text: {e}")))?;
     Ok(t.strip_prefix('\u{feff}').unwrap_or(t))
 }
 
@@ -137,7 +138,11 @@ pub fn parse_csv(path: &Path, text: &str) -> Result<RawScan, ScanIoError> {
         if layout.is_none() && f.iter().any(|x| parse_num(x).is_none()) {
             // header
             let names: Vec<String> = f.iter().map(|s| s.to_ascii_lowercase()).collect();
-            let find = |p: &str| names.iter().position(|n| n == p || n.starts_with(&format!("{p}_")));
+            let find = |p: &str| {
+                names
+                    .iter()
+                    .position(|n| n == p || n.starts_with(&format!("{p}_")))
+            };
             let suffix_unit = |i: usize| {
                 let n = &names[i];
                 if n.ends_with("_mm") {
@@ -149,7 +154,11 @@ pub fn parse_csv(path: &Path, text: &str) -> Result<RawScan, ScanIoError> {
                 }
             };
             if let (Some(a), Some(r)) = (find("angle"), find("range")) {
-                let fac = if names[a].ends_with("deg") { std::f64::consts::PI / 180.0 } else { 1.0 };
+                let fac = if names[a].ends_with("deg") {
+                    std::f64::consts::PI / 180.0
+                } else {
+                    1.0
+                };
                 layout = Some(CsvLayout::Polar(fac));
                 cols = [a, r, 0];
                 unit = suffix_unit(r);
@@ -185,10 +194,15 @@ pub fn parse_csv(path: &Path, text: &str) -> Result<RawScan, ScanIoError> {
             _ => cols[0].max(cols[1]),
         };
         if f.len() <= need {
-            return Err(perr(path, Some(ln + 1), format!("expected at least {} columns, found {}", need + 1, f.len())));
+            return Err(perr(
+                path,
+                Some(ln + 1),
+                format!("expected at least {} columns, found {}", need + 1, f.len()),
+            ));
         }
         let num = |i: usize| {
-            parse_num(f[i]).ok_or_else(|| perr(path, Some(ln + 1), format!("'{}' is not a number", f[i])))
+            parse_num(f[i])
+                .ok_or_else(|| perr(path, Some(ln + 1), format!("'{}' is not a number", f[i])))
         };
         pts.push(match lay {
             CsvLayout::Xy => [num(cols[0])?, num(cols[1])?, 0.0],
@@ -201,7 +215,11 @@ pub fn parse_csv(path: &Path, text: &str) -> Result<RawScan, ScanIoError> {
         });
     }
     let dims = if layout == Some(CsvLayout::Xyz) { 3 } else { 2 };
-    Ok(RawScan { points: pts, dims, unit })
+    Ok(RawScan {
+        points: pts,
+        dims,
+        unit,
+    })
 }
 
 /// Whitespace-separated `x y z [more columns]` per line; `#` comments.
@@ -212,23 +230,40 @@ pub fn parse_xyz(path: &Path, text: &str) -> Result<RawScan, ScanIoError> {
         if line.is_empty() || line.starts_with('#') || line.starts_with("//") {
             continue;
         }
-        let mut it = line.split(|c: char| c.is_whitespace() || c == ',').filter(|s| !s.is_empty());
+        let mut it = line
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|s| !s.is_empty());
         let mut p = [0.0; 3];
         for v in &mut p {
-            let s = it.next().ok_or_else(|| perr(path, Some(ln + 1), "expected 3 numbers x y z"))?;
-            *v = parse_num(s).ok_or_else(|| perr(path, Some(ln + 1), format!("'{s}' is not a number")))?;
+            let s = it
+                .next()
+                .ok_or_else(|| perr(path, Some(ln + 1), "expected 3 numbers x y z"))?;
+            *v = parse_num(s)
+                .ok_or_else(|| perr(path, Some(ln + 1), format!("'{s}' is not a number")))?;
         }
         pts.push(p);
     }
-    Ok(RawScan { points: pts, dims: 3, unit: None })
+    Ok(RawScan {
+        points: pts,
+        dims: 3,
+        unit: None,
+    })
 }
 
 /// Split `bytes` at the end of the header line starting with `marker` (inclusive).
-fn split_header<'a>(path: &Path, bytes: &'a [u8], is_end: impl Fn(&str) -> bool) -> Result<(Vec<String>, &'a [u8]), ScanIoError> {
+fn split_header<'a>(
+    path: &Path,
+    bytes: &'a [u8],
+    is_end: impl Fn(&str) -> bool,
+) -> Result<(Vec<String>, &'a [u8]), ScanIoError> {
     let mut lines = Vec::new();
     let mut pos = 0;
     while pos < bytes.len() {
-        let end = bytes[pos..].iter().position(|&b| b == b'\n').map(|e| pos + e).unwrap_or(bytes.len());
+        let end = bytes[pos..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map(|e| pos + e)
+            .unwrap_or(bytes.len());
         let line = String::from_utf8_lossy(&bytes[pos..end]).trim().to_string();
         pos = (end + 1).min(bytes.len());
         let done = is_end(&line);
@@ -240,7 +275,11 @@ fn split_header<'a>(path: &Path, bytes: &'a [u8], is_end: impl Fn(&str) -> bool)
             break;
         }
     }
-    Err(perr(path, None, "header never ends (truncated or not this format)"))
+    Err(perr(
+        path,
+        None,
+        "header never ends (truncated or not this format)",
+    ))
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -271,7 +310,11 @@ impl Scalar {
             ($t:ty, $n:expr) => {{
                 let mut a = [0u8; $n];
                 a.copy_from_slice(&b[..$n]);
-                (if little { <$t>::from_le_bytes(a) } else { <$t>::from_be_bytes(a) }) as f64
+                (if little {
+                    <$t>::from_le_bytes(a)
+                } else {
+                    <$t>::from_be_bytes(a)
+                }) as f64
             }};
         }
         match self {
@@ -321,12 +364,27 @@ pub fn parse_pcd(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
         let key = it.next().unwrap_or("").to_ascii_uppercase();
         let rest: Vec<&str> = it.collect();
         let nums = |v: &[&str]| -> Result<Vec<usize>, ScanIoError> {
-            v.iter().map(|s| s.parse().map_err(|_| perr(path, None, format!("PCD header '{l}': '{s}' is not a count")))).collect()
+            v.iter()
+                .map(|s| {
+                    s.parse().map_err(|_| {
+                        perr(
+                            path,
+                            None,
+                            format!("PCD header '{l}': '{s}' is not a count"),
+                        )
+                    })
+                })
+                .collect()
         };
         match key.as_str() {
             "FIELDS" | "COLUMNS" => fields = rest.iter().map(|s| s.to_ascii_lowercase()).collect(),
             "SIZE" => sizes = nums(&rest)?,
-            "TYPE" => types = rest.iter().map(|s| s.chars().next().unwrap_or('?').to_ascii_uppercase()).collect(),
+            "TYPE" => {
+                types = rest
+                    .iter()
+                    .map(|s| s.chars().next().unwrap_or('?').to_ascii_uppercase())
+                    .collect()
+            }
             "COUNT" => counts = nums(&rest)?,
             "POINTS" => points = nums(&rest)?.first().copied(),
             "WIDTH" => width = nums(&rest)?.first().copied(),
@@ -344,13 +402,32 @@ pub fn parse_pcd(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
         types = vec!['F'; nf];
     }
     if sizes.len() != nf || types.len() != nf || counts.len() != nf {
-        return Err(perr(path, None, format!("PCD header: FIELDS ({nf}), SIZE ({}), TYPE ({}), COUNT ({}) disagree", sizes.len(), types.len(), counts.len())));
+        return Err(perr(
+            path,
+            None,
+            format!(
+                "PCD header: FIELDS ({nf}), SIZE ({}), TYPE ({}), COUNT ({}) disagree",
+                sizes.len(),
+                types.len(),
+                counts.len()
+            ),
+        ));
     }
     let idx: Vec<usize> = ["x", "y", "z"]
         .iter()
-        .map(|n| fields.iter().position(|f| f == n).ok_or_else(|| perr(path, None, format!("PCD has no field '{n}' (fields: {})", fields.join(" ")))))
+        .map(|n| {
+            fields.iter().position(|f| f == n).ok_or_else(|| {
+                perr(
+                    path,
+                    None,
+                    format!("PCD has no field '{n}' (fields: {})", fields.join(" ")),
+                )
+            })
+        })
         .collect::<Result<_, _>>()?;
-    let n = points.or_else(|| Some(width? * height.unwrap_or(1))).ok_or_else(|| perr(path, None, "PCD header has neither POINTS nor WIDTH"))?;
+    let n = points
+        .or_else(|| Some(width? * height.unwrap_or(1)))
+        .ok_or_else(|| perr(path, None, "PCD header has neither POINTS nor WIDTH"))?;
     let mut pts = Vec::with_capacity(n.min(10_000_000));
     match data.as_str() {
         "ascii" => {
@@ -410,9 +487,17 @@ pub fn parse_pcd(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
         other => return Err(perr(path, None, format!("PCD 'DATA {other}' not understood"))),
     }
     if pts.len() < n {
-        return Err(perr(path, None, format!("PCD announces {n} points but holds {}", pts.len())));
+        return Err(perr(
+            path,
+            None,
+            format!("PCD announces {n} points but holds {}", pts.len()),
+        ));
     }
-    Ok(RawScan { points: pts, dims: 3, unit: None })
+    Ok(RawScan {
+        points: pts,
+        dims: 3,
+        unit: None,
+    })
 }
 
 #[derive(Debug)]
@@ -434,7 +519,11 @@ struct PlyElem {
 /// `vertex` element's `x y z` (any scalar type). Elements before `vertex` may hold lists.
 pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
     if !bytes.starts_with(b"ply") {
-        return Err(perr(path, Some(1), "not a PLY file (first line must be 'ply')"));
+        return Err(perr(
+            path,
+            Some(1),
+            "not a PLY file (first line must be 'ply')",
+        ));
     }
     let (header, body) = split_header(path, bytes, |l| l == "end_header")?;
     let mut format = String::new();
@@ -444,47 +533,95 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
         match w.first().copied() {
             Some("format") => format = w.get(1).unwrap_or(&"").to_string(),
             Some("element") => {
-                let count = w.get(2).and_then(|c| c.parse().ok()).ok_or_else(|| perr(path, Some(ln + 1), format!("bad element line '{l}'")))?;
-                elems.push(PlyElem { name: w.get(1).unwrap_or(&"").to_string(), count, props: vec![] });
+                let count = w
+                    .get(2)
+                    .and_then(|c| c.parse().ok())
+                    .ok_or_else(|| perr(path, Some(ln + 1), format!("bad element line '{l}'")))?;
+                elems.push(PlyElem {
+                    name: w.get(1).unwrap_or(&"").to_string(),
+                    count,
+                    props: vec![],
+                });
             }
             Some("property") => {
-                let e = elems.last_mut().ok_or_else(|| perr(path, Some(ln + 1), "property before any element"))?;
+                let e = elems
+                    .last_mut()
+                    .ok_or_else(|| perr(path, Some(ln + 1), "property before any element"))?;
                 let bad = || perr(path, Some(ln + 1), format!("bad property line '{l}'"));
                 if w.get(1) == Some(&"list") {
                     let c = Scalar::ply(w.get(2).ok_or_else(bad)?).ok_or_else(bad)?;
                     let s = Scalar::ply(w.get(3).ok_or_else(bad)?).ok_or_else(bad)?;
-                    e.props.push(PlyProp { name: w.get(4).unwrap_or(&"").to_string(), scalar: s, list: Some(c) });
+                    e.props.push(PlyProp {
+                        name: w.get(4).unwrap_or(&"").to_string(),
+                        scalar: s,
+                        list: Some(c),
+                    });
                 } else {
                     let s = Scalar::ply(w.get(1).ok_or_else(bad)?).ok_or_else(bad)?;
-                    e.props.push(PlyProp { name: w.get(2).unwrap_or(&"").to_string(), scalar: s, list: None });
+                    e.props.push(PlyProp {
+                        name: w.get(2).unwrap_or(&"").to_string(),
+                        scalar: s,
+                        list: None,
+                    });
                 }
             }
             _ => {}
         }
     }
-    let vi = elems.iter().position(|e| e.name == "vertex").ok_or_else(|| perr(path, None, "PLY has no 'vertex' element"))?;
+    let vi = elems
+        .iter()
+        .position(|e| e.name == "vertex")
+        .ok_or_else(|| perr(path, None, "PLY has no 'vertex' element"))?;
     let v = &elems[vi];
     let idx: Vec<usize> = ["x", "y", "z"]
         .iter()
-        .map(|n| v.props.iter().position(|p| p.name == *n && p.list.is_none()).ok_or_else(|| perr(path, None, format!("PLY vertex has no scalar property '{n}'"))))
+        .map(|n| {
+            v.props
+                .iter()
+                .position(|p| p.name == *n && p.list.is_none())
+                .ok_or_else(|| {
+                    perr(
+                        path,
+                        None,
+                        format!("PLY vertex has no scalar property '{n}'"),
+                    )
+                })
+        })
         .collect::<Result<_, _>>()?;
     let mut pts = Vec::with_capacity(v.count.min(10_000_000));
     match format.as_str() {
         "ascii" => {
             let text = String::from_utf8_lossy(body);
-            let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+            let mut lines = text
+                .lines()
+                .enumerate()
+                .filter(|(_, l)| !l.trim().is_empty());
             for e in &elems[..vi] {
                 for _ in 0..e.count {
                     lines.next();
                 }
             }
             for _ in 0..v.count {
-                let (ln, line) = lines.next().ok_or_else(|| perr(path, None, format!("PLY announces {} vertices but holds fewer", v.count)))?;
+                let (ln, line) = lines.next().ok_or_else(|| {
+                    perr(
+                        path,
+                        None,
+                        format!("PLY announces {} vertices but holds fewer", v.count),
+                    )
+                })?;
                 let f: Vec<&str> = line.split_whitespace().collect();
                 let mut p = [0.0; 3];
                 for (k, &i) in idx.iter().enumerate() {
-                    let s = f.get(i).ok_or_else(|| perr(path, Some(header.len() + ln + 1), "too few values"))?;
-                    p[k] = parse_num(s).ok_or_else(|| perr(path, Some(header.len() + ln + 1), format!("'{s}' is not a number")))?;
+                    let s = f
+                        .get(i)
+                        .ok_or_else(|| perr(path, Some(header.len() + ln + 1), "too few values"))?;
+                    p[k] = parse_num(s).ok_or_else(|| {
+                        perr(
+                            path,
+                            Some(header.len() + ln + 1),
+                            format!("'{s}' is not a number"),
+                        )
+                    })?;
                 }
                 pts.push(p);
             }
@@ -509,7 +646,11 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
                 }
             }
             if v.props.iter().any(|p| p.list.is_some()) {
-                return Err(perr(path, None, "PLY vertex element with list properties is not supported"));
+                return Err(perr(
+                    path,
+                    None,
+                    "PLY vertex element with list properties is not supported",
+                ));
             }
             let mut off = vec![0usize; v.props.len()];
             for k in 1..v.props.len() {
@@ -521,9 +662,19 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
                 pts.push([0, 1, 2].map(|k| v.props[idx[k]].scalar.read(&r[off[idx[k]]..], little)));
             }
         }
-        other => return Err(perr(path, None, format!("PLY format '{other}' not understood"))),
+        other => {
+            return Err(perr(
+                path,
+                None,
+                format!("PLY format '{other}' not understood"),
+            ))
+        }
     }
-    Ok(RawScan { points: pts, dims: 3, unit: None })
+    Ok(RawScan {
+        points: pts,
+        dims: 3,
+        unit: None,
+    })
 }
 
 /// Write points as `.xyz` text.
@@ -644,7 +795,11 @@ pub fn clean_points(points: &[[f64; 3]]) -> (Vec<[f64; 3]>, usize, usize) {
 /// Guess the unit from the median distance of the points to the sensor: a scene in metres has
 /// median ranges of a few units, one in millimetres of hundreds or thousands.
 pub fn guess_unit(points: &[[f64; 3]]) -> Option<Unit> {
-    let mut r: Vec<f64> = points.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).filter(|r| r.is_finite() && *r > 0.0).collect();
+    let mut r: Vec<f64> = points
+        .iter()
+        .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+        .filter(|r| r.is_finite() && *r > 0.0)
+        .collect();
     if r.is_empty() {
         return None;
     }

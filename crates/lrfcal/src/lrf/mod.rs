@@ -23,7 +23,10 @@ pub mod problem;
 pub mod segment;
 pub mod sim;
 
-use crate::calib::{uncertainty_of, CameraResult, CenterMode, LaserResult, Options, RangeModel, Uncertainty, Warning};
+use crate::calib::{
+    uncertainty_of, CameraResult, CenterMode, LaserResult, Options, RangeModel, Uncertainty,
+    Warning,
+};
 use crate::camera::ModelKind;
 use crate::error::{Error, Result};
 use crate::geometry::{Pose, PoseRecord};
@@ -249,7 +252,11 @@ fn v3(p: &[f64; 3]) -> Vector3<f64> {
 
 /// Median absolute point-to-plane distance of `pts` to `(n, d)` under `e`.
 fn med_err(pts: &[Vector3<f64>], n: &Vector3<f64>, d: f64, e: &Pose) -> f64 {
-    median(pts.iter().map(|p| (n.dot(&(e.r * p + e.t)) - d).abs()).collect())
+    median(
+        pts.iter()
+            .map(|p| (n.dot(&(e.r * p + e.t)) - d).abs())
+            .collect(),
+    )
 }
 
 /// The views' candidates and planes, for the selection.
@@ -260,32 +267,59 @@ struct ViewData {
 
 fn cand_points(points: &[[f64; 3]], c: &Candidate, max: usize) -> Vec<Vector3<f64>> {
     let step = (c.indices.len() / max.max(1)).max(1);
-    c.indices.iter().step_by(step).map(|&i| v3(&points[i])).collect()
+    c.indices
+        .iter()
+        .step_by(step)
+        .map(|&i| v3(&points[i]))
+        .collect()
 }
 
 /// Pick one candidate per view consistent with a common extrinsic (RANSAC over views).
 /// Returns the extrinsic and the chosen candidate index per view.
-fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, _warnings: &mut Vec<Warning>) -> Option<(Pose, Vec<Option<usize>>)> {
-    let usable: Vec<usize> = (0..vd.len()).filter(|&i| vd[i].plane.is_some() && !vd[i].cands.is_empty()).collect();
+fn select(
+    kind: LrfKind,
+    obs: &Observations,
+    vd: &[ViewData],
+    thr: f64,
+    _warnings: &mut Vec<Warning>,
+) -> Option<(Pose, Vec<Option<usize>>)> {
+    let usable: Vec<usize> = (0..vd.len())
+        .filter(|&i| vd[i].plane.is_some() && !vd[i].cands.is_empty())
+        .collect();
     if usable.len() < 3 {
         return None;
     }
     let pts: Vec<Vec<Vec<Vector3<f64>>>> = vd
         .iter()
         .enumerate()
-        .map(|(i, v)| v.cands.iter().map(|c| cand_points(&obs.views[i].scan_points, c, 200)).collect())
+        .map(|(i, v)| {
+            v.cands
+                .iter()
+                .map(|c| cand_points(&obs.views[i].scan_points, c, 200))
+                .collect()
+        })
         .collect();
     let hyp = |choice: &[(usize, usize)]| -> Option<Pose> {
         match kind {
             LrfKind::ThreeD => {
-                let cam: Vec<_> = choice.iter().map(|&(i, _)| vd[i].plane.unwrap_or_default()).collect();
-                let las: Vec<_> = choice.iter().map(|&(i, c)| (vd[i].cands[c].normal, vd[i].cands[c].offset)).collect();
+                let cam: Vec<_> = choice
+                    .iter()
+                    .map(|&(i, _)| vd[i].plane.unwrap_or_default())
+                    .collect();
+                let las: Vec<_> = choice
+                    .iter()
+                    .map(|&(i, c)| (vd[i].cands[c].normal, vd[i].cands[c].offset))
+                    .collect();
                 let e = closed_form::plane_to_plane(&cam, &las)?;
                 let pp: Vec<PlanePoints> = choice
                     .iter()
                     .map(|&(i, c)| {
                         let (n, d) = vd[i].plane.unwrap_or_default();
-                        PlanePoints { n, d, points: pts[i][c].clone() }
+                        PlanePoints {
+                            n,
+                            d,
+                            points: pts[i][c].clone(),
+                        }
                     })
                     .collect();
                 Some(closed_form::polish(&pp, &e, 10).0)
@@ -295,7 +329,11 @@ fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, _warning
                     .iter()
                     .map(|&(i, c)| {
                         let (n, d) = vd[i].plane.unwrap_or_default();
-                        PlanePoints { n, d, points: pts[i][c].clone() }
+                        PlanePoints {
+                            n,
+                            d,
+                            points: pts[i][c].clone(),
+                        }
                     })
                     .collect();
                 match closed_form::linear_2d(&pp) {
@@ -331,12 +369,19 @@ fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, _warning
         }
         (n_ok, sum, pick)
     };
-    let m = if kind == LrfKind::ThreeD { 3 } else { 5.min(usable.len()) };
+    let m = if kind == LrfKind::ThreeD {
+        3
+    } else {
+        5.min(usable.len())
+    };
     let single = usable.iter().all(|&i| vd[i].cands.len() == 1);
     let mut best: Option<(usize, f64, Pose, Vec<Option<usize>>)> = None;
     let consider = |e: Pose, best: &mut Option<(usize, f64, Pose, Vec<Option<usize>>)>| {
         let (n_ok, sum, pick) = score(&e);
-        if best.as_ref().is_none_or(|b| n_ok > b.0 || (n_ok == b.0 && sum < b.1)) {
+        if best
+            .as_ref()
+            .is_none_or(|b| n_ok > b.0 || (n_ok == b.0 && sum < b.1))
+        {
             *best = Some((n_ok, sum, e, pick));
         }
     };
@@ -346,7 +391,9 @@ fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, _warning
             consider(e, &mut best);
         }
     }
-    let enough = |b: &Option<(usize, f64, Pose, Vec<Option<usize>>)>| b.as_ref().is_some_and(|b| b.0 == usable.len());
+    let enough = |b: &Option<(usize, f64, Pose, Vec<Option<usize>>)>| {
+        b.as_ref().is_some_and(|b| b.0 == usable.len())
+    };
     if !enough(&best) {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
         let iters = if kind == LrfKind::ThreeD { 400 } else { 600 };
@@ -375,7 +422,9 @@ fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, _warning
                 .collect();
             if kind == LrfKind::ThreeD {
                 // normals of the chosen views must span 3-D
-                let nm = Matrix3::from_columns(&[0, 1, 2].map(|k| vd[choice[k].0].plane.unwrap_or_default().0));
+                let nm = Matrix3::from_columns(
+                    &[0, 1, 2].map(|k| vd[choice[k].0].plane.unwrap_or_default().0),
+                );
                 if nm.determinant().abs() < 0.05 {
                     continue;
                 }
@@ -398,7 +447,11 @@ fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, _warning
             .filter_map(|i| {
                 let c = pick[i]?;
                 let (n, d) = vd[i].plane?;
-                Some(PlanePoints { n, d, points: pts[i][c].clone() })
+                Some(PlanePoints {
+                    n,
+                    d,
+                    points: pts[i][c].clone(),
+                })
             })
             .collect();
         e = closed_form::polish(&pp, &e, 50).0;
@@ -409,7 +462,15 @@ fn select(kind: LrfKind, obs: &Observations, vd: &[ViewData], thr: f64, _warning
 
 /// Board points of a view guided by an extrinsic: inside the printed pattern (shrunk by the edge
 /// guard) and within `gz` of the board plane.
-fn guided(points: &[[f64; 3]], keep: &[bool], pose: &Pose, e: &Pose, board: &crate::obs::Board, guard: f64, gz: f64) -> Vec<usize> {
+fn guided(
+    points: &[[f64; 3]],
+    keep: &[bool],
+    pose: &Pose,
+    e: &Pose,
+    board: &crate::obs::Board,
+    guard: f64,
+    gz: f64,
+) -> Vec<usize> {
     let sq = board.square_mm;
     let (x0, x1) = (-sq + guard, board.cols as f64 * sq - guard);
     let (y0, y1) = (-sq + guard, board.rows as f64 * sq - guard);
@@ -457,7 +518,13 @@ fn cam_slots(c: &CameraResult, scale: f64) -> [f64; 10] {
     g
 }
 
-fn camera_result(g: &[f64; 10], kind: ModelKind, tied: bool, scale: f64, image_size: [u32; 2]) -> CameraResult {
+fn camera_result(
+    g: &[f64; 10],
+    kind: ModelKind,
+    tied: bool,
+    scale: f64,
+    image_size: [u32; 2],
+) -> CameraResult {
     let (dc, lambda, brown) = match kind {
         ModelKind::Division => (
             Some(if tied { [g[3], g[4]] } else { [g[7], g[8]] }),
@@ -466,7 +533,18 @@ fn camera_result(g: &[f64; 10], kind: ModelKind, tied: bool, scale: f64, image_s
         ),
         ModelKind::Brown => (None, None, Some([g[5], g[6], g[7], g[8], g[9]])),
     };
-    CameraResult { model: kind, image_size, fx: g[0], fy: g[1], skew: g[2], cx: g[3], cy: g[4], distortion_center: dc, lambda, brown }
+    CameraResult {
+        model: kind,
+        image_size,
+        fx: g[0],
+        fy: g[1],
+        skew: g[2],
+        cx: g[3],
+        cy: g[4],
+        distortion_center: dc,
+        lambda,
+        brown,
+    }
 }
 
 /// 17x17 covariance in the 1-D layout from the 16x16 one (camera part only).
@@ -498,7 +576,13 @@ fn model_cfg(o: &Options, scale: f64) -> crate::refine::model::Config {
 /// Extrinsic std and 6x6 covariance (rotation vector = 2 x CGR increment).
 fn extrinsic_cov(cov: &DMatrix<f64>) -> ([f64; 3], [f64; 3], Vec<Vec<f64>>) {
     let sc = |k: usize| if k < 3 { 2.0 } else { 1.0 };
-    let c6: Vec<Vec<f64>> = (0..6).map(|i| (0..6).map(|j| cov[(I_ER + i, I_ER + j)] * sc(i) * sc(j)).collect()).collect();
+    let c6: Vec<Vec<f64>> = (0..6)
+        .map(|i| {
+            (0..6)
+                .map(|j| cov[(I_ER + i, I_ER + j)] * sc(i) * sc(j))
+                .collect()
+        })
+        .collect();
     let rs = [0, 1, 2].map(|k| c6[k][k].max(0.0).sqrt().to_degrees());
     let ts = [3, 4, 5].map(|k| c6[k][k].max(0.0).sqrt());
     (rs, ts, c6)
@@ -511,18 +595,28 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     let mut warnings = Vec::new();
     let kind = match opts.kind {
         Some(k) => k,
-        None => infer_kind(obs_in).ok_or_else(|| Error::Laser("no view has scan points: give scans/NAME.csv|pcd|ply|xyz beside the images".into()))?,
+        None => infer_kind(obs_in).ok_or_else(|| {
+            Error::Laser(
+                "no view has scan points: give scans/NAME.csv|pcd|ply|xyz beside the images".into(),
+            )
+        })?,
     };
     // clean scans: NaN / inf / zero points
     let mut obs = obs_in.clone();
     for v in &mut obs.views {
         let (pts, nf, nz) = io::clean_points(&v.scan_points);
         if nf + nz > 0 {
-            warnings.push(Warning::view(&v.name, format!("scan: {nf} NaN/inf and {nz} zero-range points dropped")));
+            warnings.push(Warning::view(
+                &v.name,
+                format!("scan: {nf} NaN/inf and {nz} zero-range points dropped"),
+            ));
             v.scan_points = pts;
         }
         if kind == LrfKind::TwoD && v.scan_points.iter().any(|p| p[2] != 0.0) {
-            warnings.push(Warning::view(&v.name, "2-D scan with non-zero z: z ignored".into()));
+            warnings.push(Warning::view(
+                &v.name,
+                "2-D scan with non-zero z: z ignored".into(),
+            ));
             for p in &mut v.scan_points {
                 p[2] = 0.0;
             }
@@ -535,17 +629,46 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
         v.range_mm = None;
         v.scan_points.clear();
     }
-    let cam_opts = Options { reject_outliers: opts.camera.reject_outliers, ..opts.camera.clone() };
+    let cam_opts = Options {
+        reject_outliers: opts.camera.reject_outliers,
+        ..opts.camera.clone()
+    };
     let cal0 = crate::calibrate(&cam_obs, &cam_opts)?;
-    warnings.extend(cal0.warnings.iter().filter(|w| !w.message.starts_with("laser not calibrated")).cloned());
+    warnings.extend(
+        cal0.warnings
+            .iter()
+            .filter(|w| !w.message.starts_with("laser not calibrated"))
+            .cloned(),
+    );
     let n = obs.views.len();
-    let poses0: Vec<Option<Pose>> = cal0.views.iter().map(|v| if v.used { v.pose.as_ref().map(Pose::from) } else { None }).collect();
+    let poses0: Vec<Option<Pose>> = cal0
+        .views
+        .iter()
+        .map(|v| {
+            if v.used {
+                v.pose.as_ref().map(Pose::from)
+            } else {
+                None
+            }
+        })
+        .collect();
     // 2. candidates
     let gate = gate_of(&obs.board, opts);
     let sig = opts.sigma_prior_mm.max(0.1);
-    let cluster = opts.cluster_mm.unwrap_or((0.3 * gate.pattern[1]).clamp(40.0, 150.0));
+    let cluster = opts
+        .cluster_mm
+        .unwrap_or((0.3 * gate.pattern[1]).clamp(40.0, 150.0));
     let inlier = (3.0 * sig).max(15.0);
-    let keeps: Vec<Vec<bool>> = obs.views.iter().map(|v| v.scan_points.iter().map(|p| opts.region.contains(p)).collect()).collect();
+    let keeps: Vec<Vec<bool>> = obs
+        .views
+        .iter()
+        .map(|v| {
+            v.scan_points
+                .iter()
+                .map(|p| opts.region.contains(p))
+                .collect()
+        })
+        .collect();
     let vd: Vec<ViewData> = {
         use rayon::prelude::*;
         (0..n)
@@ -556,29 +679,55 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                     vec![]
                 } else {
                     match kind {
-                        LrfKind::TwoD => segment::candidates_2d(&v.scan_points, &keeps[i], &gate, sig),
-                        LrfKind::ThreeD => segment::candidates_3d(&v.scan_points, &keeps[i], &gate, cluster, inlier),
+                        LrfKind::TwoD => {
+                            segment::candidates_2d(&v.scan_points, &keeps[i], &gate, sig)
+                        }
+                        LrfKind::ThreeD => segment::candidates_3d(
+                            &v.scan_points,
+                            &keeps[i],
+                            &gate,
+                            cluster,
+                            inlier,
+                        ),
                     }
                 };
                 // rigidly mounted sensors are close: the board is about as far from the laser as
                 // from the camera
                 let cands = match &poses0[i] {
                     Some(p) => {
-                        let bc = p.apply(&Vector3::new((obs.board.cols - 1) as f64 * obs.board.square_mm / 2.0, (obs.board.rows - 1) as f64 * obs.board.square_mm / 2.0, 0.0)).norm();
+                        let bc = p
+                            .apply(&Vector3::new(
+                                (obs.board.cols - 1) as f64 * obs.board.square_mm / 2.0,
+                                (obs.board.rows - 1) as f64 * obs.board.square_mm / 2.0,
+                                0.0,
+                            ))
+                            .norm();
                         let tol = opts.max_sensor_offset_mm + 0.5 * gate.diag_max();
-                        cands.into_iter().filter(|c| (c.centroid.norm() - bc).abs() <= tol).collect()
+                        cands
+                            .into_iter()
+                            .filter(|c| (c.centroid.norm() - bc).abs() <= tol)
+                            .collect()
                     }
                     None => cands,
                 };
-                ViewData { plane: poses0[i].as_ref().map(plane_of), cands }
+                ViewData {
+                    plane: poses0[i].as_ref().map(plane_of),
+                    cands,
+                }
             })
             .collect()
     };
     for (i, v) in obs.views.iter().enumerate() {
         if v.scan_points.is_empty() {
-            warnings.push(Warning::view(&v.name, "no scan for this view: camera only".into()));
+            warnings.push(Warning::view(
+                &v.name,
+                "no scan for this view: camera only".into(),
+            ));
         } else if poses0[i].is_none() {
-            warnings.push(Warning::view(&v.name, "scan not used: the board was not found in the image".into()));
+            warnings.push(Warning::view(
+                &v.name,
+                "scan not used: the board was not found in the image".into(),
+            ));
         } else if vd[i].cands.is_empty() {
             warnings.push(Warning::view(&v.name, format!("no board-sized {} found in the scan ({} points{}): give a region (--region-angle / --region-box) if the board is there", if kind == LrfKind::TwoD { "straight segment" } else { "plane" }, v.scan_points.len(), if opts.region.is_empty() { "" } else { ", inside the region" })));
         }
@@ -594,13 +743,22 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
         .filter_map(|i| {
             let c = pick[i]?;
             let (nn, d) = vd[i].plane?;
-            Some(PlanePoints { n: nn, d, points: cand_points(&obs.views[i].scan_points, &vd[i].cands[c], 400) })
+            Some(PlanePoints {
+                n: nn,
+                d,
+                points: cand_points(&obs.views[i].scan_points, &vd[i].cands[c], 400),
+            })
         })
         .collect();
     let cf = match kind {
         LrfKind::ThreeD => {
-            let cam: Vec<_> = (0..n).filter(|&i| pick[i].is_some()).filter_map(|i| vd[i].plane).collect();
-            let las: Vec<_> = (0..n).filter_map(|i| pick[i].map(|c| (vd[i].cands[c].normal, vd[i].cands[c].offset))).collect();
+            let cam: Vec<_> = (0..n)
+                .filter(|&i| pick[i].is_some())
+                .filter_map(|i| vd[i].plane)
+                .collect();
+            let las: Vec<_> = (0..n)
+                .filter_map(|i| pick[i].map(|c| (vd[i].cands[c].normal, vd[i].cands[c].offset)))
+                .collect();
             closed_form::plane_to_plane(&cam, &las).map(|e| closed_form::polish(&sel_pp, &e, 50))
         }
         LrfKind::TwoD => closed_form::extrinsic_2d(&sel_pp),
@@ -617,14 +775,29 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
         let gz = (3.0 * sig).max(4.0 * cf_rms).max(15.0);
         for i in 0..n {
             if let Some(p) = &poses0[i] {
-                board_idx[i] = guided(&obs.views[i].scan_points, &keeps[i], p, &ext, &obs.board, opts.edge_guard_mm, gz);
+                board_idx[i] = guided(
+                    &obs.views[i].scan_points,
+                    &keeps[i],
+                    p,
+                    &ext,
+                    &obs.board,
+                    opts.edge_guard_mm,
+                    gz,
+                );
             }
         }
         let pp: Vec<PlanePoints> = (0..n)
             .filter(|&i| board_idx[i].len() >= min_points(kind))
             .filter_map(|i| {
                 let (nn, d) = vd[i].plane?;
-                Some(PlanePoints { n: nn, d, points: board_idx[i].iter().map(|&k| v3(&obs.views[i].scan_points[k])).collect() })
+                Some(PlanePoints {
+                    n: nn,
+                    d,
+                    points: board_idx[i]
+                        .iter()
+                        .map(|&k| v3(&obs.views[i].scan_points[k]))
+                        .collect(),
+                })
             })
             .collect();
         if pp.len() < 3 {
@@ -635,14 +808,28 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
         cf_rms = c;
     }
     for i in 0..n {
-        if poses0[i].is_some() && !obs.views[i].scan_points.is_empty() && board_idx[i].len() < min_points(kind) {
+        if poses0[i].is_some()
+            && !obs.views[i].scan_points.is_empty()
+            && board_idx[i].len() < min_points(kind)
+        {
             if !board_idx[i].is_empty() || !vd[i].cands.is_empty() {
                 warnings.push(Warning::view(&obs.views[i].name, format!("only {} scan points on the board (need {}; {} board-sized pieces in the scan, {} agreeing with the other views): laser data of this view not used", board_idx[i].len(), min_points(kind), vd[i].cands.len(), if pick[i].is_some() { "one" } else { "none" })));
             }
             board_idx[i].clear();
         }
     }
-    refine_and_write(&obs, kind, opts, &cal0, &poses0, ext, board_idx, vd.iter().map(|v| v.cands.len()).collect(), cf_rms, warnings)
+    refine_and_write(
+        &obs,
+        kind,
+        opts,
+        &cal0,
+        &poses0,
+        ext,
+        board_idx,
+        vd.iter().map(|v| v.cands.len()).collect(),
+        cf_rms,
+        warnings,
+    )
 }
 
 fn min_points(kind: LrfKind) -> usize {
@@ -683,18 +870,44 @@ fn refine_and_write(
         }
     }
     let use_corners: Vec<bool> = poses0.iter().map(|p| p.is_some()).collect();
-    let mut idx: Vec<Vec<usize>> = board_idx.iter().map(|b| subsample(b, opts.max_points_per_view)).collect();
+    let mut idx: Vec<Vec<usize>> = board_idx
+        .iter()
+        .map(|b| subsample(b, opts.max_points_per_view))
+        .collect();
     let sig_c0 = cal0.metrics.sigma_corner_px.max(1e-3);
     let sig_s0 = opts.sigma_scan_mm.unwrap_or((cf_rms).max(0.5));
-    let mut cfg = Config { kind: opts.camera.model.kind, tied, scale, fixed, w_corner: 1.0 / sig_c0, w_scan: 1.0 / sig_s0, noise: opts.noise };
+    let mut cfg = Config {
+        kind: opts.camera.model.kind,
+        tied,
+        scale,
+        fixed,
+        w_corner: 1.0 / sig_c0,
+        w_scan: 1.0 / sig_s0,
+        noise: opts.noise,
+    };
     let mut s = State {
         cam: cam_slots(&cal0.camera, scale),
         er: ext0.r,
         et: ext0.t,
-        rot: poses0.iter().map(|p| p.map(|p| p.r).unwrap_or_else(Matrix3::identity)).collect(),
-        trans: poses0.iter().map(|p| p.map(|p| p.t).unwrap_or(Vector3::new(0.0, 0.0, 1000.0))).collect(),
+        rot: poses0
+            .iter()
+            .map(|p| p.map(|p| p.r).unwrap_or_else(Matrix3::identity))
+            .collect(),
+        trans: poses0
+            .iter()
+            .map(|p| p.map(|p| p.t).unwrap_or(Vector3::new(0.0, 0.0, 1000.0)))
+            .collect(),
     };
-    let pts_of = |idx: &[Vec<usize>]| -> Vec<Vec<Vector3<f64>>> { (0..n).map(|i| idx[i].iter().map(|&k| v3(&obs.views[i].scan_points[k])).collect()).collect() };
+    let pts_of = |idx: &[Vec<usize>]| -> Vec<Vec<Vector3<f64>>> {
+        (0..n)
+            .map(|i| {
+                idx[i]
+                    .iter()
+                    .map(|&k| v3(&obs.views[i].scan_points[k]))
+                    .collect()
+            })
+            .collect()
+    };
     let mut n_out = vec![0usize; n];
     let mut iters = 0;
     let mut views_dropped = vec![false; n];
@@ -717,22 +930,40 @@ fn refine_and_write(
             all_m.extend(p.scan_residuals(&s, i).into_iter().map(|x| x.1));
         }
         let n_cam = cfg.fixed[..10].iter().filter(|f| !**f).count();
-        let sig_c = (sc / (nc as f64 - 6.0 * nv as f64 - n_cam as f64).max(1.0)).sqrt().max(1e-6);
+        let sig_c = (sc / (nc as f64 - 6.0 * nv as f64 - n_cam as f64).max(1.0))
+            .sqrt()
+            .max(1e-6);
         let n_pts = all_m.len();
         let n_lviews = idx.iter().filter(|x| !x.is_empty()).count();
         let dof_s = (n_pts as f64 - 3.0 * n_lviews as f64 - 6.0).max(1.0);
-        let sig_s = opts.sigma_scan_mm.unwrap_or_else(|| (all_m.iter().map(|x| x * x).sum::<f64>() / dof_s).sqrt().max(1e-3));
-        let mut changed = ((sig_c * cfg.w_corner) - 1.0).abs() > 0.02 || ((sig_s * cfg.w_scan) - 1.0).abs() > 0.02;
+        let sig_s = opts.sigma_scan_mm.unwrap_or_else(|| {
+            (all_m.iter().map(|x| x * x).sum::<f64>() / dof_s)
+                .sqrt()
+                .max(1e-3)
+        });
+        let mut changed = ((sig_c * cfg.w_corner) - 1.0).abs() > 0.02
+            || ((sig_s * cfg.w_scan) - 1.0).abs() > 0.02;
         cfg.w_corner = 1.0 / sig_c;
         cfg.w_scan = 1.0 / sig_s;
         if opts.reject_outliers && pass < 5 {
             let robust = 1.4826 * median(all_m.iter().map(|x| x.abs()).collect());
             let lim = 4.0 * robust.max(1e-6);
             // view-level: median residual far above the others'
-            let meds: Vec<Option<f64>> = (0..n).map(|i| (!idx[i].is_empty()).then(|| median(p.scan_residuals(&s, i).iter().map(|x| x.0.abs()).collect()))).collect();
+            let meds: Vec<Option<f64>> = (0..n)
+                .map(|i| {
+                    (!idx[i].is_empty()).then(|| {
+                        median(p.scan_residuals(&s, i).iter().map(|x| x.0.abs()).collect())
+                    })
+                })
+                .collect();
             let gm = median(meds.iter().flatten().copied().collect());
             if meds.iter().flatten().count() > 4 {
-                if let Some((wi, wm)) = meds.iter().enumerate().filter_map(|(i, m)| m.map(|m| (i, m))).max_by(|a, b| a.1.total_cmp(&b.1)) {
+                if let Some((wi, wm)) = meds
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, m)| m.map(|m| (i, m)))
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+                {
                     if wm > 6.0 * gm && wm > 3.0 * sig_s {
                         warnings.push(Warning::view(&obs.views[wi].name, format!("scan board points lie a median {wm:.1} mm from the board plane ({:.0}x the other views): laser data of this view not used", wm / gm)));
                         idx[wi].clear();
@@ -746,7 +977,12 @@ fn refine_and_write(
                     continue;
                 }
                 let r = p.scan_residuals(&s, i);
-                let keep: Vec<usize> = idx[i].iter().zip(&r).filter(|(_, x)| x.1.abs() <= lim).map(|(k, _)| *k).collect();
+                let keep: Vec<usize> = idx[i]
+                    .iter()
+                    .zip(&r)
+                    .filter(|(_, x)| x.1.abs() <= lim)
+                    .map(|(k, _)| *k)
+                    .collect();
                 if keep.len() < idx[i].len() {
                     n_out[i] += idx[i].len() - keep.len();
                     idx[i] = keep;
@@ -763,9 +999,12 @@ fn refine_and_write(
     let cost = p.linearize(&s, &mut ne);
     let fixedv = p.fixed();
     ne.fix(&fixedv);
-    let cov = covariance(&ne, &fixedv).map(|c| c.0).unwrap_or_else(|| DMatrix::from_element(NG, NG, f64::NAN));
+    let cov = covariance(&ne, &fixedv)
+        .map(|c| c.0)
+        .unwrap_or_else(|| DMatrix::from_element(NG, NG, f64::NAN));
     let n_res: usize = (0..n).map(|i| if use_corners[i] { 2 * obs.views[i].n_corners() } else { 0 } + idx[i].len()).sum();
-    let n_free = fixedv.iter().filter(|f| !**f).count() + 6 * use_corners.iter().filter(|u| **u).count();
+    let n_free =
+        fixedv.iter().filter(|f| !**f).count() + 6 * use_corners.iter().filter(|u| **u).count();
     let vf = 2.0 * cost / (n_res as f64 - n_free as f64).max(1.0);
     let cov = cov * vf;
     // write-up
@@ -776,7 +1015,11 @@ fn refine_and_write(
     let mut ranges = vec![];
     for i in 0..n {
         let v = &obs.views[i];
-        let cr = if use_corners[i] { p.corner_residuals(&s, i) } else { vec![] };
+        let cr = if use_corners[i] {
+            p.corner_residuals(&s, i)
+        } else {
+            vec![]
+        };
         let d2: Vec<f64> = cr.iter().map(|(_, c)| c[0] * c[0] + c[1] * c[1]).collect();
         c2 += d2.iter().sum::<f64>();
         nc += d2.len();
@@ -787,16 +1030,29 @@ fn refine_and_write(
             name: v.name.clone(),
             used: use_corners[i],
             laser_used: !idx[i].is_empty(),
-            reason: warnings.iter().rev().find(|w| w.view.as_deref() == Some(&v.name)).map(|w| w.message.clone()),
+            reason: warnings
+                .iter()
+                .rev()
+                .find(|w| w.view.as_deref() == Some(&v.name))
+                .map(|w| w.message.clone()),
             n_corners: v.n_corners(),
-            corner_rms_px: (!d2.is_empty()).then(|| (d2.iter().sum::<f64>() / d2.len() as f64).sqrt()),
+            corner_rms_px: (!d2.is_empty())
+                .then(|| (d2.iter().sum::<f64>() / d2.len() as f64).sqrt()),
             n_scan_points: v.scan_points.len(),
             n_candidates: n_cands[i],
             n_board_points: board_idx[i].len(),
             n_outliers: n_out[i],
-            point_plane_median_mm: (!f.is_empty()).then(|| median(f.iter().map(|x| x.abs()).collect())),
-            point_plane_rms_mm: (!f.is_empty()).then(|| (f.iter().map(|x| x * x).sum::<f64>() / f.len() as f64).sqrt()),
-            pose: use_corners[i].then(|| (&Pose { r: s.rot[i], t: s.trans[i] }).into()),
+            point_plane_median_mm: (!f.is_empty())
+                .then(|| median(f.iter().map(|x| x.abs()).collect())),
+            point_plane_rms_mm: (!f.is_empty())
+                .then(|| (f.iter().map(|x| x * x).sum::<f64>() / f.len() as f64).sqrt()),
+            pose: use_corners[i].then(|| {
+                (&Pose {
+                    r: s.rot[i],
+                    t: s.trans[i],
+                })
+                    .into()
+            }),
             board_point_indices: idx[i].clone(),
         });
     }
@@ -816,12 +1072,16 @@ fn refine_and_write(
         range_model: RangeModel::None,
         range_scale: 1.0,
         range_offset_mm: 0.0,
-        range_span_mm: [ranges.iter().copied().fold(f64::INFINITY, f64::min), ranges.iter().copied().fold(f64::NEG_INFINITY, f64::max)],
+        range_span_mm: [
+            ranges.iter().copied().fold(f64::INFINITY, f64::min),
+            ranges.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        ],
     };
     let metrics = LrfMetrics {
         reprojection_rms_px: (c2 / nc.max(1) as f64).sqrt(),
         point_plane_median_mm: median(all_f.iter().map(|x| x.abs()).collect()),
-        point_plane_rms_mm: (all_f.iter().map(|x| x * x).sum::<f64>() / all_f.len().max(1) as f64).sqrt(),
+        point_plane_rms_mm: (all_f.iter().map(|x| x * x).sum::<f64>() / all_f.len().max(1) as f64)
+            .sqrt(),
         sigma_corner_px: 1.0 / cfg.w_corner,
         sigma_scan_mm: 1.0 / cfg.w_scan,
         iterations: iters,
@@ -832,7 +1092,12 @@ fn refine_and_write(
     Ok(LrfCalibration {
         format_version: FORMAT_VERSION,
         camera,
-        laser: LrfLaser { base, rotation_std_deg: rs, translation_std_mm: ts, covariance: c6 },
+        laser: LrfLaser {
+            base,
+            rotation_std_deg: rs,
+            translation_std_mm: ts,
+            covariance: c6,
+        },
         metrics,
         uncertainty: unc,
         camera_only: cal0.camera.clone(),
@@ -840,13 +1105,22 @@ fn refine_and_write(
         views,
         warnings,
         board: obs.board,
-        covariance: (0..NG).map(|i| (0..NG).map(|j| cov[(i, j)]).collect()).collect(),
+        covariance: (0..NG)
+            .map(|i| (0..NG).map(|j| cov[(i, j)]).collect())
+            .collect(),
     })
 }
 
 /// Observability warnings: board normals spread (plane constraints leave the translation along a
 /// common rotation axis free) and the weakest direction of the extrinsic covariance.
-fn observability(obs: &Observations, s: &State, idx: &[Vec<usize>], c6: &[Vec<f64>], kind: LrfKind, warnings: &mut Vec<Warning>) {
+fn observability(
+    obs: &Observations,
+    s: &State,
+    idx: &[Vec<usize>],
+    c6: &[Vec<f64>],
+    kind: LrfKind,
+    warnings: &mut Vec<Warning>,
+) {
     let mut m = Matrix3::zeros();
     let mut k = 0;
     for i in 0..obs.views.len() {
@@ -876,7 +1150,9 @@ fn observability(obs: &Observations, s: &State, idx: &[Vec<usize>], c6: &[Vec<f6
     let rstd = er.eigenvalues[ir].max(0.0).sqrt().to_degrees();
     let tstd = et.eigenvalues[it].max(0.0).sqrt();
     if !(rstd.is_finite() && tstd.is_finite()) {
-        warnings.push(Warning::global("the extrinsic's covariance could not be computed: the data do not determine it".into()));
+        warnings.push(Warning::global(
+            "the extrinsic's covariance could not be computed: the data do not determine it".into(),
+        ));
         return;
     }
     if rstd > 1.0 {
@@ -894,7 +1170,12 @@ fn observability(obs: &Observations, s: &State, idx: &[Vec<usize>], c6: &[Vec<f6
 /// the same board points the estimate used (`board_idx` per view; their true positions are where
 /// each point's ray meets the true board plane). Returns (rotation std deg, translation std mm,
 /// 16x16 covariance).
-pub fn cramer_rao(obs: &Observations, truth: &sim::LrfTruth, board_idx: &[Vec<usize>], opts: &LrfOptions) -> Option<([f64; 3], [f64; 3], DMatrix<f64>)> {
+pub fn cramer_rao(
+    obs: &Observations,
+    truth: &sim::LrfTruth,
+    board_idx: &[Vec<usize>],
+    opts: &LrfOptions,
+) -> Option<([f64; 3], [f64; 3], DMatrix<f64>)> {
     let n = obs.views.len();
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
@@ -917,12 +1198,21 @@ pub fn cramer_rao(obs: &Observations, truth: &sim::LrfTruth, board_idx: &[Vec<us
     }
     let e = Pose::from(&truth.extrinsic);
     let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
-    let s = State { cam: g, er: e.r, et: e.t, rot: poses.iter().map(|p| p.r).collect(), trans: poses.iter().map(|p| p.t).collect() };
+    let s = State {
+        cam: g,
+        er: e.r,
+        et: e.t,
+        rot: poses.iter().map(|p| p.r).collect(),
+        trans: poses.iter().map(|p| p.t).collect(),
+    };
     // true points along the measured rays
     let pts: Vec<Vec<Vector3<f64>>> = (0..n)
         .map(|i| {
             let (nn, d) = plane_of(&poses[i]);
-            board_idx.get(i).map(|b| b.as_slice()).unwrap_or(&[])
+            board_idx
+                .get(i)
+                .map(|b| b.as_slice())
+                .unwrap_or(&[])
                 .iter()
                 .filter_map(|&kk| {
                     let u = v3(&obs.views[i].scan_points[kk]).normalize();
@@ -939,7 +1229,15 @@ pub fn cramer_rao(obs: &Observations, truth: &sim::LrfTruth, board_idx: &[Vec<us
             *f = true;
         }
     }
-    let cfg = Config { kind: opts.camera.model.kind, tied, scale, fixed, w_corner: 1.0 / truth.noise_corner_px.max(1e-9), w_scan: 1.0 / truth.noise_scan_mm.max(1e-9), noise: opts.noise };
+    let cfg = Config {
+        kind: opts.camera.model.kind,
+        tied,
+        scale,
+        fixed,
+        w_corner: 1.0 / truth.noise_corner_px.max(1e-9),
+        w_scan: 1.0 / truth.noise_scan_mm.max(1e-9),
+        noise: opts.noise,
+    };
     let p = ScanProblem::new(obs, cfg, vec![true; n], pts);
     let mut ne = Normal::zeros(NG, n);
     p.linearize(&s, &mut ne);
@@ -951,5 +1249,8 @@ pub fn cramer_rao(obs: &Observations, truth: &sim::LrfTruth, board_idx: &[Vec<us
 
 /// Errors of an estimated extrinsic against the truth: (rotation angle deg, translation mm).
 pub fn extrinsic_errors(est: &Pose, truth: &Pose) -> (f64, f64) {
-    (crate::geometry::rotation::angle_between_deg(&est.r, &truth.r), (est.t - truth.t).norm())
+    (
+        crate::geometry::rotation::angle_between_deg(&est.r, &truth.r),
+        (est.t - truth.t).norm(),
+    )
 }

@@ -69,8 +69,19 @@ pub struct ScanProblem<'a> {
 const MIN_COS: f64 = 0.05;
 
 impl<'a> ScanProblem<'a> {
-    pub fn new(obs: &'a Observations, cfg: Config, use_corners: Vec<bool>, pts: Vec<Vec<Vector3<f64>>>) -> Self {
-        Self { obs, cfg, use_corners, pts, board: obs.board.points() }
+    pub fn new(
+        obs: &'a Observations,
+        cfg: Config,
+        use_corners: Vec<bool>,
+        pts: Vec<Vec<Vector3<f64>>>,
+    ) -> Self {
+        Self {
+            obs,
+            cfg,
+            use_corners,
+            pts,
+            board: obs.board.points(),
+        }
     }
 
     /// Unweighted scan residuals of view `i`: `(point-to-plane mm, model residual mm)`.
@@ -101,7 +112,13 @@ impl<'a> ScanProblem<'a> {
         for (j, c) in v.corners.iter().enumerate() {
             if let Some(c) = c {
                 let pc = s.rot[i] * self.board[j] + s.trans[i];
-                if let Some(x) = project_generic(&s.cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, [pc.x, pc.y, pc.z]) {
+                if let Some(x) = project_generic(
+                    &s.cam,
+                    self.cfg.kind,
+                    self.cfg.tied,
+                    self.cfg.scale,
+                    [pc.x, pc.y, pc.z],
+                ) {
                     out.push((j, [x[0] - c[0], x[1] - c[1]]));
                 }
             }
@@ -150,11 +167,19 @@ impl Problem for ScanProblem<'_> {
                     let q = s.rot[i] * self.board[j];
                     let pc = q + s.trans[i];
                     let pd = [0, 1, 2].map(|k| DualSVec64::<NC>::from_re(pc[k]).derivative(10 + k));
-                    let Some(x) = project_generic(&cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pd) else { continue };
+                    let Some(x) =
+                        project_generic(&cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pd)
+                    else {
+                        continue;
+                    };
                     let wc = self.cfg.w_corner;
                     let mut dpose = SMatrix::<f64, 3, 6>::zeros();
-                    dpose.fixed_view_mut::<3, 3>(0, 0).copy_from(&(skew(&q) * -2.0));
-                    dpose.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+                    dpose
+                        .fixed_view_mut::<3, 3>(0, 0)
+                        .copy_from(&(skew(&q) * -2.0));
+                    dpose
+                        .fixed_view_mut::<3, 3>(0, 3)
+                        .copy_from(&Matrix3::identity());
                     for (k, rr) in x.iter().enumerate() {
                         let jv: SVector<f64, NC> = rr.eps.0.unwrap_or_else(SVector::zeros) * wc;
                         let res = (rr.re - c[k]) * wc;
@@ -196,8 +221,10 @@ impl Problem for ScanProblem<'_> {
                 let dfp_s = n0.cross(&(x - ti)) * 2.0;
                 let (r, je, jp) = match self.cfg.noise {
                     NoiseModel::Isotropic => {
-                        let je = SVector::<f64, 6>::new(dfe_s.x, dfe_s.y, dfe_s.z, n0.x, n0.y, n0.z);
-                        let jp = SVector::<f64, 6>::new(dfp_s.x, dfp_s.y, dfp_s.z, -n0.x, -n0.y, -n0.z);
+                        let je =
+                            SVector::<f64, 6>::new(dfe_s.x, dfe_s.y, dfe_s.z, n0.x, n0.y, n0.z);
+                        let jp =
+                            SVector::<f64, 6>::new(dfp_s.x, dfp_s.y, dfp_s.z, -n0.x, -n0.y, -n0.z);
                         (f, je, jp)
                     }
                     NoiseModel::Range => {

@@ -31,13 +31,23 @@ impl Region {
     pub fn contains(&self, p: &[f64; 3]) -> bool {
         if let Some([a, b]) = self.angle_deg {
             let t = p[1].atan2(p[0]).to_degrees();
-            let inside = if a <= b { t >= a && t <= b } else { t >= a || t <= b };
+            let inside = if a <= b {
+                t >= a && t <= b
+            } else {
+                t >= a || t <= b
+            };
             if !inside {
                 return false;
             }
         }
         if let Some(b) = self.box_mm {
-            if p[0] < b[0] || p[0] > b[1] || p[1] < b[2] || p[1] > b[3] || p[2] < b[4] || p[2] > b[5] {
+            if p[0] < b[0]
+                || p[0] > b[1]
+                || p[1] < b[2]
+                || p[1] > b[3]
+                || p[2] < b[4]
+                || p[2] > b[5]
+            {
                 return false;
             }
         }
@@ -84,7 +94,9 @@ fn v3(p: &[f64; 3]) -> Vector3<f64> {
 }
 
 /// Plane fit by PCA: `(centroid, unit normal, eigenvalues ascending)`.
-pub fn fit_plane(pts: &[Vector3<f64>]) -> Option<(Vector3<f64>, Vector3<f64>, [f64; 3], Matrix3<f64>)> {
+pub fn fit_plane(
+    pts: &[Vector3<f64>],
+) -> Option<(Vector3<f64>, Vector3<f64>, [f64; 3], Matrix3<f64>)> {
     if pts.len() < 3 {
         return None;
     }
@@ -115,7 +127,11 @@ fn percentile_span(mut v: Vec<f64>, lo: f64) -> f64 {
 }
 
 /// Build a candidate from points (plane fit, orientation, extent); `None` if degenerate.
-pub fn make_candidate(points: &[[f64; 3]], indices: Vec<usize>, planar_2d: bool) -> Option<Candidate> {
+pub fn make_candidate(
+    points: &[[f64; 3]],
+    indices: Vec<usize>,
+    planar_2d: bool,
+) -> Option<Candidate> {
     let pts: Vec<Vector3<f64>> = indices.iter().map(|&i| v3(&points[i])).collect();
     let (c, mut n, vals, axes) = if planar_2d {
         // line in the xy plane: normal in-plane
@@ -128,7 +144,11 @@ pub fn make_candidate(points: &[[f64; 3]], indices: Vec<usize>, planar_2d: bool)
         }
         m /= p2.len() as f64;
         let e = m.symmetric_eigen();
-        let (i0, i1) = if e.eigenvalues[0] < e.eigenvalues[1] { (0, 1) } else { (1, 0) };
+        let (i0, i1) = if e.eigenvalues[0] < e.eigenvalues[1] {
+            (0, 1)
+        } else {
+            (1, 0)
+        };
         let nv = Vector3::new(e.eigenvectors[(0, i0)], e.eigenvectors[(1, i0)], 0.0);
         let dv = Vector3::new(e.eigenvectors[(0, i1)], e.eigenvectors[(1, i1)], 0.0);
         let vals = [e.eigenvalues[i0].max(0.0), e.eigenvalues[i1].max(0.0), 0.0];
@@ -144,7 +164,11 @@ pub fn make_candidate(points: &[[f64; 3]], indices: Vec<usize>, planar_2d: bool)
     let a1 = axes.column(if planar_2d { 1 } else { 2 }).into_owned();
     let a2 = axes.column(1).into_owned();
     let l1 = percentile_span(pts.iter().map(|p| a1.dot(&(p - c))).collect(), 0.01);
-    let l2 = if planar_2d { 0.0 } else { percentile_span(pts.iter().map(|p| a2.dot(&(p - c))).collect(), 0.01) };
+    let l2 = if planar_2d {
+        0.0
+    } else {
+        percentile_span(pts.iter().map(|p| a2.dot(&(p - c))).collect(), 0.01)
+    };
     Some(Candidate {
         indices,
         normal: n,
@@ -156,15 +180,31 @@ pub fn make_candidate(points: &[[f64; 3]], indices: Vec<usize>, planar_2d: bool)
 }
 
 /// 2-D candidates. `sigma` is the prior range noise (mm).
-pub fn candidates_2d(points: &[[f64; 3]], keep: &[bool], gate: &Gate, sigma: f64) -> Vec<Candidate> {
-    let mut order: Vec<(f64, usize)> = (0..points.len()).filter(|&i| keep[i]).map(|i| (points[i][1].atan2(points[i][0]), i)).collect();
+pub fn candidates_2d(
+    points: &[[f64; 3]],
+    keep: &[bool],
+    gate: &Gate,
+    sigma: f64,
+) -> Vec<Candidate> {
+    let mut order: Vec<(f64, usize)> = (0..points.len())
+        .filter(|&i| keep[i])
+        .map(|i| (points[i][1].atan2(points[i][0]), i))
+        .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0));
     if order.len() < 5 {
         return vec![];
     }
-    let mut steps: Vec<f64> = order.windows(2).map(|w| w[1].0 - w[0].0).filter(|d| *d > 1e-9).collect();
+    let mut steps: Vec<f64> = order
+        .windows(2)
+        .map(|w| w[1].0 - w[0].0)
+        .filter(|d| *d > 1e-9)
+        .collect();
     steps.sort_by(f64::total_cmp);
-    let dth = steps.get(steps.len() / 2).copied().unwrap_or(0.01).max(1e-5);
+    let dth = steps
+        .get(steps.len() / 2)
+        .copied()
+        .unwrap_or(0.01)
+        .max(1e-5);
     let range = |i: usize| points[i][0].hypot(points[i][1]);
     // runs
     let mut runs: Vec<Vec<usize>> = vec![];
@@ -230,10 +270,17 @@ struct Grid {
 
 impl Grid {
     fn key(&self, p: &[f64; 3]) -> (i32, i32, i32) {
-        ((p[0] / self.cell).floor() as i32, (p[1] / self.cell).floor() as i32, (p[2] / self.cell).floor() as i32)
+        (
+            (p[0] / self.cell).floor() as i32,
+            (p[1] / self.cell).floor() as i32,
+            (p[2] / self.cell).floor() as i32,
+        )
     }
     fn new(points: &[[f64; 3]], keep: &[bool], cell: f64) -> Self {
-        let mut g = Grid { cell, map: HashMap::new() };
+        let mut g = Grid {
+            cell,
+            map: HashMap::new(),
+        };
         for (i, p) in points.iter().enumerate() {
             if keep[i] {
                 let k = g.key(p);
@@ -254,7 +301,9 @@ impl Grid {
                     if let Some(v) = self.map.get(&(kx + dx, ky + dy, kz + dz)) {
                         for &j in v {
                             let q = &points[j as usize];
-                            let d2 = (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2);
+                            let d2 = (q[0] - p[0]).powi(2)
+                                + (q[1] - p[1]).powi(2)
+                                + (q[2] - p[2]).powi(2);
                             if d2 <= r2 {
                                 out.push(j);
                             }
@@ -268,7 +317,13 @@ impl Grid {
 
 /// 3-D candidates by region growing. `cluster_mm`: neighbour distance; `inlier_mm`: distance to
 /// the plane. Deterministic (seeds in index order, strided).
-pub fn candidates_3d(points: &[[f64; 3]], keep: &[bool], gate: &Gate, cluster_mm: f64, inlier_mm: f64) -> Vec<Candidate> {
+pub fn candidates_3d(
+    points: &[[f64; 3]],
+    keep: &[bool],
+    gate: &Gate,
+    cluster_mm: f64,
+    inlier_mm: f64,
+) -> Vec<Candidate> {
     let grid = Grid::new(points, keep, cluster_mm);
     let n = points.len();
     let mut taken = vec![false; n];
@@ -289,7 +344,9 @@ pub fn candidates_3d(points: &[[f64; 3]], keep: &[bool], gate: &Gate, cluster_mm
             continue;
         }
         let loc: Vec<Vector3<f64>> = buf.iter().map(|&j| v3(&points[j as usize])).collect();
-        let Some((c, nrm, vals, _)) = fit_plane(&loc) else { continue };
+        let Some((c, nrm, vals, _)) = fit_plane(&loc) else {
+            continue;
+        };
         // planar (thin) but not a line
         if vals[0].sqrt() > 0.5 * inlier_mm || vals[1].sqrt() < 0.15 * cluster_mm {
             continue;
@@ -301,7 +358,10 @@ pub fn candidates_3d(points: &[[f64; 3]], keep: &[bool], gate: &Gate, cluster_mm
         let mut queue = std::collections::VecDeque::new();
         for &j in &buf {
             let j = j as usize;
-            if !taken[j] && in_region[j] != region_id && (nrm.dot(&v3(&points[j])) - e).abs() < inlier_mm {
+            if !taken[j]
+                && in_region[j] != region_id
+                && (nrm.dot(&v3(&points[j])) - e).abs() < inlier_mm
+            {
                 in_region[j] = region_id;
                 region.push(j);
                 queue.push_back(j);

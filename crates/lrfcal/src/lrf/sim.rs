@@ -67,7 +67,10 @@ impl Scanner {
             vec![0.0]
         } else {
             (0..self.beams)
-                .map(|k| self.vfov_deg[0] + (self.vfov_deg[1] - self.vfov_deg[0]) * k as f64 / (self.beams - 1) as f64)
+                .map(|k| {
+                    self.vfov_deg[0]
+                        + (self.vfov_deg[1] - self.vfov_deg[0]) * k as f64 / (self.beams - 1) as f64
+                })
                 .collect()
         };
         let mut out = Vec::with_capacity(n * elevations.len());
@@ -133,9 +136,17 @@ impl LrfRig {
                 intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 512.0, 384.0),
                 distortion: Distortion::Division(Division::new([509.0, 380.0], 6.15e-7, 1.6e-13)),
             },
-            board: Board { cols: 8, rows: 6, square_mm: 50.0 },
+            board: Board {
+                cols: 8,
+                rows: 6,
+                square_mm: 50.0,
+            },
             board_margin_mm: 25.0,
-            extrinsic: (&Pose { r, t: Vector3::new(60.0, 120.0, -40.0) }).into(),
+            extrinsic: (&Pose {
+                r,
+                t: Vector3::new(60.0, 120.0, -40.0),
+            })
+                .into(),
             scanner,
             distance_mm: [1000.0, 2500.0],
             max_tilt_deg: 50.0,
@@ -154,7 +165,12 @@ impl LrfRig {
     pub fn board_rect(&self) -> [f64; 4] {
         let b = &self.board;
         let m = b.square_mm + self.board_margin_mm;
-        [-m, (b.cols - 1) as f64 * b.square_mm + m, -m, (b.rows - 1) as f64 * b.square_mm + m]
+        [
+            -m,
+            (b.cols - 1) as f64 * b.square_mm + m,
+            -m,
+            (b.rows - 1) as f64 * b.square_mm + m,
+        ]
     }
 
     fn room_hit(&self, u: &Vector3<f64>) -> Option<f64> {
@@ -194,13 +210,20 @@ impl LrfRig {
 
     fn in_image(&self, p: &Vector2<f64>) -> bool {
         let m = self.margin_px;
-        p.x >= m && p.y >= m && p.x <= self.image_size[0] as f64 - 1.0 - m && p.y <= self.image_size[1] as f64 - 1.0 - m
+        p.x >= m
+            && p.y >= m
+            && p.x <= self.image_size[0] as f64 - 1.0 - m
+            && p.y <= self.image_size[1] as f64 - 1.0 - m
     }
 
     /// Sample a board pose seen whole by the camera and hit by at least `min_hits` laser rays.
     fn sample_pose(&self, rng: &mut Pcg64, rays: &[Vector3<f64>], min_hits: usize) -> Option<Pose> {
         let b = &self.board;
-        let c = Vector3::new((b.cols - 1) as f64 * b.square_mm / 2.0, (b.rows - 1) as f64 * b.square_mm / 2.0, 0.0);
+        let c = Vector3::new(
+            (b.cols - 1) as f64 * b.square_mm / 2.0,
+            (b.rows - 1) as f64 * b.square_mm / 2.0,
+            0.0,
+        );
         let e = Pose::from(&self.extrinsic);
         let k = &self.camera.intrinsics;
         for _ in 0..2000 {
@@ -224,10 +247,17 @@ impl LrfRig {
             let face = Matrix3::from_columns(&[xc, yc, zc]);
             let tilt = rng.random_range(0.0..=self.max_tilt_deg).to_radians();
             let az = rng.random_range(0.0..std::f64::consts::TAU);
-            let roll = rng.random_range(-self.max_roll_deg..=self.max_roll_deg).to_radians();
+            let roll = rng
+                .random_range(-self.max_roll_deg..=self.max_roll_deg)
+                .to_radians();
             let axis = Vector3::new(az.cos(), az.sin(), 0.0);
-            let r = face * cgr(&(axis * (tilt / 2.0).tan())) * cgr(&(Vector3::z() * (roll / 2.0).tan()));
-            let pose = Pose { r, t: centre - r * c };
+            let r = face
+                * cgr(&(axis * (tilt / 2.0).tan()))
+                * cgr(&(Vector3::z() * (roll / 2.0).tan()));
+            let pose = Pose {
+                r,
+                t: centre - r * c,
+            };
             let ok = (0..b.len()).all(|i| {
                 let pc = pose.apply(&b.point(i));
                 pc.z > 1.0 && self.camera.project(&pc).is_some_and(|x| self.in_image(&x))
@@ -235,7 +265,10 @@ impl LrfRig {
             if !ok {
                 continue;
             }
-            let hits = rays.iter().filter(|u| self.board_hit(&pose, u).is_some()).count();
+            let hits = rays
+                .iter()
+                .filter(|u| self.board_hit(&pose, u).is_some())
+                .count();
             if hits >= min_hits {
                 return Some(pose);
             }
@@ -245,7 +278,12 @@ impl LrfRig {
 
     /// Simulate `n` views: corners with `corner_px` noise and a whole-scene scan per view
     /// (board + room) with the scanner's range noise, in the laser frame (mm). Deterministic.
-    pub fn simulate(&self, n: usize, corner_px: f64, seed: u64) -> Option<(Observations, LrfTruth)> {
+    pub fn simulate(
+        &self,
+        n: usize,
+        corner_px: f64,
+        seed: u64,
+    ) -> Option<(Observations, LrfTruth)> {
         let mut rng = Pcg64::seed_from_u64(seed);
         let gc = Normal::new(0.0, corner_px.max(0.0)).ok()?;
         let gr = Normal::new(0.0, self.scanner.noise_mm.max(0.0)).ok()?;
@@ -304,6 +342,13 @@ impl LrfRig {
             truth.poses.push((&pose).into());
             truth.board_hits.push(hits);
         }
-        Some((Observations { image_size: self.image_size, board: self.board, views }, truth))
+        Some((
+            Observations {
+                image_size: self.image_size,
+                board: self.board,
+                views,
+            },
+            truth,
+        ))
     }
 }
