@@ -75,8 +75,8 @@ pub fn read_scan(path: &Path) -> Result<RawScan, ScanIoError> {
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
     match ext.as_str() {
-        "csv" | "txt" => parse_csv(path, &text_of(path, &bytes)?),
-        "xyz" => parse_xyz(path, &text_of(path, &bytes)?),
+        "csv" | "txt" => parse_csv(path, text_of(path, &bytes)?),
+        "xyz" => parse_xyz(path, text_of(path, &bytes)?),
         "pcd" => parse_pcd(path, &bytes),
         "ply" => parse_ply(path, &bytes),
         _ => Err(perr(

@@ -15,6 +15,7 @@
 //!    rejected; covariance -> uncertainty of the 6-DOF extrinsic, observability warnings.
 //!
 //! Convention: `X_c = R X_l + t` (laser to camera, mm), like the 1-D result.
+#![allow(clippy::needless_range_loop)]
 
 pub mod closed_form;
 pub mod dataset;

@@ -93,10 +93,11 @@ fn v3(p: &[f64; 3]) -> Vector3<f64> {
     Vector3::new(p[0], p[1], p[2])
 }
 
+/// Plane fit result: centroid, unit normal, eigenvalues ascending, axes (columns, same order).
+pub type PlaneFit = (Vector3<f64>, Vector3<f64>, [f64; 3], Matrix3<f64>);
+
 /// Plane fit by PCA: `(centroid, unit normal, eigenvalues ascending)`.
-pub fn fit_plane(
-    pts: &[Vector3<f64>],
-) -> Option<(Vector3<f64>, Vector3<f64>, [f64; 3], Matrix3<f64>)> {
+pub fn fit_plane(pts: &[Vector3<f64>]) -> Option<PlaneFit> {
     if pts.len() < 3 {
         return None;
     }
