@@ -19,6 +19,7 @@ pub mod geometry;
 pub mod init;
 pub mod io;
 pub mod laser;
+pub mod lrf;
 pub mod metrics;
 pub mod obs;
 pub mod refine;
