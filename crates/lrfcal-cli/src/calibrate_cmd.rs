@@ -150,6 +150,10 @@ pub struct Args {
     /// Also write the detected observations here (dataset input only).
     #[arg(long)]
     pub save_observations: Option<PathBuf>,
+    /// Kind of LRF: 1d (a single beam, default), 2d (line scanner), 3d (LiDAR). Default: 2d/3d when
+    /// the dataset folder has a scans/ folder, else 1d.
+    #[arg(long, value_enum)]
+    pub lrf: Option<crate::lrf_cmd::Kind>,
     #[command(flatten)]
     pub flags: CalibFlags,
 }
@@ -218,6 +222,34 @@ pub fn detect_folder(dir: &std::path::Path, laser: Laser) -> Result<Observations
 }
 
 pub fn run(a: Args) -> Result<()> {
+    use crate::lrf_cmd::Kind;
+    let has_scans = a.dataset.as_ref().is_some_and(|d| d.join("scans").is_dir());
+    let scanning = match a.lrf {
+        Some(Kind::Two) | Some(Kind::Three) => true,
+        Some(Kind::One) => false,
+        None => has_scans,
+    };
+    if scanning {
+        if a.report.is_some() || a.save_observations.is_some() {
+            eprintln!(
+                "warning: --report and --save-observations are not available for 2-D/3-D LRFs yet"
+            );
+        }
+        return crate::lrf_cmd::calibrate(crate::lrf_cmd::CalArgs {
+            dataset: a.dataset,
+            observations: a.observations,
+            scans: None,
+            lrf: a.lrf,
+            scan_unit: None,
+            scan_sigma: None,
+            region_angle: None,
+            region_box: None,
+            board_size: None,
+            fixed_camera: false,
+            output: a.output,
+            flags: a.flags,
+        });
+    }
     let opts = a.flags.options()?;
     let obs = load_observations(&a)?;
     let cal = lrfcal::calibrate(&obs, &opts).context("calibration failed")?;

@@ -175,7 +175,7 @@ pub fn options(c: &CalArgs) -> Result<LrfOptions> {
     Ok(o)
 }
 
-fn calibrate(c: CalArgs) -> Result<()> {
+pub fn calibrate(c: CalArgs) -> Result<()> {
     let opts = options(&c)?;
     let (obs, mut warns) = match (&c.observations, &c.dataset) {
         (Some(p), _) => {
