@@ -23,6 +23,7 @@ pub mod obs;
 pub mod refine;
 pub mod sim;
 pub mod summary;
+pub mod validate;
 
 pub use calib::{calibrate, Calibration, Options};
 pub use error::{Error, Result};

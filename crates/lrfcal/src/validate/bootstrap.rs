@@ -1,0 +1,341 @@
+//! Bootstrap over views: resample the views with replacement, re-run the whole pipeline (linear
+//! estimate, joint refinement of eq. 33, outlier rejection), and take the spread of each parameter.
+//! Unlike the formal covariance it does not assume the model and the noise model are right: board
+//! flex, corner bias or a wrong range model show up as a bootstrap std above the formal one.
+
+use super::stats::{robust_scale, std_dev};
+use super::{covariance_matrix, params_of};
+use crate::calib::{CenterMode, RangeModel};
+use crate::camera::ModelKind;
+use crate::error::{Error, Result};
+use crate::geometry::lines::tangent_basis;
+use crate::obs::{Observations, View};
+use crate::refine::model::{I_C, I_DIR, I_FU, I_FV, I_O, I_RB, I_RS, I_SKEW, I_U0, I_V0};
+use crate::{calibrate, Calibration, Options};
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Bootstrap settings.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub struct BootstrapOptions {
+    /// Number of resamples.
+    pub samples: usize,
+    pub seed: u64,
+    /// Warn when bootstrap and formal std differ by more than this factor.
+    pub warn_ratio: f64,
+}
+
+impl Default for BootstrapOptions {
+    fn default() -> Self {
+        Self {
+            samples: 200,
+            seed: 1,
+            warn_ratio: 2.0,
+        }
+    }
+}
+
+/// One parameter: estimate, formal std, bootstrap std.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ParamSpread {
+    pub name: String,
+    pub unit: String,
+    pub estimate: f64,
+    pub formal_std: f64,
+    pub bootstrap_std: f64,
+    /// `1.4826 * MAD` of the resamples (insensitive to a few wild resamples).
+    pub bootstrap_robust_std: f64,
+    /// `bootstrap_std / formal_std`.
+    pub ratio: f64,
+    /// Ratio beyond the warning factor either way.
+    pub disagrees: bool,
+}
+
+/// Bootstrap outcome.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct BootstrapReport {
+    pub samples: usize,
+    pub succeeded: usize,
+    pub failed: usize,
+    /// Failure reasons and how often each occurred.
+    pub failures: Vec<(String, usize)>,
+    pub seed: u64,
+    pub params: Vec<ParamSpread>,
+    pub warnings: Vec<String>,
+}
+
+#[derive(Clone, Copy)]
+struct Spec {
+    name: &'static str,
+    unit: &'static str,
+    idx: usize,
+    factor: f64,
+}
+
+fn specs(base: &Calibration, opts: &Options) -> Vec<Spec> {
+    let sp = |name, unit, idx, factor| Spec {
+        name,
+        unit,
+        idx,
+        factor,
+    };
+    let mut v = vec![sp("fx", "px", I_FU, 1.0), sp("fy", "px", I_FV, 1.0)];
+    if opts.model.estimate_skew {
+        v.push(sp("skew", "px", I_SKEW, 1.0));
+    }
+    v.extend([sp("cx", "px", I_U0, 1.0), sp("cy", "px", I_V0, 1.0)]);
+    let s = base.covariance_scale;
+    match base.camera.model {
+        ModelKind::Division => {
+            if opts.model.center == CenterMode::Free {
+                v.push(sp("du", "px", I_C + 2, 1.0));
+                v.push(sp("dv", "px", I_C + 3, 1.0));
+            }
+            v.push(sp("l1", "px^-2", I_C, 1.0 / (s * s)));
+            if opts.model.two_coeffs {
+                v.push(sp("l2", "px^-4", I_C + 1, 1.0 / s.powi(4)));
+            }
+        }
+        ModelKind::Brown => {
+            for (k, n) in ["k1", "k2", "p1", "p2", "k3"].into_iter().enumerate() {
+                v.push(sp(n, "", I_C + k, 1.0));
+            }
+        }
+    }
+    if base.laser.is_some() {
+        let deg = 180.0 / std::f64::consts::PI;
+        v.extend([
+            sp("Ox", "mm", I_O, 1.0),
+            sp("Oy", "mm", I_O + 1, 1.0),
+            sp("Oz", "mm", I_O + 2, 1.0),
+            sp("dir_a", "deg", I_DIR, deg),
+            sp("dir_b", "deg", I_DIR + 1, deg),
+        ]);
+        if matches!(
+            opts.range_model,
+            RangeModel::Scale | RangeModel::OffsetScale
+        ) {
+            v.push(sp("range_scale", "", I_RS, 1.0));
+        }
+        if matches!(
+            opts.range_model,
+            RangeModel::Offset | RangeModel::OffsetScale
+        ) {
+            v.push(sp("range_offset_mm", "mm", I_RB, 1.0));
+        }
+    }
+    v
+}
+
+/// Values of the reported parameters of `cal` (the direction as tangent angles about `d_ref`, in
+/// degrees); `None` when the laser is missing but wanted.
+pub fn param_values(
+    cal: &Calibration,
+    base: &Calibration,
+    opts: &Options,
+) -> Option<Vec<(String, f64)>> {
+    let g = params_of(cal);
+    let d_ref = base
+        .laser
+        .as_ref()
+        .map(|l| Vector3::from(l.direction).normalize());
+    let mut out = Vec::new();
+    for s in specs(base, opts) {
+        let v = if s.idx == I_DIR || s.idx == I_DIR + 1 {
+            let d = Vector3::from(cal.laser.as_ref()?.direction).normalize();
+            let dr = d_ref?;
+            let (b1, b2) = tangent_basis(&dr);
+            let b = if s.idx == I_DIR { b1 } else { b2 };
+            b.dot(&(d - dr)) * s.factor
+        } else if s.idx >= I_O && cal.laser.is_none() {
+            return None;
+        } else if s.idx == I_RS {
+            g[s.idx] + 1.0
+        } else {
+            g[s.idx] * s.factor
+        };
+        out.push((s.name.to_string(), v));
+    }
+    Some(out)
+}
+
+fn mix(seed: u64, i: u64) -> u64 {
+    // splitmix64 of (seed, i): independent streams per resample, whatever the thread count
+    let mut z = seed
+        ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(0x632B_E59B_D9B4_E019);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Resample `n` views with replacement (duplicates renamed `name#2`, `name#3`, ...).
+pub fn resample(obs: &Observations, seed: u64, i: u64) -> Observations {
+    let n = obs.views.len();
+    let mut rng = Pcg64::seed_from_u64(mix(seed, i));
+    let mut count = vec![0usize; n];
+    let mut views: Vec<View> = Vec::with_capacity(n);
+    for _ in 0..n {
+        let k = rng.random_range(0..n);
+        count[k] += 1;
+        let mut v = obs.views[k].clone();
+        if count[k] > 1 {
+            v.name = format!("{}#{}", v.name, count[k]);
+        }
+        views.push(v);
+    }
+    Observations {
+        image_size: obs.image_size,
+        board: obs.board,
+        views,
+    }
+}
+
+/// Bootstrap over views. `base` is the calibration of all views with the same options (its formal
+/// std is the one compared). Resamples that cannot be calibrated are counted by reason, not fatal.
+pub fn bootstrap(
+    obs: &Observations,
+    opts: &Options,
+    base: &Calibration,
+    b: &BootstrapOptions,
+) -> Result<BootstrapReport> {
+    if b.samples < 2 {
+        return Err(Error::Invalid(format!(
+            "--bootstrap {}: need at least 2 resamples (100-200 for a std good to 5-7 %)",
+            b.samples
+        )));
+    }
+    if obs.views.len() < 3 {
+        return Err(Error::TooFewViews {
+            usable: obs.views.len(),
+            needed: 3,
+            hint: "the bootstrap resamples the views of a calibration".into(),
+        });
+    }
+    let cov = covariance_matrix(base).ok_or_else(|| {
+        Error::Invalid("the base calibration has no covariance in the expected layout".into())
+    })?;
+    let specs = specs(base, opts);
+    let base_vals = param_values(base, base, opts)
+        .ok_or_else(|| Error::Invalid("base calibration lacks its laser".into()))?;
+    let runs: Vec<std::result::Result<Vec<(String, f64)>, String>> = (0..b.samples as u64)
+        .into_par_iter()
+        .map(|i| {
+            let o = resample(obs, b.seed, i);
+            let cal = calibrate(&o, opts).map_err(|e| match e {
+                Error::TooFewViews { .. } => "too few usable views".to_string(),
+                Error::Degenerate { what, .. } => format!("degenerate: {what}"),
+                Error::Laser(m) => format!("laser: {m}"),
+                e => e.to_string(),
+            })?;
+            let v = param_values(&cal, base, opts)
+                .ok_or_else(|| "laser not calibrated in the resample".to_string())?;
+            if v.iter().any(|x| !x.1.is_finite()) {
+                return Err("non-finite parameter".into());
+            }
+            Ok(v)
+        })
+        .collect();
+    let mut failures: BTreeMap<String, usize> = BTreeMap::new();
+    let mut ok: Vec<Vec<(String, f64)>> = Vec::new();
+    for r in runs {
+        match r {
+            Ok(v) => ok.push(v),
+            Err(e) => *failures.entry(e).or_default() += 1,
+        }
+    }
+    let mut params = Vec::new();
+    let mut warnings = Vec::new();
+    for (k, s) in specs.iter().enumerate() {
+        let vals: Vec<f64> = ok.iter().map(|v| v[k].1).collect();
+        let formal = cov[(s.idx, s.idx)].max(0.0).sqrt() * s.factor.abs();
+        let bs = std_dev(&vals);
+        let rb = robust_scale(&vals).1;
+        let ratio = bs / formal;
+        let disagrees = ratio.is_finite() && (ratio > b.warn_ratio || ratio < 1.0 / b.warn_ratio);
+        if disagrees {
+            warnings.push(format!(
+                "{}: bootstrap std {:.4} {} is {:.1}x the formal std {:.4}: {}",
+                s.name,
+                bs,
+                s.unit,
+                ratio,
+                formal,
+                if ratio > 1.0 {
+                    "the formal uncertainty is too optimistic (board flex, corner bias, a model error or outliers); quote the bootstrap"
+                } else {
+                    "the formal uncertainty is pessimistic here (few views or a noise level over-estimated)"
+                }
+            ));
+        }
+        params.push(ParamSpread {
+            name: s.name.to_string(),
+            unit: s.unit.to_string(),
+            estimate: base_vals[k].1,
+            formal_std: formal,
+            bootstrap_std: bs,
+            bootstrap_robust_std: rb,
+            ratio,
+            disagrees,
+        });
+    }
+    let failed: usize = failures.values().sum();
+    if failed > 0 {
+        warnings.push(format!(
+            "{failed} of {} resamples could not be calibrated (excluded): {}",
+            b.samples,
+            failures
+                .iter()
+                .map(|(k, v)| format!("{v} x {k}"))
+                .collect::<Vec<_>>()
+                .join("; ")
+        ));
+    }
+    let mut failures: Vec<(String, usize)> = failures.into_iter().collect();
+    failures.sort_by(|a, b| b.1.cmp(&a.1));
+    Ok(BootstrapReport {
+        samples: b.samples,
+        succeeded: ok.len(),
+        failed,
+        failures,
+        seed: b.seed,
+        params,
+        warnings,
+    })
+}
+
+impl BootstrapReport {
+    /// Plain-text table: parameter, estimate, formal std, bootstrap std, ratio.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "bootstrap: {} resamples ({} failed), seed {}\n{:<16} {:>14} {:>12} {:>12} {:>7}\n",
+            self.samples,
+            self.failed,
+            self.seed,
+            "parameter",
+            "estimate",
+            "formal std",
+            "boot std",
+            "ratio"
+        );
+        for p in &self.params {
+            s.push_str(&format!(
+                "{:<16} {:>14.6e} {:>12.4e} {:>12.4e} {:>6.2}{}\n",
+                format!("{} {}", p.name, p.unit).trim(),
+                p.estimate,
+                p.formal_std,
+                p.bootstrap_std,
+                p.ratio,
+                if p.disagrees { " !" } else { "" }
+            ));
+        }
+        for w in &self.warnings {
+            s.push_str(&format!("warning: {w}\n"));
+        }
+        s
+    }
+}

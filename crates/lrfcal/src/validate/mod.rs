@@ -1,0 +1,156 @@
+//! Validation of a calibration on the user's own data: is the result right, and is its reported
+//! uncertainty honest?
+//!
+//! - [`kfold`] / [`leave_one_out`]: calibrate without some views, then predict them (their corners
+//!   after re-estimating only their board pose, their range through the beam-plane intersection of
+//!   paper eq. 29-31, their spot pixel); outlying views are flagged.
+//! - [`split_half`]: calibrate two disjoint halves and compare the projections over the image and
+//!   the laser ray with what the two covariances predict (the cross-validation idea of mrcal).
+//! - [`bootstrap`]: resample views with replacement, re-run the whole pipeline, report the
+//!   bootstrap standard deviation of every parameter beside the formal one (the inverse of the
+//!   Gauss-Newton matrix of eq. 33, scaled by the residual variance factor).
+//! - [`select_range_model`]: fit `measured = s * true + b` with each of the four range models and
+//!   test which terms the data support (likelihood ratio, AIC, BIC).
+//!
+//! Everything runs in parallel with rayon and is deterministic for a given seed whatever the number
+//! of threads.
+
+mod bootstrap;
+mod holdout;
+mod kfold;
+mod range_model;
+mod split;
+mod stats;
+
+pub use bootstrap::{bootstrap, param_values, BootstrapOptions, BootstrapReport, ParamSpread};
+pub use holdout::{fit_pose, predict_view, HeldOutView};
+pub use kfold::{kfold, leave_one_out, KFoldOptions, KFoldReport};
+pub use range_model::{
+    calibrate_with_range_selection, model_name, select_range_model, LrTest, RangeModelFit,
+    RangeModelSelection,
+};
+pub use split::{
+    split_half, LaserDiff, ProjectionDiff, SplitHalfOptions, SplitHalfReport, SplitResult,
+};
+pub use stats::{chi2_sf, robust_scale};
+
+use crate::calib::{camera_of, CenterMode, LaserMode, Options};
+use crate::camera::{Camera, Distortion};
+use crate::error::{Error, Result};
+use crate::obs::Observations;
+use crate::refine::model::{State, I_C, I_FU, I_FV, I_O, I_RB, I_RS, I_SKEW, I_U0, I_V0, NG};
+use crate::Calibration;
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+
+/// Views a calibration needs: 3 boards for the camera; an invisible beam needs 6 views with a
+/// range (the RANSAC plane-point solve), a visible one 2 views with a spot and a range.
+pub fn min_views(obs: &Observations, opts: &Options) -> usize {
+    let with_range = obs.views.iter().any(|v| v.range_mm.is_some());
+    if !with_range {
+        return 3;
+    }
+    let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
+    let visible = match opts.laser {
+        LaserMode::Visible => true,
+        LaserMode::Invisible => false,
+        LaserMode::Auto => spots >= 2,
+    };
+    if visible {
+        3
+    } else {
+        6
+    }
+}
+
+/// The observations restricted to views `idx` (in that order).
+pub fn subset(obs: &Observations, idx: &[usize]) -> Observations {
+    Observations {
+        image_size: obs.image_size,
+        board: obs.board,
+        views: idx.iter().map(|&i| obs.views[i].clone()).collect(),
+    }
+}
+
+/// A deterministic permutation of `0..n` for `seed`.
+pub fn permutation(n: usize, seed: u64) -> Vec<usize> {
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let mut p: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        let j = rng.random_range(0..=i);
+        p.swap(i, j);
+    }
+    p
+}
+
+/// The global parameter vector of a result in the layout of [`crate::calib::PARAM_NAMES`] (the
+/// layout of [`Calibration::covariance`]); the two direction entries are 0 (tangent increments
+/// about the result's own direction).
+pub fn params_of(cal: &Calibration) -> [f64; NG] {
+    let c = &cal.camera;
+    let s = cal.covariance_scale;
+    let mut g = [0.0; NG];
+    g[I_FU] = c.fx;
+    g[I_FV] = c.fy;
+    g[I_SKEW] = c.skew;
+    g[I_U0] = c.cx;
+    g[I_V0] = c.cy;
+    match cal.camera().distortion {
+        Distortion::Division(d) => {
+            g[I_C] = d.l1 * s * s;
+            g[I_C + 1] = d.l2 * s.powi(4);
+            g[I_C + 2] = d.center[0];
+            g[I_C + 3] = d.center[1];
+        }
+        Distortion::Brown(b) => g[I_C..I_C + 5].copy_from_slice(&b.coeffs()),
+    }
+    if let Some(l) = &cal.laser {
+        g[I_O..I_O + 3].copy_from_slice(&l.origin);
+        g[I_RS] = l.range_scale - 1.0;
+        g[I_RB] = l.range_offset_mm;
+    }
+    g
+}
+
+/// The camera of a parameter vector in the layout of [`params_of`].
+pub fn camera_from_params(g: &[f64; NG], cal: &Calibration, opts: &Options) -> Camera {
+    let s = State {
+        g: *g,
+        dir: Vector3::z(),
+        rot: vec![],
+        trans: vec![],
+    };
+    camera_of(
+        &s,
+        cal.camera.model,
+        opts.model.center == CenterMode::Tied,
+        cal.covariance_scale,
+    )
+}
+
+/// The covariance of a result as a matrix (NaN entries kept).
+pub fn covariance_matrix(cal: &Calibration) -> Option<nalgebra::DMatrix<f64>> {
+    if cal.covariance.len() != NG || cal.covariance.iter().any(|r| r.len() != NG) {
+        return None;
+    }
+    Some(nalgebra::DMatrix::from_fn(NG, NG, |i, j| {
+        cal.covariance[i][j]
+    }))
+}
+
+pub(crate) fn too_few(usable: usize, needed: usize, hint: String) -> Error {
+    Error::TooFewViews {
+        usable,
+        needed,
+        hint,
+    }
+}
+
+/// Ensure `idx` leaves enough views; a helper for the hold-out schemes.
+pub(crate) fn check_training(n_train: usize, need: usize, what: &str) -> Result<()> {
+    if n_train < need {
+        return Err(too_few(n_train, need, what.to_string()));
+    }
+    Ok(())
+}
