@@ -46,8 +46,13 @@ pub struct ParamSpread {
     pub unit: String,
     pub estimate: f64,
     pub formal_std: f64,
+    /// Standard deviation of the resamples within 5 robust sigmas of their median: a few
+    /// resamples that miss the views near the image corners can blow up weakly determined terms
+    /// (`l2`) without saying anything about the full data set.
     pub bootstrap_std: f64,
-    /// `1.4826 * MAD` of the resamples (insensitive to a few wild resamples).
+    /// Plain standard deviation of all resamples.
+    pub bootstrap_raw_std: f64,
+    /// `1.4826 * MAD` of the resamples.
     pub bootstrap_robust_std: f64,
     /// `bootstrap_std / formal_std`.
     pub ratio: f64,
@@ -253,8 +258,14 @@ pub fn bootstrap(
     for (k, s) in specs.iter().enumerate() {
         let vals: Vec<f64> = ok.iter().map(|v| v[k].1).collect();
         let formal = cov[(s.idx, s.idx)].max(0.0).sqrt() * s.factor.abs();
-        let bs = std_dev(&vals);
-        let rb = robust_scale(&vals).1;
+        let raw = std_dev(&vals);
+        let (med, rb) = robust_scale(&vals);
+        let kept: Vec<f64> = vals
+            .iter()
+            .copied()
+            .filter(|x| (x - med).abs() <= 5.0 * rb)
+            .collect();
+        let bs = if rb > 0.0 { std_dev(&kept) } else { raw };
         let ratio = bs / formal;
         let disagrees = ratio.is_finite() && (ratio > b.warn_ratio || ratio < 1.0 / b.warn_ratio);
         if disagrees {
@@ -278,6 +289,7 @@ pub fn bootstrap(
             estimate: base_vals[k].1,
             formal_std: formal,
             bootstrap_std: bs,
+            bootstrap_raw_std: raw,
             bootstrap_robust_std: rb,
             ratio,
             disagrees,

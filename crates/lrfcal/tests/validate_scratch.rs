@@ -1,0 +1,61 @@
+use lrfcal::calib::{LaserMode, RangeModel};
+use lrfcal::obs::Observations;
+use lrfcal::sim::{Noise, Rig, Scenario};
+use lrfcal::validate::*;
+use lrfcal::{calibrate, Options};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
+
+fn noisy(clean: &Observations, n: Noise, seed: u64) -> Observations {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let g = Normal::new(0.0, 1.0).unwrap();
+    let mut o = clean.clone();
+    for v in &mut o.views {
+        for c in v.corners.iter_mut().flatten() {
+            c[0] += n.corner_px * g.sample(&mut rng);
+            c[1] += n.corner_px * g.sample(&mut rng);
+        }
+        if let Some(p) = &mut v.laser_px {
+            p[0] += n.spot_px * g.sample(&mut rng);
+            p[1] += n.spot_px * g.sample(&mut rng);
+        }
+        if let Some(r) = &mut v.range_mm {
+            *r += n.range_mm * g.sample(&mut rng);
+        }
+    }
+    o
+}
+
+fn study(name: &str, rig: Rig, invisible: bool, rm: RangeModel) {
+    let noise = Noise::new(0.2, 0.3, 5.0);
+    let (clean, _t) = rig.simulate(37, Noise::none(), 7, invisible).unwrap();
+    let opts = Options { laser: if invisible { LaserMode::Invisible } else { LaserMode::Auto }, sigma_range_mm: 5.0, range_model: rm, ..Options::default() };
+    let o0 = noisy(&clean, noise, 1000);
+    let base = calibrate(&o0, &opts).unwrap();
+    let t = std::time::Instant::now();
+    let b = bootstrap(&o0, &opts, &base, &BootstrapOptions::default()).unwrap();
+    let tb = t.elapsed();
+    // conditional spread: same poses, new noise
+    let vals: Vec<Vec<(String, f64)>> = (0..60u64).into_par_iter().map(|s| {
+        let c = calibrate(&noisy(&clean, noise, s), &opts).unwrap();
+        param_values(&c, &base, &opts).unwrap()
+    }).collect();
+    // unconditional: new poses
+    let valsu: Vec<Vec<(String, f64)>> = (0..60u64).into_par_iter().map(|s| {
+        let (o, _) = rig.simulate(37, noise, 100 + s, invisible).unwrap();
+        let c = calibrate(&o, &opts).unwrap();
+        param_values(&c, &base, &opts).unwrap()
+    }).collect();
+    println!("== {name} (bootstrap {tb:?})\n{:<14} {:>10} {:>10} {:>10} {:>10} {:>10}", "param", "formal", "boot", "boot_rob", "seeds|pose", "seeds");
+    for (k, p) in b.params.iter().enumerate() {
+        let sd = |vv: &Vec<Vec<(String, f64)>>| { let x: Vec<f64> = vv.iter().map(|v| v[k].1).collect(); let m = x.iter().sum::<f64>() / x.len() as f64; (x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt() };
+        println!("{:<14} {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e}   ratios boot {:.2} cond {:.2} uncond {:.2}", p.name, p.formal_std, p.bootstrap_std, p.bootstrap_robust_std, sd(&vals), sd(&valsu), p.bootstrap_std / p.formal_std, sd(&vals) / p.formal_std, sd(&valsu) / p.formal_std);
+    }
+}
+
+#[test]
+fn scratch() {
+    study("table2 visible", Rig::table2(), false, RangeModel::None);
+    study("wide invisible", Rig::scenario(Scenario::WideAngle), true, RangeModel::Scale);
+}
