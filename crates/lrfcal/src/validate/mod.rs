@@ -22,7 +22,9 @@ mod range_model;
 mod split;
 mod stats;
 
-pub use bootstrap::{bootstrap, param_values, BootstrapOptions, BootstrapReport, ParamSpread};
+pub use bootstrap::{
+    bootstrap, param_values, resample, BootstrapOptions, BootstrapReport, ParamSpread,
+};
 pub use holdout::{fit_pose, predict_view, HeldOutView};
 pub use kfold::{kfold, leave_one_out, KFoldOptions, KFoldReport};
 pub use range_model::{

@@ -1,0 +1,66 @@
+//! Shared helpers of the validate_* tests: small rigs (fast) and noise-only resampling.
+#![allow(dead_code)]
+
+use lrfcal::obs::{Board, Observations};
+use lrfcal::sim::{Noise, Rig, Scenario};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+/// Table-2 camera with a 7x5 board of 20 mm (35 corners): fast, visible spot.
+pub fn small_table2() -> Rig {
+    let mut r = Rig::table2();
+    r.board = Board {
+        cols: 7,
+        rows: 5,
+        square_mm: 20.0,
+    };
+    r
+}
+
+/// Wide-angle altimeter-like rig with a 6x5 board.
+pub fn small_wide() -> Rig {
+    let mut r = Rig::scenario(Scenario::WideAngle);
+    r.board = Board {
+        cols: 6,
+        rows: 5,
+        square_mm: 45.0,
+    };
+    r
+}
+
+/// Add Gaussian noise to noise-free observations (same poses, new noise: the spread over such
+/// seeds is what the formal covariance predicts).
+pub fn noisy(clean: &Observations, n: Noise, seed: u64) -> Observations {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let g = Normal::new(0.0, 1.0).unwrap();
+    let mut o = clean.clone();
+    for v in &mut o.views {
+        for c in v.corners.iter_mut().flatten() {
+            c[0] += n.corner_px * g.sample(&mut rng);
+            c[1] += n.corner_px * g.sample(&mut rng);
+        }
+        if let Some(p) = &mut v.laser_px {
+            p[0] += n.spot_px * g.sample(&mut rng);
+            p[1] += n.spot_px * g.sample(&mut rng);
+        }
+        if let Some(r) = &mut v.range_mm {
+            *r += n.range_mm * g.sample(&mut rng);
+        }
+    }
+    o
+}
+
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+pub fn std_dev(v: &[f64]) -> f64 {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+}
