@@ -1,9 +1,303 @@
-//! `lrfcal validate` (not implemented yet).
+//! `lrfcal validate`: how good is the calibration on this data? K-fold / leave-one-out hold-out
+//! prediction, split-half comparison, optional bootstrap and range-model selection.
+
+use crate::calibrate_cmd::{CalibFlags, Laser};
+use crate::fsutil::{read_json, write_atomic};
+use anyhow::{Context, Result};
+use lrfcal::validate::{
+    bootstrap, kfold, model_name, select_range_model, split_half, BootstrapOptions,
+    BootstrapReport, KFoldOptions, KFoldReport, RangeModelSelection, SplitHalfOptions,
+    SplitHalfReport,
+};
+use lrfcal::{Calibration, Observations, Options};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// `--bootstrap N` and its seed, for any command that calibrates.
+#[derive(clap::Args, Clone, Debug)]
+pub struct BootstrapArgs {
+    /// Bootstrap over views: resample N times, re-run the whole pipeline, report the bootstrap
+    /// std of every parameter beside the formal one (0: off; 200 is a good number).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub bootstrap: usize,
+    /// Seed of the bootstrap resampling (results do not depend on the thread count).
+    #[arg(long, default_value_t = 1)]
+    pub bootstrap_seed: u64,
+}
+
+impl BootstrapArgs {
+    /// `None` when off.
+    pub fn options(&self) -> Option<BootstrapOptions> {
+        (self.bootstrap > 0).then(|| BootstrapOptions {
+            samples: self.bootstrap,
+            seed: self.bootstrap_seed,
+            ..Default::default()
+        })
+    }
+}
 
 /// Arguments of `lrfcal validate`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Dataset folder (board.toml, ranges.csv, images/): detected first.
+    pub dataset: Option<PathBuf>,
+    /// Observation file (instead of a dataset folder).
+    #[arg(long)]
+    pub observations: Option<PathBuf>,
+    /// Validation report (JSON) to write.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Number of folds of the hold-out prediction (default 10, at most the views); 0: skip.
+    #[arg(long, default_value_t = 10)]
+    pub folds: usize,
+    /// Leave-one-out (as many folds as views).
+    #[arg(long, conflicts_with = "folds")]
+    pub loo: bool,
+    /// Random split-half comparisons (0: skip).
+    #[arg(long, default_value_t = 5)]
+    pub splits: usize,
+    /// Fit the four range models and test which terms the data support.
+    #[arg(long)]
+    pub range_models: bool,
+    /// Seed of the fold assignment and the splits.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub boot: BootstrapArgs,
+    #[command(flatten)]
+    pub flags: CalibFlags,
+}
 
-pub fn run(_a: Args) -> anyhow::Result<()> {
-    anyhow::bail!("'lrfcal validate' is not implemented in this build")
+#[derive(Serialize)]
+struct Report {
+    views: usize,
+    calibration: Calibration,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    kfold: Option<KFoldReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    split_half: Option<SplitHalfReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    bootstrap: Option<BootstrapReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    range_models: Option<RangeModelSelection>,
+    seconds: std::collections::BTreeMap<String, f64>,
+}
+
+/// Observations from `--observations` or a dataset folder (detected here).
+pub fn load(a: &Args) -> Result<Observations> {
+    match (&a.observations, &a.dataset) {
+        (Some(p), _) => read_json(p, "observation"),
+        (None, Some(d)) => {
+            let ds = lrfcal::io::Dataset::open(d)
+                .with_context(|| format!("cannot open dataset {}", d.display()))?;
+            let det = lrfcal::detect::DetectOptions {
+                laser: match a.flags.laser {
+                    Laser::Auto => lrfcal::detect::LaserMode::Auto,
+                    Laser::Visible => lrfcal::detect::LaserMode::Visible,
+                    Laser::Invisible => lrfcal::detect::LaserMode::Invisible,
+                },
+                ..Default::default()
+            };
+            let (obs, warns) = lrfcal::detect::detect_dataset(&ds, &det, |_| {});
+            for w in warns {
+                eprintln!("detect: {w}");
+            }
+            Ok(obs)
+        }
+        (None, None) => anyhow::bail!("give a DATASET folder or --observations OBS.json"),
+    }
+}
+
+fn opt(x: Option<f64>, unit: &str) -> String {
+    x.map(|v| format!("{v:.3} {unit}"))
+        .unwrap_or_else(|| "-".into())
+}
+
+fn print_kfold(k: &KFoldReport, cal: &Calibration) {
+    println!(
+        "hold-out ({} folds): corner RMS {} (in-sample {:.3} px), range RMS {} (in-sample {}), without flagged views {}, spot RMS {}{}",
+        k.folds,
+        opt(k.corner_rms_px, "px"),
+        cal.metrics.reprojection_rms_px,
+        opt(k.range_rms_mm, "mm"),
+        opt(cal.metrics.range_rms_mm, "mm"),
+        opt(k.range_rms_unflagged_mm, "mm"),
+        opt(k.spot_rms_px, "px"),
+        k.plane_rms_mm
+            .map(|p| format!(", point-to-plane RMS {p:.2} mm"))
+            .unwrap_or_default()
+    );
+    println!(
+        "  {:<14} {:>5} {:>10} {:>10} {:>10} {:>10}",
+        "view", "fold", "corner px", "range mm", "resid mm", "spot px"
+    );
+    for v in &k.views {
+        println!(
+            "  {:<14} {:>5} {:>10} {:>10} {:>10} {:>10}{}{}",
+            v.name,
+            v.fold,
+            v.corner_rms_px
+                .map(|x| format!("{x:.3}"))
+                .unwrap_or("-".into()),
+            v.range_mm.map(|x| format!("{x:.1}")).unwrap_or("-".into()),
+            v.range_residual_mm
+                .map(|x| format!("{x:+.2}"))
+                .unwrap_or("-".into()),
+            v.spot_residual_px
+                .map(|x| format!("{x:.2}"))
+                .unwrap_or("-".into()),
+            if v.flags.is_empty() {
+                ""
+            } else {
+                "  <- FLAGGED: "
+            },
+            v.flags.join("; ")
+        );
+        if let Some(e) = &v.error {
+            println!("    error: {e}");
+        }
+    }
+    for (f, e) in &k.failed_folds {
+        println!("  fold {f} failed: {e}");
+    }
+}
+
+fn print_split(s: &SplitHalfReport) {
+    println!(
+        "split-half ({} splits): chi2/dof camera {:.2}, projection {:.2}, laser {} (about 1 when the model and the uncertainty are right)",
+        s.splits.len(),
+        s.camera_ratio,
+        s.projection_ratio,
+        s.laser_ratio
+            .map(|x| format!("{x:.2}"))
+            .unwrap_or("-".into())
+    );
+    for (k, sp) in s.splits.iter().enumerate() {
+        let p = &sp.projection;
+        print!(
+            "  split {k}: projection diff RMS {:.3} px (predicted {:.3}, max {:.3})",
+            p.rms_px, p.predicted_rms_px, p.max_px
+        );
+        if let Some(l) = &sp.laser {
+            print!(
+                "; laser direction {:.3} deg (pred {:.3}), point at {:.0} mm {:.2} mm (pred {:.2}), at {:.0} mm {:.2} mm (pred {:.2}){}",
+                l.direction_deg,
+                l.direction_predicted_deg,
+                l.near.range_mm,
+                l.near.norm_mm,
+                l.near.predicted_mm,
+                l.far.range_mm,
+                l.far.norm_mm,
+                l.far.predicted_mm,
+                l.range_scale_diff
+                    .zip(l.range_scale_predicted)
+                    .map(|(d, p)| format!(", scale diff {d:+.5} (pred {p:.5})"))
+                    .unwrap_or_default()
+            );
+        }
+        println!();
+    }
+    for (k, e) in &s.failed {
+        println!("  split {k} failed: {e}");
+    }
+    for w in &s.warnings {
+        println!("warning: {w}");
+    }
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let opts: Options = a.flags.options()?;
+    let obs = load(&a)?;
+    let n = obs.views.len();
+    let mut secs = std::collections::BTreeMap::new();
+    let t = Instant::now();
+    let cal = lrfcal::calibrate(&obs, &opts).context("calibration of all views failed")?;
+    secs.insert("calibrate".to_string(), t.elapsed().as_secs_f64());
+    println!(
+        "{n} views; calibration of all: corner RMS {:.3} px{}",
+        cal.metrics.reprojection_rms_px,
+        cal.laser
+            .as_ref()
+            .map(|l| format!(
+                ", range model {} (scale {:.5} +- {:.5}, offset {:.2} mm)",
+                model_name(l.range_model),
+                l.range_scale,
+                cal.uncertainty.range_scale,
+                l.range_offset_mm
+            ))
+            .unwrap_or_default()
+    );
+    let folds = if a.loo { n } else { a.folds.min(n) };
+    let kf = if folds > 0 {
+        let t = Instant::now();
+        let k = kfold(
+            &obs,
+            &opts,
+            &KFoldOptions {
+                folds,
+                seed: a.seed,
+                ..Default::default()
+            },
+        )
+        .context("hold-out validation")?;
+        secs.insert("kfold".into(), t.elapsed().as_secs_f64());
+        print_kfold(&k, &cal);
+        Some(k)
+    } else {
+        None
+    };
+    let sh = if a.splits > 0 {
+        let t = Instant::now();
+        let s = split_half(
+            &obs,
+            &opts,
+            &SplitHalfOptions {
+                seed: a.seed,
+                repeats: a.splits,
+                ..Default::default()
+            },
+        )
+        .context("split-half comparison")?;
+        secs.insert("split_half".into(), t.elapsed().as_secs_f64());
+        print_split(&s);
+        Some(s)
+    } else {
+        None
+    };
+    let bs = match a.boot.options() {
+        Some(b) => {
+            let t = Instant::now();
+            let r = bootstrap(&obs, &opts, &cal, &b).context("bootstrap")?;
+            let dt = t.elapsed().as_secs_f64();
+            secs.insert("bootstrap".into(), dt);
+            print!("{}", r.table());
+            println!("  ({dt:.1} s)");
+            Some(r)
+        }
+        None => None,
+    };
+    let rm = if a.range_models {
+        let t = Instant::now();
+        let s = select_range_model(&obs, &opts).context("range-model selection")?;
+        secs.insert("range_models".into(), t.elapsed().as_secs_f64());
+        print!("{}", s.table());
+        Some(s)
+    } else {
+        None
+    };
+    if let Some(o) = &a.output {
+        let rep = Report {
+            views: n,
+            calibration: cal,
+            kfold: kf,
+            split_half: sh,
+            bootstrap: bs,
+            range_models: rm,
+            seconds: secs,
+        };
+        write_atomic(o, serde_json::to_string_pretty(&rep)?.as_bytes())?;
+        println!("wrote {}", o.display());
+    }
+    Ok(())
 }

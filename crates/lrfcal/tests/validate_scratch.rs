@@ -109,3 +109,40 @@ fn bad_range_rejected() {
     }
     println!();
 }
+
+#[test]
+fn giu_minima() {
+    let p = "/tmp/val/giu_obs.json";
+    let obs: Observations = if let Ok(t) = std::fs::read_to_string(p) {
+        serde_json::from_str(&t).unwrap()
+    } else {
+        let ds = lrfcal::io::Dataset::open("/work/shared/data/giubilato-odd").unwrap();
+        let (o, _) = lrfcal::detect::detect_dataset(
+            &ds,
+            &lrfcal::detect::DetectOptions {
+                laser: lrfcal::detect::LaserMode::Invisible,
+                ..Default::default()
+            },
+            |_| {},
+        );
+        std::fs::write(p, serde_json::to_string(&o).unwrap()).unwrap();
+        o
+    };
+    for rs in [1.0, 10.0, 36.0] {
+        for rm in [RangeModel::None, RangeModel::Scale] {
+            for rej in [true, false] {
+                let opts = Options {
+                    laser: LaserMode::Invisible,
+                    sigma_range_mm: rs,
+                    range_model: rm,
+                    reject_outliers: rej,
+                    max_iter: 500,
+                    ..Options::default()
+                };
+                let c = calibrate(&obs, &opts).unwrap();
+                let l = c.laser.as_ref().unwrap();
+                println!("rs {rs} {rm:?} rej {rej}: it {} rr {:?} s {:.4} O {:?} d {:?} vf {:.3} sc {:.3} warns {}", c.metrics.iterations, c.metrics.range_rms_mm, l.range_scale, l.origin.map(|x| x.round()), l.direction.map(|x| (x * 1000.0).round() / 1000.0), c.uncertainty.variance_factor, c.metrics.sigma_corner_px, c.warnings.len());
+            }
+        }
+    }
+}

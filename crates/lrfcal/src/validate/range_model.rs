@@ -14,11 +14,18 @@
 //!   included) do not change. A board printed 1 % small looks exactly like a range reading 1 %
 //!   long.
 
+use super::params_of;
 use super::stats::chi2_sf;
-use crate::calib::{RangeModel, Warning};
+use crate::calib::{CenterMode, RangeModel, Warning};
 use crate::error::{Error, Result};
+use crate::geometry::Pose;
 use crate::obs::Observations;
+use crate::refine::lm::{covariance, minimize, Normal, Problem};
+use crate::refine::model::{
+    Config, JointProblem, State, Usage, I_C, I_DIR, I_O, I_RB, I_RS, I_SKEW, NG,
+};
 use crate::{calibrate, Calibration, Options};
+use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// One fitted range model.
@@ -67,8 +74,11 @@ pub struct RangeModelSelection {
     pub sigma_range_mm: f64,
     pub sigma_corner_px: f64,
     pub sigma_spot_px: f64,
-    /// Residuals counted (the `n` of BIC).
+    /// Residuals counted.
     pub n_residuals: usize,
+    /// Range readings used: the `n` of BIC's `k ln n` penalty (only the ranges inform the range
+    /// terms).
+    pub n_ranges: usize,
     pub notes: Vec<String>,
 }
 
@@ -121,41 +131,130 @@ fn used_data(obs: &Observations, cal: &Calibration) -> Observations {
     out
 }
 
-struct Sums {
-    corner2: f64,
-    spot2: f64,
-    range2: f64,
-    n: usize,
+/// The refinement problem of eq. 33 with common weights, for one range model.
+struct Fitter<'a> {
+    data: &'a Observations,
+    opts: &'a Options,
+    kind: crate::camera::ModelKind,
+    scale: f64,
+    w: [f64; 3],
+    usage: Usage,
 }
 
-fn sums(cal: &Calibration) -> Sums {
-    let mut s = Sums {
-        corner2: 0.0,
-        spot2: 0.0,
-        range2: 0.0,
-        n: 0,
-    };
-    let visible = cal.laser.as_ref().is_some_and(|l| l.visible);
-    for v in cal.views.iter().filter(|v| v.used) {
-        for r in &v.residuals {
-            s.corner2 += r[1] * r[1] + r[2] * r[2];
-            s.n += 2;
+impl Fitter<'_> {
+    fn config(&self, m: RangeModel) -> Config {
+        let tied = self.opts.model.center == CenterMode::Tied;
+        let mut fixed = [false; NG];
+        fixed[I_SKEW] = !self.opts.model.estimate_skew;
+        if self.kind == crate::camera::ModelKind::Division {
+            fixed[I_C + 4] = true;
+            fixed[I_C + 1] = !self.opts.model.two_coeffs;
+            fixed[I_C + 2] = tied;
+            fixed[I_C + 3] = tied;
         }
-        if visible {
-            if let Some(x) = v.spot_residual_px {
-                s.spot2 += x * x;
-                s.n += 2;
-            }
-        }
-        if let Some(x) = v.range_residual_mm {
-            s.range2 += x * x;
-            s.n += 1;
+        let (off, sc) = terms(m);
+        fixed[I_RS] = !sc;
+        fixed[I_RB] = !off;
+        Config {
+            kind: self.kind,
+            tied,
+            scale: self.scale,
+            fixed,
+            w_corner: self.w[0],
+            w_spot: self.w[1],
+            w_range: self.w[2],
+            huber: self.opts.huber,
         }
     }
-    s
+
+    /// Minimise from `s0` (its range terms not in `m` reset); returns the state and its cost.
+    fn fit(&self, m: RangeModel, mut s0: State) -> (State, f64) {
+        let (off, sc) = terms(m);
+        if !sc {
+            s0.g[I_RS] = 0.0;
+        }
+        if !off {
+            s0.g[I_RB] = 0.0;
+        }
+        let p = JointProblem::new(self.data, self.config(m), self.usage.clone());
+        let (s, _) = minimize(&p, s0, self.opts.max_iter.max(200));
+        let c = p.cost(&s);
+        (s, c)
+    }
+
+    /// Range-term std (scale, offset) with the covariance scaled by the variance factor.
+    fn stds(&self, m: RangeModel, s: &State, cost: f64) -> (f64, f64, f64) {
+        let cfg = self.config(m);
+        let p = JointProblem::new(self.data, cfg.clone(), self.usage.clone());
+        let mut ne = Normal::zeros(NG, self.data.views.len());
+        p.linearize(s, &mut ne);
+        ne.fix(&cfg.fixed);
+        let n_free = cfg.fixed.iter().filter(|f| !**f).count()
+            + 6 * self.usage.corners.iter().filter(|u| **u).count();
+        let n_res = self.n_residuals();
+        let vf = 2.0 * cost / (n_res as f64 - n_free as f64).max(1.0);
+        let rr: Vec<f64> = (0..self.data.views.len())
+            .filter(|&i| self.usage.range[i])
+            .filter_map(|i| p.raw_residuals(s, i).range)
+            .collect();
+        let rms = (rr.iter().map(|x| x * x).sum::<f64>() / rr.len().max(1) as f64).sqrt();
+        match covariance(&ne, &cfg.fixed) {
+            Some((c, _)) => (
+                (c[(I_RS, I_RS)] * vf).max(0.0).sqrt(),
+                (c[(I_RB, I_RB)] * vf).max(0.0).sqrt(),
+                rms,
+            ),
+            None => (f64::NAN, f64::NAN, rms),
+        }
+    }
+
+    fn n_residuals(&self) -> usize {
+        let mut n = 0;
+        for (i, v) in self.data.views.iter().enumerate() {
+            if self.usage.corners[i] {
+                n += 2 * v.n_corners();
+            }
+            if self.usage.spot[i] {
+                n += 2;
+            }
+            if self.usage.range[i] {
+                n += 1;
+            }
+        }
+        n
+    }
+}
+
+/// The refinement state of a result (board poses from its views).
+fn state_of(cal: &Calibration) -> Option<State> {
+    let l = cal.laser.as_ref()?;
+    let mut g = params_of(cal);
+    g[I_DIR] = 0.0;
+    g[I_DIR + 1] = 0.0;
+    let mut rot = Vec::new();
+    let mut trans = Vec::new();
+    for v in &cal.views {
+        let p = v.pose.as_ref().map(Pose::from).unwrap_or(Pose {
+            r: Matrix3::identity(),
+            t: Vector3::new(0.0, 0.0, 1000.0),
+        });
+        rot.push(p.r);
+        trans.push(p.t);
+    }
+    Some(State {
+        g,
+        dir: Vector3::from(l.direction).normalize(),
+        rot,
+        trans,
+    })
 }
 
 /// Fit the four range models and choose by BIC among the identifiable ones.
+///
+/// Each model is refined (eq. 33) with the same measurements and the same weights, from several
+/// starts (its own calibration and the optimum of every other model), keeping the lowest cost:
+/// with an invisible beam the problem can have several minima, and a likelihood ratio needs the
+/// global one of each model.
 ///
 /// Errors: no laser could be calibrated; a fit failing.
 pub fn select_range_model(obs: &Observations, opts: &Options) -> Result<RangeModelSelection> {
@@ -177,13 +276,8 @@ pub fn select_range_model(obs: &Observations, opts: &Options) -> Result<RangeMod
         && full0.uncertainty.range_offset_mm < 1e4;
     let data = used_data(obs, &full0);
     let visible = l0.visible;
-    // range sigma from the largest identifiable model's residuals
-    let biggest = if offset_ok {
-        RangeModel::OffsetScale
-    } else {
-        RangeModel::Scale
-    };
     let n_terms_big = if offset_ok { 2 } else { 1 };
+    // range sigma from the largest model's range residuals (dof: beam and range terms)
     let res: Vec<f64> = full0
         .views
         .iter()
@@ -200,81 +294,164 @@ pub fn select_range_model(obs: &Observations, opts: &Options) -> Result<RangeMod
     } else {
         opts.sigma_range_mm
     };
-    let fit_opts = |m: RangeModel| Options {
-        range_model: m,
-        sigma_range_mm: sigma_r,
-        reject_outliers: false,
-        ..opts.clone()
-    };
     let models = [
         RangeModel::None,
         RangeModel::Offset,
         RangeModel::Scale,
         RangeModel::OffsetScale,
     ];
-    let cals: Vec<Option<Calibration>> = models
+    let ident = |m: RangeModel| !(terms(m).0 && !offset_ok);
+    // starting points: each identifiable model calibrated on the same data
+    let starts: Vec<Calibration> = models
         .iter()
+        .filter(|m| ident(**m))
         .map(|&m| {
-            let (off, _) = terms(m);
-            if off && !offset_ok {
-                Ok(None)
-            } else {
-                calibrate(&data, &fit_opts(m)).map(Some)
-            }
+            calibrate(
+                &data,
+                &Options {
+                    range_model: m,
+                    sigma_range_mm: sigma_r,
+                    reject_outliers: false,
+                    ..opts.clone()
+                },
+            )
         })
         .collect::<Result<_>>()?;
-    let big = cals[models.iter().position(|m| *m == biggest).unwrap_or(2)]
-        .as_ref()
-        .ok_or_else(|| Error::Laser("the largest range model could not be fitted".into()))?;
-    let (sc, ss) = (big.metrics.sigma_corner_px, big.metrics.sigma_spot_px);
-    let cost_of = |c: &Calibration| {
-        let s = sums(c);
-        (
-            0.5 * (s.corner2 / (sc * sc) + s.spot2 / (ss * ss) + s.range2 / (sigma_r * sigma_r)),
-            s.n,
-        )
+    let first = starts
+        .first()
+        .ok_or_else(|| Error::Laser("no range model could be fitted".into()))?;
+    let n = data.views.len();
+    let usage = Usage {
+        corners: first
+            .views
+            .iter()
+            .map(|v| v.used && v.pose.is_some())
+            .collect(),
+        spot: (0..n)
+            .map(|i| visible && data.views[i].laser_px.is_some() && first.views[i].used)
+            .collect(),
+        range: (0..n)
+            .map(|i| data.views[i].range_mm.is_some() && first.views[i].used)
+            .collect(),
     };
-    let n_res = cost_of(big).1;
+    let (sc, ss) = (first.metrics.sigma_corner_px, first.metrics.sigma_spot_px);
+    let big = models
+        .iter()
+        .position(|m| {
+            *m == if offset_ok {
+                RangeModel::OffsetScale
+            } else {
+                RangeModel::Scale
+            }
+        })
+        .unwrap_or(2);
+    let mut sigma_r = sigma_r;
+    let mut states: Vec<State> = starts.iter().filter_map(state_of).collect();
+    let mut best: Vec<Option<(State, f64)>> = vec![None; models.len()];
+    let mut fitter;
+    let mut iter = 0;
+    loop {
+        iter += 1;
+        fitter = Fitter {
+            data: &data,
+            opts,
+            kind: first.camera.model,
+            scale: first.covariance_scale,
+            w: [1.0 / sc, 1.0 / ss, 1.0 / sigma_r],
+            usage: usage.clone(),
+        };
+        // optimum of each identifiable model from every start, twice (so each model also starts
+        // from the other models' optima)
+        best = vec![None; models.len()];
+        for _round in 0..2 {
+            for (k, &m) in models.iter().enumerate() {
+                if !ident(m) {
+                    continue;
+                }
+                for s0 in &states {
+                    let (s, c) = fitter.fit(m, s0.clone());
+                    if c.is_finite() && best[k].as_ref().is_none_or(|b| c < b.1 - 1e-9) {
+                        best[k] = Some((s, c));
+                    }
+                }
+            }
+            states = best.iter().flatten().map(|b| b.0.clone()).collect();
+        }
+        // re-estimate the range sigma from the largest model's optimum
+        let Some((sb, _)) = &best[big] else { break };
+        let pb = JointProblem::new(&data, fitter.config(models[big]), fitter.usage.clone());
+        let rr: Vec<f64> = (0..n)
+            .filter(|&i| fitter.usage.range[i])
+            .filter_map(|i| pb.raw_residuals(sb, i).range)
+            .collect();
+        if rr.len() <= p {
+            break;
+        }
+        let new_sigma = (rr.iter().map(|x| x * x).sum::<f64>() / (rr.len() - p) as f64)
+            .sqrt()
+            .max(1e-3);
+        let change = (new_sigma / sigma_r - 1.0).abs();
+        sigma_r = new_sigma;
+        if change < 0.05 || iter >= 4 {
+            // final weights: refit once more if the sigma moved
+            if change >= 1e-9 {
+                fitter.w[2] = 1.0 / sigma_r;
+                for (k, &m) in models.iter().enumerate() {
+                    if let Some((s0, _)) = best[k].clone() {
+                        let (s, c) = fitter.fit(m, s0);
+                        best[k] = Some((s, c));
+                    }
+                }
+            }
+            break;
+        }
+    }
+    let n_res = fitter.n_residuals();
+    let n_ranges = fitter.usage.range.iter().filter(|u| **u).count();
     let mut fits: Vec<RangeModelFit> = Vec::new();
     for (k, &m) in models.iter().enumerate() {
         let (off, scale) = terms(m);
-        // a non-identifiable offset: the fit equals the model without it
-        let (cal, ident) = match &cals[k] {
-            Some(c) => (c, true),
-            None => {
-                let base = if scale {
-                    RangeModel::Scale
-                } else {
-                    RangeModel::None
-                };
-                let j = models.iter().position(|x| *x == base).unwrap_or(0);
-                match &cals[j] {
-                    Some(c) => (c, false),
-                    None => continue,
-                }
-            }
+        let id = ident(m);
+        let src = if id {
+            k
+        } else {
+            models
+                .iter()
+                .position(|x| {
+                    *x == if scale {
+                        RangeModel::Scale
+                    } else {
+                        RangeModel::None
+                    }
+                })
+                .unwrap_or(0)
         };
-        let nterms = usize::from(scale) + usize::from(off && ident);
-        let (cost, _) = cost_of(cal);
-        let Some(l) = &cal.laser else { continue };
+        let Some((s, cost)) = &best[src] else {
+            continue;
+        };
+        let fm = models[src];
+        let (sd_s, sd_b, rms) = fitter.stds(fm, s, *cost);
+        let nterms = usize::from(scale) + usize::from(off && id);
         fits.push(RangeModelFit {
             model: m,
             terms: usize::from(scale) + usize::from(off),
-            identifiable: ident,
-            cost,
+            identifiable: id,
+            cost: *cost,
             aic: 2.0 * cost + 2.0 * nterms as f64,
-            bic: 2.0 * cost + nterms as f64 * (n_res.max(1) as f64).ln(),
-            range_scale: l.range_scale,
-            range_scale_std: cal.uncertainty.range_scale,
-            range_offset_mm: if ident { l.range_offset_mm } else { f64::NAN },
-            range_offset_std_mm: if ident {
-                cal.uncertainty.range_offset_mm
-            } else {
+            bic: 2.0 * cost + nterms as f64 * (n_ranges.max(1) as f64).ln(),
+            range_scale: 1.0 + s.g[I_RS],
+            range_scale_std: if scale { sd_s } else { 0.0 },
+            range_offset_mm: if id { s.g[I_RB] } else { f64::NAN },
+            range_offset_std_mm: if !id {
                 f64::NAN
+            } else if off {
+                sd_b
+            } else {
+                0.0
             },
-            origin_mm: l.origin,
-            range_rms_mm: cal.metrics.range_rms_mm,
-            note: (!ident).then(|| {
+            origin_mm: [s.g[I_O], s.g[I_O + 1], s.g[I_O + 2]],
+            range_rms_mm: Some(rms),
+            note: (!id).then(|| {
                 "not identifiable on a 1-D beam: an offset is a slide of the origin along the beam (absorbed into the origin)".to_string()
             }),
         });
@@ -331,6 +508,7 @@ pub fn select_range_model(obs: &Observations, opts: &Options) -> Result<RangeMod
         sigma_corner_px: sc,
         sigma_spot_px: ss,
         n_residuals: n_res,
+        n_ranges,
         notes,
     })
 }
@@ -355,8 +533,8 @@ impl RangeModelSelection {
     /// Plain-text table of the fits and tests.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "range model selection (common weights: corner {:.3} px, spot {:.3} px, range {:.2} mm; n = {})\n{:<13} {:>5} {:>12} {:>10} {:>10} {:>18} {:>18} {:>10}\n",
-            self.sigma_corner_px, self.sigma_spot_px, self.sigma_range_mm, self.n_residuals,
+            "range model selection (common weights: corner {:.3} px, spot {:.3} px, range {:.2} mm; {} residuals, {} ranges)\n{:<13} {:>5} {:>12} {:>10} {:>10} {:>18} {:>18} {:>10}\n",
+            self.sigma_corner_px, self.sigma_spot_px, self.sigma_range_mm, self.n_residuals, self.n_ranges,
             "model", "terms", "cost", "AIC", "BIC", "scale", "offset mm", "range rms"
         );
         for f in &self.fits {
