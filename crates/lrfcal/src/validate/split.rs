@@ -110,7 +110,7 @@ pub struct SplitResult {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SplitHalfReport {
     pub splits: Vec<SplitResult>,
-    /// Means over the splits of `chi2 / dof` (expect about 1).
+    /// Medians over the splits of `chi2 / dof` (expect about 1).
     pub camera_ratio: f64,
     pub projection_ratio: f64,
     pub laser_ratio: Option<f64>,

@@ -1,0 +1,180 @@
+//! Studies behind docs/validation.md (ignored: `cargo test --release -p lrfcal --test
+//! validate_study -- --ignored --nocapture`), and the real-data check on the shared altimeter set
+//! (skipped when the data are absent).
+
+mod common;
+
+use lrfcal::calib::{LaserMode, RangeModel};
+use lrfcal::sim::{Noise, Rig, Scenario};
+use lrfcal::validate::*;
+use lrfcal::{calibrate, Observations, Options};
+use rayon::prelude::*;
+use std::path::PathBuf;
+
+fn spread(vals: &[Vec<(String, f64)>], k: usize) -> f64 {
+    common::std_dev(&vals.iter().map(|v| v[k].1).collect::<Vec<_>>())
+}
+
+fn agreement(name: &str, rig: Rig, invisible: bool, rm: RangeModel) {
+    let noise = Noise::new(0.2, 0.3, 5.0);
+    let (clean, _) = rig.simulate(37, Noise::none(), 7, invisible).unwrap();
+    let opts = Options {
+        laser: if invisible {
+            LaserMode::Invisible
+        } else {
+            LaserMode::Auto
+        },
+        sigma_range_mm: noise.range_mm,
+        range_model: rm,
+        ..Options::default()
+    };
+    let o0 = common::noisy(&clean, noise, 1000);
+    let base = calibrate(&o0, &opts).unwrap();
+    let t = std::time::Instant::now();
+    let b = bootstrap(&o0, &opts, &base, &BootstrapOptions::default()).unwrap();
+    let tb = t.elapsed().as_secs_f64();
+    let cond: Vec<Vec<(String, f64)>> = (0..60u64)
+        .into_par_iter()
+        .map(|s| {
+            param_values(
+                &calibrate(&common::noisy(&clean, noise, s), &opts).unwrap(),
+                &base,
+                &opts,
+            )
+            .unwrap()
+        })
+        .collect();
+    let uncond: Vec<Vec<(String, f64)>> = (0..60u64)
+        .into_par_iter()
+        .map(|s| {
+            let (o, _) = rig.simulate(37, noise, 100 + s, invisible).unwrap();
+            param_values(&calibrate(&o, &opts).unwrap(), &base, &opts).unwrap()
+        })
+        .collect();
+    println!("\n### {name}: 37 views, noise 0.2 px / 0.3 px / 5 mm; bootstrap 200 in {tb:.1} s");
+    println!("| param | formal std | bootstrap std | spread, 60 noise seeds | spread, 60 pose+noise seeds | boot/formal | seeds/formal | pose+noise/formal |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (k, p) in b.params.iter().enumerate() {
+        let (c, u) = (spread(&cond, k), spread(&uncond, k));
+        println!(
+            "| {} {} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.2} | {:.2} | {:.2} |",
+            p.name,
+            p.unit,
+            p.formal_std,
+            p.bootstrap_std,
+            c,
+            u,
+            p.ratio,
+            c / p.formal_std,
+            u / p.formal_std
+        );
+    }
+    let s = split_half(
+        &o0,
+        &opts,
+        &SplitHalfOptions {
+            repeats: 10,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    println!(
+        "split-half, 10 splits: median chi2/dof camera {:.2}, projection {:.2}, laser {:?}",
+        s.camera_ratio, s.projection_ratio, s.laser_ratio
+    );
+}
+
+#[test]
+#[ignore]
+fn study_agreement_tables() {
+    agreement(
+        "Table 2 rig, visible spot",
+        Rig::table2(),
+        false,
+        RangeModel::None,
+    );
+    agreement(
+        "wide-angle rig, invisible beam, range scale",
+        Rig::scenario(Scenario::WideAngle),
+        true,
+        RangeModel::Scale,
+    );
+}
+
+fn data_dir() -> PathBuf {
+    std::env::var_os("LRFCAL_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
+        })
+}
+
+fn altimeter_obs() -> Option<Observations> {
+    let dir = data_dir().join("giubilato-odd");
+    if !dir.join("board.toml").exists() {
+        eprintln!("skipping: {} not found", dir.display());
+        return None;
+    }
+    let ds = lrfcal::io::Dataset::open(&dir).ok()?;
+    let det = lrfcal::detect::DetectOptions {
+        laser: lrfcal::detect::LaserMode::Invisible,
+        ..Default::default()
+    };
+    Some(lrfcal::detect::detect_dataset(&ds, &det, |_| {}).0)
+}
+
+/// The shared altimeter set favours a range scale 1-3 % above 1 (issue #8), whatever the range
+/// sigma given.
+#[test]
+fn altimeter_set_favours_a_range_scale() {
+    let Some(obs) = altimeter_obs() else { return };
+    let opts = Options {
+        laser: LaserMode::Invisible,
+        sigma_range_mm: 1.0,
+        ..Options::default()
+    };
+    let sel = select_range_model(&obs, &opts).unwrap();
+    println!("{}", sel.table());
+    assert_eq!(sel.chosen, RangeModel::Scale, "{}", sel.table());
+    let f = sel
+        .fits
+        .iter()
+        .find(|f| f.model == RangeModel::Scale)
+        .unwrap();
+    assert!(
+        f.range_scale > 1.005 && f.range_scale < 1.04,
+        "{}",
+        sel.table()
+    );
+    let t = sel.tests.iter().find(|t| t.term == "scale").unwrap();
+    assert!(t.p_value < 1e-3, "{}", sel.table());
+}
+
+#[test]
+#[ignore]
+fn study_altimeter() {
+    let Some(obs) = altimeter_obs() else { return };
+    let opts = Options {
+        laser: LaserMode::Invisible,
+        sigma_range_mm: 15.0,
+        range_model: RangeModel::Scale,
+        ..Options::default()
+    };
+    let mut t = vec![];
+    for _ in 0..5 {
+        let s = std::time::Instant::now();
+        calibrate(&obs, &opts).unwrap();
+        t.push(s.elapsed().as_secs_f64() * 1e3);
+    }
+    t.sort_by(f64::total_cmp);
+    println!("calibrate(): min {:.0} ms, median {:.0} ms", t[0], t[2]);
+    let base = calibrate(&obs, &opts).unwrap();
+    let s = std::time::Instant::now();
+    let b = bootstrap(&obs, &opts, &base, &BootstrapOptions::default()).unwrap();
+    println!(
+        "bootstrap 200: {:.1} s on {} threads\n{}",
+        s.elapsed().as_secs_f64(),
+        rayon::current_num_threads(),
+        b.table()
+    );
+}
