@@ -178,3 +178,73 @@ fn study_altimeter() {
         b.table()
     );
 }
+
+#[test]
+#[ignore]
+fn study_lcct() {
+    let dir = data_dir().join("lcct-3d");
+    if !dir.join("scans").is_dir() {
+        eprintln!("skipping: {} not found", dir.display());
+        return;
+    }
+    let (obs, _) = lrfcal::lrf::dataset::load(&dir, None).unwrap();
+    let opts = lrfcal::lrf::LrfOptions::default();
+    let t = std::time::Instant::now();
+    let base = lrfcal::lrf::calibrate_scans(&obs, &opts).unwrap();
+    println!(
+        "calibrate_scans: {:.2} s; in-sample point-to-plane rms {:.2} mm median {:.2} mm",
+        t.elapsed().as_secs_f64(),
+        base.metrics.point_plane_rms_mm,
+        base.metrics.point_plane_median_mm
+    );
+    let t = std::time::Instant::now();
+    let k = kfold_scans(
+        &obs,
+        &opts,
+        &KFoldOptions {
+            folds: obs.views.len(),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    println!("LOO ({:.1} s): held-out point-to-plane RMS {:?} mm, corner {:?} px, flagged {:?}, failed {:?}", t.elapsed().as_secs_f64(), k.plane_rms_mm, k.corner_rms_px, k.flagged, k.failed_folds);
+    for v in &k.views {
+        let ins = base
+            .views
+            .iter()
+            .find(|b| b.name == v.name)
+            .and_then(|b| b.point_plane_rms_mm);
+        println!(
+            "  {} held-out {:?} in-sample {:?} {:?}",
+            v.name, v.plane_rms_mm, ins, v.flags
+        );
+    }
+    let (d, ratio, failed) = split_half_scans(&obs, &opts, 1, 5).unwrap();
+    println!("split-half: median chi2/dof {ratio:.2}, failed {failed:?}");
+    for x in &d {
+        println!(
+            "  rot {:.3} deg (pred {:.3}), trans {:.2} mm (pred {:.2}), chi2 {:.1}/{}",
+            x.rotation_deg,
+            x.rotation_predicted_deg,
+            x.translation_mm,
+            x.translation_predicted_mm,
+            x.chi2,
+            x.dof
+        );
+    }
+    let t = std::time::Instant::now();
+    let (names, formal, boot, failed) = bootstrap_scans(&obs, &opts, &base, 100, 1).unwrap();
+    println!(
+        "bootstrap 100 ({:.1} s, {failed} failed):",
+        t.elapsed().as_secs_f64()
+    );
+    for k in 0..6 {
+        println!(
+            "  {:<10} formal {:.4} boot {:.4} ratio {:.2}",
+            names[k],
+            formal[k],
+            boot[k],
+            boot[k] / formal[k]
+        );
+    }
+}

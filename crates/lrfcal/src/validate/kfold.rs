@@ -52,7 +52,7 @@ pub struct KFoldReport {
 
 /// Flag the views whose held-out error is an outlier by a robust z-score (median and MAD over the
 /// views, with a floor on the scale so quantised data do not flag everything).
-fn flag(views: &mut [HeldOutView], z: f64) {
+pub(crate) fn flag(views: &mut [HeldOutView], z: f64) {
     type Get = fn(&HeldOutView) -> Option<f64>;
     let metrics: [(&str, Get, f64, bool); 4] = [
         ("corner RMS", |v| v.corner_rms_px, 0.02, true),

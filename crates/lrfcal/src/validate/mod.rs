@@ -19,6 +19,7 @@ mod bootstrap;
 mod holdout;
 mod kfold;
 mod range_model;
+mod scans;
 mod split;
 mod stats;
 
@@ -31,10 +32,14 @@ pub use range_model::{
     calibrate_with_range_selection, model_name, select_range_model, LrTest, RangeModelFit,
     RangeModelSelection,
 };
+pub use scans::{
+    bootstrap_scans, camera_of_result, compare_extrinsics, kfold_scans, predict_scan_view,
+    split_half_scans, ExtrinsicDiff,
+};
 pub use split::{
     split_half, LaserDiff, ProjectionDiff, SplitHalfOptions, SplitHalfReport, SplitResult,
 };
-pub use stats::{chi2_sf, robust_scale};
+pub use stats::{chi2_sf, median, robust_scale};
 
 use crate::calib::{camera_of, CenterMode, LaserMode, Options};
 use crate::camera::{Camera, Distortion};

@@ -1,0 +1,353 @@
+//! The same validation for 2-D/3-D scanners ([`crate::lrf::calibrate_scans`]): held-out
+//! point-to-plane distances, split-half extrinsic differences against the predicted uncertainty,
+//! and the bootstrap of the extrinsic.
+//!
+//! Which scan points of a held-out view lie on the board is taken from the calibration of all views
+//! (the segmentation only gates points near the board; the extrinsic used to predict them is the one
+//! calibrated without the view).
+
+use super::holdout::{fit_pose, HeldOutView};
+use super::kfold::{flag, KFoldOptions, KFoldReport};
+use super::stats::{mahalanobis, median, rms, std_dev};
+use super::{check_training, permutation, subset};
+use crate::calib::CameraResult;
+use crate::camera::{Brown, Camera, Distortion, Division, Intrinsics, ModelKind};
+use crate::error::{Error, Result};
+use crate::geometry::rotation::matrix_to_cgr;
+use crate::lrf::{calibrate_scans, LrfCalibration, LrfOptions};
+use crate::obs::{Observations, View};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Camera of a result's camera part.
+pub fn camera_of_result(c: &CameraResult) -> Camera {
+    let intrinsics = Intrinsics::new(c.fx, c.fy, c.skew, c.cx, c.cy);
+    let distortion = match c.model {
+        ModelKind::Division => {
+            let e = c.distortion_center.unwrap_or([c.cx, c.cy]);
+            let l = c.lambda.unwrap_or([0.0, 0.0]);
+            Distortion::Division(Division::new(e, l[0], l[1]))
+        }
+        ModelKind::Brown => Distortion::Brown(Brown::from_coeffs(c.brown.unwrap_or([0.0; 5]))),
+    };
+    Camera {
+        intrinsics,
+        distortion,
+    }
+}
+
+/// Rotation vector (rad) of `R`.
+fn log_rot(r: &Matrix3<f64>) -> Vector3<f64> {
+    // CGR s = axis tan(angle/2) -> axis * angle
+    match matrix_to_cgr(r) {
+        Some(s) => {
+            let t = s.norm();
+            if t < 1e-15 {
+                Vector3::zeros()
+            } else {
+                s * (2.0 * t.atan() / t)
+            }
+        }
+        None => Vector3::new(std::f64::consts::PI, 0.0, 0.0),
+    }
+}
+
+/// Predict the board points of a held-out view with a calibration that did not see it.
+pub fn predict_scan_view(
+    cal: &LrfCalibration,
+    board: &crate::obs::Board,
+    view: &View,
+    board_points: &[usize],
+    fold: usize,
+) -> HeldOutView {
+    let mut out = HeldOutView {
+        name: view.name.clone(),
+        fold,
+        n_corners: view.n_corners(),
+        ..Default::default()
+    };
+    let cam = camera_of_result(&cal.camera);
+    let Some((pose, rms_px)) = fit_pose(&cam, board, view) else {
+        out.error = Some("board pose not found with the calibrated camera".into());
+        return out;
+    };
+    out.corner_rms_px = Some(rms_px);
+    let ext = cal.extrinsic();
+    let l = &cal.laser.base;
+    let (n, p) = pose.plane();
+    let d: Vec<f64> = board_points
+        .iter()
+        .filter_map(|&i| view.scan_points.get(i))
+        .map(|x| {
+            let x = Vector3::from(*x);
+            let rho = x.norm();
+            let x = if rho > 0.0 {
+                x * (((rho - l.range_offset_mm) / l.range_scale) / rho)
+            } else {
+                x
+            };
+            n.dot(&(ext.r * x + ext.t - p))
+        })
+        .collect();
+    out.plane_rms_mm = rms(&d);
+    out
+}
+
+/// K-fold for 2-D/3-D scanners.
+pub fn kfold_scans(obs: &Observations, opts: &LrfOptions, k: &KFoldOptions) -> Result<KFoldReport> {
+    let n = obs.views.len();
+    if k.folds < 2 || k.folds > n {
+        return Err(Error::Invalid(format!(
+            "--folds {}: need 2..={n} folds for {n} views",
+            k.folds
+        )));
+    }
+    let held = n.div_ceil(k.folds);
+    check_training(
+        n - held,
+        3,
+        &format!(
+            "{} folds leave {} views to calibrate; need 3",
+            k.folds,
+            n - held
+        ),
+    )?;
+    let full = calibrate_scans(obs, opts)?;
+    let perm = permutation(n, k.seed);
+    let mut fold_of = vec![0; n];
+    for (j, &i) in perm.iter().enumerate() {
+        fold_of[i] = j % k.folds;
+    }
+    let per_fold: Vec<(Vec<(usize, HeldOutView)>, Option<(usize, String)>)> = (0..k.folds)
+        .into_par_iter()
+        .map(|f| {
+            let train: Vec<usize> = (0..n).filter(|&i| fold_of[i] != f).collect();
+            let test: Vec<usize> = (0..n).filter(|&i| fold_of[i] == f).collect();
+            match calibrate_scans(&subset(obs, &train), opts) {
+                Ok(cal) => (
+                    test.iter()
+                        .map(|&i| {
+                            let idx = &full.views[i].board_point_indices;
+                            (
+                                i,
+                                predict_scan_view(&cal, &obs.board, &obs.views[i], idx, f),
+                            )
+                        })
+                        .collect(),
+                    None,
+                ),
+                Err(e) => (
+                    test.iter()
+                        .map(|&i| {
+                            (
+                                i,
+                                HeldOutView {
+                                    name: obs.views[i].name.clone(),
+                                    fold: f,
+                                    error: Some(format!(
+                                        "calibration without this fold failed: {e}"
+                                    )),
+                                    ..Default::default()
+                                },
+                            )
+                        })
+                        .collect(),
+                    Some((f, e.to_string())),
+                ),
+            }
+        })
+        .collect();
+    let mut views: Vec<Option<HeldOutView>> = vec![None; n];
+    let mut failed_folds = Vec::new();
+    for (hv, err) in per_fold {
+        for (i, v) in hv {
+            views[i] = Some(v);
+        }
+        failed_folds.extend(err);
+    }
+    let mut views: Vec<HeldOutView> = views.into_iter().flatten().collect();
+    flag(&mut views, k.flag_z);
+    let (mut c2, mut nc) = (0.0, 0usize);
+    for v in &views {
+        if let Some(r) = v.corner_rms_px {
+            c2 += r * r * v.n_corners as f64;
+            nc += v.n_corners;
+        }
+    }
+    Ok(KFoldReport {
+        folds: k.folds,
+        corner_rms_px: (nc > 0).then(|| (c2 / nc as f64).sqrt()),
+        range_rms_mm: None,
+        range_rms_unflagged_mm: None,
+        spot_rms_px: None,
+        plane_rms_mm: rms(&views
+            .iter()
+            .filter_map(|v| v.plane_rms_mm)
+            .collect::<Vec<_>>()),
+        flagged: views
+            .iter()
+            .filter(|v| !v.flags.is_empty())
+            .map(|v| v.name.clone())
+            .collect(),
+        views,
+        failed_folds,
+    })
+}
+
+/// Extrinsic difference of two scanner calibrations against their covariances.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ExtrinsicDiff {
+    pub rotation_deg: f64,
+    pub rotation_predicted_deg: f64,
+    pub translation_mm: f64,
+    pub translation_predicted_mm: f64,
+    /// Chi-square of the 6-vector (rotation vector, translation) and its dof.
+    pub chi2: f64,
+    pub dof: usize,
+}
+
+fn cov6(c: &LrfCalibration) -> Option<DMatrix<f64>> {
+    let m = &c.laser.covariance;
+    (m.len() == 6 && m.iter().all(|r| r.len() == 6)).then(|| DMatrix::from_fn(6, 6, |i, j| m[i][j]))
+}
+
+/// Compare two scanner calibrations.
+pub fn compare_extrinsics(a: &LrfCalibration, b: &LrfCalibration) -> Option<ExtrinsicDiff> {
+    let (ea, eb) = (a.extrinsic(), b.extrinsic());
+    let dr = log_rot(&(eb.r * ea.r.transpose()));
+    let dt = eb.t - ea.t;
+    let c = cov6(a)? + cov6(b)?;
+    let d = DVector::from_iterator(6, dr.iter().chain(dt.iter()).copied());
+    let (chi2, dof) = mahalanobis(&d, &c).unwrap_or((f64::NAN, 0));
+    Some(ExtrinsicDiff {
+        rotation_deg: dr.norm().to_degrees(),
+        rotation_predicted_deg: (c[(0, 0)] + c[(1, 1)] + c[(2, 2)])
+            .max(0.0)
+            .sqrt()
+            .to_degrees(),
+        translation_mm: dt.norm(),
+        translation_predicted_mm: (c[(3, 3)] + c[(4, 4)] + c[(5, 5)]).max(0.0).sqrt(),
+        chi2,
+        dof,
+    })
+}
+
+/// Split-half for scanners: `repeats` random splits; returns each split's difference and the
+/// median `chi2 / dof`.
+pub fn split_half_scans(
+    obs: &Observations,
+    opts: &LrfOptions,
+    seed: u64,
+    repeats: usize,
+) -> Result<(Vec<ExtrinsicDiff>, f64, Vec<String>)> {
+    let n = obs.views.len();
+    check_training(
+        n / 2,
+        3,
+        &format!("split-half of {n} views: each half needs 3, so at least 6 views"),
+    )?;
+    let jobs: Vec<(usize, usize)> = (0..repeats).flat_map(|r| [(r, 0), (r, 1)]).collect();
+    let cals: Vec<Result<LrfCalibration>> = jobs
+        .par_iter()
+        .map(|&(r, h)| {
+            let p = permutation(n, seed.wrapping_add(r as u64));
+            let mut idx = if h == 0 {
+                p[..n / 2].to_vec()
+            } else {
+                p[n / 2..].to_vec()
+            };
+            idx.sort_unstable();
+            calibrate_scans(&subset(obs, &idx), opts)
+        })
+        .collect();
+    let mut out = Vec::new();
+    let mut failed = Vec::new();
+    let mut it = cals.into_iter();
+    for r in 0..repeats {
+        match (it.next(), it.next()) {
+            (Some(Ok(a)), Some(Ok(b))) => match compare_extrinsics(&a, &b) {
+                Some(d) => out.push(d),
+                None => failed.push(format!("split {r}: no covariance")),
+            },
+            (Some(Err(e)), _) | (_, Some(Err(e))) => failed.push(format!("split {r}: {e}")),
+            _ => {}
+        }
+    }
+    let ratios: Vec<f64> = out
+        .iter()
+        .filter(|d| d.dof > 0)
+        .map(|d| d.chi2 / d.dof as f64)
+        .collect();
+    Ok((out, median(&ratios), failed))
+}
+
+/// Bootstrap of a scanner extrinsic: std of the rotation vector (deg, camera axes, about the base)
+/// and translation (mm), beside the formal std. Returns `(names, formal, bootstrap, failed)`.
+#[allow(clippy::type_complexity)]
+pub fn bootstrap_scans(
+    obs: &Observations,
+    opts: &LrfOptions,
+    base: &LrfCalibration,
+    samples: usize,
+    seed: u64,
+) -> Result<(Vec<&'static str>, Vec<f64>, Vec<f64>, usize)> {
+    if samples < 2 {
+        return Err(Error::Invalid("need at least 2 resamples".into()));
+    }
+    let eb = base.extrinsic();
+    let runs: Vec<Option<[f64; 6]>> = (0..samples as u64)
+        .into_par_iter()
+        .map(|i| {
+            let n = obs.views.len();
+            let mut rng = Pcg64::seed_from_u64(seed ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let mut count = vec![0usize; n];
+            let views = (0..n)
+                .map(|_| {
+                    let k = rng.random_range(0..n);
+                    count[k] += 1;
+                    let mut v = obs.views[k].clone();
+                    if count[k] > 1 {
+                        v.name = format!("{}#{}", v.name, count[k]);
+                    }
+                    v
+                })
+                .collect();
+            let o = Observations {
+                image_size: obs.image_size,
+                board: obs.board,
+                views,
+            };
+            let c = calibrate_scans(&o, opts).ok()?;
+            let e = c.extrinsic();
+            let dr = log_rot(&(e.r * eb.r.transpose()));
+            let deg = dr.map(f64::to_degrees);
+            Some([deg.x, deg.y, deg.z, e.t.x, e.t.y, e.t.z])
+        })
+        .collect();
+    let ok: Vec<[f64; 6]> = runs.iter().flatten().copied().collect();
+    let failed = samples - ok.len();
+    let names = vec![
+        "rot_x deg",
+        "rot_y deg",
+        "rot_z deg",
+        "tx mm",
+        "ty mm",
+        "tz mm",
+    ];
+    let l = &base.laser;
+    let formal = vec![
+        l.rotation_std_deg[0],
+        l.rotation_std_deg[1],
+        l.rotation_std_deg[2],
+        l.translation_std_mm[0],
+        l.translation_std_mm[1],
+        l.translation_std_mm[2],
+    ];
+    let boot = (0..6)
+        .map(|k| std_dev(&ok.iter().map(|v| v[k]).collect::<Vec<_>>()))
+        .collect();
+    Ok((names, formal, boot, failed))
+}
