@@ -308,7 +308,7 @@ pub fn bootstrap(
         ));
     }
     let mut failures: Vec<(String, usize)> = failures.into_iter().collect();
-    failures.sort_by(|a, b| b.1.cmp(&a.1));
+    failures.sort_by_key(|f| std::cmp::Reverse(f.1));
     Ok(BootstrapReport {
         samples: b.samples,
         succeeded: ok.len(),

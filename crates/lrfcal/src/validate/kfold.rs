@@ -119,7 +119,8 @@ pub fn kfold(obs: &Observations, opts: &Options, k: &KFoldOptions) -> Result<KFo
     for (j, &i) in perm.iter().enumerate() {
         fold_of[i] = j % k.folds;
     }
-    let per_fold: Vec<(Vec<HeldOutView>, Option<(usize, String)>)> = (0..k.folds)
+    type FoldOut = (Vec<HeldOutView>, Option<(usize, String)>);
+    let per_fold: Vec<FoldOut> = (0..k.folds)
         .into_par_iter()
         .map(|f| {
             let train: Vec<usize> = (0..n).filter(|&i| fold_of[i] != f).collect();
@@ -168,7 +169,7 @@ pub fn kfold(obs: &Observations, opts: &Options, k: &KFoldOptions) -> Result<KFo
     let col = |f: fn(&HeldOutView) -> Option<f64>, skip_flagged: bool| {
         rms(&views
             .iter()
-            .filter(|v| !(skip_flagged && !v.flags.is_empty()))
+            .filter(|v| !skip_flagged || v.flags.is_empty())
             .filter_map(f)
             .collect::<Vec<_>>())
     };

@@ -300,7 +300,7 @@ pub fn select_range_model(obs: &Observations, opts: &Options) -> Result<RangeMod
         RangeModel::Scale,
         RangeModel::OffsetScale,
     ];
-    let ident = |m: RangeModel| !(terms(m).0 && !offset_ok);
+    let ident = |m: RangeModel| !terms(m).0 || offset_ok;
     // starting points: each identifiable model calibrated on the same data
     let starts: Vec<Calibration> = models
         .iter()

@@ -121,7 +121,8 @@ pub fn kfold_scans(obs: &Observations, opts: &LrfOptions, k: &KFoldOptions) -> R
     for (j, &i) in perm.iter().enumerate() {
         fold_of[i] = j % k.folds;
     }
-    let per_fold: Vec<(Vec<(usize, HeldOutView)>, Option<(usize, String)>)> = (0..k.folds)
+    type FoldOut = (Vec<(usize, HeldOutView)>, Option<(usize, String)>);
+    let per_fold: Vec<FoldOut> = (0..k.folds)
         .into_par_iter()
         .map(|f| {
             let train: Vec<usize> = (0..n).filter(|&i| fold_of[i] != f).collect();
