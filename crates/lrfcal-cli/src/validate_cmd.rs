@@ -48,9 +48,10 @@ pub struct Args {
     /// Validation report (JSON) to write.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Number of folds of the hold-out prediction (default 10, at most the views); 0: skip.
-    #[arg(long, default_value_t = 10)]
-    pub folds: usize,
+    /// Number of folds of the hold-out prediction (default: 10, or the number of views when
+    /// fewer); 0: skip.
+    #[arg(long)]
+    pub folds: Option<usize>,
     /// Leave-one-out (as many folds as views).
     #[arg(long, conflicts_with = "folds")]
     pub loo: bool,
@@ -228,7 +229,7 @@ pub fn run(a: Args) -> Result<()> {
             ))
             .unwrap_or_default()
     );
-    let folds = if a.loo { n } else { a.folds.min(n) };
+    let folds = if a.loo { n } else { a.folds.unwrap_or(n.min(10)) };
     let kf = if folds > 0 {
         let t = Instant::now();
         let k = kfold(

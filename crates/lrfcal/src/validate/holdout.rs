@@ -147,6 +147,13 @@ pub fn predict_view(cal: &Calibration, board: &Board, view: &View, fold: usize) 
         ..Default::default()
     };
     let cam = cal.camera();
+    if out.n_corners < 4 {
+        out.error = Some(format!(
+            "{} corners seen: a board pose needs at least 4",
+            out.n_corners
+        ));
+        return out;
+    }
     let Some((pose, rms)) = fit_pose(&cam, board, view) else {
         out.error = Some(format!(
             "board pose not found from {} corners with the calibrated camera",
