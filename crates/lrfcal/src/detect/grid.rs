@@ -170,7 +170,7 @@ pub fn label(grid: &[GridCorner], board: &Board, gray: &Plane) -> GridMatch {
     };
     let mut chosen: Vec<&Map> = handed.clone();
     let mut by_colour = false;
-    if (cols + rows) % 2 == 1 && handed.len() >= 2 {
+    if !(cols + rows).is_multiple_of(2) && handed.len() >= 2 {
         let lv: Vec<Option<f64>> = handed.iter().map(|m| outer(m)).collect();
         if lv.iter().all(|l| l.is_some()) {
             let lv: Vec<f64> = lv.into_iter().flatten().collect();

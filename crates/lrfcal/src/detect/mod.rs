@@ -444,7 +444,8 @@ fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCo
     }
     // extend by whole lines
     while ((u1 - u0 + 1) as usize) < tu || ((v1 - v0 + 1) as usize) < tv {
-        let mut best: Option<(usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32))> = None;
+        type Cand = (usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32));
+        let mut best: Option<Cand> = None;
         let mut sides = Vec::new();
         if ((u1 - u0 + 1) as usize) < tu {
             sides.push((u0 - 1, u1, v0, v1, true, u0 - 1));
@@ -683,7 +684,7 @@ pub fn detect_dataset_with(
         results.iter().filter(|r| r.0.n_corners() > 0).collect();
     let n_dir = found.iter().filter(|r| !r.2).count();
     if n_dir > 0 {
-        let why = if (board.cols + board.rows) % 2 == 0 {
+        let why = if (board.cols + board.rows).is_multiple_of(2) {
             format!(
                 "the board has {}x{} squares (odd x odd or even x even), so its two ends look alike",
                 board.cols + 1,
