@@ -46,6 +46,16 @@ impl Default for ChessboardDetector {
     }
 }
 
+impl ChessboardDetector {
+    /// With a ChESS response threshold other than the default (15; higher is faster on noisy,
+    /// textured images but loses weak corners).
+    pub fn with_threshold(threshold: f32) -> Self {
+        let mut d = Self::default();
+        d.cfg.threshold = threshold;
+        d
+    }
+}
+
 impl Detector for ChessboardDetector {
     fn name(&self) -> &'static str {
         "calib-targets-chessboard 0.16.1"

@@ -120,3 +120,20 @@ pub fn gamma(src: &[u8], g: f32) -> Vec<u8> {
         .collect();
     src.iter().map(|&v| lut[v as usize]).collect()
 }
+
+/// 2x2 box downsampling (output pixel `U` covers input `2U, 2U + 1`, i.e. input position
+/// `2U + 0.5`).
+pub fn downsample2(src: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
+    let (ow, oh) = (w / 2, h / 2);
+    let mut out = vec![0u8; ow * oh];
+    for y in 0..oh {
+        for x in 0..ow {
+            let s = src[2 * y * w + 2 * x] as u32
+                + src[2 * y * w + 2 * x + 1] as u32
+                + src[(2 * y + 1) * w + 2 * x] as u32
+                + src[(2 * y + 1) * w + 2 * x + 1] as u32;
+            out[y * ow + x] = ((s + 2) / 4) as u8;
+        }
+    }
+    (out, ow, oh)
+}

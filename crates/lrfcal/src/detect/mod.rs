@@ -116,7 +116,8 @@ pub struct ImageDetection {
     pub unrefined: usize,
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
-    /// Which attempt found the grid: "1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma".
+    /// Which attempt found the grid: "0.5x" (images >= 1000 px wide are first tried at half
+    /// resolution, 4x faster), "1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma".
     pub attempt: &'static str,
     /// Mean fitted edge width (px) of the corners.
     pub edge_width_px: f64,
@@ -148,13 +149,24 @@ pub fn detect_image(
     let mut last_mismatch = None;
     let mut found = None;
     let attempts: &[&'static str] = if retry {
-        &["1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma"]
+        if w >= 1000 {
+            &[
+                "0.5x",
+                "1x",
+                "1x-stretched",
+                "2x",
+                "2x-stretched",
+                "2x-gamma",
+            ]
+        } else {
+            &["1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma"]
+        }
     } else {
         &["1x"]
     };
     for &a in attempts {
         let (buf, f) = match a {
-            "1x" => (g8.clone(), 1.0),
+            "1x" | "0.5x" => (g8.clone(), 1.0),
             "1x-stretched" => (imgops::stretch(&g8), 1.0),
             "2x" => (imgops::upscale2(&g8, w, h), 2.0),
             "2x-stretched" => (imgops::upscale2(&imgops::stretch(&g8), w, h), 2.0),
@@ -162,6 +174,11 @@ pub fn detect_image(
                 imgops::upscale2(&imgops::gamma(&imgops::stretch(&g8), 2.2), w, h),
                 2.0,
             ),
+        };
+        let (buf, f) = if a == "0.5x" {
+            (imgops::downsample2(&g8, w, h).0, 0.5)
+        } else {
+            (buf, f)
         };
         let (bw, bh) = ((w as f64 * f) as usize, (h as f64 * f) as usize);
         let mut g = det.grid(&buf, bw, bh);

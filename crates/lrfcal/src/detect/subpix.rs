@@ -109,9 +109,21 @@ fn window(img: &Plane, c: [f64; 2], r: f64, spot: Option<SpotShape>) -> Vec<[f64
     v
 }
 
+#[inline]
+fn trig(p: &SVector<f64, NP>) -> [(f64, f64); 2] {
+    [p[2].sin_cos(), p[3].sin_cos()]
+}
+
 /// Model value and gradient wrt the parameters.
 #[inline]
-fn model(p: &SVector<f64, NP>, x: f64, y: f64, gs: f64, grad: &mut [f64; NP]) -> f64 {
+fn model(
+    p: &SVector<f64, NP>,
+    pre: &[(f64, f64); 2],
+    x: f64,
+    y: f64,
+    gs: f64,
+    grad: &mut [f64; NP],
+) -> f64 {
     let (dx, dy) = (x - p[0], y - p[1]);
     let w = p[6];
     let mut s = [0.0; 2];
@@ -121,7 +133,7 @@ fn model(p: &SVector<f64, NP>, x: f64, y: f64, gs: f64, grad: &mut [f64; NP]) ->
     let mut t = [[0.0; 2]; 2];
     let mut n = [[0.0; 2]; 2];
     for i in 0..2 {
-        let (sn, cs) = p[2 + i].sin_cos();
+        let (sn, cs) = pre[i];
         t[i] = [cs, sn];
         n[i] = [-sn, cs];
         tt[i] = cs * dx + sn * dy;
@@ -172,7 +184,7 @@ fn init_linear(pts: &[[f64; 4]], p: &mut SVector<f64, NP>) -> Option<()> {
     let mut g = [0.0; NP];
     p[10] = 0.0;
     for q in pts {
-        model(p, q[0], q[1], 0.0, &mut g);
+        model(p, &trig(p), q[0], q[1], 0.0, &mut g);
         let row = SVector::<f64, 4>::new(1.0, g[8], g[9], g[10]);
         ata += row * row.transpose();
         atb += row * q[2];
@@ -187,8 +199,9 @@ fn init_linear(pts: &[[f64; 4]], p: &mut SVector<f64, NP>) -> Option<()> {
 
 fn cost(pts: &[[f64; 4]], p: &SVector<f64, NP>) -> f64 {
     let mut g = [0.0; NP];
+    let pre = trig(p);
     pts.iter()
-        .map(|q| (model(p, q[0], q[1], q[3], &mut g) - q[2]).powi(2))
+        .map(|q| (model(p, &pre, q[0], q[1], q[3], &mut g) - q[2]).powi(2))
         .sum()
 }
 
@@ -200,8 +213,9 @@ fn lm(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
     for _ in 0..iters {
         let mut jtj = SMatrix::<f64, NP, NP>::zeros();
         let mut jtr = SVector::<f64, NP>::zeros();
+        let pre = trig(p);
         for q in pts {
-            let r = model(p, q[0], q[1], q[3], &mut g) - q[2];
+            let r = model(p, &pre, q[0], q[1], q[3], &mut g) - q[2];
             for i in 0..NP {
                 let gi = g[i];
                 jtr[i] += gi * r;
