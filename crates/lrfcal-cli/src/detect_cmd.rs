@@ -107,11 +107,16 @@ impl From<ScenarioArg> for Scenario {
 
 /// Run `lrfcal detect`.
 pub fn run(args: DetectArgs) -> Result<()> {
-    let ds = Dataset::open(&args.dataset).with_context(|| format!("opening dataset {}", args.dataset.display()))?;
+    let ds = Dataset::open(&args.dataset)
+        .with_context(|| format!("opening dataset {}", args.dataset.display()))?;
     if let Some(dir) = &args.overlay {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let opts = DetectOptions { laser: args.laser.into(), retry: !args.no_retry, overlay_dir: args.overlay.clone() };
+    let opts = DetectOptions {
+        laser: args.laser.into(),
+        retry: !args.no_retry,
+        overlay_dir: args.overlay.clone(),
+    };
     let n = ds.images.len();
     let quiet = args.quiet;
     let progress = move |k: usize| {
@@ -122,7 +127,11 @@ pub fn run(args: DetectArgs) -> Result<()> {
     };
     let work = || detect_dataset(&ds, &opts, progress);
     let (obs, warnings) = match args.threads {
-        Some(t) => rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build().context("thread pool")?.install(work),
+        Some(t) => rayon::ThreadPoolBuilder::new()
+            .num_threads(t.max(1))
+            .build()
+            .context("thread pool")?
+            .install(work),
         None => work(),
     };
     if !quiet {
@@ -134,14 +143,17 @@ pub fn run(args: DetectArgs) -> Result<()> {
     let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
     let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
     let ranges = obs.views.iter().filter(|v| v.range_mm.is_some()).count();
-    write_observations(&args.out, &obs).with_context(|| format!("writing {}", args.out.display()))?;
+    write_observations(&args.out, &obs)
+        .with_context(|| format!("writing {}", args.out.display()))?;
     eprintln!(
         "{}: {boards} of {n} boards, {spots} laser spots, {ranges} ranges -> {}",
         args.dataset.display(),
         args.out.display()
     );
     if boards == 0 {
-        anyhow::bail!("no board found in any image; check board.toml (cols/rows count INNER corners)");
+        anyhow::bail!(
+            "no board found in any image; check board.toml (cols/rows count INNER corners)"
+        );
     }
     Ok(())
 }
@@ -153,11 +165,23 @@ pub fn run_render(args: RenderArgs) -> Result<()> {
         blur_px: args.blur,
         noise_sigma: args.noise,
         vignetting: args.vignetting,
-        spot: (!args.invisible).then_some(SpotStyle { sigma_mm: args.spot_sigma, peak: args.spot_peak, ..SpotStyle::default() }),
+        spot: (!args.invisible).then_some(SpotStyle {
+            sigma_mm: args.spot_sigma,
+            peak: args.spot_peak,
+            ..SpotStyle::default()
+        }),
         ..RenderOptions::default()
     };
-    let opts = DatasetOptions { render, range_noise_mm: args.range_noise };
-    render_dataset(&rig, args.views, &opts, args.seed, &args.out).with_context(|| format!("rendering into {}", args.out.display()))?;
-    eprintln!("rendered {} views into {} (truth.json beside)", args.views, args.out.display());
+    let opts = DatasetOptions {
+        render,
+        range_noise_mm: args.range_noise,
+    };
+    render_dataset(&rig, args.views, &opts, args.seed, &args.out)
+        .with_context(|| format!("rendering into {}", args.out.display()))?;
+    eprintln!(
+        "rendered {} views into {} (truth.json beside)",
+        args.views,
+        args.out.display()
+    );
     Ok(())
 }

@@ -4,15 +4,20 @@
 //! Per image ([`detect_image`]):
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
 //!    image itself for gray ones. The grid comes from a [`Detector`] (default:
-//!    [`ChessboardDetector`], `calib-targets-chessboard`); when it finds no complete grid it is
-//!    retried on a contrast-stretched copy, on a x2 bilinear upscale and on both (small far
-//!    boards).
+//!    [`ChessboardDetector`], `calib-targets-chessboard`), first at half resolution for images
+//!    >= 1000 px wide (4x faster; refined at full resolution anyway). When no complete grid is
+//!    found it is retried at full resolution, contrast-stretched, x2 bilinear upscaled, both, and
+//!    upscaled with a darkening gamma (small far or overexposed boards). A grid with holes or
+//!    missing border lines is completed by grid growing (predicted corners accepted when the
+//!    X-junction fit converges, see `complete`).
 //! 2. Labels follow the board convention of [`grid`] (origin from the corner-square colour where
 //!    the squares are even x odd).
 //! 3. Every corner is refined by [`subpix::refine`] on the full-resolution image with a disc of
 //!    radius `0.45 x` the distance to its nearest grid neighbour (clamped to 2.5..8 px).
+//!    Corners the fit rejects keep the detector's position and are reported.
 //! 4. The spot ([`spot::find_spot`]) is searched in the red channel (gray for gray images) inside
-//!    the board; corners near it are refined again without the spot pixels.
+//!    the board; corners near it are refined again with the spot (shape known, amplitude free)
+//!    in their model, then the spot is fitted again with those corners.
 
 pub mod grid;
 pub mod imgops;
