@@ -5,7 +5,7 @@
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
 //!    image itself for gray ones. The grid comes from a [`Detector`] (default:
 //!    [`ChessboardDetector`], `calib-targets-chessboard`), first at half resolution for images
-//!    >= 1000 px wide (4x faster; refined at full resolution anyway). When no complete grid is
+//!    at least 1000 px wide (4x faster; refined at full resolution anyway). When no complete grid is
 //!    found it is retried at full resolution, contrast-stretched, x2 bilinear upscaled, both, and
 //!    upscaled with a darkening gamma (small far or overexposed boards). A grid with holes or
 //!    missing border lines is completed by grid growing (predicted corners accepted when the
