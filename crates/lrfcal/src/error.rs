@@ -5,21 +5,13 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum Error {
     #[error("too few usable views: {usable} (need at least {needed}); {hint}")]
-    TooFewViews {
-        usable: usize,
-        needed: usize,
-        hint: String,
-    },
+    TooFewViews { usable: usize, needed: usize, hint: String },
     #[error("view '{view}': {reason}")]
     BadView { view: String, reason: String },
     #[error("invalid observations: {0}")]
     Invalid(String),
     #[error("degenerate geometry: {what}; leaves {unobserved} unobserved. Fix: {fix}")]
-    Degenerate {
-        what: String,
-        unobserved: String,
-        fix: String,
-    },
+    Degenerate { what: String, unobserved: String, fix: String },
     #[error("numerical failure in {stage}: {reason}")]
     Numerical { stage: &'static str, reason: String },
     #[error("laser: {0}")]

@@ -19,10 +19,7 @@ pub struct Beam {
 
 impl Beam {
     pub fn new(origin: Vector3<f64>, direction: Vector3<f64>) -> Self {
-        Self {
-            origin,
-            direction: direction.normalize(),
-        }
+        Self { origin, direction: direction.normalize() }
     }
 
     /// Point at range `rho` along the beam.
@@ -50,11 +47,7 @@ impl Beam {
 
     /// Angle between two beams' directions, degrees.
     pub fn angle_deg(&self, other: &Beam) -> f64 {
-        self.direction
-            .dot(&other.direction)
-            .clamp(-1.0, 1.0)
-            .acos()
-            .to_degrees()
+        self.direction.dot(&other.direction).clamp(-1.0, 1.0).acos().to_degrees()
     }
 }
 

@@ -21,13 +21,7 @@ impl Brown {
     }
 
     pub fn from_coeffs(c: [f64; 5]) -> Self {
-        Self {
-            k1: c[0],
-            k2: c[1],
-            p1: c[2],
-            p2: c[3],
-            k3: c[4],
-        }
+        Self { k1: c[0], k2: c[1], p1: c[2], p2: c[3], k3: c[4] }
     }
 
     /// Distort normalised coordinates `(x/z, y/z)`.

@@ -49,10 +49,7 @@ impl Camera {
                 }
                 let n = b.distort(&Vector2::new(p.x / p.z, p.y / p.z));
                 let k = &self.intrinsics;
-                Some(Vector2::new(
-                    k.fu * n.x + k.skew * n.y + k.u0,
-                    k.fv * n.y + k.v0,
-                ))
+                Some(Vector2::new(k.fu * n.x + k.skew * n.y + k.u0, k.fv * n.y + k.v0))
             }
         }
     }
@@ -65,10 +62,7 @@ impl Camera {
                 let k = &self.intrinsics;
                 let r = k.ray(px);
                 let n = b.undistort(&Vector2::new(r.x, r.y))?;
-                Some(Vector2::new(
-                    k.fu * n.x + k.skew * n.y + k.u0,
-                    k.fv * n.y + k.v0,
-                ))
+                Some(Vector2::new(k.fu * n.x + k.skew * n.y + k.u0, k.fv * n.y + k.v0))
             }
         }
     }

@@ -16,20 +16,12 @@ pub struct Intrinsics {
 
 impl Intrinsics {
     pub fn new(fu: f64, fv: f64, skew: f64, u0: f64, v0: f64) -> Self {
-        Self {
-            fu,
-            fv,
-            skew,
-            u0,
-            v0,
-        }
+        Self { fu, fv, skew, u0, v0 }
     }
 
     /// The matrix `K`.
     pub fn matrix(&self) -> Matrix3<f64> {
-        Matrix3::new(
-            self.fu, self.skew, self.u0, 0.0, self.fv, self.v0, 0.0, 0.0, 1.0,
-        )
+        Matrix3::new(self.fu, self.skew, self.u0, 0.0, self.fv, self.v0, 0.0, 0.0, 1.0)
     }
 
     /// Ideal (undistorted) pixel of a camera-frame point; `None` behind the camera.

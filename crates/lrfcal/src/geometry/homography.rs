@@ -8,11 +8,7 @@ pub fn normalizing_transform(pts: &[Vector2<f64>]) -> Matrix3<f64> {
     let n = pts.len().max(1) as f64;
     let c = pts.iter().fold(Vector2::zeros(), |a, p| a + p) / n;
     let d = pts.iter().map(|p| (p - c).norm()).sum::<f64>() / n;
-    let s = if d > 1e-12 {
-        std::f64::consts::SQRT_2 / d
-    } else {
-        1.0
-    };
+    let s = if d > 1e-12 { std::f64::consts::SQRT_2 / d } else { 1.0 };
     Matrix3::new(s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0)
 }
 

@@ -23,12 +23,7 @@ pub fn fit_line(pts: &[Vector3<f64>]) -> Option<(Vector3<f64>, Vector3<f64>)> {
 }
 
 /// Intersection of the ray `o + s v` with the plane through `p` with normal `n`: `Some(s)`.
-pub fn ray_plane(
-    o: &Vector3<f64>,
-    v: &Vector3<f64>,
-    n: &Vector3<f64>,
-    p: &Vector3<f64>,
-) -> Option<f64> {
+pub fn ray_plane(o: &Vector3<f64>, v: &Vector3<f64>, n: &Vector3<f64>, p: &Vector3<f64>) -> Option<f64> {
     let den = n.dot(v);
     if den.abs() < 1e-12 * v.norm() {
         return None;
@@ -38,11 +33,7 @@ pub fn ray_plane(
 
 /// Two unit vectors completing `d` to an orthonormal basis.
 pub fn tangent_basis(d: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let a = if d.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
+    let a = if d.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
     let b1 = d.cross(&a).normalize();
     let b2 = d.cross(&b1);
     (b1, b2)

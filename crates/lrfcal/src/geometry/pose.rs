@@ -11,10 +11,7 @@ pub struct Pose {
 
 impl Pose {
     pub fn identity() -> Self {
-        Self {
-            r: Matrix3::identity(),
-            t: Vector3::zeros(),
-        }
+        Self { r: Matrix3::identity(), t: Vector3::zeros() }
     }
 
     pub fn apply(&self, p: &Vector3<f64>) -> Vector3<f64> {
@@ -28,10 +25,7 @@ impl Pose {
 
     pub fn inverse(&self) -> Self {
         let rt = self.r.transpose();
-        Self {
-            r: rt,
-            t: -(rt * self.t),
-        }
+        Self { r: rt, t: -(rt * self.t) }
     }
 }
 

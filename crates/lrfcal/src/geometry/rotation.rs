@@ -45,13 +45,7 @@ pub fn matrix_to_cgr(r: &Matrix3<f64>) -> Option<Vector3<f64>> {
     if w <= 1e-12 {
         return None;
     }
-    Some(
-        Vector3::new(
-            r[(2, 1)] - r[(1, 2)],
-            r[(0, 2)] - r[(2, 0)],
-            r[(1, 0)] - r[(0, 1)],
-        ) / w,
-    )
+    Some(Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]) / w)
 }
 
 /// Nearest rotation (Frobenius) to a 3x3 matrix, by SVD with a determinant fix.
@@ -77,11 +71,7 @@ mod tests {
 
     #[test]
     fn cgr_round_trip_and_orthonormal() {
-        for s in [
-            Vector3::new(0.1, -0.3, 0.7),
-            Vector3::new(2.0, 1.0, -4.0),
-            Vector3::zeros(),
-        ] {
+        for s in [Vector3::new(0.1, -0.3, 0.7), Vector3::new(2.0, 1.0, -4.0), Vector3::zeros()] {
             let r = cgr(&s);
             assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-12);
             assert!((r.determinant() - 1.0).abs() < 1e-12);

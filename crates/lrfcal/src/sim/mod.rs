@@ -42,11 +42,7 @@ pub struct Noise {
 
 impl Noise {
     pub fn new(corner_px: f64, spot_px: f64, range_mm: f64) -> Self {
-        Self {
-            corner_px,
-            spot_px,
-            range_mm,
-        }
+        Self { corner_px, spot_px, range_mm }
     }
     pub fn none() -> Self {
         Self::new(0.0, 0.0, 0.0)
@@ -88,11 +84,7 @@ impl Rig {
                 intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 512.0, 384.0),
                 distortion: Distortion::Division(Division::new([509.0, 380.0], 6.15e-7, 1.6e-13)),
             },
-            board: Board {
-                cols: 10,
-                rows: 7,
-                square_mm: 15.0,
-            },
+            board: Board { cols: 10, rows: 7, square_mm: 15.0 },
             beam: Beam::new(Vector3::new(50.0, 0.0, 0.0), Vector3::z()),
             range_span: [250.0, 650.0],
             max_tilt_deg: 45.0,
@@ -111,11 +103,7 @@ impl Rig {
                     intrinsics: Intrinsics::new(300.0, 300.0, 0.0, 322.0, 238.0),
                     distortion: Distortion::Division(Division::new([318.0, 243.0], -1.6e-6, 0.0)),
                 };
-                r.board = Board {
-                    cols: 8,
-                    rows: 6,
-                    square_mm: 38.7,
-                };
+                r.board = Board { cols: 8, rows: 6, square_mm: 38.7 };
                 r.beam = Beam::new(Vector3::new(40.0, -30.0, 0.0), Vector3::z());
                 r.range_span = [400.0, 1400.0];
                 r
@@ -123,10 +111,7 @@ impl Rig {
             Scenario::TiltedBeam => {
                 let mut r = Self::table2();
                 let a = 5f64.to_radians();
-                r.beam = Beam::new(
-                    Vector3::new(50.0, 10.0, -5.0),
-                    Vector3::new(-a.sin(), 0.0, a.cos()),
-                );
+                r.beam = Beam::new(Vector3::new(50.0, 10.0, -5.0), Vector3::new(-a.sin(), 0.0, a.cos()));
                 r
             }
         }
@@ -144,19 +129,14 @@ impl Rig {
     /// Returns the pose and the true range.
     pub fn sample_pose(&self, rng: &mut Pcg64) -> Option<(Pose, f64)> {
         let b = &self.board;
-        let (w, h) = (
-            (b.cols - 1) as f64 * b.square_mm,
-            (b.rows - 1) as f64 * b.square_mm,
-        );
+        let (w, h) = ((b.cols - 1) as f64 * b.square_mm, (b.rows - 1) as f64 * b.square_mm);
         for _ in 0..1000 {
             let rho = rng.random_range(self.range_span[0]..=self.range_span[1]);
             let p = self.beam.point(rho);
             // tilt about a random in-plane axis, then roll about the board normal
             let tilt = rng.random_range(0.0..=self.max_tilt_deg).to_radians();
             let az = rng.random_range(0.0..std::f64::consts::TAU);
-            let roll = rng
-                .random_range(-self.max_roll_deg..=self.max_roll_deg)
-                .to_radians();
+            let roll = rng.random_range(-self.max_roll_deg..=self.max_roll_deg).to_radians();
             let axis = Vector3::new(az.cos(), az.sin(), 0.0);
             let r_tilt = cgr(&(axis * (tilt / 2.0).tan()));
             let r_roll = cgr(&(Vector3::z() * (roll / 2.0).tan()));
@@ -179,20 +159,10 @@ impl Rig {
     }
 
     /// Simulate `n` views with the given noise; spots visible unless `invisible`.
-    pub fn simulate(
-        &self,
-        n: usize,
-        noise: Noise,
-        seed: u64,
-        invisible: bool,
-    ) -> Option<(Observations, Truth)> {
+    pub fn simulate(&self, n: usize, noise: Noise, seed: u64, invisible: bool) -> Option<(Observations, Truth)> {
         let mut rng = Pcg64::seed_from_u64(seed);
         let gauss = |s: f64| Normal::new(0.0, s.max(0.0)).ok();
-        let (gc, gs, gr) = (
-            gauss(noise.corner_px)?,
-            gauss(noise.spot_px)?,
-            gauss(noise.range_mm)?,
-        );
+        let (gc, gs, gr) = (gauss(noise.corner_px)?, gauss(noise.spot_px)?, gauss(noise.range_mm)?);
         let mut views = Vec::with_capacity(n);
         let mut truth = Truth {
             camera: self.camera,
@@ -222,13 +192,6 @@ impl Rig {
             truth.ranges_mm.push(rho);
             truth.spots_px.push([spot.x, spot.y]);
         }
-        Some((
-            Observations {
-                image_size: self.image_size,
-                board: self.board,
-                views,
-            },
-            truth,
-        ))
+        Some((Observations { image_size: self.image_size, board: self.board, views }, truth))
     }
 }
