@@ -46,6 +46,16 @@ impl Default for ChessboardDetector {
     }
 }
 
+impl ChessboardDetector {
+    /// With a ChESS response threshold other than the default (15; higher is faster on noisy,
+    /// textured images but loses weak corners).
+    pub fn with_threshold(threshold: f32) -> Self {
+        let mut d = Self::default();
+        d.cfg.threshold = threshold;
+        d
+    }
+}
+
 impl Detector for ChessboardDetector {
     fn name(&self) -> &'static str {
         "calib-targets-chessboard 0.16.1"
@@ -170,7 +180,7 @@ pub fn label(grid: &[GridCorner], board: &Board, gray: &Plane) -> GridMatch {
     };
     let mut chosen: Vec<&Map> = handed.clone();
     let mut by_colour = false;
-    if (cols + rows) % 2 == 1 && handed.len() >= 2 {
+    if !(cols + rows).is_multiple_of(2) && handed.len() >= 2 {
         let lv: Vec<Option<f64>> = handed.iter().map(|m| outer(m)).collect();
         if lv.iter().all(|l| l.is_some()) {
             let lv: Vec<f64> = lv.into_iter().flatten().collect();

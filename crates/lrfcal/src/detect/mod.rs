@@ -4,15 +4,20 @@
 //! Per image ([`detect_image`]):
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
 //!    image itself for gray ones. The grid comes from a [`Detector`] (default:
-//!    [`ChessboardDetector`], `calib-targets-chessboard`); when it finds no complete grid it is
-//!    retried on a contrast-stretched copy, on a x2 bilinear upscale and on both (small far
-//!    boards).
+//!    [`ChessboardDetector`], `calib-targets-chessboard`), first at half resolution for images
+//!    at least 1000 px wide (4x faster; refined at full resolution anyway). When no complete grid is
+//!    found it is retried at full resolution, contrast-stretched, x2 bilinear upscaled, both, and
+//!    upscaled with a darkening gamma (small far or overexposed boards). A grid with holes or
+//!    missing border lines is completed by grid growing (predicted corners accepted when the
+//!    X-junction fit converges, see `complete`).
 //! 2. Labels follow the board convention of [`grid`] (origin from the corner-square colour where
 //!    the squares are even x odd).
 //! 3. Every corner is refined by [`subpix::refine`] on the full-resolution image with a disc of
 //!    radius `0.45 x` the distance to its nearest grid neighbour (clamped to 2.5..8 px).
+//!    Corners the fit rejects keep the detector's position and are reported.
 //! 4. The spot ([`spot::find_spot`]) is searched in the red channel (gray for gray images) inside
-//!    the board; corners near it are refined again without the spot pixels.
+//!    the board; corners near it are refined again with the spot (shape known, amplitude free)
+//!    in their model, then the spot is fitted again with those corners.
 
 pub mod grid;
 pub mod imgops;
@@ -42,6 +47,14 @@ pub enum DetectError {
         cols: usize,
         rows: usize,
         hint: String,
+    },
+    #[error("only an incomplete grid was found ({count} corners within {seen_cols}x{seen_rows}; the board has {cols}x{rows}): occlusion, glare, or a board too small/far in the image?")]
+    Incomplete {
+        seen_cols: usize,
+        seen_rows: usize,
+        count: usize,
+        cols: usize,
+        rows: usize,
     },
     #[error("image is too small ({w}x{h})")]
     TooSmall { w: u32, h: u32 },
@@ -108,7 +121,8 @@ pub struct ImageDetection {
     pub unrefined: usize,
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
-    /// Which attempt found the grid: "1x", "1x-stretched", "2x", "2x-stretched".
+    /// Which attempt found the grid: "0.5x" (images >= 1000 px wide are first tried at half
+    /// resolution, 4x faster), "1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma".
     pub attempt: &'static str,
     /// Mean fitted edge width (px) of the corners.
     pub edge_width_px: f64,
@@ -140,16 +154,36 @@ pub fn detect_image(
     let mut last_mismatch = None;
     let mut found = None;
     let attempts: &[&'static str] = if retry {
-        &["1x", "1x-stretched", "2x", "2x-stretched"]
+        if w >= 1000 {
+            &[
+                "0.5x",
+                "1x",
+                "1x-stretched",
+                "2x",
+                "2x-stretched",
+                "2x-gamma",
+            ]
+        } else {
+            &["1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma"]
+        }
     } else {
         &["1x"]
     };
     for &a in attempts {
         let (buf, f) = match a {
-            "1x" => (g8.clone(), 1.0),
+            "1x" | "0.5x" => (g8.clone(), 1.0),
             "1x-stretched" => (imgops::stretch(&g8), 1.0),
             "2x" => (imgops::upscale2(&g8, w, h), 2.0),
-            _ => (imgops::upscale2(&imgops::stretch(&g8), w, h), 2.0),
+            "2x-stretched" => (imgops::upscale2(&imgops::stretch(&g8), w, h), 2.0),
+            _ => (
+                imgops::upscale2(&imgops::gamma(&imgops::stretch(&g8), 2.2), w, h),
+                2.0,
+            ),
+        };
+        let (buf, f) = if a == "0.5x" {
+            (imgops::downsample2(&g8, w, h).0, 0.5)
+        } else {
+            (buf, f)
         };
         let (bw, bh) = ((w as f64 * f) as usize, (h as f64 * f) as usize);
         let mut g = det.grid(&buf, bw, bh);
@@ -163,6 +197,17 @@ pub fn detect_image(
             GridMatch::Full { corners, by_colour } => {
                 found = Some((corners, by_colour, a));
                 break;
+            }
+            GridMatch::Mismatch { seen, count } if count >= 12 => {
+                if let Some(full) = complete(&g, board, &cg) {
+                    if let GridMatch::Full { corners, by_colour } = label(&full, board, &cg) {
+                        found = Some((corners, by_colour, a));
+                        break;
+                    }
+                }
+                if last_mismatch.is_none_or(|(_, c): ((usize, usize), usize)| count > c) {
+                    last_mismatch = Some((seen, count));
+                }
             }
             GridMatch::Mismatch { seen, count } => {
                 if last_mismatch.is_none_or(|(_, c): ((usize, usize), usize)| count > c) {
@@ -181,13 +226,19 @@ pub fn detect_image(
                 } else {
                     (sv, su)
                 };
-                let hint = if su * sv == count && (sc > cols || sr > rows || sc * sr != count) {
+                if su * sv != count {
+                    return Err(DetectError::Incomplete {
+                        seen_cols: sc,
+                        seen_rows: sr,
+                        count,
+                        cols,
+                        rows,
+                    });
+                }
+                let hint = if sc > cols || sr > rows {
                     format!("if the board really has {}x{} squares, set cols = {sc}, rows = {sr} in board.toml", sc + 1, sr + 1)
-                } else if su * sv == count {
-                    format!("either part of the board is hidden/out of the image, or the board has {}x{} squares (cols = {sc}, rows = {sr})", sc + 1, sr + 1)
                 } else {
-                    "the grid found is incomplete (occlusion, glare or a small far board?)"
-                        .to_string()
+                    format!("either part of the board is hidden/out of the image, or the board has {}x{} squares (cols = {sc}, rows = {sr})", sc + 1, sr + 1)
                 };
                 DetectError::WrongSize {
                     seen_cols: sc,
@@ -256,6 +307,205 @@ pub fn detect_image(
         out.spot = sp;
     }
     Ok(out)
+}
+
+/// Grid growing: fill the holes of a detected grid and extend it by whole lines until it has the
+/// board's size. A predicted corner is accepted when the X-junction fit converges with a residual
+/// below 30 % of its contrast and a contrast of at least 25 % of the detected corners' median
+/// (the checker outline, a T-junction, fails that). `None` when that does not complete the grid.
+fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCorner>> {
+    use std::collections::HashMap;
+    let mut at: HashMap<(i32, i32), [f64; 2]> =
+        grid.iter().map(|g| ((g.u, g.v), [g.x, g.y])).collect();
+    let bounds = |at: &HashMap<(i32, i32), [f64; 2]>| {
+        at.keys()
+            .fold((i32::MAX, i32::MIN, i32::MAX, i32::MIN), |b, &(u, v)| {
+                (b.0.min(u), b.1.max(u), b.2.min(v), b.3.max(v))
+            })
+    };
+    let (u0, u1, v0, v1) = bounds(&at);
+    let (nu, nv) = ((u1 - u0 + 1) as usize, (v1 - v0 + 1) as usize);
+    let (tu, tv) = if nu <= board.cols
+        && nv <= board.rows
+        && !(nu <= board.rows && nv <= board.cols && nu > nv && board.rows > board.cols)
+    {
+        (board.cols, board.rows)
+    } else if nu <= board.rows && nv <= board.cols {
+        (board.rows, board.cols)
+    } else {
+        return None;
+    };
+    if (tu * tv) as f64 > 2.0 * grid.len() as f64 {
+        return None;
+    }
+    // contrast reference
+    let mut contrasts: Vec<f64> = grid
+        .iter()
+        .filter_map(|g| {
+            let p = [g.x, g.y];
+            let du = at.get(&(g.u + 1, g.v)).or(at.get(&(g.u - 1, g.v)))?;
+            let dv = at.get(&(g.u, g.v + 1)).or(at.get(&(g.u, g.v - 1)))?;
+            let d = (du[0] - p[0])
+                .hypot(du[1] - p[1])
+                .min((dv[0] - p[0]).hypot(dv[1] - p[1]));
+            subpix::refine(
+                cg,
+                p,
+                [[du[0] - p[0], du[1] - p[1]], [dv[0] - p[0], dv[1] - p[1]]],
+                (0.45 * d).clamp(2.5, 8.0),
+                None,
+            )
+            .map(|r| r.contrast)
+        })
+        .collect();
+    if contrasts.len() < 4 {
+        return None;
+    }
+    contrasts.sort_by(f64::total_cmp);
+    let cref = contrasts[contrasts.len() / 2];
+    let predict = |at: &HashMap<(i32, i32), [f64; 2]>, u: i32, v: i32| -> Option<[f64; 2]> {
+        let g = |du: i32, dv: i32| at.get(&(u + du, v + dv)).copied();
+        let mut acc = [0.0, 0.0];
+        let mut n = 0.0;
+        let mut add = |p: [f64; 2]| {
+            acc[0] += p[0];
+            acc[1] += p[1];
+            n += 1.0;
+        };
+        for (a, b) in [((1, 0), (-1, 0)), ((0, 1), (0, -1))] {
+            if let (Some(p), Some(q)) = (g(a.0, a.1), g(b.0, b.1)) {
+                add([0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])]);
+            }
+        }
+        for d in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+            if let (Some(p), Some(q)) = (g(d.0, d.1), g(2 * d.0, 2 * d.1)) {
+                add([2.0 * p[0] - q[0], 2.0 * p[1] - q[1]]);
+            }
+        }
+        (n > 0.0).then(|| [acc[0] / n, acc[1] / n])
+    };
+    let try_at = |at: &HashMap<(i32, i32), [f64; 2]>, u: i32, v: i32| -> Option<[f64; 2]> {
+        let p = predict(at, u, v)?;
+        if p[0] < 2.0 || p[1] < 2.0 || p[0] > cg.w as f64 - 3.0 || p[1] > cg.h as f64 - 3.0 {
+            return None;
+        }
+        let nb = |d: (i32, i32)| {
+            at.get(&(u + d.0, v + d.1))
+                .or(at.get(&(u - d.0, v - d.1)))
+                .copied()
+        };
+        let du = nb((1, 0))?;
+        let dv = nb((0, 1))?;
+        let s = (du[0] - p[0])
+            .hypot(du[1] - p[1])
+            .min((dv[0] - p[0]).hypot(dv[1] - p[1]));
+        let r = subpix::refine(
+            cg,
+            p,
+            [[du[0] - p[0], du[1] - p[1]], [dv[0] - p[0], dv[1] - p[1]]],
+            (0.45 * s).clamp(2.5, 8.0),
+            None,
+        )?;
+        (r.rms < 0.3 * r.contrast
+            && r.contrast > 0.25 * cref
+            && (r.pos[0] - p[0]).hypot(r.pos[1] - p[1]) < 0.3 * s)
+            .then_some(r.pos)
+    };
+    // holes, repeatedly (a hole next to a hole needs its neighbour first)
+    let fill =
+        |at: &mut HashMap<(i32, i32), [f64; 2]>, u0: i32, u1: i32, v0: i32, v1: i32| -> bool {
+            for _ in 0..4 {
+                let mut missing = Vec::new();
+                for v in v0..=v1 {
+                    for u in u0..=u1 {
+                        if !at.contains_key(&(u, v)) {
+                            missing.push((u, v));
+                        }
+                    }
+                }
+                if missing.is_empty() {
+                    return true;
+                }
+                let mut any = false;
+                for &(u, v) in &missing {
+                    if let Some(p) = try_at(at, u, v) {
+                        at.insert((u, v), p);
+                        any = true;
+                    }
+                }
+                if !any {
+                    // tiny squares: the fit is too fragile; interpolate holes framed on both sides
+                    // (they are refined again later, or kept at the interpolated position)
+                    for &(u, v) in &missing {
+                        let g = |du: i32, dv: i32| at.get(&(u + du, v + dv)).copied();
+                        let mid = match (g(1, 0), g(-1, 0), g(0, 1), g(0, -1)) {
+                            (Some(a), Some(b), Some(c), Some(d)) => Some([
+                                0.25 * (a[0] + b[0] + c[0] + d[0]),
+                                0.25 * (a[1] + b[1] + c[1] + d[1]),
+                            ]),
+                            (Some(a), Some(b), _, _) | (_, _, Some(a), Some(b)) => {
+                                Some([0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])])
+                            }
+                            _ => None,
+                        };
+                        if let Some(p) = mid {
+                            at.insert((u, v), p);
+                            any = true;
+                        }
+                    }
+                    if !any {
+                        return false;
+                    }
+                }
+            }
+            (v0..=v1).all(|v| (u0..=u1).all(|u| at.contains_key(&(u, v))))
+        };
+    let (mut u0, mut u1, mut v0, mut v1) = (u0, u1, v0, v1);
+    if !fill(&mut at, u0, u1, v0, v1) {
+        return None;
+    }
+    // extend by whole lines
+    while ((u1 - u0 + 1) as usize) < tu || ((v1 - v0 + 1) as usize) < tv {
+        type Cand = (usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32));
+        let mut best: Option<Cand> = None;
+        let mut sides = Vec::new();
+        if ((u1 - u0 + 1) as usize) < tu {
+            sides.push((u0 - 1, u1, v0, v1, true, u0 - 1));
+            sides.push((u0, u1 + 1, v0, v1, true, u1 + 1));
+        }
+        if ((v1 - v0 + 1) as usize) < tv {
+            sides.push((u0, u1, v0 - 1, v1, false, v0 - 1));
+            sides.push((u0, u1, v0, v1 + 1, false, v1 + 1));
+        }
+        for (a0, a1, b0, b1, is_u, line) in sides {
+            let mut m = at.clone();
+            let cells: Vec<(i32, i32)> = if is_u {
+                (b0..=b1).map(|v| (line, v)).collect()
+            } else {
+                (a0..=a1).map(|u| (u, line)).collect()
+            };
+            let ok = cells
+                .iter()
+                .filter(|&&(u, v)| try_at(&m, u, v).map(|p| m.insert((u, v), p)).is_some())
+                .count();
+            if ok == cells.len() && best.as_ref().is_none_or(|b| ok > b.0) {
+                best = Some((ok, m, (a0, a1, b0, b1)));
+            }
+        }
+        let (_, m, b) = best?;
+        at = m;
+        (u0, u1, v0, v1) = b;
+    }
+    Some(
+        at.into_iter()
+            .map(|((u, v), p)| GridCorner {
+                u,
+                v,
+                x: p[0],
+                y: p[1],
+            })
+            .collect(),
+    )
 }
 
 /// Refine corner `i` of the raw grid (disc radius from its nearest neighbour).
@@ -456,7 +706,7 @@ pub fn detect_dataset_with(
         results.iter().filter(|r| r.0.n_corners() > 0).collect();
     let n_dir = found.iter().filter(|r| !r.2).count();
     if n_dir > 0 {
-        let why = if (board.cols + board.rows) % 2 == 0 {
+        let why = if (board.cols + board.rows).is_multiple_of(2) {
             format!(
                 "the board has {}x{} squares (odd x odd or even x even), so its two ends look alike",
                 board.cols + 1,
