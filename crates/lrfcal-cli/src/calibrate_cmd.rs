@@ -82,10 +82,7 @@ pub struct CalibFlags {
 impl CalibFlags {
     pub fn options(&self) -> Result<Options> {
         if !(self.range_sigma.is_finite() && self.range_sigma > 0.0) {
-            anyhow::bail!(
-                "--range-sigma {} must be a positive number of mm",
-                self.range_sigma
-            );
+            anyhow::bail!("--range-sigma {} must be a positive number of mm", self.range_sigma);
         }
         if !(self.gamma.is_finite() && self.gamma > 0.0) {
             anyhow::bail!("--gamma {} must be positive", self.gamma);

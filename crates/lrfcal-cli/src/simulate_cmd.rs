@@ -51,11 +51,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    for (n, v) in [
-        ("--corner-noise", a.corner_noise),
-        ("--spot-noise", a.spot_noise),
-        ("--range-noise", a.range_noise),
-    ] {
+    for (n, v) in [("--corner-noise", a.corner_noise), ("--spot-noise", a.spot_noise), ("--range-noise", a.range_noise)] {
         if !(v.is_finite() && v >= 0.0) {
             anyhow::bail!("{n} {v} must be a non-negative number");
         }
@@ -65,25 +61,10 @@ pub fn run(a: Args) -> Result<()> {
     }
     let rig = Rig::scenario(a.scenario.into());
     let (obs, truth) = rig
-        .simulate(
-            a.views,
-            Noise::new(a.corner_noise, a.spot_noise, a.range_noise),
-            a.seed,
-            a.invisible,
-        )
+        .simulate(a.views, Noise::new(a.corner_noise, a.spot_noise, a.range_noise), a.seed, a.invisible)
         .context("could not place the boards for this scenario")?;
-    write_atomic(
-        &a.output.join("observations.json"),
-        serde_json::to_string_pretty(&obs)?.as_bytes(),
-    )?;
-    write_atomic(
-        &a.output.join("truth.json"),
-        serde_json::to_string_pretty(&truth)?.as_bytes(),
-    )?;
-    println!(
-        "wrote {} views to {}/observations.json (+ truth.json)",
-        obs.views.len(),
-        a.output.display()
-    );
+    write_atomic(&a.output.join("observations.json"), serde_json::to_string_pretty(&obs)?.as_bytes())?;
+    write_atomic(&a.output.join("truth.json"), serde_json::to_string_pretty(&truth)?.as_bytes())?;
+    println!("wrote {} views to {}/observations.json (+ truth.json)", obs.views.len(), a.output.display());
     Ok(())
 }

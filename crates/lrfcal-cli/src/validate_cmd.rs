@@ -229,7 +229,11 @@ pub fn run(a: Args) -> Result<()> {
             ))
             .unwrap_or_default()
     );
-    let folds = if a.loo { n } else { a.folds.unwrap_or(n.min(10)) };
+    let folds = if a.loo {
+        n
+    } else {
+        a.folds.unwrap_or(n.min(10))
+    };
     let kf = if folds > 0 {
         let t = Instant::now();
         let k = kfold(

@@ -10,11 +10,7 @@ impl Calibration {
         let mut s = String::new();
         let c = &self.camera;
         let u = &self.uncertainty;
-        let _ = writeln!(
-            s,
-            "camera ({:?} model, {}x{})",
-            c.model, c.image_size[0], c.image_size[1]
-        );
+        let _ = writeln!(s, "camera ({:?} model, {}x{})", c.model, c.image_size[0], c.image_size[1]);
         let _ = writeln!(s, "  fx    {:12.4} +- {:.4} px", c.fx, u.fx);
         let _ = writeln!(s, "  fy    {:12.4} +- {:.4} px", c.fy, u.fy);
         if u.skew > 0.0 || c.skew != 0.0 {
@@ -25,16 +21,8 @@ impl Calibration {
         match c.model {
             ModelKind::Division => {
                 if let (Some(e), Some(l)) = (c.distortion_center, c.lambda) {
-                    let _ = writeln!(
-                        s,
-                        "  du    {:12.4} +- {:.4} px",
-                        e[0], u.distortion_center[0]
-                    );
-                    let _ = writeln!(
-                        s,
-                        "  dv    {:12.4} +- {:.4} px",
-                        e[1], u.distortion_center[1]
-                    );
+                    let _ = writeln!(s, "  du    {:12.4} +- {:.4} px", e[0], u.distortion_center[0]);
+                    let _ = writeln!(s, "  dv    {:12.4} +- {:.4} px", e[1], u.distortion_center[1]);
                     let _ = writeln!(s, "  l1    {:12.4e} +- {:.2e} px^-2", l[0], u.lambda[0]);
                     let _ = writeln!(s, "  l2    {:12.4e} +- {:.2e} px^-4", l[1], u.lambda[1]);
                     let _ = writeln!(
@@ -53,12 +41,7 @@ impl Calibration {
             }
         }
         if let Some(l) = &self.laser {
-            let _ = writeln!(
-                s,
-                "laser ({}, beam {}), laser-to-camera X_c = R X_l + t",
-                l.kind,
-                if l.visible { "visible" } else { "invisible" }
-            );
+            let _ = writeln!(s, "laser ({}, beam {}), laser-to-camera X_c = R X_l + t", l.kind, if l.visible { "visible" } else { "invisible" });
             let o = l.origin;
             let _ = writeln!(
                 s,
@@ -66,30 +49,14 @@ impl Calibration {
                 o[0], o[1], o[2], u.origin_mm[0], u.origin_mm[1], u.origin_mm[2]
             );
             let d = l.direction;
-            let _ = writeln!(
-                s,
-                "  direction  ({:.6}, {:.6}, {:.6}) +- {:.4} deg",
-                d[0], d[1], d[2], u.direction_deg
-            );
+            let _ = writeln!(s, "  direction  ({:.6}, {:.6}, {:.6}) +- {:.4} deg", d[0], d[1], d[2], u.direction_deg);
             if l.range_model != crate::calib::RangeModel::None {
-                let _ = writeln!(
-                    s,
-                    "  range model {:?}: scale {:.5} +- {:.5}, offset {:.3} +- {:.3} mm",
-                    l.range_model,
-                    l.range_scale,
-                    u.range_scale,
-                    l.range_offset_mm,
-                    u.range_offset_mm
-                );
+                let _ = writeln!(s, "  range model {:?}: scale {:.5} +- {:.5}, offset {:.3} +- {:.3} mm", l.range_model, l.range_scale, u.range_scale, l.range_offset_mm, u.range_offset_mm);
             }
         }
         let m = &self.metrics;
         let _ = writeln!(s, "metrics");
-        let _ = writeln!(
-            s,
-            "  reprojection RMS {:.4} px, E_rp {:.4} px, E_dr {:.4} px",
-            m.reprojection_rms_px, m.e_rp, m.e_dr
-        );
+        let _ = writeln!(s, "  reprojection RMS {:.4} px, E_rp {:.4} px, E_dr {:.4} px", m.reprojection_rms_px, m.e_rp, m.e_dr);
         if let Some(x) = m.spot_rms_px {
             let _ = writeln!(s, "  spot RMS {x:.4} px");
         }
@@ -101,26 +68,14 @@ impl Calibration {
             "  noise used as weights: corner {:.4} px, spot {:.4} px, range {:.4} mm ({:?} cost, {} iterations)",
             m.sigma_corner_px, m.sigma_spot_px, m.sigma_range_mm, m.cost, m.iterations
         );
-        let _ = writeln!(
-            s,
-            "views\n  {:<16} {:>4} {:>8} {:>10} {:>10} {:>10}",
-            "name", "used", "corners", "rms px", "spot px", "range mm"
-        );
+        let _ = writeln!(s, "views\n  {:<16} {:>4} {:>8} {:>10} {:>10} {:>10}", "name", "used", "corners", "rms px", "spot px", "range mm");
         for v in &self.views {
             let f = |x: Option<f64>| x.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into());
             let _ = writeln!(
                 s,
                 "  {:<16} {:>4} {:>8} {:>10} {:>10} {:>10}",
                 v.name,
-                if v.used {
-                    if v.laser_used {
-                        "yes"
-                    } else {
-                        "cam"
-                    }
-                } else {
-                    "no"
-                },
+                if v.used { if v.laser_used { "yes" } else { "cam" } } else { "no" },
                 v.n_corners,
                 f(v.corner_rms_px),
                 f(v.spot_residual_px),

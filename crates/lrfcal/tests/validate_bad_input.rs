@@ -1,6 +1,7 @@
 //! Bad input of the validation tools: clear errors, counted failures, no panics.
 
-mod common;
+mod validate_common;
+use validate_common as common;
 
 use lrfcal::calib::LaserMode;
 use lrfcal::sim::Noise;

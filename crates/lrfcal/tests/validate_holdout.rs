@@ -1,6 +1,7 @@
 //! Hold-out prediction: pose-only fit, held-out ranges, k-fold flags.
 
-mod common;
+mod validate_common;
+use validate_common as common;
 
 use lrfcal::calib::LaserMode;
 use lrfcal::geometry::Pose;

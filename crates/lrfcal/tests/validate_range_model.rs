@@ -1,6 +1,7 @@
 //! Range model `measured = s * true + b`: recovery of a known scale and offset, and selection.
 
-mod common;
+mod validate_common;
+use validate_common as common;
 
 use lrfcal::calib::{LaserMode, RangeModel};
 use lrfcal::sim::Noise;

@@ -2,7 +2,8 @@
 //! validate_study -- --ignored --nocapture`), and the real-data check on the shared altimeter set
 //! (skipped when the data are absent).
 
-mod common;
+mod validate_common;
+use validate_common as common;
 
 use lrfcal::calib::{LaserMode, RangeModel};
 use lrfcal::sim::{Noise, Rig, Scenario};

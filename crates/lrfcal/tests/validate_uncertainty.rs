@@ -2,7 +2,8 @@
 //! noise seeds vs the bootstrap, and split-half differences vs the predicted uncertainty.
 //! Tolerances are set so a covariance off by 2x (std off by 1.4x) fails.
 
-mod common;
+mod validate_common;
+use validate_common as common;
 
 use lrfcal::calib::LaserMode;
 use lrfcal::sim::Noise;
