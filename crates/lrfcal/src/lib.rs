@@ -28,6 +28,7 @@ pub mod sim;
 pub mod study;
 pub mod summary;
 pub mod undistort;
+pub mod validate;
 
 pub use calib::{calibrate, Calibration, Options};
 pub use error::{Error, Result};

@@ -4,15 +4,20 @@
 //! Per image ([`detect_image`]):
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
 //!    image itself for gray ones. The grid comes from a [`Detector`] (default:
-//!    [`ChessboardDetector`], `calib-targets-chessboard`); when it finds no complete grid it is
-//!    retried on a contrast-stretched copy, on a x2 bilinear upscale and on both (small far
-//!    boards).
+//!    [`ChessboardDetector`], `calib-targets-chessboard`), first at half resolution for images
+//!    at least 1000 px wide (4x faster; refined at full resolution anyway). When no complete grid is
+//!    found it is retried at full resolution, contrast-stretched, x2 bilinear upscaled, both, and
+//!    upscaled with a darkening gamma (small far or overexposed boards). A grid with holes or
+//!    missing border lines is completed by grid growing (predicted corners accepted when the
+//!    X-junction fit converges, see `complete`).
 //! 2. Labels follow the board convention of [`grid`] (origin from the corner-square colour where
 //!    the squares are even x odd).
 //! 3. Every corner is refined by [`subpix::refine`] on the full-resolution image with a disc of
 //!    radius `0.45 x` the distance to its nearest grid neighbour (clamped to 2.5..8 px).
+//!    Corners the fit rejects keep the detector's position and are reported.
 //! 4. The spot ([`spot::find_spot`]) is searched in the red channel (gray for gray images) inside
-//!    the board; corners near it are refined again without the spot pixels.
+//!    the board; corners near it are refined again with the spot (shape known, amplitude free)
+//!    in their model, then the spot is fitted again with those corners.
 
 pub mod grid;
 pub mod imgops;
@@ -116,7 +121,8 @@ pub struct ImageDetection {
     pub unrefined: usize,
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
-    /// Which attempt found the grid: "1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma".
+    /// Which attempt found the grid: "0.5x" (images >= 1000 px wide are first tried at half
+    /// resolution, 4x faster), "1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma".
     pub attempt: &'static str,
     /// Mean fitted edge width (px) of the corners.
     pub edge_width_px: f64,
@@ -148,13 +154,24 @@ pub fn detect_image(
     let mut last_mismatch = None;
     let mut found = None;
     let attempts: &[&'static str] = if retry {
-        &["1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma"]
+        if w >= 1000 {
+            &[
+                "0.5x",
+                "1x",
+                "1x-stretched",
+                "2x",
+                "2x-stretched",
+                "2x-gamma",
+            ]
+        } else {
+            &["1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma"]
+        }
     } else {
         &["1x"]
     };
     for &a in attempts {
         let (buf, f) = match a {
-            "1x" => (g8.clone(), 1.0),
+            "1x" | "0.5x" => (g8.clone(), 1.0),
             "1x-stretched" => (imgops::stretch(&g8), 1.0),
             "2x" => (imgops::upscale2(&g8, w, h), 2.0),
             "2x-stretched" => (imgops::upscale2(&imgops::stretch(&g8), w, h), 2.0),
@@ -162,6 +179,11 @@ pub fn detect_image(
                 imgops::upscale2(&imgops::gamma(&imgops::stretch(&g8), 2.2), w, h),
                 2.0,
             ),
+        };
+        let (buf, f) = if a == "0.5x" {
+            (imgops::downsample2(&g8, w, h).0, 0.5)
+        } else {
+            (buf, f)
         };
         let (bw, bh) = ((w as f64 * f) as usize, (h as f64 * f) as usize);
         let mut g = det.grid(&buf, bw, bh);
@@ -444,8 +466,8 @@ fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCo
     }
     // extend by whole lines
     while ((u1 - u0 + 1) as usize) < tu || ((v1 - v0 + 1) as usize) < tv {
-        #[allow(clippy::type_complexity)]
-        let mut best: Option<(usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32))> = None;
+        type Cand = (usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32));
+        let mut best: Option<Cand> = None;
         let mut sides = Vec::new();
         if ((u1 - u0 + 1) as usize) < tu {
             sides.push((u0 - 1, u1, v0, v1, true, u0 - 1));
