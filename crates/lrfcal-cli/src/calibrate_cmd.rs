@@ -31,6 +31,8 @@ pub enum Laser {
 }
 #[derive(Clone, Copy, ValueEnum)]
 pub enum RangeM {
+    /// Choose among none / scale by an information criterion (BIC), report the test.
+    Auto,
     None,
     Offset,
     Scale,
@@ -122,7 +124,7 @@ impl CalibFlags {
                 Laser::Invisible => LaserMode::Invisible,
             },
             range_model: match self.range_model {
-                RangeM::None => RangeModel::None,
+                RangeM::None | RangeM::Auto => RangeModel::None,
                 RangeM::Offset => RangeModel::Offset,
                 RangeM::Scale => RangeModel::Scale,
                 RangeM::OffsetScale => RangeModel::OffsetScale,
@@ -156,6 +158,8 @@ pub struct Args {
     pub lrf: Option<crate::lrf_cmd::Kind>,
     #[command(flatten)]
     pub flags: CalibFlags,
+    #[command(flatten)]
+    pub boot: crate::validate_cmd::BootstrapArgs,
 }
 
 /// Observations from `--observations` or by detection in the dataset folder.
@@ -252,8 +256,46 @@ pub fn run(a: Args) -> Result<()> {
     }
     let opts = a.flags.options()?;
     let obs = load_observations(&a)?;
-    let cal = lrfcal::calibrate(&obs, &opts).context("calibration failed")?;
+    let (mut cal, opts) = if matches!(a.flags.range_model, RangeM::Auto) {
+        let (c, sel) = lrfcal::validate::calibrate_with_range_selection(&obs, &opts)
+            .context("calibration failed")?;
+        print!("{}", sel.table());
+        (
+            c,
+            Options {
+                range_model: sel.chosen,
+                ..opts
+            },
+        )
+    } else {
+        (
+            lrfcal::calibrate(&obs, &opts).context("calibration failed")?,
+            opts,
+        )
+    };
+    let boot = match a.boot.options() {
+        Some(b) => {
+            let r =
+                lrfcal::validate::bootstrap(&obs, &opts, &cal, &b).context("bootstrap failed")?;
+            cal.warnings.extend(
+                r.warnings
+                    .iter()
+                    .cloned()
+                    .map(lrfcal::calib::Warning::global),
+            );
+            Some(r)
+        }
+        None => None,
+    };
     print!("{}", cal.summary());
+    if let Some(r) = &boot {
+        print!("{}", r.table());
+        if let Some(o) = &a.output {
+            let p = o.with_extension("bootstrap.json");
+            write_atomic(&p, serde_json::to_string_pretty(r)?.as_bytes())?;
+            println!("wrote {}", p.display());
+        }
+    }
     if let Some(o) = &a.output {
         write_atomic(o, serde_json::to_string_pretty(&cal)?.as_bytes())?;
         println!("wrote {}", o.display());

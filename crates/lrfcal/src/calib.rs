@@ -237,6 +237,12 @@ pub struct ViewResult {
     pub name: String,
     pub used: bool,
     pub laser_used: bool,
+    /// The spot pixel entered the refinement.
+    #[serde(default)]
+    pub spot_used: bool,
+    /// The range entered the refinement.
+    #[serde(default)]
+    pub range_used: bool,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
     pub n_corners: usize,
@@ -560,7 +566,19 @@ pub fn calibrate(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
                 .into(),
         ));
     }
-    let (fix_s, fix_b) = match opts.range_model {
+    // For a 1-D LRF the origin O is the range-zero point: moving it along the beam changes every
+    // range exactly like a zero-point offset, so an offset term is not identifiable. It is folded
+    // into the origin (the LRF's zero point is O), and said so.
+    let range_model = match opts.range_model {
+        RangeModel::Offset | RangeModel::OffsetScale if has_beam => {
+            warnings.push(Warning::global(
+                "range offset not identifiable for a 1-D LRF: it is the beam origin's position along the beam (the origin is the LRF's zero point); fitting without a separate offset".into(),
+            ));
+            effective_range_model(opts.range_model, true)
+        }
+        m => m,
+    };
+    let (fix_s, fix_b) = match range_model {
         RangeModel::None => (true, true),
         RangeModel::Offset => (true, false),
         RangeModel::Scale => (false, true),
@@ -568,9 +586,9 @@ pub fn calibrate(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
     };
     fixed[I_RS] |= fix_s;
     fixed[I_RB] |= fix_b;
-    if !visible && has_beam && !fix_s {
+    if has_beam && !fix_s {
         warnings.push(Warning::global(
-            "beam invisible: a range scale and the board's square size are not separable; the scale is relative to the board's stated square size".into(),
+            "a range scale and the board's square size are not separable (scaling the scene changes no image): the scale is relative to the board's stated square size".into(),
         ));
     }
     let usage = Usage {
@@ -979,6 +997,8 @@ fn write_up(
             name: v.name.clone(),
             used,
             laser_used: sol.usage.spot[i] || sol.usage.range[i],
+            spot_used: sol.usage.spot[i],
+            range_used: sol.usage.range[i],
             reason: None,
             n_corners: v.n_corners(),
             corner_rms_px: None,
@@ -1110,7 +1130,7 @@ fn write_up(
             direction: [beam.direction.x, beam.direction.y, beam.direction.z],
             rotation: [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[(i, j)])),
             translation: [beam.origin.x, beam.origin.y, beam.origin.z],
-            range_model: opts.range_model,
+            range_model: effective_range_model(opts.range_model, true),
             range_scale: 1.0 + s.g[I_RS],
             range_offset_mm: s.g[I_RB],
             range_span_mm: span,
@@ -1303,5 +1323,14 @@ fn degeneracy_warnings(
                 "degenerate: beam origin along the beam unobserved (std {along:.0} mm): vary the board distance between views"
             )));
         }
+    }
+}
+
+/// The range model actually fitted for a 1-D LRF (an offset folds into the beam origin).
+pub fn effective_range_model(m: RangeModel, one_d: bool) -> RangeModel {
+    match (m, one_d) {
+        (RangeModel::Offset, true) => RangeModel::None,
+        (RangeModel::OffsetScale, true) => RangeModel::Scale,
+        (m, _) => m,
     }
 }
