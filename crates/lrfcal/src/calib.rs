@@ -1299,9 +1299,9 @@ fn degeneracy_warnings(
         )));
     }
     let w = image_size[0].max(image_size[1]) as f64;
-    if sd(I_U0) > 0.1 * w || sd(I_V0) > 0.1 * w {
+    if sd(I_U0) > 0.02 * w || sd(I_V0) > 0.02 * w {
         warnings.push(Warning::global(format!(
-            "degenerate: principal point unobserved (std {:.1}, {:.1} px); tilt the board about both image axes",
+            "degenerate: principal point poorly observed (std {:.1}, {:.1} px): boards nearly parallel to each other; tilt the board about both image axes",
             sd(I_U0),
             sd(I_V0)
         )));

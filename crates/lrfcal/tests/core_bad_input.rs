@@ -90,14 +90,22 @@ fn invalid_board_and_image_size() {
     ));
 }
 
+/// All boards parallel: camera-only, the focal length is unobserved (Zhang's degeneracy). With
+/// the laser the ranges fix the board depths, so the focal length stays observed; the principal
+/// point is what the parallel boards leave poorly determined, and the covariance says so.
 #[test]
 fn parallel_boards_are_reported_as_degenerate() {
     let mut rig = Rig::table2();
     rig.max_tilt_deg = 0.5;
-    let (obs, _) = rig
+    let (obs, truth) = rig
         .simulate(12, Noise::new(0.3, 0.3, 1.0), 6, false)
         .expect("sim");
-    match calibrate(&obs, &Options::default()) {
+    let mut cam_only = obs.clone();
+    for v in &mut cam_only.views {
+        v.laser_px = None;
+        v.range_mm = None;
+    }
+    match calibrate(&cam_only, &Options::default()) {
         Err(Error::Degenerate { unobserved, .. }) => assert!(unobserved.contains("focal")),
         Ok(cal) => assert!(
             cal.warnings
@@ -108,6 +116,18 @@ fn parallel_boards_are_reported_as_degenerate() {
         ),
         Err(e) => panic!("unexpected error {e}"),
     }
+    let cal = calibrate(&obs, &Options::default()).expect("joint");
+    assert!(
+        cal.warnings
+            .iter()
+            .any(|w| w.message.contains("principal point poorly observed")),
+        "{:?}",
+        cal.warnings
+    );
+    assert!(
+        (cal.camera.fx - truth.camera.intrinsics.fu).abs() < 4.0 * cal.uncertainty.fx
+            && cal.uncertainty.fx < 10.0
+    );
 }
 
 #[test]

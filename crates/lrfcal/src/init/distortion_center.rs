@@ -121,3 +121,90 @@ pub fn estimate_center(views: &[crate::init::ViewPair], image_size: [u32; 2]) ->
         f: fs,
     }
 }
+
+/// Radial-alignment cost of a candidate centre `e` (paper-notes step 2, Hartley & Kang): with
+/// the centre right, every distorted point lies on the ray from `e` through its undistorted image,
+/// so `y^ (h1 . X) - x^ (h2 . X) = 0` has an exact solution per view (6 unknowns up to scale). The
+/// cost is the sum over views of the smallest eigenvalue of that system's normal matrix, in
+/// normalised coordinates.
+pub fn radial_cost(views: &[crate::init::ViewPair], e: &Vector2<f64>, scale: f64) -> f64 {
+    let mut total = 0.0;
+    for (b, x) in views {
+        let tb = normalizing_transform(b);
+        let mut m = nalgebra::Matrix6::<f64>::zeros();
+        for (bp, xp) in b.iter().zip(x) {
+            let bn = apply(&tb, bp);
+            let xh = (xp - e) / scale;
+            let row = nalgebra::Vector6::new(
+                xh.y * bn.x,
+                xh.y * bn.y,
+                xh.y,
+                -xh.x * bn.x,
+                -xh.x * bn.y,
+                -xh.x,
+            );
+            m += row * row.transpose();
+        }
+        let ev = m.symmetric_eigenvalues();
+        total += ev.iter().copied().fold(f64::INFINITY, f64::min).max(0.0) / b.len().max(1) as f64;
+    }
+    total
+}
+
+/// Refine a centre estimate by minimising [`radial_cost`] (a 2-parameter Newton search with
+/// numerical derivatives and backtracking). The stacked-`F_H` estimate of eq. 11 is algebraic in
+/// all 9 entries of each `F_H` and biased by the corner noise (errors in variables: tens of pixels
+/// at 0.5 px noise); the radial constraint has 6 unknowns per view and the centre enters it
+/// exactly, which removes most of that bias.
+pub fn refine_center(
+    views: &[crate::init::ViewPair],
+    e0: Vector2<f64>,
+    scale: f64,
+) -> Vector2<f64> {
+    let f = |e: &Vector2<f64>| radial_cost(views, e, scale);
+    let mut e = e0;
+    let mut fe = f(&e);
+    let mut h = 0.5;
+    for _ in 0..12 {
+        // gradient and Hessian by central differences (step h px)
+        let dx = Vector2::new(h, 0.0);
+        let dy = Vector2::new(0.0, h);
+        let (fxp, fxm, fyp, fym) = (f(&(e + dx)), f(&(e - dx)), f(&(e + dy)), f(&(e - dy)));
+        let fxy = (f(&(e + dx + dy)) - f(&(e + dx - dy)) - f(&(e - dx + dy)) + f(&(e - dx - dy)))
+            / (4.0 * h * h);
+        let g = Vector2::new((fxp - fxm) / (2.0 * h), (fyp - fym) / (2.0 * h));
+        let hm = nalgebra::Matrix2::new(
+            (fxp - 2.0 * fe + fxm) / (h * h),
+            fxy,
+            fxy,
+            (fyp - 2.0 * fe + fym) / (h * h),
+        );
+        let step = match hm.cholesky() {
+            Some(c) => -c.solve(&g),
+            None => -g * (10.0 / g.norm().max(1e-300)).min(1e3),
+        };
+        let mut t = 1.0;
+        let mut moved = false;
+        for _ in 0..20 {
+            let cand = e + step * t;
+            let fc = f(&cand);
+            if fc < fe {
+                e = cand;
+                fe = fc;
+                moved = true;
+                break;
+            }
+            t *= 0.5;
+        }
+        let len = (step * t).norm();
+        if !moved || len < 1e-2 {
+            if h > 0.05 && !moved {
+                h *= 0.2;
+                continue;
+            }
+            break;
+        }
+        h = (len * 0.5).clamp(0.05, 2.0);
+    }
+    e
+}

@@ -72,7 +72,12 @@ fn camera_stage(
         .collect();
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
-    let center = distortion_center::estimate_center(&used, obs.image_size);
+    let mut center = distortion_center::estimate_center(&used, obs.image_size);
+    if !center.fallback && model.kind == ModelKind::Division {
+        // the stacked-F_H centre (eq. 11) is biased by the corner noise: polish it on the
+        // radial-alignment cost (2 parameters)
+        center.center = distortion_center::refine_center(&used, center.center, scale);
+    }
     let (hs, distortion) = match model.kind {
         ModelKind::Division => {
             let d = decouple::decouple(&used, center.center, scale, model.two_coeffs).ok_or(
