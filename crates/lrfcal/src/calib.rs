@@ -698,7 +698,8 @@ fn refine_loop(
         tied.fixed[I_C + 2] = true;
         tied.fixed[I_C + 3] = true;
         let p = JointProblem::new(obs, tied, usage.clone());
-        let (s1, rep) = minimize(&p, s.clone(), opts.max_iter);
+        // a rough pass is enough to leave the valley floor; the free solve polishes
+        let (s1, rep) = minimize(&p, s.clone(), opts.max_iter.min(8));
         iters += rep.iterations;
         if rep.final_cost.is_finite() {
             let free = JointProblem::new(obs, cfg.clone(), usage.clone());

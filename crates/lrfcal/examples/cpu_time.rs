@@ -1,0 +1,55 @@
+//! CPU time per calibration (process CPU time, so it stays meaningful on a loaded machine where
+//! wall-clock benchmarks are inflated): `cargo run --release -p lrfcal --example cpu_time`.
+use lrfcal::obs::Board;
+use lrfcal::sim::{Noise, Rig};
+use lrfcal::{calibrate, Options};
+
+fn cpu_seconds() -> f64 {
+    // utime + stime of this process from /proc (Linux); 0 elsewhere
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let f: Vec<&str> = s
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let tick = 100.0; // USER_HZ
+    let u: f64 = f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0);
+    let k: f64 = f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
+    (u + k) / tick
+}
+
+fn main() {
+    let noise = Noise::new(0.5, 0.5, 1.0);
+    let small = Rig::table2().simulate(12, noise, 1, false).expect("sim").0;
+    let mut big_rig = Rig::table2();
+    big_rig.board = Board {
+        cols: 10,
+        rows: 10,
+        square_mm: 12.0,
+    };
+    let big = big_rig.simulate(100, noise, 2, false).expect("sim").0;
+    let opts = Options::default();
+    let lin = Options {
+        linear_only: true,
+        ..Options::default()
+    };
+    for (name, obs, reps) in [
+        ("12 views x 70 corners", &small, 400),
+        ("100 views x 100 corners", &big, 30),
+    ] {
+        for (what, o) in [
+            ("calibrate (linear + LM + covariance)", &opts),
+            ("linear stages only", &lin),
+        ] {
+            let c0 = cpu_seconds();
+            for _ in 0..reps {
+                std::hint::black_box(calibrate(obs, o).expect("calibrate"));
+            }
+            println!(
+                "{what}, {name}: {:.2} ms CPU per run ({reps} runs)",
+                (cpu_seconds() - c0) * 1e3 / reps as f64
+            );
+        }
+    }
+}
