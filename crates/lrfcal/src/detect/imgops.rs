@@ -28,7 +28,7 @@ impl Plane {
     pub fn to_u8(&self) -> Vec<u8> {
         self.data
             .iter()
-            .map(|v| v.round().clamp(0.0, 255.0) as u8)
+            .map(|&v| to_u8(v))
             .collect()
     }
 
@@ -81,7 +81,7 @@ pub fn upscale2(src: &[u8], w: usize, h: usize) -> Vec<u8> {
             let p = |x: usize, y: usize| src[y * w + x] as f32;
             let v = (1.0 - fy) * ((1.0 - fx) * p(x0, y0) + fx * p(x1, y0))
                 + fy * ((1.0 - fx) * p(x0, y1) + fx * p(x1, y1));
-            out[oy * ow + ox] = v.round() as u8;
+            out[oy * ow + ox] = to_u8(v);
         }
     }
     out
@@ -109,7 +109,7 @@ pub fn stretch(src: &[u8]) -> Vec<u8> {
     }
     let s = 255.0 / (hi - lo);
     src.iter()
-        .map(|&v| ((v as f32 - lo) * s).round().clamp(0.0, 255.0) as u8)
+        .map(|&v| to_u8((v as f32 - lo) * s))
         .collect()
 }
 
@@ -136,4 +136,21 @@ pub fn downsample2(src: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
         }
     }
     (out, ow, oh)
+}
+
+/// Round to the nearest 8-bit level, clamped (`as` saturates; no libm call).
+#[inline]
+pub fn to_u8(v: f32) -> u8 {
+    (v + 0.5) as u8
+}
+
+/// `tanh` through one `exp` (glibc's `tanh` is about 3x slower); absolute error < 1e-15, exactly +-1
+/// beyond |x| = 19.
+#[inline]
+pub fn tanh_fast(x: f64) -> f64 {
+    if x.abs() > 19.0 {
+        return x.signum();
+    }
+    let e = (2.0 * x).exp();
+    (e - 1.0) / (e + 1.0)
 }

@@ -170,20 +170,21 @@ pub fn detect_image(
         &["1x"]
     };
     for &a in attempts {
-        let (buf, f) = match a {
-            "1x" | "0.5x" => (g8.clone(), 1.0),
-            "1x-stretched" => (imgops::stretch(&g8), 1.0),
-            "2x" => (imgops::upscale2(&g8, w, h), 2.0),
-            "2x-stretched" => (imgops::upscale2(&imgops::stretch(&g8), w, h), 2.0),
+        use std::borrow::Cow;
+        let (buf, f): (Cow<[u8]>, f64) = match a {
+            "1x" => (Cow::Borrowed(&g8), 1.0),
+            "0.5x" => (Cow::Owned(imgops::downsample2(&g8, w, h).0), 0.5),
+            "1x-stretched" => (Cow::Owned(imgops::stretch(&g8)), 1.0),
+            "2x" => (Cow::Owned(imgops::upscale2(&g8, w, h)), 2.0),
+            "2x-stretched" => (Cow::Owned(imgops::upscale2(&imgops::stretch(&g8), w, h)), 2.0),
             _ => (
-                imgops::upscale2(&imgops::gamma(&imgops::stretch(&g8), 2.2), w, h),
+                Cow::Owned(imgops::upscale2(
+                    &imgops::gamma(&imgops::stretch(&g8), 2.2),
+                    w,
+                    h,
+                )),
                 2.0,
             ),
-        };
-        let (buf, f) = if a == "0.5x" {
-            (imgops::downsample2(&g8, w, h).0, 0.5)
-        } else {
-            (buf, f)
         };
         let (bw, bh) = ((w as f64 * f) as usize, (h as f64 * f) as usize);
         let mut g = det.grid(&buf, bw, bh);

@@ -335,7 +335,7 @@ fn spot_window(
                 } else {
                     -1.0
                 };
-                right * ((t - k) * cell / w).tanh()
+                right * super::imgops::tanh_fast((t - k) * cell / w)
             };
             // the edge profile is only approximately predicted: leave the edge band out
             // (least squares on a subset stays unbiased where the model holds)

@@ -11,7 +11,7 @@
 //! otherwise cause (`k R^2 / 3`). Levenberg-Marquardt on the 11 parameters, two passes with the
 //! disc re-centred on the estimate.
 
-use super::imgops::Plane;
+use super::imgops::{tanh_fast, Plane};
 use nalgebra::{SMatrix, SVector};
 
 const NP: usize = 12;
@@ -139,7 +139,7 @@ fn model(
         tt[i] = cs * dx + sn * dy;
         nn[i] = -sn * dx + cs * dy;
         s[i] = nn[i] + p[4 + i] * tt[i] * tt[i];
-        f[i] = (s[i] / w).tanh();
+        f[i] = tanh_fast(s[i] / w);
     }
     let a = p[10];
     let val = p[7] + p[8] * dx + p[9] * dy + a * f[0] * f[1];
@@ -177,6 +177,26 @@ fn model(
     }
 }
 
+/// Model value only (the cost of trial steps needs no gradient).
+#[inline]
+fn model_val(p: &SVector<f64, NP>, pre: &[(f64, f64); 2], x: f64, y: f64, gs: f64) -> f64 {
+    let (dx, dy) = (x - p[0], y - p[1]);
+    let w = p[6];
+    let mut f = [0.0; 2];
+    for i in 0..2 {
+        let (sn, cs) = pre[i];
+        let tt = cs * dx + sn * dy;
+        let nn = -sn * dx + cs * dy;
+        f[i] = tanh_fast((nn + p[4 + i] * tt * tt) / w);
+    }
+    let val = p[7] + p[8] * dx + p[9] * dy + p[10] * f[0] * f[1];
+    if gs > 1e-6 {
+        val * (1.0 + p[11] * gs)
+    } else {
+        val
+    }
+}
+
 /// Linear least squares for (m, mx, my, A) with the geometry fixed.
 fn init_linear(pts: &[[f64; 4]], p: &mut SVector<f64, NP>) -> Option<()> {
     let mut ata = SMatrix::<f64, 4, 4>::zeros();
@@ -198,10 +218,9 @@ fn init_linear(pts: &[[f64; 4]], p: &mut SVector<f64, NP>) -> Option<()> {
 }
 
 fn cost(pts: &[[f64; 4]], p: &SVector<f64, NP>) -> f64 {
-    let mut g = [0.0; NP];
     let pre = trig(p);
     pts.iter()
-        .map(|q| (model(p, &pre, q[0], q[1], q[3], &mut g) - q[2]).powi(2))
+        .map(|q| (model_val(p, &pre, q[0], q[1], q[3]) - q[2]).powi(2))
         .sum()
 }
 
