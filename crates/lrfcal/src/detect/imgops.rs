@@ -26,10 +26,7 @@ impl Plane {
     }
 
     pub fn to_u8(&self) -> Vec<u8> {
-        self.data
-            .iter()
-            .map(|&v| to_u8(v))
-            .collect()
+        self.data.iter().map(|&v| to_u8(v)).collect()
     }
 
     /// Mean over the pixels within `r` of `(x, y)` (clipped to the image); `None` if none.
@@ -108,9 +105,7 @@ pub fn stretch(src: &[u8]) -> Vec<u8> {
         return src.to_vec();
     }
     let s = 255.0 / (hi - lo);
-    src.iter()
-        .map(|&v| to_u8((v as f32 - lo) * s))
-        .collect()
+    src.iter().map(|&v| to_u8((v as f32 - lo) * s)).collect()
 }
 
 /// Gamma curve `255 (v / 255)^g` (g > 1 darkens, spreading overexposed bright boards).
@@ -153,4 +148,51 @@ pub fn tanh_fast(x: f64) -> f64 {
     }
     let e = (2.0 * x).exp();
     (e - 1.0) / (e + 1.0)
+}
+
+/// Global histogram equalisation.
+pub fn equalize(src: &[u8]) -> Vec<u8> {
+    let mut hist = [0usize; 256];
+    src.iter().for_each(|&v| hist[v as usize] += 1);
+    let n = src.len().max(1) as f32;
+    let mut lut = [0u8; 256];
+    let mut acc = 0usize;
+    for (i, c) in hist.iter().enumerate() {
+        acc += c;
+        lut[i] = to_u8(255.0 * acc as f32 / n);
+    }
+    src.iter().map(|&v| lut[v as usize]).collect()
+}
+
+/// Local contrast normalisation (a CLAHE-like stand-in): `(v - mean) / (std + 4)` over a
+/// `(2r+1)^2` box, mapped to 128 +- 64 per standard deviation.
+pub fn local_contrast(src: &[u8], w: usize, h: usize, r: usize) -> Vec<u8> {
+    let iw = w + 1;
+    let mut s1 = vec![0f64; iw * (h + 1)];
+    let mut s2 = vec![0f64; iw * (h + 1)];
+    for y in 0..h {
+        let (mut a, mut b) = (0f64, 0f64);
+        for x in 0..w {
+            let v = src[y * w + x] as f64;
+            a += v;
+            b += v * v;
+            s1[(y + 1) * iw + x + 1] = s1[y * iw + x + 1] + a;
+            s2[(y + 1) * iw + x + 1] = s2[y * iw + x + 1] + b;
+        }
+    }
+    let mut out = vec![0u8; w * h];
+    for y in 0..h {
+        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        for x in 0..w {
+            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+            let n = ((y1 - y0) * (x1 - x0)) as f64;
+            let box_sum =
+                |s: &[f64]| s[y1 * iw + x1] - s[y0 * iw + x1] - s[y1 * iw + x0] + s[y0 * iw + x0];
+            let m = box_sum(&s1) / n;
+            let var = (box_sum(&s2) / n - m * m).max(0.0);
+            let v = 128.0 + 64.0 * (src[y * w + x] as f64 - m) / (var.sqrt() + 4.0);
+            out[y * w + x] = to_u8(v as f32);
+        }
+    }
+    out
 }

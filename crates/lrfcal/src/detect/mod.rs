@@ -159,12 +159,20 @@ pub fn detect_image(
                 "0.5x",
                 "1x",
                 "1x-stretched",
+                "1x-gamma",
                 "2x",
                 "2x-stretched",
                 "2x-gamma",
             ]
         } else {
-            &["1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma"]
+            &[
+                "1x",
+                "1x-stretched",
+                "1x-gamma",
+                "2x",
+                "2x-stretched",
+                "2x-gamma",
+            ]
         }
     } else {
         &["1x"]
@@ -175,8 +183,12 @@ pub fn detect_image(
             "1x" => (Cow::Borrowed(&g8), 1.0),
             "0.5x" => (Cow::Owned(imgops::downsample2(&g8, w, h).0), 0.5),
             "1x-stretched" => (Cow::Owned(imgops::stretch(&g8)), 1.0),
+            "1x-gamma" => (Cow::Owned(imgops::gamma(&imgops::stretch(&g8), 2.2)), 1.0),
             "2x" => (Cow::Owned(imgops::upscale2(&g8, w, h)), 2.0),
-            "2x-stretched" => (Cow::Owned(imgops::upscale2(&imgops::stretch(&g8), w, h)), 2.0),
+            "2x-stretched" => (
+                Cow::Owned(imgops::upscale2(&imgops::stretch(&g8), w, h)),
+                2.0,
+            ),
             _ => (
                 Cow::Owned(imgops::upscale2(
                     &imgops::gamma(&imgops::stretch(&g8), 2.2),
@@ -385,37 +397,39 @@ fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCo
         }
         (n > 0.0).then(|| [acc[0] / n, acc[1] / n])
     };
-    let try_at = |at: &HashMap<(i32, i32), [f64; 2]>, u: i32, v: i32| -> Option<[f64; 2]> {
-        let p = predict(at, u, v)?;
-        if p[0] < 2.0 || p[1] < 2.0 || p[0] > cg.w as f64 - 3.0 || p[1] > cg.h as f64 - 3.0 {
-            return None;
-        }
-        let nb = |d: (i32, i32)| {
-            at.get(&(u + d.0, v + d.1))
-                .or(at.get(&(u - d.0, v - d.1)))
-                .copied()
+    let try_at =
+        |at: &HashMap<(i32, i32), [f64; 2]>, u: i32, v: i32, relaxed: bool| -> Option<[f64; 2]> {
+            let p = predict(at, u, v)?;
+            if p[0] < 2.0 || p[1] < 2.0 || p[0] > cg.w as f64 - 3.0 || p[1] > cg.h as f64 - 3.0 {
+                return None;
+            }
+            let nb = |d: (i32, i32)| {
+                at.get(&(u + d.0, v + d.1))
+                    .or(at.get(&(u - d.0, v - d.1)))
+                    .copied()
+            };
+            let du = nb((1, 0))?;
+            let dv = nb((0, 1))?;
+            let s = (du[0] - p[0])
+                .hypot(du[1] - p[1])
+                .min((dv[0] - p[0]).hypot(dv[1] - p[1]));
+            let r = subpix::refine(
+                cg,
+                p,
+                [[du[0] - p[0], du[1] - p[1]], [dv[0] - p[0], dv[1] - p[1]]],
+                (0.45 * s).clamp(2.5, 8.0),
+                None,
+            )?;
+            let (fr, fc) = if relaxed { (0.45, 0.15) } else { (0.3, 0.25) };
+            (r.rms < fr * r.contrast
+                && r.contrast > fc * cref
+                && (r.pos[0] - p[0]).hypot(r.pos[1] - p[1]) < 0.3 * s)
+                .then_some(r.pos)
         };
-        let du = nb((1, 0))?;
-        let dv = nb((0, 1))?;
-        let s = (du[0] - p[0])
-            .hypot(du[1] - p[1])
-            .min((dv[0] - p[0]).hypot(dv[1] - p[1]));
-        let r = subpix::refine(
-            cg,
-            p,
-            [[du[0] - p[0], du[1] - p[1]], [dv[0] - p[0], dv[1] - p[1]]],
-            (0.45 * s).clamp(2.5, 8.0),
-            None,
-        )?;
-        (r.rms < 0.3 * r.contrast
-            && r.contrast > 0.25 * cref
-            && (r.pos[0] - p[0]).hypot(r.pos[1] - p[1]) < 0.3 * s)
-            .then_some(r.pos)
-    };
     // holes, repeatedly (a hole next to a hole needs its neighbour first)
     let fill =
         |at: &mut HashMap<(i32, i32), [f64; 2]>, u0: i32, u1: i32, v0: i32, v1: i32| -> bool {
-            for _ in 0..4 {
+            for _ in 0..8 {
                 let mut missing = Vec::new();
                 for v in v0..=v1 {
                     for u in u0..=u1 {
@@ -429,9 +443,18 @@ fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCo
                 }
                 let mut any = false;
                 for &(u, v) in &missing {
-                    if let Some(p) = try_at(at, u, v) {
+                    if let Some(p) = try_at(at, u, v, false) {
                         at.insert((u, v), p);
                         any = true;
+                    }
+                }
+                if !any {
+                    // glare or a weak border corner: a looser residual / contrast test
+                    for &(u, v) in &missing {
+                        if let Some(p) = try_at(at, u, v, true) {
+                            at.insert((u, v), p);
+                            any = true;
+                        }
                     }
                 }
                 if !any {
@@ -487,7 +510,11 @@ fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCo
             };
             let ok = cells
                 .iter()
-                .filter(|&&(u, v)| try_at(&m, u, v).map(|p| m.insert((u, v), p)).is_some())
+                .filter(|&&(u, v)| {
+                    try_at(&m, u, v, false)
+                        .map(|p| m.insert((u, v), p))
+                        .is_some()
+                })
                 .count();
             if ok == cells.len() && best.as_ref().is_none_or(|b| ok > b.0) {
                 best = Some((ok, m, (a0, a1, b0, b1)));
