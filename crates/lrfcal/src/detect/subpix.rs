@@ -263,7 +263,7 @@ fn lm(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
             let c1 = cost(pts, &np);
             if c1 <= c0 {
                 *p = np;
-                let small = step[0].abs() < 1e-5 && step[1].abs() < 1e-5;
+                let small = step[0].abs() < 5e-5 && step[1].abs() < 5e-5;
                 c0 = c1;
                 lambda = (lambda * 0.3).max(1e-9);
                 improved = true;
