@@ -1,0 +1,702 @@
+//! Image front-end: checkerboard corners, sub-pixel refinement and the laser spot, per image and
+//! for a whole dataset folder.
+//!
+//! Per image ([`detect_image`]):
+//! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
+//!    image itself for gray ones. The grid comes from a [`Detector`] (default:
+//!    [`ChessboardDetector`], `calib-targets-chessboard`); when it finds no complete grid it is
+//!    retried on a contrast-stretched copy, on a x2 bilinear upscale and on both (small far
+//!    boards).
+//! 2. Labels follow the board convention of [`grid`] (origin from the corner-square colour where
+//!    the squares are even x odd).
+//! 3. Every corner is refined by [`subpix::refine`] on the full-resolution image with a disc of
+//!    radius `0.45 x` the distance to its nearest grid neighbour (clamped to 2.5..8 px).
+//! 4. The spot ([`spot::find_spot`]) is searched in the red channel (gray for gray images) inside
+//!    the board; corners near it are refined again without the spot pixels.
+
+pub mod grid;
+pub mod imgops;
+pub mod spot;
+pub mod subpix;
+
+pub use grid::{label, ChessboardDetector, Detector, GridCorner, GridMatch};
+pub use spot::Spot;
+
+use crate::io::{load_image, Dataset, IoError};
+use crate::obs::{Board, Observations, View};
+use imgops::Plane;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Errors of the detector (per image).
+#[derive(Debug, Error)]
+pub enum DetectError {
+    #[error("no checkerboard found")]
+    NotFound,
+    #[error("found a {seen_cols}x{seen_rows} inner-corner grid ({count} corners) but the board is {cols}x{rows}: {hint}")]
+    WrongSize {
+        seen_cols: usize,
+        seen_rows: usize,
+        count: usize,
+        cols: usize,
+        rows: usize,
+        hint: String,
+    },
+    #[error("image is too small ({w}x{h})")]
+    TooSmall { w: u32, h: u32 },
+    #[error(transparent)]
+    Io(#[from] IoError),
+}
+
+/// Laser spot handling.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LaserMode {
+    /// A spot is expected in every view; a view without one gets a warning.
+    Visible,
+    /// No spot is searched (`laser_px` is always `None`).
+    Invisible,
+    /// Searched, kept when it stands out clearly (SNR >= 8).
+    #[default]
+    Auto,
+}
+
+/// Detection options.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DetectOptions {
+    pub laser: LaserMode,
+    /// Retry on contrast-stretched and x2 upscaled copies when no full grid is found.
+    pub retry: bool,
+    /// Write overlay PNGs (corners red +, spot green x) into this folder.
+    pub overlay_dir: Option<PathBuf>,
+}
+
+impl Default for DetectOptions {
+    fn default() -> Self {
+        Self {
+            laser: LaserMode::Auto,
+            retry: true,
+            overlay_dir: None,
+        }
+    }
+}
+
+/// A non-fatal problem, attached to a view where there is one.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Warning {
+    pub view: Option<String>,
+    pub message: String,
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.view {
+            Some(v) => write!(f, "{v}: {}", self.message),
+            None => write!(f, "{}", self.message),
+        }
+    }
+}
+
+/// What was found in one image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImageDetection {
+    /// Row-major board order, all `Some` (a grid is only accepted complete).
+    pub corners: Vec<Option<[f64; 2]>>,
+    pub spot: Option<Spot>,
+    /// Corners the refinement rejected (kept at the detector's position).
+    pub unrefined: usize,
+    /// The 180-degree ambiguity was decided by the corner-square colour.
+    pub oriented_by_colour: bool,
+    /// Which attempt found the grid: "1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma".
+    pub attempt: &'static str,
+    /// Mean fitted edge width (px) of the corners.
+    pub edge_width_px: f64,
+    pub notes: Vec<String>,
+}
+
+/// Detect board corners (and spot, unless `laser` is `Invisible`) in one RGB image.
+pub fn detect_image(
+    img: &image::RgbImage,
+    board: &Board,
+    laser: LaserMode,
+    retry: bool,
+    det: &dyn Detector,
+) -> Result<ImageDetection, DetectError> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    if w < 16 || h < 16 {
+        return Err(DetectError::TooSmall {
+            w: img.width(),
+            h: img.height(),
+        });
+    }
+    let gray_img = imgops::is_gray(img);
+    let cg = if gray_img {
+        Plane::from_rgb(img, [1.0, 0.0, 0.0])
+    } else {
+        Plane::from_rgb(img, [0.0, 0.5, 0.5])
+    };
+    let g8 = cg.to_u8();
+    let mut last_mismatch = None;
+    let mut found = None;
+    let attempts: &[&'static str] = if retry {
+        &["1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma"]
+    } else {
+        &["1x"]
+    };
+    for &a in attempts {
+        let (buf, f) = match a {
+            "1x" => (g8.clone(), 1.0),
+            "1x-stretched" => (imgops::stretch(&g8), 1.0),
+            "2x" => (imgops::upscale2(&g8, w, h), 2.0),
+            "2x-stretched" => (imgops::upscale2(&imgops::stretch(&g8), w, h), 2.0),
+            _ => (
+                imgops::upscale2(&imgops::gamma(&imgops::stretch(&g8), 2.2), w, h),
+                2.0,
+            ),
+        };
+        let (bw, bh) = ((w as f64 * f) as usize, (h as f64 * f) as usize);
+        let mut g = det.grid(&buf, bw, bh);
+        if f != 1.0 {
+            for c in &mut g {
+                c.x = (c.x + 0.5) / f - 0.5;
+                c.y = (c.y + 0.5) / f - 0.5;
+            }
+        }
+        match label(&g, board, &cg) {
+            GridMatch::Full { corners, by_colour } => {
+                found = Some((corners, by_colour, a));
+                break;
+            }
+            GridMatch::Mismatch { seen, count } if count >= 12 => {
+                if let Some(full) = complete(&g, board, &cg) {
+                    if let GridMatch::Full { corners, by_colour } = label(&full, board, &cg) {
+                        found = Some((corners, by_colour, a));
+                        break;
+                    }
+                }
+                if last_mismatch.is_none_or(|(_, c): ((usize, usize), usize)| count > c) {
+                    last_mismatch = Some((seen, count));
+                }
+            }
+            GridMatch::Mismatch { seen, count } => {
+                if last_mismatch.is_none_or(|(_, c): ((usize, usize), usize)| count > c) {
+                    last_mismatch = Some((seen, count));
+                }
+            }
+            GridMatch::None => {}
+        }
+    }
+    let Some((raw, by_colour, attempt)) = found else {
+        return Err(match last_mismatch {
+            Some(((su, sv), count)) if count >= 6 => {
+                let (cols, rows) = (board.cols, board.rows);
+                let (sc, sr) = if (su >= sv) == (cols >= rows) {
+                    (su, sv)
+                } else {
+                    (sv, su)
+                };
+                let hint = if su * sv == count && (sc > cols || sr > rows || sc * sr != count) {
+                    format!("if the board really has {}x{} squares, set cols = {sc}, rows = {sr} in board.toml", sc + 1, sr + 1)
+                } else if su * sv == count {
+                    format!("either part of the board is hidden/out of the image, or the board has {}x{} squares (cols = {sc}, rows = {sr})", sc + 1, sr + 1)
+                } else {
+                    "the grid found is incomplete (occlusion, glare or a small far board?)"
+                        .to_string()
+                };
+                DetectError::WrongSize {
+                    seen_cols: sc,
+                    seen_rows: sr,
+                    count,
+                    cols,
+                    rows,
+                    hint,
+                }
+            }
+            _ => DetectError::NotFound,
+        });
+    };
+    let mut out = refine_all(&cg, board, &raw);
+    out.oriented_by_colour = by_colour;
+    out.attempt = attempt;
+    if laser != LaserMode::Invisible {
+        let chan = if gray_img {
+            cg.clone()
+        } else {
+            Plane::from_rgb(img, [1.0, 0.0, 0.0])
+        };
+        let corners: Vec<[f64; 2]> = out
+            .corners
+            .iter()
+            .zip(&raw)
+            .map(|(c, r)| c.unwrap_or(*r))
+            .collect();
+        let mut sp = spot::find_spot(&chan, board, &corners, out.edge_width_px)
+            .filter(|s| laser == LaserMode::Visible || s.snr >= 8.0);
+        if let Some(s0) = sp {
+            // the spot changes the corners near it: refit them with the spot term, then the spot
+            // with the corrected corners
+            let near = |c: &[f64; 2], s: &Spot| {
+                (c[0] - s.px[0]).hypot(c[1] - s.px[1]) < 4.0 * s.sigma_px + 10.0
+            };
+            let mut fixed = corners.clone();
+            for (i, c) in raw.iter().enumerate() {
+                if near(c, &s0) {
+                    let shape = subpix::SpotShape {
+                        center: s0.px,
+                        q: s0.q,
+                    };
+                    if let Some(rf) = refine_one(&cg, board, &raw, i, Some(shape)) {
+                        out.corners[i] = Some(rf.pos);
+                        fixed[i] = rf.pos;
+                    }
+                }
+            }
+            if let Some(s1) = spot::find_spot(&chan, board, &fixed, out.edge_width_px) {
+                if (s1.px[0] - s0.px[0]).hypot(s1.px[1] - s0.px[1]) < 2.0 * s0.sigma_px + 2.0 {
+                    sp = Some(s1);
+                }
+            }
+            if let Some(s) = sp {
+                if s.saturated > 0 {
+                    out.notes.push(format!(
+                        "spot saturated ({} px left out of the fit)",
+                        s.saturated
+                    ));
+                }
+            }
+        } else if laser == LaserMode::Visible {
+            out.notes.push("no laser spot found on the board".into());
+        }
+        out.spot = sp;
+    }
+    Ok(out)
+}
+
+/// Grid growing: fill the holes of a detected grid and extend it by whole lines until it has the
+/// board's size. A predicted corner is accepted when the X-junction fit converges with a residual
+/// below 30 % of its contrast and a contrast of at least 25 % of the detected corners' median
+/// (the checker outline, a T-junction, fails that). `None` when that does not complete the grid.
+fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCorner>> {
+    use std::collections::HashMap;
+    let mut at: HashMap<(i32, i32), [f64; 2]> =
+        grid.iter().map(|g| ((g.u, g.v), [g.x, g.y])).collect();
+    let bounds = |at: &HashMap<(i32, i32), [f64; 2]>| {
+        at.keys()
+            .fold((i32::MAX, i32::MIN, i32::MAX, i32::MIN), |b, &(u, v)| {
+                (b.0.min(u), b.1.max(u), b.2.min(v), b.3.max(v))
+            })
+    };
+    let (u0, u1, v0, v1) = bounds(&at);
+    let (nu, nv) = ((u1 - u0 + 1) as usize, (v1 - v0 + 1) as usize);
+    let (tu, tv) = if nu <= board.cols
+        && nv <= board.rows
+        && !(nu <= board.rows && nv <= board.cols && nu > nv && board.rows > board.cols)
+    {
+        (board.cols, board.rows)
+    } else if nu <= board.rows && nv <= board.cols {
+        (board.rows, board.cols)
+    } else {
+        return None;
+    };
+    if (tu * tv) as f64 > 2.0 * grid.len() as f64 {
+        return None;
+    }
+    // contrast reference
+    let mut contrasts: Vec<f64> = grid
+        .iter()
+        .filter_map(|g| {
+            let p = [g.x, g.y];
+            let du = at.get(&(g.u + 1, g.v)).or(at.get(&(g.u - 1, g.v)))?;
+            let dv = at.get(&(g.u, g.v + 1)).or(at.get(&(g.u, g.v - 1)))?;
+            let d = (du[0] - p[0])
+                .hypot(du[1] - p[1])
+                .min((dv[0] - p[0]).hypot(dv[1] - p[1]));
+            subpix::refine(
+                cg,
+                p,
+                [[du[0] - p[0], du[1] - p[1]], [dv[0] - p[0], dv[1] - p[1]]],
+                (0.45 * d).clamp(2.5, 8.0),
+                None,
+            )
+            .map(|r| r.contrast)
+        })
+        .collect();
+    if contrasts.len() < 4 {
+        return None;
+    }
+    contrasts.sort_by(f64::total_cmp);
+    let cref = contrasts[contrasts.len() / 2];
+    let predict = |at: &HashMap<(i32, i32), [f64; 2]>, u: i32, v: i32| -> Option<[f64; 2]> {
+        let g = |du: i32, dv: i32| at.get(&(u + du, v + dv)).copied();
+        let mut acc = [0.0, 0.0];
+        let mut n = 0.0;
+        let mut add = |p: [f64; 2]| {
+            acc[0] += p[0];
+            acc[1] += p[1];
+            n += 1.0;
+        };
+        for (a, b) in [((1, 0), (-1, 0)), ((0, 1), (0, -1))] {
+            if let (Some(p), Some(q)) = (g(a.0, a.1), g(b.0, b.1)) {
+                add([0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])]);
+            }
+        }
+        for d in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+            if let (Some(p), Some(q)) = (g(d.0, d.1), g(2 * d.0, 2 * d.1)) {
+                add([2.0 * p[0] - q[0], 2.0 * p[1] - q[1]]);
+            }
+        }
+        (n > 0.0).then(|| [acc[0] / n, acc[1] / n])
+    };
+    let try_at = |at: &HashMap<(i32, i32), [f64; 2]>, u: i32, v: i32| -> Option<[f64; 2]> {
+        let p = predict(at, u, v)?;
+        if p[0] < 2.0 || p[1] < 2.0 || p[0] > cg.w as f64 - 3.0 || p[1] > cg.h as f64 - 3.0 {
+            return None;
+        }
+        let nb = |d: (i32, i32)| {
+            at.get(&(u + d.0, v + d.1))
+                .or(at.get(&(u - d.0, v - d.1)))
+                .copied()
+        };
+        let du = nb((1, 0))?;
+        let dv = nb((0, 1))?;
+        let s = (du[0] - p[0])
+            .hypot(du[1] - p[1])
+            .min((dv[0] - p[0]).hypot(dv[1] - p[1]));
+        let r = subpix::refine(
+            cg,
+            p,
+            [[du[0] - p[0], du[1] - p[1]], [dv[0] - p[0], dv[1] - p[1]]],
+            (0.45 * s).clamp(2.5, 8.0),
+            None,
+        )?;
+        (r.rms < 0.3 * r.contrast
+            && r.contrast > 0.25 * cref
+            && (r.pos[0] - p[0]).hypot(r.pos[1] - p[1]) < 0.3 * s)
+            .then_some(r.pos)
+    };
+    // holes, repeatedly (a hole next to a hole needs its neighbour first)
+    let fill =
+        |at: &mut HashMap<(i32, i32), [f64; 2]>, u0: i32, u1: i32, v0: i32, v1: i32| -> bool {
+            for _ in 0..4 {
+                let mut missing = Vec::new();
+                for v in v0..=v1 {
+                    for u in u0..=u1 {
+                        if !at.contains_key(&(u, v)) {
+                            missing.push((u, v));
+                        }
+                    }
+                }
+                if missing.is_empty() {
+                    return true;
+                }
+                let mut any = false;
+                for &(u, v) in &missing {
+                    if let Some(p) = try_at(at, u, v) {
+                        at.insert((u, v), p);
+                        any = true;
+                    }
+                }
+                if !any {
+                    // tiny squares: the fit is too fragile; interpolate holes framed on both sides
+                    // (they are refined again later, or kept at the interpolated position)
+                    for &(u, v) in &missing {
+                        let g = |du: i32, dv: i32| at.get(&(u + du, v + dv)).copied();
+                        let mid = match (g(1, 0), g(-1, 0), g(0, 1), g(0, -1)) {
+                            (Some(a), Some(b), Some(c), Some(d)) => Some([
+                                0.25 * (a[0] + b[0] + c[0] + d[0]),
+                                0.25 * (a[1] + b[1] + c[1] + d[1]),
+                            ]),
+                            (Some(a), Some(b), _, _) | (_, _, Some(a), Some(b)) => {
+                                Some([0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])])
+                            }
+                            _ => None,
+                        };
+                        if let Some(p) = mid {
+                            at.insert((u, v), p);
+                            any = true;
+                        }
+                    }
+                    if !any {
+                        return false;
+                    }
+                }
+            }
+            (v0..=v1).all(|v| (u0..=u1).all(|u| at.contains_key(&(u, v))))
+        };
+    let (mut u0, mut u1, mut v0, mut v1) = (u0, u1, v0, v1);
+    if !fill(&mut at, u0, u1, v0, v1) {
+        return None;
+    }
+    // extend by whole lines
+    while ((u1 - u0 + 1) as usize) < tu || ((v1 - v0 + 1) as usize) < tv {
+        let mut best: Option<(usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32))> = None;
+        let mut sides = Vec::new();
+        if ((u1 - u0 + 1) as usize) < tu {
+            sides.push((u0 - 1, u1, v0, v1, true, u0 - 1));
+            sides.push((u0, u1 + 1, v0, v1, true, u1 + 1));
+        }
+        if ((v1 - v0 + 1) as usize) < tv {
+            sides.push((u0, u1, v0 - 1, v1, false, v0 - 1));
+            sides.push((u0, u1, v0, v1 + 1, false, v1 + 1));
+        }
+        for (a0, a1, b0, b1, is_u, line) in sides {
+            let mut m = at.clone();
+            let cells: Vec<(i32, i32)> = if is_u {
+                (b0..=b1).map(|v| (line, v)).collect()
+            } else {
+                (a0..=a1).map(|u| (u, line)).collect()
+            };
+            let ok = cells
+                .iter()
+                .filter(|&&(u, v)| try_at(&m, u, v).map(|p| m.insert((u, v), p)).is_some())
+                .count();
+            if ok == cells.len() && best.as_ref().is_none_or(|b| ok > b.0) {
+                best = Some((ok, m, (a0, a1, b0, b1)));
+            }
+        }
+        let (_, m, b) = best?;
+        at = m;
+        (u0, u1, v0, v1) = b;
+    }
+    Some(
+        at.into_iter()
+            .map(|((u, v), p)| GridCorner {
+                u,
+                v,
+                x: p[0],
+                y: p[1],
+            })
+            .collect(),
+    )
+}
+
+/// Refine corner `i` of the raw grid (disc radius from its nearest neighbour).
+fn refine_one(
+    cg: &Plane,
+    board: &Board,
+    raw: &[[f64; 2]],
+    i: usize,
+    spot: Option<subpix::SpotShape>,
+) -> Option<subpix::Refined> {
+    let (cols, rows) = (board.cols, board.rows);
+    let (c, r) = (i % cols, i / cols);
+    let p = raw[i];
+    let nb = |dc: i64, dr: i64| -> Option<[f64; 2]> {
+        let (cc, rr) = (c as i64 + dc, r as i64 + dr);
+        (cc >= 0 && rr >= 0 && cc < cols as i64 && rr < rows as i64)
+            .then(|| raw[rr as usize * cols + cc as usize])
+    };
+    let dir = |a: Option<[f64; 2]>, b: Option<[f64; 2]>| -> [f64; 2] {
+        match (a, b) {
+            (Some(a), Some(b)) => [a[0] - b[0], a[1] - b[1]],
+            (Some(a), None) => [a[0] - p[0], a[1] - p[1]],
+            (None, Some(b)) => [p[0] - b[0], p[1] - b[1]],
+            _ => [1.0, 0.0],
+        }
+    };
+    let du = dir(nb(1, 0), nb(-1, 0));
+    let dv = dir(nb(0, 1), nb(0, -1));
+    let dmin = [nb(1, 0), nb(-1, 0), nb(0, 1), nb(0, -1)]
+        .iter()
+        .flatten()
+        .map(|q| (q[0] - p[0]).hypot(q[1] - p[1]))
+        .fold(f64::MAX, f64::min);
+    let radius = (0.45 * dmin).clamp(2.5, 8.0);
+    subpix::refine(cg, p, [du, dv], radius, spot)
+}
+
+fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
+    let mut corners = Vec::with_capacity(raw.len());
+    let (mut unrefined, mut wsum, mut wn) = (0, 0.0, 0);
+    for (i, p) in raw.iter().enumerate() {
+        match refine_one(cg, board, raw, i, None) {
+            Some(rf) => {
+                corners.push(Some(rf.pos));
+                wsum += rf.width;
+                wn += 1;
+            }
+            None => {
+                unrefined += 1;
+                corners.push(Some(*p));
+            }
+        }
+    }
+    let mut notes = Vec::new();
+    if unrefined > 0 {
+        notes.push(format!(
+            "{unrefined} corner(s) could not be refined (kept at the detector's position)"
+        ));
+    }
+    ImageDetection {
+        corners,
+        spot: None,
+        unrefined,
+        oriented_by_colour: false,
+        attempt: "1x",
+        edge_width_px: if wn > 0 { wsum / wn as f64 } else { 1.0 },
+        notes,
+    }
+}
+
+/// Draw an overlay: corners as red `+`, the spot as a green `x`, corner 0 circled.
+pub fn overlay(img: &image::RgbImage, det: &ImageDetection) -> image::RgbImage {
+    let mut o = img.clone();
+    let (w, h) = (o.width() as i64, o.height() as i64);
+    let mut put = |x: i64, y: i64, c: [u8; 3]| {
+        if x >= 0 && y >= 0 && x < w && y < h {
+            o.put_pixel(x as u32, y as u32, image::Rgb(c));
+        }
+    };
+    for (i, c) in det.corners.iter().enumerate() {
+        if let Some(c) = c {
+            let (x, y) = (c[0].round() as i64, c[1].round() as i64);
+            for d in -4..=4 {
+                put(x + d, y, [255, 0, 0]);
+                put(x, y + d, [255, 0, 0]);
+            }
+            if i == 0 {
+                for k in 0..48 {
+                    let a = k as f64 * std::f64::consts::TAU / 48.0;
+                    put(
+                        (c[0] + 7.0 * a.cos()).round() as i64,
+                        (c[1] + 7.0 * a.sin()).round() as i64,
+                        [255, 255, 0],
+                    );
+                }
+            }
+        }
+    }
+    if let Some(s) = det.spot {
+        let (x, y) = (s.px[0].round() as i64, s.px[1].round() as i64);
+        for d in -5..=5 {
+            put(x + d, y + d, [0, 255, 0]);
+            put(x + d, y - d, [0, 255, 0]);
+        }
+    }
+    o
+}
+
+/// Detect every view of a dataset in parallel (rayon; one decoded image per worker).
+/// `progress(k)` is called with the number of images done so far. Views whose image cannot be
+/// decoded or where no board is found are kept with all corners `None` and reported in the
+/// warnings; dataset-level warnings (unlisted images, ...) come first.
+pub fn detect_dataset(
+    ds: &Dataset,
+    opts: &DetectOptions,
+    progress: impl Fn(usize) + Sync,
+) -> (Observations, Vec<Warning>) {
+    detect_dataset_with(ds, opts, &ChessboardDetector::default(), progress)
+}
+
+/// [`detect_dataset`] with a given grid detector.
+pub fn detect_dataset_with(
+    ds: &Dataset,
+    opts: &DetectOptions,
+    det: &dyn Detector,
+    progress: impl Fn(usize) + Sync,
+) -> (Observations, Vec<Warning>) {
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let board = ds.board;
+    let results: Vec<(View, Vec<Warning>, bool)> = ds
+        .images
+        .par_iter()
+        .map(|e| {
+            let mut warns = Vec::new();
+            let mut view = View {
+                name: e.name.clone(),
+                corners: vec![None; board.len()],
+                laser_px: None,
+                range_mm: e.range_mm,
+                scan_points: vec![],
+            };
+            let mut by_colour = true;
+            let r = load_image(&e.path)
+                .map_err(DetectError::from)
+                .and_then(|img| {
+                    let d = detect_image(&img, &board, opts.laser, opts.retry, det)?;
+                    if let Some(dir) = &opts.overlay_dir {
+                        let p = dir.join(Path::new(&e.name).with_extension("png"));
+                        let ov = overlay(&img, &d);
+                        let mut bytes = Vec::new();
+                        if ov
+                            .write_to(
+                                &mut std::io::Cursor::new(&mut bytes),
+                                image::ImageFormat::Png,
+                            )
+                            .is_err()
+                            || crate::io::write_atomic(&p, &bytes).is_err()
+                        {
+                            warns.push(Warning {
+                                view: Some(e.name.clone()),
+                                message: format!("could not write overlay {}", p.display()),
+                            });
+                        }
+                    }
+                    Ok(d)
+                });
+            match r {
+                Ok(d) => {
+                    view.corners = d.corners.clone();
+                    view.laser_px = d.spot.map(|s| s.px);
+                    by_colour = d.oriented_by_colour;
+                    for n in d.notes {
+                        warns.push(Warning {
+                            view: Some(e.name.clone()),
+                            message: n,
+                        });
+                    }
+                }
+                Err(err) => warns.push(Warning {
+                    view: Some(e.name.clone()),
+                    message: format!("view skipped: {err}"),
+                }),
+            }
+            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            progress(k);
+            (view, warns, by_colour)
+        })
+        .collect();
+    let mut warnings: Vec<Warning> = ds
+        .warnings
+        .iter()
+        .map(|w| Warning {
+            view: None,
+            message: w.to_string(),
+        })
+        .collect();
+    let found: Vec<&(View, Vec<Warning>, bool)> =
+        results.iter().filter(|r| r.0.n_corners() > 0).collect();
+    let n_dir = found.iter().filter(|r| !r.2).count();
+    if n_dir > 0 {
+        let why = if (board.cols + board.rows) % 2 == 0 {
+            format!(
+                "the board has {}x{} squares (odd x odd or even x even), so its two ends look alike",
+                board.cols + 1,
+                board.rows + 1
+            )
+        } else {
+            "the corner-square colour could not be read".to_string()
+        };
+        warnings.push(Warning {
+            view: None,
+            message: format!(
+                "orientation of {n_dir} of {} boards chosen with corner 0 towards the image top-left: {why}; a board turned by more than 90 degrees between views would be labelled inconsistently",
+                found.len()
+            ),
+        });
+    }
+    let mut views = Vec::with_capacity(results.len());
+    for (v, w, _) in results {
+        warnings.extend(w);
+        views.push(v);
+    }
+    (
+        Observations {
+            image_size: ds.image_size,
+            board,
+            views,
+        },
+        warnings,
+    )
+}
