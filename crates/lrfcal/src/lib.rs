@@ -10,6 +10,9 @@
 //! -> [`calib::Calibration`] (parameters, uncertainty, metrics).
 //! [`sim`] makes ground-truth data; [`camera`] and [`geometry`] are the models underneath.
 
+// No unwrap/expect in library code (tests excepted): every failure on user data is an Error.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod calib;
 pub mod camera;
 pub mod detect;

@@ -57,7 +57,11 @@ pub fn matrix_to_cgr(r: &Matrix3<f64>) -> Option<Vector3<f64>> {
 /// Nearest rotation (Frobenius) to a 3x3 matrix, by SVD with a determinant fix.
 pub fn nearest_rotation(m: &Matrix3<f64>) -> Matrix3<f64> {
     let svd = m.svd(true, true);
-    let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
+    // Both factors were requested, so they are present; NaN (not a panic, not a plausible
+    // rotation) if nalgebra ever returns without them.
+    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+        return Matrix3::from_element(f64::NAN);
+    };
     let mut d = Matrix3::identity();
     if (u * vt).determinant() < 0.0 {
         d[(2, 2)] = -1.0;
