@@ -236,7 +236,7 @@ fn ranges_in_metres(dir: &Path) -> Result<Vec<String>, String> {
     let mut w: Vec<String> = cal.warnings.iter().map(|w| w.to_string()).collect();
     if let Some(l) = &cal.laser {
         w.push(format!(
-            "range rms {:.1} mm; range span {:.1}-{:.1} mm",
+            "range rms {:?} mm; range span {:.1}-{:.1} mm",
             cal.metrics.range_rms_mm, l.range_span_mm[0], l.range_span_mm[1]
         ));
     }

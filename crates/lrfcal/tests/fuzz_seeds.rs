@@ -1,12 +1,15 @@
-//! Writes the seed corpus `fuzz/corpus/<target>/` (small valid and near-valid inputs):
-//! `cargo run --release --example seeds` from `fuzz/`. Deterministic.
+//! Writes the fuzzing seed corpus `fuzz/corpus/<target>/` (small valid and near-valid inputs).
+//! Not a test of anything: ignored, run on purpose with
+//! `cargo test --release -p lrfcal --test fuzz_seeds -- --ignored`. Deterministic.
 use lrfcal::lrf::io;
 use lrfcal::sim::{Noise, Rig};
 use lrfcal::{Observations, Options};
 use std::path::Path;
 
 fn put(target: &str, name: &str, bytes: &[u8]) {
-    let dir = Path::new("corpus").join(target);
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/corpus")
+        .join(target);
     std::fs::create_dir_all(&dir).expect("corpus folder");
     std::fs::write(dir.join(name), bytes).expect("corpus file");
 }
@@ -39,7 +42,9 @@ fn round(o: &mut Observations) {
     }
 }
 
-fn main() {
+#[test]
+#[ignore = "writes fuzz/corpus: run on purpose"]
+fn write_fuzz_seeds() {
     // observations: small valid sets, and a few damaged ones
     for (i, (n, seed, inv)) in [(4, 1, false), (5, 2, false), (6, 3, true), (3, 4, false)]
         .into_iter()
