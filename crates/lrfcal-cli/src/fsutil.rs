@@ -54,6 +54,7 @@ pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> Res
     match serde_json::from_str(text) {
         Ok(v) => {
             if what == "observation" {
+                check_observation_extent(path, text)?;
                 if let Some(n) = version() {
                     anyhow::bail!(
                         "{} has format_version {n}, but observation files of this lrfcal {} have \
@@ -77,4 +78,44 @@ pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> Res
                 .context(format!("{} is not a valid {what} file{hint}", path.display())))
         }
     }
+}
+
+/// An observation file whose corners all lie outside its `image_size` has the wrong image size
+/// (or corners of another camera): say so, naming a view, instead of "too few usable views".
+fn check_observation_extent(path: &Path, text: &str) -> Result<()> {
+    let Ok(obs) = serde_json::from_str::<lrfcal::Observations>(text) else {
+        return Ok(());
+    };
+    let [w, h] = obs.image_size;
+    if w == 0 || h == 0 {
+        return Ok(()); // the library's own message names the zero size
+    }
+    let inside = |p: &[f64; 2]| {
+        p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= w as f64 - 0.5 && p[1] <= h as f64 - 0.5
+    };
+    let mut seen = 0usize;
+    let mut first_out: Option<(&str, [f64; 2])> = None;
+    for v in &obs.views {
+        for p in v.corners.iter().flatten() {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                continue;
+            }
+            seen += 1;
+            if inside(p) {
+                return Ok(());
+            }
+            first_out.get_or_insert((v.name.as_str(), *p));
+        }
+    }
+    if let Some((view, p)) = first_out {
+        anyhow::bail!(
+            "{}: every corner ({seen} of them) lies outside the {w}x{h} image of image_size \
+             (view '{view}' has one at ({:.1}, {:.1})): fix image_size to the size of the \
+             images the corners were detected in",
+            path.display(),
+            p[0],
+            p[1]
+        );
+    }
+    Ok(())
 }

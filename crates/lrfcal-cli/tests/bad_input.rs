@@ -232,15 +232,9 @@ fn read_scan_file(dir: &Path) -> Result<Vec<String>, String> {
 fn ranges_in_metres(dir: &Path) -> Result<Vec<String>, String> {
     let text = std::fs::read_to_string(dir.join("obs.json")).map_err(|e| e.to_string())?;
     let obs: lrfcal::Observations = serde_json::from_str(&text).map_err(|e| e.to_string())?;
-    let cal = lrfcal::calibrate(&obs, &lrfcal::Options::default()).map_err(|e| e.to_string())?;
-    let mut w: Vec<String> = cal.warnings.iter().map(|w| w.to_string()).collect();
-    if let Some(l) = &cal.laser {
-        w.push(format!(
-            "range rms {:?} mm; range span {:.1}-{:.1} mm",
-            cal.metrics.range_rms_mm, l.range_span_mm[0], l.range_span_mm[1]
-        ));
-    }
-    Ok(w)
+    Ok(lrfcal::checks::range_unit(&obs, &lrfcal::Options::default())
+        .into_iter()
+        .collect())
 }
 
 fn cases() -> Vec<Case> {
@@ -263,7 +257,9 @@ fn cases() -> Vec<Case> {
     let mut v = vec![
         // ---------------------------------------------------------------- command-line values
         c("command line", "negative --range-sigma", vec![file("obs.json", obs())],
-          calib(&["--range-sigma", "-1"]), 1, &["--range-sigma", "positive"]),
+          calib(&["--range-sigma=-1"]), 1, &["--range-sigma", "positive"]),
+        c("command line", "negative --range-sigma as a separate word (clap takes -1 for a flag)", vec![file("obs.json", obs())],
+          calib(&["--range-sigma", "-1"]), 2, &["'-1'", "-- -1"]),
         c("command line", "zero --gamma", vec![file("obs.json", obs())],
           calib(&["--gamma", "0"]), 1, &["--gamma"]),
         c("command line", "NaN --huber", vec![file("obs.json", obs())],
@@ -277,7 +273,7 @@ fn cases() -> Vec<Case> {
         c("command line", "simulate --views 0", vec![],
           cli(&["simulate", "--views", "0", "-o", "sim"]), 1, &["--views 0"]),
         c("command line", "simulate negative --corner-noise", vec![],
-          cli(&["simulate", "--corner-noise", "-0.5", "-o", "sim"]), 1, &["--corner-noise"]),
+          cli(&["simulate", "--corner-noise=-0.5", "-o", "sim"]), 1, &["--corner-noise", "non-negative"]),
         c("command line", "unknown --format of export", vec![file("res.json", res())],
           cli(&["export", "res.json", "--format", "matlab"]), 2, &["--format", "matlab"]),
         c("command line", "project --pixel with three numbers", vec![file("res.json", res())],
@@ -317,7 +313,7 @@ fn cases() -> Vec<Case> {
           calib(&[]), 1, &["obs.json", "invalid value"]),
         c("observation JSON", "board bigger than the image (every corner outside it)",
           vec![file("obs.json", obs_with(|v| v["image_size"] = json!([64, 48])))],
-          calib(&[]), 3, &["view '0001'", "outside the image", "too few usable views"]),
+          calib(&[]), 1, &["obs.json", "every corner", "outside the 64x48 image", "view '0001'", "image_size"]),
         c("observation JSON", "corner count does not match the board",
           vec![file("obs.json", obs_with(|v| { v["views"][4]["corners"].as_array_mut().expect("arr").pop(); }))],
           calib(&[]), 1, &["view '0005'", "69 corner entries", "10x7"]),
@@ -425,8 +421,8 @@ fn cases() -> Vec<Case> {
           dataset(BOARD, "image,range_mm\n0001.png,1000\n", vec![("0001.png", png_huge_header(100_000, 100_000))]),
           Run::Lib("lrfcal::io::load_image(each image)", decode_dataset), 1, &["0001.png", "limit"]),
         // ---------------------------------------------------------------- scan files
-        c("scan file", "empty .xyz", vec![file("scans/0001.xyz", "")],
-          Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file), 1, &["0001.xyz"]),
+        c("scan file", "empty .xyz (read as 0 points; the calibration then names the view)", vec![file("scans/0001.xyz", "")],
+          Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file), 0, &["0001.xyz", "0 points"]),
         c("scan file", "text in a number (.csv)", vec![file("scans/0001.csv", "x,y\n1,2\n3,abc\n")],
           Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file), 1, &["0001.csv", "line 3"]),
         c("scan file", "binary PCD shorter than its header says", vec![file("scans/0001.pcd", {
@@ -448,7 +444,9 @@ fn cases() -> Vec<Case> {
               }
               serde_json::to_vec(&o).expect("json")
           })],
-          Run::Lib("lrfcal::calibrate(obs.json)", ranges_in_metres), 0, &["range"]),
+          Run::Lib("lrfcal::checks::range_unit(obs.json)", ranges_in_metres), 0, &["look like metres", "multiply them by 1000"]),
+        c("observation JSON", "ranges in mm (control: no unit warning)", vec![file("obs.json", obs())],
+          Run::Lib("lrfcal::checks::range_unit(obs.json)", ranges_in_metres), 0, &[]),
     ]);
     v
 }
@@ -514,12 +512,14 @@ fn run_case(i: usize, case: &Case, failures: &mut Vec<String>) -> Row {
             let code = out.status.code().unwrap_or(-1);
             // the table shows stderr, and the warnings of a successful run
             let msg = if code == 0 {
+                // the warnings of the summary ("warnings" then "  - ..." lines) and stderr
                 let mut w: Vec<&str> = stdout
                     .lines()
-                    .chain(stderr.lines())
-                    .filter(|l| l.to_lowercase().contains("warn") || l.contains("duplicate"))
+                    .skip_while(|l| l.trim() != "warnings")
+                    .skip(1)
+                    .take_while(|l| l.starts_with("  - "))
                     .collect();
-                w.dedup();
+                w.extend(stderr.lines());
                 w.join("\n")
             } else {
                 stderr.clone()
@@ -552,6 +552,9 @@ fn run_case(i: usize, case: &Case, failures: &mut Vec<String>) -> Row {
                 if !msg.contains(n) {
                     failures.push(format!("case {i} ({}): message lacks {n:?}: {msg}", case.what));
                 }
+            }
+            if case.needles.is_empty() && !msg.is_empty() {
+                failures.push(format!("case {i} ({}): expected no warning: {msg}", case.what));
             }
             (code, msg, format!("`{label}`"))
         }

@@ -15,6 +15,7 @@
 
 pub mod calib;
 pub mod camera;
+pub mod checks;
 pub mod detect;
 pub mod error;
 pub mod export;

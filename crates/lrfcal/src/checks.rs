@@ -1,0 +1,90 @@
+//! Plausibility checks that catch a confident wrong answer no residual threshold flags alone.
+
+use crate::calib::Options;
+use crate::geometry::Pose;
+use crate::obs::Observations;
+use nalgebra::{Vector2, Vector3};
+
+/// Ranges in the wrong unit (metres, centimetres, inches or micrometres written as mm).
+///
+/// From the linear (closed-form) stage, whose beam line does not depend on the range values when
+/// the spot is visible (paper section 4.3: spot points on the board planes), each view's laser
+/// point `P_i` is placed on its board plane; differences of readings must equal the distances
+/// between these points, `|r_i - r_j| = |P_i - P_j|` (eq. 31 with unit scale). The median ratio
+/// over pairs more than 20 mm apart is the unit factor; a warning names it when it is outside
+/// 0.8..1.25. Without a visible spot the points come from the linear beam line and the board
+/// planes. `None`: consistent, or not enough laser data to tell.
+pub fn range_unit(obs: &Observations, opts: &Options) -> Option<String> {
+    let lin = crate::calibrate(
+        obs,
+        &Options {
+            linear_only: true,
+            ..opts.clone()
+        },
+    )
+    .ok()?;
+    let cam = lin.camera();
+    let beam = lin.beam();
+    let mut pts: Vec<(f64, Vector3<f64>)> = Vec::new();
+    for (v, res) in obs.views.iter().zip(&lin.views) {
+        let (Some(r), Some(pose)) = (v.range_mm, res.pose.as_ref()) else {
+            continue;
+        };
+        if !(r.is_finite() && r > 0.0) {
+            continue;
+        }
+        let pose = Pose::from(pose);
+        let (n, t) = pose.plane();
+        // a line o + s d meets the plane n.(X - t) = 0 at s = n.(t - o) / n.d
+        let hit = |o: Vector3<f64>, d: Vector3<f64>| {
+            let den = n.dot(&d);
+            (den.abs() > 1e-9).then(|| o + d * (n.dot(&(t - o)) / den))
+        };
+        let p = match (v.laser_px, &beam) {
+            (Some(px), _) => cam
+                .ray(&Vector2::new(px[0], px[1]))
+                .and_then(|d| hit(Vector3::zeros(), d)),
+            (None, Some(b)) => hit(b.origin, b.direction),
+            (None, None) => None,
+        };
+        if let Some(p) = p.filter(|p| p.iter().all(|x| x.is_finite())) {
+            pts.push((r, p));
+        }
+    }
+    let mut ratios = Vec::new();
+    for i in 0..pts.len() {
+        for j in i + 1..pts.len() {
+            let dp = (pts[i].1 - pts[j].1).norm();
+            if dp > 20.0 {
+                ratios.push((pts[i].0 - pts[j].0).abs() / dp);
+            }
+        }
+    }
+    if ratios.len() < 3 {
+        return None;
+    }
+    ratios.sort_by(f64::total_cmp);
+    let k = ratios[ratios.len() / 2];
+    if (0.8..=1.25).contains(&k) {
+        return None;
+    }
+    let guess = [
+        (0.001, "metres", "multiply them by 1000"),
+        (0.01, "centimetres", "multiply them by 10"),
+        (1.0 / 25.4, "inches", "multiply them by 25.4"),
+        (1000.0, "micrometres", "divide them by 1000"),
+    ]
+    .into_iter()
+    .find(|(f, _, _)| (k / f - 1.0).abs() < 0.2);
+    Some(match guess {
+        Some((_, unit, fix)) => format!(
+            "the range readings change by {k:.4} mm per mm of distance between the laser points: \
+             they look like {unit}, not millimetres; {fix}"
+        ),
+        None => format!(
+            "the range readings change by {k:.3} mm per mm of distance between the laser points \
+             (expected 1): a wrong unit or a range scale error; check the unit or try \
+             --range-model scale"
+        ),
+    })
+}
