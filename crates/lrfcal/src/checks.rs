@@ -88,3 +88,46 @@ pub fn range_unit(obs: &Observations, opts: &Options) -> Option<String> {
         ),
     })
 }
+
+/// Distortion too weak to place its centre, judged from the refined covariance.
+///
+/// The distortion centre `e` of the division model (paper eq. 3) is observable only through the
+/// distortion itself: as `lambda -> 0` its column of the Jacobian vanishes and its covariance
+/// grows without bound. The linear stage falls back to the image centre when the `F_H` stack
+/// (section 4.1) does not determine it, but with noise that stack can look determined while the
+/// refined centre wanders off the image. This check reads the refined covariance: a centre
+/// standard deviation above a quarter of the image size means the data do not place it. The
+/// intrinsics are not affected (their covariance is separate); the advice is to tie the centre.
+pub fn distortion_centre(cal: &crate::Calibration) -> Option<String> {
+    let c = &cal.camera;
+    let centre = c.distortion_center?;
+    if centre == [c.cx, c.cy] {
+        return None; // tied to the principal point (--center tied): placed by the pinhole part
+    }
+    let s = cal.uncertainty.distortion_center;
+    let limit = 0.25 * c.image_size[0].max(c.image_size[1]) as f64;
+    let sd = s[0].max(s[1]);
+    // no distortion detected at all: every coefficient within 3 sigma of zero
+    let undetected = c.lambda.is_some_and(|l| {
+        let u = cal.uncertainty.lambda;
+        l[0].abs() < 3.0 * u[0] && l[1].abs() < 3.0 * u[1]
+    });
+    if sd.is_finite() && sd <= limit && !undetected {
+        return None;
+    }
+    let lambda = c
+        .lambda
+        .map(|l| {
+            format!(
+                "; lambda1 = {:.3e} +- {:.1e}",
+                l[0], cal.uncertainty.lambda[0]
+            )
+        })
+        .unwrap_or_default();
+    Some(format!(
+        "distortion too weak to place its centre: the refined centre ({:.0}, {:.0}) has a \
+         standard deviation of ({:.0}, {:.0}) px{lambda}; the centre is not determined by these \
+         views (focal length and principal point are unaffected): calibrate with --center tied",
+        centre[0], centre[1], s[0], s[1]
+    ))
+}

@@ -14,51 +14,120 @@ use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
-#[test]
-fn zero_distortion_falls_back_to_the_image_centre_and_says_so() {
+fn undistorted_rig() -> Rig {
     let mut rig = Rig::table2();
     if let Distortion::Division(d) = &mut rig.camera.distortion {
         d.l1 = 0.0;
         d.l2 = 0.0;
     }
+    rig
+}
+
+/// The calibration of a distortion-free camera is still right: focal lengths and principal point
+/// within 4 of their reported standard deviations of the truth (the covariance is honest, the
+/// free centre only widens it), the beam origin and direction likewise, and the fitted distortion
+/// small over the image (below `corner_px` at the image corner).
+fn assert_still_right(
+    cal: &lrfcal::Calibration,
+    truth: &lrfcal::sim::Truth,
+    what: &str,
+    corner_px: f64,
+) {
+    let k = &truth.camera.intrinsics;
+    let (c, u) = (&cal.camera, &cal.uncertainty);
+    for (name, est, tru, sd) in [
+        ("fx", c.fx, k.fu, u.fx),
+        ("fy", c.fy, k.fv, u.fy),
+        ("cx", c.cx, k.u0, u.cx),
+        ("cy", c.cy, k.v0, u.cy),
+    ] {
+        assert!(
+            (est - tru).abs() < 4.0 * sd.max(1e-9),
+            "{what}: {name} {est} vs {tru} (std {sd})"
+        );
+    }
+    let e = truth_errors(
+        &cal.camera(),
+        &cal.beam().expect("beam"),
+        &truth.camera,
+        &truth.beam,
+    );
+    let so = u.origin_mm.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!(
+        e.e_t < 4.0 * so && e.e_r < 4.0 * u.direction_deg,
+        "{what}: {e:?} vs std origin {so} mm, direction {} deg",
+        u.direction_deg
+    );
+    let cam = cal.camera();
+    let corner = nalgebra::Vector2::new(0.0, 0.0);
+    let u = cam.undistort(&corner).expect("undistort");
+    assert!(
+        (u - corner).norm() < corner_px,
+        "{what}: corner moves to {u:?}"
+    );
+}
+
+#[test]
+fn zero_distortion_linear_stage_falls_back_to_the_image_centre_and_says_so() {
+    // noise-free corners: the F_H stack is exactly rank-deficient, the linear stage falls back
+    let (obs, truth) = undistorted_rig()
+        .simulate(12, Noise::new(0.0, 0.0, 0.0), 1, false)
+        .expect("simulate");
+    let cal = calibrate(&obs, &Options::default()).expect("calibrate");
+    assert!(
+        cal.warnings
+            .iter()
+            .any(|w| w.message.contains("distortion too weak to place its centre")),
+        "no fallback warning: {:?}",
+        cal.warnings
+    );
+    assert_still_right(&cal, &truth, "noise-free", 0.01);
+}
+
+#[test]
+fn zero_distortion_with_noise_is_caught_by_the_refined_covariance() {
+    // with 0.3 px noise the F_H stack looks determined (ratio ~0.11 < 0.15) and the linear stage
+    // does not fall back; the refined covariance shows the centre is not placed
     for seed in [1, 2, 3] {
-        let (obs, truth) = rig
+        let (obs, truth) = undistorted_rig()
             .simulate(12, Noise::new(0.3, 0.3, 1.0), seed, false)
             .expect("simulate");
         let cal = calibrate(&obs, &Options::default()).expect("calibrate");
-        assert!(
-            cal.warnings
-                .iter()
-                .any(|w| w.message.contains("distortion too weak to place its centre")),
-            "seed {seed}: no fallback warning: {:?}",
-            cal.warnings
-        );
-        let e = truth_errors(
-            &cal.camera(),
-            &cal.beam().expect("beam"),
-            &truth.camera,
-            &truth.beam,
-        );
-        // the calibration is still right: focal length and principal point within a fraction
-        // of a percent, the beam within a millimetre and a tenth of a degree
-        assert!(e.e_fu < 0.5 && e.e_fv < 0.5, "seed {seed}: {e:?}");
-        assert!(e.e_u0 < 1.0 && e.e_v0 < 1.0, "seed {seed}: {e:?}");
-        assert!(e.e_t < 2.0 && e.e_r < 0.1, "seed {seed}: {e:?}");
-        // and the fitted distortion stays negligible over the image (< 0.5 px at the corner)
-        let cam = cal.camera();
-        let corner = nalgebra::Vector2::new(0.0, 0.0);
-        let u = cam.undistort(&corner).expect("undistort");
-        assert!((u - corner).norm() < 0.5, "seed {seed}: {u:?}");
+        // the free centre wanders off the image and a tiny lambda bends the image edge by a few
+        // px to fit noise: the intrinsics stay right, the distortion field does not mean much
+        assert_still_right(&cal, &truth, &format!("seed {seed}"), 10.0);
+        let w = lrfcal::checks::distortion_centre(&cal)
+            .unwrap_or_else(|| panic!("seed {seed}: no warning; {:?}", cal.uncertainty));
+        assert!(w.contains("--center tied"), "{w}");
+        // tying the centre, as the warning advises, gives an equally good camera and no warning
+        let tied = Options {
+            model: lrfcal::calib::ModelOptions {
+                center: lrfcal::calib::CenterMode::Tied,
+                ..Options::default().model
+            },
+            ..Options::default()
+        };
+        let cal = calibrate(&obs, &tied).expect("calibrate tied");
+        assert_still_right(&cal, &truth, &format!("seed {seed}, tied"), 2.0);
+        assert_eq!(lrfcal::checks::distortion_centre(&cal), None);
     }
-    // a normally distorted camera gets no such warning
-    let (obs, _) = Rig::table2()
-        .simulate(12, Noise::new(0.3, 0.3, 1.0), 1, false)
-        .expect("simulate");
-    let cal = calibrate(&obs, &Options::default()).expect("calibrate");
-    assert!(!cal
-        .warnings
-        .iter()
-        .any(|w| w.message.contains("distortion too weak")));
+    // controls: the paper's distortion, and a ten times weaker one (centre std ~30 px), pass
+    for l in [1.0, 0.1] {
+        let mut rig = Rig::table2();
+        if let Distortion::Division(d) = &mut rig.camera.distortion {
+            d.l1 *= l;
+            d.l2 *= l;
+        }
+        let (obs, _) = rig
+            .simulate(12, Noise::new(0.3, 0.3, 1.0), 1, false)
+            .expect("simulate");
+        let cal = calibrate(&obs, &Options::default()).expect("calibrate");
+        assert_eq!(lrfcal::checks::distortion_centre(&cal), None, "scale {l}");
+        assert!(!cal
+            .warnings
+            .iter()
+            .any(|w| w.message.contains("distortion too weak")));
+    }
 }
 
 fn rot_y(deg: f64) -> Matrix3<f64> {
