@@ -10,7 +10,10 @@ fuzz_target!(|data: &[u8]| {
     };
     if obs.views.len() > 50
         || obs.board.cols.saturating_mul(obs.board.rows) > 400
-        || obs.views.iter().any(|v| v.corners.len() > 400 || v.scan_points.len() > 1000)
+        || obs
+            .views
+            .iter()
+            .any(|v| v.corners.len() > 400 || v.scan_points.len() > 1000)
         || obs.image_size[0] > 8192
         || obs.image_size[1] > 8192
     {

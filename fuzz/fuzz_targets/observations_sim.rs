@@ -54,7 +54,11 @@ fuzz_target!(|data: &[u8]| {
         match k % 12 {
             0 => {
                 let n = obs.views[v].corners.len().max(1);
-                if let Some(p) = obs.views[v].corners.get_mut(c as usize % n).and_then(|p| p.as_mut()) {
+                if let Some(p) = obs.views[v]
+                    .corners
+                    .get_mut(c as usize % n)
+                    .and_then(|p| p.as_mut())
+                {
                     p[(b & 1) as usize] = value(b >> 1, c);
                 }
             }
@@ -84,13 +88,21 @@ fuzz_target!(|data: &[u8]| {
                 let old = cs.clone();
                 for (i, p) in cs.iter_mut().enumerate() {
                     let (r, col) = (i / cols, i % cols);
-                    *p = if col + shift < cols { old[r * cols + col + shift] } else { None };
+                    *p = if col + shift < cols {
+                        old[r * cols + col + shift]
+                    } else {
+                        None
+                    };
                 }
             }
             10 => {
                 // move a corner by up to +-64 px
                 let n = obs.views[v].corners.len().max(1);
-                if let Some(p) = obs.views[v].corners.get_mut(c as usize % n).and_then(|p| p.as_mut()) {
+                if let Some(p) = obs.views[v]
+                    .corners
+                    .get_mut(c as usize % n)
+                    .and_then(|p| p.as_mut())
+                {
                     p[(b & 1) as usize] += (b as f64 - 128.0) * 0.5;
                 }
             }

@@ -45,7 +45,12 @@ fuzz_target!(|data: &[u8]| {
         let _ = cal.laser_point(r);
         let _ = cal.spot_pixel(r);
     }
-    for f in [Format::OpencvYaml, Format::Ros, Format::Json, Format::Kalibr] {
+    for f in [
+        Format::OpencvYaml,
+        Format::Ros,
+        Format::Json,
+        Format::Kalibr,
+    ] {
         let _ = export(&cal, f, None);
     }
     let _ = export(&cal, Format::OpencvYaml, Some(NearestModel::Rational8));

@@ -74,8 +74,10 @@ pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> Res
                 ),
                 _ => String::new(),
             };
-            Err(anyhow::Error::new(e)
-                .context(format!("{} is not a valid {what} file{hint}", path.display())))
+            Err(anyhow::Error::new(e).context(format!(
+                "{} is not a valid {what} file{hint}",
+                path.display()
+            )))
         }
     }
 }

@@ -74,7 +74,11 @@ fn result_with(f: impl FnOnce(&mut Value)) -> Vec<u8> {
 
 fn png(w: u32, h: u32) -> Vec<u8> {
     let img = image::RgbImage::from_fn(w, h, |x, y| {
-        let g = if ((x / 8) + (y / 8)) % 2 == 0 { 30 } else { 220 };
+        let g = if ((x / 8) + (y / 8)) % 2 == 0 {
+            30
+        } else {
+            220
+        };
         image::Rgb([g, g, g])
     });
     let mut c = std::io::Cursor::new(Vec::new());
@@ -95,11 +99,16 @@ fn png16(w: u32, h: u32) -> Vec<u8> {
 
 fn jpeg(w: u32, h: u32) -> Vec<u8> {
     let img = image::RgbImage::from_fn(w, h, |x, y| {
-        let g = if ((x / 8) + (y / 8)) % 2 == 0 { 30 } else { 220 };
+        let g = if ((x / 8) + (y / 8)) % 2 == 0 {
+            30
+        } else {
+            220
+        };
         image::Rgb([g, g, g])
     });
     let mut c = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut c, image::ImageFormat::Jpeg).expect("jpeg");
+    img.write_to(&mut c, image::ImageFormat::Jpeg)
+        .expect("jpeg");
     c.into_inner()
 }
 
@@ -117,7 +126,11 @@ fn png_palette(w: u32, h: u32) -> Vec<u8> {
         for &x in b {
             c ^= x as u32;
             for _ in 0..8 {
-                c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+                c = if c & 1 != 0 {
+                    0xedb8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
             }
         }
         !c
@@ -168,7 +181,11 @@ fn png_huge_header(w: u32, h: u32) -> Vec<u8> {
     for &x in &p[12..29] {
         c ^= x as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+            c = if c & 1 != 0 {
+                0xedb8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
         }
     }
     p[29..33].copy_from_slice(&(!c).to_be_bytes());
@@ -179,10 +196,7 @@ const BOARD: &str = "cols = 4\nrows = 3\nsquare_mm = 10.0\n";
 const RANGES: &str = "image,range_mm\n0001.png,1000\n0002.png,1100\n";
 
 fn dataset(board: &str, ranges: &str, images: Vec<(&str, Vec<u8>)>) -> Vec<(String, Vec<u8>)> {
-    let mut f = vec![
-        file("ds/board.toml", board),
-        file("ds/ranges.csv", ranges),
-    ];
+    let mut f = vec![file("ds/board.toml", board), file("ds/ranges.csv", ranges)];
     for (n, b) in images {
         f.push(file(&format!("ds/images/{n}"), b));
     }
@@ -232,9 +246,11 @@ fn read_scan_file(dir: &Path) -> Result<Vec<String>, String> {
 fn ranges_in_metres(dir: &Path) -> Result<Vec<String>, String> {
     let text = std::fs::read_to_string(dir.join("obs.json")).map_err(|e| e.to_string())?;
     let obs: lrfcal::Observations = serde_json::from_str(&text).map_err(|e| e.to_string())?;
-    Ok(lrfcal::checks::range_unit(&obs, &lrfcal::Options::default())
-        .into_iter()
-        .collect())
+    Ok(
+        lrfcal::checks::range_unit(&obs, &lrfcal::Options::default())
+            .into_iter()
+            .collect(),
+    )
 }
 
 fn cases() -> Vec<Case> {
@@ -256,197 +272,772 @@ fn cases() -> Vec<Case> {
     };
     let mut v = vec![
         // ---------------------------------------------------------------- command-line values
-        c("command line", "negative --range-sigma", vec![file("obs.json", obs())],
-          calib(&["--range-sigma=-1"]), 1, &["--range-sigma", "positive"]),
-        c("command line", "negative --range-sigma as a separate word (clap takes -1 for a flag)", vec![file("obs.json", obs())],
-          calib(&["--range-sigma", "-1"]), 2, &["'-1'", "-- -1"]),
-        c("command line", "zero --gamma", vec![file("obs.json", obs())],
-          calib(&["--gamma", "0"]), 1, &["--gamma"]),
-        c("command line", "NaN --huber", vec![file("obs.json", obs())],
-          calib(&["--huber", "nan"]), 1, &["--huber"]),
-        c("command line", "unknown --model", vec![file("obs.json", obs())],
-          calib(&["--model", "fisheye"]), 2, &["--model", "fisheye"]),
-        c("command line", "--range-sigma not a number", vec![file("obs.json", obs())],
-          calib(&["--range-sigma", "one"]), 2, &["--range-sigma"]),
-        c("command line", "neither a dataset nor --observations", vec![],
-          cli(&["calibrate"]), 1, &["DATASET", "--observations"]),
-        c("command line", "simulate --views 0", vec![],
-          cli(&["simulate", "--views", "0", "-o", "sim"]), 1, &["--views 0"]),
-        c("command line", "simulate negative --corner-noise", vec![],
-          cli(&["simulate", "--corner-noise=-0.5", "-o", "sim"]), 1, &["--corner-noise", "non-negative"]),
-        c("command line", "unknown --format of export", vec![file("res.json", res())],
-          cli(&["export", "res.json", "--format", "matlab"]), 2, &["--format", "matlab"]),
-        c("command line", "project --pixel with three numbers", vec![file("res.json", res())],
-          cli(&["project", "--calib", "res.json", "--pixel", "1,2,3"]), 2, &["--pixel", "U,V"]),
-        c("command line", "project --range nan", vec![file("res.json", res())],
-          cli(&["project", "--calib", "res.json", "--range", "nan"]), 1, &["range NaN"]),
-        c("command line", "project with nothing to do", vec![file("res.json", res())],
-          cli(&["project", "--calib", "res.json"]), 1, &["--range", "--pixel"]),
-        c("command line", "output path is an existing folder", vec![file("obs.json", obs()), file("out.json/keep", "x")],
-          calib(&[]), 1, &["out.json"]),
+        c(
+            "command line",
+            "negative --range-sigma",
+            vec![file("obs.json", obs())],
+            calib(&["--range-sigma=-1"]),
+            1,
+            &["--range-sigma", "positive"],
+        ),
+        c(
+            "command line",
+            "negative --range-sigma as a separate word (clap takes -1 for a flag)",
+            vec![file("obs.json", obs())],
+            calib(&["--range-sigma", "-1"]),
+            2,
+            &["'-1'", "-- -1"],
+        ),
+        c(
+            "command line",
+            "zero --gamma",
+            vec![file("obs.json", obs())],
+            calib(&["--gamma", "0"]),
+            1,
+            &["--gamma"],
+        ),
+        c(
+            "command line",
+            "NaN --huber",
+            vec![file("obs.json", obs())],
+            calib(&["--huber", "nan"]),
+            1,
+            &["--huber"],
+        ),
+        c(
+            "command line",
+            "unknown --model",
+            vec![file("obs.json", obs())],
+            calib(&["--model", "fisheye"]),
+            2,
+            &["--model", "fisheye"],
+        ),
+        c(
+            "command line",
+            "--range-sigma not a number",
+            vec![file("obs.json", obs())],
+            calib(&["--range-sigma", "one"]),
+            2,
+            &["--range-sigma"],
+        ),
+        c(
+            "command line",
+            "neither a dataset nor --observations",
+            vec![],
+            cli(&["calibrate"]),
+            1,
+            &["DATASET", "--observations"],
+        ),
+        c(
+            "command line",
+            "simulate --views 0",
+            vec![],
+            cli(&["simulate", "--views", "0", "-o", "sim"]),
+            1,
+            &["--views 0"],
+        ),
+        c(
+            "command line",
+            "simulate negative --corner-noise",
+            vec![],
+            cli(&["simulate", "--corner-noise=-0.5", "-o", "sim"]),
+            1,
+            &["--corner-noise", "non-negative"],
+        ),
+        c(
+            "command line",
+            "unknown --format of export",
+            vec![file("res.json", res())],
+            cli(&["export", "res.json", "--format", "matlab"]),
+            2,
+            &["--format", "matlab"],
+        ),
+        c(
+            "command line",
+            "project --pixel with three numbers",
+            vec![file("res.json", res())],
+            cli(&["project", "--calib", "res.json", "--pixel", "1,2,3"]),
+            2,
+            &["--pixel", "U,V"],
+        ),
+        c(
+            "command line",
+            "project --range nan",
+            vec![file("res.json", res())],
+            cli(&["project", "--calib", "res.json", "--range", "nan"]),
+            1,
+            &["range NaN"],
+        ),
+        c(
+            "command line",
+            "project with nothing to do",
+            vec![file("res.json", res())],
+            cli(&["project", "--calib", "res.json"]),
+            1,
+            &["--range", "--pixel"],
+        ),
+        c(
+            "command line",
+            "output path is an existing folder",
+            vec![file("obs.json", obs()), file("out.json/keep", "x")],
+            calib(&[]),
+            1,
+            &["out.json"],
+        ),
         // ---------------------------------------------------------------- observation JSON
-        c("observation JSON", "missing file", vec![],
-          calib(&[]), 1, &["obs.json", "cannot read"]),
-        c("observation JSON", "empty file", vec![file("obs.json", "")],
-          calib(&[]), 1, &["obs.json", "empty"]),
-        c("observation JSON", "not JSON", vec![file("obs.json", "image_size: 640x480\n")],
-          calib(&[]), 1, &["obs.json", "line 1"]),
-        c("observation JSON", "truncated JSON", vec![file("obs.json", { let o = obs(); o[..o.len() / 2].to_vec() })],
-          calib(&[]), 1, &["obs.json", "EOF"]),
-        c("observation JSON", "wrong type (cols is a string)",
-          vec![file("obs.json", obs_with(|v| v["board"]["cols"] = json!("ten")))],
-          calib(&[]), 1, &["obs.json", "invalid type", "line"]),
-        c("observation JSON", "NaN as a string in a corner",
-          vec![file("obs.json", obs_with(|v| v["views"][2]["corners"][0] = json!(["NaN", 3.0])))],
-          calib(&[]), 1, &["obs.json", "invalid type"]),
-        c("observation JSON", "missing field (board)",
-          vec![file("obs.json", obs_with(|v| { v.as_object_mut().expect("obj").remove("board"); }))],
-          calib(&[]), 1, &["obs.json", "missing field `board`"]),
-        c("observation JSON", "negative square size",
-          vec![file("obs.json", obs_with(|v| v["board"]["square_mm"] = json!(-30.0)))],
-          calib(&[]), 1, &["square -30 mm", "positive square size"]),
-        c("observation JSON", "zero image size",
-          vec![file("obs.json", obs_with(|v| v["image_size"] = json!([0, 768])))],
-          calib(&[]), 1, &["image_size 0x768"]),
-        c("observation JSON", "negative image size",
-          vec![file("obs.json", obs_with(|v| v["image_size"] = json!([-1024, 768])))],
-          calib(&[]), 1, &["obs.json", "invalid value"]),
-        c("observation JSON", "board bigger than the image (every corner outside it)",
-          vec![file("obs.json", obs_with(|v| v["image_size"] = json!([64, 48])))],
-          calib(&[]), 1, &["obs.json", "every corner", "outside the 64x48 image", "view '0001'", "image_size"]),
-        c("observation JSON", "corner count does not match the board",
-          vec![file("obs.json", obs_with(|v| { v["views"][4]["corners"].as_array_mut().expect("arr").pop(); }))],
-          calib(&[]), 1, &["view '0005'", "69 corner entries", "10x7"]),
-        c("observation JSON", "no views",
-          vec![file("obs.json", obs_with(|v| v["views"] = json!([])))],
-          calib(&[]), 3, &["no views"]),
-        c("observation JSON", "two views only",
-          vec![file("obs.json", obs_with(|v| { v["views"].as_array_mut().expect("arr").truncate(2); }))],
-          calib(&[]), 3, &["too few usable views: 2"]),
-        c("observation JSON", "future format_version",
-          vec![file("obs.json", obs_with(|v| v["format_version"] = json!(99)))],
-          calib(&[]), 1, &["obs.json", "format_version 99", "newer lrfcal"]),
-        c("observation JSON", "a result file given as observations", vec![file("obs.json", res())],
-          calib(&[]), 1, &["obs.json", "result file"]),
-        c("observation JSON", "all boards parallel (max tilt 0.5 deg)", vec![file("obs.json", {
-              let mut rig = Rig::table2();
-              rig.max_tilt_deg = 0.5;
-              serde_json::to_vec(&rig.simulate(12, Noise::new(0.3, 0.3, 1.0), 6, false).expect("sim").0).expect("json")
-          })],
-          calib(&[]), 3, &["degenerate", "focal"]),
+        c(
+            "observation JSON",
+            "missing file",
+            vec![],
+            calib(&[]),
+            1,
+            &["obs.json", "cannot read"],
+        ),
+        c(
+            "observation JSON",
+            "empty file",
+            vec![file("obs.json", "")],
+            calib(&[]),
+            1,
+            &["obs.json", "empty"],
+        ),
+        c(
+            "observation JSON",
+            "not JSON",
+            vec![file("obs.json", "image_size: 640x480\n")],
+            calib(&[]),
+            1,
+            &["obs.json", "line 1"],
+        ),
+        c(
+            "observation JSON",
+            "truncated JSON",
+            vec![file("obs.json", {
+                let o = obs();
+                o[..o.len() / 2].to_vec()
+            })],
+            calib(&[]),
+            1,
+            &["obs.json", "EOF"],
+        ),
+        c(
+            "observation JSON",
+            "wrong type (cols is a string)",
+            vec![file(
+                "obs.json",
+                obs_with(|v| v["board"]["cols"] = json!("ten")),
+            )],
+            calib(&[]),
+            1,
+            &["obs.json", "invalid type", "line"],
+        ),
+        c(
+            "observation JSON",
+            "NaN as a string in a corner",
+            vec![file(
+                "obs.json",
+                obs_with(|v| v["views"][2]["corners"][0] = json!(["NaN", 3.0])),
+            )],
+            calib(&[]),
+            1,
+            &["obs.json", "invalid type"],
+        ),
+        c(
+            "observation JSON",
+            "missing field (board)",
+            vec![file(
+                "obs.json",
+                obs_with(|v| {
+                    v.as_object_mut().expect("obj").remove("board");
+                }),
+            )],
+            calib(&[]),
+            1,
+            &["obs.json", "missing field `board`"],
+        ),
+        c(
+            "observation JSON",
+            "negative square size",
+            vec![file(
+                "obs.json",
+                obs_with(|v| v["board"]["square_mm"] = json!(-30.0)),
+            )],
+            calib(&[]),
+            1,
+            &["square -30 mm", "positive square size"],
+        ),
+        c(
+            "observation JSON",
+            "zero image size",
+            vec![file(
+                "obs.json",
+                obs_with(|v| v["image_size"] = json!([0, 768])),
+            )],
+            calib(&[]),
+            1,
+            &["image_size 0x768"],
+        ),
+        c(
+            "observation JSON",
+            "negative image size",
+            vec![file(
+                "obs.json",
+                obs_with(|v| v["image_size"] = json!([-1024, 768])),
+            )],
+            calib(&[]),
+            1,
+            &["obs.json", "invalid value"],
+        ),
+        c(
+            "observation JSON",
+            "board bigger than the image (every corner outside it)",
+            vec![file(
+                "obs.json",
+                obs_with(|v| v["image_size"] = json!([64, 48])),
+            )],
+            calib(&[]),
+            1,
+            &[
+                "obs.json",
+                "every corner",
+                "outside the 64x48 image",
+                "view '0001'",
+                "image_size",
+            ],
+        ),
+        c(
+            "observation JSON",
+            "corner count does not match the board",
+            vec![file(
+                "obs.json",
+                obs_with(|v| {
+                    v["views"][4]["corners"].as_array_mut().expect("arr").pop();
+                }),
+            )],
+            calib(&[]),
+            1,
+            &["view '0005'", "69 corner entries", "10x7"],
+        ),
+        c(
+            "observation JSON",
+            "no views",
+            vec![file("obs.json", obs_with(|v| v["views"] = json!([])))],
+            calib(&[]),
+            3,
+            &["no views"],
+        ),
+        c(
+            "observation JSON",
+            "two views only",
+            vec![file(
+                "obs.json",
+                obs_with(|v| {
+                    v["views"].as_array_mut().expect("arr").truncate(2);
+                }),
+            )],
+            calib(&[]),
+            3,
+            &["too few usable views: 2"],
+        ),
+        c(
+            "observation JSON",
+            "future format_version",
+            vec![file(
+                "obs.json",
+                obs_with(|v| v["format_version"] = json!(99)),
+            )],
+            calib(&[]),
+            1,
+            &["obs.json", "format_version 99", "newer lrfcal"],
+        ),
+        c(
+            "observation JSON",
+            "a result file given as observations",
+            vec![file("obs.json", res())],
+            calib(&[]),
+            1,
+            &["obs.json", "result file"],
+        ),
+        c(
+            "observation JSON",
+            "all boards parallel (max tilt 0.5 deg)",
+            vec![file("obs.json", {
+                let mut rig = Rig::table2();
+                rig.max_tilt_deg = 0.5;
+                serde_json::to_vec(
+                    &rig.simulate(12, Noise::new(0.3, 0.3, 1.0), 6, false)
+                        .expect("sim")
+                        .0,
+                )
+                .expect("json")
+            })],
+            calib(&[]),
+            3,
+            &["degenerate", "focal"],
+        ),
     ];
     v.push(Case {
         outputs: vec!["out.json"],
-        ..c("observation JSON", "duplicate view names (a warning, the result is written)",
-            vec![file("obs.json", obs_with(|v| v["views"][3]["name"] = json!("0001")))],
-            calib(&[]), 0, &["0001", "duplicate view name"])
+        ..c(
+            "observation JSON",
+            "duplicate view names (a warning, the result is written)",
+            vec![file(
+                "obs.json",
+                obs_with(|v| v["views"][3]["name"] = json!("0001")),
+            )],
+            calib(&[]),
+            0,
+            &["0001", "duplicate view name"],
+        )
     });
     v.push(Case {
         outputs: vec!["out.json"],
-        ..c("observation JSON", "corner outside the image, range -5, spot NaN-like (warnings name the views)",
-            vec![file("obs.json", obs_with(|v| {
-                v["views"][1]["corners"][0] = json!([5000.0, 3.0]);
-                v["views"][2]["range_mm"] = json!(-5.0);
-                v["views"][3]["laser_px"] = json!([1e300, 3.0]);
-            }))],
-            calib(&[]), 0, &["0002", "outside the image", "0003", "range -5 mm", "0004", "laser spot"])
+        ..c(
+            "observation JSON",
+            "corner outside the image, range -5, spot NaN-like (warnings name the views)",
+            vec![file(
+                "obs.json",
+                obs_with(|v| {
+                    v["views"][1]["corners"][0] = json!([5000.0, 3.0]);
+                    v["views"][2]["range_mm"] = json!(-5.0);
+                    v["views"][3]["laser_px"] = json!([1e300, 3.0]);
+                }),
+            )],
+            calib(&[]),
+            0,
+            &[
+                "0002",
+                "outside the image",
+                "0003",
+                "range -5 mm",
+                "0004",
+                "laser spot",
+            ],
+        )
     });
     v.extend([
         // ---------------------------------------------------------------- result files
-        c("result JSON", "export: missing file", vec![],
-          cli(&["export", "res.json", "--format", "json", "-o", "out.json"]), 1, &["res.json", "cannot read"]),
-        c("result JSON", "export: not JSON", vec![file("res.json", "{ camera: 1 }")],
-          cli(&["export", "res.json", "--format", "json", "-o", "out.json"]), 1, &["res.json", "not JSON"]),
-        c("result JSON", "export: an observation file (no format_version)", vec![file("res.json", obs())],
-          cli(&["export", "res.json", "--format", "ros", "-o", "out.yaml"]), 1, &["res.json", "no format_version"]),
-        c("result JSON", "export: future format_version",
-          vec![file("res.json", result_with(|v| v["format_version"] = json!(99)))],
-          cli(&["export", "res.json", "--format", "opencv-yaml", "-o", "out.yaml"]), 1, &["res.json", "format 99", "re-run"]),
-        c("result JSON", "report: missing field (camera)",
-          vec![file("res.json", result_with(|v| { v.as_object_mut().expect("obj").remove("camera"); }))],
-          cli(&["report", "res.json", "-o", "report.html"]), 1, &["res.json", "not a complete", "camera"]),
-        c("result JSON", "report: negative focal length",
-          vec![file("res.json", result_with(|v| v["camera"]["fx"] = json!(-800.0)))],
-          cli(&["report", "res.json", "-o", "report.html"]), 1, &["res.json", "invalid", "fx -800"]),
-        c("result JSON", "report: --obs from another camera",
-          vec![file("res.json", res()), file("obs.json", obs_with(|v| v["image_size"] = json!([640, 480])))],
-          cli(&["report", "res.json", "--obs", "obs.json", "-o", "report.html"]), 1, &["640x480", "not the same data"]),
-        c("result JSON", "project: --range on a camera-only result",
-          vec![file("res.json", result_with(|v| v["laser"] = Value::Null))],
-          cli(&["project", "--calib", "res.json", "--range", "1000"]), 1, &["res.json", "no laser calibration"]),
+        c(
+            "result JSON",
+            "export: missing file",
+            vec![],
+            cli(&["export", "res.json", "--format", "json", "-o", "out.json"]),
+            1,
+            &["res.json", "cannot read"],
+        ),
+        c(
+            "result JSON",
+            "export: not JSON",
+            vec![file("res.json", "{ camera: 1 }")],
+            cli(&["export", "res.json", "--format", "json", "-o", "out.json"]),
+            1,
+            &["res.json", "not JSON"],
+        ),
+        c(
+            "result JSON",
+            "export: an observation file (no format_version)",
+            vec![file("res.json", obs())],
+            cli(&["export", "res.json", "--format", "ros", "-o", "out.yaml"]),
+            1,
+            &["res.json", "no format_version"],
+        ),
+        c(
+            "result JSON",
+            "export: future format_version",
+            vec![file(
+                "res.json",
+                result_with(|v| v["format_version"] = json!(99)),
+            )],
+            cli(&[
+                "export",
+                "res.json",
+                "--format",
+                "opencv-yaml",
+                "-o",
+                "out.yaml",
+            ]),
+            1,
+            &["res.json", "format 99", "re-run"],
+        ),
+        c(
+            "result JSON",
+            "report: missing field (camera)",
+            vec![file(
+                "res.json",
+                result_with(|v| {
+                    v.as_object_mut().expect("obj").remove("camera");
+                }),
+            )],
+            cli(&["report", "res.json", "-o", "report.html"]),
+            1,
+            &["res.json", "not a complete", "camera"],
+        ),
+        c(
+            "result JSON",
+            "report: negative focal length",
+            vec![file(
+                "res.json",
+                result_with(|v| v["camera"]["fx"] = json!(-800.0)),
+            )],
+            cli(&["report", "res.json", "-o", "report.html"]),
+            1,
+            &["res.json", "invalid", "fx -800"],
+        ),
+        c(
+            "result JSON",
+            "report: --obs from another camera",
+            vec![
+                file("res.json", res()),
+                file(
+                    "obs.json",
+                    obs_with(|v| v["image_size"] = json!([640, 480])),
+                ),
+            ],
+            cli(&[
+                "report",
+                "res.json",
+                "--obs",
+                "obs.json",
+                "-o",
+                "report.html",
+            ]),
+            1,
+            &["640x480", "not the same data"],
+        ),
+        c(
+            "result JSON",
+            "project: --range on a camera-only result",
+            vec![file("res.json", result_with(|v| v["laser"] = Value::Null))],
+            cli(&["project", "--calib", "res.json", "--range", "1000"]),
+            1,
+            &["res.json", "no laser calibration"],
+        ),
         // ---------------------------------------------------------------- dataset folder
-        c("dataset folder", "not a folder", vec![],
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["ds", "not found", "dataset folder"]),
-        c("board.toml", "missing", vec![file("ds/ranges.csv", RANGES), file("ds/images/0001.png", png(64, 48))],
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["board.toml", "not found", "cols = 10"]),
-        c("board.toml", "wrong type (cols = \"ten\")", dataset("cols = \"ten\"\nrows = 3\nsquare_mm = 10\n", RANGES, two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["board.toml", "line 1"]),
-        c("board.toml", "zero square size", dataset("cols = 4\nrows = 3\nsquare_mm = 0\n", RANGES, two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["board.toml", "square_mm"]),
-        c("board.toml", "square_mm = nan", dataset("cols = 4\nrows = 3\nsquare_mm = nan\n", RANGES, two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["board.toml", "square_mm"]),
-        c("board.toml", "empty file", dataset("", RANGES, two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["board.toml"]),
-        c("ranges.csv", "missing", vec![file("ds/board.toml", BOARD), file("ds/images/0001.png", png(64, 48))],
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["ranges.csv", "not found", "image,range_mm"]),
-        c("ranges.csv", "BOM and CRLF (accepted)", dataset(BOARD, "\u{feff}image,range_mm\r\n0001.png,1000\r\n0002.png,1100\r\n", two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 0, &[]),
-        c("ranges.csv", "duplicate image name", dataset(BOARD, "image,range_mm\n0001.png,1000\n0002.png,1100\n0001.png,1200\n", two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["ranges.csv", "line 4", "0001.png", "line 2"]),
-        c("ranges.csv", "range NaN", dataset(BOARD, "image,range_mm\n0001.png,nan\n0002.png,1100\n", two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["ranges.csv", "line 2"]),
-        c("ranges.csv", "negative range", dataset(BOARD, "image,range_mm\n0001.png,-1000\n0002.png,1100\n", two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["ranges.csv", "line 2"]),
-        c("ranges.csv", "wrong header", dataset(BOARD, "file;range\n0001.png;1000\n", two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["ranges.csv", "line 1"]),
-        c("ranges.csv", "listed image missing (a warning)", dataset(BOARD, "image,range_mm\n0001.png,1000\n0002.png,1100\n0003.png,1200\n", two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 0, &["ranges.csv", "line 4", "0003.png"]),
-        c("images", "extra image not listed (a warning)", dataset(BOARD, RANGES, vec![("0001.png", png(64, 48)), ("0002.png", png(64, 48)), ("0009.png", png(64, 48))]),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 0, &["0009.png", "not listed"]),
-        c("images", "no image listed", dataset(BOARD, "image,range_mm\n", two_pngs()),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["ds", "no usable views"]),
-        c("images", "different image sizes", dataset(BOARD, RANGES, vec![("0001.png", png(64, 48)), ("0002.png", png(48, 64))]),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["0002.png", "48x64", "64x48"]),
-        c("images", "truncated PNG", dataset(BOARD, RANGES, vec![("0001.png", png(64, 48)), ("0002.png", { let p = png(64, 48); p[..p.len() * 2 / 3].to_vec() })]),
-          Run::Lib("lrfcal::io::load_image(each image)", decode_dataset), 1, &["0002.png", "truncated or corrupt"]),
-        c("images", "truncated JPEG", dataset(BOARD, "image,range_mm\n0001.jpg,1000\n", vec![("0001.jpg", { let p = jpeg(64, 48); p[..p.len() / 2].to_vec() })]),
-          Run::Lib("lrfcal::io::load_image(each image)", decode_dataset), 1, &["0001.jpg"]),
-        c("images", "not an image (text named .png)", dataset(BOARD, RANGES, vec![("0001.png", png(64, 48)), ("0002.png", b"hello".to_vec())]),
-          Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset), 1, &["0002.png"]),
-        c("images", "16-bit PNG (accepted, converted)", dataset(BOARD, RANGES, vec![("0001.png", png16(64, 48)), ("0002.png", png16(64, 48))]),
-          Run::Lib("lrfcal::io::load_image(each image)", decode_dataset), 0, &[]),
-        c("images", "palette PNG (accepted, converted)", dataset(BOARD, RANGES, vec![("0001.png", png_palette(64, 48)), ("0002.png", png_palette(64, 48))]),
-          Run::Lib("lrfcal::io::load_image(each image)", decode_dataset), 0, &[]),
-        c("images", "huge dimensions in the header (100000x100000), refused before allocating",
-          dataset(BOARD, "image,range_mm\n0001.png,1000\n", vec![("0001.png", png_huge_header(100_000, 100_000))]),
-          Run::Lib("lrfcal::io::load_image(each image)", decode_dataset), 1, &["0001.png", "limit"]),
+        c(
+            "dataset folder",
+            "not a folder",
+            vec![],
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["ds", "not found", "dataset folder"],
+        ),
+        c(
+            "board.toml",
+            "missing",
+            vec![
+                file("ds/ranges.csv", RANGES),
+                file("ds/images/0001.png", png(64, 48)),
+            ],
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["board.toml", "not found", "cols = 10"],
+        ),
+        c(
+            "board.toml",
+            "wrong type (cols = \"ten\")",
+            dataset(
+                "cols = \"ten\"\nrows = 3\nsquare_mm = 10\n",
+                RANGES,
+                two_pngs(),
+            ),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["board.toml", "line 1"],
+        ),
+        c(
+            "board.toml",
+            "zero square size",
+            dataset("cols = 4\nrows = 3\nsquare_mm = 0\n", RANGES, two_pngs()),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["board.toml", "square_mm"],
+        ),
+        c(
+            "board.toml",
+            "square_mm = nan",
+            dataset("cols = 4\nrows = 3\nsquare_mm = nan\n", RANGES, two_pngs()),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["board.toml", "square_mm"],
+        ),
+        c(
+            "board.toml",
+            "empty file",
+            dataset("", RANGES, two_pngs()),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["board.toml"],
+        ),
+        c(
+            "ranges.csv",
+            "missing",
+            vec![
+                file("ds/board.toml", BOARD),
+                file("ds/images/0001.png", png(64, 48)),
+            ],
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["ranges.csv", "not found", "image,range_mm"],
+        ),
+        c(
+            "ranges.csv",
+            "BOM and CRLF (accepted)",
+            dataset(
+                BOARD,
+                "\u{feff}image,range_mm\r\n0001.png,1000\r\n0002.png,1100\r\n",
+                two_pngs(),
+            ),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            0,
+            &[],
+        ),
+        c(
+            "ranges.csv",
+            "duplicate image name",
+            dataset(
+                BOARD,
+                "image,range_mm\n0001.png,1000\n0002.png,1100\n0001.png,1200\n",
+                two_pngs(),
+            ),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["ranges.csv", "line 4", "0001.png", "line 2"],
+        ),
+        c(
+            "ranges.csv",
+            "range NaN",
+            dataset(
+                BOARD,
+                "image,range_mm\n0001.png,nan\n0002.png,1100\n",
+                two_pngs(),
+            ),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["ranges.csv", "line 2"],
+        ),
+        c(
+            "ranges.csv",
+            "negative range",
+            dataset(
+                BOARD,
+                "image,range_mm\n0001.png,-1000\n0002.png,1100\n",
+                two_pngs(),
+            ),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["ranges.csv", "line 2"],
+        ),
+        c(
+            "ranges.csv",
+            "wrong header",
+            dataset(BOARD, "file;range\n0001.png;1000\n", two_pngs()),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["ranges.csv", "line 1"],
+        ),
+        c(
+            "ranges.csv",
+            "listed image missing (a warning)",
+            dataset(
+                BOARD,
+                "image,range_mm\n0001.png,1000\n0002.png,1100\n0003.png,1200\n",
+                two_pngs(),
+            ),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            0,
+            &["ranges.csv", "line 4", "0003.png"],
+        ),
+        c(
+            "images",
+            "extra image not listed (a warning)",
+            dataset(
+                BOARD,
+                RANGES,
+                vec![
+                    ("0001.png", png(64, 48)),
+                    ("0002.png", png(64, 48)),
+                    ("0009.png", png(64, 48)),
+                ],
+            ),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            0,
+            &["0009.png", "not listed"],
+        ),
+        c(
+            "images",
+            "no image listed",
+            dataset(BOARD, "image,range_mm\n", two_pngs()),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["ds", "no usable views"],
+        ),
+        c(
+            "images",
+            "different image sizes",
+            dataset(
+                BOARD,
+                RANGES,
+                vec![("0001.png", png(64, 48)), ("0002.png", png(48, 64))],
+            ),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["0002.png", "48x64", "64x48"],
+        ),
+        c(
+            "images",
+            "truncated PNG",
+            dataset(
+                BOARD,
+                RANGES,
+                vec![
+                    ("0001.png", png(64, 48)),
+                    ("0002.png", {
+                        let p = png(64, 48);
+                        p[..p.len() * 2 / 3].to_vec()
+                    }),
+                ],
+            ),
+            Run::Lib("lrfcal::io::load_image(each image)", decode_dataset),
+            1,
+            &["0002.png", "truncated or corrupt"],
+        ),
+        c(
+            "images",
+            "truncated JPEG",
+            dataset(
+                BOARD,
+                "image,range_mm\n0001.jpg,1000\n",
+                vec![("0001.jpg", {
+                    let p = jpeg(64, 48);
+                    p[..p.len() / 2].to_vec()
+                })],
+            ),
+            Run::Lib("lrfcal::io::load_image(each image)", decode_dataset),
+            1,
+            &["0001.jpg"],
+        ),
+        c(
+            "images",
+            "not an image (text named .png)",
+            dataset(
+                BOARD,
+                RANGES,
+                vec![("0001.png", png(64, 48)), ("0002.png", b"hello".to_vec())],
+            ),
+            Run::Lib("lrfcal::io::Dataset::open(\"ds\")", open_dataset),
+            1,
+            &["0002.png"],
+        ),
+        c(
+            "images",
+            "16-bit PNG (accepted, converted)",
+            dataset(
+                BOARD,
+                RANGES,
+                vec![("0001.png", png16(64, 48)), ("0002.png", png16(64, 48))],
+            ),
+            Run::Lib("lrfcal::io::load_image(each image)", decode_dataset),
+            0,
+            &[],
+        ),
+        c(
+            "images",
+            "palette PNG (accepted, converted)",
+            dataset(
+                BOARD,
+                RANGES,
+                vec![
+                    ("0001.png", png_palette(64, 48)),
+                    ("0002.png", png_palette(64, 48)),
+                ],
+            ),
+            Run::Lib("lrfcal::io::load_image(each image)", decode_dataset),
+            0,
+            &[],
+        ),
+        c(
+            "images",
+            "huge dimensions in the header (100000x100000), refused before allocating",
+            dataset(
+                BOARD,
+                "image,range_mm\n0001.png,1000\n",
+                vec![("0001.png", png_huge_header(100_000, 100_000))],
+            ),
+            Run::Lib("lrfcal::io::load_image(each image)", decode_dataset),
+            1,
+            &["0001.png", "limit"],
+        ),
         // ---------------------------------------------------------------- scan files
-        c("scan file", "empty .xyz (read as 0 points; the calibration then names the view)", vec![file("scans/0001.xyz", "")],
-          Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file), 0, &["0001.xyz", "0 points"]),
-        c("scan file", "text in a number (.csv)", vec![file("scans/0001.csv", "x,y\n1,2\n3,abc\n")],
-          Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file), 1, &["0001.csv", "line 3"]),
-        c("scan file", "binary PCD shorter than its header says", vec![file("scans/0001.pcd", {
-              let mut p = lrfcal::lrf::io::write_pcd(&[[1.0, 2.0, 3.0]; 10], true, false);
-              p.truncate(p.len() - 20);
-              p
-          })],
-          Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file), 1, &["0001.pcd"]),
-        c("scan file", "PLY without a vertex element", vec![file("scans/0001.ply", "ply\nformat ascii 1.0\nelement face 0\nend_header\n")],
-          Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file), 1, &["0001.ply"]),
-        c("scan file", "unknown extension", vec![file("scans/0001.las", "1 2 3\n")],
-          Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file), 1, &["0001.las"]),
+        c(
+            "scan file",
+            "empty .xyz (read as 0 points; the calibration then names the view)",
+            vec![file("scans/0001.xyz", "")],
+            Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file),
+            0,
+            &["0001.xyz", "0 points"],
+        ),
+        c(
+            "scan file",
+            "text in a number (.csv)",
+            vec![file("scans/0001.csv", "x,y\n1,2\n3,abc\n")],
+            Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file),
+            1,
+            &["0001.csv", "line 3"],
+        ),
+        c(
+            "scan file",
+            "binary PCD shorter than its header says",
+            vec![file("scans/0001.pcd", {
+                let mut p = lrfcal::lrf::io::write_pcd(&[[1.0, 2.0, 3.0]; 10], true, false);
+                p.truncate(p.len() - 20);
+                p
+            })],
+            Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file),
+            1,
+            &["0001.pcd"],
+        ),
+        c(
+            "scan file",
+            "PLY without a vertex element",
+            vec![file(
+                "scans/0001.ply",
+                "ply\nformat ascii 1.0\nelement face 0\nend_header\n",
+            )],
+            Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file),
+            1,
+            &["0001.ply"],
+        ),
+        c(
+            "scan file",
+            "unknown extension",
+            vec![file("scans/0001.las", "1 2 3\n")],
+            Run::Lib("lrfcal::lrf::io::read_scan(each scans/*)", read_scan_file),
+            1,
+            &["0001.las"],
+        ),
         // ---------------------------------------------------------------- units
-        c("observation JSON", "ranges in metres given as mm (a warning from the fitted residuals)",
-          vec![file("obs.json", {
-              let mut o = obs12();
-              for v in &mut o.views {
-                  v.range_mm = v.range_mm.map(|r| r / 1000.0);
-              }
-              serde_json::to_vec(&o).expect("json")
-          })],
-          Run::Lib("lrfcal::checks::range_unit(obs.json)", ranges_in_metres), 0, &["look like metres", "multiply them by 1000"]),
-        c("observation JSON", "ranges in mm (control: no unit warning)", vec![file("obs.json", obs())],
-          Run::Lib("lrfcal::checks::range_unit(obs.json)", ranges_in_metres), 0, &[]),
+        c(
+            "observation JSON",
+            "ranges in metres given as mm (a warning from the fitted residuals)",
+            vec![file("obs.json", {
+                let mut o = obs12();
+                for v in &mut o.views {
+                    v.range_mm = v.range_mm.map(|r| r / 1000.0);
+                }
+                serde_json::to_vec(&o).expect("json")
+            })],
+            Run::Lib("lrfcal::checks::range_unit(obs.json)", ranges_in_metres),
+            0,
+            &["look like metres", "multiply them by 1000"],
+        ),
+        c(
+            "observation JSON",
+            "ranges in mm (control: no unit warning)",
+            vec![file("obs.json", obs())],
+            Run::Lib("lrfcal::checks::range_unit(obs.json)", ranges_in_metres),
+            0,
+            &[],
+        ),
     ]);
     v
 }
@@ -530,7 +1121,10 @@ fn run_case(i: usize, case: &Case, failures: &mut Vec<String>) -> Row {
             let full = format!("{stderr}\n{stdout}");
             for n in &case.needles {
                 if !full.contains(n) {
-                    failures.push(format!("case {i} ({}): output lacks {n:?}: {full}", case.what));
+                    failures.push(format!(
+                        "case {i} ({}): output lacks {n:?}: {full}",
+                        case.what
+                    ));
                 }
             }
             (code, msg, format!("`lrfcal {}`", args.join(" ")))
@@ -550,11 +1144,17 @@ fn run_case(i: usize, case: &Case, failures: &mut Vec<String>) -> Row {
             let msg = msg.replace(&prefix, "");
             for n in &case.needles {
                 if !msg.contains(n) {
-                    failures.push(format!("case {i} ({}): message lacks {n:?}: {msg}", case.what));
+                    failures.push(format!(
+                        "case {i} ({}): message lacks {n:?}: {msg}",
+                        case.what
+                    ));
                 }
             }
             if case.needles.is_empty() && !msg.is_empty() {
-                failures.push(format!("case {i} ({}): expected no warning: {msg}", case.what));
+                failures.push(format!(
+                    "case {i} ({}): expected no warning: {msg}",
+                    case.what
+                ));
             }
             (code, msg, format!("`{label}`"))
         }

@@ -23,7 +23,9 @@ fn small_obs(views: usize, seed: u64, invisible: bool) -> Observations {
         spot_px: 0.3,
         range_mm: 1.0,
     };
-    rig.simulate(views, noise, seed, invisible).expect("simulate").0
+    rig.simulate(views, noise, seed, invisible)
+        .expect("simulate")
+        .0
 }
 
 fn round(o: &mut Observations) {
@@ -52,16 +54,28 @@ fn write_fuzz_seeds() {
     {
         let mut o = small_obs(n, seed, inv);
         round(&mut o);
-        put("observations", &format!("valid{i}.json"), serde_json::to_string(&o).unwrap().as_bytes());
+        put(
+            "observations",
+            &format!("valid{i}.json"),
+            serde_json::to_string(&o).unwrap().as_bytes(),
+        );
         if i == 0 {
             let mut d = o.clone();
             d.views[1].corners[3] = None;
             d.views[2].range_mm = Some(-4.0);
-            put("observations", "damaged0.json", serde_json::to_string(&d).unwrap().as_bytes());
+            put(
+                "observations",
+                "damaged0.json",
+                serde_json::to_string(&d).unwrap().as_bytes(),
+            );
             let mut d = o.clone();
             d.views.push(d.views[0].clone());
             d.board.square_mm = 0.0;
-            put("observations", "damaged1.json", serde_json::to_string(&d).unwrap().as_bytes());
+            put(
+                "observations",
+                "damaged1.json",
+                serde_json::to_string(&d).unwrap().as_bytes(),
+            );
         }
     }
     for (i, s) in [
@@ -104,12 +118,32 @@ fn write_fuzz_seeds() {
     // dataset_text: first byte 0 = board.toml, 1 = ranges.csv
     let texts: [(u8, &str, &str); 9] = [
         (0, "board0", "cols = 10\nrows = 7\nsquare_mm = 15.0\n"),
-        (0, "board1", "\u{feff}# comment\r\ncols = 8\r\nrows = 6\r\nsquare_mm = 38.7\r\n"),
-        (0, "board2", "cols = 8\nrows = 6\nsquare_mm = 30\nscan_unit = \"m\"\n"),
+        (
+            0,
+            "board1",
+            "\u{feff}# comment\r\ncols = 8\r\nrows = 6\r\nsquare_mm = 38.7\r\n",
+        ),
+        (
+            0,
+            "board2",
+            "cols = 8\nrows = 6\nsquare_mm = 30\nscan_unit = \"m\"\n",
+        ),
         (0, "board3", "cols = -1\nrows = 6.5\nsquare_mm = \"x\"\n"),
-        (1, "ranges0", "image,range_mm\n0001.png,1234.5\n0002.png,\n0003.png,987\n"),
-        (1, "ranges1", "\u{feff}image,range_mm\r\n0001.png,1000\r\n0001.png,1001\r\n"),
-        (1, "ranges2", "image,range_mm\na.jpg,nan\nb.jpg,-3\nc.jpg,1e400\n"),
+        (
+            1,
+            "ranges0",
+            "image,range_mm\n0001.png,1234.5\n0002.png,\n0003.png,987\n",
+        ),
+        (
+            1,
+            "ranges1",
+            "\u{feff}image,range_mm\r\n0001.png,1000\r\n0001.png,1001\r\n",
+        ),
+        (
+            1,
+            "ranges2",
+            "image,range_mm\na.jpg,nan\nb.jpg,-3\nc.jpg,1e400\n",
+        ),
         (1, "ranges3", "image;range_mm\na.png;12\n"),
         (1, "ranges4", "range_mm,image\n12,a.png\n"),
     ];
@@ -133,7 +167,11 @@ fn write_fuzz_seeds() {
         scans.push((2, format!("pcd_{b}_{d}"), io::write_pcd(&pts, b, d)));
         scans.push((3, format!("ply_{b}_{d}"), io::write_ply(&pts, b, d)));
     }
-    scans.push((0, "csv_m".into(), b"x_m,y_m\n0.1,2.0\nnan,1\n0,0\n".to_vec()));
+    scans.push((
+        0,
+        "csv_m".into(),
+        b"x_m,y_m\n0.1,2.0\nnan,1\n0,0\n".to_vec(),
+    ));
     for (sel, name, bytes) in scans {
         let mut b = vec![sel];
         b.extend_from_slice(&bytes);

@@ -75,9 +75,9 @@ fn zero_distortion_linear_stage_falls_back_to_the_image_centre_and_says_so() {
         .expect("simulate");
     let cal = calibrate(&obs, &Options::default()).expect("calibrate");
     assert!(
-        cal.warnings
-            .iter()
-            .any(|w| w.message.contains("distortion too weak to place its centre")),
+        cal.warnings.iter().any(|w| w
+            .message
+            .contains("distortion too weak to place its centre")),
         "no fallback warning: {:?}",
         cal.warnings
     );
@@ -263,8 +263,10 @@ fn boards_rotated_about_one_axis_leave_the_translation_along_it_unobserved() {
     );
     let cal = calibrate_scans(&two_axes, &LrfOptions::default()).expect("calibrate");
     assert!(
-        !cal.warnings.iter().any(|w| w.message.contains("rotated about one axis")
-            || w.message.contains("translation weakly determined")),
+        !cal.warnings
+            .iter()
+            .any(|w| w.message.contains("rotated about one axis")
+                || w.message.contains("translation weakly determined")),
         "{:#?}",
         cal.warnings
     );
