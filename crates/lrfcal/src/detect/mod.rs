@@ -4,15 +4,20 @@
 //! Per image ([`detect_image`]):
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
 //!    image itself for gray ones. The grid comes from a [`Detector`] (default:
-//!    [`ChessboardDetector`], `calib-targets-chessboard`); when it finds no complete grid it is
-//!    retried on a contrast-stretched copy, on a x2 bilinear upscale and on both (small far
-//!    boards).
+//!    [`ChessboardDetector`], `calib-targets-chessboard`), first at half resolution for images
+//!    at least 1000 px wide (4x faster; refined at full resolution anyway). When no complete grid is
+//!    found it is retried at full resolution, contrast-stretched, x2 bilinear upscaled, both, and
+//!    upscaled with a darkening gamma (small far or overexposed boards). A grid with holes or
+//!    missing border lines is completed by grid growing (predicted corners accepted when the
+//!    X-junction fit converges, see `complete`).
 //! 2. Labels follow the board convention of [`grid`] (origin from the corner-square colour where
 //!    the squares are even x odd).
 //! 3. Every corner is refined by [`subpix::refine`] on the full-resolution image with a disc of
 //!    radius `0.45 x` the distance to its nearest grid neighbour (clamped to 2.5..8 px).
+//!    Corners the fit rejects keep the detector's position and are reported.
 //! 4. The spot ([`spot::find_spot`]) is searched in the red channel (gray for gray images) inside
-//!    the board; corners near it are refined again without the spot pixels.
+//!    the board; corners near it are refined again with the spot (shape known, amplitude free)
+//!    in their model, then the spot is fitted again with those corners.
 
 pub mod grid;
 pub mod imgops;
@@ -42,6 +47,14 @@ pub enum DetectError {
         cols: usize,
         rows: usize,
         hint: String,
+    },
+    #[error("only an incomplete grid was found ({count} corners within {seen_cols}x{seen_rows}; the board has {cols}x{rows}): occlusion, glare, or a board too small/far in the image?")]
+    Incomplete {
+        seen_cols: usize,
+        seen_rows: usize,
+        count: usize,
+        cols: usize,
+        rows: usize,
     },
     #[error("image is too small ({w}x{h})")]
     TooSmall { w: u32, h: u32 },
@@ -108,7 +121,8 @@ pub struct ImageDetection {
     pub unrefined: usize,
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
-    /// Which attempt found the grid: "1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma".
+    /// Which attempt found the grid: "0.5x" (images >= 1000 px wide are first tried at half
+    /// resolution, 4x faster), "1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma".
     pub attempt: &'static str,
     /// Mean fitted edge width (px) of the corners.
     pub edge_width_px: f64,
@@ -140,13 +154,24 @@ pub fn detect_image(
     let mut last_mismatch = None;
     let mut found = None;
     let attempts: &[&'static str] = if retry {
-        &["1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma"]
+        if w >= 1000 {
+            &[
+                "0.5x",
+                "1x",
+                "1x-stretched",
+                "2x",
+                "2x-stretched",
+                "2x-gamma",
+            ]
+        } else {
+            &["1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma"]
+        }
     } else {
         &["1x"]
     };
     for &a in attempts {
         let (buf, f) = match a {
-            "1x" => (g8.clone(), 1.0),
+            "1x" | "0.5x" => (g8.clone(), 1.0),
             "1x-stretched" => (imgops::stretch(&g8), 1.0),
             "2x" => (imgops::upscale2(&g8, w, h), 2.0),
             "2x-stretched" => (imgops::upscale2(&imgops::stretch(&g8), w, h), 2.0),
@@ -154,6 +179,11 @@ pub fn detect_image(
                 imgops::upscale2(&imgops::gamma(&imgops::stretch(&g8), 2.2), w, h),
                 2.0,
             ),
+        };
+        let (buf, f) = if a == "0.5x" {
+            (imgops::downsample2(&g8, w, h).0, 0.5)
+        } else {
+            (buf, f)
         };
         let (bw, bh) = ((w as f64 * f) as usize, (h as f64 * f) as usize);
         let mut g = det.grid(&buf, bw, bh);
@@ -196,13 +226,19 @@ pub fn detect_image(
                 } else {
                     (sv, su)
                 };
-                let hint = if su * sv == count && (sc > cols || sr > rows || sc * sr != count) {
+                if su * sv != count {
+                    return Err(DetectError::Incomplete {
+                        seen_cols: sc,
+                        seen_rows: sr,
+                        count,
+                        cols,
+                        rows,
+                    });
+                }
+                let hint = if sc > cols || sr > rows {
                     format!("if the board really has {}x{} squares, set cols = {sc}, rows = {sr} in board.toml", sc + 1, sr + 1)
-                } else if su * sv == count {
-                    format!("either part of the board is hidden/out of the image, or the board has {}x{} squares (cols = {sc}, rows = {sr})", sc + 1, sr + 1)
                 } else {
-                    "the grid found is incomplete (occlusion, glare or a small far board?)"
-                        .to_string()
+                    format!("either part of the board is hidden/out of the image, or the board has {}x{} squares (cols = {sc}, rows = {sr})", sc + 1, sr + 1)
                 };
                 DetectError::WrongSize {
                     seen_cols: sc,
@@ -430,7 +466,8 @@ fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCo
     }
     // extend by whole lines
     while ((u1 - u0 + 1) as usize) < tu || ((v1 - v0 + 1) as usize) < tv {
-        let mut best: Option<(usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32))> = None;
+        type Cand = (usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32));
+        let mut best: Option<Cand> = None;
         let mut sides = Vec::new();
         if ((u1 - u0 + 1) as usize) < tu {
             sides.push((u0 - 1, u1, v0, v1, true, u0 - 1));
@@ -669,7 +706,7 @@ pub fn detect_dataset_with(
         results.iter().filter(|r| r.0.n_corners() > 0).collect();
     let n_dir = found.iter().filter(|r| !r.2).count();
     if n_dir > 0 {
-        let why = if (board.cols + board.rows) % 2 == 0 {
+        let why = if (board.cols + board.rows).is_multiple_of(2) {
             format!(
                 "the board has {}x{} squares (odd x odd or even x even), so its two ends look alike",
                 board.cols + 1,
