@@ -1015,6 +1015,22 @@ fn cases() -> Vec<Case> {
             1,
             &["0001.las"],
         ),
+        // ---------------------------------------------------------------- lrf calibrate (2-D / 3-D)
+        c("command line", "lrf calibrate: negative --scan-sigma", vec![file("obs.json", obs())],
+          cli(&["lrf", "calibrate", "--observations", "obs.json", "--scan-sigma=-2", "-o", "out.json"]), 1, &["--scan-sigma -2"]),
+        c("command line", "lrf calibrate: --region-box with 3 numbers", vec![file("obs.json", obs())],
+          cli(&["lrf", "calibrate", "--observations", "obs.json", "--region-box", "1,2,3", "-o", "out.json"]), 2, &["--region-box"]),
+        c("command line", "lrf calibrate: --lrf 1d", vec![file("obs.json", obs())],
+          cli(&["lrf", "calibrate", "--observations", "obs.json", "--lrf", "1d", "-o", "out.json"]), 1, &["--lrf 1d", "lrfcal calibrate"]),
+        c("dataset folder", "lrf calibrate: dataset without board.toml", vec![file("ds/images/0001.png", png(64, 48))],
+          cli(&["lrf", "calibrate", "ds", "-o", "out.json"]), 1, &["board.toml"]),
+        c("scan file", "lrf calibrate: truncated binary PCD beside the observations (GAP: the reader's error naming scans/0001.pcd is not printed when the calibration then fails)",
+          vec![file("obs.json", obs()), file("scans/0001.pcd", {
+              let mut p = lrfcal::lrf::io::write_pcd(&[[1.0, 2.0, 3.0]; 10], true, false);
+              p.truncate(p.len() - 20);
+              p
+          })],
+          cli(&["lrf", "calibrate", "--observations", "obs.json", "--scans", "scans", "-o", "out.json"]), 3, &["no view has scan points"]),
         // ---------------------------------------------------------------- units
         c(
             "observation JSON",
