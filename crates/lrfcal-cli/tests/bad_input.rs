@@ -1267,3 +1267,25 @@ fn bad_input_catalogue() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
+
+/// Found by the `scan` fuzz target (fuzz/crashes/scan/pcd-count-zero, first byte = the target's
+/// format selector): a PCD header with `COUNT 0` for a coordinate field makes `parse_pcd` slice
+/// past the record (lrf/io.rs `Scalar::read`). The fix belongs to the lrf branch: reject
+/// `COUNT 0` for x, y, z with an error naming the file and the field.
+#[test]
+#[ignore = "lrf::io::parse_pcd panics on COUNT 0 (reported to the lrf branch): un-ignore once fixed"]
+fn pcd_with_count_zero_is_an_error_not_a_panic() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let p = tmp.path().join("0001.pcd");
+    std::fs::write(
+        &p,
+        &include_bytes!("../../../fuzz/crashes/scan/pcd-count-zero")[1..],
+    )
+    .expect("write");
+    let r = std::panic::catch_unwind(|| lrfcal::lrf::io::read_scan(&p));
+    match r {
+        Ok(Err(e)) => assert!(e.to_string().contains("0001.pcd"), "{e}"),
+        Ok(Ok(s)) => panic!("accepted: {} points", s.points.len()),
+        Err(_) => panic!("parse_pcd panicked"),
+    }
+}
