@@ -1268,24 +1268,33 @@ fn bad_input_catalogue() {
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
 
-/// Found by the `scan` fuzz target (fuzz/crashes/scan/pcd-count-zero, first byte = the target's
-/// format selector): a PCD header with `COUNT 0` for a coordinate field makes `parse_pcd` slice
-/// past the record (lrf/io.rs `Scalar::read`). The fix belongs to the lrf branch: reject
-/// `COUNT 0` for x, y, z with an error naming the file and the field.
+/// Found by the `scan` fuzz target (fuzz/crashes/scan/, first byte = the target's format
+/// selector): `parse_pcd` panics on a header with `COUNT 0` for a coordinate field (it slices past
+/// the record in lrf/io.rs `Scalar::read`) and on a huge `COUNT` (`size * count` overflows: a
+/// panic with overflow checks, a wrong record length without). The fix belongs to the lrf
+/// branch: reject `COUNT 0` for x, y, z and use checked arithmetic for the record length, with
+/// errors naming the file and the field.
 #[test]
-#[ignore = "lrf::io::parse_pcd panics on COUNT 0 (reported to the lrf branch): un-ignore once fixed"]
-fn pcd_with_count_zero_is_an_error_not_a_panic() {
+#[ignore = "lrf::io::parse_pcd panics on these (reported to the lrf branch): un-ignore once fixed"]
+fn pcd_header_crashes_found_by_fuzzing_are_errors() {
     let tmp = tempfile::tempdir().expect("tempdir");
-    let p = tmp.path().join("0001.pcd");
-    std::fs::write(
-        &p,
-        &include_bytes!("../../../fuzz/crashes/scan/pcd-count-zero")[1..],
-    )
-    .expect("write");
-    let r = std::panic::catch_unwind(|| lrfcal::lrf::io::read_scan(&p));
-    match r {
-        Ok(Err(e)) => assert!(e.to_string().contains("0001.pcd"), "{e}"),
-        Ok(Ok(s)) => panic!("accepted: {} points", s.points.len()),
-        Err(_) => panic!("parse_pcd panicked"),
+    let cases: [(&str, &[u8]); 2] = [
+        (
+            "count-zero",
+            include_bytes!("../../../fuzz/crashes/scan/pcd-count-zero"),
+        ),
+        (
+            "count-overflow",
+            include_bytes!("../../../fuzz/crashes/scan/pcd-count-overflow"),
+        ),
+    ];
+    for (name, bytes) in cases {
+        let p = tmp.path().join(format!("{name}.pcd"));
+        std::fs::write(&p, &bytes[1..]).expect("write");
+        match std::panic::catch_unwind(|| lrfcal::lrf::io::read_scan(&p)) {
+            Ok(Err(e)) => assert!(e.to_string().contains(name), "{e}"),
+            Ok(Ok(s)) => panic!("{name}: accepted, {} points", s.points.len()),
+            Err(_) => panic!("{name}: parse_pcd panicked"),
+        }
     }
 }
