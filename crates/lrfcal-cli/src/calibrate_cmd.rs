@@ -31,6 +31,8 @@ pub enum Laser {
 }
 #[derive(Clone, Copy, ValueEnum)]
 pub enum RangeM {
+    /// Choose among none / scale by an information criterion (BIC), report the test.
+    Auto,
     None,
     Offset,
     Scale,
@@ -122,7 +124,7 @@ impl CalibFlags {
                 Laser::Invisible => LaserMode::Invisible,
             },
             range_model: match self.range_model {
-                RangeM::None => RangeModel::None,
+                RangeM::None | RangeM::Auto => RangeModel::None,
                 RangeM::Offset => RangeModel::Offset,
                 RangeM::Scale => RangeModel::Scale,
                 RangeM::OffsetScale => RangeModel::OffsetScale,
@@ -144,29 +146,167 @@ pub struct Args {
     /// Result JSON to write.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// Also write the self-contained HTML report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Also write the detected observations here (dataset input only).
+    #[arg(long)]
+    pub save_observations: Option<PathBuf>,
+    /// Kind of LRF: 1d (a single beam, default), 2d (line scanner), 3d (LiDAR). Default: 2d/3d when
+    /// the dataset folder has a scans/ folder, else 1d.
+    #[arg(long, value_enum)]
+    pub lrf: Option<crate::lrf_cmd::Kind>,
     #[command(flatten)]
     pub flags: CalibFlags,
+    #[command(flatten)]
+    pub boot: crate::validate_cmd::BootstrapArgs,
 }
 
+/// Observations from `--observations` or by detection in the dataset folder.
 pub fn load_observations(a: &Args) -> Result<Observations> {
     match (&a.observations, &a.dataset) {
         (Some(p), _) => read_json(p, "observation"),
-        (None, Some(d)) => anyhow::bail!(
-            "dataset folders need the image front-end ({}); pass --observations OBS.json",
-            d.display()
-        ),
+        (None, Some(d)) => detect_folder(d, a.flags.laser),
         (None, None) => anyhow::bail!("give a DATASET folder or --observations OBS.json"),
     }
 }
 
+/// Run the image front-end on a dataset folder, printing its warnings and what it decided about
+/// the laser.
+pub fn detect_folder(dir: &std::path::Path, laser: Laser) -> Result<Observations> {
+    use lrfcal::detect::{detect_dataset, DetectOptions, LaserMode as DetLaser};
+    let ds = lrfcal::io::Dataset::open(dir)
+        .with_context(|| format!("cannot open dataset {}", dir.display()))?;
+    let mode = match laser {
+        Laser::Auto => DetLaser::Auto,
+        Laser::Visible => DetLaser::Visible,
+        Laser::Invisible => DetLaser::Invisible,
+    };
+    let opts = DetectOptions {
+        laser: mode,
+        retry: true,
+        overlay_dir: None,
+    };
+    let n = ds.images.len();
+    let (obs, warnings) = detect_dataset(&ds, &opts, |k| {
+        use std::io::Write;
+        eprint!("\rdetecting: {k}/{n} images");
+        let _ = std::io::stderr().flush();
+    });
+    eprintln!();
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
+    let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
+    eprintln!(
+        "{}: board found in {boards} of {n} images, laser spot in {spots}",
+        dir.display()
+    );
+    if matches!(laser, Laser::Auto) {
+        eprintln!(
+            "laser: {}",
+            if spots >= 2 {
+                "visible (spots found), calibrating with spot and range residuals"
+            } else {
+                "invisible (no spots found), calibrating from board planes and ranges"
+            }
+        );
+    }
+    if boards == 0 {
+        anyhow::bail!(
+            "no board found in any image of {}; check board.toml (cols/rows count INNER corners)",
+            dir.display()
+        );
+    }
+    // views without a board carry no information for the calibration
+    let mut obs = obs;
+    obs.views.retain(|v| v.n_corners() > 0);
+    Ok(obs)
+}
+
 pub fn run(a: Args) -> Result<()> {
+    use crate::lrf_cmd::Kind;
+    let has_scans = a.dataset.as_ref().is_some_and(|d| d.join("scans").is_dir());
+    let scanning = match a.lrf {
+        Some(Kind::Two) | Some(Kind::Three) => true,
+        Some(Kind::One) => false,
+        None => has_scans,
+    };
+    if scanning {
+        if a.report.is_some() || a.save_observations.is_some() {
+            eprintln!(
+                "warning: --report and --save-observations are not available for 2-D/3-D LRFs yet"
+            );
+        }
+        return crate::lrf_cmd::calibrate(crate::lrf_cmd::CalArgs {
+            dataset: a.dataset,
+            observations: a.observations,
+            scans: None,
+            lrf: a.lrf,
+            scan_unit: None,
+            scan_sigma: None,
+            region_angle: None,
+            region_box: None,
+            board_size: None,
+            fixed_camera: false,
+            output: a.output,
+            flags: a.flags,
+        });
+    }
     let opts = a.flags.options()?;
     let obs = load_observations(&a)?;
-    let cal = lrfcal::calibrate(&obs, &opts).context("calibration failed")?;
+    let (mut cal, opts) = if matches!(a.flags.range_model, RangeM::Auto) {
+        let (c, sel) = lrfcal::validate::calibrate_with_range_selection(&obs, &opts)
+            .context("calibration failed")?;
+        print!("{}", sel.table());
+        (
+            c,
+            Options {
+                range_model: sel.chosen,
+                ..opts
+            },
+        )
+    } else {
+        (
+            lrfcal::calibrate(&obs, &opts).context("calibration failed")?,
+            opts,
+        )
+    };
+    let boot = match a.boot.options() {
+        Some(b) => {
+            let r =
+                lrfcal::validate::bootstrap(&obs, &opts, &cal, &b).context("bootstrap failed")?;
+            cal.warnings.extend(
+                r.warnings
+                    .iter()
+                    .cloned()
+                    .map(lrfcal::calib::Warning::global),
+            );
+            Some(r)
+        }
+        None => None,
+    };
     print!("{}", cal.summary());
+    if let Some(r) = &boot {
+        print!("{}", r.table());
+        if let Some(o) = &a.output {
+            let p = o.with_extension("bootstrap.json");
+            write_atomic(&p, serde_json::to_string_pretty(r)?.as_bytes())?;
+            println!("wrote {}", p.display());
+        }
+    }
     if let Some(o) = &a.output {
         write_atomic(o, serde_json::to_string_pretty(&cal)?.as_bytes())?;
         println!("wrote {}", o.display());
+    }
+    if let Some(o) = &a.save_observations {
+        write_atomic(o, serde_json::to_string_pretty(&obs)?.as_bytes())?;
+        println!("wrote {}", o.display());
+    }
+    if let Some(r) = &a.report {
+        write_atomic(r, lrfcal::report::render_html(&cal, Some(&obs)).as_bytes())?;
+        println!("wrote {}", r.display());
     }
     Ok(())
 }

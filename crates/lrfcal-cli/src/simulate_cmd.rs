@@ -45,9 +45,27 @@ pub struct Args {
     /// Beam invisible to the camera (no spot pixels).
     #[arg(long)]
     pub invisible: bool,
-    /// Output folder: observations.json and truth.json.
+    /// Output folder: observations.json and truth.json (with --render: a dataset folder).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Render images: write a complete DATASET folder (images/, ranges.csv, board.toml, truth.json).
+    #[arg(long)]
+    pub render: bool,
+    /// Rendered images: Gaussian blur sigma (px).
+    #[arg(long, default_value_t = 0.6)]
+    pub blur: f64,
+    /// Rendered images: sensor noise sigma (8-bit levels).
+    #[arg(long, default_value_t = 2.0)]
+    pub image_noise: f64,
+    /// Rendered images: vignetting (relative darkening in the corners).
+    #[arg(long, default_value_t = 0.3)]
+    pub vignetting: f64,
+    /// Rendered images: laser spot sigma on the board (mm).
+    #[arg(long, default_value_t = 1.5)]
+    pub spot_sigma: f64,
+    /// Rendered images: laser spot peak relative to the ambient light.
+    #[arg(long, default_value_t = 0.8)]
+    pub spot_peak: f64,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -62,6 +80,26 @@ pub fn run(a: Args) -> Result<()> {
     }
     if a.views < 1 || a.views > 10_000 {
         anyhow::bail!("--views {} must be between 1 and 10000", a.views);
+    }
+    if a.render {
+        use crate::detect_cmd::{run_render, RenderArgs, ScenarioArg as R};
+        return run_render(RenderArgs {
+            out: a.output,
+            scenario: match a.scenario {
+                ScenarioArg::Table2 => R::Table2,
+                ScenarioArg::WideAngle => R::WideAngle,
+                ScenarioArg::TiltedBeam => R::TiltedBeam,
+            },
+            views: a.views,
+            seed: a.seed,
+            blur: a.blur,
+            noise: a.image_noise,
+            vignetting: a.vignetting,
+            range_noise: a.range_noise,
+            spot_sigma: a.spot_sigma,
+            spot_peak: a.spot_peak,
+            invisible: a.invisible,
+        });
     }
     let rig = Rig::scenario(a.scenario.into());
     let (obs, truth) = rig

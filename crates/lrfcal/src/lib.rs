@@ -29,8 +29,10 @@ pub mod obs;
 pub mod refine;
 pub mod report;
 pub mod sim;
+pub mod study;
 pub mod summary;
 pub mod undistort;
+pub mod validate;
 
 pub use calib::{calibrate, Calibration, Options};
 pub use error::{Error, Result};
