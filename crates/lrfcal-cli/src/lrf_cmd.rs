@@ -125,6 +125,9 @@ pub struct StudyArgs {
     /// JSON with the per-trial numbers.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// Also re-solve from the truth and with oracle board points (diagnostics of efficiency).
+    #[arg(long)]
+    pub diag: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -331,6 +334,8 @@ fn study(a: StudyArgs) -> Result<()> {
     let rig = rig(a.lrf, a.scan_noise, a.step_deg)?;
     let opts = LrfOptions::default();
     let mut rows = vec![];
+    let mut dg = [0.0f64; 6];
+    let (mut n_truth_lower, mut n_better) = (0usize, 0usize);
     let (mut se_r, mut se_t, mut sc_r, mut sc_t, mut n) = (0.0, 0.0, 0.0, 0.0, 0usize);
     for k in 0..a.trials {
         let Some((obs, truth)) = rig.simulate(a.views, a.corner_noise, 1000 + k as u64) else {
@@ -353,6 +358,23 @@ fn study(a: StudyArgs) -> Result<()> {
         let Some((rs, ts, _)) = cramer_rao(&obs, &truth, &idx, &opts) else {
             continue;
         };
+        if a.diag {
+            let d = lrfcal::lrf::diagnose(&obs, &truth, &cal, &opts);
+            let oc_r: f64 = d.oracle_crb.0.iter().map(|x| x * x).sum();
+            let oc_t: f64 = d.oracle_crb.1.iter().map(|x| x * x).sum();
+            dg[0] += d.from_truth_err.0.powi(2);
+            dg[1] += d.from_truth_err.1.powi(2);
+            dg[2] += d.oracle_err.0.powi(2);
+            dg[3] += d.oracle_err.1.powi(2);
+            dg[4] += oc_r;
+            dg[5] += oc_t;
+            if d.cost_truth < d.cost_est - 1e-6 {
+                n_truth_lower += 1;
+            }
+            if d.cost_from_truth < d.cost_est - 1e-3 {
+                n_better += 1;
+            }
+        }
         let cr2: f64 = rs.iter().map(|x| x * x).sum();
         let ct2: f64 = ts.iter().map(|x| x * x).sum();
         se_r += er * er;
@@ -377,6 +399,17 @@ fn study(a: StudyArgs) -> Result<()> {
         "translation: RMS error {rt:.3} mm, Cramer-Rao {bt:.3} mm, ratio {:.3}",
         rt / bt
     );
+    if a.diag {
+        let m = |x: f64| (x / n as f64).sqrt();
+        println!(
+            "diag: re-solved from the truth: rotation {:.4} deg ({:.3} of CRB), translation {:.3} mm ({:.3}); cost at truth < at estimate in {n_truth_lower} trials, lower minimum from the truth in {n_better}",
+            m(dg[0]), m(dg[0]) / br, m(dg[1]), m(dg[1]) / bt
+        );
+        println!(
+            "diag: oracle points + true weights: rotation {:.4} deg, CRB {:.4} (ratio {:.3}); translation {:.3} mm, CRB {:.3} (ratio {:.3})",
+            m(dg[2]), m(dg[4]), m(dg[2]) / m(dg[4]), m(dg[3]), m(dg[5]), m(dg[3]) / m(dg[5])
+        );
+    }
     let _: Option<LrfTruth> = None;
     if let Some(o) = &a.output {
         let j = serde_json::json!({"views": a.views, "trials": rows, "rms_rot_deg": rr, "crb_rot_deg": br, "rms_trans_mm": rt, "crb_trans_mm": bt});

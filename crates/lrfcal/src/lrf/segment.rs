@@ -264,9 +264,38 @@ fn split_run(points: &[[f64; 3]], run: &[usize], thr: f64, out: &mut Vec<Vec<usi
     }
 }
 
+/// Fast hasher for packed cell keys (multiplicative, like FxHash): SipHash dominated the
+/// region growing's profile.
+#[derive(Default, Clone, Copy)]
+struct CellHasher(u64);
+
+impl std::hash::Hasher for CellHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(5) ^ b as u64).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+type CellMap = HashMap<u64, (u32, u32), std::hash::BuildHasherDefault<CellHasher>>;
+
+/// Voxel grid: the kept points sorted by cell (CSR layout), cells found by a fast hash.
 struct Grid {
     cell: f64,
-    map: HashMap<(i32, i32, i32), Vec<u32>>,
+    /// cell key -> (start, end) into `idx`
+    map: CellMap,
+    idx: Vec<u32>,
+}
+
+fn pack(k: (i32, i32, i32)) -> u64 {
+    let f = |v: i32| (v as i64 + (1 << 20)) as u64 & 0x1f_ffff;
+    (f(k.0) << 42) | (f(k.1) << 21) | f(k.2)
 }
 
 impl Grid {
@@ -280,13 +309,25 @@ impl Grid {
     fn new(points: &[[f64; 3]], keep: &[bool], cell: f64) -> Self {
         let mut g = Grid {
             cell,
-            map: HashMap::new(),
+            map: CellMap::default(),
+            idx: vec![],
         };
-        for (i, p) in points.iter().enumerate() {
-            if keep[i] {
-                let k = g.key(p);
-                g.map.entry(k).or_default().push(i as u32);
+        let mut keyed: Vec<(u64, u32)> = points
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| keep[*i])
+            .map(|(i, p)| (pack(g.key(p)), i as u32))
+            .collect();
+        keyed.sort_unstable();
+        g.idx = keyed.iter().map(|x| x.1).collect();
+        let mut s = 0;
+        while s < keyed.len() {
+            let mut e = s + 1;
+            while e < keyed.len() && keyed[e].0 == keyed[s].0 {
+                e += 1;
             }
+            g.map.insert(keyed[s].0, (s as u32, e as u32));
+            s = e;
         }
         g
     }
@@ -299,8 +340,8 @@ impl Grid {
         for dx in -reach..=reach {
             for dy in -reach..=reach {
                 for dz in -reach..=reach {
-                    if let Some(v) = self.map.get(&(kx + dx, ky + dy, kz + dz)) {
-                        for &j in v {
+                    if let Some(&(a, b)) = self.map.get(&pack((kx + dx, ky + dy, kz + dz))) {
+                        for &j in &self.idx[a as usize..b as usize] {
                             let q = &points[j as usize];
                             let d2 = (q[0] - p[0]).powi(2)
                                 + (q[1] - p[1]).powi(2)
