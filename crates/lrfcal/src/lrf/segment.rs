@@ -264,7 +264,7 @@ fn split_run(points: &[[f64; 3]], run: &[usize], thr: f64, out: &mut Vec<Vec<usi
     }
 }
 
-/// Fast hasher for packed cell keys (multiplicative, like FxHash): SipHash dominated the
+/// Fast hasher for packed cell keys (splitmix64): SipHash dominated the
 /// region growing's profile.
 #[derive(Default, Clone, Copy)]
 struct CellHasher(u64);
@@ -279,7 +279,11 @@ impl std::hash::Hasher for CellHasher {
         }
     }
     fn write_u64(&mut self, x: u64) {
-        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+        // splitmix64 finaliser: every key bit reaches the low (bucket) and high (tag) bits
+        let mut z = (self.0 ^ x).wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        self.0 = z ^ (z >> 31);
     }
 }
 
