@@ -335,6 +335,7 @@ fn study(a: StudyArgs) -> Result<()> {
     let opts = LrfOptions::default();
     let mut rows = vec![];
     let mut dg = [0.0f64; 6];
+    let mut nees = [0.0f64; 2];
     let (mut n_truth_lower, mut n_better) = (0usize, 0usize);
     let (mut se_r, mut se_t, mut sc_r, mut sc_t, mut n) = (0.0, 0.0, 0.0, 0.0, 0usize);
     for k in 0..a.trials {
@@ -355,9 +356,21 @@ fn study(a: StudyArgs) -> Result<()> {
             .iter()
             .map(|v| v.board_point_indices.clone())
             .collect();
-        let Some((rs, ts, _)) = cramer_rao(&obs, &truth, &idx, &opts) else {
+        let Some((rs, ts, cov)) = cramer_rao(&obs, &truth, &idx, &opts) else {
             continue;
         };
+        // normalised errors e' C^-1 e against the bound (mean 3 for an efficient estimator)
+        let ep = cal.extrinsic();
+        let rv = nalgebra::Rotation3::from_matrix_unchecked(ep.r * tp.r.transpose()).scaled_axis();
+        let dt = ep.t - tp.t;
+        let sc = |k: usize| if k < 3 { 2.0 } else { 1.0 };
+        let c6 = nalgebra::Matrix6::from_fn(|i, j| cov[(10 + i, 10 + j)] * sc(i) * sc(j));
+        let cr = c6.fixed_view::<3, 3>(0, 0).into_owned();
+        let ct = c6.fixed_view::<3, 3>(3, 3).into_owned();
+        if let (Some(ir), Some(it)) = (cr.try_inverse(), ct.try_inverse()) {
+            nees[0] += (rv.transpose() * ir * rv)[0];
+            nees[1] += (dt.transpose() * it * dt)[0];
+        }
         if a.diag {
             let d = lrfcal::lrf::diagnose(&obs, &truth, &cal, &opts);
             let oc_r: f64 = d.oracle_crb.0.iter().map(|x| x * x).sum();
@@ -410,6 +423,11 @@ fn study(a: StudyArgs) -> Result<()> {
             m(dg[2]), m(dg[4]), m(dg[2]) / m(dg[4]), m(dg[3]), m(dg[5]), m(dg[3]) / m(dg[5])
         );
     }
+    println!(
+        "normalised (sqrt(mean e' C_crb^-1 e / 3), 1 = efficient): rotation {:.3}, translation {:.3}",
+        (nees[0] / (3.0 * n as f64)).sqrt(),
+        (nees[1] / (3.0 * n as f64)).sqrt()
+    );
     let _: Option<LrfTruth> = None;
     if let Some(o) = &a.output {
         let j = serde_json::json!({"views": a.views, "trials": rows, "rms_rot_deg": rr, "crb_rot_deg": br, "rms_trans_mm": rt, "crb_trans_mm": bt});

@@ -476,11 +476,24 @@ fn guided(
     let (x0, x1) = (-sq + guard, board.cols as f64 * sq - guard);
     let (y0, y1) = (-sq + guard, board.rows as f64 * sq - guard);
     let inv = pose.inverse();
+    // the laser origin in the board frame: the in-board position is taken where the point's ray
+    // meets the board plane, which does not depend on the point's range noise (testing the noisy
+    // point itself keeps, near the edges, points by the sign of their noise: a biased selection)
+    let o_b = inv.apply(&e.t);
     (0..points.len())
         .filter(|&k| keep[k])
         .filter(|&k| {
-            let b = inv.apply(&(e.r * v3(&points[k]) + e.t));
-            b.z.abs() < gz && b.x >= x0 && b.x <= x1 && b.y >= y0 && b.y <= y1
+            let p = v3(&points[k]);
+            let b = inv.apply(&(e.r * p + e.t));
+            if b.z.abs() >= gz {
+                return false;
+            }
+            let v_b = inv.r * (e.r * p);
+            if v_b.z.abs() < 1e-12 {
+                return false;
+            }
+            let x = o_b + v_b * (-o_b.z / v_b.z);
+            x.x >= x0 && x.x <= x1 && x.y >= y0 && x.y <= y1
         })
         .collect()
 }

@@ -287,14 +287,22 @@ impl std::hash::Hasher for CellHasher {
     }
 }
 
-type CellMap = HashMap<u64, (u32, u32), std::hash::BuildHasherDefault<CellHasher>>;
+type CellMap = HashMap<u64, u32, std::hash::BuildHasherDefault<CellHasher>>;
 
-/// Voxel grid: the kept points sorted by cell (CSR layout), cells found by a fast hash.
+/// Voxel grid: the kept points sorted by cell (CSR layout), cells found by a fast hash. Each
+/// cell's unclaimed points are kept at the front of its slice (`live` of them) so that the region
+/// growing visits only points it may still add.
 struct Grid {
     cell: f64,
-    /// cell key -> (start, end) into `idx`
+    /// cell key -> cell id
     map: CellMap,
+    /// cell id -> (start, end) into `idx`
+    cells: Vec<(u32, u32)>,
+    live: Vec<u32>,
     idx: Vec<u32>,
+    /// point -> position in `idx` (u32::MAX: not kept)
+    pos: Vec<u32>,
+    cell_of: Vec<u32>,
 }
 
 fn pack(k: (i32, i32, i32)) -> u64 {
@@ -314,7 +322,11 @@ impl Grid {
         let mut g = Grid {
             cell,
             map: CellMap::default(),
+            cells: vec![],
+            live: vec![],
             idx: vec![],
+            pos: vec![u32::MAX; points.len()],
+            cell_of: vec![u32::MAX; points.len()],
         };
         let mut keyed: Vec<(u64, u32)> = points
             .iter()
@@ -330,13 +342,39 @@ impl Grid {
             while e < keyed.len() && keyed[e].0 == keyed[s].0 {
                 e += 1;
             }
-            g.map.insert(keyed[s].0, (s as u32, e as u32));
+            let id = g.cells.len() as u32;
+            g.map.insert(keyed[s].0, id);
+            g.cells.push((s as u32, e as u32));
+            g.live.push((e - s) as u32);
+            for k in s..e {
+                g.pos[keyed[k].1 as usize] = k as u32;
+                g.cell_of[keyed[k].1 as usize] = id;
+            }
             s = e;
         }
         g
     }
-    /// Points within `r` of `p` (r <= cell * reach).
-    fn near(&self, points: &[[f64; 3]], p: &[f64; 3], r: f64, out: &mut Vec<u32>) {
+    /// Mark point `j` claimed: it is no longer returned by [`Grid::near_live`].
+    fn claim(&mut self, j: usize) {
+        let c = self.cell_of[j];
+        if c == u32::MAX {
+            return;
+        }
+        let (a, _) = self.cells[c as usize];
+        let p = self.pos[j] as usize;
+        let live = self.live[c as usize] as usize;
+        if p >= a as usize + live {
+            return; // already claimed
+        }
+        let last = a as usize + live - 1;
+        let other = self.idx[last] as usize;
+        self.idx.swap(p, last);
+        self.pos[other] = p as u32;
+        self.pos[j] = last as u32;
+        self.live[c as usize] -= 1;
+    }
+    /// Points within `r` of `p` (r <= cell * reach); `live_only`: unclaimed points only.
+    fn near_impl(&self, points: &[[f64; 3]], p: &[f64; 3], r: f64, live_only: bool, out: &mut Vec<u32>) {
         out.clear();
         let reach = (r / self.cell).ceil() as i32;
         let (kx, ky, kz) = self.key(p);
@@ -344,7 +382,9 @@ impl Grid {
         for dx in -reach..=reach {
             for dy in -reach..=reach {
                 for dz in -reach..=reach {
-                    if let Some(&(a, b)) = self.map.get(&pack((kx + dx, ky + dy, kz + dz))) {
+                    if let Some(&c) = self.map.get(&pack((kx + dx, ky + dy, kz + dz))) {
+                        let (a, b) = self.cells[c as usize];
+                        let b = if live_only { a + self.live[c as usize] } else { b };
                         for &j in &self.idx[a as usize..b as usize] {
                             let q = &points[j as usize];
                             let d2 = (q[0] - p[0]).powi(2)
@@ -359,6 +399,12 @@ impl Grid {
             }
         }
     }
+    fn near(&self, points: &[[f64; 3]], p: &[f64; 3], r: f64, out: &mut Vec<u32>) {
+        self.near_impl(points, p, r, false, out)
+    }
+    fn near_live(&self, points: &[[f64; 3]], p: &[f64; 3], r: f64, out: &mut Vec<u32>) {
+        self.near_impl(points, p, r, true, out)
+    }
 }
 
 /// 3-D candidates by region growing. `cluster_mm`: neighbour distance; `inlier_mm`: distance to
@@ -370,7 +416,7 @@ pub fn candidates_3d(
     cluster_mm: f64,
     inlier_mm: f64,
 ) -> Vec<Candidate> {
-    let grid = Grid::new(points, keep, cluster_mm);
+    let mut grid = Grid::new(points, keep, cluster_mm);
     let n = points.len();
     let mut taken = vec![false; n];
     let mut in_region = vec![u32::MAX; n];
@@ -409,6 +455,7 @@ pub fn candidates_3d(
                 && (nrm.dot(&v3(&points[j])) - e).abs() < inlier_mm
             {
                 in_region[j] = region_id;
+                grid.claim(j);
                 region.push(j);
                 queue.push_back(j);
             }
@@ -416,7 +463,7 @@ pub fn candidates_3d(
         let mut big = false;
         let mut next_refit = 2 * region.len().max(8);
         while let Some(i) = queue.pop_front() {
-            grid.near(points, &points[i], cluster_mm, &mut buf);
+            grid.near_live(points, &points[i], cluster_mm, &mut buf);
             for &j in &buf {
                 let j = j as usize;
                 if taken[j] || in_region[j] == region_id {
@@ -425,6 +472,7 @@ pub fn candidates_3d(
                 let q = v3(&points[j]);
                 if (nrm.dot(&q) - e).abs() < inlier_mm {
                     in_region[j] = region_id;
+                    grid.claim(j);
                     region.push(j);
                     queue.push_back(j);
                     if (q - seed_p).norm() > abort {
