@@ -1335,7 +1335,12 @@ pub fn diagnose(
         rot: cal
             .views
             .iter()
-            .map(|v| v.pose.as_ref().map(|p| Pose::from(p).r).unwrap_or_else(Matrix3::identity))
+            .map(|v| {
+                v.pose
+                    .as_ref()
+                    .map(|p| Pose::from(p).r)
+                    .unwrap_or_else(Matrix3::identity)
+            })
             .collect(),
         trans: cal
             .views

@@ -374,7 +374,14 @@ impl Grid {
         self.live[c as usize] -= 1;
     }
     /// Points within `r` of `p` (r <= cell * reach); `live_only`: unclaimed points only.
-    fn near_impl(&self, points: &[[f64; 3]], p: &[f64; 3], r: f64, live_only: bool, out: &mut Vec<u32>) {
+    fn near_impl(
+        &self,
+        points: &[[f64; 3]],
+        p: &[f64; 3],
+        r: f64,
+        live_only: bool,
+        out: &mut Vec<u32>,
+    ) {
         out.clear();
         let reach = (r / self.cell).ceil() as i32;
         let (kx, ky, kz) = self.key(p);
@@ -384,7 +391,11 @@ impl Grid {
                 for dz in -reach..=reach {
                     if let Some(&c) = self.map.get(&pack((kx + dx, ky + dy, kz + dz))) {
                         let (a, b) = self.cells[c as usize];
-                        let b = if live_only { a + self.live[c as usize] } else { b };
+                        let b = if live_only {
+                            a + self.live[c as usize]
+                        } else {
+                            b
+                        };
                         for &j in &self.idx[a as usize..b as usize] {
                             let q = &points[j as usize];
                             let d2 = (q[0] - p[0]).powi(2)
