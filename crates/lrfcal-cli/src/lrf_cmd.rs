@@ -125,6 +125,9 @@ pub struct StudyArgs {
     /// JSON with the per-trial numbers.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// Also re-solve from the truth and with oracle board points (diagnostics of efficiency).
+    #[arg(long)]
+    pub diag: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -331,6 +334,9 @@ fn study(a: StudyArgs) -> Result<()> {
     let rig = rig(a.lrf, a.scan_noise, a.step_deg)?;
     let opts = LrfOptions::default();
     let mut rows = vec![];
+    let mut dg = [0.0f64; 6];
+    let mut nees = [0.0f64; 2];
+    let (mut n_truth_lower, mut n_better) = (0usize, 0usize);
     let (mut se_r, mut se_t, mut sc_r, mut sc_t, mut n) = (0.0, 0.0, 0.0, 0.0, 0usize);
     for k in 0..a.trials {
         let Some((obs, truth)) = rig.simulate(a.views, a.corner_noise, 1000 + k as u64) else {
@@ -350,9 +356,38 @@ fn study(a: StudyArgs) -> Result<()> {
             .iter()
             .map(|v| v.board_point_indices.clone())
             .collect();
-        let Some((rs, ts, _)) = cramer_rao(&obs, &truth, &idx, &opts) else {
+        let Some((rs, ts, cov)) = cramer_rao(&obs, &truth, &idx, &opts) else {
             continue;
         };
+        // normalised errors e' C^-1 e against the bound (mean 3 for an efficient estimator)
+        let ep = cal.extrinsic();
+        let rv = nalgebra::Rotation3::from_matrix_unchecked(ep.r * tp.r.transpose()).scaled_axis();
+        let dt = ep.t - tp.t;
+        let sc = |k: usize| if k < 3 { 2.0 } else { 1.0 };
+        let c6 = nalgebra::Matrix6::from_fn(|i, j| cov[(10 + i, 10 + j)] * sc(i) * sc(j));
+        let cr = c6.fixed_view::<3, 3>(0, 0).into_owned();
+        let ct = c6.fixed_view::<3, 3>(3, 3).into_owned();
+        if let (Some(ir), Some(it)) = (cr.try_inverse(), ct.try_inverse()) {
+            nees[0] += (rv.transpose() * ir * rv)[0];
+            nees[1] += (dt.transpose() * it * dt)[0];
+        }
+        if a.diag {
+            let d = lrfcal::lrf::diagnose(&obs, &truth, &cal, &opts);
+            let oc_r: f64 = d.oracle_crb.0.iter().map(|x| x * x).sum();
+            let oc_t: f64 = d.oracle_crb.1.iter().map(|x| x * x).sum();
+            dg[0] += d.from_truth_err.0.powi(2);
+            dg[1] += d.from_truth_err.1.powi(2);
+            dg[2] += d.oracle_err.0.powi(2);
+            dg[3] += d.oracle_err.1.powi(2);
+            dg[4] += oc_r;
+            dg[5] += oc_t;
+            if d.cost_truth < d.cost_est - 1e-6 {
+                n_truth_lower += 1;
+            }
+            if d.cost_from_truth < d.cost_est - 1e-3 {
+                n_better += 1;
+            }
+        }
         let cr2: f64 = rs.iter().map(|x| x * x).sum();
         let ct2: f64 = ts.iter().map(|x| x * x).sum();
         se_r += er * er;
@@ -376,6 +411,22 @@ fn study(a: StudyArgs) -> Result<()> {
     println!(
         "translation: RMS error {rt:.3} mm, Cramer-Rao {bt:.3} mm, ratio {:.3}",
         rt / bt
+    );
+    if a.diag {
+        let m = |x: f64| (x / n as f64).sqrt();
+        println!(
+            "diag: re-solved from the truth: rotation {:.4} deg ({:.3} of CRB), translation {:.3} mm ({:.3}); cost at truth < at estimate in {n_truth_lower} trials, lower minimum from the truth in {n_better}",
+            m(dg[0]), m(dg[0]) / br, m(dg[1]), m(dg[1]) / bt
+        );
+        println!(
+            "diag: oracle points + true weights: rotation {:.4} deg, CRB {:.4} (ratio {:.3}); translation {:.3} mm, CRB {:.3} (ratio {:.3})",
+            m(dg[2]), m(dg[4]), m(dg[2]) / m(dg[4]), m(dg[3]), m(dg[5]), m(dg[3]) / m(dg[5])
+        );
+    }
+    println!(
+        "normalised (sqrt(mean e' C_crb^-1 e / 3), 1 = efficient): rotation {:.3}, translation {:.3}",
+        (nees[0] / (3.0 * n as f64)).sqrt(),
+        (nees[1] / (3.0 * n as f64)).sqrt()
     );
     let _: Option<LrfTruth> = None;
     if let Some(o) = &a.output {
