@@ -1295,7 +1295,6 @@ fn bad_input_catalogue() {
 /// branch: reject `COUNT 0` for x, y, z and use checked arithmetic for the record length, with
 /// errors naming the file and the field.
 #[test]
-#[ignore = "lrf::io::parse_pcd panics on these (reported to the lrf branch): un-ignore once fixed"]
 fn pcd_header_crashes_found_by_fuzzing_are_errors() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let cases: [(&str, &[u8]); 2] = [

@@ -413,6 +413,22 @@ pub fn parse_pcd(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
             ),
         ));
     }
+    // COUNT 0 or absurd COUNT / SIZE values would make the record length wrong or overflow
+    // (found by fuzzing): refuse them here
+    if let Some(k) =
+        (0..nf).find(|&k| counts[k] == 0 || counts[k] > 4096 || !matches!(sizes[k], 1 | 2 | 4 | 8))
+    {
+        return Err(perr(
+            path,
+            None,
+            format!(
+                "PCD header: field '{}' has COUNT {} and SIZE {} (COUNT must be 1-4096, SIZE 1, 2, 4 or 8)",
+                fields.get(k).map(String::as_str).unwrap_or("?"),
+                counts[k],
+                sizes[k]
+            ),
+        ));
+    }
     let idx: Vec<usize> = ["x", "y", "z"]
         .iter()
         .map(|n| {
