@@ -223,11 +223,10 @@ fn boards_rotated_about_one_axis_leave_the_translation_along_it_unobserved() {
         .find(|m| m.contains("rotated about one axis"))
         .unwrap_or_else(|| panic!("no one-axis warning: {msgs:#?}"));
     // the axis it names is the camera's y axis
+    // the sign of a printed zero is noise: compare with "-0.00" folded to "0.00"
+    let folded = axis_warning.replace("-0.00", "0.00");
     assert!(
-        axis_warning.contains("(0.00, 1.00, 0.00)")
-            || axis_warning.contains("(0.00, -1.00, 0.00)")
-            || axis_warning.contains("(-0.00, 1.00, 0.00)")
-            || axis_warning.contains("(-0.00, -1.00, 0.00)"),
+        folded.contains("(0.00, 1.00, 0.00)") || folded.contains("(0.00, -1.00, 0.00)"),
         "{axis_warning}"
     );
     // and the refined covariance agrees: the translation is weakly determined along that axis
