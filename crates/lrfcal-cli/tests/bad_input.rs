@@ -558,9 +558,9 @@ fn cases() -> Vec<Case> {
             1,
             &["obs.json", "result file"],
         ),
-        c(
+        Case { outputs: vec!["out.json"], ..c(
             "observation JSON",
-            "all boards parallel (max tilt 0.5 deg)",
+            "all boards parallel (max tilt 0.5 deg): with ranges the focal stays observed, the principal point is flagged",
             vec![file("obs.json", {
                 let mut rig = Rig::table2();
                 rig.max_tilt_deg = 0.5;
@@ -572,9 +572,9 @@ fn cases() -> Vec<Case> {
                 .expect("json")
             })],
             calib(&[]),
-            3,
-            &["degenerate", "focal"],
-        ),
+            0,
+            &["degenerate", "principal point poorly observed"],
+        ) },
     ];
     v.push(Case {
         outputs: vec!["out.json"],
