@@ -431,15 +431,17 @@ pub fn sanitize(obs: &Observations) -> Result<(Observations, Vec<Warning>)> {
     Ok((out, warns))
 }
 
-fn state_from_linear(lin: &LinearEstimate, scale: f64, n: usize) -> State {
-    let k = &lin.camera.intrinsics;
+/// Global parameter vector (layout of [`PARAM_NAMES`]) of a camera and a beam; the direction
+/// slots are tangent increments (0) and the range model starts at identity.
+fn globals_of(camera: &Camera, beam: &Beam, scale: f64) -> [f64; NG] {
+    let k = &camera.intrinsics;
     let mut g = [0.0; NG];
     g[I_FU] = k.fu;
     g[I_FV] = k.fv;
     g[I_SKEW] = k.skew;
     g[I_U0] = k.u0;
     g[I_V0] = k.v0;
-    match &lin.camera.distortion {
+    match &camera.distortion {
         Distortion::Division(d) => {
             g[I_C] = d.l1 * scale * scale;
             g[I_C + 1] = d.l2 * scale.powi(4);
@@ -448,10 +450,29 @@ fn state_from_linear(lin: &LinearEstimate, scale: f64, n: usize) -> State {
         }
         Distortion::Brown(b) => g[I_C..I_C + 5].copy_from_slice(&b.coeffs()),
     }
+    g[I_O..I_O + 3].copy_from_slice(beam.origin.as_slice());
+    g
+}
+
+/// Camera parameters held fixed by the model options (skew, unused / tied distortion slots).
+fn model_fixed(model: &ModelOptions) -> [bool; NG] {
+    let mut fixed = [false; NG];
+    fixed[I_SKEW] = !model.estimate_skew;
+    if model.kind == ModelKind::Division {
+        let tied = model.center == CenterMode::Tied;
+        fixed[I_C + 4] = true;
+        fixed[I_C + 1] = !model.two_coeffs;
+        fixed[I_C + 2] = tied;
+        fixed[I_C + 3] = tied;
+    }
+    fixed
+}
+
+fn state_from_linear(lin: &LinearEstimate, scale: f64, n: usize) -> State {
     let beam = lin
         .beam
         .unwrap_or(Beam::new(Vector3::zeros(), Vector3::z()));
-    g[I_O..I_O + 3].copy_from_slice(beam.origin.as_slice());
+    let g = globals_of(&lin.camera, &beam, scale);
     let mut rot = vec![Matrix3::identity(); n];
     let mut trans = vec![Vector3::new(0.0, 0.0, 1000.0); n];
     for (i, p) in lin.poses.iter().enumerate() {
@@ -546,17 +567,7 @@ pub fn calibrate(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
     };
     let has_beam = lin.beam.is_some();
     let tied = opts.model.center == CenterMode::Tied;
-    let mut fixed = [false; NG];
-    fixed[I_SKEW] = !opts.model.estimate_skew;
-    match opts.model.kind {
-        ModelKind::Division => {
-            fixed[I_C + 4] = true;
-            fixed[I_C + 1] = !opts.model.two_coeffs;
-            fixed[I_C + 2] = tied;
-            fixed[I_C + 3] = tied;
-        }
-        ModelKind::Brown => {}
-    }
+    let mut fixed = model_fixed(&opts.model);
     if !has_beam {
         for f in fixed.iter_mut().skip(I_O) {
             *f = true;
@@ -1218,23 +1229,7 @@ pub fn cramer_rao(
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
     let tied = opts.model.center == CenterMode::Tied;
-    let mut g = [0.0; NG];
-    let k = &truth.camera.intrinsics;
-    g[I_FU] = k.fu;
-    g[I_FV] = k.fv;
-    g[I_SKEW] = k.skew;
-    g[I_U0] = k.u0;
-    g[I_V0] = k.v0;
-    match &truth.camera.distortion {
-        Distortion::Division(d) => {
-            g[I_C] = d.l1 * scale * scale;
-            g[I_C + 1] = d.l2 * scale.powi(4);
-            g[I_C + 2] = d.center[0];
-            g[I_C + 3] = d.center[1];
-        }
-        Distortion::Brown(b) => g[I_C..I_C + 5].copy_from_slice(&b.coeffs()),
-    }
-    g[I_O..I_O + 3].copy_from_slice(truth.beam.origin.as_slice());
+    let g = globals_of(&truth.camera, &truth.beam, scale);
     let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
     let state = State {
         g,
@@ -1242,14 +1237,7 @@ pub fn cramer_rao(
         rot: poses.iter().map(|p| p.r).collect(),
         trans: poses.iter().map(|p| p.t).collect(),
     };
-    let mut fixed = [false; NG];
-    fixed[I_SKEW] = !opts.model.estimate_skew;
-    if opts.model.kind == ModelKind::Division {
-        fixed[I_C + 4] = true;
-        fixed[I_C + 1] = !opts.model.two_coeffs;
-        fixed[I_C + 2] = tied;
-        fixed[I_C + 3] = tied;
-    }
+    let mut fixed = model_fixed(&opts.model);
     fixed[I_RS] = matches!(opts.range_model, RangeModel::None | RangeModel::Offset);
     fixed[I_RB] = matches!(opts.range_model, RangeModel::None | RangeModel::Scale);
     let cfg = Config {
