@@ -2,26 +2,10 @@
 
 use crate::fsutil::write_atomic;
 use anyhow::{Context, Result};
-use clap::ValueEnum;
-use lrfcal::sim::{Noise, Rig, Scenario};
+use lrfcal::sim::{Noise, Rig};
 use std::path::PathBuf;
 
-#[derive(Clone, Copy, ValueEnum)]
-pub enum ScenarioArg {
-    Table2,
-    WideAngle,
-    TiltedBeam,
-}
-
-impl From<ScenarioArg> for Scenario {
-    fn from(s: ScenarioArg) -> Self {
-        match s {
-            ScenarioArg::Table2 => Scenario::Table2,
-            ScenarioArg::WideAngle => Scenario::WideAngle,
-            ScenarioArg::TiltedBeam => Scenario::TiltedBeam,
-        }
-    }
-}
+use crate::detect_cmd::ScenarioArg;
 
 /// Arguments of `lrfcal simulate`.
 #[derive(clap::Args)]
@@ -82,14 +66,10 @@ pub fn run(a: Args) -> Result<()> {
         anyhow::bail!("--views {} must be between 1 and 10000", a.views);
     }
     if a.render {
-        use crate::detect_cmd::{run_render, RenderArgs, ScenarioArg as R};
+        use crate::detect_cmd::{run_render, RenderArgs};
         return run_render(RenderArgs {
             out: a.output,
-            scenario: match a.scenario {
-                ScenarioArg::Table2 => R::Table2,
-                ScenarioArg::WideAngle => R::WideAngle,
-                ScenarioArg::TiltedBeam => R::TiltedBeam,
-            },
+            scenario: a.scenario,
             views: a.views,
             seed: a.seed,
             blur: a.blur,
