@@ -8,7 +8,7 @@ use crate::geometry::{Pose, PoseRecord};
 use crate::init::{linear_estimate, LinearEstimate};
 use crate::laser::Beam;
 use crate::obs::Observations;
-use crate::refine::lm::{covariance, minimize, Normal, Problem};
+use crate::refine::lm::{covariance, minimize_with, Normal, Problem, Settings};
 use crate::refine::model::*;
 use nalgebra::{DMatrix, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -700,6 +700,7 @@ fn refine_loop(
 ) -> Solution {
     let mut s = s0;
     let mut iters = 0;
+    let mut warm = false;
     // A free distortion centre and the principal point form a flat, curved valley (they are
     // nearly degenerate when close); from a poor linear start LM can crawl along it. Solve with
     // the centre tied to the principal point first (well conditioned), then free it from there.
@@ -710,7 +711,11 @@ fn refine_loop(
         tied.fixed[I_C + 3] = true;
         let p = JointProblem::new(obs, tied, usage.clone());
         // a rough pass is enough to leave the valley floor; the free solve polishes
-        let (s1, rep) = minimize(&p, s.clone(), opts.max_iter.min(8));
+        let rough = Settings {
+            rel_tol: 1e-5,
+            ..Settings::new(opts.max_iter.min(8))
+        };
+        let (s1, rep) = minimize_with(&p, s.clone(), rough);
         iters += rep.iterations;
         if rep.final_cost.is_finite() {
             let free = JointProblem::new(obs, cfg.clone(), usage.clone());
@@ -720,6 +725,7 @@ fn refine_loop(
             // keep whichever start is better for the free model
             if free.cost(&cand) < free.cost(&s) {
                 s = cand;
+                warm = true;
             }
         }
     }
@@ -729,7 +735,14 @@ fn refine_loop(
     let mut pass = 0;
     loop {
         let p = JointProblem::new(obs, cfg.clone(), usage.clone());
-        let (s1, rep) = minimize(&p, s.clone(), opts.max_iter);
+        // later passes start at the previous optimum (re-weighted): little damping needed
+        let set = Settings {
+            rel_tol: 1e-9,
+            abs_tol: 0.0,
+            mu0: if pass == 0 && !warm { 1e-4 } else { 1e-8 },
+            ..Settings::new(opts.max_iter)
+        };
+        let (s1, rep) = minimize_with(&p, s.clone(), set);
         iters += rep.iterations;
         s = s1;
         pass += 1;

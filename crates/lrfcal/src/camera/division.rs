@@ -168,8 +168,8 @@ pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
             break;
         }
         r = next;
-        // cubic convergence: after a step of 1e-6 r the error is ~1e-18 r
-        if step.abs() <= 1e-6 * r {
+        // cubic convergence: after a step of 1e-4 r the error is ~1e-12 r
+        if step.abs() <= 1e-4 * r {
             let on_branch = r < rc && k(r) > 0.0 && dg(r) > 0.0;
             if on_branch && g(r).abs() <= 1e-8 * (1.0 + ru) {
                 return Some(r);

@@ -128,27 +128,70 @@ pub fn estimate_center(views: &[crate::init::ViewPair], image_size: [u32; 2]) ->
 /// cost is the sum over views of the smallest eigenvalue of that system's normal matrix, in
 /// normalised coordinates.
 pub fn radial_cost(views: &[crate::init::ViewPair], e: &Vector2<f64>, scale: f64) -> f64 {
-    let mut total = 0.0;
-    for (b, x) in views {
-        let tb = normalizing_transform(b);
-        let mut m = nalgebra::Matrix6::<f64>::zeros();
-        for (bp, xp) in b.iter().zip(x) {
-            let bn = apply(&tb, bp);
-            let xh = (xp - e) / scale;
-            let row = nalgebra::Vector6::new(
-                xh.y * bn.x,
-                xh.y * bn.y,
-                xh.y,
-                -xh.x * bn.x,
-                -xh.x * bn.y,
-                -xh.x,
-            );
-            m += row * row.transpose();
+    RadialCost::new(views, *e, scale).eval(e)
+}
+
+/// [`radial_cost`] with each view's normal matrix precomputed as a polynomial in the centre:
+/// the rows are `[(v - e_y) b, -(u - e_x) b] / scale` with `b` the normalised board point, so
+/// the 6x6 normal matrix is built from six 3x3 moment matrices of `b b^T` weighted by `1, u, v,
+/// u^2, uv, v^2`. One evaluation then costs O(views) instead of O(corners) (the centre search
+/// evaluates it ~100 times).
+pub struct RadialCost {
+    /// Per view: moments `[S0, Su, Sv, Suu, Suv, Svv]` (pixel offsets from `origin`) / `n`.
+    views: Vec<[Matrix3<f64>; 6]>,
+    origin: Vector2<f64>,
+    scale: f64,
+}
+
+impl RadialCost {
+    /// Precompute the moments; `origin` (any point near the centre) keeps them well scaled.
+    pub fn new(views: &[crate::init::ViewPair], origin: Vector2<f64>, scale: f64) -> Self {
+        let views = views
+            .iter()
+            .map(|(b, x)| {
+                let tb = normalizing_transform(b);
+                let mut m = [Matrix3::zeros(); 6];
+                for (bp, xp) in b.iter().zip(x) {
+                    let bn = apply(&tb, bp);
+                    let bv = Vector3::new(bn.x, bn.y, 1.0);
+                    let bb = bv * bv.transpose();
+                    let u = (xp.x - origin.x) / scale;
+                    let v = (xp.y - origin.y) / scale;
+                    for (k, w) in [1.0, u, v, u * u, u * v, v * v].into_iter().enumerate() {
+                        m[k] += bb * w;
+                    }
+                }
+                let n = b.len().max(1) as f64;
+                m.map(|x| x / n)
+            })
+            .collect();
+        Self {
+            views,
+            origin,
+            scale,
         }
-        let ev = m.symmetric_eigenvalues();
-        total += ev.iter().copied().fold(f64::INFINITY, f64::min).max(0.0) / b.len().max(1) as f64;
     }
-    total
+
+    /// The cost at centre `e` (pixels).
+    pub fn eval(&self, e: &Vector2<f64>) -> f64 {
+        let ex = (e.x - self.origin.x) / self.scale;
+        let ey = (e.y - self.origin.y) / self.scale;
+        let mut total = 0.0;
+        for [s0, su, sv, suu, suv, svv] in &self.views {
+            // sum (v-ey)^2 bb^T, -sum (v-ey)(u-ex) bb^T, sum (u-ex)^2 bb^T
+            let yy = svv - sv * (2.0 * ey) + s0 * (ey * ey);
+            let xy = -(suv - sv * ex - su * ey + s0 * (ex * ey));
+            let xx = suu - su * (2.0 * ex) + s0 * (ex * ex);
+            let mut m = nalgebra::Matrix6::<f64>::zeros();
+            m.fixed_view_mut::<3, 3>(0, 0).copy_from(&yy);
+            m.fixed_view_mut::<3, 3>(0, 3).copy_from(&xy);
+            m.fixed_view_mut::<3, 3>(3, 0).copy_from(&xy.transpose());
+            m.fixed_view_mut::<3, 3>(3, 3).copy_from(&xx);
+            let ev = m.symmetric_eigenvalues();
+            total += ev.iter().copied().fold(f64::INFINITY, f64::min).max(0.0);
+        }
+        total
+    }
 }
 
 /// Refine a centre estimate by minimising [`radial_cost`] (a 2-parameter Newton search with
@@ -161,7 +204,8 @@ pub fn refine_center(
     e0: Vector2<f64>,
     scale: f64,
 ) -> Vector2<f64> {
-    let f = |e: &Vector2<f64>| radial_cost(views, e, scale);
+    let rc = RadialCost::new(views, e0, scale);
+    let f = |e: &Vector2<f64>| rc.eval(e);
     let mut e = e0;
     let mut fe = f(&e);
     let mut h = 0.5;
@@ -207,4 +251,57 @@ pub fn refine_center(
         h = (len * 0.5).clamp(0.05, 2.0);
     }
     e
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The corner-by-corner normal matrix the moments replace.
+    fn brute(views: &[crate::init::ViewPair], e: &Vector2<f64>, scale: f64) -> f64 {
+        let mut total = 0.0;
+        for (b, x) in views {
+            let tb = normalizing_transform(b);
+            let mut m = nalgebra::Matrix6::<f64>::zeros();
+            for (bp, xp) in b.iter().zip(x) {
+                let bn = apply(&tb, bp);
+                let xh = (xp - e) / scale;
+                let row = nalgebra::Vector6::new(
+                    xh.y * bn.x,
+                    xh.y * bn.y,
+                    xh.y,
+                    -xh.x * bn.x,
+                    -xh.x * bn.y,
+                    -xh.x,
+                );
+                m += row * row.transpose();
+            }
+            let ev = m.symmetric_eigenvalues();
+            total += ev.iter().copied().fold(f64::INFINITY, f64::min).max(0.0) / b.len() as f64;
+        }
+        total
+    }
+
+    #[test]
+    fn moments_match_corner_sum() {
+        let (obs, _) = crate::sim::Rig::table2()
+            .simulate(6, crate::sim::Noise::new(0.5, 0.5, 1.0), 3, false)
+            .unwrap();
+        let views: Vec<crate::init::ViewPair> = crate::init::view_pairs(&obs)
+            .into_iter()
+            .flatten()
+            .collect();
+        let rc = RadialCost::new(&views, Vector2::new(500.0, 390.0), 640.0);
+        for e in [
+            Vector2::new(509.0, 380.0),
+            Vector2::new(420.0, 300.0),
+            Vector2::new(700.0, 500.0),
+        ] {
+            let (a, b) = (rc.eval(&e), brute(&views, &e, 640.0));
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs().max(1e-12),
+                "{e}: {a} vs {b}"
+            );
+        }
+    }
 }

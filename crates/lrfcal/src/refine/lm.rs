@@ -78,6 +78,12 @@ pub trait Problem {
     fn linearize(&self, s: &Self::State, ne: &mut Normal) -> f64;
     /// Cost at `s`; `f64::INFINITY` where the model cannot be evaluated.
     fn cost(&self, s: &Self::State) -> f64;
+    /// [`Problem::linearize`] when its cost is exactly [`Problem::cost`] and every residual
+    /// could be evaluated; `None` otherwise (the default). Lets LM linearise a trial step once
+    /// instead of evaluating its cost first and linearising it again once accepted.
+    fn linearize_exact(&self, _s: &Self::State, _ne: &mut Normal) -> Option<f64> {
+        None
+    }
     /// Apply a step (global part, per-view parts).
     fn apply(&self, s: &Self::State, dg: &DVector<f64>, db: &[V6]) -> Self::State;
 }
@@ -163,15 +169,50 @@ pub struct Report {
     pub converged: bool,
 }
 
-/// Levenberg-Marquardt from `s0`.
+/// Stopping and damping settings of [`minimize_with`].
+#[derive(Clone, Copy, Debug)]
+pub struct Settings {
+    /// Iteration cap.
+    pub max_iter: usize,
+    /// Stop when an accepted step lowers the cost by less than this fraction. With the cost
+    /// `0.5 chi^2` of `N` residuals, a relative decrease `rel` moves the parameters by about
+    /// `sqrt(2 N rel)` standard deviations (`1e-9` at `N = 10^4`: 0.005 sigma).
+    pub rel_tol: f64,
+    /// Stop when an accepted step lowers the cost by less than this (cost units).
+    pub abs_tol: f64,
+    /// Initial damping (relative to the normal matrix's diagonal). Small for a warm start near
+    /// the optimum: damping slows progress along the nearly-degenerate centre/principal-point
+    /// valley, and a failed step raises it anyway.
+    pub mu0: f64,
+}
+
+impl Settings {
+    /// Defaults for a start of unknown quality.
+    pub fn new(max_iter: usize) -> Self {
+        Self {
+            max_iter,
+            rel_tol: 1e-13,
+            abs_tol: 1e-6,
+            mu0: 1e-4,
+        }
+    }
+}
+
+/// Levenberg-Marquardt from `s0` with [`Settings::new`].
 pub fn minimize<P: Problem>(p: &P, s0: P::State, max_iter: usize) -> (P::State, Report) {
+    minimize_with(p, s0, Settings::new(max_iter))
+}
+
+/// Levenberg-Marquardt from `s0`.
+pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::State, Report) {
+    let max_iter = set.max_iter;
     let fixed = p.fixed();
     let mut s = s0;
     let mut ne = Normal::zeros(p.n_global(), p.n_blocks());
     let mut cost = p.linearize(&s, &mut ne);
     ne.fix(&fixed);
     let initial_cost = cost;
-    let mut mu = 1e-4;
+    let mut mu = set.mu0;
     let mut converged = false;
     let mut it = 0;
     while it < max_iter {
@@ -184,7 +225,9 @@ pub fn minimize<P: Problem>(p: &P, s0: P::State, max_iter: usize) -> (P::State, 
             continue;
         };
         let trial = p.apply(&s, &dg, &db);
-        let c = p.cost(&trial);
+        let mut ne_trial = Normal::zeros(p.n_global(), p.n_blocks());
+        let exact = p.linearize_exact(&trial, &mut ne_trial);
+        let c = exact.unwrap_or_else(|| p.cost(&trial));
         if c.is_finite() && c <= cost {
             let rel = (cost - c) / cost.max(1e-300);
             let cost_before = cost;
@@ -192,14 +235,17 @@ pub fn minimize<P: Problem>(p: &P, s0: P::State, max_iter: usize) -> (P::State, 
             // shrink fast: the centre/principal-point valley is narrow, so even a small damping
             // slows the approach to the minimum to a crawl
             mu = (mu / 10.0).max(1e-15);
-            let mut ne2 = Normal::zeros(p.n_global(), p.n_blocks());
-            cost = p.linearize(&s, &mut ne2);
-            ne2.fix(&fixed);
-            ne = ne2;
-            // Stop when the decrease is far below one unit of weighted cost (parameters then sit
-            // within ~1e-3 standard deviations of the minimum; Gauss-Newton converges only
-            // linearly on noisy data) or below round-off.
-            if cost_before - cost < 1e-6 || rel < 1e-13 || cost < 1e-28 {
+            if exact.is_some() {
+                cost = c;
+            } else {
+                ne_trial = Normal::zeros(p.n_global(), p.n_blocks());
+                cost = p.linearize(&s, &mut ne_trial);
+            }
+            ne_trial.fix(&fixed);
+            ne = ne_trial;
+            // Stop when the decrease is far below the noise (see `Settings`; Gauss-Newton
+            // converges only linearly on noisy data) or below round-off.
+            if cost_before - cost < set.abs_tol || rel < set.rel_tol || cost < 1e-28 {
                 converged = true;
                 break;
             }

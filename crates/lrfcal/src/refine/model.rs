@@ -338,23 +338,12 @@ fn jac<const N: usize>(x: &DualSVec64<N>) -> SVector<f64, N> {
 const NC: usize = 13; // corner residual: 10 camera + 3 camera-frame point
 const NL: usize = 23; // laser residual: 17 global + 6 pose
 
-impl Problem for JointProblem<'_> {
-    type State = State;
-
-    fn n_global(&self) -> usize {
-        NG
-    }
-
-    fn n_blocks(&self) -> usize {
-        self.obs.views.len()
-    }
-
-    fn fixed(&self) -> Vec<bool> {
-        self.cfg.fixed.to_vec()
-    }
-
-    fn linearize(&self, s: &State, ne: &mut Normal) -> f64 {
+impl JointProblem<'_> {
+    /// Normal equations and cost at `s`, with the number of residuals that could not be
+    /// evaluated (a point behind the camera or outside the model's image circle).
+    fn linearize_counting(&self, s: &State, ne: &mut Normal) -> (f64, usize) {
         let mut cost = 0.0;
+        let mut missing = 0usize;
         for (i, v) in self.obs.views.iter().enumerate() {
             let bl = &mut ne.blocks[i];
             if self.usage.corners[i] {
@@ -376,6 +365,7 @@ impl Problem for JointProblem<'_> {
                         let Some((x, jc, jp)) =
                             division_project_jac(&s.g[0..10], self.cfg.tied, self.cfg.scale, &pc)
                         else {
+                            missing += 1;
                             continue;
                         };
                         (x, jc, jp)
@@ -385,6 +375,7 @@ impl Problem for JointProblem<'_> {
                         let Some(x) =
                             project_generic(&cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pd)
                         else {
+                            missing += 1;
                             continue;
                         };
                         let (j0, j1) = (jac(&x[0]), jac(&x[1]));
@@ -446,14 +437,17 @@ impl Problem for JointProblem<'_> {
                     *d = DualSVec64::from_re(re).derivative(NG + k);
                 }
                 let Some((p, tau)) = laser_predict(&g, &s.dir, &dp, &s.rot[i]) else {
+                    missing += 1;
                     continue;
                 };
                 let mut rows: Vec<DualSVec64<NL>> = Vec::with_capacity(3);
                 if want_spot {
-                    if let (Some(px), Some(x)) = (
-                        v.laser_px,
-                        project_generic(&g[0..10], self.cfg.kind, self.cfg.tied, self.cfg.scale, p),
-                    ) {
+                    let x =
+                        project_generic(&g[0..10], self.cfg.kind, self.cfg.tied, self.cfg.scale, p);
+                    if x.is_none() {
+                        missing += 1;
+                    }
+                    if let (Some(px), Some(x)) = (v.laser_px, x) {
                         let r = [
                             (x[0] - px[0]) * self.cfg.w_spot,
                             (x[1] - px[1]) * self.cfg.w_spot,
@@ -493,7 +487,36 @@ impl Problem for JointProblem<'_> {
                 }
             }
         }
-        cost
+        (cost, missing)
+    }
+}
+
+impl Problem for JointProblem<'_> {
+    type State = State;
+
+    fn n_global(&self) -> usize {
+        NG
+    }
+
+    fn n_blocks(&self) -> usize {
+        self.obs.views.len()
+    }
+
+    fn fixed(&self) -> Vec<bool> {
+        self.cfg.fixed.to_vec()
+    }
+
+    fn linearize(&self, s: &State, ne: &mut Normal) -> f64 {
+        self.linearize_counting(s, ne).0
+    }
+
+    fn linearize_exact(&self, s: &State, ne: &mut Normal) -> Option<f64> {
+        // with Huber the linearisation's cost is the IRLS surrogate, not the objective
+        if self.cfg.huber.is_some() {
+            return None;
+        }
+        let (c, missing) = self.linearize_counting(s, ne);
+        (missing == 0).then_some(c)
     }
 
     fn cost(&self, s: &State) -> f64 {
