@@ -131,6 +131,40 @@ pub fn radial_cost(views: &[crate::init::ViewPair], e: &Vector2<f64>, scale: f64
     RadialCost::new(views, *e, scale).eval(e)
 }
 
+/// Smallest eigenvalue of a symmetric positive semi-definite 6x6 matrix by inverse iteration
+/// from `v` (updated to the eigenvector). The radial system has one near-zero eigenvalue far
+/// below the next (their ratio is ~(noise / image size)^2), so from the previous evaluation's
+/// vector three iterations reach round-off; a full eigen-decomposition is the fallback and
+/// gives the first vector.
+fn min_eigenvalue(m: &nalgebra::Matrix6<f64>, v: &mut Option<nalgebra::Vector6<f64>>) -> f64 {
+    if let Some(v0) = v.as_mut() {
+        // a tiny shift keeps Cholesky defined when the smallest eigenvalue is ~0 (noise-free)
+        let shift = 1e-13 * m.trace().abs().max(1e-300);
+        let mut ms = *m;
+        for k in 0..6 {
+            ms[(k, k)] += shift;
+        }
+        if let Some(ch) = ms.cholesky() {
+            for _ in 0..3 {
+                let w = ch.solve(v0);
+                let n = w.norm();
+                if !(n.is_finite() && n > 0.0) {
+                    break;
+                }
+                *v0 = w / n;
+            }
+            let lam = v0.dot(&(m * *v0));
+            if lam.is_finite() {
+                return lam;
+            }
+        }
+    }
+    let eig = m.symmetric_eigen();
+    let i = eig.eigenvalues.imin();
+    *v = Some(eig.eigenvectors.column(i).into_owned());
+    eig.eigenvalues[i]
+}
+
 /// [`radial_cost`] with each view's normal matrix precomputed as a polynomial in the centre:
 /// the rows are `[(v - e_y) b, -(u - e_x) b] / scale` with `b` the normalised board point, so
 /// the 6x6 normal matrix is built from six 3x3 moment matrices of `b b^T` weighted by `1, u, v,
@@ -139,6 +173,8 @@ pub fn radial_cost(views: &[crate::init::ViewPair], e: &Vector2<f64>, scale: f64
 pub struct RadialCost {
     /// Per view: moments `[S0, Su, Sv, Suu, Suv, Svv]` (pixel offsets from `origin`) / `n`.
     views: Vec<[Matrix3<f64>; 6]>,
+    /// Per view: the last eigenvector of the smallest eigenvalue (warm start).
+    vecs: Vec<Option<nalgebra::Vector6<f64>>>,
     origin: Vector2<f64>,
     scale: f64,
 }
@@ -146,7 +182,7 @@ pub struct RadialCost {
 impl RadialCost {
     /// Precompute the moments; `origin` (any point near the centre) keeps them well scaled.
     pub fn new(views: &[crate::init::ViewPair], origin: Vector2<f64>, scale: f64) -> Self {
-        let views = views
+        let views: Vec<[Matrix3<f64>; 6]> = views
             .iter()
             .map(|(b, x)| {
                 let tb = normalizing_transform(b);
@@ -165,19 +201,21 @@ impl RadialCost {
                 m.map(|x| x / n)
             })
             .collect();
+        let vecs: Vec<_> = vec![None; views.len()];
         Self {
             views,
+            vecs,
             origin,
             scale,
         }
     }
 
     /// The cost at centre `e` (pixels).
-    pub fn eval(&self, e: &Vector2<f64>) -> f64 {
+    pub fn eval(&mut self, e: &Vector2<f64>) -> f64 {
         let ex = (e.x - self.origin.x) / self.scale;
         let ey = (e.y - self.origin.y) / self.scale;
         let mut total = 0.0;
-        for [s0, su, sv, suu, suv, svv] in &self.views {
+        for ([s0, su, sv, suu, suv, svv], vec) in self.views.iter().zip(&mut self.vecs) {
             // sum (v-ey)^2 bb^T, -sum (v-ey)(u-ex) bb^T, sum (u-ex)^2 bb^T
             let yy = svv - sv * (2.0 * ey) + s0 * (ey * ey);
             let xy = -(suv - sv * ex - su * ey + s0 * (ex * ey));
@@ -187,8 +225,7 @@ impl RadialCost {
             m.fixed_view_mut::<3, 3>(0, 3).copy_from(&xy);
             m.fixed_view_mut::<3, 3>(3, 0).copy_from(&xy.transpose());
             m.fixed_view_mut::<3, 3>(3, 3).copy_from(&xx);
-            let ev = m.symmetric_eigenvalues();
-            total += ev.iter().copied().fold(f64::INFINITY, f64::min).max(0.0);
+            total += min_eigenvalue(&m, vec).max(0.0);
         }
         total
     }
@@ -204,8 +241,8 @@ pub fn refine_center(
     e0: Vector2<f64>,
     scale: f64,
 ) -> Vector2<f64> {
-    let rc = RadialCost::new(views, e0, scale);
-    let f = |e: &Vector2<f64>| rc.eval(e);
+    let mut rc = RadialCost::new(views, e0, scale);
+    let mut f = |e: &Vector2<f64>| rc.eval(e);
     let mut e = e0;
     let mut fe = f(&e);
     let mut h = 0.5;
@@ -291,7 +328,7 @@ mod tests {
             .into_iter()
             .flatten()
             .collect();
-        let rc = RadialCost::new(&views, Vector2::new(500.0, 390.0), 640.0);
+        let mut rc = RadialCost::new(&views, Vector2::new(500.0, 390.0), 640.0);
         for e in [
             Vector2::new(509.0, 380.0),
             Vector2::new(420.0, 300.0),
