@@ -139,13 +139,20 @@ pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
     let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
     let rc = first_factor_zero(l1, l2);
     // fast path: start from the exact root of the one-coefficient model (l2 = 0), in the stable
-    // form r = 2 r_u / (1 + sqrt(1 - 4 l1 r_u^2)); Newton then needs one or two steps for l2
+    // form r = 2 r_u / (1 + sqrt(1 - 4 l1 r_u^2)), then l2 folded in; Halley polishes it
     let disc = 1.0 - 4.0 * l1 * ru * ru;
     let mut r = if disc >= 0.0 {
         2.0 * ru / (1.0 + disc.sqrt())
     } else {
         ru
     };
+    // fold l2 in as l1 + l2 r^2 at that root: the start is then exact to second order in l2
+    if l2 != 0.0 && disc >= 0.0 {
+        let disc2 = 1.0 - 4.0 * (l1 + l2 * r * r) * ru * ru;
+        if disc2 >= 0.0 {
+            r = 2.0 * ru / (1.0 + disc2.sqrt());
+        }
+    }
     if !(r.is_finite() && r > 0.0 && r < rc && dg(r) > 1e-12) {
         r = ru.min(0.5 * rc);
     }

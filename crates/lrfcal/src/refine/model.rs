@@ -169,58 +169,44 @@ pub fn division_project_jac(
         return None;
     }
     let xd = [e[0] + d[0] * k, e[1] + d[1] * k];
-    // columns: 10 camera parameters then 3 point coordinates; per column (dxu, de, dl1, dl2)
-    let dxdp = [[iz, 0.0, -x * iz], [0.0, iz, -y * iz]];
-    let mut jc = SMatrix::<f64, 2, 10>::zeros();
-    let mut jp = SMatrix::<f64, 2, 3>::zeros();
+    // d x_d / d x_u = k I + c d d^T with c = k k' / (D r_u) (from dr_u = d . dx_u / r_u);
+    // d x_d / d e = I - d x_d / d x_u; d x_d / d l = d r_d^2 (1 + r_u k' / D) (times r_d^2 for l2)
+    let c = if ru < 1e-9 { 0.0 } else { k * kp / (den * ru) };
+    let a = [
+        [k + c * d[0] * d[0], c * d[0] * d[1]],
+        [c * d[1] * d[0], k + c * d[1] * d[1]],
+    ];
     let rd2 = rd * rd;
-    for col in 0..13 {
-        let mut dxu = [0.0; 2];
-        let mut de = [0.0; 2];
-        let (mut dl1, mut dl2) = (0.0, 0.0);
-        match col {
-            0 => dxu[0] = x,
-            1 => dxu[1] = y,
-            2 => dxu[0] = y,
-            3 => {
-                dxu[0] = 1.0;
-                if tied {
-                    de[0] = 1.0;
-                }
-            }
-            4 => {
-                dxu[1] = 1.0;
-                if tied {
-                    de[1] = 1.0;
-                }
-            }
-            5 => dl1 = s2,
-            6 => dl2 = s4,
-            7 if !tied => de[0] = 1.0,
-            8 if !tied => de[1] = 1.0,
-            7..=9 => continue,
-            _ => {
-                let j = col - 10;
-                dxu[0] = fu * dxdp[0][j] + sk * dxdp[1][j];
-                dxu[1] = fv * dxdp[1][j];
-            }
+    let gl = rd2 * (1.0 + ru * kp / den);
+    let mut jc = SMatrix::<f64, 2, 10>::zeros();
+    for r in 0..2 {
+        jc[(r, 0)] = a[r][0] * x;
+        jc[(r, 1)] = a[r][1] * y;
+        jc[(r, 2)] = a[r][0] * y;
+        if tied {
+            // x_u and e move together: d = x_u - e is unchanged
+            jc[(r, 3)] = if r == 0 { 1.0 } else { 0.0 };
+            jc[(r, 4)] = if r == 1 { 1.0 } else { 0.0 };
+        } else {
+            jc[(r, 3)] = a[r][0];
+            jc[(r, 4)] = a[r][1];
+            jc[(r, 7)] = if r == 0 { 1.0 } else { 0.0 } - a[r][0];
+            jc[(r, 8)] = if r == 1 { 1.0 } else { 0.0 } - a[r][1];
         }
-        let dd = [dxu[0] - de[0], dxu[1] - de[1]];
-        let (dk, ok) = if ru < 1e-9 {
-            (0.0, true)
-        } else {
-            let dru = (d[0] * dd[0] + d[1] * dd[1]) / ru;
-            let drd = (k * dru + ru * (rd2 * dl1 + rd2 * rd2 * dl2)) / den;
-            (kp * drd + rd2 * dl1 + rd2 * rd2 * dl2, true)
-        };
-        debug_assert!(ok);
-        let dxd = [de[0] + k * dd[0] + d[0] * dk, de[1] + k * dd[1] + d[1] * dk];
-        if col < 10 {
-            jc[(0, col)] = dxd[0];
-            jc[(1, col)] = dxd[1];
-        } else {
-            jp[(0, col - 10)] = dxd[0];
-            jp[(1, col - 10)] = dxd[1];
+        jc[(r, 5)] = d[r] * gl * s2;
+        jc[(r, 6)] = d[r] * gl * rd2 * s4;
+    }
+    // d x_u / d p = [[fu, sk], [0, fv]] * d(x, y)/d p
+    let kx = [[fu, sk], [0.0, fv]];
+    let dxdp = [[iz, 0.0, -x * iz], [0.0, iz, -y * iz]];
+    let mut jp = SMatrix::<f64, 2, 3>::zeros();
+    for r in 0..2 {
+        let row = [
+            a[r][0] * kx[0][0] + a[r][1] * kx[1][0],
+            a[r][0] * kx[0][1] + a[r][1] * kx[1][1],
+        ];
+        for j in 0..3 {
+            jp[(r, j)] = row[0] * dxdp[0][j] + row[1] * dxdp[1][j];
         }
     }
     Some((xd, jc, jp))
