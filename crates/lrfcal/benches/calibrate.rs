@@ -1,5 +1,9 @@
 //! Speed of the calibration core (issue #2 targets): observations -> refined result with
-//! covariance, and the linear stages alone. Run: `cargo bench -p lrfcal --bench calibrate`.
+//! covariance, and the linear stages alone, in CPU time of the benchmark thread (one core,
+//! meaningful on a shared machine). Run: `cargo bench -p lrfcal --bench calibrate`.
+
+#[path = "common/thread_cpu.rs"]
+mod thread_cpu;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use lrfcal::obs::Board;
@@ -23,7 +27,7 @@ fn rigs() -> Vec<(&'static str, lrfcal::Observations)> {
     ]
 }
 
-fn bench(c: &mut Criterion) {
+fn bench(c: &mut Criterion<thread_cpu::ThreadCpu>) {
     let opts = Options::default();
 
     for (name, obs) in rigs() {
@@ -41,7 +45,7 @@ fn bench(c: &mut Criterion) {
 
 criterion_group! {
     name = benches;
-    config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(3));
+    config = Criterion::default().with_measurement(thread_cpu::ThreadCpu).sample_size(20).measurement_time(std::time::Duration::from_secs(3));
     targets = bench
 }
 criterion_main!(benches);
