@@ -1032,7 +1032,7 @@ fn cases() -> Vec<Case> {
           })],
           cli(&["lrf", "calibrate", "--observations", "obs.json", "--scans", "scans", "-o", "out.json"]), 3, &["no view has scan points"]),
         // ---------------------------------------------------------------- units
-        c(
+        Case { outputs: vec!["out.json"], ..c(
             "observation JSON",
             "ranges in metres given as mm (a warning from the fitted residuals)",
             vec![file("obs.json", {
@@ -1042,10 +1042,10 @@ fn cases() -> Vec<Case> {
                 }
                 serde_json::to_vec(&o).expect("json")
             })],
-            Run::Lib("lrfcal::checks::range_unit(obs.json)", ranges_in_metres),
+            calib(&[]),
             0,
             &["look like metres", "multiply them by 1000"],
-        ),
+        ) },
         c(
             "observation JSON",
             "ranges in mm (control: no unit warning)",

@@ -544,9 +544,78 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Calibrate from observations.
 pub fn calibrate(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
+    let mut cal = with_centre_fallback(obs_in, opts)?;
+    // Ranges the fit cannot match (most set aside, or residuals far above their noise): name
+    // the unit they look like, from the distances between the laser points on the boards
+    let named = cal
+        .warnings
+        .iter()
+        .any(|w| w.message.contains("range readings change"));
+    if !named && ranges_misfit(&cal) {
+        if let Some(w) = crate::checks::range_unit_in(obs_in, &cal) {
+            cal.warnings.push(Warning::global(w));
+        }
+    }
+    Ok(cal)
+}
+
+/// A free distortion centre that the refined covariance cannot place (distortion too weak,
+/// [`crate::checks::distortion_centre`]) is meaningless and drags the distortion field with it:
+/// fall back to the centre tied to the principal point, and say so.
+fn with_centre_fallback(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
+    let cal = calibrate_once(obs_in, opts)?;
+    let free = opts.model.kind == ModelKind::Division && opts.model.center == CenterMode::Free;
+    if !free || opts.linear_only {
+        return Ok(cal);
+    }
+    let Some(why) = crate::checks::distortion_centre(&cal) else {
+        return Ok(cal);
+    };
+    let tied = Options {
+        model: ModelOptions {
+            center: CenterMode::Tied,
+            ..opts.model
+        },
+        ..opts.clone()
+    };
+    if let Ok(mut t) = calibrate_once(obs_in, &tied) {
+        t.warnings.push(Warning::global(format!(
+            "{why}. Fell back: this result has the centre tied to the principal point"
+        )));
+        return Ok(t);
+    }
+    let mut cal = cal;
+    cal.warnings.push(Warning::global(why));
+    Ok(cal)
+}
+
+/// Whether the refined fit contradicts the ranges: fewer than half of the readings used, or
+/// their RMS residual above 5 times the range noise.
+fn ranges_misfit(cal: &Calibration) -> bool {
+    let given = cal.views.iter().filter(|v| v.range_mm.is_some()).count();
+    let used = cal.views.iter().filter(|v| v.range_used).count();
+    let rms_bad = cal
+        .metrics
+        .range_rms_mm
+        .is_some_and(|r| r > 5.0 * cal.metrics.sigma_range_mm);
+    given >= 3 && (2 * used < given || rms_bad)
+}
+
+/// [`calibrate`] with the options as given (no fallback).
+fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
     let (obs, mut warnings) = sanitize(obs_in)?;
     let lin = linear_estimate(&obs, &opts.model, opts.ransac_threshold_mm)?;
     warnings.extend(lin.warnings.iter().cloned());
+    // Ranges in a wrong unit (metres written as mm) bend the joint fit into a confident wrong
+    // answer. The linear stage's laser points do not depend on the range values, so their
+    // spacing against the readings' spacing names the unit before the ranges are used; only a
+    // recognised unit is reported here (a degenerate linear stage can give any other ratio).
+    let unit = crate::checks::range_ratio(&obs, &lin.camera, &lin.poses, lin.beam.as_ref())
+        .and_then(crate::checks::unit_message)
+        .filter(|(_, known)| *known);
+    if let Some((w, _)) = unit {
+        warnings.push(Warning::global(w));
+    }
     let n = obs.views.len();
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();

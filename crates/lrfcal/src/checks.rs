@@ -1,7 +1,9 @@
 //! Plausibility checks that catch a confident wrong answer no residual threshold flags alone.
 
 use crate::calib::Options;
+use crate::camera::Camera;
 use crate::geometry::Pose;
+use crate::laser::Beam;
 use crate::obs::Observations;
 use nalgebra::{Vector2, Vector3};
 
@@ -23,24 +25,44 @@ pub fn range_unit(obs: &Observations, opts: &Options) -> Option<String> {
         },
     )
     .ok()?;
-    let cam = lin.camera();
-    let beam = lin.beam();
+    range_unit_in(obs, &lin)
+}
+
+/// [`range_unit`] on the board poses and camera of a calibration (`calibrate` runs it on its
+/// refined result when the fitted range residuals are inconsistent with the range noise).
+pub fn range_unit_in(obs: &Observations, cal: &crate::Calibration) -> Option<String> {
+    let poses: Vec<Option<Pose>> = cal
+        .views
+        .iter()
+        .map(|v| v.pose.as_ref().map(Pose::from))
+        .collect();
+    let k = range_ratio(obs, &cal.camera(), &poses, cal.beam().as_ref())?;
+    unit_message(k).map(|(m, _)| m)
+}
+
+/// Median of `|r_i - r_j| / |P_i - P_j|` over view pairs whose laser points `P` (spot ray, or
+/// the beam, met with the board plane) are more than 20 mm apart; `None` with fewer than 3 pairs.
+pub fn range_ratio(
+    obs: &Observations,
+    cam: &Camera,
+    poses: &[Option<Pose>],
+    beam: Option<&Beam>,
+) -> Option<f64> {
     let mut pts: Vec<(f64, Vector3<f64>)> = Vec::new();
-    for (v, res) in obs.views.iter().zip(&lin.views) {
-        let (Some(r), Some(pose)) = (v.range_mm, res.pose.as_ref()) else {
+    for (v, pose) in obs.views.iter().zip(poses) {
+        let (Some(r), Some(pose)) = (v.range_mm, pose.as_ref()) else {
             continue;
         };
         if !(r.is_finite() && r > 0.0) {
             continue;
         }
-        let pose = Pose::from(pose);
         let (n, t) = pose.plane();
         // a line o + s d meets the plane n.(X - t) = 0 at s = n.(t - o) / n.d
         let hit = |o: Vector3<f64>, d: Vector3<f64>| {
             let den = n.dot(&d);
             (den.abs() > 1e-9).then(|| o + d * (n.dot(&(t - o)) / den))
         };
-        let p = match (v.laser_px, &beam) {
+        let p = match (v.laser_px, beam) {
             (Some(px), _) => cam
                 .ray(&Vector2::new(px[0], px[1]))
                 .and_then(|d| hit(Vector3::zeros(), d)),
@@ -64,7 +86,12 @@ pub fn range_unit(obs: &Observations, opts: &Options) -> Option<String> {
         return None;
     }
     ratios.sort_by(f64::total_cmp);
-    let k = ratios[ratios.len() / 2];
+    Some(ratios[ratios.len() / 2])
+}
+
+/// The warning for a range ratio `k` outside 0.8..1.25, and whether `k` matches a common unit
+/// mistake (metres, centimetres, inches, micrometres) within 20 %.
+pub fn unit_message(k: f64) -> Option<(String, bool)> {
     if (0.8..=1.25).contains(&k) {
         return None;
     }
@@ -77,14 +104,20 @@ pub fn range_unit(obs: &Observations, opts: &Options) -> Option<String> {
     .into_iter()
     .find(|(f, _, _)| (k / f - 1.0).abs() < 0.2);
     Some(match guess {
-        Some((_, unit, fix)) => format!(
-            "the range readings change by {k:.4} mm per mm of distance between the laser points: \
-             they look like {unit}, not millimetres; {fix}"
+        Some((_, unit, fix)) => (
+            format!(
+                "the range readings change by {k:.4} mm per mm of distance between the laser \
+                 points: they look like {unit}, not millimetres; {fix}"
+            ),
+            true,
         ),
-        None => format!(
-            "the range readings change by {k:.3} mm per mm of distance between the laser points \
-             (expected 1): a wrong unit or a range scale error; check the unit or try \
-             --range-model scale"
+        None => (
+            format!(
+                "the range readings change by {k:.3} mm per mm of distance between the laser \
+                 points (expected 1): a wrong unit or a range scale error; check the unit or try \
+                 --range-model scale"
+            ),
+            false,
         ),
     })
 }

@@ -85,7 +85,7 @@ fn zero_distortion_linear_stage_falls_back_to_the_image_centre_and_says_so() {
 }
 
 #[test]
-fn zero_distortion_with_noise_is_caught_by_the_refined_covariance() {
+fn zero_distortion_with_noise_is_caught_by_the_refined_covariance_and_falls_back() {
     // with 0.3 px noise the F_H stack looks determined (ratio ~0.11 < 0.15) and the linear stage
     // does not fall back; the refined covariance shows the centre is not placed
     for seed in [1, 2, 3] {
@@ -93,14 +93,23 @@ fn zero_distortion_with_noise_is_caught_by_the_refined_covariance() {
             .simulate(12, Noise::new(0.3, 0.3, 1.0), seed, false)
             .expect("simulate");
         let cal = calibrate(&obs, &Options::default()).expect("calibrate");
-        // the free centre wanders off the image and a tiny lambda bends the image corner by up
-        // to ~25 px (seed 2) to fit noise: the intrinsics stay right, the distortion field is
-        // meaningless, which is what the covariance warning below says
-        assert_still_right(&cal, &truth, &format!("seed {seed}"), f64::INFINITY);
-        let w = lrfcal::checks::distortion_centre(&cal)
-            .unwrap_or_else(|| panic!("seed {seed}: no warning; {:?}", cal.uncertainty));
-        assert!(w.contains("--center tied"), "{w}");
-        // tying the centre, as the warning advises, gives an equally good camera and no warning
+        // Free, the centre wanders off the image and a tiny lambda bends the image corner by up
+        // to ~25 px (seed 2) to fit noise. `calibrate` sees it in the refined covariance and
+        // falls back to the centre tied to the principal point, saying so.
+        let w = cal
+            .warnings
+            .iter()
+            .find(|w| {
+                w.message
+                    .contains("distortion too weak to place its centre")
+            })
+            .unwrap_or_else(|| panic!("seed {seed}: no warning; {:?}", cal.warnings));
+        assert!(w.message.contains("Fell back"), "{}", w.message);
+        let c = &cal.camera;
+        assert_eq!(c.distortion_center, Some([c.cx, c.cy]), "seed {seed}");
+        assert_still_right(&cal, &truth, &format!("seed {seed}, fallback"), 2.0);
+        assert_eq!(lrfcal::checks::distortion_centre(&cal), None);
+        // the same as asking for the tied centre
         let tied = Options {
             model: lrfcal::calib::ModelOptions {
                 center: lrfcal::calib::CenterMode::Tied,
@@ -108,9 +117,8 @@ fn zero_distortion_with_noise_is_caught_by_the_refined_covariance() {
             },
             ..Options::default()
         };
-        let cal = calibrate(&obs, &tied).expect("calibrate tied");
-        assert_still_right(&cal, &truth, &format!("seed {seed}, tied"), 2.0);
-        assert_eq!(lrfcal::checks::distortion_centre(&cal), None);
+        let t = calibrate(&obs, &tied).expect("calibrate tied");
+        assert!((t.camera.fx - c.fx).abs() < 1e-9 * c.fx, "seed {seed}");
     }
     // controls: the paper's distortion, and a ten times weaker one (centre std ~30 px), pass
     for l in [1.0, 0.1] {
