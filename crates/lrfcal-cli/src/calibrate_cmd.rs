@@ -50,7 +50,7 @@ pub struct CalibFlags {
     #[arg(long, value_enum, default_value = "ml")]
     pub cost: Cost,
     /// Spot weight of the paper's cost.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 5.0)]
     pub gamma: f64,
     /// Distortion centre free or tied to the principal point.
     #[arg(long, value_enum, default_value = "free")]
@@ -62,10 +62,10 @@ pub struct CalibFlags {
     #[arg(long)]
     pub one_coeff: bool,
     /// Range noise in mm (weight of the range residuals).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
     pub range_sigma: f64,
     /// Huber threshold on normalised residuals (robust loss).
-    #[arg(long)]
+    #[arg(allow_negative_numbers = true, long)]
     pub huber: Option<f64>,
     /// Keep every view (no automatic outlier rejection).
     #[arg(long)]

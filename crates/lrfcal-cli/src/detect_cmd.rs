@@ -66,22 +66,22 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Gaussian blur sigma, px.
-    #[arg(long, default_value_t = 0.6)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.6)]
     pub blur: f64,
     /// Sensor noise sigma, 8-bit levels.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 2.0)]
     pub noise: f64,
     /// Vignetting: relative darkening in the image corners.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.3)]
     pub vignetting: f64,
     /// Range noise sigma, mm.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
     pub range_noise: f64,
     /// Laser spot sigma on the board, mm.
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1.5)]
     pub spot_sigma: f64,
     /// Laser spot peak relative to the ambient light (> ~0.3 saturates on white squares).
-    #[arg(long, default_value_t = 0.8)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.8)]
     pub spot_peak: f64,
     /// Invisible beam (no spot drawn).
     #[arg(long)]
@@ -160,6 +160,17 @@ pub fn run(args: DetectArgs) -> Result<()> {
 
 /// Run `lrfcal simulate --render`.
 pub fn run_render(args: RenderArgs) -> Result<()> {
+    for (n, v) in [
+        ("--blur", args.blur),
+        ("--image-noise", args.noise),
+        ("--vignetting", args.vignetting),
+        ("--spot-sigma", args.spot_sigma),
+        ("--spot-peak", args.spot_peak),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            anyhow::bail!("{n} {v} must be a non-negative number");
+        }
+    }
     let rig = Rig::scenario(args.scenario.into());
     let render = RenderOptions {
         blur_px: args.blur,

@@ -16,13 +16,13 @@ pub struct Args {
     #[arg(long, default_value_t = 12)]
     pub views: usize,
     /// Corner noise (px).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.5)]
     pub corner_noise: f64,
     /// Spot noise (px).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.5)]
     pub spot_noise: f64,
     /// Range noise (mm).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
     pub range_noise: f64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -36,19 +36,19 @@ pub struct Args {
     #[arg(long)]
     pub render: bool,
     /// Rendered images: Gaussian blur sigma (px).
-    #[arg(long, default_value_t = 0.6)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.6)]
     pub blur: f64,
     /// Rendered images: sensor noise sigma (8-bit levels).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 2.0)]
     pub image_noise: f64,
     /// Rendered images: vignetting (relative darkening in the corners).
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.3)]
     pub vignetting: f64,
     /// Rendered images: laser spot sigma on the board (mm).
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1.5)]
     pub spot_sigma: f64,
     /// Rendered images: laser spot peak relative to the ambient light.
-    #[arg(long, default_value_t = 0.8)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.8)]
     pub spot_peak: f64,
 }
 

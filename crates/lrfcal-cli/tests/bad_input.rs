@@ -282,11 +282,19 @@ fn cases() -> Vec<Case> {
         ),
         c(
             "command line",
-            "negative --range-sigma as a separate word (clap takes -1 for a flag)",
+            "negative --range-sigma as a separate word",
             vec![file("obs.json", obs())],
             calib(&["--range-sigma", "-1"]),
-            2,
-            &["'-1'", "-- -1"],
+            1,
+            &["--range-sigma", "positive"],
+        ),
+        c(
+            "command line",
+            "negative render blur (simulate --render --blur -1)",
+            vec![],
+            cli(&["simulate", "--render", "--blur", "-1", "-o", "ds"]),
+            1,
+            &["--blur", "non-negative"],
         ),
         c(
             "command line",
