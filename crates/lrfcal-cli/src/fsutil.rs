@@ -24,15 +24,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create folder {}", dir.display()))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("cannot move the output into place at {}", path.display())
+    // the library's writer (temp file, fsync, rename; the temp file removed on failure)
+    lrfcal::io::write_atomic(path, bytes).map_err(|e| match e {
+        lrfcal::io::IoError::Io { source, .. } => {
+            anyhow::anyhow!("cannot write the output {}: {source}", path.display())
+        }
+        e => anyhow::anyhow!(e),
     })
 }
 
