@@ -15,12 +15,15 @@ use lrfcal::sim::{Noise, Rig};
 use lrfcal::{calibrate, Options};
 use rayon::prelude::*;
 
+/// Per seed: errors and bounds of fu, fv, u0, v0, origin (mm), direction (deg).
+type Row = ([f64; 6], [f64; 6]);
+
 #[test]
 fn rendered_pipeline_is_within_1_5x_of_the_point_level_bound() {
     let rig = Rig::table2();
     let opts = Options::default();
     let seeds: Vec<u64> = (1..=8).collect();
-    let res: Vec<([f64; 6], [f64; 6])> = seeds
+    let res: Vec<Row> = seeds
         .par_iter()
         .map(|&seed| {
             let dir = tempfile::tempdir().expect("tempdir");
@@ -62,7 +65,7 @@ fn rendered_pipeline_is_within_1_5x_of_the_point_level_bound() {
             )
         })
         .collect();
-    let rms = |f: &dyn Fn(&([f64; 6], [f64; 6])) -> f64| {
+    let rms = |f: &dyn Fn(&Row) -> f64| {
         (res.iter().map(|r| f(r).powi(2)).sum::<f64>() / res.len() as f64).sqrt()
     };
     let mut worst = 0.0f64;
