@@ -234,10 +234,8 @@ pub fn run(a: Args) -> Result<()> {
         None => has_scans,
     };
     if scanning {
-        if a.report.is_some() || a.save_observations.is_some() {
-            eprintln!(
-                "warning: --report and --save-observations are not available for 2-D/3-D LRFs yet"
-            );
+        if a.save_observations.is_some() {
+            eprintln!("warning: --save-observations is not available for 2-D/3-D LRFs yet");
         }
         return crate::lrf_cmd::calibrate(crate::lrf_cmd::CalArgs {
             dataset: a.dataset,
@@ -251,6 +249,7 @@ pub fn run(a: Args) -> Result<()> {
             board_size: None,
             fixed_camera: false,
             output: a.output,
+            report: a.report,
             flags: a.flags,
         });
     }

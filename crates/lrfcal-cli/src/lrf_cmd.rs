@@ -10,7 +10,7 @@ use lrfcal::geometry::Pose;
 use lrfcal::lrf::io::Unit;
 use lrfcal::lrf::sim::{LrfRig, LrfTruth, Scanner};
 use lrfcal::lrf::{
-    calibrate_scans, cramer_rao, extrinsic_errors, LrfCalibration, LrfKind, LrfOptions, Region,
+    calibrate_scans, cramer_rao_of, extrinsic_errors, LrfCalibration, LrfKind, LrfOptions, Region,
 };
 use lrfcal::Observations;
 use std::path::PathBuf;
@@ -82,6 +82,9 @@ pub struct CalArgs {
     /// Result JSON to write.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// Also write the self-contained HTML report here (with the board points of every scan).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
     #[command(flatten)]
     pub flags: CalibFlags,
 }
@@ -128,6 +131,37 @@ pub struct StudyArgs {
     /// Also re-solve from the truth and with oracle board points (diagnostics of efficiency).
     #[arg(long)]
     pub diag: bool,
+    /// Scan residual of the estimator and the bound: `range` (noise along the ray, the
+    /// simulator's model: the maximum-likelihood weighting) or `isotropic` (plain
+    /// point-to-plane distances, equal weights; for comparison).
+    #[arg(long, value_enum, default_value = "range")]
+    pub noise: NoiseArg,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum NoiseArg {
+    Range,
+    Isotropic,
+}
+
+/// Ratio `sqrt(sum e_k / sum c_k)` of RMS error to RMS bound over trials (`e_k`, `c_k`: squared
+/// error and squared bound of trial k) with its 95 % confidence interval by the delta method on
+/// `log` of the ratio of means (trials are independent; the per-trial bound varies with the
+/// random geometry, so the interval is wider than the chi-square one of a fixed bound).
+pub fn ratio_ci(e: &[f64], c: &[f64]) -> (f64, f64, f64) {
+    let n = e.len().min(c.len());
+    if n < 2 {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    let me = e.iter().sum::<f64>() / n as f64;
+    let mc = c.iter().sum::<f64>() / n as f64;
+    let z: Vec<f64> = (0..n).map(|k| e[k] / me - c[k] / mc).collect();
+    let mz = z.iter().sum::<f64>() / n as f64;
+    let var = z.iter().map(|x| (x - mz).powi(2)).sum::<f64>() / (n - 1) as f64;
+    // se of log(ratio) = se of log(me / mc) / 2
+    let se = (var / n as f64).sqrt() / 2.0;
+    let r = (me / mc).sqrt();
+    (r, r * (-1.96 * se).exp(), r * (1.96 * se).exp())
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -205,7 +239,48 @@ pub fn calibrate(c: CalArgs) -> Result<()> {
         write_atomic(o, serde_json::to_string_pretty(&cal)?.as_bytes())?;
         println!("wrote {}", o.display());
     }
+    if let Some(r) = &c.report {
+        write_atomic(
+            r,
+            lrfcal::report::render_lrf_html(&cal, Some(&obs)).as_bytes(),
+        )?;
+        println!("report written to {}", r.display());
+    }
     Ok(())
+}
+
+/// Observations with their scans for `lrfcal report` on a 2-D / 3-D result: a dataset folder
+/// (corners detected again, scans read), or an observation file whose views have no scan points
+/// with scans from `scans_dir` (default: the observation file's folder). Warnings of the loading
+/// are printed.
+pub fn load_with_scans(
+    dataset: Option<&std::path::Path>,
+    observations: Option<&std::path::Path>,
+    scans_dir: Option<&std::path::Path>,
+    scan_unit: Option<UnitArg>,
+) -> Result<Option<Observations>> {
+    let (obs, warns) = match (observations, dataset) {
+        (Some(p), _) => {
+            let mut obs: Observations = read_json(p, "observation")?;
+            let mut warns = vec![];
+            if obs.views.iter().all(|v| v.scan_points.is_empty()) {
+                let dir = scans_dir
+                    .map(|d| d.to_path_buf())
+                    .or_else(|| p.parent().map(|d| d.to_path_buf()))
+                    .unwrap_or_default();
+                warns =
+                    lrfcal::lrf::dataset::attach_scans(&mut obs, &dir, unit(scan_unit)).warnings;
+            }
+            (obs, warns)
+        }
+        (None, Some(d)) => lrfcal::lrf::dataset::load(d, unit(scan_unit))
+            .with_context(|| format!("cannot load dataset {}", d.display()))?,
+        (None, None) => return Ok(None),
+    };
+    for w in &warns {
+        eprintln!("warning: {w}");
+    }
+    Ok(Some(obs))
 }
 
 /// Text summary of a 2-D / 3-D result.
@@ -332,8 +407,17 @@ fn simulate(a: SimArgs) -> Result<()> {
 
 fn study(a: StudyArgs) -> Result<()> {
     let rig = rig(a.lrf, a.scan_noise, a.step_deg)?;
-    let opts = LrfOptions::default();
+    let opts = LrfOptions {
+        noise: match a.noise {
+            NoiseArg::Range => lrfcal::lrf::problem::NoiseModel::Range,
+            NoiseArg::Isotropic => lrfcal::lrf::problem::NoiseModel::Isotropic,
+        },
+        ..Default::default()
+    };
     let mut rows = vec![];
+    // per trial: squared errors and squared bounds (rotation, translation), normalised errors
+    let (mut e2r, mut e2t, mut c2r, mut c2t, mut ner, mut net) =
+        (vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut dg = [0.0f64; 6];
     let mut nees = [0.0f64; 2];
     let (mut n_truth_lower, mut n_better) = (0usize, 0usize);
@@ -351,12 +435,12 @@ fn study(a: StudyArgs) -> Result<()> {
         };
         let tp = Pose::from(&truth.extrinsic);
         let (er, et) = extrinsic_errors(&cal.extrinsic(), &tp);
-        let idx: Vec<Vec<usize>> = cal
-            .views
-            .iter()
-            .map(|v| v.board_point_indices.clone())
-            .collect();
-        let Some((rs, ts, cov)) = cramer_rao(&obs, &truth, &idx, &opts) else {
+        // the bound of the *true* noise model (range noise along the ray) over the same data
+        let bound_opts = LrfOptions {
+            noise: lrfcal::lrf::problem::NoiseModel::Range,
+            ..opts.clone()
+        };
+        let Some((rs, ts, cov)) = cramer_rao_of(&obs, &truth, &cal, &bound_opts) else {
             continue;
         };
         // normalised errors e' C^-1 e against the bound (mean 3 for an efficient estimator)
@@ -368,8 +452,11 @@ fn study(a: StudyArgs) -> Result<()> {
         let cr = c6.fixed_view::<3, 3>(0, 0).into_owned();
         let ct = c6.fixed_view::<3, 3>(3, 3).into_owned();
         if let (Some(ir), Some(it)) = (cr.try_inverse(), ct.try_inverse()) {
-            nees[0] += (rv.transpose() * ir * rv)[0];
-            nees[1] += (dt.transpose() * it * dt)[0];
+            let (a, b) = ((rv.transpose() * ir * rv)[0], (dt.transpose() * it * dt)[0]);
+            nees[0] += a;
+            nees[1] += b;
+            ner.push(a / 3.0);
+            net.push(b / 3.0);
         }
         if a.diag {
             let d = lrfcal::lrf::diagnose(&obs, &truth, &cal, &opts);
@@ -394,6 +481,10 @@ fn study(a: StudyArgs) -> Result<()> {
         se_t += et * et;
         sc_r += cr2;
         sc_t += ct2;
+        e2r.push(er * er);
+        e2t.push(et * et);
+        c2r.push(cr2);
+        c2t.push(ct2);
         n += 1;
         rows.push(serde_json::json!({"trial": k, "rot_err_deg": er, "trans_err_mm": et, "crb_rot_deg": cr2.sqrt(), "crb_trans_mm": ct2.sqrt()}));
     }
@@ -404,12 +495,14 @@ fn study(a: StudyArgs) -> Result<()> {
         "{} views, {} trials ({} ok), corner noise {} px, scan noise {} mm",
         a.views, a.trials, n, a.corner_noise, a.scan_noise
     );
+    let (_, rlo, rhi) = ratio_ci(&e2r, &c2r);
+    let (_, tlo, thi) = ratio_ci(&e2t, &c2t);
     println!(
-        "rotation:    RMS error {rr:.4} deg, Cramer-Rao {br:.4} deg, ratio {:.3}",
+        "rotation:    RMS error {rr:.4} deg, Cramer-Rao {br:.4} deg, ratio {:.3} (95 % CI {rlo:.3}-{rhi:.3})",
         rr / br
     );
     println!(
-        "translation: RMS error {rt:.3} mm, Cramer-Rao {bt:.3} mm, ratio {:.3}",
+        "translation: RMS error {rt:.3} mm, Cramer-Rao {bt:.3} mm, ratio {:.3} (95 % CI {tlo:.3}-{thi:.3})",
         rt / bt
     );
     if a.diag {
@@ -423,14 +516,16 @@ fn study(a: StudyArgs) -> Result<()> {
             m(dg[2]), m(dg[4]), m(dg[2]) / m(dg[4]), m(dg[3]), m(dg[5]), m(dg[3]) / m(dg[5])
         );
     }
+    let ones = vec![1.0; ner.len()];
+    let (nr, nrlo, nrhi) = ratio_ci(&ner, &ones);
+    let (nt, ntlo, nthi) = ratio_ci(&net, &ones);
     println!(
-        "normalised (sqrt(mean e' C_crb^-1 e / 3), 1 = efficient): rotation {:.3}, translation {:.3}",
-        (nees[0] / (3.0 * n as f64)).sqrt(),
-        (nees[1] / (3.0 * n as f64)).sqrt()
+        "normalised (sqrt(mean e' C_crb^-1 e / 3), 1 = efficient): rotation {nr:.3} (95 % CI {nrlo:.3}-{nrhi:.3}), translation {nt:.3} (95 % CI {ntlo:.3}-{nthi:.3})",
     );
+    let _ = nees;
     let _: Option<LrfTruth> = None;
     if let Some(o) = &a.output {
-        let j = serde_json::json!({"views": a.views, "trials": rows, "rms_rot_deg": rr, "crb_rot_deg": br, "rms_trans_mm": rt, "crb_trans_mm": bt});
+        let j = serde_json::json!({"views": a.views, "trials": rows, "rms_rot_deg": rr, "crb_rot_deg": br, "rms_trans_mm": rt, "crb_trans_mm": bt, "ratio_rot_ci95": [rlo, rhi], "ratio_trans_ci95": [tlo, thi]});
         write_atomic(o, serde_json::to_string_pretty(&j)?.as_bytes())?;
     }
     Ok(())

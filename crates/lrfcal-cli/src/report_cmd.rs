@@ -1,40 +1,122 @@
-//! `lrfcal report`: self-contained HTML report of a result file ([`lrfcal::report::render_html`]).
+//! `lrfcal report`: self-contained HTML report of a result file ([`lrfcal::report::render_html`]
+//! for a 1-D result, [`lrfcal::report::render_lrf_html`] for a 2-D / 3-D scanner result, told
+//! apart by `laser.kind`).
 
 use crate::fsutil::{read_json, write_atomic};
-use anyhow::Result;
+use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
 
 /// Arguments of `lrfcal report`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Result file of `lrfcal calibrate`.
+    /// Result file of `lrfcal calibrate` (1-D, 2-D or 3-D).
     pub result: PathBuf,
     /// Output HTML file.
     #[arg(short, long, default_value = "report.html")]
     pub output: PathBuf,
-    /// The observation file the result came from (adds rejected views' corners to the coverage).
+    /// The observation file the result came from (adds rejected views' corners to the coverage;
+    /// for a 2-D/3-D result, with the scans of --scans or its own folder, the board points).
     #[arg(long)]
     pub obs: Option<PathBuf>,
+    /// 2-D/3-D result: the dataset folder it came from (images/, scans/): the report shows the
+    /// scan points taken as board points in every view and their residuals.
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
+    /// 2-D/3-D result with --obs: folder holding scans/ (default: the observation file's folder).
+    #[arg(long)]
+    pub scans: Option<PathBuf>,
+    /// Unit of the scan files (default: board.toml `scan_unit`, else guessed per file).
+    #[arg(long, value_enum)]
+    pub scan_unit: Option<crate::lrf_cmd::UnitArg>,
+}
+
+/// `laser.kind` of a result file: `"2d"` / `"3d"` for a scanner result.
+fn scanner_kind(v: &serde_json::Value) -> Option<&str> {
+    v.get("laser")?
+        .get("kind")?
+        .as_str()
+        .filter(|k| *k == "2d" || *k == "3d")
 }
 
 pub fn run(a: Args) -> Result<()> {
+    let text = std::fs::read_to_string(&a.result)
+        .with_context(|| format!("cannot read result file {}", a.result.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{} is not JSON (expected an lrfcal result file)",
+            a.result.display()
+        )
+    })?;
+    if scanner_kind(&v).is_some() {
+        return run_scanner(&a, v);
+    }
     let cal = crate::project_cmd::load_result(&a.result)?;
     let obs: Option<lrfcal::Observations> = match &a.obs {
         Some(p) => Some(read_json(p, "observation")?),
         None => None,
     };
     if let Some(o) = &obs {
-        if o.image_size != cal.camera.image_size {
-            anyhow::bail!(
-                "observations are {}x{} but the result is for {}x{}: not the same data",
-                o.image_size[0],
-                o.image_size[1],
-                cal.camera.image_size[0],
-                cal.camera.image_size[1]
+        check_size(o.image_size, cal.camera.image_size)?;
+    }
+    let html = lrfcal::report::render_html(&cal, obs.as_ref());
+    write_atomic(&a.output, html.as_bytes())?;
+    eprintln!("report written to {}", a.output.display());
+    Ok(())
+}
+
+fn check_size(o: [u32; 2], c: [u32; 2]) -> Result<()> {
+    if o != c {
+        bail!(
+            "observations are {}x{} but the result is for {}x{}: not the same data",
+            o[0],
+            o[1],
+            c[0],
+            c[1]
+        );
+    }
+    Ok(())
+}
+
+fn run_scanner(a: &Args, v: serde_json::Value) -> Result<()> {
+    let fv = lrfcal::lrf::FORMAT_VERSION as u64;
+    match v.get("format_version").and_then(|x| x.as_u64()) {
+        Some(n) if n == fv => {}
+        n => bail!(
+            "{} is a 2-D/3-D result of format {}; this lrfcal {} reads format {fv}: re-run `lrfcal calibrate --lrf 2d|3d` with this version",
+            a.result.display(),
+            n.map(|n| n.to_string()).unwrap_or_else(|| "(none)".into()),
+            env!("CARGO_PKG_VERSION")
+        ),
+    }
+    let cal: lrfcal::lrf::LrfCalibration = serde_json::from_value(v).with_context(|| {
+        format!(
+            "{} is not a complete 2-D/3-D lrfcal result file (format {fv})",
+            a.result.display()
+        )
+    })?;
+    let obs = crate::lrf_cmd::load_with_scans(
+        a.dataset.as_deref(),
+        a.obs.as_deref(),
+        a.scans.as_deref(),
+        a.scan_unit,
+    )?;
+    if let Some(o) = &obs {
+        check_size(o.image_size, cal.camera.image_size)?;
+        let missing: Vec<&str> = cal
+            .views
+            .iter()
+            .filter(|r| !o.views.iter().any(|v| v.name == r.name))
+            .map(|r| r.name.as_str())
+            .collect();
+        if !missing.is_empty() {
+            eprintln!(
+                "warning: {} of the result's views are not in the observations ({}): their scans are not shown",
+                missing.len(),
+                missing.join(", ")
             );
         }
     }
-    let html = lrfcal::report::render_html(&cal, obs.as_ref());
+    let html = lrfcal::report::render_lrf_html(&cal, obs.as_ref());
     write_atomic(&a.output, html.as_bytes())?;
     eprintln!("report written to {}", a.output.display());
     Ok(())

@@ -1184,13 +1184,50 @@ fn observability(
 /// the same board points the estimate used (`board_idx` per view; their true positions are where
 /// each point's ray meets the true board plane). Returns (rotation std deg, translation std mm,
 /// 16x16 covariance).
+///
+/// The noise model is the simulator's and the estimator's ([`NoiseModel::Range`] by default:
+/// Gaussian range noise along exact rays, so a point-to-plane distance has the std
+/// `sigma |n . R u|`, the information the residual `f / g` of [`problem`] carries); the board
+/// poses are nuisance parameters eliminated jointly with the camera (Schur complement of
+/// [`covariance`]), exactly as in the estimator's covariance. Every view's corners enter: use
+/// [`cramer_rao_of`] to count only the views the estimate used.
 pub fn cramer_rao(
     obs: &Observations,
     truth: &sim::LrfTruth,
     board_idx: &[Vec<usize>],
     opts: &LrfOptions,
 ) -> Option<([f64; 3], [f64; 3], DMatrix<f64>)> {
+    cramer_rao_with(obs, truth, board_idx, &vec![true; obs.views.len()], opts)
+}
+
+/// [`cramer_rao`] over exactly the data a calibration used: its board points per view and the
+/// views whose corners entered (a view the camera-only calibration dropped is not in the bound).
+pub fn cramer_rao_of(
+    obs: &Observations,
+    truth: &sim::LrfTruth,
+    cal: &LrfCalibration,
+    opts: &LrfOptions,
+) -> Option<([f64; 3], [f64; 3], DMatrix<f64>)> {
+    let idx: Vec<Vec<usize>> = cal
+        .views
+        .iter()
+        .map(|v| v.board_point_indices.clone())
+        .collect();
+    let used: Vec<bool> = cal.views.iter().map(|v| v.used).collect();
+    cramer_rao_with(obs, truth, &idx, &used, opts)
+}
+
+fn cramer_rao_with(
+    obs: &Observations,
+    truth: &sim::LrfTruth,
+    board_idx: &[Vec<usize>],
+    used: &[bool],
+    opts: &LrfOptions,
+) -> Option<([f64; 3], [f64; 3], DMatrix<f64>)> {
     let n = obs.views.len();
+    if used.len() != n {
+        return None;
+    }
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
     let tied = opts.camera.model.center == CenterMode::Tied;
@@ -1252,7 +1289,13 @@ pub fn cramer_rao(
         w_scan: 1.0 / truth.noise_scan_mm.max(1e-9),
         noise: opts.noise,
     };
-    let p = ScanProblem::new(obs, cfg, vec![true; n], pts);
+    // laser points of a view whose pose is not estimated carry no information
+    let pts = pts
+        .into_iter()
+        .zip(used)
+        .map(|(p, &u)| if u { p } else { vec![] })
+        .collect();
+    let p = ScanProblem::new(obs, cfg, used.to_vec(), pts);
     let mut ne = Normal::zeros(NG, n);
     p.linearize(&s, &mut ne);
     ne.fix(&fixed);

@@ -9,10 +9,15 @@
 //! JavaScript); laser residuals against range with a trend line (range bias / scale error).
 //!
 //! `lrfcal report result.json -o report.html` and `lrfcal calibrate ... --report report.html`
-//! both call [`render_html`].
+//! both call [`render_html`]. A 2-D / 3-D scanner result ([`crate::lrf::LrfCalibration`]) has its
+//! own sections (extrinsic with its std, joint vs camera-only camera, per-view point-to-plane
+//! residuals, the scan points taken as board points): [`lrf::render_lrf_html`], same page style.
 
 pub mod data;
+pub mod lrf;
 pub mod plots;
+
+pub use lrf::render_lrf_html;
 
 use crate::calib::Calibration;
 use crate::camera::ModelKind;

@@ -1,0 +1,178 @@
+//! The 2-D / 3-D report made by the CLI: `lrf simulate` -> `calibrate --lrf 2d|3d --report` and
+//! `report RESULT --obs OBS` give the same page with every section; opened in headless Chromium it
+//! renders (every plot SVG parsed and laid out, no JavaScript error). The browser part skips (with
+//! a message) when Chromium is not installed; `.ci/run` installs Debian's.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_lrfcal");
+
+fn chromium() -> Option<String> {
+    let cands = [
+        std::env::var("CHROMIUM").ok(),
+        Some("chromium".into()),
+        Some("chromium-browser".into()),
+    ];
+    cands.into_iter().flatten().find(|c| {
+        Command::new(c)
+            .arg("--version")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    })
+}
+
+fn tmpdir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("lrfcal-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run_ok(args: &[&str]) {
+    let o = Command::new(BIN).args(args).output().unwrap();
+    assert!(
+        o.status.success(),
+        "lrfcal {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Run chromium headless with a watchdog; returns (stdout, stderr).
+fn headless(chrome: &str, profile: &Path, extra: &[String], url: &str) -> (String, String) {
+    let mut cmd = Command::new(chrome);
+    cmd.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-dev-shm-usage",
+        "--enable-logging=stderr",
+        "--v=0",
+    ])
+    .arg(format!("--user-data-dir={}", profile.display()))
+    .args(extra)
+    .arg(url)
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    let mut child = cmd.spawn().expect("spawn chromium");
+    let out = child.stdout.take().unwrap();
+    let err = child.stderr.take().unwrap();
+    let to = std::thread::spawn(move || std::io::read_to_string(out).unwrap_or_default());
+    let te = std::thread::spawn(move || std::io::read_to_string(err).unwrap_or_default());
+    let start = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if start.elapsed() > Duration::from_secs(120) {
+            let _ = child.kill();
+            panic!("chromium did not finish within 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    (to.join().unwrap(), te.join().unwrap())
+}
+
+fn attr(dom: &str, name: &str) -> Option<usize> {
+    let i = dom.find(&format!("{name}=\""))? + name.len() + 2;
+    dom[i..].split('"').next()?.parse().ok()
+}
+
+fn lrf_report(kind: &str) {
+    let d = tmpdir(&format!("lrf-report-{kind}"));
+    let ds = |p: &str| d.join(p).to_string_lossy().into_owned();
+    run_ok(&[
+        "lrf",
+        "simulate",
+        "--lrf",
+        kind,
+        "--views",
+        "8",
+        "--seed",
+        "2",
+        "--out",
+        &ds("sim"),
+    ]);
+    // the top-level calibrate dispatches to the scanner calibration and writes the report
+    run_ok(&[
+        "calibrate",
+        "--observations",
+        &ds("sim/observations.json"),
+        "--lrf",
+        kind,
+        "-o",
+        &ds("result.json"),
+        "--report",
+        &ds("report.html"),
+    ]);
+    run_ok(&[
+        "report",
+        &ds("result.json"),
+        "-o",
+        &ds("report2.html"),
+        "--obs",
+        &ds("sim/observations.json"),
+    ]);
+    run_ok(&["report", &ds("result.json"), "-o", &ds("report3.html")]);
+    let html = std::fs::read_to_string(d.join("report.html")).unwrap();
+    let html2 = std::fs::read_to_string(d.join("report2.html")).unwrap();
+    let html3 = std::fs::read_to_string(d.join("report3.html")).unwrap();
+    assert_eq!(
+        html, html2,
+        "calibrate --report and report --obs give the same page"
+    );
+    let cal: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("result.json")).unwrap()).unwrap();
+    assert_eq!(cal["laser"]["kind"], kind);
+    let n_views = cal["views"].as_array().unwrap().len();
+    let n_fig = html.matches("<figure class=\"plot\"").count();
+    assert_eq!(
+        n_fig,
+        2 + n_views,
+        "bars, scatter and one scan plot per view"
+    );
+    assert!(html.contains(&format!("laser.kind = {kind}")));
+    assert!(!html.contains("class=\"plot-error\""));
+    assert!(html3.contains("id=\"no-scans\""));
+    let n_svg = html.matches("<svg").count();
+
+    let Some(chrome) = chromium() else {
+        eprintln!("skipping the browser part: chromium not found (install Debian's chromium, as .ci/run does)");
+        let _ = std::fs::remove_dir_all(&d);
+        return;
+    };
+    let url = format!("file://{}", d.join("report.html").display());
+    let (dom, log) = headless(&chrome, &d.join("profile"), &["--dump-dom".into()], &url);
+    assert!(dom.contains("<svg"), "DOM has no SVG; chromium log:\n{log}");
+    assert!(
+        !dom.contains("class=\"plot-error\""),
+        "a plot failed to render"
+    );
+    for bad in ["Uncaught", "SyntaxError", "ReferenceError", "TypeError"] {
+        assert!(!log.contains(bad), "JavaScript error in the report: {log}");
+    }
+    let count = attr(&dom, "data-svg-count")
+        .unwrap_or_else(|| panic!("self-check did not run; log:\n{log}"));
+    assert_eq!(count, n_svg, "browser parsed {count} SVG of {n_svg}");
+    let visible = attr(&dom, "data-svg-visible").unwrap();
+    assert_eq!(visible, n_svg, "every plot laid out");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn lrf_2d_report_from_the_cli_renders() {
+    lrf_report("2d");
+}
+
+#[test]
+fn lrf_3d_report_from_the_cli_renders() {
+    lrf_report("3d");
+}

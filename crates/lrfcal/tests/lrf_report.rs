@@ -1,0 +1,217 @@
+//! The HTML report of 2-D / 3-D scanner results: self-contained, every section present, numbers
+//! from the calibration, and the scan points it shows as board points checked against the
+//! simulation's ground truth.
+
+use lrfcal::geometry::Pose;
+use lrfcal::lrf::sim::{LrfRig, LrfTruth, Scanner};
+use lrfcal::lrf::{calibrate_scans, LrfCalibration, LrfOptions};
+use lrfcal::report::lrf::{index_ranges, scans, MAX_DRAWN};
+use lrfcal::report::{esc, render_lrf_html, PLOT_CLASS};
+use lrfcal::Observations;
+use nalgebra::Vector3;
+
+fn setup(scanner: Scanner, seed: u64) -> (LrfRig, Observations, LrfTruth, LrfCalibration) {
+    let rig = LrfRig::new(scanner);
+    let (mut obs, truth) = rig.simulate(10, 0.3, seed).expect("simulation");
+    // a view without a scan (warned, laser not used) and a name to escape
+    obs.views[2].scan_points.clear();
+    obs.views[4].name = "<odd & name>".into();
+    let cal = calibrate_scans(&obs, &LrfOptions::default()).expect("calibration");
+    (rig, obs, truth, cal)
+}
+
+fn count(h: &str, pat: &str) -> usize {
+    h.matches(pat).count()
+}
+
+fn check_common(html: &str, cal: &LrfCalibration) {
+    assert!(html.starts_with("<!DOCTYPE html>"));
+    assert!(html.trim_end().ends_with("</html>"));
+    assert_eq!(count(html, "<svg"), count(html, "</svg>"));
+    assert_eq!(count(html, "class=\"plot-error\""), 0, "no plot failed");
+    for bad in ["https://", "<link", "src=\"", "@import", "url("] {
+        assert_eq!(count(html, bad), 0, "external reference {bad}");
+    }
+    assert_eq!(
+        count(html, "http://"),
+        count(html, "http://www.w3.org/"),
+        "external reference http://"
+    );
+    assert!(html.contains(&format!("laser.kind = {}", cal.laser.base.kind)));
+    assert!(html.contains("laser-to-camera"));
+    // extrinsic with its std, the joint and the camera-only camera
+    let l = &cal.laser;
+    for k in 0..3 {
+        assert!(html.contains(&format!("<td>{:.3}</td>", l.base.translation[k])));
+        assert!(html.contains(&format!("<td>{:.3}</td>", l.translation_std_mm[k])));
+        assert!(html.contains(&format!("<td>{:.4}</td>", l.rotation_std_deg[k])));
+    }
+    assert!(html.contains(&format!("{:.4}", cal.camera.fx)));
+    assert!(html.contains(&format!("{:.4}", cal.uncertainty.fx)));
+    assert!(html.contains(&format!("{:.4}", cal.camera_only.fx)));
+    assert!(html.contains(&format!("{:.4}", cal.camera_only_uncertainty.fx)));
+    // every view a row, names escaped, warnings and reasons shown
+    assert_eq!(
+        count(html, "<tr class=\"used\">") + count(html, "<tr class=\"rejected\">"),
+        cal.views.len()
+    );
+    assert!(html.contains("&lt;odd &amp; name&gt;"));
+    assert!(!html.contains("<odd & name>"));
+    assert!(!cal.warnings.is_empty());
+    for w in &cal.warnings {
+        assert!(html.contains(&esc(&w.to_string())), "warning {w} missing");
+    }
+    for v in &cal.views {
+        if !v.board_point_indices.is_empty() {
+            assert!(html.contains(&esc(&index_ranges(&v.board_point_indices, 12))));
+        }
+    }
+}
+
+/// Does the ray of laser point `p` meet the true board (physical rectangle) at about `|p|`?
+fn truly_on_board(rig: &LrfRig, truth: &LrfTruth, view: usize, p: &[f64; 3]) -> bool {
+    let e = Pose::from(&truth.extrinsic);
+    let pose = Pose::from(&truth.poses[view]);
+    let inv = pose.inverse();
+    let p = Vector3::from(*p);
+    let o = inv.apply(&e.t);
+    let v = inv.r * (e.r * p.normalize());
+    if v.z.abs() < 1e-9 {
+        return false;
+    }
+    let s = -o.z / v.z;
+    let q = o + v * s;
+    let [x0, x1, y0, y1] = rig.board_rect();
+    s > 0.0
+        && q.x >= x0
+        && q.x <= x1
+        && q.y >= y0
+        && q.y <= y1
+        && (p.norm() - s).abs() < 6.0 * truth.noise_scan_mm
+}
+
+fn check_scans(rig: &LrfRig, obs: &Observations, truth: &LrfTruth, cal: &LrfCalibration) {
+    let sc = scans(cal, obs);
+    assert_eq!(sc.len(), cal.views.len(), "every view matched by name");
+    let mut n_board = 0;
+    for v in &sc {
+        let rv = &cal.views[v.view];
+        assert!(!v.mismatch);
+        n_board += rv.board_point_indices.len();
+        for &k in &rv.board_point_indices {
+            assert!(
+                truly_on_board(rig, truth, v.view, &v.points[k]),
+                "view {}: point {k} shown as a board point is not on the board",
+                rv.name
+            );
+        }
+        // the report's residuals are the result's
+        if let Some(m) = rv.point_plane_median_mm {
+            let mut a: Vec<f64> = v.residuals_mm.iter().map(|x| x.abs()).collect();
+            let k = a.len() / 2;
+            a.select_nth_unstable_by(k, f64::total_cmp);
+            assert!((a[k] - m).abs() < 1e-6, "view {}: {} vs {m}", rv.name, a[k]);
+        }
+    }
+    assert!(n_board > 0);
+    assert!(cal.views[2].board_point_indices.is_empty() && !cal.views[2].laser_used);
+}
+
+fn check_kind(scanner: Scanner, seed: u64) {
+    let (rig, obs, truth, cal) = setup(scanner, seed);
+    check_scans(&rig, &obs, &truth, &cal);
+    let with = render_lrf_html(&cal, Some(&obs));
+    if let Some(p) = std::env::var_os("LRFCAL_REPORT_OUT") {
+        std::fs::write(
+            format!("{}-{}.html", p.to_string_lossy(), cal.laser.base.kind),
+            &with,
+        )
+        .unwrap();
+    }
+    check_common(&with, &cal);
+    // per-view bars, the residual scatter and one figure per view; an SVG for every view with
+    // board points (the view without a scan says so instead)
+    let n_fig = count(&with, &format!("<figure class=\"{PLOT_CLASS}\""));
+    assert_eq!(n_fig, 2 + cal.views.len());
+    let with_pts = cal
+        .views
+        .iter()
+        .filter(|v| !v.board_point_indices.is_empty())
+        .count();
+    assert_eq!(count(&with, "<svg"), 2 + with_pts);
+    assert!(with.contains("no board points in this scan"));
+    for v in cal
+        .views
+        .iter()
+        .filter(|v| !v.board_point_indices.is_empty())
+    {
+        assert!(with.contains(&format!(
+            "{}: {} board points of {} scan points",
+            esc(&v.name),
+            v.board_point_indices.len(),
+            v.n_scan_points
+        )));
+    }
+    // board points drawn red: one circle each (up to MAX_DRAWN per view)
+    let red = count(&with, "fill=\"#FF0000\"");
+    let expect: usize = cal
+        .views
+        .iter()
+        .map(|v| v.board_point_indices.len().min(MAX_DRAWN))
+        .sum();
+    assert!(
+        red >= expect && red <= expect + 2 * cal.views.len(),
+        "{red} red vs {expect}"
+    );
+    let without = render_lrf_html(&cal, None);
+    check_common(&without, &cal);
+    assert_eq!(
+        count(&without, &format!("<figure class=\"{PLOT_CLASS}\"")),
+        1
+    );
+    assert!(without.contains("id=\"no-scans\""));
+}
+
+#[test]
+fn report_2d_sections_and_board_points() {
+    check_kind(Scanner::line_scanner(), 3);
+}
+
+#[test]
+fn report_3d_sections_and_board_points() {
+    check_kind(Scanner::lidar16(), 4);
+}
+
+#[test]
+fn mismatched_scans_and_degenerate_results_do_not_panic() {
+    let (_, mut obs, _, cal) = setup(Scanner::line_scanner(), 5);
+    // a scan shorter than the result's indices: flagged, not drawn
+    let i = cal
+        .views
+        .iter()
+        .position(|v| !v.board_point_indices.is_empty())
+        .unwrap();
+    obs.views[i].scan_points.truncate(3);
+    let html = render_lrf_html(&cal, Some(&obs));
+    assert!(html.contains("the board indices do not fit this scan"));
+    assert!(scans(&cal, &obs)[i].mismatch);
+    let mut a = cal.clone();
+    a.metrics.point_plane_rms_mm = f64::NAN;
+    a.laser.translation_std_mm = [f64::NAN; 3];
+    for v in &mut a.views {
+        v.point_plane_median_mm = Some(f64::INFINITY);
+        v.pose = None;
+    }
+    let h = render_lrf_html(&a, Some(&obs));
+    assert!(h.contains("</html>"));
+    let mut b = cal;
+    b.views.clear();
+    assert!(render_lrf_html(&b, Some(&obs)).contains("</html>"));
+}
+
+#[test]
+fn index_ranges_compress_runs() {
+    assert_eq!(index_ranges(&[1, 2, 3, 5, 7, 8], 10), "1-3, 5, 7-8");
+    assert_eq!(index_ranges(&[], 10), "");
+    assert_eq!(index_ranges(&[0, 2, 4, 6], 2), "0, 2, ... (2 more ranges)");
+}
