@@ -63,7 +63,7 @@ fn check_common(html: &str, cal: &LrfCalibration) {
     }
     for v in &cal.views {
         if !v.board_point_indices.is_empty() {
-            assert!(html.contains(&esc(&index_ranges(&v.board_point_indices, 12))));
+            assert!(html.contains(&esc(&index_ranges(&v.board_point_indices, 4))));
         }
     }
 }
@@ -207,6 +207,23 @@ fn mismatched_scans_and_degenerate_results_do_not_panic() {
     let mut b = cal;
     b.views.clear();
     assert!(render_lrf_html(&b, Some(&obs)).contains("</html>"));
+}
+
+#[test]
+fn long_view_names_shortened_on_axes() {
+    let (_, _, _, mut cal) = setup(Scanner::line_scanner(), 3);
+    cal.views.truncate(3);
+    for (k, v) in cal.views.iter_mut().enumerate() {
+        v.name = format!("target{:02}.jpg", k + 1);
+    }
+    assert_eq!(
+        lrfcal::report::lrf::short_names(&cal.views, 2000),
+        ["target01.jpg", "target02.jpg", "target03.jpg"]
+    );
+    assert_eq!(
+        lrfcal::report::lrf::short_names(&cal.views, 300),
+        ["1", "2", "3"]
+    );
 }
 
 #[test]

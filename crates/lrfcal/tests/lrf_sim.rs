@@ -51,3 +51,83 @@ fn line_scanner_2d_recovers_extrinsic() {
     assert!(et < 5.0 * crb_t, "translation error {et} vs bound {crb_t}");
     let _ = LrfKind::TwoD;
 }
+
+/// The estimator is the maximum-likelihood one of the simulator's noise: the simulator adds
+/// Gaussian noise to the range along exact rays, and the default scan residual
+/// ([`lrfcal::lrf::problem::NoiseModel::Range`], point-to-plane / cos(incidence)) evaluated at
+/// the truth is exactly that range error, with the simulated sigma; the plain point-to-plane
+/// distance is the range error times cos(incidence), so equal weights would not be ML.
+#[test]
+fn range_residual_is_the_simulated_range_error() {
+    use lrfcal::lrf::problem::{Config, NoiseModel, ScanProblem, State};
+    use nalgebra::Vector3;
+    for scanner in [Scanner::line_scanner(), Scanner::lidar16()] {
+        let rig = LrfRig::new(scanner);
+        let (obs, truth) = rig.simulate(6, 0.3, 7).expect("simulation");
+        let n = obs.views.len();
+        let e = Pose::from(&truth.extrinsic);
+        let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
+        let [x0, x1, y0, y1] = rig.board_rect();
+        // the board points (rays meeting the true board) and their true ranges
+        let mut pts = vec![vec![]; n];
+        let mut rho = vec![vec![]; n];
+        for i in 0..n {
+            let nn = poses[i].r.column(2).into_owned();
+            let d = nn.dot(&poses[i].t);
+            let inv = poses[i].inverse();
+            for q in &obs.views[i].scan_points {
+                let p = Vector3::from(*q);
+                let u = p.normalize();
+                let r = (d - nn.dot(&e.t)) / nn.dot(&(e.r * u));
+                let b = inv.apply(&(e.r * (u * r) + e.t));
+                let on = r > 0.0 && b.x > x0 && b.x < x1 && b.y > y0 && b.y < y1;
+                if on && (p.norm() - r).abs() < 6.0 * truth.noise_scan_mm {
+                    pts[i].push(p);
+                    rho[i].push(r);
+                }
+            }
+        }
+        let s = State {
+            cam: [0.0; 10],
+            er: e.r,
+            et: e.t,
+            rot: poses.iter().map(|p| p.r).collect(),
+            trans: poses.iter().map(|p| p.t).collect(),
+        };
+        let cfg = Config {
+            kind: lrfcal::camera::ModelKind::Division,
+            tied: false,
+            scale: 1.0,
+            fixed: [false; 16],
+            w_corner: 1.0,
+            w_scan: 1.0,
+            noise: NoiseModel::Range,
+        };
+        let p = ScanProblem::new(&obs, cfg, vec![false; n], pts.clone());
+        let (mut sm, mut sf, mut k) = (0.0, 0.0, 0usize);
+        for i in 0..n {
+            for (j, (f, m)) in p.scan_residuals(&s, i).into_iter().enumerate() {
+                let err = pts[i][j].norm() - rho[i][j];
+                assert!(
+                    (m - err).abs() < 1e-6,
+                    "range residual {m} vs range error {err}"
+                );
+                sm += m * m;
+                sf += f * f;
+                k += 1;
+            }
+        }
+        assert!(k > 200, "{k} board points");
+        let (sd_m, sd_f) = ((sm / k as f64).sqrt(), (sf / k as f64).sqrt());
+        let sig = truth.noise_scan_mm;
+        eprintln!("{k} points: range residual sd {sd_m:.2} mm, point-to-plane sd {sd_f:.2} mm, sigma {sig}");
+        assert!(
+            (sd_m / sig - 1.0).abs() < 0.1,
+            "range residual sd {sd_m} vs {sig}"
+        );
+        assert!(
+            sd_f < 0.95 * sd_m,
+            "point-to-plane sd {sd_f} should be below {sd_m}"
+        );
+    }
+}

@@ -34,7 +34,7 @@ const TITLE: (&str, u32) = ("sans-serif", 18);
 
 /// Most scan points drawn per view plot (board points and the rest each); the rest are evenly
 /// subsampled, so a 30k-point LiDAR cloud stays a small SVG.
-pub const MAX_DRAWN: usize = 1500;
+pub const MAX_DRAWN: usize = 1000;
 
 /// Sensor kind of a result (`laser.kind`).
 pub fn kind_of(cal: &LrfCalibration) -> LrfKind {
@@ -275,9 +275,8 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
     for k in 0..3 {
         let _ = writeln!(
             s,
-            "<tr><td class=\"l\">rotation about camera {}</td><td>{:.4}</td><td>{}</td><td class=\"l\">deg</td></tr>",
+            "<tr><td class=\"l\">rotation, small angle about camera {}</td><td>&ndash;</td><td>{}</td><td class=\"l\">deg</td></tr>",
             ["x", "y", "z"][k],
-            rv[k],
             opt(Some(rs[k]), 4)
         );
     }
@@ -292,7 +291,7 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
     );
     let _ = writeln!(
         s,
-        "<p>Ranges of the board points: {:.0}&ndash;{:.0} mm. The rotation std is of the small rotation about each camera axis (the covariance of the 6-DOF extrinsic is in the result file, <code>laser.covariance</code>).</p>",
+        "<p>Ranges of the board points: {:.0}&ndash;{:.0} mm. The rotation's uncertainty is that of a small extra rotation of R about each camera axis (R' = exp([w]) R, w in deg); the 6x6 covariance of (w, t) is in the result file, <code>laser.covariance</code>.</p>",
         l.base.range_span_mm[0], l.base.range_span_mm[1]
     );
 
@@ -366,11 +365,11 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
             v.n_outliers,
             opt(v.point_plane_median_mm, 3),
             opt(v.point_plane_rms_mm, 3),
-            esc(&index_ranges(&v.board_point_indices, 12)),
+            esc(&index_ranges(&v.board_point_indices, 4)),
             esc(v.reason.as_deref().unwrap_or(""))
         );
     }
-    let _ = writeln!(s, "</table><p>Board point indices count the scan's points after NaN, infinite and zero-range points are dropped (in file order).</p>");
+    let _ = writeln!(s, "</table><p>Board point indices (first runs; all of them in the result file, <code>views[].board_point_indices</code>) count the scan's points in file order after NaN, infinite and zero-range points are dropped.</p>");
 
     // Residuals
     let _ = writeln!(
@@ -459,6 +458,41 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
     s
 }
 
+/// View names as axis labels of a plot `w` px wide: as they are when they fit (about 7 px a
+/// character), else without their extension and then without the prefix all of them share
+/// ("target01.jpg".."target15.jpg" -> "01".."15", "target1.jpg".."target3.jpg" -> "1".."3").
+pub fn short_names(views: &[LrfViewResult], w: u32) -> Vec<String> {
+    let fits = |v: &[String]| {
+        let m = v.iter().map(|s| s.chars().count()).max().unwrap_or(0);
+        (m * 7 + 6) * v.len().max(1) <= w.saturating_sub(130) as usize
+    };
+    let mut names: Vec<String> = views.iter().map(|v| v.name.clone()).collect();
+    if fits(&names) {
+        return names;
+    }
+    names = names
+        .into_iter()
+        .map(|n| match n.rsplit_once('.') {
+            Some((a, _)) if !a.is_empty() => a.to_string(),
+            _ => n,
+        })
+        .collect();
+    if fits(&names) || names.len() < 2 {
+        return names;
+    }
+    let first: Vec<char> = names[0].chars().collect();
+    let mut k = first.len();
+    for n in &names[1..] {
+        k = k.min(n.chars().zip(&first).take_while(|(a, b)| a == *b).count());
+    }
+    let shortest = names.iter().map(|n| n.chars().count()).min().unwrap_or(0);
+    let k = k.min(shortest.saturating_sub(1));
+    names
+        .into_iter()
+        .map(|n| n.chars().skip(k).collect())
+        .collect()
+}
+
 /// Median and RMS point-to-plane bars per view.
 fn plane_bars(views: &[LrfViewResult], overall_rms: f64) -> String {
     let n = views.len().max(1);
@@ -475,7 +509,7 @@ fn plane_bars(views: &[LrfViewResult], overall_rms: f64) -> String {
         let top = vals.last().copied().unwrap_or(1.0);
         let ymax = top.min(4.0 * median).max(1e-3) * 1.7;
         let clip = |r: f64| r.min(ymax);
-        let names: Vec<String> = views.iter().map(|v| v.name.clone()).collect();
+        let names = short_names(views, w);
         let mut chart = ChartBuilder::on(root)
             .caption("Per-view point-to-plane distance", TITLE)
             .margin(12)
@@ -581,7 +615,7 @@ fn plane_scatter(cal: &LrfCalibration, sc: &[ViewScan]) -> String {
         let top = sorted.last().copied().unwrap_or(1.0);
         // robust sigma 1.4826 median |r|; clip beyond 6 of them
         let m = top.min(6.0 * 1.4826 * med).max(1e-3) * 1.1;
-        let names: Vec<String> = cal.views.iter().map(|v| v.name.clone()).collect();
+        let names = short_names(&cal.views, w);
         let mut chart = ChartBuilder::on(root)
             .caption("Board points' point-to-plane residuals, by view", TITLE)
             .margin(12)

@@ -67,7 +67,7 @@ h1{font-size:1.6em}h2{margin-top:1.6em;border-bottom:1px solid #ccc}\
 table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}\
 th{background:#f3f3f3}td.l,th.l{text-align:left}tr.rejected td{color:#a00;background:#fff3f3}\
 .grid{display:flex;flex-wrap:wrap;gap:18px}figure{margin:0}figcaption{font-size:.9em;color:#555;max-width:600px}\
-.warn{color:#a35a00}.flag{color:#b00;font-weight:bold}.plot-error{color:#fff;background:#b00;padding:8px}\
+td.idx{font-size:.8em;max-width:260px}.warn{color:#a35a00}.flag{color:#b00;font-weight:bold}.plot-error{color:#fff;background:#b00;padding:8px}\
 svg{display:block}";
 
 /// Render the report. `obs` (the observations the calibration came from) is optional: with it,
