@@ -757,7 +757,7 @@ fn scan_2d(cal: &LrfCalibration, rv: &LrfViewResult, v: &ViewScan) -> String {
                 let (ex, ey) = bounds(board.iter().copied()).unwrap_or(([0.0; 2], [0.0; 2]));
                 let half = (ex[1] - ex[0]).hypot(ey[1] - ey[0]) * 0.75 + 100.0;
                 let dir = (-b / nn, a / nn);
-                let line = vec![
+                let line = [
                     (p0.0 - dir.0 * half, p0.1 - dir.1 * half),
                     (p0.0 + dir.0 * half, p0.1 + dir.1 * half),
                 ];
