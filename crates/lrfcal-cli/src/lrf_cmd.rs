@@ -172,7 +172,7 @@ pub fn run(a: Args) -> Result<()> {
     }
 }
 
-fn unit(u: Option<UnitArg>) -> Option<Unit> {
+pub fn unit(u: Option<UnitArg>) -> Option<Unit> {
     u.map(|u| match u {
         UnitArg::Mm => Unit::Mm,
         UnitArg::M => Unit::M,
@@ -249,38 +249,25 @@ pub fn calibrate(c: CalArgs) -> Result<()> {
     Ok(())
 }
 
-/// Observations with their scans for `lrfcal report` on a 2-D / 3-D result: a dataset folder
-/// (corners detected again, scans read), or an observation file whose views have no scan points
-/// with scans from `scans_dir` (default: the observation file's folder). Warnings of the loading
-/// are printed.
+/// An observation file with its scans for `lrfcal report` on a 2-D / 3-D result: when its
+/// views have no scan points, the scans come from `scans_dir/scans/` (default: the observation
+/// file's folder). Warnings of the loading are printed.
 pub fn load_with_scans(
-    dataset: Option<&std::path::Path>,
-    observations: Option<&std::path::Path>,
+    observations: &std::path::Path,
     scans_dir: Option<&std::path::Path>,
     scan_unit: Option<UnitArg>,
-) -> Result<Option<Observations>> {
-    let (obs, warns) = match (observations, dataset) {
-        (Some(p), _) => {
-            let mut obs: Observations = read_json(p, "observation")?;
-            let mut warns = vec![];
-            if obs.views.iter().all(|v| v.scan_points.is_empty()) {
-                let dir = scans_dir
-                    .map(|d| d.to_path_buf())
-                    .or_else(|| p.parent().map(|d| d.to_path_buf()))
-                    .unwrap_or_default();
-                warns =
-                    lrfcal::lrf::dataset::attach_scans(&mut obs, &dir, unit(scan_unit)).warnings;
-            }
-            (obs, warns)
+) -> Result<Observations> {
+    let mut obs: Observations = read_json(observations, "observation")?;
+    if obs.views.iter().all(|v| v.scan_points.is_empty()) {
+        let dir = scans_dir
+            .map(|d| d.to_path_buf())
+            .or_else(|| observations.parent().map(|d| d.to_path_buf()))
+            .unwrap_or_default();
+        for w in lrfcal::lrf::dataset::attach_scans(&mut obs, &dir, unit(scan_unit)).warnings {
+            eprintln!("warning: {w}");
         }
-        (None, Some(d)) => lrfcal::lrf::dataset::load(d, unit(scan_unit))
-            .with_context(|| format!("cannot load dataset {}", d.display()))?,
-        (None, None) => return Ok(None),
-    };
-    for w in &warns {
-        eprintln!("warning: {w}");
     }
-    Ok(Some(obs))
+    Ok(obs)
 }
 
 /// Text summary of a 2-D / 3-D result.

@@ -94,12 +94,38 @@ fn run_scanner(a: &Args, v: serde_json::Value) -> Result<()> {
             a.result.display()
         )
     })?;
-    let obs = crate::lrf_cmd::load_with_scans(
-        a.dataset.as_deref(),
-        a.obs.as_deref(),
-        a.scans.as_deref(),
-        a.scan_unit,
-    )?;
+    let obs = match (&a.obs, &a.dataset) {
+        // a dataset folder: only its scans are needed (named after the result's views), the
+        // images are not detected again
+        (None, Some(d)) => {
+            let mut obs = lrfcal::Observations {
+                image_size: cal.camera.image_size,
+                board: cal.board,
+                views: cal
+                    .views
+                    .iter()
+                    .map(|v| lrfcal::obs::View {
+                        name: v.name.clone(),
+                        corners: vec![],
+                        laser_px: None,
+                        range_mm: None,
+                        scan_points: vec![],
+                    })
+                    .collect(),
+            };
+            let unit = crate::lrf_cmd::unit(a.scan_unit);
+            for w in lrfcal::lrf::dataset::attach_scans(&mut obs, d, unit).warnings {
+                eprintln!("warning: {w}");
+            }
+            Some(obs)
+        }
+        (Some(o), _) => Some(crate::lrf_cmd::load_with_scans(
+            o,
+            a.scans.as_deref(),
+            a.scan_unit,
+        )?),
+        (None, None) => None,
+    };
     if let Some(o) = &obs {
         check_size(o.image_size, cal.camera.image_size)?;
         let missing: Vec<&str> = cal

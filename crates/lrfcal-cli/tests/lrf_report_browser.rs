@@ -1,5 +1,5 @@
 //! The 2-D / 3-D report made by the CLI: `lrf simulate` -> `calibrate --lrf 2d|3d --report` and
-//! `report RESULT --obs OBS` give the same page with every section; opened in headless Chromium it
+//! `report RESULT --obs OBS` / `--dataset DIR` give the same page with every section; opened in headless Chromium it
 //! renders (every plot SVG parsed and laid out, no JavaScript error). The browser part skips (with
 //! a message) when Chromium is not installed; `.ci/run` installs Debian's.
 
@@ -86,6 +86,10 @@ fn attr(dom: &str, name: &str) -> Option<usize> {
     dom[i..].split('"').next()?.parse().ok()
 }
 
+fn html_cal(d: &Path) -> String {
+    std::fs::read_to_string(d.join("report.html")).unwrap()
+}
+
 fn lrf_report(kind: &str) {
     let d = tmpdir(&format!("lrf-report-{kind}"));
     let ds = |p: &str| d.join(p).to_string_lossy().into_owned();
@@ -122,6 +126,17 @@ fn lrf_report(kind: &str) {
         &ds("sim/observations.json"),
     ]);
     run_ok(&["report", &ds("result.json"), "-o", &ds("report3.html")]);
+    // a dataset folder: its scans/ beside the result's view names, no image detection
+    run_ok(&[
+        "report",
+        &ds("result.json"),
+        "-o",
+        &ds("report4.html"),
+        "--dataset",
+        &ds("sim"),
+    ]);
+    let html4 = std::fs::read_to_string(d.join("report4.html")).unwrap();
+    assert_eq!(html4, html_cal(&d), "report --dataset gives the same page");
     let html = std::fs::read_to_string(d.join("report.html")).unwrap();
     let html2 = std::fs::read_to_string(d.join("report2.html")).unwrap();
     let html3 = std::fs::read_to_string(d.join("report3.html")).unwrap();
