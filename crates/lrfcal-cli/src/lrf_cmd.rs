@@ -229,8 +229,13 @@ pub fn calibrate(c: CalArgs) -> Result<()> {
             .with_context(|| format!("cannot load dataset {}", d.display()))?,
         (None, None) => anyhow::bail!("give a DATASET folder or --observations OBS.json"),
     };
+    // the loading warnings (a scan that could not be read, named by file) go out first, so
+    // they are seen even when the calibration then fails for want of those scans
+    for w in &warns {
+        eprintln!("warning: {w}");
+    }
     let cal = calibrate_scans(&obs, &opts).context("calibration failed")?;
-    warns.extend(cal.warnings.iter().cloned());
+    warns = cal.warnings.clone();
     print!("{}", summary(&cal));
     for w in &warns {
         println!("warning: {w}");

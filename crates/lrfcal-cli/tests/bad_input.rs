@@ -1032,13 +1032,13 @@ fn cases() -> Vec<Case> {
           cli(&["lrf", "calibrate", "--observations", "obs.json", "--lrf", "1d", "-o", "out.json"]), 1, &["--lrf 1d", "lrfcal calibrate"]),
         c("dataset folder", "lrf calibrate: dataset without board.toml", vec![file("ds/images/0001.png", png(64, 48))],
           cli(&["lrf", "calibrate", "ds", "-o", "out.json"]), 1, &["board.toml"]),
-        c("scan file", "lrf calibrate: truncated binary PCD beside the observations (GAP: the reader's error naming scans/0001.pcd is not printed when the calibration then fails)",
+        c("scan file", "lrf calibrate: truncated binary PCD beside the observations (the reader's error, naming the file, comes before the calibration's)",
           vec![file("obs.json", obs()), file("scans/0001.pcd", {
               let mut p = lrfcal::lrf::io::write_pcd(&[[1.0, 2.0, 3.0]; 10], true, false);
               p.truncate(p.len() - 20);
               p
           })],
-          cli(&["lrf", "calibrate", "--observations", "obs.json", "--scans", "scans", "-o", "out.json"]), 3, &["no view has scan points"]),
+          cli(&["lrf", "calibrate", "--observations", "obs.json", "-o", "out.json"]), 3, &["scans/0001.pcd", "truncated", "no view has scan points"]),
         // ---------------------------------------------------------------- units
         Case { outputs: vec!["out.json"], ..c(
             "observation JSON",
