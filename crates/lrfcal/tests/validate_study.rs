@@ -102,6 +102,20 @@ fn study_agreement_tables() {
     );
 }
 
+/// Process CPU time (utime + stime, /proc; 0 elsewhere): meaningful on a loaded machine.
+fn cpu_seconds() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let f: Vec<&str> = s
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let u: f64 = f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0);
+    let k: f64 = f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
+    (u + k) / 100.0
+}
+
 fn data_dir() -> PathBuf {
     std::env::var_os("LRFCAL_DATA")
         .map(PathBuf::from)
@@ -191,34 +205,38 @@ fn study_lcct() {
     let (obs, _) = lrfcal::lrf::dataset::load(&dir, None).unwrap();
     let opts = lrfcal::lrf::LrfOptions::default();
     let t = std::time::Instant::now();
+    let c0 = cpu_seconds();
     let base = lrfcal::lrf::calibrate_scans(&obs, &opts).unwrap();
     println!(
-        "calibrate_scans: {:.2} s; in-sample point-to-plane rms {:.2} mm median {:.2} mm",
+        "calibrate_scans: {:.2} s CPU, {:.2} s wall; in-sample point-to-plane rms {:.2} mm median {:.2} mm",
+        cpu_seconds() - c0,
         t.elapsed().as_secs_f64(),
         base.metrics.point_plane_rms_mm,
         base.metrics.point_plane_median_mm
     );
-    let t = std::time::Instant::now();
-    let k = kfold_scans(
-        &obs,
-        &opts,
-        &KFoldOptions {
-            folds: obs.views.len(),
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    println!("LOO ({:.1} s): held-out point-to-plane RMS {:?} mm, corner {:?} px, flagged {:?}, failed {:?}", t.elapsed().as_secs_f64(), k.plane_rms_mm, k.corner_rms_px, k.flagged, k.failed_folds);
-    for v in &k.views {
-        let ins = base
-            .views
-            .iter()
-            .find(|b| b.name == v.name)
-            .and_then(|b| b.point_plane_rms_mm);
-        println!(
-            "  {} held-out {:?} in-sample {:?} {:?}",
-            v.name, v.plane_rms_mm, ins, v.flags
-        );
+    if std::env::var_os("LCCT_LOO").is_some() {
+        let t = std::time::Instant::now();
+        let k = kfold_scans(
+            &obs,
+            &opts,
+            &KFoldOptions {
+                folds: obs.views.len(),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        println!("LOO ({:.1} s): held-out point-to-plane RMS {:?} mm, corner {:?} px, flagged {:?}, failed {:?}", t.elapsed().as_secs_f64(), k.plane_rms_mm, k.corner_rms_px, k.flagged, k.failed_folds);
+        for v in &k.views {
+            let ins = base
+                .views
+                .iter()
+                .find(|b| b.name == v.name)
+                .and_then(|b| b.point_plane_rms_mm);
+            println!(
+                "  {} held-out {:?} in-sample {:?} {:?}",
+                v.name, v.plane_rms_mm, ins, v.flags
+            );
+        }
     }
     let (d, ratio, failed) = split_half_scans(&obs, &opts, 1, 5).unwrap();
     println!("split-half: median chi2/dof {ratio:.2}, failed {failed:?}");
@@ -233,11 +251,28 @@ fn study_lcct() {
             x.dof
         );
     }
-    let t = std::time::Instant::now();
-    let (names, formal, boot, failed) = bootstrap_scans(&obs, &opts, &base, 100, 1).unwrap();
+    // the re-solve from the segmented board points reproduces the full pipeline
+    let seg = segmented_observations(&obs, &base);
+    let c0 = cpu_seconds();
+    let kind = lrfcal::lrf::LrfKind::ThreeD;
+    let again = lrfcal::lrf::calibrate_segmented(&seg, kind, &opts).unwrap();
+    let d = compare_extrinsics(&base, &again).unwrap();
     println!(
-        "bootstrap 100 ({:.1} s, {failed} failed):",
-        t.elapsed().as_secs_f64()
+        "calibrate_segmented: {:.2} s CPU; differs from calibrate_scans by {:.4} deg, {:.3} mm",
+        cpu_seconds() - c0,
+        d.rotation_deg,
+        d.translation_mm
+    );
+    let nb: usize = std::env::var("LCCT_BOOT")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200);
+    let c0 = cpu_seconds();
+    let (names, formal, boot, failed) = bootstrap_scans(&obs, &opts, &base, nb, 1).unwrap();
+    println!(
+        "bootstrap {nb} ({:.1} s CPU on {} threads, {failed} failed):",
+        cpu_seconds() - c0,
+        rayon::current_num_threads()
     );
     for k in 0..6 {
         println!(

@@ -196,3 +196,55 @@ fn invisible_beam_split_half_runs() {
     assert!(l.near.predicted_mm > 0.0 && l.far.predicted_mm > 0.0);
     assert!(l.origin_mm.is_some());
 }
+
+/// The bootstrap std of one data set is itself an estimate, from that data set's own per-view
+/// scatter: for a parameter informed by a few views (distortion, beam origin) it is off by 10-40 %
+/// on a single data set, either way (docs/validation.md). Over several data sets (same poses, new
+/// noise) its mean must match the formal std, which matches the spread over seeds (test above),
+/// within 20 % for every parameter.
+#[test]
+fn bootstrap_std_matches_formal_std_over_data_sets() {
+    let rig = common::small_table2();
+    let (clean, _) = rig.simulate(24, Noise::none(), 31, false).unwrap();
+    let opts = opts();
+    let sets = 8u64;
+    let mut ratios: Vec<Vec<f64>> = vec![];
+    let mut names = vec![];
+    for s in 0..sets {
+        let o = common::noisy(&clean, NOISE, 500 + s);
+        let base = calibrate(&o, &opts).unwrap();
+        let b = bootstrap(
+            &o,
+            &opts,
+            &base,
+            &BootstrapOptions {
+                samples: 100,
+                seed: 20 + s,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(b.failed, 0, "{}", b.table());
+        names = b.params.iter().map(|p| p.name.clone()).collect();
+        ratios.push(b.params.iter().map(|p| p.ratio).collect());
+    }
+    let mut means = vec![];
+    for (k, name) in names.iter().enumerate() {
+        let r: Vec<f64> = ratios.iter().map(|v| v[k]).collect();
+        let m = r.iter().sum::<f64>() / r.len() as f64;
+        eprintln!(
+            "{name:<6} bootstrap/formal mean {m:.2} (sd over data sets {:.2}): {}",
+            common::std_dev(&r),
+            r.iter()
+                .map(|x| format!("{x:.2}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+        means.push(m);
+    }
+    for (m, name) in means.iter().zip(&names) {
+        assert!(*m > 0.8 && *m < 1.2, "{name}: mean bootstrap/formal {m:.2}");
+    }
+    let md = common::median(means);
+    assert!(md > 0.88 && md < 1.12, "median bootstrap/formal {md:.2}");
+}

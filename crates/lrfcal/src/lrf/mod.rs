@@ -846,6 +846,89 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     )
 }
 
+/// Re-solve from board points segmented beforehand (validation resamples, issue #8): every scan
+/// point of a view is taken to lie on that view's board, e.g. the `board_point_indices` of a
+/// [`calibrate_scans`] of all views. Runs steps 1 and 4 of [`calibrate_scans`] (camera-only
+/// calibration, closed-form extrinsic on these points, joint refinement with outlier rejection)
+/// and skips the segmentation and candidate selection, the expensive part on whole-scene scans.
+pub fn calibrate_segmented(
+    obs: &Observations,
+    kind: LrfKind,
+    opts: &LrfOptions,
+) -> Result<LrfCalibration> {
+    let mut warnings = Vec::new();
+    let mut cam_obs = obs.clone();
+    for v in &mut cam_obs.views {
+        v.laser_px = None;
+        v.range_mm = None;
+        v.scan_points.clear();
+    }
+    let cal0 = crate::calibrate(&cam_obs, &opts.camera)?;
+    let n = obs.views.len();
+    let poses0: Vec<Option<Pose>> = cal0
+        .views
+        .iter()
+        .map(|v| v.pose.as_ref().filter(|_| v.used).map(Pose::from))
+        .collect();
+    let with_laser: Vec<usize> = (0..n)
+        .filter(|&i| poses0[i].is_some() && obs.views[i].scan_points.len() >= min_points(kind))
+        .collect();
+    let pp: Vec<PlanePoints> = with_laser
+        .iter()
+        .filter_map(|&i| {
+            let (nn, d) = plane_of(poses0[i].as_ref()?);
+            Some(PlanePoints {
+                n: nn,
+                d,
+                points: obs.views[i].scan_points.iter().map(v3).collect(),
+            })
+        })
+        .collect();
+    let cf = match kind {
+        LrfKind::ThreeD => {
+            let cam: Vec<_> = pp.iter().map(|p| (p.n, p.d)).collect();
+            let las: Vec<_> = with_laser
+                .iter()
+                .filter_map(|&i| {
+                    let pts = &obs.views[i].scan_points;
+                    segment::make_candidate(pts, (0..pts.len()).collect(), false)
+                        .map(|c| (c.normal, c.offset))
+                })
+                .collect();
+            closed_form::plane_to_plane(&cam, &las).map(|e| closed_form::polish(&pp, &e, 50))
+        }
+        LrfKind::TwoD => closed_form::extrinsic_2d(&pp),
+    };
+    let (ext, cf_rms) = cf.ok_or_else(|| {
+        Error::Laser(format!(
+            "closed-form extrinsic failed on {} views with board points (needs >= 3 non-parallel boards)",
+            pp.len()
+        ))
+    })?;
+    let board_idx: Vec<Vec<usize>> = (0..n)
+        .map(|i| {
+            if with_laser.contains(&i) {
+                (0..obs.views[i].scan_points.len()).collect()
+            } else {
+                vec![]
+            }
+        })
+        .collect();
+    warnings.extend(cal0.warnings.iter().cloned());
+    refine_and_write(
+        obs,
+        kind,
+        opts,
+        &cal0,
+        &poses0,
+        ext,
+        board_idx,
+        vec![1; n],
+        cf_rms,
+        warnings,
+    )
+}
+
 fn min_points(kind: LrfKind) -> usize {
     match kind {
         LrfKind::TwoD => 5,

@@ -34,7 +34,7 @@ pub use range_model::{
 };
 pub use scans::{
     bootstrap_scans, camera_of_result, compare_extrinsics, kfold_scans, predict_scan_view,
-    split_half_scans, ExtrinsicDiff,
+    segmented_observations, split_half_scans, ExtrinsicDiff,
 };
 pub use split::{
     split_half, LaserDiff, ProjectionDiff, SplitHalfOptions, SplitHalfReport, SplitResult,

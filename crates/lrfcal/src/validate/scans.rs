@@ -14,11 +14,9 @@ use crate::calib::CameraResult;
 use crate::camera::{Brown, Camera, Distortion, Division, Intrinsics, ModelKind};
 use crate::error::{Error, Result};
 use crate::geometry::rotation::matrix_to_cgr;
-use crate::lrf::{calibrate_scans, LrfCalibration, LrfOptions};
+use crate::lrf::{calibrate_scans, calibrate_segmented, LrfCalibration, LrfKind, LrfOptions};
 use crate::obs::{Observations, View};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
-use rand::{Rng, SeedableRng};
-use rand_pcg::Pcg64;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -285,8 +283,39 @@ pub fn split_half_scans(
     Ok((out, median(&ratios), failed))
 }
 
+/// The observations reduced to the board points a calibration of all views found: each view's
+/// `scan_points` become the points of its `board_point_indices` (indices into the scan cleaned of
+/// NaN / zero points, as [`calibrate_scans`] cleans it); a view whose laser data were not used
+/// keeps no scan points. Input of [`crate::lrf::calibrate_segmented`].
+pub fn segmented_observations(obs: &Observations, base: &LrfCalibration) -> Observations {
+    let mut o = obs.clone();
+    for v in &mut o.views {
+        let (pts, _, _) = crate::lrf::io::clean_points(&v.scan_points);
+        let sel = base
+            .views
+            .iter()
+            .find(|b| b.name == v.name)
+            .filter(|b| b.laser_used)
+            .map(|b| {
+                b.board_point_indices
+                    .iter()
+                    .filter_map(|&k| pts.get(k).copied())
+                    .collect()
+            })
+            .unwrap_or_default();
+        v.scan_points = sel;
+    }
+    o
+}
+
 /// Bootstrap of a scanner extrinsic: std of the rotation vector (deg, camera axes, about the base)
 /// and translation (mm), beside the formal std. Returns `(names, formal, bootstrap, failed)`.
+///
+/// The board points are segmented once, by `base` (the calibration of all views with `opts`):
+/// each resample of the views re-runs the camera calibration, the closed-form extrinsic and the
+/// joint refinement with outlier rejection ([`crate::lrf::calibrate_segmented`]) but not the
+/// segmentation of the whole-scene scans, which dominates the cost of [`calibrate_scans`] and
+/// does not depend on which other views are in the sample except through the candidate selection.
 #[allow(clippy::type_complexity)]
 pub fn bootstrap_scans(
     obs: &Observations,
@@ -298,34 +327,22 @@ pub fn bootstrap_scans(
     if samples < 2 {
         return Err(Error::Invalid("need at least 2 resamples".into()));
     }
+    let kind = match base.laser.base.kind.as_str() {
+        "2d" => LrfKind::TwoD,
+        _ => LrfKind::ThreeD,
+    };
+    let seg = segmented_observations(obs, base);
     let eb = base.extrinsic();
     let runs: Vec<Option<[f64; 6]>> = (0..samples as u64)
         .into_par_iter()
         .map(|i| {
-            let n = obs.views.len();
-            let mut rng = Pcg64::seed_from_u64(seed ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let mut count = vec![0usize; n];
-            let views = (0..n)
-                .map(|_| {
-                    let k = rng.random_range(0..n);
-                    count[k] += 1;
-                    let mut v = obs.views[k].clone();
-                    if count[k] > 1 {
-                        v.name = format!("{}#{}", v.name, count[k]);
-                    }
-                    v
-                })
-                .collect();
-            let o = Observations {
-                image_size: obs.image_size,
-                board: obs.board,
-                views,
-            };
-            let c = calibrate_scans(&o, opts).ok()?;
+            let o = super::resample(&seg, seed, i);
+            let c = calibrate_segmented(&o, kind, opts).ok()?;
             let e = c.extrinsic();
             let dr = log_rot(&(e.r * eb.r.transpose()));
             let deg = dr.map(f64::to_degrees);
-            Some([deg.x, deg.y, deg.z, e.t.x, e.t.y, e.t.z])
+            let v = [deg.x, deg.y, deg.z, e.t.x, e.t.y, e.t.z];
+            v.iter().all(|x| x.is_finite()).then_some(v)
         })
         .collect();
     let ok: Vec<[f64; 6]> = runs.iter().flatten().copied().collect();

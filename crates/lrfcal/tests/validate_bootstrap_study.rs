@@ -1,0 +1,250 @@
+//! Why the view bootstrap over-states the std of weakly determined parameters (issue #8), ignored:
+//! `cargo test --release -p lrfcal --test validate_bootstrap_study -- --ignored --nocapture`.
+
+mod validate_common;
+use validate_common as common;
+
+use lrfcal::sim::{Noise, Rig};
+use lrfcal::validate::*;
+use lrfcal::{calibrate, Observations, Options};
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+
+fn replicate_resample(obs: &Observations, k: usize, seed: u64) -> Observations {
+    let n = obs.views.len();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 77);
+    let mut views = Vec::with_capacity(n * k);
+    for j in 0..n * k {
+        let i = rng.random_range(0..n);
+        let mut v = obs.views[i].clone();
+        v.name = format!("{}#{j}", v.name);
+        views.push(v);
+    }
+    Observations {
+        image_size: obs.image_size,
+        board: obs.board,
+        views,
+    }
+}
+
+fn stds(vals: &[Vec<(String, f64)>]) -> Vec<f64> {
+    (0..vals[0].len())
+        .map(|k| common::std_dev(&vals.iter().map(|v| v[k].1).collect::<Vec<_>>()))
+        .collect()
+}
+
+#[test]
+#[ignore]
+fn study_bootstrap_mechanism() {
+    let rig = Rig::table2();
+    let noise = Noise::new(0.2, 0.3, 5.0);
+    let (clean, _) = rig.simulate(37, Noise::none(), 7, false).unwrap();
+    let opts = Options {
+        sigma_range_mm: noise.range_mm,
+        ..Options::default()
+    };
+    let o0 = common::noisy(&clean, noise, 1000);
+    let base = calibrate(&o0, &opts).unwrap();
+    let names: Vec<String> = param_values(&base, &base, &opts)
+        .unwrap()
+        .into_iter()
+        .map(|x| x.0)
+        .collect();
+    let cov = covariance_matrix(&base).unwrap();
+    let _ = cov;
+    let formal: Vec<f64> = bootstrap(
+        &o0,
+        &opts,
+        &base,
+        &BootstrapOptions {
+            samples: 2,
+            ..Default::default()
+        },
+    )
+    .unwrap()
+    .params
+    .iter()
+    .map(|p| p.formal_std)
+    .collect();
+    let seeds: Vec<Vec<(String, f64)>> = (0..60u64)
+        .into_par_iter()
+        .map(|s| {
+            param_values(
+                &calibrate(&common::noisy(&clean, noise, s), &opts).unwrap(),
+                &base,
+                &opts,
+            )
+            .unwrap()
+        })
+        .collect();
+    let sd_seeds = stds(&seeds);
+    let nb = 200u64;
+    // plain multinomial bootstrap, with diagnostics
+    let runs: Vec<(Vec<(String, f64)>, usize, usize)> = (0..nb)
+        .into_par_iter()
+        .map(|i| {
+            let o = resample(&o0, 3, i);
+            let distinct = o.views.iter().filter(|v| !v.name.contains('#')).count();
+            let c = calibrate(&o, &opts).unwrap();
+            let rej = c
+                .views
+                .iter()
+                .filter(|v| !v.used || (v.range_mm.is_some() && !v.range_used))
+                .count();
+            (param_values(&c, &base, &opts).unwrap(), distinct, rej)
+        })
+        .collect();
+    let plain: Vec<_> = runs.iter().map(|r| r.0.clone()).collect();
+    let sd_plain = stds(&plain);
+    let rej: usize = runs.iter().map(|r| r.2).sum();
+    let rej_any = runs.iter().filter(|r| r.2 > 0).count();
+    let md = common::median(runs.iter().map(|r| r.1 as f64).collect());
+    println!("multinomial: median distinct views {md}, resamples with a rejection {rej_any} ({rej} views)");
+    let hi: Vec<_> = runs
+        .iter()
+        .filter(|r| r.1 as f64 >= md)
+        .map(|r| r.0.clone())
+        .collect();
+    let lo: Vec<_> = runs
+        .iter()
+        .filter(|r| (r.1 as f64) < md)
+        .map(|r| r.0.clone())
+        .collect();
+    let (sd_hi, sd_lo) = (stds(&hi), stds(&lo));
+    // without outlier rejection
+    let no_rej = Options {
+        reject_outliers: false,
+        ..opts.clone()
+    };
+    let nr: Vec<_> = (0..nb)
+        .into_par_iter()
+        .map(|i| {
+            param_values(
+                &calibrate(&resample(&o0, 3, i), &no_rej).unwrap(),
+                &base,
+                &opts,
+            )
+            .unwrap()
+        })
+        .collect();
+    let sd_nr = stds(&nr);
+    // replicated (K copies, n K drawn), deviations scaled by sqrt(K): weight variance 1/K
+    let mut sd_rep = vec![];
+    for k in [2usize, 4] {
+        let r: Vec<_> = (0..nb)
+            .into_par_iter()
+            .map(|i| {
+                param_values(
+                    &calibrate(&replicate_resample(&o0, k, i), &opts).unwrap(),
+                    &base,
+                    &opts,
+                )
+                .unwrap()
+            })
+            .collect();
+        sd_rep.push(
+            stds(&r)
+                .iter()
+                .map(|s| s * (k as f64).sqrt())
+                .collect::<Vec<_>>(),
+        );
+    }
+    println!("| param | formal | seeds/f | boot/f | hi-distinct/f | lo-distinct/f | no-reject/f | K=2/f | K=4/f |");
+    for k in 0..names.len() {
+        let f = formal[k];
+        println!(
+            "| {} | {:.3e} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            names[k],
+            f,
+            sd_seeds[k] / f,
+            sd_plain[k] / f,
+            sd_hi[k] / f,
+            sd_lo[k] / f,
+            sd_nr[k] / f,
+            sd_rep[0][k] / f,
+            sd_rep[1][k] / f
+        );
+    }
+}
+
+/// The bootstrap of one data set estimates the std from that data set's own per-view scatter:
+/// over several data sets (same poses, new noise) its ratio to the formal std scatters.
+#[test]
+#[ignore]
+fn study_bootstrap_over_data_sets() {
+    let rig = Rig::table2();
+    let noise = Noise::new(0.2, 0.3, 5.0);
+    let (clean, _) = rig.simulate(37, Noise::none(), 7, false).unwrap();
+    let opts = Options {
+        sigma_range_mm: noise.range_mm,
+        ..Options::default()
+    };
+    let kk: usize = std::env::var("BOOT_K")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(4);
+    let nsets: u64 = std::env::var("BOOT_SETS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(6);
+    let mut plain_r: Vec<Vec<f64>> = vec![];
+    let mut rep_r: Vec<Vec<f64>> = vec![];
+    let mut names = vec![];
+    for s in 0..nsets {
+        let o = common::noisy(&clean, noise, 2000 + s);
+        let base = calibrate(&o, &opts).unwrap();
+        let b = bootstrap(
+            &o,
+            &opts,
+            &base,
+            &BootstrapOptions {
+                samples: 200,
+                seed: 3 + s,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        names = b.params.iter().map(|p| p.name.clone()).collect();
+        plain_r.push(b.params.iter().map(|p| p.ratio).collect());
+        let r: Vec<_> = (0..100u64)
+            .into_par_iter()
+            .map(|i| {
+                param_values(
+                    &calibrate(&replicate_resample(&o, kk, i + 1000 * s), &opts).unwrap(),
+                    &base,
+                    &opts,
+                )
+                .unwrap()
+            })
+            .collect();
+        rep_r.push(
+            stds(&r)
+                .iter()
+                .zip(&b.params)
+                .map(|(sd, p)| sd * (kk as f64).sqrt() / p.formal_std)
+                .collect(),
+        );
+    }
+    println!("per data set boot/formal: plain multinomial | replicated K={kk}");
+    for k in 0..names.len() {
+        let p: Vec<f64> = plain_r.iter().map(|v| v[k]).collect();
+        let q: Vec<f64> = rep_r.iter().map(|v| v[k]).collect();
+        let m = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        println!(
+            "{:<6} plain mean {:.2} sd {:.2} [{}] | rep mean {:.2} sd {:.2} [{}]",
+            names[k],
+            m(&p),
+            common::std_dev(&p),
+            p.iter()
+                .map(|x| format!("{x:.2}"))
+                .collect::<Vec<_>>()
+                .join(" "),
+            m(&q),
+            common::std_dev(&q),
+            q.iter()
+                .map(|x| format!("{x:.2}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+    }
+}
