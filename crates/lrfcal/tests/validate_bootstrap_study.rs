@@ -248,3 +248,72 @@ fn study_bootstrap_over_data_sets() {
         );
     }
 }
+
+/// Formal std, spread over many noise seeds and the mean bootstrap over many data sets, on the
+/// small rig of validate_uncertainty.rs.
+#[test]
+#[ignore]
+fn study_small_rig_three_way() {
+    let rig = common::small_table2();
+    let noise = Noise::new(0.2, 0.3, 2.0);
+    let pose_seed: u64 = std::env::var("POSE_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(31);
+    let (clean, _) = rig.simulate(24, Noise::none(), pose_seed, false).unwrap();
+    let opts = Options {
+        sigma_range_mm: noise.range_mm,
+        ..Options::default()
+    };
+    let o0 = common::noisy(&clean, noise, 1000);
+    let base = calibrate(&o0, &opts).unwrap();
+    let seeds: Vec<Vec<(String, f64)>> = (0..200u64)
+        .into_par_iter()
+        .map(|s| {
+            param_values(
+                &calibrate(&common::noisy(&clean, noise, s), &opts).unwrap(),
+                &base,
+                &opts,
+            )
+            .unwrap()
+        })
+        .collect();
+    let sd_seeds = stds(&seeds);
+    let sets = 16u64;
+    let mut formal = vec![0.0; sd_seeds.len()];
+    let mut boot = vec![vec![]; sd_seeds.len()];
+    for s in 0..sets {
+        let o = common::noisy(&clean, noise, 500 + s);
+        let b_ = calibrate(&o, &opts).unwrap();
+        let b = bootstrap(
+            &o,
+            &opts,
+            &b_,
+            &BootstrapOptions {
+                samples: 60,
+                seed: 20 + s,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for (k, p) in b.params.iter().enumerate() {
+            formal[k] += p.formal_std / sets as f64;
+            boot[k].push(p.bootstrap_std);
+        }
+    }
+    let names: Vec<String> = seeds[0].iter().map(|x| x.0.clone()).collect();
+    println!("| param | formal (mean) | seeds/formal (200) | boot mean/formal (16 x 60) | boot rms/formal | boot sd/formal |");
+    for k in 0..names.len() {
+        let m = boot[k].iter().sum::<f64>() / sets as f64;
+        let rms = (boot[k].iter().map(|x| x * x).sum::<f64>() / sets as f64).sqrt();
+        println!(
+            "| {} | {:.3e} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            names[k],
+            formal[k],
+            sd_seeds[k] / formal[k],
+            m / formal[k],
+            rms / formal[k],
+            common::std_dev(&boot[k]) / formal[k]
+        );
+    }
+}

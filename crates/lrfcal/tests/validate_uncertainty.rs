@@ -197,54 +197,71 @@ fn invisible_beam_split_half_runs() {
     assert!(l.origin_mm.is_some());
 }
 
+/// Issue #8's target: formal std, bootstrap std and spread over seeds agree within 20 %.
 /// The bootstrap std of one data set is itself an estimate, from that data set's own per-view
-/// scatter: for a parameter informed by a few views (distortion, beam origin) it is off by 10-40 %
-/// on a single data set, either way (docs/validation.md). Over several data sets (same poses, new
-/// noise) its mean must match the formal std, which matches the spread over seeds (test above),
-/// within 20 % for every parameter.
+/// scatter: for a parameter informed by a few views (distortion, beam origin) it is off by 15-35 %
+/// (1 sigma) on a single data set, either way, and so is the formal std a little (it is evaluated
+/// at the estimate). The target is therefore checked on their expectations: the mean over 16 data
+/// sets (same poses, new noise) of the formal and of the bootstrap std (60 resamples each), against
+/// the spread over 200 noise seeds; each mean is good to 5-9 % (docs/validation.md).
 #[test]
-fn bootstrap_std_matches_formal_std_over_data_sets() {
+fn formal_bootstrap_and_seed_spread_agree_within_20_percent() {
     let rig = common::small_table2();
     let (clean, _) = rig.simulate(24, Noise::none(), 31, false).unwrap();
     let opts = opts();
-    let sets = 8u64;
-    let mut ratios: Vec<Vec<f64>> = vec![];
-    let mut names = vec![];
+    let o0 = common::noisy(&clean, NOISE, 1000);
+    let base = calibrate(&o0, &opts).unwrap();
+    let seeds: Vec<Vec<(String, f64)>> = (0..200u64)
+        .into_par_iter()
+        .map(|s| {
+            let c = calibrate(&common::noisy(&clean, NOISE, s), &opts).unwrap();
+            param_values(&c, &base, &opts).unwrap()
+        })
+        .collect();
+    let sets = 16u64;
+    let np = seeds[0].len();
+    let (mut formal, mut boot) = (vec![0.0; np], vec![vec![]; np]);
     for s in 0..sets {
         let o = common::noisy(&clean, NOISE, 500 + s);
-        let base = calibrate(&o, &opts).unwrap();
+        let cal = calibrate(&o, &opts).unwrap();
         let b = bootstrap(
             &o,
             &opts,
-            &base,
+            &cal,
             &BootstrapOptions {
-                samples: 100,
+                samples: 60,
                 seed: 20 + s,
                 ..Default::default()
             },
         )
         .unwrap();
         assert_eq!(b.failed, 0, "{}", b.table());
-        names = b.params.iter().map(|p| p.name.clone()).collect();
-        ratios.push(b.params.iter().map(|p| p.ratio).collect());
+        for (k, p) in b.params.iter().enumerate() {
+            formal[k] += p.formal_std / sets as f64;
+            boot[k].push(p.bootstrap_std);
+        }
     }
-    let mut means = vec![];
-    for (k, name) in names.iter().enumerate() {
-        let r: Vec<f64> = ratios.iter().map(|v| v[k]).collect();
-        let m = r.iter().sum::<f64>() / r.len() as f64;
+    let mut worst: f64 = 1.0;
+    for k in 0..np {
+        let name = &seeds[0][k].0;
+        let sd = common::std_dev(&seeds.iter().map(|v| v[k].1).collect::<Vec<_>>());
+        let bm = boot[k].iter().sum::<f64>() / sets as f64;
+        let (f, b) = (formal[k], bm);
         eprintln!(
-            "{name:<6} bootstrap/formal mean {m:.2} (sd over data sets {:.2}): {}",
-            common::std_dev(&r),
-            r.iter()
-                .map(|x| format!("{x:.2}"))
-                .collect::<Vec<_>>()
-                .join(" ")
+            "{name:<6} formal {f:.3e} seeds {sd:.3e} ({:.2}) mean bootstrap {b:.3e} ({:.2}), one data set {:.2}..{:.2}",
+            sd / f,
+            b / f,
+            boot[k].iter().copied().fold(f64::INFINITY, f64::min) / f,
+            boot[k].iter().copied().fold(0.0, f64::max) / f
         );
-        means.push(m);
+        for (what, r) in [
+            ("seeds/formal", sd / f),
+            ("bootstrap/formal", b / f),
+            ("bootstrap/seeds", b / sd),
+        ] {
+            assert!(r > 0.8 && r < 1.2, "{name}: {what} = {r:.2}");
+            worst = worst.max(r.max(1.0 / r));
+        }
     }
-    for (m, name) in means.iter().zip(&names) {
-        assert!(*m > 0.8 && *m < 1.2, "{name}: mean bootstrap/formal {m:.2}");
-    }
-    let md = common::median(means);
-    assert!(md > 0.88 && md < 1.12, "median bootstrap/formal {md:.2}");
+    eprintln!("worst disagreement {worst:.2}x");
 }
