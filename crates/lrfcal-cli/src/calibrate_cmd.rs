@@ -239,9 +239,10 @@ pub fn run(a: Args) -> Result<()> {
                 "warning: --report and --save-observations are not available for 2-D/3-D LRFs yet"
             );
         }
-        return crate::lrf_cmd::calibrate(crate::lrf_cmd::CalArgs {
-            dataset: a.dataset,
-            observations: a.observations,
+        let boot = a.boot.options();
+        let ca = crate::lrf_cmd::CalArgs {
+            dataset: a.dataset.clone(),
+            observations: a.observations.clone(),
             scans: None,
             lrf: a.lrf,
             scan_unit: None,
@@ -250,9 +251,15 @@ pub fn run(a: Args) -> Result<()> {
             region_box: None,
             board_size: None,
             fixed_camera: false,
-            output: a.output,
+            output: a.output.clone(),
             flags: a.flags,
-        });
+        };
+        let lopts = crate::lrf_cmd::options(&ca)?;
+        crate::lrf_cmd::calibrate(ca)?;
+        if let Some(b) = boot {
+            scan_bootstrap(&a.dataset, &a.observations, &a.output, &lopts, &b)?;
+        }
+        return Ok(());
     }
     let opts = a.flags.options()?;
     let obs = load_observations(&a)?;
@@ -307,6 +314,82 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(r) = &a.report {
         write_atomic(r, lrfcal::report::render_html(&cal, Some(&obs)).as_bytes())?;
         println!("wrote {}", r.display());
+    }
+    Ok(())
+}
+
+/// `--bootstrap N` for a 2-D/3-D scanner: the scans are segmented once (by a calibration of all
+/// views), then each resample of the views re-runs the camera calibration, the closed-form
+/// extrinsic and the joint refinement ([`lrfcal::validate::bootstrap_scans`]).
+fn scan_bootstrap(
+    dataset: &Option<std::path::PathBuf>,
+    observations: &Option<std::path::PathBuf>,
+    output: &Option<std::path::PathBuf>,
+    opts: &lrfcal::lrf::LrfOptions,
+    b: &lrfcal::validate::BootstrapOptions,
+) -> Result<()> {
+    let obs = match (observations, dataset) {
+        (Some(p), _) => {
+            let mut obs: Observations = crate::fsutil::read_json(p, "observation")?;
+            let dir = p.parent().map(|d| d.to_path_buf()).unwrap_or_default();
+            lrfcal::lrf::dataset::attach_scans(&mut obs, &dir, None);
+            obs
+        }
+        (None, Some(d)) => {
+            lrfcal::lrf::dataset::load(d, None)
+                .with_context(|| format!("cannot load dataset {}", d.display()))?
+                .0
+        }
+        (None, None) => anyhow::bail!("give a DATASET folder or --observations OBS.json"),
+    };
+    let base = lrfcal::lrf::calibrate_scans(&obs, opts).context("calibration failed")?;
+    let (names, formal, boot, failed) =
+        lrfcal::validate::bootstrap_scans(&obs, opts, &base, b.samples, b.seed)
+            .context("bootstrap failed")?;
+    println!(
+        "bootstrap of the extrinsic: {} resamples ({failed} failed), seed {}; board points segmented once",
+        b.samples, b.seed
+    );
+    println!(
+        "{:<12} {:>12} {:>12} {:>7}",
+        "parameter", "formal std", "boot std", "ratio"
+    );
+    let mut rows = Vec::new();
+    for k in 0..names.len() {
+        let r = boot[k] / formal[k];
+        println!(
+            "{:<12} {:>12.4} {:>12.4} {:>6.2}{}",
+            names[k],
+            formal[k],
+            boot[k],
+            r,
+            if r > b.warn_ratio || r < 1.0 / b.warn_ratio {
+                " !"
+            } else {
+                ""
+            }
+        );
+        rows.push(serde_json::json!({
+            "name": names[k], "formal_std": formal[k], "bootstrap_std": boot[k], "ratio": r
+        }));
+    }
+    if boot
+        .iter()
+        .zip(&formal)
+        .any(|(x, f)| x / f > b.warn_ratio || x / f < 1.0 / b.warn_ratio)
+    {
+        println!(
+            "warning: bootstrap and formal std of the extrinsic differ by more than {}x: quote the bootstrap",
+            b.warn_ratio
+        );
+    }
+    if let Some(o) = output {
+        let p = o.with_extension("bootstrap.json");
+        let j = serde_json::json!({
+            "samples": b.samples, "failed": failed, "seed": b.seed, "params": rows
+        });
+        crate::fsutil::write_atomic(&p, serde_json::to_string_pretty(&j)?.as_bytes())?;
+        println!("wrote {}", p.display());
     }
     Ok(())
 }

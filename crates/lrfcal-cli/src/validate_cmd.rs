@@ -208,6 +208,9 @@ fn print_split(s: &SplitHalfReport) {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if a.dataset.as_ref().is_some_and(|d| d.join("scans").is_dir()) {
+        return run_scans(a);
+    }
     let opts: Options = a.flags.options()?;
     let obs = load(&a)?;
     let n = obs.views.len();
@@ -302,6 +305,161 @@ pub fn run(a: Args) -> Result<()> {
             seconds: secs,
         };
         write_atomic(o, serde_json::to_string_pretty(&rep)?.as_bytes())?;
+        println!("wrote {}", o.display());
+    }
+    Ok(())
+}
+
+/// `lrfcal validate` on a 2-D/3-D dataset (a `scans/` folder beside the images): hold-out
+/// point-to-plane prediction, split-half extrinsic comparison and the bootstrap of the extrinsic
+/// (the scans segmented once, each resample re-solving from those board points).
+fn run_scans(a: Args) -> Result<()> {
+    let Some(dir) = a.dataset.clone() else {
+        anyhow::bail!("give the dataset folder");
+    };
+    let ca = crate::lrf_cmd::CalArgs {
+        dataset: Some(dir.clone()),
+        observations: None,
+        scans: None,
+        lrf: None,
+        scan_unit: None,
+        scan_sigma: None,
+        region_angle: None,
+        region_box: None,
+        board_size: None,
+        fixed_camera: false,
+        output: None,
+        flags: a.flags.clone(),
+    };
+    let opts = crate::lrf_cmd::options(&ca)?;
+    let (obs, warns) = lrfcal::lrf::dataset::load(&dir, None)
+        .with_context(|| format!("cannot load dataset {}", dir.display()))?;
+    for w in warns {
+        eprintln!("load: {w}");
+    }
+    let n = obs.views.len();
+    let mut secs = std::collections::BTreeMap::new();
+    let mut out = serde_json::Map::new();
+    let t = Instant::now();
+    let base = lrfcal::lrf::calibrate_scans(&obs, &opts).context("calibration of all views")?;
+    secs.insert("calibrate".to_string(), t.elapsed().as_secs_f64());
+    println!(
+        "{n} views; calibration of all: corner RMS {:.3} px, point-to-plane RMS {:.3} mm (median {:.3} mm)",
+        base.metrics.reprojection_rms_px,
+        base.metrics.point_plane_rms_mm,
+        base.metrics.point_plane_median_mm
+    );
+    let folds = if a.loo {
+        n
+    } else {
+        a.folds.unwrap_or(n.min(10))
+    };
+    if folds > 0 {
+        let t = Instant::now();
+        let k = lrfcal::validate::kfold_scans(
+            &obs,
+            &opts,
+            &KFoldOptions {
+                folds,
+                seed: a.seed,
+                ..Default::default()
+            },
+        )
+        .context("hold-out validation")?;
+        secs.insert("kfold".into(), t.elapsed().as_secs_f64());
+        println!(
+            "hold-out ({folds} folds): point-to-plane RMS {} (in-sample {:.3} mm), corner RMS {}",
+            opt(k.plane_rms_mm, "mm"),
+            base.metrics.point_plane_rms_mm,
+            opt(k.corner_rms_px, "px")
+        );
+        for v in &k.views {
+            println!(
+                "  {:<14} held-out point-to-plane {}{}",
+                v.name,
+                opt(v.plane_rms_mm, "mm"),
+                if v.flags.is_empty() {
+                    String::new()
+                } else {
+                    format!("  FLAGGED: {}", v.flags.join("; "))
+                }
+            );
+        }
+        for (f, e) in &k.failed_folds {
+            println!("  fold {f} failed: {e}");
+        }
+        out.insert("kfold".into(), serde_json::to_value(&k)?);
+    }
+    if a.splits > 0 {
+        let t = Instant::now();
+        let (d, ratio, failed) = lrfcal::validate::split_half_scans(&obs, &opts, a.seed, a.splits)
+            .context("split-half comparison")?;
+        secs.insert("split_half".into(), t.elapsed().as_secs_f64());
+        println!(
+            "split-half ({} splits): median chi2/dof of the extrinsic {ratio:.2} (about 1 when the model and the uncertainty are right)",
+            a.splits
+        );
+        for (k, x) in d.iter().enumerate() {
+            println!(
+                "  split {k}: rotation {:.3} deg (pred {:.3}), translation {:.2} mm (pred {:.2}), chi2 {:.1}/{}",
+                x.rotation_deg,
+                x.rotation_predicted_deg,
+                x.translation_mm,
+                x.translation_predicted_mm,
+                x.chi2,
+                x.dof
+            );
+        }
+        for f in &failed {
+            println!("  {f}");
+        }
+        if ratio > 2.0 {
+            println!("warning: split-half extrinsic: the halves differ {ratio:.1}x more (in variance) than their uncertainty predicts (std about {:.1}x too small)", ratio.sqrt());
+        }
+        out.insert(
+            "split_half".into(),
+            serde_json::json!({ "splits": d, "median_ratio": ratio, "failed": failed }),
+        );
+    }
+    if let Some(b) = a.boot.options() {
+        let t = Instant::now();
+        let (names, formal, boot, failed) =
+            lrfcal::validate::bootstrap_scans(&obs, &opts, &base, b.samples, b.seed)
+                .context("bootstrap")?;
+        let dt = t.elapsed().as_secs_f64();
+        secs.insert("bootstrap".into(), dt);
+        println!(
+            "bootstrap of the extrinsic: {} resamples ({failed} failed), seed {}; board points segmented once ({dt:.1} s)",
+            b.samples, b.seed
+        );
+        let mut rows = vec![];
+        for k in 0..names.len() {
+            let r = boot[k] / formal[k];
+            println!(
+                "  {:<10} formal {:>9.4} boot {:>9.4} ratio {r:.2}{}",
+                names[k],
+                formal[k],
+                boot[k],
+                if r > b.warn_ratio || r < 1.0 / b.warn_ratio {
+                    " !"
+                } else {
+                    ""
+                }
+            );
+            rows.push(serde_json::json!({
+                "name": names[k], "formal_std": formal[k], "bootstrap_std": boot[k], "ratio": r
+            }));
+        }
+        out.insert(
+            "bootstrap".into(),
+            serde_json::json!({ "samples": b.samples, "failed": failed, "seed": b.seed, "params": rows }),
+        );
+    }
+    if let Some(o) = &a.output {
+        out.insert("views".into(), n.into());
+        out.insert("calibration".into(), serde_json::to_value(&base)?);
+        out.insert("seconds".into(), serde_json::to_value(&secs)?);
+        write_atomic(o, serde_json::to_string_pretty(&out)?.as_bytes())?;
         println!("wrote {}", o.display());
     }
     Ok(())

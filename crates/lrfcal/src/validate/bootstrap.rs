@@ -168,6 +168,15 @@ pub fn param_values(
     Some(out)
 }
 
+/// `{:.4}`, or `{:.3e}` for values too small for it (distortion coefficients in px^-2, px^-4).
+fn num(x: f64) -> String {
+    if x != 0.0 && x.abs() < 1e-2 {
+        format!("{x:.3e}")
+    } else {
+        format!("{x:.4}")
+    }
+}
+
 fn mix(seed: u64, i: u64) -> u64 {
     // splitmix64 of (seed, i): independent streams per resample, whatever the thread count
     let mut z = seed
@@ -270,12 +279,12 @@ pub fn bootstrap(
         let disagrees = ratio.is_finite() && (ratio > b.warn_ratio || ratio < 1.0 / b.warn_ratio);
         if disagrees {
             warnings.push(format!(
-                "{}: bootstrap std {:.4} {} is {:.1}x the formal std {:.4}: {}",
+                "{}: bootstrap std {} {} is {:.1}x the formal std {}: {}",
                 s.name,
-                bs,
+                num(bs),
                 s.unit,
                 ratio,
-                formal,
+                num(formal),
                 if ratio > 1.0 {
                     "the formal uncertainty is too optimistic (board flex, corner bias, a model error or outliers); quote the bootstrap"
                 } else {
