@@ -8,7 +8,7 @@
 
 use super::holdout::{fit_pose, HeldOutView};
 use super::kfold::{flag, KFoldOptions, KFoldReport};
-use super::stats::{mahalanobis, median, rms, std_dev};
+use super::stats::{mahalanobis, median, rms, robust_scale, std_dev};
 use super::{check_training, permutation, subset};
 use crate::calib::CameraResult;
 use crate::camera::{Brown, Camera, Distortion, Division, Intrinsics, ModelKind};
@@ -364,8 +364,21 @@ pub fn bootstrap_scans(
         l.translation_std_mm[1],
         l.translation_std_mm[2],
     ];
+    // as the 1-D bootstrap: the std of the resamples within 5 robust sigmas of their median
     let boot = (0..6)
-        .map(|k| std_dev(&ok.iter().map(|v| v[k]).collect::<Vec<_>>()))
+        .map(|k| {
+            let vals: Vec<f64> = ok.iter().map(|v| v[k]).collect();
+            let (med, rb) = robust_scale(&vals);
+            if rb > 0.0 {
+                let kept: Vec<f64> = vals
+                    .into_iter()
+                    .filter(|x| (x - med).abs() <= 5.0 * rb)
+                    .collect();
+                std_dev(&kept)
+            } else {
+                std_dev(&vals)
+            }
+        })
         .collect();
     Ok((names, formal, boot, failed))
 }
