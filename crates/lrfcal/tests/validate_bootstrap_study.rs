@@ -27,6 +27,8 @@ fn replicate_resample(obs: &Observations, k: usize, seed: u64) -> Observations {
     }
 }
 
+type Params = Vec<(String, f64)>;
+
 fn stds(vals: &[Vec<(String, f64)>]) -> Vec<f64> {
     (0..vals[0].len())
         .map(|k| common::std_dev(&vals.iter().map(|v| v[k].1).collect::<Vec<_>>()))
@@ -50,8 +52,6 @@ fn study_bootstrap_mechanism() {
         .into_iter()
         .map(|x| x.0)
         .collect();
-    let cov = covariance_matrix(&base).unwrap();
-    let _ = cov;
     let formal: Vec<f64> = bootstrap(
         &o0,
         &opts,
@@ -80,7 +80,7 @@ fn study_bootstrap_mechanism() {
     let sd_seeds = stds(&seeds);
     let nb = 200u64;
     // plain multinomial bootstrap, with diagnostics
-    let runs: Vec<(Vec<(String, f64)>, usize, usize)> = (0..nb)
+    let runs: Vec<(Params, usize, usize)> = (0..nb)
         .into_par_iter()
         .map(|i| {
             let o = resample(&o0, 3, i);
