@@ -344,8 +344,7 @@ fn scan_bootstrap(
     };
     let base = lrfcal::lrf::calibrate_scans(&obs, opts).context("calibration failed")?;
     let (names, formal, boot, failed) =
-        lrfcal::validate::bootstrap_scans(&obs, opts, &base, b.samples, b.seed)
-            .context("bootstrap failed")?;
+        lrfcal::validate::bootstrap_scans(&obs, opts, &base, b).context("bootstrap failed")?;
     println!(
         "bootstrap of the extrinsic: {} resamples ({failed} failed), seed {}; board points segmented once",
         b.samples, b.seed

@@ -24,6 +24,11 @@ pub struct BootstrapArgs {
     /// Seed of the bootstrap resampling (results do not depend on the thread count).
     #[arg(long, default_value_t = 1)]
     pub bootstrap_seed: u64,
+    /// Views drawn per resample as a multiple K of the view count, deviations scaled by
+    /// sqrt(K) (1: the classical bootstrap; 2 halves the inflation of weakly determined
+    /// parameters by resamples that miss the views informing them, docs/validation.md).
+    #[arg(long, value_name = "K", default_value_t = 2)]
+    pub bootstrap_oversample: usize,
 }
 
 impl BootstrapArgs {
@@ -32,6 +37,7 @@ impl BootstrapArgs {
         (self.bootstrap > 0).then(|| BootstrapOptions {
             samples: self.bootstrap,
             seed: self.bootstrap_seed,
+            oversample: self.bootstrap_oversample.max(1),
             ..Default::default()
         })
     }
@@ -424,8 +430,7 @@ fn run_scans(a: Args) -> Result<()> {
     if let Some(b) = a.boot.options() {
         let t = Instant::now();
         let (names, formal, boot, failed) =
-            lrfcal::validate::bootstrap_scans(&obs, &opts, &base, b.samples, b.seed)
-                .context("bootstrap")?;
+            lrfcal::validate::bootstrap_scans(&obs, &opts, &base, &b).context("bootstrap")?;
         let dt = t.elapsed().as_secs_f64();
         secs.insert("bootstrap".into(), dt);
         println!(

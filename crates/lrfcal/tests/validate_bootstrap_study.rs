@@ -200,6 +200,7 @@ fn study_bootstrap_over_data_sets() {
             &BootstrapOptions {
                 samples: 200,
                 seed: 3 + s,
+                oversample: 1,
                 ..Default::default()
             },
         )
@@ -254,15 +255,30 @@ fn study_bootstrap_over_data_sets() {
 #[test]
 #[ignore]
 fn study_small_rig_three_way() {
-    let rig = common::small_table2();
+    let wide = std::env::var_os("WIDE").is_some();
+    let rig = if wide {
+        common::small_wide()
+    } else {
+        common::small_table2()
+    };
     let noise = Noise::new(0.2, 0.3, 2.0);
     let pose_seed: u64 = std::env::var("POSE_SEED")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(31);
-    let (clean, _) = rig.simulate(24, Noise::none(), pose_seed, false).unwrap();
+    let (clean, _) = rig.simulate(24, Noise::none(), pose_seed, wide).unwrap();
     let opts = Options {
         sigma_range_mm: noise.range_mm,
+        laser: if wide {
+            lrfcal::calib::LaserMode::Invisible
+        } else {
+            lrfcal::calib::LaserMode::Auto
+        },
+        range_model: if wide {
+            lrfcal::calib::RangeModel::Scale
+        } else {
+            lrfcal::calib::RangeModel::None
+        },
         ..Options::default()
     };
     let o0 = common::noisy(&clean, noise, 1000);
@@ -279,7 +295,11 @@ fn study_small_rig_three_way() {
         })
         .collect();
     let sd_seeds = stds(&seeds);
-    let sets = 16u64;
+    let repk: usize = std::env::var("REPK")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let sets = if repk > 0 { 8u64 } else { 16 };
     let mut formal = vec![0.0; sd_seeds.len()];
     let mut boot = vec![vec![]; sd_seeds.len()];
     for s in 0..sets {
@@ -290,15 +310,71 @@ fn study_small_rig_three_way() {
             &opts,
             &b_,
             &BootstrapOptions {
-                samples: 60,
+                samples: if repk > 0 || std::env::var_os("JACK").is_some() {
+                    2
+                } else {
+                    60
+                },
                 seed: 20 + s,
+                oversample: std::env::var("OVERSAMPLE")
+                    .ok()
+                    .and_then(|s| s.parse().ok())
+                    .unwrap_or(1),
                 ..Default::default()
             },
         )
         .unwrap();
+        let jack = std::env::var_os("JACK").is_some();
+        let jk: Option<Vec<f64>> = jack.then(|| {
+            let n = o.views.len();
+            let r: Vec<_> = (0..n)
+                .into_par_iter()
+                .map(|i| {
+                    let idx: Vec<usize> = (0..n).filter(|&j| j != i).collect();
+                    param_values(&calibrate(&subset(&o, &idx), &opts).unwrap(), &b_, &opts).unwrap()
+                })
+                .collect();
+            (0..r[0].len())
+                .map(|k| {
+                    let v: Vec<f64> = r.iter().map(|x| x[k].1).collect();
+                    let m = v.iter().sum::<f64>() / n as f64;
+                    ((n as f64 - 1.0) / n as f64 * v.iter().map(|x| (x - m).powi(2)).sum::<f64>())
+                        .sqrt()
+                })
+                .collect()
+        });
+        let rep: Option<Vec<f64>> = (repk > 0).then(|| {
+            let r: Vec<_> = (0..40u64)
+                .into_par_iter()
+                .map(|i| {
+                    param_values(
+                        &calibrate(&replicate_resample(&o, repk, i + 1000 * s), &opts).unwrap(),
+                        &b_,
+                        &opts,
+                    )
+                    .unwrap()
+                })
+                .collect();
+            (0..r[0].len())
+                .map(|k| {
+                    let v: Vec<f64> = r.iter().map(|x| x[k].1).collect();
+                    let (med, rb) = robust_scale(&v);
+                    let kept: Vec<f64> = v
+                        .into_iter()
+                        .filter(|x| (x - med).abs() <= 5.0 * rb)
+                        .collect();
+                    common::std_dev(&kept) * (repk as f64).sqrt()
+                })
+                .collect()
+        });
         for (k, p) in b.params.iter().enumerate() {
             formal[k] += p.formal_std / sets as f64;
-            boot[k].push(p.bootstrap_std);
+            boot[k].push(
+                jk.as_ref()
+                    .or(rep.as_ref())
+                    .map(|r| r[k])
+                    .unwrap_or(p.bootstrap_std),
+            );
         }
     }
     let names: Vec<String> = seeds[0].iter().map(|x| x.0.clone()).collect();

@@ -25,7 +25,17 @@ fn check(scanner: Scanner, kind: LrfKind, views: usize, seed: u64) {
             && d.translation_mm < 0.1 * d.translation_predicted_mm,
         "{d:?}"
     );
-    let (names, formal, boot, failed) = bootstrap_scans(&obs, &opts, &base, 60, 4).unwrap();
+    let (names, formal, boot, failed) = bootstrap_scans(
+        &obs,
+        &opts,
+        &base,
+        &lrfcal::validate::BootstrapOptions {
+            samples: 60,
+            seed: 4,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert_eq!(failed, 0);
     let mut ratios = vec![];
     for k in 0..6 {
@@ -83,7 +93,17 @@ fn study_scanner_bootstrap() {
                 Some([d.x, d.y, d.z, dt.x, dt.y, dt.z])
             })
             .collect();
-        let (names, formal, boot, failed) = bootstrap_scans(&obs, &opts, &base, 100, 4).unwrap();
+        let (names, formal, boot, failed) = bootstrap_scans(
+            &obs,
+            &opts,
+            &base,
+            &lrfcal::validate::BootstrapOptions {
+                samples: 100,
+                seed: 4,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         println!(
             "{views} views ({} seeds ok, {failed} resamples failed)",
             vals.len()

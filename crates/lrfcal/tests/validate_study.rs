@@ -268,7 +268,16 @@ fn study_lcct() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(200);
     let c0 = cpu_seconds();
-    let (names, formal, boot, failed) = bootstrap_scans(&obs, &opts, &base, nb, 1).unwrap();
+    let (names, formal, boot, failed) = bootstrap_scans(
+        &obs,
+        &opts,
+        &base,
+        &BootstrapOptions {
+            samples: nb,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     println!(
         "bootstrap {nb} ({:.1} s CPU on {} threads, {failed} failed):",
         cpu_seconds() - c0,

@@ -27,6 +27,18 @@ pub struct BootstrapOptions {
     pub seed: u64,
     /// Warn when bootstrap and formal std differ by more than this factor.
     pub warn_ratio: f64,
+    /// Views drawn per resample, as a multiple `K` of the view count (the m-out-of-n bootstrap
+    /// with `m = K n`); deviations from the full-data estimate are scaled by `sqrt(K)`. `K = 1` is
+    /// the classical bootstrap. With `K = 2` each view's count has variance 1/2 instead of 1,
+    /// which halves the inflation of weakly determined parameters by resamples that lack the few
+    /// views informing them (docs/validation.md: with K = 1 the mean bootstrap std is up to 1.5x
+    /// the formal std and the spread over seeds on an invisible-beam rig, with K = 2 within 15 %).
+    #[serde(default = "default_oversample")]
+    pub oversample: usize,
+}
+
+fn default_oversample() -> usize {
+    2
 }
 
 impl Default for BootstrapOptions {
@@ -35,6 +47,7 @@ impl Default for BootstrapOptions {
             samples: 200,
             seed: 1,
             warn_ratio: 2.0,
+            oversample: default_oversample(),
         }
     }
 }
@@ -69,6 +82,9 @@ pub struct BootstrapReport {
     /// Failure reasons and how often each occurred.
     pub failures: Vec<(String, usize)>,
     pub seed: u64,
+    /// Views drawn per resample / view count (see [`BootstrapOptions::oversample`]).
+    #[serde(default = "default_oversample")]
+    pub oversample: usize,
     pub params: Vec<ParamSpread>,
     pub warnings: Vec<String>,
 }
@@ -189,11 +205,16 @@ fn mix(seed: u64, i: u64) -> u64 {
 
 /// Resample `n` views with replacement (duplicates renamed `name#2`, `name#3`, ...).
 pub fn resample(obs: &Observations, seed: u64, i: u64) -> Observations {
+    resample_m(obs, seed, i, obs.views.len())
+}
+
+/// Draw `m` views with replacement from the `n` of `obs` (duplicates renamed as in [`resample`]).
+pub fn resample_m(obs: &Observations, seed: u64, i: u64, m: usize) -> Observations {
     let n = obs.views.len();
     let mut rng = Pcg64::seed_from_u64(mix(seed, i));
     let mut count = vec![0usize; n];
-    let mut views: Vec<View> = Vec::with_capacity(n);
-    for _ in 0..n {
+    let mut views: Vec<View> = Vec::with_capacity(m);
+    for _ in 0..m {
         let k = rng.random_range(0..n);
         count[k] += 1;
         let mut v = obs.views[k].clone();
@@ -236,20 +257,27 @@ pub fn bootstrap(
     let specs = specs(base, opts);
     let base_vals = param_values(base, base, opts)
         .ok_or_else(|| Error::Invalid("base calibration lacks its laser".into()))?;
+    let k_over = b.oversample.max(1);
+    let m = k_over * obs.views.len();
+    let scale = (k_over as f64).sqrt();
     let runs: Vec<std::result::Result<Vec<(String, f64)>, String>> = (0..b.samples as u64)
         .into_par_iter()
         .map(|i| {
-            let o = resample(obs, b.seed, i);
+            let o = resample_m(obs, b.seed, i, m);
             let cal = calibrate(&o, opts).map_err(|e| match e {
                 Error::TooFewViews { .. } => "too few usable views".to_string(),
                 Error::Degenerate { what, .. } => format!("degenerate: {what}"),
                 Error::Laser(m) => format!("laser: {m}"),
                 e => e.to_string(),
             })?;
-            let v = param_values(&cal, base, opts)
+            let mut v = param_values(&cal, base, opts)
                 .ok_or_else(|| "laser not calibrated in the resample".to_string())?;
             if v.iter().any(|x| !x.1.is_finite()) {
                 return Err("non-finite parameter".into());
+            }
+            // m = K n views estimate with 1/K of the variance: scale the deviation back to n
+            for (x, b0) in v.iter_mut().zip(&base_vals) {
+                x.1 = b0.1 + scale * (x.1 - b0.1);
             }
             Ok(v)
         })
@@ -324,6 +352,7 @@ pub fn bootstrap(
         failed,
         failures,
         seed: b.seed,
+        oversample: k_over,
         params,
         warnings,
     })
@@ -333,8 +362,9 @@ impl BootstrapReport {
     /// Plain-text table: parameter, estimate, formal std, bootstrap std, ratio.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "bootstrap: {} resamples ({} failed), seed {}\n{:<16} {:>14} {:>12} {:>12} {:>7}\n",
+            "bootstrap: {} resamples of {}x the views ({} failed), seed {}\n{:<16} {:>14} {:>12} {:>12} {:>7}\n",
             self.samples,
+            self.oversample,
             self.failed,
             self.seed,
             "parameter",

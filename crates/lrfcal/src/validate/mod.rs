@@ -24,7 +24,7 @@ mod split;
 mod stats;
 
 pub use bootstrap::{
-    bootstrap, param_values, resample, BootstrapOptions, BootstrapReport, ParamSpread,
+    bootstrap, param_values, resample, resample_m, BootstrapOptions, BootstrapReport, ParamSpread,
 };
 pub use holdout::{fit_pose, predict_view, HeldOutView};
 pub use kfold::{kfold, leave_one_out, KFoldOptions, KFoldReport};

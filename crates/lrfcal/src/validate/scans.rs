@@ -310,6 +310,8 @@ pub fn segmented_observations(obs: &Observations, base: &LrfCalibration) -> Obse
 
 /// Bootstrap of a scanner extrinsic: std of the rotation vector (deg, camera axes, about the base)
 /// and translation (mm), beside the formal std. Returns `(names, formal, bootstrap, failed)`.
+/// Resamples draw `b.oversample` times the view count, deviations scaled back as in
+/// [`super::bootstrap`].
 ///
 /// The board points are segmented once, by `base` (the calibration of all views with `opts`):
 /// each resample of the views re-runs the camera calibration, the closed-form extrinsic and the
@@ -321,9 +323,9 @@ pub fn bootstrap_scans(
     obs: &Observations,
     opts: &LrfOptions,
     base: &LrfCalibration,
-    samples: usize,
-    seed: u64,
+    b: &super::BootstrapOptions,
 ) -> Result<(Vec<&'static str>, Vec<f64>, Vec<f64>, usize)> {
+    let (samples, seed) = (b.samples, b.seed);
     if samples < 2 {
         return Err(Error::Invalid("need at least 2 resamples".into()));
     }
@@ -333,15 +335,20 @@ pub fn bootstrap_scans(
     };
     let seg = segmented_observations(obs, base);
     let eb = base.extrinsic();
+    let k_over = b.oversample.max(1);
+    let m = k_over * seg.views.len();
+    let scale = (k_over as f64).sqrt();
     let runs: Vec<Option<[f64; 6]>> = (0..samples as u64)
         .into_par_iter()
         .map(|i| {
-            let o = super::resample(&seg, seed, i);
+            let o = super::resample_m(&seg, seed, i, m);
             let c = calibrate_segmented(&o, kind, opts).ok()?;
             let e = c.extrinsic();
-            let dr = log_rot(&(e.r * eb.r.transpose()));
+            // deviations from the base, scaled from m = K n views back to n
+            let dr = log_rot(&(e.r * eb.r.transpose())) * scale;
+            let dt = (e.t - eb.t) * scale + eb.t;
             let deg = dr.map(f64::to_degrees);
-            let v = [deg.x, deg.y, deg.z, e.t.x, e.t.y, e.t.z];
+            let v = [deg.x, deg.y, deg.z, dt.x, dt.y, dt.z];
             v.iter().all(|x| x.is_finite()).then_some(v)
         })
         .collect();
