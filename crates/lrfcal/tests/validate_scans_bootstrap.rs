@@ -44,15 +44,14 @@ fn check(scanner: Scanner, kind: LrfKind, views: usize, seed: u64) {
             "{:?} {:<10} formal {:.4} boot {:.4} ratio {r:.2}",
             kind, names[k], formal[k], boot[k]
         );
-        // one data set of 12-24 views: each view's plane fixes the translation only along its
-        // normal, so a resample with 63 % distinct views spreads more than the design (docs/validation.md):
-        // a broad band, which still catches a unit or scaling error of the formal std
-        assert!(r > 0.5 && r < 2.5, "{}: bootstrap/formal {r:.2}", names[k]);
+        // one data set of 12-24 views, 60 resamples: the ratio of one data set scatters by
+        // 20-40 % (docs/validation.md); a band that still catches a unit or scaling error
+        assert!(r > 0.5 && r < 2.0, "{}: bootstrap/formal {r:.2}", names[k]);
         ratios.push(r);
     }
     ratios.sort_by(f64::total_cmp);
     let med = 0.5 * (ratios[2] + ratios[3]);
-    assert!(med > 0.7 && med < 1.8, "median bootstrap/formal {med:.2}");
+    assert!(med > 0.7 && med < 1.4, "median bootstrap/formal {med:.2}");
 }
 
 #[test]

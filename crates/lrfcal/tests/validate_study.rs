@@ -32,7 +32,17 @@ fn agreement(name: &str, rig: Rig, invisible: bool, rm: RangeModel) {
     let o0 = common::noisy(&clean, noise, 1000);
     let base = calibrate(&o0, &opts).unwrap();
     let t = std::time::Instant::now();
-    let b = bootstrap(&o0, &opts, &base, &BootstrapOptions::default()).unwrap();
+    // the classical bootstrap (n views per resample), as in the docs' tables
+    let b = bootstrap(
+        &o0,
+        &opts,
+        &base,
+        &BootstrapOptions {
+            oversample: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let tb = t.elapsed().as_secs_f64();
     let cond: Vec<Vec<(String, f64)>> = (0..60u64)
         .into_par_iter()
