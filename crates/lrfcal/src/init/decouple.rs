@@ -135,3 +135,293 @@ pub fn decouple(
         l2,
     })
 }
+
+/// Geometric polish of the decoupled model: the distortion centre `e`, `(l1, l2)` and every
+/// view's homography by Gauss-Newton (Levenberg-Marquardt damped) on the corner residuals,
+/// starting from the algebraic solution above.
+///
+/// Why: eqs. 7-19 are algebraic, with noisy pixels on both sides (errors in variables). The
+/// centre is the worst-determined quantity (nearly degenerate with the shift of every
+/// homography), and its algebraic estimate is off by several times its uncertainty, which the
+/// principal point then inherits through eq. 21. Zhang's own paper refines each homography by
+/// its geometric error before the closed form; here the views share the distortion, so the
+/// polish is joint: per corner the residual is `undistort(x_d) - H X` (eq. 2, then eq. 21),
+/// mapped back to the distorted image by the inverse Jacobian of the undistortion so that every
+/// residual has the pixel noise's units and isotropy (a distorted-pixel residual, as in the
+/// refinement of eq. 33, without the 1-D root solve of the projection). Normal equations with a
+/// Schur complement on the 4 shared unknowns: O(corners) per iteration.
+///
+/// `free_center`: estimate the centre (else it stays at `center`, e.g. the image-centre fallback
+/// of weak distortion, where the centre is not determined); `iters`: at most that many accepted
+/// steps. Returns the polished centre and model, or `None` when the start is not usable (the
+/// caller then keeps the algebraic solution).
+pub fn polish(
+    views: &[crate::init::ViewPair],
+    center: Vector2<f64>,
+    start: &Decoupled,
+    scale: f64,
+    two_coeffs: bool,
+    free_center: bool,
+    iters: usize,
+) -> Option<(Vector2<f64>, Decoupled)> {
+    use nalgebra::{Matrix2, SMatrix, SVector};
+    type M8 = SMatrix<f64, 8, 8>;
+    type M84 = SMatrix<f64, 8, 4>;
+    let nv = views.len();
+    if nv != start.homographies.len() || nv == 0 {
+        return None;
+    }
+    let c0 = center;
+    let to_px = Matrix3::new(scale, 0.0, c0.x, 0.0, scale, c0.y, 0.0, 0.0, 1.0);
+    let from_px = Matrix3::new(
+        1.0 / scale,
+        0.0,
+        -c0.x / scale,
+        0.0,
+        1.0 / scale,
+        -c0.y / scale,
+        0.0,
+        0.0,
+        1.0,
+    );
+    // per view: normalised board points, normalised image points, board transform
+    let mut data = Vec::with_capacity(nv);
+    let mut hn = Vec::with_capacity(nv);
+    for ((b, x), h) in views.iter().zip(&start.homographies) {
+        let tb = normalizing_transform(b);
+        let tbi = tb.try_inverse()?;
+        let bn: Vec<Vector2<f64>> = b.iter().map(|p| apply(&tb, p)).collect();
+        let xn: Vec<Vector2<f64>> = x.iter().map(|p| (p - c0) / scale).collect();
+        let m = from_px * h * tbi;
+        if m[(2, 2)].abs() < 1e-12 {
+            return None;
+        }
+        hn.push(m / m[(2, 2)]);
+        data.push((bn, xn, tb));
+    }
+    // globals: centre offset (normalised), k1 = l1 s^2, k2 = l2 s^4
+    let mut g =
+        SVector::<f64, 4>::new(0.0, 0.0, start.l1 * scale * scale, start.l2 * scale.powi(4));
+    // cost and (optionally) normal equations at (g, hn)
+    struct Ne {
+        a: Vec<M8>,
+        bvec: Vec<M84>,
+        r: Vec<SVector<f64, 8>>,
+        gg: SMatrix<f64, 4, 4>,
+        rg: SVector<f64, 4>,
+    }
+    struct Undist {
+        d: Vector2<f64>,
+        rho2: f64,
+        f: f64,
+        fp: f64,
+        u: Vector2<f64>,
+        w: Matrix2<f64>,
+    }
+    let eval = |g: &SVector<f64, 4>, hn: &[Matrix3<f64>], ne: Option<&mut Ne>| -> Option<f64> {
+        let mut cost = 0.0;
+        let mut ne = ne;
+        let e = Vector2::new(g[0], g[1]);
+        // undistortion at x (eq. 2) and its inverse Jacobian W = (d u / d x)^-1:
+        // d u / d x = (I - a d d^T) / f with a = 2 f' / f (Sherman-Morrison)
+        let undist = |x: &Vector2<f64>| -> Option<Undist> {
+            let d = x - e;
+            let rho2 = d.norm_squared();
+            let f = 1.0 + g[2] * rho2 + g[3] * rho2 * rho2;
+            let fp = g[2] + 2.0 * g[3] * rho2;
+            let aa = 2.0 * fp / f;
+            let den = 1.0 - aa * rho2;
+            if f <= 1e-6 || den.abs() < 1e-6 {
+                return None;
+            }
+            Some(Undist {
+                d,
+                rho2,
+                f,
+                fp,
+                u: e + d / f,
+                w: (Matrix2::identity() + d * d.transpose() * (aa / den)) * f,
+            })
+        };
+        if let Some(n) = ne.as_deref_mut() {
+            n.gg = SMatrix::zeros();
+            n.rg = SVector::zeros();
+        }
+        for (vi, (bn, xn, _)) in data.iter().enumerate() {
+            let h = &hn[vi];
+            let mut a = M8::zeros();
+            let mut bm = M84::zeros();
+            let mut rv = SVector::<f64, 8>::zeros();
+            for (bp, xp) in bn.iter().zip(xn) {
+                let q = h * Vector3::new(bp.x, bp.y, 1.0);
+                if q.z.abs() < 1e-12 {
+                    return None;
+                }
+                let p = Vector2::new(q.x / q.z, q.y / q.z);
+                // predicted distorted point: solve undistort(x) = H X by Newton from the
+                // observation (2 steps: the observation is within the noise of it)
+                let mut xk = *xp;
+                let mut at = undist(&xk)?;
+                for _ in 0..2 {
+                    xk -= at.w * (at.u - p);
+                    at = undist(&xk)?;
+                }
+                let Undist {
+                    d, rho2, f, fp, w, ..
+                } = at;
+                let rd = xp - xk;
+                cost += rd.norm_squared();
+                let Some(n) = ne.as_deref_mut() else {
+                    continue;
+                };
+                // d u / d g
+                let mut jg = SMatrix::<f64, 2, 4>::zeros();
+                let du_de = Matrix2::identity() * (1.0 - 1.0 / f)
+                    + d * d.transpose() * (2.0 * fp / (f * f));
+                jg.fixed_view_mut::<2, 2>(0, 0).copy_from(&du_de);
+                let f2 = f * f;
+                jg.set_column(2, &(-d * (rho2 / f2)));
+                if two_coeffs {
+                    jg.set_column(3, &(-d * (rho2 * rho2 / f2)));
+                }
+                // d r / d h = -d p / d h (h33 fixed)
+                let mut jh = SMatrix::<f64, 2, 8>::zeros();
+                let xv = [bp.x, bp.y, 1.0];
+                for j in 0..3 {
+                    jh[(0, j)] = -xv[j] / q.z;
+                    jh[(1, 3 + j)] = -xv[j] / q.z;
+                }
+                for j in 0..2 {
+                    jh[(0, 6 + j)] = p.x * xv[j] / q.z;
+                    jh[(1, 6 + j)] = p.y * xv[j] / q.z;
+                }
+                let jg = w * jg;
+                let jh = w * jh;
+                a += jh.transpose() * jh;
+                bm += jh.transpose() * jg;
+                rv += jh.transpose() * rd;
+                n.gg += jg.transpose() * jg;
+                n.rg += jg.transpose() * rd;
+            }
+            if let Some(n) = ne.as_deref_mut() {
+                n.a[vi] = a;
+                n.bvec[vi] = bm;
+                n.r[vi] = rv;
+            }
+        }
+        Some(cost)
+    };
+    let mut ne = Ne {
+        a: vec![M8::zeros(); nv],
+        bvec: vec![M84::zeros(); nv],
+        r: vec![SVector::zeros(); nv],
+        gg: SMatrix::zeros(),
+        rg: SVector::zeros(),
+    };
+    let mut cost = eval(&g, &hn, Some(&mut ne))?;
+    let mut lambda = 1e-4;
+    let mut accepted = 0;
+    for _ in 0..3 * iters {
+        if accepted >= iters {
+            break;
+        }
+        // damped Schur complement on the globals
+        let mut s = ne.gg;
+        let mut rs = ne.rg;
+        for k in 0..4 {
+            s[(k, k)] *= 1.0 + lambda;
+        }
+        let mut inv = Vec::with_capacity(nv);
+        let mut ok = true;
+        for vi in 0..nv {
+            let mut a = ne.a[vi];
+            for k in 0..8 {
+                a[(k, k)] *= 1.0 + lambda;
+            }
+            let Some(ai) = a.cholesky().map(|c| c.inverse()) else {
+                ok = false;
+                break;
+            };
+            let aib = ai * ne.bvec[vi];
+            s -= ne.bvec[vi].transpose() * aib;
+            rs -= aib.transpose() * ne.r[vi];
+            inv.push(ai);
+        }
+        if !ok {
+            return None;
+        }
+        // fixed globals: zero row and column, unit diagonal (their step is then 0)
+        let fixed = [!free_center, !free_center, false, !two_coeffs];
+        for (k, &fx) in fixed.iter().enumerate() {
+            if fx {
+                for j in 0..4 {
+                    s[(k, j)] = 0.0;
+                    s[(j, k)] = 0.0;
+                }
+                s[(k, k)] = 1.0;
+                rs[k] = 0.0;
+            }
+        }
+        let Some(dg) = s.lu().solve(&rs) else {
+            return None;
+        };
+        let gn = g - dg;
+        let hnew: Vec<Matrix3<f64>> = (0..nv)
+            .map(|vi| {
+                let dh = inv[vi] * (ne.r[vi] - ne.bvec[vi] * dg);
+                let mut h = hn[vi];
+                for p in 0..8 {
+                    h[(p / 3, p % 3)] -= dh[p];
+                }
+                h
+            })
+            .collect();
+        match eval(&gn, &hnew, None) {
+            Some(c) if c < cost => {
+                let rel = (cost - c) / cost.max(1e-300);
+                g = gn;
+                hn = hnew;
+                accepted += 1;
+                lambda = (lambda * 0.1).max(1e-8);
+                if rel < 1e-6 || accepted >= iters {
+                    cost = c;
+                    break;
+                }
+                cost = eval(&g, &hn, Some(&mut ne))?;
+            }
+            _ => {
+                lambda *= 10.0;
+                if lambda > 1e4 {
+                    break;
+                }
+            }
+        }
+    }
+    let _ = cost;
+    let e = c0 + Vector2::new(g[0], g[1]) * scale;
+    let hs = hn
+        .iter()
+        .zip(&data)
+        .map(|(h, (_, _, tb))| {
+            let m = to_px * h * tb;
+            let s = m[(2, 2)];
+            if s.abs() > 1e-15 {
+                m / s
+            } else {
+                m
+            }
+        })
+        .collect();
+    Some((
+        e,
+        Decoupled {
+            homographies: hs,
+            l1: g[2] / (scale * scale),
+            l2: if two_coeffs {
+                g[3] / scale.powi(4)
+            } else {
+                0.0
+            },
+        },
+    ))
+}

@@ -280,3 +280,64 @@ pub fn beam_from_planes_ransac(
     let mask = score(&b);
     Some((b, mask))
 }
+
+/// Range-based re-estimate of the focal scale (not in the paper): the ranges are in mm, the
+/// homographies fix the boards only up to the focal length (a focal error scales every board's
+/// depth, and the spots with it), so `P_i(eps) = O + rho_i d` with `|d| = 1` determines the
+/// scale `1 + eps` of both focal lengths. `views`: `(homography, spot pixel, range)` of the
+/// views whose spot and range are inliers; `d0`: the current beam direction.
+///
+/// Linearised about `eps = 0` (`P_i(eps) ~ P_i + eps Q_i`, `Q_i` by a finite difference through
+/// eq. 27 and eqs. 28-31) and about `d0` (`d = d0 + B delta`, `B` spanning the plane normal to
+/// `d0`): one linear least-squares problem in `(O, delta, eps)`, 3 rows per view. Returns
+/// `(eps, var)`, the variance from the fit's own residuals. With 1 mm ranges this carries
+/// several times the information of the corners on the focal length (the Cramer-Rao bound on it
+/// with and without the ranges: paper-notes), which is why the linear stages use it.
+pub fn focal_scale_from_ranges(
+    camera: &Camera,
+    views: &[(nalgebra::Matrix3<f64>, Vector2<f64>, f64)],
+    d0: &Vector3<f64>,
+) -> Option<(f64, f64)> {
+    use crate::init::zhang::pose_from_homography;
+    use nalgebra::{Matrix6, Vector6};
+    let m = views.len();
+    if m < 4 {
+        return None;
+    }
+    let step = 1e-4;
+    let mut cs = *camera;
+    cs.intrinsics.fu *= 1.0 + step;
+    cs.intrinsics.fv *= 1.0 + step;
+    cs.intrinsics.skew *= 1.0 + step;
+    let a0 = if d0.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let b1 = d0.cross(&a0).normalize();
+    let b2 = d0.cross(&b1);
+    let mut rows = Vec::with_capacity(3 * m);
+    let mut ata = Matrix6::<f64>::zeros();
+    let mut atb = Vector6::<f64>::zeros();
+    for (h, px, rho) in views {
+        let p0 = spot_point(camera, &pose_from_homography(&camera.intrinsics, h)?, px)?;
+        let p1 = spot_point(&cs, &pose_from_homography(&cs.intrinsics, h)?, px)?;
+        let q = (p1 - p0) / step;
+        let b = p0 - d0 * *rho;
+        for r in 0..3 {
+            let mut row = Vector6::zeros();
+            row[r] = 1.0;
+            row[3] = rho * b1[r];
+            row[4] = rho * b2[r];
+            row[5] = -q[r];
+            ata += row * row.transpose();
+            atb += row * b[r];
+            rows.push((row, b[r]));
+        }
+    }
+    let inv = ata.try_inverse()?;
+    let x = inv * atb;
+    let rss: f64 = rows.iter().map(|(r, b)| (r.dot(&x) - b).powi(2)).sum();
+    let var = rss / (3 * m - 6).max(1) as f64 * inv[(5, 5)];
+    (x[5].is_finite() && var.is_finite() && var > 0.0).then_some((x[5], var))
+}

@@ -22,6 +22,13 @@ pub type ViewPair = (Vec<Vector2<f64>>, Vec<Vector2<f64>>);
 /// Minimum corners for a view to enter the linear stages (F_H has 8 degrees of freedom).
 pub const MIN_CORNERS: usize = 12;
 
+/// Radial-alignment polish of the stacked-F_H centre before the decoupling.
+const REFINE_CENTER: bool = false;
+/// Accepted Gauss-Newton steps of [`decouple::polish`].
+const POLISH_ITERS: usize = 8;
+/// Largest relative focal correction the ranges may apply (beyond: something else is wrong).
+const MAX_FOCAL_CORRECTION: f64 = 0.2;
+
 /// The linear (closed-form) estimate.
 #[derive(Clone, Debug)]
 pub struct LinearEstimate {
@@ -73,19 +80,34 @@ fn camera_stage(
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
     let mut center = distortion_center::estimate_center(&used, obs.image_size);
-    if !center.fallback && model.kind == ModelKind::Division {
+    if REFINE_CENTER && !center.fallback && model.kind == ModelKind::Division {
         // the stacked-F_H centre (eq. 11) is biased by the corner noise: polish it on the
         // radial-alignment cost (2 parameters)
         center.center = distortion_center::refine_center(&used, center.center, scale);
     }
     let (hs, distortion) = match model.kind {
         ModelKind::Division => {
-            let d = decouple::decouple(&used, center.center, scale, model.two_coeffs).ok_or(
+            let mut d = decouple::decouple(&used, center.center, scale, model.two_coeffs).ok_or(
                 Error::Numerical {
                     stage: "decoupling (eq. 19)",
                     reason: "singular linear system".into(),
                 },
             )?;
+            // the algebraic centre and decoupling carry the errors-in-variables bias of eqs.
+            // 7-19: polish centre, coefficients and homographies on the corner residuals
+            // (Zhang's geometric homography step, joint because the views share the lens)
+            if let Some((e, p)) = decouple::polish(
+                &used,
+                center.center,
+                &d,
+                scale,
+                model.two_coeffs,
+                !center.fallback,
+                POLISH_ITERS,
+            ) {
+                center.center = e;
+                d = p;
+            }
             (
                 d.homographies,
                 Distortion::Division(Division::new(
@@ -250,10 +272,43 @@ pub fn linear_estimate(
             "closed-form intrinsics poorly conditioned (singular value ratio {ratio:.2}): boards may be nearly parallel"
         )));
     }
-    let intr = camera.intrinsics;
-    let mut poses = vec![None; obs.views.len()];
-    for (k, &i) in idx.iter().enumerate() {
-        poses[i] = zhang::pose_from_homography(&intr, &hs[k]);
+    let poses_of = |camera: &Camera| {
+        let mut poses = vec![None; obs.views.len()];
+        for (k, &i) in idx.iter().enumerate() {
+            poses[i] = zhang::pose_from_homography(&camera.intrinsics, &hs[k]);
+        }
+        poses
+    };
+    let mut poses = poses_of(&camera);
+    let mut beam_warnings = Vec::new();
+    let (mut beam, mut spot_inlier, mut range_inlier) = initial_beam(
+        obs,
+        &camera,
+        &poses,
+        invisible_threshold_mm,
+        &mut beam_warnings,
+    );
+    if let Some(eps) = focal_correction(obs, &camera, &idx, &hs, &beam, &spot_inlier, &range_inlier)
+    {
+        let mut c = camera;
+        c.intrinsics.fu *= 1.0 + eps;
+        c.intrinsics.fv *= 1.0 + eps;
+        c.intrinsics.skew *= 1.0 + eps;
+        let p = poses_of(&c);
+        let mut w = Vec::new();
+        let (b, s, r) = initial_beam(obs, &c, &p, invisible_threshold_mm, &mut w);
+        if b.is_some() {
+            (
+                camera,
+                poses,
+                beam,
+                spot_inlier,
+                range_inlier,
+                beam_warnings,
+            ) = (c, p, b, s, r, w);
+        }
+    }
+    for &i in &idx {
         if poses[i].is_none() {
             warnings.push(Warning::view(
                 &obs.views[i].name,
@@ -261,8 +316,7 @@ pub fn linear_estimate(
             ));
         }
     }
-    let (beam, spot_inlier, range_inlier) =
-        initial_beam(obs, &camera, &poses, invisible_threshold_mm, &mut warnings);
+    warnings.extend(beam_warnings);
     Ok(LinearEstimate {
         camera,
         poses,
@@ -272,6 +326,45 @@ pub fn linear_estimate(
         center,
         warnings,
     })
+}
+
+/// The focal scale correction of the linear stages: Zhang's closed form uses the corners only,
+/// but the ranges (mm) fix the boards' depths and so the focal length
+/// ([`laser::focal_scale_from_ranges`]); the two estimates (the camera-only one re-solved with
+/// [`zhang::focal_scale_from_views`]) are fused by their inverse variances. `None` without a
+/// visible beam, with fewer than 4 spot + range views, or when the estimates are unusable.
+fn focal_correction(
+    obs: &Observations,
+    camera: &Camera,
+    idx: &[usize],
+    hs: &[Matrix3<f64>],
+    beam: &Option<Beam>,
+    spot_inlier: &[bool],
+    range_inlier: &[bool],
+) -> Option<f64> {
+    let beam = beam.as_ref()?;
+    let views: Vec<(Matrix3<f64>, Vector2<f64>, f64)> = idx
+        .iter()
+        .zip(hs)
+        .filter_map(|(&i, h)| {
+            let v = &obs.views[i];
+            match (v.laser_px, v.range_mm) {
+                (Some(px), Some(r)) if spot_inlier[i] && range_inlier[i] => {
+                    Some((*h, Vector2::new(px[0], px[1]), r))
+                }
+                _ => None,
+            }
+        })
+        .collect();
+    let (er, vr) = laser::focal_scale_from_ranges(camera, &views, &beam.direction)?;
+    let (eps, var) = match zhang::focal_scale_from_views(&camera.intrinsics, hs) {
+        Some((ec, vc)) => (
+            (er / vr + ec / vc) / (1.0 / vr + 1.0 / vc),
+            1.0 / (1.0 / vr + 1.0 / vc),
+        ),
+        None => (er, vr),
+    };
+    (eps.is_finite() && var.is_finite() && eps.abs() < MAX_FOCAL_CORRECTION).then_some(eps)
 }
 
 /// Beam from spots when at least two views show one, else from planes and ranges.

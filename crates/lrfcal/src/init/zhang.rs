@@ -115,3 +115,47 @@ pub fn pose_from_homography(k: &Intrinsics, h: &Matrix3<f64>) -> Option<Pose> {
     let t = a3 * lambda;
     (t.z > 0.0).then_some(Pose { r, t })
 }
+
+/// Camera-only re-estimate of the focal scale with the principal point, aspect and skew of `k`
+/// held: returns `(eps, var)` with the focal lengths to be multiplied by `1 + eps`, and the
+/// variance of `eps` from the equations' own scatter.
+///
+/// With zero skew, scaling both focal lengths by `1 + eps` maps `K^-1 h` to
+/// `diag(q', q', 1) K^-1 h` with `q' = 1 / (1 + eps)`, so Zhang's two constraints per view
+/// (eq. 23: `r1 . r2 = 0`, `|r1| = |r2|`) become linear in `q = q'^2`:
+/// `q (r1x r2x + r1y r2y) = -r1z r2z` and `q (r1x^2 + r1y^2 - r2x^2 - r2y^2) = r2z^2 - r1z^2`,
+/// one unknown over `2 x views` rows. Its variance lets the focal length be fused with the
+/// range-based estimate ([`crate::init::laser::focal_scale_from_ranges`]).
+pub fn focal_scale_from_views(k: &Intrinsics, hs: &[Matrix3<f64>]) -> Option<(f64, f64)> {
+    let ki = k.matrix().try_inverse()?;
+    let mut rows = Vec::with_capacity(2 * hs.len());
+    for h in hs {
+        let a = ki * h;
+        let (a1, a2): (Vector3<f64>, Vector3<f64>) = (a.column(0).into(), a.column(1).into());
+        let s = 2.0 / (a1.norm() + a2.norm());
+        let (r1, r2) = (a1 * s, a2 * s);
+        rows.push((r1.x * r2.x + r1.y * r2.y, -r1.z * r2.z));
+        rows.push((
+            r1.x * r1.x + r1.y * r1.y - r2.x * r2.x - r2.y * r2.y,
+            r2.z * r2.z - r1.z * r1.z,
+        ));
+    }
+    if rows.len() < 3 {
+        return None;
+    }
+    let saa: f64 = rows.iter().map(|(a, _)| a * a).sum();
+    let sac: f64 = rows.iter().map(|(a, c)| a * c).sum();
+    if saa <= 1e-300 {
+        return None;
+    }
+    let q = sac / saa;
+    if q <= 0.0 {
+        return None;
+    }
+    let rss: f64 = rows.iter().map(|(a, c)| (c - a * q).powi(2)).sum();
+    let var_q = rss / (rows.len() - 1) as f64 / saa;
+    // eps = q^-1/2 - 1, d eps / d q = -q^-3/2 / 2
+    let eps = 1.0 / q.sqrt() - 1.0;
+    let var = var_q * 0.25 / (q * q * q);
+    (eps.is_finite() && var.is_finite()).then_some((eps, var))
+}
