@@ -48,12 +48,21 @@ fn ml_is_near_the_bound_and_linear_is_finite() {
         // the paper's cost is not better than ML on average over the columns
         let mean_ratio = |i: usize| p.estimators[i].cols.iter().map(|c| c.ratio).sum::<f64>() / 6.0;
         assert!(mean_ratio(1) > 0.9 * mean_ratio(0));
-        // the linear stages: worse than the refinement, finite
+        // the linear stages: within the 3x target of issue 4 per column (they were 3-15x before
+        // the geometric polish and the range-based focal length), and worse than the
+        // refinement on average over the columns
         let lin = &p.estimators[2];
         assert_eq!(lin.estimator, Estimator::Linear);
-        for c in &lin.cols {
-            assert!(c.ratio.is_finite() && c.ratio > 1.0, "{c:?}");
+        for (k, c) in lin.cols.iter().enumerate() {
+            assert!(
+                c.ratio.is_finite() && c.ratio > 0.5 && c.ratio < 3.0,
+                "linear {} ratio {} at {} px",
+                COLUMNS[k],
+                c.ratio,
+                p.point.x
+            );
         }
+        assert!(mean_ratio(2) > mean_ratio(0));
     }
     // the bound scales linearly with the pixel noise for the camera columns (ranges fixed at
     // 1 mm dominate less at high pixel noise, so only a loose check): 0.3 -> 1.0 px
