@@ -7,7 +7,9 @@
 //! the shared `(l1, l2)` from one joint linear system (eqs. 18-19, all views together):
 //! `x^ (H^_3 X) - (H^_1 X)(l1 r^2 + l2 r^4) = H^_1 X`, and the same for `y^` with `H^_2`.
 //! Finally `H = T^-1 H^` (eq. 21). Coordinates are scaled by a common length so the system is
-//! well conditioned; the coefficients are scaled back.
+//! well conditioned; the coefficients are scaled back. [`polish`] then refines the centre, the
+//! coefficients and the homographies on the corner residuals (the algebraic solution is biased
+//! by the noise on both sides of its equations).
 
 use crate::geometry::homography::{apply, normalizing_transform, null_vector};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector2, Vector3};

@@ -1,6 +1,17 @@
 //! The non-iterative stages of paper section 4, each callable on its own:
 //! [`distortion_center`] (eqs. 7-11) -> [`decouple`] (eqs. 12-21) -> [`zhang`] (eqs. 22-27)
 //! -> [`laser`] (eqs. 28-32). [`linear_estimate`] runs them in order.
+//!
+//! Two additions to the paper make the result usable as an estimate in its own right (within
+//! 3x of the Cramer-Rao bound on the Table-2 studies, docs/studies.md), not only as a start:
+//! - [`decouple::polish`]: the algebraic centre and decoupling (eqs. 7-19) are biased by the
+//!   corner noise (errors in variables: tens of pixels on the centre at 0.5 px); the centre,
+//!   `(l1, l2)` and the homographies are polished on the corner residuals (Zhang's own
+//!   geometric homography step, joint over the views because they share the lens) before eq. 21;
+//! - [`focal_correction`]: Zhang's closed form uses the corners only, but the ranges fix the
+//!   boards' depths in mm and so the focal length; with 1 mm ranges they carry most of the
+//!   information on it (the bound on fu with and without them differs by 2-4x), so the focal
+//!   scale from the ranges is fused with the corners' own.
 
 pub mod decouple;
 pub mod distortion_center;
@@ -22,8 +33,6 @@ pub type ViewPair = (Vec<Vector2<f64>>, Vec<Vector2<f64>>);
 /// Minimum corners for a view to enter the linear stages (F_H has 8 degrees of freedom).
 pub const MIN_CORNERS: usize = 12;
 
-/// Radial-alignment polish of the stacked-F_H centre before the decoupling.
-const REFINE_CENTER: bool = false;
 /// Accepted Gauss-Newton steps of [`decouple::polish`].
 const POLISH_ITERS: usize = 8;
 /// Largest relative focal correction the ranges may apply (beyond: something else is wrong).
@@ -79,12 +88,11 @@ fn camera_stage(
         .collect();
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    // The stacked-F_H centre (eq. 11) is biased by the corner noise (errors in variables); it is
+    // only the start of `decouple::polish` below, which estimates the centre on the corner
+    // residuals. (The radial-alignment polish `distortion_center::refine_center` that was run
+    // here is not needed any more: from the raw centre the polish reaches the same optimum.)
     let mut center = distortion_center::estimate_center(&used, obs.image_size);
-    if REFINE_CENTER && !center.fallback && model.kind == ModelKind::Division {
-        // the stacked-F_H centre (eq. 11) is biased by the corner noise: polish it on the
-        // radial-alignment cost (2 parameters)
-        center.center = distortion_center::refine_center(&used, center.center, scale);
-    }
     let (hs, distortion) = match model.kind {
         ModelKind::Division => {
             let mut d = decouple::decouple(&used, center.center, scale, model.two_coeffs).ok_or(
