@@ -134,11 +134,45 @@ fn camera_stage(
             (hs, Distortion::Brown(Brown::default()))
         }
     };
-    let (intr, ratio) = zhang::intrinsics(&hs, obs.image_size, !model.estimate_skew).ok_or_else(|| Error::Degenerate {
+    let degenerate = || {
+        Error::Degenerate {
         what: "the closed-form intrinsics have no solution (boards nearly parallel or too few distinct tilts)".into(),
         unobserved: "focal length and principal point".into(),
         fix: "tilt the board by 20-45 degrees about different axes between views".into(),
-    })?;
+    }
+    };
+    let (intr, ratio) = match zhang::intrinsics(&hs, obs.image_size, !model.estimate_skew) {
+        Some(x) => x,
+        // Parallel boards leave Zhang's system without a solution, but with spots and ranges
+        // the focal length is still observed (the ranges fix the boards' depths): start from
+        // the image centre and a focal length of the image's size, which the range-based
+        // correction then replaces (`focal_correction`, iterated). The infinite ratio marks it.
+        None if idx
+            .iter()
+            .filter(|&&i| obs.views[i].laser_px.is_some() && obs.views[i].range_mm.is_some())
+            .count()
+            >= 4 =>
+        {
+            let [w, h] = obs.image_size;
+            let f = 0.5 * (w + h) as f64;
+            let k = crate::camera::Intrinsics::new(
+                f,
+                f,
+                0.0,
+                (w as f64 - 1.0) / 2.0,
+                (h as f64 - 1.0) / 2.0,
+            );
+            // the camera-only focal length with that principal point, when it has one
+            let k = match zhang::focal_scale_from_views(&k, &hs) {
+                Some((e, _)) if e > -0.5 && e < 1.0 => {
+                    crate::camera::Intrinsics::new(f * (1.0 + e), f * (1.0 + e), 0.0, k.u0, k.v0)
+                }
+                _ => k,
+            };
+            (k, f64::INFINITY)
+        }
+        None => return Err(degenerate()),
+    };
     let mut camera = Camera {
         intrinsics: intr,
         distortion,
@@ -202,7 +236,14 @@ pub fn linear_estimate(
         });
     }
     let mut stage = camera_stage(obs, &pairs, &idx, model);
-    if stage.is_err() && idx.len() > need {
+    // (an infinite ratio: the closed form failed and `camera_stage` fell back, see there)
+    let failed = |st: &Result<(
+        Camera,
+        Vec<Matrix3<f64>>,
+        distortion_center::CenterEstimate,
+        f64,
+    )>| { st.as_ref().map_or(true, |s| s.3.is_infinite()) };
+    if failed(&stage) && idx.len() > need {
         // one bad view can make the closed form fail: retry without each view in turn
         let mut best: Option<(usize, f64)> = None;
         for k in 0..idx.len() {
@@ -212,7 +253,10 @@ pub fn linear_estimate(
                 .filter(|(j, _)| *j != k)
                 .map(|(_, &i)| i)
                 .collect();
-            if let Ok((cam, hs, _, _)) = camera_stage(obs, &pairs, &sub, model) {
+            if let Ok((cam, hs, _, r)) = camera_stage(obs, &pairs, &sub, model) {
+                if r.is_infinite() {
+                    continue;
+                }
                 let errs: Vec<f64> = sub
                     .iter()
                     .zip(&hs)
@@ -262,6 +306,9 @@ pub fn linear_estimate(
         let Ok(next) = camera_stage(obs, &pairs, &sub, model) else {
             break;
         };
+        if next.3.is_infinite() && ratio.is_finite() {
+            break; // without the view the closed form fails: keep it
+        }
         warnings.push(Warning::view(
             &obs.views[i].name,
             format!("linear-stage corner RMS {worst:.1} px is {:.0}x the median view ({med:.2} px): mis-detected board? view rejected", worst / med),
@@ -275,7 +322,13 @@ pub fn linear_estimate(
             center.ratio
         )));
     }
-    if ratio > 0.5 {
+    // `camera_stage`'s fallback for boards that leave Zhang's system without a solution
+    let zhang_failed = ratio.is_infinite();
+    if zhang_failed {
+        warnings.push(Warning::global(
+            "closed-form intrinsics have no solution (boards nearly parallel): principal point started at the image centre, focal length from the ranges".into(),
+        ));
+    } else if ratio > 0.5 {
         warnings.push(Warning::global(format!(
             "closed-form intrinsics poorly conditioned (singular value ratio {ratio:.2}): boards may be nearly parallel"
         )));
@@ -296,8 +349,27 @@ pub fn linear_estimate(
         invisible_threshold_mm,
         &mut beam_warnings,
     );
-    if let Some(eps) = focal_correction(obs, &camera, &idx, &hs, &beam, &spot_inlier, &range_inlier)
-    {
+    // one fused correction normally; from the parallel-board fallback the start may be far off
+    // and the linearised correction is iterated
+    let rounds = if zhang_failed { 8 } else { 1 };
+    let max_eps = if zhang_failed {
+        0.5
+    } else {
+        MAX_FOCAL_CORRECTION
+    };
+    for _ in 0..rounds {
+        let Some(eps) = focal_correction(
+            obs,
+            &camera,
+            &idx,
+            &hs,
+            &beam,
+            &spot_inlier,
+            &range_inlier,
+            max_eps,
+        ) else {
+            break;
+        };
         let mut c = camera;
         c.intrinsics.fu *= 1.0 + eps;
         c.intrinsics.fv *= 1.0 + eps;
@@ -305,15 +377,19 @@ pub fn linear_estimate(
         let p = poses_of(&c);
         let mut w = Vec::new();
         let (b, s, r) = initial_beam(obs, &c, &p, invisible_threshold_mm, &mut w);
-        if b.is_some() {
-            (
-                camera,
-                poses,
-                beam,
-                spot_inlier,
-                range_inlier,
-                beam_warnings,
-            ) = (c, p, b, s, r, w);
+        if b.is_none() {
+            break;
+        }
+        (
+            camera,
+            poses,
+            beam,
+            spot_inlier,
+            range_inlier,
+            beam_warnings,
+        ) = (c, p, b, s, r, w);
+        if eps.abs() < 1e-5 {
+            break;
         }
     }
     for &i in &idx {
@@ -340,7 +416,8 @@ pub fn linear_estimate(
 /// but the ranges (mm) fix the boards' depths and so the focal length
 /// ([`laser::focal_scale_from_ranges`]); the two estimates (the camera-only one re-solved with
 /// [`zhang::focal_scale_from_views`]) are fused by their inverse variances. `None` without a
-/// visible beam, with fewer than 4 spot + range views, or when the estimates are unusable.
+/// visible beam, with fewer than 4 spot + range views, or when the estimates are unusable or
+/// the correction exceeds `max_eps`.
 fn focal_correction(
     obs: &Observations,
     camera: &Camera,
@@ -349,6 +426,7 @@ fn focal_correction(
     beam: &Option<Beam>,
     spot_inlier: &[bool],
     range_inlier: &[bool],
+    max_eps: f64,
 ) -> Option<f64> {
     let beam = beam.as_ref()?;
     let views: Vec<(Matrix3<f64>, Vector2<f64>, f64)> = idx
@@ -372,7 +450,7 @@ fn focal_correction(
         ),
         None => (er, vr),
     };
-    (eps.is_finite() && var.is_finite() && eps.abs() < MAX_FOCAL_CORRECTION).then_some(eps)
+    (eps.is_finite() && var.is_finite() && eps.abs() < max_eps).then_some(eps)
 }
 
 /// Beam from spots when at least two views show one, else from planes and ranges.
