@@ -81,7 +81,9 @@ pub fn robust_beam_from_spots(
             .collect()
     };
     let mut keep = vec![true; n];
-    if n >= 4 {
+    // With 4 spots a pair line leaves 2 others: too few to tell an outlier from the noise (a
+    // good far spot was being rejected), so trimming starts at 5.
+    if n >= 5 {
         let mut best: Option<(f64, Vec<f64>)> = None;
         // all pairs up to ~30 spots; beyond, a deterministic spread of ~450 pairs
         let stride = if n <= 30 {
@@ -101,7 +103,15 @@ pub fn robust_beam_from_spots(
                     continue;
                 }
                 let dist = dist_to(&spots[i], &dv.normalize());
-                let med = median(dist.clone());
+                // the scatter of the others: the pair's own two distances are zero by
+                // construction and would shrink the median (and the threshold below)
+                let med = median(
+                    dist.iter()
+                        .enumerate()
+                        .filter(|(k, _)| *k != i && *k != j)
+                        .map(|(_, x)| *x)
+                        .collect(),
+                );
                 if best.as_ref().is_none_or(|b| med < b.0) {
                     best = Some((med, dist));
                 }
