@@ -170,9 +170,13 @@ pub fn robust_beam_from_spots(
         .collect();
     let m = median(vals.clone());
     let mad = 1.4826 * median(vals.iter().map(|x| (x - m).abs()).collect());
+    // as for the spots: with fewer than 5 ranges the median and MAD cannot tell a bad reading
+    // from a focal-length error of the linear stage (which spreads the per-view origins
+    // linearly with the range), so all are kept and the refinement weighs them
+    let few = vals.len() < 5;
     let mut range_ok: Vec<bool> = along
         .iter()
-        .map(|a| a.is_some_and(|a| (a - m).abs() <= (6.0 * mad).max(10.0)))
+        .map(|a| a.is_some_and(|a| few || (a - m).abs() <= (6.0 * mad).max(10.0)))
         .collect();
     for (r, k) in range_ok.iter_mut().zip(&keep) {
         *r &= *k;
