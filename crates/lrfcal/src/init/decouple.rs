@@ -364,9 +364,7 @@ pub fn polish(
                 rs[k] = 0.0;
             }
         }
-        let Some(dg) = s.lu().solve(&rs) else {
-            return None;
-        };
+        let dg = s.lu().solve(&rs)?;
         let gn = g - dg;
         let hnew: Vec<Matrix3<f64>> = (0..nv)
             .map(|vi| {

@@ -363,9 +363,7 @@ pub fn linear_estimate(
             &camera,
             &idx,
             &hs,
-            &beam,
-            &spot_inlier,
-            &range_inlier,
+            (&beam, &spot_inlier, &range_inlier),
             max_eps,
         ) else {
             break;
@@ -423,9 +421,7 @@ fn focal_correction(
     camera: &Camera,
     idx: &[usize],
     hs: &[Matrix3<f64>],
-    beam: &Option<Beam>,
-    spot_inlier: &[bool],
-    range_inlier: &[bool],
+    (beam, spot_inlier, range_inlier): (&Option<Beam>, &[bool], &[bool]),
     max_eps: f64,
 ) -> Option<f64> {
     let beam = beam.as_ref()?;
