@@ -1,6 +1,17 @@
 //! The non-iterative stages of paper section 4, each callable on its own:
 //! [`distortion_center`] (eqs. 7-11) -> [`decouple`] (eqs. 12-21) -> [`zhang`] (eqs. 22-27)
 //! -> [`laser`] (eqs. 28-32). [`linear_estimate`] runs them in order.
+//!
+//! Two additions to the paper make the result usable as an estimate in its own right (within
+//! 3x of the Cramer-Rao bound on the Table-2 studies, docs/studies.md), not only as a start:
+//! - [`decouple::polish`]: the algebraic centre and decoupling (eqs. 7-19) are biased by the
+//!   corner noise (errors in variables: tens of pixels on the centre at 0.5 px); the centre,
+//!   `(l1, l2)` and the homographies are polished on the corner residuals (Zhang's own
+//!   geometric homography step, joint over the views because they share the lens) before eq. 21;
+//! - [`focal_correction`]: Zhang's closed form uses the corners only, but the ranges fix the
+//!   boards' depths in mm and so the focal length; with 1 mm ranges they carry most of the
+//!   information on it (the bound on fu with and without them differs by 2-4x), so the focal
+//!   scale from the ranges is fused with the corners' own.
 
 pub mod decouple;
 pub mod distortion_center;
@@ -21,6 +32,11 @@ pub type ViewPair = (Vec<Vector2<f64>>, Vec<Vector2<f64>>);
 
 /// Minimum corners for a view to enter the linear stages (F_H has 8 degrees of freedom).
 pub const MIN_CORNERS: usize = 12;
+
+/// Accepted Gauss-Newton steps of [`decouple::polish`].
+const POLISH_ITERS: usize = 8;
+/// Largest relative focal correction the ranges may apply (beyond: something else is wrong).
+const MAX_FOCAL_CORRECTION: f64 = 0.2;
 
 /// The linear (closed-form) estimate.
 #[derive(Clone, Debug)]
@@ -72,20 +88,34 @@ fn camera_stage(
         .collect();
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    // The stacked-F_H centre (eq. 11) is biased by the corner noise (errors in variables); it is
+    // only the start of `decouple::polish` below, which estimates the centre on the corner
+    // residuals. (The radial-alignment polish `distortion_center::refine_center` that was run
+    // here is not needed any more: from the raw centre the polish reaches the same optimum.)
     let mut center = distortion_center::estimate_center(&used, obs.image_size);
-    if !center.fallback && model.kind == ModelKind::Division {
-        // the stacked-F_H centre (eq. 11) is biased by the corner noise: polish it on the
-        // radial-alignment cost (2 parameters)
-        center.center = distortion_center::refine_center(&used, center.center, scale);
-    }
     let (hs, distortion) = match model.kind {
         ModelKind::Division => {
-            let d = decouple::decouple(&used, center.center, scale, model.two_coeffs).ok_or(
+            let mut d = decouple::decouple(&used, center.center, scale, model.two_coeffs).ok_or(
                 Error::Numerical {
                     stage: "decoupling (eq. 19)",
                     reason: "singular linear system".into(),
                 },
             )?;
+            // the algebraic centre and decoupling carry the errors-in-variables bias of eqs.
+            // 7-19: polish centre, coefficients and homographies on the corner residuals
+            // (Zhang's geometric homography step, joint because the views share the lens)
+            if let Some((e, p)) = decouple::polish(
+                &used,
+                center.center,
+                &d,
+                scale,
+                model.two_coeffs,
+                !center.fallback,
+                POLISH_ITERS,
+            ) {
+                center.center = e;
+                d = p;
+            }
             (
                 d.homographies,
                 Distortion::Division(Division::new(
@@ -104,11 +134,45 @@ fn camera_stage(
             (hs, Distortion::Brown(Brown::default()))
         }
     };
-    let (intr, ratio) = zhang::intrinsics(&hs, obs.image_size, !model.estimate_skew).ok_or_else(|| Error::Degenerate {
+    let degenerate = || {
+        Error::Degenerate {
         what: "the closed-form intrinsics have no solution (boards nearly parallel or too few distinct tilts)".into(),
         unobserved: "focal length and principal point".into(),
         fix: "tilt the board by 20-45 degrees about different axes between views".into(),
-    })?;
+    }
+    };
+    let (intr, ratio) = match zhang::intrinsics(&hs, obs.image_size, !model.estimate_skew) {
+        Some(x) => x,
+        // Parallel boards leave Zhang's system without a solution, but with spots and ranges
+        // the focal length is still observed (the ranges fix the boards' depths): start from
+        // the image centre and a focal length of the image's size, which the range-based
+        // correction then replaces (`focal_correction`, iterated). The infinite ratio marks it.
+        None if idx
+            .iter()
+            .filter(|&&i| obs.views[i].laser_px.is_some() && obs.views[i].range_mm.is_some())
+            .count()
+            >= 4 =>
+        {
+            let [w, h] = obs.image_size;
+            let f = 0.5 * (w + h) as f64;
+            let k = crate::camera::Intrinsics::new(
+                f,
+                f,
+                0.0,
+                (w as f64 - 1.0) / 2.0,
+                (h as f64 - 1.0) / 2.0,
+            );
+            // the camera-only focal length with that principal point, when it has one
+            let k = match zhang::focal_scale_from_views(&k, &hs) {
+                Some((e, _)) if e > -0.5 && e < 1.0 => {
+                    crate::camera::Intrinsics::new(f * (1.0 + e), f * (1.0 + e), 0.0, k.u0, k.v0)
+                }
+                _ => k,
+            };
+            (k, f64::INFINITY)
+        }
+        None => return Err(degenerate()),
+    };
     let mut camera = Camera {
         intrinsics: intr,
         distortion,
@@ -172,7 +236,14 @@ pub fn linear_estimate(
         });
     }
     let mut stage = camera_stage(obs, &pairs, &idx, model);
-    if stage.is_err() && idx.len() > need {
+    // (an infinite ratio: the closed form failed and `camera_stage` fell back, see there)
+    let failed = |st: &Result<(
+        Camera,
+        Vec<Matrix3<f64>>,
+        distortion_center::CenterEstimate,
+        f64,
+    )>| { st.as_ref().map_or(true, |s| s.3.is_infinite()) };
+    if failed(&stage) && idx.len() > need {
         // one bad view can make the closed form fail: retry without each view in turn
         let mut best: Option<(usize, f64)> = None;
         for k in 0..idx.len() {
@@ -182,7 +253,10 @@ pub fn linear_estimate(
                 .filter(|(j, _)| *j != k)
                 .map(|(_, &i)| i)
                 .collect();
-            if let Ok((cam, hs, _, _)) = camera_stage(obs, &pairs, &sub, model) {
+            if let Ok((cam, hs, _, r)) = camera_stage(obs, &pairs, &sub, model) {
+                if r.is_infinite() {
+                    continue;
+                }
                 let errs: Vec<f64> = sub
                     .iter()
                     .zip(&hs)
@@ -232,6 +306,9 @@ pub fn linear_estimate(
         let Ok(next) = camera_stage(obs, &pairs, &sub, model) else {
             break;
         };
+        if next.3.is_infinite() && ratio.is_finite() {
+            break; // without the view the closed form fails: keep it
+        }
         warnings.push(Warning::view(
             &obs.views[i].name,
             format!("linear-stage corner RMS {worst:.1} px is {:.0}x the median view ({med:.2} px): mis-detected board? view rejected", worst / med),
@@ -245,15 +322,75 @@ pub fn linear_estimate(
             center.ratio
         )));
     }
-    if ratio > 0.5 {
+    // `camera_stage`'s fallback for boards that leave Zhang's system without a solution
+    let zhang_failed = ratio.is_infinite();
+    if zhang_failed {
+        warnings.push(Warning::global(
+            "closed-form intrinsics have no solution (boards nearly parallel): principal point started at the image centre, focal length from the ranges".into(),
+        ));
+    } else if ratio > 0.5 {
         warnings.push(Warning::global(format!(
             "closed-form intrinsics poorly conditioned (singular value ratio {ratio:.2}): boards may be nearly parallel"
         )));
     }
-    let intr = camera.intrinsics;
-    let mut poses = vec![None; obs.views.len()];
-    for (k, &i) in idx.iter().enumerate() {
-        poses[i] = zhang::pose_from_homography(&intr, &hs[k]);
+    let poses_of = |camera: &Camera| {
+        let mut poses = vec![None; obs.views.len()];
+        for (k, &i) in idx.iter().enumerate() {
+            poses[i] = zhang::pose_from_homography(&camera.intrinsics, &hs[k]);
+        }
+        poses
+    };
+    let mut poses = poses_of(&camera);
+    let mut beam_warnings = Vec::new();
+    let (mut beam, mut spot_inlier, mut range_inlier) = initial_beam(
+        obs,
+        &camera,
+        &poses,
+        invisible_threshold_mm,
+        &mut beam_warnings,
+    );
+    // one fused correction normally; from the parallel-board fallback the start may be far off
+    // and the linearised correction is iterated
+    let rounds = if zhang_failed { 8 } else { 1 };
+    let max_eps = if zhang_failed {
+        0.5
+    } else {
+        MAX_FOCAL_CORRECTION
+    };
+    for _ in 0..rounds {
+        let Some(eps) = focal_correction(
+            obs,
+            &camera,
+            &idx,
+            &hs,
+            (&beam, &spot_inlier, &range_inlier),
+            max_eps,
+        ) else {
+            break;
+        };
+        let mut c = camera;
+        c.intrinsics.fu *= 1.0 + eps;
+        c.intrinsics.fv *= 1.0 + eps;
+        c.intrinsics.skew *= 1.0 + eps;
+        let p = poses_of(&c);
+        let mut w = Vec::new();
+        let (b, s, r) = initial_beam(obs, &c, &p, invisible_threshold_mm, &mut w);
+        if b.is_none() {
+            break;
+        }
+        (
+            camera,
+            poses,
+            beam,
+            spot_inlier,
+            range_inlier,
+            beam_warnings,
+        ) = (c, p, b, s, r, w);
+        if eps.abs() < 1e-5 {
+            break;
+        }
+    }
+    for &i in &idx {
         if poses[i].is_none() {
             warnings.push(Warning::view(
                 &obs.views[i].name,
@@ -261,8 +398,7 @@ pub fn linear_estimate(
             ));
         }
     }
-    let (beam, spot_inlier, range_inlier) =
-        initial_beam(obs, &camera, &poses, invisible_threshold_mm, &mut warnings);
+    warnings.extend(beam_warnings);
     Ok(LinearEstimate {
         camera,
         poses,
@@ -272,6 +408,45 @@ pub fn linear_estimate(
         center,
         warnings,
     })
+}
+
+/// The focal scale correction of the linear stages: Zhang's closed form uses the corners only,
+/// but the ranges (mm) fix the boards' depths and so the focal length
+/// ([`laser::focal_scale_from_ranges`]); the two estimates (the camera-only one re-solved with
+/// [`zhang::focal_scale_from_views`]) are fused by their inverse variances. `None` without a
+/// visible beam, with fewer than 4 spot + range views, or when the estimates are unusable or
+/// the correction exceeds `max_eps`.
+fn focal_correction(
+    obs: &Observations,
+    camera: &Camera,
+    idx: &[usize],
+    hs: &[Matrix3<f64>],
+    (beam, spot_inlier, range_inlier): (&Option<Beam>, &[bool], &[bool]),
+    max_eps: f64,
+) -> Option<f64> {
+    let beam = beam.as_ref()?;
+    let views: Vec<(Matrix3<f64>, Vector2<f64>, f64)> = idx
+        .iter()
+        .zip(hs)
+        .filter_map(|(&i, h)| {
+            let v = &obs.views[i];
+            match (v.laser_px, v.range_mm) {
+                (Some(px), Some(r)) if spot_inlier[i] && range_inlier[i] => {
+                    Some((*h, Vector2::new(px[0], px[1]), r))
+                }
+                _ => None,
+            }
+        })
+        .collect();
+    let (er, vr) = laser::focal_scale_from_ranges(camera, &views, &beam.direction)?;
+    let (eps, var) = match zhang::focal_scale_from_views(&camera.intrinsics, hs) {
+        Some((ec, vc)) => (
+            (er / vr + ec / vc) / (1.0 / vr + 1.0 / vc),
+            1.0 / (1.0 / vr + 1.0 / vc),
+        ),
+        None => (er, vr),
+    };
+    (eps.is_finite() && var.is_finite() && eps.abs() < max_eps).then_some(eps)
 }
 
 /// Beam from spots when at least two views show one, else from planes and ranges.
