@@ -137,7 +137,12 @@ pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
     let k = |r: f64| 1.0 + l1 * r * r + l2 * r * r * r * r;
     let g = |r: f64| r - ru * k(r);
     let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
-    let rc = first_factor_zero(l1, l2);
+    // k(r) = 1 + l1 r^2 + l2 r^4 >= 1 when both are >= 0: no zero to stay below
+    let rc = if l1 >= 0.0 && l2 >= 0.0 {
+        f64::INFINITY
+    } else {
+        first_factor_zero(l1, l2)
+    };
     // fast path: start from the exact root of the one-coefficient model (l2 = 0), in the stable
     // form r = 2 r_u / (1 + sqrt(1 - 4 l1 r_u^2)), then l2 folded in; Halley polishes it
     let disc = 1.0 - 4.0 * l1 * ru * ru;

@@ -209,8 +209,12 @@ pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::Stat
     let fixed = p.fixed();
     let mut s = s0;
     let mut ne = Normal::zeros(p.n_global(), p.n_blocks());
-    let mut cost = p.linearize(&s, &mut ne);
+    p.linearize(&s, &mut ne);
     ne.fix(&fixed);
+    // Steps are judged on the objective itself: with a robust loss the linearisation's cost is
+    // the reweighted (IRLS) surrogate, which lies below the objective, and comparing a trial's
+    // objective with it would reject every step near the optimum.
+    let mut cost = p.cost(&s);
     let initial_cost = cost;
     let mut mu = set.mu0;
     let mut converged = false;
@@ -235,11 +239,10 @@ pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::Stat
             // shrink fast: the centre/principal-point valley is narrow, so even a small damping
             // slows the approach to the minimum to a crawl
             mu = (mu / 10.0).max(1e-15);
-            if exact.is_some() {
-                cost = c;
-            } else {
+            cost = c;
+            if exact.is_none() {
                 ne_trial = Normal::zeros(p.n_global(), p.n_blocks());
-                cost = p.linearize(&s, &mut ne_trial);
+                p.linearize(&s, &mut ne_trial);
             }
             ne_trial.fix(&fixed);
             ne = ne_trial;

@@ -341,6 +341,7 @@ impl JointProblem<'_> {
                 }
                 let mut acc_a = SMatrix::<f64, 10, 10>::zeros();
                 let mut acc_b = SMatrix::<f64, 10, 6>::zeros();
+                let mut acc_c = SMatrix::<f64, 6, 6>::zeros();
                 let mut acc_g = SVector::<f64, 10>::zeros();
                 for (j, c) in v.corners.iter().enumerate() {
                     let Some(c) = c else { continue };
@@ -393,13 +394,17 @@ impl JointProblem<'_> {
                         let jg: SVector<f64, 10> = jcam.row(row).transpose() * (wc * w);
                         let jp: SVector<f64, 6> = jpose.row(row).transpose() * (wc * w);
                         cost += 0.5 * res * res;
-                        acc_a += jg * jg.transpose();
+                        // symmetric rank-1 updates of the lower triangles (mirrored below)
+                        acc_a.syger(1.0, &jg, &jg, 1.0);
                         acc_b += jg * jp.transpose();
                         acc_g += jg * res;
-                        bl.c += jp * jp.transpose();
+                        acc_c.syger(1.0, &jp, &jp, 1.0);
                         bl.r += jp * res;
                     }
                 }
+                acc_a.fill_upper_triangle_with_lower_triangle();
+                acc_c.fill_upper_triangle_with_lower_triangle();
+                bl.c += acc_c;
                 for a in 0..10 {
                     for b in 0..10 {
                         ne.a[(a, b)] += acc_a[(a, b)];
