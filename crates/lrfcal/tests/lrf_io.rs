@@ -101,3 +101,25 @@ fn cleaning_and_unit_guess() {
         .collect();
     assert_eq!(guess_unit(&mm), Some(Unit::Mm));
 }
+
+/// Found by the `scan` fuzz target (fuzz/crashes/scan/ply-huge-element-count, first byte = the
+/// target's format selector): a PLY header announcing ~4e17 elements of an unknown kind before
+/// the vertices made the ASCII skipping loop run for ever (a 20 s libFuzzer timeout), and a huge
+/// binary list length could overflow the offset. Both are now errors naming the file.
+#[test]
+fn ply_with_impossible_element_counts_is_an_error() {
+    let crash: &[u8] = include_bytes!("../../../fuzz/crashes/scan/ply-huge-element-count");
+    let e = lrfcal::lrf::io::parse_ply(std::path::Path::new("scan.ply"), &crash[1..])
+        .expect_err("impossible count");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("scan.ply") && msg.contains("elements"),
+        "{msg}"
+    );
+    // binary: a list length of 2^32-1 items of 8 bytes in an element before the vertices
+    let mut b = b"ply\nformat binary_little_endian 1.0\nelement face 1\nproperty list uint double idx\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n".to_vec();
+    b.extend_from_slice(&u32::MAX.to_le_bytes());
+    b.extend_from_slice(&[0u8; 12]);
+    let e = lrfcal::lrf::io::parse_ply(std::path::Path::new("b.ply"), &b).expect_err("truncated");
+    assert!(e.to_string().contains("truncated"), "{e}");
+}

@@ -584,6 +584,20 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
             _ => {}
         }
     }
+    // every element takes at least one byte of data: a larger count is a corrupt header (and
+    // would make the skipping loops below run for ever)
+    if let Some(e) = elems.iter().find(|e| e.count > body.len()) {
+        return Err(perr(
+            path,
+            None,
+            format!(
+                "PLY announces {} '{}' elements but holds only {} bytes of data",
+                e.count,
+                e.name,
+                body.len()
+            ),
+        ));
+    }
     let vi = elems
         .iter()
         .position(|e| e.name == "vertex")
@@ -650,14 +664,20 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
             for e in &elems[..vi] {
                 for _ in 0..e.count {
                     for p in &e.props {
-                        match p.list {
-                            None => pos += p.scalar.size(),
+                        let step = match p.list {
+                            None => Some(p.scalar.size()),
                             Some(c) => {
-                                let b = body.get(pos..pos + c.size()).ok_or_else(short)?;
+                                let end = pos.checked_add(c.size()).ok_or_else(short)?;
+                                let b = body.get(pos..end).ok_or_else(short)?;
                                 let k = c.read(b, little).max(0.0) as usize;
-                                pos += c.size() + k * p.scalar.size();
+                                k.checked_mul(p.scalar.size())
+                                    .and_then(|x| x.checked_add(c.size()))
                             }
-                        }
+                        };
+                        pos = step
+                            .and_then(|x| pos.checked_add(x))
+                            .filter(|&x| x <= body.len())
+                            .ok_or_else(short)?;
                     }
                 }
             }
@@ -673,7 +693,11 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<RawScan, ScanIoError> {
                 off[k] = off[k - 1] + v.props[k - 1].scalar.size();
             }
             let rec: usize = v.props.iter().map(|p| p.scalar.size()).sum();
-            let data = body.get(pos..pos + rec * v.count).ok_or_else(short)?;
+            let end = rec
+                .checked_mul(v.count)
+                .and_then(|x| x.checked_add(pos))
+                .ok_or_else(short)?;
+            let data = body.get(pos..end).ok_or_else(short)?;
             for r in data.chunks_exact(rec) {
                 pts.push([0, 1, 2].map(|k| v.props[idx[k]].scalar.read(&r[off[idx[k]]..], little)));
             }
