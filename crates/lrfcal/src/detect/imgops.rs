@@ -1,32 +1,61 @@
 //! Small image operations of the front-end: channel extraction, x2 upscaling, contrast stretch.
 
-/// A single-channel float image, row-major; pixel (0, 0) is the centre of the top-left pixel.
-#[derive(Clone, Debug)]
-pub struct Plane {
+/// A single-channel view `a R + b G + c B` of an RGB image, computed per pixel on access (the
+/// refinement and the spot fit only read small windows, so converting the whole image to a float
+/// plane first cost more than all of the fits); pixel (0, 0) is the centre of the top-left pixel.
+#[derive(Clone, Copy, Debug)]
+pub struct Plane<'a> {
     pub w: usize,
     pub h: usize,
-    pub data: Vec<f32>,
+    rgb: &'a [u8],
+    wts: [f32; 3],
 }
 
-impl Plane {
+impl<'a> Plane<'a> {
     #[inline]
     pub fn at(&self, x: usize, y: usize) -> f32 {
-        self.data[y * self.w + x]
+        let i = 3 * (y * self.w + x);
+        let p = &self.rgb[i..i + 3];
+        self.wts[0] * p[0] as f32 + self.wts[1] * p[1] as f32 + self.wts[2] * p[2] as f32
     }
 
-    /// Channel mix `a R + b G + c B` of an RGB image.
-    pub fn from_rgb(img: &image::RgbImage, wts: [f32; 3]) -> Self {
+    /// Channel mix `a R + b G + c B` of an RGB image (a view; nothing is converted).
+    pub fn from_rgb(img: &'a image::RgbImage, wts: [f32; 3]) -> Self {
         let (w, h) = (img.width() as usize, img.height() as usize);
-        let data = img
-            .as_raw()
-            .chunks_exact(3)
-            .map(|p| wts[0] * p[0] as f32 + wts[1] * p[1] as f32 + wts[2] * p[2] as f32)
-            .collect();
-        Self { w, h, data }
+        Self {
+            w,
+            h,
+            rgb: img.as_raw(),
+            wts,
+        }
     }
 
+    /// The whole plane rounded to 8 bits.
     pub fn to_u8(&self) -> Vec<u8> {
-        self.data.iter().map(|&v| to_u8(v)).collect()
+        let wts = self.wts;
+        self.rgb
+            .chunks_exact(3)
+            .map(|p| to_u8(wts[0] * p[0] as f32 + wts[1] * p[1] as f32 + wts[2] * p[2] as f32))
+            .collect()
+    }
+
+    /// `downsample2(&self.to_u8(), w, h)` in one pass, without the full-resolution copy.
+    pub fn to_u8_half(&self) -> (Vec<u8>, usize, usize) {
+        let (w, ow, oh) = (self.w, self.w / 2, self.h / 2);
+        let wts = self.wts;
+        let g = |i: usize| -> u32 {
+            let p = &self.rgb[3 * i..3 * i + 3];
+            to_u8(wts[0] * p[0] as f32 + wts[1] * p[1] as f32 + wts[2] * p[2] as f32) as u32
+        };
+        let mut out = vec![0u8; ow * oh];
+        for y in 0..oh {
+            let (r0, r1) = (2 * y * w, (2 * y + 1) * w);
+            for (x, o) in out[y * ow..(y + 1) * ow].iter_mut().enumerate() {
+                let s = g(r0 + 2 * x) + g(r0 + 2 * x + 1) + g(r1 + 2 * x) + g(r1 + 2 * x + 1);
+                *o = ((s + 2) / 4) as u8;
+            }
+        }
+        (out, ow, oh)
     }
 
     /// Mean over the pixels within `r` of `(x, y)` (clipped to the image); `None` if none.

@@ -150,7 +150,9 @@ pub fn detect_image(
     } else {
         Plane::from_rgb(img, [0.0, 0.5, 0.5])
     };
-    let g8 = cg.to_u8();
+    // the full-resolution 8-bit gray is only needed when the half-resolution attempt fails
+    let g8_cell = std::cell::OnceCell::new();
+    let g8 = || -> &Vec<u8> { g8_cell.get_or_init(|| cg.to_u8()) };
     let mut last_mismatch = None;
     let mut found = None;
     let attempts: &[&'static str] = if retry {
@@ -180,18 +182,18 @@ pub fn detect_image(
     for &a in attempts {
         use std::borrow::Cow;
         let (buf, f): (Cow<[u8]>, f64) = match a {
-            "1x" => (Cow::Borrowed(&g8), 1.0),
-            "0.5x" => (Cow::Owned(imgops::downsample2(&g8, w, h).0), 0.5),
-            "1x-stretched" => (Cow::Owned(imgops::stretch(&g8)), 1.0),
-            "1x-gamma" => (Cow::Owned(imgops::gamma(&imgops::stretch(&g8), 2.2)), 1.0),
-            "2x" => (Cow::Owned(imgops::upscale2(&g8, w, h)), 2.0),
+            "1x" => (Cow::Borrowed(g8().as_slice()), 1.0),
+            "0.5x" => (Cow::Owned(cg.to_u8_half().0), 0.5),
+            "1x-stretched" => (Cow::Owned(imgops::stretch(g8())), 1.0),
+            "1x-gamma" => (Cow::Owned(imgops::gamma(&imgops::stretch(g8()), 2.2)), 1.0),
+            "2x" => (Cow::Owned(imgops::upscale2(g8(), w, h)), 2.0),
             "2x-stretched" => (
-                Cow::Owned(imgops::upscale2(&imgops::stretch(&g8), w, h)),
+                Cow::Owned(imgops::upscale2(&imgops::stretch(g8()), w, h)),
                 2.0,
             ),
             _ => (
                 Cow::Owned(imgops::upscale2(
-                    &imgops::gamma(&imgops::stretch(&g8), 2.2),
+                    &imgops::gamma(&imgops::stretch(g8()), 2.2),
                     w,
                     h,
                 )),
@@ -270,7 +272,7 @@ pub fn detect_image(
     out.attempt = attempt;
     if laser != LaserMode::Invisible {
         let chan = if gray_img {
-            cg.clone()
+            cg
         } else {
             Plane::from_rgb(img, [1.0, 0.0, 0.0])
         };
@@ -280,11 +282,13 @@ pub fn detect_image(
             .zip(&raw)
             .map(|(c, r)| c.unwrap_or(*r))
             .collect();
-        let mut sp = spot::find_spot(&chan, board, &corners, out.edge_width_px)
+        let cand = spot::search(&chan, board, &corners, out.edge_width_px);
+        let mut sp = cand
+            .and_then(|c| spot::fit(&chan, board, &corners, out.edge_width_px, &c))
             .filter(|s| laser == LaserMode::Visible || s.snr >= 8.0);
-        if let Some(s0) = sp {
+        if let (Some(s0), Some(cand)) = (sp, cand) {
             // the spot changes the corners near it: refit them with the spot term, then the spot
-            // with the corrected corners
+            // with the corrected corners (the coarse search is not repeated)
             let near = |c: &[f64; 2], s: &Spot| {
                 (c[0] - s.px[0]).hypot(c[1] - s.px[1]) < 4.0 * s.sigma_px + 10.0
             };
@@ -301,7 +305,7 @@ pub fn detect_image(
                     }
                 }
             }
-            if let Some(s1) = spot::find_spot(&chan, board, &fixed, out.edge_width_px) {
+            if let Some(s1) = spot::fit(&chan, board, &fixed, out.edge_width_px, &cand) {
                 if (s1.px[0] - s0.px[0]).hypot(s1.px[1] - s0.px[1]) < 2.0 * s0.sigma_px + 2.0 {
                     sp = Some(s1);
                 }

@@ -14,9 +14,8 @@
 //!    by the albedo keeps the centre from being pulled onto white squares.
 
 use super::imgops::Plane;
-use crate::geometry::homography::{apply, dlt};
 use crate::obs::Board;
-use nalgebra::{SMatrix, SVector, Vector2};
+use nalgebra::{Matrix3, SMatrix, SVector};
 
 /// A detected spot.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -46,9 +45,142 @@ fn median(v: &mut [f32]) -> Option<f32> {
     Some(*x)
 }
 
+/// The projective map of the unit square onto the quad `q` (`q[0]` = (0, 0), `q[1]` = (1, 0),
+/// `q[2]` = (0, 1), `q[3]` = (1, 1)) in closed form (Heckbert 1989); a DLT per cell cost more than
+/// the whole search.
+fn square_to_quad(q: &[[f64; 2]; 4]) -> Option<Matrix3<f64>> {
+    let ([x0, y0], [x1, y1], [x2, y2], [x3, y3]) = (q[0], q[1], q[3], q[2]);
+    let (sx, sy) = (x0 - x1 + x2 - x3, y0 - y1 + y2 - y3);
+    let (dx1, dx2, dy1, dy2) = (x1 - x2, x3 - x2, y1 - y2, y3 - y2);
+    let den = dx1 * dy2 - dx2 * dy1;
+    if den.abs() < 1e-12 {
+        return None;
+    }
+    let g = (sx * dy2 - dx2 * sy) / den;
+    let h = (dx1 * sy - sx * dy1) / den;
+    Some(Matrix3::new(
+        x1 - x0 + g * x1,
+        x3 - x0 + h * x3,
+        x0,
+        y1 - y0 + g * y1,
+        y3 - y0 + h * y3,
+        y0,
+        g,
+        h,
+        1.0,
+    ))
+}
+
+/// Board coordinates (in squares) and local cell size (px) on the pixel lattice
+/// `(x0 + i s, y0 + j s)` covering `region = [x0, y0, x1, y1]` (inclusive); NaN outside the
+/// inner-corner area. Only the cells whose bounding box meets the region are mapped.
+struct Coords {
+    bc: Vec<[f32; 3]>,
+    x0: usize,
+    y0: usize,
+    s: usize,
+    bw: usize,
+    bh: usize,
+}
+
+impl Coords {
+    fn new(corners: &[[f64; 2]], cols: usize, rows: usize, region: [usize; 4], s: usize) -> Self {
+        let [x0, y0, x1, y1] = region;
+        let (bw, bh) = ((x1 - x0) / s + 1, (y1 - y0) / s + 1);
+        let mut bc = vec![[f32::NAN; 3]; bw * bh];
+        for r in 0..rows - 1 {
+            for c in 0..cols - 1 {
+                let q = [
+                    corners[r * cols + c],
+                    corners[r * cols + c + 1],
+                    corners[(r + 1) * cols + c],
+                    corners[(r + 1) * cols + c + 1],
+                ];
+                let lo = |k: usize| q.iter().map(|p| p[k]).fold(f64::MAX, f64::min).floor();
+                let hi = |k: usize| q.iter().map(|p| p[k]).fold(f64::MIN, f64::max).ceil();
+                let (fx0, fy0) = (lo(0).max(x0 as f64) as usize, lo(1).max(y0 as f64) as usize);
+                let (fx1, fy1) = (hi(0).max(0.0) as usize, hi(1).max(0.0) as usize);
+                let (fx1, fy1) = (fx1.min(x1), fy1.min(y1));
+                if fx0 > fx1 || fy0 > fy1 {
+                    continue;
+                }
+                let Some(hinv) = square_to_quad(&q).and_then(|h| h.try_inverse()) else {
+                    continue;
+                };
+                let size = 0.25
+                    * ((q[1][0] - q[0][0]).hypot(q[1][1] - q[0][1])
+                        + (q[3][0] - q[2][0]).hypot(q[3][1] - q[2][1])
+                        + (q[2][0] - q[0][0]).hypot(q[2][1] - q[0][1])
+                        + (q[3][0] - q[1][0]).hypot(q[3][1] - q[1][1]));
+                // first lattice index at or after the cell's bounding box
+                let (i0, j0) = ((fx0 - x0).div_ceil(s), (fy0 - y0).div_ceil(s));
+                let (i1, j1) = ((fx1 - x0) / s, (fy1 - y0) / s);
+                for j in j0..=j1.min(bh - 1) {
+                    let y = (y0 + j * s) as f64;
+                    for i in i0..=i1.min(bw - 1) {
+                        let x = (x0 + i * s) as f64;
+                        let w = hinv[(2, 0)] * x + hinv[(2, 1)] * y + hinv[(2, 2)];
+                        let bx = (hinv[(0, 0)] * x + hinv[(0, 1)] * y + hinv[(0, 2)]) / w;
+                        let by = (hinv[(1, 0)] * x + hinv[(1, 1)] * y + hinv[(1, 2)]) / w;
+                        if (0.0..=1.0).contains(&bx) && (0.0..=1.0).contains(&by) {
+                            bc[j * bw + i] = [
+                                (c as f64 + bx) as f32,
+                                (r as f64 + by) as f32,
+                                size as f32,
+                            ];
+                        }
+                    }
+                }
+            }
+        }
+        Self {
+            bc,
+            x0,
+            y0,
+            s,
+            bw,
+            bh,
+        }
+    }
+
+    #[inline]
+    fn pixel(&self, i: usize) -> (usize, usize) {
+        (self.x0 + (i % self.bw) * self.s, self.y0 + (i / self.bw) * self.s)
+    }
+
+    /// At pixel `(x, y)` (stride 1 only), `None` outside the region or the board.
+    fn get(&self, x: i64, y: i64) -> Option<[f32; 3]> {
+        let (u, v) = (x - self.x0 as i64, y - self.y0 as i64);
+        if u < 0 || v < 0 || u >= self.bw as i64 || v >= self.bh as i64 {
+            return None;
+        }
+        let b = self.bc[v as usize * self.bw + u as usize];
+        (!b[0].is_nan()).then_some(b)
+    }
+}
+
+/// Result of the coarse search: where the spot peaks and the local white / black levels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Candidate {
+    /// Pixel of the peak of the smoothed excess.
+    pub peak: [f64; 2],
+    /// Peak excess over the robust noise of the excess map.
+    pub snr: f64,
+    /// Median levels of the even and the odd squares around the peak.
+    pub levels: [f64; 2],
+}
+
 /// Find the spot in channel `chan` given the refined corners (row-major, complete) of `board`
 /// and the corners' edge width `edge_w` (px). `None` when no spot stands out.
 pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) -> Option<Spot> {
+    let c = search(chan, board, corners, edge_w)?;
+    fit(chan, board, corners, edge_w, &c)
+}
+
+/// Coarse search (steps 1 and 2 of the module docs). The board is sampled every second pixel
+/// when its cells are at least 16 px (the spot is then at least 1.6 px sigma for the Table 2
+/// board, so the 3x3 smoothing on that lattice still matches it).
+pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) -> Option<Candidate> {
     let (cols, rows) = (board.cols, board.rows);
     if corners.len() != cols * rows || cols < 2 || rows < 2 {
         return None;
@@ -67,61 +199,18 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
     if xb <= xa + 2 || yb <= ya + 2 {
         return None;
     }
-    let (bw, bh) = (xb - xa + 1, yb - ya + 1);
-    // per pixel: board coordinates in squares (NaN outside the inner-corner area) and the local
-    // cell size in px, from the homography of the cell's four corners
-    let mut bc = vec![[f32::NAN; 3]; bw * bh];
-    let unit = [
-        Vector2::new(0.0, 0.0),
-        Vector2::new(1.0, 0.0),
-        Vector2::new(0.0, 1.0),
-        Vector2::new(1.0, 1.0),
-    ];
-    for r in 0..rows - 1 {
-        for c in 0..cols - 1 {
-            let q = [
-                corners[r * cols + c],
-                corners[r * cols + c + 1],
-                corners[(r + 1) * cols + c],
-                corners[(r + 1) * cols + c + 1],
-            ];
-            let qi: Vec<Vector2<f64>> = q.iter().map(|p| Vector2::new(p[0], p[1])).collect();
-            let Some(hinv) = dlt(&unit, &qi).and_then(|h| h.try_inverse()) else {
-                continue;
-            };
-            let size = 0.25
-                * ((q[1][0] - q[0][0]).hypot(q[1][1] - q[0][1])
-                    + (q[3][0] - q[2][0]).hypot(q[3][1] - q[2][1])
-                    + (q[2][0] - q[0][0]).hypot(q[2][1] - q[0][1])
-                    + (q[3][0] - q[1][0]).hypot(q[3][1] - q[1][1]));
-            let fx0 = q
-                .iter()
-                .map(|p| p[0])
-                .fold(f64::MAX, f64::min)
-                .floor()
-                .max(xa as f64) as usize;
-            let fx1 = (q.iter().map(|p| p[0]).fold(f64::MIN, f64::max).ceil() as usize).min(xb);
-            let fy0 = q
-                .iter()
-                .map(|p| p[1])
-                .fold(f64::MAX, f64::min)
-                .floor()
-                .max(ya as f64) as usize;
-            let fy1 = (q.iter().map(|p| p[1]).fold(f64::MIN, f64::max).ceil() as usize).min(yb);
-            for y in fy0..=fy1 {
-                for x in fx0..=fx1 {
-                    let b = apply(&hinv, &Vector2::new(x as f64, y as f64));
-                    if (0.0..=1.0).contains(&b.x) && (0.0..=1.0).contains(&b.y) {
-                        bc[(y - ya) * bw + (x - xa)] = [
-                            (c as f64 + b.x) as f32,
-                            (r as f64 + b.y) as f32,
-                            size as f32,
-                        ];
-                    }
-                }
-            }
-        }
-    }
+    let mut sizes: Vec<f64> = (0..rows)
+        .flat_map(|r| (0..cols - 1).map(move |c| (r, c)))
+        .map(|(r, c)| {
+            let (a, b) = (corners[r * cols + c], corners[r * cols + c + 1]);
+            (a[0] - b[0]).hypot(a[1] - b[1])
+        })
+        .collect();
+    sizes.sort_by(f64::total_cmp);
+    let stride = if sizes[sizes.len() / 2] >= 16.0 { 2 } else { 1 };
+    let co = Coords::new(corners, cols, rows, [xa, ya, xb, yb], stride);
+    let (bw, bh) = (co.bw, co.bh);
+    let bc = &co.bc;
     let nsq_x = cols - 1;
     let mut sq_vals: Vec<Vec<f32>> = vec![Vec::new(); (cols - 1) * (rows - 1)];
     let edge_margin = 1.5 + 2.0 * edge_w;
@@ -135,26 +224,30 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
         );
         Some(fy as usize * nsq_x + fx as usize)
     };
+    // excess value (NaN: edge band / off the board) before the square levels are known
+    let mut exc = vec![f32::NAN; bw * bh];
+    let mut ids = vec![usize::MAX; bw * bh];
     for (i, b) in bc.iter().enumerate() {
         let Some(id) = sq_of(*b) else { continue };
         let dl = (b[0] - b[0].round()).abs().min((b[1] - b[1].round()).abs()) as f64 * b[2] as f64;
         if dl >= edge_margin {
-            sq_vals[id].push(chan.at(xa + i % bw, ya + i / bw));
+            let (x, y) = co.pixel(i);
+            let v = chan.at(x, y);
+            sq_vals[id].push(v);
+            exc[i] = v;
+            ids[i] = id;
         }
     }
     let levels: Vec<Option<f32>> = sq_vals.iter_mut().map(|v| median(v)).collect();
-    let mut exc = vec![f32::NAN; bw * bh];
-    for (i, b) in bc.iter().enumerate() {
-        let Some(id) = sq_of(*b) else { continue };
-        let dl = (b[0] - b[0].round()).abs().min((b[1] - b[1].round()).abs()) as f64 * b[2] as f64;
-        if dl < edge_margin {
-            continue;
-        }
-        if let Some(l) = levels[id] {
-            exc[i] = chan.at(xa + i % bw, ya + i / bw) - l;
+    for (e, &id) in exc.iter_mut().zip(&ids) {
+        if id != usize::MAX {
+            match levels[id] {
+                Some(l) => *e -= l,
+                None => *e = f32::NAN,
+            }
         }
     }
-    // 3x3 smoothing over valid pixels
+    // 3x3 smoothing over valid samples
     let mut sm = vec![f32::NAN; bw * bh];
     for y in 1..bh - 1 {
         for x in 1..bw - 1 {
@@ -177,7 +270,7 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
         }
     }
     let mut valid: Vec<f32> = sm.iter().copied().filter(|v| !v.is_nan()).collect();
-    if valid.len() < 50 {
+    if valid.len() * stride * stride < 50 {
         return None;
     }
     let med = median(&mut valid)?;
@@ -194,12 +287,10 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
     if snr < 5.0 {
         return None;
     }
-    let peak = [(xa + bi % bw) as f64, (ya + bi / bw) as f64];
-
-    // ---- fine fit ----
+    let (px, py) = co.pixel(bi);
+    // local white / black levels from the square medians around the peak, by parity
     let pb = bc[bi];
     let (pc, pr) = (pb[0].floor() as i64, pb[1].floor() as i64);
-    // local white / black levels from the square medians around the peak, by parity
     let (mut even, mut odd) = (Vec::new(), Vec::new());
     for r in (pr - 2).max(0)..=(pr + 2).min(rows as i64 - 2) {
         for c in (pc - 2).max(0)..=(pc + 2).min(cols as i64 - 2) {
@@ -212,15 +303,28 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
             }
         }
     }
-    let le = median(&mut even)? as f64;
-    let lo = median(&mut odd)? as f64;
-    let grid = Lookup {
-        bc: &bc,
-        xa,
-        ya,
-        bw,
-        bh,
-    };
+    Some(Candidate {
+        peak: [px as f64, py as f64],
+        snr,
+        levels: [median(&mut even)? as f64, median(&mut odd)? as f64],
+    })
+}
+
+/// Fine fit (step 3 of the module docs) around a [`Candidate`], with the given corners (the
+/// albedo prediction uses them, so corners refined again near the spot improve it).
+pub fn fit(
+    chan: &Plane,
+    board: &Board,
+    corners: &[[f64; 2]],
+    edge_w: f64,
+    cand: &Candidate,
+) -> Option<Spot> {
+    let (cols, rows) = (board.cols, board.rows);
+    if corners.len() != cols * rows || cols < 2 || rows < 2 {
+        return None;
+    }
+    let peak = cand.peak;
+    let [le, lo] = cand.levels;
     let mut sigma0 = 2.5;
     let mut p = SVector::<f64, 6>::new(
         peak[0],
@@ -234,16 +338,18 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
     let mut ok = false;
     for _pass in 0..2 {
         let rw = (4.0 * sigma0).clamp(6.0, 40.0);
-        let pts = spot_window(
-            chan,
-            [p[0], p[1]],
-            rw,
-            &grid,
-            edge_w,
-            le,
-            lo,
-            &mut saturated,
-        );
+        let c = [p[0], p[1]];
+        let region = [
+            (c[0] - rw).ceil().max(0.0) as usize,
+            (c[1] - rw).ceil().max(0.0) as usize,
+            ((c[0] + rw).floor().max(0.0) as usize).min(chan.w - 1),
+            ((c[1] + rw).floor().max(0.0) as usize).min(chan.h - 1),
+        ];
+        if region[0] >= region[2] || region[1] >= region[3] {
+            return None;
+        }
+        let grid = Coords::new(corners, cols, rows, region, 1);
+        let pts = spot_window(chan, c, rw, &grid, edge_w, le, lo, &mut saturated);
         if pts.len() < 10 {
             return None;
         }
@@ -265,6 +371,7 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
     {
         return None;
     }
+    let snr = cand.snr;
     let confidence = (1.0 - (-(snr / 10.0).powi(2)).exp()).clamp(0.0, 1.0);
     Some(Spot {
         px: [p[0], p[1]],
@@ -277,32 +384,13 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
     })
 }
 
-struct Lookup<'a> {
-    bc: &'a [[f32; 3]],
-    xa: usize,
-    ya: usize,
-    bw: usize,
-    bh: usize,
-}
-
-impl Lookup<'_> {
-    fn get(&self, x: i64, y: i64) -> Option<[f32; 3]> {
-        let (u, v) = (x - self.xa as i64, y - self.ya as i64);
-        if u < 0 || v < 0 || u >= self.bw as i64 || v >= self.bh as i64 {
-            return None;
-        }
-        let b = self.bc[v as usize * self.bw + u as usize];
-        (!b[0].is_nan()).then_some(b)
-    }
-}
-
 /// Pixels (x, y, value, predicted albedo level) of the fit window.
 #[allow(clippy::too_many_arguments)]
 fn spot_window(
     chan: &Plane,
     c: [f64; 2],
     r: f64,
-    grid: &Lookup,
+    grid: &Coords,
     edge_w: f64,
     le: f64,
     lo: f64,

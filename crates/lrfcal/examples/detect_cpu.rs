@@ -1,0 +1,172 @@
+//! CPU time of the image front-end and of the renderer, one thread (process CPU time from
+//! /proc/self/stat, so it stays meaningful on a loaded machine where wall clock is inflated):
+//! `cargo run --release -p lrfcal --example detect_cpu [reps] [all|detect|render]`.
+//!
+//! - detect: board + sub-pixel refinement + spot per rendered image (`detect_image`, the images
+//!   are rendered and decoded beforehand, so no decode is included), 1024x768 (Table 2 rig) and
+//!   1280x1024;
+//! - render: one 1280x1024 image, with and without PNG encoding.
+use lrfcal::camera::{Camera, Distortion, Division, Intrinsics};
+use lrfcal::detect::{detect_image, ChessboardDetector, LaserMode};
+use lrfcal::geometry::Pose;
+use lrfcal::sim::render::{render, RenderOptions};
+use lrfcal::sim::{Noise, Rig};
+
+fn cpu_seconds() -> f64 {
+    // utime + stime of this process from /proc (Linux); 0 elsewhere
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let f: Vec<&str> = s
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let tick = 100.0; // USER_HZ
+    let u: f64 = f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0);
+    let k: f64 = f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
+    (u + k) / tick
+}
+
+fn rig_1280() -> Rig {
+    let mut r = Rig::table2();
+    r.image_size = [1280, 1024];
+    r.camera = Camera {
+        intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 640.0, 512.0),
+        distortion: Distortion::Division(Division::new([637.0, 508.0], 6.15e-7, 1.6e-13)),
+    };
+    r
+}
+
+fn images(rig: &Rig, n: usize, seed: u64) -> Vec<image::RgbImage> {
+    let (_, truth) = rig.simulate(n, Noise::none(), seed, false).expect("poses");
+    (0..n)
+        .map(|k| {
+            let pose: Pose = (&truth.poses[k]).into();
+            render(
+                rig,
+                &pose,
+                Some(rig.beam.point(truth.ranges_mm[k])),
+                &RenderOptions {
+                    seed: seed * 1000 + k as u64,
+                    ..Default::default()
+                },
+            )
+        })
+        .collect()
+}
+
+fn main() {
+    let reps: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(10);
+    let what = std::env::args().nth(2).unwrap_or_else(|| "all".into());
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
+    pool.install(|| {
+        let det = ChessboardDetector::default();
+        let sizes = if what == "render" { 0 } else { 2 };
+        for (name, rig, seed) in [
+            ("1024x768", Rig::table2(), 11),
+            ("1280x1024", rig_1280(), 12),
+        ]
+        .into_iter()
+        .take(sizes)
+        {
+            let imgs = images(&rig, 8, seed);
+            let c0 = cpu_seconds();
+            for _ in 0..reps {
+                for im in &imgs {
+                    let d = detect_image(im, &rig.board, LaserMode::Auto, true, &det);
+                    std::hint::black_box(d.expect("board"));
+                }
+            }
+            println!(
+                "detect {name} (board + refinement + spot, decode excluded): {:.2} ms CPU per image ({} images)",
+                (cpu_seconds() - c0) * 1e3 / (reps * imgs.len()) as f64,
+                reps * imgs.len()
+            );
+        }
+        if what == "stages" {
+            stages(&det, reps);
+        }
+        if what == "detect" || what == "stages" {
+            return;
+        }
+        let rig = rig_1280();
+        let (_, truth) = rig.simulate(1, Noise::none(), 3, false).expect("poses");
+        let pose: Pose = (&truth.poses[0]).into();
+        let spot = Some(rig.beam.point(truth.ranges_mm[0]));
+        let n = reps.div_ceil(2).max(3);
+        let c0 = cpu_seconds();
+        for _ in 0..n {
+            std::hint::black_box(render(&rig, &pose, spot, &RenderOptions::default()));
+        }
+        let t_render = (cpu_seconds() - c0) * 1e3 / n as f64;
+        let c0 = cpu_seconds();
+        for _ in 0..n {
+            let img = render(&rig, &pose, spot, &RenderOptions::default());
+            let mut bytes = Vec::new();
+            img.write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )
+            .expect("png");
+            std::hint::black_box(bytes);
+        }
+        let t_both = (cpu_seconds() - c0) * 1e3 / n as f64;
+        println!("render 1280x1024: {t_render:.1} ms CPU per image; with PNG encode {t_both:.1} ms ({n} images)");
+    });
+}
+
+/// Rough split of the 1024x768 detection into its stages (public building blocks only).
+fn stages(det: &ChessboardDetector, reps: usize) {
+    use lrfcal::detect::{grid::Detector, imgops, spot::find_spot};
+    let rig = Rig::table2();
+    let imgs = images(&rig, 8, 11);
+    let n = (reps * imgs.len()) as f64;
+    let time = |name: &str, f: &mut dyn FnMut(&image::RgbImage)| {
+        let c0 = cpu_seconds();
+        for _ in 0..reps {
+            for im in &imgs {
+                f(im);
+            }
+        }
+        println!("  {name}: {:.2} ms CPU per image", (cpu_seconds() - c0) * 1e3 / n);
+    };
+    let (w, h) = (1024, 768);
+    let g8: Vec<Vec<u8>> = imgs
+        .iter()
+        .map(|im| imgops::Plane::from_rgb(im, [0.0, 0.5, 0.5]).to_u8())
+        .collect();
+    let half: Vec<Vec<u8>> = g8.iter().map(|g| imgops::downsample2(g, w, h).0).collect();
+    let mut k = 0;
+    time("gray u8 (G+B)/2 + 0.5x downsample", &mut |im| {
+        std::hint::black_box(imgops::Plane::from_rgb(im, [0.0, 0.5, 0.5]).to_u8_half());
+    });
+    time("grid (calib-targets-chessboard) at 0.5x", &mut |_| {
+        std::hint::black_box(det.grid(&half[k % 8], w / 2, h / 2));
+        k += 1;
+    });
+    let corners: Vec<Vec<[f64; 2]>> = imgs
+        .iter()
+        .map(|im| {
+            let d = detect_image(im, &rig.board, LaserMode::Invisible, true, det).expect("board");
+            d.corners.iter().flatten().copied().collect()
+        })
+        .collect();
+    let red: Vec<imgops::Plane> = imgs
+        .iter()
+        .map(|im| imgops::Plane::from_rgb(im, [1.0, 0.0, 0.0]))
+        .collect();
+    k = 0;
+    time("find_spot (one call)", &mut |_| {
+        std::hint::black_box(find_spot(&red[k % 8], &rig.board, &corners[k % 8], 0.8));
+        k += 1;
+    });
+    time("detect_image, laser invisible", &mut |im| {
+        std::hint::black_box(detect_image(im, &rig.board, LaserMode::Invisible, true, det).ok());
+    });
+}
