@@ -39,19 +39,30 @@ impl<'a> Plane<'a> {
             .collect()
     }
 
-    /// `downsample2(&self.to_u8(), w, h)` in one pass, without the full-resolution copy.
+    /// `downsample2(&self.to_u8(), w, h)` in one pass, without the full-resolution copy (integer
+    /// arithmetic for the two mixes the detector uses, `(G + B) / 2` and `R`: same rounding).
     pub fn to_u8_half(&self) -> (Vec<u8>, usize, usize) {
-        let (w, ow, oh) = (self.w, self.w / 2, self.h / 2);
         let wts = self.wts;
-        let g = |i: usize| -> u32 {
-            let p = &self.rgb[3 * i..3 * i + 3];
-            to_u8(wts[0] * p[0] as f32 + wts[1] * p[1] as f32 + wts[2] * p[2] as f32) as u32
-        };
+        if wts == [0.0, 0.5, 0.5] {
+            self.half_with(|p| (p[1] as u32 + p[2] as u32 + 1) >> 1)
+        } else if wts == [1.0, 0.0, 0.0] {
+            self.half_with(|p| p[0] as u32)
+        } else {
+            self.half_with(|p| {
+                to_u8(wts[0] * p[0] as f32 + wts[1] * p[1] as f32 + wts[2] * p[2] as f32) as u32
+            })
+        }
+    }
+
+    #[inline(always)]
+    fn half_with(&self, gray: impl Fn(&[u8]) -> u32) -> (Vec<u8>, usize, usize) {
+        let (w, ow, oh) = (self.w, self.w / 2, self.h / 2);
         let mut out = vec![0u8; ow * oh];
-        for y in 0..oh {
-            let (r0, r1) = (2 * y * w, (2 * y + 1) * w);
-            for (x, o) in out[y * ow..(y + 1) * ow].iter_mut().enumerate() {
-                let s = g(r0 + 2 * x) + g(r0 + 2 * x + 1) + g(r1 + 2 * x) + g(r1 + 2 * x + 1);
+        for (y, orow) in out.chunks_exact_mut(ow.max(1)).enumerate().take(oh) {
+            let r0 = &self.rgb[6 * y * w..6 * y * w + 6 * ow];
+            let r1 = &self.rgb[(6 * y + 3) * w..(6 * y + 3) * w + 6 * ow];
+            for ((o, a), b) in orow.iter_mut().zip(r0.chunks_exact(6)).zip(r1.chunks_exact(6)) {
+                let s = gray(&a[..3]) + gray(&a[3..]) + gray(&b[..3]) + gray(&b[3..]);
                 *o = ((s + 2) / 4) as u8;
             }
         }
@@ -224,4 +235,20 @@ pub fn local_contrast(src: &[u8], w: usize, h: usize, r: usize) -> Vec<u8> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_gray_matches_full_then_downsample() {
+        let (w, h) = (9, 6);
+        let raw: Vec<u8> = (0..w * h * 3).map(|i| ((i * 37 + i / 5) % 256) as u8).collect();
+        let img = image::RgbImage::from_raw(w as u32, h as u32, raw).unwrap();
+        for wts in [[0.0, 0.5, 0.5], [1.0, 0.0, 0.0], [0.3, 0.3, 0.4]] {
+            let p = Plane::from_rgb(&img, wts);
+            assert_eq!(p.to_u8_half(), downsample2(&p.to_u8(), w, h), "{wts:?}");
+        }
+    }
 }

@@ -177,12 +177,12 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
     fit(chan, board, corners, edge_w, &c)
 }
 
-/// Coarse search (steps 1 and 2 of the module docs). The board is sampled every second pixel
-/// when its cells are at least 16 px (the spot is then at least 1.6 px sigma for the Table 2
-/// board, so the 3x3 smoothing on that lattice still matches it).
+/// Coarse search (steps 1 and 2 of the module docs), on every pixel of the board (a stride-2
+/// lattice lost spots sitting on a checker corner, whose few pixels outside the edge bands are
+/// then too sparse).
 pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) -> Option<Candidate> {
     let (cols, rows) = (board.cols, board.rows);
-    if corners.len() != cols * rows || cols < 2 || rows < 2 {
+    if corners.len() != cols * rows || cols < 2 || rows < 2 || (cols - 1) * (rows - 1) >= 65535 {
         return None;
     }
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
@@ -199,80 +199,101 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
     if xb <= xa + 2 || yb <= ya + 2 {
         return None;
     }
-    let mut sizes: Vec<f64> = (0..rows)
-        .flat_map(|r| (0..cols - 1).map(move |c| (r, c)))
-        .map(|(r, c)| {
-            let (a, b) = (corners[r * cols + c], corners[r * cols + c + 1]);
-            (a[0] - b[0]).hypot(a[1] - b[1])
-        })
-        .collect();
-    sizes.sort_by(f64::total_cmp);
-    let stride = if sizes[sizes.len() / 2] >= 16.0 { 2 } else { 1 };
-    let co = Coords::new(corners, cols, rows, [xa, ya, xb, yb], stride);
+    let co = Coords::new(corners, cols, rows, [xa, ya, xb, yb], 1);
     let (bw, bh) = (co.bw, co.bh);
     let bc = &co.bc;
     let nsq_x = cols - 1;
-    let mut sq_vals: Vec<Vec<f32>> = vec![Vec::new(); (cols - 1) * (rows - 1)];
+    let nsq = (cols - 1) * (rows - 1);
+    // per-square histograms of 2 v (the channels are integers or half-integers): an O(n) median
+    let mut sq_hist = vec![0u32; nsq * 512];
+    let mut sq_n = vec![0u32; nsq];
     let edge_margin = 1.5 + 2.0 * edge_w;
+    // board coordinates are >= 0 here, so `as` truncation is floor (f32::floor / round are libm
+    // calls on baseline x86-64 and dominated this loop)
     let sq_of = |b: [f32; 3]| -> Option<usize> {
         if b[0].is_nan() {
             return None;
         }
-        let (fx, fy) = (
-            b[0].floor().min(cols as f32 - 2.0),
-            b[1].floor().min(rows as f32 - 2.0),
-        );
-        Some(fy as usize * nsq_x + fx as usize)
+        let fx = (b[0] as usize).min(cols - 2);
+        let fy = (b[1] as usize).min(rows - 2);
+        Some(fy * nsq_x + fx)
     };
+    let frac_dist = |t: f32| (t - (t + 0.5) as u32 as f32).abs();
     // excess value (NaN: edge band / off the board) before the square levels are known
     let mut exc = vec![f32::NAN; bw * bh];
-    let mut ids = vec![usize::MAX; bw * bh];
+    let mut ids = vec![u16::MAX; bw * bh];
     for (i, b) in bc.iter().enumerate() {
         let Some(id) = sq_of(*b) else { continue };
-        let dl = (b[0] - b[0].round()).abs().min((b[1] - b[1].round()).abs()) as f64 * b[2] as f64;
-        if dl >= edge_margin {
+        let dl = frac_dist(b[0]).min(frac_dist(b[1])) * b[2];
+        if dl as f64 >= edge_margin {
             let (x, y) = co.pixel(i);
             let v = chan.at(x, y);
-            sq_vals[id].push(v);
+            if (x + y) % 2 == 0 {
+                // every other pixel is plenty for a square's median
+                sq_hist[id * 512 + ((2.0 * v + 0.5) as usize).min(511)] += 1;
+                sq_n[id] += 1;
+            }
             exc[i] = v;
-            ids[i] = id;
+            ids[i] = id as u16;
         }
     }
-    let levels: Vec<Option<f32>> = sq_vals.iter_mut().map(|v| median(v)).collect();
+    let levels: Vec<Option<f32>> = (0..nsq)
+        .map(|id| {
+            let n = sq_n[id];
+            if n == 0 {
+                return None;
+            }
+            let mut acc = 0;
+            let h = &sq_hist[id * 512..(id + 1) * 512];
+            h.iter().position(|&c| {
+                acc += c;
+                2 * acc > n
+            })
+            .map(|k| 0.5 * k as f32)
+        })
+        .collect();
     for (e, &id) in exc.iter_mut().zip(&ids) {
-        if id != usize::MAX {
-            match levels[id] {
+        if id != u16::MAX {
+            match levels[id as usize] {
                 Some(l) => *e -= l,
                 None => *e = f32::NAN,
             }
         }
     }
-    // 3x3 smoothing over valid samples
+    // 3x3 mean over the valid samples (at least 5 of 9), separably: sums and counts along rows,
+    // then along columns
+    let mut hs = vec![(0f32, 0u8); bw * bh];
+    for (hrow, erow) in hs.chunks_exact_mut(bw).zip(exc.chunks_exact(bw)) {
+        for x in 1..bw - 1 {
+            let mut acc = (0f32, 0u8);
+            for e in &erow[x - 1..x + 2] {
+                if !e.is_nan() {
+                    acc.0 += e;
+                    acc.1 += 1;
+                }
+            }
+            hrow[x] = acc;
+        }
+    }
     let mut sm = vec![f32::NAN; bw * bh];
     for y in 1..bh - 1 {
         for x in 1..bw - 1 {
             if exc[y * bw + x].is_nan() {
                 continue;
             }
-            let (mut s, mut n) = (0.0, 0);
-            for dy in 0..3 {
-                for dx in 0..3 {
-                    let e = exc[(y + dy - 1) * bw + x + dx - 1];
-                    if !e.is_nan() {
-                        s += e;
-                        n += 1;
-                    }
-                }
-            }
+            let (a, b, c) = (hs[(y - 1) * bw + x], hs[y * bw + x], hs[(y + 1) * bw + x]);
+            let n = a.1 + b.1 + c.1;
             if n >= 5 {
-                sm[y * bw + x] = s / n as f32;
+                sm[y * bw + x] = (a.0 + b.0 + c.0) / n as f32;
             }
         }
     }
+    // noise level of the excess map from every 4th valid sample
     let mut valid: Vec<f32> = sm.iter().copied().filter(|v| !v.is_nan()).collect();
-    if valid.len() * stride * stride < 50 {
+    if valid.len() < 50 {
         return None;
     }
+    let mut valid: Vec<f32> = valid.drain(..).step_by(4).collect();
     let med = median(&mut valid)?;
     let mut dev: Vec<f32> = valid.iter().map(|v| (v - med).abs()).collect();
     let mad = (1.4826 * median(&mut dev)?).max(0.3);
@@ -290,7 +311,7 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
     let (px, py) = co.pixel(bi);
     // local white / black levels from the square medians around the peak, by parity
     let pb = bc[bi];
-    let (pc, pr) = (pb[0].floor() as i64, pb[1].floor() as i64);
+    let (pc, pr) = (pb[0] as i64, pb[1] as i64);
     let (mut even, mut odd) = (Vec::new(), Vec::new());
     for r in (pr - 2).max(0)..=(pr + 2).min(rows as i64 - 2) {
         for c in (pc - 2).max(0)..=(pc + 2).min(cols as i64 - 2) {

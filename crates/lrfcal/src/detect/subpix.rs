@@ -8,8 +8,9 @@
 //! (lens distortion bends lines), a common blur width `w`, and a linear shading (vignetting).
 //! An ideal blurred X-junction is point-symmetric about its centre, so the fit is unbiased
 //! whatever the blur or the edge profile; the curvature terms remove the bias a bent edge would
-//! otherwise cause (`k R^2 / 3`). Levenberg-Marquardt on the 11 parameters, two passes with the
-//! disc re-centred on the estimate.
+//! otherwise cause (`k R^2 / 3`). Levenberg-Marquardt on the 11 parameters (12 with a spot term),
+//! on a disc centred on the start, and once more on a re-centred disc when the fit moved by
+//! more than 1 px.
 
 use super::imgops::{tanh_fast, Plane};
 use nalgebra::{SMatrix, SVector};
@@ -72,6 +73,7 @@ pub fn refine(
         {
             return None;
         }
+        let shift = (p[0] - center[0]).hypot(p[1] - center[1]);
         center = [p[0], p[1]];
         last = Some(Refined {
             pos: center,
@@ -79,6 +81,11 @@ pub fn refine(
             contrast: p[10].abs(),
             width: p[6].abs(),
         });
+        // the window was centred on the start; re-centre it only when the fit moved far
+        // (measured: no accuracy change below 1 px, half the time)
+        if shift < 1.0 {
+            break;
+        }
     }
     last
 }
@@ -177,26 +184,6 @@ fn model(
     }
 }
 
-/// Model value only (the cost of trial steps needs no gradient).
-#[inline]
-fn model_val(p: &SVector<f64, NP>, pre: &[(f64, f64); 2], x: f64, y: f64, gs: f64) -> f64 {
-    let (dx, dy) = (x - p[0], y - p[1]);
-    let w = p[6];
-    let mut f = [0.0; 2];
-    for i in 0..2 {
-        let (sn, cs) = pre[i];
-        let tt = cs * dx + sn * dy;
-        let nn = -sn * dx + cs * dy;
-        f[i] = tanh_fast((nn + p[4 + i] * tt * tt) / w);
-    }
-    let val = p[7] + p[8] * dx + p[9] * dy + p[10] * f[0] * f[1];
-    if gs > 1e-6 {
-        val * (1.0 + p[11] * gs)
-    } else {
-        val
-    }
-}
-
 /// Linear least squares for (m, mx, my, A) with the geometry fixed.
 fn init_linear(pts: &[[f64; 4]], p: &mut SVector<f64, NP>) -> Option<()> {
     let mut ata = SMatrix::<f64, 4, 4>::zeros();
@@ -217,65 +204,79 @@ fn init_linear(pts: &[[f64; 4]], p: &mut SVector<f64, NP>) -> Option<()> {
     Some(())
 }
 
-fn cost(pts: &[[f64; 4]], p: &SVector<f64, NP>) -> f64 {
+/// Normal equations `J^T J` (upper triangle), `J^T r` and the cost `r^T r` at `p`, over the
+/// first `N` parameters (11 without a spot term: its column is zero).
+#[inline]
+fn normal_eq<const N: usize>(
+    pts: &[[f64; 4]],
+    p: &SVector<f64, NP>,
+) -> (SMatrix<f64, N, N>, SVector<f64, N>, f64) {
+    let mut jtj = [[0.0; N]; N];
+    let mut jtr = [0.0; N];
+    let mut c = 0.0;
+    let mut g = [0.0; NP];
     let pre = trig(p);
-    pts.iter()
-        .map(|q| (model_val(p, &pre, q[0], q[1], q[3]) - q[2]).powi(2))
-        .sum()
+    for q in pts {
+        let r = model(p, &pre, q[0], q[1], q[3], &mut g) - q[2];
+        c += r * r;
+        for i in 0..N {
+            let gi = g[i];
+            jtr[i] += gi * r;
+            for j in i..N {
+                jtj[i][j] += gi * g[j];
+            }
+        }
+    }
+    let m = SMatrix::<f64, N, N>::from_fn(|i, j| if i <= j { jtj[i][j] } else { jtj[j][i] });
+    (m, SVector::<f64, N>::from(jtr), c)
 }
 
-/// Levenberg-Marquardt; returns the residual RMS.
+/// Levenberg-Marquardt; returns the residual RMS. Every trial point gets its normal equations
+/// and cost in one pass over the window: with a good start nearly every step is accepted, so a
+/// separate cost pass per step would cost a third more.
 fn lm(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
+    if pts.iter().any(|q| q[3] > 1e-6) {
+        lm_n::<NP>(pts, p, iters)
+    } else {
+        lm_n::<{ NP - 1 }>(pts, p, iters)
+    }
+}
+
+fn lm_n<const N: usize>(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
     let mut lambda = 1e-3;
-    let mut g = [0.0; NP];
-    let mut c0 = cost(pts, p);
+    let (mut jtj, mut jtr, mut c0) = normal_eq::<N>(pts, p);
+    // 1e-3 px: far below the noise (measured: same accuracy as 5e-5, fewer iterations)
+    let tol = 1e-3;
+    let mut rejected = 0;
     for _ in 0..iters {
-        let mut jtj = SMatrix::<f64, NP, NP>::zeros();
-        let mut jtr = SVector::<f64, NP>::zeros();
-        let pre = trig(p);
-        for q in pts {
-            let r = model(p, &pre, q[0], q[1], q[3], &mut g) - q[2];
-            for i in 0..NP {
-                let gi = g[i];
-                jtr[i] += gi * r;
-                for j in i..NP {
-                    jtj[(i, j)] += gi * g[j];
-                }
-            }
+        let mut a = jtj;
+        for i in 0..N {
+            a[(i, i)] += lambda * (jtj[(i, i)] + 1e-9);
         }
-        for i in 0..NP {
-            for j in 0..i {
-                jtj[(i, j)] = jtj[(j, i)];
-            }
+        let Some(ch) = a.cholesky() else {
+            lambda *= 10.0;
+            continue;
+        };
+        let step = ch.solve(&jtr);
+        let mut np = *p;
+        for i in 0..N {
+            np[i] -= step[i];
         }
-        let mut improved = false;
-        for _ in 0..6 {
-            let mut a = jtj;
-            for i in 0..NP {
-                a[(i, i)] += lambda * (jtj[(i, i)] + 1e-9);
-            }
-            let Some(ch) = a.cholesky() else {
-                lambda *= 10.0;
-                continue;
-            };
-            let step = ch.solve(&jtr);
-            let np = *p - step;
-            let c1 = cost(pts, &np);
-            if c1 <= c0 {
-                *p = np;
-                let small = step[0].abs() < 5e-5 && step[1].abs() < 5e-5;
-                c0 = c1;
-                lambda = (lambda * 0.3).max(1e-9);
-                improved = true;
-                if small {
-                    return Some((c0 / pts.len() as f64).sqrt());
-                }
+        let (j1, r1, c1) = normal_eq::<N>(pts, &np);
+        if c1 <= c0 {
+            *p = np;
+            (jtj, jtr, c0) = (j1, r1, c1);
+            lambda = (lambda * 0.3).max(1e-9);
+            rejected = 0;
+            if step[0].abs() < tol && step[1].abs() < tol {
                 break;
             }
+        } else {
             lambda *= 10.0;
-        }
-        if !improved {
-            break;
+            rejected += 1;
+            if rejected >= 4 {
+                break;
+            }
         }
     }
     Some((c0 / pts.len() as f64).sqrt())
