@@ -18,6 +18,7 @@
 use crate::geometry::Pose;
 use crate::io::{write_atomic, IoError};
 use crate::obs::Board;
+use crate::camera::Distortion;
 use crate::sim::{Noise, Rig, Truth};
 use nalgebra::{Vector2, Vector3};
 use rand::{RngCore, SeedableRng};
@@ -130,12 +131,64 @@ fn board_xy(
     Some([b.x, b.y])
 }
 
-/// Smooth background texture (no corners), value in about [0.25, 0.65].
-#[inline]
+/// Smooth background texture (no corners), value in about [0.25, 0.65]. Rendered through
+/// [`BackgroundTables`]; this is the definition they are tested against.
+#[cfg(test)]
 fn background(u: f64, v: f64) -> f64 {
     0.45 + 0.08 * (0.013 * u + 0.9 * (0.007 * v).sin()).sin()
         + 0.06 * (0.021 * v - 0.4 * (0.011 * u).cos()).sin()
         + 0.04 * (0.004 * (u + v)).cos()
+}
+
+/// `x.floor()` without the libm call (`f64::floor` is one on baseline x86-64, and the albedo
+/// needs three per subsample); exact for |x| < 2^52.
+#[inline]
+fn floor_fast(x: f64) -> f64 {
+    let i = x as i64 as f64;
+    if i > x {
+        i - 1.0
+    } else {
+        i
+    }
+}
+
+/// [`background`] from per-column and per-row tables (angle-sum identities): five `sin`/`cos`
+/// per pixel were half of the rendering time.
+struct BackgroundTables {
+    /// per column: sin, cos of 0.013 u; sin, cos of 0.4 cos(0.011 u); sin, cos of 0.004 u
+    col: Vec<[f64; 6]>,
+    /// per row: sin, cos of 0.9 sin(0.007 v); sin, cos of 0.021 v; sin, cos of 0.004 v
+    row: Vec<[f64; 6]>,
+}
+
+impl BackgroundTables {
+    fn new(w: usize, h: usize) -> Self {
+        let sc = |a: f64| a.sin_cos();
+        let col = (0..w)
+            .map(|u| {
+                let u = u as f64;
+                let (a, b, c) = (sc(0.013 * u), sc(0.4 * (0.011 * u).cos()), sc(0.004 * u));
+                [a.0, a.1, b.0, b.1, c.0, c.1]
+            })
+            .collect();
+        let row = (0..h)
+            .map(|v| {
+                let v = v as f64;
+                let (a, b, c) = (sc(0.9 * (0.007 * v).sin()), sc(0.021 * v), sc(0.004 * v));
+                [a.0, a.1, b.0, b.1, c.0, c.1]
+            })
+            .collect();
+        Self { col, row }
+    }
+
+    #[inline]
+    fn at(&self, u: usize, v: usize) -> f64 {
+        let (c, r) = (&self.col[u], &self.row[v]);
+        // sin(x + y) = sx cy + cx sy, sin(x - y) = sx cy - cx sy, cos(x + y) = cx cy - sx sy
+        0.45 + 0.08 * (c[0] * r[1] + c[1] * r[0])
+            + 0.06 * (r[2] * c[3] - r[3] * c[2])
+            + 0.04 * (c[5] * r[5] - c[4] * r[4])
+    }
 }
 
 struct Scene<'a> {
@@ -162,7 +215,7 @@ impl Scene<'_> {
         }
         // smooth parity along x: nearest line k, ramp across it
         let par = |t: f64, h: f64, lo: f64, hi: f64| -> f64 {
-            let k = t.round();
+            let k = floor_fast(t + 0.5);
             let sign_right = if (k as i64).rem_euclid(2) == 0 {
                 1.0
             } else {
@@ -170,7 +223,7 @@ impl Scene<'_> {
             };
             if k <= lo || k >= hi {
                 // checker outline: hard
-                let f = t.floor();
+                let f = floor_fast(t);
                 return if (f as i64).rem_euclid(2) == 0 {
                     1.0
                 } else {
@@ -206,7 +259,7 @@ impl Scene<'_> {
         if x1 < -2.0 * sq || y1 < -2.0 * sq || x0 > (c + 1.0) * sq || y0 > (r + 1.0) * sq {
             return false; // background only
         }
-        let crosses = |a: f64, b: f64| (a / sq).floor() != (b / sq).floor();
+        let crosses = |a: f64, b: f64| floor_fast(a / sq) != floor_fast(b / sq);
         let inside_checker = x1 >= -sq && y1 >= -sq && x0 <= c * sq && y0 <= r * sq;
         let outline =
             |a: f64, b: f64, lo: f64, hi: f64| (a <= lo && b >= lo) || (a <= hi && b >= hi);
@@ -255,14 +308,53 @@ pub fn render(
 
     // board coordinates of the pixel-corner lattice (w+1) x (h+1); pixel (u, v) spans
     // [u - 0.5, u + 0.5] x [v - 0.5, v + 0.5]
-    let lat: Vec<Option<[f64; 2]>> = (0..=h)
-        .into_par_iter()
-        .flat_map_iter(|j| {
-            let inv = &inv;
-            let n = &n;
-            (0..=w).map(move |i| board_xy(rig, pose, inv, n, i as f64 - 0.5, j as f64 - 0.5))
-        })
-        .collect();
+    let mut lat = vec![[f64::NAN; 2]; (w + 1) * (h + 1)];
+    match &rig.camera.distortion {
+        Distortion::Division(dm) => {
+            // closed form: undistort (eq. 2), then the plane-to-ray homography
+            // [r1 r2 t]^-1 on the normalised ray (one inverse for the whole image instead of a
+            // ray-plane intersection per point); z of the homogeneous result = 1 / depth, so
+            // it must be > 0 (in front of the camera)
+            let r = &pose.r;
+            let m = nalgebra::Matrix3::from_columns(&[
+                r.column(0).into_owned(),
+                r.column(1).into_owned(),
+                pose.t,
+            ]);
+            let minv = m.try_inverse().unwrap_or_else(nalgebra::Matrix3::zeros);
+            let k = &rig.camera.intrinsics;
+            let (cx, cy) = (dm.center[0], dm.center[1]);
+            lat.par_chunks_mut(w + 1).enumerate().for_each(|(j, row)| {
+                let yd = j as f64 - 0.5 - cy;
+                for (i, o) in row.iter_mut().enumerate() {
+                    let xd = i as f64 - 0.5 - cx;
+                    let f = dm.factor(xd * xd + yd * yd);
+                    if f <= 1e-9 {
+                        continue;
+                    }
+                    let (xu, yu) = (cx + xd / f, cy + yd / f);
+                    let ny = (yu - k.v0) / k.fv;
+                    let nx = (xu - k.u0 - k.skew * ny) / k.fu;
+                    let b = minv * Vector3::new(nx, ny, 1.0);
+                    if b.z > 1e-12 {
+                        *o = [b.x / b.z, b.y / b.z];
+                    }
+                }
+            });
+        }
+        _ => lat.par_chunks_mut(w + 1).enumerate().for_each(|(j, row)| {
+            for (i, o) in row.iter_mut().enumerate() {
+                if let Some(b) = board_xy(rig, pose, &inv, &n, i as f64 - 0.5, j as f64 - 0.5) {
+                    *o = b;
+                }
+            }
+        }),
+    }
+    let lat_at = |k: usize| {
+        let p = lat[k];
+        (!p[0].is_nan()).then_some(p)
+    };
+    let bgt = BackgroundTables::new(w, h);
 
     let ss = opts.supersample.max(1);
     let amb = opts.ambient;
@@ -275,13 +367,15 @@ pub fn render(
     rad.par_chunks_mut(w * 3).enumerate().for_each(|(v, row)| {
         for u in 0..w {
             let q = [
-                lat[v * (w + 1) + u],
-                lat[v * (w + 1) + u + 1],
-                lat[(v + 1) * (w + 1) + u],
-                lat[(v + 1) * (w + 1) + u + 1],
+                lat_at(v * (w + 1) + u),
+                lat_at(v * (w + 1) + u + 1),
+                lat_at((v + 1) * (w + 1) + u),
+                lat_at((v + 1) * (w + 1) + u + 1),
             ];
-            let bgv = background(u as f64, v as f64);
-            let bg = [bgv * amb[0], bgv * amb[1] * 0.97, bgv * amb[2] * 0.92];
+            let bg = || {
+                let bgv = bgt.at(u, v);
+                [bgv * amb[0], bgv * amb[1] * 0.97, bgv * amb[2] * 0.92]
+            };
             let px = match q {
                 [Some(a), Some(b), Some(c), Some(d)] => {
                     let bb = [
@@ -319,6 +413,7 @@ pub fn render(
                                         }
                                     }
                                     None => {
+                                        let bg = bg();
                                         for k in 0..3 {
                                             acc[k] += bg[k];
                                         }
@@ -336,11 +431,11 @@ pub fn render(
                                 let g = scene.spot(x, y);
                                 [0, 1, 2].map(|k| al * (amb[k] + spot_rgb[k] * g))
                             }
-                            None => bg,
+                            None => bg(),
                         }
                     }
                 }
-                _ => bg,
+                _ => bg(),
             };
             for k in 0..3 {
                 row[3 * u + k] = px[k] as f32;
@@ -369,7 +464,8 @@ pub fn render(
                 if sigma > 0.0 {
                     val += sigma * gauss_approx(&mut rng);
                 }
-                row[3 * u + k] = val.round().clamp(0.0, 255.0) as u8;
+                // round half up; `as` saturates (f32::round is a libm call on baseline x86-64)
+                row[3 * u + k] = (val + 0.5).max(0.0) as u8;
             }
         }
     });
@@ -395,19 +491,21 @@ pub fn gaussian_blur_rgb(img: &mut [f32], w: usize, h: usize, sigma: f64) {
     let s: f32 = k.iter().sum();
     k.iter_mut().for_each(|x| *x /= s);
     let mut tmp = vec![0f32; img.len()];
-    // horizontal
+    // horizontal: on a copy of the row padded by r clamped pixels each side, tap by tap over the
+    // whole row (contiguous, vectorised; same summation order as per pixel)
     tmp.par_chunks_mut(w * 3)
         .zip(img.par_chunks(w * 3))
         .for_each(|(o, i)| {
-            for u in 0..w {
-                let mut acc = [0f32; 3];
-                for (t, kv) in k.iter().enumerate() {
-                    let uu = (u + t).saturating_sub(r).min(w - 1);
-                    for c in 0..3 {
-                        acc[c] += kv * i[3 * uu + c];
-                    }
+            let mut pad = Vec::with_capacity((w + 2 * r) * 3);
+            for uu in 0..w + 2 * r {
+                let u = uu.saturating_sub(r).min(w - 1);
+                pad.extend_from_slice(&i[3 * u..3 * u + 3]);
+            }
+            o.iter_mut().for_each(|x| *x = 0.0);
+            for (t, kv) in k.iter().enumerate() {
+                for (a, b) in o.iter_mut().zip(&pad[3 * t..3 * t + 3 * w]) {
+                    *a += kv * b;
                 }
-                o[3 * u..3 * u + 3].copy_from_slice(&acc);
             }
         });
     // vertical
@@ -506,4 +604,25 @@ pub fn render_dataset(
     })?;
     write_atomic(dir.join("truth.json"), &json)?;
     Ok(truth)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn floor_fast_is_floor() {
+        for x in [-3.5, -3.0, -2.9999, -0.5, -0.0, 0.0, 0.2, 1.0, 1.5, 7.999, 1e9 + 0.5] {
+            assert_eq!(floor_fast(x), x.floor(), "{x}");
+        }
+    }
+
+    #[test]
+    fn background_tables_match_the_texture() {
+        let t = BackgroundTables::new(1300, 1100);
+        for (u, v) in [(0, 0), (17, 911), (1299, 1099), (640, 3), (5, 512)] {
+            let d = (t.at(u, v) - background(u as f64, v as f64)).abs();
+            assert!(d < 1e-12, "({u}, {v}): {d}");
+        }
+    }
 }
