@@ -1,4 +1,7 @@
-//! Board + refinement + spot per 1024x768 rendered image (Table 2 rig), one thread.
+//! Board + refinement + spot per 1024x768 rendered image (Table 2 rig), one thread; the images
+//! are rendered (not decoded) before timing, so one iteration is exactly `detect_image` on one
+//! image (the four images in turn). Wall clock: on a loaded machine prefer the CPU time of
+//! `cargo run --release -p lrfcal --example detect_cpu`.
 //! `cargo bench -p lrfcal --bench detect`
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -31,20 +34,17 @@ fn bench(c: &mut Criterion) {
     let det = ChessboardDetector::default();
     let mut g = c.benchmark_group("detect");
     g.sample_size(20);
-    g.bench_function(
-        "1024x768 board+refine+spot (4 images, per image = /4)",
-        |b| {
-            b.iter(|| {
-                pool.install(|| {
-                    for im in &imgs {
-                        let d = detect_image(im, &rig.board, LaserMode::Auto, true, &det)
-                            .expect("board");
-                        std::hint::black_box(d);
-                    }
-                })
+    let mut k = 0;
+    g.bench_function("1024x768 board+refine+spot, per image", |b| {
+        b.iter(|| {
+            let im = &imgs[k % imgs.len()];
+            k += 1;
+            pool.install(|| {
+                let d = detect_image(im, &rig.board, LaserMode::Auto, true, &det).expect("board");
+                std::hint::black_box(d);
             })
-        },
-    );
+        })
+    });
     let pose: Pose = (&truth.poses[0]).into();
     g.bench_function("render 1024x768", |b| {
         b.iter(|| {

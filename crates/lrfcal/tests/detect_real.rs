@@ -44,9 +44,9 @@ fn giubilato_boards_found() {
         found.len(),
         obs.views.len()
     );
-    // target 35; measured 33 (0035 and 0057: no grid at all; 0033, 0071: grids of 43 and 45
-    // corners with holes on the border that grid growing does not close)
-    assert!(found.len() >= 34, "only {} boards", found.len());
+    // target 35; measured 35 (0035 and 0057, small steep boards: no grid at all in any attempt;
+    // 0071's 45-of-48 grid is now completed by grid growing)
+    assert!(found.len() >= 35, "only {} boards", found.len());
     // consistent order: the c axis (corner 0 -> 7) points the same way (within 90 degrees) in every
     // view as in the median view, and the grid is right-handed in the image
     let cols = obs.board.cols;
