@@ -134,7 +134,10 @@ fn stages(det: &ChessboardDetector, reps: usize) {
                 f(im);
             }
         }
-        println!("  {name}: {:.2} ms CPU per image", (cpu_seconds() - c0) * 1e3 / n);
+        println!(
+            "  {name}: {:.2} ms CPU per image",
+            (cpu_seconds() - c0) * 1e3 / n
+        );
     };
     let (w, h) = (1024, 768);
     let g8: Vec<Vec<u8>> = imgs

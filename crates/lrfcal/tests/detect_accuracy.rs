@@ -102,7 +102,10 @@ fn corners_and_spot_1024x768() {
     assert!(s.corner_rms <= 0.03, "corner RMS {}", s.corner_rms);
     assert!(s.corner_max <= 0.3, "corner max {}", s.corner_max);
     assert!(s.spots >= 7);
-    // measured 0.16 px here (spots on black squares are noise-limited); target 0.15
+    // measured 0.163 px here, target 0.15: noise-limited. Over 30 noise realisations of these
+    // views (`--example spot_noise`) the RMS is 0.150 px, spots on black squares 0.17-0.23 px
+    // (Cramer-Rao bound 0.15 px radial at ~15 levels amplitude); view 7's 0.35 px is a ~3 sigma
+    // draw (its own RMS 0.17 px, bias 0.04 px)
     assert!(s.spot_rms <= 0.2, "spot RMS {}", s.spot_rms);
 }
 

@@ -61,7 +61,11 @@ impl<'a> Plane<'a> {
         for (y, orow) in out.chunks_exact_mut(ow.max(1)).enumerate().take(oh) {
             let r0 = &self.rgb[6 * y * w..6 * y * w + 6 * ow];
             let r1 = &self.rgb[(6 * y + 3) * w..(6 * y + 3) * w + 6 * ow];
-            for ((o, a), b) in orow.iter_mut().zip(r0.chunks_exact(6)).zip(r1.chunks_exact(6)) {
+            for ((o, a), b) in orow
+                .iter_mut()
+                .zip(r0.chunks_exact(6))
+                .zip(r1.chunks_exact(6))
+            {
                 let s = gray(&a[..3]) + gray(&a[3..]) + gray(&b[..3]) + gray(&b[3..]);
                 *o = ((s + 2) / 4) as u8;
             }
@@ -244,7 +248,9 @@ mod tests {
     #[test]
     fn half_gray_matches_full_then_downsample() {
         let (w, h) = (9, 6);
-        let raw: Vec<u8> = (0..w * h * 3).map(|i| ((i * 37 + i / 5) % 256) as u8).collect();
+        let raw: Vec<u8> = (0..w * h * 3)
+            .map(|i| ((i * 37 + i / 5) % 256) as u8)
+            .collect();
         let img = image::RgbImage::from_raw(w as u32, h as u32, raw).unwrap();
         for wts in [[0.0, 0.5, 0.5], [1.0, 0.0, 0.0], [0.3, 0.3, 0.4]] {
             let p = Plane::from_rgb(&img, wts);

@@ -17,7 +17,13 @@
 //!    Corners the fit rejects keep the detector's position and are reported.
 //! 4. The spot ([`spot::find_spot`]) is searched in the red channel (gray for gray images) inside
 //!    the board; corners near it are refined again with the spot (shape known, amplitude free)
-//!    in their model, then the spot is fitted again with those corners.
+//!    in their model, then the spot is fitted again with those corners (fine fit only; the coarse
+//!    search is not repeated).
+//!
+//! Cost (`cargo run --release -p lrfcal --example detect_cpu`): the channel planes are views on
+//! the RGB bytes (no whole-image float copies); what is left is the grid detector's ChESS
+//! response on the half-resolution image (~40 %), the sub-pixel fits (~35 %) and the spot search
+//! over the board (~15 %).
 
 pub mod grid;
 pub mod imgops;

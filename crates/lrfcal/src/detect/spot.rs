@@ -123,11 +123,8 @@ impl Coords {
                         let bx = (hinv[(0, 0)] * x + hinv[(0, 1)] * y + hinv[(0, 2)]) / w;
                         let by = (hinv[(1, 0)] * x + hinv[(1, 1)] * y + hinv[(1, 2)]) / w;
                         if (0.0..=1.0).contains(&bx) && (0.0..=1.0).contains(&by) {
-                            bc[j * bw + i] = [
-                                (c as f64 + bx) as f32,
-                                (r as f64 + by) as f32,
-                                size as f32,
-                            ];
+                            bc[j * bw + i] =
+                                [(c as f64 + bx) as f32, (r as f64 + by) as f32, size as f32];
                         }
                     }
                 }
@@ -145,7 +142,10 @@ impl Coords {
 
     #[inline]
     fn pixel(&self, i: usize) -> (usize, usize) {
-        (self.x0 + (i % self.bw) * self.s, self.y0 + (i / self.bw) * self.s)
+        (
+            self.x0 + (i % self.bw) * self.s,
+            self.y0 + (i / self.bw) * self.s,
+        )
     }
 
     /// At pixel `(x, y)` (stride 1 only), `None` outside the region or the board.
@@ -245,11 +245,12 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
             }
             let mut acc = 0;
             let h = &sq_hist[id * 512..(id + 1) * 512];
-            h.iter().position(|&c| {
-                acc += c;
-                2 * acc > n
-            })
-            .map(|k| 0.5 * k as f32)
+            h.iter()
+                .position(|&c| {
+                    acc += c;
+                    2 * acc > n
+                })
+                .map(|k| 0.5 * k as f32)
         })
         .collect();
     for (e, &id) in exc.iter_mut().zip(&ids) {

@@ -15,10 +15,10 @@
 //! edge positions are unbiased far below 0.005 px. Radiance is linear in [0, 1]:
 //! `albedo * (ambient + spot(x))` per channel, then blur, vignetting, gain to 8 bits, noise.
 
+use crate::camera::Distortion;
 use crate::geometry::Pose;
 use crate::io::{write_atomic, IoError};
 use crate::obs::Board;
-use crate::camera::Distortion;
 use crate::sim::{Noise, Rig, Truth};
 use nalgebra::{Vector2, Vector3};
 use rand::{RngCore, SeedableRng};
@@ -612,7 +612,19 @@ mod tests {
 
     #[test]
     fn floor_fast_is_floor() {
-        for x in [-3.5, -3.0, -2.9999, -0.5, -0.0, 0.0, 0.2, 1.0, 1.5, 7.999, 1e9 + 0.5] {
+        for x in [
+            -3.5,
+            -3.0,
+            -2.9999,
+            -0.5,
+            -0.0,
+            0.0,
+            0.2,
+            1.0,
+            1.5,
+            7.999,
+            1e9 + 0.5,
+        ] {
             assert_eq!(floor_fast(x), x.floor(), "{x}");
         }
     }
