@@ -119,9 +119,9 @@ impl Coords {
                     let y = (y0 + j * s) as f64;
                     for i in i0..=i1.min(bw - 1) {
                         let x = (x0 + i * s) as f64;
-                        let w = hinv[(2, 0)] * x + hinv[(2, 1)] * y + hinv[(2, 2)];
-                        let bx = (hinv[(0, 0)] * x + hinv[(0, 1)] * y + hinv[(0, 2)]) / w;
-                        let by = (hinv[(1, 0)] * x + hinv[(1, 1)] * y + hinv[(1, 2)]) / w;
+                        let iw = 1.0 / (hinv[(2, 0)] * x + hinv[(2, 1)] * y + hinv[(2, 2)]);
+                        let bx = (hinv[(0, 0)] * x + hinv[(0, 1)] * y + hinv[(0, 2)]) * iw;
+                        let by = (hinv[(1, 0)] * x + hinv[(1, 1)] * y + hinv[(1, 2)]) * iw;
                         if (0.0..=1.0).contains(&bx) && (0.0..=1.0).contains(&by) {
                             bc[j * bw + i] =
                                 [(c as f64 + bx) as f32, (r as f64 + by) as f32, size as f32];
@@ -289,12 +289,17 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
             }
         }
     }
-    // noise level of the excess map from every 4th valid sample
-    let mut valid: Vec<f32> = sm.iter().copied().filter(|v| !v.is_nan()).collect();
-    if valid.len() < 50 {
+    // noise level of the excess map (median and MAD) from about 4000 of its valid samples
+    let n_valid = sm.iter().filter(|v| !v.is_nan()).count();
+    if n_valid < 50 {
         return None;
     }
-    let mut valid: Vec<f32> = valid.drain(..).step_by(4).collect();
+    let mut valid: Vec<f32> = sm
+        .iter()
+        .copied()
+        .filter(|v| !v.is_nan())
+        .step_by((n_valid / 4000).max(1))
+        .collect();
     let med = median(&mut valid)?;
     let mut dev: Vec<f32> = valid.iter().map(|v| (v - med).abs()).collect();
     let mad = (1.4826 * median(&mut dev)?).max(0.3);
