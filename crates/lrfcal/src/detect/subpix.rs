@@ -132,7 +132,8 @@ fn model(
     grad: &mut [f64; NP],
 ) -> f64 {
     let (dx, dy) = (x - p[0], y - p[1]);
-    let w = p[6];
+    // 1 / w once: the divisions per pixel were a measurable part of the fit
+    let iw = 1.0 / p[6];
     let mut s = [0.0; 2];
     let mut f = [0.0; 2];
     let mut tt = [0.0; 2];
@@ -146,12 +147,12 @@ fn model(
         tt[i] = cs * dx + sn * dy;
         nn[i] = -sn * dx + cs * dy;
         s[i] = nn[i] + p[4 + i] * tt[i] * tt[i];
-        f[i] = tanh_fast(s[i] / w);
+        f[i] = tanh_fast(s[i] * iw);
     }
     let a = p[10];
     let val = p[7] + p[8] * dx + p[9] * dy + a * f[0] * f[1];
     // dI/ds_i
-    let dfs = [(1.0 - f[0] * f[0]) / w, (1.0 - f[1] * f[1]) / w];
+    let dfs = [(1.0 - f[0] * f[0]) * iw, (1.0 - f[1] * f[1]) * iw];
     let dis = [a * f[1] * dfs[0], a * f[0] * dfs[1]];
     let mut gcx = -p[8];
     let mut gcy = -p[9];
@@ -166,7 +167,7 @@ fn model(
     }
     grad[0] = gcx;
     grad[1] = gcy;
-    grad[6] = -(dis[0] * s[0] + dis[1] * s[1]) / w;
+    grad[6] = -(dis[0] * s[0] + dis[1] * s[1]) * iw;
     grad[7] = 1.0;
     grad[8] = dx;
     grad[9] = dy;
