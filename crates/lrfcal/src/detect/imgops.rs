@@ -1,32 +1,76 @@
 //! Small image operations of the front-end: channel extraction, x2 upscaling, contrast stretch.
 
-/// A single-channel float image, row-major; pixel (0, 0) is the centre of the top-left pixel.
-#[derive(Clone, Debug)]
-pub struct Plane {
+/// A single-channel view `a R + b G + c B` of an RGB image, computed per pixel on access (the
+/// refinement and the spot fit only read small windows, so converting the whole image to a float
+/// plane first cost more than all of the fits); pixel (0, 0) is the centre of the top-left pixel.
+#[derive(Clone, Copy, Debug)]
+pub struct Plane<'a> {
     pub w: usize,
     pub h: usize,
-    pub data: Vec<f32>,
+    rgb: &'a [u8],
+    wts: [f32; 3],
 }
 
-impl Plane {
+impl<'a> Plane<'a> {
     #[inline]
     pub fn at(&self, x: usize, y: usize) -> f32 {
-        self.data[y * self.w + x]
+        let i = 3 * (y * self.w + x);
+        let p = &self.rgb[i..i + 3];
+        self.wts[0] * p[0] as f32 + self.wts[1] * p[1] as f32 + self.wts[2] * p[2] as f32
     }
 
-    /// Channel mix `a R + b G + c B` of an RGB image.
-    pub fn from_rgb(img: &image::RgbImage, wts: [f32; 3]) -> Self {
+    /// Channel mix `a R + b G + c B` of an RGB image (a view; nothing is converted).
+    pub fn from_rgb(img: &'a image::RgbImage, wts: [f32; 3]) -> Self {
         let (w, h) = (img.width() as usize, img.height() as usize);
-        let data = img
-            .as_raw()
-            .chunks_exact(3)
-            .map(|p| wts[0] * p[0] as f32 + wts[1] * p[1] as f32 + wts[2] * p[2] as f32)
-            .collect();
-        Self { w, h, data }
+        Self {
+            w,
+            h,
+            rgb: img.as_raw(),
+            wts,
+        }
     }
 
+    /// The whole plane rounded to 8 bits.
     pub fn to_u8(&self) -> Vec<u8> {
-        self.data.iter().map(|&v| to_u8(v)).collect()
+        let wts = self.wts;
+        self.rgb
+            .chunks_exact(3)
+            .map(|p| to_u8(wts[0] * p[0] as f32 + wts[1] * p[1] as f32 + wts[2] * p[2] as f32))
+            .collect()
+    }
+
+    /// `downsample2(&self.to_u8(), w, h)` in one pass, without the full-resolution copy (integer
+    /// arithmetic for the two mixes the detector uses, `(G + B) / 2` and `R`: same rounding).
+    pub fn to_u8_half(&self) -> (Vec<u8>, usize, usize) {
+        let wts = self.wts;
+        if wts == [0.0, 0.5, 0.5] {
+            self.half_with(|p| (p[1] as u32 + p[2] as u32 + 1) >> 1)
+        } else if wts == [1.0, 0.0, 0.0] {
+            self.half_with(|p| p[0] as u32)
+        } else {
+            self.half_with(|p| {
+                to_u8(wts[0] * p[0] as f32 + wts[1] * p[1] as f32 + wts[2] * p[2] as f32) as u32
+            })
+        }
+    }
+
+    #[inline(always)]
+    fn half_with(&self, gray: impl Fn(&[u8]) -> u32) -> (Vec<u8>, usize, usize) {
+        let (w, ow, oh) = (self.w, self.w / 2, self.h / 2);
+        let mut out = vec![0u8; ow * oh];
+        for (y, orow) in out.chunks_exact_mut(ow.max(1)).enumerate().take(oh) {
+            let r0 = &self.rgb[6 * y * w..6 * y * w + 6 * ow];
+            let r1 = &self.rgb[(6 * y + 3) * w..(6 * y + 3) * w + 6 * ow];
+            for ((o, a), b) in orow
+                .iter_mut()
+                .zip(r0.chunks_exact(6))
+                .zip(r1.chunks_exact(6))
+            {
+                let s = gray(&a[..3]) + gray(&a[3..]) + gray(&b[..3]) + gray(&b[3..]);
+                *o = ((s + 2) / 4) as u8;
+            }
+        }
+        (out, ow, oh)
     }
 
     /// Mean over the pixels within `r` of `(x, y)` (clipped to the image); `None` if none.
@@ -195,4 +239,22 @@ pub fn local_contrast(src: &[u8], w: usize, h: usize, r: usize) -> Vec<u8> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_gray_matches_full_then_downsample() {
+        let (w, h) = (9, 6);
+        let raw: Vec<u8> = (0..w * h * 3)
+            .map(|i| ((i * 37 + i / 5) % 256) as u8)
+            .collect();
+        let img = image::RgbImage::from_raw(w as u32, h as u32, raw).unwrap();
+        for wts in [[0.0, 0.5, 0.5], [1.0, 0.0, 0.0], [0.3, 0.3, 0.4]] {
+            let p = Plane::from_rgb(&img, wts);
+            assert_eq!(p.to_u8_half(), downsample2(&p.to_u8(), w, h), "{wts:?}");
+        }
+    }
 }
