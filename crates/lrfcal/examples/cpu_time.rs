@@ -4,20 +4,7 @@ use lrfcal::obs::Board;
 use lrfcal::sim::{Noise, Rig};
 use lrfcal::{calibrate, Options};
 
-fn cpu_seconds() -> f64 {
-    // utime + stime of this process from /proc (Linux); 0 elsewhere
-    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let f: Vec<&str> = s
-        .rsplit(')')
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .collect();
-    let tick = 100.0; // USER_HZ
-    let u: f64 = f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0);
-    let k: f64 = f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
-    (u + k) / tick
-}
+use lrfcal::cputime::process_cpu_seconds as cpu_seconds;
 
 fn main() {
     let noise = Noise::new(0.5, 0.5, 1.0);

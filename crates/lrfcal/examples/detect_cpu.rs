@@ -12,20 +12,7 @@ use lrfcal::geometry::Pose;
 use lrfcal::sim::render::{render, RenderOptions};
 use lrfcal::sim::{Noise, Rig};
 
-fn cpu_seconds() -> f64 {
-    // utime + stime of this process from /proc (Linux); 0 elsewhere
-    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let f: Vec<&str> = s
-        .rsplit(')')
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .collect();
-    let tick = 100.0; // USER_HZ
-    let u: f64 = f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0);
-    let k: f64 = f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
-    (u + k) / tick
-}
+use lrfcal::cputime::process_cpu_seconds as cpu_seconds;
 
 fn rig_1280() -> Rig {
     let mut r = Rig::table2();

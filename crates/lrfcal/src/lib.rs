@@ -16,6 +16,7 @@
 pub mod calib;
 pub mod camera;
 pub mod checks;
+pub mod cputime;
 pub mod detect;
 pub mod error;
 pub mod export;

@@ -112,19 +112,7 @@ fn study_agreement_tables() {
     );
 }
 
-/// Process CPU time (utime + stime, /proc; 0 elsewhere): meaningful on a loaded machine.
-fn cpu_seconds() -> f64 {
-    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let f: Vec<&str> = s
-        .rsplit(')')
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .collect();
-    let u: f64 = f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0);
-    let k: f64 = f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
-    (u + k) / 100.0
-}
+use lrfcal::cputime::process_cpu_seconds as cpu_seconds;
 
 fn data_dir() -> PathBuf {
     std::env::var_os("LRFCAL_DATA")
