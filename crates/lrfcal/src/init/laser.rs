@@ -315,7 +315,7 @@ pub fn focal_scale_from_ranges(
     use crate::init::zhang::pose_from_homography;
     use nalgebra::{Matrix6, Vector6};
     let m = views.len();
-    if m < 4 {
+    if m < 3 {
         return None;
     }
     let step = 1e-4;
