@@ -118,3 +118,40 @@ fn check_observation_extent(path: &Path, text: &str) -> Result<()> {
     }
     Ok(())
 }
+
+/// The error and its causes joined by ": ", skipping a cause whose text the message before it
+/// already ends with (library errors such as `path: No such file` print their source in their
+/// own message, and anyhow's `{:#}` would print it a second time).
+pub fn error_chain(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if out.ends_with(&c) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&c);
+    }
+    out
+}
+
+#[cfg(test)]
+mod chain_tests {
+    #[test]
+    fn repeated_cause_is_printed_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file");
+        let e = anyhow::Error::new(lrfcal::io::IoError::Io {
+            path: "ds/board.toml".into(),
+            source: io,
+        })
+        .context("cannot load dataset ds");
+        assert_eq!(
+            super::error_chain(&e),
+            "cannot load dataset ds: ds/board.toml: No such file"
+        );
+        let plain = anyhow::anyhow!("inner").context("outer");
+        assert_eq!(super::error_chain(&plain), "outer: inner");
+    }
+}

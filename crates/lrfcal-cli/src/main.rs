@@ -68,7 +68,7 @@ fn main() -> std::process::ExitCode {
     match r {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", fsutil::error_chain(&e));
             std::process::ExitCode::from(fsutil::exit_code(&e))
         }
     }
