@@ -544,19 +544,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Calibrate from observations.
 pub fn calibrate(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
-    let mut cal = with_centre_fallback(obs_in, opts)?;
-    // Ranges the fit cannot match (most set aside, or residuals far above their noise): name
-    // the unit they look like, from the distances between the laser points on the boards
-    let named = cal
-        .warnings
-        .iter()
-        .any(|w| w.message.contains("range readings change"));
-    if !named && ranges_misfit(&cal) {
-        if let Some(w) = crate::checks::range_unit_in(obs_in, &cal) {
-            cal.warnings.push(Warning::global(w));
-        }
-    }
-    Ok(cal)
+    with_centre_fallback(obs_in, opts)
 }
 
 /// A free distortion centre that the refined covariance cannot place (distortion too weak,
@@ -613,8 +601,8 @@ fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<Calibration> 
     let unit = crate::checks::range_ratio(&obs, &lin.camera, &lin.poses, lin.beam.as_ref())
         .and_then(crate::checks::unit_message)
         .filter(|(_, known)| *known);
-    if let Some((w, _)) = unit {
-        warnings.push(Warning::global(w));
+    if let Some((w, _)) = &unit {
+        warnings.push(Warning::global(w.clone()));
     }
     let n = obs.views.len();
     let [w, h] = obs.image_size;
@@ -720,7 +708,15 @@ fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<Calibration> 
     } else {
         refine_loop(&obs, cfg, usage, s0, opts, &mut warnings)
     };
-    Ok(write_up(&obs, &sol, &lin, opts, visible, warnings))
+    let mut cal = write_up(&obs, &sol, &lin, opts, visible, warnings);
+    // Ranges the fit cannot match (most set aside, or residuals far above their noise) and no
+    // unit named above: say how the readings scale with the distances between the laser points
+    if unit.is_none() && ranges_misfit(&cal) {
+        if let Some(w) = crate::checks::range_unit_in(&obs, &cal) {
+            cal.warnings.push(Warning::global(w));
+        }
+    }
+    Ok(cal)
 }
 
 fn finish(p: &JointProblem, s: State, iterations: usize) -> Solution {
