@@ -209,12 +209,18 @@ pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::Stat
     let fixed = p.fixed();
     let mut s = s0;
     let mut ne = Normal::zeros(p.n_global(), p.n_blocks());
-    p.linearize(&s, &mut ne);
-    ne.fix(&fixed);
     // Steps are judged on the objective itself: with a robust loss the linearisation's cost is
     // the reweighted (IRLS) surrogate, which lies below the objective, and comparing a trial's
     // objective with it would reject every step near the optimum.
-    let mut cost = p.cost(&s);
+    let mut cost = match p.linearize_exact(&s, &mut ne) {
+        Some(c) => c,
+        None => {
+            ne = Normal::zeros(p.n_global(), p.n_blocks());
+            p.linearize(&s, &mut ne);
+            p.cost(&s)
+        }
+    };
+    ne.fix(&fixed);
     let initial_cost = cost;
     let mut mu = set.mu0;
     let mut converged = false;
