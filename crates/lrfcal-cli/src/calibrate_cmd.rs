@@ -352,30 +352,20 @@ fn scan_bootstrap(
         "{:<12} {:>12} {:>12} {:>7}",
         "parameter", "formal std", "boot std", "ratio"
     );
-    let mut rows = Vec::new();
-    for k in 0..names.len() {
-        let r = boot[k] / formal[k];
+    let rows = crate::validate_cmd::scan_boot_rows(&names, &formal, &boot, b.warn_ratio);
+    for (k, (r, flagged, _)) in rows.iter().enumerate() {
         println!(
             "{:<12} {:>12.4} {:>12.4} {:>6.2}{}",
             names[k],
             formal[k],
             boot[k],
             r,
-            if r > b.warn_ratio || r < 1.0 / b.warn_ratio {
-                " !"
-            } else {
-                ""
-            }
+            if *flagged { " !" } else { "" }
         );
-        rows.push(serde_json::json!({
-            "name": names[k], "formal_std": formal[k], "bootstrap_std": boot[k], "ratio": r
-        }));
     }
-    if boot
-        .iter()
-        .zip(&formal)
-        .any(|(x, f)| x / f > b.warn_ratio || x / f < 1.0 / b.warn_ratio)
-    {
+    let any_flagged = rows.iter().any(|(_, f, _)| *f);
+    let rows: Vec<_> = rows.into_iter().map(|(_, _, j)| j).collect();
+    if any_flagged {
         println!(
             "warning: bootstrap and formal std of the extrinsic differ by more than {}x: quote the bootstrap",
             b.warn_ratio

@@ -438,24 +438,17 @@ fn run_scans(a: Args) -> Result<()> {
             "bootstrap of the extrinsic: {} resamples ({failed} failed), seed {}; board points segmented once ({dt:.1} s)",
             b.samples, b.seed
         );
-        let mut rows = vec![];
-        for k in 0..names.len() {
-            let r = boot[k] / formal[k];
+        let rows = scan_boot_rows(&names, &formal, &boot, b.warn_ratio);
+        for (k, (r, flagged, _)) in rows.iter().enumerate() {
             println!(
                 "  {:<10} formal {:>9.4} boot {:>9.4} ratio {r:.2}{}",
                 names[k],
                 formal[k],
                 boot[k],
-                if r > b.warn_ratio || r < 1.0 / b.warn_ratio {
-                    " !"
-                } else {
-                    ""
-                }
+                if *flagged { " !" } else { "" }
             );
-            rows.push(serde_json::json!({
-                "name": names[k], "formal_std": formal[k], "bootstrap_std": boot[k], "ratio": r
-            }));
         }
+        let rows: Vec<_> = rows.into_iter().map(|(_, _, j)| j).collect();
         out.insert(
             "bootstrap".into(),
             serde_json::json!({ "samples": b.samples, "failed": failed, "seed": b.seed, "params": rows }),
@@ -469,4 +462,25 @@ fn run_scans(a: Args) -> Result<()> {
         println!("wrote {}", o.display());
     }
     Ok(())
+}
+
+/// Per parameter of a scanner bootstrap: bootstrap / formal std, whether that ratio is beyond
+/// `warn_ratio` either way, and the row kept in the output JSON (calibrate and validate).
+pub(crate) fn scan_boot_rows(
+    names: &[&str],
+    formal: &[f64],
+    boot: &[f64],
+    warn_ratio: f64,
+) -> Vec<(f64, bool, serde_json::Value)> {
+    names
+        .iter()
+        .zip(formal.iter().zip(boot))
+        .map(|(name, (f, x))| {
+            let r = x / f;
+            let row = serde_json::json!({
+                "name": name, "formal_std": f, "bootstrap_std": x, "ratio": r
+            });
+            (r, r > warn_ratio || r < 1.0 / warn_ratio, row)
+        })
+        .collect()
 }
