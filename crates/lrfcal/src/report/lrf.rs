@@ -329,17 +329,7 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
         m.iterations
     );
 
-    // Warnings
-    let _ = writeln!(s, "<h2>Warnings</h2>");
-    if cal.warnings.is_empty() {
-        let _ = writeln!(s, "<p id=\"warnings\">None.</p>");
-    } else {
-        let _ = writeln!(s, "<ul id=\"warnings\">");
-        for w in &cal.warnings {
-            let _ = writeln!(s, "<li class=\"warn\">{}</li>", esc(&w.to_string()));
-        }
-        let _ = writeln!(s, "</ul>");
-    }
+    super::warnings_section(&mut s, &cal.warnings);
 
     // Views
     let scans = obs.map(|o| scans(cal, o));

@@ -226,17 +226,7 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
         m.cost
     );
 
-    // Warnings
-    let _ = writeln!(s, "<h2>Warnings</h2>");
-    if cal.warnings.is_empty() {
-        let _ = writeln!(s, "<p id=\"warnings\">None.</p>");
-    } else {
-        let _ = writeln!(s, "<ul id=\"warnings\">");
-        for w in &cal.warnings {
-            let _ = writeln!(s, "<li class=\"warn\">{}</li>", esc(&w.to_string()));
-        }
-        let _ = writeln!(s, "</ul>");
-    }
+    warnings_section(&mut s, &cal.warnings);
 
     // Views
     let _ = writeln!(
@@ -370,4 +360,20 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
          document.body.setAttribute('data-svg-count',n);document.body.setAttribute('data-svg-visible',v);}})();</script></body></html>"
     );
     s
+}
+
+/// The report's warnings section (`id="warnings"`, one `li.warn` per warning), shared by the
+/// 1-D and the 2-D / 3-D report.
+fn warnings_section(s: &mut String, warnings: &[crate::calib::Warning]) {
+    use std::fmt::Write;
+    let _ = writeln!(s, "<h2>Warnings</h2>");
+    if warnings.is_empty() {
+        let _ = writeln!(s, "<p id=\"warnings\">None.</p>");
+    } else {
+        let _ = writeln!(s, "<ul id=\"warnings\">");
+        for w in warnings {
+            let _ = writeln!(s, "<li class=\"warn\">{}</li>", esc(&w.to_string()));
+        }
+        let _ = writeln!(s, "</ul>");
+    }
 }
