@@ -544,20 +544,36 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Calibrate from observations.
 pub fn calibrate(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
-    with_centre_fallback(obs_in, opts)
+    with_centre_fallback(obs_in, opts).map(|r| r.0)
+}
+
+/// [`calibrate`], plus the per-view sandwich covariance of the refined solution
+/// ([`crate::refine::influence`]; `None` when it cannot be formed). The view bootstrap uses its
+/// leverage correction.
+pub fn calibrate_with_sandwich(
+    obs_in: &Observations,
+    opts: &Options,
+) -> Result<(Calibration, Option<crate::refine::influence::Sandwich>)> {
+    let (cal, obs, sol) = with_centre_fallback(obs_in, opts)?;
+    let p = JointProblem::new(&obs, sol.cfg.clone(), sol.usage.clone());
+    let sw = crate::refine::influence::view_sandwich(&p, &sol.state);
+    Ok((cal, sw))
 }
 
 /// A free distortion centre that the refined covariance cannot place (distortion too weak,
 /// [`crate::checks::distortion_centre`]) is meaningless and drags the distortion field with it:
 /// fall back to the centre tied to the principal point, and say so.
-fn with_centre_fallback(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
-    let cal = calibrate_once(obs_in, opts)?;
+fn with_centre_fallback(
+    obs_in: &Observations,
+    opts: &Options,
+) -> Result<(Calibration, Observations, Solution)> {
+    let (cal, obs, sol) = calibrate_once(obs_in, opts)?;
     let free = opts.model.kind == ModelKind::Division && opts.model.center == CenterMode::Free;
     if !free || opts.linear_only {
-        return Ok(cal);
+        return Ok((cal, obs, sol));
     }
     let Some(why) = crate::checks::distortion_centre(&cal) else {
-        return Ok(cal);
+        return Ok((cal, obs, sol));
     };
     let tied = Options {
         model: ModelOptions {
@@ -566,15 +582,15 @@ fn with_centre_fallback(obs_in: &Observations, opts: &Options) -> Result<Calibra
         },
         ..opts.clone()
     };
-    if let Ok(mut t) = calibrate_once(obs_in, &tied) {
+    if let Ok((mut t, o, s)) = calibrate_once(obs_in, &tied) {
         t.warnings.push(Warning::global(format!(
             "{why}. Fell back: this result has the centre tied to the principal point"
         )));
-        return Ok(t);
+        return Ok((t, o, s));
     }
     let mut cal = cal;
     cal.warnings.push(Warning::global(why));
-    Ok(cal)
+    Ok((cal, obs, sol))
 }
 
 /// Whether the refined fit contradicts the ranges: fewer than half of the readings used, or
@@ -589,8 +605,12 @@ fn ranges_misfit(cal: &Calibration) -> bool {
     given >= 3 && (2 * used < given || rms_bad)
 }
 
-/// [`calibrate`] with the options as given (no fallback).
-fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
+/// [`calibrate`] with the options as given (no fallback); also the sanitised observations and
+/// the refined solution the result was written from.
+fn calibrate_once(
+    obs_in: &Observations,
+    opts: &Options,
+) -> Result<(Calibration, Observations, Solution)> {
     let (obs, mut warnings) = sanitize(obs_in)?;
     let lin = linear_estimate(&obs, &opts.model, opts.ransac_threshold_mm)?;
     warnings.extend(lin.warnings.iter().cloned());
@@ -716,7 +736,7 @@ fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<Calibration> 
             cal.warnings.push(Warning::global(w));
         }
     }
-    Ok(cal)
+    Ok((cal, obs, sol))
 }
 
 fn finish(p: &JointProblem, s: State, iterations: usize) -> Solution {

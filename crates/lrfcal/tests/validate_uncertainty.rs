@@ -201,9 +201,12 @@ fn invisible_beam_split_half_runs() {
 /// The bootstrap std of one data set is itself an estimate, from that data set's own per-view
 /// scatter: for a parameter informed by a few views (distortion, beam origin) it is off by 15-40 %
 /// (1 sigma) on a single data set, either way, and so is the formal std a little (it is evaluated
-/// at the estimate). The target is therefore checked on their expectations: the mean over `sets`
-/// data sets (same poses, new noise) of the formal and of the bootstrap std (default options:
-/// `2n` views per resample), against the spread over 200 noise seeds (docs/validation.md).
+/// at the estimate). The target is therefore checked on their expectations: over `sets` data sets
+/// (same poses, new noise) the root-mean-square formal, bootstrap (default options: `2n` views
+/// per resample) and sandwich std, against the spread over 200 noise seeds (docs/validation.md).
+/// RMS, not the mean of the std's: the spread over seeds is a root-mean-square too, and the mean
+/// of a noisy std is biased low (by 2-4 % here for the beam origin). 48 sets put the sampling
+/// error of these expectations at 3-5 %; with 16 sets Ox drew 0.80 where 64 sets give 0.94.
 fn agreement(rig: lrfcal::sim::Rig, invisible: bool, sets: u64, resamples: usize, tol: f64) {
     let (clean, _) = rig.simulate(24, Noise::none(), 31, invisible).unwrap();
     let opts = if invisible {
@@ -225,47 +228,52 @@ fn agreement(rig: lrfcal::sim::Rig, invisible: bool, sets: u64, resamples: usize
         })
         .collect();
     let np = seeds[0].len();
-    let (mut formal, mut boot) = (vec![0.0; np], vec![vec![]; np]);
-    for s in 0..sets {
-        let o = common::noisy(&clean, NOISE, 500 + s);
-        let cal = calibrate(&o, &opts).unwrap();
-        let b = bootstrap(
-            &o,
-            &opts,
-            &cal,
-            &BootstrapOptions {
-                samples: resamples,
-                seed: 20 + s,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        assert_eq!(b.failed, 0, "{}", b.table());
-        for (k, p) in b.params.iter().enumerate() {
-            formal[k] += p.formal_std / sets as f64;
-            boot[k].push(p.bootstrap_std);
-        }
-    }
+    let reports: Vec<BootstrapReport> = (0..sets)
+        .map(|s| {
+            let o = common::noisy(&clean, NOISE, 500 + s);
+            let cal = calibrate(&o, &opts).unwrap();
+            let b = bootstrap(
+                &o,
+                &opts,
+                &cal,
+                &BootstrapOptions {
+                    samples: resamples,
+                    seed: 20 + s,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            assert_eq!(b.failed, 0, "{}", b.table());
+            b
+        })
+        .collect();
+    let rms = |k: usize, f: &dyn Fn(&ParamSpread) -> f64| {
+        (reports.iter().map(|r| f(&r.params[k]).powi(2)).sum::<f64>() / sets as f64).sqrt()
+    };
     let mut worst: f64 = 1.0;
     let mut failures = vec![];
     for k in 0..np {
         let name = &seeds[0][k].0;
         let sd = common::std_dev(&seeds.iter().map(|v| v[k].1).collect::<Vec<_>>());
-        let b = boot[k].iter().sum::<f64>() / sets as f64;
-        let f = formal[k];
+        let f = rms(k, &|p| p.formal_std);
+        let b = rms(k, &|p| p.bootstrap_std);
+        let w = rms(k, &|p| p.sandwich_std);
+        let one: Vec<f64> = reports.iter().map(|r| r.params[k].ratio).collect();
         eprintln!(
-            "{name:<12} formal {f:.3e} seeds {sd:.3e} ({:.2}) mean bootstrap {b:.3e} ({:.2}), one data set {:.2}..{:.2}",
+            "{name:<12} formal {f:.3e} seeds {sd:.3e} ({:.2}) bootstrap {b:.3e} ({:.2}) sandwich {w:.3e} ({:.2}), one data set's bootstrap {:.2}..{:.2}",
             sd / f,
             b / f,
-            boot[k].iter().copied().fold(f64::INFINITY, f64::min) / f,
-            boot[k].iter().copied().fold(0.0, f64::max) / f
+            w / f,
+            one.iter().copied().fold(f64::INFINITY, f64::min),
+            one.iter().copied().fold(0.0, f64::max)
         );
         for (what, r) in [
             ("seeds/formal", sd / f),
             ("bootstrap/formal", b / f),
             ("bootstrap/seeds", b / sd),
+            ("sandwich/seeds", w / sd),
         ] {
-            if r.max(1.0 / r) > tol {
+            if r.is_nan() || r.max(1.0 / r) > tol {
                 failures.push(format!("{name}: {what} = {r:.2}"));
             }
             worst = worst.max(r.max(1.0 / r));
@@ -275,19 +283,15 @@ fn agreement(rig: lrfcal::sim::Rig, invisible: bool, sets: u64, resamples: usize
     assert!(failures.is_empty(), "{failures:?}");
 }
 
-/// Within 20 % for every parameter but the beam origin's Ox, whose mean bootstrap std is 0.82 of
-/// the formal std and 0.80 of the spread over seeds (1.26x; 0.86 / 0.83 with the classical
-/// bootstrap): the few views that fix the origin across the beam have a high leverage, and their
-/// fitted residuals understate the noise (docs/validation.md). Hence the tolerance 1.3x here.
 #[test]
 fn formal_bootstrap_and_seed_spread_agree_within_20_percent() {
-    agreement(common::small_table2(), false, 16, 60, 1.3);
+    agreement(common::small_table2(), false, 48, 30, 1.2);
 }
 
 /// The invisible beam rests on one range per view: with the classical bootstrap (`n` views per
-/// resample) the mean bootstrap std of the beam and distortion terms is 1.3-1.5x the formal std
+/// resample) the bootstrap std of the beam and distortion terms is 1.3-1.5x the formal std
 /// and the spread over seeds; the default `2n` brings it within 20 %.
 #[test]
 fn invisible_beam_formal_bootstrap_and_seed_spread_agree_within_20_percent() {
-    agreement(common::small_wide(), true, 16, 60, 1.2);
+    agreement(common::small_wide(), true, 48, 30, 1.2);
 }

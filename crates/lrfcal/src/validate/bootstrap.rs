@@ -37,6 +37,10 @@ pub struct BootstrapOptions {
     pub oversample: usize,
 }
 
+fn nan() -> f64 {
+    f64::NAN
+}
+
 fn default_oversample() -> usize {
     2
 }
@@ -69,6 +73,11 @@ pub struct ParamSpread {
     pub bootstrap_robust_std: f64,
     /// `bootstrap_std / formal_std`.
     pub ratio: f64,
+    /// Leverage-corrected sandwich std (HC2, [`crate::refine::influence`]): the case-resampling
+    /// variance to first order, from each view's score at the full-data fit, without resampling
+    /// noise or the resamples' non-linearity; `NaN` when it cannot be formed.
+    #[serde(default = "nan")]
+    pub sandwich_std: f64,
     /// Ratio beyond the warning factor either way.
     pub disagrees: bool,
 }
@@ -251,6 +260,10 @@ pub fn bootstrap(
             hint: "the bootstrap resamples the views of a calibration".into(),
         });
     }
+    // the sandwich needs the refined solution, which `base` does not carry: one more calibration
+    let sandwich = crate::calib::calibrate_with_sandwich(obs, opts)
+        .ok()
+        .and_then(|(_, s)| s);
     let cov = covariance_matrix(base).ok_or_else(|| {
         Error::Invalid("the base calibration has no covariance in the expected layout".into())
     })?;
@@ -329,6 +342,9 @@ pub fn bootstrap(
             bootstrap_raw_std: raw,
             bootstrap_robust_std: rb,
             ratio,
+            sandwich_std: sandwich.as_ref().map_or(f64::NAN, |w| {
+                w.hc2[(s.idx, s.idx)].max(0.0).sqrt() * s.factor.abs()
+            }),
             disagrees,
         });
     }
@@ -362,7 +378,7 @@ impl BootstrapReport {
     /// Plain-text table: parameter, estimate, formal std, bootstrap std, ratio.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "bootstrap: {} resamples of {}x the views ({} failed), seed {}\n{:<16} {:>14} {:>12} {:>12} {:>7}\n",
+            "bootstrap: {} resamples of {}x the views ({} failed), seed {}\n{:<16} {:>14} {:>12} {:>12} {:>7} {:>12}\n",
             self.samples,
             self.oversample,
             self.failed,
@@ -371,17 +387,19 @@ impl BootstrapReport {
             "estimate",
             "formal std",
             "boot std",
-            "ratio"
+            "ratio",
+            "sandwich std"
         );
         for p in &self.params {
             s.push_str(&format!(
-                "{:<16} {:>14.6e} {:>12.4e} {:>12.4e} {:>6.2}{}\n",
+                "{:<16} {:>14.6e} {:>12.4e} {:>12.4e} {:>6.2}{} {:>12.4e}\n",
                 format!("{} {}", p.name, p.unit).trim(),
                 p.estimate,
                 p.formal_std,
                 p.bootstrap_std,
                 p.ratio,
-                if p.disagrees { " !" } else { "" }
+                if p.disagrees { " !" } else { "  " },
+                p.sandwich_std
             ));
         }
         for w in &self.warnings {
