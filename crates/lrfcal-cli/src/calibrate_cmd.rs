@@ -31,7 +31,8 @@ pub enum Laser {
 }
 #[derive(Clone, Copy, ValueEnum)]
 pub enum RangeM {
-    /// Choose among none / scale by an information criterion (BIC), report the test.
+    /// Choose by an information criterion (BIC) and report the likelihood-ratio tests: among
+    /// none / scale for a 1-D LRF (its offset is the origin), among all four for a scanner.
     Auto,
     None,
     Offset,
@@ -253,8 +254,7 @@ pub fn run(a: Args) -> Result<()> {
             report: a.report.clone(),
             flags: a.flags,
         };
-        let lopts = crate::lrf_cmd::options(&ca)?;
-        crate::lrf_cmd::calibrate(ca)?;
+        let lopts = crate::lrf_cmd::calibrate(ca)?;
         if let Some(b) = boot {
             scan_bootstrap(&a.dataset, &a.observations, &a.output, &lopts, &b)?;
         }

@@ -166,7 +166,7 @@ pub fn ratio_ci(e: &[f64], c: &[f64]) -> (f64, f64, f64) {
 
 pub fn run(a: Args) -> Result<()> {
     match a.cmd {
-        Cmd::Calibrate(c) => calibrate(c),
+        Cmd::Calibrate(c) => calibrate(c).map(|_| ()),
         Cmd::Simulate(s) => simulate(s),
         Cmd::Study(s) => study(s),
     }
@@ -212,8 +212,10 @@ pub fn options(c: &CalArgs) -> Result<LrfOptions> {
     Ok(o)
 }
 
-pub fn calibrate(c: CalArgs) -> Result<()> {
-    let opts = options(&c)?;
+/// `lrf calibrate`; returns the options the result was computed with (with `--range-model auto`,
+/// the chosen model), for a bootstrap after it.
+pub fn calibrate(c: CalArgs) -> Result<LrfOptions> {
+    let mut opts = options(&c)?;
     let (obs, mut warns) = match (&c.observations, &c.dataset) {
         (Some(p), _) => {
             let mut obs: Observations = read_json(p, "observation")?;
@@ -234,7 +236,16 @@ pub fn calibrate(c: CalArgs) -> Result<()> {
     for w in &warns {
         eprintln!("warning: {w}");
     }
-    let cal = calibrate_scans(&obs, &opts).context("calibration failed")?;
+    let cal = if matches!(c.flags.range_model, crate::calibrate_cmd::RangeM::Auto) {
+        let (cal, sel) =
+            lrfcal::lrf::range_model::calibrate_scans_with_range_selection(&obs, &opts)
+                .context("calibration failed")?;
+        print!("{}", sel.table());
+        opts.camera.range_model = sel.chosen;
+        cal
+    } else {
+        calibrate_scans(&obs, &opts).context("calibration failed")?
+    };
     warns = cal.warnings.clone();
     print!("{}", summary(&cal));
     for w in &warns {
@@ -251,7 +262,7 @@ pub fn calibrate(c: CalArgs) -> Result<()> {
         )?;
         println!("report written to {}", r.display());
     }
-    Ok(())
+    Ok(opts)
 }
 
 /// An observation file with its scans for `lrfcal report` on a 2-D / 3-D result: when its
@@ -319,6 +330,17 @@ pub fn summary(c: &LrfCalibration) -> String {
         "  rotation std about camera x/y/z: {:.4} / {:.4} / {:.4} deg",
         rs[0], rs[1], rs[2]
     );
+    if l.base.range_model != lrfcal::calib::RangeModel::None {
+        let _ = writeln!(
+            s,
+            "  range model {} (measured = scale * true + offset): scale {:.5} +- {:.5}, offset {:.2} +- {:.2} mm",
+            lrfcal::validate::model_name(l.base.range_model),
+            l.base.range_scale,
+            c.uncertainty.range_scale,
+            l.base.range_offset_mm,
+            c.uncertainty.range_offset_mm
+        );
+    }
     let m = &c.metrics;
     let _ = writeln!(s, "corner RMS {:.3} px; point-to-plane median {:.2} mm, RMS {:.2} mm ({} board points, {} outliers); sigma scan {:.2} mm", m.reprojection_rms_px, m.point_plane_median_mm, m.point_plane_rms_mm, m.n_board_points, m.n_outlier_points, m.sigma_scan_mm);
     let _ = writeln!(

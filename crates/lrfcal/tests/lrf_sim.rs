@@ -93,12 +93,18 @@ fn range_residual_is_the_simulated_range_error() {
             et: e.t,
             rot: poses.iter().map(|p| p.r).collect(),
             trans: poses.iter().map(|p| p.t).collect(),
+            range: [0.0, 0.0],
         };
         let cfg = Config {
             kind: lrfcal::camera::ModelKind::Division,
             tied: false,
             scale: 1.0,
-            fixed: [false; 16],
+            fixed: {
+                let mut f = [false; lrfcal::lrf::problem::NG];
+                f[lrfcal::lrf::problem::I_RS] = true;
+                f[lrfcal::lrf::problem::I_RB] = true;
+                f
+            },
             w_corner: 1.0,
             w_scan: 1.0,
             noise: NoiseModel::Range,

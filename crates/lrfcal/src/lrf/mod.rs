@@ -21,6 +21,7 @@ pub mod closed_form;
 pub mod dataset;
 pub mod io;
 pub mod problem;
+pub mod range_model;
 pub mod segment;
 pub mod sim;
 
@@ -35,7 +36,7 @@ use crate::obs::Observations;
 use crate::refine::lm::{covariance, minimize, Normal, Problem};
 use closed_form::PlanePoints;
 use nalgebra::{DMatrix, Matrix3, Vector3};
-use problem::{Config, NoiseModel, ScanProblem, State, I_ER, NG};
+use problem::{Config, NoiseModel, ScanProblem, State, I_ER, I_RB, I_RS, NG};
 use rand::{Rng, SeedableRng};
 use segment::{Candidate, Gate};
 use serde::{Deserialize, Serialize};
@@ -498,8 +499,18 @@ fn guided(
         .collect()
 }
 
-fn camera_fixed(o: &Options) -> [bool; NG] {
+/// Fixed parameters of the scanner problem: the camera's as the options say, the range model's
+/// unless `o.range_model` frees them.
+pub(crate) fn camera_fixed(o: &Options) -> [bool; NG] {
     let mut f = [false; NG];
+    let (off, sc) = match o.range_model {
+        RangeModel::None => (false, false),
+        RangeModel::Offset => (true, false),
+        RangeModel::Scale => (false, true),
+        RangeModel::OffsetScale => (true, true),
+    };
+    f[I_RS] = !sc;
+    f[I_RB] = !off;
     f[2] = !o.model.estimate_skew;
     if o.model.kind == ModelKind::Division {
         f[9] = true;
@@ -511,7 +522,7 @@ fn camera_fixed(o: &Options) -> [bool; NG] {
     f
 }
 
-fn cam_slots(c: &CameraResult, scale: f64) -> [f64; 10] {
+pub(crate) fn cam_slots(c: &CameraResult, scale: f64) -> [f64; 10] {
     let mut g = [0.0; 10];
     g[0] = c.fx;
     g[1] = c.fy;
@@ -561,12 +572,22 @@ fn camera_result(
     }
 }
 
-/// 17x17 covariance in the 1-D layout from the 16x16 one (camera part only).
+/// 17x17 covariance in the 1-D layout from the scanner's (camera and range model; the 1-D beam
+/// slots stay 0).
 fn cov17(cov: &DMatrix<f64>) -> DMatrix<f64> {
+    use crate::refine::model::{I_RB as J_RB, I_RS as J_RS};
+    let map = |k: usize| match k {
+        0..=9 => Some(k),
+        I_RS => Some(J_RS),
+        I_RB => Some(J_RB),
+        _ => None,
+    };
     let mut c = DMatrix::zeros(17, 17);
-    for i in 0..10 {
-        for j in 0..10 {
-            c[(i, j)] = cov[(i, j)];
+    for i in 0..NG {
+        for j in 0..NG {
+            if let (Some(a), Some(b)) = (map(i), map(j)) {
+                c[(a, b)] = cov[(i, j)];
+            }
         }
     }
     c
@@ -602,20 +623,13 @@ fn extrinsic_cov(cov: &DMatrix<f64>) -> ([f64; 3], [f64; 3], Vec<Vec<f64>>) {
     (rs, ts, c6)
 }
 
-/// Calibrate a camera and a 2-D or 3-D range sensor from checkerboard views whose
-/// `scan_points` hold each view's scan (laser frame, mm; the whole scene or only the board).
-/// Views without a scan, or whose scan holds no board, still calibrate the camera.
-pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCalibration> {
-    let mut warnings = Vec::new();
-    let kind = match opts.kind {
-        Some(k) => k,
-        None => infer_kind(obs_in).ok_or_else(|| {
-            Error::Laser(
-                "no view has scan points: give scans/NAME.csv|pcd|ply|xyz beside the images".into(),
-            )
-        })?,
-    };
-    // clean scans: NaN / inf / zero points
+/// Scans cleaned of NaN / inf / zero points (and z of a 2-D scan zeroed), each change warned:
+/// the observations every stage after loading works on (board point indices refer to them).
+pub(crate) fn clean_scans(
+    obs_in: &Observations,
+    kind: LrfKind,
+    warnings: &mut Vec<Warning>,
+) -> Observations {
     let mut obs = obs_in.clone();
     for v in &mut obs.views {
         let (pts, nf, nz) = io::clean_points(&v.scan_points);
@@ -636,6 +650,23 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
             }
         }
     }
+    obs
+}
+
+/// Calibrate a camera and a 2-D or 3-D range sensor from checkerboard views whose
+/// `scan_points` hold each view's scan (laser frame, mm; the whole scene or only the board).
+/// Views without a scan, or whose scan holds no board, still calibrate the camera.
+pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCalibration> {
+    let mut warnings = Vec::new();
+    let kind = match opts.kind {
+        Some(k) => k,
+        None => infer_kind(obs_in).ok_or_else(|| {
+            Error::Laser(
+                "no view has scan points: give scans/NAME.csv|pcd|ply|xyz beside the images".into(),
+            )
+        })?,
+    };
+    let obs = clean_scans(obs_in, kind, &mut warnings);
     // 1. camera only
     let mut cam_obs = obs.clone();
     for v in &mut cam_obs.views {
@@ -994,6 +1025,7 @@ fn refine_and_write(
             .iter()
             .map(|p| p.map(|p| p.t).unwrap_or(Vector3::new(0.0, 0.0, 1000.0)))
             .collect(),
+        range: [0.0, 0.0],
     };
     let pts_of = |idx: &[Vec<usize>]| -> Vec<Vec<Vector3<f64>>> {
         (0..n)
@@ -1166,9 +1198,9 @@ fn refine_and_write(
         direction: [dir.x, dir.y, dir.z],
         rotation: [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[(i, j)])),
         translation: [s.et.x, s.et.y, s.et.z],
-        range_model: RangeModel::None,
-        range_scale: 1.0,
-        range_offset_mm: 0.0,
+        range_model: opts.camera.range_model,
+        range_scale: 1.0 + s.range[0],
+        range_offset_mm: s.range[1],
         range_span_mm: [
             ranges.iter().copied().fold(f64::INFINITY, f64::min),
             ranges.iter().copied().fold(f64::NEG_INFINITY, f64::max),
@@ -1338,6 +1370,7 @@ fn cramer_rao_with(
         et: e.t,
         rot: poses.iter().map(|p| p.r).collect(),
         trans: poses.iter().map(|p| p.t).collect(),
+        range: [0.0, 0.0],
     };
     // true points along the measured rays
     let pts: Vec<Vec<Vector3<f64>>> = (0..n)
@@ -1436,6 +1469,7 @@ fn truth_state(truth: &sim::LrfTruth, scale: f64) -> State {
         et: e.t,
         rot: poses.iter().map(|p| p.r).collect(),
         trans: poses.iter().map(|p| p.t).collect(),
+        range: [0.0, 0.0],
     }
 }
 
@@ -1473,6 +1507,10 @@ pub fn diagnose(
             .iter()
             .map(|v| v.pose.as_ref().map(|p| Pose::from(p).t).unwrap_or_default())
             .collect(),
+        range: [
+            cal.laser.base.range_scale - 1.0,
+            cal.laser.base.range_offset_mm,
+        ],
     };
     let cfg = Config {
         kind: opts.camera.model.kind,

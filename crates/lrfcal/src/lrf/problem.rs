@@ -2,9 +2,16 @@
 //! laser-to-camera extrinsic and every board pose, solved by the Schur-complement
 //! Levenberg-Marquardt of [`crate::refine::lm`].
 //!
-//! Global layout (16): camera `fu fv skew u0 v0 c0..c4` (as [`crate::refine::model`]) then the
-//! extrinsic `s_e (3, CGR increment, R = cgr(s_e) R_0) | t_e (3, mm)`. Per view: the board pose
-//! `(s_i, t_i)`, same parameterisation as the 1-D problem.
+//! Global layout (18): camera `fu fv skew u0 v0 c0..c4` (as [`crate::refine::model`]) then the
+//! extrinsic `s_e (3, CGR increment, R = cgr(s_e) R_0) | t_e (3, mm)`, then the range model
+//! `s - 1, b` (measured range = `s * true + b`, fixed unless `--range-model` frees them). Per view:
+//! the board pose `(s_i, t_i)`, same parameterisation as the 1-D problem.
+//!
+//! Range model (issue #8; not in the paper): a scan point `p` measured at range `rho = |p|` along
+//! `u = p / rho` is at `p_t = u (rho - b) / s`. For a scanner both terms are identifiable (unlike
+//! the 1-D beam, whose origin absorbs an offset): the boards lie at many ranges and the extrinsic
+//! translation cannot mimic a radial stretch. The scale, like the 1-D one, is relative to the
+//! board's stated square size.
 //!
 //! Scan residual of a point `p` (laser frame) on board `i` with camera-frame normal
 //! `n_i = R_i e_z` through `t_i`: the point-to-plane distance `f = n_i . (R p + t - t_i)`. With
@@ -21,9 +28,13 @@ use nalgebra::{DVector, Matrix3, SMatrix, SVector, Vector3};
 use num_dual::DualSVec64;
 use serde::{Deserialize, Serialize};
 
-pub const NG: usize = 16;
+pub const NG: usize = 18;
 pub const I_ER: usize = 10;
 pub const I_ET: usize = 13;
+/// Range scale minus one.
+pub const I_RS: usize = 16;
+/// Range offset (mm).
+pub const I_RB: usize = 17;
 
 /// How scan noise enters the residual.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -43,6 +54,19 @@ pub struct State {
     pub et: Vector3<f64>,
     pub rot: Vec<Matrix3<f64>>,
     pub trans: Vec<Vector3<f64>>,
+    /// Range model `[s - 1, b (mm)]`.
+    pub range: [f64; 2],
+}
+
+impl State {
+    /// Point of a measured scan point after the range model (laser frame).
+    pub fn corrected(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        let rho = p.norm();
+        if rho <= 0.0 {
+            return *p;
+        }
+        p * ((rho - self.range[1]) / ((1.0 + self.range[0]) * rho))
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -84,14 +108,15 @@ impl<'a> ScanProblem<'a> {
         }
     }
 
-    /// Unweighted scan residuals of view `i`: `(point-to-plane mm, model residual mm)`.
+    /// Unweighted scan residuals of view `i`: `(point-to-plane mm, model residual mm)`; the model
+    /// residual is in the units of the measured range (`s` times the true-range error).
     pub fn scan_residuals(&self, s: &State, i: usize) -> Vec<(f64, f64)> {
         let n = s.rot[i].column(2).into_owned();
         let ti = s.trans[i];
         self.pts[i]
             .iter()
             .map(|p| {
-                let x = s.er * p + s.et;
+                let x = s.er * s.corrected(p) + s.et;
                 let f = n.dot(&(x - ti));
                 let m = match self.cfg.noise {
                     NoiseModel::Isotropic => f,
@@ -100,7 +125,8 @@ impl<'a> ScanProblem<'a> {
                         f / clamp_cos(g)
                     }
                 };
-                (f, m)
+                // in measured-range units (see `linearize`)
+                (f, m * (1.0 + s.range[0]))
             })
             .collect()
     }
@@ -209,26 +235,31 @@ impl Problem for ScanProblem<'_> {
             let n0 = s.rot[i].column(2).into_owned();
             let ti = s.trans[i];
             let w = self.cfg.w_scan;
-            let mut a6 = SMatrix::<f64, 6, 6>::zeros();
-            let mut b66 = SMatrix::<f64, 6, 6>::zeros(); // ext x pose
-            let mut g6 = SVector::<f64, 6>::zeros();
+            // extrinsic 6 + range model 2
+            let mut a6 = SMatrix::<f64, 8, 8>::zeros();
+            let mut b66 = SMatrix::<f64, 8, 6>::zeros(); // (ext, range) x pose
+            let mut g6 = SVector::<f64, 8>::zeros();
+            let s1 = 1.0 + s.range[0];
             for p in &self.pts[i] {
-                let q = s.er * p;
+                let q = s.er * s.corrected(p);
                 let x = q + s.et;
                 let f = n0.dot(&(x - ti));
                 // d f: ext (s_e, t_e), pose (s_i, t_i)
                 let dfe_s = q.cross(&n0) * 2.0;
                 let dfp_s = n0.cross(&(x - ti)) * 2.0;
-                let (r, je, jp) = match self.cfg.noise {
+                // range model: d p_t / d(s-1) = -p_t / s, d p_t / d b = -u / s
+                let ru = s.er * p.normalize();
+                let df_rs = -n0.dot(&q) / s1;
+                let df_rb = -n0.dot(&ru) / s1;
+                let (r, je, jp, jr) = match self.cfg.noise {
                     NoiseModel::Isotropic => {
                         let je =
                             SVector::<f64, 6>::new(dfe_s.x, dfe_s.y, dfe_s.z, n0.x, n0.y, n0.z);
                         let jp =
                             SVector::<f64, 6>::new(dfp_s.x, dfp_s.y, dfp_s.z, -n0.x, -n0.y, -n0.z);
-                        (f, je, jp)
+                        (f, je, jp, [df_rs, df_rb])
                     }
                     NoiseModel::Range => {
-                        let ru = s.er * p.normalize();
                         let g0 = n0.dot(&ru);
                         let g = clamp_cos(g0);
                         let r = f / g;
@@ -242,11 +273,17 @@ impl Problem for ScanProblem<'_> {
                         let nt = n0 / g;
                         let je = SVector::<f64, 6>::new(e_s.x, e_s.y, e_s.z, nt.x, nt.y, nt.z);
                         let jp = SVector::<f64, 6>::new(p_s.x, p_s.y, p_s.z, -nt.x, -nt.y, -nt.z);
-                        (r, je, jp)
+                        (r, je, jp, [df_rs / g, df_rb / g])
                     }
                 };
-                let res = r * w;
-                let (je, jp) = (je * w, jp * w);
+                // the noise is on the measured range: the ML residual is `s` times the
+                // true-range one (without it a scale > 1 would win by shrinking the noise)
+                let res = s1 * r * w;
+                let jr = [r + s1 * jr[0], s1 * jr[1]];
+                let je =
+                    SVector::<f64, 8>::from_fn(|k, _| if k < 6 { s1 * je[k] } else { jr[k - 6] })
+                        * w;
+                let jp = jp * (s1 * w);
                 cost += 0.5 * res * res;
                 a6 += je * je.transpose();
                 b66 += je * jp.transpose();
@@ -254,9 +291,11 @@ impl Problem for ScanProblem<'_> {
                 bl.c += jp * jp.transpose();
                 bl.r += jp * res;
             }
-            for a in 0..6 {
-                for b in 0..6 {
+            for a in 0..8 {
+                for b in 0..8 {
                     ne.a[(I_ER + a, I_ER + b)] += a6[(a, b)];
+                }
+                for b in 0..6 {
                     bl.b[(I_ER + a, b)] += b66[(a, b)];
                 }
                 ne.g[I_ER + a] += g6[a];
@@ -291,6 +330,8 @@ impl Problem for ScanProblem<'_> {
         }
         n.er = cgr(&Vector3::new(dg[I_ER], dg[I_ER + 1], dg[I_ER + 2])) * s.er;
         n.et += Vector3::new(dg[I_ET], dg[I_ET + 1], dg[I_ET + 2]);
+        n.range[0] += dg[I_RS];
+        n.range[1] += dg[I_RB];
         for (i, d) in db.iter().enumerate() {
             n.rot[i] = cgr(&Vector3::new(d[0], d[1], d[2])) * s.rot[i];
             n.trans[i] += Vector3::new(d[3], d[4], d[5]);

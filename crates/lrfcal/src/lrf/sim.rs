@@ -30,6 +30,15 @@ pub struct Scanner {
     /// Range noise (mm, 1 sigma, along the ray).
     pub noise_mm: f64,
     pub max_range_mm: f64,
+    /// Range model of the readings: measured = `range_scale * true + range_offset_mm`.
+    #[serde(default = "one")]
+    pub range_scale: f64,
+    #[serde(default)]
+    pub range_offset_mm: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Scanner {
@@ -43,6 +52,8 @@ impl Scanner {
             vfov_deg: [0.0, 0.0],
             noise_mm: 10.0,
             max_range_mm: 30_000.0,
+            range_scale: 1.0,
+            range_offset_mm: 0.0,
         }
     }
     /// A 16-beam LiDAR (VLP-16-like): 360 deg, 0.2 deg steps, +-15 deg, 10 mm noise
@@ -56,6 +67,8 @@ impl Scanner {
             vfov_deg: [-15.0, 15.0],
             noise_mm: 10.0,
             max_range_mm: 100_000.0,
+            range_scale: 1.0,
+            range_offset_mm: 0.0,
         }
     }
 
@@ -329,7 +342,9 @@ impl LrfRig {
                     (_, Some(r)) => r,
                     (None, None) => continue,
                 };
-                let m = range + gr.sample(&mut rng);
+                let m = self.scanner.range_scale * range
+                    + self.scanner.range_offset_mm
+                    + gr.sample(&mut rng);
                 pts.push([u.x * m, u.y * m, u.z * m]);
             }
             views.push(View {

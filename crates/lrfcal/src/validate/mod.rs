@@ -18,7 +18,7 @@
 mod bootstrap;
 mod holdout;
 mod kfold;
-mod range_model;
+pub(crate) mod range_model;
 mod scans;
 mod split;
 mod stats;

@@ -456,6 +456,33 @@ pub fn select_range_model(obs: &Observations, opts: &Options) -> Result<RangeMod
             }),
         });
     }
+    let (tests, chosen) = tests_and_choice(&fits);
+    let mut notes = vec![
+        "the range scale is relative to the board's stated square size (a board printed 1 % small looks like ranges 1 % long, spot pixels or not)".to_string(),
+    ];
+    if one_d {
+        notes.push("1-D beam: a range offset is not identifiable (it slides the origin along the beam); the origin's position along the beam is the range zero point".into());
+    }
+    if !visible {
+        notes.push("beam invisible: the beam and the range model rest on the ranges alone".into());
+    }
+    Ok(RangeModelSelection {
+        chosen,
+        criterion: "BIC".into(),
+        fits,
+        tests,
+        sigma_range_mm: sigma_r,
+        sigma_corner_px: sc,
+        sigma_spot_px: ss,
+        n_residuals: n_res,
+        n_ranges,
+        notes,
+    })
+}
+
+/// Likelihood-ratio tests of each term (restricted vs full model, 1 dof each) among the
+/// identifiable fits, and the model of least BIC.
+pub(crate) fn tests_and_choice(fits: &[RangeModelFit]) -> (Vec<LrTest>, RangeModel) {
     let fit = |m: RangeModel| fits.iter().find(|f| f.model == m && f.identifiable);
     let mut tests = Vec::new();
     for (term, r, f) in [
@@ -490,27 +517,7 @@ pub fn select_range_model(obs: &Observations, opts: &Options) -> Result<RangeMod
         .min_by(|a, b| a.bic.total_cmp(&b.bic))
         .map(|f| f.model)
         .unwrap_or(RangeModel::None);
-    let mut notes = vec![
-        "the range scale is relative to the board's stated square size (a board printed 1 % small looks like ranges 1 % long, spot pixels or not)".to_string(),
-    ];
-    if one_d {
-        notes.push("1-D beam: a range offset is not identifiable (it slides the origin along the beam); the origin's position along the beam is the range zero point".into());
-    }
-    if !visible {
-        notes.push("beam invisible: the beam and the range model rest on the ranges alone".into());
-    }
-    Ok(RangeModelSelection {
-        chosen,
-        criterion: "BIC".into(),
-        fits,
-        tests,
-        sigma_range_mm: sigma_r,
-        sigma_corner_px: sc,
-        sigma_spot_px: ss,
-        n_residuals: n_res,
-        n_ranges,
-        notes,
-    })
+    (tests, chosen)
 }
 
 impl RangeModelSelection {
