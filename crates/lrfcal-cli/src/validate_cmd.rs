@@ -428,6 +428,14 @@ fn run_scans(a: Args) -> Result<()> {
             serde_json::json!({ "splits": d, "median_ratio": ratio, "failed": failed }),
         );
     }
+    if a.range_models {
+        let t = Instant::now();
+        let s = lrfcal::lrf::range_model::select_range_model_scans(&obs, &opts)
+            .context("range-model selection")?;
+        secs.insert("range_models".into(), t.elapsed().as_secs_f64());
+        print!("{}", s.table());
+        out.insert("range_models".into(), serde_json::to_value(&s)?);
+    }
     if let Some(b) = a.boot.options() {
         let t = Instant::now();
         let (names, formal, boot, failed) =
