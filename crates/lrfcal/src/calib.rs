@@ -605,13 +605,42 @@ fn ranges_misfit(cal: &Calibration) -> bool {
     given >= 3 && (2 * used < given || rms_bad)
 }
 
+/// `--laser auto`: a beam is taken as visible when at least half of the boards show a spot. A
+/// few "spots" in a set with an invisible beam are reflections or glints (the real altimeter set
+/// has 3 in 35 views); with ranges on at least 6 views the invisible-beam solve is then the sound
+/// one, so those spots are dropped, and said so.
+fn auto_invisible(obs: &mut Observations, warnings: &mut Vec<Warning>) {
+    let boards = obs.views.iter().filter(|v| v.n_corners() >= 4).count();
+    let spots = obs
+        .views
+        .iter()
+        .filter(|v| v.n_corners() >= 4 && v.laser_px.is_some())
+        .count();
+    let ranges = obs
+        .views
+        .iter()
+        .filter(|v| v.n_corners() >= 4 && v.range_mm.is_some())
+        .count();
+    if spots > 0 && 2 * spots < boards && ranges >= 6 {
+        for v in &mut obs.views {
+            v.laser_px = None;
+        }
+        warnings.push(Warning::global(format!(
+            "--laser auto: only {spots} of {boards} boards show a laser spot, so the beam is taken as invisible and those spots are ignored (reflections?); use --laser visible to use them"
+        )));
+    }
+}
+
 /// [`calibrate`] with the options as given (no fallback); also the sanitised observations and
 /// the refined solution the result was written from.
 fn calibrate_once(
     obs_in: &Observations,
     opts: &Options,
 ) -> Result<(Calibration, Observations, Solution)> {
-    let (obs, mut warnings) = sanitize(obs_in)?;
+    let (mut obs, mut warnings) = sanitize(obs_in)?;
+    if opts.laser == LaserMode::Auto {
+        auto_invisible(&mut obs, &mut warnings);
+    }
     let lin = linear_estimate(&obs, &opts.model, opts.ransac_threshold_mm)?;
     warnings.extend(lin.warnings.iter().cloned());
     // Ranges in a wrong unit (metres written as mm) bend the joint fit into a confident wrong

@@ -1,4 +1,5 @@
-//! Real data (shared/data/giubilato-odd): boards found and labelled consistently. Skips when the
+//! Real data (shared/data/giubilato-odd): boards found and labelled consistently, and the
+//! reprojection RMS of their calibration. Skips when the
 //! data is absent (set LRFCAL_DATA to the folder holding `giubilato-odd/`).
 
 use lrfcal::detect::{detect_dataset, DetectOptions, LaserMode};
@@ -64,4 +65,28 @@ fn giubilato_boards_found() {
         let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
         assert!(cross > 0.0, "{}: left-handed labelling", v.name);
     }
+    // Issue #3's target: the calibration of these detections has a reprojection RMS <= 0.35 px
+    // with the division model (range sigma 15 mm: the readings have 1 cm resolution). Measured
+    // 0.329 px (0.4065 with the X-junction fit on green + blue only; detect/mod.rs, gradient.rs).
+    let cal = lrfcal::calibrate(
+        &obs,
+        &lrfcal::Options {
+            laser: lrfcal::calib::LaserMode::Invisible,
+            sigma_range_mm: 15.0,
+            ..Default::default()
+        },
+    )
+    .expect("calibration");
+    eprintln!(
+        "giubilato-odd: reprojection RMS {:.4} px over {} views; beam origin {:?} mm",
+        cal.metrics.reprojection_rms_px,
+        cal.views.iter().filter(|v| v.used).count(),
+        cal.laser.as_ref().map(|l| l.origin)
+    );
+    assert_eq!(cal.views.iter().filter(|v| v.used).count(), found.len());
+    assert!(
+        cal.metrics.reprojection_rms_px <= 0.35,
+        "reprojection RMS {}",
+        cal.metrics.reprojection_rms_px
+    );
 }

@@ -25,6 +25,7 @@
 //! response on the half-resolution image (~40 %), the sub-pixel fits (~35 %) and the spot search
 //! over the board (~15 %).
 
+pub mod gradient;
 pub mod grid;
 pub mod imgops;
 pub mod spot;
@@ -132,6 +133,9 @@ pub struct ImageDetection {
     pub attempt: &'static str,
     /// Mean fitted edge width (px) of the corners.
     pub edge_width_px: f64,
+    /// Which sub-pixel estimate the view kept: "x-junction" ([`subpix`]) or "gradient"
+    /// ([`gradient`]), whichever set lies closer to a smooth surface.
+    pub refined_by: &'static str,
     pub notes: Vec<String>,
 }
 
@@ -151,10 +155,26 @@ pub fn detect_image(
         });
     }
     let gray_img = imgops::is_gray(img);
-    let cg = if gray_img {
+    // Corners are fitted on the luminance (BT.601) when no spot is looked for (or none is
+    // found), else on green + blue, which a red spot barely reaches. Luminance matters on real colour cameras:
+    // many deliver YUV with subsampled chroma, so only the luminance has full resolution and no
+    // colour channel alone does (giubilato-odd: reprojection RMS 0.36 px on luminance, 0.41 on
+    // green + blue or on green alone).
+    let luma = if gray_img {
         Plane::from_rgb(img, [1.0, 0.0, 0.0])
     } else {
+        Plane::from_rgb(img, [0.299, 0.587, 0.114])
+    };
+    let cg = if gray_img {
+        luma
+    } else {
         Plane::from_rgb(img, [0.0, 0.5, 0.5])
+    };
+    // the board is searched on `cg` either way (measured: one real board fewer on luminance)
+    let fit_plane = if laser == LaserMode::Invisible {
+        luma
+    } else {
+        cg
     };
     // the full-resolution 8-bit gray is only needed when the half-resolution attempt fails
     let g8_cell = std::cell::OnceCell::new();
@@ -273,7 +293,7 @@ pub fn detect_image(
             _ => DetectError::NotFound,
         });
     };
-    let mut out = refine_all(&cg, board, &raw);
+    let mut out = refine_all(&fit_plane, board, &raw);
     out.oriented_by_colour = by_colour;
     out.attempt = attempt;
     if laser != LaserMode::Invisible {
@@ -328,6 +348,20 @@ pub fn detect_image(
             out.notes.push("no laser spot found on the board".into());
         }
         out.spot = sp;
+        if sp.is_none() && !gray_img {
+            // no spot after all: the luminance fit, as for an invisible beam
+            let again = refine_all(&luma, board, &raw);
+            out.corners = again.corners;
+            out.unrefined = again.unrefined;
+            out.edge_width_px = again.edge_width_px;
+        }
+    }
+    // a model-free second opinion per view (gradient orthogonality), on the luminance, kept
+    // where its corners lie closer to a smooth surface; corners near the spot keep the fit with
+    // the spot term
+    let avoid = out.spot.map(|s| (s.px, 4.0 * s.sigma_px + 10.0));
+    if gradient::polish(&luma, &mut out.corners, board.cols, avoid) {
+        out.refined_by = "gradient";
     }
     Ok(out)
 }
@@ -610,6 +644,7 @@ fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
         oriented_by_colour: false,
         attempt: "1x",
         edge_width_px: if wn > 0 { wsum / wn as f64 } else { 1.0 },
+        refined_by: "x-junction",
         notes,
     }
 }

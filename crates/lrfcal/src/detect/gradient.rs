@@ -1,0 +1,234 @@
+//! A model-free second opinion on every corner: the gradient-orthogonality refinement
+//! (Forstner; OpenCV's `cornerSubPix`), and a per-view choice between it and the X-junction fit
+//! of [`super::subpix`].
+//!
+//! Why: the X-junction model is the efficient estimator when its assumptions hold (a blurred
+//! ideal junction, as the renderer draws: 0.013 px RMS there, against 0.05-0.06 px for
+//! `cornerSubPix`), but on the real wide-angle views of `shared/data/giubilato-odd`, whose squares
+//! are often 5-12 px wide, its 11 parameters on a 2.5 px disc are poorly determined and the
+//! model (edge profile, sensor response) is only approximate: there the gradient method gives
+//! lower residuals in 28 of 35 views. Neither is better everywhere, so each view keeps the set
+//! whose corners lie closer to a smooth surface: a cubic polynomial from board coordinates to
+//! pixels (perspective and lens distortion over one board are smooth; corner noise is not), its
+//! residual normalised by the degrees of freedom ([`smooth_residual`]).
+//!
+//! The gradient refinement: at the corner `q` every image gradient `g(p)` in a window is
+//! orthogonal to `p - q` (on an edge `g` is normal to it and `p - q` along it; in flat areas
+//! `g = 0`), so `q = (sum w g g^T)^-1 sum w g g^T p`, iterated. Window half-width `0.4 x` the
+//! distance to the nearest grid neighbour, clamped to 2..5 px (a wider one reaches the
+//! neighbouring corners on small squares), nearly flat weights `exp(-d^2 / (3 h)^2)`; the image is
+//! sampled bilinearly at the window's sub-pixel positions. A corner the method moves by more than
+//! half its window, or near the laser spot (whose light pulls the gradients), keeps the fit's
+//! position.
+
+use super::imgops::Plane;
+
+/// The gradient set replaces the fit only when its smooth-surface residual is this much lower.
+const MARGIN: f64 = 0.8;
+
+/// Bilinear sample (clamped at the border).
+fn bilinear(img: &Plane, x: f64, y: f64) -> f64 {
+    let (w, h) = (img.w as i64, img.h as i64);
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let (xi, yi) = (x0 as i64, y0 as i64);
+    let at = |x: i64, y: i64| img.at(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize) as f64;
+    let top = at(xi, yi) * (1.0 - fx) + at(xi + 1, yi) * fx;
+    let bot = at(xi, yi + 1) * (1.0 - fx) + at(xi + 1, yi + 1) * fx;
+    top * (1.0 - fy) + bot * fy
+}
+
+/// Gradient-orthogonality refinement from `init` with window half-width `hw` px. `None` when
+/// the structure tensor is singular (no corner) or the result is not finite.
+pub fn refine_gradient(img: &Plane, init: [f64; 2], hw: f64) -> Option<[f64; 2]> {
+    let r = hw.ceil() as i64;
+    let s2 = (3.0 * hw).powi(2);
+    let n = (2 * r + 3) as usize;
+    let mut patch = vec![0.0f64; n * n];
+    let (mut qx, mut qy) = (init[0], init[1]);
+    for _ in 0..20 {
+        // patch of (2r + 3)^2 samples around q: gradients by central differences inside
+        for (k, v) in patch.iter_mut().enumerate() {
+            let (i, j) = ((k % n) as i64 - r - 1, (k / n) as i64 - r - 1);
+            *v = bilinear(img, qx + i as f64, qy + j as f64);
+        }
+        let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let (i, j) = ((dx + r + 1) as usize, (dy + r + 1) as usize);
+                let gx = 0.5 * (patch[j * n + i + 1] - patch[j * n + i - 1]);
+                let gy = 0.5 * (patch[(j + 1) * n + i] - patch[(j - 1) * n + i]);
+                let w = (-((dx * dx + dy * dy) as f64) / s2).exp();
+                let (gxx, gxy, gyy) = (w * gx * gx, w * gx * gy, w * gy * gy);
+                // positions relative to q: the solve gives the step
+                let (px, py) = (dx as f64, dy as f64);
+                a11 += gxx;
+                a12 += gxy;
+                a22 += gyy;
+                b1 += gxx * px + gxy * py;
+                b2 += gxy * px + gyy * py;
+            }
+        }
+        let det = a11 * a22 - a12 * a12;
+        if det.is_nan() || det <= 1e-12 * (a11 + a22).powi(2) {
+            return None;
+        }
+        let sx = (a22 * b1 - a12 * b2) / det;
+        let sy = (a11 * b2 - a12 * b1) / det;
+        qx += sx;
+        qy += sy;
+        if !(qx.is_finite() && qy.is_finite()) {
+            return None;
+        }
+        if sx.hypot(sy) < 1e-3 {
+            break;
+        }
+    }
+    Some([qx, qy])
+}
+
+/// RMS residual (px, normalised by the degrees of freedom) of a cubic polynomial from board
+/// coordinates `(column, row)` to pixels, fitted to the corners of one view. `None` with fewer
+/// than 16 corners.
+pub fn smooth_residual(corners: &[Option<[f64; 2]>], cols: usize) -> Option<f64> {
+    use nalgebra::{DMatrix, DVector};
+    let idx: Vec<usize> = (0..corners.len())
+        .filter(|&j| corners[j].is_some())
+        .collect();
+    const TERMS: [(i32, i32); 10] = [
+        (0, 0),
+        (1, 0),
+        (0, 1),
+        (2, 0),
+        (1, 1),
+        (0, 2),
+        (3, 0),
+        (2, 1),
+        (1, 2),
+        (0, 3),
+    ];
+    if idx.len() < 16 || cols == 0 {
+        return None;
+    }
+    let (mu, mv) = idx.iter().fold((0.0, 0.0), |a, &j| {
+        (a.0 + (j % cols) as f64, a.1 + (j / cols) as f64)
+    });
+    let (mu, mv) = (mu / idx.len() as f64, mv / idx.len() as f64);
+    let a = DMatrix::from_fn(idx.len(), TERMS.len(), |r, k| {
+        let j = idx[r];
+        let (u, v) = (
+            ((j % cols) as f64 - mu) / 4.0,
+            ((j / cols) as f64 - mv) / 4.0,
+        );
+        u.powi(TERMS[k].0) * v.powi(TERMS[k].1)
+    });
+    let svd = a.clone().svd(true, true);
+    let mut ss = 0.0;
+    for d in 0..2 {
+        let y = DVector::from_fn(idx.len(), |r, _| corners[idx[r]].map_or(0.0, |c| c[d]));
+        let x = svd.solve(&y, 1e-12).ok()?;
+        ss += (&a * x - y).norm_squared();
+    }
+    let dof = (idx.len() - TERMS.len()) as f64;
+    Some((ss / dof).sqrt())
+}
+
+/// Replace the corners of one view by their gradient refinement when that set lies closer to a
+/// smooth surface ([`smooth_residual`]). `avoid`: a disc `(centre, radius)` (the laser spot)
+/// whose corners keep the fit's position. Returns whether the gradient set was taken.
+pub fn polish(
+    img: &Plane,
+    corners: &mut [Option<[f64; 2]>],
+    cols: usize,
+    avoid: Option<([f64; 2], f64)>,
+) -> bool {
+    let nearest = |j: usize, c: [f64; 2]| -> Option<f64> {
+        let mut best: Option<f64> = None;
+        let cand = [
+            (!j.is_multiple_of(cols)).then(|| j - 1),
+            (j % cols + 1 < cols).then_some(j + 1),
+            j.checked_sub(cols),
+            Some(j + cols),
+        ];
+        for k in cand.into_iter().flatten() {
+            if let Some(Some(q)) = corners.get(k) {
+                let d = (q[0] - c[0]).hypot(q[1] - c[1]);
+                best = Some(best.map_or(d, |b: f64| b.min(d)));
+            }
+        }
+        best
+    };
+    let alt: Vec<Option<[f64; 2]>> = (0..corners.len())
+        .map(|j| {
+            let c = corners[j]?;
+            let hw = (0.4 * nearest(j, c)?).clamp(2.0, 5.0);
+            if let Some((s, r)) = avoid {
+                if (c[0] - s[0]).hypot(c[1] - s[1]) < r + hw + 1.0 {
+                    return Some(c);
+                }
+            }
+            match refine_gradient(img, c, hw) {
+                Some(q) if (q[0] - c[0]).hypot(q[1] - c[1]) <= 0.5 * hw => Some(q),
+                _ => Some(c),
+            }
+        })
+        .collect();
+    match (smooth_residual(corners, cols), smooth_residual(&alt, cols)) {
+        (Some(a), Some(b)) if b < MARGIN * a => {
+            corners.copy_from_slice(&alt);
+            true
+        }
+        _ => false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A blurred ideal X-junction at a sub-pixel position, rotated: the gradient refinement finds
+    /// its centre to a few hundredths of a pixel. (Not exactly: bilinear sampling at a sub-pixel
+    /// centre breaks the junction's point symmetry, a bias of 0.01-0.05 px on sharp synthetic edges
+    /// that depends on the sub-pixel phase; that is why the X-junction fit is kept where its
+    /// corners are smoother.)
+    #[test]
+    fn gradient_refinement_finds_a_blurred_junction() {
+        let (w, h) = (40usize, 40usize);
+        let (cx, cy, th) = (19.37f64, 20.81f64, 0.3f64);
+        let (c, s) = (th.cos(), th.sin());
+        let rgb = image::RgbImage::from_fn(w as u32, h as u32, |x, y| {
+            let (x, y) = (x as f64 - cx, y as f64 - cy);
+            let (u, v) = (c * x + s * y, -s * x + c * y);
+            let g = (128.0 + 100.0 * (u / 0.8).tanh() * (v / 0.8).tanh()).round() as u8;
+            image::Rgb([g, g, g])
+        });
+        let img = Plane::from_rgb(&rgb, [1.0 / 3.0; 3]);
+        let q = refine_gradient(&img, [cx + 0.8, cy - 0.6], 4.0).unwrap();
+        assert!((q[0] - cx).hypot(q[1] - cy) < 0.05, "{q:?} vs ({cx}, {cy})");
+    }
+
+    /// The smooth-surface residual is ~0 for a projectively mapped grid and grows with noise.
+    #[test]
+    fn smooth_residual_measures_corner_noise() {
+        let (cols, rows) = (8usize, 6usize);
+        let map = |u: f64, v: f64| {
+            let d = 1.0 + 0.01 * u + 0.02 * v;
+            [
+                (100.0 + 30.0 * u + 3.0 * v) / d,
+                (80.0 + 2.0 * u + 28.0 * v) / d,
+            ]
+        };
+        let clean: Vec<Option<[f64; 2]>> = (0..cols * rows)
+            .map(|j| Some(map((j % cols) as f64, (j / cols) as f64)))
+            .collect();
+        let r0 = smooth_residual(&clean, cols).unwrap();
+        let noisy: Vec<Option<[f64; 2]>> = clean
+            .iter()
+            .enumerate()
+            .map(|(j, c)| c.map(|c| [c[0] + 0.3 * ((j * 7 % 5) as f64 - 2.0) / 1.4, c[1]]))
+            .collect();
+        let r1 = smooth_residual(&noisy, cols).unwrap();
+        assert!(r0 < 0.01, "{r0}");
+        assert!(r1 > 0.15 && r1 < 0.5, "{r1}");
+    }
+}
