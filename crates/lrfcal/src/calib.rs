@@ -638,8 +638,11 @@ fn calibrate_once(
     opts: &Options,
 ) -> Result<(Calibration, Observations, Solution)> {
     let (mut obs, mut warnings) = sanitize(obs_in)?;
-    if opts.laser == LaserMode::Auto {
-        auto_invisible(&mut obs, &mut warnings);
+    match opts.laser {
+        LaserMode::Auto => auto_invisible(&mut obs, &mut warnings),
+        // spot pixels must not reach the linear stage either (it would fit the beam to them)
+        LaserMode::Invisible => obs.views.iter_mut().for_each(|v| v.laser_px = None),
+        LaserMode::Visible => {}
     }
     let lin = linear_estimate(&obs, &opts.model, opts.ransac_threshold_mm)?;
     warnings.extend(lin.warnings.iter().cloned());

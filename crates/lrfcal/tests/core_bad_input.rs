@@ -243,3 +243,34 @@ fn huber_loss_limits_an_outlier() {
         err(&clean)
     );
 }
+
+/// `--laser auto` on an invisible-beam set where 2 of 16 images show a "spot" (a reflection): the
+/// beam is taken as invisible, the spots are ignored and said so, and the result equals the
+/// `--laser invisible` one.
+#[test]
+fn auto_laser_ignores_a_few_spurious_spots() {
+    let rig = Rig::scenario(lrfcal::sim::Scenario::WideAngle);
+    let (mut o, _) = rig.simulate(16, Noise::new(0.3, 0.3, 2.0), 9, true).unwrap();
+    assert!(o.views.iter().all(|v| v.laser_px.is_none()));
+    o.views[2].laser_px = Some([300.0, 200.0]);
+    o.views[7].laser_px = Some([410.0, 260.0]);
+    let opts = Options {
+        sigma_range_mm: 2.0,
+        ..Options::default()
+    };
+    let auto = calibrate(&o, &opts).unwrap();
+    assert!(warned(&auto, None, "taken as invisible"), "{:#?}", auto.warnings);
+    let inv = calibrate(
+        &o,
+        &Options {
+            laser: lrfcal::calib::LaserMode::Invisible,
+            ..opts
+        },
+    )
+    .unwrap();
+    let (a, b) = (auto.laser.unwrap(), inv.laser.unwrap());
+    for k in 0..3 {
+        assert!((a.origin[k] - b.origin[k]).abs() < 1e-6, "{a:?} vs {b:?}");
+    }
+    assert!(!a.visible);
+}
