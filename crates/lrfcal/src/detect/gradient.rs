@@ -25,32 +25,72 @@ use super::imgops::Plane;
 
 /// The gradient set replaces the fit only when its smooth-surface residual is this much lower.
 const MARGIN: f64 = 0.8;
+/// Below this smooth-surface residual (px) the fit is left alone without trying: the gradient
+/// method's own sub-pixel-phase bias (0.01-0.05 px) could not beat it by the margin, and the
+/// rendered views (0.01-0.02 px) skip the cost.
+const FLOOR: f64 = 0.05;
 
-/// Bilinear sample (clamped at the border).
-fn bilinear(img: &Plane, x: f64, y: f64) -> f64 {
-    let (w, h) = (img.w as i64, img.h as i64);
-    let (x0, y0) = (x.floor(), y.floor());
-    let (fx, fy) = (x - x0, y - y0);
-    let (xi, yi) = (x0 as i64, y0 as i64);
-    let at = |x: i64, y: i64| img.at(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize) as f64;
-    let top = at(xi, yi) * (1.0 - fx) + at(xi + 1, yi) * fx;
-    let bot = at(xi, yi + 1) * (1.0 - fx) + at(xi + 1, yi + 1) * fx;
-    top * (1.0 - fy) + bot * fy
+/// The image around one corner as floats (the plane mixes three channels on every read).
+struct Local {
+    x0: i64,
+    y0: i64,
+    w: i64,
+    h: i64,
+    v: Vec<f64>,
+}
+
+impl Local {
+    fn new(img: &Plane, c: [f64; 2], half: i64) -> Self {
+        let (x0, y0) = (c[0].floor() as i64 - half, c[1].floor() as i64 - half);
+        let (w, h) = (2 * half + 2, 2 * half + 2);
+        let (iw, ih) = (img.w as i64, img.h as i64);
+        let v = (0..w * h)
+            .map(|k| {
+                let (x, y) = ((x0 + k % w).clamp(0, iw - 1), (y0 + k / w).clamp(0, ih - 1));
+                img.at(x as usize, y as usize) as f64
+            })
+            .collect();
+        Self { x0, y0, w, h, v }
+    }
+
+    /// Bilinear sample (clamped at the buffer's border).
+    fn at(&self, x: f64, y: f64) -> f64 {
+        let (xf, yf) = (x - self.x0 as f64, y - self.y0 as f64);
+        let (xi, yi) = (xf.floor(), yf.floor());
+        let (fx, fy) = (xf - xi, yf - yi);
+        let (xi, yi) = (
+            (xi as i64).clamp(0, self.w - 2),
+            (yi as i64).clamp(0, self.h - 2),
+        );
+        let k = (yi * self.w + xi) as usize;
+        let w = self.w as usize;
+        let top = self.v[k] * (1.0 - fx) + self.v[k + 1] * fx;
+        let bot = self.v[k + w] * (1.0 - fx) + self.v[k + w + 1] * fx;
+        top * (1.0 - fy) + bot * fy
+    }
 }
 
 /// Gradient-orthogonality refinement from `init` with window half-width `hw` px. `None` when
-/// the structure tensor is singular (no corner) or the result is not finite.
+/// the structure tensor is singular (no corner), the result is not finite, or it wanders more
+/// than the window's half-width.
 pub fn refine_gradient(img: &Plane, init: [f64; 2], hw: f64) -> Option<[f64; 2]> {
     let r = hw.ceil() as i64;
     let s2 = (3.0 * hw).powi(2);
     let n = (2 * r + 3) as usize;
+    let local = Local::new(img, init, 2 * r + 3);
+    let wts: Vec<f64> = (0..(2 * r + 1).pow(2))
+        .map(|k| {
+            let (dx, dy) = (k % (2 * r + 1) - r, k / (2 * r + 1) - r);
+            (-((dx * dx + dy * dy) as f64) / s2).exp()
+        })
+        .collect();
     let mut patch = vec![0.0f64; n * n];
     let (mut qx, mut qy) = (init[0], init[1]);
     for _ in 0..20 {
         // patch of (2r + 3)^2 samples around q: gradients by central differences inside
         for (k, v) in patch.iter_mut().enumerate() {
             let (i, j) = ((k % n) as i64 - r - 1, (k / n) as i64 - r - 1);
-            *v = bilinear(img, qx + i as f64, qy + j as f64);
+            *v = local.at(qx + i as f64, qy + j as f64);
         }
         let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for dy in -r..=r {
@@ -58,7 +98,7 @@ pub fn refine_gradient(img: &Plane, init: [f64; 2], hw: f64) -> Option<[f64; 2]>
                 let (i, j) = ((dx + r + 1) as usize, (dy + r + 1) as usize);
                 let gx = 0.5 * (patch[j * n + i + 1] - patch[j * n + i - 1]);
                 let gy = 0.5 * (patch[(j + 1) * n + i] - patch[(j - 1) * n + i]);
-                let w = (-((dx * dx + dy * dy) as f64) / s2).exp();
+                let w = wts[((dy + r) * (2 * r + 1) + dx + r) as usize];
                 let (gxx, gxy, gyy) = (w * gx * gx, w * gx * gy, w * gy * gy);
                 // positions relative to q: the solve gives the step
                 let (px, py) = (dx as f64, dy as f64);
@@ -77,10 +117,11 @@ pub fn refine_gradient(img: &Plane, init: [f64; 2], hw: f64) -> Option<[f64; 2]>
         let sy = (a11 * b2 - a12 * b1) / det;
         qx += sx;
         qy += sy;
-        if !(qx.is_finite() && qy.is_finite()) {
+        if !(qx.is_finite() && qy.is_finite()) || (qx - init[0]).hypot(qy - init[1]) > hw {
             return None;
         }
-        if sx.hypot(sy) < 1e-3 {
+        // 0.005 px: a tenth of the method's own bias on sharp edges
+        if sx.hypot(sy) < 5e-3 {
             break;
         }
     }
@@ -158,6 +199,12 @@ pub fn polish(
         }
         best
     };
+    let Some(a) = smooth_residual(corners, cols) else {
+        return false;
+    };
+    if a < FLOOR {
+        return false;
+    }
     let alt: Vec<Option<[f64; 2]>> = (0..corners.len())
         .map(|j| {
             let c = corners[j]?;
@@ -173,8 +220,8 @@ pub fn polish(
             }
         })
         .collect();
-    match (smooth_residual(corners, cols), smooth_residual(&alt, cols)) {
-        (Some(a), Some(b)) if b < MARGIN * a => {
+    match smooth_residual(&alt, cols) {
+        Some(b) if b < MARGIN * a => {
             corners.copy_from_slice(&alt);
             true
         }
