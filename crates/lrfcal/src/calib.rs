@@ -5,7 +5,7 @@
 use crate::camera::{Brown, Camera, Distortion, Division, Intrinsics, ModelKind};
 use crate::error::{Error, Result};
 use crate::geometry::{Pose, PoseRecord};
-use crate::init::{linear_estimate, LinearEstimate};
+use crate::init::{linear_estimate_with_noise, LinearEstimate};
 use crate::laser::Beam;
 use crate::obs::Observations;
 use crate::refine::lm::{covariance, minimize_with, Normal, Problem, Settings};
@@ -592,7 +592,12 @@ fn ranges_misfit(cal: &Calibration) -> bool {
 /// [`calibrate`] with the options as given (no fallback).
 fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<Calibration> {
     let (obs, mut warnings) = sanitize(obs_in)?;
-    let lin = linear_estimate(&obs, &opts.model, opts.ransac_threshold_mm)?;
+    let lin = linear_estimate_with_noise(
+        &obs,
+        &opts.model,
+        opts.ransac_threshold_mm,
+        opts.sigma_range_mm,
+    )?;
     warnings.extend(lin.warnings.iter().cloned());
     // Ranges in a wrong unit (metres written as mm) bend the joint fit into a confident wrong
     // answer. The linear stage's laser points do not depend on the range values, so their

@@ -20,6 +20,24 @@ pub struct Decoupled {
     pub homographies: Vec<Matrix3<f64>>,
     pub l1: f64,
     pub l2: f64,
+    /// First-order covariance of the homographies ([`polish`] only; `None` from the algebraic
+    /// solution).
+    pub covariance: Option<HomographyCovariance>,
+}
+
+/// First-order covariance of the polished homographies (pixel <- board xy, entries in row-major
+/// order with `h33 = 1`), from the Gauss-Newton normal equations of [`polish`] and the pixel
+/// noise estimated from its residuals. The views share the distortion centre and coefficients,
+/// so their homographies are correlated: `Cov(h_k, h_l) = delta_kl L_k + Q_k S Q_l^T`.
+#[derive(Clone, Debug)]
+pub struct HomographyCovariance {
+    /// Per view: `L_k` (9x9, the view's own part) and `Q_k` (9x4, its coupling to the shared
+    /// distortion unknowns).
+    pub views: Vec<(nalgebra::SMatrix<f64, 9, 9>, nalgebra::SMatrix<f64, 9, 4>)>,
+    /// `S`: the shared unknowns' marginal covariance (per unit noise), zero for fixed ones.
+    pub shared: nalgebra::Matrix4<f64>,
+    /// Pixel noise variance (px^2) estimated from the residuals of the polish.
+    pub sigma2: f64,
 }
 
 /// `views`: `(board xy, distorted pixel)` per view; `center`: distortion centre (px);
@@ -135,6 +153,7 @@ pub fn decouple(
         homographies: hs,
         l1,
         l2,
+        covariance: None,
     })
 }
 
@@ -397,7 +416,25 @@ pub fn polish(
             }
         }
     }
-    let _ = cost;
+    let fixed = [!free_center, !free_center, false, !two_coeffs];
+    // (the normal equations are those of the last linearisation point: at most one step
+    // before the end, well within the noise for a covariance)
+    let tbs: Vec<Matrix3<f64>> = data.iter().map(|d| d.2).collect();
+    let n_corners = data.iter().map(|d| d.0.len()).sum();
+    let covariance = polish_covariance(
+        PolishNormal {
+            a: &ne.a,
+            b: &ne.bvec,
+            gg: &ne.gg,
+        },
+        &hn,
+        &tbs,
+        n_corners,
+        &to_px,
+        &fixed,
+        cost,
+        scale,
+    );
     let e = c0 + Vector2::new(g[0], g[1]) * scale;
     let hs = hn
         .iter()
@@ -422,6 +459,95 @@ pub fn polish(
             } else {
                 0.0
             },
+            covariance,
         },
     ))
 }
+
+/// Normal equations of [`polish`] (per view `A_k`, `B_k`; shared block), for the covariance.
+struct PolishNormal<'a> {
+    a: &'a [nalgebra::SMatrix<f64, 8, 8>],
+    b: &'a [nalgebra::SMatrix<f64, 8, 4>],
+    gg: &'a nalgebra::Matrix4<f64>,
+}
+
+/// [`HomographyCovariance`] from the (undamped) normal equations of [`polish`]: the inverse of
+/// the Gauss-Newton matrix by its Schur complement on the shared unknowns, mapped from the
+/// normalised homography parameters to the pixel homographies. The noise variance is the
+/// residual cost over its degrees of freedom (thousands of corners: a steady estimate, unlike
+/// the residuals of the few-equation focal-scale fits that used it).
+#[allow(clippy::too_many_arguments)]
+fn polish_covariance(
+    ne: PolishNormal,
+    hn: &[Matrix3<f64>],
+    tbs: &[Matrix3<f64>],
+    n_corners: usize,
+    to_px: &Matrix3<f64>,
+    fixed: &[bool; 4],
+    cost: f64,
+    scale: f64,
+) -> Option<HomographyCovariance> {
+    use nalgebra::{Matrix4, SMatrix};
+    let nv = hn.len();
+    let mut s = *ne.gg;
+    let mut ais = Vec::with_capacity(nv);
+    for k in 0..nv {
+        let ai = ne.a[k].cholesky()?.inverse();
+        s -= ne.b[k].transpose() * ai * ne.b[k];
+        ais.push(ai);
+    }
+    for (k, &fx) in fixed.iter().enumerate() {
+        if fx {
+            for j in 0..4 {
+                s[(k, j)] = 0.0;
+                s[(j, k)] = 0.0;
+            }
+            s[(k, k)] = 1.0;
+        }
+    }
+    let mut si: Matrix4<f64> = s.try_inverse()?;
+    for (k, &fx) in fixed.iter().enumerate() {
+        if fx {
+            for j in 0..4 {
+                si[(k, j)] = 0.0;
+                si[(j, k)] = 0.0;
+            }
+        }
+    }
+    let n_free = fixed.iter().filter(|f| !**f).count();
+    let dof = (2 * n_corners).checked_sub(8 * nv + n_free)?;
+    if dof == 0 {
+        return None;
+    }
+    // normalised-residual variance; the pixel noise is `scale` times it
+    let sigma2_n = cost / dof as f64;
+    let mut views = Vec::with_capacity(nv);
+    for k in 0..nv {
+        // H_px = M / M33 with M = to_px Hn Tb; d M / d Hn_pq = to_px[:, p] Tb[q, :]
+        let m = to_px * hn[k] * tbs[k];
+        let m33 = m[(2, 2)];
+        if m33.abs() < 1e-300 {
+            return None;
+        }
+        let mut j = SMatrix::<f64, 9, 8>::zeros();
+        for prm in 0..8 {
+            let (p, q) = (prm / 3, prm % 3);
+            let dm = to_px.column(p) * tbs[k].row(q);
+            let dh = dm / m33 - m * (dm[(2, 2)] / (m33 * m33));
+            for r in 0..3 {
+                for c in 0..3 {
+                    j[(3 * r + c, prm)] = dh[(r, c)];
+                }
+            }
+        }
+        let l = j * ais[k] * j.transpose() * sigma2_n;
+        let q = j * ais[k] * ne.b[k] * sigma2_n.sqrt();
+        views.push((l, q));
+    }
+    Some(HomographyCovariance {
+        views,
+        shared: si,
+        sigma2: sigma2_n * scale * scale,
+    })
+}
+

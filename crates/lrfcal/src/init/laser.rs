@@ -295,6 +295,9 @@ pub fn beam_from_planes_ransac(
     Some((b, mask))
 }
 
+/// Prior degrees of freedom of the a-priori noise model in [`focal_scale_from_ranges`].
+const PRIOR_DOF: f64 = 10.0;
+
 /// Range-based re-estimate of the focal scale (not in the paper): the ranges are in mm, the
 /// homographies fix the boards only up to the focal length (a focal error scales every board's
 /// depth, and the spots with it), so `P_i(eps) = O + rho_i d` with `|d| = 1` determines the
@@ -311,6 +314,7 @@ pub fn focal_scale_from_ranges(
     camera: &Camera,
     views: &[(nalgebra::Matrix3<f64>, Vector2<f64>, f64)],
     d0: &Vector3<f64>,
+    noise: Option<(f64, f64)>,
 ) -> Option<(f64, f64)> {
     use crate::init::zhang::pose_from_homography;
     use nalgebra::{Matrix6, Vector6};
@@ -334,24 +338,51 @@ pub fn focal_scale_from_ranges(
     let mut ata = Matrix6::<f64>::zeros();
     let mut atb = Vector6::<f64>::zeros();
     for (h, px, rho) in views {
-        let p0 = spot_point(camera, &pose_from_homography(&camera.intrinsics, h)?, px)?;
+        let pose = pose_from_homography(&camera.intrinsics, h)?;
+        let p0 = spot_point(camera, &pose, px)?;
         let p1 = spot_point(&cs, &pose_from_homography(&cs.intrinsics, h)?, px)?;
         let q = (p1 - p0) / step;
         let b = p0 - d0 * *rho;
+        let mut a = nalgebra::SMatrix::<f64, 3, 6>::zeros();
         for r in 0..3 {
-            let mut row = Vector6::zeros();
-            row[r] = 1.0;
-            row[3] = rho * b1[r];
-            row[4] = rho * b2[r];
-            row[5] = -q[r];
-            ata += row * row.transpose();
-            atb += row * b[r];
-            rows.push((row, b[r]));
+            a[(r, r)] = 1.0;
+            a[(r, 3)] = rho * b1[r];
+            a[(r, 4)] = rho * b2[r];
+            a[(r, 5)] = -q[r];
         }
+        let w = match noise {
+            Some((s_px, s_r)) => {
+                let dpx = 0.1;
+                let pu = spot_point(camera, &pose, &(px + Vector2::new(dpx, 0.0)))?;
+                let pv = spot_point(camera, &pose, &(px + Vector2::new(0.0, dpx)))?;
+                let (ju, jv) = ((pu - p0) / dpx, (pv - p0) / dpx);
+                let c = d0 * d0.transpose() * (s_r * s_r)
+                    + (ju * ju.transpose() + jv * jv.transpose()) * (s_px * s_px)
+                    + nalgebra::Matrix3::identity() * 1e-9;
+                c.try_inverse()?
+            }
+            None => nalgebra::Matrix3::identity(),
+        };
+        ata += a.transpose() * w * a;
+        atb += a.transpose() * w * b;
+        rows.push((a, b, w));
     }
     let inv = ata.try_inverse()?;
     let x = inv * atb;
-    let rss: f64 = rows.iter().map(|(r, b)| (r.dot(&x) - b).powi(2)).sum();
-    let var = rss / (3 * m - 6).max(1) as f64 * inv[(5, 5)];
+    let rss: f64 = rows
+        .iter()
+        .map(|(a, b, w)| {
+            let e = a * x - b;
+            (e.transpose() * w * e)[(0, 0)]
+        })
+        .sum();
+    let dof = (3 * m - 6).max(1) as f64;
+    let var = if noise.is_some() {
+        // the a-priori variance, scaled up when the residuals say the noise model misses
+        // something, pooled with PRIOR_DOF prior degrees of freedom (see the doc above)
+        inv[(5, 5)] * ((rss + PRIOR_DOF) / (dof + PRIOR_DOF)).max(1.0)
+    } else {
+        rss / dof * inv[(5, 5)]
+    };
     (x[5].is_finite() && var.is_finite() && var > 0.0).then_some((x[5], var))
 }

@@ -35,8 +35,12 @@ pub const MIN_CORNERS: usize = 12;
 
 /// Accepted Gauss-Newton steps of [`decouple::polish`].
 const POLISH_ITERS: usize = 8;
-/// Largest relative focal correction the ranges may apply (beyond: something else is wrong).
-const MAX_FOCAL_CORRECTION: f64 = 0.2;
+/// Largest relative focal step of one round of the range-based correction ([`focal_correction`]).
+const MAX_FOCAL_STEP: f64 = 0.2;
+/// Rounds of the focal correction at most, and the step below which it stops (1 %: the
+/// linearisation's second-order error is then ~1e-4, well below the focal length's bound).
+const FOCAL_ROUNDS: usize = 8;
+const FOCAL_TOL: f64 = 0.01;
 
 /// The linear (closed-form) estimate.
 #[derive(Clone, Debug)]
@@ -70,18 +74,34 @@ pub fn view_pairs(obs: &Observations) -> Vec<Option<ViewPair>> {
         .collect()
 }
 
+/// The noise model of the camera stage, a priori for the focal-scale fusion
+/// ([`focal_correction`]): from [`decouple::polish`]'s residuals and normal equations.
+#[derive(Clone, Copy, Debug, Default)]
+struct StageNoise {
+    /// Variance of the relative focal error of Zhang's closed form
+    /// ([`zhang::focal_scale_variance`]).
+    zhang_focal_var: Option<f64>,
+    /// Corner noise variance (px^2), the polish's residual cost over its degrees of freedom.
+    sigma2_px: Option<f64>,
+}
+
+/// Output of [`camera_stage`]: camera, per-view homographies, centre, the closed form's
+/// singular value ratio (infinite: it failed and the stage fell back) and the noise model.
+type Stage = (
+    Camera,
+    Vec<Matrix3<f64>>,
+    distortion_center::CenterEstimate,
+    f64,
+    StageNoise,
+);
+
 /// Camera, per-view homographies and centre from the views `idx` (stages 1-3).
 fn camera_stage(
     obs: &Observations,
     pairs: &[Option<ViewPair>],
     idx: &[usize],
     model: &ModelOptions,
-) -> Result<(
-    Camera,
-    Vec<Matrix3<f64>>,
-    distortion_center::CenterEstimate,
-    f64,
-)> {
+) -> Result<Stage> {
     let used: Vec<ViewPair> = idx
         .iter()
         .map(|&i| pairs[i].clone().unwrap_or_default())
@@ -93,6 +113,7 @@ fn camera_stage(
     // residuals. (The radial-alignment polish `distortion_center::refine_center` that was run
     // here is not needed any more: from the raw centre the polish reaches the same optimum.)
     let mut center = distortion_center::estimate_center(&used, obs.image_size);
+    let mut hcov = None;
     let (hs, distortion) = match model.kind {
         ModelKind::Division => {
             let mut d = decouple::decouple(&used, center.center, scale, model.two_coeffs).ok_or(
@@ -114,6 +135,7 @@ fn camera_stage(
                 POLISH_ITERS,
             ) {
                 center.center = e;
+                hcov = p.covariance.clone();
                 d = p;
             }
             (
@@ -180,7 +202,16 @@ fn camera_stage(
     if let (Distortion::Division(d), CenterMode::Tied) = (&mut camera.distortion, model.center) {
         d.center = [intr.u0, intr.v0];
     }
-    Ok((camera, hs, center, ratio))
+    let noise = StageNoise {
+        zhang_focal_var: hcov.as_ref().and_then(|c| {
+            ratio
+                .is_finite()
+                .then(|| zhang::focal_scale_variance(&hs, obs.image_size, !model.estimate_skew, c))
+                .flatten()
+        }),
+        sigma2_px: hcov.as_ref().map(|c| c.sigma2),
+    };
+    Ok((camera, hs, center, ratio, noise))
 }
 
 /// RMS residual (px) of a view's undistorted corners against its decoupled homography (eq. 21):
@@ -216,6 +247,17 @@ pub fn linear_estimate(
     model: &ModelOptions,
     invisible_threshold_mm: f64,
 ) -> Result<LinearEstimate> {
+    linear_estimate_with_noise(obs, model, invisible_threshold_mm, 1.0)
+}
+
+/// [`linear_estimate`] with the range noise (mm, as [`crate::Options::sigma_range_mm`]): the
+/// a-priori weight of the range-based focal scale ([`focal_correction`]).
+pub fn linear_estimate_with_noise(
+    obs: &Observations,
+    model: &ModelOptions,
+    invisible_threshold_mm: f64,
+    sigma_range_mm: f64,
+) -> Result<LinearEstimate> {
     let pairs = view_pairs(obs);
     let mut warnings = Vec::new();
     let mut idx: Vec<usize> = (0..pairs.len()).filter(|&i| pairs[i].is_some()).collect();
@@ -237,12 +279,7 @@ pub fn linear_estimate(
     }
     let mut stage = camera_stage(obs, &pairs, &idx, model);
     // (an infinite ratio: the closed form failed and `camera_stage` fell back, see there)
-    let failed = |st: &Result<(
-        Camera,
-        Vec<Matrix3<f64>>,
-        distortion_center::CenterEstimate,
-        f64,
-    )>| { st.as_ref().map_or(true, |s| s.3.is_infinite()) };
+    let failed = |st: &Result<Stage>| st.as_ref().map_or(true, |s| s.3.is_infinite());
     if failed(&stage) && idx.len() > need {
         // one bad view can make the closed form fail: retry without each view in turn
         let mut best: Option<(usize, f64)> = None;
@@ -253,7 +290,7 @@ pub fn linear_estimate(
                 .filter(|(j, _)| *j != k)
                 .map(|(_, &i)| i)
                 .collect();
-            if let Ok((cam, hs, _, r)) = camera_stage(obs, &pairs, &sub, model) {
+            if let Ok((cam, hs, _, r, _)) = camera_stage(obs, &pairs, &sub, model) {
                 if r.is_infinite() {
                     continue;
                 }
@@ -281,7 +318,7 @@ pub fn linear_estimate(
             stage = camera_stage(obs, &pairs, &idx, model);
         }
     }
-    let (mut camera, mut hs, mut center, mut ratio) = stage?;
+    let (mut camera, mut hs, mut center, mut ratio, mut noise) = stage?;
     // iterative rejection of views that the linear model does not fit
     loop {
         let errs: Vec<f64> = idx
@@ -314,7 +351,7 @@ pub fn linear_estimate(
             format!("linear-stage corner RMS {worst:.1} px is {:.0}x the median view ({med:.2} px): mis-detected board? view rejected", worst / med),
         ));
         idx = sub;
-        (camera, hs, center, ratio) = next;
+        (camera, hs, center, ratio, noise) = next;
     }
     if center.fallback && model.center == CenterMode::Free && model.kind == ModelKind::Division {
         warnings.push(Warning::global(format!(
@@ -349,25 +386,31 @@ pub fn linear_estimate(
         invisible_threshold_mm,
         &mut beam_warnings,
     );
-    // one fused correction normally; from the parallel-board fallback the start may be far off
-    // and the linearised correction is iterated
-    let rounds = if zhang_failed { 8 } else { 1 };
-    let max_eps = if zhang_failed {
-        0.5
-    } else {
-        MAX_FOCAL_CORRECTION
-    };
-    for _ in 0..rounds {
+    // The fused correction is linearised about the current focal length: iterated while it is
+    // not small (its second-order error is ~eps^2), each step limited to MAX_FOCAL_STEP. With 3
+    // views the closed form is sometimes 10-40 % off (nearly parallel boards) and the ranges
+    // still place the focal length: a single step capped at 20 % (as before) left those
+    // trials at 20-44 % error. The total correction stays within a factor of 2 (beyond it,
+    // something other than the focal length is wrong); from the parallel-board fallback the
+    // start is the image's size and the factor is not limited.
+    let f0 = camera.intrinsics.fu;
+    for _ in 0..FOCAL_ROUNDS {
         let Some(eps) = focal_correction(
             obs,
             &camera,
             &idx,
             &hs,
+            &noise,
+            sigma_range_mm,
             (&beam, &spot_inlier, &range_inlier),
-            max_eps,
         ) else {
             break;
         };
+        let eps = eps.clamp(-MAX_FOCAL_STEP, MAX_FOCAL_STEP);
+        let total = camera.intrinsics.fu * (1.0 + eps) / f0;
+        if !zhang_failed && !(0.5..=2.0).contains(&total) {
+            break;
+        }
         let mut c = camera;
         c.intrinsics.fu *= 1.0 + eps;
         c.intrinsics.fv *= 1.0 + eps;
@@ -386,7 +429,7 @@ pub fn linear_estimate(
             range_inlier,
             beam_warnings,
         ) = (c, p, b, s, r, w);
-        if eps.abs() < 1e-5 {
+        if eps.abs() < FOCAL_TOL {
             break;
         }
     }
@@ -414,15 +457,22 @@ pub fn linear_estimate(
 /// but the ranges (mm) fix the boards' depths and so the focal length
 /// ([`laser::focal_scale_from_ranges`]); the two estimates (the camera-only one re-solved with
 /// [`zhang::focal_scale_from_views`]) are fused by their inverse variances. `None` without a
-/// visible beam, with fewer than 4 spot + range views, or when the estimates are unusable or
-/// the correction exceeds `max_eps`.
+/// visible beam, with fewer than 3 spot + range views, or when the estimates are unusable.
+///
+/// The fusion weights are a-priori variances from the noise model where the division model's
+/// polish gives one ([`StageNoise`]): the residuals of the two fits have few degrees of freedom
+/// with few views (3 views: 3 for the ranges), and the camera-only fit's residuals miss the
+/// principal point's uncertainty. Measured at 3 views (100 trials, 0.5 px, 1 mm, mean error over
+/// the bound's): E_fu 3.52 with the residual variances, 2.60 iterated, 2.20 with Zhang's
+/// propagated variance, 1.92 with the range side's a-priori variance too (docs/studies.md).
 fn focal_correction(
     obs: &Observations,
     camera: &Camera,
     idx: &[usize],
     hs: &[Matrix3<f64>],
+    noise: &StageNoise,
+    sigma_range_mm: f64,
     (beam, spot_inlier, range_inlier): (&Option<Beam>, &[bool], &[bool]),
-    max_eps: f64,
 ) -> Option<f64> {
     let beam = beam.as_ref()?;
     let views: Vec<(Matrix3<f64>, Vector2<f64>, f64)> = idx
@@ -438,15 +488,25 @@ fn focal_correction(
             }
         })
         .collect();
-    let (er, vr) = laser::focal_scale_from_ranges(camera, &views, &beam.direction)?;
-    let (eps, var) = match zhang::focal_scale_from_views(&camera.intrinsics, hs) {
+    // a-priori weights: the spot noise taken as the corners' (estimated by the polish over all
+    // corners), the range noise as given
+    let nz = noise
+        .sigma2_px
+        .filter(|_| sigma_range_mm.is_finite() && sigma_range_mm > 0.0)
+        .map(|s2| (s2.sqrt(), sigma_range_mm));
+    let (er, vr) = laser::focal_scale_from_ranges(camera, &views, &beam.direction, nz)?;
+    // the camera-only estimate, with the a-priori variance of Zhang's focal length (its own
+    // residual variance holds the principal point and was ~10x too small with 3 views)
+    let zv = zhang::focal_scale_from_views(&camera.intrinsics, hs)
+        .map(|(e, v)| (e, noise.zhang_focal_var.unwrap_or(v)));
+    let (eps, var) = match zv {
         Some((ec, vc)) => (
             (er / vr + ec / vc) / (1.0 / vr + 1.0 / vc),
             1.0 / (1.0 / vr + 1.0 / vc),
         ),
         None => (er, vr),
     };
-    (eps.is_finite() && var.is_finite() && eps.abs() < max_eps).then_some(eps)
+    (eps.is_finite() && var.is_finite()).then_some(eps)
 }
 
 /// Beam from spots when at least two views show one, else from planes and ranges.
