@@ -550,4 +550,3 @@ fn polish_covariance(
         sigma2: sigma2_n * scale * scale,
     })
 }
-

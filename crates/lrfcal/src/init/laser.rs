@@ -315,6 +315,7 @@ pub fn focal_scale_from_ranges(
     views: &[(nalgebra::Matrix3<f64>, Vector2<f64>, f64)],
     d0: &Vector3<f64>,
     noise: Option<(f64, f64)>,
+    h_cov: Option<&[nalgebra::SMatrix<f64, 9, 9>]>,
 ) -> Option<(f64, f64)> {
     use crate::init::zhang::pose_from_homography;
     use nalgebra::{Matrix6, Vector6};
@@ -337,7 +338,7 @@ pub fn focal_scale_from_ranges(
     let mut rows = Vec::with_capacity(3 * m);
     let mut ata = Matrix6::<f64>::zeros();
     let mut atb = Vector6::<f64>::zeros();
-    for (h, px, rho) in views {
+    for (k, (h, px, rho)) in views.iter().enumerate() {
         let pose = pose_from_homography(&camera.intrinsics, h)?;
         let p0 = spot_point(camera, &pose, px)?;
         let p1 = spot_point(&cs, &pose_from_homography(&cs.intrinsics, h)?, px)?;
@@ -356,9 +357,31 @@ pub fn focal_scale_from_ranges(
                 let pu = spot_point(camera, &pose, &(px + Vector2::new(dpx, 0.0)))?;
                 let pv = spot_point(camera, &pose, &(px + Vector2::new(0.0, dpx)))?;
                 let (ju, jv) = ((pu - p0) / dpx, (pv - p0) / dpx);
-                let c = d0 * d0.transpose() * (s_r * s_r)
+                let mut c = d0 * d0.transpose() * (s_r * s_r)
                     + (ju * ju.transpose() + jv * jv.transpose()) * (s_px * s_px)
                     + nalgebra::Matrix3::identity() * 1e-9;
+                if let Some(lc) = h_cov.and_then(|l| l.get(k)) {
+                    // the board plane's own error, from its homography's covariance: the spot
+                    // point's derivative in the 8 free entries by finite differences (a tenth
+                    // of each entry's standard deviation)
+                    let mut jh = nalgebra::SMatrix::<f64, 3, 9>::zeros();
+                    for e in 0..8 {
+                        let sd = lc[(e, e)].sqrt();
+                        if sd.is_nan() || sd <= 0.0 {
+                            continue;
+                        }
+                        let step = 0.1 * sd;
+                        let mut hp = *h;
+                        hp[(e / 3, e % 3)] += step;
+                        let pp = spot_point(
+                            camera,
+                            &pose_from_homography(&camera.intrinsics, &hp)?,
+                            px,
+                        )?;
+                        jh.set_column(e, &((pp - p0) / step));
+                    }
+                    c += jh * lc * jh.transpose();
+                }
                 c.try_inverse()?
             }
             None => nalgebra::Matrix3::identity(),

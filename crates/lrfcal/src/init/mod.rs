@@ -76,13 +76,15 @@ pub fn view_pairs(obs: &Observations) -> Vec<Option<ViewPair>> {
 
 /// The noise model of the camera stage, a priori for the focal-scale fusion
 /// ([`focal_correction`]): from [`decouple::polish`]'s residuals and normal equations.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 struct StageNoise {
     /// Variance of the relative focal error of Zhang's closed form
     /// ([`zhang::focal_scale_variance`]).
     zhang_focal_var: Option<f64>,
     /// Corner noise variance (px^2), the polish's residual cost over its degrees of freedom.
     sigma2_px: Option<f64>,
+    /// Per view: the covariance of its homography's entries (its own part, [`decouple::HomographyCovariance`]).
+    h_cov: Option<Vec<nalgebra::SMatrix<f64, 9, 9>>>,
 }
 
 /// Output of [`camera_stage`]: camera, per-view homographies, centre, the closed form's
@@ -210,6 +212,7 @@ fn camera_stage(
                 .flatten()
         }),
         sigma2_px: hcov.as_ref().map(|c| c.sigma2),
+        h_cov: hcov.map(|c| c.views.into_iter().map(|v| v.0).collect()),
     };
     Ok((camera, hs, center, ratio, noise))
 }
@@ -475,26 +478,32 @@ fn focal_correction(
     (beam, spot_inlier, range_inlier): (&Option<Beam>, &[bool], &[bool]),
 ) -> Option<f64> {
     let beam = beam.as_ref()?;
+    let mut h_cov = Vec::new();
     let views: Vec<(Matrix3<f64>, Vector2<f64>, f64)> = idx
         .iter()
         .zip(hs)
-        .filter_map(|(&i, h)| {
+        .enumerate()
+        .filter_map(|(k, (&i, h))| {
             let v = &obs.views[i];
             match (v.laser_px, v.range_mm) {
                 (Some(px), Some(r)) if spot_inlier[i] && range_inlier[i] => {
+                    if let Some(l) = noise.h_cov.as_ref().and_then(|c| c.get(k)) {
+                        h_cov.push(*l);
+                    }
                     Some((*h, Vector2::new(px[0], px[1]), r))
                 }
                 _ => None,
             }
         })
         .collect();
+    let h_cov = (h_cov.len() == views.len()).then_some(h_cov.as_slice());
     // a-priori weights: the spot noise taken as the corners' (estimated by the polish over all
     // corners), the range noise as given
     let nz = noise
         .sigma2_px
         .filter(|_| sigma_range_mm.is_finite() && sigma_range_mm > 0.0)
         .map(|s2| (s2.sqrt(), sigma_range_mm));
-    let (er, vr) = laser::focal_scale_from_ranges(camera, &views, &beam.direction, nz)?;
+    let (er, vr) = laser::focal_scale_from_ranges(camera, &views, &beam.direction, nz, h_cov)?;
     // the camera-only estimate, with the a-priori variance of Zhang's focal length (its own
     // residual variance holds the principal point and was ~10x too small with 3 views)
     let zv = zhang::focal_scale_from_views(&camera.intrinsics, hs)

@@ -26,7 +26,11 @@ fn v_ij(h: &Matrix3<f64>, i: usize, j: usize) -> [f64; 6] {
 /// Zhang's system `V` (eq. 23, rows `v12` and `v11 - v22` per view, then the zero-skew row) on
 /// the homographies mapped to normalised image coordinates `N` (image centre, unit scale) and
 /// scaled to unit norm; returns `V` and `N`.
-fn system(hs: &[Matrix3<f64>], image_size: [u32; 2], zero_skew: bool) -> (DMatrix<f64>, Matrix3<f64>) {
+fn system(
+    hs: &[Matrix3<f64>],
+    image_size: [u32; 2],
+    zero_skew: bool,
+) -> (DMatrix<f64>, Matrix3<f64>) {
     let (w, h) = (image_size[0] as f64, image_size[1] as f64);
     let s = 2.0 / (w + h);
     let n = Matrix3::new(
@@ -279,4 +283,3 @@ pub fn focal_scale_variance(
     let var = (grad.transpose() * cb * &grad)[(0, 0)];
     (var.is_finite() && var > 0.0).then_some(var)
 }
-
