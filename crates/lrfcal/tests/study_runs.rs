@@ -71,6 +71,63 @@ fn ml_is_near_the_bound_and_linear_is_finite() {
     assert!(b1 / b0 > 2.5 && b1 / b0 < 4.0, "u0 bound {b0} -> {b1}");
 }
 
+/// Mean-error ratios (the paper's statistic, issue 4's "linear stages within 3x") of the linear
+/// stages at one views point.
+fn linear_mean_ratios(levels: Vec<f64>, trials: usize, seed: u64) -> Vec<(f64, [f64; 6])> {
+    let mut cfg = small(StudyKind::Views, levels, trials);
+    cfg.seed = seed;
+    cfg.estimators = vec![Estimator::Linear];
+    let r = run_with_threads(&cfg, 2);
+    r.points
+        .iter()
+        .map(|p| {
+            let lin = &p.estimators[0];
+            assert_eq!(
+                lin.n_failed, 0,
+                "linear stages failed at {} views",
+                p.point.x
+            );
+            (p.point.x, lin.cols.map(|c| c.mean_ratio))
+        })
+        .collect()
+}
+
+#[test]
+fn linear_stages_within_3x_at_3_views() {
+    // The hardest point of Figure 5: 3 views, where the closed form's focal length is
+    // sometimes 10-150 % off (nearly parallel boards) and the ranges must place it. These 30
+    // trials (seed 42) gave E_fu 9.10, E_fv 9.06, E_t 8.20 before the focal-scale fusion used
+    // a-priori variances and an iterated correction, and 1.72 / 1.75 / 1.42 after. The mean
+    // ratio's sampling error over 30 trials is ~0.3 (sd of a trial's ratio ~1.5), so 3 is
+    // ~4 standard errors above the measured value and a regression to the old behaviour (a
+    // single 30-150 % trial adds 1-5 to the mean) fails it.
+    for (x, m) in linear_mean_ratios(vec![3.0], 30, 42) {
+        for (k, r) in m.iter().enumerate() {
+            assert!(
+                r.is_finite() && *r > 0.3 && *r < 3.0,
+                "linear {} mean ratio {r:.2} at {x} views",
+                COLUMNS[k]
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore = "100 trials x 3 points (~2 s CPU plus the bound); run with --ignored"]
+fn linear_stages_within_3x_at_3_to_5_views_long() {
+    // the documented run (docs/studies.md): 100 trials, seed 1 (the CLI's default); 3 views:
+    // E_fu 1.85, E_t 1.86, the sampling error ~0.5 (heavy tails)
+    for (x, m) in linear_mean_ratios(vec![3.0, 4.0, 5.0], 100, 1) {
+        for (k, r) in m.iter().enumerate() {
+            assert!(
+                r.is_finite() && *r < 3.0,
+                "linear {} mean ratio {r:.2} at {x} views",
+                COLUMNS[k]
+            );
+        }
+    }
+}
+
 #[test]
 fn same_seed_same_csv_and_thread_count_does_not_matter() {
     let cfg = small(StudyKind::RangeNoise, vec![2.0, 10.0], 8);

@@ -39,7 +39,10 @@ const POLISH_ITERS: usize = 8;
 const MAX_FOCAL_STEP: f64 = 0.2;
 /// Rounds of the focal correction at most, and the step below which it stops (1 %: the
 /// linearisation's second-order error is then ~1e-4, well below the focal length's bound).
-const FOCAL_ROUNDS: usize = 8;
+const FOCAL_ROUNDS: usize = 10;
+/// The focal correction's largest total factor (with 3 nearly parallel boards the closed form
+/// was seen 2.5x off where the ranges placed the focal length within 2 %).
+const MAX_FOCAL_FACTOR: f64 = 4.0;
 const FOCAL_TOL: f64 = 0.01;
 
 /// The linear (closed-form) estimate.
@@ -393,9 +396,9 @@ pub fn linear_estimate_with_noise(
     // not small (its second-order error is ~eps^2), each step limited to MAX_FOCAL_STEP. With 3
     // views the closed form is sometimes 10-40 % off (nearly parallel boards) and the ranges
     // still place the focal length: a single step capped at 20 % (as before) left those
-    // trials at 20-44 % error. The total correction stays within a factor of 2 (beyond it,
-    // something other than the focal length is wrong); from the parallel-board fallback the
-    // start is the image's size and the factor is not limited.
+    // trials at 20-44 % error (one at 150 %). The total correction stays within
+    // MAX_FOCAL_FACTOR (beyond it, something other than the focal length is wrong); from the
+    // parallel-board fallback the start is the image's size and the factor is not limited.
     let f0 = camera.intrinsics.fu;
     for _ in 0..FOCAL_ROUNDS {
         let Some(eps) = focal_correction(
@@ -411,7 +414,7 @@ pub fn linear_estimate_with_noise(
         };
         let eps = eps.clamp(-MAX_FOCAL_STEP, MAX_FOCAL_STEP);
         let total = camera.intrinsics.fu * (1.0 + eps) / f0;
-        if !zhang_failed && !(0.5..=2.0).contains(&total) {
+        if !zhang_failed && !(1.0 / MAX_FOCAL_FACTOR..=MAX_FOCAL_FACTOR).contains(&total) {
             break;
         }
         let mut c = camera;
