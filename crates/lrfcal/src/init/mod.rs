@@ -37,13 +37,14 @@ pub const MIN_CORNERS: usize = 12;
 const POLISH_ITERS: usize = 8;
 /// Largest relative focal step of one round of the range-based correction ([`focal_correction`]).
 const MAX_FOCAL_STEP: f64 = 0.2;
-/// Rounds of the focal correction at most, and the step below which it stops (1 %: the
-/// linearisation's second-order error is then ~1e-4, well below the focal length's bound).
+/// Rounds of the focal correction at most.
 const FOCAL_ROUNDS: usize = 10;
+/// The step below which the focal correction stops (1 %: the linearisation's second-order error
+/// is then ~1e-4, well below the focal length's bound).
+const FOCAL_TOL: f64 = 0.01;
 /// The focal correction's largest total factor (with 3 nearly parallel boards the closed form
 /// was seen 2.5x off where the ranges placed the focal length within 2 %).
 const MAX_FOCAL_FACTOR: f64 = 4.0;
-const FOCAL_TOL: f64 = 0.01;
 
 /// The linear (closed-form) estimate.
 #[derive(Clone, Debug)]
