@@ -5,7 +5,7 @@
 use crate::camera::{Brown, Camera, Distortion, Division, Intrinsics, ModelKind};
 use crate::error::{Error, Result};
 use crate::geometry::{Pose, PoseRecord};
-use crate::init::{linear_estimate, LinearEstimate};
+use crate::init::{linear_estimate_with_noise, LinearEstimate};
 use crate::laser::Beam;
 use crate::obs::Observations;
 use crate::refine::lm::{covariance, minimize_with, Normal, Problem, Settings};
@@ -644,7 +644,12 @@ fn calibrate_once(
         LaserMode::Invisible => obs.views.iter_mut().for_each(|v| v.laser_px = None),
         LaserMode::Visible => {}
     }
-    let lin = linear_estimate(&obs, &opts.model, opts.ransac_threshold_mm)?;
+    let lin = linear_estimate_with_noise(
+        &obs,
+        &opts.model,
+        opts.ransac_threshold_mm,
+        opts.sigma_range_mm,
+    )?;
     warnings.extend(lin.warnings.iter().cloned());
     // Ranges in a wrong unit (metres written as mm) bend the joint fit into a confident wrong
     // answer. The linear stage's laser points do not depend on the range values, so their

@@ -250,7 +250,9 @@ fn huber_loss_limits_an_outlier() {
 #[test]
 fn auto_laser_ignores_a_few_spurious_spots() {
     let rig = Rig::scenario(lrfcal::sim::Scenario::WideAngle);
-    let (mut o, _) = rig.simulate(16, Noise::new(0.3, 0.3, 2.0), 9, true).unwrap();
+    let (mut o, _) = rig
+        .simulate(16, Noise::new(0.3, 0.3, 2.0), 9, true)
+        .unwrap();
     assert!(o.views.iter().all(|v| v.laser_px.is_none()));
     o.views[2].laser_px = Some([300.0, 200.0]);
     o.views[7].laser_px = Some([410.0, 260.0]);
@@ -259,7 +261,11 @@ fn auto_laser_ignores_a_few_spurious_spots() {
         ..Options::default()
     };
     let auto = calibrate(&o, &opts).unwrap();
-    assert!(warned(&auto, None, "taken as invisible"), "{:#?}", auto.warnings);
+    assert!(
+        warned(&auto, None, "taken as invisible"),
+        "{:#?}",
+        auto.warnings
+    );
     let inv = calibrate(
         &o,
         &Options {
