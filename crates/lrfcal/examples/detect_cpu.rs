@@ -110,7 +110,7 @@ fn main() {
 
 /// Rough split of the 1024x768 detection into its stages (public building blocks only).
 fn stages(det: &ChessboardDetector, reps: usize) {
-    use lrfcal::detect::{grid::Detector, imgops, spot::find_spot};
+    use lrfcal::detect::{grid::Detector, imgops, spot::find_spot, SaddleGrid};
     let rig = Rig::table2();
     let imgs = images(&rig, 8, 11);
     let n = (reps * imgs.len()) as f64;
@@ -136,17 +136,29 @@ fn stages(det: &ChessboardDetector, reps: usize) {
     time("gray u8 (G+B)/2 + 0.5x downsample", &mut |im| {
         std::hint::black_box(imgops::Plane::from_rgb(im, [0.0, 0.5, 0.5]).to_u8_half());
     });
-    time("grid (calib-targets-chessboard) at 0.5x", &mut |_| {
-        std::hint::black_box(det.grid(&half[k % 8], w / 2, h / 2));
+    k = 0;
+    time("grid (lrfcal SaddleGrid) at 0.5x", &mut |_| {
+        std::hint::black_box(SaddleGrid::default().grid(&half[k % 8], w / 2, h / 2));
         k += 1;
     });
+    k = 0;
+    time(
+        "grid (calib-targets-chessboard) at 0.5x (fallback)",
+        &mut |_| {
+            std::hint::black_box(det.grid(&half[k % 8], w / 2, h / 2));
+            k += 1;
+        },
+    );
+    let mut attempts = std::collections::BTreeMap::new();
     let corners: Vec<Vec<[f64; 2]>> = imgs
         .iter()
         .map(|im| {
             let d = detect_image(im, &rig.board, LaserMode::Invisible, true, det).expect("board");
+            *attempts.entry(d.attempt).or_insert(0) += 1;
             d.corners.iter().flatten().copied().collect()
         })
         .collect();
+    println!("  grids found by attempt: {attempts:?}");
     let red: Vec<imgops::Plane> = imgs
         .iter()
         .map(|im| imgops::Plane::from_rgb(im, [1.0, 0.0, 0.0]))

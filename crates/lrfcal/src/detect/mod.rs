@@ -3,10 +3,11 @@
 //!
 //! Per image ([`detect_image`]):
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
-//!    image itself for gray ones. The grid comes from a [`Detector`] (default:
-//!    [`ChessboardDetector`], `calib-targets-chessboard`), first at half resolution for images
-//!    at least 1000 px wide (4x faster; refined at full resolution anyway). When no complete grid is
-//!    found it is retried at full resolution, contrast-stretched, x2 bilinear upscaled, both, and
+//!    image itself for gray ones. The grid comes first from our own [`SaddleGrid`] (saddle
+//!    response + grid growing, ~0.75 ms on a 512x384 image), then from the given [`Detector`]
+//!    (default: [`ChessboardDetector`], `calib-targets-chessboard`, ~4.2 ms there), both at half
+//!    resolution for images at least 1000 px wide (4x faster; refined at full resolution anyway).
+//!    When no complete grid is found it is retried at full resolution, contrast-stretched, x2 bilinear upscaled, both, and
 //!    upscaled with a darkening gamma (small far or overexposed boards). A grid with holes or
 //!    missing border lines is completed by grid growing (predicted corners accepted when the
 //!    X-junction fit converges, see `complete`).
@@ -25,11 +26,13 @@
 //! response on the half-resolution image (~40 %), the sub-pixel fits (~35 %) and the spot search
 //! over the board (~15 %).
 
+pub mod fast;
 pub mod grid;
 pub mod imgops;
 pub mod spot;
 pub mod subpix;
 
+pub use fast::SaddleGrid;
 pub use grid::{label, ChessboardDetector, Detector, GridCorner, GridMatch};
 pub use spot::Spot;
 
@@ -127,8 +130,9 @@ pub struct ImageDetection {
     pub unrefined: usize,
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
-    /// Which attempt found the grid: "0.5x" (images >= 1000 px wide are first tried at half
-    /// resolution, 4x faster), "1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma".
+    /// Which attempt found the grid: "0.5x-fast" / "1x-fast" ([`SaddleGrid`]), "0.5x" (images
+    /// >= 1000 px wide are first tried at half resolution, 4x faster), "1x", "1x-stretched",
+    /// "2x", "2x-stretched", "2x-gamma" (the given detector).
     pub attempt: &'static str,
     /// Mean fitted edge width (px) of the corners.
     pub edge_width_px: f64,
@@ -159,11 +163,15 @@ pub fn detect_image(
     // the full-resolution 8-bit gray is only needed when the half-resolution attempt fails
     let g8_cell = std::cell::OnceCell::new();
     let g8 = || -> &Vec<u8> { g8_cell.get_or_init(|| cg.to_u8()) };
+    let half_cell = std::cell::OnceCell::new();
+    let half = || -> &Vec<u8> { half_cell.get_or_init(|| cg.to_u8_half().0) };
+    let fast = SaddleGrid::default();
     let mut last_mismatch = None;
     let mut found = None;
     let attempts: &[&'static str] = if retry {
         if w >= 1000 {
             &[
+                "0.5x-fast",
                 "0.5x",
                 "1x",
                 "1x-stretched",
@@ -174,6 +182,7 @@ pub fn detect_image(
             ]
         } else {
             &[
+                "1x-fast",
                 "1x",
                 "1x-stretched",
                 "1x-gamma",
@@ -188,8 +197,8 @@ pub fn detect_image(
     for &a in attempts {
         use std::borrow::Cow;
         let (buf, f): (Cow<[u8]>, f64) = match a {
-            "1x" => (Cow::Borrowed(g8().as_slice()), 1.0),
-            "0.5x" => (Cow::Owned(cg.to_u8_half().0), 0.5),
+            "1x" | "1x-fast" => (Cow::Borrowed(g8().as_slice()), 1.0),
+            "0.5x" | "0.5x-fast" => (Cow::Borrowed(half().as_slice()), 0.5),
             "1x-stretched" => (Cow::Owned(imgops::stretch(g8())), 1.0),
             "1x-gamma" => (Cow::Owned(imgops::gamma(&imgops::stretch(g8()), 2.2)), 1.0),
             "2x" => (Cow::Owned(imgops::upscale2(g8(), w, h)), 2.0),
@@ -207,7 +216,11 @@ pub fn detect_image(
             ),
         };
         let (bw, bh) = ((w as f64 * f) as usize, (h as f64 * f) as usize);
-        let mut g = det.grid(&buf, bw, bh);
+        let mut g = if a.ends_with("-fast") {
+            fast.grid(&buf, bw, bh)
+        } else {
+            det.grid(&buf, bw, bh)
+        };
         if f != 1.0 {
             for c in &mut g {
                 c.x = (c.x + 0.5) / f - 0.5;

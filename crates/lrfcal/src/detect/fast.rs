@@ -1,0 +1,447 @@
+//! Our own fast board finder ([`SaddleGrid`]): a ChESS-like saddle response on a 16-sample ring,
+//! non-maximum suppression, and grid assembly by growing from a seed corner along its two grid
+//! directions.
+//!
+//! Why: `calib-targets-chessboard` takes ~4.1 ms on a 512x384 image (its fast path needs nightly),
+//! more than the whole detection budget of issue #3 allows (3x faster than OpenCV's 12-16 ms).
+//! This finder takes a fraction of that on the same images; `detect_image` tries it first and
+//! falls back to the given [`Detector`] (calib-targets) when it does not return the board's full
+//! grid (small far boards, the upscale retries, real wide-angle views it misses).
+//!
+//! - Response (Bennett & Lasenby's ChESS, ring radius 4 px): with `I_k` the 16 ring samples,
+//!   `R = sum_{k<4} |I_k + I_{k+8} - I_{k+4} - I_{k+12}| - sum_{k<8} |I_k - I_{k+8}|
+//!   - 16 |mean(ring) - mean(centre cross)|`: high at X-junctions, low on edges (opposite samples
+//!   differ) and on blobs / T-junctions (mean term).
+//! - Polarity: the ring's second harmonic `z = sum I_k e^{2 i th_k}` points along the dark
+//!   squares' diagonal; the four edge neighbours of a checker corner have it turned by 90
+//!   degrees (`Re(z z'^*) < 0`), the diagonal ones not. So the four nearest corners of opposite
+//!   polarity are the grid neighbours, whatever the perspective.
+//! - Growth: a corner's neighbour along a grid direction is predicted by linear extrapolation
+//!   from the one behind it (perspective and distortion change the step slowly), or from the
+//!   parallel step of an adjacent row, and accepted when a candidate of opposite polarity lies
+//!   within 30 % of the step.
+
+use super::grid::{Detector, GridCorner};
+use std::collections::{HashMap, VecDeque};
+
+/// Ring radius (px) of the saddle response.
+const RING_R: i64 = 4;
+
+/// The 16 ring offsets (radius 4, angles k * 22.5 degrees, rounded to pixels).
+const RING: [(i64, i64); 16] = [
+    (4, 0),
+    (4, 2),
+    (3, 3),
+    (2, 4),
+    (0, 4),
+    (-2, 4),
+    (-3, 3),
+    (-4, 2),
+    (-4, 0),
+    (-4, -2),
+    (-3, -3),
+    (-2, -4),
+    (0, -4),
+    (2, -4),
+    (3, -3),
+    (4, -2),
+];
+
+/// A saddle-response candidate.
+#[derive(Clone, Copy, Debug)]
+struct Cand {
+    x: f64,
+    y: f64,
+    resp: i32,
+    /// Second harmonic of the ring (polarity / orientation).
+    z: [f64; 2],
+}
+
+/// Our saddle-point grid finder (module docs).
+#[derive(Clone, Copy, Debug)]
+pub struct SaddleGrid {
+    /// Candidates need a response of at least this fraction of the strongest one.
+    pub rel_threshold: f32,
+}
+
+impl Default for SaddleGrid {
+    fn default() -> Self {
+        Self { rel_threshold: 0.1 }
+    }
+}
+
+impl Detector for SaddleGrid {
+    fn name(&self) -> &'static str {
+        "lrfcal saddle grid"
+    }
+    fn grid(&self, gray: &[u8], w: usize, h: usize) -> Vec<GridCorner> {
+        let cands = candidates(gray, w, h, self.rel_threshold);
+        assemble(&cands)
+    }
+}
+
+/// Saddle response of every pixel at least `RING_R + 1` from the border (others 0), times 5
+/// (integer arithmetic; the row loop vectorises).
+fn response(gray: &[u8], w: usize, h: usize) -> Vec<i32> {
+    let mut out = vec![0i32; w * h];
+    let r = RING_R as usize;
+    if w < 2 * r + 3 || h < 2 * r + 3 {
+        return out;
+    }
+    let n = w - 2 * r - 2;
+    for y in r + 1..h - r - 1 {
+        let base = y * w + r + 1;
+        let s: [&[u8]; 16] = std::array::from_fn(|k| {
+            let (dx, dy) = RING[k];
+            let o = (base as i64 + dy * w as i64 + dx) as usize;
+            &gray[o..o + n]
+        });
+        let c = &gray[base..base + n];
+        let cl = &gray[base - 1..base - 1 + n];
+        let cr = &gray[base + 1..base + 1 + n];
+        let cu = &gray[base - w..base - w + n];
+        let cd = &gray[base + w..base + w + n];
+        let o = &mut out[base..base + n];
+        for x in 0..n {
+            let v: [i32; 16] = std::array::from_fn(|k| s[k][x] as i32);
+            let mut sum = 0;
+            for k in 0..4 {
+                sum += (v[k] + v[k + 8] - v[k + 4] - v[k + 12]).abs();
+            }
+            let mut diff = 0;
+            for k in 0..8 {
+                diff += (v[k] - v[k + 8]).abs();
+            }
+            let ring: i32 = v.iter().sum();
+            let local = c[x] as i32 + cl[x] as i32 + cr[x] as i32 + cu[x] as i32 + cd[x] as i32;
+            o[x] = 5 * (sum - diff) - (5 * ring - 16 * local).abs();
+        }
+    }
+    out
+}
+
+/// Local maxima (5x5) of the response above the threshold, with a parabolic sub-pixel offset.
+fn candidates(gray: &[u8], w: usize, h: usize, rel: f32) -> Vec<Cand> {
+    let resp = response(gray, w, h);
+    let rmax = resp.iter().copied().max().unwrap_or(0);
+    // absolute floor: 5 x (a 20-level X-junction's sum term, ~8 x 20)
+    let thr = ((rmax as f32 * rel) as i32).max(5 * 80);
+    let mut out = Vec::new();
+    let m = RING_R as usize + 3;
+    if w < 2 * m + 1 || h < 2 * m + 1 {
+        return out;
+    }
+    let ring_xy: [(f64, f64); 16] = std::array::from_fn(|k| {
+        let a = k as f64 * std::f64::consts::TAU / 16.0;
+        ((2.0 * a).cos(), (2.0 * a).sin())
+    });
+    for y in m..h - m {
+        let row = &resp[y * w..(y + 1) * w];
+        for x in m..w - m {
+            let v = row[x];
+            if v < thr {
+                continue;
+            }
+            // strict maximum over earlier pixels, >= over later ones (plateaus give one)
+            let mut is_max = true;
+            'nb: for dy in -2i64..=2 {
+                for dx in -2i64..=2 {
+                    if dx == 0 && dy == 0 {
+                        continue;
+                    }
+                    let q = resp[((y as i64 + dy) as usize) * w + (x as i64 + dx) as usize];
+                    let before = dy < 0 || (dy == 0 && dx < 0);
+                    if q > v || (before && q == v) {
+                        is_max = false;
+                        break 'nb;
+                    }
+                }
+            }
+            if !is_max {
+                continue;
+            }
+            // centroid of the response above half the peak over 5x5 (the peak of a sharp
+            // corner is a plateau; a parabola through 3 samples picks an end of it)
+            let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+            for dy in -2i64..=2 {
+                for dx in -2i64..=2 {
+                    let q = resp[((y as i64 + dy) as usize) * w + (x as i64 + dx) as usize];
+                    let wt = (q - v / 2).max(0) as f64;
+                    sw += wt;
+                    sx += wt * dx as f64;
+                    sy += wt * dy as f64;
+                }
+            }
+            let (ox, oy) = (-sx / sw, -sy / sw);
+            let mut z = [0.0, 0.0];
+            for (k, &(dx, dy)) in RING.iter().enumerate() {
+                let g = gray[((y as i64 + dy) as usize) * w + (x as i64 + dx) as usize] as f64;
+                z[0] += g * ring_xy[k].0;
+                z[1] += g * ring_xy[k].1;
+            }
+            out.push(Cand {
+                x: x as f64 - ox,
+                y: y as f64 - oy,
+                resp: v,
+                z,
+            });
+        }
+    }
+    out
+}
+
+/// Opposite polarity (edge neighbours in a checkerboard).
+#[inline]
+fn opposite(a: &Cand, b: &Cand) -> bool {
+    a.z[0] * b.z[0] + a.z[1] * b.z[1] < 0.0
+}
+
+/// Spatial hash of the candidates for nearest-candidate queries.
+struct Buckets {
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    cells: Vec<Vec<usize>>,
+}
+
+impl Buckets {
+    fn new(c: &[Cand], cell: f64) -> Self {
+        let (mx, my) = c
+            .iter()
+            .fold((0.0f64, 0.0f64), |a, p| (a.0.max(p.x), a.1.max(p.y)));
+        let nx = (mx / cell) as usize + 1;
+        let ny = (my / cell) as usize + 1;
+        let mut cells = vec![Vec::new(); nx * ny];
+        for (i, p) in c.iter().enumerate() {
+            cells[(p.y / cell) as usize * nx + (p.x / cell) as usize].push(i);
+        }
+        Self {
+            cell,
+            nx,
+            ny,
+            cells,
+        }
+    }
+
+    /// Nearest candidate to `(x, y)` within `tol` satisfying `ok`.
+    fn nearest(
+        &self,
+        c: &[Cand],
+        x: f64,
+        y: f64,
+        tol: f64,
+        ok: impl Fn(usize) -> bool,
+    ) -> Option<usize> {
+        let cx0 = ((x - tol) / self.cell).floor().max(0.0) as usize;
+        let cy0 = ((y - tol) / self.cell).floor().max(0.0) as usize;
+        let cx1 = (((x + tol) / self.cell).floor().max(0.0) as usize).min(self.nx - 1);
+        let cy1 = (((y + tol) / self.cell).floor().max(0.0) as usize).min(self.ny - 1);
+        let mut best = None;
+        let mut bd = tol * tol;
+        for cy in cy0..=cy1 {
+            for cx in cx0..=cx1 {
+                for &i in &self.cells[cy * self.nx + cx] {
+                    let d = (c[i].x - x).powi(2) + (c[i].y - y).powi(2);
+                    if d <= bd && ok(i) {
+                        bd = d;
+                        best = Some(i);
+                    }
+                }
+            }
+        }
+        best
+    }
+}
+
+/// The two grid step vectors at seed `i`: its four nearest opposite-polarity candidates must form
+/// two nearly opposite pairs.
+fn seed_steps(c: &[Cand], i: usize) -> Option<[[f64; 2]; 2]> {
+    let p = &c[i];
+    let mut near: Vec<(f64, usize)> = c
+        .iter()
+        .enumerate()
+        .filter(|(j, q)| *j != i && opposite(p, q))
+        .map(|(j, q)| ((q.x - p.x).powi(2) + (q.y - p.y).powi(2), j))
+        .collect();
+    if near.len() < 4 {
+        return None;
+    }
+    near.select_nth_unstable_by(3, |a, b| a.0.total_cmp(&b.0));
+    let v: Vec<[f64; 2]> = near[..4]
+        .iter()
+        .map(|&(_, j)| [c[j].x - p.x, c[j].y - p.y])
+        .collect();
+    // pair v[0] with the most opposite of the others
+    let dot = |a: [f64; 2], b: [f64; 2]| a[0] * b[0] + a[1] * b[1];
+    let k = (1..4).min_by(|&a, &b| dot(v[0], v[a]).total_cmp(&dot(v[0], v[b])))?;
+    let others: Vec<usize> = (1..4).filter(|&j| j != k).collect();
+    let (a1, a2, b1, b2) = (v[0], v[k], v[others[0]], v[others[1]]);
+    let sym = |a: [f64; 2], b: [f64; 2]| {
+        let s = (a[0] + b[0]).hypot(a[1] + b[1]);
+        let l = a[0].hypot(a[1]).min(b[0].hypot(b[1]));
+        s < 0.35 * l
+    };
+    if !sym(a1, a2) || !sym(b1, b2) {
+        return None;
+    }
+    // the two directions must not be parallel
+    let cross = a1[0] * b1[1] - a1[1] * b1[0];
+    if cross.abs() < 0.3 * a1[0].hypot(a1[1]) * b1[0].hypot(b1[1]) {
+        return None;
+    }
+    Some([a1, b1])
+}
+
+/// Grow a grid from seed `i` (labels relative to the seed).
+fn grow(c: &[Cand], b: &Buckets, i: usize, steps: [[f64; 2]; 2]) -> HashMap<(i32, i32), usize> {
+    let mut at: HashMap<(i32, i32), usize> = HashMap::new();
+    let mut used = vec![false; c.len()];
+    at.insert((0, 0), i);
+    used[i] = true;
+    let mut queue = VecDeque::from([(0i32, 0i32)]);
+    let dirs = [(1i32, 0i32), (-1, 0), (0, 1), (0, -1)];
+    while let Some((u, v)) = queue.pop_front() {
+        let pi = at[&(u, v)];
+        let p = [c[pi].x, c[pi].y];
+        for (du, dv) in dirs {
+            let key = (u + du, v + dv);
+            if at.contains_key(&key) {
+                continue;
+            }
+            let pos = |k: (i32, i32)| at.get(&k).map(|&j| [c[j].x, c[j].y]);
+            // step estimate: from behind, else a parallel step in an adjacent line, else seed
+            let step = if let Some(q) = pos((u - du, v - dv)) {
+                [p[0] - q[0], p[1] - q[1]]
+            } else if let Some(s) = [(dv, du), (-dv, -du)].iter().find_map(|&(ou, ov)| {
+                let a = pos((u + ou, v + ov))?;
+                let bb = pos((u + ou + du, v + ov + dv))?;
+                Some([bb[0] - a[0], bb[1] - a[1]])
+            }) {
+                s
+            } else {
+                let s = if du != 0 { steps[0] } else { steps[1] };
+                let sg = (du + dv) as f64;
+                [sg * s[0], sg * s[1]]
+            };
+            let q = [p[0] + step[0], p[1] + step[1]];
+            let tol = 0.3 * step[0].hypot(step[1]);
+            let found = b.nearest(c, q[0], q[1], tol, |j| !used[j] && opposite(&c[pi], &c[j]));
+            if let Some(j) = found {
+                used[j] = true;
+                at.insert(key, j);
+                queue.push_back(key);
+            }
+        }
+    }
+    at
+}
+
+/// The largest grid grown from the strongest seeds.
+fn assemble(c: &[Cand]) -> Vec<GridCorner> {
+    if c.len() < 9 {
+        return vec![];
+    }
+    let b = Buckets::new(c, 16.0);
+    let mut order: Vec<usize> = (0..c.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(c[i].resp));
+    let mut best: HashMap<(i32, i32), usize> = HashMap::new();
+    let mut in_best = vec![false; c.len()];
+    let mut tries = 0;
+    for &i in &order {
+        if in_best[i] {
+            continue;
+        }
+        let Some(steps) = seed_steps(c, i) else {
+            continue;
+        };
+        let g = grow(c, &b, i, steps);
+        if g.len() > best.len() {
+            in_best.iter_mut().for_each(|x| *x = false);
+            g.values().for_each(|&j| in_best[j] = true);
+            best = g;
+        }
+        tries += 1;
+        // a grid holding most candidates is the board; otherwise try a few more seeds
+        if tries >= 6 || 2 * best.len() > c.len() {
+            break;
+        }
+    }
+    best.into_iter()
+        .map(|((u, v), j)| GridCorner {
+            u,
+            v,
+            x: c[j].x,
+            y: c[j].y,
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A synthetic rotated checkerboard (box-filtered by 4x4 supersampling).
+    fn board(w: usize, h: usize, sq: f64, ang: f64, n: (i32, i32)) -> (Vec<u8>, Vec<[f64; 2]>) {
+        let (c, s) = (ang.cos(), ang.sin());
+        let o = [w as f64 / 2.0, h as f64 / 2.0];
+        let mut img = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = 0.0f64;
+                for sy in 0..4 {
+                    for sx in 0..4 {
+                        let px = x as f64 + (sx as f64 + 0.5) / 4.0 - 0.5 - o[0];
+                        let py = y as f64 + (sy as f64 + 0.5) / 4.0 - 0.5 - o[1];
+                        let (bu, bv) = ((c * px + s * py) / sq, (-s * px + c * py) / sq);
+                        let inside =
+                            bu.abs() < (n.0 + 1) as f64 / 2.0 && bv.abs() < (n.1 + 1) as f64 / 2.0;
+                        let fu = bu + (n.0 + 1) as f64 / 2.0;
+                        let fv = bv + (n.1 + 1) as f64 / 2.0;
+                        let dark = inside && (fu.floor() as i64 + fv.floor() as i64) % 2 == 0;
+                        acc += if dark { 30.0 } else { 200.0 };
+                    }
+                }
+                img[y * w + x] = (acc / 16.0).round() as u8;
+            }
+        }
+        let mut truth = Vec::new();
+        for j in 0..n.1 {
+            for i in 0..n.0 {
+                let bu = (i as f64 - (n.0 - 1) as f64 / 2.0) * sq;
+                let bv = (j as f64 - (n.1 - 1) as f64 / 2.0) * sq;
+                truth.push([o[0] + c * bu - s * bv, o[1] + s * bu + c * bv]);
+            }
+        }
+        (img, truth)
+    }
+
+    #[test]
+    fn finds_rotated_grid() {
+        for (sq, ang) in [(12.0, 0.3), (20.0, -0.7), (9.0, 1.2)] {
+            let (img, truth) = board(320, 240, sq, ang, (10, 7));
+            let g = SaddleGrid::default().grid(&img, 320, 240);
+            assert_eq!(g.len(), 70, "square {sq} angle {ang}");
+            let (umin, vmin) = g
+                .iter()
+                .fold((i32::MAX, i32::MAX), |a, p| (a.0.min(p.u), a.1.min(p.v)));
+            let (umax, vmax) = g
+                .iter()
+                .fold((i32::MIN, i32::MIN), |a, p| (a.0.max(p.u), a.1.max(p.v)));
+            let dims = ((umax - umin + 1) as usize, (vmax - vmin + 1) as usize);
+            assert!(dims == (10, 7) || dims == (7, 10), "{dims:?}");
+            let mut emax = 0f64;
+            for p in &g {
+                let e = truth
+                    .iter()
+                    .map(|t| (t[0] - p.x).hypot(t[1] - p.y))
+                    .fold(f64::MAX, f64::min);
+                emax = emax.max(e);
+            }
+            eprintln!("square {sq} angle {ang}: max start error {emax:.3} px");
+            assert!(
+                emax < 1.0,
+                "square {sq} angle {ang}: {emax} px from the truth"
+            );
+        }
+    }
+}
