@@ -159,6 +159,28 @@ fn stages(det: &ChessboardDetector, reps: usize) {
         })
         .collect();
     println!("  grids found by attempt: {attempts:?}");
+    let raw: Vec<Vec<[f64; 2]>> = half
+        .iter()
+        .zip(&imgs)
+        .map(|(g, im)| {
+            let mut gr = SaddleGrid::default().grid(g, w / 2, h / 2);
+            for c in &mut gr {
+                c.x = 2.0 * c.x + 0.5;
+                c.y = 2.0 * c.y + 0.5;
+            }
+            let cg = imgops::Plane::from_rgb(im, [0.0, 0.5, 0.5]);
+            match lrfcal::detect::label(&gr, &rig.board, &cg) {
+                lrfcal::detect::GridMatch::Full { corners, .. } => corners,
+                _ => panic!("no full grid"),
+            }
+        })
+        .collect();
+    k = 0;
+    time("sub-pixel refinement of the 70 corners (refine_all)", &mut |im| {
+        let cg = imgops::Plane::from_rgb(im, [0.0, 0.5, 0.5]);
+        std::hint::black_box(lrfcal::detect::refine_all(&cg, &rig.board, &raw[k % 8]));
+        k += 1;
+    });
     let red: Vec<imgops::Plane> = imgs
         .iter()
         .map(|im| imgops::Plane::from_rgb(im, [1.0, 0.0, 0.0]))

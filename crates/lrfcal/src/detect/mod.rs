@@ -594,7 +594,9 @@ fn refine_one(
     subpix::refine(cg, p, [du, dv], radius, spot)
 }
 
-fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
+/// Step 3 of [`detect_image`]: refine every corner of a labelled grid (`raw`, board order) on
+/// the corner plane `cg` (public for the stage timing of `examples/detect_cpu.rs`).
+pub fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
     let mut corners = Vec::with_capacity(raw.len());
     let (mut unrefined, mut wsum, mut wn) = (0, 0.0, 0);
     for (i, p) in raw.iter().enumerate() {

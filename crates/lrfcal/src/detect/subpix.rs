@@ -246,8 +246,9 @@ fn lm(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
 fn lm_n<const N: usize>(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
     let mut lambda = 1e-3;
     let (mut jtj, mut jtr, mut c0) = normal_eq::<N>(pts, p);
-    // 1e-3 px: far below the noise (measured: same accuracy as 5e-5, fewer iterations)
-    let tol = 1e-3;
+    // a step below 1e-2 px leaves an error far below the noise (measured: the same corner RMS
+    // as 1e-3 and 5e-5 on the accuracy test images, a fifth fewer passes than 1e-3)
+    let tol = 1e-2;
     let mut rejected = 0;
     for _ in 0..iters {
         let mut a = jtj;
@@ -263,15 +264,19 @@ fn lm_n<const N: usize>(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize
         for i in 0..N {
             np[i] -= step[i];
         }
+        // a step this small is taken without evaluating it (Gauss-Newton near the minimum;
+        // the cost only confirms what the step size already says): one pass over the window
+        // less per corner. `rms` is then that of the point before it.
+        if step[0].abs() < tol && step[1].abs() < tol && step[6].abs() < 0.05 * p[6].abs() {
+            *p = np;
+            break;
+        }
         let (j1, r1, c1) = normal_eq::<N>(pts, &np);
         if c1 <= c0 {
             *p = np;
             (jtj, jtr, c0) = (j1, r1, c1);
             lambda = (lambda * 0.3).max(1e-9);
             rejected = 0;
-            if step[0].abs() < tol && step[1].abs() < tol {
-                break;
-            }
         } else {
             lambda *= 10.0;
             rejected += 1;
