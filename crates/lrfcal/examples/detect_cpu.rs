@@ -132,7 +132,7 @@ fn stages(det: &ChessboardDetector, reps: usize) {
         .map(|im| imgops::Plane::from_rgb(im, [0.0, 0.5, 0.5]).to_u8())
         .collect();
     let half: Vec<Vec<u8>> = g8.iter().map(|g| imgops::downsample2(g, w, h).0).collect();
-    let mut k = 0;
+    let mut k;
     time("gray u8 (G+B)/2 + 0.5x downsample", &mut |im| {
         std::hint::black_box(imgops::Plane::from_rgb(im, [0.0, 0.5, 0.5]).to_u8_half());
     });
@@ -176,11 +176,14 @@ fn stages(det: &ChessboardDetector, reps: usize) {
         })
         .collect();
     k = 0;
-    time("sub-pixel refinement of the 70 corners (refine_all)", &mut |im| {
-        let cg = imgops::Plane::from_rgb(im, [0.0, 0.5, 0.5]);
-        std::hint::black_box(lrfcal::detect::refine_all(&cg, &rig.board, &raw[k % 8]));
-        k += 1;
-    });
+    time(
+        "sub-pixel refinement of the 70 corners (refine_all)",
+        &mut |im| {
+            let cg = imgops::Plane::from_rgb(im, [0.0, 0.5, 0.5]);
+            std::hint::black_box(lrfcal::detect::refine_all(&cg, &rig.board, &raw[k % 8]));
+            k += 1;
+        },
+    );
     let red: Vec<imgops::Plane> = imgs
         .iter()
         .map(|im| imgops::Plane::from_rgb(im, [1.0, 0.0, 0.0]))

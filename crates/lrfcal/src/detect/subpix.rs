@@ -12,7 +12,7 @@
 //! on a disc centred on the start, and once more on a re-centred disc when the fit moved by
 //! more than 1 px.
 
-use super::imgops::{tanh_fast, Plane};
+use super::imgops::{tanh_poly, Plane};
 use nalgebra::{SMatrix, SVector};
 
 const NP: usize = 12;
@@ -122,7 +122,7 @@ fn trig(p: &SVector<f64, NP>) -> [(f64, f64); 2] {
 }
 
 /// Model value and gradient wrt the parameters.
-#[inline]
+#[inline(always)]
 fn model(
     p: &SVector<f64, NP>,
     pre: &[(f64, f64); 2],
@@ -147,7 +147,7 @@ fn model(
         tt[i] = cs * dx + sn * dy;
         nn[i] = -sn * dx + cs * dy;
         s[i] = nn[i] + p[4 + i] * tt[i] * tt[i];
-        f[i] = tanh_fast(s[i] * iw);
+        f[i] = tanh_poly(s[i] * iw);
     }
     let a = p[10];
     let val = p[7] + p[8] * dx + p[9] * dy + a * f[0] * f[1];
@@ -237,15 +237,21 @@ fn normal_eq<const N: usize>(
 /// separate cost pass per step would cost a third more.
 fn lm(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
     if pts.iter().any(|q| q[3] > 1e-6) {
-        lm_n::<NP>(pts, p, iters)
+        lm_n::<NP>(pts.len(), p, iters, |p| normal_eq::<NP>(pts, p))
     } else {
-        lm_n::<{ NP - 1 }>(pts, p, iters)
+        let mut cols = Cols::new(pts);
+        lm_n::<{ NP - 1 }>(pts.len(), p, iters, |p| cols.normal_eq(p))
     }
 }
 
-fn lm_n<const N: usize>(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
+fn lm_n<const N: usize>(
+    npts: usize,
+    p: &mut SVector<f64, NP>,
+    iters: usize,
+    mut neq: impl FnMut(&SVector<f64, NP>) -> (SMatrix<f64, N, N>, SVector<f64, N>, f64),
+) -> Option<f64> {
     let mut lambda = 1e-3;
-    let (mut jtj, mut jtr, mut c0) = normal_eq::<N>(pts, p);
+    let (mut jtj, mut jtr, mut c0) = neq(p);
     // a step below 1e-2 px leaves an error far below the noise (measured: the same corner RMS
     // as 1e-3 and 5e-5 on the accuracy test images, a fifth fewer passes than 1e-3)
     let tol = 1e-2;
@@ -271,7 +277,7 @@ fn lm_n<const N: usize>(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize
             *p = np;
             break;
         }
-        let (j1, r1, c1) = normal_eq::<N>(pts, &np);
+        let (j1, r1, c1) = neq(&np);
         if c1 <= c0 {
             *p = np;
             (jtj, jtr, c0) = (j1, r1, c1);
@@ -285,5 +291,139 @@ fn lm_n<const N: usize>(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize
             }
         }
     }
-    Some((c0 / pts.len() as f64).sqrt())
+    Some((c0 / npts as f64).sqrt())
+}
+
+/// Number of model parameters without the spot term.
+const NQ: usize = NP - 1;
+
+/// The window in columns (structure of arrays), and the Jacobian as columns, for the normal
+/// equations without a spot term: the model is evaluated in simple per-pixel loops the compiler
+/// vectorises (two pixels per instruction), and `J^T J` is 78 column dot products (the per-pixel
+/// rank-1 update of a 66-entry triangle in memory was a third of the fit). Columns are padded to
+/// a multiple of 4 with zeros (zero Jacobian and residual: no effect on the sums).
+struct Cols {
+    /// Padded column length and number of pixels.
+    n: usize,
+    len: usize,
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    vs: Vec<f64>,
+    /// Per edge: `t.d`, `n.d`, `s`, `tanh(s / w)` (4 x 2 columns).
+    e: Vec<f64>,
+    /// `NQ` Jacobian columns, then the residual.
+    j: Vec<f64>,
+}
+
+impl Cols {
+    fn new(pts: &[[f64; 4]]) -> Self {
+        let n = pts.len();
+        let m = n.div_ceil(4) * 4;
+        let col = |k: usize| {
+            let mut v = vec![0.0; m];
+            v.iter_mut().zip(pts).for_each(|(a, q)| *a = q[k]);
+            v
+        };
+        Self {
+            n: m,
+            len: n,
+            xs: col(0),
+            ys: col(1),
+            vs: col(2),
+            e: vec![0.0; 8 * m],
+            j: vec![0.0; (NQ + 1) * m],
+        }
+    }
+
+    fn normal_eq(&mut self, p: &SVector<f64, NP>) -> (SMatrix<f64, NQ, NQ>, SVector<f64, NQ>, f64) {
+        let m = self.n;
+        let real = self.len;
+        let pre = trig(p);
+        let iw = 1.0 / p[6];
+        let (e, j) = (&mut self.e, &mut self.j);
+        let (xs, ys, vs) = (&self.xs[..real], &self.ys[..real], &self.vs[..real]);
+        // edges: t.d, n.d, s and tanh(s / w), one edge at a time (a short loop body)
+        for i in 0..2 {
+            let (sn, cs) = pre[i];
+            let k = p[4 + i];
+            let (et, rest) = e[8 * i * m / 2..].split_at_mut(m);
+            let (en, rest) = rest.split_at_mut(m);
+            let (es, ef) = rest.split_at_mut(m);
+            for q in 0..real {
+                let (dx, dy) = (xs[q] - p[0], ys[q] - p[1]);
+                let tt = cs * dx + sn * dy;
+                let nn = -sn * dx + cs * dy;
+                let sv = nn + k * tt * tt;
+                et[q] = tt;
+                en[q] = nn;
+                es[q] = sv;
+                ef[q] = tanh_poly(sv * iw);
+            }
+        }
+        // Jacobian columns and residual (zero padding beyond `real` stays zero)
+        {
+            let (e0, e1) = e.split_at(4 * m);
+            let (t0, n0, s0, f0) = (&e0[..m], &e0[m..2 * m], &e0[2 * m..3 * m], &e0[3 * m..]);
+            let (t1, n1, s1, f1) = (
+                &e1[..m],
+                &e1[m..2 * m],
+                &e1[2 * m..3 * m],
+                &e1[3 * m..4 * m],
+            );
+            let mut it = j.chunks_exact_mut(m);
+            let [j0, j1, j2, j3, j4, j5, j6, j7, j8, j9, j10, jr]: [&mut [f64]; NQ + 1] =
+                std::array::from_fn(|_| it.next().unwrap_or_default());
+            let a = p[10];
+            let (k0, k1) = (p[4], p[5]);
+            let (sn0, cs0) = pre[0];
+            let (sn1, cs1) = pre[1];
+            for q in 0..real {
+                let (dx, dy) = (xs[q] - p[0], ys[q] - p[1]);
+                let (fa, fb) = (f0[q], f1[q]);
+                let dis0 = a * fb * (1.0 - fa * fa) * iw;
+                let dis1 = a * fa * (1.0 - fb * fb) * iw;
+                let k20 = 2.0 * k0 * t0[q];
+                let k21 = 2.0 * k1 * t1[q];
+                // ds/dc = -n - 2 k (t.d) t with n = (-sin, cos), t = (cos, sin)
+                j0[q] = -p[8] + dis0 * (sn0 - k20 * cs0) + dis1 * (sn1 - k21 * cs1);
+                j1[q] = -p[9] + dis0 * (-cs0 - k20 * sn0) + dis1 * (-cs1 - k21 * sn1);
+                // ds/dth = -t.d + 2 k (t.d)(n.d)
+                j2[q] = dis0 * (-t0[q] + k20 * n0[q]);
+                j3[q] = dis1 * (-t1[q] + k21 * n1[q]);
+                j4[q] = dis0 * t0[q] * t0[q];
+                j5[q] = dis1 * t1[q] * t1[q];
+                j6[q] = -(dis0 * s0[q] + dis1 * s1[q]) * iw;
+                j7[q] = 1.0;
+                j8[q] = dx;
+                j9[q] = dy;
+                j10[q] = fa * fb;
+                jr[q] = p[7] + p[8] * dx + p[9] * dy + a * fa * fb - vs[q];
+            }
+        }
+        let col = |k: usize| &j[k * m..(k + 1) * m];
+        let mut jtj = SMatrix::<f64, NQ, NQ>::zeros();
+        let mut jtr = SVector::<f64, NQ>::zeros();
+        for a in 0..NQ {
+            for b in a..NQ {
+                let d = dot(col(a), col(b));
+                jtj[(a, b)] = d;
+                jtj[(b, a)] = d;
+            }
+            jtr[a] = dot(col(a), col(NQ));
+        }
+        let c = dot(col(NQ), col(NQ));
+        (jtj, jtr, c)
+    }
+}
+
+/// Dot product with four partial sums (vectorises; lengths are multiples of 4).
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = [0.0; 4];
+    for (x, y) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+        for k in 0..4 {
+            s[k] += x[k] * y[k];
+        }
+    }
+    (s[0] + s[1]) + (s[2] + s[3])
 }
