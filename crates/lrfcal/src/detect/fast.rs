@@ -52,7 +52,7 @@ const RING: [(i64, i64); 16] = [
 struct Cand {
     x: f64,
     y: f64,
-    resp: i32,
+    resp: i16,
     /// Second harmonic of the ring (polarity / orientation).
     z: [f64; 2],
 }
@@ -80,41 +80,59 @@ impl Detector for SaddleGrid {
     }
 }
 
-/// Saddle response of every pixel at least `RING_R + 1` from the border (others 0), times 5
-/// (integer arithmetic; the row loop vectorises).
-fn response(gray: &[u8], w: usize, h: usize) -> Vec<i32> {
-    let mut out = vec![0i32; w * h];
+/// Saddle response of every pixel at least `RING_R + 1` from the border (others 0), times 5.
+/// 16-bit integers (the range is -30600..10200) in passes over whole rows, each a short loop
+/// over a few equal-length slices that the compiler vectorises (8 pixels per instruction).
+/// With `a_k = I_k + I_{k+8}` the sum term is `sum_{k<4} |a_k - a_{k+4}|`, the ring sum
+/// `sum a_k`.
+fn response(gray: &[u8], w: usize, h: usize) -> Vec<i16> {
+    let mut out = vec![0i16; w * h];
     let r = RING_R as usize;
     if w < 2 * r + 3 || h < 2 * r + 3 {
         return out;
     }
     let n = w - 2 * r - 2;
+    let mut rows = vec![vec![0i16; n]; 16];
+    let mut pair = vec![vec![0i16; n]; 8];
+    let mut local = vec![0i16; n];
     for y in r + 1..h - r - 1 {
         let base = y * w + r + 1;
-        let s: [&[u8]; 16] = std::array::from_fn(|k| {
+        for (k, row) in rows.iter_mut().enumerate() {
             let (dx, dy) = RING[k];
             let o = (base as i64 + dy * w as i64 + dx) as usize;
-            &gray[o..o + n]
-        });
-        let c = &gray[base..base + n];
-        let cl = &gray[base - 1..base - 1 + n];
-        let cr = &gray[base + 1..base + 1 + n];
-        let cu = &gray[base - w..base - w + n];
-        let cd = &gray[base + w..base + w + n];
+            row.iter_mut()
+                .zip(&gray[o..o + n])
+                .for_each(|(a, &b)| *a = b as i16);
+        }
+        local.iter_mut().for_each(|v| *v = 0);
+        for o in [base - w, base - 1, base, base + 1, base + w] {
+            local
+                .iter_mut()
+                .zip(&gray[o..o + n])
+                .for_each(|(a, &b)| *a += b as i16);
+        }
         let o = &mut out[base..base + n];
-        for x in 0..n {
-            let v: [i32; 16] = std::array::from_fn(|k| s[k][x] as i32);
-            let mut sum = 0;
-            for k in 0..4 {
-                sum += (v[k] + v[k + 8] - v[k + 4] - v[k + 12]).abs();
+        // -16 x |mean(ring) - mean(cross)| (x 5), then the pair sums
+        o.iter_mut().zip(&local).for_each(|(a, &l)| *a = -16 * l);
+        for (k, pk) in pair.iter_mut().enumerate() {
+            let (p, q) = (&rows[k], &rows[k + 8]);
+            for (((s, a), &p), &q) in pk.iter_mut().zip(o.iter_mut()).zip(p).zip(q) {
+                *s = p + q;
+                *a += 5 * (p + q);
             }
-            let mut diff = 0;
-            for k in 0..8 {
-                diff += (v[k] - v[k + 8]).abs();
+        }
+        o.iter_mut().for_each(|a| *a = -a.abs());
+        for k in 0..8 {
+            let (p, q) = (&rows[k], &rows[k + 8]);
+            for ((a, &p), &q) in o.iter_mut().zip(p).zip(q) {
+                *a -= 5 * (p - q).abs();
             }
-            let ring: i32 = v.iter().sum();
-            let local = c[x] as i32 + cl[x] as i32 + cr[x] as i32 + cu[x] as i32 + cd[x] as i32;
-            o[x] = 5 * (sum - diff) - (5 * ring - 16 * local).abs();
+        }
+        for k in 0..4 {
+            let (p, q) = (&pair[k], &pair[k + 4]);
+            for ((a, &p), &q) in o.iter_mut().zip(p).zip(q) {
+                *a += 5 * (p - q).abs();
+            }
         }
     }
     out
@@ -125,7 +143,7 @@ fn candidates(gray: &[u8], w: usize, h: usize, rel: f32) -> Vec<Cand> {
     let resp = response(gray, w, h);
     let rmax = resp.iter().copied().max().unwrap_or(0);
     // absolute floor: 5 x (a 20-level X-junction's sum term, ~8 x 20)
-    let thr = ((rmax as f32 * rel) as i32).max(5 * 80);
+    let thr = ((rmax as f32 * rel) as i16).max(5 * 80);
     let mut out = Vec::new();
     let m = RING_R as usize + 3;
     if w < 2 * m + 1 || h < 2 * m + 1 {
@@ -166,7 +184,7 @@ fn candidates(gray: &[u8], w: usize, h: usize, rel: f32) -> Vec<Cand> {
             for dy in -2i64..=2 {
                 for dx in -2i64..=2 {
                     let q = resp[((y as i64 + dy) as usize) * w + (x as i64 + dx) as usize];
-                    let wt = (q - v / 2).max(0) as f64;
+                    let wt = (q as i32 - v as i32 / 2).max(0) as f64;
                     sw += wt;
                     sx += wt * dx as f64;
                     sy += wt * dy as f64;

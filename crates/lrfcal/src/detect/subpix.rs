@@ -38,8 +38,8 @@ pub struct Refined {
 }
 
 /// Refine a corner near `init` with edge directions `dirs` (any length, sign irrelevant) and disc
-/// radius `radius` px. Pixels within `exclude.1` of `exclude.0` are left out (e.g. the laser
-/// spot). `None` when the fit fails or moves too far.
+/// radius `radius` px. With `spot`, the model carries the spot term (amplitude free). `None` when
+/// the fit fails or moves too far.
 pub fn refine(
     img: &Plane,
     init: [f64; 2],
@@ -57,14 +57,19 @@ pub fn refine(
     let mut center = init;
     let mut last = None;
     for pass in 0..2 {
-        let pts = window(img, center, radius, spot);
-        if pts.len() < 12 {
+        let mut w = Cols::window(img, center, radius, spot);
+        if w.len < 12 {
             return None;
         }
         if pass == 0 {
-            init_linear(&pts, &mut p)?;
+            w.init_linear(&mut p)?;
         }
-        let r = lm(&pts, &mut p, if pass == 0 { 12 } else { 8 })?;
+        let iters = if pass == 0 { 12 } else { 8 };
+        let r = if w.spot {
+            lm_n::<NP>(w.len, &mut p, iters, |p| w.normal_eq::<NP>(p))
+        } else {
+            lm_n::<NQ>(w.len, &mut p, iters, |p| w.normal_eq::<NQ>(p))
+        };
         let moved = (p[0] - init[0]).hypot(p[1] - init[1]);
         if !p.iter().all(|v| v.is_finite())
             || moved > (0.5 * radius).max(1.5)
@@ -90,166 +95,20 @@ pub fn refine(
     last
 }
 
-/// Pixels (x, y, value) within `r` of `c`.
-fn window(img: &Plane, c: [f64; 2], r: f64, spot: Option<SpotShape>) -> Vec<[f64; 4]> {
-    let x0 = (c[0] - r).ceil().max(0.0) as i64;
-    let x1 = (c[0] + r).floor().min(img.w as f64 - 1.0) as i64;
-    let y0 = (c[1] - r).ceil().max(0.0) as i64;
-    let y1 = (c[1] + r).floor().min(img.h as f64 - 1.0) as i64;
-    let mut v = Vec::with_capacity(((2.0 * r + 1.0) * (2.0 * r + 1.0)) as usize);
-    for y in y0..=y1 {
-        for x in x0..=x1 {
-            let (dx, dy) = (x as f64 - c[0], y as f64 - c[1]);
-            if dx * dx + dy * dy > r * r {
-                continue;
-            }
-            let g = match spot {
-                Some(s) => {
-                    let (ex, ey) = (x as f64 - s.center[0], y as f64 - s.center[1]);
-                    (-0.5 * (s.q[0] * ex * ex + 2.0 * s.q[1] * ex * ey + s.q[2] * ey * ey)).exp()
-                }
-                None => 0.0,
-            };
-            v.push([x as f64, y as f64, img.at(x as usize, y as usize) as f64, g]);
-        }
-    }
-    v
-}
-
 #[inline]
 fn trig(p: &SVector<f64, NP>) -> [(f64, f64); 2] {
     [p[2].sin_cos(), p[3].sin_cos()]
 }
 
-/// Model value and gradient wrt the parameters.
-#[inline(always)]
-fn model(
-    p: &SVector<f64, NP>,
-    pre: &[(f64, f64); 2],
-    x: f64,
-    y: f64,
-    gs: f64,
-    grad: &mut [f64; NP],
-) -> f64 {
-    let (dx, dy) = (x - p[0], y - p[1]);
-    // 1 / w once: the divisions per pixel were a measurable part of the fit
-    let iw = 1.0 / p[6];
-    let mut s = [0.0; 2];
-    let mut f = [0.0; 2];
-    let mut tt = [0.0; 2];
-    let mut nn = [0.0; 2];
-    let mut t = [[0.0; 2]; 2];
-    let mut n = [[0.0; 2]; 2];
-    for i in 0..2 {
-        let (sn, cs) = pre[i];
-        t[i] = [cs, sn];
-        n[i] = [-sn, cs];
-        tt[i] = cs * dx + sn * dy;
-        nn[i] = -sn * dx + cs * dy;
-        s[i] = nn[i] + p[4 + i] * tt[i] * tt[i];
-        f[i] = tanh_poly(s[i] * iw);
-    }
-    let a = p[10];
-    let val = p[7] + p[8] * dx + p[9] * dy + a * f[0] * f[1];
-    // dI/ds_i
-    let dfs = [(1.0 - f[0] * f[0]) * iw, (1.0 - f[1] * f[1]) * iw];
-    let dis = [a * f[1] * dfs[0], a * f[0] * dfs[1]];
-    let mut gcx = -p[8];
-    let mut gcy = -p[9];
-    for i in 0..2 {
-        // ds/dc = -n - 2 k (t.d) t
-        let k2 = 2.0 * p[4 + i] * tt[i];
-        gcx += dis[i] * (-n[i][0] - k2 * t[i][0]);
-        gcy += dis[i] * (-n[i][1] - k2 * t[i][1]);
-        // ds/dth = -t.d + 2 k (t.d)(n.d)
-        grad[2 + i] = dis[i] * (-tt[i] + k2 * nn[i]);
-        grad[4 + i] = dis[i] * tt[i] * tt[i];
-    }
-    grad[0] = gcx;
-    grad[1] = gcy;
-    grad[6] = -(dis[0] * s[0] + dis[1] * s[1]) * iw;
-    grad[7] = 1.0;
-    grad[8] = dx;
-    grad[9] = dy;
-    grad[10] = f[0] * f[1];
-    if gs > 1e-6 {
-        let k = 1.0 + p[11] * gs;
-        for g in grad.iter_mut().take(11) {
-            *g *= k;
-        }
-        grad[11] = val * gs;
-        val * k
-    } else {
-        grad[11] = 0.0;
-        val
-    }
-}
-
-/// Linear least squares for (m, mx, my, A) with the geometry fixed.
-fn init_linear(pts: &[[f64; 4]], p: &mut SVector<f64, NP>) -> Option<()> {
-    let mut ata = SMatrix::<f64, 4, 4>::zeros();
-    let mut atb = SVector::<f64, 4>::zeros();
-    let mut g = [0.0; NP];
-    p[10] = 0.0;
-    for q in pts {
-        model(p, &trig(p), q[0], q[1], 0.0, &mut g);
-        let row = SVector::<f64, 4>::new(1.0, g[8], g[9], g[10]);
-        ata += row * row.transpose();
-        atb += row * q[2];
-    }
-    let sol = ata.cholesky()?.solve(&atb);
-    p[7] = sol[0];
-    p[8] = sol[1];
-    p[9] = sol[2];
-    p[10] = sol[3];
-    Some(())
-}
-
-/// Normal equations `J^T J` (upper triangle), `J^T r` and the cost `r^T r` at `p`, over the
-/// first `N` parameters (11 without a spot term: its column is zero).
-#[inline]
-fn normal_eq<const N: usize>(
-    pts: &[[f64; 4]],
-    p: &SVector<f64, NP>,
-) -> (SMatrix<f64, N, N>, SVector<f64, N>, f64) {
-    let mut jtj = [[0.0; N]; N];
-    let mut jtr = [0.0; N];
-    let mut c = 0.0;
-    let mut g = [0.0; NP];
-    let pre = trig(p);
-    for q in pts {
-        let r = model(p, &pre, q[0], q[1], q[3], &mut g) - q[2];
-        c += r * r;
-        for i in 0..N {
-            let gi = g[i];
-            jtr[i] += gi * r;
-            for j in i..N {
-                jtj[i][j] += gi * g[j];
-            }
-        }
-    }
-    let m = SMatrix::<f64, N, N>::from_fn(|i, j| if i <= j { jtj[i][j] } else { jtj[j][i] });
-    (m, SVector::<f64, N>::from(jtr), c)
-}
-
-/// Levenberg-Marquardt; returns the residual RMS. Every trial point gets its normal equations
-/// and cost in one pass over the window: with a good start nearly every step is accepted, so a
-/// separate cost pass per step would cost a third more.
-fn lm(pts: &[[f64; 4]], p: &mut SVector<f64, NP>, iters: usize) -> Option<f64> {
-    if pts.iter().any(|q| q[3] > 1e-6) {
-        lm_n::<NP>(pts.len(), p, iters, |p| normal_eq::<NP>(pts, p))
-    } else {
-        let mut cols = Cols::new(pts);
-        lm_n::<{ NP - 1 }>(pts.len(), p, iters, |p| cols.normal_eq(p))
-    }
-}
-
+/// Levenberg-Marquardt on the first `N` parameters; returns the residual RMS. Every trial point
+/// gets its normal equations and cost in one pass over the window (`neq`): with a good start
+/// nearly every step is accepted, so a separate cost pass per step would cost a third more.
 fn lm_n<const N: usize>(
     npts: usize,
     p: &mut SVector<f64, NP>,
     iters: usize,
     mut neq: impl FnMut(&SVector<f64, NP>) -> (SMatrix<f64, N, N>, SVector<f64, N>, f64),
-) -> Option<f64> {
+) -> f64 {
     let mut lambda = 1e-3;
     let (mut jtj, mut jtr, mut c0) = neq(p);
     // a step below 1e-2 px leaves an error far below the noise (measured: the same corner RMS
@@ -291,94 +150,183 @@ fn lm_n<const N: usize>(
             }
         }
     }
-    Some((c0 / npts as f64).sqrt())
+    (c0 / npts as f64).sqrt()
 }
 
 /// Number of model parameters without the spot term.
 const NQ: usize = NP - 1;
 
-/// The window in columns (structure of arrays), and the Jacobian as columns, for the normal
-/// equations without a spot term: the model is evaluated in simple per-pixel loops the compiler
-/// vectorises (two pixels per instruction), and `J^T J` is 78 column dot products (the per-pixel
-/// rank-1 update of a 66-entry triangle in memory was a third of the fit). Columns are padded to
-/// a multiple of 4 with zeros (zero Jacobian and residual: no effect on the sums).
+/// The window's pixels in columns (structure of arrays), and the Jacobian as columns: the model
+/// is evaluated in simple per-pixel loops the compiler vectorises (two pixels per instruction),
+/// and `J^T J` is a set of column dot products (the per-pixel rank-1 update of a 66-entry
+/// triangle held in memory was a third of the fit). Columns are padded to a multiple of 4 with
+/// zeros (zero Jacobian and residual: no effect on the sums).
 struct Cols {
-    /// Padded column length and number of pixels.
-    n: usize,
+    /// Number of pixels, and the padded column length.
     len: usize,
+    m: usize,
+    /// Any pixel with a spot weight (the spot parameter is fitted).
+    spot: bool,
     xs: Vec<f64>,
     ys: Vec<f64>,
     vs: Vec<f64>,
-    /// Per edge: `t.d`, `n.d`, `s`, `tanh(s / w)` (4 x 2 columns).
+    /// Spot shape `g(p)` per pixel (empty without a spot).
+    gs: Vec<f64>,
+    /// Per edge: `t.d`, `n.d`, `s` and `tanh(s / w)` (4 x 2 columns).
     e: Vec<f64>,
-    /// `NQ` Jacobian columns, then the residual.
+    /// `N` Jacobian columns, then the residual.
     j: Vec<f64>,
 }
 
 impl Cols {
-    fn new(pts: &[[f64; 4]]) -> Self {
-        let n = pts.len();
-        let m = n.div_ceil(4) * 4;
-        let col = |k: usize| {
-            let mut v = vec![0.0; m];
-            v.iter_mut().zip(pts).for_each(|(a, q)| *a = q[k]);
-            v
+    /// The pixels within `r` of `c`.
+    fn window(img: &Plane, c: [f64; 2], r: f64, spot: Option<SpotShape>) -> Self {
+        let x0 = (c[0] - r).ceil().max(0.0) as i64;
+        let x1 = (c[0] + r).floor().min(img.w as f64 - 1.0) as i64;
+        let y0 = (c[1] - r).ceil().max(0.0) as i64;
+        let y1 = (c[1] + r).floor().min(img.h as f64 - 1.0) as i64;
+        let cap = ((2.0 * r + 1.0) * (2.0 * r + 1.0)) as usize + 4;
+        let (mut xs, mut ys, mut vs) = (
+            Vec::with_capacity(cap),
+            Vec::with_capacity(cap),
+            Vec::with_capacity(cap),
+        );
+        for y in y0..=y1 {
+            let dy = y as f64 - c[1];
+            for x in x0..=x1 {
+                let dx = x as f64 - c[0];
+                if dx * dx + dy * dy > r * r {
+                    continue;
+                }
+                xs.push(x as f64);
+                ys.push(y as f64);
+                vs.push(img.at(x as usize, y as usize) as f64);
+            }
+        }
+        let len = xs.len();
+        let gs: Vec<f64> = match spot {
+            Some(s) => xs
+                .iter()
+                .zip(&ys)
+                .map(|(&x, &y)| {
+                    let (ex, ey) = (x - s.center[0], y - s.center[1]);
+                    (-0.5 * (s.q[0] * ex * ex + 2.0 * s.q[1] * ex * ey + s.q[2] * ey * ey)).exp()
+                })
+                .collect(),
+            None => Vec::new(),
         };
+        let spot = gs.iter().any(|&g| g > 1e-6);
+        let m = len.div_ceil(4) * 4;
+        // padding: the pixel values are zero there, and so (below) are the Jacobian and residual
+        xs.resize(m, 0.0);
+        ys.resize(m, 0.0);
+        vs.resize(m, 0.0);
         Self {
-            n: m,
-            len: n,
-            xs: col(0),
-            ys: col(1),
-            vs: col(2),
+            len,
+            m,
+            spot,
+            xs,
+            ys,
+            vs,
+            gs,
             e: vec![0.0; 8 * m],
-            j: vec![0.0; (NQ + 1) * m],
+            j: vec![0.0; (NP + 1) * m],
         }
     }
 
-    fn normal_eq(&mut self, p: &SVector<f64, NP>) -> (SMatrix<f64, NQ, NQ>, SVector<f64, NQ>, f64) {
-        let m = self.n;
-        let real = self.len;
+    /// Edge terms at `p`: per edge `t.d`, `n.d`, `s` and `tanh(s / w)`, one edge at a time
+    /// (a short loop body).
+    fn edges(&mut self, p: &SVector<f64, NP>) {
+        let (m, n) = (self.m, self.len);
         let pre = trig(p);
         let iw = 1.0 / p[6];
-        let (e, j) = (&mut self.e, &mut self.j);
-        let (xs, ys, vs) = (&self.xs[..real], &self.ys[..real], &self.vs[..real]);
-        // edges: t.d, n.d, s and tanh(s / w), one edge at a time (a short loop body)
-        for i in 0..2 {
+        let (xs, ys) = (&self.xs[..n], &self.ys[..n]);
+        for (i, e) in self.e.chunks_exact_mut(4 * m).enumerate() {
             let (sn, cs) = pre[i];
             let k = p[4 + i];
-            let (et, rest) = e[8 * i * m / 2..].split_at_mut(m);
+            let (et, rest) = e.split_at_mut(m);
             let (en, rest) = rest.split_at_mut(m);
             let (es, ef) = rest.split_at_mut(m);
-            for q in 0..real {
-                let (dx, dy) = (xs[q] - p[0], ys[q] - p[1]);
+            for (((((&x, &y), t), nv), sv), f) in xs
+                .iter()
+                .zip(ys)
+                .zip(et.iter_mut())
+                .zip(en.iter_mut())
+                .zip(es.iter_mut())
+                .zip(ef.iter_mut())
+            {
+                let (dx, dy) = (x - p[0], y - p[1]);
                 let tt = cs * dx + sn * dy;
                 let nn = -sn * dx + cs * dy;
-                let sv = nn + k * tt * tt;
-                et[q] = tt;
-                en[q] = nn;
-                es[q] = sv;
-                ef[q] = tanh_poly(sv * iw);
+                let s = nn + k * tt * tt;
+                *t = tt;
+                *nv = nn;
+                *sv = s;
+                *f = tanh_poly(s * iw);
             }
         }
-        // Jacobian columns and residual (zero padding beyond `real` stays zero)
+    }
+
+    /// Linear least squares for (m, mx, my, A) with the geometry of `p` fixed.
+    fn init_linear(&mut self, p: &mut SVector<f64, NP>) -> Option<()> {
+        self.edges(p);
+        let m = self.m;
+        let mut ata = SMatrix::<f64, 4, 4>::zeros();
+        let mut atb = SVector::<f64, 4>::zeros();
+        let (f0, f1) = (&self.e[3 * m..4 * m], &self.e[7 * m..8 * m]);
+        for q in 0..self.len {
+            let row =
+                SVector::<f64, 4>::new(1.0, self.xs[q] - p[0], self.ys[q] - p[1], f0[q] * f1[q]);
+            ata += row * row.transpose();
+            atb += row * self.vs[q];
+        }
+        let sol = ata.cholesky()?.solve(&atb);
+        p[7] = sol[0];
+        p[8] = sol[1];
+        p[9] = sol[2];
+        p[10] = sol[3];
+        Some(())
+    }
+
+    /// Normal equations `J^T J`, `J^T r` and the cost `r^T r` at `p` over the first `N`
+    /// parameters (`N = NP` with the spot term, `NQ` without).
+    ///
+    /// Model, `d = p - c`: `I = (m + m_x d_x + m_y d_y + A f_1 f_2) (1 + b g)` with
+    /// `f_i = tanh(s_i / w)`, `s_i = n_i . d + k_i (t_i . d)^2` (module docs).
+    fn normal_eq<const N: usize>(
+        &mut self,
+        p: &SVector<f64, NP>,
+    ) -> (SMatrix<f64, N, N>, SVector<f64, N>, f64) {
+        self.edges(p);
+        let (m, n) = (self.m, self.len);
+        let pre = trig(p);
+        let iw = 1.0 / p[6];
         {
-            let (e0, e1) = e.split_at(4 * m);
-            let (t0, n0, s0, f0) = (&e0[..m], &e0[m..2 * m], &e0[2 * m..3 * m], &e0[3 * m..]);
+            let e = &self.e;
+            let (t0, n0, s0, f0) = (&e[..m], &e[m..2 * m], &e[2 * m..3 * m], &e[3 * m..4 * m]);
             let (t1, n1, s1, f1) = (
-                &e1[..m],
-                &e1[m..2 * m],
-                &e1[2 * m..3 * m],
-                &e1[3 * m..4 * m],
+                &e[4 * m..5 * m],
+                &e[5 * m..6 * m],
+                &e[6 * m..7 * m],
+                &e[7 * m..8 * m],
             );
-            let mut it = j.chunks_exact_mut(m);
-            let [j0, j1, j2, j3, j4, j5, j6, j7, j8, j9, j10, jr]: [&mut [f64]; NQ + 1] =
+            let (jc, rest) = self.j.split_at_mut(NQ * m);
+            let mut it = jc.chunks_exact_mut(m);
+            let [j0, j1, j2, j3, j4, j5, j6, j7, j8, j9, j10]: [&mut [f64]; NQ] =
                 std::array::from_fn(|_| it.next().unwrap_or_default());
+            // the residual is column N: after the spot column when there is one
+            let (j11, rest) = rest.split_at_mut(m);
+            let (mut j11, jr) = if N == NP {
+                (Some(j11), &mut rest[..m])
+            } else {
+                (None, j11)
+            };
             let a = p[10];
             let (k0, k1) = (p[4], p[5]);
             let (sn0, cs0) = pre[0];
             let (sn1, cs1) = pre[1];
-            for q in 0..real {
-                let (dx, dy) = (xs[q] - p[0], ys[q] - p[1]);
+            for q in 0..n {
+                let (dx, dy) = (self.xs[q] - p[0], self.ys[q] - p[1]);
                 let (fa, fb) = (f0[q], f1[q]);
                 let dis0 = a * fb * (1.0 - fa * fa) * iw;
                 let dis1 = a * fa * (1.0 - fb * fb) * iw;
@@ -397,21 +345,38 @@ impl Cols {
                 j8[q] = dx;
                 j9[q] = dy;
                 j10[q] = fa * fb;
-                jr[q] = p[7] + p[8] * dx + p[9] * dy + a * fa * fb - vs[q];
+                let val = p[7] + p[8] * dx + p[9] * dy + a * fa * fb;
+                if N == NP {
+                    let g = self.gs[q];
+                    let k = 1.0 + p[11] * g;
+                    for jc in [
+                        &mut *j0, &mut *j1, &mut *j2, &mut *j3, &mut *j4, &mut *j5, &mut *j6,
+                        &mut *j7, &mut *j8, &mut *j9, &mut *j10,
+                    ] {
+                        jc[q] *= k;
+                    }
+                    if let Some(c) = j11.as_deref_mut() {
+                        c[q] = val * g;
+                    }
+                    jr[q] = val * k - self.vs[q];
+                } else {
+                    jr[q] = val - self.vs[q];
+                }
             }
         }
+        let j = &self.j;
         let col = |k: usize| &j[k * m..(k + 1) * m];
-        let mut jtj = SMatrix::<f64, NQ, NQ>::zeros();
-        let mut jtr = SVector::<f64, NQ>::zeros();
-        for a in 0..NQ {
-            for b in a..NQ {
+        let mut jtj = SMatrix::<f64, N, N>::zeros();
+        let mut jtr = SVector::<f64, N>::zeros();
+        for a in 0..N {
+            for b in a..N {
                 let d = dot(col(a), col(b));
                 jtj[(a, b)] = d;
                 jtj[(b, a)] = d;
             }
-            jtr[a] = dot(col(a), col(NQ));
+            jtr[a] = dot(col(a), col(N));
         }
-        let c = dot(col(NQ), col(NQ));
+        let c = dot(col(N), col(N));
         (jtj, jtr, c)
     }
 }
