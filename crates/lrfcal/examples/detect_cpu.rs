@@ -5,7 +5,10 @@
 //! - detect: board + sub-pixel refinement + spot per rendered image (`detect_image`, the images
 //!   are rendered and decoded beforehand, so no decode is included), 1024x768 (Table 2 rig) and
 //!   1280x1024;
-//! - render: one 1280x1024 image, with and without PNG encoding.
+//! - render: one 1280x1024 image, with and without PNG encoding;
+//! - stages: the 1024x768 detection split into its stages;
+//! - real: the real 640x480 views of `../shared/data/giubilato-odd` (or `$LRFCAL_DATA`), per
+//!   image, and which attempt found each board.
 use lrfcal::camera::{Camera, Distortion, Division, Intrinsics};
 use lrfcal::detect::{detect_image, ChessboardDetector, LaserMode};
 use lrfcal::geometry::Pose;
@@ -54,7 +57,11 @@ fn main() {
         .expect("pool");
     pool.install(|| {
         let det = ChessboardDetector::default();
-        let sizes = if what == "render" { 0 } else { 2 };
+        let sizes = if what == "render" || what == "real" {
+            0
+        } else {
+            2
+        };
         for (name, rig, seed) in [
             ("1024x768", Rig::table2(), 11),
             ("1280x1024", rig_1280(), 12),
@@ -78,6 +85,10 @@ fn main() {
         }
         if what == "stages" {
             stages(&det, reps);
+        }
+        if what == "real" {
+            real(&det, reps);
+            return;
         }
         if what == "detect" || what == "stages" {
             return;
@@ -196,4 +207,42 @@ fn stages(det: &ChessboardDetector, reps: usize) {
     time("detect_image, laser invisible", &mut |im| {
         std::hint::black_box(detect_image(im, &rig.board, LaserMode::Invisible, true, det).ok());
     });
+}
+
+/// CPU time per real view (giubilato-odd, decoded beforehand) and the attempt that found each.
+fn real(det: &ChessboardDetector, reps: usize) {
+    let root = std::env::var_os("LRFCAL_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+        });
+    let Ok(ds) = lrfcal::io::Dataset::open(&root.join("giubilato-odd")) else {
+        println!(
+            "skipping: giubilato-odd not found under {} (set LRFCAL_DATA)",
+            root.display()
+        );
+        return;
+    };
+    let imgs: Vec<image::RgbImage> = ds
+        .images
+        .iter()
+        .filter_map(|e| lrfcal::io::load_image(&e.path).ok())
+        .collect();
+    let mut attempts = std::collections::BTreeMap::new();
+    let c0 = cpu_seconds();
+    for rep in 0..reps.max(1) {
+        for im in &imgs {
+            let d = detect_image(im, &ds.board, LaserMode::Invisible, true, det);
+            if rep == 0 {
+                *attempts
+                    .entry(d.as_ref().map_or("not found", |d| d.attempt))
+                    .or_insert(0) += 1;
+            }
+        }
+    }
+    println!(
+        "giubilato-odd ({} views, laser invisible): {:.2} ms CPU per image; found by attempt: {attempts:?}",
+        imgs.len(),
+        (cpu_seconds() - c0) * 1e3 / (reps.max(1) * imgs.len()) as f64
+    );
 }
