@@ -174,6 +174,9 @@ struct Cols {
     gs: Vec<f64>,
     /// Per edge: `t.d`, `n.d`, `s` and `tanh(s / w)` (4 x 2 columns).
     e: Vec<f64>,
+    /// The geometry (`p[0..7]`) `e` was computed for: the linear start and the first normal
+    /// equations share it (one tanh pass per corner saved).
+    e_for: Option<[f64; 7]>,
     /// `N` Jacobian columns, then the residual.
     j: Vec<f64>,
 }
@@ -230,6 +233,7 @@ impl Cols {
             vs,
             gs,
             e: vec![0.0; 8 * m],
+            e_for: None,
             j: vec![0.0; (NP + 1) * m],
         }
     }
@@ -237,6 +241,11 @@ impl Cols {
     /// Edge terms at `p`: per edge `t.d`, `n.d`, `s` and `tanh(s / w)`, one edge at a time
     /// (a short loop body).
     fn edges(&mut self, p: &SVector<f64, NP>) {
+        let key = [p[0], p[1], p[2], p[3], p[4], p[5], p[6]];
+        if self.e_for == Some(key) {
+            return;
+        }
+        self.e_for = Some(key);
         let (m, n) = (self.m, self.len);
         let pre = trig(p);
         let iw = 1.0 / p[6];
