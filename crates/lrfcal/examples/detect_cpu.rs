@@ -216,7 +216,7 @@ fn real(det: &ChessboardDetector, reps: usize) {
         .unwrap_or_else(|| {
             std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
         });
-    let Ok(ds) = lrfcal::io::Dataset::open(&root.join("giubilato-odd")) else {
+    let Ok(ds) = lrfcal::io::Dataset::open(root.join("giubilato-odd")) else {
         println!(
             "skipping: giubilato-odd not found under {} (set LRFCAL_DATA)",
             root.display()

@@ -9,8 +9,8 @@
 //! grid (small far boards, the upscale retries, real wide-angle views it misses).
 //!
 //! - Response (Bennett & Lasenby's ChESS, ring radius 4 px): with `I_k` the 16 ring samples,
-//!   `R = sum_{k<4} |I_k + I_{k+8} - I_{k+4} - I_{k+12}| - sum_{k<8} |I_k - I_{k+8}|
-//!   - 16 |mean(ring) - mean(centre cross)|`: high at X-junctions, low on edges (opposite samples
+//!   `R = sum_{k<4} |I_k + I_{k+8} - I_{k+4} - I_{k+12}| - sum_{k<8} |I_k - I_{k+8}|`
+//!   `- 16 |mean(ring) - mean(centre cross)|`: high at X-junctions, low on edges (opposite samples
 //!   differ) and on blobs / T-junctions (mean term).
 //! - Polarity: the ring's second harmonic `z = sum I_k e^{2 i th_k}` points along the dark
 //!   squares' diagonal; the four edge neighbours of a checker corner have it turned by 90

@@ -4,11 +4,13 @@
 //! Per image ([`detect_image`]):
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
 //!    image itself for gray ones. The grid comes first from our own [`SaddleGrid`] (saddle
-//!    response + grid growing, ~0.75 ms on a 512x384 image), then from the given [`Detector`]
+//!    response + grid growing, ~0.65 ms on a 512x384 image), then from the given [`Detector`]
 //!    (default: [`ChessboardDetector`], `calib-targets-chessboard`, ~4.2 ms there), both at half
-//!    resolution for images at least 1000 px wide (4x faster; refined at full resolution anyway).
-//!    When no complete grid is found it is retried at full resolution, contrast-stretched, x2 bilinear upscaled, both, and
-//!    upscaled with a darkening gamma (small far or overexposed boards). A grid with holes or
+//!    resolution for images at least 1000 px wide (4x faster; refined at full resolution
+//!    anyway). When no complete grid is found, the given detector retries at full resolution,
+//!    contrast-stretched, x2 bilinear upscaled, both, and upscaled with a darkening gamma (small
+//!    far or overexposed boards; on the real giubilato-odd views `SaddleGrid` finds 25 of 37 at
+//!    1x, calib-targets at 2x another 10). A grid with holes or
 //!    missing border lines is completed by grid growing (predicted corners accepted when the
 //!    X-junction fit converges, see `complete`).
 //! 2. Labels follow the board convention of [`grid`] (origin from the corner-square colour where
@@ -21,10 +23,11 @@
 //!    in their model, then the spot is fitted again with those corners (fine fit only; the coarse
 //!    search is not repeated).
 //!
-//! Cost (`cargo run --release -p lrfcal --example detect_cpu`): the channel planes are views on
-//! the RGB bytes (no whole-image float copies); what is left is the grid detector's ChESS
-//! response on the half-resolution image (~40 %), the sub-pixel fits (~35 %) and the spot search
-//! over the board (~15 %).
+//! Cost per 1024x768 image, one core (`cargo run --release -p lrfcal --example detect_cpu 40
+//! stages`; was 10.4-10.75 ms with calib-targets first): gray + half-size copy 0.3 ms,
+//! [`SaddleGrid`] 0.65 ms, the sub-pixel fits 1.35 ms, the spot search (`spot.rs`) ~1.7 ms, the
+//! rest (labelling, the spot-term refits near the spot, the spot fit) ~0.5 ms; ~4.7-5.0 ms in
+//! all. The channel planes are views on the RGB bytes (no whole-image float copies).
 
 pub mod fast;
 pub mod grid;
@@ -131,8 +134,8 @@ pub struct ImageDetection {
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
     /// Which attempt found the grid: "0.5x-fast" / "1x-fast" ([`SaddleGrid`]), "0.5x" (images
-    /// >= 1000 px wide are first tried at half resolution, 4x faster), "1x", "1x-stretched",
-    /// "2x", "2x-stretched", "2x-gamma" (the given detector).
+    /// at least 1000 px wide are first tried at half resolution, 4x faster), "1x",
+    /// "1x-stretched", "2x", "2x-stretched", "2x-gamma" (the given detector).
     pub attempt: &'static str,
     /// Mean fitted edge width (px) of the corners.
     pub edge_width_px: f64,
