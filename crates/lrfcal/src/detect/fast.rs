@@ -462,4 +462,27 @@ mod tests {
             );
         }
     }
+
+    #[test]
+    fn no_grid_in_texture() {
+        // blocks of random gray (a harsh textured background: X-, T- and L-junctions of random
+        // contrast and polarity everywhere): saddles exist, a board-sized grid does not
+        let (w, h) = (320usize, 240usize);
+        let mut state = 12345u64;
+        let mut rnd = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 56) as u8
+        };
+        let cells: Vec<u8> = (0..40 * 30).map(|_| rnd()).collect();
+        let img: Vec<u8> = (0..w * h)
+            .map(|i| cells[(i / w / 9).min(29) * 40 + (i % w / 9).min(39)])
+            .collect();
+        let n = candidates(&img, w, h, 0.1).len();
+        let g = SaddleGrid::default().grid(&img, w, h);
+        eprintln!("texture: {n} candidates, largest grid {}", g.len());
+        assert!(n > 50, "the texture should have saddles ({n})");
+        assert!(g.len() < 35, "{} corners in a grid of texture", g.len());
+    }
 }
