@@ -3,11 +3,14 @@
 //!
 //! Per image ([`detect_image`]):
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
-//!    image itself for gray ones. The grid comes from a [`Detector`] (default:
-//!    [`ChessboardDetector`], `calib-targets-chessboard`), first at half resolution for images
-//!    at least 1000 px wide (4x faster; refined at full resolution anyway). When no complete grid is
-//!    found it is retried at full resolution, contrast-stretched, x2 bilinear upscaled, both, and
-//!    upscaled with a darkening gamma (small far or overexposed boards). A grid with holes or
+//!    image itself for gray ones. The grid comes first from our own [`SaddleGrid`] (saddle
+//!    response + grid growing, ~0.65 ms on a 512x384 image), then from the given [`Detector`]
+//!    (default: [`ChessboardDetector`], `calib-targets-chessboard`, ~4.2 ms there), both at half
+//!    resolution for images at least 1000 px wide (4x faster; refined at full resolution
+//!    anyway). When no complete grid is found, the given detector retries at full resolution,
+//!    contrast-stretched, x2 bilinear upscaled, both, and upscaled with a darkening gamma (small
+//!    far or overexposed boards; on the real giubilato-odd views `SaddleGrid` finds 25 of 37 at
+//!    1x, calib-targets at 2x another 10). A grid with holes or
 //!    missing border lines is completed by grid growing (predicted corners accepted when the
 //!    X-junction fit converges, see `complete`).
 //! 2. Labels follow the board convention of [`grid`] (origin from the corner-square colour where
@@ -20,17 +23,20 @@
 //!    in their model, then the spot is fitted again with those corners (fine fit only; the coarse
 //!    search is not repeated).
 //!
-//! Cost (`cargo run --release -p lrfcal --example detect_cpu`): the channel planes are views on
-//! the RGB bytes (no whole-image float copies); what is left is the grid detector's ChESS
-//! response on the half-resolution image (~40 %), the sub-pixel fits (~35 %) and the spot search
-//! over the board (~15 %).
+//! Cost per 1024x768 image, one core (`cargo run --release -p lrfcal --example detect_cpu 40
+//! stages`; was 10.4-10.75 ms with calib-targets first): gray + half-size copy 0.3 ms,
+//! [`SaddleGrid`] 0.65 ms, the sub-pixel fits 1.35 ms, the spot search (`spot.rs`) ~1.7 ms, the
+//! rest (labelling, the spot-term refits near the spot, the spot fit) ~0.5 ms; ~4.7-5.0 ms in
+//! all. The channel planes are views on the RGB bytes (no whole-image float copies).
 
+pub mod fast;
 pub mod gradient;
 pub mod grid;
 pub mod imgops;
 pub mod spot;
 pub mod subpix;
 
+pub use fast::SaddleGrid;
 pub use grid::{label, ChessboardDetector, Detector, GridCorner, GridMatch};
 pub use spot::Spot;
 
@@ -128,8 +134,9 @@ pub struct ImageDetection {
     pub unrefined: usize,
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
-    /// Which attempt found the grid: "0.5x" (images >= 1000 px wide are first tried at half
-    /// resolution, 4x faster), "1x", "1x-stretched", "2x", "2x-stretched", "2x-gamma".
+    /// Which attempt found the grid: "0.5x-fast" / "1x-fast" ([`SaddleGrid`]), "0.5x" (images
+    /// at least 1000 px wide are first tried at half resolution, 4x faster), "1x",
+    /// "1x-stretched", "2x", "2x-stretched", "2x-gamma" (the given detector).
     pub attempt: &'static str,
     /// Mean fitted edge width (px) of the corners.
     pub edge_width_px: f64,
@@ -179,11 +186,15 @@ pub fn detect_image(
     // the full-resolution 8-bit gray is only needed when the half-resolution attempt fails
     let g8_cell = std::cell::OnceCell::new();
     let g8 = || -> &Vec<u8> { g8_cell.get_or_init(|| cg.to_u8()) };
+    let half_cell = std::cell::OnceCell::new();
+    let half = || -> &Vec<u8> { half_cell.get_or_init(|| cg.to_u8_half().0) };
+    let fast = SaddleGrid::default();
     let mut last_mismatch = None;
     let mut found = None;
     let attempts: &[&'static str] = if retry {
         if w >= 1000 {
             &[
+                "0.5x-fast",
                 "0.5x",
                 "1x",
                 "1x-stretched",
@@ -194,6 +205,7 @@ pub fn detect_image(
             ]
         } else {
             &[
+                "1x-fast",
                 "1x",
                 "1x-stretched",
                 "1x-gamma",
@@ -208,8 +220,8 @@ pub fn detect_image(
     for &a in attempts {
         use std::borrow::Cow;
         let (buf, f): (Cow<[u8]>, f64) = match a {
-            "1x" => (Cow::Borrowed(g8().as_slice()), 1.0),
-            "0.5x" => (Cow::Owned(cg.to_u8_half().0), 0.5),
+            "1x" | "1x-fast" => (Cow::Borrowed(g8().as_slice()), 1.0),
+            "0.5x" | "0.5x-fast" => (Cow::Borrowed(half().as_slice()), 0.5),
             "1x-stretched" => (Cow::Owned(imgops::stretch(g8())), 1.0),
             "1x-gamma" => (Cow::Owned(imgops::gamma(&imgops::stretch(g8()), 2.2)), 1.0),
             "2x" => (Cow::Owned(imgops::upscale2(g8(), w, h)), 2.0),
@@ -227,7 +239,11 @@ pub fn detect_image(
             ),
         };
         let (bw, bh) = ((w as f64 * f) as usize, (h as f64 * f) as usize);
-        let mut g = det.grid(&buf, bw, bh);
+        let mut g = if a.ends_with("-fast") {
+            fast.grid(&buf, bw, bh)
+        } else {
+            det.grid(&buf, bw, bh)
+        };
         if f != 1.0 {
             for c in &mut g {
                 c.x = (c.x + 0.5) / f - 0.5;
@@ -615,7 +631,9 @@ fn refine_one(
     subpix::refine(cg, p, [du, dv], radius, spot)
 }
 
-fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
+/// Step 3 of [`detect_image`]: refine every corner of a labelled grid (`raw`, board order) on
+/// the corner plane `cg` (public for the stage timing of `examples/detect_cpu.rs`).
+pub fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
     let mut corners = Vec::with_capacity(raw.len());
     let (mut unrefined, mut wsum, mut wn) = (0, 0.0, 0);
     for (i, p) in raw.iter().enumerate() {
