@@ -8,7 +8,7 @@
 //! are often 5-12 px wide, its 11 parameters on a 2.5 px disc are poorly determined and the
 //! model (edge profile, sensor response) is only approximate: there the gradient method gives
 //! lower residuals in 28 of 35 views. Neither is better everywhere, so each view keeps the set
-//! whose corners lie closer to a smooth surface: a cubic polynomial from board coordinates to
+//! whose corners lie closer to a smooth surface: a quartic polynomial from board coordinates to
 //! pixels (perspective and lens distortion over one board are smooth; corner noise is not), its
 //! residual normalised by the degrees of freedom ([`smooth_residual`]).
 //!
@@ -128,15 +128,15 @@ pub fn refine_gradient(img: &Plane, init: [f64; 2], hw: f64) -> Option<[f64; 2]>
     Some([qx, qy])
 }
 
-/// RMS residual (px, normalised by the degrees of freedom) of a cubic polynomial from board
+/// RMS residual (px, normalised by the degrees of freedom) of a quartic polynomial from board
 /// coordinates `(column, row)` to pixels, fitted to the corners of one view. `None` with fewer
-/// than 16 corners.
+/// than 24 corners (a quartic has 15 terms).
 pub fn smooth_residual(corners: &[Option<[f64; 2]>], cols: usize) -> Option<f64> {
     use nalgebra::{DMatrix, DVector};
     let idx: Vec<usize> = (0..corners.len())
         .filter(|&j| corners[j].is_some())
         .collect();
-    const TERMS: [(i32, i32); 10] = [
+    const TERMS: [(i32, i32); 15] = [
         (0, 0),
         (1, 0),
         (0, 1),
@@ -147,8 +147,13 @@ pub fn smooth_residual(corners: &[Option<[f64; 2]>], cols: usize) -> Option<f64>
         (2, 1),
         (1, 2),
         (0, 3),
+        (4, 0),
+        (3, 1),
+        (2, 2),
+        (1, 3),
+        (0, 4),
     ];
-    if idx.len() < 16 || cols == 0 {
+    if idx.len() < 24 || cols == 0 {
         return None;
     }
     let (mu, mv) = idx.iter().fold((0.0, 0.0), |a, &j| {
