@@ -71,23 +71,32 @@ fn square_to_quad(q: &[[f64; 2]; 4]) -> Option<Matrix3<f64>> {
     ))
 }
 
-/// Board coordinates (in squares) and local cell size (px) on the pixel lattice
-/// `(x0 + i s, y0 + j s)` covering `region = [x0, y0, x1, y1]` (inclusive); NaN outside the
-/// inner-corner area. Only the cells whose bounding box meets the region are mapped.
+/// Board coordinates (in squares) and local cell size (px) on the lattice
+/// `(x0 + off + i s, y0 + off + j s)`, `i < bw`, `j < bh`; NaN outside the inner-corner area.
+/// Only the cells whose bounding box meets the lattice are mapped.
 struct Coords {
     bc: Vec<[f32; 3]>,
     x0: usize,
     y0: usize,
-    s: usize,
     bw: usize,
     bh: usize,
 }
 
 impl Coords {
-    fn new(corners: &[[f64; 2]], cols: usize, rows: usize, region: [usize; 4], s: usize) -> Self {
-        let [x0, y0, x1, y1] = region;
-        let (bw, bh) = ((x1 - x0) / s + 1, (y1 - y0) / s + 1);
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        corners: &[[f64; 2]],
+        cols: usize,
+        rows: usize,
+        origin: [usize; 2],
+        size: [usize; 2],
+        s: usize,
+        off: f64,
+    ) -> Self {
+        let [x0, y0] = origin;
+        let [bw, bh] = size;
         let mut bc = vec![[f32::NAN; 3]; bw * bh];
+        let sf = s as f64;
         for r in 0..rows - 1 {
             for c in 0..cols - 1 {
                 let q = [
@@ -96,12 +105,14 @@ impl Coords {
                     corners[(r + 1) * cols + c],
                     corners[(r + 1) * cols + c + 1],
                 ];
-                let lo = |k: usize| q.iter().map(|p| p[k]).fold(f64::MAX, f64::min).floor();
-                let hi = |k: usize| q.iter().map(|p| p[k]).fold(f64::MIN, f64::max).ceil();
-                let (fx0, fy0) = (lo(0).max(x0 as f64) as usize, lo(1).max(y0 as f64) as usize);
-                let (fx1, fy1) = (hi(0).max(0.0) as usize, hi(1).max(0.0) as usize);
-                let (fx1, fy1) = (fx1.min(x1), fy1.min(y1));
-                if fx0 > fx1 || fy0 > fy1 {
+                let lo = |k: usize| q.iter().map(|p| p[k]).fold(f64::MAX, f64::min);
+                let hi = |k: usize| q.iter().map(|p| p[k]).fold(f64::MIN, f64::max);
+                // lattice index range of the cell's bounding box
+                let i0 = ((lo(0) - x0 as f64 - off) / sf).ceil().max(0.0);
+                let j0 = ((lo(1) - y0 as f64 - off) / sf).ceil().max(0.0);
+                let i1 = ((hi(0) - x0 as f64 - off) / sf).floor().min(bw as f64 - 1.0);
+                let j1 = ((hi(1) - y0 as f64 - off) / sf).floor().min(bh as f64 - 1.0);
+                if i0 > i1 || j0 > j1 {
                     continue;
                 }
                 let Some(hinv) = square_to_quad(&q).and_then(|h| h.try_inverse()) else {
@@ -112,16 +123,19 @@ impl Coords {
                         + (q[3][0] - q[2][0]).hypot(q[3][1] - q[2][1])
                         + (q[2][0] - q[0][0]).hypot(q[2][1] - q[0][1])
                         + (q[3][0] - q[1][0]).hypot(q[3][1] - q[1][1]));
-                // first lattice index at or after the cell's bounding box
-                let (i0, j0) = ((fx0 - x0).div_ceil(s), (fy0 - y0).div_ceil(s));
-                let (i1, j1) = ((fx1 - x0) / s, (fy1 - y0) / s);
-                for j in j0..=j1.min(bh - 1) {
-                    let y = (y0 + j * s) as f64;
-                    for i in i0..=i1.min(bw - 1) {
-                        let x = (x0 + i * s) as f64;
-                        let iw = 1.0 / (hinv[(2, 0)] * x + hinv[(2, 1)] * y + hinv[(2, 2)]);
-                        let bx = (hinv[(0, 0)] * x + hinv[(0, 1)] * y + hinv[(0, 2)]) * iw;
-                        let by = (hinv[(1, 0)] * x + hinv[(1, 1)] * y + hinv[(1, 2)]) * iw;
+                for j in j0 as usize..=j1 as usize {
+                    let y = (y0 + j * s) as f64 + off;
+                    // the row's homogeneous terms are affine in x
+                    let (ax, ay, aw) = (
+                        hinv[(0, 1)] * y + hinv[(0, 2)],
+                        hinv[(1, 1)] * y + hinv[(1, 2)],
+                        hinv[(2, 1)] * y + hinv[(2, 2)],
+                    );
+                    for i in i0 as usize..=i1 as usize {
+                        let x = (x0 + i * s) as f64 + off;
+                        let iw = 1.0 / (hinv[(2, 0)] * x + aw);
+                        let bx = (hinv[(0, 0)] * x + ax) * iw;
+                        let by = (hinv[(1, 0)] * x + ay) * iw;
                         if (0.0..=1.0).contains(&bx) && (0.0..=1.0).contains(&by) {
                             bc[j * bw + i] =
                                 [(c as f64 + bx) as f32, (r as f64 + by) as f32, size as f32];
@@ -134,21 +148,12 @@ impl Coords {
             bc,
             x0,
             y0,
-            s,
             bw,
             bh,
         }
     }
 
-    #[inline]
-    fn pixel(&self, i: usize) -> (usize, usize) {
-        (
-            self.x0 + (i % self.bw) * self.s,
-            self.y0 + (i / self.bw) * self.s,
-        )
-    }
-
-    /// At pixel `(x, y)` (stride 1 only), `None` outside the region or the board.
+    /// At pixel `(x, y)` (stride 1, offset 0 only), `None` outside the lattice or the board.
     fn get(&self, x: i64, y: i64) -> Option<[f32; 3]> {
         let (u, v) = (x - self.x0 as i64, y - self.y0 as i64);
         if u < 0 || v < 0 || u >= self.bw as i64 || v >= self.bh as i64 {
@@ -177,9 +182,10 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
     fit(chan, board, corners, edge_w, &c)
 }
 
-/// Coarse search (steps 1 and 2 of the module docs), on every pixel of the board (a stride-2
-/// lattice lost spots sitting on a checker corner, whose few pixels outside the edge bands are
-/// then too sparse).
+/// Coarse search (steps 1 and 2 of the module docs) on 2x2 block means of the board's pixels:
+/// a quarter of the homography mappings and pixels to sort, and averaging (unlike a stride-2
+/// lattice, which lost spots sitting on a checker corner) keeps the whole spot signal while it
+/// halves the noise.
 pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) -> Option<Candidate> {
     let (cols, rows) = (board.cols, board.rows);
     if corners.len() != cols * rows || cols < 2 || rows < 2 || (cols - 1) * (rows - 1) >= 65535 {
@@ -196,45 +202,45 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
     let ya = y0.floor().max(0.0) as usize;
     let xb = (x1.ceil().max(0.0) as usize).min(chan.w - 1);
     let yb = (y1.ceil().max(0.0) as usize).min(chan.h - 1);
-    if xb <= xa + 2 || yb <= ya + 2 {
+    if xb <= xa + 6 || yb <= ya + 6 {
         return None;
     }
-    let co = Coords::new(corners, cols, rows, [xa, ya, xb, yb], 1);
-    let (bw, bh) = (co.bw, co.bh);
+    // block (i, j) = pixels (xa + 2i .. +1, ya + 2j .. +1), centre (xa + 2i + 0.5, ...)
+    let (bw, bh) = ((xb - xa + 1) / 2, (yb - ya + 1) / 2);
+    let co = Coords::new(corners, cols, rows, [xa, ya], [bw, bh], 2, 0.5);
     let bc = &co.bc;
     let nsq_x = cols - 1;
     let nsq = (cols - 1) * (rows - 1);
-    // per-square histograms of 2 v (the channels are integers or half-integers): an O(n) median
+    // per-square histograms of 2 v (block means are quarter levels: rounded to half levels)
     let mut sq_hist = vec![0u32; nsq * 512];
     let mut sq_n = vec![0u32; nsq];
-    let edge_margin = 1.5 + 2.0 * edge_w;
+    // a block reaches 0.71 px from its centre
+    let edge_margin = (1.5 + 2.0 * edge_w) as f32;
     // board coordinates are >= 0 here, so `as` truncation is floor (f32::floor / round are libm
-    // calls on baseline x86-64 and dominated this loop)
-    let sq_of = |b: [f32; 3]| -> Option<usize> {
-        if b[0].is_nan() {
-            return None;
-        }
-        let fx = (b[0] as usize).min(cols - 2);
-        let fy = (b[1] as usize).min(rows - 2);
-        Some(fy * nsq_x + fx)
-    };
+    // calls on baseline x86-64)
     let frac_dist = |t: f32| (t - (t + 0.5) as u32 as f32).abs();
     // excess value (NaN: edge band / off the board) before the square levels are known
     let mut exc = vec![f32::NAN; bw * bh];
     let mut ids = vec![u16::MAX; bw * bh];
-    for (i, b) in bc.iter().enumerate() {
-        let Some(id) = sq_of(*b) else { continue };
-        let dl = frac_dist(b[0]).min(frac_dist(b[1])) * b[2];
-        if dl as f64 >= edge_margin {
-            let (x, y) = co.pixel(i);
-            let v = chan.at(x, y);
-            if (x + y) % 2 == 0 {
-                // every other pixel is plenty for a square's median
-                sq_hist[id * 512 + ((2.0 * v + 0.5) as usize).min(511)] += 1;
-                sq_n[id] += 1;
+    for j in 0..bh {
+        let y = ya + 2 * j;
+        for i in 0..bw {
+            let b = bc[j * bw + i];
+            if b[0].is_nan() {
+                continue;
             }
-            exc[i] = v;
-            ids[i] = id as u16;
+            let dl = frac_dist(b[0]).min(frac_dist(b[1])) * b[2];
+            if dl < edge_margin {
+                continue;
+            }
+            let x = xa + 2 * i;
+            let v = 0.25
+                * (chan.at(x, y) + chan.at(x + 1, y) + chan.at(x, y + 1) + chan.at(x + 1, y + 1));
+            let id = (b[1] as usize).min(rows - 2) * nsq_x + (b[0] as usize).min(cols - 2);
+            sq_hist[id * 512 + ((2.0 * v + 0.5) as usize).min(511)] += 1;
+            sq_n[id] += 1;
+            exc[j * bw + i] = v;
+            ids[j * bw + i] = id as u16;
         }
     }
     let levels: Vec<Option<f32>> = (0..nsq)
@@ -253,24 +259,84 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
                 .map(|k| 0.5 * k as f32)
         })
         .collect();
-    for (e, &id) in exc.iter_mut().zip(&ids) {
+    // vignetting makes a large square's level a ramp (several levels across a 50 px white
+    // square), which a constant level turned into false peaks: fit a plane per square by least
+    // squares over its blocks, twice: within `clip` of its median, then of the first plane (the
+    // spot's core and rim left out)
+    let fit_planes = |refp: &[Option<[f32; 6]>], clip: f32| -> Vec<Option<[f32; 6]>> {
+        let mut sums = vec![[0f64; 9]; nsq];
+        for (k, (&e, &id)) in exc.iter().zip(&ids).enumerate() {
+            if id == u16::MAX {
+                continue;
+            }
+            let Some(p) = refp[id as usize] else {
+                continue;
+            };
+            let (u, w) = ((k % bw) as f32, (k / bw) as f32);
+            if (e - (p[0] + p[1] + p[2] * (u - p[4]) + p[3] * (w - p[5]))).abs() > clip {
+                continue;
+            }
+            let l = p[0];
+            let (u, w, z) = (u as f64, w as f64, (e - l) as f64);
+            let a = &mut sums[id as usize];
+            a[0] += 1.0;
+            a[1] += u;
+            a[2] += w;
+            a[3] += u * u;
+            a[4] += u * w;
+            a[5] += w * w;
+            a[6] += z;
+            a[7] += u * z;
+            a[8] += w * z;
+        }
+        // level of square `id` at block (u, w): l + c0 + c1 (u - mu) + c2 (w - mw)
+        (0..nsq)
+            .map(|id| {
+                let l = levels[id]?;
+                let a = sums[id];
+                let n = a[0];
+                if n < 12.0 {
+                    return Some([l, 0.0, 0.0, 0.0, 0.0, 0.0]);
+                }
+                let (mu, mw, mz) = (a[1] / n, a[2] / n, a[6] / n);
+                let (suu, suw, sww) = (a[3] - n * mu * mu, a[4] - n * mu * mw, a[5] - n * mw * mw);
+                let (suz, swz) = (a[7] - n * mu * mz, a[8] - n * mw * mz);
+                let det = suu * sww - suw * suw;
+                if det <= 1e-6 * (suu * sww).max(1e-30) {
+                    return Some([l + mz as f32, 0.0, 0.0, 0.0, 0.0, 0.0]);
+                }
+                let c1 = (sww * suz - suw * swz) / det;
+                let c2 = (suu * swz - suw * suz) / det;
+                Some([l, mz as f32, c1 as f32, c2 as f32, mu as f32, mw as f32])
+            })
+            .collect()
+    };
+    let plane_at = |p: [f32; 6], k: usize| {
+        let (u, w) = ((k % bw) as f32, (k / bw) as f32);
+        p[0] + p[1] + p[2] * (u - p[4]) + p[3] * (w - p[5])
+    };
+    let flat: Vec<Option<[f32; 6]>> = levels.iter().map(|l| l.map(|l| [l, 0.0, 0.0, 0.0, 0.0, 0.0])).collect();
+    let first = fit_planes(&flat, 8.0);
+    let planes = fit_planes(&first, 3.0);
+    for (k, (e, &id)) in exc.iter_mut().zip(&ids).enumerate() {
         if id != u16::MAX {
-            match levels[id as usize] {
-                Some(l) => *e -= l,
+            match planes[id as usize] {
+                Some(p) => *e -= plane_at(p, k),
                 None => *e = f32::NAN,
             }
         }
     }
-    // 3x3 mean over the valid samples (at least 5 of 9), separably: sums and counts along rows,
-    // then along columns
-    let mut hs = vec![(0f32, 0u8); bw * bh];
+    // binomial 3x3 block smoothing (1 2 1 x 1 2 1, a Gaussian of ~1.4 px: the scale of the
+    // spot; a 3x3 mean lost spots on a checker corner, whose valid blocks all sit on its rim)
+    // over the valid samples (weight >= 6 of 16), separably
+    let mut hs = vec![(0f32, 0f32); bw * bh];
     for (hrow, erow) in hs.chunks_exact_mut(bw).zip(exc.chunks_exact(bw)) {
         for x in 1..bw - 1 {
-            let mut acc = (0f32, 0u8);
-            for e in &erow[x - 1..x + 2] {
+            let mut acc = (0f32, 0f32);
+            for (e, wt) in erow[x - 1..x + 2].iter().zip([1.0, 2.0, 1.0]) {
                 if !e.is_nan() {
-                    acc.0 += e;
-                    acc.1 += 1;
+                    acc.0 += wt * e;
+                    acc.1 += wt;
                 }
             }
             hrow[x] = acc;
@@ -283,15 +349,15 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
                 continue;
             }
             let (a, b, c) = (hs[(y - 1) * bw + x], hs[y * bw + x], hs[(y + 1) * bw + x]);
-            let n = a.1 + b.1 + c.1;
-            if n >= 5 {
-                sm[y * bw + x] = (a.0 + b.0 + c.0) / n as f32;
+            let n = a.1 + 2.0 * b.1 + c.1;
+            if n >= 6.0 {
+                sm[y * bw + x] = (a.0 + 2.0 * b.0 + c.0) / n;
             }
         }
     }
     // noise level of the excess map (median and MAD) from about 4000 of its valid samples
     let n_valid = sm.iter().filter(|v| !v.is_nan()).count();
-    if n_valid < 50 {
+    if n_valid < 30 {
         return None;
     }
     let mut valid: Vec<f32> = sm
@@ -302,7 +368,7 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
         .collect();
     let med = median(&mut valid)?;
     let mut dev: Vec<f32> = valid.iter().map(|v| (v - med).abs()).collect();
-    let mad = (1.4826 * median(&mut dev)?).max(0.3);
+    let mad = (1.4826 * median(&mut dev)?).max(0.15);
     let (mut best, mut bi) = (f32::MIN, 0);
     for (i, &v) in sm.iter().enumerate() {
         if !v.is_nan() && v > best {
@@ -314,7 +380,10 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
     if snr < 5.0 {
         return None;
     }
-    let (px, py) = co.pixel(bi);
+    let (px, py) = (
+        (xa + 2 * (bi % bw)) as f64 + 0.5,
+        (ya + 2 * (bi / bw)) as f64 + 0.5,
+    );
     // local white / black levels from the square medians around the peak, by parity
     let pb = bc[bi];
     let (pc, pr) = (pb[0] as i64, pb[1] as i64);
@@ -331,7 +400,7 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
         }
     }
     Some(Candidate {
-        peak: [px as f64, py as f64],
+        peak: [px, py],
         snr,
         levels: [median(&mut even)? as f64, median(&mut odd)? as f64],
     })
@@ -375,7 +444,8 @@ pub fn fit(
         if region[0] >= region[2] || region[1] >= region[3] {
             return None;
         }
-        let grid = Coords::new(corners, cols, rows, region, 1);
+        let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
+        let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
         let pts = spot_window(chan, c, rw, &grid, edge_w, le, lo, &mut saturated);
         if pts.len() < 10 {
             return None;
@@ -389,6 +459,37 @@ pub fn fit(
             return None;
         }
         sigma0 = det.powf(-0.25);
+    }
+    if ok && p[2] > 0.0 && (0.3..60.0).contains(&sigma0) {
+        // full model on the whole window, edge bands included (see `fit_full`)
+        let rw = (4.0 * sigma0).clamp(6.0, 40.0);
+        let c = [p[0], p[1]];
+        let region = [
+            (c[0] - rw - 1.0).ceil().max(0.0) as usize,
+            (c[1] - rw - 1.0).ceil().max(0.0) as usize,
+            ((c[0] + rw + 1.0).floor().max(0.0) as usize).min(chan.w - 1),
+            ((c[1] + rw + 1.0).floor().max(0.0) as usize).min(chan.h - 1),
+        ];
+        if region[0] < region[2] && region[1] < region[3] {
+            let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
+            let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
+            let ff = fit_full(chan, &grid, c, rw, &p, [le, lo], edge_w);
+            if std::env::var("SPOT_DBG").is_ok() {
+                eprintln!("DBG p1 ({:.3},{:.3}) full {:?}", p[0], p[1], ff.map(|(q, s)| (q[0], q[1], q[2], s)));
+            }
+            if let Some((pf, sat)) = ff {
+                let det = pf[3] * pf[5] - pf[4] * pf[4];
+                if det > 0.0
+                    && pf[3] > 0.0
+                    && pf[2] > 0.0
+                    && (pf[0] - p[0]).hypot(pf[1] - p[1]) < 0.5 * sigma0 + 1.0
+                {
+                    p = pf;
+                    sigma0 = det.powf(-0.25);
+                    saturated = sat;
+                }
+            }
+        }
     }
     if !ok
         || !p[0].is_finite()
@@ -544,4 +645,299 @@ fn fit_gauss(pts: &[[f64; 4]], p: &mut SVector<f64, 6>) -> bool {
         }
     }
     p.iter().all(|v| v.is_finite())
+}
+
+/// `erf(x)` and `exp(-x^2)` (Abramowitz-Stegun 7.1.26, |error| < 1.5e-7; no erf in std).
+#[inline]
+fn erf_exp(x: f64) -> (f64, f64) {
+    let ax = x.abs();
+    let t = 1.0 / (1.0 + 0.3275911 * ax);
+    let e = (-ax * ax).exp();
+    let poly = t
+        * (0.254829592
+            + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
+    let r = 1.0 - poly * e;
+    (if x < 0.0 { -r } else { r }, e)
+}
+
+/// Parameters of the full model: spot (x0, y0, a, q11, q12, q22), levels of the even and odd
+/// squares, edge blur sigma, shading gradient (2), offsets of up to 4 lines per board axis.
+const NF: usize = 19;
+/// Lines per board axis whose offset is free.
+const NLINES: usize = 4;
+
+/// One pixel of the full-model window.
+struct Px {
+    x: f64,
+    y: f64,
+    v: f64,
+    /// Clipped at the top of the range: only "at least 254.5" is known.
+    clipped: bool,
+    /// Signed px distance to the nearest line along each board axis, before the line offsets.
+    t: [f64; 2],
+    /// +1 right of an even line.
+    sgn: [f64; 2],
+    /// Line slot of the offset parameter (`NLINES`: none).
+    slot: [usize; 2],
+    /// Unit normal (px) of the nearest line along each board axis (gradient of `t`).
+    n: [[f64; 2]; 2],
+}
+
+/// Full spot model, maximum likelihood under constant Gaussian sensor noise with the clipped
+/// pixels censored: `v = L(p) V(p) (1 + a g(p))`, `g = exp(-d^T Q d / 2)`, over the whole window
+/// including the edge bands, where the albedo `L = (le + lo) / 2 + (le - lo) / 2 S_u S_v` is the
+/// checker with edges blurred into `S(t) = erf((t - delta) / (sqrt 2 sigma_e))` (a Gaussian blur
+/// of an ideal step; the pixel box adds 1/12 px^2 whatever the edge angle), the line offsets
+/// `delta` and `sigma_e` free (a corner error of 0.02 px already moves a white/black edge by
+/// 2 levels), and `V` a linear shading (vignetting). Leaving the band out (as the first passes
+/// do) throws away the spot's most informative pixels when it straddles an edge: there the
+/// white side carries ten times the black side's signal.
+fn fit_full(
+    chan: &Plane,
+    grid: &Coords,
+    c: [f64; 2],
+    r: f64,
+    p6: &SVector<f64, 6>,
+    levels: [f64; 2],
+    edge_w: f64,
+) -> Option<(SVector<f64, 6>, usize)> {
+    let x0 = (c[0] - r).ceil().max(0.0) as i64;
+    let x1 = (c[0] + r).floor().min(chan.w as f64 - 1.0) as i64;
+    let y0 = (c[1] - r).ceil().max(0.0) as i64;
+    let y1 = (c[1] + r).floor().min(chan.h as f64 - 1.0) as i64;
+    let mut raw = Vec::new();
+    let (mut kmin, mut kmax) = ([i64::MAX; 2], [i64::MIN; 2]);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            if (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2) > r * r {
+                continue;
+            }
+            let Some(b) = grid.get(x, y) else { continue };
+            // local scale of the board coordinates (squares per px) by central differences
+            let mut g = [0.0f64; 2];
+            let mut nrm = [[0.0f64; 2]; 2];
+            for (a, gk) in g.iter_mut().enumerate() {
+                let d = |dx: i64, dy: i64| -> Option<f64> {
+                    let (p, m) = (grid.get(x + dx, y + dy)?, grid.get(x - dx, y - dy)?);
+                    Some(0.5 * (p[a] - m[a]) as f64)
+                };
+                let (gx, gy) = (
+                    d(1, 0).or_else(|| Some((grid.get(x + 1, y).or(grid.get(x - 1, y))?[a] - b[a]) as f64))
+                        .unwrap_or(0.0),
+                    d(0, 1).or_else(|| Some((grid.get(x, y + 1).or(grid.get(x, y - 1))?[a] - b[a]) as f64))
+                        .unwrap_or(0.0),
+                );
+                *gk = gx.hypot(gy);
+                if *gk > 0.0 {
+                    nrm[a] = [gx / *gk, gy / *gk];
+                }
+            }
+            if g[0] <= 0.0 || g[1] <= 0.0 {
+                continue;
+            }
+            let v = chan.at(x as usize, y as usize) as f64;
+            let mut t = [0.0; 2];
+            let mut sgn = [0.0; 2];
+            let mut k = [0i64; 2];
+            for a in 0..2 {
+                let bk = b[a] as f64;
+                let kk = bk.round();
+                k[a] = kk as i64;
+                t[a] = (bk - kk) / g[a];
+                sgn[a] = if k[a].rem_euclid(2) == 0 { 1.0 } else { -1.0 };
+                kmin[a] = kmin[a].min(k[a]);
+                kmax[a] = kmax[a].max(k[a]);
+            }
+            raw.push((x as f64, y as f64, v, t, sgn, k, nrm));
+        }
+    }
+    if raw.len() < 30 {
+        return None;
+    }
+    let pts: Vec<Px> = raw
+        .into_iter()
+        .map(|(x, y, v, t, sgn, k, n)| Px {
+            x,
+            y,
+            v,
+            clipped: v >= 254.5,
+            t,
+            sgn,
+            slot: [0, 1].map(|a| ((k[a] - kmin[a]) as usize).min(NLINES)),
+            n,
+        })
+        .collect();
+    let saturated = pts.iter().filter(|q| q.clipped).count();
+    let mut p = SVector::<f64, NF>::zeros();
+    for i in 0..6 {
+        p[i] = p6[i];
+    }
+    p[6] = levels[0];
+    p[7] = levels[1];
+    // tanh(d / w) and erf(d / (sqrt 2 s)) have the same slope at s = w sqrt(2 / pi)
+    p[8] = (0.8 * edge_w).clamp(0.3, 3.0);
+    let (xc, yc) = (c[0], c[1]);
+    let frac_2_sqrt_pi = std::f64::consts::FRAC_2_SQRT_PI;
+    // cost, normal equations
+    let accumulate = |p: &SVector<f64, NF>,
+                      normal: bool|
+     -> (f64, SMatrix<f64, NF, NF>, SVector<f64, NF>) {
+        let mut jtj = SMatrix::<f64, NF, NF>::zeros();
+        let mut jtr = SVector::<f64, NF>::zeros();
+        let mut cost = 0.0;
+        let se = p[8];
+        let inv = 1.0 / (std::f64::consts::SQRT_2 * se);
+        for q in &pts {
+            let mut s = [0.0; 2];
+            let mut ds_dd = [0.0; 2];
+            let mut d = [0.0; 2];
+            for a in 0..2 {
+                let off = if q.slot[a] < NLINES {
+                    p[11 + a * NLINES + q.slot[a]]
+                } else {
+                    0.0
+                };
+                d[a] = q.t[a] - off;
+                let (er, ex) = erf_exp(d[a] * inv);
+                s[a] = q.sgn[a] * er;
+                ds_dd[a] = q.sgn[a] * frac_2_sqrt_pi * ex * inv;
+            }
+            let par = s[0] * s[1];
+            let l0 = 0.5 * (p[6] + p[7]) + 0.5 * (p[6] - p[7]) * par;
+            let (ux, uy) = (q.x - xc, q.y - yc);
+            let vsh = 1.0 + p[9] * ux + p[10] * uy;
+            let (dx, dy) = (q.x - p[0], q.y - p[1]);
+            let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
+            let g = (-e.min(50.0)).exp();
+            let ag1 = 1.0 + p[2] * g;
+            // the blur acts on albedo x spot, not on each: to first order
+            // K * (A G) = (K * A)(K * G) + s^2 grad(K * A) . grad(K * G), s^2 = sigma_e^2
+            let hl = 0.5 * (p[6] - p[7]);
+            let gl = [0, 1].map(|k| {
+                hl * (ds_dd[0] * s[1] * q.n[0][k] + s[0] * ds_dd[1] * q.n[1][k])
+            });
+            let gg = [
+                -g * (p[3] * dx + p[4] * dy),
+                -g * (p[4] * dx + p[5] * dy),
+            ];
+            let corr = p[2] * se * se * (gl[0] * gg[0] + gl[1] * gg[1]);
+            let mu = vsh * (l0 * ag1 + corr);
+            let mut res = mu - q.v;
+            if q.clipped {
+                if mu >= 254.5 {
+                    continue;
+                }
+                res = mu - 254.5;
+            }
+            cost += res * res;
+            if !normal {
+                continue;
+            }
+            let lag = l0 * vsh * p[2] * g;
+            let k = vsh * ag1;
+            let pp = k * 0.5 * (p[6] - p[7]);
+            let mut jv = [0.0; 13];
+            let mut ji = [0usize; 13];
+            jv[0] = lag * (p[3] * dx + p[4] * dy);
+            jv[1] = lag * (p[4] * dx + p[5] * dy);
+            jv[2] = l0 * vsh * g;
+            jv[3] = -0.5 * lag * dx * dx;
+            jv[4] = -lag * dx * dy;
+            jv[5] = -0.5 * lag * dy * dy;
+            jv[6] = k * 0.5 * (1.0 + par);
+            jv[7] = k * 0.5 * (1.0 - par);
+            // dS/dse = -(d / se) dS/dd
+            jv[8] = -pp * (ds_dd[0] * d[0] * s[1] + s[0] * ds_dd[1] * d[1]) / se;
+            jv[9] = l0 * ag1 * ux;
+            jv[10] = l0 * ag1 * uy;
+            for (i, ii) in ji.iter_mut().enumerate().take(11) {
+                *ii = i;
+            }
+            let mut n = 11;
+            for a in 0..2 {
+                if q.slot[a] < NLINES {
+                    ji[n] = 11 + a * NLINES + q.slot[a];
+                    jv[n] = -pp * ds_dd[a] * s[1 - a];
+                    n += 1;
+                }
+            }
+            for i in 0..n {
+                jtr[ji[i]] += jv[i] * res;
+                for j in i..n {
+                    jtj[(ji[i], ji[j])] += jv[i] * jv[j];
+                }
+            }
+        }
+        if normal {
+            for i in 0..NF {
+                for j in 0..i {
+                    jtj[(i, j)] = jtj[(j, i)];
+                }
+            }
+        }
+        (cost, jtj, jtr)
+    };
+    let (mut c0, mut jtj, mut jtr) = accumulate(&p, true);
+    let cstart = c0;
+    let mut lambda = 1e-3;
+    let mut iters = 0;
+    for _ in 0..25 {
+        iters += 1;
+        let mut done = false;
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut a = jtj;
+            for i in 0..NF {
+                // a line offset or blur the window barely sees (information < 1 level^2 per
+                // px^2) stays where it is instead of taking a huge, meaningless step
+                if i >= 8 && jtj[(i, i)] < 1.0 {
+                    for j in 0..NF {
+                        a[(i, j)] = 0.0;
+                        a[(j, i)] = 0.0;
+                    }
+                    a[(i, i)] = 1.0;
+                } else {
+                    a[(i, i)] += lambda * jtj[(i, i)];
+                }
+            }
+            let Some(ch) = a.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let mut rhs = jtr;
+            for i in 8..NF {
+                if jtj[(i, i)] < 1.0 {
+                    rhs[i] = 0.0;
+                }
+            }
+            let step = ch.solve(&rhs);
+            let np = p - step;
+            if np[3] <= 0.0 || np[5] <= 0.0 || np[8] <= 0.05 || np[8] > 5.0 {
+                lambda *= 10.0;
+                continue;
+            }
+            let (c1, j1, r1) = accumulate(&np, true);
+            if c1.is_finite() && c1 <= c0 {
+                done = step[0].abs() < 1e-4 && step[1].abs() < 1e-4;
+                p = np;
+                c0 = c1;
+                jtj = j1;
+                jtr = r1;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = true;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if done || !improved {
+            break;
+        }
+    }
+    if std::env::var("SPOT_DBG").is_ok() {
+        eprintln!("DBG full n {} cost {cstart:.1} -> {c0:.1} iters {iters} lambda {lambda:.1e} p {:?}", pts.len(), p.as_slice());
+    }
+    if !p.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    Some((SVector::<f64, 6>::from_fn(|i, _| p[i]), saturated))
 }

@@ -1,0 +1,94 @@
+//! CPU time of the spot detector alone (coarse search, fine fit, both), one thread, on the 8
+//! rendered views of each image size of `tests/detect_accuracy.rs` (corners from
+//! `detect_image` beforehand): `cargo run --release -p lrfcal --example spot_cpu [reps]`.
+use lrfcal::camera::{Camera, Distortion, Division, Intrinsics};
+use lrfcal::cputime::process_cpu_seconds as cpu_seconds;
+use lrfcal::detect::{detect_image, imgops::Plane, spot, ChessboardDetector, LaserMode};
+use lrfcal::geometry::Pose;
+use lrfcal::sim::render::{render, RenderOptions};
+use lrfcal::sim::{Noise, Rig};
+
+fn rig_1280() -> Rig {
+    let mut r = Rig::table2();
+    r.image_size = [1280, 1024];
+    r.camera = Camera {
+        intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 640.0, 512.0),
+        distortion: Distortion::Division(Division::new([637.0, 508.0], 6.15e-7, 1.6e-13)),
+    };
+    r
+}
+
+fn main() {
+    let reps: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(20);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
+    pool.install(|| {
+        let det = ChessboardDetector::default();
+        for (name, rig, seed) in [
+            ("1024x768", Rig::table2(), 11u64),
+            ("1280x1024", rig_1280(), 12),
+        ] {
+            let (_, truth) = rig.simulate(8, Noise::none(), seed, false).expect("poses");
+            let mut data = Vec::new();
+            for k in 0..8 {
+                let pose: Pose = (&truth.poses[k]).into();
+                let o = RenderOptions {
+                    seed: seed * 1000 + k as u64,
+                    ..Default::default()
+                };
+                let img = render(&rig, &pose, Some(rig.beam.point(truth.ranges_mm[k])), &o);
+                let d = detect_image(&img, &rig.board, LaserMode::Invisible, true, &det)
+                    .expect("board");
+                let c: Vec<[f64; 2]> = d.corners.iter().flatten().copied().collect();
+                data.push((img, c, d.edge_width_px));
+                // no spot: the search's best SNR is the false-alarm level
+                let o = RenderOptions { spot: None, ..o };
+                let img = render(&rig, &pose, None, &o);
+                let p = Plane::from_rgb(&img, [1.0, 0.0, 0.0]);
+                let w = data[k].2;
+                let fa = spot::search(&p, &rig.board, &data[k].1, w);
+                println!("{name} view {k} without spot: {:?}", fa.map(|c| c.snr));
+            }
+            let planes: Vec<Plane> = data
+                .iter()
+                .map(|(im, _, _)| Plane::from_rgb(im, [1.0, 0.0, 0.0]))
+                .collect();
+            let n = (reps * data.len()) as f64;
+            let c0 = cpu_seconds();
+            let mut cands = Vec::new();
+            for _ in 0..reps {
+                cands.clear();
+                for (p, (_, c, w)) in planes.iter().zip(&data) {
+                    cands.push(spot::search(p, &rig.board, c, *w));
+                }
+            }
+            let t_search = (cpu_seconds() - c0) * 1e3 / n;
+            let c0 = cpu_seconds();
+            for _ in 0..reps {
+                for ((p, (_, c, w)), cand) in planes.iter().zip(&data).zip(&cands) {
+                    if let Some(cand) = cand {
+                        std::hint::black_box(spot::fit(p, &rig.board, c, *w, cand));
+                    }
+                }
+            }
+            let t_fit = (cpu_seconds() - c0) * 1e3 / n;
+            let snrs: Vec<String> = cands
+                .iter()
+                .map(|c| c.map_or("-".into(), |c| format!("{:.1}", c.snr)))
+                .collect();
+            println!(
+                "{name}: candidate SNR per view {}",
+                snrs.join(" ")
+            );
+            println!(
+                "{name}: spot search {t_search:.3} ms, fit {t_fit:.3} ms CPU per image ({} of 8 found)",
+                cands.iter().flatten().count()
+            );
+        }
+    });
+}
