@@ -15,7 +15,7 @@
 
 use super::imgops::Plane;
 use crate::obs::Board;
-use nalgebra::{Matrix3, SMatrix, SVector};
+use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2};
 
 /// A detected spot.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -647,6 +647,64 @@ fn fit_gauss(pts: &[[f64; 4]], p: &mut SVector<f64, 6>) -> bool {
     p.iter().all(|v| v.is_finite())
 }
 
+/// Area of a unit pixel with unit edge normal `n` on the positive side of a line at signed
+/// distance `-d` from its centre, and its derivative in `d`: the CDF of the pixel's projection
+/// on the normal, a trapezoid of widths `|n_x|` and `|n_y|`.
+#[inline]
+fn coverage(d: f64, n: [f64; 2]) -> (f64, f64) {
+    let (a, b) = if n[0].abs() >= n[1].abs() {
+        (n[0].abs(), n[1].abs())
+    } else {
+        (n[1].abs(), n[0].abs())
+    };
+    let a = a.max(1e-9);
+    if b < 1e-6 {
+        let u = d / a + 0.5;
+        return if (0.0..=1.0).contains(&u) {
+            (u, 1.0 / a)
+        } else {
+            (u.clamp(0.0, 1.0), 0.0)
+        };
+    }
+    let (h, k) = (0.5 * (a + b), 0.5 * (a - b));
+    if d <= -h {
+        (0.0, 0.0)
+    } else if d >= h {
+        (1.0, 0.0)
+    } else if d < -k {
+        ((d + h).powi(2) / (2.0 * a * b), (d + h) / (a * b))
+    } else if d <= k {
+        (b / (2.0 * a) + (d + k) / a, 1.0 / a)
+    } else {
+        (1.0 - (h - d).powi(2) / (2.0 * a * b), (h - d) / (a * b))
+    }
+}
+
+/// Edge profile in [-1, 1] at signed distance `d` (px) from an ideal step with unit normal `n`:
+/// pixel area coverage (exact for any edge angle) blurred by the separable 3-tap kernel
+/// `(w1, 1 - 2 w1, w1)` per axis (a Gaussian blur of sigma^2 = 2 w1 for sigma <~ 0.7 px, and
+/// what the renderer applies); returns the value and its derivatives in `d` and `w1`. An erf
+/// profile left residuals of 3-5 levels in the edge band, a bias of up to 0.1 px on the spot.
+#[inline]
+fn edge_profile(d: f64, n: [f64; 2], w1: f64) -> (f64, f64, f64) {
+    let wt = [w1, 1.0 - 2.0 * w1, w1];
+    let dw = [1.0, -2.0, 1.0];
+    let (mut v, mut vd, mut vw) = (0.0, 0.0, 0.0);
+    for i in 0..3 {
+        for j in 0..3 {
+            let (c, cd) = coverage(
+                d + (i as f64 - 1.0) * n[0] + (j as f64 - 1.0) * n[1],
+                n,
+            );
+            let w = wt[i] * wt[j];
+            v += w * (2.0 * c - 1.0);
+            vd += w * 2.0 * cd;
+            vw += (dw[i] * wt[j] + wt[i] * dw[j]) * (2.0 * c - 1.0);
+        }
+    }
+    (v, vd, vw)
+}
+
 /// `erf(x)` and `exp(-x^2)` (Abramowitz-Stegun 7.1.26, |error| < 1.5e-7; no erf in std).
 #[inline]
 fn erf_exp(x: f64) -> (f64, f64) {
@@ -661,8 +719,9 @@ fn erf_exp(x: f64) -> (f64, f64) {
 }
 
 /// Parameters of the full model: spot (x0, y0, a, q11, q12, q22), levels of the even and odd
-/// squares, edge blur sigma, shading gradient (2), offsets of up to 4 lines per board axis.
-const NF: usize = 19;
+/// squares, edge blur sigma, shading gradient (2), offsets of up to 4 lines per board axis, then
+/// their sagittas.
+const NF: usize = 11 + 4 * NLINES;
 /// Lines per board axis whose offset is free.
 const NLINES: usize = 4;
 
@@ -681,6 +740,12 @@ struct Px {
     slot: [usize; 2],
     /// Unit normal (px) of the nearest line along each board axis (gradient of `t`).
     n: [[f64; 2]; 2],
+    /// Board coordinates (squares) and their gradients (rows: d bx / d(x, y), d by / d(x, y)).
+    b: [f64; 2],
+    jb: [[f64; 2]; 2],
+    /// `4 f (1 - f)`, `f` the fractional position along the nearest line of each axis between
+    /// its two corners: the shape of the gap between the bent edge and its chord.
+    bend: [f64; 2],
 }
 
 /// Full spot model, maximum likelihood under constant Gaussian sensor noise with the clipped
@@ -716,6 +781,7 @@ fn fit_full(
             // local scale of the board coordinates (squares per px) by central differences
             let mut g = [0.0f64; 2];
             let mut nrm = [[0.0f64; 2]; 2];
+            let mut jb = [[0.0f64; 2]; 2];
             for (a, gk) in g.iter_mut().enumerate() {
                 let d = |dx: i64, dy: i64| -> Option<f64> {
                     let (p, m) = (grid.get(x + dx, y + dy)?, grid.get(x - dx, y - dy)?);
@@ -728,6 +794,7 @@ fn fit_full(
                         .unwrap_or(0.0),
                 );
                 *gk = gx.hypot(gy);
+                jb[a] = [gx, gy];
                 if *gk > 0.0 {
                     nrm[a] = [gx / *gk, gy / *gk];
                 }
@@ -748,7 +815,7 @@ fn fit_full(
                 kmin[a] = kmin[a].min(k[a]);
                 kmax[a] = kmax[a].max(k[a]);
             }
-            raw.push((x as f64, y as f64, v, t, sgn, k, nrm));
+            raw.push((x as f64, y as f64, v, t, sgn, k, nrm, [b[0] as f64, b[1] as f64], jb));
         }
     }
     if raw.len() < 30 {
@@ -756,7 +823,7 @@ fn fit_full(
     }
     let pts: Vec<Px> = raw
         .into_iter()
-        .map(|(x, y, v, t, sgn, k, n)| Px {
+        .map(|(x, y, v, t, sgn, k, n, b, jb)| Px {
             x,
             y,
             v,
@@ -765,17 +832,53 @@ fn fit_full(
             sgn,
             slot: [0, 1].map(|a| ((k[a] - kmin[a]) as usize).min(NLINES)),
             n,
+            b,
+            jb,
+            bend: [1, 0].map(|o| {
+                let f = b[o] - b[o].floor();
+                4.0 * f * (1.0 - f)
+            }),
         })
         .collect();
     let saturated = pts.iter().filter(|q| q.clipped).count();
+    // the spot is a Gaussian on the board plane: fitted in board coordinates (in the image
+    // perspective and distortion skew it, which a pixel-space Gaussian turned into a bias of up
+    // to 0.1 px from the white squares in its tails); its pixel centre is the board point mapped
+    // back through the local Jacobian of the cell homography
+    let near = |bp: [f64; 2], by_board: bool| -> Option<&Px> {
+        pts.iter().min_by(|u, w| {
+            let du = if by_board {
+                (u.b[0] - bp[0]).hypot(u.b[1] - bp[1])
+            } else {
+                (u.x - bp[0]).hypot(u.y - bp[1])
+            };
+            let dw = if by_board {
+                (w.b[0] - bp[0]).hypot(w.b[1] - bp[1])
+            } else {
+                (w.x - bp[0]).hypot(w.y - bp[1])
+            };
+            du.total_cmp(&dw)
+        })
+    };
+    let jac = |q: &Px| Matrix2::new(q.jb[0][0], q.jb[0][1], q.jb[1][0], q.jb[1][1]);
+    let q0 = near([p6[0], p6[1]], false)?;
+    let j0 = jac(q0);
+    let j0i = j0.try_inverse()?;
+    let b0 = Vector2::new(q0.b[0], q0.b[1]) + j0 * Vector2::new(p6[0] - q0.x, p6[1] - q0.y);
+    let qpx = Matrix2::new(p6[3], p6[4], p6[4], p6[5]);
+    let qb = j0i.transpose() * qpx * j0i;
     let mut p = SVector::<f64, NF>::zeros();
-    for i in 0..6 {
-        p[i] = p6[i];
-    }
+    p[0] = b0[0];
+    p[1] = b0[1];
+    p[2] = p6[2];
+    p[3] = qb[(0, 0)];
+    p[4] = 0.5 * (qb[(0, 1)] + qb[(1, 0)]);
+    p[5] = qb[(1, 1)];
     p[6] = levels[0];
     p[7] = levels[1];
-    // tanh(d / w) and erf(d / (sqrt 2 s)) have the same slope at s = w sqrt(2 / pi)
-    p[8] = (0.8 * edge_w).clamp(0.3, 3.0);
+    // tanh(d / w) and erf(d / (sqrt 2 s)) have the same slope at s = w sqrt(2 / pi); the box
+    // takes 1/12 px^2 of s^2, the 3-tap blur 2 w1
+    p[8] = (0.5 * ((0.8 * edge_w).powi(2) - 1.0 / 12.0)).clamp(0.02, 0.3);
     let (xc, yc) = (c[0], c[1]);
     let frac_2_sqrt_pi = std::f64::consts::FRAC_2_SQRT_PI;
     // cost, normal equations
@@ -785,28 +888,32 @@ fn fit_full(
         let mut jtj = SMatrix::<f64, NF, NF>::zeros();
         let mut jtr = SVector::<f64, NF>::zeros();
         let mut cost = 0.0;
-        let se = p[8];
-        let inv = 1.0 / (std::f64::consts::SQRT_2 * se);
+        let w1 = p[8];
+        // variance of blur + pixel box (the blur cross term below)
+        let s2 = 2.0 * w1 + 1.0 / 12.0;
         for q in &pts {
             let mut s = [0.0; 2];
             let mut ds_dd = [0.0; 2];
+            let mut ds_dw = [0.0; 2];
             let mut d = [0.0; 2];
             for a in 0..2 {
                 let off = if q.slot[a] < NLINES {
                     p[11 + a * NLINES + q.slot[a]]
+                        + q.bend[a] * p[11 + (2 + a) * NLINES + q.slot[a]]
                 } else {
                     0.0
                 };
                 d[a] = q.t[a] - off;
-                let (er, ex) = erf_exp(d[a] * inv);
-                s[a] = q.sgn[a] * er;
-                ds_dd[a] = q.sgn[a] * frac_2_sqrt_pi * ex * inv;
+                let (pr, pd, pw) = edge_profile(d[a], q.n[a], w1);
+                s[a] = q.sgn[a] * pr;
+                ds_dd[a] = q.sgn[a] * pd;
+                ds_dw[a] = q.sgn[a] * pw;
             }
             let par = s[0] * s[1];
             let l0 = 0.5 * (p[6] + p[7]) + 0.5 * (p[6] - p[7]) * par;
             let (ux, uy) = (q.x - xc, q.y - yc);
             let vsh = 1.0 + p[9] * ux + p[10] * uy;
-            let (dx, dy) = (q.x - p[0], q.y - p[1]);
+            let (dx, dy) = (q.b[0] - p[0], q.b[1] - p[1]);
             let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
             let g = (-e.min(50.0)).exp();
             let ag1 = 1.0 + p[2] * g;
@@ -816,11 +923,9 @@ fn fit_full(
             let gl = [0, 1].map(|k| {
                 hl * (ds_dd[0] * s[1] * q.n[0][k] + s[0] * ds_dd[1] * q.n[1][k])
             });
-            let gg = [
-                -g * (p[3] * dx + p[4] * dy),
-                -g * (p[4] * dx + p[5] * dy),
-            ];
-            let corr = p[2] * se * se * (gl[0] * gg[0] + gl[1] * gg[1]);
+            let qd = [p[3] * dx + p[4] * dy, p[4] * dx + p[5] * dy];
+            let gg = [0, 1].map(|k| -g * (q.jb[0][k] * qd[0] + q.jb[1][k] * qd[1]));
+            let corr = p[2] * s2 * (gl[0] * gg[0] + gl[1] * gg[1]);
             let mu = vsh * (l0 * ag1 + corr);
             let mut res = mu - q.v;
             if q.clipped {
@@ -830,14 +935,19 @@ fn fit_full(
                 res = mu - 254.5;
             }
             cost += res * res;
+            if DBGB.with(|c| c.get()) {
+                let band = d[0].abs().min(d[1].abs()) < 1.5;
+                let core = g > 0.05;
+                eprintln!("RES {} {} {:.2} {:.2} {:.1} {:.1}", band as u8, core as u8, res, g, d[0], d[1]);
+            }
             if !normal {
                 continue;
             }
             let lag = l0 * vsh * p[2] * g;
             let k = vsh * ag1;
             let pp = k * 0.5 * (p[6] - p[7]);
-            let mut jv = [0.0; 13];
-            let mut ji = [0usize; 13];
+            let mut jv = [0.0; 15];
+            let mut ji = [0usize; 15];
             jv[0] = lag * (p[3] * dx + p[4] * dy);
             jv[1] = lag * (p[4] * dx + p[5] * dy);
             jv[2] = l0 * vsh * g;
@@ -847,7 +957,7 @@ fn fit_full(
             jv[6] = k * 0.5 * (1.0 + par);
             jv[7] = k * 0.5 * (1.0 - par);
             // dS/dse = -(d / se) dS/dd
-            jv[8] = -pp * (ds_dd[0] * d[0] * s[1] + s[0] * ds_dd[1] * d[1]) / se;
+            jv[8] = pp * (ds_dw[0] * s[1] + s[0] * ds_dw[1]);
             jv[9] = l0 * ag1 * ux;
             jv[10] = l0 * ag1 * uy;
             for (i, ii) in ji.iter_mut().enumerate().take(11) {
@@ -858,6 +968,14 @@ fn fit_full(
                 if q.slot[a] < NLINES {
                     ji[n] = 11 + a * NLINES + q.slot[a];
                     jv[n] = -pp * ds_dd[a] * s[1 - a];
+                    n += 1;
+                }
+            }
+            // sagittas after all offsets: the indices stay increasing
+            for a in 0..2 {
+                if q.slot[a] < NLINES {
+                    ji[n] = 11 + (2 + a) * NLINES + q.slot[a];
+                    jv[n] = -pp * ds_dd[a] * s[1 - a] * q.bend[a];
                     n += 1;
                 }
             }
@@ -912,7 +1030,7 @@ fn fit_full(
             }
             let step = ch.solve(&rhs);
             let np = p - step;
-            if np[3] <= 0.0 || np[5] <= 0.0 || np[8] <= 0.05 || np[8] > 5.0 {
+            if np[3] <= 0.0 || np[5] <= 0.0 || !(0.0..=0.33).contains(&np[8]) {
                 lambda *= 10.0;
                 continue;
             }
@@ -933,11 +1051,35 @@ fn fit_full(
             break;
         }
     }
+    if std::env::var("SPOT_RES").is_ok() {
+        DBGB.with(|c| c.set(true));
+        accumulate(&p, false);
+        DBGB.with(|c| c.set(false));
+    }
     if std::env::var("SPOT_DBG").is_ok() {
         eprintln!("DBG full n {} cost {cstart:.1} -> {c0:.1} iters {iters} lambda {lambda:.1e} p {:?}", pts.len(), p.as_slice());
     }
     if !p.iter().all(|v| v.is_finite()) {
         return None;
     }
-    Some((SVector::<f64, 6>::from_fn(|i, _| p[i]), saturated))
+    let qn = near([p[0], p[1]], true)?;
+    let jn = jac(qn);
+    let c = Vector2::new(qn.x, qn.y)
+        + jn.try_inverse()? * Vector2::new(p[0] - qn.b[0], p[1] - qn.b[1]);
+    let qpx = jn.transpose() * Matrix2::new(p[3], p[4], p[4], p[5]) * jn;
+    Some((
+        SVector::<f64, 6>::from_column_slice(&[
+            c[0],
+            c[1],
+            p[2],
+            qpx[(0, 0)],
+            0.5 * (qpx[(0, 1)] + qpx[(1, 0)]),
+            qpx[(1, 1)],
+        ]),
+        saturated,
+    ))
+}
+
+thread_local! {
+    static DBGB: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
