@@ -203,6 +203,13 @@ fn main() {
                 }
                 n += 1.0;
                 sat += sp.saturated;
+                let e = (sp.px[0] - t[0]).hypot(sp.px[1] - t[1]);
+                if e > 0.3 {
+                    eprintln!(
+                        "  {name} view {k} draw {d}: error {e:.3} px (snr {:.1}, sigma {:.2} px, amplitude {:.2})",
+                        sp.snr, sp.sigma_px, sp.amplitude
+                    );
+                }
             }
             let sd = |a: usize| (ss[a] / n - (s[a] / n).powi(2)).max(0.0).sqrt();
             let b = bound.unwrap_or([f64::NAN; 2]);

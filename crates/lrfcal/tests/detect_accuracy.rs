@@ -102,10 +102,9 @@ fn corners_and_spot_1024x768() {
     assert!(s.corner_rms <= 0.03, "corner RMS {}", s.corner_rms);
     assert!(s.corner_max <= 0.3, "corner max {}", s.corner_max);
     assert!(s.spots >= 7);
-    // measured 0.163 px here, target 0.15: noise-limited. Over 30 noise realisations of these
-    // views (`--example spot_noise`) the RMS is 0.150 px, spots on black squares 0.17-0.23 px
-    // (Cramer-Rao bound 0.15 px radial at ~15 levels amplitude); view 7's 0.35 px is a ~3 sigma
-    // draw (its own RMS 0.17 px, bias 0.04 px)
+    // one noise draw per view: 0.166 px here, of which view 7 (a spot on a black square, ~15
+    // levels of amplitude, Cramer-Rao bound 0.14 px radial) draws 0.33 px; the target is checked
+    // over many draws in `spot_rms_over_noise_draws`
     assert!(s.spot_rms <= 0.2, "spot RMS {}", s.spot_rms);
 }
 
@@ -116,7 +115,8 @@ fn corners_and_spot_1280x1024() {
     assert!(s.corner_rms <= 0.03, "corner RMS {}", s.corner_rms);
     assert!(s.corner_max <= 0.3, "corner max {}", s.corner_max);
     assert!(s.spots >= 5);
-    assert!(s.spot_rms <= 0.15, "spot RMS {}", s.spot_rms);
+    // measured 0.088 px (0.143 before the full-window spot model)
+    assert!(s.spot_rms <= 0.12, "spot RMS {}", s.spot_rms);
 }
 
 #[test]
@@ -141,4 +141,44 @@ fn blurred_noise_free_corners() {
         },
     );
     assert!(s.corner_rms <= 0.03, "corner RMS {}", s.corner_rms);
+}
+
+/// Spot RMS error over several sensor-noise draws of the 8 views of each size (fixed seeds, so
+/// deterministic): one draw per view is too noisy a figure for the 0.15 px target. Measured
+/// 0.128 px at 1024x768 and 0.117 px at 1280x1024 (5 draws); over 20 draws
+/// (`--example spot_study 20`) 0.131 / 0.119 px, Cramer-Rao bound 0.099 / 0.082 px.
+#[test]
+fn spot_rms_over_noise_draws() {
+    let det = ChessboardDetector::default();
+    for (rig, seed) in [(Rig::table2(), 11), (rig_1280(), 12)] {
+        let (_, truth) = rig.simulate(8, Noise::none(), seed, false).expect("poses");
+        let (mut se, mut n, mut missed) = (0.0, 0usize, 0usize);
+        for k in 0..8 {
+            let pose: Pose = (&truth.poses[k]).into();
+            let spot = Some(rig.beam.point(truth.ranges_mm[k]));
+            let t = truth.spots_px[k];
+            for d in 0..5 {
+                let o = RenderOptions {
+                    seed: 5000 + d,
+                    ..Default::default()
+                };
+                let img = render(&rig, &pose, spot, &o);
+                let det = detect_image(&img, &rig.board, LaserMode::Visible, true, &det);
+                match det.ok().and_then(|d| d.spot) {
+                    Some(s) => {
+                        se += (s.px[0] - t[0]).powi(2) + (s.px[1] - t[1]).powi(2);
+                        n += 1;
+                    }
+                    None => missed += 1,
+                }
+            }
+        }
+        let rms = (se / n.max(1) as f64).sqrt();
+        eprintln!(
+            "{}x{}: spot RMS {rms:.4} px over {n} spots, {missed} missed",
+            rig.image_size[0], rig.image_size[1]
+        );
+        assert_eq!(missed, 0);
+        assert!(rms <= 0.14, "spot RMS {rms}");
+    }
 }

@@ -473,11 +473,7 @@ pub fn fit(
         if region[0] < region[2] && region[1] < region[3] {
             let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
             let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
-            let ff = fit_full(chan, &grid, c, rw, &p, [le, lo], edge_w);
-            if std::env::var("SPOT_DBG").is_ok() {
-                eprintln!("DBG p1 ({:.3},{:.3}) full {:?}", p[0], p[1], ff.map(|(q, s)| (q[0], q[1], q[2], s)));
-            }
-            if let Some((pf, sat)) = ff {
+            if let Some((pf, sat)) = fit_full(chan, &grid, c, rw, &p, [le, lo], edge_w) {
                 let det = pf[3] * pf[5] - pf[4] * pf[4];
                 if det > 0.0
                     && pf[3] > 0.0
@@ -705,19 +701,6 @@ fn edge_profile(d: f64, n: [f64; 2], w1: f64) -> (f64, f64, f64) {
     (v, vd, vw)
 }
 
-/// `erf(x)` and `exp(-x^2)` (Abramowitz-Stegun 7.1.26, |error| < 1.5e-7; no erf in std).
-#[inline]
-fn erf_exp(x: f64) -> (f64, f64) {
-    let ax = x.abs();
-    let t = 1.0 / (1.0 + 0.3275911 * ax);
-    let e = (-ax * ax).exp();
-    let poly = t
-        * (0.254829592
-            + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
-    let r = 1.0 - poly * e;
-    (if x < 0.0 { -r } else { r }, e)
-}
-
 /// Parameters of the full model: spot (x0, y0, a, q11, q12, q22), levels of the even and odd
 /// squares, edge blur sigma, shading gradient (2), offsets of up to 4 lines per board axis, then
 /// their sagittas.
@@ -880,7 +863,6 @@ fn fit_full(
     // takes 1/12 px^2 of s^2, the 3-tap blur 2 w1
     p[8] = (0.5 * ((0.8 * edge_w).powi(2) - 1.0 / 12.0)).clamp(0.02, 0.3);
     let (xc, yc) = (c[0], c[1]);
-    let frac_2_sqrt_pi = std::f64::consts::FRAC_2_SQRT_PI;
     // cost, normal equations
     let accumulate = |p: &SVector<f64, NF>,
                       normal: bool|
@@ -935,11 +917,6 @@ fn fit_full(
                 res = mu - 254.5;
             }
             cost += res * res;
-            if DBGB.with(|c| c.get()) {
-                let band = d[0].abs().min(d[1].abs()) < 1.5;
-                let core = g > 0.05;
-                eprintln!("RES {} {} {:.2} {:.2} {:.1} {:.1}", band as u8, core as u8, res, g, d[0], d[1]);
-            }
             if !normal {
                 continue;
             }
@@ -986,6 +963,19 @@ fn fit_full(
                 }
             }
         }
+        // priors on the line offsets (refined corners: ~0.05 px) and sagittas (lens bending of
+        // a square's edge: ~0.2 px), in units of the sensor noise (2 levels): without them the
+        // edge parameters of a spot on a black square trade with its faint white-square tails
+        // and a few draws went 0.5 px astray
+        for i in 11..NF {
+            let tau = if i < 11 + 2 * NLINES { 0.05 } else { 0.2 };
+            let w = (2.0 / tau) * (2.0 / tau);
+            cost += w * p[i] * p[i];
+            if normal && jtj[(i, i)] >= 1.0 {
+                jtj[(i, i)] += w;
+                jtr[i] += w * p[i];
+            }
+        }
         if normal {
             for i in 0..NF {
                 for j in 0..i {
@@ -996,11 +986,8 @@ fn fit_full(
         (cost, jtj, jtr)
     };
     let (mut c0, mut jtj, mut jtr) = accumulate(&p, true);
-    let cstart = c0;
     let mut lambda = 1e-3;
-    let mut iters = 0;
-    for _ in 0..25 {
-        iters += 1;
+    for _ in 0..15 {
         let mut done = false;
         let mut improved = false;
         for _ in 0..8 {
@@ -1036,6 +1023,7 @@ fn fit_full(
             }
             let (c1, j1, r1) = accumulate(&np, true);
             if c1.is_finite() && c1 <= c0 {
+                // board units: 1e-4 squares is < 0.01 px
                 done = step[0].abs() < 1e-4 && step[1].abs() < 1e-4;
                 p = np;
                 c0 = c1;
@@ -1050,14 +1038,6 @@ fn fit_full(
         if done || !improved {
             break;
         }
-    }
-    if std::env::var("SPOT_RES").is_ok() {
-        DBGB.with(|c| c.set(true));
-        accumulate(&p, false);
-        DBGB.with(|c| c.set(false));
-    }
-    if std::env::var("SPOT_DBG").is_ok() {
-        eprintln!("DBG full n {} cost {cstart:.1} -> {c0:.1} iters {iters} lambda {lambda:.1e} p {:?}", pts.len(), p.as_slice());
     }
     if !p.iter().all(|v| v.is_finite()) {
         return None;
@@ -1080,6 +1060,3 @@ fn fit_full(
     ))
 }
 
-thread_local! {
-    static DBGB: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
