@@ -12,7 +12,12 @@
 //! `(centre, amplitude, shape)` over all three channels, with sensor noise sigma 2 (+ 1/12 for
 //! the rounding) and the information a pixel clipped at 255 still carries (censored Gaussian),
 //! is inverted; the bound on the centre is reported per axis and radially
-//! (`sqrt(var x + var y)`, comparable with the radial RMS error).
+//! (`sqrt(var x + var y)`, comparable with the radial RMS error). The bound treats the albedo
+//! levels and edges as known (the detector fits them too).
+//!
+//! Environment: `BLUR`, `VIG`, `NOISE` override the render options; `TRUE_CORNERS=1` also fits
+//! the noise-free image on the true corners (the model error alone). Draws with an error above
+//! 0.3 px are listed on stderr.
 use lrfcal::camera::{Camera, Distortion, Division, Intrinsics};
 use lrfcal::detect::{detect_image, ChessboardDetector, LaserMode};
 use lrfcal::geometry::Pose;
@@ -73,7 +78,7 @@ fn crb(nf: &image::RgbImage, c: [f64; 2], q: [f64; 3], a: f64, noise: f64) -> [f
             let g = (-0.5 * (q[0] * dx * dx + 2.0 * q[1] * dx * dy + q[2] * dy * dy)).exp();
             let p = nf.get_pixel(x as u32, y as u32);
             let l = p[1] as f64 / (1.0 + 0.12 * a * g);
-            for (k, b) in bleed.iter().enumerate() {
+            for b in &bleed {
                 let ak = a * b;
                 let mu = l * (1.0 + ak * g);
                 let wgt = censored_weight(mu, 254.5, s2.sqrt()) / s2;
@@ -86,7 +91,6 @@ fn crb(nf: &image::RgbImage, c: [f64; 2], q: [f64; 3], a: f64, noise: f64) -> [f
                     -lg * dx * dy,
                     -0.5 * lg * dy * dy,
                 ]);
-                let _ = k;
                 f += grad * grad.transpose() * wgt;
             }
         }
@@ -149,28 +153,6 @@ fn main() {
                 let w = dnf.as_ref().map_or(0.8, |d| d.edge_width_px);
                 let sp = lrfcal::detect::spot::search(&red, &rig.board, &tc, w)
                     .and_then(|c| lrfcal::detect::spot::fit(&red, &rig.board, &tc, w, &c));
-                let bz = pose.inverse().apply(&spot.expect("spot")).z;
-                let ray = spot.expect("spot");
-                // where the camera ray through the spot meets the board plane vs the spot
-                let b0 = pose.inverse().apply(&ray);
-                let c0 = pose.inverse().apply(&nalgebra::Vector3::zeros());
-                let tt = c0.z / (c0.z - b0.z);
-                let hit = c0 + (b0 - c0) * tt;
-                println!("  board z of the spot {bz:.3e} mm, ray hit ({:.4}, {:.4}) vs spot ({:.4}, {:.4})", hit.x, hit.y, b0.x, b0.y);
-                // centroid of R - G (the ambient cancels; the spot times the albedo is left)
-                let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
-                for y in (t[1] - 20.0) as u32..(t[1] + 20.0) as u32 {
-                    for x in (t[0] - 20.0) as u32..(t[0] + 20.0) as u32 {
-                        let p = nf.get_pixel(x, y);
-                        let d = p[0] as f64 - p[1] as f64;
-                        if p[0] < 255 {
-                            sw += d;
-                            sx += d * x as f64;
-                            sy += d * y as f64;
-                        }
-                    }
-                }
-                println!("  R-G centroid error ({:+.3}, {:+.3})", sx / sw - t[0], sy / sw - t[1]);
                 if let Some(sp) = sp {
                     println!(
                         "{name} view {k} noise-free, true corners: error ({:+.3}, {:+.3}) px, sigma {:.2} px, q {:?}, a {:.3}",

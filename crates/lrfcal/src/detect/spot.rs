@@ -110,8 +110,12 @@ impl Coords {
                 // lattice index range of the cell's bounding box
                 let i0 = ((lo(0) - x0 as f64 - off) / sf).ceil().max(0.0);
                 let j0 = ((lo(1) - y0 as f64 - off) / sf).ceil().max(0.0);
-                let i1 = ((hi(0) - x0 as f64 - off) / sf).floor().min(bw as f64 - 1.0);
-                let j1 = ((hi(1) - y0 as f64 - off) / sf).floor().min(bh as f64 - 1.0);
+                let i1 = ((hi(0) - x0 as f64 - off) / sf)
+                    .floor()
+                    .min(bw as f64 - 1.0);
+                let j1 = ((hi(1) - y0 as f64 - off) / sf)
+                    .floor()
+                    .min(bh as f64 - 1.0);
                 if i0 > i1 || j0 > j1 {
                     continue;
                 }
@@ -144,13 +148,7 @@ impl Coords {
                 }
             }
         }
-        Self {
-            bc,
-            x0,
-            y0,
-            bw,
-            bh,
-        }
+        Self { bc, x0, y0, bw, bh }
     }
 
     /// At pixel `(x, y)` (stride 1, offset 0 only), `None` outside the lattice or the board.
@@ -206,7 +204,8 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
         return None;
     }
     // block (i, j) = pixels (xa + 2i .. +1, ya + 2j .. +1), centre (xa + 2i + 0.5, ...)
-    let (bw, bh) = ((xb - xa + 1) / 2, (yb - ya + 1) / 2);
+    // whole blocks in the xb - xa + 1 columns and yb - ya + 1 rows
+    let (bw, bh) = ((xb - xa).div_ceil(2), (yb - ya).div_ceil(2));
     let co = Coords::new(corners, cols, rows, [xa, ya], [bw, bh], 2, 0.5);
     let bc = &co.bc;
     let nsq_x = cols - 1;
@@ -315,7 +314,10 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
         let (u, w) = ((k % bw) as f32, (k / bw) as f32);
         p[0] + p[1] + p[2] * (u - p[4]) + p[3] * (w - p[5])
     };
-    let flat: Vec<Option<[f32; 6]>> = levels.iter().map(|l| l.map(|l| [l, 0.0, 0.0, 0.0, 0.0, 0.0])).collect();
+    let flat: Vec<Option<[f32; 6]>> = levels
+        .iter()
+        .map(|l| l.map(|l| [l, 0.0, 0.0, 0.0, 0.0, 0.0]))
+        .collect();
     let first = fit_planes(&flat, 8.0);
     let planes = fit_planes(&first, 3.0);
     for (k, (e, &id)) in exc.iter_mut().zip(&ids).enumerate() {
@@ -688,10 +690,7 @@ fn edge_profile(d: f64, n: [f64; 2], w1: f64) -> (f64, f64, f64) {
     let (mut v, mut vd, mut vw) = (0.0, 0.0, 0.0);
     for i in 0..3 {
         for j in 0..3 {
-            let (c, cd) = coverage(
-                d + (i as f64 - 1.0) * n[0] + (j as f64 - 1.0) * n[1],
-                n,
-            );
+            let (c, cd) = coverage(d + (i as f64 - 1.0) * n[0] + (j as f64 - 1.0) * n[1], n);
             let w = wt[i] * wt[j];
             v += w * (2.0 * c - 1.0);
             vd += w * 2.0 * cd;
@@ -771,9 +770,15 @@ fn fit_full(
                     Some(0.5 * (p[a] - m[a]) as f64)
                 };
                 let (gx, gy) = (
-                    d(1, 0).or_else(|| Some((grid.get(x + 1, y).or(grid.get(x - 1, y))?[a] - b[a]) as f64))
+                    d(1, 0)
+                        .or_else(|| {
+                            Some((grid.get(x + 1, y).or(grid.get(x - 1, y))?[a] - b[a]) as f64)
+                        })
                         .unwrap_or(0.0),
-                    d(0, 1).or_else(|| Some((grid.get(x, y + 1).or(grid.get(x, y - 1))?[a] - b[a]) as f64))
+                    d(0, 1)
+                        .or_else(|| {
+                            Some((grid.get(x, y + 1).or(grid.get(x, y - 1))?[a] - b[a]) as f64)
+                        })
                         .unwrap_or(0.0),
                 );
                 *gk = gx.hypot(gy);
@@ -798,7 +803,17 @@ fn fit_full(
                 kmin[a] = kmin[a].min(k[a]);
                 kmax[a] = kmax[a].max(k[a]);
             }
-            raw.push((x as f64, y as f64, v, t, sgn, k, nrm, [b[0] as f64, b[1] as f64], jb));
+            raw.push((
+                x as f64,
+                y as f64,
+                v,
+                t,
+                sgn,
+                k,
+                nrm,
+                [b[0] as f64, b[1] as f64],
+                jb,
+            ));
         }
     }
     if raw.len() < 30 {
@@ -864,127 +879,125 @@ fn fit_full(
     p[8] = (0.5 * ((0.8 * edge_w).powi(2) - 1.0 / 12.0)).clamp(0.02, 0.3);
     let (xc, yc) = (c[0], c[1]);
     // cost, normal equations
-    let accumulate = |p: &SVector<f64, NF>,
-                      normal: bool|
-     -> (f64, SMatrix<f64, NF, NF>, SVector<f64, NF>) {
-        let mut jtj = SMatrix::<f64, NF, NF>::zeros();
-        let mut jtr = SVector::<f64, NF>::zeros();
-        let mut cost = 0.0;
-        let w1 = p[8];
-        // variance of blur + pixel box (the blur cross term below)
-        let s2 = 2.0 * w1 + 1.0 / 12.0;
-        for q in &pts {
-            let mut s = [0.0; 2];
-            let mut ds_dd = [0.0; 2];
-            let mut ds_dw = [0.0; 2];
-            let mut d = [0.0; 2];
-            for a in 0..2 {
-                let off = if q.slot[a] < NLINES {
-                    p[11 + a * NLINES + q.slot[a]]
-                        + q.bend[a] * p[11 + (2 + a) * NLINES + q.slot[a]]
-                } else {
-                    0.0
-                };
-                d[a] = q.t[a] - off;
-                let (pr, pd, pw) = edge_profile(d[a], q.n[a], w1);
-                s[a] = q.sgn[a] * pr;
-                ds_dd[a] = q.sgn[a] * pd;
-                ds_dw[a] = q.sgn[a] * pw;
-            }
-            let par = s[0] * s[1];
-            let l0 = 0.5 * (p[6] + p[7]) + 0.5 * (p[6] - p[7]) * par;
-            let (ux, uy) = (q.x - xc, q.y - yc);
-            let vsh = 1.0 + p[9] * ux + p[10] * uy;
-            let (dx, dy) = (q.b[0] - p[0], q.b[1] - p[1]);
-            let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
-            let g = (-e.min(50.0)).exp();
-            let ag1 = 1.0 + p[2] * g;
-            // the blur acts on albedo x spot, not on each: to first order
-            // K * (A G) = (K * A)(K * G) + s^2 grad(K * A) . grad(K * G), s^2 = sigma_e^2
-            let hl = 0.5 * (p[6] - p[7]);
-            let gl = [0, 1].map(|k| {
-                hl * (ds_dd[0] * s[1] * q.n[0][k] + s[0] * ds_dd[1] * q.n[1][k])
-            });
-            let qd = [p[3] * dx + p[4] * dy, p[4] * dx + p[5] * dy];
-            let gg = [0, 1].map(|k| -g * (q.jb[0][k] * qd[0] + q.jb[1][k] * qd[1]));
-            let corr = p[2] * s2 * (gl[0] * gg[0] + gl[1] * gg[1]);
-            let mu = vsh * (l0 * ag1 + corr);
-            let mut res = mu - q.v;
-            if q.clipped {
-                if mu >= 254.5 {
+    let accumulate =
+        |p: &SVector<f64, NF>, normal: bool| -> (f64, SMatrix<f64, NF, NF>, SVector<f64, NF>) {
+            let mut jtj = SMatrix::<f64, NF, NF>::zeros();
+            let mut jtr = SVector::<f64, NF>::zeros();
+            let mut cost = 0.0;
+            let w1 = p[8];
+            // variance of blur + pixel box (the blur cross term below)
+            let s2 = 2.0 * w1 + 1.0 / 12.0;
+            for q in &pts {
+                let mut s = [0.0; 2];
+                let mut ds_dd = [0.0; 2];
+                let mut ds_dw = [0.0; 2];
+                let mut d = [0.0; 2];
+                for a in 0..2 {
+                    let off = if q.slot[a] < NLINES {
+                        p[11 + a * NLINES + q.slot[a]]
+                            + q.bend[a] * p[11 + (2 + a) * NLINES + q.slot[a]]
+                    } else {
+                        0.0
+                    };
+                    d[a] = q.t[a] - off;
+                    let (pr, pd, pw) = edge_profile(d[a], q.n[a], w1);
+                    s[a] = q.sgn[a] * pr;
+                    ds_dd[a] = q.sgn[a] * pd;
+                    ds_dw[a] = q.sgn[a] * pw;
+                }
+                let par = s[0] * s[1];
+                let l0 = 0.5 * (p[6] + p[7]) + 0.5 * (p[6] - p[7]) * par;
+                let (ux, uy) = (q.x - xc, q.y - yc);
+                let vsh = 1.0 + p[9] * ux + p[10] * uy;
+                let (dx, dy) = (q.b[0] - p[0], q.b[1] - p[1]);
+                let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
+                let g = (-e.min(50.0)).exp();
+                let ag1 = 1.0 + p[2] * g;
+                // the blur acts on albedo x spot, not on each: to first order
+                // K * (A G) = (K * A)(K * G) + s^2 grad(K * A) . grad(K * G), s^2 = sigma_e^2
+                let hl = 0.5 * (p[6] - p[7]);
+                let gl = [0, 1]
+                    .map(|k| hl * (ds_dd[0] * s[1] * q.n[0][k] + s[0] * ds_dd[1] * q.n[1][k]));
+                let qd = [p[3] * dx + p[4] * dy, p[4] * dx + p[5] * dy];
+                let gg = [0, 1].map(|k| -g * (q.jb[0][k] * qd[0] + q.jb[1][k] * qd[1]));
+                let corr = p[2] * s2 * (gl[0] * gg[0] + gl[1] * gg[1]);
+                let mu = vsh * (l0 * ag1 + corr);
+                let mut res = mu - q.v;
+                if q.clipped {
+                    if mu >= 254.5 {
+                        continue;
+                    }
+                    res = mu - 254.5;
+                }
+                cost += res * res;
+                if !normal {
                     continue;
                 }
-                res = mu - 254.5;
-            }
-            cost += res * res;
-            if !normal {
-                continue;
-            }
-            let lag = l0 * vsh * p[2] * g;
-            let k = vsh * ag1;
-            let pp = k * 0.5 * (p[6] - p[7]);
-            let mut jv = [0.0; 15];
-            let mut ji = [0usize; 15];
-            jv[0] = lag * (p[3] * dx + p[4] * dy);
-            jv[1] = lag * (p[4] * dx + p[5] * dy);
-            jv[2] = l0 * vsh * g;
-            jv[3] = -0.5 * lag * dx * dx;
-            jv[4] = -lag * dx * dy;
-            jv[5] = -0.5 * lag * dy * dy;
-            jv[6] = k * 0.5 * (1.0 + par);
-            jv[7] = k * 0.5 * (1.0 - par);
-            // dS/dse = -(d / se) dS/dd
-            jv[8] = pp * (ds_dw[0] * s[1] + s[0] * ds_dw[1]);
-            jv[9] = l0 * ag1 * ux;
-            jv[10] = l0 * ag1 * uy;
-            for (i, ii) in ji.iter_mut().enumerate().take(11) {
-                *ii = i;
-            }
-            let mut n = 11;
-            for a in 0..2 {
-                if q.slot[a] < NLINES {
-                    ji[n] = 11 + a * NLINES + q.slot[a];
-                    jv[n] = -pp * ds_dd[a] * s[1 - a];
-                    n += 1;
+                let lag = l0 * vsh * p[2] * g;
+                let k = vsh * ag1;
+                let pp = k * 0.5 * (p[6] - p[7]);
+                let mut jv = [0.0; 15];
+                let mut ji = [0usize; 15];
+                jv[0] = lag * (p[3] * dx + p[4] * dy);
+                jv[1] = lag * (p[4] * dx + p[5] * dy);
+                jv[2] = l0 * vsh * g;
+                jv[3] = -0.5 * lag * dx * dx;
+                jv[4] = -lag * dx * dy;
+                jv[5] = -0.5 * lag * dy * dy;
+                jv[6] = k * 0.5 * (1.0 + par);
+                jv[7] = k * 0.5 * (1.0 - par);
+                // dS/dse = -(d / se) dS/dd
+                jv[8] = pp * (ds_dw[0] * s[1] + s[0] * ds_dw[1]);
+                jv[9] = l0 * ag1 * ux;
+                jv[10] = l0 * ag1 * uy;
+                for (i, ii) in ji.iter_mut().enumerate().take(11) {
+                    *ii = i;
+                }
+                let mut n = 11;
+                for a in 0..2 {
+                    if q.slot[a] < NLINES {
+                        ji[n] = 11 + a * NLINES + q.slot[a];
+                        jv[n] = -pp * ds_dd[a] * s[1 - a];
+                        n += 1;
+                    }
+                }
+                // sagittas after all offsets: the indices stay increasing
+                for a in 0..2 {
+                    if q.slot[a] < NLINES {
+                        ji[n] = 11 + (2 + a) * NLINES + q.slot[a];
+                        jv[n] = -pp * ds_dd[a] * s[1 - a] * q.bend[a];
+                        n += 1;
+                    }
+                }
+                for i in 0..n {
+                    jtr[ji[i]] += jv[i] * res;
+                    for j in i..n {
+                        jtj[(ji[i], ji[j])] += jv[i] * jv[j];
+                    }
                 }
             }
-            // sagittas after all offsets: the indices stay increasing
-            for a in 0..2 {
-                if q.slot[a] < NLINES {
-                    ji[n] = 11 + (2 + a) * NLINES + q.slot[a];
-                    jv[n] = -pp * ds_dd[a] * s[1 - a] * q.bend[a];
-                    n += 1;
+            // priors on the line offsets (refined corners: ~0.05 px) and sagittas (lens bending of
+            // a square's edge: ~0.2 px), in units of the sensor noise (2 levels): without them the
+            // edge parameters of a spot on a black square trade with its faint white-square tails
+            // and a few draws went 0.5 px astray
+            for i in 11..NF {
+                let tau = if i < 11 + 2 * NLINES { 0.05 } else { 0.2 };
+                let w = (2.0 / tau) * (2.0 / tau);
+                cost += w * p[i] * p[i];
+                if normal && jtj[(i, i)] >= 1.0 {
+                    jtj[(i, i)] += w;
+                    jtr[i] += w * p[i];
                 }
             }
-            for i in 0..n {
-                jtr[ji[i]] += jv[i] * res;
-                for j in i..n {
-                    jtj[(ji[i], ji[j])] += jv[i] * jv[j];
+            if normal {
+                for i in 0..NF {
+                    for j in 0..i {
+                        jtj[(i, j)] = jtj[(j, i)];
+                    }
                 }
             }
-        }
-        // priors on the line offsets (refined corners: ~0.05 px) and sagittas (lens bending of
-        // a square's edge: ~0.2 px), in units of the sensor noise (2 levels): without them the
-        // edge parameters of a spot on a black square trade with its faint white-square tails
-        // and a few draws went 0.5 px astray
-        for i in 11..NF {
-            let tau = if i < 11 + 2 * NLINES { 0.05 } else { 0.2 };
-            let w = (2.0 / tau) * (2.0 / tau);
-            cost += w * p[i] * p[i];
-            if normal && jtj[(i, i)] >= 1.0 {
-                jtj[(i, i)] += w;
-                jtr[i] += w * p[i];
-            }
-        }
-        if normal {
-            for i in 0..NF {
-                for j in 0..i {
-                    jtj[(i, j)] = jtj[(j, i)];
-                }
-            }
-        }
-        (cost, jtj, jtr)
-    };
+            (cost, jtj, jtr)
+        };
     let (mut c0, mut jtj, mut jtr) = accumulate(&p, true);
     let mut lambda = 1e-3;
     for _ in 0..15 {
@@ -1044,8 +1057,8 @@ fn fit_full(
     }
     let qn = near([p[0], p[1]], true)?;
     let jn = jac(qn);
-    let c = Vector2::new(qn.x, qn.y)
-        + jn.try_inverse()? * Vector2::new(p[0] - qn.b[0], p[1] - qn.b[1]);
+    let c =
+        Vector2::new(qn.x, qn.y) + jn.try_inverse()? * Vector2::new(p[0] - qn.b[0], p[1] - qn.b[1]);
     let qpx = jn.transpose() * Matrix2::new(p[3], p[4], p[4], p[5]) * jn;
     Some((
         SVector::<f64, 6>::from_column_slice(&[
@@ -1059,4 +1072,3 @@ fn fit_full(
         saturated,
     ))
 }
-
