@@ -330,30 +330,32 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
     }
     // binomial 3x3 block smoothing (1 2 1 x 1 2 1, a Gaussian of ~1.4 px: the scale of the
     // spot; a 3x3 mean lost spots on a checker corner, whose valid blocks all sit on its rim)
-    // over the valid samples (weight >= 6 of 16), separably
-    let mut hs = vec![(0f32, 0f32); bw * bh];
-    for (hrow, erow) in hs.chunks_exact_mut(bw).zip(exc.chunks_exact(bw)) {
+    // over the valid samples (weight >= 6 of 16), separably and branch-free (invalid samples
+    // as value 0, weight 0)
+    let (ev, wv): (Vec<f32>, Vec<f32>) = exc
+        .iter()
+        .map(|&e| if e.is_nan() { (0.0, 0.0) } else { (e, 1.0) })
+        .unzip();
+    let mut hv = vec![0f32; bw * bh];
+    let mut hw = vec![0f32; bw * bh];
+    for (((hvr, hwr), evr), wvr) in hv
+        .chunks_exact_mut(bw)
+        .zip(hw.chunks_exact_mut(bw))
+        .zip(ev.chunks_exact(bw))
+        .zip(wv.chunks_exact(bw))
+    {
         for x in 1..bw - 1 {
-            let mut acc = (0f32, 0f32);
-            for (e, wt) in erow[x - 1..x + 2].iter().zip([1.0, 2.0, 1.0]) {
-                if !e.is_nan() {
-                    acc.0 += wt * e;
-                    acc.1 += wt;
-                }
-            }
-            hrow[x] = acc;
+            hvr[x] = evr[x - 1] + 2.0 * evr[x] + evr[x + 1];
+            hwr[x] = wvr[x - 1] + 2.0 * wvr[x] + wvr[x + 1];
         }
     }
     let mut sm = vec![f32::NAN; bw * bh];
     for y in 1..bh - 1 {
         for x in 1..bw - 1 {
-            if exc[y * bw + x].is_nan() {
-                continue;
-            }
-            let (a, b, c) = (hs[(y - 1) * bw + x], hs[y * bw + x], hs[(y + 1) * bw + x]);
-            let n = a.1 + 2.0 * b.1 + c.1;
-            if n >= 6.0 {
-                sm[y * bw + x] = (a.0 + 2.0 * b.0 + c.0) / n;
+            let k = y * bw + x;
+            let n = hw[k - bw] + 2.0 * hw[k] + hw[k + bw];
+            if wv[k] > 0.0 && n >= 6.0 {
+                sm[k] = (hv[k - bw] + 2.0 * hv[k] + hv[k + bw]) / n;
             }
         }
     }
@@ -685,6 +687,12 @@ fn coverage(d: f64, n: [f64; 2]) -> (f64, f64) {
 /// profile left residuals of 3-5 levels in the edge band, a bias of up to 0.1 px on the spot.
 #[inline]
 fn edge_profile(d: f64, n: [f64; 2], w1: f64) -> (f64, f64, f64) {
+    // beyond the reach of the taps (|n_x| + |n_y|) and of the pixel (half of it) the profile
+    // is flat: most of the window
+    let reach = 1.5 * (n[0].abs() + n[1].abs()) + 1e-9;
+    if d.abs() > reach {
+        return (d.signum(), 0.0, 0.0);
+    }
     let wt = [w1, 1.0 - 2.0 * w1, w1];
     let dw = [1.0, -2.0, 1.0];
     let (mut v, mut vd, mut vw) = (0.0, 0.0, 0.0);
@@ -1036,8 +1044,8 @@ fn fit_full(
             }
             let (c1, j1, r1) = accumulate(&np, true);
             if c1.is_finite() && c1 <= c0 {
-                // board units: 1e-4 squares is < 0.01 px
-                done = step[0].abs() < 1e-4 && step[1].abs() < 1e-4;
+                // board units: 3e-4 squares is < 0.02 px on 50 px squares
+                done = step[0].abs() < 3e-4 && step[1].abs() < 3e-4;
                 p = np;
                 c0 = c1;
                 jtj = j1;
