@@ -1,17 +1,27 @@
 //! Laser spot detection inside the detected board.
 //!
-//! 1. The homography of each cell's four corners maps its pixels to board coordinates; only
-//!    pixels inside the inner-corner area are searched (reflections and
-//!    saturated blobs elsewhere are ignored). Pixels near checker edges are left out of the
-//!    search; the level of every square is its median (robust to the spot).
-//! 2. The excess over the square level, smoothed 3x3, peaks at the spot; its height over the
-//!    robust noise of the excess map is the detection SNR.
-//! 3. Fine fit: around the peak, the board albedo is predicted per pixel from the homography of
-//!    its cell's four corners (levels from the nearby white and black squares; the band along the
-//!    edges, where the blurred profile is only approximately known, is left out) and the model `v = L(p) (1 + a exp(-d^T Q d / 2))` (elliptical
-//!    Gaussian: the board-plane spot seen under perspective) is fitted by Levenberg-Marquardt,
-//!    leaving out saturated pixels (>= 253), so a clipped core is recovered from its rim. Dividing
-//!    by the albedo keeps the centre from being pulled onto white squares.
+//! 1. Coarse search on 2x2 block means (a quarter of the work of a per-pixel map, and the
+//!    averaging halves the noise): the homography of each cell's four corners maps the block
+//!    centres to board coordinates; only blocks inside the inner-corner area are searched
+//!    (reflections and saturated blobs elsewhere are ignored), those near checker edges are left
+//!    out. The level of every square is a plane (vignetting makes a large square a ramp of
+//!    several levels) fitted by least squares to its blocks within 8, then 3 levels of its
+//!    median (robust to the spot).
+//! 2. The excess over the square level, binomial-smoothed 3x3 blocks, peaks at the spot; its
+//!    height over the robust noise (MAD) of the excess map is the detection SNR.
+//! 3. Fine fit, first on the pixels away from the edges with the albedo predicted from the
+//!    nearby square levels (`v = L(p) (1 + a exp(-d^T Q d / 2))`, saturated pixels left out),
+//!    which gives the spot's size, then with the full model of [`fit_full`] on the whole window:
+//!    the spot a Gaussian on the board plane, the checker albedo with the edges rendered as area
+//!    coverage blurred by a 3-tap kernel, free levels, shading, line offsets and bends, the blur
+//!    acting on albedo x spot, and the clipped pixels censored. Dividing by the albedo keeps
+//!    the centre from being pulled onto white squares, and the edge band (where a spot
+//!    straddling an edge has its most informative pixels) is used instead of left out.
+//!
+//! Accuracy on the renderer's images (`--example spot_study 30`, 8 views x 30 noise draws):
+//! RMS 0.128 px at 1024x768 and 0.115 px at 1280x1024, against a Cramer-Rao bound of 0.099 and
+//! 0.082 px (the bound with the albedo known; a pixel-space Gaussian with the edge band left out
+//! gave 0.150 and 0.195 px).
 
 use super::imgops::Plane;
 use crate::obs::Board;
@@ -435,8 +445,9 @@ pub fn fit(
         1.0 / (sigma0 * sigma0),
     );
     let mut saturated = 0;
-    let mut ok = false;
-    for _pass in 0..2 {
+    // one pass away from the edges for the size (a second one changed nothing measurable once
+    // the full model follows)
+    let ok = {
         let rw = (4.0 * sigma0).clamp(6.0, 40.0);
         let c = [p[0], p[1]];
         let region = [
@@ -454,16 +465,16 @@ pub fn fit(
         if pts.len() < 10 {
             return None;
         }
-        if !fit_gauss(&pts, &mut p) {
-            break;
+        let ok = fit_gauss(&pts, &mut p);
+        if ok {
+            let det = p[3] * p[5] - p[4] * p[4];
+            if det <= 0.0 || p[3] <= 0.0 {
+                return None;
+            }
+            sigma0 = det.powf(-0.25);
         }
-        ok = true;
-        let det = p[3] * p[5] - p[4] * p[4];
-        if det <= 0.0 || p[3] <= 0.0 {
-            return None;
-        }
-        sigma0 = det.powf(-0.25);
-    }
+        ok
+    };
     if ok && p[2] > 0.0 && (0.3..60.0).contains(&sigma0) {
         // full model on the whole window, edge bands included (see `fit_full`)
         let rw = (4.0 * sigma0).clamp(6.0, 40.0);
@@ -739,14 +750,27 @@ struct Px {
 }
 
 /// Full spot model, maximum likelihood under constant Gaussian sensor noise with the clipped
-/// pixels censored: `v = L(p) V(p) (1 + a g(p))`, `g = exp(-d^T Q d / 2)`, over the whole window
-/// including the edge bands, where the albedo `L = (le + lo) / 2 + (le - lo) / 2 S_u S_v` is the
-/// checker with edges blurred into `S(t) = erf((t - delta) / (sqrt 2 sigma_e))` (a Gaussian blur
-/// of an ideal step; the pixel box adds 1/12 px^2 whatever the edge angle), the line offsets
-/// `delta` and `sigma_e` free (a corner error of 0.02 px already moves a white/black edge by
-/// 2 levels), and `V` a linear shading (vignetting). Leaving the band out (as the first passes
-/// do) throws away the spot's most informative pixels when it straddles an edge: there the
-/// white side carries ten times the black side's signal.
+/// pixels censored (a pixel at 255 only says "at least 254.5": it costs nothing while the model
+/// is above that, so a clipped core is recovered from its rim without the truncation bias of
+/// leaving pixels >= 253 out), over the whole window including the edge bands:
+/// `v = V(p) [L(p) (1 + a g(p)) + a s^2 grad L . grad g]`, where
+/// - `g = exp(-db^T Qb db / 2)`, `db = b(p) - b0` in board coordinates (squares): the spot is a
+///   Gaussian on the board plane; fitted in pixels, the perspective and lens skew of its tails
+///   (which land on white squares, ten times brighter than the black square under its centre)
+///   biased the centre by up to 0.1 px. The pixel centre is `b0` mapped back through the local
+///   Jacobian of the cell homographies;
+/// - `L = (le + lo) / 2 + (le - lo) / 2 S_u S_v`, the checker with each edge rendered as the
+///   pixel's area coverage blurred by a 3-tap kernel (`edge_profile`, `w1` free), at the
+///   homography's line position plus a free offset and bend (`4 f (1 - f)` between the two
+///   corners: lens distortion bends an edge away from its chord) per line, with priors of
+///   0.05 px and 0.2 px. An erf profile left residuals of 3-5 levels in the band;
+/// - the last term is the first-order effect of the blur acting on albedo x spot rather than
+///   on each (`K * (A G) = (K * A)(K * G) + s^2 grad(K * A) . grad(K * G)`, `s^2` the kernel's
+///   variance); without it, spots near an edge were biased by up to 0.15 px;
+/// - `V = 1 + gx (x - xc) + gy (y - yc)`: shading (vignetting).
+///
+/// Levenberg-Marquardt from the edge-free fit's spot; parameters the window does not see (a
+/// line with too few pixels near it) are held.
 fn fit_full(
     chan: &Plane,
     grid: &Coords,
@@ -922,7 +946,7 @@ fn fit_full(
                 let g = (-e.min(50.0)).exp();
                 let ag1 = 1.0 + p[2] * g;
                 // the blur acts on albedo x spot, not on each: to first order
-                // K * (A G) = (K * A)(K * G) + s^2 grad(K * A) . grad(K * G), s^2 = sigma_e^2
+                // K * (A G) = (K * A)(K * G) + s^2 grad(K * A) . grad(K * G), s^2 = 2 w1 + 1 / 12
                 let hl = 0.5 * (p[6] - p[7]);
                 let gl = [0, 1]
                     .map(|k| hl * (ds_dd[0] * s[1] * q.n[0][k] + s[0] * ds_dd[1] * q.n[1][k]));
