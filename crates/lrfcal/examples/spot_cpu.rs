@@ -1,6 +1,8 @@
 //! CPU time of the spot detector alone (coarse search, fine fit, both), one thread, on the 8
 //! rendered views of each image size of `tests/detect_accuracy.rs` (corners from
 //! `detect_image` beforehand): `cargo run --release -p lrfcal --example spot_cpu [reps]`.
+//! Also prints the candidate SNR per view and, for the same views rendered without a spot, what
+//! the search returns (`None`: nothing above its SNR 5 threshold; `auto` keeps spots >= 8).
 use lrfcal::camera::{Camera, Distortion, Division, Intrinsics};
 use lrfcal::cputime::process_cpu_seconds as cpu_seconds;
 use lrfcal::detect::{detect_image, imgops::Plane, spot, ChessboardDetector, LaserMode};
