@@ -205,12 +205,15 @@ pub fn detect_folder(dir: &std::path::Path, laser: Laser) -> Result<Observations
         dir.display()
     );
     if matches!(laser, Laser::Auto) {
+        let (visible, b, s) = lrfcal::calib::auto_laser_visible(&obs);
         eprintln!(
             "laser: {}",
-            if spots >= 2 {
-                "visible (spots found), calibrating with spot and range residuals"
+            if visible {
+                format!("visible (spots on {s} of {b} boards), calibrating with spot and range residuals")
+            } else if s > 0 {
+                format!("invisible (spots on only {s} of {b} boards: taken as reflections and ignored), calibrating from board planes and ranges")
             } else {
-                "invisible (no spots found), calibrating from board planes and ranges"
+                "invisible (no spots found), calibrating from board planes and ranges".to_string()
             }
         );
     }

@@ -605,23 +605,33 @@ fn ranges_misfit(cal: &Calibration) -> bool {
     given >= 3 && (2 * used < given || rms_bad)
 }
 
+/// The `--laser auto` decision: `(visible, boards, spots)`. Visible with spots on at least 2
+/// boards and at least half of them, or, failing half, when fewer than 6 views have a range (the
+/// invisible-beam solve needs 6). Boards: views with at least 4 corners.
+pub fn auto_laser_visible(obs: &Observations) -> (bool, usize, usize) {
+    let board = |v: &crate::obs::View| v.n_corners() >= 4;
+    let boards = obs.views.iter().filter(|v| board(v)).count();
+    let spots = obs
+        .views
+        .iter()
+        .filter(|v| board(v) && v.laser_px.is_some())
+        .count();
+    let ranges = obs
+        .views
+        .iter()
+        .filter(|v| board(v) && v.range_mm.is_some())
+        .count();
+    let visible = spots >= 2 && (2 * spots >= boards || ranges < 6);
+    (visible, boards, spots)
+}
+
 /// `--laser auto`: a beam is taken as visible when at least half of the boards show a spot. A
 /// few "spots" in a set with an invisible beam are reflections or glints (the real altimeter set
 /// has 3 in 35 views); with ranges on at least 6 views the invisible-beam solve is then the sound
 /// one, so those spots are dropped, and said so.
 fn auto_invisible(obs: &mut Observations, warnings: &mut Vec<Warning>) {
-    let boards = obs.views.iter().filter(|v| v.n_corners() >= 4).count();
-    let spots = obs
-        .views
-        .iter()
-        .filter(|v| v.n_corners() >= 4 && v.laser_px.is_some())
-        .count();
-    let ranges = obs
-        .views
-        .iter()
-        .filter(|v| v.n_corners() >= 4 && v.range_mm.is_some())
-        .count();
-    if spots > 0 && 2 * spots < boards && ranges >= 6 {
+    let (visible, boards, spots) = auto_laser_visible(obs);
+    if spots > 0 && !visible {
         for v in &mut obs.views {
             v.laser_px = None;
         }
