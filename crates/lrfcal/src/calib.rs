@@ -627,7 +627,7 @@ pub fn auto_laser_visible(obs: &Observations) -> (bool, usize, usize) {
 
 /// `--laser auto`: a beam is taken as visible when at least half of the boards show a spot. A
 /// few "spots" in a set with an invisible beam are reflections or glints (the real altimeter set
-/// has 3 in 35 views); with ranges on at least 6 views the invisible-beam solve is then the sound
+/// has 3-5 in 35 views); with ranges on at least 6 views the invisible-beam solve is then the sound
 /// one, so those spots are dropped, and said so.
 fn auto_invisible(obs: &mut Observations, warnings: &mut Vec<Warning>) {
     let (visible, boards, spots) = auto_laser_visible(obs);
