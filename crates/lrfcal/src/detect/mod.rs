@@ -16,18 +16,22 @@
 //! 2. Labels follow the board convention of [`grid`] (origin from the corner-square colour where
 //!    the squares are even x odd).
 //! 3. Every corner is refined by [`subpix::refine`] on the full-resolution image with a disc of
-//!    radius `0.45 x` the distance to its nearest grid neighbour (clamped to 2.5..8 px).
-//!    Corners the fit rejects keep the detector's position and are reported.
+//!    radius `0.45 x` the distance to its nearest grid neighbour (clamped to 2.5..8 px), on the
+//!    luminance when no spot is looked for (real colour cameras: docs/detection.md), else on the
+//!    corner gray. Corners the fit rejects keep the detector's position and are reported.
 //! 4. The spot ([`spot::find_spot`]) is searched in the red channel (gray for gray images) inside
 //!    the board; corners near it are refined again with the spot (shape known, amplitude free)
 //!    in their model, then the spot is fitted again with those corners (fine fit only; the coarse
-//!    search is not repeated).
+//!    search is not repeated). No spot found: the corners are refitted on the luminance.
+//! 5. A gradient-orthogonality second opinion ([`gradient::polish`]) replaces a view's corners
+//!    when they lie clearly closer to a smooth surface (real small-square views; never on the
+//!    renderer's images).
 //!
-//! Cost per 1024x768 image, one core (`cargo run --release -p lrfcal --example detect_cpu 40
-//! stages`; was 10.4-10.75 ms with calib-targets first): gray + half-size copy 0.3 ms,
-//! [`SaddleGrid`] 0.65 ms, the sub-pixel fits 1.35 ms, the spot search (`spot.rs`) ~1.7 ms, the
-//! rest (labelling, the spot-term refits near the spot, the spot fit) ~0.5 ms; ~4.7-5.0 ms in
-//! all. The channel planes are views on the RGB bytes (no whole-image float copies).
+//! Cost per 1024x768 image, one core (`cargo run --release -p lrfcal --example detect_cpu 30
+//! stages`; was 10.4-10.75 ms with calib-targets first): gray + half-size copy 0.25 ms,
+//! [`SaddleGrid`] 0.67 ms, the sub-pixel fits 1.33 ms, the spot search 0.87 ms, the rest
+//! (labelling, the spot-term refits near the spot, the spot fits, the gradient choice) ~1 ms;
+//! 4.2 ms in all (3.63 ms in criterion's thread CPU time). The channel planes are views on the RGB bytes (no whole-image float copies).
 
 pub mod fast;
 pub mod gradient;
