@@ -9,23 +9,12 @@
 //! - stages: the 1024x768 detection split into its stages;
 //! - real: the real 640x480 views of `../shared/data/giubilato-odd` (or `$LRFCAL_DATA`), per
 //!   image, and which attempt found each board.
-use lrfcal::camera::{Camera, Distortion, Division, Intrinsics};
 use lrfcal::detect::{detect_image, ChessboardDetector, LaserMode};
 use lrfcal::geometry::Pose;
 use lrfcal::sim::render::{render, RenderOptions};
 use lrfcal::sim::{Noise, Rig};
 
 use lrfcal::cputime::process_cpu_seconds as cpu_seconds;
-
-fn rig_1280() -> Rig {
-    let mut r = Rig::table2();
-    r.image_size = [1280, 1024];
-    r.camera = Camera {
-        intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 640.0, 512.0),
-        distortion: Distortion::Division(Division::new([637.0, 508.0], 6.15e-7, 1.6e-13)),
-    };
-    r
-}
 
 fn images(rig: &Rig, n: usize, seed: u64) -> Vec<image::RgbImage> {
     let (_, truth) = rig.simulate(n, Noise::none(), seed, false).expect("poses");
@@ -64,7 +53,7 @@ fn main() {
         };
         for (name, rig, seed) in [
             ("1024x768", Rig::table2(), 11),
-            ("1280x1024", rig_1280(), 12),
+            ("1280x1024", Rig::table2_1280(), 12),
         ]
         .into_iter()
         .take(sizes)
@@ -93,7 +82,7 @@ fn main() {
         if what == "detect" || what == "stages" {
             return;
         }
-        let rig = rig_1280();
+        let rig = Rig::table2_1280();
         let (_, truth) = rig.simulate(1, Noise::none(), 3, false).expect("poses");
         let pose: Pose = (&truth.poses[0]).into();
         let spot = Some(rig.beam.point(truth.ranges_mm[0]));

@@ -3,22 +3,11 @@
 //! `detect_image` beforehand): `cargo run --release -p lrfcal --example spot_cpu [reps]`.
 //! Also prints the candidate SNR per view and, for the same views rendered without a spot, what
 //! the search returns (`None`: nothing above its SNR 5 threshold; `auto` keeps spots >= 8).
-use lrfcal::camera::{Camera, Distortion, Division, Intrinsics};
 use lrfcal::cputime::process_cpu_seconds as cpu_seconds;
 use lrfcal::detect::{detect_image, imgops::Plane, spot, ChessboardDetector, LaserMode};
 use lrfcal::geometry::Pose;
 use lrfcal::sim::render::{render, RenderOptions};
 use lrfcal::sim::{Noise, Rig};
-
-fn rig_1280() -> Rig {
-    let mut r = Rig::table2();
-    r.image_size = [1280, 1024];
-    r.camera = Camera {
-        intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 640.0, 512.0),
-        distortion: Distortion::Division(Division::new([637.0, 508.0], 6.15e-7, 1.6e-13)),
-    };
-    r
-}
 
 fn main() {
     let reps: usize = std::env::args()
@@ -33,7 +22,7 @@ fn main() {
         let det = ChessboardDetector::default();
         for (name, rig, seed) in [
             ("1024x768", Rig::table2(), 11u64),
-            ("1280x1024", rig_1280(), 12),
+            ("1280x1024", Rig::table2_1280(), 12),
         ] {
             let (_, truth) = rig.simulate(8, Noise::none(), seed, false).expect("poses");
             let mut data = Vec::new();

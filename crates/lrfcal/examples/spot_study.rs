@@ -18,22 +18,11 @@
 //! Environment: `BLUR`, `VIG`, `NOISE` override the render options; `TRUE_CORNERS=1` also fits
 //! the noise-free image on the true corners (the model error alone). Draws with an error above
 //! 0.3 px are listed on stderr.
-use lrfcal::camera::{Camera, Distortion, Division, Intrinsics};
 use lrfcal::detect::{detect_image, ChessboardDetector, LaserMode};
 use lrfcal::geometry::Pose;
 use lrfcal::sim::render::{render, RenderOptions};
 use lrfcal::sim::{Noise, Rig};
 use nalgebra::{SMatrix, SVector};
-
-fn rig_1280() -> Rig {
-    let mut r = Rig::table2();
-    r.image_size = [1280, 1024];
-    r.camera = Camera {
-        intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 640.0, 512.0),
-        distortion: Distortion::Division(Division::new([637.0, 508.0], 6.15e-7, 1.6e-13)),
-    };
-    r
-}
 
 /// Standard normal pdf and cdf (Abramowitz-Stegun 7.1.26 erf, |error| < 1.5e-7).
 fn phi(z: f64) -> (f64, f64) {
@@ -125,7 +114,7 @@ fn main() {
     };
     for (name, rig, seed) in [
         ("1024x768", Rig::table2(), 11u64),
-        ("1280x1024", rig_1280(), 12),
+        ("1280x1024", Rig::table2_1280(), 12),
     ] {
         let (_, truth) = rig.simulate(8, Noise::none(), seed, false).expect("poses");
         let (mut tot_se, mut tot_n, mut tot_crb2, mut tot_missed) = (0.0, 0usize, 0.0, 0usize);

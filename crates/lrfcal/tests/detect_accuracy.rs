@@ -1,20 +1,9 @@
 //! Corner and spot accuracy on rendered images against the noise-free truth (Table 2 rig).
 
-use lrfcal::camera::{Camera, Distortion, Division, Intrinsics};
 use lrfcal::detect::{detect_image, ChessboardDetector, LaserMode};
 use lrfcal::geometry::Pose;
 use lrfcal::sim::render::{corner_truth, render, RenderOptions};
 use lrfcal::sim::{Noise, Rig};
-
-fn rig_1280() -> Rig {
-    let mut r = Rig::table2();
-    r.image_size = [1280, 1024];
-    r.camera = Camera {
-        intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 640.0, 512.0),
-        distortion: Distortion::Division(Division::new([637.0, 508.0], 6.15e-7, 1.6e-13)),
-    };
-    r
-}
 
 struct Stats {
     corner_rms: f64,
@@ -110,7 +99,7 @@ fn corners_and_spot_1024x768() {
 
 #[test]
 fn corners_and_spot_1280x1024() {
-    let s = run(&rig_1280(), 6, 12, &RenderOptions::default());
+    let s = run(&Rig::table2_1280(), 6, 12, &RenderOptions::default());
     assert_eq!(s.boards, 6);
     assert!(s.corner_rms <= 0.03, "corner RMS {}", s.corner_rms);
     assert!(s.corner_max <= 0.3, "corner max {}", s.corner_max);
@@ -152,7 +141,7 @@ fn blurred_noise_free_corners() {
 #[test]
 fn spot_rms_over_noise_draws() {
     let det = ChessboardDetector::default();
-    for (rig, seed, draws) in [(Rig::table2(), 11, 12), (rig_1280(), 12, 4)] {
+    for (rig, seed, draws) in [(Rig::table2(), 11, 12), (Rig::table2_1280(), 12, 4)] {
         let (_, truth) = rig.simulate(8, Noise::none(), seed, false).expect("poses");
         let (mut se, mut n, mut missed) = (0.0, 0usize, 0usize);
         for k in 0..8 {

@@ -101,6 +101,18 @@ impl Rig {
         }
     }
 
+    /// The Table-2 rig at 1280x1024: same lens and focal length, principal point at the image
+    /// centre, distortion centre 3-4 px off it as in Table 2 (the front-end's second image size).
+    pub fn table2_1280() -> Self {
+        let mut r = Self::table2();
+        r.image_size = [1280, 1024];
+        r.camera = Camera {
+            intrinsics: Intrinsics::new(850.0, 850.0, 0.0, 640.0, 512.0),
+            distortion: Distortion::Division(Division::new([637.0, 508.0], 6.15e-7, 1.6e-13)),
+        };
+        r
+    }
+
     pub fn scenario(s: Scenario) -> Self {
         match s {
             Scenario::Table2 => Self::table2(),
