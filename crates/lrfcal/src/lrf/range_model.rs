@@ -11,7 +11,7 @@
 //! std beside them.
 
 use super::problem::{Config, ScanProblem, State, I_RB, I_RS, NG};
-use super::{calibrate_scans, cam_slots, camera_fixed, clean_scans, infer_kind, LrfCalibration};
+use super::{calibrate_scans, cam_slots, camera_fixed, clean_scans, LrfCalibration};
 use super::{LrfKind, LrfOptions};
 use crate::calib::{CenterMode, RangeModel, Warning};
 use crate::error::{Error, Result};
@@ -28,22 +28,38 @@ const MODELS: [RangeModel; 4] = [
     RangeModel::OffsetScale,
 ];
 
-/// Fit the four range models to the scans and choose by BIC. Errors: no laser calibrated.
-pub fn select_range_model_scans(
-    obs_in: &Observations,
-    opts: &LrfOptions,
-) -> Result<RangeModelSelection> {
-    let with = |m: RangeModel| LrfOptions {
+/// `opts` with the range model `m`.
+fn with_model(opts: &LrfOptions, m: RangeModel) -> LrfOptions {
+    LrfOptions {
         camera: crate::Options {
             range_model: m,
             ..opts.camera.clone()
         },
         ..opts.clone()
-    };
+    }
+}
+
+/// Fit the four range models to the scans and choose by BIC. Errors: no laser calibrated.
+pub fn select_range_model_scans(
+    obs_in: &Observations,
+    opts: &LrfOptions,
+) -> Result<RangeModelSelection> {
+    select_with_full(obs_in, opts).map(|(sel, _)| sel)
+}
+
+/// [`select_range_model_scans`], also returning the calibration with both terms free (it
+/// segmented the board points).
+fn select_with_full(
+    obs_in: &Observations,
+    opts: &LrfOptions,
+) -> Result<(RangeModelSelection, LrfCalibration)> {
+    let with = |m: RangeModel| with_model(opts, m);
     let full = calibrate_scans(obs_in, &with(RangeModel::OffsetScale))?;
-    let kind = match opts.kind {
-        Some(k) => k,
-        None => infer_kind(obs_in).unwrap_or(LrfKind::ThreeD),
+    // the kind the calibration settled on (given or inferred from the scans)
+    let kind = if full.laser.base.kind == LrfKind::TwoD.as_str() {
+        LrfKind::TwoD
+    } else {
+        LrfKind::ThreeD
     };
     // the points the full fit used, indexed in the cleaned scans as the result records them
     let obs = clean_scans(obs_in, kind, &mut Vec::new());
@@ -156,7 +172,7 @@ pub fn select_range_model_scans(
         });
     }
     let (tests, chosen) = tests_and_choice(&fits);
-    Ok(RangeModelSelection {
+    let sel = RangeModelSelection {
         chosen,
         criterion: "BIC".into(),
         fits,
@@ -171,7 +187,8 @@ pub fn select_range_model_scans(
             "the range scale is relative to the board's stated square size (a board printed 1 % small looks like ranges 1 % long)".into(),
             "scan points of one board are not independent on real data (board flex, beam-dependent biases): large statistics can come from small effects; read the fitted terms and their std".into(),
         ],
-    })
+    };
+    Ok((sel, full))
 }
 
 /// `--range-model auto` for a scanner: select, then calibrate with the chosen model; the verdict
@@ -180,17 +197,13 @@ pub fn calibrate_scans_with_range_selection(
     obs: &Observations,
     opts: &LrfOptions,
 ) -> Result<(LrfCalibration, RangeModelSelection)> {
-    let sel = select_range_model_scans(obs, opts)?;
-    let mut cal = calibrate_scans(
-        obs,
-        &LrfOptions {
-            camera: crate::Options {
-                range_model: sel.chosen,
-                ..opts.camera.clone()
-            },
-            ..opts.clone()
-        },
-    )?;
+    let (sel, full) = select_with_full(obs, opts)?;
+    // the selection already calibrated with both terms free: no second run when they are chosen
+    let mut cal = if sel.chosen == RangeModel::OffsetScale {
+        full
+    } else {
+        calibrate_scans(obs, &with_model(opts, sel.chosen))?
+    };
     cal.warnings.push(Warning::global(sel.verdict()));
     Ok((cal, sel))
 }
