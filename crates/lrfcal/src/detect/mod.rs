@@ -335,9 +335,8 @@ pub fn detect_image(
         if let (Some(s0), Some(cand)) = (sp, cand) {
             // the spot changes the corners near it: refit them with the spot term, then the spot
             // with the corrected corners (the coarse search is not repeated)
-            let near = |c: &[f64; 2], s: &Spot| {
-                (c[0] - s.px[0]).hypot(c[1] - s.px[1]) < 4.0 * s.sigma_px + 10.0
-            };
+            let near =
+                |c: &[f64; 2], s: &Spot| (c[0] - s.px[0]).hypot(c[1] - s.px[1]) < spot_reach(s);
             let mut fixed = corners.clone();
             for (i, c) in raw.iter().enumerate() {
                 if near(c, &s0) {
@@ -379,7 +378,7 @@ pub fn detect_image(
     // a model-free second opinion per view (gradient orthogonality), on the luminance, kept
     // where its corners lie closer to a smooth surface; corners near the spot keep the fit with
     // the spot term
-    let avoid = out.spot.map(|s| (s.px, 4.0 * s.sigma_px + 10.0));
+    let avoid = out.spot.map(|s| (s.px, spot_reach(&s)));
     if gradient::polish(&luma, &mut out.corners, board.cols, avoid) {
         out.refined_by = "gradient";
     }
@@ -598,6 +597,12 @@ fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCo
             })
             .collect(),
     )
+}
+
+/// Distance (px) within which the spot's light reaches a corner's fit: those corners are refit
+/// with the spot in their model, and keep that fit rather than the gradient estimate.
+fn spot_reach(s: &Spot) -> f64 {
+    4.0 * s.sigma_px + 10.0
 }
 
 /// Refine corner `i` of the raw grid (disc radius from its nearest neighbour).
