@@ -373,13 +373,9 @@ pub fn polish(
         }
         // fixed globals: zero row and column, unit diagonal (their step is then 0)
         let fixed = [!free_center, !free_center, false, !two_coeffs];
+        pin_fixed(&mut s, &fixed, 1.0);
         for (k, &fx) in fixed.iter().enumerate() {
             if fx {
-                for j in 0..4 {
-                    s[(k, j)] = 0.0;
-                    s[(j, k)] = 0.0;
-                }
-                s[(k, k)] = 1.0;
                 rs[k] = 0.0;
             }
         }
@@ -471,6 +467,21 @@ struct PolishNormal<'a> {
     gg: &'a nalgebra::Matrix4<f64>,
 }
 
+/// Zero the rows and columns of the fixed shared unknowns (centre u, v, l1, l2) and put `diag`
+/// on their diagonal: 1 in a normal matrix (the solve then gives them a zero step), 0 in its
+/// inverse (zero variance).
+fn pin_fixed(m: &mut nalgebra::Matrix4<f64>, fixed: &[bool; 4], diag: f64) {
+    for (k, &fx) in fixed.iter().enumerate() {
+        if fx {
+            for j in 0..4 {
+                m[(k, j)] = 0.0;
+                m[(j, k)] = 0.0;
+            }
+            m[(k, k)] = diag;
+        }
+    }
+}
+
 /// [`HomographyCovariance`] from the (undamped) normal equations of [`polish`]: the inverse of
 /// the Gauss-Newton matrix by its Schur complement on the shared unknowns, mapped from the
 /// normalised homography parameters to the pixel homographies. The noise variance is the
@@ -496,24 +507,9 @@ fn polish_covariance(
         s -= ne.b[k].transpose() * ai * ne.b[k];
         ais.push(ai);
     }
-    for (k, &fx) in fixed.iter().enumerate() {
-        if fx {
-            for j in 0..4 {
-                s[(k, j)] = 0.0;
-                s[(j, k)] = 0.0;
-            }
-            s[(k, k)] = 1.0;
-        }
-    }
+    pin_fixed(&mut s, fixed, 1.0);
     let mut si: Matrix4<f64> = s.try_inverse()?;
-    for (k, &fx) in fixed.iter().enumerate() {
-        if fx {
-            for j in 0..4 {
-                si[(k, j)] = 0.0;
-                si[(j, k)] = 0.0;
-            }
-        }
-    }
+    pin_fixed(&mut si, fixed, 0.0);
     let n_free = fixed.iter().filter(|f| !**f).count();
     let dof = (2 * n_corners).checked_sub(8 * nv + n_free)?;
     if dof == 0 {
