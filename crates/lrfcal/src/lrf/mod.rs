@@ -501,7 +501,7 @@ fn guided(
 
 /// Fixed parameters of the scanner problem: the camera's as the options say, the range model's
 /// unless `o.range_model` frees them.
-pub(crate) fn camera_fixed(o: &Options) -> [bool; NG] {
+pub(crate) fn scan_fixed(o: &Options) -> [bool; NG] {
     let mut f = [false; NG];
     let (off, sc) = match o.range_model {
         RangeModel::None => (false, false),
@@ -595,7 +595,7 @@ fn cov17(cov: &DMatrix<f64>) -> DMatrix<f64> {
 
 fn model_cfg(o: &Options, scale: f64) -> crate::refine::model::Config {
     let mut fixed = [false; 17];
-    fixed[..10].copy_from_slice(&camera_fixed(o)[..10]);
+    fixed[..10].copy_from_slice(&scan_fixed(o)[..10]);
     crate::refine::model::Config {
         kind: o.model.kind,
         tied: o.model.center == CenterMode::Tied,
@@ -991,7 +991,7 @@ fn refine_and_write(
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
     let tied = opts.camera.model.center == CenterMode::Tied;
-    let mut fixed = camera_fixed(&opts.camera);
+    let mut fixed = scan_fixed(&opts.camera);
     if !opts.joint {
         for f in fixed.iter_mut().take(10) {
             *f = true;
@@ -1390,7 +1390,7 @@ fn cramer_rao_with(
                 .collect()
         })
         .collect();
-    let mut fixed = camera_fixed(&opts.camera);
+    let mut fixed = scan_fixed(&opts.camera);
     if !opts.joint {
         for f in fixed.iter_mut().take(10) {
             *f = true;
@@ -1484,7 +1484,7 @@ pub fn diagnose(
     let [w, h] = obs.image_size;
     let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
     let tied = opts.camera.model.center == CenterMode::Tied;
-    let fixed = camera_fixed(&opts.camera);
+    let fixed = scan_fixed(&opts.camera);
     let st = truth_state(truth, scale);
     let tp = Pose::from(&truth.extrinsic);
     let ep = cal.extrinsic();

@@ -11,7 +11,7 @@
 //! std beside them.
 
 use super::problem::{Config, ScanProblem, State, I_RB, I_RS, NG};
-use super::{calibrate_scans, cam_slots, camera_fixed, clean_scans, LrfCalibration};
+use super::{calibrate_scans, cam_slots, clean_scans, scan_fixed, LrfCalibration};
 use super::{LrfKind, LrfOptions};
 use crate::calib::{CenterMode, RangeModel, Warning};
 use crate::error::{Error, Result};
@@ -117,7 +117,7 @@ fn select_with_full(
         .sum();
     let mut fits = Vec::new();
     for m in MODELS {
-        let mut fixed = camera_fixed(&with(m).camera);
+        let mut fixed = scan_fixed(&with(m).camera);
         if !opts.joint {
             fixed[..10].iter_mut().for_each(|f| *f = true);
         }
