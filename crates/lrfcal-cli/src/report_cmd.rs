@@ -109,6 +109,7 @@ fn run_scanner(a: &Args, v: serde_json::Value) -> Result<()> {
                         corners: vec![],
                         laser_px: None,
                         range_mm: None,
+                        laser_px_cov: None,
                         scan_points: vec![],
                     })
                     .collect(),

@@ -20,6 +20,14 @@ pub enum Error {
         unobserved: String,
         fix: String,
     },
+    /// A parameter the run set out to estimate is not determined by the data (infinite or absurd
+    /// std, or a direction the views cannot observe): no calibration is reported (exit 3).
+    #[error("not determined: {params}; {cause}. Fix: {fix}")]
+    Undetermined {
+        params: String,
+        cause: String,
+        fix: String,
+    },
     #[error("numerical failure in {stage}: {reason}")]
     Numerical { stage: &'static str, reason: String },
     #[error("laser: {0}")]

@@ -44,6 +44,10 @@ pub struct View {
     /// Distorted spot pixel; `None`: not visible.
     #[serde(default)]
     pub laser_px: Option<[f64; 2]>,
+    /// Covariance of `laser_px` from the spot fit (px^2, row-major 2x2); `None`: not known, the
+    /// spot noise group's common variance applies.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub laser_px_cov: Option<[[f64; 2]; 2]>,
     /// Range reading in mm; `None`: no reading.
     #[serde(default)]
     pub range_mm: Option<f64>,

@@ -166,6 +166,7 @@ fn atomic_write_and_observation_round_trip() {
             corners: vec![Some([1.0, 2.0]), None, Some([3.0, 4.0]), Some([5.0, 6.0])],
             laser_px: Some([7.0, 8.0]),
             range_mm: None,
+            laser_px_cov: None,
             scan_points: vec![],
         }],
     };

@@ -206,6 +206,7 @@ fn scans_with(rig: &LrfRig, rot: impl Fn(usize) -> Matrix3<f64>, seed: u64) -> O
                 name: format!("{:04}", k + 1),
                 corners,
                 laser_px: None,
+                laser_px_cov: None,
                 range_mm: None,
                 scan_points,
             }

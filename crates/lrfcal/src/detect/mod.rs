@@ -745,6 +745,7 @@ pub fn detect_dataset_with(
                 corners: vec![None; board.len()],
                 laser_px: None,
                 range_mm: e.range_mm,
+                laser_px_cov: None,
                 scan_points: vec![],
             };
             let mut by_colour = true;

@@ -352,6 +352,7 @@ impl LrfRig {
                 corners,
                 laser_px: None,
                 range_mm: None,
+                laser_px_cov: None,
                 scan_points: pts,
             });
             truth.poses.push((&pose).into());

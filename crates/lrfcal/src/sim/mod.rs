@@ -228,6 +228,7 @@ impl Rig {
                 corners,
                 laser_px: (!invisible).then_some(spot_noisy),
                 range_mm: Some(rho + gr.sample(&mut rng)),
+                laser_px_cov: None,
                 scan_points: vec![],
             });
             truth.poses.push((&pose).into());
