@@ -23,6 +23,7 @@ pub mod io;
 pub mod problem;
 pub mod range_model;
 pub mod segment;
+pub mod select3d;
 pub mod sim;
 
 use crate::calib::{
@@ -779,7 +780,19 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     }
     // 3. selection
     let thr_sel = (5.0 * sig).max(40.0);
-    let (mut ext, pick) = select(kind, &obs, &vd, thr_sel, &mut warnings).ok_or_else(|| Error::Laser(format!(
+    let selected = match kind {
+        LrfKind::ThreeD => {
+            let sv: Vec<select3d::SelView> = (0..n)
+                .map(|i| select3d::SelView {
+                    pose: poses0[i],
+                    cands: &vd[i].cands,
+                })
+                .collect();
+            select3d::select(&sv, &obs.board, &gate, &sel_tol(&gate, opts))
+        }
+        LrfKind::TwoD => select(kind, &obs, &vd, thr_sel, &mut warnings),
+    };
+    let (mut ext, pick) = selected.ok_or_else(|| Error::Laser(format!(
         "fewer than 3 views with a board found in the scan and the image ({} views with a candidate); the extrinsic needs >= 3 boards with non-parallel planes",
         vd.iter().filter(|v| v.plane.is_some() && !v.cands.is_empty()).count()
     )))?;
@@ -958,6 +971,16 @@ pub fn calibrate_segmented(
         cf_rms,
         warnings,
     )
+}
+
+/// Agreement tolerances of the 3-D selection ([`select3d`]).
+fn sel_tol(gate: &Gate, opts: &LrfOptions) -> select3d::Tol {
+    select3d::Tol {
+        angle_deg: 6.0,
+        offset_mm: (6.0 * opts.sigma_prior_mm).max(60.0),
+        margin_mm: (0.5 * (gate.max[0] - gate.pattern[1])).max(50.0),
+        max_t_mm: opts.max_sensor_offset_mm.max(100.0) * 4.0,
+    }
 }
 
 fn min_points(kind: LrfKind) -> usize {
