@@ -20,6 +20,7 @@
 pub mod closed_form;
 pub mod dataset;
 pub mod io;
+pub mod observe;
 pub mod problem;
 pub mod range_model;
 pub mod segment;
@@ -97,6 +98,10 @@ pub struct LrfOptions {
     /// Largest distance between the camera and the laser (mm): a board candidate must be about
     /// as far from the laser as the board is from the camera, within this plus the board's size.
     pub max_sensor_offset_mm: f64,
+    /// Write a result even when a direction of the extrinsic is not determined (its `status` is
+    /// then `"degenerate"`); by default that is [`Error::Undetermined`].
+    #[serde(default)]
+    pub allow_degenerate: bool,
 }
 
 impl Default for LrfOptions {
@@ -116,6 +121,7 @@ impl Default for LrfOptions {
             joint: true,
             max_iter: 100,
             max_sensor_offset_mm: 500.0,
+            allow_degenerate: false,
         }
     }
 }
@@ -177,6 +183,12 @@ pub struct LrfViewResult {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LrfCalibration {
     pub format_version: u32,
+    /// `"ok"`, or `"degenerate"` (only with [`LrfOptions::allow_degenerate`]): the directions in
+    /// `undetermined` are not determined by the views and their std is meaningless.
+    #[serde(default = "status_ok")]
+    pub status: String,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub undetermined: Vec<String>,
     pub camera: CameraResult,
     pub laser: LrfLaser,
     pub metrics: LrfMetrics,
@@ -191,6 +203,10 @@ pub struct LrfCalibration {
     /// Covariance of the 16 global parameters (camera 10 as `calib::PARAM_NAMES[..10]`,
     /// extrinsic CGR increment 3, translation 3).
     pub covariance: Vec<Vec<f64>>,
+}
+
+fn status_ok() -> String {
+    "ok".into()
 }
 
 impl LrfCalibration {
@@ -1161,6 +1177,44 @@ fn refine_and_write(
     let cov = cov * vf;
     // write-up
     let (rs, ts, c6) = extrinsic_cov(&cov);
+    // observability: the directions of the extrinsic the views do not determine
+    let lever = median(
+        (0..n)
+            .flat_map(|i| idx[i].iter().map(move |&k| (i, k)))
+            .map(|(i, k)| v3(&obs.views[i].scan_points[k]).norm())
+            .collect(),
+    );
+    let info = observe::extrinsic_information(&ne, &fixedv, I_ER, vf);
+    let weak = observe::undetermined(&info, if lever.is_finite() { lever } else { 1000.0 });
+    let bad_std = rs.iter().chain(&ts).any(|x| !x.is_finite() || *x <= 0.0);
+    let mut undetermined = vec![];
+    if !weak.is_empty() || bad_std {
+        let mut names = observe::names(&weak);
+        if names.is_empty() {
+            names.push("the extrinsic's std (its covariance could not be computed)".into());
+        }
+        let normals: Vec<Vector3<f64>> = (0..n)
+            .filter(|&i| !idx[i].is_empty())
+            .map(|i| s.rot[i].column(2).into_owned())
+            .collect();
+        let n_lv = normals.len();
+        let params = format!("extrinsic: {}", names.join("; "));
+        let cause = format!(
+            "the point-to-plane distances of the {n_lv} views with board points do not change along {} (information eigenvalue std > {:.0} mm at the {:.0} mm board distance){}",
+            if names.len() > 1 { "these directions" } else { "this direction" },
+            observe::MAX_STD_MM,
+            lever,
+            if kind == LrfKind::TwoD { "; a 2-D scan line on a plane constrains only the in-plane position" } else { "" }
+        );
+        let fix = observe::fix_hint(&normals);
+        if !opts.allow_degenerate {
+            return Err(Error::Undetermined { params, cause, fix });
+        }
+        warnings.push(Warning::global(format!(
+            "degenerate (--allow-degenerate): not determined: {params}; {cause}. Fix: {fix}"
+        )));
+        undetermined = names;
+    }
     observability(obs, &s, &idx, &c6, kind, &mut warnings);
     let mut views = Vec::with_capacity(n);
     let (mut all_f, mut c2, mut nc) = (vec![], 0.0, 0usize);
@@ -1243,6 +1297,12 @@ fn refine_and_write(
     };
     Ok(LrfCalibration {
         format_version: FORMAT_VERSION,
+        status: if undetermined.is_empty() {
+            status_ok()
+        } else {
+            "degenerate".into()
+        },
+        undetermined,
         camera,
         laser: LrfLaser {
             base,

@@ -35,10 +35,82 @@ pub struct Scanner {
     pub range_scale: f64,
     #[serde(default)]
     pub range_offset_mm: f64,
+    /// 3-D: the rings' elevation table (deg); empty: `beams` evenly over `vfov_deg`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub elevations_deg: Vec<f64>,
+    /// Beam divergence (mrad, full angle): a beam whose footprint straddles the board's edge
+    /// returns a mixed range between the board and what lies behind (0: ideal thin beams).
+    #[serde(default)]
+    pub divergence_mrad: f64,
 }
 
 fn one() -> f64 {
     1.0
+}
+
+/// A clutter object of the simulated room (laser frame, mm).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub enum Obstacle {
+    /// Axis-aligned box `[x_min, x_max, y_min, y_max, z_min, z_max]` (a table, a cabinet, a
+    /// person-sized box).
+    Box([f64; 6]),
+    /// A flat rectangle (a board-sized panel, the board's own backing): centre, two in-plane
+    /// half-axes.
+    Panel {
+        centre: [f64; 3],
+        half_u: [f64; 3],
+        half_v: [f64; 3],
+    },
+}
+
+impl Obstacle {
+    /// Range along the unit ray `u` from the laser origin, if it hits.
+    pub fn hit(&self, u: &Vector3<f64>) -> Option<f64> {
+        match self {
+            Obstacle::Box(b) => {
+                let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+                for a in 0..3 {
+                    let (lo, hi) = (b[2 * a], b[2 * a + 1]);
+                    if u[a].abs() < 1e-12 {
+                        if 0.0 < lo || 0.0 > hi {
+                            return None;
+                        }
+                        continue;
+                    }
+                    let (mut s0, mut s1) = (lo / u[a], hi / u[a]);
+                    if s0 > s1 {
+                        std::mem::swap(&mut s0, &mut s1);
+                    }
+                    t0 = t0.max(s0);
+                    t1 = t1.min(s1);
+                }
+                (t0 <= t1 && t0 > 0.0).then_some(t0)
+            }
+            Obstacle::Panel {
+                centre,
+                half_u,
+                half_v,
+            } => {
+                let (c, a, b) = (
+                    Vector3::from(*centre),
+                    Vector3::from(*half_u),
+                    Vector3::from(*half_v),
+                );
+                let n = a.cross(&b);
+                let den = n.dot(u);
+                if den.abs() < 1e-12 {
+                    return None;
+                }
+                let s = n.dot(&c) / den;
+                if s <= 0.0 {
+                    return None;
+                }
+                let q = u * s - c;
+                let (x, y) = (q.dot(&a) / a.norm_squared(), q.dot(&b) / b.norm_squared());
+                (x.abs() <= 1.0 && y.abs() <= 1.0).then_some(s)
+            }
+        }
+    }
 }
 
 impl Scanner {
@@ -54,6 +126,40 @@ impl Scanner {
             max_range_mm: 30_000.0,
             range_scale: 1.0,
             range_offset_mm: 0.0,
+            elevations_deg: vec![],
+            divergence_mrad: 0.0,
+        }
+    }
+    /// A 360-degree 2-D scanner of a ground robot: 0.7 deg steps, 20 mm noise.
+    pub fn line_scanner_360() -> Self {
+        Self {
+            fov_deg: 360.0,
+            step_deg: 0.7,
+            noise_mm: 20.0,
+            divergence_mrad: 3.0,
+            ..Self::line_scanner()
+        }
+    }
+    /// Velodyne VLP-16: rings -15..15 deg every 2 deg, 0.2 deg azimuth steps, 20 mm noise,
+    /// 3 mrad divergence.
+    pub fn vlp16() -> Self {
+        Self {
+            noise_mm: 20.0,
+            elevations_deg: (0..16).map(|k| -15.0 + 2.0 * k as f64).collect(),
+            divergence_mrad: 3.0,
+            ..Self::lidar16()
+        }
+    }
+    /// Ouster OS1-64 (gen 1): 64 rings over -16.6..16.6 deg, 1024 columns (0.35 deg), 15 mm
+    /// noise, 3 mrad divergence.
+    pub fn os1_64() -> Self {
+        Self {
+            beams: 64,
+            step_deg: 360.0 / 1024.0,
+            vfov_deg: [-16.6, 16.6],
+            noise_mm: 15.0,
+            divergence_mrad: 3.0,
+            ..Self::lidar16()
         }
     }
     /// A 16-beam LiDAR (VLP-16-like): 360 deg, 0.2 deg steps, +-15 deg, 10 mm noise
@@ -69,7 +175,14 @@ impl Scanner {
             max_range_mm: 100_000.0,
             range_scale: 1.0,
             range_offset_mm: 0.0,
+            elevations_deg: vec![],
+            divergence_mrad: 0.0,
         }
+    }
+
+    /// Rays per ring of [`Scanner::rays`] (rings are consecutive).
+    pub fn rays_per_ring(&self) -> usize {
+        ((self.fov_deg / self.step_deg).round() as usize).max(1)
     }
 
     /// Unit ray directions of one scan, in the laser frame.
@@ -78,6 +191,8 @@ impl Scanner {
         let a0 = -self.fov_deg / 2.0;
         let elevations: Vec<f64> = if self.kind == LrfKind::TwoD || self.beams <= 1 {
             vec![0.0]
+        } else if !self.elevations_deg.is_empty() {
+            self.elevations_deg.clone()
         } else {
             (0..self.beams)
                 .map(|k| {
@@ -118,6 +233,19 @@ pub struct LrfRig {
     pub room_mm: [f64; 6],
     /// Minimum laser points on the board for a pose to be accepted.
     pub min_board_points: usize,
+    /// Clutter in the room (tables, boxes, a second board-sized panel).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub clutter: Vec<Obstacle>,
+    /// The board stands on a pole (a 40 mm square post from the board's lower edge to the floor).
+    #[serde(default)]
+    pub stand: bool,
+    /// Every board vertical (normal perpendicular to the camera's y axis): the degenerate set of
+    /// a horizontal 2-D scanner.
+    #[serde(default)]
+    pub vertical_boards: bool,
+    /// Any board roll in `[-max_roll_deg, max_roll_deg]` plus, with this, 45 deg (a diamond).
+    #[serde(default)]
+    pub diamond: bool,
 }
 
 /// Ground truth of a simulated dataset.
@@ -130,6 +258,9 @@ pub struct LrfTruth {
     pub noise_scan_mm: f64,
     /// Number of simulated points that hit the board, per view.
     pub board_hits: Vec<usize>,
+    /// Number of rings (scan lines) with >= 3 visible points on the board, per view.
+    #[serde(default)]
+    pub board_rings: Vec<usize>,
 }
 
 /// Laser axes (x forward, y left, z up) in camera axes (x right, y down, z forward).
@@ -167,7 +298,44 @@ impl LrfRig {
             margin_px: 5.0,
             room_mm: [-4000.0, 7000.0, -5000.0, 5000.0, -1300.0, 2200.0],
             min_board_points: 0,
+            clutter: vec![],
+            stand: false,
+            vertical_boards: false,
+            diamond: false,
         }
+    }
+
+    /// A cluttered room for `scanner`: walls, floor and ceiling, two tables, two person-sized
+    /// boxes, a cabinet and a second board-sized panel (the board's own size, on the floor
+    /// against a box), and the board on a stand with a 60 mm backing border, any roll, diamonds
+    /// included.
+    pub fn cluttered(scanner: Scanner) -> Self {
+        let mut r = Self::new(scanner);
+        r.board_margin_mm = 60.0;
+        r.stand = true;
+        r.diamond = true;
+        r.max_roll_deg = 45.0;
+        let [w, h] = [
+            (r.board.cols + 1) as f64 * r.board.square_mm + 2.0 * 10.0,
+            (r.board.rows + 1) as f64 * r.board.square_mm + 2.0 * 10.0,
+        ];
+        r.clutter = vec![
+            // tables (top slab and nothing under: legs are too thin to matter)
+            Obstacle::Box([1500.0, 2300.0, 1800.0, 3000.0, -560.0, -520.0]),
+            Obstacle::Box([-2500.0, -1500.0, -3000.0, -1800.0, -560.0, -520.0]),
+            // person-sized boxes
+            Obstacle::Box([3000.0, 3400.0, -2600.0, -2200.0, -1300.0, 500.0]),
+            Obstacle::Box([-1200.0, -800.0, 2400.0, 2800.0, -1300.0, 500.0]),
+            // cabinet against the back wall
+            Obstacle::Box([6200.0, 7000.0, -1000.0, 1000.0, -1300.0, 700.0]),
+            // a board-sized panel, standing, facing the sensors from the side
+            Obstacle::Panel {
+                centre: [2600.0, 2500.0, -300.0],
+                half_u: [w / 2.0 * 0.6, -w / 2.0 * 0.8, 0.0],
+                half_v: [0.0, 0.0, h / 2.0],
+            },
+        ];
+        r
     }
 
     pub fn kind(&self) -> LrfKind {
@@ -221,6 +389,68 @@ impl LrfRig {
         (p.x >= x0 && p.x <= x1 && p.y >= y0 && p.y <= y1).then_some(s)
     }
 
+    /// Where laser ray `u` meets the board's plane: range and signed distance to the board's
+    /// outline (> 0 inside).
+    fn board_plane_hit(&self, pose: &Pose, u: &Vector3<f64>) -> Option<(f64, f64)> {
+        let e = Pose::from(&self.extrinsic);
+        let inv = pose.inverse();
+        let o_b = inv.apply(&e.t);
+        let v_b = inv.r * (e.r * u);
+        if v_b.z.abs() < 1e-9 {
+            return None;
+        }
+        let s = -o_b.z / v_b.z;
+        if s <= 0.0 {
+            return None;
+        }
+        let p = o_b + v_b * s;
+        let [x0, x1, y0, y1] = self.board_rect();
+        let (dx, dy) = ((x0 - p.x).max(p.x - x1), (y0 - p.y).max(p.y - y1));
+        let sd = if dx <= 0.0 && dy <= 0.0 {
+            -dx.max(dy)
+        } else {
+            -(dx.max(0.0).hypot(dy.max(0.0)))
+        };
+        Some((s, sd))
+    }
+
+    /// The stand of the board (laser frame box), if any: a 40 mm post from the board's lowest
+    /// corner to the floor.
+    fn stand_box(&self, pose: &Pose) -> Option<Obstacle> {
+        if !self.stand {
+            return None;
+        }
+        let e = Pose::from(&self.extrinsic);
+        let inv = e.inverse();
+        let [x0, x1, y0, y1] = self.board_rect();
+        let low = [[x0, y0], [x0, y1], [x1, y0], [x1, y1]]
+            .iter()
+            .map(|c| inv.apply(&pose.apply(&Vector3::new(c[0], c[1], 0.0))))
+            .min_by(|a, b| a.z.total_cmp(&b.z))?;
+        let floor = self.room_mm[4];
+        (low.z > floor).then_some(Obstacle::Box([
+            low.x + 30.0,
+            low.x + 70.0,
+            low.y - 20.0,
+            low.y + 20.0,
+            floor,
+            low.z,
+        ]))
+    }
+
+    /// Range to the background (room, clutter, stand) along `u`.
+    fn background_hit(&self, u: &Vector3<f64>, stand: Option<&Obstacle>) -> Option<f64> {
+        let mut best = self.room_hit(u);
+        for o in self.clutter.iter().chain(stand) {
+            if let Some(s) = o.hit(u) {
+                if best.is_none_or(|b| s < b) {
+                    best = Some(s);
+                }
+            }
+        }
+        best
+    }
+
     fn in_image(&self, p: &Vector2<f64>) -> bool {
         let m = self.margin_px;
         p.x >= m
@@ -254,16 +484,28 @@ impl LrfRig {
                 ray * dist
             };
             // face the camera, then tilt and roll
-            let zc = centre.normalize();
+            let zc = if self.vertical_boards {
+                Vector3::new(centre.x, 0.0, centre.z).normalize()
+            } else {
+                centre.normalize()
+            };
             let xc = Vector3::y().cross(&zc).normalize();
             let yc = zc.cross(&xc);
             let face = Matrix3::from_columns(&[xc, yc, zc]);
             let tilt = rng.random_range(0.0..=self.max_tilt_deg).to_radians();
             let az = rng.random_range(0.0..std::f64::consts::TAU);
-            let roll = rng
-                .random_range(-self.max_roll_deg..=self.max_roll_deg)
-                .to_radians();
-            let axis = Vector3::new(az.cos(), az.sin(), 0.0);
+            let roll = if self.diamond && rng.random_bool(0.5) {
+                45f64.to_radians() * if rng.random_bool(0.5) { 1.0 } else { -1.0 }
+            } else {
+                rng.random_range(-self.max_roll_deg..=self.max_roll_deg)
+                    .to_radians()
+            };
+            // a vertical board only turns about the vertical (camera y) axis
+            let axis = if self.vertical_boards {
+                Vector3::y()
+            } else {
+                Vector3::new(az.cos(), az.sin(), 0.0)
+            };
             let r = face
                 * cgr(&(axis * (tilt / 2.0).tan()))
                 * cgr(&(Vector3::z() * (roll / 2.0).tan()));
@@ -287,6 +529,59 @@ impl LrfRig {
             }
         }
         None
+    }
+
+    /// One scan (laser frame, mm) with the board at `pose` (`None`: the board is not in the
+    /// room): the points, how many hit the board and the number of rings with >= 3 board hits.
+    pub fn scan(
+        &self,
+        pose: Option<&Pose>,
+        rays: &[Vector3<f64>],
+        gr: &Normal<f64>,
+        rng: &mut Pcg64,
+    ) -> (Vec<[f64; 3]>, usize, usize) {
+        let mut pts = Vec::with_capacity(rays.len());
+        let mut hits = 0;
+        let stand = pose.and_then(|p| self.stand_box(p));
+        let half_div = 0.5e-3 * self.scanner.divergence_mrad;
+        let n_rings = (rays.len() / self.scanner.rays_per_ring()).max(1);
+        let mut ring_hits = vec![0usize; n_rings];
+        for (ri, u) in rays.iter().enumerate() {
+            let bp = pose.and_then(|p| self.board_plane_hit(p, u));
+            let rr = self.background_hit(u, stand.as_ref());
+            let front = |b: f64| rr.is_none_or(|r| b < r);
+            let range = match bp {
+                Some((b, sd)) if sd >= 0.0 && front(b) => {
+                    hits += 1;
+                    ring_hits[(ri / self.scanner.rays_per_ring()).min(n_rings - 1)] += 1;
+                    // footprint straddling the edge: a mixed return
+                    let rf = b * half_div;
+                    match rr {
+                        Some(r) if sd < rf => {
+                            let f = 0.5 * (1.0 - sd / rf);
+                            (1.0 - f) * b + f * r
+                        }
+                        _ => b,
+                    }
+                }
+                Some((b, sd)) if sd < 0.0 && front(b) && -sd < b * half_div => {
+                    let rf = b * half_div;
+                    let f = 0.5 * (1.0 + sd / rf);
+                    match rr {
+                        Some(r) => (1.0 - f) * r + f * b,
+                        None => continue,
+                    }
+                }
+                _ => match rr {
+                    Some(r) => r,
+                    None => continue,
+                },
+            };
+            let m =
+                self.scanner.range_scale * range + self.scanner.range_offset_mm + gr.sample(rng);
+            pts.push([u.x * m, u.y * m, u.z * m]);
+        }
+        (pts, hits, ring_hits.iter().filter(|&&h| h >= 3).count())
     }
 
     /// Simulate `n` views: corners with `corner_px` noise and a whole-scene scan per view
@@ -316,6 +611,7 @@ impl LrfRig {
             noise_corner_px: corner_px,
             noise_scan_mm: self.scanner.noise_mm,
             board_hits: vec![],
+            board_rings: vec![],
         };
         for k in 0..n {
             let pose = self.sample_pose(&mut rng, &rays, min_hits)?;
@@ -325,28 +621,7 @@ impl LrfRig {
                     Some([x.x + gc.sample(&mut rng), x.y + gc.sample(&mut rng)])
                 })
                 .collect();
-            let mut pts = Vec::with_capacity(rays.len());
-            let mut hits = 0;
-            for u in &rays {
-                let rb = self.board_hit(&pose, u);
-                let rr = self.room_hit(u);
-                let range = match (rb, rr) {
-                    (Some(b), Some(r)) if b < r => {
-                        hits += 1;
-                        b
-                    }
-                    (Some(b), None) => {
-                        hits += 1;
-                        b
-                    }
-                    (_, Some(r)) => r,
-                    (None, None) => continue,
-                };
-                let m = self.scanner.range_scale * range
-                    + self.scanner.range_offset_mm
-                    + gr.sample(&mut rng);
-                pts.push([u.x * m, u.y * m, u.z * m]);
-            }
+            let (pts, hits, rings) = self.scan(Some(&pose), &rays, &gr, &mut rng);
             views.push(View {
                 name: format!("{:04}", k + 1),
                 corners,
@@ -357,6 +632,7 @@ impl LrfRig {
             });
             truth.poses.push((&pose).into());
             truth.board_hits.push(hits);
+            truth.board_rings.push(rings);
         }
         Some((
             Observations {
