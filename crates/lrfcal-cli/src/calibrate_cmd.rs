@@ -157,6 +157,10 @@ pub struct Args {
     /// the dataset folder has a scans/ folder, else 1d.
     #[arg(long, value_enum)]
     pub lrf: Option<crate::lrf_cmd::Kind>,
+    /// 2-D/3-D: write a result marked "degenerate" even when a direction of the extrinsic is not
+    /// determined (default: exit 3 naming it).
+    #[arg(long)]
+    pub allow_degenerate: bool,
     #[command(flatten)]
     pub flags: CalibFlags,
     #[command(flatten)]
@@ -253,6 +257,7 @@ pub fn run(a: Args) -> Result<()> {
             region_box: None,
             board_size: None,
             fixed_camera: false,
+            allow_degenerate: a.allow_degenerate,
             output: a.output.clone(),
             report: a.report.clone(),
             flags: a.flags,

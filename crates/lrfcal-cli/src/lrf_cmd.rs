@@ -79,6 +79,10 @@ pub struct CalArgs {
     /// Hold the camera at its camera-only calibration (no joint refinement).
     #[arg(long)]
     pub fixed_camera: bool,
+    /// Write a result (marked "status": "degenerate") even when a direction of the extrinsic is
+    /// not determined by the views; by default that is an error (exit 3) naming the direction.
+    #[arg(long)]
+    pub allow_degenerate: bool,
     /// Result JSON to write.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
@@ -109,6 +113,26 @@ pub struct SimArgs {
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
+    /// Scanner model (default: a 270-degree 2-D scanner for --lrf 2d, a 16-beam LiDAR for 3d).
+    #[arg(long, value_enum)]
+    pub scanner: Option<ScannerArg>,
+    /// A cluttered room (tables, boxes, a second board-sized panel, the board on a stand, any
+    /// roll incl. diamonds) instead of an empty one.
+    #[arg(long)]
+    pub clutter: bool,
+    /// Every board vertical (the degenerate set of a horizontal 2-D scanner).
+    #[arg(long)]
+    pub vertical_boards: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ScannerArg {
+    /// Velodyne VLP-16 (16 rings 2 deg apart, 0.2 deg azimuth).
+    Vlp16,
+    /// Ouster OS1-64 (64 rings over +-16.6 deg, 1024 columns).
+    Os1_64,
+    /// 360-degree 2-D scanner, 0.7 deg steps.
+    Line360,
 }
 
 #[derive(clap::Args)]
@@ -209,6 +233,7 @@ pub fn options(c: &CalArgs) -> Result<LrfOptions> {
     };
     o.board_size_mm = c.board_size.as_ref().map(|v| [v[0], v[1]]);
     o.joint = !c.fixed_camera;
+    o.allow_degenerate = c.allow_degenerate;
     Ok(o)
 }
 
@@ -286,6 +311,18 @@ pub fn load_with_scans(
     Ok(obs)
 }
 
+/// A std for the summary: never `0.000` for an estimated quantity: `undet.` when it could not
+/// be computed (a degenerate result), `held` when the parameter was not estimated.
+fn std_str(x: f64, prec: usize) -> String {
+    if !x.is_finite() {
+        "undet.".into()
+    } else if x <= 0.0 {
+        "held".into()
+    } else {
+        format!("{x:.prec$}")
+    }
+}
+
 /// Text summary of a 2-D / 3-D result.
 pub fn summary(c: &LrfCalibration) -> String {
     use std::fmt::Write;
@@ -309,7 +346,9 @@ pub fn summary(c: &LrfCalibration) -> String {
     ] {
         let _ = writeln!(
             s,
-            "  {n}  {a:12.3} +- {sa:8.3} px   {b:12.3} +- {sb:8.3} px"
+            "  {n}  {a:12.3} +- {:>8} px   {b:12.3} +- {:>8} px",
+            std_str(sa, 3),
+            std_str(sb, 3)
         );
     }
     let l = &c.laser;
@@ -318,18 +357,26 @@ pub fn summary(c: &LrfCalibration) -> String {
         let _ = writeln!(s, "  R  [{:+.6} {:+.6} {:+.6}]", row[0], row[1], row[2]);
     }
     let t = l.base.translation;
-    let ts = l.translation_std_mm;
-    let rs = l.rotation_std_deg;
+    let ts = l.translation_std_mm.map(|x| std_str(x, 2));
+    let rs = l.rotation_std_deg.map(|x| std_str(x, 4));
     let _ = writeln!(
         s,
-        "  t  ({:.2} +- {:.2}, {:.2} +- {:.2}, {:.2} +- {:.2}) mm",
+        "  t  ({:.2} +- {}, {:.2} +- {}, {:.2} +- {}) mm",
         t[0], ts[0], t[1], ts[1], t[2], ts[2]
     );
     let _ = writeln!(
         s,
-        "  rotation std about camera x/y/z: {:.4} / {:.4} / {:.4} deg",
+        "  rotation std about camera x/y/z: {} / {} / {} deg",
         rs[0], rs[1], rs[2]
     );
+    if c.status != "ok" {
+        let _ = writeln!(
+            s,
+            "  STATUS {}: not determined: {}",
+            c.status.to_uppercase(),
+            c.undetermined.join("; ")
+        );
+    }
     if l.base.range_model != lrfcal::calib::RangeModel::None {
         let _ = writeln!(
             s,
@@ -384,7 +431,34 @@ fn rig(kind: Kind, scan_noise: f64, step: Option<f64>) -> Result<LrfRig> {
 }
 
 fn simulate(a: SimArgs) -> Result<()> {
-    let rig = rig(a.lrf, a.scan_noise, a.step_deg)?;
+    let mut rig = rig(a.lrf, a.scan_noise, a.step_deg)?;
+    if let Some(sc) = a.scanner {
+        let mut s = match sc {
+            ScannerArg::Vlp16 => Scanner::vlp16(),
+            ScannerArg::Os1_64 => Scanner::os1_64(),
+            ScannerArg::Line360 => Scanner::line_scanner_360(),
+        };
+        anyhow::ensure!(
+            (s.kind == LrfKind::TwoD) == (a.lrf == Kind::Two),
+            "--scanner does not match --lrf"
+        );
+        s.noise_mm = a.scan_noise;
+        if let Some(st) = a.step_deg {
+            s.step_deg = st;
+        }
+        rig.scanner = s;
+    }
+    if a.clutter {
+        rig = LrfRig {
+            scanner: rig.scanner.clone(),
+            ..LrfRig::cluttered(rig.scanner)
+        };
+    }
+    if a.vertical_boards {
+        rig.vertical_boards = true;
+        rig.diamond = false;
+        rig.max_roll_deg = rig.max_roll_deg.min(10.0);
+    }
     let (mut obs, truth) = rig
         .simulate(a.views, a.corner_noise, a.seed)
         .context("could not place the boards")?;

@@ -334,6 +334,7 @@ fn run_scans(a: Args) -> Result<()> {
         region_box: None,
         board_size: None,
         fixed_camera: false,
+        allow_degenerate: false,
         output: None,
         report: None,
         flags: a.flags.clone(),

@@ -858,6 +858,14 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                     opts.edge_guard_mm,
                     gz,
                 );
+                // the outline test needs the whole extrinsic; when a direction of it is not
+                // observed (e.g. the height of a 2-D scanner over vertical boards) the selected
+                // piece, which agreed with the camera's plane, is the board
+                if board_idx[i].len() < min_points(kind) {
+                    if let Some(c) = pick[i] {
+                        board_idx[i] = vd[i].cands[c].indices.clone();
+                    }
+                }
             }
         }
         let pp: Vec<PlanePoints> = (0..n)
@@ -1037,6 +1045,11 @@ fn refine_and_write(
         }
     }
     let use_corners: Vec<bool> = poses0.iter().map(|p| p.is_some()).collect();
+    if board_idx.iter().all(|b| b.is_empty()) {
+        return Err(Error::Laser(
+            "no view has board points in its scan (the board was found in no scan that agrees with the camera)".into(),
+        ));
+    }
     let mut idx: Vec<Vec<usize>> = board_idx
         .iter()
         .map(|b| subsample(b, opts.max_points_per_view))

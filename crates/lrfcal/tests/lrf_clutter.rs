@@ -1,0 +1,147 @@
+//! Issue #14: the board found in cluttered multi-beam scans with no hand-set box, views without
+//! the board rejected, a degenerate 2-D set refused with the unobservable direction named, and
+//! the real VLP-16 recording (skips when /work/shared/data is absent).
+
+use lrfcal::geometry::Pose;
+use lrfcal::lrf::sim::{LrfRig, Scanner};
+use lrfcal::lrf::{calibrate_scans, extrinsic_errors, LrfKind, LrfOptions};
+use lrfcal::Error;
+use rand::SeedableRng;
+use std::path::PathBuf;
+
+fn opts(kind: LrfKind, sigma: f64) -> LrfOptions {
+    LrfOptions {
+        kind: Some(kind),
+        sigma_prior_mm: sigma,
+        ..Default::default()
+    }
+}
+
+/// A cluttered VLP-16 set with one extra view whose scan holds no board.
+#[test]
+fn cluttered_vlp16_board_found_and_extrinsic_within_sigma() {
+    let rig = LrfRig::cluttered(Scanner::vlp16());
+    let nv = 8;
+    let (mut obs, truth) = rig.simulate(nv + 1, 0.3, 5).expect("simulate");
+    let gr = rand_distr::Normal::new(0.0, rig.scanner.noise_mm).expect("noise");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+    let (pts, hits, _) = rig.scan(None, &rig.scanner.rays(), &gr, &mut rng);
+    assert_eq!(hits, 0);
+    obs.views[nv].scan_points = pts;
+    let cal = calibrate_scans(&obs, &opts(LrfKind::ThreeD, 20.0)).expect("calibration");
+    assert_eq!(cal.status, "ok");
+    let mut eligible = 0;
+    for (i, v) in cal.views.iter().take(nv).enumerate() {
+        if truth.board_rings[i] >= 3 {
+            eligible += 1;
+            assert!(
+                v.laser_used,
+                "view {} ({} rings) not found: {:?}",
+                v.name, truth.board_rings[i], v.reason
+            );
+            assert!(v.point_plane_median_mm.unwrap_or(1e9) < 30.0);
+        }
+    }
+    assert!(eligible >= 6, "only {eligible} views with >= 3 rings");
+    assert!(
+        !cal.views[nv].laser_used,
+        "a board found in the board-less scan"
+    );
+    // the extrinsic within 4 sigma of the truth, per axis
+    let e = cal.extrinsic();
+    let tp = Pose::from(&truth.extrinsic);
+    let (er, _) = extrinsic_errors(&e, &tp);
+    let rs = cal.laser.rotation_std_deg;
+    let rnorm = rs.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!(
+        er < 4.0 * rnorm + 0.02,
+        "rotation error {er} deg, std {rs:?}"
+    );
+    for k in 0..3 {
+        let d = (e.t[k] - tp.t[k]).abs();
+        let s = cal.laser.translation_std_mm[k];
+        assert!(s > 0.0 && s.is_finite());
+        assert!(d < 4.0 * s + 1.0, "t[{k}] error {d} mm, std {s}");
+    }
+}
+
+/// Every board vertical and a horizontal 2-D scan plane: the scanner height is not observable.
+#[test]
+fn degenerate_2d_vertical_boards_is_undetermined() {
+    let mut rig = LrfRig::cluttered(Scanner::line_scanner_360());
+    rig.vertical_boards = true;
+    rig.diamond = false;
+    rig.max_roll_deg = 10.0;
+    let (obs, _) = rig.simulate(8, 0.3, 3).expect("simulate");
+    let o = opts(LrfKind::TwoD, 20.0);
+    match calibrate_scans(&obs, &o) {
+        Err(Error::Undetermined { params, cause, fix }) => {
+            eprintln!("{params}\n{cause}\n{fix}");
+            assert!(params.contains("translation along camera Y"), "{params}");
+            assert!(fix.contains("tilt the board forward or back"), "{fix}");
+        }
+        Err(e) => panic!("expected Undetermined, got {e}"),
+        Ok(c) => panic!(
+            "expected Undetermined, got a result: t {:?} +- {:?}",
+            c.laser.base.translation, c.laser.translation_std_mm
+        ),
+    }
+    // with allow_degenerate: a result marked degenerate
+    let c = calibrate_scans(
+        &obs,
+        &LrfOptions {
+            allow_degenerate: true,
+            ..o
+        },
+    )
+    .expect("degenerate result");
+    assert_eq!(c.status, "degenerate");
+    assert!(c.undetermined.iter().any(|u| u.contains("camera Y")));
+    // the same rig with tilted boards is determined
+    let mut rig2 = LrfRig::cluttered(Scanner::line_scanner_360());
+    rig2.max_tilt_deg = 40.0;
+    let (obs2, _) = rig2.simulate(10, 0.3, 3).expect("simulate");
+    let c2 = calibrate_scans(&obs2, &opts(LrfKind::TwoD, 20.0)).expect("tilted 2-D set");
+    assert_eq!(c2.status, "ok");
+}
+
+fn data() -> Option<PathBuf> {
+    let root = std::env::var("LRFCAL_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| {
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
+        });
+    let p = root.join("vlp16-odd");
+    p.join("scans").is_dir().then_some(p)
+}
+
+#[test]
+fn vlp16_odd_board_found_in_18_of_20() {
+    let Some(dir) = data() else {
+        eprintln!("skipping: vlp16-odd not found");
+        return;
+    };
+    let (obs, _) = lrfcal::lrf::dataset::load(&dir, None).expect("dataset");
+    let cal = calibrate_scans(&obs, &LrfOptions::default()).expect("calibration");
+    let found = cal
+        .views
+        .iter()
+        .filter(|v| {
+            v.laser_used && v.n_board_points >= 50 && v.point_plane_median_mm.unwrap_or(1e9) < 20.0
+        })
+        .count();
+    for v in &cal.views {
+        eprintln!(
+            "{} board {} med {:?} {:?}",
+            v.name, v.n_board_points, v.point_plane_median_mm, v.reason
+        );
+    }
+    assert!(found >= 18, "board found in {found} of {}", cal.views.len());
+    // LiDAR x (forward) is the camera's z (forward)
+    let r = cal.laser.base.rotation;
+    assert!(
+        r[2][0] > 0.95,
+        "laser x in camera: {:?}",
+        [r[0][0], r[1][0], r[2][0]]
+    );
+}
