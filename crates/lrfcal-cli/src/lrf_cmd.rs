@@ -392,18 +392,33 @@ pub fn summary(c: &LrfCalibration) -> String {
     let _ = writeln!(s, "corner RMS {:.3} px; point-to-plane median {:.2} mm, RMS {:.2} mm ({} board points, {} outliers); sigma scan {:.2} mm", m.reprojection_rms_px, m.point_plane_median_mm, m.point_plane_rms_mm, m.n_board_points, m.n_outlier_points, m.sigma_scan_mm);
     let _ = writeln!(
         s,
-        "{:<16} {:>7} {:>6} {:>8} {:>8} {:>9} {:>9}",
-        "view", "corners", "cands", "board", "outliers", "med mm", "rms mm"
+        "{:<16} {:>7} {:>6} {:>8} {:>6} {:>8} {:>9} {:>9}  laser",
+        "view", "corners", "cands", "board", "rings", "outliers", "med mm", "rms mm"
     );
     for v in &c.views {
         let f = |x: Option<f64>| x.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into());
+        let why = if v.laser_used {
+            "used".to_string()
+        } else {
+            format!(
+                "NOT USED: {}",
+                v.reason.as_deref().unwrap_or(if v.used {
+                    "no board points"
+                } else {
+                    "the board was not found in the image"
+                })
+            )
+        };
         let _ = writeln!(
             s,
-            "{:<16} {:>7} {:>6} {:>8} {:>8} {:>9} {:>9}",
+            "{:<16} {:>7} {:>6} {:>8} {:>6} {:>8} {:>9} {:>9}  {why}",
             v.name,
             v.n_corners,
             v.n_candidates,
             v.n_board_points,
+            v.n_rings
+                .map(|r| r.to_string())
+                .unwrap_or_else(|| "-".into()),
             v.n_outliers,
             f(v.point_plane_median_mm),
             f(v.point_plane_rms_mm)

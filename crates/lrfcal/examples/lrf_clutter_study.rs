@@ -6,7 +6,9 @@
 //! stand at any roll incl. diamonds, mixed returns at the edges) plus one extra view per trial
 //! whose scan holds no board. Prints: the board found in % of the views with >= 3 rings crossing
 //! it (>= 8 board points for 2-D), false boards in the board-less views, and the extrinsic's RMS
-//! error over the RMS Cramer-Rao bound (rotation, translation).
+//! error over the RMS Cramer-Rao bound (rotation, translation), and the RMS over trials of each
+//! trial's error over its own bound (1 for an efficient estimator; the bound differs between
+//! trials with the geometry). A trial refused as undetermined counts as failed.
 use lrfcal::geometry::Pose;
 use lrfcal::lrf::sim::{LrfRig, Scanner};
 use lrfcal::lrf::{calibrate_scans, cramer_rao_of, extrinsic_errors, LrfKind, LrfOptions};
@@ -33,6 +35,7 @@ fn main() {
         let t0 = std::time::Instant::now();
         let (mut elig, mut found, mut false_b, mut absent, mut failed) = (0, 0, 0, 0, 0);
         let (mut er2, mut et2, mut cr2, mut ct2, mut n_ok) = (0.0, 0.0, 0.0, 0.0, 0);
+        let (mut nr2, mut nt2, mut undet) = (0.0, 0.0, 0);
         for trial in 0..trials {
             let Some((mut obs, mut truth)) = rig.simulate(nv + 1, 0.3, 1000 + trial) else {
                 failed += 1;
@@ -54,6 +57,9 @@ fn main() {
             let cal = match calibrate_scans(&obs, &opts) {
                 Ok(c) => c,
                 Err(e) => {
+                    if matches!(e, lrfcal::Error::Undetermined { .. }) {
+                        undet += 1;
+                    }
                     eprintln!("{name} trial {trial}: {e}");
                     failed += 1;
                     continue;
@@ -81,14 +87,20 @@ fn main() {
             if let Some((rs, ts, _)) = cramer_rao_of(&obs, &truth, &cal, &opts) {
                 er2 += er * er;
                 et2 += et * et;
-                cr2 += rs.iter().map(|x| x * x).sum::<f64>();
-                ct2 += ts.iter().map(|x| x * x).sum::<f64>();
+                let (cr, ct) = (
+                    rs.iter().map(|x| x * x).sum::<f64>(),
+                    ts.iter().map(|x| x * x).sum::<f64>(),
+                );
+                cr2 += cr;
+                ct2 += ct;
+                nr2 += er * er / cr.max(1e-300);
+                nt2 += et * et / ct.max(1e-300);
                 n_ok += 1;
             }
         }
         let k = n_ok.max(1) as f64;
         println!(
-            "{name:8} trials {trials} x {nv} views: board found {found}/{elig} ({:.1} %) of views with >= 3 rings on it; false boards {false_b}/{absent} board-less views; failed trials {failed}; extrinsic RMS error / RMS CRB: rotation {:.3} deg / {:.3} deg = {:.2}, translation {:.2} mm / {:.2} mm = {:.2}; {:.1} s",
+            "{name:8} trials {trials} x {nv} views: board found {found}/{elig} ({:.1} %) of views with >= 3 rings on it; false boards {false_b}/{absent} board-less views; failed trials {failed} ({undet} undetermined); extrinsic RMS error / RMS CRB: rotation {:.3} deg / {:.3} deg = {:.2}, translation {:.2} mm / {:.2} mm = {:.2}; RMS of error/CRB per trial: rotation {:.2}, translation {:.2}; {:.1} s",
             100.0 * found as f64 / elig.max(1) as f64,
             (er2 / k).sqrt(),
             (cr2 / k).sqrt(),
@@ -96,6 +108,8 @@ fn main() {
             (et2 / k).sqrt(),
             (ct2 / k).sqrt(),
             (et2 / ct2.max(1e-300)).sqrt(),
+            (nr2 / k).sqrt(),
+            (nt2 / k).sqrt(),
             t0.elapsed().as_secs_f64()
         );
     }

@@ -122,6 +122,9 @@ fn vlp16_odd_board_found_in_18_of_20() {
         return;
     };
     let (obs, _) = lrfcal::lrf::dataset::load(&dir, None).expect("dataset");
+    // the VLP-16's 16 rings recovered from the elevation angles
+    let r = lrfcal::lrf::segment::rings(&obs.views[0].scan_points).expect("ring structure");
+    assert_eq!(r.iter().max().map(|m| m + 1), Some(16));
     let cal = calibrate_scans(&obs, &LrfOptions::default()).expect("calibration");
     let found = cal
         .views

@@ -169,6 +169,9 @@ pub struct LrfViewResult {
     pub n_scan_points: usize,
     pub n_candidates: usize,
     pub n_board_points: usize,
+    /// 3-D ring-structured scans: rings (beams) with >= 3 board points used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n_rings: Option<usize>,
     pub n_outliers: usize,
     pub point_plane_median_mm: Option<f64>,
     pub point_plane_rms_mm: Option<f64>,
@@ -281,6 +284,7 @@ fn med_err(pts: &[Vector3<f64>], n: &Vector3<f64>, d: f64, e: &Pose) -> f64 {
 /// The views' candidates and planes, for the selection.
 struct ViewData {
     plane: Option<(Vector3<f64>, f64)>,
+    pose: Option<Pose>,
     cands: Vec<Candidate>,
 }
 
@@ -300,8 +304,23 @@ fn select(
     obs: &Observations,
     vd: &[ViewData],
     thr: f64,
-    _warnings: &mut Vec<Warning>,
+    outline: Option<f64>,
 ) -> Option<(Pose, Vec<Option<usize>>)> {
+    let sq = obs.board.square_mm;
+    let rect = [
+        -sq,
+        obs.board.cols as f64 * sq,
+        -sq,
+        obs.board.rows as f64 * sq,
+    ];
+    // the piece's centroid inside the camera board's outline extended by `margin`
+    let inside = |i: usize, cand: &Candidate, e: &Pose| -> bool {
+        let (Some(m), Some(p)) = (outline, vd[i].pose.as_ref()) else {
+            return true;
+        };
+        let b = p.inverse().apply(&(e.r * cand.centroid + e.t));
+        b.x >= rect[0] - m && b.x <= rect[1] + m && b.y >= rect[2] - m && b.y <= rect[3] + m
+    };
     let usable: Vec<usize> = (0..vd.len())
         .filter(|&i| vd[i].plane.is_some() && !vd[i].cands.is_empty())
         .collect();
@@ -376,7 +395,7 @@ fn select(
                 let err = med_err(&pts[i][c], &n, d, e);
                 // prefer the larger of near-equal fits
                 let key = err / (cand.indices.len() as f64).powf(0.1);
-                if err < thr && best.is_none_or(|b| key < b.0) {
+                if err < thr && best.is_none_or(|b| key < b.0) && inside(i, cand, e) {
                     best = Some((key, c));
                 }
             }
@@ -473,8 +492,13 @@ fn select(
                 })
             })
             .collect();
-        e = closed_form::polish(&pp, &e, 50).0;
-        pick = score(&e).2;
+        let e2 = closed_form::polish(&pp, &e, 50).0;
+        let (n2, _, p2) = score(&e2);
+        if n2 < 3 {
+            break;
+        }
+        e = e2;
+        pick = p2;
     }
     Some((e, pick))
 }
@@ -774,6 +798,7 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                 };
                 ViewData {
                     plane: poses0[i].as_ref().map(plane_of),
+                    pose: poses0[i],
                     cands,
                 }
             })
@@ -806,7 +831,13 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                 .collect();
             select3d::select(&sv, &obs.board, &gate, &sel_tol(&gate, opts))
         }
-        LrfKind::TwoD => select(kind, &obs, &vd, thr_sel, &mut warnings),
+        // with the outline test first; without it when no extrinsic passes it (a direction the
+        // views do not observe moves the outline: the observability test then names it)
+        LrfKind::TwoD => {
+            let m = sel_tol(&gate, opts).margin_mm;
+            select(kind, &obs, &vd, thr_sel, Some(m))
+                .or_else(|| select(kind, &obs, &vd, thr_sel, None))
+        }
     };
     let (mut ext, pick) = selected.ok_or_else(|| Error::Laser(format!(
         "fewer than 3 views with a board found in the scan and the image ({} views with a candidate); the extrinsic needs >= 3 boards with non-parallel planes",
@@ -858,13 +889,20 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                     opts.edge_guard_mm,
                     gz,
                 );
-                // the outline test needs the whole extrinsic; when a direction of it is not
-                // observed (e.g. the height of a 2-D scanner over vertical boards) the selected
-                // piece, which agreed with the camera's plane, is the board
-                if board_idx[i].len() < min_points(kind) {
-                    if let Some(c) = pick[i] {
-                        board_idx[i] = vd[i].cands[c].indices.clone();
-                    }
+            }
+        }
+        // the outline test needs the whole extrinsic; when a direction of it is not observed
+        // (e.g. the height of a 2-D scanner over vertical boards) it fails in (nearly) every
+        // view: then the selected pieces, which agreed with the camera's planes, are the board
+        // (and the refinement's observability test names the direction)
+        if (0..n)
+            .filter(|&i| board_idx[i].len() >= min_points(kind))
+            .count()
+            < 3
+        {
+            for i in 0..n {
+                if let Some(c) = pick[i] {
+                    board_idx[i] = vd[i].cands[c].indices.clone();
                 }
             }
         }
@@ -1260,6 +1298,17 @@ fn refine_and_write(
             n_scan_points: v.scan_points.len(),
             n_candidates: n_cands[i],
             n_board_points: board_idx[i].len(),
+            n_rings: if kind == LrfKind::ThreeD && !idx[i].is_empty() {
+                segment::rings(&v.scan_points).map(|r| {
+                    let mut c = std::collections::HashMap::new();
+                    for &k in &idx[i] {
+                        *c.entry(r[k]).or_insert(0usize) += 1;
+                    }
+                    c.values().filter(|&&x| x >= 3).count()
+                })
+            } else {
+                None
+            },
             n_outliers: n_out[i],
             point_plane_median_mm: (!f.is_empty())
                 .then(|| median(f.iter().map(|x| x.abs()).collect())),

@@ -528,3 +528,39 @@ pub fn candidates_3d(
     }
     out
 }
+
+/// Ring (beam) of every point of a spinning multi-beam scan, recovered from the elevation angle
+/// `atan2(z, hypot(x, y))` when the file has no ring field: the sorted elevations fall into tight
+/// clusters (one per beam) separated by gaps > `0.1 deg`. `None` when the scan has no such
+/// structure (fewer than 2 or more than 256 clusters, or clusters too sparse: a non-repetitive
+/// scanner or a 2-D scan).
+pub fn rings(points: &[[f64; 3]]) -> Option<Vec<u16>> {
+    if points.len() < 100 {
+        return None;
+    }
+    let el: Vec<f64> = points
+        .iter()
+        .map(|p| p[2].atan2(p[0].hypot(p[1])).to_degrees())
+        .collect();
+    let mut order: Vec<usize> = (0..el.len()).collect();
+    order.sort_by(|&a, &b| el[a].total_cmp(&el[b]));
+    let mut ring = vec![0u16; el.len()];
+    let mut k = 0usize;
+    let mut size = 0usize;
+    let mut sizes = vec![];
+    for w in 0..order.len() {
+        if w > 0 && el[order[w]] - el[order[w - 1]] > 0.1 {
+            sizes.push(size);
+            size = 0;
+            k += 1;
+            if k > 255 {
+                return None;
+            }
+        }
+        ring[order[w]] = k as u16;
+        size += 1;
+    }
+    sizes.push(size);
+    let dense = sizes.iter().filter(|&&s| s >= 50).count();
+    (sizes.len() >= 2 && dense * 10 >= sizes.len() * 8).then_some(ring)
+}
