@@ -58,8 +58,11 @@ fn nearest_rotation(h: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     Some(u * d * vt)
 }
 
+/// A plane `n . X = d` as `(n, d)`.
+pub type Plane = (Vector3<f64>, f64);
+
 /// Extrinsic from plane correspondences `(camera plane, laser plane)`.
-pub fn solve(pairs: &[((Vector3<f64>, f64), (Vector3<f64>, f64))]) -> Option<Pose> {
+pub fn solve(pairs: &[(Plane, Plane)]) -> Option<Pose> {
     if pairs.len() < 3 {
         return None;
     }
