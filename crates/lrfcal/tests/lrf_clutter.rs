@@ -47,6 +47,10 @@ fn cluttered_vlp16_board_found_and_extrinsic_within_sigma() {
         !cal.views[nv].laser_used,
         "a board found in the board-less scan"
     );
+    // the report draws every used view's board points into the image
+    let html = lrfcal::report::render_lrf_html(&cal, Some(&obs));
+    let used = cal.views.iter().filter(|v| v.laser_used).count();
+    assert_eq!(html.matches("board points in the image").count(), used);
     // the extrinsic within 4 sigma of the truth, per axis
     let e = cal.extrinsic();
     let tp = Pose::from(&truth.extrinsic);

@@ -1236,7 +1236,12 @@ fn refine_and_write(
             .collect(),
     );
     let info = observe::extrinsic_information(&ne, &fixedv, I_ER, vf);
-    let weak = observe::undetermined(&info, if lever.is_finite() { lever } else { 1000.0 });
+    let max_std = observe::max_std_mm(&obs.board);
+    let weak = observe::undetermined(
+        &info,
+        if lever.is_finite() { lever } else { 1000.0 },
+        max_std,
+    );
     let bad_std = rs.iter().chain(&ts).any(|x| !x.is_finite() || *x <= 0.0);
     let mut undetermined = vec![];
     if !weak.is_empty() || bad_std {
@@ -1251,9 +1256,9 @@ fn refine_and_write(
         let n_lv = normals.len();
         let params = format!("extrinsic: {}", names.join("; "));
         let cause = format!(
-            "the point-to-plane distances of the {n_lv} views with board points do not change along {} (information eigenvalue std > {:.0} mm at the {:.0} mm board distance){}",
+            "the point-to-plane distances of the {n_lv} views with board points do not change along {} (std > {:.0} mm, half the pattern's diagonal, at the {:.0} mm board distance){}",
             if names.len() > 1 { "these directions" } else { "this direction" },
-            observe::MAX_STD_MM,
+            max_std,
             lever,
             if kind == LrfKind::TwoD { "; a 2-D scan line on a plane constrains only the in-plane position" } else { "" }
         );

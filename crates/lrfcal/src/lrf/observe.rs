@@ -6,7 +6,8 @@
 //! (rotation vector rad, translation mm), divided by the variance factor as the covariance is
 //! multiplied by it. Its eigen-decomposition, with the rotation scaled by a lever (the median
 //! board distance: a rotation `w` moves a board point by about `lever * w`), names the directions
-//! with no information: an eigenvalue whose std exceeds [`MAX_STD_MM`] (or is not positive).
+//! with no usable information: an eigenvalue whose std exceeds [`max_std_mm`] (half the pattern's
+//! diagonal) or is not positive.
 //! Example: every board vertical and a horizontal 2-D scan plane: `n . (R p + t) = d` does not
 //! change with `t_y` nor with rotations about the horizontal axes (`n . (w x p) = w . (p x n)`
 //! and `p x n` is vertical), so the scanner's height, pitch and roll are not observed.
@@ -14,8 +15,17 @@
 use crate::refine::lm::Normal;
 use nalgebra::{DMatrix, Matrix6, Vector3, Vector6};
 
-/// A direction with a larger std (mm at the lever) is not determined.
-pub const MAX_STD_MM: f64 = 1000.0;
+/// A direction whose std (mm at the lever) exceeds half the printed pattern's diagonal (at
+/// least this many mm) is not determined: the views cannot place the scanner within the board's
+/// own size along it.
+pub const MIN_MAX_STD_MM: f64 = 100.0;
+
+/// The std limit of [`undetermined`] for a board.
+pub fn max_std_mm(board: &crate::obs::Board) -> f64 {
+    let w = (board.cols + 1) as f64 * board.square_mm;
+    let h = (board.rows + 1) as f64 * board.square_mm;
+    (0.5 * w.hypot(h)).max(MIN_MAX_STD_MM)
+}
 
 /// Information matrix of the extrinsic `(rotation vector rad, translation mm)`; `i_er` is the
 /// first extrinsic slot (CGR increment, 3, then translation, 3) of the global parameters.
@@ -76,7 +86,7 @@ pub struct Weak {
 }
 
 /// Directions of the extrinsic with no usable information (see the module doc).
-pub fn undetermined(info: &Matrix6<f64>, lever_mm: f64) -> Vec<Weak> {
+pub fn undetermined(info: &Matrix6<f64>, lever_mm: f64, max_std: f64) -> Vec<Weak> {
     let l = lever_mm.max(1.0);
     let u = Matrix6::from_fn(|i, j| {
         let a = if i < 3 { 1.0 / l } else { 1.0 };
@@ -100,7 +110,7 @@ pub fn undetermined(info: &Matrix6<f64>, lever_mm: f64) -> Vec<Weak> {
         } else {
             f64::INFINITY
         };
-        if std > MAX_STD_MM {
+        if std > max_std {
             out.push(Weak {
                 dir: e.eigenvectors.column(k).into_owned(),
                 std_mm: std,

@@ -77,7 +77,9 @@ pub fn solve(pairs: &[(Plane, Plane)]) -> Option<Pose> {
         a += n * n.transpose();
         b += n * (d - e);
     }
-    let t = a.try_inverse()? * b;
+    // minimum-norm translation when the normals do not span 3-D (boards turned about one axis:
+    // the translation along it is not observed, which the refinement's observability test names)
+    let t = a.pseudo_inverse(1e-9 * a.norm().max(1e-300)).ok()? * b;
     Some(Pose { r, t })
 }
 
@@ -184,6 +186,24 @@ pub fn select(
             }
         }
     }
+    if triples.is_empty() {
+        // every normal in (nearly) one plane: the rotation is still fixed by two non-parallel
+        // normals; rank the triples by their largest pairwise angle
+        for a in 0..usable.len() {
+            for b in a + 1..usable.len() {
+                for c in b + 1..usable.len() {
+                    let [i, j, k] = [usable[a], usable[b], usable[c]];
+                    let sp = [(i, j), (i, k), (j, k)]
+                        .iter()
+                        .map(|&(x, y)| planes[x].0.cross(&planes[y].0).norm())
+                        .fold(0.0, f64::max);
+                    if sp > 0.2 {
+                        triples.push((1e-3 * sp, [i, j, k]));
+                    }
+                }
+            }
+        }
+    }
     triples.sort_by(|x, y| y.0.total_cmp(&x.0));
     triples.truncate(400);
     let ang_tol = (2.0 * tol.angle_deg).to_radians();
@@ -201,9 +221,9 @@ pub fn select(
     let n_usable = usable.len();
     'outer: for (_, [i, j, k]) in &triples {
         let (i, j, k) = (*i, *j, *k);
-        let sgn = Matrix3::from_columns(&[planes[i].0, planes[j].0, planes[k].0])
-            .determinant()
-            .signum();
+        let det = Matrix3::from_columns(&[planes[i].0, planes[j].0, planes[k].0]).determinant();
+        // handedness is only meaningful for normals that span 3-D
+        let sgn = if det.abs() > 0.02 { det.signum() } else { 0.0 };
         for a in 0..views[i].cands.len() {
             for b in 0..views[j].cands.len() {
                 if !pair_ok(i, a, j, b) {
@@ -218,7 +238,9 @@ pub fn select(
                         views[j].cands[b].normal,
                         views[k].cands[c].normal,
                     );
-                    if Matrix3::from_columns(&[ma, mb, mc]).determinant().signum() != sgn {
+                    if sgn != 0.0
+                        && Matrix3::from_columns(&[ma, mb, mc]).determinant().signum() != sgn
+                    {
                         continue;
                     }
                     let lp =

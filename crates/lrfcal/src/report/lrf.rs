@@ -395,7 +395,7 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
                 if kind == LrfKind::TwoD {
                     "Top view of the scan plane around the board; the dashed line is where the camera's board plane, mapped by the extrinsic, cuts the scan plane."
                 } else {
-                    "The cloud around the board as the sensor sees it (azimuth to the left, elevation up, deg)."
+                    "The cloud around the board as the sensor sees it (azimuth to the left, elevation up, deg), and the board points projected into the camera image at the calibrated extrinsic (orange; blue: the detected corners)."
                 }
             );
             let _ = writeln!(s, "<div class=\"grid\">");
@@ -425,7 +425,11 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
                 } else if kind == LrfKind::TwoD {
                     scan_2d(cal, rv, v)
                 } else {
-                    scan_3d(rv, v)
+                    let corners = obs
+                        .and_then(|o| o.views.iter().find(|ov| ov.name == rv.name))
+                        .map(|ov| ov.corners.clone())
+                        .unwrap_or_default();
+                    format!("{}{}", scan_3d(rv, v), scan_in_image(cal, rv, v, &corners))
                 };
                 figure(&mut s, &format!("scan-{}", v.view), &cap, &body);
             }
@@ -769,6 +773,63 @@ fn scan_2d(cal: &LrfCalibration, rv: &LrfViewResult, v: &ViewScan) -> String {
                 )?;
             }
         }
+        Ok(())
+    })
+}
+
+/// Orange in the image overlay (not the scan plot's red).
+const ORANGE: RGBColor = RGBColor(255, 140, 0);
+
+/// The view's board points projected into the camera image at the calibrated extrinsic and
+/// camera (orange), over the detected corners (blue): where the LiDAR saw the board, as the
+/// camera sees it.
+fn scan_in_image(
+    cal: &LrfCalibration,
+    rv: &LrfViewResult,
+    v: &ViewScan,
+    corners: &[Option<[f64; 2]>],
+) -> String {
+    let [iw, ih] = cal.camera.image_size;
+    let (iw, ih) = (iw.max(1) as f64, ih.max(1) as f64);
+    let w = 440u32;
+    let h = ((w as f64 - 60.0) * ih / iw + 90.0).round() as u32;
+    let cam = crate::validate::camera_of_result(&cal.camera);
+    let e = cal.extrinsic();
+    let px: Vec<(f64, f64)> = rv
+        .board_point_indices
+        .iter()
+        .filter_map(|&k| {
+            let q = e.r * Vector3::from(*v.points.get(k)?) + e.t;
+            if q.z <= 0.0 {
+                return None;
+            }
+            let x = cam.project(&q)?;
+            Some((x.x, x.y))
+        })
+        .collect();
+    svg(&format!("image {}", rv.name), w, h, |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(format!("{}: board points in the image", rv.name), TITLE)
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..iw, ih..0.0)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .label_style(FONT)
+            .draw()?;
+        chart.draw_series(
+            corners
+                .iter()
+                .flatten()
+                .map(|c| Circle::new((c[0], c[1]), 2, BLUE.filled())),
+        )?;
+        chart.draw_series(
+            every(px.len(), MAX_DRAWN).map(|k| Circle::new(px[k], 1, ORANGE.filled())),
+        )?;
         Ok(())
     })
 }
