@@ -34,6 +34,7 @@
 //! 4.2 ms in all (3.63 ms in criterion's thread CPU time). The channel planes are views on the RGB bytes (no whole-image float copies).
 
 pub mod fast;
+pub mod finder;
 pub mod gradient;
 pub mod grid;
 pub mod imgops;
@@ -187,132 +188,7 @@ pub fn detect_image(
     } else {
         cg
     };
-    // the full-resolution 8-bit gray is only needed when the half-resolution attempt fails
-    let g8_cell = std::cell::OnceCell::new();
-    let g8 = || -> &Vec<u8> { g8_cell.get_or_init(|| cg.to_u8()) };
-    let half_cell = std::cell::OnceCell::new();
-    let half = || -> &Vec<u8> { half_cell.get_or_init(|| cg.to_u8_half().0) };
-    let fast = SaddleGrid::default();
-    let mut last_mismatch = None;
-    let mut found = None;
-    let attempts: &[&'static str] = if retry {
-        if w >= 1000 {
-            &[
-                "0.5x-fast",
-                "0.5x",
-                "1x",
-                "1x-stretched",
-                "1x-gamma",
-                "2x",
-                "2x-stretched",
-                "2x-gamma",
-            ]
-        } else {
-            &[
-                "1x-fast",
-                "1x",
-                "1x-stretched",
-                "1x-gamma",
-                "2x",
-                "2x-stretched",
-                "2x-gamma",
-            ]
-        }
-    } else {
-        &["1x"]
-    };
-    for &a in attempts {
-        use std::borrow::Cow;
-        let (buf, f): (Cow<[u8]>, f64) = match a {
-            "1x" | "1x-fast" => (Cow::Borrowed(g8().as_slice()), 1.0),
-            "0.5x" | "0.5x-fast" => (Cow::Borrowed(half().as_slice()), 0.5),
-            "1x-stretched" => (Cow::Owned(imgops::stretch(g8())), 1.0),
-            "1x-gamma" => (Cow::Owned(imgops::gamma(&imgops::stretch(g8()), 2.2)), 1.0),
-            "2x" => (Cow::Owned(imgops::upscale2(g8(), w, h)), 2.0),
-            "2x-stretched" => (
-                Cow::Owned(imgops::upscale2(&imgops::stretch(g8()), w, h)),
-                2.0,
-            ),
-            _ => (
-                Cow::Owned(imgops::upscale2(
-                    &imgops::gamma(&imgops::stretch(g8()), 2.2),
-                    w,
-                    h,
-                )),
-                2.0,
-            ),
-        };
-        let (bw, bh) = ((w as f64 * f) as usize, (h as f64 * f) as usize);
-        let mut g = if a.ends_with("-fast") {
-            fast.grid(&buf, bw, bh)
-        } else {
-            det.grid(&buf, bw, bh)
-        };
-        if f != 1.0 {
-            for c in &mut g {
-                c.x = (c.x + 0.5) / f - 0.5;
-                c.y = (c.y + 0.5) / f - 0.5;
-            }
-        }
-        match label(&g, board, &cg) {
-            GridMatch::Full { corners, by_colour } => {
-                found = Some((corners, by_colour, a));
-                break;
-            }
-            GridMatch::Mismatch { seen, count } if count >= 12 => {
-                if let Some(full) = complete(&g, board, &cg) {
-                    if let GridMatch::Full { corners, by_colour } = label(&full, board, &cg) {
-                        found = Some((corners, by_colour, a));
-                        break;
-                    }
-                }
-                if last_mismatch.is_none_or(|(_, c): ((usize, usize), usize)| count > c) {
-                    last_mismatch = Some((seen, count));
-                }
-            }
-            GridMatch::Mismatch { seen, count } => {
-                if last_mismatch.is_none_or(|(_, c): ((usize, usize), usize)| count > c) {
-                    last_mismatch = Some((seen, count));
-                }
-            }
-            GridMatch::None => {}
-        }
-    }
-    let Some((raw, by_colour, attempt)) = found else {
-        return Err(match last_mismatch {
-            Some(((su, sv), count)) if count >= 6 => {
-                let (cols, rows) = (board.cols, board.rows);
-                let (sc, sr) = if (su >= sv) == (cols >= rows) {
-                    (su, sv)
-                } else {
-                    (sv, su)
-                };
-                if su * sv != count {
-                    return Err(DetectError::Incomplete {
-                        seen_cols: sc,
-                        seen_rows: sr,
-                        count,
-                        cols,
-                        rows,
-                    });
-                }
-                let hint = if sc > cols || sr > rows {
-                    format!("if the board really has {}x{} squares, set cols = {sc}, rows = {sr} in board.toml", sc + 1, sr + 1)
-                } else {
-                    format!("either part of the board is hidden/out of the image, or the board has {}x{} squares (cols = {sc}, rows = {sr})", sc + 1, sr + 1)
-                };
-                DetectError::WrongSize {
-                    seen_cols: sc,
-                    seen_rows: sr,
-                    count,
-                    cols,
-                    rows,
-                    hint,
-                }
-            }
-            _ => DetectError::NotFound,
-        });
-    };
+    let (raw, by_colour, attempt) = finder::find_board(&cg, board, retry, det, None)?;
     let mut out = refine_all(&fit_plane, board, &raw);
     out.oriented_by_colour = by_colour;
     out.attempt = attempt;

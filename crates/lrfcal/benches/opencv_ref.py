@@ -1,0 +1,88 @@
+#!/usr/bin/env python3
+"""OpenCV reference timings for the lrfcal front-end (not part of the test suite).
+
+Usage: taskset -c 0 python3 crates/lrfcal/benches/opencv_ref.py /work/shared/data/SET [...]
+
+Per set: CPU time per image (process time, one thread: cv2.setNumThreads(1)), decode included,
+of (a) findChessboardCorners(ADAPTIVE_THRESH | NORMALIZE_IMAGE) + cornerSubPix(11x11, 30 it,
+eps 0.01) on the gray image ("classic"), and (b) findChessboardCornersSB(NORMALIZE_IMAGE |
+EXHAUSTIVE | ACCURACY) ("SB"), and the boards each finds. Board size from board.toml (cols x
+rows inner corners).
+"""
+import glob
+import os
+import sys
+import time
+
+import cv2
+
+cv2.setNumThreads(1)
+
+
+def board_size(path):
+    cols = rows = None
+    for line in open(os.path.join(path, "board.toml")):
+        k, _, v = line.partition("=")
+        k = k.strip()
+        if k == "cols":
+            cols = int(v.split("#")[0])
+        elif k == "rows":
+            rows = int(v.split("#")[0])
+    return cols, rows
+
+
+def images(path):
+    out = []
+    for ext in ("png", "jpg", "jpeg", "bmp"):
+        out += glob.glob(os.path.join(path, "images", "*." + ext))
+    return sorted(out)
+
+
+def classic(files, size, reps):
+    found = 0
+    t0 = time.process_time()
+    for r in range(reps):
+        for f in files:
+            g = cv2.imread(f, cv2.IMREAD_GRAYSCALE)
+            ok, c = cv2.findChessboardCorners(
+                g, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+            )
+            if ok:
+                cv2.cornerSubPix(
+                    g, c, (11, 11), (-1, -1),
+                    (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01),
+                )
+                if r == 0:
+                    found += 1
+    return (time.process_time() - t0) * 1e3 / (reps * len(files)), found
+
+
+def sb(files, size, reps):
+    found = 0
+    t0 = time.process_time()
+    for r in range(reps):
+        for f in files:
+            g = cv2.imread(f, cv2.IMREAD_GRAYSCALE)
+            ok, _ = cv2.findChessboardCornersSB(
+                g, size,
+                flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY,
+            )
+            if ok and r == 0:
+                found += 1
+    return (time.process_time() - t0) * 1e3 / (reps * len(files)), found
+
+
+def main():
+    reps = int(os.environ.get("REPS", "3"))
+    print(f"OpenCV {cv2.__version__}, threads {cv2.getNumThreads()}, reps {reps}")
+    for path in sys.argv[1:]:
+        files = images(path)
+        size = board_size(path)
+        tc, fc = classic(files, size, reps)
+        ts, fs = sb(files, size, 1)
+        print(f"{os.path.basename(path.rstrip('/'))}: {len(files)} images {size}: "
+              f"classic {tc:.2f} ms/image {fc} boards; SB {ts:.2f} ms/image {fs} boards")
+
+
+if __name__ == "__main__":
+    main()
