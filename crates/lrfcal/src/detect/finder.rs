@@ -46,6 +46,7 @@ pub fn find_board(
         } else {
             &[
                 "1x-fast",
+                "2x-fast",
                 "1x",
                 "1x-stretched",
                 "1x-gamma",
@@ -64,7 +65,7 @@ pub fn find_board(
             "0.5x" | "0.5x-fast" => (Cow::Borrowed(half().as_slice()), 0.5),
             "1x-stretched" => (Cow::Owned(imgops::stretch(g8())), 1.0),
             "1x-gamma" => (Cow::Owned(imgops::gamma(&imgops::stretch(g8()), 2.2)), 1.0),
-            "2x" => (Cow::Owned(imgops::upscale2(g8(), w, h)), 2.0),
+            "2x" | "2x-fast" => (Cow::Owned(imgops::upscale2(g8(), w, h)), 2.0),
             "2x-stretched" => (
                 Cow::Owned(imgops::upscale2(&imgops::stretch(g8()), w, h)),
                 2.0,
@@ -84,13 +85,38 @@ pub fn find_board(
         } else {
             det.grid(&buf, bw, bh)
         };
-        if f != 1.0 {
-            for c in &mut g {
-                c.x = (c.x + 0.5) / f - 0.5;
-                c.y = (c.y + 0.5) / f - 0.5;
+        let m = if f > 1.0 {
+            // resolved on the upscaled copy: grid growing on boards of 3-4 px squares needs it
+            // (giubilato-odd 0057: its last column is only predicted there)
+            let rgb: Vec<u8> = buf.iter().flat_map(|&p| [p, p, p]).collect();
+            match image::RgbImage::from_raw(bw as u32, bh as u32, rgb) {
+                Some(im) => {
+                    let up = Plane::from_rgb(&im, [1.0, 0.0, 0.0]);
+                    match resolve(&g, board, &up) {
+                        GridMatch::Full {
+                            mut corners,
+                            by_colour,
+                        } => {
+                            for c in &mut corners {
+                                c[0] = (c[0] + 0.5) / f - 0.5;
+                                c[1] = (c[1] + 0.5) / f - 0.5;
+                            }
+                            GridMatch::Full { corners, by_colour }
+                        }
+                        other => other,
+                    }
+                }
+                None => GridMatch::None,
             }
-        }
-        let m = resolve(&g, board, cg);
+        } else {
+            if f != 1.0 {
+                for c in &mut g {
+                    c.x = (c.x + 0.5) / f - 0.5;
+                    c.y = (c.y + 0.5) / f - 0.5;
+                }
+            }
+            resolve(&g, board, cg)
+        };
         if let Some(t) = trace.as_mut() {
             t(a, &m);
         }
@@ -160,6 +186,11 @@ fn resolve(g: &[GridCorner], board: &Board, cg: &Plane) -> GridMatch {
             return f;
         }
     }
+    if let Some(f) = fill_predicted(g, board) {
+        if let f @ GridMatch::Full { .. } = label(&f, board, cg) {
+            return f;
+        }
+    }
     if let Some(t) = trim(g, board) {
         match label(&t, board, cg) {
             f @ GridMatch::Full { .. } => return f,
@@ -221,4 +252,93 @@ pub fn trim(g: &[GridCorner], board: &Board) -> Option<Vec<GridCorner>> {
         }
     }
     best
+}
+
+/// Last resort for a grid that already spans the board's size with a few corners missing at its
+/// border (tiny far squares whose X-junction fit fails in [`complete`]): each missing corner is
+/// placed where two independent linear predictions agree (from the two corners before it along
+/// its row, along its column, and the parallelogram of a diagonal neighbour; at least two, all within 30 % of the smallest local step of their mean). At most 10 % of the board's
+/// corners may be placed so; the labelling is then as unambiguous as for a full grid (the
+/// extent is the board's, every line holds detected corners), and the placed corners are fitted
+/// again by the sub-pixel refinement like any other.
+pub fn fill_predicted(g: &[GridCorner], board: &Board) -> Option<Vec<GridCorner>> {
+    use std::collections::HashMap;
+    let (u0, u1, v0, v1) = g
+        .iter()
+        .fold((i32::MAX, i32::MIN, i32::MAX, i32::MIN), |b, c| {
+            (b.0.min(c.u), b.1.max(c.u), b.2.min(c.v), b.3.max(c.v))
+        });
+    let (nu, nv) = ((u1 - u0 + 1) as usize, (v1 - v0 + 1) as usize);
+    let n = board.cols * board.rows;
+    if !((nu, nv) == (board.cols, board.rows) || (nu, nv) == (board.rows, board.cols))
+        || g.len() >= n
+        || 10 * (n - g.len()) > n
+    {
+        return None;
+    }
+    let mut at: HashMap<(i32, i32), [f64; 2]> =
+        g.iter().map(|c| ((c.u, c.v), [c.x, c.y])).collect();
+    if at.len() != g.len() {
+        return None;
+    }
+    for _ in 0..4 {
+        let mut added = false;
+        for v in v0..=v1 {
+            for u in u0..=u1 {
+                if at.contains_key(&(u, v)) {
+                    continue;
+                }
+                let mut preds = Vec::new();
+                for (du, dv) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+                    if let (Some(p), Some(q)) =
+                        (at.get(&(u + du, v + dv)), at.get(&(u + 2 * du, v + 2 * dv)))
+                    {
+                        let step = (p[0] - q[0]).hypot(p[1] - q[1]);
+                        preds.push(([2.0 * p[0] - q[0], 2.0 * p[1] - q[1]], step, du != 0));
+                    }
+                }
+                // the parallelogram of the diagonal neighbours, where there is one
+                for (du, dv) in [(1, 1), (1, -1), (-1, 1), (-1, -1)] {
+                    if let (Some(a), Some(b), Some(c)) = (
+                        at.get(&(u + du, v)),
+                        at.get(&(u, v + dv)),
+                        at.get(&(u + du, v + dv)),
+                    ) {
+                        let step = (a[0] - c[0]).hypot(a[1] - c[1]);
+                        preds.push(([a[0] + b[0] - c[0], a[1] + b[1] - c[1]], step, true));
+                    }
+                }
+                if preds.len() < 2 {
+                    continue;
+                }
+                let k = preds.len() as f64;
+                let m = [
+                    preds.iter().map(|p| p.0[0]).sum::<f64>() / k,
+                    preds.iter().map(|p| p.0[1]).sum::<f64>() / k,
+                ];
+                let step = preds.iter().map(|p| p.1).fold(f64::MAX, f64::min);
+                let spread = preds
+                    .iter()
+                    .map(|p| (p.0[0] - m[0]).hypot(p.0[1] - m[1]))
+                    .fold(0.0, f64::max);
+                if spread < 0.3 * step {
+                    at.insert((u, v), m);
+                    added = true;
+                }
+            }
+        }
+        if !added {
+            break;
+        }
+    }
+    (at.len() == n).then(|| {
+        at.into_iter()
+            .map(|((u, v), p)| GridCorner {
+                u,
+                v,
+                x: p[0],
+                y: p[1],
+            })
+            .collect()
+    })
 }
