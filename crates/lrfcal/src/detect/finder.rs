@@ -45,6 +45,7 @@ pub fn find_board(
             ]
         } else {
             &[
+                "0.5x-fast",
                 "1x-fast",
                 "2x-fast",
                 "1x",
