@@ -8,8 +8,9 @@
 //! OpenCV classic's time over ours, both decode included; the whole-process figure (start-up
 //! and JSON output included) is `taskset -c 0 lrfcal detect SET --laser invisible` (docs/detection.md).
 //!
-//! Time is the calling thread's on-CPU time from `/proc/thread-self/schedstat` (nanoseconds;
-//! not inflated by other load on a shared machine), falling back to wall clock elsewhere.
+//! Time is the calling thread's CPU time (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, exact to the
+//! microsecond here, where `/proc/thread-self/schedstat` only moves in 4 ms ticks; not inflated by
+//! other load on a shared machine), falling back to wall clock where that fails.
 use lrfcal::detect::{detect_image, finder, ChessboardDetector, GridMatch, LaserMode};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -27,17 +28,21 @@ pub const OPENCV: [(&str, f64, usize, f64, usize); 4] = [
 ];
 
 fn thread_cpu() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
-        .map(|ns| ns * 1e-9)
-        .unwrap_or_else(|| {
-            use std::sync::OnceLock;
-            static T0: OnceLock<std::time::Instant> = OnceLock::new();
-            T0.get_or_init(std::time::Instant::now)
-                .elapsed()
-                .as_secs_f64()
-        })
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant of the platform.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc == 0 {
+        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+    } else {
+        use std::sync::OnceLock;
+        static T0: OnceLock<std::time::Instant> = OnceLock::new();
+        T0.get_or_init(std::time::Instant::now)
+            .elapsed()
+            .as_secs_f64()
+    }
 }
 
 fn images(dir: &Path) -> Vec<PathBuf> {
