@@ -8,7 +8,8 @@
 //! - render: one 1280x1024 image, with and without PNG encoding;
 //! - stages: the 1024x768 detection split into its stages;
 //! - real: the real 640x480 views of `../shared/data/giubilato-odd` (or `$LRFCAL_DATA`), per
-//!   image, and which attempt found each board.
+//!   image, and which attempt found each board (all four real sets, per pyramid level and against
+//!   OpenCV: `examples/detect_real.rs`).
 use lrfcal::detect::{detect_image, ChessboardDetector, LaserMode};
 use lrfcal::geometry::Pose;
 use lrfcal::sim::render::{render, RenderOptions};

@@ -1,5 +1,18 @@
 //! The board finder of [`super::detect_image`]: where in the image the board's grid is, labelled
 //! in board order (steps 1-2 of the module docs of [`super`]).
+//!
+//! One pass over an image pyramid with our [`SaddleGrid`], cheapest level first, stopping at the
+//! first level whose grid resolves to the board ([`resolve`]): 0.5x (made straight from the RGB
+//! bytes, no full-resolution copy; ~0.4 ms on 640x480), 1x (~1.7 ms), a x2 bilinear copy (~18 ms,
+//! small far boards). Only when no level gives the board does the given [`Detector`]
+//! (calib-targets) run its retries (1x, stretched, gamma, 2x: ~180 ms in all on a 640x480 view
+//! without a findable board). The 0.5x level is skipped below 600 px width. Measured per level and
+//! per real image: `cargo run --release -p lrfcal --example detect_real -- -v` (docs/detection.md,
+//! "Board finder on real photos").
+//!
+//! Boards cut by the image edge: a grid is accepted only when it resolves to all `cols x rows`
+//! corners ([`label`]'s `Full`), so a cut board is either completed inside the image by grid
+//! growing / agreeing predictions, or refused; its labels are never guessed from a partial grid.
 
 use super::grid::{label, Detector, GridCorner, GridMatch};
 use super::imgops::{self, Plane};

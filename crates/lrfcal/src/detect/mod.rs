@@ -3,16 +3,18 @@
 //!
 //! Per image ([`detect_image`]):
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
-//!    image itself for gray ones. The grid comes first from our own [`SaddleGrid`] (saddle
-//!    response + grid growing, ~0.65 ms on a 512x384 image), then from the given [`Detector`]
-//!    (default: [`ChessboardDetector`], `calib-targets-chessboard`, ~4.2 ms there), both at half
-//!    resolution for images at least 1000 px wide (4x faster; refined at full resolution
-//!    anyway). When no complete grid is found, the given detector retries at full resolution,
-//!    contrast-stretched, x2 bilinear upscaled, both, and upscaled with a darkening gamma (small
-//!    far or overexposed boards; on the real giubilato-odd views `SaddleGrid` finds 25 of 37 at
-//!    1x, calib-targets at 2x another 10). A grid with holes or
-//!    missing border lines is completed by grid growing (predicted corners accepted when the
-//!    X-junction fit converges, see `complete`).
+//!    image itself for gray ones. The board is found by [`finder::find_board`]: our own
+//!    [`SaddleGrid`] (saddle response + grid growing) over an image pyramid, 0.5x first (images
+//!    at least 600 px wide), then 1x, then a x2 bilinear copy, stopping at the first level that
+//!    yields the board's full grid; only then the given [`Detector`] (default:
+//!    [`ChessboardDetector`], `calib-targets-chessboard`) at 1x, contrast-stretched, with a
+//!    darkening gamma, and at 2x (the old retries; on the real sets here no board needs them
+//!    any more). A grid is resolved at the scale it was found: holes and missing border lines
+//!    are completed by grid growing (predicted corners accepted when the X-junction fit
+//!    converges, see `complete`), sparse spurious lines outside the board are trimmed
+//!    ([`finder::trim`]), and up to 10 % of border corners are placed where independent
+//!    predictions agree ([`finder::fill_predicted`]). A board cut by the image edge is only
+//!    accepted when all of its corners are found or placed (docs/detection.md).
 //! 2. Labels follow the board convention of [`grid`] (origin from the corner-square colour where
 //!    the squares are even x odd).
 //! 3. Every corner is refined by [`subpix::refine`] on the full-resolution image with a disc of
@@ -139,9 +141,9 @@ pub struct ImageDetection {
     pub unrefined: usize,
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
-    /// Which attempt found the grid: "0.5x-fast" / "1x-fast" ([`SaddleGrid`]), "0.5x" (images
-    /// at least 1000 px wide are first tried at half resolution, 4x faster), "1x",
-    /// "1x-stretched", "2x", "2x-stretched", "2x-gamma" (the given detector).
+    /// Which attempt found the grid ([`finder::find_board`]): "0.5x-fast" / "1x-fast" /
+    /// "2x-fast" ([`SaddleGrid`] on the pyramid), "0.5x" (images at least 1000 px wide), "1x",
+    /// "1x-stretched", "1x-gamma", "2x", "2x-stretched", "2x-gamma" (the given detector).
     pub attempt: &'static str,
     /// Mean fitted edge width (px) of the corners.
     pub edge_width_px: f64,
