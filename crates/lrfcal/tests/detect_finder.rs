@@ -166,3 +166,16 @@ fn real_sets_recall() {
         assert!(found >= need, "{set}: {found} boards, need {need}");
     }
 }
+
+#[test]
+fn gray_png_decodes_to_equal_channels() {
+    // load_image's fast gray path (no colour-space cast) gives the bytes image's own conversion gives
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = dir.path().join("g.png");
+    let g = image::GrayImage::from_fn(37, 11, |x, y| image::Luma([(x * 7 + y * 13) as u8]));
+    g.save(&p).expect("save");
+    let im = lrfcal::io::load_image(&p).expect("load");
+    let want = image::DynamicImage::ImageLuma8(g).into_rgb8();
+    assert_eq!(im.dimensions(), (37, 11));
+    assert_eq!(im.as_raw(), want.as_raw());
+}

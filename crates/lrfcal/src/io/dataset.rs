@@ -201,7 +201,19 @@ pub fn load_image(path: &Path) -> Result<image::RgbImage, IoError> {
         path: path.to_path_buf(),
         msg: format!("{e} (truncated or corrupt file?)"),
     })?;
-    Ok(img.into_rgb8())
+    Ok(match img {
+        // gray files (opencv-left): `into_rgb8` goes through image 0.25's colour-space cast
+        // (float, rounded per sample), 2 ms of a 640x480 view's 3.2 ms decode; the copy is exact
+        image::DynamicImage::ImageLuma8(g) => {
+            let (w, h) = g.dimensions();
+            let rgb: Vec<u8> = g.into_raw().into_iter().flat_map(|v| [v, v, v]).collect();
+            image::RgbImage::from_raw(w, h, rgb).ok_or_else(|| IoError::Image {
+                path: path.to_path_buf(),
+                msg: format!("{w}x{h} gray image: pixel buffer of the wrong size"),
+            })?
+        }
+        other => other.into_rgb8(),
+    })
 }
 
 impl Dataset {
