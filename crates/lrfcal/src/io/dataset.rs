@@ -206,7 +206,11 @@ pub fn load_image(path: &Path) -> Result<image::RgbImage, IoError> {
         // (float, rounded per sample), 2 ms of a 640x480 view's 3.2 ms decode; the copy is exact
         image::DynamicImage::ImageLuma8(g) => {
             let (w, h) = g.dimensions();
-            let rgb: Vec<u8> = g.into_raw().into_iter().flat_map(|v| [v, v, v]).collect();
+            let raw = g.into_raw();
+            let mut rgb = vec![0u8; 3 * raw.len()];
+            for (o, &v) in rgb.chunks_exact_mut(3).zip(&raw) {
+                o.fill(v);
+            }
             image::RgbImage::from_raw(w, h, rgb).ok_or_else(|| IoError::Image {
                 path: path.to_path_buf(),
                 msg: format!("{w}x{h} gray image: pixel buffer of the wrong size"),
