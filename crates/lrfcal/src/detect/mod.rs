@@ -3,16 +3,18 @@
 //!
 //! Per image ([`detect_image`]):
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
-//!    image itself for gray ones. The grid comes first from our own [`SaddleGrid`] (saddle
-//!    response + grid growing, ~0.65 ms on a 512x384 image), then from the given [`Detector`]
-//!    (default: [`ChessboardDetector`], `calib-targets-chessboard`, ~4.2 ms there), both at half
-//!    resolution for images at least 1000 px wide (4x faster; refined at full resolution
-//!    anyway). When no complete grid is found, the given detector retries at full resolution,
-//!    contrast-stretched, x2 bilinear upscaled, both, and upscaled with a darkening gamma (small
-//!    far or overexposed boards; on the real giubilato-odd views `SaddleGrid` finds 25 of 37 at
-//!    1x, calib-targets at 2x another 10). A grid with holes or
-//!    missing border lines is completed by grid growing (predicted corners accepted when the
-//!    X-junction fit converges, see `complete`).
+//!    image itself for gray ones. The board is found by [`finder::find_board`]: our own
+//!    [`SaddleGrid`] (saddle response + grid growing) over an image pyramid, 0.5x first (images
+//!    at least 600 px wide), then 1x, then a x2 bilinear copy, stopping at the first level that
+//!    yields the board's full grid; only then the given [`Detector`] (default:
+//!    [`ChessboardDetector`], `calib-targets-chessboard`) at 1x, contrast-stretched, with a
+//!    darkening gamma, and at 2x (the old retries; on the real sets here no board needs them
+//!    any more). A grid is resolved at the scale it was found: holes and missing border lines
+//!    are completed by grid growing (predicted corners accepted when the X-junction fit
+//!    converges, see `complete`), sparse spurious lines outside the board are trimmed
+//!    ([`finder::trim`]), and up to 10 % of border corners are placed where independent
+//!    predictions agree ([`finder::fill_predicted`]). A board cut by the image edge is only
+//!    accepted when all of its corners are found or placed (docs/detection.md).
 //! 2. Labels follow the board convention of [`grid`] (origin from the corner-square colour where
 //!    the squares are even x odd).
 //! 3. Every corner is refined by [`subpix::refine`] on the full-resolution image with a disc of
@@ -34,6 +36,7 @@
 //! 4.2 ms in all (3.63 ms in criterion's thread CPU time). The channel planes are views on the RGB bytes (no whole-image float copies).
 
 pub mod fast;
+pub mod finder;
 pub mod gradient;
 pub mod grid;
 pub mod imgops;
@@ -138,9 +141,9 @@ pub struct ImageDetection {
     pub unrefined: usize,
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
-    /// Which attempt found the grid: "0.5x-fast" / "1x-fast" ([`SaddleGrid`]), "0.5x" (images
-    /// at least 1000 px wide are first tried at half resolution, 4x faster), "1x",
-    /// "1x-stretched", "2x", "2x-stretched", "2x-gamma" (the given detector).
+    /// Which attempt found the grid ([`finder::find_board`]): "0.5x-fast" / "1x-fast" /
+    /// "2x-fast" ([`SaddleGrid`] on the pyramid), "0.5x" (images at least 1000 px wide), "1x",
+    /// "1x-stretched", "1x-gamma", "2x", "2x-stretched", "2x-gamma" (the given detector).
     pub attempt: &'static str,
     /// Mean fitted edge width (px) of the corners.
     pub edge_width_px: f64,
@@ -187,132 +190,7 @@ pub fn detect_image(
     } else {
         cg
     };
-    // the full-resolution 8-bit gray is only needed when the half-resolution attempt fails
-    let g8_cell = std::cell::OnceCell::new();
-    let g8 = || -> &Vec<u8> { g8_cell.get_or_init(|| cg.to_u8()) };
-    let half_cell = std::cell::OnceCell::new();
-    let half = || -> &Vec<u8> { half_cell.get_or_init(|| cg.to_u8_half().0) };
-    let fast = SaddleGrid::default();
-    let mut last_mismatch = None;
-    let mut found = None;
-    let attempts: &[&'static str] = if retry {
-        if w >= 1000 {
-            &[
-                "0.5x-fast",
-                "0.5x",
-                "1x",
-                "1x-stretched",
-                "1x-gamma",
-                "2x",
-                "2x-stretched",
-                "2x-gamma",
-            ]
-        } else {
-            &[
-                "1x-fast",
-                "1x",
-                "1x-stretched",
-                "1x-gamma",
-                "2x",
-                "2x-stretched",
-                "2x-gamma",
-            ]
-        }
-    } else {
-        &["1x"]
-    };
-    for &a in attempts {
-        use std::borrow::Cow;
-        let (buf, f): (Cow<[u8]>, f64) = match a {
-            "1x" | "1x-fast" => (Cow::Borrowed(g8().as_slice()), 1.0),
-            "0.5x" | "0.5x-fast" => (Cow::Borrowed(half().as_slice()), 0.5),
-            "1x-stretched" => (Cow::Owned(imgops::stretch(g8())), 1.0),
-            "1x-gamma" => (Cow::Owned(imgops::gamma(&imgops::stretch(g8()), 2.2)), 1.0),
-            "2x" => (Cow::Owned(imgops::upscale2(g8(), w, h)), 2.0),
-            "2x-stretched" => (
-                Cow::Owned(imgops::upscale2(&imgops::stretch(g8()), w, h)),
-                2.0,
-            ),
-            _ => (
-                Cow::Owned(imgops::upscale2(
-                    &imgops::gamma(&imgops::stretch(g8()), 2.2),
-                    w,
-                    h,
-                )),
-                2.0,
-            ),
-        };
-        let (bw, bh) = ((w as f64 * f) as usize, (h as f64 * f) as usize);
-        let mut g = if a.ends_with("-fast") {
-            fast.grid(&buf, bw, bh)
-        } else {
-            det.grid(&buf, bw, bh)
-        };
-        if f != 1.0 {
-            for c in &mut g {
-                c.x = (c.x + 0.5) / f - 0.5;
-                c.y = (c.y + 0.5) / f - 0.5;
-            }
-        }
-        match label(&g, board, &cg) {
-            GridMatch::Full { corners, by_colour } => {
-                found = Some((corners, by_colour, a));
-                break;
-            }
-            GridMatch::Mismatch { seen, count } if count >= 12 => {
-                if let Some(full) = complete(&g, board, &cg) {
-                    if let GridMatch::Full { corners, by_colour } = label(&full, board, &cg) {
-                        found = Some((corners, by_colour, a));
-                        break;
-                    }
-                }
-                if last_mismatch.is_none_or(|(_, c): ((usize, usize), usize)| count > c) {
-                    last_mismatch = Some((seen, count));
-                }
-            }
-            GridMatch::Mismatch { seen, count } => {
-                if last_mismatch.is_none_or(|(_, c): ((usize, usize), usize)| count > c) {
-                    last_mismatch = Some((seen, count));
-                }
-            }
-            GridMatch::None => {}
-        }
-    }
-    let Some((raw, by_colour, attempt)) = found else {
-        return Err(match last_mismatch {
-            Some(((su, sv), count)) if count >= 6 => {
-                let (cols, rows) = (board.cols, board.rows);
-                let (sc, sr) = if (su >= sv) == (cols >= rows) {
-                    (su, sv)
-                } else {
-                    (sv, su)
-                };
-                if su * sv != count {
-                    return Err(DetectError::Incomplete {
-                        seen_cols: sc,
-                        seen_rows: sr,
-                        count,
-                        cols,
-                        rows,
-                    });
-                }
-                let hint = if sc > cols || sr > rows {
-                    format!("if the board really has {}x{} squares, set cols = {sc}, rows = {sr} in board.toml", sc + 1, sr + 1)
-                } else {
-                    format!("either part of the board is hidden/out of the image, or the board has {}x{} squares (cols = {sc}, rows = {sr})", sc + 1, sr + 1)
-                };
-                DetectError::WrongSize {
-                    seen_cols: sc,
-                    seen_rows: sr,
-                    count,
-                    cols,
-                    rows,
-                    hint,
-                }
-            }
-            _ => DetectError::NotFound,
-        });
-    };
+    let (raw, by_colour, attempt) = finder::find_board(&cg, board, retry, det, None)?;
     let mut out = refine_all(&fit_plane, board, &raw);
     out.oriented_by_colour = by_colour;
     out.attempt = attempt;
