@@ -187,6 +187,7 @@ pub fn detect_folder(dir: &std::path::Path, laser: Laser) -> Result<Observations
         laser: mode,
         retry: true,
         overlay_dir: None,
+        ..Default::default()
     };
     let n = ds.images.len();
     let (obs, warnings) = detect_dataset(&ds, &opts, |k| {

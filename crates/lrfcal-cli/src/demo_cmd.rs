@@ -131,6 +131,7 @@ fn detect_all(dir: &std::path::Path) -> Result<Observations> {
         laser: LaserMode::Auto,
         retry: true,
         overlay_dir: None,
+        ..Default::default()
     };
     let (obs, warnings) = detect_dataset(&ds, &opts, |_| {});
     for w in &warnings {

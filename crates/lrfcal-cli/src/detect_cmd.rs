@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use lrfcal::detect::{detect_dataset, DetectOptions, LaserMode};
+use lrfcal::detect::{detect_dataset, DetectOptions, LaserMode, SpotColor, SpotParams};
 use lrfcal::io::{write_observations, Dataset};
 use lrfcal::sim::render::{render_dataset, DatasetOptions, RenderOptions, SpotStyle};
 use lrfcal::sim::{Rig, Scenario};
@@ -21,6 +21,14 @@ pub struct DetectArgs {
     /// Laser spot: visible (expected in every view), invisible (not searched) or auto.
     #[arg(long, value_enum, default_value_t = LaserArg::Auto)]
     pub laser: LaserArg,
+    /// Laser colour: red / green (searched in that channel), ir (near-infrared: the luminance;
+    /// mono cameras are always searched in gray) or auto (red and green).
+    #[arg(long, value_enum, default_value_t = SpotColorArg::Auto)]
+    pub spot_color: SpotColorArg,
+    /// False-alarm rate per image of `--laser auto`: a spot is reported when its test against
+    /// "no spot" passes at this rate.
+    #[arg(long, default_value_t = 1e-4)]
+    pub false_alarm: f64,
     /// Write overlay images (corners red +, corner 0 circled, spot green x) into this folder.
     #[arg(long)]
     pub overlay: Option<PathBuf>,
@@ -48,6 +56,26 @@ impl From<LaserArg> for LaserMode {
             LaserArg::Visible => LaserMode::Visible,
             LaserArg::Invisible => LaserMode::Invisible,
             LaserArg::Auto => LaserMode::Auto,
+        }
+    }
+}
+
+/// `--spot-color`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SpotColorArg {
+    Red,
+    Green,
+    Ir,
+    Auto,
+}
+
+impl From<SpotColorArg> for SpotColor {
+    fn from(c: SpotColorArg) -> Self {
+        match c {
+            SpotColorArg::Red => SpotColor::Red,
+            SpotColorArg::Green => SpotColor::Green,
+            SpotColorArg::Ir => SpotColor::Ir,
+            SpotColorArg::Auto => SpotColor::Auto,
         }
     }
 }
@@ -112,8 +140,18 @@ pub fn run(args: DetectArgs) -> Result<()> {
     if let Some(dir) = &args.overlay {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
+    if !(args.false_alarm.is_finite() && args.false_alarm > 0.0 && args.false_alarm < 1.0) {
+        anyhow::bail!(
+            "--false-alarm {} must be a rate in (0, 1)",
+            args.false_alarm
+        );
+    }
     let opts = DetectOptions {
         laser: args.laser.into(),
+        spot: SpotParams {
+            color: args.spot_color.into(),
+            false_alarm: args.false_alarm,
+        },
         retry: !args.no_retry,
         overlay_dir: args.overlay.clone(),
     };
@@ -139,6 +177,20 @@ pub fn run(args: DetectArgs) -> Result<()> {
     }
     for w in &warnings {
         eprintln!("warning: {w}");
+    }
+    if !quiet && obs.views.iter().any(|v| v.laser_px.is_some()) {
+        eprintln!("view                  spot x     spot y   sd major px");
+        for v in &obs.views {
+            if let Some(p) = v.laser_px {
+                // the larger axis of the centre's covariance
+                let sd = v.laser_px_cov.map_or("-".to_string(), |c| {
+                    let (a, b, d) = (c[0][0], c[0][1], c[1][1]);
+                    let l = 0.5 * (a + d) + (0.25 * (a - d).powi(2) + b * b).sqrt();
+                    format!("{:.3}", l.max(0.0).sqrt())
+                });
+                eprintln!("{:<20} {:>9.2} {:>10.2} {:>13}", v.name, p[0], p[1], sd);
+            }
+        }
     }
     let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
     let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();

@@ -42,7 +42,7 @@ pub mod subpix;
 
 pub use fast::SaddleGrid;
 pub use grid::{label, ChessboardDetector, Detector, GridCorner, GridMatch};
-pub use spot::Spot;
+pub use spot::{threshold as spot_threshold, Spot};
 
 use crate::io::{load_image, Dataset, IoError};
 use crate::obs::{Board, Observations, View};
@@ -92,10 +92,47 @@ pub enum LaserMode {
     Auto,
 }
 
+/// Colour of the laser spot: which channel the spot is searched and fitted in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpotColor {
+    /// Red laser: the red channel.
+    Red,
+    /// Green laser: the green channel.
+    Green,
+    /// Near-infrared laser (mono cameras, or a colour camera without an IR filter, where it is
+    /// about equally bright in every channel): the luminance.
+    Ir,
+    /// Red and green both searched (the false-alarm threshold counts both); gray images are
+    /// searched in gray whatever the colour.
+    #[default]
+    Auto,
+}
+
+/// How the spot is searched and when it is reported.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotParams {
+    pub color: SpotColor,
+    /// False-alarm rate per image of [`LaserMode::Auto`]: a spot is only reported when its
+    /// test statistic against "no spot" passes [`spot::threshold`] at this rate.
+    pub false_alarm: f64,
+}
+
+impl Default for SpotParams {
+    fn default() -> Self {
+        Self {
+            color: SpotColor::Auto,
+            false_alarm: 1e-4,
+        }
+    }
+}
+
 /// Detection options.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DetectOptions {
     pub laser: LaserMode,
+    /// Spot colour and false-alarm rate.
+    pub spot: SpotParams,
     /// Retry on contrast-stretched and x2 upscaled copies when no full grid is found.
     pub retry: bool,
     /// Write overlay PNGs (corners red +, spot green x) into this folder.
@@ -106,6 +143,7 @@ impl Default for DetectOptions {
     fn default() -> Self {
         Self {
             laser: LaserMode::Auto,
+            spot: SpotParams::default(),
             retry: true,
             overlay_dir: None,
         }
@@ -150,13 +188,26 @@ pub struct ImageDetection {
     pub notes: Vec<String>,
 }
 
-/// Detect board corners (and spot, unless `laser` is `Invisible`) in one RGB image.
+/// Detect board corners (and spot, unless `laser` is `Invisible`) in one RGB image, with the
+/// default [`SpotParams`].
 pub fn detect_image(
     img: &image::RgbImage,
     board: &Board,
     laser: LaserMode,
     retry: bool,
     det: &dyn Detector,
+) -> Result<ImageDetection, DetectError> {
+    detect_image_with(img, board, laser, retry, det, &SpotParams::default())
+}
+
+/// [`detect_image`] with the given spot colour and false-alarm rate.
+pub fn detect_image_with(
+    img: &image::RgbImage,
+    board: &Board,
+    laser: LaserMode,
+    retry: bool,
+    det: &dyn Detector,
+    sp_params: &SpotParams,
 ) -> Result<ImageDetection, DetectError> {
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w < 16 || h < 16 {
@@ -317,10 +368,18 @@ pub fn detect_image(
     out.oriented_by_colour = by_colour;
     out.attempt = attempt;
     if laser != LaserMode::Invisible {
-        let chan = if gray_img {
-            cg
+        let chans: Vec<Plane> = if gray_img {
+            vec![cg]
         } else {
-            Plane::from_rgb(img, [1.0, 0.0, 0.0])
+            match sp_params.color {
+                SpotColor::Red => vec![Plane::from_rgb(img, [1.0, 0.0, 0.0])],
+                SpotColor::Green => vec![Plane::from_rgb(img, [0.0, 1.0, 0.0])],
+                SpotColor::Ir => vec![luma],
+                SpotColor::Auto => vec![
+                    Plane::from_rgb(img, [1.0, 0.0, 0.0]),
+                    Plane::from_rgb(img, [0.0, 1.0, 0.0]),
+                ],
+            }
         };
         let corners: Vec<[f64; 2]> = out
             .corners
@@ -328,10 +387,28 @@ pub fn detect_image(
             .zip(&raw)
             .map(|(c, r)| c.unwrap_or(*r))
             .collect();
-        let cand = spot::search(&chan, board, &corners, out.edge_width_px);
-        let mut sp = cand
-            .and_then(|c| spot::fit(&chan, board, &corners, out.edge_width_px, &c))
-            .filter(|s| laser == LaserMode::Visible || s.snr >= 8.0);
+        // the spot in each channel; reported when its test statistic against "no spot" passes
+        // the threshold of the false-alarm rate (Bonferroni over the searched positions and
+        // channels), the channel with the largest margin kept
+        let nch = chans.len();
+        let mut best: Option<(f64, Plane, spot::Candidate, Spot)> = None;
+        for ch in &chans {
+            let Some(c) = spot::search(ch, board, &corners, out.edge_width_px) else {
+                continue;
+            };
+            let Some(s) = spot::fit(ch, board, &corners, out.edge_width_px, &c) else {
+                continue;
+            };
+            let margin = s.score - spot::threshold(sp_params.false_alarm, s.cells, nch);
+            if best.as_ref().is_none_or(|b| margin > b.0) {
+                best = Some((margin, *ch, c, s));
+            }
+        }
+        let chan = best.as_ref().map_or(chans[0], |b| b.1);
+        let cand = best.as_ref().map(|b| b.2);
+        let mut sp = best
+            .filter(|b| laser == LaserMode::Visible || b.0 >= 0.0)
+            .map(|b| b.3);
         if let (Some(s0), Some(cand)) = (sp, cand) {
             // the spot changes the corners near it: refit them with the spot term, then the spot
             // with the corrected corners (the coarse search is not repeated)
@@ -358,7 +435,7 @@ pub fn detect_image(
             if let Some(s) = sp {
                 if s.saturated > 0 {
                     out.notes.push(format!(
-                        "spot saturated ({} px left out of the fit)",
+                        "spot saturated ({} px clipped, fitted as censored)",
                         s.saturated
                     ));
                 }
@@ -752,7 +829,8 @@ pub fn detect_dataset_with(
             let r = load_image(&e.path)
                 .map_err(DetectError::from)
                 .and_then(|img| {
-                    let d = detect_image(&img, &board, opts.laser, opts.retry, det)?;
+                    let d =
+                        detect_image_with(&img, &board, opts.laser, opts.retry, det, &opts.spot)?;
                     if let Some(dir) = &opts.overlay_dir {
                         let p = dir.join(Path::new(&e.name).with_extension("png"));
                         let ov = overlay(&img, &d);
@@ -777,6 +855,7 @@ pub fn detect_dataset_with(
                 Ok(d) => {
                     view.corners = d.corners.clone();
                     view.laser_px = d.spot.map(|s| s.px);
+                    view.laser_px_cov = d.spot.and_then(|s| s.cov);
                     by_colour = d.oriented_by_colour;
                     for n in d.notes {
                         warns.push(Warning {

@@ -44,6 +44,52 @@ pub struct Spot {
     pub q: [f64; 3],
     /// Fitted relative amplitude over the albedo.
     pub amplitude: f64,
+    /// Covariance (px^2) of the centre from the full fit (`None`: only the edge-free fit
+    /// converged).
+    pub cov: Option<[[f64; 2]; 2]>,
+    /// Test statistic against "no spot": the fitted amplitude over its standard deviation
+    /// (noise from the window's residuals), 0 without the full fit; see [`threshold`].
+    pub score: f64,
+    /// Noise sigma (levels) estimated from the full fit's residuals (NaN without it).
+    pub noise: f64,
+    /// Positions the coarse search tried (2x2 blocks): the Bonferroni count of [`threshold`].
+    pub cells: usize,
+}
+
+/// Threshold on [`Spot::score`] for a false-alarm rate `alpha` per image when the search
+/// tried `cells` positions in each of `channels` channels: the one-sided normal quantile at
+/// `alpha / (cells channels)` (Bonferroni; the amplitude's t statistic of the fit is ~N(0, 1)
+/// under "no spot" at a given position, and the search picks the largest of `cells` of them).
+/// `cells` counts every 2x2 block searched, so neighbouring (correlated) positions are counted
+/// as independent: conservative.
+pub fn threshold(alpha: f64, cells: usize, channels: usize) -> f64 {
+    let a = (alpha / (cells.max(1) * channels.max(1)) as f64).clamp(1e-300, 0.5);
+    // upper tail of N(0, 1): erfc from Numerical Recipes' erfcc (relative error < 1.2e-7
+    // everywhere, also in the far tail), solved by bisection
+    let tail = |z: f64| {
+        let x = z / std::f64::consts::SQRT_2;
+        let t = 1.0 / (1.0 + 0.5 * x);
+        let e = t * (-x * x - 1.26551223
+            + t * (1.00002368
+                + t * (0.37409196
+                    + t * (0.09678418
+                        + t * (-0.18628806
+                            + t * (0.27886807
+                                + t * (-1.13520398
+                                    + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))))
+            .exp();
+        0.5 * e
+    };
+    let (mut lo, mut hi) = (0.0f64, 40.0f64);
+    for _ in 0..80 {
+        let m = 0.5 * (lo + hi);
+        if tail(m) > a {
+            lo = m;
+        } else {
+            hi = m;
+        }
+    }
+    0.5 * (lo + hi)
 }
 
 fn median(v: &mut [f32]) -> Option<f32> {
@@ -181,6 +227,8 @@ pub struct Candidate {
     pub snr: f64,
     /// Median levels of the even and the odd squares around the peak.
     pub levels: [f64; 2],
+    /// Positions (2x2 blocks) searched.
+    pub cells: usize,
 }
 
 /// Find the spot in channel `chan` given the refined corners (row-major, complete) of `board`
@@ -416,6 +464,7 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
     Some(Candidate {
         peak: [px, py],
         snr,
+        cells: n_valid,
         levels: [median(&mut even)? as f64, median(&mut odd)? as f64],
     })
 }
@@ -445,6 +494,7 @@ pub fn fit(
         1.0 / (sigma0 * sigma0),
     );
     let mut saturated = 0;
+    let mut full = None;
     // one pass away from the edges for the size (a second one changed nothing measurable once
     // the full model follows)
     let ok = {
@@ -488,7 +538,8 @@ pub fn fit(
         if region[0] < region[2] && region[1] < region[3] {
             let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
             let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
-            if let Some((pf, sat)) = fit_full(chan, &grid, c, rw, &p, [le, lo], edge_w) {
+            if let Some(ff) = fit_full(chan, &grid, c, rw, &p, [le, lo], edge_w) {
+                let pf = ff.p;
                 let det = pf[3] * pf[5] - pf[4] * pf[4];
                 if det > 0.0
                     && pf[3] > 0.0
@@ -497,7 +548,8 @@ pub fn fit(
                 {
                     p = pf;
                     sigma0 = det.powf(-0.25);
-                    saturated = sat;
+                    saturated = ff.saturated;
+                    full = Some((ff.cov, ff.t, ff.noise));
                 }
             }
         }
@@ -520,6 +572,10 @@ pub fn fit(
         confidence,
         q: [p[3], p[4], p[5]],
         amplitude: p[2],
+        cov: full.map(|f| f.0),
+        score: full.map_or(0.0, |f| f.1),
+        noise: full.map_or(f64::NAN, |f| f.2),
+        cells: cand.cells,
     })
 }
 
@@ -722,7 +778,10 @@ fn edge_profile(d: f64, n: [f64; 2], w1: f64) -> (f64, f64, f64) {
 /// Parameters of the full model: spot (x0, y0, a, q11, q12, q22), levels of the even and odd
 /// squares, edge blur sigma, shading gradient (2), offsets of up to 4 lines per board axis, then
 /// their sagittas.
-const NF: usize = 11 + 4 * NLINES;
+const NF: usize = NK + 1;
+/// Index of the spot's albedo mix `kappa` (1: the spot scales with the albedo, 0: it adds to
+/// it whatever the square).
+const NK: usize = 11 + 4 * NLINES;
 /// Lines per board axis whose offset is free.
 const NLINES: usize = 4;
 
@@ -779,7 +838,7 @@ fn fit_full(
     p6: &SVector<f64, 6>,
     levels: [f64; 2],
     edge_w: f64,
-) -> Option<(SVector<f64, 6>, usize)> {
+) -> Option<FullFit> {
     let x0 = (c[0] - r).ceil().max(0.0) as i64;
     let x1 = (c[0] + r).floor().min(chan.w as f64 - 1.0) as i64;
     let y0 = (c[1] - r).ceil().max(0.0) as i64;
@@ -909,13 +968,20 @@ fn fit_full(
     // tanh(d / w) and erf(d / (sqrt 2 s)) have the same slope at s = w sqrt(2 / pi); the box
     // takes 1/12 px^2 of s^2, the 3-tap blur 2 w1
     p[8] = (0.5 * ((0.8 * edge_w).powi(2) - 1.0 / 12.0)).clamp(0.02, 0.3);
+    p[NK] = 0.5;
     let (xc, yc) = (c[0], c[1]);
     // cost, normal equations
+    let data_fit = std::cell::Cell::new((0.0f64, 0usize));
+    let centre_level = std::cell::Cell::new(0.0f64);
+    // white level: the additive part of the spot's light is in units of it
+    let lw = levels[0].max(levels[1]).max(1.0);
     let accumulate =
         |p: &SVector<f64, NF>, normal: bool| -> (f64, SMatrix<f64, NF, NF>, SVector<f64, NF>) {
             let mut jtj = SMatrix::<f64, NF, NF>::zeros();
             let mut jtr = SVector::<f64, NF>::zeros();
             let mut cost = 0.0;
+            let mut used = 0usize;
+            let (mut gbest, mut lbest) = (-1.0f64, 0.0f64);
             let w1 = p[8];
             // variance of blur + pixel box (the blur cross term below)
             let s2 = 2.0 * w1 + 1.0 / 12.0;
@@ -944,7 +1010,9 @@ fn fit_full(
                 let (dx, dy) = (q.b[0] - p[0], q.b[1] - p[1]);
                 let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
                 let g = (-e.min(50.0)).exp();
-                let ag1 = 1.0 + p[2] * g;
+                // the spot's light on this pixel: `a g m`, `m = kappa L + (1 - kappa) Lw`
+                let kap = p[NK];
+                let m = kap * l0 + (1.0 - kap) * lw;
                 // the blur acts on albedo x spot, not on each: to first order
                 // K * (A G) = (K * A)(K * G) + s^2 grad(K * A) . grad(K * G), s^2 = 2 w1 + 1 / 12
                 let hl = 0.5 * (p[6] - p[7]);
@@ -952,8 +1020,13 @@ fn fit_full(
                     .map(|k| hl * (ds_dd[0] * s[1] * q.n[0][k] + s[0] * ds_dd[1] * q.n[1][k]));
                 let qd = [p[3] * dx + p[4] * dy, p[4] * dx + p[5] * dy];
                 let gg = [0, 1].map(|k| -g * (q.jb[0][k] * qd[0] + q.jb[1][k] * qd[1]));
-                let corr = p[2] * s2 * (gl[0] * gg[0] + gl[1] * gg[1]);
-                let mu = vsh * (l0 * ag1 + corr);
+                let corr0 = p[2] * s2 * (gl[0] * gg[0] + gl[1] * gg[1]);
+                let corr = kap * corr0;
+                let mu = vsh * (l0 + p[2] * g * m + corr);
+                if g > gbest {
+                    gbest = g;
+                    lbest = l0;
+                }
                 let mut res = mu - q.v;
                 if q.clipped {
                     if mu >= 254.5 {
@@ -962,17 +1035,18 @@ fn fit_full(
                     res = mu - 254.5;
                 }
                 cost += res * res;
+                used += 1;
                 if !normal {
                     continue;
                 }
-                let lag = l0 * vsh * p[2] * g;
-                let k = vsh * ag1;
+                let lag = m * vsh * p[2] * g;
+                let k = vsh * (1.0 + kap * p[2] * g);
                 let pp = k * 0.5 * (p[6] - p[7]);
-                let mut jv = [0.0; 15];
-                let mut ji = [0usize; 15];
+                let mut jv = [0.0; 16];
+                let mut ji = [0usize; 16];
                 jv[0] = lag * (p[3] * dx + p[4] * dy);
                 jv[1] = lag * (p[4] * dx + p[5] * dy);
-                jv[2] = l0 * vsh * g;
+                jv[2] = m * vsh * g;
                 jv[3] = -0.5 * lag * dx * dx;
                 jv[4] = -lag * dx * dy;
                 jv[5] = -0.5 * lag * dy * dy;
@@ -980,8 +1054,9 @@ fn fit_full(
                 jv[7] = k * 0.5 * (1.0 - par);
                 // dS/dse = -(d / se) dS/dd
                 jv[8] = pp * (ds_dw[0] * s[1] + s[0] * ds_dw[1]);
-                jv[9] = l0 * ag1 * ux;
-                jv[10] = l0 * ag1 * uy;
+                let unshaded = l0 + p[2] * g * m + corr;
+                jv[9] = unshaded * ux;
+                jv[10] = unshaded * uy;
                 for (i, ii) in ji.iter_mut().enumerate().take(11) {
                     *ii = i;
                 }
@@ -1001,6 +1076,9 @@ fn fit_full(
                         n += 1;
                     }
                 }
+                ji[n] = NK;
+                jv[n] = vsh * (p[2] * g * (l0 - lw) + corr0);
+                n += 1;
                 for i in 0..n {
                     jtr[ji[i]] += jv[i] * res;
                     for j in i..n {
@@ -1008,17 +1086,30 @@ fn fit_full(
                     }
                 }
             }
+            data_fit.set((cost, used));
+            centre_level.set(lbest);
             // priors on the line offsets (refined corners: ~0.05 px) and sagittas (lens bending of
             // a square's edge: ~0.2 px), in units of the sensor noise (2 levels): without them the
             // edge parameters of a spot on a black square trade with its faint white-square tails
             // and a few draws went 0.5 px astray
-            for i in 11..NF {
+            for i in 11..NK {
                 let tau = if i < 11 + 2 * NLINES { 0.05 } else { 0.2 };
                 let w = (2.0 / tau) * (2.0 / tau);
                 cost += w * p[i] * p[i];
                 if normal && jtj[(i, i)] >= 1.0 {
                     jtj[(i, i)] += w;
                     jtr[i] += w * p[i];
+                }
+            }
+            // the albedo mix: a weak prior (0.5 +- 0.5) keeps it determined when the whole spot
+            // lies on one square (then only `a m` is seen)
+            {
+                let w = (2.0f64 / 0.5).powi(2);
+                let d = p[NK] - 0.5;
+                cost += w * d * d;
+                if normal {
+                    jtj[(NK, NK)] += w;
+                    jtr[NK] += w * d;
                 }
             }
             if normal {
@@ -1062,7 +1153,11 @@ fn fit_full(
             }
             let step = ch.solve(&rhs);
             let np = p - step;
-            if np[3] <= 0.0 || np[5] <= 0.0 || !(0.0..=0.33).contains(&np[8]) {
+            if np[3] <= 0.0
+                || np[5] <= 0.0
+                || !(0.0..=0.33).contains(&np[8])
+                || !(-0.25..=1.25).contains(&np[NK])
+            {
                 lambda *= 10.0;
                 continue;
             }
@@ -1089,18 +1184,70 @@ fn fit_full(
     }
     let qn = near([p[0], p[1]], true)?;
     let jn = jac(qn);
-    let c =
-        Vector2::new(qn.x, qn.y) + jn.try_inverse()? * Vector2::new(p[0] - qn.b[0], p[1] - qn.b[1]);
+    let jni = jn.try_inverse()?;
+    let c = Vector2::new(qn.x, qn.y) + jni * Vector2::new(p[0] - qn.b[0], p[1] - qn.b[1]);
     let qpx = jn.transpose() * Matrix2::new(p[3], p[4], p[4], p[5]) * jn;
-    Some((
-        SVector::<f64, 6>::from_column_slice(&[
+    // covariance of the fit at the solution: sigma^2 (J^T J)^-1 with the noise sigma estimated
+    // from the window's own residuals (model misfit inflates it, so a corner or an edge the
+    // checker model does not quite reproduce cannot pass for a spot), the parameters the
+    // window does not see held; a censored pixel above the model adds no information
+    let (_, jtj, _) = accumulate(&p, true);
+    let (rss, used) = data_fit.get();
+    let mut a = jtj;
+    let mut nfree = 0usize;
+    for i in 0..NF {
+        if i >= 8 && jtj[(i, i)] < 1.0 {
+            for j in 0..NF {
+                a[(i, j)] = 0.0;
+                a[(j, i)] = 0.0;
+            }
+            a[(i, i)] = 1.0;
+        } else {
+            nfree += 1;
+        }
+    }
+    if used <= nfree + 5 {
+        return None;
+    }
+    let s2 = (rss / (used - nfree) as f64).max(0.25);
+    let ai = a.try_inverse()?;
+    let cov_b = Matrix2::new(ai[(0, 0)], ai[(0, 1)], ai[(1, 0)], ai[(1, 1)]) * s2;
+    let cov_px = jni * cov_b * jni.transpose();
+    // amplitude at the centre in levels, `A = a m_c`, and its sd by the delta method
+    let lc = centre_level.get();
+    let mc = p[NK] * lc + (1.0 - p[NK]) * lw;
+    let ga = [mc, p[2] * (lc - lw)];
+    let var_a = s2
+        * (ga[0] * ga[0] * ai[(2, 2)]
+            + 2.0 * ga[0] * ga[1] * ai[(2, NK)]
+            + ga[1] * ga[1] * ai[(NK, NK)]);
+    let amp_c = p[2] * mc;
+    Some(FullFit {
+        p: SVector::<f64, 6>::from_column_slice(&[
             c[0],
             c[1],
-            p[2],
+            amp_c / lc.max(1.0),
             qpx[(0, 0)],
             0.5 * (qpx[(0, 1)] + qpx[(1, 0)]),
             qpx[(1, 1)],
         ]),
         saturated,
-    ))
+        cov: [
+            [cov_px[(0, 0)], 0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)])],
+            [0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)]), cov_px[(1, 1)]],
+        ],
+        t: amp_c / var_a.max(1e-300).sqrt(),
+        noise: s2.sqrt(),
+    })
+}
+
+/// Result of [`fit_full`]: the spot in pixels (x0, y0, a, q11, q12, q22), the clipped pixels,
+/// the centre's covariance (px^2), the amplitude's t statistic `a / sd(a)` and the noise sigma
+/// estimated from the residuals.
+struct FullFit {
+    p: SVector<f64, 6>,
+    saturated: usize,
+    cov: [[f64; 2]; 2],
+    t: f64,
+    noise: f64,
 }

@@ -15,6 +15,8 @@
 //! edge positions are unbiased far below 0.005 px. Radiance is linear in [0, 1]:
 //! `albedo * (ambient + spot(x))` per channel, then blur, vignetting, gain to 8 bits, noise.
 
+pub mod variation;
+
 use crate::camera::Distortion;
 use crate::geometry::Pose;
 use crate::io::{write_atomic, IoError};

@@ -1,0 +1,270 @@
+//! Spot detection on the independent renderer of `sim::render::variation` (issue 15):
+//! `cargo run --release -p lrfcal --example spot_variation -- [N] [FREE] [SEED]`
+//! (default N = 20 renders per condition, FREE = 200 spot-free renders).
+//!
+//! Conditions: spot place (black / white / edge / corner) x colour (red, green, mono NIR); per
+//! render the other factors are drawn uniformly: white level 180-255, black 10-60, spot sigma
+//! 0.5-3 mm, peak 0.5-10 x saturation (log-uniform, in units of 255 added at the spot centre),
+//! noise 1-4 levels, blur 0.5-1.5 px, shading 0-20 %, the Table-2 rig at 1024x768 or its
+//! 1280x1024 variant, a random pose. The detector is told the colour (`SpotColor`).
+//!
+//! Per condition: renders, eligible (the noise-free peak excess over the spot-free image, after
+//! clipping, in the best channel >= 3 noise sigma), missed % of the eligible, wrong (reported
+//! > 1.5 px from the truth), RMS error of the rest, the Cramer-Rao bound of the spot centre
+//! (Fisher information of centre, amplitude and shape over all channels with the spot-free
+//! albedo known, censored where the noise-free value clips, noise sigma^2 + 1/12) and the
+//! ratio RMS / bound. Then the spot-free renders (half with glare on the board, a quarter
+//! with a saturated object beside it): false spots.
+use lrfcal::detect::{detect_image_with, ChessboardDetector, LaserMode, SpotColor, SpotParams};
+use lrfcal::sim::render::variation::{
+    project_board, quantize, render_linear, spot_point, SpotPlace, VarColour, VarOptions,
+};
+use lrfcal::sim::Rig;
+use nalgebra::{SMatrix, SVector};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+
+fn phi(z: f64) -> (f64, f64) {
+    let pdf = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let x = z.abs() / std::f64::consts::SQRT_2;
+    let t = 1.0 / (1.0 + 0.3275911 * x);
+    let poly = t
+        * (0.254829592
+            + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
+    let erf = 1.0 - poly * (-x * x).exp();
+    let cdf = if z >= 0.0 {
+        0.5 * (1.0 + erf)
+    } else {
+        0.5 * (1.0 - erf)
+    };
+    (pdf, cdf)
+}
+
+/// Fisher information factor of an observation clipped at `c` with mean `mu`.
+fn censored_weight(mu: f64, c: f64, sigma: f64) -> f64 {
+    let z = (c - mu) / sigma;
+    let (p, cdf) = phi(z);
+    let tail = (1.0 - cdf).max(1e-300);
+    (cdf - z * p + p * p / tail).clamp(0.0, 1.0)
+}
+
+fn random_options(rng: &mut Pcg64, colour: VarColour) -> VarOptions {
+    VarOptions {
+        white: rng.random_range(180.0..=255.0),
+        black: rng.random_range(10.0..=60.0),
+        spot_sigma_mm: rng.random_range(0.5..=3.0),
+        peak: (rng.random_range(0.5f64.ln()..=10f64.ln())).exp(),
+        colour,
+        noise: rng.random_range(1.0..=4.0),
+        blur_px: rng.random_range(0.5..=1.5),
+        shading: rng.random_range(0.0..=0.2),
+        shading_dir: rng.random_range(0.0..std::f64::consts::TAU),
+        seed: rng.random(),
+        ..VarOptions::default()
+    }
+}
+
+fn main() {
+    let arg = |i: usize, d: u64| {
+        std::env::args()
+            .nth(i)
+            .and_then(|a| a.parse().ok())
+            .unwrap_or(d)
+    };
+    let (n, n_free, seed) = (arg(1, 20), arg(2, 200), arg(3, 1));
+    let det = ChessboardDetector::default();
+    let rigs = [Rig::table2(), Rig::table2_1280()];
+    let mut rng = Pcg64::seed_from_u64(seed);
+    println!(
+        "{:<14} {:>5} {:>5} {:>8} {:>6} {:>8} {:>8} {:>6} {:>9}",
+        "condition", "n", "elig", "missed%", "wrong", "RMS px", "CRB px", "ratio", "max err"
+    );
+    let (mut all_se, mut all_n, mut all_missed, mut all_elig, mut all_wrong) = (0.0, 0, 0, 0, 0);
+    for colour in [VarColour::Red, VarColour::Green, VarColour::Nir] {
+        let sc = match colour {
+            VarColour::Red => SpotColor::Red,
+            VarColour::Green => SpotColor::Green,
+            VarColour::Nir => SpotColor::Ir,
+        };
+        let params = SpotParams {
+            color: sc,
+            ..SpotParams::default()
+        };
+        for place in [
+            SpotPlace::Black,
+            SpotPlace::White,
+            SpotPlace::Edge,
+            SpotPlace::Corner,
+        ] {
+            let (mut se, mut crb2, mut found, mut elig, mut missed, mut wrong, mut maxe) =
+                (0.0, 0.0, 0usize, 0usize, 0usize, 0usize, 0.0f64);
+            for _ in 0..n {
+                let rig = &rigs[rng.random_range(0..2)];
+                let Some((pose, _)) = rig.sample_pose(&mut rng) else {
+                    continue;
+                };
+                let o = random_options(&mut rng, colour);
+                let b = spot_point(&rig.board, place, &mut rng);
+                let Some((t, jac)) = project_board(rig, &pose, b) else {
+                    continue;
+                };
+                let [w, h] = rig.image_size;
+                let (w, h) = (w as usize, h as usize);
+                let lin = render_linear(rig, &pose, Some(b), &o);
+                let free = render_linear(rig, &pose, None, &o);
+                // shape of the spot in pixels: J S J^T + blur^2
+                let s2 = o.spot_sigma_mm * o.spot_sigma_mm;
+                let cov = nalgebra::Matrix2::new(
+                    s2 * (jac[0][0].powi(2) + jac[0][1].powi(2)) + o.blur_px.powi(2),
+                    s2 * (jac[0][0] * jac[1][0] + jac[0][1] * jac[1][1]),
+                    s2 * (jac[0][0] * jac[1][0] + jac[0][1] * jac[1][1]),
+                    s2 * (jac[1][0].powi(2) + jac[1][1].powi(2)) + o.blur_px.powi(2),
+                );
+                let Some(q) = cov.try_inverse() else { continue };
+                let sig = cov.determinant().powf(0.25);
+                let r = 4.0 * sig + 3.0;
+                let nch = if colour == VarColour::Nir { 1 } else { 3 };
+                let sn2 = o.noise * o.noise + 1.0 / 12.0;
+                let mut f = SMatrix::<f64, 6, 6>::zeros();
+                let mut peak_excess = 0.0f64;
+                for y in (t[1] - r).floor() as i64..=(t[1] + r).ceil() as i64 {
+                    for x in (t[0] - r).floor() as i64..=(t[0] + r).ceil() as i64 {
+                        if x < 0 || y < 0 || x >= w as i64 || y >= h as i64 {
+                            continue;
+                        }
+                        let i = 3 * (y as usize * w + x as usize);
+                        let (dx, dy) = (x as f64 - t[0], y as f64 - t[1]);
+                        let qd = [q[(0, 0)] * dx + q[(0, 1)] * dy, q[(1, 0)] * dx + q[(1, 1)] * dy];
+                        for k in 0..nch {
+                            let mu = lin[i + k] as f64;
+                            let b0 = free[i + k] as f64;
+                            let s = mu - b0; // the spot's (blurred) contribution
+                            peak_excess = peak_excess.max(mu.min(255.0) - b0.min(255.0));
+                            if s <= 1e-9 {
+                                continue;
+                            }
+                            let wgt = censored_weight(mu, 254.5, sn2.sqrt()) / sn2;
+                            // s = A g(d): d s / d centre = s Q d, d s / d A = s / A, d s / d Q
+                            let g = SVector::<f64, 6>::from_column_slice(&[
+                                s * qd[0],
+                                s * qd[1],
+                                s,
+                                -0.5 * s * dx * dx,
+                                -s * dx * dy,
+                                -0.5 * s * dy * dy,
+                            ]);
+                            f += g * g.transpose() * wgt;
+                        }
+                    }
+                }
+                let bound = f
+                    .try_inverse()
+                    .map(|c| (c[(0, 0)] + c[(1, 1)]).max(0.0).sqrt())
+                    .unwrap_or(f64::NAN);
+                let eligible = peak_excess >= 3.0 * o.noise;
+                let img = quantize(&lin, w, h, &o);
+                let got = detect_image_with(&img, &rig.board, LaserMode::Auto, true, &det, &params)
+                    .ok()
+                    .and_then(|d| d.spot);
+                match got {
+                    None => {
+                        if eligible {
+                            elig += 1;
+                            missed += 1;
+                        }
+                    }
+                    Some(s) => {
+                        if eligible {
+                            elig += 1;
+                        }
+                        let e = (s.px[0] - t[0]).hypot(s.px[1] - t[1]);
+                        if e > 1.5 {
+                            wrong += 1;
+                            eprintln!(
+                                "  {colour:?}/{place:?}: wrong by {e:.2} px (white {:.0}, black {:.0}, sigma {:.2} mm, peak {:.2}, noise {:.1})",
+                                o.white, o.black, o.spot_sigma_mm, o.peak, o.noise
+                            );
+                        } else {
+                            se += e * e;
+                            crb2 += bound * bound;
+                            found += 1;
+                            maxe = maxe.max(e);
+                        }
+                    }
+                }
+            }
+            let rms = (se / found.max(1) as f64).sqrt();
+            let crb = (crb2 / found.max(1) as f64).sqrt();
+            println!(
+                "{:<14} {:>5} {:>5} {:>8.1} {:>6} {:>8.3} {:>8.3} {:>6.2} {:>9.3}",
+                format!("{colour:?}/{place:?}"),
+                n,
+                elig,
+                100.0 * missed as f64 / elig.max(1) as f64,
+                wrong,
+                rms,
+                crb,
+                rms / crb,
+                maxe
+            );
+            all_se += se;
+            all_n += found;
+            all_missed += missed;
+            all_elig += elig;
+            all_wrong += wrong;
+        }
+    }
+    println!(
+        "all: {all_n} located, RMS {:.3} px; missed {all_missed} of {all_elig} eligible ({:.1} %); {all_wrong} wrong (> 1.5 px)",
+        (all_se / all_n.max(1) as f64).sqrt(),
+        100.0 * all_missed as f64 / all_elig.max(1) as f64
+    );
+    // spot-free renders
+    let mut false_spots = 0;
+    let mut boards = 0;
+    for k in 0..n_free {
+        let rig = &rigs[rng.random_range(0..2)];
+        let Some((pose, _)) = rig.sample_pose(&mut rng) else {
+            continue;
+        };
+        let colour = [VarColour::Red, VarColour::Green, VarColour::Nir][k as usize % 3];
+        let mut o = random_options(&mut rng, colour);
+        if k % 2 == 0 {
+            // glare: a broad bright patch on the board (clipping the white squares)
+            o.glare = rng.random_range(20.0..=120.0);
+            o.glare_sigma_sq = rng.random_range(0.3..=1.5);
+            let g = spot_point(&rig.board, SpotPlace::Corner, &mut rng);
+            o.glare_at = g;
+        }
+        if k % 4 == 1 {
+            let [w, h] = rig.image_size;
+            o.object_r = rng.random_range(3.0..=15.0);
+            o.object_at = [
+                rng.random_range(0.0..w as f64),
+                rng.random_range(0.0..h as f64),
+            ];
+        }
+        let [w, h] = rig.image_size;
+        let img = quantize(
+            &render_linear(rig, &pose, None, &o),
+            w as usize,
+            h as usize,
+            &o,
+        );
+        let params = SpotParams {
+            color: SpotColor::Auto,
+            ..SpotParams::default()
+        };
+        if let Ok(d) = detect_image_with(&img, &rig.board, LaserMode::Auto, true, &det, &params) {
+            boards += 1;
+            if let Some(s) = d.spot {
+                false_spots += 1;
+                eprintln!(
+                    "  spot-free render {k} ({colour:?}, glare {:.0}): false spot at ({:.1}, {:.1}), score {:.1}",
+                    o.glare, s.px[0], s.px[1], s.snr
+                );
+            }
+        }
+    }
+    println!("spot-free: {false_spots} false spots over {boards} renders with a board found ({n_free} rendered)");
+}
