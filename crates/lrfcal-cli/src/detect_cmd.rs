@@ -151,6 +151,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
         spot: SpotParams {
             color: args.spot_color.into(),
             false_alarm: args.false_alarm,
+            ..SpotParams::default()
         },
         retry: !args.no_retry,
         overlay_dir: args.overlay.clone(),

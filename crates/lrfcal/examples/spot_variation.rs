@@ -171,6 +171,34 @@ fn main() {
                         if eligible {
                             elig += 1;
                             missed += 1;
+                            if std::env::var("DIAG").is_ok() {
+                                let v = detect_image_with(
+                                    &img,
+                                    &rig.board,
+                                    LaserMode::Visible,
+                                    true,
+                                    &det,
+                                    &params,
+                                );
+                                let why = match v {
+                                    Err(e) => format!("no board: {e}"),
+                                    Ok(d) => match d.spot {
+                                        None => "no candidate / fit".into(),
+                                        Some(s) => format!(
+                                            "score {:.1} < {:.1}, error {:.2} px, sigma {:.2} px, snr {:.1}",
+                                            s.score,
+                                            lrfcal::detect::spot_threshold(1e-4, s.cells, 1),
+                                            (s.px[0] - t[0]).hypot(s.px[1] - t[1]),
+                                            s.sigma_px,
+                                            s.snr
+                                        ),
+                                    },
+                                };
+                                eprintln!(
+                                    "  {colour:?}/{place:?}: missed (white {:.0}, black {:.0}, sigma {:.2} mm, peak {:.2}, noise {:.1}, excess {peak_excess:.0}): {why}",
+                                    o.white, o.black, o.spot_sigma_mm, o.peak, o.noise
+                                );
+                            }
                         }
                     }
                     Some(s) => {

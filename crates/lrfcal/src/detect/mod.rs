@@ -116,6 +116,9 @@ pub struct SpotParams {
     /// False-alarm rate per image of [`LaserMode::Auto`]: a spot is only reported when its
     /// test statistic against "no spot" passes [`spot::threshold`] at this rate.
     pub false_alarm: f64,
+    /// Largest spot sigma on the board (mm) of [`LaserMode::Auto`]: a larger bright blob is
+    /// glare or an object, not the laser.
+    pub max_sigma_mm: f64,
 }
 
 impl Default for SpotParams {
@@ -123,6 +126,7 @@ impl Default for SpotParams {
         Self {
             color: SpotColor::Auto,
             false_alarm: 1e-4,
+            max_sigma_mm: 4.0,
         }
     }
 }
@@ -368,17 +372,17 @@ pub fn detect_image_with(
     out.oriented_by_colour = by_colour;
     out.attempt = attempt;
     if laser != LaserMode::Invisible {
-        let chans: Vec<Plane> = if gray_img {
-            vec![cg]
+        // (plane, [laser channel, reference channel] for the colour check)
+        let red = (Plane::from_rgb(img, [1.0, 0.0, 0.0]), Some([0, 2]));
+        let green = (Plane::from_rgb(img, [0.0, 1.0, 0.0]), Some([1, 0]));
+        let chans: Vec<(Plane, Option<[usize; 2]>)> = if gray_img {
+            vec![(cg, None)]
         } else {
             match sp_params.color {
-                SpotColor::Red => vec![Plane::from_rgb(img, [1.0, 0.0, 0.0])],
-                SpotColor::Green => vec![Plane::from_rgb(img, [0.0, 1.0, 0.0])],
-                SpotColor::Ir => vec![luma],
-                SpotColor::Auto => vec![
-                    Plane::from_rgb(img, [1.0, 0.0, 0.0]),
-                    Plane::from_rgb(img, [0.0, 1.0, 0.0]),
-                ],
+                SpotColor::Red => vec![red],
+                SpotColor::Green => vec![green],
+                SpotColor::Ir => vec![(luma, None)],
+                SpotColor::Auto => vec![red, green],
             }
         };
         let corners: Vec<[f64; 2]> = out
@@ -392,23 +396,40 @@ pub fn detect_image_with(
         // channels), the channel with the largest margin kept
         let nch = chans.len();
         let mut best: Option<(f64, Plane, spot::Candidate, Spot)> = None;
-        for ch in &chans {
+        for (ch, colour) in &chans {
             let Some(c) = spot::search(ch, board, &corners, out.edge_width_px) else {
                 continue;
             };
             let Some(s) = spot::fit(ch, board, &corners, out.edge_width_px, &c) else {
                 continue;
             };
+            // "no spot" also covers glare and bright objects: a spot larger than the largest
+            // laser spot, or (colour images) one not of the laser's colour, is not one
+            if laser != LaserMode::Visible
+                && (spot_sigma_mm(&s, board, &corners) > sp_params.max_sigma_mm
+                    || colour.is_some_and(|c| !spot_colour_ok(img, &s, c)))
+            {
+                continue;
+            }
             let margin = s.score - spot::threshold(sp_params.false_alarm, s.cells, nch);
-            if best.as_ref().is_none_or(|b| margin > b.0) {
+            // channels in order of preference (red before green): the first that passes
+            // is kept
+            if best.as_ref().is_none_or(|b| b.0 < 0.0 && margin > b.0) {
                 best = Some((margin, *ch, c, s));
             }
         }
-        let chan = best.as_ref().map_or(chans[0], |b| b.1);
+        let chan = best.as_ref().map_or(chans[0].0, |b| b.1);
         let cand = best.as_ref().map(|b| b.2);
+        let thr = best
+            .as_ref()
+            .map_or(f64::INFINITY, |b| b.3.score - b.0);
+        // the corners next to the spot are biased by it, which inflates the first fit's
+        // residuals: a candidate within half the threshold gets the corner refit and is decided
+        // on the refitted spot
         let mut sp = best
-            .filter(|b| laser == LaserMode::Visible || b.0 >= 0.0)
+            .filter(|b| laser == LaserMode::Visible || b.3.score >= 0.5 * thr)
             .map(|b| b.3);
+        let corners_before = out.corners.clone();
         if let (Some(s0), Some(cand)) = (sp, cand) {
             // the spot changes the corners near it: refit them with the spot term, then the spot
             // with the corrected corners (the coarse search is not repeated)
@@ -431,6 +452,11 @@ pub fn detect_image_with(
                 if (s1.px[0] - s0.px[0]).hypot(s1.px[1] - s0.px[1]) < 2.0 * s0.sigma_px + 2.0 {
                     sp = Some(s1);
                 }
+            }
+            if laser != LaserMode::Visible && sp.is_some_and(|s| s.score.max(s0.score) < thr) {
+                // no spot after all: the corners as before
+                sp = None;
+                out.corners = corners_before;
             }
             if let Some(s) = sp {
                 if s.saturated > 0 {
@@ -674,6 +700,80 @@ fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCo
             })
             .collect(),
     )
+}
+
+/// The spot's sigma on the board (mm): its fitted sigma in px, less a typical 1 px of blur,
+/// over the local scale (px per mm) of the nearest grid cell.
+fn spot_sigma_mm(s: &Spot, board: &Board, corners: &[[f64; 2]]) -> f64 {
+    let cols = board.cols;
+    let Some((i, _)) = corners.iter().enumerate().min_by(|a, b| {
+        let d = |c: &[f64; 2]| (c[0] - s.px[0]).hypot(c[1] - s.px[1]);
+        d(a.1).total_cmp(&d(b.1))
+    }) else {
+        return f64::INFINITY;
+    };
+    let (c, r) = (i % cols, i / cols);
+    let mut scale = Vec::new();
+    let p = corners[i];
+    for (dc, dr) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+        let (cc, rr) = (c as i64 + dc, r as i64 + dr);
+        if cc >= 0 && rr >= 0 && (cc as usize) < cols && (rr as usize) < board.rows {
+            let q = corners[rr as usize * cols + cc as usize];
+            scale.push((q[0] - p[0]).hypot(q[1] - p[1]) / board.square_mm);
+        }
+    }
+    let px_per_mm = scale.iter().sum::<f64>() / scale.len().max(1) as f64;
+    if px_per_mm <= 0.0 {
+        return f64::INFINITY;
+    }
+    (s.sigma_px * s.sigma_px - 1.0).max(0.0).sqrt() / px_per_mm
+}
+
+/// Colour check of a spot in a colour image: a laser adds light to its channel `ch[0]` far more
+/// than to the reference channel `ch[1]`, so their ratio rises at the spot; white glare or a
+/// white object moves it towards 1. Compares the ratio of the channel means over the spot's
+/// core (within 1 sigma) with that over its surround (2.5 to 4 sigma: the same squares, since
+/// the ratio of a gray board is the same on black and white squares). A core clipped in the
+/// laser channel passes when the reference channel is not clipped there too (a saturated
+/// white object clips all channels). Glare adds about equally to both channels, which moves
+/// the ratio towards 1: on a gray board it does not rise.
+fn spot_colour_ok(img: &image::RgbImage, s: &Spot, ch: [usize; 2]) -> bool {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let sg = s.sigma_px.max(1.0);
+    let r = (4.0 * sg).ceil() as i64;
+    let (cx, cy) = (s.px[0].round() as i64, s.px[1].round() as i64);
+    let (mut core, mut ring) = ([0.0f64; 3], [0.0f64; 3]);
+    for y in (cy - r).max(0)..=(cy + r).min(h - 1) {
+        for x in (cx - r).max(0)..=(cx + r).min(w - 1) {
+            let d = (x as f64 - s.px[0]).hypot(y as f64 - s.px[1]) / sg;
+            let p = img.get_pixel(x as u32, y as u32);
+            let (a, b) = (p[ch[0]] as f64, p[ch[1]] as f64);
+            if d <= 1.0 {
+                core[0] += a;
+                core[1] += b;
+                core[2] += 1.0;
+            } else if (2.5..=4.0).contains(&d) {
+                ring[0] += a;
+                ring[1] += b;
+                ring[2] += 1.0;
+            }
+        }
+    }
+    if core[2] < 1.0 || ring[2] < 4.0 {
+        return false;
+    }
+    let (ca, cb) = (core[0] / core[2], core[1] / core[2]);
+    let (ra, rb) = (ring[0] / ring[2], ring[1] / ring[2]);
+    if ca >= 250.0 {
+        return cb < 250.0;
+    }
+    // the ratio must rise by 3 of its standard deviations (noise sigma from the fit, 2 levels
+    // when unknown) and by 5 % at least
+    let sn = if s.noise.is_finite() { s.noise } else { 2.0 };
+    let (rc, rr) = ((ca + 1.0) / (cb + 1.0), (ra + 1.0) / (rb + 1.0));
+    let rel = |a: f64, b: f64, n: f64| ((sn / (a + 1.0)).powi(2) / n + (sn / (b + 1.0)).powi(2) / n).sqrt();
+    let sd = rc * rel(ca, cb, core[2]) + rr * rel(ra, rb, ring[2]);
+    rc > rr * 1.05 + 3.0 * sd
 }
 
 /// Distance (px) within which the spot's light reaches a corner's fit: those corners are refit

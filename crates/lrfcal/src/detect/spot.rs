@@ -495,6 +495,7 @@ pub fn fit(
     );
     let mut saturated = 0;
     let mut full = None;
+    let mut edge_free = None;
     // one pass away from the edges for the size (a second one changed nothing measurable once
     // the full model follows)
     let ok = {
@@ -522,6 +523,7 @@ pub fn fit(
                 return None;
             }
             sigma0 = det.powf(-0.25);
+            edge_free = gauss_score(&pts, &p, le - lo);
         }
         ok
     };
@@ -572,9 +574,9 @@ pub fn fit(
         confidence,
         q: [p[3], p[4], p[5]],
         amplitude: p[2],
-        cov: full.map(|f| f.0),
-        score: full.map_or(0.0, |f| f.1),
-        noise: full.map_or(f64::NAN, |f| f.2),
+        cov: full.or(edge_free).map(|f| f.0),
+        score: full.or(edge_free).map_or(0.0, |f| f.1),
+        noise: full.or(edge_free).map_or(f64::NAN, |f| f.2),
         cells: cand.cells,
     })
 }
@@ -712,6 +714,59 @@ fn fit_gauss(pts: &[[f64; 4]], p: &mut SVector<f64, 6>) -> bool {
         }
     }
     p.iter().all(|v| v.is_finite())
+}
+
+/// Covariance of the centre, amplitude t statistic and residual noise sigma of the edge-free
+/// fit [`fit_gauss`] at its solution `p` (the fallback of [`fit_full`]).
+fn gauss_score(
+    pts: &[[f64; 4]],
+    p: &SVector<f64, 6>,
+    contrast: f64,
+) -> Option<([[f64; 2]; 2], f64, f64)> {
+    let mut jtj = SMatrix::<f64, 6, 6>::zeros();
+    let mut rss = 0.0;
+    for q in pts {
+        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+        let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
+        let ex = (-e.min(50.0)).exp();
+        let l = q[3];
+        let ae = l * p[2] * ex;
+        let g = SVector::<f64, 6>::from_column_slice(&[
+            ae * (p[3] * dx + p[4] * dy),
+            ae * (p[4] * dx + p[5] * dy),
+            l * ex,
+            -ae * 0.5 * dx * dx,
+            -ae * dx * dy,
+            -ae * 0.5 * dy * dy,
+        ]);
+        jtj += g * g.transpose();
+        rss += (l * (1.0 + p[2] * ex) - q[2]).powi(2);
+    }
+    if pts.len() <= 12 {
+        return None;
+    }
+    let s2 = (rss / (pts.len() - 6) as f64).max(0.25);
+    let ci = jtj.try_inverse()?;
+    let t = p[2] / (s2 * ci[(2, 2)] * misfit_inflation(s2, contrast)).max(1e-300).sqrt();
+    Some((
+        [
+            [s2 * ci[(0, 0)], s2 * ci[(0, 1)]],
+            [s2 * ci[(1, 0)], s2 * ci[(1, 1)]],
+        ],
+        t,
+        s2.sqrt(),
+    ))
+}
+
+/// Share of the checker contrast taken as the model error of the albedo prediction in the
+/// test against "no spot" (sharpening halos, JPEG ringing, print texture: on the real
+/// `opencv-left` photos, which have no laser, blobs at edges and corners scored 7-12 against
+/// a threshold of 5.6 with the residual noise alone).
+const MISFIT: f64 = 0.03;
+
+/// Factor on the amplitude's variance for the test: `(s2 + (MISFIT contrast)^2) / s2`.
+fn misfit_inflation(s2: f64, contrast: f64) -> f64 {
+    (s2 + (MISFIT * contrast).powi(2)) / s2
 }
 
 /// Area of a unit pixel with unit edge normal `n` on the positive side of a line at signed
@@ -968,7 +1023,13 @@ fn fit_full(
     // tanh(d / w) and erf(d / (sqrt 2 s)) have the same slope at s = w sqrt(2 / pi); the box
     // takes 1/12 px^2 of s^2, the 3-tap blur 2 w1
     p[8] = (0.5 * ((0.8 * edge_w).powi(2) - 1.0 / 12.0)).clamp(0.02, 0.3);
-    p[NK] = 0.5;
+    // the albedo mix is pinned at 1 (the spot scales with the reflectance, as a laser on a
+    // printed board does) by a tight prior: left free (prior 0.5 +- 0.5, or even 1 +- 0.05) it
+    // raised the RMS error on the renderer's spots from 0.138 to 0.153-0.156 px
+    // (tests/detect_accuracy.rs `spot_rms_over_noise_draws`) and did not fix the errors at
+    // edges and corners of the additive spots of `sim::render::variation`
+    let (k0, ktau) = (1.0, 1e-4);
+    p[NK] = k0;
     let (xc, yc) = (c[0], c[1]);
     // cost, normal equations
     let data_fit = std::cell::Cell::new((0.0f64, 0usize));
@@ -1101,11 +1162,10 @@ fn fit_full(
                     jtr[i] += w * p[i];
                 }
             }
-            // the albedo mix: a weak prior (0.5 +- 0.5) keeps it determined when the whole spot
-            // lies on one square (then only `a m` is seen)
+            // the albedo mix's prior (see `k0` above)
             {
-                let w = (2.0f64 / 0.5).powi(2);
-                let d = p[NK] - 0.5;
+                let w = (2.0f64 / ktau).powi(2);
+                let d = p[NK] - k0;
                 cost += w * d * d;
                 if normal {
                     jtj[(NK, NK)] += w;
@@ -1236,7 +1296,7 @@ fn fit_full(
             [cov_px[(0, 0)], 0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)])],
             [0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)]), cov_px[(1, 1)]],
         ],
-        t: amp_c / var_a.max(1e-300).sqrt(),
+        t: amp_c / (var_a * misfit_inflation(s2, p[6] - p[7])).max(1e-300).sqrt(),
         noise: s2.sqrt(),
     })
 }
