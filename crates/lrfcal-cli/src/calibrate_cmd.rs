@@ -74,6 +74,9 @@ pub struct CalibFlags {
     /// Is the laser spot visible in the images?
     #[arg(long, value_enum, default_value = "auto")]
     pub laser: Laser,
+    /// Laser colour for the spot search (red, green, ir, auto); see `lrfcal detect`.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub spot_color: crate::detect_cmd::SpotColorArg,
     /// Range model: measured = scale * true + offset.
     #[arg(long, value_enum, default_value = "none")]
     pub range_model: RangeM,
@@ -167,14 +170,18 @@ pub struct Args {
 pub fn load_observations(a: &Args) -> Result<Observations> {
     match (&a.observations, &a.dataset) {
         (Some(p), _) => read_json(p, "observation"),
-        (None, Some(d)) => detect_folder(d, a.flags.laser),
+        (None, Some(d)) => detect_folder(d, a.flags.laser, a.flags.spot_color),
         (None, None) => anyhow::bail!("give a DATASET folder or --observations OBS.json"),
     }
 }
 
 /// Run the image front-end on a dataset folder, printing its warnings and what it decided about
 /// the laser.
-pub fn detect_folder(dir: &std::path::Path, laser: Laser) -> Result<Observations> {
+pub fn detect_folder(
+    dir: &std::path::Path,
+    laser: Laser,
+    spot_color: crate::detect_cmd::SpotColorArg,
+) -> Result<Observations> {
     use lrfcal::detect::{detect_dataset, DetectOptions, LaserMode as DetLaser};
     let ds = lrfcal::io::Dataset::open(dir)
         .with_context(|| format!("cannot open dataset {}", dir.display()))?;
@@ -185,9 +192,12 @@ pub fn detect_folder(dir: &std::path::Path, laser: Laser) -> Result<Observations
     };
     let opts = DetectOptions {
         laser: mode,
+        spot: lrfcal::detect::SpotParams {
+            color: spot_color.into(),
+            ..Default::default()
+        },
         retry: true,
         overlay_dir: None,
-        ..Default::default()
     };
     let n = ds.images.len();
     let (obs, warnings) = detect_dataset(&ds, &opts, |k| {

@@ -10,7 +10,7 @@
 //!
 //! Per condition: renders, eligible (the noise-free peak excess over the spot-free image, after
 //! clipping, in the best channel >= 3 noise sigma), missed % of the eligible, wrong (reported
-//! > 1.5 px from the truth), RMS error of the rest, the Cramer-Rao bound of the spot centre
+//! more than 1.5 px from the truth), RMS error of the rest, the Cramer-Rao bound of the spot centre
 //! (Fisher information of centre, amplitude and shape over all channels with the spot-free
 //! albedo known, censored where the noise-free value clips, noise sigma^2 + 1/12) and the
 //! ratio RMS / bound. Then the spot-free renders (half with glare on the board, a quarter
@@ -134,7 +134,10 @@ fn main() {
                         }
                         let i = 3 * (y as usize * w + x as usize);
                         let (dx, dy) = (x as f64 - t[0], y as f64 - t[1]);
-                        let qd = [q[(0, 0)] * dx + q[(0, 1)] * dy, q[(1, 0)] * dx + q[(1, 1)] * dy];
+                        let qd = [
+                            q[(0, 0)] * dx + q[(0, 1)] * dy,
+                            q[(1, 0)] * dx + q[(1, 1)] * dy,
+                        ];
                         for k in 0..nch {
                             let mu = lin[i + k] as f64;
                             let b0 = free[i + k] as f64;

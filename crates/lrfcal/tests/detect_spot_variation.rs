@@ -35,8 +35,15 @@ fn run(
     let (t, _) = project_board(&rig, &pose, b).expect("spot in view");
     let img = render_variation(&rig, &pose, Some(b), o);
     let det = ChessboardDetector::default();
-    let d = detect_image_with(&img, &rig.board, LaserMode::Auto, true, &det, &params(colour))
-        .expect("board found");
+    let d = detect_image_with(
+        &img,
+        &rig.board,
+        LaserMode::Auto,
+        true,
+        &det,
+        &params(colour),
+    )
+    .expect("board found");
     (t, d.spot)
 }
 
@@ -150,7 +157,8 @@ fn spot_free_renders_give_no_spot() {
 
 #[test]
 fn opencv_left_has_no_spot() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/opencv-left");
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/opencv-left");
     if !dir.exists() {
         eprintln!("skipped: {} not found", dir.display());
         return;

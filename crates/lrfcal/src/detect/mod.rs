@@ -420,9 +420,7 @@ pub fn detect_image_with(
         }
         let chan = best.as_ref().map_or(chans[0].0, |b| b.1);
         let cand = best.as_ref().map(|b| b.2);
-        let thr = best
-            .as_ref()
-            .map_or(f64::INFINITY, |b| b.3.score - b.0);
+        let thr = best.as_ref().map_or(f64::INFINITY, |b| b.3.score - b.0);
         // the corners next to the spot are biased by it, which inflates the first fit's
         // residuals: a candidate within half the threshold gets the corner refit and is decided
         // on the refitted spot
@@ -771,7 +769,9 @@ fn spot_colour_ok(img: &image::RgbImage, s: &Spot, ch: [usize; 2]) -> bool {
     // when unknown) and by 5 % at least
     let sn = if s.noise.is_finite() { s.noise } else { 2.0 };
     let (rc, rr) = ((ca + 1.0) / (cb + 1.0), (ra + 1.0) / (rb + 1.0));
-    let rel = |a: f64, b: f64, n: f64| ((sn / (a + 1.0)).powi(2) / n + (sn / (b + 1.0)).powi(2) / n).sqrt();
+    let rel = |a: f64, b: f64, n: f64| {
+        ((sn / (a + 1.0)).powi(2) / n + (sn / (b + 1.0)).powi(2) / n).sqrt()
+    };
     let sd = rc * rel(ca, cb, core[2]) + rr * rel(ra, rb, ring[2]);
     rc > rr * 1.05 + 3.0 * sd
 }

@@ -69,15 +69,17 @@ pub fn threshold(alpha: f64, cells: usize, channels: usize) -> f64 {
     let tail = |z: f64| {
         let x = z / std::f64::consts::SQRT_2;
         let t = 1.0 / (1.0 + 0.5 * x);
-        let e = t * (-x * x - 1.26551223
-            + t * (1.00002368
-                + t * (0.37409196
-                    + t * (0.09678418
-                        + t * (-0.18628806
-                            + t * (0.27886807
-                                + t * (-1.13520398
-                                    + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))))
-            .exp();
+        let e = t
+            * (-x * x - 1.26551223
+                + t * (1.00002368
+                    + t * (0.37409196
+                        + t * (0.09678418
+                            + t * (-0.18628806
+                                + t * (0.27886807
+                                    + t * (-1.13520398
+                                        + t * (1.48851587
+                                            + t * (-0.82215223 + t * 0.17087277)))))))))
+                .exp();
         0.5 * e
     };
     let (mut lo, mut hi) = (0.0f64, 40.0f64);
@@ -747,7 +749,10 @@ fn gauss_score(
     }
     let s2 = (rss / (pts.len() - 6) as f64).max(0.25);
     let ci = jtj.try_inverse()?;
-    let t = p[2] / (s2 * ci[(2, 2)] * misfit_inflation(s2, contrast)).max(1e-300).sqrt();
+    let t = p[2]
+        / (s2 * ci[(2, 2)] * misfit_inflation(s2, contrast))
+            .max(1e-300)
+            .sqrt();
     Some((
         [
             [s2 * ci[(0, 0)], s2 * ci[(0, 1)]],
@@ -1296,7 +1301,10 @@ fn fit_full(
             [cov_px[(0, 0)], 0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)])],
             [0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)]), cov_px[(1, 1)]],
         ],
-        t: amp_c / (var_a * misfit_inflation(s2, p[6] - p[7])).max(1e-300).sqrt(),
+        t: amp_c
+            / (var_a * misfit_inflation(s2, p[6] - p[7]))
+                .max(1e-300)
+                .sqrt(),
         noise: s2.sqrt(),
     })
 }

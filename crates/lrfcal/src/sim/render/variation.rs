@@ -159,8 +159,7 @@ pub fn render_linear(
             let shade = 1.0 - o.shading * (0.5 + ((uf * cdir + vf * sdir) / diag).clamp(-0.5, 0.5));
             let bgv = 70.0 + 30.0 * ((0.02 * uf).sin() * (0.015 * vf).cos());
             let objv = |x: f64, y: f64| {
-                if o.object_r > 0.0 && (x - o.object_at[0]).hypot(y - o.object_at[1]) < o.object_r
-                {
+                if o.object_r > 0.0 && (x - o.object_at[0]).hypot(y - o.object_at[1]) < o.object_r {
                     Some(300.0)
                 } else {
                     None
@@ -171,7 +170,9 @@ pub fn render_linear(
                     Some(a) => {
                         let base = shade * (o.black + (o.white - o.black) * a);
                         let g = match spot_mm {
-                            Some(c) => (-0.5 * ((x - c[0]).powi(2) + (y - c[1]).powi(2)) / s2).exp(),
+                            Some(c) => {
+                                (-0.5 * ((x - c[0]).powi(2) + (y - c[1]).powi(2)) / s2).exp()
+                            }
                             None => 0.0,
                         };
                         let gl = if o.glare > 0.0 {
@@ -245,7 +246,12 @@ pub fn render_variation(
     o: &VarOptions,
 ) -> image::RgbImage {
     let [w, h] = rig.image_size;
-    quantize(&render_linear(rig, pose, spot_mm, o), w as usize, h as usize, o)
+    quantize(
+        &render_linear(rig, pose, spot_mm, o),
+        w as usize,
+        h as usize,
+        o,
+    )
 }
 
 /// Sensor noise (`o.noise`, seed `o.seed`), rounding and clipping of a linear image from
