@@ -19,10 +19,16 @@
 //!    radius `0.45 x` the distance to its nearest grid neighbour (clamped to 2.5..8 px), on the
 //!    luminance when no spot is looked for (real colour cameras: docs/detection.md), else on the
 //!    corner gray. Corners the fit rejects keep the detector's position and are reported.
-//! 4. The spot ([`spot::find_spot`]) is searched in the red channel (gray for gray images) inside
-//!    the board; corners near it are refined again with the spot (shape known, amplitude free)
-//!    in their model, then the spot is fitted again with those corners (fine fit only; the coarse
-//!    search is not repeated). No spot found: the corners are refitted on the luminance.
+//! 4. The spot ([`spot::find_spot`]) is searched inside the board in the channel of
+//!    [`SpotParams::color`] (red, green, the luminance for ir, red then green for auto; gray
+//!    for gray images); corners near it are refined again with the spot (shape known,
+//!    amplitude free) in their model, then the spot is fitted again with those corners (fine
+//!    fit only; the coarse search is not repeated). With [`LaserMode::Auto`] it is kept only
+//!    when its test against "no spot" passes at [`SpotParams::false_alarm`] per image
+//!    ([`spot::threshold`], Bonferroni over the searched positions and channels), its size is
+//!    at most [`SpotParams::max_sigma_mm`] and (colour images) it has the laser's colour
+//!    (`spot_colour_ok`: glare and white objects do not). No spot: the corners are refitted on
+//!    the luminance.
 //! 5. A gradient-orthogonality second opinion ([`gradient::polish`]) replaces a view's corners
 //!    when they lie clearly closer to a smooth surface (real small-square views; never on the
 //!    renderer's images).

@@ -18,6 +18,11 @@
 //!    the centre from being pulled onto white squares, and the edge band (where a spot
 //!    straddling an edge has its most informative pixels) is used instead of left out.
 //!
+//! 4. The decision (issue 15): the full fit's amplitude at the centre over its standard
+//!    deviation (residual noise plus a model-error floor of `MISFIT` of the contrast), see
+//!    [`Spot::score`] and [`threshold`]; the fit's centre covariance is [`Spot::cov`]
+//!    (censored pixels carry no information, so a clipped spot gets a larger one).
+//!
 //! Accuracy on the renderer's images (`--example spot_study 30`, 8 views x 30 noise draws):
 //! RMS 0.128 px at 1024x768 and 0.115 px at 1280x1024, against a Cramer-Rao bound of 0.099 and
 //! 0.082 px (the bound with the albedo known; a pixel-space Gaussian with the edge band left out
