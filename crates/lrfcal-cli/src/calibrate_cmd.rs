@@ -39,6 +39,9 @@ pub enum RangeM {
     Scale,
     #[value(name = "offset+scale")]
     OffsetScale,
+    /// `auto` for a 1-D LRF, `none` for a 2-D/3-D scanner (whose selection re-runs the fit).
+    #[value(name = "default", hide = true)]
+    Default,
 }
 
 /// Options shared by every command that calibrates.
@@ -62,9 +65,19 @@ pub struct CalibFlags {
     /// One division coefficient instead of two.
     #[arg(long)]
     pub one_coeff: bool,
-    /// Range noise in mm (weight of the range residuals).
-    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
-    pub range_sigma: f64,
+    /// Impose the range noise (mm) instead of estimating it from the data (default: estimated by
+    /// variance components; 1 mm is the prior when the ranges are too few to estimate it).
+    #[arg(allow_negative_numbers = true, long)]
+    pub range_sigma: Option<f64>,
+    /// False-alarm rate per datum of the spot / range outlier test.
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.001)]
+    pub outlier_alpha: f64,
+    /// Calibrate the camera alone on purpose (laser data left out).
+    #[arg(long)]
+    pub camera_only: bool,
+    /// Write the result even when some parameter is not determined (marked "status": "degenerate").
+    #[arg(long)]
+    pub allow_degenerate: bool,
     /// Huber threshold on normalised residuals (robust loss).
     #[arg(allow_negative_numbers = true, long)]
     pub huber: Option<f64>,
@@ -74,8 +87,10 @@ pub struct CalibFlags {
     /// Is the laser spot visible in the images?
     #[arg(long, value_enum, default_value = "auto")]
     pub laser: Laser,
-    /// Range model: measured = scale * true + offset.
-    #[arg(long, value_enum, default_value = "none")]
+    /// Range model: measured = scale * true + offset. `auto` (the default for a 1-D LRF): a scale
+    /// when the ranges determine it to 1 % and it differs from 1 by more than 2.576 std, chosen
+    /// before any range is tested as an outlier; for a 2-D/3-D scanner (default none), by BIC.
+    #[arg(long, value_enum, default_value = "default")]
     pub range_model: RangeM,
     /// Report the linear (closed-form) estimate without refinement.
     #[arg(long)]
@@ -84,11 +99,13 @@ pub struct CalibFlags {
 
 impl CalibFlags {
     pub fn options(&self) -> Result<Options> {
-        if !(self.range_sigma.is_finite() && self.range_sigma > 0.0) {
-            anyhow::bail!(
-                "--range-sigma {} must be a positive number of mm",
-                self.range_sigma
-            );
+        if let Some(rs) = self.range_sigma {
+            if !(rs.is_finite() && rs > 0.0) {
+                anyhow::bail!("--range-sigma {rs} must be a positive number of mm");
+            }
+        }
+        if !(self.outlier_alpha > 0.0 && self.outlier_alpha < 0.5) {
+            anyhow::bail!("--outlier-alpha {} must be in (0, 0.5)", self.outlier_alpha);
         }
         if !(self.gamma.is_finite() && self.gamma > 0.0) {
             anyhow::bail!("--gamma {} must be positive", self.gamma);
@@ -116,7 +133,12 @@ impl CalibFlags {
                 Cost::Paper => CostKind::Paper,
             },
             gamma: self.gamma,
-            sigma_range_mm: self.range_sigma,
+            sigma_range_mm: self.range_sigma.unwrap_or(1.0),
+            estimate_range_noise: self.range_sigma.is_none(),
+            outlier_alpha: self.outlier_alpha,
+            range_model_auto: matches!(self.range_model, RangeM::Auto | RangeM::Default),
+            camera_only: self.camera_only,
+            allow_degenerate: self.allow_degenerate,
             huber: self.huber,
             reject_outliers: !self.keep_outliers,
             laser: match self.laser {
@@ -125,7 +147,7 @@ impl CalibFlags {
                 Laser::Invisible => LaserMode::Invisible,
             },
             range_model: match self.range_model {
-                RangeM::None | RangeM::Auto => RangeModel::None,
+                RangeM::None | RangeM::Auto | RangeM::Default => RangeModel::None,
                 RangeM::Offset => RangeModel::Offset,
                 RangeM::Scale => RangeModel::Scale,
                 RangeM::OffsetScale => RangeModel::OffsetScale,
@@ -265,22 +287,15 @@ pub fn run(a: Args) -> Result<()> {
     }
     let opts = a.flags.options()?;
     let obs = load_observations(&a)?;
-    let (mut cal, opts) = if matches!(a.flags.range_model, RangeM::Auto) {
-        let (c, sel) = lrfcal::validate::calibrate_with_range_selection(&obs, &opts)
-            .context("calibration failed")?;
-        print!("{}", sel.table());
-        (
-            c,
-            Options {
-                range_model: sel.chosen,
-                ..opts
-            },
-        )
-    } else {
-        (
-            lrfcal::calibrate(&obs, &opts).context("calibration failed")?,
-            opts,
-        )
+    // --range-model auto: the library chooses none / scale before testing ranges for outliers
+    let mut cal = lrfcal::calibrate(&obs, &opts).context("calibration failed")?;
+    let opts = Options {
+        range_model: cal
+            .laser
+            .as_ref()
+            .map_or(opts.range_model, |l| l.range_model),
+        range_model_auto: false,
+        ..opts
     };
     let boot = match a.boot.options() {
         Some(b) => {

@@ -16,6 +16,21 @@ pub enum Kind {
     Views,
     /// Figure 6: range noise 1 to 15 mm at 0.5 px, 12 views.
     RangeNoise,
+    /// Issue 13: good data set aside, planted outliers caught, error / bound, default options
+    /// (noise unknown) on one `--rig`.
+    Robust,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum RigArg {
+    /// Paper Table 2, visible beam, 0.5 px, 1 mm.
+    Table2,
+    /// The paper's real system (Table 4) simulated: 1280x1024, f 1055, 0.3-1.5 m, visible.
+    Table4,
+    /// 640x480 wide-angle (f 330, l1 -1.6e-6), invisible beam, 0.5-2.7 m, 1 mm.
+    Wide,
+    /// Wide-angle camera, invisible beam, 0.3-4.5 m, 15 mm noise, 1 cm quantisation.
+    Altimeter,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -96,6 +111,51 @@ pub struct Args {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// `study robust`: the rig.
+    #[arg(long, value_enum, default_value = "table2")]
+    pub rig: RigArg,
+    /// `study robust`: plant 10-20 % range outliers 20-300 mm off and as many spots 5-30 px off.
+    #[arg(long)]
+    pub plant: bool,
+}
+
+fn run_robust(a: &Args) -> Result<()> {
+    use lrfcal::study::robust::{self, RobustConfig, RobustRig};
+    let cfg = RobustConfig {
+        rig: match a.rig {
+            RigArg::Table2 => RobustRig::Table2,
+            RigArg::Table4 => RobustRig::Table4,
+            RigArg::Wide => RobustRig::Wide,
+            RigArg::Altimeter => RobustRig::Altimeter,
+        },
+        trials: a.trials,
+        views: a.views,
+        seed: a.seed,
+        plant: a.plant,
+        options: lrfcal::Options::default(),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .context("cannot start the worker threads")?;
+    let t0 = std::time::Instant::now();
+    let (sum, trials) = pool.install(|| robust::run(&cfg));
+    print!("{}", sum.table());
+    println!(
+        "{} trials in {:.1} s on {} threads",
+        trials.len(),
+        t0.elapsed().as_secs_f64(),
+        pool.current_num_threads()
+    );
+    if let Some(dir) = &a.output {
+        let j = serde_json::json!({ "summary": sum, "trials": trials });
+        crate::fsutil::write_atomic(
+            &dir.join("robust.json"),
+            serde_json::to_string_pretty(&j)?.as_bytes(),
+        )?;
+        println!("wrote {}", dir.join("robust.json").display());
+    }
+    Ok(())
 }
 
 /// The study configuration of the arguments.
@@ -103,7 +163,7 @@ pub fn config(a: &Args) -> StudyConfig {
     let kind = match a.kind {
         Kind::Noise => StudyKind::Noise,
         Kind::Views => StudyKind::Views,
-        Kind::RangeNoise => StudyKind::RangeNoise,
+        Kind::RangeNoise | Kind::Robust => StudyKind::RangeNoise,
     };
     let mut c = StudyConfig::new(kind);
     c.trials = a.trials;
@@ -142,6 +202,9 @@ pub fn config(a: &Args) -> StudyConfig {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if matches!(a.kind, Kind::Robust) {
+        return run_robust(&a);
+    }
     let cfg = config(&a);
     let dir = a
         .output

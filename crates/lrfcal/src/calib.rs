@@ -88,9 +88,29 @@ pub struct Options {
     pub cost: CostKind,
     /// Spot weight of the paper's cost (eq. 33).
     pub gamma: f64,
-    /// Range noise (mm), the weight of the range residuals (not estimated: range residuals are
-    /// partly absorbed by the board poses, so their RMS underestimates the noise).
+    /// Range noise (mm). With [`Options::estimate_range_noise`] (default) the prior, used only
+    /// when the ranges have too little redundancy to estimate their noise (see
+    /// [`crate::refine::robust`]); otherwise the fixed value the user imposes.
     pub sigma_range_mm: f64,
+    /// Estimate the range noise from the data by variance components (default); `false`: the
+    /// user imposes `sigma_range_mm` (`--range-sigma`).
+    #[serde(default = "yes")]
+    pub estimate_range_noise: bool,
+    /// False-alarm rate per datum of the outlier test of spots and ranges (default 0.1 %).
+    #[serde(default = "default_alpha")]
+    pub outlier_alpha: f64,
+    /// Choose the range model (none / scale for a 1-D LRF) from the data before any range is
+    /// tested as an outlier (default); `false`: `range_model` as given.
+    #[serde(default = "yes")]
+    pub range_model_auto: bool,
+    /// A camera calibration on purpose: the laser data are left out and the laser is not
+    /// reported (without it, a 1-D run with no range is refused as undetermined).
+    #[serde(default)]
+    pub camera_only: bool,
+    /// Return (and let the CLI write) a result whose parameters are not all determined, marked
+    /// `"status": "degenerate"`, instead of [`Error::Undetermined`].
+    #[serde(default)]
+    pub allow_degenerate: bool,
     /// Huber threshold on normalised residuals (`None`: plain least squares).
     pub huber: Option<f64>,
     /// Reject views whose spot, range or corners are outliers (reported by name).
@@ -98,7 +118,8 @@ pub struct Options {
     pub laser: LaserMode,
     pub range_model: RangeModel,
     pub max_iter: usize,
-    /// RANSAC inlier threshold of the invisible-beam solve (mm).
+    /// RANSAC inlier threshold of the invisible-beam solve (mm); 0 (default): derived from the
+    /// data (least median of squares scale, [`crate::init::laser::beam_from_planes_ransac`]).
     pub ransac_threshold_mm: f64,
     /// Skip the refinement: report the linear estimate.
     pub linear_only: bool,
@@ -111,15 +132,54 @@ impl Default for Options {
             cost: CostKind::Ml,
             gamma: 5.0,
             sigma_range_mm: 1.0,
+            estimate_range_noise: true,
+            outlier_alpha: 1e-3,
+            range_model_auto: true,
+            camera_only: false,
+            allow_degenerate: false,
             huber: None,
             reject_outliers: true,
             laser: LaserMode::Auto,
             range_model: RangeModel::None,
             max_iter: 100,
-            ransac_threshold_mm: 20.0,
+            ransac_threshold_mm: 0.0,
             linear_only: false,
         }
     }
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn default_alpha() -> f64 {
+    1e-3
+}
+
+/// Noise level of one residual group.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NoiseLevel {
+    /// Standard deviation (px or mm).
+    pub value: f64,
+    /// Estimated from these data (variance components).
+    pub estimated: bool,
+    /// `estimated`, `given` (imposed by the user) or `prior` (too little redundancy to estimate:
+    /// the stated prior is used).
+    pub source: String,
+    /// The group's redundancy `sum (1 - h_ii)` (its share of the degrees of freedom).
+    pub redundancy: f64,
+    /// Residuals in the group.
+    pub n: usize,
+}
+
+/// Which noise levels were estimated and which were given.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NoiseReport {
+    pub corner_px: Option<NoiseLevel>,
+    pub spot_px: Option<NoiseLevel>,
+    pub range_mm: Option<NoiseLevel>,
+    /// False-alarm rate per datum of the outlier tests.
+    pub outlier_alpha: f64,
 }
 
 /// A warning, optionally tied to a view.
@@ -207,6 +267,9 @@ pub struct Metrics {
     pub sigma_range_mm: f64,
     pub iterations: usize,
     pub cost: CostKind,
+    /// How the noise levels above were obtained.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<NoiseReport>,
 }
 
 /// Standard deviations (1 sigma) of the estimated parameters (0 when fixed).
@@ -252,6 +315,12 @@ pub struct ViewResult {
     pub range_mm: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pose: Option<PoseRecord>,
+    /// The outlier test of the spot (standardized residual, statistic, critical value).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spot_test: Option<crate::refine::robust::DatumTest>,
+    /// The outlier test of the range.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range_test: Option<crate::refine::robust::DatumTest>,
     /// Per-corner residuals `[index, du, dv]` (for plots).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub residuals: Vec<[f64; 3]>,
@@ -282,6 +351,10 @@ pub const PARAM_NAMES: [&str; NG] = [
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Calibration {
     pub format_version: u32,
+    /// `ok`, or `degenerate` (some estimated parameter not determined; written only with
+    /// `--allow-degenerate`).
+    #[serde(default = "status_ok")]
+    pub status: String,
     pub camera: CameraResult,
     pub laser: Option<LaserResult>,
     pub metrics: Metrics,
@@ -293,6 +366,10 @@ pub struct Calibration {
     /// are `l1 S^2, l2 S^4` with `S = covariance_scale`).
     pub covariance: Vec<Vec<f64>>,
     pub covariance_scale: f64,
+}
+
+fn status_ok() -> String {
+    "ok".into()
 }
 
 impl Calibration {
@@ -532,6 +609,10 @@ pub struct Solution {
     pub cov: DMatrix<f64>,
     pub n_residuals: usize,
     pub n_free: usize,
+    /// Outlier tests of each view's spot and range (ML cost).
+    pub tests: Vec<[Option<crate::refine::robust::DatumTest>; 2]>,
+    /// The noise levels and how they were obtained (ML cost).
+    pub noise: Option<NoiseReport>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -648,18 +729,27 @@ fn calibrate_once(
     opts: &Options,
 ) -> Result<(Calibration, Observations, Solution)> {
     let (mut obs, mut warnings) = sanitize(obs_in)?;
+    if opts.camera_only {
+        for v in &mut obs.views {
+            v.laser_px = None;
+            v.laser_px_cov = None;
+            v.range_mm = None;
+        }
+    }
     match opts.laser {
         LaserMode::Auto => auto_invisible(&mut obs, &mut warnings),
         // spot pixels must not reach the linear stage either (it would fit the beam to them)
         LaserMode::Invisible => obs.views.iter_mut().for_each(|v| v.laser_px = None),
         LaserMode::Visible => {}
     }
-    let lin = linear_estimate_with_noise(
-        &obs,
-        &opts.model,
-        opts.ransac_threshold_mm,
-        opts.sigma_range_mm,
-    )?;
+    // RANSAC threshold: fixed when given, else derived from the data with a floor of 3.29x the
+    // prior range noise (negative = derived, see init::laser::beam_from_planes_ransac)
+    let ransac = if opts.ransac_threshold_mm > 0.0 {
+        opts.ransac_threshold_mm
+    } else {
+        -3.29 * opts.sigma_range_mm
+    };
+    let lin = linear_estimate_with_noise(&obs, &opts.model, ransac, opts.sigma_range_mm)?;
     warnings.extend(lin.warnings.iter().cloned());
     // Ranges in a wrong unit (metres written as mm) bend the joint fit into a confident wrong
     // answer. The linear stage's laser points do not depend on the range values, so their
@@ -692,19 +782,48 @@ fn calibrate_once(
     let has_beam = lin.beam.is_some();
     let tied = opts.model.center == CenterMode::Tied;
     let mut fixed = model_fixed(&opts.model);
+    let mut undetermined: Option<Error> = None;
     if !has_beam {
         for f in fixed.iter_mut().skip(I_O) {
             *f = true;
         }
-        warnings.push(Warning::global(
-            "laser not calibrated: no beam could be estimated from the data (camera-only result)"
-                .into(),
-        ));
+        if opts.camera_only {
+            warnings.push(Warning::global(
+                "--camera-only: laser data left out, camera calibration only".into(),
+            ));
+        } else {
+            let ranges = obs.views.iter().filter(|v| v.range_mm.is_some()).count();
+            let cause = if ranges == 0 {
+                "no view has a range reading, so the beam cannot be placed".to_string()
+            } else {
+                lin.warnings
+                    .iter()
+                    .rev()
+                    .find(|w| {
+                        w.view.is_none()
+                            && (w.message.contains("beam") || w.message.contains("range"))
+                    })
+                    .map(|w| w.message.clone())
+                    .unwrap_or_else(|| {
+                        format!("no beam could be estimated from the {ranges} range readings")
+                    })
+            };
+            undetermined = Some(Error::Undetermined {
+                params: "laser beam origin and direction".into(),
+                cause,
+                fix: "give a range for every view (ranges.csv / range_mm), or pass --camera-only to calibrate the camera alone".into(),
+            });
+            warnings.push(Warning::global(
+                "laser not calibrated: no beam could be estimated from the data".into(),
+            ));
+        }
     }
     // For a 1-D LRF the origin O is the range-zero point: moving it along the beam changes every
     // range exactly like a zero-point offset, so an offset term is not identifiable. It is folded
     // into the origin (the LRF's zero point is O), and said so.
+    // --range-model auto: start without range terms, the refinement decides (before outliers)
     let range_model = match opts.range_model {
+        _ if opts.range_model_auto && !opts.linear_only => RangeModel::None,
         RangeModel::Offset | RangeModel::OffsetScale if has_beam => {
             warnings.push(Warning::global(
                 "range offset not identifiable for a 1-D LRF: it is the beam origin's position along the beam (the origin is the LRF's zero point); fitting without a separate offset".into(),
@@ -776,6 +895,16 @@ fn calibrate_once(
         refine_loop(&obs, cfg, usage, s0, opts, &mut warnings)
     };
     let mut cal = write_up(&obs, &sol, &lin, opts, visible, warnings);
+    let undetermined = undetermined.or_else(|| undetermined_params(&cal, &sol));
+    if let Some(e) = undetermined {
+        if !opts.allow_degenerate {
+            return Err(e);
+        }
+        cal.status = "degenerate".into();
+        cal.warnings.push(Warning::global(format!(
+            "--allow-degenerate: written although {e}"
+        )));
+    }
     // Ranges the fit cannot match (most set aside, or residuals far above their noise) and no
     // unit named above: say how the readings scale with the distances between the laser points
     if unit.is_none() && ranges_misfit(&cal) {
@@ -818,10 +947,213 @@ fn finish(p: &JointProblem, s: State, iterations: usize) -> Solution {
         cov,
         n_residuals: n_res,
         n_free,
+        tests: vec![[None, None]; p.obs.views.len()],
+        noise: None,
     }
 }
 
-/// Refinement with noise re-estimation (ML) and outlier rejection.
+/// Minimum redundancy of a spot or range group for its noise to be estimated (below it the
+/// stated prior is used: the spot group takes the corner sigma, the ranges `sigma_range_mm`).
+const MIN_REDUNDANCY: f64 = 3.0;
+
+/// Significance of the range-scale Wald test of `--range-model auto` (two-sided 1 %), and the
+/// largest scale std at which the ranges are taken to span enough to tell (1 %).
+const SCALE_Z: f64 = 2.576;
+const SCALE_STD_MAX: f64 = 0.01;
+
+/// Outcome of one variance-component fit.
+struct VceFit {
+    hat: Option<crate::refine::robust::LaserHat>,
+    noise: NoiseReport,
+    /// Redundancy and whether the sigma was estimated: spots, ranges.
+    r_spot: f64,
+    r_range: f64,
+    est_spot: bool,
+    est_range: bool,
+}
+
+/// Fit with the noise of every group from the data: re-weight by the variance-component
+/// estimate `sigma_g^2 = sum e^2 / r_g` and re-fit until the sigmas move by less than 0.5 %
+/// ([`crate::refine::robust`]). `cand_*`: the laser data whose hat blocks are wanted (in use or
+/// set aside).
+#[allow(clippy::too_many_arguments)]
+fn fit_vce(
+    obs: &Observations,
+    cfg: &mut Config,
+    usage: &Usage,
+    mut s: State,
+    opts: &Options,
+    iters: &mut usize,
+    mut mu0: f64,
+    cands: (&[bool], &[bool]),
+) -> (State, VceFit) {
+    let n = obs.views.len();
+    let mut last = None;
+    for _round in 0..10 {
+        let p = JointProblem::new(obs, cfg.clone(), usage.clone());
+        let set = Settings {
+            rel_tol: 1e-9,
+            abs_tol: 0.0,
+            mu0,
+            ..Settings::new(opts.max_iter)
+        };
+        mu0 = 1e-8;
+        let (s1, rep) = minimize_with(&p, s.clone(), set);
+        *iters += rep.iterations;
+        s = s1;
+        let hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
+        // corner residual sums (whitened with the current weight)
+        let (mut sc, mut nc, mut nv) = (0.0, 0usize, 0usize);
+        for i in 0..n {
+            if usage.corners[i] {
+                nv += 1;
+                for (_, c) in &p.raw_residuals(&s, i).corners {
+                    sc += (c[0] * c[0] + c[1] * c[1]) * cfg.w_corner * cfg.w_corner;
+                    nc += 2;
+                }
+            }
+        }
+        let n_free = cfg.fixed.iter().filter(|f| !**f).count() + 6 * nv;
+        let (mut ss, mut ns, mut ts, mut sr, mut nr, mut tr) = (0.0, 0usize, 0.0, 0.0, 0usize, 0.0);
+        if let Some(h) = &hat {
+            for i in 0..n {
+                if usage.spot[i] {
+                    if let Some((e, hh)) = h.spot[i] {
+                        ss += e[0] * e[0] + e[1] * e[1];
+                        ns += 2;
+                        ts += hh[0][0] + hh[1][1];
+                    }
+                }
+                if usage.range[i] {
+                    if let Some((e, hh)) = h.range[i] {
+                        sr += e * e;
+                        nr += 1;
+                        tr += hh;
+                    }
+                }
+            }
+        }
+        let r_s = ns as f64 - ts;
+        let r_r = nr as f64 - tr;
+        let r_c = nc as f64 - (n_free as f64 - ts - tr).max(0.0);
+        let sig_c_old = 1.0 / cfg.w_corner;
+        let sig_c = if r_c >= 1.0 {
+            (sig_c_old * (sc / r_c).sqrt()).max(1e-6)
+        } else {
+            sig_c_old
+        };
+        let level = |value: f64, est: bool, source: &str, r: f64, n: usize| NoiseLevel {
+            value,
+            estimated: est,
+            source: source.into(),
+            redundancy: r,
+            n,
+        };
+        let corner = level(sig_c, true, "estimated", r_c, nc);
+        let spot = if hat.is_some() && r_s >= MIN_REDUNDANCY {
+            level(
+                ((ss / r_s).sqrt() / cfg.w_spot).max(1e-3),
+                true,
+                "estimated",
+                r_s,
+                ns,
+            )
+        } else {
+            level(sig_c, false, "prior", r_s, ns)
+        };
+        let range = if !opts.estimate_range_noise {
+            level(opts.sigma_range_mm, false, "given", r_r, nr)
+        } else if hat.is_some() && r_r >= MIN_REDUNDANCY {
+            level(
+                ((sr / r_r).sqrt() / cfg.w_range).max(1e-3),
+                true,
+                "estimated",
+                r_r,
+                nr,
+            )
+        } else {
+            level(opts.sigma_range_mm, false, "prior", r_r, nr)
+        };
+        let moved = |new: f64, w: f64| ((new * w) - 1.0).abs() > 5e-3;
+        let changed = moved(corner.value, cfg.w_corner)
+            || (ns > 0 && moved(spot.value, cfg.w_spot))
+            || (nr > 0 && moved(range.value, cfg.w_range));
+        cfg.w_corner = 1.0 / corner.value;
+        cfg.w_spot = 1.0 / spot.value;
+        cfg.w_range = 1.0 / range.value;
+        let (est_spot, est_range) = (spot.estimated, range.estimated);
+        let noise = NoiseReport {
+            corner_px: Some(corner),
+            spot_px: (ns > 0).then_some(spot),
+            range_mm: (nr > 0).then_some(range),
+            outlier_alpha: opts.outlier_alpha,
+        };
+        let fit = VceFit {
+            hat,
+            noise,
+            r_spot: r_s,
+            r_range: r_r,
+            est_spot,
+            est_range,
+        };
+        if !changed {
+            // the hat blocks were formed with these weights (to 0.5 %)
+            return (s, fit);
+        }
+        last = Some(fit);
+    }
+    // not converged in 10 rounds: the last weights, hat blocks re-formed with them
+    let p = JointProblem::new(obs, cfg.clone(), usage.clone());
+    let mut fit = last.unwrap_or(VceFit {
+        hat: None,
+        noise: NoiseReport::default(),
+        r_spot: 0.0,
+        r_range: 0.0,
+        est_spot: false,
+        est_range: false,
+    });
+    fit.hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
+    (s, fit)
+}
+
+/// The outlier tests of every spot and range with a hat block (in use or set aside).
+type Tests = Vec<[Option<crate::refine::robust::DatumTest>; 2]>;
+
+fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
+    use crate::refine::robust::test_datum;
+    let Some(h) = &fit.hat else {
+        return vec![[None, None]; usage.corners.len()];
+    };
+    (0..usage.corners.len())
+        .map(|i| {
+            let spot = h.spot[i].and_then(|(e, hh)| {
+                test_datum(&e, &hh, usage.spot[i], fit.r_spot, fit.est_spot, alpha)
+            });
+            // the solver's range row is predicted - measured; report measured - predicted
+            let range = h.range[i].and_then(|(e, hh)| {
+                test_datum(
+                    &[-e],
+                    &[[hh, 0.0], [0.0, 0.0]],
+                    usage.range[i],
+                    fit.r_range,
+                    fit.est_range,
+                    alpha,
+                )
+            });
+            [spot, range]
+        })
+        .collect()
+}
+
+fn drop_datum_warnings(warnings: &mut Vec<Warning>, name: &str, needle: &str) {
+    warnings.retain(|w| !(w.view.as_deref() == Some(name) && w.message.contains(needle)));
+}
+
+/// Refinement with the noise of every group estimated from the data (variance components) and
+/// outliers found by data snooping on standardized residuals, one at a time, worst first, at the
+/// stated false-alarm rate; what is set aside is re-tested after every model change and
+/// re-admitted when it fits. With `--range-model auto` the range model is chosen before any
+/// range is tested ([`crate::refine::robust`]).
 fn refine_loop(
     obs: &Observations,
     mut cfg: Config,
@@ -861,13 +1193,292 @@ fn refine_loop(
             }
         }
     }
+    if opts.cost != CostKind::Ml {
+        return refine_loop_paper(obs, cfg, usage, s, opts, warnings, iters, warm);
+    }
     let n = obs.views.len();
-    let passes = if opts.cost == CostKind::Ml { 3 } else { 1 };
+    let has_laser = usage.spot.iter().chain(&usage.range).any(|u| *u);
+    // laser data that can enter the fit: every spot / range of a view with a board in use
+    // (the linear stage's suspects are tested like the rest)
+    let cand_spot: Vec<bool> = (0..n)
+        .map(|i| has_laser && cfg_visible(&usage) && obs.views[i].laser_px.is_some())
+        .collect();
+    let cand_range: Vec<bool> = (0..n)
+        .map(|i| has_laser && obs.views[i].range_mm.is_some())
+        .collect();
+    let alpha = opts.outlier_alpha;
+    let mut model_open = opts.range_model_auto && has_laser && cfg.fixed[I_RS];
+    let mut seen = std::collections::HashSet::new();
+    let key = |u: &Usage| (u.corners.clone(), u.spot.clone(), u.range.clone());
+    seen.insert(key(&usage));
+    let mut view_rounds = 0;
+    let mut mu0 = if warm { 1e-8 } else { 1e-4 };
+    let (mut s_fit, mut fit) = fit_vce(
+        obs,
+        &mut cfg,
+        &usage,
+        s.clone(),
+        opts,
+        &mut iters,
+        mu0,
+        (&cand_spot, &cand_range),
+    );
+    mu0 = 1e-8;
+    for _step in 0..(3 * n + 10) {
+        s = s_fit.clone();
+        let cands = |u: &Usage| -> (Vec<bool>, Vec<bool>) {
+            (
+                (0..n).map(|i| cand_spot[i] && u.corners[i]).collect(),
+                (0..n).map(|i| cand_range[i] && u.corners[i]).collect(),
+            )
+        };
+        let mut next = usage.clone();
+        let mut what = String::new();
+        if opts.reject_outliers && view_rounds < 3 {
+            let res: Vec<_> = {
+                let p = JointProblem::new(obs, cfg.clone(), usage.clone());
+                (0..n).map(|i| p.raw_residuals(&s, i)).collect()
+            };
+            if let Some((i, why)) = worst_view(&res, &usage) {
+                view_rounds += 1;
+                next.corners[i] = false;
+                next.spot[i] = false;
+                next.range[i] = false;
+                warnings.push(Warning::view(&obs.views[i].name, why));
+                what = "view".into();
+            }
+        }
+        let tests = datum_tests(&fit, &usage, alpha);
+        if what.is_empty() {
+            // 1. re-admit every datum set aside that fits the current model
+            let mut back = Vec::new();
+            for (i, t) in tests.iter().enumerate() {
+                if !usage.corners[i] {
+                    continue;
+                }
+                if cand_spot[i] && !usage.spot[i] && t[0].as_ref().is_some_and(|t| t.passes()) {
+                    next.spot[i] = true;
+                    back.push((i, "spot not used"));
+                }
+                if cand_range[i] && !usage.range[i] && t[1].as_ref().is_some_and(|t| t.passes()) {
+                    next.range[i] = true;
+                    back.push((i, "range not used"));
+                }
+            }
+            if !back.is_empty() && !seen.contains(&key(&next)) {
+                for (i, needle) in back {
+                    drop_datum_warnings(warnings, &obs.views[i].name, needle);
+                }
+                what = "readmit".into();
+            } else {
+                next = usage.clone();
+            }
+        }
+        if what.is_empty() && model_open {
+            // 2. the range model, before any range is called an outlier
+            model_open = false;
+            let mut c2 = cfg.clone();
+            c2.fixed[I_RS] = false;
+            let (cs, cu) = cands(&usage);
+            let (s2, f2) = fit_vce(
+                obs,
+                &mut c2,
+                &usage,
+                s.clone(),
+                opts,
+                &mut iters,
+                mu0,
+                (&cs, &cu),
+            );
+            let (ds, sd) = (
+                s2.g[I_RS],
+                f2.hat
+                    .as_ref()
+                    .map_or(f64::NAN, |h| h.cov[(I_RS, I_RS)].max(0.0).sqrt()),
+            );
+            let z = ds.abs() / sd;
+            if sd.is_finite() && sd < SCALE_STD_MAX && z > SCALE_Z {
+                warnings.push(Warning::global(format!(
+                    "--range-model auto: range scale {:.5} +- {sd:.5} differs from 1 by {z:.1} std (> {SCALE_Z}, 1 % two-sided): fitting measured = scale * true (the scale is relative to the board's stated square size)",
+                    1.0 + ds
+                )));
+                cfg = c2;
+                s_fit = s2;
+                fit = f2;
+                continue;
+            }
+            let why = if !(sd.is_finite() && sd < SCALE_STD_MAX) {
+                format!("the ranges do not span enough to tell a scale (its std would be {:.2} %, limit 1 %)", 100.0 * sd)
+            } else {
+                format!(
+                    "scale {:.5} +- {sd:.5} is within {SCALE_Z} std of 1",
+                    1.0 + ds
+                )
+            };
+            warnings.push(Warning::global(format!(
+                "--range-model auto: no range scale ({why})"
+            )));
+        }
+        if what.is_empty() && opts.reject_outliers {
+            // 3. the worst datum in use that fails its test, one at a time
+            let mut worst: Option<(f64, usize, usize)> = None;
+            for (i, t) in tests.iter().enumerate() {
+                for (k, tk) in t.iter().enumerate() {
+                    let in_use = if k == 0 {
+                        usage.spot[i]
+                    } else {
+                        usage.range[i]
+                    };
+                    if let Some(tk) = tk.as_ref().filter(|t| in_use && !t.passes()) {
+                        let r = tk.statistic / tk.critical;
+                        if worst.is_none_or(|w| r > w.0) {
+                            worst = Some((r, i, k));
+                        }
+                    }
+                }
+            }
+            if let Some((_, i, k)) = worst {
+                let Some(t) = tests[i][k].as_ref() else { break };
+                let v = &obs.views[i];
+                let msg = if k == 0 {
+                    next.spot[i] = false;
+                    format!(
+                        "laser spot fails the outlier test: standardized residual {:.1} (F {:.1} > {:.1} at {} % false alarms): reflection or wrong blob? spot not used",
+                        t.standardized, t.statistic, t.critical, 100.0 * alpha
+                    )
+                } else {
+                    next.range[i] = false;
+                    format!(
+                        "range {:.1} mm fails the outlier test: standardized residual {:.1} (F {:.1} > {:.1} at {} % false alarms): range not used",
+                        v.range_mm.unwrap_or(f64::NAN),
+                        t.standardized, t.statistic, t.critical, 100.0 * alpha
+                    )
+                };
+                let needle = if k == 0 {
+                    "spot not used"
+                } else {
+                    "range not used"
+                };
+                drop_datum_warnings(warnings, &v.name, needle);
+                warnings.push(Warning::view(&v.name, msg));
+                what = "reject".into();
+            }
+        }
+        if what.is_empty() || seen.contains(&key(&next)) && what != "view" {
+            break;
+        }
+        seen.insert(key(&next));
+        usage = next;
+        let (cs, cu) = cands(&usage);
+        (s_fit, fit) = fit_vce(
+            obs,
+            &mut cfg,
+            &usage,
+            s.clone(),
+            opts,
+            &mut iters,
+            mu0,
+            (&cs, &cu),
+        );
+    }
+    // what stays set aside says so with its test
+    let tests = datum_tests(&fit, &usage, alpha);
+    for (i, v) in obs.views.iter().enumerate() {
+        if !usage.corners[i] {
+            continue;
+        }
+        for (k, needle) in [(0, "spot not used"), (1, "range not used")] {
+            let in_use = if k == 0 {
+                usage.spot[i]
+            } else {
+                usage.range[i]
+            };
+            let cand = if k == 0 { cand_spot[i] } else { cand_range[i] };
+            if in_use || !cand {
+                continue;
+            }
+            if let Some(t) = &tests[i][k] {
+                let has = warnings.iter().any(|w| {
+                    w.view.as_deref() == Some(v.name.as_str())
+                        && w.message.contains("fails the outlier test")
+                        && w.message.contains(needle)
+                });
+                if !has {
+                    drop_datum_warnings(warnings, &v.name, needle);
+                    warnings.push(Warning::view(
+                        &v.name,
+                        format!(
+                            "{} set aside: its prediction's standardized residual {:.1} (F {:.1}, critical {:.1} at {} %): {needle}",
+                            if k == 0 { "laser spot" } else { "range" },
+                            t.standardized, t.statistic, t.critical, 100.0 * alpha
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    let p = JointProblem::new(obs, cfg.clone(), usage.clone());
+    let mut sol = finish(&p, s_fit, iters);
+    sol.tests = tests;
+    sol.noise = Some(fit.noise);
+    sol
+}
+
+/// Whether the spot term is in use at all (the beam is treated as visible).
+fn cfg_visible(usage: &Usage) -> bool {
+    usage.spot.iter().any(|u| *u)
+}
+
+/// The worst view by corner RMS when it is beyond 4x the median view (a mis-detected board).
+fn worst_view(res: &[ViewResiduals<f64>], usage: &Usage) -> Option<(usize, String)> {
+    let rms: Vec<Option<f64>> = res
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            (usage.corners[i] && !r.corners.is_empty()).then(|| {
+                (r.corners
+                    .iter()
+                    .map(|(_, c)| c[0] * c[0] + c[1] * c[1])
+                    .sum::<f64>()
+                    / r.corners.len() as f64)
+                    .sqrt()
+            })
+        })
+        .collect();
+    let med = median(rms.iter().flatten().copied().collect());
+    if rms.iter().flatten().count() <= 4 {
+        return None;
+    }
+    let (i, r) = rms
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| r.map(|r| (i, r)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))?;
+    (r > 4.0 * med && r > 0.5).then(|| {
+        (i, format!(
+            "corner RMS {r:.2} px is {:.0}x the median view ({med:.2} px): board mis-detected? view rejected",
+            r / med
+        ))
+    })
+}
+
+/// The paper's cost (eq. 33, fixed weights): the earlier median-based outlier rules.
+#[allow(clippy::too_many_arguments)]
+fn refine_loop_paper(
+    obs: &Observations,
+    cfg: Config,
+    mut usage: Usage,
+    mut s: State,
+    opts: &Options,
+    warnings: &mut Vec<Warning>,
+    mut iters: usize,
+    warm: bool,
+) -> Solution {
+    let n = obs.views.len();
     let mut rejected_rounds = 0;
     let mut pass = 0;
     loop {
         let p = JointProblem::new(obs, cfg.clone(), usage.clone());
-        // later passes start at the previous optimum (re-weighted): little damping needed
         let set = Settings {
             rel_tol: 1e-9,
             abs_tol: 0.0,
@@ -878,56 +1489,8 @@ fn refine_loop(
         iters += rep.iterations;
         s = s1;
         pass += 1;
-        // residual statistics
         let res: Vec<_> = (0..n).map(|i| p.raw_residuals(&s, i)).collect();
         let mut changed = false;
-        if opts.cost == CostKind::Ml {
-            let (mut sc, mut nc, mut ss, mut ns, mut sr, mut nr) =
-                (0.0, 0usize, 0.0, 0usize, 0.0, 0usize);
-            let mut nv = 0;
-            for (i, r) in res.iter().enumerate() {
-                if usage.corners[i] {
-                    nv += 1;
-                    for (_, c) in &r.corners {
-                        sc += c[0] * c[0] + c[1] * c[1];
-                        nc += 2;
-                    }
-                }
-                if usage.spot[i] {
-                    if let Some(sp) = r.spot {
-                        ss += sp[0] * sp[0] + sp[1] * sp[1];
-                        ns += 2;
-                    }
-                }
-                if usage.range[i] {
-                    if let Some(rr) = r.range {
-                        sr += rr * rr;
-                        nr += 1;
-                    }
-                }
-            }
-            let n_cam = cfg.fixed[..10].iter().filter(|f| !**f).count();
-            let sig_c = (sc / (nc as f64 - 6.0 * nv as f64 - n_cam as f64).max(1.0))
-                .sqrt()
-                .max(1e-6);
-            let sig_s = if ns >= 8 {
-                (ss / (ns as f64 - 2.0)).sqrt().max(1e-3)
-            } else {
-                sig_c
-            };
-            let _ = (sr, nr);
-            let sig_r = opts.sigma_range_mm;
-            let (nw_c, nw_s, nw_r) = (1.0 / sig_c, 1.0 / sig_s, 1.0 / sig_r);
-            if ((nw_c / cfg.w_corner) - 1.0).abs() > 0.02
-                || ((nw_s / cfg.w_spot) - 1.0).abs() > 0.02
-                || ((nw_r / cfg.w_range) - 1.0).abs() > 0.02
-            {
-                changed = true;
-            }
-            cfg.w_corner = nw_c;
-            cfg.w_spot = nw_s;
-            cfg.w_range = nw_r;
-        }
         if pass == 1
             && readmit(
                 obs,
@@ -959,7 +1522,7 @@ fn refine_loop(
                 changed = true;
             }
         }
-        if !changed || pass >= passes + 3 {
+        if !changed || pass >= 4 {
             let p = JointProblem::new(obs, cfg.clone(), usage.clone());
             return finish(&p, s, iters);
         }
@@ -1163,6 +1726,8 @@ fn write_up(
             range_residual_mm: None,
             range_mm: v.range_mm,
             pose: None,
+            spot_test: sol.tests.get(i).and_then(|t| t[0].clone()),
+            range_test: sol.tests.get(i).and_then(|t| t[1].clone()),
             residuals: vec![],
         };
         if used {
@@ -1225,6 +1790,7 @@ fn write_up(
         sigma_range_mm: 1.0 / cfg.w_range,
         iterations: sol.iterations,
         cost: opts.cost,
+        noise: sol.noise.clone(),
     };
     let unc = uncertainty_of(&cov, cfg, vf);
     let cam_res = match camera.distortion {
@@ -1287,7 +1853,12 @@ fn write_up(
             direction: [beam.direction.x, beam.direction.y, beam.direction.z],
             rotation: [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[(i, j)])),
             translation: [beam.origin.x, beam.origin.y, beam.origin.z],
-            range_model: effective_range_model(opts.range_model, true),
+            range_model: match (cfg.fixed[I_RS], cfg.fixed[I_RB]) {
+                (true, true) => RangeModel::None,
+                (true, false) => RangeModel::Offset,
+                (false, true) => RangeModel::Scale,
+                (false, false) => RangeModel::OffsetScale,
+            },
             range_scale: 1.0 + s.g[I_RS],
             range_offset_mm: s.g[I_RB],
             range_span_mm: span,
@@ -1302,6 +1873,7 @@ fn write_up(
     }
     Calibration {
         format_version: FORMAT_VERSION,
+        status: status_ok(),
         camera: cam_res,
         laser,
         metrics,
@@ -1359,6 +1931,57 @@ pub fn uncertainty_of(cov: &DMatrix<f64>, cfg: &Config, variance_factor: f64) ->
         }
     }
     unc
+}
+
+/// The estimated parameters whose std is not finite or beyond a sane bound: focal length std
+/// above 25 % of it, principal point std above the image's larger side, beam origin std above
+/// 1 m, direction std above 20 degrees, range scale std above 0.5. `None` when all are
+/// determined.
+fn undetermined_params(cal: &Calibration, sol: &Solution) -> Option<Error> {
+    let fixed = &sol.cfg.fixed;
+    let cov = &cal.covariance;
+    let sd = |k: usize| cov[k][k].max(0.0).sqrt();
+    let finite = |k: usize| cov[k][k].is_finite();
+    let f = cal.camera.fx.abs().max(1.0);
+    let side = cal.camera.image_size[0].max(cal.camera.image_size[1]) as f64;
+    let mut bad = Vec::new();
+    let mut check = |k: usize, limit: f64, name: &str, unit: &str| {
+        if !fixed[k] && (!finite(k) || sd(k) > limit) {
+            bad.push(format!(
+                "{name} (std {:.3e} {unit}, limit {limit:.3e})",
+                sd(k)
+            ));
+        }
+    };
+    check(I_FU, 0.25 * f, "fx", "px");
+    check(I_FV, 0.25 * f, "fy", "px");
+    check(I_U0, side, "cx", "px");
+    check(I_V0, side, "cy", "px");
+    if cal.laser.is_some() {
+        for (k, n) in [
+            (I_O, "origin x"),
+            (I_O + 1, "origin y"),
+            (I_O + 2, "origin z"),
+        ] {
+            check(k, 1000.0, n, "mm");
+        }
+        check(I_RS, 0.5, "range scale", "");
+        let dir = (cov[I_DIR][I_DIR].max(0.0) + cov[I_DIR + 1][I_DIR + 1].max(0.0)).sqrt();
+        if !fixed[I_DIR] && !(dir.is_finite() && dir.to_degrees() <= 20.0) {
+            bad.push(format!(
+                "beam direction (std {:.3e} deg, limit 20)",
+                dir.to_degrees()
+            ));
+        }
+    }
+    if cov.iter().flatten().any(|x| !x.is_finite()) && bad.is_empty() {
+        bad.push("the normal equations are singular".into());
+    }
+    (!bad.is_empty()).then(|| Error::Undetermined {
+        params: bad.join(", "),
+        cause: "the views do not determine them (identical or nearly parallel boards, or too few views)".into(),
+        fix: "take views with the board tilted 20-45 degrees about different axes and at several distances".into(),
+    })
 }
 
 /// The Cramer-Rao bound of this model for simulated data: the covariance of the ML estimate at the

@@ -236,9 +236,17 @@ pub fn plane_residual(beam: &Beam, plane: &(Vector3<f64>, Vector3<f64>), range: 
     plane.0.dot(&(beam.point(range) - plane.1))
 }
 
-/// RANSAC over views for the invisible beam: minimal samples of 6 views, inliers within
-/// `threshold_mm` of their plane, refit on the largest consensus. Returns the beam and the inlier
-/// mask.
+/// RANSAC over views for the invisible beam: minimal samples of 6 views, refit on the largest
+/// consensus. Returns the beam and the inlier mask.
+///
+/// `threshold_mm > 0`: inliers within that distance of their plane (a fixed threshold).
+/// `threshold_mm <= 0`: the threshold comes from the data (least median of squares, Rousseeuw &
+/// Leroy 1987): the sample whose fit leaves the smallest median |residual| over the other views
+/// wins, its robust scale `s0 = 1.4826 (1 + 5 / (m - 6)) med|r|` (the plane residuals of the
+/// linear stage: range noise plus the linear camera's and poses' own errors, which grow with the
+/// range) gives the threshold `3.29 s0` (0.1 % two-sided for a Gaussian), and `|threshold_mm|` is
+/// its floor (3.29 times the prior range noise). What this sets aside is re-tested by the
+/// refinement's data snooping ([`crate::refine::robust`]) and re-admitted when it fits.
 pub fn beam_from_planes_ransac(
     planes: &[(Vector3<f64>, Vector3<f64>)],
     ranges: &[f64],
@@ -250,18 +258,50 @@ pub fn beam_from_planes_ransac(
         return None;
     }
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let score = |b: &Beam| -> Vec<bool> {
+    let resid = |b: &Beam| -> Vec<f64> {
         planes
             .iter()
             .zip(ranges)
-            .map(|(pl, r)| plane_residual(b, pl, *r).abs() <= threshold_mm)
+            .map(|(pl, r)| plane_residual(b, pl, *r).abs())
             .collect()
     };
+    let adaptive = threshold_mm <= 0.0;
+    let floor = threshold_mm.abs();
+    let iters = if m <= 8 { 1 } else { 300 };
+    let mut thr = threshold_mm;
+    if adaptive {
+        // least median of squares over minimal samples (and the all-view fit)
+        let mut best_med = f64::INFINITY;
+        let mut consider = |b: &Beam| {
+            let med = median(resid(b));
+            if med < best_med {
+                best_med = med;
+            }
+        };
+        if let Some(b) = beam_from_planes(planes, ranges) {
+            consider(&b);
+        }
+        if m > 8 {
+            for _ in 0..iters {
+                let idx = sample(&mut rng, m, 6).into_vec();
+                let pl: Vec<_> = idx.iter().map(|&i| planes[i]).collect();
+                let rg: Vec<_> = idx.iter().map(|&i| ranges[i]).collect();
+                if let Some(b) = beam_from_planes(&pl, &rg) {
+                    consider(&b);
+                }
+            }
+        }
+        if !best_med.is_finite() {
+            return None;
+        }
+        let s0 = 1.4826 * (1.0 + 5.0 / (m as f64 - 6.0).max(1.0)) * best_med;
+        thr = (3.29 * s0).max(floor);
+    }
+    let score = |b: &Beam| -> Vec<bool> { resid(b).iter().map(|r| *r <= thr).collect() };
     let mut best: Option<(Beam, Vec<bool>)> = beam_from_planes(planes, ranges).map(|b| {
         let s = score(&b);
         (b, s)
     });
-    let iters = if m <= 8 { 1 } else { 300 };
     for _ in 0..iters {
         let idx = sample(&mut rng, m, 6).into_vec();
         let pl: Vec<_> = idx.iter().map(|&i| planes[i]).collect();

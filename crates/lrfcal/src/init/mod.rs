@@ -601,7 +601,11 @@ fn initial_beam(
                 if !inl[k] {
                     warnings.push(Warning::view(
                         &obs.views[i].name,
-                        format!("range is a RANSAC outlier (more than {threshold_mm:.0} mm off its board plane): range not used"),
+                        if threshold_mm > 0.0 {
+                            format!("range is a RANSAC outlier (more than {threshold_mm:.0} mm off its board plane): range not used")
+                        } else {
+                            "range is a RANSAC outlier of the linear stage (beyond 3.29 robust std of the board-plane residuals): range not used".into()
+                        },
                     ));
                 }
             }

@@ -676,6 +676,7 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     }
     let cam_opts = Options {
         reject_outliers: opts.camera.reject_outliers,
+        camera_only: true,
         ..opts.camera.clone()
     };
     let cal0 = crate::calibrate(&cam_obs, &cam_opts)?;
@@ -894,7 +895,11 @@ pub fn calibrate_segmented(
         v.range_mm = None;
         v.scan_points.clear();
     }
-    let cal0 = crate::calibrate(&cam_obs, &opts.camera)?;
+    let cam_only = Options {
+        camera_only: true,
+        ..opts.camera.clone()
+    };
+    let cal0 = crate::calibrate(&cam_obs, &cam_only)?;
     let n = obs.views.len();
     let poses0: Vec<Option<Pose>> = cal0
         .views

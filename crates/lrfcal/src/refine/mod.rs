@@ -4,3 +4,4 @@
 pub mod influence;
 pub mod lm;
 pub mod model;
+pub mod robust;

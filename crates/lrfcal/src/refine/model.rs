@@ -68,6 +68,28 @@ pub struct JointProblem<'a> {
     pub cfg: Config,
     pub usage: Usage,
     board: Vec<Vector3<f64>>,
+    /// Per view: lower-triangular `L^-1` of the spot's covariance *shape* (the detector's
+    /// `laser_px_cov` scaled to unit determinant; identity when unknown). The spot residual enters
+    /// as `w_spot L^-1 (x - x_obs)`, so `w_spot` stays 1 / (spot sigma in px).
+    pub spot_white: Vec<[[f64; 2]; 2]>,
+}
+
+/// `L^-1` of a 2x2 covariance scaled to unit determinant (identity if it is not positive
+/// definite or absent).
+pub fn shape_whitener(cov: Option<[[f64; 2]; 2]>) -> [[f64; 2]; 2] {
+    let id = [[1.0, 0.0], [0.0, 1.0]];
+    let Some(c) = cov else { return id };
+    let (a, b, d) = (c[0][0], 0.5 * (c[0][1] + c[1][0]), c[1][1]);
+    let det = a * d - b * b;
+    if !(a.is_finite() && b.is_finite() && d.is_finite() && a > 0.0 && det > 0.0) {
+        return id;
+    }
+    let k = det.sqrt();
+    let (a, b, d) = (a / k, b / k, d / k);
+    let l11 = a.sqrt();
+    let l21 = b / l11;
+    let l22 = (d - l21 * l21).max(1e-12).sqrt();
+    [[1.0 / l11, 0.0], [-l21 / (l11 * l22), 1.0 / l22]]
 }
 
 impl<'a> JointProblem<'a> {
@@ -77,7 +99,18 @@ impl<'a> JointProblem<'a> {
             cfg,
             usage,
             board: obs.board.points(),
+            spot_white: obs
+                .views
+                .iter()
+                .map(|v| shape_whitener(v.laser_px_cov))
+                .collect(),
         }
+    }
+
+    /// The spot residual `e` (px) of view `i` whitened by its shape (not by `w_spot`).
+    pub fn white_spot<T: DualNum<Primitive = f64> + Copy>(&self, i: usize, e: [T; 2]) -> [T; 2] {
+        let m = &self.spot_white[i];
+        [e[0] * m[0][0], e[0] * m[1][0] + e[1] * m[1][1]]
     }
 }
 
@@ -322,7 +355,7 @@ fn jac<const N: usize>(x: &DualSVec64<N>) -> SVector<f64, N> {
 }
 
 const NC: usize = 13; // corner residual: 10 camera + 3 camera-frame point
-const NL: usize = 23; // laser residual: 17 global + 6 pose
+pub const NL: usize = 23; // laser residual: 17 global + 6 pose
 
 impl JointProblem<'_> {
     /// Normal equations and cost at `s`, with the number of residuals that could not be
@@ -418,46 +451,9 @@ impl JointProblem<'_> {
             let want_spot = self.usage.spot[i] && v.laser_px.is_some();
             let want_range = self.usage.range[i] && v.range_mm.is_some();
             if want_spot || want_range {
-                let mut g = [DualSVec64::<NL>::from_re(0.0); NG];
-                for (k, x) in g.iter_mut().enumerate() {
-                    *x = DualSVec64::from_re(s.g[k]).derivative(k);
-                }
-                let mut dp = [DualSVec64::<NL>::from_re(0.0); 6];
-                for (k, d) in dp.iter_mut().enumerate() {
-                    let re = if k < 3 { 0.0 } else { s.trans[i][k - 3] };
-                    *d = DualSVec64::from_re(re).derivative(NG + k);
-                }
-                let Some((p, tau)) = laser_predict(&g, &s.dir, &dp, &s.rot[i]) else {
-                    missing += 1;
-                    continue;
-                };
-                let mut rows: Vec<DualSVec64<NL>> = Vec::with_capacity(3);
-                if want_spot {
-                    let x =
-                        project_generic(&g[0..10], self.cfg.kind, self.cfg.tied, self.cfg.scale, p);
-                    if x.is_none() {
-                        missing += 1;
-                    }
-                    if let (Some(px), Some(x)) = (v.laser_px, x) {
-                        let r = [
-                            (x[0] - px[0]) * self.cfg.w_spot,
-                            (x[1] - px[1]) * self.cfg.w_spot,
-                        ];
-                        let w = self.huber_w((r[0].re * r[0].re + r[1].re * r[1].re).sqrt());
-                        rows.extend(r.map(|x| x * w));
-                    }
-                }
-                if want_range {
-                    if let Some(rm) = v.range_mm {
-                        let pred = (g[I_RS] + 1.0) * tau + g[I_RB];
-                        let r = (pred - rm) * self.cfg.w_range;
-                        let w = self.huber_w(r.re.abs());
-                        rows.push(r * w);
-                    }
-                }
-                for rr in rows {
-                    let jv = jac(&rr);
-                    let res = rr.re;
+                let (rows, miss) = self.laser_rows(s, i, want_spot, want_range);
+                missing += miss;
+                for (_, res, jv) in rows {
                     cost += 0.5 * res * res;
                     let jg = jv.fixed_rows::<NG>(0);
                     let jp = jv.fixed_rows::<6>(NG);
@@ -479,6 +475,70 @@ impl JointProblem<'_> {
             }
         }
         (cost, missing)
+    }
+}
+
+/// Which laser datum a residual row belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LaserRow {
+    /// Spot row 0 or 1 (whitened image axes).
+    Spot(usize),
+    Range,
+}
+
+impl JointProblem<'_> {
+    /// Weighted laser residual rows of view `i` at `s` with their Jacobians over
+    /// `(17 globals | 6 pose)` (the pose part as a CGR increment at zero and the absolute
+    /// translation, as in the normal equations), for the spot and / or the range (whether or not
+    /// in use); and the number of requested residuals that could not be evaluated.
+    pub fn laser_rows(
+        &self,
+        s: &State,
+        i: usize,
+        spot: bool,
+        range: bool,
+    ) -> (Vec<(LaserRow, f64, SVector<f64, NL>)>, usize) {
+        let v = &self.obs.views[i];
+        let mut out = Vec::with_capacity(3);
+        let mut missing = 0;
+        let mut g = [DualSVec64::<NL>::from_re(0.0); NG];
+        for (k, x) in g.iter_mut().enumerate() {
+            *x = DualSVec64::from_re(s.g[k]).derivative(k);
+        }
+        let mut dp = [DualSVec64::<NL>::from_re(0.0); 6];
+        for (k, d) in dp.iter_mut().enumerate() {
+            let re = if k < 3 { 0.0 } else { s.trans[i][k - 3] };
+            *d = DualSVec64::from_re(re).derivative(NG + k);
+        }
+        let Some((p, tau)) = laser_predict(&g, &s.dir, &dp, &s.rot[i]) else {
+            return (out, 1);
+        };
+        if spot {
+            if let Some(px) = v.laser_px {
+                match project_generic(&g[0..10], self.cfg.kind, self.cfg.tied, self.cfg.scale, p) {
+                    Some(x) => {
+                        let e = self.white_spot(i, [x[0] - px[0], x[1] - px[1]]);
+                        let r = [e[0] * self.cfg.w_spot, e[1] * self.cfg.w_spot];
+                        let w = self.huber_w((r[0].re * r[0].re + r[1].re * r[1].re).sqrt());
+                        for (k, rk) in r.iter().enumerate() {
+                            let rr = *rk * w;
+                            out.push((LaserRow::Spot(k), rr.re, jac(&rr)));
+                        }
+                    }
+                    None => missing += 1,
+                }
+            }
+        }
+        if range {
+            if let Some(rm) = v.range_mm {
+                let pred = (g[I_RS] + 1.0) * tau + g[I_RB];
+                let r = (pred - rm) * self.cfg.w_range;
+                let w = self.huber_w(r.re.abs());
+                let rr = r * w;
+                out.push((LaserRow::Range, rr.re, jac(&rr)));
+            }
+        }
+        (out, missing)
     }
 }
 
@@ -528,6 +588,7 @@ impl Problem for JointProblem<'_> {
                 let Some(sp) = r.spot else {
                     return f64::INFINITY;
                 };
+                let sp = self.white_spot(i, sp);
                 let n = (sp[0] * sp[0] + sp[1] * sp[1]).sqrt() * self.cfg.w_spot;
                 cost += 0.5 * huber_rho(n, self.cfg.huber);
             }

@@ -113,6 +113,40 @@ impl Rig {
         r
     }
 
+    /// The paper's real system (Tables 3-5) as a simulated rig: 1280x1024, fu = fv = 1055, weak
+    /// barrel distortion, beam at (0.5, 32.6, 1.86) mm along the optical axis, boards 0.3-1.5 m.
+    pub fn table4() -> Self {
+        let mut r = Self::table2();
+        r.image_size = [1280, 1024];
+        r.camera = Camera {
+            intrinsics: Intrinsics::new(1055.0, 1055.0, 0.0, 640.0, 512.0),
+            distortion: Distortion::Division(Division::new([636.0, 509.0], -2.0e-7, 0.0)),
+        };
+        r.beam = Beam::new(Vector3::new(0.5, 32.6, 1.86), Vector3::z());
+        r.range_span = [300.0, 1500.0];
+        r
+    }
+
+    /// A 640x480 wide-angle lens (f = 330 px, division l1 = -1.6e-6), 8x6 board of 38.7 mm,
+    /// boards 0.5-2.7 m (issue 13's wide-angle invisible-beam rig; simulate it `invisible`).
+    pub fn wide_invisible() -> Self {
+        let mut r = Self::scenario(Scenario::WideAngle);
+        r.camera = Camera {
+            intrinsics: Intrinsics::new(330.0, 330.0, 0.0, 322.0, 238.0),
+            distortion: Distortion::Division(Division::new([318.0, 243.0], -1.6e-6, 0.0)),
+        };
+        r.range_span = [500.0, 2700.0];
+        r
+    }
+
+    /// An altimeter-like rig: the wide-angle camera with boards 0.3-4.5 m (simulate it
+    /// `invisible`, with 15 mm range noise and [`quantise_ranges`] at 10 mm).
+    pub fn altimeter() -> Self {
+        let mut r = Self::wide_invisible();
+        r.range_span = [300.0, 4500.0];
+        r
+    }
+
     pub fn scenario(s: Scenario) -> Self {
         match s {
             Scenario::Table2 => Self::table2(),
@@ -243,5 +277,16 @@ impl Rig {
             },
             truth,
         ))
+    }
+}
+
+/// Round every range to a multiple of `quantum_mm` (a reading's resolution).
+pub fn quantise_ranges(obs: &mut Observations, quantum_mm: f64) {
+    if quantum_mm > 0.0 {
+        for v in &mut obs.views {
+            if let Some(r) = v.range_mm.as_mut() {
+                *r = (*r / quantum_mm).round() * quantum_mm;
+            }
+        }
     }
 }

@@ -16,6 +16,7 @@
 
 pub mod plot;
 pub mod report;
+pub mod robust;
 pub mod stats;
 
 use crate::calib::{cramer_rao, CenterMode, CostKind, ModelOptions, Options};

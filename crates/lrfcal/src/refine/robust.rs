@@ -1,0 +1,365 @@
+//! Robust estimation that keeps good data: noise levels from the data (variance components) and
+//! outliers by standardized residuals (Baarda's data snooping / Pope's tau test).
+//!
+//! For the weighted least-squares fit with whitened Jacobian `J` and covariance `Sigma = (J^T
+//! J)^-1`, the hat matrix is `H = J Sigma J^T`; a datum's fitted residual has covariance
+//! `sigma^2 (I - H_ii)` and one left out of the fit (predicted) `sigma^2 (I + H_ii)`.
+//! - Variance components (Foerstner 1979, Helmert's estimator in its iterated form): the variance
+//!   of group `g` is `sigma_g^2 = sum_g e^T W e / r_g` with the group's redundancy
+//!   `r_g = n_g - sum_{i in g} tr H_ii`; iterated (re-weight, re-fit) to convergence. The
+//!   redundancies of all groups add up to `n - u`.
+//! - A datum is tested by `T = e^T (I - H_ii)^-1 e / sigma_g^2` (`d` = 1 for a range, 2 for a
+//!   spot). With `sigma_g` estimated from the same group (redundancy `r`), the datum-free
+//!   statistic `T (r - d) / (d (r - T))` is F(d, r - d) distributed (Pope's tau test in its
+//!   externally studentized form); with `sigma_g` given, `T` is chi-square(d) (Baarda). A datum set
+//!   aside is tested by its predicted residual: `e^T (I + H_ii)^-1 e / sigma_g^2 / d ~ F(d, r)`.
+
+use super::lm::{covariance, Normal, Problem};
+use super::model::{JointProblem, LaserRow, State, NG};
+use nalgebra::{DMatrix, SMatrix, SVector};
+
+/// Whitened laser residuals and their hat blocks at a fitted state.
+#[derive(Clone, Debug)]
+pub struct LaserHat {
+    /// Per view: spot residual (whitened, current weights) and its 2x2 hat block.
+    pub spot: Vec<Option<([f64; 2], [[f64; 2]; 2])>>,
+    /// Per view: range residual (whitened) and its leverage `h_ii`.
+    pub range: Vec<Option<(f64, f64)>>,
+    /// Covariance of the global parameters (unscaled, weighted units).
+    pub cov: DMatrix<f64>,
+}
+
+/// The hat-matrix blocks of the laser data of `p` at `s`: for the data in use `H_ii = J_i Sigma
+/// J_i^T` of the fit; for data present but not in use (`spot_all`/`range_all` select which are
+/// evaluated) the same form is the prediction's leverage. `Sigma` is the joint covariance of
+/// the globals and the view's pose from the Schur complement (`Cov_gi = -Cov_gg B_i C_i^-1`,
+/// `Cov_ii = C_i^-1 + C_i^-1 B_i^T Cov_gg B_i C_i^-1`). `None` when the normal matrix is singular.
+pub fn laser_hat(
+    p: &JointProblem,
+    s: &State,
+    spot_all: &[bool],
+    range_all: &[bool],
+) -> Option<LaserHat> {
+    let nb = p.n_blocks();
+    let mut ne = Normal::zeros(NG, nb);
+    p.linearize(s, &mut ne);
+    let fixed = p.fixed();
+    ne.fix(&fixed);
+    let (cov, _) = covariance(&ne, &fixed)?;
+    let cgg = SMatrix::<f64, NG, NG>::from_fn(|a, b| cov[(a, b)]);
+    let mut out = LaserHat {
+        spot: vec![None; nb],
+        range: vec![None; nb],
+        cov,
+    };
+    for i in 0..nb {
+        if !p.usage.corners[i] || !(spot_all[i] || range_all[i]) {
+            continue;
+        }
+        let bl = &ne.blocks[i];
+        let Some(ch) = bl.c.cholesky() else { continue };
+        let ci = ch.inverse();
+        let b = SMatrix::<f64, NG, 6>::from_fn(|a, k| bl.b[(a, k)]);
+        let cgi = -(cgg * b * ci);
+        let cii = ci + ci * b.transpose() * cgg * b * ci;
+        let (rows, _) = p.laser_rows(s, i, spot_all[i], range_all[i]);
+        let sig = |j: &SVector<f64, 23>| -> SVector<f64, 23> {
+            let jg = j.fixed_rows::<NG>(0).into_owned();
+            let jp = j.fixed_rows::<6>(NG).into_owned();
+            let ug = cgg * jg + cgi * jp;
+            let up = cgi.transpose() * jg + cii * jp;
+            let mut u = SVector::<f64, 23>::zeros();
+            u.fixed_rows_mut::<NG>(0).copy_from(&ug);
+            u.fixed_rows_mut::<6>(NG).copy_from(&up);
+            u
+        };
+        let spot: Vec<_> = rows
+            .iter()
+            .filter(|r| matches!(r.0, LaserRow::Spot(_)))
+            .collect();
+        if spot.len() == 2 {
+            let u: Vec<_> = spot.iter().map(|r| sig(&r.2)).collect();
+            let h = [
+                [spot[0].2.dot(&u[0]), spot[0].2.dot(&u[1])],
+                [spot[1].2.dot(&u[0]), spot[1].2.dot(&u[1])],
+            ];
+            out.spot[i] = Some(([spot[0].1, spot[1].1], h));
+        }
+        if let Some(r) = rows.iter().find(|r| r.0 == LaserRow::Range) {
+            out.range[i] = Some((r.1, r.2.dot(&sig(&r.2))));
+        }
+    }
+    Some(out)
+}
+
+/// `ln Gamma(x)` (Lanczos, g = 7, n = 9), x > 0.
+fn ln_gamma(x: f64) -> f64 {
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        let pi = std::f64::consts::PI;
+        return (pi / (pi * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let mut a = C[0];
+    let t = x + 7.5;
+    for (k, c) in C.iter().enumerate().skip(1) {
+        a += c / (x + k as f64);
+    }
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
+}
+
+/// Continued fraction of the incomplete beta (Numerical Recipes `betacf`).
+fn beta_cf(a: f64, b: f64, x: f64) -> f64 {
+    let (qab, qap, qam) = (a + b, a + 1.0, a - 1.0);
+    let tiny = 1e-300;
+    let mut c = 1.0;
+    let mut d = 1.0 - qab * x / qap;
+    if d.abs() < tiny {
+        d = tiny;
+    }
+    d = 1.0 / d;
+    let mut h = d;
+    for m in 1..300 {
+        let m = m as f64;
+        let m2 = 2.0 * m;
+        let aa = m * (b - m) * x / ((qam + m2) * (a + m2));
+        d = 1.0 + aa * d;
+        if d.abs() < tiny {
+            d = tiny;
+        }
+        c = 1.0 + aa / c;
+        if c.abs() < tiny {
+            c = tiny;
+        }
+        d = 1.0 / d;
+        h *= d * c;
+        let aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2));
+        d = 1.0 + aa * d;
+        if d.abs() < tiny {
+            d = tiny;
+        }
+        c = 1.0 + aa / c;
+        if c.abs() < tiny {
+            c = tiny;
+        }
+        d = 1.0 / d;
+        let del = d * c;
+        h *= del;
+        if (del - 1.0).abs() < 1e-14 {
+            break;
+        }
+    }
+    h
+}
+
+/// Regularized incomplete beta `I_x(a, b)`.
+pub fn beta_inc(a: f64, b: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    if x >= 1.0 {
+        return 1.0;
+    }
+    let bt = (ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln()).exp();
+    if x < (a + 1.0) / (a + b + 2.0) {
+        bt * beta_cf(a, b, x) / a
+    } else {
+        1.0 - bt * beta_cf(b, a, 1.0 - x) / b
+    }
+}
+
+/// Upper tail `P(F > x)` of the F(d1, d2) distribution; `d2 = inf` gives chi-square(d1) / d1.
+pub fn f_sf(x: f64, d1: f64, d2: f64) -> f64 {
+    if !(x > 0.0) {
+        return 1.0;
+    }
+    if !d2.is_finite() {
+        // chi-square(d1) upper tail at d1 x, for d1 = 1 or 2 in closed form
+        let q = d1 * x;
+        return if (d1 - 2.0).abs() < 1e-12 {
+            (-0.5 * q).exp()
+        } else if (d1 - 1.0).abs() < 1e-12 {
+            erfc((0.5 * q).sqrt())
+        } else {
+            f_sf(x, d1, 1e7)
+        };
+    }
+    beta_inc(0.5 * d2, 0.5 * d1, d2 / (d2 + d1 * x))
+}
+
+/// Complementary error function (Numerical Recipes `erfcc`, relative error < 1.2e-7).
+pub fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let r = t
+        * (-z * z - 1.265_512_23
+            + t * (1.000_023_68
+                + t * (0.374_091_96
+                    + t * (0.096_784_18
+                        + t * (-0.186_288_06
+                            + t * (0.278_868_07
+                                + t * (-1.135_203_98
+                                    + t * (1.488_515_87
+                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+            .exp();
+    if x >= 0.0 {
+        r
+    } else {
+        2.0 - r
+    }
+}
+
+/// Critical value `x` with `P(F(d1, d2) > x) = alpha` (bisection on a log scale).
+pub fn f_crit(alpha: f64, d1: f64, d2: f64) -> f64 {
+    let (mut lo, mut hi) = (1e-6f64, 1e6f64);
+    for _ in 0..200 {
+        let mid = (lo * hi).sqrt();
+        if f_sf(mid, d1, d2) > alpha {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi / lo < 1.0 + 1e-10 {
+            break;
+        }
+    }
+    (lo * hi).sqrt()
+}
+
+/// The test of one datum (a spot or a range) against the fit.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DatumTest {
+    /// Standardized residual: residual over its own predicted std `sigma sqrt(1 - h_ii)` (a
+    /// range, signed: measured - predicted) or the root of the 2-dof quadratic form (a spot);
+    /// for a datum set aside, over `sigma sqrt(1 + h_ii)` (its prediction's std).
+    pub standardized: f64,
+    /// The test statistic: F(d, dof) distributed when the datum fits.
+    pub statistic: f64,
+    /// Its critical value at the false-alarm rate.
+    pub critical: f64,
+    pub dof: [f64; 2],
+    pub p_value: f64,
+    /// `1 - h_ii` (mean over the spot's two axes): the datum's redundancy.
+    pub redundancy: f64,
+    /// Whether the datum entered the fit.
+    pub in_fit: bool,
+}
+
+impl DatumTest {
+    pub fn passes(&self) -> bool {
+        self.statistic <= self.critical
+    }
+}
+
+/// Test of a datum with whitened residual `e` (units of the group's sigma, current weights) and
+/// hat block `h` (`d x d`, `d` = 1 or 2). `r`: the group's redundancy; `estimated`: whether the
+/// group's sigma came from these data.
+pub fn test_datum(
+    e: &[f64],
+    h: &[[f64; 2]; 2],
+    in_fit: bool,
+    r: f64,
+    estimated: bool,
+    alpha: f64,
+) -> Option<DatumTest> {
+    let d = e.len();
+    let sgn = if in_fit { -1.0 } else { 1.0 };
+    let q = |a: usize, b: usize| (if a == b { 1.0 } else { 0.0 }) + sgn * h[a][b];
+    let t = if d == 1 {
+        let q0 = q(0, 0);
+        if !(q0 > 1e-9) {
+            return None;
+        }
+        e[0] * e[0] / q0
+    } else {
+        let (a, b, c) = (q(0, 0), 0.5 * (q(0, 1) + q(1, 0)), q(1, 1));
+        let det = a * c - b * b;
+        if !(det > 1e-12 && a > 0.0) {
+            return None;
+        }
+        (c * e[0] * e[0] - 2.0 * b * e[0] * e[1] + a * e[1] * e[1]) / det
+    };
+    let df = d as f64;
+    let redundancy = if d == 1 {
+        1.0 - h[0][0]
+    } else {
+        1.0 - 0.5 * (h[0][0] + h[1][1])
+    };
+    let standardized = if d == 1 {
+        t.sqrt().copysign(e[0])
+    } else {
+        t.sqrt()
+    };
+    let (stat, dof) = if !estimated {
+        (t / df, [df, f64::INFINITY])
+    } else if in_fit {
+        // externally studentized: the group's sigma without this datum
+        let m = r - df;
+        if m < 1.0 {
+            return None;
+        }
+        let stat = if t >= r - 1e-9 {
+            f64::INFINITY
+        } else {
+            t * m / (df * (r - t))
+        };
+        (stat, [df, m])
+    } else {
+        if r < 1.0 {
+            return None;
+        }
+        (t / df, [df, r])
+    };
+    Some(DatumTest {
+        standardized,
+        statistic: stat,
+        critical: f_crit(alpha, dof[0], dof[1]),
+        dof,
+        p_value: if stat.is_finite() {
+            f_sf(stat, dof[0], dof[1])
+        } else {
+            0.0
+        },
+        redundancy,
+        in_fit,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn f_and_chi2_tails_match_known_values() {
+        // chi-square(1) at 3.29^2: two-sided normal 0.1 %
+        assert!((f_sf(3.2905f64.powi(2), 1.0, f64::INFINITY) - 1e-3).abs() < 2e-6);
+        // chi-square(2) / 2 at -ln(1e-3)
+        assert!((f_sf(-(1e-3f64).ln(), 2.0, f64::INFINITY) - 1e-3).abs() < 1e-9);
+        // F(2, m) has a closed-form tail: (1 + 2x/m)^(-m/2)
+        let (x, m) = (3.7f64, 9.0f64);
+        assert!((f_sf(x, 2.0, m) - (1.0 + 2.0 * x / m).powf(-m / 2.0)).abs() < 1e-9);
+        // t(10) two-sided 0.1 % critical value 4.587 -> F(1, 10) = 21.04
+        assert!((f_crit(1e-3, 1.0, 10.0).sqrt() - 4.587).abs() < 2e-3);
+        // large dof approaches chi-square
+        assert!((f_crit(1e-3, 1.0, 1e6).sqrt() - 3.2905).abs() < 2e-3);
+    }
+
+    #[test]
+    fn externally_studentized_test_flags_a_gross_error_in_a_small_group() {
+        // a residual of nearly all of the group's sum of squares (r = 8): internal w^2 near r
+        let t = test_datum(&[2.7], &[[0.1, 0.0], [0.0, 0.0]], true, 8.0, true, 1e-3).unwrap();
+        assert!(!t.passes(), "{t:?}");
+        let t = test_datum(&[1.0], &[[0.1, 0.0], [0.0, 0.0]], true, 8.0, true, 1e-3).unwrap();
+        assert!(t.passes(), "{t:?}");
+    }
+}

@@ -1,0 +1,317 @@
+//! `lrfcal study robust`: does the robust estimation keep good data? Over simulated sets of one
+//! rig, with default options (every noise level unknown, estimated from the data): the share of
+//! good ranges and spots set aside, the share of planted outliers caught, and the mean error per
+//! parameter group over the mean error the Cramer-Rao bound predicts (clean data, true noise).
+
+use crate::calib::{cramer_rao, Options};
+use crate::refine::model::{I_DIR, I_FU, I_O, I_U0};
+use crate::sim::{quantise_ranges, Noise, Rig};
+use crate::study::stats::BoundMoments;
+use nalgebra::{Matrix2, Matrix3};
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The rigs of issue 13.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RobustRig {
+    /// Paper Table 2, beam visible, 0.5 px, 1 mm.
+    Table2,
+    /// The paper's real system (Table 4) simulated, beam visible, 0.5 px, 1 mm.
+    Table4,
+    /// 640x480 wide-angle (f 330 px, l1 -1.6e-6), beam invisible, 0.5-2.7 m, 0.5 px, 1 mm.
+    Wide,
+    /// The wide-angle camera, beam invisible, 0.3-4.5 m, 15 mm range noise, 1 cm quantisation.
+    Altimeter,
+}
+
+impl RobustRig {
+    /// Rig, noise, invisible beam, range quantum (mm).
+    pub fn setup(self) -> (Rig, Noise, bool, f64) {
+        match self {
+            Self::Table2 => (Rig::table2(), Noise::new(0.5, 0.5, 1.0), false, 0.0),
+            Self::Table4 => (Rig::table4(), Noise::new(0.5, 0.5, 1.0), false, 0.0),
+            Self::Wide => (Rig::wide_invisible(), Noise::new(0.5, 0.5, 1.0), true, 0.0),
+            Self::Altimeter => (Rig::altimeter(), Noise::new(0.5, 0.5, 15.0), true, 10.0),
+        }
+    }
+}
+
+/// Settings of a robust study.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RobustConfig {
+    pub rig: RobustRig,
+    pub trials: usize,
+    pub views: usize,
+    pub seed: u64,
+    /// Plant outliers: 10-20 % of the ranges 20-300 mm off, as many spots 5-30 px off.
+    pub plant: bool,
+    pub options: Options,
+}
+
+/// Parameter groups compared with the bound.
+pub const GROUPS: [&str; 4] = [
+    "origin (mm)",
+    "direction (deg)",
+    "focal (px)",
+    "principal (px)",
+];
+
+/// One trial.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct RobustTrial {
+    pub seed: u64,
+    pub ok: bool,
+    pub error: Option<String>,
+    pub good_ranges: usize,
+    pub good_ranges_dropped: usize,
+    pub good_spots: usize,
+    pub good_spots_dropped: usize,
+    pub planted: usize,
+    pub planted_caught: usize,
+    /// Errors per group ([`GROUPS`]).
+    pub errors: [f64; 4],
+    /// The bound's mean error per group.
+    pub bound: [f64; 4],
+    /// Estimated range noise (mm).
+    pub range_sigma_mm: Option<f64>,
+    pub range_scale_chosen: bool,
+}
+
+/// Summary over the trials.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RobustSummary {
+    pub config: RobustConfig,
+    pub trials_ok: usize,
+    pub failures: Vec<String>,
+    pub good_ranges_dropped_pct: f64,
+    pub good_spots_dropped_pct: f64,
+    pub planted_caught_pct: Option<f64>,
+    /// Mean error / mean bound per group.
+    pub ratio: [f64; 4],
+    pub mean_error: [f64; 4],
+    pub mean_bound: [f64; 4],
+    pub mean_range_sigma_mm: f64,
+    pub scale_chosen_pct: f64,
+}
+
+fn angle_deg(a: &nalgebra::Vector3<f64>, b: &nalgebra::Vector3<f64>) -> f64 {
+    a.normalize()
+        .dot(&b.normalize())
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
+/// One trial of the study.
+pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
+    let seed = crate::study::trial_seed(cfg.seed, cfg.rig as usize, trial);
+    let mut rec = RobustTrial {
+        seed,
+        ..Default::default()
+    };
+    let (rig, noise, invisible, quantum) = cfg.rig.setup();
+    let Some((mut obs, truth)) = rig.simulate(cfg.views, noise, seed, invisible) else {
+        rec.error = Some("simulation failed".into());
+        return rec;
+    };
+    quantise_ranges(&mut obs, quantum);
+    let clean = obs.clone();
+    let n = obs.views.len();
+    let mut bad_range = vec![false; n];
+    let mut bad_spot = vec![false; n];
+    if cfg.plant {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
+        let k = ((rng.random_range(0.10..=0.20) * n as f64).round() as usize).max(1);
+        let mut idx: Vec<usize> = (0..n).collect();
+        for j in 0..k {
+            let t = rng.random_range(j..n);
+            idx.swap(j, t);
+            let i = idx[j];
+            let off =
+                rng.random_range(20.0..=300.0) * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            if let Some(r) = obs.views[i].range_mm.as_mut() {
+                *r = (*r + off).max(1.0);
+                bad_range[i] = true;
+            }
+        }
+        if !invisible {
+            for _ in 0..k {
+                let i = rng.random_range(0..n);
+                let (d, a) = (
+                    rng.random_range(5.0..=30.0),
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                );
+                if let Some(p) = obs.views[i].laser_px.as_mut() {
+                    let q = [p[0] + d * a.cos(), p[1] + d * a.sin()];
+                    let [w, h] = obs.image_size;
+                    if q[0] > 0.0 && q[1] > 0.0 && q[0] < w as f64 - 1.0 && q[1] < h as f64 - 1.0 {
+                        *p = q;
+                        bad_spot[i] = true;
+                    }
+                }
+            }
+        }
+    }
+    let cal = match crate::calibrate(&obs, &cfg.options) {
+        Ok(c) => c,
+        Err(e) => {
+            rec.error = Some(e.to_string());
+            return rec;
+        }
+    };
+    let Some(beam) = cal.beam() else {
+        rec.error = Some("no beam".into());
+        return rec;
+    };
+    for (i, v) in cal.views.iter().enumerate() {
+        let has_range = obs.views[i].range_mm.is_some();
+        let has_spot = obs.views[i].laser_px.is_some() && !invisible;
+        if has_range {
+            if bad_range[i] {
+                rec.planted += 1;
+                rec.planted_caught += usize::from(!v.range_used);
+            } else {
+                rec.good_ranges += 1;
+                rec.good_ranges_dropped += usize::from(!v.range_used);
+            }
+        }
+        if has_spot {
+            if bad_spot[i] {
+                rec.planted += 1;
+                rec.planted_caught += usize::from(!v.spot_used);
+            } else {
+                rec.good_spots += 1;
+                rec.good_spots_dropped += usize::from(!v.spot_used);
+            }
+        }
+    }
+    let cam = cal.camera();
+    let k = cam.intrinsics;
+    let kt = truth.camera.intrinsics;
+    rec.errors = [
+        (beam.origin - truth.beam.origin).norm(),
+        angle_deg(&beam.direction, &truth.beam.direction),
+        ((k.fu - kt.fu).powi(2) + (k.fv - kt.fv).powi(2)).sqrt() / 2f64.sqrt(),
+        ((k.u0 - kt.u0).powi(2) + (k.v0 - kt.v0).powi(2)).sqrt(),
+    ];
+    // the bound: clean data, true noise (range noise with the quantisation's q^2 / 12)
+    let eff = Noise::new(
+        noise.corner_px,
+        noise.spot_px,
+        (noise.range_mm.powi(2) + quantum * quantum / 12.0).sqrt(),
+    );
+    let bopts = Options {
+        range_model_auto: false,
+        ..cfg.options.clone()
+    };
+    if let Some((_, cov)) = cramer_rao(&clean, &truth, &eff, &bopts) {
+        let o = Matrix3::from_fn(|i, j| cov[(I_O + i, I_O + j)]);
+        let d = Matrix2::from_fn(|i, j| cov[(I_DIR + i, I_DIR + j)]);
+        let pp = Matrix2::from_fn(|i, j| cov[(I_U0 + i, I_U0 + j)]);
+        let f = 0.5 * (cov[(I_FU, I_FU)] + cov[(I_FU + 1, I_FU + 1)]);
+        rec.bound = [
+            BoundMoments::mat3(&o, 1.0).mean_norm,
+            BoundMoments::mat2(&d, 180.0 / std::f64::consts::PI).mean_norm,
+            BoundMoments::scalar(f, 1.0).mean_norm,
+            BoundMoments::mat2(&pp, 1.0).mean_norm,
+        ];
+    }
+    rec.range_sigma_mm = cal
+        .metrics
+        .noise
+        .as_ref()
+        .and_then(|n| n.range_mm.as_ref())
+        .map(|l| l.value);
+    rec.range_scale_chosen = cal
+        .laser
+        .as_ref()
+        .is_some_and(|l| l.range_model != crate::calib::RangeModel::None);
+    rec.ok = rec.errors.iter().chain(&rec.bound).all(|x| x.is_finite());
+    rec
+}
+
+/// Run every trial (in parallel on the current rayon pool) and summarise.
+pub fn run(cfg: &RobustConfig) -> (RobustSummary, Vec<RobustTrial>) {
+    let trials: Vec<RobustTrial> = (0..cfg.trials)
+        .into_par_iter()
+        .map(|t| run_trial(cfg, t))
+        .collect();
+    let ok: Vec<&RobustTrial> = trials.iter().filter(|t| t.ok).collect();
+    let sum = |f: &dyn Fn(&RobustTrial) -> usize| ok.iter().map(|t| f(t)).sum::<usize>() as f64;
+    let pct = |a: f64, b: f64| if b > 0.0 { 100.0 * a / b } else { 0.0 };
+    let m = ok.len().max(1) as f64;
+    let mut mean_error = [0.0; 4];
+    let mut mean_bound = [0.0; 4];
+    for t in &ok {
+        for g in 0..4 {
+            mean_error[g] += t.errors[g] / m;
+            mean_bound[g] += t.bound[g] / m;
+        }
+    }
+    let planted = sum(&|t| t.planted);
+    let sig: Vec<f64> = ok.iter().filter_map(|t| t.range_sigma_mm).collect();
+    let summary = RobustSummary {
+        config: cfg.clone(),
+        trials_ok: ok.len(),
+        failures: trials.iter().filter_map(|t| t.error.clone()).collect(),
+        good_ranges_dropped_pct: pct(sum(&|t| t.good_ranges_dropped), sum(&|t| t.good_ranges)),
+        good_spots_dropped_pct: pct(sum(&|t| t.good_spots_dropped), sum(&|t| t.good_spots)),
+        planted_caught_pct: (planted > 0.0).then(|| pct(sum(&|t| t.planted_caught), planted)),
+        ratio: [0, 1, 2, 3].map(|g| mean_error[g] / mean_bound[g]),
+        mean_error,
+        mean_bound,
+        mean_range_sigma_mm: sig.iter().sum::<f64>() / sig.len().max(1) as f64,
+        scale_chosen_pct: pct(
+            ok.iter().filter(|t| t.range_scale_chosen).count() as f64,
+            ok.len() as f64,
+        ),
+    };
+    (summary, trials)
+}
+
+impl RobustSummary {
+    /// Plain-text table.
+    pub fn table(&self) -> String {
+        let c = &self.config;
+        let mut s = format!(
+            "robust study: rig {:?}, {} views, {} trials ({} ok), seed {}, outliers {}\n",
+            c.rig,
+            c.views,
+            c.trials,
+            self.trials_ok,
+            c.seed,
+            if c.plant { "planted" } else { "none planted" }
+        );
+        s += &format!(
+            "good ranges set aside: {:.2} %   good spots set aside: {:.2} %\n",
+            self.good_ranges_dropped_pct, self.good_spots_dropped_pct
+        );
+        if let Some(p) = self.planted_caught_pct {
+            s += &format!("planted outliers caught: {p:.1} %\n");
+        }
+        s += &format!(
+            "estimated range noise: mean {:.2} mm; range scale chosen in {:.0} % of trials\n",
+            self.mean_range_sigma_mm, self.scale_chosen_pct
+        );
+        s += &format!(
+            "{:<18} {:>12} {:>12} {:>8}\n",
+            "group", "mean error", "bound", "ratio"
+        );
+        for g in 0..4 {
+            s += &format!(
+                "{:<18} {:>12.4} {:>12.4} {:>8.2}\n",
+                GROUPS[g], self.mean_error[g], self.mean_bound[g], self.ratio[g]
+            );
+        }
+        if !self.failures.is_empty() {
+            s += &format!(
+                "{} trials failed, e.g.: {}\n",
+                self.failures.len(),
+                self.failures[0]
+            );
+        }
+        s
+    }
+}
