@@ -648,13 +648,38 @@ fn with_centre_fallback(
     obs_in: &Observations,
     opts: &Options,
 ) -> Result<(Calibration, Observations, Solution)> {
-    let (cal, obs, sol) = calibrate_once(obs_in, opts)?;
+    let (cal, obs, sol, und) = centre_fallback_inner(obs_in, opts)?;
+    let Some(e) = und else {
+        return Ok((cal, obs, sol));
+    };
+    if !opts.allow_degenerate {
+        return Err(e);
+    }
+    let mut cal = cal;
+    cal.status = "degenerate".into();
+    cal.warnings.push(Warning::global(format!(
+        "--allow-degenerate: written although {e}"
+    )));
+    Ok((cal, obs, sol))
+}
+
+/// [`with_centre_fallback`] before the verdict on undetermined parameters (a free centre that
+/// leaves the principal point undetermined also falls back to the tied centre).
+type Attempt = (Calibration, Observations, Solution, Option<Error>);
+
+fn centre_fallback_inner(obs_in: &Observations, opts: &Options) -> Result<Attempt> {
+    let (cal, obs, sol, und) = calibrate_once(obs_in, opts)?;
     let free = opts.model.kind == ModelKind::Division && opts.model.center == CenterMode::Free;
     if !free || opts.linear_only {
-        return Ok((cal, obs, sol));
+        return Ok((cal, obs, sol, und));
     }
-    let Some(why) = crate::checks::distortion_centre(&cal) else {
-        return Ok((cal, obs, sol));
+    let why = crate::checks::distortion_centre(&cal).or_else(|| {
+        und.as_ref()
+            .filter(|_| cal.laser.is_some() || opts.camera_only)
+            .map(|e| format!("with the distortion centre free, {e}"))
+    });
+    let Some(why) = why else {
+        return Ok((cal, obs, sol, und));
     };
     let tied = Options {
         model: ModelOptions {
@@ -663,15 +688,15 @@ fn with_centre_fallback(
         },
         ..opts.clone()
     };
-    if let Ok((mut t, o, s)) = calibrate_once(obs_in, &tied) {
+    if let Ok((mut t, o, s, u)) = calibrate_once(obs_in, &tied) {
         t.warnings.push(Warning::global(format!(
             "{why}. Fell back: this result has the centre tied to the principal point"
         )));
-        return Ok((t, o, s));
+        return Ok((t, o, s, u));
     }
     let mut cal = cal;
     cal.warnings.push(Warning::global(why));
-    Ok((cal, obs, sol))
+    Ok((cal, obs, sol, und))
 }
 
 /// Whether the refined fit contradicts the ranges: fewer than half of the readings used, or
@@ -724,10 +749,7 @@ fn auto_invisible(obs: &mut Observations, warnings: &mut Vec<Warning>) {
 
 /// [`calibrate`] with the options as given (no fallback); also the sanitised observations and
 /// the refined solution the result was written from.
-fn calibrate_once(
-    obs_in: &Observations,
-    opts: &Options,
-) -> Result<(Calibration, Observations, Solution)> {
+fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<Attempt> {
     let (mut obs, mut warnings) = sanitize(obs_in)?;
     if opts.camera_only {
         for v in &mut obs.views {
@@ -896,15 +918,6 @@ fn calibrate_once(
     };
     let mut cal = write_up(&obs, &sol, &lin, opts, visible, warnings);
     let undetermined = undetermined.or_else(|| undetermined_params(&cal, &sol));
-    if let Some(e) = undetermined {
-        if !opts.allow_degenerate {
-            return Err(e);
-        }
-        cal.status = "degenerate".into();
-        cal.warnings.push(Warning::global(format!(
-            "--allow-degenerate: written although {e}"
-        )));
-    }
     // Ranges the fit cannot match (most set aside, or residuals far above their noise) and no
     // unit named above: say how the readings scale with the distances between the laser points
     if unit.is_none() && ranges_misfit(&cal) {
@@ -912,7 +925,7 @@ fn calibrate_once(
             cal.warnings.push(Warning::global(w));
         }
     }
-    Ok((cal, obs, sol))
+    Ok((cal, obs, sol, undetermined))
 }
 
 fn finish(p: &JointProblem, s: State, iterations: usize) -> Solution {
@@ -989,7 +1002,9 @@ fn fit_vce(
 ) -> (State, VceFit) {
     let n = obs.views.len();
     let mut last = None;
-    for _round in 0..10 {
+    let mut bumps = 0;
+    let (mut range_once, mut spot_once, mut range_held) = (false, false, false);
+    for _round in 0..15 {
         let p = JointProblem::new(obs, cfg.clone(), usage.clone());
         let set = Settings {
             rel_tol: 1e-9,
@@ -1050,7 +1065,8 @@ fn fit_vce(
             n,
         };
         let corner = level(sig_c, true, "estimated", r_c, nc);
-        let spot = if hat.is_some() && r_s >= MIN_REDUNDANCY {
+        let spot = if hat.is_some() && (r_s >= MIN_REDUNDANCY || (spot_once && r_s >= 1.0)) {
+            spot_once = true;
             level(
                 ((ss / r_s).sqrt() / cfg.w_spot).max(1e-3),
                 true,
@@ -1063,7 +1079,10 @@ fn fit_vce(
         };
         let range = if !opts.estimate_range_noise {
             level(opts.sigma_range_mm, false, "given", r_r, nr)
-        } else if hat.is_some() && r_r >= MIN_REDUNDANCY {
+        } else if hat.is_some() && (r_r >= MIN_REDUNDANCY || (range_once && r_r >= 1.0)) {
+            // once estimated, the estimate is kept while any redundancy is left (the redundancy
+            // moves with the weight: falling back to the prior there would oscillate)
+            range_once = true;
             level(
                 ((sr / r_r).sqrt() / cfg.w_range).max(1e-3),
                 true,
@@ -1071,9 +1090,27 @@ fn fit_vce(
                 r_r,
                 nr,
             )
+        } else if hat.is_some() && range_once {
+            // The estimate ran down to where the board poses absorb the ranges (with this little
+            // redundancy the iteration's fixed point is zero): not estimable, the prior is used.
+            range_once = false;
+            range_held = true;
+            level(opts.sigma_range_mm, false, "prior", r_r, nr)
+        } else if hat.is_some() && nr >= 6 && bumps < 3 && !range_held {
+            // Too little redundancy at this weight: each board's pose absorbs its range (an
+            // invisible beam, far boards). A larger sigma frees the ranges; the estimate then
+            // comes back down to what the residuals say.
+            bumps += 1;
+            level(10.0 / cfg.w_range, false, "prior", r_r, nr)
         } else {
             level(opts.sigma_range_mm, false, "prior", r_r, nr)
         };
+        if std::env::var_os("LRFCAL_VCE_DEBUG").is_some() {
+            eprintln!(
+                "vce: corner {:.4} r {:.1}/{nc} | spot {:.4} r {:.2}/{ns} | range {:.3} ({}) r {:.2}/{nr} sum {:.2}",
+                corner.value, r_c, spot.value, r_s, range.value, range.source, r_r, sr
+            );
+        }
         let moved = |new: f64, w: f64| ((new * w) - 1.0).abs() > 5e-3;
         let changed = moved(corner.value, cfg.w_corner)
             || (ns > 0 && moved(spot.value, cfg.w_spot))
@@ -1102,7 +1139,7 @@ fn fit_vce(
         }
         last = Some(fit);
     }
-    // not converged in 10 rounds: the last weights, hat blocks re-formed with them
+    // not converged in 15 rounds: the last weights, hat blocks re-formed with them
     let p = JointProblem::new(obs, cfg.clone(), usage.clone());
     let mut fit = last.unwrap_or(VceFit {
         hat: None,

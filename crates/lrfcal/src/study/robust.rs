@@ -154,6 +154,28 @@ pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
             }
         }
     }
+    // the bound: clean data, true noise (range noise with the quantisation's q^2 / 12)
+    let eff = Noise::new(
+        noise.corner_px,
+        noise.spot_px,
+        (noise.range_mm.powi(2) + quantum * quantum / 12.0).sqrt(),
+    );
+    let bopts = Options {
+        range_model_auto: false,
+        ..cfg.options.clone()
+    };
+    if let Some((_, cov)) = cramer_rao(&clean, &truth, &eff, &bopts) {
+        let o = Matrix3::from_fn(|i, j| cov[(I_O + i, I_O + j)]);
+        let d = Matrix2::from_fn(|i, j| cov[(I_DIR + i, I_DIR + j)]);
+        let pp = Matrix2::from_fn(|i, j| cov[(I_U0 + i, I_U0 + j)]);
+        let f = 0.5 * (cov[(I_FU, I_FU)] + cov[(I_FU + 1, I_FU + 1)]);
+        rec.bound = [
+            BoundMoments::mat3(&o, 1.0).mean_norm,
+            BoundMoments::mat2(&d, 180.0 / std::f64::consts::PI).mean_norm,
+            BoundMoments::scalar(f, 1.0).mean_norm,
+            BoundMoments::mat2(&pp, 1.0).mean_norm,
+        ];
+    }
     let cal = match crate::calibrate(&obs, &cfg.options) {
         Ok(c) => c,
         Err(e) => {
@@ -196,28 +218,6 @@ pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
         ((k.fu - kt.fu).powi(2) + (k.fv - kt.fv).powi(2)).sqrt() / 2f64.sqrt(),
         ((k.u0 - kt.u0).powi(2) + (k.v0 - kt.v0).powi(2)).sqrt(),
     ];
-    // the bound: clean data, true noise (range noise with the quantisation's q^2 / 12)
-    let eff = Noise::new(
-        noise.corner_px,
-        noise.spot_px,
-        (noise.range_mm.powi(2) + quantum * quantum / 12.0).sqrt(),
-    );
-    let bopts = Options {
-        range_model_auto: false,
-        ..cfg.options.clone()
-    };
-    if let Some((_, cov)) = cramer_rao(&clean, &truth, &eff, &bopts) {
-        let o = Matrix3::from_fn(|i, j| cov[(I_O + i, I_O + j)]);
-        let d = Matrix2::from_fn(|i, j| cov[(I_DIR + i, I_DIR + j)]);
-        let pp = Matrix2::from_fn(|i, j| cov[(I_U0 + i, I_U0 + j)]);
-        let f = 0.5 * (cov[(I_FU, I_FU)] + cov[(I_FU + 1, I_FU + 1)]);
-        rec.bound = [
-            BoundMoments::mat3(&o, 1.0).mean_norm,
-            BoundMoments::mat2(&d, 180.0 / std::f64::consts::PI).mean_norm,
-            BoundMoments::scalar(f, 1.0).mean_norm,
-            BoundMoments::mat2(&pp, 1.0).mean_norm,
-        ];
-    }
     rec.range_sigma_mm = cal
         .metrics
         .noise
