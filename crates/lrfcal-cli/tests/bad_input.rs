@@ -1054,6 +1054,50 @@ fn cases() -> Vec<Case> {
             0,
             &["look like metres", "multiply them by 1000"],
         ) },
+        // ---------------------------------------------------------------- undetermined (issue 13)
+        c(
+            "observation JSON",
+            "all 12 views identical: the focal length is not determined (exit 3, no result file)",
+            vec![file("obs.json", {
+                let mut o = obs12();
+                let first = o.views[0].clone();
+                for (k, v) in o.views.iter_mut().enumerate() {
+                    *v = lrfcal::obs::View { name: format!("{:04}", k + 1), ..first.clone() };
+                }
+                serde_json::to_vec(&o).expect("json")
+            })],
+            calib(&[]),
+            3,
+            &["not determined", "fx"],
+        ),
+        c(
+            "observation JSON",
+            "no range in any view (1-D laser): the beam is not determined (exit 3, no result file)",
+            vec![file("obs.json", {
+                let mut o = obs12();
+                for v in &mut o.views {
+                    v.range_mm = None;
+                }
+                serde_json::to_vec(&o).expect("json")
+            })],
+            calib(&[]),
+            3,
+            &["not determined", "laser beam", "--camera-only"],
+        ),
+        Case { outputs: vec!["out.json"], ..c(
+            "observation JSON",
+            "no range in any view with --camera-only: a camera calibration on purpose",
+            vec![file("obs.json", {
+                let mut o = obs12();
+                for v in &mut o.views {
+                    v.range_mm = None;
+                }
+                serde_json::to_vec(&o).expect("json")
+            })],
+            calib(&["--camera-only"]),
+            0,
+            &["camera-only"],
+        ) },
         c(
             "observation JSON",
             "ranges in mm (control: no unit warning)",

@@ -917,7 +917,22 @@ fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<Attempt> {
         refine_loop(&obs, cfg, usage, s0, opts, &mut warnings)
     };
     let mut cal = write_up(&obs, &sol, &lin, opts, visible, warnings);
-    let undetermined = undetermined.or_else(|| undetermined_params(&cal, &sol));
+    // the camera's undetermined parameters first, then the beam's
+    let undetermined = match (undetermined_params(&cal, &sol), undetermined) {
+        (
+            Some(Error::Undetermined { params, cause, fix }),
+            Some(Error::Undetermined {
+                params: p2,
+                cause: c2,
+                ..
+            }),
+        ) => Some(Error::Undetermined {
+            params: format!("{params}, {p2}"),
+            cause: format!("{cause}; {c2}"),
+            fix,
+        }),
+        (a, b) => a.or(b),
+    };
     // Ranges the fit cannot match (most set aside, or residuals far above their noise) and no
     // unit named above: say how the readings scale with the distances between the laser points
     if unit.is_none() && ranges_misfit(&cal) {

@@ -1,0 +1,132 @@
+//! Issue 13: noise from the data, outliers by standardized residuals, a result or an error.
+
+use lrfcal::calib::Options;
+use lrfcal::sim::{Noise, Rig};
+use lrfcal::{calibrate, Error};
+
+fn range_noise(cal: &lrfcal::Calibration) -> lrfcal::calib::NoiseLevel {
+    cal.metrics
+        .noise
+        .as_ref()
+        .and_then(|n| n.range_mm.clone())
+        .expect("range noise reported")
+}
+
+#[test]
+fn range_noise_of_15_mm_is_estimated_from_the_data() {
+    // visible beam, 20 views, 15 mm range noise, --range-sigma not given (prior 1 mm)
+    let mut est = Vec::new();
+    for seed in 1..=4 {
+        let (obs, _) = Rig::table2()
+            .simulate(20, Noise::new(0.5, 0.5, 15.0), seed, false)
+            .expect("simulate");
+        let cal = calibrate(&obs, &Options::default()).expect("calibrate");
+        let n = range_noise(&cal);
+        assert!(n.estimated && n.source == "estimated", "{n:?}");
+        est.push(n.value);
+    }
+    let mean = est.iter().sum::<f64>() / est.len() as f64;
+    assert!(
+        (mean - 15.0).abs() < 3.0,
+        "estimated range sigma {est:?}, mean {mean:.2} mm"
+    );
+    // imposed: reported as given
+    let (obs, _) = Rig::table2()
+        .simulate(12, Noise::new(0.5, 0.5, 15.0), 1, false)
+        .expect("simulate");
+    let opts = Options {
+        sigma_range_mm: 7.0,
+        estimate_range_noise: false,
+        ..Options::default()
+    };
+    let n = range_noise(&calibrate(&obs, &opts).expect("calibrate"));
+    assert!(
+        !n.estimated && n.source == "given" && n.value == 7.0,
+        "{n:?}"
+    );
+}
+
+#[test]
+fn planted_range_and_spot_outliers_are_caught_and_no_good_datum_dropped() {
+    for seed in [1u64, 2, 3] {
+        let (mut obs, _) = Rig::table2()
+            .simulate(12, Noise::new(0.5, 0.5, 1.0), seed, false)
+            .expect("simulate");
+        // a range 150 mm off on view 3, a spot 12 px off on view 7
+        *obs.views[3].range_mm.as_mut().expect("range") += 150.0;
+        obs.views[7].laser_px.as_mut().expect("spot")[0] += 12.0;
+        let cal = calibrate(&obs, &Options::default()).expect("calibrate");
+        for (i, v) in cal.views.iter().enumerate() {
+            assert!(v.used, "seed {seed}: view {i} dropped");
+            assert_eq!(
+                v.range_used,
+                i != 3,
+                "seed {seed}: view {i} range_used {:?}",
+                v.range_test
+            );
+            assert_eq!(
+                v.spot_used,
+                i != 7,
+                "seed {seed}: view {i} spot_used {:?}",
+                v.spot_test
+            );
+        }
+        let t = cal.views[3].range_test.as_ref().expect("range test");
+        assert!(!t.passes() && t.standardized.abs() > 10.0, "{t:?}");
+        let t = cal.views[7].spot_test.as_ref().expect("spot test");
+        assert!(!t.passes(), "{t:?}");
+        let good = cal.views[0].range_test.as_ref().expect("range test");
+        assert!(good.passes() && good.in_fit, "{good:?}");
+    }
+}
+
+#[test]
+fn identical_views_are_undetermined() {
+    let (mut obs, _) = Rig::table2()
+        .simulate(12, Noise::new(0.3, 0.3, 1.0), 1, false)
+        .expect("simulate");
+    let first = obs.views[0].clone();
+    for (k, v) in obs.views.iter_mut().enumerate() {
+        *v = lrfcal::obs::View {
+            name: format!("v{k}"),
+            ..first.clone()
+        };
+    }
+    match calibrate(&obs, &Options::default()) {
+        Err(Error::Undetermined { params, .. }) => assert!(params.contains("fx"), "{params}"),
+        other => panic!(
+            "expected Undetermined, got {:?}",
+            other.map(|c| c.uncertainty.fx)
+        ),
+    }
+    // --allow-degenerate writes it, marked
+    let opts = Options {
+        allow_degenerate: true,
+        ..Options::default()
+    };
+    if let Ok(cal) = calibrate(&obs, &opts) {
+        assert_eq!(cal.status, "degenerate");
+    }
+}
+
+#[test]
+fn no_ranges_is_undetermined_unless_camera_only() {
+    let (mut obs, _) = Rig::table2()
+        .simulate(10, Noise::new(0.3, 0.3, 1.0), 2, false)
+        .expect("simulate");
+    for v in &mut obs.views {
+        v.range_mm = None;
+    }
+    match calibrate(&obs, &Options::default()) {
+        Err(Error::Undetermined { params, .. }) => assert!(params.contains("laser"), "{params}"),
+        other => panic!("expected Undetermined, got {:?}", other.map(|c| c.status)),
+    }
+    let opts = Options {
+        camera_only: true,
+        ..Options::default()
+    };
+    let cal = calibrate(&obs, &opts).expect("camera-only calibrates");
+    assert!(cal.laser.is_none());
+    assert_eq!(cal.status, "ok");
+    assert!((cal.camera.fx - 850.0).abs() < 20.0, "fx {}", cal.camera.fx);
+}
