@@ -99,8 +99,10 @@ pub struct Options {
     /// False-alarm rate per datum of the outlier test of spots and ranges (default 0.1 %).
     #[serde(default = "default_alpha")]
     pub outlier_alpha: f64,
-    /// Choose the range model (none / scale for a 1-D LRF) from the data before any range is
-    /// tested as an outlier (default); `false`: `range_model` as given.
+    /// With `range_model` none: choose none or scale (a 1-D LRF's offset is its origin) from the
+    /// data before any range is tested as an outlier (default; the scale is taken when its std
+    /// is below 1 % and it differs from 1 by more than 2.576 std). `false`, or another
+    /// `range_model`: the model as given.
     #[serde(default = "yes")]
     pub range_model_auto: bool,
     /// A camera calibration on purpose: the laser data are left out and the laser is not
@@ -845,7 +847,7 @@ fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<Attempt> {
     // into the origin (the LRF's zero point is O), and said so.
     // --range-model auto: start without range terms, the refinement decides (before outliers)
     let range_model = match opts.range_model {
-        _ if opts.range_model_auto && !opts.linear_only => RangeModel::None,
+        RangeModel::None if opts.range_model_auto && !opts.linear_only => RangeModel::None,
         RangeModel::Offset | RangeModel::OffsetScale if has_beam => {
             warnings.push(Warning::global(
                 "range offset not identifiable for a 1-D LRF: it is the beam origin's position along the beam (the origin is the LRF's zero point); fitting without a separate offset".into(),
@@ -1359,17 +1361,8 @@ fn refine_loop(
                 fit = f2;
                 continue;
             }
-            let why = if !(sd.is_finite() && sd < SCALE_STD_MAX) {
-                format!("the ranges do not span enough to tell a scale (its std would be {:.2} %, limit 1 %)", 100.0 * sd)
-            } else {
-                format!(
-                    "scale {:.5} +- {sd:.5} is within {SCALE_Z} std of 1",
-                    1.0 + ds
-                )
-            };
-            warnings.push(Warning::global(format!(
-                "--range-model auto: no range scale ({why})"
-            )));
+            // scale not chosen: no warning (the result says range_model none; the rule is in
+            // docs/robust.md)
         }
         if what.is_empty() && opts.reject_outliers {
             // 3. the worst datum in use that fails its test, one at a time

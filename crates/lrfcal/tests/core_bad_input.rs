@@ -158,12 +158,21 @@ fn one_spot_and_few_ranges_give_camera_only_result() {
             v.range_mm = None;
         }
     }
-    let cal = calibrate(&obs, &Options::default()).expect("calibrate");
+    // issue 13: a 1-D laser whose beam cannot be placed is an error (exit 3), not a
+    // camera-only success; --camera-only asks for the camera alone
+    match calibrate(&obs, &Options::default()) {
+        Err(lrfcal::Error::Undetermined { params, cause, .. }) => {
+            assert!(params.contains("laser"), "{params}");
+            assert!(cause.contains("at least 6"), "{cause}");
+        }
+        other => panic!("expected Undetermined, got {:?}", other.map(|c| c.status)),
+    }
+    let opts = Options {
+        camera_only: true,
+        ..Options::default()
+    };
+    let cal = calibrate(&obs, &opts).expect("camera only");
     assert!(cal.laser.is_none());
-    assert!(cal
-        .warnings
-        .iter()
-        .any(|w| w.message.contains("at least 6")));
 }
 
 #[test]
@@ -215,8 +224,11 @@ fn huber_loss_limits_an_outlier() {
         .expect("sim");
     let mut bad = obs.clone();
     *bad.views[3].range_mm.as_mut().expect("range") += 100.0;
+    // the range weight imposed (1 mm): Huber's threshold is on normalised residuals, and a noise
+    // estimated from the contaminated ranges would absorb the outlier into the normalisation
     let base = Options {
         reject_outliers: false,
+        estimate_range_noise: false,
         ..Options::default()
     };
     let plain = calibrate(&bad, &base).expect("plain");

@@ -16,6 +16,9 @@ fn errors(cal: &Calibration, truth: &Truth) -> (f64, f64) {
 fn check(corrupt: impl Fn(&mut Observations), view: &str, needle: &str) {
     let rig = Rig::table2();
     let (mut se_c, mut se_o, mut so_c, mut so_o) = (0.0, 0.0, 0.0, 0.0);
+    // issue 13: good spots and ranges are tested at a 0.1 % false-alarm rate per datum, so over
+    // 10 sets of 24 laser data about 0.24 false alarms are expected; at most 1 is allowed
+    let mut false_alarms = 0;
     for seed in 0..10u64 {
         let (obs, truth) = rig
             .simulate(12, Noise::new(0.5, 0.5, 1.0), 300 + seed, false)
@@ -31,14 +34,22 @@ fn check(corrupt: impl Fn(&mut Observations), view: &str, needle: &str) {
             "seed {seed}: not flagged: {:?}",
             cal.warnings
         );
-        let other = cal
+        let other: Vec<_> = cal
             .warnings
             .iter()
             .filter(|w| w.view.as_deref().is_some_and(|v| v != view))
-            .count();
-        assert_eq!(
-            other, 0,
+            .collect();
+        false_alarms += other.len();
+        assert!(
+            other
+                .iter()
+                .all(|w| w.message.contains("fails the outlier test")),
             "seed {seed}: good views flagged: {:?}",
+            cal.warnings
+        );
+        assert!(
+            false_alarms <= 1,
+            "seed {seed}: {false_alarms} good data flagged: {:?}",
             cal.warnings
         );
         let (c1, o1) = errors(&clean, &truth);

@@ -219,7 +219,14 @@ fn joint_estimate_beats_camera_only() {
                 v.laser_px = None;
                 v.range_mm = None;
             }
-            let cam_only = calibrate(&cam_obs, &Options::default()).expect("camera only");
+            let cam_only = calibrate(
+                &cam_obs,
+                &Options {
+                    camera_only: true,
+                    ..Options::default()
+                },
+            )
+            .expect("camera only");
             // then the beam with that camera held: linear spots + ranges
             let cam = cam_only.camera();
             let mut spots = vec![];

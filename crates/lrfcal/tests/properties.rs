@@ -99,7 +99,9 @@ proptest! {
             v.range_mm = v.range_mm.map(|r| r / 1000.0);
         }
         let a = calibrate(&obs, &Options::default()).expect("mm");
-        let opts_m = Options { sigma_range_mm: 1e-3, ransac_threshold_mm: 0.02, ..Options::default() };
+        // the RANSAC threshold is derived from the data (scale-free) and its floor follows the
+        // prior range noise, given in metres here
+        let opts_m = Options { sigma_range_mm: 1e-3, ..Options::default() };
         let b = calibrate(&m, &opts_m).expect("m");
         prop_assert!((a.camera.fx - b.camera.fx).abs() < 1e-5 * a.camera.fx, "{} vs {}", a.camera.fx, b.camera.fx);
         let (oa, ob) = (a.beam().expect("beam").origin, b.beam().expect("beam").origin);

@@ -172,7 +172,12 @@ fn range_scale_error_shows_as_a_trend() {
         for v in &mut obs.views {
             v.range_mm = v.range_mm.map(|r| r * scale);
         }
-        let cal = lrfcal::calibrate(&obs, &Default::default()).unwrap();
+        // range model none imposed (the default `auto` would fit the 3 % scale away)
+        let opts = lrfcal::Options {
+            range_model_auto: false,
+            ..Default::default()
+        };
+        let cal = lrfcal::calibrate(&obs, &opts).unwrap();
         let pts: Vec<(f64, f64)> = cal
             .views
             .iter()

@@ -17,9 +17,14 @@ const NOISE: Noise = Noise {
     range_mm: 2.0,
 };
 
+/// The noise model is known here (these tests check the formal covariance and its validation
+/// under it, and that a wrong one shows): the range noise is imposed, not estimated (issue 13's
+/// default), and the range model is as given.
 fn opts() -> Options {
     Options {
         sigma_range_mm: NOISE.range_mm,
+        estimate_range_noise: false,
+        range_model_auto: false,
         ..Options::default()
     }
 }

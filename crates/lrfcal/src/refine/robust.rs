@@ -304,8 +304,10 @@ pub fn test_datum(
         (t / df, [df, f64::INFINITY])
     } else if in_fit {
         // externally studentized: the group's sigma without this datum
+        // fewer than 3 degrees of freedom left for the datum-free sigma: not testable (the
+        // statistic then runs to infinity for any datum carrying the group's residual)
         let m = r - df;
-        if m < 1.0 {
+        if m < 3.0 {
             return None;
         }
         let stat = if t >= r - 1e-9 {
@@ -315,7 +317,7 @@ pub fn test_datum(
         };
         (stat, [df, m])
     } else {
-        if r < 1.0 {
+        if r < 3.0 {
             return None;
         }
         (t / df, [df, r])

@@ -339,6 +339,14 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
     });
     if has_laser {
         figure(&mut s, "laser-range", "Spot and range residuals against the range reading. A trend in the range residual means a range scale error, a constant shift an offset (see --range-model).", &plots::laser_vs_range(cal));
+        if cal
+            .views
+            .iter()
+            .any(|v| v.range_test.is_some() || v.spot_test.is_some())
+        {
+            let alpha = cal.metrics.noise.as_ref().map_or(1e-3, |n| n.outlier_alpha);
+            figure(&mut s, "laser-tests", &format!("Outlier test of each spot and range: the residual over its own predicted standard deviation (noise estimated from the data, leverage 1 - h_ii included; externally studentized, Pope's tau test), with the threshold at a {} % false-alarm rate per datum. Red crosses: set aside (tested by their prediction).", 100.0 * alpha), &plots::standardized_residuals(cal));
+        }
     } else {
         let _ = writeln!(
             s,

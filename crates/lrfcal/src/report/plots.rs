@@ -705,3 +705,107 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
         Ok(())
     })
 }
+
+/// The outlier tests of the laser data ([`crate::refine::robust`]): per view, the externally
+/// standardized residual `sqrt(d F)` of the range (signed: measured - predicted) and of the spot
+/// (`d` = 2, positive), with the threshold `sqrt(d F_crit)` at the stated false-alarm rate.
+/// Data set aside are red crosses.
+pub fn standardized_residuals(cal: &Calibration) -> String {
+    svg("standardized residuals", 640, 360, |root| {
+        let sval = |t: &crate::refine::robust::DatumTest, signed: bool| {
+            let v = (t.statistic.min(1e6) * t.dof[0]).sqrt();
+            if signed {
+                v.copysign(t.standardized)
+            } else {
+                v
+            }
+        };
+        let mut pts: Vec<(f64, f64, bool, bool)> = Vec::new(); // x, y, range?, used?
+        let mut thr_r: f64 = 0.0;
+        let mut thr_s: f64 = 0.0;
+        for (i, v) in cal.views.iter().enumerate() {
+            if let Some(t) = &v.range_test {
+                pts.push((i as f64, sval(t, true), true, v.range_used));
+                thr_r = thr_r.max((t.critical * t.dof[0]).sqrt());
+            }
+            if let Some(t) = &v.spot_test {
+                pts.push((i as f64, sval(t, false), false, v.spot_used));
+                thr_s = thr_s.max((t.critical * t.dof[0]).sqrt());
+            }
+        }
+        let ymax = pts
+            .iter()
+            .map(|p| p.1.abs())
+            .fold(thr_r.max(thr_s), f64::max)
+            .clamp(1.0, 50.0)
+            * 1.15;
+        let n = cal.views.len().max(1) as f64;
+        let mut c = ChartBuilder::on(root)
+            .caption(
+                "Laser data: standardized residual and test threshold",
+                TITLE,
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(-0.5..n - 0.5, -ymax..ymax)?;
+        c.configure_mesh()
+            .x_desc("view (index)")
+            .y_desc("standardized residual")
+            .label_style(FONT)
+            .draw()?;
+        for (thr, col, name) in [
+            (thr_r, RGBColor(31, 119, 180), "range threshold"),
+            (thr_s, RGBColor(255, 127, 14), "spot threshold"),
+        ] {
+            if thr > 0.0 {
+                let lines = if name.starts_with("range") {
+                    vec![thr, -thr]
+                } else {
+                    vec![thr]
+                };
+                for (k, y) in lines.into_iter().enumerate() {
+                    let s = c.draw_series(std::iter::once(PathElement::new(
+                        vec![(-0.5, y), (n - 0.5, y)],
+                        col.stroke_width(1),
+                    )))?;
+                    if k == 0 {
+                        s.label(format!("{name} {thr:.2}")).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 14, y)], col.stroke_width(1))
+                        });
+                    }
+                }
+            }
+        }
+        let y = |p: &(f64, f64, bool, bool)| (p.0, p.1.clamp(-ymax, ymax));
+        c.draw_series(
+            pts.iter()
+                .filter(|p| p.2 && p.3)
+                .map(|p| Circle::new(y(p), 4, RGBColor(31, 119, 180).filled())),
+        )?
+        .label("range")
+        .legend(|(x, y)| Circle::new((x + 6, y), 4, RGBColor(31, 119, 180).filled()));
+        c.draw_series(
+            pts.iter()
+                .filter(|p| !p.2 && p.3)
+                .map(|p| TriangleMarker::new(y(p), 5, RGBColor(255, 127, 14).filled())),
+        )?
+        .label("spot")
+        .legend(|(x, y)| TriangleMarker::new((x + 6, y), 5, RGBColor(255, 127, 14).filled()));
+        if pts.iter().any(|p| !p.3) {
+            c.draw_series(
+                pts.iter()
+                    .filter(|p| !p.3)
+                    .map(|p| Cross::new(y(p), 5, RED.stroke_width(2))),
+            )?
+            .label("set aside")
+            .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
+        }
+        c.configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .label_font(FONT)
+            .draw()?;
+        Ok(())
+    })
+}
