@@ -1101,7 +1101,7 @@ fn fit_vce(
             // moves with the weight: falling back to the prior there would oscillate)
             range_once = true;
             level(
-                ((sr / r_r).sqrt() / cfg.w_range).max(1e-3),
+                ((sr / r_r).sqrt() / cfg.w_range).max(1e-6 * opts.sigma_range_mm),
                 true,
                 "estimated",
                 r_r,

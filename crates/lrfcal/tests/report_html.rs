@@ -28,10 +28,12 @@ fn report_has_every_plot_and_no_external_resource() {
         assert!(html.starts_with("<!DOCTYPE html>"));
         assert!(html.trim_end().ends_with("</html>"));
         let figures = count(&html, &format!("<figure class=\"{PLOT_CLASS}\""));
-        assert_eq!(figures, 8, "8 figures");
-        // 7 single plots + the 3-D slider's pre-rendered angles
-        assert_eq!(count(&html, "<svg"), 7 + YAW_STEPS);
-        assert_eq!(count(&html, "</svg>"), 7 + YAW_STEPS);
+        // issue 13 added the laser data's standardized-residual plot (#laser-tests)
+        assert_eq!(figures, 9, "9 figures");
+        assert!(html.contains("id=\"laser-tests\""));
+        // 8 single plots + the 3-D slider's pre-rendered angles
+        assert_eq!(count(&html, "<svg"), 8 + YAW_STEPS);
+        assert_eq!(count(&html, "</svg>"), 8 + YAW_STEPS);
         assert_eq!(
             count(&html, "plot-error"),
             count(&html, ".plot-error"),
