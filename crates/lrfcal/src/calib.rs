@@ -2012,7 +2012,7 @@ fn undetermined_params(cal: &Calibration, sol: &Solution) -> Option<Error> {
         }
         check(I_RS, 0.5, "range scale", "");
         let dir = (cov[I_DIR][I_DIR].max(0.0) + cov[I_DIR + 1][I_DIR + 1].max(0.0)).sqrt();
-        if !fixed[I_DIR] && !(dir.is_finite() && dir.to_degrees() <= 20.0) {
+        if !fixed[I_DIR] && (!dir.is_finite() || dir.to_degrees() > 20.0) {
             bad.push(format!(
                 "beam direction (std {:.3e} deg, limit 20)",
                 dir.to_degrees()

@@ -18,11 +18,14 @@ use super::lm::{covariance, Normal, Problem};
 use super::model::{JointProblem, LaserRow, State, NG};
 use nalgebra::{DMatrix, SMatrix, SVector};
 
+/// A spot's whitened residual and its 2x2 hat block.
+pub type SpotHat = ([f64; 2], [[f64; 2]; 2]);
+
 /// Whitened laser residuals and their hat blocks at a fitted state.
 #[derive(Clone, Debug)]
 pub struct LaserHat {
     /// Per view: spot residual (whitened, current weights) and its 2x2 hat block.
-    pub spot: Vec<Option<([f64; 2], [[f64; 2]; 2])>>,
+    pub spot: Vec<Option<SpotHat>>,
     /// Per view: range residual (whitened) and its leverage `h_ii`.
     pub range: Vec<Option<(f64, f64)>>,
     /// Covariance of the global parameters (unscaled, weighted units).
@@ -180,7 +183,7 @@ pub fn beta_inc(a: f64, b: f64, x: f64) -> f64 {
 
 /// Upper tail `P(F > x)` of the F(d1, d2) distribution; `d2 = inf` gives chi-square(d1) / d1.
 pub fn f_sf(x: f64, d1: f64, d2: f64) -> f64 {
-    if !(x > 0.0) {
+    if x.is_nan() || x <= 0.0 {
         return 1.0;
     }
     if !d2.is_finite() {
@@ -277,7 +280,7 @@ pub fn test_datum(
     let q = |a: usize, b: usize| (if a == b { 1.0 } else { 0.0 }) + sgn * h[a][b];
     let t = if d == 1 {
         let q0 = q(0, 0);
-        if !(q0 > 1e-9) {
+        if q0.is_nan() || q0 <= 1e-9 {
             return None;
         }
         e[0] * e[0] / q0

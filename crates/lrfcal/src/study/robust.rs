@@ -299,10 +299,10 @@ impl RobustSummary {
             "{:<18} {:>12} {:>12} {:>8}\n",
             "group", "mean error", "bound", "ratio"
         );
-        for g in 0..4 {
+        for (g, name) in GROUPS.iter().enumerate() {
             s += &format!(
                 "{:<18} {:>12.4} {:>12.4} {:>8.2}\n",
-                GROUPS[g], self.mean_error[g], self.mean_bound[g], self.ratio[g]
+                name, self.mean_error[g], self.mean_bound[g], self.ratio[g]
             );
         }
         if !self.failures.is_empty() {
