@@ -79,10 +79,6 @@ pub struct CalArgs {
     /// Hold the camera at its camera-only calibration (no joint refinement).
     #[arg(long)]
     pub fixed_camera: bool,
-    /// Write a result (marked "status": "degenerate") even when a direction of the extrinsic is
-    /// not determined by the views; by default that is an error (exit 3) naming the direction.
-    #[arg(long)]
-    pub allow_degenerate: bool,
     /// Result JSON to write.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
@@ -233,7 +229,7 @@ pub fn options(c: &CalArgs) -> Result<LrfOptions> {
     };
     o.board_size_mm = c.board_size.as_ref().map(|v| [v[0], v[1]]);
     o.joint = !c.fixed_camera;
-    o.allow_degenerate = c.allow_degenerate;
+    o.allow_degenerate = c.flags.allow_degenerate;
     Ok(o)
 }
 

@@ -28,10 +28,12 @@ fn report_has_every_plot_and_no_external_resource() {
         assert!(html.starts_with("<!DOCTYPE html>"));
         assert!(html.trim_end().ends_with("</html>"));
         let figures = count(&html, &format!("<figure class=\"{PLOT_CLASS}\""));
-        assert_eq!(figures, 8, "8 figures");
-        // 7 single plots + the 3-D slider's pre-rendered angles
-        assert_eq!(count(&html, "<svg"), 7 + YAW_STEPS);
-        assert_eq!(count(&html, "</svg>"), 7 + YAW_STEPS);
+        // issue 13 added the laser data's standardized-residual plot (#laser-tests)
+        assert_eq!(figures, 9, "9 figures");
+        assert!(html.contains("id=\"laser-tests\""));
+        // 8 single plots + the 3-D slider's pre-rendered angles
+        assert_eq!(count(&html, "<svg"), 8 + YAW_STEPS);
+        assert_eq!(count(&html, "</svg>"), 8 + YAW_STEPS);
         assert_eq!(
             count(&html, "plot-error"),
             count(&html, ".plot-error"),
@@ -172,7 +174,12 @@ fn range_scale_error_shows_as_a_trend() {
         for v in &mut obs.views {
             v.range_mm = v.range_mm.map(|r| r * scale);
         }
-        let cal = lrfcal::calibrate(&obs, &Default::default()).unwrap();
+        // range model none imposed (the default `auto` would fit the 3 % scale away)
+        let opts = lrfcal::Options {
+            range_model_auto: false,
+            ..Default::default()
+        };
+        let cal = lrfcal::calibrate(&obs, &opts).unwrap();
         let pts: Vec<(f64, f64)> = cal
             .views
             .iter()
