@@ -395,7 +395,7 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
                 if kind == LrfKind::TwoD {
                     "Top view of the scan plane around the board; the dashed line is where the camera's board plane, mapped by the extrinsic, cuts the scan plane."
                 } else {
-                    "The cloud around the board as the sensor sees it (azimuth to the left, elevation up, deg), and the board points projected into the camera image at the calibrated extrinsic (orange; blue: the detected corners)."
+                    "The cloud around the board as the sensor sees it (azimuth to the left, elevation up, deg), and the board points projected into the camera image at the calibrated extrinsic (orange; blue: the printed pattern's outline at the calibrated pose)."
                 }
             );
             let _ = writeln!(s, "<div class=\"grid\">");
@@ -425,11 +425,7 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
                 } else if kind == LrfKind::TwoD {
                     scan_2d(cal, rv, v)
                 } else {
-                    let corners = obs
-                        .and_then(|o| o.views.iter().find(|ov| ov.name == rv.name))
-                        .map(|ov| ov.corners.clone())
-                        .unwrap_or_default();
-                    format!("{}{}", scan_3d(rv, v), scan_in_image(cal, rv, v, &corners))
+                    format!("{}{}", scan_3d(rv, v), scan_in_image(cal, rv, v))
                 };
                 figure(&mut s, &format!("scan-{}", v.view), &cap, &body);
             }
@@ -781,14 +777,9 @@ fn scan_2d(cal: &LrfCalibration, rv: &LrfViewResult, v: &ViewScan) -> String {
 const ORANGE: RGBColor = RGBColor(255, 140, 0);
 
 /// The view's board points projected into the camera image at the calibrated extrinsic and
-/// camera (orange), over the detected corners (blue): where the LiDAR saw the board, as the
-/// camera sees it.
-fn scan_in_image(
-    cal: &LrfCalibration,
-    rv: &LrfViewResult,
-    v: &ViewScan,
-    corners: &[Option<[f64; 2]>],
-) -> String {
+/// camera (orange), inside the printed pattern's outline at the view's pose (blue): where the
+/// LiDAR saw the board, as the camera sees it.
+fn scan_in_image(cal: &LrfCalibration, rv: &LrfViewResult, v: &ViewScan) -> String {
     let [iw, ih] = cal.camera.image_size;
     let (iw, ih) = (iw.max(1) as f64, ih.max(1) as f64);
     let w = 440u32;
@@ -807,6 +798,24 @@ fn scan_in_image(
             Some((x.x, x.y))
         })
         .collect();
+    // the printed pattern's outline at the view's calibrated pose (from the result alone, so the
+    // page does not depend on where the observations came from)
+    let sq = cal.board.square_mm;
+    let (x1, y1) = (cal.board.cols as f64 * sq, cal.board.rows as f64 * sq);
+    let outline: Vec<(f64, f64)> = rv
+        .pose
+        .as_ref()
+        .map(|pr| {
+            let pose = Pose::from(pr);
+            [(-sq, -sq), (x1, -sq), (x1, y1), (-sq, y1), (-sq, -sq)]
+                .iter()
+                .filter_map(|&(x, y)| {
+                    let q = cam.project(&pose.apply(&Vector3::new(x, y, 0.0)))?;
+                    Some((q.x, q.y))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
     svg(&format!("image {}", rv.name), w, h, |root| {
         let mut chart = ChartBuilder::on(root)
             .caption(format!("{}: board points in the image", rv.name), TITLE)
@@ -821,12 +830,7 @@ fn scan_in_image(
             .y_label_formatter(&|y| format!("{y:.0}"))
             .label_style(FONT)
             .draw()?;
-        chart.draw_series(
-            corners
-                .iter()
-                .flatten()
-                .map(|c| Circle::new((c[0], c[1]), 2, BLUE.filled())),
-        )?;
+        chart.draw_series(std::iter::once(PathElement::new(outline.clone(), BLUE)))?;
         chart.draw_series(
             every(px.len(), MAX_DRAWN).map(|k| Circle::new(px[k], 1, ORANGE.filled())),
         )?;
