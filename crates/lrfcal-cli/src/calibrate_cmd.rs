@@ -222,15 +222,10 @@ pub fn detect_folder(
         overlay_dir: None,
     };
     let n = ds.images.len();
-    let (obs, warnings) = detect_dataset(&ds, &opts, |k| {
-        use std::io::Write;
-        eprint!("\rdetecting: {k}/{n} images");
-        let _ = std::io::stderr().flush();
-    });
-    eprintln!();
-    for w in &warnings {
-        eprintln!("warning: {w}");
-    }
+    let bar = crate::ui::progress(n, "detecting", false);
+    let (obs, warnings) = detect_dataset(&ds, &opts, |k| bar.set_position(k as u64));
+    bar.finish_and_clear();
+    crate::ui::print_warnings(warnings.into_iter().map(|w| (w.view, w.message)));
     let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
     let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
     eprintln!(

@@ -134,9 +134,7 @@ fn detect_all(dir: &std::path::Path) -> Result<Observations> {
         ..Default::default()
     };
     let (obs, warnings) = detect_dataset(&ds, &opts, |_| {});
-    for w in &warnings {
-        eprintln!("warning: {w}");
-    }
+    crate::ui::print_warnings(warnings.into_iter().map(|w| (w.view, w.message)));
     let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
     let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
     println!(

@@ -7,7 +7,6 @@ use lrfcal::detect::{detect_dataset, DetectOptions, LaserMode, SpotColor, SpotPa
 use lrfcal::io::{write_observations, Dataset};
 use lrfcal::sim::render::{render_dataset, DatasetOptions, RenderOptions, SpotStyle};
 use lrfcal::sim::{Rig, Scenario};
-use std::io::Write;
 use std::path::PathBuf;
 
 /// `lrfcal detect DATASET`: corners and laser spots of every image -> observations.json.
@@ -158,12 +157,8 @@ pub fn run(args: DetectArgs) -> Result<()> {
     };
     let n = ds.images.len();
     let quiet = args.quiet;
-    let progress = move |k: usize| {
-        if !quiet {
-            eprint!("\rdetect: {k}/{n} images");
-            let _ = std::io::stderr().flush();
-        }
-    };
+    let bar = crate::ui::progress(n, "detect", quiet);
+    let progress = |k: usize| bar.set_position(k as u64);
     let work = || detect_dataset(&ds, &opts, progress);
     let (obs, warnings) = match args.threads {
         Some(t) => rayon::ThreadPoolBuilder::new()
@@ -173,12 +168,8 @@ pub fn run(args: DetectArgs) -> Result<()> {
             .install(work),
         None => work(),
     };
-    if !quiet {
-        eprintln!();
-    }
-    for w in &warnings {
-        eprintln!("warning: {w}");
-    }
+    bar.finish_and_clear();
+    crate::ui::print_warnings(warnings.into_iter().map(|w| (w.view, w.message)));
     if !quiet && obs.views.iter().any(|v| v.laser_px.is_some()) {
         eprintln!("view                  spot x     spot y   sd major px");
         for v in &obs.views {

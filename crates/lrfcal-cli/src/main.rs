@@ -11,6 +11,7 @@ mod project_cmd;
 mod report_cmd;
 mod simulate_cmd;
 mod study_cmd;
+mod ui;
 mod undistort_cmd;
 mod validate_cmd;
 
