@@ -376,12 +376,13 @@ pub fn summary(c: &LrfCalibration) -> String {
     if l.base.range_model != lrfcal::calib::RangeModel::None {
         let _ = writeln!(
             s,
-            "  range model {} (measured = scale * true + offset): scale {:.5} +- {:.5}, offset {:.2} +- {:.2} mm",
-            lrfcal::validate::model_name(l.base.range_model),
-            l.base.range_scale,
-            c.uncertainty.range_scale,
-            l.base.range_offset_mm,
-            c.uncertainty.range_offset_mm
+            "  range model (measured = scale * true + offset) {}",
+            l.base.range_model.describe(
+                l.base.range_scale,
+                c.uncertainty.range_scale,
+                l.base.range_offset_mm,
+                c.uncertainty.range_offset_mm
+            )
         );
     }
     let m = &c.metrics;

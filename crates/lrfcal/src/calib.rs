@@ -81,6 +81,27 @@ pub enum RangeModel {
     OffsetScale,
 }
 
+impl RangeModel {
+    /// `measured = scale * true + offset` with the estimated terms and their std; a term the
+    /// model holds fixed is said to be fixed (never printed as "+- 0.000").
+    pub fn describe(
+        self,
+        scale: f64,
+        scale_std: f64,
+        offset_mm: f64,
+        offset_std_mm: f64,
+    ) -> String {
+        let sc = format!("scale {scale:.5} +- {scale_std:.5}");
+        let of = format!("offset {offset_mm:.2} +- {offset_std_mm:.2} mm");
+        match self {
+            RangeModel::None => "none (scale 1 and offset 0, fixed)".into(),
+            RangeModel::Offset => format!("offset: {of} (scale fixed at 1)"),
+            RangeModel::Scale => format!("scale: {sc} (offset fixed at 0)"),
+            RangeModel::OffsetScale => format!("offset+scale: {sc}, {of}"),
+        }
+    }
+}
+
 /// Calibration options.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Options {
@@ -2134,5 +2155,22 @@ pub fn effective_range_model(m: RangeModel, one_d: bool) -> RangeModel {
         (RangeModel::Offset, true) => RangeModel::None,
         (RangeModel::OffsetScale, true) => RangeModel::Scale,
         (m, _) => m,
+    }
+}
+
+#[cfg(test)]
+mod range_model_text {
+    use super::RangeModel;
+
+    #[test]
+    fn a_fixed_term_is_said_to_be_fixed_not_given_a_zero_std() {
+        let s = RangeModel::Scale.describe(1.02485, 0.00382, 0.0, 0.0);
+        assert_eq!(s, "scale: scale 1.02485 +- 0.00382 (offset fixed at 0)");
+        assert!(!RangeModel::Offset
+            .describe(1.0, 0.0, 3.1, 0.4)
+            .contains("+- 0.0000"));
+        assert!(RangeModel::OffsetScale
+            .describe(1.01, 0.002, 3.1, 0.4)
+            .contains("offset 3.10 +- 0.40 mm"));
     }
 }

@@ -74,12 +74,13 @@ impl Calibration {
             if l.range_model != crate::calib::RangeModel::None {
                 let _ = writeln!(
                     s,
-                    "  range model {:?}: scale {:.5} +- {:.5}, offset {:.3} +- {:.3} mm",
-                    l.range_model,
-                    l.range_scale,
-                    u.range_scale,
-                    l.range_offset_mm,
-                    u.range_offset_mm
+                    "  range model {}",
+                    l.range_model.describe(
+                        l.range_scale,
+                        u.range_scale,
+                        l.range_offset_mm,
+                        u.range_offset_mm
+                    )
                 );
             }
         }
