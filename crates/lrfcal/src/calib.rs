@@ -1495,10 +1495,9 @@ fn cfg_visible(usage: &Usage) -> bool {
     usage.spot.iter().any(|u| *u)
 }
 
-/// The worst view by corner RMS when it is beyond 4x the median view (a mis-detected board).
-fn worst_view(res: &[ViewResiduals<f64>], usage: &Usage) -> Option<(usize, String)> {
-    let rms: Vec<Option<f64>> = res
-        .iter()
+/// Corner RMS of each view whose corners are in use (`None` otherwise).
+fn view_corner_rms(res: &[ViewResiduals<f64>], usage: &Usage) -> Vec<Option<f64>> {
+    res.iter()
         .enumerate()
         .map(|(i, r)| {
             (usage.corners[i] && !r.corners.is_empty()).then(|| {
@@ -1510,7 +1509,12 @@ fn worst_view(res: &[ViewResiduals<f64>], usage: &Usage) -> Option<(usize, Strin
                     .sqrt()
             })
         })
-        .collect();
+        .collect()
+}
+
+/// The worst view by corner RMS when it is beyond 4x the median view (a mis-detected board).
+fn worst_view(res: &[ViewResiduals<f64>], usage: &Usage) -> Option<(usize, String)> {
+    let rms = view_corner_rms(res, usage);
     let med = median(rms.iter().flatten().copied().collect());
     if rms.iter().flatten().count() <= 4 {
         return None;
@@ -1685,20 +1689,7 @@ fn find_outliers(
     _cfg: &Config,
 ) -> Vec<(usize, Outlier, String)> {
     let mut out = Vec::new();
-    let rms: Vec<Option<f64>> = res
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            (usage.corners[i] && !r.corners.is_empty()).then(|| {
-                (r.corners
-                    .iter()
-                    .map(|(_, c)| c[0] * c[0] + c[1] * c[1])
-                    .sum::<f64>()
-                    / r.corners.len() as f64)
-                    .sqrt()
-            })
-        })
-        .collect();
+    let rms = view_corner_rms(res, usage);
     let med = median(rms.iter().flatten().copied().collect());
     let active = rms.iter().flatten().count();
     if active > 4 {

@@ -21,7 +21,7 @@ mod kfold;
 pub(crate) mod range_model;
 mod scans;
 mod split;
-mod stats;
+pub(crate) mod stats;
 
 pub use bootstrap::{
     bootstrap, param_values, resample, resample_m, BootstrapOptions, BootstrapReport, ParamSpread,

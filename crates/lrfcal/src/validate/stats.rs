@@ -38,7 +38,8 @@ pub fn rms(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt())
 }
 
-fn ln_gamma(x: f64) -> f64 {
+/// `ln Gamma(x)` for x > 0 (also used by the outlier tests, `refine::robust`).
+pub(crate) fn ln_gamma(x: f64) -> f64 {
     // Lanczos (g = 7, n = 9), |error| < 1e-13 for x > 0.5
     const C: [f64; 9] = [
         0.999_999_999_999_809_9,
