@@ -32,7 +32,8 @@ fn report_renders_in_headless_chromium() {
     let html = std::fs::read_to_string(d.join("report.html")).unwrap();
     let n_fig = html.matches("<figure class=\"plot\"").count();
     let n_svg = html.matches("<svg").count();
-    assert_eq!(n_fig, 8);
+    // 8 plots before issue 13 + the standardized residuals of the laser data with their thresholds
+    assert_eq!(n_fig, 9);
     assert!(!html.contains("class=\"plot-error\""));
 
     let url = format!("file://{}", d.join("report.html").display());
@@ -50,7 +51,7 @@ fn report_renders_in_headless_chromium() {
         .unwrap_or_else(|| panic!("self-check did not run; log:\n{log}"));
     assert_eq!(count, n_svg, "browser parsed {count} SVG of {n_svg}");
     let visible = attr(&dom, "data-svg-visible").unwrap();
-    assert_eq!(visible, 8, "7 plots + one angle of the 3-D view laid out");
+    assert_eq!(visible, 9, "8 plots + one angle of the 3-D view laid out");
 
     let png = d.join("report.png");
     let _ = headless(
