@@ -1143,12 +1143,6 @@ fn fit_vce(
         } else {
             level(opts.sigma_range_mm, false, "prior", r_r, nr)
         };
-        if std::env::var_os("LRFCAL_VCE_DEBUG").is_some() {
-            eprintln!(
-                "vce: corner {:.4} r {:.1}/{nc} | spot {:.4} r {:.2}/{ns} | range {:.3} ({}) r {:.2}/{nr} sum {:.2}",
-                corner.value, r_c, spot.value, r_s, range.value, range.source, r_r, sr
-            );
-        }
         let moved = |new: f64, w: f64| ((new * w) - 1.0).abs() > 5e-3;
         let changed = moved(corner.value, cfg.w_corner)
             || (ns > 0 && moved(spot.value, cfg.w_spot))
