@@ -169,7 +169,9 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
             "<tr><td class=\"l\">beam direction</td><td>({:.6}, {:.6}, {:.6})</td><td>{:.4}</td><td class=\"l\">deg</td></tr>",
             d[0], d[1], d[2], u.direction_deg
         );
-        if l.range_model != crate::calib::RangeModel::None {
+        // only the terms the range model estimates: a fixed term has no std to show
+        use crate::calib::RangeModel as Rm;
+        if matches!(l.range_model, Rm::Scale | Rm::OffsetScale) {
             row(
                 &mut s,
                 "range scale",
@@ -178,6 +180,8 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
                 "",
                 false,
             );
+        }
+        if matches!(l.range_model, Rm::Offset | Rm::OffsetScale) {
             row(
                 &mut s,
                 "range offset",
