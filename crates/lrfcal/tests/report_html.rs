@@ -199,3 +199,21 @@ fn range_scale_error_shows_as_a_trend() {
         "bad {bad} good {good}"
     );
 }
+
+/// An invisible beam (no spot anywhere): the laser figure holds the range panel only, no empty
+/// spot panel; a visible beam keeps both.
+#[test]
+fn invisible_beam_report_has_no_empty_spot_panel() {
+    let (obs, cal) = setup();
+    let visible = render_html(&cal, Some(&obs));
+    assert!(visible.contains("Laser spot residual vs range"));
+    assert!(visible.contains("Range residual (measured - predicted) vs range"));
+    let mut inv = cal.clone();
+    for v in &mut inv.views {
+        v.spot_residual_px = None;
+    }
+    let html = render_html(&inv, Some(&obs));
+    assert!(!html.contains("Laser spot residual vs range"));
+    assert!(html.contains("Range residual (measured - predicted) vs range"));
+    assert!(!html.contains("plot '"), "a plot failed to render");
+}

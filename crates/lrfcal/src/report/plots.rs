@@ -610,46 +610,54 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
         } else {
             (0.0, 1000.0)
         };
-        let areas = root.split_evenly((2, 1));
-        let smax = spot_u
-            .iter()
-            .chain(&spot_r)
-            .map(|p| p.1)
-            .fold(0.0, f64::max)
-            .max(1e-3)
-            * 1.5;
-        let mut c1 = ChartBuilder::on(&areas[0])
-            .caption("Laser spot residual vs range", TITLE)
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(r0..r1, 0.0..smax)?;
-        c1.configure_mesh()
-            .x_desc("range reading (mm)")
-            .y_desc("spot residual (px)")
-            .label_style(FONT)
-            .draw()?;
-        c1.draw_series(
-            spot_u
+        // no spot at all (invisible beam): the range panel alone, not an empty spot panel
+        let has_spot = !(spot_u.is_empty() && spot_r.is_empty());
+        let areas = if has_spot {
+            root.split_evenly((2, 1))
+        } else {
+            vec![root.clone()]
+        };
+        if has_spot {
+            let smax = spot_u
                 .iter()
-                .map(|p| Circle::new(*p, 4, RGBColor(255, 127, 14).filled())),
-        )?
-        .label("used")
-        .legend(|(x, y)| Circle::new((x + 6, y), 4, RGBColor(255, 127, 14).filled()));
-        if !spot_r.is_empty() {
+                .chain(&spot_r)
+                .map(|p| p.1)
+                .fold(0.0, f64::max)
+                .max(1e-3)
+                * 1.5;
+            let mut c1 = ChartBuilder::on(&areas[0])
+                .caption("Laser spot residual vs range", TITLE)
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(r0..r1, 0.0..smax)?;
+            c1.configure_mesh()
+                .x_desc("range reading (mm)")
+                .y_desc("spot residual (px)")
+                .label_style(FONT)
+                .draw()?;
             c1.draw_series(
-                spot_r
+                spot_u
                     .iter()
-                    .map(|p| Cross::new(*p, 5, RED.stroke_width(2))),
+                    .map(|p| Circle::new(*p, 4, RGBColor(255, 127, 14).filled())),
             )?
-            .label("rejected")
-            .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
+            .label("used")
+            .legend(|(x, y)| Circle::new((x + 6, y), 4, RGBColor(255, 127, 14).filled()));
+            if !spot_r.is_empty() {
+                c1.draw_series(
+                    spot_r
+                        .iter()
+                        .map(|p| Cross::new(*p, 5, RED.stroke_width(2))),
+                )?
+                .label("rejected")
+                .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
+            }
+            c1.configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.85))
+                .label_font(FONT)
+                .draw()?;
         }
-        c1.configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .label_font(FONT)
-            .draw()?;
         let rm = rng_u
             .iter()
             .chain(&rng_r)
@@ -657,7 +665,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
             .fold(0.0, f64::max)
             .max(1e-3)
             * 1.6;
-        let mut c2 = ChartBuilder::on(&areas[1])
+        let mut c2 = ChartBuilder::on(&areas[areas.len() - 1])
             .caption("Range residual (measured - predicted) vs range", TITLE)
             .margin(12)
             .x_label_area_size(40)
