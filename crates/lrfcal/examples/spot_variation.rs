@@ -24,29 +24,9 @@ use nalgebra::{SMatrix, SVector};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
-fn phi(z: f64) -> (f64, f64) {
-    let pdf = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
-    let x = z.abs() / std::f64::consts::SQRT_2;
-    let t = 1.0 / (1.0 + 0.3275911 * x);
-    let poly = t
-        * (0.254829592
-            + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
-    let erf = 1.0 - poly * (-x * x).exp();
-    let cdf = if z >= 0.0 {
-        0.5 * (1.0 + erf)
-    } else {
-        0.5 * (1.0 - erf)
-    };
-    (pdf, cdf)
-}
-
-/// Fisher information factor of an observation clipped at `c` with mean `mu`.
-fn censored_weight(mu: f64, c: f64, sigma: f64) -> f64 {
-    let z = (c - mu) / sigma;
-    let (p, cdf) = phi(z);
-    let tail = (1.0 - cdf).max(1e-300);
-    (cdf - z * p + p * p / tail).clamp(0.0, 1.0)
-}
+#[path = "common/censored.rs"]
+mod censored;
+use censored::censored_weight;
 
 fn random_options(rng: &mut Pcg64, colour: VarColour) -> VarOptions {
     VarOptions {

@@ -844,6 +844,25 @@ fn edge_profile(d: f64, n: [f64; 2], w1: f64) -> (f64, f64, f64) {
 /// squares, edge blur sigma, shading gradient (2), offsets of up to 4 lines per board axis, then
 /// their sagittas.
 const NF: usize = NK + 1;
+
+/// The normal matrix with the line offsets and blurs the window barely sees (information < 1
+/// level^2 per px^2) held: their rows and columns cleared and the diagonal set to 1, so they
+/// stay where they are instead of taking a huge, meaningless step. Returns which were held.
+fn hold_unseen(jtj: &SMatrix<f64, NF, NF>) -> (SMatrix<f64, NF, NF>, [bool; NF]) {
+    let mut a = *jtj;
+    let mut held = [false; NF];
+    for i in 8..NF {
+        if jtj[(i, i)] < 1.0 {
+            held[i] = true;
+            for j in 0..NF {
+                a[(i, j)] = 0.0;
+                a[(j, i)] = 0.0;
+            }
+            a[(i, i)] = 1.0;
+        }
+    }
+    (a, held)
+}
 /// Index of the spot's albedo mix `kappa` (1: the spot scales with the albedo, 0: it adds to
 /// it whatever the square).
 const NK: usize = 11 + 4 * NLINES;
@@ -1197,29 +1216,17 @@ fn fit_full(
         let mut done = false;
         let mut improved = false;
         for _ in 0..8 {
-            let mut a = jtj;
-            for i in 0..NF {
-                // a line offset or blur the window barely sees (information < 1 level^2 per
-                // px^2) stays where it is instead of taking a huge, meaningless step
-                if i >= 8 && jtj[(i, i)] < 1.0 {
-                    for j in 0..NF {
-                        a[(i, j)] = 0.0;
-                        a[(j, i)] = 0.0;
-                    }
-                    a[(i, i)] = 1.0;
-                } else {
-                    a[(i, i)] += lambda * jtj[(i, i)];
-                }
+            let (mut a, held) = hold_unseen(&jtj);
+            for i in (0..NF).filter(|&i| !held[i]) {
+                a[(i, i)] += lambda * jtj[(i, i)];
             }
             let Some(ch) = a.cholesky() else {
                 lambda *= 10.0;
                 continue;
             };
             let mut rhs = jtr;
-            for i in 8..NF {
-                if jtj[(i, i)] < 1.0 {
-                    rhs[i] = 0.0;
-                }
+            for i in (0..NF).filter(|&i| held[i]) {
+                rhs[i] = 0.0;
             }
             let step = ch.solve(&rhs);
             let np = p - step;
@@ -1263,19 +1270,8 @@ fn fit_full(
     // window does not see held; a censored pixel above the model adds no information
     let (_, jtj, _) = accumulate(&p, true);
     let (rss, used) = data_fit.get();
-    let mut a = jtj;
-    let mut nfree = 0usize;
-    for i in 0..NF {
-        if i >= 8 && jtj[(i, i)] < 1.0 {
-            for j in 0..NF {
-                a[(i, j)] = 0.0;
-                a[(j, i)] = 0.0;
-            }
-            a[(i, i)] = 1.0;
-        } else {
-            nfree += 1;
-        }
-    }
+    let (a, held) = hold_unseen(&jtj);
+    let nfree = held.iter().filter(|h| !**h).count();
     if used <= nfree + 5 {
         return None;
     }

@@ -372,21 +372,8 @@ impl LrfRig {
 
     /// Range along laser ray `u` to the board with pose `pose` (camera frame), if it hits.
     fn board_hit(&self, pose: &Pose, u: &Vector3<f64>) -> Option<f64> {
-        let e = Pose::from(&self.extrinsic);
-        // ray in the board frame: origin o_b, direction v_b
-        let inv = pose.inverse();
-        let o_b = inv.apply(&e.t);
-        let v_b = inv.r * (e.r * u);
-        if v_b.z.abs() < 1e-9 {
-            return None;
-        }
-        let s = -o_b.z / v_b.z;
-        if s <= 0.0 {
-            return None;
-        }
-        let p = o_b + v_b * s;
-        let [x0, x1, y0, y1] = self.board_rect();
-        (p.x >= x0 && p.x <= x1 && p.y >= y0 && p.y <= y1).then_some(s)
+        self.board_plane_hit(pose, u)
+            .and_then(|(s, sd)| (sd >= 0.0).then_some(s))
     }
 
     /// Where laser ray `u` meets the board's plane: range and signed distance to the board's
