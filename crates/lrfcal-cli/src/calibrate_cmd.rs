@@ -222,9 +222,9 @@ pub fn detect_folder(
         overlay_dir: None,
     };
     let n = ds.images.len();
-    let bar = crate::ui::progress(n, "detecting", false);
-    let (obs, warnings) = detect_dataset(&ds, &opts, |k| bar.set_position(k as u64));
-    bar.finish_and_clear();
+    let bar = crate::ui::progress(n, "detecting");
+    let (obs, warnings) = detect_dataset(&ds, &opts, |k| bar.set_position(k));
+    bar.finish();
     crate::ui::print_warnings(warnings.into_iter().map(|w| (w.view, w.message)));
     let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
     let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();

@@ -37,9 +37,6 @@ pub struct DetectArgs {
     /// Worker threads (default: all cores).
     #[arg(short = 'j', long)]
     pub threads: Option<usize>,
-    /// No progress line on stderr.
-    #[arg(short, long)]
-    pub quiet: bool,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -156,9 +153,9 @@ pub fn run(args: DetectArgs) -> Result<()> {
         overlay_dir: args.overlay.clone(),
     };
     let n = ds.images.len();
-    let quiet = args.quiet;
-    let bar = crate::ui::progress(n, "detect", quiet);
-    let progress = |k: usize| bar.set_position(k as u64);
+    let quiet = crate::ui::quiet();
+    let bar = crate::ui::progress(n, "detect");
+    let progress = |k: usize| bar.set_position(k);
     let work = || detect_dataset(&ds, &opts, progress);
     let (obs, warnings) = match args.threads {
         Some(t) => rayon::ThreadPoolBuilder::new()
@@ -168,7 +165,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
             .install(work),
         None => work(),
     };
-    bar.finish_and_clear();
+    bar.finish();
     crate::ui::print_warnings(warnings.into_iter().map(|w| (w.view, w.message)));
     if !quiet && obs.views.iter().any(|v| v.laser_px.is_some()) {
         eprintln!("view                  spot x     spot y   sd major px");

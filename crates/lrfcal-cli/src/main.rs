@@ -23,6 +23,15 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// No progress and no routine notes on stderr (warnings that change the result stay).
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    /// Routine notes one by one (saturated spot pixels, unrefined corners) instead of one line per kind.
+    #[arg(short, long, global = true, conflicts_with = "quiet")]
+    verbose: bool,
+    /// Progress as plain lines on stderr even when it is not a terminal (for logs).
+    #[arg(long, global = true)]
+    progress: bool,
 }
 
 #[derive(Subcommand)]
@@ -53,6 +62,7 @@ enum Command {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    ui::init(cli.quiet, cli.verbose, cli.progress);
     let r = match cli.command {
         Command::Demo(a) => demo_cmd::run(a),
         Command::Calibrate(a) => calibrate_cmd::run(a),

@@ -108,9 +108,6 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
     /// `study robust`: the rig.
     #[arg(long, value_enum, default_value = "table2")]
     pub rig: RigArg,
@@ -211,26 +208,15 @@ pub fn run(a: Args) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("study-{}", cfg.kind.name())));
     let n_jobs = (cfg.trials * cfg.levels.len()) as u64;
-    let bar = if a.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(n_jobs);
-        if let Ok(st) = indicatif::ProgressStyle::with_template(
-            "{msg} [{bar:40}] {pos}/{len} trials, {elapsed} (eta {eta})",
-        ) {
-            b.set_style(st.progress_chars("=> "));
-        }
-        b.set_message(format!("study {}", cfg.kind.name()));
-        b
-    };
+    let bar = crate::ui::progress(n_jobs as usize, &format!("study {}", cfg.kind.name()));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()
         .context("cannot start the worker threads")?;
     let t0 = std::time::Instant::now();
-    let res = pool.install(|| study::run_study(&cfg, &|| bar.inc(1)))?;
+    let res = pool.install(|| study::run_study(&cfg, &|| bar.inc()))?;
     let dt = t0.elapsed().as_secs_f64();
-    bar.finish_and_clear();
+    bar.finish();
     let name = cfg.kind.name();
     let md = study::report::markdown(&res);
     crate::fsutil::write_atomic(

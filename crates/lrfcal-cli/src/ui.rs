@@ -8,17 +8,103 @@
 //!   counted in one line per kind with the views named (all of them stay in the result file).
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
+use std::sync::Arc;
 
-/// A progress bar over `n` items, hidden when `quiet` or when stderr is not a terminal.
-pub fn progress(n: usize, what: &str, quiet: bool) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
+/// How much goes to stderr: 0 quiet, 1 normal, 2 verbose (set once by `main` from the global flags).
+static LEVEL: AtomicU8 = AtomicU8::new(1);
+/// `--progress`: plain progress lines even when stderr is not a terminal.
+static PLAIN: AtomicBool = AtomicBool::new(false);
+
+/// Set the global output level from `--quiet`, `--verbose` and `--progress`.
+pub fn init(quiet: bool, verbose: bool, plain_progress: bool) {
+    let level = if quiet {
+        0
+    } else if verbose {
+        2
+    } else {
+        1
+    };
+    LEVEL.store(level, Ordering::Relaxed);
+    PLAIN.store(plain_progress && !quiet, Ordering::Relaxed);
+}
+
+/// `--quiet` was given: no progress, no routine notes.
+pub fn quiet() -> bool {
+    LEVEL.load(Ordering::Relaxed) == 0
+}
+
+/// Progress over `n` items: a bar on a terminal (indicatif's stderr target, which draws nothing
+/// into a pipe or a file), plain `what: k/n` lines with `--progress` (about 20 of them, for logs),
+/// nothing with `--quiet`. Cheap to clone and safe to advance from worker threads.
+#[derive(Clone)]
+pub struct Progress {
+    bar: ProgressBar,
+    plain: Option<Arc<Plain>>,
+}
+
+struct Plain {
+    what: String,
+    n: u64,
+    done: AtomicU64,
+}
+
+impl Progress {
+    /// One more item done.
+    pub fn inc(&self) {
+        self.bar.inc(1);
+        if let Some(p) = &self.plain {
+            let k = p.done.fetch_add(1, Ordering::Relaxed) + 1;
+            if k % (p.n / 20).max(1) == 0 || k == p.n {
+                eprintln!("{}: {k}/{}", p.what, p.n);
+            }
+        }
+    }
+
+    /// `k` items done (for callers that report a position rather than single steps).
+    pub fn set_position(&self, k: usize) {
+        self.bar.set_position(k as u64);
+        if let Some(p) = &self.plain {
+            let k = k as u64;
+            let prev = p.done.swap(k, Ordering::Relaxed);
+            let step = (p.n / 20).max(1);
+            if k > prev && (k / step > prev / step || k == p.n) {
+                eprintln!("{}: {k}/{}", p.what, p.n);
+            }
+        }
+    }
+
+    /// Remove the bar (plain lines stay: they are a log).
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// A [`Progress`] over `n` items labelled `what`.
+pub fn progress(n: usize, what: &str) -> Progress {
+    if quiet() {
+        return Progress {
+            bar: ProgressBar::hidden(),
+            plain: None,
+        };
+    }
+    if PLAIN.load(Ordering::Relaxed) {
+        return Progress {
+            bar: ProgressBar::hidden(),
+            plain: Some(Arc::new(Plain {
+                what: what.to_string(),
+                n: n as u64,
+                done: AtomicU64::new(0),
+            })),
+        };
     }
     let bar = ProgressBar::with_draw_target(Some(n as u64), ProgressDrawTarget::stderr());
-    if let Ok(st) = ProgressStyle::with_template(&format!("{what} [{{bar:30}}] {{pos}}/{{len}}")) {
+    if let Ok(st) = ProgressStyle::with_template(&format!(
+        "{what} [{{bar:30}}] {{pos}}/{{len}} ({{elapsed}}, eta {{eta}})"
+    )) {
         bar.set_style(st.progress_chars("=> "));
     }
-    bar
+    Progress { bar, plain: None }
 }
 
 /// Routine warning kinds: (substring of the message, one-line description).
@@ -39,8 +125,9 @@ fn routine_kind(message: &str) -> Option<usize> {
 }
 
 /// Lines to print for `(view, message)` warnings: the ones that matter one by one, the routine
-/// ones one line per kind (up to 8 views named, then a count).
-pub fn warning_lines<I>(warnings: I) -> Vec<String>
+/// ones one line per kind (up to 8 views named, then a count); `level` 0 (quiet) drops the
+/// routine ones, 2 (verbose) prints them one by one.
+pub fn warning_lines<I>(warnings: I, level: u8) -> Vec<String>
 where
     I: IntoIterator<Item = (Option<String>, String)>,
 {
@@ -48,6 +135,8 @@ where
     let mut routine: Vec<Vec<String>> = vec![Vec::new(); ROUTINE.len()];
     for (view, message) in warnings {
         match (routine_kind(&message), view) {
+            (Some(_), _) if level == 0 => {}
+            (Some(_), Some(v)) if level >= 2 => lines.push(format!("note: {v}: {message}")),
             (Some(k), Some(v)) => routine[k].push(v),
             (_, Some(v)) => lines.push(format!("warning: {v}: {message}")),
             (_, None) => lines.push(format!("warning: {message}")),
@@ -78,7 +167,7 @@ pub fn print_warnings<I>(warnings: I)
 where
     I: IntoIterator<Item = (Option<String>, String)>,
 {
-    for l in warning_lines(warnings) {
+    for l in warning_lines(warnings, LEVEL.load(Ordering::Relaxed)) {
         eprintln!("{l}");
     }
 }
@@ -105,7 +194,7 @@ mod tests {
             (Some("c.png".into()), "range is an outlier".into()),
             (None, "orientation of 1 of 3 boards chosen".into()),
         ];
-        let l = warning_lines(ws);
+        let l = warning_lines(ws.clone(), 1);
         assert_eq!(l.len(), 4, "{l:?}");
         assert_eq!(l[0], "warning: c.png: range is an outlier");
         assert_eq!(l[1], "warning: orientation of 1 of 3 boards chosen");
@@ -113,12 +202,21 @@ mod tests {
             l[2].starts_with("note: spot saturated") && l[2].ends_with("2 view(s): a.png, b.png")
         );
         assert!(l[3].contains("1 view(s): b.png"));
+        // --quiet keeps what changes the result, drops the routine notes.
+        let q = warning_lines(ws.clone(), 0);
+        assert_eq!(q, l[..2].to_vec());
+        // --verbose lists the routine ones one by one.
+        let v = warning_lines(ws, 2);
+        assert_eq!(v.len(), 5, "{v:?}");
+        assert!(v
+            .iter()
+            .any(|x| x == "note: b.png: 2 corner(s) could not be refined (left out)"));
     }
 
     #[test]
     fn long_view_lists_are_cut_with_a_count() {
         let ws = (0..20).map(|k| (Some(format!("{k:04}")), "spot saturated".to_string()));
-        let l = warning_lines(ws);
+        let l = warning_lines(ws, 1);
         assert_eq!(l.len(), 1);
         assert!(
             l[0].contains("20 view(s)") && l[0].ends_with(" and 12 more"),
