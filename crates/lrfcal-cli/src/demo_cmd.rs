@@ -134,13 +134,24 @@ fn detect_all(dir: &std::path::Path) -> Result<Observations> {
         ..Default::default()
     };
     let (obs, warnings) = detect_dataset(&ds, &opts, |_| {});
-    crate::ui::print_warnings(warnings.into_iter().map(|w| (w.view, w.message)));
+    // The demo's spot is as bright as a real one, so it clips on white squares: that is
+    // expected here and said once below, not warned about (any other warning is printed).
+    let (clipped, others): (Vec<_>, Vec<_>) = warnings
+        .into_iter()
+        .partition(|w| w.message.contains("spot saturated"));
+    crate::ui::print_warnings(others.into_iter().map(|w| (w.view, w.message)));
     let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
     let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
     println!(
         "detected the board in {boards} of {} images and the laser spot in {spots}",
         obs.views.len()
     );
+    if !clipped.is_empty() {
+        println!(
+            "(expected: the spot clips on white squares in {} views; its clipped pixels are fitted as censored observations)",
+            clipped.len()
+        );
+    }
     Ok(obs)
 }
 

@@ -61,3 +61,14 @@ fn quiet_and_verbose_cannot_be_given_together() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
 }
+
+#[test]
+fn the_demo_raises_no_warning_about_its_own_data() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let o = lrfcal(tmp.path(), &["demo"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.trim().is_empty(), "the demo warned about itself: {e}");
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("detected the board in 12 of 12"), "{out}");
+}
