@@ -1,0 +1,153 @@
+//! Degeneracy checks: undetermined parameters, Cramer-Rao bounds, observability warnings.
+
+use super::*;
+
+/// The estimated parameters whose std is not finite or beyond a sane bound: focal length std
+/// above 25 % of it, principal point std above the image's larger side, beam origin std above
+/// 1 m, direction std above 20 degrees, range scale std above 0.5. `None` when all are
+/// determined.
+pub(super) fn undetermined_params(cal: &Calibration, sol: &Solution) -> Option<Error> {
+    let fixed = &sol.cfg.fixed;
+    let cov = &cal.covariance;
+    let sd = |k: usize| cov[k][k].max(0.0).sqrt();
+    let finite = |k: usize| cov[k][k].is_finite();
+    let f = cal.camera.fx.abs().max(1.0);
+    let side = cal.camera.image_size[0].max(cal.camera.image_size[1]) as f64;
+    let mut bad = Vec::new();
+    let mut check = |k: usize, limit: f64, name: &str, unit: &str| {
+        if !fixed[k] && (!finite(k) || sd(k) > limit) {
+            bad.push(format!(
+                "{name} (std {:.3e} {unit}, limit {limit:.3e})",
+                sd(k)
+            ));
+        }
+    };
+    check(I_FU, 0.25 * f, "fx", "px");
+    check(I_FV, 0.25 * f, "fy", "px");
+    check(I_U0, side, "cx", "px");
+    check(I_V0, side, "cy", "px");
+    if cal.laser.is_some() {
+        for (k, n) in [
+            (I_O, "origin x"),
+            (I_O + 1, "origin y"),
+            (I_O + 2, "origin z"),
+        ] {
+            check(k, 1000.0, n, "mm");
+        }
+        check(I_RS, 0.5, "range scale", "");
+        let dir = (cov[I_DIR][I_DIR].max(0.0) + cov[I_DIR + 1][I_DIR + 1].max(0.0)).sqrt();
+        if !fixed[I_DIR] && (!dir.is_finite() || dir.to_degrees() > 20.0) {
+            bad.push(format!(
+                "beam direction (std {:.3e} deg, limit 20)",
+                dir.to_degrees()
+            ));
+        }
+    }
+    if cov.iter().flatten().any(|x| !x.is_finite()) && bad.is_empty() {
+        bad.push("the normal equations are singular".into());
+    }
+    (!bad.is_empty()).then(|| Error::Undetermined {
+        params: bad.join(", "),
+        cause: "the views do not determine them (identical or nearly parallel boards, or too few views)".into(),
+        fix: "take views with the board tilted 20-45 degrees about different axes and at several distances".into(),
+    })
+}
+
+/// The Cramer-Rao bound of this model for simulated data: the covariance of the ML estimate at the
+/// true parameters with the true noise levels (same Jacobian code as the refinement), as standard
+/// deviations. Every view with a spot (and a range) contributes, as in the simulation.
+pub fn cramer_rao(
+    obs: &Observations,
+    truth: &crate::sim::Truth,
+    noise: &crate::sim::Noise,
+    opts: &Options,
+) -> Option<(Uncertainty, DMatrix<f64>)> {
+    let n = obs.views.len();
+    let [w, h] = obs.image_size;
+    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let tied = opts.model.center == CenterMode::Tied;
+    let g = globals_of(&truth.camera, &truth.beam, scale);
+    let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
+    let state = State {
+        g,
+        dir: truth.beam.direction,
+        rot: poses.iter().map(|p| p.r).collect(),
+        trans: poses.iter().map(|p| p.t).collect(),
+    };
+    let mut fixed = model_fixed(&opts.model);
+    fixed[I_RS] = matches!(opts.range_model, RangeModel::None | RangeModel::Offset);
+    fixed[I_RB] = matches!(opts.range_model, RangeModel::None | RangeModel::Scale);
+    let cfg = Config {
+        kind: opts.model.kind,
+        tied,
+        scale,
+        fixed,
+        w_corner: 1.0 / noise.corner_px.max(1e-9),
+        w_spot: 1.0 / noise.spot_px.max(1e-9),
+        w_range: 1.0 / noise.range_mm.max(1e-9),
+        huber: None,
+    };
+    let usage = Usage {
+        corners: vec![true; n],
+        spot: obs.views.iter().map(|v| v.laser_px.is_some()).collect(),
+        range: obs.views.iter().map(|v| v.range_mm.is_some()).collect(),
+    };
+    let p = JointProblem::new(obs, cfg.clone(), usage);
+    let mut ne = Normal::zeros(NG, n);
+    p.linearize(&state, &mut ne);
+    ne.fix(&fixed);
+    let (cov, _) = covariance(&ne, &fixed)?;
+    Some((uncertainty_of(&cov, &cfg, 1.0), cov))
+}
+
+/// Degeneracy read off the refined covariance (not thresholds on the inputs): a parameter whose
+/// standard deviation is a large fraction of its range is unobserved by these views.
+pub(super) fn degeneracy_warnings(
+    cov: &DMatrix<f64>,
+    camera: &Camera,
+    image_size: [u32; 2],
+    laser: Option<&LaserResult>,
+    warnings: &mut Vec<Warning>,
+) {
+    if cov.iter().any(|x| !x.is_finite()) {
+        warnings.push(Warning::global(
+            "degenerate: the normal equations are singular, some parameter is not determined by these views; vary the board tilt and distance".into(),
+        ));
+        return;
+    }
+    let sd = |k: usize| cov[(k, k)].max(0.0).sqrt();
+    let f = camera.intrinsics.fu;
+    if sd(I_FU) / f > 0.05 || sd(I_FV) / f > 0.05 {
+        warnings.push(Warning::global(format!(
+            "degenerate: focal length unobserved (std {:.1} px = {:.1}%): boards nearly parallel to each other; tilt the board 20-45 degrees about different axes",
+            sd(I_FU),
+            100.0 * sd(I_FU) / f
+        )));
+    }
+    let w = image_size[0].max(image_size[1]) as f64;
+    if sd(I_U0) > 0.02 * w || sd(I_V0) > 0.02 * w {
+        warnings.push(Warning::global(format!(
+            "degenerate: principal point poorly observed (std {:.1}, {:.1} px): boards nearly parallel to each other; tilt the board about both image axes",
+            sd(I_U0),
+            sd(I_V0)
+        )));
+    }
+    if let Some(l) = laser {
+        let d = Vector3::from(l.direction);
+        let so = cov.fixed_view::<3, 3>(I_O, I_O).into_owned();
+        let along = (d.transpose() * so * d)[(0, 0)].max(0.0).sqrt();
+        let dir = (cov[(I_DIR, I_DIR)].max(0.0) + cov[(I_DIR + 1, I_DIR + 1)].max(0.0))
+            .sqrt()
+            .to_degrees();
+        if dir > 5.0 {
+            warnings.push(Warning::global(format!(
+                "degenerate: beam direction unobserved (std {dir:.1} deg): the spots are too close together; place the board at several distances along the beam"
+            )));
+        }
+        if along > 50.0 {
+            warnings.push(Warning::global(format!(
+                "degenerate: beam origin along the beam unobserved (std {along:.0} mm): vary the board distance between views"
+            )));
+        }
+    }
+}

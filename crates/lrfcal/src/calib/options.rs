@@ -1,0 +1,195 @@
+//! Options of a calibration run: camera model, cost, laser mode, range model, outlier policy.
+
+use super::*;
+
+/// Result file format version.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Where the distortion centre comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CenterMode {
+    /// Estimated (default).
+    #[default]
+    Free,
+    /// Tied to the principal point.
+    Tied,
+}
+
+/// Camera model choices.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelOptions {
+    pub kind: ModelKind,
+    pub estimate_skew: bool,
+    pub center: CenterMode,
+    /// Two division coefficients (default) or one.
+    pub two_coeffs: bool,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        Self {
+            kind: ModelKind::Division,
+            estimate_skew: false,
+            center: CenterMode::Free,
+            two_coeffs: true,
+        }
+    }
+}
+
+/// The cost of the refinement.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CostKind {
+    /// Maximum likelihood: residuals weighted by the noise of each kind (default).
+    #[default]
+    Ml,
+    /// Paper eq. 33: corners weight 1, spot weight gamma, ranges weight 1 per mm.
+    Paper,
+}
+
+/// How the laser is seen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LaserMode {
+    /// Visible when at least 2 views have a spot pixel.
+    #[default]
+    Auto,
+    Visible,
+    Invisible,
+}
+
+/// Range model `measured = scale * true + offset`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RangeModel {
+    #[default]
+    None,
+    Offset,
+    Scale,
+    OffsetScale,
+}
+
+impl RangeModel {
+    /// `measured = scale * true + offset` with the estimated terms and their std; a term the
+    /// model holds fixed is said to be fixed (never printed as "+- 0.000").
+    pub fn describe(
+        self,
+        scale: f64,
+        scale_std: f64,
+        offset_mm: f64,
+        offset_std_mm: f64,
+    ) -> String {
+        let sc = format!("scale {scale:.5} +- {scale_std:.5}");
+        let of = format!("offset {offset_mm:.2} +- {offset_std_mm:.2} mm");
+        match self {
+            RangeModel::None => "none (scale 1 and offset 0, fixed)".into(),
+            RangeModel::Offset => format!("offset: {of} (scale fixed at 1)"),
+            RangeModel::Scale => format!("scale: {sc} (offset fixed at 0)"),
+            RangeModel::OffsetScale => format!("offset+scale: {sc}, {of}"),
+        }
+    }
+}
+
+/// Calibration options.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Options {
+    pub model: ModelOptions,
+    pub cost: CostKind,
+    /// Spot weight of the paper's cost (eq. 33).
+    pub gamma: f64,
+    /// Range noise (mm). With [`Options::estimate_range_noise`] (default) the prior, used only
+    /// when the ranges have too little redundancy to estimate their noise (see
+    /// [`crate::refine::robust`]); otherwise the fixed value the user imposes.
+    pub sigma_range_mm: f64,
+    /// Estimate the range noise from the data by variance components (default); `false`: the
+    /// user imposes `sigma_range_mm` (`--range-sigma`).
+    #[serde(default = "yes")]
+    pub estimate_range_noise: bool,
+    /// False-alarm rate per datum of the outlier test of spots and ranges (default 0.1 %).
+    #[serde(default = "default_alpha")]
+    pub outlier_alpha: f64,
+    /// With `range_model` none: choose none or scale (a 1-D LRF's offset is its origin) from the
+    /// data before any range is tested as an outlier (default; the scale is taken when its std
+    /// is below 1 % and it differs from 1 by more than 2.576 std). `false`, or another
+    /// `range_model`: the model as given.
+    #[serde(default = "yes")]
+    pub range_model_auto: bool,
+    /// A camera calibration on purpose: the laser data are left out and the laser is not
+    /// reported (without it, a 1-D run with no range is refused as undetermined).
+    #[serde(default)]
+    pub camera_only: bool,
+    /// Return (and let the CLI write) a result whose parameters are not all determined, marked
+    /// `"status": "degenerate"`, instead of [`Error::Undetermined`].
+    #[serde(default)]
+    pub allow_degenerate: bool,
+    /// Huber threshold on normalised residuals (`None`: plain least squares).
+    pub huber: Option<f64>,
+    /// Reject views whose spot, range or corners are outliers (reported by name).
+    pub reject_outliers: bool,
+    pub laser: LaserMode,
+    pub range_model: RangeModel,
+    pub max_iter: usize,
+    /// RANSAC inlier threshold of the invisible-beam solve (mm); 0 (default): derived from the
+    /// data (least median of squares scale, [`crate::init::laser::beam_from_planes_ransac`]).
+    pub ransac_threshold_mm: f64,
+    /// Skip the refinement: report the linear estimate.
+    pub linear_only: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            model: ModelOptions::default(),
+            cost: CostKind::Ml,
+            gamma: 5.0,
+            sigma_range_mm: 1.0,
+            estimate_range_noise: true,
+            outlier_alpha: 1e-3,
+            range_model_auto: true,
+            camera_only: false,
+            allow_degenerate: false,
+            huber: None,
+            reject_outliers: true,
+            laser: LaserMode::Auto,
+            range_model: RangeModel::None,
+            max_iter: 100,
+            ransac_threshold_mm: 0.0,
+            linear_only: false,
+        }
+    }
+}
+
+pub(super) fn yes() -> bool {
+    true
+}
+
+pub(super) fn default_alpha() -> f64 {
+    1e-3
+}
+
+/// The range model actually fitted for a 1-D LRF (an offset folds into the beam origin).
+pub fn effective_range_model(m: RangeModel, one_d: bool) -> RangeModel {
+    match (m, one_d) {
+        (RangeModel::Offset, true) => RangeModel::None,
+        (RangeModel::OffsetScale, true) => RangeModel::Scale,
+        (m, _) => m,
+    }
+}
+
+#[cfg(test)]
+mod range_model_text {
+    use super::RangeModel;
+
+    #[test]
+    fn a_fixed_term_is_said_to_be_fixed_not_given_a_zero_std() {
+        let s = RangeModel::Scale.describe(1.02485, 0.00382, 0.0, 0.0);
+        assert_eq!(s, "scale: scale 1.02485 +- 0.00382 (offset fixed at 0)");
+        assert!(!RangeModel::Offset
+            .describe(1.0, 0.0, 3.1, 0.4)
+            .contains("+- 0.0000"));
+        assert!(RangeModel::OffsetScale
+            .describe(1.01, 0.002, 3.1, 0.4)
+            .contains("offset 3.10 +- 0.40 mm"));
+    }
+}

@@ -1,0 +1,268 @@
+//! The result file: [`Calibration`] (camera, laser, metrics, uncertainty, views, warnings).
+
+use super::*;
+
+/// Noise level of one residual group.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NoiseLevel {
+    /// Standard deviation (px or mm).
+    pub value: f64,
+    /// Estimated from these data (variance components).
+    pub estimated: bool,
+    /// `estimated`, `given` (imposed by the user) or `prior` (too little redundancy to estimate:
+    /// the stated prior is used).
+    pub source: String,
+    /// The group's redundancy `sum (1 - h_ii)` (its share of the degrees of freedom).
+    pub redundancy: f64,
+    /// Residuals in the group.
+    pub n: usize,
+}
+
+/// Which noise levels were estimated and which were given.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NoiseReport {
+    pub corner_px: Option<NoiseLevel>,
+    pub spot_px: Option<NoiseLevel>,
+    pub range_mm: Option<NoiseLevel>,
+    /// False-alarm rate per datum of the outlier tests.
+    pub outlier_alpha: f64,
+}
+
+/// A warning, optionally tied to a view.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Warning {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub view: Option<String>,
+    pub message: String,
+}
+
+impl Warning {
+    pub fn view(name: &str, message: String) -> Self {
+        Self {
+            view: Some(name.to_string()),
+            message,
+        }
+    }
+    pub fn global(message: String) -> Self {
+        Self {
+            view: None,
+            message,
+        }
+    }
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.view {
+            Some(v) => write!(f, "view '{v}': {}", self.message),
+            None => write!(f, "{}", self.message),
+        }
+    }
+}
+
+/// Camera part of the result.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CameraResult {
+    pub model: ModelKind,
+    pub image_size: [u32; 2],
+    pub fx: f64,
+    pub fy: f64,
+    pub skew: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// Division model: centre (px) and `[l1 (px^-2), l2 (px^-4)]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distortion_center: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lambda: Option<[f64; 2]>,
+    /// Brown model: OpenCV `[k1, k2, p1, p2, k3]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub brown: Option<[f64; 5]>,
+}
+
+/// Laser part of the result. `rotation`/`translation` map laser to camera: `X_c = R X_l + t`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LaserResult {
+    pub kind: String,
+    pub visible: bool,
+    pub origin: [f64; 3],
+    pub direction: [f64; 3],
+    pub rotation: [[f64; 3]; 3],
+    pub translation: [f64; 3],
+    pub range_model: RangeModel,
+    pub range_scale: f64,
+    pub range_offset_mm: f64,
+    /// Span of the ranges used (mm).
+    pub range_span_mm: [f64; 2],
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Metrics {
+    pub reprojection_rms_px: f64,
+    /// Mean corner reprojection distance (eq. 37).
+    #[serde(rename = "E_rp")]
+    pub e_rp: f64,
+    /// Eq. 35: mean over corners of (corner distance + gamma * spot distance per view).
+    #[serde(rename = "E_dr")]
+    pub e_dr: f64,
+    pub spot_rms_px: Option<f64>,
+    pub range_rms_mm: Option<f64>,
+    /// Noise levels used as weights (estimated or given).
+    pub sigma_corner_px: f64,
+    pub sigma_spot_px: f64,
+    pub sigma_range_mm: f64,
+    pub iterations: usize,
+    pub cost: CostKind,
+    /// How the noise levels above were obtained.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<NoiseReport>,
+}
+
+/// Standard deviations (1 sigma) of the estimated parameters (0 when fixed).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Uncertainty {
+    pub fx: f64,
+    pub fy: f64,
+    pub skew: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub distortion_center: [f64; 2],
+    pub lambda: [f64; 2],
+    pub brown: [f64; 5],
+    pub origin_mm: [f64; 3],
+    /// Direction uncertainty as an angle (deg, 1 sigma, root of the two tangent variances).
+    pub direction_deg: f64,
+    pub range_scale: f64,
+    pub range_offset_mm: f64,
+    /// Correlation of du with u0 and of dv with v0 (near +-1: the data cannot separate them).
+    pub corr_center_principal: [f64; 2],
+    /// Residual variance factor the covariance was scaled by.
+    pub variance_factor: f64,
+}
+
+/// Per-view outcome.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ViewResult {
+    pub name: String,
+    pub used: bool,
+    pub laser_used: bool,
+    /// The spot pixel entered the refinement.
+    #[serde(default)]
+    pub spot_used: bool,
+    /// The range entered the refinement.
+    #[serde(default)]
+    pub range_used: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    pub n_corners: usize,
+    pub corner_rms_px: Option<f64>,
+    pub spot_residual_px: Option<f64>,
+    pub range_residual_mm: Option<f64>,
+    pub range_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<PoseRecord>,
+    /// The outlier test of the spot (standardized residual, statistic, critical value).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spot_test: Option<crate::refine::robust::DatumTest>,
+    /// The outlier test of the range.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range_test: Option<crate::refine::robust::DatumTest>,
+    /// Per-corner residuals `[index, du, dv]` (for plots).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub residuals: Vec<[f64; 3]>,
+}
+
+/// Parameter labels of [`Calibration::covariance`].
+pub const PARAM_NAMES: [&str; NG] = [
+    "fu",
+    "fv",
+    "skew",
+    "u0",
+    "v0",
+    "c0",
+    "c1",
+    "c2",
+    "c3",
+    "c4",
+    "Ox",
+    "Oy",
+    "Oz",
+    "dir_a",
+    "dir_b",
+    "range_scale",
+    "range_offset",
+];
+
+/// The calibration result (the result JSON).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Calibration {
+    pub format_version: u32,
+    /// `ok`, or `degenerate` (some estimated parameter not determined; written only with
+    /// `--allow-degenerate`).
+    #[serde(default = "status_ok")]
+    pub status: String,
+    pub camera: CameraResult,
+    pub laser: Option<LaserResult>,
+    pub metrics: Metrics,
+    pub uncertainty: Uncertainty,
+    pub views: Vec<ViewResult>,
+    pub warnings: Vec<Warning>,
+    pub board: crate::obs::Board,
+    /// Covariance of the global parameters in the layout of [`PARAM_NAMES`] (division `c0, c1`
+    /// are `l1 S^2, l2 S^4` with `S = covariance_scale`).
+    pub covariance: Vec<Vec<f64>>,
+    pub covariance_scale: f64,
+}
+
+pub(super) fn status_ok() -> String {
+    "ok".into()
+}
+
+impl Calibration {
+    /// The camera model.
+    pub fn camera(&self) -> Camera {
+        let c = &self.camera;
+        let intrinsics = Intrinsics::new(c.fx, c.fy, c.skew, c.cx, c.cy);
+        let distortion = match c.model {
+            ModelKind::Division => {
+                let e = c.distortion_center.unwrap_or([c.cx, c.cy]);
+                let l = c.lambda.unwrap_or([0.0, 0.0]);
+                Distortion::Division(Division::new(e, l[0], l[1]))
+            }
+            ModelKind::Brown => Distortion::Brown(Brown::from_coeffs(c.brown.unwrap_or([0.0; 5]))),
+        };
+        Camera {
+            intrinsics,
+            distortion,
+        }
+    }
+
+    /// The beam, if calibrated.
+    pub fn beam(&self) -> Option<Beam> {
+        self.laser
+            .as_ref()
+            .map(|l| Beam::new(Vector3::from(l.origin), Vector3::from(l.direction)))
+    }
+
+    /// 3-D point (camera frame, mm) of a range reading, through the range model.
+    pub fn laser_point(&self, range_mm: f64) -> Option<Vector3<f64>> {
+        let l = self.laser.as_ref()?;
+        let true_range = (range_mm - l.range_offset_mm) / l.range_scale;
+        Some(self.beam()?.point(true_range))
+    }
+
+    /// Where the spot of a range reading appears in the (distorted) image.
+    pub fn spot_pixel(&self, range_mm: f64) -> Option<Vector2<f64>> {
+        self.camera().project(&self.laser_point(range_mm)?)
+    }
+
+    /// Ideal (undistorted) pixel of a distorted pixel.
+    pub fn undistort(&self, px: &Vector2<f64>) -> Option<Vector2<f64>> {
+        self.camera().undistort(px)
+    }
+
+    /// Viewing ray (unit, camera frame) of a distorted pixel.
+    pub fn ray(&self, px: &Vector2<f64>) -> Option<Vector3<f64>> {
+        self.camera().ray(px).map(|r| r.normalize())
+    }
+}

@@ -1,0 +1,156 @@
+//! Between the linear estimate, the refinement state and the result: global parameter vector,
+//! fixed mask, camera of a state, and the refined [`Solution`].
+
+use super::*;
+
+/// Global parameter vector (layout of [`PARAM_NAMES`]) of a camera and a beam; the direction
+/// slots are tangent increments (0) and the range model starts at identity.
+pub(super) fn globals_of(camera: &Camera, beam: &Beam, scale: f64) -> [f64; NG] {
+    let k = &camera.intrinsics;
+    let mut g = [0.0; NG];
+    g[I_FU] = k.fu;
+    g[I_FV] = k.fv;
+    g[I_SKEW] = k.skew;
+    g[I_U0] = k.u0;
+    g[I_V0] = k.v0;
+    match &camera.distortion {
+        Distortion::Division(d) => {
+            g[I_C] = d.l1 * scale * scale;
+            g[I_C + 1] = d.l2 * scale.powi(4);
+            g[I_C + 2] = d.center[0];
+            g[I_C + 3] = d.center[1];
+        }
+        Distortion::Brown(b) => g[I_C..I_C + 5].copy_from_slice(&b.coeffs()),
+    }
+    g[I_O..I_O + 3].copy_from_slice(beam.origin.as_slice());
+    g
+}
+
+/// Camera parameters held fixed by the model options (skew, unused / tied distortion slots).
+pub(super) fn model_fixed(model: &ModelOptions) -> [bool; NG] {
+    let mut fixed = [false; NG];
+    fixed[I_SKEW] = !model.estimate_skew;
+    if model.kind == ModelKind::Division {
+        let tied = model.center == CenterMode::Tied;
+        fixed[I_C + 4] = true;
+        fixed[I_C + 1] = !model.two_coeffs;
+        fixed[I_C + 2] = tied;
+        fixed[I_C + 3] = tied;
+    }
+    fixed
+}
+
+pub(super) fn state_from_linear(lin: &LinearEstimate, scale: f64, n: usize) -> State {
+    let beam = lin
+        .beam
+        .unwrap_or(Beam::new(Vector3::zeros(), Vector3::z()));
+    let g = globals_of(&lin.camera, &beam, scale);
+    let mut rot = vec![Matrix3::identity(); n];
+    let mut trans = vec![Vector3::new(0.0, 0.0, 1000.0); n];
+    for (i, p) in lin.poses.iter().enumerate() {
+        if let Some(p) = p {
+            rot[i] = p.r;
+            trans[i] = p.t;
+        }
+    }
+    State {
+        g,
+        dir: beam.direction,
+        rot,
+        trans,
+    }
+}
+
+/// Camera from a state.
+pub fn camera_of(s: &State, kind: ModelKind, tied: bool, scale: f64) -> Camera {
+    let g = &s.g;
+    let intr = Intrinsics::new(g[I_FU], g[I_FV], g[I_SKEW], g[I_U0], g[I_V0]);
+    let distortion = match kind {
+        ModelKind::Division => {
+            let c = if tied {
+                [g[I_U0], g[I_V0]]
+            } else {
+                [g[I_C + 2], g[I_C + 3]]
+            };
+            Distortion::Division(Division::new(
+                c,
+                g[I_C] / (scale * scale),
+                g[I_C + 1] / scale.powi(4),
+            ))
+        }
+        ModelKind::Brown => Distortion::Brown(Brown::from_coeffs([
+            g[I_C],
+            g[I_C + 1],
+            g[I_C + 2],
+            g[I_C + 3],
+            g[I_C + 4],
+        ])),
+    };
+    Camera {
+        intrinsics: intr,
+        distortion,
+    }
+}
+
+/// Everything a refinement run produced, before it is written up.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    pub state: State,
+    pub cfg: Config,
+    pub usage: Usage,
+    pub iterations: usize,
+    pub cost: f64,
+    /// Unscaled `(J^T J)^-1` of the global parameters (weighted residuals).
+    pub cov: DMatrix<f64>,
+    pub n_residuals: usize,
+    pub n_free: usize,
+    /// Outlier tests of each view's spot and range (ML cost).
+    pub tests: Vec<[Option<crate::refine::robust::DatumTest>; 2]>,
+    /// The noise levels and how they were obtained (ML cost).
+    pub noise: Option<NoiseReport>,
+}
+
+pub(super) fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+pub(super) fn finish(p: &JointProblem, s: State, iterations: usize) -> Solution {
+    let mut ne = Normal::zeros(NG, p.n_blocks());
+    let cost = p.linearize(&s, &mut ne);
+    let fixed = p.fixed();
+    ne.fix(&fixed);
+    let cov = covariance(&ne, &fixed)
+        .map(|c| c.0)
+        .unwrap_or_else(|| DMatrix::from_element(NG, NG, f64::NAN));
+    let mut n_res = 0;
+    let mut n_views = 0;
+    for (i, v) in p.obs.views.iter().enumerate() {
+        if p.usage.corners[i] {
+            n_res += 2 * v.n_corners();
+            n_views += 1;
+        }
+        if p.usage.spot[i] && v.laser_px.is_some() {
+            n_res += 2;
+        }
+        if p.usage.range[i] && v.range_mm.is_some() {
+            n_res += 1;
+        }
+    }
+    let n_free = fixed.iter().filter(|f| !**f).count() + 6 * n_views;
+    Solution {
+        state: s,
+        cfg: p.cfg.clone(),
+        usage: p.usage.clone(),
+        iterations,
+        cost,
+        cov,
+        n_residuals: n_res,
+        n_free,
+        tests: vec![[None, None]; p.obs.views.len()],
+        noise: None,
+    }
+}

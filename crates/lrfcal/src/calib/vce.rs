@@ -1,0 +1,219 @@
+//! Noise of every residual group from the data (variance components) and the standardized
+//! residual test of every spot and range.
+
+use super::*;
+
+/// Minimum redundancy of a spot or range group for its noise to be estimated (below it the
+/// stated prior is used: the spot group takes the corner sigma, the ranges `sigma_range_mm`).
+pub(super) const MIN_REDUNDANCY: f64 = 3.0;
+
+/// Significance of the range-scale Wald test of `--range-model auto` (two-sided 1 %), and the
+/// largest scale std at which the ranges are taken to span enough to tell (1 %).
+pub(super) const SCALE_Z: f64 = 2.576;
+pub(super) const SCALE_STD_MAX: f64 = 0.01;
+
+/// Outcome of one variance-component fit.
+pub(super) struct VceFit {
+    pub(super) hat: Option<crate::refine::robust::LaserHat>,
+    pub(super) noise: NoiseReport,
+    /// Redundancy and whether the sigma was estimated: spots, ranges.
+    pub(super) r_spot: f64,
+    pub(super) r_range: f64,
+    pub(super) est_spot: bool,
+    pub(super) est_range: bool,
+}
+
+/// Fit with the noise of every group from the data: re-weight by the variance-component
+/// estimate `sigma_g^2 = sum e^2 / r_g` and re-fit until the sigmas move by less than 0.5 %
+/// ([`crate::refine::robust`]). `cand_*`: the laser data whose hat blocks are wanted (in use or
+/// set aside).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn fit_vce(
+    obs: &Observations,
+    cfg: &mut Config,
+    usage: &Usage,
+    mut s: State,
+    opts: &Options,
+    iters: &mut usize,
+    mut mu0: f64,
+    cands: (&[bool], &[bool]),
+) -> (State, VceFit) {
+    let n = obs.views.len();
+    let mut last = None;
+    let mut bumps = 0;
+    let (mut range_once, mut spot_once, mut range_held) = (false, false, false);
+    for _round in 0..15 {
+        let p = JointProblem::new(obs, cfg.clone(), usage.clone());
+        let set = Settings {
+            rel_tol: 1e-9,
+            abs_tol: 0.0,
+            mu0,
+            ..Settings::new(opts.max_iter)
+        };
+        mu0 = 1e-8;
+        let (s1, rep) = minimize_with(&p, s.clone(), set);
+        *iters += rep.iterations;
+        s = s1;
+        let hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
+        // corner residual sums (whitened with the current weight)
+        let (mut sc, mut nc, mut nv) = (0.0, 0usize, 0usize);
+        for i in 0..n {
+            if usage.corners[i] {
+                nv += 1;
+                for (_, c) in &p.raw_residuals(&s, i).corners {
+                    sc += (c[0] * c[0] + c[1] * c[1]) * cfg.w_corner * cfg.w_corner;
+                    nc += 2;
+                }
+            }
+        }
+        let n_free = cfg.fixed.iter().filter(|f| !**f).count() + 6 * nv;
+        let (mut ss, mut ns, mut ts, mut sr, mut nr, mut tr) = (0.0, 0usize, 0.0, 0.0, 0usize, 0.0);
+        if let Some(h) = &hat {
+            for i in 0..n {
+                if usage.spot[i] {
+                    if let Some((e, hh)) = h.spot[i] {
+                        ss += e[0] * e[0] + e[1] * e[1];
+                        ns += 2;
+                        ts += hh[0][0] + hh[1][1];
+                    }
+                }
+                if usage.range[i] {
+                    if let Some((e, hh)) = h.range[i] {
+                        sr += e * e;
+                        nr += 1;
+                        tr += hh;
+                    }
+                }
+            }
+        }
+        let r_s = ns as f64 - ts;
+        let r_r = nr as f64 - tr;
+        let r_c = nc as f64 - (n_free as f64 - ts - tr).max(0.0);
+        let sig_c_old = 1.0 / cfg.w_corner;
+        let sig_c = if r_c >= 1.0 {
+            (sig_c_old * (sc / r_c).sqrt()).max(1e-6)
+        } else {
+            sig_c_old
+        };
+        let level = |value: f64, est: bool, source: &str, r: f64, n: usize| NoiseLevel {
+            value,
+            estimated: est,
+            source: source.into(),
+            redundancy: r,
+            n,
+        };
+        let corner = level(sig_c, true, "estimated", r_c, nc);
+        let spot = if hat.is_some() && (r_s >= MIN_REDUNDANCY || (spot_once && r_s >= 1.0)) {
+            spot_once = true;
+            level(
+                ((ss / r_s).sqrt() / cfg.w_spot).max(1e-3),
+                true,
+                "estimated",
+                r_s,
+                ns,
+            )
+        } else {
+            level(sig_c, false, "prior", r_s, ns)
+        };
+        let range = if !opts.estimate_range_noise {
+            level(opts.sigma_range_mm, false, "given", r_r, nr)
+        } else if hat.is_some() && (r_r >= MIN_REDUNDANCY || (range_once && r_r >= 1.0)) {
+            // once estimated, the estimate is kept while any redundancy is left (the redundancy
+            // moves with the weight: falling back to the prior there would oscillate)
+            range_once = true;
+            level(
+                ((sr / r_r).sqrt() / cfg.w_range).max(1e-6 * opts.sigma_range_mm),
+                true,
+                "estimated",
+                r_r,
+                nr,
+            )
+        } else if hat.is_some() && range_once {
+            // The estimate ran down to where the board poses absorb the ranges (with this little
+            // redundancy the iteration's fixed point is zero): not estimable, the prior is used.
+            range_once = false;
+            range_held = true;
+            level(opts.sigma_range_mm, false, "prior", r_r, nr)
+        } else if hat.is_some() && nr >= 6 && bumps < 3 && !range_held {
+            // Too little redundancy at this weight: each board's pose absorbs its range (an
+            // invisible beam, far boards). A larger sigma frees the ranges; the estimate then
+            // comes back down to what the residuals say.
+            bumps += 1;
+            level(10.0 / cfg.w_range, false, "prior", r_r, nr)
+        } else {
+            level(opts.sigma_range_mm, false, "prior", r_r, nr)
+        };
+        let moved = |new: f64, w: f64| ((new * w) - 1.0).abs() > 5e-3;
+        let changed = moved(corner.value, cfg.w_corner)
+            || (ns > 0 && moved(spot.value, cfg.w_spot))
+            || (nr > 0 && moved(range.value, cfg.w_range));
+        cfg.w_corner = 1.0 / corner.value;
+        cfg.w_spot = 1.0 / spot.value;
+        cfg.w_range = 1.0 / range.value;
+        let (est_spot, est_range) = (spot.estimated, range.estimated);
+        let noise = NoiseReport {
+            corner_px: Some(corner),
+            spot_px: (ns > 0).then_some(spot),
+            range_mm: (nr > 0).then_some(range),
+            outlier_alpha: opts.outlier_alpha,
+        };
+        let fit = VceFit {
+            hat,
+            noise,
+            r_spot: r_s,
+            r_range: r_r,
+            est_spot,
+            est_range,
+        };
+        if !changed {
+            // the hat blocks were formed with these weights (to 0.5 %)
+            return (s, fit);
+        }
+        last = Some(fit);
+    }
+    // not converged in 15 rounds: the last weights, hat blocks re-formed with them
+    let p = JointProblem::new(obs, cfg.clone(), usage.clone());
+    let mut fit = last.unwrap_or(VceFit {
+        hat: None,
+        noise: NoiseReport::default(),
+        r_spot: 0.0,
+        r_range: 0.0,
+        est_spot: false,
+        est_range: false,
+    });
+    fit.hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
+    (s, fit)
+}
+
+/// The outlier tests of every spot and range with a hat block (in use or set aside).
+pub(super) type Tests = Vec<[Option<crate::refine::robust::DatumTest>; 2]>;
+
+pub(super) fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
+    use crate::refine::robust::test_datum;
+    let Some(h) = &fit.hat else {
+        return vec![[None, None]; usage.corners.len()];
+    };
+    (0..usage.corners.len())
+        .map(|i| {
+            let spot = h.spot[i].and_then(|(e, hh)| {
+                test_datum(&e, &hh, usage.spot[i], fit.r_spot, fit.est_spot, alpha)
+            });
+            // the solver's range row is predicted - measured; report measured - predicted
+            let range = h.range[i].and_then(|(e, hh)| {
+                test_datum(
+                    &[-e],
+                    &[[hh, 0.0], [0.0, 0.0]],
+                    usage.range[i],
+                    fit.r_range,
+                    fit.est_range,
+                    alpha,
+                )
+            });
+            [spot, range]
+        })
+        .collect()
+}
+
+pub(super) fn drop_datum_warnings(warnings: &mut Vec<Warning>, name: &str, needle: &str) {
+    warnings.retain(|w| !(w.view.as_deref() == Some(name) && w.message.contains(needle)));
+}

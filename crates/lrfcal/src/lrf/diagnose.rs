@@ -1,0 +1,160 @@
+//! Diagnosis against a simulated truth ([`diagnose`]).
+
+use super::*;
+
+/// Diagnostics of one simulated trial (efficiency study): extrinsic errors (rotation deg,
+/// translation mm) and costs of the estimator's own problem.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Diag {
+    /// Cost of the estimator's final problem at its estimate and at the truth.
+    pub cost_est: f64,
+    pub cost_truth: f64,
+    /// Same problem re-minimised from the truth: errors and cost.
+    pub from_truth_err: (f64, f64),
+    pub cost_from_truth: f64,
+    /// Oracle: board points selected by their true position, true noise weights, started at the
+    /// truth: errors and the bound over those points.
+    pub oracle_err: (f64, f64),
+    pub oracle_crb: ([f64; 3], [f64; 3]),
+}
+
+pub(super) fn truth_state(truth: &sim::LrfTruth, scale: f64) -> State {
+    let k = &truth.camera.intrinsics;
+    let mut g = [0.0; 10];
+    g[0] = k.fu;
+    g[1] = k.fv;
+    g[2] = k.skew;
+    g[3] = k.u0;
+    g[4] = k.v0;
+    match &truth.camera.distortion {
+        crate::camera::Distortion::Division(d) => {
+            g[5] = d.l1 * scale * scale;
+            g[6] = d.l2 * scale.powi(4);
+            g[7] = d.center[0];
+            g[8] = d.center[1];
+        }
+        crate::camera::Distortion::Brown(b) => g[5..10].copy_from_slice(&b.coeffs()),
+    }
+    let e = Pose::from(&truth.extrinsic);
+    let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
+    State {
+        cam: g,
+        er: e.r,
+        et: e.t,
+        rot: poses.iter().map(|p| p.r).collect(),
+        trans: poses.iter().map(|p| p.t).collect(),
+        range: [0.0, 0.0],
+    }
+}
+
+/// See [`Diag`].
+pub fn diagnose(
+    obs: &Observations,
+    truth: &sim::LrfTruth,
+    cal: &LrfCalibration,
+    opts: &LrfOptions,
+) -> Diag {
+    let n = obs.views.len();
+    let [w, h] = obs.image_size;
+    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let tied = opts.camera.model.center == CenterMode::Tied;
+    let fixed = scan_fixed(&opts.camera);
+    let st = truth_state(truth, scale);
+    let tp = Pose::from(&truth.extrinsic);
+    let ep = cal.extrinsic();
+    let se = State {
+        cam: cam_slots(&cal.camera, scale),
+        er: ep.r,
+        et: ep.t,
+        rot: cal
+            .views
+            .iter()
+            .map(|v| {
+                v.pose
+                    .as_ref()
+                    .map(|p| Pose::from(p).r)
+                    .unwrap_or_else(Matrix3::identity)
+            })
+            .collect(),
+        trans: cal
+            .views
+            .iter()
+            .map(|v| v.pose.as_ref().map(|p| Pose::from(p).t).unwrap_or_default())
+            .collect(),
+        range: [
+            cal.laser.base.range_scale - 1.0,
+            cal.laser.base.range_offset_mm,
+        ],
+    };
+    let cfg = Config {
+        kind: opts.camera.model.kind,
+        tied,
+        scale,
+        fixed,
+        w_corner: 1.0 / cal.metrics.sigma_corner_px,
+        w_scan: 1.0 / cal.metrics.sigma_scan_mm,
+        noise: opts.noise,
+    };
+    let pts: Vec<Vec<Vector3<f64>>> = (0..n)
+        .map(|i| {
+            cal.views[i]
+                .board_point_indices
+                .iter()
+                .map(|&k| v3(&obs.views[i].scan_points[k]))
+                .collect()
+        })
+        .collect();
+    let use_c = cal.views.iter().map(|v| v.used).collect::<Vec<_>>();
+    let p = ScanProblem::new(obs, cfg.clone(), use_c.clone(), pts);
+    let cost_est = p.cost(&se);
+    let cost_truth = p.cost(&st);
+    let (s1, r1) = minimize(&p, st.clone(), 100);
+    let e1 = Pose { r: s1.er, t: s1.et };
+    // oracle selection: the ray meets the true board plane inside the guarded pattern
+    let sq = obs.board.square_mm;
+    let g = opts.edge_guard_mm;
+    let (x0, x1) = (-sq + g, obs.board.cols as f64 * sq - g);
+    let (y0, y1) = (-sq + g, obs.board.rows as f64 * sq - g);
+    let mut oidx: Vec<Vec<usize>> = vec![vec![]; n];
+    let mut opts_pts: Vec<Vec<Vector3<f64>>> = vec![vec![]; n];
+    for i in 0..n {
+        let pose = Pose::from(&truth.poses[i]);
+        let inv = pose.inverse();
+        let (nn, d) = plane_of(&pose);
+        for (k, q) in obs.views[i].scan_points.iter().enumerate() {
+            let u = v3(q).normalize();
+            let den = nn.dot(&(tp.r * u));
+            if den.abs() < 1e-9 {
+                continue;
+            }
+            let rho = (d - nn.dot(&tp.t)) / den;
+            if rho <= 0.0 || (v3(q).norm() - rho).abs() > 5.0 * truth.noise_scan_mm {
+                continue;
+            }
+            let b = inv.apply(&(tp.r * (u * rho) + tp.t));
+            if b.x >= x0 && b.x <= x1 && b.y >= y0 && b.y <= y1 {
+                oidx[i].push(k);
+                opts_pts[i].push(v3(q));
+            }
+        }
+    }
+    let ocfg = Config {
+        w_corner: 1.0 / truth.noise_corner_px,
+        w_scan: 1.0 / truth.noise_scan_mm,
+        ..cfg
+    };
+    let po = ScanProblem::new(obs, ocfg, vec![true; n], opts_pts);
+    let (s2, _) = minimize(&po, st.clone(), 100);
+    let e2 = Pose { r: s2.er, t: s2.et };
+    let crb = cramer_rao(obs, truth, &oidx, opts)
+        .map(|x| (x.0, x.1))
+        .unwrap_or_default();
+    Diag {
+        cost_est,
+        cost_truth,
+        from_truth_err: extrinsic_errors(&e1, &tp),
+        cost_from_truth: r1.final_cost,
+        oracle_err: extrinsic_errors(&e2, &tp),
+        oracle_crb: crb,
+    }
+}

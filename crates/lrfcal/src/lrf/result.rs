@@ -1,0 +1,189 @@
+//! The scanner result file: [`LrfCalibration`], its options and parts.
+
+use super::*;
+
+/// Result format version of [`LrfCalibration`].
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Kind of range sensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum LrfKind {
+    #[serde(rename = "2d")]
+    TwoD,
+    #[serde(rename = "3d")]
+    ThreeD,
+}
+
+impl LrfKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LrfKind::TwoD => "2d",
+            LrfKind::ThreeD => "3d",
+        }
+    }
+}
+
+/// Options of [`calibrate_scans`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrfOptions {
+    /// `None`: 2-D if every scan point has `z = 0`, else 3-D.
+    pub kind: Option<LrfKind>,
+    /// Camera model and camera-only calibration options.
+    pub camera: Options,
+    /// Scan noise (mm, 1 sigma). `None`: estimated from the residuals.
+    pub sigma_scan_mm: Option<f64>,
+    /// Prior scan noise used by the segmentation thresholds (mm).
+    pub sigma_prior_mm: f64,
+    pub noise: NoiseModel,
+    /// Only points inside this region are considered.
+    pub region: Region,
+    /// Physical board size `[long, short]` (mm) for the size gate; default: up to twice the
+    /// printed pattern plus 100 mm.
+    pub board_size_mm: Option<[f64; 2]>,
+    /// 3-D region growing neighbour distance (mm); default `0.3 x` the pattern's short side,
+    /// within 40..150 mm.
+    pub cluster_mm: Option<f64>,
+    /// Board points are taken this far inside the printed pattern's outer edge (mm).
+    pub edge_guard_mm: f64,
+    /// Reject outlier scan points (> 4 robust sigma) and inconsistent views.
+    pub reject_outliers: bool,
+    /// Board points per view entering the refinement (evenly subsampled above this).
+    pub max_points_per_view: usize,
+    /// Refine the camera jointly with the laser (else the camera-only result is held fixed).
+    pub joint: bool,
+    pub max_iter: usize,
+    /// Largest distance between the camera and the laser (mm): a board candidate must be about
+    /// as far from the laser as the board is from the camera, within this plus the board's size.
+    pub max_sensor_offset_mm: f64,
+    /// Write a result even when a direction of the extrinsic is not determined (its `status` is
+    /// then `"degenerate"`); by default that is [`Error::Undetermined`].
+    #[serde(default)]
+    pub allow_degenerate: bool,
+}
+
+impl Default for LrfOptions {
+    fn default() -> Self {
+        Self {
+            kind: None,
+            camera: Options::default(),
+            sigma_scan_mm: None,
+            sigma_prior_mm: 10.0,
+            noise: NoiseModel::Range,
+            region: Region::default(),
+            board_size_mm: None,
+            cluster_mm: None,
+            edge_guard_mm: 15.0,
+            reject_outliers: true,
+            max_points_per_view: 3000,
+            joint: true,
+            max_iter: 100,
+            max_sensor_offset_mm: 500.0,
+            allow_degenerate: false,
+        }
+    }
+}
+
+/// Laser part of the result: the same keys as the 1-D [`LaserResult`] (`kind` is `"2d"` /
+/// `"3d"`, `origin = translation`, `direction` = the laser's z axis in the camera frame, i.e. the
+/// scan-plane normal of a 2-D scanner) plus the extrinsic's uncertainty.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrfLaser {
+    #[serde(flatten)]
+    pub base: LaserResult,
+    /// 1 sigma of the rotation about the camera's x, y, z axes (deg).
+    pub rotation_std_deg: [f64; 3],
+    /// 1 sigma of the translation (mm).
+    pub translation_std_mm: [f64; 3],
+    /// 6x6 covariance of `(rotation vector (rad, camera axes), translation (mm))`.
+    pub covariance: Vec<Vec<f64>>,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct LrfMetrics {
+    pub reprojection_rms_px: f64,
+    /// Point-to-plane distance of the board points to the camera's board planes (mm).
+    pub point_plane_median_mm: f64,
+    pub point_plane_rms_mm: f64,
+    pub sigma_corner_px: f64,
+    pub sigma_scan_mm: f64,
+    pub iterations: usize,
+    pub n_board_points: usize,
+    pub n_outlier_points: usize,
+    /// RMS point-to-plane distance of the closed-form estimate (mm).
+    pub closed_form_rms_mm: f64,
+}
+
+/// Per-view outcome.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrfViewResult {
+    pub name: String,
+    pub used: bool,
+    pub laser_used: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    pub n_corners: usize,
+    pub corner_rms_px: Option<f64>,
+    pub n_scan_points: usize,
+    pub n_candidates: usize,
+    pub n_board_points: usize,
+    /// 3-D ring-structured scans: rings (beams) with >= 3 board points used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n_rings: Option<usize>,
+    pub n_outliers: usize,
+    pub point_plane_median_mm: Option<f64>,
+    pub point_plane_rms_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<PoseRecord>,
+    /// Indices (into the view's `scan_points`) of the board points used.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub board_point_indices: Vec<usize>,
+}
+
+/// The result file of a 2-D / 3-D calibration.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrfCalibration {
+    pub format_version: u32,
+    /// `"ok"`, or `"degenerate"` (only with [`LrfOptions::allow_degenerate`]): the directions in
+    /// `undetermined` are not determined by the views and their std is meaningless.
+    #[serde(default = "status_ok")]
+    pub status: String,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub undetermined: Vec<String>,
+    pub camera: CameraResult,
+    pub laser: LrfLaser,
+    pub metrics: LrfMetrics,
+    /// Camera uncertainty of the joint solve (laser fields of the 1-D layout are 0).
+    pub uncertainty: Uncertainty,
+    /// The camera-only calibration the joint solve started from, for comparison.
+    pub camera_only: CameraResult,
+    pub camera_only_uncertainty: Uncertainty,
+    pub views: Vec<LrfViewResult>,
+    pub warnings: Vec<Warning>,
+    pub board: crate::obs::Board,
+    /// Covariance of the 16 global parameters (camera 10 as `calib::PARAM_NAMES[..10]`,
+    /// extrinsic CGR increment 3, translation 3).
+    pub covariance: Vec<Vec<f64>>,
+}
+
+pub(super) fn status_ok() -> String {
+    "ok".into()
+}
+
+impl LrfCalibration {
+    /// Laser-to-camera pose.
+    pub fn extrinsic(&self) -> Pose {
+        Pose {
+            r: Matrix3::from_fn(|i, j| self.laser.base.rotation[i][j]),
+            t: Vector3::from(self.laser.base.translation),
+        }
+    }
+}
+
+pub(super) fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let k = v.len() / 2;
+    v.select_nth_unstable_by(k, f64::total_cmp);
+    v[k]
+}
