@@ -9,6 +9,11 @@
 //! -> [`refine`] (joint Levenberg-Marquardt, section 4.4, with covariance)
 //! -> [`calib::Calibration`] (parameters, uncertainty, metrics).
 //! [`sim`] makes ground-truth data; [`camera`] and [`geometry`] are the models underneath.
+//!
+//! Cargo features (all on by default): `io` (dataset folders: `board.toml`, `ranges.csv`, images,
+//! scans), `detect` (image decoding, checkerboard and spot detection, rendered images; implies
+//! `io`) and `report` (HTML reports and SVG plots). With `--no-default-features` the crate is the
+//! solver alone: observations in, [`Calibration`] out, no `image`, `plotters` or `toml`.
 
 // No unwrap/expect in library code (tests excepted): every failure on user data is an Error.
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
@@ -17,6 +22,7 @@ pub mod calib;
 pub mod camera;
 pub mod checks;
 pub mod cputime;
+#[cfg(feature = "detect")]
 pub mod detect;
 pub mod error;
 pub mod export;
@@ -28,6 +34,7 @@ pub mod lrf;
 pub mod metrics;
 pub mod obs;
 pub mod refine;
+#[cfg(feature = "report")]
 pub mod report;
 pub mod sim;
 pub mod study;

@@ -12,8 +12,10 @@
 //! present but not listed, is a [`DatasetWarning`] and the view is skipped; everything else that
 //! is wrong is an [`IoError`] naming the file (and line).
 
+#[cfg(feature = "io")]
 mod dataset;
 
+#[cfg(feature = "io")]
 pub use dataset::{
     load_image, parse_board_toml, parse_ranges_csv, Dataset, DatasetWarning, ImageEntry,
 };

@@ -18,6 +18,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod closed_form;
+#[cfg(feature = "detect")]
 pub mod dataset;
 pub mod io;
 pub mod observe;

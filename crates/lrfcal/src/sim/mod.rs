@@ -2,6 +2,7 @@
 //! in the image and the spot on the board, and Gaussian noise on corners, spots and ranges.
 //! Deterministic for a given seed (PCG64).
 
+#[cfg(feature = "detect")]
 pub mod render;
 
 use crate::camera::{Camera, Distortion, Division, Intrinsics};

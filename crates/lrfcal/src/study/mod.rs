@@ -14,6 +14,7 @@
 //! thread order; trials run in parallel (rayon) and are collected in index order, so a result is
 //! identical whatever the number of threads.
 
+#[cfg(feature = "report")]
 pub mod plot;
 pub mod report;
 pub mod robust;
