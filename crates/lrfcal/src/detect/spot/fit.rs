@@ -1,0 +1,301 @@
+//! The fine fit (step 3 of the module docs): the edge-free Gaussian, then the full model.
+
+use super::coords::Coords;
+use super::decide::misfit_inflation;
+use super::model::fit_full;
+use super::{Candidate, Spot};
+use crate::detect::imgops::Plane;
+use crate::obs::Board;
+use nalgebra::{SMatrix, SVector};
+
+/// Fine fit (step 3 of the module docs) around a [`Candidate`], with the given corners (the
+/// albedo prediction uses them, so corners refined again near the spot improve it).
+pub fn fit(
+    chan: &Plane,
+    board: &Board,
+    corners: &[[f64; 2]],
+    edge_w: f64,
+    cand: &Candidate,
+) -> Option<Spot> {
+    let (cols, rows) = (board.cols, board.rows);
+    if corners.len() != cols * rows || cols < 2 || rows < 2 {
+        return None;
+    }
+    let peak = cand.peak;
+    let [le, lo] = cand.levels;
+    let mut sigma0 = 2.5;
+    let mut p = SVector::<f64, 6>::new(
+        peak[0],
+        peak[1],
+        1.0,
+        1.0 / (sigma0 * sigma0),
+        0.0,
+        1.0 / (sigma0 * sigma0),
+    );
+    let mut saturated = 0;
+    let mut full = None;
+    let mut edge_free = None;
+    // one pass away from the edges for the size (a second one changed nothing measurable once
+    // the full model follows)
+    let ok = {
+        let rw = (4.0 * sigma0).clamp(6.0, 40.0);
+        let c = [p[0], p[1]];
+        let region = [
+            (c[0] - rw).ceil().max(0.0) as usize,
+            (c[1] - rw).ceil().max(0.0) as usize,
+            ((c[0] + rw).floor().max(0.0) as usize).min(chan.w - 1),
+            ((c[1] + rw).floor().max(0.0) as usize).min(chan.h - 1),
+        ];
+        if region[0] >= region[2] || region[1] >= region[3] {
+            return None;
+        }
+        let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
+        let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
+        let pts = spot_window(chan, c, rw, &grid, edge_w, le, lo, &mut saturated);
+        if pts.len() < 10 {
+            return None;
+        }
+        let ok = fit_gauss(&pts, &mut p);
+        if ok {
+            let det = p[3] * p[5] - p[4] * p[4];
+            if det <= 0.0 || p[3] <= 0.0 {
+                return None;
+            }
+            sigma0 = det.powf(-0.25);
+            edge_free = gauss_score(&pts, &p, le - lo);
+        }
+        ok
+    };
+    if ok && p[2] > 0.0 && (0.3..60.0).contains(&sigma0) {
+        // full model on the whole window, edge bands included (see `fit_full`)
+        let rw = (4.0 * sigma0).clamp(6.0, 40.0);
+        let c = [p[0], p[1]];
+        let region = [
+            (c[0] - rw - 1.0).ceil().max(0.0) as usize,
+            (c[1] - rw - 1.0).ceil().max(0.0) as usize,
+            ((c[0] + rw + 1.0).floor().max(0.0) as usize).min(chan.w - 1),
+            ((c[1] + rw + 1.0).floor().max(0.0) as usize).min(chan.h - 1),
+        ];
+        if region[0] < region[2] && region[1] < region[3] {
+            let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
+            let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
+            if let Some(ff) = fit_full(chan, &grid, c, rw, &p, [le, lo], edge_w) {
+                let pf = ff.p;
+                let det = pf[3] * pf[5] - pf[4] * pf[4];
+                if det > 0.0
+                    && pf[3] > 0.0
+                    && pf[2] > 0.0
+                    && (pf[0] - p[0]).hypot(pf[1] - p[1]) < 0.5 * sigma0 + 1.0
+                {
+                    p = pf;
+                    sigma0 = det.powf(-0.25);
+                    saturated = ff.saturated;
+                    full = Some((ff.cov, ff.t, ff.noise));
+                }
+            }
+        }
+    }
+    if !ok
+        || !p[0].is_finite()
+        || (p[0] - peak[0]).hypot(p[1] - peak[1]) > 3.0 * sigma0 + 3.0
+        || !(0.3..60.0).contains(&sigma0)
+        || p[2] <= 0.0
+    {
+        return None;
+    }
+    let snr = cand.snr;
+    let confidence = (1.0 - (-(snr / 10.0).powi(2)).exp()).clamp(0.0, 1.0);
+    Some(Spot {
+        px: [p[0], p[1]],
+        snr,
+        sigma_px: sigma0,
+        saturated,
+        confidence,
+        q: [p[3], p[4], p[5]],
+        amplitude: p[2],
+        cov: full.or(edge_free).map(|f| f.0),
+        score: full.or(edge_free).map_or(0.0, |f| f.1),
+        noise: full.or(edge_free).map_or(f64::NAN, |f| f.2),
+        cells: cand.cells,
+    })
+}
+
+/// Pixels (x, y, value, predicted albedo level) of the fit window.
+#[allow(clippy::too_many_arguments)]
+fn spot_window(
+    chan: &Plane,
+    c: [f64; 2],
+    r: f64,
+    grid: &Coords,
+    edge_w: f64,
+    le: f64,
+    lo: f64,
+    saturated: &mut usize,
+) -> Vec<[f64; 4]> {
+    *saturated = 0;
+    let x0 = (c[0] - r).ceil().max(0.0) as i64;
+    let x1 = (c[0] + r).floor().min(chan.w as f64 - 1.0) as i64;
+    let y0 = (c[1] - r).ceil().max(0.0) as i64;
+    let y1 = (c[1] + r).floor().min(chan.h as f64 - 1.0) as i64;
+    let w = edge_w.max(0.3);
+    let mut out = Vec::new();
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            if (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2) > r * r {
+                continue;
+            }
+            let v = chan.at(x as usize, y as usize) as f64;
+            if v >= 253.0 {
+                *saturated += 1;
+                continue;
+            }
+            let Some(b) = grid.get(x, y) else { continue };
+            let (bx, by, cell) = (b[0] as f64, b[1] as f64, b[2] as f64);
+            // smooth parity: +1 on "even" squares (floor(bx) + floor(by) even)
+            let sp = |t: f64| {
+                let k = t.round();
+                let right = if (k as i64).rem_euclid(2) == 0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+                right * crate::detect::imgops::tanh_fast((t - k) * cell / w)
+            };
+            // the edge profile is only approximately predicted: leave the edge band out
+            // (least squares on a subset stays unbiased where the model holds)
+            let dl = (bx - bx.round()).abs().min((by - by.round()).abs()) * cell;
+            if dl < 1.0 + 1.5 * w {
+                continue;
+            }
+            let par = sp(bx) * sp(by);
+            let level = 0.5 * (le + lo) + 0.5 * (le - lo) * par;
+            if level < 1.0 {
+                continue;
+            }
+            out.push([x as f64, y as f64, v, level]);
+        }
+    }
+    out
+}
+
+/// LM fit of v = L (1 + a exp(-0.5 d^T Q d)); p = (x0, y0, a, q11, q12, q22).
+fn fit_gauss(pts: &[[f64; 4]], p: &mut SVector<f64, 6>) -> bool {
+    let eval = |p: &SVector<f64, 6>, q: &[f64; 4], g: Option<&mut [f64; 6]>| -> f64 {
+        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+        let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
+        let ex = (-e.min(50.0)).exp();
+        let l = q[3];
+        if let Some(g) = g {
+            let ae = l * p[2] * ex;
+            g[0] = ae * (p[3] * dx + p[4] * dy);
+            g[1] = ae * (p[4] * dx + p[5] * dy);
+            g[2] = l * ex;
+            g[3] = -ae * 0.5 * dx * dx;
+            g[4] = -ae * dx * dy;
+            g[5] = -ae * 0.5 * dy * dy;
+        }
+        l * (1.0 + p[2] * ex) - q[2]
+    };
+    // linear init of amplitude a
+    {
+        let (mut num, mut den) = (0.0, 0.0);
+        let mut g = [0.0; 6];
+        for q in pts {
+            eval(p, q, Some(&mut g));
+            num += g[2] * (q[2] - q[3]);
+            den += g[2] * g[2];
+        }
+        if den > 0.0 {
+            p[2] = (num / den).max(0.05);
+        }
+    }
+    let cost = |p: &SVector<f64, 6>| pts.iter().map(|q| eval(p, q, None).powi(2)).sum::<f64>();
+    let mut c0 = cost(p);
+    let mut lambda = 1e-3;
+    let mut g = [0.0; 6];
+    for _ in 0..30 {
+        let mut jtj = SMatrix::<f64, 6, 6>::zeros();
+        let mut jtr = SVector::<f64, 6>::zeros();
+        for q in pts {
+            let r = eval(p, q, Some(&mut g));
+            let gv = SVector::<f64, 6>::from_column_slice(&g);
+            jtj += gv * gv.transpose();
+            jtr += gv * r;
+        }
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut a = jtj;
+            for i in 0..6 {
+                a[(i, i)] += lambda * (jtj[(i, i)] + 1e-12);
+            }
+            let Some(ch) = a.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let step = ch.solve(&jtr);
+            let np = *p - step;
+            let c1 = cost(&np);
+            if c1.is_finite() && c1 <= c0 && np[3] > 0.0 && np[5] > 0.0 {
+                let small = step[0].abs() < 1e-6 && step[1].abs() < 1e-6;
+                *p = np;
+                c0 = c1;
+                lambda = (lambda * 0.3).max(1e-10);
+                improved = true;
+                if small {
+                    return true;
+                }
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    p.iter().all(|v| v.is_finite())
+}
+
+/// Covariance of the centre, amplitude t statistic and residual noise sigma of the edge-free
+/// fit [`fit_gauss`] at its solution `p` (the fallback of [`fit_full`]).
+fn gauss_score(
+    pts: &[[f64; 4]],
+    p: &SVector<f64, 6>,
+    contrast: f64,
+) -> Option<([[f64; 2]; 2], f64, f64)> {
+    let mut jtj = SMatrix::<f64, 6, 6>::zeros();
+    let mut rss = 0.0;
+    for q in pts {
+        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+        let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
+        let ex = (-e.min(50.0)).exp();
+        let l = q[3];
+        let ae = l * p[2] * ex;
+        let g = SVector::<f64, 6>::from_column_slice(&[
+            ae * (p[3] * dx + p[4] * dy),
+            ae * (p[4] * dx + p[5] * dy),
+            l * ex,
+            -ae * 0.5 * dx * dx,
+            -ae * dx * dy,
+            -ae * 0.5 * dy * dy,
+        ]);
+        jtj += g * g.transpose();
+        rss += (l * (1.0 + p[2] * ex) - q[2]).powi(2);
+    }
+    if pts.len() <= 12 {
+        return None;
+    }
+    let s2 = (rss / (pts.len() - 6) as f64).max(0.25);
+    let ci = jtj.try_inverse()?;
+    let t = p[2]
+        / (s2 * ci[(2, 2)] * misfit_inflation(s2, contrast))
+            .max(1e-300)
+            .sqrt();
+    Some((
+        [
+            [s2 * ci[(0, 0)], s2 * ci[(0, 1)]],
+            [s2 * ci[(1, 0)], s2 * ci[(1, 1)]],
+        ],
+        t,
+        s2.sqrt(),
+    ))
+}
