@@ -110,6 +110,23 @@ pub fn detect_dataset_with(
             match r {
                 Ok(d) => {
                     view.corners = d.corners.clone();
+                    if !d.unrefined.is_empty() {
+                        let how = if opts.keep_unrefined {
+                            "kept at the detector's position"
+                        } else {
+                            for &i in &d.unrefined {
+                                view.corners[i] = None;
+                            }
+                            "left out"
+                        };
+                        warns.push(Warning {
+                            view: Some(e.name.clone()),
+                            message: format!(
+                                "{} corner(s) could not be refined ({how})",
+                                d.unrefined.len()
+                            ),
+                        });
+                    }
                     view.laser_px = d.spot.map(|s| s.px);
                     view.laser_px_cov = d.spot.and_then(|s| s.cov);
                     by_colour = d.oriented_by_colour;

@@ -155,6 +155,9 @@ pub struct DetectOptions {
     pub retry: bool,
     /// Write overlay PNGs (corners red +, spot green x) into this folder.
     pub overlay_dir: Option<PathBuf>,
+    /// Keep corners the sub-pixel fit could not refine, at the coarse detector's position, with
+    /// a refined corner's weight; `false` (the default) leaves them out of the view.
+    pub keep_unrefined: bool,
 }
 
 impl Default for DetectOptions {
@@ -164,6 +167,7 @@ impl Default for DetectOptions {
             spot: SpotParams::default(),
             retry: true,
             overlay_dir: None,
+            keep_unrefined: false,
         }
     }
 }
@@ -190,8 +194,10 @@ pub struct ImageDetection {
     /// Row-major board order, all `Some` (a grid is only accepted complete).
     pub corners: Vec<Option<[f64; 2]>>,
     pub spot: Option<Spot>,
-    /// Corners the refinement rejected (kept at the detector's position).
-    pub unrefined: usize,
+    /// Corners the sub-pixel fit could not refine (board order indices). They stand at the
+    /// coarse detector's position in `corners`; [`DetectOptions::keep_unrefined`] decides
+    /// whether a dataset keeps them.
+    pub unrefined: Vec<usize>,
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
     /// Which attempt found the grid ([`finder::find_board`]): "0.5x-fast" / "1x-fast" /
@@ -496,7 +502,7 @@ fn refine_one(
 /// the corner plane `cg` (public for the stage timing of `examples/detect_cpu.rs`).
 pub fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
     let mut corners = Vec::with_capacity(raw.len());
-    let (mut unrefined, mut wsum, mut wn) = (0, 0.0, 0);
+    let (mut unrefined, mut wsum, mut wn) = (Vec::new(), 0.0, 0);
     for (i, p) in raw.iter().enumerate() {
         match refine_one(cg, board, raw, i, None) {
             Some(rf) => {
@@ -505,17 +511,13 @@ pub fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection
                 wn += 1;
             }
             None => {
-                unrefined += 1;
+                unrefined.push(i);
                 corners.push(Some(*p));
             }
         }
     }
-    let mut notes = Vec::new();
-    if unrefined > 0 {
-        notes.push(format!(
-            "{unrefined} corner(s) could not be refined (kept at the detector's position)"
-        ));
-    }
+    // the note on unrefined corners is the dataset's (it knows whether they are kept)
+    let notes = Vec::new();
     ImageDetection {
         corners,
         spot: None,
