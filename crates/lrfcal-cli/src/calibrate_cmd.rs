@@ -220,6 +220,7 @@ pub fn detect_folder(
         },
         retry: true,
         overlay_dir: None,
+        keep_unrefined: false,
     };
     let n = ds.images.len();
     let bar = crate::ui::progress(n, "detecting");

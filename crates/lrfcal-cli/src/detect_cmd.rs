@@ -151,6 +151,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
         },
         retry: !args.no_retry,
         overlay_dir: args.overlay.clone(),
+        keep_unrefined: false,
     };
     let n = ds.images.len();
     let quiet = crate::ui::quiet();
