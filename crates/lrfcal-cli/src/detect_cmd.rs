@@ -1,9 +1,11 @@
 //! `lrfcal detect` and `lrfcal simulate --render`: argument structs and runners (the lead wires
 //! them into main.rs).
 
+use crate::choice::{Choice, Lrf};
 use anyhow::{Context, Result};
 use clap::Args;
-use lrfcal::detect::{detect_dataset, DetectOptions, LaserMode, SpotColor, SpotParams};
+use lrfcal::calib::LaserMode;
+use lrfcal::detect::{detect_dataset, DetectOptions, SpotColor, SpotParams};
 use lrfcal::io::{write_observations, Dataset};
 use lrfcal::sim::render::{render_dataset, DatasetOptions, RenderOptions, SpotStyle};
 use lrfcal::sim::{Rig, Scenario};
@@ -18,12 +20,12 @@ pub struct DetectArgs {
     #[arg(short, long, default_value = "observations.json")]
     pub out: PathBuf,
     /// Laser spot: visible (expected in every view), invisible (not searched) or auto.
-    #[arg(long, value_enum, default_value_t = LaserArg::Auto)]
-    pub laser: LaserArg,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub laser: Choice<LaserMode>,
     /// Laser colour: red / green (searched in that channel), ir (near-infrared: the luminance;
     /// mono cameras are always searched in gray) or auto (red and green).
-    #[arg(long, value_enum, default_value_t = SpotColorArg::Auto)]
-    pub spot_color: SpotColorArg,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub spot_color: Choice<SpotColor>,
     /// False-alarm rate per image of `--laser auto`: a spot is reported when its test against
     /// "no spot" passes at this rate.
     #[arg(long, default_value_t = 1e-4)]
@@ -40,43 +42,14 @@ pub struct DetectArgs {
     /// No progress line on stderr.
     #[arg(short, long)]
     pub quiet: bool,
-}
-
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum LaserArg {
-    Visible,
-    Invisible,
-    Auto,
-}
-
-impl From<LaserArg> for LaserMode {
-    fn from(l: LaserArg) -> Self {
-        match l {
-            LaserArg::Visible => LaserMode::Visible,
-            LaserArg::Invisible => LaserMode::Invisible,
-            LaserArg::Auto => LaserMode::Auto,
-        }
-    }
-}
-
-/// `--spot-color`.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SpotColorArg {
-    Red,
-    Green,
-    Ir,
-    Auto,
-}
-
-impl From<SpotColorArg> for SpotColor {
-    fn from(c: SpotColorArg) -> Self {
-        match c {
-            SpotColorArg::Red => SpotColor::Red,
-            SpotColorArg::Green => SpotColor::Green,
-            SpotColorArg::Ir => SpotColor::Ir,
-            SpotColorArg::Auto => SpotColor::Auto,
-        }
-    }
+    /// Kind of LRF: 1d (spot + ranges.csv), or 2d / 3d: no spot searched, and the scans of
+    /// DATASET/scans/ written into the observation file with the corners (default: 2d/3d when
+    /// the folder has scans/).
+    #[arg(long, value_enum)]
+    pub lrf: Option<Lrf>,
+    /// Unit of the scan files (default: board.toml `scan_unit`, else guessed per file).
+    #[arg(long, value_enum)]
+    pub scan_unit: Option<Choice<lrfcal::lrf::io::Unit>>,
 }
 
 /// `lrfcal simulate --render OUT`: a rendered dataset folder with truth.json.
@@ -85,8 +58,8 @@ pub struct RenderArgs {
     /// Output dataset folder.
     pub out: PathBuf,
     /// Rig.
-    #[arg(long, value_enum, default_value_t = ScenarioArg::Table2)]
-    pub scenario: ScenarioArg,
+    #[arg(long, value_enum, default_value = "table2")]
+    pub scenario: Choice<Scenario>,
     /// Number of views.
     #[arg(short = 'n', long, default_value_t = 12)]
     pub views: usize,
@@ -115,25 +88,11 @@ pub struct RenderArgs {
     pub invisible: bool,
 }
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ScenarioArg {
-    Table2,
-    WideAngle,
-    TiltedBeam,
-}
-
-impl From<ScenarioArg> for Scenario {
-    fn from(s: ScenarioArg) -> Self {
-        match s {
-            ScenarioArg::Table2 => Scenario::Table2,
-            ScenarioArg::WideAngle => Scenario::WideAngle,
-            ScenarioArg::TiltedBeam => Scenario::TiltedBeam,
-        }
-    }
-}
-
 /// Run `lrfcal detect`.
 pub fn run(args: DetectArgs) -> Result<()> {
+    if crate::flags::scanning(args.lrf, Some(&args.dataset)) {
+        return run_scanner(&args);
+    }
     let ds = Dataset::open(&args.dataset)
         .with_context(|| format!("opening dataset {}", args.dataset.display()))?;
     if let Some(dir) = &args.overlay {
@@ -146,9 +105,9 @@ pub fn run(args: DetectArgs) -> Result<()> {
         );
     }
     let opts = DetectOptions {
-        laser: args.laser.into(),
+        laser: args.laser.0.into(),
         spot: SpotParams {
-            color: args.spot_color.into(),
+            color: args.spot_color.0,
             false_alarm: args.false_alarm,
             ..SpotParams::default()
         },
@@ -202,6 +161,40 @@ pub fn run(args: DetectArgs) -> Result<()> {
     Ok(())
 }
 
+/// `detect --lrf 2d|3d`: the corners of every image (no spot) and the scans, in one observation
+/// file that `calibrate --lrf 2d|3d --observations` reads without the dataset folder.
+fn run_scanner(args: &DetectArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.lrf != Some(Lrf::OneD),
+        "--lrf 1d with a scans/ folder: internal error"
+    );
+    let src = crate::input::Source {
+        dataset: Some(&args.dataset),
+        observations: None,
+    };
+    let obs = crate::input::with_scans(src, None, args.scan_unit.map(|u| u.0))?;
+    let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
+    let scans = obs
+        .views
+        .iter()
+        .filter(|v| !v.scan_points.is_empty())
+        .count();
+    write_observations(&args.out, &obs)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    eprintln!(
+        "{}: {boards} of {} boards, {scans} scans -> {}",
+        args.dataset.display(),
+        obs.views.len(),
+        args.out.display()
+    );
+    if boards == 0 {
+        anyhow::bail!(
+            "no board found in any image; check board.toml (cols/rows count INNER corners)"
+        );
+    }
+    Ok(())
+}
+
 /// Run `lrfcal simulate --render`.
 pub fn run_render(args: RenderArgs) -> Result<()> {
     for (n, v) in [
@@ -215,7 +208,7 @@ pub fn run_render(args: RenderArgs) -> Result<()> {
             anyhow::bail!("{n} {v} must be a non-negative number");
         }
     }
-    let rig = Rig::scenario(args.scenario.into());
+    let rig = Rig::scenario(args.scenario.0);
     let render = RenderOptions {
         blur_px: args.blur,
         noise_sigma: args.noise,

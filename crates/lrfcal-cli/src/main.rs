@@ -2,10 +2,13 @@
 //! `lrfcal` library.
 
 mod calibrate_cmd;
+mod choice;
 mod demo_cmd;
 mod detect_cmd;
 mod export_cmd;
+mod flags;
 mod fsutil;
+mod input;
 mod lrf_cmd;
 mod project_cmd;
 mod report_cmd;
@@ -29,7 +32,8 @@ struct Cli {
 enum Command {
     /// Simulate a Table-2 rig, calibrate it and print estimate vs truth (no input needed).
     Demo(demo_cmd::Args),
-    /// Calibrate from a dataset folder (images + ranges) or an observation file.
+    /// Calibrate from a dataset folder (images + ranges.csv or scans/) or an observation file;
+    /// --lrf 1d|2d|3d.
     Calibrate(calibrate_cmd::Args),
     /// Detect board corners and laser spots in a dataset folder -> observation file.
     Detect(detect_cmd::DetectArgs),
@@ -47,7 +51,8 @@ enum Command {
     Project(project_cmd::Args),
     /// Hold-out validation of a calibration.
     Validate(validate_cmd::Args),
-    /// 2-D / 3-D LRF calibration helpers.
+    /// Deprecated spellings `lrf calibrate|simulate|study` (now `--lrf 2d|3d` of each command).
+    #[command(hide = true)]
     Lrf(lrf_cmd::Args),
 }
 

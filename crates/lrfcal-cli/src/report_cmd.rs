@@ -27,7 +27,10 @@ pub struct Args {
     pub scans: Option<PathBuf>,
     /// Unit of the scan files (default: board.toml `scan_unit`, else guessed per file).
     #[arg(long, value_enum)]
-    pub scan_unit: Option<crate::lrf_cmd::UnitArg>,
+    pub scan_unit: Option<crate::choice::Choice<lrfcal::lrf::io::Unit>>,
+    /// Kind of LRF the result must be of (default: read from its `laser.kind`).
+    #[arg(long, value_enum)]
+    pub lrf: Option<crate::choice::Lrf>,
 }
 
 /// `laser.kind` of a result file: `"2d"` / `"3d"` for a scanner result.
@@ -47,7 +50,17 @@ pub fn run(a: Args) -> Result<()> {
             a.result.display()
         )
     })?;
-    if scanner_kind(&v).is_some() {
+    let kind = scanner_kind(&v);
+    if let Some(want) = a.lrf {
+        let got = kind.unwrap_or("1d");
+        let want = want.name();
+        anyhow::ensure!(
+            got == want,
+            "{} is a {got} result, not --lrf {want}",
+            a.result.display()
+        );
+    }
+    if kind.is_some() {
         return run_scanner(&a, v);
     }
     let cal = crate::project_cmd::load_result(&a.result)?;
@@ -114,16 +127,19 @@ fn run_scanner(a: &Args, v: serde_json::Value) -> Result<()> {
                     })
                     .collect(),
             };
-            let unit = crate::lrf_cmd::unit(a.scan_unit);
+            let unit = a.scan_unit.map(|u| u.0);
             for w in lrfcal::lrf::dataset::attach_scans(&mut obs, d, unit).warnings {
                 eprintln!("warning: {w}");
             }
             Some(obs)
         }
-        (Some(o), _) => Some(crate::lrf_cmd::load_with_scans(
-            o,
+        (Some(o), _) => Some(crate::input::with_scans(
+            crate::input::Source {
+                dataset: None,
+                observations: Some(o),
+            },
             a.scans.as_deref(),
-            a.scan_unit,
+            a.scan_unit.map(|u| u.0),
         )?),
         (None, None) => None,
     };

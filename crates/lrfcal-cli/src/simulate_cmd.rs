@@ -1,23 +1,30 @@
-//! `lrfcal simulate`: point-level observations + ground truth for a scenario.
+//! `lrfcal simulate`: point-level observations + ground truth for a scenario: a single beam
+//! (`--lrf 1d`, the default; `--render` draws the images too) or a 2-D / 3-D scanner
+//! (`--lrf 2d|3d`: observations.json, scans/*.csv|xyz, truth.json).
 
+use crate::choice::{Choice, Lrf};
 use crate::fsutil::write_atomic;
 use anyhow::{Context, Result};
-use lrfcal::sim::{Noise, Rig};
+use lrfcal::lrf::sim::{LrfRig, Scanner};
+use lrfcal::lrf::LrfKind;
+use lrfcal::sim::{Noise, Rig, Scenario};
 use std::path::PathBuf;
-
-use crate::detect_cmd::ScenarioArg;
 
 /// Arguments of `lrfcal simulate`.
 #[derive(clap::Args)]
 pub struct Args {
+    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR).
+    #[arg(long, value_enum, default_value = "1d")]
+    pub lrf: Lrf,
+    /// Rig of a single beam (--lrf 1d).
     #[arg(long, value_enum, default_value = "table2")]
-    pub scenario: ScenarioArg,
+    pub scenario: Choice<Scenario>,
     /// Number of views.
     #[arg(long, default_value_t = 12)]
     pub views: usize,
-    /// Corner noise (px).
-    #[arg(allow_negative_numbers = true, long, default_value_t = 0.5)]
-    pub corner_noise: f64,
+    /// Corner noise (px; default 0.5, 0.3 for --lrf 2d|3d).
+    #[arg(allow_negative_numbers = true, long)]
+    pub corner_noise: Option<f64>,
     /// Spot noise (px).
     #[arg(allow_negative_numbers = true, long, default_value_t = 0.5)]
     pub spot_noise: f64,
@@ -30,7 +37,7 @@ pub struct Args {
     #[arg(long)]
     pub invisible: bool,
     /// Output folder: observations.json and truth.json (with --render: a dataset folder).
-    #[arg(short, long)]
+    #[arg(short, long, alias = "out")]
     pub output: PathBuf,
     /// Render images: write a complete DATASET folder (images/, ranges.csv, board.toml, truth.json).
     #[arg(long)]
@@ -50,11 +57,51 @@ pub struct Args {
     /// Rendered images: laser spot peak relative to the ambient light.
     #[arg(allow_negative_numbers = true, long, default_value_t = 0.8)]
     pub spot_peak: f64,
+    #[command(flatten)]
+    pub scanner: ScannerSim,
+}
+
+/// The simulated scanner of `--lrf 2d|3d`.
+#[derive(clap::Args, Clone)]
+#[command(next_help_heading = "2-D / 3-D scanner (--lrf 2d|3d)")]
+pub struct ScannerSim {
+    /// Scan range noise (mm).
+    #[arg(long, default_value_t = 10.0)]
+    pub scan_noise: f64,
+    /// Angular step of the scanner (deg).
+    #[arg(long)]
+    pub step_deg: Option<f64>,
+    /// Scanner model (default: a 270-degree 2-D scanner for --lrf 2d, a 16-beam LiDAR for 3d).
+    #[arg(long, value_enum)]
+    pub scanner: Option<ScannerArg>,
+    /// A cluttered room (tables, boxes, a second board-sized panel, the board on a stand, any
+    /// roll incl. diamonds) instead of an empty one.
+    #[arg(long)]
+    pub clutter: bool,
+    /// Every board vertical (the degenerate set of a horizontal 2-D scanner).
+    #[arg(long)]
+    pub vertical_boards: bool,
+}
+
+/// `--scanner`: a scanner model of [`lrfcal::lrf::sim::Scanner`] (constructors, not an enum).
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum ScannerArg {
+    /// Velodyne VLP-16 (16 rings 2 deg apart, 0.2 deg azimuth).
+    Vlp16,
+    /// Ouster OS1-64 (64 rings over +-16.6 deg, 1024 columns).
+    Os1_64,
+    /// 360-degree 2-D scanner, 0.7 deg steps.
+    Line360,
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if let Some(kind) = a.lrf.scanner() {
+        let corner_noise = a.corner_noise.unwrap_or(0.3);
+        return simulate_scanner(kind, a.views, corner_noise, a.seed, &a.scanner, &a.output);
+    }
+    let corner_noise = a.corner_noise.unwrap_or(0.5);
     for (n, v) in [
-        ("--corner-noise", a.corner_noise),
+        ("--corner-noise", corner_noise),
         ("--spot-noise", a.spot_noise),
         ("--range-noise", a.range_noise),
     ] {
@@ -81,11 +128,11 @@ pub fn run(a: Args) -> Result<()> {
             invisible: a.invisible,
         });
     }
-    let rig = Rig::scenario(a.scenario.into());
+    let rig = Rig::scenario(a.scenario.0);
     let (obs, truth) = rig
         .simulate(
             a.views,
-            Noise::new(a.corner_noise, a.spot_noise, a.range_noise),
+            Noise::new(corner_noise, a.spot_noise, a.range_noise),
             a.seed,
             a.invisible,
         )
@@ -102,6 +149,86 @@ pub fn run(a: Args) -> Result<()> {
         "wrote {} views to {}/observations.json (+ truth.json)",
         obs.views.len(),
         a.output.display()
+    );
+    Ok(())
+}
+
+/// The scanner of the flags: the kind's default ([`Scanner::line_scanner`], [`Scanner::lidar16`])
+/// or `--scanner`, with its noise and step.
+pub fn scanner_rig(kind: LrfKind, f: &ScannerSim) -> Result<LrfRig> {
+    anyhow::ensure!(
+        f.scan_noise.is_finite() && f.scan_noise >= 0.0,
+        "--scan-noise must be >= 0"
+    );
+    let mut sc = match (f.scanner, kind) {
+        (None, LrfKind::TwoD) => Scanner::line_scanner(),
+        (None, LrfKind::ThreeD) => Scanner::lidar16(),
+        (Some(ScannerArg::Vlp16), _) => Scanner::vlp16(),
+        (Some(ScannerArg::Os1_64), _) => Scanner::os1_64(),
+        (Some(ScannerArg::Line360), _) => Scanner::line_scanner_360(),
+    };
+    anyhow::ensure!(sc.kind == kind, "--scanner does not match --lrf");
+    sc.noise_mm = f.scan_noise;
+    if let Some(s) = f.step_deg {
+        anyhow::ensure!(s > 0.0 && s < 10.0, "--step-deg {s} out of range");
+        sc.step_deg = s;
+    }
+    let mut rig = LrfRig::new(sc.clone());
+    if f.clutter {
+        rig = LrfRig {
+            scanner: sc.clone(),
+            ..LrfRig::cluttered(sc)
+        };
+    }
+    if f.vertical_boards {
+        rig.vertical_boards = true;
+        rig.diamond = false;
+        rig.max_roll_deg = rig.max_roll_deg.min(10.0);
+    }
+    Ok(rig)
+}
+
+/// `simulate --lrf 2d|3d`: observations.json (corners), scans/NAME.csv (2-D) or .xyz (3-D),
+/// truth.json.
+pub fn simulate_scanner(
+    kind: LrfKind,
+    views: usize,
+    corner_noise: f64,
+    seed: u64,
+    scanner: &ScannerSim,
+    out: &std::path::Path,
+) -> Result<()> {
+    let rig = scanner_rig(kind, scanner)?;
+    let (mut obs, truth) = rig
+        .simulate(views, corner_noise, seed)
+        .context("could not place the boards")?;
+    std::fs::create_dir_all(out.join("scans"))?;
+    for v in &mut obs.views {
+        let (name, bytes) = match kind {
+            LrfKind::TwoD => (
+                format!("{}.csv", v.name),
+                lrfcal::lrf::io::write_csv_2d(&v.scan_points, true),
+            ),
+            LrfKind::ThreeD => (
+                format!("{}.xyz", v.name),
+                lrfcal::lrf::io::write_xyz(&v.scan_points),
+            ),
+        };
+        write_atomic(&out.join("scans").join(name), &bytes)?;
+        v.scan_points.clear();
+    }
+    write_atomic(
+        &out.join("observations.json"),
+        serde_json::to_string_pretty(&obs)?.as_bytes(),
+    )?;
+    write_atomic(
+        &out.join("truth.json"),
+        serde_json::to_string_pretty(&truth)?.as_bytes(),
+    )?;
+    println!(
+        "wrote {} views to {} (observations.json, scans/, truth.json)",
+        obs.views.len(),
+        out.display()
     );
     Ok(())
 }

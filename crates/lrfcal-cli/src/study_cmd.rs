@@ -1,10 +1,15 @@
 //! `lrfcal study noise|views|range-noise`: the paper's Monte Carlo studies (section 5.1, Figures
 //! 4-6) with the Cramer-Rao bound beside every curve. Writes `summary.csv`, `trials.csv`,
 //! `<study>.md` and `<study>.svg` into the output folder and prints the efficiency table.
+//! `lrfcal study --lrf 2d|3d`: the scanner's extrinsic against its bound ([`lrfcal::study::scan`]).
 
+use crate::choice::{Choice, Lrf};
 use anyhow::{Context, Result};
 use lrfcal::calib::CenterMode;
+use lrfcal::lrf::problem::NoiseModel;
 use lrfcal::sim::Scenario;
+use lrfcal::study::robust::RobustRig;
+use lrfcal::study::scan::ScanStudyConfig;
 use lrfcal::study::{self, Estimator, PoseSet, StudyConfig, StudyKind};
 use std::path::PathBuf;
 
@@ -22,51 +27,6 @@ pub enum Kind {
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum RigArg {
-    /// Paper Table 2, visible beam, 0.5 px, 1 mm.
-    Table2,
-    /// The paper's real system (Table 4) simulated: 1280x1024, f 1055, 0.3-1.5 m, visible.
-    Table4,
-    /// 640x480 wide-angle (f 330, l1 -1.6e-6), invisible beam, 0.5-2.7 m, 1 mm.
-    Wide,
-    /// Wide-angle camera, invisible beam, 0.3-4.5 m, 15 mm noise, 1 cm quantisation.
-    Altimeter,
-}
-
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum ScenarioArg {
-    /// The paper's Table 2 rig.
-    Table2,
-    /// A 640x480 wide-angle barrel lens (l1 < 0), 8x6 board of 38.7 mm.
-    WideAngle,
-    /// The Table 2 camera with a beam tilted 5 degrees off the optical axis.
-    TiltedBeam,
-}
-
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum PosesArg {
-    /// The scenario's pose distribution (Table 2: spot at 250-650 mm, tilt <= 45 deg).
-    Default,
-    /// Tilt up to 70 deg.
-    Tilted,
-    /// Ranges scaled by 0.6 (Table 2: 150-390 mm).
-    Near,
-    /// Both.
-    NearTilted,
-    /// Ranges from 0.6x the nearest to 2.3x the farthest (Table 2: 150-1500 mm, the span of the
-    /// paper's real experiment).
-    Deep,
-}
-
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum CenterArg {
-    /// Distortion centre estimated (the paper's model).
-    Free,
-    /// Distortion centre tied to the principal point (the simulated lens is centred on it).
-    Tied,
-}
-
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum ModelArg {
     /// Division model: ML, paper cost, linear stages.
     Division,
@@ -79,9 +39,13 @@ pub enum ModelArg {
 /// Arguments of `lrfcal study`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Which study.
-    #[arg(value_enum)]
-    pub kind: Kind,
+    /// Which study (a single beam; with --lrf 2d|3d the scanner study, no KIND).
+    #[arg(value_enum, required_unless_present = "lrf")]
+    pub kind: Option<Kind>,
+    /// Kind of LRF: 1d (the paper's studies, KIND), 2d / 3d (the extrinsic of a simulated
+    /// scanner against the Cramer-Rao bound).
+    #[arg(long, value_enum)]
+    pub lrf: Option<Lrf>,
     /// Trials per point.
     #[arg(long, default_value_t = 100)]
     pub trials: usize,
@@ -92,11 +56,11 @@ pub struct Args {
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "table2")]
-    pub scenario: ScenarioArg,
+    pub scenario: Choice<Scenario>,
     #[arg(long, value_enum, default_value = "default")]
-    pub poses: PosesArg,
+    pub poses: Choice<PoseSet>,
     #[arg(long, value_enum, default_value = "free")]
-    pub center: CenterArg,
+    pub center: Choice<CenterMode>,
     #[arg(long, value_enum, default_value = "division")]
     pub model: ModelArg,
     /// Override the studied values (comma-separated px, views or mm).
@@ -113,21 +77,71 @@ pub struct Args {
     pub quiet: bool,
     /// `study robust`: the rig.
     #[arg(long, value_enum, default_value = "table2")]
-    pub rig: RigArg,
+    pub rig: Choice<RobustRig>,
     /// `study robust`: plant 10-20 % range outliers 20-300 mm off and as many spots 5-30 px off.
     #[arg(long)]
     pub plant: bool,
+    #[command(flatten)]
+    pub scan: ScanStudyArgs,
+}
+
+/// The scanner study (`--lrf 2d|3d`).
+#[derive(clap::Args)]
+#[command(next_help_heading = "2-D / 3-D scanner (--lrf 2d|3d)")]
+pub struct ScanStudyArgs {
+    /// Corner noise (px).
+    #[arg(long, default_value_t = 0.3)]
+    pub corner_noise: f64,
+    /// Scan range noise (mm).
+    #[arg(long, default_value_t = 10.0)]
+    pub scan_noise: f64,
+    /// Angular step of the scanner (deg).
+    #[arg(long)]
+    pub step_deg: Option<f64>,
+    /// Also re-solve from the truth and with oracle board points (diagnostics of efficiency).
+    #[arg(long)]
+    pub diag: bool,
+    /// Scan residual of the estimator and the bound: `range` (noise along the ray, the
+    /// simulator's model: the maximum-likelihood weighting) or `isotropic` (plain
+    /// point-to-plane distances, equal weights; for comparison).
+    #[arg(long, value_enum, default_value = "range")]
+    pub noise: Choice<NoiseModel>,
+}
+
+/// `study --lrf 2d|3d` (and the deprecated `lrf study`): prints the table, writes the JSON of
+/// the trials to `json` when given.
+pub fn run_scanner(
+    kind: lrfcal::lrf::LrfKind,
+    views: usize,
+    trials: usize,
+    s: &ScanStudyArgs,
+    json: Option<&std::path::Path>,
+) -> Result<()> {
+    let cfg = ScanStudyConfig {
+        kind,
+        views,
+        trials,
+        corner_noise_px: s.corner_noise,
+        scan_noise_mm: s.scan_noise,
+        step_deg: s.step_deg,
+        noise: s.noise.0,
+        diag: s.diag,
+    };
+    let res = lrfcal::study::scan::run(&cfg)?;
+    for f in &res.failed {
+        eprintln!("{f}");
+    }
+    print!("{}", res.table());
+    if let Some(o) = json {
+        crate::fsutil::write_atomic(o, serde_json::to_string_pretty(&res.to_json())?.as_bytes())?;
+    }
+    Ok(())
 }
 
 fn run_robust(a: &Args) -> Result<()> {
-    use lrfcal::study::robust::{self, RobustConfig, RobustRig};
+    use lrfcal::study::robust::{self, RobustConfig};
     let cfg = RobustConfig {
-        rig: match a.rig {
-            RigArg::Table2 => RobustRig::Table2,
-            RigArg::Table4 => RobustRig::Table4,
-            RigArg::Wide => RobustRig::Wide,
-            RigArg::Altimeter => RobustRig::Altimeter,
-        },
+        rig: a.rig.0,
         trials: a.trials,
         views: a.views,
         seed: a.seed,
@@ -159,8 +173,8 @@ fn run_robust(a: &Args) -> Result<()> {
 }
 
 /// The study configuration of the arguments.
-pub fn config(a: &Args) -> StudyConfig {
-    let kind = match a.kind {
+pub fn config(a: &Args, kind: Kind) -> StudyConfig {
+    let kind = match kind {
         Kind::Noise => StudyKind::Noise,
         Kind::Views => StudyKind::Views,
         Kind::RangeNoise | Kind::Robust => StudyKind::RangeNoise,
@@ -169,22 +183,9 @@ pub fn config(a: &Args) -> StudyConfig {
     c.trials = a.trials;
     c.seed = a.seed;
     c.views = a.views;
-    c.scenario = match a.scenario {
-        ScenarioArg::Table2 => Scenario::Table2,
-        ScenarioArg::WideAngle => Scenario::WideAngle,
-        ScenarioArg::TiltedBeam => Scenario::TiltedBeam,
-    };
-    c.poses = match a.poses {
-        PosesArg::Default => PoseSet::Default,
-        PosesArg::Tilted => PoseSet::Tilted,
-        PosesArg::Near => PoseSet::Near,
-        PosesArg::NearTilted => PoseSet::NearTilted,
-        PosesArg::Deep => PoseSet::Deep,
-    };
-    c.center = match a.center {
-        CenterArg::Free => CenterMode::Free,
-        CenterArg::Tied => CenterMode::Tied,
-    };
+    c.scenario = a.scenario.0;
+    c.poses = a.poses.0;
+    c.center = a.center.0;
     c.estimators = match a.model {
         ModelArg::Division => vec![Estimator::Ml, Estimator::Paper, Estimator::Linear],
         ModelArg::Brown => vec![Estimator::Brown],
@@ -202,10 +203,22 @@ pub fn config(a: &Args) -> StudyConfig {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if matches!(a.kind, Kind::Robust) {
+    if let Some(kind) = a.lrf.and_then(Lrf::scanner) {
+        anyhow::ensure!(
+            a.kind.is_none(),
+            "--lrf {}: the scanner study has no KIND (noise, views, ... are the single beam's)",
+            a.lrf.map_or("", |l| l.name())
+        );
+        let json = a.output.as_ref().map(|d| d.join("scan-study.json"));
+        return run_scanner(kind, a.views, a.trials, &a.scan, json.as_deref());
+    }
+    let Some(kind) = a.kind else {
+        anyhow::bail!("give the study KIND (noise, views, range-noise, robust) or --lrf 2d|3d");
+    };
+    if matches!(kind, Kind::Robust) {
         return run_robust(&a);
     }
-    let cfg = config(&a);
+    let cfg = config(&a, kind);
     let dir = a
         .output
         .clone()

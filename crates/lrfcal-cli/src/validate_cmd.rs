@@ -1,53 +1,30 @@
 //! `lrfcal validate`: how good is the calibration on this data? K-fold / leave-one-out hold-out
 //! prediction, split-half comparison, optional bootstrap and range-model selection.
 
-use crate::calibrate_cmd::{CalibFlags, Laser};
-use crate::fsutil::{read_json, write_atomic};
+use crate::choice::Lrf;
+use crate::flags::{scanning, BootstrapArgs, CalibFlags, ScanFlags};
+use crate::fsutil::write_atomic;
+use crate::input::{self, Source};
 use anyhow::{Context, Result};
+use lrfcal::report::text::ScanBootstrapReport;
 use lrfcal::validate::{
-    bootstrap, kfold, model_name, select_range_model, split_half, BootstrapOptions,
-    BootstrapReport, KFoldOptions, KFoldReport, RangeModelSelection, SplitHalfOptions,
-    SplitHalfReport,
+    bootstrap, kfold, model_name, select_range_model, split_half, BootstrapReport, KFoldOptions,
+    KFoldReport, RangeModelSelection, SplitHalfOptions, SplitHalfReport,
 };
-use lrfcal::{Calibration, Observations, Options};
+use lrfcal::{Calibration, Options};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// `--bootstrap N` and its seed, for any command that calibrates.
-#[derive(clap::Args, Clone, Debug)]
-pub struct BootstrapArgs {
-    /// Bootstrap over views: resample N times, re-run the whole pipeline, report the bootstrap
-    /// std of every parameter beside the formal one (0: off; 200 is a good number).
-    #[arg(long, value_name = "N", default_value_t = 0)]
-    pub bootstrap: usize,
-    /// Seed of the bootstrap resampling (results do not depend on the thread count).
-    #[arg(long, default_value_t = 1)]
-    pub bootstrap_seed: u64,
-    /// Views drawn per resample as a multiple K of the view count, deviations scaled by
-    /// sqrt(K) (1: the classical bootstrap; 2 halves the inflation of weakly determined
-    /// parameters by resamples that miss the views informing them, docs/validation.md).
-    #[arg(long, value_name = "K", default_value_t = 2)]
-    pub bootstrap_oversample: usize,
-}
-
-impl BootstrapArgs {
-    /// `None` when off.
-    pub fn options(&self) -> Option<BootstrapOptions> {
-        (self.bootstrap > 0).then(|| BootstrapOptions {
-            samples: self.bootstrap,
-            seed: self.bootstrap_seed,
-            oversample: self.bootstrap_oversample.max(1),
-            ..Default::default()
-        })
-    }
-}
-
 /// Arguments of `lrfcal validate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Dataset folder (board.toml, ranges.csv, images/): detected first.
+    /// Dataset folder (board.toml, ranges.csv and/or scans/, images/): detected first.
     pub dataset: Option<PathBuf>,
+    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR). Default: 2d/3d when the
+    /// dataset folder has a scans/ folder, else 1d.
+    #[arg(long, value_enum)]
+    pub lrf: Option<Lrf>,
     /// Observation file (instead of a dataset folder).
     #[arg(long)]
     pub observations: Option<PathBuf>,
@@ -74,6 +51,17 @@ pub struct Args {
     pub boot: BootstrapArgs,
     #[command(flatten)]
     pub flags: CalibFlags,
+    #[command(flatten)]
+    pub scan: ScanFlags,
+}
+
+impl Args {
+    fn source(&self) -> Source<'_> {
+        Source {
+            dataset: self.dataset.as_deref(),
+            observations: self.observations.as_deref(),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -89,31 +77,6 @@ struct Report {
     #[serde(skip_serializing_if = "Option::is_none")]
     range_models: Option<RangeModelSelection>,
     seconds: std::collections::BTreeMap<String, f64>,
-}
-
-/// Observations from `--observations` or a dataset folder (detected here).
-pub fn load(a: &Args) -> Result<Observations> {
-    match (&a.observations, &a.dataset) {
-        (Some(p), _) => read_json(p, "observation"),
-        (None, Some(d)) => {
-            let ds = lrfcal::io::Dataset::open(d)
-                .with_context(|| format!("cannot open dataset {}", d.display()))?;
-            let det = lrfcal::detect::DetectOptions {
-                laser: match a.flags.laser {
-                    Laser::Auto => lrfcal::detect::LaserMode::Auto,
-                    Laser::Visible => lrfcal::detect::LaserMode::Visible,
-                    Laser::Invisible => lrfcal::detect::LaserMode::Invisible,
-                },
-                ..Default::default()
-            };
-            let (obs, warns) = lrfcal::detect::detect_dataset(&ds, &det, |_| {});
-            for w in warns {
-                eprintln!("detect: {w}");
-            }
-            Ok(obs)
-        }
-        (None, None) => anyhow::bail!("give a DATASET folder or --observations OBS.json"),
-    }
 }
 
 fn opt(x: Option<f64>, unit: &str) -> String {
@@ -214,11 +177,11 @@ fn print_split(s: &SplitHalfReport) {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if a.dataset.as_ref().is_some_and(|d| d.join("scans").is_dir()) {
+    if scanning(a.lrf, a.dataset.as_deref()) {
         return run_scans(a);
     }
     let opts: Options = a.flags.options()?;
-    let obs = load(&a)?;
+    let obs = input::beam(a.source(), &a.flags)?;
     let n = obs.views.len();
     let mut secs = std::collections::BTreeMap::new();
     let t = Instant::now();
@@ -320,30 +283,8 @@ pub fn run(a: Args) -> Result<()> {
 /// point-to-plane prediction, split-half extrinsic comparison and the bootstrap of the extrinsic
 /// (the scans segmented once, each resample re-solving from those board points).
 fn run_scans(a: Args) -> Result<()> {
-    let Some(dir) = a.dataset.clone() else {
-        anyhow::bail!("give the dataset folder");
-    };
-    let ca = crate::lrf_cmd::CalArgs {
-        dataset: Some(dir.clone()),
-        observations: None,
-        scans: None,
-        lrf: None,
-        scan_unit: None,
-        scan_sigma: None,
-        region_angle: None,
-        region_box: None,
-        board_size: None,
-        fixed_camera: false,
-        output: None,
-        report: None,
-        flags: a.flags.clone(),
-    };
-    let opts = crate::lrf_cmd::options(&ca)?;
-    let (obs, warns) = lrfcal::lrf::dataset::load(&dir, None)
-        .with_context(|| format!("cannot load dataset {}", dir.display()))?;
-    for w in warns {
-        eprintln!("load: {w}");
-    }
+    let opts = a.scan.options(&a.flags, a.lrf)?;
+    let obs = input::with_scans(a.source(), a.scan.scans.as_deref(), a.scan.unit())?;
     let n = obs.views.len();
     let mut secs = std::collections::BTreeMap::new();
     let mut out = serde_json::Map::new();
@@ -442,25 +383,10 @@ fn run_scans(a: Args) -> Result<()> {
             lrfcal::validate::bootstrap_scans(&obs, &opts, &base, &b).context("bootstrap")?;
         let dt = t.elapsed().as_secs_f64();
         secs.insert("bootstrap".into(), dt);
-        println!(
-            "bootstrap of the extrinsic: {} resamples ({failed} failed), seed {}; board points segmented once ({dt:.1} s)",
-            b.samples, b.seed
-        );
-        let rows = scan_boot_rows(&names, &formal, &boot, b.warn_ratio);
-        for (k, (r, flagged, _)) in rows.iter().enumerate() {
-            println!(
-                "  {:<10} formal {:>9.4} boot {:>9.4} ratio {r:.2}{}",
-                names[k],
-                formal[k],
-                boot[k],
-                if *flagged { " !" } else { "" }
-            );
-        }
-        let rows: Vec<_> = rows.into_iter().map(|(_, _, j)| j).collect();
-        out.insert(
-            "bootstrap".into(),
-            serde_json::json!({ "samples": b.samples, "failed": failed, "seed": b.seed, "params": rows }),
-        );
+        let rep = ScanBootstrapReport::new(&names, &formal, &boot, failed, &b);
+        print!("{}", rep.table());
+        println!("  ({dt:.1} s)");
+        out.insert("bootstrap".into(), serde_json::to_value(&rep)?);
     }
     if let Some(o) = &a.output {
         out.insert("views".into(), n.into());
@@ -470,25 +396,4 @@ fn run_scans(a: Args) -> Result<()> {
         println!("wrote {}", o.display());
     }
     Ok(())
-}
-
-/// Per parameter of a scanner bootstrap: bootstrap / formal std, whether that ratio is beyond
-/// `warn_ratio` either way, and the row kept in the output JSON (calibrate and validate).
-pub(crate) fn scan_boot_rows(
-    names: &[&str],
-    formal: &[f64],
-    boot: &[f64],
-    warn_ratio: f64,
-) -> Vec<(f64, bool, serde_json::Value)> {
-    names
-        .iter()
-        .zip(formal.iter().zip(boot))
-        .map(|(name, (f, x))| {
-            let r = x / f;
-            let row = serde_json::json!({
-                "name": name, "formal_std": f, "bootstrap_std": x, "ratio": r
-            });
-            (r, r > warn_ratio || r < 1.0 / warn_ratio, row)
-        })
-        .collect()
 }

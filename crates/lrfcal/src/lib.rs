@@ -34,7 +34,6 @@ pub mod lrf;
 pub mod metrics;
 pub mod obs;
 pub mod refine;
-#[cfg(feature = "report")]
 pub mod report;
 pub mod sim;
 pub mod study;

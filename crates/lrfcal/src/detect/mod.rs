@@ -106,6 +106,18 @@ pub enum LaserMode {
     Auto,
 }
 
+/// The calibration's laser mode is the detector's: a spot is looked for unless the beam is
+/// invisible.
+impl From<crate::calib::LaserMode> for LaserMode {
+    fn from(m: crate::calib::LaserMode) -> Self {
+        match m {
+            crate::calib::LaserMode::Auto => LaserMode::Auto,
+            crate::calib::LaserMode::Visible => LaserMode::Visible,
+            crate::calib::LaserMode::Invisible => LaserMode::Invisible,
+        }
+    }
+}
+
 /// Colour of the laser spot: which channel the spot is searched and fitted in.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -18,8 +18,8 @@
 //! with the camera-frame board plane `n_i . X = d_i` of the view's pose (the residual the joint
 //! refinement minimises, before the range-noise weighting of [`crate::lrf::problem`]).
 
+use super::html::{esc, figure, opt, warnings_section, CSS, PLOT_CLASS};
 use super::plots::{svg, view_color};
-use super::{esc, figure, opt, CSS, PLOT_CLASS};
 use crate::calib::{CameraResult, Uncertainty};
 use crate::camera::ModelKind;
 use crate::geometry::Pose;
@@ -329,7 +329,7 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
         m.iterations
     );
 
-    super::warnings_section(&mut s, &cal.warnings);
+    warnings_section(&mut s, &cal.warnings);
 
     // Views
     let scans = obs.map(|o| scans(cal, o));

@@ -18,6 +18,7 @@
 pub mod plot;
 pub mod report;
 pub mod robust;
+pub mod scan;
 pub mod stats;
 
 use crate::calib::{cramer_rao, CenterMode, CostKind, ModelOptions, Options};
@@ -37,6 +38,9 @@ pub enum StudyError {
     Config(String),
     #[error("plot failed: {0}")]
     Plot(String),
+    /// Every trial of a study failed.
+    #[error("no trial succeeded ({0})")]
+    NoTrial(String),
 }
 
 /// Which of the paper's simulation studies.

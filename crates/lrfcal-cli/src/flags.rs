@@ -1,0 +1,256 @@
+//! Flags shared by the commands that calibrate (`calibrate`, `validate`, the deprecated `lrf`
+//! alias): the calibration options, the scanner options and `--bootstrap`. Every command module
+//! imports from here and none from another command, so there is no import circle.
+
+use crate::choice::{Choice, Lrf};
+use anyhow::Result;
+use clap::ValueEnum;
+use lrfcal::calib::{CenterMode, CostKind, LaserMode, ModelOptions, RangeModel};
+use lrfcal::camera::ModelKind;
+use lrfcal::detect::SpotColor;
+use lrfcal::lrf::io::Unit;
+use lrfcal::lrf::{LrfOptions, Region};
+use lrfcal::validate::BootstrapOptions;
+use lrfcal::Options;
+use std::path::PathBuf;
+
+/// `--range-model`: a fixed model, or chosen from the data (not a library type: `auto` and the
+/// hidden `default` select, the others fix [`RangeModel`]).
+#[derive(Clone, Copy, ValueEnum)]
+pub enum RangeM {
+    /// Choose by an information criterion (BIC) and report the likelihood-ratio tests: among
+    /// none / scale for a 1-D LRF (its offset is the origin), among all four for a scanner.
+    Auto,
+    None,
+    Offset,
+    Scale,
+    #[value(name = "offset+scale")]
+    OffsetScale,
+    /// `auto` for a 1-D LRF, `none` for a 2-D/3-D scanner (whose selection re-runs the fit).
+    #[value(name = "default", hide = true)]
+    Default,
+}
+
+impl RangeM {
+    /// The fixed model (`none` while selecting).
+    fn model(self) -> RangeModel {
+        match self {
+            RangeM::None | RangeM::Auto | RangeM::Default => RangeModel::None,
+            RangeM::Offset => RangeModel::Offset,
+            RangeM::Scale => RangeModel::Scale,
+            RangeM::OffsetScale => RangeModel::OffsetScale,
+        }
+    }
+}
+
+/// Options shared by every command that calibrates.
+#[derive(clap::Args, Clone)]
+pub struct CalibFlags {
+    /// Distortion model.
+    #[arg(long, value_enum, default_value = "division")]
+    pub model: Choice<ModelKind>,
+    /// Refinement cost: maximum likelihood or the paper's eq. 33 (gamma-weighted spot).
+    #[arg(long, value_enum, default_value = "ml")]
+    pub cost: Choice<CostKind>,
+    /// Spot weight of the paper's cost.
+    #[arg(allow_negative_numbers = true, long, default_value_t = 5.0)]
+    pub gamma: f64,
+    /// Distortion centre free or tied to the principal point.
+    #[arg(long, value_enum, default_value = "free")]
+    pub center: Choice<CenterMode>,
+    /// Estimate the skew (fixed to 0 by default).
+    #[arg(long)]
+    pub skew: bool,
+    /// One division coefficient instead of two.
+    #[arg(long)]
+    pub one_coeff: bool,
+    /// Impose the range noise (mm) instead of estimating it from the data (default: estimated by
+    /// variance components; 1 mm is the prior when the ranges are too few to estimate it).
+    #[arg(allow_negative_numbers = true, long)]
+    pub range_sigma: Option<f64>,
+    /// False-alarm rate per datum of the spot / range outlier test.
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0.001)]
+    pub outlier_alpha: f64,
+    /// Calibrate the camera alone on purpose (laser data left out).
+    #[arg(long)]
+    pub camera_only: bool,
+    /// Write the result even when some parameter is not determined (marked "status": "degenerate").
+    #[arg(long)]
+    pub allow_degenerate: bool,
+    /// Huber threshold on normalised residuals (robust loss).
+    #[arg(allow_negative_numbers = true, long)]
+    pub huber: Option<f64>,
+    /// Keep every view and every scan point (no automatic outlier rejection).
+    #[arg(long)]
+    pub keep_outliers: bool,
+    /// Is the laser spot visible in the images?
+    #[arg(long, value_enum, default_value = "auto")]
+    pub laser: Choice<LaserMode>,
+    /// Laser colour for the spot search (red, green, ir, auto); see `lrfcal detect`.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub spot_color: Choice<SpotColor>,
+    /// Range model: measured = scale * true + offset. `auto` (the default for a 1-D LRF): a scale
+    /// when the ranges determine it to 1 % and it differs from 1 by more than 2.576 std, chosen
+    /// before any range is tested as an outlier; for a 2-D/3-D scanner (default none), by BIC.
+    #[arg(long, value_enum, default_value = "default")]
+    pub range_model: RangeM,
+    /// Report the linear (closed-form) estimate without refinement.
+    #[arg(long)]
+    pub linear_only: bool,
+}
+
+impl CalibFlags {
+    /// The library's options of these flags (values checked, each error naming its flag).
+    pub fn options(&self) -> Result<Options> {
+        if let Some(rs) = self.range_sigma {
+            if !(rs.is_finite() && rs > 0.0) {
+                anyhow::bail!("--range-sigma {rs} must be a positive number of mm");
+            }
+        }
+        if !(self.outlier_alpha > 0.0 && self.outlier_alpha < 0.5) {
+            anyhow::bail!("--outlier-alpha {} must be in (0, 0.5)", self.outlier_alpha);
+        }
+        if !(self.gamma.is_finite() && self.gamma > 0.0) {
+            anyhow::bail!("--gamma {} must be positive", self.gamma);
+        }
+        if let Some(h) = self.huber {
+            if !(h.is_finite() && h > 0.0) {
+                anyhow::bail!("--huber {h} must be positive");
+            }
+        }
+        Ok(Options {
+            model: ModelOptions {
+                kind: self.model.0,
+                estimate_skew: self.skew,
+                center: self.center.0,
+                two_coeffs: !self.one_coeff,
+            },
+            cost: self.cost.0,
+            gamma: self.gamma,
+            sigma_range_mm: self.range_sigma.unwrap_or(1.0),
+            estimate_range_noise: self.range_sigma.is_none(),
+            outlier_alpha: self.outlier_alpha,
+            range_model_auto: matches!(self.range_model, RangeM::Auto | RangeM::Default),
+            camera_only: self.camera_only,
+            allow_degenerate: self.allow_degenerate,
+            huber: self.huber,
+            reject_outliers: !self.keep_outliers,
+            laser: self.laser.0,
+            range_model: self.range_model.model(),
+            linear_only: self.linear_only,
+            ..Options::default()
+        })
+    }
+
+    /// `--range-model auto` given for a scanner (a selection that re-runs the fit).
+    pub fn select_range_model(&self) -> bool {
+        matches!(self.range_model, RangeM::Auto)
+    }
+}
+
+/// Flags of a 2-D / 3-D scanner (`--lrf 2d|3d`, or a dataset with `scans/`).
+#[derive(clap::Args, Clone, Default)]
+#[command(next_help_heading = "2-D / 3-D scanner (--lrf 2d|3d)")]
+pub struct ScanFlags {
+    /// Folder holding scans/ for --observations (default: the observation file's folder).
+    #[arg(long)]
+    pub scans: Option<PathBuf>,
+    /// Unit of the scan files (default: board.toml `scan_unit`, else guessed per file).
+    #[arg(long, value_enum)]
+    pub scan_unit: Option<Choice<Unit>>,
+    /// Scan noise in mm (default: estimated).
+    #[arg(long)]
+    pub scan_sigma: Option<f64>,
+    /// Only points with bearing in FROM,TO degrees (about the laser z axis).
+    #[arg(long, value_delimiter = ',', num_args = 2)]
+    pub region_angle: Option<Vec<f64>>,
+    /// Only points inside XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX (mm, laser frame).
+    #[arg(long, value_delimiter = ',', num_args = 6)]
+    pub region_box: Option<Vec<f64>>,
+    /// Physical board size LONG,SHORT in mm (size gate of the board search).
+    #[arg(long, value_delimiter = ',', num_args = 2)]
+    pub board_size: Option<Vec<f64>>,
+    /// Hold the camera at its camera-only calibration (no joint refinement).
+    #[arg(long)]
+    pub fixed_camera: bool,
+}
+
+impl ScanFlags {
+    /// The scan files' unit, when given.
+    pub fn unit(&self) -> Option<Unit> {
+        self.scan_unit.map(|u| u.0)
+    }
+
+    /// The scanner options of these flags and the calibration flags.
+    pub fn options(&self, flags: &CalibFlags, lrf: Option<Lrf>) -> Result<LrfOptions> {
+        let camera = flags.options()?;
+        let mut o = LrfOptions {
+            kind: match lrf {
+                Some(Lrf::OneD) => anyhow::bail!(
+                    "--lrf 1d: use `lrfcal calibrate` (single-beam LRF with ranges.csv)"
+                ),
+                Some(k) => k.scanner(),
+                None => None,
+            },
+            // one outlier switch for camera and scan points (`--keep-outliers`)
+            reject_outliers: camera.reject_outliers,
+            camera,
+            ..Default::default()
+        };
+        if let Some(s) = self.scan_sigma {
+            anyhow::ensure!(
+                s.is_finite() && s > 0.0,
+                "--scan-sigma {s} must be a positive number of mm"
+            );
+            o.sigma_scan_mm = Some(s);
+        }
+        o.region = Region {
+            angle_deg: self.region_angle.as_ref().map(|v| [v[0], v[1]]),
+            box_mm: self
+                .region_box
+                .as_ref()
+                .map(|v| [v[0], v[1], v[2], v[3], v[4], v[5]]),
+        };
+        o.board_size_mm = self.board_size.as_ref().map(|v| [v[0], v[1]]);
+        o.joint = !self.fixed_camera;
+        o.allow_degenerate = flags.allow_degenerate;
+        Ok(o)
+    }
+}
+
+/// `--bootstrap N` and its seed, for any command that calibrates.
+#[derive(clap::Args, Clone, Debug)]
+pub struct BootstrapArgs {
+    /// Bootstrap over views: resample N times, re-run the whole pipeline, report the bootstrap
+    /// std of every parameter beside the formal one (0: off; 200 is a good number).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub bootstrap: usize,
+    /// Seed of the bootstrap resampling (results do not depend on the thread count).
+    #[arg(long, default_value_t = 1)]
+    pub bootstrap_seed: u64,
+    /// Views drawn per resample as a multiple K of the view count, deviations scaled by
+    /// sqrt(K) (1: the classical bootstrap; 2 halves the inflation of weakly determined
+    /// parameters by resamples that miss the views informing them, docs/validation.md).
+    #[arg(long, value_name = "K", default_value_t = 2)]
+    pub bootstrap_oversample: usize,
+}
+
+impl BootstrapArgs {
+    /// `None` when off.
+    pub fn options(&self) -> Option<BootstrapOptions> {
+        (self.bootstrap > 0).then(|| BootstrapOptions {
+            samples: self.bootstrap,
+            seed: self.bootstrap_seed,
+            oversample: self.bootstrap_oversample.max(1),
+            ..Default::default()
+        })
+    }
+}
+
+/// Does this run calibrate a scanner? `--lrf` when given, else a dataset folder with `scans/`.
+pub fn scanning(lrf: Option<Lrf>, dataset: Option<&std::path::Path>) -> bool {
+    match lrf {
+        Some(k) => k != Lrf::OneD,
+        None => dataset.is_some_and(|d| d.join("scans").is_dir()),
+    }
+}

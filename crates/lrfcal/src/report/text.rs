@@ -1,0 +1,264 @@
+//! Plain-text summaries the CLI prints (no feature needed): the 2-D / 3-D result
+//! ([`scanner_summary`]; the 1-D one is [`crate::Calibration::summary`]) and the bootstrap of a
+//! scanner's extrinsic ([`ScanBootstrapReport`]).
+
+use crate::lrf::LrfCalibration;
+use crate::validate::BootstrapOptions;
+use serde::Serialize;
+use std::fmt::Write;
+
+/// A std for the summary: never `0.000` for an estimated quantity: `undet.` when it could not
+/// be computed (a degenerate result), `held` when the parameter was not estimated.
+pub fn std_str(x: f64, prec: usize) -> String {
+    if !x.is_finite() {
+        "undet.".into()
+    } else if x <= 0.0 {
+        "held".into()
+    } else {
+        format!("{x:.prec$}")
+    }
+}
+
+/// Text summary of a 2-D / 3-D result: joint and camera-only camera, the extrinsic with its
+/// std, the range model, the metrics and the per-view table (what `lrfcal calibrate --lrf 2d|3d`
+/// prints).
+pub fn scanner_summary(c: &LrfCalibration) -> String {
+    let mut s = String::new();
+    let (k, u, k0, u0) = (
+        &c.camera,
+        &c.uncertainty,
+        &c.camera_only,
+        &c.camera_only_uncertainty,
+    );
+    let _ = writeln!(
+        s,
+        "camera ({:?}, {}x{})        joint                 camera only",
+        k.model, k.image_size[0], k.image_size[1]
+    );
+    for (n, a, sa, b, sb) in [
+        ("fx", k.fx, u.fx, k0.fx, u0.fx),
+        ("fy", k.fy, u.fy, k0.fy, u0.fy),
+        ("cx", k.cx, u.cx, k0.cx, u0.cx),
+        ("cy", k.cy, u.cy, k0.cy, u0.cy),
+    ] {
+        let _ = writeln!(
+            s,
+            "  {n}  {a:12.3} +- {:>8} px   {b:12.3} +- {:>8} px",
+            std_str(sa, 3),
+            std_str(sb, 3)
+        );
+    }
+    let l = &c.laser;
+    let _ = writeln!(s, "laser ({}): X_c = R X_l + t", l.base.kind);
+    for row in &l.base.rotation {
+        let _ = writeln!(s, "  R  [{:+.6} {:+.6} {:+.6}]", row[0], row[1], row[2]);
+    }
+    let t = l.base.translation;
+    let ts = l.translation_std_mm.map(|x| std_str(x, 2));
+    let rs = l.rotation_std_deg.map(|x| std_str(x, 4));
+    let _ = writeln!(
+        s,
+        "  t  ({:.2} +- {}, {:.2} +- {}, {:.2} +- {}) mm",
+        t[0], ts[0], t[1], ts[1], t[2], ts[2]
+    );
+    let _ = writeln!(
+        s,
+        "  rotation std about camera x/y/z: {} / {} / {} deg",
+        rs[0], rs[1], rs[2]
+    );
+    if c.status != "ok" {
+        let _ = writeln!(
+            s,
+            "  STATUS {}: not determined: {}",
+            c.status.to_uppercase(),
+            c.undetermined.join("; ")
+        );
+    }
+    if l.base.range_model != crate::calib::RangeModel::None {
+        let _ = writeln!(
+            s,
+            "  range model (measured = scale * true + offset) {}",
+            l.base.range_model.describe(
+                l.base.range_scale,
+                c.uncertainty.range_scale,
+                l.base.range_offset_mm,
+                c.uncertainty.range_offset_mm
+            )
+        );
+    }
+    let m = &c.metrics;
+    let _ = writeln!(s, "corner RMS {:.3} px; point-to-plane median {:.2} mm, RMS {:.2} mm ({} board points, {} outliers); sigma scan {:.2} mm", m.reprojection_rms_px, m.point_plane_median_mm, m.point_plane_rms_mm, m.n_board_points, m.n_outlier_points, m.sigma_scan_mm);
+    let _ = writeln!(
+        s,
+        "{:<16} {:>7} {:>6} {:>8} {:>6} {:>8} {:>9} {:>9}  laser",
+        "view", "corners", "cands", "board", "rings", "outliers", "med mm", "rms mm"
+    );
+    for v in &c.views {
+        let f = |x: Option<f64>| x.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into());
+        let why = if v.laser_used {
+            "used".to_string()
+        } else {
+            format!(
+                "NOT USED: {}",
+                v.reason.as_deref().unwrap_or(if v.used {
+                    "no board points"
+                } else {
+                    "the board was not found in the image"
+                })
+            )
+        };
+        let _ = writeln!(
+            s,
+            "{:<16} {:>7} {:>6} {:>8} {:>6} {:>8} {:>9} {:>9}  {why}",
+            v.name,
+            v.n_corners,
+            v.n_candidates,
+            v.n_board_points,
+            v.n_rings
+                .map(|r| r.to_string())
+                .unwrap_or_else(|| "-".into()),
+            v.n_outliers,
+            f(v.point_plane_median_mm),
+            f(v.point_plane_rms_mm)
+        );
+    }
+    s
+}
+
+/// One parameter of a scanner bootstrap.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScanBootRow {
+    /// Parameter name (`rx`, `ty`, ...).
+    pub name: String,
+    /// Formal (covariance) std.
+    pub formal_std: f64,
+    /// Bootstrap std.
+    pub bootstrap_std: f64,
+    /// `bootstrap_std / formal_std`.
+    pub ratio: f64,
+    /// The ratio is beyond the warning ratio either way.
+    #[serde(skip)]
+    pub flagged: bool,
+}
+
+/// The bootstrap of a scanner's extrinsic ([`crate::validate::bootstrap_scans`]) as printed by
+/// `calibrate` and `validate` and written to `*.bootstrap.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScanBootstrapReport {
+    /// Resamples drawn.
+    pub samples: usize,
+    /// Resamples whose calibration failed.
+    pub failed: usize,
+    /// Seed of the resampling.
+    pub seed: u64,
+    /// Per parameter.
+    pub params: Vec<ScanBootRow>,
+    /// Warning ratio of the flags.
+    #[serde(skip)]
+    pub warn_ratio: f64,
+}
+
+impl ScanBootstrapReport {
+    /// Rows of `names`, `formal` and `boot` std (same order, as returned by
+    /// [`crate::validate::bootstrap_scans`]).
+    pub fn new(
+        names: &[&str],
+        formal: &[f64],
+        boot: &[f64],
+        failed: usize,
+        b: &BootstrapOptions,
+    ) -> Self {
+        let params = names
+            .iter()
+            .zip(formal.iter().zip(boot))
+            .map(|(name, (&f, &x))| {
+                let r = x / f;
+                ScanBootRow {
+                    name: name.to_string(),
+                    formal_std: f,
+                    bootstrap_std: x,
+                    ratio: r,
+                    flagged: r > b.warn_ratio || r < 1.0 / b.warn_ratio,
+                }
+            })
+            .collect();
+        Self {
+            samples: b.samples,
+            failed,
+            seed: b.seed,
+            params,
+            warn_ratio: b.warn_ratio,
+        }
+    }
+
+    /// The table: header, one row per parameter (`!` when flagged), and the warning when any is.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "bootstrap of the extrinsic: {} resamples ({} failed), seed {}; board points segmented once",
+            self.samples, self.failed, self.seed
+        );
+        let _ = writeln!(
+            s,
+            "{:<12} {:>12} {:>12} {:>7}",
+            "parameter", "formal std", "boot std", "ratio"
+        );
+        for p in &self.params {
+            let _ = writeln!(
+                s,
+                "{:<12} {:>12.4} {:>12.4} {:>6.2}{}",
+                p.name,
+                p.formal_std,
+                p.bootstrap_std,
+                p.ratio,
+                if p.flagged { " !" } else { "" }
+            );
+        }
+        if self.params.iter().any(|p| p.flagged) {
+            let _ = writeln!(
+                s,
+                "warning: bootstrap and formal std of the extrinsic differ by more than {}x: quote the bootstrap",
+                self.warn_ratio
+            );
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_std_is_never_printed_as_zero() {
+        assert_eq!(std_str(0.0, 3), "held");
+        assert_eq!(std_str(f64::NAN, 3), "undet.");
+        assert_eq!(std_str(0.01234, 3), "0.012");
+    }
+
+    #[test]
+    fn bootstrap_rows_flag_ratios_beyond_the_warning_ratio_both_ways() {
+        let b = BootstrapOptions {
+            samples: 10,
+            seed: 3,
+            ..Default::default()
+        };
+        let w = b.warn_ratio;
+        let r = ScanBootstrapReport::new(
+            &["rx", "ry", "rz"],
+            &[1.0, 1.0, 1.0],
+            &[1.0, 1.1 * w, 0.9 / w],
+            2,
+            &b,
+        );
+        let flags: Vec<bool> = r.params.iter().map(|p| p.flagged).collect();
+        assert_eq!(flags, [false, true, true]);
+        let t = r.table();
+        assert!(t.contains("10 resamples (2 failed), seed 3"), "{t}");
+        assert!(t.contains("quote the bootstrap"), "{t}");
+        let j = serde_json::to_value(&r).expect("json");
+        assert_eq!(j["params"][1]["name"], "ry");
+        assert!(j["params"][0].get("flagged").is_none());
+    }
+}
