@@ -9,6 +9,53 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// Kind of range sensor: the one spelling of `laser.kind` in every result file (serde and
+/// [`std::fmt::Display`] both write `1d` / `2d` / `3d`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum LaserKind {
+    /// Single-beam LRF: a spot on the beam and a range along it (paper section 3.2).
+    #[serde(rename = "1d")]
+    OneD,
+    /// Line scanner: points in one scan plane.
+    #[serde(rename = "2d")]
+    TwoD,
+    /// 3-D LiDAR: points in space.
+    #[serde(rename = "3d")]
+    ThreeD,
+}
+
+impl LaserKind {
+    /// `1d`, `2d` or `3d`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LaserKind::OneD => "1d",
+            LaserKind::TwoD => "2d",
+            LaserKind::ThreeD => "3d",
+        }
+    }
+}
+
+impl std::fmt::Display for LaserKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for LaserKind {
+    type Err = crate::error::Error;
+    fn from_str(s: &str) -> crate::error::Result<Self> {
+        match s {
+            "1d" => Ok(LaserKind::OneD),
+            "2d" => Ok(LaserKind::TwoD),
+            "3d" => Ok(LaserKind::ThreeD),
+            _ => Err(crate::error::Error::Invalid(format!(
+                "laser kind '{s}': expected 1d, 2d or 3d"
+            ))),
+        }
+    }
+}
+
+/// A 1-D beam: origin and direction in the camera frame.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Beam {
     /// Origin (range zero point), mm, camera frame.

@@ -139,7 +139,11 @@ fn check_kind(scanner: Scanner, seed: u64) {
         .filter(|v| !v.board_point_indices.is_empty())
         .count();
     // 3-D: the cloud plot and the board points in the camera image per view
-    let per_view = if cal.laser.base.kind == "3d" { 2 } else { 1 };
+    let per_view = if cal.laser.base.kind == lrfcal::laser::LaserKind::ThreeD {
+        2
+    } else {
+        1
+    };
     assert_eq!(count(&with, "<svg"), 2 + per_view * with_pts);
     assert!(with.contains("no board points in this scan"));
     for v in cal

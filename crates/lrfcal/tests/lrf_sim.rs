@@ -28,7 +28,7 @@ fn lidar_3d_recovers_extrinsic() {
     let (er, et, rs, ts, cal) = run(Scanner::lidar16(), 12, 1);
     eprintln!("3d: rot err {er:.4} deg, t err {et:.3} mm; crb rot {rs:?} t {ts:?}");
     eprintln!("warnings: {:#?}", cal.warnings);
-    assert_eq!(cal.laser.base.kind, "3d");
+    assert_eq!(cal.laser.base.kind, lrfcal::laser::LaserKind::ThreeD);
     assert!(
         cal.views.iter().all(|v| v.laser_used),
         "board found in every scan"
@@ -44,7 +44,7 @@ fn line_scanner_2d_recovers_extrinsic() {
     let (er, et, rs, ts, cal) = run(Scanner::line_scanner(), 12, 2);
     eprintln!("2d: rot err {er:.4} deg, t err {et:.3} mm; crb rot {rs:?} t {ts:?}");
     eprintln!("warnings: {:#?}", cal.warnings);
-    assert_eq!(cal.laser.base.kind, "2d");
+    assert_eq!(cal.laser.base.kind, lrfcal::laser::LaserKind::TwoD);
     let crb_r = (rs.iter().map(|x| x * x).sum::<f64>()).sqrt();
     let crb_t = (ts.iter().map(|x| x * x).sum::<f64>()).sqrt();
     assert!(er < 5.0 * crb_r, "rotation error {er} vs bound {crb_r}");

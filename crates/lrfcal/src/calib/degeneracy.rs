@@ -64,7 +64,7 @@ pub fn cramer_rao(
 ) -> Option<(Uncertainty, DMatrix<f64>)> {
     let n = obs.views.len();
     let [w, h] = obs.image_size;
-    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let scale = crate::refine::camera_block::half_diagonal([w, h]);
     let tied = opts.model.center == CenterMode::Tied;
     let g = globals_of(&truth.camera, &truth.beam, scale);
     let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();

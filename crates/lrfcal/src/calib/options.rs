@@ -37,6 +37,18 @@ impl Default for ModelOptions {
     }
 }
 
+impl ModelOptions {
+    /// Camera parameters these options hold fixed ([`CameraBlock::fixed`]).
+    pub fn fixed_camera(&self) -> [bool; N_CAM] {
+        CameraBlock::fixed(
+            self.kind,
+            self.estimate_skew,
+            self.center == CenterMode::Tied,
+            self.two_coeffs,
+        )
+    }
+}
+
 /// The cost of the refinement.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

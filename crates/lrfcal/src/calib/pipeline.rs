@@ -129,7 +129,7 @@ pub(super) fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<At
     }
     let n = obs.views.len();
     let [w, h] = obs.image_size;
-    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let scale = crate::refine::camera_block::half_diagonal([w, h]);
     let n_spots = (0..n)
         .filter(|&i| lin.poses[i].is_some() && obs.views[i].laser_px.is_some())
         .count();

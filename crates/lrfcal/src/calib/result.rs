@@ -80,10 +80,58 @@ pub struct CameraResult {
     pub brown: Option<[f64; 5]>,
 }
 
+impl CameraResult {
+    /// The camera model of this result.
+    pub fn camera(&self) -> Camera {
+        let intrinsics = Intrinsics::new(self.fx, self.fy, self.skew, self.cx, self.cy);
+        let distortion = match self.model {
+            ModelKind::Division => {
+                let e = self.distortion_center.unwrap_or([self.cx, self.cy]);
+                let l = self.lambda.unwrap_or([0.0, 0.0]);
+                Distortion::Division(Division::new(e, l[0], l[1]))
+            }
+            ModelKind::Brown => {
+                Distortion::Brown(Brown::from_coeffs(self.brown.unwrap_or([0.0; 5])))
+            }
+        };
+        Camera {
+            intrinsics,
+            distortion,
+        }
+    }
+
+    /// The result part of a camera.
+    pub fn of_camera(camera: &Camera, image_size: [u32; 2]) -> Self {
+        let k = &camera.intrinsics;
+        let (model, distortion_center, lambda, brown) = match &camera.distortion {
+            Distortion::Division(d) => (
+                ModelKind::Division,
+                Some(d.center),
+                Some([d.l1, d.l2]),
+                None,
+            ),
+            Distortion::Brown(b) => (ModelKind::Brown, None, None, Some(b.coeffs())),
+        };
+        Self {
+            model,
+            image_size,
+            fx: k.fu,
+            fy: k.fv,
+            skew: k.skew,
+            cx: k.u0,
+            cy: k.v0,
+            distortion_center,
+            lambda,
+            brown,
+        }
+    }
+}
+
 /// Laser part of the result. `rotation`/`translation` map laser to camera: `X_c = R X_l + t`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LaserResult {
-    pub kind: String,
+    /// Which sensor: `1d`, `2d` or `3d`.
+    pub kind: crate::laser::LaserKind,
     pub visible: bool,
     pub origin: [f64; 3],
     pub direction: [f64; 3],
@@ -221,20 +269,7 @@ pub(super) fn status_ok() -> String {
 impl Calibration {
     /// The camera model.
     pub fn camera(&self) -> Camera {
-        let c = &self.camera;
-        let intrinsics = Intrinsics::new(c.fx, c.fy, c.skew, c.cx, c.cy);
-        let distortion = match c.model {
-            ModelKind::Division => {
-                let e = c.distortion_center.unwrap_or([c.cx, c.cy]);
-                let l = c.lambda.unwrap_or([0.0, 0.0]);
-                Distortion::Division(Division::new(e, l[0], l[1]))
-            }
-            ModelKind::Brown => Distortion::Brown(Brown::from_coeffs(c.brown.unwrap_or([0.0; 5]))),
-        };
-        Camera {
-            intrinsics,
-            distortion,
-        }
+        self.camera.camera()
     }
 
     /// The beam, if calibrated.

@@ -6,22 +6,8 @@ use super::*;
 /// Global parameter vector (layout of [`PARAM_NAMES`]) of a camera and a beam; the direction
 /// slots are tangent increments (0) and the range model starts at identity.
 pub(super) fn globals_of(camera: &Camera, beam: &Beam, scale: f64) -> [f64; NG] {
-    let k = &camera.intrinsics;
     let mut g = [0.0; NG];
-    g[I_FU] = k.fu;
-    g[I_FV] = k.fv;
-    g[I_SKEW] = k.skew;
-    g[I_U0] = k.u0;
-    g[I_V0] = k.v0;
-    match &camera.distortion {
-        Distortion::Division(d) => {
-            g[I_C] = d.l1 * scale * scale;
-            g[I_C + 1] = d.l2 * scale.powi(4);
-            g[I_C + 2] = d.center[0];
-            g[I_C + 3] = d.center[1];
-        }
-        Distortion::Brown(b) => g[I_C..I_C + 5].copy_from_slice(&b.coeffs()),
-    }
+    g[..N_CAM].copy_from_slice(&CameraBlock::of_camera(camera, scale).0);
     g[I_O..I_O + 3].copy_from_slice(beam.origin.as_slice());
     g
 }
@@ -29,14 +15,7 @@ pub(super) fn globals_of(camera: &Camera, beam: &Beam, scale: f64) -> [f64; NG] 
 /// Camera parameters held fixed by the model options (skew, unused / tied distortion slots).
 pub(super) fn model_fixed(model: &ModelOptions) -> [bool; NG] {
     let mut fixed = [false; NG];
-    fixed[I_SKEW] = !model.estimate_skew;
-    if model.kind == ModelKind::Division {
-        let tied = model.center == CenterMode::Tied;
-        fixed[I_C + 4] = true;
-        fixed[I_C + 1] = !model.two_coeffs;
-        fixed[I_C + 2] = tied;
-        fixed[I_C + 3] = tied;
-    }
+    fixed[..N_CAM].copy_from_slice(&model.fixed_camera());
     fixed
 }
 
@@ -63,33 +42,7 @@ pub(super) fn state_from_linear(lin: &LinearEstimate, scale: f64, n: usize) -> S
 
 /// Camera from a state.
 pub fn camera_of(s: &State, kind: ModelKind, tied: bool, scale: f64) -> Camera {
-    let g = &s.g;
-    let intr = Intrinsics::new(g[I_FU], g[I_FV], g[I_SKEW], g[I_U0], g[I_V0]);
-    let distortion = match kind {
-        ModelKind::Division => {
-            let c = if tied {
-                [g[I_U0], g[I_V0]]
-            } else {
-                [g[I_C + 2], g[I_C + 3]]
-            };
-            Distortion::Division(Division::new(
-                c,
-                g[I_C] / (scale * scale),
-                g[I_C + 1] / scale.powi(4),
-            ))
-        }
-        ModelKind::Brown => Distortion::Brown(Brown::from_coeffs([
-            g[I_C],
-            g[I_C + 1],
-            g[I_C + 2],
-            g[I_C + 3],
-            g[I_C + 4],
-        ])),
-    };
-    Camera {
-        intrinsics: intr,
-        distortion,
-    }
+    CameraBlock::of_slice(&s.g).camera(kind, tied, scale)
 }
 
 /// Everything a refinement run produced, before it is written up.

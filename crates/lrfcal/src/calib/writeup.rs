@@ -103,45 +103,18 @@ pub(super) fn write_up(
         noise: sol.noise.clone(),
     };
     let unc = uncertainty_of(&cov, cfg, vf);
-    let cam_res = match camera.distortion {
-        Distortion::Division(d) => {
-            if !cfg.tied {
-                let worst = unc.corr_center_principal[0]
-                    .abs()
-                    .max(unc.corr_center_principal[1].abs());
-                if worst > 0.95 {
-                    warnings.push(Warning::global(format!(
-                        "distortion centre and principal point are {:.0}% correlated: the data barely separate them (std u0 {:.1} px, du {:.1} px); add views with the board near the image corners, or use --center tied",
-                        worst * 100.0, unc.cx, unc.distortion_center[0]
-                    )));
-                }
-            }
-            CameraResult {
-                model: ModelKind::Division,
-                image_size: obs.image_size,
-                fx: camera.intrinsics.fu,
-                fy: camera.intrinsics.fv,
-                skew: camera.intrinsics.skew,
-                cx: camera.intrinsics.u0,
-                cy: camera.intrinsics.v0,
-                distortion_center: Some(d.center),
-                lambda: Some([d.l1, d.l2]),
-                brown: None,
-            }
+    if matches!(camera.distortion, Distortion::Division(_)) && !cfg.tied {
+        let worst = unc.corr_center_principal[0]
+            .abs()
+            .max(unc.corr_center_principal[1].abs());
+        if worst > 0.95 {
+            warnings.push(Warning::global(format!(
+                "distortion centre and principal point are {:.0}% correlated: the data barely separate them (std u0 {:.1} px, du {:.1} px); add views with the board near the image corners, or tie the distortion centre to the principal point",
+                worst * 100.0, unc.cx, unc.distortion_center[0]
+            )));
         }
-        Distortion::Brown(b) => CameraResult {
-            model: ModelKind::Brown,
-            image_size: obs.image_size,
-            fx: camera.intrinsics.fu,
-            fy: camera.intrinsics.fv,
-            skew: camera.intrinsics.skew,
-            cx: camera.intrinsics.u0,
-            cy: camera.intrinsics.v0,
-            distortion_center: None,
-            lambda: None,
-            brown: Some(b.coeffs()),
-        },
-    };
+    }
+    let cam_res = CameraResult::of_camera(&camera, obs.image_size);
     let laser = lin.beam.map(|_| {
         let beam = Beam::new(Vector3::new(s.g[I_O], s.g[I_O + 1], s.g[I_O + 2]), s.dir);
         let r = beam.rotation();
@@ -157,7 +130,7 @@ pub(super) fn write_up(
             used.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         ];
         LaserResult {
-            kind: "1d".into(),
+            kind: crate::laser::LaserKind::OneD,
             visible,
             origin: [beam.origin.x, beam.origin.y, beam.origin.z],
             direction: [beam.direction.x, beam.direction.y, beam.direction.z],

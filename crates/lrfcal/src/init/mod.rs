@@ -113,7 +113,7 @@ fn camera_stage(
         .map(|&i| pairs[i].clone().unwrap_or_default())
         .collect();
     let [w, h] = obs.image_size;
-    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let scale = crate::refine::camera_block::half_diagonal([w, h]);
     // The stacked-F_H centre (eq. 11) is biased by the corner noise (errors in variables); it is
     // only the start of `decouple::polish` below, which estimates the centre on the corner
     // residuals. (The radial-alignment polish `distortion_center::refine_center` that was run

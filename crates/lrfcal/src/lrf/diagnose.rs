@@ -19,22 +19,7 @@ pub struct Diag {
 }
 
 pub(super) fn truth_state(truth: &sim::LrfTruth, scale: f64) -> State {
-    let k = &truth.camera.intrinsics;
-    let mut g = [0.0; 10];
-    g[0] = k.fu;
-    g[1] = k.fv;
-    g[2] = k.skew;
-    g[3] = k.u0;
-    g[4] = k.v0;
-    match &truth.camera.distortion {
-        crate::camera::Distortion::Division(d) => {
-            g[5] = d.l1 * scale * scale;
-            g[6] = d.l2 * scale.powi(4);
-            g[7] = d.center[0];
-            g[8] = d.center[1];
-        }
-        crate::camera::Distortion::Brown(b) => g[5..10].copy_from_slice(&b.coeffs()),
-    }
+    let g = CameraBlock::of_camera(&truth.camera, scale).0;
     let e = Pose::from(&truth.extrinsic);
     let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
     State {
@@ -56,7 +41,7 @@ pub fn diagnose(
 ) -> Diag {
     let n = obs.views.len();
     let [w, h] = obs.image_size;
-    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let scale = crate::refine::camera_block::half_diagonal([w, h]);
     let tied = opts.camera.model.center == CenterMode::Tied;
     let fixed = scan_fixed(&opts.camera);
     let st = truth_state(truth, scale);

@@ -49,7 +49,9 @@ use crate::calib::{
 use crate::camera::ModelKind;
 use crate::error::{Error, Result};
 use crate::geometry::{Pose, PoseRecord};
+use crate::laser::LaserKind;
 use crate::obs::Observations;
+use crate::refine::camera_block::{CameraBlock, N_CAM};
 use crate::refine::lm::{covariance, minimize, Normal, Problem};
 use closed_form::PlanePoints;
 use nalgebra::{DMatrix, Matrix3, Vector3};

@@ -15,65 +15,22 @@ pub(crate) fn scan_fixed(o: &Options) -> [bool; NG] {
     };
     f[I_RS] = !sc;
     f[I_RB] = !off;
-    f[2] = !o.model.estimate_skew;
-    if o.model.kind == ModelKind::Division {
-        f[9] = true;
-        f[6] = !o.model.two_coeffs;
-        let tied = o.model.center == CenterMode::Tied;
-        f[7] = tied;
-        f[8] = tied;
-    }
+    f[..N_CAM].copy_from_slice(&o.model.fixed_camera());
     f
 }
 
-pub(crate) fn cam_slots(c: &CameraResult, scale: f64) -> [f64; 10] {
-    let mut g = [0.0; 10];
-    g[0] = c.fx;
-    g[1] = c.fy;
-    g[2] = c.skew;
-    g[3] = c.cx;
-    g[4] = c.cy;
-    match c.model {
-        ModelKind::Division => {
-            let l = c.lambda.unwrap_or([0.0; 2]);
-            let e = c.distortion_center.unwrap_or([c.cx, c.cy]);
-            g[5] = l[0] * scale * scale;
-            g[6] = l[1] * scale.powi(4);
-            g[7] = e[0];
-            g[8] = e[1];
-        }
-        ModelKind::Brown => g[5..10].copy_from_slice(&c.brown.unwrap_or([0.0; 5])),
-    }
-    g
+pub(crate) fn cam_slots(c: &CameraResult, scale: f64) -> [f64; N_CAM] {
+    CameraBlock::of_camera(&c.camera(), scale).0
 }
 
 pub(super) fn camera_result(
-    g: &[f64; 10],
+    g: &[f64; N_CAM],
     kind: ModelKind,
     tied: bool,
     scale: f64,
     image_size: [u32; 2],
 ) -> CameraResult {
-    let (dc, lambda, brown) = match kind {
-        ModelKind::Division => (
-            Some(if tied { [g[3], g[4]] } else { [g[7], g[8]] }),
-            Some([g[5] / (scale * scale), g[6] / scale.powi(4)]),
-            None,
-        ),
-        ModelKind::Brown => (None, None, Some([g[5], g[6], g[7], g[8], g[9]])),
-    };
-    CameraResult {
-        model: kind,
-        image_size,
-        fx: g[0],
-        fy: g[1],
-        skew: g[2],
-        cx: g[3],
-        cy: g[4],
-        distortion_center: dc,
-        lambda,
-        brown,
-    }
+    CameraResult::of_camera(&CameraBlock(*g).camera(kind, tied, scale), image_size)
 }
 
 /// 17x17 covariance in the 1-D layout from the scanner's (camera and range model; the 1-D beam
@@ -81,7 +38,7 @@ pub(super) fn camera_result(
 pub(super) fn cov17(cov: &DMatrix<f64>) -> DMatrix<f64> {
     use crate::refine::model::{I_RB as J_RB, I_RS as J_RS};
     let map = |k: usize| match k {
-        0..=9 => Some(k),
+        0..N_CAM => Some(k),
         I_RS => Some(J_RS),
         I_RB => Some(J_RB),
         _ => None,
@@ -99,7 +56,7 @@ pub(super) fn cov17(cov: &DMatrix<f64>) -> DMatrix<f64> {
 
 pub(super) fn model_cfg(o: &Options, scale: f64) -> crate::refine::model::Config {
     let mut fixed = [false; 17];
-    fixed[..10].copy_from_slice(&scan_fixed(o)[..10]);
+    fixed[..N_CAM].copy_from_slice(&scan_fixed(o)[..N_CAM]);
     crate::refine::model::Config {
         kind: o.model.kind,
         tied: o.model.center == CenterMode::Tied,

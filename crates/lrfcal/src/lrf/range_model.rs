@@ -56,11 +56,7 @@ fn select_with_full(
     let with = |m: RangeModel| with_model(opts, m);
     let full = calibrate_scans(obs_in, &with(RangeModel::OffsetScale))?;
     // the kind the calibration settled on (given or inferred from the scans)
-    let kind = if full.laser.base.kind == LrfKind::TwoD.as_str() {
-        LrfKind::TwoD
-    } else {
-        LrfKind::ThreeD
-    };
+    let kind = LrfKind::try_from(full.laser.base.kind)?;
     // the points the full fit used, indexed in the cleaned scans as the result records them
     let obs = clean_scans(obs_in, kind, &mut Vec::new());
     let n = obs.views.len();
@@ -86,7 +82,7 @@ fn select_with_full(
         .map(|v| v.used && v.pose.is_some())
         .collect();
     let [w, h] = obs.image_size;
-    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let scale = crate::refine::camera_block::half_diagonal([w, h]);
     let ext = full.extrinsic();
     let pose = |i: usize| full.views[i].pose.as_ref().map(Pose::from);
     let s_full = State {
@@ -138,7 +134,7 @@ fn select_with_full(
         if fixed[I_RB] {
             s0.range[1] = 0.0;
         }
-        let (s, _) = minimize(&p, s0, opts.max_iter.max(50));
+        let (s, _) = minimize(&p, s0, opts.camera.max_iter.max(50));
         let mut ne = Normal::zeros(NG, n);
         let cost = p.linearize(&s, &mut ne);
         let fx = p.fixed();

@@ -15,10 +15,31 @@ pub enum LrfKind {
 }
 
 impl LrfKind {
+    /// `2d` or `3d` (the spelling of [`LaserKind`]).
     pub fn as_str(self) -> &'static str {
-        match self {
-            LrfKind::TwoD => "2d",
-            LrfKind::ThreeD => "3d",
+        LaserKind::from(self).as_str()
+    }
+}
+
+impl From<LrfKind> for LaserKind {
+    fn from(k: LrfKind) -> Self {
+        match k {
+            LrfKind::TwoD => LaserKind::TwoD,
+            LrfKind::ThreeD => LaserKind::ThreeD,
+        }
+    }
+}
+
+impl TryFrom<LaserKind> for LrfKind {
+    type Error = Error;
+    /// The scanner kind of a result's laser; a 1-D beam is not a scanner.
+    fn try_from(k: LaserKind) -> Result<Self> {
+        match k {
+            LaserKind::TwoD => Ok(LrfKind::TwoD),
+            LaserKind::ThreeD => Ok(LrfKind::ThreeD),
+            LaserKind::OneD => Err(Error::Invalid(
+                "a 1-D (single-beam) result is not a 2-D / 3-D scanner result".into(),
+            )),
         }
     }
 }
@@ -28,7 +49,9 @@ impl LrfKind {
 pub struct LrfOptions {
     /// `None`: 2-D if every scan point has `z = 0`, else 3-D.
     pub kind: Option<LrfKind>,
-    /// Camera model and camera-only calibration options.
+    /// Camera model, camera-only calibration options and the options both stages share: outlier
+    /// rejection ([`Options::reject_outliers`]: outlier scan points (> 4 robust sigma) and
+    /// inconsistent views too) and the iteration limit ([`Options::max_iter`]).
     pub camera: Options,
     /// Scan noise (mm, 1 sigma). `None`: estimated from the residuals.
     pub sigma_scan_mm: Option<f64>,
@@ -45,13 +68,10 @@ pub struct LrfOptions {
     pub cluster_mm: Option<f64>,
     /// Board points are taken this far inside the printed pattern's outer edge (mm).
     pub edge_guard_mm: f64,
-    /// Reject outlier scan points (> 4 robust sigma) and inconsistent views.
-    pub reject_outliers: bool,
     /// Board points per view entering the refinement (evenly subsampled above this).
     pub max_points_per_view: usize,
     /// Refine the camera jointly with the laser (else the camera-only result is held fixed).
     pub joint: bool,
-    pub max_iter: usize,
     /// Largest distance between the camera and the laser (mm): a board candidate must be about
     /// as far from the laser as the board is from the camera, within this plus the board's size.
     pub max_sensor_offset_mm: f64,
@@ -73,10 +93,8 @@ impl Default for LrfOptions {
             board_size_mm: None,
             cluster_mm: None,
             edge_guard_mm: 15.0,
-            reject_outliers: true,
             max_points_per_view: 3000,
             joint: true,
-            max_iter: 100,
             max_sensor_offset_mm: 500.0,
             allow_degenerate: false,
         }

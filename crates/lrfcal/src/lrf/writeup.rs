@@ -17,7 +17,7 @@ pub(super) fn refine_and_write(
 ) -> Result<LrfCalibration> {
     let n = obs.views.len();
     let [w, h] = obs.image_size;
-    let scale = 0.5 * ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+    let scale = crate::refine::camera_block::half_diagonal([w, h]);
     let tied = opts.camera.model.center == CenterMode::Tied;
     let mut fixed = scan_fixed(&opts.camera);
     if !opts.joint {
@@ -75,7 +75,7 @@ pub(super) fn refine_and_write(
     let mut views_dropped = vec![false; n];
     for pass in 0..6 {
         let p = ScanProblem::new(obs, cfg.clone(), use_corners.clone(), pts_of(&idx));
-        let (s1, rep) = minimize(&p, s.clone(), opts.max_iter);
+        let (s1, rep) = minimize(&p, s.clone(), opts.camera.max_iter);
         iters += rep.iterations;
         s = s1;
         // noise re-estimation
@@ -107,7 +107,7 @@ pub(super) fn refine_and_write(
             || ((sig_s * cfg.w_scan) - 1.0).abs() > 0.02;
         cfg.w_corner = 1.0 / sig_c;
         cfg.w_scan = 1.0 / sig_s;
-        if opts.reject_outliers && pass < 5 {
+        if opts.camera.reject_outliers && pass < 5 {
             let robust = 1.4826 * median(all_m.iter().map(|x| x.abs()).collect());
             let lim = 4.0 * robust.max(1e-6);
             // view-level: median residual far above the others'
@@ -279,7 +279,7 @@ pub(super) fn refine_and_write(
     let r = s.er;
     let dir = r.column(2).into_owned();
     let base = LaserResult {
-        kind: kind.as_str().into(),
+        kind: kind.into(),
         visible: false,
         origin: [s.et.x, s.et.y, s.et.z],
         direction: [dir.x, dir.y, dir.z],

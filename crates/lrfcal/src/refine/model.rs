@@ -17,13 +17,8 @@ use nalgebra::{DVector, Matrix3, SMatrix, SVector, Vector3};
 use num_dual::{DualNum, DualSVec64};
 
 pub const NG: usize = 17;
-pub const I_FU: usize = 0;
-pub const I_FV: usize = 1;
-pub const I_SKEW: usize = 2;
-pub const I_U0: usize = 3;
-pub const I_V0: usize = 4;
-pub const I_C: usize = 5;
-pub const I_O: usize = 10;
+pub use super::camera_block::{CameraBlock, I_C, I_FU, I_FV, I_SKEW, I_U0, I_V0, N_CAM};
+pub const I_O: usize = N_CAM;
 pub const I_DIR: usize = 13;
 pub const I_RS: usize = 15;
 pub const I_RB: usize = 16;
@@ -311,7 +306,7 @@ impl JointProblem<'_> {
         let v = &self.obs.views[i];
         let mut dp = [0.0; 6];
         dp[3..6].copy_from_slice(s.trans[i].as_slice());
-        let cam = &s.g[0..10];
+        let cam = &s.g[..N_CAM];
         let mut out = ViewResiduals {
             corners: vec![],
             spot: None,
@@ -383,7 +378,7 @@ impl JointProblem<'_> {
                     // residual and Jacobian rows (camera 10 | point 3)
                     let (x, jcam, jpt) = if self.cfg.kind == ModelKind::Division {
                         let Some((x, jc, jp)) =
-                            division_project_jac(&s.g[0..10], self.cfg.tied, self.cfg.scale, &pc)
+                            division_project_jac(&s.g[..N_CAM], self.cfg.tied, self.cfg.scale, &pc)
                         else {
                             missing += 1;
                             continue;
@@ -515,7 +510,8 @@ impl JointProblem<'_> {
         };
         if spot {
             if let Some(px) = v.laser_px {
-                match project_generic(&g[0..10], self.cfg.kind, self.cfg.tied, self.cfg.scale, p) {
+                match project_generic(&g[..N_CAM], self.cfg.kind, self.cfg.tied, self.cfg.scale, p)
+                {
                     Some(x) => {
                         let e = self.white_spot(i, [x[0] - px[0], x[1] - px[1]]);
                         let r = [e[0] * self.cfg.w_spot, e[1] * self.cfg.w_spot];

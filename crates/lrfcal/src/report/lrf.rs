@@ -38,7 +38,7 @@ pub const MAX_DRAWN: usize = 1000;
 
 /// Sensor kind of a result (`laser.kind`).
 pub fn kind_of(cal: &LrfCalibration) -> LrfKind {
-    if cal.laser.base.kind == "2d" {
+    if cal.laser.base.kind == crate::laser::LaserKind::TwoD {
         LrfKind::TwoD
     } else {
         LrfKind::ThreeD

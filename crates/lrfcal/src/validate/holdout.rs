@@ -166,7 +166,7 @@ pub fn predict_view(cal: &Calibration, board: &Board, view: &View, fold: usize) 
         return out;
     };
     let (n, p) = pose.plane();
-    if l.kind == "1d" {
+    if l.kind == crate::laser::LaserKind::OneD {
         if let Some(tau) = beam.hit(&n, &p) {
             let pred = l.range_scale * tau + l.range_offset_mm;
             out.predicted_range_mm = Some(pred);

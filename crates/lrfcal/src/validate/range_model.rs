@@ -270,7 +270,7 @@ pub fn select_range_model(obs: &Observations, opts: &Options) -> Result<RangeMod
             "no beam calibrated: a range model needs ranges on at least 6 views (invisible beam) or spots and ranges".into(),
         ));
     };
-    let one_d = l0.kind == "1d";
+    let one_d = l0.kind == crate::laser::LaserKind::OneD;
     let offset_ok = !one_d
         && full0.uncertainty.range_offset_mm.is_finite()
         && full0.uncertainty.range_offset_mm < 1e4;

@@ -11,7 +11,7 @@ use super::kfold::{flag, KFoldOptions, KFoldReport};
 use super::stats::{mahalanobis, median, rms, robust_scale, std_dev};
 use super::{check_training, permutation, subset};
 use crate::calib::CameraResult;
-use crate::camera::{Brown, Camera, Distortion, Division, Intrinsics, ModelKind};
+use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::geometry::rotation::matrix_to_cgr;
 use crate::lrf::{calibrate_scans, calibrate_segmented, LrfCalibration, LrfKind, LrfOptions};
@@ -22,19 +22,7 @@ use serde::{Deserialize, Serialize};
 
 /// Camera of a result's camera part.
 pub fn camera_of_result(c: &CameraResult) -> Camera {
-    let intrinsics = Intrinsics::new(c.fx, c.fy, c.skew, c.cx, c.cy);
-    let distortion = match c.model {
-        ModelKind::Division => {
-            let e = c.distortion_center.unwrap_or([c.cx, c.cy]);
-            let l = c.lambda.unwrap_or([0.0, 0.0]);
-            Distortion::Division(Division::new(e, l[0], l[1]))
-        }
-        ModelKind::Brown => Distortion::Brown(Brown::from_coeffs(c.brown.unwrap_or([0.0; 5]))),
-    };
-    Camera {
-        intrinsics,
-        distortion,
-    }
+    c.camera()
 }
 
 /// Rotation vector (rad) of `R`.
@@ -329,10 +317,7 @@ pub fn bootstrap_scans(
     if samples < 2 {
         return Err(Error::Invalid("need at least 2 resamples".into()));
     }
-    let kind = match base.laser.base.kind.as_str() {
-        "2d" => LrfKind::TwoD,
-        _ => LrfKind::ThreeD,
-    };
+    let kind = LrfKind::try_from(base.laser.base.kind)?;
     let seg = segmented_observations(obs, base);
     let eb = base.extrinsic();
     let k_over = b.oversample.max(1);

@@ -329,7 +329,7 @@ fn laser_diff(
     let dir_var = ksum[(3, 3)] + ksum[(4, 4)];
     // identifiable parameters: an offset on a 1-D beam is a slide of the origin along it
     let offset_free = ka[(6, 6)] > 0.0 || kb[(6, 6)] > 0.0;
-    let one_d = la.kind == "1d";
+    let one_d = la.kind == crate::laser::LaserKind::OneD;
     let mut idx: Vec<usize> = vec![3, 4];
     if !(one_d && offset_free) {
         idx.extend([0, 1, 2]);
