@@ -164,7 +164,7 @@ impl CalibFlags {
 /// Arguments of `lrfcal calibrate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Dataset folder (board.toml, ranges.csv, images/).
+    /// Dataset folder (board.toml, ranges.csv, images/), or a ROS bag (see `lrfcal import`).
     pub dataset: Option<PathBuf>,
     /// Observation file (instead of a dataset folder).
     #[arg(long)]
@@ -186,6 +186,9 @@ pub struct Args {
     pub flags: CalibFlags,
     #[command(flatten)]
     pub boot: crate::validate_cmd::BootstrapArgs,
+    /// Options of a bag given as DATASET (imported to a temporary folder first).
+    #[command(flatten)]
+    pub bag: crate::import_cmd::BagFlags,
 }
 
 /// Observations from `--observations` or by detection in the dataset folder.
@@ -259,6 +262,18 @@ pub fn detect_folder(
 
 pub fn run(a: Args) -> Result<()> {
     use crate::lrf_cmd::Kind;
+    // a bag (ROS 1 / ROS 2) as DATASET: import it to a temporary folder, then go on with that
+    let bag_dir = match &a.dataset {
+        Some(d) => crate::import_cmd::dataset_of_bag(d, &a.bag)?,
+        None => None,
+    };
+    let a = match &bag_dir {
+        Some(t) => Args {
+            dataset: Some(t.0.clone()),
+            ..a
+        },
+        None => a,
+    };
     let has_scans = a.dataset.as_ref().is_some_and(|d| d.join("scans").is_dir());
     let scanning = match a.lrf {
         Some(Kind::Two) | Some(Kind::Three) => true,

@@ -6,6 +6,7 @@ mod demo_cmd;
 mod detect_cmd;
 mod export_cmd;
 mod fsutil;
+mod import_cmd;
 mod lrf_cmd;
 mod project_cmd;
 mod report_cmd;
@@ -49,6 +50,8 @@ enum Command {
     Validate(validate_cmd::Args),
     /// 2-D / 3-D LRF calibration helpers.
     Lrf(lrf_cmd::Args),
+    /// Import a ROS 1 / ROS 2 bag into a dataset folder (one view per still segment).
+    Import(import_cmd::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -65,6 +68,7 @@ fn main() -> std::process::ExitCode {
         Command::Project(a) => project_cmd::run(a),
         Command::Validate(a) => validate_cmd::run(a),
         Command::Lrf(a) => lrf_cmd::run(a),
+        Command::Import(a) => import_cmd::run(a),
     };
     match r {
         Ok(()) => std::process::ExitCode::SUCCESS,

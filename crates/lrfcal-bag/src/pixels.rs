@@ -1,0 +1,230 @@
+//! Pixel conversions: a decimated gray frame for the still-segment search (cheap, every sampled
+//! frame) and the full frame written into the dataset (only the chosen ones).
+
+use crate::msg::RawImage;
+use crate::wire::WireError;
+
+/// A gray frame, row-major.
+#[derive(Clone, Debug)]
+pub struct Gray {
+    pub w: usize,
+    pub h: usize,
+    pub px: Vec<u8>,
+}
+
+/// 8-bit value of pixel `(x, y)` channel `c` (16-bit data: the high byte).
+#[inline]
+fn sample(im: &RawImage, bpp: usize, x: usize, y: usize, c: usize) -> u8 {
+    let row = y * im.step as usize;
+    if bpp == 2 {
+        let i = row + 2 * x;
+        if im.big_endian {
+            im.data[i]
+        } else {
+            im.data[i + 1]
+        }
+    } else {
+        im.data[row + x * bpp + c]
+    }
+}
+
+/// Luminance of pixel `(x, y)` (BT.601 for colour; Bayer sites give their own value).
+#[inline]
+fn luma(im: &RawImage, enc: Enc, x: usize, y: usize) -> u32 {
+    match enc {
+        Enc::Mono(bpp) | Enc::Bayer(bpp, _) => sample(im, bpp, x, y, 0) as u32,
+        Enc::Color { bpp, r, g, b } => {
+            let s = |c| sample(im, bpp, x, y, c) as u32;
+            (299 * s(r) + 587 * s(g) + 114 * s(b) + 500) / 1000
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Enc {
+    Mono(usize),
+    Color {
+        bpp: usize,
+        r: usize,
+        g: usize,
+        b: usize,
+    },
+    /// bytes per sample, colour of the site (0,0),(1,0),(0,1),(1,1) as 0 = R, 1 = G, 2 = B
+    Bayer(usize, [usize; 4]),
+}
+
+fn enc_of(e: &str) -> Result<Enc, WireError> {
+    Ok(match e {
+        "mono8" | "8UC1" => Enc::Mono(1),
+        "mono16" | "16UC1" => Enc::Mono(2),
+        "rgb8" | "8UC3" => Enc::Color {
+            bpp: 3,
+            r: 0,
+            g: 1,
+            b: 2,
+        },
+        "bgr8" => Enc::Color {
+            bpp: 3,
+            r: 2,
+            g: 1,
+            b: 0,
+        },
+        "rgba8" | "8UC4" => Enc::Color {
+            bpp: 4,
+            r: 0,
+            g: 1,
+            b: 2,
+        },
+        "bgra8" => Enc::Color {
+            bpp: 4,
+            r: 2,
+            g: 1,
+            b: 0,
+        },
+        e if e.starts_with("bayer_") => {
+            let bpp = if e.ends_with("16") { 2 } else { 1 };
+            let pat = match &e[6..e.len().min(10)] {
+                "rggb" => [0, 1, 1, 2],
+                "bggr" => [2, 1, 1, 0],
+                "gbrg" => [1, 2, 0, 1],
+                "grbg" => [1, 0, 2, 1],
+                p => return Err(WireError(format!("Bayer pattern '{p}' unknown"))),
+            };
+            Enc::Bayer(bpp, pat)
+        }
+        e => return Err(WireError(format!("image encoding '{e}' is not read"))),
+    })
+}
+
+/// The gray frame decimated by `f` (1 or 2) in each direction by box averaging; a Bayer frame
+/// is always averaged over its 2x2 cells (one of each colour).
+pub fn decimated_gray(im: &RawImage, f: usize) -> Result<Gray, WireError> {
+    let enc = enc_of(&im.encoding)?;
+    let f = if matches!(enc, Enc::Bayer(..)) {
+        2
+    } else {
+        f.max(1)
+    };
+    let (w, h) = (im.width as usize / f, im.height as usize / f);
+    let mut px = Vec::with_capacity(w * h);
+    if f == 1 {
+        for y in 0..h {
+            for x in 0..w {
+                px.push(luma(im, enc, x, y) as u8);
+            }
+        }
+    } else if let (Enc::Mono(1) | Enc::Bayer(1, _), 2) = (enc, f) {
+        // the hot path of the benchmark: 8-bit single channel, 2x2 boxes
+        let st = im.step as usize;
+        for y in 0..h {
+            let r0 = &im.data[2 * y * st..2 * y * st + 2 * w];
+            let r1 = &im.data[(2 * y + 1) * st..(2 * y + 1) * st + 2 * w];
+            for x in 0..w {
+                let s = r0[2 * x] as u32
+                    + r0[2 * x + 1] as u32
+                    + r1[2 * x] as u32
+                    + r1[2 * x + 1] as u32;
+                px.push(((s + 2) / 4) as u8);
+            }
+        }
+    } else {
+        for y in 0..h {
+            for x in 0..w {
+                let mut s = 0;
+                for dy in 0..f {
+                    for dx in 0..f {
+                        s += luma(im, enc, f * x + dx, f * y + dy);
+                    }
+                }
+                px.push(((s + (f * f / 2) as u32) / (f * f) as u32) as u8);
+            }
+        }
+    }
+    Ok(Gray { w, h, px })
+}
+
+/// The full frame for the dataset: gray for mono, RGB for colour, RGB by bilinear demosaicing
+/// (each colour averaged over the sites of that colour in the 3x3 neighbourhood, so no shift) for
+/// Bayer.
+pub fn full_image(im: &RawImage) -> Result<image::DynamicImage, WireError> {
+    let enc = enc_of(&im.encoding)?;
+    let (w, h) = (im.width as usize, im.height as usize);
+    let bad = || WireError("pixel buffer of the wrong size".into());
+    Ok(match enc {
+        Enc::Mono(bpp) => {
+            let mut px = Vec::with_capacity(w * h);
+            for y in 0..h {
+                for x in 0..w {
+                    px.push(sample(im, bpp, x, y, 0));
+                }
+            }
+            image::DynamicImage::ImageLuma8(
+                image::GrayImage::from_raw(w as u32, h as u32, px).ok_or_else(bad)?,
+            )
+        }
+        Enc::Color { bpp, r, g, b } => {
+            let mut px = Vec::with_capacity(3 * w * h);
+            for y in 0..h {
+                for x in 0..w {
+                    px.extend_from_slice(&[
+                        sample(im, bpp, x, y, r),
+                        sample(im, bpp, x, y, g),
+                        sample(im, bpp, x, y, b),
+                    ]);
+                }
+            }
+            image::DynamicImage::ImageRgb8(
+                image::RgbImage::from_raw(w as u32, h as u32, px).ok_or_else(bad)?,
+            )
+        }
+        Enc::Bayer(bpp, pat) => {
+            let site = |x: usize, y: usize| pat[(x & 1) + 2 * (y & 1)];
+            let mut px = Vec::with_capacity(3 * w * h);
+            for y in 0..h {
+                for x in 0..w {
+                    let mut s = [0u32; 3];
+                    let mut n = [0u32; 3];
+                    for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                        for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                            let c = site(xx, yy);
+                            s[c] += sample(im, bpp, xx, yy, 0) as u32;
+                            n[c] += 1;
+                        }
+                    }
+                    for c in 0..3 {
+                        px.push(if n[c] > 0 {
+                            ((s[c] + n[c] / 2) / n[c]) as u8
+                        } else {
+                            0
+                        });
+                    }
+                }
+            }
+            image::DynamicImage::ImageRgb8(
+                image::RgbImage::from_raw(w as u32, h as u32, px).ok_or_else(bad)?,
+            )
+        }
+    })
+}
+
+/// Gray of a decoded (compressed) image, decimated by `f`.
+pub fn gray_of_dynamic(img: &image::DynamicImage, f: usize) -> Gray {
+    let g = img.to_luma8();
+    let (w0, h0) = (g.width() as usize, g.height() as usize);
+    let f = f.max(1);
+    let (w, h) = (w0 / f, h0 / f);
+    let raw = g.as_raw();
+    let mut px = Vec::with_capacity(w * h);
+    for y in 0..h {
+        for x in 0..w {
+            let mut s = 0u32;
+            for dy in 0..f {
+                for dx in 0..f {
+                    s += raw[(f * y + dy) * w0 + f * x + dx] as u32;
+                }
+            }
+            px.push(((s + (f * f / 2) as u32) / (f * f) as u32) as u8);
+        }
+    }
+    Gray { w, h, px }
+}
