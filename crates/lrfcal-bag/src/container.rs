@@ -419,11 +419,14 @@ impl Bag {
 /// The `rosbag` crate indexes its memory map with the header's `index_pos` unchecked (a panic on
 /// a truncated bag): read the bag header record ourselves and refuse an index past the end.
 fn ros1_check_index(file: &Path) -> Result<(), BagError> {
-    let bytes = std::fs::read(file).map_err(|e| BagError::Io {
+    let io = |e| BagError::Io {
         bag: file.to_path_buf(),
         source: e,
-    })?;
-    let len = bytes.len() as u64;
+    };
+    let mut f = std::fs::File::open(file).map_err(io)?;
+    let len = f.metadata().map_err(io)?.len();
+    let mut bytes = vec![];
+    std::io::Read::read_to_end(&mut std::io::Read::take(&mut f, 8192), &mut bytes).map_err(io)?;
     let u32_at = |p: usize| -> Option<usize> {
         bytes
             .get(p..p + 4)

@@ -36,13 +36,14 @@ pub struct ImportOptions {
     pub sync_ms: f64,
     /// A still segment lasts at least this long (ms).
     pub still_ms: f64,
-    /// Largest corner motion (full-resolution px) between two sampled frames of a still segment;
-    /// 3 times this over the whole segment.
+    /// Largest mean corner motion (full-resolution px) between two sampled frames of a still
+    /// segment; 3 times this from the segment's first sampled frame.
     pub still_px: f64,
-    /// Sampling period of the decimated stream (ms); `None`: `still_ms / 5`.
+    /// Sampling period of the decimated stream (ms); `None`: `still_ms / 4` (at 30 fps and the
+    /// default 300 ms: every third frame, 4 samples in the shortest still segment).
     pub detect_period_ms: Option<f64>,
     /// A view whose corners lie within this mean distance (px) of a view already taken is
-    /// skipped; `None`: 1 % of the image diagonal.
+    /// skipped; `None`: 0.5 % of the image diagonal (8 px at 1280 x 1024).
     pub similar_px: Option<f64>,
 }
 
@@ -182,11 +183,17 @@ struct Sample {
 
 /// A maximal run of sampled frames (indices into the samples) where the board stays still.
 fn still_runs(samples: &[Sample], opts: &ImportOptions, period_ns: i64) -> Vec<(usize, usize)> {
+    // mean corner displacement: a board moves all its corners together, while the detector's
+    // noise (larger on the decimated frames) averages out over the corners
     let maxd = |a: &[[f64; 2]], b: &[[f64; 2]]| {
+        if a.len() != b.len() || a.is_empty() {
+            return f64::INFINITY;
+        }
         a.iter()
             .zip(b)
             .map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt())
-            .fold(0.0, f64::max)
+            .sum::<f64>()
+            / a.len() as f64
     };
     let mut runs = vec![];
     let mut start: Option<usize> = None;
@@ -235,6 +242,16 @@ fn median(v: &mut [f64]) -> Option<f64> {
     } else {
         0.5 * (v[n / 2 - 1] + v[n / 2])
     })
+}
+
+/// Decimation of the stream searched for the still segments: the largest power of 2 that keeps
+/// the frame at least 320 px wide (1280 px: 4, a 320 x 256 search image).
+fn decimation(width: u32) -> usize {
+    let mut f = 1;
+    while width as usize / (2 * f) >= 320 && f < 8 {
+        f *= 2;
+    }
+    f
 }
 
 /// Detect the board on a decimated gray frame; corners in full-resolution pixels.
@@ -363,7 +380,7 @@ pub fn import(
         ..Default::default()
     };
     let total = img_t.count.max(1) * 2;
-    let period_ms = opts.detect_period_ms.unwrap_or(opts.still_ms / 5.0);
+    let period_ms = opts.detect_period_ms.unwrap_or(opts.still_ms / 4.0);
     let period_ns = (period_ms * 1e6) as i64;
 
     // ---- pass 1
@@ -416,7 +433,7 @@ pub fn import(
                 msg::Frame::Raw(r) => {
                     this_size = Some([r.width, r.height]);
                     if size.is_none() {
-                        factor = if r.width >= 640 { 2 } else { 1 };
+                        factor = decimation(r.width);
                     }
                     if due {
                         Some(pixels::decimated_gray(r, factor).map_err(|e| merr(stamp, e.0))?)
@@ -429,7 +446,7 @@ pub fn import(
                         let img = decode_compressed(c).map_err(|e| merr(stamp, e))?;
                         this_size = Some([img.width(), img.height()]);
                         if size.is_none() {
-                            factor = if img.width() >= 640 { 2 } else { 1 };
+                            factor = decimation(img.width());
                         }
                         Some(pixels::gray_of_dynamic(&img, factor))
                     } else {
@@ -543,6 +560,16 @@ pub fn import(
     // ---- still segments
     let runs = still_runs(&samples, opts, period_ns);
     rep.segments = runs.len();
+    if std::env::var_os("LRFCAL_BAG_DEBUG").is_some() {
+        for &(a, b) in &runs {
+            eprintln!(
+                "run {} .. {} ({} samples)",
+                secs(samples[a].stamp - rep.span_ns.0),
+                secs(samples[b].stamp - rep.span_ns.0),
+                b - a + 1
+            );
+        }
+    }
     if runs.is_empty() {
         let longest = {
             let mut o = opts.clone();
@@ -568,7 +595,7 @@ pub fn import(
         });
     }
     let diag = ((isz[0] as f64).powi(2) + (isz[1] as f64).powi(2)).sqrt();
-    let similar = opts.similar_px.unwrap_or(0.01 * diag);
+    let similar = opts.similar_px.unwrap_or(0.005 * diag);
     let sync_ns = (opts.sync_ms * 1e6) as i64;
     struct Chosen {
         frame: usize,

@@ -113,19 +113,21 @@ pub fn decimated_gray(im: &RawImage, f: usize) -> Result<Gray, WireError> {
                 px.push(luma(im, enc, x, y) as u8);
             }
         }
-    } else if let (Enc::Mono(1) | Enc::Bayer(1, _), 2) = (enc, f) {
-        // the hot path of the benchmark: 8-bit single channel, 2x2 boxes
+    } else if let Enc::Mono(1) | Enc::Bayer(1, _) = enc {
+        // the hot path of the benchmark: 8-bit single channel, f x f boxes summed row by row
         let st = im.step as usize;
+        let mut acc = vec![0u32; w];
+        let half = (f * f / 2) as u32;
         for y in 0..h {
-            let r0 = &im.data[2 * y * st..2 * y * st + 2 * w];
-            let r1 = &im.data[(2 * y + 1) * st..(2 * y + 1) * st + 2 * w];
-            for x in 0..w {
-                let s = r0[2 * x] as u32
-                    + r0[2 * x + 1] as u32
-                    + r1[2 * x] as u32
-                    + r1[2 * x + 1] as u32;
-                px.push(((s + 2) / 4) as u8);
+            acc.fill(0);
+            for dy in 0..f {
+                let r = (f * y + dy) * st;
+                let row = &im.data[r..r + f * w];
+                for (a, c) in acc.iter_mut().zip(row.chunks_exact(f)) {
+                    *a += c.iter().map(|&v| v as u32).sum::<u32>();
+                }
             }
+            px.extend(acc.iter().map(|&a| ((a + half) / (f * f) as u32) as u8));
         }
     } else {
         for y in 0..h {
