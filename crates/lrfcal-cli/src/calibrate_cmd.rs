@@ -13,7 +13,7 @@ use std::path::PathBuf;
 /// Arguments of `lrfcal calibrate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Dataset folder (board.toml, ranges.csv, images/).
+    /// Dataset folder (board.toml, ranges.csv, images/), or a ROS bag (see `lrfcal import`).
     pub dataset: Option<PathBuf>,
     /// Observation file (instead of a dataset folder).
     #[arg(long)]
@@ -37,6 +37,9 @@ pub struct Args {
     pub scan: ScanFlags,
     #[command(flatten)]
     pub boot: BootstrapArgs,
+    /// Options of a bag given as DATASET (imported to a temporary folder first).
+    #[command(flatten)]
+    pub bag: crate::import_cmd::BagFlags,
 }
 
 impl Args {
@@ -49,6 +52,18 @@ impl Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    // a bag (ROS 1 / ROS 2) as DATASET: import it to a temporary folder, then go on with that
+    let bag_dir = match &a.dataset {
+        Some(d) => crate::import_cmd::dataset_of_bag(d, &a.bag)?,
+        None => None,
+    };
+    let a = match &bag_dir {
+        Some(t) => Args {
+            dataset: Some(t.0.clone()),
+            ..a
+        },
+        None => a,
+    };
     if scanning(a.lrf, a.dataset.as_deref()) {
         return run_scanner(&a);
     }

@@ -8,6 +8,7 @@ mod detect_cmd;
 mod export_cmd;
 mod flags;
 mod fsutil;
+mod import_cmd;
 mod input;
 mod lrf_cmd;
 mod project_cmd;
@@ -63,6 +64,8 @@ enum Command {
     /// Deprecated spellings `lrf calibrate|simulate|study` (now `--lrf 2d|3d` of each command).
     #[command(hide = true)]
     Lrf(lrf_cmd::Args),
+    /// Import a ROS 1 / ROS 2 bag into a dataset folder (one view per still segment).
+    Import(import_cmd::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -80,6 +83,7 @@ fn main() -> std::process::ExitCode {
         Command::Project(a) => project_cmd::run(a),
         Command::Validate(a) => validate_cmd::run(a),
         Command::Lrf(a) => lrf_cmd::run(a),
+        Command::Import(a) => import_cmd::run(a),
     };
     match r {
         Ok(()) => std::process::ExitCode::SUCCESS,
