@@ -12,7 +12,7 @@ while IFS= read -r f; do
     echo "$hits"
     bad=1
   fi
-done < <(find crates/lrfcal/src crates/lrfcal-cli/src -name '*.rs' | sort)
+done < <(find crates/lrfcal/src crates/lrfcal-cli/src crates/lrfcal-bag/src -name '*.rs' | sort)
 if [ "$bad" -ne 0 ]; then
   echo "check-unwrap: unwrap()/expect() in non-test code above: return an error instead" >&2
   exit 1

@@ -722,7 +722,7 @@ pub fn import(
         .filter_map(|(v, c)| c.laser.map(|l| (l, v)))
         .collect();
     let mut files: BTreeMap<usize, (Vec<u8>, &'static str)> = BTreeMap::new();
-    let mut scans: BTreeMap<usize, (i64, Vec<[f64; 3]>, Option<Vec<u16>>, usize)> = BTreeMap::new();
+    let mut scans: ScanMap = BTreeMap::new();
     let mut fk = 0usize;
     let mut lk_i = 0usize;
     let mut topics2: Vec<&str> = vec![&img_t.name];

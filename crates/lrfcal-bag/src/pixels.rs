@@ -194,11 +194,7 @@ pub fn full_image(im: &RawImage) -> Result<image::DynamicImage, WireError> {
                         }
                     }
                     for c in 0..3 {
-                        px.push(if n[c] > 0 {
-                            ((s[c] + n[c] / 2) / n[c]) as u8
-                        } else {
-                            0
-                        });
+                        px.push((s[c] + n[c] / 2).checked_div(n[c]).unwrap_or(0) as u8);
                     }
                 }
             }
