@@ -27,8 +27,9 @@ pub struct Args {
     /// Also write the observations here (detected from the dataset; a scanner's with its scans).
     #[arg(long)]
     pub save_observations: Option<PathBuf>,
-    /// Kind of LRF: 1d (a single beam, default), 2d (line scanner), 3d (LiDAR). Default: 2d/3d when
-    /// the dataset folder has a scans/ folder, else 1d.
+    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR). Default: a scanner (2d
+    /// when every scan point has z = 0, else 3d) when there are scans (DATASET/scans/, --scans,
+    /// or scans/ beside the observation file), else 1d.
     #[arg(long, value_enum)]
     pub lrf: Option<Lrf>,
     #[command(flatten)]
@@ -49,7 +50,7 @@ impl Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if scanning(a.lrf, a.dataset.as_deref()) {
+    if scanning(a.lrf, a.source(), a.scan.scans.as_deref()) {
         return run_scanner(&a);
     }
     let opts = a.flags.options()?;

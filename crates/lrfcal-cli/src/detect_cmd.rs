@@ -90,7 +90,14 @@ pub struct RenderArgs {
 
 /// Run `lrfcal detect`.
 pub fn run(args: DetectArgs) -> Result<()> {
-    if crate::flags::scanning(args.lrf, Some(&args.dataset)) {
+    if crate::flags::scanning(
+        args.lrf,
+        crate::input::Source {
+            dataset: Some(&args.dataset),
+            observations: None,
+        },
+        None,
+    ) {
         return run_scanner(&args);
     }
     let ds = Dataset::open(&args.dataset)

@@ -247,10 +247,24 @@ impl BootstrapArgs {
     }
 }
 
-/// Does this run calibrate a scanner? `--lrf` when given, else a dataset folder with `scans/`.
-pub fn scanning(lrf: Option<Lrf>, dataset: Option<&std::path::Path>) -> bool {
+/// Does this run calibrate a scanner? `--lrf` when given, else whether there are scans: a
+/// `scans/` folder in the dataset folder, `--scans`, or a `scans/` folder beside the
+/// observation file.
+pub fn scanning(
+    lrf: Option<Lrf>,
+    src: crate::input::Source,
+    scans: Option<&std::path::Path>,
+) -> bool {
     match lrf {
         Some(k) => k != Lrf::OneD,
-        None => dataset.is_some_and(|d| d.join("scans").is_dir()),
+        None => {
+            let beside = |p: &std::path::Path| p.parent().map(|d| d.join("scans"));
+            scans.is_some()
+                || src.dataset.is_some_and(|d| d.join("scans").is_dir())
+                || src
+                    .observations
+                    .and_then(beside)
+                    .is_some_and(|d| d.is_dir())
+        }
     }
 }

@@ -21,8 +21,9 @@ use std::time::Instant;
 pub struct Args {
     /// Dataset folder (board.toml, ranges.csv and/or scans/, images/): detected first.
     pub dataset: Option<PathBuf>,
-    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR). Default: 2d/3d when the
-    /// dataset folder has a scans/ folder, else 1d.
+    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR). Default: a scanner (2d
+    /// when every scan point has z = 0, else 3d) when there are scans (DATASET/scans/, --scans,
+    /// or scans/ beside the observation file), else 1d.
     #[arg(long, value_enum)]
     pub lrf: Option<Lrf>,
     /// Observation file (instead of a dataset folder).
@@ -177,7 +178,7 @@ fn print_split(s: &SplitHalfReport) {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if scanning(a.lrf, a.dataset.as_deref()) {
+    if scanning(a.lrf, a.source(), a.scan.scans.as_deref()) {
         return run_scans(a);
     }
     let opts: Options = a.flags.options()?;

@@ -1023,22 +1023,22 @@ fn cases() -> Vec<Case> {
             1,
             &["0001.las"],
         ),
-        // ---------------------------------------------------------------- lrf calibrate (2-D / 3-D)
-        c("command line", "lrf calibrate: negative --scan-sigma", vec![file("obs.json", obs())],
-          cli(&["lrf", "calibrate", "--observations", "obs.json", "--scan-sigma=-2", "-o", "out.json"]), 1, &["--scan-sigma -2"]),
-        c("command line", "lrf calibrate: --region-box with 3 numbers", vec![file("obs.json", obs())],
-          cli(&["lrf", "calibrate", "--observations", "obs.json", "--region-box", "1,2,3", "-o", "out.json"]), 2, &["--region-box"]),
-        c("command line", "lrf calibrate: --lrf 1d", vec![file("obs.json", obs())],
-          cli(&["lrf", "calibrate", "--observations", "obs.json", "--lrf", "1d", "-o", "out.json"]), 1, &["--lrf 1d", "lrfcal calibrate"]),
-        c("dataset folder", "lrf calibrate: dataset without board.toml", vec![file("ds/images/0001.png", png(64, 48))],
-          cli(&["lrf", "calibrate", "ds", "-o", "out.json"]), 1, &["board.toml"]),
-        c("scan file", "lrf calibrate: truncated binary PCD beside the observations (the reader's error, naming the file, comes before the calibration's)",
+        // ---------------------------------------------------------------- calibrate --lrf 2d|3d
+        c("command line", "calibrate --lrf 3d: negative --scan-sigma", vec![file("obs.json", obs())],
+          cli(&["calibrate", "--lrf", "3d", "--observations", "obs.json", "--scan-sigma=-2", "-o", "out.json"]), 1, &["--scan-sigma -2"]),
+        c("command line", "calibrate --lrf 3d: --region-box with 3 numbers", vec![file("obs.json", obs())],
+          cli(&["calibrate", "--lrf", "3d", "--observations", "obs.json", "--region-box", "1,2,3", "-o", "out.json"]), 2, &["--region-box"]),
+        c("command line", "deprecated `lrf calibrate` (note naming the new spelling) with --lrf 1d", vec![file("obs.json", obs())],
+          cli(&["lrf", "calibrate", "--observations", "obs.json", "--lrf", "1d", "-o", "out.json"]), 1, &["deprecated", "lrfcal calibrate --lrf 2d|3d", "--lrf 1d", "lrfcal calibrate` (single-beam"]),
+        c("dataset folder", "calibrate --lrf 3d: dataset without board.toml", vec![file("ds/images/0001.png", png(64, 48))],
+          cli(&["calibrate", "--lrf", "3d", "ds", "-o", "out.json"]), 1, &["board.toml"]),
+        c("scan file", "calibrate: truncated binary PCD beside the observations (the reader's error, naming the file, comes before the calibration's)",
           vec![file("obs.json", obs()), file("scans/0001.pcd", {
               let mut p = lrfcal::lrf::io::write_pcd(&[[1.0, 2.0, 3.0]; 10], true, false);
               p.truncate(p.len() - 20);
               p
           })],
-          cli(&["lrf", "calibrate", "--observations", "obs.json", "-o", "out.json"]), 3, &["scans/0001.pcd", "truncated", "no view has scan points"]),
+          cli(&["calibrate", "--observations", "obs.json", "-o", "out.json"]), 3, &["scans/0001.pcd", "truncated", "no view has scan points"]),
         // ---------------------------------------------------------------- units
         Case { outputs: vec!["out.json"], ..c(
             "observation JSON",

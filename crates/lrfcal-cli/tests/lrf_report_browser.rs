@@ -1,4 +1,4 @@
-//! The 2-D / 3-D report made by the CLI: `lrf simulate` -> `calibrate --lrf 2d|3d --report` and
+//! The 2-D / 3-D report made by the CLI: `simulate --lrf 2d|3d` -> `calibrate --lrf 2d|3d --report` and
 //! `report RESULT --obs OBS` / `--dataset DIR` give the same page with every section; opened in headless Chromium it
 //! renders (every plot SVG parsed and laid out, no JavaScript error). The browser part skips (with
 //! a message) when Chromium is not installed; `.ci/run` installs Debian's.
@@ -14,7 +14,6 @@ fn lrf_report(kind: &str) {
     let d = tmpdir(&format!("lrf-report-{kind}"));
     let ds = |p: &str| d.join(p).to_string_lossy().into_owned();
     run_ok(&[
-        "lrf",
         "simulate",
         "--lrf",
         kind,

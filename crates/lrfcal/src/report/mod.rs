@@ -17,6 +17,8 @@
 //! The text summaries ([`text`]) need no feature; the HTML pages and plots need `report`.
 
 #[cfg(feature = "report")]
+mod bars;
+#[cfg(feature = "report")]
 pub mod data;
 #[cfg(feature = "report")]
 mod html;

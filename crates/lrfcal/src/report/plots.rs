@@ -1,5 +1,8 @@
 //! The report's plots, drawn with plotters' SVG backend (text as SVG `<text>`, no fonts linked).
 
+pub use super::bars::{
+    view_bar_chart, view_bars, view_chart, views_width, BarPair, BarText, ViewChart,
+};
 use super::data::{Coverage, Field, Scene, ViewCorners};
 use super::esc;
 use crate::calib::Calibration;
@@ -7,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
-type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+pub(super) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
 /// Error marker class: a plot that failed is replaced by `<div class="plot-error">`.
 pub const ERROR_CLASS: &str = "plot-error";
@@ -38,121 +41,8 @@ pub fn view_color(i: usize) -> HSLColor {
     HSLColor((i as f64 * 0.618_034) % 1.0, 0.75, 0.42)
 }
 
-const FONT: (&str, u32) = ("sans-serif", 14);
-const TITLE: (&str, u32) = ("sans-serif", 18);
-
-/// Per-view corner RMS and spot residual bars; rejected views greyed and crossed.
-pub fn view_bars(cal: &Calibration) -> String {
-    let n = cal.views.len().max(1);
-    let w = (240 + 28 * n as u32).clamp(560, 1200);
-    svg("per-view errors", w, 380, |root| {
-        // Scale to the typical bar: an outlier beyond 4x the median is clipped and labelled.
-        let mut vals: Vec<f64> = cal
-            .views
-            .iter()
-            .flat_map(|v| [v.corner_rms_px, v.spot_residual_px])
-            .flatten()
-            .filter(|x| x.is_finite())
-            .collect();
-        vals.sort_by(f64::total_cmp);
-        let median = vals.get(vals.len() / 2).copied().unwrap_or(1.0);
-        let top = vals.last().copied().unwrap_or(1.0);
-        let ymax = top.min(4.0 * median).max(1e-3) * 1.7; // headroom for the legend
-        let clip = |r: f64| r.min(ymax);
-        let names: Vec<String> = cal.views.iter().map(|v| v.name.clone()).collect();
-        let mut chart = ChartBuilder::on(root)
-            .caption("Per-view reprojection error", TITLE)
-            .margin(12)
-            .x_label_area_size(60)
-            .y_label_area_size(60)
-            .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..ymax)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n.min(40))
-            .x_label_formatter(&|x| {
-                let i = x.round();
-                if (x - i).abs() < 1e-6 && i >= 0.0 {
-                    names.get(i as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            })
-            .x_desc("view")
-            .y_desc("px")
-            .label_style(FONT)
-            .draw()?;
-        let blue = RGBColor(31, 119, 180);
-        let orange = RGBColor(255, 127, 14);
-        chart
-            .draw_series(cal.views.iter().enumerate().filter_map(|(i, v)| {
-                let x = i as f64;
-                let c = if v.used {
-                    blue.filled()
-                } else {
-                    RGBColor(170, 170, 170).filled()
-                };
-                v.corner_rms_px
-                    .map(|r| Rectangle::new([(x - 0.38, 0.0), (x, clip(r))], c))
-            }))?
-            .label("corner RMS")
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], blue.filled()));
-        chart
-            .draw_series(cal.views.iter().enumerate().filter_map(|(i, v)| {
-                let x = i as f64;
-                let c = if v.laser_used {
-                    orange.filled()
-                } else {
-                    RGBColor(210, 210, 210).filled()
-                };
-                v.spot_residual_px
-                    .map(|r| Rectangle::new([(x, 0.0), (x + 0.38, clip(r))], c))
-            }))?
-            .label("laser spot residual")
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], orange.filled()));
-        chart.draw_series(cal.views.iter().enumerate().flat_map(|(i, v)| {
-            [v.corner_rms_px, v.spot_residual_px]
-                .into_iter()
-                .flatten()
-                .filter(|r| *r > ymax)
-                .map(move |r| {
-                    Text::new(
-                        format!("{r:.1}"),
-                        (i as f64 - 0.3, ymax * 0.97),
-                        ("sans-serif", 12).into_font(),
-                    )
-                })
-        }))?;
-        chart
-            .draw_series(
-                cal.views
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, v)| !v.used)
-                    .map(|(i, _)| Cross::new((i as f64, ymax * 0.04), 7, RED.stroke_width(3))),
-            )?
-            .label("rejected view")
-            .legend(|(x, y)| Cross::new((x + 6, y), 5, RED.stroke_width(3)));
-        if cal.metrics.reprojection_rms_px.is_finite() {
-            let r = cal.metrics.reprojection_rms_px;
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(-0.5, r), (n as f64 - 0.5, r)],
-                    BLACK.mix(0.6).stroke_width(1),
-                )))?
-                .label(format!("overall RMS {r:.3} px"))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK.mix(0.6)));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(FONT)
-            .draw()?;
-        Ok(())
-    })
-}
+pub(super) const FONT: (&str, u32) = ("sans-serif", 14);
+pub(super) const TITLE: (&str, u32) = ("sans-serif", 18);
 
 /// Corner residual scatter coloured by view (the paper's Figure 9).
 pub fn residual_scatter(cal: &Calibration) -> String {
