@@ -39,9 +39,6 @@ pub struct DetectArgs {
     /// Worker threads (default: all cores).
     #[arg(short = 'j', long)]
     pub threads: Option<usize>,
-    /// No progress line on stderr.
-    #[arg(short, long)]
-    pub quiet: bool,
     /// Kind of LRF: 1d (spot + ranges.csv), or 2d / 3d: no spot searched, and the scans of
     /// DATASET/scans/ written into the observation file with the corners (default: 2d/3d when
     /// the folder has scans/).
@@ -120,11 +117,12 @@ pub fn run(args: DetectArgs) -> Result<()> {
         },
         retry: !args.no_retry,
         overlay_dir: args.overlay.clone(),
+        keep_unrefined: false,
     };
     let n = ds.images.len();
-    let quiet = args.quiet;
-    let bar = crate::ui::progress(n, "detect", quiet);
-    let progress = |k: usize| bar.set_position(k as u64);
+    let quiet = crate::ui::quiet();
+    let bar = crate::ui::progress(n, "detect");
+    let progress = |k: usize| bar.set_position(k);
     let work = || detect_dataset(&ds, &opts, progress);
     let (obs, warnings) = match args.threads {
         Some(t) => rayon::ThreadPoolBuilder::new()
@@ -134,7 +132,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
             .install(work),
         None => work(),
     };
-    bar.finish_and_clear();
+    bar.finish();
     crate::ui::print_warnings(warnings.into_iter().map(|w| (w.view, w.message)));
     if !quiet && obs.views.iter().any(|v| v.laser_px.is_some()) {
         eprintln!("view                  spot x     spot y   sd major px");

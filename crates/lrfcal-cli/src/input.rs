@@ -51,11 +51,12 @@ pub fn detect_folder(dir: &Path, laser: LaserMode, color: SpotColor) -> Result<O
         },
         retry: true,
         overlay_dir: None,
+        keep_unrefined: false,
     };
     let n = ds.images.len();
-    let bar = crate::ui::progress(n, "detecting", false);
-    let (obs, warnings) = detect_dataset(&ds, &opts, |k| bar.set_position(k as u64));
-    bar.finish_and_clear();
+    let bar = crate::ui::progress(n, "detecting");
+    let (obs, warnings) = detect_dataset(&ds, &opts, |k| bar.set_position(k));
+    bar.finish();
     crate::ui::print_warnings(warnings.into_iter().map(|w| (w.view, w.message)));
     let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
     let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
