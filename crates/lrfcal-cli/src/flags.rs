@@ -192,8 +192,6 @@ impl ScanFlags {
                 Some(k) => k.scanner(),
                 None => None,
             },
-            // one outlier switch for camera and scan points (`--keep-outliers`)
-            reject_outliers: camera.reject_outliers,
             camera,
             ..Default::default()
         };
