@@ -57,6 +57,21 @@ pub struct Args {
 }
 
 impl Args {
+    /// The hold-out folds of `n` views (`--loo`: as many as views; default 10, or `n` when
+    /// fewer); `None` for `--folds 0`.
+    fn kfold_options(&self, n: usize) -> Option<KFoldOptions> {
+        let folds = if self.loo {
+            n
+        } else {
+            self.folds.unwrap_or(n.min(10))
+        };
+        (folds > 0).then(|| KFoldOptions {
+            folds,
+            seed: self.seed,
+            ..Default::default()
+        })
+    }
+
     fn source(&self) -> Source<'_> {
         Source {
             dataset: self.dataset.as_deref(),
@@ -202,23 +217,9 @@ pub fn run(a: Args) -> Result<()> {
             ))
             .unwrap_or_default()
     );
-    let folds = if a.loo {
-        n
-    } else {
-        a.folds.unwrap_or(n.min(10))
-    };
-    let kf = if folds > 0 {
+    let kf = if let Some(ko) = a.kfold_options(n) {
         let t = Instant::now();
-        let k = kfold(
-            &obs,
-            &opts,
-            &KFoldOptions {
-                folds,
-                seed: a.seed,
-                ..Default::default()
-            },
-        )
-        .context("hold-out validation")?;
+        let k = kfold(&obs, &opts, &ko).context("hold-out validation")?;
         secs.insert("kfold".into(), t.elapsed().as_secs_f64());
         print_kfold(&k, &cal);
         Some(k)
@@ -298,23 +299,10 @@ fn run_scans(a: Args) -> Result<()> {
         base.metrics.point_plane_rms_mm,
         base.metrics.point_plane_median_mm
     );
-    let folds = if a.loo {
-        n
-    } else {
-        a.folds.unwrap_or(n.min(10))
-    };
-    if folds > 0 {
+    if let Some(ko) = a.kfold_options(n) {
+        let folds = ko.folds;
         let t = Instant::now();
-        let k = lrfcal::validate::kfold_scans(
-            &obs,
-            &opts,
-            &KFoldOptions {
-                folds,
-                seed: a.seed,
-                ..Default::default()
-            },
-        )
-        .context("hold-out validation")?;
+        let k = lrfcal::validate::kfold_scans(&obs, &opts, &ko).context("hold-out validation")?;
         secs.insert("kfold".into(), t.elapsed().as_secs_f64());
         println!(
             "hold-out ({folds} folds): point-to-plane RMS {} (in-sample {:.3} mm), corner RMS {}",

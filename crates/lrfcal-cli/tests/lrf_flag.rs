@@ -62,30 +62,13 @@ fn help_has_no_lrf_subcommand_and_every_command_takes_lrf() {
 fn old_and_new_spellings_give_the_same_files_and_numbers() {
     let d = tmp("spellings");
     let (new_sim, old_sim) = (d.join("new"), d.join("old"));
-    let (_, err) = ok(&[
-        "simulate",
-        "--lrf",
-        "2d",
-        "--views",
-        "6",
-        "--seed",
-        "3",
-        "-o",
-        &s(&new_sim),
-    ]);
+    let sim = ["--lrf", "2d", "--views", "6", "--seed", "3"];
+    let (new_dir, old_dir) = (s(&new_sim), s(&old_sim));
+    let new_args: Vec<&str> = [&["simulate"][..], &sim, &["-o", &new_dir]].concat();
+    let (_, err) = ok(&new_args);
     assert!(!err.contains("deprecated"), "{err}");
-    let (_, err) = ok(&[
-        "lrf",
-        "simulate",
-        "--lrf",
-        "2d",
-        "--views",
-        "6",
-        "--seed",
-        "3",
-        "--out",
-        &s(&old_sim),
-    ]);
+    let old_args: Vec<&str> = [&["lrf", "simulate"][..], &sim, &["--out", &old_dir]].concat();
+    let (_, err) = ok(&old_args);
     let notes: Vec<&str> = err.lines().filter(|l| l.contains("deprecated")).collect();
     assert_eq!(notes.len(), 1, "{err}");
     assert!(notes[0].contains("lrfcal simulate --lrf 2d|3d"), "{err}");
