@@ -21,8 +21,9 @@ use std::time::Instant;
 pub struct Args {
     /// Dataset folder (board.toml, ranges.csv and/or scans/, images/): detected first.
     pub dataset: Option<PathBuf>,
-    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR). Default: 2d/3d when the
-    /// dataset folder has a scans/ folder, else 1d.
+    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR). Default: a scanner (2d
+    /// when every scan point has z = 0, else 3d) when there are scans (DATASET/scans/, --scans,
+    /// or scans/ beside the observation file), else 1d.
     #[arg(long, value_enum)]
     pub lrf: Option<Lrf>,
     /// Observation file (instead of a dataset folder).
@@ -56,6 +57,21 @@ pub struct Args {
 }
 
 impl Args {
+    /// The hold-out folds of `n` views (`--loo`: as many as views; default 10, or `n` when
+    /// fewer); `None` for `--folds 0`.
+    fn kfold_options(&self, n: usize) -> Option<KFoldOptions> {
+        let folds = if self.loo {
+            n
+        } else {
+            self.folds.unwrap_or(n.min(10))
+        };
+        (folds > 0).then(|| KFoldOptions {
+            folds,
+            seed: self.seed,
+            ..Default::default()
+        })
+    }
+
     fn source(&self) -> Source<'_> {
         Source {
             dataset: self.dataset.as_deref(),
@@ -177,7 +193,7 @@ fn print_split(s: &SplitHalfReport) {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if scanning(a.lrf, a.dataset.as_deref()) {
+    if scanning(a.lrf, a.source(), a.scan.scans.as_deref()) {
         return run_scans(a);
     }
     let opts: Options = a.flags.options()?;
@@ -201,23 +217,9 @@ pub fn run(a: Args) -> Result<()> {
             ))
             .unwrap_or_default()
     );
-    let folds = if a.loo {
-        n
-    } else {
-        a.folds.unwrap_or(n.min(10))
-    };
-    let kf = if folds > 0 {
+    let kf = if let Some(ko) = a.kfold_options(n) {
         let t = Instant::now();
-        let k = kfold(
-            &obs,
-            &opts,
-            &KFoldOptions {
-                folds,
-                seed: a.seed,
-                ..Default::default()
-            },
-        )
-        .context("hold-out validation")?;
+        let k = kfold(&obs, &opts, &ko).context("hold-out validation")?;
         secs.insert("kfold".into(), t.elapsed().as_secs_f64());
         print_kfold(&k, &cal);
         Some(k)
@@ -297,23 +299,10 @@ fn run_scans(a: Args) -> Result<()> {
         base.metrics.point_plane_rms_mm,
         base.metrics.point_plane_median_mm
     );
-    let folds = if a.loo {
-        n
-    } else {
-        a.folds.unwrap_or(n.min(10))
-    };
-    if folds > 0 {
+    if let Some(ko) = a.kfold_options(n) {
+        let folds = ko.folds;
         let t = Instant::now();
-        let k = lrfcal::validate::kfold_scans(
-            &obs,
-            &opts,
-            &KFoldOptions {
-                folds,
-                seed: a.seed,
-                ..Default::default()
-            },
-        )
-        .context("hold-out validation")?;
+        let k = lrfcal::validate::kfold_scans(&obs, &opts, &ko).context("hold-out validation")?;
         secs.insert("kfold".into(), t.elapsed().as_secs_f64());
         println!(
             "hold-out ({folds} folds): point-to-plane RMS {} (in-sample {:.3} mm), corner RMS {}",
