@@ -30,8 +30,41 @@ pub enum Error {
     },
     #[error("numerical failure in {stage}: {reason}")]
     Numerical { stage: &'static str, reason: String },
-    #[error("laser: {0}")]
-    Laser(String),
+    /// The beam was declared visible but too few views show its spot.
+    #[error("laser: the beam is declared visible but only {spots} views have a spot pixel (needs >= 2); calibrate it as invisible (needs >= 6 views with ranges)")]
+    TooFewSpots {
+        /// Views with a spot pixel.
+        spots: usize,
+    },
+    /// A 2-D / 3-D calibration without any scan point.
+    #[error(
+        "laser: no view has scan points: give a scan (NAME.csv|pcd|ply|xyz) beside each image"
+    )]
+    NoScans,
+    /// The board was found in too few scans to place the scanner.
+    #[error("laser: fewer than 3 views with a board found in the scan and the image ({candidates} views with a candidate); the extrinsic needs >= 3 boards with non-parallel planes")]
+    BoardNotInScans {
+        /// Views whose scan holds a board candidate.
+        candidates: usize,
+    },
+    /// The closed-form scanner extrinsic (Zhang-Pless / plane-to-plane) has no solution.
+    #[error("laser: closed-form extrinsic failed on {views} views with board points (needs >= 3 non-parallel boards)")]
+    ClosedFormFailed {
+        /// Views with board points.
+        views: usize,
+    },
+    /// No scan point lies on a board, so nothing constrains the scanner.
+    #[error("laser: no view has board points in its scan ({what})")]
+    NoBoardPoints {
+        /// What needed them.
+        what: &'static str,
+    },
+    /// A range-model study found no laser to study.
+    #[error("laser: no beam calibrated: a range model needs ranges on at least 6 views (invisible beam) or spots and ranges")]
+    NoBeam,
+    /// No range model of a comparison could be fitted.
+    #[error("laser: no range model could be fitted")]
+    NoRangeModel,
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

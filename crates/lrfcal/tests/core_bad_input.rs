@@ -185,7 +185,9 @@ fn forced_visible_without_spots_is_an_error() {
         ..Options::default()
     };
     match calibrate(&obs, &opts) {
-        Err(Error::Laser(m)) => assert!(m.contains("--laser invisible")),
+        Err(e @ Error::TooFewSpots { spots: 0 }) => {
+            assert!(e.to_string().contains("calibrate it as invisible"))
+        }
         other => panic!("expected Laser error, got {other:?}"),
     }
 }

@@ -137,9 +137,7 @@ pub(super) fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<At
         LaserMode::Auto => n_spots >= 2,
         LaserMode::Visible => {
             if n_spots < 2 {
-                return Err(Error::Laser(format!(
-                    "--laser visible but only {n_spots} views have a spot pixel; use --laser invisible (needs >= 6 views with ranges)"
-                )));
+                return Err(Error::TooFewSpots { spots: n_spots });
             }
             true
         }

@@ -9,11 +9,7 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     let mut warnings = Vec::new();
     let kind = match opts.kind {
         Some(k) => k,
-        None => infer_kind(obs_in).ok_or_else(|| {
-            Error::Laser(
-                "no view has scan points: give scans/NAME.csv|pcd|ply|xyz beside the images".into(),
-            )
-        })?,
+        None => infer_kind(obs_in).ok_or(Error::NoScans)?,
     };
     let obs = clean_scans(obs_in, kind, &mut warnings);
     // 1. camera only
@@ -148,10 +144,12 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                 .or_else(|| select(kind, &obs, &vd, thr_sel, None))
         }
     };
-    let (mut ext, pick) = selected.ok_or_else(|| Error::Laser(format!(
-        "fewer than 3 views with a board found in the scan and the image ({} views with a candidate); the extrinsic needs >= 3 boards with non-parallel planes",
-        vd.iter().filter(|v| v.plane.is_some() && !v.cands.is_empty()).count()
-    )))?;
+    let (mut ext, pick) = selected.ok_or_else(|| Error::BoardNotInScans {
+        candidates: vd
+            .iter()
+            .filter(|v| v.plane.is_some() && !v.cands.is_empty())
+            .count(),
+    })?;
     // closed form on the selected candidates (all of them), for the record
     let sel_pp: Vec<PlanePoints> = (0..n)
         .filter_map(|i| {
@@ -318,12 +316,7 @@ pub fn calibrate_segmented(
         }
         LrfKind::TwoD => closed_form::extrinsic_2d(&pp),
     };
-    let (ext, cf_rms) = cf.ok_or_else(|| {
-        Error::Laser(format!(
-            "closed-form extrinsic failed on {} views with board points (needs >= 3 non-parallel boards)",
-            pp.len()
-        ))
-    })?;
+    let (ext, cf_rms) = cf.ok_or(Error::ClosedFormFailed { views: pp.len() })?;
     let board_idx: Vec<Vec<usize>> = (0..n)
         .map(|i| {
             if with_laser.contains(&i) {

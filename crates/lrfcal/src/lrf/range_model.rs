@@ -72,9 +72,9 @@ fn select_with_full(
         .collect();
     let n_pts: usize = pts.iter().map(|p| p.len()).sum();
     if n_pts == 0 {
-        return Err(Error::Laser(
-            "no board points in the scans: a range model needs the laser calibrated".into(),
-        ));
+        return Err(Error::NoBoardPoints {
+            what: "a range model needs the laser calibrated",
+        });
     }
     let use_corners: Vec<bool> = full
         .views

@@ -27,9 +27,9 @@ pub(super) fn refine_and_write(
     }
     let use_corners: Vec<bool> = poses0.iter().map(|p| p.is_some()).collect();
     if board_idx.iter().all(|b| b.is_empty()) {
-        return Err(Error::Laser(
-            "no view has board points in its scan (the board was found in no scan that agrees with the camera)".into(),
-        ));
+        return Err(Error::NoBoardPoints {
+            what: "the board was found in no scan that agrees with the camera",
+        });
     }
     let mut idx: Vec<Vec<usize>> = board_idx
         .iter()

@@ -280,7 +280,6 @@ pub fn bootstrap(
             let cal = calibrate(&o, opts).map_err(|e| match e {
                 Error::TooFewViews { .. } => "too few usable views".to_string(),
                 Error::Degenerate { what, .. } => format!("degenerate: {what}"),
-                Error::Laser(m) => format!("laser: {m}"),
                 e => e.to_string(),
             })?;
             let mut v = param_values(&cal, base, opts)

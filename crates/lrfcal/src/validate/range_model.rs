@@ -266,9 +266,7 @@ pub fn select_range_model(obs: &Observations, opts: &Options) -> Result<RangeMod
         },
     )?;
     let Some(l0) = full0.laser.clone() else {
-        return Err(Error::Laser(
-            "no beam calibrated: a range model needs ranges on at least 6 views (invisible beam) or spots and ranges".into(),
-        ));
+        return Err(Error::NoBeam);
     };
     let one_d = l0.kind == crate::laser::LaserKind::OneD;
     let offset_ok = !one_d
@@ -317,9 +315,7 @@ pub fn select_range_model(obs: &Observations, opts: &Options) -> Result<RangeMod
             )
         })
         .collect::<Result<_>>()?;
-    let first = starts
-        .first()
-        .ok_or_else(|| Error::Laser("no range model could be fitted".into()))?;
+    let first = starts.first().ok_or(Error::NoRangeModel)?;
     let n = data.views.len();
     let usage = Usage {
         corners: first
