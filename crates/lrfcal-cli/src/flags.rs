@@ -192,8 +192,7 @@ impl ScanFlags {
                 Some(k) => k.scanner(),
                 None => None,
             },
-            // one outlier switch for camera and scan points (`--keep-outliers`)
-            reject_outliers: camera.reject_outliers,
+            // one outlier switch for camera and scan points (`--keep-outliers`): the camera's
             camera,
             ..Default::default()
         };
