@@ -1,5 +1,7 @@
-//! Library errors. Every variant names what is wrong and, where it can, the view and the fix.
+//! Library errors and warnings. Every error variant names what is wrong and, where it can, the
+//! view and the fix; a [`Warning`] is what a run reports and goes on.
 
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 #[derive(Debug, Error)]
@@ -68,3 +70,35 @@ pub enum Error {
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// A warning, optionally tied to a view.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Warning {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub view: Option<String>,
+    pub message: String,
+}
+
+impl Warning {
+    pub fn view(name: &str, message: String) -> Self {
+        Self {
+            view: Some(name.to_string()),
+            message,
+        }
+    }
+    pub fn global(message: String) -> Self {
+        Self {
+            view: None,
+            message,
+        }
+    }
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.view {
+            Some(v) => write!(f, "view '{v}': {}", self.message),
+            None => write!(f, "{}", self.message),
+        }
+    }
+}

@@ -20,7 +20,7 @@
 
 pub mod calib;
 pub mod camera;
-pub mod checks;
+pub use calib::checks;
 pub mod cputime;
 #[cfg(feature = "detect")]
 pub mod detect;

@@ -2,6 +2,7 @@
 //! refinement ([`crate::refine`]) with noise re-estimation and outlier rejection -> covariance ->
 //! [`Calibration`] (the result file).
 
+pub mod checks;
 mod degeneracy;
 mod options;
 mod outliers;
@@ -25,11 +26,13 @@ use vce::*;
 pub use writeup::*;
 
 use crate::camera::{Brown, Camera, Distortion, Division, Intrinsics, ModelKind};
+pub use crate::error::Warning;
 use crate::error::{Error, Result};
 use crate::geometry::{Pose, PoseRecord};
 use crate::init::{linear_estimate_with_noise, LinearEstimate};
 use crate::laser::Beam;
 use crate::obs::Observations;
+pub use crate::refine::camera_block::{CenterMode, ModelOptions};
 use crate::refine::lm::{covariance, minimize_with, Normal, Problem, Settings};
 use crate::refine::model::*;
 use nalgebra::{DMatrix, Matrix3, Vector2, Vector3};

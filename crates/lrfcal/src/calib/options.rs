@@ -5,50 +5,6 @@ use super::*;
 /// Result file format version.
 pub const FORMAT_VERSION: u32 = 1;
 
-/// Where the distortion centre comes from.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum CenterMode {
-    /// Estimated (default).
-    #[default]
-    Free,
-    /// Tied to the principal point.
-    Tied,
-}
-
-/// Camera model choices.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ModelOptions {
-    pub kind: ModelKind,
-    pub estimate_skew: bool,
-    pub center: CenterMode,
-    /// Two division coefficients (default) or one.
-    pub two_coeffs: bool,
-}
-
-impl Default for ModelOptions {
-    fn default() -> Self {
-        Self {
-            kind: ModelKind::Division,
-            estimate_skew: false,
-            center: CenterMode::Free,
-            two_coeffs: true,
-        }
-    }
-}
-
-impl ModelOptions {
-    /// Camera parameters these options hold fixed ([`CameraBlock::fixed`]).
-    pub fn fixed_camera(&self) -> [bool; N_CAM] {
-        CameraBlock::fixed(
-            self.kind,
-            self.estimate_skew,
-            self.center == CenterMode::Tied,
-            self.two_coeffs,
-        )
-    }
-}
-
 /// The cost of the refinement.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -28,38 +28,6 @@ pub struct NoiseReport {
     pub outlier_alpha: f64,
 }
 
-/// A warning, optionally tied to a view.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Warning {
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub view: Option<String>,
-    pub message: String,
-}
-
-impl Warning {
-    pub fn view(name: &str, message: String) -> Self {
-        Self {
-            view: Some(name.to_string()),
-            message,
-        }
-    }
-    pub fn global(message: String) -> Self {
-        Self {
-            view: None,
-            message,
-        }
-    }
-}
-
-impl std::fmt::Display for Warning {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match &self.view {
-            Some(v) => write!(f, "view '{v}': {}", self.message),
-            None => write!(f, "{}", self.message),
-        }
-    }
-}
-
 /// Camera part of the result.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CameraResult {

@@ -18,13 +18,14 @@ pub mod distortion_center;
 pub mod laser;
 pub mod zhang;
 
-use crate::calib::{CenterMode, ModelOptions, Warning};
 use crate::camera::{Brown, Camera, Distortion, Division, ModelKind};
+use crate::error::Warning;
 use crate::error::{Error, Result};
 use crate::geometry::homography::dlt;
 use crate::geometry::Pose;
 use crate::laser::Beam;
 use crate::obs::Observations;
+use crate::refine::camera_block::{CenterMode, ModelOptions};
 use nalgebra::{Matrix3, Vector2};
 
 /// One view's `(board xy, distorted pixel)` correspondences.

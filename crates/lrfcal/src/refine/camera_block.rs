@@ -8,6 +8,7 @@
 //! ([`CameraBlock::camera`]) and the fixed mask ([`CameraBlock::fixed`]) live here only.
 
 use crate::camera::{Brown, Camera, Distortion, Division, Intrinsics, ModelKind};
+use serde::{Deserialize, Serialize};
 
 /// Number of camera parameters.
 pub const N_CAM: usize = 10;
@@ -111,6 +112,50 @@ impl CameraBlock {
             fixed[I_C + 3] = tied;
         }
         fixed
+    }
+}
+
+/// Where the distortion centre comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CenterMode {
+    /// Estimated (default).
+    #[default]
+    Free,
+    /// Tied to the principal point.
+    Tied,
+}
+
+/// Camera model choices.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelOptions {
+    pub kind: ModelKind,
+    pub estimate_skew: bool,
+    pub center: CenterMode,
+    /// Two division coefficients (default) or one.
+    pub two_coeffs: bool,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        Self {
+            kind: ModelKind::Division,
+            estimate_skew: false,
+            center: CenterMode::Free,
+            two_coeffs: true,
+        }
+    }
+}
+
+impl ModelOptions {
+    /// Camera parameters these options hold fixed ([`CameraBlock::fixed`]).
+    pub fn fixed_camera(&self) -> [bool; N_CAM] {
+        CameraBlock::fixed(
+            self.kind,
+            self.estimate_skew,
+            self.center == CenterMode::Tied,
+            self.two_coeffs,
+        )
     }
 }
 
