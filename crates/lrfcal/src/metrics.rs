@@ -36,3 +36,13 @@ pub fn truth_errors(
         e_r: est_beam.angle_deg(truth_beam),
     }
 }
+
+/// `[min, max]` of some values (`[inf, -inf]` when there are none): the range span a result
+/// records.
+pub fn span(values: impl IntoIterator<Item = f64>) -> [f64; 2] {
+    values
+        .into_iter()
+        .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], x| {
+            [lo.min(x), hi.max(x)]
+        })
+}

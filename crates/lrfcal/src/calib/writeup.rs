@@ -125,10 +125,7 @@ pub(super) fn write_up(
             .filter(|(i, _)| sol.usage.range[*i])
             .filter_map(|(_, v)| v.range_mm)
             .collect();
-        let span = [
-            used.iter().copied().fold(f64::INFINITY, f64::min),
-            used.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        ];
+        let span = crate::metrics::span(used.iter().copied());
         LaserResult {
             kind: crate::laser::LaserKind::OneD,
             visible,

@@ -108,17 +108,9 @@ pub(super) fn cramer_rao_with(
     let [w, h] = obs.image_size;
     let scale = crate::refine::camera_block::half_diagonal([w, h]);
     let tied = opts.camera.model.center == CenterMode::Tied;
-    let g = CameraBlock::of_camera(&truth.camera, scale).0;
     let e = Pose::from(&truth.extrinsic);
     let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
-    let s = State {
-        cam: g,
-        er: e.r,
-        et: e.t,
-        rot: poses.iter().map(|p| p.r).collect(),
-        trans: poses.iter().map(|p| p.t).collect(),
-        range: [0.0, 0.0],
-    };
+    let s = truth_state(truth, scale);
     // true points along the measured rays
     let pts: Vec<Vec<Vector3<f64>>> = (0..n)
         .map(|i| {

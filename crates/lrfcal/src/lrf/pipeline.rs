@@ -13,18 +13,7 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     };
     let obs = clean_scans(obs_in, kind, &mut warnings);
     // 1. camera only
-    let mut cam_obs = obs.clone();
-    for v in &mut cam_obs.views {
-        v.laser_px = None;
-        v.range_mm = None;
-        v.scan_points.clear();
-    }
-    let cam_opts = Options {
-        reject_outliers: opts.camera.reject_outliers,
-        camera_only: true,
-        ..opts.camera.clone()
-    };
-    let cal0 = crate::calibrate(&cam_obs, &cam_opts)?;
+    let cal0 = camera_only(&obs, opts)?;
     warnings.extend(
         cal0.warnings
             .iter()
@@ -270,17 +259,7 @@ pub fn calibrate_segmented(
     opts: &LrfOptions,
 ) -> Result<LrfCalibration> {
     let mut warnings = Vec::new();
-    let mut cam_obs = obs.clone();
-    for v in &mut cam_obs.views {
-        v.laser_px = None;
-        v.range_mm = None;
-        v.scan_points.clear();
-    }
-    let cam_only = Options {
-        camera_only: true,
-        ..opts.camera.clone()
-    };
-    let cal0 = crate::calibrate(&cam_obs, &cam_only)?;
+    let cal0 = camera_only(obs, opts)?;
     let n = obs.views.len();
     let poses0: Vec<Option<Pose>> = cal0
         .views
@@ -339,4 +318,19 @@ pub fn calibrate_segmented(
         cf_rms,
         warnings,
     )
+}
+
+/// Stage 1 of both entry points: the camera calibrated on the corners alone (laser data left out).
+fn camera_only(obs: &Observations, opts: &LrfOptions) -> Result<crate::Calibration> {
+    let mut cam_obs = obs.clone();
+    for v in &mut cam_obs.views {
+        v.laser_px = None;
+        v.range_mm = None;
+        v.scan_points.clear();
+    }
+    let cam_opts = Options {
+        camera_only: true,
+        ..opts.camera.clone()
+    };
+    crate::calibrate(&cam_obs, &cam_opts)
 }

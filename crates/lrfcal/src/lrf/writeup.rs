@@ -288,10 +288,7 @@ pub(super) fn refine_and_write(
         range_model: opts.camera.range_model,
         range_scale: 1.0 + s.range[0],
         range_offset_mm: s.range[1],
-        range_span_mm: [
-            ranges.iter().copied().fold(f64::INFINITY, f64::min),
-            ranges.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        ],
+        range_span_mm: crate::metrics::span(ranges.iter().copied()),
     };
     let metrics = LrfMetrics {
         reprojection_rms_px: (c2 / nc.max(1) as f64).sqrt(),

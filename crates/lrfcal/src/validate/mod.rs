@@ -42,10 +42,10 @@ pub use split::{
 pub use stats::{chi2_sf, median, robust_scale};
 
 use crate::calib::{camera_of, CenterMode, LaserMode, Options};
-use crate::camera::{Camera, Distortion};
+use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::obs::Observations;
-use crate::refine::model::{State, I_C, I_FU, I_FV, I_O, I_RB, I_RS, I_SKEW, I_U0, I_V0, NG};
+use crate::refine::model::{CameraBlock, State, I_O, I_RB, I_RS, NG, N_CAM};
 use crate::Calibration;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
@@ -95,23 +95,9 @@ pub fn permutation(n: usize, seed: u64) -> Vec<usize> {
 /// layout of [`Calibration::covariance`]); the two direction entries are 0 (tangent increments
 /// about the result's own direction).
 pub fn params_of(cal: &Calibration) -> [f64; NG] {
-    let c = &cal.camera;
     let s = cal.covariance_scale;
     let mut g = [0.0; NG];
-    g[I_FU] = c.fx;
-    g[I_FV] = c.fy;
-    g[I_SKEW] = c.skew;
-    g[I_U0] = c.cx;
-    g[I_V0] = c.cy;
-    match cal.camera().distortion {
-        Distortion::Division(d) => {
-            g[I_C] = d.l1 * s * s;
-            g[I_C + 1] = d.l2 * s.powi(4);
-            g[I_C + 2] = d.center[0];
-            g[I_C + 3] = d.center[1];
-        }
-        Distortion::Brown(b) => g[I_C..I_C + 5].copy_from_slice(&b.coeffs()),
-    }
+    g[..N_CAM].copy_from_slice(&CameraBlock::of_camera(&cal.camera(), s).0);
     if let Some(l) = &cal.laser {
         g[I_O..I_O + 3].copy_from_slice(&l.origin);
         g[I_RS] = l.range_scale - 1.0;

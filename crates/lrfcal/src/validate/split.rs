@@ -407,10 +407,7 @@ pub fn split_half(
         return Err(Error::Invalid("split-half needs at least 1 repeat".into()));
     }
     let ranges: Vec<f64> = obs.views.iter().filter_map(|v| v.range_mm).collect();
-    let span = [
-        ranges.iter().copied().fold(f64::INFINITY, f64::min),
-        ranges.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-    ];
+    let span = crate::metrics::span(ranges.iter().copied());
     let jobs: Vec<(usize, usize)> = (0..s.repeats).flat_map(|r| [(r, 0), (r, 1)]).collect();
     let cals: Vec<Result<Calibration>> = jobs
         .par_iter()
