@@ -192,7 +192,6 @@ impl ScanFlags {
                 Some(k) => k.scanner(),
                 None => None,
             },
-            // one outlier switch for camera and scan points (`--keep-outliers`): the camera's
             camera,
             ..Default::default()
         };

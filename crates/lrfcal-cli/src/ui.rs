@@ -45,7 +45,7 @@ pub struct Progress {
 
 struct Plain {
     what: String,
-    n: u64,
+    n: AtomicU64,
     done: AtomicU64,
 }
 
@@ -54,9 +54,10 @@ impl Progress {
     pub fn inc(&self) {
         self.bar.inc(1);
         if let Some(p) = &self.plain {
+            let n = p.n.load(Ordering::Relaxed);
             let k = p.done.fetch_add(1, Ordering::Relaxed) + 1;
-            if k % (p.n / 20).max(1) == 0 || k == p.n {
-                eprintln!("{}: {k}/{}", p.what, p.n);
+            if k % (n / 20).max(1) == 0 || k == n {
+                eprintln!("{}: {k}/{n}", p.what);
             }
         }
     }
@@ -65,12 +66,20 @@ impl Progress {
     pub fn set_position(&self, k: usize) {
         self.bar.set_position(k as u64);
         if let Some(p) = &self.plain {
-            let k = k as u64;
+            let (k, n) = (k as u64, p.n.load(Ordering::Relaxed));
             let prev = p.done.swap(k, Ordering::Relaxed);
-            let step = (p.n / 20).max(1);
-            if k > prev && (k / step > prev / step || k == p.n) {
-                eprintln!("{}: {k}/{}", p.what, p.n);
+            let step = (n / 20).max(1);
+            if k > prev && (k / step > prev / step || k == n) {
+                eprintln!("{}: {k}/{n}", p.what);
             }
+        }
+    }
+
+    /// The number of items, when it is known only once the work has begun (a bag's frames).
+    pub fn set_length(&self, n: usize) {
+        self.bar.set_length(n as u64);
+        if let Some(p) = &self.plain {
+            p.n.store(n as u64, Ordering::Relaxed);
         }
     }
 
@@ -93,7 +102,7 @@ pub fn progress(n: usize, what: &str) -> Progress {
             bar: ProgressBar::hidden(),
             plain: Some(Arc::new(Plain {
                 what: what.to_string(),
-                n: n as u64,
+                n: AtomicU64::new(n as u64),
                 done: AtomicU64::new(0),
             })),
         };
