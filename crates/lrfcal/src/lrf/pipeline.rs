@@ -9,26 +9,11 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     let mut warnings = Vec::new();
     let kind = match opts.kind {
         Some(k) => k,
-        None => infer_kind(obs_in).ok_or_else(|| {
-            Error::Laser(
-                "no view has scan points: give scans/NAME.csv|pcd|ply|xyz beside the images".into(),
-            )
-        })?,
+        None => infer_kind(obs_in).ok_or(Error::NoScans)?,
     };
     let obs = clean_scans(obs_in, kind, &mut warnings);
     // 1. camera only
-    let mut cam_obs = obs.clone();
-    for v in &mut cam_obs.views {
-        v.laser_px = None;
-        v.range_mm = None;
-        v.scan_points.clear();
-    }
-    let cam_opts = Options {
-        reject_outliers: opts.camera.reject_outliers,
-        camera_only: true,
-        ..opts.camera.clone()
-    };
-    let cal0 = crate::calibrate(&cam_obs, &cam_opts)?;
+    let cal0 = camera_only(&obs, opts)?;
     warnings.extend(
         cal0.warnings
             .iter()
@@ -148,10 +133,12 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                 .or_else(|| select(kind, &obs, &vd, thr_sel, None))
         }
     };
-    let (mut ext, pick) = selected.ok_or_else(|| Error::Laser(format!(
-        "fewer than 3 views with a board found in the scan and the image ({} views with a candidate); the extrinsic needs >= 3 boards with non-parallel planes",
-        vd.iter().filter(|v| v.plane.is_some() && !v.cands.is_empty()).count()
-    )))?;
+    let (mut ext, pick) = selected.ok_or_else(|| Error::BoardNotInScans {
+        candidates: vd
+            .iter()
+            .filter(|v| v.plane.is_some() && !v.cands.is_empty())
+            .count(),
+    })?;
     // closed form on the selected candidates (all of them), for the record
     let sel_pp: Vec<PlanePoints> = (0..n)
         .filter_map(|i| {
@@ -272,17 +259,7 @@ pub fn calibrate_segmented(
     opts: &LrfOptions,
 ) -> Result<LrfCalibration> {
     let mut warnings = Vec::new();
-    let mut cam_obs = obs.clone();
-    for v in &mut cam_obs.views {
-        v.laser_px = None;
-        v.range_mm = None;
-        v.scan_points.clear();
-    }
-    let cam_only = Options {
-        camera_only: true,
-        ..opts.camera.clone()
-    };
-    let cal0 = crate::calibrate(&cam_obs, &cam_only)?;
+    let cal0 = camera_only(obs, opts)?;
     let n = obs.views.len();
     let poses0: Vec<Option<Pose>> = cal0
         .views
@@ -318,12 +295,7 @@ pub fn calibrate_segmented(
         }
         LrfKind::TwoD => closed_form::extrinsic_2d(&pp),
     };
-    let (ext, cf_rms) = cf.ok_or_else(|| {
-        Error::Laser(format!(
-            "closed-form extrinsic failed on {} views with board points (needs >= 3 non-parallel boards)",
-            pp.len()
-        ))
-    })?;
+    let (ext, cf_rms) = cf.ok_or(Error::ClosedFormFailed { views: pp.len() })?;
     let board_idx: Vec<Vec<usize>> = (0..n)
         .map(|i| {
             if with_laser.contains(&i) {
@@ -346,4 +318,19 @@ pub fn calibrate_segmented(
         cf_rms,
         warnings,
     )
+}
+
+/// Stage 1 of both entry points: the camera calibrated on the corners alone (laser data left out).
+fn camera_only(obs: &Observations, opts: &LrfOptions) -> Result<crate::Calibration> {
+    let mut cam_obs = obs.clone();
+    for v in &mut cam_obs.views {
+        v.laser_px = None;
+        v.range_mm = None;
+        v.scan_points.clear();
+    }
+    let cam_opts = Options {
+        camera_only: true,
+        ..opts.camera.clone()
+    };
+    crate::calibrate(&cam_obs, &cam_opts)
 }
