@@ -1016,11 +1016,6 @@ const SCALE_STD_MAX: f64 = 0.01;
 struct VceFit {
     hat: Option<crate::refine::robust::LaserHat>,
     noise: NoiseReport,
-    /// Redundancy and whether the sigma was estimated: spots, ranges.
-    r_spot: f64,
-    r_range: f64,
-    est_spot: bool,
-    est_range: bool,
 }
 
 /// Fit with the noise of every group from the data: re-weight by the variance-component
@@ -1150,7 +1145,6 @@ fn fit_vce(
         cfg.w_corner = 1.0 / corner.value;
         cfg.w_spot = 1.0 / spot.value;
         cfg.w_range = 1.0 / range.value;
-        let (est_spot, est_range) = (spot.estimated, range.estimated);
         let noise = NoiseReport {
             corner_px: Some(corner),
             spot_px: (ns > 0).then_some(spot),
@@ -1160,10 +1154,6 @@ fn fit_vce(
         let fit = VceFit {
             hat,
             noise,
-            r_spot: r_s,
-            r_range: r_r,
-            est_spot,
-            est_range,
         };
         if !changed {
             // the hat blocks were formed with these weights (to 0.5 %)
@@ -1176,10 +1166,6 @@ fn fit_vce(
     let mut fit = last.unwrap_or(VceFit {
         hat: None,
         noise: NoiseReport::default(),
-        r_spot: 0.0,
-        r_range: 0.0,
-        est_spot: false,
-        est_range: false,
     });
     fit.hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
     (s, fit)
@@ -1188,30 +1174,39 @@ fn fit_vce(
 /// The outlier tests of every spot and range with a hat block (in use or set aside).
 type Tests = Vec<[Option<crate::refine::robust::DatumTest>; 2]>;
 
+/// The outlier tests of the spot group and the range group
+/// ([`crate::refine::robust::group_tests`]: each datum in use against its group's variance
+/// re-estimated without it, each datum set aside by its prediction; untestable data marked).
 fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
-    use crate::refine::robust::test_datum;
+    use crate::refine::robust::{group_tests, Reference};
     let Some(h) = &fit.hat else {
         return vec![[None, None]; usage.corners.len()];
     };
-    (0..usage.corners.len())
-        .map(|i| {
-            let spot = h.spot[i].and_then(|(e, hh)| {
-                test_datum(&e, &hh, usage.spot[i], fit.r_spot, fit.est_spot, alpha)
-            });
-            // the solver's range row is predicted - measured; report measured - predicted
-            let range = h.range[i].and_then(|(e, hh)| {
-                test_datum(
-                    &[-e],
-                    &[[hh, 0.0], [0.0, 0.0]],
-                    usage.range[i],
-                    fit.r_range,
-                    fit.est_range,
-                    alpha,
-                )
-            });
-            [spot, range]
-        })
-        .collect()
+    let reference = |l: Option<&NoiseLevel>| match l.map(|l| l.source.as_str()) {
+        Some("estimated") => Reference::Estimated,
+        Some("given") => Reference::Given,
+        Some("prior") => Reference::Prior,
+        _ => Reference::Unknown,
+    };
+    let spot = group_tests(
+        h,
+        &[0, 1],
+        &usage.spot,
+        reference(fit.noise.spot_px.as_ref()),
+        alpha,
+    );
+    let mut range = group_tests(
+        h,
+        &[2],
+        &usage.range,
+        reference(fit.noise.range_mm.as_ref()),
+        alpha,
+    );
+    // the solver's range row is predicted - measured; report measured - predicted
+    for t in range.iter_mut().flatten() {
+        t.standardized = -t.standardized;
+    }
+    spot.into_iter().zip(range).map(|(a, b)| [a, b]).collect()
 }
 
 fn drop_datum_warnings(warnings: &mut Vec<Warning>, name: &str, needle: &str) {
@@ -1319,17 +1314,38 @@ fn refine_loop(
         }
         let tests = datum_tests(&fit, &usage, alpha);
         if what.is_empty() {
-            // 1. re-admit every datum set aside that fits the current model
+            // 1. re-admit the datum set aside that fits the current model best (one at a time:
+            // each re-admission re-estimates the noise, which the next one is tested against;
+            // an untestable datum goes back last)
             let mut back = Vec::new();
+            let mut best: Option<(f64, usize, usize)> = None;
             for (i, t) in tests.iter().enumerate() {
                 if !usage.corners[i] {
                     continue;
                 }
-                if cand_spot[i] && !usage.spot[i] && t[0].as_ref().is_some_and(|t| t.passes()) {
+                for (k, tk) in t.iter().enumerate() {
+                    let (cand, used) = if k == 0 {
+                        (cand_spot[i], usage.spot[i])
+                    } else {
+                        (cand_range[i], usage.range[i])
+                    };
+                    if let Some(tk) = tk.as_ref().filter(|t| cand && !used && t.passes()) {
+                        let r = if tk.testable {
+                            tk.statistic / tk.critical
+                        } else {
+                            f64::INFINITY
+                        };
+                        if best.is_none_or(|b| r < b.0) {
+                            best = Some((r, i, k));
+                        }
+                    }
+                }
+            }
+            if let Some((_, i, k)) = best {
+                if k == 0 {
                     next.spot[i] = true;
                     back.push((i, "spot not used"));
-                }
-                if cand_range[i] && !usage.range[i] && t[1].as_ref().is_some_and(|t| t.passes()) {
+                } else {
                     next.range[i] = true;
                     back.push((i, "range not used"));
                 }

@@ -16,7 +16,7 @@
 
 use super::lm::{covariance, Normal, Problem};
 use super::model::{JointProblem, LaserRow, State, NG};
-use nalgebra::{DMatrix, SMatrix, SVector};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
 /// A spot's whitened residual and its 2x2 hat block.
 pub type SpotHat = ([f64; 2], [[f64; 2]; 2]);
@@ -30,6 +30,43 @@ pub struct LaserHat {
     pub range: Vec<Option<(f64, f64)>>,
     /// Covariance of the global parameters (unscaled, weighted units).
     pub cov: DMatrix<f64>,
+    /// Every evaluated laser row, for the off-diagonal hat entries ([`LaserHat::cross`]).
+    pub rows: Vec<HatRow>,
+}
+
+/// One whitened laser row of the hat matrix in factored form: with the block-arrow normal
+/// matrix, `H_ij = a_i^T Cov_gg a_j + [view_i = view_j] jp_i^T C_i^-1 jp_j`, where
+/// `a = J_g - B C^-1 J_p` is the row's global Jacobian with its view's pose eliminated.
+#[derive(Clone, Debug)]
+pub struct HatRow {
+    pub view: usize,
+    /// 0 spot x, 1 spot y, 2 range.
+    pub kind: usize,
+    pub a: SVector<f64, NG>,
+    pub jp: SVector<f64, 6>,
+    /// `C_i^-1 jp`.
+    pub cjp: SVector<f64, 6>,
+}
+
+impl LaserHat {
+    /// The hat entry `H_jk` of two evaluated rows (indices into [`LaserHat::rows`]).
+    pub fn cross(&self, j: usize, k: usize) -> f64 {
+        let (a, b) = (&self.rows[j], &self.rows[k]);
+        let cgg = &self.cov;
+        let mut g = 0.0;
+        for p in 0..NG {
+            if a.a[p] == 0.0 {
+                continue;
+            }
+            for q in 0..NG {
+                g += a.a[p] * cgg[(p, q)] * b.a[q];
+            }
+        }
+        if a.view == b.view {
+            g += a.jp.dot(&b.cjp);
+        }
+        g
+    }
 }
 
 /// The hat-matrix blocks of the laser data of `p` at `s`: for the data in use `H_ii = J_i Sigma
@@ -54,6 +91,7 @@ pub fn laser_hat(
         spot: vec![None; nb],
         range: vec![None; nb],
         cov,
+        rows: Vec::new(),
     };
     for i in 0..nb {
         if !p.usage.corners[i] || !(spot_all[i] || range_all[i]) {
@@ -66,6 +104,21 @@ pub fn laser_hat(
         let cgi = -(cgg * b * ci);
         let cii = ci + ci * b.transpose() * cgg * b * ci;
         let (rows, _) = p.laser_rows(s, i, spot_all[i], range_all[i]);
+        for r in &rows {
+            let jg = r.2.fixed_rows::<NG>(0).into_owned();
+            let jp = r.2.fixed_rows::<6>(NG).into_owned();
+            let cjp = ci * jp;
+            out.rows.push(HatRow {
+                view: i,
+                kind: match r.0 {
+                    LaserRow::Spot(k) => k.min(1),
+                    LaserRow::Range => 2,
+                },
+                a: jg - b * cjp,
+                jp,
+                cjp,
+            });
+        }
         let sig = |j: &SVector<f64, 23>| -> SVector<f64, 23> {
             let jg = j.fixed_rows::<NG>(0).into_owned();
             let jp = j.fixed_rows::<6>(NG).into_owned();
@@ -232,6 +285,15 @@ pub struct DatumTest {
     pub redundancy: f64,
     /// Whether the datum entered the fit.
     pub in_fit: bool,
+    /// Whether the datum can be tested at all (its redundancy is at least
+    /// [`MIN_DATUM_REDUNDANCY`] and the reference variance has at least [`MIN_TEST_DOF`]
+    /// dof); an untestable datum always passes and is reported as such.
+    #[serde(default = "yes")]
+    pub testable: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl DatumTest {
@@ -313,7 +375,184 @@ pub fn test_datum(
         },
         redundancy,
         in_fit,
+        testable: true,
     })
+}
+
+/// A datum whose redundancy `1 - h_ii` (mean over a spot's two axes) is below this cannot be
+/// tested: its own board pose absorbs nearly all of it (an invisible beam, a far board), so
+/// its residual says almost nothing about it. It is neither set aside nor re-admitted by a
+/// test; it stays as it is and is reported untestable (`DatumTest::testable` false).
+pub const MIN_DATUM_REDUNDANCY: f64 = 0.05;
+
+/// Fewest effective degrees of freedom of an estimated group variance for its data to be
+/// tested against it (with fewer, the F reference has no usable critical value at 0.1 %).
+pub const MIN_TEST_DOF: f64 = 2.0;
+
+/// Where a group's variance (the test's reference) came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reference {
+    /// Estimated from these data (variance components): the tau test.
+    Estimated,
+    /// Given by the user: Baarda's test against chi-square.
+    Given,
+    /// Not estimable from these data (the variance-component iteration ran down to zero with
+    /// the group's redundancy: the data agree with any small noise), the stated prior is the
+    /// weight: Baarda's test against it. The prediction variance of such a datum is mostly its
+    /// board pose's share (`sigma^2 h / (1 - h)`, from the corners), which the prior barely
+    /// changes.
+    Prior,
+    /// Neither (too little redundancy, a stated prior stands in for the weight): the data
+    /// cannot be tested against it.
+    Unknown,
+}
+
+/// Satterthwaite's effective degrees of freedom of a quadratic form `e^T e` whose
+/// covariance is `M` (in units of the group's variance): `tr(M)^2 / tr(M^2)`. `M = I - H`
+/// restricted to one group is not idempotent when other groups share the parameters, so its
+/// sum of squares is not chi-square(r) but a weighted sum of chi-square(1) with weights in
+/// [0, 1]; this is the chi-square it is closest to in its first two moments.
+fn satterthwaite(m: &DMatrix<f64>) -> (f64, f64) {
+    let tr = m.trace();
+    let tr2: f64 = m.iter().map(|x| x * x).sum();
+    (tr, if tr2 > 0.0 { tr * tr / tr2 } else { 0.0 })
+}
+
+/// The outlier tests of one residual group (`kinds`: `[0, 1]` the spots, `[2]` the ranges)
+/// of a fit whose variances came from the data (`estimated`) or were given.
+///
+/// `in_use[v]`: the view's datum of this group entered the fit. A datum in use, rows `D`, is
+/// tested against the group's variance estimated **without it**, by the exact (linearized)
+/// leave-one-out downdate of the fit: the other residuals become
+/// `e_O(i) = e_O + H_OD (I - H_DD)^-1 e_D`, their hat `H(i)_OO = H_OO + H_OD (I - H_DD)^-1
+/// H_DO`, so `sigma_(i)^2 = |e_O(i)|^2 / tr(I - H(i)_OO)` with the Satterthwaite dof of
+/// `I - H(i)_OO`; the datum's prediction residual is independent of it, so
+/// `e_D^T (I - H_DD)^-1 e_D / (d sigma_(i)^2) ~ F(d, nu_(i))` (Pope's tau test made exact for a
+/// group that shares its parameters with others; with one group and `M` idempotent it is
+/// `T (r - d) / (d (r - T))`). A datum set aside is tested by its prediction,
+/// `e^T (I + H_DD)^-1 e / (d sigma^2) ~ F(d, nu)`, with the in-use group's sigma and dof. With
+/// the variance given, the reference is chi-square(d) / d (Baarda). `None`: the view has no
+/// evaluated datum of this group; a datum below [`MIN_DATUM_REDUNDANCY`], or whose reference
+/// has fewer than [`MIN_TEST_DOF`] dof, gets a test with `testable` false (never failing).
+pub fn group_tests(
+    hat: &LaserHat,
+    kinds: &[usize],
+    in_use: &[bool],
+    reference: Reference,
+    alpha: f64,
+) -> Vec<Option<DatumTest>> {
+    let estimated = reference == Reference::Estimated;
+    let nv = in_use.len();
+    // the group's rows and whitened residuals, view by view
+    let idx: Vec<usize> = (0..hat.rows.len())
+        .filter(|&k| kinds.contains(&hat.rows[k].kind))
+        .collect();
+    let e_of = |k: usize| -> Option<f64> {
+        let r = &hat.rows[k];
+        match r.kind {
+            2 => hat.range.get(r.view).copied().flatten().map(|x| x.0),
+            c => hat.spot.get(r.view).copied().flatten().map(|x| x.0[c]),
+        }
+    };
+    let n = idx.len();
+    let mut e = DVector::zeros(n);
+    for (a, &k) in idx.iter().enumerate() {
+        match e_of(k) {
+            Some(x) => e[a] = x,
+            None => return vec![None; nv],
+        }
+    }
+    let h = DMatrix::from_fn(n, n, |a, b| hat.cross(idx[a], idx[b]));
+    let used: Vec<bool> = idx
+        .iter()
+        .map(|&k| in_use.get(hat.rows[k].view).copied().unwrap_or(false))
+        .collect();
+    let used_ix: Vec<usize> = (0..n).filter(|&a| used[a]).collect();
+    // the in-use group: sum of squares, redundancy and dof (reference of the set-aside data)
+    let m_all = DMatrix::from_fn(used_ix.len(), used_ix.len(), |a, b| {
+        let (x, y) = (used_ix[a], used_ix[b]);
+        f64::from(u8::from(x == y)) - h[(x, y)]
+    });
+    let (r_all, nu_all) = satterthwaite(&m_all);
+    let s_all: f64 = used_ix.iter().map(|&a| e[a] * e[a]).sum();
+    let mut out = vec![None; nv];
+    for v in 0..nv {
+        let d_ix: Vec<usize> = (0..n).filter(|&a| hat.rows[idx[a]].view == v).collect();
+        if d_ix.is_empty() || d_ix.len() > 2 {
+            continue;
+        }
+        let d = d_ix.len();
+        let in_fit = used[d_ix[0]];
+        let sgn = if in_fit { -1.0 } else { 1.0 };
+        let q = DMatrix::from_fn(d, d, |a, b| {
+            f64::from(u8::from(a == b)) + sgn * h[(d_ix[a], d_ix[b])]
+        });
+        let ed = DVector::from_fn(d, |a, _| e[d_ix[a]]);
+        let hd: Vec<f64> = d_ix.iter().map(|&a| h[(a, a)]).collect();
+        let mean_h = hd.iter().sum::<f64>() / d as f64;
+        let redundancy = if in_fit {
+            1.0 - mean_h
+        } else {
+            // what it would have if admitted: 1 - h / (1 + h)
+            1.0 / (1.0 + mean_h.max(0.0))
+        };
+        let Some(qi) = q.clone().try_inverse() else {
+            continue;
+        };
+        let t = (ed.transpose() * &qi * &ed)[(0, 0)];
+        if !t.is_finite() {
+            continue;
+        }
+        // the reference variance (whitened units) and its dof
+        let (s2, nu) = if reference == Reference::Unknown || nu_all.is_nan() {
+            (1.0, 0.0)
+        } else if !estimated {
+            (1.0, f64::INFINITY)
+        } else if in_fit {
+            let o_ix: Vec<usize> = used_ix
+                .iter()
+                .copied()
+                .filter(|a| !d_ix.contains(a))
+                .collect();
+            let hod = DMatrix::from_fn(o_ix.len(), d, |a, b| h[(o_ix[a], d_ix[b])]);
+            let eo = DVector::from_fn(o_ix.len(), |a, _| e[o_ix[a]]) + &hod * (&qi * &ed);
+            let m = DMatrix::from_fn(o_ix.len(), o_ix.len(), |a, b| {
+                f64::from(u8::from(a == b)) - h[(o_ix[a], o_ix[b])]
+            }) - &hod * &qi * hod.transpose();
+            let (r, nu) = satterthwaite(&m);
+            (if r > 0.0 { eo.norm_squared() / r } else { f64::NAN }, nu)
+        } else {
+            (
+                if r_all > 0.0 { s_all / r_all } else { f64::NAN },
+                nu_all,
+            )
+        };
+        let df = d as f64;
+        let stat = t / (df * s2);
+        let testable =
+            redundancy >= MIN_DATUM_REDUNDANCY && nu >= MIN_TEST_DOF && stat.is_finite();
+        let standardized = if d == 1 {
+            (t / s2).sqrt().copysign(ed[0])
+        } else {
+            (t / s2).sqrt()
+        };
+        let (critical, p_value) = if testable {
+            (f_crit(alpha, df, nu), f_sf(stat, df, nu))
+        } else {
+            (f64::INFINITY, 1.0)
+        };
+        out[v] = Some(DatumTest {
+            standardized,
+            statistic: stat,
+            critical,
+            dof: [df, nu],
+            p_value,
+            redundancy,
+            in_fit,
+            testable,
+        });
+    }
+    out
 }
 
 #[cfg(test)]

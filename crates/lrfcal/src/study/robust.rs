@@ -70,6 +70,14 @@ pub struct RobustTrial {
     pub good_spots_dropped: usize,
     pub planted: usize,
     pub planted_caught: usize,
+    /// Planted outliers that cannot be tested (redundancy below
+    /// [`crate::refine::robust::MIN_DATUM_REDUNDANCY`] or no noise reference): kept, neither
+    /// caught nor missed.
+    #[serde(default)]
+    pub planted_untestable: usize,
+    /// Good ranges / spots that cannot be tested (kept).
+    #[serde(default)]
+    pub good_untestable: usize,
     /// Errors per group ([`GROUPS`]).
     pub errors: [f64; 4],
     /// The bound's mean error per group.
@@ -88,6 +96,13 @@ pub struct RobustSummary {
     pub good_ranges_dropped_pct: f64,
     pub good_spots_dropped_pct: f64,
     pub planted_caught_pct: Option<f64>,
+    /// Planted outliers caught among those that can be tested.
+    #[serde(default)]
+    pub planted_caught_testable_pct: Option<f64>,
+    #[serde(default)]
+    pub planted_untestable: usize,
+    #[serde(default)]
+    pub good_untestable: usize,
     /// Mean error / mean bound per group.
     pub ratio: [f64; 4],
     pub mean_error: [f64; 4],
@@ -104,18 +119,20 @@ fn angle_deg(a: &nalgebra::Vector3<f64>, b: &nalgebra::Vector3<f64>) -> f64 {
         .to_degrees()
 }
 
-/// One trial of the study.
-pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
-    let seed = crate::study::trial_seed(cfg.seed, cfg.rig as usize, trial);
-    let mut rec = RobustTrial {
-        seed,
-        ..Default::default()
-    };
+/// One simulated set of a study: the observations (with outliers planted when `cfg.plant`),
+/// the clean observations, the truth and which ranges / spots were planted.
+pub struct PlantedSet {
+    pub obs: crate::obs::Observations,
+    pub clean: crate::obs::Observations,
+    pub truth: crate::sim::Truth,
+    pub bad_range: Vec<bool>,
+    pub bad_spot: Vec<bool>,
+}
+
+/// Simulate the set of trial seed `seed` ([`crate::study::trial_seed`]) and plant outliers.
+pub fn planted_set(cfg: &RobustConfig, seed: u64) -> Option<PlantedSet> {
     let (rig, noise, invisible, quantum) = cfg.rig.setup();
-    let Some((mut obs, truth)) = rig.simulate(cfg.views, noise, seed, invisible) else {
-        rec.error = Some("simulation failed".into());
-        return rec;
-    };
+    let (mut obs, truth) = rig.simulate(cfg.views, noise, seed, invisible)?;
     quantise_ranges(&mut obs, quantum);
     let clean = obs.clone();
     let n = obs.views.len();
@@ -154,6 +171,34 @@ pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
             }
         }
     }
+    Some(PlantedSet {
+        obs,
+        clean,
+        truth,
+        bad_range,
+        bad_spot,
+    })
+}
+
+/// One trial of the study.
+pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
+    let seed = crate::study::trial_seed(cfg.seed, cfg.rig as usize, trial);
+    let mut rec = RobustTrial {
+        seed,
+        ..Default::default()
+    };
+    let (_, noise, invisible, quantum) = cfg.rig.setup();
+    let Some(PlantedSet {
+        obs,
+        clean,
+        truth,
+        bad_range,
+        bad_spot,
+    }) = planted_set(cfg, seed)
+    else {
+        rec.error = Some("simulation failed".into());
+        return rec;
+    };
     // the bound: clean data, true noise (range noise with the quantisation's q^2 / 12)
     let eff = Noise::new(
         noise.corner_px,
@@ -187,25 +232,35 @@ pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
         rec.error = Some("no beam".into());
         return rec;
     };
+    // a datum is testable when its final test says so (a view dropped whole counts as tested)
+    let testable = |t: &Option<crate::refine::robust::DatumTest>, used_view: bool| {
+        !used_view || t.as_ref().is_some_and(|t| t.testable)
+    };
     for (i, v) in cal.views.iter().enumerate() {
         let has_range = obs.views[i].range_mm.is_some();
         let has_spot = obs.views[i].laser_px.is_some() && !invisible;
         if has_range {
+            let ok = testable(&v.range_test, v.used);
             if bad_range[i] {
                 rec.planted += 1;
                 rec.planted_caught += usize::from(!v.range_used);
+                rec.planted_untestable += usize::from(!ok && v.range_used);
             } else {
                 rec.good_ranges += 1;
                 rec.good_ranges_dropped += usize::from(!v.range_used);
+                rec.good_untestable += usize::from(!ok);
             }
         }
         if has_spot {
+            let ok = testable(&v.spot_test, v.used);
             if bad_spot[i] {
                 rec.planted += 1;
                 rec.planted_caught += usize::from(!v.spot_used);
+                rec.planted_untestable += usize::from(!ok && v.spot_used);
             } else {
                 rec.good_spots += 1;
                 rec.good_spots_dropped += usize::from(!v.spot_used);
+                rec.good_untestable += usize::from(!ok);
             }
         }
     }
@@ -259,6 +314,14 @@ pub fn run(cfg: &RobustConfig) -> (RobustSummary, Vec<RobustTrial>) {
         good_ranges_dropped_pct: pct(sum(&|t| t.good_ranges_dropped), sum(&|t| t.good_ranges)),
         good_spots_dropped_pct: pct(sum(&|t| t.good_spots_dropped), sum(&|t| t.good_spots)),
         planted_caught_pct: (planted > 0.0).then(|| pct(sum(&|t| t.planted_caught), planted)),
+        planted_caught_testable_pct: (planted - sum(&|t| t.planted_untestable) > 0.0).then(|| {
+            pct(
+                sum(&|t| t.planted_caught),
+                planted - sum(&|t| t.planted_untestable),
+            )
+        }),
+        planted_untestable: sum(&|t| t.planted_untestable) as usize,
+        good_untestable: sum(&|t| t.good_untestable) as usize,
         ratio: [0, 1, 2, 3].map(|g| mean_error[g] / mean_bound[g]),
         mean_error,
         mean_bound,
@@ -289,8 +352,18 @@ impl RobustSummary {
             self.good_ranges_dropped_pct, self.good_spots_dropped_pct
         );
         if let Some(p) = self.planted_caught_pct {
-            s += &format!("planted outliers caught: {p:.1} %\n");
+            s += &format!(
+                "planted outliers caught: {p:.1} % of all; {} % of the testable ({} untestable, kept)\n",
+                self.planted_caught_testable_pct
+                    .map_or("-".to_string(), |x| format!("{x:.1}")),
+                self.planted_untestable
+            );
         }
+        s += &format!(
+            "good data untestable (redundancy < {}, or no noise reference; kept): {}\n",
+            crate::refine::robust::MIN_DATUM_REDUNDANCY,
+            self.good_untestable
+        );
         s += &format!(
             "estimated range noise: mean {:.2} mm; range scale chosen in {:.0} % of trials\n",
             self.mean_range_sigma_mm, self.scale_chosen_pct

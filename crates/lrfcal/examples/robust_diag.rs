@@ -1,0 +1,242 @@
+//! Diagnostics of the outlier tests on clean simulated sets of a `study robust` rig (issue 13):
+//! the p-values of every range / spot test with nothing set aside (`reject_outliers = false`)
+//! should be uniform; the estimated noise per group against the truth; why good data are set
+//! aside with default options.
+//! `cargo run --release -p lrfcal --example robust_diag -- RIG TRIALS [drops]`
+use lrfcal::sim::quantise_ranges;
+use lrfcal::study::robust::RobustRig;
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let rig = match a.get(1).map(String::as_str) {
+        Some("table4") => RobustRig::Table4,
+        Some("wide") => RobustRig::Wide,
+        Some("altimeter") => RobustRig::Altimeter,
+        _ => RobustRig::Table2,
+    };
+    let trials: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(50);
+    let drops = a.get(3).is_some_and(|s| s == "drops");
+    let (r, noise, invisible, quantum) = rig.setup();
+    if a.get(3).is_some_and(|s| s == "study") {
+        // the study with RANGE_SIGMA=mm imposed, PLANT=1 planted outliers, KEEP=1 no rejection
+        let env = |k: &str| std::env::var(k).ok();
+        let mut options = lrfcal::Options::default();
+        if let Some(s) = env("RANGE_SIGMA").and_then(|s| s.parse().ok()) {
+            options.sigma_range_mm = s;
+            options.estimate_range_noise = false;
+        }
+        options.reject_outliers = env("KEEP").is_none();
+        let cfg = lrfcal::study::robust::RobustConfig {
+            rig,
+            trials,
+            views: 12,
+            seed: 1,
+            plant: env("PLANT").is_some(),
+            options,
+        };
+        println!("{}", lrfcal::study::robust::run(&cfg).0.table());
+        return;
+    }
+    if a.get(3).is_some_and(|s| s == "one") {
+        // one planted set (trial TRIALS): warnings, noise, every range test
+        let cfg = lrfcal::study::robust::RobustConfig {
+            rig,
+            trials: 1,
+            views: 12,
+            seed: 1,
+            plant: true,
+            options: lrfcal::Options::default(),
+        };
+        let seed = lrfcal::study::trial_seed(1, rig as usize, trials);
+        let Some(set) = lrfcal::study::robust::planted_set(&cfg, seed) else {
+            return;
+        };
+        let cal = match lrfcal::calibrate(&set.obs, &cfg.options) {
+            Ok(c) => c,
+            Err(e) => {
+                println!("{e}");
+                return;
+            }
+        };
+        for w in &cal.warnings {
+            println!("{w}");
+        }
+        println!("{:?}", cal.metrics.noise);
+        for (i, v) in cal.views.iter().enumerate() {
+            let off = set.obs.views[i].range_mm.unwrap_or(0.0) - set.truth.ranges_mm[i];
+            if let Some(t) = &v.range_test {
+                println!(
+                    "{i:2} planted {} off {off:8.1} used {} w {:7.2} F {:9.2} crit {:9.2} dof {:6.2} red {:.3} testable {}",
+                    u8::from(set.bad_range[i]), u8::from(v.range_used), t.standardized, t.statistic, t.critical, t.dof[1], t.redundancy, t.testable
+                );
+            }
+        }
+        return;
+    }
+    if a.get(3).is_some_and(|s| s == "loo") {
+        loo(&r, noise, invisible, quantum, trials, rig as usize);
+        return;
+    }
+    let mut pr = Vec::new();
+    let mut ps = Vec::new();
+    let (mut untestable_r, mut n_r) = (0usize, 0usize);
+    let mut sig = [Vec::new(), Vec::new(), Vec::new()];
+    let mut red = [Vec::new(), Vec::new(), Vec::new()];
+    let mut leverage = Vec::new();
+    for t in 0..trials {
+        let seed = lrfcal::study::trial_seed(1, rig as usize, t);
+        let Some((mut obs, _truth)) = r.simulate(12, noise, seed, invisible) else {
+            continue;
+        };
+        quantise_ranges(&mut obs, quantum);
+        let opts = lrfcal::Options {
+            reject_outliers: drops,
+            allow_degenerate: true,
+            ..Default::default()
+        };
+        let cal = match lrfcal::calibrate(&obs, &opts) {
+            Ok(c) => c,
+            Err(e) => {
+                println!("trial {t}: {e}");
+                continue;
+            }
+        };
+        if std::env::var_os("VERBOSE").is_some() {
+            if let Some(l) = cal.metrics.noise.as_ref().and_then(|n| n.range_mm.as_ref()) {
+                println!(
+                    "trial {t}: range sigma {:.3} ({}, r {:.2}, n {})",
+                    l.value, l.source, l.redundancy, l.n
+                );
+            }
+        }
+        if let Some(nr) = &cal.metrics.noise {
+            for (k, l) in [&nr.corner_px, &nr.spot_px, &nr.range_mm].iter().enumerate() {
+                if let Some(l) = l {
+                    sig[k].push(l.value);
+                    red[k].push(l.redundancy);
+                }
+            }
+        }
+        for v in &cal.views {
+            if v.range_mm.is_some() {
+                n_r += 1;
+                match &v.range_test {
+                    Some(tt) if tt.in_fit && !tt.testable => untestable_r += 1,
+                    Some(tt) if tt.in_fit => {
+                        pr.push(tt.p_value);
+                        leverage.push(1.0 - tt.redundancy);
+                    }
+                    Some(_) => {}
+                    None => untestable_r += 1,
+                }
+            }
+            if let Some(tt) = &v.spot_test {
+                if tt.in_fit && tt.testable {
+                    ps.push(tt.p_value);
+                }
+            }
+        }
+        if drops {
+            for w in &cal.warnings {
+                if w.message.contains("not used") || w.message.contains("set aside") {
+                    println!("trial {t}: {w}");
+                }
+            }
+        }
+    }
+    let hist = |name: &str, p: &[f64]| {
+        let n = p.len().max(1) as f64;
+        let mut b = [0usize; 10];
+        for &x in p {
+            b[((x * 10.0) as usize).min(9)] += 1;
+        }
+        let lo = |c: f64| p.iter().filter(|&&x| x < c).count() as f64 / n;
+        println!(
+            "{name}: n {} deciles {:?}  P(p<1e-3) {:.4}  P(p<1e-2) {:.4}  P(p<0.05) {:.4}",
+            p.len(),
+            b,
+            lo(1e-3),
+            lo(1e-2),
+            lo(0.05)
+        );
+    };
+    hist("range p", &pr);
+    hist("spot p", &ps);
+    println!("ranges {n_r}, untestable {untestable_r}");
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let eff_r = (noise.range_mm.powi(2) + quantum * quantum / 12.0).sqrt();
+    for (k, (name, truth)) in [
+        ("corner px", noise.corner_px),
+        ("spot px", noise.spot_px),
+        ("range mm", eff_r),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let rms = (sig[k].iter().map(|x| x * x).sum::<f64>() / sig[k].len().max(1) as f64).sqrt();
+        println!(
+            "{name}: truth {truth:.3}, mean est {:.3}, rms est {rms:.3}, mean redundancy {:.2}",
+            mean(&sig[k]),
+            mean(&red[k])
+        );
+    }
+    leverage.sort_by(|a, b| a.total_cmp(b));
+    if !leverage.is_empty() {
+        let q = |f: f64| leverage[((leverage.len() - 1) as f64 * f) as usize];
+        println!(
+            "range leverage h_ii: min {:.3} q25 {:.3} median {:.3} q75 {:.3} max {:.3}",
+            q(0.0),
+            q(0.25),
+            q(0.5),
+            q(0.75),
+            q(1.0)
+        );
+    }
+}
+
+/// Brute-force leave-one-out of every range of one set (noise given, nothing rejected): the
+/// prediction residual of the fit without range i against `e_i / (1 - h_ii)` of the full fit.
+fn loo(r: &lrfcal::sim::Rig, noise: lrfcal::sim::Noise, invisible: bool, q: f64, t: usize, p: usize) {
+    let seed = lrfcal::study::trial_seed(1, p, t);
+    let Some((mut obs, _)) = r.simulate(12, noise, seed, invisible) else {
+        return;
+    };
+    quantise_ranges(&mut obs, q);
+    let opts = lrfcal::Options {
+        reject_outliers: false,
+        allow_degenerate: true,
+        range_model_auto: false,
+        estimate_range_noise: false,
+        sigma_range_mm: (noise.range_mm.powi(2) + q * q / 12.0).sqrt(),
+        ..Default::default()
+    };
+    let Ok(full) = lrfcal::calibrate(&obs, &opts) else {
+        println!("full fit failed");
+        return;
+    };
+    println!("view  e_full  1-h_ii  e_full/(1-h)  e_loo(brute)  ratio");
+    for i in 0..obs.views.len() {
+        let v = &full.views[i];
+        let (Some(e), Some(tt)) = (v.range_residual_mm, &v.range_test) else {
+            continue;
+        };
+        let mut o2 = obs.clone();
+        let meas = o2.views[i].range_mm.take().unwrap_or(f64::NAN);
+        let Ok(c2) = lrfcal::calibrate(&o2, &opts) else {
+            continue;
+        };
+        let (Some(b), Some(pose)) = (c2.beam(), &c2.views[i].pose) else {
+            continue;
+        };
+        let n = nalgebra::Vector3::new(pose.rotation[0][2], pose.rotation[1][2], pose.rotation[2][2]);
+        let tv = nalgebra::Vector3::from(pose.translation);
+        let rho = n.dot(&(tv - b.origin)) / n.dot(&b.direction);
+        let e_loo = meas - rho;
+        let pred = e / tt.redundancy;
+        println!(
+            "{i:4} {e:8.3} {:7.4} {pred:12.3} {e_loo:12.3} {:7.3}",
+            tt.redundancy,
+            pred / e_loo
+        );
+    }
+}
