@@ -110,7 +110,10 @@ fn main() {
             }
         }
         if let Some(nr) = &cal.metrics.noise {
-            for (k, l) in [&nr.corner_px, &nr.spot_px, &nr.range_mm].iter().enumerate() {
+            for (k, l) in [&nr.corner_px, &nr.spot_px, &nr.range_mm]
+                .iter()
+                .enumerate()
+            {
                 if let Some(l) = l {
                     sig[k].push(l.value);
                     red[k].push(l.redundancy);
@@ -196,7 +199,14 @@ fn main() {
 
 /// Brute-force leave-one-out of every range of one set (noise given, nothing rejected): the
 /// prediction residual of the fit without range i against `e_i / (1 - h_ii)` of the full fit.
-fn loo(r: &lrfcal::sim::Rig, noise: lrfcal::sim::Noise, invisible: bool, q: f64, t: usize, p: usize) {
+fn loo(
+    r: &lrfcal::sim::Rig,
+    noise: lrfcal::sim::Noise,
+    invisible: bool,
+    q: f64,
+    t: usize,
+    p: usize,
+) {
     let seed = lrfcal::study::trial_seed(1, p, t);
     let Some((mut obs, _)) = r.simulate(12, noise, seed, invisible) else {
         return;
@@ -228,7 +238,11 @@ fn loo(r: &lrfcal::sim::Rig, noise: lrfcal::sim::Noise, invisible: bool, q: f64,
         let (Some(b), Some(pose)) = (c2.beam(), &c2.views[i].pose) else {
             continue;
         };
-        let n = nalgebra::Vector3::new(pose.rotation[0][2], pose.rotation[1][2], pose.rotation[2][2]);
+        let n = nalgebra::Vector3::new(
+            pose.rotation[0][2],
+            pose.rotation[1][2],
+            pose.rotation[2][2],
+        );
         let tv = nalgebra::Vector3::from(pose.translation);
         let rho = n.dot(&(tv - b.origin)) / n.dot(&b.direction);
         let e_loo = meas - rho;

@@ -432,8 +432,9 @@ fn satterthwaite(m: &DMatrix<f64>) -> (f64, f64) {
 /// `T (r - d) / (d (r - T))`). A datum set aside is tested by its prediction,
 /// `e^T (I + H_DD)^-1 e / (d sigma^2) ~ F(d, nu)`, with the in-use group's sigma and dof. With
 /// the variance given, the reference is chi-square(d) / d (Baarda). `None`: the view has no
-/// evaluated datum of this group; a datum below [`MIN_DATUM_REDUNDANCY`], or whose reference
-/// has fewer than [`MIN_TEST_DOF`] dof, gets a test with `testable` false (never failing).
+/// evaluated datum of this group; a datum in use below [`MIN_DATUM_REDUNDANCY`], or any datum
+/// whose reference has fewer than [`MIN_TEST_DOF`] dof, gets a test with `testable` false
+/// (never failing; a datum set aside that cannot be tested is not re-admitted by it).
 pub fn group_tests(
     hat: &LaserHat,
     kinds: &[usize],
@@ -520,17 +521,24 @@ pub fn group_tests(
                 f64::from(u8::from(a == b)) - h[(o_ix[a], o_ix[b])]
             }) - &hod * &qi * hod.transpose();
             let (r, nu) = satterthwaite(&m);
-            (if r > 0.0 { eo.norm_squared() / r } else { f64::NAN }, nu)
-        } else {
             (
-                if r_all > 0.0 { s_all / r_all } else { f64::NAN },
-                nu_all,
+                if r > 0.0 {
+                    eo.norm_squared() / r
+                } else {
+                    f64::NAN
+                },
+                nu,
             )
+        } else {
+            (if r_all > 0.0 { s_all / r_all } else { f64::NAN }, nu_all)
         };
         let df = d as f64;
         let stat = t / (df * s2);
-        let testable =
-            redundancy >= MIN_DATUM_REDUNDANCY && nu >= MIN_TEST_DOF && stat.is_finite();
+        // a datum set aside is tested by its prediction, valid whatever its leverage; a datum
+        // in use below MIN_DATUM_REDUNDANCY is not (its fit residual is mostly absorbed)
+        let testable = (!in_fit || redundancy >= MIN_DATUM_REDUNDANCY)
+            && nu >= MIN_TEST_DOF
+            && stat.is_finite();
         let standardized = if d == 1 {
             (t / s2).sqrt().copysign(ed[0])
         } else {

@@ -1,0 +1,282 @@
+//! Noise of every residual group from the data (variance components) and the standardized
+//! residual test of every spot and range.
+
+use super::*;
+
+/// Minimum redundancy of a spot or range group for its noise to be estimated (below it the
+/// stated prior is used: the spot group takes the corner sigma, the ranges `sigma_range_mm`).
+pub(super) const MIN_REDUNDANCY: f64 = 3.0;
+
+/// Significance of the range-scale Wald test of `--range-model auto` (two-sided 1 %), and the
+/// largest scale std at which the ranges are taken to span enough to tell (1 %).
+pub(super) const SCALE_Z: f64 = 2.576;
+pub(super) const SCALE_STD_MAX: f64 = 0.01;
+
+/// Outcome of one variance-component fit.
+pub(super) struct VceFit {
+    pub(super) hat: Option<crate::refine::robust::LaserHat>,
+    pub(super) noise: NoiseReport,
+}
+
+/// Fit with the noise of every group from the data: re-weight by the variance-component
+/// estimate `sigma_g^2 = sum e^2 / r_g` and re-fit until the sigmas move by less than 0.5 %
+/// ([`crate::refine::robust`]). `cand_*`: the laser data whose hat blocks are wanted (in use or
+/// set aside).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn fit_vce(
+    obs: &Observations,
+    cfg: &mut Config,
+    usage: &Usage,
+    mut s: State,
+    opts: &Options,
+    iters: &mut usize,
+    mut mu0: f64,
+    cands: (&[bool], &[bool]),
+) -> (State, VceFit) {
+    let n = obs.views.len();
+    let mut last = None;
+    let mut bumps = 0;
+    let (mut range_once, mut spot_once, mut range_held) = (false, false, false);
+    for _round in 0..15 {
+        let p = JointProblem::new(obs, cfg.clone(), usage.clone());
+        let set = Settings {
+            rel_tol: 1e-9,
+            abs_tol: 0.0,
+            mu0,
+            ..Settings::new(opts.max_iter)
+        };
+        mu0 = 1e-8;
+        let (s1, rep) = minimize_with(&p, s.clone(), set);
+        *iters += rep.iterations;
+        s = s1;
+        let hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
+        // corner residual sums (whitened with the current weight)
+        let (mut sc, mut nc, mut nv) = (0.0, 0usize, 0usize);
+        for i in 0..n {
+            if usage.corners[i] {
+                nv += 1;
+                for (_, c) in &p.raw_residuals(&s, i).corners {
+                    sc += (c[0] * c[0] + c[1] * c[1]) * cfg.w_corner * cfg.w_corner;
+                    nc += 2;
+                }
+            }
+        }
+        let n_free = cfg.fixed.iter().filter(|f| !**f).count() + 6 * nv;
+        let (mut ss, mut ns, mut ts, mut sr, mut nr, mut tr) = (0.0, 0usize, 0.0, 0.0, 0usize, 0.0);
+        if let Some(h) = &hat {
+            for i in 0..n {
+                if usage.spot[i] {
+                    if let Some((e, hh)) = h.spot[i] {
+                        ss += e[0] * e[0] + e[1] * e[1];
+                        ns += 2;
+                        ts += hh[0][0] + hh[1][1];
+                    }
+                }
+                if usage.range[i] {
+                    if let Some((e, hh)) = h.range[i] {
+                        sr += e * e;
+                        nr += 1;
+                        tr += hh;
+                    }
+                }
+            }
+        }
+        let r_s = ns as f64 - ts;
+        let r_r = nr as f64 - tr;
+        let r_c = nc as f64 - (n_free as f64 - ts - tr).max(0.0);
+        let sig_c_old = 1.0 / cfg.w_corner;
+        let sig_c = if r_c >= 1.0 {
+            (sig_c_old * (sc / r_c).sqrt()).max(1e-6)
+        } else {
+            sig_c_old
+        };
+        let level = |value: f64, est: bool, source: &str, r: f64, n: usize| NoiseLevel {
+            value,
+            estimated: est,
+            source: source.into(),
+            redundancy: r,
+            n,
+        };
+        let corner = level(sig_c, true, "estimated", r_c, nc);
+        let spot = if hat.is_some() && (r_s >= MIN_REDUNDANCY || (spot_once && r_s >= 1.0)) {
+            spot_once = true;
+            level(
+                ((ss / r_s).sqrt() / cfg.w_spot).max(1e-3),
+                true,
+                "estimated",
+                r_s,
+                ns,
+            )
+        } else {
+            level(sig_c, false, "prior", r_s, ns)
+        };
+        let range = if !opts.estimate_range_noise {
+            level(opts.sigma_range_mm, false, "given", r_r, nr)
+        } else if hat.is_some() && (r_r >= MIN_REDUNDANCY || (range_once && r_r >= 1.0)) {
+            // once estimated, the estimate is kept while any redundancy is left (the redundancy
+            // moves with the weight: falling back to the prior there would oscillate)
+            range_once = true;
+            level(
+                ((sr / r_r).sqrt() / cfg.w_range).max(1e-6 * opts.sigma_range_mm),
+                true,
+                "estimated",
+                r_r,
+                nr,
+            )
+        } else if hat.is_some() && range_once {
+            // The estimate ran down to where the board poses absorb the ranges (with this little
+            // redundancy the iteration's fixed point is zero): not estimable, the prior is used.
+            range_once = false;
+            range_held = true;
+            level(opts.sigma_range_mm, false, "prior", r_r, nr)
+        } else if hat.is_some() && nr >= 6 && bumps < 3 && !range_held {
+            // Too little redundancy at this weight: each board's pose absorbs its range (an
+            // invisible beam, far boards). A larger sigma frees the ranges; the estimate then
+            // comes back down to what the residuals say.
+            bumps += 1;
+            level(10.0 / cfg.w_range, false, "prior", r_r, nr)
+        } else {
+            level(opts.sigma_range_mm, false, "prior", r_r, nr)
+        };
+        let moved = |new: f64, w: f64| ((new * w) - 1.0).abs() > 5e-3;
+        let changed = moved(corner.value, cfg.w_corner)
+            || (ns > 0 && moved(spot.value, cfg.w_spot))
+            || (nr > 0 && moved(range.value, cfg.w_range));
+        cfg.w_corner = 1.0 / corner.value;
+        cfg.w_spot = 1.0 / spot.value;
+        cfg.w_range = 1.0 / range.value;
+        let noise = NoiseReport {
+            corner_px: Some(corner),
+            spot_px: (ns > 0).then_some(spot),
+            range_mm: (nr > 0).then_some(range),
+            outlier_alpha: opts.outlier_alpha,
+        };
+        let fit = VceFit { hat, noise };
+        if !changed {
+            // the hat blocks were formed with these weights (to 0.5 %)
+            return (s, fit);
+        }
+        last = Some(fit);
+    }
+    // not converged in 15 rounds: the last weights, hat blocks re-formed with them
+    let p = JointProblem::new(obs, cfg.clone(), usage.clone());
+    let mut fit = last.unwrap_or(VceFit {
+        hat: None,
+        noise: NoiseReport::default(),
+    });
+    fit.hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
+    (s, fit)
+}
+
+/// The outlier tests of every spot and range with a hat block (in use or set aside).
+pub(super) type Tests = Vec<[Option<crate::refine::robust::DatumTest>; 2]>;
+
+/// The outlier tests of the spot group and the range group
+/// ([`crate::refine::robust::group_tests`]: each datum in use against its group's variance
+/// re-estimated without it, each datum set aside by its prediction; untestable data marked).
+pub(super) fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
+    use crate::refine::robust::{group_tests, Reference};
+    let Some(h) = &fit.hat else {
+        return vec![[None, None]; usage.corners.len()];
+    };
+    let reference = |l: Option<&NoiseLevel>| match l.map(|l| l.source.as_str()) {
+        Some("estimated") => Reference::Estimated,
+        Some("given") => Reference::Given,
+        Some("prior") => Reference::Prior,
+        _ => Reference::Unknown,
+    };
+    let spot = group_tests(
+        h,
+        &[0, 1],
+        &usage.spot,
+        reference(fit.noise.spot_px.as_ref()),
+        alpha,
+    );
+    let mut range = group_tests(
+        h,
+        &[2],
+        &usage.range,
+        reference(fit.noise.range_mm.as_ref()),
+        alpha,
+    );
+    // the solver's range row is predicted - measured; report measured - predicted
+    for t in range.iter_mut().flatten() {
+        t.standardized = -t.standardized;
+    }
+    spot.into_iter().zip(range).map(|(a, b)| [a, b]).collect()
+}
+
+/// A robust start of the data snooping (against masking): with several gross errors in a
+/// group whose noise is estimated, each inflates the others' reference variance and none fails
+/// its test. For each group with an estimated noise, the standardized residuals of the data in
+/// use (`w^2 = e^T (I - H_ii)^-1 e / d`, testable data only) are scaled by their median (the
+/// median of chi-square(d) / d: 0.4549 for a range, 0.6931 for a spot) and every datum beyond
+/// the chi-square(d) / d critical value at `alpha` on that robust scale is returned, to be set
+/// aside before the first test (at most all but 5 of the group). What it sets aside is re-tested
+/// and re-admitted one at a time by the exact test like everything else set aside.
+pub(super) fn robust_screen(fit: &VceFit, usage: &Usage, alpha: f64) -> Vec<(usize, usize)> {
+    use crate::refine::robust::{f_crit, MIN_DATUM_REDUNDANCY};
+    let Some(h) = &fit.hat else {
+        return vec![];
+    };
+    let n = usage.corners.len();
+    let mut out = Vec::new();
+    for k in 0..2 {
+        let est = if k == 0 {
+            fit.noise.spot_px.as_ref()
+        } else {
+            fit.noise.range_mm.as_ref()
+        }
+        .is_some_and(|l| l.source == "estimated");
+        if !est {
+            continue;
+        }
+        let mut w2 = Vec::new();
+        for i in 0..n {
+            let w = if k == 0 {
+                if !usage.spot[i] {
+                    continue;
+                }
+                h.spot[i].and_then(|(e, hh)| {
+                    let (a, b, c) = (1.0 - hh[0][0], -0.5 * (hh[0][1] + hh[1][0]), 1.0 - hh[1][1]);
+                    let det = a * c - b * b;
+                    (det > 1e-12 && 0.5 * (a + c) >= MIN_DATUM_REDUNDANCY).then(|| {
+                        (c * e[0] * e[0] - 2.0 * b * e[0] * e[1] + a * e[1] * e[1]) / det / 2.0
+                    })
+                })
+            } else {
+                if !usage.range[i] {
+                    continue;
+                }
+                h.range[i]
+                    .filter(|(_, hh)| 1.0 - hh >= MIN_DATUM_REDUNDANCY)
+                    .map(|(e, hh)| e * e / (1.0 - hh))
+            };
+            if let Some(w) = w.filter(|w| w.is_finite()) {
+                w2.push((w, i));
+            }
+        }
+        if w2.len() < 6 {
+            continue;
+        }
+        let mut v: Vec<f64> = w2.iter().map(|x| x.0).collect();
+        v.sort_by(f64::total_cmp);
+        let med = 0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2]);
+        let d = if k == 0 { 2.0 } else { 1.0 };
+        let scale = med / if k == 0 { 0.6931 } else { 0.4549 };
+        let crit = f_crit(alpha, d, f64::INFINITY);
+        let mut bad: Vec<(f64, usize)> = w2
+            .iter()
+            .filter(|(w, _)| scale > 0.0 && w / scale > crit)
+            .copied()
+            .collect();
+        bad.sort_by(|a, b| b.0.total_cmp(&a.0));
+        bad.truncate(w2.len() - 5);
+        out.extend(bad.into_iter().map(|(_, i)| (i, k)));
+    }
+    out
+}
+
+pub(super) fn drop_datum_warnings(warnings: &mut Vec<Warning>, name: &str, needle: &str) {
+    warnings.retain(|w| !(w.view.as_deref() == Some(name) && w.message.contains(needle)));
+}
