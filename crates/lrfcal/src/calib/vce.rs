@@ -263,7 +263,12 @@ pub(super) fn robust_screen(fit: &VceFit, usage: &Usage, alpha: f64) -> Vec<(usi
         v.sort_by(f64::total_cmp);
         let med = 0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2]);
         let d = if k == 0 { 2.0 } else { 1.0 };
-        let scale = med / if k == 0 { 0.6931 } else { 0.4549 };
+        let scale = med
+            / if k == 0 {
+                std::f64::consts::LN_2
+            } else {
+                0.4549
+            };
         let crit = f_crit(alpha, d, f64::INFINITY);
         let mut bad: Vec<(f64, usize)> = w2
             .iter()

@@ -477,7 +477,7 @@ pub fn group_tests(
     let (r_all, nu_all) = satterthwaite(&m_all);
     let s_all: f64 = used_ix.iter().map(|&a| e[a] * e[a]).sum();
     let mut out = vec![None; nv];
-    for v in 0..nv {
+    for (v, slot) in out.iter_mut().enumerate() {
         let d_ix: Vec<usize> = (0..n).filter(|&a| hat.rows[idx[a]].view == v).collect();
         if d_ix.is_empty() || d_ix.len() > 2 {
             continue;
@@ -549,7 +549,7 @@ pub fn group_tests(
         } else {
             (f64::INFINITY, 1.0)
         };
-        out[v] = Some(DatumTest {
+        *slot = Some(DatumTest {
             standardized,
             statistic: stat,
             critical,
@@ -589,5 +589,60 @@ mod tests {
         assert!(!t.passes(), "{t:?}");
         let t = test_datum(&[1.0], &[[0.1, 0.0], [0.0, 0.0]], true, 8.0, true, 1e-3).unwrap();
         assert!(t.passes(), "{t:?}");
+    }
+
+    /// One variance group of `n` scalar rows with the exact hat `H = A (A^T A)^-1 A^T` (no
+    /// other group): the leave-one-out downdate must give the single-group tau test
+    /// `T (r - 1) / (r - T) ~ F(1, r - 1)` with `r = n - u` (idempotent `I - H`), and a gross
+    /// error must fail while the others pass.
+    #[test]
+    fn group_test_reduces_to_the_single_group_tau_test() {
+        let (n, u) = (12usize, 4usize);
+        let a = DMatrix::from_fn(n, NG, |i, k| {
+            if k < u {
+                ((i * 7 + k * 3) as f64 * 0.37).sin() + if k == 0 { 1.0 } else { 0.0 }
+            } else {
+                0.0
+            }
+        });
+        let au = a.columns(0, u).into_owned();
+        let inv = (au.transpose() * &au).try_inverse().unwrap();
+        let mut cov = DMatrix::zeros(NG, NG);
+        cov.view_mut((0, 0), (u, u)).copy_from(&inv);
+        let h = &au * &inv * au.transpose();
+        // residuals e = (I - H) y of some data with one gross error
+        let y = DVector::from_fn(n, |i, _| {
+            ((i * 13) as f64 * 0.71).cos() + if i == 5 { 25.0 } else { 0.0 }
+        });
+        let e = (DMatrix::identity(n, n) - &h) * &y;
+        let hat = LaserHat {
+            spot: vec![None; n],
+            range: (0..n).map(|i| Some((e[i], h[(i, i)]))).collect(),
+            cov,
+            rows: (0..n)
+                .map(|i| HatRow {
+                    view: i,
+                    kind: 2,
+                    a: SVector::<f64, NG>::from_fn(|k, _| a[(i, k)]),
+                    jp: SVector::zeros(),
+                    cjp: SVector::zeros(),
+                })
+                .collect(),
+        };
+        let t = group_tests(&hat, &[2], &vec![true; n], Reference::Estimated, 1e-3);
+        let r = (n - u) as f64;
+        let s2 = e.norm_squared() / r;
+        for (i, ti) in t.iter().enumerate() {
+            let ti = ti.as_ref().unwrap();
+            let tt = e[i] * e[i] / (1.0 - h[(i, i)]) / s2;
+            let want = tt * (r - 1.0) / (r - tt);
+            assert!(
+                (ti.statistic - want).abs() < 1e-6 * want.max(1.0),
+                "{i}: {} vs {want}",
+                ti.statistic
+            );
+            assert!((ti.dof[1] - (r - 1.0)).abs() < 1e-9, "{:?}", ti.dof);
+            assert_eq!(ti.passes(), i != 5, "{i}: {ti:?}");
+        }
     }
 }
