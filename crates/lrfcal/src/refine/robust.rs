@@ -600,7 +600,12 @@ mod tests {
         let (n, u) = (12usize, 4usize);
         let a = DMatrix::from_fn(n, NG, |i, k| {
             if k < u {
-                ((i * 7 + k * 3) as f64 * 0.37).sin() + if k == 0 { 1.0 } else { 0.0 }
+                // distinct frequencies: independent columns (a constant, then sines)
+                if k == 0 {
+                    1.0
+                } else {
+                    ((i + 1) as f64 * (0.3 + 0.41 * k as f64)).sin()
+                }
             } else {
                 0.0
             }
