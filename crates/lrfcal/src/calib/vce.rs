@@ -16,11 +16,6 @@ pub(super) const SCALE_STD_MAX: f64 = 0.01;
 pub(super) struct VceFit {
     pub(super) hat: Option<crate::refine::robust::LaserHat>,
     pub(super) noise: NoiseReport,
-    /// Redundancy and whether the sigma was estimated: spots, ranges.
-    pub(super) r_spot: f64,
-    pub(super) r_range: f64,
-    pub(super) est_spot: bool,
-    pub(super) est_range: bool,
 }
 
 /// Fit with the noise of every group from the data: re-weight by the variance-component
@@ -150,21 +145,13 @@ pub(super) fn fit_vce(
         cfg.w_corner = 1.0 / corner.value;
         cfg.w_spot = 1.0 / spot.value;
         cfg.w_range = 1.0 / range.value;
-        let (est_spot, est_range) = (spot.estimated, range.estimated);
         let noise = NoiseReport {
             corner_px: Some(corner),
             spot_px: (ns > 0).then_some(spot),
             range_mm: (nr > 0).then_some(range),
             outlier_alpha: opts.outlier_alpha,
         };
-        let fit = VceFit {
-            hat,
-            noise,
-            r_spot: r_s,
-            r_range: r_r,
-            est_spot,
-            est_range,
-        };
+        let fit = VceFit { hat, noise };
         if !changed {
             // the hat blocks were formed with these weights (to 0.5 %)
             return (s, fit);
@@ -176,10 +163,6 @@ pub(super) fn fit_vce(
     let mut fit = last.unwrap_or(VceFit {
         hat: None,
         noise: NoiseReport::default(),
-        r_spot: 0.0,
-        r_range: 0.0,
-        est_spot: false,
-        est_range: false,
     });
     fit.hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
     (s, fit)
@@ -188,30 +171,115 @@ pub(super) fn fit_vce(
 /// The outlier tests of every spot and range with a hat block (in use or set aside).
 pub(super) type Tests = Vec<[Option<crate::refine::robust::DatumTest>; 2]>;
 
+/// The outlier tests of the spot group and the range group
+/// ([`crate::refine::robust::group_tests`]: each datum in use against its group's variance
+/// re-estimated without it, each datum set aside by its prediction; untestable data marked).
 pub(super) fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
-    use crate::refine::robust::test_datum;
+    use crate::refine::robust::{group_tests, Reference};
     let Some(h) = &fit.hat else {
         return vec![[None, None]; usage.corners.len()];
     };
-    (0..usage.corners.len())
-        .map(|i| {
-            let spot = h.spot[i].and_then(|(e, hh)| {
-                test_datum(&e, &hh, usage.spot[i], fit.r_spot, fit.est_spot, alpha)
-            });
-            // the solver's range row is predicted - measured; report measured - predicted
-            let range = h.range[i].and_then(|(e, hh)| {
-                test_datum(
-                    &[-e],
-                    &[[hh, 0.0], [0.0, 0.0]],
-                    usage.range[i],
-                    fit.r_range,
-                    fit.est_range,
-                    alpha,
-                )
-            });
-            [spot, range]
-        })
-        .collect()
+    let reference = |l: Option<&NoiseLevel>| match l.map(|l| l.source.as_str()) {
+        Some("estimated") => Reference::Estimated,
+        Some("given") => Reference::Given,
+        Some("prior") => Reference::Prior,
+        _ => Reference::Unknown,
+    };
+    let spot = group_tests(
+        h,
+        &[0, 1],
+        &usage.spot,
+        reference(fit.noise.spot_px.as_ref()),
+        alpha,
+    );
+    let mut range = group_tests(
+        h,
+        &[2],
+        &usage.range,
+        reference(fit.noise.range_mm.as_ref()),
+        alpha,
+    );
+    // the solver's range row is predicted - measured; report measured - predicted
+    for t in range.iter_mut().flatten() {
+        t.standardized = -t.standardized;
+    }
+    spot.into_iter().zip(range).map(|(a, b)| [a, b]).collect()
+}
+
+/// A robust start of the data snooping (against masking): with several gross errors in a
+/// group whose noise is estimated, each inflates the others' reference variance and none fails
+/// its test. For each group with an estimated noise, the standardized residuals of the data in
+/// use (`w^2 = e^T (I - H_ii)^-1 e / d`, testable data only) are scaled by their median (the
+/// median of chi-square(d) / d: 0.4549 for a range, 0.6931 for a spot) and every datum beyond
+/// the chi-square(d) / d critical value at `alpha` on that robust scale is returned, to be set
+/// aside before the first test (at most all but 5 of the group). What it sets aside is re-tested
+/// and re-admitted one at a time by the exact test like everything else set aside.
+pub(super) fn robust_screen(fit: &VceFit, usage: &Usage, alpha: f64) -> Vec<(usize, usize)> {
+    use crate::refine::robust::{f_crit, MIN_DATUM_REDUNDANCY};
+    let Some(h) = &fit.hat else {
+        return vec![];
+    };
+    let n = usage.corners.len();
+    let mut out = Vec::new();
+    for k in 0..2 {
+        let est = if k == 0 {
+            fit.noise.spot_px.as_ref()
+        } else {
+            fit.noise.range_mm.as_ref()
+        }
+        .is_some_and(|l| l.source == "estimated");
+        if !est {
+            continue;
+        }
+        let mut w2 = Vec::new();
+        for i in 0..n {
+            let w = if k == 0 {
+                if !usage.spot[i] {
+                    continue;
+                }
+                h.spot[i].and_then(|(e, hh)| {
+                    let (a, b, c) = (1.0 - hh[0][0], -0.5 * (hh[0][1] + hh[1][0]), 1.0 - hh[1][1]);
+                    let det = a * c - b * b;
+                    (det > 1e-12 && 0.5 * (a + c) >= MIN_DATUM_REDUNDANCY).then(|| {
+                        (c * e[0] * e[0] - 2.0 * b * e[0] * e[1] + a * e[1] * e[1]) / det / 2.0
+                    })
+                })
+            } else {
+                if !usage.range[i] {
+                    continue;
+                }
+                h.range[i]
+                    .filter(|(_, hh)| 1.0 - hh >= MIN_DATUM_REDUNDANCY)
+                    .map(|(e, hh)| e * e / (1.0 - hh))
+            };
+            if let Some(w) = w.filter(|w| w.is_finite()) {
+                w2.push((w, i));
+            }
+        }
+        if w2.len() < 6 {
+            continue;
+        }
+        let mut v: Vec<f64> = w2.iter().map(|x| x.0).collect();
+        v.sort_by(f64::total_cmp);
+        let med = 0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2]);
+        let d = if k == 0 { 2.0 } else { 1.0 };
+        let scale = med
+            / if k == 0 {
+                std::f64::consts::LN_2
+            } else {
+                0.4549
+            };
+        let crit = f_crit(alpha, d, f64::INFINITY);
+        let mut bad: Vec<(f64, usize)> = w2
+            .iter()
+            .filter(|(w, _)| scale > 0.0 && w / scale > crit)
+            .copied()
+            .collect();
+        bad.sort_by(|a, b| b.0.total_cmp(&a.0));
+        bad.truncate(w2.len() - 5);
+        out.extend(bad.into_iter().map(|(_, i)| (i, k)));
+    }
+    out
 }
 
 pub(super) fn drop_datum_warnings(warnings: &mut Vec<Warning>, name: &str, needle: &str) {
