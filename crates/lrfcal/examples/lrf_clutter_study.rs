@@ -1,7 +1,9 @@
 //! Monte Carlo study of the 3-D / 2-D board search in a cluttered room (issue #14):
-//! `cargo run --release -p lrfcal --example lrf_clutter_study -- [TRIALS] [VIEWS]`.
+//! `cargo run --release -p lrfcal --example lrf_clutter_study -- [TRIALS] [VIEWS] [SENSOR]`.
 //!
-//! Per sensor (VLP-16, OS1-64, 360-degree 2-D scanner), TRIALS simulated sets of VIEWS views in
+//! Per sensor (VLP-16, OS1-64, 360-degree 2-D scanner; `VLP16-far`: the vlp16-odd board 4-8 m
+//! away, [`LrfRig::far`], crossed by as few as 3 rings; `Livox`: a non-repetitive rosette
+//! scanner, no rings, [`Scanner::livox`]), TRIALS simulated sets of VIEWS views in
 //! `LrfRig::cluttered` (walls, floor, tables, boxes, a second board-sized panel, the board on a
 //! stand at any roll incl. diamonds, mixed returns at the edges) plus one extra view per trial
 //! whose scan holds no board. Prints: the board found in % of the views with >= 3 rings crossing
@@ -23,12 +25,19 @@ fn main() {
         ("VLP-16", Scanner::vlp16()),
         ("OS1-64", Scanner::os1_64()),
         ("2-D 360", Scanner::line_scanner_360()),
+        ("VLP16-far", Scanner::vlp16()),
+        ("Livox", Scanner::livox()),
     ] {
         if only.as_deref().is_some_and(|o| o != name) {
             continue;
         }
         let kind = sc.kind;
-        let mut rig = LrfRig::cluttered(sc);
+        let rosette = sc.rosette.is_some();
+        let mut rig = if name == "VLP16-far" {
+            LrfRig::far(sc)
+        } else {
+            LrfRig::cluttered(sc)
+        };
         if kind == LrfKind::TwoD {
             rig.max_tilt_deg = 40.0;
         }
@@ -36,6 +45,8 @@ fn main() {
         let (mut elig, mut found, mut false_b, mut absent, mut failed) = (0, 0, 0, 0, 0);
         let (mut er2, mut et2, mut cr2, mut ct2, mut n_ok) = (0.0, 0.0, 0.0, 0.0, 0);
         let (mut nr2, mut nt2, mut undet) = (0.0, 0.0, 0);
+        // views found by the number of rings crossing the board (3, 4, 5+)
+        let mut by_rings = [(0usize, 0usize); 3];
         for trial in 0..trials {
             let Some((mut obs, mut truth)) = rig.simulate(nv + 1, 0.3, 1000 + trial) else {
                 failed += 1;
@@ -68,9 +79,19 @@ fn main() {
             for (i, v) in cal.views.iter().enumerate() {
                 let eligible = if kind == LrfKind::TwoD {
                     truth.board_hits[i] >= 8
+                } else if rosette {
+                    // no rings: every board view (>= 60 hits by construction)
+                    truth.board_hits[i] >= 60
                 } else {
                     truth.board_rings[i] >= 3
                 };
+                if i != nv && eligible && !rosette && kind == LrfKind::ThreeD {
+                    let b = &mut by_rings[(truth.board_rings[i] - 3).min(2)];
+                    b.0 += 1;
+                    if v.laser_used {
+                        b.1 += 1;
+                    }
+                }
                 if i == nv {
                     absent += 1;
                     if v.laser_used {
@@ -112,5 +133,11 @@ fn main() {
             (nt2 / k).sqrt(),
             t0.elapsed().as_secs_f64()
         );
+        if kind == LrfKind::ThreeD && !rosette {
+            println!(
+                "{name:8} found by rings on the board: 3 rings {}/{}, 4 rings {}/{}, >= 5 rings {}/{}",
+                by_rings[0].1, by_rings[0].0, by_rings[1].1, by_rings[1].0, by_rings[2].1, by_rings[2].0
+            );
+        }
     }
 }

@@ -152,3 +152,68 @@ fn vlp16_odd_board_found_in_18_of_20() {
         [r[0][0], r[1][0], r[2][0]]
     );
 }
+
+/// A Livox-like non-repetitive scanner (rosette, no rings): no ring structure is claimed, the
+/// neighbour distance comes from the measured angular step, every board is found and none in the
+/// board-less view.
+#[test]
+fn livox_rosette_board_found() {
+    let rig = LrfRig::cluttered(Scanner::livox());
+    let nv = 6;
+    let (mut obs, truth) = rig.simulate(nv + 1, 0.3, 7).expect("simulate");
+    let gr = rand_distr::Normal::new(0.0, rig.scanner.noise_mm).expect("noise");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+    let (pts, hits, _) = rig.scan(None, &rig.scanner.rays(), &gr, &mut rng);
+    assert_eq!(hits, 0);
+    obs.views[nv].scan_points = pts;
+    let s0 = &obs.views[0].scan_points;
+    assert!(lrfcal::lrf::segment::rings(s0).is_none(), "a rosette has no rings");
+    let step = lrfcal::lrf::segment::angular_step(s0, &vec![true; s0.len()]).expect("step");
+    // 10 000 rays over a 38.4 deg disc: about 0.34 deg between neighbours
+    assert!(
+        (0.15..0.8).contains(&step.across.to_degrees()),
+        "rosette step {:.3} deg",
+        step.across.to_degrees()
+    );
+    let cal = calibrate_scans(&obs, &opts(LrfKind::ThreeD, 20.0)).expect("calibration");
+    for (i, v) in cal.views.iter().take(nv).enumerate() {
+        assert!(
+            v.laser_used,
+            "view {} ({} board hits) not found: {:?}",
+            v.name, truth.board_hits[i], v.reason
+        );
+    }
+    assert!(!cal.views[nv].laser_used, "a board in the board-less scan");
+    let (er, et) = extrinsic_errors(&cal.extrinsic(), &Pose::from(&truth.extrinsic));
+    assert!(er < 0.5 && et < 20.0, "rotation {er} deg, translation {et} mm");
+}
+
+/// Boards 4-8 m from a VLP-16 (rings 140-280 mm apart on the board): the views crossed by 3
+/// rings are found (the old fixed 150 mm neighbour distance split them ring by ring). The ring
+/// gap measured from the scan is the VLP-16's 2 degrees.
+#[test]
+fn far_boards_crossed_by_three_rings_found() {
+    let rig = LrfRig::far(Scanner::vlp16());
+    let nv = 8;
+    let (obs, truth) = rig.simulate(nv, 0.3, 11).expect("simulate");
+    let s0 = &obs.views[0].scan_points;
+    let step = lrfcal::lrf::segment::angular_step(s0, &vec![true; s0.len()]).expect("step");
+    assert!((step.across.to_degrees() - 2.0).abs() < 0.05, "{step:?}");
+    assert!((step.along.to_degrees() - 0.2).abs() < 0.02, "{step:?}");
+    let cal = calibrate_scans(&obs, &opts(LrfKind::ThreeD, 20.0)).expect("calibration");
+    let mut three = 0;
+    for (i, v) in cal.views.iter().enumerate() {
+        if truth.board_rings[i] >= 3 {
+            assert!(
+                v.laser_used,
+                "view {} ({} rings) not found: {:?}",
+                v.name, truth.board_rings[i], v.reason
+            );
+        }
+        if truth.board_rings[i] == 3 {
+            three += 1;
+        }
+    }
+    eprintln!("rings per view: {:?}", truth.board_rings);
+    assert!(three >= 1, "no view crossed by only 3 rings: {:?}", truth.board_rings);
+}

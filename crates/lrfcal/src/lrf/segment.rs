@@ -418,8 +418,114 @@ impl Grid {
     }
 }
 
-/// 3-D candidates by region growing. `cluster_mm`: neighbour distance; `inlier_mm`: distance to
-/// the plane. Deterministic (seeds in index order, strided).
+/// Angular sampling of a scan (rad): the spacing of neighbouring rays along a scan line and
+/// across scan lines (the ring gap of a spinning LiDAR; for a scanner without rings, e.g. a
+/// Livox-like rosette, both are the typical gap between neighbouring rays).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AngularStep {
+    pub along: f64,
+    pub across: f64,
+}
+
+fn median_of(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let k = v.len() / 2;
+    v.select_nth_unstable_by(k, f64::total_cmp);
+    Some(v[k])
+}
+
+/// The scan's [`AngularStep`], measured from its points (those with `keep`):
+/// * ring-structured ([`rings`]): across = the median elevation gap between neighbouring rings,
+///   along = the median azimuth step within a ring;
+/// * otherwise: twice the median angle from a point to its nearest neighbour (for points spread
+///   evenly over the field of view the gap between neighbouring rays is about twice the mean
+///   nearest-neighbour angle), from a fixed subsample of 256 query points.
+///
+/// `None` for fewer than 100 points.
+pub fn angular_step(points: &[[f64; 3]], keep: &[bool]) -> Option<AngularStep> {
+    let pts: Vec<[f64; 3]> = points
+        .iter()
+        .zip(keep)
+        .filter(|(p, &k)| k && p.iter().any(|c| *c != 0.0))
+        .map(|(p, _)| *p)
+        .collect();
+    if pts.len() < 100 {
+        return None;
+    }
+    let el = |p: &[f64; 3]| p[2].atan2(p[0].hypot(p[1]));
+    let az = |p: &[f64; 3]| p[1].atan2(p[0]);
+    if let Some(ring) = rings(&pts) {
+        let nr = ring.iter().copied().max().unwrap_or(0) as usize + 1;
+        let mut els: Vec<Vec<f64>> = vec![vec![]; nr];
+        let mut azs: Vec<Vec<f64>> = vec![vec![]; nr];
+        for (p, &r) in pts.iter().zip(&ring) {
+            els[r as usize].push(el(p));
+            azs[r as usize].push(az(p));
+        }
+        let centres: Vec<f64> = els
+            .iter()
+            .filter(|e| e.len() >= 50)
+            .filter_map(|e| median_of(e.clone()))
+            .collect();
+        let gaps: Vec<f64> = centres.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+        let steps: Vec<f64> = azs
+            .iter_mut()
+            .filter(|a| a.len() >= 50)
+            .filter_map(|a| {
+                a.sort_by(f64::total_cmp);
+                median_of(
+                    a.windows(2)
+                        .map(|w| w[1] - w[0])
+                        .filter(|d| *d > 1e-7)
+                        .collect(),
+                )
+            })
+            .collect();
+        let along = median_of(steps)?;
+        let across = median_of(gaps).unwrap_or(along);
+        return Some(AngularStep { along, across });
+    }
+    let dirs: Vec<Vector3<f64>> = pts.iter().map(|p| v3(p).normalize()).collect();
+    let stride = (dirs.len() / 256).max(1);
+    let nn: Vec<f64> = (0..dirs.len())
+        .step_by(stride)
+        .filter_map(|q| {
+            let best = dirs
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != q)
+                .map(|(_, d)| d.dot(&dirs[q]))
+                .fold(-1.0f64, f64::max);
+            (best > -1.0).then(|| best.clamp(-1.0, 1.0).acos())
+        })
+        .filter(|a| *a > 1e-7)
+        .collect();
+    let a = 2.0 * median_of(nn)?;
+    Some(AngularStep {
+        along: a,
+        across: a,
+    })
+}
+
+/// Neighbour distance of region growing at range `rho` (mm): at least `cluster_mm`, and
+/// `1.6 rho step.across` so that neighbouring scan lines on a board tilted up to ~50 degrees
+/// (the gap grows as `1 / cos(tilt)`) are joined at any range; at most the pattern's short side
+/// (a larger gap cannot show the board as a plane).
+fn reach_at(rho: f64, cluster_mm: f64, step: Option<AngularStep>, gate: &Gate) -> f64 {
+    match step {
+        Some(s) => (1.6 * rho * s.across)
+            .min(gate.pattern[1])
+            .max(cluster_mm),
+        None => cluster_mm,
+    }
+}
+
+/// 3-D candidates by region growing. `cluster_mm`: the smallest neighbour distance, raised with
+/// the range to the sensor's angular step ([`angular_step`], [`reach_at`]: a board 8 m from a
+/// VLP-16 has its rings 280 mm apart); `inlier_mm`: distance to the plane. Deterministic (seeds
+/// in index order, strided).
 pub fn candidates_3d(
     points: &[[f64; 3]],
     keep: &[bool],
@@ -427,6 +533,8 @@ pub fn candidates_3d(
     cluster_mm: f64,
     inlier_mm: f64,
 ) -> Vec<Candidate> {
+    let step = angular_step(points, keep);
+    let reach = |p: &[f64; 3]| reach_at(v3(p).norm(), cluster_mm, step, gate);
     let mut grid = Grid::new(points, keep, cluster_mm);
     let n = points.len();
     let mut taken = vec![false; n];
@@ -442,7 +550,8 @@ pub fn candidates_3d(
         if !keep[seed] || taken[seed] {
             continue;
         }
-        grid.near(points, &points[seed], 1.5 * cluster_mm, &mut buf);
+        let r_seed = reach(&points[seed]);
+        grid.near(points, &points[seed], 1.5 * r_seed, &mut buf);
         if buf.len() < 6 {
             continue;
         }
@@ -451,7 +560,7 @@ pub fn candidates_3d(
             continue;
         };
         // planar (thin) but not a line
-        if vals[0].sqrt() > 0.5 * inlier_mm || vals[1].sqrt() < 0.15 * cluster_mm {
+        if vals[0].sqrt() > 0.5 * inlier_mm || vals[1].sqrt() < 0.15 * r_seed {
             continue;
         }
         region_id += 1;
@@ -474,7 +583,7 @@ pub fn candidates_3d(
         let mut big = false;
         let mut next_refit = 2 * region.len().max(8);
         while let Some(i) = queue.pop_front() {
-            grid.near_live(points, &points[i], cluster_mm, &mut buf);
+            grid.near_live(points, &points[i], reach(&points[i]), &mut buf);
             for &j in &buf {
                 let j = j as usize;
                 if taken[j] || in_region[j] == region_id {

@@ -106,7 +106,10 @@ fn agree(
         return None;
     }
     let de = (c.offset + n.dot(&e.t) - d).abs();
-    if de > tol.offset_mm {
+    // a rotation error of the hypothesis moves a far piece's plane offset in proportion to its
+    // range: the tolerance grows by [`FAR_SLOPE`] per mm beyond `offset_mm / FAR_SLOPE`
+    let off_tol = tol.offset_mm.max(FAR_SLOPE * c.centroid.norm());
+    if de > off_tol {
         return None;
     }
     let b = p.inverse().apply(&(e.r * c.centroid + e.t));
@@ -115,7 +118,48 @@ fn agree(
         return None;
     }
     let ang = cs.clamp(-1.0, 1.0).acos().to_degrees();
-    Some(ang / tol.angle_deg + de / tol.offset_mm)
+    Some(ang / tol.angle_deg + de / off_tol)
+}
+
+/// Growth of the plane-offset tolerance with the piece's range (tan 2 deg: a hypothesis 2 deg
+/// off moves a plane 7 m away by up to 245 mm). Boards within `offset_mm / FAR_SLOPE` (3.4 m for
+/// the default 120 mm) keep the fixed tolerance.
+pub const FAR_SLOPE: f64 = 0.035;
+
+/// Local optimisation of a hypothesis (as LO-RANSAC): re-solve on every agreeing view and
+/// re-score while the number of agreeing views grows (at most 3 rounds). A triple of far,
+/// similarly oriented boards fixes the translation poorly; its agreeing views fix it better.
+fn locally_optimise(
+    views: &[SelView],
+    planes: &[(Vector3<f64>, f64)],
+    board: &crate::obs::Board,
+    tol: &Tol,
+    mut cur: (usize, f64, Pose, Vec<Option<usize>>),
+) -> (usize, f64, Pose, Vec<Option<usize>>) {
+    for _ in 0..3 {
+        let pairs: Vec<_> = (0..views.len())
+            .filter_map(|v| {
+                let q = cur.3[v]?;
+                let c = &views[v].cands[q];
+                Some((planes[v], (c.normal, c.offset)))
+            })
+            .collect();
+        let Some(e2) = solve(&pairs) else { break };
+        if e2.t.norm() > tol.max_t_mm {
+            break;
+        }
+        let (n2, s2, p2) = score(views, &e2, board, tol);
+        if n2 > cur.0 || (n2 == cur.0 && s2 < cur.1) {
+            let grew = n2 > cur.0;
+            cur = (n2, s2, e2, p2);
+            if !grew {
+                break;
+            }
+        } else {
+            break;
+        }
+    }
+    cur
 }
 
 /// Score of an extrinsic: number of agreeing views, summed error, and the piece per view.
@@ -267,6 +311,13 @@ pub fn select(
                         continue;
                     }
                     let (n, s, pick) = score(views, &e, board, tol);
+                    // near the best so far: optimise locally before comparing
+                    let (n, s, e, pick) = if n > 3 && best.as_ref().is_none_or(|bb| n + 1 >= bb.0)
+                    {
+                        locally_optimise(views, &planes, board, tol, (n, s, e, pick))
+                    } else {
+                        (n, s, e, pick)
+                    };
                     if best
                         .as_ref()
                         .is_none_or(|bb| n > bb.0 || (n == bb.0 && s < bb.1))

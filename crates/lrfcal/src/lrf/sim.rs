@@ -42,6 +42,26 @@ pub struct Scanner {
     /// returns a mixed range between the board and what lies behind (0: ideal thin beams).
     #[serde(default)]
     pub divergence_mrad: f64,
+    /// A non-repetitive (Livox-like) scanner instead of rings: the rays of one frame follow a
+    /// rosette ([`Rosette`]); `fov_deg`, `step_deg`, `beams` and the elevation table are then
+    /// unused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rosette: Option<Rosette>,
+}
+
+/// Rosette scan pattern of a Livox-like scanner (two prisms turning in opposite directions): the
+/// ray at time `t in [0, 1)` of a frame is off the laser's +x axis by
+/// `a (cos 2 pi f1 t + cos 2 pi f2 t, sin 2 pi f1 t - sin 2 pi f2 t)` (azimuth, elevation),
+/// `a = fov / 4`: dense at the centre, no rings, a different pattern in every frame when the
+/// phase changes.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Rosette {
+    /// Circular field of view (deg, full angle).
+    pub fov_deg: f64,
+    /// Rays per frame.
+    pub points: usize,
+    /// Turns of the two prisms per frame.
+    pub turns: [f64; 2],
 }
 
 fn one() -> f64 {
@@ -128,6 +148,7 @@ impl Scanner {
             range_offset_mm: 0.0,
             elevations_deg: vec![],
             divergence_mrad: 0.0,
+            rosette: None,
         }
     }
     /// A 360-degree 2-D scanner of a ground robot: 0.7 deg steps, 20 mm noise.
@@ -177,16 +198,50 @@ impl Scanner {
             range_offset_mm: 0.0,
             elevations_deg: vec![],
             divergence_mrad: 0.0,
+            rosette: None,
+        }
+    }
+
+    /// A Livox Mid-40-like non-repetitive scanner: 38.4 deg circular field of view, a rosette of
+    /// 10 000 rays per frame (100 ms at 100 kHz), 20 mm noise, 3 mrad divergence.
+    pub fn livox() -> Self {
+        Self {
+            noise_mm: 20.0,
+            divergence_mrad: 3.0,
+            rosette: Some(Rosette {
+                fov_deg: 38.4,
+                points: 10_000,
+                turns: [73.1, 47.3],
+            }),
+            ..Self::lidar16()
         }
     }
 
     /// Rays per ring of [`Scanner::rays`] (rings are consecutive).
+    /// A rosette scanner has one "ring": every ray of the frame.
     pub fn rays_per_ring(&self) -> usize {
+        if let Some(r) = &self.rosette {
+            return r.points.max(1);
+        }
         ((self.fov_deg / self.step_deg).round() as usize).max(1)
     }
 
     /// Unit ray directions of one scan, in the laser frame.
     pub fn rays(&self) -> Vec<Vector3<f64>> {
+        if let Some(r) = &self.rosette {
+            let a = (r.fov_deg / 4.0).to_radians();
+            let tau = std::f64::consts::TAU;
+            return (0..r.points)
+                .map(|k| {
+                    let t = k as f64 / r.points as f64;
+                    let (p1, p2) = (tau * r.turns[0] * t, tau * r.turns[1] * t);
+                    let az = a * (p1.cos() + p2.cos());
+                    let el = a * (p1.sin() - p2.sin());
+                    let (se, ce) = el.sin_cos();
+                    Vector3::new(ce * az.cos(), ce * az.sin(), se)
+                })
+                .collect();
+        }
         let n = ((self.fov_deg / self.step_deg).round() as usize).max(1);
         let a0 = -self.fov_deg / 2.0;
         let elevations: Vec<f64> = if self.kind == LrfKind::TwoD || self.beams <= 1 {
@@ -246,6 +301,21 @@ pub struct LrfRig {
     /// Any board roll in `[-max_roll_deg, max_roll_deg]` plus, with this, 45 deg (a diamond).
     #[serde(default)]
     pub diamond: bool,
+    /// A decoy: a second panel of the board's physical size, moved with the board in every view,
+    /// displaced from it by this vector in the camera frame (mm). Its planes agree with the
+    /// camera's boards under the extrinsic with `t - offset` as well as the board's under the true
+    /// one: no geometry can tell them apart, a hint can (`--board-region`,
+    /// `--initial-extrinsic`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decoy_offset_mm: Option<[f64; 3]>,
+    /// 3-D: the board centre is placed at a horizontal image position uniform in this fraction
+    /// of the image width (vertical: 0.2-0.8 of the height).
+    #[serde(default = "centre_span")]
+    pub centre_span: [f64; 2],
+}
+
+fn centre_span() -> [f64; 2] {
+    [0.2, 0.8]
 }
 
 /// Ground truth of a simulated dataset.
@@ -302,6 +372,8 @@ impl LrfRig {
             stand: false,
             vertical_boards: false,
             diamond: false,
+            decoy_offset_mm: None,
+            centre_span: centre_span(),
         }
     }
 
@@ -336,6 +408,50 @@ impl LrfRig {
             },
         ];
         r
+    }
+
+    /// [`LrfRig::cluttered`] with far boards: the vlp16-odd board (7 x 5 inner corners of
+    /// 95 mm on a 100 mm backing border) 4-8 m from the camera in a 14 m long room, so that a
+    /// VLP-16 crosses it with as few as 3 rings 250-280 mm apart.
+    pub fn far(scanner: Scanner) -> Self {
+        let mut r = Self::cluttered(scanner);
+        r.board = Board {
+            cols: 7,
+            rows: 5,
+            square_mm: 95.0,
+        };
+        r.board_margin_mm = 100.0;
+        r.distance_mm = [4000.0, 8000.0];
+        r.max_tilt_deg = 40.0;
+        r.room_mm[1] = 14_000.0;
+        r.room_mm[2] = -7000.0;
+        r.room_mm[3] = 7000.0;
+        for o in &mut r.clutter {
+            // the cabinet to the new back wall
+            if let Obstacle::Box(b) = o {
+                if b[0] > 6000.0 {
+                    b[0] += 7000.0;
+                    b[1] += 7000.0;
+                }
+            }
+        }
+        r
+    }
+
+    /// The camera image of a view: the board at `pose` rendered by [`crate::sim::render`] (the
+    /// checker, a white margin one square wide, a textured background standing in for the room).
+    pub fn render(&self, pose: &Pose, opts: &crate::sim::render::RenderOptions) -> image::RgbImage {
+        let rig = crate::sim::Rig {
+            image_size: self.image_size,
+            camera: self.camera,
+            board: self.board,
+            beam: crate::laser::Beam::new(Vector3::zeros(), Vector3::z()),
+            range_span: self.distance_mm,
+            max_tilt_deg: self.max_tilt_deg,
+            max_roll_deg: self.max_roll_deg,
+            margin_px: self.margin_px,
+        };
+        crate::sim::render::render(&rig, pose, None, opts)
     }
 
     pub fn kind(&self) -> LrfKind {
@@ -425,10 +541,32 @@ impl LrfRig {
         ]))
     }
 
-    /// Range to the background (room, clutter, stand) along `u`.
-    fn background_hit(&self, u: &Vector3<f64>, stand: Option<&Obstacle>) -> Option<f64> {
+    /// The decoy of [`LrfRig::decoy_offset_mm`] for the board at `pose` (laser frame).
+    fn decoy_panel(&self, pose: &Pose) -> Option<Obstacle> {
+        let off = Vector3::from(self.decoy_offset_mm?);
+        let e = Pose::from(&self.extrinsic);
+        let inv = e.inverse();
+        let [x0, x1, y0, y1] = self.board_rect();
+        let c = pose.apply(&Vector3::new(0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.0)) + off;
+        let hu = inv.r * (pose.r * Vector3::x() * (0.5 * (x1 - x0)));
+        let hv = inv.r * (pose.r * Vector3::y() * (0.5 * (y1 - y0)));
+        let cl = inv.apply(&c);
+        Some(Obstacle::Panel {
+            centre: [cl.x, cl.y, cl.z],
+            half_u: [hu.x, hu.y, hu.z],
+            half_v: [hv.x, hv.y, hv.z],
+        })
+    }
+
+    /// Range to the background (room, clutter, stand, decoy) along `u`.
+    fn background_hit(
+        &self,
+        u: &Vector3<f64>,
+        stand: Option<&Obstacle>,
+        decoy: Option<&Obstacle>,
+    ) -> Option<f64> {
         let mut best = self.room_hit(u);
-        for o in self.clutter.iter().chain(stand) {
+        for o in self.clutter.iter().chain(stand).chain(decoy) {
             if let Some(s) = o.hit(u) {
                 if best.is_none_or(|b| s < b) {
                     best = Some(s);
@@ -465,7 +603,8 @@ impl LrfRig {
                 let p = e.r * (dir_l * dist) + e.t;
                 p + e.r * Vector3::z() * rng.random_range(-0.2..0.2) * b.square_mm * (b.rows as f64)
             } else {
-                let u = rng.random_range(0.2..0.8) * self.image_size[0] as f64;
+                let [u0, u1] = self.centre_span;
+                let u = rng.random_range(u0..u1.max(u0 + 1e-9)) * self.image_size[0] as f64;
                 let v = rng.random_range(0.2..0.8) * self.image_size[1] as f64;
                 let ray = Vector3::new((u - k.u0) / k.fu, (v - k.v0) / k.fv, 1.0).normalize();
                 ray * dist
@@ -530,12 +669,13 @@ impl LrfRig {
         let mut pts = Vec::with_capacity(rays.len());
         let mut hits = 0;
         let stand = pose.and_then(|p| self.stand_box(p));
+        let decoy = pose.and_then(|p| self.decoy_panel(p));
         let half_div = 0.5e-3 * self.scanner.divergence_mrad;
         let n_rings = (rays.len() / self.scanner.rays_per_ring()).max(1);
         let mut ring_hits = vec![0usize; n_rings];
         for (ri, u) in rays.iter().enumerate() {
             let bp = pose.and_then(|p| self.board_plane_hit(p, u));
-            let rr = self.background_hit(u, stand.as_ref());
+            let rr = self.background_hit(u, stand.as_ref(), decoy.as_ref());
             let front = |b: f64| rr.is_none_or(|r| b < r);
             let range = match bp {
                 Some((b, sd)) if sd >= 0.0 && front(b) => {
