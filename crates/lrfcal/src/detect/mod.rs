@@ -49,15 +49,20 @@ pub mod imgops;
 pub mod spot;
 pub mod subpix;
 
+mod complete;
+mod dataset;
+
+pub use dataset::{detect_dataset, detect_dataset_with, overlay};
 pub use fast::SaddleGrid;
 pub use grid::{label, ChessboardDetector, Detector, GridCorner, GridMatch};
 pub use spot::{threshold as spot_threshold, Spot};
 
-use crate::io::{load_image, Dataset, IoError};
-use crate::obs::{Board, Observations, View};
+use complete::complete;
+
+use crate::io::IoError;
+use crate::obs::Board;
 use imgops::Plane;
-use rayon::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use thiserror::Error;
 
 /// Errors of the detector (per image).
@@ -99,6 +104,18 @@ pub enum LaserMode {
     /// Searched, kept when it stands out clearly (SNR >= 8).
     #[default]
     Auto,
+}
+
+/// The calibration's laser mode is the detector's: a spot is looked for unless the beam is
+/// invisible.
+impl From<crate::calib::LaserMode> for LaserMode {
+    fn from(m: crate::calib::LaserMode) -> Self {
+        match m {
+            crate::calib::LaserMode::Auto => LaserMode::Auto,
+            crate::calib::LaserMode::Visible => LaserMode::Visible,
+            crate::calib::LaserMode::Invisible => LaserMode::Invisible,
+        }
+    }
 }
 
 /// Colour of the laser spot: which channel the spot is searched and fitted in.
@@ -150,6 +167,9 @@ pub struct DetectOptions {
     pub retry: bool,
     /// Write overlay PNGs (corners red +, spot green x) into this folder.
     pub overlay_dir: Option<PathBuf>,
+    /// Keep corners the sub-pixel fit could not refine, at the coarse detector's position, with
+    /// a refined corner's weight; `false` (the default) leaves them out of the view.
+    pub keep_unrefined: bool,
 }
 
 impl Default for DetectOptions {
@@ -159,6 +179,7 @@ impl Default for DetectOptions {
             spot: SpotParams::default(),
             retry: true,
             overlay_dir: None,
+            keep_unrefined: false,
         }
     }
 }
@@ -185,8 +206,10 @@ pub struct ImageDetection {
     /// Row-major board order, all `Some` (a grid is only accepted complete).
     pub corners: Vec<Option<[f64; 2]>>,
     pub spot: Option<Spot>,
-    /// Corners the refinement rejected (kept at the detector's position).
-    pub unrefined: usize,
+    /// Corners the sub-pixel fit could not refine (board order indices). They stand at the
+    /// coarse detector's position in `corners`; [`DetectOptions::keep_unrefined`] decides
+    /// whether a dataset keeps them.
+    pub unrefined: Vec<usize>,
     /// The 180-degree ambiguity was decided by the corner-square colour.
     pub oriented_by_colour: bool,
     /// Which attempt found the grid ([`finder::find_board`]): "0.5x-fast" / "1x-fast" /
@@ -370,220 +393,6 @@ pub fn detect_image_with(
     Ok(out)
 }
 
-/// Grid growing: fill the holes of a detected grid and extend it by whole lines until it has the
-/// board's size. A predicted corner is accepted when the X-junction fit converges with a residual
-/// below 30 % of its contrast and a contrast of at least 25 % of the detected corners' median
-/// (the checker outline, a T-junction, fails that). `None` when that does not complete the grid.
-fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option<Vec<GridCorner>> {
-    use std::collections::HashMap;
-    let mut at: HashMap<(i32, i32), [f64; 2]> =
-        grid.iter().map(|g| ((g.u, g.v), [g.x, g.y])).collect();
-    let bounds = |at: &HashMap<(i32, i32), [f64; 2]>| {
-        at.keys()
-            .fold((i32::MAX, i32::MIN, i32::MAX, i32::MIN), |b, &(u, v)| {
-                (b.0.min(u), b.1.max(u), b.2.min(v), b.3.max(v))
-            })
-    };
-    let (u0, u1, v0, v1) = bounds(&at);
-    let (nu, nv) = ((u1 - u0 + 1) as usize, (v1 - v0 + 1) as usize);
-    let (tu, tv) = if nu <= board.cols
-        && nv <= board.rows
-        && !(nu <= board.rows && nv <= board.cols && nu > nv && board.rows > board.cols)
-    {
-        (board.cols, board.rows)
-    } else if nu <= board.rows && nv <= board.cols {
-        (board.rows, board.cols)
-    } else {
-        return None;
-    };
-    if (tu * tv) as f64 > 2.0 * grid.len() as f64 {
-        return None;
-    }
-    // contrast reference
-    let mut contrasts: Vec<f64> = grid
-        .iter()
-        .filter_map(|g| {
-            let p = [g.x, g.y];
-            let du = at.get(&(g.u + 1, g.v)).or(at.get(&(g.u - 1, g.v)))?;
-            let dv = at.get(&(g.u, g.v + 1)).or(at.get(&(g.u, g.v - 1)))?;
-            let d = (du[0] - p[0])
-                .hypot(du[1] - p[1])
-                .min((dv[0] - p[0]).hypot(dv[1] - p[1]));
-            subpix::refine(
-                cg,
-                p,
-                [[du[0] - p[0], du[1] - p[1]], [dv[0] - p[0], dv[1] - p[1]]],
-                (0.45 * d).clamp(2.5, 8.0),
-                None,
-            )
-            .map(|r| r.contrast)
-        })
-        .collect();
-    if contrasts.len() < 4 {
-        return None;
-    }
-    contrasts.sort_by(f64::total_cmp);
-    let cref = contrasts[contrasts.len() / 2];
-    let predict = |at: &HashMap<(i32, i32), [f64; 2]>, u: i32, v: i32| -> Option<[f64; 2]> {
-        let g = |du: i32, dv: i32| at.get(&(u + du, v + dv)).copied();
-        let mut acc = [0.0, 0.0];
-        let mut n = 0.0;
-        let mut add = |p: [f64; 2]| {
-            acc[0] += p[0];
-            acc[1] += p[1];
-            n += 1.0;
-        };
-        for (a, b) in [((1, 0), (-1, 0)), ((0, 1), (0, -1))] {
-            if let (Some(p), Some(q)) = (g(a.0, a.1), g(b.0, b.1)) {
-                add([0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])]);
-            }
-        }
-        for d in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
-            if let (Some(p), Some(q)) = (g(d.0, d.1), g(2 * d.0, 2 * d.1)) {
-                add([2.0 * p[0] - q[0], 2.0 * p[1] - q[1]]);
-            }
-        }
-        (n > 0.0).then(|| [acc[0] / n, acc[1] / n])
-    };
-    let try_at =
-        |at: &HashMap<(i32, i32), [f64; 2]>, u: i32, v: i32, relaxed: bool| -> Option<[f64; 2]> {
-            let p = predict(at, u, v)?;
-            if p[0] < 2.0 || p[1] < 2.0 || p[0] > cg.w as f64 - 3.0 || p[1] > cg.h as f64 - 3.0 {
-                return None;
-            }
-            let nb = |d: (i32, i32)| {
-                at.get(&(u + d.0, v + d.1))
-                    .or(at.get(&(u - d.0, v - d.1)))
-                    .copied()
-            };
-            let du = nb((1, 0))?;
-            let dv = nb((0, 1))?;
-            let s = (du[0] - p[0])
-                .hypot(du[1] - p[1])
-                .min((dv[0] - p[0]).hypot(dv[1] - p[1]));
-            let r = subpix::refine(
-                cg,
-                p,
-                [[du[0] - p[0], du[1] - p[1]], [dv[0] - p[0], dv[1] - p[1]]],
-                (0.45 * s).clamp(2.5, 8.0),
-                None,
-            )?;
-            let (fr, fc) = if relaxed { (0.45, 0.15) } else { (0.3, 0.25) };
-            (r.rms < fr * r.contrast
-                && r.contrast > fc * cref
-                && (r.pos[0] - p[0]).hypot(r.pos[1] - p[1]) < 0.3 * s)
-                .then_some(r.pos)
-        };
-    // holes, repeatedly (a hole next to a hole needs its neighbour first)
-    let fill =
-        |at: &mut HashMap<(i32, i32), [f64; 2]>, u0: i32, u1: i32, v0: i32, v1: i32| -> bool {
-            for _ in 0..8 {
-                let mut missing = Vec::new();
-                for v in v0..=v1 {
-                    for u in u0..=u1 {
-                        if !at.contains_key(&(u, v)) {
-                            missing.push((u, v));
-                        }
-                    }
-                }
-                if missing.is_empty() {
-                    return true;
-                }
-                let mut any = false;
-                for &(u, v) in &missing {
-                    if let Some(p) = try_at(at, u, v, false) {
-                        at.insert((u, v), p);
-                        any = true;
-                    }
-                }
-                if !any {
-                    // glare or a weak border corner: a looser residual / contrast test
-                    for &(u, v) in &missing {
-                        if let Some(p) = try_at(at, u, v, true) {
-                            at.insert((u, v), p);
-                            any = true;
-                        }
-                    }
-                }
-                if !any {
-                    // tiny squares: the fit is too fragile; interpolate holes framed on both sides
-                    // (they are refined again later, or kept at the interpolated position)
-                    for &(u, v) in &missing {
-                        let g = |du: i32, dv: i32| at.get(&(u + du, v + dv)).copied();
-                        let mid = match (g(1, 0), g(-1, 0), g(0, 1), g(0, -1)) {
-                            (Some(a), Some(b), Some(c), Some(d)) => Some([
-                                0.25 * (a[0] + b[0] + c[0] + d[0]),
-                                0.25 * (a[1] + b[1] + c[1] + d[1]),
-                            ]),
-                            (Some(a), Some(b), _, _) | (_, _, Some(a), Some(b)) => {
-                                Some([0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])])
-                            }
-                            _ => None,
-                        };
-                        if let Some(p) = mid {
-                            at.insert((u, v), p);
-                            any = true;
-                        }
-                    }
-                    if !any {
-                        return false;
-                    }
-                }
-            }
-            (v0..=v1).all(|v| (u0..=u1).all(|u| at.contains_key(&(u, v))))
-        };
-    let (mut u0, mut u1, mut v0, mut v1) = (u0, u1, v0, v1);
-    if !fill(&mut at, u0, u1, v0, v1) {
-        return None;
-    }
-    // extend by whole lines
-    while ((u1 - u0 + 1) as usize) < tu || ((v1 - v0 + 1) as usize) < tv {
-        type Cand = (usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32));
-        let mut best: Option<Cand> = None;
-        let mut sides = Vec::new();
-        if ((u1 - u0 + 1) as usize) < tu {
-            sides.push((u0 - 1, u1, v0, v1, true, u0 - 1));
-            sides.push((u0, u1 + 1, v0, v1, true, u1 + 1));
-        }
-        if ((v1 - v0 + 1) as usize) < tv {
-            sides.push((u0, u1, v0 - 1, v1, false, v0 - 1));
-            sides.push((u0, u1, v0, v1 + 1, false, v1 + 1));
-        }
-        for (a0, a1, b0, b1, is_u, line) in sides {
-            let mut m = at.clone();
-            let cells: Vec<(i32, i32)> = if is_u {
-                (b0..=b1).map(|v| (line, v)).collect()
-            } else {
-                (a0..=a1).map(|u| (u, line)).collect()
-            };
-            let ok = cells
-                .iter()
-                .filter(|&&(u, v)| {
-                    try_at(&m, u, v, false)
-                        .map(|p| m.insert((u, v), p))
-                        .is_some()
-                })
-                .count();
-            if ok == cells.len() && best.as_ref().is_none_or(|b| ok > b.0) {
-                best = Some((ok, m, (a0, a1, b0, b1)));
-            }
-        }
-        let (_, m, b) = best?;
-        at = m;
-        (u0, u1, v0, v1) = b;
-    }
-    Some(
-        at.into_iter()
-            .map(|((u, v), p)| GridCorner {
-                u,
-                v,
-                x: p[0],
-                y: p[1],
-            })
-            .collect(),
-    )
-}
-
 /// The spot's sigma on the board (mm): its fitted sigma in px, less a typical 1 px of blur,
 /// over the local scale (px per mm) of the nearest grid cell.
 fn spot_sigma_mm(s: &Spot, board: &Board, corners: &[[f64; 2]]) -> f64 {
@@ -705,7 +514,7 @@ fn refine_one(
 /// the corner plane `cg` (public for the stage timing of `examples/detect_cpu.rs`).
 pub fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
     let mut corners = Vec::with_capacity(raw.len());
-    let (mut unrefined, mut wsum, mut wn) = (0, 0.0, 0);
+    let (mut unrefined, mut wsum, mut wn) = (Vec::new(), 0.0, 0);
     for (i, p) in raw.iter().enumerate() {
         match refine_one(cg, board, raw, i, None) {
             Some(rf) => {
@@ -714,17 +523,13 @@ pub fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection
                 wn += 1;
             }
             None => {
-                unrefined += 1;
+                unrefined.push(i);
                 corners.push(Some(*p));
             }
         }
     }
-    let mut notes = Vec::new();
-    if unrefined > 0 {
-        notes.push(format!(
-            "{unrefined} corner(s) could not be refined (kept at the detector's position)"
-        ));
-    }
+    // the note on unrefined corners is the dataset's (it knows whether they are kept)
+    let notes = Vec::new();
     ImageDetection {
         corners,
         spot: None,
@@ -735,169 +540,4 @@ pub fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection
         refined_by: "x-junction",
         notes,
     }
-}
-
-/// Draw an overlay: corners as red `+`, the spot as a green `x`, corner 0 circled.
-pub fn overlay(img: &image::RgbImage, det: &ImageDetection) -> image::RgbImage {
-    let mut o = img.clone();
-    let (w, h) = (o.width() as i64, o.height() as i64);
-    let mut put = |x: i64, y: i64, c: [u8; 3]| {
-        if x >= 0 && y >= 0 && x < w && y < h {
-            o.put_pixel(x as u32, y as u32, image::Rgb(c));
-        }
-    };
-    for (i, c) in det.corners.iter().enumerate() {
-        if let Some(c) = c {
-            let (x, y) = (c[0].round() as i64, c[1].round() as i64);
-            for d in -4..=4 {
-                put(x + d, y, [255, 0, 0]);
-                put(x, y + d, [255, 0, 0]);
-            }
-            if i == 0 {
-                for k in 0..48 {
-                    let a = k as f64 * std::f64::consts::TAU / 48.0;
-                    put(
-                        (c[0] + 7.0 * a.cos()).round() as i64,
-                        (c[1] + 7.0 * a.sin()).round() as i64,
-                        [255, 255, 0],
-                    );
-                }
-            }
-        }
-    }
-    if let Some(s) = det.spot {
-        let (x, y) = (s.px[0].round() as i64, s.px[1].round() as i64);
-        for d in -5..=5 {
-            put(x + d, y + d, [0, 255, 0]);
-            put(x + d, y - d, [0, 255, 0]);
-        }
-    }
-    o
-}
-
-/// Detect every view of a dataset in parallel (rayon; one decoded image per worker).
-/// `progress(k)` is called with the number of images done so far. Views whose image cannot be
-/// decoded or where no board is found are kept with all corners `None` and reported in the
-/// warnings; dataset-level warnings (unlisted images, ...) come first.
-pub fn detect_dataset(
-    ds: &Dataset,
-    opts: &DetectOptions,
-    progress: impl Fn(usize) + Sync,
-) -> (Observations, Vec<Warning>) {
-    detect_dataset_with(ds, opts, &ChessboardDetector::default(), progress)
-}
-
-/// [`detect_dataset`] with a given grid detector.
-pub fn detect_dataset_with(
-    ds: &Dataset,
-    opts: &DetectOptions,
-    det: &dyn Detector,
-    progress: impl Fn(usize) + Sync,
-) -> (Observations, Vec<Warning>) {
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let board = ds.board;
-    let results: Vec<(View, Vec<Warning>, bool)> = ds
-        .images
-        .par_iter()
-        .map(|e| {
-            let mut warns = Vec::new();
-            let mut view = View {
-                name: e.name.clone(),
-                corners: vec![None; board.len()],
-                laser_px: None,
-                range_mm: e.range_mm,
-                laser_px_cov: None,
-                scan_points: vec![],
-            };
-            let mut by_colour = true;
-            let r = load_image(&e.path)
-                .map_err(DetectError::from)
-                .and_then(|img| {
-                    let d =
-                        detect_image_with(&img, &board, opts.laser, opts.retry, det, &opts.spot)?;
-                    if let Some(dir) = &opts.overlay_dir {
-                        let p = dir.join(Path::new(&e.name).with_extension("png"));
-                        let ov = overlay(&img, &d);
-                        let mut bytes = Vec::new();
-                        if ov
-                            .write_to(
-                                &mut std::io::Cursor::new(&mut bytes),
-                                image::ImageFormat::Png,
-                            )
-                            .is_err()
-                            || crate::io::write_atomic(&p, &bytes).is_err()
-                        {
-                            warns.push(Warning {
-                                view: Some(e.name.clone()),
-                                message: format!("could not write overlay {}", p.display()),
-                            });
-                        }
-                    }
-                    Ok(d)
-                });
-            match r {
-                Ok(d) => {
-                    view.corners = d.corners.clone();
-                    view.laser_px = d.spot.map(|s| s.px);
-                    view.laser_px_cov = d.spot.and_then(|s| s.cov);
-                    by_colour = d.oriented_by_colour;
-                    for n in d.notes {
-                        warns.push(Warning {
-                            view: Some(e.name.clone()),
-                            message: n,
-                        });
-                    }
-                }
-                Err(err) => warns.push(Warning {
-                    view: Some(e.name.clone()),
-                    message: format!("view skipped: {err}"),
-                }),
-            }
-            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            progress(k);
-            (view, warns, by_colour)
-        })
-        .collect();
-    let mut warnings: Vec<Warning> = ds
-        .warnings
-        .iter()
-        .map(|w| Warning {
-            view: None,
-            message: w.to_string(),
-        })
-        .collect();
-    let found: Vec<&(View, Vec<Warning>, bool)> =
-        results.iter().filter(|r| r.0.n_corners() > 0).collect();
-    let n_dir = found.iter().filter(|r| !r.2).count();
-    if n_dir > 0 {
-        let why = if (board.cols + board.rows).is_multiple_of(2) {
-            format!(
-                "the board has {}x{} squares (odd x odd or even x even), so its two ends look alike",
-                board.cols + 1,
-                board.rows + 1
-            )
-        } else {
-            "the corner-square colour could not be read".to_string()
-        };
-        warnings.push(Warning {
-            view: None,
-            message: format!(
-                "orientation of {n_dir} of {} boards chosen with corner 0 towards the image top-left: {why}; a board turned by more than 90 degrees between views would be labelled inconsistently",
-                found.len()
-            ),
-        });
-    }
-    let mut views = Vec::with_capacity(results.len());
-    for (v, w, _) in results {
-        warnings.extend(w);
-        views.push(v);
-    }
-    (
-        Observations {
-            image_size: ds.image_size,
-            board,
-            views,
-        },
-        warnings,
-    )
 }
