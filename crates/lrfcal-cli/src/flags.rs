@@ -161,11 +161,29 @@ pub struct ScanFlags {
     /// Scan noise in mm (default: estimated).
     #[arg(long)]
     pub scan_sigma: Option<f64>,
-    /// Only points with bearing in FROM,TO degrees (about the laser z axis).
-    #[arg(long, value_delimiter = ',', num_args = 2)]
+    /// Where the board is (optional hint; scanner frame, mm): a box XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX
+    /// or a sphere X,Y,Z,RADIUS. Only board-sized pieces whose centre is inside may be the board.
+    #[arg(long, value_delimiter = ',', num_args = 4..=6, allow_negative_numbers = true)]
+    pub board_region: Option<Vec<f64>>,
+    /// A rough laser-to-camera extrinsic (optional hint): RX,RY,RZ,TX,TY,TZ (rotation vector in
+    /// degrees, translation in mm) or a file (an lrfcal result, or 6 / 12 / 16 numbers).
+    #[arg(long, allow_hyphen_values = true)]
+    pub initial_extrinsic: Option<String>,
+    /// Deprecated (use --board-region): only points with bearing in FROM,TO degrees.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        num_args = 2,
+        allow_negative_numbers = true
+    )]
     pub region_angle: Option<Vec<f64>>,
-    /// Only points inside XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX (mm, laser frame).
-    #[arg(long, value_delimiter = ',', num_args = 6)]
+    /// Deprecated (use --board-region): only points inside XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX (mm).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        num_args = 6,
+        allow_negative_numbers = true
+    )]
     pub region_box: Option<Vec<f64>>,
     /// Physical board size LONG,SHORT in mm (size gate of the board search).
     #[arg(long, value_delimiter = ',', num_args = 2)]
@@ -211,6 +229,20 @@ impl ScanFlags {
                 .as_ref()
                 .map(|v| [v[0], v[1], v[2], v[3], v[4], v[5]]),
         };
+        if self.region_angle.is_some() || self.region_box.is_some() {
+            eprintln!("note: --region-angle / --region-box are deprecated (they crop the points): use --board-region (a box or a sphere, only to choose the board)");
+        }
+        o.hints.board_region = self
+            .board_region
+            .as_deref()
+            .map(lrfcal::lrf::hints::BoardRegion::from_numbers)
+            .transpose()?;
+        o.hints.initial_extrinsic = self
+            .initial_extrinsic
+            .as_deref()
+            .map(lrfcal::lrf::hints::parse_extrinsic_arg)
+            .transpose()?
+            .map(|p| (&p).into());
         o.board_size_mm = self.board_size.as_ref().map(|v| [v[0], v[1]]);
         o.joint = !self.fixed_camera;
         o.allow_degenerate = flags.allow_degenerate;

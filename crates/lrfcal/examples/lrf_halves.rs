@@ -124,7 +124,11 @@ fn full_boot(
 fn rotvec_deg(e: &Pose) -> Vector3<f64> {
     let r = &e.r;
     let ang = ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos();
-    let ax = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let ax = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    );
     if ax.norm() < 1e-12 {
         return Vector3::zeros();
     }
@@ -138,8 +142,14 @@ fn compare(label: &str, a: &([f64; 6], [f64; 6]), b: &([f64; 6], [f64; 6])) -> [
         let s = a.1[k].hypot(b.1[k]);
         r[k] = d / s;
     }
-    let dr: f64 = (0..3).map(|k| (b.0[k] - a.0[k]).powi(2)).sum::<f64>().sqrt();
-    let sr: f64 = (0..3).map(|k| a.1[k].powi(2) + b.1[k].powi(2)).sum::<f64>().sqrt();
+    let dr: f64 = (0..3)
+        .map(|k| (b.0[k] - a.0[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let sr: f64 = (0..3)
+        .map(|k| a.1[k].powi(2) + b.1[k].powi(2))
+        .sum::<f64>()
+        .sqrt();
     println!(
         "{label}: halves differ by t ({:.1}, {:.1}, {:.1}) mm = ({:.2}, {:.2}, {:.2}) x combined boot std; rotation {:.2} deg = {:.2} x",
         b.0[3] - a.0[3],
@@ -201,10 +211,7 @@ fn ring_table(obs: &Observations, cal: &LrfCalibration) -> Vec<(f64, usize)> {
             acc[r].2 += 1;
             pv[r].0 += res;
             pv[r].1 += 1;
-            let de = (hit.x - x0)
-                .min(x1 - hit.x)
-                .min(hit.y - y0)
-                .min(y1 - hit.y);
+            let de = (hit.x - x0).min(x1 - hit.x).min(hit.y - y0).min(y1 - hit.y);
             let b = match de {
                 d if d < 40.0 => 0,
                 d if d < 80.0 => 1,
@@ -246,7 +253,10 @@ fn ring_table(obs: &Observations, cal: &LrfCalibration) -> Vec<(f64, usize)> {
     }
     let out: Vec<(f64, usize)> = acc.iter().map(|a| (a.0 / a.2.max(1) as f64, a.2)).collect();
     println!("range residual against the distance of the ray's hit to the pattern's edge:");
-    for (b, lab) in ["<40", "40-80", "80-150", "150-250", ">250"].iter().enumerate() {
+    for (b, lab) in ["<40", "40-80", "80-150", "150-250", ">250"]
+        .iter()
+        .enumerate()
+    {
         let (s, n) = edge[b];
         if n > 0 {
             println!("  {lab:>8} mm: {n:>6} points, mean {:+.2} mm", s / n as f64);
@@ -289,10 +299,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .cloned()
             .unwrap_or("/work/shared/data/vlp16-odd".into()),
     );
-    let b: usize = args
-        .iter()
-        .find_map(|a| a.parse().ok())
-        .unwrap_or(200);
+    let b: usize = args.iter().find_map(|a| a.parse().ok()).unwrap_or(200);
     let flag = |k: &str| {
         args.iter()
             .find_map(|a| a.strip_prefix(&format!("{k}=")).map(str::to_string))
@@ -350,7 +357,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     idx.sort_by_key(|&i| num_of(&obs.views[i].name));
     let h = idx.len() / 2;
     let sub = |ix: &[usize]| lrfcal::validate::subset(&obs, ix);
-    println!("first half (poses {:?})", idx[..h].iter().map(|&i| num_of(&obs.views[i].name)).collect::<Vec<_>>());
+    println!(
+        "first half (poses {:?})",
+        idx[..h]
+            .iter()
+            .map(|&i| num_of(&obs.views[i].name))
+            .collect::<Vec<_>>()
+    );
     let a = half(&sub(&idx[..h]), &o, auto, b).ok_or("first half failed")?;
     println!("second half");
     let c = half(&sub(&idx[h..]), &o, auto, b).ok_or("second half failed")?;

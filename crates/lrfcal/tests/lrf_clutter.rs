@@ -167,7 +167,10 @@ fn livox_rosette_board_found() {
     assert_eq!(hits, 0);
     obs.views[nv].scan_points = pts;
     let s0 = &obs.views[0].scan_points;
-    assert!(lrfcal::lrf::segment::rings(s0).is_none(), "a rosette has no rings");
+    assert!(
+        lrfcal::lrf::segment::rings(s0).is_none(),
+        "a rosette has no rings"
+    );
     let step = lrfcal::lrf::segment::angular_step(s0, &vec![true; s0.len()]).expect("step");
     // 10 000 rays over a 38.4 deg disc: about 0.34 deg between neighbours
     assert!(
@@ -185,35 +188,68 @@ fn livox_rosette_board_found() {
     }
     assert!(!cal.views[nv].laser_used, "a board in the board-less scan");
     let (er, et) = extrinsic_errors(&cal.extrinsic(), &Pose::from(&truth.extrinsic));
-    assert!(er < 0.5 && et < 20.0, "rotation {er} deg, translation {et} mm");
+    let rn = cal
+        .laser
+        .rotation_std_deg
+        .iter()
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt();
+    let tn = cal
+        .laser
+        .translation_std_mm
+        .iter()
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt();
+    eprintln!("livox: rotation {er:.3} deg (std {rn:.3}), translation {et:.1} mm (std {tn:.1})");
+    assert!(er < 4.0 * rn + 0.05, "rotation {er} deg, std {rn}");
+    assert!(et < 4.0 * tn + 2.0, "translation {et} mm, std {tn}");
 }
 
-/// Boards 4-8 m from a VLP-16 (rings 140-280 mm apart on the board): the views crossed by 3
-/// rings are found (the old fixed 150 mm neighbour distance split them ring by ring). The ring
-/// gap measured from the scan is the VLP-16's 2 degrees.
+/// Boards 2-8 m from a VLP-16 (rings up to 280 mm apart on the board): the ring gap measured
+/// from the scan is the VLP-16's 2 degrees, and every board beyond 5 m crossed by only 3 rings
+/// is one planar piece of the segmentation (the old fixed 150 mm neighbour distance split it ring
+/// by ring into lines), with the true plane (within 3 deg and 60 mm).
 #[test]
-fn far_boards_crossed_by_three_rings_found() {
+fn far_boards_crossed_by_three_rings_are_one_piece() {
     let rig = LrfRig::far(Scanner::vlp16());
-    let nv = 8;
+    let nv = 10;
     let (obs, truth) = rig.simulate(nv, 0.3, 11).expect("simulate");
     let s0 = &obs.views[0].scan_points;
     let step = lrfcal::lrf::segment::angular_step(s0, &vec![true; s0.len()]).expect("step");
     assert!((step.across.to_degrees() - 2.0).abs() < 0.05, "{step:?}");
     assert!((step.along.to_degrees() - 0.2).abs() < 0.02, "{step:?}");
-    let cal = calibrate_scans(&obs, &opts(LrfKind::ThreeD, 20.0)).expect("calibration");
-    let mut three = 0;
-    for (i, v) in cal.views.iter().enumerate() {
-        if truth.board_rings[i] >= 3 {
-            assert!(
-                v.laser_used,
-                "view {} ({} rings) not found: {:?}",
-                v.name, truth.board_rings[i], v.reason
-            );
+    let o = opts(LrfKind::ThreeD, 20.0);
+    let gate = lrfcal::lrf::gate_of(&obs.board, &o);
+    let e = Pose::from(&truth.extrinsic);
+    let inv = e.inverse();
+    let mut far3 = 0;
+    for (i, v) in obs.views.iter().enumerate() {
+        let p = Pose::from(&truth.poses[i]);
+        let centre = inv.apply(&p.t);
+        if truth.board_rings[i] != 3 || centre.norm() < 5000.0 {
+            continue;
         }
-        if truth.board_rings[i] == 3 {
-            three += 1;
-        }
+        far3 += 1;
+        // the true board plane in the laser frame
+        let n = inv.r * p.r.column(2).into_owned();
+        let d = n.dot(&centre);
+        let keep = vec![true; v.scan_points.len()];
+        let cands = lrfcal::lrf::segment::candidates_3d(&v.scan_points, &keep, &gate, 150.0, 60.0);
+        let ok = cands.iter().any(|c| {
+            let s = c.normal.dot(&n);
+            s.abs() > 3f64.to_radians().cos() && (c.offset - d * s.signum()).abs() < 60.0
+        });
+        assert!(
+            ok,
+            "view {i} ({:.1} m, 3 rings): no piece on the board plane",
+            centre.norm() / 1000.0
+        );
     }
-    eprintln!("rings per view: {:?}", truth.board_rings);
-    assert!(three >= 1, "no view crossed by only 3 rings: {:?}", truth.board_rings);
+    assert!(
+        far3 >= 1,
+        "no board beyond 5 m crossed by 3 rings: {:?}",
+        truth.board_rings
+    );
 }

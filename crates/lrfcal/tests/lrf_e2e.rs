@@ -45,7 +45,10 @@ fn rendered_images_and_clouds_calibrate_end_to_end() {
         }
         v.corners = d.corners;
     }
-    assert!(worst_px < 0.5, "detected corners up to {worst_px:.2} px from the truth");
+    assert!(
+        worst_px < 0.5,
+        "detected corners up to {worst_px:.2} px from the truth"
+    );
     let opts = LrfOptions {
         kind: Some(LrfKind::ThreeD),
         sigma_prior_mm: rig.scanner.noise_mm,
@@ -64,7 +67,9 @@ fn rendered_images_and_clouds_calibrate_end_to_end() {
     let ts = cal.laser.translation_std_mm;
     let rn = rs.iter().map(|x| x * x).sum::<f64>().sqrt();
     let tn = ts.iter().map(|x| x * x).sum::<f64>().sqrt();
-    eprintln!("end to end: rotation {er:.3} deg (std {rn:.3}), translation {et:.1} mm (std {tn:.1})");
+    eprintln!(
+        "end to end: rotation {er:.3} deg (std {rn:.3}), translation {et:.1} mm (std {tn:.1})"
+    );
     assert!(rn > 0.0 && tn > 0.0);
     assert!(er < 4.0 * rn + 0.05, "rotation error {er} deg vs std {rn}");
     assert!(et < 4.0 * tn + 2.0, "translation error {et} mm vs std {tn}");

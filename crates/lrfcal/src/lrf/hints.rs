@@ -12,7 +12,7 @@
 use super::segment::{Candidate, Gate};
 use crate::error::{Error, Result};
 use crate::geometry::rotation::cgr;
-use crate::geometry::Pose;
+use crate::geometry::{Pose, PoseRecord};
 use crate::obs::Board;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -65,7 +65,12 @@ impl BoardRegion {
     pub fn contains(&self, p: &Vector3<f64>) -> bool {
         match self {
             BoardRegion::Box(b) => {
-                p.x >= b[0] && p.x <= b[1] && p.y >= b[2] && p.y <= b[3] && p.z >= b[4] && p.z <= b[5]
+                p.x >= b[0]
+                    && p.x <= b[1]
+                    && p.y >= b[2]
+                    && p.y <= b[3]
+                    && p.z >= b[4]
+                    && p.z <= b[5]
             }
             BoardRegion::Sphere { centre, radius } => {
                 (p - Vector3::from(*centre)).norm() <= *radius
@@ -82,12 +87,31 @@ pub struct Hints {
     /// A rough laser-to-camera extrinsic (a tape measure and a protractor: within about 10 deg and
     /// 200 mm).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub initial_extrinsic: Option<Pose>,
+    pub initial_extrinsic: Option<PoseRecord>,
 }
 
 impl Hints {
     pub fn is_empty(&self) -> bool {
         self.board_region.is_none() && self.initial_extrinsic.is_none()
+    }
+}
+
+/// For error messages: which hints restricted the pieces ("" without hints).
+pub fn describe(h: &Hints) -> String {
+    let mut v = vec![];
+    if h.board_region.is_some() {
+        v.push("--board-region");
+    }
+    if h.initial_extrinsic.is_some() {
+        v.push("--initial-extrinsic");
+    }
+    if v.is_empty() {
+        String::new()
+    } else {
+        format!(
+            ", counted after {} restricted the pieces: check the hint (scanner frame, mm; laser to camera) or leave it out",
+            v.join(" and ")
+        )
     }
 }
 
@@ -149,7 +173,9 @@ fn pose_checked(r: Matrix3<f64>, t: Vector3<f64>) -> Result<Pose> {
     // re-orthonormalise
     let svd = r.svd(true, true);
     let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
-        return Err(Error::Invalid("--initial-extrinsic: rotation SVD failed".into()));
+        return Err(Error::Invalid(
+            "--initial-extrinsic: rotation SVD failed".into(),
+        ));
     };
     Ok(Pose { r: u * vt, t })
 }
@@ -171,7 +197,9 @@ pub fn extrinsic_from_text(text: &str) -> Result<Pose> {
             Error::Invalid(format!("--initial-extrinsic: `rotation` is not 3x3: {e}"))
         })?;
         let t: [f64; 3] = serde_json::from_value(t.clone()).map_err(|e| {
-            Error::Invalid(format!("--initial-extrinsic: `translation` is not 3 numbers: {e}"))
+            Error::Invalid(format!(
+                "--initial-extrinsic: `translation` is not 3 numbers: {e}"
+            ))
         })?;
         return pose_checked(Matrix3::from_fn(|i, j| r[i][j]), Vector3::from(t));
     }
@@ -276,7 +304,9 @@ pub fn restrict(
                 .is_none_or(|r| r.contains(&c.centroid))
         })
         .filter(|c| match (&hints.initial_extrinsic, pose) {
-            (Some(e0), Some(p)) => agrees_with_guess(c, points, p, e0, board, gate, three_d),
+            (Some(e0), Some(p)) => {
+                agrees_with_guess(c, points, p, &Pose::from(e0), board, gate, three_d)
+            }
             _ => true,
         })
         .collect()

@@ -21,6 +21,7 @@ pub mod closed_form;
 #[cfg(feature = "detect")]
 pub mod dataset;
 mod diagnose;
+pub mod hints;
 pub mod io;
 mod observability;
 pub mod observe;

@@ -105,6 +105,16 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                     }
                     None => cands,
                 };
+                // the optional hints restrict which pieces may be the board
+                let cands = hints::restrict(
+                    cands,
+                    &v.scan_points,
+                    poses0[i].as_ref(),
+                    &opts.hints,
+                    &obs.board,
+                    &gate,
+                    kind == LrfKind::ThreeD,
+                );
                 ViewData {
                     plane: poses0[i].as_ref().map(plane_of),
                     pose: poses0[i],
@@ -125,7 +135,7 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                 "scan not used: the board was not found in the image".into(),
             ));
         } else if vd[i].cands.is_empty() {
-            warnings.push(Warning::view(&v.name, format!("no board-sized {} found in the scan ({} points{}): give a region (--region-angle / --region-box) if the board is there", if kind == LrfKind::TwoD { "straight segment" } else { "plane" }, v.scan_points.len(), if opts.region.is_empty() { "" } else { ", inside the region" })));
+            warnings.push(Warning::view(&v.name, format!("no board-sized {} found in the scan ({} points{}): {}", if kind == LrfKind::TwoD { "straight segment" } else { "plane" }, v.scan_points.len(), if opts.region.is_empty() { "" } else { ", inside the region" }, if opts.hints.is_empty() { "give --board-region (a box or a sphere around the board, scanner frame) if the board is there" } else { "none that the hints (--board-region / --initial-extrinsic) allow" })));
         }
     }
     // 3. selection
@@ -149,8 +159,9 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
         }
     };
     let (mut ext, pick) = selected.ok_or_else(|| Error::Laser(format!(
-        "fewer than 3 views with a board found in the scan and the image ({} views with a candidate); the extrinsic needs >= 3 boards with non-parallel planes",
-        vd.iter().filter(|v| v.plane.is_some() && !v.cands.is_empty()).count()
+        "fewer than 3 views with a board found in the scan and the image ({} views with a candidate{}); the extrinsic needs >= 3 boards with non-parallel planes",
+        vd.iter().filter(|v| v.plane.is_some() && !v.cands.is_empty()).count(),
+        hints::describe(&opts.hints)
     )))?;
     // closed form on the selected candidates (all of them), for the record
     let sel_pp: Vec<PlanePoints> = (0..n)

@@ -79,6 +79,10 @@ pub struct LrfOptions {
     /// then `"degenerate"`); by default that is [`Error::Undetermined`].
     #[serde(default)]
     pub allow_degenerate: bool,
+    /// Optional hints restricting the board choice (`--board-region`, `--initial-extrinsic`;
+    /// [`super::hints`]).
+    #[serde(default)]
+    pub hints: super::hints::Hints,
 }
 
 impl Default for LrfOptions {
@@ -97,6 +101,7 @@ impl Default for LrfOptions {
             joint: true,
             max_sensor_offset_mm: 500.0,
             allow_degenerate: false,
+            hints: super::hints::Hints::default(),
         }
     }
 }

@@ -515,9 +515,7 @@ pub fn angular_step(points: &[[f64; 3]], keep: &[bool]) -> Option<AngularStep> {
 /// (a larger gap cannot show the board as a plane).
 fn reach_at(rho: f64, cluster_mm: f64, step: Option<AngularStep>, gate: &Gate) -> f64 {
     match step {
-        Some(s) => (1.6 * rho * s.across)
-            .min(gate.pattern[1])
-            .max(cluster_mm),
+        Some(s) => (1.6 * rho * s.across).min(gate.pattern[1]).max(cluster_mm),
         None => cluster_mm,
     }
 }

@@ -312,8 +312,7 @@ pub fn select(
                     }
                     let (n, s, pick) = score(views, &e, board, tol);
                     // near the best so far: optimise locally before comparing
-                    let (n, s, e, pick) = if n > 3 && best.as_ref().is_none_or(|bb| n + 1 >= bb.0)
-                    {
+                    let (n, s, e, pick) = if n > 3 && best.as_ref().is_none_or(|bb| n + 1 >= bb.0) {
                         locally_optimise(views, &planes, board, tol, (n, s, e, pick))
                     } else {
                         (n, s, e, pick)

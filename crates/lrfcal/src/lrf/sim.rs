@@ -411,7 +411,7 @@ impl LrfRig {
     }
 
     /// [`LrfRig::cluttered`] with far boards: the vlp16-odd board (7 x 5 inner corners of
-    /// 95 mm on a 100 mm backing border) 4-8 m from the camera in a 14 m long room, so that a
+    /// 95 mm on a 100 mm backing border) 2-8 m from the camera in a 14 m long room, so that a
     /// VLP-16 crosses it with as few as 3 rings 250-280 mm apart.
     pub fn far(scanner: Scanner) -> Self {
         let mut r = Self::cluttered(scanner);
@@ -421,7 +421,9 @@ impl LrfRig {
             square_mm: 95.0,
         };
         r.board_margin_mm = 100.0;
-        r.distance_mm = [4000.0, 8000.0];
+        // from 2 m: boards at 4-8 m alone (about 100 px wide) leave the camera's own calibration
+        // (focal length against distance) undetermined, poses 1 m and 5 deg off
+        r.distance_mm = [2000.0, 8000.0];
         r.max_tilt_deg = 40.0;
         r.room_mm[1] = 14_000.0;
         r.room_mm[2] = -7000.0;
