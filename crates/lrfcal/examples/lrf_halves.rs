@@ -11,6 +11,7 @@
 //! Prints: the per-ring range residual (mean over the board points of each ring, and its
 //! consistency over views), the residual against the distance to the pattern's edge, each half's
 //! extrinsic and bootstrap std, and the difference in units of the combined bootstrap std.
+#![allow(clippy::needless_range_loop)]
 use lrfcal::calib::RangeModel;
 use lrfcal::geometry::Pose;
 use lrfcal::lrf::{self, LrfCalibration, LrfOptions};
@@ -172,7 +173,7 @@ fn ring_table(obs: &Observations, cal: &LrfCalibration) -> Vec<(f64, usize)> {
     // per ring: (sum, sum2, n); per (view, ring) mean
     let mut acc = vec![(0.0f64, 0.0f64, 0usize); nr];
     let mut per_view: Vec<Vec<(f64, usize)>> = vec![];
-    let mut edge = vec![(0.0f64, 0usize); 5];
+    let mut edge = [(0.0f64, 0usize); 5];
     let sq = cal.board.square_mm;
     let (x0, x1) = (-sq, cal.board.cols as f64 * sq);
     let (y0, y1) = (-sq, cal.board.rows as f64 * sq);
