@@ -44,10 +44,12 @@ pub enum Error {
     )]
     NoScans,
     /// The board was found in too few scans to place the scanner.
-    #[error("laser: fewer than 3 views with a board found in the scan and the image ({candidates} views with a candidate); the extrinsic needs >= 3 boards with non-parallel planes")]
+    #[error("laser: fewer than 3 views with a board found in the scan and the image ({candidates} views with a candidate{hints}); the extrinsic needs >= 3 boards with non-parallel planes")]
     BoardNotInScans {
         /// Views whose scan holds a board candidate.
         candidates: usize,
+        /// Which hints restricted the candidates ("" without hints).
+        hints: String,
     },
     /// The closed-form scanner extrinsic (Zhang-Pless / plane-to-plane) has no solution.
     #[error("laser: closed-form extrinsic failed on {views} views with board points (needs >= 3 non-parallel boards)")]
