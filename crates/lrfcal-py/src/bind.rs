@@ -1,0 +1,909 @@
+//! The one module that names the `lrfcal` library's API (`lrfcal::calibrate`, `Calibration`,
+//! `Options`, the detector, `sim`, `study`, `report`). Everything here is plain Rust (no PyO3):
+//! `lib.rs` turns it into Python objects, and a change of the library's API is an edit here.
+//!
+//! Options arrive as JSON written by the Python layer (`python/lrfcal/__init__.py`) and are mapped
+//! to [`lrfcal::Options`] exactly as the CLI's `calibrate_cmd::CalibFlags::options` does, with its
+//! checks and messages (the flag named as the Python argument). File reading mirrors the CLI's
+//! `fsutil::read_json` and `project_cmd::load_result`, so the messages are the CLI's.
+
+use lrfcal::calib::{CenterMode, CostKind, LaserMode, ModelOptions, RangeModel, FORMAT_VERSION};
+use lrfcal::camera::ModelKind;
+use lrfcal::{Calibration, Observations, Options};
+use nalgebra::{Vector2, Vector3};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// The CLI's exit classes (its `fsutil::exit_code`): 1 bad input, 2 usage, 3 calibration failed
+/// (of which "not determined" is a subclass here).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Class {
+    BadInput,
+    Usage,
+    Calibration,
+    Undetermined,
+}
+
+/// An error with its class and the CLI's message (without the CLI's `error: ` prefix).
+#[derive(Debug)]
+pub struct Failure {
+    pub class: Class,
+    pub message: String,
+}
+
+pub type Res<T> = std::result::Result<T, Failure>;
+
+fn bad(message: impl Into<String>) -> Failure {
+    Failure {
+        class: Class::BadInput,
+        message: message.into(),
+    }
+}
+
+fn usage(message: impl Into<String>) -> Failure {
+    Failure {
+        class: Class::Usage,
+        message: message.into(),
+    }
+}
+
+/// A library error under the CLI's context (`calibration failed: ...`), classed as the CLI's
+/// `exit_code` does.
+fn lib(context: &str, e: lrfcal::Error) -> Failure {
+    let class = match &e {
+        lrfcal::Error::Invalid(_) | lrfcal::Error::BadView { .. } => Class::BadInput,
+        lrfcal::Error::Undetermined { .. } => Class::Undetermined,
+        _ => Class::Calibration,
+    };
+    Failure {
+        class,
+        message: format!("{context}: {e}"),
+    }
+}
+
+/// One of `choices` or a usage error worded like clap's.
+fn choice<T: Copy>(arg: &str, value: &str, choices: &[(&str, T)]) -> Res<T> {
+    choices
+        .iter()
+        .find(|(n, _)| *n == value)
+        .map(|(_, v)| *v)
+        .ok_or_else(|| {
+            let names: Vec<&str> = choices.iter().map(|(n, _)| *n).collect();
+            usage(format!(
+                "invalid value '{value}' for '{arg}' [possible values: {}]",
+                names.join(", ")
+            ))
+        })
+}
+
+fn parse_json<'a, T: Deserialize<'a>>(what: &str, text: &'a str) -> Res<T> {
+    serde_json::from_str(text).map_err(|e| usage(format!("invalid {what}: {e}")))
+}
+
+/// The calibration options of `lrfcal calibrate` (its `CalibFlags`), as the Python keywords.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct CalFlags {
+    pub model: String,
+    pub cost: String,
+    pub gamma: f64,
+    pub center: String,
+    pub skew: bool,
+    pub one_coeff: bool,
+    pub range_sigma: Option<f64>,
+    pub outlier_alpha: f64,
+    pub camera_only: bool,
+    pub allow_degenerate: bool,
+    pub huber: Option<f64>,
+    pub keep_outliers: bool,
+    pub laser: String,
+    pub spot_color: String,
+    pub range_model: String,
+    pub linear_only: bool,
+    pub lrf: String,
+}
+
+const LASER: [(&str, LaserMode); 3] = [
+    ("auto", LaserMode::Auto),
+    ("visible", LaserMode::Visible),
+    ("invisible", LaserMode::Invisible),
+];
+const SPOT_COLOR: [(&str, lrfcal::detect::SpotColor); 4] = [
+    ("red", lrfcal::detect::SpotColor::Red),
+    ("green", lrfcal::detect::SpotColor::Green),
+    ("ir", lrfcal::detect::SpotColor::Ir),
+    ("auto", lrfcal::detect::SpotColor::Auto),
+];
+
+impl CalFlags {
+    pub fn from_json(text: &str) -> Res<Self> {
+        parse_json("calibration options", text)
+    }
+
+    /// [`Options`] of these flags: the CLI's `CalibFlags::options`, checks in the same order.
+    pub fn options(&self) -> Res<Options> {
+        choice("lrf", &self.lrf, &[("1d", ())])
+            .map_err(|e| usage(format!("{}; 2-D/3-D scanners are calibrated by the CLI (`lrfcal calibrate --lrf 2d|3d`) in this version", e.message)))?;
+        if let Some(rs) = self.range_sigma {
+            if !(rs.is_finite() && rs > 0.0) {
+                return Err(bad(format!(
+                    "range_sigma={rs} must be a positive number of mm"
+                )));
+            }
+        }
+        if !(self.outlier_alpha > 0.0 && self.outlier_alpha < 0.5) {
+            return Err(bad(format!(
+                "outlier_alpha={} must be in (0, 0.5)",
+                self.outlier_alpha
+            )));
+        }
+        if !(self.gamma.is_finite() && self.gamma > 0.0) {
+            return Err(bad(format!("gamma={} must be positive", self.gamma)));
+        }
+        if let Some(h) = self.huber {
+            if !(h.is_finite() && h > 0.0) {
+                return Err(bad(format!("huber={h} must be positive")));
+            }
+        }
+        let kind = choice(
+            "model",
+            &self.model,
+            &[("division", ModelKind::Division), ("brown", ModelKind::Brown)],
+        )?;
+        let cost = choice(
+            "cost",
+            &self.cost,
+            &[("ml", CostKind::Ml), ("paper", CostKind::Paper)],
+        )?;
+        let center = choice(
+            "center",
+            &self.center,
+            &[("free", CenterMode::Free), ("tied", CenterMode::Tied)],
+        )?;
+        let laser = choice("laser", &self.laser, &LASER)?;
+        choice("spot_color", &self.spot_color, &SPOT_COLOR)?;
+        // (range model, auto selection): `auto`/`default` select for a 1-D LRF
+        let (range_model, range_model_auto) = choice(
+            "range_model",
+            &self.range_model,
+            &[
+                ("auto", (RangeModel::None, true)),
+                ("default", (RangeModel::None, true)),
+                ("none", (RangeModel::None, false)),
+                ("offset", (RangeModel::Offset, false)),
+                ("scale", (RangeModel::Scale, false)),
+                ("offset+scale", (RangeModel::OffsetScale, false)),
+            ],
+        )?;
+        Ok(Options {
+            model: ModelOptions {
+                kind,
+                estimate_skew: self.skew,
+                center,
+                two_coeffs: !self.one_coeff,
+            },
+            cost,
+            gamma: self.gamma,
+            sigma_range_mm: self.range_sigma.unwrap_or(1.0),
+            estimate_range_noise: self.range_sigma.is_none(),
+            outlier_alpha: self.outlier_alpha,
+            range_model_auto,
+            camera_only: self.camera_only,
+            allow_degenerate: self.allow_degenerate,
+            huber: self.huber,
+            reject_outliers: !self.keep_outliers,
+            laser,
+            range_model,
+            linear_only: self.linear_only,
+            ..Options::default()
+        })
+    }
+}
+
+/// Where the observations come from.
+pub enum Input {
+    /// Observations JSON (a Python dict in the observation-file format).
+    Json(String),
+    /// An observation file.
+    File(PathBuf),
+    /// A dataset folder (board.toml, ranges.csv, images/), detected first.
+    Dataset(PathBuf),
+}
+
+/// What a calibration returns: the result, the observations it used, and the front-end's notes
+/// (detection warnings, the laser decision) that the CLI prints on stderr.
+pub struct Calibrated {
+    pub cal: Calibration,
+    pub obs: Observations,
+    pub notes: Vec<String>,
+}
+
+/// `lrfcal calibrate` (1-D LRF) without its printing: options, observations, calibration.
+pub fn calibrate(input: &Input, flags: &CalFlags) -> Res<Calibrated> {
+    let opts = flags.options()?;
+    if let Input::Dataset(d) = input {
+        if d.join("scans").is_dir() {
+            return Err(usage(format!(
+                "{} has a scans/ folder (a 2-D/3-D scanner): calibrate it with the CLI (`lrfcal calibrate {}`) in this version",
+                d.display(),
+                d.display()
+            )));
+        }
+    }
+    let mut notes = Vec::new();
+    let obs = match input {
+        Input::Json(t) => observations_from_json(t)?,
+        Input::File(p) => read_observations(p)?,
+        Input::Dataset(d) => {
+            let laser = choice("laser", &flags.laser, &LASER)?;
+            let color = choice("spot_color", &flags.spot_color, &SPOT_COLOR)?;
+            detect_folder(d, laser, color, &mut notes)?
+        }
+    };
+    let cal = lrfcal::calibrate(&obs, &opts).map_err(|e| lib("calibration failed", e))?;
+    Ok(Calibrated { cal, obs, notes })
+}
+
+/// Observations of a JSON text (a Python dict), with the checks of an observation file.
+pub fn observations_from_json(text: &str) -> Res<Observations> {
+    let v: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| bad(format!("observations: {e}")))?;
+    if let Some(n) = v.get("format_version") {
+        return Err(bad(format!(
+            "observations have format_version {n}, but observations of this lrfcal {} have none: a result, or written by a newer lrfcal (update lrfcal)",
+            env!("CARGO_PKG_VERSION")
+        )));
+    }
+    let obs: Observations = serde_json::from_value(v)
+        .map_err(|e| bad(format!("observations are not a valid observation dict: {e}")))?;
+    check_extent("observations", &obs)?;
+    Ok(obs)
+}
+
+/// Read an observation file: the CLI's `fsutil::read_json(path, "observation")`.
+pub fn read_observations(path: &Path) -> Res<Observations> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| bad(format!("cannot read observation file {}: {e}", path.display())))?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    if text.trim().is_empty() {
+        return Err(bad(format!("observation file {} is empty", path.display())));
+    }
+    let version = || {
+        serde_json::from_str::<serde_json::Value>(text)
+            .ok()
+            .and_then(|v| v.get("format_version").cloned())
+    };
+    match serde_json::from_str::<Observations>(text) {
+        Ok(obs) => {
+            check_extent(&path.display().to_string(), &obs)?;
+            if let Some(n) = version() {
+                return Err(bad(format!(
+                    "{} has format_version {n}, but observation files of this lrfcal {} have \
+                     none: a result file, or written by a newer lrfcal (update lrfcal)",
+                    path.display(),
+                    env!("CARGO_PKG_VERSION")
+                )));
+            }
+            Ok(obs)
+        }
+        Err(e) => {
+            let hint = match version() {
+                Some(v) => format!(
+                    " (it has format_version {v}: an lrfcal result file? observations come from \
+                     `lrfcal simulate` or the detector)"
+                ),
+                None => String::new(),
+            };
+            Err(bad(format!(
+                "{} is not a valid observation file{hint}: {e}",
+                path.display()
+            )))
+        }
+    }
+}
+
+/// The CLI's `check_observation_extent`: corners all outside `image_size` name the image size.
+fn check_extent(what: &str, obs: &Observations) -> Res<()> {
+    let [w, h] = obs.image_size;
+    if w == 0 || h == 0 {
+        return Ok(());
+    }
+    let inside = |p: &[f64; 2]| {
+        p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= w as f64 - 0.5 && p[1] <= h as f64 - 0.5
+    };
+    let mut seen = 0usize;
+    let mut first_out: Option<(&str, [f64; 2])> = None;
+    for v in &obs.views {
+        for p in v.corners.iter().flatten() {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                continue;
+            }
+            seen += 1;
+            if inside(p) {
+                return Ok(());
+            }
+            first_out.get_or_insert((v.name.as_str(), *p));
+        }
+    }
+    match first_out {
+        Some((view, p)) => Err(bad(format!(
+            "{what}: every corner ({seen} of them) lies outside the {w}x{h} image of image_size \
+             (view '{view}' has one at ({:.1}, {:.1})): fix image_size to the size of the \
+             images the corners were detected in",
+            p[0], p[1]
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// The CLI's `calibrate_cmd::detect_folder`: detect, note the warnings and the laser decision,
+/// keep the views with a board.
+fn detect_folder(
+    dir: &Path,
+    laser: LaserMode,
+    color: lrfcal::detect::SpotColor,
+    notes: &mut Vec<String>,
+) -> Res<Observations> {
+    let det_laser = match laser {
+        LaserMode::Auto => lrfcal::detect::LaserMode::Auto,
+        LaserMode::Visible => lrfcal::detect::LaserMode::Visible,
+        LaserMode::Invisible => lrfcal::detect::LaserMode::Invisible,
+    };
+    let (mut obs, warnings) = detect_dataset(dir, det_laser, color, 1e-4, true, "cannot open dataset")?;
+    let n = obs.views.len();
+    notes.extend(warnings);
+    let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
+    let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
+    notes.push(format!(
+        "{}: board found in {boards} of {n} images, laser spot in {spots}",
+        dir.display()
+    ));
+    if matches!(laser, LaserMode::Auto) {
+        let (visible, b, s) = lrfcal::calib::auto_laser_visible(&obs);
+        notes.push(format!(
+            "laser: {}",
+            if visible {
+                format!("visible (spots on {s} of {b} boards), calibrating with spot and range residuals")
+            } else if s > 0 {
+                format!("invisible (spots on only {s} of {b} boards: taken as reflections and ignored), calibrating from board planes and ranges")
+            } else {
+                "invisible (no spots found), calibrating from board planes and ranges".to_string()
+            }
+        ));
+    }
+    if boards == 0 {
+        return Err(bad(format!(
+            "no board found in any image of {}; check board.toml (cols/rows count INNER corners)",
+            dir.display()
+        )));
+    }
+    obs.views.retain(|v| v.n_corners() > 0);
+    Ok(obs)
+}
+
+/// `lrfcal detect DATASET`: every view (with or without a board) and the warnings as text.
+pub fn detect_dataset(
+    dir: &Path,
+    laser: lrfcal::detect::LaserMode,
+    color: lrfcal::detect::SpotColor,
+    false_alarm: f64,
+    retry: bool,
+    context: &str,
+) -> Res<(Observations, Vec<String>)> {
+    use lrfcal::detect::{DetectOptions, SpotParams};
+    let ds = lrfcal::io::Dataset::open(dir).map_err(|e| {
+        bad(format!("{context} {}: {e}", dir.display()))
+    })?;
+    if !(false_alarm.is_finite() && false_alarm > 0.0 && false_alarm < 1.0) {
+        return Err(bad(format!(
+            "false_alarm={false_alarm} must be a rate in (0, 1)"
+        )));
+    }
+    let opts = DetectOptions {
+        laser,
+        spot: SpotParams {
+            color,
+            false_alarm,
+            ..SpotParams::default()
+        },
+        retry,
+        overlay_dir: None,
+    };
+    let (obs, warnings) = lrfcal::detect::detect_dataset(&ds, &opts, |_| {});
+    Ok((obs, warnings.into_iter().map(|w| w.to_string()).collect()))
+}
+
+/// Options of `detect` / `detect_image`.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct DetectFlags {
+    pub laser: String,
+    pub spot_color: String,
+    pub false_alarm: f64,
+    pub retry: bool,
+}
+
+impl DetectFlags {
+    pub fn from_json(text: &str) -> Res<Self> {
+        parse_json("detection options", text)
+    }
+    fn modes(&self) -> Res<(lrfcal::detect::LaserMode, lrfcal::detect::SpotColor)> {
+        use lrfcal::detect::LaserMode as L;
+        let laser = choice(
+            "laser",
+            &self.laser,
+            &[("auto", L::Auto), ("visible", L::Visible), ("invisible", L::Invisible)],
+        )?;
+        Ok((laser, choice("spot_color", &self.spot_color, &SPOT_COLOR)?))
+    }
+}
+
+/// `lrfcal detect DATASET` as JSON observations (every view kept, as the CLI writes them).
+pub fn detect(dir: &Path, flags: &DetectFlags) -> Res<(String, Vec<String>)> {
+    let (laser, color) = flags.modes()?;
+    let (obs, warnings) =
+        detect_dataset(dir, laser, color, flags.false_alarm, flags.retry, "opening dataset")?;
+    if obs.views.iter().all(|v| v.n_corners() == 0) {
+        return Err(bad(
+            "no board found in any image; check board.toml (cols/rows count INNER corners)",
+        ));
+    }
+    Ok((to_json(&obs), warnings))
+}
+
+/// An image handed over from numpy: row-major, `channels` 1 or 3, 8 or 16 bits (native endian).
+pub struct RawImage<'a> {
+    pub data: &'a [u8],
+    pub width: u32,
+    pub height: u32,
+    pub channels: u32,
+    pub bits: u32,
+}
+
+/// The RGB8 image the CLI's `io::load_image` would decode from the same pixels (gray copied to
+/// the three channels; 16 bits through `image`'s `into_rgb8`, as a 16-bit PNG is).
+fn rgb_of(r: &RawImage) -> Res<image::RgbImage> {
+    let n = r.width as usize * r.height as usize * r.channels as usize;
+    let bytes = n * (r.bits as usize / 8);
+    if r.data.len() != bytes {
+        return Err(bad(format!(
+            "image buffer of {} bytes for a {}x{}x{} {}-bit image (needs {bytes})",
+            r.data.len(),
+            r.height,
+            r.width,
+            r.channels,
+            r.bits
+        )));
+    }
+    let wrong = || bad("image: pixel buffer of the wrong size");
+    let u16s = || -> Vec<u16> {
+        r.data
+            .chunks_exact(2)
+            .map(|c| u16::from_ne_bytes([c[0], c[1]]))
+            .collect()
+    };
+    use image::{DynamicImage, ImageBuffer};
+    Ok(match (r.channels, r.bits) {
+        (1, 8) => {
+            let mut rgb = vec![0u8; 3 * r.data.len()];
+            for (o, &v) in rgb.chunks_exact_mut(3).zip(r.data) {
+                o.fill(v);
+            }
+            image::RgbImage::from_raw(r.width, r.height, rgb).ok_or_else(wrong)?
+        }
+        (3, 8) => image::RgbImage::from_raw(r.width, r.height, r.data.to_vec()).ok_or_else(wrong)?,
+        (1, 16) => DynamicImage::ImageLuma16(
+            ImageBuffer::from_raw(r.width, r.height, u16s()).ok_or_else(wrong)?,
+        )
+        .into_rgb8(),
+        (3, 16) => DynamicImage::ImageRgb16(
+            ImageBuffer::from_raw(r.width, r.height, u16s()).ok_or_else(wrong)?,
+        )
+        .into_rgb8(),
+        (c, b) => {
+            return Err(bad(format!(
+                "image with {c} channels of {b} bits: give HxW or HxWx3 uint8/uint16"
+            )))
+        }
+    })
+}
+
+/// Decode an image file as the CLI does (RGB8, row-major).
+pub fn read_image(path: &Path) -> Res<(Vec<u8>, u32, u32)> {
+    let img = lrfcal::io::load_image(path).map_err(|e| bad(e.to_string()))?;
+    let (w, h) = img.dimensions();
+    Ok((img.into_raw(), w, h))
+}
+
+/// What `detect_image` found (the Python layer makes numpy arrays of it).
+pub struct Found {
+    /// Row-major board order, `None` when no board was found.
+    pub corners: Option<Vec<[f64; 2]>>,
+    pub spot: Option<lrfcal::detect::spot::Spot>,
+    /// Why no board was found.
+    pub error: Option<String>,
+    pub attempt: &'static str,
+    pub refined_by: &'static str,
+    pub unrefined: usize,
+    pub edge_width_px: f64,
+    pub oriented_by_colour: bool,
+    pub notes: Vec<String>,
+}
+
+/// Detect the board (and spot) in one image: the detector `lrfcal detect` runs on each view.
+pub fn detect_image(img: &RawImage, board: [f64; 3], flags: &DetectFlags) -> Res<Found> {
+    let (laser, color) = flags.modes()?;
+    let [cols, rows, square] = board;
+    if !(cols.fract() == 0.0 && rows.fract() == 0.0 && cols >= 2.0 && rows >= 2.0) {
+        return Err(bad(format!(
+            "board=({cols}, {rows}, {square}): cols and rows count the INNER corners (integers >= 2)"
+        )));
+    }
+    if !(square.is_finite() && square > 0.0) {
+        return Err(bad(format!(
+            "board square {square} must be a positive number of mm"
+        )));
+    }
+    if !(flags.false_alarm.is_finite() && flags.false_alarm > 0.0 && flags.false_alarm < 1.0) {
+        return Err(bad(format!(
+            "false_alarm={} must be a rate in (0, 1)",
+            flags.false_alarm
+        )));
+    }
+    let board = lrfcal::Board {
+        cols: cols as usize,
+        rows: rows as usize,
+        square_mm: square,
+    };
+    let rgb = rgb_of(img)?;
+    let sp = lrfcal::detect::SpotParams {
+        color,
+        false_alarm: flags.false_alarm,
+        ..Default::default()
+    };
+    let det = lrfcal::detect::grid::ChessboardDetector::default();
+    use lrfcal::detect::DetectError as E;
+    match lrfcal::detect::detect_image_with(&rgb, &board, laser, flags.retry, &det, &sp) {
+        Ok(d) => Ok(Found {
+            corners: d.corners.iter().copied().collect::<Option<Vec<_>>>(),
+            spot: d.spot,
+            error: None,
+            attempt: d.attempt,
+            refined_by: d.refined_by,
+            unrefined: d.unrefined,
+            edge_width_px: d.edge_width_px,
+            oriented_by_colour: d.oriented_by_colour,
+            notes: d.notes,
+        }),
+        Err(e @ (E::TooSmall { .. } | E::Io(_))) => Err(bad(e.to_string())),
+        Err(e) => Ok(Found {
+            corners: None,
+            spot: None,
+            error: Some(e.to_string()),
+            attempt: "",
+            refined_by: "",
+            unrefined: 0,
+            edge_width_px: f64::NAN,
+            oriented_by_colour: false,
+            notes: vec![],
+        }),
+    }
+}
+
+/// Pretty JSON, as the CLI writes its files.
+pub fn to_json<T: serde::Serialize>(v: &T) -> String {
+    // serialising these plain structs cannot fail (no maps with non-string keys)
+    serde_json::to_string_pretty(v).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}
+
+/// A result of `Calibration.load`: the CLI's `project_cmd::load_result`.
+pub fn load_result(path: &Path) -> Res<Calibration> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| bad(format!("cannot read result file {}: {e}", path.display())))?;
+    result_from_json(&text, &path.display().to_string())
+}
+
+/// A result of JSON text (`Calibration.from_dict`), checked as the CLI checks a result file.
+pub fn result_from_json(text: &str, name: &str) -> Res<Calibration> {
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        bad(format!(
+            "{name} is not JSON (expected an lrfcal result file): {e}"
+        ))
+    })?;
+    match v.get("format_version").and_then(|x| x.as_u64()) {
+        None => return Err(bad(format!(
+            "{name} has no format_version: not an lrfcal result file (an observation file? results come from `lrfcal calibrate -o result.json`)"
+        ))),
+        Some(n) if n != FORMAT_VERSION as u64 => return Err(bad(format!(
+            "{name} is result format {n}; this lrfcal {} reads format {FORMAT_VERSION}: re-run `lrfcal calibrate` with this version",
+            env!("CARGO_PKG_VERSION")
+        ))),
+        _ => {}
+    }
+    let cal: Calibration = serde_json::from_value(v).map_err(|e| {
+        bad(format!(
+            "{name} is not a complete lrfcal result file (format {FORMAT_VERSION}): {e}"
+        ))
+    })?;
+    let c = &cal.camera;
+    if !(c.fx.is_finite() && c.fy.is_finite() && c.fx > 0.0 && c.fy > 0.0)
+        || c.image_size[0] == 0
+        || c.image_size[1] == 0
+    {
+        return Err(bad(format!(
+            "{name}: the camera in this result is invalid (fx {}, fy {}, image {}x{})",
+            c.fx, c.fy, c.image_size[0], c.image_size[1]
+        )));
+    }
+    Ok(cal)
+}
+
+/// Write a result file (atomically), as `lrfcal calibrate -o` does.
+pub fn save(cal: &Calibration, path: &Path) -> Res<()> {
+    write(path, to_json(cal).as_bytes())
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Res<()> {
+    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| bad(format!("cannot create folder {}: {e}", dir.display())))?;
+    }
+    lrfcal::io::write_atomic(path, bytes).map_err(|e| match e {
+        lrfcal::io::IoError::Io { source, .. } => {
+            bad(format!("cannot write the output {}: {source}", path.display()))
+        }
+        e => bad(e.to_string()),
+    })
+}
+
+/// The self-contained HTML report (`lrfcal calibrate --report`).
+pub fn report(cal: &Calibration, obs: Option<&Observations>, path: &Path) -> Res<()> {
+    write(path, lrfcal::report::render_html(cal, obs).as_bytes())
+}
+
+/// Spot pixel and 3-D point (camera frame, mm) of a range reading (`lrfcal project --range`);
+/// NaN where the result has no laser or the point does not project.
+pub fn project_range(cal: &Calibration, range_mm: f64) -> ([f64; 2], [f64; 3]) {
+    let p = cal.laser_point(range_mm);
+    let px = cal.spot_pixel(range_mm);
+    (
+        px.map_or([f64::NAN; 2], |v| [v.x, v.y]),
+        p.map_or([f64::NAN; 3], |v| [v.x, v.y, v.z]),
+    )
+}
+
+/// Unit viewing ray of a distorted pixel (`lrfcal project --pixel`).
+pub fn pixel_ray(cal: &Calibration, px: [f64; 2]) -> [f64; 3] {
+    cal.ray(&Vector2::new(px[0], px[1]))
+        .map_or([f64::NAN; 3], |v| [v.x, v.y, v.z])
+}
+
+/// Ideal (undistorted) pixel of a distorted pixel.
+pub fn undistort_point(cal: &Calibration, px: [f64; 2]) -> [f64; 2] {
+    cal.undistort(&Vector2::new(px[0], px[1]))
+        .map_or([f64::NAN; 2], |v| [v.x, v.y])
+}
+
+/// Distorted pixel of an ideal pixel (the inverse of [`undistort_point`]).
+pub fn distort_point(cal: &Calibration, px: [f64; 2]) -> [f64; 2] {
+    let cam = cal.camera();
+    let ray: Vector3<f64> = cam.intrinsics.ray(&Vector2::new(px[0], px[1]));
+    cam.project(&ray).map_or([f64::NAN; 2], |v| [v.x, v.y])
+}
+
+/// The text summary `lrfcal calibrate` prints.
+pub fn summary(cal: &Calibration) -> String {
+    cal.summary()
+}
+
+/// Options of `simulate`.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct SimFlags {
+    pub scenario: String,
+    pub views: usize,
+    pub corner_noise: f64,
+    pub spot_noise: f64,
+    pub range_noise: f64,
+    pub seed: u64,
+    pub invisible: bool,
+    pub output: Option<PathBuf>,
+    pub render: bool,
+    pub blur: f64,
+    pub image_noise: f64,
+    pub vignetting: f64,
+    pub spot_sigma: f64,
+    pub spot_peak: f64,
+}
+
+impl SimFlags {
+    pub fn from_json(text: &str) -> Res<Self> {
+        parse_json("simulation options", text)
+    }
+}
+
+const SCENARIO: [(&str, lrfcal::sim::Scenario); 3] = [
+    ("table2", lrfcal::sim::Scenario::Table2),
+    ("wide-angle", lrfcal::sim::Scenario::WideAngle),
+    ("tilted-beam", lrfcal::sim::Scenario::TiltedBeam),
+];
+
+/// `lrfcal simulate`: (observations JSON, truth JSON); with `render`, the dataset folder is
+/// written to `output` and the observations are `None`.
+pub fn simulate(f: &SimFlags) -> Res<(Option<String>, String)> {
+    use lrfcal::sim::render::{render_dataset, DatasetOptions, RenderOptions, SpotStyle};
+    use lrfcal::sim::{Noise, Rig};
+    let scenario = choice("scenario", &f.scenario, &SCENARIO)?;
+    for (n, v) in [
+        ("corner_noise", f.corner_noise),
+        ("spot_noise", f.spot_noise),
+        ("range_noise", f.range_noise),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(bad(format!("{n}={v} must be a non-negative number")));
+        }
+    }
+    if f.views < 1 || f.views > 10_000 {
+        return Err(bad(format!(
+            "views={} must be between 1 and 10000",
+            f.views
+        )));
+    }
+    let rig = Rig::scenario(scenario);
+    if f.render {
+        let Some(out) = &f.output else {
+            return Err(usage("render=True writes a dataset folder: give output=PATH"));
+        };
+        for (n, v) in [
+            ("blur", f.blur),
+            ("image_noise", f.image_noise),
+            ("vignetting", f.vignetting),
+            ("spot_sigma", f.spot_sigma),
+            ("spot_peak", f.spot_peak),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(format!("{n}={v} must be a non-negative number")));
+            }
+        }
+        let render = RenderOptions {
+            blur_px: f.blur,
+            noise_sigma: f.image_noise,
+            vignetting: f.vignetting,
+            spot: (!f.invisible).then_some(SpotStyle {
+                sigma_mm: f.spot_sigma,
+                peak: f.spot_peak,
+                ..SpotStyle::default()
+            }),
+            ..RenderOptions::default()
+        };
+        let opts = DatasetOptions {
+            render,
+            range_noise_mm: f.range_noise,
+        };
+        let truth = render_dataset(&rig, f.views, &opts, f.seed, out)
+            .map_err(|e| bad(format!("rendering into {}: {e}", out.display())))?;
+        return Ok((None, to_json(&truth)));
+    }
+    let (obs, truth) = rig
+        .simulate(
+            f.views,
+            Noise::new(f.corner_noise, f.spot_noise, f.range_noise),
+            f.seed,
+            f.invisible,
+        )
+        .ok_or_else(|| bad("could not place the boards for this scenario"))?;
+    let (o, t) = (to_json(&obs), to_json(&truth));
+    if let Some(out) = &f.output {
+        write(&out.join("observations.json"), o.as_bytes())?;
+        write(&out.join("truth.json"), t.as_bytes())?;
+    }
+    Ok((Some(o), t))
+}
+
+/// Options of `study`.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct StudyFlags {
+    pub kind: String,
+    pub trials: usize,
+    pub seed: u64,
+    pub scenario: String,
+    pub poses: String,
+    pub center: String,
+    pub model: String,
+    pub levels: Option<Vec<f64>>,
+    pub views: usize,
+    pub output: Option<PathBuf>,
+}
+
+impl StudyFlags {
+    pub fn from_json(text: &str) -> Res<Self> {
+        parse_json("study options", text)
+    }
+}
+
+/// The study configuration (the CLI's `study_cmd::config`), validated by the library.
+pub fn study_config(f: &StudyFlags) -> Res<lrfcal::study::StudyConfig> {
+    use lrfcal::study::{Estimator as E, PoseSet as P, StudyConfig, StudyKind as K};
+    let kind = choice(
+        "kind",
+        &f.kind,
+        &[
+            ("noise", K::Noise),
+            ("views", K::Views),
+            ("range-noise", K::RangeNoise),
+        ],
+    )?;
+    let mut c = StudyConfig::new(kind);
+    c.trials = f.trials;
+    c.seed = f.seed;
+    c.views = f.views;
+    c.scenario = choice("scenario", &f.scenario, &SCENARIO)?;
+    c.poses = choice(
+        "poses",
+        &f.poses,
+        &[
+            ("default", P::Default),
+            ("tilted", P::Tilted),
+            ("near", P::Near),
+            ("near-tilted", P::NearTilted),
+            ("deep", P::Deep),
+        ],
+    )?;
+    c.center = choice(
+        "center",
+        &f.center,
+        &[("free", CenterMode::Free), ("tied", CenterMode::Tied)],
+    )?;
+    c.estimators = choice(
+        "model",
+        &f.model,
+        &[("division", 0u8), ("brown", 1), ("both", 2)],
+    )
+    .map(|m| match m {
+        0 => vec![E::Ml, E::Paper, E::Linear],
+        1 => vec![E::Brown],
+        _ => vec![E::Ml, E::Paper, E::Linear, E::Brown],
+    })?;
+    if let Some(l) = &f.levels {
+        c.levels = l.clone();
+    }
+    Ok(c)
+}
+
+/// Trials a study runs.
+pub fn study_jobs(c: &lrfcal::study::StudyConfig) -> usize {
+    c.trials * c.levels.len()
+}
+
+/// Run a study; `tick` is called after every trial (from any thread) and may unwind to stop it.
+/// Returns the result JSON and the markdown table; writes the CLI's files when `output` is set.
+pub fn study(
+    c: &lrfcal::study::StudyConfig,
+    output: Option<&Path>,
+    tick: &(dyn Fn() + Sync),
+) -> Res<(String, String)> {
+    use lrfcal::study;
+    let res = study::run_study(c, tick).map_err(|e| bad(e.to_string()))?;
+    let md = study::report::markdown(&res);
+    if let Some(dir) = output {
+        let name = c.kind.name();
+        write(
+            &dir.join("summary.csv"),
+            study::report::summary_csv(&res).as_bytes(),
+        )?;
+        write(
+            &dir.join("trials.csv"),
+            study::report::trials_csv(&res).as_bytes(),
+        )?;
+        write(&dir.join(format!("{name}.md")), md.as_bytes())?;
+        let svg = study::plot::figure_svg(&res).map_err(|e| bad(e.to_string()))?;
+        write(&dir.join(format!("{name}.svg")), svg.as_bytes())?;
+    }
+    Ok((to_json(&res), md))
+}
+
+/// The library's version.
+pub fn version() -> &'static str {
+    env!("CARGO_PKG_VERSION")
+}

@@ -1,0 +1,335 @@
+//! `lrfcal._lrfcal`: the PyO3 extension under the Python package `lrfcal`
+//! (`python/lrfcal/__init__.py`, which makes numpy arrays and dicts of what this returns).
+//!
+//! Only [`bind`] names the library; this file converts between Python and [`bind`]'s plain Rust
+//! values, releases the GIL around detection, calibration and studies, and maps [`bind::Failure`]
+//! to the exceptions below (the CLI's exit classes). Everything is behind the `python` feature,
+//! which maturin turns on (pyproject.toml); without it the crate is empty, so `cargo test
+//! --workspace` neither builds PyO3 nor links an extension module.
+#![cfg(feature = "python")]
+
+mod bind;
+
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyKeyboardInterrupt};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::Duration;
+
+create_exception!(
+    lrfcal,
+    Error,
+    PyException,
+    "Base class of lrfcal's errors; `exit_code` is the CLI's exit status for the same error."
+);
+create_exception!(
+    lrfcal,
+    BadInputError,
+    Error,
+    "Bad input: a file, a value, or observations the library refuses (CLI exit 1)."
+);
+create_exception!(
+    lrfcal,
+    UsageError,
+    Error,
+    "Wrong call: an unknown choice or missing argument (the CLI's usage errors, exit 2)."
+);
+create_exception!(
+    lrfcal,
+    CalibrationError,
+    Error,
+    "The calibration failed: too few usable views, degenerate geometry, numerical or laser failure (CLI exit 3)."
+);
+create_exception!(
+    lrfcal,
+    UndeterminedError,
+    CalibrationError,
+    "A parameter the run set out to estimate is not determined by the data (CLI exit 3)."
+);
+
+fn to_py(f: bind::Failure) -> PyErr {
+    match f.class {
+        bind::Class::BadInput => BadInputError::new_err(f.message),
+        bind::Class::Usage => UsageError::new_err(f.message),
+        bind::Class::Calibration => CalibrationError::new_err(f.message),
+        bind::Class::Undetermined => UndeterminedError::new_err(f.message),
+    }
+}
+
+/// f64s of a native-endian buffer (numpy's `tobytes()` of a float64 array).
+fn f64s(b: &[u8]) -> Vec<f64> {
+    b.chunks_exact(8)
+        .map(|c| f64::from_ne_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+        .collect()
+}
+
+fn bytes_of<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
+    let mut out = Vec::with_capacity(8 * v.len());
+    for x in v {
+        out.extend_from_slice(&x.to_ne_bytes());
+    }
+    PyBytes::new(py, &out)
+}
+
+/// A calibration result held natively (the Python `Calibration` wraps it).
+#[pyclass(frozen, module = "lrfcal._lrfcal")]
+struct NativeCalibration {
+    cal: lrfcal::Calibration,
+    obs: Option<lrfcal::Observations>,
+}
+
+#[pymethods]
+impl NativeCalibration {
+    /// Read a result file of `lrfcal calibrate -o`.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let cal = py.detach(|| bind::load_result(&path)).map_err(to_py)?;
+        Ok(Self { cal, obs: None })
+    }
+    /// A result of its JSON text.
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Self> {
+        let cal = bind::result_from_json(text, "the result dict").map_err(to_py)?;
+        Ok(Self { cal, obs: None })
+    }
+    /// The result file's JSON text.
+    fn to_json(&self) -> String {
+        bind::to_json(&self.cal)
+    }
+    /// The observations of the calibration (None for a loaded result).
+    fn observations_json(&self) -> Option<String> {
+        self.obs.as_ref().map(bind::to_json)
+    }
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        py.detach(|| bind::save(&self.cal, &path)).map_err(to_py)
+    }
+    fn report(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        py.detach(|| bind::report(&self.cal, self.obs.as_ref(), &path))
+            .map_err(to_py)
+    }
+    fn summary(&self) -> String {
+        bind::summary(&self.cal)
+    }
+    /// (pixels, points) of float64 ranges, as flat float64 buffers.
+    fn project_range<'py>(
+        &self,
+        py: Python<'py>,
+        ranges: &[u8],
+    ) -> (Bound<'py, PyBytes>, Bound<'py, PyBytes>) {
+        let (mut px, mut pt) = (Vec::new(), Vec::new());
+        for r in f64s(ranges) {
+            let (a, b) = bind::project_range(&self.cal, r);
+            px.extend(a);
+            pt.extend(b);
+        }
+        (bytes_of(py, &px), bytes_of(py, &pt))
+    }
+    fn pixel_ray<'py>(&self, py: Python<'py>, pixels: &[u8]) -> Bound<'py, PyBytes> {
+        let v: Vec<f64> = f64s(pixels)
+            .chunks_exact(2)
+            .flat_map(|p| bind::pixel_ray(&self.cal, [p[0], p[1]]))
+            .collect();
+        bytes_of(py, &v)
+    }
+    fn undistort_points<'py>(&self, py: Python<'py>, pixels: &[u8]) -> Bound<'py, PyBytes> {
+        let v: Vec<f64> = f64s(pixels)
+            .chunks_exact(2)
+            .flat_map(|p| bind::undistort_point(&self.cal, [p[0], p[1]]))
+            .collect();
+        bytes_of(py, &v)
+    }
+    fn distort_points<'py>(&self, py: Python<'py>, pixels: &[u8]) -> Bound<'py, PyBytes> {
+        let v: Vec<f64> = f64s(pixels)
+            .chunks_exact(2)
+            .flat_map(|p| bind::distort_point(&self.cal, [p[0], p[1]]))
+            .collect();
+        bytes_of(py, &v)
+    }
+}
+
+/// Calibrate: `source` is "json" (observations JSON text), "file" (observation file) or
+/// "dataset" (folder). Returns the result and the front-end's notes.
+#[pyfunction]
+fn calibrate(
+    py: Python<'_>,
+    source: &str,
+    input: String,
+    flags: &str,
+) -> PyResult<(NativeCalibration, Vec<String>)> {
+    let flags = bind::CalFlags::from_json(flags).map_err(to_py)?;
+    let input = match source {
+        "json" => bind::Input::Json(input),
+        "file" => bind::Input::File(input.into()),
+        _ => bind::Input::Dataset(input.into()),
+    };
+    let r = py
+        .detach(|| bind::calibrate(&input, &flags))
+        .map_err(to_py)?;
+    Ok((
+        NativeCalibration {
+            cal: r.cal,
+            obs: Some(r.obs),
+        },
+        r.notes,
+    ))
+}
+
+/// Detect a dataset folder: (observations JSON, warnings).
+#[pyfunction]
+fn detect(py: Python<'_>, dataset: PathBuf, flags: &str) -> PyResult<(String, Vec<String>)> {
+    let flags = bind::DetectFlags::from_json(flags).map_err(to_py)?;
+    py.detach(|| bind::detect(&dataset, &flags)).map_err(to_py)
+}
+
+/// Detect the board and spot in one image buffer; a dict of plain values.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn detect_image<'py>(
+    py: Python<'py>,
+    data: &[u8],
+    height: u32,
+    width: u32,
+    channels: u32,
+    bits: u32,
+    board: (f64, f64, f64),
+    flags: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let flags = bind::DetectFlags::from_json(flags).map_err(to_py)?;
+    let img = bind::RawImage {
+        data,
+        width,
+        height,
+        channels,
+        bits,
+    };
+    let f = py
+        .detach(|| bind::detect_image(&img, [board.0, board.1, board.2], &flags))
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    let corners: Option<Vec<f64>> = f.corners.map(|c| c.into_iter().flatten().collect());
+    d.set_item("corners", corners.map(|c| bytes_of(py, &c)))?;
+    d.set_item("spot", f.spot.map(|s| bytes_of(py, &s.px)))?;
+    d.set_item(
+        "spot_cov",
+        f.spot
+            .and_then(|s| s.cov)
+            .map(|c| bytes_of(py, &[c[0][0], c[0][1], c[1][0], c[1][1]])),
+    )?;
+    if let Some(s) = f.spot {
+        d.set_item("spot_snr", s.snr)?;
+        d.set_item("spot_sigma_px", s.sigma_px)?;
+        d.set_item("spot_score", s.score)?;
+        d.set_item("spot_saturated", s.saturated)?;
+    }
+    d.set_item("error", f.error)?;
+    d.set_item("attempt", f.attempt)?;
+    d.set_item("refined_by", f.refined_by)?;
+    d.set_item("unrefined", f.unrefined)?;
+    d.set_item("edge_width_px", f.edge_width_px)?;
+    d.set_item("oriented_by_colour", f.oriented_by_colour)?;
+    d.set_item("notes", f.notes)?;
+    Ok(d)
+}
+
+/// Decode an image file as the CLI does: (RGB8 bytes, height, width).
+#[pyfunction]
+fn read_image<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Bound<'py, PyBytes>, u32, u32)> {
+    let (b, w, h) = py.detach(|| bind::read_image(&path)).map_err(to_py)?;
+    Ok((PyBytes::new(py, &b), h, w))
+}
+
+/// `lrfcal simulate`: (observations JSON or None with render, truth JSON).
+#[pyfunction]
+fn simulate(py: Python<'_>, flags: &str) -> PyResult<(Option<String>, String)> {
+    let flags = bind::SimFlags::from_json(flags).map_err(to_py)?;
+    py.detach(|| bind::simulate(&flags)).map_err(to_py)
+}
+
+/// Unwinding payload of a study stopped by Ctrl-C (`resume_unwind` runs no panic hook).
+struct Interrupted;
+
+/// `lrfcal study`: (result JSON, markdown). Runs on a worker thread while this thread waits with
+/// the GIL released and checks for signals every 50 ms; on Ctrl-C the trials stop at their next
+/// end (the study's per-trial callback unwinds) and KeyboardInterrupt is raised.
+#[pyfunction]
+fn study(py: Python<'_>, flags: &str) -> PyResult<(String, String)> {
+    let flags = bind::StudyFlags::from_json(flags).map_err(to_py)?;
+    let cfg = bind::study_config(&flags).map_err(to_py)?;
+    let out = flags.output.clone();
+    let stop = Arc::new(AtomicBool::new(false));
+    let stop_w = Arc::clone(&stop);
+    let (tx, rx) = mpsc::channel();
+    let worker = std::thread::spawn(move || {
+        let tick = move || {
+            if stop_w.load(Ordering::Relaxed) {
+                std::panic::resume_unwind(Box::new(Interrupted));
+            }
+        };
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            bind::study(&cfg, out.as_deref(), &tick)
+        }));
+        // the receiver is gone only when the caller stopped waiting
+        let _ = tx.send(r);
+    });
+    let mut rx = rx;
+    loop {
+        // the receiver is moved in and out: it is Send but not Sync
+        let (got, back) = py.detach(move || (rx.recv_timeout(Duration::from_millis(50)), rx));
+        rx = back;
+        match got {
+            Ok(r) => {
+                let _ = py.detach(|| worker.join());
+                return match r {
+                    Ok(r) => r.map_err(to_py),
+                    Err(p) if p.is::<Interrupted>() => {
+                        Err(PyKeyboardInterrupt::new_err("study interrupted"))
+                    }
+                    Err(p) => std::panic::resume_unwind(p),
+                };
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                if let Err(e) = py.check_signals() {
+                    stop.store(true, Ordering::Relaxed);
+                    let _ = py.detach(|| worker.join());
+                    return Err(e);
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                let _ = py.detach(|| worker.join());
+                return Err(Error::new_err("the study's worker thread ended without a result"));
+            }
+        }
+    }
+}
+
+/// Trials a study of these options runs (checks the options).
+#[pyfunction]
+fn study_jobs(flags: &str) -> PyResult<usize> {
+    let flags = bind::StudyFlags::from_json(flags).map_err(to_py)?;
+    Ok(bind::study_jobs(
+        &bind::study_config(&flags).map_err(to_py)?,
+    ))
+}
+
+#[pymodule]
+fn _lrfcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", bind::version())?;
+    m.add("Error", py.get_type::<Error>())?;
+    m.add("BadInputError", py.get_type::<BadInputError>())?;
+    m.add("UsageError", py.get_type::<UsageError>())?;
+    m.add("CalibrationError", py.get_type::<CalibrationError>())?;
+    m.add("UndeterminedError", py.get_type::<UndeterminedError>())?;
+    m.add_class::<NativeCalibration>()?;
+    m.add_function(wrap_pyfunction!(calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(detect, m)?)?;
+    m.add_function(wrap_pyfunction!(detect_image, m)?)?;
+    m.add_function(wrap_pyfunction!(read_image, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(study, m)?)?;
+    m.add_function(wrap_pyfunction!(study_jobs, m)?)?;
+    Ok(())
+}
