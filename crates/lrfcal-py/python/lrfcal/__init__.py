@@ -152,9 +152,12 @@ class Calibration:
         "Ox", "Oy", "Oz", "dir_a", "dir_b", "range_scale", "range_offset",
     )
 
-    def __init__(self, native: Any, notes: Optional[List[str]] = None) -> None:
+    def __init__(self, native: Any, notes: Optional[List[str]] = None, d: Optional[Dict[str, Any]] = None) -> None:
         self._native = native
-        self._dict: Dict[str, Any] = json.loads(native.to_json())
+        self._fresh = d is None
+        # a loaded result keeps the file's numbers exactly (serde_json's float parsing, which the
+        # native side shares with the CLI, may differ from them in the last bit)
+        self._dict: Dict[str, Any] = json.loads(native.to_json()) if d is None else d
         d = self._dict
         self.camera = Camera(d["camera"])
         self.laser: Optional[Laser] = Laser(d["laser"]) if d.get("laser") else None
@@ -171,25 +174,35 @@ class Calibration:
     # --- files -------------------------------------------------------------------------------
     def to_dict(self) -> Dict[str, Any]:
         """The result as a dict, equal to ``json.load`` of the CLI's result file (``-o``)."""
-        return json.loads(self._native.to_json())
+        return json.loads(json.dumps(self._dict))
 
     def to_json(self) -> str:
         """The result file's text (as ``lrfcal calibrate -o`` writes it)."""
-        return str(self._native.to_json())
+        return str(self._native.to_json()) if self._fresh else json.dumps(self._dict, indent=2)
 
     @classmethod
     def from_dict(cls, d: Dict[str, Any]) -> "Calibration":
         """A result of a dict in the result-file format (checked as the CLI checks a file)."""
-        return cls(_lrfcal.NativeCalibration.from_json(json.dumps(d)))
+        text = json.dumps(d)
+        return cls(_lrfcal.NativeCalibration.from_json(text), d=json.loads(text))
 
     def save(self, path: PathLike) -> None:
         """Write the result file (atomically), as ``lrfcal calibrate -o PATH``."""
-        self._native.save(os.fspath(path))
+        if self._fresh:
+            self._native.save(os.fspath(path))
+        else:
+            p = os.fspath(path)
+            tmp = p + ".tmp"
+            with open(tmp, "w", encoding="utf-8") as f:
+                json.dump(self._dict, f, indent=2)
+            os.replace(tmp, p)
 
     @classmethod
     def load(cls, path: PathLike) -> "Calibration":
         """Read a result file of ``lrfcal calibrate -o`` (or of :meth:`save`)."""
-        return cls(_lrfcal.NativeCalibration.load(os.fspath(path)))
+        native = _lrfcal.NativeCalibration.load(os.fspath(path))
+        with open(os.fspath(path), encoding="utf-8-sig") as f:
+            return cls(native, d=json.load(f))
 
     def report(self, path: PathLike) -> None:
         """Write the self-contained HTML report (``lrfcal calibrate --report PATH``)."""
