@@ -148,7 +148,10 @@ impl CalFlags {
         let kind = choice(
             "model",
             &self.model,
-            &[("division", ModelKind::Division), ("brown", ModelKind::Brown)],
+            &[
+                ("division", ModelKind::Division),
+                ("brown", ModelKind::Brown),
+            ],
         )?;
         let cost = choice(
             "cost",
@@ -202,8 +205,8 @@ impl CalFlags {
 
 /// Where the observations come from.
 pub enum Input {
-    /// Observations JSON (a Python dict in the observation-file format).
-    Json(String),
+    /// Observations as a JSON value (a Python dict in the observation-file format).
+    Json(serde_json::Value),
     /// An observation file.
     File(PathBuf),
     /// A dataset folder (board.toml, ranges.csv, images/), detected first.
@@ -232,7 +235,7 @@ pub fn calibrate(input: &Input, flags: &CalFlags) -> Res<Calibrated> {
     }
     let mut notes = Vec::new();
     let obs = match input {
-        Input::Json(t) => observations_from_json(t)?,
+        Input::Json(v) => observations_from_value(v.clone())?,
         Input::File(p) => read_observations(p)?,
         Input::Dataset(d) => {
             let laser = choice("laser", &flags.laser, &LASER)?;
@@ -244,26 +247,31 @@ pub fn calibrate(input: &Input, flags: &CalFlags) -> Res<Calibrated> {
     Ok(Calibrated { cal, obs, notes })
 }
 
-/// Observations of a JSON text (a Python dict), with the checks of an observation file.
-pub fn observations_from_json(text: &str) -> Res<Observations> {
-    let v: serde_json::Value =
-        serde_json::from_str(text).map_err(|e| bad(format!("observations: {e}")))?;
+/// Observations of a JSON value (a Python dict), with the checks of an observation file.
+pub fn observations_from_value(v: serde_json::Value) -> Res<Observations> {
     if let Some(n) = v.get("format_version") {
         return Err(bad(format!(
             "observations have format_version {n}, but observations of this lrfcal {} have none: a result, or written by a newer lrfcal (update lrfcal)",
             env!("CARGO_PKG_VERSION")
         )));
     }
-    let obs: Observations = serde_json::from_value(v)
-        .map_err(|e| bad(format!("observations are not a valid observation dict: {e}")))?;
+    let obs: Observations = serde_json::from_value(v).map_err(|e| {
+        bad(format!(
+            "observations are not a valid observation dict: {e}"
+        ))
+    })?;
     check_extent("observations", &obs)?;
     Ok(obs)
 }
 
 /// Read an observation file: the CLI's `fsutil::read_json(path, "observation")`.
 pub fn read_observations(path: &Path) -> Res<Observations> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| bad(format!("cannot read observation file {}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        bad(format!(
+            "cannot read observation file {}: {e}",
+            path.display()
+        ))
+    })?;
     let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     if text.trim().is_empty() {
         return Err(bad(format!("observation file {} is empty", path.display())));
@@ -349,7 +357,8 @@ fn detect_folder(
         LaserMode::Visible => lrfcal::detect::LaserMode::Visible,
         LaserMode::Invisible => lrfcal::detect::LaserMode::Invisible,
     };
-    let (mut obs, warnings) = detect_dataset(dir, det_laser, color, 1e-4, true, "cannot open dataset")?;
+    let (mut obs, warnings) =
+        detect_dataset(dir, det_laser, color, 1e-4, true, "cannot open dataset")?;
     let n = obs.views.len();
     notes.extend(warnings);
     let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
@@ -391,9 +400,8 @@ pub fn detect_dataset(
     context: &str,
 ) -> Res<(Observations, Vec<String>)> {
     use lrfcal::detect::{DetectOptions, SpotParams};
-    let ds = lrfcal::io::Dataset::open(dir).map_err(|e| {
-        bad(format!("{context} {}: {e}", dir.display()))
-    })?;
+    let ds = lrfcal::io::Dataset::open(dir)
+        .map_err(|e| bad(format!("{context} {}: {e}", dir.display())))?;
     if !(false_alarm.is_finite() && false_alarm > 0.0 && false_alarm < 1.0) {
         return Err(bad(format!(
             "false_alarm={false_alarm} must be a rate in (0, 1)"
@@ -432,7 +440,11 @@ impl DetectFlags {
         let laser = choice(
             "laser",
             &self.laser,
-            &[("auto", L::Auto), ("visible", L::Visible), ("invisible", L::Invisible)],
+            &[
+                ("auto", L::Auto),
+                ("visible", L::Visible),
+                ("invisible", L::Invisible),
+            ],
         )?;
         Ok((laser, choice("spot_color", &self.spot_color, &SPOT_COLOR)?))
     }
@@ -441,8 +453,14 @@ impl DetectFlags {
 /// `lrfcal detect DATASET` as JSON observations (every view kept, as the CLI writes them).
 pub fn detect(dir: &Path, flags: &DetectFlags) -> Res<(String, Vec<String>)> {
     let (laser, color) = flags.modes()?;
-    let (obs, warnings) =
-        detect_dataset(dir, laser, color, flags.false_alarm, flags.retry, "opening dataset")?;
+    let (obs, warnings) = detect_dataset(
+        dir,
+        laser,
+        color,
+        flags.false_alarm,
+        flags.retry,
+        "opening dataset",
+    )?;
     if obs.views.iter().all(|v| v.n_corners() == 0) {
         return Err(bad(
             "no board found in any image; check board.toml (cols/rows count INNER corners)",
@@ -491,7 +509,9 @@ fn rgb_of(r: &RawImage) -> Res<image::RgbImage> {
             }
             image::RgbImage::from_raw(r.width, r.height, rgb).ok_or_else(wrong)?
         }
-        (3, 8) => image::RgbImage::from_raw(r.width, r.height, r.data.to_vec()).ok_or_else(wrong)?,
+        (3, 8) => {
+            image::RgbImage::from_raw(r.width, r.height, r.data.to_vec()).ok_or_else(wrong)?
+        }
         (1, 16) => DynamicImage::ImageLuma16(
             ImageBuffer::from_raw(r.width, r.height, u16s()).ok_or_else(wrong)?,
         )
@@ -649,9 +669,10 @@ fn write(path: &Path, bytes: &[u8]) -> Res<()> {
             .map_err(|e| bad(format!("cannot create folder {}: {e}", dir.display())))?;
     }
     lrfcal::io::write_atomic(path, bytes).map_err(|e| match e {
-        lrfcal::io::IoError::Io { source, .. } => {
-            bad(format!("cannot write the output {}: {source}", path.display()))
-        }
+        lrfcal::io::IoError::Io { source, .. } => bad(format!(
+            "cannot write the output {}: {source}",
+            path.display()
+        )),
         e => bad(e.to_string()),
     })
 }
@@ -752,7 +773,9 @@ pub fn simulate(f: &SimFlags) -> Res<(Option<String>, String)> {
     let rig = Rig::scenario(scenario);
     if f.render {
         let Some(out) = &f.output else {
-            return Err(usage("render=True writes a dataset folder: give output=PATH"));
+            return Err(usage(
+                "render=True writes a dataset folder: give output=PATH",
+            ));
         };
         for (n, v) in [
             ("blur", f.blur),
@@ -876,15 +899,42 @@ pub fn study_jobs(c: &lrfcal::study::StudyConfig) -> usize {
     c.trials * c.levels.len()
 }
 
-/// Run a study; `tick` is called after every trial (from any thread) and may unwind to stop it.
+/// Run a study as `lrfcal study` does (`lrfcal::study::run_study`: the same trials in the same
+/// order, the same summaries), except that `stop` is checked before every trial: once it is set
+/// no trial starts and `Ok(None)` is returned after the running ones end (Ctrl-C). The library's
+/// `run_study` offers only an after-trial callback, and unwinding out of it does not stop rayon
+/// from starting the pending trials (measured: 400+ trials ran on after the unwind), so the loop
+/// and its summary (`summarize`, `validate`: private in the library) are repeated here; the
+/// parity test `test_study_equals_cli` compares every output file with the CLI's.
 /// Returns the result JSON and the markdown table; writes the CLI's files when `output` is set.
 pub fn study(
     c: &lrfcal::study::StudyConfig,
     output: Option<&Path>,
-    tick: &(dyn Fn() + Sync),
-) -> Res<(String, String)> {
-    use lrfcal::study;
-    let res = study::run_study(c, tick).map_err(|e| bad(e.to_string()))?;
+    stop: &std::sync::atomic::AtomicBool,
+) -> Res<Option<(String, String)>> {
+    use lrfcal::study::{self, run_trial, StudyResult, TrialRecord};
+    use rayon::prelude::*;
+    use std::sync::atomic::Ordering;
+    validate_study(c)?;
+    let rig = c.rig();
+    let points = c.points();
+    let jobs: Vec<(usize, usize)> = (0..points.len())
+        .flat_map(|p| (0..c.trials).map(move |t| (p, t)))
+        .collect();
+    let done: Vec<Option<TrialRecord>> = jobs
+        .par_iter()
+        .map(|&(p, t)| (!stop.load(Ordering::Relaxed)).then(|| run_trial(c, &rig, &points[p], t)))
+        .collect();
+    if stop.load(Ordering::Relaxed) {
+        return Ok(None);
+    }
+    let trials: Vec<TrialRecord> = done.into_iter().flatten().collect();
+    let summaries = points.iter().map(|p| summarize(c, p, &trials)).collect();
+    let res = StudyResult {
+        config: c.clone(),
+        trials,
+        points: summaries,
+    };
     let md = study::report::markdown(&res);
     if let Some(dir) = output {
         let name = c.kind.name();
@@ -900,7 +950,98 @@ pub fn study(
         let svg = study::plot::figure_svg(&res).map_err(|e| bad(e.to_string()))?;
         write(&dir.join(format!("{name}.svg")), svg.as_bytes())?;
     }
-    Ok((to_json(&res), md))
+    Ok(Some((to_json(&res), md)))
+}
+
+/// `StudyConfig::validate` (private in the library), same checks and messages.
+fn validate_study(c: &lrfcal::study::StudyConfig) -> Res<()> {
+    let fail = |m: String| Err(bad(format!("invalid study configuration: {m}")));
+    if c.trials == 0 {
+        return fail("trials must be at least 1".into());
+    }
+    if c.levels.is_empty() {
+        return fail("no levels to study".into());
+    }
+    if c.estimators.is_empty() {
+        return fail("no estimator selected".into());
+    }
+    for p in c.points() {
+        if p.views < 3 {
+            return fail(format!(
+                "{} views at level {}: the camera needs at least 3",
+                p.views, p.x
+            ));
+        }
+        let n = p.noise;
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        if !(ok(n.corner_px) && ok(n.range_mm)) {
+            return fail(format!(
+                "noise must be positive and finite (level {}: {} px, {} mm)",
+                p.x, n.corner_px, n.range_mm
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The library's `study::summarize` (private there): the statistics of one point.
+fn summarize(
+    cfg: &lrfcal::study::StudyConfig,
+    p: &lrfcal::study::StudyPoint,
+    trials: &[lrfcal::study::TrialRecord],
+) -> lrfcal::study::PointSummary {
+    use lrfcal::study::stats::{column_stats, mean_and_sd, BoundMoments};
+    use lrfcal::study::{EstimatorSummary, PointSummary, TrialBound, TrialErrors, TrialRecord};
+    let mine: Vec<&TrialRecord> = trials.iter().filter(|t| t.point == p.index).collect();
+    let bound = std::array::from_fn(|c| {
+        let b: Vec<BoundMoments> = mine
+            .iter()
+            .filter_map(|t| t.bound.map(|b| b.cols[c]))
+            .collect();
+        let zero = vec![0.0; b.len()];
+        column_stats(&zero, Some(&b))
+    });
+    let estimators = cfg
+        .estimators
+        .iter()
+        .enumerate()
+        .map(|(k, &e)| {
+            let ok: Vec<(&TrialErrors, Option<&TrialBound>)> = mine
+                .iter()
+                .filter_map(|t| t.errors[k].as_ref().map(|v| (v, t.bound.as_ref())))
+                .collect();
+            let rated: Vec<(&TrialErrors, &TrialBound)> = if e.has_bound() {
+                ok.iter().filter_map(|(v, b)| b.map(|b| (*v, b))).collect()
+            } else {
+                vec![]
+            };
+            let cols = std::array::from_fn(|c| {
+                if e.has_bound() {
+                    let abs: Vec<f64> = rated.iter().map(|(v, _)| v.abs[c]).collect();
+                    let b: Vec<BoundMoments> = rated.iter().map(|(_, b)| b.cols[c]).collect();
+                    column_stats(&abs, Some(&b))
+                } else {
+                    let abs: Vec<f64> = ok.iter().map(|(v, _)| v.abs[c]).collect();
+                    column_stats(&abs, None)
+                }
+            });
+            let (m_dr, s_dr) = mean_and_sd(&ok.iter().map(|(v, _)| v.e_dr).collect::<Vec<_>>());
+            let (m_rp, s_rp) = mean_and_sd(&ok.iter().map(|(v, _)| v.e_rp).collect::<Vec<_>>());
+            EstimatorSummary {
+                estimator: e,
+                n_ok: ok.len(),
+                n_failed: mine.len() - ok.len(),
+                cols,
+                e_dr: [m_dr, s_dr],
+                e_rp: [m_rp, s_rp],
+            }
+        })
+        .collect();
+    PointSummary {
+        point: *p,
+        bound,
+        estimators,
+    }
 }
 
 /// The library's version.

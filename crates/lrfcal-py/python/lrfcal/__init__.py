@@ -18,6 +18,7 @@ Example::
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
@@ -156,29 +157,54 @@ class Calibration:
         self._native = native
         self._fresh = d is None
         # a loaded result keeps the file's numbers exactly (serde_json's float parsing, which the
-        # native side shares with the CLI, may differ from them in the last bit)
-        self._dict: Dict[str, Any] = json.loads(native.to_json()) if d is None else d
-        d = self._dict
-        self.camera = Camera(d["camera"])
-        self.laser: Optional[Laser] = Laser(d["laser"]) if d.get("laser") else None
-        self.covariance: np.ndarray = np.array(d["covariance"], dtype=np.float64)
-        self.param_names: Tuple[str, ...] = self.PARAM_NAMES
-        self.uncertainty: Dict[str, Any] = d["uncertainty"]
-        self.metrics: Dict[str, Any] = d["metrics"]
-        self.status: str = d["status"]
-        self.warnings: List[str] = [
-            (f"view '{w['view']}': " if w.get("view") else "") + w["message"] for w in d["warnings"]
-        ]
+        # native side shares with the CLI, may differ from them in the last bit); a fresh one is
+        # parsed when first needed (the attributes below are computed once, on first access)
+        self._dict: Optional[Dict[str, Any]] = d
         self.notes: List[str] = list(notes or [])
+        self.param_names: Tuple[str, ...] = self.PARAM_NAMES
+
+    @property
+    def _d(self) -> Dict[str, Any]:
+        if self._dict is None:
+            self._dict = json.loads(self._native.to_json())
+        return self._dict
+
+    @functools.cached_property
+    def camera(self) -> Camera:
+        return Camera(self._d["camera"])
+
+    @functools.cached_property
+    def laser(self) -> Optional[Laser]:
+        return Laser(self._d["laser"]) if self._d.get("laser") else None
+
+    @functools.cached_property
+    def covariance(self) -> np.ndarray:
+        return np.array(self._d["covariance"], dtype=np.float64)
+
+    @property
+    def uncertainty(self) -> Dict[str, Any]:
+        return self._d["uncertainty"]
+
+    @property
+    def metrics(self) -> Dict[str, Any]:
+        return self._d["metrics"]
+
+    @property
+    def status(self) -> str:
+        return str(self._d["status"])
+
+    @property
+    def warnings(self) -> List[str]:
+        return [(f"view '{w['view']}': " if w.get("view") else "") + w["message"] for w in self._d["warnings"]]
 
     # --- files -------------------------------------------------------------------------------
     def to_dict(self) -> Dict[str, Any]:
         """The result as a dict, equal to ``json.load`` of the CLI's result file (``-o``)."""
-        return json.loads(json.dumps(self._dict))
+        return json.loads(self._native.to_json() if self._fresh else json.dumps(self._d))
 
     def to_json(self) -> str:
         """The result file's text (as ``lrfcal calibrate -o`` writes it)."""
-        return str(self._native.to_json()) if self._fresh else json.dumps(self._dict, indent=2)
+        return str(self._native.to_json()) if self._fresh else json.dumps(self._d, indent=2)
 
     @classmethod
     def from_dict(cls, d: Dict[str, Any]) -> "Calibration":
@@ -321,7 +347,7 @@ def calibrate(
         native, notes = _lrfcal.calibrate("dataset", os.fspath(dataset), flags)
     elif isinstance(observations, dict):
         obs = {k: v for k, v in observations.items() if k != "warnings"}  # detect()'s extra key
-        native, notes = _lrfcal.calibrate("json", json.dumps(obs), flags)
+        native, notes = _lrfcal.calibrate_dict(obs, flags)
     else:
         native, notes = _lrfcal.calibrate("file", os.fspath(observations), flags)  # type: ignore[arg-type]
     return Calibration(native, notes)
