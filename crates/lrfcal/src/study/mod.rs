@@ -14,9 +14,11 @@
 //! thread order; trials run in parallel (rayon) and are collected in index order, so a result is
 //! identical whatever the number of threads.
 
+#[cfg(feature = "report")]
 pub mod plot;
 pub mod report;
 pub mod robust;
+pub mod scan;
 pub mod stats;
 
 use crate::calib::{cramer_rao, CenterMode, CostKind, ModelOptions, Options};
@@ -36,6 +38,9 @@ pub enum StudyError {
     Config(String),
     #[error("plot failed: {0}")]
     Plot(String),
+    /// Every trial of a study failed.
+    #[error("no trial succeeded ({0})")]
+    NoTrial(String),
 }
 
 /// Which of the paper's simulation studies.
