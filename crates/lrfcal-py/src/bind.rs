@@ -416,6 +416,7 @@ pub fn detect_dataset(
         },
         retry,
         overlay_dir: None,
+        ..DetectOptions::default()
     };
     let (obs, warnings) = lrfcal::detect::detect_dataset(&ds, &opts, |_| {});
     Ok((obs, warnings.into_iter().map(|w| w.to_string()).collect()))
@@ -590,7 +591,7 @@ pub fn detect_image(img: &RawImage, board: [f64; 3], flags: &DetectFlags) -> Res
             error: None,
             attempt: d.attempt,
             refined_by: d.refined_by,
-            unrefined: d.unrefined,
+            unrefined: d.unrefined.len(),
             edge_width_px: d.edge_width_px,
             oriented_by_colour: d.oriented_by_colour,
             notes: d.notes,
