@@ -89,6 +89,9 @@ pub(super) fn refine_loop(
                     usage.range[i] = false;
                 }
             }
+            // the screen's state starts the search: the state before it must stay reachable
+            // (re-admitting everything it set aside returns there)
+            seen.clear();
             seen.insert(key(&usage));
             let cs: Vec<bool> = (0..n).map(|i| cand_spot[i] && usage.corners[i]).collect();
             let cr: Vec<bool> = (0..n).map(|i| cand_range[i] && usage.corners[i]).collect();
