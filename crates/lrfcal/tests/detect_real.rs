@@ -35,11 +35,14 @@ fn giubilato_boards_found() {
     for w in &warns {
         eprintln!("warning: {w}");
     }
-    let found: Vec<_> = obs
-        .views
-        .iter()
-        .filter(|v| v.n_corners() == obs.board.len())
-        .collect();
+    let found: Vec<_> = obs.views.iter().filter(|v| v.n_corners() > 0).collect();
+    // corners the sub-pixel fit could not refine are left out (null): a found board may miss a
+    // few; measured 25 corners in 6 of the 37 views (examples/unrefined_corners.rs)
+    let missing: usize = found.iter().map(|v| obs.board.len() - v.n_corners()).sum();
+    assert!(
+        missing <= 40,
+        "{missing} corners left out of the found boards"
+    );
     eprintln!(
         "giubilato-odd: {} of {} boards found",
         found.len(),
@@ -57,6 +60,10 @@ fn giubilato_boards_found() {
         (b[1] - a[1]).atan2(b[0] - a[0])
     };
     for v in &found {
+        let (c0, c1, cc, ce) = (0, 1, cols, cols - 1);
+        if [c0, c1, cc, ce].iter().any(|&k| v.corners[k].is_none()) {
+            continue; // an unrefined corner where the orientation is read: the others decide
+        }
         let ang = axis(v).to_degrees();
         assert!(ang.abs() < 90.0, "{}: c axis at {ang:.0} deg", v.name);
         let a = v.corners[0].unwrap();
