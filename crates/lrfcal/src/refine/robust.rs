@@ -268,20 +268,38 @@ pub fn f_crit(alpha: f64, d1: f64, d2: f64) -> f64 {
     (lo * hi).sqrt()
 }
 
+/// JSON has no infinity: serde_json writes a non-finite number as `null`; read it back as
+/// infinity (an infinite dof or statistic), so a result file with one stays readable.
+fn f64_or_inf<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    let v: Option<f64> = serde::Deserialize::deserialize(d)?;
+    Ok(v.unwrap_or(f64::INFINITY))
+}
+
+fn pair_or_inf<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    let v: [Option<f64>; 2] = serde::Deserialize::deserialize(d)?;
+    Ok(v.map(|x| x.unwrap_or(f64::INFINITY)))
+}
+
 /// The test of one datum (a spot or a range) against the fit.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DatumTest {
     /// Standardized residual: residual over its own predicted std `sigma sqrt(1 - h_ii)` (a
     /// range, signed: measured - predicted) or the root of the 2-dof quadratic form (a spot);
     /// for a datum set aside, over `sigma sqrt(1 + h_ii)` (its prediction's std).
+    #[serde(deserialize_with = "f64_or_inf")]
     pub standardized: f64,
     /// The test statistic: F(d, dof) distributed when the datum fits.
+    #[serde(deserialize_with = "f64_or_inf")]
     pub statistic: f64,
     /// Its critical value at the false-alarm rate.
+    #[serde(deserialize_with = "f64_or_inf")]
     pub critical: f64,
+    #[serde(deserialize_with = "pair_or_inf")]
     pub dof: [f64; 2],
+    #[serde(deserialize_with = "f64_or_inf")]
     pub p_value: f64,
     /// `1 - h_ii` (mean over the spot's two axes): the datum's redundancy.
+    #[serde(deserialize_with = "f64_or_inf")]
     pub redundancy: f64,
     /// Whether the datum entered the fit.
     pub in_fit: bool,
@@ -566,6 +584,24 @@ pub fn group_tests(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_test_with_an_infinite_dof_survives_a_json_round_trip() {
+        let t = DatumTest {
+            standardized: 1.5,
+            statistic: 2.25,
+            critical: 10.8,
+            dof: [1.0, f64::INFINITY],
+            p_value: 0.13,
+            redundancy: 0.4,
+            in_fit: true,
+            testable: true,
+        };
+        let j = serde_json::to_string(&t).unwrap();
+        assert!(j.contains("[1.0,null]"), "{j}");
+        let back: DatumTest = serde_json::from_str(&j).unwrap();
+        assert_eq!(back, t);
+    }
 
     #[test]
     fn f_and_chi2_tails_match_known_values() {
