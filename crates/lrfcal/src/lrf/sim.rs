@@ -442,6 +442,7 @@ impl LrfRig {
 
     /// The camera image of a view: the board at `pose` rendered by [`crate::sim::render`] (the
     /// checker, a white margin one square wide, a textured background standing in for the room).
+    #[cfg(feature = "detect")]
     pub fn render(&self, pose: &Pose, opts: &crate::sim::render::RenderOptions) -> image::RgbImage {
         let rig = crate::sim::Rig {
             image_size: self.image_size,
