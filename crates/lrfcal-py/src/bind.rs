@@ -930,7 +930,10 @@ pub fn study(
         return Ok(None);
     }
     let trials: Vec<TrialRecord> = done.into_iter().flatten().collect();
-    let summaries = points.iter().map(|p| summarize(c, p, &trials)).collect();
+    let summaries = points
+        .iter()
+        .map(|p| lrfcal::study::summarize(c, p, &trials))
+        .collect();
     let res = StudyResult {
         config: c.clone(),
         trials,
@@ -983,66 +986,6 @@ fn validate_study(c: &lrfcal::study::StudyConfig) -> Res<()> {
         }
     }
     Ok(())
-}
-
-/// The library's `study::summarize` (private there): the statistics of one point.
-fn summarize(
-    cfg: &lrfcal::study::StudyConfig,
-    p: &lrfcal::study::StudyPoint,
-    trials: &[lrfcal::study::TrialRecord],
-) -> lrfcal::study::PointSummary {
-    use lrfcal::study::stats::{column_stats, mean_and_sd, BoundMoments};
-    use lrfcal::study::{EstimatorSummary, PointSummary, TrialBound, TrialErrors, TrialRecord};
-    let mine: Vec<&TrialRecord> = trials.iter().filter(|t| t.point == p.index).collect();
-    let bound = std::array::from_fn(|c| {
-        let b: Vec<BoundMoments> = mine
-            .iter()
-            .filter_map(|t| t.bound.map(|b| b.cols[c]))
-            .collect();
-        let zero = vec![0.0; b.len()];
-        column_stats(&zero, Some(&b))
-    });
-    let estimators = cfg
-        .estimators
-        .iter()
-        .enumerate()
-        .map(|(k, &e)| {
-            let ok: Vec<(&TrialErrors, Option<&TrialBound>)> = mine
-                .iter()
-                .filter_map(|t| t.errors[k].as_ref().map(|v| (v, t.bound.as_ref())))
-                .collect();
-            let rated: Vec<(&TrialErrors, &TrialBound)> = if e.has_bound() {
-                ok.iter().filter_map(|(v, b)| b.map(|b| (*v, b))).collect()
-            } else {
-                vec![]
-            };
-            let cols = std::array::from_fn(|c| {
-                if e.has_bound() {
-                    let abs: Vec<f64> = rated.iter().map(|(v, _)| v.abs[c]).collect();
-                    let b: Vec<BoundMoments> = rated.iter().map(|(_, b)| b.cols[c]).collect();
-                    column_stats(&abs, Some(&b))
-                } else {
-                    let abs: Vec<f64> = ok.iter().map(|(v, _)| v.abs[c]).collect();
-                    column_stats(&abs, None)
-                }
-            });
-            let (m_dr, s_dr) = mean_and_sd(&ok.iter().map(|(v, _)| v.e_dr).collect::<Vec<_>>());
-            let (m_rp, s_rp) = mean_and_sd(&ok.iter().map(|(v, _)| v.e_rp).collect::<Vec<_>>());
-            EstimatorSummary {
-                estimator: e,
-                n_ok: ok.len(),
-                n_failed: mine.len() - ok.len(),
-                cols,
-                e_dr: [m_dr, s_dr],
-                e_rp: [m_rp, s_rp],
-            }
-        })
-        .collect();
-    PointSummary {
-        point: *p,
-        bound,
-        estimators,
-    }
 }
 
 /// The library's version.

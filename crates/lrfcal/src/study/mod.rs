@@ -487,7 +487,9 @@ pub fn run_study(
     })
 }
 
-fn summarize(cfg: &StudyConfig, p: &StudyPoint, trials: &[TrialRecord]) -> PointSummary {
+/// The statistics of one study point over its trials (public for callers that run the
+/// trials themselves, such as the Python binding, which checks for Ctrl-C between them).
+pub fn summarize(cfg: &StudyConfig, p: &StudyPoint, trials: &[TrialRecord]) -> PointSummary {
     let mine: Vec<&TrialRecord> = trials.iter().filter(|t| t.point == p.index).collect();
     let bound = std::array::from_fn(|c| {
         let b: Vec<BoundMoments> = mine
