@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """OpenCV reference timings for the lrfcal front-end (not part of the test suite).
 
-Usage: taskset -c 0 python3 crates/lrfcal/benches/opencv_ref.py /work/shared/data/SET [...]
+Usage: taskset -c 0 python3 crates/lrfcal/benches/opencv_ref.py [--classic] /work/shared/data/SET [...]
+
+`--classic` skips the SB detector (seconds per image): `examples/detect_real.rs -- opencv` runs
+it that way, interleaved with our own detector, to measure the speed ratio side by side.
 
 Per set: CPU time per image (process time, one thread: cv2.setNumThreads(1)), decode included,
 of (a) findChessboardCorners(ADAPTIVE_THRESH | NORMALIZE_IMAGE) + cornerSubPix(11x11, 30 it,
@@ -74,14 +77,20 @@ def sb(files, size, reps):
 
 def main():
     reps = int(os.environ.get("REPS", "3"))
+    args = sys.argv[1:]
+    only_classic = "--classic" in args
+    args = [a for a in args if a != "--classic"]
     print(f"OpenCV {cv2.__version__}, threads {cv2.getNumThreads()}, reps {reps}")
-    for path in sys.argv[1:]:
+    for path in args:
         files = images(path)
         size = board_size(path)
         tc, fc = classic(files, size, reps)
-        ts, fs = sb(files, size, 1)
-        print(f"{os.path.basename(path.rstrip('/'))}: {len(files)} images {size}: "
-              f"classic {tc:.2f} ms/image {fc} boards; SB {ts:.2f} ms/image {fs} boards")
+        line = (f"{os.path.basename(path.rstrip('/'))}: {len(files)} images {size}: "
+                f"classic {tc:.2f} ms/image {fc} boards")
+        if not only_classic:
+            ts, fs = sb(files, size, 1)
+            line += f"; SB {ts:.2f} ms/image {fs} boards"
+        print(line, flush=True)
 
 
 if __name__ == "__main__":

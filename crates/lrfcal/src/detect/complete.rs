@@ -172,6 +172,7 @@ pub(super) fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option
         return None;
     }
     // extend by whole lines
+    let (mut grew_u, mut grew_v) = (false, false);
     while ((u1 - u0 + 1) as usize) < tu || ((v1 - v0 + 1) as usize) < tv {
         type Cand = (usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32));
         let mut best: Option<Cand> = None;
@@ -204,8 +205,34 @@ pub(super) fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option
             }
         }
         let (_, m, b) = best?;
+        grew_u |= b.0 != u0 || b.1 != u1;
+        grew_v |= b.2 != v0 || b.3 != v1;
         at = m;
         (u0, u1, v0, v1) = b;
+    }
+    // Unambiguous only if the pattern ends there: a line added to one side could belong to the
+    // other one when the X-junctions go on beyond the completed grid (a larger pattern, or a
+    // board cut by the image edge on the other side). Along every axis that was extended, the
+    // next line out on either side must not pass the same test as an added line.
+    let passes = |line: Vec<(i32, i32)>| {
+        let mut m = at.clone();
+        line.iter().all(|&(u, v)| {
+            try_at(&m, u, v, false)
+                .map(|p| m.insert((u, v), p))
+                .is_some()
+        })
+    };
+    if grew_u
+        && (passes((v0..=v1).map(|v| (u0 - 1, v)).collect())
+            || passes((v0..=v1).map(|v| (u1 + 1, v)).collect()))
+    {
+        return None;
+    }
+    if grew_v
+        && (passes((u0..=u1).map(|u| (u, v0 - 1)).collect())
+            || passes((u0..=u1).map(|u| (u, v1 + 1)).collect()))
+    {
+        return None;
     }
     Some(
         at.into_iter()
@@ -217,4 +244,63 @@ pub(super) fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option
             })
             .collect(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A checker pattern of `n x 6` inner corners at 20 px steps from (40, 40) (tilted a little,
+    /// white margin), and the grid of its columns `u_lo..=u_hi`.
+    fn pattern(n: usize, u_lo: i32, u_hi: i32) -> (image::RgbImage, Vec<GridCorner>) {
+        let (sq, th) = (20.0f64, 0.03f64);
+        let (c, s) = (th.cos(), th.sin());
+        let o = [40.0, 40.0];
+        let img = image::RgbImage::from_fn(360, 200, |x, y| {
+            let mut acc = 0.0f64;
+            for k in 0..16 {
+                let px = x as f64 + ((k % 4) as f64 + 0.5) / 4.0 - 0.5 - o[0];
+                let py = y as f64 + ((k / 4) as f64 + 0.5) / 4.0 - 0.5 - o[1];
+                let (bu, bv) = ((c * px + s * py) / sq + 1.0, (-s * px + c * py) / sq + 1.0);
+                let inside = bu >= 0.0 && bv >= 0.0 && bu < (n + 1) as f64 && bv < 7.0;
+                let dark = inside && (bu.floor() as i64 + bv.floor() as i64) % 2 == 0;
+                acc += if dark { 30.0 } else { 210.0 };
+            }
+            let g = (acc / 16.0).round() as u8;
+            image::Rgb([g, g, g])
+        });
+        let mut g = Vec::new();
+        for v in 0..6 {
+            for u in u_lo..=u_hi {
+                let (bu, bv) = (u as f64 * sq, v as f64 * sq);
+                g.push(GridCorner {
+                    u,
+                    v,
+                    x: o[0] + c * bu - s * bv,
+                    y: o[1] + s * bu + c * bv,
+                });
+            }
+        }
+        (img, g)
+    }
+
+    #[test]
+    fn extension_only_where_the_pattern_ends() {
+        let b = Board {
+            cols: 10,
+            rows: 6,
+            square_mm: 30.0,
+        };
+        // a 10-column pattern, its columns 1..=9 detected: the missing column 0 is added
+        let (img, g) = pattern(10, 1, 9);
+        let plane = Plane::from_rgb(&img, [1.0, 0.0, 0.0]);
+        let full = complete(&g, &b, &plane).expect("completed");
+        assert_eq!(full.len(), 60);
+        assert_eq!(full.iter().map(|c| c.u).min(), Some(0));
+        // an 11-column pattern, columns 1..=9 detected: column 0 and column 10 are both
+        // X-junction lines, so which one belongs to a 10-column board is not known: refused
+        let (img, g) = pattern(11, 1, 9);
+        let plane = Plane::from_rgb(&img, [1.0, 0.0, 0.0]);
+        assert!(complete(&g, &b, &plane).is_none());
+    }
 }

@@ -10,9 +10,19 @@
 //! per real image: `cargo run --release -p lrfcal --example detect_real -- -v` (docs/detection.md,
 //! "Board finder on real photos").
 //!
-//! Boards cut by the image edge: a grid is accepted only when it resolves to all `cols x rows`
-//! corners ([`label`]'s `Full`), so a cut board is either completed inside the image by grid
-//! growing / agreeing predictions, or refused; its labels are never guessed from a partial grid.
+//! Boards cut by the image edge: a grid is used only when its labelling is unambiguous:
+//! - it resolves to all `cols x rows` corners ([`label`]'s `Full`): a cut board is completed
+//!   inside the image by grid growing / agreeing predictions, or refused; its labels are never
+//!   guessed from a partial grid (which of the board's lines a partial grid holds is not known);
+//! - lines added by grid growing must end the pattern: when the next line out beyond the
+//!   completed grid would pass the same X-junction test, the added line could as well belong on
+//!   the other side (a pattern larger than the board, or one going on past the image edge), and
+//!   the grid is refused (`complete`);
+//! - a border corner placed by [`fill_predicted`] outside the image is left out (not refined);
+//! - the 180-degree turn of an even x odd board is read from the squares outside corner 0 and
+//!   the opposite corner, or, when one of them is outside the image, from the other diagonal
+//!   pair ([`label`]); else by the image direction, with the dataset's warning.
+//! Tested in `tests/detect_cut_board.rs` and `complete`'s unit test.
 
 use super::grid::{label, Detector, GridCorner, GridMatch};
 use super::imgops::{self, Plane};

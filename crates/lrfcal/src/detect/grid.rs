@@ -5,8 +5,11 @@
 //! (x right, y down), i.e. the board is seen from its front with its z axis pointing away from the
 //! camera. That leaves the 180-degree turn (and 90-degree turns for square grids): with an even x
 //! odd number of squares the square diagonally outside corner 0 is black and the opposite one
-//! white, which decides; otherwise the orientation whose c axis is closest to the image x axis is
-//! chosen, and a warning says so.
+//! white, which decides; when one of those two squares is outside the image (a board cut by the
+//! image edge at a corner), the other diagonal pair decides the same way (of the squares outside
+//! corners `(cols - 1, 0)` and `(0, rows - 1)`, the one along the even count of squares is
+//! black). Otherwise the orientation whose c axis is closest to the image x axis is chosen, and a
+//! warning says so.
 
 use super::imgops::Plane;
 use crate::obs::Board;
@@ -165,11 +168,12 @@ pub fn label(grid: &[GridCorner], board: &Board, gray: &Plane) -> GridMatch {
     if handed.is_empty() {
         return GridMatch::None;
     }
-    // corner-square colour: mean gray of the square diagonally outside corner 0
-    let outer = |m: &Map| -> Option<f64> {
-        let p0 = pos(m, 0, 0);
-        let pc = pos(m, 1, 0);
-        let pr = pos(m, 0, 1);
+    // corner-square colour: mean gray of the square diagonally outside corner (c, r) of the
+    // board (outside the image: `None`)
+    let outer = |m: &Map, c: usize, r: usize| -> Option<f64> {
+        let p0 = pos(m, c, r);
+        let pc = pos(m, if c == 0 { 1 } else { c - 1 }, r);
+        let pr = pos(m, c, if r == 0 { 1 } else { r - 1 });
         let x = p0[0] - 0.5 * (pc[0] - p0[0]) - 0.5 * (pr[0] - p0[0]);
         let y = p0[1] - 0.5 * (pc[1] - p0[1]) - 0.5 * (pr[1] - p0[1]);
         let s = ((pc[0] - p0[0]).hypot(pc[1] - p0[1])).min((pr[0] - p0[0]).hypot(pr[1] - p0[1]));
@@ -178,29 +182,48 @@ pub fn label(grid: &[GridCorner], board: &Board, gray: &Plane) -> GridMatch {
         }
         gray.disc_mean(x, y, (0.2 * s).max(1.0))
     };
+    // With an even x odd number of squares the square outside corner 0 is black and the one
+    // outside the opposite corner white; of the other two corners, the one along the even side
+    // count is black. A diagonal pair whose squares are both in the image decides the 180-degree
+    // turn: corner 0 / opposite first, else the other diagonal (a board cut by the image edge at
+    // one corner is still labelled by its colours). `dark` / `light`: the corners of the pair.
+    let (ce, cr) = (cols - 1, rows - 1);
+    let other_pair = if cols.is_multiple_of(2) {
+        // square (cols, 0) is black: corner (cols - 1, 0) dark, (0, rows - 1) light
+        ((ce, 0), (0, cr))
+    } else {
+        ((0, cr), (ce, 0))
+    };
     let mut chosen: Vec<&Map> = handed.clone();
     let mut by_colour = false;
     if !(cols + rows).is_multiple_of(2) && handed.len() >= 2 {
-        let lv: Vec<Option<f64>> = handed.iter().map(|m| outer(m)).collect();
-        if lv.iter().all(|l| l.is_some()) {
-            let lv: Vec<f64> = lv.into_iter().flatten().collect();
+        for (dark, light) in [((0, 0), (ce, cr)), other_pair] {
+            // per candidate: the level where it expects black, and where it expects white
+            let lv: Vec<Option<(f64, f64)>> = handed
+                .iter()
+                .map(|m| Some((outer(m, dark.0, dark.1)?, outer(m, light.0, light.1)?)))
+                .collect();
+            if !lv.iter().all(|l| l.is_some()) {
+                continue;
+            }
+            let lv: Vec<(f64, f64)> = lv.into_iter().flatten().collect();
             let (lo, hi) = lv
                 .iter()
-                .fold((f64::MAX, f64::MIN), |a, &l| (a.0.min(l), a.1.max(l)));
-            // reference contrast: the two squares inside corner 0 of the first candidate
+                .fold((f64::MAX, f64::MIN), |a, l| (a.0.min(l.0), a.1.max(l.0)));
             if hi - lo > 20.0 {
                 let mid = 0.5 * (lo + hi);
-                chosen = handed
+                let pick: Vec<&Map> = handed
                     .iter()
                     .zip(&lv)
-                    .filter(|(_, &l)| l < mid)
+                    .filter(|(_, l)| l.0 < mid && l.1 > mid)
                     .map(|(m, _)| *m)
                     .collect();
-                by_colour = !chosen.is_empty();
-                if chosen.is_empty() {
-                    chosen = handed.clone();
+                if !pick.is_empty() {
+                    chosen = pick;
+                    by_colour = true;
                 }
             }
+            break;
         }
     }
     // among the rest: c axis closest to image +x, r axis closest to image +y

@@ -97,11 +97,14 @@ impl<'a> Plane<'a> {
 }
 
 /// True if the three channels of (almost) every pixel agree: a gray image stored as RGB.
+/// Every 7th pixel is compared (`chunks_exact(21)`: one pixel per chunk, plus the remainder's
+/// first; the same pixels as `chunks_exact(3).step_by(7)`, whose iterator cost 0.1-0.2 ms on a
+/// 640x480 gray view).
 pub fn is_gray(img: &image::RgbImage) -> bool {
-    img.as_raw()
-        .chunks_exact(3)
-        .step_by(7)
-        .all(|p| p[0].abs_diff(p[1]) <= 2 && p[1].abs_diff(p[2]) <= 2)
+    let ok = |p: &[u8]| p[0].abs_diff(p[1]) <= 2 && p[1].abs_diff(p[2]) <= 2;
+    let c = img.as_raw().chunks_exact(21);
+    let rest = c.remainder();
+    c.into_iter().all(ok) && (rest.len() < 3 || ok(rest))
 }
 
 /// Bilinear x2 upscale of an 8-bit image, pixel-centre convention: output pixel `U` samples
@@ -288,6 +291,29 @@ mod tests {
         }
         assert_eq!(tanh_poly(30.0), 1.0);
         assert_eq!(tanh_poly(-30.0), -1.0);
+    }
+
+    #[test]
+    fn is_gray_samples_every_seventh_pixel() {
+        let reference = |img: &image::RgbImage| {
+            img.as_raw()
+                .chunks_exact(3)
+                .step_by(7)
+                .all(|p| p[0].abs_diff(p[1]) <= 2 && p[1].abs_diff(p[2]) <= 2)
+        };
+        for n in [1u32, 6, 7, 8, 13, 14, 15, 50] {
+            for bad in 0..n {
+                let img = image::RgbImage::from_fn(n, 1, |x, _| {
+                    let g = (x * 9) as u8;
+                    if x == bad {
+                        image::Rgb([g, g.wrapping_add(5), g])
+                    } else {
+                        image::Rgb([g, g, g.wrapping_add(1)])
+                    }
+                });
+                assert_eq!(is_gray(&img), reference(&img), "{n} px, colour at {bad}");
+            }
+        }
     }
 
     #[test]

@@ -515,8 +515,18 @@ fn refine_one(
 pub fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
     let mut corners = Vec::with_capacity(raw.len());
     let (mut unrefined, mut wsum, mut wn) = (Vec::new(), 0.0, 0);
+    let inside = |p: &[f64; 2]| {
+        p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= cg.w as f64 - 1.0 && p[1] <= cg.h as f64 - 1.0
+    };
     for (i, p) in raw.iter().enumerate() {
-        match refine_one(cg, board, raw, i, None) {
+        // a corner placed outside the image (a cut board's border corner predicted by
+        // `finder::fill_predicted`) was not measured: never refined, so left out
+        let fit = if inside(p) {
+            refine_one(cg, board, raw, i, None)
+        } else {
+            None
+        };
+        match fit {
             Some(rf) => {
                 corners.push(Some(rf.pos));
                 wsum += rf.width;

@@ -159,7 +159,7 @@ const NQ: usize = NP - 1;
 /// The window's pixels in columns (structure of arrays), and the Jacobian as columns: the model
 /// is evaluated in simple per-pixel loops the compiler vectorises (two pixels per instruction),
 /// and `J^T J` is a set of column dot products (the per-pixel rank-1 update of a 66-entry
-/// triangle held in memory was a third of the fit). Columns are padded to a multiple of 4 with
+/// triangle held in memory was a third of the fit). Columns are padded to a multiple of 8 with
 /// zeros (zero Jacobian and residual: no effect on the sums).
 struct Cols {
     /// Number of pixels, and the padded column length.
@@ -177,8 +177,12 @@ struct Cols {
     /// The geometry (`p[0..7]`) `e` was computed for: the linear start and the first normal
     /// equations share it (one tanh pass per corner saved).
     e_for: Option<[f64; 7]>,
-    /// `N` Jacobian columns, then the residual.
-    j: Vec<f64>,
+    /// `N` Jacobian columns, then the residual, in single precision: the normal equations are
+    /// column dot products, twice as many per instruction in `f32` (the rounding moves the
+    /// solution by ~1e-9 px: `J^T r` to ~1e-4 against a `J^T J` of ~1e5 on the position).
+    j: Vec<f32>,
+    /// The residual in double precision (for the cost).
+    r: Vec<f64>,
 }
 
 impl Cols {
@@ -219,7 +223,7 @@ impl Cols {
             None => Vec::new(),
         };
         let spot = gs.iter().any(|&g| g > 1e-6);
-        let m = len.div_ceil(4) * 4;
+        let m = len.div_ceil(8) * 8;
         // padding: the pixel values are zero there, and so (below) are the Jacobian and residual
         xs.resize(m, 0.0);
         ys.resize(m, 0.0);
@@ -235,6 +239,7 @@ impl Cols {
             e: vec![0.0; 8 * m],
             e_for: None,
             j: vec![0.0; (NP + 1) * m],
+            r: vec![0.0; m],
         }
     }
 
@@ -321,7 +326,7 @@ impl Cols {
             );
             let (jc, rest) = self.j.split_at_mut(NQ * m);
             let mut it = jc.chunks_exact_mut(m);
-            let [j0, j1, j2, j3, j4, j5, j6, j7, j8, j9, j10]: [&mut [f64]; NQ] =
+            let [j0, j1, j2, j3, j4, j5, j6, j7, j8, j9, j10]: [&mut [f32]; NQ] =
                 std::array::from_fn(|_| it.next().unwrap_or_default());
             // the residual is column N: after the spot column when there is one
             let (j11, rest) = rest.split_at_mut(m);
@@ -342,35 +347,37 @@ impl Cols {
                 let k20 = 2.0 * k0 * t0[q];
                 let k21 = 2.0 * k1 * t1[q];
                 // ds/dc = -n - 2 k (t.d) t with n = (-sin, cos), t = (cos, sin)
-                j0[q] = -p[8] + dis0 * (sn0 - k20 * cs0) + dis1 * (sn1 - k21 * cs1);
-                j1[q] = -p[9] + dis0 * (-cs0 - k20 * sn0) + dis1 * (-cs1 - k21 * sn1);
+                j0[q] = (-p[8] + dis0 * (sn0 - k20 * cs0) + dis1 * (sn1 - k21 * cs1)) as f32;
+                j1[q] = (-p[9] + dis0 * (-cs0 - k20 * sn0) + dis1 * (-cs1 - k21 * sn1)) as f32;
                 // ds/dth = -t.d + 2 k (t.d)(n.d)
-                j2[q] = dis0 * (-t0[q] + k20 * n0[q]);
-                j3[q] = dis1 * (-t1[q] + k21 * n1[q]);
-                j4[q] = dis0 * t0[q] * t0[q];
-                j5[q] = dis1 * t1[q] * t1[q];
-                j6[q] = -(dis0 * s0[q] + dis1 * s1[q]) * iw;
+                j2[q] = (dis0 * (-t0[q] + k20 * n0[q])) as f32;
+                j3[q] = (dis1 * (-t1[q] + k21 * n1[q])) as f32;
+                j4[q] = (dis0 * t0[q] * t0[q]) as f32;
+                j5[q] = (dis1 * t1[q] * t1[q]) as f32;
+                j6[q] = (-(dis0 * s0[q] + dis1 * s1[q]) * iw) as f32;
                 j7[q] = 1.0;
-                j8[q] = dx;
-                j9[q] = dy;
-                j10[q] = fa * fb;
+                j8[q] = dx as f32;
+                j9[q] = dy as f32;
+                j10[q] = (fa * fb) as f32;
                 let val = p[7] + p[8] * dx + p[9] * dy + a * fa * fb;
-                if N == NP {
+                let res = if N == NP {
                     let g = self.gs[q];
                     let k = 1.0 + p[11] * g;
                     for jc in [
                         &mut *j0, &mut *j1, &mut *j2, &mut *j3, &mut *j4, &mut *j5, &mut *j6,
                         &mut *j7, &mut *j8, &mut *j9, &mut *j10,
                     ] {
-                        jc[q] *= k;
+                        jc[q] *= k as f32;
                     }
                     if let Some(c) = j11.as_deref_mut() {
-                        c[q] = val * g;
+                        c[q] = (val * g) as f32;
                     }
-                    jr[q] = val * k - self.vs[q];
+                    val * k - self.vs[q]
                 } else {
-                    jr[q] = val - self.vs[q];
-                }
+                    val - self.vs[q]
+                };
+                jr[q] = res as f32;
+                self.r[q] = res;
             }
         }
         let j = &self.j;
@@ -385,14 +392,28 @@ impl Cols {
             }
             jtr[a] = dot(col(a), col(N));
         }
-        let c = dot(col(N), col(N));
+        // the cost in double precision (the acceptance of a step compares two of them)
+        let c = dot64(&self.r, &self.r);
         (jtj, jtr, c)
     }
 }
 
+/// Dot product of two single-precision columns with eight partial sums (vectorises; lengths are
+/// multiples of 8), returned in double precision.
+#[inline(always)]
+fn dot(a: &[f32], b: &[f32]) -> f64 {
+    let mut s = [0.0f32; 8];
+    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
+        for k in 0..8 {
+            s[k] += x[k] * y[k];
+        }
+    }
+    s.iter().map(|&v| v as f64).sum()
+}
+
 /// Dot product with four partial sums (vectorises; lengths are multiples of 4).
 #[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+fn dot64(a: &[f64], b: &[f64]) -> f64 {
     let mut s = [0.0; 4];
     for (x, y) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
         for k in 0..4 {
