@@ -4,7 +4,7 @@
 
 Interleaves N runs of each: `lrfcal calibrate --observations obs.json -o r.json` (wall clock of
 the process) and `lrfcal.calibrate(observations=dict)` (+ `.save`), and prints min and median.
-tests/test_perf.py asserts the same comparison (min of 5, ratio < 1.10).
+The target is a ratio below 1.10 (min over runs); it is a measurement, not a test.
 """
 
 import argparse
