@@ -198,3 +198,23 @@ def test_ctrl_c_interrupts_a_study(tmp_path):
     assert "interrupted" in out
     print(f"stopped {dt:.2f} s after SIGINT")
     assert dt < 10
+
+
+def test_undetermined_is_its_own_error_with_the_cli_message(cli, sim15, tmp_path):
+    """A parameter the run set out to estimate and cannot: exit 3 in the CLI, UndeterminedError here."""
+    import json
+
+    obs = load(sim15 / "observations.json")
+    no_range = dict(obs, views=[dict(v, range_mm=None) for v in obs["views"]])
+    same = dict(obs, views=[dict(obs["views"][0], name=f"v{i}") for i in range(len(obs["views"]))])
+    for case, want in ((no_range, "no view has a range"), (same, "fx (std")):
+        p = tmp_path / "case.json"
+        p.write_text(json.dumps(case))
+        msg = _cli_error(cli("calibrate", "--observations", p, "-o", tmp_path / "never.json", check=False), 3)
+        assert not (tmp_path / "never.json").exists()
+        with pytest.raises(lrfcal.UndeterminedError) as e:
+            lrfcal.calibrate(observations=case)
+        assert str(e.value) == msg and want in msg
+    # on purpose, the camera alone is a calibration
+    cal = lrfcal.calibrate(observations=no_range, camera_only=True)
+    assert cal.camera.matrix.shape == (3, 3)
