@@ -29,10 +29,17 @@ enum Storage {
     Sqlite(rusqlite::Connection),
 }
 
+/// One storage file of a bag (a split ROS 2 bag has several, in recording order).
+struct Part {
+    /// The file, for messages about it.
+    path: PathBuf,
+    storage: Storage,
+}
+
 /// An opened bag.
 pub struct Bag {
     pub path: PathBuf,
-    storage: Storage,
+    parts: Vec<Part>,
     topics: Vec<TopicInfo>,
 }
 
@@ -86,31 +93,72 @@ impl Bag {
     /// Open a bag: a ROS 1 `.bag` file, a ROS 2 bag folder, or a bare `.mcap` / `.db3` file
     /// (told apart by their first bytes, not their names).
     pub fn open(path: &Path) -> Result<Bag, BagError> {
-        let io = |e| BagError::Io {
-            bag: path.to_path_buf(),
-            source: e,
-        };
-        let file = if path.is_dir() {
+        let files = if path.is_dir() {
             let (storage, files) = ros2_metadata(path)?;
-            if files.len() > 1 {
-                return Err(cerr(
-                    path,
-                    format!(
-                        "split ROS 2 bag ({} files): not read yet; merge it with `ros2 bag convert`",
-                        files.len()
-                    ),
-                ));
-            }
             if !matches!(storage.as_str(), "sqlite3" | "mcap") {
                 return Err(cerr(
                     path,
                     format!("storage '{storage}' of metadata.yaml: only sqlite3 and mcap are read"),
                 ));
             }
-            files[0].clone()
+            files
         } else {
-            path.to_path_buf()
+            vec![path.to_path_buf()]
         };
+        let parts = files
+            .iter()
+            .map(|f| Part::open(f))
+            .collect::<Result<Vec<_>, _>>()?;
+        if parts.len() > 1 && parts.iter().any(|p| !p.is_cdr()) {
+            return Err(cerr(
+                path,
+                "a ROS 2 bag folder names a ROS 1 bag among its files",
+            ));
+        }
+        let mut bag = Bag {
+            path: path.to_path_buf(),
+            parts,
+            topics: vec![],
+        };
+        let mut map = BTreeMap::new();
+        for p in &bag.parts {
+            p.read_topics(&mut map)?;
+        }
+        bag.topics = map.into_values().collect();
+        Ok(bag)
+    }
+
+    /// The topics, sorted by name.
+    pub fn topics(&self) -> &[TopicInfo] {
+        &self.topics
+    }
+
+    /// ROS 2 storage: messages are CDR.
+    pub fn is_cdr(&self) -> bool {
+        self.parts.iter().all(Part::is_cdr)
+    }
+
+    /// Call `f` on every message of `topics` (all topics when `None`), in file order (the files
+    /// of a split bag one after the other, as recorded).
+    pub fn for_each(
+        &self,
+        topics: Option<&[&str]>,
+        f: &mut dyn FnMut(RawMsg<'_>) -> Result<(), BagError>,
+    ) -> Result<(), BagError> {
+        for p in &self.parts {
+            p.for_each(topics, f)?;
+        }
+        Ok(())
+    }
+}
+
+impl Part {
+    fn open(file: &Path) -> Result<Part, BagError> {
+        let io = |e| BagError::Io {
+            bag: file.to_path_buf(),
+            source: e,
+        };
+        let file = file.to_path_buf();
         let mut head = [0u8; 16];
         {
             use std::io::Read;
@@ -151,27 +199,18 @@ impl Bag {
                 "neither a ROS 1 bag (#ROSBAG V2.0), an MCAP file nor a ROS 2 sqlite3 database",
             ));
         };
-        let mut bag = Bag {
-            path: path.to_path_buf(),
+        Ok(Part {
+            path: file,
             storage,
-            topics: vec![],
-        };
-        bag.topics = bag.read_topics()?;
-        Ok(bag)
+        })
     }
 
-    /// The topics, sorted by name.
-    pub fn topics(&self) -> &[TopicInfo] {
-        &self.topics
-    }
-
-    /// ROS 2 storage: messages are CDR.
-    pub fn is_cdr(&self) -> bool {
+    fn is_cdr(&self) -> bool {
         !matches!(self.storage, Storage::Ros1(_))
     }
 
-    fn read_topics(&self) -> Result<Vec<TopicInfo>, BagError> {
-        let mut map: BTreeMap<String, TopicInfo> = BTreeMap::new();
+    /// Add this file's topics and message counts to `map`.
+    fn read_topics(&self, map: &mut BTreeMap<String, TopicInfo>) -> Result<(), BagError> {
         match &self.storage {
             Storage::Ros1(b) => {
                 let mut conns: HashMap<u32, (String, String)> = HashMap::new();
@@ -278,18 +317,16 @@ impl Bag {
                 for r in rows {
                     let (name, tp, n) =
                         r.map_err(|e| cerr(&self.path, format!("cannot list topics: {e}")))?;
-                    map.insert(
-                        name.clone(),
-                        TopicInfo {
-                            name,
-                            msg_type: normalise_type(&tp),
-                            count: n.max(0) as u64,
-                        },
-                    );
+                    let e = map.entry(name.clone()).or_insert(TopicInfo {
+                        name,
+                        msg_type: normalise_type(&tp),
+                        count: 0,
+                    });
+                    e.count += n.max(0) as u64;
                 }
             }
         }
-        Ok(map.into_values().collect())
+        Ok(())
     }
 
     /// ", last complete message: TOPIC at T" of a damaged ROS 1 bag (a pass over its chunks).
@@ -303,7 +340,7 @@ impl Bag {
     }
 
     /// Call `f` on every message of `topics` (all topics when `None`), in file order.
-    pub fn for_each(
+    fn for_each(
         &self,
         topics: Option<&[&str]>,
         f: &mut dyn FnMut(RawMsg<'_>) -> Result<(), BagError>,

@@ -251,3 +251,66 @@ fn longer_still_ms_than_the_segments_finds_none() {
     let e = run("bayer_bz2.bag", &o).2.unwrap_err().to_string();
     assert!(e.contains("longest still run 400 ms"), "{e}");
 }
+
+/// A split ROS 2 bag (`ros2 bag record --max-bag-duration`): the sqlite3 fixture cut in two at a
+/// time inside its recording, each half its own file, both named by `metadata.yaml`. It must
+/// import to the very views of the whole bag (the halves are read one after the other).
+#[test]
+fn ros2_split_bag_imports_as_the_whole() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("split");
+    std::fs::create_dir(&dir).unwrap();
+    let src = fx("scan_sqlite3/scan_sqlite3.db3");
+    let (t0, t1): (i64, i64) = {
+        let c = rusqlite::Connection::open(&src).unwrap();
+        c.query_row(
+            "SELECT MIN(timestamp), MAX(timestamp) FROM messages",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .unwrap()
+    };
+    // cut between the second and the third still segment (the truth's stamps)
+    let tr = truth("three_truth.csv");
+    let cut = (tr[1].0 + tr[2].0) / 2;
+    assert!(t0 < cut && cut < t1);
+    for (name, keep) in [
+        ("part_0.db3", "timestamp < ?1"),
+        ("part_1.db3", "timestamp >= ?1"),
+    ] {
+        let p = dir.join(name);
+        std::fs::copy(&src, &p).unwrap();
+        let c = rusqlite::Connection::open(&p).unwrap();
+        let n = c
+            .execute(&format!("DELETE FROM messages WHERE NOT ({keep})"), [cut])
+            .unwrap();
+        assert!(n > 0, "{name}: the cut removed nothing");
+    }
+    let meta = std::fs::read_to_string(fx("scan_sqlite3/metadata.yaml"))
+        .unwrap()
+        .replace(
+            "relative_file_paths:\n  - scan_sqlite3.db3",
+            "relative_file_paths:\n  - part_0.db3\n  - part_1.db3",
+        );
+    assert!(meta.contains("part_1.db3"));
+    std::fs::write(dir.join("metadata.yaml"), meta).unwrap();
+
+    let whole = run("scan_sqlite3", &ImportOptions::new(board())).2.unwrap();
+    let out = tmp.path().join("ds");
+    let split = import(&dir, &out, &ImportOptions::new(board()), &|_, _| {}).unwrap();
+    assert_eq!(split.frames, whole.frames);
+    assert_eq!(split.views.len(), 3);
+    for (a, b) in split.views.iter().zip(&whole.views) {
+        assert_eq!(
+            (a.stamp_ns, a.frames, a.laser_count),
+            (b.stamp_ns, b.frames, b.laser_count)
+        );
+    }
+    let bag = lrfcal_bag::Bag::open(&dir).unwrap();
+    let whole_bag = lrfcal_bag::Bag::open(&fx("scan_sqlite3")).unwrap();
+    assert_eq!(
+        bag.topics(),
+        whole_bag.topics(),
+        "counts summed over the files"
+    );
+}
