@@ -172,7 +172,10 @@ pub(super) fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option
         return None;
     }
     // extend by whole lines
-    let (mut grew_u, mut grew_v) = (false, false);
+    // (On the real sets no line is ever added here: the first corner of a new line has no
+    // neighbour along that line, so `try_at` has no second direction and refuses it. A grid a
+    // whole line short of the board is therefore refused, never completed on a guessed side:
+    // the cut-board rule of docs/detection.md; unit test below.)
     while ((u1 - u0 + 1) as usize) < tu || ((v1 - v0 + 1) as usize) < tv {
         type Cand = (usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32));
         let mut best: Option<Cand> = None;
@@ -205,34 +208,8 @@ pub(super) fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option
             }
         }
         let (_, m, b) = best?;
-        grew_u |= b.0 != u0 || b.1 != u1;
-        grew_v |= b.2 != v0 || b.3 != v1;
         at = m;
         (u0, u1, v0, v1) = b;
-    }
-    // Unambiguous only if the pattern ends there: a line added to one side could belong to the
-    // other one when the X-junctions go on beyond the completed grid (a larger pattern, or a
-    // board cut by the image edge on the other side). Along every axis that was extended, the
-    // next line out on either side must not pass the same test as an added line.
-    let passes = |line: Vec<(i32, i32)>| {
-        let mut m = at.clone();
-        line.iter().all(|&(u, v)| {
-            try_at(&m, u, v, false)
-                .map(|p| m.insert((u, v), p))
-                .is_some()
-        })
-    };
-    if grew_u
-        && (passes((v0..=v1).map(|v| (u0 - 1, v)).collect())
-            || passes((v0..=v1).map(|v| (u1 + 1, v)).collect()))
-    {
-        return None;
-    }
-    if grew_v
-        && (passes((u0..=u1).map(|u| (u, v0 - 1)).collect())
-            || passes((u0..=u1).map(|u| (u, v1 + 1)).collect()))
-    {
-        return None;
     }
     Some(
         at.into_iter()
@@ -285,22 +262,37 @@ mod tests {
     }
 
     #[test]
-    fn extension_only_where_the_pattern_ends() {
+    fn a_grid_a_whole_line_short_is_refused() {
         let b = Board {
             cols: 10,
             rows: 6,
             square_mm: 30.0,
         };
-        // a 10-column pattern, its columns 1..=9 detected: the missing column 0 is added
-        let (img, g) = pattern(10, 1, 9);
+        // a 10-column pattern with its columns 1..=9 detected, and an 11-column one: in neither
+        // is a tenth column guessed (in the second it could be either end's)
+        for n in [10, 11] {
+            let (img, g) = pattern(n, 1, 9);
+            let plane = Plane::from_rgb(&img, [1.0, 0.0, 0.0]);
+            assert!(complete(&g, &b, &plane).is_none(), "{n}-column pattern");
+        }
+        // holes are filled: the same 10-column pattern with all ten columns, two corners missing
+        let (img, mut g) = pattern(10, 0, 9);
+        g.retain(|c| (c.u, c.v) != (4, 2) && (c.u, c.v) != (7, 3));
         let plane = Plane::from_rgb(&img, [1.0, 0.0, 0.0]);
-        let full = complete(&g, &b, &plane).expect("completed");
+        let full = complete(&g, &b, &plane).expect("holes filled");
         assert_eq!(full.len(), 60);
-        assert_eq!(full.iter().map(|c| c.u).min(), Some(0));
-        // an 11-column pattern, columns 1..=9 detected: column 0 and column 10 are both
-        // X-junction lines, so which one belongs to a 10-column board is not known: refused
-        let (img, g) = pattern(11, 1, 9);
-        let plane = Plane::from_rgb(&img, [1.0, 0.0, 0.0]);
-        assert!(complete(&g, &b, &plane).is_none());
+        let (sq, th) = (20.0f64, 0.03f64);
+        for c in full
+            .iter()
+            .filter(|c| (c.u, c.v) == (4, 2) || (c.u, c.v) == (7, 3))
+        {
+            let (bu, bv) = (c.u as f64 * sq, c.v as f64 * sq);
+            let t = [
+                40.0 + th.cos() * bu - th.sin() * bv,
+                40.0 + th.sin() * bu + th.cos() * bv,
+            ];
+            // the right corner (a neighbour is 20 px away); its final position is the later fit's
+            assert!((c.x - t[0]).hypot(c.y - t[1]) < 0.5, "{c:?} vs {t:?}");
+        }
     }
 }

@@ -11,17 +11,18 @@
 //! "Board finder on real photos").
 //!
 //! Boards cut by the image edge: a grid is used only when its labelling is unambiguous:
-//! - it resolves to all `cols x rows` corners ([`label`]'s `Full`): a cut board is completed
-//!   inside the image by grid growing / agreeing predictions, or refused; its labels are never
-//!   guessed from a partial grid (which of the board's lines a partial grid holds is not known);
-//! - lines added by grid growing must end the pattern: when the next line out beyond the
-//!   completed grid would pass the same X-junction test, the added line could as well belong on
-//!   the other side (a pattern larger than the board, or one going on past the image edge), and
-//!   the grid is refused (`complete`);
+//! - it resolves to all `cols x rows` corners ([`label`]'s `Full`): holes are filled by grid
+//!   growing, up to 10 % border corners by agreeing predictions, else the board is refused; its
+//!   labels are never guessed from a partial grid (which of the board's lines a partial grid
+//!   holds is not known);
+//! - grid growing (`complete`) only fills holes: a grid a whole line short of the board is not
+//!   completed on a guessed side (the line could belong at either end, or lie beyond the image
+//!   edge), it is refused;
 //! - a border corner placed by [`fill_predicted`] outside the image is left out (not refined);
 //! - the 180-degree turn of an even x odd board is read from the squares outside corner 0 and
 //!   the opposite corner, or, when one of them is outside the image, from the other diagonal
 //!   pair ([`label`]); else by the image direction, with the dataset's warning.
+//!
 //! Tested in `tests/detect_cut_board.rs` and `complete`'s unit test.
 
 use super::grid::{label, Detector, GridCorner, GridMatch};

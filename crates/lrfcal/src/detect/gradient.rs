@@ -53,6 +53,37 @@ impl Local {
         Self { x0, y0, w, h, v }
     }
 
+    /// `n x n` bilinear samples at `(x + i, y + j)` into `out` (row-major): every sample has the
+    /// same sub-pixel phase, so the weights are computed once (what [`Local::at`] gives per
+    /// sample, to rounding; clamped at the buffer's border the same way).
+    fn patch(&self, x: f64, y: f64, n: usize, out: &mut [f64]) {
+        let (xf, yf) = (x - self.x0 as f64, y - self.y0 as f64);
+        let (xi, yi) = (xf.floor(), yf.floor());
+        let (fx, fy) = (xf - xi, yf - yi);
+        let (xi, yi) = (xi as i64, yi as i64);
+        let w = self.w as usize;
+        let inside = xi >= 0 && yi >= 0 && xi + (n as i64) < self.w && yi + (n as i64) < self.h;
+        if !inside {
+            for (k, v) in out.iter_mut().enumerate().take(n * n) {
+                *v = self.at(x + (k % n) as f64, y + (k / n) as f64);
+            }
+            return;
+        }
+        let (w00, w01, w10, w11) = (
+            (1.0 - fx) * (1.0 - fy),
+            fx * (1.0 - fy),
+            (1.0 - fx) * fy,
+            fx * fy,
+        );
+        for j in 0..n {
+            let row = (yi as usize + j) * w + xi as usize;
+            let (a, b) = (&self.v[row..row + n + 1], &self.v[row + w..row + w + n + 1]);
+            for (i, o) in out[j * n..(j + 1) * n].iter_mut().enumerate() {
+                *o = w00 * a[i] + w01 * a[i + 1] + w10 * b[i] + w11 * b[i + 1];
+            }
+        }
+    }
+
     /// Bilinear sample (clamped at the buffer's border).
     fn at(&self, x: f64, y: f64) -> f64 {
         let (xf, yf) = (x - self.x0 as f64, y - self.y0 as f64);
@@ -88,10 +119,7 @@ pub fn refine_gradient(img: &Plane, init: [f64; 2], hw: f64) -> Option<[f64; 2]>
     let (mut qx, mut qy) = (init[0], init[1]);
     for _ in 0..20 {
         // patch of (2r + 3)^2 samples around q: gradients by central differences inside
-        for (k, v) in patch.iter_mut().enumerate() {
-            let (i, j) = ((k % n) as i64 - r - 1, (k / n) as i64 - r - 1);
-            *v = local.at(qx + i as f64, qy + j as f64);
-        }
+        local.patch(qx - (r + 1) as f64, qy - (r + 1) as f64, n, &mut patch);
         let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for dy in -r..=r {
             for dx in -r..=r {
@@ -257,6 +285,27 @@ mod tests {
         let img = Plane::from_rgb(&rgb, [1.0 / 3.0; 3]);
         let q = refine_gradient(&img, [cx + 0.8, cy - 0.6], 4.0).unwrap();
         assert!((q[0] - cx).hypot(q[1] - cy) < 0.05, "{q:?} vs ({cx}, {cy})");
+    }
+
+    /// The shared-weight patch sampling gives what per-sample bilinear sampling gives.
+    #[test]
+    fn patch_matches_per_sample_bilinear() {
+        let rgb = image::RgbImage::from_fn(30, 30, |x, y| {
+            let g = ((x * 37 + y * 11) % 251) as u8;
+            image::Rgb([g, g, g])
+        });
+        let img = Plane::from_rgb(&rgb, [1.0, 0.0, 0.0]);
+        for c in [[15.3, 14.7], [2.2, 3.9], [27.6, 1.1]] {
+            let local = Local::new(&img, c, 6);
+            let n = 7;
+            let mut out = vec![0.0; n * n];
+            let (x, y) = (c[0] - 3.4, c[1] - 2.6);
+            local.patch(x, y, n, &mut out);
+            for (k, v) in out.iter().enumerate() {
+                let e = local.at(x + (k % n) as f64, y + (k / n) as f64);
+                assert!((v - e).abs() < 1e-9, "{c:?} sample {k}: {v} vs {e}");
+            }
+        }
     }
 
     /// The smooth-surface residual is ~0 for a projectively mapped grid and grows with noise.

@@ -9,9 +9,8 @@
 //!    yields the board's full grid; only then the given [`Detector`] (default:
 //!    [`ChessboardDetector`], `calib-targets-chessboard`) at 1x, contrast-stretched, with a
 //!    darkening gamma, and at 2x (the old retries; on the real sets here no board needs them
-//!    any more). A grid is resolved at the scale it was found: holes and missing border lines
-//!    are completed by grid growing (predicted corners accepted when the X-junction fit
-//!    converges, see `complete`), sparse spurious lines outside the board are trimmed
+//!    any more). A grid is resolved at the scale it was found: holes are filled by grid growing
+//!    (predicted corners accepted when the X-junction fit converges, see `complete`), sparse spurious lines outside the board are trimmed
 //!    ([`finder::trim`]), and up to 10 % of border corners are placed where independent
 //!    predictions agree ([`finder::fill_predicted`]). A board cut by the image edge is only
 //!    accepted when all of its corners are found or placed (docs/detection.md).
