@@ -13,6 +13,7 @@ pub mod error;
 pub mod import;
 pub mod msg;
 pub mod pixels;
+mod still;
 pub mod wire;
 
 pub use container::{Bag, TopicInfo};

@@ -69,9 +69,10 @@ pub fn run(a: Args) -> Result<()> {
         return run_scanner(&a);
     }
     let opts = a.flags.options()?;
-    let obs = input::beam(a.source(), &a.flags)?;
+    let (obs, routine) = input::beam_noted(a.source(), &a.flags)?;
     // --range-model auto: the library chooses none / scale before testing ranges for outliers
     let mut cal = lrfcal::calibrate(&obs, &opts).context("calibration failed")?;
+    lrfcal::error::merge_routine(&mut cal.routine, routine);
     let opts = Options {
         range_model: cal
             .laser

@@ -138,8 +138,8 @@ fn detect_all(dir: &std::path::Path) -> Result<Observations> {
     // expected here and said once below, not warned about (any other warning is printed).
     let (clipped, others): (Vec<_>, Vec<_>) = warnings
         .into_iter()
-        .partition(|w| w.message.contains("spot saturated"));
-    crate::ui::print_warnings(others.into_iter().map(|w| (w.view, w.message)));
+        .partition(|w| w.kind == lrfcal::error::WarningKind::SpotSaturated);
+    crate::ui::print_warnings(&others);
     let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
     let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
     println!(

@@ -133,7 +133,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
         None => work(),
     };
     bar.finish();
-    crate::ui::print_warnings(warnings.into_iter().map(|w| (w.view, w.message)));
+    crate::ui::print_warnings(&warnings);
     if !quiet && obs.views.iter().any(|v| v.laser_px.is_some()) {
         eprintln!("view                  spot x     spot y   sd major px");
         for v in &obs.views {

@@ -5,7 +5,7 @@
 use crate::choice::{Choice, Lrf};
 use anyhow::Result;
 use clap::ValueEnum;
-use lrfcal::calib::{CenterMode, CostKind, LaserMode, ModelOptions, RangeModel};
+use lrfcal::calib::{CenterMode, CostKind, LaserMode, RangeModel};
 use lrfcal::camera::ModelKind;
 use lrfcal::detect::SpotColor;
 use lrfcal::lrf::io::Unit;
@@ -102,44 +102,26 @@ pub struct CalibFlags {
 impl CalibFlags {
     /// The library's options of these flags (values checked, each error naming its flag).
     pub fn options(&self) -> Result<Options> {
-        if let Some(rs) = self.range_sigma {
-            if !(rs.is_finite() && rs > 0.0) {
-                anyhow::bail!("--range-sigma {rs} must be a positive number of mm");
-            }
-        }
-        if !(self.outlier_alpha > 0.0 && self.outlier_alpha < 0.5) {
-            anyhow::bail!("--outlier-alpha {} must be in (0, 0.5)", self.outlier_alpha);
-        }
-        if !(self.gamma.is_finite() && self.gamma > 0.0) {
-            anyhow::bail!("--gamma {} must be positive", self.gamma);
-        }
-        if let Some(h) = self.huber {
-            if !(h.is_finite() && h > 0.0) {
-                anyhow::bail!("--huber {h} must be positive");
-            }
-        }
-        Ok(Options {
-            model: ModelOptions {
-                kind: self.model.0,
-                estimate_skew: self.skew,
-                center: self.center.0,
-                two_coeffs: !self.one_coeff,
-            },
+        lrfcal::calib::RunSettings {
+            model: self.model.0,
             cost: self.cost.0,
             gamma: self.gamma,
-            sigma_range_mm: self.range_sigma.unwrap_or(1.0),
-            estimate_range_noise: self.range_sigma.is_none(),
+            center: self.center.0,
+            skew: self.skew,
+            one_coeff: self.one_coeff,
+            range_sigma: self.range_sigma,
             outlier_alpha: self.outlier_alpha,
-            range_model_auto: matches!(self.range_model, RangeM::Auto | RangeM::Default),
             camera_only: self.camera_only,
             allow_degenerate: self.allow_degenerate,
             huber: self.huber,
-            reject_outliers: !self.keep_outliers,
+            keep_outliers: self.keep_outliers,
             laser: self.laser.0,
             range_model: self.range_model.model(),
+            range_model_auto: matches!(self.range_model, RangeM::Auto | RangeM::Default),
             linear_only: self.linear_only,
-            ..Options::default()
-        })
+        }
+        .options()
+        .map_err(|e| anyhow::anyhow!(e.flag()))
     }
 
     /// `--range-model auto` given for a scanner (a selection that re-runs the fit).

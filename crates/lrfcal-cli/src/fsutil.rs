@@ -33,90 +33,22 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     })
 }
 
-/// Read and parse a JSON file, naming the file (and line/column) on failure.
+/// Read and parse a JSON file, naming the file (and line/column) on failure. An observation
+/// file (`what` = "observation") gets the library's checks too
+/// ([`lrfcal::Observations::from_json`]: no `format_version`, corners inside `image_size`).
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> Result<T> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read {what} file {}", path.display()))?;
     let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    if what == "observation" {
+        lrfcal::Observations::from_json(text, &path.display().to_string())?;
+    }
     if text.trim().is_empty() {
         anyhow::bail!("{what} file {} is empty", path.display());
     }
-    // Observation files carry no format_version: one that does is a result file or comes from
-    // a newer lrfcal whose format this version cannot vouch for.
-    let version = || {
-        serde_json::from_str::<serde_json::Value>(text)
-            .ok()
-            .and_then(|v| v.get("format_version").cloned())
-    };
-    match serde_json::from_str(text) {
-        Ok(v) => {
-            if what == "observation" {
-                check_observation_extent(path, text)?;
-                if let Some(n) = version() {
-                    anyhow::bail!(
-                        "{} has format_version {n}, but observation files of this lrfcal {} have \
-                         none: a result file, or written by a newer lrfcal (update lrfcal)",
-                        path.display(),
-                        env!("CARGO_PKG_VERSION")
-                    );
-                }
-            }
-            Ok(v)
-        }
-        Err(e) => {
-            let hint = match version() {
-                Some(v) if what == "observation" => format!(
-                    " (it has format_version {v}: an lrfcal result file? observations come from \
-                     `lrfcal simulate` or the detector)"
-                ),
-                _ => String::new(),
-            };
-            Err(anyhow::Error::new(e).context(format!(
-                "{} is not a valid {what} file{hint}",
-                path.display()
-            )))
-        }
-    }
-}
-
-/// An observation file whose corners all lie outside its `image_size` has the wrong image size
-/// (or corners of another camera): say so, naming a view, instead of "too few usable views".
-fn check_observation_extent(path: &Path, text: &str) -> Result<()> {
-    let Ok(obs) = serde_json::from_str::<lrfcal::Observations>(text) else {
-        return Ok(());
-    };
-    let [w, h] = obs.image_size;
-    if w == 0 || h == 0 {
-        return Ok(()); // the library's own message names the zero size
-    }
-    let inside = |p: &[f64; 2]| {
-        p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= w as f64 - 0.5 && p[1] <= h as f64 - 0.5
-    };
-    let mut seen = 0usize;
-    let mut first_out: Option<(&str, [f64; 2])> = None;
-    for v in &obs.views {
-        for p in v.corners.iter().flatten() {
-            if !(p[0].is_finite() && p[1].is_finite()) {
-                continue;
-            }
-            seen += 1;
-            if inside(p) {
-                return Ok(());
-            }
-            first_out.get_or_insert((v.name.as_str(), *p));
-        }
-    }
-    if let Some((view, p)) = first_out {
-        anyhow::bail!(
-            "{}: every corner ({seen} of them) lies outside the {w}x{h} image of image_size \
-             (view '{view}' has one at ({:.1}, {:.1})): fix image_size to the size of the \
-             images the corners were detected in",
-            path.display(),
-            p[0],
-            p[1]
-        );
-    }
-    Ok(())
+    serde_json::from_str(text).map_err(|e| {
+        anyhow::Error::new(e).context(format!("{} is not a valid {what} file", path.display()))
+    })
 }
 
 /// The error and its causes joined by ": ", skipping a cause whose text the message before it

@@ -8,7 +8,9 @@ use crate::flags::CalibFlags;
 use crate::fsutil::read_json;
 use anyhow::{Context, Result};
 use lrfcal::calib::LaserMode;
-use lrfcal::detect::{detect_dataset, DetectOptions, SpotColor, SpotParams};
+use lrfcal::detect::folder::{self, FolderError};
+use lrfcal::detect::SpotColor;
+use lrfcal::error::{RoutineNote, Warning};
 use lrfcal::lrf::io::Unit;
 use lrfcal::Observations;
 use std::path::Path;
@@ -31,62 +33,48 @@ impl Source<'_> {
 /// Observations of a single beam: the observation file, or the dataset folder detected with the
 /// laser and spot flags (views without a board dropped).
 pub fn beam(src: Source, flags: &CalibFlags) -> Result<Observations> {
+    Ok(beam_noted(src, flags)?.0)
+}
+
+/// [`beam`], with the front-end's routine warnings counted per kind (none for an observation
+/// file), for the result file ([`lrfcal::Calibration::routine`]).
+pub fn beam_noted(src: Source, flags: &CalibFlags) -> Result<(Observations, Vec<RoutineNote>)> {
     match (src.observations, src.dataset) {
-        (Some(p), _) => read_json(p, "observation"),
-        (None, Some(d)) => detect_folder(d, flags.laser.0, flags.spot_color.0),
+        (Some(p), _) => Ok((read_json(p, "observation")?, vec![])),
+        (None, Some(d)) => {
+            let (obs, warnings) = detect_folder(d, flags.laser.0, flags.spot_color.0)?;
+            Ok((obs, lrfcal::error::routine_notes(&warnings)))
+        }
         (None, None) => Err(Source::missing()),
     }
 }
 
-/// Run the image front-end on a dataset folder, printing its warnings and what it decided about
-/// the laser.
-pub fn detect_folder(dir: &Path, laser: LaserMode, color: SpotColor) -> Result<Observations> {
-    let ds = lrfcal::io::Dataset::open(dir)
-        .with_context(|| format!("cannot open dataset {}", dir.display()))?;
-    let opts = DetectOptions {
-        laser: laser.into(),
-        spot: SpotParams {
-            color,
-            ..Default::default()
-        },
-        retry: true,
-        overlay_dir: None,
-        keep_unrefined: false,
-    };
-    let n = ds.images.len();
+/// Run the image front-end on a dataset folder ([`lrfcal::detect::folder::detect_folder`]),
+/// printing its warnings and what it decided about the laser; the views with a board and the
+/// warnings.
+pub fn detect_folder(
+    dir: &Path,
+    laser: LaserMode,
+    color: SpotColor,
+) -> Result<(Observations, Vec<Warning>)> {
+    let n = lrfcal::io::Dataset::open(dir).map_or(0, |ds| ds.images.len());
     let bar = crate::ui::progress(n, "detecting");
-    let (obs, warnings) = detect_dataset(&ds, &opts, |k| bar.set_position(k));
+    let r = folder::detect_folder(dir, laser, color, |k| bar.set_position(k));
     bar.finish();
-    crate::ui::print_warnings(warnings.into_iter().map(|w| (w.view, w.message)));
-    let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
-    let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
-    eprintln!(
-        "{}: board found in {boards} of {n} images, laser spot in {spots}",
-        dir.display()
-    );
-    if laser == LaserMode::Auto {
-        let (visible, b, s) = lrfcal::calib::auto_laser_visible(&obs);
-        eprintln!(
-            "laser: {}",
-            if visible {
-                format!("visible (spots on {s} of {b} boards), calibrating with spot and range residuals")
-            } else if s > 0 {
-                format!("invisible (spots on only {s} of {b} boards: taken as reflections and ignored), calibrating from board planes and ranges")
-            } else {
-                "invisible (no spots found), calibrating from board planes and ranges".to_string()
-            }
-        );
+    let d = match r {
+        Ok(d) => d,
+        Err(FolderError::Open { dir, source }) => {
+            return Err(anyhow::Error::new(source)
+                .context(format!("cannot open dataset {}", dir.display())))
+        }
+        Err(e) => return Err(e.into()),
+    };
+    crate::ui::print_warnings(&d.warnings);
+    for l in &d.lines {
+        eprintln!("{l}");
     }
-    if boards == 0 {
-        anyhow::bail!(
-            "no board found in any image of {}; check board.toml (cols/rows count INNER corners)",
-            dir.display()
-        );
-    }
-    // views without a board carry no information for the calibration
-    let mut obs = obs;
-    obs.views.retain(|v| v.n_corners() > 0);
-    Ok(obs)
+    let d = d.board_views()?;
+    Ok((d.obs, d.warnings))
 }
 
 /// Observations with their scans: a dataset folder (corners detected, `scans/` read), or an
@@ -116,8 +104,6 @@ pub fn with_scans(
             .with_context(|| format!("cannot load dataset {}", d.display()))?,
         (None, None) => return Err(Source::missing()),
     };
-    for w in &warnings {
-        eprintln!("warning: {w}");
-    }
+    crate::ui::print_warnings(&warnings);
     Ok(obs)
 }

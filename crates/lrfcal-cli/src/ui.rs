@@ -4,10 +4,13 @@
 //!   nothing when stderr is a pipe or a file (a CI log or `2> err.txt` stays free of carriage
 //!   returns).
 //! - Warnings come in two levels: those that change the result or its trust are printed one by
-//!   one; routine ones (saturated spot pixels fitted as censored, corners left unrefined) are
-//!   counted in one line per kind with the views named (all of them stay in the result file).
+//!   one; routine ones (saturated spot pixels fitted as censored, unrefined corners left out,
+//!   the orientation convention), recognised by their [`lrfcal::error::WarningKind`], are counted
+//!   in one line per kind with the views named (the result file and the report list them too:
+//!   `Calibration::routine`).
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use lrfcal::error::Warning;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
 use std::sync::Arc;
 
@@ -116,65 +119,38 @@ pub fn progress(n: usize, what: &str) -> Progress {
     Progress { bar, plain: None }
 }
 
-/// Routine warning kinds: (substring of the message, one-line description).
-const ROUTINE: &[(&str, &str)] = &[
-    (
-        "spot saturated",
-        "spot saturated (clipped pixels fitted as censored observations)",
-    ),
-    (
-        "could not be refined",
-        "corner(s) the sub-pixel fit could not refine",
-    ),
-];
-
-/// The routine kind of a message, if it is one.
-fn routine_kind(message: &str) -> Option<usize> {
-    ROUTINE.iter().position(|(pat, _)| message.contains(pat))
-}
-
-/// Lines to print for `(view, message)` warnings: the ones that matter one by one, the routine
-/// ones one line per kind (up to 8 views named, then a count); `level` 0 (quiet) drops the
-/// routine ones, 2 (verbose) prints them one by one.
-pub fn warning_lines<I>(warnings: I, level: u8) -> Vec<String>
+/// Lines to print for `warnings`: the ones that change the result one by one, the routine ones
+/// ([`lrfcal::error::WarningLevel::Routine`], by their kind) one line per kind with up to 8 views
+/// named, then a count ([`lrfcal::error::routine_notes`]); `level` 0 (quiet) drops the routine
+/// ones, 2 (verbose) prints them one by one.
+pub fn warning_lines<'a, I>(warnings: I, level: u8) -> Vec<String>
 where
-    I: IntoIterator<Item = (Option<String>, String)>,
+    I: IntoIterator<Item = &'a Warning>,
 {
     let mut lines = Vec::new();
-    let mut routine: Vec<Vec<String>> = vec![Vec::new(); ROUTINE.len()];
-    for (view, message) in warnings {
-        match (routine_kind(&message), view) {
-            (Some(_), _) if level == 0 => {}
-            (Some(_), Some(v)) if level >= 2 => lines.push(format!("note: {v}: {message}")),
-            (Some(k), Some(v)) => routine[k].push(v),
-            (_, Some(v)) => lines.push(format!("warning: {v}: {message}")),
-            (_, None) => lines.push(format!("warning: {message}")),
+    let mut routine = Vec::new();
+    for w in warnings {
+        match (w.is_routine(), &w.view) {
+            (true, _) if level == 0 => {}
+            (true, Some(v)) if level >= 2 => lines.push(format!("note: {v}: {}", w.message)),
+            (true, None) if level >= 2 => lines.push(format!("note: {}", w.message)),
+            (true, _) => routine.push(w),
+            (false, Some(v)) => lines.push(format!("warning: {v}: {}", w.message)),
+            (false, None) => lines.push(format!("warning: {}", w.message)),
         }
     }
-    for (k, views) in routine.iter().enumerate() {
-        if views.is_empty() {
-            continue;
-        }
-        let shown: Vec<&str> = views.iter().take(8).map(String::as_str).collect();
-        let more = if views.len() > 8 {
-            format!(" and {} more", views.len() - 8)
-        } else {
-            String::new()
-        };
-        lines.push(format!(
-            "note: {} in {} view(s): {}{more}",
-            ROUTINE[k].1,
-            views.len(),
-            shown.join(", ")
-        ));
-    }
+    lines.extend(
+        lrfcal::error::routine_notes(routine)
+            .iter()
+            .map(|n| format!("note: {n}")),
+    );
     lines
 }
 
 /// Print [`warning_lines`] to stderr.
-pub fn print_warnings<I>(warnings: I)
+pub fn print_warnings<'a, I>(warnings: I)
 where
-    I: IntoIterator<Item = (Option<String>, String)>,
+    I: IntoIterator<Item = &'a Warning>,
 {
     for l in warning_lines(warnings, LEVEL.load(Ordering::Relaxed)) {
         eprintln!("{l}");
@@ -187,45 +163,59 @@ mod tests {
 
     #[test]
     fn routine_warnings_are_counted_in_one_line_and_others_kept() {
+        use lrfcal::error::WarningKind;
         let ws = vec![
-            (
-                Some("a.png".into()),
-                "spot saturated (3 px clipped, fitted as censored)".into(),
-            ),
-            (
-                Some("b.png".into()),
-                "spot saturated (9 px clipped, fitted as censored)".into(),
-            ),
-            (
-                Some("b.png".into()),
-                "2 corner(s) could not be refined (left out)".into(),
-            ),
-            (Some("c.png".into()), "range is an outlier".into()),
-            (None, "orientation of 1 of 3 boards chosen".into()),
+            Warning::spot_saturated(Some("a.png"), 3),
+            Warning::spot_saturated(Some("b.png"), 9),
+            Warning::corners_unrefined("b.png", 2, false),
+            Warning::view("c.png", "range is an outlier".into()).of_kind(WarningKind::Outlier),
+            Warning::orientation_chosen("c.png", "the ends look alike"),
+            Warning::global("range model misfit".into()).of_kind(WarningKind::RangeModel),
         ];
-        let l = warning_lines(ws.clone(), 1);
-        assert_eq!(l.len(), 4, "{l:?}");
+        let l = warning_lines(&ws, 1);
+        assert_eq!(l.len(), 5, "{l:?}");
+        // a result-changing warning is printed as it is, in the order met
         assert_eq!(l[0], "warning: c.png: range is an outlier");
-        assert_eq!(l[1], "warning: orientation of 1 of 3 boards chosen");
+        assert_eq!(l[1], "warning: range model misfit");
+        // a routine one is counted: one line per kind, its views named
         assert!(
-            l[2].starts_with("note: spot saturated") && l[2].ends_with("2 view(s): a.png, b.png")
+            l[2].starts_with("note: spot saturated") && l[2].ends_with("2 view(s): a.png, b.png"),
+            "{}",
+            l[2]
         );
-        assert!(l[3].contains("1 view(s): b.png"));
+        assert!(l[3].contains("1 view(s): b.png"), "{}", l[3]);
+        assert!(
+            l[4].starts_with("note: orientation chosen") && l[4].ends_with("1 view(s): c.png"),
+            "{}",
+            l[4]
+        );
         // --quiet keeps what changes the result, drops the routine notes.
-        let q = warning_lines(ws.clone(), 0);
+        let q = warning_lines(&ws, 0);
         assert_eq!(q, l[..2].to_vec());
         // --verbose lists the routine ones one by one.
-        let v = warning_lines(ws, 2);
-        assert_eq!(v.len(), 5, "{v:?}");
+        let v = warning_lines(&ws, 2);
+        assert_eq!(v.len(), 6, "{v:?}");
         assert!(v
             .iter()
             .any(|x| x == "note: b.png: 2 corner(s) could not be refined (left out)"));
     }
 
     #[test]
+    fn kept_unrefined_corners_are_printed_not_counted() {
+        let ws = [Warning::corners_unrefined("a.png", 4, true)];
+        let l = warning_lines(&ws, 1);
+        assert_eq!(
+            l,
+            ["warning: a.png: 4 corner(s) could not be refined (kept at the detector's position)"]
+        );
+    }
+
+    #[test]
     fn long_view_lists_are_cut_with_a_count() {
-        let ws = (0..20).map(|k| (Some(format!("{k:04}")), "spot saturated".to_string()));
-        let l = warning_lines(ws, 1);
+        let ws: Vec<Warning> = (0..20)
+            .map(|k| Warning::spot_saturated(Some(&format!("{k:04}")), 1))
+            .collect();
+        let l = warning_lines(&ws, 1);
         assert_eq!(l.len(), 1);
         assert!(
             l[0].contains("20 view(s)") && l[0].ends_with(" and 12 more"),

@@ -124,27 +124,6 @@ impl CalFlags {
     pub fn options(&self) -> Res<Options> {
         choice("lrf", &self.lrf, &[("1d", ())])
             .map_err(|e| usage(format!("{}; 2-D/3-D scanners are calibrated by the CLI (`lrfcal calibrate --lrf 2d|3d`) in this version", e.message)))?;
-        if let Some(rs) = self.range_sigma {
-            if !(rs.is_finite() && rs > 0.0) {
-                return Err(bad(format!(
-                    "range_sigma={rs} must be a positive number of mm"
-                )));
-            }
-        }
-        if !(self.outlier_alpha > 0.0 && self.outlier_alpha < 0.5) {
-            return Err(bad(format!(
-                "outlier_alpha={} must be in (0, 0.5)",
-                self.outlier_alpha
-            )));
-        }
-        if !(self.gamma.is_finite() && self.gamma > 0.0) {
-            return Err(bad(format!("gamma={} must be positive", self.gamma)));
-        }
-        if let Some(h) = self.huber {
-            if !(h.is_finite() && h > 0.0) {
-                return Err(bad(format!("huber={h} must be positive")));
-            }
-        }
         let kind = choice(
             "model",
             &self.model,
@@ -178,28 +157,27 @@ impl CalFlags {
                 ("offset+scale", (RangeModel::OffsetScale, false)),
             ],
         )?;
-        Ok(Options {
-            model: ModelOptions {
-                kind,
-                estimate_skew: self.skew,
-                center,
-                two_coeffs: !self.one_coeff,
-            },
+        // the range checks come after the choices here (the CLI's clap parses choices first)
+        lrfcal::calib::RunSettings {
+            model: kind,
             cost,
             gamma: self.gamma,
-            sigma_range_mm: self.range_sigma.unwrap_or(1.0),
-            estimate_range_noise: self.range_sigma.is_none(),
+            center,
+            skew: self.skew,
+            one_coeff: self.one_coeff,
+            range_sigma: self.range_sigma,
             outlier_alpha: self.outlier_alpha,
-            range_model_auto,
             camera_only: self.camera_only,
             allow_degenerate: self.allow_degenerate,
             huber: self.huber,
-            reject_outliers: !self.keep_outliers,
+            keep_outliers: self.keep_outliers,
             laser,
             range_model,
+            range_model_auto,
             linear_only: self.linear_only,
-            ..Options::default()
-        })
+        }
+        .options()
+        .map_err(|e| bad(e.to_string()))
     }
 }
 
@@ -234,16 +212,18 @@ pub fn calibrate(input: &Input, flags: &CalFlags) -> Res<Calibrated> {
         }
     }
     let mut notes = Vec::new();
+    let mut routine = Vec::new();
     let obs = match input {
         Input::Json(v) => observations_from_value(v.clone())?,
         Input::File(p) => read_observations(p)?,
         Input::Dataset(d) => {
             let laser = choice("laser", &flags.laser, &LASER)?;
             let color = choice("spot_color", &flags.spot_color, &SPOT_COLOR)?;
-            detect_folder(d, laser, color, &mut notes)?
+            detect_folder(d, laser, color, &mut notes, &mut routine)?
         }
     };
-    let cal = lrfcal::calibrate(&obs, &opts).map_err(|e| lib("calibration failed", e))?;
+    let mut cal = lrfcal::calibrate(&obs, &opts).map_err(|e| lib("calibration failed", e))?;
+    lrfcal::error::merge_routine(&mut cal.routine, routine);
     Ok(Calibrated { cal, obs, notes })
 }
 
@@ -260,11 +240,13 @@ pub fn observations_from_value(v: serde_json::Value) -> Res<Observations> {
             "observations are not a valid observation dict: {e}"
         ))
     })?;
-    check_extent("observations", &obs)?;
+    obs.check_extent("observations")
+        .map_err(|e| bad(e.to_string()))?;
     Ok(obs)
 }
 
-/// Read an observation file: the CLI's `fsutil::read_json(path, "observation")`.
+/// Read an observation file: the CLI's `fsutil::read_json(path, "observation")`, whose checks
+/// are the library's ([`Observations::from_json`]).
 pub fn read_observations(path: &Path) -> Res<Observations> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         bad(format!(
@@ -272,122 +254,26 @@ pub fn read_observations(path: &Path) -> Res<Observations> {
             path.display()
         ))
     })?;
-    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
-    if text.trim().is_empty() {
-        return Err(bad(format!("observation file {} is empty", path.display())));
-    }
-    let version = || {
-        serde_json::from_str::<serde_json::Value>(text)
-            .ok()
-            .and_then(|v| v.get("format_version").cloned())
-    };
-    match serde_json::from_str::<Observations>(text) {
-        Ok(obs) => {
-            check_extent(&path.display().to_string(), &obs)?;
-            if let Some(n) = version() {
-                return Err(bad(format!(
-                    "{} has format_version {n}, but observation files of this lrfcal {} have \
-                     none: a result file, or written by a newer lrfcal (update lrfcal)",
-                    path.display(),
-                    env!("CARGO_PKG_VERSION")
-                )));
-            }
-            Ok(obs)
-        }
-        Err(e) => {
-            let hint = match version() {
-                Some(v) => format!(
-                    " (it has format_version {v}: an lrfcal result file? observations come from \
-                     `lrfcal simulate` or the detector)"
-                ),
-                None => String::new(),
-            };
-            Err(bad(format!(
-                "{} is not a valid observation file{hint}: {e}",
-                path.display()
-            )))
-        }
-    }
+    Observations::from_json(&text, &path.display().to_string()).map_err(|e| bad(e.to_string()))
 }
 
-/// The CLI's `check_observation_extent`: corners all outside `image_size` name the image size.
-fn check_extent(what: &str, obs: &Observations) -> Res<()> {
-    let [w, h] = obs.image_size;
-    if w == 0 || h == 0 {
-        return Ok(());
-    }
-    let inside = |p: &[f64; 2]| {
-        p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= w as f64 - 0.5 && p[1] <= h as f64 - 0.5
-    };
-    let mut seen = 0usize;
-    let mut first_out: Option<(&str, [f64; 2])> = None;
-    for v in &obs.views {
-        for p in v.corners.iter().flatten() {
-            if !(p[0].is_finite() && p[1].is_finite()) {
-                continue;
-            }
-            seen += 1;
-            if inside(p) {
-                return Ok(());
-            }
-            first_out.get_or_insert((v.name.as_str(), *p));
-        }
-    }
-    match first_out {
-        Some((view, p)) => Err(bad(format!(
-            "{what}: every corner ({seen} of them) lies outside the {w}x{h} image of image_size \
-             (view '{view}' has one at ({:.1}, {:.1})): fix image_size to the size of the \
-             images the corners were detected in",
-            p[0], p[1]
-        ))),
-        None => Ok(()),
-    }
-}
-
-/// The CLI's `calibrate_cmd::detect_folder`: detect, note the warnings and the laser decision,
-/// keep the views with a board.
+/// The CLI's `input::detect_folder` ([`lrfcal::detect::folder::detect_folder`]): detect, note
+/// the warnings and the laser decision, count the routine warnings, keep the views with a board.
 fn detect_folder(
     dir: &Path,
     laser: LaserMode,
     color: lrfcal::detect::SpotColor,
     notes: &mut Vec<String>,
+    routine: &mut Vec<lrfcal::error::RoutineNote>,
 ) -> Res<Observations> {
-    let det_laser = match laser {
-        LaserMode::Auto => lrfcal::detect::LaserMode::Auto,
-        LaserMode::Visible => lrfcal::detect::LaserMode::Visible,
-        LaserMode::Invisible => lrfcal::detect::LaserMode::Invisible,
-    };
-    let (mut obs, warnings) =
-        detect_dataset(dir, det_laser, color, 1e-4, true, "cannot open dataset")?;
-    let n = obs.views.len();
-    notes.extend(warnings);
-    let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
-    let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
-    notes.push(format!(
-        "{}: board found in {boards} of {n} images, laser spot in {spots}",
-        dir.display()
-    ));
-    if matches!(laser, LaserMode::Auto) {
-        let (visible, b, s) = lrfcal::calib::auto_laser_visible(&obs);
-        notes.push(format!(
-            "laser: {}",
-            if visible {
-                format!("visible (spots on {s} of {b} boards), calibrating with spot and range residuals")
-            } else if s > 0 {
-                format!("invisible (spots on only {s} of {b} boards: taken as reflections and ignored), calibrating from board planes and ranges")
-            } else {
-                "invisible (no spots found), calibrating from board planes and ranges".to_string()
-            }
-        ));
-    }
-    if boards == 0 {
-        return Err(bad(format!(
-            "no board found in any image of {}; check board.toml (cols/rows count INNER corners)",
-            dir.display()
-        )));
-    }
-    obs.views.retain(|v| v.n_corners() > 0);
-    Ok(obs)
+    let d = lrfcal::detect::folder::detect_folder(dir, laser, color, |_| {})
+        .map_err(|e| bad(e.to_string()))?;
+    notes.extend(d.warnings.iter().map(|w| w.to_string()));
+    notes.extend(d.lines.iter().cloned());
+    *routine = lrfcal::error::routine_notes(&d.warnings);
+    d.board_views()
+        .map(|d| d.obs)
+        .map_err(|e| bad(e.to_string()))
 }
 
 /// `lrfcal detect DATASET`: every view (with or without a board) and the warnings as text.
@@ -594,7 +480,7 @@ pub fn detect_image(img: &RawImage, board: [f64; 3], flags: &DetectFlags) -> Res
             unrefined: d.unrefined.len(),
             edge_width_px: d.edge_width_px,
             oriented_by_colour: d.oriented_by_colour,
-            notes: d.notes,
+            notes: d.notes.into_iter().map(|w| w.message).collect(),
         }),
         Err(e @ (E::TooSmall { .. } | E::Io(_))) => Err(bad(e.to_string())),
         Err(e) => Ok(Found {

@@ -36,6 +36,7 @@ pub mod obs;
 pub mod refine;
 pub mod report;
 pub mod sim;
+pub mod stats;
 pub mod study;
 pub mod summary;
 pub mod undistort;

@@ -128,6 +128,122 @@ impl Default for Options {
     }
 }
 
+/// What a user sets for a run (the CLI's flags, the Python keywords): checked and mapped to
+/// [`Options`] in one place ([`RunSettings::options`]), so that both front ends refuse the same
+/// values with the same reason.
+#[derive(Clone, Copy, Debug)]
+pub struct RunSettings {
+    /// Distortion model.
+    pub model: crate::camera::ModelKind,
+    /// Cost of the refinement.
+    pub cost: CostKind,
+    /// Spot weight of the paper's cost (eq. 33).
+    pub gamma: f64,
+    /// Distortion centre free or tied to the principal point.
+    pub center: CenterMode,
+    /// Estimate the skew.
+    pub skew: bool,
+    /// One distortion coefficient instead of two.
+    pub one_coeff: bool,
+    /// Imposed range noise (mm); `None`: estimated.
+    pub range_sigma: Option<f64>,
+    /// False-alarm rate of the outlier test.
+    pub outlier_alpha: f64,
+    /// Calibrate the camera alone.
+    pub camera_only: bool,
+    /// Report a result whose parameters are not all determined.
+    pub allow_degenerate: bool,
+    /// Huber threshold (`None`: plain least squares).
+    pub huber: Option<f64>,
+    /// Keep the outliers (no rejection).
+    pub keep_outliers: bool,
+    /// How the laser is seen.
+    pub laser: LaserMode,
+    /// Range model.
+    pub range_model: RangeModel,
+    /// Choose the range model from the data ([`Options::range_model_auto`]).
+    pub range_model_auto: bool,
+    /// Report the linear estimate.
+    pub linear_only: bool,
+}
+
+/// A setting out of its range: its name (snake_case, as the Python keyword; the CLI flag is
+/// [`SettingError::flag`]), the value given and what it must be.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{setting}={value} {must}")]
+pub struct SettingError {
+    /// The setting's name.
+    pub setting: &'static str,
+    /// The value given.
+    pub value: f64,
+    /// What it must be ("must be positive").
+    pub must: &'static str,
+}
+
+impl SettingError {
+    /// The message with the CLI's flag: `--range-sigma -1 must be a positive number of mm`.
+    pub fn flag(&self) -> String {
+        format!(
+            "--{} {} {}",
+            self.setting.replace('_', "-"),
+            self.value,
+            self.must
+        )
+    }
+}
+
+impl RunSettings {
+    /// The [`Options`] of these settings, after the range checks (in this order: range sigma,
+    /// outlier alpha, gamma, Huber).
+    pub fn options(&self) -> std::result::Result<Options, SettingError> {
+        let err = |setting, value, must| {
+            Err(SettingError {
+                setting,
+                value,
+                must,
+            })
+        };
+        if let Some(rs) = self.range_sigma {
+            if !(rs.is_finite() && rs > 0.0) {
+                return err("range_sigma", rs, "must be a positive number of mm");
+            }
+        }
+        if !(self.outlier_alpha > 0.0 && self.outlier_alpha < 0.5) {
+            return err("outlier_alpha", self.outlier_alpha, "must be in (0, 0.5)");
+        }
+        if !(self.gamma.is_finite() && self.gamma > 0.0) {
+            return err("gamma", self.gamma, "must be positive");
+        }
+        if let Some(h) = self.huber {
+            if !(h.is_finite() && h > 0.0) {
+                return err("huber", h, "must be positive");
+            }
+        }
+        Ok(Options {
+            model: ModelOptions {
+                kind: self.model,
+                estimate_skew: self.skew,
+                center: self.center,
+                two_coeffs: !self.one_coeff,
+            },
+            cost: self.cost,
+            gamma: self.gamma,
+            sigma_range_mm: self.range_sigma.unwrap_or(1.0),
+            estimate_range_noise: self.range_sigma.is_none(),
+            outlier_alpha: self.outlier_alpha,
+            range_model_auto: self.range_model_auto,
+            camera_only: self.camera_only,
+            allow_degenerate: self.allow_degenerate,
+            huber: self.huber,
+            reject_outliers: !self.keep_outliers,
+            laser: self.laser,
+            range_model: self.range_model,
+            linear_only: self.linear_only,
+            ..Options::default()
+        })
+    }
+}
+
 pub(super) fn yes() -> bool {
     true
 }
@@ -142,6 +258,53 @@ pub fn effective_range_model(m: RangeModel, one_d: bool) -> RangeModel {
         (RangeModel::Offset, true) => RangeModel::None,
         (RangeModel::OffsetScale, true) => RangeModel::Scale,
         (m, _) => m,
+    }
+}
+
+#[cfg(test)]
+mod settings_checks {
+    use super::*;
+
+    #[test]
+    fn out_of_range_settings_are_named_for_both_front_ends() {
+        let ok = RunSettings {
+            model: crate::camera::ModelKind::Division,
+            cost: CostKind::Ml,
+            gamma: 5.0,
+            center: CenterMode::Free,
+            skew: false,
+            one_coeff: false,
+            range_sigma: None,
+            outlier_alpha: 1e-3,
+            camera_only: false,
+            allow_degenerate: false,
+            huber: None,
+            keep_outliers: true,
+            laser: LaserMode::Auto,
+            range_model: RangeModel::None,
+            range_model_auto: true,
+            linear_only: false,
+        };
+        let o = ok.options().expect("default settings");
+        assert!(!o.reject_outliers && o.estimate_range_noise && o.model.two_coeffs);
+        let e = RunSettings {
+            range_sigma: Some(-1.0),
+            ..ok
+        }
+        .options()
+        .expect_err("negative range sigma");
+        assert_eq!(
+            e.to_string(),
+            "range_sigma=-1 must be a positive number of mm"
+        );
+        assert_eq!(e.flag(), "--range-sigma -1 must be a positive number of mm");
+        let e = RunSettings {
+            huber: Some(0.0),
+            ..ok
+        }
+        .options()
+        .expect_err("zero huber");
+        assert_eq!(e.setting, "huber");
     }
 }
 

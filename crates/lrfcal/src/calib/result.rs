@@ -222,7 +222,12 @@ pub struct Calibration {
     pub metrics: Metrics,
     pub uncertainty: Uncertainty,
     pub views: Vec<ViewResult>,
+    /// What changes the result or its trust, one by one.
     pub warnings: Vec<Warning>,
+    /// Routine warnings (saturated spot pixels fitted as censored, unrefined corners left out,
+    /// the orientation convention), counted in one entry per kind with the views they name.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub routine: Vec<crate::error::RoutineNote>,
     pub board: crate::obs::Board,
     /// Covariance of the global parameters in the layout of [`PARAM_NAMES`] (division `c0, c1`
     /// are `l1 S^2, l2 S^4` with `S = covariance_scale`).

@@ -63,13 +63,7 @@ pub struct Solution {
     pub noise: Option<NoiseReport>,
 }
 
-pub(super) fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
+pub(super) use crate::stats::median_owned as median;
 
 pub(super) fn finish(p: &JointProblem, s: State, iterations: usize) -> Solution {
     let mut ne = Normal::zeros(NG, p.n_blocks());

@@ -151,6 +151,8 @@ pub(super) fn write_up(
             "only {used_views} views survived: the result is not trustworthy"
         )));
     }
+    let routine = crate::error::routine_notes(&warnings);
+    warnings.retain(|w| !w.is_routine());
     Calibration {
         format_version: FORMAT_VERSION,
         status: status_ok(),
@@ -160,6 +162,7 @@ pub(super) fn write_up(
         uncertainty: unc,
         views,
         warnings,
+        routine,
         board: obs.board,
         covariance: (0..NG)
             .map(|i| (0..NG).map(|j| cov[(i, j)]).collect())

@@ -2,7 +2,7 @@
 
 use super::{
     detect_image_with, ChessboardDetector, DetectError, DetectOptions, Detector, ImageDetection,
-    Warning,
+    Warning, WarningKind,
 };
 use crate::io::{load_image, Dataset};
 use crate::obs::{Observations, View};
@@ -99,10 +99,11 @@ pub fn detect_dataset_with(
                             .is_err()
                             || crate::io::write_atomic(&p, &bytes).is_err()
                         {
-                            warns.push(Warning {
-                                view: Some(e.name.clone()),
-                                message: format!("could not write overlay {}", p.display()),
-                            });
+                            warns.push(Warning::new(
+                                WarningKind::OutputNotWritten,
+                                Some(&e.name),
+                                format!("could not write overlay {}", p.display()),
+                            ));
                         }
                     }
                     Ok(d)
@@ -111,36 +112,27 @@ pub fn detect_dataset_with(
                 Ok(d) => {
                     view.corners = d.corners.clone();
                     if !d.unrefined.is_empty() {
-                        let how = if opts.keep_unrefined {
-                            "kept at the detector's position"
-                        } else {
+                        if !opts.keep_unrefined {
                             for &i in &d.unrefined {
                                 view.corners[i] = None;
                             }
-                            "left out"
-                        };
-                        warns.push(Warning {
-                            view: Some(e.name.clone()),
-                            message: format!(
-                                "{} corner(s) could not be refined ({how})",
-                                d.unrefined.len()
-                            ),
-                        });
+                        }
+                        warns.push(Warning::corners_unrefined(
+                            &e.name,
+                            d.unrefined.len(),
+                            opts.keep_unrefined,
+                        ));
                     }
                     view.laser_px = d.spot.map(|s| s.px);
                     view.laser_px_cov = d.spot.and_then(|s| s.cov);
                     by_colour = d.oriented_by_colour;
-                    for n in d.notes {
-                        warns.push(Warning {
-                            view: Some(e.name.clone()),
-                            message: n,
-                        });
-                    }
+                    warns.extend(d.notes.into_iter().map(|n| n.in_view(&e.name)));
                 }
-                Err(err) => warns.push(Warning {
-                    view: Some(e.name.clone()),
-                    message: format!("view skipped: {err}"),
-                }),
+                Err(err) => warns.push(Warning::new(
+                    WarningKind::ViewSkipped,
+                    Some(&e.name),
+                    format!("view skipped: {err}"),
+                )),
             }
             let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             progress(k);
@@ -150,15 +142,11 @@ pub fn detect_dataset_with(
     let mut warnings: Vec<Warning> = ds
         .warnings
         .iter()
-        .map(|w| Warning {
-            view: None,
-            message: w.to_string(),
-        })
+        .map(|w| Warning::new(WarningKind::DatasetEntry, None, w.to_string()))
         .collect();
     let found: Vec<&(View, Vec<Warning>, bool)> =
         results.iter().filter(|r| r.0.n_corners() > 0).collect();
-    let n_dir = found.iter().filter(|r| !r.2).count();
-    if n_dir > 0 {
+    if found.iter().any(|r| !r.2) {
         let why = if (board.cols + board.rows).is_multiple_of(2) {
             format!(
                 "the board has {}x{} squares (odd x odd or even x even), so its two ends look alike",
@@ -168,13 +156,9 @@ pub fn detect_dataset_with(
         } else {
             "the corner-square colour could not be read".to_string()
         };
-        warnings.push(Warning {
-            view: None,
-            message: format!(
-                "orientation of {n_dir} of {} boards chosen with corner 0 towards the image top-left: {why}; a board turned by more than 90 degrees between views would be labelled inconsistently",
-                found.len()
-            ),
-        });
+        for r in found.iter().filter(|r| !r.2) {
+            warnings.push(Warning::orientation_chosen(&r.0.name, &why));
+        }
     }
     let mut views = Vec::with_capacity(results.len());
     for (v, w, _) in results {

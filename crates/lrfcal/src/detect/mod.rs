@@ -43,6 +43,7 @@
 
 pub mod fast;
 pub mod finder;
+pub mod folder;
 pub mod gradient;
 pub mod grid;
 pub mod imgops;
@@ -184,21 +185,8 @@ impl Default for DetectOptions {
     }
 }
 
-/// A non-fatal problem, attached to a view where there is one.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Warning {
-    pub view: Option<String>,
-    pub message: String,
-}
-
-impl std::fmt::Display for Warning {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match &self.view {
-            Some(v) => write!(f, "{v}: {}", self.message),
-            None => write!(f, "{}", self.message),
-        }
-    }
-}
+/// A non-fatal problem, attached to a view where there is one: the library's one warning type.
+pub use crate::error::{Warning, WarningKind};
 
 /// What was found in one image.
 #[derive(Clone, Debug, PartialEq)]
@@ -221,7 +209,8 @@ pub struct ImageDetection {
     /// Which sub-pixel estimate the view kept: "x-junction" ([`subpix`]) or "gradient"
     /// ([`gradient`]), whichever set lies closer to a smooth surface.
     pub refined_by: &'static str,
-    pub notes: Vec<String>,
+    /// What the detection noted (no view named: the dataset names it).
+    pub notes: Vec<Warning>,
 }
 
 /// Detect board corners (and spot, unless `laser` is `Invisible`) in one RGB image, with the
@@ -365,14 +354,15 @@ pub fn detect_image_with(
             }
             if let Some(s) = sp {
                 if s.saturated > 0 {
-                    out.notes.push(format!(
-                        "spot saturated ({} px clipped, fitted as censored)",
-                        s.saturated
-                    ));
+                    out.notes.push(Warning::spot_saturated(None, s.saturated));
                 }
             }
         } else if laser == LaserMode::Visible {
-            out.notes.push("no laser spot found on the board".into());
+            out.notes.push(Warning::new(
+                WarningKind::SpotNotFound,
+                None,
+                "no laser spot found on the board".into(),
+            ));
         }
         out.spot = sp;
         if sp.is_none() && !gray_img {

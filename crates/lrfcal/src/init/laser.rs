@@ -56,13 +56,7 @@ pub fn beam_from_spots(spots: &[Vector3<f64>], ranges: &[Option<f64>]) -> Option
     Some(Beam::new(o, d))
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    let k = v.len() / 2;
-    *v.select_nth_unstable_by(k, f64::total_cmp).1
-}
+use crate::stats::median_owned as median;
 
 /// [`beam_from_spots`] with outlier trimming: spots far off the line through the others (a
 /// reflection, a wrong blob) and ranges that disagree with the others' origin (a bad reading) are

@@ -240,13 +240,7 @@ fn view_rms(camera: &Camera, h: &Matrix3<f64>, pair: &ViewPair) -> f64 {
     (s / n.max(1) as f64).sqrt()
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
+use crate::stats::median_owned as median;
 
 /// Run the linear stages, rejecting views that do not fit the linear model (a mislabelled board
 /// would otherwise corrupt the shared distortion centre and intrinsics).

@@ -209,13 +209,7 @@ pub fn load(
         ..Default::default()
     };
     let (mut obs, dw) = crate::detect::detect_dataset(&ds, &opts, |_| {});
-    let mut warnings: Vec<Warning> = dw
-        .into_iter()
-        .map(|w| Warning {
-            view: w.view,
-            message: w.message,
-        })
-        .collect();
+    let mut warnings: Vec<Warning> = dw;
     let rep = attach_scans(&mut obs, root, unit);
     warnings.extend(rep.warnings);
     Ok((obs, warnings))

@@ -202,11 +202,4 @@ impl LrfCalibration {
     }
 }
 
-pub(super) fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    let k = v.len() / 2;
-    v.select_nth_unstable_by(k, f64::total_cmp);
-    v[k]
-}
+pub(super) use crate::stats::median_owned as median;

@@ -428,12 +428,7 @@ pub struct AngularStep {
 }
 
 fn median_of(mut v: Vec<f64>) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    let k = v.len() / 2;
-    v.select_nth_unstable_by(k, f64::total_cmp);
-    Some(v[k])
+    crate::stats::median_mut(&mut v)
 }
 
 /// The scan's [`AngularStep`], measured from its points (those with `keep`):

@@ -148,7 +148,7 @@ pub fn laser_hat(
     Some(out)
 }
 
-use crate::validate::stats::ln_gamma;
+use crate::stats::ln_gamma;
 
 /// Continued fraction of the incomplete beta (Numerical Recipes `betacf`).
 fn beta_cf(a: f64, b: f64, x: f64) -> f64 {

@@ -207,31 +207,37 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
         m.cost
     );
 
-    warnings_section(&mut s, &cal.warnings);
+    warnings_section(&mut s, &cal.warnings, &cal.routine);
 
     // Views
-    let _ = writeln!(
-        s,
-        "<h2>Views</h2><table id=\"views\"><tr><th class=\"l\">view</th><th>used</th><th>laser used</th><th>corners</th>\
-         <th>corner RMS (px)</th><th>spot residual (px)</th><th>range (mm)</th><th>range residual (mm)</th><th class=\"l\">reason / note</th></tr>"
+    let _ = writeln!(s, "<h2>Views</h2>");
+    views_table(
+        &mut s,
+        &[
+            ("corner RMS (px)", ""),
+            ("spot residual (px)", ""),
+            ("range (mm)", ""),
+            ("range residual (mm)", ""),
+            ("reason / note", "l"),
+        ],
+        cal.views.iter().map(|v| {
+            (
+                ViewHead {
+                    name: &v.name,
+                    used: v.used,
+                    laser_used: v.laser_used,
+                    n_corners: v.n_corners,
+                },
+                vec![
+                    opt(v.corner_rms_px, 4),
+                    opt(v.spot_residual_px, 3),
+                    opt(v.range_mm, 1),
+                    opt(v.range_residual_mm, 3),
+                    esc(v.reason.as_deref().unwrap_or("")),
+                ],
+            )
+        }),
     );
-    for v in &cal.views {
-        let _ = writeln!(
-            s,
-            "<tr class=\"{}\"><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td></tr>",
-            if v.used { "used" } else { "rejected" },
-            esc(&v.name),
-            if v.used { "yes" } else { "<b>no</b>" },
-            if v.laser_used { "yes" } else { "no" },
-            v.n_corners,
-            opt(v.corner_rms_px, 4),
-            opt(v.spot_residual_px, 3),
-            opt(v.range_mm, 1),
-            opt(v.range_residual_mm, 3),
-            esc(v.reason.as_deref().unwrap_or(""))
-        );
-    }
-    let _ = writeln!(s, "</table>");
 
     // Residuals
     let _ = writeln!(s, "<h2 id=\"residuals\">Residuals</h2><div class=\"grid\">");
@@ -367,9 +373,70 @@ pub(super) fn page_foot(s: &mut String, format: &str) {
     );
 }
 
-/// The report's warnings section (`id="warnings"`, one `li.warn` per warning), shared by the
-/// 1-D and the 2-D / 3-D report.
-pub(super) fn warnings_section(s: &mut String, warnings: &[crate::calib::Warning]) {
+/// The first columns of a row of the views table, the same in every report.
+pub(super) struct ViewHead<'a> {
+    pub name: &'a str,
+    pub used: bool,
+    pub laser_used: bool,
+    pub n_corners: usize,
+}
+
+/// The views table (`id="views"`): view, used, laser used, corners, then the columns `cols`
+/// (header, cell class: "" right-aligned numbers, "l" left-aligned text) whose cells (HTML,
+/// escaped by the caller) each row brings; a row of a view not used has class `rejected`.
+pub(super) fn views_table<'a>(
+    s: &mut String,
+    cols: &[(&str, &str)],
+    rows: impl IntoIterator<Item = (ViewHead<'a>, Vec<String>)>,
+) {
+    use std::fmt::Write;
+    let class = |c: &str| {
+        if c.is_empty() {
+            String::new()
+        } else {
+            format!(" class=\"{c}\"")
+        }
+    };
+    let _ = write!(
+        s,
+        "<table id=\"views\"><tr><th class=\"l\">view</th><th>used</th><th>laser used</th><th>corners</th>"
+    );
+    for (h, c) in cols {
+        let _ = write!(
+            s,
+            "<th{}>{}</th>",
+            class(c.split(' ').next().unwrap_or("")),
+            esc(h)
+        );
+    }
+    let _ = writeln!(s, "</tr>");
+    for (v, cells) in rows {
+        let _ = write!(
+            s,
+            "<tr class=\"{}\"><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td>",
+            if v.used { "used" } else { "rejected" },
+            esc(v.name),
+            if v.used { "yes" } else { "<b>no</b>" },
+            if v.laser_used { "yes" } else { "no" },
+            v.n_corners,
+        );
+        for (k, cell) in cells.iter().enumerate() {
+            let c = cols.get(k).map_or("", |c| c.1);
+            let _ = write!(s, "<td{}>{cell}</td>", class(c));
+        }
+        let _ = writeln!(s, "</tr>");
+    }
+    let _ = writeln!(s, "</table>");
+}
+
+/// The report's warnings section (`id="warnings"`, one `li.warn` per warning that changes the
+/// result), then the routine ones counted per kind with every view they name (`id="routine"`,
+/// one `li.routine` per kind), shared by the 1-D and the 2-D / 3-D report.
+pub(super) fn warnings_section(
+    s: &mut String,
+    warnings: &[crate::calib::Warning],
+    routine: &[crate::error::RoutineNote],
+) {
     use std::fmt::Write;
     let _ = writeln!(s, "<h2>Warnings</h2>");
     if warnings.is_empty() {
@@ -378,6 +445,23 @@ pub(super) fn warnings_section(s: &mut String, warnings: &[crate::calib::Warning
         let _ = writeln!(s, "<ul id=\"warnings\">");
         for w in warnings {
             let _ = writeln!(s, "<li class=\"warn\">{}</li>", esc(&w.to_string()));
+        }
+        let _ = writeln!(s, "</ul>");
+    }
+    if !routine.is_empty() {
+        let _ = writeln!(
+            s,
+            "<p>Routine notes (expected on good data; the result stands):</p><ul id=\"routine\">"
+        );
+        for n in routine {
+            let _ = writeln!(
+                s,
+                "<li class=\"routine\" data-kind=\"{}\">{}: {} view(s): {}</li>",
+                n.kind,
+                esc(&n.message),
+                n.views.len(),
+                esc(&n.views.join(", "))
+            );
         }
         let _ = writeln!(s, "</ul>");
     }

@@ -18,7 +18,9 @@
 //! with the camera-frame board plane `n_i . X = d_i` of the view's pose (the residual the joint
 //! refinement minimises, before the range-noise weighting of [`crate::lrf::problem`]).
 
-use super::html::{esc, figure, opt, page_foot, page_head, warnings_section};
+use super::html::{
+    esc, figure, opt, page_foot, page_head, views_table, warnings_section, ViewHead,
+};
 use super::plots::{svg, view_bar_chart, view_chart, view_color, views_width, BarPair, BarText};
 use crate::calib::{CameraResult, Uncertainty};
 use crate::camera::ModelKind;
@@ -324,37 +326,47 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
         m.iterations
     );
 
-    warnings_section(&mut s, &cal.warnings);
+    warnings_section(&mut s, &cal.warnings, &[]);
 
     // Views
     let scans = obs.map(|o| scans(cal, o));
-    let _ = writeln!(
-        s,
-        "<h2>Views</h2><table id=\"views\"><tr><th class=\"l\">view</th><th>used</th><th>laser used</th><th>corners</th>\
-         <th>corner RMS (px)</th><th>scan points</th><th>board candidates</th><th>board points</th><th>outliers</th>\
-         <th>point-to-plane median (mm)</th><th>point-to-plane RMS (mm)</th><th class=\"l\">board point indices</th><th class=\"l\">reason / note</th></tr>"
+    let _ = writeln!(s, "<h2>Views</h2>");
+    views_table(
+        &mut s,
+        &[
+            ("corner RMS (px)", ""),
+            ("scan points", ""),
+            ("board candidates", ""),
+            ("board points", ""),
+            ("outliers", ""),
+            ("point-to-plane median (mm)", ""),
+            ("point-to-plane RMS (mm)", ""),
+            ("board point indices", "l idx"),
+            ("reason / note", "l"),
+        ],
+        cal.views.iter().map(|v| {
+            (
+                ViewHead {
+                    name: &v.name,
+                    used: v.used,
+                    laser_used: v.laser_used,
+                    n_corners: v.n_corners,
+                },
+                vec![
+                    opt(v.corner_rms_px, 4),
+                    v.n_scan_points.to_string(),
+                    v.n_candidates.to_string(),
+                    v.n_board_points.to_string(),
+                    v.n_outliers.to_string(),
+                    opt(v.point_plane_median_mm, 3),
+                    opt(v.point_plane_rms_mm, 3),
+                    esc(&index_ranges(&v.board_point_indices, 4)),
+                    esc(v.reason.as_deref().unwrap_or("")),
+                ],
+            )
+        }),
     );
-    for v in &cal.views {
-        let _ = writeln!(
-            s,
-            "<tr class=\"{}\"><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"l idx\">{}</td><td class=\"l\">{}</td></tr>",
-            if v.used { "used" } else { "rejected" },
-            esc(&v.name),
-            if v.used { "yes" } else { "<b>no</b>" },
-            if v.laser_used { "yes" } else { "no" },
-            v.n_corners,
-            opt(v.corner_rms_px, 4),
-            v.n_scan_points,
-            v.n_candidates,
-            v.n_board_points,
-            v.n_outliers,
-            opt(v.point_plane_median_mm, 3),
-            opt(v.point_plane_rms_mm, 3),
-            esc(&index_ranges(&v.board_point_indices, 4)),
-            esc(v.reason.as_deref().unwrap_or(""))
-        );
-    }
-    let _ = writeln!(s, "</table><p>Board point indices (first runs; all of them in the result file, <code>views[].board_point_indices</code>) count the scan's points in file order after NaN, infinite and zero-range points are dropped.</p>");
+    let _ = writeln!(s, "<p>Board point indices (first runs; all of them in the result file, <code>views[].board_point_indices</code>) count the scan's points in file order after NaN, infinite and zero-range points are dropped.</p>");
 
     // Residuals
     let _ = writeln!(

@@ -105,24 +105,39 @@ fn image_dims(cal: &Calibration, width: u32) -> (u32, f64, f64) {
     (((plot_w * h / w) + 100.0) as u32, w, h)
 }
 
+/// A chart over the image plane of a `w` x `h` image (u right, v down, pixel centres at integer
+/// coordinates), its axes drawn without a mesh.
+fn image_chart<'a, 'b>(
+    root: &'a Area<'b>,
+    caption: &str,
+    w: f64,
+    h: f64,
+) -> Result<
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    Box<dyn std::error::Error>,
+> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, TITLE)
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("u (px)")
+        .y_desc("v (px)")
+        .label_style(FONT)
+        .draw()?;
+    Ok(chart)
+}
+
 /// Where the corners fell, on a grid of cells; empty cells hatched (red on the border, where
 /// coverage decides the distortion estimate).
 pub fn coverage(cal: &Calibration, corners: &[ViewCorners], cov: &Coverage) -> String {
     let (height, w, h) = image_dims(cal, 600);
     svg("corner coverage", 600, height, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption("Corner coverage of the image", TITLE)
-            .margin(12)
-            .x_label_area_size(35)
-            .y_label_area_size(55)
-            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("u (px)")
-            .y_desc("v (px)")
-            .label_style(FONT)
-            .draw()?;
+        let mut chart = image_chart(root, "Corner coverage of the image", w, h)?;
         let (cw, ch) = (w / cov.nx as f64, h / cov.ny as f64);
         let maxc = cov.counts.iter().copied().max().unwrap_or(1).max(1) as f64;
         chart.draw_series(
@@ -210,19 +225,7 @@ pub fn distortion_field(cal: &Calibration, field: &Field) -> String {
     let (height, w, h) = image_dims(cal, 600);
     svg("distortion field", 600, height, |root| {
         let max = field.max_norm().max(1e-9);
-        let mut chart = ChartBuilder::on(root)
-            .caption(format!("Distortion field (max {max:.1} px)"), TITLE)
-            .margin(12)
-            .x_label_area_size(35)
-            .y_label_area_size(55)
-            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("u (px)")
-            .y_desc("v (px)")
-            .label_style(FONT)
-            .draw()?;
+        let mut chart = image_chart(root, &format!("Distortion field (max {max:.1} px)"), w, h)?;
         let (sx, sy) = (w / (field.nx - 1) as f64, h / (field.ny - 1) as f64);
         chart.draw_series(field.px.iter().zip(&field.disp).map(|(p, d)| {
             let style = match d {

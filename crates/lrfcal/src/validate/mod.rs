@@ -21,7 +21,7 @@ mod kfold;
 pub(crate) mod range_model;
 mod scans;
 mod split;
-pub(crate) mod stats;
+pub(crate) use crate::stats;
 
 pub use bootstrap::{
     bootstrap, param_values, resample, resample_m, BootstrapOptions, BootstrapReport, ParamSpread,

@@ -5,14 +5,7 @@ use super::Candidate;
 use crate::detect::imgops::Plane;
 use crate::obs::Board;
 
-pub(super) fn median(v: &mut [f32]) -> Option<f32> {
-    if v.is_empty() {
-        return None;
-    }
-    let m = v.len() / 2;
-    let (_, x, _) = v.select_nth_unstable_by(m, |a, b| a.total_cmp(b));
-    Some(*x)
-}
+pub(super) use crate::stats::median_mut as median;
 
 /// Coarse search (steps 1 and 2 of the module docs) on 2x2 block means of the board's pixels:
 /// a quarter of the homography mappings and pixels to sort, and averaging (unlike a stride-2

@@ -1,20 +1,67 @@
-//! Small statistics helpers: chi-square tail, robust scale, sample standard deviation.
+//! Statistics shared by every stage: the one [`median`] of the crate (its even-length rule
+//! documented there), robust scale, sample standard deviation, RMS, the chi-square tail and the
+//! Mahalanobis form. A neutral module: `refine`, `calib`, `lrf`, `validate` and `study` use it and
+//! it uses none of them.
 
 use nalgebra::{DMatrix, DVector};
 
-/// Median (NaN for an empty slice).
-pub fn median(v: &[f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
+/// A value [`median_mut`] can order: `f64` and `f32`, compared by `total_cmp` (a NaN sorts
+/// above every number, so it never panics the sort).
+pub trait Sample: Copy {
+    /// Total order.
+    fn cmp_total(&self, other: &Self) -> std::cmp::Ordering;
+    /// The midpoint `(a + b) / 2`.
+    fn midpoint_of(a: Self, b: Self) -> Self;
+}
+
+impl Sample for f64 {
+    fn cmp_total(&self, other: &Self) -> std::cmp::Ordering {
+        self.total_cmp(other)
     }
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
+    fn midpoint_of(a: Self, b: Self) -> Self {
+        0.5 * (a + b)
+    }
+}
+
+impl Sample for f32 {
+    fn cmp_total(&self, other: &Self) -> std::cmp::Ordering {
+        self.total_cmp(other)
+    }
+    fn midpoint_of(a: Self, b: Self) -> Self {
+        0.5 * (a + b)
+    }
+}
+
+/// The median of `v`, reordering `v` (no allocation, O(n)); `None` when empty.
+///
+/// The even-length rule, the one of the whole crate: the mean of the two middle values
+/// (`[1, 2, 3, 4]` -> 2.5), the textbook sample median, unbiased for a symmetric distribution
+/// (the upper middle alone is biased up by half a gap, which shows in small samples such as a
+/// handful of views).
+pub fn median_mut<T: Sample>(v: &mut [T]) -> Option<T> {
     let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+    if n == 0 {
+        return None;
     }
+    let k = n / 2;
+    let (lower, upper, _) = v.select_nth_unstable_by(k, T::cmp_total);
+    let upper = *upper;
+    if n % 2 == 1 {
+        return Some(upper);
+    }
+    let below = lower.iter().copied().max_by(T::cmp_total).unwrap_or(upper);
+    Some(T::midpoint_of(below, upper))
+}
+
+/// The median of `v` ([`median_mut`]'s even-length rule: the mean of the two middle values);
+/// NaN for an empty slice.
+pub fn median(v: &[f64]) -> f64 {
+    median_mut(&mut v.to_vec()).unwrap_or(f64::NAN)
+}
+
+/// [`median`] of an owned vector (reordered in place, no copy); NaN when empty.
+pub fn median_owned(mut v: Vec<f64>) -> f64 {
+    median_mut(&mut v).unwrap_or(f64::NAN)
 }
 
 /// Robust standard deviation `1.4826 * MAD` (consistent for a Gaussian) and the median.
@@ -160,6 +207,32 @@ mod tests {
         // dof 1 at the 95% point
         assert!((chi2_sf(3.841_458_820_694_124, 1) - 0.05).abs() < 1e-9);
         assert!((chi2_sf(6.634_896_601_021_214, 1) - 0.01).abs() < 1e-9);
+    }
+
+    #[test]
+    fn median_takes_the_mean_of_the_two_middles_for_even_lengths() {
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert_eq!(median(&[5.0, 1.0, 3.0]), 3.0);
+        assert_eq!(median(&[7.0]), 7.0);
+        assert!(median(&[]).is_nan());
+        // duplicates at the middle
+        assert_eq!(median(&[1.0, 2.0, 2.0, 9.0]), 2.0);
+        let mut f = [3.0f32, 1.0, 4.0, 2.0];
+        assert_eq!(median_mut(&mut f), Some(2.5));
+        // a NaN does not panic; it sorts above the numbers
+        assert_eq!(median(&[f64::NAN, 1.0, 2.0]), 2.0);
+        // against a sort, on every length up to 9
+        for n in 1..10usize {
+            let v: Vec<f64> = (0..n).map(|i| ((i * 7919) % 13) as f64).collect();
+            let mut s = v.clone();
+            s.sort_by(f64::total_cmp);
+            let want = if n % 2 == 1 {
+                s[n / 2]
+            } else {
+                0.5 * (s[n / 2 - 1] + s[n / 2])
+            };
+            assert_eq!(median(&v), want, "n {n}");
+        }
     }
 
     #[test]

@@ -1,0 +1,130 @@
+//! Bad-input cases: command-line values.
+
+use super::fixtures::*;
+use serde_json::json;
+
+pub fn cases() -> Vec<Case> {
+    vec![
+        // ---------------------------------------------------------------- command-line values
+        c(
+            "command line",
+            "negative --range-sigma",
+            vec![file("obs.json", obs())],
+            calib(&["--range-sigma=-1"]),
+            1,
+            &["--range-sigma", "positive"],
+        ),
+        c(
+            "command line",
+            "negative --range-sigma as a separate word",
+            vec![file("obs.json", obs())],
+            calib(&["--range-sigma", "-1"]),
+            1,
+            &["--range-sigma", "positive"],
+        ),
+        c(
+            "command line",
+            "negative render blur (simulate --render --blur -1)",
+            vec![],
+            cli(&["simulate", "--render", "--blur", "-1", "-o", "ds"]),
+            1,
+            &["--blur", "non-negative"],
+        ),
+        c(
+            "command line",
+            "zero --gamma",
+            vec![file("obs.json", obs())],
+            calib(&["--gamma", "0"]),
+            1,
+            &["--gamma"],
+        ),
+        c(
+            "command line",
+            "NaN --huber",
+            vec![file("obs.json", obs())],
+            calib(&["--huber", "nan"]),
+            1,
+            &["--huber"],
+        ),
+        c(
+            "command line",
+            "unknown --model",
+            vec![file("obs.json", obs())],
+            calib(&["--model", "fisheye"]),
+            2,
+            &["--model", "fisheye"],
+        ),
+        c(
+            "command line",
+            "--range-sigma not a number",
+            vec![file("obs.json", obs())],
+            calib(&["--range-sigma", "one"]),
+            2,
+            &["--range-sigma"],
+        ),
+        c(
+            "command line",
+            "neither a dataset nor --observations",
+            vec![],
+            cli(&["calibrate"]),
+            1,
+            &["DATASET", "--observations"],
+        ),
+        c(
+            "command line",
+            "simulate --views 0",
+            vec![],
+            cli(&["simulate", "--views", "0", "-o", "sim"]),
+            1,
+            &["--views 0"],
+        ),
+        c(
+            "command line",
+            "simulate negative --corner-noise",
+            vec![],
+            cli(&["simulate", "--corner-noise=-0.5", "-o", "sim"]),
+            1,
+            &["--corner-noise", "non-negative"],
+        ),
+        c(
+            "command line",
+            "unknown --format of export",
+            vec![file("res.json", res())],
+            cli(&["export", "res.json", "--format", "matlab"]),
+            2,
+            &["--format", "matlab"],
+        ),
+        c(
+            "command line",
+            "project --pixel with three numbers",
+            vec![file("res.json", res())],
+            cli(&["project", "--calib", "res.json", "--pixel", "1,2,3"]),
+            2,
+            &["--pixel", "U,V"],
+        ),
+        c(
+            "command line",
+            "project --range nan",
+            vec![file("res.json", res())],
+            cli(&["project", "--calib", "res.json", "--range", "nan"]),
+            1,
+            &["range NaN"],
+        ),
+        c(
+            "command line",
+            "project with nothing to do",
+            vec![file("res.json", res())],
+            cli(&["project", "--calib", "res.json"]),
+            1,
+            &["--range", "--pixel"],
+        ),
+        c(
+            "command line",
+            "output path is an existing folder",
+            vec![file("obs.json", obs()), file("out.json/keep", "x")],
+            calib(&[]),
+            1,
+            &["out.json"],
+        ),
+    ]
+}
