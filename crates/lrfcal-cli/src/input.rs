@@ -57,18 +57,17 @@ pub fn detect_folder(
     laser: LaserMode,
     color: SpotColor,
 ) -> Result<(Observations, Vec<Warning>)> {
-    let n = lrfcal::io::Dataset::open(dir).map_or(0, |ds| ds.images.len());
-    let bar = crate::ui::progress(n, "detecting");
-    let r = folder::detect_folder(dir, laser, color, |k| bar.set_position(k));
-    bar.finish();
-    let d = match r {
-        Ok(d) => d,
+    let ds = match folder::open(dir) {
+        Ok(ds) => ds,
         Err(FolderError::Open { dir, source }) => {
             return Err(anyhow::Error::new(source)
                 .context(format!("cannot open dataset {}", dir.display())))
         }
         Err(e) => return Err(e.into()),
     };
+    let bar = crate::ui::progress(ds.images.len(), "detecting");
+    let d = folder::detect_opened(&ds, laser, color, |k| bar.set_position(k));
+    bar.finish();
     crate::ui::print_warnings(&d.warnings);
     for l in &d.lines {
         eprintln!("{l}");

@@ -1,37 +1,64 @@
 //! Library errors and warnings. Every error variant names what is wrong and, where it can, the
 //! view and the fix; a [`Warning`] is what a run reports and goes on.
 
+#![warn(missing_docs)]
+
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+/// The library's errors: what is wrong and, where it can, the view and the fix.
 #[derive(Debug, Error)]
 pub enum Error {
+    /// Fewer usable views than the calibration needs.
     #[error("too few usable views: {usable} (need at least {needed}); {hint}")]
     TooFewViews {
+        /// Views left after the checks.
         usable: usize,
+        /// Views the run needs.
         needed: usize,
+        /// What to add or change.
         hint: String,
     },
+    /// A view that cannot be used, and why.
     #[error("view '{view}': {reason}")]
-    BadView { view: String, reason: String },
+    BadView {
+        /// The view's name.
+        view: String,
+        /// Why it cannot be used.
+        reason: String,
+    },
+    /// Observations or options that are not valid (the message names them).
     #[error("invalid observations: {0}")]
     Invalid(String),
+    /// The views do not constrain the geometry (all boards parallel, ...).
     #[error("degenerate geometry: {what}; leaves {unobserved} unobserved. Fix: {fix}")]
     Degenerate {
+        /// What is degenerate.
         what: String,
+        /// The parameters it leaves unobserved.
         unobserved: String,
+        /// How to get views that constrain them.
         fix: String,
     },
     /// A parameter the run set out to estimate is not determined by the data (infinite or absurd
     /// std, or a direction the views cannot observe): no calibration is reported (exit 3).
     #[error("not determined: {params}; {cause}. Fix: {fix}")]
     Undetermined {
+        /// The parameters not determined.
         params: String,
+        /// Why (an infinite std, an unobservable direction, ...).
         cause: String,
+        /// What data would determine them.
         fix: String,
     },
+    /// A numerical failure (a singular system, a non-finite cost) in a stage.
     #[error("numerical failure in {stage}: {reason}")]
-    Numerical { stage: &'static str, reason: String },
+    Numerical {
+        /// The stage (init, refine, covariance, ...).
+        stage: &'static str,
+        /// What failed.
+        reason: String,
+    },
     /// The beam was declared visible but too few views show its spot.
     #[error("laser: the beam is declared visible but only {spots} views have a spot pixel (needs >= 2); calibrate it as invisible (needs >= 6 views with ranges)")]
     TooFewSpots {
@@ -71,6 +98,7 @@ pub enum Error {
     NoRangeModel,
 }
 
+/// The library's result type.
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// What a [`Warning`] is about: one spelling each, in the result file (serde, snake_case) and in

@@ -6,6 +6,8 @@
 //! which gives `R = I` for a beam along the optical axis. (The paper's "X_l parallel to the camera
 //! xy plane" is degenerate exactly there.)
 
+#![warn(missing_docs)]
+
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -65,6 +67,7 @@ pub struct Beam {
 }
 
 impl Beam {
+    /// A beam from `origin` along `direction` (normalised here).
     pub fn new(origin: Vector3<f64>, direction: Vector3<f64>) -> Self {
         Self {
             origin,

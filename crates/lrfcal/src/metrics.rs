@@ -1,5 +1,7 @@
 //! Metrics: E_rp (eq. 37), E_dr (eq. 35) and the simulation errors of eq. 36.
 
+#![warn(missing_docs)]
+
 use crate::camera::Camera;
 use crate::laser::Beam;
 use serde::{Deserialize, Serialize};
@@ -8,9 +10,13 @@ use serde::{Deserialize, Serialize};
 /// errors (%), beam origin (mm), beam direction (deg).
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
 pub struct TruthErrors {
+    /// Relative error of `fu` (%).
     pub e_fu: f64,
+    /// Relative error of `fv` (%).
     pub e_fv: f64,
+    /// Relative error of `u0` (%).
     pub e_u0: f64,
+    /// Relative error of `v0` (%).
     pub e_v0: f64,
     /// Beam origin error, mm (E_t).
     pub e_t: f64,

@@ -3,22 +3,29 @@
 //! Board points are `(c * square, r * square, 0)` for corner index `r * cols + c` (row-major);
 //! pixel (0, 0) is the centre of the top-left pixel.
 
+#![warn(missing_docs)]
+
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// A planar checkerboard, counted in inner corners.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Board {
+    /// Inner corners along a row.
     pub cols: usize,
+    /// Inner corners along a column.
     pub rows: usize,
+    /// Side of a square (mm).
     pub square_mm: f64,
 }
 
 impl Board {
+    /// Number of inner corners, `cols * rows`.
     pub fn len(&self) -> usize {
         self.cols * self.rows
     }
 
+    /// No corner at all.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -38,6 +45,7 @@ impl Board {
 /// One view: the corners seen, the laser spot pixel (when visible) and the range (when read).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct View {
+    /// The view's name (the image file name).
     pub name: String,
     /// `cols * rows` entries, row-major; `None` for a corner not seen.
     pub corners: Vec<Option<[f64; 2]>>,
@@ -66,6 +74,7 @@ impl View {
             .collect()
     }
 
+    /// Corners seen (not `None`).
     pub fn n_corners(&self) -> usize {
         self.corners.iter().filter(|c| c.is_some()).count()
     }
@@ -74,8 +83,11 @@ impl View {
 /// The observation file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Observations {
+    /// Image width and height (px).
     pub image_size: [u32; 2],
+    /// The board of every view.
     pub board: Board,
+    /// The views, in file order.
     pub views: Vec<View>,
 }
 

@@ -3,6 +3,8 @@
 //! Mahalanobis form. A neutral module: `refine`, `calib`, `lrf`, `validate` and `study` use it and
 //! it uses none of them.
 
+#![warn(missing_docs)]
+
 use nalgebra::{DMatrix, DVector};
 
 /// A value [`median_mut`] can order: `f64` and `f32`, compared by `total_cmp` (a NaN sorts

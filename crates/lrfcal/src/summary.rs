@@ -1,5 +1,7 @@
 //! Human-readable summary of a calibration (what `lrfcal calibrate` prints).
 
+#![warn(missing_docs)]
+
 use crate::calib::Calibration;
 use crate::camera::ModelKind;
 use std::fmt::Write;

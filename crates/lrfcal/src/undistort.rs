@@ -9,6 +9,8 @@
 //! pixel of an output pixel is the model's projection of its ray (the division model's
 //! distortion, eq. 2 solved for `r_d`); the boundary is framed with the closed-form undistortion.
 
+#![warn(missing_docs)]
+
 use crate::camera::Camera;
 use nalgebra::{Vector2, Vector3};
 use rayon::prelude::*;
@@ -16,21 +18,33 @@ use rayon::prelude::*;
 /// Undistortion errors.
 #[derive(Debug, thiserror::Error)]
 pub enum UndistortError {
+    /// The image is not of the calibrated size.
     #[error("image is {got_w}x{got_h} but the calibration is for {want_w}x{want_h}: undistort images from the calibrated camera at its calibrated resolution")]
     SizeMismatch {
+        /// Image width (px).
         got_w: u32,
+        /// Image height (px).
         got_h: u32,
+        /// Calibrated width (px).
         want_w: u32,
+        /// Calibrated height (px).
         want_h: u32,
     },
+    /// The pixel buffer does not hold `w x h x channels` bytes.
     #[error("image buffer has {got} bytes, expected {want} ({w}x{h}x{channels})")]
     Buffer {
+        /// Bytes given.
         got: usize,
+        /// Bytes expected.
         want: usize,
+        /// Width (px).
         w: u32,
+        /// Height (px).
         h: u32,
+        /// Channels per pixel.
         channels: usize,
     },
+    /// The output camera cannot be formed.
     #[error("invalid output camera: {0}")]
     Invalid(String),
 }
@@ -47,6 +61,7 @@ pub enum OutputCamera {
 /// Output-to-source pixel map.
 #[derive(Clone, Debug)]
 pub struct UndistortMap {
+    /// Output image size (px).
     pub size: [u32; 2],
     /// Output camera matrix rows (`K'`).
     pub camera_matrix: [[f64; 3]; 3],

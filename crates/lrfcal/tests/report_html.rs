@@ -217,3 +217,38 @@ fn invisible_beam_report_has_no_empty_spot_panel() {
     assert!(html.contains("Range residual (measured - predicted) vs range"));
     assert!(!html.contains("plot '"), "a plot failed to render");
 }
+
+#[test]
+fn routine_warnings_round_trip_through_the_result_file_and_show_in_the_report() {
+    use lrfcal::error::{routine_notes, Warning, WarningKind};
+    let (obs, mut cal) = setup();
+    let front_end = [
+        Warning::spot_saturated(Some("0002"), 4),
+        Warning::spot_saturated(Some("0007"), 1),
+        Warning::corners_unrefined("0003", 2, false),
+        Warning::view("0004", "view skipped: unreadable".into()).of_kind(WarningKind::ViewSkipped),
+    ];
+    lrfcal::error::merge_routine(&mut cal.routine, routine_notes(&front_end));
+    assert_eq!(cal.routine.len(), 2, "{:?}", cal.routine);
+    let text = serde_json::to_string(&cal).unwrap();
+    assert!(text.contains(r#""kind":"spot_saturated""#), "kind in the file");
+    let back: lrfcal::Calibration = serde_json::from_str(&text).unwrap();
+    assert_eq!(back.routine, cal.routine);
+    assert_eq!(back.routine[0].views, ["0002", "0007"]);
+    assert_eq!(back.routine[0].count, 2);
+    // the result-changing warnings keep their kind through the file too
+    assert_eq!(
+        back.warnings.iter().map(|w| w.kind).collect::<Vec<_>>(),
+        cal.warnings.iter().map(|w| w.kind).collect::<Vec<_>>()
+    );
+    // a file without the list (written before it existed) reads back with none
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v.as_object_mut().unwrap().remove("routine");
+    let old: lrfcal::Calibration = serde_json::from_value(v).unwrap();
+    assert!(old.routine.is_empty());
+    let html = render_html(&back, Some(&obs));
+    assert_eq!(count(&html, "<li class=\"routine\""), 2);
+    assert!(html.contains("data-kind=\"spot_saturated\""));
+    assert!(html.contains("2 view(s): 0002, 0007"));
+    assert!(html.contains("data-kind=\"corners_left_out\""));
+}

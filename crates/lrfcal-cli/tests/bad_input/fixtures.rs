@@ -62,7 +62,8 @@ pub fn result_with(f: impl FnOnce(&mut Value)) -> Vec<u8> {
     serde_json::to_vec(&v).expect("json")
 }
 
-pub fn png(w: u32, h: u32) -> Vec<u8> {
+/// An 8-px checker of `w` x `h` pixels, encoded as `format`.
+fn checker(w: u32, h: u32, format: image::ImageFormat) -> Vec<u8> {
     let img = image::RgbImage::from_fn(w, h, |x, y| {
         let g = if ((x / 8) + (y / 8)) % 2 == 0 {
             30
@@ -72,8 +73,12 @@ pub fn png(w: u32, h: u32) -> Vec<u8> {
         image::Rgb([g, g, g])
     });
     let mut c = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut c, image::ImageFormat::Png).expect("png");
+    img.write_to(&mut c, format).expect("encode");
     c.into_inner()
+}
+
+pub fn png(w: u32, h: u32) -> Vec<u8> {
+    checker(w, h, image::ImageFormat::Png)
 }
 
 pub fn png16(w: u32, h: u32) -> Vec<u8> {
@@ -88,18 +93,7 @@ pub fn png16(w: u32, h: u32) -> Vec<u8> {
 }
 
 pub fn jpeg(w: u32, h: u32) -> Vec<u8> {
-    let img = image::RgbImage::from_fn(w, h, |x, y| {
-        let g = if ((x / 8) + (y / 8)) % 2 == 0 {
-            30
-        } else {
-            220
-        };
-        image::Rgb([g, g, g])
-    });
-    let mut c = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut c, image::ImageFormat::Jpeg)
-        .expect("jpeg");
-    c.into_inner()
+    checker(w, h, image::ImageFormat::Jpeg)
 }
 
 /// A minimal palette (colour type 3) PNG written by hand: the `image` encoder writes none.

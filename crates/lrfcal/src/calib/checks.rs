@@ -85,8 +85,7 @@ pub fn range_ratio(
     if ratios.len() < 3 {
         return None;
     }
-    ratios.sort_by(f64::total_cmp);
-    Some(ratios[ratios.len() / 2])
+    crate::stats::median_mut(&mut ratios)
 }
 
 /// The warning for a range ratio `k` outside 0.8..1.25, and whether `k` matches a common unit

@@ -259,9 +259,7 @@ pub(super) fn robust_screen(fit: &VceFit, usage: &Usage, alpha: f64) -> Vec<(usi
         if w2.len() < 6 {
             continue;
         }
-        let mut v: Vec<f64> = w2.iter().map(|x| x.0).collect();
-        v.sort_by(f64::total_cmp);
-        let med = 0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2]);
+        let med = crate::stats::median_owned(w2.iter().map(|x| x.0).collect());
         let d = if k == 0 { 2.0 } else { 1.0 };
         let scale = med
             / if k == 0 {

@@ -5,12 +5,18 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
+/// Brown-Conrady coefficients (OpenCV's `k1, k2, p1, p2, k3`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Brown {
+    /// Radial, `r^2`.
     pub k1: f64,
+    /// Radial, `r^4`.
     pub k2: f64,
+    /// Tangential (decentering), first.
     pub p1: f64,
+    /// Tangential (decentering), second.
     pub p2: f64,
+    /// Radial, `r^6`.
     pub k3: f64,
 }
 
@@ -20,6 +26,7 @@ impl Brown {
         [self.k1, self.k2, self.p1, self.p2, self.k3]
     }
 
+    /// From OpenCV's order `[k1, k2, p1, p2, k3]`.
     pub fn from_coeffs(c: [f64; 5]) -> Self {
         Self {
             k1: c[0],

@@ -13,11 +13,14 @@ use serde::{Deserialize, Serialize};
 pub struct Division {
     /// Distortion centre `e = (du, dv)` in pixels.
     pub center: [f64; 2],
+    /// `r_d^2` coefficient (px^-2) of eq. 2.
     pub l1: f64,
+    /// `r_d^4` coefficient (px^-4) of eq. 2.
     pub l2: f64,
 }
 
 impl Division {
+    /// A division model about `center` with `l1`, `l2`.
     pub fn new(center: [f64; 2], l1: f64, l2: f64) -> Self {
         Self { center, l1, l2 }
     }

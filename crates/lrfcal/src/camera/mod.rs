@@ -1,8 +1,13 @@
 //! Camera models: pinhole intrinsics, the paper's division distortion (eq. 2) with its own
 //! centre, and Brown-Conrady for comparison and export.
 
+#![warn(missing_docs)]
+
+/// Brown-Conrady distortion.
 pub mod brown;
+/// The paper's division distortion (eq. 2).
 pub mod division;
+/// Pinhole intrinsics (eq. 1).
 pub mod pinhole;
 
 pub use brown::Brown;
@@ -26,15 +31,19 @@ pub enum Distortion {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ModelKind {
+    /// The division model (eq. 2, the paper's; default).
     #[default]
     Division,
+    /// Brown-Conrady (OpenCV's five coefficients).
     Brown,
 }
 
 /// A full camera: intrinsics plus distortion.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Camera {
+    /// Pinhole intrinsics `K`.
     pub intrinsics: Intrinsics,
+    /// Lens distortion.
     pub distortion: Distortion,
 }
 

@@ -6,15 +6,20 @@ use serde::{Deserialize, Serialize};
 /// The five-parameter intrinsic matrix of eq. (1).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Intrinsics {
+    /// Focal length along u (px).
     pub fu: f64,
+    /// Focal length along v (px).
     pub fv: f64,
     /// Skew `s` (0 for square-pixel sensors; fixed to 0 by default).
     pub skew: f64,
+    /// Principal point u (px).
     pub u0: f64,
+    /// Principal point v (px).
     pub v0: f64,
 }
 
 impl Intrinsics {
+    /// Intrinsics from the five entries of `K`.
     pub fn new(fu: f64, fv: f64, skew: f64, u0: f64, v0: f64) -> Self {
         Self {
             fu,

@@ -57,8 +57,7 @@ pub(super) fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option
     if contrasts.len() < 4 {
         return None;
     }
-    contrasts.sort_by(f64::total_cmp);
-    let cref = contrasts[contrasts.len() / 2];
+    let cref = crate::stats::median_mut(&mut contrasts)?;
     let predict = |at: &HashMap<(i32, i32), [f64; 2]>, u: i32, v: i32| -> Option<[f64; 2]> {
         let g = |du: i32, dv: i32| at.get(&(u + du, v + dv)).copied();
         let mut acc = [0.0, 0.0];

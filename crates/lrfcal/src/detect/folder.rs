@@ -5,6 +5,7 @@
 
 use super::{detect_dataset, DetectOptions, SpotColor, SpotParams, Warning};
 use crate::calib::LaserMode;
+use crate::io::Dataset;
 use crate::obs::Observations;
 use std::path::{Path, PathBuf};
 
@@ -54,10 +55,26 @@ pub fn detect_folder(
     color: SpotColor,
     progress: impl Fn(usize) + Sync,
 ) -> Result<FolderDetection, FolderError> {
-    let ds = crate::io::Dataset::open(dir).map_err(|source| FolderError::Open {
+    Ok(detect_opened(&open(dir)?, laser, color, progress))
+}
+
+/// Open the dataset folder `dir` ([`crate::io::Dataset::open`]).
+pub fn open(dir: &Path) -> Result<Dataset, FolderError> {
+    Dataset::open(dir).map_err(|source| FolderError::Open {
         dir: dir.to_path_buf(),
         source,
-    })?;
+    })
+}
+
+/// [`detect_folder`] of a dataset already opened (so that a caller knows the number of images
+/// before the detection runs).
+pub fn detect_opened(
+    ds: &Dataset,
+    laser: LaserMode,
+    color: SpotColor,
+    progress: impl Fn(usize) + Sync,
+) -> FolderDetection {
+    let dir = ds.root.as_path();
     let opts = DetectOptions {
         laser: laser.into(),
         spot: SpotParams {
@@ -69,7 +86,7 @@ pub fn detect_folder(
         keep_unrefined: false,
     };
     let n = ds.images.len();
-    let (obs, warnings) = detect_dataset(&ds, &opts, progress);
+    let (obs, warnings) = detect_dataset(ds, &opts, progress);
     let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
     let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
     let mut lines = vec![format!(
@@ -79,13 +96,13 @@ pub fn detect_folder(
     if laser == LaserMode::Auto {
         lines.push(format!("laser: {}", auto_laser_decision(&obs)));
     }
-    Ok(FolderDetection {
+    FolderDetection {
         dir: dir.to_path_buf(),
         obs,
         boards,
         warnings,
         lines,
-    })
+    }
 }
 
 impl FolderDetection {

@@ -48,6 +48,7 @@ impl NearestModel {
 /// Fit settings.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct FitOptions {
+    /// The Brown-family model to fit.
     pub model: NearestModel,
     /// Fit grid (columns, rows) of distorted pixels spanning the whole image, border included.
     pub grid: [usize; 2],
@@ -69,11 +70,17 @@ impl Default for FitOptions {
 /// A fitted Brown-family camera (zero skew) and how far it is from ours.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct BrownFit {
+    /// The model fitted.
     pub model: NearestModel,
+    /// Image size (px).
     pub image_size: [u32; 2],
+    /// Focal length along x (px).
     pub fx: f64,
+    /// Focal length along y (px).
     pub fy: f64,
+    /// Principal point x (px).
     pub cx: f64,
+    /// Principal point y (px).
     pub cy: f64,
     /// OpenCV order, `model.n_coeffs()` entries.
     pub coeffs: Vec<f64>,

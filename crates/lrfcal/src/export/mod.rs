@@ -8,6 +8,9 @@
 //! `T_cam_laser`). Its roll about the beam is a convention, not a measurement (a 1-D range finder
 //! cannot observe it; see [`crate::laser`]).
 
+#![warn(missing_docs)]
+
+/// The nearest Brown-family camera of a calibration.
 pub mod fit;
 
 pub use fit::{fit_nearest, BrownFit, FitOptions, NearestModel};
@@ -20,8 +23,10 @@ use std::fmt::Write;
 /// Export errors.
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
+    /// The calibration cannot be written in the format (the message says why).
     #[error("cannot export: {0}")]
     Invalid(String),
+    /// The nearest-model fit failed.
     #[error("numerical failure: {0}")]
     Numerical(String),
 }
@@ -76,9 +81,13 @@ impl LaserExtrinsic {
 /// Output formats.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
+    /// OpenCV FileStorage YAML.
     OpencvYaml,
+    /// ROS `camera_info` YAML.
     Ros,
+    /// Plain JSON.
     Json,
+    /// A Kalibr camchain YAML.
     Kalibr,
 }
 

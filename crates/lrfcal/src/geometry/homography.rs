@@ -16,6 +16,7 @@ pub fn normalizing_transform(pts: &[Vector2<f64>]) -> Matrix3<f64> {
     Matrix3::new(s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0)
 }
 
+/// `H (p, 1)` dehomogenised.
 pub fn apply(h: &Matrix3<f64>, p: &Vector2<f64>) -> Vector2<f64> {
     let q = h * nalgebra::Vector3::new(p.x, p.y, 1.0);
     Vector2::new(q.x / q.z, q.y / q.z)

@@ -3,13 +3,17 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// A rigid transform `X_c = R X + t`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pose {
+    /// Rotation `R`.
     pub r: Matrix3<f64>,
+    /// Translation `t` (mm).
     pub t: Vector3<f64>,
 }
 
 impl Pose {
+    /// `R = I`, `t = 0`.
     pub fn identity() -> Self {
         Self {
             r: Matrix3::identity(),
@@ -17,6 +21,7 @@ impl Pose {
         }
     }
 
+    /// `R p + t`.
     pub fn apply(&self, p: &Vector3<f64>) -> Vector3<f64> {
         self.r * p + self.t
     }
@@ -26,6 +31,7 @@ impl Pose {
         (self.r.column(2).into_owned(), self.t)
     }
 
+    /// The inverse transform `(R^T, -R^T t)`.
     pub fn inverse(&self) -> Self {
         let rt = self.r.transpose();
         Self {
@@ -38,7 +44,9 @@ impl Pose {
 /// Serialisable pose: rotation rows and translation.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PoseRecord {
+    /// Rotation rows.
     pub rotation: [[f64; 3]; 3],
+    /// Translation (mm).
     pub translation: [f64; 3],
 }
 

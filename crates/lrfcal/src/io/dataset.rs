@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 pub struct ImageEntry {
     /// File name inside `images/` (the view name).
     pub name: String,
+    /// Its path.
     pub path: PathBuf,
     /// Range in mm; `None`: no reading.
     pub range_mm: Option<f64>,
@@ -19,7 +20,9 @@ pub struct ImageEntry {
 /// A non-fatal problem found while loading; the view concerned is skipped.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DatasetWarning {
+    /// The file concerned.
     pub file: PathBuf,
+    /// What is wrong.
     pub message: String,
 }
 
@@ -32,10 +35,15 @@ impl std::fmt::Display for DatasetWarning {
 /// A loaded dataset folder: board, images (sorted by name) with ranges, common image size.
 #[derive(Clone, Debug)]
 pub struct Dataset {
+    /// The dataset folder.
     pub root: PathBuf,
+    /// The board of board.toml.
     pub board: Board,
+    /// The images, sorted by name, with their ranges.
     pub images: Vec<ImageEntry>,
+    /// The common image size (px).
     pub image_size: [u32; 2],
+    /// What was skipped while loading.
     pub warnings: Vec<DatasetWarning>,
 }
 

@@ -12,6 +12,8 @@
 //! present but not listed, is a [`DatasetWarning`] and the view is skipped; everything else that
 //! is wrong is an [`IoError`] naming the file (and line).
 
+#![warn(missing_docs)]
+
 #[cfg(feature = "io")]
 mod dataset;
 
@@ -28,32 +30,63 @@ use thiserror::Error;
 /// Errors of the file layer. Every variant names the file; parse errors also the line.
 #[derive(Debug, Error)]
 pub enum IoError {
+    /// A file or folder that is not there.
     #[error("{path}: not found{hint}")]
-    NotFound { path: PathBuf, hint: String },
+    NotFound {
+        /// The path.
+        path: PathBuf,
+        /// What to give instead ("" without a hint).
+        hint: String,
+    },
+    /// The operating system refused (permissions, a folder where a file was expected, ...).
     #[error("{path}: {source}")]
     Io {
+        /// The path.
         path: PathBuf,
+        /// What the system said.
         #[source]
         source: std::io::Error,
     },
+    /// A file that does not parse.
     #[error("{path}{}: {msg}", line.map(|l| format!(" line {l}")).unwrap_or_default())]
     Parse {
+        /// The file.
         path: PathBuf,
+        /// The line (1-based), where known.
         line: Option<usize>,
+        /// What is wrong there.
         msg: String,
     },
+    /// An image that does not decode.
     #[error("{path}: cannot read image: {msg}")]
-    Image { path: PathBuf, msg: String },
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// The decoder's message.
+        msg: String,
+    },
+    /// An image of another size than the others.
     #[error("{path}: image is {got_w}x{got_h} but the other images are {want_w}x{want_h} (all views must come from one camera setting)")]
     ImageSize {
+        /// The image file.
         path: PathBuf,
+        /// Its width (px).
         got_w: u32,
+        /// Its height (px).
         got_h: u32,
+        /// The other images' width (px).
         want_w: u32,
+        /// The other images' height (px).
         want_h: u32,
     },
+    /// A dataset without a usable view.
     #[error("{path}: no usable views: {msg}")]
-    Empty { path: PathBuf, msg: String },
+    Empty {
+        /// The dataset folder.
+        path: PathBuf,
+        /// Why no view is usable.
+        msg: String,
+    },
 }
 
 impl IoError {

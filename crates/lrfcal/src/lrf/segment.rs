@@ -200,10 +200,7 @@ pub fn candidates_2d(
         .map(|w| w[1].0 - w[0].0)
         .filter(|d| *d > 1e-9)
         .collect();
-    steps.sort_by(f64::total_cmp);
-    let dth = steps
-        .get(steps.len() / 2)
-        .copied()
+    let dth = crate::stats::median_mut(&mut steps)
         .unwrap_or(0.01)
         .max(1e-5);
     let range = |i: usize| points[i][0].hypot(points[i][1]);

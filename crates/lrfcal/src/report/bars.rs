@@ -92,9 +92,8 @@ pub fn view_bar_chart(t: &BarText, names: &[String], rows: &[BarPair]) -> String
             .flatten()
             .filter(|x| x.is_finite())
             .collect();
-        vals.sort_by(f64::total_cmp);
-        let median = vals.get(vals.len() / 2).copied().unwrap_or(1.0);
-        let top = vals.last().copied().unwrap_or(1.0);
+        let top = vals.iter().copied().reduce(f64::max).unwrap_or(1.0);
+        let median = crate::stats::median_mut(&mut vals).unwrap_or(1.0);
         let ymax = top.min(4.0 * median).max(1e-3) * 1.7; // headroom for the legend
         let clip = |r: f64| r.min(ymax);
         let mut chart = view_chart(root, t.caption, names, 0.0..ymax, t.unit)?;

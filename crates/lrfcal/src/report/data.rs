@@ -7,8 +7,11 @@ use nalgebra::{Vector2, Vector3};
 
 /// Observed corner pixels of one view.
 pub struct ViewCorners {
+    /// Index of the view in the observations.
     pub view: usize,
+    /// The calibration used the view.
     pub used: bool,
+    /// Its corners (px).
     pub px: Vec<[f64; 2]>,
 }
 
@@ -61,12 +64,16 @@ pub fn corners(cal: &Calibration, obs: Option<&Observations>) -> Vec<ViewCorners
 
 /// Corner counts on a `nx` x `ny` grid of image cells (used views only).
 pub struct Coverage {
+    /// Cells across.
     pub nx: usize,
+    /// Cells down.
     pub ny: usize,
+    /// Corners per cell, row-major.
     pub counts: Vec<usize>,
 }
 
 impl Coverage {
+    /// Count the corners of the used views of an image of `size`.
     pub fn of(size: [u32; 2], corners: &[ViewCorners], nx: usize, ny: usize) -> Self {
         let mut counts = vec![0; nx * ny];
         let (w, h) = (size[0] as f64, size[1] as f64);
@@ -82,6 +89,7 @@ impl Coverage {
         Self { nx, ny, counts }
     }
 
+    /// Cell `(i, j)` lies on the image border.
     pub fn is_border(&self, i: usize, j: usize) -> bool {
         i == 0 || j == 0 || i + 1 == self.nx || j + 1 == self.ny
     }
@@ -108,13 +116,18 @@ impl Coverage {
 /// Distortion displacement `undistort(px) - px` on a grid of distorted pixels (`None` where the
 /// model is undefined).
 pub struct Field {
+    /// Grid points across.
     pub nx: usize,
+    /// Grid points down.
     pub ny: usize,
+    /// The distorted pixels of the grid, row-major.
     pub px: Vec<Vector2<f64>>,
+    /// `undistort(px) - px` per grid point.
     pub disp: Vec<Option<Vector2<f64>>>,
 }
 
 impl Field {
+    /// The field of `cal` on a `nx` x `ny` grid spanning the image.
     pub fn of(cal: &Calibration, nx: usize, ny: usize) -> Self {
         let cam = cal.camera();
         let [w, h] = cal.camera.image_size;
@@ -134,6 +147,7 @@ impl Field {
         Self { nx, ny, px, disp }
     }
 
+    /// Largest displacement (px).
     pub fn max_norm(&self) -> f64 {
         self.disp
             .iter()
@@ -189,6 +203,7 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// The scene of `cal` (boards, beam, spots, frustum).
     pub fn of(cal: &Calibration) -> Self {
         let b = &cal.board;
         let (w, h) = (
@@ -260,4 +275,32 @@ impl Scene {
             frustum,
         }
     }
+}
+
+/// Axis ranges with equal scale in a `w` x `h` plot area, around `[x0, x1] x [y0, y1]`.
+pub(super) fn equal_aspect(x: [f64; 2], y: [f64; 2], w: f64, h: f64) -> ([f64; 2], [f64; 2]) {
+    let (cx, cy) = ((x[0] + x[1]) / 2.0, (y[0] + y[1]) / 2.0);
+    let (mut dx, mut dy) = ((x[1] - x[0]).max(1e-6), (y[1] - y[0]).max(1e-6));
+    if dx / dy > w / h {
+        dy = dx * h / w;
+    } else {
+        dx = dy * w / h;
+    }
+    (
+        [cx - dx / 2.0, cx + dx / 2.0],
+        [cy - dy / 2.0, cy + dy / 2.0],
+    )
+}
+
+/// The bounding box `([x0, x1], [y0, y1])` of the finite points; `None` without one.
+pub(super) fn bounds(pts: impl Iterator<Item = (f64, f64)>) -> Option<([f64; 2], [f64; 2])> {
+    let mut b: Option<([f64; 2], [f64; 2])> = None;
+    for (x, y) in pts.filter(|p| p.0.is_finite() && p.1.is_finite()) {
+        let e = b.get_or_insert(([x, x], [y, y]));
+        e.0[0] = e.0[0].min(x);
+        e.0[1] = e.0[1].max(x);
+        e.1[0] = e.1[0].min(y);
+        e.1[1] = e.1[1].max(y);
+    }
+    b
 }

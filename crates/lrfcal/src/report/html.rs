@@ -214,7 +214,6 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
     views_table(
         &mut s,
         &[
-            ("corner RMS (px)", ""),
             ("spot residual (px)", ""),
             ("range (mm)", ""),
             ("range residual (mm)", ""),
@@ -222,14 +221,8 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
         ],
         cal.views.iter().map(|v| {
             (
-                ViewHead {
-                    name: &v.name,
-                    used: v.used,
-                    laser_used: v.laser_used,
-                    n_corners: v.n_corners,
-                },
+                ViewHead(&v.name, v.used, v.laser_used, v.n_corners, v.corner_rms_px),
                 vec![
-                    opt(v.corner_rms_px, 4),
                     opt(v.spot_residual_px, 3),
                     opt(v.range_mm, 1),
                     opt(v.range_residual_mm, 3),
@@ -373,15 +366,11 @@ pub(super) fn page_foot(s: &mut String, format: &str) {
     );
 }
 
-/// The first columns of a row of the views table, the same in every report.
-pub(super) struct ViewHead<'a> {
-    pub name: &'a str,
-    pub used: bool,
-    pub laser_used: bool,
-    pub n_corners: usize,
-}
+/// The first columns of a row of the views table, the same in every report: the view's name,
+/// used, laser used, number of corners, corner RMS (px).
+pub(super) struct ViewHead<'a>(pub &'a str, pub bool, pub bool, pub usize, pub Option<f64>);
 
-/// The views table (`id="views"`): view, used, laser used, corners, then the columns `cols`
+/// The views table (`id="views"`): view, used, laser used, corners, corner RMS, then the columns `cols`
 /// (header, cell class: "" right-aligned numbers, "l" left-aligned text) whose cells (HTML,
 /// escaped by the caller) each row brings; a row of a view not used has class `rejected`.
 pub(super) fn views_table<'a>(
@@ -399,7 +388,7 @@ pub(super) fn views_table<'a>(
     };
     let _ = write!(
         s,
-        "<table id=\"views\"><tr><th class=\"l\">view</th><th>used</th><th>laser used</th><th>corners</th>"
+        "<table id=\"views\"><tr><th class=\"l\">view</th><th>used</th><th>laser used</th><th>corners</th><th>corner RMS (px)</th>"
     );
     for (h, c) in cols {
         let _ = write!(
@@ -410,15 +399,15 @@ pub(super) fn views_table<'a>(
         );
     }
     let _ = writeln!(s, "</tr>");
-    for (v, cells) in rows {
+    for (ViewHead(name, used, laser_used, n_corners, rms), cells) in rows {
         let _ = write!(
             s,
-            "<tr class=\"{}\"><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td>",
-            if v.used { "used" } else { "rejected" },
-            esc(v.name),
-            if v.used { "yes" } else { "<b>no</b>" },
-            if v.laser_used { "yes" } else { "no" },
-            v.n_corners,
+            "<tr class=\"{}\"><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{n_corners}</td><td>{}</td>",
+            if used { "used" } else { "rejected" },
+            esc(name),
+            if used { "yes" } else { "<b>no</b>" },
+            if laser_used { "yes" } else { "no" },
+            opt(rms, 4),
         );
         for (k, cell) in cells.iter().enumerate() {
             let c = cols.get(k).map_or("", |c| c.1);

@@ -31,6 +31,7 @@ use nalgebra::{Matrix3, Vector3};
 use plotters::prelude::*;
 use std::fmt::Write;
 
+use super::data::{bounds, equal_aspect};
 use super::plots::{FONT, TITLE};
 
 /// Most scan points drawn per view plot (board points and the rest each); the rest are evenly
@@ -51,7 +52,9 @@ pub fn kind_of(cal: &LrfCalibration) -> LrfKind {
 /// scanner), so that [`LrfViewResult::board_point_indices`] index into it.
 #[derive(Clone, Debug)]
 pub struct ViewScan {
+    /// Index of the view in the observations.
     pub view: usize,
+    /// The scan's points (scanner frame, mm) as the calibration read them.
     pub points: Vec<[f64; 3]>,
     /// Board points' point-to-plane residuals (mm), in `board_point_indices` order; empty when
     /// the view has no pose or no board points.
@@ -334,7 +337,6 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
     views_table(
         &mut s,
         &[
-            ("corner RMS (px)", ""),
             ("scan points", ""),
             ("board candidates", ""),
             ("board points", ""),
@@ -346,14 +348,8 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
         ],
         cal.views.iter().map(|v| {
             (
-                ViewHead {
-                    name: &v.name,
-                    used: v.used,
-                    laser_used: v.laser_used,
-                    n_corners: v.n_corners,
-                },
+                ViewHead(&v.name, v.used, v.laser_used, v.n_corners, v.corner_rms_px),
                 vec![
-                    opt(v.corner_rms_px, 4),
                     v.n_scan_points.to_string(),
                     v.n_candidates.to_string(),
                     v.n_board_points.to_string(),
@@ -520,10 +516,8 @@ fn plane_scatter(cal: &LrfCalibration, sc: &[ViewScan]) -> String {
             .flat_map(|v| v.residuals_mm.iter().map(|x| x.abs()))
             .filter(|x| x.is_finite())
             .collect();
-        let mut sorted = all.clone();
-        sorted.sort_by(f64::total_cmp);
-        let med = sorted.get(sorted.len() / 2).copied().unwrap_or(1.0);
-        let top = sorted.last().copied().unwrap_or(1.0);
+        let top = all.iter().copied().reduce(f64::max).unwrap_or(1.0);
+        let med = crate::stats::median_mut(&mut all.clone()).unwrap_or(1.0);
         // robust sigma 1.4826 median |r|; clip beyond 6 of them
         let m = top.min(6.0 * 1.4826 * med).max(1e-3) * 1.1;
         let names = short_names(&cal.views, w);
@@ -549,33 +543,6 @@ fn plane_scatter(cal: &LrfCalibration, sc: &[ViewScan]) -> String {
         )))?;
         Ok(())
     })
-}
-
-/// Axis ranges with equal scale in a `w` x `h` plot area, around `[x0, x1] x [y0, y1]`.
-fn equal_aspect(x: [f64; 2], y: [f64; 2], w: f64, h: f64) -> ([f64; 2], [f64; 2]) {
-    let (cx, cy) = ((x[0] + x[1]) / 2.0, (y[0] + y[1]) / 2.0);
-    let (mut dx, mut dy) = ((x[1] - x[0]).max(1e-6), (y[1] - y[0]).max(1e-6));
-    if dx / dy > w / h {
-        dy = dx * h / w;
-    } else {
-        dx = dy * w / h;
-    }
-    (
-        [cx - dx / 2.0, cx + dx / 2.0],
-        [cy - dy / 2.0, cy + dy / 2.0],
-    )
-}
-
-fn bounds(pts: impl Iterator<Item = (f64, f64)>) -> Option<([f64; 2], [f64; 2])> {
-    let mut b: Option<([f64; 2], [f64; 2])> = None;
-    for (x, y) in pts.filter(|p| p.0.is_finite() && p.1.is_finite()) {
-        let e = b.get_or_insert(([x, x], [y, y]));
-        e.0[0] = e.0[0].min(x);
-        e.0[1] = e.0[1].max(x);
-        e.1[0] = e.1[0].min(y);
-        e.1[1] = e.1[1].max(y);
-    }
-    b
 }
 
 const GREY: RGBColor = RGBColor(150, 150, 150);

@@ -13,19 +13,25 @@
 //! own sections (extrinsic with its std, joint vs camera-only camera, per-view point-to-plane
 //! residuals, the scan points taken as board points): [`lrf::render_lrf_html`], same page style.
 
+#![warn(missing_docs)]
+
 //!
 //! The text summaries ([`text`]) need no feature; the HTML pages and plots need `report`.
 
 #[cfg(feature = "report")]
 mod bars;
+/// What the plots draw, computed from a calibration.
 #[cfg(feature = "report")]
 pub mod data;
 #[cfg(feature = "report")]
 mod html;
+/// The report of a 2-D / 3-D scanner calibration.
 #[cfg(feature = "report")]
 pub mod lrf;
+/// The SVG plots.
 #[cfg(feature = "report")]
 pub mod plots;
+/// Text tables (the bootstrap reports, the scanner summary).
 pub mod text;
 
 #[cfg(feature = "report")]

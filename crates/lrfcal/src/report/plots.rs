@@ -6,6 +6,7 @@ pub use super::bars::{
 use super::data::{Coverage, Field, Scene, ViewCorners};
 use super::esc;
 use crate::calib::Calibration;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -87,12 +88,7 @@ pub fn residual_scatter(cal: &Calibration) -> String {
                 .draw_series(std::iter::once(PathElement::new(circle, BLACK.mix(0.5))))?
                 .label("3 sigma per axis")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK.mix(0.5)));
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .label_font(FONT)
-                .draw()?;
+            legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
         Ok(())
     })
@@ -103,6 +99,20 @@ fn image_dims(cal: &Calibration, width: u32) -> (u32, f64, f64) {
     let (w, h) = (w.max(1) as f64, h.max(1) as f64);
     let plot_w = width as f64 - 90.0;
     (((plot_w * h / w) + 100.0) as u32, w, h)
+}
+
+/// The legend of the series drawn with a label, at `pos` on a half-transparent white box.
+fn legend<'a, 'b: 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, SVGBackend<'b>, CT>,
+    pos: SeriesLabelPosition,
+) -> DrawResult {
+    chart
+        .configure_series_labels()
+        .position(pos)
+        .background_style(WHITE.mix(0.85))
+        .label_font(FONT)
+        .draw()?;
+    Ok(())
 }
 
 /// A chart over the image plane of a `w` x `h` image (u right, v down, pixel centres at integer
@@ -297,12 +307,7 @@ pub fn distortion_field(cal: &Calibration, field: &Field) -> String {
             )))?
             .label("principal point")
             .legend(|(x, y)| Circle::new((x + 6, y), 5, BLUE.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .label_font(FONT)
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     })
 }
@@ -444,12 +449,7 @@ pub fn scene_2d(scene: &Scene, title: &str, axes: [usize; 2], labels: [&str; 2])
                 .iter()
                 .map(|(i, p)| Circle::new(q(p), 4, view_color(*i).filled())),
         )?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .label_font(FONT)
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     })
 }
@@ -545,11 +545,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
                 .label("rejected")
                 .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
             }
-            c1.configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .background_style(WHITE.mix(0.85))
-                .label_font(FONT)
-                .draw()?;
+            legend(&mut c1, SeriesLabelPosition::UpperLeft)?;
         }
         let rm = rng_u
             .iter()
@@ -598,11 +594,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
                 )
             });
         }
-        c2.configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .label_font(FONT)
-            .draw()?;
+        legend(&mut c2, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     })
 }
@@ -702,11 +694,7 @@ pub fn standardized_residuals(cal: &Calibration) -> String {
             .label("set aside")
             .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
         }
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .label_font(FONT)
-            .draw()?;
+        legend(&mut c, SeriesLabelPosition::UpperRight)?;
         Ok(())
     })
 }

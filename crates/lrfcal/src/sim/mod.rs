@@ -2,6 +2,9 @@
 //! in the image and the spot on the board, and Gaussian noise on corners, spots and ranges.
 //! Deterministic for a given seed (PCG64).
 
+#![warn(missing_docs)]
+
+/// Rendered images of simulated views (a dataset folder the detector reads).
 #[cfg(feature = "detect")]
 pub mod render;
 
@@ -19,9 +22,13 @@ use serde::{Deserialize, Serialize};
 /// A simulated rig and how boards are placed in front of it.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Rig {
+    /// Image size (px).
     pub image_size: [u32; 2],
+    /// The camera.
     pub camera: Camera,
+    /// The board.
     pub board: Board,
+    /// The laser beam (camera frame).
     pub beam: Beam,
     /// Range (mm) of the spot along the beam: uniform in this span.
     pub range_span: [f64; 2],
@@ -36,12 +43,16 @@ pub struct Rig {
 /// Noise levels (standard deviations).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct Noise {
+    /// Corner noise (px).
     pub corner_px: f64,
+    /// Spot noise (px).
     pub spot_px: f64,
+    /// Range noise (mm).
     pub range_mm: f64,
 }
 
 impl Noise {
+    /// Noise of corners (px), spots (px) and ranges (mm).
     pub fn new(corner_px: f64, spot_px: f64, range_mm: f64) -> Self {
         Self {
             corner_px,
@@ -49,6 +60,7 @@ impl Noise {
             range_mm,
         }
     }
+    /// No noise.
     pub fn none() -> Self {
         Self::new(0.0, 0.0, 0.0)
     }
@@ -57,8 +69,11 @@ impl Noise {
 /// Ground truth written beside simulated observations.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Truth {
+    /// The true camera.
     pub camera: Camera,
+    /// The true beam.
     pub beam: Beam,
+    /// The true board poses (board to camera), per view.
     pub poses: Vec<crate::geometry::PoseRecord>,
     /// True range of the spot per view (mm).
     pub ranges_mm: Vec<f64>,
@@ -148,6 +163,7 @@ impl Rig {
         r
     }
 
+    /// The rig of a named scenario.
     pub fn scenario(s: Scenario) -> Self {
         match s {
             Scenario::Table2 => Self::table2(),

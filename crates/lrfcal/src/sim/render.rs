@@ -15,6 +15,7 @@
 //! edge positions are unbiased far below 0.005 px. Radiance is linear in [0, 1]:
 //! `albedo * (ambient + spot(x))` per channel, then blur, vignetting, gain to 8 bits, noise.
 
+/// Renders that vary the lighting, the spot and the sensor (detector stress tests).
 pub mod variation;
 
 use crate::camera::Distortion;
@@ -529,6 +530,7 @@ pub fn gaussian_blur_rgb(img: &mut [f32], w: usize, h: usize, sigma: f64) {
 /// Options of [`render_dataset`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DatasetOptions {
+    /// How each image is rendered.
     pub render: RenderOptions,
     /// Range noise sigma (mm) of the readings written to ranges.csv.
     pub range_noise_mm: f64,

@@ -43,13 +43,17 @@ impl VarColour {
 pub struct VarOptions {
     /// White and black square levels (8-bit, at the brightest shading).
     pub white: f64,
+    /// Black square level (8-bit).
     pub black: f64,
     /// Spot sigma on the board (mm), peak in units of 255 (1 = reaches 255 on its own), colour.
     pub spot_sigma_mm: f64,
+    /// Spot peak (1 = reaches 255 on its own).
     pub peak: f64,
+    /// Spot colour.
     pub colour: VarColour,
     /// Sensor noise sigma (levels), blur sigma (px).
     pub noise: f64,
+    /// Blur sigma (px).
     pub blur_px: f64,
     /// Relative linear shading across the image (0.1: 10 % darker at the far side).
     pub shading: f64,
@@ -58,11 +62,15 @@ pub struct VarOptions {
     /// Glare: a broad Gaussian (sigma in squares) on the board at a board point (mm) with this
     /// amplitude (levels, all channels); 0 = none.
     pub glare: f64,
+    /// Glare centre on the board (mm).
     pub glare_at: [f64; 2],
+    /// Glare sigma (squares).
     pub glare_sigma_sq: f64,
     /// A saturated bright disc in the background (radius px, centre px); 0 = none.
     pub object_r: f64,
+    /// Bright disc centre (px).
     pub object_at: [f64; 2],
+    /// Noise seed.
     pub seed: u64,
 }
 
@@ -290,9 +298,13 @@ pub fn quantize(rad: &[f32], w: usize, h: usize, o: &VarOptions) -> image::RgbIm
 /// Where a spot sits on the checker.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SpotPlace {
+    /// On a black square.
     Black,
+    /// On a white square.
     White,
+    /// On an edge between two squares.
     Edge,
+    /// On a checker corner.
     Corner,
 }
 
