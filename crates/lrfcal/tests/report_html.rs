@@ -231,7 +231,10 @@ fn routine_warnings_round_trip_through_the_result_file_and_show_in_the_report() 
     lrfcal::error::merge_routine(&mut cal.routine, routine_notes(&front_end));
     assert_eq!(cal.routine.len(), 2, "{:?}", cal.routine);
     let text = serde_json::to_string(&cal).unwrap();
-    assert!(text.contains(r#""kind":"spot_saturated""#), "kind in the file");
+    assert!(
+        text.contains(r#""kind":"spot_saturated""#),
+        "kind in the file"
+    );
     let back: lrfcal::Calibration = serde_json::from_str(&text).unwrap();
     assert_eq!(back.routine, cal.routine);
     assert_eq!(back.routine[0].views, ["0002", "0007"]);

@@ -1,7 +1,6 @@
 //! Bad-input cases: dataset folders (board.toml, ranges.csv, images).
 
 use super::fixtures::*;
-use serde_json::json;
 
 pub fn cases() -> Vec<Case> {
     vec![

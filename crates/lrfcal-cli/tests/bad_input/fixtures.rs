@@ -1,9 +1,8 @@
 //! The bad-input catalogue's case type and the files its cases write.
 
 use lrfcal::sim::{Noise, Rig};
-use serde_json::{json, Value};
-use std::path::Path;
-use std::process::Command;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
 
 /// How a case is run.
 pub enum Run {

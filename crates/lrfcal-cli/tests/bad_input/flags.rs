@@ -1,7 +1,6 @@
 //! Bad-input cases: command-line values.
 
 use super::fixtures::*;
-use serde_json::json;
 
 pub fn cases() -> Vec<Case> {
     vec![

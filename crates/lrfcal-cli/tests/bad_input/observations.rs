@@ -1,6 +1,7 @@
 //! Bad-input cases: observation files.
 
 use super::fixtures::*;
+use lrfcal::sim::{Noise, Rig};
 use serde_json::json;
 
 pub fn cases() -> Vec<Case> {

@@ -1,7 +1,7 @@
 //! Bad-input cases: result files.
 
 use super::fixtures::*;
-use serde_json::json;
+use serde_json::{json, Value};
 
 pub fn cases() -> Vec<Case> {
     vec![

@@ -1,7 +1,6 @@
 //! Bad-input cases: scan files, `calibrate --lrf 2d|3d`, units, undetermined parameters.
 
 use super::fixtures::*;
-use serde_json::json;
 
 pub fn cases() -> Vec<Case> {
     vec![

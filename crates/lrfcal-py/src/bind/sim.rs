@@ -271,4 +271,3 @@ fn validate_study(c: &lrfcal::study::StudyConfig) -> Res<()> {
     }
     Ok(())
 }
-
