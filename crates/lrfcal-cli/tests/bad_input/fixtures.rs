@@ -95,6 +95,22 @@ pub fn jpeg(w: u32, h: u32) -> Vec<u8> {
     checker(w, h, image::ImageFormat::Jpeg)
 }
 
+/// The CRC-32 of a PNG chunk (type and data).
+fn crc32(b: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &x in b {
+        c ^= x as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 {
+                0xedb8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}
+
 /// A minimal palette (colour type 3) PNG written by hand: the `image` encoder writes none.
 pub fn png_palette(w: u32, h: u32) -> Vec<u8> {
     fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
@@ -103,20 +119,6 @@ pub fn png_palette(w: u32, h: u32) -> Vec<u8> {
         c.extend_from_slice(data);
         out.extend_from_slice(&c);
         out.extend_from_slice(&crc32(&c).to_be_bytes());
-    }
-    fn crc32(b: &[u8]) -> u32 {
-        let mut c = 0xffff_ffffu32;
-        for &x in b {
-            c ^= x as u32;
-            for _ in 0..8 {
-                c = if c & 1 != 0 {
-                    0xedb8_8320 ^ (c >> 1)
-                } else {
-                    c >> 1
-                };
-            }
-        }
-        !c
     }
     fn adler(b: &[u8]) -> u32 {
         let (mut a, mut s) = (1u32, 0u32);
@@ -160,18 +162,8 @@ pub fn png_huge_header(w: u32, h: u32) -> Vec<u8> {
     // IHDR data starts at byte 16: width, height; fix the CRC (bytes 29..33)
     p[16..20].copy_from_slice(&w.to_be_bytes());
     p[20..24].copy_from_slice(&h.to_be_bytes());
-    let mut c = 0xffff_ffffu32;
-    for &x in &p[12..29] {
-        c ^= x as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                0xedb8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    p[29..33].copy_from_slice(&(!c).to_be_bytes());
+    let c = crc32(&p[12..29]);
+    p[29..33].copy_from_slice(&c.to_be_bytes());
     p
 }
 

@@ -1,5 +1,5 @@
 //! Shared helpers of the validate_* tests: small rigs (fast) and noise-only resampling.
-#![allow(dead_code)]
+#![allow(dead_code, unused_imports)]
 
 use lrfcal::obs::{Board, Observations};
 use lrfcal::sim::{Noise, Rig, Scenario};
