@@ -14,6 +14,9 @@ use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+mod sim;
+pub use sim::{simulate, study, study_config, study_jobs, SimFlags, StudyFlags};
+
 /// The CLI's exit classes (its `fsutil::exit_code`): 1 bad input, 2 usage, 3 calibration failed
 /// (of which "not determined" is a subclass here).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -124,27 +127,6 @@ impl CalFlags {
     pub fn options(&self) -> Res<Options> {
         choice("lrf", &self.lrf, &[("1d", ())])
             .map_err(|e| usage(format!("{}; 2-D/3-D scanners are calibrated by the CLI (`lrfcal calibrate --lrf 2d|3d`) in this version", e.message)))?;
-        if let Some(rs) = self.range_sigma {
-            if !(rs.is_finite() && rs > 0.0) {
-                return Err(bad(format!(
-                    "range_sigma={rs} must be a positive number of mm"
-                )));
-            }
-        }
-        if !(self.outlier_alpha > 0.0 && self.outlier_alpha < 0.5) {
-            return Err(bad(format!(
-                "outlier_alpha={} must be in (0, 0.5)",
-                self.outlier_alpha
-            )));
-        }
-        if !(self.gamma.is_finite() && self.gamma > 0.0) {
-            return Err(bad(format!("gamma={} must be positive", self.gamma)));
-        }
-        if let Some(h) = self.huber {
-            if !(h.is_finite() && h > 0.0) {
-                return Err(bad(format!("huber={h} must be positive")));
-            }
-        }
         let kind = choice(
             "model",
             &self.model,
@@ -178,28 +160,27 @@ impl CalFlags {
                 ("offset+scale", (RangeModel::OffsetScale, false)),
             ],
         )?;
-        Ok(Options {
-            model: ModelOptions {
-                kind,
-                estimate_skew: self.skew,
-                center,
-                two_coeffs: !self.one_coeff,
-            },
+        // the range checks come after the choices here (the CLI's clap parses choices first)
+        lrfcal::calib::RunSettings {
+            model: kind,
             cost,
             gamma: self.gamma,
-            sigma_range_mm: self.range_sigma.unwrap_or(1.0),
-            estimate_range_noise: self.range_sigma.is_none(),
+            center,
+            skew: self.skew,
+            one_coeff: self.one_coeff,
+            range_sigma: self.range_sigma,
             outlier_alpha: self.outlier_alpha,
-            range_model_auto,
             camera_only: self.camera_only,
             allow_degenerate: self.allow_degenerate,
             huber: self.huber,
-            reject_outliers: !self.keep_outliers,
+            keep_outliers: self.keep_outliers,
             laser,
             range_model,
+            range_model_auto,
             linear_only: self.linear_only,
-            ..Options::default()
-        })
+        }
+        .options()
+        .map_err(|e| bad(e.to_string()))
     }
 }
 
@@ -234,16 +215,18 @@ pub fn calibrate(input: &Input, flags: &CalFlags) -> Res<Calibrated> {
         }
     }
     let mut notes = Vec::new();
+    let mut routine = Vec::new();
     let obs = match input {
         Input::Json(v) => observations_from_value(v.clone())?,
         Input::File(p) => read_observations(p)?,
         Input::Dataset(d) => {
             let laser = choice("laser", &flags.laser, &LASER)?;
             let color = choice("spot_color", &flags.spot_color, &SPOT_COLOR)?;
-            detect_folder(d, laser, color, &mut notes)?
+            detect_folder(d, laser, color, &mut notes, &mut routine)?
         }
     };
-    let cal = lrfcal::calibrate(&obs, &opts).map_err(|e| lib("calibration failed", e))?;
+    let mut cal = lrfcal::calibrate(&obs, &opts).map_err(|e| lib("calibration failed", e))?;
+    lrfcal::error::merge_routine(&mut cal.routine, routine);
     Ok(Calibrated { cal, obs, notes })
 }
 
@@ -260,11 +243,13 @@ pub fn observations_from_value(v: serde_json::Value) -> Res<Observations> {
             "observations are not a valid observation dict: {e}"
         ))
     })?;
-    check_extent("observations", &obs)?;
+    obs.check_extent("observations")
+        .map_err(|e| bad(e.to_string()))?;
     Ok(obs)
 }
 
-/// Read an observation file: the CLI's `fsutil::read_json(path, "observation")`.
+/// Read an observation file: the CLI's `fsutil::read_json(path, "observation")`, whose checks
+/// are the library's ([`Observations::from_json`]).
 pub fn read_observations(path: &Path) -> Res<Observations> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         bad(format!(
@@ -272,122 +257,26 @@ pub fn read_observations(path: &Path) -> Res<Observations> {
             path.display()
         ))
     })?;
-    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
-    if text.trim().is_empty() {
-        return Err(bad(format!("observation file {} is empty", path.display())));
-    }
-    let version = || {
-        serde_json::from_str::<serde_json::Value>(text)
-            .ok()
-            .and_then(|v| v.get("format_version").cloned())
-    };
-    match serde_json::from_str::<Observations>(text) {
-        Ok(obs) => {
-            check_extent(&path.display().to_string(), &obs)?;
-            if let Some(n) = version() {
-                return Err(bad(format!(
-                    "{} has format_version {n}, but observation files of this lrfcal {} have \
-                     none: a result file, or written by a newer lrfcal (update lrfcal)",
-                    path.display(),
-                    env!("CARGO_PKG_VERSION")
-                )));
-            }
-            Ok(obs)
-        }
-        Err(e) => {
-            let hint = match version() {
-                Some(v) => format!(
-                    " (it has format_version {v}: an lrfcal result file? observations come from \
-                     `lrfcal simulate` or the detector)"
-                ),
-                None => String::new(),
-            };
-            Err(bad(format!(
-                "{} is not a valid observation file{hint}: {e}",
-                path.display()
-            )))
-        }
-    }
+    Observations::from_json(&text, &path.display().to_string()).map_err(|e| bad(e.to_string()))
 }
 
-/// The CLI's `check_observation_extent`: corners all outside `image_size` name the image size.
-fn check_extent(what: &str, obs: &Observations) -> Res<()> {
-    let [w, h] = obs.image_size;
-    if w == 0 || h == 0 {
-        return Ok(());
-    }
-    let inside = |p: &[f64; 2]| {
-        p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= w as f64 - 0.5 && p[1] <= h as f64 - 0.5
-    };
-    let mut seen = 0usize;
-    let mut first_out: Option<(&str, [f64; 2])> = None;
-    for v in &obs.views {
-        for p in v.corners.iter().flatten() {
-            if !(p[0].is_finite() && p[1].is_finite()) {
-                continue;
-            }
-            seen += 1;
-            if inside(p) {
-                return Ok(());
-            }
-            first_out.get_or_insert((v.name.as_str(), *p));
-        }
-    }
-    match first_out {
-        Some((view, p)) => Err(bad(format!(
-            "{what}: every corner ({seen} of them) lies outside the {w}x{h} image of image_size \
-             (view '{view}' has one at ({:.1}, {:.1})): fix image_size to the size of the \
-             images the corners were detected in",
-            p[0], p[1]
-        ))),
-        None => Ok(()),
-    }
-}
-
-/// The CLI's `calibrate_cmd::detect_folder`: detect, note the warnings and the laser decision,
-/// keep the views with a board.
+/// The CLI's `input::detect_folder` ([`lrfcal::detect::folder::detect_folder`]): detect, note
+/// the warnings and the laser decision, count the routine warnings, keep the views with a board.
 fn detect_folder(
     dir: &Path,
     laser: LaserMode,
     color: lrfcal::detect::SpotColor,
     notes: &mut Vec<String>,
+    routine: &mut Vec<lrfcal::error::RoutineNote>,
 ) -> Res<Observations> {
-    let det_laser = match laser {
-        LaserMode::Auto => lrfcal::detect::LaserMode::Auto,
-        LaserMode::Visible => lrfcal::detect::LaserMode::Visible,
-        LaserMode::Invisible => lrfcal::detect::LaserMode::Invisible,
-    };
-    let (mut obs, warnings) =
-        detect_dataset(dir, det_laser, color, 1e-4, true, "cannot open dataset")?;
-    let n = obs.views.len();
-    notes.extend(warnings);
-    let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
-    let spots = obs.views.iter().filter(|v| v.laser_px.is_some()).count();
-    notes.push(format!(
-        "{}: board found in {boards} of {n} images, laser spot in {spots}",
-        dir.display()
-    ));
-    if matches!(laser, LaserMode::Auto) {
-        let (visible, b, s) = lrfcal::calib::auto_laser_visible(&obs);
-        notes.push(format!(
-            "laser: {}",
-            if visible {
-                format!("visible (spots on {s} of {b} boards), calibrating with spot and range residuals")
-            } else if s > 0 {
-                format!("invisible (spots on only {s} of {b} boards: taken as reflections and ignored), calibrating from board planes and ranges")
-            } else {
-                "invisible (no spots found), calibrating from board planes and ranges".to_string()
-            }
-        ));
-    }
-    if boards == 0 {
-        return Err(bad(format!(
-            "no board found in any image of {}; check board.toml (cols/rows count INNER corners)",
-            dir.display()
-        )));
-    }
-    obs.views.retain(|v| v.n_corners() > 0);
-    Ok(obs)
+    let d = lrfcal::detect::folder::detect_folder(dir, laser, color, |_| {})
+        .map_err(|e| bad(e.to_string()))?;
+    notes.extend(d.warnings.iter().map(|w| w.to_string()));
+    notes.extend(d.lines.iter().cloned());
+    *routine = lrfcal::error::routine_notes(&d.warnings);
+    d.board_views()
+        .map(|d| d.obs)
+        .map_err(|e| bad(e.to_string()))
 }
 
 /// `lrfcal detect DATASET`: every view (with or without a board) and the warnings as text.
@@ -594,7 +483,7 @@ pub fn detect_image(img: &RawImage, board: [f64; 3], flags: &DetectFlags) -> Res
             unrefined: d.unrefined.len(),
             edge_width_px: d.edge_width_px,
             oriented_by_colour: d.oriented_by_colour,
-            notes: d.notes,
+            notes: d.notes.into_iter().map(|w| w.message).collect(),
         }),
         Err(e @ (E::TooSmall { .. } | E::Io(_))) => Err(bad(e.to_string())),
         Err(e) => Ok(Found {
@@ -716,276 +605,6 @@ pub fn distort_point(cal: &Calibration, px: [f64; 2]) -> [f64; 2] {
 /// The text summary `lrfcal calibrate` prints.
 pub fn summary(cal: &Calibration) -> String {
     cal.summary()
-}
-
-/// Options of `simulate`.
-#[derive(Deserialize, Clone, Debug)]
-#[serde(deny_unknown_fields)]
-pub struct SimFlags {
-    pub scenario: String,
-    pub views: usize,
-    pub corner_noise: f64,
-    pub spot_noise: f64,
-    pub range_noise: f64,
-    pub seed: u64,
-    pub invisible: bool,
-    pub output: Option<PathBuf>,
-    pub render: bool,
-    pub blur: f64,
-    pub image_noise: f64,
-    pub vignetting: f64,
-    pub spot_sigma: f64,
-    pub spot_peak: f64,
-}
-
-impl SimFlags {
-    pub fn from_json(text: &str) -> Res<Self> {
-        parse_json("simulation options", text)
-    }
-}
-
-const SCENARIO: [(&str, lrfcal::sim::Scenario); 3] = [
-    ("table2", lrfcal::sim::Scenario::Table2),
-    ("wide-angle", lrfcal::sim::Scenario::WideAngle),
-    ("tilted-beam", lrfcal::sim::Scenario::TiltedBeam),
-];
-
-/// `lrfcal simulate`: (observations JSON, truth JSON); with `render`, the dataset folder is
-/// written to `output` and the observations are `None`.
-pub fn simulate(f: &SimFlags) -> Res<(Option<String>, String)> {
-    use lrfcal::sim::render::{render_dataset, DatasetOptions, RenderOptions, SpotStyle};
-    use lrfcal::sim::{Noise, Rig};
-    let scenario = choice("scenario", &f.scenario, &SCENARIO)?;
-    for (n, v) in [
-        ("corner_noise", f.corner_noise),
-        ("spot_noise", f.spot_noise),
-        ("range_noise", f.range_noise),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(bad(format!("{n}={v} must be a non-negative number")));
-        }
-    }
-    if f.views < 1 || f.views > 10_000 {
-        return Err(bad(format!(
-            "views={} must be between 1 and 10000",
-            f.views
-        )));
-    }
-    let rig = Rig::scenario(scenario);
-    if f.render {
-        let Some(out) = &f.output else {
-            return Err(usage(
-                "render=True writes a dataset folder: give output=PATH",
-            ));
-        };
-        for (n, v) in [
-            ("blur", f.blur),
-            ("image_noise", f.image_noise),
-            ("vignetting", f.vignetting),
-            ("spot_sigma", f.spot_sigma),
-            ("spot_peak", f.spot_peak),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(format!("{n}={v} must be a non-negative number")));
-            }
-        }
-        let render = RenderOptions {
-            blur_px: f.blur,
-            noise_sigma: f.image_noise,
-            vignetting: f.vignetting,
-            spot: (!f.invisible).then_some(SpotStyle {
-                sigma_mm: f.spot_sigma,
-                peak: f.spot_peak,
-                ..SpotStyle::default()
-            }),
-            ..RenderOptions::default()
-        };
-        let opts = DatasetOptions {
-            render,
-            range_noise_mm: f.range_noise,
-        };
-        let truth = render_dataset(&rig, f.views, &opts, f.seed, out)
-            .map_err(|e| bad(format!("rendering into {}: {e}", out.display())))?;
-        return Ok((None, to_json(&truth)));
-    }
-    let (obs, truth) = rig
-        .simulate(
-            f.views,
-            Noise::new(f.corner_noise, f.spot_noise, f.range_noise),
-            f.seed,
-            f.invisible,
-        )
-        .ok_or_else(|| bad("could not place the boards for this scenario"))?;
-    let (o, t) = (to_json(&obs), to_json(&truth));
-    if let Some(out) = &f.output {
-        write(&out.join("observations.json"), o.as_bytes())?;
-        write(&out.join("truth.json"), t.as_bytes())?;
-    }
-    Ok((Some(o), t))
-}
-
-/// Options of `study`.
-#[derive(Deserialize, Clone, Debug)]
-#[serde(deny_unknown_fields)]
-pub struct StudyFlags {
-    pub kind: String,
-    pub trials: usize,
-    pub seed: u64,
-    pub scenario: String,
-    pub poses: String,
-    pub center: String,
-    pub model: String,
-    pub levels: Option<Vec<f64>>,
-    pub views: usize,
-    pub output: Option<PathBuf>,
-}
-
-impl StudyFlags {
-    pub fn from_json(text: &str) -> Res<Self> {
-        parse_json("study options", text)
-    }
-}
-
-/// The study configuration (the CLI's `study_cmd::config`), validated by the library.
-pub fn study_config(f: &StudyFlags) -> Res<lrfcal::study::StudyConfig> {
-    use lrfcal::study::{Estimator as E, PoseSet as P, StudyConfig, StudyKind as K};
-    let kind = choice(
-        "kind",
-        &f.kind,
-        &[
-            ("noise", K::Noise),
-            ("views", K::Views),
-            ("range-noise", K::RangeNoise),
-        ],
-    )?;
-    let mut c = StudyConfig::new(kind);
-    c.trials = f.trials;
-    c.seed = f.seed;
-    c.views = f.views;
-    c.scenario = choice("scenario", &f.scenario, &SCENARIO)?;
-    c.poses = choice(
-        "poses",
-        &f.poses,
-        &[
-            ("default", P::Default),
-            ("tilted", P::Tilted),
-            ("near", P::Near),
-            ("near-tilted", P::NearTilted),
-            ("deep", P::Deep),
-        ],
-    )?;
-    c.center = choice(
-        "center",
-        &f.center,
-        &[("free", CenterMode::Free), ("tied", CenterMode::Tied)],
-    )?;
-    c.estimators = choice(
-        "model",
-        &f.model,
-        &[("division", 0u8), ("brown", 1), ("both", 2)],
-    )
-    .map(|m| match m {
-        0 => vec![E::Ml, E::Paper, E::Linear],
-        1 => vec![E::Brown],
-        _ => vec![E::Ml, E::Paper, E::Linear, E::Brown],
-    })?;
-    if let Some(l) = &f.levels {
-        c.levels = l.clone();
-    }
-    Ok(c)
-}
-
-/// Trials a study runs.
-pub fn study_jobs(c: &lrfcal::study::StudyConfig) -> usize {
-    c.trials * c.levels.len()
-}
-
-/// Run a study as `lrfcal study` does (`lrfcal::study::run_study`: the same trials in the same
-/// order, the same summaries), except that `stop` is checked before every trial: once it is set
-/// no trial starts and `Ok(None)` is returned after the running ones end (Ctrl-C). The library's
-/// `run_study` offers only an after-trial callback, and unwinding out of it does not stop rayon
-/// from starting the pending trials (measured: 400+ trials ran on after the unwind), so the loop
-/// and its summary (`summarize`, `validate`: private in the library) are repeated here; the
-/// parity test `test_study_equals_cli` compares every output file with the CLI's.
-/// Returns the result JSON and the markdown table; writes the CLI's files when `output` is set.
-pub fn study(
-    c: &lrfcal::study::StudyConfig,
-    output: Option<&Path>,
-    stop: &std::sync::atomic::AtomicBool,
-) -> Res<Option<(String, String)>> {
-    use lrfcal::study::{self, run_trial, StudyResult, TrialRecord};
-    use rayon::prelude::*;
-    use std::sync::atomic::Ordering;
-    validate_study(c)?;
-    let rig = c.rig();
-    let points = c.points();
-    let jobs: Vec<(usize, usize)> = (0..points.len())
-        .flat_map(|p| (0..c.trials).map(move |t| (p, t)))
-        .collect();
-    let done: Vec<Option<TrialRecord>> = jobs
-        .par_iter()
-        .map(|&(p, t)| (!stop.load(Ordering::Relaxed)).then(|| run_trial(c, &rig, &points[p], t)))
-        .collect();
-    if stop.load(Ordering::Relaxed) {
-        return Ok(None);
-    }
-    let trials: Vec<TrialRecord> = done.into_iter().flatten().collect();
-    let summaries = points
-        .iter()
-        .map(|p| lrfcal::study::summarize(c, p, &trials))
-        .collect();
-    let res = StudyResult {
-        config: c.clone(),
-        trials,
-        points: summaries,
-    };
-    let md = study::report::markdown(&res);
-    if let Some(dir) = output {
-        let name = c.kind.name();
-        write(
-            &dir.join("summary.csv"),
-            study::report::summary_csv(&res).as_bytes(),
-        )?;
-        write(
-            &dir.join("trials.csv"),
-            study::report::trials_csv(&res).as_bytes(),
-        )?;
-        write(&dir.join(format!("{name}.md")), md.as_bytes())?;
-        let svg = study::plot::figure_svg(&res).map_err(|e| bad(e.to_string()))?;
-        write(&dir.join(format!("{name}.svg")), svg.as_bytes())?;
-    }
-    Ok(Some((to_json(&res), md)))
-}
-
-/// `StudyConfig::validate` (private in the library), same checks and messages.
-fn validate_study(c: &lrfcal::study::StudyConfig) -> Res<()> {
-    let fail = |m: String| Err(bad(format!("invalid study configuration: {m}")));
-    if c.trials == 0 {
-        return fail("trials must be at least 1".into());
-    }
-    if c.levels.is_empty() {
-        return fail("no levels to study".into());
-    }
-    if c.estimators.is_empty() {
-        return fail("no estimator selected".into());
-    }
-    for p in c.points() {
-        if p.views < 3 {
-            return fail(format!(
-                "{} views at level {}: the camera needs at least 3",
-                p.views, p.x
-            ));
-        }
-        let n = p.noise;
-        let ok = |v: f64| v.is_finite() && v > 0.0;
-        if !(ok(n.corner_px) && ok(n.range_mm)) {
-            return fail(format!(
-                "noise must be positive and finite (level {}: {} px, {} mm)",
-                p.x, n.corner_px, n.range_mm
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// The library's version.

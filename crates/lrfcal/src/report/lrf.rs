@@ -18,7 +18,9 @@
 //! with the camera-frame board plane `n_i . X = d_i` of the view's pose (the residual the joint
 //! refinement minimises, before the range-noise weighting of [`crate::lrf::problem`]).
 
-use super::html::{esc, figure, opt, page_foot, page_head, warnings_section};
+use super::html::{
+    esc, figure, opt, page_foot, page_head, views_table, warnings_section, ViewHead,
+};
 use super::plots::{svg, view_bar_chart, view_chart, view_color, views_width, BarPair, BarText};
 use crate::calib::{CameraResult, Uncertainty};
 use crate::camera::ModelKind;
@@ -29,6 +31,7 @@ use nalgebra::{Matrix3, Vector3};
 use plotters::prelude::*;
 use std::fmt::Write;
 
+use super::data::{bounds, equal_aspect};
 use super::plots::{FONT, TITLE};
 
 /// Most scan points drawn per view plot (board points and the rest each); the rest are evenly
@@ -49,7 +52,9 @@ pub fn kind_of(cal: &LrfCalibration) -> LrfKind {
 /// scanner), so that [`LrfViewResult::board_point_indices`] index into it.
 #[derive(Clone, Debug)]
 pub struct ViewScan {
+    /// Index of the view in the observations.
     pub view: usize,
+    /// The scan's points (scanner frame, mm) as the calibration read them.
     pub points: Vec<[f64; 3]>,
     /// Board points' point-to-plane residuals (mm), in `board_point_indices` order; empty when
     /// the view has no pose or no board points.
@@ -324,37 +329,40 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
         m.iterations
     );
 
-    warnings_section(&mut s, &cal.warnings);
+    warnings_section(&mut s, &cal.warnings, &[]);
 
     // Views
     let scans = obs.map(|o| scans(cal, o));
-    let _ = writeln!(
-        s,
-        "<h2>Views</h2><table id=\"views\"><tr><th class=\"l\">view</th><th>used</th><th>laser used</th><th>corners</th>\
-         <th>corner RMS (px)</th><th>scan points</th><th>board candidates</th><th>board points</th><th>outliers</th>\
-         <th>point-to-plane median (mm)</th><th>point-to-plane RMS (mm)</th><th class=\"l\">board point indices</th><th class=\"l\">reason / note</th></tr>"
+    let _ = writeln!(s, "<h2>Views</h2>");
+    views_table(
+        &mut s,
+        &[
+            ("scan points", ""),
+            ("board candidates", ""),
+            ("board points", ""),
+            ("outliers", ""),
+            ("point-to-plane median (mm)", ""),
+            ("point-to-plane RMS (mm)", ""),
+            ("board point indices", "l idx"),
+            ("reason / note", "l"),
+        ],
+        cal.views.iter().map(|v| {
+            (
+                ViewHead(&v.name, v.used, v.laser_used, v.n_corners, v.corner_rms_px),
+                vec![
+                    v.n_scan_points.to_string(),
+                    v.n_candidates.to_string(),
+                    v.n_board_points.to_string(),
+                    v.n_outliers.to_string(),
+                    opt(v.point_plane_median_mm, 3),
+                    opt(v.point_plane_rms_mm, 3),
+                    esc(&index_ranges(&v.board_point_indices, 4)),
+                    esc(v.reason.as_deref().unwrap_or("")),
+                ],
+            )
+        }),
     );
-    for v in &cal.views {
-        let _ = writeln!(
-            s,
-            "<tr class=\"{}\"><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"l idx\">{}</td><td class=\"l\">{}</td></tr>",
-            if v.used { "used" } else { "rejected" },
-            esc(&v.name),
-            if v.used { "yes" } else { "<b>no</b>" },
-            if v.laser_used { "yes" } else { "no" },
-            v.n_corners,
-            opt(v.corner_rms_px, 4),
-            v.n_scan_points,
-            v.n_candidates,
-            v.n_board_points,
-            v.n_outliers,
-            opt(v.point_plane_median_mm, 3),
-            opt(v.point_plane_rms_mm, 3),
-            esc(&index_ranges(&v.board_point_indices, 4)),
-            esc(v.reason.as_deref().unwrap_or(""))
-        );
-    }
-    let _ = writeln!(s, "</table><p>Board point indices (first runs; all of them in the result file, <code>views[].board_point_indices</code>) count the scan's points in file order after NaN, infinite and zero-range points are dropped.</p>");
+    let _ = writeln!(s, "<p>Board point indices (first runs; all of them in the result file, <code>views[].board_point_indices</code>) count the scan's points in file order after NaN, infinite and zero-range points are dropped.</p>");
 
     // Residuals
     let _ = writeln!(
@@ -508,10 +516,8 @@ fn plane_scatter(cal: &LrfCalibration, sc: &[ViewScan]) -> String {
             .flat_map(|v| v.residuals_mm.iter().map(|x| x.abs()))
             .filter(|x| x.is_finite())
             .collect();
-        let mut sorted = all.clone();
-        sorted.sort_by(f64::total_cmp);
-        let med = sorted.get(sorted.len() / 2).copied().unwrap_or(1.0);
-        let top = sorted.last().copied().unwrap_or(1.0);
+        let top = all.iter().copied().reduce(f64::max).unwrap_or(1.0);
+        let med = crate::stats::median_mut(&mut all.clone()).unwrap_or(1.0);
         // robust sigma 1.4826 median |r|; clip beyond 6 of them
         let m = top.min(6.0 * 1.4826 * med).max(1e-3) * 1.1;
         let names = short_names(&cal.views, w);
@@ -537,33 +543,6 @@ fn plane_scatter(cal: &LrfCalibration, sc: &[ViewScan]) -> String {
         )))?;
         Ok(())
     })
-}
-
-/// Axis ranges with equal scale in a `w` x `h` plot area, around `[x0, x1] x [y0, y1]`.
-fn equal_aspect(x: [f64; 2], y: [f64; 2], w: f64, h: f64) -> ([f64; 2], [f64; 2]) {
-    let (cx, cy) = ((x[0] + x[1]) / 2.0, (y[0] + y[1]) / 2.0);
-    let (mut dx, mut dy) = ((x[1] - x[0]).max(1e-6), (y[1] - y[0]).max(1e-6));
-    if dx / dy > w / h {
-        dy = dx * h / w;
-    } else {
-        dx = dy * w / h;
-    }
-    (
-        [cx - dx / 2.0, cx + dx / 2.0],
-        [cy - dy / 2.0, cy + dy / 2.0],
-    )
-}
-
-fn bounds(pts: impl Iterator<Item = (f64, f64)>) -> Option<([f64; 2], [f64; 2])> {
-    let mut b: Option<([f64; 2], [f64; 2])> = None;
-    for (x, y) in pts.filter(|p| p.0.is_finite() && p.1.is_finite()) {
-        let e = b.get_or_insert(([x, x], [y, y]));
-        e.0[0] = e.0[0].min(x);
-        e.0[1] = e.0[1].max(x);
-        e.1[0] = e.1[0].min(y);
-        e.1[1] = e.1[1].max(y);
-    }
-    b
 }
 
 const GREY: RGBColor = RGBColor(150, 150, 150);

@@ -1,5 +1,5 @@
 //! Shared helpers of the validate_* tests: small rigs (fast) and noise-only resampling.
-#![allow(dead_code)]
+#![allow(dead_code, unused_imports)]
 
 use lrfcal::obs::{Board, Observations};
 use lrfcal::sim::{Noise, Rig, Scenario};
@@ -50,17 +50,4 @@ pub fn noisy(clean: &Observations, n: Noise, seed: u64) -> Observations {
     o
 }
 
-pub fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
-pub fn std_dev(v: &[f64]) -> f64 {
-    let m = v.iter().sum::<f64>() / v.len() as f64;
-    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
-}
+pub use lrfcal::stats::{median_owned as median, std_dev};
