@@ -107,10 +107,9 @@ fn check_scans(rig: &LrfRig, obs: &Observations, truth: &LrfTruth, cal: &LrfCali
         }
         // the report's residuals are the result's
         if let Some(m) = rv.point_plane_median_mm {
-            let mut a: Vec<f64> = v.residuals_mm.iter().map(|x| x.abs()).collect();
-            let k = a.len() / 2;
-            a.select_nth_unstable_by(k, f64::total_cmp);
-            assert!((a[k] - m).abs() < 1e-6, "view {}: {} vs {m}", rv.name, a[k]);
+            let a: Vec<f64> = v.residuals_mm.iter().map(|x| x.abs()).collect();
+            let med = lrfcal::stats::median(&a);
+            assert!((med - m).abs() < 1e-6, "view {}: {med} vs {m}", rv.name);
         }
     }
     assert!(n_board > 0);
