@@ -39,15 +39,23 @@ fn calib(obs: &Observations, o: &LrfOptions, auto: bool) -> Option<(LrfCalibrati
     }
 }
 
-/// Extrinsic as (rotation vector deg, t mm) and the bootstrap std of the same 6.
-fn half(obs: &Observations, o: &LrfOptions, auto: bool, b: usize) -> Option<([f64; 6], [f64; 6])> {
+/// A half's extrinsic and the std of its 6 components (rotation vector of a small rotation
+/// about the camera axes, deg; t mm) by the chosen method.
+type Half = (Pose, [f64; 6]);
+
+/// Extrinsic and its std (bootstrap, or the view jackknife with `jack`).
+fn half(obs: &Observations, o: &LrfOptions, auto: bool, b: usize) -> Option<Half> {
     let (c, o2) = calib(obs, o, auto)?;
     let bo = BootstrapOptions {
         samples: b,
+        oversample: OVER.load(std::sync::atomic::Ordering::Relaxed),
         ..Default::default()
     };
     let (boot, failed) = if FULL.load(std::sync::atomic::Ordering::Relaxed) {
         full_boot(obs, o, auto, &c, b)
+    } else if JACK.load(std::sync::atomic::Ordering::Relaxed) {
+        let (_, _, jack, failed) = lrfcal::validate::jackknife_scans(obs, &o2, &c).ok()?;
+        (jack, failed)
     } else {
         let (_, _, boot, failed) = lrfcal::validate::bootstrap_scans(obs, &o2, &c, &bo).ok()?;
         (boot, failed)
@@ -72,14 +80,12 @@ fn half(obs: &Observations, o: &LrfOptions, auto: bool, b: usize) -> Option<([f6
         boot[1],
         boot[2]
     );
-    let rv = rotvec_deg(&e);
-    Some((
-        [rv.x, rv.y, rv.z, e.t.x, e.t.y, e.t.z],
-        [boot[0], boot[1], boot[2], boot[3], boot[4], boot[5]],
-    ))
+    Some((e, [boot[0], boot[1], boot[2], boot[3], boot[4], boot[5]]))
 }
 
 static FULL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static JACK: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static OVER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(2);
 
 /// Bootstrap that repeats the whole calibration per resample (segmentation, board choice and,
 /// with `auto`, the range-model choice), m = 2n views, deviations scaled by sqrt(2).
@@ -92,19 +98,18 @@ fn full_boot(
 ) -> (Vec<f64>, usize) {
     use rayon::prelude::*;
     let eb = base.extrinsic();
-    let rb = rotvec_deg(&eb);
     let runs: Vec<Option<[f64; 6]>> = (0..b as u64)
         .into_par_iter()
         .map(|i| {
             let r = lrfcal::validate::resample_m(obs, 1, i, 2 * obs.views.len());
             let (c, _) = calib(&r, o, auto)?;
             let e = c.extrinsic();
-            let rv = rotvec_deg(&e);
+            let rv = rel_rot_deg(&eb, &e);
             let s = 2f64.sqrt();
             Some([
-                s * (rv.x - rb.x),
-                s * (rv.y - rb.y),
-                s * (rv.z - rb.z),
+                s * rv.x,
+                s * rv.y,
+                s * rv.z,
                 s * (e.t.x - eb.t.x),
                 s * (e.t.y - eb.t.y),
                 s * (e.t.z - eb.t.z),
@@ -122,40 +127,41 @@ fn full_boot(
     (sd, b - ok.len())
 }
 
-fn rotvec_deg(e: &Pose) -> Vector3<f64> {
-    let r = &e.r;
-    let ang = ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos();
-    let ax = Vector3::new(
-        r[(2, 1)] - r[(1, 2)],
-        r[(0, 2)] - r[(2, 0)],
-        r[(1, 0)] - r[(0, 1)],
-    );
-    if ax.norm() < 1e-12 {
-        return Vector3::zeros();
-    }
-    ax.normalize() * ang.to_degrees()
+/// Rotation vector (deg, camera axes) of `R_b R_a^T`: the rotation taking `a` to `b`, in the
+/// coordinates the bootstrap reports its std in ([`lrfcal::validate::bootstrap_scans`]). (The
+/// difference of the two absolute rotation vectors is not: at the ~120 deg of vlp16-odd's
+/// extrinsic it stretches and turns the components perpendicular to the axis.)
+fn rel_rot_deg(a: &Pose, b: &Pose) -> Vector3<f64> {
+    let m = b.r * a.r.transpose();
+    nalgebra::Rotation3::from_matrix_unchecked(m)
+        .scaled_axis()
+        .map(f64::to_degrees)
 }
 
-fn compare(label: &str, a: &([f64; 6], [f64; 6]), b: &([f64; 6], [f64; 6])) -> [f64; 6] {
+fn compare(label: &str, a: &Half, b: &Half) -> [f64; 6] {
+    let dr = rel_rot_deg(&a.0, &b.0);
+    let dt = b.0.t - a.0.t;
+    let d = [dr.x, dr.y, dr.z, dt.x, dt.y, dt.z];
     let mut r = [0.0; 6];
     for k in 0..6 {
-        let d = b.0[k] - a.0[k];
-        let s = a.1[k].hypot(b.1[k]);
-        r[k] = d / s;
+        r[k] = d[k] / a.1[k].hypot(b.1[k]);
     }
-    let dr: f64 = (0..3)
-        .map(|k| (b.0[k] - a.0[k]).powi(2))
-        .sum::<f64>()
-        .sqrt();
+    let dr = dr.norm();
     let sr: f64 = (0..3)
         .map(|k| a.1[k].powi(2) + b.1[k].powi(2))
         .sum::<f64>()
         .sqrt();
     println!(
-        "{label}: halves differ by t ({:.1}, {:.1}, {:.1}) mm = ({:.2}, {:.2}, {:.2}) x combined boot std; rotation {:.2} deg = {:.2} x",
-        b.0[3] - a.0[3],
-        b.0[4] - a.0[4],
-        b.0[5] - a.0[5],
+        "{label}: halves differ by rot ({:.2}, {:.2}, {:.2}) deg = ({:.2}, {:.2}, {:.2}) x, t ({:.1}, {:.1}, {:.1}) mm = ({:.2}, {:.2}, {:.2}) x combined std; rotation {:.2} deg = {:.2} x",
+        d[0],
+        d[1],
+        d[2],
+        r[0].abs(),
+        r[1].abs(),
+        r[2].abs(),
+        d[3],
+        d[4],
+        d[5],
         r[3].abs(),
         r[4].abs(),
         r[5].abs(),
@@ -328,6 +334,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         args.iter().any(|a| a == "fullboot"),
         std::sync::atomic::Ordering::Relaxed,
     );
+    JACK.store(
+        args.iter().any(|a| a == "jack"),
+        std::sync::atomic::Ordering::Relaxed,
+    );
+    if let Some(k) = flag("over") {
+        OVER.store(k.parse()?, std::sync::atomic::Ordering::Relaxed);
+    }
     let t0 = std::time::Instant::now();
     let Some((full, ofull)) = calib(&obs, &o, auto) else {
         return Err("full calibration failed".into());

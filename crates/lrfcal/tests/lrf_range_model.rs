@@ -1,5 +1,6 @@
 //! Range model of 2-D / 3-D scanners (issue #8): measured = s * true + b recovered from simulated
-//! scans with a known bias, and the selection (likelihood ratio, BIC) picking the true model.
+//! scans with a known bias, and the selection (view-jackknife Wald tests at
+//! `range_model::ALPHA`) picking the true model.
 
 use lrfcal::calib::RangeModel;
 use lrfcal::geometry::Pose;
@@ -63,9 +64,13 @@ fn selection_finds_the_offset_and_nothing_on_clean_scans() {
     let sel = select_range_model_scans(&obs, &LrfOptions::default()).unwrap();
     eprint!("{}", sel.table());
     assert_eq!(sel.chosen, RangeModel::Offset);
-    let t = sel.tests.iter().find(|t| t.term == "offset").unwrap();
-    // 30 mm against a +-4 mm std: about 7 sigma, 2 dcost ~ 50
-    assert!(t.statistic > 25.0 && t.p_value < 1e-6, "{t:?}");
+    // 30 mm against the views' scatter: far beyond the 1 % level
+    let t = sel
+        .notes
+        .iter()
+        .find(|t| t.starts_with("view test offset alone"))
+        .unwrap();
+    assert!(t.ends_with("p 0.000"), "{t}");
     let (obs, _) = scans(Scanner::lidar16(), 1.0, 0.0, 5);
     let sel = select_range_model_scans(&obs, &LrfOptions::default()).unwrap();
     eprint!("{}", sel.table());

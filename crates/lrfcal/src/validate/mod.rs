@@ -33,7 +33,7 @@ pub use range_model::{
     RangeModelSelection,
 };
 pub use scans::{
-    bootstrap_scans, camera_of_result, compare_extrinsics, kfold_scans, predict_scan_view,
+    bootstrap_scans, camera_of_result, compare_extrinsics, jackknife_scans, kfold_scans, predict_scan_view,
     segmented_observations, split_half_scans, ExtrinsicDiff,
 };
 pub use split::{

@@ -296,6 +296,104 @@ pub fn segmented_observations(obs: &Observations, base: &LrfCalibration) -> Obse
     o
 }
 
+/// A resampling std that is 0 or not finite is not a std (issue #14: never print 0.000): the
+/// resamples did not vary the parameter (identical resamples, or too few that calibrated).
+fn no_zero_std(names: &[&str], sd: &[f64], what: &str, ok: usize) -> Result<()> {
+    let bad: Vec<&str> = names
+        .iter()
+        .zip(sd)
+        .filter(|(_, s)| !(s.is_finite() && **s > 0.0))
+        .map(|(n, _)| *n)
+        .collect();
+    if bad.is_empty() {
+        return Ok(());
+    }
+    Err(Error::Undetermined {
+        params: format!("the {what} std of {}", bad.join(", ")),
+        cause: format!("{ok} {what} calibrations succeeded and do not vary these components"),
+        fix: "add views that differ in the board's orientation and position".into(),
+    })
+}
+
+/// The six extrinsic components' names and formal std of `base`.
+fn names_and_formal(base: &LrfCalibration) -> (Vec<&'static str>, Vec<f64>) {
+    let names = vec![
+        "rot_x deg",
+        "rot_y deg",
+        "rot_z deg",
+        "tx mm",
+        "ty mm",
+        "tz mm",
+    ];
+    let l = &base.laser;
+    let formal = vec![
+        l.rotation_std_deg[0],
+        l.rotation_std_deg[1],
+        l.rotation_std_deg[2],
+        l.translation_std_mm[0],
+        l.translation_std_mm[1],
+        l.translation_std_mm[2],
+    ];
+    (names, formal)
+}
+
+/// Delete-one-view jackknife of a scanner extrinsic: the std of the rotation (deg, camera axes,
+/// about the base) and translation (mm), `sqrt((n-1)/n sum_i (theta_(i) - mean)^2)` over the `n`
+/// calibrations that each leave one view out. Returns `(names, formal, jackknife, failed)`.
+///
+/// Like [`bootstrap_scans`], the board points are segmented once by `base` and each
+/// calibration re-runs the camera ([`crate::lrf::calibrate_segmented`]). The view is the unit:
+/// the scan points of one board share its pose error and the board's flex, so they are not
+/// independent. With the few views of a calibration set (10-20) the jackknife does not need
+/// resamples that lack the few views informing a weak direction (the bootstrap's inflation,
+/// or with `oversample > 1` its asymptotic scaling); it costs `n` calibrations.
+#[allow(clippy::type_complexity)]
+pub fn jackknife_scans(
+    obs: &Observations,
+    opts: &LrfOptions,
+    base: &LrfCalibration,
+) -> Result<(Vec<&'static str>, Vec<f64>, Vec<f64>, usize)> {
+    let kind = LrfKind::try_from(base.laser.base.kind)?;
+    let seg = segmented_observations(obs, base);
+    let n = seg.views.len();
+    check_training(
+        n.saturating_sub(1),
+        3,
+        &format!("a jackknife of {n} views leaves {} per calibration; need 3", n.saturating_sub(1)),
+    )?;
+    let eb = base.extrinsic();
+    let runs: Vec<Option<[f64; 6]>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let keep: Vec<usize> = (0..n).filter(|&j| j != i).collect();
+            let c = calibrate_segmented(&subset(&seg, &keep), kind, opts).ok()?;
+            let e = c.extrinsic();
+            let dr = log_rot(&(e.r * eb.r.transpose())).map(f64::to_degrees);
+            let v = [dr.x, dr.y, dr.z, e.t.x, e.t.y, e.t.z];
+            v.iter().all(|x| x.is_finite()).then_some(v)
+        })
+        .collect();
+    let ok: Vec<[f64; 6]> = runs.iter().flatten().copied().collect();
+    let failed = n - ok.len();
+    if ok.len() < 3 {
+        return Err(Error::Undetermined {
+            params: "extrinsic (jackknife std)".into(),
+            cause: format!("{failed} of {n} leave-one-view-out calibrations failed"),
+            fix: "add views".into(),
+        });
+    }
+    let m = ok.len() as f64;
+    let jack: Vec<f64> = (0..6)
+        .map(|k| {
+            let mean = ok.iter().map(|v| v[k]).sum::<f64>() / m;
+            ((m - 1.0) / m * ok.iter().map(|v| (v[k] - mean).powi(2)).sum::<f64>()).sqrt()
+        })
+        .collect();
+    let (names, formal) = names_and_formal(base);
+    no_zero_std(&names, &jack, "jackknife", n - failed)?;
+    Ok((names, formal, jack, failed))
+}
+
 /// Bootstrap of a scanner extrinsic: std of the rotation vector (deg, camera axes, about the base)
 /// and translation (mm), beside the formal std. Returns `(names, formal, bootstrap, failed)`.
 /// Resamples draw `b.oversample` times the view count, deviations scaled back as in
@@ -339,23 +437,7 @@ pub fn bootstrap_scans(
         .collect();
     let ok: Vec<[f64; 6]> = runs.iter().flatten().copied().collect();
     let failed = samples - ok.len();
-    let names = vec![
-        "rot_x deg",
-        "rot_y deg",
-        "rot_z deg",
-        "tx mm",
-        "ty mm",
-        "tz mm",
-    ];
-    let l = &base.laser;
-    let formal = vec![
-        l.rotation_std_deg[0],
-        l.rotation_std_deg[1],
-        l.rotation_std_deg[2],
-        l.translation_std_mm[0],
-        l.translation_std_mm[1],
-        l.translation_std_mm[2],
-    ];
+    let (names, formal) = names_and_formal(base);
     // as the 1-D bootstrap: the std of the resamples within 5 robust sigmas of their median
     let boot = (0..6)
         .map(|k| {
@@ -371,6 +453,7 @@ pub fn bootstrap_scans(
                 std_dev(&vals)
             }
         })
-        .collect();
+        .collect::<Vec<f64>>();
+    no_zero_std(&names, &boot, "bootstrap", ok.len())?;
     Ok((names, formal, boot, failed))
 }
