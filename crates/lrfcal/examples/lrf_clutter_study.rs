@@ -21,6 +21,8 @@ fn main() {
     let trials: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(100);
     let nv: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(10);
     let only = args.get(3).cloned();
+    // LRF_STUDY_VERBOSE=1: why each missed view was missed
+    let verbose = std::env::var("LRF_STUDY_VERBOSE").is_ok();
     for (name, sc) in [
         ("VLP-16", Scanner::vlp16()),
         ("OS1-64", Scanner::os1_64()),
@@ -101,6 +103,15 @@ fn main() {
                     elig += 1;
                     if v.laser_used {
                         found += 1;
+                    } else if verbose {
+                        eprintln!(
+                            "{name} trial {trial} view {i}: missed ({} rings, {} hits, {} candidates, {} board points): {}",
+                            truth.board_rings[i],
+                            truth.board_hits[i],
+                            v.n_candidates,
+                            v.n_board_points,
+                            v.reason.as_deref().unwrap_or("-")
+                        );
                     }
                 }
             }

@@ -6,7 +6,10 @@
 //! (default `/work/shared/data/vlp16-odd`, B = 200). Flags:
 //! `model=auto|none|offset|scale|os` range model (default auto, per half as the CLI does);
 //! `edge=MM` edge guard; `fixed` camera held at its camera-only calibration; `rings` the per-ring
-//! range offset model; `random=N` also N random splits.
+//! range offset model; `random=N` also N random splits; `jack` the std of each half by the
+//! delete-one-view jackknife ([`lrfcal::validate::jackknife_scans`]) instead of the bootstrap
+//! (B resamples, [`lrfcal::validate::bootstrap_scans`]). Rotations are compared as
+//! `R_b R_a^T` in camera axes, the coordinates the bootstrap's std is in.
 //!
 //! Prints: the per-ring range residual (mean over the board points of each ring, and its
 //! consistency over views), the residual against the distance to the pattern's edge, each half's
@@ -48,7 +51,6 @@ fn half(obs: &Observations, o: &LrfOptions, auto: bool, b: usize) -> Option<Half
     let (c, o2) = calib(obs, o, auto)?;
     let bo = BootstrapOptions {
         samples: b,
-        oversample: OVER.load(std::sync::atomic::Ordering::Relaxed),
         ..Default::default()
     };
     let (boot, failed) = if FULL.load(std::sync::atomic::Ordering::Relaxed) {
@@ -85,10 +87,9 @@ fn half(obs: &Observations, o: &LrfOptions, auto: bool, b: usize) -> Option<Half
 
 static FULL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 static JACK: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-static OVER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(2);
 
 /// Bootstrap that repeats the whole calibration per resample (segmentation, board choice and,
-/// with `auto`, the range-model choice), m = 2n views, deviations scaled by sqrt(2).
+/// with `auto`, the range-model choice); classical (m = n views), as `bootstrap_scans`.
 fn full_boot(
     obs: &Observations,
     o: &LrfOptions,
@@ -101,18 +102,17 @@ fn full_boot(
     let runs: Vec<Option<[f64; 6]>> = (0..b as u64)
         .into_par_iter()
         .map(|i| {
-            let r = lrfcal::validate::resample_m(obs, 1, i, 2 * obs.views.len());
+            let r = lrfcal::validate::resample_m(obs, 1, i, obs.views.len());
             let (c, _) = calib(&r, o, auto)?;
             let e = c.extrinsic();
             let rv = rel_rot_deg(&eb, &e);
-            let s = 2f64.sqrt();
             Some([
-                s * rv.x,
-                s * rv.y,
-                s * rv.z,
-                s * (e.t.x - eb.t.x),
-                s * (e.t.y - eb.t.y),
-                s * (e.t.z - eb.t.z),
+                rv.x,
+                rv.y,
+                rv.z,
+                e.t.x - eb.t.x,
+                e.t.y - eb.t.y,
+                e.t.z - eb.t.z,
             ])
         })
         .collect();
@@ -338,9 +338,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         args.iter().any(|a| a == "jack"),
         std::sync::atomic::Ordering::Relaxed,
     );
-    if let Some(k) = flag("over") {
-        OVER.store(k.parse()?, std::sync::atomic::Ordering::Relaxed);
-    }
+
     let t0 = std::time::Instant::now();
     let Some((full, ofull)) = calib(&obs, &o, auto) else {
         return Err("full calibration failed".into());

@@ -322,10 +322,14 @@ pub(super) fn sel_tol(gate: &Gate, opts: &LrfOptions) -> select3d::Tol {
     }
 }
 
+/// Fewest board points (inside the printed pattern) for a view's laser data to enter the solve.
+/// 3-D: 10, not more: a board 6-8 m from a VLP-16 crossed by 3-4 rings near the pattern's edge
+/// leaves 10-19 points inside the pattern (the rest on the backing border), each a valid
+/// point-to-plane datum (`LrfRig::far`: 4 of its 21 missed views in 100 trials at 20).
 pub(super) fn min_points(kind: LrfKind) -> usize {
     match kind {
         LrfKind::TwoD => 5,
-        LrfKind::ThreeD => 20,
+        LrfKind::ThreeD => 10,
     }
 }
 

@@ -396,8 +396,14 @@ pub fn jackknife_scans(
 
 /// Bootstrap of a scanner extrinsic: std of the rotation vector (deg, camera axes, about the base)
 /// and translation (mm), beside the formal std. Returns `(names, formal, bootstrap, failed)`.
-/// Resamples draw `b.oversample` times the view count, deviations scaled back as in
-/// [`super::bootstrap`].
+///
+/// The classical bootstrap: each resample draws as many views as there are (`b.oversample` is
+/// not used for scanners). The `m = K n` bootstrap of [`super::bootstrap`], scaled back by
+/// `sqrt(K)`, gives the spread of an estimate from `K n` views, which is the `n`-view spread only
+/// once the estimate is linear in the data; with the 10-20 views of a scanner set it is not:
+/// on vlp16-odd, 10 random splits into halves of 10 views differ by an RMS of 1.39x the halves'
+/// combined `K = 2` bootstrap std (per component 1.29, 2.10, 0.75, 1.05, 1.03, 1.67), 1.04x the
+/// classical (`K = 1`) one and 1.00x the view jackknife's ([`jackknife_scans`]); docs/lidar.md.
 ///
 /// The board points are segmented once, by `base` (the calibration of all views with `opts`):
 /// each resample of the views re-runs the camera calibration, the closed-form extrinsic and the
@@ -418,18 +424,15 @@ pub fn bootstrap_scans(
     let kind = LrfKind::try_from(base.laser.base.kind)?;
     let seg = segmented_observations(obs, base);
     let eb = base.extrinsic();
-    let k_over = b.oversample.max(1);
-    let m = k_over * seg.views.len();
-    let scale = (k_over as f64).sqrt();
+    let m = seg.views.len();
     let runs: Vec<Option<[f64; 6]>> = (0..samples as u64)
         .into_par_iter()
         .map(|i| {
             let o = super::resample_m(&seg, seed, i, m);
             let c = calibrate_segmented(&o, kind, opts).ok()?;
             let e = c.extrinsic();
-            // deviations from the base, scaled from m = K n views back to n
-            let dr = log_rot(&(e.r * eb.r.transpose())) * scale;
-            let dt = (e.t - eb.t) * scale + eb.t;
+            let dr = log_rot(&(e.r * eb.r.transpose()));
+            let dt = e.t;
             let deg = dr.map(f64::to_degrees);
             let v = [deg.x, deg.y, deg.z, dt.x, dt.y, dt.z];
             v.iter().all(|x| x.is_finite()).then_some(v)
