@@ -109,6 +109,32 @@ fn degenerate_2d_vertical_boards_is_undetermined() {
     assert_eq!(c2.status, "ok");
 }
 
+/// Every board parallel (one normal: vertical, untilted, centred on the image's middle column)
+/// in front of a 3-D LiDAR: the rotation about the common normal and the translation across it
+/// are not determined. The run is an error, never a result with a std of 0.000 (issue #14):
+/// `Undetermined` when the board is found, or the board search's own error when the identical
+/// normals leave it no rotation to solve for.
+#[test]
+fn parallel_boards_3d_is_an_error_not_a_zero_std() {
+    let mut rig = LrfRig::cluttered(Scanner::vlp16());
+    rig.vertical_boards = true;
+    rig.max_tilt_deg = 0.0;
+    rig.centre_span = [0.5, 0.5];
+    rig.diamond = false;
+    let (obs, _) = rig.simulate(8, 0.3, 5).expect("simulate");
+    match calibrate_scans(&obs, &opts(LrfKind::ThreeD, 20.0)) {
+        Err(Error::Undetermined { params, .. }) => {
+            eprintln!("{params}");
+            assert!(params.contains("extrinsic"), "{params}");
+        }
+        Err(e) => eprintln!("error (not Undetermined): {e}"),
+        Ok(c) => panic!(
+            "expected Undetermined, got a result: t std {:?}, rot std {:?}",
+            c.laser.translation_std_mm, c.laser.rotation_std_deg
+        ),
+    }
+}
+
 fn data() -> Option<PathBuf> {
     let root = std::env::var("LRFCAL_DATA")
         .map(PathBuf::from)

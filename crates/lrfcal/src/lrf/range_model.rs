@@ -383,9 +383,7 @@ mod tests {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
         let g = Normal::new(0.0, 1.0).expect("unit normal");
         (0..n)
-            .map(|_| {
-                mean + Vector2::new(sd.x * g.sample(&mut rng), sd.y * g.sample(&mut rng))
-            })
+            .map(|_| mean + Vector2::new(sd.x * g.sample(&mut rng), sd.y * g.sample(&mut rng)))
             .collect()
     }
 

@@ -33,8 +33,8 @@ pub use range_model::{
     RangeModelSelection,
 };
 pub use scans::{
-    bootstrap_scans, camera_of_result, compare_extrinsics, jackknife_scans, kfold_scans, predict_scan_view,
-    segmented_observations, split_half_scans, ExtrinsicDiff,
+    bootstrap_scans, camera_of_result, compare_extrinsics, jackknife_scans, kfold_scans,
+    predict_scan_view, segmented_observations, split_half_scans, ExtrinsicDiff,
 };
 pub use split::{
     split_half, LaserDiff, ProjectionDiff, SplitHalfOptions, SplitHalfReport, SplitResult,

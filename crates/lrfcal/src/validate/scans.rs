@@ -359,7 +359,10 @@ pub fn jackknife_scans(
     check_training(
         n.saturating_sub(1),
         3,
-        &format!("a jackknife of {n} views leaves {} per calibration; need 3", n.saturating_sub(1)),
+        &format!(
+            "a jackknife of {n} views leaves {} per calibration; need 3",
+            n.saturating_sub(1)
+        ),
     )?;
     let eb = base.extrinsic();
     let runs: Vec<Option<[f64; 6]>> = (0..n)
