@@ -463,3 +463,22 @@ pub fn bootstrap_scans(
     no_zero_std(&names, &boot, "bootstrap", ok.len())?;
     Ok((names, formal, boot, failed))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A resampling std of 0 or NaN is an error naming the component, never a printed 0.000.
+    #[test]
+    fn zero_or_nan_resampling_std_is_undetermined() {
+        let names = ["rot_x deg", "rot_y deg", "tx mm"];
+        assert!(no_zero_std(&names, &[0.1, 0.2, 3.0], "bootstrap", 10).is_ok());
+        match no_zero_std(&names, &[0.1, 0.0, f64::NAN], "jackknife", 10) {
+            Err(Error::Undetermined { params, .. }) => {
+                assert!(params.contains("rot_y deg") && params.contains("tx mm"), "{params}");
+                assert!(!params.contains("rot_x"), "{params}");
+            }
+            other => panic!("expected Undetermined, got {other:?}"),
+        }
+    }
+}
