@@ -475,7 +475,10 @@ mod tests {
         assert!(no_zero_std(&names, &[0.1, 0.2, 3.0], "bootstrap", 10).is_ok());
         match no_zero_std(&names, &[0.1, 0.0, f64::NAN], "jackknife", 10) {
             Err(Error::Undetermined { params, .. }) => {
-                assert!(params.contains("rot_y deg") && params.contains("tx mm"), "{params}");
+                assert!(
+                    params.contains("rot_y deg") && params.contains("tx mm"),
+                    "{params}"
+                );
                 assert!(!params.contains("rot_x"), "{params}");
             }
             other => panic!("expected Undetermined, got {other:?}"),
