@@ -9,13 +9,20 @@ use super::*;
 pub(super) fn undetermined_params(cal: &Calibration, sol: &Solution) -> Option<Error> {
     let fixed = &sol.cfg.fixed;
     let cov = &cal.covariance;
-    let sd = |k: usize| cov[k][k].max(0.0).sqrt();
-    let finite = |k: usize| cov[k][k].is_finite();
+    // a NaN variance is "not computable", never a std of 0 (`NaN.max(0.0)` is 0)
+    let sd = |k: usize| cov[k][k].sqrt();
+    let finite = |k: usize| cov[k][k].is_finite() && cov[k][k] >= 0.0;
     let f = cal.camera.fx.abs().max(1.0);
     let side = cal.camera.image_size[0].max(cal.camera.image_size[1]) as f64;
+    let singular = cov.iter().flatten().any(|x| !x.is_finite());
     let mut bad = Vec::new();
     let mut check = |k: usize, limit: f64, name: &str, unit: &str| {
-        if !fixed[k] && (!finite(k) || sd(k) > limit) {
+        if fixed[k] {
+            return;
+        }
+        if !finite(k) {
+            bad.push(format!("{name} (std not computable)"));
+        } else if sd(k) > limit {
             bad.push(format!(
                 "{name} (std {:.3e} {unit}, limit {limit:.3e})",
                 sd(k)
@@ -35,20 +42,51 @@ pub(super) fn undetermined_params(cal: &Calibration, sol: &Solution) -> Option<E
             check(k, 1000.0, n, "mm");
         }
         check(I_RS, 0.5, "range scale", "");
-        let dir = (cov[I_DIR][I_DIR].max(0.0) + cov[I_DIR + 1][I_DIR + 1].max(0.0)).sqrt();
-        if !fixed[I_DIR] && (!dir.is_finite() || dir.to_degrees() > 20.0) {
-            bad.push(format!(
-                "beam direction (std {:.3e} deg, limit 20)",
-                dir.to_degrees()
-            ));
+        let dv = cov[I_DIR][I_DIR] + cov[I_DIR + 1][I_DIR + 1];
+        if !fixed[I_DIR] {
+            if !dv.is_finite() {
+                bad.push("beam direction (std not computable)".into());
+            } else if dv.max(0.0).sqrt().to_degrees() > 20.0 {
+                bad.push(format!(
+                    "beam direction (std {:.3e} deg, limit 20)",
+                    dv.max(0.0).sqrt().to_degrees()
+                ));
+            }
         }
     }
-    if cov.iter().flatten().any(|x| !x.is_finite()) && bad.is_empty() {
-        bad.push("the normal equations are singular".into());
+    if singular && bad.is_empty() {
+        bad.push("some parameter (std not computable)".into());
     }
-    (!bad.is_empty()).then(|| Error::Undetermined {
+    if bad.is_empty() {
+        return None;
+    }
+    // why: a singular normal matrix at the solution, and what the laser data in use can carry
+    let n_range = (0..sol.usage.range.len())
+        .filter(|&i| sol.usage.range[i] && sol.usage.corners[i])
+        .count();
+    let n_spot = (0..sol.usage.spot.len())
+        .filter(|&i| sol.usage.spot[i] && sol.usage.corners[i])
+        .count();
+    let n_given = cal.views.iter().filter(|v| v.range_mm.is_some()).count();
+    let beam_free = cal.laser.is_some() && !fixed[I_O];
+    let cause = if singular {
+        let mut c = "the normal equations at the solution are singular, so no covariance exists"
+            .to_string();
+        if beam_free && n_spot < 2 && n_range < 5 {
+            c += &format!(
+                ": only {n_range} of the {n_given} ranges are in use (the rest set aside as outliers) and no visible spots; an invisible beam's 5 parameters need at least 5"
+            );
+        } else {
+            c += ": the views do not determine every parameter (identical or nearly parallel boards, or too few views)";
+        }
+        c
+    } else {
+        "the views do not determine them (identical or nearly parallel boards, or too few views)"
+            .to_string()
+    };
+    Some(Error::Undetermined {
         params: bad.join(", "),
-        cause: "the views do not determine them (identical or nearly parallel boards, or too few views)".into(),
+        cause,
         fix: "take views with the board tilted 20-45 degrees about different axes and at several distances".into(),
     })
 }

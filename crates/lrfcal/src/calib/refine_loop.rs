@@ -78,6 +78,42 @@ pub(super) fn refine_loop(
         (&cand_spot, &cand_range),
     );
     mu0 = 1e-8;
+    if fit.hat.is_none() && has_laser {
+        // The linear stage set aside so much laser data that the rest does not determine the
+        // beam (a singular fit: no tests, so nothing could be re-admitted): start from all of it
+        // and let the robust screen and the tests below decide.
+        let mut all = usage.clone();
+        for i in 0..n {
+            all.spot[i] = cand_spot[i] && all.corners[i];
+            all.range[i] = cand_range[i] && all.corners[i];
+        }
+        if key(&all) != key(&usage) {
+            let (cs, cr) = (all.spot.clone(), all.range.clone());
+            let (s2, f2) = fit_vce(
+                obs,
+                &mut cfg,
+                &all,
+                s_fit.clone(),
+                opts,
+                &mut iters,
+                1e-4,
+                (&cs, &cr),
+            );
+            if f2.hat.is_some() {
+                for i in 0..n {
+                    if all.range[i] && !usage.range[i] {
+                        drop_datum_warnings(warnings, &obs.views[i].name, "range not used");
+                    }
+                    if all.spot[i] && !usage.spot[i] {
+                        drop_datum_warnings(warnings, &obs.views[i].name, "spot not used");
+                    }
+                }
+                usage = all;
+                seen.insert(key(&usage));
+                (s_fit, fit) = (s2, f2);
+            }
+        }
+    }
     if opts.reject_outliers {
         // a robust start against masking; what it sets aside is re-admitted one at a time below
         let flagged = robust_screen(&fit, &usage, alpha);

@@ -213,7 +213,10 @@ pub(super) fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
 /// median of chi-square(d) / d: 0.4549 for a range, 0.6931 for a spot) and every datum beyond
 /// the chi-square(d) / d critical value at `alpha` on that robust scale is returned, to be set
 /// aside before the first test (at most all but 5 of the group). What it sets aside is re-tested
-/// and re-admitted one at a time by the exact test like everything else set aside.
+/// and re-admitted one at a time by the exact test like everything else set aside. A range is
+/// screened in its prediction form, `e_pred^2 / (s + P)` with `P = h / (1 - h)` its parameters'
+/// share (whitened), the group's factor `s` solved so that the median is 0.4549: a range its board
+/// pose absorbs is judged against the pose's uncertainty.
 pub(super) fn robust_screen(fit: &VceFit, usage: &Usage, alpha: f64) -> Vec<(usize, usize)> {
     use crate::refine::robust::{f_crit, MIN_DATUM_REDUNDANCY};
     let Some(h) = &fit.hat else {
@@ -231,7 +234,10 @@ pub(super) fn robust_screen(fit: &VceFit, usage: &Usage, alpha: f64) -> Vec<(usi
         if !est {
             continue;
         }
-        let mut w2 = Vec::new();
+        // (prediction residual^2, its parameter share P) per datum in use: the screen's
+        // statistic is `e_pred^2 / (s + P)` with the group's variance factor `s` found
+        // robustly (a range whose board pose absorbs it is judged against the pose's share)
+        let mut w2: Vec<(f64, f64, usize)> = Vec::new();
         for i in 0..n {
             let w = if k == 0 {
                 if !usage.spot[i] {
@@ -240,8 +246,11 @@ pub(super) fn robust_screen(fit: &VceFit, usage: &Usage, alpha: f64) -> Vec<(usi
                 h.spot[i].and_then(|(e, hh)| {
                     let (a, b, c) = (1.0 - hh[0][0], -0.5 * (hh[0][1] + hh[1][0]), 1.0 - hh[1][1]);
                     let det = a * c - b * b;
-                    (det > 1e-12 && 0.5 * (a + c) >= MIN_DATUM_REDUNDANCY).then(|| {
-                        (c * e[0] * e[0] - 2.0 * b * e[0] * e[1] + a * e[1] * e[1]) / det / 2.0
+                    (det > 1e-12 && 0.5 * (a + c) >= SPOT_SCREEN_REDUNDANCY).then(|| {
+                        (
+                            (c * e[0] * e[0] - 2.0 * b * e[0] * e[1] + a * e[1] * e[1]) / det / 2.0,
+                            0.0,
+                        )
                     })
                 })
             } else {
@@ -250,30 +259,50 @@ pub(super) fn robust_screen(fit: &VceFit, usage: &Usage, alpha: f64) -> Vec<(usi
                 }
                 h.range[i]
                     .filter(|(_, hh)| 1.0 - hh >= MIN_DATUM_REDUNDANCY)
-                    .map(|(e, hh)| e * e / (1.0 - hh))
+                    .map(|(e, hh)| {
+                        let r = 1.0 - hh;
+                        ((e / r) * (e / r), hh / r)
+                    })
             };
-            if let Some(w) = w.filter(|w| w.is_finite()) {
-                w2.push((w, i));
+            if let Some((w, pp)) = w.filter(|w| w.0.is_finite() && w.1.is_finite()) {
+                w2.push((w, pp, i));
             }
         }
         if w2.len() < 6 {
             continue;
         }
-        let mut v: Vec<f64> = w2.iter().map(|x| x.0).collect();
-        v.sort_by(f64::total_cmp);
-        let med = 0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2]);
         let d = if k == 0 { 2.0 } else { 1.0 };
-        let scale = med
-            / if k == 0 {
-                std::f64::consts::LN_2
-            } else {
-                0.4549
-            };
+        let target = if k == 0 {
+            std::f64::consts::LN_2
+        } else {
+            0.4549
+        };
+        let med_at = |s: f64| {
+            let mut v: Vec<f64> = w2.iter().map(|x| x.0 / (s + x.1)).collect();
+            v.sort_by(f64::total_cmp);
+            0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2])
+        };
+        // the median falls as s grows: bisect on a log scale for median = target
+        let scale = if med_at(0.0) <= target {
+            0.0
+        } else {
+            let (mut lo, mut hi) = (1e-12f64, 1e12f64);
+            for _ in 0..100 {
+                let mid = (lo * hi).sqrt();
+                if med_at(mid) > target {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            (lo * hi).sqrt()
+        };
         let crit = f_crit(alpha, d, f64::INFINITY);
         let mut bad: Vec<(f64, usize)> = w2
             .iter()
-            .filter(|(w, _)| scale > 0.0 && w / scale > crit)
-            .copied()
+            .filter(|x| scale + x.1 > 0.0)
+            .map(|x| (x.0 / (scale + x.1), x.2))
+            .filter(|(w, _)| *w > crit)
             .collect();
         bad.sort_by(|a, b| b.0.total_cmp(&a.0));
         bad.truncate(w2.len() - 5);
@@ -281,6 +310,9 @@ pub(super) fn robust_screen(fit: &VceFit, usage: &Usage, alpha: f64) -> Vec<(usi
     }
     out
 }
+
+/// Spots whose redundancy is below this are left out of the robust screen's scale.
+const SPOT_SCREEN_REDUNDANCY: f64 = 0.05;
 
 pub(super) fn drop_datum_warnings(warnings: &mut Vec<Warning>, name: &str, needle: &str) {
     warnings.retain(|w| !(w.view.as_deref() == Some(name) && w.message.contains(needle)));

@@ -271,15 +271,24 @@ pub fn beam_from_planes_ransac(
     let mut thr = threshold_mm;
     if adaptive {
         // least median of squares over minimal samples (and the all-view fit)
+        // the median over the views outside the sample: the 6 sample views fit their 5
+        // parameters almost exactly, and with few views they would make the median (and the
+        // threshold) near zero, leaving a handful of "inliers" that do not determine the beam
         let mut best_med = f64::INFINITY;
-        let mut consider = |b: &Beam| {
-            let med = median(resid(b));
+        let mut consider = |b: &Beam, skip: &[usize]| {
+            let r: Vec<f64> = resid(b)
+                .into_iter()
+                .enumerate()
+                .filter(|(i, _)| !skip.contains(i))
+                .map(|(_, r)| r)
+                .collect();
+            let med = median(r);
             if med < best_med {
                 best_med = med;
             }
         };
         if let Some(b) = beam_from_planes(planes, ranges) {
-            consider(&b);
+            consider(&b, &[]);
         }
         if m > 8 {
             for _ in 0..iters {
@@ -287,7 +296,7 @@ pub fn beam_from_planes_ransac(
                 let pl: Vec<_> = idx.iter().map(|&i| planes[i]).collect();
                 let rg: Vec<_> = idx.iter().map(|&i| ranges[i]).collect();
                 if let Some(b) = beam_from_planes(&pl, &rg) {
-                    consider(&b);
+                    consider(&b, &idx);
                 }
             }
         }

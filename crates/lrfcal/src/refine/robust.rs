@@ -397,11 +397,12 @@ pub fn test_datum(
     })
 }
 
-/// A datum whose redundancy `1 - h_ii` (mean over a spot's two axes) is below this cannot be
-/// tested: its own board pose absorbs nearly all of it (an invisible beam, a far board), so
-/// its residual says almost nothing about it. It is neither set aside nor re-admitted by a
-/// test; it stays as it is and is reported untestable (`DatumTest::testable` false).
-pub const MIN_DATUM_REDUNDANCY: f64 = 0.05;
+/// A datum in use whose redundancy `1 - h_ii` (mean over a spot's two axes) is below this cannot
+/// be tested: its fit residual is then numerically all absorbed (the test is in its prediction
+/// form, valid at any leverage above this: a range whose board pose absorbs most of it is tested
+/// against that pose's uncertainty). It stays as it is and is reported untestable
+/// (`DatumTest::testable` false).
+pub const MIN_DATUM_REDUNDANCY: f64 = 1e-6;
 
 /// Fewest effective degrees of freedom of an estimated group variance for its data to be
 /// tested against it (with fewer, the F reference has no usable critical value at 0.1 %).
@@ -551,16 +552,54 @@ pub fn group_tests(
             (if r_all > 0.0 { s_all / r_all } else { f64::NAN }, nu_all)
         };
         let df = d as f64;
-        let stat = t / (df * s2);
-        // a datum set aside is tested by its prediction, valid whatever its leverage; a datum
-        // in use below MIN_DATUM_REDUNDANCY is not (its fit residual is mostly absorbed)
+        // The datum's prediction residual and its covariance (whitened units): the datum's own
+        // noise `I` plus the parameters' share `P` (its board pose and the globals). In use:
+        // `e_pred = (I - H)^-1 e`, `P = (I - H)^-1 - I`; set aside: `e_pred = e`, `P = H`.
+        // Of `P`, the part the group's own data carry, `S = H_DO H_OD` (in use: `(I - H)^-1
+        // H_DO H_OD (I - H)^-1`, the leave-one-out hat entries to the group's other data), scales
+        // with the group's variance factor `s2` like `I`; the rest comes from the other groups
+        // (the corners: thousands of dof) and is taken as known. So the statistic is
+        // `e_pred^T (s2 (I + S) + P - S)^-1 e_pred / d`, with Welch-Satterthwaite's dof
+        // `nu (tr(s2 (I + S) + P - S) / tr(s2 (I + S)))^2`. With one group and an idempotent
+        // `I - H`, `S = P` and this is the tau test above; with `s2 = 1` and `nu` infinite it is
+        // `e^T (I -+ H)^-1 e / d` (Baarda). A range whose board pose absorbs most of it
+        // (redundancy near 0) is tested against its pose's uncertainty, which the corners pin,
+        // not against a range variance with few dof.
+        let o_ix: Vec<usize> = used_ix
+            .iter()
+            .copied()
+            .filter(|a| !d_ix.contains(a))
+            .collect();
+        let hod = DMatrix::from_fn(o_ix.len(), d, |a, b| h[(o_ix[a], d_ix[b])]);
+        let hh = hod.transpose() * &hod;
+        let (e_pred, p_mat, s_mat) = if in_fit {
+            (&qi * &ed, &qi - DMatrix::identity(d, d), &qi * hh * &qi)
+        } else {
+            (ed.clone(), &q - DMatrix::identity(d, d), hh)
+        };
+        // the share of P that the group's own data carry (`d P / d s2` at the fit: the squared
+        // hat entries to the group's other data in use) scales with s2 too; the rest is known
+        let s2c = if s2.is_finite() { s2.max(0.0) } else { s2 };
+        let own = DMatrix::identity(d, d) + &s_mat;
+        let denom = &own * s2c + &p_mat - &s_mat;
+        let stat = denom
+            .try_inverse()
+            .map_or(f64::NAN, |di| (e_pred.transpose() * di * &e_pred)[(0, 0)] / df);
+        let (a_tr, b_tr) = (s2c * own.trace(), (p_mat.trace() - s_mat.trace()).max(0.0));
+        let nu = if nu.is_finite() && a_tr > 0.0 {
+            let k = (a_tr + b_tr) / a_tr;
+            nu * k * k
+        } else {
+            nu
+        };
+        // numerically a datum in use whose pose absorbs all but 1e-6 of it cannot be resolved
         let testable = (!in_fit || redundancy >= MIN_DATUM_REDUNDANCY)
             && nu >= MIN_TEST_DOF
             && stat.is_finite();
         let standardized = if d == 1 {
-            (t / s2).sqrt().copysign(ed[0])
+            (df * stat).sqrt().copysign(ed[0])
         } else {
-            (t / s2).sqrt()
+            (df * stat).sqrt()
         };
         let (critical, p_value) = if testable {
             (f_crit(alpha, df, nu), f_sf(stat, df, nu))

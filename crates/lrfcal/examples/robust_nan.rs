@@ -1,0 +1,51 @@
+//! One simulated set of a `study robust` rig calibrated with `--allow-degenerate`: the noise
+//! levels, the warnings and the covariance diagonal (why a trial ends "not determined").
+//! `cargo run --release -p lrfcal --example robust_nan -- altimeter 7 [plant]`
+use lrfcal::study::robust::{planted_set, RobustConfig, RobustRig};
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let rig = match a.get(1).map(String::as_str) {
+        Some("table4") => RobustRig::Table4,
+        Some("wide") => RobustRig::Wide,
+        Some("altimeter") => RobustRig::Altimeter,
+        _ => RobustRig::Table2,
+    };
+    let trial: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
+    let cfg = RobustConfig {
+        rig,
+        trials: 1,
+        views: 12,
+        seed: 1,
+        plant: a.get(3).is_some(),
+        options: lrfcal::Options {
+            allow_degenerate: true,
+            ..Default::default()
+        },
+    };
+    let seed = lrfcal::study::trial_seed(cfg.seed, rig as usize, trial);
+    let Some(set) = planted_set(&cfg, seed) else {
+        println!("simulation failed");
+        return;
+    };
+    match lrfcal::calibrate(&set.obs, &cfg.options) {
+        Ok(cal) => {
+            println!("status {}", cal.status);
+            for w in &cal.warnings {
+                println!("{w}");
+            }
+            println!("{:?}", cal.metrics.noise);
+            let d: Vec<String> = (0..cal.covariance.len())
+                .map(|k| format!("{:.3e}", cal.covariance[k][k]))
+                .collect();
+            println!("cov diag {}", d.join(" "));
+            for v in &cal.views {
+                println!(
+                    "{} used {} range {:?} used {} res {:?} test {:?}",
+                    v.name, v.used, v.range_mm, v.range_used, v.range_residual_mm, v.range_test
+                );
+            }
+        }
+        Err(e) => println!("{e}"),
+    }
+}
