@@ -91,6 +91,57 @@ pub(super) fn undetermined_params(cal: &Calibration, sol: &Solution) -> Option<E
     })
 }
 
+/// The formal covariance checked against the data: where the per-view sandwich covariance
+/// (HC2, [`crate::refine::influence`]: what the views' own residuals say, the first-order
+/// case-resampling variance) exceeds the model's `sigma^2 (J^T J)^-1` by more than its own
+/// sampling spread allows (`HC2_kk / Cov_kk` above the 1 % point of chi-square(nu_k) / nu_k,
+/// `nu_k` the views carrying parameter k), the noise model is wrong for that parameter (noise
+/// that differs between views, errors correlated within a view: board flex, corner bias, a lens
+/// the model does not quite fit). Those rows and columns are scaled up to the sandwich
+/// (`Cov_ij f_i f_j`, `f_k = sqrt(HC2_kk / Cov_kk)`, correlations kept) and a warning names them
+/// with their factors. Needs at least 10 views in use (fewer cannot estimate a sandwich).
+pub(super) fn inflate_to_sandwich(obs: &Observations, sol: &Solution, cal: &mut Calibration) {
+    use crate::refine::robust::f_crit;
+    let n_views = sol.usage.corners.iter().filter(|u| **u).count();
+    if n_views < 10 {
+        return;
+    }
+    let p = JointProblem::new(obs, sol.cfg.clone(), sol.usage.clone());
+    let Some(sw) = crate::refine::influence::view_sandwich(&p, &sol.state) else {
+        return;
+    };
+    let cov = &cal.covariance;
+    if cov.iter().flatten().any(|x| !x.is_finite()) {
+        return;
+    }
+    let mut f = [1.0; NG];
+    let mut named = Vec::new();
+    for k in 0..NG {
+        let (c, h, nu) = (cov[k][k], sw.hc2[(k, k)], sw.dof[k]);
+        if sol.cfg.fixed[k] || c <= 0.0 || !h.is_finite() || !(nu >= 1.0) {
+            continue;
+        }
+        let ratio = h / c;
+        if ratio > f_crit(1e-2, nu, f64::INFINITY) {
+            f[k] = ratio.sqrt();
+            named.push(format!("{} x{:.1}", PARAM_NAMES[k], f[k]));
+        }
+    }
+    if named.is_empty() {
+        return;
+    }
+    let new = DMatrix::from_fn(NG, NG, |i, j| cov[i][j] * f[i] * f[j]);
+    cal.covariance = (0..NG)
+        .map(|i| (0..NG).map(|j| new[(i, j)]).collect())
+        .collect();
+    let vf = cal.uncertainty.variance_factor;
+    cal.uncertainty = uncertainty_of(&new, &sol.cfg, vf);
+    cal.warnings.push(Warning::global(format!(
+        "the views' residuals spread more than the noise model says (per-view sandwich covariance beyond the model's at 1 %): the std of {} is scaled up to it (noise that differs between views, or errors correlated within a view: board flex, corner bias, lens model misfit)",
+        named.join(", ")
+    )));
+}
+
 /// The Cramer-Rao bound of this model for simulated data: the covariance of the ML estimate at the
 /// true parameters with the true noise levels (same Jacobian code as the refinement), as standard
 /// deviations. Every view with a spot (and a range) contributes, as in the simulation.

@@ -259,6 +259,9 @@ pub(super) fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<At
         refine_loop(&obs, cfg, usage, s0, opts, &mut warnings)
     };
     let mut cal = write_up(&obs, &sol, &lin, opts, visible, warnings);
+    if !opts.linear_only && opts.cost == CostKind::Ml {
+        inflate_to_sandwich(&obs, &sol, &mut cal);
+    }
     // the camera's undetermined parameters first, then the beam's
     let undetermined = match (undetermined_params(&cal, &sol), undetermined) {
         (

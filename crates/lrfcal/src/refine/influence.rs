@@ -30,6 +30,10 @@ pub struct Sandwich {
     pub hc2: DMatrix<f64>,
     /// Largest per-view leverage (largest eigenvalue of `S^-1/2 A_i S^-1/2`).
     pub max_leverage: f64,
+    /// Effective degrees of freedom of each diagonal entry of HC2 (Satterthwaite over the
+    /// views' contributions `psi_ik^2`: `(sum_i psi_ik^2)^2 / sum_i psi_ik^4`): how many views
+    /// carry the parameter.
+    pub dof: Vec<f64>,
 }
 
 impl Sandwich {
@@ -117,6 +121,7 @@ pub fn view_sandwich(p: &JointProblem, s: &State) -> Option<Sandwich> {
     let sinv = &w * &w;
     let (mut hc0, mut hc2) = (DMatrix::zeros(ng, ng), DMatrix::zeros(ng, ng));
     let mut max_lev: f64 = 0.0;
+    let (mut p2, mut p4) = (vec![0.0; ng], vec![0.0; ng]);
     for (a, g) in &parts {
         let gs = g.component_mul(&d);
         let m = &w * scale(a) * &w;
@@ -132,6 +137,11 @@ pub fn view_sandwich(p: &JointProblem, s: &State) -> Option<Sandwich> {
         let psi2 = &w * (corr * (&w * &gs));
         hc0 += &psi0 * psi0.transpose();
         hc2 += &psi2 * psi2.transpose();
+        for k in 0..ng {
+            let x = psi2[k] * psi2[k];
+            p2[k] += x;
+            p4[k] += x * x;
+        }
     }
     let unscale = |m: DMatrix<f64>| DMatrix::from_fn(ng, ng, |i, j| m[(i, j)] * d[i] * d[j]);
     let (mut hc0, mut hc2) = (unscale(hc0), unscale(hc2));
@@ -148,5 +158,10 @@ pub fn view_sandwich(p: &JointProblem, s: &State) -> Option<Sandwich> {
         hc0,
         hc2,
         max_leverage: max_lev,
+        dof: p2
+            .iter()
+            .zip(&p4)
+            .map(|(a, b)| if *b > 0.0 { a * a / b } else { 0.0 })
+            .collect(),
     })
 }
