@@ -116,14 +116,7 @@ pub(super) fn refine_loop(
     }
     if opts.reject_outliers {
         // a robust start against masking; what it sets aside is re-admitted one at a time below
-        let mut flagged = robust_screen(&fit, &usage, alpha);
-        if !usage.spot.iter().any(|u| *u) {
-            for i in plane_screen(&s_fit, obs, &usage, opts) {
-                if !flagged.contains(&(i, 1)) {
-                    flagged.push((i, 1));
-                }
-            }
-        }
+        let flagged = robust_screen(&fit, &usage, alpha);
         if !flagged.is_empty() {
             for &(i, k) in &flagged {
                 if k == 0 {
@@ -364,50 +357,6 @@ pub(super) fn refine_loop(
     sol.tests = tests;
     sol.noise = Some(fit.noise);
     sol
-}
-
-/// A robust start for the ranges of an invisible beam (against masking: two gross range errors
-/// among a dozen inflate the estimated range noise until neither fails its test, and pull the
-/// beam towards themselves). The linear stage's RANSAC ran on the linear poses, whose depth
-/// errors on far boards hide 100 mm; here the same least-median-of-squares RANSAC
-/// ([`crate::init::laser::beam_from_planes_ransac`], threshold from the data, floored at 3.29 x
-/// the prior range noise) runs on the board planes of the first refined fit, which the corners
-/// pin to millimetres. The ranges outside its consensus are set aside first; like everything set
-/// aside they are re-tested one at a time by the exact test and re-admitted when they fit.
-pub(super) fn plane_screen(s: &State, obs: &Observations, usage: &Usage, opts: &Options) -> Vec<usize> {
-    let idx: Vec<usize> = (0..obs.views.len())
-        .filter(|&i| usage.range[i] && usage.corners[i] && obs.views[i].range_mm.is_some())
-        .collect();
-    if idx.len() < 9 {
-        return vec![];
-    }
-    let planes: Vec<(Vector3<f64>, Vector3<f64>)> = idx
-        .iter()
-        .map(|&i| Pose { r: s.rot[i], t: s.trans[i] }.plane())
-        .collect();
-    let ranges: Vec<f64> = idx
-        .iter()
-        .map(|&i| obs.views[i].range_mm.unwrap_or(f64::NAN) / (1.0 + s.g[I_RS]))
-        .collect();
-    let Some((_, mask)) = crate::init::laser::beam_from_planes_ransac(
-        &planes,
-        &ranges,
-        -3.29 * opts.sigma_range_mm,
-        0x5eed,
-    ) else {
-        return vec![];
-    };
-    let out: Vec<usize> = idx
-        .iter()
-        .zip(&mask)
-        .filter(|(_, k)| !**k)
-        .map(|(i, _)| *i)
-        .collect();
-    // a consensus of fewer than 6 does not determine the beam: no screen
-    if idx.len() - out.len() < 6 {
-        return vec![];
-    }
-    out
 }
 
 /// Whether the spot term is in use at all (the beam is treated as visible).

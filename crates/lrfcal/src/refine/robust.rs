@@ -582,9 +582,9 @@ pub fn group_tests(
         let s2c = if s2.is_finite() { s2.max(0.0) } else { s2 };
         let own = DMatrix::identity(d, d) + &s_mat;
         let denom = &own * s2c + &p_mat - &s_mat;
-        let stat = denom
-            .try_inverse()
-            .map_or(f64::NAN, |di| (e_pred.transpose() * di * &e_pred)[(0, 0)] / df);
+        let stat = denom.try_inverse().map_or(f64::NAN, |di| {
+            (e_pred.transpose() * di * &e_pred)[(0, 0)] / df
+        });
         let (a_tr, b_tr) = (s2c * own.trace(), (p_mat.trace() - s_mat.trace()).max(0.0));
         let nu = if nu.is_finite() && a_tr > 0.0 {
             let k = (a_tr + b_tr) / a_tr;
