@@ -118,7 +118,7 @@ pub(super) fn inflate_to_sandwich(obs: &Observations, sol: &Solution, cal: &mut 
     let mut named = Vec::new();
     for k in 0..NG {
         let (c, h, nu) = (cov[k][k], sw.hc2[(k, k)], sw.dof[k]);
-        if sol.cfg.fixed[k] || c <= 0.0 || !h.is_finite() || !(nu >= 1.0) {
+        if sol.cfg.fixed[k] || c <= 0.0 || !h.is_finite() || nu.is_nan() || nu < 1.0 {
             continue;
         }
         let ratio = h / c;
