@@ -88,20 +88,9 @@ pub fn estimate_center(views: &[crate::init::ViewPair], image_size: [u32; 2]) ->
         .try_inverse()
         .unwrap_or_else(Matrix3::identity)
         .transpose();
-    // each view's term in board coordinates normalised as in its fit (`Fn = Ti^-T F Tb^-1`), so
-    // that the weights, and the ratio, do not depend on the board's length unit (mm or m)
-    let tbs: Vec<Matrix3<f64>> = views
-        .iter()
-        .filter(|(b, _)| b.len() >= 9)
-        .map(|(b, _)| {
-            normalizing_transform(b)
-                .try_inverse()
-                .unwrap_or_else(Matrix3::identity)
-        })
-        .collect();
     let mut m = nalgebra::Matrix3::zeros();
-    for (f, tb_inv) in fs.iter().zip(&tbs) {
-        let fnm = tit * f * tb_inv;
+    for f in &fs {
+        let fnm = tit * f;
         let fnm = fnm / fnm.norm();
         m += fnm * fnm.transpose();
     }
