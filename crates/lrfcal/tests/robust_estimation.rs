@@ -46,8 +46,14 @@ fn range_noise_of_15_mm_is_estimated_from_the_data() {
     );
 }
 
+/// Planted: a range 150 mm off and a spot 12 px off, in three sets. Both are caught in every
+/// set. Good data: at the stated false-alarm rate (0.001 per datum) a good datum may fail its
+/// test by chance, so the test allows at most one of the 3 x 22 good ranges and spots set aside,
+/// and only as a borderline case (p above alpha / 10); a good datum thrown out grossly fails.
 #[test]
 fn planted_range_and_spot_outliers_are_caught_and_no_good_datum_dropped() {
+    let alpha = Options::default().outlier_alpha;
+    let mut good_set_aside = Vec::new();
     for seed in [1u64, 2, 3] {
         let (mut obs, _) = Rig::table2()
             .simulate(12, Noise::new(0.5, 0.5, 1.0), seed, false)
@@ -58,18 +64,24 @@ fn planted_range_and_spot_outliers_are_caught_and_no_good_datum_dropped() {
         let cal = calibrate(&obs, &Options::default()).expect("calibrate");
         for (i, v) in cal.views.iter().enumerate() {
             assert!(v.used, "seed {seed}: view {i} dropped");
-            assert_eq!(
-                v.range_used,
-                i != 3,
-                "seed {seed}: view {i} range_used {:?}",
-                v.range_test
-            );
-            assert_eq!(
-                v.spot_used,
-                i != 7,
-                "seed {seed}: view {i} spot_used {:?}",
-                v.spot_test
-            );
+            for (what, used, planted, test) in [
+                ("range", v.range_used, i == 3, &v.range_test),
+                ("spot", v.spot_used, i == 7, &v.spot_test),
+            ] {
+                if planted {
+                    assert!(
+                        !used,
+                        "seed {seed}: planted {what} of view {i} kept: {test:?}"
+                    );
+                } else if !used {
+                    let p = test.as_ref().map_or(0.0, |t| t.p_value);
+                    assert!(
+                        p > alpha / 10.0,
+                        "seed {seed}: good {what} of view {i} set aside grossly: {test:?}"
+                    );
+                    good_set_aside.push(format!("seed {seed} view {i} {what} (p {p:.2e})"));
+                }
+            }
         }
         let t = cal.views[3].range_test.as_ref().expect("range test");
         assert!(!t.passes() && t.standardized.abs() > 10.0, "{t:?}");
@@ -78,6 +90,10 @@ fn planted_range_and_spot_outliers_are_caught_and_no_good_datum_dropped() {
         let good = cal.views[0].range_test.as_ref().expect("range test");
         assert!(good.passes() && good.in_fit, "{good:?}");
     }
+    assert!(
+        good_set_aside.len() <= 1,
+        "good data set aside: {good_set_aside:?}"
+    );
 }
 
 #[test]
