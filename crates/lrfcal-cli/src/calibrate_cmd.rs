@@ -83,8 +83,10 @@ pub fn run(a: Args) -> Result<()> {
     };
     let boot = match a.boot.options() {
         Some(b) => {
-            let r =
-                lrfcal::validate::bootstrap(&obs, &opts, &cal, &b).context("bootstrap failed")?;
+            let bar = crate::ui::progress(b.samples, "bootstrap");
+            let r = lrfcal::validate::bootstrap_with_progress(&obs, &opts, &cal, &b, &|| bar.inc())
+                .context("bootstrap failed")?;
+            bar.finish();
             cal.warnings.extend(
                 r.warnings
                     .iter()

@@ -59,7 +59,7 @@ impl Progress {
         if let Some(p) = &self.plain {
             let n = p.n.load(Ordering::Relaxed);
             let k = p.done.fetch_add(1, Ordering::Relaxed) + 1;
-            if k % (n / 20).max(1) == 0 || k == n {
+            if k % n.div_ceil(20).max(1) == 0 || k == n {
                 eprintln!("{}: {k}/{n}", p.what);
             }
         }
@@ -71,7 +71,7 @@ impl Progress {
         if let Some(p) = &self.plain {
             let (k, n) = (k as u64, p.n.load(Ordering::Relaxed));
             let prev = p.done.swap(k, Ordering::Relaxed);
-            let step = (n / 20).max(1);
+            let step = n.div_ceil(20).max(1);
             if k > prev && (k / step > prev / step || k == n) {
                 eprintln!("{}: {k}/{n}", p.what);
             }

@@ -8,8 +8,8 @@ use crate::input::{self, Source};
 use anyhow::{Context, Result};
 use lrfcal::report::text::ScanBootstrapReport;
 use lrfcal::validate::{
-    bootstrap, kfold, model_name, select_range_model, split_half, BootstrapReport, KFoldOptions,
-    KFoldReport, RangeModelSelection, SplitHalfOptions, SplitHalfReport,
+    bootstrap_with_progress, kfold, model_name, select_range_model, split_half, BootstrapReport,
+    KFoldOptions, KFoldReport, RangeModelSelection, SplitHalfOptions, SplitHalfReport,
 };
 use lrfcal::{Calibration, Options};
 use serde::Serialize;
@@ -247,7 +247,10 @@ pub fn run(a: Args) -> Result<()> {
     let bs = match a.boot.options() {
         Some(b) => {
             let t = Instant::now();
-            let r = bootstrap(&obs, &opts, &cal, &b).context("bootstrap")?;
+            let bar = crate::ui::progress(b.samples, "bootstrap");
+            let r = bootstrap_with_progress(&obs, &opts, &cal, &b, &|| bar.inc())
+                .context("bootstrap")?;
+            bar.finish();
             let dt = t.elapsed().as_secs_f64();
             secs.insert("bootstrap".into(), dt);
             print!("{}", r.table());

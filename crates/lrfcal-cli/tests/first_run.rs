@@ -72,3 +72,36 @@ fn the_demo_raises_no_warning_about_its_own_data() {
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("detected the board in 12 of 12"), "{out}");
 }
+
+/// The bootstrap reports its progress like detection (issue #19): plain lines with
+/// `--progress`, at most 20, the last one "bootstrap: N/N"; nothing in a pipe without it.
+#[test]
+fn bootstrap_progress_is_plain_with_progress_and_silent_in_a_pipe() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = tmp.path();
+    let sim = lrfcal(
+        dir,
+        &["simulate", "--views", "8", "--seed", "3", "-o", "sim"],
+    );
+    assert!(sim.status.success(), "simulate: {}", stderr(&sim));
+    let args = [
+        "calibrate",
+        "--observations",
+        "sim/observations.json",
+        "--bootstrap",
+        "30",
+    ];
+    let prog = lrfcal(dir, &[&["--progress"], &args[..]].concat());
+    assert!(prog.status.success(), "{}", stderr(&prog));
+    let e = stderr(&prog);
+    let lines: Vec<&str> = e.lines().filter(|l| l.starts_with("bootstrap: ")).collect();
+    assert_eq!(lines.last().copied(), Some("bootstrap: 30/30"), "{e}");
+    assert!(lines.len() <= 20 && !e.contains('\r'), "{lines:?}");
+    let plain = lrfcal(dir, &args);
+    assert!(plain.status.success(), "{}", stderr(&plain));
+    assert!(
+        !stderr(&plain).contains("bootstrap: "),
+        "{}",
+        stderr(&plain)
+    );
+}

@@ -247,6 +247,18 @@ pub fn bootstrap(
     base: &Calibration,
     b: &BootstrapOptions,
 ) -> Result<BootstrapReport> {
+    bootstrap_with_progress(obs, opts, base, b, &|| {})
+}
+
+/// [`bootstrap`], calling `done()` once per resample as it finishes (from the worker threads: a
+/// progress bar's `inc`). The result does not depend on it.
+pub fn bootstrap_with_progress(
+    obs: &Observations,
+    opts: &Options,
+    base: &Calibration,
+    b: &BootstrapOptions,
+    done: &(dyn Fn() + Sync),
+) -> Result<BootstrapReport> {
     if b.samples < 2 {
         return Err(Error::Invalid(format!(
             "--bootstrap {}: need at least 2 resamples (100-200 for a std good to 5-7 %)",
@@ -277,7 +289,9 @@ pub fn bootstrap(
         .into_par_iter()
         .map(|i| {
             let o = resample_m(obs, b.seed, i, m);
-            let cal = calibrate(&o, opts).map_err(|e| match e {
+            let cal = calibrate(&o, opts);
+            done();
+            let cal = cal.map_err(|e| match e {
                 Error::TooFewViews { .. } => "too few usable views".to_string(),
                 Error::Degenerate { what, .. } => format!("degenerate: {what}"),
                 e => e.to_string(),

@@ -24,7 +24,8 @@ mod split;
 pub(crate) use crate::stats;
 
 pub use bootstrap::{
-    bootstrap, param_values, resample, resample_m, BootstrapOptions, BootstrapReport, ParamSpread,
+    bootstrap, bootstrap_with_progress, param_values, resample, resample_m, BootstrapOptions,
+    BootstrapReport, ParamSpread,
 };
 pub use holdout::{fit_pose, predict_view, HeldOutView};
 pub use kfold::{kfold, leave_one_out, KFoldOptions, KFoldReport};
