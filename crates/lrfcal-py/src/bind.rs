@@ -7,7 +7,7 @@
 //! checks and messages (the flag named as the Python argument). File reading mirrors the CLI's
 //! `fsutil::read_json` and `project_cmd::load_result`, so the messages are the CLI's.
 
-use lrfcal::calib::{CenterMode, CostKind, LaserMode, ModelOptions, RangeModel, FORMAT_VERSION};
+use lrfcal::calib::{CenterMode, CostKind, LaserMode, RangeModel, FORMAT_VERSION};
 use lrfcal::camera::ModelKind;
 use lrfcal::{Calibration, Observations, Options};
 use nalgebra::{Vector2, Vector3};
