@@ -523,18 +523,19 @@ pub fn group_tests(
         if !t.is_finite() {
             continue;
         }
+        // the group's other data in use, and their hat entries to this datum
+        let o_ix: Vec<usize> = used_ix
+            .iter()
+            .copied()
+            .filter(|a| !d_ix.contains(a))
+            .collect();
+        let hod = DMatrix::from_fn(o_ix.len(), d, |a, b| h[(o_ix[a], d_ix[b])]);
         // the reference variance (whitened units) and its dof
         let (s2, nu) = if reference == Reference::Unknown || nu_all.is_nan() {
             (1.0, 0.0)
         } else if !estimated {
             (1.0, f64::INFINITY)
         } else if in_fit {
-            let o_ix: Vec<usize> = used_ix
-                .iter()
-                .copied()
-                .filter(|a| !d_ix.contains(a))
-                .collect();
-            let hod = DMatrix::from_fn(o_ix.len(), d, |a, b| h[(o_ix[a], d_ix[b])]);
             let eo = DVector::from_fn(o_ix.len(), |a, _| e[o_ix[a]]) + &hod * (&qi * &ed);
             let m = DMatrix::from_fn(o_ix.len(), o_ix.len(), |a, b| {
                 f64::from(u8::from(a == b)) - h[(o_ix[a], o_ix[b])]
@@ -565,12 +566,6 @@ pub fn group_tests(
         // `e^T (I -+ H)^-1 e / d` (Baarda). A range whose board pose absorbs most of it
         // (redundancy near 0) is tested against its pose's uncertainty, which the corners pin,
         // not against a range variance with few dof.
-        let o_ix: Vec<usize> = used_ix
-            .iter()
-            .copied()
-            .filter(|a| !d_ix.contains(a))
-            .collect();
-        let hod = DMatrix::from_fn(o_ix.len(), d, |a, b| h[(o_ix[a], d_ix[b])]);
         let hh = hod.transpose() * &hod;
         let (e_pred, p_mat, s_mat) = if in_fit {
             (&qi * &ed, &qi - DMatrix::identity(d, d), &qi * hh * &qi)
