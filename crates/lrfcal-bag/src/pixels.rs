@@ -226,3 +226,125 @@ pub fn gray_of_dynamic(img: &image::DynamicImage, f: usize) -> Gray {
     }
     Gray { w, h, px }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 4x2 test pattern of distinct RGB values.
+    fn rgb(x: usize, y: usize) -> [u8; 3] {
+        [
+            (10 + 40 * x + y) as u8,
+            (20 + 30 * y + x) as u8,
+            (200 - 20 * x - y) as u8,
+        ]
+    }
+
+    fn raw<'a>(enc: &str, bpp: usize, big_endian: bool, data: &'a [u8]) -> RawImage<'a> {
+        RawImage {
+            stamp_ns: 0,
+            width: 4,
+            height: 2,
+            encoding: enc.into(),
+            big_endian,
+            step: (4 * bpp) as u32,
+            data,
+        }
+    }
+
+    /// Every colour layout that sensor_msgs/Image names for us gives the same RGB frame, and its
+    /// gray is BT.601 luminance of it.
+    #[test]
+    fn every_colour_encoding_gives_the_same_rgb_and_luma() {
+        for (enc, bpp, order) in [
+            ("rgb8", 3, [0, 1, 2]),
+            ("bgr8", 3, [2, 1, 0]),
+            ("rgba8", 4, [0, 1, 2]),
+            ("bgra8", 4, [2, 1, 0]),
+        ] {
+            let mut data = vec![0u8; 8 * bpp];
+            for y in 0..2 {
+                for x in 0..4 {
+                    let p = rgb(x, y);
+                    let i = (y * 4 + x) * bpp;
+                    for c in 0..3 {
+                        data[i + c] = p[order[c]];
+                    }
+                    if bpp == 4 {
+                        data[i + 3] = 255;
+                    }
+                }
+            }
+            let im = raw(enc, bpp, false, &data);
+            let full = full_image(&im).unwrap().to_rgb8();
+            let g = decimated_gray(&im, 1).unwrap();
+            for y in 0..2 {
+                for x in 0..4 {
+                    let p = rgb(x, y);
+                    assert_eq!(
+                        full.get_pixel(x as u32, y as u32).0,
+                        p,
+                        "{enc} at ({x},{y})"
+                    );
+                    let l =
+                        (299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000;
+                    assert_eq!(g.px[y * 4 + x] as u32, l, "{enc} luma at ({x},{y})");
+                }
+            }
+        }
+    }
+
+    /// mono16 keeps the high byte in either byte order; decimation by 2 averages 2x2 boxes.
+    #[test]
+    fn mono16_in_both_byte_orders_and_decimation() {
+        let vals: Vec<u16> = (0..8).map(|i| 1000 + 7000 * i as u16).collect();
+        for big in [false, true] {
+            let data: Vec<u8> = vals
+                .iter()
+                .flat_map(|v| {
+                    if big {
+                        v.to_be_bytes()
+                    } else {
+                        v.to_le_bytes()
+                    }
+                })
+                .collect();
+            let im = raw("mono16", 2, big, &data);
+            let full = full_image(&im).unwrap().to_luma8();
+            for (i, v) in vals.iter().enumerate() {
+                assert_eq!(
+                    full.as_raw()[i],
+                    (v >> 8) as u8,
+                    "big endian {big}, pixel {i}"
+                );
+            }
+            let g = decimated_gray(&im, 2).unwrap();
+            assert_eq!((g.w, g.h), (2, 1));
+            let hi = |i: usize| (vals[i] >> 8) as u32;
+            assert_eq!(g.px[0] as u32, (hi(0) + hi(1) + hi(4) + hi(5) + 2) / 4);
+        }
+    }
+
+    /// A Bayer frame demosaics to the colour of a flat scene at every pixel (no shift), for each
+    /// of the four patterns; an unknown pattern and an unknown encoding are errors, not panics.
+    #[test]
+    fn bayer_patterns_demosaic_a_flat_scene_and_unknown_ones_are_errors() {
+        let scene = [180u8, 90, 30];
+        for (enc, pat) in [
+            ("bayer_rggb8", [0, 1, 1, 2]),
+            ("bayer_bggr8", [2, 1, 1, 0]),
+            ("bayer_gbrg8", [1, 2, 0, 1]),
+            ("bayer_grbg8", [1, 0, 2, 1]),
+        ] {
+            let data: Vec<u8> = (0..8)
+                .map(|i| scene[pat[(i % 4 & 1) + 2 * (i / 4 & 1)]])
+                .collect();
+            let full = full_image(&raw(enc, 1, false, &data)).unwrap().to_rgb8();
+            for p in full.pixels() {
+                assert_eq!(p.0, scene, "{enc}");
+            }
+        }
+        assert!(full_image(&raw("bayer_xxxx8", 1, false, &[0; 8])).is_err());
+        assert!(decimated_gray(&raw("yuv422", 2, false, &[0; 16]), 1).is_err());
+    }
+}

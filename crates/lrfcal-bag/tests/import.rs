@@ -314,3 +314,42 @@ fn ros2_split_bag_imports_as_the_whole() {
         "counts summed over the files"
     );
 }
+
+/// CameraInfo whose size disagrees with the images (a wrong camera_info topic, or images resized
+/// after recording) is an error naming the bag, the topic and the two sizes, and nothing is
+/// written. The fixture's 58 CameraInfo messages are patched in place (an uncompressed ROS 1 bag
+/// has no checksum): width 320 -> 321, found as `height, width` followed by `"plumb_bob"`.
+#[test]
+fn camera_info_of_another_size_is_an_error_naming_both_sizes() {
+    let mut bytes = std::fs::read(fx("calib.bag")).unwrap();
+    let mut pat = 240u32.to_le_bytes().to_vec();
+    pat.extend(320u32.to_le_bytes());
+    pat.extend(9u32.to_le_bytes());
+    pat.extend(b"plumb_bob");
+    let mut patched = 0;
+    let mut i = 0;
+    while let Some(k) = bytes[i..]
+        .windows(pat.len())
+        .position(|w| w == pat.as_slice())
+    {
+        bytes[i + k + 4..i + k + 8].copy_from_slice(&321u32.to_le_bytes());
+        patched += 1;
+        i += k + pat.len();
+    }
+    assert_eq!(patched, 58, "the fixture's CameraInfo messages");
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("info.bag");
+    std::fs::write(&p, &bytes).unwrap();
+    let out = tmp.path().join("ds");
+    let e = import(&p, &out, &ImportOptions::new(board()), &|_, _| {}).unwrap_err();
+    let s = e.to_string();
+    assert!(matches!(e, BagError::Message { .. }), "{s}");
+    assert!(
+        s.contains("info.bag")
+            && s.contains("/camera/camera_info")
+            && s.contains("321x240")
+            && s.contains("320x240"),
+        "{s}"
+    );
+    assert!(!out.exists());
+}
