@@ -133,6 +133,16 @@ impl Bag {
         &self.topics
     }
 
+    /// A bag with these topics and no messages (unit tests of the topic choice).
+    #[cfg(test)]
+    pub(crate) fn with_topics(path: &str, topics: Vec<TopicInfo>) -> Bag {
+        Bag {
+            path: PathBuf::from(path),
+            parts: vec![],
+            topics,
+        }
+    }
+
     /// ROS 2 storage: messages are CDR.
     pub fn is_cdr(&self) -> bool {
         self.parts.iter().all(Part::is_cdr)

@@ -192,3 +192,78 @@ pub(crate) fn frame_of<'a>(
 pub(crate) fn decode_compressed(c: &msg::Compressed) -> Result<image::DynamicImage, String> {
     image::load_from_memory(c.data).map_err(|e| format!("{} image does not decode: {e}", c.format))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn t(name: &str, ty: &str) -> TopicInfo {
+        TopicInfo {
+            name: name.into(),
+            msg_type: ty.into(),
+            count: 10,
+        }
+    }
+
+    /// The topic of a kind is taken when it is the only one; two candidates are an error listing
+    /// both and the flag that chooses; a named topic must exist and be of a kind the flag takes.
+    #[test]
+    fn topic_choice_automatic_ambiguous_and_named() {
+        let img = [Kind::Image, Kind::CompressedImage];
+        let one = Bag::with_topics(
+            "one.bag",
+            vec![
+                t("/cam/image", "sensor_msgs/msg/Image"),
+                t("/range", "sensor_msgs/Range"),
+                t("/imu", "sensor_msgs/Imu"),
+            ],
+        );
+        let got = choose(&one, None, &img, "image", "--image-topic").unwrap();
+        assert_eq!(got.map(|t| t.name.as_str()), Some("/cam/image"));
+        assert!(
+            choose(&one, None, &[Kind::PointCloud2], "cloud", "--cloud-topic")
+                .unwrap()
+                .is_none()
+        );
+
+        let two = Bag::with_topics(
+            "two.bag",
+            vec![
+                t("/left/image_raw", "sensor_msgs/Image"),
+                t("/right/image_raw/compressed", "sensor_msgs/CompressedImage"),
+            ],
+        );
+        let e = choose(&two, None, &img, "image", "--image-topic")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("two.bag")
+                && e.contains("2 image topics")
+                && e.contains("--image-topic")
+                && e.contains("/left/image_raw (sensor_msgs/Image, 10 messages)")
+                && e.contains("/right/image_raw/compressed"),
+            "{e}"
+        );
+        let got = choose(
+            &two,
+            Some("/left/image_raw"),
+            &img,
+            "image",
+            "--image-topic",
+        )
+        .unwrap();
+        assert_eq!(got.map(|t| t.name.as_str()), Some("/left/image_raw"));
+
+        let e = choose(&one, Some("/nope"), &img, "image", "--image-topic")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("no topic /nope") && e.contains("/cam/image"),
+            "{e}"
+        );
+        let e = choose(&one, Some("/imu"), &img, "image", "--image-topic")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("/imu has type sensor_msgs/Imu"), "{e}");
+    }
+}
