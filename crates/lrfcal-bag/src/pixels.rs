@@ -337,7 +337,7 @@ mod tests {
             ("bayer_grbg8", [1, 0, 2, 1]),
         ] {
             let data: Vec<u8> = (0..8)
-                .map(|i| scene[pat[(i % 4 & 1) + 2 * (i / 4 & 1)]])
+                .map(|i| scene[pat[((i % 4) & 1) + 2 * ((i / 4) & 1)]])
                 .collect();
             let full = full_image(&raw(enc, 1, false, &data)).unwrap().to_rgb8();
             for p in full.pixels() {
