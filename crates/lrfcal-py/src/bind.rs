@@ -14,7 +14,11 @@ use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+mod scan;
 mod sim;
+pub use scan::{
+    calibrate_scans, scan_report, scan_result_from_json, BootFlags, ScanCalibrated, ScanFlags,
+};
 pub use sim::{simulate, study, study_config, study_jobs, SimFlags, StudyFlags};
 
 /// The CLI's exit classes (its `fsutil::exit_code`): 1 bad input, 2 usage, 3 calibration failed
@@ -104,6 +108,12 @@ pub struct CalFlags {
     pub range_model: String,
     pub linear_only: bool,
     pub lrf: String,
+    /// The scanner keywords (2-D / 3-D only).
+    #[serde(default)]
+    pub scan: ScanFlags,
+    /// `bootstrap=N`: the bootstrap over views beside the formal std.
+    #[serde(default)]
+    pub bootstrap: BootFlags,
 }
 
 const LASER: [(&str, LaserMode); 3] = [
@@ -125,8 +135,6 @@ impl CalFlags {
 
     /// [`Options`] of these flags: the CLI's `CalibFlags::options`, checks in the same order.
     pub fn options(&self) -> Res<Options> {
-        choice("lrf", &self.lrf, &[("1d", ())])
-            .map_err(|e| usage(format!("{}; 2-D/3-D scanners are calibrated by the CLI (`lrfcal calibrate --lrf 2d|3d`) in this version", e.message)))?;
         let kind = choice(
             "model",
             &self.model,
@@ -194,26 +202,38 @@ pub enum Input {
     Dataset(PathBuf),
 }
 
-/// What a calibration returns: the result, the observations it used, and the front-end's notes
-/// (detection warnings, the laser decision) that the CLI prints on stderr.
+/// What a calibration returns: the result, the observations it used, the front-end's notes
+/// (detection warnings, the laser decision) that the CLI prints on stderr, and the bootstrap
+/// (the CLI's `*.bootstrap.json`) when asked for.
 pub struct Calibrated {
     pub cal: Calibration,
     pub obs: Observations,
     pub notes: Vec<String>,
+    pub bootstrap: Option<lrfcal::validate::BootstrapReport>,
 }
 
-/// `lrfcal calibrate` (1-D LRF) without its printing: options, observations, calibration.
+/// A calibration of either kind.
+pub enum Outcome {
+    /// A 1-D beam (or the camera alone).
+    Beam(Calibrated),
+    /// A 2-D / 3-D scanner.
+    Scanner(ScanCalibrated),
+}
+
+/// `lrfcal calibrate`: a scanner when `lrf` names one or (`auto`) the input has scans, else the
+/// 1-D beam.
+pub fn calibrate_any(input: &Input, flags: &CalFlags) -> Res<Outcome> {
+    match scan::scanning(input, flags)? {
+        Some(kind) => calibrate_scans(input, flags, kind).map(Outcome::Scanner),
+        None => calibrate(input, flags).map(Outcome::Beam),
+    }
+}
+
+/// `lrfcal calibrate` (1-D LRF) without its printing: options, observations, calibration, and
+/// with `bootstrap=N` the bootstrap (the CLI's `calibrate_cmd::run`).
 pub fn calibrate(input: &Input, flags: &CalFlags) -> Res<Calibrated> {
     let opts = flags.options()?;
-    if let Input::Dataset(d) = input {
-        if d.join("scans").is_dir() {
-            return Err(usage(format!(
-                "{} has a scans/ folder (a 2-D/3-D scanner): calibrate it with the CLI (`lrfcal calibrate {}`) in this version",
-                d.display(),
-                d.display()
-            )));
-        }
-    }
+    let boot = flags.bootstrap.options()?;
     let mut notes = Vec::new();
     let mut routine = Vec::new();
     let obs = match input {
@@ -227,7 +247,36 @@ pub fn calibrate(input: &Input, flags: &CalFlags) -> Res<Calibrated> {
     };
     let mut cal = lrfcal::calibrate(&obs, &opts).map_err(|e| lib("calibration failed", e))?;
     lrfcal::error::merge_routine(&mut cal.routine, routine);
-    Ok(Calibrated { cal, obs, notes })
+    let bootstrap = match boot {
+        Some(b) => {
+            // the range model the calibration chose, fixed for the resamples (as the CLI)
+            let opts = Options {
+                range_model: cal
+                    .laser
+                    .as_ref()
+                    .map_or(opts.range_model, |l| l.range_model),
+                range_model_auto: false,
+                ..opts
+            };
+            let r = lrfcal::validate::bootstrap(&obs, &opts, &cal, &b)
+                .map_err(|e| lib("bootstrap failed", e))?;
+            cal.warnings.extend(
+                r.warnings
+                    .iter()
+                    .cloned()
+                    .map(lrfcal::calib::Warning::global),
+            );
+            notes.push(r.table());
+            Some(r)
+        }
+        None => None,
+    };
+    Ok(Calibrated {
+        cal,
+        obs,
+        notes,
+        bootstrap,
+    })
 }
 
 /// Observations of a JSON value (a Python dict), with the checks of an observation file.
@@ -506,13 +555,6 @@ pub fn to_json<T: serde::Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
 }
 
-/// A result of `Calibration.load`: the CLI's `project_cmd::load_result`.
-pub fn load_result(path: &Path) -> Res<Calibration> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| bad(format!("cannot read result file {}: {e}", path.display())))?;
-    result_from_json(&text, &path.display().to_string())
-}
-
 /// A result of JSON text (`Calibration.from_dict`), checked as the CLI checks a result file.
 pub fn result_from_json(text: &str, name: &str) -> Res<Calibration> {
     let v: serde_json::Value = serde_json::from_str(text).map_err(|e| {
@@ -548,11 +590,6 @@ pub fn result_from_json(text: &str, name: &str) -> Res<Calibration> {
     Ok(cal)
 }
 
-/// Write a result file (atomically), as `lrfcal calibrate -o` does.
-pub fn save(cal: &Calibration, path: &Path) -> Res<()> {
-    write(path, to_json(cal).as_bytes())
-}
-
 fn write(path: &Path, bytes: &[u8]) -> Res<()> {
     if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
@@ -567,11 +604,6 @@ fn write(path: &Path, bytes: &[u8]) -> Res<()> {
     })
 }
 
-/// The self-contained HTML report (`lrfcal calibrate --report`).
-pub fn report(cal: &Calibration, obs: Option<&Observations>, path: &Path) -> Res<()> {
-    write(path, lrfcal::report::render_html(cal, obs).as_bytes())
-}
-
 /// Spot pixel and 3-D point (camera frame, mm) of a range reading (`lrfcal project --range`);
 /// NaN where the result has no laser or the point does not project.
 pub fn project_range(cal: &Calibration, range_mm: f64) -> ([f64; 2], [f64; 3]) {
@@ -584,27 +616,93 @@ pub fn project_range(cal: &Calibration, range_mm: f64) -> ([f64; 2], [f64; 3]) {
 }
 
 /// Unit viewing ray of a distorted pixel (`lrfcal project --pixel`).
-pub fn pixel_ray(cal: &Calibration, px: [f64; 2]) -> [f64; 3] {
-    cal.ray(&Vector2::new(px[0], px[1]))
+pub fn pixel_ray(cam: &lrfcal::camera::Camera, px: [f64; 2]) -> [f64; 3] {
+    cam.ray(&Vector2::new(px[0], px[1]))
+        .map(|r| r.normalize())
         .map_or([f64::NAN; 3], |v| [v.x, v.y, v.z])
 }
 
 /// Ideal (undistorted) pixel of a distorted pixel.
-pub fn undistort_point(cal: &Calibration, px: [f64; 2]) -> [f64; 2] {
-    cal.undistort(&Vector2::new(px[0], px[1]))
+pub fn undistort_point(cam: &lrfcal::camera::Camera, px: [f64; 2]) -> [f64; 2] {
+    cam.undistort(&Vector2::new(px[0], px[1]))
         .map_or([f64::NAN; 2], |v| [v.x, v.y])
 }
 
 /// Distorted pixel of an ideal pixel (the inverse of [`undistort_point`]).
-pub fn distort_point(cal: &Calibration, px: [f64; 2]) -> [f64; 2] {
-    let cam = cal.camera();
+pub fn distort_point(cam: &lrfcal::camera::Camera, px: [f64; 2]) -> [f64; 2] {
     let ray: Vector3<f64> = cam.intrinsics.ray(&Vector2::new(px[0], px[1]));
     cam.project(&ray).map_or([f64::NAN; 2], |v| [v.x, v.y])
 }
 
-/// The text summary `lrfcal calibrate` prints.
-pub fn summary(cal: &Calibration) -> String {
-    cal.summary()
+/// A result of either kind, as held by the Python `Calibration`.
+pub enum AnyResult {
+    /// A 1-D beam (or the camera alone): `lrfcal::Calibration`.
+    Beam(Calibration),
+    /// A 2-D / 3-D scanner: `lrfcal::lrf::LrfCalibration`.
+    Scanner(lrfcal::lrf::LrfCalibration),
+}
+
+impl AnyResult {
+    /// The result file's JSON text.
+    pub fn to_json(&self) -> String {
+        match self {
+            AnyResult::Beam(c) => to_json(c),
+            AnyResult::Scanner(c) => to_json(c),
+        }
+    }
+    /// The text summary `lrfcal calibrate` prints.
+    pub fn summary(&self) -> String {
+        match self {
+            AnyResult::Beam(c) => c.summary(),
+            AnyResult::Scanner(c) => lrfcal::report::text::scanner_summary(c),
+        }
+    }
+    /// The calibrated camera.
+    pub fn camera(&self) -> lrfcal::camera::Camera {
+        match self {
+            AnyResult::Beam(c) => c.camera(),
+            AnyResult::Scanner(c) => c.camera.camera(),
+        }
+    }
+    /// Write the result file (atomically), as `lrfcal calibrate -o` does.
+    pub fn save(&self, path: &Path) -> Res<()> {
+        write(path, self.to_json().as_bytes())
+    }
+    /// The self-contained HTML report (`lrfcal calibrate --report`).
+    pub fn report(&self, obs: Option<&Observations>, path: &Path) -> Res<()> {
+        match self {
+            AnyResult::Beam(c) => write(path, lrfcal::report::render_html(c, obs).as_bytes()),
+            AnyResult::Scanner(c) => scan_report(c, obs, path),
+        }
+    }
+}
+
+/// A result file of either kind (a scanner's has `laser.kind` "2d" or "3d").
+pub fn load_any(path: &Path) -> Res<AnyResult> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| bad(format!("cannot read result file {}: {e}", path.display())))?;
+    any_result_from_json(&text, &path.display().to_string())
+}
+
+/// A result of JSON text of either kind, checked as the CLI checks a result file.
+pub fn any_result_from_json(text: &str, name: &str) -> Res<AnyResult> {
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        bad(format!(
+            "{name} is not JSON (expected an lrfcal result file): {e}"
+        ))
+    })?;
+    let kind = v.pointer("/laser/kind").and_then(|k| k.as_str());
+    if matches!(kind, Some("2d" | "3d")) {
+        let fv = lrfcal::lrf::FORMAT_VERSION as u64;
+        if v.get("format_version").and_then(|x| x.as_u64()) != Some(fv) {
+            return Err(bad(format!(
+                "{name}: a scanner result of another format (this lrfcal {} reads format {fv}): re-run `lrfcal calibrate` with this version",
+                env!("CARGO_PKG_VERSION")
+            )));
+        }
+        return scan_result_from_json(v, name).map(AnyResult::Scanner);
+    }
+    result_from_json(text, name).map(AnyResult::Beam)
 }
 
 /// The library's version.

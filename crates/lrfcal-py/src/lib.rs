@@ -74,79 +74,108 @@ fn bytes_of<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
     PyBytes::new(py, &out)
 }
 
-/// A calibration result held natively (the Python `Calibration` wraps it).
+/// A calibration result held natively (the Python `Calibration` wraps it): a 1-D beam or a 2-D /
+/// 3-D scanner, the observations it used, and its bootstrap (JSON) when one was run.
 #[pyclass(frozen, module = "lrfcal._lrfcal")]
 struct NativeCalibration {
-    cal: lrfcal::Calibration,
+    cal: bind::AnyResult,
     obs: Option<lrfcal::Observations>,
+    bootstrap: Option<String>,
+}
+
+impl NativeCalibration {
+    fn held(cal: bind::AnyResult) -> Self {
+        Self {
+            cal,
+            obs: None,
+            bootstrap: None,
+        }
+    }
+    fn points<'py>(
+        &self,
+        py: Python<'py>,
+        pixels: &[u8],
+        f: fn(&lrfcal::camera::Camera, [f64; 2]) -> Vec<f64>,
+    ) -> Bound<'py, PyBytes> {
+        let cam = self.cal.camera();
+        let v: Vec<f64> = f64s(pixels)
+            .chunks_exact(2)
+            .flat_map(|p| f(&cam, [p[0], p[1]]))
+            .collect();
+        bytes_of(py, &v)
+    }
 }
 
 #[pymethods]
 impl NativeCalibration {
-    /// Read a result file of `lrfcal calibrate -o`.
+    /// Read a result file of `lrfcal calibrate -o` (either kind).
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
-        let cal = py.detach(|| bind::load_result(&path)).map_err(to_py)?;
-        Ok(Self { cal, obs: None })
+        let cal = py.detach(|| bind::load_any(&path)).map_err(to_py)?;
+        Ok(Self::held(cal))
     }
     /// A result of its JSON text.
     #[staticmethod]
     fn from_json(text: &str) -> PyResult<Self> {
-        let cal = bind::result_from_json(text, "the result dict").map_err(to_py)?;
-        Ok(Self { cal, obs: None })
+        let cal = bind::any_result_from_json(text, "the result dict").map_err(to_py)?;
+        Ok(Self::held(cal))
     }
     /// The result file's JSON text.
     fn to_json(&self) -> String {
-        bind::to_json(&self.cal)
+        self.cal.to_json()
     }
     /// The observations of the calibration (None for a loaded result).
     fn observations_json(&self) -> Option<String> {
         self.obs.as_ref().map(bind::to_json)
     }
+    /// The bootstrap report's JSON (the CLI's `*.bootstrap.json`), None when not run.
+    fn bootstrap_json(&self) -> Option<String> {
+        self.bootstrap.clone()
+    }
+    /// "beam" or "scanner".
+    fn family(&self) -> &'static str {
+        match self.cal {
+            bind::AnyResult::Beam(_) => "beam",
+            bind::AnyResult::Scanner(_) => "scanner",
+        }
+    }
     fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
-        py.detach(|| bind::save(&self.cal, &path)).map_err(to_py)
+        py.detach(|| self.cal.save(&path)).map_err(to_py)
     }
     fn report(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
-        py.detach(|| bind::report(&self.cal, self.obs.as_ref(), &path))
+        py.detach(|| self.cal.report(self.obs.as_ref(), &path))
             .map_err(to_py)
     }
     fn summary(&self) -> String {
-        bind::summary(&self.cal)
+        self.cal.summary()
     }
-    /// (pixels, points) of float64 ranges, as flat float64 buffers.
+    /// (pixels, points) of float64 ranges, as flat float64 buffers (a 1-D beam only).
     fn project_range<'py>(
         &self,
         py: Python<'py>,
         ranges: &[u8],
-    ) -> (Bound<'py, PyBytes>, Bound<'py, PyBytes>) {
+    ) -> PyResult<(Bound<'py, PyBytes>, Bound<'py, PyBytes>)> {
+        let bind::AnyResult::Beam(cal) = &self.cal else {
+            return Err(UsageError::new_err(
+                "project_range: a 2-D / 3-D scanner result has no single beam (use laser.rotation / laser.translation)",
+            ));
+        };
         let (mut px, mut pt) = (Vec::new(), Vec::new());
         for r in f64s(ranges) {
-            let (a, b) = bind::project_range(&self.cal, r);
+            let (a, b) = bind::project_range(cal, r);
             px.extend(a);
             pt.extend(b);
         }
-        (bytes_of(py, &px), bytes_of(py, &pt))
+        Ok((bytes_of(py, &px), bytes_of(py, &pt)))
     }
     fn pixel_ray<'py>(&self, py: Python<'py>, pixels: &[u8]) -> Bound<'py, PyBytes> {
-        let v: Vec<f64> = f64s(pixels)
-            .chunks_exact(2)
-            .flat_map(|p| bind::pixel_ray(&self.cal, [p[0], p[1]]))
-            .collect();
-        bytes_of(py, &v)
+        self.points(py, pixels, |c, p| bind::pixel_ray(c, p).to_vec())
     }
     fn undistort_points<'py>(&self, py: Python<'py>, pixels: &[u8]) -> Bound<'py, PyBytes> {
-        let v: Vec<f64> = f64s(pixels)
-            .chunks_exact(2)
-            .flat_map(|p| bind::undistort_point(&self.cal, [p[0], p[1]]))
-            .collect();
-        bytes_of(py, &v)
+        self.points(py, pixels, |c, p| bind::undistort_point(c, p).to_vec())
     }
     fn distort_points<'py>(&self, py: Python<'py>, pixels: &[u8]) -> Bound<'py, PyBytes> {
-        let v: Vec<f64> = f64s(pixels)
-            .chunks_exact(2)
-            .flat_map(|p| bind::distort_point(&self.cal, [p[0], p[1]]))
-            .collect();
-        bytes_of(py, &v)
+        self.points(py, pixels, |c, p| bind::distort_point(c, p).to_vec())
     }
 }
 
@@ -238,15 +267,26 @@ fn calibrate_input(
 ) -> PyResult<(NativeCalibration, Vec<String>)> {
     let flags = bind::CalFlags::from_json(flags).map_err(to_py)?;
     let r = py
-        .detach(|| bind::calibrate(&input, &flags))
+        .detach(|| bind::calibrate_any(&input, &flags))
         .map_err(to_py)?;
-    Ok((
-        NativeCalibration {
-            cal: r.cal,
-            obs: Some(r.obs),
-        },
-        r.notes,
-    ))
+    Ok(match r {
+        bind::Outcome::Beam(r) => (
+            NativeCalibration {
+                cal: bind::AnyResult::Beam(r.cal),
+                obs: Some(r.obs),
+                bootstrap: r.bootstrap.as_ref().map(bind::to_json),
+            },
+            r.notes,
+        ),
+        bind::Outcome::Scanner(r) => (
+            NativeCalibration {
+                cal: bind::AnyResult::Scanner(r.cal),
+                obs: Some(r.obs),
+                bootstrap: r.bootstrap.as_ref().map(bind::to_json),
+            },
+            r.notes,
+        ),
+    })
 }
 
 /// Detect a dataset folder: (observations JSON, warnings).

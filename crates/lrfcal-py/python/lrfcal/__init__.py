@@ -114,6 +114,9 @@ class Laser:
         visible: whether the spot was seen by the camera.
         range_model, range_scale, range_offset_mm: measured = scale * true + offset.
         range_span_mm: (2,) span of the ranges used.
+        kind: ``"1d"``, ``"2d"`` or ``"3d"``. For a scanner, ``rotation`` / ``translation`` are
+            the extrinsic (``origin`` = ``translation``), with ``rotation_std_deg`` (about the
+            camera axes) and ``translation_std_mm``.
     """
 
     def __init__(self, d: Dict[str, Any]) -> None:
@@ -127,6 +130,9 @@ class Laser:
         self.range_scale: float = float(d["range_scale"])
         self.range_offset_mm: float = float(d["range_offset_mm"])
         self.range_span_mm: np.ndarray = np.array(d["range_span_mm"], dtype=np.float64)
+        # a 2-D / 3-D scanner's extrinsic std (about the camera axes; NaN for a 1-D beam)
+        self.rotation_std_deg: np.ndarray = np.array(d.get("rotation_std_deg") or [np.nan] * 3, dtype=np.float64)
+        self.translation_std_mm: np.ndarray = np.array(d.get("translation_std_mm") or [np.nan] * 3, dtype=np.float64)
 
     def __repr__(self) -> str:
         o, v = self.origin, self.direction
@@ -139,18 +145,27 @@ class Calibration:
     Attributes:
         camera: :class:`Camera`.
         laser: :class:`Laser`, or None for a camera-only calibration.
-        covariance: (17, 17) covariance of the global parameters in the order of ``param_names``.
+        kind: ``"1d"``, ``"2d"``, ``"3d"`` (the laser's kind) or ``"camera"`` (camera only).
+        covariance: covariance of the global parameters in the order of ``param_names``: (17, 17)
+            for a 1-D beam; (18, 18) for a scanner (camera 10, extrinsic rotation increment 3 in
+            radians, translation 3 in mm, range scale - 1, range offset in mm).
         param_names: the labels of ``covariance``'s rows.
         uncertainty: dict of 1-sigma standard deviations.
         metrics: dict (``reprojection_rms_px``, ``E_rp``, ``E_dr``, ...).
         status: ``"ok"`` or ``"degenerate"`` (only with ``allow_degenerate=True``).
         warnings: list of warning strings.
-        notes: what the front-end reported while detecting (the CLI prints these on stderr).
+        notes: what the front-end reported while detecting (the CLI prints these on stderr),
+            and the range-model and bootstrap tables the CLI prints.
+        bootstrap: with ``calibrate(..., bootstrap=N)``, the CLI's ``*.bootstrap.json`` as a
+            dict (per parameter: formal and bootstrap std); None otherwise.
     """
 
     PARAM_NAMES = (
         "fu", "fv", "skew", "u0", "v0", "c0", "c1", "c2", "c3", "c4",
         "Ox", "Oy", "Oz", "dir_a", "dir_b", "range_scale", "range_offset",
+    )
+    SCANNER_PARAM_NAMES = PARAM_NAMES[:10] + (
+        "rot_x", "rot_y", "rot_z", "tx", "ty", "tz", "range_scale", "range_offset",
     )
 
     def __init__(self, native: Any, notes: Optional[List[str]] = None, d: Optional[Dict[str, Any]] = None) -> None:
@@ -161,7 +176,15 @@ class Calibration:
         # parsed when first needed (the attributes below are computed once, on first access)
         self._dict: Optional[Dict[str, Any]] = d
         self.notes: List[str] = list(notes or [])
-        self.param_names: Tuple[str, ...] = self.PARAM_NAMES
+        scanner = native.family() == "scanner"
+        self.param_names: Tuple[str, ...] = self.SCANNER_PARAM_NAMES if scanner else self.PARAM_NAMES
+        b = native.bootstrap_json()
+        self.bootstrap: Optional[Dict[str, Any]] = None if b is None else json.loads(b)
+
+    @property
+    def kind(self) -> str:
+        laser = self._d.get("laser")
+        return str(laser["kind"]) if laser else "camera"
 
     @property
     def _d(self) -> Dict[str, Any]:
@@ -248,7 +271,8 @@ class Calibration:
         """Spot pixel and 3-D point (camera frame, mm) of range readings (``lrfcal project --range``).
 
         ``range_mm`` scalar -> ``(pixel (2,), point (3,))``; shape (N,) -> ``((N, 2), (N, 3))``.
-        NaN where the result has no laser or the point does not project.
+        NaN where the result has no laser or the point does not project. A 2-D / 3-D scanner
+        result raises :class:`UsageError` (it has no single beam).
         """
         r = np.asarray(range_mm, dtype=np.float64)
         shape = r.shape
@@ -282,13 +306,24 @@ def _opt_json(**kw: Any) -> str:
     return json.dumps(kw)
 
 
+def _finite(name: str, x: Any) -> Any:
+    """``x`` (a float, a list of floats or None) with every number finite, else BadInputError
+    naming the keyword (JSON, the options' carrier to the native side, has no NaN)."""
+    if x is None:
+        return None
+    vals = [float(v) for v in (x if isinstance(x, (list, tuple, np.ndarray)) else [x])]
+    if not all(np.isfinite(vals)):
+        raise BadInputError(f"{name}={x!r}: every number must be finite")
+    return vals if isinstance(x, (list, tuple, np.ndarray)) else vals[0]
+
+
 def calibrate(
     dataset: Optional[PathLike] = None,
     *,
     observations: Optional[Union[PathLike, Dict[str, Any]]] = None,
     laser: str = "auto",
-    lrf: str = "1d",
-    range_model: str = "auto",
+    lrf: str = "auto",
+    range_model: str = "default",
     range_sigma: Optional[float] = None,
     model: str = "division",
     cost: str = "ml",
@@ -303,6 +338,16 @@ def calibrate(
     keep_outliers: bool = False,
     spot_color: str = "auto",
     linear_only: bool = False,
+    scans: Optional[PathLike] = None,
+    scan_unit: Optional[str] = None,
+    scan_sigma: Optional[float] = None,
+    board_size: Optional[Tuple[float, float]] = None,
+    fixed_camera: bool = False,
+    board_region: Optional[Sequence[float]] = None,
+    initial_extrinsic: Optional[str] = None,
+    bootstrap: int = 0,
+    bootstrap_seed: int = 1,
+    bootstrap_oversample: int = 2,
 ) -> Calibration:
     """Calibrate camera and LRF: ``lrfcal calibrate [DATASET] [--observations OBS] [options]``.
 
@@ -311,8 +356,11 @@ def calibrate(
         observations: an observation file path, or a dict in the observation-file format
             (as :func:`detect` and :func:`simulate` return).
         laser: ``"auto"``, ``"visible"`` or ``"invisible"`` (is the spot seen in the images?).
-        lrf: ``"1d"`` (a single beam). 2-D/3-D scanners: the CLI in this version.
-        range_model: ``"auto"`` (default: none or scale, chosen by the data), ``"none"``,
+        lrf: ``"auto"`` (default: a 2-D / 3-D scanner when there are scans, i.e. ``scans`` is
+            given, the dataset or the observation file's folder has ``scans/``, or the dict's
+            views carry ``scan_points``; else a 1-D beam), ``"1d"``, ``"2d"``, ``"3d"``.
+        range_model: ``"default"`` (``auto`` for a 1-D beam, ``none`` for a scanner), ``"auto"``
+            (chosen by the data; for a scanner a selection that re-runs the fit), ``"none"``,
             ``"offset"``, ``"scale"``, ``"offset+scale"`` (measured = scale * true + offset).
         range_sigma: impose the range noise (mm) instead of estimating it.
         model: distortion model, ``"division"`` or ``"brown"``.
@@ -326,6 +374,15 @@ def calibrate(
         huber: Huber threshold on normalised residuals. keep_outliers: no outlier rejection.
         spot_color: ``"red"``, ``"green"``, ``"ir"`` or ``"auto"`` (dataset detection).
         linear_only: the closed-form estimate without refinement.
+        scans, scan_unit, scan_sigma, board_size, fixed_camera, board_region,
+            initial_extrinsic: the CLI's scanner flags (``--scans DIR``, ``--scan-unit mm|m``,
+            ``--scan-sigma MM``, ``--board-size W,H``, ``--fixed-camera``, ``--board-region``
+            (6 numbers: a box, 4: a sphere; scanner frame, mm), ``--initial-extrinsic``).
+        bootstrap: resample the views N times (0: off) and put the formal and bootstrap std of
+            every parameter in ``Calibration.bootstrap`` (``--bootstrap N``, with
+            ``bootstrap_seed`` and ``bootstrap_oversample`` as ``--bootstrap-seed`` /
+            ``--bootstrap-oversample``; a scanner's is the classical bootstrap of its extrinsic).
+            It is not interruptible by Ctrl-C (run fewer resamples first).
 
     Raises:
         UsageError: neither or both of dataset / observations, or an unknown choice.
@@ -336,12 +393,21 @@ def calibrate(
     if (dataset is None) == (observations is None):
         raise UsageError("give a DATASET folder or observations (a path or a dict), not both" if dataset is not None else "give a DATASET folder or observations (a path or a dict)")
     flags = _opt_json(
-        model=model, cost=cost, gamma=float(gamma), center=center, skew=bool(skew),
-        one_coeff=bool(one_coeff), range_sigma=None if range_sigma is None else float(range_sigma),
-        outlier_alpha=float(outlier_alpha), camera_only=bool(camera_only),
-        allow_degenerate=bool(allow_degenerate), huber=None if huber is None else float(huber),
+        model=model, cost=cost, gamma=_finite("gamma", gamma), center=center, skew=bool(skew),
+        one_coeff=bool(one_coeff), range_sigma=_finite("range_sigma", range_sigma),
+        outlier_alpha=_finite("outlier_alpha", outlier_alpha), camera_only=bool(camera_only),
+        allow_degenerate=bool(allow_degenerate), huber=_finite("huber", huber),
         keep_outliers=bool(keep_outliers), laser=laser, spot_color=spot_color,
         range_model=range_model, linear_only=bool(linear_only), lrf=lrf,
+        scan=dict(
+            scans=None if scans is None else os.fspath(scans), scan_unit=scan_unit,
+            scan_sigma=_finite("scan_sigma", scan_sigma),
+            board_size=_finite("board_size", board_size),
+            fixed_camera=bool(fixed_camera),
+            board_region=_finite("board_region", board_region),
+            initial_extrinsic=initial_extrinsic,
+        ),
+        bootstrap=dict(samples=int(bootstrap), seed=int(bootstrap_seed), oversample=int(bootstrap_oversample)),
     )
     if dataset is not None:
         native, notes = _lrfcal.calibrate("dataset", os.fspath(dataset), flags)
