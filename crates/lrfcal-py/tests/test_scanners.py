@@ -87,3 +87,20 @@ def test_scanner_bad_input_and_usage(sim2d):
         lrfcal.calibrate(observations=obs, range_sigma=float("nan"))
     with pytest.raises(lrfcal.BadInputError, match="board-region"):
         lrfcal.calibrate(observations=obs, board_region=[0.0, 1.0, 2.0])  # neither a box nor a sphere
+
+
+def test_simulate_scanner_equals_cli_and_calibrates(sim2d, tmp_path):
+    py = lrfcal.simulate(lrf="2d", views=8, seed=3, output=tmp_path / "py")
+    assert py["truth"] == load(sim2d / "truth.json")
+    # the files are the CLI's; the returned views carry their scan points
+    assert (tmp_path / "py" / "observations.json").read_text() == (sim2d / "observations.json").read_text()
+    for f in sorted((sim2d / "scans").iterdir()):
+        assert (tmp_path / "py" / "scans" / f.name).read_bytes() == f.read_bytes()
+    assert all(len(v["scan_points"]) > 0 for v in py["observations"]["views"])
+    cal = lrfcal.calibrate(observations=py["observations"])  # a scanner: the views have points
+    assert cal.kind == "2d"
+    # the estimate agrees with the truth within 5 of its own std per component
+    t = np.array(py["truth"]["extrinsic"]["translation"])
+    assert np.all(np.abs(cal.laser.translation - t) < 5 * cal.laser.translation_std_mm)
+    with pytest.raises(lrfcal.UsageError, match="scanner"):
+        lrfcal.simulate(lrf="2d", scanner="vlp16")

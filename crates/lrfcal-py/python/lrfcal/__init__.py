@@ -505,7 +505,7 @@ def simulate(
     scenario: str = "table2",
     views: int = 12,
     *,
-    corner_noise: float = 0.5,
+    corner_noise: Optional[float] = None,
     spot_noise: float = 0.5,
     range_noise: float = 1.0,
     seed: int = 1,
@@ -517,8 +517,22 @@ def simulate(
     vignetting: float = 0.3,
     spot_sigma: float = 1.5,
     spot_peak: float = 0.8,
+    lrf: str = "1d",
+    scan_noise: float = 10.0,
+    step_deg: Optional[float] = None,
+    scanner: Optional[str] = None,
+    clutter: bool = False,
+    vertical_boards: bool = False,
 ) -> Dict[str, Any]:
     """Simulated observations and ground truth: ``lrfcal simulate``.
+
+    ``corner_noise`` (px) defaults to 0.5, or 0.3 for a scanner (the CLI's defaults).
+    ``lrf="2d"|"3d"`` simulates a scanner (``lrfcal simulate --lrf 2d|3d``): the views of the
+    returned observations carry their ``scan_points`` (laser frame, mm), so that
+    ``calibrate(observations=...)`` takes them as a scanner; with ``output`` the CLI's files
+    are written (observations.json, scans/NAME.csv|xyz, truth.json). ``scan_noise`` (mm),
+    ``step_deg``, ``scanner`` (``"vlp16"``, ``"os1-64"``, ``"line360"``; default a 270-degree
+    2-D scanner or a 16-beam LiDAR), ``clutter`` and ``vertical_boards`` are the CLI's flags.
 
     ``scenario``: ``"table2"``, ``"wide-angle"`` or ``"tilted-beam"``. Returns
     ``{"observations": dict, "truth": dict}`` (the files the CLI writes into ``output``, which
@@ -527,11 +541,15 @@ def simulate(
     ``{"dataset": output, "truth": dict}``.
     """
     flags = _opt_json(
-        scenario=scenario, views=int(views), corner_noise=float(corner_noise),
+        scenario=scenario, views=int(views), corner_noise=_finite("corner_noise", corner_noise),
         spot_noise=float(spot_noise), range_noise=float(range_noise), seed=int(seed),
         invisible=bool(invisible), output=None if output is None else os.fspath(output),
         render=bool(render), blur=float(blur), image_noise=float(image_noise),
         vignetting=float(vignetting), spot_sigma=float(spot_sigma), spot_peak=float(spot_peak),
+        lrf=lrf, scanner=dict(
+            scan_noise=_finite("scan_noise", scan_noise), step_deg=_finite("step_deg", step_deg),
+            model=scanner, clutter=bool(clutter), vertical_boards=bool(vertical_boards),
+        ),
     )
     obs, truth = _lrfcal.simulate(flags)
     if obs is None:

@@ -8,7 +8,8 @@ use super::*;
 pub struct SimFlags {
     pub scenario: String,
     pub views: usize,
-    pub corner_noise: f64,
+    /// px; `None`: 0.5, or 0.3 for a scanner (the CLI's defaults).
+    pub corner_noise: Option<f64>,
     pub spot_noise: f64,
     pub range_noise: f64,
     pub seed: u64,
@@ -20,6 +21,123 @@ pub struct SimFlags {
     pub vignetting: f64,
     pub spot_sigma: f64,
     pub spot_peak: f64,
+    /// `"1d"`, `"2d"` or `"3d"`.
+    #[serde(default = "one_d")]
+    pub lrf: String,
+    /// The simulated scanner of `lrf="2d"|"3d"`.
+    #[serde(default)]
+    pub scanner: ScannerSim,
+}
+
+fn one_d() -> String {
+    "1d".into()
+}
+
+/// The CLI's `simulate_cmd::ScannerSim`.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScannerSim {
+    /// Scan range noise (mm).
+    pub scan_noise: f64,
+    /// Angular step (deg).
+    pub step_deg: Option<f64>,
+    /// `"vlp16"`, `"os1-64"`, `"line360"`; `None`: a 270-degree 2-D scanner or a 16-beam LiDAR.
+    pub model: Option<String>,
+    /// A cluttered room instead of an empty one.
+    pub clutter: bool,
+    /// Every board vertical (the degenerate set of a horizontal 2-D scanner).
+    pub vertical_boards: bool,
+}
+
+impl Default for ScannerSim {
+    fn default() -> Self {
+        ScannerSim {
+            scan_noise: 10.0,
+            step_deg: None,
+            model: None,
+            clutter: false,
+            vertical_boards: false,
+        }
+    }
+}
+
+/// The scanner rig of the keywords (the CLI's `simulate_cmd::scanner_rig`).
+fn scanner_rig(kind: lrfcal::lrf::LrfKind, f: &ScannerSim) -> Res<lrfcal::lrf::sim::LrfRig> {
+    use lrfcal::lrf::sim::{LrfRig, Scanner};
+    use lrfcal::lrf::LrfKind;
+    if !(f.scan_noise.is_finite() && f.scan_noise >= 0.0) {
+        return Err(bad(format!("scan_noise={} must be >= 0", f.scan_noise)));
+    }
+    type Model = fn() -> Scanner;
+    let models: [(&str, Model); 3] = [
+        ("vlp16", Scanner::vlp16),
+        ("os1-64", Scanner::os1_64),
+        ("line360", Scanner::line_scanner_360),
+    ];
+    let mut sc = match (&f.model, kind) {
+        (None, LrfKind::TwoD) => Scanner::line_scanner(),
+        (None, LrfKind::ThreeD) => Scanner::lidar16(),
+        (Some(m), _) => choice("scanner", m, &models)?(),
+    };
+    if sc.kind != kind {
+        return Err(usage("scanner does not match lrf"));
+    }
+    sc.noise_mm = f.scan_noise;
+    if let Some(s) = f.step_deg {
+        if !(s > 0.0 && s < 10.0) {
+            return Err(bad(format!("step_deg={s} out of range")));
+        }
+        sc.step_deg = s;
+    }
+    let mut rig = LrfRig::new(sc.clone());
+    if f.clutter {
+        rig = LrfRig {
+            scanner: sc.clone(),
+            ..LrfRig::cluttered(sc)
+        };
+    }
+    if f.vertical_boards {
+        rig.vertical_boards = true;
+        rig.diamond = false;
+        rig.max_roll_deg = rig.max_roll_deg.min(10.0);
+    }
+    Ok(rig)
+}
+
+/// `simulate --lrf 2d|3d`: (observations JSON with the scan points in the views, truth JSON);
+/// with `output`, the CLI's files (observations.json, scans/NAME.csv|xyz, truth.json).
+fn simulate_scanner(f: &SimFlags, kind: lrfcal::lrf::LrfKind) -> Res<(Option<String>, String)> {
+    use lrfcal::lrf::LrfKind;
+    if f.render {
+        return Err(usage(
+            "render=True is for lrf=\"1d\" (scanners are simulated as scans)",
+        ));
+    }
+    let rig = scanner_rig(kind, &f.scanner)?;
+    let (obs, truth) = rig
+        .simulate(f.views, f.corner_noise.unwrap_or(0.3), f.seed)
+        .ok_or_else(|| bad("could not place the boards"))?;
+    let t = to_json(&truth);
+    if let Some(out) = &f.output {
+        let mut files = obs.clone();
+        for v in &mut files.views {
+            let (name, bytes) = match kind {
+                LrfKind::TwoD => (
+                    format!("{}.csv", v.name),
+                    lrfcal::lrf::io::write_csv_2d(&v.scan_points, true),
+                ),
+                LrfKind::ThreeD => (
+                    format!("{}.xyz", v.name),
+                    lrfcal::lrf::io::write_xyz(&v.scan_points),
+                ),
+            };
+            write(&out.join("scans").join(name), &bytes)?;
+            v.scan_points.clear();
+        }
+        write(&out.join("observations.json"), to_json(&files).as_bytes())?;
+        write(&out.join("truth.json"), t.as_bytes())?;
+    }
+    Ok((Some(to_json(&obs)), t))
 }
 
 impl SimFlags {
@@ -39,21 +157,35 @@ const SCENARIO: [(&str, lrfcal::sim::Scenario); 3] = [
 pub fn simulate(f: &SimFlags) -> Res<(Option<String>, String)> {
     use lrfcal::sim::render::{render_dataset, DatasetOptions, RenderOptions, SpotStyle};
     use lrfcal::sim::{Noise, Rig};
-    let scenario = choice("scenario", &f.scenario, &SCENARIO)?;
-    for (n, v) in [
-        ("corner_noise", f.corner_noise),
-        ("spot_noise", f.spot_noise),
-        ("range_noise", f.range_noise),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(bad(format!("{n}={v} must be a non-negative number")));
-        }
-    }
+    let kind = choice(
+        "lrf",
+        &f.lrf,
+        &[
+            ("1d", None),
+            ("2d", Some(lrfcal::lrf::LrfKind::TwoD)),
+            ("3d", Some(lrfcal::lrf::LrfKind::ThreeD)),
+        ],
+    )?;
     if f.views < 1 || f.views > 10_000 {
         return Err(bad(format!(
             "views={} must be between 1 and 10000",
             f.views
         )));
+    }
+    if let Some(v) = f.corner_noise.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+        return Err(bad(format!(
+            "corner_noise={v} must be a non-negative number"
+        )));
+    }
+    if let Some(kind) = kind {
+        return simulate_scanner(f, kind);
+    }
+    let corner_noise = f.corner_noise.unwrap_or(0.5);
+    let scenario = choice("scenario", &f.scenario, &SCENARIO)?;
+    for (n, v) in [("spot_noise", f.spot_noise), ("range_noise", f.range_noise)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(bad(format!("{n}={v} must be a non-negative number")));
+        }
     }
     let rig = Rig::scenario(scenario);
     if f.render {
@@ -95,7 +227,7 @@ pub fn simulate(f: &SimFlags) -> Res<(Option<String>, String)> {
     let (obs, truth) = rig
         .simulate(
             f.views,
-            Noise::new(f.corner_noise, f.spot_noise, f.range_noise),
+            Noise::new(corner_noise, f.spot_noise, f.range_noise),
             f.seed,
             f.invisible,
         )
