@@ -19,7 +19,9 @@ mod sim;
 pub use scan::{
     calibrate_scans, scan_report, scan_result_from_json, BootFlags, ScanCalibrated, ScanFlags,
 };
-pub use sim::{simulate, study, study_config, study_jobs, SimFlags, StudyFlags};
+pub use sim::{
+    simulate, study, study_config, study_jobs, study_other, OtherStudyFlags, SimFlags, StudyFlags,
+};
 
 /// The CLI's exit classes (its `fsutil::exit_code`): 1 bad input, 2 usage, 3 calibration failed
 /// (of which "not determined" is a subclass here).

@@ -368,12 +368,30 @@ fn study(py: Python<'_>, flags: &str) -> PyResult<(String, String)> {
     let flags = bind::StudyFlags::from_json(flags).map_err(to_py)?;
     let cfg = bind::study_config(&flags).map_err(to_py)?;
     let out = flags.output.clone();
+    interruptible(py, move |stop| bind::study(&cfg, out.as_deref(), stop))
+}
+
+/// `study robust` and the scanner study: (the CLI's JSON, its table). Ctrl-C is honoured when
+/// the trials end (these studies have no stop point inside).
+#[pyfunction]
+fn study_other(py: Python<'_>, flags: &str) -> PyResult<(String, String)> {
+    let flags = bind::OtherStudyFlags::from_json(flags).map_err(to_py)?;
+    interruptible(py, move |_| bind::study_other(&flags).map(Some))
+}
+
+/// Run `job` on a worker thread with the GIL released, checking for Ctrl-C every 50 ms: on
+/// Ctrl-C the job's stop flag is set, and when it returns (`None`: it stopped early) the
+/// KeyboardInterrupt is raised.
+fn interruptible<T: Send + 'static>(
+    py: Python<'_>,
+    job: impl FnOnce(&AtomicBool) -> bind::Res<Option<T>> + Send + 'static,
+) -> PyResult<T> {
     let stop = Arc::new(AtomicBool::new(false));
     let stop_w = Arc::clone(&stop);
     let (tx, rx) = mpsc::channel();
     let worker = std::thread::spawn(move || {
         // the receiver is gone only when the caller stopped waiting
-        let _ = tx.send(bind::study(&cfg, out.as_deref(), &stop_w));
+        let _ = tx.send(job(&stop_w));
     });
     let mut rx = rx;
     let mut interrupt: Option<PyErr> = None;
@@ -438,5 +456,6 @@ fn _lrfcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(study, m)?)?;
     m.add_function(wrap_pyfunction!(study_jobs, m)?)?;
+    m.add_function(wrap_pyfunction!(study_other, m)?)?;
     Ok(())
 }

@@ -104,3 +104,20 @@ def test_simulate_scanner_equals_cli_and_calibrates(sim2d, tmp_path):
     assert np.all(np.abs(cal.laser.translation - t) < 5 * cal.laser.translation_std_mm)
     with pytest.raises(lrfcal.UsageError, match="scanner"):
         lrfcal.simulate(lrf="2d", scanner="vlp16")
+
+
+def test_robust_and_scanner_studies_equal_cli(cli, tmp_path):
+    cli("study", "robust", "--rig", "wide", "--trials", 3, "--views", 8, "--seed", 2, "-o", tmp_path)
+    py = lrfcal.study("robust", rig="wide", trials=3, views=8, seed=2)
+    want = load(tmp_path / "robust.json")
+    assert py["summary"] == want["summary"] and py["trials"] == want["trials"]
+    assert "good data set aside" in py["markdown"] or "set aside" in py["markdown"]
+    cli("study", "--lrf", "2d", "--trials", 3, "--views", 8, "-o", tmp_path)
+    py = lrfcal.study(lrf="2d", trials=3, views=8)
+    want = load(tmp_path / "scan-study.json")
+    assert {k: v for k, v in py.items() if k not in ("markdown", "failed")} == want
+    assert len(py["trials"]) + len(py["failed"]) == 3
+    with pytest.raises(lrfcal.UsageError, match="no kind"):
+        lrfcal.study("noise", lrf="2d")
+    with pytest.raises(lrfcal.UsageError, match="'rig'"):
+        lrfcal.study("robust", rig="nope")

@@ -558,7 +558,7 @@ def simulate(
 
 
 def study(
-    kind: str,
+    kind: Optional[str] = None,
     *,
     trials: int = 100,
     seed: int = 1,
@@ -569,8 +569,23 @@ def study(
     levels: Optional[Sequence[float]] = None,
     views: int = 12,
     output: Optional[PathLike] = None,
+    lrf: str = "1d",
+    rig: str = "table2",
+    plant: bool = False,
+    corner_noise: float = 0.3,
+    scan_noise: float = 10.0,
+    step_deg: Optional[float] = None,
+    noise: str = "range",
 ) -> Dict[str, Any]:
     """Monte Carlo study of the paper's section 5.1 against the Cramer-Rao bound: ``lrfcal study``.
+
+    ``study("robust", rig=..., plant=...)`` is ``lrfcal study robust`` (rigs ``table2``,
+    ``table4``, ``wide``, ``altimeter``; ``plant`` plants range and spot outliers): the result is
+    the CLI's ``robust.json`` (``summary``, ``trials``) plus ``"markdown"`` (its table).
+    ``study(lrf="2d"|"3d", corner_noise=0.3, scan_noise=10, step_deg=None, noise="range")`` is
+    ``lrfcal study --lrf 2d|3d`` (no KIND): the CLI's ``scan-study.json`` (trials, RMS errors,
+    bounds, ratio intervals, ``failed``) plus ``"markdown"``. These two honour Ctrl-C only when
+    their trials end.
 
     ``kind``: ``"noise"`` (Figure 4), ``"views"`` (Figure 5) or ``"range-noise"`` (Figure 6).
     Ctrl-C stops it (KeyboardInterrupt) within about one trial. Returns the study result dict
@@ -579,6 +594,21 @@ def study(
     absolute errors ``e_fu, e_fv, e_u0, e_v0 (%), e_t (mm), e_r (deg)``, NaN where a trial
     failed). With ``output``, the CLI's files (summary.csv, trials.csv, KIND.md, KIND.svg).
     """
+    if lrf != "1d" or kind == "robust":
+        if lrf != "1d" and kind is not None:
+            raise UsageError(f"lrf={lrf!r}: the scanner study has no kind (noise, views, ... are the single beam's)")
+        other = _opt_json(
+            kind="robust" if kind == "robust" else "scanner", lrf=lrf, trials=int(trials), seed=int(seed),
+            views=int(views), rig=rig, plant=bool(plant), corner_noise=_finite("corner_noise", corner_noise),
+            scan_noise=_finite("scan_noise", scan_noise), step_deg=_finite("step_deg", step_deg), noise=noise,
+            output=None if output is None else os.fspath(output),
+        )
+        text, table = _lrfcal.study_other(other)
+        out: Dict[str, Any] = json.loads(text)
+        out["markdown"] = table
+        return out
+    if kind is None:
+        raise UsageError("give the study kind (noise, views, range-noise, robust) or lrf='2d'|'3d'")
     flags = _opt_json(
         kind=kind, trials=int(trials), seed=int(seed), scenario=scenario, poses=poses,
         center=center, model=model, levels=None if levels is None else [float(x) for x in levels],

@@ -403,3 +403,100 @@ fn validate_study(c: &lrfcal::study::StudyConfig) -> Res<()> {
     }
     Ok(())
 }
+
+/// Options of `study("robust")` and `study(lrf="2d"|"3d")` (the CLI's `study robust` and
+/// `study --lrf 2d|3d`).
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct OtherStudyFlags {
+    /// `"robust"` or `"scanner"`.
+    pub kind: String,
+    pub lrf: String,
+    pub trials: usize,
+    pub seed: u64,
+    pub views: usize,
+    /// `study robust`: `table2`, `table4`, `wide`, `altimeter`.
+    pub rig: String,
+    /// `study robust`: plant 10-20 % range outliers 20-300 mm off and as many spots 5-30 px off.
+    pub plant: bool,
+    /// Scanner study: corner noise (px), scan noise (mm), step (deg), residual `range|isotropic`.
+    pub corner_noise: f64,
+    pub scan_noise: f64,
+    pub step_deg: Option<f64>,
+    pub noise: String,
+    pub output: Option<PathBuf>,
+}
+
+impl OtherStudyFlags {
+    pub fn from_json(text: &str) -> Res<Self> {
+        parse_json("study options", text)
+    }
+}
+
+/// `lrfcal study robust` / `lrfcal study --lrf 2d|3d`: (the JSON the CLI writes, its table).
+/// With `output`, the CLI's file (`robust.json` / `scan-study.json`) is written there.
+pub fn study_other(f: &OtherStudyFlags) -> Res<(String, String)> {
+    if f.trials < 1 || f.views < 3 {
+        return Err(bad(format!(
+            "trials={} and views={} must be >= 1 and >= 3",
+            f.trials, f.views
+        )));
+    }
+    let (json, table, file) = match f.kind.as_str() {
+        "robust" => {
+            use lrfcal::study::robust::{self, RobustConfig, RobustRig};
+            let rigs = [
+                ("table2", RobustRig::Table2),
+                ("table4", RobustRig::Table4),
+                ("wide", RobustRig::Wide),
+                ("altimeter", RobustRig::Altimeter),
+            ];
+            let cfg = RobustConfig {
+                rig: choice("rig", &f.rig, &rigs)?,
+                trials: f.trials,
+                views: f.views,
+                seed: f.seed,
+                plant: f.plant,
+                options: lrfcal::Options::default(),
+            };
+            let (sum, trials) = robust::run(&cfg);
+            let j = serde_json::json!({ "summary": sum, "trials": trials });
+            (j, sum.table(), "robust.json")
+        }
+        "scanner" => {
+            use lrfcal::lrf::problem::NoiseModel;
+            use lrfcal::lrf::LrfKind;
+            let cfg = lrfcal::study::scan::ScanStudyConfig {
+                kind: choice(
+                    "lrf",
+                    &f.lrf,
+                    &[("2d", LrfKind::TwoD), ("3d", LrfKind::ThreeD)],
+                )?,
+                views: f.views,
+                trials: f.trials,
+                corner_noise_px: f.corner_noise,
+                scan_noise_mm: f.scan_noise,
+                step_deg: f.step_deg,
+                noise: choice(
+                    "noise",
+                    &f.noise,
+                    &[
+                        ("range", NoiseModel::Range),
+                        ("isotropic", NoiseModel::Isotropic),
+                    ],
+                )?,
+                diag: false,
+            };
+            let res = lrfcal::study::scan::run(&cfg).map_err(|e| bad(e.to_string()))?;
+            let mut j = res.to_json();
+            j["failed"] = serde_json::json!(res.failed);
+            (j, res.table(), "scan-study.json")
+        }
+        k => return Err(usage(format!("study kind '{k}' unknown"))),
+    };
+    let text = to_json(&json);
+    if let Some(dir) = &f.output {
+        write(&dir.join(file), text.as_bytes())?;
+    }
+    Ok((text, table))
+}
