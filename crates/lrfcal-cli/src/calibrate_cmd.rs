@@ -1,23 +1,20 @@
 //! `lrfcal calibrate`: observations (or a dataset folder) -> result JSON + summary, for every
 //! laser kind (`--lrf 1d|2d|3d`; default: a scanner when the dataset folder has `scans/`).
 
-use crate::choice::Lrf;
-use crate::flags::{scanning, BootstrapArgs, CalibFlags, ScanFlags};
-use crate::fsutil::write_atomic;
-use crate::input::{self, Source};
+use crate::flags::{BootstrapArgs, CalibFlags, InputArgs, ScanFlags};
+use crate::fsutil::{write_json, write_noted};
+use crate::input;
 use anyhow::{Context, Result};
-use lrfcal::report::text::{scanner_summary, ScanBootstrapReport};
+use lrfcal::report::text::scanner_summary;
+use lrfcal::validate::BootstrapReport;
 use lrfcal::Options;
 use std::path::PathBuf;
 
 /// Arguments of `lrfcal calibrate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Dataset folder (board.toml, ranges.csv, images/), or a ROS bag (see `lrfcal import`).
-    pub dataset: Option<PathBuf>,
-    /// Observation file (instead of a dataset folder).
-    #[arg(long)]
-    pub observations: Option<PathBuf>,
+    #[command(flatten)]
+    pub input: InputArgs,
     /// Result JSON to write.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
@@ -27,11 +24,6 @@ pub struct Args {
     /// Also write the observations here (detected from the dataset; a scanner's with its scans).
     #[arg(long)]
     pub save_observations: Option<PathBuf>,
-    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR). Default: a scanner (2d
-    /// when every scan point has z = 0, else 3d) when there are scans (DATASET/scans/, --scans,
-    /// or scans/ beside the observation file), else 1d.
-    #[arg(long, value_enum)]
-    pub lrf: Option<Lrf>,
     #[command(flatten)]
     pub flags: CalibFlags,
     #[command(flatten)]
@@ -43,33 +35,20 @@ pub struct Args {
     pub bag: crate::import_cmd::BagFlags,
 }
 
-impl Args {
-    fn source(&self) -> Source<'_> {
-        Source {
-            dataset: self.dataset.as_deref(),
-            observations: self.observations.as_deref(),
-        }
-    }
-}
-
-pub fn run(a: Args) -> Result<()> {
+pub fn run(mut a: Args) -> Result<()> {
     // a bag (ROS 1 / ROS 2) as DATASET: import it to a temporary folder, then go on with that
-    let bag_dir = match &a.dataset {
+    let bag_dir = match &a.input.dataset {
         Some(d) => crate::import_cmd::dataset_of_bag(d, &a.bag)?,
         None => None,
     };
-    let a = match &bag_dir {
-        Some(t) => Args {
-            dataset: Some(t.0.clone()),
-            ..a
-        },
-        None => a,
-    };
-    if scanning(a.lrf, a.source(), a.scan.scans.as_deref()) {
+    if let Some(t) = &bag_dir {
+        a.input.dataset = Some(t.0.clone());
+    }
+    if a.input.scanning(&a.scan) {
         return run_scanner(&a);
     }
     let opts = a.flags.options()?;
-    let (obs, routine) = input::beam_noted(a.source(), &a.flags)?;
+    let (obs, routine) = input::beam_noted(a.input.source(), &a.flags)?;
     // --range-model auto: the library chooses none / scale before testing ranges for outliers
     let mut cal = lrfcal::calibrate(&obs, &opts).context("calibration failed")?;
     lrfcal::error::merge_routine(&mut cal.routine, routine);
@@ -83,10 +62,10 @@ pub fn run(a: Args) -> Result<()> {
     };
     let boot = match a.boot.options() {
         Some(b) => {
-            let bar = crate::ui::progress(b.samples, "bootstrap");
-            let r = lrfcal::validate::bootstrap_with_progress(&obs, &opts, &cal, &b, &|| bar.inc())
-                .context("bootstrap failed")?;
-            bar.finish();
+            let r = crate::ui::counted(b.samples, "bootstrap", |done| {
+                lrfcal::validate::bootstrap_with_progress(&obs, &opts, &cal, &b, done)
+            })
+            .context("bootstrap failed")?;
             cal.warnings.extend(
                 r.warnings
                     .iter()
@@ -98,35 +77,43 @@ pub fn run(a: Args) -> Result<()> {
         None => None,
     };
     print!("{}", cal.summary());
-    if let Some(r) = &boot {
+    let html = || lrfcal::report::render_html(&cal, Some(&obs));
+    write_outputs(&a, &cal, &obs, boot.as_ref(), html)
+}
+
+/// What every laser kind writes: the bootstrap table (and `RESULT.bootstrap.json` beside `-o`),
+/// the result (`-o`), the observations (`--save-observations`), the HTML report (`--report`).
+fn write_outputs(
+    a: &Args,
+    cal: &impl serde::Serialize,
+    obs: &lrfcal::Observations,
+    boot: Option<&BootstrapReport>,
+    html: impl FnOnce() -> String,
+) -> Result<()> {
+    if let Some(r) = boot {
         print!("{}", r.table());
         if let Some(o) = &a.output {
-            let p = o.with_extension("bootstrap.json");
-            write_atomic(&p, serde_json::to_string_pretty(r)?.as_bytes())?;
-            println!("wrote {}", p.display());
+            write_json(&o.with_extension("bootstrap.json"), r)?;
         }
     }
     if let Some(o) = &a.output {
-        write_atomic(o, serde_json::to_string_pretty(&cal)?.as_bytes())?;
-        println!("wrote {}", o.display());
+        write_json(o, cal)?;
     }
     if let Some(o) = &a.save_observations {
-        write_atomic(o, serde_json::to_string_pretty(&obs)?.as_bytes())?;
-        println!("wrote {}", o.display());
+        write_json(o, obs)?;
     }
     if let Some(r) = &a.report {
-        write_atomic(r, lrfcal::report::render_html(&cal, Some(&obs)).as_bytes())?;
-        println!("wrote {}", r.display());
+        write_noted(r, html().as_bytes())?;
     }
     Ok(())
 }
 
 /// A 2-D / 3-D scanner: the scans segmented, the camera and the extrinsic refined jointly
 /// ([`lrfcal::lrf::calibrate_scans`]); with `--bootstrap N`, the bootstrap of the extrinsic over
-/// views on the board points segmented once ([`lrfcal::validate::bootstrap_scans`]).
+/// views on the board points segmented once ([`lrfcal::validate::bootstrap_scans_report`]).
 pub fn run_scanner(a: &Args) -> Result<()> {
-    let mut opts = a.scan.options(&a.flags, a.lrf)?;
-    let obs = input::with_scans(a.source(), a.scan.scans.as_deref(), a.scan.unit())?;
+    let mut opts = a.scan.options(&a.flags, a.input.lrf)?;
+    let obs = input::with_scans(a.input.source(), a.scan.scans.as_deref(), a.scan.unit())?;
     let cal = if a.flags.select_range_model() {
         let (cal, sel) =
             lrfcal::lrf::range_model::calibrate_scans_with_range_selection(&obs, &opts)
@@ -141,31 +128,15 @@ pub fn run_scanner(a: &Args) -> Result<()> {
     for w in &cal.warnings {
         println!("warning: {w}");
     }
-    if let Some(o) = &a.output {
-        write_atomic(o, serde_json::to_string_pretty(&cal)?.as_bytes())?;
-        println!("wrote {}", o.display());
-    }
-    if let Some(o) = &a.save_observations {
-        write_atomic(o, serde_json::to_string_pretty(&obs)?.as_bytes())?;
-        println!("wrote {}", o.display());
-    }
-    if let Some(r) = &a.report {
-        write_atomic(
-            r,
-            lrfcal::report::render_lrf_html(&cal, Some(&obs)).as_bytes(),
-        )?;
-        println!("report written to {}", r.display());
-    }
-    if let Some(b) = a.boot.options() {
-        let (names, formal, boot, failed) =
-            lrfcal::validate::bootstrap_scans(&obs, &opts, &cal, &b).context("bootstrap failed")?;
-        let rep = ScanBootstrapReport::new(&names, &formal, &boot, failed, &b);
-        print!("{}", rep.table());
-        if let Some(o) = &a.output {
-            let p = o.with_extension("bootstrap.json");
-            write_atomic(&p, serde_json::to_string_pretty(&rep)?.as_bytes())?;
-            println!("wrote {}", p.display());
-        }
-    }
-    Ok(())
+    let boot = match a.boot.options() {
+        Some(b) => Some(
+            crate::ui::counted(b.samples, "bootstrap", |done| {
+                lrfcal::validate::bootstrap_scans_report(&obs, &opts, &cal, &b, done)
+            })
+            .context("bootstrap failed")?,
+        ),
+        None => None,
+    };
+    let html = || lrfcal::report::render_lrf_html(&cal, Some(&obs));
+    write_outputs(a, &cal, &obs, boot.as_ref(), html)
 }

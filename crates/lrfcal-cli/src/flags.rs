@@ -259,6 +259,38 @@ impl BootstrapArgs {
     }
 }
 
+/// Where a calibrating command reads its views, and which laser they hold (`calibrate`,
+/// `validate`).
+#[derive(clap::Args)]
+pub struct InputArgs {
+    /// Dataset folder (board.toml, images/, ranges.csv and/or scans/), detected first;
+    /// `calibrate` also takes a ROS bag (see `lrfcal import`).
+    pub dataset: Option<PathBuf>,
+    /// Observation file (instead of a dataset folder).
+    #[arg(long)]
+    pub observations: Option<PathBuf>,
+    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR). Default: a scanner (2d
+    /// when every scan point has z = 0, else 3d) when there are scans (DATASET/scans/, --scans,
+    /// or scans/ beside the observation file), else 1d.
+    #[arg(long, value_enum)]
+    pub lrf: Option<Lrf>,
+}
+
+impl InputArgs {
+    /// The source of the observations.
+    pub fn source(&self) -> crate::input::Source<'_> {
+        crate::input::Source {
+            dataset: self.dataset.as_deref(),
+            observations: self.observations.as_deref(),
+        }
+    }
+
+    /// Does this run calibrate a scanner ([`scanning`])?
+    pub fn scanning(&self, scan: &ScanFlags) -> bool {
+        scanning(self.lrf, self.source(), scan.scans.as_deref())
+    }
+}
+
 /// Does this run calibrate a scanner? `--lrf` when given, else whether there are scans: a
 /// `scans/` folder in the dataset folder, `--scans`, or a `scans/` folder beside the
 /// observation file.

@@ -33,6 +33,18 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     })
 }
 
+/// Write `bytes` to `path` ([`write_atomic`]) and say so on stdout (`wrote PATH`).
+pub fn write_noted(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic(path, bytes)?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+/// Write `value` as pretty JSON to `path` and say so ([`write_noted`]).
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
+    write_noted(path, serde_json::to_string_pretty(value)?.as_bytes())
+}
+
 /// Read and parse a JSON file, naming the file (and line/column) on failure. An observation
 /// file (`what` = "observation") gets the library's checks too
 /// ([`lrfcal::Observations::from_json`]: no `format_version`, corners inside `image_size`).

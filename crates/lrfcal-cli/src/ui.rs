@@ -119,6 +119,15 @@ pub fn progress(n: usize, what: &str) -> Progress {
     Progress { bar, plain: None }
 }
 
+/// Run `work` over `n` items behind a [`progress`] labelled `what`: `work` gets the per-item
+/// `done` (safe to call from worker threads); the bar is removed when it returns.
+pub fn counted<T>(n: usize, what: &str, work: impl FnOnce(&(dyn Fn() + Sync)) -> T) -> T {
+    let bar = progress(n, what);
+    let r = work(&|| bar.inc());
+    bar.finish();
+    r
+}
+
 /// Lines to print for `warnings`: the ones that change the result one by one, the routine ones
 /// ([`lrfcal::error::WarningLevel::Routine`], by their kind) one line per kind with up to 8 views
 /// named, then a count ([`lrfcal::error::routine_notes`]); `level` 0 (quiet) drops the routine

@@ -1,34 +1,26 @@
 //! `lrfcal validate`: how good is the calibration on this data? K-fold / leave-one-out hold-out
 //! prediction, split-half comparison, optional bootstrap and range-model selection.
 
-use crate::choice::Lrf;
-use crate::flags::{scanning, BootstrapArgs, CalibFlags, ScanFlags};
-use crate::fsutil::write_atomic;
-use crate::input::{self, Source};
+use crate::flags::{BootstrapArgs, CalibFlags, InputArgs, ScanFlags};
+use crate::fsutil::write_json;
+use crate::input;
 use anyhow::{Context, Result};
-use lrfcal::report::text::ScanBootstrapReport;
 use lrfcal::validate::{
-    bootstrap_with_progress, kfold, model_name, select_range_model, split_half, BootstrapReport,
-    KFoldOptions, KFoldReport, RangeModelSelection, SplitHalfOptions, SplitHalfReport,
+    bootstrap_scans_report, bootstrap_with_progress, kfold, kfold_scans, model_name,
+    select_range_model, split_half, split_half_scans, BootstrapReport, ExtrinsicDiff, KFoldOptions,
+    KFoldReport, RangeModelSelection, SplitHalfOptions, SplitHalfReport,
 };
-use lrfcal::{Calibration, Options};
+use lrfcal::Options;
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
 /// Arguments of `lrfcal validate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Dataset folder (board.toml, ranges.csv and/or scans/, images/): detected first.
-    pub dataset: Option<PathBuf>,
-    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR). Default: a scanner (2d
-    /// when every scan point has z = 0, else 3d) when there are scans (DATASET/scans/, --scans,
-    /// or scans/ beside the observation file), else 1d.
-    #[arg(long, value_enum)]
-    pub lrf: Option<Lrf>,
-    /// Observation file (instead of a dataset folder).
-    #[arg(long)]
-    pub observations: Option<PathBuf>,
+    #[command(flatten)]
+    pub input: InputArgs,
     /// Validation report (JSON) to write.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
@@ -71,28 +63,57 @@ impl Args {
             ..Default::default()
         })
     }
-
-    fn source(&self) -> Source<'_> {
-        Source {
-            dataset: self.dataset.as_deref(),
-            observations: self.observations.as_deref(),
-        }
-    }
 }
 
+/// The validation report of every laser kind (`-o`): the calibration of all views and what each
+/// validation found; `S` is the split-half of the kind (camera, projection and laser for a beam,
+/// the extrinsic for a scanner), `C` its calibration.
 #[derive(Serialize)]
-struct Report {
+struct Report<'a, C, S> {
     views: usize,
-    calibration: Calibration,
+    calibration: &'a C,
     #[serde(skip_serializing_if = "Option::is_none")]
     kfold: Option<KFoldReport>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    split_half: Option<SplitHalfReport>,
+    split_half: Option<S>,
     #[serde(skip_serializing_if = "Option::is_none")]
     bootstrap: Option<BootstrapReport>,
     #[serde(skip_serializing_if = "Option::is_none")]
     range_models: Option<RangeModelSelection>,
-    seconds: std::collections::BTreeMap<String, f64>,
+    seconds: BTreeMap<String, f64>,
+}
+
+/// The split-half of a scanner: each split's extrinsic difference and the median `chi2 / dof`.
+#[derive(Serialize)]
+struct ScanSplits {
+    splits: Vec<ExtrinsicDiff>,
+    median_ratio: f64,
+    failed: Vec<String>,
+}
+
+/// Run `f` and record its wall time under `key`.
+fn timed<T>(
+    secs: &mut BTreeMap<String, f64>,
+    key: &str,
+    f: impl FnOnce() -> Result<T>,
+) -> Result<T> {
+    let t = Instant::now();
+    let r = f()?;
+    secs.insert(key.to_string(), t.elapsed().as_secs_f64());
+    Ok(r)
+}
+
+/// A bootstrap of any laser kind behind a progress bar (`run` gets the per-resample `done`),
+/// its table printed with the time it took.
+fn bootstrap_shown(
+    samples: usize,
+    run: impl FnOnce(&(dyn Fn() + Sync)) -> lrfcal::Result<BootstrapReport>,
+) -> Result<BootstrapReport> {
+    let t = Instant::now();
+    let r = crate::ui::counted(samples, "bootstrap", run).context("bootstrap")?;
+    print!("{}", r.table());
+    println!("  ({:.1} s)", t.elapsed().as_secs_f64());
+    Ok(r)
 }
 
 fn opt(x: Option<f64>, unit: &str) -> String {
@@ -100,46 +121,67 @@ fn opt(x: Option<f64>, unit: &str) -> String {
         .unwrap_or_else(|| "-".into())
 }
 
-fn print_kfold(k: &KFoldReport, cal: &Calibration) {
-    println!(
-        "hold-out ({} folds): corner RMS {} (in-sample {:.3} px), range RMS {} (in-sample {}), without flagged views {}, spot RMS {}{}",
-        k.folds,
-        opt(k.corner_rms_px, "px"),
-        cal.metrics.reprojection_rms_px,
-        opt(k.range_rms_mm, "mm"),
-        opt(cal.metrics.range_rms_mm, "mm"),
-        opt(k.range_rms_unflagged_mm, "mm"),
-        opt(k.spot_rms_px, "px"),
-        k.plane_rms_mm
-            .map(|p| format!(", point-to-plane RMS {p:.2} mm"))
-            .unwrap_or_default()
-    );
-    println!(
-        "  {:<14} {:>5} {:>10} {:>10} {:>10} {:>10}",
-        "view", "fold", "corner px", "range mm", "resid mm", "spot px"
-    );
+fn cell(x: Option<f64>, f: impl Fn(f64) -> String) -> String {
+    x.map(f).unwrap_or_else(|| "-".into())
+}
+
+/// The hold-out of any laser kind: the overall RMS of each error the views have beside its
+/// in-sample value, then one row per view with the columns that have data (corner, range and
+/// spot for a beam, point-to-plane for a scanner).
+fn print_kfold(k: &KFoldReport, corner_px: f64, range_mm: Option<f64>, plane_mm: Option<f64>) {
+    let mut parts = vec![format!(
+        "corner RMS {} (in-sample {corner_px:.3} px)",
+        opt(k.corner_rms_px, "px")
+    )];
+    let beam = k.views.iter().any(|v| v.range_mm.is_some());
+    if beam {
+        parts.push(format!(
+            "range RMS {} (in-sample {}), without flagged views {}, spot RMS {}",
+            opt(k.range_rms_mm, "mm"),
+            opt(range_mm, "mm"),
+            opt(k.range_rms_unflagged_mm, "mm"),
+            opt(k.spot_rms_px, "px")
+        ));
+    }
+    let plane = k.plane_rms_mm.is_some() || plane_mm.is_some();
+    if plane {
+        parts.push(format!(
+            "point-to-plane RMS {} (in-sample {})",
+            opt(k.plane_rms_mm, "mm"),
+            opt(plane_mm, "mm")
+        ));
+    }
+    println!("hold-out ({} folds): {}", k.folds, parts.join(", "));
+    let mut head = format!("  {:<14} {:>5} {:>10}", "view", "fold", "corner px");
+    if beam {
+        head += &format!(" {:>10} {:>10} {:>10}", "range mm", "resid mm", "spot px");
+    }
+    if plane {
+        head += &format!(" {:>10}", "plane mm");
+    }
+    println!("{head}");
     for v in &k.views {
-        println!(
-            "  {:<14} {:>5} {:>10} {:>10} {:>10} {:>10}{}{}",
+        let mut row = format!(
+            "  {:<14} {:>5} {:>10}",
             v.name,
             v.fold,
-            v.corner_rms_px
-                .map(|x| format!("{x:.3}"))
-                .unwrap_or("-".into()),
-            v.range_mm.map(|x| format!("{x:.1}")).unwrap_or("-".into()),
-            v.range_residual_mm
-                .map(|x| format!("{x:+.2}"))
-                .unwrap_or("-".into()),
-            v.spot_residual_px
-                .map(|x| format!("{x:.2}"))
-                .unwrap_or("-".into()),
-            if v.flags.is_empty() {
-                ""
-            } else {
-                "  <- FLAGGED: "
-            },
-            v.flags.join("; ")
+            cell(v.corner_rms_px, |x| format!("{x:.3}"))
         );
+        if beam {
+            row += &format!(
+                " {:>10} {:>10} {:>10}",
+                cell(v.range_mm, |x| format!("{x:.1}")),
+                cell(v.range_residual_mm, |x| format!("{x:+.2}")),
+                cell(v.spot_residual_px, |x| format!("{x:.2}"))
+            );
+        }
+        if plane {
+            row += &format!(" {:>10}", cell(v.plane_rms_mm, |x| format!("{x:.3}")));
+        }
+        if !v.flags.is_empty() {
+            row += &format!("  <- FLAGGED: {}", v.flags.join("; "));
+        }
+        println!("{row}");
         if let Some(e) = &v.error {
             println!("    error: {e}");
         }
@@ -148,7 +190,6 @@ fn print_kfold(k: &KFoldReport, cal: &Calibration) {
         println!("  fold {f} failed: {e}");
     }
 }
-
 fn print_split(s: &SplitHalfReport) {
     println!(
         "split-half ({} splits): chi2/dof camera {:.2}, projection {:.2}, laser {} (about 1 when the model and the uncertainty are right)",
@@ -193,16 +234,16 @@ fn print_split(s: &SplitHalfReport) {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if scanning(a.lrf, a.source(), a.scan.scans.as_deref()) {
+    if a.input.scanning(&a.scan) {
         return run_scans(a);
     }
     let opts: Options = a.flags.options()?;
-    let obs = input::beam(a.source(), &a.flags)?;
+    let obs = input::beam(a.input.source(), &a.flags)?;
     let n = obs.views.len();
-    let mut secs = std::collections::BTreeMap::new();
-    let t = Instant::now();
-    let cal = lrfcal::calibrate(&obs, &opts).context("calibration of all views failed")?;
-    secs.insert("calibrate".to_string(), t.elapsed().as_secs_f64());
+    let mut secs = BTreeMap::new();
+    let cal = timed(&mut secs, "calibrate", || {
+        lrfcal::calibrate(&obs, &opts).context("calibration of all views failed")
+    })?;
     println!(
         "{n} views; calibration of all: corner RMS {:.3} px{}",
         cal.metrics.reprojection_rms_px,
@@ -217,138 +258,101 @@ pub fn run(a: Args) -> Result<()> {
             ))
             .unwrap_or_default()
     );
-    let kf = if let Some(ko) = a.kfold_options(n) {
-        let t = Instant::now();
-        let k = kfold(&obs, &opts, &ko).context("hold-out validation")?;
-        secs.insert("kfold".into(), t.elapsed().as_secs_f64());
-        print_kfold(&k, &cal);
-        Some(k)
-    } else {
-        None
-    };
-    let sh = if a.splits > 0 {
-        let t = Instant::now();
-        let s = split_half(
-            &obs,
-            &opts,
-            &SplitHalfOptions {
-                seed: a.seed,
-                repeats: a.splits,
-                ..Default::default()
-            },
-        )
-        .context("split-half comparison")?;
-        secs.insert("split_half".into(), t.elapsed().as_secs_f64());
-        print_split(&s);
-        Some(s)
-    } else {
-        None
-    };
-    let bs = match a.boot.options() {
-        Some(b) => {
-            let t = Instant::now();
-            let bar = crate::ui::progress(b.samples, "bootstrap");
-            let r = bootstrap_with_progress(&obs, &opts, &cal, &b, &|| bar.inc())
-                .context("bootstrap")?;
-            bar.finish();
-            let dt = t.elapsed().as_secs_f64();
-            secs.insert("bootstrap".into(), dt);
-            print!("{}", r.table());
-            println!("  ({dt:.1} s)");
-            Some(r)
-        }
-        None => None,
-    };
-    let rm = if a.range_models {
-        let t = Instant::now();
-        let s = select_range_model(&obs, &opts).context("range-model selection")?;
-        secs.insert("range_models".into(), t.elapsed().as_secs_f64());
-        print!("{}", s.table());
-        Some(s)
-    } else {
-        None
-    };
-    if let Some(o) = &a.output {
-        let rep = Report {
-            views: n,
-            calibration: cal,
-            kfold: kf,
-            split_half: sh,
-            bootstrap: bs,
-            range_models: rm,
-            seconds: secs,
-        };
-        write_atomic(o, serde_json::to_string_pretty(&rep)?.as_bytes())?;
-        println!("wrote {}", o.display());
+    let mut rep = Report::new(n, &cal, secs);
+    if let Some(ko) = a.kfold_options(n) {
+        let k = timed(&mut rep.seconds, "kfold", || {
+            kfold(&obs, &opts, &ko).context("hold-out validation")
+        })?;
+        print_kfold(
+            &k,
+            cal.metrics.reprojection_rms_px,
+            cal.metrics.range_rms_mm,
+            None,
+        );
+        rep.kfold = Some(k);
     }
-    Ok(())
+    if a.splits > 0 {
+        let so = SplitHalfOptions {
+            seed: a.seed,
+            repeats: a.splits,
+            ..Default::default()
+        };
+        let s = timed(&mut rep.seconds, "split_half", || {
+            split_half(&obs, &opts, &so).context("split-half comparison")
+        })?;
+        print_split(&s);
+        rep.split_half = Some(s);
+    }
+    if let Some(b) = a.boot.options() {
+        rep.bootstrap = Some(timed(&mut rep.seconds, "bootstrap", || {
+            bootstrap_shown(b.samples, |done| {
+                bootstrap_with_progress(&obs, &opts, &cal, &b, done)
+            })
+        })?);
+    }
+    if a.range_models {
+        let s = timed(&mut rep.seconds, "range_models", || {
+            select_range_model(&obs, &opts).context("range-model selection")
+        })?;
+        print!("{}", s.table());
+        rep.range_models = Some(s);
+    }
+    rep.write(&a)
+}
+
+impl<'a, C: Serialize, S: Serialize> Report<'a, C, S> {
+    fn new(views: usize, calibration: &'a C, seconds: BTreeMap<String, f64>) -> Self {
+        Report {
+            views,
+            calibration,
+            kfold: None,
+            split_half: None,
+            bootstrap: None,
+            range_models: None,
+            seconds,
+        }
+    }
+
+    /// Write the report to `-o` (when given).
+    fn write(&self, a: &Args) -> Result<()> {
+        a.output.as_ref().map_or(Ok(()), |o| write_json(o, self))
+    }
 }
 
 /// `lrfcal validate` on a 2-D/3-D dataset (a `scans/` folder beside the images): hold-out
 /// point-to-plane prediction, split-half extrinsic comparison and the bootstrap of the extrinsic
 /// (the scans segmented once, each resample re-solving from those board points).
 fn run_scans(a: Args) -> Result<()> {
-    let opts = a.scan.options(&a.flags, a.lrf)?;
-    let obs = input::with_scans(a.source(), a.scan.scans.as_deref(), a.scan.unit())?;
+    let opts = a.scan.options(&a.flags, a.input.lrf)?;
+    let obs = input::with_scans(a.input.source(), a.scan.scans.as_deref(), a.scan.unit())?;
     let n = obs.views.len();
-    let mut secs = std::collections::BTreeMap::new();
-    let mut out = serde_json::Map::new();
-    let t = Instant::now();
-    let base = lrfcal::lrf::calibrate_scans(&obs, &opts).context("calibration of all views")?;
-    secs.insert("calibrate".to_string(), t.elapsed().as_secs_f64());
+    let mut secs = BTreeMap::new();
+    let base = timed(&mut secs, "calibrate", || {
+        lrfcal::lrf::calibrate_scans(&obs, &opts).context("calibration of all views")
+    })?;
+    let m = &base.metrics;
     println!(
         "{n} views; calibration of all: corner RMS {:.3} px, point-to-plane RMS {:.3} mm (median {:.3} mm)",
-        base.metrics.reprojection_rms_px,
-        base.metrics.point_plane_rms_mm,
-        base.metrics.point_plane_median_mm
+        m.reprojection_rms_px, m.point_plane_rms_mm, m.point_plane_median_mm
     );
+    let mut rep: Report<_, ScanSplits> = Report::new(n, &base, secs);
     if let Some(ko) = a.kfold_options(n) {
-        let folds = ko.folds;
-        let t = Instant::now();
-        let k = lrfcal::validate::kfold_scans(&obs, &opts, &ko).context("hold-out validation")?;
-        secs.insert("kfold".into(), t.elapsed().as_secs_f64());
-        println!(
-            "hold-out ({folds} folds): point-to-plane RMS {} (in-sample {:.3} mm), corner RMS {}",
-            opt(k.plane_rms_mm, "mm"),
-            base.metrics.point_plane_rms_mm,
-            opt(k.corner_rms_px, "px")
-        );
-        for v in &k.views {
-            println!(
-                "  {:<14} held-out point-to-plane {}{}",
-                v.name,
-                opt(v.plane_rms_mm, "mm"),
-                if v.flags.is_empty() {
-                    String::new()
-                } else {
-                    format!("  FLAGGED: {}", v.flags.join("; "))
-                }
-            );
-        }
-        for (f, e) in &k.failed_folds {
-            println!("  fold {f} failed: {e}");
-        }
-        out.insert("kfold".into(), serde_json::to_value(&k)?);
+        let k = timed(&mut rep.seconds, "kfold", || {
+            kfold_scans(&obs, &opts, &ko).context("hold-out validation")
+        })?;
+        print_kfold(&k, m.reprojection_rms_px, None, Some(m.point_plane_rms_mm));
+        rep.kfold = Some(k);
     }
     if a.splits > 0 {
-        let t = Instant::now();
-        let (d, ratio, failed) = lrfcal::validate::split_half_scans(&obs, &opts, a.seed, a.splits)
-            .context("split-half comparison")?;
-        secs.insert("split_half".into(), t.elapsed().as_secs_f64());
+        let (d, ratio, failed) = timed(&mut rep.seconds, "split_half", || {
+            split_half_scans(&obs, &opts, a.seed, a.splits).context("split-half comparison")
+        })?;
         println!(
             "split-half ({} splits): median chi2/dof of the extrinsic {ratio:.2} (about 1 when the model and the uncertainty are right)",
             a.splits
         );
         for (k, x) in d.iter().enumerate() {
-            println!(
-                "  split {k}: rotation {:.3} deg (pred {:.3}), translation {:.2} mm (pred {:.2}), chi2 {:.1}/{}",
-                x.rotation_deg,
-                x.rotation_predicted_deg,
-                x.translation_mm,
-                x.translation_predicted_mm,
-                x.chi2,
-                x.dof
-            );
+            println!("  split {k}: {x}");
         }
         for f in &failed {
             println!("  {f}");
@@ -356,36 +360,26 @@ fn run_scans(a: Args) -> Result<()> {
         if ratio > 2.0 {
             println!("warning: split-half extrinsic: the halves differ {ratio:.1}x more (in variance) than their uncertainty predicts (std about {:.1}x too small)", ratio.sqrt());
         }
-        out.insert(
-            "split_half".into(),
-            serde_json::json!({ "splits": d, "median_ratio": ratio, "failed": failed }),
-        );
+        rep.split_half = Some(ScanSplits {
+            splits: d,
+            median_ratio: ratio,
+            failed,
+        });
     }
     if a.range_models {
-        let t = Instant::now();
-        let s = lrfcal::lrf::range_model::select_range_model_scans(&obs, &opts)
-            .context("range-model selection")?;
-        secs.insert("range_models".into(), t.elapsed().as_secs_f64());
+        let s = timed(&mut rep.seconds, "range_models", || {
+            lrfcal::lrf::range_model::select_range_model_scans(&obs, &opts)
+                .context("range-model selection")
+        })?;
         print!("{}", s.table());
-        out.insert("range_models".into(), serde_json::to_value(&s)?);
+        rep.range_models = Some(s);
     }
     if let Some(b) = a.boot.options() {
-        let t = Instant::now();
-        let (names, formal, boot, failed) =
-            lrfcal::validate::bootstrap_scans(&obs, &opts, &base, &b).context("bootstrap")?;
-        let dt = t.elapsed().as_secs_f64();
-        secs.insert("bootstrap".into(), dt);
-        let rep = ScanBootstrapReport::new(&names, &formal, &boot, failed, &b);
-        print!("{}", rep.table());
-        println!("  ({dt:.1} s)");
-        out.insert("bootstrap".into(), serde_json::to_value(&rep)?);
+        rep.bootstrap = Some(timed(&mut rep.seconds, "bootstrap", || {
+            bootstrap_shown(b.samples, |done| {
+                bootstrap_scans_report(&obs, &opts, &base, &b, done)
+            })
+        })?);
     }
-    if let Some(o) = &a.output {
-        out.insert("views".into(), n.into());
-        out.insert("calibration".into(), serde_json::to_value(&base)?);
-        out.insert("seconds".into(), serde_json::to_value(&secs)?);
-        write_atomic(o, serde_json::to_string_pretty(&out)?.as_bytes())?;
-        println!("wrote {}", o.display());
-    }
-    Ok(())
+    rep.write(&a)
 }

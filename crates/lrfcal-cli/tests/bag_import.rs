@@ -64,25 +64,22 @@ fn calibrate_bag_gives_the_calibration_of_the_folder_it_was_made_from() {
 fn import_writes_a_folder_and_bad_bags_exit_1_with_nothing_written() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("ds");
-    let o = lrfcal(&[
-        "import",
-        fx("bayer_bz2.bag").to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--board",
-        "7x5x30",
-    ]);
+    let bag = fx("bayer_bz2.bag");
+    let import = || {
+        lrfcal(&[
+            "import",
+            bag.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--board",
+            "7x5x30",
+        ])
+    };
+    let o = import();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.join("ranges.csv").is_file() && out.join("import.csv").is_file());
     // the same folder again: refused, not overwritten
-    let o = lrfcal(&[
-        "import",
-        fx("bayer_bz2.bag").to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--board",
-        "7x5x30",
-    ]);
+    let o = import();
     assert_eq!(o.status.code(), Some(1));
     let cut = tmp.path().join("cut.bag");
     let bytes = std::fs::read(fx("calib.bag")).unwrap();

@@ -37,20 +37,7 @@ fn report_renders_in_headless_chromium() {
     assert!(!html.contains("class=\"plot-error\""));
 
     let url = format!("file://{}", d.join("report.html").display());
-    let (dom, log) = headless(&chrome, &d.join("profile"), &["--dump-dom".into()], &url);
-    assert!(dom.contains("<svg"), "DOM has no SVG; chromium log:\n{log}");
-    assert!(
-        !dom.contains("class=\"plot-error\""),
-        "a plot failed to render"
-    );
-    for bad in ["Uncaught", "SyntaxError", "ReferenceError", "TypeError"] {
-        assert!(!log.contains(bad), "JavaScript error in the report: {log}");
-    }
-    // the page's own self-check ran (so its scripts ran) and saw every SVG as an element
-    let count = attr(&dom, "data-svg-count")
-        .unwrap_or_else(|| panic!("self-check did not run; log:\n{log}"));
-    assert_eq!(count, n_svg, "browser parsed {count} SVG of {n_svg}");
-    let visible = attr(&dom, "data-svg-visible").unwrap();
+    let (_, visible) = render_checked(&chrome, &d.join("profile"), &d.join("report.html"), n_svg);
     assert_eq!(visible, 9, "8 plots + one angle of the 3-D view laid out");
 
     let png = d.join("report.png");

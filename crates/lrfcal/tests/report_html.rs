@@ -214,6 +214,9 @@ fn invisible_beam_report_has_no_empty_spot_panel() {
     }
     let html = render_html(&inv, Some(&obs));
     assert!(!html.contains("Laser spot residual vs range"));
+    // nor an empty spot series in the per-view bars (issue 19: only plots that have data)
+    assert!(per_view_svg(&visible).contains(">laser spot residual</text>"));
+    assert!(!per_view_svg(&html).contains("laser spot residual"));
     assert!(html.contains("Range residual (measured - predicted) vs range"));
     assert!(!html.contains("plot '"), "a plot failed to render");
 }
@@ -254,4 +257,93 @@ fn routine_warnings_round_trip_through_the_result_file_and_show_in_the_report() 
     assert!(html.contains("data-kind=\"spot_saturated\""));
     assert!(html.contains("2 view(s): 0002, 0007"));
     assert!(html.contains("data-kind=\"corners_left_out\""));
+}
+
+/// The SVG of the per-view bar chart of a report.
+fn per_view_svg(html: &str) -> &str {
+    let at = html.find("id=\"per-view\"").expect("per-view figure");
+    let svg = at + html[at..].find("<svg").expect("its svg");
+    &html[svg..svg + html[svg..].find("</svg>").expect("svg end")]
+}
+
+/// `(x, rotated, text)` of every `<text>` of an SVG whose text is in `names`.
+fn labels_of(svg: &str, names: &[String]) -> Vec<(f64, bool, String)> {
+    let mut out = vec![];
+    for el in svg.split("<text").skip(1) {
+        let Some((attrs, rest)) = el.split_once('>') else {
+            continue;
+        };
+        let text = rest.split("</text>").next().unwrap_or("");
+        if !names.iter().any(|n| n == text) {
+            continue;
+        }
+        let x: f64 = attrs
+            .split("x=\"")
+            .nth(1)
+            .and_then(|a| a.split('"').next())
+            .and_then(|a| a.parse().ok())
+            .expect("x of a label");
+        out.push((x, attrs.contains("rotate(90"), text.to_string()));
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out
+}
+
+/// Issue 19: the per-view chart stays readable up to 200 views: its x labels never overlap
+/// (horizontal names at least their width apart, turned ones at least a line of 14 px text
+/// apart), the first view is labelled, and enough views are named to find one by its neighbours
+/// (at least every 10th).
+#[test]
+fn per_view_labels_do_not_overlap_up_to_200_views() {
+    let (_, cal) = setup();
+    for n in [8usize, 30, 60, 200] {
+        let mut big = cal.clone();
+        big.views = (0..n)
+            .map(|i| {
+                let mut v = cal.views[i % cal.views.len()].clone();
+                // short names stand horizontal under a few views
+                v.name = if n <= 8 {
+                    format!("v{i}")
+                } else {
+                    format!("frame_{i:04}.png")
+                };
+                v
+            })
+            .collect();
+        let names: Vec<String> = big.views.iter().map(|v| v.name.clone()).collect();
+        let html = render_html(&big, None);
+        assert!(!html.contains("plot '"), "a plot failed to render");
+        let labels = labels_of(per_view_svg(&html), &names);
+        assert_eq!(labels[0].2, names[0], "{n} views: first view labelled");
+        assert_eq!(
+            labels[0].1,
+            n > 8,
+            "{n} views: names turned only when they do not fit"
+        );
+        assert!(
+            labels.len() * 10 >= n,
+            "{n} views: only {} labels",
+            labels.len()
+        );
+        for w in labels.windows(2) {
+            let gap = w[1].0 - w[0].0;
+            // 14 px sans-serif: a digit or a lower-case letter is at most about 8 px wide
+            let need = if w[0].1 {
+                14.0
+            } else {
+                8.0 * w[0].2.len() as f64
+            };
+            assert!(
+                gap >= need,
+                "{n} views: labels {} and {} {gap:.1} px apart, need {need}",
+                w[0].2,
+                w[1].2
+            );
+        }
+        eprintln!(
+            "{n} views: {} labels, rotated {}",
+            labels.len(),
+            labels[0].1
+        );
+    }
 }

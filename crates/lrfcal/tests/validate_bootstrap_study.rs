@@ -66,17 +66,8 @@ fn study_bootstrap_mechanism() {
     .iter()
     .map(|p| p.formal_std)
     .collect();
-    let seeds: Vec<Vec<(String, f64)>> = (0..60u64)
-        .into_par_iter()
-        .map(|s| {
-            param_values(
-                &calibrate(&common::noisy(&clean, noise, s), &opts).unwrap(),
-                &base,
-                &opts,
-            )
-            .unwrap()
-        })
-        .collect();
+    let seeds: Vec<Vec<(String, f64)>> =
+        common::values_over_noise_seeds(&clean, noise, 0..60, &base, &opts);
     let sd_seeds = stds(&seeds);
     let nb = 200u64;
     // plain multinomial bootstrap, with diagnostics
@@ -283,17 +274,8 @@ fn study_small_rig_three_way() {
     };
     let o0 = common::noisy(&clean, noise, 1000);
     let base = calibrate(&o0, &opts).unwrap();
-    let seeds: Vec<Vec<(String, f64)>> = (0..200u64)
-        .into_par_iter()
-        .map(|s| {
-            param_values(
-                &calibrate(&common::noisy(&clean, noise, s), &opts).unwrap(),
-                &base,
-                &opts,
-            )
-            .unwrap()
-        })
-        .collect();
+    let seeds: Vec<Vec<(String, f64)>> =
+        common::values_over_noise_seeds(&clean, noise, 0..200, &base, &opts);
     let sd_seeds = stds(&seeds);
     let repk: usize = std::env::var("REPK")
         .ok()

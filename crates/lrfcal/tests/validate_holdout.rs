@@ -38,15 +38,11 @@ fn kfold_flags_injected_bad_range_and_matches_noise() {
         ..Options::default()
     };
     // clean: held-out range RMS is the noise plus the prediction error (a little above 3 mm)
-    let k = kfold(
-        &obs,
-        &opts,
-        &KFoldOptions {
-            folds: 6,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let six = KFoldOptions {
+        folds: 6,
+        ..Default::default()
+    };
+    let k = kfold(&obs, &opts, &six).unwrap();
     assert!(k.failed_folds.is_empty(), "{:?}", k.failed_folds);
     let r = k.range_rms_mm.unwrap();
     assert!(r > 2.0 && r < 6.0, "held-out range rms {r}");
@@ -55,15 +51,7 @@ fn kfold_flags_injected_bad_range_and_matches_noise() {
     assert!(k.flagged.len() <= 1, "clean data flagged {:?}", k.flagged);
     // a range 60 mm off (20 sigma) must be flagged when held out
     obs.views[7].range_mm = obs.views[7].range_mm.map(|r| r + 60.0);
-    let k = kfold(
-        &obs,
-        &opts,
-        &KFoldOptions {
-            folds: 6,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let k = kfold(&obs, &opts, &six).unwrap();
     assert!(
         k.flagged.contains(&obs.views[7].name),
         "flagged {:?}",

@@ -44,17 +44,8 @@ fn agreement(name: &str, rig: Rig, invisible: bool, rm: RangeModel) {
     )
     .unwrap();
     let tb = t.elapsed().as_secs_f64();
-    let cond: Vec<Vec<(String, f64)>> = (0..60u64)
-        .into_par_iter()
-        .map(|s| {
-            param_values(
-                &calibrate(&common::noisy(&clean, noise, s), &opts).unwrap(),
-                &base,
-                &opts,
-            )
-            .unwrap()
-        })
-        .collect();
+    let cond: Vec<Vec<(String, f64)>> =
+        common::values_over_noise_seeds(&clean, noise, 0..60, &base, &opts);
     let uncond: Vec<Vec<(String, f64)>> = (0..60u64)
         .into_par_iter()
         .map(|s| {
@@ -239,15 +230,7 @@ fn study_lcct() {
     let (d, ratio, failed) = split_half_scans(&obs, &opts, 1, 5).unwrap();
     println!("split-half: median chi2/dof {ratio:.2}, failed {failed:?}");
     for x in &d {
-        println!(
-            "  rot {:.3} deg (pred {:.3}), trans {:.2} mm (pred {:.2}), chi2 {:.1}/{}",
-            x.rotation_deg,
-            x.rotation_predicted_deg,
-            x.translation_mm,
-            x.translation_predicted_mm,
-            x.chi2,
-            x.dof
-        );
+        println!("  {x}");
     }
     // the re-solve from the segmented board points reproduces the full pipeline
     let seg = segmented_observations(&obs, &base);

@@ -82,3 +82,25 @@ pub fn attr(dom: &str, name: &str) -> Option<usize> {
     let i = dom.find(&format!("{name}=\""))? + name.len() + 2;
     dom[i..].split('"').next()?.parse().ok()
 }
+
+/// Open `page` in headless Chromium and check that it renders: an SVG in the DOM, no plot error
+/// marker, no JavaScript error, and the page's own self-check saw all `n_svg` SVG of the file
+/// as elements. Returns the DOM and how many SVG the self-check saw laid out.
+pub fn render_checked(chrome: &str, profile: &Path, page: &Path, n_svg: usize) -> (String, usize) {
+    let url = format!("file://{}", page.display());
+    let (dom, log) = headless(chrome, profile, &["--dump-dom".into()], &url);
+    assert!(dom.contains("<svg"), "DOM has no SVG; chromium log:\n{log}");
+    assert!(
+        !dom.contains("class=\"plot-error\""),
+        "a plot failed to render"
+    );
+    for bad in ["Uncaught", "SyntaxError", "ReferenceError", "TypeError"] {
+        assert!(!log.contains(bad), "JavaScript error in the report: {log}");
+    }
+    // the page's own self-check ran (so its scripts ran) and saw every SVG as an element
+    let count = attr(&dom, "data-svg-count")
+        .unwrap_or_else(|| panic!("self-check did not run; log:\n{log}"));
+    assert_eq!(count, n_svg, "browser parsed {count} SVG of {n_svg}");
+    let visible = attr(&dom, "data-svg-visible").unwrap_or_else(|| panic!("no visible count"));
+    (dom, visible)
+}

@@ -234,12 +234,12 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
 
     // Residuals
     let _ = writeln!(s, "<h2 id=\"residuals\">Residuals</h2><div class=\"grid\">");
-    figure(
-        &mut s,
-        "per-view",
-        "Corner RMS and laser spot residual per view; rejected views are grey and crossed in red.",
-        &plots::view_bars(cal),
-    );
+    let caption = if cal.views.iter().any(|v| v.spot_residual_px.is_some()) {
+        "Corner RMS and laser spot residual per view; rejected views are grey and crossed in red."
+    } else {
+        "Corner RMS per view; rejected views are grey and crossed in red."
+    };
+    figure(&mut s, "per-view", caption, &plots::view_bars(cal));
     figure(
         &mut s,
         "scatter",

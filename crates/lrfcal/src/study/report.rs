@@ -285,40 +285,31 @@ pub fn markdown(r: &StudyResult) -> String {
         .copied()
         .filter(|e| e.has_bound())
         .collect();
-    let _ = writeln!(
-        s,
-        "\n### Efficiency: RMS error / bound [95 % interval]\n\nRMS of the signed error (of the norm for E_t and E_R) over the trials divided by sqrt(mean bound variance) (trace for E_t, E_R) over the same trials; 1 = efficient.\n"
-    );
-    let _ = write!(s, "| {xl} | estimator |");
-    for k in COLUMNS {
-        let _ = write!(s, " {k} |");
-    }
-    s.push_str("\n|---|---|---|---|---|---|---|---|\n");
-    for p in &r.points {
-        for e in p.estimators.iter().filter(|e| rated.contains(&e.estimator)) {
-            let _ = write!(s, "| {} | {} |", gx(p.point.x), e.estimator.label());
-            for cs in &e.cols {
-                let _ = write!(s, " {:.2} [{:.2}, {:.2}] |", cs.ratio, cs.ci[0], cs.ci[1]);
-            }
-            s.push('\n');
+    let sections: [(&str, fn(&ColumnStats) -> String); 2] = [
+        (
+            "Efficiency: RMS error / bound [95 % interval]\n\nRMS of the signed error (of the norm for E_t and E_R) over the trials divided by sqrt(mean bound variance) (trace for E_t, E_R) over the same trials; 1 = efficient.",
+            |cs| format!("{:.2} [{:.2}, {:.2}]", cs.ratio, cs.ci[0], cs.ci[1]),
+        ),
+        (
+            "Mean error / efficient mean error\n\nThe paper's statistic (mean |error|) over the bound's expected mean |error| (sqrt(2/pi) sd for a scalar).",
+            |cs| format!("{:.2}", cs.mean_ratio),
+        ),
+    ];
+    for (title, cell) in sections {
+        let _ = writeln!(s, "\n### {title}\n");
+        let _ = write!(s, "| {xl} | estimator |");
+        for k in COLUMNS {
+            let _ = write!(s, " {k} |");
         }
-    }
-    let _ = writeln!(
-        s,
-        "\n### Mean error / efficient mean error\n\nThe paper's statistic (mean |error|) over the bound's expected mean |error| (sqrt(2/pi) sd for a scalar).\n"
-    );
-    let _ = write!(s, "| {xl} | estimator |");
-    for k in COLUMNS {
-        let _ = write!(s, " {k} |");
-    }
-    s.push_str("\n|---|---|---|---|---|---|---|---|\n");
-    for p in &r.points {
-        for e in p.estimators.iter().filter(|e| rated.contains(&e.estimator)) {
-            let _ = write!(s, "| {} | {} |", gx(p.point.x), e.estimator.label());
-            for cs in &e.cols {
-                let _ = write!(s, " {:.2} |", cs.mean_ratio);
+        s.push_str("\n|---|---|---|---|---|---|---|---|\n");
+        for p in &r.points {
+            for e in p.estimators.iter().filter(|e| rated.contains(&e.estimator)) {
+                let _ = write!(s, "| {} | {} |", gx(p.point.x), e.estimator.label());
+                for cs in &e.cols {
+                    let _ = write!(s, " {} |", cell(cs));
+                }
+                s.push('\n');
             }
-            s.push('\n');
         }
     }
     // targets

@@ -15,7 +15,7 @@
 //!   scalar; by a fixed set of Gaussian samples for the 2-D and 3-D norms). This compares the
 //!   paper's statistic (the average error) with what an efficient estimator would average.
 
-use nalgebra::{Matrix2, Matrix3};
+use nalgebra::{DMatrix, Matrix2, Matrix3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
@@ -95,21 +95,20 @@ impl BoundMoments {
             mean_norm: (2.0 * v / std::f64::consts::PI).sqrt(),
         }
     }
+    /// A 3x3 covariance block, scaled by `k`.
     pub fn mat3(m: &Matrix3<f64>, k: f64) -> Self {
-        let m = m.symmetric_part() * (k * k);
-        let eig = m.symmetric_eigenvalues();
-        Self {
-            trace: m.trace(),
-            trace_sq: (m * m).trace(),
-            mean_norm: expected_norm(eig.as_slice()),
-        }
+        Self::block(DMatrix::from_column_slice(3, 3, m.as_slice()), k)
     }
+    /// A 2x2 covariance block, scaled by `k`.
     pub fn mat2(m: &Matrix2<f64>, k: f64) -> Self {
+        Self::block(DMatrix::from_column_slice(2, 2, m.as_slice()), k)
+    }
+    fn block(m: DMatrix<f64>, k: f64) -> Self {
         let m = m.symmetric_part() * (k * k);
         let eig = m.symmetric_eigenvalues();
         Self {
             trace: m.trace(),
-            trace_sq: (m * m).trace(),
+            trace_sq: (&m * &m).trace(),
             mean_norm: expected_norm(eig.as_slice()),
         }
     }

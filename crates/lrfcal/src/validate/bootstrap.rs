@@ -3,7 +3,7 @@
 //! Unlike the formal covariance it does not assume the model and the noise model are right: board
 //! flex, corner bias or a wrong range model show up as a bootstrap std above the formal one.
 
-use super::stats::{robust_scale, std_dev};
+use super::resampling::{resample_runs, trimmed_std};
 use super::{covariance_matrix, params_of};
 use crate::calib::{CenterMode, RangeModel};
 use crate::camera::ModelKind;
@@ -15,7 +15,6 @@ use crate::{calibrate, Calibration, Options};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -285,106 +284,130 @@ pub fn bootstrap_with_progress(
     let k_over = b.oversample.max(1);
     let m = k_over * obs.views.len();
     let scale = (k_over as f64).sqrt();
-    let runs: Vec<std::result::Result<Vec<(String, f64)>, String>> = (0..b.samples as u64)
-        .into_par_iter()
-        .map(|i| {
-            let o = resample_m(obs, b.seed, i, m);
-            let cal = calibrate(&o, opts);
-            done();
-            let cal = cal.map_err(|e| match e {
-                Error::TooFewViews { .. } => "too few usable views".to_string(),
-                Error::Degenerate { what, .. } => format!("degenerate: {what}"),
-                e => e.to_string(),
-            })?;
-            let mut v = param_values(&cal, base, opts)
-                .ok_or_else(|| "laser not calibrated in the resample".to_string())?;
-            if v.iter().any(|x| !x.1.is_finite()) {
-                return Err("non-finite parameter".into());
-            }
-            // m = K n views estimate with 1/K of the variance: scale the deviation back to n
-            for (x, b0) in v.iter_mut().zip(&base_vals) {
-                x.1 = b0.1 + scale * (x.1 - b0.1);
-            }
-            Ok(v)
+    let (ok, failures) = resample_runs(obs, b.samples, b.seed, m, done, |o| {
+        let cal = calibrate(o, opts).map_err(|e| match e {
+            Error::TooFewViews { .. } => "too few usable views".to_string(),
+            Error::Degenerate { what, .. } => format!("degenerate: {what}"),
+            e => e.to_string(),
+        })?;
+        let mut v = param_values(&cal, base, opts)
+            .ok_or_else(|| "laser not calibrated in the resample".to_string())?;
+        if v.iter().any(|x| !x.1.is_finite()) {
+            return Err("non-finite parameter".into());
+        }
+        // m = K n views estimate with 1/K of the variance: scale the deviation back to n
+        for (x, b0) in v.iter_mut().zip(&base_vals) {
+            x.1 = b0.1 + scale * (x.1 - b0.1);
+        }
+        Ok(v)
+    });
+    let rows = specs
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let vals: Vec<f64> = ok.iter().map(|v| v[k].1).collect();
+            let formal = cov[(s.idx, s.idx)].max(0.0).sqrt() * s.factor.abs();
+            let sandwich = sandwich.as_ref().map_or(f64::NAN, |w| {
+                w.hc2[(s.idx, s.idx)].max(0.0).sqrt() * s.factor.abs()
+            });
+            ParamSpread::of(
+                s.name,
+                s.unit,
+                base_vals[k].1,
+                formal,
+                sandwich,
+                &vals,
+                b.warn_ratio,
+            )
         })
         .collect();
-    let mut failures: BTreeMap<String, usize> = BTreeMap::new();
-    let mut ok: Vec<Vec<(String, f64)>> = Vec::new();
-    for r in runs {
-        match r {
-            Ok(v) => ok.push(v),
-            Err(e) => *failures.entry(e).or_default() += 1,
-        }
-    }
-    let mut params = Vec::new();
-    let mut warnings = Vec::new();
-    for (k, s) in specs.iter().enumerate() {
-        let vals: Vec<f64> = ok.iter().map(|v| v[k].1).collect();
-        let formal = cov[(s.idx, s.idx)].max(0.0).sqrt() * s.factor.abs();
-        let raw = std_dev(&vals);
-        let (med, rb) = robust_scale(&vals);
-        let kept: Vec<f64> = vals
-            .iter()
-            .copied()
-            .filter(|x| (x - med).abs() <= 5.0 * rb)
-            .collect();
-        let bs = if rb > 0.0 { std_dev(&kept) } else { raw };
-        let ratio = bs / formal;
-        let disagrees = ratio.is_finite() && (ratio > b.warn_ratio || ratio < 1.0 / b.warn_ratio);
-        if disagrees {
-            warnings.push(format!(
-                "{}: bootstrap std {} {} is {:.1}x the formal std {}: {}",
-                s.name,
-                num(bs),
-                s.unit,
-                ratio,
-                num(formal),
-                if ratio > 1.0 {
-                    "the formal uncertainty is too optimistic (board flex, corner bias, a model error or outliers); quote the bootstrap"
-                } else {
-                    "the formal uncertainty is pessimistic here (few views or a noise level over-estimated)"
-                }
-            ));
-        }
-        params.push(ParamSpread {
-            name: s.name.to_string(),
-            unit: s.unit.to_string(),
-            estimate: base_vals[k].1,
-            formal_std: formal,
+    Ok(BootstrapReport::gather(b, k_over, ok.len(), rows, failures))
+}
+
+impl ParamSpread {
+    /// The row of one parameter from its resampled values ([`trimmed_std`]), its estimate and
+    /// its formal std; `disagrees` when the ratio is beyond `warn_ratio` either way.
+    pub(crate) fn of(
+        name: &str,
+        unit: &str,
+        estimate: f64,
+        formal_std: f64,
+        sandwich_std: f64,
+        vals: &[f64],
+        warn_ratio: f64,
+    ) -> Self {
+        let (bs, raw, rb) = trimmed_std(vals);
+        let ratio = bs / formal_std;
+        ParamSpread {
+            name: name.to_string(),
+            unit: unit.to_string(),
+            estimate,
+            formal_std,
             bootstrap_std: bs,
             bootstrap_raw_std: raw,
             bootstrap_robust_std: rb,
             ratio,
-            sandwich_std: sandwich.as_ref().map_or(f64::NAN, |w| {
-                w.hc2[(s.idx, s.idx)].max(0.0).sqrt() * s.factor.abs()
-            }),
-            disagrees,
-        });
+            sandwich_std,
+            disagrees: ratio.is_finite() && (ratio > warn_ratio || ratio < 1.0 / warn_ratio),
+        }
     }
-    let failed: usize = failures.values().sum();
-    if failed > 0 {
-        warnings.push(format!(
-            "{failed} of {} resamples could not be calibrated (excluded): {}",
-            b.samples,
-            failures
-                .iter()
-                .map(|(k, v)| format!("{v} x {k}"))
-                .collect::<Vec<_>>()
-                .join("; ")
-        ));
+
+    /// The warning of a row that disagrees.
+    fn warning(&self) -> Option<String> {
+        self.disagrees.then(|| {
+            format!(
+                "{}: bootstrap std {} {} is {:.1}x the formal std {}: {}",
+                self.name,
+                num(self.bootstrap_std),
+                self.unit,
+                self.ratio,
+                num(self.formal_std),
+                if self.ratio > 1.0 {
+                    "the formal uncertainty is too optimistic (board flex, corner bias, a model error or outliers); quote the bootstrap"
+                } else {
+                    "the formal uncertainty is pessimistic here (few views or a noise level over-estimated)"
+                }
+            )
+        })
     }
-    let mut failures: Vec<(String, usize)> = failures.into_iter().collect();
-    failures.sort_by_key(|f| std::cmp::Reverse(f.1));
-    Ok(BootstrapReport {
-        samples: b.samples,
-        succeeded: ok.len(),
-        failed,
-        failures,
-        seed: b.seed,
-        oversample: k_over,
-        params,
-        warnings,
-    })
+}
+
+impl BootstrapReport {
+    /// The report of the rows, with a warning per disagreeing row and one for the resamples
+    /// that failed (counted by reason, most frequent first).
+    pub(crate) fn gather(
+        b: &BootstrapOptions,
+        oversample: usize,
+        succeeded: usize,
+        params: Vec<ParamSpread>,
+        failures: BTreeMap<String, usize>,
+    ) -> Self {
+        let mut warnings: Vec<String> = params.iter().filter_map(ParamSpread::warning).collect();
+        let failed: usize = failures.values().sum();
+        if failed > 0 {
+            warnings.push(format!(
+                "{failed} of {} resamples could not be calibrated (excluded): {}",
+                b.samples,
+                failures
+                    .iter()
+                    .map(|(k, v)| format!("{v} x {k}"))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            ));
+        }
+        let mut failures: Vec<(String, usize)> = failures.into_iter().collect();
+        failures.sort_by_key(|f| std::cmp::Reverse(f.1));
+        BootstrapReport {
+            samples: b.samples,
+            succeeded,
+            failed,
+            failures,
+            seed: b.seed,
+            oversample,
+            params,
+            warnings,
+        }
+    }
 }
 
 impl BootstrapReport {
@@ -419,5 +442,49 @@ impl BootstrapReport {
             s.push_str(&format!("warning: {w}\n"));
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rows of every laser kind flag a ratio beyond the warning ratio either way, warn once
+    /// per flagged row, and count the failed resamples by reason.
+    #[test]
+    fn rows_flag_ratios_beyond_the_warning_ratio_both_ways() {
+        let b = BootstrapOptions {
+            samples: 10,
+            seed: 3,
+            ..Default::default()
+        };
+        let w = b.warn_ratio;
+        let spread = |s: f64| -> Vec<f64> { (0..8).map(|i| s * [-1.0, 1.0][i % 2]).collect() };
+        let rows: Vec<ParamSpread> = [1.0, 1.1 * w, 0.9 / w]
+            .iter()
+            .enumerate()
+            .map(|(k, &s)| {
+                ParamSpread::of(&format!("r{k}"), "deg", 0.0, 1.0, f64::NAN, &spread(s), w)
+            })
+            .collect();
+        let flags: Vec<bool> = rows.iter().map(|p| p.disagrees).collect();
+        assert_eq!(flags, [false, true, true]);
+        let mut failures = BTreeMap::new();
+        failures.insert("degenerate: plane".to_string(), 2);
+        let r = BootstrapReport::gather(&b, 1, 8, rows, failures);
+        assert_eq!((r.failed, r.succeeded), (2, 8));
+        assert_eq!(r.warnings.len(), 3, "{:?}", r.warnings);
+        assert!(r.warnings[0].starts_with("r1: ") && r.warnings[0].contains("quote the bootstrap"));
+        assert!(r.warnings[1].starts_with("r2: ") && r.warnings[1].contains("pessimistic"));
+        assert!(
+            r.warnings[2].contains("2 x degenerate: plane"),
+            "{}",
+            r.warnings[2]
+        );
+        let t = r.table();
+        assert!(
+            t.contains("10 resamples of 1x the views (2 failed), seed 3"),
+            "{t}"
+        );
     }
 }

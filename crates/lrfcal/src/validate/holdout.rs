@@ -137,6 +137,32 @@ fn laser_rotation(l: &crate::calib::LaserResult) -> Matrix3<f64> {
     Matrix3::from_fn(|i, j| l.rotation[i][j])
 }
 
+/// Signed distances (mm) of laser points to the board plane of `board_pose` (camera frame): each
+/// point's range `rho` is corrected through the range model (`(rho - offset) / scale`, the inverse
+/// of the measured-range model) and carried into the camera frame by the extrinsic `ext`.
+pub(crate) fn plane_distances<'a>(
+    ext: &Pose,
+    range_scale: f64,
+    range_offset_mm: f64,
+    board_pose: &Pose,
+    points: impl IntoIterator<Item = &'a [f64; 3]>,
+) -> Vec<f64> {
+    let (n, p) = board_pose.plane();
+    points
+        .into_iter()
+        .map(|x| {
+            let x = Vector3::from(*x);
+            let rho = x.norm();
+            let x = if rho > 0.0 {
+                x * (((rho - range_offset_mm) / range_scale) / rho)
+            } else {
+                x
+            };
+            n.dot(&(ext.r * x + ext.t - p))
+        })
+        .collect()
+}
+
 /// Predict a view with a calibration it did not contribute to (`fold` is only recorded).
 pub fn predict_view(cal: &Calibration, board: &Board, view: &View, fold: usize) -> HeldOutView {
     let mut out = HeldOutView {
@@ -179,24 +205,18 @@ pub fn predict_view(cal: &Calibration, board: &Board, view: &View, fold: usize) 
         }
     } else if !view.scan_points.is_empty() {
         // 2-D/3-D: laser points through the range model, into the camera frame, onto the plane
-        let r = laser_rotation(l);
-        let t = Vector3::from(l.translation);
-        let d2: Vec<f64> = view
-            .scan_points
-            .iter()
-            .map(|x| {
-                let x = Vector3::from(*x);
-                let rho = x.norm();
-                let x = if rho > 0.0 {
-                    x * (((rho - l.range_offset_mm) / l.range_scale) / rho)
-                } else {
-                    x
-                };
-                let d = n.dot(&(r * x + t - p));
-                d * d
-            })
-            .collect();
-        out.plane_rms_mm = Some((d2.iter().sum::<f64>() / d2.len() as f64).sqrt());
+        let ext = Pose {
+            r: laser_rotation(l),
+            t: Vector3::from(l.translation),
+        };
+        let d = plane_distances(
+            &ext,
+            l.range_scale,
+            l.range_offset_mm,
+            &pose,
+            &view.scan_points,
+        );
+        out.plane_rms_mm = crate::stats::rms(&d);
     }
     out
 }

@@ -1,12 +1,12 @@
 //! K-fold and leave-one-out cross-validation over views.
 
 use super::holdout::{predict_view, HeldOutView};
-use super::stats::{rms, robust_scale};
-use super::{check_training, min_views, permutation, subset};
-use crate::error::{Error, Result};
+use super::min_views;
+use super::resampling::{check_folds, held_out};
+use super::stats::robust_scale;
+use crate::error::Result;
 use crate::obs::Observations;
 use crate::{calibrate, Options};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// K-fold settings.
@@ -89,105 +89,15 @@ pub(crate) fn flag(views: &mut [HeldOutView], z: f64) {
 /// Errors: fewer than 2 folds, more folds than views, or training sets smaller than a calibration
 /// needs (3 views; 6 with ranges for an invisible beam).
 pub fn kfold(obs: &Observations, opts: &Options, k: &KFoldOptions) -> Result<KFoldReport> {
-    let n = obs.views.len();
-    if k.folds < 2 {
-        return Err(Error::Invalid(format!(
-            "--folds {}: need at least 2 folds (or --folds {n} for leave-one-out)",
-            k.folds
-        )));
-    }
-    if k.folds > n {
-        return Err(Error::Invalid(format!(
-            "--folds {} is larger than the {n} views; use at most {n} (leave-one-out)",
-            k.folds
-        )));
-    }
-    let need = min_views(obs, opts);
-    let held = n.div_ceil(k.folds);
-    check_training(
-        n - held,
-        need,
-        &format!(
-            "{} folds hold out up to {held} of {n} views, leaving {} to calibrate; a calibration needs {need}, so hold-out needs at least {} views (add views or use more folds)",
-            k.folds,
-            n - held,
-            need + 1
-        ),
-    )?;
-    let perm = permutation(n, k.seed);
-    let mut fold_of = vec![0; n];
-    for (j, &i) in perm.iter().enumerate() {
-        fold_of[i] = j % k.folds;
-    }
-    type FoldOut = (Vec<HeldOutView>, Option<(usize, String)>);
-    let per_fold: Vec<FoldOut> = (0..k.folds)
-        .into_par_iter()
-        .map(|f| {
-            let train: Vec<usize> = (0..n).filter(|&i| fold_of[i] != f).collect();
-            let test: Vec<usize> = (0..n).filter(|&i| fold_of[i] == f).collect();
-            match calibrate(&subset(obs, &train), opts) {
-                Ok(cal) => (
-                    test.iter()
-                        .map(|&i| predict_view(&cal, &obs.board, &obs.views[i], f))
-                        .collect(),
-                    None,
-                ),
-                Err(e) => (
-                    test.iter()
-                        .map(|&i| HeldOutView {
-                            name: obs.views[i].name.clone(),
-                            fold: f,
-                            n_corners: obs.views[i].n_corners(),
-                            range_mm: obs.views[i].range_mm,
-                            error: Some(format!("calibration without this fold failed: {e}")),
-                            ..Default::default()
-                        })
-                        .collect(),
-                    Some((f, e.to_string())),
-                ),
-            }
-        })
-        .collect();
-    let mut views: Vec<Option<HeldOutView>> = vec![None; n];
-    let mut failed_folds = Vec::new();
-    for (f, (hv, err)) in per_fold.into_iter().enumerate() {
-        let test: Vec<usize> = (0..n).filter(|&i| fold_of[i] == f).collect();
-        for (i, v) in test.into_iter().zip(hv) {
-            views[i] = Some(v);
-        }
-        failed_folds.extend(err);
-    }
-    let mut views: Vec<HeldOutView> = views.into_iter().flatten().collect();
-    flag(&mut views, k.flag_z);
-    let (mut c2, mut nc) = (0.0, 0usize);
-    for v in &views {
-        if let Some(r) = v.corner_rms_px {
-            c2 += r * r * v.n_corners as f64;
-            nc += v.n_corners;
-        }
-    }
-    let col = |f: fn(&HeldOutView) -> Option<f64>, skip_flagged: bool| {
-        rms(&views
-            .iter()
-            .filter(|v| !skip_flagged || v.flags.is_empty())
-            .filter_map(f)
-            .collect::<Vec<_>>())
-    };
-    Ok(KFoldReport {
-        folds: k.folds,
-        corner_rms_px: (nc > 0).then(|| (c2 / nc as f64).sqrt()),
-        range_rms_mm: col(|v| v.range_residual_mm, false),
-        range_rms_unflagged_mm: col(|v| v.range_residual_mm, true),
-        spot_rms_px: col(|v| v.spot_residual_px, false),
-        plane_rms_mm: col(|v| v.plane_rms_mm, false),
-        flagged: views
-            .iter()
-            .filter(|v| !v.flags.is_empty())
-            .map(|v| v.name.clone())
-            .collect(),
-        views,
-        failed_folds,
-    })
+    check_folds(obs.views.len(), k.folds, min_views(obs, opts))?;
+    let (views, failed) = held_out(
+        obs,
+        k.folds,
+        k.seed,
+        |train| calibrate(train, opts),
+        |cal, i, f| predict_view(cal, &obs.board, &obs.views[i], f),
+    );
+    Ok(KFoldReport::gather(k.folds, views, failed, k.flag_z))
 }
 
 /// Leave-one-out: [`kfold`] with one fold per view.

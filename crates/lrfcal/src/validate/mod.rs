@@ -19,6 +19,7 @@ mod bootstrap;
 mod holdout;
 mod kfold;
 pub(crate) mod range_model;
+mod resampling;
 mod scans;
 mod split;
 pub(crate) use crate::stats;
@@ -34,8 +35,8 @@ pub use range_model::{
     RangeModelSelection,
 };
 pub use scans::{
-    bootstrap_scans, camera_of_result, compare_extrinsics, jackknife_scans, kfold_scans,
-    predict_scan_view, segmented_observations, split_half_scans, ExtrinsicDiff,
+    bootstrap_scans, bootstrap_scans_report, camera_of_result, compare_extrinsics, jackknife_scans,
+    kfold_scans, predict_scan_view, segmented_observations, split_half_scans, ExtrinsicDiff,
 };
 pub use split::{
     split_half, LaserDiff, ProjectionDiff, SplitHalfOptions, SplitHalfReport, SplitResult,

@@ -6,10 +6,11 @@
 //! (the segmentation only gates points near the board; the extrinsic used to predict them is the one
 //! calibrated without the view).
 
-use super::holdout::{fit_pose, HeldOutView};
-use super::kfold::{flag, KFoldOptions, KFoldReport};
-use super::stats::{mahalanobis, median, rms, robust_scale, std_dev};
-use super::{check_training, permutation, subset};
+use super::holdout::{fit_pose, plane_distances, HeldOutView};
+use super::kfold::{KFoldOptions, KFoldReport};
+use super::resampling::{check_folds, held_out, resample_runs, split_pairs};
+use super::stats::{mahalanobis, median, rms};
+use super::{check_training, subset};
 use crate::calib::CameraResult;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
@@ -61,127 +62,34 @@ pub fn predict_scan_view(
         return out;
     };
     out.corner_rms_px = Some(rms_px);
-    let ext = cal.extrinsic();
     let l = &cal.laser.base;
-    let (n, p) = pose.plane();
-    let d: Vec<f64> = board_points
-        .iter()
-        .filter_map(|&i| view.scan_points.get(i))
-        .map(|x| {
-            let x = Vector3::from(*x);
-            let rho = x.norm();
-            let x = if rho > 0.0 {
-                x * (((rho - l.range_offset_mm) / l.range_scale) / rho)
-            } else {
-                x
-            };
-            n.dot(&(ext.r * x + ext.t - p))
-        })
-        .collect();
+    let pts = board_points.iter().filter_map(|&i| view.scan_points.get(i));
+    let d = plane_distances(
+        &cal.extrinsic(),
+        l.range_scale,
+        l.range_offset_mm,
+        &pose,
+        pts,
+    );
     out.plane_rms_mm = rms(&d);
     out
 }
 
 /// K-fold for 2-D/3-D scanners.
 pub fn kfold_scans(obs: &Observations, opts: &LrfOptions, k: &KFoldOptions) -> Result<KFoldReport> {
-    let n = obs.views.len();
-    if k.folds < 2 || k.folds > n {
-        return Err(Error::Invalid(format!(
-            "--folds {}: need 2..={n} folds for {n} views",
-            k.folds
-        )));
-    }
-    let held = n.div_ceil(k.folds);
-    check_training(
-        n - held,
-        3,
-        &format!(
-            "{} folds leave {} views to calibrate; need 3",
-            k.folds,
-            n - held
-        ),
-    )?;
+    check_folds(obs.views.len(), k.folds, 3)?;
     let full = calibrate_scans(obs, opts)?;
-    let perm = permutation(n, k.seed);
-    let mut fold_of = vec![0; n];
-    for (j, &i) in perm.iter().enumerate() {
-        fold_of[i] = j % k.folds;
-    }
-    type FoldOut = (Vec<(usize, HeldOutView)>, Option<(usize, String)>);
-    let per_fold: Vec<FoldOut> = (0..k.folds)
-        .into_par_iter()
-        .map(|f| {
-            let train: Vec<usize> = (0..n).filter(|&i| fold_of[i] != f).collect();
-            let test: Vec<usize> = (0..n).filter(|&i| fold_of[i] == f).collect();
-            match calibrate_scans(&subset(obs, &train), opts) {
-                Ok(cal) => (
-                    test.iter()
-                        .map(|&i| {
-                            let idx = &full.views[i].board_point_indices;
-                            (
-                                i,
-                                predict_scan_view(&cal, &obs.board, &obs.views[i], idx, f),
-                            )
-                        })
-                        .collect(),
-                    None,
-                ),
-                Err(e) => (
-                    test.iter()
-                        .map(|&i| {
-                            (
-                                i,
-                                HeldOutView {
-                                    name: obs.views[i].name.clone(),
-                                    fold: f,
-                                    error: Some(format!(
-                                        "calibration without this fold failed: {e}"
-                                    )),
-                                    ..Default::default()
-                                },
-                            )
-                        })
-                        .collect(),
-                    Some((f, e.to_string())),
-                ),
-            }
-        })
-        .collect();
-    let mut views: Vec<Option<HeldOutView>> = vec![None; n];
-    let mut failed_folds = Vec::new();
-    for (hv, err) in per_fold {
-        for (i, v) in hv {
-            views[i] = Some(v);
-        }
-        failed_folds.extend(err);
-    }
-    let mut views: Vec<HeldOutView> = views.into_iter().flatten().collect();
-    flag(&mut views, k.flag_z);
-    let (mut c2, mut nc) = (0.0, 0usize);
-    for v in &views {
-        if let Some(r) = v.corner_rms_px {
-            c2 += r * r * v.n_corners as f64;
-            nc += v.n_corners;
-        }
-    }
-    Ok(KFoldReport {
-        folds: k.folds,
-        corner_rms_px: (nc > 0).then(|| (c2 / nc as f64).sqrt()),
-        range_rms_mm: None,
-        range_rms_unflagged_mm: None,
-        spot_rms_px: None,
-        plane_rms_mm: rms(&views
-            .iter()
-            .filter_map(|v| v.plane_rms_mm)
-            .collect::<Vec<_>>()),
-        flagged: views
-            .iter()
-            .filter(|v| !v.flags.is_empty())
-            .map(|v| v.name.clone())
-            .collect(),
-        views,
-        failed_folds,
-    })
+    let (views, failed) = held_out(
+        obs,
+        k.folds,
+        k.seed,
+        |train| calibrate_scans(train, opts),
+        |cal, i, f| {
+            let idx = &full.views[i].board_point_indices;
+            predict_scan_view(cal, &obs.board, &obs.views[i], idx, f)
+        },
+    );
+    Ok(KFoldReport::gather(k.folds, views, failed, k.flag_z))
 }
 
 /// Extrinsic difference of two scanner calibrations against their covariances.
@@ -194,6 +102,22 @@ pub struct ExtrinsicDiff {
     /// Chi-square of the 6-vector (rotation vector, translation) and its dof.
     pub chi2: f64,
     pub dof: usize,
+}
+
+impl std::fmt::Display for ExtrinsicDiff {
+    /// `rotation R deg (pred P), translation T mm (pred P), chi2 X/dof`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "rotation {:.3} deg (pred {:.3}), translation {:.2} mm (pred {:.2}), chi2 {:.1}/{}",
+            self.rotation_deg,
+            self.rotation_predicted_deg,
+            self.translation_mm,
+            self.translation_predicted_mm,
+            self.chi2,
+            self.dof
+        )
+    }
 }
 
 fn cov6(c: &LrfCalibration) -> Option<DMatrix<f64>> {
@@ -236,31 +160,16 @@ pub fn split_half_scans(
         3,
         &format!("split-half of {n} views: each half needs 3, so at least 6 views"),
     )?;
-    let jobs: Vec<(usize, usize)> = (0..repeats).flat_map(|r| [(r, 0), (r, 1)]).collect();
-    let cals: Vec<Result<LrfCalibration>> = jobs
-        .par_iter()
-        .map(|&(r, h)| {
-            let p = permutation(n, seed.wrapping_add(r as u64));
-            let mut idx = if h == 0 {
-                p[..n / 2].to_vec()
-            } else {
-                p[n / 2..].to_vec()
-            };
-            idx.sort_unstable();
-            calibrate_scans(&subset(obs, &idx), opts)
-        })
-        .collect();
     let mut out = Vec::new();
     let mut failed = Vec::new();
-    let mut it = cals.into_iter();
-    for r in 0..repeats {
-        match (it.next(), it.next()) {
-            (Some(Ok(a)), Some(Ok(b))) => match compare_extrinsics(&a, &b) {
-                Some(d) => out.push(d),
-                None => failed.push(format!("split {r}: no covariance")),
-            },
-            (Some(Err(e)), _) | (_, Some(Err(e))) => failed.push(format!("split {r}: {e}")),
-            _ => {}
+    for (r, pair) in split_pairs(obs, seed, repeats, |h| calibrate_scans(h, opts))
+        .into_iter()
+        .enumerate()
+    {
+        match pair.map(|(a, b)| compare_extrinsics(&a, &b)) {
+            Ok(Some(d)) => out.push(d),
+            Ok(None) => failed.push(format!("split {r}: no covariance")),
+            Err(e) => failed.push(format!("split {r}: {e}")),
         }
     }
     let ratios: Vec<f64> = out
@@ -420,48 +329,72 @@ pub fn bootstrap_scans(
     base: &LrfCalibration,
     b: &super::BootstrapOptions,
 ) -> Result<(Vec<&'static str>, Vec<f64>, Vec<f64>, usize)> {
-    let (samples, seed) = (b.samples, b.seed);
-    if samples < 2 {
+    let r = bootstrap_scans_report(obs, opts, base, b, &|| {})?;
+    let (names, formal) = names_and_formal(base);
+    let boot = r.params.iter().map(|p| p.bootstrap_std).collect();
+    Ok((names, formal, boot, r.failed))
+}
+
+/// [`bootstrap_scans`] as the report of every laser kind ([`super::BootstrapReport`], the 1-D
+/// beam's): rows `drot_x`, `drot_y`, `drot_z` (deg, the rotation vector of `R R_base^T` in camera
+/// axes, so their estimate is 0) and `tx`, `ty`, `tz` (mm), the bootstrap std beside the formal
+/// one, a warning per row beyond `b.warn_ratio` either way; `done()` once per resample.
+pub fn bootstrap_scans_report(
+    obs: &Observations,
+    opts: &LrfOptions,
+    base: &LrfCalibration,
+    b: &super::BootstrapOptions,
+    done: &(dyn Fn() + Sync),
+) -> Result<super::BootstrapReport> {
+    if b.samples < 2 {
         return Err(Error::Invalid("need at least 2 resamples".into()));
     }
     let kind = LrfKind::try_from(base.laser.base.kind)?;
     let seg = segmented_observations(obs, base);
     let eb = base.extrinsic();
     let m = seg.views.len();
-    let runs: Vec<Option<[f64; 6]>> = (0..samples as u64)
-        .into_par_iter()
-        .map(|i| {
-            let o = super::resample_m(&seg, seed, i, m);
-            let c = calibrate_segmented(&o, kind, opts).ok()?;
-            let e = c.extrinsic();
-            let dr = log_rot(&(e.r * eb.r.transpose()));
-            let dt = e.t;
-            let deg = dr.map(f64::to_degrees);
-            let v = [deg.x, deg.y, deg.z, dt.x, dt.y, dt.z];
-            v.iter().all(|x| x.is_finite()).then_some(v)
-        })
-        .collect();
-    let ok: Vec<[f64; 6]> = runs.iter().flatten().copied().collect();
-    let failed = samples - ok.len();
+    let (ok, failures) = resample_runs(&seg, b.samples, b.seed, m, done, |o| {
+        let c = calibrate_segmented(o, kind, opts).map_err(|e| e.to_string())?;
+        let e = c.extrinsic();
+        let deg = log_rot(&(e.r * eb.r.transpose())).map(f64::to_degrees);
+        let v = [deg.x, deg.y, deg.z, e.t.x, e.t.y, e.t.z];
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(v)
+        } else {
+            Err("non-finite extrinsic".to_string())
+        }
+    });
     let (names, formal) = names_and_formal(base);
-    // as the 1-D bootstrap: the std of the resamples within 5 robust sigmas of their median
-    let boot = (0..6)
+    let estimate = [0.0, 0.0, 0.0, eb.t.x, eb.t.y, eb.t.z];
+    let rows: Vec<super::ParamSpread> = (0..6)
         .map(|k| {
             let vals: Vec<f64> = ok.iter().map(|v| v[k]).collect();
-            let (med, rb) = robust_scale(&vals);
-            if rb > 0.0 {
-                let kept: Vec<f64> = vals
-                    .into_iter()
-                    .filter(|x| (x - med).abs() <= 5.0 * rb)
-                    .collect();
-                std_dev(&kept)
+            let (name, unit) = names[k].split_once(' ').unwrap_or((names[k], ""));
+            let name = if k < 3 {
+                format!("d{name}")
             } else {
-                std_dev(&vals)
-            }
+                name.to_string()
+            };
+            super::ParamSpread::of(
+                &name,
+                unit,
+                estimate[k],
+                formal[k],
+                f64::NAN,
+                &vals,
+                b.warn_ratio,
+            )
         })
-        .collect::<Vec<f64>>();
+        .collect();
+    let boot: Vec<f64> = rows.iter().map(|p| p.bootstrap_std).collect();
     no_zero_std(&names, &boot, "bootstrap", ok.len())?;
-    Ok((names, formal, boot, failed))
+    Ok(super::BootstrapReport::gather(
+        b,
+        1,
+        ok.len(),
+        rows,
+        failures,
+    ))
 }
 
 #[cfg(test)]

@@ -5,15 +5,15 @@
 //! of freedom as `d` has; a ratio to the dof well above 1 says the model or the data are wrong (or
 //! the covariance too optimistic).
 
+use super::resampling::split_pairs;
 use super::stats::mahalanobis;
-use super::{check_training, covariance_matrix, min_views, params_of, permutation, subset};
+use super::{check_training, covariance_matrix, min_views, params_of};
 use crate::error::{Error, Result};
 use crate::geometry::lines::tangent_basis;
 use crate::obs::Observations;
 use crate::refine::model::{I_DIR, I_O, I_RB, I_RS, NG};
 use crate::{calibrate, Calibration, Options};
 use nalgebra::{DMatrix, DVector, Matrix2, SMatrix, Vector2, Vector3};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Split-half settings.
@@ -408,36 +408,21 @@ pub fn split_half(
     }
     let ranges: Vec<f64> = obs.views.iter().filter_map(|v| v.range_mm).collect();
     let span = crate::metrics::span(ranges.iter().copied());
-    let jobs: Vec<(usize, usize)> = (0..s.repeats).flat_map(|r| [(r, 0), (r, 1)]).collect();
-    let cals: Vec<Result<Calibration>> = jobs
-        .par_iter()
-        .map(|&(r, h)| {
-            let p = permutation(n, s.seed.wrapping_add(r as u64));
-            let half = if h == 0 { &p[..n / 2] } else { &p[n / 2..] };
-            let mut idx = half.to_vec();
-            idx.sort_unstable();
-            calibrate(&subset(obs, &idx), opts)
-        })
-        .collect();
+    let span = if span[0].is_finite() {
+        span
+    } else {
+        [500.0, 1000.0]
+    };
     let mut splits = Vec::new();
     let mut failed = Vec::new();
-    let mut it = cals.into_iter();
-    for r in 0..s.repeats {
-        let (a, b) = (it.next(), it.next());
-        match (a, b) {
-            (Some(Ok(a)), Some(Ok(b))) => {
-                let span = if span[0].is_finite() {
-                    span
-                } else {
-                    [500.0, 1000.0]
-                };
-                match compare(&a, &b, opts, s.grid, span) {
-                    Some(sr) => splits.push(sr),
-                    None => failed.push((r, "no covariance in a half's result".to_string())),
-                }
-            }
-            (Some(Err(e)), _) | (_, Some(Err(e))) => failed.push((r, e.to_string())),
-            _ => failed.push((r, "missing result".into())),
+    for (r, pair) in split_pairs(obs, s.seed, s.repeats, |h| calibrate(h, opts))
+        .into_iter()
+        .enumerate()
+    {
+        match pair.map(|(a, b)| compare(&a, &b, opts, s.grid, span)) {
+            Ok(Some(sr)) => splits.push(sr),
+            Ok(None) => failed.push((r, "no covariance in a half's result".to_string())),
+            Err(e) => failed.push((r, e.to_string())),
         }
     }
     let mean = |f: &dyn Fn(&SplitResult) -> Option<f64>| {

@@ -51,3 +51,23 @@ pub fn noisy(clean: &Observations, n: Noise, seed: u64) -> Observations {
 }
 
 pub use lrfcal::stats::{median_owned as median, std_dev};
+
+/// The reported parameters ([`lrfcal::validate::param_values`], about `base`) of a calibration of
+/// `clean` with fresh noise `n` for every seed of `seeds` (in parallel): the spread over noise
+/// seeds that a bootstrap std is compared with.
+pub fn values_over_noise_seeds(
+    clean: &Observations,
+    n: Noise,
+    seeds: std::ops::Range<u64>,
+    base: &lrfcal::Calibration,
+    opts: &lrfcal::Options,
+) -> Vec<Vec<(String, f64)>> {
+    use rayon::prelude::*;
+    seeds
+        .into_par_iter()
+        .map(|s| {
+            let cal = lrfcal::calibrate(&noisy(clean, n, s), opts).expect("calibration");
+            lrfcal::validate::param_values(&cal, base, opts).expect("laser in the calibration")
+        })
+        .collect()
+}
