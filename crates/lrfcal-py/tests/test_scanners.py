@@ -68,7 +68,7 @@ def test_bootstrap_equals_cli_for_a_beam_and_a_scanner(cli, sim15, sim2d, tmp_pa
     cli("calibrate", "--observations", obs, "--lrf", "2d", "--bootstrap", 8, "-o", tmp_path / "s.json")
     cal = lrfcal.calibrate(observations=obs, lrf="2d", bootstrap=8)
     assert cal.bootstrap == load(tmp_path / "s.bootstrap.json")
-    assert [p["name"] for p in cal.bootstrap["params"]][:3] == ["rot_x deg", "rot_y deg", "rot_z deg"]
+    assert [p["name"] for p in cal.bootstrap["params"]][:3] == ["drot_x", "drot_y", "drot_z"]
 
 
 def test_scanner_bad_input_and_usage(sim2d):

@@ -174,7 +174,7 @@ pub struct ScanCalibrated {
     pub obs: Observations,
     pub notes: Vec<String>,
     /// The CLI's `*.bootstrap.json` of `--bootstrap N`.
-    pub bootstrap: Option<lrfcal::report::text::ScanBootstrapReport>,
+    pub bootstrap: Option<lrfcal::validate::BootstrapReport>,
 }
 
 /// `lrfcal calibrate --lrf 2d|3d` without its printing (the range-model table and the
@@ -200,11 +200,8 @@ pub fn calibrate_scans(
     };
     let bootstrap = match boot {
         Some(b) => {
-            let (names, formal, bs, failed) =
-                lrfcal::validate::bootstrap_scans(&obs, &opts, &cal, &b)
-                    .map_err(|e| lib("bootstrap failed", e))?;
-            let rep =
-                lrfcal::report::text::ScanBootstrapReport::new(&names, &formal, &bs, failed, &b);
+            let rep = lrfcal::validate::bootstrap_scans_report(&obs, &opts, &cal, &b, &|| {})
+                .map_err(|e| lib("bootstrap failed", e))?;
             notes.push(rep.table());
             Some(rep)
         }
