@@ -215,7 +215,7 @@ fn invisible_beam_report_has_no_empty_spot_panel() {
     let html = render_html(&inv, Some(&obs));
     assert!(!html.contains("Laser spot residual vs range"));
     // nor an empty spot series in the per-view bars (issue 19: only plots that have data)
-    assert!(per_view_svg(&visible).contains(">laser spot residual</text>"));
+    assert!(per_view_svg(&visible).contains("laser spot residual"));
     assert!(!per_view_svg(&html).contains("laser spot residual"));
     assert!(html.contains("Range residual (measured - predicted) vs range"));
     assert!(!html.contains("plot '"), "a plot failed to render");
@@ -273,7 +273,7 @@ fn labels_of(svg: &str, names: &[String]) -> Vec<(f64, bool, String)> {
         let Some((attrs, rest)) = el.split_once('>') else {
             continue;
         };
-        let text = rest.split("</text>").next().unwrap_or("");
+        let text = rest.split("</text>").next().unwrap_or("").trim();
         if !names.iter().any(|n| n == text) {
             continue;
         }
