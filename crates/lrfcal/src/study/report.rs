@@ -285,7 +285,8 @@ pub fn markdown(r: &StudyResult) -> String {
         .copied()
         .filter(|e| e.has_bound())
         .collect();
-    let sections: [(&str, fn(&ColumnStats) -> String); 2] = [
+    type Cell = fn(&ColumnStats) -> String;
+    let sections: [(&str, Cell); 2] = [
         (
             "Efficiency: RMS error / bound [95 % interval]\n\nRMS of the signed error (of the norm for E_t and E_R) over the trials divided by sqrt(mean bound variance) (trace for E_t, E_R) over the same trials; 1 = efficient.",
             |cs| format!("{:.2} [{:.2}, {:.2}]", cs.ratio, cs.ci[0], cs.ci[1]),
