@@ -4,13 +4,22 @@
 //! images in turn). The rayon pool is this one thread (`use_current_thread`), so the renderer's
 //! parallel loops are measured as one core too. Issue #3 targets: <= 10 ms, and 3x faster than
 //! OpenCV's findChessboardCorners + cornerSubPix (12-16 ms here), i.e. <= 4 ms.
+//!
+//! Real photos (issue #16): per set of `../shared/data` (skipped with a message when absent), one
+//! iteration decodes one image as `lrfcal detect --laser invisible` does (`io::load_pixels`
+//! without colour: a JPEG to its luminance) and runs `detect_pixels` on it, the set's images in
+//! turn. Before criterion's figures, one line per set: the boards found, our thread CPU ms per
+//! image over one pass (decode included), and OpenCV's classic / SB figures of
+//! `benches/opencv_ref.txt` (measured on the same sets; its header says when and how) with the
+//! ratio. The ratio of record is measured side by side (`examples/detect_real.rs -- opencv`):
+//! the table's figures come from another moment's load.
 //! `cargo bench -p lrfcal --bench detect`
 
 #[path = "common/thread_cpu.rs"]
 mod thread_cpu;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use lrfcal::detect::{detect_image, ChessboardDetector, LaserMode};
+use lrfcal::detect::{detect_image, detect_pixels, ChessboardDetector, LaserMode, SpotParams};
 use lrfcal::geometry::Pose;
 use lrfcal::sim::render::{render, RenderOptions};
 use lrfcal::sim::{Noise, Rig};
@@ -71,6 +80,102 @@ fn bench(c: &mut Criterion<thread_cpu::ThreadCpu>) {
             ))
         })
     });
+    g.finish();
+    real_photos(c);
+}
+
+/// The OpenCV figures of `benches/opencv_ref.txt`: (set, classic ms, classic boards, SB ms, SB
+/// boards).
+fn opencv_table() -> Vec<(String, f64, usize, f64, usize)> {
+    include_str!("opencv_ref.txt")
+        .lines()
+        .filter(|l| !l.trim_start().starts_with('#'))
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            Some((
+                f.first()?.to_string(),
+                f.get(1)?.parse().ok()?,
+                f.get(2)?.parse().ok()?,
+                f.get(3)?.parse().ok()?,
+                f.get(4)?.parse().ok()?,
+            ))
+        })
+        .collect()
+}
+
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant of the platform.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc == 0 {
+        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+    } else {
+        f64::NAN
+    }
+}
+
+fn real_photos(c: &mut Criterion<thread_cpu::ThreadCpu>) {
+    let root = std::env::var_os("LRFCAL_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+        });
+    let table = opencv_table();
+    let det = ChessboardDetector::default();
+    let sp = SpotParams::default();
+    let mut g = c.benchmark_group("detect-real");
+    for (set, cv_ms, cv_boards, sb_ms, sb_boards) in &table {
+        let dir = root.join(set);
+        let board = std::fs::read_to_string(dir.join("board.toml"))
+            .ok()
+            .and_then(|t| lrfcal::io::parse_board_toml(&t, &dir.join("board.toml")).ok());
+        let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(dir.join("images"))
+            .map(|rd| rd.flatten().map(|e| e.path()).collect())
+            .unwrap_or_default();
+        files.retain(|p| {
+            matches!(
+                p.extension().and_then(|e| e.to_str()),
+                Some("png" | "jpg" | "jpeg")
+            )
+        });
+        files.sort();
+        let Some(board) = board.filter(|_| !files.is_empty()) else {
+            println!(
+                "detect-real/{set}: skipped, no board.toml or images under {}",
+                dir.display()
+            );
+            continue;
+        };
+        let run = |f: &std::path::Path| {
+            lrfcal::io::load_pixels(f, false)
+                .ok()
+                .and_then(|img| {
+                    detect_pixels(&img, &board, LaserMode::Invisible, true, &det, &sp).ok()
+                })
+                .is_some()
+        };
+        let t0 = thread_cpu_s();
+        let found = files.iter().filter(|f| run(f)).count();
+        let ours = (thread_cpu_s() - t0) * 1e3 / files.len() as f64;
+        println!(
+            "detect-real/{set}: {} images, boards ours {found} / OpenCV classic {cv_boards} / SB {sb_boards}; \
+             ours {ours:.2} ms per image (one pass, thread CPU, decode incl.), OpenCV classic \
+             {cv_ms:.2} ms ({:.2}x ours), SB {sb_ms:.2} ms (benches/opencv_ref.txt)",
+            files.len(),
+            cv_ms / ours,
+        );
+        let mut k = 0;
+        g.bench_function(format!("{set} decode+detect, per image"), |b| {
+            b.iter(|| {
+                let f = &files[k % files.len()];
+                k += 1;
+                std::hint::black_box(run(f))
+            })
+        });
+    }
     g.finish();
 }
 

@@ -4,28 +4,41 @@
 //!
 //! Per set: CPU time per image of the decode (`load_image`) and of `detect_image` (laser
 //! invisible), split into the board finder's attempts, the boards found, and the OpenCV figures
-//! of [`OPENCV`] (measured with `benches/opencv_ref.py`, see there). The ratio printed is
+//! of `benches/opencv_ref.txt` (measured with `benches/opencv_ref.py`, see there). The ratio printed is
 //! OpenCV classic's time over ours, both decode included; the whole-process figure (start-up
 //! and JSON output included) is `taskset -c 0 lrfcal detect SET --laser invisible` (docs/detection.md).
 //!
 //! Time is the calling thread's CPU time (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, exact to the
 //! microsecond here, where `/proc/thread-self/schedstat` only moves in 4 ms ticks; not inflated by
 //! other load on a shared machine), falling back to wall clock where that fails.
-use lrfcal::detect::{detect_image, finder, ChessboardDetector, GridMatch, LaserMode};
+use lrfcal::detect::imgops::Plane;
+use lrfcal::detect::{detect_pixels, finder, ChessboardDetector, GridMatch, LaserMode, SpotParams};
+use lrfcal::io::Pixels;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// OpenCV 5.1.0 (opencv-python-headless from PyPI), one thread, measured on 2026-12-17 with
-/// `taskset -c 0 python3 crates/lrfcal/benches/opencv_ref.py /work/shared/data/{opencv-left,giubilato-odd,lcct-3d,vlp16-odd}`:
-/// (set, classic findChessboardCorners(ADAPTIVE_THRESH | NORMALIZE_IMAGE) + cornerSubPix ms per
-/// image, its boards, findChessboardCornersSB(NORMALIZE | EXHAUSTIVE | ACCURACY) ms per image,
-/// its boards), decode (cv2.imread) included.
-pub const OPENCV: [(&str, f64, usize, f64, usize); 4] = [
-    ("opencv-left", 7.13, 14, 120.98, 14),
-    ("giubilato-odd", 31.42, 24, 162.28, 33),
-    ("lcct-3d", 4.34, 15, 138.66, 15),
-    ("vlp16-odd", 140.78, 20, 1281.10, 18),
-];
+/// OpenCV's figures measured on these sets (`benches/opencv_ref.txt`: the date, load and
+/// command are in its header): (set, classic findChessboardCorners(ADAPTIVE_THRESH |
+/// NORMALIZE_IMAGE) + cornerSubPix ms per image, its boards, findChessboardCornersSB(NORMALIZE |
+/// EXHAUSTIVE | ACCURACY) ms per image, its boards), decode (cv2.imread) included.
+const OPENCV_TABLE: &str = include_str!("../benches/opencv_ref.txt");
+
+fn opencv_table() -> Vec<(String, f64, usize, f64, usize)> {
+    OPENCV_TABLE
+        .lines()
+        .filter(|l| !l.trim_start().starts_with('#'))
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            Some((
+                f.first()?.to_string(),
+                f.get(1)?.parse().ok()?,
+                f.get(2)?.parse().ok()?,
+                f.get(3)?.parse().ok()?,
+                f.get(4)?.parse().ok()?,
+            ))
+        })
+        .collect()
+}
 
 fn thread_cpu() -> f64 {
     let mut ts = libc::timespec {
@@ -42,6 +55,22 @@ fn thread_cpu() -> f64 {
         T0.get_or_init(std::time::Instant::now)
             .elapsed()
             .as_secs_f64()
+    }
+}
+
+/// The corner gray the board is searched on and the luminance the corners are fitted on, as
+/// `detect_pixels` makes them (laser invisible).
+fn planes(img: &Pixels) -> (Plane<'_>, Plane<'_>) {
+    match img {
+        Pixels::Gray(g) => (Plane::from_gray(g), Plane::from_gray(g)),
+        Pixels::Rgb(c) if lrfcal::detect::imgops::is_gray(c) => (
+            Plane::from_rgb(c, [1.0, 0.0, 0.0]),
+            Plane::from_rgb(c, [1.0, 0.0, 0.0]),
+        ),
+        Pixels::Rgb(c) => (
+            Plane::from_rgb(c, [0.0, 0.5, 0.5]),
+            Plane::from_rgb(c, [0.299, 0.587, 0.114]),
+        ),
     }
 }
 
@@ -78,9 +107,9 @@ fn main() {
             .unwrap_or_else(|| {
                 PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
             });
-        sets = OPENCV
+        sets = opencv_table()
             .iter()
-            .map(|s| root.join(s.0))
+            .map(|s| root.join(&s.0))
             .filter(|p| p.is_dir())
             .collect();
         if sets.is_empty() {
@@ -257,26 +286,26 @@ fn run_set(dir: &Path, reps: usize, verbose: bool, print: bool) -> Option<(f64, 
         let mut res = "not found";
         for rep in 0..reps {
             let c0 = thread_cpu();
-            let Ok(img) = lrfcal::io::load_image(f) else {
+            // as `lrfcal detect --laser invisible` decodes: no colour (a JPEG to its luminance)
+            let Ok(img) = lrfcal::io::load_pixels(f, false) else {
                 println!("{}: cannot decode", f.display());
                 return None;
             };
             let c1 = thread_cpu();
             dec += c1 - c0;
-            let d = detect_image(&img, &board, LaserMode::Invisible, true, &det);
+            let d = detect_pixels(
+                &img,
+                &board,
+                LaserMode::Invisible,
+                true,
+                &det,
+                &SpotParams::default(),
+            );
             let c2 = thread_cpu();
             dt += c2 - c1;
             if print {
                 // the board finder alone, attempt by attempt
-                let gray = lrfcal::detect::imgops::is_gray(&img);
-                let cg = lrfcal::detect::imgops::Plane::from_rgb(
-                    &img,
-                    if gray {
-                        [1.0, 0.0, 0.0]
-                    } else {
-                        [0.0, 0.5, 0.5]
-                    },
-                );
+                let (cg, luma) = planes(&img);
                 let mut last = thread_cpu();
                 let c3 = last;
                 let mut tr = |a: &'static str, m: &GridMatch| {
@@ -304,14 +333,6 @@ fn run_set(dir: &Path, reps: usize, verbose: bool, print: bool) -> Option<(f64, 
                 // the sub-pixel stage on the luminance (laser invisible), then the gradient
                 // second opinion
                 if let Ok((raw, _, _)) = raw {
-                    let luma = lrfcal::detect::imgops::Plane::from_rgb(
-                        &img,
-                        if gray {
-                            [1.0, 0.0, 0.0]
-                        } else {
-                            [0.299, 0.587, 0.114]
-                        },
-                    );
                     let mut r = lrfcal::detect::refine_all(&luma, &board, &raw);
                     let c5 = thread_cpu();
                     lrfcal::detect::gradient::polish(&luma, &mut r.corners, board.cols, None);
@@ -352,7 +373,8 @@ fn run_set(dir: &Path, reps: usize, verbose: bool, print: bool) -> Option<(f64, 
     if !print {
         return Some((ours, found));
     }
-    let cv = OPENCV.iter().find(|s| s.0 == name);
+    let table = opencv_table();
+    let cv = table.iter().find(|s| s.0 == name);
     println!(
         "| {name} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {ours:.2} | {} | {} | {found} / {} / {} |",
         files.len(),

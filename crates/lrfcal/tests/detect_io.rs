@@ -182,3 +182,83 @@ fn atomic_write_and_observation_round_trip() {
     assert!(e.contains("obs.json"), "{e}");
     assert!(write_atomic(t.path().join("no/such/dir/x"), b"x").is_err());
 }
+
+/// `load_pixels`: a colour JPEG without colour is its luminance (BT.601 of the RGB decode to
+/// within the rounding of zune-jpeg's colour conversion, and its clipping of saturated colours:
+/// measured mean 0.18, max 5.5 levels on this image), with colour the RGB decode itself; a
+/// gray PNG stays gray, byte for byte what `load_image` puts in each channel.
+#[test]
+fn load_pixels_luma_jpeg_and_gray_png() {
+    use lrfcal::io::{load_image, load_pixels, Pixels};
+    let t = tempfile::tempdir().unwrap();
+    let (w, h) = (67u32, 45u32);
+    // a colour checker with smooth colour gradients (chroma varies, so a wrong plane shows)
+    let rgb = image::RgbImage::from_fn(w, h, |x, y| {
+        let sq = ((x / 8 + y / 8) % 2) as u8;
+        image::Rgb([
+            40 + 150 * sq + (x % 8) as u8,
+            200 - 120 * sq + (y * 2) as u8 % 40,
+            (x * 3 + y) as u8 % 200,
+        ])
+    });
+    let jpg = t.path().join("c.jpg");
+    rgb.save(&jpg).unwrap();
+    let full = load_image(&jpg).unwrap();
+    match load_pixels(&jpg, true).unwrap() {
+        Pixels::Rgb(c) => assert_eq!(c, full),
+        Pixels::Gray(_) => panic!("colour asked, gray given"),
+    }
+    let Pixels::Gray(y) = load_pixels(&jpg, false).unwrap() else {
+        panic!("a YCbCr JPEG without colour must decode to its luminance");
+    };
+    assert_eq!(y.dimensions(), (w, h));
+    let (mut worst, mut sum) = (0.0f64, 0.0);
+    for (p, g) in full.pixels().zip(y.pixels()) {
+        let l = 0.299 * p[0] as f64 + 0.587 * p[1] as f64 + 0.114 * p[2] as f64;
+        let d = (l - g[0] as f64).abs();
+        worst = worst.max(d);
+        sum += d;
+    }
+    let mean = sum / (w * h) as f64;
+    assert!(
+        worst <= 8.0 && mean <= 0.5,
+        "Y vs luma of RGB: max {worst}, mean {mean}"
+    );
+    // the luminance, not a colour channel: green alone differs by far more
+    let off_g: f64 = full
+        .pixels()
+        .zip(y.pixels())
+        .map(|(p, g)| (p[1] as f64 - g[0] as f64).abs())
+        .sum::<f64>()
+        / (w * h) as f64;
+    assert!(off_g > 5.0, "Y too close to green ({off_g})");
+
+    let gray = image::GrayImage::from_fn(w, h, |x, y| image::Luma([(x * 3 + y * 5) as u8]));
+    let png = t.path().join("g.png");
+    gray.save(&png).unwrap();
+    for colour in [false, true] {
+        assert_eq!(
+            load_pixels(&png, colour).unwrap(),
+            Pixels::Gray(gray.clone())
+        );
+    }
+    let as_rgb = load_image(&png).unwrap();
+    assert!(as_rgb
+        .pixels()
+        .zip(gray.pixels())
+        .all(|(p, g)| p.0 == [g[0]; 3]));
+    // a truncated JPEG is an error naming the file, not a panic (or decoded gray fill)
+    let bytes = std::fs::read(&jpg).unwrap();
+    let cut = t.path().join("cut.jpg");
+    std::fs::write(&cut, &bytes[..40]).unwrap();
+    for colour in [false, true] {
+        match load_pixels(&cut, colour) {
+            Err(e) => assert!(e.to_string().contains("cut.jpg"), "{e}"),
+            Ok(p) => assert_eq!(
+                (p.width(), p.height()),
+                (w, h),
+                "a truncated file decoded to something else"
+            ),
+        }
+    }
+}

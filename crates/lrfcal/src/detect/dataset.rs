@@ -1,10 +1,10 @@
 //! A whole dataset folder ([`detect_dataset`]) and the overlay image of one detection.
 
 use super::{
-    detect_image_with, ChessboardDetector, DetectError, DetectOptions, Detector, ImageDetection,
-    Warning, WarningKind,
+    detect_pixels, ChessboardDetector, DetectError, DetectOptions, Detector, ImageDetection,
+    LaserMode, Warning, WarningKind,
 };
-use crate::io::{load_image, Dataset};
+use crate::io::{load_pixels, Dataset};
 use crate::obs::{Observations, View};
 use rayon::prelude::*;
 use std::path::Path;
@@ -82,14 +82,15 @@ pub fn detect_dataset_with(
                 scan_points: vec![],
             };
             let mut by_colour = true;
-            let r = load_image(&e.path)
+            // colour only where the spot needs it: else a JPEG is decoded to its luminance (the
+            // overlay is then drawn on that gray, so that the detection does not depend on it)
+            let r = load_pixels(&e.path, opts.laser != LaserMode::Invisible)
                 .map_err(DetectError::from)
                 .and_then(|img| {
-                    let d =
-                        detect_image_with(&img, &board, opts.laser, opts.retry, det, &opts.spot)?;
+                    let d = detect_pixels(&img, &board, opts.laser, opts.retry, det, &opts.spot)?;
                     if let Some(dir) = &opts.overlay_dir {
                         let p = dir.join(Path::new(&e.name).with_extension("png"));
-                        let ov = overlay(&img, &d);
+                        let ov = overlay(&img.into_rgb(), &d);
                         let mut bytes = Vec::new();
                         if ov
                             .write_to(

@@ -113,25 +113,19 @@ pub fn find_board(
         let m = if f > 1.0 {
             // resolved on the upscaled copy: grid growing on boards of 3-4 px squares needs it
             // (giubilato-odd 0057: its last column is only predicted there)
-            let rgb: Vec<u8> = buf.iter().flat_map(|&p| [p, p, p]).collect();
-            match image::RgbImage::from_raw(bw as u32, bh as u32, rgb) {
-                Some(im) => {
-                    let up = Plane::from_rgb(&im, [1.0, 0.0, 0.0]);
-                    match resolve(&g, board, &up) {
-                        GridMatch::Full {
-                            mut corners,
-                            by_colour,
-                        } => {
-                            for c in &mut corners {
-                                c[0] = (c[0] + 0.5) / f - 0.5;
-                                c[1] = (c[1] + 0.5) / f - 0.5;
-                            }
-                            GridMatch::Full { corners, by_colour }
-                        }
-                        other => other,
+            let up = Plane::from_gray_raw(&buf, bw, bh);
+            match resolve(&g, board, &up) {
+                GridMatch::Full {
+                    mut corners,
+                    by_colour,
+                } => {
+                    for c in &mut corners {
+                        c[0] = (c[0] + 0.5) / f - 0.5;
+                        c[1] = (c[1] + 0.5) / f - 0.5;
                     }
+                    GridMatch::Full { corners, by_colour }
                 }
-                None => GridMatch::None,
+                other => other,
             }
         } else {
             if f != 1.0 {

@@ -2,21 +2,50 @@
 
 /// A single-channel view `a R + b G + c B` of an RGB image, computed per pixel on access (the
 /// refinement and the spot fit only read small windows, so converting the whole image to a float
-/// plane first cost more than all of the fits); pixel (0, 0) is the centre of the top-left pixel.
+/// plane first cost more than all of the fits), or of an 8-bit gray image ([`Plane::from_gray`]:
+/// one byte a pixel, no weights); pixel (0, 0) is the centre of the top-left pixel.
 #[derive(Clone, Copy, Debug)]
 pub struct Plane<'a> {
     pub w: usize,
     pub h: usize,
     rgb: &'a [u8],
     wts: [f32; 3],
+    /// Bytes per pixel: 3 (an RGB mix) or 1 (gray, `wts` unused).
+    step: usize,
 }
 
 impl<'a> Plane<'a> {
     #[inline]
     pub fn at(&self, x: usize, y: usize) -> f32 {
+        if self.step == 1 {
+            return self.rgb[y * self.w + x] as f32;
+        }
         let i = 3 * (y * self.w + x);
         let p = &self.rgb[i..i + 3];
         self.wts[0] * p[0] as f32 + self.wts[1] * p[1] as f32 + self.wts[2] * p[2] as f32
+    }
+
+    /// An 8-bit gray image as it is (a view; nothing is converted).
+    pub fn from_gray(img: &'a image::GrayImage) -> Self {
+        Self::from_gray_raw(img.as_raw(), img.width() as usize, img.height() as usize)
+    }
+
+    /// 8-bit gray pixels, row-major `w x h` (a view); fewer than `w * h` bytes give a plane of
+    /// the rows that are complete.
+    pub fn from_gray_raw(px: &'a [u8], w: usize, h: usize) -> Self {
+        let h = if w == 0 { 0 } else { h.min(px.len() / w) };
+        Self {
+            w,
+            h,
+            rgb: px,
+            wts: [1.0, 0.0, 0.0],
+            step: 1,
+        }
+    }
+
+    /// True for a view of a gray image ([`Plane::from_gray`]).
+    pub fn is_gray_plane(&self) -> bool {
+        self.step == 1
     }
 
     /// Channel mix `a R + b G + c B` of an RGB image (a view; nothing is converted).
@@ -27,11 +56,15 @@ impl<'a> Plane<'a> {
             h,
             rgb: img.as_raw(),
             wts,
+            step: 3,
         }
     }
 
     /// The whole plane rounded to 8 bits.
     pub fn to_u8(&self) -> Vec<u8> {
+        if self.step == 1 {
+            return self.rgb[..self.w * self.h].to_vec();
+        }
         let wts = self.wts;
         self.rgb
             .chunks_exact(3)
@@ -42,6 +75,9 @@ impl<'a> Plane<'a> {
     /// `downsample2(&self.to_u8(), w, h)` in one pass, without the full-resolution copy (integer
     /// arithmetic for the two mixes the detector uses, `(G + B) / 2` and `R`: same rounding).
     pub fn to_u8_half(&self) -> (Vec<u8>, usize, usize) {
+        if self.step == 1 {
+            return downsample2(&self.rgb[..self.w * self.h], self.w, self.h);
+        }
         let wts = self.wts;
         if wts == [0.0, 0.5, 0.5] {
             self.half_with(|p| (p[1] as u32 + p[2] as u32 + 1) >> 1)
@@ -168,13 +204,16 @@ pub fn gamma(src: &[u8], g: f32) -> Vec<u8> {
 pub fn downsample2(src: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
     let (ow, oh) = (w / 2, h / 2);
     let mut out = vec![0u8; ow * oh];
-    for y in 0..oh {
-        for x in 0..ow {
-            let s = src[2 * y * w + 2 * x] as u32
-                + src[2 * y * w + 2 * x + 1] as u32
-                + src[(2 * y + 1) * w + 2 * x] as u32
-                + src[(2 * y + 1) * w + 2 * x + 1] as u32;
-            out[y * ow + x] = ((s + 2) / 4) as u8;
+    for (y, orow) in out.chunks_exact_mut(ow.max(1)).enumerate().take(oh) {
+        let r0 = &src[2 * y * w..2 * y * w + 2 * ow];
+        let r1 = &src[(2 * y + 1) * w..(2 * y + 1) * w + 2 * ow];
+        for ((o, a), b) in orow
+            .iter_mut()
+            .zip(r0.chunks_exact(2))
+            .zip(r1.chunks_exact(2))
+        {
+            let s = a[0] as u32 + a[1] as u32 + b[0] as u32 + b[1] as u32;
+            *o = ((s + 2) / 4) as u8;
         }
     }
     (out, ow, oh)

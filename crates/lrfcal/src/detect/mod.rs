@@ -240,22 +240,61 @@ pub fn detect_image_with(
             h: img.height(),
         });
     }
-    let gray_img = imgops::is_gray(img);
+    if imgops::is_gray(img) {
+        let g = Plane::from_rgb(img, [1.0, 0.0, 0.0]);
+        return detect_planes(g, g, None, board, laser, retry, det, sp_params);
+    }
+    let luma = Plane::from_rgb(img, [0.299, 0.587, 0.114]);
+    let cg = Plane::from_rgb(img, [0.0, 0.5, 0.5]);
+    detect_planes(luma, cg, Some(img), board, laser, retry, det, sp_params)
+}
+
+/// [`detect_image_with`] on a decoded image as [`crate::io::load_pixels`] gives it: a gray one
+/// (gray files; JPEG files decoded to their luminance when no colour is needed) is searched,
+/// fitted and (laser) looked at in its one channel, as a gray image stored as RGB would be.
+pub fn detect_pixels(
+    img: &crate::io::Pixels,
+    board: &Board,
+    laser: LaserMode,
+    retry: bool,
+    det: &dyn Detector,
+    sp_params: &SpotParams,
+) -> Result<ImageDetection, DetectError> {
+    match img {
+        crate::io::Pixels::Rgb(rgb) => detect_image_with(rgb, board, laser, retry, det, sp_params),
+        crate::io::Pixels::Gray(g) => {
+            if g.width() < 16 || g.height() < 16 {
+                return Err(DetectError::TooSmall {
+                    w: g.width(),
+                    h: g.height(),
+                });
+            }
+            let p = Plane::from_gray(g);
+            detect_planes(p, p, None, board, laser, retry, det, sp_params)
+        }
+    }
+}
+
+/// The detection of [`detect_image_with`] on its planes: the luminance `luma`, the corner gray
+/// `cg` the board is searched on, and the RGB image for the spot's colour channels and colour
+/// check (`None`: a gray image, `luma` and `cg` the same plane).
+#[allow(clippy::too_many_arguments)]
+fn detect_planes(
+    luma: Plane,
+    cg: Plane,
+    rgb: Option<&image::RgbImage>,
+    board: &Board,
+    laser: LaserMode,
+    retry: bool,
+    det: &dyn Detector,
+    sp_params: &SpotParams,
+) -> Result<ImageDetection, DetectError> {
+    let gray_img = rgb.is_none();
     // Corners are fitted on the luminance (BT.601) when no spot is looked for (or none is
     // found), else on green + blue, which a red spot barely reaches. Luminance matters on real colour cameras:
     // many deliver YUV with subsampled chroma, so only the luminance has full resolution and no
     // colour channel alone does (giubilato-odd: reprojection RMS 0.36 px on luminance, 0.41 on
     // green + blue or on green alone).
-    let luma = if gray_img {
-        Plane::from_rgb(img, [1.0, 0.0, 0.0])
-    } else {
-        Plane::from_rgb(img, [0.299, 0.587, 0.114])
-    };
-    let cg = if gray_img {
-        luma
-    } else {
-        Plane::from_rgb(img, [0.0, 0.5, 0.5])
-    };
     // the board is searched on `cg` either way (measured: one real board fewer on luminance)
     let fit_plane = if laser == LaserMode::Invisible {
         luma
@@ -268,16 +307,17 @@ pub fn detect_image_with(
     out.attempt = attempt;
     if laser != LaserMode::Invisible {
         // (plane, [laser channel, reference channel] for the colour check)
-        let red = (Plane::from_rgb(img, [1.0, 0.0, 0.0]), Some([0, 2]));
-        let green = (Plane::from_rgb(img, [0.0, 1.0, 0.0]), Some([1, 0]));
-        let chans: Vec<(Plane, Option<[usize; 2]>)> = if gray_img {
-            vec![(cg, None)]
-        } else {
-            match sp_params.color {
-                SpotColor::Red => vec![red],
-                SpotColor::Green => vec![green],
-                SpotColor::Ir => vec![(luma, None)],
-                SpotColor::Auto => vec![red, green],
+        let chans: Vec<(Plane, Option<[usize; 2]>)> = match rgb {
+            None => vec![(cg, None)],
+            Some(img) => {
+                let red = (Plane::from_rgb(img, [1.0, 0.0, 0.0]), Some([0, 2]));
+                let green = (Plane::from_rgb(img, [0.0, 1.0, 0.0]), Some([1, 0]));
+                match sp_params.color {
+                    SpotColor::Red => vec![red],
+                    SpotColor::Green => vec![green],
+                    SpotColor::Ir => vec![(luma, None)],
+                    SpotColor::Auto => vec![red, green],
+                }
             }
         };
         let corners: Vec<[f64; 2]> = out
@@ -302,7 +342,9 @@ pub fn detect_image_with(
             // laser spot, or (colour images) one not of the laser's colour, is not one
             if laser != LaserMode::Visible
                 && (spot_sigma_mm(&s, board, &corners) > sp_params.max_sigma_mm
-                    || colour.is_some_and(|c| !spot_colour_ok(img, &s, c)))
+                    || colour
+                        .zip(rgb)
+                        .is_some_and(|(c, img)| !spot_colour_ok(img, &s, c)))
             {
                 continue;
             }

@@ -199,6 +199,112 @@ fn is_image_name(p: &Path) -> bool {
     )
 }
 
+/// A decoded image as the detector takes it ([`crate::detect::detect_pixels`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Pixels {
+    /// One byte a pixel: a gray file, or a colour JPEG decoded to its luminance only.
+    Gray(image::GrayImage),
+    /// RGB8.
+    Rgb(image::RgbImage),
+}
+
+impl Pixels {
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        match self {
+            Pixels::Gray(g) => g.width(),
+            Pixels::Rgb(c) => c.width(),
+        }
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        match self {
+            Pixels::Gray(g) => g.height(),
+            Pixels::Rgb(c) => c.height(),
+        }
+    }
+
+    /// As RGB8 (a gray image copied to the three channels, as [`load_image`] gives it).
+    pub fn into_rgb(self) -> image::RgbImage {
+        match self {
+            Pixels::Rgb(c) => c,
+            Pixels::Gray(g) => gray_to_rgb(g),
+        }
+    }
+}
+
+/// Gray to RGB8 by copying (`into_rgb8` goes through image 0.25's colour-space cast, float and
+/// rounded per sample: 2 ms of a 640x480 view's 3.2 ms decode; the copy gives the same bytes).
+fn gray_to_rgb(g: image::GrayImage) -> image::RgbImage {
+    let (w, h) = g.dimensions();
+    let raw = g.into_raw();
+    let mut rgb = vec![0u8; 3 * raw.len()];
+    for (o, &v) in rgb.chunks_exact_mut(3).zip(&raw) {
+        o.fill(v);
+    }
+    image::ImageBuffer::from_raw(w, h, rgb).unwrap_or_else(|| image::RgbImage::new(w, h))
+}
+
+/// Decode an image file (PNG or JPEG) for the detector; errors name the file.
+///
+/// Gray files stay gray ([`Pixels::Gray`]: no RGB copy, no gray test on it). With `colour` false
+/// (no laser spot looked for and no overlay drawn: only the luminance is used), a YCbCr JPEG is
+/// decoded to its luminance channel Y alone: zune-jpeg skips the dequantisation and IDCT of the
+/// chroma blocks (their Huffman codes are still read), the chroma upsampling and the colour
+/// conversion. JFIF's Y is BT.601 luma, the `0.299 R + 0.587 G + 0.114 B` the detector computes
+/// from RGB (up to the rounding of the RGB conversion). Everything else is decoded as RGB8, as
+/// [`load_image`] does.
+pub fn load_pixels(path: &Path, colour: bool) -> Result<Pixels, IoError> {
+    use std::io::Read;
+    let reader = image::ImageReader::open(path)
+        .map_err(|e| IoError::io(path, e))?
+        .with_guessed_format()
+        .map_err(|e| IoError::io(path, e))?;
+    let bad = |e: image::ImageError| IoError::Image {
+        path: path.to_path_buf(),
+        msg: format!("{e} (truncated or corrupt file?)"),
+    };
+    let img = if !colour && reader.format() == Some(image::ImageFormat::Jpeg) {
+        let mut bytes = Vec::new();
+        reader
+            .into_inner()
+            .read_to_end(&mut bytes)
+            .map_err(|e| IoError::io(path, e))?;
+        if let Some(g) = jpeg_luma(&bytes) {
+            return Ok(Pixels::Gray(g));
+        }
+        // not YCbCr / gray, or not decodable that way: image's decoder (and its error message)
+        image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg).map_err(bad)?
+    } else {
+        reader.decode().map_err(bad)?
+    };
+    Ok(match img {
+        image::DynamicImage::ImageLuma8(g) => Pixels::Gray(g),
+        other => Pixels::Rgb(other.into_rgb8()),
+    })
+}
+
+/// The luminance (Y) of a YCbCr or gray JPEG, `None` for other colour spaces (RGB, CMYK, YCCK)
+/// or when zune-jpeg refuses the file. The decoder options are image 0.25's for JPEG (not
+/// strict, no size limit), so a file decodes to the same Y here as inside image's RGB decode.
+fn jpeg_luma(bytes: &[u8]) -> Option<image::GrayImage> {
+    use zune_core::{bytestream::ZCursor, colorspace::ColorSpace, options::DecoderOptions};
+    let opts = DecoderOptions::default()
+        .set_strict_mode(false)
+        .set_max_width(usize::MAX)
+        .set_max_height(usize::MAX);
+    let mut d = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), opts);
+    d.decode_headers().ok()?;
+    if !matches!(d.input_colorspace()?, ColorSpace::YCbCr | ColorSpace::Luma) {
+        return None;
+    }
+    d.set_options(d.options().jpeg_set_out_colorspace(ColorSpace::Luma));
+    let (w, h) = d.dimensions()?;
+    let px = d.decode().ok()?;
+    image::GrayImage::from_raw(u32::try_from(w).ok()?, u32::try_from(h).ok()?, px)
+}
+
 /// Decode an image file (PNG or JPEG) as RGB8; errors name the file.
 pub fn load_image(path: &Path) -> Result<image::RgbImage, IoError> {
     let reader = image::ImageReader::open(path)
@@ -210,20 +316,8 @@ pub fn load_image(path: &Path) -> Result<image::RgbImage, IoError> {
         msg: format!("{e} (truncated or corrupt file?)"),
     })?;
     Ok(match img {
-        // gray files (opencv-left): `into_rgb8` goes through image 0.25's colour-space cast
-        // (float, rounded per sample), 2 ms of a 640x480 view's 3.2 ms decode; the copy is exact
-        image::DynamicImage::ImageLuma8(g) => {
-            let (w, h) = g.dimensions();
-            let raw = g.into_raw();
-            let mut rgb = vec![0u8; 3 * raw.len()];
-            for (o, &v) in rgb.chunks_exact_mut(3).zip(&raw) {
-                o.fill(v);
-            }
-            image::RgbImage::from_raw(w, h, rgb).ok_or_else(|| IoError::Image {
-                path: path.to_path_buf(),
-                msg: format!("{w}x{h} gray image: pixel buffer of the wrong size"),
-            })?
-        }
+        // gray files (opencv-left): copied, see `gray_to_rgb`
+        image::DynamicImage::ImageLuma8(g) => gray_to_rgb(g),
         other => other.into_rgb8(),
     })
 }

@@ -19,7 +19,8 @@ mod dataset;
 
 #[cfg(feature = "io")]
 pub use dataset::{
-    load_image, parse_board_toml, parse_ranges_csv, Dataset, DatasetWarning, ImageEntry,
+    load_image, load_pixels, parse_board_toml, parse_ranges_csv, Dataset, DatasetWarning,
+    ImageEntry, Pixels,
 };
 
 use crate::obs::Observations;
