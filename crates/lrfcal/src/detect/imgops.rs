@@ -33,7 +33,7 @@ impl<'a> Plane<'a> {
     /// 8-bit gray pixels, row-major `w x h` (a view); fewer than `w * h` bytes give a plane of
     /// the rows that are complete.
     pub fn from_gray_raw(px: &'a [u8], w: usize, h: usize) -> Self {
-        let h = if w == 0 { 0 } else { h.min(px.len() / w) };
+        let h = px.len().checked_div(w).map_or(0, |n| h.min(n));
         Self {
             w,
             h,
