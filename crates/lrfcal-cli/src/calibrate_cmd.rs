@@ -141,6 +141,9 @@ pub fn run_scanner(a: &Args) -> Result<()> {
     for w in &cal.warnings {
         println!("warning: {w}");
     }
+    for n in &cal.routine {
+        println!("note: {n}");
+    }
     if let Some(o) = &a.output {
         write_atomic(o, serde_json::to_string_pretty(&cal)?.as_bytes())?;
         println!("wrote {}", o.display());
@@ -150,9 +153,18 @@ pub fn run_scanner(a: &Args) -> Result<()> {
         println!("wrote {}", o.display());
     }
     if let Some(r) = &a.report {
+        // the camera photos under the per-view pictures, when the input is a dataset folder
+        let photos = a
+            .dataset
+            .as_deref()
+            .map(|d| {
+                let names: Vec<&str> = cal.views.iter().map(|v| v.name.as_str()).collect();
+                lrfcal::report::lrf::photo::photos_of_dataset(d, &names)
+            })
+            .unwrap_or_default();
         write_atomic(
             r,
-            lrfcal::report::render_lrf_html(&cal, Some(&obs)).as_bytes(),
+            lrfcal::report::lrf::render_lrf_html_with_photos(&cal, Some(&obs), &photos).as_bytes(),
         )?;
         println!("report written to {}", r.display());
     }

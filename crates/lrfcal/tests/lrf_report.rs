@@ -137,13 +137,10 @@ fn check_kind(scanner: Scanner, seed: u64) {
         .iter()
         .filter(|v| !v.board_point_indices.is_empty())
         .count();
-    // 3-D: the cloud plot and the board points in the camera image per view
-    let per_view = if cal.laser.base.kind == lrfcal::laser::LaserKind::ThreeD {
-        2
-    } else {
-        1
-    };
-    assert_eq!(count(&with, "<svg"), 2 + per_view * with_pts);
+    // one picture per view (the board points in the camera image) and, per view with board
+    // points, the scan plot beside it (3-D: the cloud; 2-D: the scan plane)
+    assert_eq!(count(&with, "class=\"view-photo\""), cal.views.len());
+    assert_eq!(count(&with, "<svg"), 2 + cal.views.len() + with_pts);
     assert!(with.contains("no board points in this scan"));
     for v in cal
         .views
@@ -170,10 +167,13 @@ fn check_kind(scanner: Scanner, seed: u64) {
     );
     let without = render_lrf_html(&cal, None);
     check_common(&without, &cal);
+    // the bars and one picture per view (the pattern's outline only)
     assert_eq!(
         count(&without, &format!("<figure class=\"{PLOT_CLASS}\"")),
-        1
+        1 + cal.views.len()
     );
+    assert_eq!(count(&without, "class=\"view-photo\""), cal.views.len());
+    assert_eq!(count(&without, "<circle"), 0);
     assert!(without.contains("id=\"no-scans\""));
 }
 
@@ -236,4 +236,187 @@ fn index_ranges_compress_runs() {
     assert_eq!(index_ranges(&[1, 2, 3, 5, 7, 8], 10), "1-3, 5, 7-8");
     assert_eq!(index_ranges(&[], 10), "");
     assert_eq!(index_ranges(&[0, 2, 4, 6], 2), "0, 2, ... (2 more ranges)");
+}
+
+/// The numbers of attribute `name="..."` in `s`, in order.
+fn attr_values(s: &str, name: &str) -> Vec<f64> {
+    let pat = format!(" {name}=\"");
+    s.match_indices(&pat)
+        .filter_map(|(i, _)| {
+            let rest = &s[i + pat.len()..];
+            rest[..rest.find('"')?].parse().ok()
+        })
+        .collect()
+}
+
+/// Distance of `p` to the segment `a`-`b`.
+fn seg_dist(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let l2 = (dx * dx + dy * dy).max(1e-12);
+    let t = (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / l2).clamp(0.0, 1.0);
+    (p.0 - a.0 - t * dx).hypot(p.1 - a.1 - t * dy)
+}
+
+/// Is `p` inside the closed polygon `poly` (even-odd rule)?
+fn inside_polygon(p: (f64, f64), poly: &[(f64, f64)]) -> bool {
+    let mut inside = false;
+    for k in 0..poly.len() {
+        let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+        if (a.1 > p.1) != (b.1 > p.1) && p.0 < a.0 + (p.1 - a.1) * (b.0 - a.0) / (b.1 - a.1) {
+            inside = !inside;
+        }
+    }
+    inside
+}
+
+/// Issue #14, "what the user sees": one picture per view with the camera photo embedded, the
+/// view's board points drawn inside the image and inside the printed pattern's outline (so at
+/// the calibrated extrinsic, not anywhere), and a ring whose board points were taken away named
+/// as a ring that missed, in the result and in the picture.
+#[test]
+fn report_3d_photo_per_view_with_points_and_missed_rings() {
+    use lrfcal::report::lrf::photo::{Photo, Photos, PHOTO_WIDTH};
+    let rig = LrfRig::new(Scanner::vlp16());
+    let (mut obs, truth) = rig.simulate(6, 0.3, 11).expect("simulation");
+    let opts = LrfOptions::default();
+    let cal0 = calibrate_scans(&obs, &opts).expect("calibration");
+    // view 0: the board points of its best-covered ring removed from the scan
+    let pts0 = obs.views[0].scan_points.clone();
+    let ring = lrfcal::lrf::segment::rings(&pts0).expect("ring structure");
+    let mut per_ring = std::collections::BTreeMap::new();
+    for &k in &cal0.views[0].board_point_indices {
+        *per_ring.entry(ring[k]).or_insert(0usize) += 1;
+    }
+    let (&r0, &n0) = per_ring.iter().max_by_key(|x| *x.1).expect("board points");
+    assert!(n0 >= 10, "ring {r0}: {n0} board points");
+    let el0 = {
+        let on: Vec<f64> = cal0.views[0]
+            .board_point_indices
+            .iter()
+            .filter(|&&k| ring[k] == r0)
+            .map(|&k| pts0[k][2].atan2(pts0[k][0].hypot(pts0[k][1])).to_degrees())
+            .collect();
+        on.iter().sum::<f64>() / on.len() as f64
+    };
+    let drop: std::collections::BTreeSet<usize> = cal0.views[0]
+        .board_point_indices
+        .iter()
+        .copied()
+        .filter(|&k| ring[k] == r0)
+        .collect();
+    obs.views[0].scan_points = pts0
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| !drop.contains(k))
+        .map(|(_, p)| *p)
+        .collect();
+    let cal = calibrate_scans(&obs, &opts).expect("calibration");
+    let v0 = &cal.views[0];
+    assert!(
+        v0.rings_missed
+            .iter()
+            .any(|m| (m.elevation_deg - el0).abs() < 0.5 && m.expected_points >= 3),
+        "ring at {el0:.2} deg not named as missed: {:?}",
+        v0.rings_missed
+    );
+    assert_eq!(v0.rings_expected, v0.n_rings.map(|n| n + 1));
+    // the other views: every ring expected to cross gave its points (a wrong geometry would
+    // expect rings elsewhere)
+    for v in &cal.views[1..] {
+        assert!(
+            v.rings_missed.is_empty(),
+            "{}: {:?}",
+            v.name,
+            v.rings_missed
+        );
+        assert_eq!(v.rings_expected, v.n_rings, "{}", v.name);
+    }
+    // the photos: the simulated camera images of the views
+    let photos: Photos = cal
+        .views
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let img = rig.render(
+                &Pose::from(&truth.poses[i]),
+                &lrfcal::sim::render::RenderOptions::default(),
+            );
+            let p =
+                Photo::from_image(&image::DynamicImage::ImageRgb8(img), PHOTO_WIDTH).expect("jpeg");
+            assert_eq!((p.width, p.height), (PHOTO_WIDTH, 330));
+            (v.name.clone(), p)
+        })
+        .collect();
+    let html = lrfcal::report::lrf::render_lrf_html_with_photos(&cal, Some(&obs), &photos);
+    if let Some(p) = std::env::var_os("LRFCAL_REPORT_OUT") {
+        std::fs::write(format!("{}-photos.html", p.to_string_lossy()), &html).unwrap();
+    }
+    check_common_light(&html);
+    let pics: Vec<&str> = html
+        .split("<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"view-photo\"")
+        .skip(1)
+        .map(|p| &p[..p.find("</svg>").expect("closed")])
+        .collect();
+    assert_eq!(pics.len(), cal.views.len(), "one picture per view");
+    let [iw, ih] = cal.camera.image_size.map(|x| x as f64);
+    for (v, pic) in cal.views.iter().zip(&pics) {
+        assert!(pic.contains(&format!("data-view=\"{}\"", esc(&v.name))));
+        assert!(
+            pic.contains("<image href=\"data:image/jpeg;base64,/9j/"),
+            "{}: photo",
+            v.name
+        );
+        let start = pic.find("class=\"pattern\" points=\"").expect("outline") + 24;
+        let outline: Vec<(f64, f64)> = pic[start..start + pic[start..].find('"').unwrap()]
+            .split(' ')
+            .map(|xy| {
+                let (x, y) = xy.split_once(',').unwrap();
+                (x.parse().unwrap(), y.parse().unwrap())
+            })
+            .collect();
+        let g = &pic[pic.find("class=\"board-points\"").expect("points")..];
+        let g = &g[..g.find("</g>").unwrap()];
+        let (cx, cy) = (attr_values(g, "cx"), attr_values(g, "cy"));
+        assert_eq!(cx.len(), cy.len());
+        assert_eq!(
+            cx.len(),
+            v.board_point_indices.len().min(1500),
+            "{}",
+            v.name
+        );
+        assert!(cx.len() >= 10, "{}: {} points", v.name, cx.len());
+        // inside the outline, or (range noise along the laser's ray, seen from the camera
+        // ~140 mm away, moves a point sideways by up to ~10 mm at 3 sigma) within 12 px of it
+        let mut off = 0;
+        for (&x, &y) in cx.iter().zip(&cy) {
+            assert!((0.0..=iw).contains(&x) && (0.0..=ih).contains(&y));
+            if !inside_polygon((x, y), &outline) {
+                off += 1;
+                let d = outline
+                    .windows(2)
+                    .map(|w| seg_dist((x, y), w[0], w[1]))
+                    .fold(f64::INFINITY, f64::min);
+                assert!(d < 12.0, "{}: ({x}, {y}) {d:.1} px off the board", v.name);
+            }
+        }
+        assert!(
+            off * 50 <= cx.len(),
+            "{}: {off} of {} off the board",
+            v.name,
+            cx.len()
+        );
+    }
+    // the missed ring drawn in view 0's picture and listed in its caption
+    let m = &v0.rings_missed[0];
+    assert!(pics[0].contains(&format!("data-ring=\"{}\"", m.ring)));
+    assert!(html.contains(&format!("rings that missed (dashed): ring {}", m.ring)));
+}
+
+fn check_common_light(html: &str) {
+    assert!(html.starts_with("<!DOCTYPE html>"));
+    assert_eq!(count(html, "<svg"), count(html, "</svg>"));
+    assert_eq!(count(html, "class=\"plot-error\""), 0);
+    for bad in ["https://", "<link", "src=\"", "url("] {
+        assert_eq!(count(html, bad), 0, "external reference {bad}");
+    }
 }

@@ -4,6 +4,7 @@
 
 use super::io::{clean_points, guess_unit, read_scan, Unit, EXTENSIONS};
 use crate::calib::Warning;
+use crate::error::WarningKind;
 use crate::obs::Observations;
 use std::path::{Path, PathBuf};
 
@@ -61,8 +62,9 @@ pub fn attach_scans(obs: &mut Observations, dataset: &Path, unit: Option<Unit>) 
     let mut guessed: Vec<(usize, Unit, Option<Unit>)> = vec![];
     for (i, v) in obs.views.iter_mut().enumerate() {
         let Some(path) = scan_path(dataset, &v.name) else {
-            rep.warnings.push(Warning::view(
-                &v.name,
+            rep.warnings.push(Warning::new(
+                WarningKind::DatasetEntry,
+                Some(&v.name),
                 format!(
                     "no scan file scans/{}.{{csv,pcd,ply,xyz}}: camera only",
                     Path::new(&v.name)
@@ -78,8 +80,11 @@ pub fn attach_scans(obs: &mut Observations, dataset: &Path, unit: Option<Unit>) 
         let raw = match read_scan(&path) {
             Ok(r) => r,
             Err(e) => {
-                rep.warnings
-                    .push(Warning::view(&v.name, format!("scan not read: {e}")));
+                rep.warnings.push(Warning::new(
+                    WarningKind::DatasetEntry,
+                    Some(&v.name),
+                    format!("scan not read: {e}"),
+                ));
                 rep.files.push(Some(path));
                 rep.dims.push(0);
                 continue;
@@ -87,8 +92,9 @@ pub fn attach_scans(obs: &mut Observations, dataset: &Path, unit: Option<Unit>) 
         };
         let (pts, nf, nz) = clean_points(&raw.points);
         if nf + nz > 0 {
-            rep.warnings.push(Warning::view(
-                &v.name,
+            rep.warnings.push(Warning::new(
+                WarningKind::DatasetEntry,
+                Some(&v.name),
                 format!(
                     "{}: {nf} NaN/inf and {nz} zero points dropped",
                     path.display()
@@ -96,8 +102,9 @@ pub fn attach_scans(obs: &mut Observations, dataset: &Path, unit: Option<Unit>) 
             ));
         }
         if pts.is_empty() {
-            rep.warnings.push(Warning::view(
-                &v.name,
+            rep.warnings.push(Warning::new(
+                WarningKind::DatasetEntry,
+                Some(&v.name),
                 format!("{}: no valid points: camera only", path.display()),
             ));
         }
@@ -105,7 +112,7 @@ pub fn attach_scans(obs: &mut Observations, dataset: &Path, unit: Option<Unit>) 
         let u = raw.unit.or(unit).or(g).unwrap_or(Unit::Mm);
         if let (Some(stated), Some(gu)) = (raw.unit.or(unit), g) {
             if stated != gu {
-                rep.warnings.push(Warning::view(&v.name, format!("{}: the points look like {gu:?} (median range) but the stated unit is {stated:?}: file skipped; fix the unit (--scan-unit) or the file", path.display())));
+                rep.warnings.push(Warning::new(WarningKind::DatasetEntry, Some(&v.name), format!("{}: the points look like {gu:?} (median range) but the stated unit is {stated:?}: file skipped; fix the unit (--scan-unit) or the file", path.display())));
                 rep.files.push(Some(path));
                 rep.dims.push(0);
                 continue;
@@ -126,7 +133,7 @@ pub fn attach_scans(obs: &mut Observations, dataset: &Path, unit: Option<Unit>) 
         let major = if nm >= nmm { Unit::M } else { Unit::Mm };
         for &(i, u, _) in &guessed {
             if u != major {
-                rep.warnings.push(Warning::view(&obs.views[i].name, format!("scan read as {u:?} while most scans are {major:?} (mixed units): converted by its own median range; check the file")));
+                rep.warnings.push(Warning::new(WarningKind::DatasetEntry, Some(&obs.views[i].name), format!("scan read as {u:?} while most scans are {major:?} (mixed units): converted by its own median range; check the file")));
             }
         }
     }

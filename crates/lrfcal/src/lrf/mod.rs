@@ -18,6 +18,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod closed_form;
+pub mod coverage;
 #[cfg(feature = "detect")]
 pub mod dataset;
 mod diagnose;
@@ -49,7 +50,7 @@ use crate::calib::{
     Warning,
 };
 use crate::camera::ModelKind;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, WarningKind};
 use crate::geometry::{Pose, PoseRecord};
 use crate::laser::LaserKind;
 use crate::obs::Observations;

@@ -27,7 +27,7 @@ pub(super) fn observability(
         let ratio = (e.eigenvalues[i0].max(0.0) / e.eigenvalues.max()).sqrt();
         if ratio < 0.15 {
             let a = e.eigenvectors.column(i0);
-            warnings.push(Warning::global(format!(
+            warnings.push(Warning::new(WarningKind::Degenerate, None, format!(
                 "the board normals nearly all lie in one plane (spread ratio {ratio:.3}): the boards are all rotated about one axis, ({:.2}, {:.2}, {:.2}) in the camera frame, which leaves the translation along it {}; tilt the board about a second axis",
                 a[0], a[1], a[2], if kind == LrfKind::ThreeD { "unconstrained by the planes" } else { "and the rotation weakly constrained" }
             )));
@@ -41,18 +41,20 @@ pub(super) fn observability(
     let rstd = er.eigenvalues[ir].max(0.0).sqrt().to_degrees();
     let tstd = et.eigenvalues[it].max(0.0).sqrt();
     if !(rstd.is_finite() && tstd.is_finite()) {
-        warnings.push(Warning::global(
+        warnings.push(Warning::new(
+            WarningKind::Degenerate,
+            None,
             "the extrinsic's covariance could not be computed: the data do not determine it".into(),
         ));
         return;
     }
     if rstd > 1.0 {
         let a = er.eigenvectors.column(ir);
-        warnings.push(Warning::global(format!("extrinsic rotation weakly determined: {rstd:.2} deg (1 sigma) about ({:.2}, {:.2}, {:.2}); add views with other board tilts", a[0], a[1], a[2])));
+        warnings.push(Warning::new(WarningKind::Degenerate, None, format!("extrinsic rotation weakly determined: {rstd:.2} deg (1 sigma) about ({:.2}, {:.2}, {:.2}); add views with other board tilts", a[0], a[1], a[2])));
     }
     if tstd > 20.0 {
         let a = et.eigenvectors.column(it);
-        warnings.push(Warning::global(format!("extrinsic translation weakly determined: {tstd:.1} mm (1 sigma) along ({:.2}, {:.2}, {:.2}); add views with other board tilts", a[0], a[1], a[2])));
+        warnings.push(Warning::new(WarningKind::Degenerate, None, format!("extrinsic translation weakly determined: {tstd:.1} mm (1 sigma) along ({:.2}, {:.2}, {:.2}); add views with other board tilts", a[0], a[1], a[2])));
     }
 }
 

@@ -95,15 +95,17 @@ pub(crate) fn clean_scans(
     for v in &mut obs.views {
         let (pts, nf, nz) = io::clean_points(&v.scan_points);
         if nf + nz > 0 {
-            warnings.push(Warning::view(
-                &v.name,
+            warnings.push(Warning::new(
+                WarningKind::DatasetEntry,
+                Some(&v.name),
                 format!("scan: {nf} NaN/inf and {nz} zero-range points dropped"),
             ));
             v.scan_points = pts;
         }
         if kind == LrfKind::TwoD && v.scan_points.iter().any(|p| p[2] != 0.0) {
-            warnings.push(Warning::view(
-                &v.name,
+            warnings.push(Warning::new(
+                WarningKind::DatasetEntry,
+                Some(&v.name),
                 "2-D scan with non-zero z: z ignored".into(),
             ));
             for p in &mut v.scan_points {

@@ -110,17 +110,19 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     };
     for (i, v) in obs.views.iter().enumerate() {
         if v.scan_points.is_empty() {
-            warnings.push(Warning::view(
-                &v.name,
+            warnings.push(Warning::new(
+                WarningKind::ViewSkipped,
+                Some(&v.name),
                 "no scan for this view: camera only".into(),
             ));
         } else if poses0[i].is_none() {
-            warnings.push(Warning::view(
-                &v.name,
+            warnings.push(Warning::new(
+                WarningKind::ViewSkipped,
+                Some(&v.name),
                 "scan not used: the board was not found in the image".into(),
             ));
         } else if vd[i].cands.is_empty() {
-            warnings.push(Warning::view(&v.name, format!("no board-sized {} found in the scan ({} points{}): {}", if kind == LrfKind::TwoD { "straight segment" } else { "plane" }, v.scan_points.len(), if opts.region.is_empty() { "" } else { ", inside the region" }, if opts.hints.is_empty() { "give --board-region (a box or a sphere around the board, scanner frame) if the board is there" } else { "none that the hints (--board-region / --initial-extrinsic) allow" })));
+            warnings.push(Warning::new(WarningKind::ViewSkipped, Some(&v.name), format!("no board-sized {} found in the scan ({} points{}): {}", if kind == LrfKind::TwoD { "straight segment" } else { "plane" }, v.scan_points.len(), if opts.region.is_empty() { "" } else { ", inside the region" }, if opts.hints.is_empty() { "give --board-region (a box or a sphere around the board, scanner frame) if the board is there" } else { "none that the hints (--board-region / --initial-extrinsic) allow" })));
         }
     }
     // 3. selection
@@ -240,7 +242,7 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
             && board_idx[i].len() < min_points(kind)
         {
             if !board_idx[i].is_empty() || !vd[i].cands.is_empty() {
-                warnings.push(Warning::view(&obs.views[i].name, format!("only {} scan points on the board (need {}; {} board-sized pieces in the scan, {} agreeing with the other views): laser data of this view not used", board_idx[i].len(), min_points(kind), vd[i].cands.len(), if pick[i].is_some() { "one" } else { "none" })));
+                warnings.push(Warning::new(WarningKind::ViewSkipped, Some(&obs.views[i].name), format!("only {} scan points on the board (need {}; {} board-sized pieces in the scan, {} agreeing with the other views): laser data of this view not used", board_idx[i].len(), min_points(kind), vd[i].cands.len(), if pick[i].is_some() { "one" } else { "none" })));
             }
             board_idx[i].clear();
         }

@@ -26,7 +26,7 @@ use super::problem::{Config, ScanProblem, State, I_RB, I_RS, NG};
 use super::{calibrate_scans, cam_slots, clean_scans, scan_fixed, LrfCalibration};
 use super::{LrfKind, LrfOptions};
 use crate::calib::{CenterMode, RangeModel, Warning};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, WarningKind};
 use crate::geometry::Pose;
 use crate::obs::Observations;
 use crate::refine::lm::{covariance, minimize, Normal, Problem};
@@ -351,7 +351,8 @@ pub fn calibrate_scans_with_range_selection(
     } else {
         calibrate_scans(obs, &with_model(opts, sel.chosen))?
     };
-    cal.warnings.push(Warning::global(verdict(&sel)));
+    cal.warnings
+        .push(Warning::new(WarningKind::RangeModel, None, verdict(&sel)));
     Ok((cal, sel))
 }
 

@@ -152,6 +152,14 @@ pub struct LrfViewResult {
     /// 3-D ring-structured scans: rings (beams) with >= 3 board points used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub n_rings: Option<usize>,
+    /// 3-D ring-structured scans: rings that should give >= 3 points inside the printed pattern
+    /// at the calibrated geometry ([`super::coverage`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rings_expected: Option<usize>,
+    /// Those of them that gave fewer than 3 board points (a ring the board's black squares
+    /// absorbed, cut by the stand or the edge guard, or taken as outliers).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rings_missed: Vec<super::coverage::RingCrossing>,
     pub n_outliers: usize,
     pub point_plane_median_mm: Option<f64>,
     pub point_plane_rms_mm: Option<f64>,
@@ -181,7 +189,12 @@ pub struct LrfCalibration {
     pub camera_only: CameraResult,
     pub camera_only_uncertainty: Uncertainty,
     pub views: Vec<LrfViewResult>,
+    /// What changes the result or its trust, one by one.
     pub warnings: Vec<Warning>,
+    /// Routine notes (unrefined corners left out, the orientation convention, ...), counted in
+    /// one entry per kind with the views they name (as [`crate::Calibration::routine`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub routine: Vec<crate::error::RoutineNote>,
     pub board: crate::obs::Board,
     /// Covariance of the 16 global parameters (camera 10 as `calib::PARAM_NAMES[..10]`,
     /// extrinsic CGR increment 3, translation 3).

@@ -127,7 +127,7 @@ pub(super) fn refine_and_write(
                     .max_by(|a, b| a.1.total_cmp(&b.1))
                 {
                     if wm > 6.0 * gm && wm > 3.0 * sig_s {
-                        warnings.push(Warning::view(&obs.views[wi].name, format!("scan board points lie a median {wm:.1} mm from the board plane ({:.0}x the other views): laser data of this view not used", wm / gm)));
+                        warnings.push(Warning::new(WarningKind::Outlier, Some(&obs.views[wi].name), format!("scan board points lie a median {wm:.1} mm from the board plane ({:.0}x the other views): laser data of this view not used", wm / gm)));
                         idx[wi].clear();
                         views_dropped[wi] = true;
                         changed = true;
@@ -209,12 +209,38 @@ pub(super) fn refine_and_write(
         if !opts.allow_degenerate {
             return Err(Error::Undetermined { params, cause, fix });
         }
-        warnings.push(Warning::global(format!(
-            "degenerate (--allow-degenerate): not determined: {params}; {cause}. Fix: {fix}"
-        )));
+        warnings.push(Warning::new(
+            WarningKind::Degenerate,
+            None,
+            format!(
+                "degenerate (--allow-degenerate): not determined: {params}; {cause}. Fix: {fix}"
+            ),
+        ));
         undetermined = names;
     }
     observability(obs, &s, &idx, &c6, kind, &mut warnings);
+    // the rings that should have crossed each board at the calibrated geometry (3-D)
+    let ext_final = Pose { r: s.er, t: s.et };
+    let crossings: Vec<Option<Vec<coverage::RingCrossing>>> = (0..n)
+        .map(|i| {
+            if kind != LrfKind::ThreeD || !use_corners[i] || obs.views[i].scan_points.is_empty() {
+                return None;
+            }
+            let pose = Pose {
+                r: s.rot[i],
+                t: s.trans[i],
+            };
+            let c = coverage::ring_crossings(
+                &obs.views[i].scan_points,
+                &idx[i],
+                &pose,
+                &ext_final,
+                &obs.board,
+                opts.edge_guard_mm,
+            );
+            (!c.is_empty()).then_some(c)
+        })
+        .collect();
     let mut views = Vec::with_capacity(n);
     let (mut all_f, mut c2, mut nc) = (vec![], 0.0, 0usize);
     let mut ranges = vec![];
@@ -257,6 +283,15 @@ pub(super) fn refine_and_write(
             } else {
                 None
             },
+            rings_expected: crossings[i].as_ref().map(|c| {
+                c.iter()
+                    .filter(|r| r.expected_points >= coverage::MIN_RING_POINTS)
+                    .count()
+            }),
+            rings_missed: crossings[i]
+                .as_ref()
+                .map(|c| c.iter().filter(|r| r.missed()).cloned().collect())
+                .unwrap_or_default(),
             n_outliers: n_out[i],
             point_plane_median_mm: (!f.is_empty())
                 .then(|| median(f.iter().map(|x| x.abs()).collect())),
@@ -302,6 +337,11 @@ pub(super) fn refine_and_write(
         n_outlier_points: n_out.iter().sum(),
         closed_form_rms_mm: cf_rms,
     };
+    // routine notes (the camera-only stage's and any of the scanner path's) counted per kind,
+    // as in the 1-D result; the warnings keep what changes the result
+    let mut routine = cal0.routine.clone();
+    crate::error::merge_routine(&mut routine, crate::error::routine_notes(&warnings));
+    warnings.retain(|w| !w.is_routine());
     Ok(LrfCalibration {
         format_version: FORMAT_VERSION,
         status: if undetermined.is_empty() {
@@ -323,6 +363,7 @@ pub(super) fn refine_and_write(
         camera_only_uncertainty: cal0.uncertainty.clone(),
         views,
         warnings,
+        routine,
         board: obs.board,
         covariance: (0..NG)
             .map(|i| (0..NG).map(|j| cov[(i, j)]).collect())

@@ -31,6 +31,9 @@ use nalgebra::{Matrix3, Vector3};
 use plotters::prelude::*;
 use std::fmt::Write;
 
+pub mod photo;
+pub use photo::{Photo, Photos};
+
 use super::data::{bounds, equal_aspect};
 use super::plots::{FONT, TITLE};
 
@@ -214,8 +217,21 @@ fn rotvec_deg(r: &Matrix3<f64>) -> Vector3<f64> {
 }
 
 /// Render the report of a 2-D / 3-D result. `obs`: the observations with the scans the result
-/// came from (adds the per-point residuals and the per-view board point plots).
+/// came from (adds the per-point residuals and the per-view board point plots). The per-view
+/// pictures are drawn on a grey frame; [`render_lrf_html_with_photos`] puts the camera photos
+/// under them.
 pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> String {
+    render_lrf_html_with_photos(cal, obs, &Photos::new())
+}
+
+/// [`render_lrf_html`] with the camera photos of the views (by view name; [`photo::Photo`],
+/// [`photo::photos_of_dataset`] under the `io` feature) under each view's picture of its board
+/// points at the calibrated extrinsic.
+pub fn render_lrf_html_with_photos(
+    cal: &LrfCalibration,
+    obs: Option<&Observations>,
+    photos: &Photos,
+) -> String {
     let kind = kind_of(cal);
     let kname = if kind == LrfKind::TwoD {
         "2-D line scanner"
@@ -329,7 +345,7 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
         m.iterations
     );
 
-    warnings_section(&mut s, &cal.warnings, &[]);
+    warnings_section(&mut s, &cal.warnings, &cal.routine);
 
     // Views
     let scans = obs.map(|o| scans(cal, o));
@@ -387,54 +403,43 @@ pub fn render_lrf_html(cal: &LrfCalibration, obs: Option<&Observations>) -> Stri
 
     // Board points per view
     let _ = writeln!(s, "<h2 id=\"board-points\">Board points per view</h2>");
-    match &scans {
-        None => {
-            let _ = writeln!(s, "<p id=\"no-scans\">The scans are not available to the report (give the observations / dataset: <code>lrfcal report RESULT --dataset DIR</code>); the indices of the board points are in the views table.</p>");
+    let _ = writeln!(
+        s,
+        "<p>Per view, the camera {} with the printed pattern's outline at the view's calibrated pose (blue), the scan points taken as the board's projected into it at the calibrated extrinsic and camera (orange), and, dashed red, the rings that should have crossed the pattern by that geometry but gave fewer than 3 board points. {}</p>",
+        if photos.is_empty() { "image frame (photos not given to the report: grey)" } else { "photo" },
+        match &scans {
+            None => "The scans are not available to the report (give the observations / dataset: <code>lrfcal report RESULT --dataset DIR</code>): only the outline is drawn; the indices of the board points are in the views table.".to_string(),
+            Some(_) if kind == LrfKind::TwoD => format!("Beside it, the top view of the scan plane around the board: red the board points, grey the rest of the scan (at most {MAX_DRAWN} drawn); the dashed line is where the camera's board plane, mapped by the extrinsic, cuts the scan plane."),
+            Some(_) => format!("Beside it, the cloud around the board as the sensor sees it (azimuth to the left, elevation up, deg): red the board points, grey the rest (at most {MAX_DRAWN} drawn)."),
         }
-        Some(sc) => {
-            let _ = writeln!(
-                s,
-                "<p>Red: the scan points taken as the board's (after outlier rejection); grey: the rest of the scan (at most {MAX_DRAWN} drawn). {}</p>",
+    );
+    if obs.is_none() {
+        let _ = writeln!(
+            s,
+            "<p id=\"no-scans\">No scans: the pictures show the pattern's outline only.</p>"
+        );
+    }
+    let _ = writeln!(s, "<div class=\"grid\">");
+    for (i, rv) in cal.views.iter().enumerate() {
+        let v = scans
+            .as_ref()
+            .and_then(|sc| sc.iter().find(|v| v.view == i));
+        let (pic, drawn) = photo::view_picture(cal, rv, v, photos.get(&rv.name));
+        let cap = photo::caption(rv, &drawn, v);
+        let side = match v {
+            Some(v) if !v.mismatch && !rv.board_point_indices.is_empty() => {
                 if kind == LrfKind::TwoD {
-                    "Top view of the scan plane around the board; the dashed line is where the camera's board plane, mapped by the extrinsic, cuts the scan plane."
-                } else {
-                    "The cloud around the board as the sensor sees it (azimuth to the left, elevation up, deg), and the board points projected into the camera image at the calibrated extrinsic (orange; blue: the printed pattern's outline at the calibrated pose)."
-                }
-            );
-            let _ = writeln!(s, "<div class=\"grid\">");
-            for v in sc {
-                let rv = &cal.views[v.view];
-                let cap = if v.mismatch {
-                    format!(
-                        "{}: the board indices do not fit this scan ({} points): not the data of this result",
-                        rv.name,
-                        v.points.len()
-                    )
-                } else {
-                    format!(
-                        "{}: {} board points of {} scan points{}",
-                        rv.name,
-                        rv.board_point_indices.len(),
-                        v.points.len(),
-                        if rv.laser_used {
-                            ""
-                        } else {
-                            " (laser data not used)"
-                        }
-                    )
-                };
-                let body = if v.mismatch || rv.board_point_indices.is_empty() {
-                    "<div class=\"warn\">no board points in this scan</div>".to_string()
-                } else if kind == LrfKind::TwoD {
                     scan_2d(cal, rv, v)
                 } else {
-                    format!("{}{}", scan_3d(rv, v), scan_in_image(cal, rv, v))
-                };
-                figure(&mut s, &format!("scan-{}", v.view), &cap, &body);
+                    scan_3d(rv, v)
+                }
             }
-            let _ = writeln!(s, "</div>");
-        }
+            Some(_) => "<div class=\"warn\">no board points in this scan</div>".to_string(),
+            None => String::new(),
+        };
+        figure(&mut s, &format!("scan-{i}"), &cap, &format!("{pic}{side}"));
     }
+    let _ = writeln!(s, "</div>");
     page_foot(
         &mut s,
         &format!("2-D/3-D result format {}", cal.format_version),
@@ -642,71 +647,6 @@ fn scan_2d(cal: &LrfCalibration, rv: &LrfViewResult, v: &ViewScan) -> String {
                 )?;
             }
         }
-        Ok(())
-    })
-}
-
-/// Orange in the image overlay (not the scan plot's red).
-const ORANGE: RGBColor = RGBColor(255, 140, 0);
-
-/// The view's board points projected into the camera image at the calibrated extrinsic and
-/// camera (orange), inside the printed pattern's outline at the view's pose (blue): where the
-/// LiDAR saw the board, as the camera sees it.
-fn scan_in_image(cal: &LrfCalibration, rv: &LrfViewResult, v: &ViewScan) -> String {
-    let [iw, ih] = cal.camera.image_size;
-    let (iw, ih) = (iw.max(1) as f64, ih.max(1) as f64);
-    let w = 440u32;
-    let h = ((w as f64 - 60.0) * ih / iw + 90.0).round() as u32;
-    let cam = crate::validate::camera_of_result(&cal.camera);
-    let e = cal.extrinsic();
-    let px: Vec<(f64, f64)> = rv
-        .board_point_indices
-        .iter()
-        .filter_map(|&k| {
-            let q = e.r * Vector3::from(*v.points.get(k)?) + e.t;
-            if q.z <= 0.0 {
-                return None;
-            }
-            let x = cam.project(&q)?;
-            Some((x.x, x.y))
-        })
-        .collect();
-    // the printed pattern's outline at the view's calibrated pose (from the result alone, so the
-    // page does not depend on where the observations came from)
-    let sq = cal.board.square_mm;
-    let (x1, y1) = (cal.board.cols as f64 * sq, cal.board.rows as f64 * sq);
-    let outline: Vec<(f64, f64)> = rv
-        .pose
-        .as_ref()
-        .map(|pr| {
-            let pose = Pose::from(pr);
-            [(-sq, -sq), (x1, -sq), (x1, y1), (-sq, y1), (-sq, -sq)]
-                .iter()
-                .filter_map(|&(x, y)| {
-                    let q = cam.project(&pose.apply(&Vector3::new(x, y, 0.0)))?;
-                    Some((q.x, q.y))
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    svg(&format!("image {}", rv.name), w, h, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(format!("{}: board points in the image", rv.name), TITLE)
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..iw, ih..0.0)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_label_formatter(&|y| format!("{y:.0}"))
-            .label_style(FONT)
-            .draw()?;
-        chart.draw_series(std::iter::once(PathElement::new(outline.clone(), BLUE)))?;
-        chart.draw_series(
-            every(px.len(), MAX_DRAWN).map(|k| Circle::new(px[k], 1, ORANGE.filled())),
-        )?;
         Ok(())
     })
 }

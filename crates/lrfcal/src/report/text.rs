@@ -93,10 +93,23 @@ pub fn scanner_summary(c: &LrfCalibration) -> String {
         "{:<16} {:>7} {:>6} {:>8} {:>6} {:>8} {:>9} {:>9}  laser",
         "view", "corners", "cands", "board", "rings", "outliers", "med mm", "rms mm"
     );
+    if c.views.iter().any(|v| v.rings_expected.is_some()) {
+        let _ = writeln!(s, "(rings: with >= 3 board points / expected to cross the pattern at the calibrated extrinsic)");
+    }
     for v in &c.views {
         let f = |x: Option<f64>| x.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into());
+        let missed = if v.rings_missed.is_empty() {
+            String::new()
+        } else {
+            let r: Vec<String> = v
+                .rings_missed
+                .iter()
+                .map(|m| format!("{} ({:+.1} deg)", m.ring, m.elevation_deg))
+                .collect();
+            format!("; rings that missed: {}", r.join(", "))
+        };
         let why = if v.laser_used {
-            "used".to_string()
+            format!("used{missed}")
         } else {
             format!(
                 "NOT USED: {}",
@@ -105,7 +118,7 @@ pub fn scanner_summary(c: &LrfCalibration) -> String {
                 } else {
                     "the board was not found in the image"
                 })
-            )
+            ) + &missed
         };
         let _ = writeln!(
             s,
@@ -114,9 +127,12 @@ pub fn scanner_summary(c: &LrfCalibration) -> String {
             v.n_corners,
             v.n_candidates,
             v.n_board_points,
-            v.n_rings
-                .map(|r| r.to_string())
-                .unwrap_or_else(|| "-".into()),
+            match (v.n_rings, v.rings_expected) {
+                (Some(r), Some(e)) => format!("{r}/{e}"),
+                (Some(r), None) => r.to_string(),
+                (None, Some(e)) => format!("0/{e}"),
+                (None, None) => "-".into(),
+            },
             v.n_outliers,
             f(v.point_plane_median_mm),
             f(v.point_plane_rms_mm)
