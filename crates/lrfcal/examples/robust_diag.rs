@@ -8,11 +8,12 @@ use lrfcal::study::robust::RobustRig;
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let rig = match a.get(1).map(String::as_str) {
-        Some("table4") => RobustRig::Table4,
-        Some("wide") => RobustRig::Wide,
-        Some("altimeter") => RobustRig::Altimeter,
-        _ => RobustRig::Table2,
+    let Some(rig) = RobustRig::from_name(a.get(1).map_or("table2", String::as_str)) else {
+        eprintln!(
+            "unknown rig {:?}: one of table2, table4, wide, altimeter",
+            a[1]
+        );
+        std::process::exit(2);
     };
     let trials: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(50);
     let drops = a.get(3).is_some_and(|s| s == "drops");

@@ -5,11 +5,12 @@ use lrfcal::study::robust::{planted_set, RobustConfig, RobustRig};
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let rig = match a.get(1).map(String::as_str) {
-        Some("table4") => RobustRig::Table4,
-        Some("wide") => RobustRig::Wide,
-        Some("altimeter") => RobustRig::Altimeter,
-        _ => RobustRig::Table2,
+    let Some(rig) = RobustRig::from_name(a.get(1).map_or("table2", String::as_str)) else {
+        eprintln!(
+            "unknown rig {:?}: one of table2, table4, wide, altimeter",
+            a[1]
+        );
+        std::process::exit(2);
     };
     let trial: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
     let cfg = RobustConfig {

@@ -146,3 +146,48 @@ fn no_ranges_is_undetermined_unless_camera_only() {
     assert_eq!(cal.status, "ok");
     assert!((cal.camera.fx - 850.0).abs() < 20.0, "fx {}", cal.camera.fx);
 }
+
+/// Issue 15 item 3: a spot's covariance from the spot fit is its weight, not only its shape.
+/// The same set twice, one spot moved 4 px off; in the second set that spot's covariance is
+/// 100x the others'. The moved spot pulls the beam (against the clean set's fit) in the first;
+/// with its covariance 100x it must pull less than a third as much (weight 1/100: about 1/100 of
+/// the pull; with the covariance used as a shape only, the pull is the same).
+#[test]
+fn a_spot_with_a_larger_covariance_moves_the_beam_less() {
+    let (mut clean, _) = Rig::table2()
+        .simulate(12, Noise::new(0.5, 0.5, 1.0), 5, false)
+        .expect("simulate");
+    for v in &mut clean.views {
+        v.laser_px_cov = Some([[0.25, 0.02], [0.02, 0.3]]);
+    }
+    let opts = Options {
+        reject_outliers: false,
+        ..Options::default()
+    };
+    let j = 3;
+    let mut moved = clean.clone();
+    let p = moved.views[j].laser_px.as_mut().expect("spot");
+    p[0] += 4.0;
+    let mut wide = moved.clone();
+    wide.views[j].laser_px_cov = Some([[25.0, 2.0], [2.0, 30.0]]);
+    let beam = |o: &lrfcal::obs::Observations| {
+        let c = calibrate(o, &opts).expect("calibrate");
+        let b = c.beam().expect("beam");
+        (b.origin, b.direction.normalize())
+    };
+    let (o0, d0) = beam(&clean);
+    let pull = |o: &lrfcal::obs::Observations| {
+        let (o1, d1) = beam(o);
+        ((o1 - o0).norm(), d1.angle(&d0))
+    };
+    let (po, pd) = pull(&moved);
+    let (wo, wd) = pull(&wide);
+    assert!(
+        po > 0.05 && pd > 1e-5,
+        "the moved spot pulls: {po} mm, {pd} rad"
+    );
+    assert!(
+        wo < po / 3.0 && wd < pd / 3.0,
+        "covariance 100x: pull {wo:.3} mm / {wd:.2e} rad vs {po:.3} mm / {pd:.2e} rad"
+    );
+}

@@ -139,7 +139,7 @@ pub(super) fn inflate_to_sandwich(obs: &Observations, sol: &Solution, cal: &mut 
     cal.warnings.push(Warning::global(format!(
         "the views' residuals spread more than the noise model says (per-view sandwich covariance beyond the model's at 1 %): the std of {} is scaled up to it (noise that differs between views, or errors correlated within a view: board flex, corner bias, lens model misfit)",
         named.join(", ")
-    )));
+    )).of_kind(WarningKind::Degenerate));
 }
 
 /// The Cramer-Rao bound of this model for simulated data: the covariance of the ML estimate at the
@@ -150,6 +150,17 @@ pub fn cramer_rao(
     truth: &crate::sim::Truth,
     noise: &crate::sim::Noise,
     opts: &Options,
+) -> Option<(Uncertainty, DMatrix<f64>)> {
+    cramer_rao_with(obs, truth, noise, opts, None)
+}
+
+/// [`cramer_rao`], also writing each range's leverage `h_ii` into `leverage_out`.
+fn cramer_rao_with(
+    obs: &Observations,
+    truth: &crate::sim::Truth,
+    noise: &crate::sim::Noise,
+    opts: &Options,
+    leverage_out: Option<&mut Vec<Option<f64>>>,
 ) -> Option<(Uncertainty, DMatrix<f64>)> {
     let n = obs.views.len();
     let [w, h] = obs.image_size;
@@ -174,6 +185,7 @@ pub fn cramer_rao(
         w_corner: 1.0 / noise.corner_px.max(1e-9),
         w_spot: 1.0 / noise.spot_px.max(1e-9),
         w_range: 1.0 / noise.range_mm.max(1e-9),
+        view_corner_w: Vec::new(),
         huber: None,
     };
     let usage = Usage {
@@ -186,7 +198,38 @@ pub fn cramer_rao(
     p.linearize(&state, &mut ne);
     ne.fix(&fixed);
     let (cov, _) = covariance(&ne, &fixed)?;
+    if let Some(out) = leverage_out {
+        let spot_all: Vec<bool> = p.usage.spot.clone();
+        let range_all: Vec<bool> = p.usage.range.clone();
+        if let Some(hat) = crate::refine::robust::laser_hat(&p, &state, &spot_all, &range_all) {
+            *out = hat.range.iter().map(|r| r.map(|x| x.1)).collect();
+        }
+    }
     Some((uncertainty_of(&cov, &cfg, 1.0), cov))
+}
+
+/// The standard deviation (mm) of each range's prediction from all the other data at the
+/// truth with the true noise: `sigma_r / sqrt(1 - h_ii)`, `h_ii` the range's leverage in the
+/// Cramer-Rao fit ([`cramer_rao`]). A gross error is detectable at the rate alpha = 0.1 %
+/// (two-sided) with 80 % power when it exceeds Baarda's minimal detectable bias
+/// `(3.29 + 0.84) = 4.13` times this (Baarda 1968; `None`: the view has no range, or the
+/// normal equations are singular).
+pub fn range_prediction_std(
+    obs: &Observations,
+    truth: &crate::sim::Truth,
+    noise: &crate::sim::Noise,
+    opts: &Options,
+) -> Vec<Option<f64>> {
+    let mut lev = vec![None; obs.views.len()];
+    if cramer_rao_with(obs, truth, noise, opts, Some(&mut lev)).is_none() {
+        return vec![None; obs.views.len()];
+    }
+    lev.iter()
+        .map(|h| {
+            h.filter(|h| *h < 1.0)
+                .map(|h| noise.range_mm / (1.0 - h).sqrt())
+        })
+        .collect()
 }
 
 /// Degeneracy read off the refined covariance (not thresholds on the inputs): a parameter whose
@@ -201,7 +244,7 @@ pub(super) fn degeneracy_warnings(
     if cov.iter().any(|x| !x.is_finite()) {
         warnings.push(Warning::global(
             "degenerate: the normal equations are singular, some parameter is not determined by these views; vary the board tilt and distance".into(),
-        ));
+        ).of_kind(WarningKind::Degenerate));
         return;
     }
     let sd = |k: usize| cov[(k, k)].max(0.0).sqrt();
@@ -211,7 +254,7 @@ pub(super) fn degeneracy_warnings(
             "degenerate: focal length unobserved (std {:.1} px = {:.1}%): boards nearly parallel to each other; tilt the board 20-45 degrees about different axes",
             sd(I_FU),
             100.0 * sd(I_FU) / f
-        )));
+        )).of_kind(WarningKind::Degenerate));
     }
     let w = image_size[0].max(image_size[1]) as f64;
     if sd(I_U0) > 0.02 * w || sd(I_V0) > 0.02 * w {
@@ -219,7 +262,7 @@ pub(super) fn degeneracy_warnings(
             "degenerate: principal point poorly observed (std {:.1}, {:.1} px): boards nearly parallel to each other; tilt the board about both image axes",
             sd(I_U0),
             sd(I_V0)
-        )));
+        )).of_kind(WarningKind::Degenerate));
     }
     if let Some(l) = laser {
         let d = Vector3::from(l.direction);
@@ -231,12 +274,12 @@ pub(super) fn degeneracy_warnings(
         if dir > 5.0 {
             warnings.push(Warning::global(format!(
                 "degenerate: beam direction unobserved (std {dir:.1} deg): the spots are too close together; place the board at several distances along the beam"
-            )));
+            )).of_kind(WarningKind::Degenerate));
         }
         if along > 50.0 {
             warnings.push(Warning::global(format!(
                 "degenerate: beam origin along the beam unobserved (std {along:.0} mm): vary the board distance between views"
-            )));
+            )).of_kind(WarningKind::Degenerate));
         }
     }
 }

@@ -27,7 +27,7 @@ pub use writeup::*;
 
 use crate::camera::{Brown, Camera, Distortion, Division, Intrinsics, ModelKind};
 pub use crate::error::Warning;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, WarningKind};
 use crate::geometry::{Pose, PoseRecord};
 use crate::init::{linear_estimate_with_noise, LinearEstimate};
 use crate::laser::Beam;

@@ -83,6 +83,11 @@ pub struct Options {
     /// `range_model`: the model as given.
     #[serde(default = "yes")]
     pub range_model_auto: bool,
+    /// Give each view's corners their own noise level when Bartlett's test says the views'
+    /// corner noise differs (at [`crate::calib::VIEW_NOISE_ALPHA`]; default); `false`: one
+    /// corner sigma for every view.
+    #[serde(default = "yes")]
+    pub corner_noise_per_view: bool,
     /// A camera calibration on purpose: the laser data are left out and the laser is not
     /// reported (without it, a 1-D run with no range is refused as undetermined).
     #[serde(default)]
@@ -115,6 +120,7 @@ impl Default for Options {
             estimate_range_noise: true,
             outlier_alpha: 1e-3,
             range_model_auto: true,
+            corner_noise_per_view: true,
             camera_only: false,
             allow_degenerate: false,
             huber: None,

@@ -37,9 +37,10 @@ pub(super) fn with_centre_fallback(
     }
     let mut cal = cal;
     cal.status = "degenerate".into();
-    cal.warnings.push(Warning::global(format!(
-        "--allow-degenerate: written although {e}"
-    )));
+    cal.warnings.push(
+        Warning::global(format!("--allow-degenerate: written although {e}"))
+            .of_kind(WarningKind::Degenerate),
+    );
     Ok((cal, obs, sol))
 }
 
@@ -69,13 +70,17 @@ pub(super) fn centre_fallback_inner(obs_in: &Observations, opts: &Options) -> Re
         ..opts.clone()
     };
     if let Ok((mut t, o, s, u)) = calibrate_once(obs_in, &tied) {
-        t.warnings.push(Warning::global(format!(
-            "{why}. Fell back: this result has the centre tied to the principal point"
-        )));
+        t.warnings.push(
+            Warning::global(format!(
+                "{why}. Fell back: this result has the centre tied to the principal point"
+            ))
+            .of_kind(WarningKind::Fallback),
+        );
         return Ok((t, o, s, u));
     }
     let mut cal = cal;
-    cal.warnings.push(Warning::global(why));
+    cal.warnings
+        .push(Warning::global(why).of_kind(WarningKind::Degenerate));
     Ok((cal, obs, sol, und))
 }
 
@@ -125,7 +130,7 @@ pub(super) fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<At
         .and_then(crate::checks::unit_message)
         .filter(|(_, known)| *known);
     if let Some((w, _)) = &unit {
-        warnings.push(Warning::global(w.clone()));
+        warnings.push(Warning::global(w.clone()).of_kind(WarningKind::RangeModel));
     }
     let n = obs.views.len();
     let [w, h] = obs.image_size;
@@ -152,9 +157,12 @@ pub(super) fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<At
             *f = true;
         }
         if opts.camera_only {
-            warnings.push(Warning::global(
-                "--camera-only: laser data left out, camera calibration only".into(),
-            ));
+            warnings.push(
+                Warning::global(
+                    "--camera-only: laser data left out, camera calibration only".into(),
+                )
+                .of_kind(WarningKind::Outlier),
+            );
         } else {
             let ranges = obs.views.iter().filter(|v| v.range_mm.is_some()).count();
             let cause = if ranges == 0 {
@@ -177,9 +185,12 @@ pub(super) fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<At
                 cause,
                 fix: "give a range for every view (ranges.csv / range_mm), or pass --camera-only to calibrate the camera alone".into(),
             });
-            warnings.push(Warning::global(
-                "laser not calibrated: no beam could be estimated from the data".into(),
-            ));
+            warnings.push(
+                Warning::global(
+                    "laser not calibrated: no beam could be estimated from the data".into(),
+                )
+                .of_kind(WarningKind::Fallback),
+            );
         }
     }
     // For a 1-D LRF the origin O is the range-zero point: moving it along the beam changes every
@@ -191,7 +202,7 @@ pub(super) fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<At
         RangeModel::Offset | RangeModel::OffsetScale if has_beam => {
             warnings.push(Warning::global(
                 "range offset not identifiable for a 1-D LRF: it is the beam origin's position along the beam (the origin is the LRF's zero point); fitting without a separate offset".into(),
-            ));
+            ).of_kind(WarningKind::RangeModel));
             effective_range_model(opts.range_model, true)
         }
         m => m,
@@ -207,7 +218,7 @@ pub(super) fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<At
     if has_beam && !fix_s {
         warnings.push(Warning::global(
             "a range scale and the board's square size are not separable (scaling the scene changes no image): the scale is relative to the board's stated square size".into(),
-        ));
+        ).of_kind(WarningKind::RangeModel));
     }
     let usage = Usage {
         corners: lin.poses.iter().map(|p| p.is_some()).collect(),
@@ -250,6 +261,7 @@ pub(super) fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<At
         w_corner: w_c,
         w_spot: w_s,
         w_range: w_r,
+        view_corner_w: Vec::new(),
         huber: opts.huber,
     };
     let sol = if opts.linear_only {
@@ -282,7 +294,8 @@ pub(super) fn calibrate_once(obs_in: &Observations, opts: &Options) -> Result<At
     // unit named above: say how the readings scale with the distances between the laser points
     if unit.is_none() && ranges_misfit(&cal) {
         if let Some(w) = crate::checks::range_unit_in(&obs, &cal) {
-            cal.warnings.push(Warning::global(w));
+            cal.warnings
+                .push(Warning::global(w).of_kind(WarningKind::RangeModel));
         }
     }
     Ok((cal, obs, sol, undetermined))

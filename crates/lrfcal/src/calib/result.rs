@@ -26,6 +26,16 @@ pub struct NoiseReport {
     pub range_mm: Option<NoiseLevel>,
     /// False-alarm rate per datum of the outlier tests.
     pub outlier_alpha: f64,
+    /// Per view (in view order; `None` for a view not in use): its own corner sigma (px), when
+    /// the views' corner noise differs (Bartlett's test at [`VIEW_NOISE_ALPHA`]: the views
+    /// then are variance components of their own); absent when one pooled corner sigma
+    /// (`corner_px`) is used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corner_px_per_view: Option<Vec<Option<f64>>>,
+    /// Bartlett's test of equal corner noise over the views: the p-value (a small one: the
+    /// views differ).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corner_views_equal_p: Option<f64>,
 }
 
 /// Camera part of the result.

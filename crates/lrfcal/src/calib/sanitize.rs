@@ -60,29 +60,38 @@ pub fn sanitize(obs: &Observations) -> Result<(Observations, Vec<Warning>)> {
             }
         }
         if bad > 0 {
-            warns.push(Warning::view(
-                &v.name,
-                format!("{bad} corners NaN or outside the image: ignored"),
-            ));
+            warns.push(
+                Warning::view(
+                    &v.name,
+                    format!("{bad} corners NaN or outside the image: ignored"),
+                )
+                .of_kind(WarningKind::DatasetEntry),
+            );
         }
         if let Some(p) = v.laser_px {
             if !(p[0].is_finite() && p[1].is_finite() && inside(&p)) {
-                warns.push(Warning::view(
-                    &v.name,
-                    format!(
-                        "laser spot ({}, {}) NaN or outside the image: ignored",
-                        p[0], p[1]
-                    ),
-                ));
+                warns.push(
+                    Warning::view(
+                        &v.name,
+                        format!(
+                            "laser spot ({}, {}) NaN or outside the image: ignored",
+                            p[0], p[1]
+                        ),
+                    )
+                    .of_kind(WarningKind::DatasetEntry),
+                );
                 v.laser_px = None;
             }
         }
         if let Some(r) = v.range_mm {
             if !(r.is_finite() && r > 0.0) {
-                warns.push(Warning::view(
-                    &v.name,
-                    format!("range {r} mm is not a positive number: ignored"),
-                ));
+                warns.push(
+                    Warning::view(
+                        &v.name,
+                        format!("range {r} mm is not a positive number: ignored"),
+                    )
+                    .of_kind(WarningKind::DatasetEntry),
+                );
                 v.range_mm = None;
             }
         }
@@ -122,6 +131,6 @@ pub(super) fn auto_invisible(obs: &mut Observations, warnings: &mut Vec<Warning>
         }
         warnings.push(Warning::global(format!(
             "--laser auto: only {spots} of {boards} boards show a laser spot, so the beam is taken as invisible and those spots are ignored (reflections?); use --laser visible to use them"
-        )));
+        )).of_kind(WarningKind::Fallback));
     }
 }

@@ -12,6 +12,31 @@ pub(super) const MIN_REDUNDANCY: f64 = 3.0;
 pub(super) const SCALE_Z: f64 = 2.576;
 pub(super) const SCALE_STD_MAX: f64 = 0.01;
 
+/// Rate of Bartlett's test of equal corner noise over the views: below it each view's corners
+/// get their own variance component, otherwise one pooled corner sigma.
+pub const VIEW_NOISE_ALPHA: f64 = 0.01;
+
+/// Bartlett's test of equal variances: `(v_i, r_i)` the groups' variance estimates and their
+/// dof. Returns the p-value of `M / C ~ chi-square(k - 1)`, `M = R ln v_p - sum r_i ln v_i`,
+/// `C = 1 + (sum 1 / r_i - 1 / R) / (3 (k - 1))`, `v_p = sum r_i v_i / R` (Bartlett 1937).
+pub fn bartlett_p(groups: &[(f64, f64)]) -> Option<f64> {
+    let g: Vec<(f64, f64)> = groups
+        .iter()
+        .copied()
+        .filter(|(v, r)| *v > 0.0 && v.is_finite() && *r >= 1.0)
+        .collect();
+    let k = g.len();
+    if k < 2 {
+        return None;
+    }
+    let rt: f64 = g.iter().map(|x| x.1).sum();
+    let vp = g.iter().map(|x| x.0 * x.1).sum::<f64>() / rt;
+    let m = rt * vp.ln() - g.iter().map(|x| x.1 * x.0.ln()).sum::<f64>();
+    let c = 1.0 + (g.iter().map(|x| 1.0 / x.1).sum::<f64>() - 1.0 / rt) / (3.0 * (k - 1) as f64);
+    let df = (k - 1) as f64;
+    Some(crate::refine::robust::f_sf(m / c / df, df, f64::INFINITY))
+}
+
 /// Outcome of one variance-component fit.
 pub(super) struct VceFit {
     pub(super) hat: Option<crate::refine::robust::LaserHat>,
@@ -50,13 +75,17 @@ pub(super) fn fit_vce(
         *iters += rep.iterations;
         s = s1;
         let hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
-        // corner residual sums (whitened with the current weight)
-        let (mut sc, mut nc, mut nv) = (0.0, 0usize, 0usize);
+        // corner residual sums (px^2), per view
+        let (mut scp, mut nc, mut nv) = (0.0, 0usize, 0usize);
+        let mut view_ss = vec![(0.0, 0usize); n];
         for i in 0..n {
             if usage.corners[i] {
                 nv += 1;
                 for (_, c) in &p.raw_residuals(&s, i).corners {
-                    sc += (c[0] * c[0] + c[1] * c[1]) * cfg.w_corner * cfg.w_corner;
+                    let e2 = c[0] * c[0] + c[1] * c[1];
+                    scp += e2;
+                    view_ss[i].0 += e2;
+                    view_ss[i].1 += 2;
                     nc += 2;
                 }
             }
@@ -83,12 +112,38 @@ pub(super) fn fit_vce(
         }
         let r_s = ns as f64 - ts;
         let r_r = nr as f64 - tr;
-        let r_c = nc as f64 - (n_free as f64 - ts - tr).max(0.0);
+        let share = (n_free as f64 - ts - tr).max(0.0);
+        let r_c = nc as f64 - share;
         let sig_c_old = 1.0 / cfg.w_corner;
         let sig_c = if r_c >= 1.0 {
-            (sig_c_old * (sc / r_c).sqrt()).max(1e-6)
+            (scp / r_c).sqrt().max(1e-6)
         } else {
             sig_c_old
+        };
+        // Per view: its corners' variance `v_i = sum e^2 / r_i` with its redundancy `r_i` (its
+        // corners less its pose and its share of the rest, in proportion to its corners; the
+        // r_i add up to r_c). Bartlett's test on the (v_i, r_i) decides whether the views
+        // differ: then each view is its own variance component (weight 1 / sqrt(v_i)).
+        let view_var: Vec<Option<(f64, f64)>> = (0..n)
+            .map(|i| {
+                let (ss, m) = view_ss[i];
+                let r = m as f64 - share * m as f64 / (nc.max(1) as f64);
+                (usage.corners[i] && m > 0 && r >= 1.0).then(|| (ss / r, r))
+            })
+            .collect();
+        let views_p = if opts.corner_noise_per_view && r_c >= 1.0 {
+            bartlett_p(&view_var.iter().flatten().copied().collect::<Vec<_>>())
+        } else {
+            None
+        };
+        let per_view = views_p.is_some_and(|p| p < VIEW_NOISE_ALPHA);
+        let view_w: Vec<f64> = if per_view {
+            view_var
+                .iter()
+                .map(|v| v.map_or(1.0, |(v, _)| sig_c / v.sqrt().max(1e-6)))
+                .collect()
+        } else {
+            Vec::new()
         };
         let level = |value: f64, est: bool, source: &str, r: f64, n: usize| NoiseLevel {
             value,
@@ -139,10 +194,17 @@ pub(super) fn fit_vce(
             level(opts.sigma_range_mm, false, "prior", r_r, nr)
         };
         let moved = |new: f64, w: f64| ((new * w) - 1.0).abs() > 5e-3;
-        let changed = moved(corner.value, cfg.w_corner)
+        let view_moved = view_w.len() != cfg.view_corner_w.len()
+            || view_w
+                .iter()
+                .zip(&cfg.view_corner_w)
+                .any(|(a, b)| (a / b - 1.0).abs() > 5e-3);
+        let changed = view_moved
+            || moved(corner.value, cfg.w_corner)
             || (ns > 0 && moved(spot.value, cfg.w_spot))
             || (nr > 0 && moved(range.value, cfg.w_range));
         cfg.w_corner = 1.0 / corner.value;
+        cfg.view_corner_w = view_w;
         cfg.w_spot = 1.0 / spot.value;
         cfg.w_range = 1.0 / range.value;
         let noise = NoiseReport {
@@ -150,6 +212,9 @@ pub(super) fn fit_vce(
             spot_px: (ns > 0).then_some(spot),
             range_mm: (nr > 0).then_some(range),
             outlier_alpha: opts.outlier_alpha,
+            corner_px_per_view: per_view
+                .then(|| view_var.iter().map(|v| v.map(|(v, _)| v.sqrt())).collect()),
+            corner_views_equal_p: views_p,
         };
         let fit = VceFit { hat, noise };
         if !changed {

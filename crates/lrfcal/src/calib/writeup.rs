@@ -111,7 +111,7 @@ pub(super) fn write_up(
             warnings.push(Warning::global(format!(
                 "distortion centre and principal point are {:.0}% correlated: the data barely separate them (std u0 {:.1} px, du {:.1} px); add views with the board near the image corners, or tie the distortion centre to the principal point",
                 worst * 100.0, unc.cx, unc.distortion_center[0]
-            )));
+            )).of_kind(WarningKind::Degenerate));
         }
     }
     let cam_res = CameraResult::of_camera(&camera, obs.image_size);
@@ -147,9 +147,12 @@ pub(super) fn write_up(
     degeneracy_warnings(&cov, &camera, obs.image_size, laser.as_ref(), &mut warnings);
     let used_views = sol.usage.corners.iter().filter(|u| **u).count();
     if used_views < 3 {
-        warnings.push(Warning::global(format!(
-            "only {used_views} views survived: the result is not trustworthy"
-        )));
+        warnings.push(
+            Warning::global(format!(
+                "only {used_views} views survived: the result is not trustworthy"
+            ))
+            .of_kind(WarningKind::Degenerate),
+        );
     }
     let routine = crate::error::routine_notes(&warnings);
     warnings.retain(|w| !w.is_routine());

@@ -65,6 +65,7 @@ pub(super) fn model_cfg(o: &Options, scale: f64) -> crate::refine::model::Config
         w_corner: 1.0,
         w_spot: 1.0,
         w_range: 1.0,
+        view_corner_w: Vec::new(),
         huber: None,
     }
 }

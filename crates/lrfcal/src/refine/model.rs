@@ -48,6 +48,16 @@ pub struct Config {
     pub w_range: f64,
     /// Huber threshold on weighted residuals (`None`: plain least squares).
     pub huber: Option<f64>,
+    /// Per view: the factor of `w_corner` for that view's corners (its own corner noise,
+    /// variance components per view); empty (or a missing entry): 1.
+    pub view_corner_w: Vec<f64>,
+}
+
+impl Config {
+    /// The corner weight (1 / sigma) of view `i`: `w_corner` times the view's factor.
+    pub fn w_corner_of(&self, i: usize) -> f64 {
+        self.w_corner * self.view_corner_w.get(i).copied().unwrap_or(1.0)
+    }
 }
 
 /// Which measurements of each view enter the cost.
@@ -63,28 +73,59 @@ pub struct JointProblem<'a> {
     pub cfg: Config,
     pub usage: Usage,
     board: Vec<Vector3<f64>>,
-    /// Per view: lower-triangular `L^-1` of the spot's covariance *shape* (the detector's
-    /// `laser_px_cov` scaled to unit determinant; identity when unknown). The spot residual enters
-    /// as `w_spot L^-1 (x - x_obs)`, so `w_spot` stays 1 / (spot sigma in px).
+    /// Per view: lower-triangular `L^-1` of the spot's covariance relative to the set's typical
+    /// spot ([`spot_whiteners`]: the detector's `laser_px_cov` over the median of
+    /// `sqrt(det)` of the known ones; identity when unknown). The spot residual enters as
+    /// `w_spot L^-1 (x - x_obs)`: the covariance is the weight, shape *and* size (a spot with a
+    /// 10x larger covariance counts 10x less), and the spot group's variance factor from the
+    /// data (`w_spot^-2`, variance components) scales them all, so `w_spot` stays 1 / (the
+    /// typical spot's sigma in px).
     pub spot_white: Vec<[[f64; 2]; 2]>,
 }
 
-/// `L^-1` of a 2x2 covariance scaled to unit determinant (identity if it is not positive
-/// definite or absent).
-pub fn shape_whitener(cov: Option<[[f64; 2]; 2]>) -> [[f64; 2]; 2] {
-    let id = [[1.0, 0.0], [0.0, 1.0]];
-    let Some(c) = cov else { return id };
+/// `sqrt(det)` of a 2x2 covariance when it is a usable one (finite, positive definite).
+fn cov_size(c: &[[f64; 2]; 2]) -> Option<f64> {
     let (a, b, d) = (c[0][0], 0.5 * (c[0][1] + c[1][0]), c[1][1]);
     let det = a * d - b * b;
-    if !(a.is_finite() && b.is_finite() && d.is_finite() && a > 0.0 && det > 0.0) {
+    (a.is_finite() && b.is_finite() && d.is_finite() && a > 0.0 && det > 0.0).then(|| det.sqrt())
+}
+
+/// `L^-1` of a 2x2 covariance divided by `k` (`L L^T = cov / k`); identity if it is not positive
+/// definite or absent.
+pub fn whitener(cov: Option<[[f64; 2]; 2]>, k: f64) -> [[f64; 2]; 2] {
+    let id = [[1.0, 0.0], [0.0, 1.0]];
+    let Some(c) = cov else { return id };
+    if cov_size(&c).is_none() || !(k > 0.0 && k.is_finite()) {
         return id;
     }
-    let k = det.sqrt();
-    let (a, b, d) = (a / k, b / k, d / k);
+    let (a, b, d) = (c[0][0] / k, 0.5 * (c[0][1] + c[1][0]) / k, c[1][1] / k);
     let l11 = a.sqrt();
     let l21 = b / l11;
     let l22 = (d - l21 * l21).max(1e-12).sqrt();
     [[1.0 / l11, 0.0], [-l21 / (l11 * l22), 1.0 / l22]]
+}
+
+/// `L^-1` of a 2x2 covariance scaled to unit determinant (its shape only; identity if it is not
+/// positive definite or absent).
+pub fn shape_whitener(cov: Option<[[f64; 2]; 2]>) -> [[f64; 2]; 2] {
+    let k = cov.as_ref().and_then(cov_size).unwrap_or(1.0);
+    whitener(cov, k)
+}
+
+/// The spot whiteners of a set: each known `laser_px_cov` over the set's reference size
+/// `k = median sqrt(det)` of the known ones, so the relative weights of the spots are their
+/// covariances' (the weight matrix of eq. 33's spot term is `Sigma_i^-1 / s^2` with the group's
+/// variance factor `s^2 = (k w_spot^-2)`, estimated from the data). A spot without a covariance
+/// is taken as the typical one (`k I`).
+pub fn spot_whiteners(covs: &[Option<[[f64; 2]; 2]>]) -> Vec<[[f64; 2]; 2]> {
+    let mut sizes: Vec<f64> = covs.iter().flatten().filter_map(cov_size).collect();
+    sizes.sort_by(f64::total_cmp);
+    let k = if sizes.is_empty() {
+        1.0
+    } else {
+        0.5 * (sizes[(sizes.len() - 1) / 2] + sizes[sizes.len() / 2])
+    };
+    covs.iter().map(|c| whitener(*c, k)).collect()
 }
 
 impl<'a> JointProblem<'a> {
@@ -94,11 +135,9 @@ impl<'a> JointProblem<'a> {
             cfg,
             usage,
             board: obs.board.points(),
-            spot_white: obs
-                .views
-                .iter()
-                .map(|v| shape_whitener(v.laser_px_cov))
-                .collect(),
+            spot_white: spot_whiteners(
+                &obs.views.iter().map(|v| v.laser_px_cov).collect::<Vec<_>>(),
+            ),
         }
     }
 
@@ -406,7 +445,7 @@ impl JointProblem<'_> {
                         });
                         ([x[0].re, x[1].re], jc, jp)
                     };
-                    let wc = self.cfg.w_corner;
+                    let wc = self.cfg.w_corner_of(i);
                     let r = [(x[0] - c[0]) * wc, (x[1] - c[1]) * wc];
                     let w = self.huber_w((r[0] * r[0] + r[1] * r[1]).sqrt());
                     // d pc / d pose (3x6)
@@ -576,7 +615,7 @@ impl Problem for JointProblem<'_> {
                     return f64::INFINITY;
                 }
                 for (_, c) in &r.corners {
-                    let n = (c[0] * c[0] + c[1] * c[1]).sqrt() * self.cfg.w_corner;
+                    let n = (c[0] * c[0] + c[1] * c[1]).sqrt() * self.cfg.w_corner_of(i);
                     cost += 0.5 * huber_rho(n, self.cfg.huber);
                 }
             }

@@ -27,6 +27,26 @@ pub enum RobustRig {
 }
 
 impl RobustRig {
+    /// Every rig, in the order of the study table.
+    pub const ALL: [Self; 4] = [Self::Table2, Self::Table4, Self::Wide, Self::Altimeter];
+
+    /// The rig's name as the CLI spells it (`table2`, `table4`, `wide`, `altimeter`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Table2 => "table2",
+            Self::Table4 => "table4",
+            Self::Wide => "wide",
+            Self::Altimeter => "altimeter",
+        }
+    }
+
+    /// The rig of a name ([`RobustRig::name`], case-insensitive); `None` for any other.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|r| r.name().eq_ignore_ascii_case(name.trim()))
+    }
+
     /// Rig, noise, invisible beam, range quantum (mm).
     pub fn setup(self) -> (Rig, Noise, bool, f64) {
         match self {
@@ -49,6 +69,10 @@ pub struct RobustConfig {
     pub plant: bool,
     pub options: Options,
 }
+
+/// Baarda's minimal detectable bias of one datum, in units of its prediction std: the
+/// two-sided 0.1 % critical value 3.29 plus 0.84 for 80 % power.
+pub const MDB_FACTOR: f64 = 4.13;
 
 /// Parameter groups compared with the bound.
 pub const GROUPS: [&str; 4] = [
@@ -78,6 +102,21 @@ pub struct RobustTrial {
     /// Good ranges / spots that cannot be tested (kept).
     #[serde(default)]
     pub good_untestable: usize,
+    /// Planted range offsets beyond Baarda's minimal detectable bias ([`MDB_FACTOR`] times the
+    /// range's prediction std from all other data, at the truth with the true noise:
+    /// [`crate::calib::range_prediction_std`]), and how many of them were caught.
+    #[serde(default)]
+    pub planted_ranges_detectable: usize,
+    #[serde(default)]
+    pub planted_ranges_detectable_caught: usize,
+    /// Planted ranges, and how many were caught (all offsets).
+    #[serde(default)]
+    pub planted_ranges: usize,
+    #[serde(default)]
+    pub planted_ranges_caught: usize,
+    /// Per planted range: (offset / its prediction std, caught).
+    #[serde(default)]
+    pub planted_range_sizes: Vec<(f64, bool)>,
     /// Errors per group ([`GROUPS`]).
     pub errors: [f64; 4],
     /// The bound's mean error per group.
@@ -103,6 +142,13 @@ pub struct RobustSummary {
     pub planted_untestable: usize,
     #[serde(default)]
     pub good_untestable: usize,
+    /// Planted ranges caught: all, and those beyond the minimal detectable bias (count, %).
+    #[serde(default)]
+    pub planted_ranges_caught_pct: Option<f64>,
+    #[serde(default)]
+    pub planted_ranges_detectable: usize,
+    #[serde(default)]
+    pub planted_ranges_detectable_caught_pct: Option<f64>,
     /// Mean error / mean bound per group.
     pub ratio: [f64; 4],
     pub mean_error: [f64; 4],
@@ -221,6 +267,11 @@ pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
             BoundMoments::mat2(&pp, 1.0).mean_norm,
         ];
     }
+    let pred_sd = if cfg.plant {
+        crate::calib::range_prediction_std(&clean, &truth, &eff, &bopts)
+    } else {
+        Vec::new()
+    };
     let cal = match crate::calibrate(&obs, &cfg.options) {
         Ok(c) => c,
         Err(e) => {
@@ -244,6 +295,21 @@ pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
             if bad_range[i] {
                 rec.planted += 1;
                 rec.planted_caught += usize::from(!v.range_used);
+                rec.planted_ranges += 1;
+                rec.planted_ranges_caught += usize::from(!v.range_used);
+                let off = (obs.views[i].range_mm.unwrap_or(f64::NAN)
+                    - clean.views[i].range_mm.unwrap_or(f64::NAN))
+                .abs();
+                let z = pred_sd
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .map_or(f64::NAN, |sd| off / sd);
+                rec.planted_range_sizes.push((z, !v.range_used));
+                if z > MDB_FACTOR {
+                    rec.planted_ranges_detectable += 1;
+                    rec.planted_ranges_detectable_caught += usize::from(!v.range_used);
+                }
                 rec.planted_untestable += usize::from(!ok && v.range_used);
             } else {
                 rec.good_ranges += 1;
@@ -322,6 +388,21 @@ pub fn run(cfg: &RobustConfig) -> (RobustSummary, Vec<RobustTrial>) {
         }),
         planted_untestable: sum(&|t| t.planted_untestable) as usize,
         good_untestable: sum(&|t| t.good_untestable) as usize,
+        planted_ranges_caught_pct: (sum(&|t| t.planted_ranges) > 0.0).then(|| {
+            pct(
+                sum(&|t| t.planted_ranges_caught),
+                sum(&|t| t.planted_ranges),
+            )
+        }),
+        planted_ranges_detectable: sum(&|t| t.planted_ranges_detectable) as usize,
+        planted_ranges_detectable_caught_pct: (sum(&|t| t.planted_ranges_detectable) > 0.0).then(
+            || {
+                pct(
+                    sum(&|t| t.planted_ranges_detectable_caught),
+                    sum(&|t| t.planted_ranges_detectable),
+                )
+            },
+        ),
         ratio: [0, 1, 2, 3].map(|g| mean_error[g] / mean_bound[g]),
         mean_error,
         mean_bound,
@@ -359,6 +440,14 @@ impl RobustSummary {
                 self.planted_untestable
             );
         }
+        if let Some(p) = self.planted_ranges_caught_pct {
+            s += &format!(
+                "planted ranges caught: {p:.1} % of all; {} % of the {} beyond the minimal detectable bias ({MDB_FACTOR} x the range's prediction std at the truth)\n",
+                self.planted_ranges_detectable_caught_pct
+                    .map_or("-".to_string(), |x| format!("{x:.1}")),
+                self.planted_ranges_detectable
+            );
+        }
         s += &format!(
             "good data untestable (redundancy < {}, or no noise reference; kept): {}\n",
             crate::refine::robust::MIN_DATUM_REDUNDANCY,
@@ -386,5 +475,20 @@ impl RobustSummary {
             );
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_rig_is_found_by_its_name_and_nothing_else_is() {
+        for r in RobustRig::ALL {
+            assert_eq!(RobustRig::from_name(r.name()), Some(r));
+            assert_eq!(RobustRig::from_name(&r.name().to_uppercase()), Some(r));
+        }
+        assert_eq!(RobustRig::from_name("table3"), None);
+        assert_eq!(RobustRig::from_name(""), None);
     }
 }

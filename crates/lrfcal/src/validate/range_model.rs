@@ -163,6 +163,7 @@ impl Fitter<'_> {
             w_corner: self.w[0],
             w_spot: self.w[1],
             w_range: self.w[2],
+            view_corner_w: Vec::new(),
             huber: self.opts.huber,
         }
     }
