@@ -114,6 +114,9 @@ class Laser:
         visible: whether the spot was seen by the camera.
         range_model, range_scale, range_offset_mm: measured = scale * true + offset.
         range_span_mm: (2,) span of the ranges used.
+        kind: ``"1d"``, ``"2d"`` or ``"3d"``. For a scanner, ``rotation`` / ``translation`` are
+            the extrinsic (``origin`` = ``translation``), with ``rotation_std_deg`` (about the
+            camera axes) and ``translation_std_mm``.
     """
 
     def __init__(self, d: Dict[str, Any]) -> None:
@@ -127,6 +130,9 @@ class Laser:
         self.range_scale: float = float(d["range_scale"])
         self.range_offset_mm: float = float(d["range_offset_mm"])
         self.range_span_mm: np.ndarray = np.array(d["range_span_mm"], dtype=np.float64)
+        # a 2-D / 3-D scanner's extrinsic std (about the camera axes; NaN for a 1-D beam)
+        self.rotation_std_deg: np.ndarray = np.array(d.get("rotation_std_deg") or [np.nan] * 3, dtype=np.float64)
+        self.translation_std_mm: np.ndarray = np.array(d.get("translation_std_mm") or [np.nan] * 3, dtype=np.float64)
 
     def __repr__(self) -> str:
         o, v = self.origin, self.direction
@@ -139,18 +145,27 @@ class Calibration:
     Attributes:
         camera: :class:`Camera`.
         laser: :class:`Laser`, or None for a camera-only calibration.
-        covariance: (17, 17) covariance of the global parameters in the order of ``param_names``.
+        kind: ``"1d"``, ``"2d"``, ``"3d"`` (the laser's kind) or ``"camera"`` (camera only).
+        covariance: covariance of the global parameters in the order of ``param_names``: (17, 17)
+            for a 1-D beam; (18, 18) for a scanner (camera 10, extrinsic rotation increment 3 in
+            radians, translation 3 in mm, range scale - 1, range offset in mm).
         param_names: the labels of ``covariance``'s rows.
         uncertainty: dict of 1-sigma standard deviations.
         metrics: dict (``reprojection_rms_px``, ``E_rp``, ``E_dr``, ...).
         status: ``"ok"`` or ``"degenerate"`` (only with ``allow_degenerate=True``).
         warnings: list of warning strings.
-        notes: what the front-end reported while detecting (the CLI prints these on stderr).
+        notes: what the front-end reported while detecting (the CLI prints these on stderr),
+            and the range-model and bootstrap tables the CLI prints.
+        bootstrap: with ``calibrate(..., bootstrap=N)``, the CLI's ``*.bootstrap.json`` as a
+            dict (per parameter: formal and bootstrap std); None otherwise.
     """
 
     PARAM_NAMES = (
         "fu", "fv", "skew", "u0", "v0", "c0", "c1", "c2", "c3", "c4",
         "Ox", "Oy", "Oz", "dir_a", "dir_b", "range_scale", "range_offset",
+    )
+    SCANNER_PARAM_NAMES = PARAM_NAMES[:10] + (
+        "rot_x", "rot_y", "rot_z", "tx", "ty", "tz", "range_scale", "range_offset",
     )
 
     def __init__(self, native: Any, notes: Optional[List[str]] = None, d: Optional[Dict[str, Any]] = None) -> None:
@@ -161,7 +176,15 @@ class Calibration:
         # parsed when first needed (the attributes below are computed once, on first access)
         self._dict: Optional[Dict[str, Any]] = d
         self.notes: List[str] = list(notes or [])
-        self.param_names: Tuple[str, ...] = self.PARAM_NAMES
+        scanner = native.family() == "scanner"
+        self.param_names: Tuple[str, ...] = self.SCANNER_PARAM_NAMES if scanner else self.PARAM_NAMES
+        b = native.bootstrap_json()
+        self.bootstrap: Optional[Dict[str, Any]] = None if b is None else json.loads(b)
+
+    @property
+    def kind(self) -> str:
+        laser = self._d.get("laser")
+        return str(laser["kind"]) if laser else "camera"
 
     @property
     def _d(self) -> Dict[str, Any]:
@@ -248,7 +271,8 @@ class Calibration:
         """Spot pixel and 3-D point (camera frame, mm) of range readings (``lrfcal project --range``).
 
         ``range_mm`` scalar -> ``(pixel (2,), point (3,))``; shape (N,) -> ``((N, 2), (N, 3))``.
-        NaN where the result has no laser or the point does not project.
+        NaN where the result has no laser or the point does not project. A 2-D / 3-D scanner
+        result raises :class:`UsageError` (it has no single beam).
         """
         r = np.asarray(range_mm, dtype=np.float64)
         shape = r.shape
@@ -282,13 +306,24 @@ def _opt_json(**kw: Any) -> str:
     return json.dumps(kw)
 
 
+def _finite(name: str, x: Any) -> Any:
+    """``x`` (a float, a list of floats or None) with every number finite, else BadInputError
+    naming the keyword (JSON, the options' carrier to the native side, has no NaN)."""
+    if x is None:
+        return None
+    vals = [float(v) for v in (x if isinstance(x, (list, tuple, np.ndarray)) else [x])]
+    if not all(np.isfinite(vals)):
+        raise BadInputError(f"{name}={x!r}: every number must be finite")
+    return vals if isinstance(x, (list, tuple, np.ndarray)) else vals[0]
+
+
 def calibrate(
     dataset: Optional[PathLike] = None,
     *,
     observations: Optional[Union[PathLike, Dict[str, Any]]] = None,
     laser: str = "auto",
-    lrf: str = "1d",
-    range_model: str = "auto",
+    lrf: str = "auto",
+    range_model: str = "default",
     range_sigma: Optional[float] = None,
     model: str = "division",
     cost: str = "ml",
@@ -303,6 +338,16 @@ def calibrate(
     keep_outliers: bool = False,
     spot_color: str = "auto",
     linear_only: bool = False,
+    scans: Optional[PathLike] = None,
+    scan_unit: Optional[str] = None,
+    scan_sigma: Optional[float] = None,
+    board_size: Optional[Tuple[float, float]] = None,
+    fixed_camera: bool = False,
+    board_region: Optional[Sequence[float]] = None,
+    initial_extrinsic: Optional[str] = None,
+    bootstrap: int = 0,
+    bootstrap_seed: int = 1,
+    bootstrap_oversample: int = 2,
 ) -> Calibration:
     """Calibrate camera and LRF: ``lrfcal calibrate [DATASET] [--observations OBS] [options]``.
 
@@ -311,8 +356,11 @@ def calibrate(
         observations: an observation file path, or a dict in the observation-file format
             (as :func:`detect` and :func:`simulate` return).
         laser: ``"auto"``, ``"visible"`` or ``"invisible"`` (is the spot seen in the images?).
-        lrf: ``"1d"`` (a single beam). 2-D/3-D scanners: the CLI in this version.
-        range_model: ``"auto"`` (default: none or scale, chosen by the data), ``"none"``,
+        lrf: ``"auto"`` (default: a 2-D / 3-D scanner when there are scans, i.e. ``scans`` is
+            given, the dataset or the observation file's folder has ``scans/``, or the dict's
+            views carry ``scan_points``; else a 1-D beam), ``"1d"``, ``"2d"``, ``"3d"``.
+        range_model: ``"default"`` (``auto`` for a 1-D beam, ``none`` for a scanner), ``"auto"``
+            (chosen by the data; for a scanner a selection that re-runs the fit), ``"none"``,
             ``"offset"``, ``"scale"``, ``"offset+scale"`` (measured = scale * true + offset).
         range_sigma: impose the range noise (mm) instead of estimating it.
         model: distortion model, ``"division"`` or ``"brown"``.
@@ -326,6 +374,15 @@ def calibrate(
         huber: Huber threshold on normalised residuals. keep_outliers: no outlier rejection.
         spot_color: ``"red"``, ``"green"``, ``"ir"`` or ``"auto"`` (dataset detection).
         linear_only: the closed-form estimate without refinement.
+        scans, scan_unit, scan_sigma, board_size, fixed_camera, board_region,
+            initial_extrinsic: the CLI's scanner flags (``--scans DIR``, ``--scan-unit mm|m``,
+            ``--scan-sigma MM``, ``--board-size W,H``, ``--fixed-camera``, ``--board-region``
+            (6 numbers: a box, 4: a sphere; scanner frame, mm), ``--initial-extrinsic``).
+        bootstrap: resample the views N times (0: off) and put the formal and bootstrap std of
+            every parameter in ``Calibration.bootstrap`` (``--bootstrap N``, with
+            ``bootstrap_seed`` and ``bootstrap_oversample`` as ``--bootstrap-seed`` /
+            ``--bootstrap-oversample``; a scanner's is the classical bootstrap of its extrinsic).
+            It is not interruptible by Ctrl-C (run fewer resamples first).
 
     Raises:
         UsageError: neither or both of dataset / observations, or an unknown choice.
@@ -336,12 +393,21 @@ def calibrate(
     if (dataset is None) == (observations is None):
         raise UsageError("give a DATASET folder or observations (a path or a dict), not both" if dataset is not None else "give a DATASET folder or observations (a path or a dict)")
     flags = _opt_json(
-        model=model, cost=cost, gamma=float(gamma), center=center, skew=bool(skew),
-        one_coeff=bool(one_coeff), range_sigma=None if range_sigma is None else float(range_sigma),
-        outlier_alpha=float(outlier_alpha), camera_only=bool(camera_only),
-        allow_degenerate=bool(allow_degenerate), huber=None if huber is None else float(huber),
+        model=model, cost=cost, gamma=_finite("gamma", gamma), center=center, skew=bool(skew),
+        one_coeff=bool(one_coeff), range_sigma=_finite("range_sigma", range_sigma),
+        outlier_alpha=_finite("outlier_alpha", outlier_alpha), camera_only=bool(camera_only),
+        allow_degenerate=bool(allow_degenerate), huber=_finite("huber", huber),
         keep_outliers=bool(keep_outliers), laser=laser, spot_color=spot_color,
         range_model=range_model, linear_only=bool(linear_only), lrf=lrf,
+        scan=dict(
+            scans=None if scans is None else os.fspath(scans), scan_unit=scan_unit,
+            scan_sigma=_finite("scan_sigma", scan_sigma),
+            board_size=_finite("board_size", board_size),
+            fixed_camera=bool(fixed_camera),
+            board_region=_finite("board_region", board_region),
+            initial_extrinsic=initial_extrinsic,
+        ),
+        bootstrap=dict(samples=int(bootstrap), seed=int(bootstrap_seed), oversample=int(bootstrap_oversample)),
     )
     if dataset is not None:
         native, notes = _lrfcal.calibrate("dataset", os.fspath(dataset), flags)
@@ -439,7 +505,7 @@ def simulate(
     scenario: str = "table2",
     views: int = 12,
     *,
-    corner_noise: float = 0.5,
+    corner_noise: Optional[float] = None,
     spot_noise: float = 0.5,
     range_noise: float = 1.0,
     seed: int = 1,
@@ -451,8 +517,22 @@ def simulate(
     vignetting: float = 0.3,
     spot_sigma: float = 1.5,
     spot_peak: float = 0.8,
+    lrf: str = "1d",
+    scan_noise: float = 10.0,
+    step_deg: Optional[float] = None,
+    scanner: Optional[str] = None,
+    clutter: bool = False,
+    vertical_boards: bool = False,
 ) -> Dict[str, Any]:
     """Simulated observations and ground truth: ``lrfcal simulate``.
+
+    ``corner_noise`` (px) defaults to 0.5, or 0.3 for a scanner (the CLI's defaults).
+    ``lrf="2d"|"3d"`` simulates a scanner (``lrfcal simulate --lrf 2d|3d``): the views of the
+    returned observations carry their ``scan_points`` (laser frame, mm), so that
+    ``calibrate(observations=...)`` takes them as a scanner; with ``output`` the CLI's files
+    are written (observations.json, scans/NAME.csv|xyz, truth.json). ``scan_noise`` (mm),
+    ``step_deg``, ``scanner`` (``"vlp16"``, ``"os1-64"``, ``"line360"``; default a 270-degree
+    2-D scanner or a 16-beam LiDAR), ``clutter`` and ``vertical_boards`` are the CLI's flags.
 
     ``scenario``: ``"table2"``, ``"wide-angle"`` or ``"tilted-beam"``. Returns
     ``{"observations": dict, "truth": dict}`` (the files the CLI writes into ``output``, which
@@ -461,11 +541,15 @@ def simulate(
     ``{"dataset": output, "truth": dict}``.
     """
     flags = _opt_json(
-        scenario=scenario, views=int(views), corner_noise=float(corner_noise),
+        scenario=scenario, views=int(views), corner_noise=_finite("corner_noise", corner_noise),
         spot_noise=float(spot_noise), range_noise=float(range_noise), seed=int(seed),
         invisible=bool(invisible), output=None if output is None else os.fspath(output),
         render=bool(render), blur=float(blur), image_noise=float(image_noise),
         vignetting=float(vignetting), spot_sigma=float(spot_sigma), spot_peak=float(spot_peak),
+        lrf=lrf, scanner=dict(
+            scan_noise=_finite("scan_noise", scan_noise), step_deg=_finite("step_deg", step_deg),
+            model=scanner, clutter=bool(clutter), vertical_boards=bool(vertical_boards),
+        ),
     )
     obs, truth = _lrfcal.simulate(flags)
     if obs is None:
@@ -474,7 +558,7 @@ def simulate(
 
 
 def study(
-    kind: str,
+    kind: Optional[str] = None,
     *,
     trials: int = 100,
     seed: int = 1,
@@ -485,8 +569,23 @@ def study(
     levels: Optional[Sequence[float]] = None,
     views: int = 12,
     output: Optional[PathLike] = None,
+    lrf: str = "1d",
+    rig: str = "table2",
+    plant: bool = False,
+    corner_noise: float = 0.3,
+    scan_noise: float = 10.0,
+    step_deg: Optional[float] = None,
+    noise: str = "range",
 ) -> Dict[str, Any]:
     """Monte Carlo study of the paper's section 5.1 against the Cramer-Rao bound: ``lrfcal study``.
+
+    ``study("robust", rig=..., plant=...)`` is ``lrfcal study robust`` (rigs ``table2``,
+    ``table4``, ``wide``, ``altimeter``; ``plant`` plants range and spot outliers): the result is
+    the CLI's ``robust.json`` (``summary``, ``trials``) plus ``"markdown"`` (its table).
+    ``study(lrf="2d"|"3d", corner_noise=0.3, scan_noise=10, step_deg=None, noise="range")`` is
+    ``lrfcal study --lrf 2d|3d`` (no KIND): the CLI's ``scan-study.json`` (trials, RMS errors,
+    bounds, ratio intervals, ``failed``) plus ``"markdown"``. These two honour Ctrl-C only when
+    their trials end.
 
     ``kind``: ``"noise"`` (Figure 4), ``"views"`` (Figure 5) or ``"range-noise"`` (Figure 6).
     Ctrl-C stops it (KeyboardInterrupt) within about one trial. Returns the study result dict
@@ -495,6 +594,21 @@ def study(
     absolute errors ``e_fu, e_fv, e_u0, e_v0 (%), e_t (mm), e_r (deg)``, NaN where a trial
     failed). With ``output``, the CLI's files (summary.csv, trials.csv, KIND.md, KIND.svg).
     """
+    if lrf != "1d" or kind == "robust":
+        if lrf != "1d" and kind is not None:
+            raise UsageError(f"lrf={lrf!r}: the scanner study has no kind (noise, views, ... are the single beam's)")
+        other = _opt_json(
+            kind="robust" if kind == "robust" else "scanner", lrf=lrf, trials=int(trials), seed=int(seed),
+            views=int(views), rig=rig, plant=bool(plant), corner_noise=_finite("corner_noise", corner_noise),
+            scan_noise=_finite("scan_noise", scan_noise), step_deg=_finite("step_deg", step_deg), noise=noise,
+            output=None if output is None else os.fspath(output),
+        )
+        text, table = _lrfcal.study_other(other)
+        out: Dict[str, Any] = json.loads(text)
+        out["markdown"] = table
+        return out
+    if kind is None:
+        raise UsageError("give the study kind (noise, views, range-noise, robust) or lrf='2d'|'3d'")
     flags = _opt_json(
         kind=kind, trials=int(trials), seed=int(seed), scenario=scenario, poses=poses,
         center=center, model=model, levels=None if levels is None else [float(x) for x in levels],
