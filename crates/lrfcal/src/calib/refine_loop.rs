@@ -114,40 +114,10 @@ pub(super) fn refine_loop(
             }
         }
     }
-    // A robust start against masking; what it sets aside is re-admitted one at a time below.
-    // Repeated on the fit without what it set aside (at most SCREEN_ROUNDS times): one gross
-    // error pulls the beam, so the good data's residuals grow with it and a second gross error
-    // hides among them until the first is out; each round's noise estimate comes from the data
-    // still in use.
-    let mut screen_rounds = 0;
-    while opts.reject_outliers && screen_rounds < SCREEN_ROUNDS {
-        screen_rounds += 1;
-        let mut flagged = robust_screen(&fit, &usage, alpha);
-        // the screen sets aside at most a third of each group's candidates over all rounds
-        // (more than that is not a minority of gross errors)
-        for k in 0..2 {
-            let (cand, used) = if k == 0 {
-                (&cand_spot, &usage.spot)
-            } else {
-                (&cand_range, &usage.range)
-            };
-            let nc = (0..n).filter(|&i| cand[i] && usage.corners[i]).count();
-            let out = (0..n)
-                .filter(|&i| cand[i] && usage.corners[i] && !used[i])
-                .count();
-            let room = (nc / 3).saturating_sub(out);
-            let mut kept = 0;
-            flagged.retain(|f| {
-                f.1 != k || {
-                    kept += 1;
-                    kept <= room
-                }
-            });
-        }
-        if flagged.is_empty() {
-            break;
-        }
-        {
+    if opts.reject_outliers {
+        // a robust start against masking; what it sets aside is re-admitted one at a time below
+        let flagged = robust_screen(&fit, &usage, alpha);
+        if !flagged.is_empty() {
             for &(i, k) in &flagged {
                 if k == 0 {
                     usage.spot[i] = false;
@@ -388,9 +358,6 @@ pub(super) fn refine_loop(
     sol.noise = Some(fit.noise);
     sol
 }
-
-/// Rounds of the robust screen before the data snooping ([`robust_screen`]).
-const SCREEN_ROUNDS: usize = 3;
 
 /// Whether the spot term is in use at all (the beam is treated as visible).
 pub(super) fn cfg_visible(usage: &Usage) -> bool {

@@ -78,14 +78,14 @@ pub(super) fn fit_vce(
         // corner residual sums (px^2), per view
         let (mut scp, mut nc, mut nv) = (0.0, 0usize, 0usize);
         let mut view_ss = vec![(0.0, 0usize); n];
-        for i in 0..n {
+        for (i, vs) in view_ss.iter_mut().enumerate() {
             if usage.corners[i] {
                 nv += 1;
                 for (_, c) in &p.raw_residuals(&s, i).corners {
                     let e2 = c[0] * c[0] + c[1] * c[1];
                     scp += e2;
-                    view_ss[i].0 += e2;
-                    view_ss[i].1 += 2;
+                    vs.0 += e2;
+                    vs.1 += 2;
                     nc += 2;
                 }
             }

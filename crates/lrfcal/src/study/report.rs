@@ -285,6 +285,7 @@ pub fn markdown(r: &StudyResult) -> String {
         .copied()
         .filter(|e| e.has_bound())
         .collect();
+    #[allow(clippy::type_complexity)]
     let sections: [(&str, fn(&ColumnStats) -> String); 2] = [
         (
             "Efficiency: RMS error / bound [95 % interval]\n\nRMS of the signed error (of the norm for E_t and E_R) over the trials divided by sqrt(mean bound variance) (trace for E_t, E_R) over the same trials; 1 = efficient.",
