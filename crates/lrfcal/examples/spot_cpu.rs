@@ -61,9 +61,12 @@ fn main() {
             let t_search = (cpu_seconds() - c0) * 1e3 / n;
             let c0 = cpu_seconds();
             for _ in 0..reps {
-                for ((p, (_, c, w)), cand) in planes.iter().zip(&data).zip(&cands) {
+                for ((p, (im, c, w)), cand) in planes.iter().zip(&data).zip(&cands) {
                     if let Some(cand) = cand {
-                        std::hint::black_box(spot::fit(p, &rig.board, c, *w, cand));
+                        // the joint fit over R, G and B, as `detect_image` does
+                        let rgb = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+                            .map(|w| Plane::from_rgb(im, w));
+                        std::hint::black_box(spot::fit(p, &rgb, &rig.board, c, *w, cand));
                     }
                 }
             }

@@ -120,7 +120,7 @@ fn main() {
                 let red = lrfcal::detect::imgops::Plane::from_rgb(&nf, [1.0, 0.0, 0.0]);
                 let w = dnf.as_ref().map_or(0.8, |d| d.edge_width_px);
                 let sp = lrfcal::detect::spot::search(&red, &rig.board, &tc, w)
-                    .and_then(|c| lrfcal::detect::spot::fit(&red, &rig.board, &tc, w, &c));
+                    .and_then(|c| lrfcal::detect::spot::fit(&red, &[], &rig.board, &tc, w, &c));
                 if let Some(sp) = sp {
                     println!(
                         "{name} view {k} noise-free, true corners: error ({:+.3}, {:+.3}) px, sigma {:.2} px, q {:?}, a {:.3}",

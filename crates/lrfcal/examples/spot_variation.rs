@@ -88,6 +88,9 @@ fn main() {
                 let Some((t, jac)) = project_board(rig, &pose, b) else {
                     continue;
                 };
+                if std::env::var("ONLY").is_ok_and(|c| c != format!("{colour:?}/{place:?}")) {
+                    continue;
+                }
                 let [w, h] = rig.image_size;
                 let (w, h) = (w as usize, h as usize);
                 let lin = render_linear(rig, &pose, Some(b), &o);

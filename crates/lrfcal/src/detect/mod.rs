@@ -279,12 +279,22 @@ pub fn detect_image_with(
         // the threshold of the false-alarm rate (Bonferroni over the searched positions and
         // channels), the channel with the largest margin kept
         let nch = chans.len();
+        // the spot is fitted in every colour channel jointly
+        let fit_chans: Vec<Plane> = if gray_img {
+            vec![cg]
+        } else {
+            vec![
+                Plane::from_rgb(img, [1.0, 0.0, 0.0]),
+                Plane::from_rgb(img, [0.0, 1.0, 0.0]),
+                Plane::from_rgb(img, [0.0, 0.0, 1.0]),
+            ]
+        };
         let mut best: Option<(f64, Plane, spot::Candidate, Spot)> = None;
         for (ch, colour) in &chans {
             let Some(c) = spot::search(ch, board, &corners, out.edge_width_px) else {
                 continue;
             };
-            let Some(s) = spot::fit(ch, board, &corners, out.edge_width_px, &c) else {
+            let Some(s) = spot::fit(ch, &fit_chans, board, &corners, out.edge_width_px, &c) else {
                 continue;
             };
             // "no spot" also covers glare and bright objects: a spot larger than the largest
@@ -330,7 +340,8 @@ pub fn detect_image_with(
                     }
                 }
             }
-            if let Some(s1) = spot::fit(&chan, board, &fixed, out.edge_width_px, &cand) {
+            if let Some(s1) = spot::fit(&chan, &fit_chans, board, &fixed, out.edge_width_px, &cand)
+            {
                 if (s1.px[0] - s0.px[0]).hypot(s1.px[1] - s0.px[1]) < 2.0 * s0.sigma_px + 2.0 {
                     sp = Some(s1);
                 }

@@ -8,28 +8,11 @@
 /// as independent: conservative.
 pub fn threshold(alpha: f64, cells: usize, channels: usize) -> f64 {
     let a = (alpha / (cells.max(1) * channels.max(1)) as f64).clamp(1e-300, 0.5);
-    // upper tail of N(0, 1): erfc from Numerical Recipes' erfcc (relative error < 1.2e-7
-    // everywhere, also in the far tail), solved by bisection
-    let tail = |z: f64| {
-        let x = z / std::f64::consts::SQRT_2;
-        let t = 1.0 / (1.0 + 0.5 * x);
-        let e = t
-            * (-x * x - 1.26551223
-                + t * (1.00002368
-                    + t * (0.37409196
-                        + t * (0.09678418
-                            + t * (-0.18628806
-                                + t * (0.27886807
-                                    + t * (-1.13520398
-                                        + t * (1.48851587
-                                            + t * (-0.82215223 + t * 0.17087277)))))))))
-                .exp();
-        0.5 * e
-    };
+    let la = a.ln();
     let (mut lo, mut hi) = (0.0f64, 40.0f64);
     for _ in 0..80 {
         let m = 0.5 * (lo + hi);
-        if tail(m) > a {
+        if ln_upper_tail(m) > la {
             lo = m;
         } else {
             hi = m;
@@ -38,13 +21,73 @@ pub fn threshold(alpha: f64, cells: usize, channels: usize) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// `ln Q(z)`, `Q(z) = P(N(0, 1) > z)`, accurate far into both tails: erfc from Numerical
+/// Recipes' erfcc (relative error < 1.2e-7 everywhere), kept in log form for large `z`.
+pub(super) fn ln_upper_tail(z: f64) -> f64 {
+    let x = z.abs() / std::f64::consts::SQRT_2;
+    let t = 1.0 / (1.0 + 0.5 * x);
+    // ln erfc(x) for x >= 0
+    let ln_erfc = t.ln()
+        + (-x * x - 1.26551223
+            + t * (1.00002368
+                + t * (0.37409196
+                    + t * (0.09678418
+                        + t * (-0.18628806
+                            + t * (0.27886807
+                                + t * (-1.13520398
+                                    + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))));
+    let ln_q_pos = ln_erfc - std::f64::consts::LN_2;
+    if z >= 0.0 {
+        ln_q_pos
+    } else {
+        // Q(z) = 1 - Q(-z)
+        (-ln_q_pos.exp()).ln_1p()
+    }
+}
+
+/// The censored observation "at least `c`" of a Gaussian of mean `mu` and sd `sigma`, as a
+/// least-squares term: its cost `-2 sigma^2 ln Q(z)`, `z = (c - mu) / sigma` (the same scale
+/// as a squared residual; it tends to `(mu - c)^2` for `mu << c` and to 0 for `mu >> c`),
+/// the equivalent residual `-sigma lambda(z)` (half the cost's derivative in `mu`) and the
+/// Gauss-Newton weight `lambda (lambda - z)` in `[0, 1]` (half its second derivative),
+/// `lambda = phi / Q` the inverse Mills ratio.
+pub(super) fn censored_term(mu: f64, c: f64, sigma: f64) -> (f64, f64, f64) {
+    let z = (c - mu) / sigma;
+    let lq = ln_upper_tail(z);
+    let ln_phi = -0.5 * z * z - 0.5 * (2.0 * std::f64::consts::PI).ln();
+    let lam = (ln_phi - lq).exp();
+    let h = (lam * (lam - z)).clamp(0.0, 1.0);
+    (-2.0 * sigma * sigma * lq, -sigma * lam, h)
+}
+
 /// Share of the checker contrast taken as the model error of the albedo prediction in the
 /// test against "no spot" (sharpening halos, JPEG ringing, print texture: on the real
 /// `opencv-left` photos, which have no laser, blobs at edges and corners scored 7-12 against
 /// a threshold of 5.6 with the residual noise alone).
 const MISFIT: f64 = 0.03;
 
-/// Factor on the amplitude's variance for the test: `(s2 + (MISFIT contrast)^2) / s2`.
+/// Factor on the noise variance for the test: `(s2 + (MISFIT contrast)^2) / s2`.
 pub(super) fn misfit_inflation(s2: f64, contrast: f64) -> f64 {
     (s2 + (MISFIT * contrast).powi(2)) / s2
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tail_and_censored_term() {
+        // Q(0) = 1/2, Q(1.6449) = 0.05, Q(-1.6449) = 0.95, Q(8) = 6.22e-16
+        assert!((ln_upper_tail(0.0) - 0.5f64.ln()).abs() < 1e-6);
+        assert!((ln_upper_tail(1.644854) - 0.05f64.ln()).abs() < 1e-5);
+        assert!((ln_upper_tail(-1.644854) - 0.95f64.ln()).abs() < 1e-6);
+        assert!((ln_upper_tail(8.0) - 6.220961e-16f64.ln()).abs() < 1e-4);
+        assert!((threshold(0.05, 1, 1) - 1.644854).abs() < 1e-4);
+        // far below the clip: a plain squared residual; far above: free
+        let (c, r, h) = censored_term(200.0, 254.5, 2.0);
+        assert!((r - (200.0 - 254.5)).abs() < 0.2, "{r}");
+        assert!((h - 1.0).abs() < 0.01 && (c / (54.5 * 54.5) - 1.0).abs() < 0.02);
+        let (c, r, h) = censored_term(270.0, 254.5, 2.0);
+        assert!(c < 1e-6 && r.abs() < 1e-6 && h < 1e-6);
+    }
 }

@@ -9,9 +9,13 @@ use crate::obs::Board;
 use nalgebra::{SMatrix, SVector};
 
 /// Fine fit (step 3 of the module docs) around a [`Candidate`], with the given corners (the
-/// albedo prediction uses them, so corners refined again near the spot improve it).
+/// albedo prediction uses them, so corners refined again near the spot improve it): the
+/// edge-free fit on `chan` (the channel searched), then the full model on every channel of
+/// `chans` jointly (R, G, B of a colour image, the gray plane of a mono one; `chan` alone when
+/// empty).
 pub fn fit(
     chan: &Plane,
+    chans: &[Plane],
     board: &Board,
     corners: &[[f64; 2]],
     edge_w: f64,
@@ -79,7 +83,19 @@ pub fn fit(
         if region[0] < region[2] && region[1] < region[3] {
             let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
             let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
-            if let Some(ff) = fit_full(chan, &grid, c, rw, &p, [le, lo], edge_w) {
+            if let Some(ff) = fit_full(
+                if chans.is_empty() {
+                    std::slice::from_ref(chan)
+                } else {
+                    chans
+                },
+                &grid,
+                c,
+                rw,
+                &p,
+                edge_free.map_or(2.0, |f: ([[f64; 2]; 2], f64, f64)| f.2),
+                edge_w,
+            ) {
                 let pf = ff.p;
                 let det = pf[3] * pf[5] - pf[4] * pf[4];
                 if det > 0.0

@@ -87,5 +87,5 @@ pub struct Candidate {
 /// and the corners' edge width `edge_w` (px). `None` when no spot stands out.
 pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) -> Option<Spot> {
     let c = search(chan, board, corners, edge_w)?;
-    fit(chan, board, corners, edge_w, &c)
+    fit(chan, &[], board, corners, edge_w, &c)
 }

@@ -1,7 +1,8 @@
-//! The full spot model on the predicted checker albedo ([`fit_full`]).
+//! The full spot model: the spot added to the checker albedo predicted from the fitted board,
+//! every colour channel jointly, clipped pixels censored ([`fit_full`]).
 
 use super::coords::Coords;
-use super::decide::misfit_inflation;
+use super::decide::{censored_term, misfit_inflation};
 use crate::detect::imgops::Plane;
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
@@ -43,8 +44,16 @@ fn coverage(d: f64, n: [f64; 2]) -> (f64, f64) {
 /// `(w1, 1 - 2 w1, w1)` per axis (a Gaussian blur of sigma^2 = 2 w1 for sigma <~ 0.7 px, and
 /// what the renderer applies); returns the value and its derivatives in `d` and `w1`. An erf
 /// profile left residuals of 3-5 levels in the edge band, a bias of up to 0.1 px on the spot.
+///
+/// A 3-tap kernel cannot blur further than `w1` = 0.25 (sigma 0.7 px; real lenses and the
+/// study's renders reach 1.5 px): beyond it the profile is the unit pixel box convolved with a
+/// Gaussian of sigma^2 = 2 w1 (exact for an axis-aligned edge, and the box's shape matters less
+/// the larger the blur).
 #[inline]
 fn edge_profile(d: f64, n: [f64; 2], w1: f64) -> (f64, f64, f64) {
+    if w1 > W_TAPS {
+        return box_gauss_profile(d, (2.0 * w1).sqrt());
+    }
     // beyond the reach of the taps (|n_x| + |n_y|) and of the pixel (half of it) the profile
     // is flat: most of the window
     let reach = 1.5 * (n[0].abs() + n[1].abs()) + 1e-9;
@@ -66,19 +75,72 @@ fn edge_profile(d: f64, n: [f64; 2], w1: f64) -> (f64, f64, f64) {
     (v, vd, vw)
 }
 
-/// Parameters of the full model: spot (x0, y0, a, q11, q12, q22), levels of the even and odd
-/// squares, edge blur sigma, shading gradient (2), offsets of up to 4 lines per board axis, then
-/// their sagittas.
-const NF: usize = NK + 1;
+/// Largest `w1` of the 3-tap edge blur.
+const W_TAPS: f64 = 0.25;
 
-/// The normal matrix with the line offsets and blurs the window barely sees (information < 1
-/// level^2 per px^2) held: their rows and columns cleared and the diagonal set to 1, so they
+/// Standard normal pdf and cdf.
+#[inline]
+fn normal(z: f64) -> (f64, f64) {
+    let pdf = (-0.5 * z * z).exp() * 0.398_942_280_401_432_7;
+    let q = super::decide::ln_upper_tail(z.abs()).exp();
+    (pdf, if z >= 0.0 { 1.0 - q } else { q })
+}
+
+/// `2 F - 1`, `F(d) = int_{-1/2}^{1/2} Phi((d + u) / s) du`, with its derivatives in `d` and in
+/// `w1 = s^2 / 2`.
+#[inline]
+fn box_gauss_profile(d: f64, s: f64) -> (f64, f64, f64) {
+    let (a, b) = ((d + 0.5) / s, (d - 0.5) / s);
+    if b > 8.0 {
+        return (1.0, 0.0, 0.0);
+    }
+    if a < -8.0 {
+        return (-1.0, 0.0, 0.0);
+    }
+    let ((pa, ca), (pb, cb)) = (normal(a), normal(b));
+    // G(x) = x Phi(x / s) + s phi(x / s)
+    let f = (d + 0.5) * ca + s * pa - (d - 0.5) * cb - s * pb;
+    (2.0 * f - 1.0, 2.0 * (ca - cb), 2.0 * (pa - pb) / s)
+}
+
+/// Channels of the joint fit (R, G, B; a gray image has one).
+pub(super) const NC: usize = 3;
+/// Lines per board axis whose offset is free.
+const NLINES: usize = 4;
+/// Parameter layout: the spot centre on the board (squares, 0 and 1), its shape on the board
+/// (`IQ`..: q11, q12, q22 in squares^-2), the edge blur `w1` (`IW`), the shading gradient
+/// (`IS`, 2), per channel `k` the even and odd square levels and the spot amplitude (levels,
+/// `IL + 3 k`..), the albedo mix `kappa` (`IK`), the line offsets (`IO`.., `2 NLINES`) and then
+/// their sagittas (`2 NLINES`).
+const IQ: usize = 2;
+const IW: usize = 5;
+const IS: usize = 6;
+const IL: usize = 8;
+const IK: usize = IL + 3 * NC;
+const IO: usize = IK + 1;
+const NF: usize = IO + 4 * NLINES;
+/// A pixel at or above this value is clipped: only "at least this" is known.
+const CLIP: f64 = 254.5;
+/// Prior of the albedo mix `kappa` (0: the spot's light adds to the board's whatever the
+/// square, as light from a laser reflected by a diffuse, spectrally flat surface does in a
+/// linear sensor; 1: it scales with the printed albedo, black ink absorbing the laser): centred
+/// on "adds", free enough that a spot straddling an edge decides.
+const K0: f64 = 0.0;
+const KTAU: f64 = 0.5;
+
+type Mat = SMatrix<f64, NF, NF>;
+type Par = SVector<f64, NF>;
+
+/// The normal matrix with the parameters that are `fixed` or that the window barely sees
+/// (information < 1 level^2 per unit: a line with few pixels near it, a channel absent, a parity
+/// not in the window) held: their rows and columns cleared and the diagonal set to 1, so they
 /// stay where they are instead of taking a huge, meaningless step. Returns which were held.
-fn hold_unseen(jtj: &SMatrix<f64, NF, NF>) -> (SMatrix<f64, NF, NF>, [bool; NF]) {
+fn hold_unseen(jtj: &Mat, fixed: &[bool; NF]) -> (Mat, [bool; NF]) {
     let mut a = *jtj;
     let mut held = [false; NF];
-    for i in 8..NF {
-        if jtj[(i, i)] < 1.0 {
+    for i in 0..NF {
+        let floor = if i < IW { 1e-12 } else { 1.0 };
+        if fixed[i] || jtj[(i, i)] < floor {
             held[i] = true;
             for j in 0..NF {
                 a[(i, j)] = 0.0;
@@ -89,19 +151,15 @@ fn hold_unseen(jtj: &SMatrix<f64, NF, NF>) -> (SMatrix<f64, NF, NF>, [bool; NF])
     }
     (a, held)
 }
-/// Index of the spot's albedo mix `kappa` (1: the spot scales with the albedo, 0: it adds to
-/// it whatever the square).
-const NK: usize = 11 + 4 * NLINES;
-/// Lines per board axis whose offset is free.
-const NLINES: usize = 4;
 
 /// One pixel of the full-model window.
 struct Px {
     x: f64,
     y: f64,
-    v: f64,
-    /// Clipped at the top of the range: only "at least 254.5" is known.
-    clipped: bool,
+    /// Values per channel (`nch` used).
+    v: [f64; NC],
+    /// Clipped at the top of the range: only "at least [`CLIP`]" is known.
+    clipped: [bool; NC],
     /// Signed px distance to the nearest line along each board axis, before the line offsets.
     t: [f64; 2],
     /// +1 right of an even line.
@@ -118,37 +176,277 @@ struct Px {
     bend: [f64; 2],
 }
 
+/// Cost and normal equations of the model at one parameter vector.
+struct Eval {
+    /// Total cost (data terms of every channel plus the priors), level^2.
+    cost: f64,
+    /// Data cost per channel.
+    per_ch: [f64; NC],
+    jtj: Mat,
+    jtr: Par,
+    /// Sum of squared residuals and count of the unclipped observations.
+    rss: f64,
+    used: usize,
+    /// Albedo level per channel at the pixel nearest the spot centre.
+    lc: [f64; NC],
+}
+
+/// The model over a window (see [`fit_full`]).
+struct Model<'a> {
+    pts: &'a [Px],
+    nch: usize,
+    /// Window centre of the shading gradient.
+    xc: f64,
+    yc: f64,
+    /// White level per channel: `kappa`'s unit.
+    lw: [f64; NC],
+    /// Noise sd of the censored terms.
+    sigma: f64,
+}
+
+impl Model<'_> {
+    fn eval(&self, p: &Par, normal: bool) -> Eval {
+        let mut jtj = Mat::zeros();
+        let mut jtr = Par::zeros();
+        let mut per_ch = [0.0; NC];
+        let (mut rss, mut used) = (0.0, 0usize);
+        let (mut gbest, mut lc) = (-1.0f64, [0.0; NC]);
+        let w1 = p[IW];
+        // variance of blur + pixel box (the blur cross term below)
+        let s2 = 2.0 * w1 + 1.0 / 12.0;
+        let kap = p[IK];
+        let mut jv = [0.0; 24];
+        let mut ji = [0usize; 24];
+        for q in self.pts {
+            let mut s = [0.0; 2];
+            let mut ds_dd = [0.0; 2];
+            let mut ds_dw = [0.0; 2];
+            for a in 0..2 {
+                let off = if q.slot[a] < NLINES {
+                    p[IO + a * NLINES + q.slot[a]]
+                        + q.bend[a] * p[IO + (2 + a) * NLINES + q.slot[a]]
+                } else {
+                    0.0
+                };
+                let (pr, pd, pw) = edge_profile(q.t[a] - off, q.n[a], w1);
+                s[a] = q.sgn[a] * pr;
+                ds_dd[a] = q.sgn[a] * pd;
+                ds_dw[a] = q.sgn[a] * pw;
+            }
+            let par = s[0] * s[1];
+            let (ux, uy) = (q.x - self.xc, q.y - self.yc);
+            let vsh = 1.0 + p[IS] * ux + p[IS + 1] * uy;
+            let (dx, dy) = (q.b[0] - p[0], q.b[1] - p[1]);
+            let e = 0.5 * (p[IQ] * dx * dx + 2.0 * p[IQ + 1] * dx * dy + p[IQ + 2] * dy * dy);
+            let g = (-e.min(50.0)).exp();
+            let qd = [p[IQ] * dx + p[IQ + 1] * dy, p[IQ + 1] * dx + p[IQ + 2] * dy];
+            // gradient (px) of the spot on the image
+            let gg = [0, 1].map(|k| -g * (q.jb[0][k] * qd[0] + q.jb[1][k] * qd[1]));
+            // gradient (px) of the parity product, per unit contrast
+            let gpar = [0, 1].map(|k| ds_dd[0] * s[1] * q.n[0][k] + s[0] * ds_dd[1] * q.n[1][k]);
+            let best = g > gbest;
+            if best {
+                gbest = g;
+            }
+            for k in 0..self.nch {
+                let (le, lo, ak) = (p[IL + 3 * k], p[IL + 3 * k + 1], p[IL + 3 * k + 2]);
+                let hl = 0.5 * (le - lo);
+                let l0 = 0.5 * (le + lo) + hl * par;
+                if best {
+                    lc[k] = l0;
+                }
+                let lwk = self.lw[k];
+                // the spot's light: `a (g m + kappa cross)`, `m = kappa L / Lw + 1 - kappa`;
+                // with kappa > 0 the blur acts on albedo x spot, to first order
+                // K * (A G) = (K * A)(K * G) + s^2 grad(K * A) . grad(K * G)
+                let m = kap * l0 / lwk + (1.0 - kap);
+                let cross = s2 * hl * (gpar[0] * gg[0] + gpar[1] * gg[1]) / lwk;
+                let mu = vsh * l0 + ak * (g * m + kap * cross);
+                let (c, res, wt) = if q.clipped[k] {
+                    censored_term(mu, CLIP, self.sigma)
+                } else {
+                    let r = mu - q.v[k];
+                    rss += r * r;
+                    used += 1;
+                    (r * r, r, 1.0)
+                };
+                per_ch[k] += c;
+                if !normal || wt <= 0.0 {
+                    continue;
+                }
+                let lag = ak * m * g;
+                // d mu / d L (the albedo through the shading and the spot's mix)
+                let dl = vsh + ak * g * kap / lwk;
+                let mut n = 0;
+                let mut push = |i: usize, v: f64| {
+                    ji[n] = i;
+                    jv[n] = v;
+                    n += 1;
+                };
+                push(0, lag * qd[0]);
+                push(1, lag * qd[1]);
+                push(IQ, -0.5 * lag * dx * dx);
+                push(IQ + 1, -lag * dx * dy);
+                push(IQ + 2, -0.5 * lag * dy * dy);
+                push(IW, dl * hl * (ds_dw[0] * s[1] + s[0] * ds_dw[1]));
+                push(IS, l0 * ux);
+                push(IS + 1, l0 * uy);
+                push(IL + 3 * k, dl * 0.5 * (1.0 + par));
+                push(IL + 3 * k + 1, dl * 0.5 * (1.0 - par));
+                push(IL + 3 * k + 2, g * m + kap * cross);
+                push(IK, ak * (g * (l0 / lwk - 1.0) + cross));
+                for a in 0..2 {
+                    if q.slot[a] < NLINES {
+                        push(IO + a * NLINES + q.slot[a], -dl * hl * ds_dd[a] * s[1 - a]);
+                    }
+                }
+                // sagittas after all offsets: the indices stay increasing
+                for a in 0..2 {
+                    if q.slot[a] < NLINES {
+                        push(
+                            IO + (2 + a) * NLINES + q.slot[a],
+                            -dl * hl * ds_dd[a] * s[1 - a] * q.bend[a],
+                        );
+                    }
+                }
+                for i in 0..n {
+                    jtr[ji[i]] += jv[i] * res;
+                    let wi = wt * jv[i];
+                    for j in i..n {
+                        jtj[(ji[i], ji[j])] += wi * jv[j];
+                    }
+                }
+            }
+        }
+        let mut cost: f64 = per_ch.iter().sum();
+        // priors on the line offsets (refined corners: ~0.05 px) and sagittas (lens bending of
+        // a square's edge: ~0.2 px), in units of the sensor noise (2 levels): without them the
+        // edge parameters of a spot on a black square trade with its faint white-square tails
+        for i in IO..NF {
+            let tau = if i < IO + 2 * NLINES { 0.05 } else { 0.2 };
+            let w = (2.0 / tau) * (2.0 / tau);
+            cost += w * p[i] * p[i];
+            if normal && jtj[(i, i)] >= 1.0 {
+                jtj[(i, i)] += w;
+                jtr[i] += w * p[i];
+            }
+        }
+        // the albedo mix's prior
+        {
+            let w = (2.0f64 / KTAU).powi(2);
+            let d = p[IK] - K0;
+            cost += w * d * d;
+            if normal {
+                jtj[(IK, IK)] += w;
+                jtr[IK] += w * d;
+            }
+        }
+        if normal {
+            for i in 0..NF {
+                for j in 0..i {
+                    jtj[(i, j)] = jtj[(j, i)];
+                }
+            }
+        }
+        Eval {
+            cost,
+            per_ch,
+            jtj,
+            jtr,
+            rss,
+            used,
+            lc,
+        }
+    }
+
+    /// Levenberg-Marquardt from `p` with the `fixed` parameters held; the final evaluation.
+    fn solve(&self, p: &mut Par, fixed: &[bool; NF]) -> Eval {
+        let mut ev = self.eval(p, true);
+        let mut lambda = 1e-3;
+        for _ in 0..20 {
+            let mut done = false;
+            let mut improved = false;
+            for _ in 0..8 {
+                let (mut a, held) = hold_unseen(&ev.jtj, fixed);
+                for i in (0..NF).filter(|&i| !held[i]) {
+                    a[(i, i)] += lambda * ev.jtj[(i, i)];
+                }
+                let Some(ch) = a.cholesky() else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let mut rhs = ev.jtr;
+                for i in (0..NF).filter(|&i| held[i]) {
+                    rhs[i] = 0.0;
+                }
+                let step = ch.solve(&rhs);
+                let np = *p - step;
+                if np[IQ] <= 0.0
+                    || np[IQ + 2] <= 0.0
+                    || np[IQ] * np[IQ + 2] <= np[IQ + 1] * np[IQ + 1]
+                    || !(0.0..=2.5).contains(&np[IW])
+                    || !(-0.25..=1.25).contains(&np[IK])
+                {
+                    lambda *= 10.0;
+                    continue;
+                }
+                let e1 = self.eval(&np, true);
+                if e1.cost.is_finite() && e1.cost <= ev.cost {
+                    // board units: 3e-4 squares is < 0.02 px on 50 px squares
+                    done = (step[0].abs() < 3e-4 && step[1].abs() < 3e-4 && !fixed[0])
+                        || ev.cost - e1.cost < 1e-6 * ev.cost;
+                    *p = np;
+                    ev = e1;
+                    lambda = (lambda * 0.3).max(1e-9);
+                    improved = true;
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            if done || !improved {
+                break;
+            }
+        }
+        ev
+    }
+}
+
 /// Full spot model, maximum likelihood under constant Gaussian sensor noise with the clipped
-/// pixels censored (a pixel at 255 only says "at least 254.5": it costs nothing while the model
-/// is above that, so a clipped core is recovered from its rim without the truncation bias of
-/// leaving pixels >= 253 out), over the whole window including the edge bands:
-/// `v = V(p) [L(p) (1 + a g(p)) + a s^2 grad L . grad g]`, where
+/// pixels censored (a pixel at 255 only says "at least 254.5": its term is `-2 sigma^2 ln
+/// P(v >= 254.5)`, so a spot on a white square near saturation is located from where it
+/// clips and from the channels it clips later), every colour channel at once, over the whole
+/// window including the edge bands. Channel `k` of a pixel is
+/// `v_k = V(p) L_k(p) + a_k [g(p) m_k(p) + kappa s^2 grad L_k . grad g / Lw_k]`, where
 /// - `g = exp(-db^T Qb db / 2)`, `db = b(p) - b0` in board coordinates (squares): the spot is a
-///   Gaussian on the board plane; fitted in pixels, the perspective and lens skew of its tails
-///   (which land on white squares, ten times brighter than the black square under its centre)
-///   biased the centre by up to 0.1 px. The pixel centre is `b0` mapped back through the local
-///   Jacobian of the cell homographies;
-/// - `L = (le + lo) / 2 + (le - lo) / 2 S_u S_v`, the checker with each edge rendered as the
+///   Gaussian on the board plane (fitted in pixels, the perspective and lens skew of its tails
+///   biased the centre by up to 0.1 px); the pixel centre is `b0` mapped back through the local
+///   Jacobian of the cell homographies. Its centre and shape are shared by the channels, its
+///   amplitude `a_k` (levels) is per channel (the colour ratios are free parameters);
+/// - `L_k = (le_k + lo_k) / 2 + (le_k - lo_k) / 2 S_u S_v`, the checker albedo predicted from the
+///   fitted board (the cell homographies of the refined corners), each edge rendered as the
 ///   pixel's area coverage blurred by a 3-tap kernel (`edge_profile`, `w1` free), at the
 ///   homography's line position plus a free offset and bend (`4 f (1 - f)` between the two
-///   corners: lens distortion bends an edge away from its chord) per line, with priors of
-///   0.05 px and 0.2 px. An erf profile left residuals of 3-5 levels in the band;
-/// - the last term is the first-order effect of the blur acting on albedo x spot rather than
-///   on each (`K * (A G) = (K * A)(K * G) + s^2 grad(K * A) . grad(K * G)`, `s^2` the kernel's
-///   variance); without it, spots near an edge were biased by up to 0.15 px;
-/// - `V = 1 + gx (x - xc) + gy (y - yc)`: shading (vignetting).
+///   corners) per line, with priors of 0.05 px and 0.2 px; black and white levels per channel;
+/// - `m_k = kappa L_k / Lw_k + 1 - kappa`: the spot's light *added* to the albedo's (`kappa` =
+///   0, the prior [`K0`]) or scaled by it (`kappa` = 1, a laser on black ink), with the
+///   first-order term of the blur acting on albedo x spot when `kappa` > 0;
+/// - `V = 1 + gx (x - xc) + gy (y - yc)`: shading (vignetting) of the albedo.
 ///
-/// Levenberg-Marquardt from the edge-free fit's spot; parameters the window does not see (a
-/// line with too few pixels near it) are held.
+/// Levenberg-Marquardt from the edge-free fit's spot; parameters the window does not see are
+/// held. Then the same model with no spot (amplitudes 0, the albedo refitted): the likelihood
+/// ratio of the two is the decision statistic [`FullFit::t`].
+#[allow(clippy::too_many_arguments)]
 pub(super) fn fit_full(
-    chan: &Plane,
+    chans: &[Plane],
     grid: &Coords,
     c: [f64; 2],
     r: f64,
     p6: &SVector<f64, 6>,
-    levels: [f64; 2],
+    sigma: f64,
     edge_w: f64,
 ) -> Option<FullFit> {
+    let nch = chans.len().min(NC);
+    let chan = chans.first()?;
     let x0 = (c[0] - r).ceil().max(0.0) as i64;
     let x1 = (c[0] + r).floor().min(chan.w as f64 - 1.0) as i64;
     let y0 = (c[1] - r).ceil().max(0.0) as i64;
@@ -191,7 +489,10 @@ pub(super) fn fit_full(
             if g[0] <= 0.0 || g[1] <= 0.0 {
                 continue;
             }
-            let v = chan.at(x as usize, y as usize) as f64;
+            let mut v = [0.0; NC];
+            for (k, vk) in v.iter_mut().enumerate().take(nch) {
+                *vk = chans[k].at(x as usize, y as usize) as f64;
+            }
             let mut t = [0.0; 2];
             let mut sgn = [0.0; 2];
             let mut k = [0i64; 2];
@@ -226,7 +527,7 @@ pub(super) fn fit_full(
             x,
             y,
             v,
-            clipped: v >= 254.5,
+            clipped: [0, 1, 2].map(|i| i < nch && v[i] >= CLIP),
             t,
             sgn,
             slot: [0, 1].map(|a| ((k[a] - kmin[a]) as usize).min(NLINES)),
@@ -239,25 +540,16 @@ pub(super) fn fit_full(
             }),
         })
         .collect();
-    let saturated = pts.iter().filter(|q| q.clipped).count();
-    // the spot is a Gaussian on the board plane: fitted in board coordinates (in the image
-    // perspective and distortion skew it, which a pixel-space Gaussian turned into a bias of up
-    // to 0.1 px from the white squares in its tails); its pixel centre is the board point mapped
-    // back through the local Jacobian of the cell homography
+    let saturated = pts.iter().filter(|q| q.clipped.iter().any(|&c| c)).count();
     let near = |bp: [f64; 2], by_board: bool| -> Option<&Px> {
-        pts.iter().min_by(|u, w| {
-            let du = if by_board {
+        let d = |u: &Px| {
+            if by_board {
                 (u.b[0] - bp[0]).hypot(u.b[1] - bp[1])
             } else {
                 (u.x - bp[0]).hypot(u.y - bp[1])
-            };
-            let dw = if by_board {
-                (w.b[0] - bp[0]).hypot(w.b[1] - bp[1])
-            } else {
-                (w.x - bp[0]).hypot(w.y - bp[1])
-            };
-            du.total_cmp(&dw)
-        })
+            }
+        };
+        pts.iter().min_by(|u, w| d(u).total_cmp(&d(w)))
     };
     let jac = |q: &Px| Matrix2::new(q.jb[0][0], q.jb[0][1], q.jb[1][0], q.jb[1][1]);
     let q0 = near([p6[0], p6[1]], false)?;
@@ -266,259 +558,133 @@ pub(super) fn fit_full(
     let b0 = Vector2::new(q0.b[0], q0.b[1]) + j0 * Vector2::new(p6[0] - q0.x, p6[1] - q0.y);
     let qpx = Matrix2::new(p6[3], p6[4], p6[4], p6[5]);
     let qb = j0i.transpose() * qpx * j0i;
-    let mut p = SVector::<f64, NF>::zeros();
+    let mut p = Par::zeros();
     p[0] = b0[0];
     p[1] = b0[1];
-    p[2] = p6[2];
-    p[3] = qb[(0, 0)];
-    p[4] = 0.5 * (qb[(0, 1)] + qb[(1, 0)]);
-    p[5] = qb[(1, 1)];
-    p[6] = levels[0];
-    p[7] = levels[1];
+    p[IQ] = qb[(0, 0)];
+    p[IQ + 1] = 0.5 * (qb[(0, 1)] + qb[(1, 0)]);
+    p[IQ + 2] = qb[(1, 1)];
     // tanh(d / w) and erf(d / (sqrt 2 s)) have the same slope at s = w sqrt(2 / pi); the box
     // takes 1/12 px^2 of s^2, the 3-tap blur 2 w1
-    p[8] = (0.5 * ((0.8 * edge_w).powi(2) - 1.0 / 12.0)).clamp(0.02, 0.3);
-    // the albedo mix is pinned at 1 (the spot scales with the reflectance, as a laser on a
-    // printed board does) by a tight prior: left free (prior 0.5 +- 0.5, or even 1 +- 0.05) it
-    // raised the RMS error on the renderer's spots from 0.138 to 0.153-0.156 px
-    // (tests/detect_accuracy.rs `spot_rms_over_noise_draws`) and did not fix the errors at
-    // edges and corners of the additive spots of `sim::render::variation`
-    let (k0, ktau) = (1.0, 1e-4);
-    p[NK] = k0;
-    let (xc, yc) = (c[0], c[1]);
-    // cost, normal equations
-    let data_fit = std::cell::Cell::new((0.0f64, 0usize));
-    let centre_level = std::cell::Cell::new(0.0f64);
-    // white level: the additive part of the spot's light is in units of it
-    let lw = levels[0].max(levels[1]).max(1.0);
-    let accumulate =
-        |p: &SVector<f64, NF>, normal: bool| -> (f64, SMatrix<f64, NF, NF>, SVector<f64, NF>) {
-            let mut jtj = SMatrix::<f64, NF, NF>::zeros();
-            let mut jtr = SVector::<f64, NF>::zeros();
-            let mut cost = 0.0;
-            let mut used = 0usize;
-            let (mut gbest, mut lbest) = (-1.0f64, 0.0f64);
-            let w1 = p[8];
-            // variance of blur + pixel box (the blur cross term below)
-            let s2 = 2.0 * w1 + 1.0 / 12.0;
-            for q in &pts {
-                let mut s = [0.0; 2];
-                let mut ds_dd = [0.0; 2];
-                let mut ds_dw = [0.0; 2];
-                let mut d = [0.0; 2];
-                for a in 0..2 {
-                    let off = if q.slot[a] < NLINES {
-                        p[11 + a * NLINES + q.slot[a]]
-                            + q.bend[a] * p[11 + (2 + a) * NLINES + q.slot[a]]
-                    } else {
-                        0.0
-                    };
-                    d[a] = q.t[a] - off;
-                    let (pr, pd, pw) = edge_profile(d[a], q.n[a], w1);
-                    s[a] = q.sgn[a] * pr;
-                    ds_dd[a] = q.sgn[a] * pd;
-                    ds_dw[a] = q.sgn[a] * pw;
-                }
-                let par = s[0] * s[1];
-                let l0 = 0.5 * (p[6] + p[7]) + 0.5 * (p[6] - p[7]) * par;
-                let (ux, uy) = (q.x - xc, q.y - yc);
-                let vsh = 1.0 + p[9] * ux + p[10] * uy;
-                let (dx, dy) = (q.b[0] - p[0], q.b[1] - p[1]);
-                let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
-                let g = (-e.min(50.0)).exp();
-                // the spot's light on this pixel: `a g m`, `m = kappa L + (1 - kappa) Lw`
-                let kap = p[NK];
-                let m = kap * l0 + (1.0 - kap) * lw;
-                // the blur acts on albedo x spot, not on each: to first order
-                // K * (A G) = (K * A)(K * G) + s^2 grad(K * A) . grad(K * G), s^2 = 2 w1 + 1 / 12
-                let hl = 0.5 * (p[6] - p[7]);
-                let gl = [0, 1]
-                    .map(|k| hl * (ds_dd[0] * s[1] * q.n[0][k] + s[0] * ds_dd[1] * q.n[1][k]));
-                let qd = [p[3] * dx + p[4] * dy, p[4] * dx + p[5] * dy];
-                let gg = [0, 1].map(|k| -g * (q.jb[0][k] * qd[0] + q.jb[1][k] * qd[1]));
-                let corr0 = p[2] * s2 * (gl[0] * gg[0] + gl[1] * gg[1]);
-                let corr = kap * corr0;
-                let mu = vsh * (l0 + p[2] * g * m + corr);
-                if g > gbest {
-                    gbest = g;
-                    lbest = l0;
-                }
-                let mut res = mu - q.v;
-                if q.clipped {
-                    if mu >= 254.5 {
-                        continue;
-                    }
-                    res = mu - 254.5;
-                }
-                cost += res * res;
-                used += 1;
-                if !normal {
-                    continue;
-                }
-                let lag = m * vsh * p[2] * g;
-                let k = vsh * (1.0 + kap * p[2] * g);
-                let pp = k * 0.5 * (p[6] - p[7]);
-                let mut jv = [0.0; 16];
-                let mut ji = [0usize; 16];
-                jv[0] = lag * (p[3] * dx + p[4] * dy);
-                jv[1] = lag * (p[4] * dx + p[5] * dy);
-                jv[2] = m * vsh * g;
-                jv[3] = -0.5 * lag * dx * dx;
-                jv[4] = -lag * dx * dy;
-                jv[5] = -0.5 * lag * dy * dy;
-                jv[6] = k * 0.5 * (1.0 + par);
-                jv[7] = k * 0.5 * (1.0 - par);
-                // dS/dse = -(d / se) dS/dd
-                jv[8] = pp * (ds_dw[0] * s[1] + s[0] * ds_dw[1]);
-                let unshaded = l0 + p[2] * g * m + corr;
-                jv[9] = unshaded * ux;
-                jv[10] = unshaded * uy;
-                for (i, ii) in ji.iter_mut().enumerate().take(11) {
-                    *ii = i;
-                }
-                let mut n = 11;
-                for a in 0..2 {
-                    if q.slot[a] < NLINES {
-                        ji[n] = 11 + a * NLINES + q.slot[a];
-                        jv[n] = -pp * ds_dd[a] * s[1 - a];
-                        n += 1;
-                    }
-                }
-                // sagittas after all offsets: the indices stay increasing
-                for a in 0..2 {
-                    if q.slot[a] < NLINES {
-                        ji[n] = 11 + (2 + a) * NLINES + q.slot[a];
-                        jv[n] = -pp * ds_dd[a] * s[1 - a] * q.bend[a];
-                        n += 1;
-                    }
-                }
-                ji[n] = NK;
-                jv[n] = vsh * (p[2] * g * (l0 - lw) + corr0);
-                n += 1;
-                for i in 0..n {
-                    jtr[ji[i]] += jv[i] * res;
-                    for j in i..n {
-                        jtj[(ji[i], ji[j])] += jv[i] * jv[j];
-                    }
+    p[IW] = (0.5 * ((0.8 * edge_w).powi(2) - 1.0 / 12.0)).clamp(0.02, 2.0);
+    p[IK] = K0;
+    // levels per channel: medians of the pixels away from the spot and the edges, by parity;
+    // amplitudes by linear least squares on the spot's shape (a clipped core: at least what
+    // its clipped pixels need)
+    let gpx = |q: &Px| {
+        let (dx, dy) = (q.x - p6[0], q.y - p6[1]);
+        (-0.5 * (p6[3] * dx * dx + 2.0 * p6[4] * dx * dy + p6[5] * dy * dy)).exp()
+    };
+    // +1 on even squares, -1 on odd ones (away from the edges)
+    let parity = |q: &Px| q.sgn[0] * q.t[0].signum() * q.sgn[1] * q.t[1].signum();
+    let mut lw = [1.0; NC];
+    for k in 0..nch {
+        let (mut ev, mut od) = (Vec::new(), Vec::new());
+        for q in &pts {
+            if gpx(q) < 0.02 && q.t[0].abs().min(q.t[1].abs()) > 1.5 && !q.clipped[k] {
+                if parity(q) > 0.0 {
+                    ev.push(q.v[k] as f32);
+                } else {
+                    od.push(q.v[k] as f32);
                 }
             }
-            data_fit.set((cost, used));
-            centre_level.set(lbest);
-            // priors on the line offsets (refined corners: ~0.05 px) and sagittas (lens bending of
-            // a square's edge: ~0.2 px), in units of the sensor noise (2 levels): without them the
-            // edge parameters of a spot on a black square trade with its faint white-square tails
-            // and a few draws went 0.5 px astray
-            for i in 11..NK {
-                let tau = if i < 11 + 2 * NLINES { 0.05 } else { 0.2 };
-                let w = (2.0 / tau) * (2.0 / tau);
-                cost += w * p[i] * p[i];
-                if normal && jtj[(i, i)] >= 1.0 {
-                    jtj[(i, i)] += w;
-                    jtr[i] += w * p[i];
-                }
-            }
-            // the albedo mix's prior (see `k0` above)
-            {
-                let w = (2.0f64 / ktau).powi(2);
-                let d = p[NK] - k0;
-                cost += w * d * d;
-                if normal {
-                    jtj[(NK, NK)] += w;
-                    jtr[NK] += w * d;
-                }
-            }
-            if normal {
-                for i in 0..NF {
-                    for j in 0..i {
-                        jtj[(i, j)] = jtj[(j, i)];
-                    }
-                }
-            }
-            (cost, jtj, jtr)
+        }
+        let me = super::search::median(&mut ev).map(f64::from);
+        let mo = super::search::median(&mut od).map(f64::from);
+        let (le, lo) = match (me, mo) {
+            (Some(a), Some(b)) => (a, b),
+            (Some(a), None) => (a, a),
+            (None, Some(b)) => (b, b),
+            (None, None) => (128.0, 128.0),
         };
-    let (mut c0, mut jtj, mut jtr) = accumulate(&p, true);
-    let mut lambda = 1e-3;
-    for _ in 0..15 {
-        let mut done = false;
-        let mut improved = false;
-        for _ in 0..8 {
-            let (mut a, held) = hold_unseen(&jtj);
-            for i in (0..NF).filter(|&i| !held[i]) {
-                a[(i, i)] += lambda * jtj[(i, i)];
+        p[IL + 3 * k] = le;
+        p[IL + 3 * k + 1] = lo;
+        lw[k] = le.max(lo).max(1.0);
+        let (mut num, mut den, mut need) = (0.0, 0.0, 0.0f64);
+        for q in &pts {
+            let g = gpx(q);
+            let l0 = 0.5 * (le + lo) + 0.5 * (le - lo) * parity(q);
+            if q.clipped[k] {
+                if g > 0.3 {
+                    need = need.max((CLIP - l0) / g);
+                }
+            } else {
+                num += g * (q.v[k] - l0);
+                den += g * g;
             }
-            let Some(ch) = a.cholesky() else {
-                lambda *= 10.0;
-                continue;
-            };
-            let mut rhs = jtr;
-            for i in (0..NF).filter(|&i| held[i]) {
-                rhs[i] = 0.0;
-            }
-            let step = ch.solve(&rhs);
-            let np = p - step;
-            if np[3] <= 0.0
-                || np[5] <= 0.0
-                || !(0.0..=0.33).contains(&np[8])
-                || !(-0.25..=1.25).contains(&np[NK])
-            {
-                lambda *= 10.0;
-                continue;
-            }
-            let (c1, j1, r1) = accumulate(&np, true);
-            if c1.is_finite() && c1 <= c0 {
-                // board units: 3e-4 squares is < 0.02 px on 50 px squares
-                done = step[0].abs() < 3e-4 && step[1].abs() < 3e-4;
-                p = np;
-                c0 = c1;
-                jtj = j1;
-                jtr = r1;
-                lambda = (lambda * 0.3).max(1e-9);
-                improved = true;
-                break;
-            }
-            lambda *= 10.0;
         }
-        if done || !improved {
-            break;
-        }
+        p[IL + 3 * k + 2] = if den > 0.0 { num / den } else { 0.0 }.max(need);
     }
+    let model = Model {
+        pts: &pts,
+        nch,
+        xc: c[0],
+        yc: c[1],
+        lw,
+        sigma: sigma.clamp(0.5, 20.0),
+    };
+    let free = [false; NF];
+    let ev = model.solve(&mut p, &free);
     if !p.iter().all(|v| v.is_finite()) {
         return None;
     }
     let qn = near([p[0], p[1]], true)?;
     let jn = jac(qn);
     let jni = jn.try_inverse()?;
-    let c = Vector2::new(qn.x, qn.y) + jni * Vector2::new(p[0] - qn.b[0], p[1] - qn.b[1]);
-    let qpx = jn.transpose() * Matrix2::new(p[3], p[4], p[4], p[5]) * jn;
-    // covariance of the fit at the solution: sigma^2 (J^T J)^-1 with the noise sigma estimated
-    // from the window's own residuals (model misfit inflates it, so a corner or an edge the
-    // checker model does not quite reproduce cannot pass for a spot), the parameters the
-    // window does not see held; a censored pixel above the model adds no information
-    let (_, jtj, _) = accumulate(&p, true);
-    let (rss, used) = data_fit.get();
-    let (a, held) = hold_unseen(&jtj);
+    let cpx = Vector2::new(qn.x, qn.y) + jni * Vector2::new(p[0] - qn.b[0], p[1] - qn.b[1]);
+    let qpx = jn.transpose() * Matrix2::new(p[IQ], p[IQ + 1], p[IQ + 1], p[IQ + 2]) * jn;
+    // covariance of the fit at the solution: sigma^2 (J^T W J)^-1 with the noise sigma estimated
+    // from the window's own unclipped residuals, the censored pixels weighted by their
+    // information `lambda (lambda - z)` (a clipped core carries little), the parameters the
+    // window does not see held
+    let (a, held) = hold_unseen(&ev.jtj, &free);
     let nfree = held.iter().filter(|h| !**h).count();
-    if used <= nfree + 5 {
+    if ev.used <= nfree + 5 {
         return None;
     }
-    let s2 = (rss / (used - nfree) as f64).max(0.25);
+    let s2 = (ev.rss / (ev.used - nfree) as f64).max(0.25);
     let ai = a.try_inverse()?;
     let cov_b = Matrix2::new(ai[(0, 0)], ai[(0, 1)], ai[(1, 0)], ai[(1, 1)]) * s2;
     let cov_px = jni * cov_b * jni.transpose();
-    // amplitude at the centre in levels, `A = a m_c`, and its sd by the delta method
-    let lc = centre_level.get();
-    let mc = p[NK] * lc + (1.0 - p[NK]) * lw;
-    let ga = [mc, p[2] * (lc - lw)];
-    let var_a = s2
-        * (ga[0] * ga[0] * ai[(2, 2)]
-            + 2.0 * ga[0] * ga[1] * ai[(2, NK)]
-            + ga[1] * ga[1] * ai[(NK, NK)]);
-    let amp_c = p[2] * mc;
+    // "no spot": the amplitudes 0, the spot's centre, shape and mix held, the albedo refitted
+    let mut p0 = p;
+    let mut fixed = [false; NF];
+    for (i, f) in fixed.iter_mut().enumerate() {
+        *f = i < IW || i == IK || (i >= IL && i < IK && (i - IL) % 3 == 2);
+    }
+    for k in 0..NC {
+        p0[IL + 3 * k + 2] = 0.0;
+    }
+    let ev0 = model.solve(&mut p0, &fixed);
+    // likelihood ratio, per channel in units of its noise plus the albedo's model error
+    let mut lr = 0.0;
+    for k in 0..nch {
+        let contrast = (p[IL + 3 * k] - p[IL + 3 * k + 1]).abs();
+        lr += (ev0.per_ch[k] - ev.per_ch[k]) / (s2 * misfit_inflation(s2, contrast));
+    }
+    let prior =
+        (ev0.cost - ev0.per_ch.iter().sum::<f64>()) - (ev.cost - ev.per_ch.iter().sum::<f64>());
+    lr += prior / s2;
+    // the strongest channel's amplitude at the centre, relative to its albedo there
+    let mut rel = f64::MIN;
+    let mut sum_amp = 0.0;
+    for k in 0..nch {
+        let lck = ev.lc[k];
+        let m = p[IK] * lck / lw[k] + 1.0 - p[IK];
+        let amp = p[IL + 3 * k + 2] * m;
+        sum_amp += amp;
+        rel = rel.max(amp / lck.max(1.0));
+    }
+    let t = if sum_amp > 0.0 {
+        lr.max(0.0).sqrt()
+    } else {
+        0.0
+    };
     Some(FullFit {
         p: SVector::<f64, 6>::from_column_slice(&[
-            c[0],
-            c[1],
-            amp_c / lc.max(1.0),
+            cpx[0],
+            cpx[1],
+            rel,
             qpx[(0, 0)],
             0.5 * (qpx[(0, 1)] + qpx[(1, 0)]),
             qpx[(1, 1)],
@@ -528,16 +694,14 @@ pub(super) fn fit_full(
             [cov_px[(0, 0)], 0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)])],
             [0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)]), cov_px[(1, 1)]],
         ],
-        t: amp_c
-            / (var_a * misfit_inflation(s2, p[6] - p[7]))
-                .max(1e-300)
-                .sqrt(),
+        t,
         noise: s2.sqrt(),
     })
 }
 
-/// Result of [`fit_full`]: the spot in pixels (x0, y0, a, q11, q12, q22), the clipped pixels,
-/// the centre's covariance (px^2), the amplitude's t statistic `a / sd(a)` and the noise sigma
+/// Result of [`fit_full`]: the spot in pixels (x0, y0, a, q11, q12, q22; `a` the strongest
+/// channel's amplitude over its albedo), the clipped pixels, the centre's covariance (px^2),
+/// the signed root of the likelihood-ratio statistic against "no spot" and the noise sigma
 /// estimated from the residuals.
 pub(super) struct FullFit {
     pub(super) p: SVector<f64, 6>,
