@@ -2,10 +2,13 @@
 //! `lrfcal` library.
 
 mod calibrate_cmd;
+mod choice;
 mod demo_cmd;
 mod detect_cmd;
 mod export_cmd;
+mod flags;
 mod fsutil;
+mod input;
 mod lrf_cmd;
 mod project_cmd;
 mod report_cmd;
@@ -23,13 +26,23 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// No progress and no routine notes on stderr (warnings that change the result stay).
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    /// Routine notes one by one (saturated spot pixels, unrefined corners) instead of one line per kind.
+    #[arg(short, long, global = true, conflicts_with = "quiet")]
+    verbose: bool,
+    /// Progress as plain lines on stderr even when it is not a terminal (for logs).
+    #[arg(long, global = true)]
+    progress: bool,
 }
 
 #[derive(Subcommand)]
 enum Command {
     /// Simulate a Table-2 rig, calibrate it and print estimate vs truth (no input needed).
     Demo(demo_cmd::Args),
-    /// Calibrate from a dataset folder (images + ranges) or an observation file.
+    /// Calibrate from a dataset folder (images + ranges.csv or scans/) or an observation file;
+    /// --lrf 1d|2d|3d.
     Calibrate(calibrate_cmd::Args),
     /// Detect board corners and laser spots in a dataset folder -> observation file.
     Detect(detect_cmd::DetectArgs),
@@ -47,12 +60,14 @@ enum Command {
     Project(project_cmd::Args),
     /// Hold-out validation of a calibration.
     Validate(validate_cmd::Args),
-    /// 2-D / 3-D LRF calibration helpers.
+    /// Deprecated spellings `lrf calibrate|simulate|study` (now `--lrf 2d|3d` of each command).
+    #[command(hide = true)]
     Lrf(lrf_cmd::Args),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    ui::init(cli.quiet, cli.verbose, cli.progress);
     let r = match cli.command {
         Command::Demo(a) => demo_cmd::run(a),
         Command::Calibrate(a) => calibrate_cmd::run(a),
