@@ -9,24 +9,30 @@
 //!    median (robust to the spot).
 //! 2. The excess over the square level, binomial-smoothed 3x3 blocks, peaks at the spot; its
 //!    height over the robust noise (MAD) of the excess map is the detection SNR.
-//! 3. Fine fit, first on the pixels away from the edges with the albedo predicted from the
-//!    nearby square levels (`v = L(p) (1 + a exp(-d^T Q d / 2))`, saturated pixels left out),
-//!    which gives the spot's size, then with the full model of [`fit_full`] on the whole window:
-//!    the spot a Gaussian on the board plane, the checker albedo with the edges rendered as area
-//!    coverage blurred by a 3-tap kernel, free levels, shading, line offsets and bends, the blur
-//!    acting on albedo x spot, and the clipped pixels censored. Dividing by the albedo keeps
-//!    the centre from being pulled onto white squares, and the edge band (where a spot
-//!    straddling an edge has its most informative pixels) is used instead of left out.
+//! 3. Fine fit, first on the pixels away from the edges of the searched channel with the albedo
+//!    predicted from the nearby square levels (`v = L(p) (1 + a exp(-d^T Q d / 2))`, saturated
+//!    pixels left out), which gives the spot's size, then with the full model of
+//!    `model::fit_full` on the whole window and every colour channel jointly: the spot a
+//!    Gaussian on the board plane *added* to the checker albedo predicted from the fitted board
+//!    (the cell homographies of the refined corners, black and white levels per channel,
+//!    shading, line offsets and bends, edges rendered as area coverage blurred by a 3-tap
+//!    kernel or, beyond it, a box x Gaussian), one amplitude per channel (the colour ratios are
+//!    free), an albedo mix `kappa` (prior 0 +- 0.5: 0 adds, 1 scales with the albedo), and the
+//!    clipped pixels censored (`-2 sigma^2 ln P(v >= 254.5)`), so that a spot on a white square
+//!    near saturation is located from where it clips and from the channels it clips later.
 //!
-//! 4. The decision (issue 15): the full fit's amplitude at the centre over its standard
-//!    deviation (residual noise plus a model-error floor of `MISFIT` of the contrast), see
-//!    [`Spot::score`] and [`threshold`]; the fit's centre covariance is [`Spot::cov`]
-//!    (censored pixels carry no information, so a clipped spot gets a larger one).
+//! 4. The decision (issue 15): the likelihood ratio of the full fit against the same model
+//!    with no spot (amplitudes 0, the albedo refitted), each channel's term in units of its
+//!    residual noise plus a model-error floor of `MISFIT` of its contrast; [`Spot::score`] is
+//!    its square root, compared with [`threshold`]; the fit's centre covariance is
+//!    [`Spot::cov`] (censored pixels carry little information, so a clipped spot gets a larger
+//!    one).
 //!
-//! Accuracy on the renderer's images (`--example spot_study 30`, 8 views x 30 noise draws):
-//! RMS 0.128 px at 1024x768 and 0.115 px at 1280x1024, against a Cramer-Rao bound of 0.099 and
-//! 0.082 px (the bound with the albedo known; a pixel-space Gaussian with the edge band left out
-//! gave 0.150 and 0.195 px).
+//! On the independent renderer of `sim::render::variation` (`--example spot_variation -- 10
+//! 60`): RMS 0.197 px over 90 located spots (0.59 px with the multiplicative single-channel
+//! model), missed 19.2 % of the eligible spots, 3 false spots in 60 spot-free renders (mono
+//! NIR with glare). On the renderer the detector was first tuned on (`--example spot_study`,
+//! multiplicative spots): see tests/detect_accuracy.rs.
 
 mod coords;
 mod decide;
@@ -61,8 +67,9 @@ pub struct Spot {
     /// Covariance (px^2) of the centre from the full fit (`None`: only the edge-free fit
     /// converged).
     pub cov: Option<[[f64; 2]; 2]>,
-    /// Test statistic against "no spot": the fitted amplitude over its standard deviation
-    /// (noise from the window's residuals), 0 without the full fit; see [`threshold`].
+    /// Test statistic against "no spot": the square root of the full fit's likelihood ratio
+    /// against the refitted no-spot model (the edge-free fit's amplitude over its standard
+    /// deviation when the full fit failed); see [`threshold`].
     pub score: f64,
     /// Noise sigma (levels) estimated from the full fit's residuals (NaN without it).
     pub noise: f64,

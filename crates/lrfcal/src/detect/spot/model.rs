@@ -650,7 +650,7 @@ pub(super) fn fit_full(
     let mut p0 = p;
     let mut fixed = [false; NF];
     for (i, f) in fixed.iter_mut().enumerate() {
-        *f = i < IW || i == IK || (i >= IL && i < IK && (i - IL) % 3 == 2);
+        *f = i < IW || i == IK || ((IL..IK).contains(&i) && (i - IL) % 3 == 2);
     }
     for k in 0..NC {
         p0[IL + 3 * k + 2] = 0.0;
