@@ -13,7 +13,7 @@ use std::path::PathBuf;
 /// Arguments of `lrfcal calibrate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Dataset folder (board.toml, ranges.csv, images/).
+    /// Dataset folder (board.toml, ranges.csv, images/), or a ROS bag (see `lrfcal import`).
     pub dataset: Option<PathBuf>,
     /// Observation file (instead of a dataset folder).
     #[arg(long)]
@@ -27,8 +27,9 @@ pub struct Args {
     /// Also write the observations here (detected from the dataset; a scanner's with its scans).
     #[arg(long)]
     pub save_observations: Option<PathBuf>,
-    /// Kind of LRF: 1d (a single beam, default), 2d (line scanner), 3d (LiDAR). Default: 2d/3d when
-    /// the dataset folder has a scans/ folder, else 1d.
+    /// Kind of LRF: 1d (a single beam), 2d (line scanner), 3d (LiDAR). Default: a scanner (2d
+    /// when every scan point has z = 0, else 3d) when there are scans (DATASET/scans/, --scans,
+    /// or scans/ beside the observation file), else 1d.
     #[arg(long, value_enum)]
     pub lrf: Option<Lrf>,
     #[command(flatten)]
@@ -37,6 +38,9 @@ pub struct Args {
     pub scan: ScanFlags,
     #[command(flatten)]
     pub boot: BootstrapArgs,
+    /// Options of a bag given as DATASET (imported to a temporary folder first).
+    #[command(flatten)]
+    pub bag: crate::import_cmd::BagFlags,
 }
 
 impl Args {
@@ -49,7 +53,19 @@ impl Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if scanning(a.lrf, a.dataset.as_deref()) {
+    // a bag (ROS 1 / ROS 2) as DATASET: import it to a temporary folder, then go on with that
+    let bag_dir = match &a.dataset {
+        Some(d) => crate::import_cmd::dataset_of_bag(d, &a.bag)?,
+        None => None,
+    };
+    let a = match &bag_dir {
+        Some(t) => Args {
+            dataset: Some(t.0.clone()),
+            ..a
+        },
+        None => a,
+    };
+    if scanning(a.lrf, a.source(), a.scan.scans.as_deref()) {
         return run_scanner(&a);
     }
     let opts = a.flags.options()?;

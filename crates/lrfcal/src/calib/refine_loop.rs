@@ -78,6 +78,35 @@ pub(super) fn refine_loop(
         (&cand_spot, &cand_range),
     );
     mu0 = 1e-8;
+    if opts.reject_outliers {
+        // a robust start against masking; what it sets aside is re-admitted one at a time below
+        let flagged = robust_screen(&fit, &usage, alpha);
+        if !flagged.is_empty() {
+            for &(i, k) in &flagged {
+                if k == 0 {
+                    usage.spot[i] = false;
+                } else {
+                    usage.range[i] = false;
+                }
+            }
+            // the screen's state starts the search: the state before it must stay reachable
+            // (re-admitting everything it set aside returns there)
+            seen.clear();
+            seen.insert(key(&usage));
+            let cs: Vec<bool> = (0..n).map(|i| cand_spot[i] && usage.corners[i]).collect();
+            let cr: Vec<bool> = (0..n).map(|i| cand_range[i] && usage.corners[i]).collect();
+            (s_fit, fit) = fit_vce(
+                obs,
+                &mut cfg,
+                &usage,
+                s_fit.clone(),
+                opts,
+                &mut iters,
+                mu0,
+                (&cs, &cr),
+            );
+        }
+    }
     for _step in 0..(3 * n + 10) {
         s = s_fit.clone();
         let cands = |u: &Usage| -> (Vec<bool>, Vec<bool>) {
@@ -104,17 +133,37 @@ pub(super) fn refine_loop(
         }
         let tests = datum_tests(&fit, &usage, alpha);
         if what.is_empty() {
-            // 1. re-admit every datum set aside that fits the current model
+            // 1. re-admit the datum set aside that fits the current model best (one at a time:
+            // each re-admission re-estimates the noise, which the next one is tested against;
+            // one that cannot be tested, for want of a noise reference, stays out)
             let mut back = Vec::new();
+            let mut best: Option<(f64, usize, usize)> = None;
             for (i, t) in tests.iter().enumerate() {
                 if !usage.corners[i] {
                     continue;
                 }
-                if cand_spot[i] && !usage.spot[i] && t[0].as_ref().is_some_and(|t| t.passes()) {
+                for (k, tk) in t.iter().enumerate() {
+                    let (cand, used) = if k == 0 {
+                        (cand_spot[i], usage.spot[i])
+                    } else {
+                        (cand_range[i], usage.range[i])
+                    };
+                    if let Some(tk) = tk
+                        .as_ref()
+                        .filter(|t| cand && !used && t.testable && t.passes())
+                    {
+                        let r = tk.statistic / tk.critical;
+                        if best.is_none_or(|b| r < b.0) {
+                            best = Some((r, i, k));
+                        }
+                    }
+                }
+            }
+            if let Some((_, i, k)) = best {
+                if k == 0 {
                     next.spot[i] = true;
                     back.push((i, "spot not used"));
-                }
-                if cand_range[i] && !usage.range[i] && t[1].as_ref().is_some_and(|t| t.passes()) {
+                } else {
                     next.range[i] = true;
                     back.push((i, "range not used"));
                 }
@@ -249,15 +298,20 @@ pub(super) fn refine_loop(
                         && w.message.contains(needle)
                 });
                 if !has {
-                    drop_datum_warnings(warnings, &v.name, needle);
-                    warnings.push(Warning::view(
-                        &v.name,
+                    let what = if k == 0 { "laser spot" } else { "range" };
+                    let msg = if t.testable {
                         format!(
-                            "{} set aside: its prediction's standardized residual {:.1} (F {:.1}, critical {:.1} at {} %): {needle}",
-                            if k == 0 { "laser spot" } else { "range" },
+                            "{what} set aside: its prediction's standardized residual {:.1} (F {:.1}, critical {:.1} at {} %): {needle}",
                             t.standardized, t.statistic, t.critical, 100.0 * alpha
-                        ),
-                    ));
+                        )
+                    } else {
+                        format!(
+                            "{what} set aside (a robust screen or the linear stage) and not re-tested: too few degrees of freedom ({:.1}) for its group's noise: {needle}",
+                            t.dof[1]
+                        )
+                    };
+                    drop_datum_warnings(warnings, &v.name, needle);
+                    warnings.push(Warning::view(&v.name, msg));
                 }
             }
         }

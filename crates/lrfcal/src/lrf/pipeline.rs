@@ -9,26 +9,11 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     let mut warnings = Vec::new();
     let kind = match opts.kind {
         Some(k) => k,
-        None => infer_kind(obs_in).ok_or_else(|| {
-            Error::Laser(
-                "no view has scan points: give scans/NAME.csv|pcd|ply|xyz beside the images".into(),
-            )
-        })?,
+        None => infer_kind(obs_in).ok_or(Error::NoScans)?,
     };
     let obs = clean_scans(obs_in, kind, &mut warnings);
     // 1. camera only
-    let mut cam_obs = obs.clone();
-    for v in &mut cam_obs.views {
-        v.laser_px = None;
-        v.range_mm = None;
-        v.scan_points.clear();
-    }
-    let cam_opts = Options {
-        reject_outliers: opts.camera.reject_outliers,
-        camera_only: true,
-        ..opts.camera.clone()
-    };
-    let cal0 = crate::calibrate(&cam_obs, &cam_opts)?;
+    let cal0 = camera_only(&obs, opts)?;
     warnings.extend(
         cal0.warnings
             .iter()
@@ -105,6 +90,16 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                     }
                     None => cands,
                 };
+                // the optional hints restrict which pieces may be the board
+                let cands = hints::restrict(
+                    cands,
+                    &v.scan_points,
+                    poses0[i].as_ref(),
+                    &opts.hints,
+                    &obs.board,
+                    &gate,
+                    kind == LrfKind::ThreeD,
+                );
                 ViewData {
                     plane: poses0[i].as_ref().map(plane_of),
                     pose: poses0[i],
@@ -125,7 +120,7 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                 "scan not used: the board was not found in the image".into(),
             ));
         } else if vd[i].cands.is_empty() {
-            warnings.push(Warning::view(&v.name, format!("no board-sized {} found in the scan ({} points{}): give a region (--region-angle / --region-box) if the board is there", if kind == LrfKind::TwoD { "straight segment" } else { "plane" }, v.scan_points.len(), if opts.region.is_empty() { "" } else { ", inside the region" })));
+            warnings.push(Warning::view(&v.name, format!("no board-sized {} found in the scan ({} points{}): {}", if kind == LrfKind::TwoD { "straight segment" } else { "plane" }, v.scan_points.len(), if opts.region.is_empty() { "" } else { ", inside the region" }, if opts.hints.is_empty() { "give --board-region (a box or a sphere around the board, scanner frame) if the board is there" } else { "none that the hints (--board-region / --initial-extrinsic) allow" })));
         }
     }
     // 3. selection
@@ -148,10 +143,13 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
                 .or_else(|| select(kind, &obs, &vd, thr_sel, None))
         }
     };
-    let (mut ext, pick) = selected.ok_or_else(|| Error::Laser(format!(
-        "fewer than 3 views with a board found in the scan and the image ({} views with a candidate); the extrinsic needs >= 3 boards with non-parallel planes",
-        vd.iter().filter(|v| v.plane.is_some() && !v.cands.is_empty()).count()
-    )))?;
+    let (mut ext, pick) = selected.ok_or_else(|| Error::BoardNotInScans {
+        candidates: vd
+            .iter()
+            .filter(|v| v.plane.is_some() && !v.cands.is_empty())
+            .count(),
+        hints: hints::describe(&opts.hints),
+    })?;
     // closed form on the selected candidates (all of them), for the record
     let sel_pp: Vec<PlanePoints> = (0..n)
         .filter_map(|i| {
@@ -272,17 +270,7 @@ pub fn calibrate_segmented(
     opts: &LrfOptions,
 ) -> Result<LrfCalibration> {
     let mut warnings = Vec::new();
-    let mut cam_obs = obs.clone();
-    for v in &mut cam_obs.views {
-        v.laser_px = None;
-        v.range_mm = None;
-        v.scan_points.clear();
-    }
-    let cam_only = Options {
-        camera_only: true,
-        ..opts.camera.clone()
-    };
-    let cal0 = crate::calibrate(&cam_obs, &cam_only)?;
+    let cal0 = camera_only(obs, opts)?;
     let n = obs.views.len();
     let poses0: Vec<Option<Pose>> = cal0
         .views
@@ -318,12 +306,7 @@ pub fn calibrate_segmented(
         }
         LrfKind::TwoD => closed_form::extrinsic_2d(&pp),
     };
-    let (ext, cf_rms) = cf.ok_or_else(|| {
-        Error::Laser(format!(
-            "closed-form extrinsic failed on {} views with board points (needs >= 3 non-parallel boards)",
-            pp.len()
-        ))
-    })?;
+    let (ext, cf_rms) = cf.ok_or(Error::ClosedFormFailed { views: pp.len() })?;
     let board_idx: Vec<Vec<usize>> = (0..n)
         .map(|i| {
             if with_laser.contains(&i) {
@@ -346,4 +329,19 @@ pub fn calibrate_segmented(
         cf_rms,
         warnings,
     )
+}
+
+/// Stage 1 of both entry points: the camera calibrated on the corners alone (laser data left out).
+fn camera_only(obs: &Observations, opts: &LrfOptions) -> Result<crate::Calibration> {
+    let mut cam_obs = obs.clone();
+    for v in &mut cam_obs.views {
+        v.laser_px = None;
+        v.range_mm = None;
+        v.scan_points.clear();
+    }
+    let cam_opts = Options {
+        camera_only: true,
+        ..opts.camera.clone()
+    };
+    crate::calibrate(&cam_obs, &cam_opts)
 }
