@@ -314,7 +314,8 @@ pub fn detect_image_with(
         };
         let mut best: Option<(f64, Plane, spot::Candidate, Spot)> = None;
         for (ch, colour) in &chans {
-            let Some(c) = spot::search(ch, board, &corners, out.edge_width_px) else {
+            let Some(c) = spot::search_with(ch, &fit_chans, board, &corners, out.edge_width_px)
+            else {
                 continue;
             };
             let Some(s) = spot::fit(ch, &fit_chans, board, &corners, out.edge_width_px, &c) else {
@@ -324,7 +325,9 @@ pub fn detect_image_with(
             // laser spot, or (colour images) one not of the laser's colour, is not one
             if laser != LaserMode::Visible
                 && (spot_sigma_mm(&s, board, &corners) > sp_params.max_sigma_mm
-                    || colour.is_some_and(|c| !spot_colour_ok(img, &s, c)))
+                    || colour.is_some_and(|c| {
+                        !spot::colour_ok(&s, c).unwrap_or_else(|| spot_colour_ok(img, &s, c))
+                    }))
             {
                 continue;
             }

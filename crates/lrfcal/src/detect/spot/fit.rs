@@ -38,6 +38,7 @@ pub fn fit(
     );
     let mut saturated = 0;
     let mut full = None;
+    let mut colour = None;
     let mut edge_free = None;
     // one pass away from the edges for the size (a second one changed nothing measurable once
     // the full model follows)
@@ -55,7 +56,42 @@ pub fn fit(
         }
         let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
         let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
-        let pts = spot_window(chan, c, rw, &grid, edge_w, le, lo, &mut saturated);
+        // the channel the candidate was found in: the laser's, or the mean of R, G and B
+        // (clipped where any of them is)
+        let pts = if cand.summed && chans.len() >= 3 {
+            let get = |x: usize, y: usize| {
+                let v = [0, 1, 2].map(|k| chans[k].at(x, y));
+                (
+                    f64::from(v[0] + v[1] + v[2]) / 3.0,
+                    v.iter().any(|&u| u >= 253.0),
+                )
+            };
+            spot_window(
+                get,
+                [chan.w, chan.h],
+                c,
+                rw,
+                &grid,
+                edge_w,
+                [le, lo],
+                &mut saturated,
+            )
+        } else {
+            let get = |x: usize, y: usize| {
+                let v = chan.at(x, y);
+                (f64::from(v), v >= 253.0)
+            };
+            spot_window(
+                get,
+                [chan.w, chan.h],
+                c,
+                rw,
+                &grid,
+                edge_w,
+                [le, lo],
+                &mut saturated,
+            )
+        };
         if pts.len() < 10 {
             return None;
         }
@@ -107,6 +143,7 @@ pub fn fit(
                     sigma0 = det.powf(-0.25);
                     saturated = ff.saturated;
                     full = Some((ff.cov, ff.t, ff.noise));
+                    colour = Some((ff.colour, ff.colour_sd));
                 }
             }
         }
@@ -132,27 +169,30 @@ pub fn fit(
         cov: full.or(edge_free).map(|f| f.0),
         score: full.or(edge_free).map_or(0.0, |f| f.1),
         noise: full.or(edge_free).map_or(f64::NAN, |f| f.2),
+        colour: colour.map(|c| c.0),
+        colour_sd: colour.map(|c| c.1),
         cells: cand.cells,
     })
 }
 
-/// Pixels (x, y, value, predicted albedo level) of the fit window.
+/// Pixels (x, y, value, predicted albedo level) of the fit window; `get` gives a pixel's value
+/// and whether it is clipped.
 #[allow(clippy::too_many_arguments)]
 fn spot_window(
-    chan: &Plane,
+    get: impl Fn(usize, usize) -> (f64, bool),
+    wh: [usize; 2],
     c: [f64; 2],
     r: f64,
     grid: &Coords,
     edge_w: f64,
-    le: f64,
-    lo: f64,
+    [le, lo]: [f64; 2],
     saturated: &mut usize,
 ) -> Vec<[f64; 4]> {
     *saturated = 0;
     let x0 = (c[0] - r).ceil().max(0.0) as i64;
-    let x1 = (c[0] + r).floor().min(chan.w as f64 - 1.0) as i64;
+    let x1 = (c[0] + r).floor().min(wh[0] as f64 - 1.0) as i64;
     let y0 = (c[1] - r).ceil().max(0.0) as i64;
-    let y1 = (c[1] + r).floor().min(chan.h as f64 - 1.0) as i64;
+    let y1 = (c[1] + r).floor().min(wh[1] as f64 - 1.0) as i64;
     let w = edge_w.max(0.3);
     let mut out = Vec::new();
     for y in y0..=y1 {
@@ -160,8 +200,8 @@ fn spot_window(
             if (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2) > r * r {
                 continue;
             }
-            let v = chan.at(x as usize, y as usize) as f64;
-            if v >= 253.0 {
+            let (v, clipped) = get(x as usize, y as usize);
+            if clipped {
                 *saturated += 1;
                 continue;
             }

@@ -42,7 +42,7 @@ mod search;
 
 pub use decide::threshold;
 pub use fit::fit;
-pub use search::search;
+pub use search::{search, search_with};
 
 use super::imgops::Plane;
 use crate::obs::Board;
@@ -75,7 +75,35 @@ pub struct Spot {
     pub noise: f64,
     /// Positions the coarse search tried (2x2 blocks): the Bonferroni count of [`threshold`].
     pub cells: usize,
+    /// The spot's light at its centre per channel (R, G, B; levels; NaN for a channel not
+    /// fitted) from the full fit, clipped pixels censored: the laser's colour even where the
+    /// image clips (`None`: only the edge-free fit converged).
+    pub colour: Option<[f64; 3]>,
+    /// Standard deviations of [`Spot::colour`] from the fit.
+    pub colour_sd: Option<[f64; 3]>,
 }
+
+/// Whether the fitted light of the spot (`Spot::colour`) has the laser's colour: channel
+/// `ch[0]` (the laser's) exceeds `COLOUR_RATIO` times channel `ch[1]` (a reference the laser
+/// barely reaches) by 3 standard deviations of the difference. Glare and white objects add about
+/// as much light to every channel. `None` when the full fit gave no colour.
+pub fn colour_ok(s: &Spot, ch: [usize; 2]) -> Option<bool> {
+    if std::env::var("SPOT_COLFIT").is_ok_and(|v| v == "0") {
+        return None;
+    }
+    let (c, sd) = (s.colour?, s.colour_sd?);
+    let (a, b) = (*c.get(ch[0])?, *c.get(ch[1])?);
+    let (sa, sb) = (*sd.get(ch[0])?, *sd.get(ch[1])?);
+    if !(a.is_finite() && b.is_finite()) {
+        return None;
+    }
+    let sdd = (sa * sa + (COLOUR_RATIO * sb).powi(2)).sqrt();
+    let sdd = if sdd.is_finite() { sdd } else { f64::INFINITY };
+    Some(a - COLOUR_RATIO * b.max(0.0) > 3.0 * sdd)
+}
+
+/// Least ratio of the laser channel's light to the reference channel's in [`colour_ok`].
+const COLOUR_RATIO: f64 = 1.5;
 
 /// Result of the coarse search: where the spot peaks and the local white / black levels.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -88,6 +116,9 @@ pub struct Candidate {
     pub levels: [f64; 2],
     /// Positions (2x2 blocks) searched.
     pub cells: usize,
+    /// Found on the mean of the R, G and B channels rather than the laser's
+    /// ([`search_with`]): the peak and levels are in that mean.
+    pub summed: bool,
 }
 
 /// Find the spot in channel `chan` given the refined corners (row-major, complete) of `board`

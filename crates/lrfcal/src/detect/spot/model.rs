@@ -121,12 +121,16 @@ const IO: usize = IK + 1;
 const NF: usize = IO + 4 * NLINES;
 /// A pixel at or above this value is clipped: only "at least this" is known.
 const CLIP: f64 = 254.5;
-/// Prior of the albedo mix `kappa` (0: the spot's light adds to the board's whatever the
-/// square, as light from a laser reflected by a diffuse, spectrally flat surface does in a
-/// linear sensor; 1: it scales with the printed albedo, black ink absorbing the laser): centred
-/// on "adds", free enough that a spot straddling an edge decides.
-const K0: f64 = 0.0;
-const KTAU: f64 = 0.5;
+/// Experiment switch (temporary): `SPOT_KAPPA` = `select` (default), `0`, `1`, `free`.
+fn kappa_mode() -> u8 {
+    static M: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
+    *M.get_or_init(|| match std::env::var("SPOT_KAPPA").as_deref() {
+        Ok("0") => 0,
+        Ok("1") => 1,
+        Ok("free") => 2,
+        _ => 3,
+    })
+}
 
 type Mat = SMatrix<f64, NF, NF>;
 type Par = SVector<f64, NF>;
@@ -331,10 +335,10 @@ impl Model<'_> {
                 jtr[i] += w * p[i];
             }
         }
-        // the albedo mix's prior
-        {
-            let w = (2.0f64 / KTAU).powi(2);
-            let d = p[IK] - K0;
+        // the albedo mix's prior (only when it is free: `kappa_mode`)
+        if kappa_mode() == 2 {
+            let w = (2.0f64 / 0.5).powi(2);
+            let d = p[IK] - 0.5;
             cost += w * d * d;
             if normal {
                 jtj[(IK, IK)] += w;
@@ -428,7 +432,7 @@ impl Model<'_> {
 ///   homography's line position plus a free offset and bend (`4 f (1 - f)` between the two
 ///   corners) per line, with priors of 0.05 px and 0.2 px; black and white levels per channel;
 /// - `m_k = kappa L_k / Lw_k + 1 - kappa`: the spot's light *added* to the albedo's (`kappa` =
-///   0, the prior [`K0`]) or scaled by it (`kappa` = 1, a laser on black ink), with the
+///   0) or scaled by it (`kappa` = 1, a laser on black ink), with the
 ///   first-order term of the blur acting on albedo x spot when `kappa` > 0;
 /// - `V = 1 + gx (x - xc) + gy (y - yc)`: shading (vignetting) of the albedo.
 ///
@@ -445,7 +449,15 @@ pub(super) fn fit_full(
     sigma: f64,
     edge_w: f64,
 ) -> Option<FullFit> {
-    let nch = chans.len().min(NC);
+    let nch = if std::env::var("SPOT_NCH").is_ok_and(|v| v == "1") {
+        1
+    } else {
+        chans.len().min(NC)
+    };
+    let sigma = std::env::var("SPOT_SIG")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(sigma);
     let chan = chans.first()?;
     let x0 = (c[0] - r).ceil().max(0.0) as i64;
     let x1 = (c[0] + r).floor().min(chan.w as f64 - 1.0) as i64;
@@ -567,7 +579,7 @@ pub(super) fn fit_full(
     // tanh(d / w) and erf(d / (sqrt 2 s)) have the same slope at s = w sqrt(2 / pi); the box
     // takes 1/12 px^2 of s^2, the 3-tap blur 2 w1
     p[IW] = (0.5 * ((0.8 * edge_w).powi(2) - 1.0 / 12.0)).clamp(0.02, 2.0);
-    p[IK] = K0;
+    p[IK] = 1.0;
     // levels per channel: medians of the pixels away from the spot and the edges, by parity;
     // amplitudes by linear least squares on the spot's shape (a clipped core: at least what
     // its clipped pixels need)
@@ -623,8 +635,35 @@ pub(super) fn fit_full(
         lw,
         sigma: sigma.clamp(0.5, 20.0),
     };
-    let free = [false; NF];
-    let ev = model.solve(&mut p, &free);
+    // the albedo mix: "scales" (kappa 1) and "adds" (kappa 0) each fitted, the one of the
+    // lower cost kept
+    let mut free = [false; NF];
+    let mode = kappa_mode();
+    free[IK] = mode != 2;
+    if mode == 0 {
+        p[IK] = 0.0;
+    } else {
+        // the initial amplitudes are the light at the centre: a m with m = L / Lw there
+        for k in 0..nch {
+            let (le, lo) = (p[IL + 3 * k], p[IL + 3 * k + 1]);
+            let lc0 = 0.5 * (le + lo) + 0.5 * (le - lo) * parity(q0);
+            p[IL + 3 * k + 2] *= lw[k] / lc0.max(1.0);
+        }
+    }
+    let mut ev = model.solve(&mut p, &free);
+    if mode == 3 && p.iter().all(|v| v.is_finite()) {
+        let mut pa = p;
+        pa[IK] = 0.0;
+        for k in 0..nch {
+            // the same light at the centre: a m with m = L / Lw there
+            pa[IL + 3 * k + 2] *= ev.lc[k].max(1.0) / lw[k];
+        }
+        let eva = model.solve(&mut pa, &free);
+        if pa.iter().all(|v| v.is_finite()) && eva.cost < ev.cost {
+            p = pa;
+            ev = eva;
+        }
+    }
     if !p.iter().all(|v| v.is_finite()) {
         return None;
     }
@@ -668,12 +707,21 @@ pub(super) fn fit_full(
     // the strongest channel's amplitude at the centre, relative to its albedo there
     let mut rel = f64::MIN;
     let mut sum_amp = 0.0;
+    let mut colour = [f64::NAN; NC];
+    let mut colour_sd = [f64::NAN; NC];
     for k in 0..nch {
         let lck = ev.lc[k];
         let m = p[IK] * lck / lw[k] + 1.0 - p[IK];
         let amp = p[IL + 3 * k + 2] * m;
         sum_amp += amp;
         rel = rel.max(amp / lck.max(1.0));
+        colour[k] = amp;
+        let ia = IL + 3 * k + 2;
+        colour_sd[k] = if held[ia] {
+            f64::NAN
+        } else {
+            m.abs() * (s2 * ai[(ia, ia)]).max(0.0).sqrt()
+        };
     }
     let t = if sum_amp > 0.0 {
         lr.max(0.0).sqrt()
@@ -696,6 +744,8 @@ pub(super) fn fit_full(
         ],
         t,
         noise: s2.sqrt(),
+        colour,
+        colour_sd,
     })
 }
 
@@ -709,4 +759,8 @@ pub(super) struct FullFit {
     pub(super) cov: [[f64; 2]; 2],
     pub(super) t: f64,
     pub(super) noise: f64,
+    /// The spot's light at its centre per channel (levels, NaN for a channel not fitted) and its
+    /// standard deviation from the fit.
+    pub(super) colour: [f64; NC],
+    pub(super) colour_sd: [f64; NC],
 }

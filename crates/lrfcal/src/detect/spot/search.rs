@@ -19,6 +19,62 @@ pub(super) fn median(v: &mut [f32]) -> Option<f32> {
 /// lattice, which lost spots sitting on a checker corner) keeps the whole spot signal while it
 /// halves the noise.
 pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) -> Option<Candidate> {
+    search_by(
+        |x, y| chan.at(x, y),
+        [chan.w, chan.h],
+        board,
+        corners,
+        edge_w,
+    )
+}
+
+/// SNR of a candidate in the searched channel above which the other channels are not searched.
+const STRONG: f64 = 15.0;
+
+/// [`search`] in `chan` (the laser's channel) and, on a colour image (`chans` = R, G, B) when
+/// that finds no strong candidate, also in the mean of the three channels: a laser spot on a
+/// white square near saturation clips its own channel, where it barely stands above the square,
+/// while the light it bleeds into the others still shows. The candidate of the higher SNR is
+/// kept ([`Candidate::summed`] says which), `cells` counting the positions of both searches.
+pub fn search_with(
+    chan: &Plane,
+    chans: &[Plane],
+    board: &Board,
+    corners: &[[f64; 2]],
+    edge_w: f64,
+) -> Option<Candidate> {
+    let first = search(chan, board, corners, edge_w);
+    if chans.len() < 3
+        || first.is_some_and(|c| c.snr >= STRONG)
+        || std::env::var("SPOT_SUM").is_ok_and(|v| v == "0")
+    {
+        return first;
+    }
+    let sum = |x: usize, y: usize| {
+        (chans[0].at(x, y) + chans[1].at(x, y) + chans[2].at(x, y)) * (1.0 / 3.0)
+    };
+    let second = search_by(sum, [chan.w, chan.h], board, corners, edge_w)
+        .map(|c| Candidate { summed: true, ..c });
+    match (first, second) {
+        (Some(a), Some(b)) => {
+            let cells = a.cells + b.cells;
+            Some(Candidate {
+                cells,
+                ..if b.snr > a.snr { b } else { a }
+            })
+        }
+        (a, b) => a.or(b),
+    }
+}
+
+/// [`search`] on the values `get(x, y)` of an image of size `wh`.
+fn search_by(
+    get: impl Fn(usize, usize) -> f32,
+    wh: [usize; 2],
+    board: &Board,
+    corners: &[[f64; 2]],
+    edge_w: f64,
+) -> Option<Candidate> {
     let (cols, rows) = (board.cols, board.rows);
     if corners.len() != cols * rows || cols < 2 || rows < 2 || (cols - 1) * (rows - 1) >= 65535 {
         return None;
@@ -32,8 +88,8 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
     }
     let xa = x0.floor().max(0.0) as usize;
     let ya = y0.floor().max(0.0) as usize;
-    let xb = (x1.ceil().max(0.0) as usize).min(chan.w - 1);
-    let yb = (y1.ceil().max(0.0) as usize).min(chan.h - 1);
+    let xb = (x1.ceil().max(0.0) as usize).min(wh[0] - 1);
+    let yb = (y1.ceil().max(0.0) as usize).min(wh[1] - 1);
     if xb <= xa + 6 || yb <= ya + 6 {
         return None;
     }
@@ -67,8 +123,7 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
                 continue;
             }
             let x = xa + 2 * i;
-            let v = 0.25
-                * (chan.at(x, y) + chan.at(x + 1, y) + chan.at(x, y + 1) + chan.at(x + 1, y + 1));
+            let v = 0.25 * (get(x, y) + get(x + 1, y) + get(x, y + 1) + get(x + 1, y + 1));
             let id = (b[1] as usize).min(rows - 2) * nsq_x + (b[0] as usize).min(cols - 2);
             sq_hist[id * 512 + ((2.0 * v + 0.5) as usize).min(511)] += 1;
             sq_n[id] += 1;
@@ -241,6 +296,7 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
         peak: [px, py],
         snr,
         cells: n_valid,
+        summed: false,
         levels: [median(&mut even)? as f64, median(&mut odd)? as f64],
     })
 }
