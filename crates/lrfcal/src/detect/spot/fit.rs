@@ -3,6 +3,7 @@
 use super::coords::Coords;
 use super::decide::misfit_inflation;
 use super::model::fit_full;
+use super::model_mult::fit_full as fit_full_mult;
 use super::{Candidate, Spot};
 use crate::detect::imgops::Plane;
 use crate::obs::Board;
@@ -119,19 +120,40 @@ pub fn fit(
         if region[0] < region[2] && region[1] < region[3] {
             let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
             let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
-            if let Some(ff) = fit_full(
-                if chans.is_empty() {
-                    std::slice::from_ref(chan)
-                } else {
-                    chans
-                },
-                &grid,
-                c,
-                rw,
-                &p,
-                edge_free.map_or(2.0, |f: ([[f64; 2]; 2], f64, f64)| f.2),
-                edge_w,
-            ) {
+            let joint = if chans.is_empty() {
+                std::slice::from_ref(chan)
+            } else {
+                chans
+            };
+            let sig = edge_free.map_or(2.0, |f: ([[f64; 2]; 2], f64, f64)| f.2);
+            let ffj = fit_full(joint, &grid, c, rw, &p, sig, edge_w);
+            // the joint fit's channel that is the searched one (`None`: the searched channel
+            // is a mix, e.g. luminance for an infrared laser on a colour image)
+            let same = |k: usize| {
+                let (x, y) = (c[0].round() as usize, c[1].round() as usize);
+                (0..9).all(|i| {
+                    let (u, v) = (
+                        (x + i % 3).saturating_sub(1).min(chan.w - 1),
+                        (y + i / 3).saturating_sub(1).min(chan.h - 1),
+                    );
+                    chan.at(u, v) == joint[k].at(u, v)
+                })
+            };
+            let kl = (0..joint.len().min(3)).find(|&k| same(k));
+            // where light scales with the printed albedo the single-channel model of
+            // `model_mult` locates the spot better: its location is kept when its residual in
+            // the laser's channel is the lower (the decision and the colour stay the joint fit's)
+            let ffm = match (&ffj, kl) {
+                (Some(_), Some(_)) => fit_full_mult(chan, &grid, c, rw, &p, [le, lo], edge_w),
+                _ => None,
+            };
+            if let Some(mut ff) = ffj {
+                if let (Some(m), Some(k)) = (ffm, kl) {
+                    if m.rss <= ff.rss_ch[k] {
+                        ff.p = m.p;
+                        ff.cov = m.cov;
+                    }
+                }
                 let pf = ff.p;
                 let det = pf[3] * pf[5] - pf[4] * pf[4];
                 if det > 0.0

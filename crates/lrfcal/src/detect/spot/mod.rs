@@ -38,6 +38,7 @@ mod coords;
 mod decide;
 mod fit;
 mod model;
+mod model_mult;
 mod search;
 
 pub use decide::threshold;
@@ -85,21 +86,17 @@ pub struct Spot {
 
 /// Whether the fitted light of the spot (`Spot::colour`) has the laser's colour: channel
 /// `ch[0]` (the laser's) exceeds `COLOUR_RATIO` times channel `ch[1]` (a reference the laser
-/// barely reaches) by 3 standard deviations of the difference. Glare and white objects add about
-/// as much light to every channel. `None` when the full fit gave no colour.
+/// barely reaches) by 3 standard deviations of the reference's share. One-sided: a laser channel
+/// clipped over the core is poorly determined upwards only (its censored pixels say "at least"),
+/// so its own deviation is not counted. Glare and white objects add about as much light to every
+/// channel and fail. `None` when the full fit gave no colour or left a channel undetermined.
 pub fn colour_ok(s: &Spot, ch: [usize; 2]) -> Option<bool> {
-    if std::env::var("SPOT_COLFIT").is_ok_and(|v| v == "0") {
-        return None;
-    }
     let (c, sd) = (s.colour?, s.colour_sd?);
-    let (a, b) = (*c.get(ch[0])?, *c.get(ch[1])?);
-    let (sa, sb) = (*sd.get(ch[0])?, *sd.get(ch[1])?);
-    if !(a.is_finite() && b.is_finite()) {
+    let (a, b, sb) = (*c.get(ch[0])?, *c.get(ch[1])?, *sd.get(ch[1])?);
+    if !(a.is_finite() && b.is_finite() && sb.is_finite()) {
         return None;
     }
-    let sdd = (sa * sa + (COLOUR_RATIO * sb).powi(2)).sqrt();
-    let sdd = if sdd.is_finite() { sdd } else { f64::INFINITY };
-    Some(a - COLOUR_RATIO * b.max(0.0) > 3.0 * sdd)
+    Some(a - COLOUR_RATIO * b.max(0.0) > 3.0 * COLOUR_RATIO * sb)
 }
 
 /// Least ratio of the laser channel's light to the reference channel's in [`colour_ok`].

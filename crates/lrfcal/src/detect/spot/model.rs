@@ -121,17 +121,6 @@ const IO: usize = IK + 1;
 const NF: usize = IO + 4 * NLINES;
 /// A pixel at or above this value is clipped: only "at least this" is known.
 const CLIP: f64 = 254.5;
-/// Experiment switch (temporary): `SPOT_KAPPA` = `select` (default), `0`, `1`, `free`.
-fn kappa_mode() -> u8 {
-    static M: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
-    *M.get_or_init(|| match std::env::var("SPOT_KAPPA").as_deref() {
-        Ok("0") => 0,
-        Ok("1") => 1,
-        Ok("free") => 2,
-        _ => 3,
-    })
-}
-
 type Mat = SMatrix<f64, NF, NF>;
 type Par = SVector<f64, NF>;
 
@@ -188,8 +177,10 @@ struct Eval {
     per_ch: [f64; NC],
     jtj: Mat,
     jtr: Par,
-    /// Sum of squared residuals and count of the unclipped observations.
+    /// Sum of squared residuals and count of the unclipped observations, and that sum per
+    /// channel.
     rss: f64,
+    rss_ch: [f64; NC],
     used: usize,
     /// Albedo level per channel at the pixel nearest the spot centre.
     lc: [f64; NC],
@@ -214,6 +205,7 @@ impl Model<'_> {
         let mut jtr = Par::zeros();
         let mut per_ch = [0.0; NC];
         let (mut rss, mut used) = (0.0, 0usize);
+        let mut rss_ch = [0.0; NC];
         let (mut gbest, mut lc) = (-1.0f64, [0.0; NC]);
         let w1 = p[IW];
         // variance of blur + pixel box (the blur cross term below)
@@ -271,6 +263,7 @@ impl Model<'_> {
                 } else {
                     let r = mu - q.v[k];
                     rss += r * r;
+                    rss_ch[k] += r * r;
                     used += 1;
                     (r * r, r, 1.0)
                 };
@@ -335,16 +328,6 @@ impl Model<'_> {
                 jtr[i] += w * p[i];
             }
         }
-        // the albedo mix's prior (only when it is free: `kappa_mode`)
-        if kappa_mode() == 2 {
-            let w = (2.0f64 / 0.5).powi(2);
-            let d = p[IK] - 0.5;
-            cost += w * d * d;
-            if normal {
-                jtj[(IK, IK)] += w;
-                jtr[IK] += w * d;
-            }
-        }
         if normal {
             for i in 0..NF {
                 for j in 0..i {
@@ -358,6 +341,7 @@ impl Model<'_> {
             jtj,
             jtr,
             rss,
+            rss_ch,
             used,
             lc,
         }
@@ -449,15 +433,7 @@ pub(super) fn fit_full(
     sigma: f64,
     edge_w: f64,
 ) -> Option<FullFit> {
-    let nch = if std::env::var("SPOT_NCH").is_ok_and(|v| v == "1") {
-        1
-    } else {
-        chans.len().min(NC)
-    };
-    let sigma = std::env::var("SPOT_SIG")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(sigma);
+    let nch = chans.len().min(NC);
     let chan = chans.first()?;
     let x0 = (c[0] - r).ceil().max(0.0) as i64;
     let x1 = (c[0] + r).floor().min(chan.w as f64 - 1.0) as i64;
@@ -637,28 +613,26 @@ pub(super) fn fit_full(
     };
     // the albedo mix: "scales" (kappa 1) and "adds" (kappa 0) each fitted, the one of the
     // lower cost kept
-    let mut free = [false; NF];
-    let mode = kappa_mode();
-    free[IK] = mode != 2;
-    if mode == 0 {
-        p[IK] = 0.0;
-    } else {
-        // the initial amplitudes are the light at the centre: a m with m = L / Lw there
-        for k in 0..nch {
-            let (le, lo) = (p[IL + 3 * k], p[IL + 3 * k + 1]);
-            let lc0 = 0.5 * (le + lo) + 0.5 * (le - lo) * parity(q0);
-            p[IL + 3 * k + 2] *= lw[k] / lc0.max(1.0);
-        }
+    // the albedo mix: "scales" (kappa 1, started on) and "adds" (kappa 0, from the first
+    // solution), each fitted with kappa held, the one of the lower cost kept (left free, kappa
+    // trades with the amplitudes wherever the spot lies on one square and the fit stalled: RMS
+    // 0.46 px on `spot_variation`, 0.25 px on `spot_rms_over_noise_draws`)
+    let mut kfix = [false; NF];
+    kfix[IK] = true;
+    // the initial amplitudes are the light at the centre: a m with m = L / Lw there
+    for k in 0..nch {
+        let (le, lo) = (p[IL + 3 * k], p[IL + 3 * k + 1]);
+        let lc0 = 0.5 * (le + lo) + 0.5 * (le - lo) * parity(q0);
+        p[IL + 3 * k + 2] *= lw[k] / lc0.max(1.0);
     }
-    let mut ev = model.solve(&mut p, &free);
-    if mode == 3 && p.iter().all(|v| v.is_finite()) {
+    let mut ev = model.solve(&mut p, &kfix);
+    if p.iter().all(|v| v.is_finite()) {
         let mut pa = p;
         pa[IK] = 0.0;
         for k in 0..nch {
-            // the same light at the centre: a m with m = L / Lw there
             pa[IL + 3 * k + 2] *= ev.lc[k].max(1.0) / lw[k];
         }
-        let eva = model.solve(&mut pa, &free);
+        let eva = model.solve(&mut pa, &kfix);
         if pa.iter().all(|v| v.is_finite()) && eva.cost < ev.cost {
             p = pa;
             ev = eva;
@@ -676,7 +650,7 @@ pub(super) fn fit_full(
     // from the window's own unclipped residuals, the censored pixels weighted by their
     // information `lambda (lambda - z)` (a clipped core carries little), the parameters the
     // window does not see held
-    let (a, held) = hold_unseen(&ev.jtj, &free);
+    let (a, held) = hold_unseen(&ev.jtj, &kfix);
     let nfree = held.iter().filter(|h| !**h).count();
     if ev.used <= nfree + 5 {
         return None;
@@ -746,6 +720,7 @@ pub(super) fn fit_full(
         noise: s2.sqrt(),
         colour,
         colour_sd,
+        rss_ch: ev.rss_ch,
     })
 }
 
@@ -763,4 +738,6 @@ pub(super) struct FullFit {
     /// standard deviation from the fit.
     pub(super) colour: [f64; NC],
     pub(super) colour_sd: [f64; NC],
+    /// Sum of squared residuals of the unclipped pixels per channel (levels^2).
+    pub(super) rss_ch: [f64; NC],
 }

@@ -44,10 +44,7 @@ pub fn search_with(
     edge_w: f64,
 ) -> Option<Candidate> {
     let first = search(chan, board, corners, edge_w);
-    if chans.len() < 3
-        || first.is_some_and(|c| c.snr >= STRONG)
-        || std::env::var("SPOT_SUM").is_ok_and(|v| v == "0")
-    {
+    if chans.len() < 3 || first.is_some_and(|c| c.snr >= STRONG) {
         return first;
     }
     let sum = |x: usize, y: usize| {
