@@ -124,3 +124,45 @@ pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64)
     let c = search(chan, board, corners, edge_w)?;
     fit(chan, &[], board, corners, edge_w, &c)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spot(colour: [f64; 3], sd: [f64; 3]) -> Spot {
+        Spot {
+            px: [0.0, 0.0],
+            snr: 10.0,
+            sigma_px: 2.0,
+            saturated: 0,
+            confidence: 1.0,
+            q: [0.25, 0.0, 0.25],
+            amplitude: 1.0,
+            cov: None,
+            score: 10.0,
+            noise: 2.0,
+            cells: 1000,
+            colour: Some(colour),
+            colour_sd: Some(sd),
+        }
+    }
+
+    #[test]
+    fn colour_of_the_fitted_light() {
+        // a red laser clipped in R (its amplitude large and loose), a little in G and B: red
+        let s = spot([400.0, 60.0, 30.0], [200.0, 3.0, 3.0]);
+        assert_eq!(colour_ok(&s, [0, 2]), Some(true));
+        // not green
+        assert_eq!(colour_ok(&s, [1, 0]), Some(false));
+        // glare: about the same light in every channel
+        let g = spot([80.0, 78.0, 75.0], [4.0, 4.0, 4.0]);
+        assert_eq!(colour_ok(&g, [0, 2]), Some(false));
+        assert_eq!(colour_ok(&g, [1, 0]), Some(false));
+        // a reference channel the fit left undetermined: the caller's pixel check decides
+        let u = spot([400.0, 60.0, 30.0], [200.0, 3.0, f64::NAN]);
+        assert_eq!(colour_ok(&u, [0, 2]), None);
+        // no full fit
+        let n = Spot { colour: None, ..s };
+        assert_eq!(colour_ok(&n, [0, 2]), None);
+    }
+}
