@@ -281,4 +281,32 @@ fn main() {
         }
     }
     println!("spot-free: {false_spots} false spots over {boards} renders with a board found ({n_free} rendered)");
+    // the real photos without a laser (what `lrfcal detect ../shared/data/opencv-left --laser
+    // auto` reports)
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/opencv-left");
+    match lrfcal::io::Dataset::open(&dir) {
+        Err(e) => println!("opencv-left: skipped ({e})"),
+        Ok(ds) => {
+            let opts = lrfcal::detect::DetectOptions {
+                laser: LaserMode::Auto,
+                spot: SpotParams::default(),
+                retry: true,
+                overlay_dir: None,
+                keep_unrefined: false,
+            };
+            let (obs, _) = lrfcal::detect::detect_dataset(&ds, &opts, |_| {});
+            let spots: Vec<&str> = obs
+                .views
+                .iter()
+                .filter(|v| v.laser_px.is_some())
+                .map(|v| v.name.as_str())
+                .collect();
+            println!(
+                "opencv-left: {} false spots over {} views {spots:?}",
+                spots.len(),
+                obs.views.len()
+            );
+        }
+    }
 }

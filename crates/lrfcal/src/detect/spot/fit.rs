@@ -153,6 +153,10 @@ pub fn fit(
                         ff.p = m.p;
                         ff.cov = m.cov;
                     }
+                    // a spot must stand out in both models: the joint fit's likelihood ratio
+                    // alone, with its two albedo mixes, passed board corners and halos of the
+                    // real opencv-left photos (4 of 14) that main's amplitude test rejects
+                    ff.t = ff.t.min(m.t.max(0.0));
                 }
                 let pf = ff.p;
                 let det = pf[3] * pf[5] - pf[4] * pf[4];

@@ -4,6 +4,7 @@
 //! the one of the lower residual in the laser's channel).
 
 use super::coords::Coords;
+use super::decide::misfit_inflation;
 use crate::detect::imgops::Plane;
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
@@ -510,6 +511,11 @@ pub(super) fn fit_full(
     // amplitude at the centre in levels, `A = a m_c`, and its sd by the delta method
     let lc = centre_level.get();
     let mc = p[NK] * lc + (1.0 - p[NK]) * lw;
+    let ga = [mc, p[2] * (lc - lw)];
+    let var_a = s2
+        * (ga[0] * ga[0] * ai[(2, 2)]
+            + 2.0 * ga[0] * ga[1] * ai[(2, NK)]
+            + ga[1] * ga[1] * ai[(NK, NK)]);
     let amp_c = p[2] * mc;
     Some(FullFit {
         p: SVector::<f64, 6>::from_column_slice(&[
@@ -524,6 +530,10 @@ pub(super) fn fit_full(
             [cov_px[(0, 0)], 0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)])],
             [0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)]), cov_px[(1, 1)]],
         ],
+        t: amp_c
+            / (var_a * misfit_inflation(s2, p[6] - p[7]))
+                .max(1e-300)
+                .sqrt(),
         rss,
     })
 }
@@ -533,6 +543,8 @@ pub(super) fn fit_full(
 pub(super) struct FullFit {
     pub(super) p: SVector<f64, 6>,
     pub(super) cov: [[f64; 2]; 2],
+    /// The amplitude's t statistic `a / sd(a)` (main's test against "no spot").
+    pub(super) t: f64,
     /// Sum of squared residuals of the unclipped pixels (levels^2).
     pub(super) rss: f64,
 }
