@@ -69,9 +69,10 @@ pub fn run(a: Args) -> Result<()> {
         return run_scanner(&a);
     }
     let opts = a.flags.options()?;
-    let obs = input::beam(a.source(), &a.flags)?;
+    let (obs, routine) = input::beam_noted(a.source(), &a.flags)?;
     // --range-model auto: the library chooses none / scale before testing ranges for outliers
     let mut cal = lrfcal::calibrate(&obs, &opts).context("calibration failed")?;
+    lrfcal::error::merge_routine(&mut cal.routine, routine);
     let opts = Options {
         range_model: cal
             .laser
@@ -82,8 +83,10 @@ pub fn run(a: Args) -> Result<()> {
     };
     let boot = match a.boot.options() {
         Some(b) => {
-            let r =
-                lrfcal::validate::bootstrap(&obs, &opts, &cal, &b).context("bootstrap failed")?;
+            let bar = crate::ui::progress(b.samples, "bootstrap");
+            let r = lrfcal::validate::bootstrap_with_progress(&obs, &opts, &cal, &b, &|| bar.inc())
+                .context("bootstrap failed")?;
+            bar.finish();
             cal.warnings.extend(
                 r.warnings
                     .iter()

@@ -9,13 +9,20 @@ use super::*;
 pub(super) fn undetermined_params(cal: &Calibration, sol: &Solution) -> Option<Error> {
     let fixed = &sol.cfg.fixed;
     let cov = &cal.covariance;
-    let sd = |k: usize| cov[k][k].max(0.0).sqrt();
-    let finite = |k: usize| cov[k][k].is_finite();
+    // a NaN variance is "not computable", never a std of 0 (`NaN.max(0.0)` is 0)
+    let sd = |k: usize| cov[k][k].sqrt();
+    let finite = |k: usize| cov[k][k].is_finite() && cov[k][k] >= 0.0;
     let f = cal.camera.fx.abs().max(1.0);
     let side = cal.camera.image_size[0].max(cal.camera.image_size[1]) as f64;
+    let singular = cov.iter().flatten().any(|x| !x.is_finite());
     let mut bad = Vec::new();
     let mut check = |k: usize, limit: f64, name: &str, unit: &str| {
-        if !fixed[k] && (!finite(k) || sd(k) > limit) {
+        if fixed[k] {
+            return;
+        }
+        if !finite(k) {
+            bad.push(format!("{name} (std not computable)"));
+        } else if sd(k) > limit {
             bad.push(format!(
                 "{name} (std {:.3e} {unit}, limit {limit:.3e})",
                 sd(k)
@@ -35,22 +42,104 @@ pub(super) fn undetermined_params(cal: &Calibration, sol: &Solution) -> Option<E
             check(k, 1000.0, n, "mm");
         }
         check(I_RS, 0.5, "range scale", "");
-        let dir = (cov[I_DIR][I_DIR].max(0.0) + cov[I_DIR + 1][I_DIR + 1].max(0.0)).sqrt();
-        if !fixed[I_DIR] && (!dir.is_finite() || dir.to_degrees() > 20.0) {
-            bad.push(format!(
-                "beam direction (std {:.3e} deg, limit 20)",
-                dir.to_degrees()
-            ));
+        let dv = cov[I_DIR][I_DIR] + cov[I_DIR + 1][I_DIR + 1];
+        if !fixed[I_DIR] {
+            if !dv.is_finite() {
+                bad.push("beam direction (std not computable)".into());
+            } else if dv.max(0.0).sqrt().to_degrees() > 20.0 {
+                bad.push(format!(
+                    "beam direction (std {:.3e} deg, limit 20)",
+                    dv.max(0.0).sqrt().to_degrees()
+                ));
+            }
         }
     }
-    if cov.iter().flatten().any(|x| !x.is_finite()) && bad.is_empty() {
-        bad.push("the normal equations are singular".into());
+    if singular && bad.is_empty() {
+        bad.push("some parameter (std not computable)".into());
     }
-    (!bad.is_empty()).then(|| Error::Undetermined {
+    if bad.is_empty() {
+        return None;
+    }
+    // why: a singular normal matrix at the solution, and what the laser data in use can carry
+    let n_range = (0..sol.usage.range.len())
+        .filter(|&i| sol.usage.range[i] && sol.usage.corners[i])
+        .count();
+    let n_spot = (0..sol.usage.spot.len())
+        .filter(|&i| sol.usage.spot[i] && sol.usage.corners[i])
+        .count();
+    let n_given = cal.views.iter().filter(|v| v.range_mm.is_some()).count();
+    let beam_free = cal.laser.is_some() && !fixed[I_O];
+    let cause = if singular {
+        let mut c = "the normal equations at the solution are singular, so no covariance exists"
+            .to_string();
+        if beam_free && n_spot < 2 && n_range < 5 {
+            c += &format!(
+                ": only {n_range} of the {n_given} ranges are in use (the rest set aside as outliers) and no visible spots; an invisible beam's 5 parameters need at least 5"
+            );
+        } else {
+            c += ": the views do not determine every parameter (identical or nearly parallel boards, or too few views)";
+        }
+        c
+    } else {
+        "the views do not determine them (identical or nearly parallel boards, or too few views)"
+            .to_string()
+    };
+    Some(Error::Undetermined {
         params: bad.join(", "),
-        cause: "the views do not determine them (identical or nearly parallel boards, or too few views)".into(),
+        cause,
         fix: "take views with the board tilted 20-45 degrees about different axes and at several distances".into(),
     })
+}
+
+/// The formal covariance checked against the data: where the per-view sandwich covariance
+/// (HC2, [`crate::refine::influence`]: what the views' own residuals say, the first-order
+/// case-resampling variance) exceeds the model's `sigma^2 (J^T J)^-1` by more than its own
+/// sampling spread allows (`HC2_kk / Cov_kk` above the 1 % point of chi-square(nu_k) / nu_k,
+/// `nu_k` the views carrying parameter k), the noise model is wrong for that parameter (noise
+/// that differs between views, errors correlated within a view: board flex, corner bias, a lens
+/// the model does not quite fit). Those rows and columns are scaled up to the sandwich
+/// (`Cov_ij f_i f_j`, `f_k = sqrt(HC2_kk / Cov_kk)`, correlations kept) and a warning names them
+/// with their factors. Needs at least 10 views in use (fewer cannot estimate a sandwich).
+pub(super) fn inflate_to_sandwich(obs: &Observations, sol: &Solution, cal: &mut Calibration) {
+    use crate::refine::robust::f_crit;
+    let n_views = sol.usage.corners.iter().filter(|u| **u).count();
+    if n_views < 10 {
+        return;
+    }
+    let p = JointProblem::new(obs, sol.cfg.clone(), sol.usage.clone());
+    let Some(sw) = crate::refine::influence::view_sandwich(&p, &sol.state) else {
+        return;
+    };
+    let cov = &cal.covariance;
+    if cov.iter().flatten().any(|x| !x.is_finite()) {
+        return;
+    }
+    let mut f = [1.0; NG];
+    let mut named = Vec::new();
+    for k in 0..NG {
+        let (c, h, nu) = (cov[k][k], sw.hc2[(k, k)], sw.dof[k]);
+        if sol.cfg.fixed[k] || c <= 0.0 || !h.is_finite() || nu.is_nan() || nu < 1.0 {
+            continue;
+        }
+        let ratio = h / c;
+        if ratio > f_crit(1e-2, nu, f64::INFINITY) {
+            f[k] = ratio.sqrt();
+            named.push(format!("{} x{:.1}", PARAM_NAMES[k], f[k]));
+        }
+    }
+    if named.is_empty() {
+        return;
+    }
+    let new = DMatrix::from_fn(NG, NG, |i, j| cov[i][j] * f[i] * f[j]);
+    cal.covariance = (0..NG)
+        .map(|i| (0..NG).map(|j| new[(i, j)]).collect())
+        .collect();
+    let vf = cal.uncertainty.variance_factor;
+    cal.uncertainty = uncertainty_of(&new, &sol.cfg, vf);
+    cal.warnings.push(Warning::global(format!(
+        "the views' residuals spread more than the noise model says (per-view sandwich covariance beyond the model's at 1 %): the std of {} is scaled up to it (noise that differs between views, or errors correlated within a view: board flex, corner bias, lens model misfit)",
+        named.join(", ")
+    )));
 }
 
 /// The Cramer-Rao bound of this model for simulated data: the covariance of the ML estimate at the

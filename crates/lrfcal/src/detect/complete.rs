@@ -57,8 +57,7 @@ pub(super) fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option
     if contrasts.len() < 4 {
         return None;
     }
-    contrasts.sort_by(f64::total_cmp);
-    let cref = contrasts[contrasts.len() / 2];
+    let cref = crate::stats::median_mut(&mut contrasts)?;
     let predict = |at: &HashMap<(i32, i32), [f64; 2]>, u: i32, v: i32| -> Option<[f64; 2]> {
         let g = |du: i32, dv: i32| at.get(&(u + du, v + dv)).copied();
         let mut acc = [0.0, 0.0];
@@ -172,6 +171,10 @@ pub(super) fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option
         return None;
     }
     // extend by whole lines
+    // (On the real sets no line is ever added here: the first corner of a new line has no
+    // neighbour along that line, so `try_at` has no second direction and refuses it. A grid a
+    // whole line short of the board is therefore refused, never completed on a guessed side:
+    // the cut-board rule of docs/detection.md; unit test below.)
     while ((u1 - u0 + 1) as usize) < tu || ((v1 - v0 + 1) as usize) < tv {
         type Cand = (usize, HashMap<(i32, i32), [f64; 2]>, (i32, i32, i32, i32));
         let mut best: Option<Cand> = None;
@@ -217,4 +220,78 @@ pub(super) fn complete(grid: &[GridCorner], board: &Board, cg: &Plane) -> Option
             })
             .collect(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A checker pattern of `n x 6` inner corners at 20 px steps from (40, 40) (tilted a little,
+    /// white margin), and the grid of its columns `u_lo..=u_hi`.
+    fn pattern(n: usize, u_lo: i32, u_hi: i32) -> (image::RgbImage, Vec<GridCorner>) {
+        let (sq, th) = (20.0f64, 0.03f64);
+        let (c, s) = (th.cos(), th.sin());
+        let o = [40.0, 40.0];
+        let img = image::RgbImage::from_fn(360, 200, |x, y| {
+            let mut acc = 0.0f64;
+            for k in 0..16 {
+                let px = x as f64 + ((k % 4) as f64 + 0.5) / 4.0 - 0.5 - o[0];
+                let py = y as f64 + ((k / 4) as f64 + 0.5) / 4.0 - 0.5 - o[1];
+                let (bu, bv) = ((c * px + s * py) / sq + 1.0, (-s * px + c * py) / sq + 1.0);
+                let inside = bu >= 0.0 && bv >= 0.0 && bu < (n + 1) as f64 && bv < 7.0;
+                let dark = inside && (bu.floor() as i64 + bv.floor() as i64) % 2 == 0;
+                acc += if dark { 30.0 } else { 210.0 };
+            }
+            let g = (acc / 16.0).round() as u8;
+            image::Rgb([g, g, g])
+        });
+        let mut g = Vec::new();
+        for v in 0..6 {
+            for u in u_lo..=u_hi {
+                let (bu, bv) = (u as f64 * sq, v as f64 * sq);
+                g.push(GridCorner {
+                    u,
+                    v,
+                    x: o[0] + c * bu - s * bv,
+                    y: o[1] + s * bu + c * bv,
+                });
+            }
+        }
+        (img, g)
+    }
+
+    #[test]
+    fn a_grid_a_whole_line_short_is_refused() {
+        let b = Board {
+            cols: 10,
+            rows: 6,
+            square_mm: 30.0,
+        };
+        // a 10-column pattern with its columns 1..=9 detected, and an 11-column one: in neither
+        // is a tenth column guessed (in the second it could be either end's)
+        for n in [10, 11] {
+            let (img, g) = pattern(n, 1, 9);
+            let plane = Plane::from_rgb(&img, [1.0, 0.0, 0.0]);
+            assert!(complete(&g, &b, &plane).is_none(), "{n}-column pattern");
+        }
+        // holes are filled: the same 10-column pattern with all ten columns, two corners missing
+        let (img, mut g) = pattern(10, 0, 9);
+        g.retain(|c| (c.u, c.v) != (4, 2) && (c.u, c.v) != (7, 3));
+        let plane = Plane::from_rgb(&img, [1.0, 0.0, 0.0]);
+        let full = complete(&g, &b, &plane).expect("holes filled");
+        assert_eq!(full.len(), 60);
+        let (sq, th) = (20.0f64, 0.03f64);
+        for c in full
+            .iter()
+            .filter(|c| (c.u, c.v) == (4, 2) || (c.u, c.v) == (7, 3))
+        {
+            let (bu, bv) = (c.u as f64 * sq, c.v as f64 * sq);
+            let t = [
+                40.0 + th.cos() * bu - th.sin() * bv,
+                40.0 + th.sin() * bu + th.cos() * bv,
+            ];
+            // the right corner (a neighbour is 20 px away); its final position is the later fit's
+            assert!((c.x - t[0]).hypot(c.y - t[1]) < 0.5, "{c:?} vs {t:?}");
+        }
+    }
 }

@@ -9,9 +9,8 @@
 //!    yields the board's full grid; only then the given [`Detector`] (default:
 //!    [`ChessboardDetector`], `calib-targets-chessboard`) at 1x, contrast-stretched, with a
 //!    darkening gamma, and at 2x (the old retries; on the real sets here no board needs them
-//!    any more). A grid is resolved at the scale it was found: holes and missing border lines
-//!    are completed by grid growing (predicted corners accepted when the X-junction fit
-//!    converges, see `complete`), sparse spurious lines outside the board are trimmed
+//!    any more). A grid is resolved at the scale it was found: holes are filled by grid growing
+//!    (predicted corners accepted when the X-junction fit converges, see `complete`), sparse spurious lines outside the board are trimmed
 //!    ([`finder::trim`]), and up to 10 % of border corners are placed where independent
 //!    predictions agree ([`finder::fill_predicted`]). A board cut by the image edge is only
 //!    accepted when all of its corners are found or placed (docs/detection.md).
@@ -43,6 +42,7 @@
 
 pub mod fast;
 pub mod finder;
+pub mod folder;
 pub mod gradient;
 pub mod grid;
 pub mod imgops;
@@ -184,21 +184,8 @@ impl Default for DetectOptions {
     }
 }
 
-/// A non-fatal problem, attached to a view where there is one.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Warning {
-    pub view: Option<String>,
-    pub message: String,
-}
-
-impl std::fmt::Display for Warning {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match &self.view {
-            Some(v) => write!(f, "{v}: {}", self.message),
-            None => write!(f, "{}", self.message),
-        }
-    }
-}
+/// A non-fatal problem, attached to a view where there is one: the library's one warning type.
+pub use crate::error::{Warning, WarningKind};
 
 /// What was found in one image.
 #[derive(Clone, Debug, PartialEq)]
@@ -221,7 +208,8 @@ pub struct ImageDetection {
     /// Which sub-pixel estimate the view kept: "x-junction" ([`subpix`]) or "gradient"
     /// ([`gradient`]), whichever set lies closer to a smooth surface.
     pub refined_by: &'static str,
-    pub notes: Vec<String>,
+    /// What the detection noted (no view named: the dataset names it).
+    pub notes: Vec<Warning>,
 }
 
 /// Detect board corners (and spot, unless `laser` is `Invisible`) in one RGB image, with the
@@ -379,14 +367,15 @@ pub fn detect_image_with(
             }
             if let Some(s) = sp {
                 if s.saturated > 0 {
-                    out.notes.push(format!(
-                        "spot saturated ({} px clipped, fitted as censored)",
-                        s.saturated
-                    ));
+                    out.notes.push(Warning::spot_saturated(None, s.saturated));
                 }
             }
         } else if laser == LaserMode::Visible {
-            out.notes.push("no laser spot found on the board".into());
+            out.notes.push(Warning::new(
+                WarningKind::SpotNotFound,
+                None,
+                "no laser spot found on the board".into(),
+            ));
         }
         out.spot = sp;
         if sp.is_none() && !gray_img {
@@ -529,8 +518,18 @@ fn refine_one(
 pub fn refine_all(cg: &Plane, board: &Board, raw: &[[f64; 2]]) -> ImageDetection {
     let mut corners = Vec::with_capacity(raw.len());
     let (mut unrefined, mut wsum, mut wn) = (Vec::new(), 0.0, 0);
+    let inside = |p: &[f64; 2]| {
+        p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= cg.w as f64 - 1.0 && p[1] <= cg.h as f64 - 1.0
+    };
     for (i, p) in raw.iter().enumerate() {
-        match refine_one(cg, board, raw, i, None) {
+        // a corner placed outside the image (a cut board's border corner predicted by
+        // `finder::fill_predicted`) was not measured: never refined, so left out
+        let fit = if inside(p) {
+            refine_one(cg, board, raw, i, None)
+        } else {
+            None
+        };
+        match fit {
             Some(rf) => {
                 corners.push(Some(rf.pos));
                 wsum += rf.width;

@@ -6,6 +6,7 @@ pub use super::bars::{
 use super::data::{Coverage, Field, Scene, ViewCorners};
 use super::esc;
 use crate::calib::Calibration;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -87,12 +88,7 @@ pub fn residual_scatter(cal: &Calibration) -> String {
                 .draw_series(std::iter::once(PathElement::new(circle, BLACK.mix(0.5))))?
                 .label("3 sigma per axis")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK.mix(0.5)));
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .label_font(FONT)
-                .draw()?;
+            legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
         Ok(())
     })
@@ -105,24 +101,53 @@ fn image_dims(cal: &Calibration, width: u32) -> (u32, f64, f64) {
     (((plot_w * h / w) + 100.0) as u32, w, h)
 }
 
+/// The legend of the series drawn with a label, at `pos` on a half-transparent white box.
+fn legend<'a, 'b: 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, SVGBackend<'b>, CT>,
+    pos: SeriesLabelPosition,
+) -> DrawResult {
+    chart
+        .configure_series_labels()
+        .position(pos)
+        .background_style(WHITE.mix(0.85))
+        .label_font(FONT)
+        .draw()?;
+    Ok(())
+}
+
+/// A chart over the image plane of a `w` x `h` image (u right, v down, pixel centres at integer
+/// coordinates), its axes drawn without a mesh.
+fn image_chart<'a, 'b>(
+    root: &'a Area<'b>,
+    caption: &str,
+    w: f64,
+    h: f64,
+) -> Result<
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    Box<dyn std::error::Error>,
+> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, TITLE)
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("u (px)")
+        .y_desc("v (px)")
+        .label_style(FONT)
+        .draw()?;
+    Ok(chart)
+}
+
 /// Where the corners fell, on a grid of cells; empty cells hatched (red on the border, where
 /// coverage decides the distortion estimate).
 pub fn coverage(cal: &Calibration, corners: &[ViewCorners], cov: &Coverage) -> String {
     let (height, w, h) = image_dims(cal, 600);
     svg("corner coverage", 600, height, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption("Corner coverage of the image", TITLE)
-            .margin(12)
-            .x_label_area_size(35)
-            .y_label_area_size(55)
-            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("u (px)")
-            .y_desc("v (px)")
-            .label_style(FONT)
-            .draw()?;
+        let mut chart = image_chart(root, "Corner coverage of the image", w, h)?;
         let (cw, ch) = (w / cov.nx as f64, h / cov.ny as f64);
         let maxc = cov.counts.iter().copied().max().unwrap_or(1).max(1) as f64;
         chart.draw_series(
@@ -210,19 +235,7 @@ pub fn distortion_field(cal: &Calibration, field: &Field) -> String {
     let (height, w, h) = image_dims(cal, 600);
     svg("distortion field", 600, height, |root| {
         let max = field.max_norm().max(1e-9);
-        let mut chart = ChartBuilder::on(root)
-            .caption(format!("Distortion field (max {max:.1} px)"), TITLE)
-            .margin(12)
-            .x_label_area_size(35)
-            .y_label_area_size(55)
-            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("u (px)")
-            .y_desc("v (px)")
-            .label_style(FONT)
-            .draw()?;
+        let mut chart = image_chart(root, &format!("Distortion field (max {max:.1} px)"), w, h)?;
         let (sx, sy) = (w / (field.nx - 1) as f64, h / (field.ny - 1) as f64);
         chart.draw_series(field.px.iter().zip(&field.disp).map(|(p, d)| {
             let style = match d {
@@ -294,12 +307,7 @@ pub fn distortion_field(cal: &Calibration, field: &Field) -> String {
             )))?
             .label("principal point")
             .legend(|(x, y)| Circle::new((x + 6, y), 5, BLUE.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .label_font(FONT)
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     })
 }
@@ -441,12 +449,7 @@ pub fn scene_2d(scene: &Scene, title: &str, axes: [usize; 2], labels: [&str; 2])
                 .iter()
                 .map(|(i, p)| Circle::new(q(p), 4, view_color(*i).filled())),
         )?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .label_font(FONT)
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     })
 }
@@ -542,11 +545,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
                 .label("rejected")
                 .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
             }
-            c1.configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .background_style(WHITE.mix(0.85))
-                .label_font(FONT)
-                .draw()?;
+            legend(&mut c1, SeriesLabelPosition::UpperLeft)?;
         }
         let rm = rng_u
             .iter()
@@ -595,11 +594,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
                 )
             });
         }
-        c2.configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .label_font(FONT)
-            .draw()?;
+        legend(&mut c2, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     })
 }
@@ -699,11 +694,7 @@ pub fn standardized_residuals(cal: &Calibration) -> String {
             .label("set aside")
             .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
         }
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .label_font(FONT)
-            .draw()?;
+        legend(&mut c, SeriesLabelPosition::UpperRight)?;
         Ok(())
     })
 }

@@ -21,10 +21,11 @@ mod kfold;
 pub(crate) mod range_model;
 mod scans;
 mod split;
-pub(crate) mod stats;
+pub(crate) use crate::stats;
 
 pub use bootstrap::{
-    bootstrap, param_values, resample, resample_m, BootstrapOptions, BootstrapReport, ParamSpread,
+    bootstrap, bootstrap_with_progress, param_values, resample, resample_m, BootstrapOptions,
+    BootstrapReport, ParamSpread,
 };
 pub use holdout::{fit_pose, predict_view, HeldOutView};
 pub use kfold::{kfold, leave_one_out, KFoldOptions, KFoldReport};
@@ -33,8 +34,8 @@ pub use range_model::{
     RangeModelSelection,
 };
 pub use scans::{
-    bootstrap_scans, camera_of_result, compare_extrinsics, kfold_scans, predict_scan_view,
-    segmented_observations, split_half_scans, ExtrinsicDiff,
+    bootstrap_scans, camera_of_result, compare_extrinsics, jackknife_scans, kfold_scans,
+    predict_scan_view, segmented_observations, split_half_scans, ExtrinsicDiff,
 };
 pub use split::{
     split_half, LaserDiff, ProjectionDiff, SplitHalfOptions, SplitHalfReport, SplitResult,
