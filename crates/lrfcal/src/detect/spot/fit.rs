@@ -126,7 +126,27 @@ pub fn fit(
                 chans
             };
             let sig = edge_free.map_or(2.0, |f: ([[f64; 2]; 2], f64, f64)| f.2);
-            let ffj = fit_full(joint, &grid, c, rw, &p, sig, edge_w);
+            // a fit is kept when its spot is a proper Gaussian near the edge-free one's
+            let near_p = p;
+            let gate = |pf: &SVector<f64, 6>| {
+                let det = pf[3] * pf[5] - pf[4] * pf[4];
+                det > 0.0
+                    && pf[3] > 0.0
+                    && pf[2] > 0.0
+                    && (pf[0] - near_p[0]).hypot(pf[1] - near_p[1]) < 0.5 * sigma0 + 1.0
+            };
+            // main's decision path, unchanged: the single-channel model of `model_mult` (light
+            // scaling with the printed albedo) on the searched channel, its amplitude's t
+            // statistic the score (the edge-free fit's when it fails)
+            let ffm =
+                fit_full_mult(chan, &grid, c, rw, &p, [le, lo], edge_w).filter(|m| gate(&m.p));
+            let main_score = ffm
+                .as_ref()
+                .map(|m| m.t)
+                .or(edge_free.map(|f| f.1))
+                .unwrap_or(0.0)
+                .max(0.0);
+            let ffj = fit_full(joint, &grid, c, rw, &p, sig, edge_w).filter(|f| gate(&f.p));
             // the joint fit's channel that is the searched one (`None`: the searched channel
             // is a mix, e.g. luminance for an infrared laser on a colour image)
             let same = |k: usize| {
@@ -140,37 +160,31 @@ pub fn fit(
                 })
             };
             let kl = (0..joint.len().min(3)).find(|&k| same(k));
-            // where light scales with the printed albedo the single-channel model of
-            // `model_mult` locates the spot better: its location is kept when its residual in
-            // the laser's channel is the lower (the decision and the colour stay the joint fit's)
-            let ffm = match (&ffj, kl) {
-                (Some(_), Some(_)) => fit_full_mult(chan, &grid, c, rw, &p, [le, lo], edge_w),
-                _ => None,
-            };
-            if let Some(mut ff) = ffj {
-                if let (Some(m), Some(k)) = (ffm, kl) {
-                    if m.rss <= ff.rss_ch[k] {
-                        ff.p = m.p;
-                        ff.cov = m.cov;
-                    }
+            match (ffj, ffm) {
+                (Some(ff), m) => {
+                    // where light scales with the printed albedo the multiplicative model
+                    // locates the spot better: its location is kept when its residual in the
+                    // laser's channel is the lower (the colour stays the joint fit's)
+                    let (pf, cov) = match (&m, kl) {
+                        (Some(m), Some(k)) if m.rss <= ff.rss_ch[k] => (m.p, m.cov),
+                        _ => (ff.p, ff.cov),
+                    };
+                    p = pf;
+                    sigma0 = (pf[3] * pf[5] - pf[4] * pf[4]).powf(-0.25);
+                    saturated = ff.saturated;
                     // a spot must stand out in both models: the joint fit's likelihood ratio
                     // alone, with its two albedo mixes, passed board corners and halos of the
-                    // real opencv-left photos (4 of 14) that main's amplitude test rejects
-                    ff.t = ff.t.min(m.t.max(0.0));
-                }
-                let pf = ff.p;
-                let det = pf[3] * pf[5] - pf[4] * pf[4];
-                if det > 0.0
-                    && pf[3] > 0.0
-                    && pf[2] > 0.0
-                    && (pf[0] - p[0]).hypot(pf[1] - p[1]) < 0.5 * sigma0 + 1.0
-                {
-                    p = pf;
-                    sigma0 = det.powf(-0.25);
-                    saturated = ff.saturated;
-                    full = Some((ff.cov, ff.t, ff.noise));
+                    // real opencv-left photos (4 of 14) that main's amplitude test rejects; the
+                    // smaller of the two keeps every decision at most as permissive as main's
+                    full = Some((cov, ff.t.min(main_score), ff.noise));
                     colour = Some((ff.colour, ff.colour_sd));
                 }
+                (None, Some(m)) => {
+                    p = m.p;
+                    sigma0 = (m.p[3] * m.p[5] - m.p[4] * m.p[4]).powf(-0.25);
+                    full = Some((m.cov, main_score, m.noise));
+                }
+                (None, None) => {}
             }
         }
     }

@@ -535,6 +535,7 @@ pub(super) fn fit_full(
                 .max(1e-300)
                 .sqrt(),
         rss,
+        noise: s2.sqrt(),
     })
 }
 
@@ -547,4 +548,6 @@ pub(super) struct FullFit {
     pub(super) t: f64,
     /// Sum of squared residuals of the unclipped pixels (levels^2).
     pub(super) rss: f64,
+    /// Noise sigma (levels) estimated from the residuals.
+    pub(super) noise: f64,
 }
