@@ -119,6 +119,8 @@ const IL: usize = 8;
 const IK: usize = IL + 3 * NC;
 const IO: usize = IK + 1;
 const NF: usize = IO + 4 * NLINES;
+/// Exponent of the spot's Gaussian beyond which it is taken as exactly 0 (`exp(-20.7)` = 1e-9).
+const G_CUT: f64 = 20.7;
 /// A pixel at or above this value is clipped: only "at least this" is known.
 const CLIP: f64 = 254.5;
 type Mat = SMatrix<f64, NF, NF>;
@@ -234,7 +236,9 @@ impl Model<'_> {
             let vsh = 1.0 + p[IS] * ux + p[IS + 1] * uy;
             let (dx, dy) = (q.b[0] - p[0], q.b[1] - p[1]);
             let e = 0.5 * (p[IQ] * dx * dx + 2.0 * p[IQ + 1] * dx * dy + p[IQ + 2] * dy * dy);
-            let g = (-e.min(50.0)).exp();
+            // beyond 6.4 sigma the spot is exactly 0 (< 1e-9 of its peak before): its
+            // derivatives vanish and are not accumulated (most of the window)
+            let g = if e > G_CUT { 0.0 } else { (-e).exp() };
             let qd = [p[IQ] * dx + p[IQ + 1] * dy, p[IQ + 1] * dx + p[IQ + 2] * dy];
             // gradient (px) of the spot on the image
             let gg = [0, 1].map(|k| -g * (q.jb[0][k] * qd[0] + q.jb[1][k] * qd[1]));
@@ -275,10 +279,15 @@ impl Model<'_> {
                 // d mu / d L (the albedo through the shading and the spot's mix)
                 let dl = vsh + ak * g * kap / lwk;
                 let mut n = 0;
+                // exact zeros (the spot's terms far from it, the edge terms away from the
+                // edges, the level of the other parity) add nothing to the normal equations:
+                // left out, the rank-one update shrinks from ~16 to ~3 entries on most pixels
                 let mut push = |i: usize, v: f64| {
-                    ji[n] = i;
-                    jv[n] = v;
-                    n += 1;
+                    if v != 0.0 {
+                        ji[n] = i;
+                        jv[n] = v;
+                        n += 1;
+                    }
                 };
                 push(0, lag * qd[0]);
                 push(1, lag * qd[1]);
