@@ -367,4 +367,30 @@ mod tests {
             assert_eq!(p.to_u8_half(), downsample2(&p.to_u8(), w, h), "{wts:?}");
         }
     }
+
+    #[test]
+    fn gray_plane_reads_what_an_rgb_copy_reads() {
+        let (w, h) = (9, 7);
+        let g: Vec<u8> = (0..w * h).map(|i| ((i * 53 + i / 3) % 256) as u8).collect();
+        let gray = image::GrayImage::from_raw(w as u32, h as u32, g.clone()).unwrap();
+        let rgb: Vec<u8> = g.iter().flat_map(|&v| [v, v, v]).collect();
+        let rgb = image::RgbImage::from_raw(w as u32, h as u32, rgb).unwrap();
+        let (pg, pr) = (
+            Plane::from_gray(&gray),
+            Plane::from_rgb(&rgb, [1.0, 0.0, 0.0]),
+        );
+        assert!(pg.is_gray_plane() && !pr.is_gray_plane());
+        for y in 0..h {
+            for x in 0..w {
+                assert_eq!(pg.at(x, y), pr.at(x, y), "({x}, {y})");
+            }
+        }
+        assert_eq!(pg.to_u8(), pr.to_u8());
+        assert_eq!(pg.to_u8_half(), pr.to_u8_half());
+        assert_eq!(pg.to_u8_half(), downsample2(&g, w, h));
+        // a short buffer gives the complete rows only, never a read past its end
+        let short = Plane::from_gray_raw(&g[..w * 3 + 2], w, h);
+        assert_eq!((short.w, short.h), (w, 3));
+        assert_eq!(Plane::from_gray_raw(&g, 0, h).h, 0);
+    }
 }

@@ -3,7 +3,8 @@
 //!
 //! Per image ([`detect_image`]):
 //! 1. Corner gray = (G + B) / 2 for colour images (the red laser spot barely shows in it), the
-//!    image itself for gray ones. The board is found by [`finder::find_board`]: our own
+//!    image itself for gray ones (gray files, and JPEG files decoded to their luminance when no
+//!    spot is looked for: [`detect_pixels`], [`crate::io::load_pixels`]). The board is found by [`finder::find_board`]: our own
 //!    [`SaddleGrid`] (saddle response + grid growing) over an image pyramid, 0.5x first (images
 //!    at least 600 px wide), then 1x, then a x2 bilinear copy, stopping at the first level that
 //!    yields the board's full grid; only then the given [`Detector`] (default:
