@@ -137,6 +137,20 @@ pub fn run_scanner(a: &Args) -> Result<()> {
         ),
         None => None,
     };
-    let html = || lrfcal::report::render_lrf_html(&cal, Some(&obs));
+    for n in &cal.routine {
+        println!("note: {n}");
+    }
+    // the camera photos under the per-view pictures, when the input is a dataset folder
+    let html = || {
+        let photos = a
+            .dataset
+            .as_deref()
+            .map(|d| {
+                let names: Vec<&str> = cal.views.iter().map(|v| v.name.as_str()).collect();
+                lrfcal::report::lrf::photo::photos_of_dataset(d, &names)
+            })
+            .unwrap_or_default();
+        lrfcal::report::lrf::render_lrf_html_with_photos(&cal, Some(&obs), &photos)
+    };
     write_outputs(a, &cal, &obs, boot.as_ref(), html)
 }

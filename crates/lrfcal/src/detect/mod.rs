@@ -331,21 +331,34 @@ fn detect_planes(
         // the threshold of the false-alarm rate (Bonferroni over the searched positions and
         // channels), the channel with the largest margin kept
         let nch = chans.len();
+        // the spot is fitted in every colour channel jointly
+        let fit_chans: Vec<Plane> = if gray_img {
+            vec![cg]
+        } else {
+            vec![
+                Plane::from_rgb(img, [1.0, 0.0, 0.0]),
+                Plane::from_rgb(img, [0.0, 1.0, 0.0]),
+                Plane::from_rgb(img, [0.0, 0.0, 1.0]),
+            ]
+        };
         let mut best: Option<(f64, Plane, spot::Candidate, Spot)> = None;
         for (ch, colour) in &chans {
-            let Some(c) = spot::search(ch, board, &corners, out.edge_width_px) else {
+            let Some(c) = spot::search_with(ch, &fit_chans, board, &corners, out.edge_width_px)
+            else {
                 continue;
             };
-            let Some(s) = spot::fit(ch, board, &corners, out.edge_width_px, &c) else {
+            let Some(s) = spot::fit(ch, &fit_chans, board, &corners, out.edge_width_px, &c) else {
                 continue;
             };
             // "no spot" also covers glare and bright objects: a spot larger than the largest
             // laser spot, or (colour images) one not of the laser's colour, is not one
             if laser != LaserMode::Visible
                 && (spot_sigma_mm(&s, board, &corners) > sp_params.max_sigma_mm
-                    || colour
-                        .zip(rgb)
-                        .is_some_and(|(c, img)| !spot_colour_ok(img, &s, c)))
+                    || colour.is_some_and(|c| {
+                        !spot::colour_ok(&s, c).unwrap_or_else(|| {
+                            rgb.is_none_or(|img| spot_colour_ok(img, &s, c))
+                        })
+                    }))
             {
                 continue;
             }
@@ -384,7 +397,8 @@ fn detect_planes(
                     }
                 }
             }
-            if let Some(s1) = spot::fit(&chan, board, &fixed, out.edge_width_px, &cand) {
+            if let Some(s1) = spot::fit(&chan, &fit_chans, board, &fixed, out.edge_width_px, &cand)
+            {
                 if (s1.px[0] - s0.px[0]).hypot(s1.px[1] - s0.px[1]) < 2.0 * s0.sigma_px + 2.0 {
                     sp = Some(s1);
                 }

@@ -3,6 +3,8 @@
 //! laser kind prints as [`crate::validate::BootstrapReport::table`].
 
 use crate::lrf::LrfCalibration;
+use crate::validate::BootstrapOptions;
+use serde::Serialize;
 use std::fmt::Write;
 
 /// A std for the summary: never `0.000` for an estimated quantity: `undet.` when it could not
@@ -91,10 +93,23 @@ pub fn scanner_summary(c: &LrfCalibration) -> String {
         "{:<16} {:>7} {:>6} {:>8} {:>6} {:>8} {:>9} {:>9}  laser",
         "view", "corners", "cands", "board", "rings", "outliers", "med mm", "rms mm"
     );
+    if c.views.iter().any(|v| v.rings_expected.is_some()) {
+        let _ = writeln!(s, "(rings: with >= 3 board points / expected to cross the pattern at the calibrated extrinsic)");
+    }
     for v in &c.views {
         let f = |x: Option<f64>| x.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into());
+        let missed = if v.rings_missed.is_empty() {
+            String::new()
+        } else {
+            let r: Vec<String> = v
+                .rings_missed
+                .iter()
+                .map(|m| format!("{} ({:+.1} deg)", m.ring, m.elevation_deg))
+                .collect();
+            format!("; rings that missed: {}", r.join(", "))
+        };
         let why = if v.laser_used {
-            "used".to_string()
+            format!("used{missed}")
         } else {
             format!(
                 "NOT USED: {}",
@@ -103,7 +118,7 @@ pub fn scanner_summary(c: &LrfCalibration) -> String {
                 } else {
                     "the board was not found in the image"
                 })
-            )
+            ) + &missed
         };
         let _ = writeln!(
             s,
@@ -112,15 +127,121 @@ pub fn scanner_summary(c: &LrfCalibration) -> String {
             v.n_corners,
             v.n_candidates,
             v.n_board_points,
-            v.n_rings
-                .map(|r| r.to_string())
-                .unwrap_or_else(|| "-".into()),
+            match (v.n_rings, v.rings_expected) {
+                (Some(r), Some(e)) => format!("{r}/{e}"),
+                (Some(r), None) => r.to_string(),
+                (None, Some(e)) => format!("0/{e}"),
+                (None, None) => "-".into(),
+            },
             v.n_outliers,
             f(v.point_plane_median_mm),
             f(v.point_plane_rms_mm)
         );
     }
     s
+}
+
+/// One parameter of a scanner bootstrap.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScanBootRow {
+    /// Parameter name (`rx`, `ty`, ...).
+    pub name: String,
+    /// Formal (covariance) std.
+    pub formal_std: f64,
+    /// Bootstrap std.
+    pub bootstrap_std: f64,
+    /// `bootstrap_std / formal_std`.
+    pub ratio: f64,
+    /// The ratio is beyond the warning ratio either way.
+    #[serde(skip)]
+    pub flagged: bool,
+}
+
+/// The bootstrap of a scanner's extrinsic as rows of `(name, formal std, bootstrap std)`
+/// ([`crate::validate::bootstrap_scans`]), kept for the Python package. The CLI prints and
+/// writes the report every laser kind shares, [`crate::validate::BootstrapReport`]
+/// ([`crate::validate::bootstrap_scans_report`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct ScanBootstrapReport {
+    /// Resamples drawn.
+    pub samples: usize,
+    /// Resamples whose calibration failed.
+    pub failed: usize,
+    /// Seed of the resampling.
+    pub seed: u64,
+    /// Per parameter.
+    pub params: Vec<ScanBootRow>,
+    /// Warning ratio of the flags.
+    #[serde(skip)]
+    pub warn_ratio: f64,
+}
+
+impl ScanBootstrapReport {
+    /// Rows of `names`, `formal` and `boot` std (same order, as returned by
+    /// [`crate::validate::bootstrap_scans`]).
+    pub fn new(
+        names: &[&str],
+        formal: &[f64],
+        boot: &[f64],
+        failed: usize,
+        b: &BootstrapOptions,
+    ) -> Self {
+        let params = names
+            .iter()
+            .zip(formal.iter().zip(boot))
+            .map(|(name, (&f, &x))| {
+                let r = x / f;
+                ScanBootRow {
+                    name: name.to_string(),
+                    formal_std: f,
+                    bootstrap_std: x,
+                    ratio: r,
+                    flagged: r > b.warn_ratio || r < 1.0 / b.warn_ratio,
+                }
+            })
+            .collect();
+        Self {
+            samples: b.samples,
+            failed,
+            seed: b.seed,
+            params,
+            warn_ratio: b.warn_ratio,
+        }
+    }
+
+    /// The table: header, one row per parameter (`!` when flagged), and the warning when any is.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "bootstrap of the extrinsic: {} resamples ({} failed), seed {}; board points segmented once",
+            self.samples, self.failed, self.seed
+        );
+        let _ = writeln!(
+            s,
+            "{:<12} {:>12} {:>12} {:>7}",
+            "parameter", "formal std", "boot std", "ratio"
+        );
+        for p in &self.params {
+            let _ = writeln!(
+                s,
+                "{:<12} {:>12.4} {:>12.4} {:>6.2}{}",
+                p.name,
+                p.formal_std,
+                p.bootstrap_std,
+                p.ratio,
+                if p.flagged { " !" } else { "" }
+            );
+        }
+        if self.params.iter().any(|p| p.flagged) {
+            let _ = writeln!(
+                s,
+                "warning: bootstrap and formal std of the extrinsic differ by more than {}x: quote the bootstrap",
+                self.warn_ratio
+            );
+        }
+        s
+    }
 }
 
 #[cfg(test)]
@@ -132,5 +253,30 @@ mod tests {
         assert_eq!(std_str(0.0, 3), "held");
         assert_eq!(std_str(f64::NAN, 3), "undet.");
         assert_eq!(std_str(0.01234, 3), "0.012");
+    }
+
+    #[test]
+    fn bootstrap_rows_flag_ratios_beyond_the_warning_ratio_both_ways() {
+        let b = BootstrapOptions {
+            samples: 10,
+            seed: 3,
+            ..Default::default()
+        };
+        let w = b.warn_ratio;
+        let r = ScanBootstrapReport::new(
+            &["rx", "ry", "rz"],
+            &[1.0, 1.0, 1.0],
+            &[1.0, 1.1 * w, 0.9 / w],
+            2,
+            &b,
+        );
+        let flags: Vec<bool> = r.params.iter().map(|p| p.flagged).collect();
+        assert_eq!(flags, [false, true, true]);
+        let t = r.table();
+        assert!(t.contains("10 resamples (2 failed), seed 3"), "{t}");
+        assert!(t.contains("quote the bootstrap"), "{t}");
+        let j = serde_json::to_value(&r).expect("json");
+        assert_eq!(j["params"][1]["name"], "ry");
+        assert!(j["params"][0].get("flagged").is_none());
     }
 }

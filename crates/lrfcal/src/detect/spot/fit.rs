@@ -3,15 +3,20 @@
 use super::coords::Coords;
 use super::decide::misfit_inflation;
 use super::model::fit_full;
+use super::model_mult::fit_full as fit_full_mult;
 use super::{Candidate, Spot};
 use crate::detect::imgops::Plane;
 use crate::obs::Board;
 use nalgebra::{SMatrix, SVector};
 
 /// Fine fit (step 3 of the module docs) around a [`Candidate`], with the given corners (the
-/// albedo prediction uses them, so corners refined again near the spot improve it).
+/// albedo prediction uses them, so corners refined again near the spot improve it): the
+/// edge-free fit on `chan` (the channel searched), then the full model on every channel of
+/// `chans` jointly (R, G, B of a colour image, the gray plane of a mono one; `chan` alone when
+/// empty).
 pub fn fit(
     chan: &Plane,
+    chans: &[Plane],
     board: &Board,
     corners: &[[f64; 2]],
     edge_w: f64,
@@ -34,6 +39,7 @@ pub fn fit(
     );
     let mut saturated = 0;
     let mut full = None;
+    let mut colour = None;
     let mut edge_free = None;
     // one pass away from the edges for the size (a second one changed nothing measurable once
     // the full model follows)
@@ -51,7 +57,42 @@ pub fn fit(
         }
         let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
         let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
-        let pts = spot_window(chan, c, rw, &grid, edge_w, le, lo, &mut saturated);
+        // the channel the candidate was found in: the laser's, or the mean of R, G and B
+        // (clipped where any of them is)
+        let pts = if cand.summed && chans.len() >= 3 {
+            let get = |x: usize, y: usize| {
+                let v = [0, 1, 2].map(|k| chans[k].at(x, y));
+                (
+                    f64::from(v[0] + v[1] + v[2]) / 3.0,
+                    v.iter().any(|&u| u >= 253.0),
+                )
+            };
+            spot_window(
+                get,
+                [chan.w, chan.h],
+                c,
+                rw,
+                &grid,
+                edge_w,
+                [le, lo],
+                &mut saturated,
+            )
+        } else {
+            let get = |x: usize, y: usize| {
+                let v = chan.at(x, y);
+                (f64::from(v), v >= 253.0)
+            };
+            spot_window(
+                get,
+                [chan.w, chan.h],
+                c,
+                rw,
+                &grid,
+                edge_w,
+                [le, lo],
+                &mut saturated,
+            )
+        };
         if pts.len() < 10 {
             return None;
         }
@@ -79,19 +120,71 @@ pub fn fit(
         if region[0] < region[2] && region[1] < region[3] {
             let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
             let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
-            if let Some(ff) = fit_full(chan, &grid, c, rw, &p, [le, lo], edge_w) {
-                let pf = ff.p;
+            let joint = if chans.is_empty() {
+                std::slice::from_ref(chan)
+            } else {
+                chans
+            };
+            let sig = edge_free.map_or(2.0, |f: ([[f64; 2]; 2], f64, f64)| f.2);
+            // a fit is kept when its spot is a proper Gaussian near the edge-free one's
+            let near_p = p;
+            let gate = |pf: &SVector<f64, 6>| {
                 let det = pf[3] * pf[5] - pf[4] * pf[4];
-                if det > 0.0
+                det > 0.0
                     && pf[3] > 0.0
                     && pf[2] > 0.0
-                    && (pf[0] - p[0]).hypot(pf[1] - p[1]) < 0.5 * sigma0 + 1.0
-                {
+                    && (pf[0] - near_p[0]).hypot(pf[1] - near_p[1]) < 0.5 * sigma0 + 1.0
+            };
+            // main's decision path, unchanged: the single-channel model of `model_mult` (light
+            // scaling with the printed albedo) on the searched channel, its amplitude's t
+            // statistic the score (the edge-free fit's when it fails)
+            let ffm =
+                fit_full_mult(chan, &grid, c, rw, &p, [le, lo], edge_w).filter(|m| gate(&m.p));
+            let main_score = ffm
+                .as_ref()
+                .map(|m| m.t)
+                .or(edge_free.map(|f| f.1))
+                .unwrap_or(0.0)
+                .max(0.0);
+            let ffj = fit_full(joint, &grid, c, rw, &p, sig, edge_w).filter(|f| gate(&f.p));
+            // the joint fit's channel that is the searched one (`None`: the searched channel
+            // is a mix, e.g. luminance for an infrared laser on a colour image)
+            let same = |k: usize| {
+                let (x, y) = (c[0].round() as usize, c[1].round() as usize);
+                (0..9).all(|i| {
+                    let (u, v) = (
+                        (x + i % 3).saturating_sub(1).min(chan.w - 1),
+                        (y + i / 3).saturating_sub(1).min(chan.h - 1),
+                    );
+                    chan.at(u, v) == joint[k].at(u, v)
+                })
+            };
+            let kl = (0..joint.len().min(3)).find(|&k| same(k));
+            match (ffj, ffm) {
+                (Some(ff), m) => {
+                    // where light scales with the printed albedo the multiplicative model
+                    // locates the spot better: its location is kept when its residual in the
+                    // laser's channel is the lower (the colour stays the joint fit's)
+                    let (pf, cov) = match (&m, kl) {
+                        (Some(m), Some(k)) if m.rss <= ff.rss_ch[k] => (m.p, m.cov),
+                        _ => (ff.p, ff.cov),
+                    };
                     p = pf;
-                    sigma0 = det.powf(-0.25);
+                    sigma0 = (pf[3] * pf[5] - pf[4] * pf[4]).powf(-0.25);
                     saturated = ff.saturated;
-                    full = Some((ff.cov, ff.t, ff.noise));
+                    // a spot must stand out in both models: the joint fit's likelihood ratio
+                    // alone, with its two albedo mixes, passed board corners and halos of the
+                    // real opencv-left photos (4 of 14) that main's amplitude test rejects; the
+                    // smaller of the two keeps every decision at most as permissive as main's
+                    full = Some((cov, ff.t.min(main_score), ff.noise));
+                    colour = Some((ff.colour, ff.colour_sd));
                 }
+                (None, Some(m)) => {
+                    p = m.p;
+                    sigma0 = (m.p[3] * m.p[5] - m.p[4] * m.p[4]).powf(-0.25);
+                    full = Some((m.cov, main_score, m.noise));
+                }
+                (None, None) => {}
             }
         }
     }
@@ -116,27 +209,30 @@ pub fn fit(
         cov: full.or(edge_free).map(|f| f.0),
         score: full.or(edge_free).map_or(0.0, |f| f.1),
         noise: full.or(edge_free).map_or(f64::NAN, |f| f.2),
+        colour: colour.map(|c| c.0),
+        colour_sd: colour.map(|c| c.1),
         cells: cand.cells,
     })
 }
 
-/// Pixels (x, y, value, predicted albedo level) of the fit window.
+/// Pixels (x, y, value, predicted albedo level) of the fit window; `get` gives a pixel's value
+/// and whether it is clipped.
 #[allow(clippy::too_many_arguments)]
 fn spot_window(
-    chan: &Plane,
+    get: impl Fn(usize, usize) -> (f64, bool),
+    wh: [usize; 2],
     c: [f64; 2],
     r: f64,
     grid: &Coords,
     edge_w: f64,
-    le: f64,
-    lo: f64,
+    [le, lo]: [f64; 2],
     saturated: &mut usize,
 ) -> Vec<[f64; 4]> {
     *saturated = 0;
     let x0 = (c[0] - r).ceil().max(0.0) as i64;
-    let x1 = (c[0] + r).floor().min(chan.w as f64 - 1.0) as i64;
+    let x1 = (c[0] + r).floor().min(wh[0] as f64 - 1.0) as i64;
     let y0 = (c[1] - r).ceil().max(0.0) as i64;
-    let y1 = (c[1] + r).floor().min(chan.h as f64 - 1.0) as i64;
+    let y1 = (c[1] + r).floor().min(wh[1] as f64 - 1.0) as i64;
     let w = edge_w.max(0.3);
     let mut out = Vec::new();
     for y in y0..=y1 {
@@ -144,8 +240,8 @@ fn spot_window(
             if (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2) > r * r {
                 continue;
             }
-            let v = chan.at(x as usize, y as usize) as f64;
-            if v >= 253.0 {
+            let (v, clipped) = get(x as usize, y as usize);
+            if clipped {
                 *saturated += 1;
                 continue;
             }
