@@ -23,6 +23,11 @@ fn main() {
     let only = args.get(3).cloned();
     // LRF_STUDY_VERBOSE=1: why each missed view was missed
     let verbose = std::env::var("LRF_STUDY_VERBOSE").is_ok();
+    // LRF_STUDY_TRIALS=N: the N trials with the largest translation bound, one line each
+    let worst: usize = std::env::var("LRF_STUDY_TRIALS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
     for (name, sc) in [
         ("VLP-16", Scanner::vlp16()),
         ("OS1-64", Scanner::os1_64()),
@@ -49,6 +54,21 @@ fn main() {
         let (mut nr2, mut nt2, mut undet) = (0.0, 0.0, 0);
         // views found by the number of rings crossing the board (3, 4, 5+)
         let mut by_rings = [(0usize, 0usize); 3];
+        // per trial: (trial, squared rot / trans error, squared bounds, views used, min rings,
+        // translation error per camera axis, its bound per axis, median board distance)
+        type Rec = (
+            u64,
+            f64,
+            f64,
+            f64,
+            f64,
+            usize,
+            usize,
+            [f64; 3],
+            [f64; 3],
+            f64,
+        );
+        let mut recs: Vec<Rec> = vec![];
         for trial in 0..trials {
             let Some((mut obs, mut truth)) = rig.simulate(nv + 1, 0.3, 1000 + trial) else {
                 failed += 1;
@@ -128,6 +148,27 @@ fn main() {
                 nr2 += er * er / cr.max(1e-300);
                 nt2 += et * et / ct.max(1e-300);
                 n_ok += 1;
+                let used: Vec<usize> = (0..nv).filter(|&i| cal.views[i].laser_used).collect();
+                let dt = cal.extrinsic().t - Pose::from(&truth.extrinsic).t;
+                let dist: Vec<f64> = used
+                    .iter()
+                    .filter_map(|&i| cal.views[i].pose.as_ref().map(|p| Pose::from(p).t.norm()))
+                    .collect();
+                recs.push((
+                    trial,
+                    er * er,
+                    et * et,
+                    cr,
+                    ct,
+                    used.len(),
+                    used.iter()
+                        .map(|&i| truth.board_rings[i])
+                        .min()
+                        .unwrap_or(0),
+                    [dt.x, dt.y, dt.z],
+                    ts,
+                    lrfcal::stats::median_owned(dist),
+                ));
             }
         }
         let k = n_ok.max(1) as f64;
@@ -144,6 +185,42 @@ fn main() {
             (nt2 / k).sqrt(),
             t0.elapsed().as_secs_f64()
         );
+        let col = |f: fn(&Rec) -> f64| recs.iter().map(f).collect::<Vec<f64>>();
+        let (_, rlo, rhi) = lrfcal::study::scan::ratio_ci(&col(|r| r.1), &col(|r| r.3));
+        let (_, tlo, thi) = lrfcal::study::scan::ratio_ci(&col(|r| r.2), &col(|r| r.4));
+        println!(
+            "{name:8} 95 % CI of the pooled ratios: rotation [{rlo:.2}, {rhi:.2}], translation [{tlo:.2}, {thi:.2}]"
+        );
+        if worst > 0 {
+            let mut by = recs.clone();
+            by.sort_by(|a, b| b.4.total_cmp(&a.4));
+            let tot: f64 = recs.iter().map(|r| r.2).sum();
+            println!("{name:8} trials by translation bound: trial, views used, min rings, median board distance (mm), |dt| / CRB (mm), ratio, share of the summed squared error, dt (x, y, z) / CRB (x, y, z) per camera axis");
+            for r in by.iter().take(worst) {
+                println!(
+                    "  {:3} {:2} {} {:5.0} {:6.1} / {:5.1} = {:4.2}  {:4.1} %  ({:+6.1} {:+6.1} {:+6.1}) / ({:5.1} {:5.1} {:5.1})",
+                    r.0, r.5, r.6, r.9, r.2.sqrt(), r.4.sqrt(), (r.2 / r.4).sqrt(), 100.0 * r.2 / tot,
+                    r.7[0], r.7[1], r.7[2], r.8[0], r.8[1], r.8[2]
+                );
+            }
+            // the pooled ratio without the trials of the largest bound
+            for drop in [1usize, 3, 5, 10] {
+                let rest = &by[drop.min(by.len())..];
+                let (e, c) = rest.iter().fold((0.0, 0.0), |a, r| (a.0 + r.2, a.1 + r.4));
+                println!("{name:8} translation pooled ratio without the {drop} largest-bound trials: {:.2}", (e / c.max(1e-300)).sqrt());
+            }
+            // signed mean error per axis over the trials, in units of the mean bound (a bias)
+            for k in 0..3 {
+                let m = recs.iter().map(|r| r.7[k]).sum::<f64>() / recs.len().max(1) as f64;
+                let sd = (recs.iter().map(|r| (r.7[k] - m).powi(2)).sum::<f64>()
+                    / (recs.len().max(2) - 1) as f64)
+                    .sqrt();
+                let cb = (recs.iter().map(|r| r.8[k].powi(2)).sum::<f64>()
+                    / recs.len().max(1) as f64)
+                    .sqrt();
+                println!("{name:8} translation error axis {}: mean {m:+.2} mm (se {:.2}), std {sd:.2} mm, RMS bound {cb:.2} mm", ["x", "y", "z"][k], sd / (recs.len().max(1) as f64).sqrt());
+            }
+        }
         if kind == LrfKind::ThreeD && !rosette {
             println!(
                 "{name:8} found by rings on the board: 3 rings {}/{}, 4 rings {}/{}, >= 5 rings {}/{}",

@@ -110,7 +110,7 @@ pub fn ring_crossings(
         }
         let e = median(el[r].clone());
         let step = azimuth_step(&mut az[r]);
-        if !(step > 0.0) {
+        if step.is_nan() || step <= 0.0 {
             continue;
         }
         let (ce, se) = (e.cos(), e.sin());
