@@ -9,34 +9,41 @@
 //!    median (robust to the spot).
 //! 2. The excess over the square level, binomial-smoothed 3x3 blocks, peaks at the spot; its
 //!    height over the robust noise (MAD) of the excess map is the detection SNR.
-//! 3. Fine fit, first on the pixels away from the edges with the albedo predicted from the
-//!    nearby square levels (`v = L(p) (1 + a exp(-d^T Q d / 2))`, saturated pixels left out),
-//!    which gives the spot's size, then with the full model of [`fit_full`] on the whole window:
-//!    the spot a Gaussian on the board plane, the checker albedo with the edges rendered as area
-//!    coverage blurred by a 3-tap kernel, free levels, shading, line offsets and bends, the blur
-//!    acting on albedo x spot, and the clipped pixels censored. Dividing by the albedo keeps
-//!    the centre from being pulled onto white squares, and the edge band (where a spot
-//!    straddling an edge has its most informative pixels) is used instead of left out.
+//! 3. Fine fit, first on the pixels away from the edges of the searched channel with the albedo
+//!    predicted from the nearby square levels (`v = L(p) (1 + a exp(-d^T Q d / 2))`, saturated
+//!    pixels left out), which gives the spot's size, then with the full model of
+//!    `model::fit_full` on the whole window and every colour channel jointly: the spot a
+//!    Gaussian on the board plane *added* to the checker albedo predicted from the fitted board
+//!    (the cell homographies of the refined corners, black and white levels per channel,
+//!    shading, line offsets and bends, edges rendered as area coverage blurred by a 3-tap
+//!    kernel or, beyond it, a box x Gaussian), one amplitude per channel (the colour ratios are
+//!    free), an albedo mix `kappa` (prior 0 +- 0.5: 0 adds, 1 scales with the albedo), and the
+//!    clipped pixels censored (`-2 sigma^2 ln P(v >= 254.5)`), so that a spot on a white square
+//!    near saturation is located from where it clips and from the channels it clips later.
 //!
-//! 4. The decision (issue 15): the full fit's amplitude at the centre over its standard
-//!    deviation (residual noise plus a model-error floor of `MISFIT` of the contrast), see
-//!    [`Spot::score`] and [`threshold`]; the fit's centre covariance is [`Spot::cov`]
-//!    (censored pixels carry no information, so a clipped spot gets a larger one).
+//! 4. The decision (issue 15): the likelihood ratio of the full fit against the same model
+//!    with no spot (amplitudes 0, the albedo refitted), each channel's term in units of its
+//!    residual noise plus a model-error floor of `MISFIT` of its contrast; [`Spot::score`] is
+//!    its square root, compared with [`threshold`]; the fit's centre covariance is
+//!    [`Spot::cov`] (censored pixels carry little information, so a clipped spot gets a larger
+//!    one).
 //!
-//! Accuracy on the renderer's images (`--example spot_study 30`, 8 views x 30 noise draws):
-//! RMS 0.128 px at 1024x768 and 0.115 px at 1280x1024, against a Cramer-Rao bound of 0.099 and
-//! 0.082 px (the bound with the albedo known; a pixel-space Gaussian with the edge band left out
-//! gave 0.150 and 0.195 px).
+//! On the independent renderer of `sim::render::variation` (`--example spot_variation -- 10
+//! 60`): RMS 0.197 px over 90 located spots (0.59 px with the multiplicative single-channel
+//! model), missed 19.2 % of the eligible spots, 3 false spots in 60 spot-free renders (mono
+//! NIR with glare). On the renderer the detector was first tuned on (`--example spot_study`,
+//! multiplicative spots): see tests/detect_accuracy.rs.
 
 mod coords;
 mod decide;
 mod fit;
 mod model;
+mod model_mult;
 mod search;
 
 pub use decide::threshold;
 pub use fit::fit;
-pub use search::search;
+pub use search::{search, search_with};
 
 use super::imgops::Plane;
 use crate::obs::Board;
@@ -61,14 +68,39 @@ pub struct Spot {
     /// Covariance (px^2) of the centre from the full fit (`None`: only the edge-free fit
     /// converged).
     pub cov: Option<[[f64; 2]; 2]>,
-    /// Test statistic against "no spot": the fitted amplitude over its standard deviation
-    /// (noise from the window's residuals), 0 without the full fit; see [`threshold`].
+    /// Test statistic against "no spot": the square root of the full fit's likelihood ratio
+    /// against the refitted no-spot model (the edge-free fit's amplitude over its standard
+    /// deviation when the full fit failed); see [`threshold`].
     pub score: f64,
     /// Noise sigma (levels) estimated from the full fit's residuals (NaN without it).
     pub noise: f64,
     /// Positions the coarse search tried (2x2 blocks): the Bonferroni count of [`threshold`].
     pub cells: usize,
+    /// The spot's light at its centre per channel (R, G, B; levels; NaN for a channel not
+    /// fitted) from the full fit, clipped pixels censored: the laser's colour even where the
+    /// image clips (`None`: only the edge-free fit converged).
+    pub colour: Option<[f64; 3]>,
+    /// Standard deviations of [`Spot::colour`] from the fit.
+    pub colour_sd: Option<[f64; 3]>,
 }
+
+/// Whether the fitted light of the spot (`Spot::colour`) has the laser's colour: channel
+/// `ch[0]` (the laser's) exceeds `COLOUR_RATIO` times channel `ch[1]` (a reference the laser
+/// barely reaches) by 3 standard deviations of the reference's share. One-sided: a laser channel
+/// clipped over the core is poorly determined upwards only (its censored pixels say "at least"),
+/// so its own deviation is not counted. Glare and white objects add about as much light to every
+/// channel and fail. `None` when the full fit gave no colour or left a channel undetermined.
+pub fn colour_ok(s: &Spot, ch: [usize; 2]) -> Option<bool> {
+    let (c, sd) = (s.colour?, s.colour_sd?);
+    let (a, b, sb) = (*c.get(ch[0])?, *c.get(ch[1])?, *sd.get(ch[1])?);
+    if !(a.is_finite() && b.is_finite() && sb.is_finite()) {
+        return None;
+    }
+    Some(a - COLOUR_RATIO * b.max(0.0) > 3.0 * COLOUR_RATIO * sb)
+}
+
+/// Least ratio of the laser channel's light to the reference channel's in [`colour_ok`].
+const COLOUR_RATIO: f64 = 1.5;
 
 /// Result of the coarse search: where the spot peaks and the local white / black levels.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -81,11 +113,56 @@ pub struct Candidate {
     pub levels: [f64; 2],
     /// Positions (2x2 blocks) searched.
     pub cells: usize,
+    /// Found on the mean of the R, G and B channels rather than the laser's
+    /// ([`search_with`]): the peak and levels are in that mean.
+    pub summed: bool,
 }
 
 /// Find the spot in channel `chan` given the refined corners (row-major, complete) of `board`
 /// and the corners' edge width `edge_w` (px). `None` when no spot stands out.
 pub fn find_spot(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) -> Option<Spot> {
     let c = search(chan, board, corners, edge_w)?;
-    fit(chan, board, corners, edge_w, &c)
+    fit(chan, &[], board, corners, edge_w, &c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spot(colour: [f64; 3], sd: [f64; 3]) -> Spot {
+        Spot {
+            px: [0.0, 0.0],
+            snr: 10.0,
+            sigma_px: 2.0,
+            saturated: 0,
+            confidence: 1.0,
+            q: [0.25, 0.0, 0.25],
+            amplitude: 1.0,
+            cov: None,
+            score: 10.0,
+            noise: 2.0,
+            cells: 1000,
+            colour: Some(colour),
+            colour_sd: Some(sd),
+        }
+    }
+
+    #[test]
+    fn colour_of_the_fitted_light() {
+        // a red laser clipped in R (its amplitude large and loose), a little in G and B: red
+        let s = spot([400.0, 60.0, 30.0], [200.0, 3.0, 3.0]);
+        assert_eq!(colour_ok(&s, [0, 2]), Some(true));
+        // not green
+        assert_eq!(colour_ok(&s, [1, 0]), Some(false));
+        // glare: about the same light in every channel
+        let g = spot([80.0, 78.0, 75.0], [4.0, 4.0, 4.0]);
+        assert_eq!(colour_ok(&g, [0, 2]), Some(false));
+        assert_eq!(colour_ok(&g, [1, 0]), Some(false));
+        // a reference channel the fit left undetermined: the caller's pixel check decides
+        let u = spot([400.0, 60.0, 30.0], [200.0, 3.0, f64::NAN]);
+        assert_eq!(colour_ok(&u, [0, 2]), None);
+        // no full fit
+        let n = Spot { colour: None, ..s };
+        assert_eq!(colour_ok(&n, [0, 2]), None);
+    }
 }
