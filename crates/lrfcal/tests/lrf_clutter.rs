@@ -50,7 +50,15 @@ fn cluttered_vlp16_board_found_and_extrinsic_within_sigma() {
     // the report draws every used view's board points into the image
     let html = lrfcal::report::render_lrf_html(&cal, Some(&obs));
     let used = cal.views.iter().filter(|v| v.laser_used).count();
-    assert_eq!(html.matches("board points in the image").count(), used);
+    assert_eq!(
+        html.matches("class=\"view-photo\"").count(),
+        cal.views.len()
+    );
+    assert_eq!(
+        html.matches("<g class=\"board-points\" fill=\"#ff8c00\"><circle")
+            .count(),
+        used
+    );
     // the extrinsic within 4 sigma of the truth, per axis
     let e = cal.extrinsic();
     let tp = Pose::from(&truth.extrinsic);
