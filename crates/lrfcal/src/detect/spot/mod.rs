@@ -17,22 +17,20 @@
 //!    (the cell homographies of the refined corners, black and white levels per channel,
 //!    shading, line offsets and bends, edges rendered as area coverage blurred by a 3-tap
 //!    kernel or, beyond it, a box x Gaussian), one amplitude per channel (the colour ratios are
-//!    free), an albedo mix `kappa` (prior 0 +- 0.5: 0 adds, 1 scales with the albedo), and the
-//!    clipped pixels censored (`-2 sigma^2 ln P(v >= 254.5)`), so that a spot on a white square
+//!    free), an albedo mix `kappa` (fitted held at 1, the spot scaling with the albedo, and at
+//!    0, adding to it; the lower cost kept), and the clipped pixels censored (`-2 sigma^2 ln P(v >= 254.5)`), so that a spot on a white square
 //!    near saturation is located from where it clips and from the channels it clips later.
 //!
-//! 4. The decision (issue 15): the likelihood ratio of the full fit against the same model
-//!    with no spot (amplitudes 0, the albedo refitted), each channel's term in units of its
-//!    residual noise plus a model-error floor of `MISFIT` of its contrast; [`Spot::score`] is
-//!    its square root, compared with [`threshold`]; the fit's centre covariance is
-//!    [`Spot::cov`] (censored pixels carry little information, so a clipped spot gets a larger
-//!    one).
+//! 4. The decision (issue 15): [`Spot::score`] is the smaller of main's test (the amplitude's
+//!    t statistic of the multiplicative single-channel fit of `model_mult`, of the edge-free
+//!    fit when that fails) and the square root of the joint fit's likelihood ratio against the
+//!    same model with no spot (amplitudes 0, the albedo refitted), each channel's term in units
+//!    of its residual noise plus a model-error floor of `MISFIT` of its contrast; compared with
+//!    [`threshold`]. The smaller of the two keeps every decision at most as permissive as
+//!    main's on the same candidate. The fit's centre covariance (px^2) is [`Spot::cov`]
+//!    (censored pixels carry little information, so a clipped spot gets a larger one).
 //!
-//! On the independent renderer of `sim::render::variation` (`--example spot_variation -- 10
-//! 60`): RMS 0.197 px over 90 located spots (0.59 px with the multiplicative single-channel
-//! model), missed 19.2 % of the eligible spots, 3 false spots in 60 spot-free renders (mono
-//! NIR with glare). On the renderer the detector was first tuned on (`--example spot_study`,
-//! multiplicative spots): see tests/detect_accuracy.rs.
+//! Measured numbers (renders, the real spot-free photos, CPU): docs/spot.md.
 
 mod coords;
 mod decide;

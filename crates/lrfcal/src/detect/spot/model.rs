@@ -91,10 +91,11 @@ fn normal(z: f64) -> (f64, f64) {
 #[inline]
 fn box_gauss_profile(d: f64, s: f64) -> (f64, f64, f64) {
     let (a, b) = ((d + 0.5) / s, (d - 0.5) / s);
-    if b > 8.0 {
+    // beyond 6 sigma the profile is flat to 1e-9
+    if b > 6.0 {
         return (1.0, 0.0, 0.0);
     }
-    if a < -8.0 {
+    if a < -6.0 {
         return (-1.0, 0.0, 0.0);
     }
     let ((pa, ca), (pb, cb)) = (normal(a), normal(b));
@@ -389,9 +390,11 @@ impl Model<'_> {
                 }
                 let e1 = self.eval(&np, true);
                 if e1.cost.is_finite() && e1.cost <= ev.cost {
-                    // board units: 3e-4 squares is < 0.02 px on 50 px squares
+                    // board units: 3e-4 squares is < 0.02 px on 50 px squares; with the spot
+                    // held (the no-spot model: only its cost enters the likelihood ratio) a
+                    // relative decrease of 1e-4 (~0.3 noise variances over the window) ends it
                     done = (step[0].abs() < 3e-4 && step[1].abs() < 3e-4 && !fixed[0])
-                        || ev.cost - e1.cost < 1e-6 * ev.cost;
+                        || ev.cost - e1.cost < if fixed[0] { 1e-4 } else { 1e-6 } * ev.cost;
                     *p = np;
                     ev = e1;
                     lambda = (lambda * 0.3).max(1e-9);
