@@ -163,7 +163,7 @@ pub(super) fn refine_loop(
                 next.corners[i] = false;
                 next.spot[i] = false;
                 next.range[i] = false;
-                warnings.push(Warning::view(&obs.views[i].name, why));
+                warnings.push(Warning::view(&obs.views[i].name, why).of_kind(WarningKind::Outlier));
                 what = "view".into();
             }
         }
@@ -240,7 +240,7 @@ pub(super) fn refine_loop(
                 warnings.push(Warning::global(format!(
                     "--range-model auto: range scale {:.5} +- {sd:.5} differs from 1 by {z:.1} std (> {SCALE_Z}, 1 % two-sided): fitting measured = scale * true (the scale is relative to the board's stated square size)",
                     1.0 + ds
-                )));
+                )).of_kind(WarningKind::RangeModel));
                 cfg = c2;
                 s_fit = s2;
                 fit = f2;
@@ -290,7 +290,7 @@ pub(super) fn refine_loop(
                     "range not used"
                 };
                 drop_datum_warnings(warnings, &v.name, needle);
-                warnings.push(Warning::view(&v.name, msg));
+                warnings.push(Warning::view(&v.name, msg).of_kind(WarningKind::Outlier));
                 what = "reject".into();
             }
         }
@@ -347,7 +347,7 @@ pub(super) fn refine_loop(
                         )
                     };
                     drop_datum_warnings(warnings, &v.name, needle);
-                    warnings.push(Warning::view(&v.name, msg));
+                    warnings.push(Warning::view(&v.name, msg).of_kind(WarningKind::Outlier));
                 }
             }
         }
@@ -456,7 +456,8 @@ pub(super) fn refine_loop_paper(
                         usage.spot[i] = false;
                         usage.range[i] = false;
                     }
-                    warnings.push(Warning::view(&obs.views[i].name, why));
+                    warnings
+                        .push(Warning::view(&obs.views[i].name, why).of_kind(WarningKind::Outlier));
                 }
                 changed = true;
             }
