@@ -35,16 +35,22 @@ fn stds(vals: &[Vec<(String, f64)>]) -> Vec<f64> {
         .collect()
 }
 
-#[test]
-#[ignore]
-fn study_bootstrap_mechanism() {
-    let rig = Rig::table2();
+/// The rig of the studies: paper Table 2, 37 clean views (seed 7), the noise added per seed,
+/// options that know the range noise.
+fn table2_37() -> (Observations, Noise, Options) {
     let noise = Noise::new(0.2, 0.3, 5.0);
-    let (clean, _) = rig.simulate(37, Noise::none(), 7, false).unwrap();
+    let (clean, _) = Rig::table2().simulate(37, Noise::none(), 7, false).unwrap();
     let opts = Options {
         sigma_range_mm: noise.range_mm,
         ..Options::default()
     };
+    (clean, noise, opts)
+}
+
+#[test]
+#[ignore]
+fn study_bootstrap_mechanism() {
+    let (clean, noise, opts) = table2_37();
     let o0 = common::noisy(&clean, noise, 1000);
     let base = calibrate(&o0, &opts).unwrap();
     let names: Vec<String> = param_values(&base, &base, &opts)
@@ -163,13 +169,7 @@ fn study_bootstrap_mechanism() {
 #[test]
 #[ignore]
 fn study_bootstrap_over_data_sets() {
-    let rig = Rig::table2();
-    let noise = Noise::new(0.2, 0.3, 5.0);
-    let (clean, _) = rig.simulate(37, Noise::none(), 7, false).unwrap();
-    let opts = Options {
-        sigma_range_mm: noise.range_mm,
-        ..Options::default()
-    };
+    let (clean, noise, opts) = table2_37();
     let kk: usize = std::env::var("BOOT_K")
         .ok()
         .and_then(|s| s.parse().ok())

@@ -115,6 +115,31 @@ fn legend<'a, 'b: 'a, CT: plotters::coord::CoordTranslate>(
     Ok(())
 }
 
+/// Points of used data as filled circles of `colour` ("used"), of rejected data as red crosses
+/// ("rejected", no legend entry when there are none).
+fn used_and_rejected<'a, 'b: 'a>(
+    chart: &mut ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    used: &[(f64, f64)],
+    rejected: &[(f64, f64)],
+    colour: RGBColor,
+) -> DrawResult {
+    chart
+        .draw_series(used.iter().map(|p| Circle::new(*p, 4, colour.filled())))?
+        .label("used")
+        .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
+    if !rejected.is_empty() {
+        chart
+            .draw_series(
+                rejected
+                    .iter()
+                    .map(|p| Cross::new(*p, 5, RED.stroke_width(2))),
+            )?
+            .label("rejected")
+            .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
+    }
+    Ok(())
+}
+
 /// A chart over the image plane of a `w` x `h` image (u right, v down, pixel centres at integer
 /// coordinates), its axes drawn without a mesh.
 fn image_chart<'a, 'b>(
@@ -529,22 +554,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
                 .y_desc("spot residual (px)")
                 .label_style(FONT)
                 .draw()?;
-            c1.draw_series(
-                spot_u
-                    .iter()
-                    .map(|p| Circle::new(*p, 4, RGBColor(255, 127, 14).filled())),
-            )?
-            .label("used")
-            .legend(|(x, y)| Circle::new((x + 6, y), 4, RGBColor(255, 127, 14).filled()));
-            if !spot_r.is_empty() {
-                c1.draw_series(
-                    spot_r
-                        .iter()
-                        .map(|p| Cross::new(*p, 5, RED.stroke_width(2))),
-                )?
-                .label("rejected")
-                .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
-            }
+            used_and_rejected(&mut c1, &spot_u, &spot_r, RGBColor(255, 127, 14))?;
             legend(&mut c1, SeriesLabelPosition::UpperLeft)?;
         }
         let rm = rng_u
@@ -569,18 +579,7 @@ pub fn laser_vs_range(cal: &Calibration) -> String {
             vec![(r0, 0.0), (r1, 0.0)],
             BLACK.mix(0.4),
         )))?;
-        c2.draw_series(
-            rng_u
-                .iter()
-                .map(|p| Circle::new(*p, 4, RGBColor(31, 119, 180).filled())),
-        )?
-        .label("used")
-        .legend(|(x, y)| Circle::new((x + 6, y), 4, RGBColor(31, 119, 180).filled()));
-        if !rng_r.is_empty() {
-            c2.draw_series(rng_r.iter().map(|p| Cross::new(*p, 5, RED.stroke_width(2))))?
-                .label("rejected")
-                .legend(|(x, y)| Cross::new((x + 6, y), 4, RED.stroke_width(2)));
-        }
+        used_and_rejected(&mut c2, &rng_u, &rng_r, RGBColor(31, 119, 180))?;
         if let Some((a, b)) = line_fit(&rng_u) {
             c2.draw_series(std::iter::once(PathElement::new(
                 vec![(r0, a + b * r0), (r1, a + b * r1)],
