@@ -143,6 +143,7 @@ pub fn run_scanner(a: &Args) -> Result<()> {
     // the camera photos under the per-view pictures, when the input is a dataset folder
     let html = || {
         let photos = a
+            .input
             .dataset
             .as_deref()
             .map(|d| {

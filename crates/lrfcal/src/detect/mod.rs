@@ -331,14 +331,13 @@ fn detect_planes(
         // channels), the channel with the largest margin kept
         let nch = chans.len();
         // the spot is fitted in every colour channel jointly
-        let fit_chans: Vec<Plane> = if gray_img {
-            vec![cg]
-        } else {
-            vec![
+        let fit_chans: Vec<Plane> = match rgb {
+            None => vec![cg],
+            Some(img) => vec![
                 Plane::from_rgb(img, [1.0, 0.0, 0.0]),
                 Plane::from_rgb(img, [0.0, 1.0, 0.0]),
                 Plane::from_rgb(img, [0.0, 0.0, 1.0]),
-            ]
+            ],
         };
         let mut best: Option<(f64, Plane, spot::Candidate, Spot)> = None;
         for (ch, colour) in &chans {
@@ -354,9 +353,8 @@ fn detect_planes(
             if laser != LaserMode::Visible
                 && (spot_sigma_mm(&s, board, &corners) > sp_params.max_sigma_mm
                     || colour.is_some_and(|c| {
-                        !spot::colour_ok(&s, c).unwrap_or_else(|| {
-                            rgb.is_none_or(|img| spot_colour_ok(img, &s, c))
-                        })
+                        !spot::colour_ok(&s, c)
+                            .unwrap_or_else(|| rgb.is_none_or(|img| spot_colour_ok(img, &s, c)))
                     }))
             {
                 continue;
