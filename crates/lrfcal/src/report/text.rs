@@ -3,8 +3,6 @@
 //! laser kind prints as [`crate::validate::BootstrapReport::table`].
 
 use crate::lrf::LrfCalibration;
-use crate::validate::BootstrapOptions;
-use serde::Serialize;
 use std::fmt::Write;
 
 /// A std for the summary: never `0.000` for an estimated quantity: `undet.` when it could not
@@ -141,109 +139,6 @@ pub fn scanner_summary(c: &LrfCalibration) -> String {
     s
 }
 
-/// One parameter of a scanner bootstrap.
-#[derive(Clone, Debug, Serialize)]
-pub struct ScanBootRow {
-    /// Parameter name (`rx`, `ty`, ...).
-    pub name: String,
-    /// Formal (covariance) std.
-    pub formal_std: f64,
-    /// Bootstrap std.
-    pub bootstrap_std: f64,
-    /// `bootstrap_std / formal_std`.
-    pub ratio: f64,
-    /// The ratio is beyond the warning ratio either way.
-    #[serde(skip)]
-    pub flagged: bool,
-}
-
-/// The bootstrap of a scanner's extrinsic as rows of `(name, formal std, bootstrap std)`
-/// ([`crate::validate::bootstrap_scans`]), kept for the Python package. The CLI prints and
-/// writes the report every laser kind shares, [`crate::validate::BootstrapReport`]
-/// ([`crate::validate::bootstrap_scans_report`]).
-#[derive(Clone, Debug, Serialize)]
-pub struct ScanBootstrapReport {
-    /// Resamples drawn.
-    pub samples: usize,
-    /// Resamples whose calibration failed.
-    pub failed: usize,
-    /// Seed of the resampling.
-    pub seed: u64,
-    /// Per parameter.
-    pub params: Vec<ScanBootRow>,
-    /// Warning ratio of the flags.
-    #[serde(skip)]
-    pub warn_ratio: f64,
-}
-
-impl ScanBootstrapReport {
-    /// Rows of `names`, `formal` and `boot` std (same order, as returned by
-    /// [`crate::validate::bootstrap_scans`]).
-    pub fn new(
-        names: &[&str],
-        formal: &[f64],
-        boot: &[f64],
-        failed: usize,
-        b: &BootstrapOptions,
-    ) -> Self {
-        let params = names
-            .iter()
-            .zip(formal.iter().zip(boot))
-            .map(|(name, (&f, &x))| {
-                let r = x / f;
-                ScanBootRow {
-                    name: name.to_string(),
-                    formal_std: f,
-                    bootstrap_std: x,
-                    ratio: r,
-                    flagged: r > b.warn_ratio || r < 1.0 / b.warn_ratio,
-                }
-            })
-            .collect();
-        Self {
-            samples: b.samples,
-            failed,
-            seed: b.seed,
-            params,
-            warn_ratio: b.warn_ratio,
-        }
-    }
-
-    /// The table: header, one row per parameter (`!` when flagged), and the warning when any is.
-    pub fn table(&self) -> String {
-        let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "bootstrap of the extrinsic: {} resamples ({} failed), seed {}; board points segmented once",
-            self.samples, self.failed, self.seed
-        );
-        let _ = writeln!(
-            s,
-            "{:<12} {:>12} {:>12} {:>7}",
-            "parameter", "formal std", "boot std", "ratio"
-        );
-        for p in &self.params {
-            let _ = writeln!(
-                s,
-                "{:<12} {:>12.4} {:>12.4} {:>6.2}{}",
-                p.name,
-                p.formal_std,
-                p.bootstrap_std,
-                p.ratio,
-                if p.flagged { " !" } else { "" }
-            );
-        }
-        if self.params.iter().any(|p| p.flagged) {
-            let _ = writeln!(
-                s,
-                "warning: bootstrap and formal std of the extrinsic differ by more than {}x: quote the bootstrap",
-                self.warn_ratio
-            );
-        }
-        s
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -253,30 +148,5 @@ mod tests {
         assert_eq!(std_str(0.0, 3), "held");
         assert_eq!(std_str(f64::NAN, 3), "undet.");
         assert_eq!(std_str(0.01234, 3), "0.012");
-    }
-
-    #[test]
-    fn bootstrap_rows_flag_ratios_beyond_the_warning_ratio_both_ways() {
-        let b = BootstrapOptions {
-            samples: 10,
-            seed: 3,
-            ..Default::default()
-        };
-        let w = b.warn_ratio;
-        let r = ScanBootstrapReport::new(
-            &["rx", "ry", "rz"],
-            &[1.0, 1.0, 1.0],
-            &[1.0, 1.1 * w, 0.9 / w],
-            2,
-            &b,
-        );
-        let flags: Vec<bool> = r.params.iter().map(|p| p.flagged).collect();
-        assert_eq!(flags, [false, true, true]);
-        let t = r.table();
-        assert!(t.contains("10 resamples (2 failed), seed 3"), "{t}");
-        assert!(t.contains("quote the bootstrap"), "{t}");
-        let j = serde_json::to_value(&r).expect("json");
-        assert_eq!(j["params"][1]["name"], "ry");
-        assert!(j["params"][0].get("flagged").is_none());
     }
 }
