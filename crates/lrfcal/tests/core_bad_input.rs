@@ -227,10 +227,12 @@ fn huber_loss_limits_an_outlier() {
     let mut bad = obs.clone();
     *bad.views[3].range_mm.as_mut().expect("range") += 100.0;
     // the range weight imposed (1 mm): Huber's threshold is on normalised residuals, and a noise
-    // estimated from the contaminated ranges would absorb the outlier into the normalisation
+    // estimated from the contaminated ranges would absorb the outlier into the normalisation;
+    // one corner noise for all views (their noise is equal here), so only the loss differs
     let base = Options {
         reject_outliers: false,
         estimate_range_noise: false,
+        corner_noise_per_view: false,
         ..Options::default()
     };
     let plain = calibrate(&bad, &base).expect("plain");
