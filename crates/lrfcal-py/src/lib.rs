@@ -371,12 +371,12 @@ fn study(py: Python<'_>, flags: &str) -> PyResult<(String, String)> {
     interruptible(py, move |stop| bind::study(&cfg, out.as_deref(), stop))
 }
 
-/// `study robust` and the scanner study: (the CLI's JSON, its table). Ctrl-C is honoured when
-/// the trials end (these studies have no stop point inside).
+/// `study robust` and the scanner study: (the CLI's JSON, its table); Ctrl-C as for `study`
+/// (no further trial starts).
 #[pyfunction]
 fn study_other(py: Python<'_>, flags: &str) -> PyResult<(String, String)> {
     let flags = bind::OtherStudyFlags::from_json(flags).map_err(to_py)?;
-    interruptible(py, move |_| bind::study_other(&flags).map(Some))
+    interruptible(py, move |stop| bind::study_other(&flags, stop))
 }
 
 /// Run `job` on a worker thread with the GIL released, checking for Ctrl-C every 50 ms: on

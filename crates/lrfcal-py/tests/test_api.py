@@ -170,7 +170,12 @@ def test_gil_released_during_calibration():
     assert n > 10_000, n
 
 
-def test_ctrl_c_interrupts_a_study(tmp_path):
+@pytest.mark.parametrize(
+    "call",
+    ['lrfcal.study("noise", trials=100000)', 'lrfcal.study("robust", rig="wide", trials=100000)',
+     'lrfcal.study(lrf="2d", trials=100000)'],
+)
+def test_ctrl_c_interrupts_a_study(tmp_path, call):
     code = textwrap.dedent("""
         import signal, sys, time, lrfcal
         # as in a terminal (a background job inherits SIGINT ignored, and Python keeps that)
@@ -178,7 +183,7 @@ def test_ctrl_c_interrupts_a_study(tmp_path):
         print("start", flush=True)
         t = time.time()
         try:
-            lrfcal.study("noise", trials=100000)
+            CALL""").replace("CALL", call) + textwrap.dedent("""
         except KeyboardInterrupt:
             print("interrupted after %.2f s" % (time.time() - t), flush=True)
             sys.exit(7)

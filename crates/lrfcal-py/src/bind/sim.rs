@@ -435,7 +435,10 @@ impl OtherStudyFlags {
 
 /// `lrfcal study robust` / `lrfcal study --lrf 2d|3d`: (the JSON the CLI writes, its table).
 /// With `output`, the CLI's file (`robust.json` / `scan-study.json`) is written there.
-pub fn study_other(f: &OtherStudyFlags) -> Res<(String, String)> {
+pub fn study_other(
+    f: &OtherStudyFlags,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Res<Option<(String, String)>> {
     if f.trials < 1 || f.views < 3 {
         return Err(bad(format!(
             "trials={} and views={} must be >= 1 and >= 3",
@@ -459,7 +462,9 @@ pub fn study_other(f: &OtherStudyFlags) -> Res<(String, String)> {
                 plant: f.plant,
                 options: lrfcal::Options::default(),
             };
-            let (sum, trials) = robust::run(&cfg);
+            let Some((sum, trials)) = robust::run_until(&cfg, stop) else {
+                return Ok(None);
+            };
             let j = serde_json::json!({ "summary": sum, "trials": trials });
             (j, sum.table(), "robust.json")
         }
@@ -487,7 +492,11 @@ pub fn study_other(f: &OtherStudyFlags) -> Res<(String, String)> {
                 )?,
                 diag: false,
             };
-            let res = lrfcal::study::scan::run(&cfg).map_err(|e| bad(e.to_string()))?;
+            let Some(res) =
+                lrfcal::study::scan::run_until(&cfg, stop).map_err(|e| bad(e.to_string()))?
+            else {
+                return Ok(None);
+            };
             let mut j = res.to_json();
             j["failed"] = serde_json::json!(res.failed);
             (j, res.table(), "scan-study.json")
@@ -498,5 +507,5 @@ pub fn study_other(f: &OtherStudyFlags) -> Res<(String, String)> {
     if let Some(dir) = &f.output {
         write(&dir.join(file), text.as_bytes())?;
     }
-    Ok((text, table))
+    Ok(Some((text, table)))
 }

@@ -17,7 +17,12 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
     warnings.extend(
         cal0.warnings
             .iter()
-            .filter(|w| !w.message.starts_with("laser not calibrated"))
+            // the camera stage leaves the laser out on purpose: its "laser not calibrated" and
+            // "--camera-only" notes are not the user's
+            .filter(|w| {
+                !w.message.starts_with("laser not calibrated")
+                    && !w.message.starts_with("--camera-only")
+            })
             .cloned(),
     );
     let n = obs.views.len();

@@ -355,10 +355,30 @@ pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
 
 /// Run every trial (in parallel on the current rayon pool) and summarise.
 pub fn run(cfg: &RobustConfig) -> (RobustSummary, Vec<RobustTrial>) {
-    let trials: Vec<RobustTrial> = (0..cfg.trials)
+    let trials = (0..cfg.trials)
         .into_par_iter()
         .map(|t| run_trial(cfg, t))
         .collect();
+    summarize(cfg, trials)
+}
+
+/// [`run`] that starts no further trial once `stop` is set (`None`: stopped), for callers that
+/// interrupt a long study (the Python package's Ctrl-C).
+pub fn run_until(
+    cfg: &RobustConfig,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Option<(RobustSummary, Vec<RobustTrial>)> {
+    use std::sync::atomic::Ordering;
+    let trials: Vec<Option<RobustTrial>> = (0..cfg.trials)
+        .into_par_iter()
+        .map(|t| (!stop.load(Ordering::Relaxed)).then(|| run_trial(cfg, t)))
+        .collect();
+    let trials: Option<Vec<RobustTrial>> = trials.into_iter().collect();
+    Some(summarize(cfg, trials?))
+}
+
+/// The summary over the trials.
+fn summarize(cfg: &RobustConfig, trials: Vec<RobustTrial>) -> (RobustSummary, Vec<RobustTrial>) {
     let ok: Vec<&RobustTrial> = trials.iter().filter(|t| t.ok).collect();
     let sum = |f: &dyn Fn(&RobustTrial) -> usize| ok.iter().map(|t| f(t)).sum::<usize>() as f64;
     let pct = |a: f64, b: f64| if b > 0.0 { 100.0 * a / b } else { 0.0 };

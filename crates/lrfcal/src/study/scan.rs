@@ -143,6 +143,16 @@ fn nees(
 
 /// Run the study (trials in sequence; each one is a full calibration of many scan points).
 pub fn run(cfg: &ScanStudyConfig) -> Result<ScanStudy, StudyError> {
+    run_until(cfg, &std::sync::atomic::AtomicBool::new(false))?
+        .ok_or_else(|| StudyError::Config("stopped".into()))
+}
+
+/// [`run`] that stops before the next trial once `stop` is set (`None`: stopped), for callers
+/// that interrupt a long study (the Python package's Ctrl-C).
+pub fn run_until(
+    cfg: &ScanStudyConfig,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<Option<ScanStudy>, StudyError> {
     let rig = cfg.rig()?;
     let opts = LrfOptions {
         noise: cfg.noise,
@@ -160,6 +170,9 @@ pub fn run(cfg: &ScanStudyConfig) -> Result<ScanStudy, StudyError> {
         diag: cfg.diag.then(ScanDiag::default),
     };
     for k in 0..cfg.trials {
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            return Ok(None);
+        }
         let Some((obs, truth)) = rig.simulate(cfg.views, cfg.corner_noise_px, 1000 + k as u64)
         else {
             out.failed
@@ -207,7 +220,7 @@ pub fn run(cfg: &ScanStudyConfig) -> Result<ScanStudy, StudyError> {
         let first = out.failed.first().cloned().unwrap_or_default();
         return Err(StudyError::NoTrial(first));
     }
-    Ok(out)
+    Ok(Some(out))
 }
 
 impl ScanStudy {
