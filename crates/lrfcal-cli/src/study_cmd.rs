@@ -124,7 +124,11 @@ pub fn run_scanner(
         noise: s.noise.0,
         diag: s.diag,
     };
-    let res = lrfcal::study::scan::run(&cfg)?;
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let res = crate::ui::counted(trials, "scanner study", |done| {
+        lrfcal::study::scan::run_until(&cfg, &never, done)
+    })?
+    .ok_or_else(|| anyhow::anyhow!("the scanner study stopped"))?;
     for f in &res.failed {
         eprintln!("{f}");
     }
@@ -150,7 +154,11 @@ fn run_robust(a: &Args) -> Result<()> {
         .build()
         .context("cannot start the worker threads")?;
     let t0 = std::time::Instant::now();
-    let (sum, trials) = pool.install(|| robust::run(&cfg));
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let (sum, trials) = crate::ui::counted(cfg.trials, "study robust", |done| {
+        pool.install(|| robust::run_until(&cfg, &never, done))
+    })
+    .context("the robust study stopped")?;
     print!("{}", sum.table());
     println!(
         "{} trials in {:.1} s on {} threads",

@@ -105,3 +105,37 @@ fn bootstrap_progress_is_plain_with_progress_and_silent_in_a_pipe() {
         stderr(&plain)
     );
 }
+
+/// The robust and scanner studies show progress like every other long loop: plain lines with
+/// `--progress` ending at n/n, nothing in a pipe without it.
+#[test]
+fn robust_and_scanner_study_progress() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = tmp.path();
+    for (args, what) in [
+        (
+            &[
+                "study", "robust", "--rig", "table2", "--trials", "4", "--views", "6",
+            ][..],
+            "study robust: ",
+        ),
+        (
+            &["study", "--lrf", "2d", "--trials", "3", "--views", "6"][..],
+            "scanner study: ",
+        ),
+    ] {
+        let prog = lrfcal(dir, &[&["--progress"], args].concat());
+        assert!(prog.status.success(), "{}", stderr(&prog));
+        let e = stderr(&prog);
+        let lines: Vec<&str> = e.lines().filter(|l| l.starts_with(what)).collect();
+        let n = args[args.iter().position(|a| *a == "--trials").expect("trials") + 1];
+        assert_eq!(
+            lines.last().copied(),
+            Some(format!("{what}{n}/{n}").as_str()),
+            "{e}"
+        );
+        let quiet = lrfcal(dir, args);
+        assert!(quiet.status.success(), "{}", stderr(&quiet));
+        assert!(!stderr(&quiet).contains(what), "{}", stderr(&quiet));
+    }
+}

@@ -462,7 +462,7 @@ pub fn study_other(
                 plant: f.plant,
                 options: lrfcal::Options::default(),
             };
-            let Some((sum, trials)) = robust::run_until(&cfg, stop) else {
+            let Some((sum, trials)) = robust::run_until(&cfg, stop, &|| {}) else {
                 return Ok(None);
             };
             let j = serde_json::json!({ "summary": sum, "trials": trials });
@@ -492,8 +492,8 @@ pub fn study_other(
                 )?,
                 diag: false,
             };
-            let Some(res) =
-                lrfcal::study::scan::run_until(&cfg, stop).map_err(|e| bad(e.to_string()))?
+            let Some(res) = lrfcal::study::scan::run_until(&cfg, stop, &|| {})
+                .map_err(|e| bad(e.to_string()))?
             else {
                 return Ok(None);
             };

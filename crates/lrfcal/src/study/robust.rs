@@ -363,15 +363,21 @@ pub fn run(cfg: &RobustConfig) -> (RobustSummary, Vec<RobustTrial>) {
 }
 
 /// [`run`] that starts no further trial once `stop` is set (`None`: stopped), for callers that
-/// interrupt a long study (the Python package's Ctrl-C).
+/// interrupt a long study (the Python package's Ctrl-C), calling `done` after each trial (a
+/// progress bar).
 pub fn run_until(
     cfg: &RobustConfig,
     stop: &std::sync::atomic::AtomicBool,
+    done: &(dyn Fn() + Sync),
 ) -> Option<(RobustSummary, Vec<RobustTrial>)> {
     use std::sync::atomic::Ordering;
     let trials: Vec<Option<RobustTrial>> = (0..cfg.trials)
         .into_par_iter()
-        .map(|t| (!stop.load(Ordering::Relaxed)).then(|| run_trial(cfg, t)))
+        .map(|t| {
+            let r = (!stop.load(Ordering::Relaxed)).then(|| run_trial(cfg, t));
+            done();
+            r
+        })
         .collect();
     let trials: Option<Vec<RobustTrial>> = trials.into_iter().collect();
     Some(summarize(cfg, trials?))

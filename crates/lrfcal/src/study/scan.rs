@@ -143,15 +143,17 @@ fn nees(
 
 /// Run the study (trials in sequence; each one is a full calibration of many scan points).
 pub fn run(cfg: &ScanStudyConfig) -> Result<ScanStudy, StudyError> {
-    run_until(cfg, &std::sync::atomic::AtomicBool::new(false))?
+    run_until(cfg, &std::sync::atomic::AtomicBool::new(false), &|| {})?
         .ok_or_else(|| StudyError::Config("stopped".into()))
 }
 
 /// [`run`] that stops before the next trial once `stop` is set (`None`: stopped), for callers
-/// that interrupt a long study (the Python package's Ctrl-C).
+/// that interrupt a long study (the Python package's Ctrl-C), calling `done` after each trial (a
+/// progress bar).
 pub fn run_until(
     cfg: &ScanStudyConfig,
     stop: &std::sync::atomic::AtomicBool,
+    done: &(dyn Fn() + Sync),
 ) -> Result<Option<ScanStudy>, StudyError> {
     let rig = cfg.rig()?;
     let opts = LrfOptions {
@@ -172,6 +174,9 @@ pub fn run_until(
     for k in 0..cfg.trials {
         if stop.load(std::sync::atomic::Ordering::Relaxed) {
             return Ok(None);
+        }
+        if k > 0 {
+            done();
         }
         let Some((obs, truth)) = rig.simulate(cfg.views, cfg.corner_noise_px, 1000 + k as u64)
         else {
@@ -220,6 +225,7 @@ pub fn run_until(
         let first = out.failed.first().cloned().unwrap_or_default();
         return Err(StudyError::NoTrial(first));
     }
+    done();
     Ok(Some(out))
 }
 
