@@ -2,18 +2,25 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+/// Centroid and scatter matrix `sum (p - c)(p - c)^T` of points (zeros for none): the matrix
+/// whose principal axes give the line (paper eq. 32) and plane fits.
+pub fn centred_scatter(pts: &[Vector3<f64>]) -> (Vector3<f64>, Matrix3<f64>) {
+    let c = pts.iter().fold(Vector3::zeros(), |a, p| a + p) / pts.len().max(1) as f64;
+    let mut m = Matrix3::zeros();
+    for p in pts {
+        let d = p - c;
+        m += d * d.transpose();
+    }
+    (c, m)
+}
+
 /// Least-squares 3-D line through points: `(centroid, unit direction)`; the direction is the
 /// principal axis of the centred points. `None` for fewer than 2 distinct points.
 pub fn fit_line(pts: &[Vector3<f64>]) -> Option<(Vector3<f64>, Vector3<f64>)> {
     if pts.len() < 2 {
         return None;
     }
-    let c = pts.iter().fold(Vector3::zeros(), |a, p| a + p) / pts.len() as f64;
-    let mut m = Matrix3::zeros();
-    for p in pts {
-        let d = p - c;
-        m += d * d.transpose();
-    }
+    let (c, m) = centred_scatter(pts);
     let eig = m.symmetric_eigen();
     let i = eig.eigenvalues.imax();
     if eig.eigenvalues[i] <= 1e-18 {

@@ -91,6 +91,15 @@ pub enum IoError {
 }
 
 impl IoError {
+    /// A `Parse` error of `path` (at `line`, 1-based, where known).
+    pub(crate) fn parse(path: &Path, line: Option<usize>, msg: impl Into<String>) -> Self {
+        IoError::Parse {
+            path: path.to_path_buf(),
+            line,
+            msg: msg.into(),
+        }
+    }
+
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
         if source.kind() == std::io::ErrorKind::NotFound {
             IoError::NotFound {

@@ -101,12 +101,7 @@ pub fn fit_plane(pts: &[Vector3<f64>]) -> Option<PlaneFit> {
     if pts.len() < 3 {
         return None;
     }
-    let c = pts.iter().fold(Vector3::zeros(), |a, p| a + p) / pts.len() as f64;
-    let mut m = Matrix3::zeros();
-    for p in pts {
-        let d = p - c;
-        m += d * d.transpose();
-    }
+    let (c, mut m) = crate::geometry::lines::centred_scatter(pts);
     m /= pts.len() as f64;
     let e = m.symmetric_eigen();
     let mut idx = [0usize, 1, 2];

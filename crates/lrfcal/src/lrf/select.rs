@@ -109,6 +109,20 @@ pub(super) fn select(
                 .collect()
         })
         .collect();
+    // the camera's board plane of each chosen view with its piece's points
+    let plane_points = |choice: &[(usize, usize)]| -> Vec<PlanePoints> {
+        choice
+            .iter()
+            .map(|&(i, c)| {
+                let (n, d) = vd[i].plane.unwrap_or_default();
+                PlanePoints {
+                    n,
+                    d,
+                    points: pts[i][c].clone(),
+                }
+            })
+            .collect()
+    };
     let hyp = |choice: &[(usize, usize)]| -> Option<Pose> {
         match kind {
             LrfKind::ThreeD => {
@@ -121,31 +135,10 @@ pub(super) fn select(
                     .map(|&(i, c)| (vd[i].cands[c].normal, vd[i].cands[c].offset))
                     .collect();
                 let e = closed_form::plane_to_plane(&cam, &las)?;
-                let pp: Vec<PlanePoints> = choice
-                    .iter()
-                    .map(|&(i, c)| {
-                        let (n, d) = vd[i].plane.unwrap_or_default();
-                        PlanePoints {
-                            n,
-                            d,
-                            points: pts[i][c].clone(),
-                        }
-                    })
-                    .collect();
-                Some(closed_form::polish(&pp, &e, 10).0)
+                Some(closed_form::polish(&plane_points(choice), &e, 10).0)
             }
             LrfKind::TwoD => {
-                let pp: Vec<PlanePoints> = choice
-                    .iter()
-                    .map(|&(i, c)| {
-                        let (n, d) = vd[i].plane.unwrap_or_default();
-                        PlanePoints {
-                            n,
-                            d,
-                            points: pts[i][c].clone(),
-                        }
-                    })
-                    .collect();
+                let pp = plane_points(choice);
                 match closed_form::linear_2d(&pp) {
                     Some(e) => Some(closed_form::polish(&pp, &e, 20).0),
                     None => closed_form::search(&pp, 1000, 3).map(|x| x.0),
@@ -154,30 +147,18 @@ pub(super) fn select(
         }
     };
     let score = |e: &Pose| -> (usize, f64, Vec<Option<usize>>) {
-        let mut n_ok = 0;
-        let mut sum = 0.0;
-        let mut pick = vec![None; vd.len()];
-        for &i in &usable {
+        super::select3d::tally(vd.len(), usable.iter().copied(), |i| {
             let (n, d) = vd[i].plane.unwrap_or_default();
-            let mut best: Option<(f64, usize)> = None;
-            for (c, cand) in vd[i].cands.iter().enumerate() {
+            super::select3d::least(vd[i].cands.iter().enumerate().filter_map(|(c, cand)| {
                 if kind == LrfKind::ThreeD && (e.r * cand.normal).dot(&n) < 0.94 {
-                    continue;
+                    return None;
                 }
                 let err = med_err(&pts[i][c], &n, d, e);
                 // prefer the larger of near-equal fits
                 let key = err / (cand.indices.len() as f64).powf(0.1);
-                if err < thr && best.is_none_or(|b| key < b.0) && inside(i, cand, e) {
-                    best = Some((key, c));
-                }
-            }
-            if let Some((k, c)) = best {
-                n_ok += 1;
-                sum += k;
-                pick[i] = Some(c);
-            }
-        }
-        (n_ok, sum, pick)
+                (err < thr && inside(i, cand, e)).then_some((key, c))
+            }))
+        })
     };
     let m = if kind == LrfKind::ThreeD {
         3

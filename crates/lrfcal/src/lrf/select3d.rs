@@ -171,21 +171,39 @@ pub fn score(
 ) -> (usize, f64, Vec<Option<usize>>) {
     let rect = pattern_rect(board);
     let cos_tol = tol.angle_deg.to_radians().cos();
-    let mut pick = vec![None; views.len()];
-    let (mut n, mut sum) = (0, 0.0);
-    for (i, v) in views.iter().enumerate() {
-        let Some(p) = &v.pose else { continue };
-        let mut best: Option<(f64, usize)> = None;
-        for (k, c) in v.cands.iter().enumerate() {
-            if let Some(err) = agree(c, p, e, &rect, tol, cos_tol) {
-                // near-equal fits: the larger piece
-                let key = err - 0.05 * (c.indices.len() as f64).ln();
-                if best.is_none_or(|b| key < b.0) {
-                    best = Some((key, k));
-                }
-            }
+    tally(views.len(), 0..views.len(), |i| {
+        let v = &views[i];
+        let p = v.pose.as_ref()?;
+        least(v.cands.iter().enumerate().filter_map(|(k, c)| {
+            // near-equal fits: the larger piece
+            agree(c, p, e, &rect, tol, cos_tol)
+                .map(|err| (err - 0.05 * (c.indices.len() as f64).ln(), k))
+        }))
+    })
+}
+
+/// The `(key, piece)` of least key (the first of equal keys).
+pub(super) fn least(it: impl Iterator<Item = (f64, usize)>) -> Option<(f64, usize)> {
+    it.fold(None, |b: Option<(f64, usize)>, x| {
+        if b.is_none_or(|b| x.0 < b.0) {
+            Some(x)
+        } else {
+            b
         }
-        if let Some((k, c)) = best {
+    })
+}
+
+/// A score over views: `best(i)` is view `i`'s `(key, piece)` or `None`; returns the number of
+/// views with a piece, their summed key and the piece per view (of `n_views`).
+pub(super) fn tally(
+    n_views: usize,
+    views: impl IntoIterator<Item = usize>,
+    mut best: impl FnMut(usize) -> Option<(f64, usize)>,
+) -> (usize, f64, Vec<Option<usize>>) {
+    let mut pick = vec![None; n_views];
+    let (mut n, mut sum) = (0, 0.0);
+    for i in views {
+        if let Some((k, c)) = best(i) {
             n += 1;
             sum += k;
             pick[i] = Some(c);

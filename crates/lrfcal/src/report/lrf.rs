@@ -21,7 +21,9 @@
 use super::html::{
     esc, figure, opt, page_foot, page_head, views_table, warnings_section, ViewHead,
 };
-use super::plots::{svg, view_bar_chart, view_chart, view_color, views_width, BarPair, BarText};
+use super::plots::{
+    svg, view_bar_chart, view_chart, view_color, views_width, Area, BarPair, BarText, ViewChart,
+};
 use crate::calib::{CameraResult, Uncertainty};
 use crate::camera::ModelKind;
 use crate::geometry::Pose;
@@ -552,6 +554,33 @@ fn plane_scatter(cal: &LrfCalibration, sc: &[ViewScan]) -> String {
 
 const GREY: RGBColor = RGBColor(150, 150, 150);
 
+/// An equal-aspect chart around `pts` on a `w` x `h` plot (y labels `yl` px wide), padded by
+/// `frac` of the points' larger span plus `abs`; with its x and y ranges.
+#[allow(clippy::type_complexity)]
+fn chart_around<'a, 'b>(
+    root: &'a Area<'b>,
+    pts: impl Iterator<Item = (f64, f64)>,
+    [frac, abs]: [f64; 2],
+    [w, h, yl]: [u32; 3],
+    caption: String,
+) -> Result<(ViewChart<'a, 'b>, [f64; 2], [f64; 2]), Box<dyn std::error::Error>> {
+    let (bx, by) = bounds(pts).unwrap_or(([-1.0, 1.0], [-1.0, 1.0]));
+    let pad = frac * (bx[1] - bx[0]).max(by[1] - by[0]) + abs;
+    let (xr, yr) = equal_aspect(
+        [bx[0] - pad, bx[1] + pad],
+        [by[0] - pad, by[1] + pad],
+        w as f64 - 80.0,
+        h as f64 - 90.0,
+    );
+    let chart = ChartBuilder::on(root)
+        .caption(caption, TITLE)
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(yl)
+        .build_cartesian_2d(xr[0]..xr[1], yr[0]..yr[1])?;
+    Ok((chart, xr, yr))
+}
+
 /// 2-D scan around the board, top view of the scan plane, with the camera's board line.
 fn scan_2d(cal: &LrfCalibration, rv: &LrfViewResult, v: &ViewScan) -> String {
     let (w, h) = (440u32, 400u32);
@@ -562,21 +591,13 @@ fn scan_2d(cal: &LrfCalibration, rv: &LrfViewResult, v: &ViewScan) -> String {
             .map(|&k| (v.points[k][0], v.points[k][1]))
             .collect();
         // the board and the sensor, with a margin
-        let (bx, by) = bounds(board.iter().copied().chain(std::iter::once((0.0, 0.0))))
-            .unwrap_or(([-1.0, 1.0], [-1.0, 1.0]));
-        let pad = 0.15 * (bx[1] - bx[0]).max(by[1] - by[0]) + 200.0;
-        let (xr, yr) = equal_aspect(
-            [bx[0] - pad, bx[1] + pad],
-            [by[0] - pad, by[1] + pad],
-            w as f64 - 80.0,
-            h as f64 - 90.0,
-        );
-        let mut chart = ChartBuilder::on(root)
-            .caption(format!("{}: scan plane", rv.name), TITLE)
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(xr[0]..xr[1], yr[0]..yr[1])?;
+        let (mut chart, xr, yr) = chart_around(
+            root,
+            board.iter().copied().chain(std::iter::once((0.0, 0.0))),
+            [0.15, 200.0],
+            [w, h, 60],
+            format!("{}: scan plane", rv.name),
+        )?;
         chart
             .configure_mesh()
             .x_labels(6)
@@ -676,20 +697,13 @@ fn scan_3d(rv: &LrfViewResult, v: &ViewScan) -> String {
             .iter()
             .map(|&k| ang(&v.points[k]))
             .collect();
-        let (bx, by) = bounds(board.iter().copied()).unwrap_or(([-1.0, 1.0], [-1.0, 1.0]));
-        let pad = 0.5 * (bx[1] - bx[0]).max(by[1] - by[0]) + 2.0;
-        let (xr, yr) = equal_aspect(
-            [bx[0] - pad, bx[1] + pad],
-            [by[0] - pad, by[1] + pad],
-            w as f64 - 80.0,
-            h as f64 - 90.0,
-        );
-        let mut chart = ChartBuilder::on(root)
-            .caption(format!("{}: cloud around the board", rv.name), TITLE)
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(xr[0]..xr[1], yr[0]..yr[1])?;
+        let (mut chart, xr, yr) = chart_around(
+            root,
+            board.iter().copied(),
+            [0.5, 2.0],
+            [w, h, 50],
+            format!("{}: cloud around the board", rv.name),
+        )?;
         chart
             .configure_mesh()
             .x_label_formatter(&|x| format!("{x:.0}"))

@@ -5,8 +5,7 @@
 //! Readers return every point as read, NaN and zeros included: cleaning is [`clean_points`]'s job,
 //! so that it can say how many points of which file were dropped.
 
-use std::path::{Path, PathBuf};
-use thiserror::Error;
+use std::path::Path;
 
 mod binary;
 mod text;
@@ -33,29 +32,12 @@ impl Unit {
     }
 }
 
-/// Errors of the scan readers; every variant names the file.
-#[derive(Debug, Error)]
-pub enum ScanIoError {
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("{path}{}: {msg}", line.map(|l| format!(" line {l}")).unwrap_or_default())]
-    Parse {
-        path: PathBuf,
-        line: Option<usize>,
-        msg: String,
-    },
-}
+/// Errors of the scan readers: the file layer's [`crate::io::IoError`] (`Io` when the file
+/// cannot be read, `Parse` with the line where it does not parse); every variant names the file.
+pub type ScanIoError = crate::io::IoError;
 
 pub(super) fn perr(path: &Path, line: Option<usize>, msg: impl Into<String>) -> ScanIoError {
-    ScanIoError::Parse {
-        path: path.to_path_buf(),
-        line,
-        msg: msg.into(),
-    }
+    ScanIoError::parse(path, line, msg)
 }
 
 /// A scan as read: points in the file's unit (2-D scans have `z = 0`).

@@ -35,6 +35,17 @@ pub fn write_csv_3d(points: &[[f64; 3]]) -> Vec<u8> {
     s.into_bytes()
 }
 
+/// Append `x y z` little-endian, as `f64` (`double`) or `f32`.
+fn push_xyz_le(out: &mut Vec<u8>, p: &[f64; 3], double: bool) {
+    for v in p {
+        if double {
+            out.extend_from_slice(&v.to_le_bytes());
+        } else {
+            out.extend_from_slice(&(*v as f32).to_le_bytes());
+        }
+    }
+}
+
 /// Write a PCD file with fields `x y z` (`double`: SIZE 8, else 4) and an extra `intensity`
 /// field (so readers must skip fields), ascii or binary.
 pub fn write_pcd(points: &[[f64; 3]], binary: bool, double: bool) -> Vec<u8> {
@@ -48,13 +59,7 @@ pub fn write_pcd(points: &[[f64; 3]], binary: bool, double: bool) -> Vec<u8> {
     .into_bytes();
     for p in points {
         if binary {
-            for v in p {
-                if double {
-                    out.extend_from_slice(&v.to_le_bytes());
-                } else {
-                    out.extend_from_slice(&(*v as f32).to_le_bytes());
-                }
-            }
+            push_xyz_le(&mut out, p, double);
             out.extend_from_slice(&1.0f32.to_le_bytes());
         } else {
             out.extend_from_slice(format!("{} {} {} 1\n", p[0], p[1], p[2]).as_bytes());
@@ -83,13 +88,7 @@ pub fn write_ply(points: &[[f64; 3]], binary: bool, double: bool) -> Vec<u8> {
     }
     for p in points {
         if binary {
-            for v in p {
-                if double {
-                    out.extend_from_slice(&v.to_le_bytes());
-                } else {
-                    out.extend_from_slice(&(*v as f32).to_le_bytes());
-                }
-            }
+            push_xyz_le(&mut out, p, double);
             out.push(7);
         } else {
             out.extend_from_slice(format!("{} {} {} 7\n", p[0], p[1], p[2]).as_bytes());
