@@ -252,12 +252,13 @@ pub fn calibrate_scans(obs_in: &Observations, opts: &LrfOptions) -> Result<LrfCa
             board_idx[i].clear();
         }
     }
-    refine_and_write(
+    refine_retaken(
         &obs,
         kind,
         opts,
         &cal0,
         &poses0,
+        &keeps,
         ext,
         board_idx,
         vd.iter().map(|v| v.cands.len()).collect(),

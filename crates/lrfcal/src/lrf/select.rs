@@ -320,3 +320,119 @@ pub(super) fn subsample(idx: &[usize], max: usize) -> Vec<usize> {
     }
     (0..max).map(|k| idx[k * idx.len() / max]).collect()
 }
+
+/// Passes of [`refine_retaken`] after the first refinement.
+pub(super) const RETAKE_PASSES: usize = 3;
+
+/// The joint refinement ([`writeup::refine_and_write`]), then (3-D) every view's board points
+/// re-taken by [`guided`] with the refinement's *own* board poses and extrinsic and the
+/// refinement repeated, until the points stop changing (at most [`RETAKE_PASSES`] more).
+///
+/// The guided points before the refinement come from the camera-only poses and the closed-form
+/// extrinsic. For boards 4-8 m away (`LrfRig::far`) a camera-only pose is off by tens of mm and
+/// the extrinsic from few views by more, so the printed pattern's window (and the `gz` band
+/// about the plane) falls partly beside the board: it takes floor points along the line where
+/// the plane meets the floor, truncates the range noise on one side (a bias of a few cm in a
+/// view) and misses boards whose pieces did not agree. The refinement then converges to that
+/// contaminated set. Measured (`cargo run --release -p lrfcal --example lrf_far_trial -- 14`):
+/// VLP16-far trial 14 was 377 mm (3.9x its bound) off with 6 of 9 boards; the board points
+/// re-taken at the refined geometry give all 9 boards and 17-47 mm (0.4-1.1x).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn refine_retaken(
+    obs: &Observations,
+    kind: LrfKind,
+    opts: &LrfOptions,
+    cal0: &crate::Calibration,
+    poses0: &[Option<Pose>],
+    keeps: &[Vec<bool>],
+    ext0: Pose,
+    board_idx: Vec<Vec<usize>>,
+    n_cands: Vec<usize>,
+    cf_rms: f64,
+    warnings: Vec<Warning>,
+) -> Result<LrfCalibration> {
+    let base = warnings.clone();
+    let mut prev = board_idx.clone();
+    let mut cal = writeup::refine_and_write(
+        obs,
+        kind,
+        opts,
+        cal0,
+        poses0,
+        ext0,
+        board_idx,
+        n_cands.clone(),
+        cf_rms,
+        warnings,
+    )?;
+    if kind != LrfKind::ThreeD {
+        return Ok(cal);
+    }
+    let n = obs.views.len();
+    for _ in 0..RETAKE_PASSES {
+        let e = cal.extrinsic();
+        let gz = (3.0 * cal.metrics.sigma_scan_mm).max(15.0);
+        let idx: Vec<Vec<usize>> = (0..n)
+            .map(|i| {
+                let pose = cal.views[i].pose.as_ref().filter(|_| poses0[i].is_some());
+                let g = pose.map(|p| {
+                    guided(
+                        &obs.views[i].scan_points,
+                        &keeps[i],
+                        &Pose::from(p),
+                        &e,
+                        &obs.board,
+                        opts.edge_guard_mm,
+                        gz,
+                    )
+                });
+                g.filter(|g| g.len() >= min_points(kind))
+                    .unwrap_or_default()
+            })
+            .collect();
+        if idx == prev || idx.iter().filter(|b| !b.is_empty()).count() < 3 {
+            break;
+        }
+        // the pipeline's warnings, less "not used" of the views that now have board points,
+        // plus it for views that lost theirs
+        let mut w: Vec<Warning> = base
+            .iter()
+            .filter(|x| {
+                x.kind != WarningKind::ViewSkipped
+                    || !(0..n).any(|i| {
+                        !idx[i].is_empty() && x.view.as_deref() == Some(&obs.views[i].name)
+                    })
+            })
+            .cloned()
+            .collect();
+        for i in 0..n {
+            if idx[i].is_empty() && !prev[i].is_empty() {
+                w.push(Warning::new(
+                    WarningKind::ViewSkipped,
+                    Some(&obs.views[i].name),
+                    format!(
+                        "fewer than {} scan points on the board at the refined geometry: laser data of this view not used",
+                        min_points(kind)
+                    ),
+                ));
+            }
+        }
+        match writeup::refine_and_write(
+            obs,
+            kind,
+            opts,
+            cal0,
+            poses0,
+            e,
+            idx.clone(),
+            n_cands.clone(),
+            cal.metrics.sigma_scan_mm,
+            w,
+        ) {
+            Ok(c) => cal = c,
+            Err(_) => break,
+        }
+        prev = idx;
+    }
+    Ok(cal)
+}
