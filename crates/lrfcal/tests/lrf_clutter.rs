@@ -288,3 +288,53 @@ fn far_boards_crossed_by_three_rings_are_one_piece() {
         truth.board_rings
     );
 }
+
+/// `VLP16-far` trial 14 of the clutter study (10 views 2.4-6 m away + a board-less one): the
+/// board points guided by the camera-only poses fell partly beside the boards (floor points
+/// along the plane's line on the floor, three boards missed) and the extrinsic was 377 mm off,
+/// 3.9x its Cramer-Rao bound. Re-taken at the joint refinement's own geometry
+/// (`select::refine_retaken`) every board with >= 3 rings is found, no board point is off the
+/// board, and the translation error is within 2x the bound (measured 49 mm, 1.15x).
+#[test]
+fn far_trial_14_board_points_retaken_at_the_refined_geometry() {
+    let rig = LrfRig::far(Scanner::vlp16());
+    let (nv, trial) = (10, 14u64);
+    let (mut obs, mut truth) = rig.simulate(nv + 1, 0.3, 1000 + trial).expect("simulate");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(77 + trial);
+    let gr = rand_distr::Normal::new(0.0, rig.scanner.noise_mm).expect("noise");
+    let (pts, _, _) = rig.scan(None, &rig.scanner.rays(), &gr, &mut rng);
+    obs.views[nv].scan_points = pts;
+    truth.board_hits[nv] = 0;
+    truth.board_rings[nv] = 0;
+    let o = opts(LrfKind::ThreeD, rig.scanner.noise_mm);
+    let cal = calibrate_scans(&obs, &o).expect("calibration");
+    let e = Pose::from(&truth.extrinsic);
+    for (i, v) in cal.views.iter().enumerate() {
+        assert_eq!(
+            v.laser_used,
+            truth.board_rings[i] >= 3,
+            "view {i}: {} rings, used {}: {:?}",
+            truth.board_rings[i],
+            v.laser_used,
+            v.reason
+        );
+        // every board point's ray meets the true board (backing border included)
+        let inv = Pose::from(&truth.poses[i]).inverse();
+        let [x0, x1, y0, y1] = rig.board_rect();
+        for &k in &v.board_point_indices {
+            let u = nalgebra::Vector3::from(obs.views[i].scan_points[k]).normalize();
+            let (o_b, v_b) = (inv.apply(&e.t), inv.r * (e.r * u));
+            let h = o_b + v_b * (-o_b.z / v_b.z);
+            assert!(
+                h.x >= x0 && h.x <= x1 && h.y >= y0 && h.y <= y1,
+                "view {i}: board point {k} off the board at ({:.0}, {:.0})",
+                h.x,
+                h.y
+            );
+        }
+    }
+    let (_, et) = extrinsic_errors(&cal.extrinsic(), &e);
+    let (_, ts, _) = lrfcal::lrf::cramer_rao_of(&obs, &truth, &cal, &o).expect("bound");
+    let b = ts.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!(et < 2.0 * b, "translation error {et:.1} mm, bound {b:.1} mm");
+}
