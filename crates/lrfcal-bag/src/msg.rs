@@ -184,6 +184,18 @@ pub fn stamp_only(data: &[u8], cdr: bool) -> WResult<i64> {
 
 /// sensor_msgs/PointCloud2: x, y, z of FLOAT32 (7) or FLOAT64 (8), any other fields, any
 /// point_step, organised or not, either byte order; `ring` of any integer type kept.
+/// The unsigned integer of `n` (1-8) bytes at the start of `b`, in the cloud's byte order; 0 when
+/// `b` is shorter.
+fn uint(b: &[u8], n: usize, big: bool) -> u64 {
+    let Some(b) = b.get(..n) else { return 0 };
+    let fold = |acc: u64, &x: &u8| (acc << 8) | x as u64;
+    if big {
+        b.iter().fold(0, fold)
+    } else {
+        b.iter().rev().fold(0, fold)
+    }
+}
+
 pub fn point_cloud2(data: &[u8], cdr: bool) -> WResult<Cloud> {
     let mut r = rd(data, cdr)?;
     let stamp_ns = r.header()?;
@@ -268,32 +280,10 @@ pub fn point_cloud2(data: &[u8], cdr: bool) -> WResult<Cloud> {
         let v: i64 = match dt {
             1 => b[0] as i8 as i64,
             2 => b[0] as i64,
-            3 | 4 => {
-                let a = [b[0], b[1]];
-                let u = if big {
-                    u16::from_be_bytes(a)
-                } else {
-                    u16::from_le_bytes(a)
-                };
-                if dt == 3 {
-                    u as i16 as i64
-                } else {
-                    u as i64
-                }
-            }
-            5 | 6 => {
-                let a = [b[0], b[1], b[2], b[3]];
-                let u = if big {
-                    u32::from_be_bytes(a)
-                } else {
-                    u32::from_le_bytes(a)
-                };
-                if dt == 5 {
-                    u as i32 as i64
-                } else {
-                    u as i64
-                }
-            }
+            3 => uint(b, 2, big) as u16 as i16 as i64,
+            4 => uint(b, 2, big) as i64,
+            5 => uint(b, 4, big) as u32 as i32 as i64,
+            6 => uint(b, 4, big) as i64,
             7 => get(p, (off, dt)) as i64,
             _ => 0,
         };

@@ -53,34 +53,19 @@ enum Enc {
     Bayer(usize, [usize; 4]),
 }
 
+fn color(bpp: usize, [r, g, b]: [usize; 3]) -> Enc {
+    Enc::Color { bpp, r, g, b }
+}
+
 fn enc_of(e: &str) -> Result<Enc, WireError> {
     Ok(match e {
         "mono8" | "8UC1" => Enc::Mono(1),
         "mono16" | "16UC1" => Enc::Mono(2),
-        "rgb8" | "8UC3" => Enc::Color {
-            bpp: 3,
-            r: 0,
-            g: 1,
-            b: 2,
-        },
-        "bgr8" => Enc::Color {
-            bpp: 3,
-            r: 2,
-            g: 1,
-            b: 0,
-        },
-        "rgba8" | "8UC4" => Enc::Color {
-            bpp: 4,
-            r: 0,
-            g: 1,
-            b: 2,
-        },
-        "bgra8" => Enc::Color {
-            bpp: 4,
-            r: 2,
-            g: 1,
-            b: 0,
-        },
+        // byte offsets of red, green and blue in a pixel of 3 or 4 bytes
+        "rgb8" | "8UC3" => color(3, [0, 1, 2]),
+        "bgr8" => color(3, [2, 1, 0]),
+        "rgba8" | "8UC4" => color(4, [0, 1, 2]),
+        "bgra8" => color(4, [2, 1, 0]),
         e if e.starts_with("bayer_") => {
             let bpp = if e.ends_with("16") { 2 } else { 1 };
             let pat = match &e[6..e.len().min(10)] {

@@ -15,6 +15,8 @@
 //! the table's figures come from another moment's load.
 //! `cargo bench -p lrfcal --bench detect`
 
+#[path = "common/real_sets.rs"]
+mod real_sets;
 #[path = "common/thread_cpu.rs"]
 mod thread_cpu;
 
@@ -84,46 +86,9 @@ fn bench(c: &mut Criterion<thread_cpu::ThreadCpu>) {
     real_photos(c);
 }
 
-/// The OpenCV figures of `benches/opencv_ref.txt`: (set, classic ms, classic boards, SB ms, SB
-/// boards).
-fn opencv_table() -> Vec<(String, f64, usize, f64, usize)> {
-    include_str!("opencv_ref.txt")
-        .lines()
-        .filter(|l| !l.trim_start().starts_with('#'))
-        .filter_map(|l| {
-            let f: Vec<&str> = l.split_whitespace().collect();
-            Some((
-                f.first()?.to_string(),
-                f.get(1)?.parse().ok()?,
-                f.get(2)?.parse().ok()?,
-                f.get(3)?.parse().ok()?,
-                f.get(4)?.parse().ok()?,
-            ))
-        })
-        .collect()
-}
-
-fn thread_cpu_s() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant of the platform.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc == 0 {
-        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-    } else {
-        f64::NAN
-    }
-}
-
 fn real_photos(c: &mut Criterion<thread_cpu::ThreadCpu>) {
-    let root = std::env::var_os("LRFCAL_DATA")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
-        });
-    let table = opencv_table();
+    let root = real_sets::data_root();
+    let table = real_sets::opencv_table();
     let det = ChessboardDetector::default();
     let sp = SpotParams::default();
     let mut g = c.benchmark_group("detect-real");
@@ -132,16 +97,7 @@ fn real_photos(c: &mut Criterion<thread_cpu::ThreadCpu>) {
         let board = std::fs::read_to_string(dir.join("board.toml"))
             .ok()
             .and_then(|t| lrfcal::io::parse_board_toml(&t, &dir.join("board.toml")).ok());
-        let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(dir.join("images"))
-            .map(|rd| rd.flatten().map(|e| e.path()).collect())
-            .unwrap_or_default();
-        files.retain(|p| {
-            matches!(
-                p.extension().and_then(|e| e.to_str()),
-                Some("png" | "jpg" | "jpeg")
-            )
-        });
-        files.sort();
+        let files = real_sets::images(&dir);
         let Some(board) = board.filter(|_| !files.is_empty()) else {
             println!(
                 "detect-real/{set}: skipped, no board.toml or images under {}",
@@ -157,9 +113,9 @@ fn real_photos(c: &mut Criterion<thread_cpu::ThreadCpu>) {
                 })
                 .is_some()
         };
-        let t0 = thread_cpu_s();
+        let t0 = real_sets::thread_cpu();
         let found = files.iter().filter(|f| run(f)).count();
-        let ours = (thread_cpu_s() - t0) * 1e3 / files.len() as f64;
+        let ours = (real_sets::thread_cpu() - t0) * 1e3 / files.len() as f64;
         println!(
             "detect-real/{set}: {} images, boards ours {found} / OpenCV classic {cv_boards} / SB {sb_boards}; \
              ours {ours:.2} ms per image (one pass, thread CPU, decode incl.), OpenCV classic \

@@ -16,6 +16,8 @@ use lrfcal::sim::render::{render, RenderOptions};
 use lrfcal::sim::{Noise, Rig};
 
 use lrfcal::cputime::process_cpu_seconds as cpu_seconds;
+#[path = "../benches/common/real_sets.rs"]
+mod real_sets;
 
 fn images(rig: &Rig, n: usize, seed: u64) -> Vec<image::RgbImage> {
     let (_, truth) = rig.simulate(n, Noise::none(), seed, false).expect("poses");
@@ -41,10 +43,7 @@ fn main() {
         .and_then(|a| a.parse().ok())
         .unwrap_or(10);
     let what = std::env::args().nth(2).unwrap_or_else(|| "all".into());
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .expect("pool");
+    let pool = real_sets::one_thread_pool();
     pool.install(|| {
         let det = ChessboardDetector::default();
         let sizes = if what == "render" || what == "real" {

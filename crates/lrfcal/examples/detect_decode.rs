@@ -5,19 +5,9 @@
 //! luminance only), and which kind of image the latter gives.
 use std::path::{Path, PathBuf};
 
-fn thread_cpu() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant of the platform.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc == 0 {
-        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-    } else {
-        f64::NAN
-    }
-}
+#[path = "../benches/common/real_sets.rs"]
+mod real_sets;
+use real_sets::thread_cpu;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -34,16 +24,7 @@ fn main() {
         println!("usage: detect_decode SET_DIR [reps N]");
         return;
     };
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("images"))
-        .map(|rd| rd.flatten().map(|e| e.path()).collect())
-        .unwrap_or_default();
-    files.retain(|p| {
-        matches!(
-            p.extension().and_then(|e| e.to_str()),
-            Some("png" | "jpg" | "jpeg")
-        )
-    });
-    files.sort();
+    let files = real_sets::images(&dir);
     if files.is_empty() {
         println!("{}: no images", dir.display());
         return;

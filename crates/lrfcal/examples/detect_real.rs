@@ -17,46 +17,9 @@ use lrfcal::io::Pixels;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// OpenCV's figures measured on these sets (`benches/opencv_ref.txt`: the date, load and
-/// command are in its header): (set, classic findChessboardCorners(ADAPTIVE_THRESH |
-/// NORMALIZE_IMAGE) + cornerSubPix ms per image, its boards, findChessboardCornersSB(NORMALIZE |
-/// EXHAUSTIVE | ACCURACY) ms per image, its boards), decode (cv2.imread) included.
-const OPENCV_TABLE: &str = include_str!("../benches/opencv_ref.txt");
-
-fn opencv_table() -> Vec<(String, f64, usize, f64, usize)> {
-    OPENCV_TABLE
-        .lines()
-        .filter(|l| !l.trim_start().starts_with('#'))
-        .filter_map(|l| {
-            let f: Vec<&str> = l.split_whitespace().collect();
-            Some((
-                f.first()?.to_string(),
-                f.get(1)?.parse().ok()?,
-                f.get(2)?.parse().ok()?,
-                f.get(3)?.parse().ok()?,
-                f.get(4)?.parse().ok()?,
-            ))
-        })
-        .collect()
-}
-
-fn thread_cpu() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant of the platform.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc == 0 {
-        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-    } else {
-        use std::sync::OnceLock;
-        static T0: OnceLock<std::time::Instant> = OnceLock::new();
-        T0.get_or_init(std::time::Instant::now)
-            .elapsed()
-            .as_secs_f64()
-    }
-}
+#[path = "../benches/common/real_sets.rs"]
+mod real_sets;
+use real_sets::{images, one_thread_pool, opencv_table, thread_cpu};
 
 /// The corner gray the board is searched on and the luminance the corners are fitted on, as
 /// `detect_pixels` makes them (laser invisible).
@@ -74,20 +37,6 @@ fn planes(img: &Pixels) -> (Plane<'_>, Plane<'_>) {
     }
 }
 
-fn images(dir: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir.join("images"))
-        .map(|rd| rd.flatten().map(|e| e.path()).collect())
-        .unwrap_or_default();
-    v.retain(|p| {
-        matches!(
-            p.extension().and_then(|e| e.to_str()),
-            Some("png" | "jpg" | "jpeg")
-        )
-    });
-    v.sort();
-    v
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let verbose = args.iter().any(|a| a == "-v");
@@ -102,11 +51,7 @@ fn main() {
         .map(PathBuf::from)
         .collect();
     if sets.is_empty() {
-        let root = std::env::var_os("LRFCAL_DATA")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| {
-                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
-            });
+        let root = real_sets::data_root();
         sets = opencv_table()
             .iter()
             .map(|s| root.join(&s.0))
@@ -120,10 +65,7 @@ fn main() {
             return;
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .expect("pool");
+    let pool = one_thread_pool();
     if args.iter().any(|a| a == "opencv") {
         let rounds: usize = args
             .iter()

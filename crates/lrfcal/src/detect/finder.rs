@@ -55,35 +55,27 @@ pub fn find_board(
     let fast = SaddleGrid::default();
     let mut last_mismatch = None;
     let mut found = None;
-    let attempts: &[&'static str] = if retry {
-        if w >= 1000 {
-            &[
-                "0.5x-fast",
-                "0.5x",
-                "1x",
-                "1x-stretched",
-                "1x-gamma",
-                "2x",
-                "2x-stretched",
-                "2x-gamma",
-            ]
-        } else {
-            &[
-                "0.5x-fast",
-                "1x-fast",
-                "2x-fast",
-                "1x",
-                "1x-stretched",
-                "1x-gamma",
-                "2x",
-                "2x-stretched",
-                "2x-gamma",
-            ]
-        }
+    // Fast saddle-grid tries first (at the scales where they pay), then the full detector at 1x
+    // and 2x, plain, stretched and gamma-lifted.
+    const FULL: [&str; 6] = [
+        "1x",
+        "1x-stretched",
+        "1x-gamma",
+        "2x",
+        "2x-stretched",
+        "2x-gamma",
+    ];
+    let fast_tries: &[&'static str] = if w >= 1000 {
+        &["0.5x-fast", "0.5x"]
     } else {
-        &["1x"]
+        &["0.5x-fast", "1x-fast", "2x-fast"]
     };
-    for &a in attempts {
+    let attempts: Vec<&'static str> = if retry {
+        fast_tries.iter().chain(FULL.iter()).copied().collect()
+    } else {
+        vec!["1x"]
+    };
+    for &a in &attempts {
         use std::borrow::Cow;
         let (buf, f): (Cow<[u8]>, f64) = match a {
             "1x" | "1x-fast" => (Cow::Borrowed(g8().as_slice()), 1.0),

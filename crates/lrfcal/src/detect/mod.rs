@@ -234,13 +234,7 @@ pub fn detect_image_with(
     det: &dyn Detector,
     sp_params: &SpotParams,
 ) -> Result<ImageDetection, DetectError> {
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    if w < 16 || h < 16 {
-        return Err(DetectError::TooSmall {
-            w: img.width(),
-            h: img.height(),
-        });
-    }
+    too_small(img.width(), img.height())?;
     if imgops::is_gray(img) {
         let g = Plane::from_rgb(img, [1.0, 0.0, 0.0]);
         return detect_planes(g, g, None, board, laser, retry, det, sp_params);
@@ -264,15 +258,19 @@ pub fn detect_pixels(
     match img {
         crate::io::Pixels::Rgb(rgb) => detect_image_with(rgb, board, laser, retry, det, sp_params),
         crate::io::Pixels::Gray(g) => {
-            if g.width() < 16 || g.height() < 16 {
-                return Err(DetectError::TooSmall {
-                    w: g.width(),
-                    h: g.height(),
-                });
-            }
+            too_small(g.width(), g.height())?;
             let p = Plane::from_gray(g);
             detect_planes(p, p, None, board, laser, retry, det, sp_params)
         }
+    }
+}
+
+/// An image under 16 px on a side has no room for a board.
+fn too_small(w: u32, h: u32) -> Result<(), DetectError> {
+    if w < 16 || h < 16 {
+        Err(DetectError::TooSmall { w, h })
+    } else {
+        Ok(())
     }
 }
 
