@@ -41,38 +41,43 @@ def images(path):
     return sorted(out)
 
 
-def classic(files, size, reps):
+def timed(files, reps, find):
+    """CPU ms per image of imread(GRAYSCALE) + find(gray) over `reps` passes, and the boards
+    found in the first pass (`find` returns whether it found the board)."""
     found = 0
     t0 = time.process_time()
     for r in range(reps):
         for f in files:
-            g = cv2.imread(f, cv2.IMREAD_GRAYSCALE)
-            ok, c = cv2.findChessboardCorners(
-                g, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
-            )
-            if ok:
-                cv2.cornerSubPix(
-                    g, c, (11, 11), (-1, -1),
-                    (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01),
-                )
-                if r == 0:
-                    found += 1
-    return (time.process_time() - t0) * 1e3 / (reps * len(files)), found
-
-
-def sb(files, size, reps):
-    found = 0
-    t0 = time.process_time()
-    for r in range(reps):
-        for f in files:
-            g = cv2.imread(f, cv2.IMREAD_GRAYSCALE)
-            ok, _ = cv2.findChessboardCornersSB(
-                g, size,
-                flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY,
-            )
+            ok = find(cv2.imread(f, cv2.IMREAD_GRAYSCALE))
             if ok and r == 0:
                 found += 1
     return (time.process_time() - t0) * 1e3 / (reps * len(files)), found
+
+
+def classic(files, size, reps):
+    def find(g):
+        ok, c = cv2.findChessboardCorners(
+            g, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        )
+        if ok:
+            cv2.cornerSubPix(
+                g, c, (11, 11), (-1, -1),
+                (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01),
+            )
+        return ok
+
+    return timed(files, reps, find)
+
+
+def sb(files, size, reps):
+    def find(g):
+        ok, _ = cv2.findChessboardCornersSB(
+            g, size,
+            flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY,
+        )
+        return ok
+
+    return timed(files, reps, find)
 
 
 def main():
