@@ -109,6 +109,20 @@ pub(super) fn select(
                 .collect()
         })
         .collect();
+    // the camera's board plane of each chosen view with its piece's points
+    let plane_points = |choice: &[(usize, usize)]| -> Vec<PlanePoints> {
+        choice
+            .iter()
+            .map(|&(i, c)| {
+                let (n, d) = vd[i].plane.unwrap_or_default();
+                PlanePoints {
+                    n,
+                    d,
+                    points: pts[i][c].clone(),
+                }
+            })
+            .collect()
+    };
     let hyp = |choice: &[(usize, usize)]| -> Option<Pose> {
         match kind {
             LrfKind::ThreeD => {
@@ -121,31 +135,10 @@ pub(super) fn select(
                     .map(|&(i, c)| (vd[i].cands[c].normal, vd[i].cands[c].offset))
                     .collect();
                 let e = closed_form::plane_to_plane(&cam, &las)?;
-                let pp: Vec<PlanePoints> = choice
-                    .iter()
-                    .map(|&(i, c)| {
-                        let (n, d) = vd[i].plane.unwrap_or_default();
-                        PlanePoints {
-                            n,
-                            d,
-                            points: pts[i][c].clone(),
-                        }
-                    })
-                    .collect();
-                Some(closed_form::polish(&pp, &e, 10).0)
+                Some(closed_form::polish(&plane_points(choice), &e, 10).0)
             }
             LrfKind::TwoD => {
-                let pp: Vec<PlanePoints> = choice
-                    .iter()
-                    .map(|&(i, c)| {
-                        let (n, d) = vd[i].plane.unwrap_or_default();
-                        PlanePoints {
-                            n,
-                            d,
-                            points: pts[i][c].clone(),
-                        }
-                    })
-                    .collect();
+                let pp = plane_points(choice);
                 match closed_form::linear_2d(&pp) {
                     Some(e) => Some(closed_form::polish(&pp, &e, 20).0),
                     None => closed_form::search(&pp, 1000, 3).map(|x| x.0),
@@ -154,30 +147,18 @@ pub(super) fn select(
         }
     };
     let score = |e: &Pose| -> (usize, f64, Vec<Option<usize>>) {
-        let mut n_ok = 0;
-        let mut sum = 0.0;
-        let mut pick = vec![None; vd.len()];
-        for &i in &usable {
+        super::select3d::tally(vd.len(), usable.iter().copied(), |i| {
             let (n, d) = vd[i].plane.unwrap_or_default();
-            let mut best: Option<(f64, usize)> = None;
-            for (c, cand) in vd[i].cands.iter().enumerate() {
+            super::select3d::least(vd[i].cands.iter().enumerate().filter_map(|(c, cand)| {
                 if kind == LrfKind::ThreeD && (e.r * cand.normal).dot(&n) < 0.94 {
-                    continue;
+                    return None;
                 }
                 let err = med_err(&pts[i][c], &n, d, e);
                 // prefer the larger of near-equal fits
                 let key = err / (cand.indices.len() as f64).powf(0.1);
-                if err < thr && best.is_none_or(|b| key < b.0) && inside(i, cand, e) {
-                    best = Some((key, c));
-                }
-            }
-            if let Some((k, c)) = best {
-                n_ok += 1;
-                sum += k;
-                pick[i] = Some(c);
-            }
-        }
-        (n_ok, sum, pick)
+                (err < thr && inside(i, cand, e)).then_some((key, c))
+            }))
+        })
     };
     let m = if kind == LrfKind::ThreeD {
         3
@@ -338,4 +319,120 @@ pub(super) fn subsample(idx: &[usize], max: usize) -> Vec<usize> {
         return idx.to_vec();
     }
     (0..max).map(|k| idx[k * idx.len() / max]).collect()
+}
+
+/// Passes of [`refine_retaken`] after the first refinement.
+pub(super) const RETAKE_PASSES: usize = 3;
+
+/// The joint refinement ([`writeup::refine_and_write`]), then (3-D) every view's board points
+/// re-taken by [`guided`] with the refinement's *own* board poses and extrinsic and the
+/// refinement repeated, until the points stop changing (at most [`RETAKE_PASSES`] more).
+///
+/// The guided points before the refinement come from the camera-only poses and the closed-form
+/// extrinsic. For boards 4-8 m away (`LrfRig::far`) a camera-only pose is off by tens of mm and
+/// the extrinsic from few views by more, so the printed pattern's window (and the `gz` band
+/// about the plane) falls partly beside the board: it takes floor points along the line where
+/// the plane meets the floor, truncates the range noise on one side (a bias of a few cm in a
+/// view) and misses boards whose pieces did not agree. The refinement then converges to that
+/// contaminated set. Measured (`cargo run --release -p lrfcal --example lrf_far_trial -- 14`):
+/// VLP16-far trial 14 was 377 mm (3.9x its bound) off with 6 of 9 boards; the board points
+/// re-taken at the refined geometry give all 9 boards and 17-47 mm (0.4-1.1x).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn refine_retaken(
+    obs: &Observations,
+    kind: LrfKind,
+    opts: &LrfOptions,
+    cal0: &crate::Calibration,
+    poses0: &[Option<Pose>],
+    keeps: &[Vec<bool>],
+    ext0: Pose,
+    board_idx: Vec<Vec<usize>>,
+    n_cands: Vec<usize>,
+    cf_rms: f64,
+    warnings: Vec<Warning>,
+) -> Result<LrfCalibration> {
+    let base = warnings.clone();
+    let mut prev = board_idx.clone();
+    let mut cal = writeup::refine_and_write(
+        obs,
+        kind,
+        opts,
+        cal0,
+        poses0,
+        ext0,
+        board_idx,
+        n_cands.clone(),
+        cf_rms,
+        warnings,
+    )?;
+    if kind != LrfKind::ThreeD {
+        return Ok(cal);
+    }
+    let n = obs.views.len();
+    for _ in 0..RETAKE_PASSES {
+        let e = cal.extrinsic();
+        let gz = (3.0 * cal.metrics.sigma_scan_mm).max(15.0);
+        let idx: Vec<Vec<usize>> = (0..n)
+            .map(|i| {
+                let pose = cal.views[i].pose.as_ref().filter(|_| poses0[i].is_some());
+                let g = pose.map(|p| {
+                    guided(
+                        &obs.views[i].scan_points,
+                        &keeps[i],
+                        &Pose::from(p),
+                        &e,
+                        &obs.board,
+                        opts.edge_guard_mm,
+                        gz,
+                    )
+                });
+                g.filter(|g| g.len() >= min_points(kind))
+                    .unwrap_or_default()
+            })
+            .collect();
+        if idx == prev || idx.iter().filter(|b| !b.is_empty()).count() < 3 {
+            break;
+        }
+        // the pipeline's warnings, less "not used" of the views that now have board points,
+        // plus it for views that lost theirs
+        let mut w: Vec<Warning> = base
+            .iter()
+            .filter(|x| {
+                x.kind != WarningKind::ViewSkipped
+                    || !(0..n).any(|i| {
+                        !idx[i].is_empty() && x.view.as_deref() == Some(&obs.views[i].name)
+                    })
+            })
+            .cloned()
+            .collect();
+        for i in 0..n {
+            if idx[i].is_empty() && !prev[i].is_empty() {
+                w.push(Warning::new(
+                    WarningKind::ViewSkipped,
+                    Some(&obs.views[i].name),
+                    format!(
+                        "fewer than {} scan points on the board at the refined geometry: laser data of this view not used",
+                        min_points(kind)
+                    ),
+                ));
+            }
+        }
+        match writeup::refine_and_write(
+            obs,
+            kind,
+            opts,
+            cal0,
+            poses0,
+            e,
+            idx.clone(),
+            n_cands.clone(),
+            cal.metrics.sigma_scan_mm,
+            w,
+        ) {
+            Ok(c) => cal = c,
+            Err(_) => break,
+        }
+        prev = idx;
+    }
+    Ok(cal)
 }
