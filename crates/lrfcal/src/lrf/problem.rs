@@ -22,10 +22,10 @@
 use crate::camera::ModelKind;
 use crate::geometry::rotation::cgr;
 use crate::obs::Observations;
-use crate::refine::lm::{Normal, Problem, V6};
-use crate::refine::model::project_generic;
-use nalgebra::{DVector, Matrix3, SMatrix, SVector, Vector3};
-use num_dual::DualSVec64;
+use crate::refine::camera_block::N_CAM;
+use crate::refine::joint::{corner_residuals, CameraModel, JointState, LaserBlock};
+use crate::refine::lm::Block;
+use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 pub const NG: usize = 18;
@@ -133,23 +133,7 @@ impl<'a> ScanProblem<'a> {
 
     /// Corner residuals (px) of view `i`.
     pub fn corner_residuals(&self, s: &State, i: usize) -> Vec<(usize, [f64; 2])> {
-        let v = &self.obs.views[i];
-        let mut out = vec![];
-        for (j, c) in v.corners.iter().enumerate() {
-            if let Some(c) = c {
-                let pc = s.rot[i] * self.board[j] + s.trans[i];
-                if let Some(x) = project_generic(
-                    &s.cam,
-                    self.cfg.kind,
-                    self.cfg.tied,
-                    self.cfg.scale,
-                    [pc.x, pc.y, pc.z],
-                ) {
-                    out.push((j, [x[0] - c[0], x[1] - c[1]]));
-                }
-            }
-        }
-        out
+        corner_residuals(self, s, i)
     }
 }
 
@@ -161,181 +145,146 @@ fn clamp_cos(g: f64) -> f64 {
     }
 }
 
-fn skew(q: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -q.z, q.y, q.z, 0.0, -q.x, -q.y, q.x, 0.0)
+impl JointState for State {
+    fn camera(&self) -> &[f64] {
+        &self.cam
+    }
+    fn board_rot(&self) -> &[Matrix3<f64>] {
+        &self.rot
+    }
+    fn board_trans(&self) -> &[Vector3<f64>] {
+        &self.trans
+    }
+    fn boards_mut(&mut self) -> (&mut [Matrix3<f64>], &mut [Vector3<f64>]) {
+        (&mut self.rot, &mut self.trans)
+    }
 }
 
-const NC: usize = 13;
-
-impl Problem for ScanProblem<'_> {
+/// The scanner's laser block: the 6-DOF extrinsic (CGR increment 3, translation 3); one
+/// point-to-plane residual block per view with board points.
+impl LaserBlock for ScanProblem<'_> {
     type State = State;
-    fn n_global(&self) -> usize {
-        NG
+    const NG: usize = NG;
+
+    fn observations(&self) -> &Observations {
+        self.obs
     }
-    fn n_blocks(&self) -> usize {
-        self.obs.views.len()
+    fn board_points(&self) -> &[Vector3<f64>] {
+        &self.board
     }
-    fn fixed(&self) -> Vec<bool> {
+    fn camera_model(&self) -> CameraModel {
+        CameraModel {
+            kind: self.cfg.kind,
+            tied: self.cfg.tied,
+            scale: self.cfg.scale,
+        }
+    }
+    fn corners_used(&self, i: usize) -> bool {
+        self.use_corners[i]
+    }
+    fn corner_weight(&self, _i: usize) -> f64 {
+        self.cfg.w_corner
+    }
+    fn fixed_mask(&self) -> Vec<bool> {
         self.cfg.fixed.to_vec()
     }
 
-    fn linearize(&self, s: &State, ne: &mut Normal) -> f64 {
+    fn linearize_laser(
+        &self,
+        s: &State,
+        i: usize,
+        ne_a: &mut DMatrix<f64>,
+        ne_g: &mut DVector<f64>,
+        bl: &mut Block,
+    ) -> (f64, usize) {
         let mut cost = 0.0;
-        for (i, v) in self.obs.views.iter().enumerate() {
-            let bl = &mut ne.blocks[i];
-            if self.use_corners[i] {
-                let mut cam = [DualSVec64::<NC>::from_re(0.0); 10];
-                for (k, c) in cam.iter_mut().enumerate() {
-                    *c = DualSVec64::from_re(s.cam[k]).derivative(k);
+        if self.pts[i].is_empty() {
+            return (0.0, 0);
+        }
+        let n0 = s.rot[i].column(2).into_owned();
+        let ti = s.trans[i];
+        let w = self.cfg.w_scan;
+        // extrinsic 6 + range model 2
+        let mut a6 = SMatrix::<f64, 8, 8>::zeros();
+        let mut b66 = SMatrix::<f64, 8, 6>::zeros(); // (ext, range) x pose
+        let mut g6 = SVector::<f64, 8>::zeros();
+        let s1 = 1.0 + s.range[0];
+        for p in &self.pts[i] {
+            let q = s.er * s.corrected(p);
+            let x = q + s.et;
+            let f = n0.dot(&(x - ti));
+            // d f: ext (s_e, t_e), pose (s_i, t_i)
+            let dfe_s = q.cross(&n0) * 2.0;
+            let dfp_s = n0.cross(&(x - ti)) * 2.0;
+            // range model: d p_t / d(s-1) = -p_t / s, d p_t / d b = -u / s
+            let ru = s.er * p.normalize();
+            let df_rs = -n0.dot(&q) / s1;
+            let df_rb = -n0.dot(&ru) / s1;
+            let (r, je, jp, jr) = match self.cfg.noise {
+                NoiseModel::Isotropic => {
+                    let je = SVector::<f64, 6>::new(dfe_s.x, dfe_s.y, dfe_s.z, n0.x, n0.y, n0.z);
+                    let jp = SVector::<f64, 6>::new(dfp_s.x, dfp_s.y, dfp_s.z, -n0.x, -n0.y, -n0.z);
+                    (f, je, jp, [df_rs, df_rb])
                 }
-                for (j, c) in v.corners.iter().enumerate() {
-                    let Some(c) = c else { continue };
-                    let q = s.rot[i] * self.board[j];
-                    let pc = q + s.trans[i];
-                    let pd = [0, 1, 2].map(|k| DualSVec64::<NC>::from_re(pc[k]).derivative(10 + k));
-                    let Some(x) =
-                        project_generic(&cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pd)
-                    else {
-                        continue;
+                NoiseModel::Range => {
+                    let g0 = n0.dot(&ru);
+                    let g = clamp_cos(g0);
+                    let r = f / g;
+                    let (dge_s, dgp_s) = if g0.abs() < MIN_COS {
+                        (Vector3::zeros(), Vector3::zeros())
+                    } else {
+                        (ru.cross(&n0) * 2.0, n0.cross(&ru) * 2.0)
                     };
-                    let wc = self.cfg.w_corner;
-                    let mut dpose = SMatrix::<f64, 3, 6>::zeros();
-                    dpose
-                        .fixed_view_mut::<3, 3>(0, 0)
-                        .copy_from(&(skew(&q) * -2.0));
-                    dpose
-                        .fixed_view_mut::<3, 3>(0, 3)
-                        .copy_from(&Matrix3::identity());
-                    for (k, rr) in x.iter().enumerate() {
-                        let jv: SVector<f64, NC> = rr.eps.0.unwrap_or_else(SVector::zeros) * wc;
-                        let res = (rr.re - c[k]) * wc;
-                        cost += 0.5 * res * res;
-                        let jg = jv.fixed_rows::<10>(0);
-                        let jp: SVector<f64, 6> = dpose.transpose() * jv.fixed_rows::<3>(10);
-                        for a in 0..10 {
-                            if jg[a] == 0.0 {
-                                continue;
-                            }
-                            for b in 0..10 {
-                                ne.a[(a, b)] += jg[a] * jg[b];
-                            }
-                            for b in 0..6 {
-                                bl.b[(a, b)] += jg[a] * jp[b];
-                            }
-                            ne.g[a] += jg[a] * res;
-                        }
-                        bl.c += jp * jp.transpose();
-                        bl.r += jp * res;
-                    }
+                    let e_s = (dfe_s - dge_s * r) / g;
+                    let p_s = (dfp_s - dgp_s * r) / g;
+                    let nt = n0 / g;
+                    let je = SVector::<f64, 6>::new(e_s.x, e_s.y, e_s.z, nt.x, nt.y, nt.z);
+                    let jp = SVector::<f64, 6>::new(p_s.x, p_s.y, p_s.z, -nt.x, -nt.y, -nt.z);
+                    (r, je, jp, [df_rs / g, df_rb / g])
                 }
-            }
-            if self.pts[i].is_empty() {
-                continue;
-            }
-            let n0 = s.rot[i].column(2).into_owned();
-            let ti = s.trans[i];
-            let w = self.cfg.w_scan;
-            // extrinsic 6 + range model 2
-            let mut a6 = SMatrix::<f64, 8, 8>::zeros();
-            let mut b66 = SMatrix::<f64, 8, 6>::zeros(); // (ext, range) x pose
-            let mut g6 = SVector::<f64, 8>::zeros();
-            let s1 = 1.0 + s.range[0];
-            for p in &self.pts[i] {
-                let q = s.er * s.corrected(p);
-                let x = q + s.et;
-                let f = n0.dot(&(x - ti));
-                // d f: ext (s_e, t_e), pose (s_i, t_i)
-                let dfe_s = q.cross(&n0) * 2.0;
-                let dfp_s = n0.cross(&(x - ti)) * 2.0;
-                // range model: d p_t / d(s-1) = -p_t / s, d p_t / d b = -u / s
-                let ru = s.er * p.normalize();
-                let df_rs = -n0.dot(&q) / s1;
-                let df_rb = -n0.dot(&ru) / s1;
-                let (r, je, jp, jr) = match self.cfg.noise {
-                    NoiseModel::Isotropic => {
-                        let je =
-                            SVector::<f64, 6>::new(dfe_s.x, dfe_s.y, dfe_s.z, n0.x, n0.y, n0.z);
-                        let jp =
-                            SVector::<f64, 6>::new(dfp_s.x, dfp_s.y, dfp_s.z, -n0.x, -n0.y, -n0.z);
-                        (f, je, jp, [df_rs, df_rb])
-                    }
-                    NoiseModel::Range => {
-                        let g0 = n0.dot(&ru);
-                        let g = clamp_cos(g0);
-                        let r = f / g;
-                        let (dge_s, dgp_s) = if g0.abs() < MIN_COS {
-                            (Vector3::zeros(), Vector3::zeros())
-                        } else {
-                            (ru.cross(&n0) * 2.0, n0.cross(&ru) * 2.0)
-                        };
-                        let e_s = (dfe_s - dge_s * r) / g;
-                        let p_s = (dfp_s - dgp_s * r) / g;
-                        let nt = n0 / g;
-                        let je = SVector::<f64, 6>::new(e_s.x, e_s.y, e_s.z, nt.x, nt.y, nt.z);
-                        let jp = SVector::<f64, 6>::new(p_s.x, p_s.y, p_s.z, -nt.x, -nt.y, -nt.z);
-                        (r, je, jp, [df_rs / g, df_rb / g])
-                    }
-                };
-                // the noise is on the measured range: the ML residual is `s` times the
-                // true-range one (without it a scale > 1 would win by shrinking the noise)
-                let res = s1 * r * w;
-                let jr = [r + s1 * jr[0], s1 * jr[1]];
-                let je =
-                    SVector::<f64, 8>::from_fn(|k, _| if k < 6 { s1 * je[k] } else { jr[k - 6] })
-                        * w;
-                let jp = jp * (s1 * w);
-                cost += 0.5 * res * res;
-                a6 += je * je.transpose();
-                b66 += je * jp.transpose();
-                g6 += je * res;
-                bl.c += jp * jp.transpose();
-                bl.r += jp * res;
-            }
-            for a in 0..8 {
-                for b in 0..8 {
-                    ne.a[(I_ER + a, I_ER + b)] += a6[(a, b)];
-                }
-                for b in 0..6 {
-                    bl.b[(I_ER + a, b)] += b66[(a, b)];
-                }
-                ne.g[I_ER + a] += g6[a];
-            }
+            };
+            // the noise is on the measured range: the ML residual is `s` times the
+            // true-range one (without it a scale > 1 would win by shrinking the noise)
+            let res = s1 * r * w;
+            let jr = [r + s1 * jr[0], s1 * jr[1]];
+            let je =
+                SVector::<f64, 8>::from_fn(|k, _| if k < 6 { s1 * je[k] } else { jr[k - 6] }) * w;
+            let jp = jp * (s1 * w);
+            cost += 0.5 * res * res;
+            a6 += je * je.transpose();
+            b66 += je * jp.transpose();
+            g6 += je * res;
+            bl.c += jp * jp.transpose();
+            bl.r += jp * res;
         }
-        cost
+        for a in 0..8 {
+            for b in 0..8 {
+                ne_a[(I_ER + a, I_ER + b)] += a6[(a, b)];
+            }
+            for b in 0..6 {
+                bl.b[(I_ER + a, b)] += b66[(a, b)];
+            }
+            ne_g[I_ER + a] += g6[a];
+        }
+        (cost, 0)
     }
 
-    fn cost(&self, s: &State) -> f64 {
-        let mut cost = 0.0;
-        for i in 0..self.obs.views.len() {
-            if self.use_corners[i] {
-                let r = self.corner_residuals(s, i);
-                if r.len() != self.obs.views[i].n_corners() {
-                    return f64::INFINITY;
-                }
-                for (_, c) in r {
-                    cost += 0.5 * (c[0] * c[0] + c[1] * c[1]) * self.cfg.w_corner.powi(2);
-                }
-            }
-            for (_, m) in self.scan_residuals(s, i) {
-                cost += 0.5 * (m * self.cfg.w_scan).powi(2);
-            }
-        }
-        cost
+    fn laser_cost(&self, s: &State, i: usize) -> f64 {
+        self.scan_residuals(s, i)
+            .iter()
+            .map(|(_, m)| 0.5 * (m * self.cfg.w_scan).powi(2))
+            .sum()
     }
 
-    fn apply(&self, s: &State, dg: &DVector<f64>, db: &[V6]) -> State {
+    fn apply_globals(&self, s: &State, dg: &DVector<f64>) -> State {
         let mut n = s.clone();
-        for k in 0..10 {
+        for k in 0..N_CAM {
             n.cam[k] += dg[k];
         }
         n.er = cgr(&Vector3::new(dg[I_ER], dg[I_ER + 1], dg[I_ER + 2])) * s.er;
         n.et += Vector3::new(dg[I_ET], dg[I_ET + 1], dg[I_ET + 2]);
         n.range[0] += dg[I_RS];
         n.range[1] += dg[I_RB];
-        for (i, d) in db.iter().enumerate() {
-            n.rot[i] = cgr(&Vector3::new(d[0], d[1], d[2])) * s.rot[i];
-            n.trans[i] += Vector3::new(d[3], d[4], d[5]);
-        }
         n
     }
 }

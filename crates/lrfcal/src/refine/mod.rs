@@ -3,6 +3,7 @@
 
 pub mod camera_block;
 pub mod influence;
+pub mod joint;
 pub mod lm;
 pub mod model;
 pub mod robust;

@@ -10,10 +10,13 @@
 use crate::camera::division::distort_radius;
 use crate::camera::ModelKind;
 use crate::geometry::lines::tangent_basis;
-use crate::geometry::rotation::{cgr, cgr_to_matrix};
+use crate::geometry::rotation::cgr_to_matrix;
 use crate::obs::Observations;
-use crate::refine::lm::{Normal, Problem, V6};
-use nalgebra::{DVector, Matrix3, SMatrix, SVector, Vector3};
+use crate::refine::joint::{
+    add_row, corner_residuals, huber_weight, CameraModel, JointState, LaserBlock,
+};
+use crate::refine::lm::{Block, V6};
+use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
 use num_dual::{DualNum, DualSVec64};
 
 pub const NG: usize = 17;
@@ -279,21 +282,6 @@ pub fn division_project_jac(
     Some((xd, jc, jp))
 }
 
-fn pose_apply<T: DualNum<Primitive = f64> + Copy>(
-    dp: &[T],
-    r0: &Matrix3<f64>,
-    x: &Vector3<f64>,
-) -> [T; 3] {
-    // R = cgr(ds) R0, t = t (absolute)
-    let q = r0 * x;
-    let m = cgr_to_matrix([dp[0], dp[1], dp[2]]);
-    let mut out = [T::from(0.0); 3];
-    for (i, o) in out.iter_mut().enumerate() {
-        *o = m[i][0] * q.x + m[i][1] * q.y + m[i][2] * q.z + dp[3 + i];
-    }
-    out
-}
-
 /// Predicted spot point and beam parameter `tau` (distance from O) for view `i`.
 fn laser_predict<T: DualNum<Primitive = f64> + Copy>(
     g: &[T],
@@ -342,45 +330,38 @@ pub struct ViewResiduals<T> {
 impl JointProblem<'_> {
     /// Unweighted residuals in f64 at state `s` for view `i`: corner (px), spot (px), range (mm).
     pub fn raw_residuals(&self, s: &State, i: usize) -> ViewResiduals<f64> {
+        let (spot, range) = self.laser_residuals(s, i);
+        ViewResiduals {
+            corners: corner_residuals(self, s, i),
+            spot,
+            range,
+        }
+    }
+
+    /// Unweighted laser residuals of view `i` at `s`: spot (px, not whitened) and range (mm,
+    /// measured - predicted), where the view has them and they can be evaluated.
+    pub fn laser_residuals(&self, s: &State, i: usize) -> (Option<[f64; 2]>, Option<f64>) {
         let v = &self.obs.views[i];
         let mut dp = [0.0; 6];
         dp[3..6].copy_from_slice(s.trans[i].as_slice());
-        let cam = &s.g[..N_CAM];
-        let mut out = ViewResiduals {
-            corners: vec![],
-            spot: None,
-            range: None,
-        };
-        for (j, c) in v.corners.iter().enumerate() {
-            if let Some(c) = c {
-                let pc = pose_apply(&dp, &s.rot[i], &self.board[j]);
-                if let Some(x) =
-                    project_generic(cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pc)
-                {
-                    out.corners.push((j, [x[0] - c[0], x[1] - c[1]]));
-                }
-            }
-        }
+        let (mut spot, mut range) = (None, None);
         if let Some((p, tau)) = laser_predict(&s.g, &s.dir, &dp, &s.rot[i]) {
             if let Some(px) = v.laser_px {
-                if let Some(x) =
-                    project_generic(cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, p)
-                {
-                    out.spot = Some([x[0] - px[0], x[1] - px[1]]);
+                if let Some(x) = project_generic(
+                    &s.g[..N_CAM],
+                    self.cfg.kind,
+                    self.cfg.tied,
+                    self.cfg.scale,
+                    p,
+                ) {
+                    spot = Some([x[0] - px[0], x[1] - px[1]]);
                 }
             }
             if let Some(r) = v.range_mm {
-                out.range = Some(r - ((1.0 + s.g[I_RS]) * tau + s.g[I_RB]));
+                range = Some(r - ((1.0 + s.g[I_RS]) * tau + s.g[I_RB]));
             }
         }
-        out
-    }
-
-    fn huber_w(&self, norm: f64) -> f64 {
-        match self.cfg.huber {
-            Some(k) if norm > k => (k / norm).sqrt(),
-            _ => 1.0,
-        }
+        (spot, range)
     }
 }
 
@@ -388,129 +369,8 @@ fn jac<const N: usize>(x: &DualSVec64<N>) -> SVector<f64, N> {
     x.eps.0.unwrap_or_else(SVector::zeros)
 }
 
-const NC: usize = 13; // corner residual: 10 camera + 3 camera-frame point
-pub const NL: usize = 23; // laser residual: 17 global + 6 pose
-
-impl JointProblem<'_> {
-    /// Normal equations and cost at `s`, with the number of residuals that could not be
-    /// evaluated (a point behind the camera or outside the model's image circle).
-    fn linearize_counting(&self, s: &State, ne: &mut Normal) -> (f64, usize) {
-        let mut cost = 0.0;
-        let mut missing = 0usize;
-        for (i, v) in self.obs.views.iter().enumerate() {
-            let bl = &mut ne.blocks[i];
-            if self.usage.corners[i] {
-                // Duals over (camera 10, camera-frame point 3); the pose part follows by the chain
-                // rule: at the zero CGR increment d(R q)/ds = -2 [q]x and d/dt = I.
-                let mut cam = [DualSVec64::<NC>::from_re(0.0); 10];
-                for (k, c) in cam.iter_mut().enumerate() {
-                    *c = DualSVec64::from_re(s.g[k]).derivative(k);
-                }
-                let mut acc_a = SMatrix::<f64, 10, 10>::zeros();
-                let mut acc_b = SMatrix::<f64, 10, 6>::zeros();
-                let mut acc_c = SMatrix::<f64, 6, 6>::zeros();
-                let mut acc_g = SVector::<f64, 10>::zeros();
-                for (j, c) in v.corners.iter().enumerate() {
-                    let Some(c) = c else { continue };
-                    let q = s.rot[i] * self.board[j];
-                    let pc = q + s.trans[i];
-                    // residual and Jacobian rows (camera 10 | point 3)
-                    let (x, jcam, jpt) = if self.cfg.kind == ModelKind::Division {
-                        let Some((x, jc, jp)) =
-                            division_project_jac(&s.g[..N_CAM], self.cfg.tied, self.cfg.scale, &pc)
-                        else {
-                            missing += 1;
-                            continue;
-                        };
-                        (x, jc, jp)
-                    } else {
-                        let pd =
-                            [0, 1, 2].map(|k| DualSVec64::<NC>::from_re(pc[k]).derivative(10 + k));
-                        let Some(x) =
-                            project_generic(&cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, pd)
-                        else {
-                            missing += 1;
-                            continue;
-                        };
-                        let (j0, j1) = (jac(&x[0]), jac(&x[1]));
-                        let jc = SMatrix::<f64, 2, 10>::from_fn(
-                            |r, k| if r == 0 { j0[k] } else { j1[k] },
-                        );
-                        let jp = SMatrix::<f64, 2, 3>::from_fn(|r, k| {
-                            if r == 0 {
-                                j0[10 + k]
-                            } else {
-                                j1[10 + k]
-                            }
-                        });
-                        ([x[0].re, x[1].re], jc, jp)
-                    };
-                    let wc = self.cfg.w_corner_of(i);
-                    let r = [(x[0] - c[0]) * wc, (x[1] - c[1]) * wc];
-                    let w = self.huber_w((r[0] * r[0] + r[1] * r[1]).sqrt());
-                    // d pc / d pose (3x6)
-                    let mut dpose = SMatrix::<f64, 3, 6>::zeros();
-                    let qx = Matrix3::new(0.0, -q.z, q.y, q.z, 0.0, -q.x, -q.y, q.x, 0.0);
-                    dpose.fixed_view_mut::<3, 3>(0, 0).copy_from(&(qx * -2.0));
-                    dpose
-                        .fixed_view_mut::<3, 3>(0, 3)
-                        .copy_from(&Matrix3::identity());
-                    let jpose = jpt * dpose; // 2x6
-                    for (row, &rv) in r.iter().enumerate() {
-                        let res = rv * w;
-                        let jg: SVector<f64, 10> = jcam.row(row).transpose() * (wc * w);
-                        let jp: SVector<f64, 6> = jpose.row(row).transpose() * (wc * w);
-                        cost += 0.5 * res * res;
-                        // symmetric rank-1 updates of the lower triangles (mirrored below)
-                        acc_a.syger(1.0, &jg, &jg, 1.0);
-                        acc_b += jg * jp.transpose();
-                        acc_g += jg * res;
-                        acc_c.syger(1.0, &jp, &jp, 1.0);
-                        bl.r += jp * res;
-                    }
-                }
-                acc_a.fill_upper_triangle_with_lower_triangle();
-                acc_c.fill_upper_triangle_with_lower_triangle();
-                bl.c += acc_c;
-                for a in 0..10 {
-                    for b in 0..10 {
-                        ne.a[(a, b)] += acc_a[(a, b)];
-                    }
-                    for b in 0..6 {
-                        bl.b[(a, b)] += acc_b[(a, b)];
-                    }
-                    ne.g[a] += acc_g[a];
-                }
-            }
-            let want_spot = self.usage.spot[i] && v.laser_px.is_some();
-            let want_range = self.usage.range[i] && v.range_mm.is_some();
-            if want_spot || want_range {
-                let (rows, miss) = self.laser_rows(s, i, want_spot, want_range);
-                missing += miss;
-                for (_, res, jv) in rows {
-                    cost += 0.5 * res * res;
-                    let jg = jv.fixed_rows::<NG>(0);
-                    let jp = jv.fixed_rows::<6>(NG);
-                    for a in 0..NG {
-                        if jg[a] == 0.0 {
-                            continue;
-                        }
-                        for b in 0..NG {
-                            ne.a[(a, b)] += jg[a] * jg[b];
-                        }
-                        for b in 0..6 {
-                            bl.b[(a, b)] += jg[a] * jp[b];
-                        }
-                        ne.g[a] += jg[a] * res;
-                    }
-                    bl.c += jp * jp.transpose();
-                    bl.r += jp * res;
-                }
-            }
-        }
-        (cost, missing)
-    }
-}
+/// Laser residual Jacobian length: 17 globals + 6 pose.
+pub const NL: usize = 23;
 
 /// Which laser datum a residual row belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -554,7 +414,10 @@ impl JointProblem<'_> {
                     Some(x) => {
                         let e = self.white_spot(i, [x[0] - px[0], x[1] - px[1]]);
                         let r = [e[0] * self.cfg.w_spot, e[1] * self.cfg.w_spot];
-                        let w = self.huber_w((r[0].re * r[0].re + r[1].re * r[1].re).sqrt());
+                        let w = huber_weight(
+                            (r[0].re * r[0].re + r[1].re * r[1].re).sqrt(),
+                            self.cfg.huber,
+                        );
                         for (k, rk) in r.iter().enumerate() {
                             let rr = *rk * w;
                             out.push((LaserRow::Spot(k), rr.re, jac(&rr)));
@@ -568,7 +431,7 @@ impl JointProblem<'_> {
             if let Some(rm) = v.range_mm {
                 let pred = (g[I_RS] + 1.0) * tau + g[I_RB];
                 let r = (pred - rm) * self.cfg.w_range;
-                let w = self.huber_w(r.re.abs());
+                let w = huber_weight(r.re.abs(), self.cfg.huber);
                 let rr = r * w;
                 out.push((LaserRow::Range, rr.re, jac(&rr)));
             }
@@ -577,67 +440,111 @@ impl JointProblem<'_> {
     }
 }
 
-impl Problem for JointProblem<'_> {
-    type State = State;
-
-    fn n_global(&self) -> usize {
-        NG
-    }
-
-    fn n_blocks(&self) -> usize {
-        self.obs.views.len()
-    }
-
-    fn fixed(&self) -> Vec<bool> {
-        self.cfg.fixed.to_vec()
-    }
-
-    fn linearize(&self, s: &State, ne: &mut Normal) -> f64 {
-        self.linearize_counting(s, ne).0
-    }
-
-    fn linearize_exact(&self, s: &State, ne: &mut Normal) -> Option<f64> {
-        // with Huber the linearisation's cost is the IRLS surrogate, not the objective
-        if self.cfg.huber.is_some() {
-            return None;
+impl JointProblem<'_> {
+    /// Cost of the laser residuals (spot, range) of view `i`.
+    fn laser_cost_of(&self, s: &State, i: usize) -> f64 {
+        let v = &self.obs.views[i];
+        let want_spot = self.usage.spot[i] && v.laser_px.is_some();
+        let want_range = self.usage.range[i] && v.range_mm.is_some();
+        if !want_spot && !want_range {
+            return 0.0;
         }
-        let (c, missing) = self.linearize_counting(s, ne);
-        (missing == 0).then_some(c)
-    }
-
-    fn cost(&self, s: &State) -> f64 {
+        let (spot, range) = self.laser_residuals(s, i);
         let mut cost = 0.0;
-        for i in 0..self.obs.views.len() {
-            let r = self.raw_residuals(s, i);
-            let v = &self.obs.views[i];
-            if self.usage.corners[i] {
-                if r.corners.len() != v.n_corners() {
-                    return f64::INFINITY;
-                }
-                for (_, c) in &r.corners {
-                    let n = (c[0] * c[0] + c[1] * c[1]).sqrt() * self.cfg.w_corner_of(i);
-                    cost += 0.5 * huber_rho(n, self.cfg.huber);
-                }
-            }
-            if self.usage.spot[i] && v.laser_px.is_some() {
-                let Some(sp) = r.spot else {
-                    return f64::INFINITY;
-                };
-                let sp = self.white_spot(i, sp);
-                let n = (sp[0] * sp[0] + sp[1] * sp[1]).sqrt() * self.cfg.w_spot;
-                cost += 0.5 * huber_rho(n, self.cfg.huber);
-            }
-            if self.usage.range[i] && v.range_mm.is_some() {
-                let Some(rr) = r.range else {
-                    return f64::INFINITY;
-                };
-                cost += 0.5 * huber_rho(rr.abs() * self.cfg.w_range, self.cfg.huber);
-            }
+        if want_spot {
+            let Some(sp) = spot else {
+                return f64::INFINITY;
+            };
+            let sp = self.white_spot(i, sp);
+            let n = (sp[0] * sp[0] + sp[1] * sp[1]).sqrt() * self.cfg.w_spot;
+            cost += 0.5 * huber_rho(n, self.cfg.huber);
+        }
+        if want_range {
+            let Some(rr) = range else {
+                return f64::INFINITY;
+            };
+            cost += 0.5 * huber_rho(rr.abs() * self.cfg.w_range, self.cfg.huber);
         }
         cost
     }
+}
 
-    fn apply(&self, s: &State, dg: &DVector<f64>, db: &[V6]) -> State {
+impl JointState for State {
+    fn camera(&self) -> &[f64] {
+        &self.g[..N_CAM]
+    }
+    fn board_rot(&self) -> &[Matrix3<f64>] {
+        &self.rot
+    }
+    fn board_trans(&self) -> &[Vector3<f64>] {
+        &self.trans
+    }
+    fn boards_mut(&mut self) -> (&mut [Matrix3<f64>], &mut [Vector3<f64>]) {
+        (&mut self.rot, &mut self.trans)
+    }
+}
+
+/// The 1-D beam's laser block: origin (3) and direction (2, tangent increments); residual
+/// blocks spot-on-beam (2) and range-along-beam (1) per view, as the data and [`Usage`] have them.
+impl LaserBlock for JointProblem<'_> {
+    type State = State;
+    const NG: usize = NG;
+
+    fn observations(&self) -> &Observations {
+        self.obs
+    }
+    fn board_points(&self) -> &[Vector3<f64>] {
+        &self.board
+    }
+    fn camera_model(&self) -> CameraModel {
+        CameraModel {
+            kind: self.cfg.kind,
+            tied: self.cfg.tied,
+            scale: self.cfg.scale,
+        }
+    }
+    fn corners_used(&self, i: usize) -> bool {
+        self.usage.corners[i]
+    }
+    fn corner_weight(&self, i: usize) -> f64 {
+        self.cfg.w_corner_of(i)
+    }
+    fn huber(&self) -> Option<f64> {
+        self.cfg.huber
+    }
+    fn fixed_mask(&self) -> Vec<bool> {
+        self.cfg.fixed.to_vec()
+    }
+
+    fn linearize_laser(
+        &self,
+        s: &State,
+        i: usize,
+        a: &mut DMatrix<f64>,
+        g: &mut DVector<f64>,
+        bl: &mut Block,
+    ) -> (f64, usize) {
+        let v = &self.obs.views[i];
+        let want_spot = self.usage.spot[i] && v.laser_px.is_some();
+        let want_range = self.usage.range[i] && v.range_mm.is_some();
+        if !want_spot && !want_range {
+            return (0.0, 0);
+        }
+        let (rows, missing) = self.laser_rows(s, i, want_spot, want_range);
+        let mut cost = 0.0;
+        for (_, res, jv) in rows {
+            cost += 0.5 * res * res;
+            let jp: V6 = jv.fixed_rows::<6>(NG).into_owned();
+            add_row(a, g, bl, res, &jv.as_slice()[..NG], &jp);
+        }
+        (cost, missing)
+    }
+
+    fn laser_cost(&self, s: &State, i: usize) -> f64 {
+        self.laser_cost_of(s, i)
+    }
+
+    fn apply_globals(&self, s: &State, dg: &DVector<f64>) -> State {
         let mut n = s.clone();
         for k in 0..NG {
             if k != I_DIR && k != I_DIR + 1 {
@@ -646,21 +553,11 @@ impl Problem for JointProblem<'_> {
         }
         let (b1, b2) = tangent_basis(&s.dir);
         n.dir = (s.dir + b1 * dg[I_DIR] + b2 * dg[I_DIR + 1]).normalize();
-        for (i, d) in db.iter().enumerate() {
-            n.rot[i] = cgr(&Vector3::new(d[0], d[1], d[2])) * s.rot[i];
-            n.trans[i] += Vector3::new(d[3], d[4], d[5]);
-        }
         n
     }
 }
 
-/// Huber's rho on a residual norm (times 2, to match `r^2` below the threshold).
-pub fn huber_rho(n: f64, k: Option<f64>) -> f64 {
-    match k {
-        Some(k) if n > k => 2.0 * k * n - k * k,
-        _ => n * n,
-    }
-}
+pub use super::joint::huber_rho;
 
 #[cfg(test)]
 mod tests {

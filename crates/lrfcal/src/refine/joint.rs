@@ -1,0 +1,359 @@
+//! One joint problem for every laser kind (paper section 4.4, eq. 33, generalised to scanners).
+//!
+//! Every problem has the same state and the same global layout
+//!
+//! ```text
+//! camera (N_CAM = 10) | laser block (L) | range model (2: scale - 1, offset mm)
+//! ```
+//!
+//! and one 6-parameter board pose per view (CGR increment, eq. 34, and absolute translation).
+//! The corner residual block (eq. 33's first term, the camera's) is written once here; the laser
+//! residual blocks depend on the sensor and are chosen by the data:
+//!
+//! | laser | laser block `L` | residual blocks per view |
+//! |-------|-----------------|--------------------------|
+//! | 1-D beam ([`crate::refine::model::JointProblem`]) | origin (3), direction (2, tangent) | spot on the beam (2, px, eq. 33's second term), range along the beam (1, mm) |
+//! | 2-D / 3-D scanner ([`crate::lrf::problem::ScanProblem`]) | extrinsic rotation (3, CGR) and translation (3) | point-to-plane (1 per board point, mm) |
+//!
+//! A problem is a [`LaserBlock`]: its parameter count, its usage masks, its laser residuals with
+//! their Jacobians per view and its state update. Everything else -- the corner block, the cost,
+//! the Levenberg-Marquardt problem ([`Problem`], one implementation for all), the normal
+//! equations at a state and the covariance -- is shared, so the covariance and the degeneracy
+//! checks of every kind read the same Jacobian layout.
+
+use crate::camera::ModelKind;
+use crate::geometry::rotation::cgr;
+use crate::obs::Observations;
+use crate::refine::camera_block::N_CAM;
+use crate::refine::lm::{covariance, Block, Normal, Problem, M6, V6};
+use crate::refine::model::{division_project_jac, project_generic};
+use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
+use num_dual::DualSVec64;
+
+/// First global parameter of the laser block (right after the camera block).
+pub const I_LASER: usize = N_CAM;
+
+/// Index of the range scale (`s - 1`) in a layout of `ng` globals; the offset follows it.
+pub const fn range_index(ng: usize) -> usize {
+    ng - 2
+}
+
+/// The camera model the corner block projects with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraModel {
+    /// Distortion model.
+    pub kind: ModelKind,
+    /// Distortion centre tied to the principal point.
+    pub tied: bool,
+    /// Pixel length scaling the division coefficients ([`crate::refine::camera_block`]).
+    pub scale: f64,
+}
+
+/// What the shared code reads of a state: the camera block and the board poses.
+pub trait JointState: Clone {
+    /// The [`N_CAM`] camera parameters (layout of [`crate::refine::camera_block`]).
+    fn camera(&self) -> &[f64];
+    /// Board rotations per view (board to camera).
+    fn board_rot(&self) -> &[Matrix3<f64>];
+    /// Board translations per view (mm).
+    fn board_trans(&self) -> &[Vector3<f64>];
+    /// Both, to update them.
+    fn boards_mut(&mut self) -> (&mut [Matrix3<f64>], &mut [Vector3<f64>]);
+}
+
+/// A joint problem's laser: its state, parameter count, usage and residual blocks.
+pub trait LaserBlock {
+    /// The parameter state (camera, laser block, range model, board poses).
+    type State: JointState;
+    /// Number of global parameters: `N_CAM + laser block + 2`.
+    const NG: usize;
+    /// The observations.
+    fn observations(&self) -> &Observations;
+    /// Board corner positions (board frame, mm).
+    fn board_points(&self) -> &[Vector3<f64>];
+    /// The camera model of the corner block.
+    fn camera_model(&self) -> CameraModel;
+    /// Whether the corners of view `i` enter the cost.
+    fn corners_used(&self, i: usize) -> bool;
+    /// Corner weight (1 / sigma, px^-1) of view `i`.
+    fn corner_weight(&self, i: usize) -> f64;
+    /// Huber threshold on weighted residuals (`None`: plain least squares).
+    fn huber(&self) -> Option<f64> {
+        None
+    }
+    /// Fixed global parameters (length [`LaserBlock::NG`]).
+    fn fixed_mask(&self) -> Vec<bool>;
+    /// Add the weighted laser residuals of view `i` to the normal equations (global part `a`,
+    /// `g`; view block `bl`); returns their cost `1/2 |r|^2` and the number of requested
+    /// residuals that could not be evaluated.
+    fn linearize_laser(
+        &self,
+        s: &Self::State,
+        i: usize,
+        a: &mut DMatrix<f64>,
+        g: &mut DVector<f64>,
+        bl: &mut Block,
+    ) -> (f64, usize);
+    /// Cost of the laser residuals of view `i` (`f64::INFINITY` where one cannot be evaluated).
+    fn laser_cost(&self, s: &Self::State, i: usize) -> f64;
+    /// The state after a step `dg` of the globals (camera, laser block, range model); the board
+    /// poses are updated by the caller.
+    fn apply_globals(&self, s: &Self::State, dg: &DVector<f64>) -> Self::State;
+}
+
+/// Huber's rho on a residual norm (times 2, to match `r^2` below the threshold).
+pub fn huber_rho(n: f64, k: Option<f64>) -> f64 {
+    match k {
+        Some(k) if n > k => 2.0 * k * n - k * k,
+        _ => n * n,
+    }
+}
+
+/// IRLS weight of a residual norm under Huber's loss.
+pub fn huber_weight(norm: f64, k: Option<f64>) -> f64 {
+    match k {
+        Some(k) if norm > k => (k / norm).sqrt(),
+        _ => 1.0,
+    }
+}
+
+/// Unweighted corner residuals (px, predicted - detected) of view `i`, with the corner index;
+/// corners that cannot be projected are left out.
+pub fn corner_residuals<P: LaserBlock>(p: &P, s: &P::State, i: usize) -> Vec<(usize, [f64; 2])> {
+    let v = &p.observations().views[i];
+    let m = p.camera_model();
+    let board = p.board_points();
+    let (r, t) = (&s.board_rot()[i], &s.board_trans()[i]);
+    let mut out = Vec::with_capacity(v.corners.len());
+    for (j, c) in v.corners.iter().enumerate() {
+        if let Some(c) = c {
+            let pc = r * board[j] + t;
+            if let Some(x) =
+                project_generic(s.camera(), m.kind, m.tied, m.scale, [pc.x, pc.y, pc.z])
+            {
+                out.push((j, [x[0] - c[0], x[1] - c[1]]));
+            }
+        }
+    }
+    out
+}
+
+fn jac<const N: usize>(x: &DualSVec64<N>) -> SVector<f64, N> {
+    x.eps.0.unwrap_or_else(SVector::zeros)
+}
+
+/// Duals over (camera 10, camera-frame point 3).
+const NC: usize = 13;
+
+/// Add the corner block of view `i` (eq. 33's reprojection term) to the normal equations;
+/// returns its cost and the number of corners that could not be projected.
+fn linearize_corners<P: LaserBlock>(
+    p: &P,
+    s: &P::State,
+    i: usize,
+    ne: &mut Normal,
+) -> (f64, usize) {
+    let v = &p.observations().views[i];
+    let m = p.camera_model();
+    let board = p.board_points();
+    let camv = s.camera();
+    let (rot, trans) = (&s.board_rot()[i], &s.board_trans()[i]);
+    let wc = p.corner_weight(i);
+    let huber = p.huber();
+    let bl = &mut ne.blocks[i];
+    // The pose part follows by the chain rule: at the zero CGR increment d(R q)/ds = -2 [q]x and
+    // d/dt = I.
+    let mut cam = [DualSVec64::<NC>::from_re(0.0); N_CAM];
+    for (k, c) in cam.iter_mut().enumerate() {
+        *c = DualSVec64::from_re(camv[k]).derivative(k);
+    }
+    let (mut cost, mut missing) = (0.0, 0usize);
+    let mut acc_a = SMatrix::<f64, 10, 10>::zeros();
+    let mut acc_b = SMatrix::<f64, 10, 6>::zeros();
+    let mut acc_c = SMatrix::<f64, 6, 6>::zeros();
+    let mut acc_g = SVector::<f64, 10>::zeros();
+    for (j, c) in v.corners.iter().enumerate() {
+        let Some(c) = c else { continue };
+        let q = rot * board[j];
+        let pc = q + trans;
+        // residual and Jacobian rows (camera 10 | point 3)
+        let (x, jcam, jpt) = if m.kind == ModelKind::Division {
+            let Some((x, jc, jp)) = division_project_jac(camv, m.tied, m.scale, &pc) else {
+                missing += 1;
+                continue;
+            };
+            (x, jc, jp)
+        } else {
+            let pd = [0, 1, 2].map(|k| DualSVec64::<NC>::from_re(pc[k]).derivative(10 + k));
+            let Some(x) = project_generic(&cam, m.kind, m.tied, m.scale, pd) else {
+                missing += 1;
+                continue;
+            };
+            let (j0, j1) = (jac(&x[0]), jac(&x[1]));
+            let jc = SMatrix::<f64, 2, 10>::from_fn(|r, k| if r == 0 { j0[k] } else { j1[k] });
+            let jp =
+                SMatrix::<f64, 2, 3>::from_fn(|r, k| if r == 0 { j0[10 + k] } else { j1[10 + k] });
+            ([x[0].re, x[1].re], jc, jp)
+        };
+        let r = [(x[0] - c[0]) * wc, (x[1] - c[1]) * wc];
+        let w = huber_weight((r[0] * r[0] + r[1] * r[1]).sqrt(), huber);
+        // d pc / d pose (3x6)
+        let mut dpose = SMatrix::<f64, 3, 6>::zeros();
+        let qx = Matrix3::new(0.0, -q.z, q.y, q.z, 0.0, -q.x, -q.y, q.x, 0.0);
+        dpose.fixed_view_mut::<3, 3>(0, 0).copy_from(&(qx * -2.0));
+        dpose
+            .fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&Matrix3::identity());
+        let jpose = jpt * dpose; // 2x6
+        for (row, &rv) in r.iter().enumerate() {
+            let res = rv * w;
+            let jg: SVector<f64, 10> = jcam.row(row).transpose() * (wc * w);
+            let jp: SVector<f64, 6> = jpose.row(row).transpose() * (wc * w);
+            cost += 0.5 * res * res;
+            // symmetric rank-1 updates of the lower triangles (mirrored below)
+            acc_a.syger(1.0, &jg, &jg, 1.0);
+            acc_b += jg * jp.transpose();
+            acc_g += jg * res;
+            acc_c.syger(1.0, &jp, &jp, 1.0);
+            bl.r += jp * res;
+        }
+    }
+    acc_a.fill_upper_triangle_with_lower_triangle();
+    acc_c.fill_upper_triangle_with_lower_triangle();
+    bl.c += acc_c;
+    for a in 0..N_CAM {
+        for b in 0..N_CAM {
+            ne.a[(a, b)] += acc_a[(a, b)];
+        }
+        for b in 0..6 {
+            bl.b[(a, b)] += acc_b[(a, b)];
+        }
+        ne.g[a] += acc_g[a];
+    }
+    (cost, missing)
+}
+
+/// Add one weighted residual row `res` with its Jacobian over `(globals | 6 pose)` to the normal
+/// equations (globals with a zero derivative are skipped).
+pub fn add_row(
+    a: &mut DMatrix<f64>,
+    g: &mut DVector<f64>,
+    bl: &mut Block,
+    res: f64,
+    jg: &[f64],
+    jp: &V6,
+) {
+    for (k, &x) in jg.iter().enumerate() {
+        if x == 0.0 {
+            continue;
+        }
+        for (l, &y) in jg.iter().enumerate() {
+            a[(k, l)] += x * y;
+        }
+        for b in 0..6 {
+            bl.b[(k, b)] += x * jp[b];
+        }
+        g[k] += x * res;
+    }
+    bl.c += jp * jp.transpose();
+    bl.r += jp * res;
+}
+
+/// Normal equations and cost of the whole problem at `s`, with the number of residuals that
+/// could not be evaluated (a point behind the camera or outside the model's image circle).
+pub fn linearize_counting<P: LaserBlock>(p: &P, s: &P::State, ne: &mut Normal) -> (f64, usize) {
+    let (mut cost, mut missing) = (0.0, 0usize);
+    for i in 0..p.observations().views.len() {
+        if p.corners_used(i) {
+            let (c, m) = linearize_corners(p, s, i, ne);
+            cost += c;
+            missing += m;
+        }
+        let Normal { a, g, blocks } = ne;
+        let (c, m) = p.linearize_laser(s, i, a, g, &mut blocks[i]);
+        cost += c;
+        missing += m;
+    }
+    (cost, missing)
+}
+
+/// The normal equations at `s` with the fixed parameters masked ([`Normal::fix`]), and the cost:
+/// the one input of the covariance and of the degeneracy checks of every kind.
+pub fn normal_at<P: LaserBlock>(p: &P, s: &P::State) -> (Normal, f64) {
+    let mut ne = Normal::zeros(P::NG, p.observations().views.len());
+    let cost = p.linearize(s, &mut ne);
+    ne.fix(&p.fixed_mask());
+    (ne, cost)
+}
+
+/// Unscaled covariance `(J^T J)^-1` of the globals at `s` (NaN where the normal matrix is
+/// singular), the view blocks' marginal covariances (empty then), the normal equations and the
+/// cost.
+pub fn covariance_at<P: LaserBlock>(p: &P, s: &P::State) -> (DMatrix<f64>, Vec<M6>, Normal, f64) {
+    let (ne, cost) = normal_at(p, s);
+    let (cov, blocks) = covariance(&ne, &p.fixed_mask())
+        .unwrap_or_else(|| (DMatrix::from_element(P::NG, P::NG, f64::NAN), vec![]));
+    (cov, blocks, ne, cost)
+}
+
+impl<P: LaserBlock> Problem for P {
+    type State = P::State;
+
+    fn n_global(&self) -> usize {
+        P::NG
+    }
+
+    fn n_blocks(&self) -> usize {
+        self.observations().views.len()
+    }
+
+    fn fixed(&self) -> Vec<bool> {
+        self.fixed_mask()
+    }
+
+    fn linearize(&self, s: &P::State, ne: &mut Normal) -> f64 {
+        linearize_counting(self, s, ne).0
+    }
+
+    fn linearize_exact(&self, s: &P::State, ne: &mut Normal) -> Option<f64> {
+        // with Huber the linearisation's cost is the IRLS surrogate, not the objective
+        if self.huber().is_some() {
+            return None;
+        }
+        let (c, missing) = linearize_counting(self, s, ne);
+        (missing == 0).then_some(c)
+    }
+
+    fn cost(&self, s: &P::State) -> f64 {
+        let obs = self.observations();
+        let huber = self.huber();
+        let mut cost = 0.0;
+        for (i, v) in obs.views.iter().enumerate() {
+            if self.corners_used(i) {
+                let r = corner_residuals(self, s, i);
+                if r.len() != v.n_corners() {
+                    return f64::INFINITY;
+                }
+                let wc = self.corner_weight(i);
+                for (_, c) in &r {
+                    cost += 0.5 * huber_rho((c[0] * c[0] + c[1] * c[1]).sqrt() * wc, huber);
+                }
+            }
+            cost += self.laser_cost(s, i);
+            if !cost.is_finite() {
+                return f64::INFINITY;
+            }
+        }
+        cost
+    }
+
+    fn apply(&self, s: &P::State, dg: &DVector<f64>, db: &[V6]) -> P::State {
+        let mut n = self.apply_globals(s, dg);
+        let (rot, trans) = n.boards_mut();
+        for (i, d) in db.iter().enumerate() {
+            rot[i] = cgr(&Vector3::new(d[0], d[1], d[2])) * rot[i];
+            trans[i] += Vector3::new(d[3], d[4], d[5]);
+        }
+        n
+    }
+}
