@@ -336,5 +336,8 @@ fn far_trial_14_board_points_retaken_at_the_refined_geometry() {
     let (_, et) = extrinsic_errors(&cal.extrinsic(), &e);
     let (_, ts, _) = lrfcal::lrf::cramer_rao_of(&obs, &truth, &cal, &o).expect("bound");
     let b = ts.iter().map(|x| x * x).sum::<f64>().sqrt();
-    assert!(et < 2.0 * b, "translation error {et:.1} mm, bound {b:.1} mm");
+    assert!(
+        et < 2.0 * b,
+        "translation error {et:.1} mm, bound {b:.1} mm"
+    );
 }
