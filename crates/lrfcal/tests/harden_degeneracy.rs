@@ -231,11 +231,19 @@ fn boards_rotated_about_one_axis_leave_the_translation_along_it_unobserved() {
         .iter()
         .find(|m| m.contains("rotated about one axis"))
         .unwrap_or_else(|| panic!("no one-axis warning: {msgs:#?}"));
-    // the axis it names is the camera's y axis
-    // the sign of a printed zero is noise: compare with "-0.00" folded to "0.00"
-    let folded = axis_warning.replace("-0.00", "0.00");
+    // the axis it names is the camera's y axis, up to the noise of the estimated board normals
+    let axis: Vec<f64> = axis_warning
+        .split_once("axis, (")
+        .and_then(|(_, r)| r.split_once(')'))
+        .map(|(inside, _)| {
+            inside
+                .split(',')
+                .filter_map(|x| x.trim().parse().ok())
+                .collect()
+        })
+        .unwrap_or_default();
     assert!(
-        folded.contains("(0.00, 1.00, 0.00)") || folded.contains("(0.00, -1.00, 0.00)"),
+        axis.len() == 3 && axis[1].abs() > 0.999 && axis[0].abs() < 0.02 && axis[2].abs() < 0.02,
         "{axis_warning}"
     );
     // and the refined covariance agrees: the translation is weakly determined along that axis

@@ -372,12 +372,28 @@ pub(super) fn refine_retaken(
     for _ in 0..RETAKE_PASSES {
         let e = cal.extrinsic();
         let gz = (3.0 * cal.metrics.sigma_scan_mm).max(15.0);
+        // the points as the refinement sees them: the fitted range model applied (measured =
+        // s * true + b), so that a range offset does not move them out of the gate
+        let (s, b) = (cal.laser.base.range_scale, cal.laser.base.range_offset_mm);
         let idx: Vec<Vec<usize>> = (0..n)
             .map(|i| {
                 let pose = cal.views[i].pose.as_ref().filter(|_| poses0[i].is_some());
+                let pts: Vec<[f64; 3]> = obs.views[i]
+                    .scan_points
+                    .iter()
+                    .map(|q| {
+                        let rho = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+                        let f = if rho > 0.0 && s > 0.0 {
+                            (rho - b) / (s * rho)
+                        } else {
+                            1.0
+                        };
+                        [q[0] * f, q[1] * f, q[2] * f]
+                    })
+                    .collect();
                 let g = pose.map(|p| {
                     guided(
-                        &obs.views[i].scan_points,
+                        &pts,
                         &keeps[i],
                         &Pose::from(p),
                         &e,
