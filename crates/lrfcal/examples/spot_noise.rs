@@ -10,6 +10,10 @@ use lrfcal::geometry::Pose;
 use lrfcal::sim::render::{render, RenderOptions};
 use lrfcal::sim::{Noise, Rig};
 
+#[path = "common/errstats.rs"]
+mod errstats;
+use errstats::ErrStats;
+
 fn main() {
     let views: Vec<usize> = std::env::args()
         .nth(1)
@@ -25,7 +29,7 @@ fn main() {
     for k in views.into_iter().filter(|&k| k < 8) {
         let pose: Pose = (&truth.poses[k]).into();
         let t = truth.spots_px[k];
-        let (mut s, mut ss, mut n, mut sat, mut amp) = ([0.0; 2], [0.0; 2], 0.0, 0, 0.0);
+        let (mut st, mut sat, mut amp) = (ErrStats::default(), 0, 0.0);
         for seed in 0..n_real {
             let o = RenderOptions {
                 seed: 5000 + seed,
@@ -36,23 +40,18 @@ fn main() {
                 continue;
             };
             let Some(sp) = d.spot else { continue };
-            for a in 0..2 {
-                let e = sp.px[a] - t[a];
-                s[a] += e;
-                ss[a] += e * e;
-            }
-            n += 1.0;
+            st.add(sp.px, t);
             sat += sp.saturated;
             amp += sp.amplitude;
         }
-        let sd = |a: usize| (ss[a] / n - (s[a] / n).powi(2)).max(0.0).sqrt();
+        let n = st.n;
         println!(
             "view {k}: found {n}/{n_real}, mean error ({:.3}, {:.3}) px, sd ({:.3}, {:.3}) px, RMS {:.3} px; mean saturated px {:.0}, amplitude {:.2}",
-            s[0] / n,
-            s[1] / n,
-            sd(0),
-            sd(1),
-            ((ss[0] + ss[1]) / n).sqrt(),
+            st.mean(0),
+            st.mean(1),
+            st.sd(0),
+            st.sd(1),
+            st.rms(),
             sat as f64 / n,
             amp / n
         );

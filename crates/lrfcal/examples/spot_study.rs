@@ -27,6 +27,9 @@ use nalgebra::{SMatrix, SVector};
 #[path = "common/censored.rs"]
 mod censored;
 use censored::censored_weight;
+#[path = "common/errstats.rs"]
+mod errstats;
+use errstats::ErrStats;
 
 /// Cramer-Rao bound (sd x, sd y) of the spot centre, see the module docs.
 fn crb(nf: &image::RgbImage, c: [f64; 2], q: [f64; 3], a: f64, noise: f64) -> [f64; 2] {
@@ -132,7 +135,7 @@ fn main() {
                     );
                 }
             }
-            let (mut s, mut ss, mut n, mut sat) = ([0.0; 2], [0.0; 2], 0.0, 0);
+            let (mut st, mut sat) = (ErrStats::default(), 0);
             for d in 0..draws {
                 let o = RenderOptions {
                     seed: 5000 + d,
@@ -146,12 +149,7 @@ fn main() {
                     tot_missed += 1;
                     continue;
                 };
-                for a in 0..2 {
-                    let e = sp.px[a] - t[a];
-                    s[a] += e;
-                    ss[a] += e * e;
-                }
-                n += 1.0;
+                st.add(sp.px, t);
                 sat += sp.saturated;
                 let e = (sp.px[0] - t[0]).hypot(sp.px[1] - t[1]);
                 if e > 0.3 {
@@ -161,21 +159,20 @@ fn main() {
                     );
                 }
             }
-            let sd = |a: usize| (ss[a] / n - (s[a] / n).powi(2)).max(0.0).sqrt();
-            let b = bound.unwrap_or([f64::NAN; 2]);
+            let (n, b) = (st.n, bound.unwrap_or([f64::NAN; 2]));
             println!(
                 "{name} view {k}: {n}/{draws} found, bias ({:+.3}, {:+.3}) sd ({:.3}, {:.3}) RMS {:.3} px | CRB sd ({:.3}, {:.3}) radial {:.3} px | saturated {:.0} px",
-                s[0] / n,
-                s[1] / n,
-                sd(0),
-                sd(1),
-                ((ss[0] + ss[1]) / n).sqrt(),
+                st.mean(0),
+                st.mean(1),
+                st.sd(0),
+                st.sd(1),
+                st.rms(),
                 b[0],
                 b[1],
                 b[0].hypot(b[1]),
                 sat as f64 / n
             );
-            tot_se += ss[0] + ss[1];
+            tot_se += st.sse();
             tot_n += n as usize;
             tot_crb2 += (b[0] * b[0] + b[1] * b[1]) * n;
         }

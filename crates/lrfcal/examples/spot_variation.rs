@@ -27,6 +27,8 @@ use rand_pcg::Pcg64;
 #[path = "common/censored.rs"]
 mod censored;
 use censored::censored_weight;
+#[path = "../tests/spot_common/mod.rs"]
+mod spot_common;
 
 fn random_options(rng: &mut Pcg64, colour: VarColour) -> VarOptions {
     VarOptions {
@@ -56,8 +58,17 @@ fn main() {
     let rigs = [Rig::table2(), Rig::table2_1280()];
     let mut rng = Pcg64::seed_from_u64(seed);
     println!(
-        "{:<14} {:>5} {:>5} {:>8} {:>6} {:>8} {:>8} {:>6} {:>9}",
-        "condition", "n", "elig", "missed%", "wrong", "RMS px", "CRB px", "ratio", "max err"
+        "{:<14} {:>5} {:>5} {:>8} {:>6} {:>8} {:>8} {:>6} {:>9} {:>7}",
+        "condition",
+        "n",
+        "elig",
+        "missed%",
+        "wrong",
+        "RMS px",
+        "CRB px",
+        "ratio",
+        "max err",
+        "max mm"
     );
     let (mut all_se, mut all_n, mut all_missed, mut all_elig, mut all_wrong) = (0.0, 0, 0, 0, 0);
     for colour in [VarColour::Red, VarColour::Green, VarColour::Nir] {
@@ -78,6 +89,8 @@ fn main() {
         ] {
             let (mut se, mut crb2, mut found, mut elig, mut missed, mut wrong, mut maxe) =
                 (0.0, 0.0, 0usize, 0usize, 0usize, 0usize, 0.0f64);
+            // largest ratio of the fitted board sigma (blur out) to the true one
+            let mut max_mm = 0.0f64;
             for _ in 0..n {
                 let rig = &rigs[rng.random_range(0..2)];
                 let Some((pose, _)) = rig.sample_pose(&mut rng) else {
@@ -203,6 +216,7 @@ fn main() {
                             crb2 += bound * bound;
                             found += 1;
                             maxe = maxe.max(e);
+                            max_mm = max_mm.max(s.sigma_mm / o.spot_sigma_mm);
                         }
                     }
                 }
@@ -210,7 +224,7 @@ fn main() {
             let rms = (se / found.max(1) as f64).sqrt();
             let crb = (crb2 / found.max(1) as f64).sqrt();
             println!(
-                "{:<14} {:>5} {:>5} {:>8.1} {:>6} {:>8.3} {:>8.3} {:>6.2} {:>9.3}",
+                "{:<14} {:>5} {:>5} {:>8.1} {:>6} {:>8.3} {:>8.3} {:>6.2} {:>9.3} {:>7.2}",
                 format!("{colour:?}/{place:?}"),
                 n,
                 elig,
@@ -219,7 +233,8 @@ fn main() {
                 rms,
                 crb,
                 rms / crb,
-                maxe
+                maxe,
+                max_mm
             );
             all_se += se;
             all_n += found;
@@ -258,6 +273,9 @@ fn main() {
                 rng.random_range(0.0..h as f64),
             ];
         }
+        if std::env::var("FREE_ONLY").is_ok_and(|l| !l.split(',').any(|v| v.parse() == Ok(k))) {
+            continue;
+        }
         let [w, h] = rig.image_size;
         let img = quantize(
             &render_linear(rig, &pose, None, &o),
@@ -274,39 +292,27 @@ fn main() {
             if let Some(s) = d.spot {
                 false_spots += 1;
                 eprintln!(
-                    "  spot-free render {k} ({colour:?}, glare {:.0}): false spot at ({:.1}, {:.1}), score {:.1}",
-                    o.glare, s.px[0], s.px[1], s.snr
+                    "  spot-free render {k} ({colour:?}, glare {:.0} sigma {:.2} sq): false spot at ({:.1}, {:.1}), snr {:.1}, score {:.1}, sigma {:.2} px {:.2} mm, {} clipped, amplitude {:.2}, noise {:.2}",
+                    o.glare, o.glare_sigma_sq, s.px[0], s.px[1], s.snr, s.score, s.sigma_px, s.sigma_mm, s.saturated, s.amplitude, s.noise
                 );
+                if std::env::var("FREE_ONLY").is_ok() {
+                    let _ = img.save(format!("/tmp/spot_free_{k}.png"));
+                }
             }
         }
     }
     println!("spot-free: {false_spots} false spots over {boards} renders with a board found ({n_free} rendered)");
     // the real photos without a laser (what `lrfcal detect ../shared/data/opencv-left --laser
     // auto` reports)
-    let dir =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/opencv-left");
-    match lrfcal::io::Dataset::open(&dir) {
-        Err(e) => println!("opencv-left: skipped ({e})"),
-        Ok(ds) => {
-            let opts = lrfcal::detect::DetectOptions {
-                laser: LaserMode::Auto,
-                spot: SpotParams::default(),
-                retry: true,
-                overlay_dir: None,
-                keep_unrefined: false,
-            };
-            let (obs, _) = lrfcal::detect::detect_dataset(&ds, &opts, |_| {});
-            let spots: Vec<&str> = obs
-                .views
-                .iter()
-                .filter(|v| v.laser_px.is_some())
-                .map(|v| v.name.as_str())
-                .collect();
-            println!(
-                "opencv-left: {} false spots over {} views {spots:?}",
-                spots.len(),
-                obs.views.len()
-            );
-        }
+    match spot_common::opencv_left_dir().map(|d| spot_common::false_spots(&d)) {
+        None => println!("opencv-left: skipped (not found)"),
+        Some(Err(e)) => println!("opencv-left: skipped ({e})"),
+        Some(Ok(f)) => println!(
+            "opencv-left: {} false spots over {} views ({} with a board) {:?}",
+            f.spots.len(),
+            f.views,
+            f.boards,
+            f.spots
+        ),
     }
 }

@@ -3,10 +3,8 @@
 //! the real opencv-left photos (no laser) give no spot, and the per-spot covariance.
 
 use lrfcal::detect::{
-    detect_dataset, detect_image_with, ChessboardDetector, DetectOptions, LaserMode, SpotColor,
-    SpotParams,
+    detect_image_with, ChessboardDetector, LaserMode, Spot, SpotColor, SpotParams,
 };
-use lrfcal::io::Dataset;
 use lrfcal::sim::render::variation::{
     project_board, render_variation, spot_point, SpotPlace, VarColour, VarOptions,
 };
@@ -14,40 +12,33 @@ use lrfcal::sim::Rig;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 
-fn params(c: SpotColor) -> SpotParams {
-    SpotParams {
+mod spot_common;
+
+/// The spot `detect_image_with` reports with `--laser auto` and the spot colour `c` (the board
+/// must be found).
+fn detect(img: &image::RgbImage, rig: &Rig, c: SpotColor) -> Option<Spot> {
+    let params = SpotParams {
         color: c,
         ..SpotParams::default()
-    }
+    };
+    let det = ChessboardDetector::default();
+    detect_image_with(img, &rig.board, LaserMode::Auto, true, &det, &params)
+        .expect("board found")
+        .spot
 }
 
 /// Render one view (pose and spot place from `seed`), detect with `colour`; (truth, spot).
-fn run(
-    seed: u64,
-    place: SpotPlace,
-    o: &VarOptions,
-    colour: SpotColor,
-) -> ([f64; 2], Option<lrfcal::detect::Spot>) {
+fn run(seed: u64, place: SpotPlace, o: &VarOptions, colour: SpotColor) -> ([f64; 2], Option<Spot>) {
     let rig = Rig::table2();
     let mut rng = Pcg64::seed_from_u64(seed);
     let (pose, _) = rig.sample_pose(&mut rng).expect("pose");
     let b = spot_point(&rig.board, place, &mut rng);
     let (t, _) = project_board(&rig, &pose, b).expect("spot in view");
     let img = render_variation(&rig, &pose, Some(b), o);
-    let det = ChessboardDetector::default();
-    let d = detect_image_with(
-        &img,
-        &rig.board,
-        LaserMode::Auto,
-        true,
-        &det,
-        &params(colour),
-    )
-    .expect("board found");
-    (t, d.spot)
+    (t, detect(&img, &rig, colour))
 }
 
-fn err(t: [f64; 2], s: &lrfcal::detect::Spot) -> f64 {
+fn err(t: [f64; 2], s: &Spot) -> f64 {
     (s.px[0] - t[0]).hypot(s.px[1] - t[1])
 }
 
@@ -121,7 +112,6 @@ fn variation_spots_are_located() {
 #[test]
 fn spot_free_renders_give_no_spot() {
     let rig = Rig::table2();
-    let det = ChessboardDetector::default();
     for k in 0..6u64 {
         let mut rng = Pcg64::seed_from_u64(200 + k);
         let (pose, _) = rig.sample_pose(&mut rng).expect("pose");
@@ -142,42 +132,20 @@ fn spot_free_renders_give_no_spot() {
             o.object_at = [30.0, 30.0];
         }
         let img = render_variation(&rig, &pose, None, &o);
-        let d = detect_image_with(
-            &img,
-            &rig.board,
-            LaserMode::Auto,
-            true,
-            &det,
-            &params(SpotColor::Auto),
-        )
-        .expect("board found");
-        assert!(d.spot.is_none(), "render {k}: false spot {:?}", d.spot);
+        let spot = detect(&img, &rig, SpotColor::Auto);
+        assert!(spot.is_none(), "render {k}: false spot {spot:?}");
     }
 }
 
 #[test]
 fn opencv_left_has_no_spot() {
-    let dir =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/opencv-left");
-    if !dir.exists() {
-        eprintln!("skipped: {} not found", dir.display());
+    let Some(dir) = spot_common::opencv_left_dir() else {
+        eprintln!("skipped: ../shared/data/opencv-left not found");
         return;
-    }
-    let ds = Dataset::open(&dir).expect("dataset");
-    let opts = DetectOptions {
-        laser: LaserMode::Auto,
-        ..Default::default()
     };
-    let (obs, _) = detect_dataset(&ds, &opts, |_| {});
-    let boards = obs.views.iter().filter(|v| v.n_corners() > 0).count();
-    assert!(boards >= 12, "{boards} boards");
-    let spots: Vec<&str> = obs
-        .views
-        .iter()
-        .filter(|v| v.laser_px.is_some())
-        .map(|v| v.name.as_str())
-        .collect();
-    assert!(spots.is_empty(), "false spots in {spots:?}");
+    let f = spot_common::false_spots(&dir).expect("dataset");
+    assert!(f.boards >= 12, "{} boards", f.boards);
+    assert!(f.spots.is_empty(), "false spots in {:?}", f.spots);
 }
 
 #[test]
@@ -192,7 +160,7 @@ fn clipped_spot_has_a_larger_covariance() {
         seed: 7,
         ..VarOptions::default()
     };
-    let tr = |s: &lrfcal::detect::Spot| {
+    let tr = |s: &Spot| {
         let c = s.cov.expect("covariance");
         c[0][0] + c[1][1]
     };

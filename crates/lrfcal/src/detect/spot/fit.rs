@@ -9,6 +9,11 @@ use crate::detect::imgops::Plane;
 use crate::obs::Board;
 use nalgebra::{SMatrix, SVector};
 
+/// Largest sigma (mm) on the board of a laser spot, its blur taken out ([`Spot::sigma_mm`]):
+/// the spots of the study are 0.5-3 mm, glare is broader (>= 4.5 mm in the study); the same as
+/// the default `SpotParams::max_sigma_mm`, which `detect` applies to the blurred size.
+pub const LASER_MAX_MM: f64 = 4.0;
+
 /// Fine fit (step 3 of the module docs) around a [`Candidate`], with the given corners (the
 /// albedo prediction uses them, so corners refined again near the spot improve it): the
 /// edge-free fit on `chan` (the channel searched), then the full model on every channel of
@@ -41,6 +46,9 @@ pub fn fit(
     let mut full = None;
     let mut colour = None;
     let mut edge_free = None;
+    let mut sigma_mm = f64::NAN;
+    // the edge-free fit's board sigma (mm) on the wider window (NaN: not tried)
+    let mut broad_mm = f64::NAN;
     // one pass away from the edges for the size (a second one changed nothing measurable once
     // the full model follows)
     let ok = {
@@ -59,40 +67,33 @@ pub fn fit(
         let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
         // the channel the candidate was found in: the laser's, or the mean of R, G and B
         // (clipped where any of them is)
-        let pts = if cand.summed && chans.len() >= 3 {
-            let get = |x: usize, y: usize| {
-                let v = [0, 1, 2].map(|k| chans[k].at(x, y));
-                (
-                    f64::from(v[0] + v[1] + v[2]) / 3.0,
-                    v.iter().any(|&u| u >= 253.0),
-                )
-            };
-            spot_window(
-                get,
-                [chan.w, chan.h],
-                c,
-                rw,
-                &grid,
-                edge_w,
-                [le, lo],
-                &mut saturated,
-            )
-        } else {
-            let get = |x: usize, y: usize| {
-                let v = chan.at(x, y);
-                (f64::from(v), v >= 253.0)
-            };
-            spot_window(
-                get,
-                [chan.w, chan.h],
-                c,
-                rw,
-                &grid,
-                edge_w,
-                [le, lo],
-                &mut saturated,
+        let summed = |x: usize, y: usize| {
+            let v = [0, 1, 2].map(|k| chans[k].at(x, y));
+            (
+                f64::from(v[0] + v[1] + v[2]) / 3.0,
+                v.iter().any(|&u| u >= 253.0),
             )
         };
+        let single = |x: usize, y: usize| {
+            let v = chan.at(x, y);
+            (f64::from(v), v >= 253.0)
+        };
+        let get: &dyn Fn(usize, usize) -> (f64, bool) = if cand.summed && chans.len() >= 3 {
+            &summed
+        } else {
+            &single
+        };
+        let pts = spot_window(
+            get,
+            [chan.w, chan.h],
+            c,
+            rw,
+            &grid,
+            edge_w,
+            [le, lo],
+            &mut saturated,
+            f64::INFINITY,
+        );
         if pts.len() < 10 {
             return None;
         }
@@ -104,6 +105,49 @@ pub fn fit(
             }
             sigma0 = det.powf(-0.25);
             edge_free = gauss_score(&pts, &p, le - lo);
+            // "no spot" also covers glare, broader on the board than the laser's spot: on a
+            // mono image (a colour one has the colour test) the spot is refitted on a window
+            // three times wider (every other pixel beyond the first window), where a spot keeps
+            // its size while glare grows towards its own
+            if chans.len() < 3 && ok {
+                let rb = (3.0 * rw).clamp(18.0, 48.0);
+                let b0 = [
+                    (c[0] - rb).ceil().max(0.0) as usize,
+                    (c[1] - rb).ceil().max(0.0) as usize,
+                ];
+                let b1 = [
+                    ((c[0] + rb).floor().max(0.0) as usize).min(chan.w - 1),
+                    ((c[1] + rb).floor().max(0.0) as usize).min(chan.h - 1),
+                ];
+                if b0[0] < b1[0] && b0[1] < b1[1] {
+                    let size = [b1[0] - b0[0] + 1, b1[1] - b0[1] + 1];
+                    let big = Coords::new(corners, cols, rows, b0, size, 1, 0.0);
+                    let mut sat = 0;
+                    let pts = spot_window(
+                        get,
+                        [chan.w, chan.h],
+                        c,
+                        rb,
+                        &big,
+                        edge_w,
+                        [le, lo],
+                        &mut sat,
+                        rw,
+                    );
+                    let mut pb = p;
+                    let cell = big
+                        .get(c[0].round() as i64, c[1].round() as i64)
+                        .map_or(f64::NAN, |b| f64::from(b[2]));
+                    if pts.len() >= 30 && fit_gauss(&pts, &mut pb) && pb[2] > 0.0 {
+                        let det = pb[3] * pb[5] - pb[4] * pb[4];
+                        if det > 0.0 && pb[3] > 0.0 {
+                            let s2 = det.powf(-0.5) - (0.8 * edge_w).powi(2);
+                            let mm = s2.max(0.0).sqrt() / cell * board.square_mm;
+                            broad_mm = mm;
+                        }
+                    }
+                }
+            }
         }
         ok
     };
@@ -176,13 +220,28 @@ pub fn fit(
                     // alone, with its two albedo mixes, passed board corners and halos of the
                     // real opencv-left photos (4 of 14) that main's amplitude test rejects; the
                     // smaller of the two keeps every decision at most as permissive as main's
-                    full = Some((cov, ff.t.min(main_score), ff.noise));
+                    // "no spot" also covers glare: a blob larger on the board than the
+                    // laser's spot (its size with the blur taken out) is not the laser,
+                    // whatever its likelihood ratio
+                    sigma_mm = ff.sigma_sq * board.square_mm;
+                    let t = if sigma_mm > LASER_MAX_MM {
+                        0.0
+                    } else {
+                        ff.t.min(main_score)
+                    };
+                    full = Some((cov, t, ff.noise));
                     colour = Some((ff.colour, ff.colour_sd));
                 }
                 (None, Some(m)) => {
                     p = m.p;
                     sigma0 = (m.p[3] * m.p[5] - m.p[4] * m.p[4]).powf(-0.25);
-                    full = Some((m.cov, main_score, m.noise));
+                    sigma_mm = m.sigma_sq * board.square_mm;
+                    let t = if sigma_mm > LASER_MAX_MM {
+                        0.0
+                    } else {
+                        main_score
+                    };
+                    full = Some((m.cov, t, m.noise));
                 }
                 (None, None) => {}
             }
@@ -207,8 +266,13 @@ pub fn fit(
         q: [p[3], p[4], p[5]],
         amplitude: p[2],
         cov: full.or(edge_free).map(|f| f.0),
-        score: full.or(edge_free).map_or(0.0, |f| f.1),
+        score: if broad_mm > LASER_MAX_MM {
+            0.0
+        } else {
+            full.or(edge_free).map_or(0.0, |f| f.1)
+        },
         noise: full.or(edge_free).map_or(f64::NAN, |f| f.2),
+        sigma_mm,
         colour: colour.map(|c| c.0),
         colour_sd: colour.map(|c| c.1),
         cells: cand.cells,
@@ -227,6 +291,7 @@ fn spot_window(
     edge_w: f64,
     [le, lo]: [f64; 2],
     saturated: &mut usize,
+    sparse_beyond: f64,
 ) -> Vec<[f64; 4]> {
     *saturated = 0;
     let x0 = (c[0] - r).ceil().max(0.0) as i64;
@@ -237,7 +302,8 @@ fn spot_window(
     let mut out = Vec::new();
     for y in y0..=y1 {
         for x in x0..=x1 {
-            if (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2) > r * r {
+            let d2 = (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2);
+            if d2 > r * r || (d2 > sparse_beyond * sparse_beyond && (x | y) & 1 == 1) {
                 continue;
             }
             let (v, clipped) = get(x as usize, y as usize);

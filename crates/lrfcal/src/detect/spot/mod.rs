@@ -38,9 +38,10 @@ mod fit;
 mod model;
 mod model_mult;
 mod search;
+mod window;
 
 pub use decide::threshold;
-pub use fit::fit;
+pub use fit::{fit, LASER_MAX_MM};
 pub use search::{search, search_with};
 
 use super::imgops::Plane;
@@ -55,6 +56,10 @@ pub struct Spot {
     pub snr: f64,
     /// Geometric-mean sigma of the fitted Gaussian, px.
     pub sigma_px: f64,
+    /// Geometric-mean sigma (mm) of the spot on the board with the blur (the fitted edge blur)
+    /// taken out, from the full fit (NaN without it); above [`LASER_MAX_MM`] the blob is not
+    /// the laser's spot and [`Spot::score`] is 0.
+    pub sigma_mm: f64,
     /// Saturated pixels left out of the fit.
     pub saturated: usize,
     /// In [0, 1].
@@ -132,6 +137,7 @@ mod tests {
             px: [0.0, 0.0],
             snr: 10.0,
             sigma_px: 2.0,
+            sigma_mm: 1.0,
             saturated: 0,
             confidence: 1.0,
             q: [0.25, 0.0, 0.25],

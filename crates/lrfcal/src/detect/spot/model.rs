@@ -3,111 +3,13 @@
 
 use super::coords::Coords;
 use super::decide::{censored_term, misfit_inflation};
+use super::window::{
+    add_row, board_sigma, hold, line_priors, spot6, sym2, symmetrize, to_board, to_pixels, window,
+    Px, CLIP, NC, NLINES,
+};
 use crate::detect::imgops::Plane;
-use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
+use nalgebra::{Matrix2, SMatrix, SVector};
 
-/// Area of a unit pixel with unit edge normal `n` on the positive side of a line at signed
-/// distance `-d` from its centre, and its derivative in `d`: the CDF of the pixel's projection
-/// on the normal, a trapezoid of widths `|n_x|` and `|n_y|`.
-#[inline]
-fn coverage(d: f64, n: [f64; 2]) -> (f64, f64) {
-    let (a, b) = if n[0].abs() >= n[1].abs() {
-        (n[0].abs(), n[1].abs())
-    } else {
-        (n[1].abs(), n[0].abs())
-    };
-    let a = a.max(1e-9);
-    if b < 1e-6 {
-        let u = d / a + 0.5;
-        return if (0.0..=1.0).contains(&u) {
-            (u, 1.0 / a)
-        } else {
-            (u.clamp(0.0, 1.0), 0.0)
-        };
-    }
-    let (h, k) = (0.5 * (a + b), 0.5 * (a - b));
-    if d <= -h {
-        (0.0, 0.0)
-    } else if d >= h {
-        (1.0, 0.0)
-    } else if d < -k {
-        ((d + h).powi(2) / (2.0 * a * b), (d + h) / (a * b))
-    } else if d <= k {
-        (b / (2.0 * a) + (d + k) / a, 1.0 / a)
-    } else {
-        (1.0 - (h - d).powi(2) / (2.0 * a * b), (h - d) / (a * b))
-    }
-}
-
-/// Edge profile in [-1, 1] at signed distance `d` (px) from an ideal step with unit normal `n`:
-/// pixel area coverage (exact for any edge angle) blurred by the separable 3-tap kernel
-/// `(w1, 1 - 2 w1, w1)` per axis (a Gaussian blur of sigma^2 = 2 w1 for sigma <~ 0.7 px, and
-/// what the renderer applies); returns the value and its derivatives in `d` and `w1`. An erf
-/// profile left residuals of 3-5 levels in the edge band, a bias of up to 0.1 px on the spot.
-///
-/// A 3-tap kernel cannot blur further than `w1` = 0.25 (sigma 0.7 px; real lenses and the
-/// study's renders reach 1.5 px): beyond it the profile is the unit pixel box convolved with a
-/// Gaussian of sigma^2 = 2 w1 (exact for an axis-aligned edge, and the box's shape matters less
-/// the larger the blur).
-#[inline]
-fn edge_profile(d: f64, n: [f64; 2], w1: f64) -> (f64, f64, f64) {
-    if w1 > W_TAPS {
-        return box_gauss_profile(d, (2.0 * w1).sqrt());
-    }
-    // beyond the reach of the taps (|n_x| + |n_y|) and of the pixel (half of it) the profile
-    // is flat: most of the window
-    let reach = 1.5 * (n[0].abs() + n[1].abs()) + 1e-9;
-    if d.abs() > reach {
-        return (d.signum(), 0.0, 0.0);
-    }
-    let wt = [w1, 1.0 - 2.0 * w1, w1];
-    let dw = [1.0, -2.0, 1.0];
-    let (mut v, mut vd, mut vw) = (0.0, 0.0, 0.0);
-    for i in 0..3 {
-        for j in 0..3 {
-            let (c, cd) = coverage(d + (i as f64 - 1.0) * n[0] + (j as f64 - 1.0) * n[1], n);
-            let w = wt[i] * wt[j];
-            v += w * (2.0 * c - 1.0);
-            vd += w * 2.0 * cd;
-            vw += (dw[i] * wt[j] + wt[i] * dw[j]) * (2.0 * c - 1.0);
-        }
-    }
-    (v, vd, vw)
-}
-
-/// Largest `w1` of the 3-tap edge blur.
-const W_TAPS: f64 = 0.25;
-
-/// Standard normal pdf and cdf.
-#[inline]
-fn normal(z: f64) -> (f64, f64) {
-    let pdf = (-0.5 * z * z).exp() * 0.398_942_280_401_432_7;
-    let q = super::decide::ln_upper_tail(z.abs()).exp();
-    (pdf, if z >= 0.0 { 1.0 - q } else { q })
-}
-
-/// `2 F - 1`, `F(d) = int_{-1/2}^{1/2} Phi((d + u) / s) du`, with its derivatives in `d` and in
-/// `w1 = s^2 / 2`.
-#[inline]
-fn box_gauss_profile(d: f64, s: f64) -> (f64, f64, f64) {
-    let (a, b) = ((d + 0.5) / s, (d - 0.5) / s);
-    // beyond 6 sigma the profile is flat to 1e-9
-    if b > 6.0 {
-        return (1.0, 0.0, 0.0);
-    }
-    if a < -6.0 {
-        return (-1.0, 0.0, 0.0);
-    }
-    let ((pa, ca), (pb, cb)) = (normal(a), normal(b));
-    // G(x) = x Phi(x / s) + s phi(x / s)
-    let f = (d + 0.5) * ca + s * pa - (d - 0.5) * cb - s * pb;
-    (2.0 * f - 1.0, 2.0 * (ca - cb), 2.0 * (pa - pb) / s)
-}
-
-/// Channels of the joint fit (R, G, B; a gray image has one).
-pub(super) const NC: usize = 3;
-/// Lines per board axis whose offset is free.
-const NLINES: usize = 4;
 /// Parameter layout: the spot centre on the board (squares, 0 and 1), its shape on the board
 /// (`IQ`..: q11, q12, q22 in squares^-2), the edge blur `w1` (`IW`), the shading gradient
 /// (`IS`, 2), per channel `k` the even and odd square levels and the spot amplitude (levels,
@@ -122,8 +24,6 @@ const IO: usize = IK + 1;
 const NF: usize = IO + 4 * NLINES;
 /// Exponent of the spot's Gaussian beyond which it is taken as exactly 0 (`exp(-20.7)` = 1e-9).
 const G_CUT: f64 = 20.7;
-/// A pixel at or above this value is clipped: only "at least this" is known.
-const CLIP: f64 = 254.5;
 type Mat = SMatrix<f64, NF, NF>;
 type Par = SVector<f64, NF>;
 
@@ -132,44 +32,7 @@ type Par = SVector<f64, NF>;
 /// not in the window) held: their rows and columns cleared and the diagonal set to 1, so they
 /// stay where they are instead of taking a huge, meaningless step. Returns which were held.
 fn hold_unseen(jtj: &Mat, fixed: &[bool; NF]) -> (Mat, [bool; NF]) {
-    let mut a = *jtj;
-    let mut held = [false; NF];
-    for i in 0..NF {
-        let floor = if i < IW { 1e-12 } else { 1.0 };
-        if fixed[i] || jtj[(i, i)] < floor {
-            held[i] = true;
-            for j in 0..NF {
-                a[(i, j)] = 0.0;
-                a[(j, i)] = 0.0;
-            }
-            a[(i, i)] = 1.0;
-        }
-    }
-    (a, held)
-}
-
-/// One pixel of the full-model window.
-struct Px {
-    x: f64,
-    y: f64,
-    /// Values per channel (`nch` used).
-    v: [f64; NC],
-    /// Clipped at the top of the range: only "at least [`CLIP`]" is known.
-    clipped: [bool; NC],
-    /// Signed px distance to the nearest line along each board axis, before the line offsets.
-    t: [f64; 2],
-    /// +1 right of an even line.
-    sgn: [f64; 2],
-    /// Line slot of the offset parameter (`NLINES`: none).
-    slot: [usize; 2],
-    /// Unit normal (px) of the nearest line along each board axis (gradient of `t`).
-    n: [[f64; 2]; 2],
-    /// Board coordinates (squares) and their gradients (rows: d bx / d(x, y), d by / d(x, y)).
-    b: [f64; 2],
-    jb: [[f64; 2]; 2],
-    /// `4 f (1 - f)`, `f` the fractional position along the nearest line of each axis between
-    /// its two corners: the shape of the gap between the bent edge and its chord.
-    bend: [f64; 2],
+    hold(jtj, |i, d| fixed[i] || d < if i < IW { 1e-12 } else { 1.0 })
 }
 
 /// Cost and normal equations of the model at one parameter vector.
@@ -217,21 +80,7 @@ impl Model<'_> {
         let mut jv = [0.0; 24];
         let mut ji = [0usize; 24];
         for q in self.pts {
-            let mut s = [0.0; 2];
-            let mut ds_dd = [0.0; 2];
-            let mut ds_dw = [0.0; 2];
-            for a in 0..2 {
-                let off = if q.slot[a] < NLINES {
-                    p[IO + a * NLINES + q.slot[a]]
-                        + q.bend[a] * p[IO + (2 + a) * NLINES + q.slot[a]]
-                } else {
-                    0.0
-                };
-                let (pr, pd, pw) = edge_profile(q.t[a] - off, q.n[a], w1);
-                s[a] = q.sgn[a] * pr;
-                ds_dd[a] = q.sgn[a] * pd;
-                ds_dw[a] = q.sgn[a] * pw;
-            }
+            let (s, ds_dd, ds_dw) = q.profiles(p.as_slice(), IO, w1, true);
             let par = s[0] * s[1];
             let (ux, uy) = (q.x - self.xc, q.y - self.yc);
             let vsh = 1.0 + p[IS] * ux + p[IS + 1] * uy;
@@ -316,34 +165,16 @@ impl Model<'_> {
                         );
                     }
                 }
-                for i in 0..n {
-                    jtr[ji[i]] += jv[i] * res;
-                    let wi = wt * jv[i];
-                    for j in i..n {
-                        jtj[(ji[i], ji[j])] += wi * jv[j];
-                    }
-                }
+                add_row(&mut jtj, &mut jtr, &ji[..n], &jv[..n], res, wt);
             }
         }
-        let mut cost: f64 = per_ch.iter().sum();
         // priors on the line offsets (refined corners: ~0.05 px) and sagittas (lens bending of
-        // a square's edge: ~0.2 px), in units of the sensor noise (2 levels): without them the
-        // edge parameters of a spot on a black square trade with its faint white-square tails
-        for i in IO..NF {
-            let tau = if i < IO + 2 * NLINES { 0.05 } else { 0.2 };
-            let w = (2.0 / tau) * (2.0 / tau);
-            cost += w * p[i] * p[i];
-            if normal && jtj[(i, i)] >= 1.0 {
-                jtj[(i, i)] += w;
-                jtr[i] += w * p[i];
-            }
-        }
+        // a square's edge: ~0.2 px): without them the edge parameters of a spot on a black
+        // square trade with its faint white-square tails
+        let mut cost: f64 = per_ch.iter().sum();
+        line_priors(p, IO, &mut cost, normal.then_some((&mut jtj, &mut jtr)));
         if normal {
-            for i in 0..NF {
-                for j in 0..i {
-                    jtj[(i, j)] = jtj[(j, i)];
-                }
-            }
+            symmetrize(&mut jtj);
         }
         Eval {
             cost,
@@ -446,118 +277,10 @@ pub(super) fn fit_full(
     edge_w: f64,
 ) -> Option<FullFit> {
     let nch = chans.len().min(NC);
-    let chan = chans.first()?;
-    let x0 = (c[0] - r).ceil().max(0.0) as i64;
-    let x1 = (c[0] + r).floor().min(chan.w as f64 - 1.0) as i64;
-    let y0 = (c[1] - r).ceil().max(0.0) as i64;
-    let y1 = (c[1] + r).floor().min(chan.h as f64 - 1.0) as i64;
-    let mut raw = Vec::new();
-    let (mut kmin, mut kmax) = ([i64::MAX; 2], [i64::MIN; 2]);
-    for y in y0..=y1 {
-        for x in x0..=x1 {
-            if (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2) > r * r {
-                continue;
-            }
-            let Some(b) = grid.get(x, y) else { continue };
-            // local scale of the board coordinates (squares per px) by central differences
-            let mut g = [0.0f64; 2];
-            let mut nrm = [[0.0f64; 2]; 2];
-            let mut jb = [[0.0f64; 2]; 2];
-            for (a, gk) in g.iter_mut().enumerate() {
-                let d = |dx: i64, dy: i64| -> Option<f64> {
-                    let (p, m) = (grid.get(x + dx, y + dy)?, grid.get(x - dx, y - dy)?);
-                    Some(0.5 * (p[a] - m[a]) as f64)
-                };
-                let (gx, gy) = (
-                    d(1, 0)
-                        .or_else(|| {
-                            Some((grid.get(x + 1, y).or(grid.get(x - 1, y))?[a] - b[a]) as f64)
-                        })
-                        .unwrap_or(0.0),
-                    d(0, 1)
-                        .or_else(|| {
-                            Some((grid.get(x, y + 1).or(grid.get(x, y - 1))?[a] - b[a]) as f64)
-                        })
-                        .unwrap_or(0.0),
-                );
-                *gk = gx.hypot(gy);
-                jb[a] = [gx, gy];
-                if *gk > 0.0 {
-                    nrm[a] = [gx / *gk, gy / *gk];
-                }
-            }
-            if g[0] <= 0.0 || g[1] <= 0.0 {
-                continue;
-            }
-            let mut v = [0.0; NC];
-            for (k, vk) in v.iter_mut().enumerate().take(nch) {
-                *vk = chans[k].at(x as usize, y as usize) as f64;
-            }
-            let mut t = [0.0; 2];
-            let mut sgn = [0.0; 2];
-            let mut k = [0i64; 2];
-            for a in 0..2 {
-                let bk = b[a] as f64;
-                let kk = bk.round();
-                k[a] = kk as i64;
-                t[a] = (bk - kk) / g[a];
-                sgn[a] = if k[a].rem_euclid(2) == 0 { 1.0 } else { -1.0 };
-                kmin[a] = kmin[a].min(k[a]);
-                kmax[a] = kmax[a].max(k[a]);
-            }
-            raw.push((
-                x as f64,
-                y as f64,
-                v,
-                t,
-                sgn,
-                k,
-                nrm,
-                [b[0] as f64, b[1] as f64],
-                jb,
-            ));
-        }
-    }
-    if raw.len() < 30 {
-        return None;
-    }
-    let pts: Vec<Px> = raw
-        .into_iter()
-        .map(|(x, y, v, t, sgn, k, n, b, jb)| Px {
-            x,
-            y,
-            v,
-            clipped: [0, 1, 2].map(|i| i < nch && v[i] >= CLIP),
-            t,
-            sgn,
-            slot: [0, 1].map(|a| ((k[a] - kmin[a]) as usize).min(NLINES)),
-            n,
-            b,
-            jb,
-            bend: [1, 0].map(|o| {
-                let f = b[o] - b[o].floor();
-                4.0 * f * (1.0 - f)
-            }),
-        })
-        .collect();
+    let pts = window(chans, nch, grid, c, r)?;
     let saturated = pts.iter().filter(|q| q.clipped.iter().any(|&c| c)).count();
-    let near = |bp: [f64; 2], by_board: bool| -> Option<&Px> {
-        let d = |u: &Px| {
-            if by_board {
-                (u.b[0] - bp[0]).hypot(u.b[1] - bp[1])
-            } else {
-                (u.x - bp[0]).hypot(u.y - bp[1])
-            }
-        };
-        pts.iter().min_by(|u, w| d(u).total_cmp(&d(w)))
-    };
-    let jac = |q: &Px| Matrix2::new(q.jb[0][0], q.jb[0][1], q.jb[1][0], q.jb[1][1]);
-    let q0 = near([p6[0], p6[1]], false)?;
-    let j0 = jac(q0);
-    let j0i = j0.try_inverse()?;
-    let b0 = Vector2::new(q0.b[0], q0.b[1]) + j0 * Vector2::new(p6[0] - q0.x, p6[1] - q0.y);
-    let qpx = Matrix2::new(p6[3], p6[4], p6[4], p6[5]);
-    let qb = j0i.transpose() * qpx * j0i;
+    let (b0, qb) = to_board(&pts, p6)?;
+    let q0 = super::window::nearest(&pts, [p6[0], p6[1]], false)?;
     let mut p = Par::zeros();
     p[0] = b0[0];
     p[1] = b0[1];
@@ -653,11 +376,9 @@ pub(super) fn fit_full(
     if !p.iter().all(|v| v.is_finite()) {
         return None;
     }
-    let qn = near([p[0], p[1]], true)?;
-    let jn = jac(qn);
-    let jni = jn.try_inverse()?;
-    let cpx = Vector2::new(qn.x, qn.y) + jni * Vector2::new(p[0] - qn.b[0], p[1] - qn.b[1]);
-    let qpx = jn.transpose() * Matrix2::new(p[IQ], p[IQ + 1], p[IQ + 1], p[IQ + 2]) * jn;
+    let qb = Matrix2::new(p[IQ], p[IQ + 1], p[IQ + 1], p[IQ + 2]);
+    let (cpx, qpx, jni) = to_pixels(&pts, [p[0], p[1]], qb)?;
+    let sigma_sq = board_sigma(&qpx, &jni, 2.0 * p[IW] + 1.0 / 12.0);
     // covariance of the fit at the solution: sigma^2 (J^T W J)^-1 with the noise sigma estimated
     // from the window's own unclipped residuals, the censored pixels weighted by their
     // information `lambda (lambda - z)` (a clipped core carries little), the parameters the
@@ -715,24 +436,15 @@ pub(super) fn fit_full(
         0.0
     };
     Some(FullFit {
-        p: SVector::<f64, 6>::from_column_slice(&[
-            cpx[0],
-            cpx[1],
-            rel,
-            qpx[(0, 0)],
-            0.5 * (qpx[(0, 1)] + qpx[(1, 0)]),
-            qpx[(1, 1)],
-        ]),
+        p: spot6(&cpx, rel, &qpx),
         saturated,
-        cov: [
-            [cov_px[(0, 0)], 0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)])],
-            [0.5 * (cov_px[(0, 1)] + cov_px[(1, 0)]), cov_px[(1, 1)]],
-        ],
+        cov: sym2(&cov_px),
         t,
         noise: s2.sqrt(),
         colour,
         colour_sd,
         rss_ch: ev.rss_ch,
+        sigma_sq,
     })
 }
 
@@ -752,4 +464,6 @@ pub(super) struct FullFit {
     pub(super) colour_sd: [f64; NC],
     /// Sum of squared residuals of the unclipped pixels per channel (levels^2).
     pub(super) rss_ch: [f64; NC],
+    /// Geometric-mean sigma of the spot on the board without the blur (squares; NaN unknown).
+    pub(super) sigma_sq: f64,
 }
