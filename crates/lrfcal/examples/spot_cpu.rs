@@ -1,4 +1,5 @@
-//! CPU time of the spot detector alone (coarse search, fine fit, both), one thread, on the 8
+//! CPU time of the spot detector alone (coarse search, fine fit, both; the fit split by stage
+//! with `spot::take_stage_seconds`), one thread, on the 8
 //! rendered views of each image size of `tests/detect_accuracy.rs` (corners from
 //! `detect_image` beforehand): `cargo run --release -p lrfcal --example spot_cpu [reps]`.
 //! Also prints the candidate SNR per view and, for the same views rendered without a spot, what
@@ -60,6 +61,7 @@ fn main() {
             }
             let t_search = (cpu_seconds() - c0) * 1e3 / n;
             let c0 = cpu_seconds();
+            spot::take_stage_seconds();
             for _ in 0..reps {
                 for ((p, (im, c, w)), cand) in planes.iter().zip(&data).zip(&cands) {
                     if let Some(cand) = cand {
@@ -71,6 +73,10 @@ fn main() {
                 }
             }
             let t_fit = (cpu_seconds() - c0) * 1e3 / n;
+            // the fit's CPU time split by the wall-time shares of its stages
+            let st = spot::take_stage_seconds();
+            let tot: f64 = st.iter().sum::<f64>().max(1e-12);
+            let share = st.map(|v| t_fit * v / tot);
             let snrs: Vec<String> = cands
                 .iter()
                 .map(|c| c.map_or("-".into(), |c| format!("{:.1}", c.snr)))
@@ -80,8 +86,13 @@ fn main() {
                 snrs.join(" ")
             );
             println!(
-                "{name}: spot search {t_search:.3} ms, fit {t_fit:.3} ms CPU per image ({} of 8 found)",
-                cands.iter().flatten().count()
+                "{name}: spot search {t_search:.3} ms, fit {t_fit:.3} ms CPU per image ({} of 8 found), search + fit {:.3} ms",
+                cands.iter().flatten().count(),
+                t_search + t_fit
+            );
+            println!(
+                "{name}: fit stages (ms): edge-free {:.3}, single-channel full model {:.3}, joint full model {:.3}, rest {:.3}",
+                share[0], share[1], share[2], share[3]
             );
         }
     });

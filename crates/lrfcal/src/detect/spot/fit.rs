@@ -9,6 +9,31 @@ use crate::detect::imgops::Plane;
 use crate::obs::Board;
 use nalgebra::{SMatrix, SVector};
 
+thread_local! {
+    /// Wall seconds per stage of [`fit`] on this thread (see [`take_stage_seconds`]).
+    static STAGES: std::cell::Cell<[f64; 4]> = const { std::cell::Cell::new([0.0; 4]) };
+}
+
+/// Wall seconds this thread spent in the stages of [`fit`] since the last call (then reset):
+/// the edge-free fit (with the glare refit), the single-channel full model (`model_mult`), the
+/// joint full model (`model`, both albedo mixes and the no-spot refit), the rest. For the
+/// per-stage shares of `examples/spot_cpu.rs`.
+pub fn take_stage_seconds() -> [f64; 4] {
+    STAGES.with(|s| s.replace([0.0; 4]))
+}
+
+/// Adds the time since `*t` to stage `k` and restarts `*t`.
+fn lap(t: &mut std::time::Instant, k: usize) {
+    let now = std::time::Instant::now();
+    let dt = (now - *t).as_secs_f64();
+    *t = now;
+    STAGES.with(|s| {
+        let mut a = s.get();
+        a[k] += dt;
+        s.set(a);
+    });
+}
+
 /// Largest sigma (mm) on the board of a laser spot, its blur taken out ([`Spot::sigma_mm`]):
 /// the spots of the study are 0.5-3 mm, glare is broader (>= 4.5 mm in the study); the same as
 /// the default `SpotParams::max_sigma_mm`, which `detect` applies to the blurred size.
@@ -31,6 +56,7 @@ pub fn fit(
     if corners.len() != cols * rows || cols < 2 || rows < 2 {
         return None;
     }
+    let mut clock = std::time::Instant::now();
     let peak = cand.peak;
     let [le, lo] = cand.levels;
     let mut sigma0 = 2.5;
@@ -151,6 +177,7 @@ pub fn fit(
         }
         ok
     };
+    lap(&mut clock, 0);
     if ok && p[2] > 0.0 && (0.3..60.0).contains(&sigma0) {
         // full model on the whole window, edge bands included (see `fit_full`)
         let rw = (4.0 * sigma0).clamp(6.0, 40.0);
@@ -182,8 +209,10 @@ pub fn fit(
             // main's decision path, unchanged: the single-channel model of `model_mult` (light
             // scaling with the printed albedo) on the searched channel, its amplitude's t
             // statistic the score (the edge-free fit's when it fails)
+            lap(&mut clock, 3);
             let ffm =
                 fit_full_mult(chan, &grid, c, rw, &p, [le, lo], edge_w).filter(|m| gate(&m.p));
+            lap(&mut clock, 1);
             let main_score = ffm
                 .as_ref()
                 .map(|m| m.t)
@@ -191,6 +220,7 @@ pub fn fit(
                 .unwrap_or(0.0)
                 .max(0.0);
             let ffj = fit_full(joint, &grid, c, rw, &p, sig, edge_w).filter(|f| gate(&f.p));
+            lap(&mut clock, 2);
             // the joint fit's channel that is the searched one (`None`: the searched channel
             // is a mix, e.g. luminance for an infrared laser on a colour image)
             let same = |k: usize| {
@@ -255,6 +285,7 @@ pub fn fit(
     {
         return None;
     }
+    lap(&mut clock, 3);
     let snr = cand.snr;
     let confidence = (1.0 - (-(snr / 10.0).powi(2)).exp()).clamp(0.0, 1.0);
     Some(Spot {

@@ -29,6 +29,9 @@
 //!    [`threshold`]. The smaller of the two keeps every decision at most as permissive as
 //!    main's on the same candidate. The fit's centre covariance (px^2) is [`Spot::cov`]
 //!    (censored pixels carry little information, so a clipped spot gets a larger one).
+//! 5. Glare is "no spot" by its shape: a blob whose sigma on the board with the blur taken out
+//!    ([`Spot::sigma_mm`]) exceeds [`LASER_MAX_MM`], in the fit or (mono images, where no
+//!    colour tells glare apart) in an edge-free refit on a window three times wider, scores 0.
 //!
 //! Measured numbers (renders, the real spot-free photos, CPU): docs/spot.md.
 
@@ -41,7 +44,7 @@ mod search;
 mod window;
 
 pub use decide::threshold;
-pub use fit::{fit, LASER_MAX_MM};
+pub use fit::{fit, take_stage_seconds, LASER_MAX_MM};
 pub use search::{search, search_with};
 
 use super::imgops::Plane;

@@ -203,6 +203,8 @@ pub(super) fn fit_full(
             (cost, jtj, jtr)
         };
     let (mut c0, mut jtj, mut jtr) = accumulate(&p, true);
+    // the residual sum and count at `p` (the last trial may have been rejected)
+    let mut fit_at_p = (data_fit.get(), centre_level.get());
     let mut lambda = 1e-3;
     for _ in 0..15 {
         let mut done = false;
@@ -235,6 +237,7 @@ pub(super) fn fit_full(
                 // board units: 3e-4 squares is < 0.02 px on 50 px squares
                 done = step[0].abs() < 3e-4 && step[1].abs() < 3e-4;
                 p = np;
+                fit_at_p = (data_fit.get(), centre_level.get());
                 c0 = c1;
                 jtj = j1;
                 jtr = r1;
@@ -256,8 +259,8 @@ pub(super) fn fit_full(
     // from the window's own residuals (model misfit inflates it, so a corner or an edge the
     // checker model does not quite reproduce cannot pass for a spot), the parameters the
     // window does not see held; a censored pixel above the model adds no information
-    let (_, jtj, _) = accumulate(&p, true);
-    let (rss, used) = data_fit.get();
+    // (`jtj` is that of the accepted `p`)
+    let ((rss, used), lc) = fit_at_p;
     let (a, held) = hold_unseen(&jtj);
     let nfree = held.iter().filter(|h| !**h).count();
     if used <= nfree + 5 {
@@ -268,7 +271,6 @@ pub(super) fn fit_full(
     let cov_b = Matrix2::new(ai[(0, 0)], ai[(0, 1)], ai[(1, 0)], ai[(1, 1)]) * s2;
     let cov_px = jni * cov_b * jni.transpose();
     // amplitude at the centre in levels, `A = a m_c`, and its sd by the delta method
-    let lc = centre_level.get();
     let mc = p[NK] * lc + (1.0 - p[NK]) * lw;
     let ga = [mc, p[2] * (lc - lw)];
     let var_a = s2

@@ -400,3 +400,25 @@ pub(super) fn symmetrize<const N: usize>(jtj: &mut SMatrix<f64, N, N>) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn board_sigma_takes_the_blur_out() {
+        // a spot of 3 px sigma blurred by 1.5 px, 20 px per square, foreshortened 2:1 along y
+        let (s, b) = (3.0f64, 1.5f64);
+        let jni = Matrix2::new(20.0, 0.0, 0.0, 10.0);
+        // on the board: sigma 3/20 squares in x, 3/10 in y before blur; in px: 3 and 3
+        let c = Matrix2::new(s * s + b * b, 0.0, 0.0, s * s + b * b);
+        let q = c.try_inverse().expect("invertible");
+        let got = board_sigma(&q, &jni, b * b);
+        let want = ((s / 20.0) * (s / 10.0)).sqrt();
+        assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+        // all blur: no spot size left
+        assert!(board_sigma(&q, &jni, s * s + b * b).abs() < 1e-9);
+        // blurred less than the fit says: the spot is larger than the blur-free one
+        assert!(board_sigma(&q, &jni, 0.0) > want);
+    }
+}
