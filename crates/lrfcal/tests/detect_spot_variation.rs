@@ -144,7 +144,7 @@ fn opencv_left_has_no_spot() {
         return;
     };
     let f = spot_common::false_spots(&dir).expect("dataset");
-    assert!(f.boards >= 12, "{} boards", f.boards);
+    assert!(f.boards >= 12, "{} boards of {} views", f.boards, f.views);
     assert!(f.spots.is_empty(), "false spots in {:?}", f.spots);
 }
 

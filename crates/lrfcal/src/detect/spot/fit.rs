@@ -80,17 +80,7 @@ pub fn fit(
     let ok = {
         let rw = (4.0 * sigma0).clamp(6.0, 40.0);
         let c = [p[0], p[1]];
-        let region = [
-            (c[0] - rw).ceil().max(0.0) as usize,
-            (c[1] - rw).ceil().max(0.0) as usize,
-            ((c[0] + rw).floor().max(0.0) as usize).min(chan.w - 1),
-            ((c[1] + rw).floor().max(0.0) as usize).min(chan.h - 1),
-        ];
-        if region[0] >= region[2] || region[1] >= region[3] {
-            return None;
-        }
-        let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
-        let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
+        let grid = grid_around(board, corners, c, rw, [chan.w, chan.h])?;
         // the channel the candidate was found in: the laser's, or the mean of R, G and B
         // (clipped where any of them is)
         let summed = |x: usize, y: usize| {
@@ -109,17 +99,21 @@ pub fn fit(
         } else {
             &single
         };
-        let pts = spot_window(
-            get,
-            [chan.w, chan.h],
-            c,
-            rw,
-            &grid,
-            edge_w,
-            [le, lo],
-            &mut saturated,
-            f64::INFINITY,
-        );
+        // the window of radius `r` (every other pixel beyond `sparse`), its clipped pixels
+        let window = |r: f64, grid: &Coords, sparse: f64, sat: &mut usize| {
+            spot_window(
+                get,
+                [chan.w, chan.h],
+                c,
+                r,
+                grid,
+                edge_w,
+                [le, lo],
+                sat,
+                sparse,
+            )
+        };
+        let pts = window(rw, &grid, f64::INFINITY, &mut saturated);
         if pts.len() < 10 {
             return None;
         }
@@ -137,29 +131,8 @@ pub fn fit(
             // its size while glare grows towards its own
             if chans.len() < 3 && ok {
                 let rb = (3.0 * rw).clamp(18.0, 48.0);
-                let b0 = [
-                    (c[0] - rb).ceil().max(0.0) as usize,
-                    (c[1] - rb).ceil().max(0.0) as usize,
-                ];
-                let b1 = [
-                    ((c[0] + rb).floor().max(0.0) as usize).min(chan.w - 1),
-                    ((c[1] + rb).floor().max(0.0) as usize).min(chan.h - 1),
-                ];
-                if b0[0] < b1[0] && b0[1] < b1[1] {
-                    let size = [b1[0] - b0[0] + 1, b1[1] - b0[1] + 1];
-                    let big = Coords::new(corners, cols, rows, b0, size, 1, 0.0);
-                    let mut sat = 0;
-                    let pts = spot_window(
-                        get,
-                        [chan.w, chan.h],
-                        c,
-                        rb,
-                        &big,
-                        edge_w,
-                        [le, lo],
-                        &mut sat,
-                        rw,
-                    );
+                if let Some(big) = grid_around(board, corners, c, rb, [chan.w, chan.h]) {
+                    let pts = window(rb, &big, rw, &mut 0);
                     let mut pb = p;
                     let cell = big
                         .get(c[0].round() as i64, c[1].round() as i64)
@@ -182,15 +155,7 @@ pub fn fit(
         // full model on the whole window, edge bands included (see `fit_full`)
         let rw = (4.0 * sigma0).clamp(6.0, 40.0);
         let c = [p[0], p[1]];
-        let region = [
-            (c[0] - rw - 1.0).ceil().max(0.0) as usize,
-            (c[1] - rw - 1.0).ceil().max(0.0) as usize,
-            ((c[0] + rw + 1.0).floor().max(0.0) as usize).min(chan.w - 1),
-            ((c[1] + rw + 1.0).floor().max(0.0) as usize).min(chan.h - 1),
-        ];
-        if region[0] < region[2] && region[1] < region[3] {
-            let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
-            let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
+        if let Some(grid) = grid_around(board, corners, c, rw + 1.0, [chan.w, chan.h]) {
             let joint = if chans.is_empty() {
                 std::slice::from_ref(chan)
             } else {
@@ -308,6 +273,32 @@ pub fn fit(
         colour_sd: colour.map(|c| c.1),
         cells: cand.cells,
     })
+}
+
+/// The board coordinates (`Coords`, stride 1) of the pixels within `r` of `c` (a square
+/// clipped to the image `wh`); `None` when that is empty.
+fn grid_around(
+    board: &Board,
+    corners: &[[f64; 2]],
+    c: [f64; 2],
+    r: f64,
+    wh: [usize; 2],
+) -> Option<Coords> {
+    let lo = [
+        (c[0] - r).ceil().max(0.0) as usize,
+        (c[1] - r).ceil().max(0.0) as usize,
+    ];
+    let hi = [
+        ((c[0] + r).floor().max(0.0) as usize).min(wh[0] - 1),
+        ((c[1] + r).floor().max(0.0) as usize).min(wh[1] - 1),
+    ];
+    if lo[0] >= hi[0] || lo[1] >= hi[1] {
+        return None;
+    }
+    let size = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
+    Some(Coords::new(
+        corners, board.cols, board.rows, lo, size, 1, 0.0,
+    ))
 }
 
 /// Pixels (x, y, value, predicted albedo level) of the fit window; `get` gives a pixel's value
