@@ -9,6 +9,36 @@ use crate::detect::imgops::Plane;
 use crate::obs::Board;
 use nalgebra::{SMatrix, SVector};
 
+thread_local! {
+    /// Wall seconds per stage of [`fit`] on this thread (see [`take_stage_seconds`]).
+    static STAGES: std::cell::Cell<[f64; 4]> = const { std::cell::Cell::new([0.0; 4]) };
+}
+
+/// Wall seconds this thread spent in the stages of [`fit`] since the last call (then reset):
+/// the edge-free fit (with the glare refit), the single-channel full model (`model_mult`), the
+/// joint full model (`model`, both albedo mixes and the no-spot refit), the rest. For the
+/// per-stage shares of `examples/spot_cpu.rs`.
+pub fn take_stage_seconds() -> [f64; 4] {
+    STAGES.with(|s| s.replace([0.0; 4]))
+}
+
+/// Adds the time since `*t` to stage `k` and restarts `*t`.
+fn lap(t: &mut std::time::Instant, k: usize) {
+    let now = std::time::Instant::now();
+    let dt = (now - *t).as_secs_f64();
+    *t = now;
+    STAGES.with(|s| {
+        let mut a = s.get();
+        a[k] += dt;
+        s.set(a);
+    });
+}
+
+/// Largest sigma (mm) on the board of a laser spot, its blur taken out ([`Spot::sigma_mm`]):
+/// the spots of the study are 0.5-3 mm, glare is broader (>= 4.5 mm in the study); the same as
+/// the default `SpotParams::max_sigma_mm`, which `detect` applies to the blurred size.
+pub const LASER_MAX_MM: f64 = 4.0;
+
 /// Fine fit (step 3 of the module docs) around a [`Candidate`], with the given corners (the
 /// albedo prediction uses them, so corners refined again near the spot improve it): the
 /// edge-free fit on `chan` (the channel searched), then the full model on every channel of
@@ -26,6 +56,7 @@ pub fn fit(
     if corners.len() != cols * rows || cols < 2 || rows < 2 {
         return None;
     }
+    let mut clock = std::time::Instant::now();
     let peak = cand.peak;
     let [le, lo] = cand.levels;
     let mut sigma0 = 2.5;
@@ -41,58 +72,48 @@ pub fn fit(
     let mut full = None;
     let mut colour = None;
     let mut edge_free = None;
+    let mut sigma_mm = f64::NAN;
+    // the edge-free fit's board sigma (mm) on the wider window (NaN: not tried)
+    let mut broad_mm = f64::NAN;
     // one pass away from the edges for the size (a second one changed nothing measurable once
     // the full model follows)
     let ok = {
         let rw = (4.0 * sigma0).clamp(6.0, 40.0);
         let c = [p[0], p[1]];
-        let region = [
-            (c[0] - rw).ceil().max(0.0) as usize,
-            (c[1] - rw).ceil().max(0.0) as usize,
-            ((c[0] + rw).floor().max(0.0) as usize).min(chan.w - 1),
-            ((c[1] + rw).floor().max(0.0) as usize).min(chan.h - 1),
-        ];
-        if region[0] >= region[2] || region[1] >= region[3] {
-            return None;
-        }
-        let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
-        let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
+        let grid = grid_around(board, corners, c, rw, [chan.w, chan.h])?;
         // the channel the candidate was found in: the laser's, or the mean of R, G and B
         // (clipped where any of them is)
-        let pts = if cand.summed && chans.len() >= 3 {
-            let get = |x: usize, y: usize| {
-                let v = [0, 1, 2].map(|k| chans[k].at(x, y));
-                (
-                    f64::from(v[0] + v[1] + v[2]) / 3.0,
-                    v.iter().any(|&u| u >= 253.0),
-                )
-            };
-            spot_window(
-                get,
-                [chan.w, chan.h],
-                c,
-                rw,
-                &grid,
-                edge_w,
-                [le, lo],
-                &mut saturated,
-            )
-        } else {
-            let get = |x: usize, y: usize| {
-                let v = chan.at(x, y);
-                (f64::from(v), v >= 253.0)
-            };
-            spot_window(
-                get,
-                [chan.w, chan.h],
-                c,
-                rw,
-                &grid,
-                edge_w,
-                [le, lo],
-                &mut saturated,
+        let summed = |x: usize, y: usize| {
+            let v = [0, 1, 2].map(|k| chans[k].at(x, y));
+            (
+                f64::from(v[0] + v[1] + v[2]) / 3.0,
+                v.iter().any(|&u| u >= 253.0),
             )
         };
+        let single = |x: usize, y: usize| {
+            let v = chan.at(x, y);
+            (f64::from(v), v >= 253.0)
+        };
+        let get: &dyn Fn(usize, usize) -> (f64, bool) = if cand.summed && chans.len() >= 3 {
+            &summed
+        } else {
+            &single
+        };
+        // the window of radius `r` (every other pixel beyond `sparse`), its clipped pixels
+        let window = |r: f64, grid: &Coords, sparse: f64, sat: &mut usize| {
+            spot_window(
+                get,
+                [chan.w, chan.h],
+                c,
+                r,
+                grid,
+                edge_w,
+                [le, lo],
+                sat,
+                sparse,
+            )
+        };
+        let pts = window(rw, &grid, f64::INFINITY, &mut saturated);
         if pts.len() < 10 {
             return None;
         }
@@ -104,22 +125,37 @@ pub fn fit(
             }
             sigma0 = det.powf(-0.25);
             edge_free = gauss_score(&pts, &p, le - lo);
+            // "no spot" also covers glare, broader on the board than the laser's spot: on a
+            // mono image (a colour one has the colour test) the spot is refitted on a window
+            // three times wider (every other pixel beyond the first window), where a spot keeps
+            // its size while glare grows towards its own
+            if chans.len() < 3 && ok {
+                let rb = (3.0 * rw).clamp(18.0, 48.0);
+                if let Some(big) = grid_around(board, corners, c, rb, [chan.w, chan.h]) {
+                    let pts = window(rb, &big, rw, &mut 0);
+                    let mut pb = p;
+                    let cell = big
+                        .get(c[0].round() as i64, c[1].round() as i64)
+                        .map_or(f64::NAN, |b| f64::from(b[2]));
+                    if pts.len() >= 30 && fit_gauss(&pts, &mut pb) && pb[2] > 0.0 {
+                        let det = pb[3] * pb[5] - pb[4] * pb[4];
+                        if det > 0.0 && pb[3] > 0.0 {
+                            let s2 = det.powf(-0.5) - (0.8 * edge_w).powi(2);
+                            let mm = s2.max(0.0).sqrt() / cell * board.square_mm;
+                            broad_mm = mm;
+                        }
+                    }
+                }
+            }
         }
         ok
     };
+    lap(&mut clock, 0);
     if ok && p[2] > 0.0 && (0.3..60.0).contains(&sigma0) {
         // full model on the whole window, edge bands included (see `fit_full`)
         let rw = (4.0 * sigma0).clamp(6.0, 40.0);
         let c = [p[0], p[1]];
-        let region = [
-            (c[0] - rw - 1.0).ceil().max(0.0) as usize,
-            (c[1] - rw - 1.0).ceil().max(0.0) as usize,
-            ((c[0] + rw + 1.0).floor().max(0.0) as usize).min(chan.w - 1),
-            ((c[1] + rw + 1.0).floor().max(0.0) as usize).min(chan.h - 1),
-        ];
-        if region[0] < region[2] && region[1] < region[3] {
-            let size = [region[2] - region[0] + 1, region[3] - region[1] + 1];
-            let grid = Coords::new(corners, cols, rows, [region[0], region[1]], size, 1, 0.0);
+        if let Some(grid) = grid_around(board, corners, c, rw + 1.0, [chan.w, chan.h]) {
             let joint = if chans.is_empty() {
                 std::slice::from_ref(chan)
             } else {
@@ -138,8 +174,10 @@ pub fn fit(
             // main's decision path, unchanged: the single-channel model of `model_mult` (light
             // scaling with the printed albedo) on the searched channel, its amplitude's t
             // statistic the score (the edge-free fit's when it fails)
+            lap(&mut clock, 3);
             let ffm =
                 fit_full_mult(chan, &grid, c, rw, &p, [le, lo], edge_w).filter(|m| gate(&m.p));
+            lap(&mut clock, 1);
             let main_score = ffm
                 .as_ref()
                 .map(|m| m.t)
@@ -147,6 +185,7 @@ pub fn fit(
                 .unwrap_or(0.0)
                 .max(0.0);
             let ffj = fit_full(joint, &grid, c, rw, &p, sig, edge_w).filter(|f| gate(&f.p));
+            lap(&mut clock, 2);
             // the joint fit's channel that is the searched one (`None`: the searched channel
             // is a mix, e.g. luminance for an infrared laser on a colour image)
             let same = |k: usize| {
@@ -176,13 +215,28 @@ pub fn fit(
                     // alone, with its two albedo mixes, passed board corners and halos of the
                     // real opencv-left photos (4 of 14) that main's amplitude test rejects; the
                     // smaller of the two keeps every decision at most as permissive as main's
-                    full = Some((cov, ff.t.min(main_score), ff.noise));
+                    // "no spot" also covers glare: a blob larger on the board than the
+                    // laser's spot (its size with the blur taken out) is not the laser,
+                    // whatever its likelihood ratio
+                    sigma_mm = ff.sigma_sq * board.square_mm;
+                    let t = if sigma_mm > LASER_MAX_MM {
+                        0.0
+                    } else {
+                        ff.t.min(main_score)
+                    };
+                    full = Some((cov, t, ff.noise));
                     colour = Some((ff.colour, ff.colour_sd));
                 }
                 (None, Some(m)) => {
                     p = m.p;
                     sigma0 = (m.p[3] * m.p[5] - m.p[4] * m.p[4]).powf(-0.25);
-                    full = Some((m.cov, main_score, m.noise));
+                    sigma_mm = m.sigma_sq * board.square_mm;
+                    let t = if sigma_mm > LASER_MAX_MM {
+                        0.0
+                    } else {
+                        main_score
+                    };
+                    full = Some((m.cov, t, m.noise));
                 }
                 (None, None) => {}
             }
@@ -196,6 +250,7 @@ pub fn fit(
     {
         return None;
     }
+    lap(&mut clock, 3);
     let snr = cand.snr;
     let confidence = (1.0 - (-(snr / 10.0).powi(2)).exp()).clamp(0.0, 1.0);
     Some(Spot {
@@ -207,12 +262,43 @@ pub fn fit(
         q: [p[3], p[4], p[5]],
         amplitude: p[2],
         cov: full.or(edge_free).map(|f| f.0),
-        score: full.or(edge_free).map_or(0.0, |f| f.1),
+        score: if broad_mm > LASER_MAX_MM {
+            0.0
+        } else {
+            full.or(edge_free).map_or(0.0, |f| f.1)
+        },
         noise: full.or(edge_free).map_or(f64::NAN, |f| f.2),
+        sigma_mm,
         colour: colour.map(|c| c.0),
         colour_sd: colour.map(|c| c.1),
         cells: cand.cells,
     })
+}
+
+/// The board coordinates (`Coords`, stride 1) of the pixels within `r` of `c` (a square
+/// clipped to the image `wh`); `None` when that is empty.
+fn grid_around(
+    board: &Board,
+    corners: &[[f64; 2]],
+    c: [f64; 2],
+    r: f64,
+    wh: [usize; 2],
+) -> Option<Coords> {
+    let lo = [
+        (c[0] - r).ceil().max(0.0) as usize,
+        (c[1] - r).ceil().max(0.0) as usize,
+    ];
+    let hi = [
+        ((c[0] + r).floor().max(0.0) as usize).min(wh[0] - 1),
+        ((c[1] + r).floor().max(0.0) as usize).min(wh[1] - 1),
+    ];
+    if lo[0] >= hi[0] || lo[1] >= hi[1] {
+        return None;
+    }
+    let size = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
+    Some(Coords::new(
+        corners, board.cols, board.rows, lo, size, 1, 0.0,
+    ))
 }
 
 /// Pixels (x, y, value, predicted albedo level) of the fit window; `get` gives a pixel's value
@@ -227,6 +313,7 @@ fn spot_window(
     edge_w: f64,
     [le, lo]: [f64; 2],
     saturated: &mut usize,
+    sparse_beyond: f64,
 ) -> Vec<[f64; 4]> {
     *saturated = 0;
     let x0 = (c[0] - r).ceil().max(0.0) as i64;
@@ -237,7 +324,8 @@ fn spot_window(
     let mut out = Vec::new();
     for y in y0..=y1 {
         for x in x0..=x1 {
-            if (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2) > r * r {
+            let d2 = (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2);
+            if d2 > r * r || (d2 > sparse_beyond * sparse_beyond && (x | y) & 1 == 1) {
                 continue;
             }
             let (v, clipped) = get(x as usize, y as usize);
