@@ -1,35 +1,25 @@
 //! `lrfcal calibrate`: observations (or a dataset folder) -> result JSON + summary, for every
 //! laser kind (`--lrf 1d|2d|3d`; default: a scanner when the dataset folder has `scans/`).
 
-use crate::flags::{BootstrapArgs, CalibFlags, InputArgs, ScanFlags};
+use crate::flags::RunArgs;
 use crate::fsutil::{write_json, write_noted};
 use crate::input;
 use anyhow::{Context, Result};
 use lrfcal::report::text::scanner_summary;
 use lrfcal::validate::BootstrapReport;
-use lrfcal::Options;
 use std::path::PathBuf;
 
 /// Arguments of `lrfcal calibrate`.
 #[derive(clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    pub input: InputArgs,
-    /// Result JSON to write.
-    #[arg(short, long)]
-    pub output: Option<PathBuf>,
+    pub run: RunArgs,
     /// Also write the self-contained HTML report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
     /// Also write the observations here (detected from the dataset; a scanner's with its scans).
     #[arg(long)]
     pub save_observations: Option<PathBuf>,
-    #[command(flatten)]
-    pub flags: CalibFlags,
-    #[command(flatten)]
-    pub scan: ScanFlags,
-    #[command(flatten)]
-    pub boot: BootstrapArgs,
     /// Options of a bag given as DATASET (imported to a temporary folder first).
     #[command(flatten)]
     pub bag: crate::import_cmd::BagFlags,
@@ -37,43 +27,28 @@ pub struct Args {
 
 pub fn run(mut a: Args) -> Result<()> {
     // a bag (ROS 1 / ROS 2) as DATASET: import it to a temporary folder, then go on with that
-    let bag_dir = match &a.input.dataset {
+    let bag_dir = match &a.run.input.dataset {
         Some(d) => crate::import_cmd::dataset_of_bag(d, &a.bag)?,
         None => None,
     };
     if let Some(t) = &bag_dir {
-        a.input.dataset = Some(t.0.clone());
+        a.run.input.dataset = Some(t.0.clone());
     }
-    if a.input.scanning(&a.scan) {
+    if a.run.input.scanning(&a.run.scan) {
         return run_scanner(&a);
     }
-    let opts = a.flags.options()?;
-    let (obs, routine) = input::beam_noted(a.input.source(), &a.flags)?;
+    let opts = a.run.flags.options()?;
+    let (obs, routine) = input::beam_noted(a.run.input.source(), &a.run.flags)?;
     // --range-model auto: the library chooses none / scale before testing ranges for outliers
     let mut cal = lrfcal::calibrate(&obs, &opts).context("calibration failed")?;
     lrfcal::error::merge_routine(&mut cal.routine, routine);
-    let opts = Options {
-        range_model: cal
-            .laser
-            .as_ref()
-            .map_or(opts.range_model, |l| l.range_model),
-        range_model_auto: false,
-        ..opts
-    };
-    let boot = match a.boot.options() {
-        Some(b) => {
-            let r = crate::ui::counted(b.samples, "bootstrap", |done| {
-                lrfcal::validate::bootstrap_with_progress(&obs, &opts, &cal, &b, done)
+    let boot = match a.run.boot.options()? {
+        Some(b) => Some(
+            crate::ui::counted(b.samples, "bootstrap", |done| {
+                lrfcal::settings::bootstrap_beam(&obs, &opts, &mut cal, &b, done)
             })
-            .context("bootstrap failed")?;
-            cal.warnings.extend(
-                r.warnings
-                    .iter()
-                    .cloned()
-                    .map(lrfcal::calib::Warning::global),
-            );
-            Some(r)
-        }
+            .context("bootstrap failed")?,
+        ),
         None => None,
     };
     print!("{}", cal.summary());
@@ -92,11 +67,11 @@ fn write_outputs(
 ) -> Result<()> {
     if let Some(r) = boot {
         print!("{}", r.table());
-        if let Some(o) = &a.output {
+        if let Some(o) = &a.run.output {
             write_json(&o.with_extension("bootstrap.json"), r)?;
         }
     }
-    if let Some(o) = &a.output {
+    if let Some(o) = &a.run.output {
         write_json(o, cal)?;
     }
     if let Some(o) = &a.save_observations {
@@ -112,9 +87,13 @@ fn write_outputs(
 /// ([`lrfcal::lrf::calibrate_scans`]); with `--bootstrap N`, the bootstrap of the extrinsic over
 /// views on the board points segmented once ([`lrfcal::validate::bootstrap_scans_report`]).
 pub fn run_scanner(a: &Args) -> Result<()> {
-    let mut opts = a.scan.options(&a.flags, a.input.lrf)?;
-    let obs = input::with_scans(a.input.source(), a.scan.scans.as_deref(), a.scan.unit())?;
-    let cal = if a.flags.select_range_model() {
+    let mut opts = a.run.scan.options(&a.run.flags, a.run.input.lrf)?;
+    let obs = input::with_scans(
+        a.run.input.source(),
+        a.run.scan.scans.as_deref(),
+        a.run.scan.unit(),
+    )?;
+    let cal = if a.run.flags.select_range_model() {
         let (cal, sel) =
             lrfcal::lrf::range_model::calibrate_scans_with_range_selection(&obs, &opts)
                 .context("calibration failed")?;
@@ -128,7 +107,7 @@ pub fn run_scanner(a: &Args) -> Result<()> {
     for w in &cal.warnings {
         println!("warning: {w}");
     }
-    let boot = match a.boot.options() {
+    let boot = match a.run.boot.options()? {
         Some(b) => Some(
             crate::ui::counted(b.samples, "bootstrap", |done| {
                 lrfcal::validate::bootstrap_scans_report(&obs, &opts, &cal, &b, done)
@@ -140,18 +119,6 @@ pub fn run_scanner(a: &Args) -> Result<()> {
     for n in &cal.routine {
         println!("note: {n}");
     }
-    // the camera photos under the per-view pictures, when the input is a dataset folder
-    let html = || {
-        let photos = a
-            .input
-            .dataset
-            .as_deref()
-            .map(|d| {
-                let names: Vec<&str> = cal.views.iter().map(|v| v.name.as_str()).collect();
-                lrfcal::report::lrf::photo::photos_of_dataset(d, &names)
-            })
-            .unwrap_or_default();
-        lrfcal::report::lrf::render_lrf_html_with_photos(&cal, Some(&obs), &photos)
-    };
+    let html = || input::scanner_html(&cal, Some(&obs), a.run.input.dataset.as_deref());
     write_outputs(a, &cal, &obs, boot.as_ref(), html)
 }

@@ -7,6 +7,7 @@ use lrfcal::camera::ModelKind;
 use lrfcal::detect::SpotColor;
 use lrfcal::lrf::io::Unit;
 use lrfcal::lrf::problem::NoiseModel;
+use lrfcal::settings::ScannerModel;
 use lrfcal::sim::Scenario;
 use lrfcal::study::robust::RobustRig;
 use lrfcal::study::PoseSet;
@@ -80,6 +81,12 @@ choices!(RobustRig {
     "table4" => RobustRig::Table4: "the paper's real system (Table 4) simulated: 1280x1024, f 1055, 0.3-1.5 m",
     "wide" => RobustRig::Wide: "640x480 wide-angle (f 330), invisible beam, 0.5-2.7 m, 1 mm",
     "altimeter" => RobustRig::Altimeter: "wide-angle, invisible beam, 0.3-4.5 m, 15 mm noise, 1 cm quantisation",
+});
+
+choices!(ScannerModel {
+    "vlp16" => ScannerModel::Vlp16: "Velodyne VLP-16 (16 rings 2 deg apart, 0.2 deg azimuth)",
+    "os1-64" => ScannerModel::Os164: "Ouster OS1-64 (64 rings over +-16.6 deg, 1024 columns)",
+    "line360" => ScannerModel::Line360: "360-degree 2-D scanner, 0.7 deg steps",
 });
 
 choices!(Unit {

@@ -183,25 +183,23 @@ impl ScanFlags {
 
     /// The scanner options of these flags and the calibration flags.
     pub fn options(&self, flags: &CalibFlags, lrf: Option<Lrf>) -> Result<LrfOptions> {
-        let camera = flags.options()?;
-        let mut o = LrfOptions {
-            kind: match lrf {
-                Some(Lrf::OneD) => anyhow::bail!(
-                    "--lrf 1d: use `lrfcal calibrate` (single-beam LRF with ranges.csv)"
-                ),
-                Some(k) => k.scanner(),
-                None => None,
-            },
-            camera,
-            ..Default::default()
+        let kind = match lrf {
+            Some(Lrf::OneD) => {
+                anyhow::bail!("--lrf 1d: use `lrfcal calibrate` (single-beam LRF with ranges.csv)")
+            }
+            Some(k) => k.scanner(),
+            None => None,
         };
-        if let Some(s) = self.scan_sigma {
-            anyhow::ensure!(
-                s.is_finite() && s > 0.0,
-                "--scan-sigma {s} must be a positive number of mm"
-            );
-            o.sigma_scan_mm = Some(s);
-        }
+        let settings = lrfcal::settings::ScanSettings {
+            scan_sigma: self.scan_sigma,
+            board_region: self.board_region.clone(),
+            initial_extrinsic: self.initial_extrinsic.clone(),
+            board_size: self.board_size.as_ref().map(|v| [v[0], v[1]]),
+            fixed_camera: self.fixed_camera,
+        };
+        let mut o = settings
+            .options(flags.options()?, kind)
+            .map_err(|e| anyhow::anyhow!(e.flag()))?;
         o.region = Region {
             angle_deg: self.region_angle.as_ref().map(|v| [v[0], v[1]]),
             box_mm: self
@@ -212,20 +210,6 @@ impl ScanFlags {
         if self.region_angle.is_some() || self.region_box.is_some() {
             eprintln!("note: --region-angle / --region-box are deprecated (they crop the points): use --board-region (a box or a sphere, only to choose the board)");
         }
-        o.hints.board_region = self
-            .board_region
-            .as_deref()
-            .map(lrfcal::lrf::hints::BoardRegion::from_numbers)
-            .transpose()?;
-        o.hints.initial_extrinsic = self
-            .initial_extrinsic
-            .as_deref()
-            .map(lrfcal::lrf::hints::parse_extrinsic_arg)
-            .transpose()?
-            .map(|p| (&p).into());
-        o.board_size_mm = self.board_size.as_ref().map(|v| [v[0], v[1]]);
-        o.joint = !self.fixed_camera;
-        o.allow_degenerate = flags.allow_degenerate;
         Ok(o)
     }
 }
@@ -248,15 +232,42 @@ pub struct BootstrapArgs {
 }
 
 impl BootstrapArgs {
-    /// `None` when off.
-    pub fn options(&self) -> Option<BootstrapOptions> {
-        (self.bootstrap > 0).then(|| BootstrapOptions {
+    /// `None` when off ([`lrfcal::settings::BootSettings::options`]).
+    pub fn options(&self) -> Result<Option<BootstrapOptions>> {
+        lrfcal::settings::BootSettings {
             samples: self.bootstrap,
             seed: self.bootstrap_seed,
-            oversample: self.bootstrap_oversample.max(1),
-            ..Default::default()
-        })
+            oversample: self.bootstrap_oversample,
+        }
+        .options()
+        .map_err(|e| anyhow::anyhow!(e.flag()))
     }
+}
+
+/// Where a command's observations come from (read by [`crate::input`]).
+#[derive(Clone, Copy)]
+pub struct Source<'a> {
+    /// Dataset folder (board.toml, images/, ranges.csv and/or scans/).
+    pub dataset: Option<&'a std::path::Path>,
+    /// Observation file (instead of a dataset folder).
+    pub observations: Option<&'a std::path::Path>,
+}
+
+/// What every calibrating command (`calibrate`, `validate`) takes: the input, the output JSON,
+/// the calibration and scanner flags and `--bootstrap`.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// JSON to write: the result (`calibrate`) or the validation report (`validate`).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub flags: CalibFlags,
+    #[command(flatten)]
+    pub scan: ScanFlags,
+    #[command(flatten)]
+    pub boot: BootstrapArgs,
 }
 
 /// Where a calibrating command reads its views, and which laser they hold (`calibrate`,
@@ -278,8 +289,8 @@ pub struct InputArgs {
 
 impl InputArgs {
     /// The source of the observations.
-    pub fn source(&self) -> crate::input::Source<'_> {
-        crate::input::Source {
+    pub fn source(&self) -> Source<'_> {
+        Source {
             dataset: self.dataset.as_deref(),
             observations: self.observations.as_deref(),
         }
@@ -294,21 +305,9 @@ impl InputArgs {
 /// Does this run calibrate a scanner? `--lrf` when given, else whether there are scans: a
 /// `scans/` folder in the dataset folder, `--scans`, or a `scans/` folder beside the
 /// observation file.
-pub fn scanning(
-    lrf: Option<Lrf>,
-    src: crate::input::Source,
-    scans: Option<&std::path::Path>,
-) -> bool {
+pub fn scanning(lrf: Option<Lrf>, src: Source, scans: Option<&std::path::Path>) -> bool {
     match lrf {
         Some(k) => k != Lrf::OneD,
-        None => {
-            let beside = |p: &std::path::Path| p.parent().map(|d| d.join("scans"));
-            scans.is_some()
-                || src.dataset.is_some_and(|d| d.join("scans").is_dir())
-                || src
-                    .observations
-                    .and_then(beside)
-                    .is_some_and(|d| d.is_dir())
-        }
+        None => lrfcal::settings::scans_present(src.dataset, src.observations, scans),
     }
 }

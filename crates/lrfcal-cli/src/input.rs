@@ -5,6 +5,7 @@
 //! prints the warnings and says what it found.
 
 use crate::flags::CalibFlags;
+pub use crate::flags::Source;
 use crate::fsutil::read_json;
 use anyhow::{Context, Result};
 use lrfcal::calib::LaserMode;
@@ -15,19 +16,8 @@ use lrfcal::lrf::io::Unit;
 use lrfcal::Observations;
 use std::path::Path;
 
-/// Where a command's observations come from.
-#[derive(Clone, Copy)]
-pub struct Source<'a> {
-    /// Dataset folder (board.toml, images/, ranges.csv and/or scans/).
-    pub dataset: Option<&'a Path>,
-    /// Observation file (instead of a dataset folder).
-    pub observations: Option<&'a Path>,
-}
-
-impl Source<'_> {
-    fn missing() -> anyhow::Error {
-        anyhow::anyhow!("give a DATASET folder or --observations OBS.json")
-    }
+fn missing() -> anyhow::Error {
+    anyhow::anyhow!("give a DATASET folder or --observations OBS.json")
 }
 
 /// Observations of a single beam: the observation file, or the dataset folder detected with the
@@ -45,7 +35,7 @@ pub fn beam_noted(src: Source, flags: &CalibFlags) -> Result<(Observations, Vec<
             let (obs, warnings) = detect_folder(d, flags.laser.0, flags.spot_color.0)?;
             Ok((obs, lrfcal::error::routine_notes(&warnings)))
         }
-        (None, None) => Err(Source::missing()),
+        (None, None) => Err(missing()),
     }
 }
 
@@ -101,8 +91,24 @@ pub fn with_scans(
         }
         (None, Some(d)) => lrfcal::lrf::dataset::load(d, unit)
             .with_context(|| format!("cannot load dataset {}", d.display()))?,
-        (None, None) => return Err(Source::missing()),
+        (None, None) => return Err(missing()),
     };
     crate::ui::print_warnings(&warnings);
     Ok(obs)
+}
+
+/// A scanner's HTML report, with the camera photos under the per-view pictures when the input
+/// is a dataset folder (`calibrate --report`, `report`).
+pub fn scanner_html(
+    cal: &lrfcal::lrf::LrfCalibration,
+    obs: Option<&Observations>,
+    dataset: Option<&Path>,
+) -> String {
+    let photos = dataset
+        .map(|d| {
+            let names: Vec<&str> = cal.views.iter().map(|v| v.name.as_str()).collect();
+            lrfcal::report::lrf::photo::photos_of_dataset(d, &names)
+        })
+        .unwrap_or_default();
+    lrfcal::report::lrf::render_lrf_html_with_photos(cal, obs, &photos)
 }

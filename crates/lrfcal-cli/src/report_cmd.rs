@@ -159,16 +159,7 @@ fn run_scanner(a: &Args, v: serde_json::Value) -> Result<()> {
             );
         }
     }
-    // the camera photos under the per-view pictures, when the dataset folder is given
-    let photos = a
-        .dataset
-        .as_deref()
-        .map(|d| {
-            let names: Vec<&str> = cal.views.iter().map(|v| v.name.as_str()).collect();
-            lrfcal::report::lrf::photo::photos_of_dataset(d, &names)
-        })
-        .unwrap_or_default();
-    let html = lrfcal::report::lrf::render_lrf_html_with_photos(&cal, obs.as_ref(), &photos);
+    let html = crate::input::scanner_html(&cal, obs.as_ref(), a.dataset.as_deref());
     write_atomic(&a.output, html.as_bytes())?;
     eprintln!("report written to {}", a.output.display());
     Ok(())

@@ -5,8 +5,8 @@
 use crate::choice::{Choice, Lrf};
 use crate::fsutil::write_atomic;
 use anyhow::{Context, Result};
-use lrfcal::lrf::sim::{LrfRig, Scanner};
 use lrfcal::lrf::LrfKind;
+use lrfcal::settings::{ScannerModel, ScannerSpec};
 use lrfcal::sim::{Noise, Rig, Scenario};
 use std::path::PathBuf;
 
@@ -73,7 +73,7 @@ pub struct ScannerSim {
     pub step_deg: Option<f64>,
     /// Scanner model (default: a 270-degree 2-D scanner for --lrf 2d, a 16-beam LiDAR for 3d).
     #[arg(long, value_enum)]
-    pub scanner: Option<ScannerArg>,
+    pub scanner: Option<Choice<ScannerModel>>,
     /// A cluttered room (tables, boxes, a second board-sized panel, the board on a stand, any
     /// roll incl. diamonds) instead of an empty one.
     #[arg(long)]
@@ -81,17 +81,6 @@ pub struct ScannerSim {
     /// Every board vertical (the degenerate set of a horizontal 2-D scanner).
     #[arg(long)]
     pub vertical_boards: bool,
-}
-
-/// `--scanner`: a scanner model of [`lrfcal::lrf::sim::Scanner`] (constructors, not an enum).
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum ScannerArg {
-    /// Velodyne VLP-16 (16 rings 2 deg apart, 0.2 deg azimuth).
-    Vlp16,
-    /// Ouster OS1-64 (64 rings over +-16.6 deg, 1024 columns).
-    Os1_64,
-    /// 360-degree 2-D scanner, 0.7 deg steps.
-    Line360,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -153,39 +142,17 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
-/// The scanner of the flags: the kind's default ([`Scanner::line_scanner`], [`Scanner::lidar16`])
-/// or `--scanner`, with its noise and step.
-pub fn scanner_rig(kind: LrfKind, f: &ScannerSim) -> Result<LrfRig> {
-    anyhow::ensure!(
-        f.scan_noise.is_finite() && f.scan_noise >= 0.0,
-        "--scan-noise must be >= 0"
-    );
-    let mut sc = match (f.scanner, kind) {
-        (None, LrfKind::TwoD) => Scanner::line_scanner(),
-        (None, LrfKind::ThreeD) => Scanner::lidar16(),
-        (Some(ScannerArg::Vlp16), _) => Scanner::vlp16(),
-        (Some(ScannerArg::Os1_64), _) => Scanner::os1_64(),
-        (Some(ScannerArg::Line360), _) => Scanner::line_scanner_360(),
-    };
-    anyhow::ensure!(sc.kind == kind, "--scanner does not match --lrf");
-    sc.noise_mm = f.scan_noise;
-    if let Some(s) = f.step_deg {
-        anyhow::ensure!(s > 0.0 && s < 10.0, "--step-deg {s} out of range");
-        sc.step_deg = s;
+impl ScannerSim {
+    /// The simulated scanner of these flags (checked by [`ScannerSpec::rig`]).
+    pub fn spec(&self, kind: LrfKind) -> ScannerSpec {
+        ScannerSpec {
+            model: self.scanner.map(|m| m.0),
+            step_deg: self.step_deg,
+            clutter: self.clutter,
+            vertical_boards: self.vertical_boards,
+            ..ScannerSpec::of_kind(kind, self.scan_noise)
+        }
     }
-    let mut rig = LrfRig::new(sc.clone());
-    if f.clutter {
-        rig = LrfRig {
-            scanner: sc.clone(),
-            ..LrfRig::cluttered(sc)
-        };
-    }
-    if f.vertical_boards {
-        rig.vertical_boards = true;
-        rig.diamond = false;
-        rig.max_roll_deg = rig.max_roll_deg.min(10.0);
-    }
-    Ok(rig)
 }
 
 /// `simulate --lrf 2d|3d`: observations.json (corners), scans/NAME.csv (2-D) or .xyz (3-D),
@@ -198,7 +165,10 @@ pub fn simulate_scanner(
     scanner: &ScannerSim,
     out: &std::path::Path,
 ) -> Result<()> {
-    let rig = scanner_rig(kind, scanner)?;
+    let rig = scanner
+        .spec(kind)
+        .rig()
+        .map_err(|e| anyhow::anyhow!(e.flag()))?;
     let (mut obs, truth) = rig
         .simulate(views, corner_noise, seed)
         .context("could not place the boards")?;

@@ -1,7 +1,7 @@
 //! `lrfcal validate`: how good is the calibration on this data? K-fold / leave-one-out hold-out
 //! prediction, split-half comparison, optional bootstrap and range-model selection.
 
-use crate::flags::{BootstrapArgs, CalibFlags, InputArgs, ScanFlags};
+use crate::flags::RunArgs;
 use crate::fsutil::write_json;
 use crate::input;
 use anyhow::{Context, Result};
@@ -13,17 +13,13 @@ use lrfcal::validate::{
 use lrfcal::Options;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::time::Instant;
 
 /// Arguments of `lrfcal validate`.
 #[derive(clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    pub input: InputArgs,
-    /// Validation report (JSON) to write.
-    #[arg(short, long)]
-    pub output: Option<PathBuf>,
+    pub run: RunArgs,
     /// Number of folds of the hold-out prediction (default: 10, or the number of views when
     /// fewer); 0: skip.
     #[arg(long)]
@@ -40,12 +36,6 @@ pub struct Args {
     /// Seed of the fold assignment and the splits.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    #[command(flatten)]
-    pub boot: BootstrapArgs,
-    #[command(flatten)]
-    pub flags: CalibFlags,
-    #[command(flatten)]
-    pub scan: ScanFlags,
 }
 
 impl Args {
@@ -234,11 +224,11 @@ fn print_split(s: &SplitHalfReport) {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if a.input.scanning(&a.scan) {
+    if a.run.input.scanning(&a.run.scan) {
         return run_scans(a);
     }
-    let opts: Options = a.flags.options()?;
-    let obs = input::beam(a.input.source(), &a.flags)?;
+    let opts: Options = a.run.flags.options()?;
+    let obs = input::beam(a.run.input.source(), &a.run.flags)?;
     let n = obs.views.len();
     let mut secs = BTreeMap::new();
     let cal = timed(&mut secs, "calibrate", || {
@@ -283,7 +273,7 @@ pub fn run(a: Args) -> Result<()> {
         print_split(&s);
         rep.split_half = Some(s);
     }
-    if let Some(b) = a.boot.options() {
+    if let Some(b) = a.run.boot.options()? {
         rep.bootstrap = Some(timed(&mut rep.seconds, "bootstrap", || {
             bootstrap_shown(b.samples, |done| {
                 bootstrap_with_progress(&obs, &opts, &cal, &b, done)
@@ -315,7 +305,10 @@ impl<'a, C: Serialize, S: Serialize> Report<'a, C, S> {
 
     /// Write the report to `-o` (when given).
     fn write(&self, a: &Args) -> Result<()> {
-        a.output.as_ref().map_or(Ok(()), |o| write_json(o, self))
+        a.run
+            .output
+            .as_ref()
+            .map_or(Ok(()), |o| write_json(o, self))
     }
 }
 
@@ -323,8 +316,12 @@ impl<'a, C: Serialize, S: Serialize> Report<'a, C, S> {
 /// point-to-plane prediction, split-half extrinsic comparison and the bootstrap of the extrinsic
 /// (the scans segmented once, each resample re-solving from those board points).
 fn run_scans(a: Args) -> Result<()> {
-    let opts = a.scan.options(&a.flags, a.input.lrf)?;
-    let obs = input::with_scans(a.input.source(), a.scan.scans.as_deref(), a.scan.unit())?;
+    let opts = a.run.scan.options(&a.run.flags, a.run.input.lrf)?;
+    let obs = input::with_scans(
+        a.run.input.source(),
+        a.run.scan.scans.as_deref(),
+        a.run.scan.unit(),
+    )?;
     let n = obs.views.len();
     let mut secs = BTreeMap::new();
     let base = timed(&mut secs, "calibrate", || {
@@ -374,7 +371,7 @@ fn run_scans(a: Args) -> Result<()> {
         print!("{}", s.table());
         rep.range_models = Some(s);
     }
-    if let Some(b) = a.boot.options() {
+    if let Some(b) = a.run.boot.options()? {
         rep.bootstrap = Some(timed(&mut rep.seconds, "bootstrap", || {
             bootstrap_shown(b.samples, |done| {
                 bootstrap_scans_report(&obs, &opts, &base, &b, done)

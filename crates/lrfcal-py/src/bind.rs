@@ -7,8 +7,7 @@
 //! checks and messages (the flag named as the Python argument). File reading mirrors the CLI's
 //! `fsutil::read_json` and `project_cmd::load_result`, so the messages are the CLI's.
 
-use lrfcal::calib::{CenterMode, CostKind, LaserMode, RangeModel, FORMAT_VERSION};
-use lrfcal::camera::ModelKind;
+use lrfcal::calib::{LaserMode, RunSettings, FORMAT_VERSION};
 use lrfcal::{Calibration, Observations, Options};
 use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
@@ -93,22 +92,14 @@ fn parse_json<'a, T: Deserialize<'a>>(what: &str, text: &'a str) -> Res<T> {
 #[derive(Deserialize, Clone, Debug)]
 #[serde(deny_unknown_fields)]
 pub struct CalFlags {
-    pub model: String,
-    pub cost: String,
-    pub gamma: f64,
-    pub center: String,
-    pub skew: bool,
-    pub one_coeff: bool,
-    pub range_sigma: Option<f64>,
-    pub outlier_alpha: f64,
-    pub camera_only: bool,
-    pub allow_degenerate: bool,
-    pub huber: Option<f64>,
-    pub keep_outliers: bool,
-    pub laser: String,
+    /// The library's calibration settings, checked by [`RunSettings::options`] (the Python layer
+    /// checks the choices first and words them as the CLI's clap does).
+    pub settings: RunSettings,
+    /// The spot colour of a dataset's detection.
     pub spot_color: String,
+    /// The `range_model` keyword: `auto` also selects a scanner's range model by BIC.
     pub range_model: String,
-    pub linear_only: bool,
+    /// `auto`, `1d`, `2d` or `3d`.
     pub lrf: String,
     /// The scanner keywords (2-D / 3-D only).
     #[serde(default)]
@@ -118,11 +109,6 @@ pub struct CalFlags {
     pub bootstrap: BootFlags,
 }
 
-const LASER: [(&str, LaserMode); 3] = [
-    ("auto", LaserMode::Auto),
-    ("visible", LaserMode::Visible),
-    ("invisible", LaserMode::Invisible),
-];
 const SPOT_COLOR: [(&str, lrfcal::detect::SpotColor); 4] = [
     ("red", lrfcal::detect::SpotColor::Red),
     ("green", lrfcal::detect::SpotColor::Green),
@@ -135,62 +121,10 @@ impl CalFlags {
         parse_json("calibration options", text)
     }
 
-    /// [`Options`] of these flags: the CLI's `CalibFlags::options`, checks in the same order.
+    /// [`Options`] of these flags: the CLI's `CalibFlags::options` ([`RunSettings::options`]).
     pub fn options(&self) -> Res<Options> {
-        let kind = choice(
-            "model",
-            &self.model,
-            &[
-                ("division", ModelKind::Division),
-                ("brown", ModelKind::Brown),
-            ],
-        )?;
-        let cost = choice(
-            "cost",
-            &self.cost,
-            &[("ml", CostKind::Ml), ("paper", CostKind::Paper)],
-        )?;
-        let center = choice(
-            "center",
-            &self.center,
-            &[("free", CenterMode::Free), ("tied", CenterMode::Tied)],
-        )?;
-        let laser = choice("laser", &self.laser, &LASER)?;
         choice("spot_color", &self.spot_color, &SPOT_COLOR)?;
-        // (range model, auto selection): `auto`/`default` select for a 1-D LRF
-        let (range_model, range_model_auto) = choice(
-            "range_model",
-            &self.range_model,
-            &[
-                ("auto", (RangeModel::None, true)),
-                ("default", (RangeModel::None, true)),
-                ("none", (RangeModel::None, false)),
-                ("offset", (RangeModel::Offset, false)),
-                ("scale", (RangeModel::Scale, false)),
-                ("offset+scale", (RangeModel::OffsetScale, false)),
-            ],
-        )?;
-        // the range checks come after the choices here (the CLI's clap parses choices first)
-        lrfcal::calib::RunSettings {
-            model: kind,
-            cost,
-            gamma: self.gamma,
-            center,
-            skew: self.skew,
-            one_coeff: self.one_coeff,
-            range_sigma: self.range_sigma,
-            outlier_alpha: self.outlier_alpha,
-            camera_only: self.camera_only,
-            allow_degenerate: self.allow_degenerate,
-            huber: self.huber,
-            keep_outliers: self.keep_outliers,
-            laser,
-            range_model,
-            range_model_auto,
-            linear_only: self.linear_only,
-        }
-        .options()
-        .map_err(|e| bad(e.to_string()))
+        self.settings.options().map_err(|e| bad(e.to_string()))
     }
 }
 
@@ -235,39 +169,23 @@ pub fn calibrate_any(input: &Input, flags: &CalFlags) -> Res<Outcome> {
 /// with `bootstrap=N` the bootstrap (the CLI's `calibrate_cmd::run`).
 pub fn calibrate(input: &Input, flags: &CalFlags) -> Res<Calibrated> {
     let opts = flags.options()?;
-    let boot = flags.bootstrap.options()?;
+    let boot = flags.bootstrap.options().map_err(|e| bad(e.to_string()))?;
     let mut notes = Vec::new();
     let mut routine = Vec::new();
     let obs = match input {
         Input::Json(v) => observations_from_value(v.clone())?,
         Input::File(p) => read_observations(p)?,
         Input::Dataset(d) => {
-            let laser = choice("laser", &flags.laser, &LASER)?;
             let color = choice("spot_color", &flags.spot_color, &SPOT_COLOR)?;
-            detect_folder(d, laser, color, &mut notes, &mut routine)?
+            detect_folder(d, flags.settings.laser, color, &mut notes, &mut routine)?
         }
     };
     let mut cal = lrfcal::calibrate(&obs, &opts).map_err(|e| lib("calibration failed", e))?;
     lrfcal::error::merge_routine(&mut cal.routine, routine);
     let bootstrap = match boot {
         Some(b) => {
-            // the range model the calibration chose, fixed for the resamples (as the CLI)
-            let opts = Options {
-                range_model: cal
-                    .laser
-                    .as_ref()
-                    .map_or(opts.range_model, |l| l.range_model),
-                range_model_auto: false,
-                ..opts
-            };
-            let r = lrfcal::validate::bootstrap(&obs, &opts, &cal, &b)
+            let r = lrfcal::settings::bootstrap_beam(&obs, &opts, &mut cal, &b, &|| {})
                 .map_err(|e| lib("bootstrap failed", e))?;
-            cal.warnings.extend(
-                r.warnings
-                    .iter()
-                    .cloned()
-                    .map(lrfcal::calib::Warning::global),
-            );
             notes.push(r.table());
             Some(r)
         }

@@ -15,6 +15,8 @@
 //! `io`) and `report` (HTML reports and SVG plots). With `--no-default-features` the crate is the
 //! solver alone: observations in, [`Calibration`] out, no `image`, `plotters` or `toml`.
 
+// Every public item documented (issue 20).
+#![warn(missing_docs)]
 // No unwrap/expect in library code (tests excepted): every failure on user data is an Error.
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
@@ -23,18 +25,23 @@ pub mod camera;
 pub use calib::checks;
 pub mod cputime;
 #[cfg(feature = "detect")]
+#[allow(missing_docs)]
 pub mod detect;
 pub mod error;
 pub mod export;
 pub mod geometry;
+#[allow(missing_docs)]
 pub mod init;
 pub mod io;
 pub mod laser;
+#[allow(missing_docs)]
 pub mod lrf;
 pub mod metrics;
 pub mod obs;
+#[allow(missing_docs)]
 pub mod refine;
 pub mod report;
+pub mod settings;
 pub mod sim;
 pub mod stats;
 pub mod study;

@@ -84,11 +84,7 @@ fn line_scanner_scale_is_selected_and_recovered() {
     let sel = select_range_model_scans(&obs, &LrfOptions::default()).unwrap();
     eprint!("{}", sel.table());
     assert_eq!(sel.chosen, RangeModel::Scale);
-    let f = sel
-        .fits
-        .iter()
-        .find(|f| f.model == RangeModel::Scale)
-        .unwrap();
+    let f = sel.fit(RangeModel::Scale).unwrap();
     assert!(
         (f.range_scale - 1.03).abs() < 4.0 * f.range_scale_std,
         "{f:?}"

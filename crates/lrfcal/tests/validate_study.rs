@@ -140,11 +140,7 @@ fn altimeter_set_favours_a_range_scale() {
     let sel = select_range_model(&obs, &opts).unwrap();
     println!("{}", sel.table());
     assert_eq!(sel.chosen, RangeModel::Scale, "{}", sel.table());
-    let f = sel
-        .fits
-        .iter()
-        .find(|f| f.model == RangeModel::Scale)
-        .unwrap();
+    let f = sel.fit(RangeModel::Scale).unwrap();
     assert!(
         f.range_scale > 1.005 && f.range_scale < 1.04,
         "{}",

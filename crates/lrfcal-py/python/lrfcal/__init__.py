@@ -306,6 +306,26 @@ def _opt_json(**kw: Any) -> str:
     return json.dumps(kw)
 
 
+# ``range_model``: (the library's range model, chosen from the data); ``auto`` also selects a
+# scanner's by BIC, ``default`` is ``auto`` for a 1-D LRF and ``none`` for a scanner.
+_RANGE_MODELS = {
+    "auto": ("none", True),
+    "none": ("none", False),
+    "offset": ("offset", False),
+    "scale": ("scale", False),
+    "offset+scale": ("offset-scale", False),
+    "default": ("none", True),
+}
+
+
+def _choice(name: str, value: Any, choices: Dict[str, Any]) -> Any:
+    """The library's value of one of ``choices`` (spelling -> value), else UsageError worded as
+    the CLI's clap words it."""
+    if value not in choices:
+        raise UsageError(f"invalid value '{value}' for '{name}' [possible values: {', '.join(choices)}]")
+    return choices[value]
+
+
 def _finite(name: str, x: Any) -> Any:
     """``x`` (a float, a list of floats or None) with every number finite, else BadInputError
     naming the keyword (JSON, the options' carrier to the native side, has no NaN)."""
@@ -392,13 +412,21 @@ def calibrate(
     """
     if (dataset is None) == (observations is None):
         raise UsageError("give a DATASET folder or observations (a path or a dict), not both" if dataset is not None else "give a DATASET folder or observations (a path or a dict)")
-    flags = _opt_json(
-        model=model, cost=cost, gamma=_finite("gamma", gamma), center=center, skew=bool(skew),
-        one_coeff=bool(one_coeff), range_sigma=_finite("range_sigma", range_sigma),
+    rm, rm_auto = _choice("range_model", range_model, _RANGE_MODELS)
+    settings = dict(
+        model=_choice("model", model, {"division": "division", "brown": "brown"}),
+        cost=_choice("cost", cost, {"ml": "ml", "paper": "paper"}),
+        gamma=_finite("gamma", gamma),
+        center=_choice("center", center, {"free": "free", "tied": "tied"}),
+        skew=bool(skew), one_coeff=bool(one_coeff), range_sigma=_finite("range_sigma", range_sigma),
         outlier_alpha=_finite("outlier_alpha", outlier_alpha), camera_only=bool(camera_only),
         allow_degenerate=bool(allow_degenerate), huber=_finite("huber", huber),
-        keep_outliers=bool(keep_outliers), laser=laser, spot_color=spot_color,
-        range_model=range_model, linear_only=bool(linear_only), lrf=lrf,
+        keep_outliers=bool(keep_outliers),
+        laser=_choice("laser", laser, {v: v for v in ("auto", "visible", "invisible")}),
+        range_model=rm, range_model_auto=rm_auto, linear_only=bool(linear_only),
+    )
+    flags = _opt_json(
+        settings=settings, spot_color=spot_color, range_model=range_model, lrf=lrf,
         scan=dict(
             scans=None if scans is None else os.fspath(scans), scan_unit=scan_unit,
             scan_sigma=_finite("scan_sigma", scan_sigma),

@@ -4,61 +4,24 @@
 
 use super::*;
 use lrfcal::lrf::{LrfCalibration, LrfKind, LrfOptions};
-use lrfcal::validate::BootstrapOptions;
+use lrfcal::settings::{scans_present, BootSettings, ScanSettings};
 
-/// The scanner keywords of `calibrate` (the CLI's `ScanFlags`).
+/// The scanner keywords of `calibrate` (the CLI's `ScanFlags`): where the scans are and their
+/// unit, and the library's [`ScanSettings`] (checked by [`ScanSettings::options`]).
 #[derive(Deserialize, Clone, Debug, Default)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct ScanFlags {
     /// Folder holding `scans/` (default: the dataset, or the observation file's folder).
     pub scans: Option<PathBuf>,
     /// `"mm"` or `"m"` (default: board.toml's `scan_unit`, else guessed per file).
     pub scan_unit: Option<String>,
-    /// Scanner range noise (mm) imposed instead of estimated.
-    pub scan_sigma: Option<f64>,
-    /// Board outline (mm) when the backing board is larger than the checker.
-    pub board_size: Option<[f64; 2]>,
-    /// Keep the camera of the camera-only calibration (no joint refinement).
-    pub fixed_camera: bool,
-    /// A box (6 numbers) or a sphere (4) around the board, scanner frame, mm.
-    pub board_region: Option<Vec<f64>>,
-    /// `"rx,ry,rz,tx,ty,tz"` (degrees, mm) or a result file.
-    pub initial_extrinsic: Option<String>,
+    /// Noise, board hints, board size, fixed camera.
+    #[serde(flatten)]
+    pub settings: ScanSettings,
 }
 
-/// `bootstrap=N` (0: off), its seed and oversampling (the CLI's `BootstrapArgs`).
-#[derive(Deserialize, Clone, Copy, Debug)]
-#[serde(deny_unknown_fields)]
-pub struct BootFlags {
-    pub samples: usize,
-    pub seed: u64,
-    pub oversample: usize,
-}
-
-impl Default for BootFlags {
-    fn default() -> Self {
-        BootFlags {
-            samples: 0,
-            seed: 1,
-            oversample: 2,
-        }
-    }
-}
-
-impl BootFlags {
-    /// `None` when off.
-    pub fn options(&self) -> Res<Option<BootstrapOptions>> {
-        if self.samples == 1 {
-            return Err(bad("bootstrap=1: need at least 2 resamples (or 0: off)"));
-        }
-        Ok((self.samples > 0).then(|| BootstrapOptions {
-            samples: self.samples,
-            seed: self.seed,
-            oversample: self.oversample.max(1),
-            ..Default::default()
-        }))
-    }
-}
+/// `bootstrap=N` (0: off), its seed and oversampling: the library's [`BootSettings`].
+pub type BootFlags = BootSettings;
 
 /// Does this run calibrate a scanner? `lrf` when it names one, else (`auto`) whether there are
 /// scans: `scans` given, a `scans/` folder in the dataset or beside the observation file, or
@@ -78,19 +41,20 @@ pub fn scanning(input: &Input, flags: &CalFlags) -> Res<Option<Option<LrfKind>>>
         Some(None) => None,
         Some(k) => Some(k),
         None => {
-            let has_scans = |d: Option<&Path>| d.is_some_and(|d| d.join("scans").is_dir());
-            let found = flags.scan.scans.is_some()
-                || match input {
-                    Input::Dataset(d) => has_scans(Some(d)),
-                    Input::File(p) => has_scans(p.parent()),
-                    Input::Json(v) => v.get("views").and_then(|v| v.as_array()).is_some_and(|vs| {
-                        vs.iter().any(|v| {
-                            v.get("scan_points")
-                                .and_then(|s| s.as_array())
-                                .is_some_and(|s| !s.is_empty())
+            let found = match input {
+                Input::Dataset(d) => scans_present(Some(d), None, flags.scan.scans.as_deref()),
+                Input::File(p) => scans_present(None, Some(p), flags.scan.scans.as_deref()),
+                Input::Json(v) => {
+                    flags.scan.scans.is_some()
+                        || v.get("views").and_then(|v| v.as_array()).is_some_and(|vs| {
+                            vs.iter().any(|v| {
+                                v.get("scan_points")
+                                    .and_then(|s| s.as_array())
+                                    .is_some_and(|s| !s.is_empty())
+                            })
                         })
-                    }),
-                };
+                }
+            };
             found.then_some(None)
         }
     })
@@ -98,37 +62,11 @@ pub fn scanning(input: &Input, flags: &CalFlags) -> Res<Option<Option<LrfKind>>>
 
 /// The scanner options of the keywords (the CLI's `ScanFlags::options`).
 pub fn scanner_options(flags: &CalFlags, kind: Option<LrfKind>) -> Res<LrfOptions> {
-    let s = &flags.scan;
-    let mut o = LrfOptions {
-        kind,
-        camera: flags.options()?,
-        ..Default::default()
-    };
-    if let Some(x) = s.scan_sigma {
-        if !(x.is_finite() && x > 0.0) {
-            return Err(bad(format!(
-                "scan_sigma={x} must be a positive number of mm"
-            )));
-        }
-        o.sigma_scan_mm = Some(x);
-    }
-    o.hints.board_region = s
-        .board_region
-        .as_deref()
-        .map(lrfcal::lrf::hints::BoardRegion::from_numbers)
-        .transpose()
-        .map_err(|e| bad(e.to_string()))?;
-    o.hints.initial_extrinsic = s
-        .initial_extrinsic
-        .as_deref()
-        .map(lrfcal::lrf::hints::parse_extrinsic_arg)
-        .transpose()
-        .map_err(|e| bad(e.to_string()))?
-        .map(|p| (&p).into());
-    o.board_size_mm = s.board_size;
-    o.joint = !s.fixed_camera;
-    o.allow_degenerate = flags.allow_degenerate;
-    Ok(o)
+    flags
+        .scan
+        .settings
+        .options(flags.options()?, kind)
+        .map_err(|e| bad(e.to_string()))
 }
 
 fn unit(flags: &ScanFlags) -> Res<Option<lrfcal::lrf::io::Unit>> {
@@ -185,7 +123,7 @@ pub fn calibrate_scans(
     kind: Option<LrfKind>,
 ) -> Res<ScanCalibrated> {
     let mut opts = scanner_options(flags, kind)?;
-    let boot = flags.bootstrap.options()?;
+    let boot = flags.bootstrap.options().map_err(|e| bad(e.to_string()))?;
     let mut notes = Vec::new();
     let obs = observations(input, &flags.scan, &mut notes)?;
     let cal = if flags.range_model == "auto" {

@@ -1,6 +1,7 @@
 //! `simulate` and `study` of the bindings: their options (the Python keywords) and the runs.
 
 use super::*;
+use lrfcal::calib::CenterMode;
 
 /// Options of `simulate`.
 #[derive(Deserialize, Clone, Debug)]
@@ -61,47 +62,27 @@ impl Default for ScannerSim {
     }
 }
 
-/// The scanner rig of the keywords (the CLI's `simulate_cmd::scanner_rig`).
+/// The scanner rig of the keywords: the library's [`lrfcal::settings::ScannerSpec`] (as the
+/// CLI's `simulate --lrf 2d|3d`), a model of the other kind a usage error.
 fn scanner_rig(kind: lrfcal::lrf::LrfKind, f: &ScannerSim) -> Res<lrfcal::lrf::sim::LrfRig> {
-    use lrfcal::lrf::sim::{LrfRig, Scanner};
-    use lrfcal::lrf::LrfKind;
-    if !(f.scan_noise.is_finite() && f.scan_noise >= 0.0) {
-        return Err(bad(format!("scan_noise={} must be >= 0", f.scan_noise)));
+    use lrfcal::settings::{Invalid, ScannerModel, ScannerSpec};
+    let model = f
+        .model
+        .as_deref()
+        .map(|m| choice("scanner", m, &ScannerModel::ALL))
+        .transpose()?;
+    ScannerSpec {
+        model,
+        step_deg: f.step_deg,
+        clutter: f.clutter,
+        vertical_boards: f.vertical_boards,
+        ..ScannerSpec::of_kind(kind, f.scan_noise)
     }
-    type Model = fn() -> Scanner;
-    let models: [(&str, Model); 3] = [
-        ("vlp16", Scanner::vlp16),
-        ("os1-64", Scanner::os1_64),
-        ("line360", Scanner::line_scanner_360),
-    ];
-    let mut sc = match (&f.model, kind) {
-        (None, LrfKind::TwoD) => Scanner::line_scanner(),
-        (None, LrfKind::ThreeD) => Scanner::lidar16(),
-        (Some(m), _) => choice("scanner", m, &models)?(),
-    };
-    if sc.kind != kind {
-        return Err(usage("scanner does not match lrf"));
-    }
-    sc.noise_mm = f.scan_noise;
-    if let Some(s) = f.step_deg {
-        if !(s > 0.0 && s < 10.0) {
-            return Err(bad(format!("step_deg={s} out of range")));
-        }
-        sc.step_deg = s;
-    }
-    let mut rig = LrfRig::new(sc.clone());
-    if f.clutter {
-        rig = LrfRig {
-            scanner: sc.clone(),
-            ..LrfRig::cluttered(sc)
-        };
-    }
-    if f.vertical_boards {
-        rig.vertical_boards = true;
-        rig.diamond = false;
-        rig.max_roll_deg = rig.max_roll_deg.min(10.0);
-    }
-    Ok(rig)
+    .rig()
+    .map_err(|e| match e {
+        Invalid::Mismatch(_) => usage(format!("scanner does not match lrf: {e}")),
+        e => bad(e.to_string()),
+    })
 }
 
 /// `simulate --lrf 2d|3d`: (observations JSON with the scan points in the views, truth JSON);

@@ -23,7 +23,9 @@ pub enum LaserMode {
     /// Visible when at least 2 views have a spot pixel.
     #[default]
     Auto,
+    /// Visible in the images: a spot pixel is expected in every view with a range (paper eq. 33's spot term).
     Visible,
+    /// Not seen by the camera: the beam is found from the board planes and ranges alone (paper section 4.3).
     Invisible,
 }
 
@@ -31,10 +33,14 @@ pub enum LaserMode {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RangeModel {
+    /// No range model: `measured = true` (scale 1, offset 0).
     #[default]
     None,
+    /// A range offset: `measured = true + offset` (folds into the beam origin for a 1-D LRF).
     Offset,
+    /// A range scale: `measured = scale * true`.
     Scale,
+    /// Both: `measured = scale * true + offset`.
     OffsetScale,
 }
 
@@ -62,7 +68,9 @@ impl RangeModel {
 /// Calibration options.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Options {
+    /// Camera model: distortion kind, skew, distortion centre, coefficients.
     pub model: ModelOptions,
+    /// Refinement cost (maximum likelihood or the paper's eq. 33).
     pub cost: CostKind,
     /// Spot weight of the paper's cost (eq. 33).
     pub gamma: f64,
@@ -100,8 +108,11 @@ pub struct Options {
     pub huber: Option<f64>,
     /// Reject views whose spot, range or corners are outliers (reported by name).
     pub reject_outliers: bool,
+    /// How the laser is seen (spot visible, invisible, or decided from the data).
     pub laser: LaserMode,
+    /// Range model fitted (with [`Options::range_model_auto`]: the starting choice).
     pub range_model: RangeModel,
+    /// Iteration limit of the Levenberg-Marquardt refinement.
     pub max_iter: usize,
     /// RANSAC inlier threshold of the invisible-beam solve (mm); 0 (default): derived from the
     /// data (least median of squares scale, [`crate::init::laser::beam_from_planes_ransac`]).
@@ -136,8 +147,10 @@ impl Default for Options {
 
 /// What a user sets for a run (the CLI's flags, the Python keywords): checked and mapped to
 /// [`Options`] in one place ([`RunSettings::options`]), so that both front ends refuse the same
-/// values with the same reason.
-#[derive(Clone, Copy, Debug)]
+/// values with the same reason. The Python package fills it from JSON (the enums in their serde
+/// spelling).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunSettings {
     /// Distortion model.
     pub model: crate::camera::ModelKind,

@@ -1,4 +1,5 @@
 //! The result file: [`Calibration`] (camera, laser, metrics, uncertainty, views, warnings).
+#![allow(missing_docs)] // issue 20: public items still undocumented here
 
 use super::*;
 

@@ -1,5 +1,6 @@
 //! Between the linear estimate, the refinement state and the result: global parameter vector,
 //! fixed mask, camera of a state, and the refined [`Solution`].
+#![allow(missing_docs)] // issue 20: public items still undocumented here
 
 use super::*;
 

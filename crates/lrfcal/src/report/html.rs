@@ -210,26 +210,17 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
     warnings_section(&mut s, &cal.warnings, &cal.routine);
 
     // Views
-    let _ = writeln!(s, "<h2>Views</h2>");
-    views_table(
+    views_section(
         &mut s,
+        &cal.views,
         &[
-            ("spot residual (px)", ""),
-            ("range (mm)", ""),
-            ("range residual (mm)", ""),
-            ("reason / note", "l"),
+            ("spot residual (px)", "", &|v| opt(v.spot_residual_px, 3)),
+            ("range (mm)", "", &|v| opt(v.range_mm, 1)),
+            ("range residual (mm)", "", &|v| opt(v.range_residual_mm, 3)),
+            ("reason / note", "l", &|v| {
+                esc(v.reason.as_deref().unwrap_or(""))
+            }),
         ],
-        cal.views.iter().map(|v| {
-            (
-                ViewHead(&v.name, v.used, v.laser_used, v.n_corners, v.corner_rms_px),
-                vec![
-                    opt(v.spot_residual_px, 3),
-                    opt(v.range_mm, 1),
-                    opt(v.range_residual_mm, 3),
-                    esc(v.reason.as_deref().unwrap_or("")),
-                ],
-            )
-        }),
     );
 
     // Residuals
@@ -363,6 +354,81 @@ pub(super) fn page_foot(s: &mut String, format: &str) {
         "<script>(function(){{var n=0,v=0,l=document.querySelectorAll('figure.{PLOT_CLASS} svg');\
          for(var i=0;i<l.length;i++){{n++;var r=l[i].getBoundingClientRect();if(r.width>0&&r.height>0)v++;}}\
          document.body.setAttribute('data-svg-count',n);document.body.setAttribute('data-svg-visible',v);}})();</script></body></html>"
+    );
+}
+
+/// A view result of any laser kind: the first columns of its row in the views table.
+pub(super) trait ViewRow {
+    /// Name, used, laser used, corners, corner RMS (px).
+    fn head(&self) -> ViewHead<'_>;
+}
+
+impl ViewRow for crate::calib::ViewResult {
+    fn head(&self) -> ViewHead<'_> {
+        ViewHead(
+            &self.name,
+            self.used,
+            self.laser_used,
+            self.n_corners,
+            self.corner_rms_px,
+        )
+    }
+}
+
+impl ViewRow for crate::lrf::LrfViewResult {
+    fn head(&self) -> ViewHead<'_> {
+        ViewHead(
+            &self.name,
+            self.used,
+            self.laser_used,
+            self.n_corners,
+            self.corner_rms_px,
+        )
+    }
+}
+
+/// A column of the views table after the first ones: header, cell class ("" right-aligned
+/// numbers, "l" left-aligned text) and the cell of a view (HTML, escaped).
+pub(super) type Column<'c, V> = (&'c str, &'c str, &'c dyn Fn(&V) -> String);
+
+/// The "Views" section of every report: heading and [`views_table`] of `views`, with the
+/// columns `cols` after the first ones.
+pub(super) fn views_section<V: ViewRow>(s: &mut String, views: &[V], cols: &[Column<'_, V>]) {
+    let _ = writeln!(s, "<h2>Views</h2>");
+    let heads: Vec<(&str, &str)> = cols.iter().map(|(h, c, _)| (*h, *c)).collect();
+    views_table(
+        s,
+        &heads,
+        views
+            .iter()
+            .map(|v| (v.head(), cols.iter().map(|(_, _, cell)| cell(v)).collect())),
+    );
+}
+
+/// The views section of a 2-D / 3-D scanner's report ([`super::lrf`]): scan points, board
+/// candidates and points, outliers, point-to-plane residuals, board point indices.
+pub(super) fn scanner_views(s: &mut String, views: &[crate::lrf::LrfViewResult]) {
+    let idx =
+        |v: &crate::lrf::LrfViewResult| esc(&super::lrf::index_ranges(&v.board_point_indices, 4));
+    views_section(
+        s,
+        views,
+        &[
+            ("scan points", "", &|v| v.n_scan_points.to_string()),
+            ("board candidates", "", &|v| v.n_candidates.to_string()),
+            ("board points", "", &|v| v.n_board_points.to_string()),
+            ("outliers", "", &|v| v.n_outliers.to_string()),
+            ("point-to-plane median (mm)", "", &|v| {
+                opt(v.point_plane_median_mm, 3)
+            }),
+            ("point-to-plane RMS (mm)", "", &|v| {
+                opt(v.point_plane_rms_mm, 3)
+            }),
+            ("board point indices", "l idx", &idx),
+            ("reason / note", "l", &|v| {
+                esc(v.reason.as_deref().unwrap_or(""))
+            }),
+        ],
     );
 }
 

@@ -18,9 +18,7 @@
 //! with the camera-frame board plane `n_i . X = d_i` of the view's pose (the residual the joint
 //! refinement minimises, before the range-noise weighting of [`crate::lrf::problem`]).
 
-use super::html::{
-    esc, figure, opt, page_foot, page_head, views_table, warnings_section, ViewHead,
-};
+use super::html::{esc, figure, opt, page_foot, page_head, warnings_section};
 use super::plots::{svg, view_bar_chart, view_chart, view_color, views_width, BarPair, BarText};
 use crate::calib::{CameraResult, Uncertainty};
 use crate::camera::ModelKind;
@@ -349,35 +347,7 @@ pub fn render_lrf_html_with_photos(
 
     // Views
     let scans = obs.map(|o| scans(cal, o));
-    let _ = writeln!(s, "<h2>Views</h2>");
-    views_table(
-        &mut s,
-        &[
-            ("scan points", ""),
-            ("board candidates", ""),
-            ("board points", ""),
-            ("outliers", ""),
-            ("point-to-plane median (mm)", ""),
-            ("point-to-plane RMS (mm)", ""),
-            ("board point indices", "l idx"),
-            ("reason / note", "l"),
-        ],
-        cal.views.iter().map(|v| {
-            (
-                ViewHead(&v.name, v.used, v.laser_used, v.n_corners, v.corner_rms_px),
-                vec![
-                    v.n_scan_points.to_string(),
-                    v.n_candidates.to_string(),
-                    v.n_board_points.to_string(),
-                    v.n_outliers.to_string(),
-                    opt(v.point_plane_median_mm, 3),
-                    opt(v.point_plane_rms_mm, 3),
-                    esc(&index_ranges(&v.board_point_indices, 4)),
-                    esc(v.reason.as_deref().unwrap_or("")),
-                ],
-            )
-        }),
-    );
+    super::html::scanner_views(&mut s, &cal.views);
     let _ = writeln!(s, "<p>Board point indices (first runs; all of them in the result file, <code>views[].board_point_indices</code>) count the scan's points in file order after NaN, infinite and zero-range points are dropped.</p>");
 
     // Residuals

@@ -392,34 +392,47 @@ pub fn scene_3d(scene: &Scene, yaw: f64, pitch: f64) -> String {
             .max_light_lines(3)
             .label_style(("sans-serif", 11))
             .draw()?;
-        let q = |p: &nalgebra::Vector3<f64>| (p.x, -p.y, p.z);
-        chart.draw_series(
-            scene
-                .frustum
-                .iter()
-                .map(|s| PathElement::new(vec![q(&s[0]), q(&s[1])], BLACK.stroke_width(2))),
-        )?;
-        for (i, b) in &scene.boards {
-            let c = view_color(*i);
-            chart.draw_series(std::iter::once(PathElement::new(
-                b.iter().map(q).collect::<Vec<_>>(),
-                c.stroke_width(2),
-            )))?;
-        }
-        if let Some(b) = &scene.beam {
-            chart.draw_series(std::iter::once(PathElement::new(
-                vec![q(&b[0]), q(&b[1])],
-                RED.stroke_width(2),
-            )))?;
-        }
-        chart.draw_series(
-            scene
-                .spots
-                .iter()
-                .map(|(i, p)| Circle::new(q(p), 4, view_color(*i).filled())),
-        )?;
+        let e = scene_elements(scene, |p| (p.x, -p.y, p.z));
+        chart.draw_series(e.frustum)?;
+        chart.draw_series(e.boards)?;
+        chart.draw_series(e.beam)?;
+        chart.draw_series(e.spots)?;
         Ok(())
     })
+}
+
+/// The scene's elements in a chart's coordinates `C` (`q` maps a camera-frame point): the
+/// camera's frustum edges (black), the board outlines and spots (in their view's colour) and
+/// the beam (red).
+struct SceneElements<C> {
+    frustum: Vec<PathElement<C>>,
+    boards: Vec<PathElement<C>>,
+    beam: Option<PathElement<C>>,
+    spots: Vec<Circle<C, i32>>,
+}
+
+fn scene_elements<C>(scene: &Scene, q: impl Fn(&nalgebra::Vector3<f64>) -> C) -> SceneElements<C> {
+    let path = |pts: &[nalgebra::Vector3<f64>], style: ShapeStyle| {
+        PathElement::new(pts.iter().map(&q).collect::<Vec<_>>(), style)
+    };
+    SceneElements {
+        frustum: scene
+            .frustum
+            .iter()
+            .map(|s| path(s, BLACK.stroke_width(2)))
+            .collect(),
+        boards: scene
+            .boards
+            .iter()
+            .map(|(i, b)| path(b, view_color(*i).stroke_width(2)))
+            .collect(),
+        beam: scene.beam.as_ref().map(|b| path(b, RED.stroke_width(2))),
+        spots: scene
+            .spots
+            .iter()
+            .map(|(i, p)| Circle::new(q(p), 4, view_color(*i).filled()))
+            .collect(),
+    }
 }
 
 /// A fixed 2-D projection of the scene: `axes` picks (horizontal, vertical) of (X, -Y, Z).
@@ -440,40 +453,22 @@ pub fn scene_2d(scene: &Scene, title: &str, axes: [usize; 2], labels: [&str; 2])
             .light_line_style(BLACK.mix(0.05))
             .label_style(FONT)
             .draw()?;
-        let q = |p: &nalgebra::Vector3<f64>| {
+        let e = scene_elements(scene, |p| {
             let v = [p.x, -p.y, p.z];
             (v[axes[0]], v[axes[1]])
-        };
+        });
         chart
-            .draw_series(
-                scene
-                    .frustum
-                    .iter()
-                    .map(|s| PathElement::new(vec![q(&s[0]), q(&s[1])], BLACK.stroke_width(2))),
-            )?
+            .draw_series(e.frustum)?
             .label("camera")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK.stroke_width(2)));
-        for (i, b) in &scene.boards {
-            chart.draw_series(std::iter::once(PathElement::new(
-                b.iter().map(q).collect::<Vec<_>>(),
-                view_color(*i).stroke_width(2),
-            )))?;
-        }
-        if let Some(b) = &scene.beam {
+        chart.draw_series(e.boards)?;
+        if let Some(b) = e.beam {
             chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![q(&b[0]), q(&b[1])],
-                    RED.stroke_width(2),
-                )))?
+                .draw_series(std::iter::once(b))?
                 .label("laser beam")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RED.stroke_width(2)));
         }
-        chart.draw_series(
-            scene
-                .spots
-                .iter()
-                .map(|(i, p)| Circle::new(q(p), 4, view_color(*i).filled())),
-        )?;
+        chart.draw_series(e.spots)?;
         legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     })

@@ -34,8 +34,10 @@ use stats::{column_stats, mean_and_sd, BoundMoments, ColumnStats};
 /// Study errors (invalid configuration; failed trials are counted, not errors).
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
+    /// A configuration value out of its range (the message names it).
     #[error("invalid study configuration: {0}")]
     Config(String),
+    /// Writing a plot failed.
     #[error("plot failed: {0}")]
     Plot(String),
     /// Every trial of a study failed.
@@ -56,6 +58,7 @@ pub enum StudyKind {
 }
 
 impl StudyKind {
+    /// The kind's spelling (`noise`, `views`, `range-noise`), as in the CLI and the result file.
     pub fn name(self) -> &'static str {
         match self {
             StudyKind::Noise => "noise",
@@ -107,6 +110,7 @@ pub enum PoseSet {
 }
 
 impl PoseSet {
+    /// The pose set's spelling (`default`, `tilted`, `near`, `near-tilted`, `deep`).
     pub fn name(self) -> &'static str {
         match self {
             PoseSet::Default => "default",
@@ -134,6 +138,7 @@ pub enum Estimator {
 }
 
 impl Estimator {
+    /// The estimator's spelling in the result file (`ml`, `paper`, `linear`, `brown`).
     pub fn name(self) -> &'static str {
         match self {
             Estimator::Ml => "ml",
@@ -142,6 +147,7 @@ impl Estimator {
             Estimator::Brown => "brown",
         }
     }
+    /// The estimator's label in tables and plots.
     pub fn label(self) -> &'static str {
         match self {
             Estimator::Ml => "ML (ours)",
@@ -164,15 +170,21 @@ pub const UNITS: [&str; 6] = ["%", "%", "%", "%", "mm", "deg"];
 /// A study's configuration. [`StudyConfig::new`] gives the paper's settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StudyConfig {
+    /// What is varied (noise, view count or range noise).
     pub kind: StudyKind,
+    /// Simulated rig (camera, board, beam).
     pub scenario: Scenario,
+    /// Board pose distribution.
     pub poses: PoseSet,
     /// Distortion centre free (default) or tied to the principal point. With `Tied` the simulated
     /// lens has its centre at the principal point (so the tied model is the true one) and the
     /// bound is the tied model's.
     pub center: CenterMode,
+    /// Estimators run on each trial's data.
     pub estimators: Vec<Estimator>,
+    /// Trials per point (seeds from [`StudyConfig::seed`]).
     pub trials: usize,
+    /// Base seed of the trials.
     pub seed: u64,
     /// The varied quantity's values (px, views or mm).
     pub levels: Vec<f64>,
@@ -312,10 +324,13 @@ impl StudyConfig {
 /// One point of a study.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct StudyPoint {
+    /// Index of the point in the study.
     pub index: usize,
     /// The varied value.
     pub x: f64,
+    /// Views per trial at this point.
     pub views: usize,
+    /// Noise levels at this point.
     pub noise: Noise,
 }
 
@@ -335,6 +350,7 @@ pub struct TrialErrors {
 /// The bound at one trial's true parameters, per column.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrialBound {
+    /// Moments of the bound of each table column (the six reported parameters).
     pub cols: [BoundMoments; 6],
 }
 
@@ -342,18 +358,26 @@ pub struct TrialBound {
 /// the bound.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrialRecord {
+    /// Index of the point ([`StudyPoint::index`]).
     pub point: usize,
+    /// Trial index within the point.
     pub trial: usize,
+    /// Seed of this trial's data.
     pub seed: u64,
+    /// Errors of each estimator (in [`StudyConfig::estimators`] order; `None`: it failed).
     pub errors: Vec<Option<TrialErrors>>,
+    /// The bound at the trial's true parameters (`None`: not computable).
     pub bound: Option<TrialBound>,
 }
 
 /// Summary of one estimator at one point.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EstimatorSummary {
+    /// The estimator summarised.
     pub estimator: Estimator,
+    /// Trials where it succeeded.
     pub n_ok: usize,
+    /// Trials where it failed.
     pub n_failed: usize,
     /// Per [`COLUMNS`]; ratios are NaN where the bound does not apply.
     pub cols: [ColumnStats; 6],
@@ -366,18 +390,23 @@ pub struct EstimatorSummary {
 /// Summary of one point.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PointSummary {
+    /// The point.
     pub point: StudyPoint,
     /// The bound over all trials of the point: RMS (`bound_rms`) and mean error (`bound_mean`)
     /// of an efficient estimator, per column (other fields unused).
     pub bound: [ColumnStats; 6],
+    /// Statistics of each estimator at this point.
     pub estimators: Vec<EstimatorSummary>,
 }
 
 /// A study's result.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct StudyResult {
+    /// The configuration the study ran.
     pub config: StudyConfig,
+    /// Every trial's errors and bound.
     pub trials: Vec<TrialRecord>,
+    /// Summaries per point.
     pub points: Vec<PointSummary>,
 }
 

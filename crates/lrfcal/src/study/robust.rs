@@ -2,6 +2,7 @@
 //! rig, with default options (every noise level unknown, estimated from the data): the share of
 //! good ranges and spots set aside, the share of planted outliers caught, and the mean error per
 //! parameter group over the mean error the Cramer-Rao bound predicts (clean data, true noise).
+#![allow(missing_docs)] // issue 20: public items still undocumented here
 
 use crate::calib::{cramer_rao, Options};
 use crate::refine::model::{I_DIR, I_FU, I_O, I_U0};

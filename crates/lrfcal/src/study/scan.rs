@@ -6,7 +6,7 @@
 use super::StudyError;
 use crate::geometry::Pose;
 use crate::lrf::problem::{NoiseModel, I_ER, I_ET};
-use crate::lrf::sim::{LrfRig, Scanner};
+use crate::lrf::sim::LrfRig;
 use crate::lrf::{calibrate_scans, cramer_rao_of, diagnose, extrinsic_errors, LrfKind, LrfOptions};
 use nalgebra::{Matrix3, Rotation3};
 use serde::{Deserialize, Serialize};
@@ -15,7 +15,7 @@ use std::fmt::Write;
 /// Setting of a scanner study.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ScanStudyConfig {
-    /// 2-D line scanner or 3-D LiDAR (the default scanner of each, see [`Scanner`]).
+    /// 2-D line scanner or 3-D LiDAR (the default scanner of each, see [`crate::lrf::sim::Scanner`]).
     pub kind: LrfKind,
     /// Views per trial.
     pub views: usize,
@@ -36,26 +36,12 @@ pub struct ScanStudyConfig {
 impl ScanStudyConfig {
     /// The rig of this setting; [`StudyError::Config`] for a noise or step out of range.
     pub fn rig(&self) -> Result<LrfRig, StudyError> {
-        let mut sc = match self.kind {
-            LrfKind::TwoD => Scanner::line_scanner(),
-            LrfKind::ThreeD => Scanner::lidar16(),
-        };
-        if !(self.scan_noise_mm.is_finite() && self.scan_noise_mm >= 0.0) {
-            return Err(StudyError::Config(format!(
-                "scan noise {} mm must be >= 0",
-                self.scan_noise_mm
-            )));
+        crate::settings::ScannerSpec {
+            step_deg: self.step_deg,
+            ..crate::settings::ScannerSpec::of_kind(self.kind, self.scan_noise_mm)
         }
-        sc.noise_mm = self.scan_noise_mm;
-        if let Some(s) = self.step_deg {
-            if !(s > 0.0 && s < 10.0) {
-                return Err(StudyError::Config(format!(
-                    "scanner step {s} deg out of range (0, 10)"
-                )));
-            }
-            sc.step_deg = s;
-        }
-        Ok(LrfRig::new(sc))
+        .rig()
+        .map_err(|e| StudyError::Config(e.to_string()))
     }
 }
 

@@ -80,8 +80,11 @@ pub fn expected_norm(eig: &[f64]) -> f64 {
 /// Moments of a covariance block used by the statistics: `tr S`, `tr S^2`, `E|N(0, S)|`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BoundMoments {
+    /// `tr S`.
     pub trace: f64,
+    /// `tr S^2`.
     pub trace_sq: f64,
+    /// `E|N(0, S)|`, the mean length of an error of covariance `S`.
     pub mean_norm: f64,
 }
 

@@ -23,6 +23,7 @@ use std::collections::BTreeMap;
 pub struct BootstrapOptions {
     /// Number of resamples.
     pub samples: usize,
+    /// Seed of the resampling (results do not depend on the thread count).
     pub seed: u64,
     /// Warn when bootstrap and formal std differ by more than this factor.
     pub warn_ratio: f64,
@@ -58,9 +59,13 @@ impl Default for BootstrapOptions {
 /// One parameter: estimate, formal std, bootstrap std.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ParamSpread {
+    /// Parameter name (as in the result file).
     pub name: String,
+    /// Unit of the numbers.
     pub unit: String,
+    /// Estimate on all views.
     pub estimate: f64,
+    /// Formal std of the full-data calibration.
     pub formal_std: f64,
     /// Standard deviation of the resamples within 5 robust sigmas of their median: a few
     /// resamples that miss the views near the image corners can blow up weakly determined terms
@@ -84,16 +89,22 @@ pub struct ParamSpread {
 /// Bootstrap outcome.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct BootstrapReport {
+    /// Resamples drawn.
     pub samples: usize,
+    /// Resamples whose calibration succeeded.
     pub succeeded: usize,
+    /// Resamples whose calibration failed.
     pub failed: usize,
     /// Failure reasons and how often each occurred.
     pub failures: Vec<(String, usize)>,
+    /// Seed of the resampling.
     pub seed: u64,
     /// Views drawn per resample / view count (see [`BootstrapOptions::oversample`]).
     #[serde(default = "default_oversample")]
     pub oversample: usize,
+    /// Spread of every parameter: formal against bootstrap std.
     pub params: Vec<ParamSpread>,
+    /// Where bootstrap and formal std differ by more than [`BootstrapOptions::warn_ratio`].
     pub warnings: Vec<String>,
 }
 

@@ -16,9 +16,11 @@ use serde::{Deserialize, Serialize};
 /// Outcome of predicting one held-out view.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct HeldOutView {
+    /// View name.
     pub name: String,
     /// Fold that held it out.
     pub fold: usize,
+    /// Corners of the view.
     pub n_corners: usize,
     /// Corner reprojection RMS (px) after re-estimating only this view's board pose.
     pub corner_rms_px: Option<f64>,

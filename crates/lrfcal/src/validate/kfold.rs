@@ -33,6 +33,7 @@ impl Default for KFoldOptions {
 /// Held-out prediction errors, per view and overall.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct KFoldReport {
+    /// Folds run.
     pub folds: usize,
     /// Every view, in the input order.
     pub views: Vec<HeldOutView>,
@@ -40,7 +41,9 @@ pub struct KFoldReport {
     pub corner_rms_px: Option<f64>,
     /// RMS of the held-out range residuals (mm), all views and without the flagged ones.
     pub range_rms_mm: Option<f64>,
+    /// RMS of the held-out range residuals without the flagged views (mm).
     pub range_rms_unflagged_mm: Option<f64>,
+    /// RMS of the held-out spot residuals (px).
     pub spot_rms_px: Option<f64>,
     /// 2-D/3-D: RMS point-to-plane distance over the held-out views (mm).
     pub plane_rms_mm: Option<f64>,

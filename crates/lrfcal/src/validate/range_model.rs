@@ -31,6 +31,7 @@ use serde::{Deserialize, Serialize};
 /// One fitted range model.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RangeModelFit {
+    /// The range model fitted.
     pub model: RangeModel,
     /// Range terms estimated (0-2).
     pub terms: usize,
@@ -38,14 +39,23 @@ pub struct RangeModelFit {
     pub identifiable: bool,
     /// `1/2 sum (r / sigma)^2` with the common weights.
     pub cost: f64,
+    /// Akaike information criterion, `2 cost + 2 k`.
     pub aic: f64,
+    /// Bayesian information criterion, `2 cost + k ln n` (`n`: the range readings).
     pub bic: f64,
+    /// Estimated range scale.
     pub range_scale: f64,
+    /// Its formal std.
     pub range_scale_std: f64,
+    /// Estimated range offset (mm).
     pub range_offset_mm: f64,
+    /// Its formal std (mm).
     pub range_offset_std_mm: f64,
+    /// Beam origin (mm, camera frame).
     pub origin_mm: [f64; 3],
+    /// RMS of the range residuals (mm).
     pub range_rms_mm: Option<f64>,
+    /// Why the fit is special (not identifiable, failed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
 }
@@ -53,32 +63,44 @@ pub struct RangeModelFit {
 /// A likelihood-ratio test of one term.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LrTest {
+    /// The term tested (`offset`, `scale`).
     pub term: String,
+    /// The model without the term.
     pub restricted: RangeModel,
+    /// The model with it.
     pub full: RangeModel,
     /// `2 (cost_restricted - cost_full)`.
     pub statistic: f64,
+    /// Degrees of freedom of the test (terms added).
     pub dof: usize,
+    /// `P(chi2(dof) > statistic)`.
     pub p_value: f64,
 }
 
 /// Result of the selection.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RangeModelSelection {
+    /// The model chosen.
     pub chosen: RangeModel,
+    /// The criterion it was chosen by (`BIC`).
     pub criterion: String,
+    /// Every model fitted.
     pub fits: Vec<RangeModelFit>,
+    /// Likelihood-ratio tests of each term.
     pub tests: Vec<LrTest>,
     /// Noise levels of the common weights: range sigma estimated from the largest model's range
     /// residuals, corner and spot sigma as that fit estimated them.
     pub sigma_range_mm: f64,
+    /// Corner noise of the common weights (px).
     pub sigma_corner_px: f64,
+    /// Spot noise of the common weights (px).
     pub sigma_spot_px: f64,
     /// Residuals counted.
     pub n_residuals: usize,
     /// Range readings used: the `n` of BIC's `k ln n` penalty (only the ranges inform the range
     /// terms).
     pub n_ranges: usize,
+    /// What the selection noticed (a model not fitted, a term not identifiable).
     pub notes: Vec<String>,
 }
 
@@ -92,6 +114,7 @@ fn terms(m: RangeModel) -> (bool, bool) {
     }
 }
 
+/// Spelling of a range model in tables (`none`, `offset`, `scale`, `offset+scale`).
 pub fn model_name(m: RangeModel) -> &'static str {
     match m {
         RangeModel::None => "none",
@@ -518,6 +541,11 @@ pub(crate) fn tests_and_choice(fits: &[RangeModelFit]) -> (Vec<LrTest>, RangeMod
 }
 
 impl RangeModelSelection {
+    /// The fit of `model`, when it was fitted.
+    pub fn fit(&self, model: RangeModel) -> Option<&RangeModelFit> {
+        self.fits.iter().find(|f| f.model == model)
+    }
+
     /// One line for the calibration's warnings / summary.
     pub fn verdict(&self) -> String {
         let tests = self

@@ -95,12 +95,17 @@ pub fn kfold_scans(obs: &Observations, opts: &LrfOptions, k: &KFoldOptions) -> R
 /// Extrinsic difference of two scanner calibrations against their covariances.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ExtrinsicDiff {
+    /// Rotation difference of the two halves (deg).
     pub rotation_deg: f64,
+    /// Predicted RMS rotation difference from their covariances (deg).
     pub rotation_predicted_deg: f64,
+    /// Translation difference (mm).
     pub translation_mm: f64,
+    /// Predicted RMS translation difference (mm).
     pub translation_predicted_mm: f64,
     /// Chi-square of the 6-vector (rotation vector, translation) and its dof.
     pub chi2: f64,
+    /// Degrees of freedom of `chi2`.
     pub dof: usize,
 }
 

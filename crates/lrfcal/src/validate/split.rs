@@ -53,12 +53,15 @@ pub struct GridPoint {
 /// Projection difference over the image grid.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ProjectionDiff {
+    /// RMS of the projection difference over the grid (px).
     pub rms_px: f64,
+    /// Largest projection difference (px).
     pub max_px: f64,
     /// What the covariances predict for `rms_px`.
     pub predicted_rms_px: f64,
     /// Mean of the per-point chi-square (expect 2).
     pub mean_chi2: f64,
+    /// The grid points.
     pub points: Vec<GridPoint>,
 }
 
@@ -78,41 +81,54 @@ pub struct PointDiff {
 /// Laser difference between the halves.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LaserDiff {
+    /// Angle between the halves' beam directions (deg).
     pub direction_deg: f64,
     /// Predicted RMS angle (deg).
     pub direction_predicted_deg: f64,
     /// Points of the shortest and the longest range reading of the data.
     pub near: PointDiff,
+    /// The point of the longest range reading.
     pub far: PointDiff,
     /// Origin difference (mm); with a range offset on a 1-D beam the origin is not identifiable
     /// (it slides along the beam with the offset) and this is `None`.
     pub origin_mm: Option<f64>,
+    /// What the covariances predict for `origin_mm` (mm).
     pub origin_predicted_mm: Option<f64>,
+    /// Range scale difference (`None` without a scale).
     pub range_scale_diff: Option<f64>,
+    /// What the covariances predict for `range_scale_diff`.
     pub range_scale_predicted: Option<f64>,
     /// Chi-square of the identifiable laser parameters and its dof.
     pub chi2: f64,
+    /// Degrees of freedom of `chi2`.
     pub dof: usize,
 }
 
 /// One split.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SplitResult {
+    /// View names of half A and half B.
     pub halves: [Vec<String>; 2],
     /// Chi-square of the camera parameter difference and its dof (free camera parameters).
     pub camera_chi2: f64,
+    /// Degrees of freedom of `camera_chi2`.
     pub camera_dof: usize,
+    /// Projection difference of the halves' cameras over the image grid.
     pub projection: ProjectionDiff,
+    /// Laser difference (`None`: camera only).
     pub laser: Option<LaserDiff>,
 }
 
 /// All splits and their means.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SplitHalfReport {
+    /// Every split.
     pub splits: Vec<SplitResult>,
     /// Medians over the splits of `chi2 / dof` (expect about 1).
     pub camera_ratio: f64,
+    /// The same of the projection, `mean_chi2 / 2`.
     pub projection_ratio: f64,
+    /// The same of the laser (`None`: no split had a laser).
     pub laser_ratio: Option<f64>,
     /// Splits where a half failed to calibrate: `(split, error)`.
     pub failed: Vec<(usize, String)>,
