@@ -173,19 +173,8 @@ pub fn simulate_scanner(
         .simulate(views, corner_noise, seed)
         .context("could not place the boards")?;
     std::fs::create_dir_all(out.join("scans"))?;
-    for v in &mut obs.views {
-        let (name, bytes) = match kind {
-            LrfKind::TwoD => (
-                format!("{}.csv", v.name),
-                lrfcal::lrf::io::write_csv_2d(&v.scan_points, true),
-            ),
-            LrfKind::ThreeD => (
-                format!("{}.xyz", v.name),
-                lrfcal::lrf::io::write_xyz(&v.scan_points),
-            ),
-        };
-        write_atomic(&out.join("scans").join(name), &bytes)?;
-        v.scan_points.clear();
+    for (path, bytes) in lrfcal::export::take_scan_files(&mut obs, kind) {
+        write_atomic(&out.join(path), &bytes)?;
     }
     write_atomic(
         &out.join("observations.json"),

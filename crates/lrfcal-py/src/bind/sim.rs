@@ -88,7 +88,6 @@ fn scanner_rig(kind: lrfcal::lrf::LrfKind, f: &ScannerSim) -> Res<lrfcal::lrf::s
 /// `simulate --lrf 2d|3d`: (observations JSON with the scan points in the views, truth JSON);
 /// with `output`, the CLI's files (observations.json, scans/NAME.csv|xyz, truth.json).
 fn simulate_scanner(f: &SimFlags, kind: lrfcal::lrf::LrfKind) -> Res<(Option<String>, String)> {
-    use lrfcal::lrf::LrfKind;
     if f.render {
         return Err(usage(
             "render=True is for lrf=\"1d\" (scanners are simulated as scans)",
@@ -101,19 +100,8 @@ fn simulate_scanner(f: &SimFlags, kind: lrfcal::lrf::LrfKind) -> Res<(Option<Str
     let t = to_json(&truth);
     if let Some(out) = &f.output {
         let mut files = obs.clone();
-        for v in &mut files.views {
-            let (name, bytes) = match kind {
-                LrfKind::TwoD => (
-                    format!("{}.csv", v.name),
-                    lrfcal::lrf::io::write_csv_2d(&v.scan_points, true),
-                ),
-                LrfKind::ThreeD => (
-                    format!("{}.xyz", v.name),
-                    lrfcal::lrf::io::write_xyz(&v.scan_points),
-                ),
-            };
-            write(&out.join("scans").join(name), &bytes)?;
-            v.scan_points.clear();
+        for (path, bytes) in lrfcal::export::take_scan_files(&mut files, kind) {
+            write(&out.join(path), &bytes)?;
         }
         write(&out.join("observations.json"), to_json(&files).as_bytes())?;
         write(&out.join("truth.json"), t.as_bytes())?;

@@ -403,3 +403,27 @@ pub fn json(cal: &Calibration, fit: &BrownFit) -> Result<String, ExportError> {
         })
         .map_err(|e| ExportError::Invalid(e.to_string()))
 }
+
+/// The scan files of observations with scan points (`simulate --lrf 2d|3d`): each view's points
+/// taken out of the view and written as `scans/NAME.csv` (`x,y` with a header, 2-D) or
+/// `scans/NAME.xyz` (3-D), as (path relative to the output folder, bytes); the views keep
+/// their corners, so the observations are then those of an `observations.json` beside `scans/`.
+pub fn take_scan_files(
+    obs: &mut crate::Observations,
+    kind: crate::lrf::LrfKind,
+) -> Vec<(String, Vec<u8>)> {
+    use crate::lrf::{io, LrfKind};
+    obs.views
+        .iter_mut()
+        .map(|v| {
+            let pts = std::mem::take(&mut v.scan_points);
+            match kind {
+                LrfKind::TwoD => (
+                    format!("scans/{}.csv", v.name),
+                    io::write_csv_2d(&pts, true),
+                ),
+                LrfKind::ThreeD => (format!("scans/{}.xyz", v.name), io::write_xyz(&pts)),
+            }
+        })
+        .collect()
+}

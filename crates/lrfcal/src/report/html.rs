@@ -63,14 +63,9 @@ pub fn render_html(cal: &Calibration, obs: Option<&Observations>) -> String {
     let n_used = cal.views.iter().filter(|v| v.used).count();
     let _ = writeln!(
         s,
-        "<h1>lrfcal calibration report</h1><p>{:?} model, image {}x{}, board {}x{} inner corners of {} mm; \
+        "<h1>lrfcal calibration report</h1><p>{}; \
          {} of {} views used; reprojection RMS {:.4} px.</p>",
-        c.model,
-        c.image_size[0],
-        c.image_size[1],
-        cal.board.cols,
-        cal.board.rows,
-        cal.board.square_mm,
+        setup_text(c, &cal.board),
         n_used,
         cal.views.len(),
         cal.metrics.reprojection_rms_px
@@ -357,35 +352,33 @@ pub(super) fn page_foot(s: &mut String, format: &str) {
     );
 }
 
+/// The camera and board of a report's first line: `Division model, image 1280x1024, board 9x6
+/// inner corners of 30 mm`.
+pub(super) fn setup_text(c: &crate::calib::CameraResult, board: &crate::obs::Board) -> String {
+    format!(
+        "{:?} model, image {}x{}, board {}x{} inner corners of {} mm",
+        c.model, c.image_size[0], c.image_size[1], board.cols, board.rows, board.square_mm
+    )
+}
+
 /// A view result of any laser kind: the first columns of its row in the views table.
 pub(super) trait ViewRow {
     /// Name, used, laser used, corners, corner RMS (px).
     fn head(&self) -> ViewHead<'_>;
 }
 
-impl ViewRow for crate::calib::ViewResult {
-    fn head(&self) -> ViewHead<'_> {
-        ViewHead(
-            &self.name,
-            self.used,
-            self.laser_used,
-            self.n_corners,
-            self.corner_rms_px,
-        )
-    }
+/// `impl ViewRow` for view results with the fields `name`, `used`, `laser_used`, `n_corners`,
+/// `corner_rms_px`.
+macro_rules! view_row {
+    ($($t:ty),+) => {$(
+        impl ViewRow for $t {
+            fn head(&self) -> ViewHead<'_> {
+                ViewHead(&self.name, self.used, self.laser_used, self.n_corners, self.corner_rms_px)
+            }
+        }
+    )+};
 }
-
-impl ViewRow for crate::lrf::LrfViewResult {
-    fn head(&self) -> ViewHead<'_> {
-        ViewHead(
-            &self.name,
-            self.used,
-            self.laser_used,
-            self.n_corners,
-            self.corner_rms_px,
-        )
-    }
-}
+view_row!(crate::calib::ViewResult, crate::lrf::LrfViewResult);
 
 /// A column of the views table after the first ones: header, cell class ("" right-aligned
 /// numbers, "l" left-aligned text) and the cell of a view (HTML, escaped).

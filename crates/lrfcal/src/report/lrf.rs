@@ -249,16 +249,11 @@ pub fn render_lrf_html_with_photos(
     let m = &cal.metrics;
     let _ = writeln!(
         s,
-        "<h1>lrfcal calibration report: camera + {kname}</h1><p id=\"summary\">laser.kind = {}; {:?} camera model, image {}x{}, board {}x{} inner corners of {} mm; \
+        "<h1>lrfcal calibration report: camera + {kname}</h1><p id=\"summary\">laser.kind = {}; camera {}; \
          {n_used} of {} views used by the camera, {n_laser} with board points in the scan; reprojection RMS {:.4} px; \
          board points a median {:.2} mm (RMS {:.2} mm) from the camera's board planes.</p>",
         kind.as_str(),
-        c.model,
-        c.image_size[0],
-        c.image_size[1],
-        cal.board.cols,
-        cal.board.rows,
-        cal.board.square_mm,
+        super::html::setup_text(c, &cal.board),
         cal.views.len(),
         m.reprojection_rms_px,
         m.point_plane_median_mm,
