@@ -114,9 +114,29 @@ pub(super) fn refine_loop(
             }
         }
     }
+    // the range prior of the variance components (the robust start's estimate when it ran)
+    let mut opts_l = opts.clone();
     if opts.reject_outliers {
         // a robust start against masking; what it sets aside is re-admitted one at a time below
-        let flagged = robust_screen(&fit, &usage, alpha);
+        let mut flagged = robust_screen(&fit, &usage, alpha);
+        if !cfg_visible(&usage) {
+            // an invisible beam: the ranges' start from the corners' board poses and a
+            // least-trimmed-squares beam, which the gross ranges cannot pull
+            if let Some(st) = range_start(obs, &cfg, &usage, &s_fit, &cand_range, opts, alpha) {
+                flagged.retain(|f| f.1 == 0);
+                for i in 0..n {
+                    let back = cand_range[i] && usage.corners[i] && !usage.range[i];
+                    if back && !st.out.contains(&i) {
+                        usage.range[i] = true;
+                        drop_datum_warnings(warnings, &obs.views[i].name, "range not used");
+                    }
+                }
+                flagged.extend(st.out.iter().map(|&i| (i, 1)));
+                if opts.estimate_range_noise {
+                    opts_l.sigma_range_mm = st.sigma_mm.max(opts.sigma_range_mm);
+                }
+            }
+        }
         if !flagged.is_empty() {
             for &(i, k) in &flagged {
                 if k == 0 {
@@ -136,7 +156,7 @@ pub(super) fn refine_loop(
                 &mut cfg,
                 &usage,
                 s_fit.clone(),
-                opts,
+                &opts_l,
                 &mut iters,
                 mu0,
                 (&cs, &cr),
@@ -224,7 +244,7 @@ pub(super) fn refine_loop(
                 &mut c2,
                 &usage,
                 s.clone(),
-                opts,
+                &opts_l,
                 &mut iters,
                 mu0,
                 (&cs, &cu),
@@ -305,7 +325,7 @@ pub(super) fn refine_loop(
             &mut cfg,
             &usage,
             s.clone(),
-            opts,
+            &opts_l,
             &mut iters,
             mu0,
             (&cs, &cu),
