@@ -23,7 +23,7 @@
 
 use super::*;
 use crate::geometry::lines::tangent_basis;
-use nalgebra::{Matrix5, Vector5, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix5, Vector5, Vector6};
 
 /// What the robust start found.
 pub(super) struct RangeStart {
@@ -33,122 +33,165 @@ pub(super) struct RangeStart {
     pub(super) sigma_mm: f64,
 }
 
-/// One range's board: its normal `n` and point `t` (corners only), its range `r` and the pose's
-/// variance share `v` of the plane residual at the beam's point.
-#[derive(Clone, Copy)]
-struct Eq {
-    n: Vector3<f64>,
-    t: Vector3<f64>,
-    r: f64,
-    v: f64,
+/// The boards with a range: normal `n` and point `t` (corners only), range `r`, the range
+/// noise's coefficient `c = (n . d)^2` in the plane residual, and the plane residuals' covariance
+/// `vp` from the corners (board poses and camera; the camera's part is common to the views).
+struct Boards {
+    n: Vec<Vector3<f64>>,
+    t: Vec<Vector3<f64>>,
+    r: Vec<f64>,
+    c: Vec<f64>,
+    vp: DMatrix<f64>,
 }
 
-/// A beam fit: origin, unit direction, covariance of `(o, tangent increments)`.
-#[derive(Clone, Copy)]
+/// A beam fit: origin, unit direction, covariance of `(o, tangent increments)`, and the
+/// weighted residual sum `e^T V^-1 e`.
+#[derive(Clone)]
 struct Fit {
     o: Vector3<f64>,
     d: Vector3<f64>,
     cov: Matrix5<f64>,
+    wss: f64,
 }
 
-impl Eq {
-    /// Residual `n . t - n . (o + r d)` and its row in `(o, a, b)`, `d = normalize(d0 + a b1 + b b2)`.
-    fn row(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> (f64, Vector5<f64>) {
+impl Boards {
+    /// Residual `n . t - n . (o + r d)` of board `k` and its row in `(o, a, b)`,
+    /// `d = normalize(d0 + a b1 + b b2)`.
+    fn row(&self, k: usize, o: &Vector3<f64>, d: &Vector3<f64>) -> (f64, Vector5<f64>) {
         let (b1, b2) = tangent_basis(d);
-        let e = self.n.dot(&self.t) - self.n.dot(&(o + d * self.r));
+        let n = &self.n[k];
+        let e = n.dot(&self.t[k]) - n.dot(&(o + d * self.r[k]));
         let a = Vector5::new(
-            self.n[0],
-            self.n[1],
-            self.n[2],
-            self.r * self.n.dot(&b1),
-            self.r * self.n.dot(&b2),
+            n[0],
+            n[1],
+            n[2],
+            self.r[k] * n.dot(&b1),
+            self.r[k] * n.dot(&b2),
         );
         (e, a)
     }
-    /// The residual's variance at range-noise factor `s2`.
-    fn var(&self, s2: f64, d: &Vector3<f64>) -> f64 {
-        let nd = self.n.dot(d);
-        (s2 * nd * nd + self.v).max(1e-12)
-    }
-}
 
-/// Weighted Gauss-Newton fit of the beam (range model none, 5 parameters) to the boards `set` at
-/// variance factor `s2`, from `start`.
-fn wls(eqs: &[Eq], set: &[usize], s2: f64, start: &Fit) -> Option<Fit> {
-    let (mut o, mut d) = (start.o, start.d);
-    let mut cov = Matrix5::zeros();
-    for _ in 0..4 {
-        let mut nm = Matrix5::zeros();
-        let mut g = Vector5::zeros();
-        for &k in set {
-            let (e, a) = eqs[k].row(&o, &d);
-            let w = 1.0 / eqs[k].var(s2, &d);
-            nm += a * a.transpose() * w;
-            g += a * (e * w);
+    /// Covariance of the plane residuals of `rows` x `cols` at range-noise factor `s2`.
+    fn v(&self, rows: &[usize], cols: &[usize], s2: f64) -> DMatrix<f64> {
+        DMatrix::from_fn(rows.len(), cols.len(), |i, j| {
+            let (a, b) = (rows[i], cols[j]);
+            self.vp[(a, b)] + if a == b { s2 * self.c[a] } else { 0.0 }
+        })
+    }
+
+    /// Generalised least squares (Gauss-Newton, range model none, 5 parameters) of the beam to
+    /// the boards `set` at factor `s2`, from `start`.
+    fn gls(&self, set: &[usize], s2: f64, start: &Fit) -> Option<Fit> {
+        let w = self.v(set, set, s2).cholesky()?.inverse();
+        let (mut o, mut d) = (start.o, start.d);
+        let mut out = None;
+        for _ in 0..5 {
+            let mut a = DMatrix::zeros(set.len(), 5);
+            let mut e = DVector::zeros(set.len());
+            for (i, &k) in set.iter().enumerate() {
+                let (ek, ak) = self.row(k, &o, &d);
+                e[i] = ek;
+                a.row_mut(i).copy_from(&ak.transpose());
+            }
+            let nm = a.transpose() * &w * &a;
+            let cov = Matrix5::from_fn(|i, j| nm[(i, j)]).try_inverse()?;
+            let g = a.transpose() * &w * &e;
+            let dx = cov * Vector5::from_fn(|i, _| g[i]);
+            let wss = (e.transpose() * &w * &e)[(0, 0)];
+            out = Some(Fit { o, d, cov, wss });
+            let (b1, b2) = tangent_basis(&d);
+            o += Vector3::new(dx[0], dx[1], dx[2]);
+            d = (d + b1 * dx[3] + b2 * dx[4]).normalize();
+            if !o.iter().chain(d.iter()).all(|v| v.is_finite()) {
+                return None;
+            }
+            if dx.norm() < 1e-9 * (1.0 + o.norm()) {
+                break;
+            }
         }
-        cov = nm.try_inverse()?;
-        let dx = cov * g;
-        let (b1, b2) = tangent_basis(&d);
-        o += Vector3::new(dx[0], dx[1], dx[2]);
-        d = (d + b1 * dx[3] + b2 * dx[4]).normalize();
-        if !(o.iter().chain(d.iter()).all(|v| v.is_finite())) {
+        // the weighted sum at the final point
+        let mut f = out?;
+        f.o = o;
+        f.d = d;
+        let e = DVector::from_iterator(set.len(), set.iter().map(|&k| self.row(k, &o, &d).0));
+        f.wss = (e.transpose() * &w * &e)[(0, 0)];
+        Some(f)
+    }
+
+    /// The range-noise factor of the boards `set` (at least 6): the `s2 >= 0` whose fit's
+    /// weighted residual sum is its dof `|set| - 5` (0 when the corners' share alone explains
+    /// the residuals).
+    fn factor(&self, set: &[usize], start: &Fit) -> Option<(f64, Fit)> {
+        let dof = set.len() as f64 - 5.0;
+        if dof < 1.0 {
             return None;
         }
-        if dx.norm() < 1e-9 * (1.0 + o.norm()) {
-            break;
+        let f0 = self.gls(set, 0.0, start)?;
+        if f0.wss <= dof {
+            return Some((0.0, f0));
         }
-    }
-    Some(Fit { o, d, cov })
-}
-
-/// Weighted residual sum of the boards `set` at a fit.
-fn wss(eqs: &[Eq], set: &[usize], s2: f64, f: &Fit) -> f64 {
-    set.iter()
-        .map(|&k| {
-            let (e, _) = eqs[k].row(&f.o, &f.d);
-            e * e / eqs[k].var(s2, &f.d)
-        })
-        .sum()
-}
-
-/// The variance factor of the boards `set` (at least 6 of them): the `s2 >= 0` with
-/// `sum e^2 / (s2 c + v) = |set| - 5` at the fit with that factor (a few fixed-point rounds).
-fn factor(eqs: &[Eq], set: &[usize], s2_start: f64, start: &Fit) -> Option<(f64, Fit)> {
-    let dof = set.len() as f64 - 5.0;
-    if dof < 1.0 {
-        return None;
-    }
-    let mut s2 = s2_start.max(1e-6);
-    let mut fit = wls(eqs, set, s2, start)?;
-    for _ in 0..8 {
-        let new = if wss(eqs, set, 0.0, &fit) <= dof {
-            0.0
-        } else {
-            let (mut lo, mut hi) = (0.0f64, 1e10f64);
-            for _ in 0..80 {
-                let mid = 0.5 * (lo + hi);
-                if wss(eqs, set, mid, &fit) > dof {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
+        let (mut lo, mut hi) = (0.0f64, 1e8f64);
+        let mut fit = f0;
+        for _ in 0..60 {
+            let mid = (lo * hi).sqrt().max(0.5 * (lo + hi) * 1e-6);
+            let mid = if lo == 0.0 { hi * 1e-6 } else { mid };
+            let f = self.gls(set, mid, &fit)?;
+            if f.wss > dof {
+                lo = mid;
+            } else {
+                hi = mid;
             }
-            0.5 * (lo + hi)
-        };
-        let done = (new - s2).abs() <= 1e-3 * s2.max(1e-6);
-        s2 = new;
-        fit = wls(eqs, set, s2, &fit)?;
-        if done {
-            break;
+            fit = f;
+            if hi - lo <= 1e-4 * hi {
+                break;
+            }
         }
+        let s2 = 0.5 * (lo + hi);
+        Some((s2, self.gls(set, s2, &fit)?))
     }
-    Some((s2, fit))
-}
 
-/// The trimmed criterion of a subset: its weighted residual sum at the factor `s2`.
-fn trimmed_cost(eqs: &[Eq], set: &[usize], s2: f64, start: &Fit) -> Option<f64> {
-    let f = wls(eqs, set, s2, start)?;
-    Some(wss(eqs, set, s2, &f))
+    /// External prediction test of board `k` from the boards `rest` (`k` not among them): the
+    /// best linear prediction of its residual from theirs (their errors are correlated through
+    /// the camera), `F = (e_k - V_kR W e_R)^2 / var`, `var = V_kk - V_kR W V_Rk + g Cov g^T`,
+    /// `g = a_k - V_kR W A_R`; reference F(1, nu) with Welch-Satterthwaite's
+    /// `nu = (|rest| - 5) (var / (s2 c_k))^2` (only the range noise is estimated). `Some(pass)`.
+    fn predict_test(&self, k: usize, rest: &[usize], alpha: f64, start: &Fit) -> Option<bool> {
+        let (s2, f) = self.factor(rest, start)?;
+        let w = self.v(rest, rest, s2).cholesky()?.inverse();
+        let vkr = self.v(&[k], rest, s2);
+        let mut a = DMatrix::zeros(rest.len(), 5);
+        let mut e = DVector::zeros(rest.len());
+        for (i, &j) in rest.iter().enumerate() {
+            let (ej, aj) = self.row(j, &f.o, &f.d);
+            e[i] = ej;
+            a.row_mut(i).copy_from(&aj.transpose());
+        }
+        let (ek, ak) = self.row(k, &f.o, &f.d);
+        let kw = &vkr * &w;
+        let pred = ek - (&kw * &e)[(0, 0)];
+        let g = ak.transpose() - &kw * &a;
+        let g5 = Vector5::from_fn(|i, _| g[(0, i)]);
+        let var = self.vp[(k, k)] + s2 * self.c[k] - (&kw * vkr.transpose())[(0, 0)]
+            + (g5.transpose() * f.cov * g5)[(0, 0)];
+        if !(var > 0.0) {
+            return None;
+        }
+        let own = s2 * self.c[k];
+        let nu0 = rest.len() as f64 - 5.0;
+        let nu = if own > 0.0 {
+            (nu0 * (var / own).powi(2)).min(1e6)
+        } else {
+            f64::INFINITY
+        };
+        let stat = pred * pred / var;
+        let crit = crate::refine::robust::f_crit(alpha, 1.0, nu);
+        if std::env::var_os("LTS_DEBUG").is_some() {
+            eprintln!(
+                "   test {k}: pred {pred:.2} var {var:.2} s2 {s2:.3} F {stat:.2} crit {crit:.2}"
+            );
+        }
+        Some(stat <= crit)
+    }
 }
 
 /// All `h`-subsets of `0..m` (lexicographic), or `None` when there are more than `cap`.
@@ -175,11 +218,12 @@ fn subsets(m: usize, h: usize, cap: usize) -> Option<Vec<Vec<usize>>> {
     }
 }
 
-/// The least-trimmed-squares subset of `h` boards: exhaustive when there are at most 5000
-/// subsets, otherwise 500 random elemental starts each concentrated (C-steps) to `h`.
-fn lts_subset(eqs: &[Eq], h: usize, s2: f64, start: &Fit) -> Option<Vec<usize>> {
-    let m = eqs.len();
-    let cost_of = |set: &[usize]| trimmed_cost(eqs, set, s2, start);
+/// The least-trimmed-squares subset of `h` boards (the smallest `e^T V^-1 e` of an `h`-subset
+/// at the factor `s2`): exhaustive when there are at most 5000 subsets, otherwise 500 random
+/// elemental starts each concentrated (C-steps) to `h`.
+fn lts_subset(b: &Boards, h: usize, s2: f64, start: &Fit) -> Option<Vec<usize>> {
+    let m = b.r.len();
+    let cost_of = |set: &[usize]| b.gls(set, s2, start).map(|f| f.wss);
     if let Some(all) = subsets(m, h, 5000) {
         return all
             .into_iter()
@@ -193,57 +237,33 @@ fn lts_subset(eqs: &[Eq], h: usize, s2: f64, start: &Fit) -> Option<Vec<usize>> 
     let mut best: Option<(f64, Vec<usize>)> = None;
     for _ in 0..500 {
         let mut set: Vec<usize> = sample(&mut rng, m, 6).into_vec();
+        set.sort_unstable();
         for _ in 0..3 {
-            let Some(f) = wls(eqs, &set, s2, start) else {
+            let Some(f) = b.gls(&set, s2, start) else {
                 break;
             };
             let mut r: Vec<(f64, usize)> = (0..m)
                 .map(|k| {
-                    let (e, _) = eqs[k].row(&f.o, &f.d);
-                    (e * e / eqs[k].var(s2, &f.d), k)
+                    let (e, _) = b.row(k, &f.o, &f.d);
+                    (e * e / (b.vp[(k, k)] + s2 * b.c[k]).max(1e-12), k)
                 })
                 .collect();
-            r.sort_by(|a, b| a.0.total_cmp(&b.0));
+            r.sort_by(|x, y| x.0.total_cmp(&y.0));
             set = r[..h].iter().map(|x| x.1).collect();
             set.sort_unstable();
         }
         if let Some(c) = cost_of(&set) {
-            if best.as_ref().is_none_or(|b| c < b.0) {
+            if best.as_ref().is_none_or(|x| c < x.0) {
                 best = Some((c, set));
             }
         }
     }
-    best.map(|b| b.1)
-}
-
-/// External prediction test of every board against the fit of `inl` without it: `Some(pass)`.
-fn prediction_tests(
-    eqs: &[Eq],
-    inl: &[usize],
-    s2: f64,
-    alpha: f64,
-    start: &Fit,
-) -> Vec<Option<bool>> {
-    (0..eqs.len())
-        .map(|k| {
-            let rest: Vec<usize> = inl.iter().copied().filter(|&j| j != k).collect();
-            let (s2k, f) = factor(eqs, &rest, s2, start)?;
-            let (e, a) = eqs[k].row(&f.o, &f.d);
-            let var = eqs[k].var(s2k, &f.d) + (a.transpose() * f.cov * a)[(0, 0)];
-            let nu = rest.len() as f64 - 5.0;
-            let crit = crate::refine::robust::f_crit(alpha, 1.0, nu);
-            if std::env::var_os("LTS_DEBUG").is_some() {
-                let pv = (a.transpose() * f.cov * a)[(0, 0)];
-                eprintln!("   test {k}: e {e:.2} v {:.2} pred {pv:.2} s2k {s2k:.3} F {:.2} crit {crit:.2}", eqs[k].v, e * e / var);
-            }
-            (var > 0.0).then(|| e * e / var <= crit)
-        })
-        .collect()
+    best.map(|x| x.1)
 }
 
 /// The robust start of the ranges of an invisible beam (module docs). `cand`: the views whose
 /// range may enter the fit. `None` when there are fewer than 9 ranges or a fit fails (the joint
-/// refinement then starts from all of them as before).
+/// refinement then goes on from its own start).
 pub(super) fn range_start(
     obs: &Observations,
     cfg: &Config,
@@ -281,50 +301,62 @@ pub(super) fn range_start(
     let (sc, _) = minimize_with(&p, s.clone(), set);
     let mut ne = Normal::zeros(NG, p.n_blocks());
     p.linearize(&sc, &mut ne);
-    // each pose's covariance given the camera (the inverse of its own block): the camera's
-    // uncertainty is common to every view and mostly moves the beam with it
-    let blocks: Vec<nalgebra::Matrix6<f64>> = ne
-        .blocks
-        .iter()
-        .map(|b| b.c.cholesky().map(|c| c.inverse()))
-        .collect::<Option<_>>()?;
+    let fixed = p.fixed();
+    ne.fix(&fixed);
+    let (gcov, _) = covariance(&ne, &fixed)?;
     let dir = s.dir;
     let o0 = Vector3::new(s.g[I_O], s.g[I_O + 1], s.g[I_O + 2]);
-    let eqs: Vec<Eq> = idx
-        .iter()
-        .map(|&i| {
-            let n: Vector3<f64> = sc.rot[i].column(2).into_owned();
-            let t = sc.trans[i];
-            let r = obs.views[i].range_mm.unwrap_or(f64::NAN);
-            // the pose's share at the beam's point on the board: e = n . (x - t),
-            // de = 2 c . (n x (x - t)) - n . dt (CGR increment, first order)
-            let w = n.cross(&(o0 + dir * r - t)) * 2.0;
-            let gv = Vector6::new(w[0], w[1], w[2], -n[0], -n[1], -n[2]);
-            let v = blocks
-                .get(i)
-                .map_or(0.0, |b| (gv.transpose() * b * gv)[(0, 0)].max(0.0));
-            Eq { n, t, r, v }
-        })
-        .collect();
-    if eqs
-        .iter()
-        .any(|e| !(e.n.dot(&e.t).is_finite() && e.r.is_finite() && e.v.is_finite()))
-    {
+    let mut bd = Boards {
+        n: Vec::new(),
+        t: Vec::new(),
+        r: Vec::new(),
+        c: Vec::new(),
+        vp: DMatrix::zeros(m, m),
+    };
+    // each plane residual's gradient in its pose (e = n . (x - t) at the beam's point x:
+    // de = 2 c . (n x (x - t)) - n . dt, CGR increment to first order), its pose-only variance
+    // `gv^T C^-1 gv` and its camera coupling `u = B C^-1 gv` (Cov(e_i, e_j) = u_i^T Cov_g u_j)
+    let mut own = Vec::with_capacity(m);
+    let mut us: Vec<DVector<f64>> = Vec::with_capacity(m);
+    for &i in &idx {
+        let nv: Vector3<f64> = sc.rot[i].column(2).into_owned();
+        let t = sc.trans[i];
+        let r = obs.views[i].range_mm.unwrap_or(f64::NAN);
+        let w = nv.cross(&(o0 + dir * r - t)) * 2.0;
+        let gv = Vector6::new(w[0], w[1], w[2], -nv[0], -nv[1], -nv[2]);
+        let bl = ne.blocks.get(i)?;
+        let ci = bl.c.cholesky()?.inverse();
+        let cg = ci * gv;
+        own.push(gv.dot(&cg));
+        us.push(&bl.b * DVector::from_column_slice(cg.as_slice()));
+        let nd = nv.dot(&dir);
+        bd.n.push(nv);
+        bd.t.push(t);
+        bd.r.push(r);
+        bd.c.push(nd * nd);
+    }
+    for a in 0..m {
+        for b in 0..m {
+            let x = (us[a].transpose() * &gcov * &us[b])[(0, 0)];
+            bd.vp[(a, b)] = x + if a == b { own[a] } else { 0.0 };
+        }
+    }
+    if !bd.vp.iter().chain(&bd.r).all(|v| v.is_finite()) {
         return None;
     }
     let start = Fit {
         o: o0,
         d: dir,
         cov: Matrix5::zeros(),
+        wss: 0.0,
     };
     let h = m - m / 4;
-    // the subset search weights with a factor; two rounds: from the prior range noise, then from
-    // the inliers' own
+    // the subset search weights with the prior range noise, then with the inliers' own
     let mut s2 = opts.sigma_range_mm * opts.sigma_range_mm;
     let mut best = Vec::new();
     for _ in 0..2 {
-        best = lts_subset(&eqs, h, s2, &start)?;
-        let (f, _) = factor(&eqs, &best, s2, &start)?;
+        best = lts_subset(&bd, h, s2, &start)?;
+        let (f, _) = bd.factor(&best, &start)?;
         // a trimmed set's variance understates the whole one's: the consistency factor of the
         // h / m trimmed normal (Croux & Rousseeuw 1992), 1 / (1 - 2 q phi(q) / (h / m))
         let frac = h as f64 / m as f64;
@@ -335,12 +367,16 @@ pub(super) fn range_start(
             eprintln!("lts round: best {best:?} f {f:.3} s2 {s2:.3}");
         }
     }
-    // re-form the inlier set from the passing ranges until it is stable
+    // re-form the inlier set from the passing boards (each tested from the inliers without it)
+    // until it is stable
     let mut inl = best;
     for _ in 0..6 {
-        let (f, _) = factor(&eqs, &inl, s2, &start)?;
-        s2 = f;
-        let pass = prediction_tests(&eqs, &inl, s2, alpha, &start);
+        let pass: Vec<Option<bool>> = (0..m)
+            .map(|k| {
+                let rest: Vec<usize> = inl.iter().copied().filter(|&j| j != k).collect();
+                bd.predict_test(k, &rest, alpha, &start)
+            })
+            .collect();
         let next: Vec<usize> = (0..m).filter(|&k| pass[k] != Some(false)).collect();
         if next.len() < 8 {
             return None;
@@ -350,11 +386,9 @@ pub(super) fn range_start(
         }
         inl = next;
     }
+    let (s2, _) = bd.factor(&inl, &start)?;
     if std::env::var_os("LTS_DEBUG").is_some() {
         eprintln!("lts m {m} h {h} s2 {s2:.3} inl {inl:?}");
-        for (k, e) in eqs.iter().enumerate() {
-            eprintln!("  {k} view {} v {:.3}", idx[k], e.v);
-        }
     }
     let out = (0..m)
         .filter(|k| !inl.contains(k))
