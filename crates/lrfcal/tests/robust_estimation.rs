@@ -191,3 +191,42 @@ fn a_spot_with_a_larger_covariance_moves_the_beam_less() {
         "covariance 100x: pull {wo:.3} mm / {wd:.2e} rad vs {po:.3} mm / {pd:.2e} rad"
     );
 }
+
+/// Two gross ranges among 12 of an invisible beam (the wide rig of `study robust`, trial 9:
+/// -286 mm and +121 mm) masked each other before the robust range start: they inflated the
+/// estimated range noise to 64 mm and both passed. The start (corners-only poses, a trimmed beam)
+/// sets both aside and keeps every good range.
+#[test]
+fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
+    use lrfcal::study::robust::{planted_set, RobustConfig, RobustRig};
+    let Some(rig) = RobustRig::from_name("wide") else {
+        panic!("rig wide");
+    };
+    let cfg = RobustConfig {
+        rig,
+        trials: 1,
+        views: 12,
+        seed: 1,
+        plant: true,
+        options: Options::default(),
+    };
+    let seed = lrfcal::study::trial_seed(1, rig as usize, 9);
+    let Some(set) = planted_set(&cfg, seed) else {
+        panic!("planted set");
+    };
+    let cal = match calibrate(&set.obs, &cfg.options) {
+        Ok(c) => c,
+        Err(e) => panic!("calibrate: {e}"),
+    };
+    let planted: Vec<usize> = (0..set.obs.views.len())
+        .filter(|&i| set.bad_range[i])
+        .collect();
+    assert_eq!(planted.len(), 2, "the set plants two ranges");
+    for (i, v) in cal.views.iter().enumerate() {
+        if set.bad_range[i] {
+            assert!(!v.range_used, "planted range of view {i} kept");
+        } else if set.obs.views[i].range_mm.is_some() {
+            assert!(v.range_used, "good range of view {i} set aside");
+        }
+    }
+}

@@ -25,6 +25,11 @@ use super::*;
 use crate::geometry::lines::tangent_basis;
 use nalgebra::{DMatrix, DVector, Matrix5, Vector5, Vector6};
 
+/// The start's rate relative to the stated one: it sets aside only what is clearly gross (the
+/// plane residuals' covariance from the corners is a linearisation), the joint data snooping
+/// decides the rest at the stated rate.
+const START_ALPHA_FACTOR: f64 = 0.1;
+
 /// What the robust start found.
 pub(super) struct RangeStart {
     /// Views whose range fails its external prediction test (set aside).
@@ -155,8 +160,20 @@ impl Boards {
     /// the camera), `F = (e_k - V_kR W e_R)^2 / var`, `var = V_kk - V_kR W V_Rk + g Cov g^T`,
     /// `g = a_k - V_kR W A_R`; reference F(1, nu) with Welch-Satterthwaite's
     /// `nu = (|rest| - 5) (var / (s2 c_k))^2` (only the range noise is estimated). `Some(pass)`.
-    fn predict_test(&self, k: usize, rest: &[usize], alpha: f64, start: &Fit) -> Option<bool> {
+    fn predict_test(
+        &self,
+        k: usize,
+        rest: &[usize],
+        alpha: f64,
+        s2_min: f64,
+        start: &Fit,
+    ) -> Option<bool> {
         let (s2, f) = self.factor(rest, start)?;
+        let (s2, f) = if s2 < s2_min {
+            (s2_min, self.gls(rest, s2_min, &f)?)
+        } else {
+            (s2, f)
+        };
         let w = self.v(rest, rest, s2).cholesky()?.inverse();
         let vkr = self.v(&[k], rest, s2);
         let mut a = DMatrix::zeros(rest.len(), 5);
@@ -369,12 +386,15 @@ pub(super) fn range_start(
     }
     // re-form the inlier set from the passing boards (each tested from the inliers without it)
     // until it is stable
+    // (the first round from the trimmed set, whose own variance understates the noise: the
+    // consistency-corrected factor is its floor)
     let mut inl = best;
-    for _ in 0..6 {
+    for round in 0..6 {
+        let s2_min = if round == 0 { s2 } else { 0.0 };
         let pass: Vec<Option<bool>> = (0..m)
             .map(|k| {
                 let rest: Vec<usize> = inl.iter().copied().filter(|&j| j != k).collect();
-                bd.predict_test(k, &rest, alpha, &start)
+                bd.predict_test(k, &rest, alpha * START_ALPHA_FACTOR, s2_min, &start)
             })
             .collect();
         let next: Vec<usize> = (0..m).filter(|&k| pass[k] != Some(false)).collect();
