@@ -190,7 +190,7 @@ impl Boards {
         let g5 = Vector5::from_fn(|i, _| g[(0, i)]);
         let var = self.vp[(k, k)] + s2 * self.c[k] - (&kw * vkr.transpose())[(0, 0)]
             + (g5.transpose() * f.cov * g5)[(0, 0)];
-        if !(var > 0.0) {
+        if var.is_nan() || var <= 0.0 {
             return None;
         }
         let own = s2 * self.c[k];
@@ -202,11 +202,6 @@ impl Boards {
         };
         let stat = pred * pred / var;
         let crit = crate::refine::robust::f_crit(alpha, 1.0, nu);
-        if std::env::var_os("LTS_DEBUG").is_some() {
-            eprintln!(
-                "   test {k}: pred {pred:.2} var {var:.2} s2 {s2:.3} F {stat:.2} crit {crit:.2}"
-            );
-        }
         Some(stat <= crit)
     }
 }
@@ -380,9 +375,6 @@ pub(super) fn range_start(
         let q = crate::refine::robust::f_crit(1.0 - frac, 1.0, f64::INFINITY).sqrt();
         let phi = (-0.5 * q * q).exp() / (2.0 * std::f64::consts::PI).sqrt();
         s2 = f / (1.0 - 2.0 * q * phi / frac).max(0.1);
-        if std::env::var_os("LTS_DEBUG").is_some() {
-            eprintln!("lts round: best {best:?} f {f:.3} s2 {s2:.3}");
-        }
     }
     // re-form the inlier set from the passing boards (each tested from the inliers without it)
     // until it is stable
@@ -407,9 +399,6 @@ pub(super) fn range_start(
         inl = next;
     }
     let (s2, _) = bd.factor(&inl, &start)?;
-    if std::env::var_os("LTS_DEBUG").is_some() {
-        eprintln!("lts m {m} h {h} s2 {s2:.3} inl {inl:?}");
-    }
     let out = (0..m)
         .filter(|k| !inl.contains(k))
         .map(|k| idx[k])

@@ -124,8 +124,8 @@ pub(super) fn refine_loop(
             // least-trimmed-squares beam, which the gross ranges cannot pull
             if let Some(st) = range_start(obs, &cfg, &usage, &s_fit, &cand_range, opts, alpha) {
                 flagged.retain(|f| f.1 == 0);
-                for i in 0..n {
-                    let back = cand_range[i] && usage.corners[i] && !usage.range[i];
+                for (i, &cand) in cand_range.iter().enumerate() {
+                    let back = cand && usage.corners[i] && !usage.range[i];
                     if back && !st.out.contains(&i) {
                         usage.range[i] = true;
                         drop_datum_warnings(warnings, &obs.views[i].name, "range not used");
