@@ -208,7 +208,10 @@ fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
         views: 12,
         seed: 1,
         plant: true,
-        options: Options::default(),
+        options: Options {
+            robust_range_start: true,
+            ..Options::default()
+        },
     };
     let seed = lrfcal::study::trial_seed(1, rig as usize, 9);
     let Some(set) = planted_set(&cfg, seed) else {

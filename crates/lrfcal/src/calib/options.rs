@@ -119,6 +119,13 @@ pub struct Options {
     pub ransac_threshold_mm: f64,
     /// Skip the refinement: report the linear estimate.
     pub linear_only: bool,
+    /// Invisible beam: start the range outlier tests from a least-trimmed-squares beam on the
+    /// corners' board poses (`calib/range_start.rs`), against gross ranges that mask
+    /// each other. Off by default: it catches about twice as many planted gross ranges on the
+    /// wide and altimeter rigs (docs/robust.md), but sets aside 2.5 % of clean altimeter ranges
+    /// against 0.3 % without it.
+    #[serde(default)]
+    pub robust_range_start: bool,
 }
 
 impl Default for Options {
@@ -141,6 +148,7 @@ impl Default for Options {
             max_iter: 100,
             ransac_threshold_mm: 0.0,
             linear_only: false,
+            robust_range_start: false,
         }
     }
 }

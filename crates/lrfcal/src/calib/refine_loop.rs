@@ -119,7 +119,7 @@ pub(super) fn refine_loop(
     if opts.reject_outliers {
         // a robust start against masking; what it sets aside is re-admitted one at a time below
         let mut flagged = robust_screen(&fit, &usage, alpha);
-        if !cfg_visible(&usage) {
+        if !cfg_visible(&usage) && opts.robust_range_start {
             // an invisible beam: the ranges' start from the corners' board poses and a
             // least-trimmed-squares beam, which the gross ranges cannot pull
             if let Some(st) = range_start(obs, &cfg, &usage, &s_fit, &cand_range, opts, alpha) {
