@@ -219,42 +219,119 @@ pub const PARAM_NAMES: [&str; NG] = [
     "range_offset",
 ];
 
-/// The calibration result (the result JSON).
+/// What a laser kind puts into the one [`Calibration`]: its `laser` part, its `metrics`, its
+/// per-view record and its own top-level fields (flattened into the file, reached through
+/// `Deref`). The 1-D beam is [`BeamParts`], a 2-D / 3-D scanner [`crate::lrf::ScanParts`].
+pub trait ResultKind: Clone + std::fmt::Debug {
+    /// The `laser` part (its `kind` names the sensor: `1d`, `2d`, `3d`).
+    type Laser: Clone + std::fmt::Debug + Serialize + serde::de::DeserializeOwned;
+    /// The `metrics` part.
+    type Metrics: Clone + std::fmt::Debug + Serialize + serde::de::DeserializeOwned;
+    /// One entry of `views`.
+    type View: Clone + std::fmt::Debug + Serialize + serde::de::DeserializeOwned;
+    /// The kind's own top-level fields.
+    type Extra: Clone + std::fmt::Debug + Serialize + serde::de::DeserializeOwned;
+}
+
+/// The parts of a 1-D (single-beam) result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BeamParts;
+
+impl ResultKind for BeamParts {
+    type Laser = Option<LaserResult>;
+    type Metrics = Metrics;
+    type View = ViewResult;
+    type Extra = BeamExtra;
+}
+
+/// Top-level fields of a 1-D result.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BeamExtra {
+    /// `S` of the division coefficients `c0 = l1 S^2, c1 = l2 S^4` in [`Calibration::covariance`].
+    pub covariance_scale: f64,
+}
+
+/// The calibration result (the result JSON) of every laser kind: `Calibration` (the default,
+/// [`BeamParts`]) for the 1-D beam, [`crate::lrf::LrfCalibration`] (`Calibration<ScanParts>`) for
+/// 2-D / 3-D scanners. The kind's own top-level fields ([`ResultKind::Extra`]) are flattened into
+/// the file and reached through `Deref` (`cal.covariance_scale`, `cal.camera_only`).
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Calibration {
+#[serde(bound = "")]
+pub struct Calibration<K: ResultKind = BeamParts> {
+    /// Result format version ([`FORMAT_VERSION`]).
     pub format_version: u32,
     /// `ok`, or `degenerate` (some estimated parameter not determined; written only with
     /// `--allow-degenerate`).
     #[serde(default = "status_ok")]
     pub status: String,
+    /// The camera.
     pub camera: CameraResult,
-    pub laser: Option<LaserResult>,
-    pub metrics: Metrics,
+    /// The laser (1-D: `None` when not calibrated).
+    pub laser: K::Laser,
+    /// Residual metrics and noise levels.
+    pub metrics: K::Metrics,
+    /// Camera (and, for the 1-D beam, laser) standard deviations of the joint solve.
     pub uncertainty: Uncertainty,
-    pub views: Vec<ViewResult>,
+    /// Per-view outcome, in view order.
+    pub views: Vec<K::View>,
     /// What changes the result or its trust, one by one.
     pub warnings: Vec<Warning>,
     /// Routine warnings (saturated spot pixels fitted as censored, unrefined corners left out,
     /// the orientation convention), counted in one entry per kind with the views they name.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub routine: Vec<crate::error::RoutineNote>,
+    /// The board.
     pub board: crate::obs::Board,
-    /// Covariance of the global parameters in the layout of [`PARAM_NAMES`] (division `c0, c1`
-    /// are `l1 S^2, l2 S^4` with `S = covariance_scale`).
+    /// Covariance of the global parameters in the joint problem's layout
+    /// ([`crate::refine::joint`]: camera | laser block | range model; 1-D: [`PARAM_NAMES`],
+    /// division `c0, c1` are `l1 S^2, l2 S^4` with `S = covariance_scale`).
     pub covariance: Vec<Vec<f64>>,
-    pub covariance_scale: f64,
+    /// The kind's own fields.
+    #[serde(flatten)]
+    pub extra: K::Extra,
 }
 
-pub(super) fn status_ok() -> String {
-    "ok".into()
+impl<K: ResultKind> std::ops::Deref for Calibration<K> {
+    type Target = K::Extra;
+    fn deref(&self) -> &K::Extra {
+        &self.extra
+    }
 }
 
-impl Calibration {
+impl<K: ResultKind> std::ops::DerefMut for Calibration<K> {
+    fn deref_mut(&mut self) -> &mut K::Extra {
+        &mut self.extra
+    }
+}
+
+impl<K: ResultKind> Calibration<K> {
     /// The camera model.
     pub fn camera(&self) -> Camera {
         self.camera.camera()
     }
 
+    /// Ideal (undistorted) pixel of a distorted pixel.
+    pub fn undistort(&self, px: &Vector2<f64>) -> Option<Vector2<f64>> {
+        self.camera().undistort(px)
+    }
+
+    /// Viewing ray (unit, camera frame) of a distorted pixel.
+    pub fn ray(&self, px: &Vector2<f64>) -> Option<Vector3<f64>> {
+        self.camera().ray(px).map(|r| r.normalize())
+    }
+}
+
+/// The default `status` of a result file.
+pub(crate) fn status_ok() -> String {
+    "ok".into()
+}
+
+/// A matrix as the rows the result files store (`covariance`).
+pub fn matrix_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+impl Calibration {
     /// The beam, if calibrated.
     pub fn beam(&self) -> Option<Beam> {
         self.laser
@@ -273,14 +350,42 @@ impl Calibration {
     pub fn spot_pixel(&self, range_mm: f64) -> Option<Vector2<f64>> {
         self.camera().project(&self.laser_point(range_mm)?)
     }
+}
 
-    /// Ideal (undistorted) pixel of a distorted pixel.
-    pub fn undistort(&self, px: &Vector2<f64>) -> Option<Vector2<f64>> {
-        self.camera().undistort(px)
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn keys(v: &serde_json::Value) -> Vec<String> {
+        let mut k: Vec<String> = v
+            .as_object()
+            .map(|o| o.keys().cloned().collect())
+            .unwrap_or_default();
+        k.sort();
+        k
     }
 
-    /// Viewing ray (unit, camera frame) of a distorted pixel.
-    pub fn ray(&self, px: &Vector2<f64>) -> Option<Vector3<f64>> {
-        self.camera().ray(px).map(|r| r.normalize())
+    /// A 1-D result file written before the one generic [`Calibration`] reads back, with its
+    /// kind's own field (`covariance_scale`) reached through `Deref`, and writes the same keys.
+    #[test]
+    fn a_one_d_result_of_the_old_layout_reads_back_with_the_same_keys() {
+        let text = include_str!("../../../../fuzz/corpus/result/result0.json");
+        let old: serde_json::Value = serde_json::from_str(text).expect("json");
+        let cal: Calibration = serde_json::from_str(text).expect("a 1-D result");
+        assert_eq!(cal.covariance_scale, 640.0);
+        assert_eq!(
+            cal.laser.as_ref().map(|l| l.kind),
+            Some(crate::laser::LaserKind::OneD)
+        );
+        let back = serde_json::to_value(&cal).expect("write");
+        // `status` is written now (absent in the old file: default `ok`)
+        let mut want = keys(&old);
+        want.push("status".into());
+        want.sort();
+        assert_eq!(keys(&back), want);
+        assert_eq!(back["covariance_scale"], old["covariance_scale"]);
+        assert_eq!(back["covariance"], old["covariance"]);
+        // a scanner's fields are not a 1-D result's
+        assert!(back.get("camera_only").is_none());
     }
 }

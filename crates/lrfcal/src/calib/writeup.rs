@@ -167,10 +167,10 @@ pub(super) fn write_up(
         warnings,
         routine,
         board: obs.board,
-        covariance: (0..NG)
-            .map(|i| (0..NG).map(|j| cov[(i, j)]).collect())
-            .collect(),
-        covariance_scale: cfg.scale,
+        covariance: matrix_rows(&cov),
+        extra: BeamExtra {
+            covariance_scale: cfg.scale,
+        },
     }
 }
 

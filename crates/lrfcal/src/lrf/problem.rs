@@ -23,7 +23,7 @@ use crate::camera::ModelKind;
 use crate::geometry::rotation::cgr;
 use crate::obs::Observations;
 use crate::refine::camera_block::N_CAM;
-use crate::refine::joint::{corner_residuals, CameraModel, JointState, LaserBlock};
+use crate::refine::joint::{corner_residuals, joint_state, Corners, LaserBlock};
 use crate::refine::lm::Block;
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -87,7 +87,7 @@ pub struct ScanProblem<'a> {
     pub use_corners: Vec<bool>,
     /// Board points per view (laser frame, mm).
     pub pts: Vec<Vec<Vector3<f64>>>,
-    board: Vec<Vector3<f64>>,
+    corners: Corners<'a>,
 }
 
 const MIN_COS: f64 = 0.05;
@@ -100,11 +100,11 @@ impl<'a> ScanProblem<'a> {
         pts: Vec<Vec<Vector3<f64>>>,
     ) -> Self {
         Self {
+            corners: Corners::new(obs, cfg.kind, cfg.tied, cfg.scale),
             obs,
             cfg,
             use_corners,
             pts,
-            board: obs.board.points(),
         }
     }
 
@@ -145,20 +145,7 @@ fn clamp_cos(g: f64) -> f64 {
     }
 }
 
-impl JointState for State {
-    fn camera(&self) -> &[f64] {
-        &self.cam
-    }
-    fn board_rot(&self) -> &[Matrix3<f64>] {
-        &self.rot
-    }
-    fn board_trans(&self) -> &[Vector3<f64>] {
-        &self.trans
-    }
-    fn boards_mut(&mut self) -> (&mut [Matrix3<f64>], &mut [Vector3<f64>]) {
-        (&mut self.rot, &mut self.trans)
-    }
-}
+joint_state!(State, s => &s.cam);
 
 /// The scanner's laser block: the 6-DOF extrinsic (CGR increment 3, translation 3); one
 /// point-to-plane residual block per view with board points.
@@ -166,18 +153,8 @@ impl LaserBlock for ScanProblem<'_> {
     type State = State;
     const NG: usize = NG;
 
-    fn observations(&self) -> &Observations {
-        self.obs
-    }
-    fn board_points(&self) -> &[Vector3<f64>] {
-        &self.board
-    }
-    fn camera_model(&self) -> CameraModel {
-        CameraModel {
-            kind: self.cfg.kind,
-            tied: self.cfg.tied,
-            scale: self.cfg.scale,
-        }
+    fn corners(&self) -> &Corners<'_> {
+        &self.corners
     }
     fn corners_used(&self, i: usize) -> bool {
         self.use_corners[i]

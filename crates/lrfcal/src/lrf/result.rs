@@ -1,9 +1,10 @@
 //! The scanner result file: [`LrfCalibration`], its options and parts.
 
 use super::*;
+use crate::calib::ResultKind;
 
-/// Result format version of [`LrfCalibration`].
-pub const FORMAT_VERSION: u32 = 1;
+/// Result format version of [`LrfCalibration`] (the one of [`crate::Calibration`]).
+pub const FORMAT_VERSION: u32 = crate::calib::FORMAT_VERSION;
 
 /// Kind of range sensor.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -170,40 +171,36 @@ pub struct LrfViewResult {
     pub board_point_indices: Vec<usize>,
 }
 
-/// The result file of a 2-D / 3-D calibration.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct LrfCalibration {
-    pub format_version: u32,
-    /// `"ok"`, or `"degenerate"` (only with [`LrfOptions::allow_degenerate`]): the directions in
-    /// `undetermined` are not determined by the views and their std is meaningless.
-    #[serde(default = "status_ok")]
-    pub status: String,
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub undetermined: Vec<String>,
-    pub camera: CameraResult,
-    pub laser: LrfLaser,
-    pub metrics: LrfMetrics,
-    /// Camera uncertainty of the joint solve (laser fields of the 1-D layout are 0).
-    pub uncertainty: Uncertainty,
-    /// The camera-only calibration the joint solve started from, for comparison.
-    pub camera_only: CameraResult,
-    pub camera_only_uncertainty: Uncertainty,
-    pub views: Vec<LrfViewResult>,
-    /// What changes the result or its trust, one by one.
-    pub warnings: Vec<Warning>,
-    /// Routine notes (unrefined corners left out, the orientation convention, ...), counted in
-    /// one entry per kind with the views they name (as [`crate::Calibration::routine`]).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub routine: Vec<crate::error::RoutineNote>,
-    pub board: crate::obs::Board,
-    /// Covariance of the 16 global parameters (camera 10 as `calib::PARAM_NAMES[..10]`,
-    /// extrinsic CGR increment 3, translation 3).
-    pub covariance: Vec<Vec<f64>>,
+/// The parts of a 2-D / 3-D scanner result in the one [`crate::Calibration`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ScanParts;
+
+impl ResultKind for ScanParts {
+    type Laser = LrfLaser;
+    type Metrics = LrfMetrics;
+    type View = LrfViewResult;
+    type Extra = ScanExtra;
 }
 
-pub(super) fn status_ok() -> String {
-    "ok".into()
+/// Top-level fields of a scanner result.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ScanExtra {
+    /// With `status` `"degenerate"` (only with [`LrfOptions::allow_degenerate`]): the directions
+    /// of the extrinsic the views do not determine (their std is meaningless).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub undetermined: Vec<String>,
+    /// The camera-only calibration the joint solve started from, for comparison.
+    pub camera_only: CameraResult,
+    /// Its uncertainty.
+    pub camera_only_uncertainty: Uncertainty,
 }
+
+/// The result file of a 2-D / 3-D calibration: the one [`crate::Calibration`] with the scanner's
+/// parts; `covariance` holds the 18 globals of [`super::problem`] (camera 10 as
+/// `calib::PARAM_NAMES[..10]`, extrinsic CGR increment 3, translation 3, range model 2).
+pub type LrfCalibration = crate::Calibration<ScanParts>;
+
+pub(super) use crate::calib::status_ok;
 
 impl LrfCalibration {
     /// Laser-to-camera pose.

@@ -2,6 +2,8 @@
 
 use super::*;
 
+/// Stage 4 of [`calibrate_scans`]: the joint refinement on [`crate::refine::joint`] (corner and
+/// point-to-plane blocks), point rejection, covariance and the write-up.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn refine_and_write(
     obs: &Observations,
@@ -157,13 +159,8 @@ pub(super) fn refine_and_write(
         }
     }
     let p = ScanProblem::new(obs, cfg.clone(), use_corners.clone(), pts_of(&idx));
-    let mut ne = Normal::zeros(NG, n);
-    let cost = p.linearize(&s, &mut ne);
+    let (cov, _, ne, cost) = crate::refine::joint::covariance_at(&p, &s);
     let fixedv = p.fixed();
-    ne.fix(&fixedv);
-    let cov = covariance(&ne, &fixedv)
-        .map(|c| c.0)
-        .unwrap_or_else(|| DMatrix::from_element(NG, NG, f64::NAN));
     let n_res: usize = (0..n).map(|i| if use_corners[i] { 2 * obs.views[i].n_corners() } else { 0 } + idx[i].len()).sum();
     let n_free =
         fixedv.iter().filter(|f| !**f).count() + 6 * use_corners.iter().filter(|u| **u).count();
@@ -349,7 +346,6 @@ pub(super) fn refine_and_write(
         } else {
             "degenerate".into()
         },
-        undetermined,
         camera,
         laser: LrfLaser {
             base,
@@ -359,14 +355,15 @@ pub(super) fn refine_and_write(
         },
         metrics,
         uncertainty: unc,
-        camera_only: cal0.camera.clone(),
-        camera_only_uncertainty: cal0.uncertainty.clone(),
         views,
         warnings,
         routine,
         board: obs.board,
-        covariance: (0..NG)
-            .map(|i| (0..NG).map(|j| cov[(i, j)]).collect())
-            .collect(),
+        covariance: crate::calib::matrix_rows(&cov),
+        extra: ScanExtra {
+            undetermined,
+            camera_only: cal0.camera.clone(),
+            camera_only_uncertainty: cal0.uncertainty.clone(),
+        },
     })
 }

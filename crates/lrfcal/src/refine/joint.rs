@@ -49,6 +49,29 @@ pub struct CameraModel {
     pub scale: f64,
 }
 
+/// What the corner block reads of a problem: the observations, the board's corners and the
+/// camera model.
+#[derive(Clone, Debug)]
+pub struct Corners<'a> {
+    /// The observations.
+    pub obs: &'a Observations,
+    /// Board corner positions (board frame, mm).
+    pub board: Vec<Vector3<f64>>,
+    /// The camera model.
+    pub model: CameraModel,
+}
+
+impl<'a> Corners<'a> {
+    /// The corner block of `obs` projected by the camera model `(kind, tied, scale)`.
+    pub fn new(obs: &'a Observations, kind: ModelKind, tied: bool, scale: f64) -> Self {
+        Self {
+            obs,
+            board: obs.board.points(),
+            model: CameraModel { kind, tied, scale },
+        }
+    }
+}
+
 /// What the shared code reads of a state: the camera block and the board poses.
 pub trait JointState: Clone {
     /// The [`N_CAM`] camera parameters (layout of [`crate::refine::camera_block`]).
@@ -67,12 +90,12 @@ pub trait LaserBlock {
     type State: JointState;
     /// Number of global parameters: `N_CAM + laser block + 2`.
     const NG: usize;
+    /// The observations, board and camera model of the corner block.
+    fn corners(&self) -> &Corners<'_>;
     /// The observations.
-    fn observations(&self) -> &Observations;
-    /// Board corner positions (board frame, mm).
-    fn board_points(&self) -> &[Vector3<f64>];
-    /// The camera model of the corner block.
-    fn camera_model(&self) -> CameraModel;
+    fn observations(&self) -> &Observations {
+        self.corners().obs
+    }
     /// Whether the corners of view `i` enter the cost.
     fn corners_used(&self, i: usize) -> bool;
     /// Corner weight (1 / sigma, px^-1) of view `i`.
@@ -101,6 +124,31 @@ pub trait LaserBlock {
     fn apply_globals(&self, s: &Self::State, dg: &DVector<f64>) -> Self::State;
 }
 
+/// Implements [`JointState`] for a state type with `rot` / `trans` board poses, the camera block
+/// at `$cam` (of the state `$s`).
+macro_rules! joint_state {
+    ($t:ty, $s:ident => $cam:expr) => {
+        impl $crate::refine::joint::JointState for $t {
+            fn camera(&self) -> &[f64] {
+                let $s = self;
+                $cam
+            }
+            fn board_rot(&self) -> &[nalgebra::Matrix3<f64>] {
+                &self.rot
+            }
+            fn board_trans(&self) -> &[nalgebra::Vector3<f64>] {
+                &self.trans
+            }
+            fn boards_mut(
+                &mut self,
+            ) -> (&mut [nalgebra::Matrix3<f64>], &mut [nalgebra::Vector3<f64>]) {
+                (&mut self.rot, &mut self.trans)
+            }
+        }
+    };
+}
+pub(crate) use joint_state;
+
 /// Huber's rho on a residual norm (times 2, to match `r^2` below the threshold).
 pub fn huber_rho(n: f64, k: Option<f64>) -> f64 {
     match k {
@@ -120,9 +168,8 @@ pub fn huber_weight(norm: f64, k: Option<f64>) -> f64 {
 /// Unweighted corner residuals (px, predicted - detected) of view `i`, with the corner index;
 /// corners that cannot be projected are left out.
 pub fn corner_residuals<P: LaserBlock>(p: &P, s: &P::State, i: usize) -> Vec<(usize, [f64; 2])> {
-    let v = &p.observations().views[i];
-    let m = p.camera_model();
-    let board = p.board_points();
+    let c = p.corners();
+    let (v, m, board) = (&c.obs.views[i], c.model, &c.board);
     let (r, t) = (&s.board_rot()[i], &s.board_trans()[i]);
     let mut out = Vec::with_capacity(v.corners.len());
     for (j, c) in v.corners.iter().enumerate() {
@@ -153,9 +200,8 @@ fn linearize_corners<P: LaserBlock>(
     i: usize,
     ne: &mut Normal,
 ) -> (f64, usize) {
-    let v = &p.observations().views[i];
-    let m = p.camera_model();
-    let board = p.board_points();
+    let cb = p.corners();
+    let (v, m, board) = (&cb.obs.views[i], cb.model, &cb.board);
     let camv = s.camera();
     let (rot, trans) = (&s.board_rot()[i], &s.board_trans()[i]);
     let wc = p.corner_weight(i);

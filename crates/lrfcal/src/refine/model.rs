@@ -13,7 +13,7 @@ use crate::geometry::lines::tangent_basis;
 use crate::geometry::rotation::cgr_to_matrix;
 use crate::obs::Observations;
 use crate::refine::joint::{
-    add_row, corner_residuals, huber_weight, CameraModel, JointState, LaserBlock,
+    add_row, corner_residuals, huber_weight, joint_state, Corners, LaserBlock,
 };
 use crate::refine::lm::{Block, V6};
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
@@ -75,7 +75,7 @@ pub struct JointProblem<'a> {
     pub obs: &'a Observations,
     pub cfg: Config,
     pub usage: Usage,
-    board: Vec<Vector3<f64>>,
+    corners: Corners<'a>,
     /// Per view: lower-triangular `L^-1` of the spot's covariance relative to the set's typical
     /// spot ([`spot_whiteners`]: the detector's `laser_px_cov` over the median of
     /// `sqrt(det)` of the known ones; identity when unknown). The spot residual enters as
@@ -134,10 +134,10 @@ pub fn spot_whiteners(covs: &[Option<[[f64; 2]; 2]>]) -> Vec<[[f64; 2]; 2]> {
 impl<'a> JointProblem<'a> {
     pub fn new(obs: &'a Observations, cfg: Config, usage: Usage) -> Self {
         Self {
+            corners: Corners::new(obs, cfg.kind, cfg.tied, cfg.scale),
             obs,
             cfg,
             usage,
-            board: obs.board.points(),
             spot_white: spot_whiteners(
                 &obs.views.iter().map(|v| v.laser_px_cov).collect::<Vec<_>>(),
             ),
@@ -469,20 +469,7 @@ impl JointProblem<'_> {
     }
 }
 
-impl JointState for State {
-    fn camera(&self) -> &[f64] {
-        &self.g[..N_CAM]
-    }
-    fn board_rot(&self) -> &[Matrix3<f64>] {
-        &self.rot
-    }
-    fn board_trans(&self) -> &[Vector3<f64>] {
-        &self.trans
-    }
-    fn boards_mut(&mut self) -> (&mut [Matrix3<f64>], &mut [Vector3<f64>]) {
-        (&mut self.rot, &mut self.trans)
-    }
-}
+joint_state!(State, s => &s.g[..N_CAM]);
 
 /// The 1-D beam's laser block: origin (3) and direction (2, tangent increments); residual
 /// blocks spot-on-beam (2) and range-along-beam (1) per view, as the data and [`Usage`] have them.
@@ -490,18 +477,8 @@ impl LaserBlock for JointProblem<'_> {
     type State = State;
     const NG: usize = NG;
 
-    fn observations(&self) -> &Observations {
-        self.obs
-    }
-    fn board_points(&self) -> &[Vector3<f64>] {
-        &self.board
-    }
-    fn camera_model(&self) -> CameraModel {
-        CameraModel {
-            kind: self.cfg.kind,
-            tied: self.cfg.tied,
-            scale: self.cfg.scale,
-        }
+    fn corners(&self) -> &Corners<'_> {
+        &self.corners
     }
     fn corners_used(&self, i: usize) -> bool {
         self.usage.corners[i]
