@@ -29,6 +29,9 @@
 //!    [`threshold`]. The smaller of the two keeps every decision at most as permissive as
 //!    main's on the same candidate. The fit's centre covariance (px^2) is [`Spot::cov`]
 //!    (censored pixels carry little information, so a clipped spot gets a larger one).
+//! 5. Glare is "no spot" by its shape: a blob whose sigma on the board with the blur taken out
+//!    ([`Spot::sigma_mm`]) exceeds [`LASER_MAX_MM`], in the fit or (mono images, where no
+//!    colour tells glare apart) in an edge-free refit on a window three times wider, scores 0.
 //!
 //! Measured numbers (renders, the real spot-free photos, CPU): docs/spot.md.
 
@@ -38,9 +41,10 @@ mod fit;
 mod model;
 mod model_mult;
 mod search;
+mod window;
 
 pub use decide::threshold;
-pub use fit::fit;
+pub use fit::{fit, take_stage_seconds, LASER_MAX_MM};
 pub use search::{search, search_with};
 
 use super::imgops::Plane;
@@ -55,6 +59,10 @@ pub struct Spot {
     pub snr: f64,
     /// Geometric-mean sigma of the fitted Gaussian, px.
     pub sigma_px: f64,
+    /// Geometric-mean sigma (mm) of the spot on the board with the blur (the fitted edge blur)
+    /// taken out, from the full fit (NaN without it); above [`LASER_MAX_MM`] the blob is not
+    /// the laser's spot and [`Spot::score`] is 0.
+    pub sigma_mm: f64,
     /// Saturated pixels left out of the fit.
     pub saturated: usize,
     /// In [0, 1].
@@ -132,6 +140,7 @@ mod tests {
             px: [0.0, 0.0],
             snr: 10.0,
             sigma_px: 2.0,
+            sigma_mm: 1.0,
             saturated: 0,
             confidence: 1.0,
             q: [0.25, 0.0, 0.25],
