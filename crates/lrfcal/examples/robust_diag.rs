@@ -4,17 +4,13 @@
 //! aside with default options.
 //! `cargo run --release -p lrfcal --example robust_diag -- RIG TRIALS [drops]`
 use lrfcal::sim::quantise_ranges;
-use lrfcal::study::robust::RobustRig;
+
+#[path = "common/robust_rig.rs"]
+mod robust_rig;
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let Some(rig) = RobustRig::from_name(a.get(1).map_or("table2", String::as_str)) else {
-        eprintln!(
-            "unknown rig {:?}: one of table2, table4, wide, altimeter",
-            a[1]
-        );
-        std::process::exit(2);
-    };
+    let rig = robust_rig::rig_arg(&a);
     let trials: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(50);
     let drops = a.get(3).is_some_and(|s| s == "drops");
     let (r, noise, invisible, quantum) = rig.setup();

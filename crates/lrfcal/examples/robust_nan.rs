@@ -1,17 +1,14 @@
 //! One simulated set of a `study robust` rig calibrated with `--allow-degenerate`: the noise
 //! levels, the warnings and the covariance diagonal (why a trial ends "not determined").
 //! `cargo run --release -p lrfcal --example robust_nan -- altimeter 7 [plant]`
-use lrfcal::study::robust::{planted_set, RobustConfig, RobustRig};
+use lrfcal::study::robust::{planted_set, RobustConfig};
+
+#[path = "common/robust_rig.rs"]
+mod robust_rig;
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let Some(rig) = RobustRig::from_name(a.get(1).map_or("table2", String::as_str)) else {
-        eprintln!(
-            "unknown rig {:?}: one of table2, table4, wide, altimeter",
-            a[1]
-        );
-        std::process::exit(2);
-    };
+    let rig = robust_rig::rig_arg(&a);
     let trial: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
     let cfg = RobustConfig {
         rig,

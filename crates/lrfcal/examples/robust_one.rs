@@ -1,17 +1,14 @@
 //! One simulated set of a `study robust` rig, calibrated with default options: the noise levels
 //! and the per-datum tests (a debugging aid for issue 13).
 //! `cargo run --release -p lrfcal --example robust_one -- altimeter 3 [plant]`
-use lrfcal::study::robust::{run_trial, RobustConfig, RobustRig};
+use lrfcal::study::robust::{run_trial, RobustConfig};
+
+#[path = "common/robust_rig.rs"]
+mod robust_rig;
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let Some(rig) = RobustRig::from_name(a.get(1).map_or("table2", String::as_str)) else {
-        eprintln!(
-            "unknown rig {:?}: one of table2, table4, wide, altimeter",
-            a[1]
-        );
-        std::process::exit(2);
-    };
+    let rig = robust_rig::rig_arg(&a);
     let trial: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
     let cfg = RobustConfig {
         rig,
