@@ -61,12 +61,18 @@ pub struct State {
 impl State {
     /// Point of a measured scan point after the range model (laser frame).
     pub fn corrected(&self, p: &Vector3<f64>) -> Vector3<f64> {
-        let rho = p.norm();
-        if rho <= 0.0 {
-            return *p;
-        }
-        p * ((rho - self.range[1]) / ((1.0 + self.range[0]) * rho))
+        range_corrected(p, self.range)
     }
+}
+
+/// A measured scan point moved along its ray to the true range under the range model
+/// `range = [s - 1, b (mm)]` (measured = `s * true + b`); the point itself at the origin.
+pub fn range_corrected(p: &Vector3<f64>, range: [f64; 2]) -> Vector3<f64> {
+    let rho = p.norm();
+    if rho <= 0.0 {
+        return *p;
+    }
+    p * ((rho - range[1]) / ((1.0 + range[0]) * rho))
 }
 
 #[derive(Clone, Debug)]

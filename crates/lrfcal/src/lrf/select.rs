@@ -382,13 +382,11 @@ pub(super) fn refine_retaken(
                     .scan_points
                     .iter()
                     .map(|q| {
-                        let rho = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
-                        let f = if rho > 0.0 && s > 0.0 {
-                            (rho - b) / (s * rho)
+                        if s > 0.0 {
+                            super::problem::range_corrected(&v3(q), [s - 1.0, b]).into()
                         } else {
-                            1.0
-                        };
-                        [q[0] * f, q[1] * f, q[2] * f]
+                            *q
+                        }
                     })
                     .collect();
                 let g = pose.map(|p| {
