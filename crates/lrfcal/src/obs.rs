@@ -137,6 +137,17 @@ pub enum ObservationFileError {
     },
 }
 
+/// The observations restricted to views `idx` (in that order; an index may repeat, as in a
+/// bootstrap resample). Panics on an index out of range: `idx` comes from the caller's own
+/// `0..views.len()`.
+pub fn subset(obs: &Observations, idx: &[usize]) -> Observations {
+    Observations {
+        image_size: obs.image_size,
+        board: obs.board,
+        views: idx.iter().map(|&i| obs.views[i].clone()).collect(),
+    }
+}
+
 impl Observations {
     /// Observations from the text of an observation file named `name` (a leading BOM skipped),
     /// with the checks of [`Observations::check_extent`] and no `format_version`.

@@ -25,13 +25,14 @@
 use super::problem::{Config, ScanProblem, State, I_RB, I_RS, NG};
 use super::{calibrate_scans, cam_slots, clean_scans, scan_fixed, LrfCalibration};
 use super::{LrfKind, LrfOptions};
-use crate::calib::{CenterMode, RangeModel, Warning};
+use crate::calib::{
+    model_name, CenterMode, RangeModel, RangeModelFit, RangeModelSelection, Warning,
+};
 use crate::error::{Error, Result, WarningKind};
 use crate::geometry::Pose;
 use crate::obs::Observations;
 use crate::refine::lm::{covariance, minimize, Normal, Problem};
 use crate::refine::robust::f_sf;
-use crate::validate::range_model::{RangeModelFit, RangeModelSelection};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use rayon::prelude::*;
 
@@ -203,7 +204,7 @@ fn select_with_full(
         .par_iter()
         .filter_map(|&v| {
             let keep: Vec<usize> = (0..n).filter(|&j| j != v).collect();
-            let sub = crate::validate::subset(&obs, &keep);
+            let sub = crate::obs::subset(&obs, &keep);
             let cfg = Config {
                 kind: full.camera.model,
                 tied: opts.camera.model.center == CenterMode::Tied,
@@ -332,7 +333,7 @@ fn view_tests(theta: Vector2<f64>, jack: &[Vector2<f64>]) -> (Vec<String>, Range
         if p_joint >= ALPHA {
             format!("no evidence at {ALPHA} for a range error, none chosen")
         } else {
-            format!("evidence at {ALPHA}; chosen {}", crate::validate::model_name(chosen))
+            format!("evidence at {ALPHA}; chosen {}", model_name(chosen))
         }
     );
     (tests, chosen, note)
@@ -361,7 +362,7 @@ pub fn calibrate_scans_with_range_selection(
 pub fn verdict(sel: &RangeModelSelection) -> String {
     format!(
         "range model auto: {} chosen by {}; {}",
-        crate::validate::model_name(sel.chosen),
+        model_name(sel.chosen),
         sel.criterion,
         sel.notes.first().map_or("", String::as_str)
     )

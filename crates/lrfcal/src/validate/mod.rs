@@ -24,16 +24,15 @@ mod scans;
 mod split;
 pub(crate) use crate::stats;
 
+pub use crate::calib::{model_name, LrTest, RangeModelFit, RangeModelSelection};
+pub use crate::obs::subset;
 pub use bootstrap::{
     bootstrap, bootstrap_with_progress, param_values, resample, resample_m, BootstrapOptions,
     BootstrapReport, ParamSpread,
 };
 pub use holdout::{fit_pose, predict_view, HeldOutView};
 pub use kfold::{kfold, leave_one_out, KFoldOptions, KFoldReport};
-pub use range_model::{
-    calibrate_with_range_selection, model_name, select_range_model, LrTest, RangeModelFit,
-    RangeModelSelection,
-};
+pub use range_model::{calibrate_with_range_selection, select_range_model};
 pub use scans::{
     bootstrap_scans, bootstrap_scans_report, camera_of_result, compare_extrinsics, jackknife_scans,
     kfold_scans, predict_scan_view, segmented_observations, split_half_scans, ExtrinsicDiff,
@@ -70,15 +69,6 @@ pub fn min_views(obs: &Observations, opts: &Options) -> usize {
         3
     } else {
         6
-    }
-}
-
-/// The observations restricted to views `idx` (in that order).
-pub fn subset(obs: &Observations, idx: &[usize]) -> Observations {
-    Observations {
-        image_size: obs.image_size,
-        board: obs.board,
-        views: idx.iter().map(|&i| obs.views[i].clone()).collect(),
     }
 }
 

@@ -16,7 +16,7 @@
 
 use super::params_of;
 use super::stats::chi2_sf;
-use crate::calib::{CenterMode, RangeModel, Warning};
+use crate::calib::{CenterMode, LrTest, RangeModel, RangeModelFit, RangeModelSelection, Warning};
 use crate::error::{Error, Result};
 use crate::geometry::Pose;
 use crate::obs::Observations;
@@ -26,83 +26,6 @@ use crate::refine::model::{
 };
 use crate::{calibrate, Calibration, Options};
 use nalgebra::{Matrix3, Vector3};
-use serde::{Deserialize, Serialize};
-
-/// One fitted range model.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct RangeModelFit {
-    /// The range model fitted.
-    pub model: RangeModel,
-    /// Range terms estimated (0-2).
-    pub terms: usize,
-    /// False for an offset on a 1-D beam (see the module doc): reported, never chosen.
-    pub identifiable: bool,
-    /// `1/2 sum (r / sigma)^2` with the common weights.
-    pub cost: f64,
-    /// Akaike information criterion, `2 cost + 2 k`.
-    pub aic: f64,
-    /// Bayesian information criterion, `2 cost + k ln n` (`n`: the range readings).
-    pub bic: f64,
-    /// Estimated range scale.
-    pub range_scale: f64,
-    /// Its formal std.
-    pub range_scale_std: f64,
-    /// Estimated range offset (mm).
-    pub range_offset_mm: f64,
-    /// Its formal std (mm).
-    pub range_offset_std_mm: f64,
-    /// Beam origin (mm, camera frame).
-    pub origin_mm: [f64; 3],
-    /// RMS of the range residuals (mm).
-    pub range_rms_mm: Option<f64>,
-    /// Why the fit is special (not identifiable, failed).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub note: Option<String>,
-}
-
-/// A likelihood-ratio test of one term.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct LrTest {
-    /// The term tested (`offset`, `scale`).
-    pub term: String,
-    /// The model without the term.
-    pub restricted: RangeModel,
-    /// The model with it.
-    pub full: RangeModel,
-    /// `2 (cost_restricted - cost_full)`.
-    pub statistic: f64,
-    /// Degrees of freedom of the test (terms added).
-    pub dof: usize,
-    /// `P(chi2(dof) > statistic)`.
-    pub p_value: f64,
-}
-
-/// Result of the selection.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct RangeModelSelection {
-    /// The model chosen.
-    pub chosen: RangeModel,
-    /// The criterion it was chosen by (`BIC`).
-    pub criterion: String,
-    /// Every model fitted.
-    pub fits: Vec<RangeModelFit>,
-    /// Likelihood-ratio tests of each term.
-    pub tests: Vec<LrTest>,
-    /// Noise levels of the common weights: range sigma estimated from the largest model's range
-    /// residuals, corner and spot sigma as that fit estimated them.
-    pub sigma_range_mm: f64,
-    /// Corner noise of the common weights (px).
-    pub sigma_corner_px: f64,
-    /// Spot noise of the common weights (px).
-    pub sigma_spot_px: f64,
-    /// Residuals counted.
-    pub n_residuals: usize,
-    /// Range readings used: the `n` of BIC's `k ln n` penalty (only the ranges inform the range
-    /// terms).
-    pub n_ranges: usize,
-    /// What the selection noticed (a model not fitted, a term not identifiable).
-    pub notes: Vec<String>,
-}
 
 fn terms(m: RangeModel) -> (bool, bool) {
     // (offset, scale)
@@ -111,16 +34,6 @@ fn terms(m: RangeModel) -> (bool, bool) {
         RangeModel::Offset => (true, false),
         RangeModel::Scale => (false, true),
         RangeModel::OffsetScale => (true, true),
-    }
-}
-
-/// Spelling of a range model in tables (`none`, `offset`, `scale`, `offset+scale`).
-pub fn model_name(m: RangeModel) -> &'static str {
-    match m {
-        RangeModel::None => "none",
-        RangeModel::Offset => "offset",
-        RangeModel::Scale => "scale",
-        RangeModel::OffsetScale => "offset+scale",
     }
 }
 
@@ -538,70 +451,6 @@ pub(crate) fn tests_and_choice(fits: &[RangeModelFit]) -> (Vec<LrTest>, RangeMod
         .map(|f| f.model)
         .unwrap_or(RangeModel::None);
     (tests, chosen)
-}
-
-impl RangeModelSelection {
-    /// The fit of `model`, when it was fitted.
-    pub fn fit(&self, model: RangeModel) -> Option<&RangeModelFit> {
-        self.fits.iter().find(|f| f.model == model)
-    }
-
-    /// One line for the calibration's warnings / summary.
-    pub fn verdict(&self) -> String {
-        let tests = self
-            .tests
-            .iter()
-            .map(|t| format!("{} LR {:.1} (p {:.2e})", t.term, t.statistic, t.p_value))
-            .collect::<Vec<_>>()
-            .join(", ");
-        format!(
-            "range model auto: {} chosen by {} (range sigma {:.2} mm); {tests}",
-            model_name(self.chosen),
-            self.criterion,
-            self.sigma_range_mm
-        )
-    }
-
-    /// Plain-text table of the fits and tests.
-    pub fn table(&self) -> String {
-        let mut s = format!(
-            "range model selection (common weights: corner {:.3} px, spot {:.3} px, range {:.2} mm; {} residuals, {} ranges)\n{:<13} {:>5} {:>12} {:>10} {:>10} {:>18} {:>18} {:>10}\n",
-            self.sigma_corner_px, self.sigma_spot_px, self.sigma_range_mm, self.n_residuals, self.n_ranges,
-            "model", "terms", "cost", "AIC", "BIC", "scale", "offset mm", "range rms"
-        );
-        for f in &self.fits {
-            s.push_str(&format!(
-                "{:<13} {:>5} {:>12.2} {:>10.2} {:>10.2} {:>9.5}+-{:<7.5} {:>9.2}+-{:<7.2} {:>10.2}{}{}\n",
-                model_name(f.model),
-                f.terms,
-                f.cost,
-                f.aic,
-                f.bic,
-                f.range_scale,
-                f.range_scale_std,
-                f.range_offset_mm,
-                f.range_offset_std_mm,
-                f.range_rms_mm.unwrap_or(f64::NAN),
-                if f.model == self.chosen { "  <- chosen" } else { "" },
-                if f.identifiable { "" } else { "  (not identifiable)" }
-            ));
-        }
-        for t in &self.tests {
-            s.push_str(&format!(
-                "LR test {:<20} ({} vs {}): 2 dcost = {:.2}, dof {}, p = {:.3e}\n",
-                t.term,
-                model_name(t.restricted),
-                model_name(t.full),
-                t.statistic,
-                t.dof,
-                t.p_value
-            ));
-        }
-        for n in &self.notes {
-            s.push_str(&format!("note: {n}\n"));
-        }
-        s
-    }
 }
 
 /// `--range-model auto`: select the model, then calibrate with it (the user's options otherwise,
