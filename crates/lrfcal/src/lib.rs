@@ -30,15 +30,12 @@ pub mod detect;
 pub mod error;
 pub mod export;
 pub mod geometry;
-#[allow(missing_docs)]
 pub mod init;
 pub mod io;
 pub mod laser;
-#[allow(missing_docs)]
 pub mod lrf;
 pub mod metrics;
 pub mod obs;
-#[allow(missing_docs)]
 pub mod refine;
 pub mod report;
 pub mod settings;

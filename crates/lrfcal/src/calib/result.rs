@@ -1,5 +1,4 @@
 //! The result file: [`Calibration`] (camera, laser, metrics, uncertainty, views, warnings).
-#![allow(missing_docs)] // issue 20: public items still undocumented here
 
 use super::*;
 
@@ -22,13 +21,17 @@ pub struct NoiseLevel {
 /// Which noise levels were estimated and which were given.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct NoiseReport {
+    /// Corner noise (px): the weight `1 / sigma` of eq. 33's corner term. `None`: not reported.
     pub corner_px: Option<NoiseLevel>,
+    /// Spot noise (px): the weight of eq. 33's spot term (the paper's fixed `gamma` replaced by
+    /// the maximum-likelihood one). `None`: no spot entered.
     pub spot_px: Option<NoiseLevel>,
+    /// Range noise (mm): the weight of the range residual. `None`: no range entered.
     pub range_mm: Option<NoiseLevel>,
     /// False-alarm rate per datum of the outlier tests.
     pub outlier_alpha: f64,
     /// Per view (in view order; `None` for a view not in use): its own corner sigma (px), when
-    /// the views' corner noise differs (Bartlett's test at [`VIEW_NOISE_ALPHA`]: the views
+    /// the views' corner noise differs (Bartlett's test at `VIEW_NOISE_ALPHA`: the views
     /// then are variance components of their own); absent when one pooled corner sigma
     /// (`corner_px`) is used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -42,16 +45,26 @@ pub struct NoiseReport {
 /// Camera part of the result.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CameraResult {
+    /// Distortion model (`division` of paper eq. 2, or `brown`).
     pub model: ModelKind,
+    /// Image width and height (px).
     pub image_size: [u32; 2],
+    /// Focal length along x, `fu` of `K` (px).
     pub fx: f64,
+    /// Focal length along y, `fv` of `K` (px).
     pub fy: f64,
+    /// Skew `s` of `K` (px; 0 unless the model frees it).
     pub skew: f64,
+    /// Principal point x, `u0` of `K` (px).
     pub cx: f64,
+    /// Principal point y, `v0` of `K` (px).
     pub cy: f64,
-    /// Division model: centre (px) and `[l1 (px^-2), l2 (px^-4)]`.
+    /// Division model: the distortion centre `e = (du, dv)` of eq. 2 (px), its own point, not
+    /// the principal point.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distortion_center: Option<[f64; 2]>,
+    /// Division model: `[l1 (px^-2), l2 (px^-4)]` of eq. 2,
+    /// `x_u - e = (x_d - e) / (1 + l1 r_d^2 + l2 r_d^4)`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lambda: Option<[f64; 2]>,
     /// Brown model: OpenCV `[k1, k2, p1, p2, k3]`.
@@ -111,20 +124,34 @@ impl CameraResult {
 pub struct LaserResult {
     /// Which sensor: `1d`, `2d` or `3d`.
     pub kind: crate::laser::LaserKind,
+    /// 1-D: the spot is seen in the images (eq. 33's spot term entered); false for an invisible
+    /// beam (found from board planes and ranges alone) and for a scanner.
     pub visible: bool,
+    /// 1-D: beam origin `O` in the camera frame (mm), the point of range zero; a scanner: its
+    /// optical centre (= `translation`).
     pub origin: [f64; 3],
+    /// 1-D: unit beam direction `d` in the camera frame (the beam is `O + rho d`, eq. 28-32); a
+    /// scanner: its z axis in the camera frame.
     pub direction: [f64; 3],
+    /// Laser-to-camera rotation `R_l2c` (row-major). 1-D: derived from `d` by the stated
+    /// convention (`R = I` for `d = Z_c`; the roll about the beam is not observable).
     pub rotation: [[f64; 3]; 3],
+    /// Laser-to-camera translation `t_l2c` (mm; 1-D: `O`).
     pub translation: [f64; 3],
+    /// Range model fitted: `measured = range_scale * true + range_offset_mm`.
     pub range_model: RangeModel,
+    /// Range scale `s` of the range model (1 when not fitted).
     pub range_scale: f64,
+    /// Range offset `b` of the range model (mm; 0 when not fitted).
     pub range_offset_mm: f64,
     /// Span of the ranges used (mm).
     pub range_span_mm: [f64; 2],
 }
 
+/// Residual metrics of a 1-D result (paper eq. 35, 37) and the noise levels used as weights.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Metrics {
+    /// RMS corner reprojection error over the used views (px).
     pub reprojection_rms_px: f64,
     /// Mean corner reprojection distance (eq. 37).
     #[serde(rename = "E_rp")]
@@ -132,13 +159,21 @@ pub struct Metrics {
     /// Eq. 35: mean over corners of (corner distance + gamma * spot distance per view).
     #[serde(rename = "E_dr")]
     pub e_dr: f64,
+    /// RMS distance of the predicted spot (the beam meeting board plane `i`, projected) to the
+    /// detected spot pixel (px); `None` without spots.
     pub spot_rms_px: Option<f64>,
+    /// RMS range residual, measured minus predicted range along the beam (mm); `None` without
+    /// ranges.
     pub range_rms_mm: Option<f64>,
-    /// Noise levels used as weights (estimated or given).
+    /// Corner noise used as weight (px, estimated or given).
     pub sigma_corner_px: f64,
+    /// Spot noise used as weight (px).
     pub sigma_spot_px: f64,
+    /// Range noise used as weight (mm).
     pub sigma_range_mm: f64,
+    /// Levenberg-Marquardt iterations of the refinement (0: the linear estimate reported).
     pub iterations: usize,
+    /// The cost refined: maximum likelihood or the paper's eq. 33.
     pub cost: CostKind,
     /// How the noise levels above were obtained.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -148,18 +183,29 @@ pub struct Metrics {
 /// Standard deviations (1 sigma) of the estimated parameters (0 when fixed).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Uncertainty {
+    /// Std of `fx` (px).
     pub fx: f64,
+    /// Std of `fy` (px).
     pub fy: f64,
+    /// Std of the skew (px).
     pub skew: f64,
+    /// Std of `cx` (px).
     pub cx: f64,
+    /// Std of `cy` (px).
     pub cy: f64,
+    /// Std of the distortion centre `(du, dv)` (px).
     pub distortion_center: [f64; 2],
+    /// Std of `[l1 (px^-2), l2 (px^-4)]`.
     pub lambda: [f64; 2],
+    /// Std of the Brown coefficients `[k1, k2, p1, p2, k3]`.
     pub brown: [f64; 5],
+    /// Std of the beam origin `O` along the camera axes (mm).
     pub origin_mm: [f64; 3],
     /// Direction uncertainty as an angle (deg, 1 sigma, root of the two tangent variances).
     pub direction_deg: f64,
+    /// Std of the range scale.
     pub range_scale: f64,
+    /// Std of the range offset (mm).
     pub range_offset_mm: f64,
     /// Correlation of du with u0 and of dv with v0 (near +-1: the data cannot separate them).
     pub corr_center_principal: [f64; 2],
@@ -170,8 +216,11 @@ pub struct Uncertainty {
 /// Per-view outcome.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ViewResult {
+    /// The view's name (its image file stem or the name in the observation file).
     pub name: String,
+    /// The view entered the refinement (false: rejected or unusable, see `reason`).
     pub used: bool,
+    /// Its spot or range entered the refinement.
     pub laser_used: bool,
     /// The spot pixel entered the refinement.
     #[serde(default)]
@@ -179,13 +228,20 @@ pub struct ViewResult {
     /// The range entered the refinement.
     #[serde(default)]
     pub range_used: bool,
+    /// Why the view (or its laser datum) was not used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
+    /// Corners detected in the view.
     pub n_corners: usize,
+    /// RMS corner reprojection error of the view (px); `None` when not used.
     pub corner_rms_px: Option<f64>,
+    /// Distance of the predicted to the detected spot pixel (px).
     pub spot_residual_px: Option<f64>,
+    /// Measured minus predicted range (mm).
     pub range_residual_mm: Option<f64>,
+    /// The measured range (mm).
     pub range_mm: Option<f64>,
+    /// Board-to-camera pose `(R_i, t_i)` of the view (eq. 27, refined).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pose: Option<PoseRecord>,
     /// The outlier test of the spot (standardized residual, statistic, critical value).

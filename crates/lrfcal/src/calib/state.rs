@@ -1,6 +1,5 @@
 //! Between the linear estimate, the refinement state and the result: global parameter vector,
 //! fixed mask, camera of a state, and the refined [`Solution`].
-#![allow(missing_docs)] // issue 20: public items still undocumented here
 
 use super::*;
 
@@ -49,14 +48,21 @@ pub fn camera_of(s: &State, kind: ModelKind, tied: bool, scale: f64) -> Camera {
 /// Everything a refinement run produced, before it is written up.
 #[derive(Clone, Debug)]
 pub struct Solution {
+    /// The refined parameters (camera, board poses, beam, range model).
     pub state: State,
+    /// The problem's configuration at the end (weights, fixed parameters).
     pub cfg: Config,
+    /// Which measurements entered the cost.
     pub usage: Usage,
+    /// Levenberg-Marquardt iterations.
     pub iterations: usize,
+    /// Final cost `1/2 sum r^2` of the weighted residuals (eq. 33 with the weights of `cfg`).
     pub cost: f64,
     /// Unscaled `(J^T J)^-1` of the global parameters (weighted residuals).
     pub cov: DMatrix<f64>,
+    /// Scalar residuals in the cost (2 per corner and spot, 1 per range).
     pub n_residuals: usize,
+    /// Free parameters: the free globals plus 6 per view with corners in use.
     pub n_free: usize,
     /// Outlier tests of each view's spot and range (ML cost).
     pub tests: Vec<[Option<crate::refine::robust::DatumTest>; 2]>,

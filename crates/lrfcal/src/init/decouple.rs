@@ -17,8 +17,12 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector2, Vector3};
 /// Result: undistorted homographies (pixel <- board xy, mm) and the division coefficients.
 #[derive(Clone, Debug)]
 pub struct Decoupled {
+    /// Per view: the homography `H = T^-1 H^` (eq. 21) from board xy (mm) to the undistorted
+    /// pixel, the third row solved jointly with the distortion (eqs. 12-19).
     pub homographies: Vec<Matrix3<f64>>,
+    /// Division coefficient `l1` of eq. 2 (px^-2).
     pub l1: f64,
+    /// Division coefficient `l2` of eq. 2 (px^-4).
     pub l2: f64,
     /// First-order covariance of the homographies ([`polish`] only; `None` from the algebraic
     /// solution).

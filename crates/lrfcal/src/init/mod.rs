@@ -8,7 +8,7 @@
 //!   corner noise (errors in variables: tens of pixels on the centre at 0.5 px); the centre,
 //!   `(l1, l2)` and the homographies are polished on the corner residuals (Zhang's own
 //!   geometric homography step, joint over the views because they share the lens) before eq. 21;
-//! - [`focal_correction`]: Zhang's closed form uses the corners only, but the ranges fix the
+//! - `focal_correction`: Zhang's closed form uses the corners only, but the ranges fix the
 //!   boards' depths in mm and so the focal length; with 1 mm ranges they carry most of the
 //!   information on it (the bound on fu with and without them differs by 2-4x), so the focal
 //!   scale from the ranges is fused with the corners' own.
@@ -50,6 +50,8 @@ const MAX_FOCAL_FACTOR: f64 = 4.0;
 /// The linear (closed-form) estimate.
 #[derive(Clone, Debug)]
 pub struct LinearEstimate {
+    /// The camera of the closed form (distortion centre eqs. 7-11, decoupling eqs. 12-19,
+    /// intrinsics eqs. 20-26).
     pub camera: Camera,
     /// Board pose per view (`None`: view not usable).
     pub poses: Vec<Option<Pose>>,
@@ -59,7 +61,9 @@ pub struct LinearEstimate {
     pub spot_inlier: Vec<bool>,
     /// Per view: range used (false: missing or outlier).
     pub range_inlier: Vec<bool>,
+    /// The distortion-centre estimate (eqs. 7-11) and whether it fell back to the image centre.
     pub center: distortion_center::CenterEstimate,
+    /// What the linear stages noticed (fallbacks, outliers set aside).
     pub warnings: Vec<Warning>,
 }
 
@@ -253,7 +257,7 @@ pub fn linear_estimate(
 }
 
 /// [`linear_estimate`] with the range noise (mm, as [`crate::Options::sigma_range_mm`]): the
-/// a-priori weight of the range-based focal scale ([`focal_correction`]).
+/// a-priori weight of the range-based focal scale (`focal_correction`).
 pub fn linear_estimate_with_noise(
     obs: &Observations,
     model: &ModelOptions,

@@ -27,7 +27,9 @@ use rand_pcg::Pcg64;
 pub struct PlanePoints {
     /// Unit normal, oriented so that `d > 0`.
     pub n: Vector3<f64>,
+    /// Distance of the plane from the camera centre (mm): the plane is `n . x = d`.
     pub d: f64,
+    /// The board points of the scan on this board (laser frame, mm).
     pub points: Vec<Vector3<f64>>,
 }
 

@@ -48,7 +48,9 @@ pub fn unit_from_board_toml(dataset: &Path) -> Option<Unit> {
 /// What was loaded.
 #[derive(Clone, Debug, Default)]
 pub struct ScanLoadReport {
+    /// Per view: the scan file read (`None`: no scan for that view).
     pub files: Vec<Option<PathBuf>>,
+    /// What the loading noticed (unreadable rows, missing scans).
     pub warnings: Vec<Warning>,
     /// 2 or 3 per view (0: no scan).
     pub dims: Vec<u8>,

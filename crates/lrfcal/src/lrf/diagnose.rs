@@ -8,13 +8,17 @@ use super::*;
 pub struct Diag {
     /// Cost of the estimator's final problem at its estimate and at the truth.
     pub cost_est: f64,
+    /// Cost of the same problem at the true parameters.
     pub cost_truth: f64,
-    /// Same problem re-minimised from the truth: errors and cost.
+    /// Same problem re-minimised from the truth: errors (rotation deg, translation mm).
     pub from_truth_err: (f64, f64),
+    /// Its cost.
     pub cost_from_truth: f64,
     /// Oracle: board points selected by their true position, true noise weights, started at the
     /// truth: errors and the bound over those points.
     pub oracle_err: (f64, f64),
+    /// The Cramer-Rao bound over the oracle's points: rotation std (deg) and translation std
+    /// (mm) about the camera axes.
     pub oracle_crb: ([f64; 3], [f64; 3]),
 }
 

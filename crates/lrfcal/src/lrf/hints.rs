@@ -24,7 +24,12 @@ pub enum BoardRegion {
     /// Axis-aligned box `[xmin, xmax, ymin, ymax, zmin, zmax]`.
     Box([f64; 6]),
     /// Ball: centre and radius.
-    Sphere { centre: [f64; 3], radius: f64 },
+    Sphere {
+        /// Centre (mm, scanner frame).
+        centre: [f64; 3],
+        /// Radius (mm).
+        radius: f64,
+    },
 }
 
 impl BoardRegion {
@@ -62,6 +67,7 @@ impl BoardRegion {
         }
     }
 
+    /// Whether the point `p` (scanner frame, mm) is inside the region (its boundary included).
     pub fn contains(&self, p: &Vector3<f64>) -> bool {
         match self {
             BoardRegion::Box(b) => {
@@ -82,6 +88,7 @@ impl BoardRegion {
 /// The hints of a run; `Default`: none.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Hints {
+    /// Where the board is (`--board-region`): pieces whose centroid is outside are dropped.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub board_region: Option<BoardRegion>,
     /// A rough laser-to-camera extrinsic (a tape measure and a protractor: within about 10 deg and
@@ -91,6 +98,7 @@ pub struct Hints {
 }
 
 impl Hints {
+    /// No hint given.
     pub fn is_empty(&self) -> bool {
         self.board_region.is_none() && self.initial_extrinsic.is_none()
     }

@@ -81,7 +81,9 @@ pub fn extrinsic_information(ne: &Normal, fixed: &[bool], i_er: usize, vf: f64) 
 /// std (mm at the lever; infinite when there is no information at all).
 #[derive(Clone, Debug)]
 pub struct Weak {
+    /// Unit direction in `(lever * rotation vector (mm), translation (mm))`.
     pub dir: Vector6<f64>,
+    /// Std along it (mm at the lever; infinite: no information).
     pub std_mm: f64,
 }
 

@@ -28,8 +28,11 @@ use crate::refine::lm::Block;
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// Number of global parameters of the scanner problem (camera 10, extrinsic 6, range 2).
 pub const NG: usize = 18;
+/// First of the extrinsic rotation's CGR increment `s_e` (3, eq. 34).
 pub const I_ER: usize = 10;
+/// First of the extrinsic translation `t_e` (3, mm).
 pub const I_ET: usize = 13;
 /// Range scale minus one.
 pub const I_RS: usize = 16;
@@ -47,12 +50,19 @@ pub enum NoiseModel {
     Isotropic,
 }
 
+/// Parameter state of the scanner problem: camera block, laser-to-camera extrinsic, board poses
+/// and range model.
 #[derive(Clone, Debug)]
 pub struct State {
+    /// The camera block ([`crate::refine::camera_block`] layout).
     pub cam: [f64; 10],
+    /// Laser-to-camera rotation `R` (stepped by CGR increments, `R = cgr(s_e) R_0`).
     pub er: Matrix3<f64>,
+    /// Laser-to-camera translation `t` (mm): `X_c = R X_l + t`.
     pub et: Vector3<f64>,
+    /// Board-to-camera rotation `R_i` of each view.
     pub rot: Vec<Matrix3<f64>>,
+    /// Board-to-camera translation `t_i` of each view (mm).
     pub trans: Vec<Vector3<f64>>,
     /// Range model `[s - 1, b (mm)]`.
     pub range: [f64; 2],
@@ -75,19 +85,31 @@ pub fn range_corrected(p: &Vector3<f64>, range: [f64; 2]) -> Vector3<f64> {
     p * ((rho - range[1]) / ((1.0 + range[0]) * rho))
 }
 
+/// Static configuration of the scanner problem.
 #[derive(Clone, Debug)]
 pub struct Config {
+    /// Distortion model.
     pub kind: ModelKind,
+    /// Distortion centre tied to the principal point.
     pub tied: bool,
+    /// Pixel length `S` scaling the division coefficients.
     pub scale: f64,
+    /// Global parameters held at their value.
     pub fixed: [bool; NG],
+    /// Corner residual weight, 1 / sigma (px^-1).
     pub w_corner: f64,
+    /// Scan residual weight, 1 / sigma (mm^-1).
     pub w_scan: f64,
+    /// How scan noise enters the residual.
     pub noise: NoiseModel,
 }
 
+/// The scanner problem: corner residuals and point-to-plane scan residuals over [`State`]; the
+/// scanner's laser block of [`crate::refine::joint`].
 pub struct ScanProblem<'a> {
+    /// The observations.
     pub obs: &'a Observations,
+    /// Weights, fixed parameters, camera model.
     pub cfg: Config,
     /// Views whose corners enter.
     pub use_corners: Vec<bool>,
@@ -99,6 +121,8 @@ pub struct ScanProblem<'a> {
 const MIN_COS: f64 = 0.05;
 
 impl<'a> ScanProblem<'a> {
+    /// The problem over `obs` with board points `pts` (per view, laser frame, mm) and the views
+    /// whose corners enter.
     pub fn new(
         obs: &'a Observations,
         cfg: Config,

@@ -58,7 +58,7 @@ fn with_model(opts: &LrfOptions, m: RangeModel) -> LrfOptions {
     }
 }
 
-/// Fit the four range models to the scans and choose by the view tests of [`view_tests`]. Errors: no laser calibrated.
+/// Fit the four range models to the scans and choose by the view tests of `view_tests`. Errors: no laser calibrated.
 pub fn select_range_model_scans(
     obs_in: &Observations,
     opts: &LrfOptions,
@@ -358,7 +358,7 @@ pub fn calibrate_scans_with_range_selection(
 }
 
 /// One line for the calibration's warnings: the model chosen, by which test, and the range terms
-/// with their view-level std (the first note of [`view_tests`]).
+/// with their view-level std (the first note of `view_tests`).
 pub fn verdict(sel: &RangeModelSelection) -> String {
     format!(
         "range model auto: {} chosen by {}; {}",

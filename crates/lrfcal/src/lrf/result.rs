@@ -9,8 +9,10 @@ pub const FORMAT_VERSION: u32 = crate::calib::FORMAT_VERSION;
 /// Kind of range sensor.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum LrfKind {
+    /// A 2-D scanner: every scan point in its `z = 0` scan plane.
     #[serde(rename = "2d")]
     TwoD,
+    /// A 3-D scanner (multi-beam LiDAR, depth sensor).
     #[serde(rename = "3d")]
     ThreeD,
 }
@@ -58,6 +60,7 @@ pub struct LrfOptions {
     pub sigma_scan_mm: Option<f64>,
     /// Prior scan noise used by the segmentation thresholds (mm).
     pub sigma_prior_mm: f64,
+    /// How scan noise enters the residual (along the ray by default).
     pub noise: NoiseModel,
     /// Only points inside this region are considered.
     pub region: Region,
@@ -112,6 +115,7 @@ impl Default for LrfOptions {
 /// scan-plane normal of a 2-D scanner) plus the extrinsic's uncertainty.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LrfLaser {
+    /// The keys every laser result has (flattened into `laser`).
     #[serde(flatten)]
     pub base: LaserResult,
     /// 1 sigma of the rotation about the camera's x, y, z axes (deg).
@@ -122,16 +126,25 @@ pub struct LrfLaser {
     pub covariance: Vec<Vec<f64>>,
 }
 
+/// Residual metrics of a scanner result and the noise levels used as weights.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct LrfMetrics {
+    /// RMS corner reprojection error over the used views (px).
     pub reprojection_rms_px: f64,
-    /// Point-to-plane distance of the board points to the camera's board planes (mm).
+    /// Median point-to-plane distance of the board points to the camera's board planes (mm).
     pub point_plane_median_mm: f64,
+    /// RMS of the same distances (mm).
     pub point_plane_rms_mm: f64,
+    /// Corner noise used as weight (px).
     pub sigma_corner_px: f64,
+    /// Scan noise used as weight (mm; estimated unless [`LrfOptions::sigma_scan_mm`] is given).
     pub sigma_scan_mm: f64,
+    /// Levenberg-Marquardt iterations of the joint refinement.
     pub iterations: usize,
+    /// Board points in the final refinement over all views (after the subsampling and the
+    /// outlier rejection; the per-view [`LrfViewResult::n_board_points`] count before both).
     pub n_board_points: usize,
+    /// Board points rejected as outliers, over all views.
     pub n_outlier_points: usize,
     /// RMS point-to-plane distance of the closed-form estimate (mm).
     pub closed_form_rms_mm: f64,
@@ -140,15 +153,25 @@ pub struct LrfMetrics {
 /// Per-view outcome.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LrfViewResult {
+    /// The view's name.
     pub name: String,
+    /// The view's corners entered the refinement.
     pub used: bool,
+    /// Its board points entered the refinement.
     pub laser_used: bool,
+    /// Why the view (or its scan) was not used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
+    /// Corners detected in the view.
     pub n_corners: usize,
+    /// RMS corner reprojection error of the view (px).
     pub corner_rms_px: Option<f64>,
+    /// Scan points of the view (after the region filter).
     pub n_scan_points: usize,
+    /// Board-sized pieces (candidates) the segmentation found in the scan.
     pub n_candidates: usize,
+    /// Board points of the chosen piece inside the printed pattern, before the subsampling to
+    /// [`LrfOptions::max_points_per_view`] and the outlier rejection.
     pub n_board_points: usize,
     /// 3-D ring-structured scans: rings (beams) with >= 3 board points used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -161,9 +184,13 @@ pub struct LrfViewResult {
     /// absorbed, cut by the stand or the edge guard, or taken as outliers).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub rings_missed: Vec<super::coverage::RingCrossing>,
+    /// Board points rejected as outliers (> 4 robust sigma).
     pub n_outliers: usize,
+    /// Median point-to-plane distance of the view's board points (mm).
     pub point_plane_median_mm: Option<f64>,
+    /// RMS of the same distances (mm).
     pub point_plane_rms_mm: Option<f64>,
+    /// Board-to-camera pose of the view (refined).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pose: Option<PoseRecord>,
     /// Indices (into the view's `scan_points`) of the board points used.

@@ -9,7 +9,7 @@
 //!   board are candidates.
 //!
 //! Which candidate is the board is decided across views by the extrinsic they imply
-//! ([`super::select`]); a user [`Region`] restricts the points looked at.
+//! (`lrf::select`); a user [`Region`] restricts the points looked at.
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -28,6 +28,8 @@ pub struct Region {
 }
 
 impl Region {
+    /// Whether the point `p` (scanner frame, mm) is inside every limit given (boundaries
+    /// included; an angle range `[a, b]` with `a > b` wraps through 180 deg).
     pub fn contains(&self, p: &[f64; 3]) -> bool {
         if let Some([a, b]) = self.angle_deg {
             let t = p[1].atan2(p[0]).to_degrees();
@@ -53,6 +55,8 @@ impl Region {
         }
         true
     }
+
+    /// No limit given (every point inside).
     pub fn is_empty(&self) -> bool {
         self.angle_deg.is_none() && self.box_mm.is_none()
     }
@@ -68,6 +72,7 @@ pub struct Gate {
 }
 
 impl Gate {
+    /// Diagonal of the largest physical board (mm): no two board points are farther apart.
     pub fn diag_max(&self) -> f64 {
         self.max[0].hypot(self.max[1])
     }
@@ -82,6 +87,7 @@ pub struct Candidate {
     pub normal: Vector3<f64>,
     /// `normal . p = offset` (> 0).
     pub offset: f64,
+    /// Mean of the points (scanner frame, mm).
     pub centroid: Vector3<f64>,
     /// In-plane extent `[long, short]` (2-D: `[length, 0]`).
     pub extent: [f64; 2],
@@ -415,7 +421,9 @@ impl Grid {
 /// Livox-like rosette, both are the typical gap between neighbouring rays).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AngularStep {
+    /// Spacing of neighbouring rays along a scan line (rad).
     pub along: f64,
+    /// Spacing across scan lines (rad).
     pub across: f64,
 }
 
@@ -508,7 +516,7 @@ fn reach_at(rho: f64, cluster_mm: f64, step: Option<AngularStep>, gate: &Gate) -
 }
 
 /// 3-D candidates by region growing. `cluster_mm`: the smallest neighbour distance, raised with
-/// the range to the sensor's angular step ([`angular_step`], [`reach_at`]: a board 8 m from a
+/// the range to the sensor's angular step ([`angular_step`], `reach_at`: a board 8 m from a
 /// VLP-16 has its rings 280 mm apart); `inlier_mm`: distance to the plane. Deterministic (seeds
 /// in index order, strided).
 pub fn candidates_3d(

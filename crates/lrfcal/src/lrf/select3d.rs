@@ -34,6 +34,7 @@ pub struct Tol {
 pub struct SelView<'a> {
     /// Camera pose of the board (board -> camera).
     pub pose: Option<Pose>,
+    /// The board-sized pieces of its scan.
     pub cands: &'a [Candidate],
 }
 

@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 /// The scanning sensor.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Scanner {
+    /// 2-D (one scan line in the laser's `z = 0` plane) or 3-D (rings).
     pub kind: LrfKind,
     /// Horizontal field of view (deg), centred on the laser's +x axis.
     pub fov_deg: f64,
@@ -29,10 +30,12 @@ pub struct Scanner {
     pub vfov_deg: [f64; 2],
     /// Range noise (mm, 1 sigma, along the ray).
     pub noise_mm: f64,
+    /// Longest range returned (mm); a ray hitting nothing nearer gives no point.
     pub max_range_mm: f64,
     /// Range model of the readings: measured = `range_scale * true + range_offset_mm`.
     #[serde(default = "one")]
     pub range_scale: f64,
+    /// Range offset of the readings (mm; see `range_scale`).
     #[serde(default)]
     pub range_offset_mm: f64,
     /// 3-D: the rings' elevation table (deg); empty: `beams` evenly over `vfov_deg`.
@@ -77,8 +80,11 @@ pub enum Obstacle {
     /// A flat rectangle (a board-sized panel, the board's own backing): centre, two in-plane
     /// half-axes.
     Panel {
+        /// Centre (laser frame, mm).
         centre: [f64; 3],
+        /// First in-plane half-axis (mm).
         half_u: [f64; 3],
+        /// Second in-plane half-axis (mm).
         half_v: [f64; 3],
     },
 }
@@ -271,18 +277,25 @@ impl Scanner {
 /// Camera + scanner rig.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LrfRig {
+    /// Image width and height (px).
     pub image_size: [u32; 2],
+    /// The true camera.
     pub camera: Camera,
+    /// The checkerboard.
     pub board: Board,
     /// Physical board border beyond the printed squares (mm).
     pub board_margin_mm: f64,
     /// Laser to camera: `X_c = R X_l + t`.
     pub extrinsic: PoseRecord,
+    /// The scanner.
     pub scanner: Scanner,
     /// Board centre distance from the camera (mm).
     pub distance_mm: [f64; 2],
+    /// Maximum board tilt from facing the camera (deg).
     pub max_tilt_deg: f64,
+    /// Maximum in-plane rotation of the board (deg).
     pub max_roll_deg: f64,
+    /// Corners must stay this many pixels inside the image.
     pub margin_px: f64,
     /// Room walls in the laser frame: `[x_min, x_max, y_min, y_max, z_min (floor), z_max]` (mm).
     pub room_mm: [f64; 6],
@@ -321,10 +334,15 @@ fn centre_span() -> [f64; 2] {
 /// Ground truth of a simulated dataset.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LrfTruth {
+    /// The true camera.
     pub camera: Camera,
+    /// The true laser-to-camera extrinsic.
     pub extrinsic: PoseRecord,
+    /// The true board-to-camera pose of each view.
     pub poses: Vec<PoseRecord>,
+    /// Corner noise simulated (px, 1 sigma per axis).
     pub noise_corner_px: f64,
+    /// Range noise simulated (mm, 1 sigma along the ray).
     pub noise_scan_mm: f64,
     /// Number of simulated points that hit the board, per view.
     pub board_hits: Vec<usize>,
@@ -457,6 +475,7 @@ impl LrfRig {
         crate::sim::render::render(&rig, pose, None, opts)
     }
 
+    /// The scanner's kind.
     pub fn kind(&self) -> LrfKind {
         self.scanner.kind
     }

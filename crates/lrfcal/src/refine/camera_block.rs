@@ -129,8 +129,11 @@ pub enum CenterMode {
 /// Camera model choices.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModelOptions {
+    /// Distortion model: division (paper eq. 2, default) or Brown.
     pub kind: ModelKind,
+    /// Estimate the skew `s` of `K` (default: held at 0).
     pub estimate_skew: bool,
+    /// Division model: the distortion centre estimated or tied to the principal point.
     pub center: CenterMode,
     /// Two division coefficients (default) or one.
     pub two_coeffs: bool,

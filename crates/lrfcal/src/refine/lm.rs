@@ -7,7 +7,9 @@
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
+/// A 6x6 block: one board pose's `J_i^T J_i` (CGR increment of eq. 34, translation).
 pub type M6 = SMatrix<f64, 6, 6>;
+/// A 6-vector: one board pose's step or gradient.
 pub type V6 = SVector<f64, 6>;
 
 /// Per-view block of the normal equations.
@@ -24,12 +26,16 @@ pub struct Block {
 /// Normal equations `J^T J`, `J^T r` in block form.
 #[derive(Clone, Debug)]
 pub struct Normal {
+    /// `J_g^T J_g` of the global parameters (n_global x n_global).
     pub a: DMatrix<f64>,
+    /// `J_g^T r` of the global parameters.
     pub g: DVector<f64>,
+    /// The per-view (board pose) blocks, in view order.
     pub blocks: Vec<Block>,
 }
 
 impl Normal {
+    /// All-zero normal equations for `n_global` globals and `n_blocks` pose blocks.
     pub fn zeros(n_global: usize, n_blocks: usize) -> Self {
         Self {
             a: DMatrix::zeros(n_global, n_global),
@@ -69,8 +75,11 @@ impl Normal {
 
 /// A least-squares problem in block form.
 pub trait Problem {
+    /// The parameters the problem is solved for (globals and per-view poses).
     type State: Clone;
+    /// Number of global parameters (the dense block).
     fn n_global(&self) -> usize;
+    /// Number of 6-parameter per-view blocks.
     fn n_blocks(&self) -> usize;
     /// Fixed global parameters.
     fn fixed(&self) -> Vec<bool>;
@@ -163,9 +172,14 @@ pub fn covariance(ne: &Normal, fixed: &[bool]) -> Option<(DMatrix<f64>, Vec<M6>)
 /// Outcome of a run.
 #[derive(Clone, Debug)]
 pub struct Report {
+    /// Iterations run (accepted and rejected trial steps).
     pub iterations: usize,
+    /// Cost `1/2 |r|^2` at the start.
     pub initial_cost: f64,
+    /// Cost at the end.
     pub final_cost: f64,
+    /// The decrease fell below the tolerances of [`Settings`] or no descent step is left at the
+    /// damping limit; false: the iteration cap (or a system singular at every damping) ended it.
     pub converged: bool,
 }
 

@@ -19,35 +19,48 @@ use crate::refine::lm::{Block, V6};
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
 use num_dual::{DualNum, DualSVec64};
 
+/// Number of global parameters of the 1-D problem (camera 10, origin 3, direction 2, range 2).
 pub const NG: usize = 17;
 pub use super::camera_block::{CameraBlock, I_C, I_FU, I_FV, I_SKEW, I_U0, I_V0, N_CAM};
+/// First of the beam origin `O = (Ox, Oy, Oz)` (mm, camera frame).
 pub const I_O: usize = N_CAM;
+/// First of the two tangent increments `(a, b)` of the beam direction `d`.
 pub const I_DIR: usize = 13;
+/// Range scale minus one, `ds` of `measured = (1 + ds) * true + db`.
 pub const I_RS: usize = 15;
+/// Range offset `db` (mm).
 pub const I_RB: usize = 16;
 
-/// Parameter state.
+/// Parameter state of the 1-D problem (eq. 33's unknowns): the globals, the beam direction and
+/// every board pose.
 #[derive(Clone, Debug)]
 pub struct State {
     /// Global parameters; entries `I_DIR..I_DIR+2` are always 0 (tangent increments).
     pub g: [f64; NG],
+    /// Unit beam direction `d` (camera frame); moved by the tangent increments at `I_DIR`.
     pub dir: Vector3<f64>,
+    /// Board-to-camera rotation `R_i` of each view (stepped by CGR increments, eq. 34).
     pub rot: Vec<Matrix3<f64>>,
+    /// Board-to-camera translation `t_i` of each view (mm).
     pub trans: Vec<Vector3<f64>>,
 }
 
 /// Static configuration of the problem.
 #[derive(Clone, Debug)]
 pub struct Config {
+    /// Distortion model.
     pub kind: ModelKind,
     /// Distortion centre tied to the principal point.
     pub tied: bool,
     /// Pixel length scaling the division coefficients.
     pub scale: f64,
+    /// Global parameters held at their value.
     pub fixed: [bool; NG],
-    /// Residual weights (1 / sigma): corners, spots, ranges.
+    /// Corner residual weight, 1 / sigma (px^-1).
     pub w_corner: f64,
+    /// Spot residual weight, 1 / sigma (px^-1; the paper's eq. 33 uses `gamma` here).
     pub w_spot: f64,
+    /// Range residual weight, 1 / sigma (mm^-1).
     pub w_range: f64,
     /// Huber threshold on weighted residuals (`None`: plain least squares).
     pub huber: Option<f64>,
@@ -66,14 +79,22 @@ impl Config {
 /// Which measurements of each view enter the cost.
 #[derive(Clone, Debug)]
 pub struct Usage {
+    /// Per view: its corners enter (its board pose is estimated).
     pub corners: Vec<bool>,
+    /// Per view: its spot pixel enters (eq. 33's spot term).
     pub spot: Vec<bool>,
+    /// Per view: its range enters.
     pub range: Vec<bool>,
 }
 
+/// The 1-D problem of eq. 33: corner, spot and range residuals over [`State`]; the beam's laser
+/// block of [`crate::refine::joint`].
 pub struct JointProblem<'a> {
+    /// The observations.
     pub obs: &'a Observations,
+    /// Weights, fixed parameters, camera model.
     pub cfg: Config,
+    /// Which measurements enter.
     pub usage: Usage,
     corners: Corners<'a>,
     /// Per view: lower-triangular `L^-1` of the spot's covariance relative to the set's typical
@@ -132,6 +153,7 @@ pub fn spot_whiteners(covs: &[Option<[[f64; 2]; 2]>]) -> Vec<[[f64; 2]; 2]> {
 }
 
 impl<'a> JointProblem<'a> {
+    /// The problem over `obs` with the spot whiteners of its `laser_px_cov`.
     pub fn new(obs: &'a Observations, cfg: Config, usage: Usage) -> Self {
         Self {
             corners: Corners::new(obs, cfg.kind, cfg.tied, cfg.scale),
@@ -322,8 +344,11 @@ fn laser_predict<T: DualNum<Primitive = f64> + Copy>(
 /// Residuals of one view, generic: `(corner residuals (2 per corner used), spot (2), range (1))`.
 /// Residuals are *weighted* (divided by their sigma).
 pub struct ViewResiduals<T> {
+    /// `(corner index, [du, dv])` of each corner that could be projected.
     pub corners: Vec<(usize, [T; 2])>,
+    /// Spot residual (predicted - detected).
     pub spot: Option<[T; 2]>,
+    /// Range residual (measured - predicted).
     pub range: Option<T>,
 }
 
@@ -377,6 +402,7 @@ pub const NL: usize = 23;
 pub enum LaserRow {
     /// Spot row 0 or 1 (whitened image axes).
     Spot(usize),
+    /// The range row.
     Range,
 }
 

@@ -18,7 +18,9 @@ pub use write::{write_csv_2d, write_csv_3d, write_pcd, write_ply, write_xyz};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Unit {
+    /// Millimetres.
     Mm,
+    /// Metres.
     M,
 }
 
@@ -43,6 +45,7 @@ pub(super) fn perr(path: &Path, line: Option<usize>, msg: impl Into<String>) -> 
 /// A scan as read: points in the file's unit (2-D scans have `z = 0`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RawScan {
+    /// The points `[x, y, z]` in the file's unit, scanner frame (2-D: `z = 0`).
     pub points: Vec<[f64; 3]>,
     /// 2 for a planar scan (`x,y` / `angle,range` CSV), 3 otherwise.
     pub dims: u8,
