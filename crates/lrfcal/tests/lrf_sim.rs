@@ -87,14 +87,13 @@ fn range_residual_is_the_simulated_range_error() {
                 }
             }
         }
-        let s = State {
-            cam: [0.0; 10],
-            er: e.r,
-            et: e.t,
-            rot: poses.iter().map(|p| p.r).collect(),
-            trans: poses.iter().map(|p| p.t).collect(),
-            range: [0.0, 0.0],
-        };
+        let s = State::of_parts(
+            &[0.0; 10],
+            &e,
+            [0.0, 0.0],
+            poses.iter().map(|p| p.r).collect(),
+            poses.iter().map(|p| p.t).collect(),
+        );
         let cfg = Config {
             kind: lrfcal::camera::ModelKind::Division,
             tied: false,

@@ -170,7 +170,7 @@ fn cramer_rao_with(
     let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
     let state = State {
         g,
-        dir: truth.beam.direction,
+        orient: truth.beam.direction,
         rot: poses.iter().map(|p| p.r).collect(),
         trans: poses.iter().map(|p| p.t).collect(),
     };

@@ -316,7 +316,7 @@ pub(super) fn range_start(
     let fixed = p.fixed();
     ne.fix(&fixed);
     let (gcov, _) = covariance(&ne, &fixed)?;
-    let dir = s.dir;
+    let dir = s.orient;
     let o0 = Vector3::new(s.g[I_O], s.g[I_O + 1], s.g[I_O + 2]);
     let mut bd = Boards {
         n: Vec::new(),

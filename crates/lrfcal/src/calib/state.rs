@@ -34,7 +34,7 @@ pub(super) fn state_from_linear(lin: &LinearEstimate, scale: f64, n: usize) -> S
     }
     State {
         g,
-        dir: beam.direction,
+        orient: beam.direction,
         rot,
         trans,
     }

@@ -116,7 +116,7 @@ pub(super) fn write_up(
     }
     let cam_res = CameraResult::of_camera(&camera, obs.image_size);
     let laser = lin.beam.map(|_| {
-        let beam = Beam::new(Vector3::new(s.g[I_O], s.g[I_O + 1], s.g[I_O + 2]), s.dir);
+        let beam = Beam::new(Vector3::new(s.g[I_O], s.g[I_O + 1], s.g[I_O + 2]), s.orient);
         let r = beam.rotation();
         let used: Vec<f64> = obs
             .views

@@ -26,14 +26,13 @@ pub(super) fn truth_state(truth: &sim::LrfTruth, scale: f64) -> State {
     let g = CameraBlock::of_camera(&truth.camera, scale).0;
     let e = Pose::from(&truth.extrinsic);
     let poses: Vec<Pose> = truth.poses.iter().map(Pose::from).collect();
-    State {
-        cam: g,
-        er: e.r,
-        et: e.t,
-        rot: poses.iter().map(|p| p.r).collect(),
-        trans: poses.iter().map(|p| p.t).collect(),
-        range: [0.0, 0.0],
-    }
+    State::of_parts(
+        &g,
+        &e,
+        [0.0, 0.0],
+        poses.iter().map(|p| p.r).collect(),
+        poses.iter().map(|p| p.t).collect(),
+    )
 }
 
 /// See [`Diag`].
@@ -51,12 +50,14 @@ pub fn diagnose(
     let st = truth_state(truth, scale);
     let tp = Pose::from(&truth.extrinsic);
     let ep = cal.extrinsic();
-    let se = State {
-        cam: cam_slots(&cal.camera, scale),
-        er: ep.r,
-        et: ep.t,
-        rot: cal
-            .views
+    let se = State::of_parts(
+        &cam_slots(&cal.camera, scale),
+        &ep,
+        [
+            cal.laser.base.range_scale - 1.0,
+            cal.laser.base.range_offset_mm,
+        ],
+        cal.views
             .iter()
             .map(|v| {
                 v.pose
@@ -65,16 +66,11 @@ pub fn diagnose(
                     .unwrap_or_else(Matrix3::identity)
             })
             .collect(),
-        trans: cal
-            .views
+        cal.views
             .iter()
             .map(|v| v.pose.as_ref().map(|p| Pose::from(p).t).unwrap_or_default())
             .collect(),
-        range: [
-            cal.laser.base.range_scale - 1.0,
-            cal.laser.base.range_offset_mm,
-        ],
-    };
+    );
     let cfg = Config {
         kind: opts.camera.model.kind,
         tied,
@@ -98,7 +94,7 @@ pub fn diagnose(
     let cost_est = p.cost(&se);
     let cost_truth = p.cost(&st);
     let (s1, r1) = minimize(&p, st.clone(), 100);
-    let e1 = Pose { r: s1.er, t: s1.et };
+    let e1 = s1.extrinsic();
     // oracle selection: the ray meets the true board plane inside the guarded pattern
     let sq = obs.board.square_mm;
     let g = opts.edge_guard_mm;
@@ -134,7 +130,7 @@ pub fn diagnose(
     };
     let po = ScanProblem::new(obs, ocfg, vec![true; n], opts_pts);
     let (s2, _) = minimize(&po, st.clone(), 100);
-    let e2 = Pose { r: s2.er, t: s2.et };
+    let e2 = s2.extrinsic();
     let crb = cramer_rao(obs, truth, &oidx, opts)
         .map(|x| (x.0, x.1))
         .unwrap_or_default();

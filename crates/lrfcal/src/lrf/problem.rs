@@ -21,9 +21,10 @@
 
 use crate::camera::ModelKind;
 use crate::geometry::rotation::cgr;
+use crate::geometry::Pose;
 use crate::obs::Observations;
 use crate::refine::camera_block::N_CAM;
-use crate::refine::joint::{corner_residuals, joint_state, Corners, LaserBlock};
+use crate::refine::joint::{self, corner_residuals, Corners, LaserBlock};
 use crate::refine::lm::Block;
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -50,28 +51,56 @@ pub enum NoiseModel {
     Isotropic,
 }
 
-/// Parameter state of the scanner problem: camera block, laser-to-camera extrinsic, board poses
-/// and range model.
-#[derive(Clone, Debug)]
-pub struct State {
-    /// The camera block ([`crate::refine::camera_block`] layout).
-    pub cam: [f64; 10],
-    /// Laser-to-camera rotation `R` (stepped by CGR increments, `R = cgr(s_e) R_0`).
-    pub er: Matrix3<f64>,
-    /// Laser-to-camera translation `t` (mm): `X_c = R X_l + t`.
-    pub et: Vector3<f64>,
-    /// Board-to-camera rotation `R_i` of each view.
-    pub rot: Vec<Matrix3<f64>>,
-    /// Board-to-camera translation `t_i` of each view (mm).
-    pub trans: Vec<Vector3<f64>>,
-    /// Range model `[s - 1, b (mm)]`.
-    pub range: [f64; 2],
-}
+/// Parameter state of the scanner problem, the one [`joint::State`]: globals `g` (camera |
+/// extrinsic rotation increment, always 0 | translation `t_e` mm | range model), `orient` the
+/// laser-to-camera rotation `R` (`X_c = R X_l + t_e`), the board poses.
+pub type State = joint::State<Matrix3<f64>, NG>;
 
 impl State {
+    /// The state of camera block `cam`, extrinsic `(r, t)`, range model `range` and board poses.
+    pub fn of_parts(
+        cam: &[f64; N_CAM],
+        ext: &Pose,
+        range: [f64; 2],
+        rot: Vec<Matrix3<f64>>,
+        trans: Vec<Vector3<f64>>,
+    ) -> Self {
+        let mut g = [0.0; NG];
+        g[..N_CAM].copy_from_slice(cam);
+        g[I_ET..I_ET + 3].copy_from_slice(ext.t.as_slice());
+        g[I_RS] = range[0];
+        g[I_RB] = range[1];
+        Self {
+            g,
+            orient: ext.r,
+            rot,
+            trans,
+        }
+    }
+
+    /// The camera block.
+    pub fn cam(&self) -> [f64; N_CAM] {
+        let mut c = [0.0; N_CAM];
+        c.copy_from_slice(&self.g[..N_CAM]);
+        c
+    }
+
+    /// Laser-to-camera translation `t_e` (mm).
+    pub fn et(&self) -> Vector3<f64> {
+        Vector3::new(self.g[I_ET], self.g[I_ET + 1], self.g[I_ET + 2])
+    }
+
+    /// Laser-to-camera pose `X_c = R X_l + t_e`.
+    pub fn extrinsic(&self) -> Pose {
+        Pose {
+            r: self.orient,
+            t: self.et(),
+        }
+    }
+
     /// Point of a measured scan point after the range model (laser frame).
     pub fn corrected(&self, p: &Vector3<f64>) -> Vector3<f64> {
-        range_corrected(p, self.range)
+        range_corrected(p, self.range())
     }
 }
 
@@ -143,20 +172,21 @@ impl<'a> ScanProblem<'a> {
     pub fn scan_residuals(&self, s: &State, i: usize) -> Vec<(f64, f64)> {
         let n = s.rot[i].column(2).into_owned();
         let ti = s.trans[i];
+        let (et, range) = (s.et(), s.range());
         self.pts[i]
             .iter()
             .map(|p| {
-                let x = s.er * s.corrected(p) + s.et;
+                let x = s.orient * range_corrected(p, range) + et;
                 let f = n.dot(&(x - ti));
                 let m = match self.cfg.noise {
                     NoiseModel::Isotropic => f,
                     NoiseModel::Range => {
-                        let g = n.dot(&(s.er * p.normalize()));
+                        let g = n.dot(&(s.orient * p.normalize()));
                         f / clamp_cos(g)
                     }
                 };
                 // in measured-range units (see `linearize`)
-                (f, m * (1.0 + s.range[0]))
+                (f, m * (1.0 + range[0]))
             })
             .collect()
     }
@@ -174,8 +204,6 @@ fn clamp_cos(g: f64) -> f64 {
         g
     }
 }
-
-joint_state!(State, s => &s.cam);
 
 /// The scanner's laser block: the 6-DOF extrinsic (CGR increment 3, translation 3); one
 /// point-to-plane residual block per view with board points.
@@ -215,16 +243,17 @@ impl LaserBlock for ScanProblem<'_> {
         let mut a6 = SMatrix::<f64, 8, 8>::zeros();
         let mut b66 = SMatrix::<f64, 8, 6>::zeros(); // (ext, range) x pose
         let mut g6 = SVector::<f64, 8>::zeros();
-        let s1 = 1.0 + s.range[0];
+        let (et, range) = (s.et(), s.range());
+        let s1 = 1.0 + range[0];
         for p in &self.pts[i] {
-            let q = s.er * s.corrected(p);
-            let x = q + s.et;
+            let q = s.orient * range_corrected(p, range);
+            let x = q + et;
             let f = n0.dot(&(x - ti));
             // d f: ext (s_e, t_e), pose (s_i, t_i)
             let dfe_s = q.cross(&n0) * 2.0;
             let dfp_s = n0.cross(&(x - ti)) * 2.0;
             // range model: d p_t / d(s-1) = -p_t / s, d p_t / d b = -u / s
-            let ru = s.er * p.normalize();
+            let ru = s.orient * p.normalize();
             let df_rs = -n0.dot(&q) / s1;
             let df_rb = -n0.dot(&ru) / s1;
             let (r, je, jp, jr) = match self.cfg.noise {
@@ -285,13 +314,12 @@ impl LaserBlock for ScanProblem<'_> {
 
     fn apply_globals(&self, s: &State, dg: &DVector<f64>) -> State {
         let mut n = s.clone();
-        for k in 0..N_CAM {
-            n.cam[k] += dg[k];
+        for k in 0..NG {
+            if !(I_ER..I_ER + 3).contains(&k) {
+                n.g[k] += dg[k];
+            }
         }
-        n.er = cgr(&Vector3::new(dg[I_ER], dg[I_ER + 1], dg[I_ER + 2])) * s.er;
-        n.et += Vector3::new(dg[I_ET], dg[I_ET + 1], dg[I_ET + 2]);
-        n.range[0] += dg[I_RS];
-        n.range[1] += dg[I_RB];
+        n.orient = cgr(&Vector3::new(dg[I_ER], dg[I_ER + 1], dg[I_ER + 2])) * s.orient;
         n
     }
 }

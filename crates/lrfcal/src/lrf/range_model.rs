@@ -104,21 +104,20 @@ fn select_with_full(
     let scale = crate::refine::camera_block::half_diagonal([w, h]);
     let ext = full.extrinsic();
     let pose = |i: usize| full.views[i].pose.as_ref().map(Pose::from);
-    let s_full = State {
-        cam: cam_slots(&full.camera, scale),
-        er: ext.r,
-        et: ext.t,
-        rot: (0..n)
-            .map(|i| pose(i).map_or_else(Matrix3::identity, |p| p.r))
-            .collect(),
-        trans: (0..n)
-            .map(|i| pose(i).map_or_else(Vector3::zeros, |p| p.t))
-            .collect(),
-        range: [
+    let s_full = State::of_parts(
+        &cam_slots(&full.camera, scale),
+        &ext,
+        [
             full.laser.base.range_scale - 1.0,
             full.laser.base.range_offset_mm,
         ],
-    };
+        (0..n)
+            .map(|i| pose(i).map_or_else(Matrix3::identity, |p| p.r))
+            .collect(),
+        (0..n)
+            .map(|i| pose(i).map_or_else(Vector3::zeros, |p| p.t))
+            .collect(),
+    );
     let (sc, ss) = (full.metrics.sigma_corner_px, full.metrics.sigma_scan_mm);
     let n_res: usize = (0..n)
         .map(|i| {
@@ -148,10 +147,10 @@ fn select_with_full(
         let p = ScanProblem::new(&obs, cfg, use_corners.clone(), pts.clone());
         let mut s0 = s_full.clone();
         if fixed[I_RS] {
-            s0.range[0] = 0.0;
+            s0.g[I_RS] = 0.0;
         }
         if fixed[I_RB] {
-            s0.range[1] = 0.0;
+            s0.g[I_RB] = 0.0;
         }
         let (s, _) = minimize(&p, s0, opts.camera.max_iter.max(50));
         let mut ne = Normal::zeros(NG, n);
@@ -177,11 +176,11 @@ fn select_with_full(
             cost,
             aic: 2.0 * cost + 2.0 * k as f64,
             bic: 2.0 * cost + k as f64 * (n_pts as f64).ln(),
-            range_scale: 1.0 + s.range[0],
+            range_scale: 1.0 + s.g[I_RS],
             range_scale_std: if scl { sd(I_RS) } else { 0.0 },
-            range_offset_mm: s.range[1],
+            range_offset_mm: s.g[I_RB],
             range_offset_std_mm: if off { sd(I_RB) } else { 0.0 },
-            origin_mm: [s.et.x, s.et.y, s.et.z],
+            origin_mm: s.et().into(),
             range_rms_mm: Some(rms),
             note: None,
         });
@@ -226,7 +225,7 @@ fn select_with_full(
                 ..s_full.clone()
             };
             let (s, _) = minimize(&p, s0, opts.camera.max_iter.max(50));
-            let th = Vector2::new(s.range[0], s.range[1]);
+            let th = Vector2::new(s.g[I_RS], s.g[I_RB]);
             th.iter().all(|x| x.is_finite()).then_some(th)
         })
         .collect();

@@ -48,20 +48,19 @@ pub(super) fn refine_and_write(
         w_scan: 1.0 / sig_s0,
         noise: opts.noise,
     };
-    let mut s = State {
-        cam: cam_slots(&cal0.camera, scale),
-        er: ext0.r,
-        et: ext0.t,
-        rot: poses0
+    let mut s = State::of_parts(
+        &cam_slots(&cal0.camera, scale),
+        &ext0,
+        [0.0, 0.0],
+        poses0
             .iter()
             .map(|p| p.map(|p| p.r).unwrap_or_else(Matrix3::identity))
             .collect(),
-        trans: poses0
+        poses0
             .iter()
             .map(|p| p.map(|p| p.t).unwrap_or(Vector3::new(0.0, 0.0, 1000.0)))
             .collect(),
-        range: [0.0, 0.0],
-    };
+    );
     let pts_of = |idx: &[Vec<usize>]| -> Vec<Vec<Vector3<f64>>> {
         (0..n)
             .map(|i| {
@@ -217,7 +216,7 @@ pub(super) fn refine_and_write(
     }
     observability(obs, &s, &idx, &c6, kind, &mut warnings);
     // the rings that should have crossed each board at the calibrated geometry (3-D)
-    let ext_final = Pose { r: s.er, t: s.et };
+    let ext_final = s.extrinsic();
     let crossings: Vec<Option<Vec<coverage::RingCrossing>>> = (0..n)
         .map(|i| {
             if kind != LrfKind::ThreeD || !use_corners[i] || obs.views[i].scan_points.is_empty() {
@@ -305,21 +304,21 @@ pub(super) fn refine_and_write(
         });
     }
     let _ = views_dropped;
-    let camera = camera_result(&s.cam, cfg.kind, tied, scale, obs.image_size);
+    let camera = camera_result(&s.cam(), cfg.kind, tied, scale, obs.image_size);
     let mcfg = model_cfg(&opts.camera, scale);
     let unc = uncertainty_of(&cov17(&cov), &mcfg, vf);
-    let r = s.er;
+    let (r, et) = (s.orient, s.et());
     let dir = r.column(2).into_owned();
     let base = LaserResult {
         kind: kind.into(),
         visible: false,
-        origin: [s.et.x, s.et.y, s.et.z],
+        origin: [et.x, et.y, et.z],
         direction: [dir.x, dir.y, dir.z],
         rotation: [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[(i, j)])),
-        translation: [s.et.x, s.et.y, s.et.z],
+        translation: [et.x, et.y, et.z],
         range_model: opts.camera.range_model,
-        range_scale: 1.0 + s.range[0],
-        range_offset_mm: s.range[1],
+        range_scale: 1.0 + s.range()[0],
+        range_offset_mm: s.range()[1],
         range_span_mm: crate::metrics::span(ranges.iter().copied()),
     };
     let metrics = LrfMetrics {

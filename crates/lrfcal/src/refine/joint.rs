@@ -6,7 +6,9 @@
 //! camera (N_CAM = 10) | laser block (L) | range model (2: scale - 1, offset mm)
 //! ```
 //!
-//! and one 6-parameter board pose per view (CGR increment, eq. 34, and absolute translation).
+//! and one 6-parameter board pose per view (CGR increment, eq. 34, and absolute translation),
+//! held in one [`State`]: the globals `g` in that layout, the laser block's orientation (kept
+//! outside `g`, whose entries for it are increments held at 0) and the board poses.
 //! The corner residual block (eq. 33's first term, the camera's) is written once here; the laser
 //! residual blocks depend on the sensor and are chosen by the data:
 //!
@@ -72,6 +74,48 @@ impl<'a> Corners<'a> {
     }
 }
 
+/// The one parameter state of every joint problem (camera, laser pose, range model, board poses).
+///
+/// `L` is the laser block's orientation: the 1-D beam's unit direction `d` (a `Vector3`, moved
+/// in its tangent plane by the increments at `model::I_DIR`) or a scanner's laser-to-camera
+/// rotation `R` (a `Matrix3`, `R <- cgr(s_e) R` by the CGR increments at `problem::I_ER`);
+/// those entries of `g` are always 0. `NG` is the problem's global count
+/// (1-D: [`crate::refine::model::NG`] = 17, scanner: [`crate::lrf::problem::NG`] = 18).
+#[derive(Clone, Debug)]
+pub struct State<L, const NG: usize> {
+    /// Global parameters: camera ([`N_CAM`]) | laser block | range model (`s - 1`, `b` mm).
+    pub g: [f64; NG],
+    /// The laser block's orientation (see the type's doc).
+    pub orient: L,
+    /// Board-to-camera rotation `R_i` of each view (stepped by CGR increments, eq. 34).
+    pub rot: Vec<Matrix3<f64>>,
+    /// Board-to-camera translation `t_i` of each view (mm).
+    pub trans: Vec<Vector3<f64>>,
+}
+
+impl<L, const NG: usize> State<L, NG> {
+    /// The range model `[s - 1, b (mm)]` (measured = `s * true + b`).
+    pub fn range(&self) -> [f64; 2] {
+        let k = range_index(NG);
+        [self.g[k], self.g[k + 1]]
+    }
+}
+
+impl<L: Clone, const NG: usize> JointState for State<L, NG> {
+    fn camera(&self) -> &[f64] {
+        &self.g[..N_CAM]
+    }
+    fn board_rot(&self) -> &[Matrix3<f64>] {
+        &self.rot
+    }
+    fn board_trans(&self) -> &[Vector3<f64>] {
+        &self.trans
+    }
+    fn boards_mut(&mut self) -> (&mut [Matrix3<f64>], &mut [Vector3<f64>]) {
+        (&mut self.rot, &mut self.trans)
+    }
+}
+
 /// What the shared code reads of a state: the camera block and the board poses.
 pub trait JointState: Clone {
     /// The [`N_CAM`] camera parameters (layout of [`crate::refine::camera_block`]).
@@ -123,31 +167,6 @@ pub trait LaserBlock {
     /// poses are updated by the caller.
     fn apply_globals(&self, s: &Self::State, dg: &DVector<f64>) -> Self::State;
 }
-
-/// Implements [`JointState`] for a state type with `rot` / `trans` board poses, the camera block
-/// at `$cam` (of the state `$s`).
-macro_rules! joint_state {
-    ($t:ty, $s:ident => $cam:expr) => {
-        impl $crate::refine::joint::JointState for $t {
-            fn camera(&self) -> &[f64] {
-                let $s = self;
-                $cam
-            }
-            fn board_rot(&self) -> &[nalgebra::Matrix3<f64>] {
-                &self.rot
-            }
-            fn board_trans(&self) -> &[nalgebra::Vector3<f64>] {
-                &self.trans
-            }
-            fn boards_mut(
-                &mut self,
-            ) -> (&mut [nalgebra::Matrix3<f64>], &mut [nalgebra::Vector3<f64>]) {
-                (&mut self.rot, &mut self.trans)
-            }
-        }
-    };
-}
-pub(crate) use joint_state;
 
 /// Huber's rho on a residual norm (times 2, to match `r^2` below the threshold).
 pub fn huber_rho(n: f64, k: Option<f64>) -> f64 {

@@ -12,9 +12,7 @@ use crate::camera::ModelKind;
 use crate::geometry::lines::tangent_basis;
 use crate::geometry::rotation::cgr_to_matrix;
 use crate::obs::Observations;
-use crate::refine::joint::{
-    add_row, corner_residuals, huber_weight, joint_state, Corners, LaserBlock,
-};
+use crate::refine::joint::{self, add_row, corner_residuals, huber_weight, Corners, LaserBlock};
 use crate::refine::lm::{Block, V6};
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
 use num_dual::{DualNum, DualSVec64};
@@ -31,19 +29,10 @@ pub const I_RS: usize = 15;
 /// Range offset `db` (mm).
 pub const I_RB: usize = 16;
 
-/// Parameter state of the 1-D problem (eq. 33's unknowns): the globals, the beam direction and
-/// every board pose.
-#[derive(Clone, Debug)]
-pub struct State {
-    /// Global parameters; entries `I_DIR..I_DIR+2` are always 0 (tangent increments).
-    pub g: [f64; NG],
-    /// Unit beam direction `d` (camera frame); moved by the tangent increments at `I_DIR`.
-    pub dir: Vector3<f64>,
-    /// Board-to-camera rotation `R_i` of each view (stepped by CGR increments, eq. 34).
-    pub rot: Vec<Matrix3<f64>>,
-    /// Board-to-camera translation `t_i` of each view (mm).
-    pub trans: Vec<Vector3<f64>>,
-}
+/// Parameter state of the 1-D problem (eq. 33's unknowns), the one [`joint::State`]: globals
+/// `g` in the layout above (entries `I_DIR..I_DIR+2` always 0, tangent increments), `orient` the
+/// unit beam direction `d` (camera frame), the board poses.
+pub type State = joint::State<Vector3<f64>, NG>;
 
 /// Static configuration of the problem.
 #[derive(Clone, Debug)]
@@ -370,7 +359,7 @@ impl JointProblem<'_> {
         let mut dp = [0.0; 6];
         dp[3..6].copy_from_slice(s.trans[i].as_slice());
         let (mut spot, mut range) = (None, None);
-        if let Some((p, tau)) = laser_predict(&s.g, &s.dir, &dp, &s.rot[i]) {
+        if let Some((p, tau)) = laser_predict(&s.g, &s.orient, &dp, &s.rot[i]) {
             if let Some(px) = v.laser_px {
                 if let Some(x) = project_generic(
                     &s.g[..N_CAM],
@@ -430,7 +419,7 @@ impl JointProblem<'_> {
             let re = if k < 3 { 0.0 } else { s.trans[i][k - 3] };
             *d = DualSVec64::from_re(re).derivative(NG + k);
         }
-        let Some((p, tau)) = laser_predict(&g, &s.dir, &dp, &s.rot[i]) else {
+        let Some((p, tau)) = laser_predict(&g, &s.orient, &dp, &s.rot[i]) else {
             return (out, 1);
         };
         if spot {
@@ -495,8 +484,6 @@ impl JointProblem<'_> {
     }
 }
 
-joint_state!(State, s => &s.g[..N_CAM]);
-
 /// The 1-D beam's laser block: origin (3) and direction (2, tangent increments); residual
 /// blocks spot-on-beam (2) and range-along-beam (1) per view, as the data and [`Usage`] have them.
 impl LaserBlock for JointProblem<'_> {
@@ -554,8 +541,8 @@ impl LaserBlock for JointProblem<'_> {
                 n.g[k] += dg[k];
             }
         }
-        let (b1, b2) = tangent_basis(&s.dir);
-        n.dir = (s.dir + b1 * dg[I_DIR] + b2 * dg[I_DIR + 1]).normalize();
+        let (b1, b2) = tangent_basis(&s.orient);
+        n.orient = (s.orient + b1 * dg[I_DIR] + b2 * dg[I_DIR + 1]).normalize();
         n
     }
 }

@@ -102,7 +102,7 @@ pub fn params_of(cal: &Calibration) -> [f64; NG] {
 pub fn camera_from_params(g: &[f64; NG], cal: &Calibration, opts: &Options) -> Camera {
     let s = State {
         g: *g,
-        dir: Vector3::z(),
+        orient: Vector3::z(),
         rot: vec![],
         trans: vec![],
     };

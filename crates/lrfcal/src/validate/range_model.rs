@@ -180,7 +180,7 @@ fn state_of(cal: &Calibration) -> Option<State> {
     }
     Some(State {
         g,
-        dir: Vector3::from(l.direction).normalize(),
+        orient: Vector3::from(l.direction).normalize(),
         rot,
         trans,
     })
