@@ -66,9 +66,39 @@ pub(super) fn censored_term(mu: f64, c: f64, sigma: f64) -> (f64, f64, f64) {
 /// a threshold of 5.6 with the residual noise alone).
 const MISFIT: f64 = 0.03;
 
+/// Divisor of the joint fit's local test statistic ([`super::model`]'s `t_local`) when it
+/// alone decides a colour spot ([`joint_score`]).
+const JOINT_SCALE: f64 = 3.5;
+
+/// The score of a spot from main's statistic `main` (the multiplicative single-channel fit's
+/// amplitude t, or the edge-free fit's), the joint fit's likelihood ratio `t` (global model
+/// error floor) and `t_local` (the model error only at edges and corners), on `nch` channels.
+/// Everywhere the smaller of `main` and `t`: no decision more permissive than main's on the
+/// same candidate. On a colour image (three channels: glare, white objects and corners, which
+/// add light in every channel, fail the colour test of `detect`) also `t_local / JOINT_SCALE`
+/// when larger: a spot clipped on a white square, whose amplitude main's single-channel test
+/// cannot determine (its clipped core says only "at least"), is still far from "no spot" in
+/// the censored likelihood ratio (21 of the 24 misses of `spot_variation -- 10 200` had `t`
+/// 46-380 against a threshold of ~5.5 and `main` 0-9). The divisor (a variance inflation of
+/// 12) keeps the largest `t_local` of the spot-free real `opencv-left` photos (15.6) below 4.5.
+pub(super) fn joint_score(main: f64, t: f64, t_local: f64, nch: usize) -> f64 {
+    let both = t.min(main);
+    if nch >= 3 {
+        both.max(t_local / JOINT_SCALE)
+    } else {
+        both
+    }
+}
+
 /// Factor on the noise variance for the test: `(s2 + (MISFIT contrast)^2) / s2`.
 pub(super) fn misfit_inflation(s2: f64, contrast: f64) -> f64 {
-    (s2 + (MISFIT * contrast).powi(2)) / s2
+    (s2 + misfit_var(contrast)) / s2
+}
+
+/// Variance (levels^2) of the albedo model's error on a checker edge of `contrast` levels:
+/// `(MISFIT contrast)^2`.
+pub(super) fn misfit_var(contrast: f64) -> f64 {
+    (MISFIT * contrast).powi(2)
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! The fine fit (step 3 of the module docs): the edge-free Gaussian, then the full model.
 
 use super::coords::Coords;
-use super::decide::misfit_inflation;
+use super::decide::{joint_score, misfit_inflation};
 use super::model::fit_full;
 use super::model_mult::fit_full as fit_full_mult;
 use super::{Candidate, Spot};
@@ -75,12 +75,12 @@ pub fn fit(
     let mut sigma_mm = f64::NAN;
     // the edge-free fit's board sigma (mm) on the wider window (NaN: not tried)
     let mut broad_mm = f64::NAN;
+    let mut dbg: (Option<f64>, Option<(f64, f64, bool, f64)>) = (None, None);
     // one pass away from the edges for the size (a second one changed nothing measurable once
     // the full model follows)
     let ok = {
-        let rw = (4.0 * sigma0).clamp(6.0, 40.0);
+        let mut rw = (4.0 * sigma0).clamp(6.0, 40.0);
         let c = [p[0], p[1]];
-        let grid = grid_around(board, corners, c, rw, [chan.w, chan.h])?;
         // the channel the candidate was found in: the laser's, or the mean of R, G and B
         // (clipped where any of them is)
         let summed = |x: usize, y: usize| {
@@ -113,7 +113,16 @@ pub fn fit(
                 sparse,
             )
         };
-        let pts = window(rw, &grid, f64::INFINITY, &mut saturated);
+        // a spot clipped over a plateau wider than the window leaves too few pixels: the
+        // window grows until its unclipped rim is enough for the fit
+        let pts = loop {
+            let grid = grid_around(board, corners, c, rw, [chan.w, chan.h])?;
+            let pts = window(rw, &grid, f64::INFINITY, &mut saturated);
+            if pts.len() >= 40 || saturated == 0 || rw >= 40.0 {
+                break pts;
+            }
+            rw = (1.5 * rw).min(40.0);
+        };
         if pts.len() < 10 {
             return None;
         }
@@ -184,7 +193,9 @@ pub fn fit(
                 .or(edge_free.map(|f| f.1))
                 .unwrap_or(0.0)
                 .max(0.0);
-            let ffj = fit_full(joint, &grid, c, rw, &p, sig, edge_w).filter(|f| gate(&f.p));
+            let ffj0 = fit_full(joint, &grid, c, rw, &p, sig, edge_w);
+            dbg = (ffm.as_ref().map(|m| m.t), ffj0.as_ref().map(|f| (f.t, f.t_local, gate(&f.p), f.sigma_sq * board.square_mm)));
+            let ffj = ffj0.filter(|f| gate(&f.p));
             lap(&mut clock, 2);
             // the joint fit's channel that is the searched one (`None`: the searched channel
             // is a mix, e.g. luminance for an infrared laser on a colour image)
@@ -222,7 +233,7 @@ pub fn fit(
                     let t = if sigma_mm > LASER_MAX_MM {
                         0.0
                     } else {
-                        ff.t.min(main_score)
+                        joint_score(main_score, ff.t, ff.t_local, joint.len())
                     };
                     full = Some((cov, t, ff.noise));
                     colour = Some((ff.colour, ff.colour_sd));
@@ -251,6 +262,9 @@ pub fn fit(
         return None;
     }
     lap(&mut clock, 3);
+    if std::env::var("SPOT_DEBUG").is_ok() {
+        eprintln!("    DBG fit: dbg={dbg:?} broad_mm={broad_mm:.2} sigma_mm={sigma_mm:.2} edge_free_t={:?} summed={} snr={:.1}", edge_free.map(|f| f.1), cand.summed, cand.snr);
+    }
     let snr = cand.snr;
     let confidence = (1.0 - (-(snr / 10.0).powi(2)).exp()).clamp(0.0, 1.0);
     Some(Spot {

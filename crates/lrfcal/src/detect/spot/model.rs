@@ -2,7 +2,7 @@
 //! every colour channel jointly, clipped pixels censored ([`fit_full`]).
 
 use super::coords::Coords;
-use super::decide::{censored_term, misfit_inflation};
+use super::decide::{censored_term, misfit_inflation, misfit_var};
 use super::window::{
     add_row, board_sigma, hold, line_priors, spot6, sym2, symmetrize, to_board, to_pixels, window,
     Px, CLIP, NC, NLINES,
@@ -41,6 +41,9 @@ struct Eval {
     cost: f64,
     /// Data cost per channel.
     per_ch: [f64; NC],
+    /// Data cost per channel in units of the noise plus the local model error
+    /// ([`Model::test`]; 0 without it), times the noise variance.
+    test_ch: [f64; NC],
     jtj: Mat,
     jtr: Par,
     /// Sum of squared residuals and count of the unclipped observations, and that sum per
@@ -63,6 +66,20 @@ struct Model<'a> {
     lw: [f64; NC],
     /// Noise sd of the censored terms.
     sigma: f64,
+    /// For the test against "no spot": the noise variance and, per channel, the variance of
+    /// the albedo model's error on an edge ([`local_misfit`]).
+    test: Option<(f64, [f64; NC])>,
+}
+
+/// Share of the model error's variance at a pixel: 1 on a checker line, falling off as a
+/// Gaussian of 2 px plus the blur with the distance (px) to the nearest line, to `FLAT`
+/// inside a square. The albedo prediction errs at the edges and corners (misplaced or bent
+/// lines, sharpening halos, JPEG ringing), much less in a square's flat interior.
+#[inline]
+fn local_misfit(q: &Px, blur2: f64) -> f64 {
+    const FLAT: f64 = 0.05;
+    let d = q.t[0].abs().min(q.t[1].abs());
+    FLAT + (1.0 - FLAT) * (-0.5 * d * d / (4.0 + blur2)).exp()
 }
 
 impl Model<'_> {
@@ -70,6 +87,7 @@ impl Model<'_> {
         let mut jtj = Mat::zeros();
         let mut jtr = Par::zeros();
         let mut per_ch = [0.0; NC];
+        let mut test_ch = [0.0; NC];
         let (mut rss, mut used) = (0.0, 0usize);
         let mut rss_ch = [0.0; NC];
         let (mut gbest, mut lc) = (-1.0f64, [0.0; NC]);
@@ -122,6 +140,9 @@ impl Model<'_> {
                     (r * r, r, 1.0)
                 };
                 per_ch[k] += c;
+                if let Some((s2t, mv)) = self.test {
+                    test_ch[k] += c * s2t / (s2t + mv[k] * local_misfit(q, s2));
+                }
                 if !normal || wt <= 0.0 {
                     continue;
                 }
@@ -179,6 +200,7 @@ impl Model<'_> {
         Eval {
             cost,
             per_ch,
+            test_ch,
             jtj,
             jtr,
             rss,
@@ -345,6 +367,7 @@ pub(super) fn fit_full(
         yc: c[1],
         lw,
         sigma: sigma.clamp(0.5, 20.0),
+        test: None,
     };
     // the albedo mix: "scales" (kappa 1) and "adds" (kappa 0) each fitted, the one of the
     // lower cost kept
@@ -411,6 +434,18 @@ pub(super) fn fit_full(
     let prior =
         (ev0.cost - ev0.per_ch.iter().sum::<f64>()) - (ev.cost - ev.per_ch.iter().sum::<f64>());
     lr += prior / s2;
+    // the same ratio with the model error where the albedo model errs (edges, corners) and
+    // the noise alone in the squares' flat interiors
+    let mut mv = [0.0; NC];
+    for (k, m) in mv.iter_mut().enumerate().take(nch) {
+        *m = misfit_var((p[IL + 3 * k] - p[IL + 3 * k + 1]).abs());
+    }
+    let tm = Model {
+        test: Some((s2, mv)),
+        ..model
+    };
+    let (e1, e0) = (tm.eval(&p, false), tm.eval(&p0, false));
+    let lr_local = (e0.test_ch.iter().sum::<f64>() - e1.test_ch.iter().sum::<f64>() + prior) / s2;
     // the strongest channel's amplitude at the centre, relative to its albedo there
     let mut rel = f64::MIN;
     let mut sum_amp = 0.0;
@@ -430,16 +465,17 @@ pub(super) fn fit_full(
             m.abs() * (s2 * ai[(ia, ia)]).max(0.0).sqrt()
         };
     }
-    let t = if sum_amp > 0.0 {
-        lr.max(0.0).sqrt()
+    let (t, t_local) = if sum_amp > 0.0 {
+        (lr.max(0.0).sqrt(), lr_local.max(0.0).sqrt())
     } else {
-        0.0
+        (0.0, 0.0)
     };
     Some(FullFit {
         p: spot6(&cpx, rel, &qpx),
         saturated,
         cov: sym2(&cov_px),
         t,
+        t_local,
         noise: s2.sqrt(),
         colour,
         colour_sd,
@@ -457,6 +493,8 @@ pub(super) struct FullFit {
     pub(super) saturated: usize,
     pub(super) cov: [[f64; 2]; 2],
     pub(super) t: f64,
+    /// [`FullFit::t`] with the albedo model's error only where it errs (`local_misfit`).
+    pub(super) t_local: f64,
     pub(super) noise: f64,
     /// The spot's light at its centre per channel (levels, NaN for a channel not fitted) and its
     /// standard deviation from the fit.

@@ -21,6 +21,9 @@ pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) ->
     )
 }
 
+/// A 2x2 block mean at or above this is clipped (all four pixels at 254-255).
+const CLIPPED: f32 = 254.0;
+
 /// SNR of a candidate in the searched channel above which the other channels are not searched.
 const STRONG: f64 = 15.0;
 
@@ -115,8 +118,13 @@ fn search_by(
             let x = xa + 2 * i;
             let v = 0.25 * (get(x, y) + get(x + 1, y) + get(x, y + 1) + get(x + 1, y + 1));
             let id = (b[1] as usize).min(rows - 2) * nsq_x + (b[0] as usize).min(cols - 2);
-            sq_hist[id * 512 + ((2.0 * v + 0.5) as usize).min(511)] += 1;
-            sq_n[id] += 1;
+            // a clipped block says nothing about the square's level: a spot clipped over a
+            // plateau covering half a white square made its median the plateau, and the spot
+            // vanished from the excess
+            if v < CLIPPED {
+                sq_hist[id * 512 + ((2.0 * v + 0.5) as usize).min(511)] += 1;
+                sq_n[id] += 1;
+            }
             exc[j * bw + i] = v;
             ids[j * bw + i] = id as u16;
         }
@@ -260,6 +268,9 @@ fn search_by(
         }
     }
     let snr = ((best - med) / mad) as f64;
+    if std::env::var("SPOT_DEBUG").is_ok() {
+        eprintln!("    DBG search: snr={snr:.1} at ({}, {}) mad={mad:.2}", xa + 2 * (bi % bw), ya + 2 * (bi / bw));
+    }
     if snr < 5.0 {
         return None;
     }
