@@ -194,7 +194,11 @@ pub fn fit(
                 .unwrap_or(0.0)
                 .max(0.0);
             let ffj0 = fit_full(joint, &grid, c, rw, &p, sig, edge_w);
-            dbg = (ffm.as_ref().map(|m| m.t), ffj0.as_ref().map(|f| (f.t, f.t_local, gate(&f.p), f.sigma_sq * board.square_mm)));
+            dbg = (
+                ffm.as_ref().map(|m| m.t),
+                ffj0.as_ref()
+                    .map(|f| (f.t, f.t_local, gate(&f.p), f.sigma_sq * board.square_mm)),
+            );
             let ffj = ffj0.filter(|f| gate(&f.p));
             lap(&mut clock, 2);
             // the joint fit's channel that is the searched one (`None`: the searched channel
