@@ -15,7 +15,8 @@ fn main() {
     let drops = a.get(3).is_some_and(|s| s == "drops");
     let (r, noise, invisible, quantum) = rig.setup();
     if a.get(3).is_some_and(|s| s == "study") {
-        // the study with RANGE_SIGMA=mm imposed, PLANT=1 planted outliers, KEEP=1 no rejection
+        // the study with RANGE_SIGMA=mm imposed, PLANT=1 planted outliers, KEEP=1 no rejection,
+        // START=1 the robust range start of an invisible beam on (`Options::robust_range_start`)
         let env = |k: &str| std::env::var(k).ok();
         let mut options = lrfcal::Options::default();
         if let Some(s) = env("RANGE_SIGMA").and_then(|s| s.parse().ok()) {
@@ -23,6 +24,9 @@ fn main() {
             options.estimate_range_noise = false;
         }
         options.reject_outliers = env("KEEP").is_none();
+        if env("START").is_some() {
+            options.robust_range_start = true;
+        }
         let cfg = lrfcal::study::robust::RobustConfig {
             rig,
             trials,

@@ -233,3 +233,35 @@ fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
         }
     }
 }
+
+/// `Options::range_sigma_prior_dof`: `sigma_range_mm` as a prior worth `nu0` residuals. With a
+/// weight far beyond the data's (1e6 pseudo-dof) the estimate is the prior whatever the data
+/// say; with none it is the data's (15 mm noise, prior 1 mm); with as many pseudo-dof as the
+/// data's redundancy it lies strictly between the two; the source says a prior was pooled.
+#[test]
+fn a_range_noise_prior_with_pseudo_dof_pools_with_the_data() {
+    let (obs, _) = Rig::table2()
+        .simulate(12, Noise::new(0.5, 0.5, 15.0), 2, false)
+        .expect("simulate");
+    let with = |nu0: f64| {
+        let opts = Options {
+            sigma_range_mm: 1.0,
+            range_sigma_prior_dof: nu0,
+            reject_outliers: false,
+            range_model_auto: false,
+            ..Options::default()
+        };
+        range_noise(&calibrate(&obs, &opts).expect("calibrate"))
+    };
+    let data = with(0.0);
+    assert_eq!(data.source, "estimated", "{data:?}");
+    assert!(data.value > 8.0, "data alone: {data:?}");
+    let strong = with(1e6);
+    assert!((strong.value - 1.0).abs() < 0.01, "{strong:?}");
+    assert_eq!(strong.source, "estimated with prior");
+    let even = with(data.redundancy);
+    assert!(
+        even.value > 1.5 && even.value < data.value - 1.0,
+        "pooled {even:?} between the prior 1 mm and the data {data:?}"
+    );
+}

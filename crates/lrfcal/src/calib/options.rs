@@ -126,6 +126,16 @@ pub struct Options {
     /// against 0.3 % without it.
     #[serde(default)]
     pub robust_range_start: bool,
+    /// Pseudo-degrees of freedom of `sigma_range_mm` as a prior on the range noise (issue 13,
+    /// item 4). `0` (default): no prior, the range noise comes from the data alone (or is
+    /// `sigma_range_mm` when `estimate_range_noise` is false). `nu0 > 0` with
+    /// `estimate_range_noise`: the variance-component estimate becomes
+    /// `sigma^2 = (sum e^2 + nu0 sigma_range_mm^2) / (r + nu0)` (the prior counts as `nu0`
+    /// residuals of variance `sigma_range_mm^2`; the conjugate scaled-inverse-chi-square
+    /// prior), and the outlier tests take `r + nu0` degrees of freedom. The CLI flag that sets
+    /// it belongs to the CLI (`--range-sigma MM` with a dof).
+    #[serde(default)]
+    pub range_sigma_prior_dof: f64,
 }
 
 impl Default for Options {
@@ -149,6 +159,7 @@ impl Default for Options {
             ransac_threshold_mm: 0.0,
             linear_only: false,
             robust_range_start: false,
+            range_sigma_prior_dof: 0.0,
         }
     }
 }

@@ -11,8 +11,8 @@
 //!
 //! linear in `(o, d')` (`d' = d / scale`: the unnormalised direction also absorbs a range scale,
 //! and `o` along the beam an offset, so the start is free of the range-model choice). The fit is a
-//! least-trimmed-squares one (Rousseeuw & Leroy 1987) over `h = m - floor(m / 4)` of the `m`
-//! ranges, exhaustive over the subsets when there are few, weighted by each equation's variance
+//! least-trimmed-squares one (Rousseeuw & Leroy 1987) over `h = m - max(1, floor(m / 6))` of
+//! the `m` ranges, exhaustive over the subsets when there are few, weighted by each equation's variance
 //! `s2 (n_i . d)^2 + v_i` (`v_i`: the board pose's share from the corners-only covariance, which
 //! grows with the distance). Its variance factor `s2` (the range noise) comes from the inlier set.
 //! Every range is then tested by its external prediction, the residual over
@@ -30,12 +30,17 @@ use nalgebra::{DMatrix, DVector, Matrix5, Vector5, Vector6};
 /// decides the rest at the stated rate.
 const START_ALPHA_FACTOR: f64 = 0.1;
 
+/// The least-trimmed-squares fit keeps `h = m - max(1, floor(m / TRIM_DIVISOR))` of `m` ranges.
+const TRIM_DIVISOR: usize = 6;
+
 /// What the robust start found.
 pub(super) struct RangeStart {
     /// Views whose range fails its external prediction test (set aside).
     pub(super) out: Vec<usize>,
     /// The range noise (mm) estimated from the inlier set.
     pub(super) sigma_mm: f64,
+    /// Its degrees of freedom (inliers less the beam's 5 parameters).
+    pub(super) dof: f64,
 }
 
 /// The boards with a range: normal `n` and point `t` (corners only), range `r`, the range
@@ -47,6 +52,9 @@ struct Boards {
     r: Vec<f64>,
     c: Vec<f64>,
     vp: DMatrix<f64>,
+    /// The range noise variance when it is given (`--range-sigma`, not estimated): the start
+    /// then tests against it (Baarda) instead of estimating it from its inliers.
+    given: Option<f64>,
 }
 
 /// A beam fit: origin, unit direction, covariance of `(o, tangent increments)`, and the
@@ -131,6 +139,9 @@ impl Boards {
         if dof < 1.0 {
             return None;
         }
+        if let Some(s2) = self.given {
+            return Some((s2, self.gls(set, s2, start)?));
+        }
         let f0 = self.gls(set, 0.0, start)?;
         if f0.wss <= dof {
             return Some((0.0, f0));
@@ -195,7 +206,9 @@ impl Boards {
         }
         let own = s2 * self.c[k];
         let nu0 = rest.len() as f64 - 5.0;
-        let nu = if own > 0.0 {
+        let nu = if self.given.is_some() {
+            f64::INFINITY
+        } else if own > 0.0 {
             (nu0 * (var / own).powi(2)).min(1e6)
         } else {
             f64::INFINITY
@@ -324,6 +337,7 @@ pub(super) fn range_start(
         r: Vec::new(),
         c: Vec::new(),
         vp: DMatrix::zeros(m, m),
+        given: (!opts.estimate_range_noise).then(|| opts.sigma_range_mm.powi(2)),
     };
     // each plane residual's gradient in its pose (e = n . (x - t) at the beam's point x:
     // de = 2 c . (n x (x - t)) - n . dt, CGR increment to first order), its pose-only variance
@@ -362,7 +376,10 @@ pub(super) fn range_start(
         cov: Matrix5::zeros(),
         wss: 0.0,
     };
-    let h = m - m / 4;
+    // at most a sixth trimmed: with a quarter (9 of 12 kept for 5 parameters, the far boards
+    // carrying little), the kept set was fitted nearly exactly and good near ranges were set
+    // aside with it (docs/robust.md: wide planted 1.45 % -> 0.68 % good dropped)
+    let h = m - (m / TRIM_DIVISOR).max(1);
     // the subset search weights with the prior range noise, then with the inliers' own
     let mut s2 = opts.sigma_range_mm * opts.sigma_range_mm;
     let mut best = Vec::new();
@@ -374,7 +391,11 @@ pub(super) fn range_start(
         let frac = h as f64 / m as f64;
         let q = crate::refine::robust::f_crit(1.0 - frac, 1.0, f64::INFINITY).sqrt();
         let phi = (-0.5 * q * q).exp() / (2.0 * std::f64::consts::PI).sqrt();
-        s2 = f / (1.0 - 2.0 * q * phi / frac).max(0.1);
+        s2 = if bd.given.is_some() {
+            f
+        } else {
+            f / (1.0 - 2.0 * q * phi / frac).max(0.1)
+        };
     }
     // re-form the inlier set from the passing boards (each tested from the inliers without it)
     // until it is stable
@@ -406,6 +427,7 @@ pub(super) fn range_start(
     Some(RangeStart {
         out,
         sigma_mm: s2.sqrt(),
+        dof: inl.len() as f64 - 5.0,
     })
 }
 

@@ -132,8 +132,13 @@ pub(super) fn refine_loop(
                     }
                 }
                 flagged.extend(st.out.iter().map(|&i| (i, 1)));
-                if opts.estimate_range_noise {
+                if opts.estimate_range_noise && opts.range_sigma_prior_dof <= 0.0 {
+                    // the start's estimate, with its dof, is the range noise's prior: with the
+                    // gross ranges set aside the poses absorb the rest, the variance
+                    // components alone run to zero, and a prior taken as known would test
+                    // the set-aside ranges against a variance with a few dof as if exact
                     opts_l.sigma_range_mm = st.sigma_mm.max(opts.sigma_range_mm);
+                    opts_l.range_sigma_prior_dof = st.dof;
                 }
             }
         }

@@ -41,7 +41,14 @@ pub fn bartlett_p(groups: &[(f64, f64)]) -> Option<f64> {
 pub(super) struct VceFit {
     pub(super) hat: Option<crate::refine::robust::LaserHat>,
     pub(super) noise: NoiseReport,
+    /// The range noise prior (`Options::range_sigma_prior_dof`) in the whitened units of `hat`:
+    /// (variance, pseudo-dof).
+    pub(super) range_prior: Option<(f64, f64)>,
 }
+
+/// `NoiseLevel::source` of a range noise estimated from the data with a prior of some
+/// pseudo-dof (`Options::range_sigma_prior_dof`).
+pub(super) const PRIOR_SOURCE: &str = "estimated with prior";
 
 /// Fit with the noise of every group from the data: re-weight by the variance-component
 /// estimate `sigma_g^2 = sum e^2 / r_g` and re-fit until the sigmas move by less than 0.5 %
@@ -165,8 +172,22 @@ pub(super) fn fit_vce(
         } else {
             level(sig_c, false, "prior", r_s, ns)
         };
+        let nu0 = opts.range_sigma_prior_dof;
+        let with_prior = opts.estimate_range_noise && nu0 > 0.0 && hat.is_some() && nr > 0;
         let range = if !opts.estimate_range_noise {
             level(opts.sigma_range_mm, false, "given", r_r, nr)
+        } else if with_prior {
+            // the prior counts as nu0 residuals of variance sigma_range_mm^2 (no degenerate
+            // fixed point at zero: the estimate tends to the prior as the redundancy vanishes)
+            let w = cfg.w_range;
+            let s0 = opts.sigma_range_mm;
+            level(
+                ((sr / (w * w) + nu0 * s0 * s0) / (r_r.max(0.0) + nu0)).sqrt(),
+                true,
+                PRIOR_SOURCE,
+                r_r,
+                nr,
+            )
         } else if hat.is_some() && (r_r >= MIN_REDUNDANCY || (range_once && r_r >= 1.0)) {
             // once estimated, the estimate is kept while any redundancy is left (the redundancy
             // moves with the weight: falling back to the prior there would oscillate)
@@ -193,6 +214,11 @@ pub(super) fn fit_vce(
         } else {
             level(opts.sigma_range_mm, false, "prior", r_r, nr)
         };
+        // the prior in whitened units of the weight the hat blocks were formed with
+        let range_prior = with_prior.then(|| {
+            let v0 = opts.sigma_range_mm * cfg.w_range;
+            (v0 * v0, nu0)
+        });
         let moved = |new: f64, w: f64| ((new * w) - 1.0).abs() > 5e-3;
         let view_moved = view_w.len() != cfg.view_corner_w.len()
             || view_w
@@ -216,7 +242,11 @@ pub(super) fn fit_vce(
                 .then(|| view_var.iter().map(|v| v.map(|(v, _)| v.sqrt())).collect()),
             corner_views_equal_p: views_p,
         };
-        let fit = VceFit { hat, noise };
+        let fit = VceFit {
+            hat,
+            noise,
+            range_prior,
+        };
         if !changed {
             // the hat blocks were formed with these weights (to 0.5 %)
             return (s, fit);
@@ -228,7 +258,19 @@ pub(super) fn fit_vce(
     let mut fit = last.unwrap_or(VceFit {
         hat: None,
         noise: NoiseReport::default(),
+        range_prior: None,
     });
+    // the prior re-whitened with the last weights
+    let w_old = fit.range_prior.map(|_| {
+        fit.noise
+            .range_mm
+            .as_ref()
+            .map_or(cfg.w_range, |l| 1.0 / l.value)
+    });
+    if let (Some((v0, nu0)), Some(w_old)) = (fit.range_prior, w_old) {
+        let k = cfg.w_range / w_old;
+        fit.range_prior = Some((v0 * k * k, nu0));
+    }
     fit.hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
     (s, fit)
 }
@@ -245,7 +287,7 @@ pub(super) fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
         return vec![[None, None]; usage.corners.len()];
     };
     let reference = |l: Option<&NoiseLevel>| match l.map(|l| l.source.as_str()) {
-        Some("estimated") => Reference::Estimated,
+        Some("estimated") | Some(PRIOR_SOURCE) => Reference::Estimated,
         Some("given") => Reference::Given,
         Some("prior") => Reference::Prior,
         _ => Reference::Unknown,
@@ -256,6 +298,7 @@ pub(super) fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
         &usage.spot,
         reference(fit.noise.spot_px.as_ref()),
         alpha,
+        None,
     );
     let mut range = group_tests(
         h,
@@ -263,6 +306,7 @@ pub(super) fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
         &usage.range,
         reference(fit.noise.range_mm.as_ref()),
         alpha,
+        fit.range_prior,
     );
     // the solver's range row is predicted - measured; report measured - predicted
     for t in range.iter_mut().flatten() {
@@ -295,7 +339,7 @@ pub(super) fn robust_screen(fit: &VceFit, usage: &Usage, alpha: f64) -> Vec<(usi
         } else {
             fit.noise.range_mm.as_ref()
         }
-        .is_some_and(|l| l.source == "estimated");
+        .is_some_and(|l| l.source == "estimated" || l.source == PRIOR_SOURCE);
         if !est {
             continue;
         }

@@ -437,6 +437,17 @@ fn satterthwaite(m: &DMatrix<f64>) -> (f64, f64) {
     (tr, if tr2 > 0.0 { tr * tr / tr2 } else { 0.0 })
 }
 
+/// A group's variance from its residual sum `ss` over its redundancy `r` (Satterthwaite dof
+/// `nu`), pooled with a prior `(v0, nu0)` that counts as `nu0` residuals of variance `v0`:
+/// `(ss + nu0 v0) / (r + nu0)` with `nu + nu0` dof (the scaled-inverse-chi-square prior).
+fn pooled(ss: f64, r: f64, nu: f64, prior: Option<(f64, f64)>) -> (f64, f64) {
+    match prior.filter(|p| p.1 > 0.0 && p.0.is_finite()) {
+        Some((v0, nu0)) => ((ss + nu0 * v0) / (r.max(0.0) + nu0), nu.max(0.0) + nu0),
+        None if r > 0.0 => (ss / r, nu),
+        None => (f64::NAN, nu),
+    }
+}
+
 /// The outlier tests of one residual group (`kinds`: `[0, 1]` the spots, `[2]` the ranges)
 /// of a fit whose variances came from the data (`estimated`) or were given.
 ///
@@ -460,6 +471,7 @@ pub fn group_tests(
     in_use: &[bool],
     reference: Reference,
     alpha: f64,
+    prior: Option<(f64, f64)>,
 ) -> Vec<Option<DatumTest>> {
     let estimated = reference == Reference::Estimated;
     let nv = in_use.len();
@@ -541,16 +553,9 @@ pub fn group_tests(
                 f64::from(u8::from(a == b)) - h[(o_ix[a], o_ix[b])]
             }) - &hod * &qi * hod.transpose();
             let (r, nu) = satterthwaite(&m);
-            (
-                if r > 0.0 {
-                    eo.norm_squared() / r
-                } else {
-                    f64::NAN
-                },
-                nu,
-            )
+            pooled(eo.norm_squared(), r, nu, prior)
         } else {
-            (if r_all > 0.0 { s_all / r_all } else { f64::NAN }, nu_all)
+            pooled(s_all, r_all, nu_all, prior)
         };
         let df = d as f64;
         // The datum's prediction residual and its covariance (whitened units): the datum's own
@@ -704,7 +709,7 @@ mod tests {
                 })
                 .collect(),
         };
-        let t = group_tests(&hat, &[2], &vec![true; n], Reference::Estimated, 1e-3);
+        let t = group_tests(&hat, &[2], &vec![true; n], Reference::Estimated, 1e-3, None);
         let r = (n - u) as f64;
         let s2 = e.norm_squared() / r;
         for (i, ti) in t.iter().enumerate() {
