@@ -134,11 +134,12 @@ impl Model<'_> {
                     censored_term(mu, CLIP, self.sigma)
                 } else {
                     let r = mu - q.v[k];
-                    rss += r * r;
-                    rss_ch[k] += r * r;
-                    used += 1;
+                    rss += q.wt * r * r;
+                    rss_ch[k] += q.wt * r * r;
+                    used += q.wt as usize;
                     (r * r, r, 1.0)
                 };
+                let c = c * q.wt;
                 per_ch[k] += c;
                 if let Some((s2t, mv)) = self.test {
                     test_ch[k] += c * s2t / (s2t + mv[k] * local_misfit(q, s2));
@@ -186,7 +187,7 @@ impl Model<'_> {
                         );
                     }
                 }
-                add_row(&mut jtj, &mut jtr, &ji[..n], &jv[..n], res, wt);
+                add_row(&mut jtj, &mut jtr, &ji[..n], &jv[..n], res * q.wt, wt * q.wt);
             }
         }
         // priors on the line offsets (refined corners: ~0.05 px) and sagittas (lens bending of
@@ -212,6 +213,7 @@ impl Model<'_> {
 
     /// Levenberg-Marquardt from `p` with the `fixed` parameters held; the final evaluation.
     fn solve(&self, p: &mut Par, fixed: &[bool; NF]) -> Eval {
+        NEVAL.with(|c| c.set(1));
         let mut ev = self.eval(p, true);
         let mut lambda = 1e-3;
         for _ in 0..20 {
@@ -241,6 +243,7 @@ impl Model<'_> {
                     lambda *= 10.0;
                     continue;
                 }
+                NEVAL.with(|c| c.set(c.get() + 1));
                 let e1 = self.eval(&np, true);
                 if e1.cost.is_finite() && e1.cost <= ev.cost {
                     // board units: 3e-4 squares is < 0.02 px on 50 px squares; with the spot
@@ -260,9 +263,13 @@ impl Model<'_> {
                 break;
             }
         }
+        if std::env::var("SPOT_DEBUG").is_ok() {
+            eprintln!("    DBG solve: {} evals, {} px, fixed0 {}", NEVAL.with(|c| c.get()), self.pts.len(), fixed[0]);
+        }
         ev
     }
 }
+thread_local! { static NEVAL: std::cell::Cell<usize> = const { std::cell::Cell::new(0) }; }
 
 /// Full spot model, maximum likelihood under constant Gaussian sensor noise with the clipped
 /// pixels censored (a pixel at 255 only says "at least 254.5": its term is `-2 sigma^2 ln
@@ -299,7 +306,10 @@ pub(super) fn fit_full(
     edge_w: f64,
 ) -> Option<FullFit> {
     let nch = chans.len().min(NC);
-    let pts = window(chans, nch, grid, c, r)?;
+    // every pixel within 2.5 sigma of the spot (its centre's information); beyond, away from
+    // the lines, every other one (the levels and the shading only): a third fewer terms
+    let dense = 2.5 * (p6[3] * p6[5] - p6[4] * p6[4]).max(1e-12).powf(-0.25);
+    let pts = window(chans, nch, grid, c, r, dense)?;
     let saturated = pts.iter().filter(|q| q.clipped.iter().any(|&c| c)).count();
     let (b0, qb) = to_board(&pts, p6)?;
     let q0 = super::window::nearest(&pts, [p6[0], p6[1]], false)?;

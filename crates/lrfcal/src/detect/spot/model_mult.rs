@@ -58,7 +58,7 @@ pub(super) fn fit_full(
     levels: [f64; 2],
     edge_w: f64,
 ) -> Option<FullFit> {
-    let pts = window(std::slice::from_ref(chan), 1, grid, c, r)?;
+    let pts = window(std::slice::from_ref(chan), 1, grid, c, r, f64::INFINITY)?;
     // (the clipped pixels are counted by the joint fit)
     // the spot is a Gaussian on the board plane: fitted in board coordinates (in the image
     // perspective and distortion skew it, which a pixel-space Gaussian turned into a bias of up

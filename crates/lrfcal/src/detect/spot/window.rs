@@ -134,6 +134,8 @@ pub(super) struct Px {
     /// `4 f (1 - f)`, `f` the fractional position along the nearest line of each axis between
     /// its two corners: the shape of the gap between the bent edge and its chord.
     pub(super) bend: [f64; 2],
+    /// Weight of the pixel's terms: 2 where the window keeps every other pixel, else 1.
+    pub(super) wt: f64,
 }
 
 impl Px {
@@ -174,13 +176,16 @@ impl Px {
 }
 
 /// The pixels of the first `nch` channels of `chans` within `r` of `c` on the board, with
-/// their board geometry from `grid` (`None`: fewer than 30).
+/// their board geometry from `grid` (`None`: fewer than 30). Beyond `dense` from `c` and more
+/// than [`SPARSE_LINE`] px from every checker line (where a pixel only informs the square's
+/// level and the shading) only every other pixel is kept, with weight 2.
 pub(super) fn window(
     chans: &[Plane],
     nch: usize,
     grid: &Coords,
     c: [f64; 2],
     r: f64,
+    dense: f64,
 ) -> Option<Vec<Px>> {
     let chan = chans.first()?;
     let nch = nch.min(NC).min(chans.len());
@@ -234,7 +239,13 @@ pub(super) fn window(
                 sgn[a] = if k[a].rem_euclid(2) == 0 { 1.0 } else { -1.0 };
                 kmin[a] = kmin[a].min(k[a]);
             }
-            raw.push((x as f64, y as f64, v, t, sgn, k, nrm, b, jb));
+            let far = (x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2) > dense * dense
+                && t[0].abs().min(t[1].abs()) > SPARSE_LINE;
+            if far && (x + y) & 1 == 1 {
+                continue;
+            }
+            let wt = if far { 2.0 } else { 1.0 };
+            raw.push((x as f64, y as f64, v, t, sgn, k, nrm, b, jb, wt));
         }
     }
     if raw.len() < 30 {
@@ -242,7 +253,7 @@ pub(super) fn window(
     }
     Some(
         raw.into_iter()
-            .map(|(x, y, v, t, sgn, k, n, b, jb)| {
+            .map(|(x, y, v, t, sgn, k, n, b, jb, wt)| {
                 let b = [b[0] as f64, b[1] as f64];
                 Px {
                     x,
@@ -259,11 +270,15 @@ pub(super) fn window(
                         let f = b[o] - b[o].floor();
                         4.0 * f * (1.0 - f)
                     }),
+                    wt,
                 }
             })
             .collect(),
     )
 }
+
+/// Distance (px) to the nearest checker line beyond which [`window`] may thin the pixels out.
+pub(super) const SPARSE_LINE: f64 = 3.0;
 
 /// The window pixel nearest the board point (`by_board`) or the pixel position `bp`.
 pub(super) fn nearest(pts: &[Px], bp: [f64; 2], by_board: bool) -> Option<&Px> {
