@@ -40,7 +40,41 @@ pub struct Refined {
 /// Refine a corner near `init` with edge directions `dirs` (any length, sign irrelevant) and disc
 /// radius `radius` px. With `spot`, the model carries the spot term (amplitude free). `None` when
 /// the fit fails or moves too far.
+///
+/// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (8 single-precision lanes in
+/// the column loops instead of SSE2's 4; the same operations in the same order, so the same
+/// result to the bit).
 pub fn refine(
+    img: &Plane,
+    init: [f64; 2],
+    dirs: [[f64; 2]; 2],
+    radius: f64,
+    spot: Option<SpotShape>,
+) -> Option<Refined> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above), all `refine_avx2` requires.
+        return unsafe { refine_avx2(img, init, dirs, radius, spot) };
+    }
+    refine_impl(img, init, dirs, radius, spot)
+}
+
+/// [`refine_impl`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn refine_avx2(
+    img: &Plane,
+    init: [f64; 2],
+    dirs: [[f64; 2]; 2],
+    radius: f64,
+    spot: Option<SpotShape>,
+) -> Option<Refined> {
+    refine_impl(img, init, dirs, radius, spot)
+}
+
+/// The body of [`refine`] (inlined into each compiled variant).
+#[inline(always)]
+fn refine_impl(
     img: &Plane,
     init: [f64; 2],
     dirs: [[f64; 2]; 2],
@@ -66,9 +100,9 @@ pub fn refine(
         }
         let iters = if pass == 0 { 12 } else { 8 };
         let r = if w.spot {
-            lm_n::<NP>(w.len, &mut p, iters, |p| w.normal_eq::<NP>(p))
+            lm_n::<NP>(&mut w, &mut p, iters)
         } else {
-            lm_n::<NQ>(w.len, &mut p, iters, |p| w.normal_eq::<NQ>(p))
+            lm_n::<NQ>(&mut w, &mut p, iters)
         };
         let moved = (p[0] - init[0]).hypot(p[1] - init[1]);
         if !p.iter().all(|v| v.is_finite())
@@ -95,22 +129,19 @@ pub fn refine(
     last
 }
 
-#[inline]
+#[inline(always)]
 fn trig(p: &SVector<f64, NP>) -> [(f64, f64); 2] {
     [p[2].sin_cos(), p[3].sin_cos()]
 }
 
 /// Levenberg-Marquardt on the first `N` parameters; returns the residual RMS. Every trial point
-/// gets its normal equations and cost in one pass over the window (`neq`): with a good start
+/// gets its normal equations and cost in one pass over the window ([`Cols::normal_eq`]): with a good start
 /// nearly every step is accepted, so a separate cost pass per step would cost a third more.
-fn lm_n<const N: usize>(
-    npts: usize,
-    p: &mut SVector<f64, NP>,
-    iters: usize,
-    mut neq: impl FnMut(&SVector<f64, NP>) -> (SMatrix<f64, N, N>, SVector<f64, N>, f64),
-) -> f64 {
+#[inline(always)]
+fn lm_n<const N: usize>(w: &mut Cols, p: &mut SVector<f64, NP>, iters: usize) -> f64 {
+    let npts = w.len;
     let mut lambda = 1e-3;
-    let (mut jtj, mut jtr, mut c0) = neq(p);
+    let (mut jtj, mut jtr, mut c0) = w.normal_eq::<N>(p);
     // a step below 1e-2 px leaves an error far below the noise (measured: the same corner RMS
     // as 1e-3 and 5e-5 on the accuracy test images, a fifth fewer passes than 1e-3)
     let tol = 1e-2;
@@ -136,7 +167,7 @@ fn lm_n<const N: usize>(
             *p = np;
             break;
         }
-        let (j1, r1, c1) = neq(&np);
+        let (j1, r1, c1) = w.normal_eq::<N>(&np);
         if c1 <= c0 {
             *p = np;
             (jtj, jtr, c0) = (j1, r1, c1);
@@ -187,6 +218,7 @@ struct Cols {
 
 impl Cols {
     /// The pixels within `r` of `c`.
+    #[inline(always)]
     fn window(img: &Plane, c: [f64; 2], r: f64, spot: Option<SpotShape>) -> Self {
         let x0 = (c[0] - r).ceil().max(0.0) as i64;
         let x1 = (c[0] + r).floor().min(img.w as f64 - 1.0) as i64;
@@ -245,6 +277,7 @@ impl Cols {
 
     /// Edge terms at `p`: per edge `t.d`, `n.d`, `s` and `tanh(s / w)`, one edge at a time
     /// (a short loop body).
+    #[inline(always)]
     fn edges(&mut self, p: &SVector<f64, NP>) {
         let key = [p[0], p[1], p[2], p[3], p[4], p[5], p[6]];
         if self.e_for == Some(key) {
@@ -282,6 +315,7 @@ impl Cols {
     }
 
     /// Linear least squares for (m, mx, my, A) with the geometry of `p` fixed.
+    #[inline(always)]
     fn init_linear(&mut self, p: &mut SVector<f64, NP>) -> Option<()> {
         self.edges(p);
         let m = self.m;
@@ -307,6 +341,7 @@ impl Cols {
     ///
     /// Model, `d = p - c`: `I = (m + m_x d_x + m_y d_y + A f_1 f_2) (1 + b g)` with
     /// `f_i = tanh(s_i / w)`, `s_i = n_i . d + k_i (t_i . d)^2` (module docs).
+    #[inline(always)]
     fn normal_eq<const N: usize>(
         &mut self,
         p: &SVector<f64, NP>,
