@@ -75,6 +75,7 @@ pub fn fit(
     let mut sigma_mm = f64::NAN;
     // the edge-free fit's board sigma (mm) on the wider window (NaN: not tried)
     let mut broad_mm = f64::NAN;
+    #[allow(clippy::type_complexity)] // debug record, removed with the debug lines
     let mut dbg: (Option<f64>, Option<(f64, f64, bool, f64)>) = (None, None);
     // one pass away from the edges for the size (a second one changed nothing measurable once
     // the full model follows)

@@ -187,7 +187,14 @@ impl Model<'_> {
                         );
                     }
                 }
-                add_row(&mut jtj, &mut jtr, &ji[..n], &jv[..n], res * q.wt, wt * q.wt);
+                add_row(
+                    &mut jtj,
+                    &mut jtr,
+                    &ji[..n],
+                    &jv[..n],
+                    res * q.wt,
+                    wt * q.wt,
+                );
             }
         }
         // priors on the line offsets (refined corners: ~0.05 px) and sagittas (lens bending of
@@ -264,7 +271,12 @@ impl Model<'_> {
             }
         }
         if std::env::var("SPOT_DEBUG").is_ok() {
-            eprintln!("    DBG solve: {} evals, {} px, fixed0 {}", NEVAL.with(|c| c.get()), self.pts.len(), fixed[0]);
+            eprintln!(
+                "    DBG solve: {} evals, {} px, fixed0 {}",
+                NEVAL.with(|c| c.get()),
+                self.pts.len(),
+                fixed[0]
+            );
         }
         ev
     }
