@@ -213,37 +213,67 @@ pub struct Uncertainty {
     pub variance_factor: f64,
 }
 
-/// Per-view outcome.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct ViewResult {
+/// What the per-view record of every laser kind holds ([`ViewResult`], [`crate::lrf::LrfViewResult`],
+/// flattened into each entry of the file's `views` and reached through `Deref`): the view, whether
+/// its corners and its laser data entered the refinement, why not, its corners and its pose.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ViewBase {
     /// The view's name (its image file stem or the name in the observation file).
     pub name: String,
-    /// The view entered the refinement (false: rejected or unusable, see `reason`).
+    /// The view's corners entered the refinement (its board pose is estimated); false: rejected
+    /// or unusable, see `reason`.
     pub used: bool,
-    /// Its spot or range entered the refinement.
+    /// Its laser data entered the refinement (1-D: the spot or the range; a scanner: board
+    /// points).
     pub laser_used: bool,
-    /// The spot pixel entered the refinement.
-    #[serde(default)]
-    pub spot_used: bool,
-    /// The range entered the refinement.
-    #[serde(default)]
-    pub range_used: bool,
-    /// Why the view (or its laser datum) was not used.
+    /// Why the view (or its laser data) was not used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
     /// Corners detected in the view.
     pub n_corners: usize,
     /// RMS corner reprojection error of the view (px); `None` when not used.
     pub corner_rms_px: Option<f64>,
+    /// Board-to-camera pose `(R_i, t_i)` of the view (eq. 27, refined); `None` when not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<PoseRecord>,
+}
+
+/// `Deref` to the [`ViewBase`] at `$t.base`.
+macro_rules! view_base {
+    ($($t:ty),+) => {$(
+        impl std::ops::Deref for $t {
+            type Target = $crate::calib::ViewBase;
+            fn deref(&self) -> &$crate::calib::ViewBase {
+                &self.base
+            }
+        }
+        impl std::ops::DerefMut for $t {
+            fn deref_mut(&mut self) -> &mut $crate::calib::ViewBase {
+                &mut self.base
+            }
+        }
+    )+};
+}
+view_base!(ViewResult, crate::lrf::LrfViewResult);
+
+/// Per-view outcome of a 1-D result.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ViewResult {
+    /// Name, use, corners and pose (the fields of every laser kind).
+    #[serde(flatten)]
+    pub base: ViewBase,
+    /// The spot pixel entered the refinement.
+    #[serde(default)]
+    pub spot_used: bool,
+    /// The range entered the refinement.
+    #[serde(default)]
+    pub range_used: bool,
     /// Distance of the predicted to the detected spot pixel (px).
     pub spot_residual_px: Option<f64>,
     /// Measured minus predicted range (mm).
     pub range_residual_mm: Option<f64>,
     /// The measured range (mm).
     pub range_mm: Option<f64>,
-    /// Board-to-camera pose `(R_i, t_i)` of the view (eq. 27, refined).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub pose: Option<PoseRecord>,
     /// The outlier test of the spot (standardized residual, statistic, critical value).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub spot_test: Option<crate::refine::robust::DatumTest>,
@@ -284,8 +314,12 @@ pub trait ResultKind: Clone + std::fmt::Debug {
     type Laser: Clone + std::fmt::Debug + Serialize + serde::de::DeserializeOwned;
     /// The `metrics` part.
     type Metrics: Clone + std::fmt::Debug + Serialize + serde::de::DeserializeOwned;
-    /// One entry of `views`.
-    type View: Clone + std::fmt::Debug + Serialize + serde::de::DeserializeOwned;
+    /// One entry of `views` (its [`ViewBase`] through `Deref`).
+    type View: Clone
+        + std::fmt::Debug
+        + Serialize
+        + serde::de::DeserializeOwned
+        + std::ops::Deref<Target = ViewBase>;
     /// The kind's own top-level fields.
     type Extra: Clone + std::fmt::Debug + Serialize + serde::de::DeserializeOwned;
 }

@@ -24,18 +24,20 @@ pub(super) fn write_up(
         let r = p.raw_residuals(s, i);
         let used = sol.usage.corners[i];
         let mut vr = ViewResult {
-            name: v.name.clone(),
-            used,
-            laser_used: sol.usage.spot[i] || sol.usage.range[i],
+            base: ViewBase {
+                name: v.name.clone(),
+                used,
+                laser_used: sol.usage.spot[i] || sol.usage.range[i],
+                reason: None,
+                n_corners: v.n_corners(),
+                corner_rms_px: None,
+                pose: None,
+            },
             spot_used: sol.usage.spot[i],
             range_used: sol.usage.range[i],
-            reason: None,
-            n_corners: v.n_corners(),
-            corner_rms_px: None,
             spot_residual_px: None,
             range_residual_mm: None,
             range_mm: v.range_mm,
-            pose: None,
             spot_test: sol.tests.get(i).and_then(|t| t[0].clone()),
             range_test: sol.tests.get(i).and_then(|t| t[1].clone()),
             residuals: vec![],

@@ -47,11 +47,11 @@ use writeup::*;
 
 use crate::calib::{
     uncertainty_of, CameraResult, CenterMode, LaserResult, Options, RangeModel, Uncertainty,
-    Warning,
+    ViewBase, Warning,
 };
 use crate::camera::ModelKind;
 use crate::error::{Error, Result, WarningKind};
-use crate::geometry::{Pose, PoseRecord};
+use crate::geometry::Pose;
 use crate::laser::LaserKind;
 use crate::obs::Observations;
 use crate::refine::camera_block::{CameraBlock, N_CAM};

@@ -150,22 +150,12 @@ pub struct LrfMetrics {
     pub closed_form_rms_mm: f64,
 }
 
-/// Per-view outcome.
+/// Per-view outcome of a scanner result.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LrfViewResult {
-    /// The view's name.
-    pub name: String,
-    /// The view's corners entered the refinement.
-    pub used: bool,
-    /// Its board points entered the refinement.
-    pub laser_used: bool,
-    /// Why the view (or its scan) was not used.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub reason: Option<String>,
-    /// Corners detected in the view.
-    pub n_corners: usize,
-    /// RMS corner reprojection error of the view (px).
-    pub corner_rms_px: Option<f64>,
+    /// Name, use, corners and pose (the fields of every laser kind).
+    #[serde(flatten)]
+    pub base: ViewBase,
     /// Scan points of the view (after the region filter).
     pub n_scan_points: usize,
     /// Board-sized pieces (candidates) the segmentation found in the scan.
@@ -190,9 +180,6 @@ pub struct LrfViewResult {
     pub point_plane_median_mm: Option<f64>,
     /// RMS of the same distances (mm).
     pub point_plane_rms_mm: Option<f64>,
-    /// Board-to-camera pose of the view (refined).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub pose: Option<PoseRecord>,
     /// Indices (into the view's `scan_points`) of the board points used.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub board_point_indices: Vec<usize>,

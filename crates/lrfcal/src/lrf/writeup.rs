@@ -254,17 +254,26 @@ pub(super) fn refine_and_write(
         all_f.extend(f.iter().copied());
         ranges.extend(idx[i].iter().map(|&k| v3(&v.scan_points[k]).norm()));
         views.push(LrfViewResult {
-            name: v.name.clone(),
-            used: use_corners[i],
-            laser_used: !idx[i].is_empty(),
-            reason: warnings
-                .iter()
-                .rev()
-                .find(|w| w.view.as_deref() == Some(&v.name))
-                .map(|w| w.message.clone()),
-            n_corners: v.n_corners(),
-            corner_rms_px: (!d2.is_empty())
-                .then(|| (d2.iter().sum::<f64>() / d2.len() as f64).sqrt()),
+            base: ViewBase {
+                name: v.name.clone(),
+                used: use_corners[i],
+                laser_used: !idx[i].is_empty(),
+                reason: warnings
+                    .iter()
+                    .rev()
+                    .find(|w| w.view.as_deref() == Some(&v.name))
+                    .map(|w| w.message.clone()),
+                n_corners: v.n_corners(),
+                corner_rms_px: (!d2.is_empty())
+                    .then(|| (d2.iter().sum::<f64>() / d2.len() as f64).sqrt()),
+                pose: use_corners[i].then(|| {
+                    (&Pose {
+                        r: s.rot[i],
+                        t: s.trans[i],
+                    })
+                        .into()
+                }),
+            },
             n_scan_points: v.scan_points.len(),
             n_candidates: n_cands[i],
             n_board_points: board_idx[i].len(),
@@ -293,13 +302,6 @@ pub(super) fn refine_and_write(
                 .then(|| median(f.iter().map(|x| x.abs()).collect())),
             point_plane_rms_mm: (!f.is_empty())
                 .then(|| (f.iter().map(|x| x * x).sum::<f64>() / f.len() as f64).sqrt()),
-            pose: use_corners[i].then(|| {
-                (&Pose {
-                    r: s.rot[i],
-                    t: s.trans[i],
-                })
-                    .into()
-            }),
             board_point_indices: idx[i].clone(),
         });
     }

@@ -367,18 +367,18 @@ pub(super) trait ViewRow {
     fn head(&self) -> ViewHead<'_>;
 }
 
-/// `impl ViewRow` for view results with the fields `name`, `used`, `laser_used`, `n_corners`,
-/// `corner_rms_px`.
-macro_rules! view_row {
-    ($($t:ty),+) => {$(
-        impl ViewRow for $t {
-            fn head(&self) -> ViewHead<'_> {
-                ViewHead(&self.name, self.used, self.laser_used, self.n_corners, self.corner_rms_px)
-            }
-        }
-    )+};
+/// Every laser kind's view result, through its [`crate::calib::ViewBase`].
+impl<V: std::ops::Deref<Target = crate::calib::ViewBase>> ViewRow for V {
+    fn head(&self) -> ViewHead<'_> {
+        ViewHead(
+            &self.name,
+            self.used,
+            self.laser_used,
+            self.n_corners,
+            self.corner_rms_px,
+        )
+    }
 }
-view_row!(crate::calib::ViewResult, crate::lrf::LrfViewResult);
 
 /// A column of the views table after the first ones: header, cell class ("" right-aligned
 /// numbers, "l" left-aligned text) and the cell of a view (HTML, escaped).
