@@ -238,7 +238,8 @@ pub struct ViewBase {
     pub pose: Option<PoseRecord>,
 }
 
-/// `Deref` to the [`ViewBase`] at `$t.base`.
+/// `Deref` to the [`ViewBase`] at `$t.base` (invoked beside each view type, so that `calib`
+/// names no laser kind's module).
 macro_rules! view_base {
     ($($t:ty),+) => {$(
         impl std::ops::Deref for $t {
@@ -254,7 +255,8 @@ macro_rules! view_base {
         }
     )+};
 }
-view_base!(ViewResult, crate::lrf::LrfViewResult);
+pub(crate) use view_base;
+view_base!(ViewResult);
 
 /// Per-view outcome of a 1-D result.
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -185,6 +185,8 @@ pub struct LrfViewResult {
     pub board_point_indices: Vec<usize>,
 }
 
+crate::calib::view_base!(LrfViewResult);
+
 /// The parts of a 2-D / 3-D scanner result in the one [`crate::Calibration`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ScanParts;
