@@ -74,6 +74,66 @@ fn main() {
         }
         return;
     }
+    if a.get(3).is_some_and(|s| s == "eff") {
+        // clean efficiency per trial: error / bound per group, median, the worst trials' share
+        // of the summed error, and whether the distortion centre fell back to tied
+        let mut options = lrfcal::Options::default();
+        if let Some(s) = std::env::var("RANGE_SIGMA")
+            .ok()
+            .and_then(|s| s.parse().ok())
+        {
+            options.sigma_range_mm = s;
+            options.estimate_range_noise = false;
+        }
+        let cfg = lrfcal::study::robust::RobustConfig {
+            rig,
+            trials,
+            views: 12,
+            seed: 1,
+            plant: false,
+            options: options.clone(),
+        };
+        let (sum, recs) = lrfcal::study::robust::run(&cfg);
+        println!("{}", sum.table());
+        for (g, name) in lrfcal::study::robust::GROUPS.iter().enumerate() {
+            let ok: Vec<_> = recs.iter().filter(|t| t.ok).collect();
+            let mut r: Vec<(f64, usize)> = ok
+                .iter()
+                .enumerate()
+                .map(|(k, t)| (t.errors[g] / t.bound[g], k))
+                .collect();
+            r.sort_by(|x, y| x.0.total_cmp(&y.0));
+            let tot: f64 = ok.iter().map(|t| t.errors[g]).sum();
+            let worst10: f64 = r
+                .iter()
+                .rev()
+                .take(ok.len() / 10)
+                .map(|x| ok[x.1].errors[g])
+                .sum();
+            let med = r.get(r.len() / 2).map_or(f64::NAN, |x| x.0);
+            let top: Vec<String> = r
+                .iter()
+                .rev()
+                .take(5)
+                .map(|x| format!("{:.2}", x.0))
+                .collect();
+            println!(
+                "{name}: median err/bound {med:.2} (a Gaussian: 0.85-0.95), worst 10 % of trials carry {:.0} % of the error; largest {top:?}",
+                100.0 * worst10 / tot
+            );
+        }
+        let mut fell = 0;
+        for t in 0..trials {
+            let seed = lrfcal::study::trial_seed(1, rig as usize, t);
+            if let Some(set) = lrfcal::study::robust::planted_set(&cfg, seed) {
+                if let Ok(c) = lrfcal::calibrate(&set.obs, &options) {
+                    fell += usize::from(c.warnings.iter().any(|w| w.message.contains("Fell back")));
+                }
+            }
+        }
+        println!("distortion centre fell back to tied in {fell} of {trials} trials");
+        return;
+    }
     if a.get(3).is_some_and(|s| s == "loo") {
         loo(&r, noise, invisible, quantum, trials, rig as usize);
         return;

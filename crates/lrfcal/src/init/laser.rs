@@ -8,6 +8,7 @@
 //! *Invisible beam* (not in the paper; real altimeters): each view gives
 //! `n_i . (O + rho_i d) = n_i . p_i` for its board plane, linear in `(O, d)`; >= 6 views in general
 //! position, with RANSAC over views.
+#![warn(missing_docs)] // issue 20: every public item documented
 
 use crate::camera::Camera;
 use crate::geometry::lines::{fit_line, ray_plane};

@@ -14,6 +14,7 @@
 //! Views are the resampling units: each one's score and normal-matrix contribution are taken
 //! after eliminating its own board pose (Schur complement), which is what a view brings to the
 //! global parameters.
+#![warn(missing_docs)] // issue 20: every public item documented
 
 use super::lm::{Normal, Problem};
 use super::model::{JointProblem, State, Usage};

@@ -13,6 +13,7 @@
 //!   statistic `T (r - d) / (d (r - T))` is F(d, r - d) distributed (Pope's tau test in its
 //!   externally studentized form); with `sigma_g` given, `T` is chi-square(d) (Baarda). A datum set
 //!   aside is tested by its predicted residual: `e^T (I + H_ii)^-1 e / sigma_g^2 / d ~ F(d, r)`.
+#![warn(missing_docs)] // issue 20: every public item documented
 
 use super::lm::{covariance, Normal, Problem};
 use super::model::{JointProblem, LaserRow, State, NG};
@@ -39,10 +40,13 @@ pub struct LaserHat {
 /// `a = J_g - B C^-1 J_p` is the row's global Jacobian with its view's pose eliminated.
 #[derive(Clone, Debug)]
 pub struct HatRow {
+    /// The view the row belongs to.
     pub view: usize,
     /// 0 spot x, 1 spot y, 2 range.
     pub kind: usize,
+    /// `a = J_g - B C^-1 J_p`: the row's global Jacobian with its view's pose eliminated.
     pub a: SVector<f64, NG>,
+    /// The row's Jacobian in its view's pose.
     pub jp: SVector<f64, 6>,
     /// `C_i^-1 jp`.
     pub cjp: SVector<f64, 6>,
@@ -294,8 +298,11 @@ pub struct DatumTest {
     /// Its critical value at the false-alarm rate.
     #[serde(deserialize_with = "f64_or_inf")]
     pub critical: f64,
+    /// The reference distribution's degrees of freedom: `F(dof[0], dof[1])` (`dof[1]`
+    /// infinite: chi-square(d) / d, the noise given).
     #[serde(deserialize_with = "pair_or_inf")]
     pub dof: [f64; 2],
+    /// The statistic's tail probability under that reference.
     #[serde(deserialize_with = "f64_or_inf")]
     pub p_value: f64,
     /// `1 - h_ii` (mean over the spot's two axes): the datum's redundancy.
@@ -315,6 +322,7 @@ fn yes() -> bool {
 }
 
 impl DatumTest {
+    /// The datum fits: its statistic is at most the critical value.
     pub fn passes(&self) -> bool {
         self.statistic <= self.critical
     }

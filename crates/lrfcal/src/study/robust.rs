@@ -2,7 +2,6 @@
 //! rig, with default options (every noise level unknown, estimated from the data): the share of
 //! good ranges and spots set aside, the share of planted outliers caught, and the mean error per
 //! parameter group over the mean error the Cramer-Rao bound predicts (clean data, true noise).
-#![allow(missing_docs)] // issue 20: public items still undocumented here
 
 use crate::calib::{cramer_rao, Options};
 use crate::refine::model::{I_DIR, I_FU, I_O, I_U0};
@@ -62,12 +61,17 @@ impl RobustRig {
 /// Settings of a robust study.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RobustConfig {
+    /// The simulated rig.
     pub rig: RobustRig,
+    /// Number of simulated sets.
     pub trials: usize,
+    /// Views per set.
     pub views: usize,
+    /// Base seed ([`crate::study::trial_seed`] derives each trial's).
     pub seed: u64,
     /// Plant outliers: 10-20 % of the ranges 20-300 mm off, as many spots 5-30 px off.
     pub plant: bool,
+    /// Calibration options of every trial (the defaults: every noise level unknown).
     pub options: Options,
 }
 
@@ -86,14 +90,23 @@ pub const GROUPS: [&str; 4] = [
 /// One trial.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct RobustTrial {
+    /// The trial's simulation seed.
     pub seed: u64,
+    /// Calibrated, with finite errors and bound.
     pub ok: bool,
+    /// Why not (the calibration's error, or the simulation failed).
     pub error: Option<String>,
+    /// Good (not planted) ranges in the set.
     pub good_ranges: usize,
+    /// Of them, set aside by the calibration.
     pub good_ranges_dropped: usize,
+    /// Good spots in the set (visible beam only).
     pub good_spots: usize,
+    /// Of them, set aside.
     pub good_spots_dropped: usize,
+    /// Planted outliers (ranges and spots).
     pub planted: usize,
+    /// Of them, set aside (caught).
     pub planted_caught: usize,
     /// Planted outliers that cannot be tested (redundancy below
     /// [`crate::refine::robust::MIN_DATUM_REDUNDANCY`] or no noise reference): kept, neither
@@ -108,11 +121,13 @@ pub struct RobustTrial {
     /// [`crate::calib::range_prediction_std`]), and how many of them were caught.
     #[serde(default)]
     pub planted_ranges_detectable: usize,
+    /// Of the detectable planted ranges, how many were caught.
     #[serde(default)]
     pub planted_ranges_detectable_caught: usize,
     /// Planted ranges, and how many were caught (all offsets).
     #[serde(default)]
     pub planted_ranges: usize,
+    /// Planted ranges caught (all offsets).
     #[serde(default)]
     pub planted_ranges_caught: usize,
     /// Per planted range: (offset / its prediction std, caught).
@@ -124,37 +139,55 @@ pub struct RobustTrial {
     pub bound: [f64; 4],
     /// Estimated range noise (mm).
     pub range_sigma_mm: Option<f64>,
+    /// `--range-model auto` chose a range scale.
     pub range_scale_chosen: bool,
 }
 
 /// Summary over the trials.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RobustSummary {
+    /// The study's settings.
     pub config: RobustConfig,
+    /// Trials that calibrated ([`RobustTrial::ok`]).
     pub trials_ok: usize,
+    /// The error of every trial that did not.
     pub failures: Vec<String>,
+    /// Good ranges set aside, % of the good ranges (trials ok).
     pub good_ranges_dropped_pct: f64,
+    /// Good spots set aside, %.
     pub good_spots_dropped_pct: f64,
+    /// Planted outliers (ranges and spots) caught, % (`None`: nothing planted).
     pub planted_caught_pct: Option<f64>,
     /// Planted outliers caught among those that can be tested.
     #[serde(default)]
     pub planted_caught_testable_pct: Option<f64>,
+    /// Planted outliers that could not be tested (kept).
     #[serde(default)]
     pub planted_untestable: usize,
+    /// Good data that could not be tested (kept).
     #[serde(default)]
     pub good_untestable: usize,
     /// Planted ranges caught: all, and those beyond the minimal detectable bias (count, %).
     #[serde(default)]
     pub planted_ranges_caught_pct: Option<f64>,
+    /// Planted ranges beyond the minimal detectable bias (count).
     #[serde(default)]
     pub planted_ranges_detectable: usize,
+    /// Of them, caught (%).
     #[serde(default)]
     pub planted_ranges_detectable_caught_pct: Option<f64>,
+    /// Planted ranges in all (count).
+    #[serde(default)]
+    pub planted_ranges: usize,
     /// Mean error / mean bound per group.
     pub ratio: [f64; 4],
+    /// Mean error per group ([`GROUPS`]).
     pub mean_error: [f64; 4],
+    /// Mean of the bound's mean error per group.
     pub mean_bound: [f64; 4],
+    /// Mean estimated range noise (mm).
     pub mean_range_sigma_mm: f64,
+    /// Trials in which `--range-model auto` chose a range scale, %.
     pub scale_chosen_pct: f64,
 }
 
@@ -169,10 +202,15 @@ fn angle_deg(a: &nalgebra::Vector3<f64>, b: &nalgebra::Vector3<f64>) -> f64 {
 /// One simulated set of a study: the observations (with outliers planted when `cfg.plant`),
 /// the clean observations, the truth and which ranges / spots were planted.
 pub struct PlantedSet {
+    /// The observations as calibrated (outliers planted).
     pub obs: crate::obs::Observations,
+    /// The same before planting.
     pub clean: crate::obs::Observations,
+    /// The simulation's truth.
     pub truth: crate::sim::Truth,
+    /// Per view: its range was planted.
     pub bad_range: Vec<bool>,
+    /// Per view: its spot was planted.
     pub bad_spot: Vec<bool>,
 }
 
@@ -422,6 +460,7 @@ fn summarize(cfg: &RobustConfig, trials: Vec<RobustTrial>) -> (RobustSummary, Ve
             )
         }),
         planted_ranges_detectable: sum(&|t| t.planted_ranges_detectable) as usize,
+        planted_ranges: sum(&|t| t.planted_ranges) as usize,
         planted_ranges_detectable_caught_pct: (sum(&|t| t.planted_ranges_detectable) > 0.0).then(
             || {
                 pct(
@@ -469,10 +508,12 @@ impl RobustSummary {
         }
         if let Some(p) = self.planted_ranges_caught_pct {
             s += &format!(
-                "planted ranges caught: {p:.1} % of all; {} % of the {} beyond the minimal detectable bias ({MDB_FACTOR} x the range's prediction std at the truth)\n",
+                "planted ranges caught: {p:.1} % of all {}; {} % of the {} beyond the minimal detectable bias ({MDB_FACTOR} x the range's prediction std at the truth; the {} below it cannot be caught at the rate by any test)\n",
+                self.planted_ranges,
                 self.planted_ranges_detectable_caught_pct
                     .map_or("-".to_string(), |x| format!("{x:.1}")),
-                self.planted_ranges_detectable
+                self.planted_ranges_detectable,
+                self.planted_ranges.saturating_sub(self.planted_ranges_detectable)
             );
         }
         s += &format!(
