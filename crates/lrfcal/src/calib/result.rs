@@ -1,5 +1,4 @@
 //! The result file: [`Calibration`] (camera, laser, metrics, uncertainty, views, warnings).
-#![allow(missing_docs)] // issue 20: public items still undocumented here
 
 use super::*;
 
@@ -22,13 +21,17 @@ pub struct NoiseLevel {
 /// Which noise levels were estimated and which were given.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct NoiseReport {
+    /// Corner noise (px): the weight `1 / sigma` of eq. 33's corner term. `None`: not reported.
     pub corner_px: Option<NoiseLevel>,
+    /// Spot noise (px): the weight of eq. 33's spot term (the paper's fixed `gamma` replaced by
+    /// the maximum-likelihood one). `None`: no spot entered.
     pub spot_px: Option<NoiseLevel>,
+    /// Range noise (mm): the weight of the range residual. `None`: no range entered.
     pub range_mm: Option<NoiseLevel>,
     /// False-alarm rate per datum of the outlier tests.
     pub outlier_alpha: f64,
     /// Per view (in view order; `None` for a view not in use): its own corner sigma (px), when
-    /// the views' corner noise differs (Bartlett's test at [`VIEW_NOISE_ALPHA`]: the views
+    /// the views' corner noise differs (Bartlett's test at `VIEW_NOISE_ALPHA`: the views
     /// then are variance components of their own); absent when one pooled corner sigma
     /// (`corner_px`) is used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -42,16 +45,26 @@ pub struct NoiseReport {
 /// Camera part of the result.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CameraResult {
+    /// Distortion model (`division` of paper eq. 2, or `brown`).
     pub model: ModelKind,
+    /// Image width and height (px).
     pub image_size: [u32; 2],
+    /// Focal length along x, `fu` of `K` (px).
     pub fx: f64,
+    /// Focal length along y, `fv` of `K` (px).
     pub fy: f64,
+    /// Skew `s` of `K` (px; 0 unless the model frees it).
     pub skew: f64,
+    /// Principal point x, `u0` of `K` (px).
     pub cx: f64,
+    /// Principal point y, `v0` of `K` (px).
     pub cy: f64,
-    /// Division model: centre (px) and `[l1 (px^-2), l2 (px^-4)]`.
+    /// Division model: the distortion centre `e = (du, dv)` of eq. 2 (px), its own point, not
+    /// the principal point.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distortion_center: Option<[f64; 2]>,
+    /// Division model: `[l1 (px^-2), l2 (px^-4)]` of eq. 2,
+    /// `x_u - e = (x_d - e) / (1 + l1 r_d^2 + l2 r_d^4)`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lambda: Option<[f64; 2]>,
     /// Brown model: OpenCV `[k1, k2, p1, p2, k3]`.
@@ -111,20 +124,34 @@ impl CameraResult {
 pub struct LaserResult {
     /// Which sensor: `1d`, `2d` or `3d`.
     pub kind: crate::laser::LaserKind,
+    /// 1-D: the spot is seen in the images (eq. 33's spot term entered); false for an invisible
+    /// beam (found from board planes and ranges alone) and for a scanner.
     pub visible: bool,
+    /// 1-D: beam origin `O` in the camera frame (mm), the point of range zero; a scanner: its
+    /// optical centre (= `translation`).
     pub origin: [f64; 3],
+    /// 1-D: unit beam direction `d` in the camera frame (the beam is `O + rho d`, eq. 28-32); a
+    /// scanner: its z axis in the camera frame.
     pub direction: [f64; 3],
+    /// Laser-to-camera rotation `R_l2c` (row-major). 1-D: derived from `d` by the stated
+    /// convention (`R = I` for `d = Z_c`; the roll about the beam is not observable).
     pub rotation: [[f64; 3]; 3],
+    /// Laser-to-camera translation `t_l2c` (mm; 1-D: `O`).
     pub translation: [f64; 3],
+    /// Range model fitted: `measured = range_scale * true + range_offset_mm`.
     pub range_model: RangeModel,
+    /// Range scale `s` of the range model (1 when not fitted).
     pub range_scale: f64,
+    /// Range offset `b` of the range model (mm; 0 when not fitted).
     pub range_offset_mm: f64,
     /// Span of the ranges used (mm).
     pub range_span_mm: [f64; 2],
 }
 
+/// Residual metrics of a 1-D result (paper eq. 35, 37) and the noise levels used as weights.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Metrics {
+    /// RMS corner reprojection error over the used views (px).
     pub reprojection_rms_px: f64,
     /// Mean corner reprojection distance (eq. 37).
     #[serde(rename = "E_rp")]
@@ -132,13 +159,21 @@ pub struct Metrics {
     /// Eq. 35: mean over corners of (corner distance + gamma * spot distance per view).
     #[serde(rename = "E_dr")]
     pub e_dr: f64,
+    /// RMS distance of the predicted spot (the beam meeting board plane `i`, projected) to the
+    /// detected spot pixel (px); `None` without spots.
     pub spot_rms_px: Option<f64>,
+    /// RMS range residual, measured minus predicted range along the beam (mm); `None` without
+    /// ranges.
     pub range_rms_mm: Option<f64>,
-    /// Noise levels used as weights (estimated or given).
+    /// Corner noise used as weight (px, estimated or given).
     pub sigma_corner_px: f64,
+    /// Spot noise used as weight (px).
     pub sigma_spot_px: f64,
+    /// Range noise used as weight (mm).
     pub sigma_range_mm: f64,
+    /// Levenberg-Marquardt iterations of the refinement (0: the linear estimate reported).
     pub iterations: usize,
+    /// The cost refined: maximum likelihood or the paper's eq. 33.
     pub cost: CostKind,
     /// How the noise levels above were obtained.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -148,18 +183,29 @@ pub struct Metrics {
 /// Standard deviations (1 sigma) of the estimated parameters (0 when fixed).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Uncertainty {
+    /// Std of `fx` (px).
     pub fx: f64,
+    /// Std of `fy` (px).
     pub fy: f64,
+    /// Std of the skew (px).
     pub skew: f64,
+    /// Std of `cx` (px).
     pub cx: f64,
+    /// Std of `cy` (px).
     pub cy: f64,
+    /// Std of the distortion centre `(du, dv)` (px).
     pub distortion_center: [f64; 2],
+    /// Std of `[l1 (px^-2), l2 (px^-4)]`.
     pub lambda: [f64; 2],
+    /// Std of the Brown coefficients `[k1, k2, p1, p2, k3]`.
     pub brown: [f64; 5],
+    /// Std of the beam origin `O` along the camera axes (mm).
     pub origin_mm: [f64; 3],
     /// Direction uncertainty as an angle (deg, 1 sigma, root of the two tangent variances).
     pub direction_deg: f64,
+    /// Std of the range scale.
     pub range_scale: f64,
+    /// Std of the range offset (mm).
     pub range_offset_mm: f64,
     /// Correlation of du with u0 and of dv with v0 (near +-1: the data cannot separate them).
     pub corr_center_principal: [f64; 2],
@@ -170,8 +216,11 @@ pub struct Uncertainty {
 /// Per-view outcome.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ViewResult {
+    /// The view's name (its image file stem or the name in the observation file).
     pub name: String,
+    /// The view entered the refinement (false: rejected or unusable, see `reason`).
     pub used: bool,
+    /// Its spot or range entered the refinement.
     pub laser_used: bool,
     /// The spot pixel entered the refinement.
     #[serde(default)]
@@ -179,13 +228,20 @@ pub struct ViewResult {
     /// The range entered the refinement.
     #[serde(default)]
     pub range_used: bool,
+    /// Why the view (or its laser datum) was not used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
+    /// Corners detected in the view.
     pub n_corners: usize,
+    /// RMS corner reprojection error of the view (px); `None` when not used.
     pub corner_rms_px: Option<f64>,
+    /// Distance of the predicted to the detected spot pixel (px).
     pub spot_residual_px: Option<f64>,
+    /// Measured minus predicted range (mm).
     pub range_residual_mm: Option<f64>,
+    /// The measured range (mm).
     pub range_mm: Option<f64>,
+    /// Board-to-camera pose `(R_i, t_i)` of the view (eq. 27, refined).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pose: Option<PoseRecord>,
     /// The outlier test of the spot (standardized residual, statistic, critical value).
@@ -388,5 +444,159 @@ mod tests {
         assert_eq!(back["covariance"], old["covariance"]);
         // a scanner's fields are not a 1-D result's
         assert!(back.get("camera_only").is_none());
+    }
+}
+
+// --- Range-model selection (paper eq. 33's range term through `measured = s * true + b`) ---
+// The result of [`crate::validate::select_range_model`] (1-D beam) and of
+// [`crate::lrf::select_range_model_scans`] (2-D / 3-D scanners): here, below both.
+
+/// One fitted range model.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RangeModelFit {
+    /// The range model fitted.
+    pub model: RangeModel,
+    /// Range terms estimated (0-2).
+    pub terms: usize,
+    /// False for an offset on a 1-D beam (see the module doc): reported, never chosen.
+    pub identifiable: bool,
+    /// `1/2 sum (r / sigma)^2` with the common weights.
+    pub cost: f64,
+    /// Akaike information criterion, `2 cost + 2 k`.
+    pub aic: f64,
+    /// Bayesian information criterion, `2 cost + k ln n` (`n`: the range readings).
+    pub bic: f64,
+    /// Estimated range scale.
+    pub range_scale: f64,
+    /// Its formal std.
+    pub range_scale_std: f64,
+    /// Estimated range offset (mm).
+    pub range_offset_mm: f64,
+    /// Its formal std (mm).
+    pub range_offset_std_mm: f64,
+    /// Beam origin (mm, camera frame).
+    pub origin_mm: [f64; 3],
+    /// RMS of the range residuals (mm).
+    pub range_rms_mm: Option<f64>,
+    /// Why the fit is special (not identifiable, failed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
+}
+
+/// A likelihood-ratio test of one term.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LrTest {
+    /// The term tested (`offset`, `scale`).
+    pub term: String,
+    /// The model without the term.
+    pub restricted: RangeModel,
+    /// The model with it.
+    pub full: RangeModel,
+    /// `2 (cost_restricted - cost_full)`.
+    pub statistic: f64,
+    /// Degrees of freedom of the test (terms added).
+    pub dof: usize,
+    /// `P(chi2(dof) > statistic)`.
+    pub p_value: f64,
+}
+
+/// Result of the selection.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RangeModelSelection {
+    /// The model chosen.
+    pub chosen: RangeModel,
+    /// The criterion it was chosen by (`BIC`).
+    pub criterion: String,
+    /// Every model fitted.
+    pub fits: Vec<RangeModelFit>,
+    /// Likelihood-ratio tests of each term.
+    pub tests: Vec<LrTest>,
+    /// Noise levels of the common weights: range sigma estimated from the largest model's range
+    /// residuals, corner and spot sigma as that fit estimated them.
+    pub sigma_range_mm: f64,
+    /// Corner noise of the common weights (px).
+    pub sigma_corner_px: f64,
+    /// Spot noise of the common weights (px).
+    pub sigma_spot_px: f64,
+    /// Residuals counted.
+    pub n_residuals: usize,
+    /// Range readings used: the `n` of BIC's `k ln n` penalty (only the ranges inform the range
+    /// terms).
+    pub n_ranges: usize,
+    /// What the selection noticed (a model not fitted, a term not identifiable).
+    pub notes: Vec<String>,
+}
+
+/// Spelling of a range model in tables (`none`, `offset`, `scale`, `offset+scale`).
+pub fn model_name(m: RangeModel) -> &'static str {
+    match m {
+        RangeModel::None => "none",
+        RangeModel::Offset => "offset",
+        RangeModel::Scale => "scale",
+        RangeModel::OffsetScale => "offset+scale",
+    }
+}
+
+impl RangeModelSelection {
+    /// The fit of `model`, when it was fitted.
+    pub fn fit(&self, model: RangeModel) -> Option<&RangeModelFit> {
+        self.fits.iter().find(|f| f.model == model)
+    }
+
+    /// One line for the calibration's warnings / summary.
+    pub fn verdict(&self) -> String {
+        let tests = self
+            .tests
+            .iter()
+            .map(|t| format!("{} LR {:.1} (p {:.2e})", t.term, t.statistic, t.p_value))
+            .collect::<Vec<_>>()
+            .join(", ");
+        format!(
+            "range model auto: {} chosen by {} (range sigma {:.2} mm); {tests}",
+            model_name(self.chosen),
+            self.criterion,
+            self.sigma_range_mm
+        )
+    }
+
+    /// Plain-text table of the fits and tests.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "range model selection (common weights: corner {:.3} px, spot {:.3} px, range {:.2} mm; {} residuals, {} ranges)\n{:<13} {:>5} {:>12} {:>10} {:>10} {:>18} {:>18} {:>10}\n",
+            self.sigma_corner_px, self.sigma_spot_px, self.sigma_range_mm, self.n_residuals, self.n_ranges,
+            "model", "terms", "cost", "AIC", "BIC", "scale", "offset mm", "range rms"
+        );
+        for f in &self.fits {
+            s.push_str(&format!(
+                "{:<13} {:>5} {:>12.2} {:>10.2} {:>10.2} {:>9.5}+-{:<7.5} {:>9.2}+-{:<7.2} {:>10.2}{}{}\n",
+                model_name(f.model),
+                f.terms,
+                f.cost,
+                f.aic,
+                f.bic,
+                f.range_scale,
+                f.range_scale_std,
+                f.range_offset_mm,
+                f.range_offset_std_mm,
+                f.range_rms_mm.unwrap_or(f64::NAN),
+                if f.model == self.chosen { "  <- chosen" } else { "" },
+                if f.identifiable { "" } else { "  (not identifiable)" }
+            ));
+        }
+        for t in &self.tests {
+            s.push_str(&format!(
+                "LR test {:<20} ({} vs {}): 2 dcost = {:.2}, dof {}, p = {:.3e}\n",
+                t.term,
+                model_name(t.restricted),
+                model_name(t.full),
+                t.statistic,
+                t.dof,
+                t.p_value
+            ));
+        }
+        for n in &self.notes {
+            s.push_str(&format!("note: {n}\n"));
+        }
+        s
     }
 }
