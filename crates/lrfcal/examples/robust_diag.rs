@@ -127,7 +127,12 @@ fn main() {
             let seed = lrfcal::study::trial_seed(1, rig as usize, t);
             if let Some(set) = lrfcal::study::robust::planted_set(&cfg, seed) {
                 if let Ok(c) = lrfcal::calibrate(&set.obs, &options) {
-                    fell += usize::from(c.warnings.iter().any(|w| w.message.contains("Fell back")));
+                    if let Some(w) = c.warnings.iter().find(|w| w.message.contains("Fell back")) {
+                        if fell < 3 {
+                            println!("trial {t}: {}", w.message);
+                        }
+                        fell += 1;
+                    }
                 }
             }
         }
