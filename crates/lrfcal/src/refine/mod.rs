@@ -9,7 +9,4 @@ pub mod influence;
 pub mod joint;
 pub mod lm;
 pub mod model;
-// Issue 20: refine/robust.rs is documented by its owner (the robust-estimation work); its six
-// undocumented public fields are allowed here until then.
-#[allow(missing_docs)]
 pub mod robust;
