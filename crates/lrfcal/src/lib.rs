@@ -25,7 +25,6 @@ pub mod camera;
 pub use calib::checks;
 pub mod cputime;
 #[cfg(feature = "detect")]
-#[allow(missing_docs)]
 pub mod detect;
 pub mod error;
 pub mod export;

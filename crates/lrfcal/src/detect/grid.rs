@@ -17,15 +17,20 @@ use crate::obs::Board;
 /// One labelled corner of a detected grid: integer labels `(u, v)` and pixel position.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridCorner {
+    /// Column label (relative to the grid found, any origin).
     pub u: i32,
+    /// Row label.
     pub v: i32,
+    /// Pixel column (px, (0, 0) the centre of the top-left pixel).
     pub x: f64,
+    /// Pixel row (px).
     pub y: f64,
 }
 
 /// A corner-grid detector: labelled corners on an 8-bit gray image (labels relative, any origin
 /// and orientation; the caller applies the board convention).
 pub trait Detector: Send + Sync {
+    /// Short name of the detector, for messages and timings.
     fn name(&self) -> &'static str;
     /// The largest labelled grid found in `gray` (`w x h`, row-major), possibly empty.
     fn grid(&self, gray: &[u8], w: usize, h: usize) -> Vec<GridCorner>;
@@ -92,14 +97,19 @@ pub enum GridMatch {
     /// Row-major board-order pixels, and whether the 180-degree ambiguity was decided by the
     /// corner-square colour (`true`) or by the image direction (`false`).
     Full {
+        /// Pixel positions in board order (row-major, `cols x rows`).
         corners: Vec<[f64; 2]>,
+        /// Whether the corner-square colour decided the 180-degree ambiguity.
         by_colour: bool,
     },
     /// A grid of `(nu, nv)` corners was seen, not matching the board (or incomplete).
     Mismatch {
+        /// Grid size seen: `(columns, rows)` of inner corners.
         seen: (usize, usize),
+        /// Corners in the grid seen.
         count: usize,
     },
+    /// No grid at all.
     None,
 }
 

@@ -6,7 +6,9 @@
 /// one byte a pixel, no weights); pixel (0, 0) is the centre of the top-left pixel.
 #[derive(Clone, Copy, Debug)]
 pub struct Plane<'a> {
+    /// Width (px).
     pub w: usize,
+    /// Height (px).
     pub h: usize,
     rgb: &'a [u8],
     wts: [f32; 3],
@@ -16,6 +18,7 @@ pub struct Plane<'a> {
 
 impl<'a> Plane<'a> {
     #[inline]
+    /// Gray value at pixel `(x, y)` (the weighted channel mix for RGB; no bounds check beyond the slice's).
     pub fn at(&self, x: usize, y: usize) -> f32 {
         if self.step == 1 {
             return self.rgb[y * self.w + x] as f32;

@@ -70,27 +70,48 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum DetectError {
     #[error("no checkerboard found")]
+    /// No grid of corners was found in the image.
     NotFound,
     #[error("found a {seen_cols}x{seen_rows} inner-corner grid ({count} corners) but the board is {cols}x{rows}: {hint}")]
+    /// A complete grid was found but of another size than the board's.
     WrongSize {
+        /// Inner-corner columns of the grid seen.
         seen_cols: usize,
+        /// Inner-corner rows of the grid seen.
         seen_rows: usize,
+        /// Corners in the grid seen.
         count: usize,
+        /// Inner-corner columns of the board (board.toml).
         cols: usize,
+        /// Inner-corner rows of the board.
         rows: usize,
+        /// What to check (e.g. the board size counted in squares, not inner corners).
         hint: String,
     },
     #[error("only an incomplete grid was found ({count} corners within {seen_cols}x{seen_rows}; the board has {cols}x{rows}): occlusion, glare, or a board too small/far in the image?")]
+    /// Only part of the board's grid was found.
     Incomplete {
+        /// Inner-corner columns spanned by the corners found.
         seen_cols: usize,
+        /// Inner-corner rows spanned by the corners found.
         seen_rows: usize,
+        /// Corners found.
         count: usize,
+        /// Inner-corner columns of the board.
         cols: usize,
+        /// Inner-corner rows of the board.
         rows: usize,
     },
     #[error("image is too small ({w}x{h})")]
-    TooSmall { w: u32, h: u32 },
+    /// The image is too small to hold a board the detector can find.
+    TooSmall {
+        /// Width (px).
+        w: u32,
+        /// Height (px).
+        h: u32,
+    },
     #[error(transparent)]
+    /// The image could not be read or decoded.
     Io(#[from] IoError),
 }
 
@@ -139,6 +160,7 @@ pub enum SpotColor {
 /// How the spot is searched and when it is reported.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpotParams {
+    /// Laser colour: which channels the spot is searched in (`--spot-color`).
     pub color: SpotColor,
     /// False-alarm rate per image of [`LaserMode::Auto`]: a spot is only reported when its
     /// test statistic against "no spot" passes [`spot::threshold`] at this rate.
@@ -161,6 +183,7 @@ impl Default for SpotParams {
 /// Detection options.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DetectOptions {
+    /// Whether to look for a laser spot (visible, invisible, auto).
     pub laser: LaserMode,
     /// Spot colour and false-alarm rate.
     pub spot: SpotParams,
@@ -193,6 +216,7 @@ pub use crate::error::{Warning, WarningKind};
 pub struct ImageDetection {
     /// Row-major board order, all `Some` (a grid is only accepted complete).
     pub corners: Vec<Option<[f64; 2]>>,
+    /// The laser spot, when one was searched for and passed the test.
     pub spot: Option<Spot>,
     /// Corners the sub-pixel fit could not refine (board order indices). They stand at the
     /// coarse detector's position in `corners`; [`DetectOptions::keep_unrefined`] decides

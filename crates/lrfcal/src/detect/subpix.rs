@@ -21,13 +21,16 @@ const NP: usize = 12;
 /// multiplied by `1 + b g(p)` with `b` free.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpotShape {
+    /// Spot centre (px).
     pub center: [f64; 2],
+    /// Inverse shape matrix `Q` as `[q_xx, q_xy, q_yy]` (px^-2).
     pub q: [f64; 3],
 }
 
 /// A refined corner.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Refined {
+    /// Refined corner position (px).
     pub pos: [f64; 2],
     /// RMS of the fit residual (gray levels).
     pub rms: f64,
