@@ -58,13 +58,15 @@ fn main() {
     let rigs = [Rig::table2(), Rig::table2_1280()];
     let mut rng = Pcg64::seed_from_u64(seed);
     println!(
-        "{:<14} {:>5} {:>5} {:>8} {:>6} {:>8} {:>8} {:>6} {:>9} {:>7}",
+        "{:<14} {:>5} {:>5} {:>8} {:>6} {:>8} {:>8} {:>6} {:>8} {:>6} {:>9} {:>7}",
         "condition",
         "n",
         "elig",
         "missed%",
         "wrong",
         "RMS px",
+        "CRB0 px",
+        "ratio0",
         "CRB px",
         "ratio",
         "max err",
@@ -89,6 +91,9 @@ fn main() {
         ] {
             let (mut se, mut crb2, mut found, mut elig, mut missed, mut wrong, mut maxe) =
                 (0.0, 0.0, 0usize, 0usize, 0usize, 0usize, 0.0f64);
+            // the bound of the fit's own model: its centre covariance at the fitted parameters
+            // with the sensor's noise in place of the residual estimate
+            let mut fit_crb2 = 0.0;
             // largest ratio of the fitted board sigma (blur out) to the true one
             let mut max_mm = 0.0f64;
             for _ in 0..n {
@@ -214,6 +219,8 @@ fn main() {
                         } else {
                             se += e * e;
                             crb2 += bound * bound;
+                            let tr = s.cov.map_or(f64::NAN, |c| c[0][0] + c[1][1]);
+                            fit_crb2 += tr * sn2 / (s.noise * s.noise);
                             found += 1;
                             maxe = maxe.max(e);
                             max_mm = max_mm.max(s.sigma_mm / o.spot_sigma_mm);
@@ -223,8 +230,9 @@ fn main() {
             }
             let rms = (se / found.max(1) as f64).sqrt();
             let crb = (crb2 / found.max(1) as f64).sqrt();
+            let fit_crb = (fit_crb2 / found.max(1) as f64).sqrt();
             println!(
-                "{:<14} {:>5} {:>5} {:>8.1} {:>6} {:>8.3} {:>8.3} {:>6.2} {:>9.3} {:>7.2}",
+                "{:<14} {:>5} {:>5} {:>8.1} {:>6} {:>8.3} {:>8.3} {:>6.2} {:>8.3} {:>6.2} {:>9.3} {:>7.2}",
                 format!("{colour:?}/{place:?}"),
                 n,
                 elig,
@@ -233,6 +241,8 @@ fn main() {
                 rms,
                 crb,
                 rms / crb,
+                fit_crb,
+                rms / fit_crb,
                 maxe,
                 max_mm
             );

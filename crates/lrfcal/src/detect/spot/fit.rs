@@ -212,11 +212,13 @@ pub fn fit(
             let kl = (0..joint.len().min(3)).find(|&k| same(k));
             match (ffj, ffm) {
                 (Some(ff), m) => {
-                    // where light scales with the printed albedo the multiplicative model
-                    // locates the spot better: its location is kept when its residual in the
-                    // laser's channel is the lower (the colour stays the joint fit's)
+                    // where light scales with the printed albedo (the joint fit kept kappa 1)
+                    // the multiplicative model locates the spot better: its location is kept
+                    // when its residual in the laser's channel is the lower (the colour stays
+                    // the joint fit's); on light added to the albedo it biased spots on edges
+                    // towards the white square (red/edge RMS 0.256 px, 0.124 px without it)
                     let (pf, cov) = match (&m, kl) {
-                        (Some(m), Some(k)) if m.rss <= ff.rss_ch[k] => (m.p, m.cov),
+                        (Some(m), Some(k)) if ff.scales && m.rss <= ff.rss_ch[k] => (m.p, m.cov),
                         _ => (ff.p, ff.cov),
                     };
                     p = pf;

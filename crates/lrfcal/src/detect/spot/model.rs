@@ -491,6 +491,7 @@ pub(super) fn fit_full(
         colour_sd,
         rss_ch: ev.rss_ch,
         sigma_sq,
+        scales: p[IK] > 0.5,
     })
 }
 
@@ -514,4 +515,6 @@ pub(super) struct FullFit {
     pub(super) rss_ch: [f64; NC],
     /// Geometric-mean sigma of the spot on the board without the blur (squares; NaN unknown).
     pub(super) sigma_sq: f64,
+    /// The kept albedo mix is "scales" (kappa 1), not "adds" (kappa 0).
+    pub(super) scales: bool,
 }
