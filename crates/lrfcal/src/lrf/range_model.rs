@@ -25,13 +25,14 @@
 use super::problem::{Config, ScanProblem, State, I_RB, I_RS, NG};
 use super::{calibrate_scans, cam_slots, clean_scans, scan_fixed, LrfCalibration};
 use super::{LrfKind, LrfOptions};
-use crate::calib::{CenterMode, RangeModel, Warning};
+use crate::calib::{
+    model_name, CenterMode, RangeModel, RangeModelFit, RangeModelSelection, Warning,
+};
 use crate::error::{Error, Result, WarningKind};
 use crate::geometry::Pose;
 use crate::obs::Observations;
 use crate::refine::lm::{covariance, minimize, Normal, Problem};
 use crate::refine::robust::f_sf;
-use crate::validate::range_model::{RangeModelFit, RangeModelSelection};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use rayon::prelude::*;
 
@@ -57,7 +58,7 @@ fn with_model(opts: &LrfOptions, m: RangeModel) -> LrfOptions {
     }
 }
 
-/// Fit the four range models to the scans and choose by the view tests of [`view_tests`]. Errors: no laser calibrated.
+/// Fit the four range models to the scans and choose by the view tests of `view_tests`. Errors: no laser calibrated.
 pub fn select_range_model_scans(
     obs_in: &Observations,
     opts: &LrfOptions,
@@ -103,21 +104,20 @@ fn select_with_full(
     let scale = crate::refine::camera_block::half_diagonal([w, h]);
     let ext = full.extrinsic();
     let pose = |i: usize| full.views[i].pose.as_ref().map(Pose::from);
-    let s_full = State {
-        cam: cam_slots(&full.camera, scale),
-        er: ext.r,
-        et: ext.t,
-        rot: (0..n)
-            .map(|i| pose(i).map_or_else(Matrix3::identity, |p| p.r))
-            .collect(),
-        trans: (0..n)
-            .map(|i| pose(i).map_or_else(Vector3::zeros, |p| p.t))
-            .collect(),
-        range: [
+    let s_full = State::of_parts(
+        &cam_slots(&full.camera, scale),
+        &ext,
+        [
             full.laser.base.range_scale - 1.0,
             full.laser.base.range_offset_mm,
         ],
-    };
+        (0..n)
+            .map(|i| pose(i).map_or_else(Matrix3::identity, |p| p.r))
+            .collect(),
+        (0..n)
+            .map(|i| pose(i).map_or_else(Vector3::zeros, |p| p.t))
+            .collect(),
+    );
     let (sc, ss) = (full.metrics.sigma_corner_px, full.metrics.sigma_scan_mm);
     let n_res: usize = (0..n)
         .map(|i| {
@@ -147,10 +147,10 @@ fn select_with_full(
         let p = ScanProblem::new(&obs, cfg, use_corners.clone(), pts.clone());
         let mut s0 = s_full.clone();
         if fixed[I_RS] {
-            s0.range[0] = 0.0;
+            s0.g[I_RS] = 0.0;
         }
         if fixed[I_RB] {
-            s0.range[1] = 0.0;
+            s0.g[I_RB] = 0.0;
         }
         let (s, _) = minimize(&p, s0, opts.camera.max_iter.max(50));
         let mut ne = Normal::zeros(NG, n);
@@ -176,11 +176,11 @@ fn select_with_full(
             cost,
             aic: 2.0 * cost + 2.0 * k as f64,
             bic: 2.0 * cost + k as f64 * (n_pts as f64).ln(),
-            range_scale: 1.0 + s.range[0],
+            range_scale: 1.0 + s.g[I_RS],
             range_scale_std: if scl { sd(I_RS) } else { 0.0 },
-            range_offset_mm: s.range[1],
+            range_offset_mm: s.g[I_RB],
             range_offset_std_mm: if off { sd(I_RB) } else { 0.0 },
-            origin_mm: [s.et.x, s.et.y, s.et.z],
+            origin_mm: s.et().into(),
             range_rms_mm: Some(rms),
             note: None,
         });
@@ -203,7 +203,7 @@ fn select_with_full(
         .par_iter()
         .filter_map(|&v| {
             let keep: Vec<usize> = (0..n).filter(|&j| j != v).collect();
-            let sub = crate::validate::subset(&obs, &keep);
+            let sub = crate::obs::subset(&obs, &keep);
             let cfg = Config {
                 kind: full.camera.model,
                 tied: opts.camera.model.center == CenterMode::Tied,
@@ -225,7 +225,7 @@ fn select_with_full(
                 ..s_full.clone()
             };
             let (s, _) = minimize(&p, s0, opts.camera.max_iter.max(50));
-            let th = Vector2::new(s.range[0], s.range[1]);
+            let th = Vector2::new(s.g[I_RS], s.g[I_RB]);
             th.iter().all(|x| x.is_finite()).then_some(th)
         })
         .collect();
@@ -332,7 +332,7 @@ fn view_tests(theta: Vector2<f64>, jack: &[Vector2<f64>]) -> (Vec<String>, Range
         if p_joint >= ALPHA {
             format!("no evidence at {ALPHA} for a range error, none chosen")
         } else {
-            format!("evidence at {ALPHA}; chosen {}", crate::validate::model_name(chosen))
+            format!("evidence at {ALPHA}; chosen {}", model_name(chosen))
         }
     );
     (tests, chosen, note)
@@ -357,11 +357,11 @@ pub fn calibrate_scans_with_range_selection(
 }
 
 /// One line for the calibration's warnings: the model chosen, by which test, and the range terms
-/// with their view-level std (the first note of [`view_tests`]).
+/// with their view-level std (the first note of `view_tests`).
 pub fn verdict(sel: &RangeModelSelection) -> String {
     format!(
         "range model auto: {} chosen by {}; {}",
-        crate::validate::model_name(sel.chosen),
+        model_name(sel.chosen),
         sel.criterion,
         sel.notes.first().map_or("", String::as_str)
     )
