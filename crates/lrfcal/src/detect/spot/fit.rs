@@ -75,7 +75,6 @@ pub fn fit(
     let mut sigma_mm = f64::NAN;
     // the edge-free fit's board sigma (mm) on the wider window (NaN: not tried)
     let mut broad_mm = f64::NAN;
-    let mut dbg: (Option<f64>, Option<(f64, f64, bool, f64)>) = (None, None);
     // one pass away from the edges for the size (a second one changed nothing measurable once
     // the full model follows)
     let ok = {
@@ -193,13 +192,7 @@ pub fn fit(
                 .or(edge_free.map(|f| f.1))
                 .unwrap_or(0.0)
                 .max(0.0);
-            let ffj0 = fit_full(joint, &grid, c, rw, &p, sig, edge_w);
-            dbg = (
-                ffm.as_ref().map(|m| m.t),
-                ffj0.as_ref()
-                    .map(|f| (f.t, f.t_local, gate(&f.p), f.sigma_sq * board.square_mm)),
-            );
-            let ffj = ffj0.filter(|f| gate(&f.p));
+            let ffj = fit_full(joint, &grid, c, rw, &p, sig, edge_w).filter(|f| gate(&f.p));
             lap(&mut clock, 2);
             // the joint fit's channel that is the searched one (`None`: the searched channel
             // is a mix, e.g. luminance for an infrared laser on a colour image)
@@ -216,13 +209,15 @@ pub fn fit(
             let kl = (0..joint.len().min(3)).find(|&k| same(k));
             match (ffj, ffm) {
                 (Some(ff), m) => {
-                    // where light scales with the printed albedo (the joint fit kept kappa 1)
-                    // the multiplicative model locates the spot better: its location is kept
-                    // when its residual in the laser's channel is the lower (the colour stays
-                    // the joint fit's); on light added to the albedo it biased spots on edges
-                    // towards the white square (red/edge RMS 0.256 px, 0.124 px without it)
+                    // where light scales with the printed albedo the multiplicative model
+                    // locates the spot better: its location is kept when its residual in the
+                    // laser's channel is the lower (the colour stays the joint fit's). Keeping
+                    // it only where the joint fit keeps kappa 1 took spot_variation's red/edge
+                    // RMS from 0.256 to 0.124 px but detect_accuracy's
+                    // spot_rms_over_noise_draws from 0.137 to 0.400 px (the joint fit keeps
+                    // kappa 0 on 93 of 261 of those multiplicative spots): not done
                     let (pf, cov) = match (&m, kl) {
-                        (Some(m), Some(k)) if ff.scales && m.rss <= ff.rss_ch[k] => (m.p, m.cov),
+                        (Some(m), Some(k)) if m.rss <= ff.rss_ch[k] => (m.p, m.cov),
                         _ => (ff.p, ff.cov),
                     };
                     p = pf;
@@ -268,9 +263,6 @@ pub fn fit(
         return None;
     }
     lap(&mut clock, 3);
-    if std::env::var("SPOT_DEBUG").is_ok() {
-        eprintln!("    DBG fit: dbg={dbg:?} broad_mm={broad_mm:.2} sigma_mm={sigma_mm:.2} edge_free_t={:?} summed={} snr={:.1}", edge_free.map(|f| f.1), cand.summed, cand.snr);
-    }
     let snr = cand.snr;
     let confidence = (1.0 - (-(snr / 10.0).powi(2)).exp()).clamp(0.0, 1.0);
     Some(Spot {

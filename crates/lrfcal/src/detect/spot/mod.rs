@@ -35,6 +35,9 @@
 //!
 //! Measured numbers (renders, the real spot-free photos, CPU): docs/spot.md.
 
+// Every public item documented (issue 20; `detect` as a whole is not yet).
+#![warn(missing_docs)]
+
 mod coords;
 mod decide;
 mod fit;

@@ -187,7 +187,14 @@ impl Model<'_> {
                         );
                     }
                 }
-                add_row(&mut jtj, &mut jtr, &ji[..n], &jv[..n], res * q.wt, wt * q.wt);
+                add_row(
+                    &mut jtj,
+                    &mut jtr,
+                    &ji[..n],
+                    &jv[..n],
+                    res * q.wt,
+                    wt * q.wt,
+                );
             }
         }
         // priors on the line offsets (refined corners: ~0.05 px) and sagittas (lens bending of
@@ -213,7 +220,6 @@ impl Model<'_> {
 
     /// Levenberg-Marquardt from `p` with the `fixed` parameters held; the final evaluation.
     fn solve(&self, p: &mut Par, fixed: &[bool; NF]) -> Eval {
-        NEVAL.with(|c| c.set(1));
         let mut ev = self.eval(p, true);
         let mut lambda = 1e-3;
         for _ in 0..20 {
@@ -243,7 +249,6 @@ impl Model<'_> {
                     lambda *= 10.0;
                     continue;
                 }
-                NEVAL.with(|c| c.set(c.get() + 1));
                 let e1 = self.eval(&np, true);
                 if e1.cost.is_finite() && e1.cost <= ev.cost {
                     // board units: 3e-4 squares is < 0.02 px on 50 px squares; with the spot
@@ -263,13 +268,9 @@ impl Model<'_> {
                 break;
             }
         }
-        if std::env::var("SPOT_DEBUG").is_ok() {
-            eprintln!("    DBG solve: {} evals, {} px, fixed0 {}", NEVAL.with(|c| c.get()), self.pts.len(), fixed[0]);
-        }
         ev
     }
 }
-thread_local! { static NEVAL: std::cell::Cell<usize> = const { std::cell::Cell::new(0) }; }
 
 /// Full spot model, maximum likelihood under constant Gaussian sensor noise with the clipped
 /// pixels censored (a pixel at 255 only says "at least 254.5": its term is `-2 sigma^2 ln
@@ -491,7 +492,6 @@ pub(super) fn fit_full(
         colour_sd,
         rss_ch: ev.rss_ch,
         sigma_sq,
-        scales: p[IK] > 0.5,
     })
 }
 
@@ -515,6 +515,4 @@ pub(super) struct FullFit {
     pub(super) rss_ch: [f64; NC],
     /// Geometric-mean sigma of the spot on the board without the blur (squares; NaN unknown).
     pub(super) sigma_sq: f64,
-    /// The kept albedo mix is "scales" (kappa 1), not "adds" (kappa 0).
-    pub(super) scales: bool,
 }

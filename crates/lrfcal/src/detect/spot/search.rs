@@ -268,13 +268,6 @@ fn search_by(
         }
     }
     let snr = ((best - med) / mad) as f64;
-    if std::env::var("SPOT_DEBUG").is_ok() {
-        eprintln!(
-            "    DBG search: snr={snr:.1} at ({}, {}) mad={mad:.2}",
-            xa + 2 * (bi % bw),
-            ya + 2 * (bi / bw)
-        );
-    }
     if snr < 5.0 {
         return None;
     }
