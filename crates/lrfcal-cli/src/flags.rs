@@ -68,6 +68,11 @@ pub struct CalibFlags {
     /// variance components; 1 mm is the prior when the ranges are too few to estimate it).
     #[arg(allow_negative_numbers = true, long)]
     pub range_sigma: Option<f64>,
+    /// Make `--range-sigma` a prior worth N residuals instead of a fixed value: the range noise
+    /// is then estimated from the data pooled with it, `(sum e^2 + N s0^2) / (r + N)`; the result
+    /// file says "estimated with prior".
+    #[arg(allow_negative_numbers = true, long, value_name = "N")]
+    pub range_sigma_dof: Option<f64>,
     /// False-alarm rate per datum of the spot / range outlier test.
     #[arg(allow_negative_numbers = true, long, default_value_t = 0.001)]
     pub outlier_alpha: f64,
@@ -110,6 +115,7 @@ impl CalibFlags {
             skew: self.skew,
             one_coeff: self.one_coeff,
             range_sigma: self.range_sigma,
+            range_sigma_dof: self.range_sigma_dof,
             outlier_alpha: self.outlier_alpha,
             camera_only: self.camera_only,
             allow_degenerate: self.allow_degenerate,

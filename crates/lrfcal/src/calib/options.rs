@@ -185,6 +185,9 @@ pub struct RunSettings {
     pub one_coeff: bool,
     /// Imposed range noise (mm); `None`: estimated.
     pub range_sigma: Option<f64>,
+    /// With `range_sigma`: not imposed but a prior worth this many residuals, pooled with the
+    /// data's variance-component estimate ([`Options::range_sigma_prior_dof`]).
+    pub range_sigma_dof: Option<f64>,
     /// False-alarm rate of the outlier test.
     pub outlier_alpha: f64,
     /// Calibrate the camera alone.
@@ -246,6 +249,22 @@ impl RunSettings {
                 return err("range_sigma", rs, "must be a positive number of mm");
             }
         }
+        if let Some(nu) = self.range_sigma_dof {
+            if self.range_sigma.is_none() {
+                return err(
+                    "range_sigma_dof",
+                    nu,
+                    "needs the range sigma it is a prior on",
+                );
+            }
+            if !(nu.is_finite() && nu > 0.0) {
+                return err(
+                    "range_sigma_dof",
+                    nu,
+                    "must be a positive number of residuals",
+                );
+            }
+        }
         if !(self.outlier_alpha > 0.0 && self.outlier_alpha < 0.5) {
             return err("outlier_alpha", self.outlier_alpha, "must be in (0, 0.5)");
         }
@@ -267,7 +286,8 @@ impl RunSettings {
             cost: self.cost,
             gamma: self.gamma,
             sigma_range_mm: self.range_sigma.unwrap_or(1.0),
-            estimate_range_noise: self.range_sigma.is_none(),
+            estimate_range_noise: self.range_sigma.is_none() || self.range_sigma_dof.is_some(),
+            range_sigma_prior_dof: self.range_sigma_dof.unwrap_or(0.0),
             outlier_alpha: self.outlier_alpha,
             range_model_auto: self.range_model_auto,
             camera_only: self.camera_only,
@@ -313,6 +333,7 @@ mod settings_checks {
             skew: false,
             one_coeff: false,
             range_sigma: None,
+            range_sigma_dof: None,
             outlier_alpha: 1e-3,
             camera_only: false,
             allow_degenerate: false,
@@ -343,6 +364,30 @@ mod settings_checks {
         .options()
         .expect_err("zero huber");
         assert_eq!(e.setting, "huber");
+        // a prior needs its value, and then the noise is estimated, pooled with it
+        let e = RunSettings {
+            range_sigma_dof: Some(10.0),
+            ..ok
+        }
+        .options()
+        .expect_err("dof without a value");
+        assert_eq!(e.setting, "range_sigma_dof");
+        let o = RunSettings {
+            range_sigma: Some(15.0),
+            range_sigma_dof: Some(10.0),
+            ..ok
+        }
+        .options()
+        .expect("a range noise prior");
+        assert!(o.estimate_range_noise);
+        assert_eq!((o.sigma_range_mm, o.range_sigma_prior_dof), (15.0, 10.0));
+        let o = RunSettings {
+            range_sigma: Some(15.0),
+            ..ok
+        }
+        .options()
+        .expect("an imposed range noise");
+        assert!(!o.estimate_range_noise && o.range_sigma_prior_dof == 0.0);
     }
 }
 
