@@ -1,27 +1,21 @@
 //! One simulated set of a `study robust` rig calibrated with `--allow-degenerate`: the noise
 //! levels, the warnings and the covariance diagonal (why a trial ends "not determined").
 //! `cargo run --release -p lrfcal --example robust_nan -- altimeter 7 [plant]`
-use lrfcal::study::robust::{planted_set, RobustConfig};
+use lrfcal::study::robust::planted_set;
 
 #[path = "common/robust_rig.rs"]
 mod robust_rig;
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let rig = robust_rig::rig_arg(&a);
-    let trial: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
-    let cfg = RobustConfig {
-        rig,
-        trials: 1,
-        views: 12,
-        seed: 1,
-        plant: a.get(3).is_some(),
-        options: lrfcal::Options {
+    let (cfg, trial) = robust_rig::one_trial(
+        &a,
+        lrfcal::Options {
             allow_degenerate: true,
             ..Default::default()
         },
-    };
-    let seed = lrfcal::study::trial_seed(cfg.seed, rig as usize, trial);
+    );
+    let seed = lrfcal::study::trial_seed(cfg.seed, cfg.rig as usize, trial);
     let Some(set) = planted_set(&cfg, seed) else {
         println!("simulation failed");
         return;

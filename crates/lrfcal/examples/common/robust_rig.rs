@@ -11,3 +11,22 @@ pub fn rig_arg(args: &[String]) -> RobustRig {
         std::process::exit(2);
     })
 }
+
+/// One trial of the rig named by `args[1]`: its number (`args[2]`, default 0) and a one-trial
+/// study configuration (12 views, seed 1, planted when `args[3]` is given) with `options`.
+#[allow(dead_code)] // used by robust_nan and robust_one, not by every example including this file
+pub fn one_trial(
+    args: &[String],
+    options: lrfcal::Options,
+) -> (lrfcal::study::robust::RobustConfig, usize) {
+    let trial = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
+    let cfg = lrfcal::study::robust::RobustConfig {
+        rig: rig_arg(args),
+        trials: 1,
+        views: 12,
+        seed: 1,
+        plant: args.get(3).is_some(),
+        options,
+    };
+    (cfg, trial)
+}
