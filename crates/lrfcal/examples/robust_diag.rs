@@ -27,27 +27,13 @@ fn main() {
         if env("START").is_some() {
             options.robust_range_start = true;
         }
-        let cfg = lrfcal::study::robust::RobustConfig {
-            rig,
-            trials,
-            views: 12,
-            seed: 1,
-            plant: env("PLANT").is_some(),
-            options,
-        };
+        let cfg = robust_rig::config(rig, trials, env("PLANT").is_some(), options);
         println!("{}", lrfcal::study::robust::run(&cfg).0.table());
         return;
     }
     if a.get(3).is_some_and(|s| s == "one") {
         // one planted set (trial TRIALS): warnings, noise, every range test
-        let cfg = lrfcal::study::robust::RobustConfig {
-            rig,
-            trials: 1,
-            views: 12,
-            seed: 1,
-            plant: true,
-            options: lrfcal::Options::default(),
-        };
+        let cfg = robust_rig::config(rig, 1, true, lrfcal::Options::default());
         let seed = lrfcal::study::trial_seed(1, rig as usize, trials);
         let Some(set) = lrfcal::study::robust::planted_set(&cfg, seed) else {
             return;
@@ -85,14 +71,7 @@ fn main() {
             options.sigma_range_mm = s;
             options.estimate_range_noise = false;
         }
-        let cfg = lrfcal::study::robust::RobustConfig {
-            rig,
-            trials,
-            views: 12,
-            seed: 1,
-            plant: false,
-            options: options.clone(),
-        };
+        let cfg = robust_rig::config(rig, trials, false, options.clone());
         let (sum, recs) = lrfcal::study::robust::run(&cfg);
         println!("{}", sum.table());
         for (g, name) in lrfcal::study::robust::GROUPS.iter().enumerate() {

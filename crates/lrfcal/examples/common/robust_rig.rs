@@ -20,13 +20,23 @@ pub fn one_trial(
     options: lrfcal::Options,
 ) -> (lrfcal::study::robust::RobustConfig, usize) {
     let trial = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
-    let cfg = lrfcal::study::robust::RobustConfig {
-        rig: rig_arg(args),
-        trials: 1,
+    let cfg = config(rig_arg(args), 1, args.get(3).is_some(), options);
+    (cfg, trial)
+}
+
+/// The examples' study configuration: `trials` sets of `rig`, 12 views each, seed 1.
+pub fn config(
+    rig: RobustRig,
+    trials: usize,
+    plant: bool,
+    options: lrfcal::Options,
+) -> lrfcal::study::robust::RobustConfig {
+    lrfcal::study::robust::RobustConfig {
+        rig,
+        trials,
         views: 12,
         seed: 1,
-        plant: args.get(3).is_some(),
+        plant,
         options,
-    };
-    (cfg, trial)
+    }
 }
