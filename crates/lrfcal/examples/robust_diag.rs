@@ -16,7 +16,7 @@ fn main() {
     let (r, noise, invisible, quantum) = rig.setup();
     if a.get(3).is_some_and(|s| s == "study") {
         // the study with RANGE_SIGMA=mm imposed, PLANT=1 planted outliers, KEEP=1 no rejection,
-        // START=1 the robust range start of an invisible beam on (`Options::robust_range_start`)
+        // NOSTART=1 the robust range start of an invisible beam off (`Options::robust_range_start`)
         let env = |k: &str| std::env::var(k).ok();
         let mut options = lrfcal::Options::default();
         if let Some(s) = env("RANGE_SIGMA").and_then(|s| s.parse().ok()) {
@@ -24,11 +24,157 @@ fn main() {
             options.estimate_range_noise = false;
         }
         options.reject_outliers = env("KEEP").is_none();
-        if env("START").is_some() {
-            options.robust_range_start = true;
+        if env("NOSTART").is_some() {
+            options.robust_range_start = false;
         }
         let cfg = robust_rig::config(rig, trials, env("PLANT").is_some(), options);
         println!("{}", lrfcal::study::robust::run(&cfg).0.table());
+        return;
+    }
+    if a.get(3).is_some_and(|s| s == "planeres") {
+        // the board poses of a camera-only calibration against the true beam and range: the
+        // plane residual n.(t - o - r d) that the pose error alone makes, RMS by distance
+        let opts = lrfcal::Options {
+            camera_only: true,
+            ..Default::default()
+        };
+        let cfg = robust_rig::config(rig, 1, false, opts.clone());
+        let mut bins = [(0.0, 0usize); 5];
+        for t in 0..trials {
+            let seed = lrfcal::study::trial_seed(1, rig as usize, t);
+            let Some(set) = lrfcal::study::robust::planted_set(&cfg, seed) else {
+                continue;
+            };
+            let Ok(cal) = lrfcal::calibrate(&set.obs, &opts) else {
+                continue;
+            };
+            let b = &set.truth.beam;
+            let fz =
+                (cal.camera().intrinsics.fu - set.truth.camera.intrinsics.fu) / cal.uncertainty.fx;
+            println!(
+                "trial {t}: fx {:.1} +- {:.1} (truth {:.1}, z {fz:.1})",
+                cal.camera().intrinsics.fu,
+                cal.uncertainty.fx,
+                set.truth.camera.intrinsics.fu
+            );
+            for (i, v) in cal.views.iter().enumerate() {
+                let Some(pose) = &v.pose else { continue };
+                let n = nalgebra::Vector3::new(
+                    pose.rotation[0][2],
+                    pose.rotation[1][2],
+                    pose.rotation[2][2],
+                );
+                let tv = nalgebra::Vector3::from(pose.translation);
+                let r = set.truth.ranges_mm[i];
+                let e = n.dot(&(tv - b.origin - b.direction * r));
+                let tp = &set.truth.poses[i];
+                let nt =
+                    nalgebra::Vector3::new(tp.rotation[0][2], tp.rotation[1][2], tp.rotation[2][2]);
+                let tt = nalgebra::Vector3::from(tp.translation);
+                let et = nt.dot(&(tt - b.origin - b.direction * r));
+                let k = ((r / 1000.0) as usize).min(4);
+                if t < 2 && std::env::var_os("VERBOSE").is_some() {
+                    println!("t {t} v {i} r {r:.0} e {e:.1} e_truth_pose {et:.2} dt {:.1} dn {:.4} fx {:.1} vs {:.1}", (tv - tt).norm(), (n - nt).norm(), cal.camera().intrinsics.fu, set.truth.camera.intrinsics.fu);
+                }
+                bins[k].0 += e * e;
+                bins[k].1 += 1;
+            }
+        }
+        for (k, (ss, c)) in bins.iter().enumerate() {
+            println!(
+                "{k}-{} m: n {c} rms plane residual {:.1} mm",
+                k + 1,
+                (ss / (*c).max(1) as f64).sqrt()
+            );
+        }
+        return;
+    }
+    if a.get(3).is_some_and(|s| s == "gooddrops") {
+        // clean sets: every good range set aside, its stage (warning) and its final test,
+        // with the start on (START=1) and whether the start-off default drops it too
+        // NOSTART=1: the start off (the default is on)
+        let mut on = lrfcal::Options::default();
+        if std::env::var_os("NOSTART").is_some() {
+            on.robust_range_start = false;
+        }
+        let off = lrfcal::Options {
+            robust_range_start: false,
+            ..on.clone()
+        };
+        let cfg = robust_rig::config(rig, 1, false, on.clone());
+        let (mut tot, mut dropped, mut also_off) = (0, 0, 0);
+        let first: usize = a.get(4).and_then(|s| s.parse().ok()).unwrap_or(0);
+        for t in first..trials {
+            let seed = lrfcal::study::trial_seed(1, rig as usize, t);
+            let Some(set) = lrfcal::study::robust::planted_set(&cfg, seed) else {
+                continue;
+            };
+            let Ok(cal) = lrfcal::calibrate(&set.obs, &on) else {
+                continue;
+            };
+            if std::env::var_os("LRFCAL_TRACE_START").is_some() {
+                for (i, v) in set.obs.views.iter().enumerate() {
+                    eprintln!(
+                        "view {i} r {:?} err {:.1}",
+                        v.range_mm,
+                        v.range_mm.unwrap_or(0.0) - set.truth.ranges_mm[i]
+                    );
+                }
+            }
+            let cal_off = lrfcal::calibrate(&set.obs, &off).ok();
+            let rn = |c: &lrfcal::Calibration| {
+                c.metrics
+                    .noise
+                    .as_ref()
+                    .and_then(|n| n.range_mm.as_ref())
+                    .map_or(String::new(), |l| {
+                        format!(
+                            "{:.2} mm ({}, r {:.1}, n {})",
+                            l.value, l.source, l.redundancy, l.n
+                        )
+                    })
+            };
+            if cal
+                .views
+                .iter()
+                .any(|v| v.range_mm.is_some() && !v.range_used)
+            {
+                println!(
+                    "trial {t:3} range noise: start {} | start off {}",
+                    rn(&cal),
+                    cal_off.as_ref().map_or(String::new(), rn)
+                );
+            }
+            for (i, v) in cal.views.iter().enumerate() {
+                let Some(r) = set.obs.views[i].range_mm else {
+                    continue;
+                };
+                tot += 1;
+                if v.range_used {
+                    continue;
+                }
+                dropped += 1;
+                let off_drop = cal_off.as_ref().is_some_and(|c| !c.views[i].range_used);
+                also_off += usize::from(off_drop);
+                let why: Vec<&str> = cal
+                    .warnings
+                    .iter()
+                    .filter(|w| w.view.as_deref() == Some(set.obs.views[i].name.as_str()))
+                    .map(|w| w.message.as_str())
+                    .collect();
+                let err = r - set.truth.ranges_mm[i];
+                let tt = v.range_test.as_ref();
+                println!(
+                    "trial {t:3} view {i:2} r {r:6.0} err {err:6.1} F {:7.2} crit {:6.2} red {:.3} off-dropped {} | {}",
+                    tt.map_or(f64::NAN, |t| t.statistic),
+                    tt.map_or(f64::NAN, |t| t.critical),
+                    tt.map_or(f64::NAN, |t| t.redundancy),
+                    u8::from(off_drop),
+                    why.join(" / ")
+                );
+            }
+        }
+        println!("good ranges {tot}, set aside {dropped} ({:.2} %), of them also with the start off {also_off}", 100.0 * dropped as f64 / tot.max(1) as f64);
         return;
     }
     if a.get(3).is_some_and(|s| s == "one") {

@@ -195,29 +195,11 @@ fn a_spot_with_a_larger_covariance_moves_the_beam_less() {
 /// Two gross ranges among 12 of an invisible beam (the wide rig of `study robust`, trial 9:
 /// -286 mm and +121 mm) masked each other before the robust range start: they inflated the
 /// estimated range noise to 64 mm and both passed. The start (corners-only poses, a trimmed beam)
-/// sets both aside and keeps every good range.
+/// sets both aside and keeps every good range, with the default options (the start is on).
 #[test]
 fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
-    use lrfcal::study::robust::{planted_set, RobustConfig, RobustRig};
-    let Some(rig) = RobustRig::from_name("wide") else {
-        panic!("rig wide");
-    };
-    let cfg = RobustConfig {
-        rig,
-        trials: 1,
-        views: 12,
-        seed: 1,
-        plant: true,
-        options: Options {
-            robust_range_start: true,
-            ..Options::default()
-        },
-    };
-    let seed = lrfcal::study::trial_seed(1, rig as usize, 9);
-    let Some(set) = planted_set(&cfg, seed) else {
-        panic!("planted set");
-    };
-    let cal = match calibrate(&set.obs, &cfg.options) {
+    let set = study_set("wide", 9, true);
+    let cal = match calibrate(&set.obs, &Options::default()) {
         Ok(c) => c,
         Err(e) => panic!("calibrate: {e}"),
     };
@@ -229,6 +211,50 @@ fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
         if set.bad_range[i] {
             assert!(!v.range_used, "planted range of view {i} kept");
         } else if set.obs.views[i].range_mm.is_some() {
+            assert!(v.range_used, "good range of view {i} set aside");
+        }
+    }
+}
+
+/// Trial `trial` of the `study robust` rig `rig` (12 views, seed 1), planted or clean.
+fn study_set(rig: &str, trial: usize, plant: bool) -> lrfcal::study::robust::PlantedSet {
+    use lrfcal::study::robust::{planted_set, RobustConfig, RobustRig};
+    let Some(rig) = RobustRig::from_name(rig) else {
+        panic!("rig {rig}");
+    };
+    let cfg = RobustConfig {
+        rig,
+        trials: 1,
+        views: 12,
+        seed: 1,
+        plant,
+        options: Options::default(),
+    };
+    let seed = lrfcal::study::trial_seed(1, rig as usize, trial);
+    match planted_set(&cfg, seed) {
+        Some(set) => set,
+        None => panic!("simulated set"),
+    }
+}
+
+/// A clean altimeter set (trial 96: 15 mm noise, 1 cm quantisation) on which the robust range
+/// start set aside two good ranges (at 0.97 and 1.81 m; F 24 and 51 against 10.8 in the final
+/// fit) when it took its range-noise estimate, with `inliers - 5` dof, as nearly exact (the
+/// corners' common camera mode explained most of the plane residuals): with the estimate's own
+/// dof (restricted-likelihood information) every good range is kept.
+#[test]
+fn a_clean_altimeter_set_keeps_every_range_with_the_start_on() {
+    assert!(
+        Options::default().robust_range_start,
+        "the start is the default"
+    );
+    let set = study_set("altimeter", 96, false);
+    let cal = match calibrate(&set.obs, &Options::default()) {
+        Ok(c) => c,
+        Err(e) => panic!("calibrate: {e}"),
+    };
+    for (i, v) in cal.views.iter().enumerate() {
+        if set.obs.views[i].range_mm.is_some() {
             assert!(v.range_used, "good range of view {i} set aside");
         }
     }

@@ -121,10 +121,10 @@ pub struct Options {
     pub linear_only: bool,
     /// Invisible beam: start the range outlier tests from a least-trimmed-squares beam on the
     /// corners' board poses (`calib/range_start.rs`), against gross ranges that mask
-    /// each other. Off by default: it catches about twice as many planted gross ranges on the
-    /// wide and altimeter rigs (docs/robust.md), but sets aside 2.5 % of clean altimeter ranges
-    /// against 0.3 % without it.
-    #[serde(default)]
+    /// each other. On by default: it catches about twice as many planted gross ranges on the
+    /// wide and altimeter rigs and keeps at most 1 % of the good ranges out on clean sets
+    /// (docs/robust.md, "Robust range start").
+    #[serde(default = "yes")]
     pub robust_range_start: bool,
     /// Pseudo-degrees of freedom of `sigma_range_mm` as a prior on the range noise (issue 13,
     /// item 4). `0` (default): no prior, the range noise comes from the data alone (or is
@@ -158,7 +158,7 @@ impl Default for Options {
             max_iter: 100,
             ransac_threshold_mm: 0.0,
             linear_only: false,
-            robust_range_start: false,
+            robust_range_start: true,
             range_sigma_prior_dof: 0.0,
         }
     }

@@ -17,7 +17,8 @@
 //! grows with the distance). Its variance factor `s2` (the range noise) comes from the inlier set.
 //! Every range is then tested by its external prediction, the residual over
 //! `sqrt(s2 c_i + v_i + a_i^T Cov(x_(i)) a_i)` from the fit *without* that range, against F(1, nu)
-//! at the stated rate; the inlier set is re-formed from the passing ranges until it is stable.
+//! at the stated rate (`nu` from the restricted likelihood's information on `s2`, small when the
+//! corners' share dominates); the inlier set is re-formed from the passing ranges until it is stable.
 //! What fails is set aside before the joint refinement, whose data snooping re-tests it after
 //! every model change ([`super::refine_loop`]).
 
@@ -39,7 +40,8 @@ pub(super) struct RangeStart {
     pub(super) out: Vec<usize>,
     /// The range noise (mm) estimated from the inlier set.
     pub(super) sigma_mm: f64,
-    /// Its degrees of freedom (inliers less the beam's 5 parameters).
+    /// Its effective degrees of freedom `s2^2 tr(P C P C)` (at most the inliers less the
+    /// beam's 5 parameters; 0 when below 1: no prior).
     pub(super) dof: f64,
 }
 
@@ -166,11 +168,38 @@ impl Boards {
         Some((s2, self.gls(set, s2, &fit)?))
     }
 
+    /// `tr(P C P C)` of the boards `set` at factor `s2` and fit `f`, with `C = diag(c)` and
+    /// `P = W - W A (A^T W A)^-1 A^T W` (`W = V^-1`): the restricted likelihood's Fisher
+    /// information on `s2` is half of it, so the estimate's variance is `2 / tr(P C P C)` and
+    /// its effective dof `s2^2 tr(P C P C)` (Searle, Casella & McCulloch 1992, ch. 6).
+    fn s2_info(&self, set: &[usize], s2: f64, f: &Fit) -> Option<f64> {
+        let w = self.v(set, set, s2).cholesky()?.inverse();
+        let mut a = DMatrix::zeros(set.len(), 5);
+        for (i, &j) in set.iter().enumerate() {
+            let (_, aj) = self.row(j, &f.o, &f.d);
+            a.row_mut(i).copy_from(&aj.transpose());
+        }
+        let wa = &w * &a;
+        let nm = a.transpose() * &wa;
+        let ni = nm.try_inverse()?;
+        let pm = &w - &wa * ni * wa.transpose();
+        let pc = DMatrix::from_fn(set.len(), set.len(), |i, j| pm[(i, j)] * self.c[set[j]]);
+        let t = (&pc * &pc).trace();
+        t.is_finite().then_some(t.max(0.0))
+    }
+
     /// External prediction test of board `k` from the boards `rest` (`k` not among them): the
     /// best linear prediction of its residual from theirs (their errors are correlated through
     /// the camera), `F = (e_k - V_kR W e_R)^2 / var`, `var = V_kk - V_kR W V_Rk + g Cov g^T`,
     /// `g = a_k - V_kR W A_R`; reference F(1, nu) with Welch-Satterthwaite's
-    /// `nu = (|rest| - 5) (var / (s2 c_k))^2` (only the range noise is estimated). `Some(pass)`.
+    /// `nu = var^2 tr(P C P C) / c_k^2` (only the range noise is estimated, with variance
+    /// `2 / tr(P C P C)`, [`Self::s2_info`]). `Some(pass)`.
+    ///
+    /// The dof is the estimate's, not `|rest| - 5`: on the altimeter rig (camera from the
+    /// corners alone at 0.3-4.5 m: focal std 2-60 px) the corners' share of the plane
+    /// residuals is a common camera mode spanning most of the 12 dimensions, the range noise
+    /// is barely determined (often estimated 0), and `|rest| - 5` took that 0 as exact: good
+    /// near ranges failed at F 15-50 (docs/robust.md, 1.95 % of the clean good ranges).
     fn predict_test(
         &self,
         k: usize,
@@ -204,14 +233,14 @@ impl Boards {
         if var.is_nan() || var <= 0.0 {
             return None;
         }
-        let own = s2 * self.c[k];
-        let nu0 = rest.len() as f64 - 5.0;
-        let nu = if self.given.is_some() {
+        // Welch-Satterthwaite with the estimate's variance `2 / tr(P C P C)`: `nu = var^2
+        // tr(P C P C) / c_k^2` (finite at s2 = 0, where the corners' share explains the
+        // residuals and the estimate says little)
+        let ck = self.c[k];
+        let nu = if self.given.is_some() || ck <= 0.0 {
             f64::INFINITY
-        } else if own > 0.0 {
-            (nu0 * (var / own).powi(2)).min(1e6)
         } else {
-            f64::INFINITY
+            (var * var * self.s2_info(rest, s2, &f)? / (ck * ck)).clamp(0.5, 1e6)
         };
         let stat = pred * pred / var;
         let crit = crate::refine::robust::f_crit(alpha, 1.0, nu);
@@ -419,7 +448,12 @@ pub(super) fn range_start(
         }
         inl = next;
     }
-    let (s2, _) = bd.factor(&inl, &start)?;
+    // the estimate and its effective dof `s2^2 tr(P C P C)` (at most the inliers less 5): the
+    // joint loop's prior, worth what the start's data say about the range noise
+    let (s2, f) = bd.factor(&inl, &start)?;
+    let dof = (s2 * s2 * bd.s2_info(&inl, s2, &f)?).min(inl.len() as f64 - 5.0);
+    // a prior worth less than one residual is none (the joint loop estimates alone)
+    let dof = if dof < 1.0 { 0.0 } else { dof };
     let out = (0..m)
         .filter(|k| !inl.contains(k))
         .map(|k| idx[k])
@@ -427,7 +461,7 @@ pub(super) fn range_start(
     Some(RangeStart {
         out,
         sigma_mm: s2.sqrt(),
-        dof: inl.len() as f64 - 5.0,
+        dof,
     })
 }
 
