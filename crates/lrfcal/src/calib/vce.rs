@@ -65,11 +65,14 @@ pub(super) fn fit_vce(
     mut mu0: f64,
     cands: (&[bool], &[bool]),
 ) -> (State, VceFit) {
+    use crate::refine::counters::{bump, Counter};
+    bump(Counter::VceFits);
     let n = obs.views.len();
     let mut last = None;
     let mut bumps = 0;
     let (mut range_once, mut spot_once, mut range_held) = (false, false, false);
     for _round in 0..15 {
+        bump(Counter::VceRounds);
         let p = JointProblem::new(obs, cfg.clone(), usage.clone());
         let set = Settings {
             rel_tol: 1e-9,
@@ -282,6 +285,7 @@ pub(super) type Tests = Vec<[Option<crate::refine::robust::DatumTest>; 2]>;
 /// ([`crate::refine::robust::group_tests`]: each datum in use against its group's variance
 /// re-estimated without it, each datum set aside by its prediction; untestable data marked).
 pub(super) fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
+    crate::refine::counters::bump(crate::refine::counters::Counter::DatumTestRounds);
     use crate::refine::robust::{group_tests, Reference};
     let Some(h) = &fit.hat else {
         return vec![[None, None]; usage.corners.len()];

@@ -56,6 +56,7 @@ impl Sandwich {
 /// Sandwich covariances at the solution `s` of `p`. `None` with fewer than 2 contributing views
 /// or a singular reduced normal matrix.
 pub fn view_sandwich(p: &JointProblem, s: &State) -> Option<Sandwich> {
+    super::counters::bump(super::counters::Counter::Sandwiches);
     let ng = p.n_global();
     let nb = p.n_blocks();
     let fixed = p.fixed();

@@ -327,6 +327,7 @@ pub fn add_row(
 /// Normal equations and cost of the whole problem at `s`, with the number of residuals that
 /// could not be evaluated (a point behind the camera or outside the model's image circle).
 pub fn linearize_counting<P: LaserBlock>(p: &P, s: &P::State, ne: &mut Normal) -> (f64, usize) {
+    super::counters::bump(super::counters::Counter::Linearizations);
     let (mut cost, mut missing) = (0.0, 0usize);
     for i in 0..p.observations().views.len() {
         if p.corners_used(i) {
@@ -390,6 +391,7 @@ impl<P: LaserBlock> Problem for P {
     }
 
     fn cost(&self, s: &P::State) -> f64 {
+        super::counters::bump(super::counters::Counter::CostEvals);
         let obs = self.observations();
         let huber = self.huber();
         let mut cost = 0.0;

@@ -137,6 +137,7 @@ pub fn solve(ne: &Normal, mu: f64) -> Option<(DVector<f64>, Vec<V6>)> {
 /// inverse Schur complement) and the 6x6 marginal covariance of each view block. Fixed parameters
 /// get zero variance.
 pub fn covariance(ne: &Normal, fixed: &[bool]) -> Option<(DMatrix<f64>, Vec<M6>)> {
+    super::counters::bump(super::counters::Counter::Covariances);
     let n = ne.a.nrows();
     let mut s = ne.a.clone();
     let mut cinv = Vec::with_capacity(ne.blocks.len());
@@ -219,6 +220,7 @@ pub fn minimize<P: Problem>(p: &P, s0: P::State, max_iter: usize) -> (P::State, 
 
 /// Levenberg-Marquardt from `s0`.
 pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::State, Report) {
+    super::counters::bump(super::counters::Counter::LmRuns);
     let max_iter = set.max_iter;
     let fixed = p.fixed();
     let mut s = s0;
@@ -280,6 +282,7 @@ pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::Stat
             }
         }
     }
+    super::counters::add(super::counters::Counter::LmIterations, it);
     (
         s,
         Report {

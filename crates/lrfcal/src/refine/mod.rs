@@ -5,6 +5,7 @@
 //! influence ([`influence`]).
 
 pub mod camera_block;
+pub mod counters;
 pub mod influence;
 pub mod joint;
 pub mod lm;

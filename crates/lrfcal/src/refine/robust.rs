@@ -84,6 +84,7 @@ pub fn laser_hat(
     spot_all: &[bool],
     range_all: &[bool],
 ) -> Option<LaserHat> {
+    super::counters::bump(super::counters::Counter::LaserHats);
     let nb = p.n_blocks();
     let mut ne = Normal::zeros(NG, nb);
     p.linearize(s, &mut ne);
