@@ -168,6 +168,8 @@ pub(super) fn refine_loop(
             );
         }
     }
+    // the tests of the final (fit, usage) when the loop ended without changing them since
+    let mut last_tests: Option<Tests> = None;
     for _step in 0..(3 * n + 10) {
         s = s_fit.clone();
         let cands = |u: &Usage| -> (Vec<bool>, Vec<bool>) {
@@ -293,7 +295,10 @@ pub(super) fn refine_loop(
                 }
             }
             if let Some((_, i, k)) = worst {
-                let Some(t) = tests[i][k].as_ref() else { break };
+                let Some(t) = tests[i][k].as_ref() else {
+                    last_tests = Some(tests.clone());
+                    break;
+                };
                 let v = &obs.views[i];
                 let msg = if k == 0 {
                     next.spot[i] = false;
@@ -320,6 +325,8 @@ pub(super) fn refine_loop(
             }
         }
         if what.is_empty() || seen.contains(&key(&next)) && what != "view" {
+            // fit and usage are those the tests were formed with: they are the final tests
+            last_tests = Some(tests);
             break;
         }
         seen.insert(key(&next));
@@ -337,7 +344,7 @@ pub(super) fn refine_loop(
         );
     }
     // what stays set aside says so with its test
-    let tests = datum_tests(&fit, &usage, alpha);
+    let tests = last_tests.unwrap_or_else(|| datum_tests(&fit, &usage, alpha));
     for (i, v) in obs.views.iter().enumerate() {
         if !usage.corners[i] {
             continue;

@@ -81,10 +81,11 @@ pub(super) fn fit_vce(
             ..Settings::new(opts.max_iter)
         };
         mu0 = 1e-8;
-        let (s1, rep) = minimize_with(&p, s.clone(), set);
+        let (s1, rep, ne) = crate::refine::lm::minimize_normal(&p, s.clone(), set);
         *iters += rep.iterations;
         s = s1;
-        let hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
+        // the hat blocks from the fit's own normal equations at `s` (no re-linearisation)
+        let hat = crate::refine::robust::laser_hat_at(&p, &s, &ne, cands.0, cands.1);
         // corner residual sums (px^2), per view
         let (mut scp, mut nc, mut nv) = (0.0, 0usize, 0usize);
         let mut view_ss = vec![(0.0, 0usize); n];

@@ -220,6 +220,18 @@ pub fn minimize<P: Problem>(p: &P, s0: P::State, max_iter: usize) -> (P::State, 
 
 /// Levenberg-Marquardt from `s0`.
 pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::State, Report) {
+    let (s, rep, _) = minimize_normal(p, s0, set);
+    (s, rep)
+}
+
+/// [`minimize_with`], also returning the normal equations at the returned state with the fixed
+/// parameters masked ([`Normal::fix`]): exactly what linearising the problem there gives, so a
+/// caller that needs them (covariance, hat matrix) does not linearise again.
+pub fn minimize_normal<P: Problem>(
+    p: &P,
+    s0: P::State,
+    set: Settings,
+) -> (P::State, Report, Normal) {
     super::counters::bump(super::counters::Counter::LmRuns);
     let max_iter = set.max_iter;
     let fixed = p.fixed();
@@ -291,5 +303,6 @@ pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::Stat
             final_cost: cost,
             converged,
         },
+        ne,
     )
 }

@@ -84,13 +84,25 @@ pub fn laser_hat(
     spot_all: &[bool],
     range_all: &[bool],
 ) -> Option<LaserHat> {
+    let mut ne = Normal::zeros(NG, p.n_blocks());
+    p.linearize(s, &mut ne);
+    ne.fix(&p.fixed());
+    laser_hat_at(p, s, &ne, spot_all, range_all)
+}
+
+/// [`laser_hat`] from the normal equations `ne` of `p` at `s` (fixed parameters masked, as
+/// [`crate::refine::lm::minimize_normal`] returns them): no linearisation.
+pub fn laser_hat_at(
+    p: &JointProblem,
+    s: &State,
+    ne: &Normal,
+    spot_all: &[bool],
+    range_all: &[bool],
+) -> Option<LaserHat> {
     super::counters::bump(super::counters::Counter::LaserHats);
     let nb = p.n_blocks();
-    let mut ne = Normal::zeros(NG, nb);
-    p.linearize(s, &mut ne);
     let fixed = p.fixed();
-    ne.fix(&fixed);
-    let (cov, _) = covariance(&ne, &fixed)?;
+    let (cov, _) = covariance(ne, &fixed)?;
     let cgg = SMatrix::<f64, NG, NG>::from_fn(|a, b| cov[(a, b)]);
     let mut out = LaserHat {
         spot: vec![None; nb],
@@ -441,9 +453,9 @@ pub enum Reference {
 /// restricted to one group is not idempotent when other groups share the parameters, so its
 /// sum of squares is not chi-square(r) but a weighted sum of chi-square(1) with weights in
 /// [0, 1]; this is the chi-square it is closest to in its first two moments.
-fn satterthwaite(m: &DMatrix<f64>) -> (f64, f64) {
-    let tr = m.trace();
-    let tr2: f64 = m.iter().map(|x| x * x).sum();
+/// Given `tr(M)` and `tr(M^2)` (the squared Frobenius norm of the symmetric `M`), so that `M`
+/// need not be formed: `(tr(M), tr(M)^2 / tr(M^2))`.
+fn satterthwaite(tr: f64, tr2: f64) -> (f64, f64) {
     (tr, if tr2 > 0.0 { tr * tr / tr2 } else { 0.0 })
 }
 
@@ -504,19 +516,37 @@ pub fn group_tests(
             None => return vec![None; nv],
         }
     }
-    let h = DMatrix::from_fn(n, n, |a, b| hat.cross(idx[a], idx[b]));
+    // H = A Cov A^T (+ the same view's pose term jp^T C^-1 jp): the entries of
+    // [`LaserHat::cross`] as two matrix products
+    let am = DMatrix::from_fn(n, NG, |a, p| hat.rows[idx[a]].a[p]);
+    let mut h = &am * (&hat.cov * am.transpose());
+    for a in 0..n {
+        for b in 0..n {
+            let (ra, rb) = (&hat.rows[idx[a]], &hat.rows[idx[b]]);
+            if ra.view == rb.view {
+                h[(a, b)] += ra.jp.dot(&rb.cjp);
+            }
+        }
+    }
     let used: Vec<bool> = idx
         .iter()
         .map(|&k| in_use.get(hat.rows[k].view).copied().unwrap_or(false))
         .collect();
     let used_ix: Vec<usize> = (0..n).filter(|&a| used[a]).collect();
-    // the in-use group: sum of squares, redundancy and dof (reference of the set-aside data)
-    let m_all = DMatrix::from_fn(used_ix.len(), used_ix.len(), |a, b| {
-        let (x, y) = (used_ix[a], used_ix[b]);
-        f64::from(u8::from(x == y)) - h[(x, y)]
-    });
-    let (r_all, nu_all) = satterthwaite(&m_all);
+    // the in-use group: sum of squares, redundancy and dof (reference of the set-aside data), of
+    // `K = I - H` over the rows in use, with each row's sum of squares `|K_a.|^2` kept for the
+    // leave-one-out downdates below
+    let kk = |x: usize, y: usize| f64::from(u8::from(x == y)) - h[(x, y)];
+    let mut k_row2 = vec![0.0; n];
+    for &x in &used_ix {
+        k_row2[x] = used_ix.iter().map(|&y| kk(x, y) * kk(x, y)).sum();
+    }
+    let k_tr: f64 = used_ix.iter().map(|&x| kk(x, x)).sum();
+    let k_f2: f64 = used_ix.iter().map(|&x| k_row2[x]).sum();
+    let (r_all, nu_all) = satterthwaite(k_tr, k_f2);
     let s_all: f64 = used_ix.iter().map(|&a| e[a] * e[a]).sum();
+    // H^2 over the rows in use (formed once, for the downdated `M`'s `tr(M^2)`)
+    let mut h2: Option<(Vec<usize>, DMatrix<f64>, DMatrix<f64>)> = None;
     let mut out = vec![None; nv];
     for (v, slot) in out.iter_mut().enumerate() {
         let d_ix: Vec<usize> = (0..n).filter(|&a| hat.rows[idx[a]].view == v).collect();
@@ -559,10 +589,46 @@ pub fn group_tests(
             (1.0, f64::INFINITY)
         } else if in_fit {
             let eo = DVector::from_fn(o_ix.len(), |a, _| e[o_ix[a]]) + &hod * (&qi * &ed);
-            let m = DMatrix::from_fn(o_ix.len(), o_ix.len(), |a, b| {
-                f64::from(u8::from(a == b)) - h[(o_ix[a], o_ix[b])]
-            }) - &hod * &qi * hod.transpose();
-            let (r, nu) = satterthwaite(&m);
+            // M = K_OO - U Q^-1 U^T with U = H_OD, without forming it (o x o per datum):
+            // tr M = tr K_OO - tr(Q^-1 G), G = U^T U;
+            // |M|^2 = |K_OO|^2 - 2 tr(Q^-1 U^T K_OO U) + tr(Q^-1 G Q^-1 G),
+            // U^T K_OO U = G - U^T H_OO U, the last from H^2 over the rows in use
+            let (pos, hu, p2) = h2.get_or_insert_with(|| {
+                let mut pos = vec![usize::MAX; n];
+                for (k, &a) in used_ix.iter().enumerate() {
+                    pos[a] = k;
+                }
+                let hu = DMatrix::from_fn(used_ix.len(), used_ix.len(), |a, b| {
+                    h[(used_ix[a], used_ix[b])]
+                });
+                let p2 = &hu * &hu;
+                (pos, hu, p2)
+            });
+            let pd: Vec<usize> = d_ix.iter().map(|&a| pos[a]).collect();
+            let g = hod.transpose() * &hod;
+            // U^T H_OO U over O = used \ D: the sums over all rows in use less those through D
+            let x = DMatrix::from_fn(d, d, |i, j| {
+                let (di, dj) = (pd[i], pd[j]);
+                let all: f64 = (0..used_ix.len()).map(|c| hu[(di, c)] * p2[(c, dj)]).sum();
+                let via_a: f64 = pd.iter().map(|&a| hu[(di, a)] * p2[(a, dj)]).sum();
+                let via_b: f64 = pd.iter().map(|&b| p2[(di, b)] * hu[(b, dj)]).sum();
+                let both: f64 = pd
+                    .iter()
+                    .flat_map(|&a| pd.iter().map(move |&b| (a, b)))
+                    .map(|(a, b)| hu[(di, a)] * hu[(a, b)] * hu[(b, dj)])
+                    .sum();
+                all - via_a - via_b + both
+            });
+            let k_oo_tr = k_tr - d_ix.iter().map(|&a| kk(a, a)).sum::<f64>();
+            let k_oo_f2 = k_f2 - 2.0 * d_ix.iter().map(|&a| k_row2[a]).sum::<f64>()
+                + d_ix
+                    .iter()
+                    .flat_map(|&a| d_ix.iter().map(move |&b| (a, b)))
+                    .map(|(a, b)| kk(a, b) * kk(a, b))
+                    .sum::<f64>();
+            let qg = &qi * &g;
+            let tr2 = k_oo_f2 - 2.0 * (&qi * (&g - x)).trace() + (&qg * &qg).trace();
+            let (r, nu) = satterthwaite(k_oo_tr - qg.trace(), tr2);
             pooled(eo.norm_squared(), r, nu, prior)
         } else {
             pooled(s_all, r_all, nu_all, prior)
