@@ -126,10 +126,91 @@ pub fn first_factor_zero(l1: f64, l2: f64) -> f64 {
     t.sqrt()
 }
 
+/// [`distort_radius`] of many radii with the same coefficients, `out[j]` for `ru[j]`: the
+/// same values, bit for bit. The common case (the first Halley step lands on the main branch)
+/// runs for all radii in one tight loop whose square roots and divisions overlap, instead of
+/// one dependent chain per call; the others take [`distort_radius`].
+pub fn distort_radii(l1: f64, l2: f64, ru: &[f64], out: &mut Vec<Option<f64>>) {
+    let rc = if l1 >= 0.0 && l2 >= 0.0 {
+        f64::INFINITY
+    } else {
+        first_factor_zero(l1, l2)
+    };
+    out.clear();
+    out.extend(
+        ru.iter()
+            .map(|&r| distort_radius_first_step(l1, l2, ru_ok(r), rc)),
+    );
+    for (o, &r) in out.iter_mut().zip(ru) {
+        if o.is_none() {
+            *o = distort_radius(l1, l2, r);
+        }
+    }
+}
+
+/// `r_u` when [`distort_radius_first_step`] may take it (finite, positive), else NaN (which it
+/// declines).
+#[inline(always)]
+fn ru_ok(ru: f64) -> f64 {
+    if ru.is_finite() && ru > 0.0 {
+        ru
+    } else {
+        f64::NAN
+    }
+}
+
+/// The fast path of [`distort_radius`] (its start and first Halley step, the same arithmetic):
+/// `Some` exactly where [`distort_radius`] returns after that step, with its value; `None`
+/// otherwise. `rc`: the factor's first zero as [`distort_radius`] computes it.
+#[inline(always)]
+fn distort_radius_first_step(l1: f64, l2: f64, ru: f64, rc: f64) -> Option<f64> {
+    if ru.is_nan() {
+        return None;
+    }
+    let k = |r: f64| 1.0 + l1 * r * r + l2 * r * r * r * r;
+    let g = |r: f64| r - ru * k(r);
+    let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
+    let disc = 1.0 - 4.0 * l1 * ru * ru;
+    let mut r = if disc >= 0.0 {
+        2.0 * ru / (1.0 + disc.sqrt())
+    } else {
+        ru
+    };
+    if l2 != 0.0 && disc >= 0.0 {
+        let disc2 = 1.0 - 4.0 * (l1 + l2 * r * r) * ru * ru;
+        if disc2 >= 0.0 {
+            r = 2.0 * ru / (1.0 + disc2.sqrt());
+        }
+    }
+    if !(r.is_finite() && r > 0.0 && r < rc && dg(r) > 1e-12) {
+        r = ru.min(0.5 * rc);
+    }
+    let d2g = |r: f64| -ru * (2.0 * l1 + 12.0 * l2 * r * r);
+    let d = dg(r);
+    if d <= 1e-12 {
+        return None;
+    }
+    let gv = g(r);
+    let den = 2.0 * d * d - gv * d2g(r);
+    let step = if den.abs() > 1e-300 {
+        2.0 * gv * d / den
+    } else {
+        gv / d
+    };
+    let next = r - step;
+    if !next.is_finite() || next <= 0.0 {
+        return None;
+    }
+    let r = next;
+    let on_branch = r < rc && k(r) > 0.0 && dg(r) > 0.0;
+    (step.abs() <= 1e-4 * r && on_branch && g(r).abs() <= 1e-8 * (1.0 + ru)).then_some(r)
+}
+
 /// Distorted radius of an undistorted radius: the root of `g(r) = r - r_u k(r)` on the main branch
 /// (the smallest positive root, where `r_u(r_d) = r_d / k(r_d)` is increasing and `k > 0`).
 /// Newton from a first-order start, checked to be on that branch; else a bracketing scan from 0
 /// and bisection. `None` where the main branch does not reach `r_u` (outside the image circle).
+#[inline]
 pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
     if !ru.is_finite() || ru < 0.0 {
         return None;
@@ -243,6 +324,36 @@ mod tests {
                 let xu = d.undistort(&xd).unwrap();
                 let back = d.distort(&xu).unwrap();
                 assert!((back - xd).norm() < 1e-7, "{l1} {l2} {xd} {back}");
+            }
+        }
+    }
+
+    #[test]
+    fn batched_radii_are_the_scalar_ones_bit_for_bit() {
+        for &(l1, l2) in &[
+            (6.15e-7, 1.6e-13),
+            (-8e-7, 2e-13),
+            (0.0, 0.0),
+            (-3e-6, 0.0),
+            (1e-5, 0.0),
+            (-1.6e-6, -4e-13),
+        ] {
+            // from the centre out past the image circle, plus the odd inputs
+            let mut ru: Vec<f64> = (0..400).map(|i| i as f64 * 2.5).collect();
+            ru.extend([f64::NAN, -1.0, f64::INFINITY, 1e-12]);
+            let mut out = Vec::new();
+            distort_radii(l1, l2, &ru, &mut out);
+            for (r, o) in ru.iter().zip(&out) {
+                let want = distort_radius(l1, l2, *r);
+                assert_eq!(o.map(f64::to_bits), want.map(f64::to_bits), "{l1} {l2} {r}");
+            }
+            // the fast path must be the common one (else the batch saves nothing)
+            let fast = ru[1..300]
+                .iter()
+                .filter(|r| distort_radius_first_step(l1, l2, **r, f64::INFINITY).is_some())
+                .count();
+            if l1 >= 0.0 && l2 >= 0.0 && l1 < 1e-6 {
+                assert!(fast > 250, "{l1} {l2}: {fast}");
             }
         }
     }

@@ -23,12 +23,13 @@
 //! equations at a state and the covariance -- is shared, so the covariance and the degeneracy
 //! checks of every kind read the same Jacobian layout.
 
+use crate::camera::division::distort_radii;
 use crate::camera::ModelKind;
 use crate::geometry::rotation::cgr;
 use crate::obs::Observations;
 use crate::refine::camera_block::N_CAM;
 use crate::refine::lm::{covariance, Block, Normal, Problem, M6, V6};
-use crate::refine::model::{division_project_jac, project_generic};
+use crate::refine::model::{division_project_jac_with, division_radius_in, project_generic};
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
 use num_dual::DualSVec64;
 
@@ -237,13 +238,36 @@ fn linearize_corners<P: LaserBlock>(
     let mut acc_b = SMatrix::<f64, 10, 6>::zeros();
     let mut acc_c = SMatrix::<f64, 6, 6>::zeros();
     let mut acc_g = SVector::<f64, 10>::zeros();
+    // division model: the distorted radii of all the view's corners first, in one pass
+    // (`distort_radii`: the same values as one `distort_radius` per corner, overlapped)
+    let radii = (m.kind == ModelKind::Division).then(|| {
+        let ru: Vec<f64> = v
+            .corners
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.is_some())
+            .map(|(j, _)| {
+                let pc = rot * board[j] + trans;
+                division_radius_in(camv, m.tied, m.scale, &pc).map_or(f64::NAN, |x| x.2)
+            })
+            .collect();
+        let (s2, s4) = (1.0 / (m.scale * m.scale), 1.0 / m.scale.powi(4));
+        let mut out = Vec::with_capacity(ru.len());
+        distort_radii(camv[5] * s2, camv[6] * s4, &ru, &mut out);
+        out
+    });
+    let mut k_corner = 0;
     for (j, c) in v.corners.iter().enumerate() {
         let Some(c) = c else { continue };
+        let kc = k_corner;
+        k_corner += 1;
         let q = rot * board[j];
         let pc = q + trans;
         // residual and Jacobian rows (camera 10 | point 3)
-        let (x, jcam, jpt) = if m.kind == ModelKind::Division {
-            let Some((x, jc, jp)) = division_project_jac(camv, m.tied, m.scale, &pc) else {
+        let (x, jcam, jpt) = if let Some(radii) = &radii {
+            let Some((x, jc, jp)) =
+                division_project_jac_with(camv, m.tied, m.scale, &pc, |_, _, _| radii[kc])
+            else {
                 missing += 1;
                 continue;
             };

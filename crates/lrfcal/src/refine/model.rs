@@ -10,7 +10,6 @@
 use crate::camera::division::distort_radius;
 use crate::camera::ModelKind;
 use crate::geometry::lines::tangent_basis;
-use crate::geometry::rotation::cgr_to_matrix;
 use crate::obs::Observations;
 use crate::refine::joint::{self, add_row, corner_residuals, huber_weight, Corners, LaserBlock};
 use crate::refine::lm::{Block, V6};
@@ -222,6 +221,43 @@ pub fn division_project_jac(
     scale: f64,
     p: &Vector3<f64>,
 ) -> Option<([f64; 2], SMatrix<f64, 2, 10>, SMatrix<f64, 2, 3>)> {
+    division_project_jac_with(cam, tied, scale, p, distort_radius)
+}
+
+/// `(l1, l2)` in px^-2, px^-4 and the undistorted radius `r_u` (px, from the distortion centre)
+/// of a camera-frame point: the input of [`distort_radius`] in [`division_project_jac`].
+#[inline]
+pub fn division_radius_in(
+    cam: &[f64],
+    tied: bool,
+    scale: f64,
+    p: &Vector3<f64>,
+) -> Option<(f64, f64, f64)> {
+    if p.z <= 1e-9 {
+        return None;
+    }
+    let iz = 1.0 / p.z;
+    let (x, y) = (p.x * iz, p.y * iz);
+    let (fu, fv, sk, u0, v0) = (cam[0], cam[1], cam[2], cam[3], cam[4]);
+    let (s2, s4) = (1.0 / (scale * scale), 1.0 / scale.powi(4));
+    let (l1, l2) = (cam[5] * s2, cam[6] * s4);
+    let xu = [fu * x + sk * y + u0, fv * y + v0];
+    let e = if tied { [u0, v0] } else { [cam[7], cam[8]] };
+    let d = [xu[0] - e[0], xu[1] - e[1]];
+    Some((l1, l2, (d[0] * d[0] + d[1] * d[1]).sqrt()))
+}
+
+/// [`division_project_jac`] with the distorted radius from `radius(l1, l2, r_u)` (the same
+/// arithmetic as [`distort_radius`], e.g. a value [`crate::camera::division::distort_radii`]
+/// computed for a whole view at once).
+#[inline]
+pub fn division_project_jac_with(
+    cam: &[f64],
+    tied: bool,
+    scale: f64,
+    p: &Vector3<f64>,
+    radius: impl FnOnce(f64, f64, f64) -> Option<f64>,
+) -> Option<([f64; 2], SMatrix<f64, 2, 10>, SMatrix<f64, 2, 3>)> {
     if p.z <= 1e-9 {
         return None;
     }
@@ -237,7 +273,7 @@ pub fn division_project_jac(
     let (rd, k, kp) = if ru < 1e-9 {
         (0.0, 1.0, 0.0)
     } else {
-        let rd = distort_radius(l1, l2, ru)?;
+        let rd = radius(l1, l2, ru)?;
         let rd2 = rd * rd;
         (
             rd,
@@ -311,12 +347,16 @@ fn laser_predict<T: DualNum<Primitive = f64> + Copy>(
         *dk /= dn;
     }
     let o = [g[I_O], g[I_O + 1], g[I_O + 2]];
-    // board normal = R e_z, point = t
-    let m = cgr_to_matrix([dp[0], dp[1], dp[2]]);
-    let mut n = [T::from(0.0); 3];
-    for (i, ni) in n.iter_mut().enumerate() {
-        *ni = m[i][0] * r0[(0, 2)] + m[i][1] * r0[(1, 2)] + m[i][2] * r0[(2, 2)];
-    }
+    // board normal = cgr(s) R e_z, point = t. Every caller evaluates at the zero increment
+    // `s = dp[0..3] = 0`, where `cgr(s) = I + 2 [s]x` to first order: the same value and
+    // derivative as the full `cgr_to_matrix` (eq. 34) in far fewer dual operations
+    let z = [r0[(0, 2)], r0[(1, 2)], r0[(2, 2)]];
+    let (sa, sb, sc) = (dp[0], dp[1], dp[2]);
+    let n = [
+        (sb * z[2] - sc * z[1]) * 2.0 + z[0],
+        (sc * z[0] - sa * z[2]) * 2.0 + z[1],
+        (sa * z[1] - sb * z[0]) * 2.0 + z[2],
+    ];
     let t = [dp[3], dp[4], dp[5]];
     let num = n[0] * (t[0] - o[0]) + n[1] * (t[1] - o[1]) + n[2] * (t[2] - o[2]);
     let den = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
