@@ -30,22 +30,6 @@ use censored::censored_weight;
 #[path = "../tests/spot_common/mod.rs"]
 mod spot_common;
 
-fn random_options(rng: &mut Pcg64, colour: VarColour) -> VarOptions {
-    VarOptions {
-        white: rng.random_range(180.0..=255.0),
-        black: rng.random_range(10.0..=60.0),
-        spot_sigma_mm: rng.random_range(0.5..=3.0),
-        peak: (rng.random_range(0.5f64.ln()..=10f64.ln())).exp(),
-        colour,
-        noise: rng.random_range(1.0..=4.0),
-        blur_px: rng.random_range(0.5..=1.5),
-        shading: rng.random_range(0.0..=0.2),
-        shading_dir: rng.random_range(0.0..std::f64::consts::TAU),
-        seed: rng.random(),
-        ..VarOptions::default()
-    }
-}
-
 fn main() {
     let arg = |i: usize, d: u64| {
         std::env::args()
@@ -101,7 +85,7 @@ fn main() {
                 let Some((pose, _)) = rig.sample_pose(&mut rng) else {
                     continue;
                 };
-                let o = random_options(&mut rng, colour);
+                let o = VarOptions::study(&mut rng, colour);
                 let b = spot_point(&rig.board, place, &mut rng);
                 let Some((t, jac)) = project_board(rig, &pose, b) else {
                     continue;
@@ -267,22 +251,12 @@ fn main() {
             continue;
         };
         let colour = [VarColour::Red, VarColour::Green, VarColour::Nir][k as usize % 3];
-        let mut o = random_options(&mut rng, colour);
-        if k % 2 == 0 {
-            // glare: a broad bright patch on the board (clipping the white squares)
-            o.glare = rng.random_range(20.0..=120.0);
-            o.glare_sigma_sq = rng.random_range(0.3..=1.5);
-            let g = spot_point(&rig.board, SpotPlace::Corner, &mut rng);
-            o.glare_at = g;
-        }
-        if k % 4 == 1 {
-            let [w, h] = rig.image_size;
-            o.object_r = rng.random_range(3.0..=15.0);
-            o.object_at = [
-                rng.random_range(0.0..w as f64),
-                rng.random_range(0.0..h as f64),
-            ];
-        }
+        let o = VarOptions::study(&mut rng, colour).with_clutter(
+            k,
+            &rig.board,
+            rig.image_size,
+            &mut rng,
+        );
         if std::env::var("FREE_ONLY").is_ok_and(|l| !l.split(',').any(|v| v.parse() == Ok(k))) {
             continue;
         }

@@ -66,25 +66,63 @@ pub(super) fn censored_term(mu: f64, c: f64, sigma: f64) -> (f64, f64, f64) {
 /// a threshold of 5.6 with the residual noise alone).
 const MISFIT: f64 = 0.03;
 
-/// Divisor of the joint fit's local test statistic ([`super::model`]'s `t_local`) when it
-/// alone decides a colour spot ([`joint_score`]).
-const JOINT_SCALE: f64 = 3.5;
+/// Degrees of freedom of the spot model against "no spot" in the joint fit on `nch` channels:
+/// the centre (2) and the shape (3) on the board, one amplitude per channel. Under "no spot"
+/// these parameters are only fitted noise, so the likelihood ratio of the fit's position is
+/// chi-square with this many degrees of freedom (Wilks), the search's choice of the position
+/// accounted for by [`threshold`]'s Bonferroni count of the searched positions.
+pub(super) fn spot_dof(nch: usize) -> usize {
+    5 + nch
+}
+
+/// The normal-scale score of a likelihood-ratio statistic `lr` of `dof` degrees of freedom:
+/// `z` with `Q(z) = 2 P(chi2_dof > lr)`, so that [`threshold`] (the normal quantile at `alpha /
+/// (cells channels)`) applies to it unchanged: the spot is reported when the chi-square p-value
+/// of its ratio, times the searched positions and channels, is below the false-alarm rate
+/// `alpha` per image. The factor 2 pays for the two albedo mixes fitted (the lower cost kept).
+pub(super) fn lr_to_z(lr: f64, dof: usize) -> f64 {
+    if !(lr > 0.0) {
+        return 0.0;
+    }
+    let p = (2.0 * crate::stats::chi2_sf(lr, dof)).min(1.0);
+    if p <= 0.0 {
+        // beyond f64 (lr >~ 1400): the asymptotic tail `ln P ~ -lr / 2 + (dof / 2 - 1) ln lr`
+        let lp = -0.5 * lr + (0.5 * dof as f64 - 1.0) * lr.ln();
+        return normal_quantile_ln(lp);
+    }
+    normal_quantile_ln(p.ln()).max(0.0)
+}
+
+/// `z` with `ln Q(z) = lp` (`lp <= 0`), by bisection on [`ln_upper_tail`].
+fn normal_quantile_ln(lp: f64) -> f64 {
+    let (mut lo, mut hi) = (-40.0f64, 60.0f64);
+    for _ in 0..100 {
+        let m = 0.5 * (lo + hi);
+        if ln_upper_tail(m) > lp {
+            lo = m;
+        } else {
+            hi = m;
+        }
+    }
+    0.5 * (lo + hi)
+}
 
 /// The score of a spot from main's statistic `main` (the multiplicative single-channel fit's
-/// amplitude t, or the edge-free fit's), the joint fit's likelihood ratio `t` (global model
-/// error floor) and `t_local` (the model error only at edges and corners), on `nch` channels.
-/// Everywhere the smaller of `main` and `t`: no decision more permissive than main's on the
-/// same candidate. On a colour image (three channels: glare, white objects and corners, which
-/// add light in every channel, fail the colour test of `detect`) also `t_local / JOINT_SCALE`
-/// when larger: a spot clipped on a white square, whose amplitude main's single-channel test
-/// cannot determine (its clipped core says only "at least"), is still far from "no spot" in
-/// the censored likelihood ratio (21 of the 24 misses of `spot_variation -- 10 200` had `t`
-/// 46-380 against a threshold of ~5.5 and `main` 0-9). The divisor (a variance inflation of
-/// 12) keeps the largest `t_local` of the spot-free real `opencv-left` photos (15.6) below 4.5.
+/// amplitude t, or the edge-free fit's), the joint fit's likelihood ratio `t` (square root;
+/// global model-error floor) and `t_local` (square root of the ratio with the model error only
+/// at edges and corners), on `nch` channels. Everywhere the smaller of `main` and `t`. On a
+/// colour image (three channels: glare, white objects and corners, which add light in every
+/// channel, fail the colour test of `detect`) also the chi-square score of `t_local^2`
+/// ([`lr_to_z`], [`spot_dof`] degrees of freedom) when larger: a spot clipped on a white
+/// square, whose amplitude main's single-channel test cannot determine (its clipped core says
+/// only "at least"), is still far from "no spot" in the censored likelihood ratio. The
+/// threshold it is compared with is the stated false-alarm rate's ([`threshold`]); its null
+/// distribution on spot-free renders of both renderers is checked by
+/// `examples/spot_null.rs` (docs/detection.md).
 pub(super) fn joint_score(main: f64, t: f64, t_local: f64, nch: usize) -> f64 {
     let both = t.min(main);
     if nch >= 3 {
-        both.max(t_local / JOINT_SCALE)
+        both.max(lr_to_z(t_local * t_local, spot_dof(nch)))
     } else {
         both
     }
@@ -104,6 +142,36 @@ pub(super) fn misfit_var(contrast: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn chi_square_score() {
+        // dof 2: P(chi2 > x) = exp(-x / 2); 2 exp(-x / 2) = 0.05 at x = 2 ln 40
+        let x = 2.0 * 40f64.ln();
+        assert!((lr_to_z(x, 2) - 1.644854).abs() < 1e-3, "{}", lr_to_z(x, 2));
+        // monotone, finite far beyond f64's tail, 0 for no evidence
+        let mut last = f64::MIN;
+        for lr in [20.0, 50.0, 200.0, 1000.0, 1500.0, 5000.0] {
+            let z = lr_to_z(lr, spot_dof(3));
+            assert!(z.is_finite() && z > last, "{lr}: {z}");
+            last = z;
+        }
+        assert_eq!(lr_to_z(0.0, 8), 0.0);
+        assert_eq!(lr_to_z(3.0, 8), 0.0);
+        assert_eq!(lr_to_z(f64::NAN, 8), 0.0);
+        // the ratio a colour spot needs at 1e-4 per image over 20000 positions and 1 channel:
+        // P(chi2_8 > lr) = 2.5e-9, lr ~ 55 (the divisor 3.5 of `t_local` it replaces asked for ~400)
+        let thr = threshold(1e-4, 20000, 1);
+        let (mut lo, mut hi) = (1.0, 1000.0);
+        for _ in 0..60 {
+            let m = 0.5 * (lo + hi);
+            if lr_to_z(m, 8) < thr {
+                lo = m;
+            } else {
+                hi = m;
+            }
+        }
+        assert!((50.0..65.0).contains(&lo), "{lo}");
+    }
 
     #[test]
     fn tail_and_censored_term() {

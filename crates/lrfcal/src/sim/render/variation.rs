@@ -96,6 +96,53 @@ impl Default for VarOptions {
     }
 }
 
+impl VarOptions {
+    /// The variation study's draw (issue 15) for `colour`: white level 180-255, black 10-60,
+    /// spot sigma 0.5-3 mm, peak 0.5-10 x saturation (log-uniform), noise 1-4 levels, blur
+    /// 0.5-1.5 px, shading 0-20 % in a random direction, a random noise seed.
+    pub fn study(rng: &mut impl Rng, colour: VarColour) -> Self {
+        Self {
+            white: rng.random_range(180.0..=255.0),
+            black: rng.random_range(10.0..=60.0),
+            spot_sigma_mm: rng.random_range(0.5..=3.0),
+            peak: (rng.random_range(0.5f64.ln()..=10f64.ln())).exp(),
+            colour,
+            noise: rng.random_range(1.0..=4.0),
+            blur_px: rng.random_range(0.5..=1.5),
+            shading: rng.random_range(0.0..=0.2),
+            shading_dir: rng.random_range(0.0..std::f64::consts::TAU),
+            seed: rng.random(),
+            ..Self::default()
+        }
+    }
+
+    /// The study's `k`-th spot-free render's extras: glare on the board (even `k`: 20-120
+    /// levels, sigma 0.3-1.5 squares, at a random checker corner) and a saturated bright disc
+    /// of radius 3-15 px anywhere in the `image_size` image (`k % 4 == 1`).
+    pub fn with_clutter(
+        mut self,
+        k: u64,
+        board: &crate::obs::Board,
+        image_size: [u32; 2],
+        rng: &mut impl Rng,
+    ) -> Self {
+        if k % 2 == 0 {
+            self.glare = rng.random_range(20.0..=120.0);
+            self.glare_sigma_sq = rng.random_range(0.3..=1.5);
+            self.glare_at = spot_point(board, SpotPlace::Corner, rng);
+        }
+        if k % 4 == 1 {
+            let [w, h] = image_size;
+            self.object_r = rng.random_range(3.0..=15.0);
+            self.object_at = [
+                rng.random_range(0.0..w as f64),
+                rng.random_range(0.0..h as f64),
+            ];
+        }
+        self
+    }
+}
+
 /// Board point (mm) of the pixel position `(u, v)` (`None`: the ray misses the plane).
 fn to_board(rig: &Rig, inv: &Pose, n: &Vector3<f64>, d: f64, u: f64, v: f64) -> Option<[f64; 2]> {
     let ray = rig.camera.ray(&Vector2::new(u, v))?;
