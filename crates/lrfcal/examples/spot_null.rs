@@ -54,11 +54,13 @@ impl Tally {
                 }
             }
             let m = s.score - spot_threshold(1e-4, s.cells, nch);
-            if m >= 0.0 {
+            if m >= 0.0 || s.lr_z >= s.score - m {
                 eprintln!(
-                    "  {what}: passes at 1e-4: score {:.1} (threshold {:.1}), at ({:.0}, {:.0}), sigma {:.2} px {:.2} mm, {} clipped, colour {:?}",
+                    "  {what}: score or lr_z passes 1e-4: score {:.1} (threshold {:.1}, lr_z {:.1}, broad {:.2} mm), at ({:.0}, {:.0}), sigma {:.2} px {:.2} mm, {} clipped, colour {:?}",
                     s.score,
                     s.score - m,
+                    s.lr_z,
+                    s.broad_mm,
                     s.px[0],
                     s.px[1],
                     s.sigma_px,

@@ -173,12 +173,21 @@ fn main() {
                                     Ok(d) => match d.spot {
                                         None => "no candidate / fit".into(),
                                         Some(s) => format!(
-                                            "score {:.1} < {:.1}, error {:.2} px, sigma {:.2} px, snr {:.1}",
+                                            "score {:.1} (lr_z {:.1}, broad {:.2} mm) vs {:.1}, error {:.2} px, sigma {:.2} px {:.2} mm, snr {:.1}, colour {:?} ok {:?}",
                                             s.score,
+                                            s.lr_z,
+                                            s.broad_mm,
                                             lrfcal::detect::spot_threshold(1e-4, s.cells, 1),
                                             (s.px[0] - t[0]).hypot(s.px[1] - t[1]),
                                             s.sigma_px,
-                                            s.snr
+                                            s.sigma_mm,
+                                            s.snr,
+                                            s.colour.map(|c| c.map(|v| v.round())),
+                                            match colour {
+                                                VarColour::Red => lrfcal::detect::spot::colour_ok(&s, [0, 2]),
+                                                VarColour::Green => lrfcal::detect::spot::colour_ok(&s, [1, 0]),
+                                                VarColour::Nir => None,
+                                            }
                                         ),
                                     },
                                 };

@@ -119,6 +119,11 @@ fn normal_quantile_ln(lp: f64) -> f64 {
 /// threshold it is compared with is the stated false-alarm rate's ([`threshold`]); its null
 /// distribution on spot-free renders of both renderers is checked by
 /// `examples/spot_null.rs` (docs/detection.md).
+///
+/// Not on a mono image (no colour test): there the chi-square score alone passed 3 of the 14
+/// spot-free real `opencv-left` photos even when restricted to spots inside one square, away
+/// from the lines, not glare by the wide refit (print texture and the photos' correlated noise
+/// are not the null model's white noise); the smaller of `main` and `t` decides.
 pub(super) fn joint_score(main: f64, t: f64, t_local: f64, nch: usize) -> f64 {
     let both = t.min(main);
     if nch >= 3 {

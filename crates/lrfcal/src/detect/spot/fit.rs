@@ -1,7 +1,7 @@
 //! The fine fit (step 3 of the module docs): the edge-free Gaussian, then the full model.
 
 use super::coords::Coords;
-use super::decide::{joint_score, misfit_inflation};
+use super::decide::{joint_score, lr_to_z, misfit_inflation, spot_dof};
 use super::model::fit_full;
 use super::model_mult::fit_full as fit_full_mult;
 use super::{Candidate, Spot};
@@ -73,6 +73,7 @@ pub fn fit(
     let mut colour = None;
     let mut edge_free = None;
     let mut sigma_mm = f64::NAN;
+    let mut lr_z = f64::NAN;
     // the edge-free fit's board sigma (mm) on the wider window (NaN: not tried)
     let mut broad_mm = f64::NAN;
     // one pass away from the edges for the size (a second one changed nothing measurable once
@@ -237,6 +238,7 @@ pub fn fit(
                         joint_score(main_score, ff.t, ff.t_local, joint.len())
                     };
                     full = Some((cov, t, ff.noise));
+                    lr_z = lr_to_z(ff.t_local * ff.t_local, spot_dof(joint.len()));
                     colour = Some((ff.colour, ff.colour_sd));
                 }
                 (None, Some(m)) => {
@@ -274,13 +276,15 @@ pub fn fit(
         q: [p[3], p[4], p[5]],
         amplitude: p[2],
         cov: full.or(edge_free).map(|f| f.0),
-        score: if broad_mm > LASER_MAX_MM {
+        score: if broad_mm > LASER_MAX_MM || (chans.len() < 3 && broad_mm.is_nan()) {
             0.0
         } else {
             full.or(edge_free).map_or(0.0, |f| f.1)
         },
         noise: full.or(edge_free).map_or(f64::NAN, |f| f.2),
         sigma_mm,
+        lr_z,
+        broad_mm,
         colour: colour.map(|c| c.0),
         colour_sd: colour.map(|c| c.1),
         cells: cand.cells,

@@ -66,6 +66,13 @@ pub struct Spot {
     /// taken out, from the full fit (NaN without it); above [`LASER_MAX_MM`] the blob is not
     /// the laser's spot and [`Spot::score`] is 0.
     pub sigma_mm: f64,
+    /// The chi-square score (normal scale, [`threshold`]'s units) of the joint fit's likelihood
+    /// ratio against "no spot" with the model error only at edges and corners (NaN without
+    /// the joint fit); part of [`Spot::score`] on colour images.
+    pub lr_z: f64,
+    /// Sigma (mm, blur out) of the mono glare refit on the wider window (NaN: not tried or
+    /// failed); above [`LASER_MAX_MM`] the score is 0.
+    pub broad_mm: f64,
     /// Saturated pixels left out of the fit.
     pub saturated: usize,
     /// In [0, 1].
@@ -144,6 +151,8 @@ mod tests {
             snr: 10.0,
             sigma_px: 2.0,
             sigma_mm: 1.0,
+            lr_z: f64::NAN,
+            broad_mm: f64::NAN,
             saturated: 0,
             confidence: 1.0,
             q: [0.25, 0.0, 0.25],
