@@ -81,7 +81,7 @@ pub(super) fn spot_dof(nch: usize) -> usize {
 /// of its ratio, times the searched positions and channels, is below the false-alarm rate
 /// `alpha` per image. The factor 2 pays for the two albedo mixes fitted (the lower cost kept).
 pub(super) fn lr_to_z(lr: f64, dof: usize) -> f64 {
-    if !(lr > 0.0) {
+    if lr.is_nan() || lr <= 0.0 {
         return 0.0;
     }
     let p = (2.0 * crate::stats::chi2_sf(lr, dof)).min(1.0);

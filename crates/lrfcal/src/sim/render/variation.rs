@@ -126,7 +126,7 @@ impl VarOptions {
         image_size: [u32; 2],
         rng: &mut impl Rng,
     ) -> Self {
-        if k % 2 == 0 {
+        if k.is_multiple_of(2) {
             self.glare = rng.random_range(20.0..=120.0);
             self.glare_sigma_sq = rng.random_range(0.3..=1.5);
             self.glare_at = spot_point(board, SpotPlace::Corner, rng);
