@@ -65,11 +65,14 @@ pub(super) fn fit_vce(
     mut mu0: f64,
     cands: (&[bool], &[bool]),
 ) -> (State, VceFit) {
+    use crate::refine::counters::{bump, Counter};
+    bump(Counter::VceFits);
     let n = obs.views.len();
     let mut last = None;
     let mut bumps = 0;
     let (mut range_once, mut spot_once, mut range_held) = (false, false, false);
     for _round in 0..15 {
+        bump(Counter::VceRounds);
         let p = JointProblem::new(obs, cfg.clone(), usage.clone());
         let set = Settings {
             rel_tol: 1e-9,
@@ -78,10 +81,11 @@ pub(super) fn fit_vce(
             ..Settings::new(opts.max_iter)
         };
         mu0 = 1e-8;
-        let (s1, rep) = minimize_with(&p, s.clone(), set);
+        let (s1, rep, ne) = crate::refine::lm::minimize_normal(&p, s.clone(), set);
         *iters += rep.iterations;
         s = s1;
-        let hat = crate::refine::robust::laser_hat(&p, &s, cands.0, cands.1);
+        // the hat blocks from the fit's own normal equations at `s` (no re-linearisation)
+        let hat = crate::refine::robust::laser_hat_at(&p, &s, &ne, cands.0, cands.1);
         // corner residual sums (px^2), per view
         let (mut scp, mut nc, mut nv) = (0.0, 0usize, 0usize);
         let mut view_ss = vec![(0.0, 0usize); n];
@@ -282,6 +286,7 @@ pub(super) type Tests = Vec<[Option<crate::refine::robust::DatumTest>; 2]>;
 /// ([`crate::refine::robust::group_tests`]: each datum in use against its group's variance
 /// re-estimated without it, each datum set aside by its prediction; untestable data marked).
 pub(super) fn datum_tests(fit: &VceFit, usage: &Usage, alpha: f64) -> Tests {
+    crate::refine::counters::bump(crate::refine::counters::Counter::DatumTestRounds);
     use crate::refine::robust::{group_tests, Reference};
     let Some(h) = &fit.hat else {
         return vec![[None, None]; usage.corners.len()];

@@ -137,6 +137,7 @@ pub fn solve(ne: &Normal, mu: f64) -> Option<(DVector<f64>, Vec<V6>)> {
 /// inverse Schur complement) and the 6x6 marginal covariance of each view block. Fixed parameters
 /// get zero variance.
 pub fn covariance(ne: &Normal, fixed: &[bool]) -> Option<(DMatrix<f64>, Vec<M6>)> {
+    super::counters::bump(super::counters::Counter::Covariances);
     let n = ne.a.nrows();
     let mut s = ne.a.clone();
     let mut cinv = Vec::with_capacity(ne.blocks.len());
@@ -219,6 +220,19 @@ pub fn minimize<P: Problem>(p: &P, s0: P::State, max_iter: usize) -> (P::State, 
 
 /// Levenberg-Marquardt from `s0`.
 pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::State, Report) {
+    let (s, rep, _) = minimize_normal(p, s0, set);
+    (s, rep)
+}
+
+/// [`minimize_with`], also returning the normal equations at the returned state with the fixed
+/// parameters masked ([`Normal::fix`]): exactly what linearising the problem there gives, so a
+/// caller that needs them (covariance, hat matrix) does not linearise again.
+pub fn minimize_normal<P: Problem>(
+    p: &P,
+    s0: P::State,
+    set: Settings,
+) -> (P::State, Report, Normal) {
+    super::counters::bump(super::counters::Counter::LmRuns);
     let max_iter = set.max_iter;
     let fixed = p.fixed();
     let mut s = s0;
@@ -280,6 +294,7 @@ pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::Stat
             }
         }
     }
+    super::counters::add(super::counters::Counter::LmIterations, it);
     (
         s,
         Report {
@@ -288,5 +303,6 @@ pub fn minimize_with<P: Problem>(p: &P, s0: P::State, set: Settings) -> (P::Stat
             final_cost: cost,
             converged,
         },
+        ne,
     )
 }
