@@ -40,8 +40,7 @@ pub(super) struct RangeStart {
     pub(super) out: Vec<usize>,
     /// The range noise (mm) estimated from the inlier set.
     pub(super) sigma_mm: f64,
-    /// Its effective degrees of freedom `s2^2 tr(P C P C)` (at most the inliers less the
-    /// beam's 5 parameters; 0 when below 1: no prior).
+    /// Its degrees of freedom as a prior of the joint fit: 0 (none; see [`range_start`]).
     pub(super) dof: f64,
 }
 
@@ -448,12 +447,11 @@ pub(super) fn range_start(
         }
         inl = next;
     }
-    // the estimate and its effective dof `s2^2 tr(P C P C)` (at most the inliers less 5): the
-    // joint loop's prior, worth what the start's data say about the range noise
-    let (s2, f) = bd.factor(&inl, &start)?;
-    let dof = (s2 * s2 * bd.s2_info(&inl, s2, &f)?).min(inl.len() as f64 - 5.0);
-    // a prior worth less than one residual is none (the joint loop estimates alone)
-    let dof = if dof < 1.0 { 0.0 } else { dof };
+    // The estimate is no prior of the joint fit (dof 0): the start's beam has no range model,
+    // so a range scale error inflates it (giubilato-odd, scale 1.027: 20.3 mm against the joint
+    // 14.6 mm when it was passed with its effective dof `s2^2 tr(P C P C)`); the joint loop
+    // estimates the range noise alone, with this value only as its fallback (docs/robust.md).
+    let (s2, _) = bd.factor(&inl, &start)?;
     let out = (0..m)
         .filter(|k| !inl.contains(k))
         .map(|k| idx[k])
@@ -461,7 +459,7 @@ pub(super) fn range_start(
     Some(RangeStart {
         out,
         sigma_mm: s2.sqrt(),
-        dof,
+        dof: 0.0,
     })
 }
 
