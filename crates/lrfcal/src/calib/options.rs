@@ -123,7 +123,7 @@ pub struct Options {
     /// corners' board poses (`calib/range_start.rs`), against gross ranges that mask
     /// each other. On by default: it catches about twice as many planted gross ranges on the
     /// wide and altimeter rigs and keeps at most 1 % of the good ranges out on clean sets
-    /// (docs/robust.md, "Robust range start").
+    /// (docs/robust.md, "The robust range start is the default").
     #[serde(default = "yes")]
     pub robust_range_start: bool,
     /// Pseudo-degrees of freedom of `sigma_range_mm` as a prior on the range noise (issue 13,
