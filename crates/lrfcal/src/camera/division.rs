@@ -127,20 +127,19 @@ pub fn first_factor_zero(l1: f64, l2: f64) -> f64 {
 }
 
 /// [`distort_radius`] of many radii with the same coefficients, `out[j]` for `ru[j]`: the
-/// same values, bit for bit. The common case (the first Halley step lands on the main branch)
-/// runs for all radii in one tight loop whose square roots and divisions overlap, instead of
-/// one dependent chain per call; the others take [`distort_radius`].
+/// same values, bit for bit. The common case (Halley's iteration lands on the main branch) runs
+/// for all radii in one tight loop whose square roots and divisions overlap, instead of one
+/// dependent chain per call; the others take the bracketing scan of [`distort_radius`].
 pub fn distort_radii(l1: f64, l2: f64, ru: &[f64], out: &mut Vec<Option<f64>>) {
-    let rc = if l1 >= 0.0 && l2 >= 0.0 {
-        f64::INFINITY
-    } else {
-        first_factor_zero(l1, l2)
-    };
+    let rc = factor_zero_for(l1, l2);
     out.clear();
-    out.extend(
-        ru.iter()
-            .map(|&r| distort_radius_first_step(l1, l2, ru_ok(r), rc)),
-    );
+    out.extend(ru.iter().map(|&r| {
+        if r.is_finite() && r > 0.0 {
+            distort_radius_halley(l1, l2, r, rc)
+        } else {
+            None
+        }
+    }));
     for (o, &r) in out.iter_mut().zip(ru) {
         if o.is_none() {
             *o = distort_radius(l1, l2, r);
@@ -148,86 +147,26 @@ pub fn distort_radii(l1: f64, l2: f64, ru: &[f64], out: &mut Vec<Option<f64>>) {
     }
 }
 
-/// `r_u` when [`distort_radius_first_step`] may take it (finite, positive), else NaN (which it
-/// declines).
+/// The first zero of the factor where it can have one (`INFINITY` when `l1, l2 >= 0`).
 #[inline(always)]
-fn ru_ok(ru: f64) -> f64 {
-    if ru.is_finite() && ru > 0.0 {
-        ru
-    } else {
-        f64::NAN
-    }
-}
-
-/// The fast path of [`distort_radius`] (its start and first Halley step, the same arithmetic):
-/// `Some` exactly where [`distort_radius`] returns after that step, with its value; `None`
-/// otherwise. `rc`: the factor's first zero as [`distort_radius`] computes it.
-#[inline(always)]
-fn distort_radius_first_step(l1: f64, l2: f64, ru: f64, rc: f64) -> Option<f64> {
-    if ru.is_nan() {
-        return None;
-    }
-    let k = |r: f64| 1.0 + l1 * r * r + l2 * r * r * r * r;
-    let g = |r: f64| r - ru * k(r);
-    let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
-    let disc = 1.0 - 4.0 * l1 * ru * ru;
-    let mut r = if disc >= 0.0 {
-        2.0 * ru / (1.0 + disc.sqrt())
-    } else {
-        ru
-    };
-    if l2 != 0.0 && disc >= 0.0 {
-        let disc2 = 1.0 - 4.0 * (l1 + l2 * r * r) * ru * ru;
-        if disc2 >= 0.0 {
-            r = 2.0 * ru / (1.0 + disc2.sqrt());
-        }
-    }
-    if !(r.is_finite() && r > 0.0 && r < rc && dg(r) > 1e-12) {
-        r = ru.min(0.5 * rc);
-    }
-    let d2g = |r: f64| -ru * (2.0 * l1 + 12.0 * l2 * r * r);
-    let d = dg(r);
-    if d <= 1e-12 {
-        return None;
-    }
-    let gv = g(r);
-    let den = 2.0 * d * d - gv * d2g(r);
-    let step = if den.abs() > 1e-300 {
-        2.0 * gv * d / den
-    } else {
-        gv / d
-    };
-    let next = r - step;
-    if !next.is_finite() || next <= 0.0 {
-        return None;
-    }
-    let r = next;
-    let on_branch = r < rc && k(r) > 0.0 && dg(r) > 0.0;
-    (step.abs() <= 1e-4 * r && on_branch && g(r).abs() <= 1e-8 * (1.0 + ru)).then_some(r)
-}
-
-/// Distorted radius of an undistorted radius: the root of `g(r) = r - r_u k(r)` on the main branch
-/// (the smallest positive root, where `r_u(r_d) = r_d / k(r_d)` is increasing and `k > 0`).
-/// Newton from a first-order start, checked to be on that branch; else a bracketing scan from 0
-/// and bisection. `None` where the main branch does not reach `r_u` (outside the image circle).
-#[inline]
-pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
-    if !ru.is_finite() || ru < 0.0 {
-        return None;
-    }
-    if ru == 0.0 {
-        return Some(0.0);
-    }
-    let k = |r: f64| 1.0 + l1 * r * r + l2 * r * r * r * r;
-    let g = |r: f64| r - ru * k(r);
-    let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
+fn factor_zero_for(l1: f64, l2: f64) -> f64 {
     // k(r) = 1 + l1 r^2 + l2 r^4 >= 1 when both are >= 0: no zero to stay below
-    let rc = if l1 >= 0.0 && l2 >= 0.0 {
+    if l1 >= 0.0 && l2 >= 0.0 {
         f64::INFINITY
     } else {
         first_factor_zero(l1, l2)
-    };
-    // fast path: start from the exact root of the one-coefficient model (l2 = 0), in the stable
+    }
+}
+
+/// The fast path of [`distort_radius`] for a finite `r_u > 0`: the start and Halley's
+/// iteration, `None` where it does not converge on the main branch (`rc`: the factor's first
+/// zero, [`factor_zero_for`]).
+#[inline(always)]
+fn distort_radius_halley(l1: f64, l2: f64, ru: f64, rc: f64) -> Option<f64> {
+    let k = |r: f64| 1.0 + l1 * r * r + l2 * r * r * r * r;
+    let g = |r: f64| r - ru * k(r);
+    let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
+    // start from the exact root of the one-coefficient model (l2 = 0), in the stable
     // form r = 2 r_u / (1 + sqrt(1 - 4 l1 r_u^2)), then l2 folded in; Halley polishes it
     let disc = 1.0 - 4.0 * l1 * ru * ru;
     let mut r = if disc >= 0.0 {
@@ -250,7 +189,7 @@ pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
     for _ in 0..30 {
         let d = dg(r);
         if d <= 1e-12 {
-            break;
+            return None;
         }
         let gv = g(r);
         let den = 2.0 * d * d - gv * d2g(r);
@@ -261,17 +200,36 @@ pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
         };
         let next = r - step;
         if !next.is_finite() || next <= 0.0 {
-            break;
+            return None;
         }
         r = next;
         // cubic convergence: after a step of 1e-4 r the error is ~1e-12 r
         if step.abs() <= 1e-4 * r {
             let on_branch = r < rc && k(r) > 0.0 && dg(r) > 0.0;
-            if on_branch && g(r).abs() <= 1e-8 * (1.0 + ru) {
-                return Some(r);
-            }
-            break;
+            return (on_branch && g(r).abs() <= 1e-8 * (1.0 + ru)).then_some(r);
         }
+    }
+    None
+}
+
+/// Distorted radius of an undistorted radius: the root of `g(r) = r - r_u k(r)` on the main branch
+/// (the smallest positive root, where `r_u(r_d) = r_d / k(r_d)` is increasing and `k > 0`).
+/// Newton from a first-order start, checked to be on that branch; else a bracketing scan from 0
+/// and bisection. `None` where the main branch does not reach `r_u` (outside the image circle).
+#[inline]
+pub fn distort_radius(l1: f64, l2: f64, ru: f64) -> Option<f64> {
+    if !ru.is_finite() || ru < 0.0 {
+        return None;
+    }
+    if ru == 0.0 {
+        return Some(0.0);
+    }
+    let k = |r: f64| 1.0 + l1 * r * r + l2 * r * r * r * r;
+    let g = |r: f64| r - ru * k(r);
+    let dg = |r: f64| 1.0 - ru * (2.0 * l1 * r + 4.0 * l2 * r * r * r);
+    let rc = factor_zero_for(l1, l2);
+    if let Some(r) = distort_radius_halley(l1, l2, ru, rc) {
+        return Some(r);
     }
     // slow path: scan outward from 0 for the first sign change of g while g still increases
     let mut lo = 0.0;
@@ -348,12 +306,12 @@ mod tests {
                 assert_eq!(o.map(f64::to_bits), want.map(f64::to_bits), "{l1} {l2} {r}");
             }
             // the fast path must be the common one (else the batch saves nothing)
-            let fast = ru[1..300]
+            let fast = ru[1..200]
                 .iter()
-                .filter(|r| distort_radius_first_step(l1, l2, **r, f64::INFINITY).is_some())
+                .filter(|r| distort_radius_halley(l1, l2, **r, f64::INFINITY).is_some())
                 .count();
             if l1 >= 0.0 && l2 >= 0.0 && l1 < 1e-6 {
-                assert!(fast > 250, "{l1} {l2}: {fast}");
+                assert!(fast == 199, "{l1} {l2}: {fast}");
             }
         }
     }

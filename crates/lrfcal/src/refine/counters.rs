@@ -16,6 +16,8 @@ pub enum Counter {
     LmRuns,
     /// LM iterations (trial steps, accepted or not).
     LmIterations,
+    /// LM trial steps rejected (the cost rose: their linearisation is discarded).
+    LmRejected,
     /// Full linearisations: the Jacobian of every residual, accumulated into the normal equations.
     Linearizations,
     /// Cost evaluations (residuals only).
@@ -34,7 +36,7 @@ pub enum Counter {
     Sandwiches,
 }
 
-const N: usize = 10;
+const N: usize = 11;
 static COUNTS: [AtomicUsize; N] = [const { AtomicUsize::new(0) }; N];
 
 /// Add one to a counter.
@@ -57,6 +59,7 @@ pub struct Counts(pub [usize; N]);
 pub const NAMES: [&str; N] = [
     "LM runs",
     "LM iterations",
+    "LM rejected steps",
     "linearisations (Jacobians)",
     "cost evaluations",
     "covariance inversions",

@@ -287,6 +287,7 @@ pub fn minimize_normal<P: Problem>(
                 break;
             }
         } else {
+            super::counters::bump(super::counters::Counter::LmRejected);
             mu *= 4.0;
             if mu > 1e12 {
                 converged = true; // no descent direction left at this precision
