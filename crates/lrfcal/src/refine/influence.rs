@@ -63,17 +63,29 @@ pub fn view_sandwich(p: &JointProblem, s: &State) -> Option<Sandwich> {
     let mut parts: Vec<(DMatrix<f64>, DVector<f64>)> = Vec::new();
     let mut total = DMatrix::<f64>::zeros(ng, ng);
     let mut ne = Normal::zeros(ng, nb);
+    // one problem whose usage holds view i's data only, moved from view to view
+    let none = vec![false; nb];
+    let mut q = JointProblem::new(
+        p.obs,
+        p.cfg.clone(),
+        Usage {
+            corners: none.clone(),
+            spot: none.clone(),
+            range: none,
+        },
+    );
     for i in 0..nb {
-        let one = |v: &[bool]| (0..nb).map(|k| k == i && v[k]).collect::<Vec<bool>>();
-        let usage = Usage {
-            corners: one(&p.usage.corners),
-            spot: one(&p.usage.spot),
-            range: one(&p.usage.range),
-        };
-        if !(usage.corners[i] || usage.spot[i] || usage.range[i]) {
+        if i > 0 {
+            q.usage.corners[i - 1] = false;
+            q.usage.spot[i - 1] = false;
+            q.usage.range[i - 1] = false;
+        }
+        q.usage.corners[i] = p.usage.corners[i];
+        q.usage.spot[i] = p.usage.spot[i];
+        q.usage.range[i] = p.usage.range[i];
+        if !(q.usage.corners[i] || q.usage.spot[i] || q.usage.range[i]) {
             continue;
         }
-        let q = JointProblem::new(p.obs, p.cfg.clone(), usage);
         ne.a.fill(0.0);
         ne.g.fill(0.0);
         let bl = &mut ne.blocks[i];
