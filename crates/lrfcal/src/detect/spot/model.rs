@@ -83,6 +83,29 @@ fn local_misfit(q: &Px, blur2: f64) -> f64 {
 }
 
 impl Model<'_> {
+    /// Whether every window pixel within 3 sigma of the spot `p` lies on one square, more than
+    /// the blur's reach (1 px + 3 sigma of blur and pixel box) from its lines: there the edge
+    /// profile is flat and the albedo under the spot one level.
+    fn on_one_square(&self, p: &Par) -> bool {
+        let reach = 1.0 + 3.0 * (2.0 * p[IW] + 1.0 / 12.0).sqrt();
+        let mut parity = None;
+        for q in self.pts {
+            let (dx, dy) = (q.b[0] - p[0], q.b[1] - p[1]);
+            let e = 0.5 * (p[IQ] * dx * dx + 2.0 * p[IQ + 1] * dx * dy + p[IQ + 2] * dy * dy);
+            if e > 4.5 {
+                continue;
+            }
+            if q.t[0].abs().min(q.t[1].abs()) <= reach {
+                return false;
+            }
+            let par = q.sgn[0] * q.t[0].signum() * q.sgn[1] * q.t[1].signum() > 0.0;
+            if *parity.get_or_insert(par) != par {
+                return false;
+            }
+        }
+        parity.is_some()
+    }
+
     fn eval(&self, p: &Par, normal: bool) -> Eval {
         let mut jtj = Mat::zeros();
         let mut jtr = Par::zeros();
@@ -395,7 +418,9 @@ pub(super) fn fit_full(
         p[IL + 3 * k + 2] *= lw[k] / lc0.max(1.0);
     }
     let mut ev = model.solve(&mut p, &kfix);
-    if p.iter().all(|v| v.is_finite()) {
+    // where the spot's light (to 3 sigma) falls on one square, away from the lines, the albedo
+    // is constant under it and "adds" is "scales" with another amplitude: not refitted
+    if p.iter().all(|v| v.is_finite()) && !model.on_one_square(&p) {
         let mut pa = p;
         pa[IK] = 0.0;
         for k in 0..nch {
