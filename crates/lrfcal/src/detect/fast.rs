@@ -85,7 +85,28 @@ impl Detector for SaddleGrid {
 /// over a few equal-length slices that the compiler vectorises (8 pixels per instruction).
 /// With `a_k = I_k + I_{k+8}` the sum term is `sum_{k<4} |a_k - a_{k+4}|`, the ring sum
 /// `sum a_k`.
+///
+/// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (16 lanes of `i16` instead of
+/// SSE2's 8; integer arithmetic, so the same response to the bit).
 fn response(gray: &[u8], w: usize, h: usize) -> Vec<i16> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above), all `response_avx2` requires.
+        return unsafe { response_avx2(gray, w, h) };
+    }
+    response_impl(gray, w, h)
+}
+
+/// [`response_impl`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn response_avx2(gray: &[u8], w: usize, h: usize) -> Vec<i16> {
+    response_impl(gray, w, h)
+}
+
+/// The body of [`response`] (inlined into each compiled variant).
+#[inline(always)]
+fn response_impl(gray: &[u8], w: usize, h: usize) -> Vec<i16> {
     let mut out = vec![0i16; w * h];
     let r = RING_R as usize;
     if w < 2 * r + 3 || h < 2 * r + 3 {
@@ -397,6 +418,22 @@ fn assemble(c: &[Cand]) -> Vec<GridCorner> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The dispatched response (AVX2 where the CPU has it) is the portable one to the bit, on a
+    /// board and on noise (large sums and differences: the i16 range).
+    #[test]
+    fn dispatched_response_matches_portable() {
+        let (w, h) = (97, 61);
+        let (img, _) = board(w, h, 9.0, 0.3, (6, 4));
+        let noise: Vec<u8> = (0..w * h)
+            .map(|k| ((k * 7919 + k / 13) % 256) as u8)
+            .collect();
+        for g in [&img, &noise] {
+            let (a, b) = (response(g, w, h), response_impl(g, w, h));
+            assert_eq!(a, b);
+            assert!(a.iter().any(|&v| v != 0));
+        }
+    }
 
     /// A synthetic rotated checkerboard (box-filtered by 4x4 supersampling).
     fn board(w: usize, h: usize, sq: f64, ang: f64, n: (i32, i32)) -> (Vec<u8>, Vec<[f64; 2]>) {

@@ -44,12 +44,13 @@ impl Local {
         let (x0, y0) = (c[0].floor() as i64 - half, c[1].floor() as i64 - half);
         let (w, h) = (2 * half + 2, 2 * half + 2);
         let (iw, ih) = (img.w as i64, img.h as i64);
-        let v = (0..w * h)
-            .map(|k| {
-                let (x, y) = ((x0 + k % w).clamp(0, iw - 1), (y0 + k / w).clamp(0, ih - 1));
-                img.at(x as usize, y as usize) as f64
-            })
-            .collect();
+        // row by row, the clamped columns once (no division per pixel)
+        let xs: Vec<usize> = (x0..x0 + w).map(|x| x.clamp(0, iw - 1) as usize).collect();
+        let mut v = Vec::with_capacity((w * h) as usize);
+        for y in y0..y0 + h {
+            let y = y.clamp(0, ih - 1) as usize;
+            v.extend(xs.iter().map(|&x| img.at(x, y) as f64));
+        }
         Self { x0, y0, w, h, v }
     }
 
@@ -160,51 +161,89 @@ pub fn refine_gradient(img: &Plane, init: [f64; 2], hw: f64) -> Option<[f64; 2]>
 /// coordinates `(column, row)` to pixels, fitted to the corners of one view. `None` with fewer
 /// than 24 corners (a quartic has 15 terms).
 pub fn smooth_residual(corners: &[Option<[f64; 2]>], cols: usize) -> Option<f64> {
-    use nalgebra::{DMatrix, DVector};
-    let idx: Vec<usize> = (0..corners.len())
-        .filter(|&j| corners[j].is_some())
-        .collect();
-    const TERMS: [(i32, i32); 15] = [
-        (0, 0),
-        (1, 0),
-        (0, 1),
-        (2, 0),
-        (1, 1),
-        (0, 2),
-        (3, 0),
-        (2, 1),
-        (1, 2),
-        (0, 3),
-        (4, 0),
-        (3, 1),
-        (2, 2),
-        (1, 3),
-        (0, 4),
-    ];
-    if idx.len() < 24 || cols == 0 {
-        return None;
+    Smooth::new(corners, cols)?.residual(corners)
+}
+
+/// The quartic fit of [`smooth_residual`] for one pattern of present corners: the left singular
+/// vectors of its design matrix (singular values above 1e-12, as `SVD::solve` keeps them), so
+/// that both corner sets of [`polish`] (the same corners present) are measured with one SVD.
+struct Smooth {
+    idx: Vec<usize>,
+    /// Orthonormal basis (`n x rank`) of the design matrix's column space.
+    u: nalgebra::DMatrix<f64>,
+    dof: f64,
+}
+
+impl Smooth {
+    fn new(corners: &[Option<[f64; 2]>], cols: usize) -> Option<Self> {
+        use nalgebra::DMatrix;
+        const TERMS: [(i32, i32); 15] = [
+            (0, 0),
+            (1, 0),
+            (0, 1),
+            (2, 0),
+            (1, 1),
+            (0, 2),
+            (3, 0),
+            (2, 1),
+            (1, 2),
+            (0, 3),
+            (4, 0),
+            (3, 1),
+            (2, 2),
+            (1, 3),
+            (0, 4),
+        ];
+        let idx: Vec<usize> = (0..corners.len())
+            .filter(|&j| corners[j].is_some())
+            .collect();
+        if idx.len() < 24 || cols == 0 {
+            return None;
+        }
+        let (mu, mv) = idx.iter().fold((0.0, 0.0), |a, &j| {
+            (a.0 + (j % cols) as f64, a.1 + (j / cols) as f64)
+        });
+        let (mu, mv) = (mu / idx.len() as f64, mv / idx.len() as f64);
+        let a = DMatrix::from_fn(idx.len(), TERMS.len(), |r, k| {
+            let j = idx[r];
+            let (u, v) = (
+                ((j % cols) as f64 - mu) / 4.0,
+                ((j / cols) as f64 - mv) / 4.0,
+            );
+            u.powi(TERMS[k].0) * v.powi(TERMS[k].1)
+        });
+        let svd = a.svd(true, false);
+        let u_all = svd.u?;
+        let keep: Vec<usize> = (0..svd.singular_values.len())
+            .filter(|&k| svd.singular_values[k] > 1e-12)
+            .collect();
+        let u = DMatrix::from_fn(idx.len(), keep.len(), |r, c| u_all[(r, keep[c])]);
+        let dof = (idx.len() - TERMS.len()) as f64;
+        Some(Self { idx, u, dof })
     }
-    let (mu, mv) = idx.iter().fold((0.0, 0.0), |a, &j| {
-        (a.0 + (j % cols) as f64, a.1 + (j / cols) as f64)
-    });
-    let (mu, mv) = (mu / idx.len() as f64, mv / idx.len() as f64);
-    let a = DMatrix::from_fn(idx.len(), TERMS.len(), |r, k| {
-        let j = idx[r];
-        let (u, v) = (
-            ((j % cols) as f64 - mu) / 4.0,
-            ((j / cols) as f64 - mv) / 4.0,
-        );
-        u.powi(TERMS[k].0) * v.powi(TERMS[k].1)
-    });
-    let svd = a.clone().svd(true, true);
-    let mut ss = 0.0;
-    for d in 0..2 {
-        let y = DVector::from_fn(idx.len(), |r, _| corners[idx[r]].map_or(0.0, |c| c[d]));
-        let x = svd.solve(&y, 1e-12).ok()?;
-        ss += (&a * x - y).norm_squared();
+
+    /// Whether `corners` has the same corners present as the set this fit was made for.
+    fn fits(&self, corners: &[Option<[f64; 2]>]) -> bool {
+        corners.iter().filter(|c| c.is_some()).count() == self.idx.len()
+            && self
+                .idx
+                .iter()
+                .all(|&j| corners.get(j).is_some_and(|c| c.is_some()))
     }
-    let dof = (idx.len() - TERMS.len()) as f64;
-    Some((ss / dof).sqrt())
+
+    /// The residual of `corners` (the pattern of [`Smooth::fits`]): `|y - U U^T y|`, x and y.
+    fn residual(&self, corners: &[Option<[f64; 2]>]) -> Option<f64> {
+        use nalgebra::DVector;
+        let mut ss = 0.0;
+        for d in 0..2 {
+            let y = DVector::from_fn(self.idx.len(), |r, _| {
+                corners[self.idx[r]].map_or(0.0, |c| c[d])
+            });
+            let proj = &self.u * (self.u.transpose() * &y);
+            ss += (y - proj).norm_squared();
+        }
+        ss.is_finite().then(|| (ss / self.dof).sqrt())
+    }
 }
 
 /// Replace the corners of one view by their gradient refinement when that set lies closer to a
@@ -232,7 +271,10 @@ pub fn polish(
         }
         best
     };
-    let Some(a) = smooth_residual(corners, cols) else {
+    let Some(fit) = Smooth::new(corners, cols) else {
+        return false;
+    };
+    let Some(a) = fit.residual(corners) else {
         return false;
     };
     if a < FLOOR {
@@ -253,7 +295,12 @@ pub fn polish(
             }
         })
         .collect();
-    match smooth_residual(&alt, cols) {
+    let b = if fit.fits(&alt) {
+        fit.residual(&alt)
+    } else {
+        smooth_residual(&alt, cols)
+    };
+    match b {
         Some(b) if b < MARGIN * a => {
             corners.copy_from_slice(&alt);
             true
@@ -285,6 +332,29 @@ mod tests {
         let img = Plane::from_rgb(&rgb, [1.0 / 3.0; 3]);
         let q = refine_gradient(&img, [cx + 0.8, cy - 0.6], 4.0).unwrap();
         assert!((q[0] - cx).hypot(q[1] - cy) < 0.05, "{q:?} vs ({cx}, {cy})");
+    }
+
+    /// The local buffer holds the image clamped at its border (inside, at a corner and across
+    /// the edges).
+    #[test]
+    fn local_buffer_clamps_at_the_border() {
+        let rgb = image::RgbImage::from_fn(20, 15, |x, y| {
+            let g = ((x * 13 + y * 29) % 251) as u8;
+            image::Rgb([g, g, g])
+        });
+        let img = Plane::from_rgb(&rgb, [1.0, 0.0, 0.0]);
+        for c in [[10.2, 7.6], [0.4, 0.3], [19.5, 14.2], [3.0, 12.9]] {
+            let l = Local::new(&img, c, 6);
+            assert_eq!(l.v.len(), (l.w * l.h) as usize);
+            for k in 0..l.w * l.h {
+                let (x, y) = ((l.x0 + k % l.w).clamp(0, 19), (l.y0 + k / l.w).clamp(0, 14));
+                assert_eq!(
+                    l.v[k as usize],
+                    img.at(x as usize, y as usize) as f64,
+                    "{c:?} {k}"
+                );
+            }
+        }
     }
 
     /// The shared-weight patch sampling gives what per-sample bilinear sampling gives.

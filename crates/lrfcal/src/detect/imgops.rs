@@ -205,6 +205,24 @@ pub fn gamma(src: &[u8], g: f32) -> Vec<u8> {
 /// 2x2 box downsampling (output pixel `U` covers input `2U, 2U + 1`, i.e. input position
 /// `2U + 0.5`).
 pub fn downsample2(src: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above), all `downsample2_avx2` requires.
+        return unsafe { downsample2_avx2(src, w, h) };
+    }
+    downsample2_impl(src, w, h)
+}
+
+/// [`downsample2_impl`] compiled for AVX2 (integer arithmetic: the same bytes).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn downsample2_avx2(src: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
+    downsample2_impl(src, w, h)
+}
+
+/// The body of [`downsample2`] (inlined into each compiled variant).
+#[inline(always)]
+fn downsample2_impl(src: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
     let (ow, oh) = (w / 2, h / 2);
     let mut out = vec![0u8; ow * oh];
     for (y, orow) in out.chunks_exact_mut(ow.max(1)).enumerate().take(oh) {
@@ -322,6 +340,18 @@ pub fn local_contrast(src: &[u8], w: usize, h: usize, r: usize) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The dispatched 2x2 downsampling (AVX2 where the CPU has it) gives the portable bytes.
+    #[test]
+    fn dispatched_downsample2_matches_portable() {
+        let (w, h) = (75, 41);
+        let g: Vec<u8> = (0..w * h)
+            .map(|k| ((k * 7919 + k / 7) % 256) as u8)
+            .collect();
+        let (a, b) = (downsample2(&g, w, h), downsample2_impl(&g, w, h));
+        assert_eq!(a, b);
+        assert_eq!((a.1, a.2), (37, 20));
+    }
 
     #[test]
     fn tanh_poly_matches_tanh() {

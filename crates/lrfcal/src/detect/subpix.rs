@@ -85,13 +85,14 @@ fn refine_impl(
     spot: Option<SpotShape>,
 ) -> Option<Refined> {
     let th = [dirs[0][1].atan2(dirs[0][0]), dirs[1][1].atan2(dirs[1][0])];
+    let (start, w0) = saddle_start(img, init, radius).unwrap_or((init, 0.8));
     let mut p = SVector::<f64, NP>::zeros();
-    p[0] = init[0];
-    p[1] = init[1];
+    p[0] = start[0];
+    p[1] = start[1];
     p[2] = th[0];
     p[3] = th[1];
-    p[6] = 0.8;
-    let mut center = init;
+    p[6] = w0;
+    let mut center = start;
     let mut last = None;
     for pass in 0..2 {
         let mut w = Cols::window(img, center, radius, spot);
@@ -130,6 +131,56 @@ fn refine_impl(
         }
     }
     last
+}
+
+/// Closed-form start for the fit: the point `q` to which every image gradient `g(p)` of a
+/// square window is orthogonal (`sum g g^T (p - q) = 0`, Forstner; one 2x2 solve on the pixel
+/// grid, central differences, window half-width `0.6 x radius` clamped to 2..5 px), taken
+/// when it stays within 1.5 px of `init`. The coarse corner of the 0.5x saddle grid is ~0.4 px
+/// off on average; this one a few hundredths, so the fit starts near its minimum. `None` when
+/// the window leaves the image or the tensor is singular.
+#[inline(always)]
+fn saddle_start(img: &Plane, init: [f64; 2], radius: f64) -> Option<([f64; 2], f64)> {
+    let h = (0.6 * radius).round().clamp(2.0, 5.0) as i64;
+    let (cx, cy) = (init[0].round() as i64, init[1].round() as i64);
+    if cx - h - 1 < 0 || cy - h - 1 < 0 || cx + h + 1 >= img.w as i64 || cy + h + 1 >= img.h as i64
+    {
+        return None;
+    }
+    let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+    let (mut g1, mut lo, mut hi) = (0.0f64, f32::MAX, f32::MIN);
+    for dy in -h..=h {
+        let y = (cy + dy) as usize;
+        for dx in -h..=h {
+            let x = (cx + dx) as usize;
+            let gx = 0.5 * (img.at(x + 1, y) - img.at(x - 1, y)) as f64;
+            let gy = 0.5 * (img.at(x, y + 1) - img.at(x, y - 1)) as f64;
+            let (gxx, gxy, gyy) = (gx * gx, gx * gy, gy * gy);
+            let v = img.at(x, y);
+            lo = lo.min(v);
+            hi = hi.max(v);
+            g1 += (gxx + gyy).sqrt();
+            let (px, py) = (dx as f64, dy as f64);
+            a11 += gxx;
+            a12 += gxy;
+            a22 += gyy;
+            b1 += gxx * px + gxy * py;
+            b2 += gxy * px + gyy * py;
+        }
+    }
+    let det = a11 * a22 - a12 * a12;
+    if !(det > 1e-6 * (a11 + a22).powi(2)) {
+        return None;
+    }
+    let q = [
+        cx as f64 + (a22 * b1 - a12 * b2) / det,
+        cy as f64 + (a11 * b2 - a12 * b1) / det,
+    ];
+    // edge width: per unit edge length a tanh edge of amplitude A has sum |g| = 2 A and
+    // sum |g|^2 = 4 A^2 / (3 w)
+    let amp = 0.5 * (hi - lo) as f64;
+    let w = (0.8 * 2.0 * amp / 3.0 * g1 / (a11 + a22)).clamp(0.3, 0.8 * radius);
+    ((q[0] - init[0]).hypot(q[1] - init[1]) < 1.5).then_some((q, w))
 }
 
 #[inline(always)]
@@ -459,4 +510,40 @@ fn dot64(a: &[f64], b: &[f64]) -> f64 {
         }
     }
     (s[0] + s[1]) + (s[2] + s[3])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A blurred ideal X-junction (edges at 0.3 and 1.9 rad, width 0.9 px) at a sub-pixel
+    /// position, 8-bit.
+    fn junction(cx: f64, cy: f64) -> image::RgbImage {
+        let (t0, t1, w) = (0.3f64, 1.9f64, 0.9);
+        image::RgbImage::from_fn(48, 48, |x, y| {
+            let (dx, dy) = (x as f64 - cx, y as f64 - cy);
+            let s0 = -t0.sin() * dx + t0.cos() * dy;
+            let s1 = -t1.sin() * dx + t1.cos() * dy;
+            let g = (120.0 + 90.0 * (s0 / w).tanh() * (s1 / w).tanh()).round() as u8;
+            image::Rgb([g, g, g])
+        })
+    }
+
+    /// The closed-form start lands within a tenth of a pixel of the junction from a start 0.9 px
+    /// off, with an edge width within 35 % of the true 0.9 px; the fit from there finds the
+    /// centre to 0.02 px.
+    #[test]
+    fn saddle_start_and_fit_find_a_junction() {
+        let (cx, cy) = (23.41, 24.77);
+        let rgb = junction(cx, cy);
+        let img = Plane::from_rgb(&rgb, [1.0, 0.0, 0.0]);
+        let init = [cx + 0.7, cy - 0.55];
+        let (q, w) = saddle_start(&img, init, 8.0).expect("start");
+        assert!((q[0] - cx).hypot(q[1] - cy) < 0.1, "{q:?}");
+        assert!((w / 0.9 - 1.0).abs() < 0.35, "w {w}");
+        let dirs = [[0.3f64.cos(), 0.3f64.sin()], [1.9f64.cos(), 1.9f64.sin()]];
+        let r = refine(&img, init, dirs, 8.0, None).expect("fit");
+        assert!((r.pos[0] - cx).hypot(r.pos[1] - cy) < 0.02, "{:?}", r.pos);
+        assert!((r.width - 0.9).abs() < 0.1, "width {}", r.width);
+    }
 }
