@@ -169,7 +169,7 @@ fn saddle_start(img: &Plane, init: [f64; 2], radius: f64) -> Option<([f64; 2], f
         }
     }
     let det = a11 * a22 - a12 * a12;
-    if !(det > 1e-6 * (a11 + a22).powi(2)) {
+    if det.partial_cmp(&(1e-6 * (a11 + a22).powi(2))) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let q = [
