@@ -10,7 +10,10 @@
 //! whatever the blur or the edge profile; the curvature terms remove the bias a bent edge would
 //! otherwise cause (`k R^2 / 3`). Levenberg-Marquardt on the 11 parameters (12 with a spot term),
 //! on a disc centred on the start, and once more on a re-centred disc when the fit moved by
-//! more than 1 px.
+//! more than 1 px. The start (position and edge width) is closed-form ([`saddle_start`]: the
+//! gradient-orthogonality point of a small window), ~0.08 px from the fit's result on the real
+//! sets against ~0.4 px for the coarse grid's corner: 2.4-2.5 normal-equation passes per fit
+//! instead of 3.3.
 
 use super::imgops::{tanh_poly, Plane};
 use nalgebra::{SMatrix, SVector};
