@@ -173,3 +173,30 @@ fn spot_rms_over_noise_draws() {
         assert!(rms <= 0.15, "spot RMS {rms}");
     }
 }
+
+/// The faint unsaturated red spot of 1024x768 view 1 (seed 11: about 20 levels on a black
+/// square) is reported with `--laser auto` in every draw: the joint censored likelihood ratio's
+/// chi-square score at the stated false-alarm rate decides it (main's amplitude test alone, with
+/// the former `t_local / 3.5`, found it in 5 of `spot_study 30`'s 30 draws).
+#[test]
+fn faint_spot_is_reported_by_auto() {
+    let rig = Rig::table2();
+    let det = ChessboardDetector::default();
+    let (_, truth) = rig.simulate(8, Noise::none(), 11, false).expect("poses");
+    let pose: Pose = (&truth.poses[1]).into();
+    let spot = Some(rig.beam.point(truth.ranges_mm[1]));
+    let t = truth.spots_px[1];
+    for d in 0..6 {
+        let o = RenderOptions {
+            seed: 5000 + d,
+            ..Default::default()
+        };
+        let img = render(&rig, &pose, spot, &o);
+        let s = detect_image(&img, &rig.board, LaserMode::Auto, true, &det)
+            .expect("board")
+            .spot
+            .unwrap_or_else(|| panic!("draw {d}: no spot reported"));
+        let e = (s.px[0] - t[0]).hypot(s.px[1] - t[1]);
+        assert!(e < 0.6, "draw {d}: error {e} px");
+    }
+}
