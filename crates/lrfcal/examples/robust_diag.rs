@@ -16,7 +16,7 @@ fn main() {
     let (r, noise, invisible, quantum) = rig.setup();
     if a.get(3).is_some_and(|s| s == "study") {
         // the study with RANGE_SIGMA=mm imposed, PLANT=1 planted outliers, KEEP=1 no rejection,
-        // NOSTART=1 the robust range start of an invisible beam off (`Options::robust_range_start`)
+        // START=1 the robust range start of an invisible beam on (`Options::robust_range_start`)
         let env = |k: &str| std::env::var(k).ok();
         let mut options = lrfcal::Options::default();
         if let Some(s) = env("RANGE_SIGMA").and_then(|s| s.parse().ok()) {
@@ -24,8 +24,8 @@ fn main() {
             options.estimate_range_noise = false;
         }
         options.reject_outliers = env("KEEP").is_none();
-        if env("NOSTART").is_some() {
-            options.robust_range_start = false;
+        if env("START").is_some() {
+            options.robust_range_start = true;
         }
         let cfg = robust_rig::config(rig, trials, env("PLANT").is_some(), options);
         println!("{}", lrfcal::study::robust::run(&cfg).0.table());
@@ -92,11 +92,11 @@ fn main() {
     if a.get(3).is_some_and(|s| s == "gooddrops") {
         // clean sets: every good range set aside, its stage (warning) and its final test,
         // with the start on (START=1) and whether the start-off default drops it too
-        // NOSTART=1: the start off (the default is on)
-        let mut on = lrfcal::Options::default();
-        if std::env::var_os("NOSTART").is_some() {
-            on.robust_range_start = false;
-        }
+        // (the start is opt-in: `Options::robust_range_start`)
+        let on = lrfcal::Options {
+            robust_range_start: true,
+            ..lrfcal::Options::default()
+        };
         let off = lrfcal::Options {
             robust_range_start: false,
             ..on.clone()

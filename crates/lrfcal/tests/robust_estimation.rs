@@ -195,11 +195,11 @@ fn a_spot_with_a_larger_covariance_moves_the_beam_less() {
 /// Two gross ranges among 12 of an invisible beam (the wide rig of `study robust`, trial 9:
 /// -286 mm and +121 mm) masked each other before the robust range start: they inflated the
 /// estimated range noise to 64 mm and both passed. The start (corners-only poses, a trimmed beam)
-/// sets both aside and keeps every good range, with the default options (the start is on).
+/// sets both aside and keeps every good range.
 #[test]
 fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
     let set = study_set("wide", 9, true);
-    let cal = match calibrate(&set.obs, &Options::default()) {
+    let cal = match calibrate(&set.obs, &start_on()) {
         Ok(c) => c,
         Err(e) => panic!("calibrate: {e}"),
     };
@@ -216,6 +216,14 @@ fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
     }
 }
 
+/// The default options with the robust range start on (it is opt-in: `Options::robust_range_start`).
+fn start_on() -> Options {
+    Options {
+        robust_range_start: true,
+        ..Options::default()
+    }
+}
+
 /// Trial `trial` of the `study robust` rig `rig` (12 views, seed 1), planted or clean.
 fn study_set(rig: &str, trial: usize, plant: bool) -> lrfcal::study::robust::PlantedSet {
     use lrfcal::study::robust::{planted_set, RobustConfig, RobustRig};
@@ -228,7 +236,7 @@ fn study_set(rig: &str, trial: usize, plant: bool) -> lrfcal::study::robust::Pla
         views: 12,
         seed: 1,
         plant,
-        options: Options::default(),
+        options: start_on(),
     };
     let seed = lrfcal::study::trial_seed(1, rig as usize, trial);
     match planted_set(&cfg, seed) {
@@ -244,12 +252,8 @@ fn study_set(rig: &str, trial: usize, plant: bool) -> lrfcal::study::robust::Pla
 /// dof (restricted-likelihood information) every good range is kept.
 #[test]
 fn a_clean_altimeter_set_keeps_every_range_with_the_start_on() {
-    assert!(
-        Options::default().robust_range_start,
-        "the start is the default"
-    );
     let set = study_set("altimeter", 96, false);
-    let cal = match calibrate(&set.obs, &Options::default()) {
+    let cal = match calibrate(&set.obs, &start_on()) {
         Ok(c) => c,
         Err(e) => panic!("calibrate: {e}"),
     };
