@@ -15,7 +15,7 @@
 use lrfcal::detect::{
     detect_image_with, spot_threshold, ChessboardDetector, LaserMode, SpotColor, SpotParams,
 };
-use lrfcal::sim::render::variation::{render_variation, VarColour, VarOptions};
+use lrfcal::sim::render::variation::{render_variation, spot_free_case, VarColour};
 use lrfcal::sim::render::{render, RenderOptions};
 use lrfcal::sim::Rig;
 use rand::{Rng, SeedableRng};
@@ -111,23 +111,15 @@ fn main() {
     // [colour, mono] x [clean, glare or object]
     let mut var: [[Tally; 2]; 2] = Default::default();
     for k in 0..n {
-        let rig = &rigs[rng.random_range(0..2)];
-        let Some((pose, _)) = rig.sample_pose(&mut rng) else {
+        let Some((rig, pose, o)) = spot_free_case(&rigs, k, &mut rng) else {
             continue;
         };
-        let colour = [VarColour::Red, VarColour::Green, VarColour::Nir][k as usize % 3];
-        let o = VarOptions::study(&mut rng, colour).with_clutter(
-            k,
-            &rig.board,
-            rig.image_size,
-            &mut rng,
-        );
         let img = render_variation(rig, &pose, None, &o);
-        let mono = usize::from(colour == VarColour::Nir);
+        let mono = usize::from(o.colour == VarColour::Nir);
         let clutter = usize::from(o.glare > 0.0 || o.object_r > 0.0);
         let what = format!(
-            "variation {k} ({colour:?}, glare {:.0}, object {:.0} px)",
-            o.glare, o.object_r
+            "variation {k} ({:?}, glare {:.0}, object {:.0} px)",
+            o.colour, o.glare, o.object_r
         );
         var[mono][clutter].add(&img, rig, &det, &what);
     }

@@ -17,7 +17,8 @@
 //! with a saturated object beside it): false spots.
 use lrfcal::detect::{detect_image_with, ChessboardDetector, LaserMode, SpotColor, SpotParams};
 use lrfcal::sim::render::variation::{
-    project_board, quantize, render_linear, spot_point, SpotPlace, VarColour, VarOptions,
+    project_board, quantize, render_linear, spot_free_case, spot_point, SpotPlace, VarColour,
+    VarOptions,
 };
 use lrfcal::sim::Rig;
 use nalgebra::{SMatrix, SVector};
@@ -255,17 +256,9 @@ fn main() {
     let mut false_spots = 0;
     let mut boards = 0;
     for k in 0..n_free {
-        let rig = &rigs[rng.random_range(0..2)];
-        let Some((pose, _)) = rig.sample_pose(&mut rng) else {
+        let Some((rig, pose, o)) = spot_free_case(&rigs, k, &mut rng) else {
             continue;
         };
-        let colour = [VarColour::Red, VarColour::Green, VarColour::Nir][k as usize % 3];
-        let o = VarOptions::study(&mut rng, colour).with_clutter(
-            k,
-            &rig.board,
-            rig.image_size,
-            &mut rng,
-        );
         if std::env::var("FREE_ONLY").is_ok_and(|l| !l.split(',').any(|v| v.parse() == Ok(k))) {
             continue;
         }
@@ -285,8 +278,8 @@ fn main() {
             if let Some(s) = d.spot {
                 false_spots += 1;
                 eprintln!(
-                    "  spot-free render {k} ({colour:?}, glare {:.0} sigma {:.2} sq): false spot at ({:.1}, {:.1}), snr {:.1}, score {:.1}, sigma {:.2} px {:.2} mm, {} clipped, amplitude {:.2}, noise {:.2}",
-                    o.glare, o.glare_sigma_sq, s.px[0], s.px[1], s.snr, s.score, s.sigma_px, s.sigma_mm, s.saturated, s.amplitude, s.noise
+                    "  spot-free render {k} ({:?}, glare {:.0} sigma {:.2} sq): false spot at ({:.1}, {:.1}), snr {:.1}, score {:.1}, sigma {:.2} px {:.2} mm, {} clipped, amplitude {:.2}, noise {:.2}",
+                    o.colour, o.glare, o.glare_sigma_sq, s.px[0], s.px[1], s.snr, s.score, s.sigma_px, s.sigma_mm, s.saturated, s.amplitude, s.noise
                 );
                 if std::env::var("FREE_ONLY").is_ok() {
                     let _ = img.save(format!("/tmp/spot_free_{k}.png"));

@@ -121,29 +121,18 @@ pub fn refine_gradient(img: &Plane, init: [f64; 2], hw: f64) -> Option<[f64; 2]>
     for _ in 0..20 {
         // patch of (2r + 3)^2 samples around q: gradients by central differences inside
         local.patch(qx - (r + 1) as f64, qy - (r + 1) as f64, n, &mut patch);
-        let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let mut t = StructureTensor::default();
         for dy in -r..=r {
             for dx in -r..=r {
                 let (i, j) = ((dx + r + 1) as usize, (dy + r + 1) as usize);
                 let gx = 0.5 * (patch[j * n + i + 1] - patch[j * n + i - 1]);
                 let gy = 0.5 * (patch[(j + 1) * n + i] - patch[(j - 1) * n + i]);
                 let w = wts[((dy + r) * (2 * r + 1) + dx + r) as usize];
-                let (gxx, gxy, gyy) = (w * gx * gx, w * gx * gy, w * gy * gy);
                 // positions relative to q: the solve gives the step
-                let (px, py) = (dx as f64, dy as f64);
-                a11 += gxx;
-                a12 += gxy;
-                a22 += gyy;
-                b1 += gxx * px + gxy * py;
-                b2 += gxy * px + gyy * py;
+                t.add(w * gx * gx, w * gx * gy, w * gy * gy, dx as f64, dy as f64);
             }
         }
-        let det = a11 * a22 - a12 * a12;
-        if det.is_nan() || det <= 1e-12 * (a11 + a22).powi(2) {
-            return None;
-        }
-        let sx = (a22 * b1 - a12 * b2) / det;
-        let sy = (a11 * b2 - a12 * b1) / det;
+        let [sx, sy] = t.solve(1e-12)?;
         qx += sx;
         qy += sy;
         if !(qx.is_finite() && qy.is_finite()) || (qx - init[0]).hypot(qy - init[1]) > hw {
@@ -401,5 +390,47 @@ mod tests {
         let r1 = smooth_residual(&noisy, cols).unwrap();
         assert!(r0 < 0.01, "{r0}");
         assert!(r1 > 0.15 && r1 < 0.5, "{r1}");
+    }
+}
+
+/// Sums of the gradient structure tensor `sum g g^T` and of its position moments `sum g g^T p`
+/// over a window (Forstner's operator, OpenCV's cornerSubPix step): the offset it solves for is
+/// where the lines through the window's gradients meet best (`sum g g^T (p - q) = 0`).
+#[derive(Clone, Copy, Default)]
+pub(crate) struct StructureTensor {
+    a11: f64,
+    a12: f64,
+    a22: f64,
+    b1: f64,
+    b2: f64,
+}
+
+impl StructureTensor {
+    /// Adds one pixel's (weighted) gradient products at window position `(px, py)`.
+    #[inline(always)]
+    pub(crate) fn add(&mut self, gxx: f64, gxy: f64, gyy: f64, px: f64, py: f64) {
+        self.a11 += gxx;
+        self.a12 += gxy;
+        self.a22 += gyy;
+        self.b1 += gxx * px + gxy * py;
+        self.b2 += gxy * px + gyy * py;
+    }
+
+    /// The tensor's trace `sum |g|^2`.
+    #[inline(always)]
+    pub(crate) fn trace(&self) -> f64 {
+        self.a11 + self.a22
+    }
+
+    /// The offset `q` solving `A q = b`; `None` unless the determinant exceeds `rel` times the
+    /// squared trace (a straight edge or a flat window has no meeting point; NaN fails too).
+    #[inline(always)]
+    pub(crate) fn solve(&self, rel: f64) -> Option<[f64; 2]> {
+        let (a11, a12, a22, b1, b2) = (self.a11, self.a12, self.a22, self.b1, self.b2);
+        let det = a11 * a22 - a12 * a12;
+        if det.partial_cmp(&(rel * self.trace().powi(2))) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        Some([(a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det])
     }
 }

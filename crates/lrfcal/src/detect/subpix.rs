@@ -150,7 +150,7 @@ fn saddle_start(img: &Plane, init: [f64; 2], radius: f64) -> Option<([f64; 2], f
     {
         return None;
     }
-    let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+    let mut t = super::gradient::StructureTensor::default();
     let (mut g1, mut lo, mut hi) = (0.0f64, f32::MAX, f32::MIN);
     for dy in -h..=h {
         let y = (cy + dy) as usize;
@@ -163,26 +163,15 @@ fn saddle_start(img: &Plane, init: [f64; 2], radius: f64) -> Option<([f64; 2], f
             lo = lo.min(v);
             hi = hi.max(v);
             g1 += (gxx + gyy).sqrt();
-            let (px, py) = (dx as f64, dy as f64);
-            a11 += gxx;
-            a12 += gxy;
-            a22 += gyy;
-            b1 += gxx * px + gxy * py;
-            b2 += gxy * px + gyy * py;
+            t.add(gxx, gxy, gyy, dx as f64, dy as f64);
         }
     }
-    let det = a11 * a22 - a12 * a12;
-    if det.partial_cmp(&(1e-6 * (a11 + a22).powi(2))) != Some(std::cmp::Ordering::Greater) {
-        return None;
-    }
-    let q = [
-        cx as f64 + (a22 * b1 - a12 * b2) / det,
-        cy as f64 + (a11 * b2 - a12 * b1) / det,
-    ];
+    let [sx, sy] = t.solve(1e-6)?;
+    let q = [cx as f64 + sx, cy as f64 + sy];
     // edge width: per unit edge length a tanh edge of amplitude A has sum |g| = 2 A and
     // sum |g|^2 = 4 A^2 / (3 w)
     let amp = 0.5 * (hi - lo) as f64;
-    let w = (0.8 * 2.0 * amp / 3.0 * g1 / (a11 + a22)).clamp(0.3, 0.8 * radius);
+    let w = (0.8 * 2.0 * amp / 3.0 * g1 / t.trace()).clamp(0.3, 0.8 * radius);
     ((q[0] - init[0]).hypot(q[1] - init[1]) < 1.5).then_some((q, w))
 }
 

@@ -233,6 +233,26 @@ pub fn division_radius_in(
     scale: f64,
     p: &Vector3<f64>,
 ) -> Option<(f64, f64, f64)> {
+    division_front(cam, tied, scale, p).map(|f| (f.l1, f.l2, f.ru))
+}
+
+/// The undistorted side of the division projection of a camera-frame point, shared by
+/// [`division_radius_in`] and [`division_project_jac_with`] (the same arithmetic in both).
+struct DivisionFront {
+    iz: f64,
+    x: f64,
+    y: f64,
+    s2: f64,
+    s4: f64,
+    l1: f64,
+    l2: f64,
+    e: [f64; 2],
+    d: [f64; 2],
+    ru: f64,
+}
+
+#[inline]
+fn division_front(cam: &[f64], tied: bool, scale: f64, p: &Vector3<f64>) -> Option<DivisionFront> {
     if p.z <= 1e-9 {
         return None;
     }
@@ -244,7 +264,19 @@ pub fn division_radius_in(
     let xu = [fu * x + sk * y + u0, fv * y + v0];
     let e = if tied { [u0, v0] } else { [cam[7], cam[8]] };
     let d = [xu[0] - e[0], xu[1] - e[1]];
-    Some((l1, l2, (d[0] * d[0] + d[1] * d[1]).sqrt()))
+    let ru = (d[0] * d[0] + d[1] * d[1]).sqrt();
+    Some(DivisionFront {
+        iz,
+        x,
+        y,
+        s2,
+        s4,
+        l1,
+        l2,
+        e,
+        d,
+        ru,
+    })
 }
 
 /// [`division_project_jac`] with the distorted radius from `radius(l1, l2, r_u)` (the same
@@ -258,18 +290,19 @@ pub fn division_project_jac_with(
     p: &Vector3<f64>,
     radius: impl FnOnce(f64, f64, f64) -> Option<f64>,
 ) -> Option<([f64; 2], SMatrix<f64, 2, 10>, SMatrix<f64, 2, 3>)> {
-    if p.z <= 1e-9 {
-        return None;
-    }
-    let iz = 1.0 / p.z;
-    let (x, y) = (p.x * iz, p.y * iz);
-    let (fu, fv, sk, u0, v0) = (cam[0], cam[1], cam[2], cam[3], cam[4]);
-    let (s2, s4) = (1.0 / (scale * scale), 1.0 / scale.powi(4));
-    let (l1, l2) = (cam[5] * s2, cam[6] * s4);
-    let xu = [fu * x + sk * y + u0, fv * y + v0];
-    let e = if tied { [u0, v0] } else { [cam[7], cam[8]] };
-    let d = [xu[0] - e[0], xu[1] - e[1]];
-    let ru = (d[0] * d[0] + d[1] * d[1]).sqrt();
+    let DivisionFront {
+        iz,
+        x,
+        y,
+        s2,
+        s4,
+        l1,
+        l2,
+        e,
+        d,
+        ru,
+    } = division_front(cam, tied, scale, p)?;
+    let (fu, fv, sk) = (cam[0], cam[1], cam[2]);
     let (rd, k, kp) = if ru < 1e-9 {
         (0.0, 1.0, 0.0)
     } else {

@@ -96,6 +96,21 @@ impl Default for VarOptions {
     }
 }
 
+/// The variation study's `k`-th spot-free case: one of `rigs` drawn at random, a board pose, the
+/// colour cycling red / green / NIR with `k`, the study's draw and its clutter
+/// ([`VarOptions::with_clutter`]). `None` when no pose was found.
+pub fn spot_free_case<'a>(
+    rigs: &'a [Rig],
+    k: u64,
+    rng: &mut Pcg64,
+) -> Option<(&'a Rig, Pose, VarOptions)> {
+    let rig = &rigs[rng.random_range(0..rigs.len())];
+    let (pose, _) = rig.sample_pose(rng)?;
+    let colour = [VarColour::Red, VarColour::Green, VarColour::Nir][k as usize % 3];
+    let o = VarOptions::study(rng, colour).with_clutter(k, &rig.board, rig.image_size, rng);
+    Some((rig, pose, o))
+}
+
 impl VarOptions {
     /// The variation study's draw (issue 15) for `colour`: white level 180-255, black 10-60,
     /// spot sigma 0.5-3 mm, peak 0.5-10 x saturation (log-uniform), noise 1-4 levels, blur
