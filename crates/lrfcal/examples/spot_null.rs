@@ -93,13 +93,11 @@ impl Tally {
     }
 }
 
+#[path = "common/args.rs"]
+mod args;
+
 fn main() {
-    let arg = |i: usize, d: u64| {
-        std::env::args()
-            .nth(i)
-            .and_then(|a| a.parse().ok())
-            .unwrap_or(d)
-    };
+    let arg = args::arg_u64;
     let (n, seed) = (arg(1, 60), arg(2, 7));
     let det = ChessboardDetector::default();
     let rigs = [Rig::table2(), Rig::table2_1280()];

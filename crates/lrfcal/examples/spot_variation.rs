@@ -31,13 +31,11 @@ use censored::censored_weight;
 #[path = "../tests/spot_common/mod.rs"]
 mod spot_common;
 
+#[path = "common/args.rs"]
+mod args;
+
 fn main() {
-    let arg = |i: usize, d: u64| {
-        std::env::args()
-            .nth(i)
-            .and_then(|a| a.parse().ok())
-            .unwrap_or(d)
-    };
+    let arg = args::arg_u64;
     let (n, n_free, seed) = (arg(1, 20), arg(2, 200), arg(3, 1));
     let det = ChessboardDetector::default();
     let rigs = [Rig::table2(), Rig::table2_1280()];

@@ -290,18 +290,9 @@ pub fn division_project_jac_with(
     p: &Vector3<f64>,
     radius: impl FnOnce(f64, f64, f64) -> Option<f64>,
 ) -> Option<([f64; 2], SMatrix<f64, 2, 10>, SMatrix<f64, 2, 3>)> {
-    let DivisionFront {
-        iz,
-        x,
-        y,
-        s2,
-        s4,
-        l1,
-        l2,
-        e,
-        d,
-        ru,
-    } = division_front(cam, tied, scale, p)?;
+    let f = division_front(cam, tied, scale, p)?;
+    let (iz, x, y, e, d, ru) = (f.iz, f.x, f.y, f.e, f.d, f.ru);
+    let (s2, s4, l1, l2) = (f.s2, f.s4, f.l1, f.l2);
     let (fu, fv, sk) = (cam[0], cam[1], cam[2]);
     let (rd, k, kp) = if ru < 1e-9 {
         (0.0, 1.0, 0.0)
