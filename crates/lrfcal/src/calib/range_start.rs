@@ -40,8 +40,6 @@ pub(super) struct RangeStart {
     pub(super) out: Vec<usize>,
     /// The range noise (mm) estimated from the inlier set.
     pub(super) sigma_mm: f64,
-    /// Its degrees of freedom as a prior of the joint fit: 0 (none; see [`range_start`]).
-    pub(super) dof: f64,
 }
 
 /// The boards with a range: normal `n` and point `t` (corners only), range `r`, the range
@@ -459,7 +457,6 @@ pub(super) fn range_start(
     Some(RangeStart {
         out,
         sigma_mm: s2.sqrt(),
-        dof: 0.0,
     })
 }
 

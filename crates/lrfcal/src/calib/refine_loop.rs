@@ -114,7 +114,7 @@ pub(super) fn refine_loop(
             }
         }
     }
-    // the range prior of the variance components (the robust start's estimate when it ran)
+    // the range-noise fallback of the variance components (the robust start's estimate when it ran)
     let mut opts_l = opts.clone();
     if opts.reject_outliers {
         // a robust start against masking; what it sets aside is re-admitted one at a time below
@@ -133,12 +133,10 @@ pub(super) fn refine_loop(
                 }
                 flagged.extend(st.out.iter().map(|&i| (i, 1)));
                 if opts.estimate_range_noise && opts.range_sigma_prior_dof <= 0.0 {
-                    // the start's estimate, with its dof, is the range noise's prior: with the
-                    // gross ranges set aside the poses absorb the rest, the variance
-                    // components alone run to zero, and a prior taken as known would test
-                    // the set-aside ranges against a variance with a few dof as if exact
+                    // the start's estimate is only the range noise's fallback, not a prior
+                    // (its beam has no range model: `range_start`); the variance components
+                    // estimate the range noise from the data alone
                     opts_l.sigma_range_mm = st.sigma_mm.max(opts.sigma_range_mm);
-                    opts_l.range_sigma_prior_dof = st.dof;
                 }
             }
         }
