@@ -459,12 +459,175 @@ pub enum LaserRow {
     Range,
 }
 
+/// Pixel of a camera-frame point with its Jacobians over the camera block (2 x 10) and the
+/// point (2 x 3): analytic for the division model ([`division_project_jac`]), by dual numbers
+/// over those 13 for Brown.
+pub fn project_jac(
+    cam: &[f64],
+    kind: ModelKind,
+    tied: bool,
+    scale: f64,
+    p: &Vector3<f64>,
+) -> Option<([f64; 2], SMatrix<f64, 2, 10>, SMatrix<f64, 2, 3>)> {
+    if kind == ModelKind::Division {
+        return division_project_jac(cam, tied, scale, p);
+    }
+    let cd: [DualSVec64<13>; N_CAM] =
+        std::array::from_fn(|k| DualSVec64::from_re(cam[k]).derivative(k));
+    let pd = [0, 1, 2].map(|k| DualSVec64::<13>::from_re(p[k]).derivative(10 + k));
+    let x = project_generic(&cd, kind, tied, scale, pd)?;
+    let (j0, j1) = (jac(&x[0]), jac(&x[1]));
+    let jc = SMatrix::<f64, 2, 10>::from_fn(|r, k| if r == 0 { j0[k] } else { j1[k] });
+    let jp = SMatrix::<f64, 2, 3>::from_fn(|r, k| if r == 0 { j0[10 + k] } else { j1[10 + k] });
+    Some(([x[0].re, x[1].re], jc, jp))
+}
+
+/// The beam's point on board plane `i` and its parameter with their analytic derivatives
+/// (the geometry of [`laser_predict`] at the zero CGR increment): the spot point
+/// `p = O + tau d`, `tau = n.(t - O) / n.d` with `n = R e_z`, `d` the unit direction.
+struct BeamHit {
+    /// The spot point (mm, camera frame).
+    p: Vector3<f64>,
+    /// `tau` (mm): distance from `O` along `d`.
+    tau: f64,
+    /// `d p / d (O 3 | a b 2 | s 3 | t 3)` (3 x 11).
+    dp: SMatrix<f64, 3, 11>,
+    /// `d tau / d (O 3 | a b 2 | s 3 | t 3)`.
+    dtau: SVector<f64, 11>,
+}
+
+/// [`BeamHit`] of view `i` at `s`. Derivation (eq. 33's spot and range terms): with
+/// `w = t - O`, `den = n.d`: `dtau/dO = -n / den`, `dtau/dt = n / den`, `dtau/dd = -tau n / den`,
+/// `dtau/dn = (w - tau d) / den`; `dn/ds = -2 [n]x` (eq. 34 at zero), so
+/// `dtau/ds = 2 n x (w - tau d) / den`; `dd/da = (I - d d^T) b1 / |d_u|` (b2 for `b`);
+/// `dp = d dtau + tau dd` (plus `I` for `O`).
+fn beam_hit(s: &State, i: usize) -> Option<BeamHit> {
+    let dir0 = &s.orient;
+    let (b1, b2) = tangent_basis(dir0);
+    let du = dir0 + b1 * s.g[I_DIR] + b2 * s.g[I_DIR + 1];
+    let dn = du.norm();
+    let d = du / dn;
+    let o = Vector3::new(s.g[I_O], s.g[I_O + 1], s.g[I_O + 2]);
+    let n: Vector3<f64> = s.rot[i].column(2).into_owned();
+    let w = s.trans[i] - o;
+    let den = n.dot(&d);
+    if den.abs() < 1e-9 {
+        return None;
+    }
+    let tau = n.dot(&w) / den;
+    let dd_a = (b1 - d * d.dot(&b1)) / dn;
+    let dd_b = (b2 - d * d.dot(&b2)) / dn;
+    let mut dtau = SVector::<f64, 11>::zeros();
+    let nd = n / den;
+    let m = (w - d * tau) / den;
+    let ds = n.cross(&m) * 2.0;
+    for k in 0..3 {
+        dtau[k] = -nd[k];
+        dtau[5 + k] = ds[k];
+        dtau[8 + k] = nd[k];
+    }
+    dtau[3] = -tau * nd.dot(&dd_a);
+    dtau[4] = -tau * nd.dot(&dd_b);
+    let mut dp = d * dtau.transpose();
+    for k in 0..3 {
+        dp[(k, k)] += 1.0;
+        dp[(k, 3)] += tau * dd_a[k];
+        dp[(k, 4)] += tau * dd_b[k];
+    }
+    Some(BeamHit {
+        p: o + d * tau,
+        tau,
+        dp,
+        dtau,
+    })
+}
+
 impl JointProblem<'_> {
     /// Weighted laser residual rows of view `i` at `s` with their Jacobians over
     /// `(17 globals | 6 pose)` (the pose part as a CGR increment at zero and the absolute
     /// translation, as in the normal equations), for the spot and / or the range (whether or not
-    /// in use); and the number of requested residuals that could not be evaluated.
+    /// in use); and the number of requested residuals that could not be evaluated. Analytic
+    /// ([`beam_hit`], [`project_jac`]); the dual-number form it replaced is the test's reference.
     pub fn laser_rows(
+        &self,
+        s: &State,
+        i: usize,
+        spot: bool,
+        range: bool,
+    ) -> (Vec<(LaserRow, f64, SVector<f64, NL>)>, usize) {
+        let v = &self.obs.views[i];
+        let mut out = Vec::with_capacity(3);
+        let mut missing = 0;
+        let Some(h) = beam_hit(s, i) else {
+            return (out, 1);
+        };
+        // columns of the 11 beam-hit derivatives in the row layout (globals | pose)
+        const COL: [usize; 11] = [
+            I_O,
+            I_O + 1,
+            I_O + 2,
+            I_DIR,
+            I_DIR + 1,
+            NG,
+            NG + 1,
+            NG + 2,
+            NG + 3,
+            NG + 4,
+            NG + 5,
+        ];
+        if spot {
+            if let Some(px) = v.laser_px {
+                let cam = &s.g[..N_CAM];
+                match project_jac(cam, self.cfg.kind, self.cfg.tied, self.cfg.scale, &h.p) {
+                    Some((x, jc, jp)) => {
+                        // pixel rows over (camera | beam hit)
+                        let jh = jp * h.dp; // 2 x 11
+                        let mut j = [SVector::<f64, NL>::zeros(); 2];
+                        for (r, jr) in j.iter_mut().enumerate() {
+                            for k in 0..N_CAM {
+                                jr[k] = jc[(r, k)];
+                            }
+                            for (k, &c) in COL.iter().enumerate() {
+                                jr[c] = jh[(r, k)];
+                            }
+                        }
+                        let e = self.white_spot(i, [x[0] - px[0], x[1] - px[1]]);
+                        let m = &self.spot_white[i];
+                        let jw = [j[0] * m[0][0], j[0] * m[1][0] + j[1] * m[1][1]];
+                        let ws = self.cfg.w_spot;
+                        let r = [e[0] * ws, e[1] * ws];
+                        let w = huber_weight((r[0] * r[0] + r[1] * r[1]).sqrt(), self.cfg.huber);
+                        for k in 0..2 {
+                            out.push((LaserRow::Spot(k), r[k] * w, jw[k] * (ws * w)));
+                        }
+                    }
+                    None => missing += 1,
+                }
+            }
+        }
+        if range {
+            if let Some(rm) = v.range_mm {
+                let sc = s.g[I_RS] + 1.0;
+                let pred = sc * h.tau + s.g[I_RB];
+                let wr = self.cfg.w_range;
+                let r = (pred - rm) * wr;
+                let w = huber_weight(r.abs(), self.cfg.huber);
+                let mut j = SVector::<f64, NL>::zeros();
+                for (k, &c) in COL.iter().enumerate() {
+                    j[c] = sc * h.dtau[k];
+                }
+                j[I_RS] = h.tau;
+                j[I_RB] = 1.0;
+                out.push((LaserRow::Range, r * w, j * (wr * w)));
+            }
+        }
+        (out, missing)
+    }
+
+    /// [`JointProblem::laser_rows`] by dual numbers over all 23 columns (the reference of the
+    /// analytic form).
+    #[cfg(test)]
+    fn laser_rows_dual(
         &self,
         s: &State,
         i: usize,
@@ -616,6 +779,116 @@ pub use super::joint::huber_rho;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The analytic laser rows against the dual-number ones at random states: both camera
+    /// models (division free and tied, Brown), spot and range, whitened spots, with and without
+    /// Huber, nonzero direction increments and range model; 1e-9 relative.
+    #[test]
+    fn analytic_laser_rows_match_dual_numbers() {
+        use crate::geometry::rotation::cgr;
+        use rand::{Rng, SeedableRng};
+        let noise = crate::sim::Noise::new(0.5, 0.5, 1.0);
+        let (mut obs, _) = crate::sim::Rig::table2()
+            .simulate(4, noise, 3, false)
+            .expect("sim");
+        // a non-trivial spot covariance on two views (whitened rows)
+        obs.views[1].laser_px_cov = Some([[0.8, 0.3], [0.3, 0.5]]);
+        obs.views[2].laser_px_cov = Some([[0.2, -0.05], [-0.05, 0.9]]);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let mut u = |a: f64| rng.random_range(-a..a);
+        let n = obs.views.len();
+        let mut checked = 0;
+        for trial in 0..12 {
+            let kind = if trial % 3 == 2 {
+                ModelKind::Brown
+            } else {
+                ModelKind::Division
+            };
+            let tied = trial % 3 == 1;
+            let huber = (trial % 2 == 1).then_some(0.7);
+            let mut g = [0.0; NG];
+            g[..5].copy_from_slice(&[
+                850.0 + u(30.0),
+                845.0 + u(30.0),
+                u(1.0),
+                512.0 + u(20.0),
+                384.0 + u(20.0),
+            ]);
+            if kind == ModelKind::Division {
+                g[5] = -0.2 + u(0.1);
+                g[6] = 0.02 + u(0.01);
+                g[7] = 509.0 + u(10.0);
+                g[8] = 380.0 + u(10.0);
+            } else {
+                g[5..10].copy_from_slice(&[
+                    -0.1 + u(0.05),
+                    0.02 + u(0.01),
+                    u(1e-3),
+                    u(1e-3),
+                    u(1e-3),
+                ]);
+            }
+            for k in 0..3 {
+                g[I_O + k] = u(40.0);
+            }
+            g[I_DIR] = u(0.05);
+            g[I_DIR + 1] = u(0.05);
+            g[I_RS] = u(0.01);
+            g[I_RB] = u(5.0);
+            let orient = Vector3::new(u(0.1), u(0.1), 1.0).normalize();
+            let rot = (0..n)
+                .map(|_| cgr(&Vector3::new(u(0.3), u(0.3), u(0.3))))
+                .collect();
+            let trans = (0..n)
+                .map(|_| Vector3::new(u(80.0), u(80.0), 600.0 + u(200.0)))
+                .collect();
+            let s = State {
+                g,
+                orient,
+                rot,
+                trans,
+            };
+            let cfg = Config {
+                kind,
+                tied,
+                scale: 640.0,
+                fixed: [false; NG],
+                w_corner: 1.0,
+                w_spot: 1.3,
+                w_range: 0.8,
+                huber,
+                view_corner_w: Vec::new(),
+            };
+            let usage = Usage {
+                corners: vec![true; n],
+                spot: vec![true; n],
+                range: vec![true; n],
+            };
+            let p = JointProblem::new(&obs, cfg, usage);
+            for i in 0..n {
+                let (a, ma) = p.laser_rows(&s, i, true, true);
+                let (b, mb) = p.laser_rows_dual(&s, i, true, true);
+                assert_eq!(ma, mb);
+                assert_eq!(a.len(), b.len());
+                for ((ra, va, ja), (rb, vb, jb)) in a.iter().zip(&b) {
+                    assert_eq!(ra, rb);
+                    assert!((va - vb).abs() <= 1e-9 * (1.0 + vb.abs()), "{va} vs {vb}");
+                    let scale = jb.amax().max(1e-300);
+                    for k in 0..NL {
+                        assert!(
+                            (ja[k] - jb[k]).abs() <= 1e-9 * (jb[k].abs() + 1e-3 * scale),
+                            "trial {trial} view {i} {ra:?} col {k}: {} vs {}",
+                            ja[k],
+                            jb[k]
+                        );
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        // every trial gave rows (else the check would be vacuous)
+        assert!(checked >= 12 * n * 2, "{checked}");
+    }
 
     #[test]
     fn analytic_division_jacobian_matches_autodiff() {
