@@ -29,9 +29,10 @@ use crate::geometry::rotation::cgr;
 use crate::obs::Observations;
 use crate::refine::camera_block::N_CAM;
 use crate::refine::lm::{covariance, Block, Normal, Problem, M6, V6};
-use crate::refine::model::{division_project_jac_with, division_radius_in, project_generic};
+use crate::refine::model::{
+    division_project_jac_with, division_radius_in, project_generic, project_jac,
+};
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
-use num_dual::DualSVec64;
 
 /// First global parameter of the laser block (right after the camera block).
 pub const I_LASER: usize = N_CAM;
@@ -205,20 +206,16 @@ pub fn corner_residuals<P: LaserBlock>(p: &P, s: &P::State, i: usize) -> Vec<(us
     out
 }
 
-fn jac<const N: usize>(x: &DualSVec64<N>) -> SVector<f64, N> {
-    x.eps.0.unwrap_or_else(SVector::zeros)
-}
-
-/// Duals over (camera 10, camera-frame point 3).
-const NC: usize = 13;
-
 /// Add the corner block of view `i` (eq. 33's reprojection term) to the normal equations;
-/// returns its cost and the number of corners that could not be projected.
+/// returns its cost and the number of corners that could not be projected. `free`: the camera
+/// parameters that are not held fixed (the rows and columns of fixed ones are not added: the
+/// normal equations are masked with [`Normal::fix`] before any use).
 fn linearize_corners<P: LaserBlock>(
     p: &P,
     s: &P::State,
     i: usize,
     ne: &mut Normal,
+    free: &[usize],
 ) -> (f64, usize) {
     let cb = p.corners();
     let (v, m, board) = (&cb.obs.views[i], cb.model, &cb.board);
@@ -226,29 +223,24 @@ fn linearize_corners<P: LaserBlock>(
     let (rot, trans) = (&s.board_rot()[i], &s.board_trans()[i]);
     let wc = p.corner_weight(i);
     let huber = p.huber();
-    let bl = &mut ne.blocks[i];
-    // The pose part follows by the chain rule: at the zero CGR increment d(R q)/ds = -2 [q]x and
-    // d/dt = I.
-    let mut cam = [DualSVec64::<NC>::from_re(0.0); N_CAM];
-    for (k, c) in cam.iter_mut().enumerate() {
-        *c = DualSVec64::from_re(camv[k]).derivative(k);
-    }
-    let (mut cost, mut missing) = (0.0, 0usize);
-    let mut acc_a = SMatrix::<f64, 10, 10>::zeros();
-    let mut acc_b = SMatrix::<f64, 10, 6>::zeros();
-    let mut acc_c = SMatrix::<f64, 6, 6>::zeros();
-    let mut acc_g = SVector::<f64, 10>::zeros();
+    // the used corners' camera-frame points: q = R X (for the pose derivative) and q + t
+    let pts: Vec<(usize, Vector3<f64>, Vector3<f64>)> = v
+        .corners
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.is_some())
+        .map(|(j, _)| {
+            let q = rot * board[j];
+            (j, q, q + trans)
+        })
+        .collect();
     // division model: the distorted radii of all the view's corners first, in one pass
     // (`distort_radii`: the same values as one `distort_radius` per corner, overlapped)
     let radii = (m.kind == ModelKind::Division).then(|| {
-        let ru: Vec<f64> = v
-            .corners
+        let ru: Vec<f64> = pts
             .iter()
-            .enumerate()
-            .filter(|(_, c)| c.is_some())
-            .map(|(j, _)| {
-                let pc = rot * board[j] + trans;
-                division_radius_in(camv, m.tied, m.scale, &pc).map_or(f64::NAN, |x| x.2)
+            .map(|(_, _, pc)| {
+                division_radius_in(camv, m.tied, m.scale, pc).map_or(f64::NAN, |x| x.2)
             })
             .collect();
         let (s2, s4) = (1.0 / (m.scale * m.scale), 1.0 / m.scale.powi(4));
@@ -256,37 +248,28 @@ fn linearize_corners<P: LaserBlock>(
         distort_radii(camv[5] * s2, camv[6] * s4, &ru, &mut out);
         out
     });
-    let mut k_corner = 0;
-    for (j, c) in v.corners.iter().enumerate() {
-        let Some(c) = c else { continue };
-        let kc = k_corner;
-        k_corner += 1;
-        let q = rot * board[j];
-        let pc = q + trans;
+    let bl = &mut ne.blocks[i];
+    let (mut cost, mut missing) = (0.0, 0usize);
+    let mut acc_a = SMatrix::<f64, 10, 10>::zeros();
+    let mut acc_b = SMatrix::<f64, 10, 6>::zeros();
+    let mut acc_c = SMatrix::<f64, 6, 6>::zeros();
+    let mut acc_g = SVector::<f64, 10>::zeros();
+    for (kc, (j, q, pc)) in pts.iter().enumerate() {
+        let Some(c) = v.corners[*j] else { continue };
         // residual and Jacobian rows (camera 10 | point 3)
-        let (x, jcam, jpt) = if let Some(radii) = &radii {
-            let Some((x, jc, jp)) =
-                division_project_jac_with(camv, m.tied, m.scale, &pc, |_, _, _| radii[kc])
-            else {
-                missing += 1;
-                continue;
-            };
-            (x, jc, jp)
-        } else {
-            let pd = [0, 1, 2].map(|k| DualSVec64::<NC>::from_re(pc[k]).derivative(10 + k));
-            let Some(x) = project_generic(&cam, m.kind, m.tied, m.scale, pd) else {
-                missing += 1;
-                continue;
-            };
-            let (j0, j1) = (jac(&x[0]), jac(&x[1]));
-            let jc = SMatrix::<f64, 2, 10>::from_fn(|r, k| if r == 0 { j0[k] } else { j1[k] });
-            let jp =
-                SMatrix::<f64, 2, 3>::from_fn(|r, k| if r == 0 { j0[10 + k] } else { j1[10 + k] });
-            ([x[0].re, x[1].re], jc, jp)
+        let proj = match &radii {
+            Some(radii) => {
+                division_project_jac_with(camv, m.tied, m.scale, pc, |_, _, _| radii[kc])
+            }
+            None => project_jac(camv, m.kind, m.tied, m.scale, pc),
+        };
+        let Some((x, jcam, jpt)) = proj else {
+            missing += 1;
+            continue;
         };
         let r = [(x[0] - c[0]) * wc, (x[1] - c[1]) * wc];
         let w = huber_weight((r[0] * r[0] + r[1] * r[1]).sqrt(), huber);
-        // d pc / d pose (3x6)
+        // d pc / d pose (3x6): at the zero CGR increment d(R q)/ds = -2 [q]x, d/dt = I
         let mut dpose = SMatrix::<f64, 3, 6>::zeros();
         let qx = Matrix3::new(0.0, -q.z, q.y, q.z, 0.0, -q.x, -q.y, q.x, 0.0);
         dpose.fixed_view_mut::<3, 3>(0, 0).copy_from(&(qx * -2.0));
@@ -310,8 +293,8 @@ fn linearize_corners<P: LaserBlock>(
     acc_a.fill_upper_triangle_with_lower_triangle();
     acc_c.fill_upper_triangle_with_lower_triangle();
     bl.c += acc_c;
-    for a in 0..N_CAM {
-        for b in 0..N_CAM {
+    for &a in free {
+        for &b in free {
             ne.a[(a, b)] += acc_a[(a, b)];
         }
         for b in 0..6 {
@@ -353,9 +336,11 @@ pub fn add_row(
 pub fn linearize_counting<P: LaserBlock>(p: &P, s: &P::State, ne: &mut Normal) -> (f64, usize) {
     super::counters::bump(super::counters::Counter::Linearizations);
     let (mut cost, mut missing) = (0.0, 0usize);
+    let fixed = p.fixed_mask();
+    let free: Vec<usize> = (0..N_CAM).filter(|&k| !fixed[k]).collect();
     for i in 0..p.observations().views.len() {
         if p.corners_used(i) {
-            let (c, m) = linearize_corners(p, s, i, ne);
+            let (c, m) = linearize_corners(p, s, i, ne, &free);
             cost += c;
             missing += m;
         }
