@@ -336,14 +336,16 @@ pub fn polish(
         }
         Some(cost)
     };
-    let mut ne = Ne {
+    let zero_ne = || Ne {
         a: vec![M8::zeros(); nv],
         bvec: vec![M84::zeros(); nv],
         r: vec![SVector::zeros(); nv],
         gg: SMatrix::zeros(),
         rg: SVector::zeros(),
     };
+    let mut ne = zero_ne();
     let mut cost = eval(&g, &hn, Some(&mut ne))?;
+    let mut ne_trial = zero_ne();
     let mut lambda = 1e-4;
     let mut accepted = 0;
     for _ in 0..3 * iters {
@@ -395,18 +397,20 @@ pub fn polish(
                 h
             })
             .collect();
-        match eval(&gn, &hnew, None) {
+        // the trial's normal equations with its cost (one pass; kept when the step is taken
+        // and the polish goes on, so an accepted point is not evaluated twice)
+        match eval(&gn, &hnew, Some(&mut ne_trial)) {
             Some(c) if c < cost => {
                 let rel = (cost - c) / cost.max(1e-300);
                 g = gn;
                 hn = hnew;
                 accepted += 1;
                 lambda = (lambda * 0.1).max(1e-8);
+                cost = c;
                 if rel < 1e-6 || accepted >= iters {
-                    cost = c;
                     break;
                 }
-                cost = eval(&g, &hn, Some(&mut ne))?;
+                std::mem::swap(&mut ne, &mut ne_trial);
             }
             _ => {
                 lambda *= 10.0;
