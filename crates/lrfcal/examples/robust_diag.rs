@@ -16,7 +16,8 @@ fn main() {
     let (r, noise, invisible, quantum) = rig.setup();
     if a.get(3).is_some_and(|s| s == "study") {
         // the study with RANGE_SIGMA=mm imposed, PLANT=1 planted outliers, KEEP=1 no rejection,
-        // START=1 the robust range start of an invisible beam on (`Options::robust_range_start`)
+        // START=0 the robust range start of an invisible beam off (`Options::robust_range_start`,
+        // on by default)
         let env = |k: &str| std::env::var(k).ok();
         let mut options = lrfcal::Options::default();
         if let Some(s) = env("RANGE_SIGMA").and_then(|s| s.parse().ok()) {
@@ -24,8 +25,8 @@ fn main() {
             options.estimate_range_noise = false;
         }
         options.reject_outliers = env("KEEP").is_none();
-        if env("START").is_some() {
-            options.robust_range_start = true;
+        if env("START").is_some_and(|s| s == "0") {
+            options.robust_range_start = false;
         }
         let cfg = robust_rig::config(rig, trials, env("PLANT").is_some(), options);
         println!("{}", lrfcal::study::robust::run(&cfg).0.table());
@@ -91,8 +92,7 @@ fn main() {
     }
     if a.get(3).is_some_and(|s| s == "gooddrops") {
         // clean sets: every good range set aside, its stage (warning) and its final test,
-        // with the start on (START=1) and whether the start-off default drops it too
-        // (the start is opt-in: `Options::robust_range_start`)
+        // with the start on (the default) and whether the run with the start off drops it too
         let on = lrfcal::Options {
             robust_range_start: true,
             ..lrfcal::Options::default()

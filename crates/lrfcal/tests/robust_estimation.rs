@@ -199,7 +199,7 @@ fn a_spot_with_a_larger_covariance_moves_the_beam_less() {
 #[test]
 fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
     let set = study_set("wide", 9, true);
-    let cal = match calibrate(&set.obs, &start_on()) {
+    let cal = match calibrate(&set.obs, &defaults()) {
         Ok(c) => c,
         Err(e) => panic!("calibrate: {e}"),
     };
@@ -216,12 +216,15 @@ fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
     }
 }
 
-/// The default options with the robust range start on (it is opt-in: `Options::robust_range_start`).
-fn start_on() -> Options {
-    Options {
-        robust_range_start: true,
-        ..Options::default()
-    }
+/// The default options (the robust range start is on by default: `Options::robust_range_start`;
+/// asserted so that these tests check the default).
+fn defaults() -> Options {
+    let o = Options::default();
+    assert!(
+        o.robust_range_start,
+        "the robust range start is the default"
+    );
+    o
 }
 
 /// Trial `trial` of the `study robust` rig `rig` (12 views, seed 1), planted or clean.
@@ -236,7 +239,7 @@ fn study_set(rig: &str, trial: usize, plant: bool) -> lrfcal::study::robust::Pla
         views: 12,
         seed: 1,
         plant,
-        options: start_on(),
+        options: defaults(),
     };
     let seed = lrfcal::study::trial_seed(1, rig as usize, trial);
     match planted_set(&cfg, seed) {
@@ -251,9 +254,9 @@ fn study_set(rig: &str, trial: usize, plant: bool) -> lrfcal::study::robust::Pla
 /// corners' common camera mode explained most of the plane residuals): with the estimate's own
 /// dof (restricted-likelihood information) every good range is kept.
 #[test]
-fn a_clean_altimeter_set_keeps_every_range_with_the_start_on() {
+fn a_clean_altimeter_set_keeps_every_range_with_the_defaults() {
     let set = study_set("altimeter", 96, false);
-    let cal = match calibrate(&set.obs, &start_on()) {
+    let cal = match calibrate(&set.obs, &defaults()) {
         Ok(c) => c,
         Err(e) => panic!("calibrate: {e}"),
     };

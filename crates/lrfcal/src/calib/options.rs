@@ -121,13 +121,12 @@ pub struct Options {
     pub linear_only: bool,
     /// Invisible beam: start the range outlier tests from a least-trimmed-squares beam on the
     /// corners' board poses (`calib/range_start.rs`), against gross ranges that mask
-    /// each other. It catches about twice as many planted gross ranges on the wide and
-    /// altimeter rigs and keeps at most 1 % of the good ranges out on clean sets (docs/robust.md,
-    /// "The robust range start is the default"), but it is off by default: with it on, the
-    /// bootstrap std of the beam on the wide rig is 1.19-1.26x the formal std and the spread
-    /// over seeds (tests/validate_uncertainty.rs, tolerance 1.2), so the bootstrap would no
-    /// longer check the formal uncertainty.
-    #[serde(default)]
+    /// each other. On by default: it catches about twice as many planted gross ranges on the
+    /// wide and altimeter rigs and keeps at most 1 % of the good ranges out on clean sets
+    /// (docs/robust.md, "The robust range start is the default"). The bootstrap resamples with
+    /// the full fit's outlier decisions fixed ([`crate::validate::BootstrapOptions`]), so the
+    /// start runs once per bootstrap, not per resample.
+    #[serde(default = "yes")]
     pub robust_range_start: bool,
     /// Pseudo-degrees of freedom of `sigma_range_mm` as a prior on the range noise (issue 13,
     /// item 4). `0` (default): no prior, the range noise comes from the data alone (or is
@@ -161,7 +160,7 @@ impl Default for Options {
             max_iter: 100,
             ransac_threshold_mm: 0.0,
             linear_only: false,
-            robust_range_start: false,
+            robust_range_start: true,
             range_sigma_prior_dof: 0.0,
         }
     }

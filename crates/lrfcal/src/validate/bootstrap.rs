@@ -1,7 +1,18 @@
-//! Bootstrap over views: resample the views with replacement, re-run the whole pipeline (linear
-//! estimate, joint refinement of eq. 33, outlier rejection), and take the spread of each parameter.
-//! Unlike the formal covariance it does not assume the model and the noise model are right: board
-//! flex, corner bias or a wrong range model show up as a bootstrap std above the formal one.
+//! Bootstrap over views: resample the views with replacement, re-run the pipeline (linear
+//! estimate, joint refinement of eq. 33 with the noise re-estimated), and take the spread of each
+//! parameter. Unlike the formal covariance it does not assume the model and the noise model are
+//! right: board flex, corner bias or a wrong range model show up as a bootstrap std above the
+//! formal one.
+//!
+//! By default the bootstrap is **conditional on the full fit's inlier set** (the data the
+//! full-data calibration used): each view enters a resample with the laser data the full fit
+//! used, a view the full fit rejected does not enter, and the resamples do not test for outliers
+//! again ([`BootstrapOptions::refit_outliers`] = false). The formal covariance is the one of that
+//! inlier set too. Re-deciding the outliers per resample mixes the decision's own variability
+//! into the spread, and a resample that draws a view twice is not a sample the tests were made
+//! for: a duplicated view's range is two identical data, whose residuals the trimmed start and
+//! the data snooping read as one consistent pair or as two suspects (docs/robust.md, "The
+//! bootstrap with the robust range start").
 
 use super::resampling::{resample_runs, trimmed_std};
 use super::{covariance_matrix, params_of};
@@ -35,6 +46,10 @@ pub struct BootstrapOptions {
     /// the formal std and the spread over seeds on an invisible-beam rig, with K = 2 within 15 %).
     #[serde(default = "default_oversample")]
     pub oversample: usize,
+    /// Re-decide the outliers in every resample (the whole robust pipeline, the unconditional
+    /// bootstrap). Default false: resamples keep the full fit's decisions (module docs).
+    #[serde(default)]
+    pub refit_outliers: bool,
 }
 
 fn nan() -> f64 {
@@ -52,6 +67,7 @@ impl Default for BootstrapOptions {
             seed: 1,
             warn_ratio: 2.0,
             oversample: default_oversample(),
+            refit_outliers: false,
         }
     }
 }
@@ -293,10 +309,15 @@ pub fn bootstrap_with_progress(
     let base_vals = param_values(base, base, opts)
         .ok_or_else(|| Error::Invalid("base calibration lacks its laser".into()))?;
     let k_over = b.oversample.max(1);
-    let m = k_over * obs.views.len();
+    let (pool, ropts) = if b.refit_outliers {
+        (obs.clone(), opts.clone())
+    } else {
+        conditioned(obs, base, opts)
+    };
+    let m = k_over * pool.views.len();
     let scale = (k_over as f64).sqrt();
-    let (ok, failures) = resample_runs(obs, b.samples, b.seed, m, done, |o| {
-        let cal = calibrate(o, opts).map_err(|e| match e {
+    let (ok, failures) = resample_runs(&pool, b.samples, b.seed, m, done, |o| {
+        let cal = calibrate(o, &ropts).map_err(|e| match e {
             Error::TooFewViews { .. } => "too few usable views".to_string(),
             Error::Degenerate { what, .. } => format!("degenerate: {what}"),
             e => e.to_string(),
@@ -333,6 +354,51 @@ pub fn bootstrap_with_progress(
         })
         .collect();
     Ok(BootstrapReport::gather(b, k_over, ok.len(), rows, failures))
+}
+
+/// The views and options of a bootstrap conditional on the inlier set of `base` (the
+/// full-data calibration of `obs` with `opts`): the views `base` rejected are left out, each
+/// other view keeps only the spot and range `base` used, and the resamples' options keep every
+/// datum (`reject_outliers` off: no start, no screen, no data snooping per resample). A view of
+/// `obs` that `base` does not name is kept as it is.
+pub(crate) fn conditioned(
+    obs: &Observations,
+    base: &Calibration,
+    opts: &Options,
+) -> (Observations, Options) {
+    let by_name: BTreeMap<&str, &crate::calib::ViewResult> =
+        base.views.iter().map(|v| (v.name.as_str(), v)).collect();
+    let views = obs
+        .views
+        .iter()
+        .filter_map(|v| {
+            let Some(r) = by_name.get(v.name.as_str()) else {
+                return Some(v.clone());
+            };
+            if !r.used {
+                return None;
+            }
+            let mut v = v.clone();
+            if !r.spot_used {
+                v.laser_px = None;
+                v.laser_px_cov = None;
+            }
+            if !r.range_used {
+                v.range_mm = None;
+            }
+            Some(v)
+        })
+        .collect();
+    let pool = Observations {
+        image_size: obs.image_size,
+        board: obs.board,
+        views,
+    };
+    let ropts = Options {
+        reject_outliers: false,
+        ..opts.clone()
+    };
+    (pool, ropts)
 }
 
 impl ParamSpread {
