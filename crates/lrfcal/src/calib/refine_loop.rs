@@ -119,6 +119,8 @@ pub(super) fn refine_loop(
     if opts.reject_outliers {
         // a robust start against masking; what it sets aside is re-admitted one at a time below
         let mut flagged = robust_screen(&fit, &usage, alpha);
+        // the start re-admits the linear stage's suspects it finds good: the fit must follow
+        let mut readmitted = false;
         if !cfg_visible(&usage) && opts.robust_range_start {
             // an invisible beam: the ranges' start from the corners' board poses and a
             // least-trimmed-squares beam, which the gross ranges cannot pull
@@ -128,6 +130,7 @@ pub(super) fn refine_loop(
                     let back = cand && usage.corners[i] && !usage.range[i];
                     if back && !st.out.contains(&i) {
                         usage.range[i] = true;
+                        readmitted = true;
                         drop_datum_warnings(warnings, &obs.views[i].name, "range not used");
                     }
                 }
@@ -140,7 +143,7 @@ pub(super) fn refine_loop(
                 }
             }
         }
-        if !flagged.is_empty() {
+        if !flagged.is_empty() || readmitted {
             for &(i, k) in &flagged {
                 if k == 0 {
                     usage.spot[i] = false;
