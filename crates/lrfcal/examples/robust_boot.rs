@@ -53,7 +53,7 @@ fn main() {
         rows: 5,
         square_mm: 45.0,
     };
-    let Ok((clean, _)) = rig.simulate(24, Noise::none(), 31, true) else {
+    let Some((clean, _)) = rig.simulate(24, Noise::none(), 31, true) else {
         eprintln!("simulation failed");
         return;
     };

@@ -93,8 +93,10 @@ fn main() {
     if a.get(3).is_some_and(|s| s == "gooddrops") {
         // clean sets: every good range set aside, its stage (warning) and its final test,
         // with the start on (the default) and whether the run with the start off drops it too
+        // DEGEN=1: also the trials whose result is not determined (`allow_degenerate`)
         let on = lrfcal::Options {
             robust_range_start: true,
+            allow_degenerate: std::env::var_os("DEGEN").is_some(),
             ..lrfcal::Options::default()
         };
         let off = lrfcal::Options {
@@ -122,6 +124,25 @@ fn main() {
                 }
             }
             let cal_off = lrfcal::calibrate(&set.obs, &off).ok();
+            if cal.status != "ok" || cal_off.as_ref().is_some_and(|c| c.status != "ok") {
+                let or = |c: &lrfcal::Calibration| {
+                    c.laser.as_ref().map_or(String::new(), |l| {
+                        format!("origin {:.0?} dir {:.3?}", l.origin, l.direction)
+                    })
+                };
+                println!(
+                    "trial {t:3} status: start {} {} | start off {} {}",
+                    cal.status,
+                    or(&cal),
+                    cal_off.as_ref().map_or("failed", |c| c.status.as_str()),
+                    cal_off.as_ref().map_or(String::new(), or)
+                );
+                if std::env::var_os("WARN").is_some() {
+                    for w in &cal.warnings {
+                        println!("   start on: {}", w.message);
+                    }
+                }
+            }
             let rn = |c: &lrfcal::Calibration| {
                 c.metrics
                     .noise
@@ -134,10 +155,11 @@ fn main() {
                         )
                     })
             };
-            if cal
-                .views
-                .iter()
-                .any(|v| v.range_mm.is_some() && !v.range_used)
+            if cal.status != "ok"
+                || cal
+                    .views
+                    .iter()
+                    .any(|v| v.range_mm.is_some() && !v.range_used)
             {
                 println!(
                     "trial {t:3} range noise: start {} | start off {}",
