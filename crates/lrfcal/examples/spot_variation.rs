@@ -15,7 +15,10 @@
 //! albedo known, censored where the noise-free value clips, noise sigma^2 + 1/12) and the
 //! ratio RMS / bound. Then the spot-free renders (half with glare on the board, a quarter
 //! with a saturated object beside it): false spots.
-use lrfcal::detect::{detect_image_with, ChessboardDetector, LaserMode, SpotColor, SpotParams};
+use lrfcal::detect::imgops::Plane;
+use lrfcal::detect::{
+    detect_image_with, spot, ChessboardDetector, LaserMode, SpotColor, SpotParams,
+};
 use lrfcal::sim::render::variation::{
     project_board, quantize, render_linear, spot_free_case, spot_point, SpotPlace, VarColour,
     VarOptions,
@@ -170,12 +173,44 @@ fn main() {
                                 let why = match v {
                                     Err(e) => format!("no board: {e}"),
                                     Ok(d) => match d.spot {
-                                        None => "no candidate / fit".into(),
+                                        None => {
+                                            // which stage: the coarse search or the fit
+                                            let corners: Vec<[f64; 2]> =
+                                                d.corners.iter().flatten().copied().collect();
+                                            let wts = match colour {
+                                                VarColour::Red => [1.0, 0.0, 0.0],
+                                                VarColour::Green => [0.0, 1.0, 0.0],
+                                                VarColour::Nir => [1.0, 0.0, 0.0],
+                                            };
+                                            let ch = Plane::from_rgb(&img, wts);
+                                            let fit_chans: Vec<Plane> = if colour == VarColour::Nir {
+                                                vec![ch]
+                                            } else {
+                                                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+                                                    .map(|w| Plane::from_rgb(&img, w))
+                                                    .to_vec()
+                                            };
+                                            if corners.len() != rig.board.cols * rig.board.rows {
+                                                "corners incomplete".into()
+                                            } else {
+                                                match spot::search_with(&ch, &fit_chans, &rig.board, &corners, d.edge_width_px) {
+                                                    None => "no candidate".into(),
+                                                    Some(c) => format!(
+                                                        "candidate at {:.1} px from the truth (snr {:.1}, summed {}), fit failed",
+                                                        (c.peak[0] - t[0]).hypot(c.peak[1] - t[1]),
+                                                        c.snr,
+                                                        c.summed
+                                                    ),
+                                                }
+                                            }
+                                        }
                                         Some(s) => format!(
-                                            "score {:.1} (lr_z {:.1}, broad {:.2} mm) vs {:.1}, error {:.2} px, sigma {:.2} px {:.2} mm, snr {:.1}, colour {:?} ok {:?}",
+                                            "score {:.1} (lr_z {:.1}, broad {:.2} mm, clip excess {}/{}) vs {:.1}, error {:.2} px, sigma {:.2} px {:.2} mm, snr {:.1}, colour {:?} ok {:?}",
                                             s.score,
                                             s.lr_z,
                                             s.broad_mm,
+                                            s.clip_excess,
+                                            s.saturated,
                                             lrfcal::detect::spot_threshold(1e-4, s.cells, 1),
                                             (s.px[0] - t[0]).hypot(s.px[1] - t[1]),
                                             s.sigma_px,
@@ -209,6 +244,12 @@ fn main() {
                                 o.white, o.black, o.spot_sigma_mm, o.peak, o.noise
                             );
                         } else {
+                            if std::env::var("ERRS").is_ok() {
+                                eprintln!(
+                                    "  {colour:?}/{place:?}: error {e:.3} px (white {:.0}, black {:.0}, sigma {:.2} mm, peak {:.2}, noise {:.1}, blur {:.2}): {} clipped, clip excess {}, sigma {:.2} px, score {:.1}",
+                                    o.white, o.black, o.spot_sigma_mm, o.peak, o.noise, o.blur_px, s.saturated, s.clip_excess, s.sigma_px, s.score
+                                );
+                            }
                             se += e * e;
                             crb2 += bound * bound;
                             let tr = s.cov.map_or(f64::NAN, |c| c[0][0] + c[1][1]);

@@ -123,15 +123,24 @@ fn normal_quantile_ln(lp: f64) -> f64 {
 /// Not on a mono image (no colour test): there the chi-square score alone passed 3 of the 14
 /// spot-free real `opencv-left` photos even when restricted to spots inside one square, away
 /// from the lines, not glare by the wide refit (print texture and the photos' correlated noise
-/// are not the null model's white noise); the smaller of `main` and `t` decides.
-pub(super) fn joint_score(main: f64, t: f64, t_local: f64, nch: usize) -> f64 {
+/// are not the null model's white noise); the smaller of `main` and `t` decides, unless the
+/// fit has at least [`MIN_CLIP_EXCESS`] clipped pixels the no-spot model cannot reach
+/// (`clip_excess`: more than 5 sd of noise and local model error below the clip level): a
+/// saturated blob brighter than the white level allows, which main's amplitude test cannot
+/// weigh (its clipped core says only "at least"; a NIR spot on a white square is seen only so)
+/// and which texture or correlated noise does not make.
+pub(super) fn joint_score(main: f64, t: f64, t_local: f64, nch: usize, clip_excess: usize) -> f64 {
     let both = t.min(main);
-    if nch >= 3 {
+    if nch >= 3 || clip_excess >= MIN_CLIP_EXCESS {
         both.max(lr_to_z(t_local * t_local, spot_dof(nch)))
     } else {
         both
     }
 }
+
+/// Least count of clipped observations beyond the no-spot model's reach for the chi-square
+/// score to decide on a mono image ([`joint_score`]).
+pub(super) const MIN_CLIP_EXCESS: usize = 4;
 
 /// Factor on the noise variance for the test: `(s2 + (MISFIT contrast)^2) / s2`.
 pub(super) fn misfit_inflation(s2: f64, contrast: f64) -> f64 {

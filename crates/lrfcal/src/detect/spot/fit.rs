@@ -74,6 +74,7 @@ pub fn fit(
     let mut edge_free = None;
     let mut sigma_mm = f64::NAN;
     let mut lr_z = f64::NAN;
+    let mut clip_excess = 0;
     // the edge-free fit's board sigma (mm) on the wider window (NaN: not tried)
     let mut broad_mm = f64::NAN;
     // one pass away from the edges for the size (a second one changed nothing measurable once
@@ -118,12 +119,13 @@ pub fn fit(
         let pts = loop {
             let grid = grid_around(board, corners, c, rw, [chan.w, chan.h])?;
             let pts = window(rw, &grid, f64::INFINITY, &mut saturated);
-            if pts.len() >= 40 || saturated == 0 || rw >= 40.0 {
+            let unclipped = pts.iter().filter(|q| q[4] == 0.0).count();
+            if unclipped >= 40 || saturated == 0 || rw >= 40.0 {
                 break pts;
             }
             rw = (1.5 * rw).min(40.0);
         };
-        if pts.len() < 10 {
+        if pts.iter().filter(|q| q[4] == 0.0).count() < 10 {
             return None;
         }
         let ok = fit_gauss(&pts, &mut p);
@@ -235,10 +237,11 @@ pub fn fit(
                     let t = if sigma_mm > LASER_MAX_MM {
                         0.0
                     } else {
-                        joint_score(main_score, ff.t, ff.t_local, joint.len())
+                        joint_score(main_score, ff.t, ff.t_local, joint.len(), ff.clip_excess)
                     };
                     full = Some((cov, t, ff.noise));
                     lr_z = lr_to_z(ff.t_local * ff.t_local, spot_dof(joint.len()));
+                    clip_excess = ff.clip_excess;
                     colour = Some((ff.colour, ff.colour_sd));
                 }
                 (None, Some(m)) => {
@@ -272,6 +275,7 @@ pub fn fit(
         snr,
         sigma_px: sigma0,
         saturated,
+        clip_excess,
         confidence,
         q: [p[3], p[4], p[5]],
         amplitude: p[2],
@@ -317,8 +321,10 @@ fn grid_around(
     ))
 }
 
-/// Pixels (x, y, value, predicted albedo level) of the fit window; `get` gives a pixel's value
-/// and whether it is clipped.
+/// Pixels (x, y, value, predicted albedo level, clipped 1 / unclipped 0) of the fit window;
+/// `get` gives a pixel's value and whether it is clipped. A clipped pixel is kept (also in the
+/// edge band, where its albedo level is only roughly predicted: as a censored observation it
+/// says only that the model reaches [`GAUSS_CLIP`]); its value is that bound.
 #[allow(clippy::too_many_arguments)]
 fn spot_window(
     get: impl Fn(usize, usize) -> (f64, bool),
@@ -330,7 +336,7 @@ fn spot_window(
     [le, lo]: [f64; 2],
     saturated: &mut usize,
     sparse_beyond: f64,
-) -> Vec<[f64; 4]> {
+) -> Vec<[f64; 5]> {
     *saturated = 0;
     let x0 = (c[0] - r).ceil().max(0.0) as i64;
     let x1 = (c[0] + r).floor().min(wh[0] as f64 - 1.0) as i64;
@@ -347,7 +353,6 @@ fn spot_window(
             let (v, clipped) = get(x as usize, y as usize);
             if clipped {
                 *saturated += 1;
-                continue;
             }
             let Some(b) = grid.get(x, y) else { continue };
             let (bx, by, cell) = (b[0] as f64, b[1] as f64, b[2] as f64);
@@ -364,7 +369,7 @@ fn spot_window(
             // the edge profile is only approximately predicted: leave the edge band out
             // (least squares on a subset stays unbiased where the model holds)
             let dl = (bx - bx.round()).abs().min((by - by.round()).abs()) * cell;
-            if dl < 1.0 + 1.5 * w {
+            if dl < 1.0 + 1.5 * w && !clipped {
                 continue;
             }
             let par = sp(bx) * sp(by);
@@ -372,19 +377,36 @@ fn spot_window(
             if level < 1.0 {
                 continue;
             }
-            out.push([x as f64, y as f64, v, level]);
+            if clipped {
+                out.push([x as f64, y as f64, GAUSS_CLIP, level, 1.0]);
+            } else {
+                out.push([x as f64, y as f64, v, level, 0.0]);
+            }
         }
     }
     out
 }
 
-/// LM fit of v = L (1 + a exp(-0.5 d^T Q d)); p = (x0, y0, a, q11, q12, q22).
-fn fit_gauss(pts: &[[f64; 4]], p: &mut SVector<f64, 6>) -> bool {
-    let eval = |p: &SVector<f64, 6>, q: &[f64; 4], g: Option<&mut [f64; 6]>| -> f64 {
+/// Censoring bound of the edge-free fit: [`spot_window`] takes a pixel at or above 253 as
+/// clipped, so it says "at least 252.5".
+const GAUSS_CLIP: f64 = 252.5;
+
+/// LM fit of v = L (1 + a exp(-0.5 d^T Q d)); p = (x0, y0, a, q11, q12, q22). A clipped pixel
+/// (`q[4]` = 1) is censored: no term where the model reaches its bound, the plain residual to
+/// the bound below it (a spot clipped over a plateau was fitted on its unclipped rim alone,
+/// which left the centre free to wander: errors of 4-16 px on white squares).
+fn fit_gauss(pts: &[[f64; 5]], p: &mut SVector<f64, 6>) -> bool {
+    let eval = |p: &SVector<f64, 6>, q: &[f64; 5], g: Option<&mut [f64; 6]>| -> f64 {
         let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
         let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
         let ex = (-e.min(50.0)).exp();
         let l = q[3];
+        if q[4] > 0.0 && l * (1.0 + p[2] * ex) >= q[2] {
+            if let Some(g) = g {
+                *g = [0.0; 6];
+            }
+            return 0.0;
+        }
         if let Some(g) = g {
             let ae = l * p[2] * ex;
             g[0] = ae * (p[3] * dx + p[4] * dy);
@@ -396,17 +418,27 @@ fn fit_gauss(pts: &[[f64; 4]], p: &mut SVector<f64, 6>) -> bool {
         }
         l * (1.0 + p[2] * ex) - q[2]
     };
-    // linear init of amplitude a
+    // linear init of amplitude a on the unclipped pixels, at least what the clipped ones near
+    // the centre need
     {
-        let (mut num, mut den) = (0.0, 0.0);
+        let (mut num, mut den, mut need) = (0.0, 0.0, 0.0f64);
         let mut g = [0.0; 6];
         for q in pts {
-            eval(p, q, Some(&mut g));
-            num += g[2] * (q[2] - q[3]);
-            den += g[2] * g[2];
+            let mut q0 = *q;
+            q0[4] = 0.0;
+            eval(p, &q0, Some(&mut g));
+            let gn = g[2] / q[3];
+            if q[4] > 0.0 {
+                if gn > 0.3 {
+                    need = need.max((q[2] / q[3] - 1.0) / gn);
+                }
+            } else {
+                num += g[2] * (q[2] - q[3]);
+                den += g[2] * g[2];
+            }
         }
         if den > 0.0 {
-            p[2] = (num / den).max(0.05);
+            p[2] = (num / den).max(0.05).max(need);
         }
     }
     let cost = |p: &SVector<f64, 6>| pts.iter().map(|q| eval(p, q, None).powi(2)).sum::<f64>();
@@ -456,15 +488,18 @@ fn fit_gauss(pts: &[[f64; 4]], p: &mut SVector<f64, 6>) -> bool {
 }
 
 /// Covariance of the centre, amplitude t statistic and residual noise sigma of the edge-free
-/// fit [`fit_gauss`] at its solution `p` (the fallback of [`fit_full`]).
+/// fit [`fit_gauss`] at its solution `p` (the fallback of [`fit_full`]), from its unclipped
+/// pixels.
 fn gauss_score(
-    pts: &[[f64; 4]],
+    pts: &[[f64; 5]],
     p: &SVector<f64, 6>,
     contrast: f64,
 ) -> Option<([[f64; 2]; 2], f64, f64)> {
     let mut jtj = SMatrix::<f64, 6, 6>::zeros();
     let mut rss = 0.0;
-    for q in pts {
+    // the unclipped pixels (a censored one carries little information; main's statistic)
+    let pts: Vec<&[f64; 5]> = pts.iter().filter(|q| q[4] == 0.0).collect();
+    for q in &pts {
         let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
         let e = 0.5 * (p[3] * dx * dx + 2.0 * p[4] * dx * dy + p[5] * dy * dy);
         let ex = (-e.min(50.0)).exp();

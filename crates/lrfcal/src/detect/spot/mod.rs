@@ -73,8 +73,12 @@ pub struct Spot {
     /// Sigma (mm, blur out) of the mono glare refit on the wider window (NaN: not tried or
     /// failed); above [`LASER_MAX_MM`] the score is 0.
     pub broad_mm: f64,
-    /// Saturated pixels left out of the fit.
+    /// Saturated pixels of the fit window (censored in the fits).
     pub saturated: usize,
+    /// Clipped observations (pixel x channel) the no-spot model of the joint fit cannot reach
+    /// (more than 5 sd of noise and local model error below the clip level; 0 without the
+    /// joint fit): on a mono image at least 4 let the likelihood ratio decide.
+    pub clip_excess: usize,
     /// In [0, 1].
     pub confidence: f64,
     /// Fitted shape `exp(-d^T Q d / 2)`, `Q = [[q0, q1], [q1, q2]]` (px^-2).
@@ -154,6 +158,7 @@ mod tests {
             lr_z: f64::NAN,
             broad_mm: f64::NAN,
             saturated: 0,
+            clip_excess: 0,
             confidence: 1.0,
             q: [0.25, 0.0, 0.25],
             amplitude: 1.0,

@@ -53,7 +53,15 @@ struct Eval {
     used: usize,
     /// Albedo level per channel at the pixel nearest the spot centre.
     lc: [f64; NC],
+    /// Clipped observations (pixel x channel) whose albedo alone (shading x checker level, the
+    /// spot's light left out) lies more than [`CLIP_Z`] sd (noise plus the local model error
+    /// of [`Model::test`]; 0 without it) below the clip level.
+    clip_excess: usize,
 }
+
+/// A clipped pixel the no-spot model predicts this many sd below the clip level is evidence of
+/// light the checker cannot give (P < 3e-7 each under "no spot").
+const CLIP_Z: f64 = 5.0;
 
 /// The model over a window (see [`fit_full`]).
 struct Model<'a> {
@@ -113,6 +121,7 @@ impl Model<'_> {
         let mut test_ch = [0.0; NC];
         let (mut rss, mut used) = (0.0, 0usize);
         let mut rss_ch = [0.0; NC];
+        let mut clip_excess = 0;
         let (mut gbest, mut lc) = (-1.0f64, [0.0; NC]);
         let w1 = p[IW];
         // variance of blur + pixel box (the blur cross term below)
@@ -165,7 +174,11 @@ impl Model<'_> {
                 let c = c * q.wt;
                 per_ch[k] += c;
                 if let Some((s2t, mv)) = self.test {
-                    test_ch[k] += c * s2t / (s2t + mv[k] * local_misfit(q, s2));
+                    let v = s2t + mv[k] * local_misfit(q, s2);
+                    test_ch[k] += c * s2t / v;
+                    if q.clipped[k] && CLIP - vsh * l0 > CLIP_Z * v.sqrt() {
+                        clip_excess += 1;
+                    }
                 }
                 if !normal || wt <= 0.0 {
                     continue;
@@ -238,6 +251,7 @@ impl Model<'_> {
             rss_ch,
             used,
             lc,
+            clip_excess,
         }
     }
 
@@ -517,6 +531,7 @@ pub(super) fn fit_full(
         colour_sd,
         rss_ch: ev.rss_ch,
         sigma_sq,
+        clip_excess: e1.clip_excess,
     })
 }
 
@@ -540,4 +555,8 @@ pub(super) struct FullFit {
     pub(super) rss_ch: [f64; NC],
     /// Geometric-mean sigma of the spot on the board without the blur (squares; NaN unknown).
     pub(super) sigma_sq: f64,
+    /// Clipped observations the fitted albedo (the levels from the pixels the spot leaves
+    /// alone; the no-spot refit raises them to the clipped core) cannot reach: more than
+    /// `CLIP_Z` sd of the noise and the local model error below the clip level.
+    pub(super) clip_excess: usize,
 }

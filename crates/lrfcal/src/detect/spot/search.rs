@@ -271,10 +271,32 @@ fn search_by(
     if snr < 5.0 {
         return None;
     }
-    let (px, py) = (
-        (xa + 2 * (bi % bw)) as f64 + 0.5,
-        (ya + 2 * (bi / bw)) as f64 + 0.5,
-    );
+    // the peak block is the first of a clipped plateau, or (a spot on a corner or an edge, whose
+    // core lies in the left-out edge band) on the rim of the spot: the centroid of the blocks
+    // above half the peak excess within 8 blocks of it is nearer the spot's centre (the peak
+    // 6-8 px off made the fine fit fail)
+    let (px, py) = {
+        let half = 0.5 * (best + med);
+        let (bx, by) = ((bi % bw) as i64, (bi / bw) as i64);
+        let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+        for y in (by - 8).max(0)..=(by + 8).min(bh as i64 - 1) {
+            for x in (bx - 8).max(0)..=(bx + 8).min(bw as i64 - 1) {
+                let v = sm[y as usize * bw + x as usize];
+                if v > half {
+                    let w = (v - half) as f64;
+                    sw += w;
+                    sx += w * x as f64;
+                    sy += w * y as f64;
+                }
+            }
+        }
+        let (cx, cy) = if sw > 0.0 {
+            (sx / sw, sy / sw)
+        } else {
+            (bx as f64, by as f64)
+        };
+        (xa as f64 + 2.0 * cx + 0.5, ya as f64 + 2.0 * cy + 0.5)
+    };
     // local white / black levels from the square medians around the peak, by parity
     let pb = bc[bi];
     let (pc, pr) = (pb[0] as i64, pb[1] as i64);
