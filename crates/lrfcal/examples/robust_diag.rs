@@ -16,7 +16,8 @@ fn main() {
     let (r, noise, invisible, quantum) = rig.setup();
     if a.get(3).is_some_and(|s| s == "study") {
         // the study with RANGE_SIGMA=mm imposed, PLANT=1 planted outliers, KEEP=1 no rejection,
-        // START=1 the robust range start of an invisible beam on (`Options::robust_range_start`)
+        // START=0 the robust range start of an invisible beam off (`Options::robust_range_start`,
+        // on by default)
         let env = |k: &str| std::env::var(k).ok();
         let mut options = lrfcal::Options::default();
         if let Some(s) = env("RANGE_SIGMA").and_then(|s| s.parse().ok()) {
@@ -24,8 +25,8 @@ fn main() {
             options.estimate_range_noise = false;
         }
         options.reject_outliers = env("KEEP").is_none();
-        if env("START").is_some() {
-            options.robust_range_start = true;
+        if env("START").is_some_and(|s| s == "0") {
+            options.robust_range_start = false;
         }
         let cfg = robust_rig::config(rig, trials, env("PLANT").is_some(), options);
         println!("{}", lrfcal::study::robust::run(&cfg).0.table());
@@ -91,10 +92,11 @@ fn main() {
     }
     if a.get(3).is_some_and(|s| s == "gooddrops") {
         // clean sets: every good range set aside, its stage (warning) and its final test,
-        // with the start on (START=1) and whether the start-off default drops it too
-        // (the start is opt-in: `Options::robust_range_start`)
+        // with the start on (the default) and whether the run with the start off drops it too
+        // DEGEN=1: also the trials whose result is not determined (`allow_degenerate`)
         let on = lrfcal::Options {
             robust_range_start: true,
+            allow_degenerate: std::env::var_os("DEGEN").is_some(),
             ..lrfcal::Options::default()
         };
         let off = lrfcal::Options {
@@ -122,6 +124,25 @@ fn main() {
                 }
             }
             let cal_off = lrfcal::calibrate(&set.obs, &off).ok();
+            if cal.status != "ok" || cal_off.as_ref().is_some_and(|c| c.status != "ok") {
+                let or = |c: &lrfcal::Calibration| {
+                    c.laser.as_ref().map_or(String::new(), |l| {
+                        format!("origin {:.0?} dir {:.3?}", l.origin, l.direction)
+                    })
+                };
+                println!(
+                    "trial {t:3} status: start {} {} | start off {} {}",
+                    cal.status,
+                    or(&cal),
+                    cal_off.as_ref().map_or("failed", |c| c.status.as_str()),
+                    cal_off.as_ref().map_or(String::new(), or)
+                );
+                if std::env::var_os("WARN").is_some() {
+                    for w in &cal.warnings {
+                        println!("   start on: {}", w.message);
+                    }
+                }
+            }
             let rn = |c: &lrfcal::Calibration| {
                 c.metrics
                     .noise
@@ -134,10 +155,11 @@ fn main() {
                         )
                     })
             };
-            if cal
-                .views
-                .iter()
-                .any(|v| v.range_mm.is_some() && !v.range_used)
+            if cal.status != "ok"
+                || cal
+                    .views
+                    .iter()
+                    .any(|v| v.range_mm.is_some() && !v.range_used)
             {
                 println!(
                     "trial {t:3} range noise: start {} | start off {}",

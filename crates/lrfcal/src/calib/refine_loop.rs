@@ -119,6 +119,8 @@ pub(super) fn refine_loop(
     if opts.reject_outliers {
         // a robust start against masking; what it sets aside is re-admitted one at a time below
         let mut flagged = robust_screen(&fit, &usage, alpha);
+        // the start re-admits the linear stage's suspects it finds good: the fit must follow
+        let mut readmitted = false;
         if !cfg_visible(&usage) && opts.robust_range_start {
             // an invisible beam: the ranges' start from the corners' board poses and a
             // least-trimmed-squares beam, which the gross ranges cannot pull
@@ -128,6 +130,7 @@ pub(super) fn refine_loop(
                     let back = cand && usage.corners[i] && !usage.range[i];
                     if back && !st.out.contains(&i) {
                         usage.range[i] = true;
+                        readmitted = true;
                         drop_datum_warnings(warnings, &obs.views[i].name, "range not used");
                     }
                 }
@@ -136,11 +139,17 @@ pub(super) fn refine_loop(
                     // the start's estimate is only the range noise's fallback, not a prior
                     // (its beam has no range model: `range_start`); the variance components
                     // estimate the range noise from the data alone
+                    // (or the estimate before the start, when larger: with one range fewer the
+                    // board poses can absorb the rest and the estimate falls back; a fallback
+                    // of the start's 0 or the 1 mm default then failed good ranges, docs/robust.md)
                     opts_l.sigma_range_mm = st.sigma_mm.max(opts.sigma_range_mm);
+                    if let Some(l) = fit.noise.range_mm.as_ref().filter(|l| l.estimated) {
+                        opts_l.sigma_range_mm = opts_l.sigma_range_mm.max(l.value);
+                    }
                 }
             }
         }
-        if !flagged.is_empty() {
+        if !flagged.is_empty() || readmitted {
             for &(i, k) in &flagged {
                 if k == 0 {
                     usage.spot[i] = false;
