@@ -302,6 +302,7 @@ fn linearize_corners<P: LaserBlock>(
         }
         ne.g[a] += acc_g[a];
     }
+    ne.rows += 2 * (pts.len() - missing);
     (cost, missing)
 }
 
@@ -344,7 +345,7 @@ pub fn linearize_counting<P: LaserBlock>(p: &P, s: &P::State, ne: &mut Normal) -
             cost += c;
             missing += m;
         }
-        let Normal { a, g, blocks } = ne;
+        let Normal { a, g, blocks, .. } = ne;
         let (c, m) = p.linearize_laser(s, i, a, g, &mut blocks[i]);
         cost += c;
         missing += m;

@@ -32,6 +32,9 @@ pub struct Normal {
     pub g: DVector<f64>,
     /// The per-view (board pose) blocks, in view order.
     pub blocks: Vec<Block>,
+    /// Corner residual rows accumulated (0: not counted); with the cost it gives the variance
+    /// factor `2 cost / rows` that [`Settings::step_std_tol`] scales the step test by.
+    pub rows: usize,
 }
 
 impl Normal {
@@ -48,6 +51,7 @@ impl Normal {
                 };
                 n_blocks
             ],
+            rows: 0,
         }
     }
 
@@ -133,6 +137,17 @@ pub fn solve(ne: &Normal, mu: f64) -> Option<(DVector<f64>, Vec<V6>)> {
     Some((dg, db))
 }
 
+/// `dx^T H dx` of a step `(dg, db)` in the (undamped) normal matrix of `ne`:
+/// `dg^T A dg + 2 sum dg^T B_i db_i + sum db_i^T C_i db_i`.
+pub fn step_norm2(ne: &Normal, dg: &DVector<f64>, db: &[V6]) -> f64 {
+    let mut q = dg.dot(&(&ne.a * dg));
+    for (bl, d) in ne.blocks.iter().zip(db) {
+        let bd = &bl.b * d;
+        q += 2.0 * dg.dot(&bd) + d.dot(&(bl.c * d));
+    }
+    q
+}
+
 /// Covariance of the global parameters (`(J^T J)^-1` restricted to the global block, i.e. the
 /// inverse Schur complement) and the 6x6 marginal covariance of each view block. Fixed parameters
 /// get zero variance.
@@ -199,6 +214,12 @@ pub struct Settings {
     /// the optimum: damping slows progress along the nearly-degenerate centre/principal-point
     /// valley, and a failed step raises it anyway.
     pub mu0: f64,
+    /// Stop before trying a step that moves every parameter by less than this many standard
+    /// deviations (0: off). The step `dx` of the normal matrix `H` moves parameter `k` by at
+    /// most `sqrt(dx^T H dx / s0^2)` of its std `s0 sqrt((H^-1)_kk)` (Cauchy-Schwarz), with the
+    /// variance factor `s0^2 = 2 cost / rows` ([`Normal::rows`]); the step is then not worth its
+    /// linearisation.
+    pub step_std_tol: f64,
 }
 
 impl Settings {
@@ -209,6 +230,7 @@ impl Settings {
             rel_tol: 1e-13,
             abs_tol: 1e-6,
             mu0: 1e-4,
+            step_std_tol: 1e-3,
         }
     }
 }
@@ -262,6 +284,13 @@ pub fn minimize_normal<P: Problem>(
             }
             continue;
         };
+        if set.step_std_tol > 0.0 && ne.rows > 0 && cost.is_finite() {
+            let s02 = 2.0 * cost / ne.rows as f64;
+            if step_norm2(&ne, &dg, &db) < set.step_std_tol.powi(2) * s02 {
+                converged = true;
+                break;
+            }
+        }
         let trial = p.apply(&s, &dg, &db);
         let mut ne_trial = Normal::zeros(p.n_global(), p.n_blocks());
         let exact = p.linearize_exact(&trial, &mut ne_trial);
