@@ -30,7 +30,8 @@ use crate::obs::Observations;
 use crate::refine::camera_block::N_CAM;
 use crate::refine::lm::{covariance, Block, Normal, Problem, M6, V6};
 use crate::refine::model::{
-    division_project_jac_with, division_radius_in, project_generic, project_jac,
+    division_project_jac_with, division_radius_in, generic_radius_in, project_generic,
+    project_generic_with, project_jac,
 };
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
 
@@ -192,15 +193,37 @@ pub fn corner_residuals<P: LaserBlock>(p: &P, s: &P::State, i: usize) -> Vec<(us
     let c = p.corners();
     let (v, m, board) = (&c.obs.views[i], c.model, &c.board);
     let (r, t) = (&s.board_rot()[i], &s.board_trans()[i]);
-    let mut out = Vec::with_capacity(v.corners.len());
-    for (j, c) in v.corners.iter().enumerate() {
-        if let Some(c) = c {
-            let pc = r * board[j] + t;
-            if let Some(x) =
-                project_generic(s.camera(), m.kind, m.tied, m.scale, [pc.x, pc.y, pc.z])
-            {
-                out.push((j, [x[0] - c[0], x[1] - c[1]]));
-            }
+    let cam = s.camera();
+    let pts: Vec<(usize, [f64; 3], [f64; 2])> = v
+        .corners
+        .iter()
+        .enumerate()
+        .filter_map(|(j, c)| {
+            c.map(|c| {
+                let pc = r * board[j] + t;
+                (j, [pc.x, pc.y, pc.z], c)
+            })
+        })
+        .collect();
+    // division model: all the radii in one pass (`distort_radii`, bit for bit the scalar ones)
+    let mut radii = Vec::new();
+    if m.kind == ModelKind::Division {
+        let ru: Vec<f64> = pts
+            .iter()
+            .map(|(_, pc, _)| generic_radius_in(cam, m.tied, m.scale, *pc).unwrap_or(f64::NAN))
+            .collect();
+        let (s2, s4) = (1.0 / (m.scale * m.scale), 1.0 / m.scale.powi(4));
+        distort_radii(cam[5] * s2, cam[6] * s4, &ru, &mut radii);
+    }
+    let mut out = Vec::with_capacity(pts.len());
+    for (k, (j, pc, c)) in pts.into_iter().enumerate() {
+        let x = if radii.is_empty() {
+            project_generic(cam, m.kind, m.tied, m.scale, pc)
+        } else {
+            project_generic_with(cam, m.kind, m.tied, m.scale, pc, |_, _, _| radii[k])
+        };
+        if let Some(x) = x {
+            out.push((j, [x[0] - c[0], x[1] - c[1]]));
         }
     }
     out

@@ -171,27 +171,65 @@ pub fn project_generic<T: DualNum<Primitive = f64> + Copy>(
     scale: f64,
     p: [T; 3],
 ) -> Option<[T; 2]> {
-    if p[2].re() <= 1e-9 {
-        return None;
-    }
+    project_generic_with(cam, kind, tied, scale, p, distort_radius)
+}
+
+/// The undistorted side of [`project_generic`]'s division model: `(x_u, e, l1, l2)` with
+/// `x_u - e` and its squared length (px).
+type GenericFront<T> = ([T; 2], [T; 2], T, T, [T; 2], T);
+
+#[inline]
+fn generic_front<T: DualNum<Primitive = f64> + Copy>(
+    cam: &[T],
+    tied: bool,
+    scale: f64,
+    p: [T; 3],
+) -> GenericFront<T> {
     let x = p[0] / p[2];
     let y = p[1] / p[2];
     let (fu, fv, sk, u0, v0) = (cam[0], cam[1], cam[2], cam[3], cam[4]);
+    let uu = fu * x + sk * y + u0;
+    let vu = fv * y + v0;
+    let (du, dv) = if tied { (u0, v0) } else { (cam[7], cam[8]) };
+    let l1 = cam[5] * (1.0 / (scale * scale));
+    let l2 = cam[6] * (1.0 / scale.powi(4));
+    let dx = uu - du;
+    let dy = vu - dv;
+    ([uu, vu], [du, dv], l1, l2, [dx, dy], dx * dx + dy * dy)
+}
+
+/// The undistorted radius `r_u` (px) [`project_generic`] solves the division model's radius
+/// for (`None` where it does not solve one: behind the camera, at the centre).
+pub fn generic_radius_in(cam: &[f64], tied: bool, scale: f64, p: [f64; 3]) -> Option<f64> {
+    if p[2] <= 1e-9 {
+        return None;
+    }
+    let ru2 = generic_front(cam, tied, scale, p).5;
+    (ru2 >= 1e-18).then(|| ru2.sqrt())
+}
+
+/// [`project_generic`] with the division model's `f64` radius from `radius(l1, l2, r_u)` (the
+/// arithmetic of [`distort_radius`], e.g. a value of
+/// [`crate::camera::division::distort_radii`] for all of a view's points at once).
+pub fn project_generic_with<T: DualNum<Primitive = f64> + Copy>(
+    cam: &[T],
+    kind: ModelKind,
+    tied: bool,
+    scale: f64,
+    p: [T; 3],
+    radius: impl FnOnce(f64, f64, f64) -> Option<f64>,
+) -> Option<[T; 2]> {
+    if p[2].re() <= 1e-9 {
+        return None;
+    }
     match kind {
         ModelKind::Division => {
-            let uu = fu * x + sk * y + u0;
-            let vu = fv * y + v0;
-            let (du, dv) = if tied { (u0, v0) } else { (cam[7], cam[8]) };
-            let l1 = cam[5] * (1.0 / (scale * scale));
-            let l2 = cam[6] * (1.0 / scale.powi(4));
-            let dx = uu - du;
-            let dy = vu - dv;
-            let ru2 = dx * dx + dy * dy;
+            let ([uu, vu], [du, dv], l1, l2, [dx, dy], ru2) = generic_front(cam, tied, scale, p);
             if ru2.re() < 1e-18 {
                 return Some([uu, vu]);
             }
             let ru = ru2.sqrt();
-            let r0 = distort_radius(l1.re(), l2.re(), ru.re())?;
+            let r0 = radius(l1.re(), l2.re(), ru.re())?;
             let r = T::from(r0);
             let g = r - ru * (T::from(1.0) + l1 * r * r + l2 * r * r * r * r);
             let dg = T::from(1.0) - ru * (l1 * r * 2.0 + l2 * r * r * r * 4.0);
@@ -200,6 +238,9 @@ pub fn project_generic<T: DualNum<Primitive = f64> + Copy>(
             Some([du + dx * k, dv + dy * k])
         }
         ModelKind::Brown => {
+            let x = p[0] / p[2];
+            let y = p[1] / p[2];
+            let (fu, fv, sk, u0, v0) = (cam[0], cam[1], cam[2], cam[3], cam[4]);
             let (k1, k2, p1, p2, k3) = (cam[5], cam[6], cam[7], cam[8], cam[9]);
             let r2 = x * x + y * y;
             let radial = T::from(1.0) + r2 * (k1 + r2 * (k2 + r2 * k3));
