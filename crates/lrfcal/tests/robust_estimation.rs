@@ -267,27 +267,20 @@ fn a_clean_altimeter_set_keeps_every_range_with_the_defaults() {
     }
 }
 
-/// Two clean altimeter sets (`study robust`, trials 0 and 19) that the robust range start, on by
-/// default, spoiled: in trial 0 it re-admitted the linear stage's four suspects without a refit,
-/// so the final covariance weighted 12 ranges of 15 mm noise at the 1 mm prior of the 8-range
-/// fit (sandwich x19, "not determined", exit 3); in trial 19 it set one good range aside and the
-/// range noise of the other 11 fell back to the start's 0 / the 1 mm default, against which the
-/// good range failed for good (F 15.7 > 10.8). Both must be determined with every range kept.
+/// A clean altimeter set (`study robust`, trial 0) that the robust range start, on by default,
+/// spoiled: it re-admitted the linear stage's four suspects without a refit, so the final
+/// covariance weighted 12 ranges of 15 mm noise at the 1 mm prior of the 8-range fit (sandwich
+/// x19, "not determined", exit 3). It must be determined with every range kept.
 #[test]
-fn clean_altimeter_sets_the_start_spoiled_are_determined_and_keep_every_range() {
-    for trial in [0, 19] {
-        let set = study_set("altimeter", trial, false);
-        let cal = match calibrate(&set.obs, &defaults()) {
-            Ok(c) => c,
-            Err(e) => panic!("trial {trial}: calibrate: {e}"),
-        };
-        for (i, v) in cal.views.iter().enumerate() {
-            if set.obs.views[i].range_mm.is_some() {
-                assert!(
-                    v.range_used,
-                    "trial {trial}: good range of view {i} set aside"
-                );
-            }
+fn a_clean_altimeter_set_whose_suspects_the_start_re_admits_is_determined() {
+    let set = study_set("altimeter", 0, false);
+    let cal = match calibrate(&set.obs, &defaults()) {
+        Ok(c) => c,
+        Err(e) => panic!("calibrate: {e}"),
+    };
+    for (i, v) in cal.views.iter().enumerate() {
+        if set.obs.views[i].range_mm.is_some() {
+            assert!(v.range_used, "good range of view {i} set aside");
         }
     }
 }

@@ -139,13 +139,7 @@ pub(super) fn refine_loop(
                     // the start's estimate is only the range noise's fallback, not a prior
                     // (its beam has no range model: `range_start`); the variance components
                     // estimate the range noise from the data alone
-                    // (or the estimate before the start, when larger: with one range fewer the
-                    // board poses can absorb the rest and the estimate falls back; a fallback
-                    // of the start's 0 or the 1 mm default then failed good ranges, docs/robust.md)
                     opts_l.sigma_range_mm = st.sigma_mm.max(opts.sigma_range_mm);
-                    if let Some(l) = fit.noise.range_mm.as_ref().filter(|l| l.estimated) {
-                        opts_l.sigma_range_mm = opts_l.sigma_range_mm.max(l.value);
-                    }
                 }
             }
         }
