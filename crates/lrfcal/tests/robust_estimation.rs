@@ -248,39 +248,30 @@ fn study_set(rig: &str, trial: usize, plant: bool) -> lrfcal::study::robust::Pla
     }
 }
 
-/// A clean altimeter set (trial 96: 15 mm noise, 1 cm quantisation) on which the robust range
-/// start set aside two good ranges (at 0.97 and 1.81 m; F 24 and 51 against 10.8 in the final
-/// fit) when it took its range-noise estimate, with `inliers - 5` dof, as nearly exact (the
-/// corners' common camera mode explained most of the plane residuals): with the estimate's own
-/// dof (restricted-likelihood information) every good range is kept.
+/// Clean altimeter sets (`study robust`, 15 mm noise, 1 cm quantisation) that the robust range
+/// start (the default) once spoiled; each must be determined with every range kept.
+/// - Trial 96: the start set aside two good ranges (at 0.97 and 1.81 m; F 24 and 51 against
+///   10.8 in the final fit) when it took its range-noise estimate, with `inliers - 5` dof, as
+///   nearly exact (the corners' common camera mode explained most of the plane residuals); with
+///   the estimate's own dof (restricted-likelihood information) every good range is kept.
+/// - Trial 0: the start re-admitted the linear stage's four suspects without a refit, so the
+///   final covariance weighted 12 ranges of 15 mm noise at the 1 mm prior of the 8-range fit
+///   (sandwich x19, "not determined", exit 3).
 #[test]
-fn a_clean_altimeter_set_keeps_every_range_with_the_defaults() {
-    let set = study_set("altimeter", 96, false);
-    let cal = match calibrate(&set.obs, &defaults()) {
-        Ok(c) => c,
-        Err(e) => panic!("calibrate: {e}"),
-    };
-    for (i, v) in cal.views.iter().enumerate() {
-        if set.obs.views[i].range_mm.is_some() {
-            assert!(v.range_used, "good range of view {i} set aside");
-        }
-    }
-}
-
-/// A clean altimeter set (`study robust`, trial 0) that the robust range start, on by default,
-/// spoiled: it re-admitted the linear stage's four suspects without a refit, so the final
-/// covariance weighted 12 ranges of 15 mm noise at the 1 mm prior of the 8-range fit (sandwich
-/// x19, "not determined", exit 3). It must be determined with every range kept.
-#[test]
-fn a_clean_altimeter_set_whose_suspects_the_start_re_admits_is_determined() {
-    let set = study_set("altimeter", 0, false);
-    let cal = match calibrate(&set.obs, &defaults()) {
-        Ok(c) => c,
-        Err(e) => panic!("calibrate: {e}"),
-    };
-    for (i, v) in cal.views.iter().enumerate() {
-        if set.obs.views[i].range_mm.is_some() {
-            assert!(v.range_used, "good range of view {i} set aside");
+fn clean_altimeter_sets_keep_every_range_with_the_defaults() {
+    for trial in [96, 0] {
+        let set = study_set("altimeter", trial, false);
+        let cal = match calibrate(&set.obs, &defaults()) {
+            Ok(c) => c,
+            Err(e) => panic!("trial {trial}: calibrate: {e}"),
+        };
+        for (i, v) in cal.views.iter().enumerate() {
+            if set.obs.views[i].range_mm.is_some() {
+                assert!(
+                    v.range_used,
+                    "trial {trial}: good range of view {i} set aside"
+                );
+            }
         }
     }
 }
