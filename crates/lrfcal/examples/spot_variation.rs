@@ -246,8 +246,8 @@ fn main() {
                         } else {
                             if std::env::var("ERRS").is_ok() {
                                 eprintln!(
-                                    "  {colour:?}/{place:?}: error {e:.3} px (white {:.0}, black {:.0}, sigma {:.2} mm, peak {:.2}, noise {:.1}, blur {:.2}): {} clipped, clip excess {}, sigma {:.2} px, score {:.1}",
-                                    o.white, o.black, o.spot_sigma_mm, o.peak, o.noise, o.blur_px, s.saturated, s.clip_excess, s.sigma_px, s.score
+                                    "  {colour:?}/{place:?}: error {e:.3} px (white {:.0}, black {:.0}, sigma {:.2} mm, peak {:.2}, noise {:.1}, blur {:.2}): {} clipped, clip excess {}, near misfit {:.2}, sigma {:.2} px, score {:.1}, light {:?}",
+                                    o.white, o.black, o.spot_sigma_mm, o.peak, o.noise, o.blur_px, s.saturated, s.clip_excess, s.near_misfit, s.sigma_px, s.score, s.colour.map(|c| c.map(|v| v.round()))
                                 );
                             }
                             se += e * e;
@@ -317,8 +317,8 @@ fn main() {
             if let Some(s) = d.spot {
                 false_spots += 1;
                 eprintln!(
-                    "  spot-free render {k} ({:?}, glare {:.0} sigma {:.2} sq): false spot at ({:.1}, {:.1}), snr {:.1}, score {:.1}, sigma {:.2} px {:.2} mm, {} clipped, amplitude {:.2}, noise {:.2}",
-                    o.colour, o.glare, o.glare_sigma_sq, s.px[0], s.px[1], s.snr, s.score, s.sigma_px, s.sigma_mm, s.saturated, s.amplitude, s.noise
+                    "  spot-free render {k} ({:?}, glare {:.0} sigma {:.2} sq): false spot at ({:.1}, {:.1}), snr {:.1}, score {:.1}, sigma {:.2} px {:.2} mm, {} clipped, amplitude {:.2}, noise {:.2}, clip excess {}, near misfit {:.2}, light {:?}",
+                    o.colour, o.glare, o.glare_sigma_sq, s.px[0], s.px[1], s.snr, s.score, s.sigma_px, s.sigma_mm, s.saturated, s.amplitude, s.noise, s.clip_excess, s.near_misfit, s.colour.map(|c| c.map(|v| v.round()))
                 );
                 if std::env::var("FREE_ONLY").is_ok() {
                     let _ = img.save(format!("/tmp/spot_free_{k}.png"));

@@ -138,6 +138,12 @@ pub(super) fn joint_score(main: f64, t: f64, t_local: f64, nch: usize, clip_exce
     }
 }
 
+/// Largest [`Spot::near_misfit`](super::Spot::near_misfit) (residual variance near the spot
+/// over that far from it) for the clipped pixels to count in [`joint_score`]: a saturated disc
+/// (spot-free renders of `spot_variation`, seed 0: 2 of 200 reported) is a step, not a
+/// Gaussian, and leaves residuals of several times the noise on its rim.
+pub(super) const MAX_NEAR_MISFIT: f64 = 4.0;
+
 /// Least count of clipped observations beyond the no-spot model's reach for the chi-square
 /// score to decide on a mono image ([`joint_score`]).
 pub(super) const MIN_CLIP_EXCESS: usize = 4;

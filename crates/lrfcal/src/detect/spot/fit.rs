@@ -1,7 +1,7 @@
 //! The fine fit (step 3 of the module docs): the edge-free Gaussian, then the full model.
 
 use super::coords::Coords;
-use super::decide::{joint_score, lr_to_z, misfit_inflation, spot_dof};
+use super::decide::{joint_score, lr_to_z, misfit_inflation, spot_dof, MAX_NEAR_MISFIT};
 use super::model::fit_full;
 use super::model_mult::fit_full as fit_full_mult;
 use super::{Candidate, Spot};
@@ -75,6 +75,7 @@ pub fn fit(
     let mut sigma_mm = f64::NAN;
     let mut lr_z = f64::NAN;
     let mut clip_excess = 0;
+    let mut near_misfit = f64::NAN;
     // the edge-free fit's board sigma (mm) on the wider window (NaN: not tried)
     let mut broad_mm = f64::NAN;
     // one pass away from the edges for the size (a second one changed nothing measurable once
@@ -143,7 +144,11 @@ pub fn fit(
             if chans.len() < 3 && ok {
                 let rb = (3.0 * rw).clamp(18.0, 48.0);
                 if let Some(big) = grid_around(board, corners, c, rb, [chan.w, chan.h]) {
-                    let pts = window(rb, &big, rw, &mut 0);
+                    // unclipped pixels only, as before the censoring: with the clipped core
+                    // censored, glare clipped on a white square (seed-0 spot-free render 44 of
+                    // `spot_variation`) refitted narrower than the laser's largest spot
+                    let mut pts = window(rb, &big, rw, &mut 0);
+                    pts.retain(|q| q[4] == 0.0);
                     let mut pb = p;
                     let cell = big
                         .get(c[0].round() as i64, c[1].round() as i64)
@@ -237,11 +242,22 @@ pub fn fit(
                     let t = if sigma_mm > LASER_MAX_MM {
                         0.0
                     } else {
-                        joint_score(main_score, ff.t, ff.t_local, joint.len(), ff.clip_excess)
+                        joint_score(
+                            main_score,
+                            ff.t,
+                            ff.t_local,
+                            joint.len(),
+                            if ff.near_misfit <= MAX_NEAR_MISFIT {
+                                ff.clip_excess
+                            } else {
+                                0
+                            },
+                        )
                     };
                     full = Some((cov, t, ff.noise));
                     lr_z = lr_to_z(ff.t_local * ff.t_local, spot_dof(joint.len()));
                     clip_excess = ff.clip_excess;
+                    near_misfit = ff.near_misfit;
                     colour = Some((ff.colour, ff.colour_sd));
                 }
                 (None, Some(m)) => {
@@ -276,6 +292,7 @@ pub fn fit(
         sigma_px: sigma0,
         saturated,
         clip_excess,
+        near_misfit,
         confidence,
         q: [p[3], p[4], p[5]],
         amplitude: p[2],

@@ -79,6 +79,10 @@ pub struct Spot {
     /// (more than 5 sd of noise and local model error below the clip level; 0 without the
     /// joint fit): on a mono image at least 4 let the likelihood ratio decide.
     pub clip_excess: usize,
+    /// Mean squared residual of the joint fit near the spot over that far from it and the
+    /// lines (NaN: unknown): about 1 for the model's Gaussian spot; above 4 the clipped pixels
+    /// do not count (a saturated disc is not a spot).
+    pub near_misfit: f64,
     /// In [0, 1].
     pub confidence: f64,
     /// Fitted shape `exp(-d^T Q d / 2)`, `Q = [[q0, q1], [q1, q2]]` (px^-2).
@@ -159,6 +163,7 @@ mod tests {
             broad_mm: f64::NAN,
             saturated: 0,
             clip_excess: 0,
+            near_misfit: f64::NAN,
             confidence: 1.0,
             q: [0.25, 0.0, 0.25],
             amplitude: 1.0,

@@ -57,6 +57,9 @@ struct Eval {
     /// spot's light left out) lies more than [`CLIP_Z`] sd (noise plus the local model error
     /// of [`Model::test`]; 0 without it) below the clip level.
     clip_excess: usize,
+    /// Sum of squared residuals and count of the unclipped observations near the spot (its
+    /// Gaussian above 0.1) and far from it (below 0.01) and from the lines (> 2 px).
+    near_far: [f64; 4],
 }
 
 /// A clipped pixel the no-spot model predicts this many sd below the clip level is evidence of
@@ -122,6 +125,8 @@ impl Model<'_> {
         let (mut rss, mut used) = (0.0, 0usize);
         let mut rss_ch = [0.0; NC];
         let mut clip_excess = 0;
+        // squared residuals and counts near the spot (g > 0.1) and far from it and the lines
+        let mut near_far = [0.0f64; 4];
         let (mut gbest, mut lc) = (-1.0f64, [0.0; NC]);
         let w1 = p[IW];
         // variance of blur + pixel box (the blur cross term below)
@@ -166,6 +171,13 @@ impl Model<'_> {
                     censored_term(mu, CLIP, self.sigma)
                 } else {
                     let r = mu - q.v[k];
+                    if g > 0.1 {
+                        near_far[0] += r * r;
+                        near_far[1] += 1.0;
+                    } else if g < 0.01 && q.t[0].abs().min(q.t[1].abs()) > 2.0 {
+                        near_far[2] += q.wt * r * r;
+                        near_far[3] += q.wt;
+                    }
                     rss += q.wt * r * r;
                     rss_ch[k] += q.wt * r * r;
                     used += q.wt as usize;
@@ -252,6 +264,7 @@ impl Model<'_> {
             used,
             lc,
             clip_excess,
+            near_far,
         }
     }
 
@@ -532,6 +545,14 @@ pub(super) fn fit_full(
         rss_ch: ev.rss_ch,
         sigma_sq,
         clip_excess: e1.clip_excess,
+        near_misfit: {
+            let [rn, nn, rf, nf] = e1.near_far;
+            if nn >= 5.0 && nf >= 10.0 {
+                (rn / nn) / (rf / nf).max(0.25)
+            } else {
+                f64::NAN
+            }
+        },
     })
 }
 
@@ -559,4 +580,9 @@ pub(super) struct FullFit {
     /// alone; the no-spot refit raises them to the clipped core) cannot reach: more than
     /// `CLIP_Z` sd of the noise and the local model error below the clip level.
     pub(super) clip_excess: usize,
+    /// Mean squared residual of the unclipped observations near the spot (its Gaussian above
+    /// 0.1) over that far from it and from the lines (NaN: too few of either): about 1 where
+    /// the spot is the model's Gaussian, several times that for a flat-topped saturated disc
+    /// or other light the model does not fit.
+    pub(super) near_misfit: f64,
 }
