@@ -199,7 +199,7 @@ fn a_spot_with_a_larger_covariance_moves_the_beam_less() {
 #[test]
 fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
     let set = study_set("wide", 9, true);
-    let cal = match calibrate(&set.obs, &start_on()) {
+    let cal = match calibrate(&set.obs, &defaults()) {
         Ok(c) => c,
         Err(e) => panic!("calibrate: {e}"),
     };
@@ -216,12 +216,15 @@ fn masked_gross_ranges_of_an_invisible_beam_are_caught() {
     }
 }
 
-/// The default options with the robust range start on (it is opt-in: `Options::robust_range_start`).
-fn start_on() -> Options {
-    Options {
-        robust_range_start: true,
-        ..Options::default()
-    }
+/// The default options (the robust range start is on by default: `Options::robust_range_start`;
+/// asserted so that these tests check the default).
+fn defaults() -> Options {
+    let o = Options::default();
+    assert!(
+        o.robust_range_start,
+        "the robust range start is the default"
+    );
+    o
 }
 
 /// Trial `trial` of the `study robust` rig `rig` (12 views, seed 1), planted or clean.
@@ -236,7 +239,7 @@ fn study_set(rig: &str, trial: usize, plant: bool) -> lrfcal::study::robust::Pla
         views: 12,
         seed: 1,
         plant,
-        options: start_on(),
+        options: defaults(),
     };
     let seed = lrfcal::study::trial_seed(1, rig as usize, trial);
     match planted_set(&cfg, seed) {
@@ -251,15 +254,40 @@ fn study_set(rig: &str, trial: usize, plant: bool) -> lrfcal::study::robust::Pla
 /// corners' common camera mode explained most of the plane residuals): with the estimate's own
 /// dof (restricted-likelihood information) every good range is kept.
 #[test]
-fn a_clean_altimeter_set_keeps_every_range_with_the_start_on() {
+fn a_clean_altimeter_set_keeps_every_range_with_the_defaults() {
     let set = study_set("altimeter", 96, false);
-    let cal = match calibrate(&set.obs, &start_on()) {
+    let cal = match calibrate(&set.obs, &defaults()) {
         Ok(c) => c,
         Err(e) => panic!("calibrate: {e}"),
     };
     for (i, v) in cal.views.iter().enumerate() {
         if set.obs.views[i].range_mm.is_some() {
             assert!(v.range_used, "good range of view {i} set aside");
+        }
+    }
+}
+
+/// Two clean altimeter sets (`study robust`, trials 0 and 19) that the robust range start, on by
+/// default, spoiled: in trial 0 it re-admitted the linear stage's four suspects without a refit,
+/// so the final covariance weighted 12 ranges of 15 mm noise at the 1 mm prior of the 8-range
+/// fit (sandwich x19, "not determined", exit 3); in trial 19 it set one good range aside and the
+/// range noise of the other 11 fell back to the start's 0 / the 1 mm default, against which the
+/// good range failed for good (F 15.7 > 10.8). Both must be determined with every range kept.
+#[test]
+fn clean_altimeter_sets_the_start_spoiled_are_determined_and_keep_every_range() {
+    for trial in [0, 19] {
+        let set = study_set("altimeter", trial, false);
+        let cal = match calibrate(&set.obs, &defaults()) {
+            Ok(c) => c,
+            Err(e) => panic!("trial {trial}: calibrate: {e}"),
+        };
+        for (i, v) in cal.views.iter().enumerate() {
+            if set.obs.views[i].range_mm.is_some() {
+                assert!(
+                    v.range_used,
+                    "trial {trial}: good range of view {i} set aside"
+                );
+            }
         }
     }
 }
