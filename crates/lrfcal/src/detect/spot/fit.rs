@@ -76,6 +76,7 @@ pub fn fit(
     let mut lr_z = f64::NAN;
     let mut clip_excess = 0;
     let mut near_misfit = f64::NAN;
+    let mut no_joint_mono = false;
     // the edge-free fit's board sigma (mm) on the wider window (NaN: not tried)
     let mut broad_mm = f64::NAN;
     // one pass away from the edges for the size (a second one changed nothing measurable once
@@ -260,6 +261,10 @@ pub fn fit(
                     near_misfit = ff.near_misfit;
                     colour = Some((ff.colour, ff.colour_sd));
                 }
+                // a mono image with no joint fit: no decision (glare clipped on a white square,
+                // seed-0 spot-free render 44 of `spot_variation`, passed main's test alone; no
+                // laser spot of that study lacked the joint fit)
+                (None, Some(_)) if chans.len() < 3 => no_joint_mono = true,
                 (None, Some(m)) => {
                     p = m.p;
                     sigma0 = (m.p[3] * m.p[5] - m.p[4] * m.p[4]).powf(-0.25);
@@ -297,7 +302,8 @@ pub fn fit(
         q: [p[3], p[4], p[5]],
         amplitude: p[2],
         cov: full.or(edge_free).map(|f| f.0),
-        score: if broad_mm > LASER_MAX_MM || (chans.len() < 3 && broad_mm.is_nan()) {
+        score: if broad_mm > LASER_MAX_MM || (chans.len() < 3 && broad_mm.is_nan()) || no_joint_mono
+        {
             0.0
         } else {
             full.or(edge_free).map_or(0.0, |f| f.1)
