@@ -8,10 +8,12 @@
 //!    several levels) fitted by least squares to its blocks within 8, then 3 levels of its
 //!    median (robust to the spot).
 //! 2. The excess over the square level, binomial-smoothed 3x3 blocks, peaks at the spot; its
-//!    height over the robust noise (MAD) of the excess map is the detection SNR.
+//!    height over the robust noise (MAD) of the excess map is the detection SNR, its position
+//!    the centroid of the blocks above half the peak near it (a clipped plateau's centre).
 //! 3. Fine fit, first on the pixels away from the edges of the searched channel with the albedo
 //!    predicted from the nearby square levels (`v = L(p) (1 + a exp(-d^T Q d / 2))`, saturated
-//!    pixels left out), which gives the spot's size, then with the full model of
+//!    pixels censored, also in the edge band), which gives the spot's size, then with the full
+//!    model of
 //!    `model::fit_full` on the whole window and every colour channel jointly: the spot a
 //!    Gaussian on the board plane *added* to the checker albedo predicted from the fitted board
 //!    (the cell homographies of the refined corners, black and white levels per channel,
@@ -29,6 +31,10 @@
 //!    [`threshold`]. The smaller of the two keeps every decision at most as permissive as
 //!    main's on the same candidate. The fit's centre covariance (px^2) is [`Spot::cov`]
 //!    (censored pixels carry little information, so a clipped spot gets a larger one).
+//!    On a mono image the chi-square score of the joint fit also decides when at least 4
+//!    clipped pixels lie more than 5 sd above the fitted albedo ([`Spot::clip_excess`]) and the
+//!    fit near the spot is about as good as far from it ([`Spot::near_misfit`] <= 4); a mono
+//!    spot without the joint fit scores 0.
 //! 5. Glare is "no spot" by its shape: a blob whose sigma on the board with the blur taken out
 //!    ([`Spot::sigma_mm`]) exceeds [`LASER_MAX_MM`], in the fit or (mono images, where no
 //!    colour tells glare apart) in an edge-free refit on a window three times wider, scores 0.
