@@ -22,6 +22,7 @@
 //!   within 30 % of the step.
 
 use super::grid::{Detector, GridCorner};
+use super::imgops::avx2_dispatch;
 use std::collections::{HashMap, VecDeque};
 
 /// Ring radius (px) of the saddle response.
@@ -80,28 +81,17 @@ impl Detector for SaddleGrid {
     }
 }
 
-/// Saddle response of every pixel at least `RING_R + 1` from the border (others 0), times 5.
-/// 16-bit integers (the range is -30600..10200) in passes over whole rows, each a short loop
-/// over a few equal-length slices that the compiler vectorises (8 pixels per instruction).
-/// With `a_k = I_k + I_{k+8}` the sum term is `sum_{k<4} |a_k - a_{k+4}|`, the ring sum
-/// `sum a_k`.
-///
-/// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (16 lanes of `i16` instead of
-/// SSE2's 8; integer arithmetic, so the same response to the bit).
-fn response(gray: &[u8], w: usize, h: usize) -> Vec<i16> {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above), all `response_avx2` requires.
-        return unsafe { response_avx2(gray, w, h) };
-    }
-    response_impl(gray, w, h)
-}
-
-/// [`response_impl`] compiled for AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn response_avx2(gray: &[u8], w: usize, h: usize) -> Vec<i16> {
-    response_impl(gray, w, h)
+avx2_dispatch! {
+    /// Saddle response of every pixel at least `RING_R + 1` from the border (others 0), times 5.
+    /// 16-bit integers (the range is -30600..10200) in passes over whole rows, each a short loop
+    /// over a few equal-length slices that the compiler vectorises (16 pixels per AVX2
+    /// instruction). With `a_k = I_k + I_{k+8}` the sum term is `sum_{k<4} |a_k - a_{k+4}|`, the
+    /// ring sum `sum a_k`. (Sixteen pixels at a time in local lane arrays instead, all terms
+    /// per chunk, was measured 3x slower: 0.86 against 0.27 ms for lcct-3d's finder.)
+    ///
+    /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (16 lanes of `i16` instead of
+    /// SSE2's 8; integer arithmetic, so the same response to the bit).
+    fn response(gray: &[u8], w: usize, h: usize) -> Vec<i16> = response_impl;
 }
 
 /// The body of [`response`] (inlined into each compiled variant).
@@ -432,6 +422,38 @@ mod tests {
             let (a, b) = (response(g, w, h), response_impl(g, w, h));
             assert_eq!(a, b);
             assert!(a.iter().any(|&v| v != 0));
+        }
+    }
+
+    /// The lane-wise response is the module docs' formula (x 5) pixel by pixel, also on rows
+    /// whose length is no multiple of the 16 lanes, and on images narrower than 16 lanes.
+    #[test]
+    fn response_is_the_chess_formula() {
+        for (w, h) in [(97, 61), (20, 15)] {
+            let g: Vec<u8> = (0..w * h)
+                .map(|k| ((k * 7919 + k / 13) % 256) as u8)
+                .collect();
+            let resp = response_impl(&g, w, h);
+            let r = RING_R as usize;
+            for y in 0..h {
+                for x in 0..w {
+                    let want = if x > r && y > r && x + r + 1 < w && y + r + 1 < h {
+                        let i = |dx: i64, dy: i64| {
+                            g[(y as i64 + dy) as usize * w + (x as i64 + dx) as usize] as i32
+                        };
+                        let ring: Vec<i32> = RING.iter().map(|&(dx, dy)| i(dx, dy)).collect();
+                        let a: Vec<i32> = (0..8).map(|k| ring[k] + ring[k + 8]).collect();
+                        let sum: i32 = (0..4).map(|k| (a[k] - a[k + 4]).abs()).sum();
+                        let diff: i32 = (0..8).map(|k| (ring[k] - ring[k + 8]).abs()).sum();
+                        let cross = i(0, 0) + i(1, 0) + i(-1, 0) + i(0, 1) + i(0, -1);
+                        let ring_sum: i32 = ring.iter().sum();
+                        5 * sum - 5 * diff - (5 * ring_sum - 16 * cross).abs()
+                    } else {
+                        0
+                    };
+                    assert_eq!(resp[y * w + x] as i32, want, "({x}, {y}) of {w}x{h}");
+                }
+            }
         }
     }
 

@@ -202,22 +202,38 @@ pub fn gamma(src: &[u8], g: f32) -> Vec<u8> {
     src.iter().map(|&v| lut[v as usize]).collect()
 }
 
-/// 2x2 box downsampling (output pixel `U` covers input `2U, 2U + 1`, i.e. input position
-/// `2U + 0.5`).
-pub fn downsample2(src: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above), all `downsample2_avx2` requires.
-        return unsafe { downsample2_avx2(src, w, h) };
-    }
-    downsample2_impl(src, w, h)
+/// A function that runs its portable body compiled for AVX2 where the CPU has it, else as
+/// compiled for the baseline: `avx2_dispatch! { /// docs  pub fn name(a: A, ..) -> R = body; }`
+/// defines `name`, which calls `body` (an `#[inline(always)]` function, so each variant gets
+/// its own copy of it) through a `#[target_feature(enable = "avx2")]` wrapper when
+/// `is_x86_feature_detected!("avx2")`. The same operations either way; for integer code, or
+/// float code without reassociation, the same result to the bit (each user's test compares the
+/// two).
+macro_rules! avx2_dispatch {
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($a:ident: $t:ty),* $(,)?) -> $ret:ty = $body:ident;) => {
+        $(#[$m])*
+        $vis fn $name($($a: $t),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                fn avx2($($a: $t),*) -> $ret {
+                    $body($($a),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU supports AVX2 (checked just above), all `avx2` requires.
+                    return unsafe { avx2($($a),*) };
+                }
+            }
+            $body($($a),*)
+        }
+    };
 }
+pub(crate) use avx2_dispatch;
 
-/// [`downsample2_impl`] compiled for AVX2 (integer arithmetic: the same bytes).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn downsample2_avx2(src: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
-    downsample2_impl(src, w, h)
+avx2_dispatch! {
+    /// 2x2 box downsampling (output pixel `U` covers input `2U, 2U + 1`, i.e. input position
+    /// `2U + 0.5`); integer arithmetic, the same bytes with or without AVX2.
+    pub fn downsample2(src: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) = downsample2_impl;
 }
 
 /// The body of [`downsample2`] (inlined into each compiled variant).

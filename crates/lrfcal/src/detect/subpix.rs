@@ -15,7 +15,7 @@
 //! sets against ~0.4 px for the coarse grid's corner: 2.4-2.5 normal-equation passes per fit
 //! instead of 3.3.
 
-use super::imgops::{tanh_poly, Plane};
+use super::imgops::{avx2_dispatch, tanh_poly, Plane};
 use nalgebra::{SMatrix, SVector};
 
 const NP: usize = 12;
@@ -43,39 +43,21 @@ pub struct Refined {
     pub width: f64,
 }
 
-/// Refine a corner near `init` with edge directions `dirs` (any length, sign irrelevant) and disc
-/// radius `radius` px. With `spot`, the model carries the spot term (amplitude free). `None` when
-/// the fit fails or moves too far.
-///
-/// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (8 single-precision lanes in
-/// the column loops instead of SSE2's 4; the same operations in the same order, so the same
-/// result to the bit).
-pub fn refine(
-    img: &Plane,
-    init: [f64; 2],
-    dirs: [[f64; 2]; 2],
-    radius: f64,
-    spot: Option<SpotShape>,
-) -> Option<Refined> {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above), all `refine_avx2` requires.
-        return unsafe { refine_avx2(img, init, dirs, radius, spot) };
-    }
-    refine_impl(img, init, dirs, radius, spot)
-}
-
-/// [`refine_impl`] compiled for AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn refine_avx2(
-    img: &Plane,
-    init: [f64; 2],
-    dirs: [[f64; 2]; 2],
-    radius: f64,
-    spot: Option<SpotShape>,
-) -> Option<Refined> {
-    refine_impl(img, init, dirs, radius, spot)
+avx2_dispatch! {
+    /// Refine a corner near `init` with edge directions `dirs` (any length, sign irrelevant) and disc
+    /// radius `radius` px. With `spot`, the model carries the spot term (amplitude free). `None` when
+    /// the fit fails or moves too far.
+    ///
+    /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (8 single-precision lanes in
+    /// the column loops instead of SSE2's 4; the same operations in the same order, so the same
+    /// result to the bit).
+    pub fn refine(
+        img: &Plane,
+        init: [f64; 2],
+        dirs: [[f64; 2]; 2],
+        radius: f64,
+        spot: Option<SpotShape>,
+    ) -> Option<Refined> = refine_impl;
 }
 
 /// The body of [`refine`] (inlined into each compiled variant).
@@ -398,67 +380,71 @@ impl Cols {
         let iw = 1.0 / p[6];
         {
             let e = &self.e;
-            let (t0, n0, s0, f0) = (&e[..m], &e[m..2 * m], &e[2 * m..3 * m], &e[3 * m..4 * m]);
-            let (t1, n1, s1, f1) = (
-                &e[4 * m..5 * m],
-                &e[5 * m..6 * m],
-                &e[6 * m..7 * m],
-                &e[7 * m..8 * m],
-            );
-            let (jc, rest) = self.j.split_at_mut(NQ * m);
-            let mut it = jc.chunks_exact_mut(m);
-            let [j0, j1, j2, j3, j4, j5, j6, j7, j8, j9, j10]: [&mut [f32]; NQ] =
-                std::array::from_fn(|_| it.next().unwrap_or_default());
-            // the residual is column N: after the spot column when there is one
-            let (j11, rest) = rest.split_at_mut(m);
-            let (mut j11, jr) = if N == NP {
-                (Some(j11), &mut rest[..m])
-            } else {
-                (None, j11)
-            };
             let a = p[10];
             let (k0, k1) = (p[4], p[5]);
             let (sn0, cs0) = pre[0];
             let (sn1, cs1) = pre[1];
-            for q in 0..n {
-                let (dx, dy) = (self.xs[q] - p[0], self.ys[q] - p[1]);
-                let (fa, fb) = (f0[q], f1[q]);
-                let dis0 = a * fb * (1.0 - fa * fa) * iw;
-                let dis1 = a * fa * (1.0 - fb * fb) * iw;
-                let k20 = 2.0 * k0 * t0[q];
-                let k21 = 2.0 * k1 * t1[q];
-                // ds/dc = -n - 2 k (t.d) t with n = (-sin, cos), t = (cos, sin)
-                j0[q] = (-p[8] + dis0 * (sn0 - k20 * cs0) + dis1 * (sn1 - k21 * cs1)) as f32;
-                j1[q] = (-p[9] + dis0 * (-cs0 - k20 * sn0) + dis1 * (-cs1 - k21 * sn1)) as f32;
-                // ds/dth = -t.d + 2 k (t.d)(n.d)
-                j2[q] = (dis0 * (-t0[q] + k20 * n0[q])) as f32;
-                j3[q] = (dis1 * (-t1[q] + k21 * n1[q])) as f32;
-                j4[q] = (dis0 * t0[q] * t0[q]) as f32;
-                j5[q] = (dis1 * t1[q] * t1[q]) as f32;
-                j6[q] = (-(dis0 * s0[q] + dis1 * s1[q]) * iw) as f32;
-                j7[q] = 1.0;
-                j8[q] = dx as f32;
-                j9[q] = dy as f32;
-                j10[q] = (fa * fb) as f32;
-                let val = p[7] + p[8] * dx + p[9] * dy + a * fa * fb;
-                let res = if N == NP {
-                    let g = self.gs[q];
-                    let k = 1.0 + p[11] * g;
-                    for jc in [
-                        &mut *j0, &mut *j1, &mut *j2, &mut *j3, &mut *j4, &mut *j5, &mut *j6,
-                        &mut *j7, &mut *j8, &mut *j9, &mut *j10,
-                    ] {
-                        jc[q] *= k as f32;
-                    }
-                    if let Some(c) = j11.as_deref_mut() {
-                        c[q] = (val * g) as f32;
-                    }
-                    val * k - self.vs[q]
-                } else {
-                    val - self.vs[q]
-                };
-                jr[q] = res as f32;
-                self.r[q] = res;
+            // eight pixels at a time into local lane arrays, then copied into the columns: the
+            // arrays do not alias, so the per-pixel arithmetic vectorises (written straight
+            // into the twelve columns of one buffer it ran scalar: the compiler could not tell
+            // them apart). The same operations in the same order per pixel: the same bits.
+            const L: usize = 8;
+            let lanes = |v: &[f64], o: usize| -> [f64; L] {
+                v.get(o..o + L)
+                    .and_then(|s| s.try_into().ok())
+                    .unwrap_or([0.0; L])
+            };
+            for o in (0..m).step_by(L) {
+                let (x, y, v) = (lanes(&self.xs, o), lanes(&self.ys, o), lanes(&self.vs, o));
+                let [t0, n0, s0, f0, t1, n1, s1, f1]: [[f64; L]; 8] =
+                    std::array::from_fn(|k| lanes(e, k * m + o));
+                let mut jl = [[0.0f32; L]; NP + 1];
+                let mut res = [0.0f64; L];
+                for l in 0..L {
+                    let (dx, dy) = (x[l] - p[0], y[l] - p[1]);
+                    let (fa, fb) = (f0[l], f1[l]);
+                    let dis0 = a * fb * (1.0 - fa * fa) * iw;
+                    let dis1 = a * fa * (1.0 - fb * fb) * iw;
+                    let k20 = 2.0 * k0 * t0[l];
+                    let k21 = 2.0 * k1 * t1[l];
+                    // ds/dc = -n - 2 k (t.d) t with n = (-sin, cos), t = (cos, sin)
+                    jl[0][l] = (-p[8] + dis0 * (sn0 - k20 * cs0) + dis1 * (sn1 - k21 * cs1)) as f32;
+                    jl[1][l] =
+                        (-p[9] + dis0 * (-cs0 - k20 * sn0) + dis1 * (-cs1 - k21 * sn1)) as f32;
+                    // ds/dth = -t.d + 2 k (t.d)(n.d)
+                    jl[2][l] = (dis0 * (-t0[l] + k20 * n0[l])) as f32;
+                    jl[3][l] = (dis1 * (-t1[l] + k21 * n1[l])) as f32;
+                    jl[4][l] = (dis0 * t0[l] * t0[l]) as f32;
+                    jl[5][l] = (dis1 * t1[l] * t1[l]) as f32;
+                    jl[6][l] = (-(dis0 * s0[l] + dis1 * s1[l]) * iw) as f32;
+                    jl[7][l] = 1.0;
+                    jl[8][l] = dx as f32;
+                    jl[9][l] = dy as f32;
+                    jl[10][l] = (fa * fb) as f32;
+                    let val = p[7] + p[8] * dx + p[9] * dy + a * fa * fb;
+                    res[l] = if N == NP {
+                        let g = self.gs.get(o + l).copied().unwrap_or(0.0);
+                        let k = 1.0 + p[11] * g;
+                        for c in jl.iter_mut().take(NQ) {
+                            c[l] *= k as f32;
+                        }
+                        jl[NQ][l] = (val * g) as f32;
+                        val * k - v[l]
+                    } else {
+                        val - v[l]
+                    };
+                    // the residual is column N: after the spot column when there is one
+                    jl[N][l] = res[l] as f32;
+                }
+                // the padding pixels: zero Jacobian and residual (no effect on the sums)
+                for l in n.saturating_sub(o).min(L)..L {
+                    jl.iter_mut().for_each(|c| c[l] = 0.0);
+                    res[l] = 0.0;
+                }
+                for (k, c) in jl.iter().enumerate().take(N + 1) {
+                    self.j[k * m + o..k * m + o + L].copy_from_slice(c);
+                }
+                self.r[o..o + L].copy_from_slice(&res);
             }
         }
         let j = &self.j;
