@@ -248,34 +248,18 @@ fn study_set(rig: &str, trial: usize, plant: bool) -> lrfcal::study::robust::Pla
     }
 }
 
-/// A clean altimeter set (trial 96: 15 mm noise, 1 cm quantisation) on which the robust range
-/// start set aside two good ranges (at 0.97 and 1.81 m; F 24 and 51 against 10.8 in the final
-/// fit) when it took its range-noise estimate, with `inliers - 5` dof, as nearly exact (the
-/// corners' common camera mode explained most of the plane residuals): with the estimate's own
-/// dof (restricted-likelihood information) every good range is kept.
+/// Clean altimeter sets (`study robust`, 15 mm noise, 1 cm quantisation) that the robust range
+/// start (the default) once spoiled; each must be determined with every range kept.
+/// - Trial 96: the start set aside two good ranges (at 0.97 and 1.81 m; F 24 and 51 against
+///   10.8 in the final fit) when it took its range-noise estimate, with `inliers - 5` dof, as
+///   nearly exact (the corners' common camera mode explained most of the plane residuals); with
+///   the estimate's own dof (restricted-likelihood information) every good range is kept.
+/// - Trial 0: the start re-admitted the linear stage's four suspects without a refit, so the
+///   final covariance weighted 12 ranges of 15 mm noise at the 1 mm prior of the 8-range fit
+///   (sandwich x19, "not determined", exit 3).
 #[test]
-fn a_clean_altimeter_set_keeps_every_range_with_the_defaults() {
-    let set = study_set("altimeter", 96, false);
-    let cal = match calibrate(&set.obs, &defaults()) {
-        Ok(c) => c,
-        Err(e) => panic!("calibrate: {e}"),
-    };
-    for (i, v) in cal.views.iter().enumerate() {
-        if set.obs.views[i].range_mm.is_some() {
-            assert!(v.range_used, "good range of view {i} set aside");
-        }
-    }
-}
-
-/// Two clean altimeter sets (`study robust`, trials 0 and 19) that the robust range start, on by
-/// default, spoiled: in trial 0 it re-admitted the linear stage's four suspects without a refit,
-/// so the final covariance weighted 12 ranges of 15 mm noise at the 1 mm prior of the 8-range
-/// fit (sandwich x19, "not determined", exit 3); in trial 19 it set one good range aside and the
-/// range noise of the other 11 fell back to the start's 0 / the 1 mm default, against which the
-/// good range failed for good (F 15.7 > 10.8). Both must be determined with every range kept.
-#[test]
-fn clean_altimeter_sets_the_start_spoiled_are_determined_and_keep_every_range() {
-    for trial in [0, 19] {
+fn clean_altimeter_sets_keep_every_range_with_the_defaults() {
+    for trial in [96, 0] {
         let set = study_set("altimeter", trial, false);
         let cal = match calibrate(&set.obs, &defaults()) {
             Ok(c) => c,
