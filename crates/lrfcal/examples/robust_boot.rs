@@ -8,12 +8,10 @@
 //! decisions fixed (the default), and the time of each.
 //! `cargo run --release -p lrfcal --example robust_boot -- [SETS] [RESAMPLES]`
 use lrfcal::calib::{LaserMode, RangeModel};
-use lrfcal::obs::{Board, Observations};
+use lrfcal::obs::Board;
 use lrfcal::sim::{Noise, Rig, Scenario};
 use lrfcal::validate::{bootstrap, resample_m, BootstrapOptions};
 use lrfcal::{calibrate, Options};
-use rand::SeedableRng;
-use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use std::collections::HashMap;
 
@@ -22,26 +20,6 @@ const NOISE: Noise = Noise {
     spot_px: 0.3,
     range_mm: 2.0,
 };
-
-fn noisy(clean: &Observations, n: Noise, seed: u64) -> Observations {
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let g = Normal::new(0.0, 1.0).unwrap_or_else(|_| unreachable!());
-    let mut o = clean.clone();
-    for v in &mut o.views {
-        for c in v.corners.iter_mut().flatten() {
-            c[0] += n.corner_px * g.sample(&mut rng);
-            c[1] += n.corner_px * g.sample(&mut rng);
-        }
-        if let Some(p) = &mut v.laser_px {
-            p[0] += n.spot_px * g.sample(&mut rng);
-            p[1] += n.spot_px * g.sample(&mut rng);
-        }
-        if let Some(r) = &mut v.range_mm {
-            *r += n.range_mm * g.sample(&mut rng);
-        }
-    }
-    o
-}
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
@@ -72,7 +50,7 @@ fn main() {
     let mut ratios: HashMap<(bool, String), Vec<f64>> = HashMap::new();
     let mut secs = [0.0f64; 2];
     for s in 0..sets {
-        let o = noisy(&clean, NOISE, 500 + s);
+        let o = NOISE.perturb(&clean, 500 + s);
         let Ok(base) = calibrate(&o, &opts) else {
             println!("set {s}: full fit failed");
             continue;
@@ -160,16 +138,7 @@ fn main() {
         tot[3]
     );
     println!("RMS bootstrap / formal std (sqrt of the mean ratio of variances):");
-    for name in [
-        "Ox",
-        "Oy",
-        "Oz",
-        "dir_a",
-        "dir_b",
-        "range_scale",
-        "fx",
-        "l1",
-    ] {
+    for name in "Ox Oy Oz dir_a dir_b range_scale fx l1".split(' ') {
         let r = |refit: bool| {
             ratios
                 .get(&(refit, name.to_string()))

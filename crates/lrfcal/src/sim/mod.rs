@@ -64,6 +64,29 @@ impl Noise {
     pub fn none() -> Self {
         Self::new(0.0, 0.0, 0.0)
     }
+
+    /// `clean` with this Gaussian noise added (seeded, same poses): corners x then y, the spot,
+    /// the range, view by view. The spread over such seeds is what the formal covariance
+    /// predicts, which the uncertainty checks compare against.
+    pub fn perturb(&self, clean: &Observations, seed: u64) -> Observations {
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let mut z = || -> f64 { rng.sample(rand_distr::StandardNormal) };
+        let mut o = clean.clone();
+        for v in &mut o.views {
+            for c in v.corners.iter_mut().flatten() {
+                c[0] += self.corner_px * z();
+                c[1] += self.corner_px * z();
+            }
+            if let Some(p) = &mut v.laser_px {
+                p[0] += self.spot_px * z();
+                p[1] += self.spot_px * z();
+            }
+            if let Some(r) = &mut v.range_mm {
+                *r += self.range_mm * z();
+            }
+        }
+        o
+    }
 }
 
 /// Ground truth written beside simulated observations.

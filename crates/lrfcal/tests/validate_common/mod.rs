@@ -3,8 +3,6 @@
 
 use lrfcal::obs::{Board, Observations};
 use lrfcal::sim::{Noise, Rig, Scenario};
-use rand::SeedableRng;
-use rand_distr::{Distribution, Normal};
 
 /// Table-2 camera with a 7x5 board of 20 mm (35 corners): fast, visible spot.
 pub fn small_table2() -> Rig {
@@ -31,23 +29,7 @@ pub fn small_wide() -> Rig {
 /// Add Gaussian noise to noise-free observations (same poses, new noise: the spread over such
 /// seeds is what the formal covariance predicts).
 pub fn noisy(clean: &Observations, n: Noise, seed: u64) -> Observations {
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let g = Normal::new(0.0, 1.0).unwrap();
-    let mut o = clean.clone();
-    for v in &mut o.views {
-        for c in v.corners.iter_mut().flatten() {
-            c[0] += n.corner_px * g.sample(&mut rng);
-            c[1] += n.corner_px * g.sample(&mut rng);
-        }
-        if let Some(p) = &mut v.laser_px {
-            p[0] += n.spot_px * g.sample(&mut rng);
-            p[1] += n.spot_px * g.sample(&mut rng);
-        }
-        if let Some(r) = &mut v.range_mm {
-            *r += n.range_mm * g.sample(&mut rng);
-        }
-    }
-    o
+    n.perturb(clean, seed)
 }
 
 pub use lrfcal::stats::{median_owned as median, std_dev};
