@@ -11,3 +11,4 @@ pub mod joint;
 pub mod lm;
 pub mod model;
 pub mod robust;
+pub mod whiten;

@@ -550,6 +550,44 @@ impl RobustSummary {
 mod tests {
     use super::*;
 
+    /// The conditional bootstrap's pool: a wide-rig set with two gross ranges planted (the
+    /// `study robust` wide rig, trial 9, which the default options catch) keeps every view, drops
+    /// exactly the two ranges the full fit set aside, keeps every other range, and its resamples
+    /// run without outlier rejection.
+    #[test]
+    fn the_conditional_pool_keeps_the_full_fits_decisions() {
+        let Some(rig) = RobustRig::from_name("wide") else {
+            panic!("rig wide");
+        };
+        let opts = Options::default();
+        let cfg = RobustConfig {
+            rig,
+            trials: 1,
+            views: 12,
+            seed: 1,
+            plant: true,
+            options: opts.clone(),
+        };
+        let Some(set) = planted_set(&cfg, crate::study::trial_seed(1, rig as usize, 9)) else {
+            panic!("simulated set");
+        };
+        let base = match crate::calibrate(&set.obs, &opts) {
+            Ok(c) => c,
+            Err(e) => panic!("calibrate: {e}"),
+        };
+        let (pool, ropts) = crate::validate::conditioned(&set.obs, &base, &opts);
+        assert!(!ropts.reject_outliers && opts.reject_outliers);
+        assert_eq!(pool.views.len(), set.obs.views.len());
+        let dropped: Vec<usize> = (0..pool.views.len())
+            .filter(|&i| set.obs.views[i].range_mm.is_some() && pool.views[i].range_mm.is_none())
+            .collect();
+        let planted: Vec<usize> = (0..pool.views.len())
+            .filter(|&i| set.bad_range[i])
+            .collect();
+        assert_eq!(dropped, planted);
+        assert_eq!(planted.len(), 2);
+    }
+
     #[test]
     fn every_rig_is_found_by_its_name_and_nothing_else_is() {
         for r in RobustRig::ALL {

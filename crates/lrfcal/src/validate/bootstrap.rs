@@ -526,45 +526,6 @@ impl BootstrapReport {
 mod tests {
     use super::*;
 
-    /// The conditional bootstrap's pool: a wide-rig set with two gross ranges planted (the
-    /// `study robust` wide rig, trial 9, which the default options catch) keeps every view, drops
-    /// exactly the two ranges the full fit set aside, keeps every other range, and its resamples
-    /// run without outlier rejection.
-    #[test]
-    fn the_conditional_pool_keeps_the_full_fits_decisions() {
-        use crate::study::robust::{planted_set, RobustConfig, RobustRig};
-        let Some(rig) = RobustRig::from_name("wide") else {
-            panic!("rig wide");
-        };
-        let opts = Options::default();
-        let cfg = RobustConfig {
-            rig,
-            trials: 1,
-            views: 12,
-            seed: 1,
-            plant: true,
-            options: opts.clone(),
-        };
-        let Some(set) = planted_set(&cfg, crate::study::trial_seed(1, rig as usize, 9)) else {
-            panic!("simulated set");
-        };
-        let base = match calibrate(&set.obs, &opts) {
-            Ok(c) => c,
-            Err(e) => panic!("calibrate: {e}"),
-        };
-        let (pool, ropts) = conditioned(&set.obs, &base, &opts);
-        assert!(!ropts.reject_outliers && opts.reject_outliers);
-        assert_eq!(pool.views.len(), set.obs.views.len());
-        let dropped: Vec<usize> = (0..pool.views.len())
-            .filter(|&i| set.obs.views[i].range_mm.is_some() && pool.views[i].range_mm.is_none())
-            .collect();
-        let planted: Vec<usize> = (0..pool.views.len())
-            .filter(|&i| set.bad_range[i])
-            .collect();
-        assert_eq!(dropped, planted);
-        assert_eq!(planted.len(), 2);
-    }
-
     /// The rows of every laser kind flag a ratio beyond the warning ratio either way, warn once
     /// per flagged row, and count the failed resamples by reason.
     #[test]

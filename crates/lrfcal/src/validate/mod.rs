@@ -26,6 +26,8 @@ pub(crate) use crate::stats;
 
 pub use crate::calib::{model_name, LrTest, RangeModelFit, RangeModelSelection};
 pub use crate::obs::subset;
+#[cfg(test)]
+pub(crate) use bootstrap::conditioned;
 pub use bootstrap::{
     bootstrap, bootstrap_with_progress, param_values, resample, resample_m, BootstrapOptions,
     BootstrapReport, ParamSpread,
