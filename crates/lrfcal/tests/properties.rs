@@ -103,12 +103,15 @@ proptest! {
         // prior range noise, given in metres here
         let opts_m = Options { sigma_range_mm: 1e-3, ..Options::default() };
         let b = calibrate(&m, &opts_m).expect("m");
-        prop_assert!((a.camera.fx - b.camera.fx).abs() < 1e-5 * a.camera.fx, "{} vs {}", a.camera.fx, b.camera.fx);
+        // fx and the origin within 1 % of their own std: a unit mistake (a range read as mm in
+        // metres) moves them by orders of magnitude more. Not exact: on some seeds (758) the
+        // linear stage takes the image-centre fallback in metres and not in mm, and the two
+        // refinements then stop a few um apart (a unit-dependent decision left in the linear
+        // stage, see the issue note); on seed 103 fx differs by 0.0097 px, 0.53 % of its 1.81 px
+        // std, also with LM's step test off (`Settings::step_std_tol` 0)
+        let sf = a.uncertainty.fx;
+        prop_assert!((a.camera.fx - b.camera.fx).abs() < (1e-5 * a.camera.fx).max(0.01 * sf), "{} vs {} (std {sf} px)", a.camera.fx, b.camera.fx);
         let (oa, ob) = (a.beam().expect("beam").origin, b.beam().expect("beam").origin);
-        // within 1 % of the origin's own std: a unit mistake (a range read as mm in metres) moves
-        // it by orders of magnitude more. Not exact: on some seeds (758) the linear stage takes
-        // the image-centre fallback in metres and not in mm, and the two refinements then stop
-        // a few um apart (a unit-dependent decision left in the linear stage, see the issue note)
         let so = a.uncertainty.origin_mm.iter().map(|x| x * x).sum::<f64>().sqrt();
         prop_assert!((oa - ob * 1000.0).norm() < (1e-3f64).max(0.01 * so), "{oa} vs {ob} (std {so} mm)");
     }
