@@ -86,12 +86,28 @@ fn unsolvable_bootstrap_samples_are_counted() {
         v.corners.iter_mut().for_each(|c| *c = None);
     }
     let base = calibrate(&o, &Options::default()).unwrap();
+    // the default bootstrap is conditional on the full fit: the two views it could not use are
+    // left out of the pool, so no resample is short of views
+    let cond = bootstrap(
+        &o,
+        &Options::default(),
+        &base,
+        &BootstrapOptions {
+            samples: 40,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!((cond.succeeded, cond.failed), (40, 0), "{}", cond.table());
+    // the unconditional one re-decides every view per resample, so many resamples keep fewer
+    // than 3 usable views: they are counted and named, not fatal
     let r = bootstrap(
         &o,
         &Options::default(),
         &base,
         &BootstrapOptions {
             samples: 40,
+            refit_outliers: true,
             ..Default::default()
         },
     )
