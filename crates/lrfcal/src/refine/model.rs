@@ -158,11 +158,9 @@ fn generic_front<T: DualNum<Primitive = f64> + Copy>(
 /// The undistorted radius `r_u` (px) [`project_generic`] solves the division model's radius
 /// for (`None` where it does not solve one: behind the camera, at the centre).
 pub fn generic_radius_in(cam: &[f64], tied: bool, scale: f64, p: [f64; 3]) -> Option<f64> {
-    if p[2] <= 1e-9 {
-        return None;
-    }
-    let ru2 = generic_front(cam, tied, scale, p).5;
-    (ru2 >= 1e-18).then(|| ru2.sqrt())
+    // the same arithmetic as `generic_front` at f64
+    let f = division_front(cam, tied, scale, &Vector3::new(p[0], p[1], p[2]))?;
+    (f.d[0] * f.d[0] + f.d[1] * f.d[1] >= 1e-18).then_some(f.ru)
 }
 
 /// [`project_generic`] with the division model's `f64` radius from `radius(l1, l2, r_u)` (the

@@ -366,13 +366,28 @@ pub(crate) fn conditioned(
     base: &Calibration,
     opts: &Options,
 ) -> (Observations, Options) {
+    // `calibrate` writes one view entry per input view, in order: pair by index, so that two
+    // views of the same name keep their own decisions. A `base` of other observations (another
+    // view count) falls back to the names.
     let by_name: BTreeMap<&str, &crate::calib::ViewResult> =
         base.views.iter().map(|v| (v.name.as_str(), v)).collect();
+    let same_views = base.views.len() == obs.views.len()
+        && base
+            .views
+            .iter()
+            .zip(&obs.views)
+            .all(|(r, v)| r.name == v.name);
     let views = obs
         .views
         .iter()
-        .filter_map(|v| {
-            let Some(r) = by_name.get(v.name.as_str()) else {
+        .enumerate()
+        .filter_map(|(i, v)| {
+            let r = if same_views {
+                base.views.get(i)
+            } else {
+                by_name.get(v.name.as_str()).copied()
+            };
+            let Some(r) = r else {
                 return Some(v.clone());
             };
             if !r.used {
@@ -563,5 +578,33 @@ mod tests {
             t.contains("10 resamples of 1x the views (2 failed), seed 3"),
             "{t}"
         );
+    }
+
+    /// Two views of one name keep their own decisions: the full fit sets aside the gross range
+    /// planted on the second, and only that range leaves the conditional pool (pairing by name
+    /// gave the first view the second's decision and dropped its good range too).
+    #[test]
+    fn the_conditional_pool_pairs_views_by_index_under_duplicate_names() {
+        let rig = crate::sim::Rig::table2();
+        let Some((mut obs, _)) = rig.simulate(12, crate::sim::Noise::new(0.3, 0.3, 1.0), 5, false)
+        else {
+            panic!("simulated set");
+        };
+        obs.views[1].name = obs.views[0].name.clone();
+        if let Some(r) = obs.views[1].range_mm.as_mut() {
+            *r += 400.0;
+        }
+        let opts = Options::default();
+        let base = match crate::calibrate(&obs, &opts) {
+            Ok(c) => c,
+            Err(e) => panic!("calibrate: {e}"),
+        };
+        assert!(base.views[0].range_used && !base.views[1].range_used);
+        let (pool, _) = conditioned(&obs, &base, &opts);
+        assert_eq!(pool.views.len(), obs.views.len());
+        assert!(pool.views[0].range_mm.is_some());
+        assert!(pool.views[1].range_mm.is_none());
+        let kept = pool.views.iter().filter(|v| v.range_mm.is_some()).count();
+        assert_eq!(kept, 11);
     }
 }
