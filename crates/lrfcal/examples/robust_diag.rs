@@ -32,6 +32,10 @@ fn main() {
         println!("{}", lrfcal::study::robust::run(&cfg).0.table());
         return;
     }
+    if a.get(3).is_some_and(|s| s == "factors") {
+        factors(rig, trials, noise, quantum);
+        return;
+    }
     if a.get(3).is_some_and(|s| s == "planeres") {
         // the board poses of a camera-only calibration against the true beam and range: the
         // plane residual n.(t - o - r d) that the pose error alone makes, RMS by distance
@@ -465,5 +469,119 @@ fn loo(
             tt.redundancy,
             pred / e_loo
         );
+    }
+}
+
+/// Clean-set efficiency, one factor at a time (issue 13 item 1): the default, then the default
+/// with one step replaced by its oracle (range model none as in the bound, range noise given,
+/// robust start off, nothing rejected), then all of them. Per variant and group: mean error /
+/// mean bound (the study's ratio), the median of the per-trial ratio, the mean ratio without
+/// the 3 worst trials, and the mean ratio split by whether auto chose a scale and whether the
+/// free distortion centre fell back to tied. `VARIANTS=0,2` runs a subset.
+fn factors(
+    rig: lrfcal::study::robust::RobustRig,
+    trials: usize,
+    noise: lrfcal::sim::Noise,
+    q: f64,
+) {
+    let eff = (noise.range_mm.powi(2) + q * q / 12.0).sqrt();
+    let d = lrfcal::Options::default;
+    let given = |o: lrfcal::Options| lrfcal::Options {
+        estimate_range_noise: false,
+        sigma_range_mm: eff,
+        ..o
+    };
+    let none = |o: lrfcal::Options| lrfcal::Options {
+        range_model_auto: false,
+        ..o
+    };
+    let off = |o: lrfcal::Options| lrfcal::Options {
+        robust_range_start: false,
+        ..o
+    };
+    let keep = |o: lrfcal::Options| lrfcal::Options {
+        reject_outliers: false,
+        ..o
+    };
+    let variants: Vec<(&str, lrfcal::Options)> = vec![
+        ("default", d()),
+        ("range model none", none(d())),
+        ("range noise given", given(d())),
+        ("start off", off(d())),
+        ("nothing rejected", keep(d())),
+        ("none + given", none(given(d()))),
+        ("all four", keep(off(none(given(d()))))),
+        ("given + start off", off(given(d()))),
+        ("given + nothing rejected", keep(given(d()))),
+        ("estimated, start off, nothing rejected", keep(off(d()))),
+    ];
+    let pick: Option<Vec<usize>> = std::env::var("VARIANTS")
+        .ok()
+        .map(|s| s.split(',').filter_map(|x| x.parse().ok()).collect());
+    for (k, (name, opts)) in variants.into_iter().enumerate() {
+        if pick.as_ref().is_some_and(|p| !p.contains(&k)) {
+            continue;
+        }
+        let cfg = robust_rig::config(rig, trials, false, opts);
+        let (sum, recs) = lrfcal::study::robust::run(&cfg);
+        let ok: Vec<_> = recs.iter().filter(|t| t.ok).collect();
+        let pct = |f: &dyn Fn(&&lrfcal::study::robust::RobustTrial) -> bool| {
+            100.0 * ok.iter().filter(|t| f(t)).count() as f64 / ok.len().max(1) as f64
+        };
+        println!(
+            "== {name}: {} ok of {trials}, good dropped {:.2} %, scale chosen {:.0} %, centre tied {:.0} %, range sigma mean {:.2} mm",
+            ok.len(),
+            sum.good_ranges_dropped_pct,
+            pct(&|t| t.range_scale_chosen),
+            pct(&|t| t.centre_tied),
+            sum.mean_range_sigma_mm
+        );
+        let ratio = |sel: &dyn Fn(&&&lrfcal::study::robust::RobustTrial) -> bool, g: usize| {
+            let s: Vec<_> = ok.iter().filter(|t| sel(t)).collect();
+            let e: f64 = s.iter().map(|t| t.errors[g]).sum();
+            let b: f64 = s.iter().map(|t| t.bound[g]).sum();
+            (e / b, s.len())
+        };
+        if std::env::var_os("WORST").is_some() {
+            // the 6 trials of the largest summed origin + focal ratio
+            let mut w: Vec<(usize, &lrfcal::study::robust::RobustTrial)> =
+                recs.iter().enumerate().filter(|t| t.1.ok).collect();
+            let score = |t: &lrfcal::study::robust::RobustTrial| {
+                t.errors[0] / t.bound[0] + t.errors[2] / t.bound[2]
+            };
+            w.sort_by(|x, y| score(y.1).total_cmp(&score(x.1)));
+            for (i, t) in w.iter().take(6) {
+                println!(
+                    "  trial {i:3}: origin {:.2} dir {:.2} focal {:.2}, good dropped {}, range sigma {:.2}, tied {}",
+                    t.errors[0] / t.bound[0],
+                    t.errors[1] / t.bound[1],
+                    t.errors[2] / t.bound[2],
+                    t.good_ranges_dropped,
+                    t.range_sigma_mm.unwrap_or(f64::NAN),
+                    u8::from(t.centre_tied)
+                );
+            }
+        }
+        for (g, gname) in lrfcal::study::robust::GROUPS.iter().enumerate().take(3) {
+            let mut r: Vec<f64> = ok.iter().map(|t| t.errors[g] / t.bound[g]).collect();
+            r.sort_by(f64::total_cmp);
+            let med = r.get(r.len() / 2).copied().unwrap_or(f64::NAN);
+            let mut by: Vec<(f64, f64)> = ok
+                .iter()
+                .map(|t| (t.errors[g] / t.bound[g], t.bound[g]))
+                .collect();
+            by.sort_by(|x, y| x.0.total_cmp(&y.0));
+            let keep = by.len().saturating_sub(3);
+            let trim = by[..keep].iter().map(|x| x.0 * x.1).sum::<f64>()
+                / by[..keep].iter().map(|x| x.1).sum::<f64>();
+            let (sc, nsc) = ratio(&|t| t.range_scale_chosen, g);
+            let (ns, nns) = ratio(&|t| !t.range_scale_chosen, g);
+            let (ct, nct) = ratio(&|t| t.centre_tied, g);
+            let (cf, ncf) = ratio(&|t| !t.centre_tied, g);
+            println!(
+                "  {gname:<16} mean {:.2}  median {med:.2}  w/o worst 3 {trim:.2} | scale {sc:.2} ({nsc}) none {ns:.2} ({nns}) | tied {ct:.2} ({nct}) free {cf:.2} ({ncf})",
+                sum.ratio[g]
+            );
+        }
     }
 }

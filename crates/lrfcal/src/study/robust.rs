@@ -141,6 +141,9 @@ pub struct RobustTrial {
     pub range_sigma_mm: Option<f64>,
     /// `--range-model auto` chose a range scale.
     pub range_scale_chosen: bool,
+    /// The free distortion centre fell back to the tied one (the bound keeps it free).
+    #[serde(default)]
+    pub centre_tied: bool,
 }
 
 /// Summary over the trials.
@@ -388,6 +391,9 @@ pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
         .laser
         .as_ref()
         .is_some_and(|l| l.range_model != crate::calib::RangeModel::None);
+    rec.centre_tied = cal.warnings.iter().any(|w| {
+        w.kind == crate::error::WarningKind::Fallback && w.message.contains("centre tied")
+    });
     rec.ok = rec.errors.iter().chain(&rec.bound).all(|x| x.is_finite());
     rec
 }
