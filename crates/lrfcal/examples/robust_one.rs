@@ -1,6 +1,7 @@
 //! One simulated set of a `study robust` rig, calibrated with default options: the noise levels
 //! and the per-datum tests (a debugging aid for issue 13).
 //! `cargo run --release -p lrfcal --example robust_one -- altimeter 3 [plant]`
+//! (`START0=1`: the robust range start off; `KEEP=1`: nothing rejected)
 use lrfcal::study::robust::run_trial;
 
 #[path = "common/robust_rig.rs"]
@@ -12,6 +13,8 @@ fn main() {
         &a,
         lrfcal::Options {
             allow_degenerate: std::env::var_os("ALLOW_DEGENERATE").is_some(),
+            robust_range_start: std::env::var_os("START0").is_none(),
+            reject_outliers: std::env::var_os("KEEP").is_none(),
             ..Default::default()
         },
     );
