@@ -23,10 +23,11 @@
 //!    corner gray. Corners the fit rejects keep the detector's position and are reported.
 //! 4. The spot ([`spot::find_spot`]) is searched inside the board in the channel of
 //!    [`SpotParams::color`] (red, green, the luminance for ir, red then green for auto; gray
-//!    for gray images); corners near it are refined again with the spot (shape known,
-//!    amplitude free) in their model, then the spot is fitted again with those corners (fine
-//!    fit only; the coarse search is not repeated). With [`LaserMode::Auto`] it is kept only
-//!    when its test against "no spot" passes at [`SpotParams::false_alarm`] per image
+//!    for gray images; the channels share one [`spot::Searcher`], and a channel is neither
+//!    searched nor fitted once an earlier one passed); corners near it are refined again with
+//!    the spot (shape known, amplitude free) in their model, then the spot is fitted again
+//!    with those corners (fine fit only; the coarse search is not repeated). With
+//!    [`LaserMode::Auto`] it is kept only when its test against "no spot" passes at [`SpotParams::false_alarm`] per image
 //!    ([`spot::threshold`], Bonferroni over the searched positions and channels), its size is
 //!    at most [`SpotParams::max_sigma_mm`] and (colour images) it has the laser's colour
 //!    (`spot_colour_ok`: glare and white objects do not). No spot: the corners are refitted on
@@ -363,9 +364,15 @@ fn detect_planes(
             ],
         };
         let mut best: Option<(f64, Plane, spot::Candidate, Spot)> = None;
+        // the block lattice and the search of the mean of R, G and B, shared by the channels
+        let searcher = spot::Searcher::new(board, &corners, out.edge_width_px, [cg.w, cg.h]);
         for (ch, colour) in &chans {
-            let Some(c) = spot::search_with(ch, &fit_chans, board, &corners, out.edge_width_px)
-            else {
+            // channels in order of preference (red before green): the first that passes is
+            // kept, so the later ones need no search nor fit
+            if best.as_ref().is_some_and(|b| b.0 >= 0.0) {
+                break;
+            }
+            let Some(c) = searcher.with_summed(ch, &fit_chans) else {
                 continue;
             };
             let Some(s) = spot::fit(ch, &fit_chans, board, &corners, out.edge_width_px, &c) else {
@@ -383,8 +390,6 @@ fn detect_planes(
                 continue;
             }
             let margin = s.score - spot::threshold(sp_params.false_alarm, s.cells, nch);
-            // channels in order of preference (red before green): the first that passes
-            // is kept
             if best.as_ref().is_none_or(|b| b.0 < 0.0 && margin > b.0) {
                 best = Some((margin, *ch, c, s));
             }
@@ -400,8 +405,7 @@ fn detect_planes(
             .map(|b| b.3);
         let corners_before = out.corners.clone();
         if let (Some(s0), Some(cand)) = (sp, cand) {
-            // the spot changes the corners near it: refit them with the spot term, then the spot
-            // with the corrected corners (the coarse search is not repeated)
+            // the spot changes the corners near it: refit them with the spot term
             let near =
                 |c: &[f64; 2], s: &Spot| (c[0] - s.px[0]).hypot(c[1] - s.px[1]) < spot_reach(s);
             let mut fixed = corners.clone();
@@ -417,8 +421,10 @@ fn detect_planes(
                     }
                 }
             }
-            if let Some(s1) = spot::fit(&chan, &fit_chans, board, &fixed, out.edge_width_px, &cand)
-            {
+            // then the spot again with the corrected corners (the coarse search is not
+            // repeated)
+            let refit = spot::fit(&chan, &fit_chans, board, &fixed, out.edge_width_px, &cand);
+            if let Some(s1) = refit {
                 if (s1.px[0] - s0.px[0]).hypot(s1.px[1] - s0.px[1]) < 2.0 * s0.sigma_px + 2.0 {
                     sp = Some(s1);
                 }

@@ -54,7 +54,7 @@ mod window;
 
 pub use decide::threshold;
 pub use fit::{fit, take_stage_seconds, LASER_MAX_MM};
-pub use search::{search, search_with};
+pub use search::{search, search_with, Searcher};
 
 use super::imgops::Plane;
 use crate::obs::Board;

@@ -4,6 +4,7 @@ use super::coords::Coords;
 use super::Candidate;
 use crate::detect::imgops::Plane;
 use crate::obs::Board;
+use std::cell::OnceCell;
 
 pub(super) use crate::stats::median_mut as median;
 
@@ -12,13 +13,7 @@ pub(super) use crate::stats::median_mut as median;
 /// lattice, which lost spots sitting on a checker corner) keeps the whole spot signal while it
 /// halves the noise.
 pub fn search(chan: &Plane, board: &Board, corners: &[[f64; 2]], edge_w: f64) -> Option<Candidate> {
-    search_by(
-        |x, y| chan.at(x, y),
-        [chan.w, chan.h],
-        board,
-        corners,
-        edge_w,
-    )
+    Searcher::new(board, corners, edge_w, [chan.w, chan.h]).channel(chan)
 }
 
 /// A 2x2 block mean at or above this is clipped (all four pixels at 254-255).
@@ -39,35 +34,81 @@ pub fn search_with(
     corners: &[[f64; 2]],
     edge_w: f64,
 ) -> Option<Candidate> {
-    let first = search(chan, board, corners, edge_w);
-    if chans.len() < 3 || first.is_some_and(|c| c.snr >= STRONG) {
-        return first;
-    }
-    let sum = |x: usize, y: usize| {
-        (chans[0].at(x, y) + chans[1].at(x, y) + chans[2].at(x, y)) * (1.0 / 3.0)
-    };
-    let second = search_by(sum, [chan.w, chan.h], board, corners, edge_w)
-        .map(|c| Candidate { summed: true, ..c });
-    match (first, second) {
-        (Some(a), Some(b)) => {
-            let cells = a.cells + b.cells;
-            Some(Candidate {
-                cells,
-                ..if b.snr > a.snr { b } else { a }
-            })
+    Searcher::new(board, corners, edge_w, [chan.w, chan.h]).with_summed(chan, chans)
+}
+
+/// The coarse search of one image and board, shared by the channels searched in it: the board
+/// coordinates of the 2x2 blocks (one homography mapping per block, a fifth of a search) are
+/// computed once, and the search of the mean of R, G and B (the same for a red and a green
+/// laser) at most once. [`search`] and [`search_with`] are one channel's use of it.
+pub struct Searcher<'a> {
+    board: &'a Board,
+    edge_w: f64,
+    /// `None`: no board area to search (too small, or not a complete grid).
+    lattice: Option<Lattice>,
+    summed: OnceCell<Option<Candidate>>,
+}
+
+/// The blocks of the search: block (i, j) = pixels (xa + 2i .. +1, ya + 2j .. +1), centre
+/// (xa + 2i + 0.5, ...), `bw x bh` whole blocks over the corners' bounding box.
+struct Lattice {
+    xa: usize,
+    ya: usize,
+    bw: usize,
+    bh: usize,
+    co: Coords,
+}
+
+impl<'a> Searcher<'a> {
+    /// The search lattice over the bounding box of `corners` (row-major, complete) in an image
+    /// of size `wh`; `edge_w` is the corners' edge width (px).
+    pub fn new(board: &'a Board, corners: &[[f64; 2]], edge_w: f64, wh: [usize; 2]) -> Self {
+        Self {
+            board,
+            edge_w,
+            lattice: lattice(board, corners, wh),
+            summed: OnceCell::new(),
         }
-        (a, b) => a.or(b),
+    }
+
+    /// [`search`] in `chan`.
+    pub fn channel(&self, chan: &Plane) -> Option<Candidate> {
+        self.scan(|x, y| chan.at(x, y))
+    }
+
+    /// [`search_with`] in `chan` (the laser's channel) and the mean of `chans` (R, G, B), the
+    /// latter searched once whatever the laser's channel.
+    pub fn with_summed(&self, chan: &Plane, chans: &[Plane]) -> Option<Candidate> {
+        let first = self.channel(chan);
+        if chans.len() < 3 || first.is_some_and(|c| c.snr >= STRONG) {
+            return first;
+        }
+        let second = *self.summed.get_or_init(|| {
+            let sum = |x: usize, y: usize| {
+                (chans[0].at(x, y) + chans[1].at(x, y) + chans[2].at(x, y)) * (1.0 / 3.0)
+            };
+            self.scan(sum).map(|c| Candidate { summed: true, ..c })
+        });
+        match (first, second) {
+            (Some(a), Some(b)) => {
+                let cells = a.cells + b.cells;
+                Some(Candidate {
+                    cells,
+                    ..if b.snr > a.snr { b } else { a }
+                })
+            }
+            (a, b) => a.or(b),
+        }
+    }
+
+    fn scan(&self, get: impl Fn(usize, usize) -> f32) -> Option<Candidate> {
+        let lat = self.lattice.as_ref()?;
+        search_by(get, lat, self.board, self.edge_w)
     }
 }
 
-/// [`search`] on the values `get(x, y)` of an image of size `wh`.
-fn search_by(
-    get: impl Fn(usize, usize) -> f32,
-    wh: [usize; 2],
-    board: &Board,
-    corners: &[[f64; 2]],
-    edge_w: f64,
-) -> Option<Candidate> {
+/// The [`Lattice`] of the board `corners` in an image of size `wh` (`None`: nothing to search).
+fn lattice(board: &Board, corners: &[[f64; 2]], wh: [usize; 2]) -> Option<Lattice> {
     let (cols, rows) = (board.cols, board.rows);
     if corners.len() != cols * rows || cols < 2 || rows < 2 || (cols - 1) * (rows - 1) >= 65535 {
         return None;
@@ -86,10 +127,27 @@ fn search_by(
     if xb <= xa + 6 || yb <= ya + 6 {
         return None;
     }
-    // block (i, j) = pixels (xa + 2i .. +1, ya + 2j .. +1), centre (xa + 2i + 0.5, ...)
     // whole blocks in the xb - xa + 1 columns and yb - ya + 1 rows
     let (bw, bh) = ((xb - xa).div_ceil(2), (yb - ya).div_ceil(2));
     let co = Coords::new(corners, cols, rows, [xa, ya], [bw, bh], 2, 0.5);
+    Some(Lattice { xa, ya, bw, bh, co })
+}
+
+/// [`search`] on the values `get(x, y)` of the image over the blocks of `lat`.
+fn search_by(
+    get: impl Fn(usize, usize) -> f32,
+    lat: &Lattice,
+    board: &Board,
+    edge_w: f64,
+) -> Option<Candidate> {
+    let (cols, rows) = (board.cols, board.rows);
+    let &Lattice {
+        xa,
+        ya,
+        bw,
+        bh,
+        ref co,
+    } = lat;
     let bc = &co.bc;
     let nsq_x = cols - 1;
     let nsq = (cols - 1) * (rows - 1);
