@@ -205,12 +205,15 @@ fn main() {
                                             }
                                         }
                                         Some(s) => format!(
-                                            "score {:.1} (lr_z {:.1}, broad {:.2} mm, clip excess {}/{}) vs {:.1}, error {:.2} px, sigma {:.2} px {:.2} mm, snr {:.1}, colour {:?} ok {:?}",
+                                            "{}score {:.1} (lr_z {:.1}, broad {:.2} mm, clip excess {}/{}, near misfit {:.2}) vs {:.1}, error {:.2} px, sigma {:.2} px {:.2} mm, snr {:.1}, colour {:?} ok {:?}",
+                                            // the size check of `detect` (blur taken as 1 px)
+                                            if detect_image_with(&img, &rig.board, LaserMode::Auto, true, &det, &SpotParams { max_sigma_mm: f64::INFINITY, ..params }).is_ok_and(|d| d.spot.is_some()) { "size rejected: " } else { "" },
                                             s.score,
                                             s.lr_z,
                                             s.broad_mm,
                                             s.clip_excess,
                                             s.saturated,
+                                            s.near_misfit,
                                             lrfcal::detect::spot_threshold(1e-4, s.cells, 1),
                                             (s.px[0] - t[0]).hypot(s.px[1] - t[1]),
                                             s.sigma_px,

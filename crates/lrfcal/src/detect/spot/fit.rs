@@ -320,7 +320,7 @@ pub fn fit(
 
 /// The board coordinates (`Coords`, stride 1) of the pixels within `r` of `c` (a square
 /// clipped to the image `wh`); `None` when that is empty.
-fn grid_around(
+pub(super) fn grid_around(
     board: &Board,
     corners: &[[f64; 2]],
     c: [f64; 2],

@@ -62,6 +62,10 @@ struct Eval {
     near_far: [f64; 4],
 }
 
+/// Light of the spot (in sd of the noise) above which an unclipped pixel is "near" it in
+/// [`FullFit::near_misfit`].
+const NEAR_SD: f64 = 3.0;
+
 /// A clipped pixel the no-spot model predicts this many sd below the clip level is evidence of
 /// light the checker cannot give (P < 3e-7 each under "no spot").
 const CLIP_Z: f64 = 5.0;
@@ -118,6 +122,12 @@ impl Model<'_> {
     }
 
     fn eval(&self, p: &Par, normal: bool) -> Eval {
+        self.eval_with(p, normal, |_, _, _| {})
+    }
+
+    /// [`Model::eval`], calling `each(pixel, channel, residual)` for every unclipped
+    /// observation (the residual study of the no-spot model in the tests).
+    fn eval_with(&self, p: &Par, normal: bool, mut each: impl FnMut(&Px, usize, f64)) -> Eval {
         let mut jtj = Mat::zeros();
         let mut jtr = Par::zeros();
         let mut per_ch = [0.0; NC];
@@ -171,7 +181,12 @@ impl Model<'_> {
                     censored_term(mu, CLIP, self.sigma)
                 } else {
                     let r = mu - q.v[k];
-                    if g > 0.1 {
+                    each(q, k, r);
+                    // near: where the spot's light is evident, its Gaussian above 0.1 or its
+                    // light above 3 sd of noise (the unclipped rim of a spot clipped beyond
+                    // g = 0.1; with the Gaussian alone such a spot had no near pixels, its
+                    // `near_misfit` NaN, and its clipped core did not count)
+                    if g > 0.1 || ak * g * m > NEAR_SD * self.sigma {
                         near_far[0] += r * r;
                         near_far[1] += 1.0;
                     } else if g < 0.01 && q.t[0].abs().min(q.t[1].abs()) > 2.0 {
@@ -322,46 +337,22 @@ impl Model<'_> {
     }
 }
 
-/// Full spot model, maximum likelihood under constant Gaussian sensor noise with the clipped
-/// pixels censored (a pixel at 255 only says "at least 254.5": its term is `-2 sigma^2 ln
-/// P(v >= 254.5)`, so a spot on a white square near saturation is located from where it
-/// clips and from the channels it clips later), every colour channel at once, over the whole
-/// window including the edge bands. Channel `k` of a pixel is
-/// `v_k = V(p) L_k(p) + a_k [g(p) m_k(p) + kappa s^2 grad L_k . grad g / Lw_k]`, where
-/// - `g = exp(-db^T Qb db / 2)`, `db = b(p) - b0` in board coordinates (squares): the spot is a
-///   Gaussian on the board plane (fitted in pixels, the perspective and lens skew of its tails
-///   biased the centre by up to 0.1 px); the pixel centre is `b0` mapped back through the local
-///   Jacobian of the cell homographies. Its centre and shape are shared by the channels, its
-///   amplitude `a_k` (levels) is per channel (the colour ratios are free parameters);
-/// - `L_k = (le_k + lo_k) / 2 + (le_k - lo_k) / 2 S_u S_v`, the checker albedo predicted from the
-///   fitted board (the cell homographies of the refined corners), each edge rendered as the
-///   pixel's area coverage blurred by a 3-tap kernel (`edge_profile`, `w1` free), at the
-///   homography's line position plus a free offset and bend (`4 f (1 - f)` between the two
-///   corners) per line, with priors of 0.05 px and 0.2 px; black and white levels per channel;
-/// - `m_k = kappa L_k / Lw_k + 1 - kappa`: the spot's light *added* to the albedo's (`kappa` =
-///   0) or scaled by it (`kappa` = 1, a laser on black ink), with the
-///   first-order term of the blur acting on albedo x spot when `kappa` > 0;
-/// - `V = 1 + gx (x - xc) + gy (y - yc)`: shading (vignetting) of the albedo.
-///
-/// Levenberg-Marquardt from the edge-free fit's spot; parameters the window does not see are
-/// held. Then the same model with no spot (amplitudes 0, the albedo refitted): the likelihood
-/// ratio of the two is the decision statistic [`FullFit::t`].
-#[allow(clippy::too_many_arguments)]
-pub(super) fn fit_full(
+/// The start of [`fit_full`]: the window's pixels, the parameters from the edge-free spot
+/// `p6` (levels per channel from the medians away from the spot and the lines, amplitudes by
+/// linear least squares as the light at the centre, kappa 1) and the white level per channel.
+fn start(
     chans: &[Plane],
     grid: &Coords,
     c: [f64; 2],
     r: f64,
     p6: &SVector<f64, 6>,
-    sigma: f64,
     edge_w: f64,
-) -> Option<FullFit> {
+) -> Option<(Vec<Px>, Par, [f64; NC])> {
     let nch = chans.len().min(NC);
     // every pixel within 2.5 sigma of the spot (its centre's information); beyond, away from
     // the lines, every other one (the levels and the shading only): a third fewer terms
     let dense = 2.5 * (p6[3] * p6[5] - p6[4] * p6[4]).max(1e-12).powf(-0.25);
     let pts = window(chans, nch, grid, c, r, dense)?;
-    let saturated = pts.iter().filter(|q| q.clipped.iter().any(|&c| c)).count();
     let (b0, qb) = to_board(&pts, p6)?;
     let q0 = super::window::nearest(&pts, [p6[0], p6[1]], false)?;
     let mut p = Par::zeros();
@@ -421,6 +412,52 @@ pub(super) fn fit_full(
         }
         p[IL + 3 * k + 2] = if den > 0.0 { num / den } else { 0.0 }.max(need);
     }
+    // the initial amplitudes are the light at the centre: a m with m = L / Lw there
+    for k in 0..nch {
+        let (le, lo) = (p[IL + 3 * k], p[IL + 3 * k + 1]);
+        let lc0 = 0.5 * (le + lo) + 0.5 * (le - lo) * parity(q0);
+        p[IL + 3 * k + 2] *= lw[k] / lc0.max(1.0);
+    }
+    Some((pts, p, lw))
+}
+
+/// Full spot model, maximum likelihood under constant Gaussian sensor noise with the clipped
+/// pixels censored (a pixel at 255 only says "at least 254.5": its term is `-2 sigma^2 ln
+/// P(v >= 254.5)`, so a spot on a white square near saturation is located from where it
+/// clips and from the channels it clips later), every colour channel at once, over the whole
+/// window including the edge bands. Channel `k` of a pixel is
+/// `v_k = V(p) L_k(p) + a_k [g(p) m_k(p) + kappa s^2 grad L_k . grad g / Lw_k]`, where
+/// - `g = exp(-db^T Qb db / 2)`, `db = b(p) - b0` in board coordinates (squares): the spot is a
+///   Gaussian on the board plane (fitted in pixels, the perspective and lens skew of its tails
+///   biased the centre by up to 0.1 px); the pixel centre is `b0` mapped back through the local
+///   Jacobian of the cell homographies. Its centre and shape are shared by the channels, its
+///   amplitude `a_k` (levels) is per channel (the colour ratios are free parameters);
+/// - `L_k = (le_k + lo_k) / 2 + (le_k - lo_k) / 2 S_u S_v`, the checker albedo predicted from the
+///   fitted board (the cell homographies of the refined corners), each edge rendered as the
+///   pixel's area coverage blurred by a 3-tap kernel (`edge_profile`, `w1` free), at the
+///   homography's line position plus a free offset and bend (`4 f (1 - f)` between the two
+///   corners) per line, with priors of 0.05 px and 0.2 px; black and white levels per channel;
+/// - `m_k = kappa L_k / Lw_k + 1 - kappa`: the spot's light *added* to the albedo's (`kappa` =
+///   0) or scaled by it (`kappa` = 1, a laser on black ink), with the
+///   first-order term of the blur acting on albedo x spot when `kappa` > 0;
+/// - `V = 1 + gx (x - xc) + gy (y - yc)`: shading (vignetting) of the albedo.
+///
+/// Levenberg-Marquardt from the edge-free fit's spot; parameters the window does not see are
+/// held. Then the same model with no spot (amplitudes 0, the albedo refitted): the likelihood
+/// ratio of the two is the decision statistic [`FullFit::t`].
+#[allow(clippy::too_many_arguments)]
+pub(super) fn fit_full(
+    chans: &[Plane],
+    grid: &Coords,
+    c: [f64; 2],
+    r: f64,
+    p6: &SVector<f64, 6>,
+    sigma: f64,
+    edge_w: f64,
+) -> Option<FullFit> {
+    let nch = chans.len().min(NC);
+    let (pts, mut p, lw) = start(chans, grid, c, r, p6, edge_w)?;
+    let saturated = pts.iter().filter(|q| q.clipped.iter().any(|&c| c)).count();
     let model = Model {
         pts: &pts,
         nch,
@@ -430,20 +467,12 @@ pub(super) fn fit_full(
         sigma: sigma.clamp(0.5, 20.0),
         test: None,
     };
-    // the albedo mix: "scales" (kappa 1) and "adds" (kappa 0) each fitted, the one of the
-    // lower cost kept
     // the albedo mix: "scales" (kappa 1, started on) and "adds" (kappa 0, from the first
     // solution), each fitted with kappa held, the one of the lower cost kept (left free, kappa
     // trades with the amplitudes wherever the spot lies on one square and the fit stalled: RMS
     // 0.46 px on `spot_variation`, 0.25 px on `spot_rms_over_noise_draws`)
     let mut kfix = [false; NF];
     kfix[IK] = true;
-    // the initial amplitudes are the light at the centre: a m with m = L / Lw there
-    for k in 0..nch {
-        let (le, lo) = (p[IL + 3 * k], p[IL + 3 * k + 1]);
-        let lc0 = 0.5 * (le + lo) + 0.5 * (le - lo) * parity(q0);
-        p[IL + 3 * k + 2] *= lw[k] / lc0.max(1.0);
-    }
     let mut ev = model.solve(&mut p, &kfix);
     // where the spot's light (to 3 sigma) falls on one square, away from the lines, the albedo
     // is constant under it and "adds" is "scales" with another amplitude: not refitted
@@ -586,3 +615,7 @@ pub(super) struct FullFit {
     /// or other light the model does not fit.
     pub(super) near_misfit: f64,
 }
+
+#[cfg(test)]
+#[path = "model_tests.rs"]
+mod tests;
