@@ -22,7 +22,6 @@
 //!   within 30 % of the step.
 
 use super::grid::{Detector, GridCorner};
-use super::imgops::avx2_dispatch;
 use std::collections::{HashMap, VecDeque};
 
 /// Ring radius (px) of the saddle response.
@@ -81,21 +80,85 @@ impl Detector for SaddleGrid {
     }
 }
 
-avx2_dispatch! {
-    /// Saddle response of every pixel at least `RING_R + 1` from the border (others 0), times 5.
-    /// 16-bit integers (the range is -30600..10200) in passes over whole rows, each a short loop
-    /// over a few equal-length slices that the compiler vectorises (16 pixels per AVX2
-    /// instruction). With `a_k = I_k + I_{k+8}` the sum term is `sum_{k<4} |a_k - a_{k+4}|`, the
-    /// ring sum `sum a_k`. (Sixteen pixels at a time in local lane arrays instead, all terms
-    /// per chunk, was measured 3x slower: 0.86 against 0.27 ms for lcct-3d's finder.)
-    ///
-    /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (16 lanes of `i16` instead of
-    /// SSE2's 8; integer arithmetic, so the same response to the bit).
-    fn response(gray: &[u8], w: usize, h: usize) -> Vec<i16> = response_impl;
+/// Saddle response of every pixel at least `RING_R + 1` from the border (others 0), times 5, in
+/// 16-bit integers (the range is -30600..10200). With `a_k = I_k + I_{k+8}` the sum term is
+/// `sum_{k<4} |a_k - a_{k+4}|`, the ring sum `sum a_k`. On x86-64 CPUs with AVX2, sixteen pixels
+/// per step in AVX2 registers ([`response_avx2`]); else [`response_impl`]. Integer arithmetic
+/// without overflow either way: the same response to the bit (unit tests compare both).
+fn response(gray: &[u8], w: usize, h: usize) -> Vec<i16> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above), all `response_avx2` requires.
+        return unsafe { response_avx2(gray, w, h) };
+    }
+    response_impl(gray, w, h)
 }
 
-/// The body of [`response`] (inlined into each compiled variant).
-#[inline(always)]
+/// [`response`] with AVX2 intrinsics: per row, steps of 16 pixels (the last step overlaps the
+/// one before it; rows shorter than 16 go to [`response_impl`]), each loading the 16 ring
+/// samples and the 5-pixel centre cross as 16-bit lanes and computing the formula in
+/// registers. The portable version's passes over whole rows stored every term to memory and
+/// loaded it again (lcct-3d: the response was ~0.17 ms of the finder's 0.27 ms per image).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn response_avx2(gray: &[u8], w: usize, h: usize) -> Vec<i16> {
+    use std::arch::x86_64::*;
+    const LANES: usize = 16;
+    let r = RING_R as usize;
+    let n = w.saturating_sub(2 * r + 2);
+    if h < 2 * r + 3 || n < LANES || gray.len() < w * h {
+        return response_impl(gray, w, h);
+    }
+    let mut out = vec![0i16; w * h];
+    let offs: [isize; 16] = RING.map(|(dx, dy)| (dy * w as i64 + dx) as isize);
+    let (src, dst) = (gray.as_ptr(), out.as_mut_ptr());
+    // 16 pixels from index `p + o` widened to i16
+    macro_rules! ld {
+        ($p:expr, $o:expr) => {
+            _mm256_cvtepu8_epi16(_mm_loadu_si128(
+                src.offset($p as isize + $o) as *const __m128i
+            ))
+        };
+    }
+    let wi = w as isize;
+    for y in r + 1..h - r - 1 {
+        let base = y * w + r + 1;
+        for x0 in (0..n).step_by(LANES) {
+            // SAFETY (all loads and the store): `p = y w + r + 1 + x`, `x <= n - 16`, reads
+            // `p + dy w + dx .. + 16` with |dx|, |dy| <= r and r + 1 <= y < h - r - 1, so
+            // between index (y - r) w + 1 >= 0 and (y + r) w + w - 2 < h w <= gray.len();
+            // the store writes `p .. p + 16` of `out` (w h long).
+            let p = base + x0.min(n - LANES);
+            let cross = _mm256_add_epi16(
+                _mm256_add_epi16(ld!(p, -wi), ld!(p, -1)),
+                _mm256_add_epi16(_mm256_add_epi16(ld!(p, 0), ld!(p, 1)), ld!(p, wi)),
+            );
+            let mut ring_sum = _mm256_setzero_si256();
+            let mut diff = _mm256_setzero_si256();
+            let mut a = [_mm256_setzero_si256(); 8];
+            for k in 0..8 {
+                let (u, v) = (ld!(p, offs[k]), ld!(p, offs[k + 8]));
+                a[k] = _mm256_add_epi16(u, v);
+                ring_sum = _mm256_add_epi16(ring_sum, a[k]);
+                diff = _mm256_add_epi16(diff, _mm256_abs_epi16(_mm256_sub_epi16(u, v)));
+            }
+            let mut sum = _mm256_setzero_si256();
+            for k in 0..4 {
+                sum = _mm256_add_epi16(sum, _mm256_abs_epi16(_mm256_sub_epi16(a[k], a[k + 4])));
+            }
+            // 5 (sum - diff) - |5 ring_sum - 16 cross|
+            let t = _mm256_sub_epi16(sum, diff);
+            let t5 = _mm256_add_epi16(_mm256_slli_epi16::<2>(t), t);
+            let s5 = _mm256_add_epi16(_mm256_slli_epi16::<2>(ring_sum), ring_sum);
+            let m = _mm256_abs_epi16(_mm256_sub_epi16(s5, _mm256_slli_epi16::<4>(cross)));
+            _mm256_storeu_si256(dst.add(p) as *mut __m256i, _mm256_sub_epi16(t5, m));
+        }
+    }
+    out
+}
+
+/// The portable body of [`response`], in passes over whole rows, each a short loop over a few
+/// equal-length slices that the compiler vectorises (8 pixels per SSE2 instruction).
 fn response_impl(gray: &[u8], w: usize, h: usize) -> Vec<i16> {
     let mut out = vec![0i16; w * h];
     let r = RING_R as usize;
@@ -409,8 +472,10 @@ fn assemble(c: &[Cand]) -> Vec<GridCorner> {
 mod tests {
     use super::*;
 
-    /// The dispatched response (AVX2 where the CPU has it) is the portable one to the bit, on a
-    /// board and on noise (large sums and differences: the i16 range).
+    /// The dispatched response (AVX2 intrinsics where the CPU has it) is the portable one to the
+    /// bit, on a board and on noise (large sums and differences: the i16 range), also on rows
+    /// whose length is no multiple of 16 (the overlapping last step) and on an image whose
+    /// inner rows are shorter than 16 pixels (the portable fallback).
     #[test]
     fn dispatched_response_matches_portable() {
         let (w, h) = (97, 61);
@@ -422,6 +487,16 @@ mod tests {
             let (a, b) = (response(g, w, h), response_impl(g, w, h));
             assert_eq!(a, b);
             assert!(a.iter().any(|&v| v != 0));
+        }
+        for (w, h) in [(26, 12), (25, 11), (33, 40)] {
+            let noise: Vec<u8> = (0..w * h)
+                .map(|k| ((k * 7919 + k / 7) % 256) as u8)
+                .collect();
+            assert_eq!(
+                response(&noise, w, h),
+                response_impl(&noise, w, h),
+                "{w}x{h}"
+            );
         }
     }
 
