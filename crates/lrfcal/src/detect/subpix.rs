@@ -465,17 +465,29 @@ impl Cols {
     }
 }
 
-/// Dot product of two single-precision columns with eight partial sums (vectorises; lengths are
-/// multiples of 8), returned in double precision.
+/// Dot product of two single-precision columns (lengths multiples of 8) with sixteen partial
+/// sums, returned in double precision. Two independent chains of eight lanes (one AVX2 register
+/// each) and a pairwise sum at the end: with one chain of eight, each of the 77 products of a
+/// normal-equation pass waited on its own additions' latency and on a serial 8-term sum (on
+/// lcct-3d these were a fifth of the fit). The order of the f32 sums differs from one chain's:
+/// `J^T J` moves by f32 rounding (~1e-7 relative), the corners by far less than their noise.
 #[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f64 {
-    let mut s = [0.0f32; 8];
-    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
-        for k in 0..8 {
+    let mut s = [0.0f32; 16];
+    let (a16, b16) = (a.chunks_exact(16), b.chunks_exact(16));
+    let (ra, rb) = (a16.remainder(), b16.remainder());
+    for (x, y) in a16.zip(b16) {
+        for k in 0..16 {
             s[k] += x[k] * y[k];
         }
     }
-    s.iter().map(|&v| v as f64).sum()
+    for (k, (x, y)) in ra.iter().zip(rb).enumerate() {
+        s[k] += x * y;
+    }
+    let t: [f64; 4] = std::array::from_fn(|k| {
+        (s[k] as f64 + s[k + 4] as f64) + (s[k + 8] as f64 + s[k + 12] as f64)
+    });
+    (t[0] + t[1]) + (t[2] + t[3])
 }
 
 /// Dot product with four partial sums (vectorises; lengths are multiples of 4).
