@@ -29,7 +29,12 @@ fn main() {
             options.robust_range_start = false;
         }
         let cfg = robust_rig::config(rig, trials, env("PLANT").is_some(), options);
-        println!("{}", lrfcal::study::robust::run(&cfg).0.table());
+        // ORACLE=1: the planted data left out instead (a perfect rejection)
+        let oracle = env("ORACLE").is_some();
+        println!(
+            "{}",
+            lrfcal::study::robust::run_with(&cfg, oracle).0.table()
+        );
         return;
     }
     if a.get(3).is_some_and(|s| s == "factors") {

@@ -270,6 +270,13 @@ pub fn planted_set(cfg: &RobustConfig, seed: u64) -> Option<PlantedSet> {
 
 /// One trial of the study.
 pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
+    run_trial_on(cfg, trial, false)
+}
+
+/// [`run_trial`]; `oracle`: calibrate the clean set with the data that would be planted left
+/// out (a perfect rejection), against the bound of the whole clean set, to tell what the
+/// planted data's information costs from what the rejection costs.
+pub fn run_trial_on(cfg: &RobustConfig, trial: usize, oracle: bool) -> RobustTrial {
     let seed = crate::study::trial_seed(cfg.seed, cfg.rig as usize, trial);
     let mut rec = RobustTrial {
         seed,
@@ -286,6 +293,21 @@ pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
     else {
         rec.error = Some("simulation failed".into());
         return rec;
+    };
+    let obs = if oracle {
+        let mut o = clean.clone();
+        for (i, v) in o.views.iter_mut().enumerate() {
+            if bad_range[i] {
+                v.range_mm = None;
+            }
+            if bad_spot[i] {
+                v.laser_px = None;
+                v.laser_px_cov = None;
+            }
+        }
+        o
+    } else {
+        obs
     };
     // the bound: clean data, true noise (range noise with the quantisation's q^2 / 12)
     let eff = Noise::new(
@@ -400,9 +422,14 @@ pub fn run_trial(cfg: &RobustConfig, trial: usize) -> RobustTrial {
 
 /// Run every trial (in parallel on the current rayon pool) and summarise.
 pub fn run(cfg: &RobustConfig) -> (RobustSummary, Vec<RobustTrial>) {
+    run_with(cfg, false)
+}
+
+/// [`run`] with the trials of [`run_trial_on`] (`oracle`: the planted data left out).
+pub fn run_with(cfg: &RobustConfig, oracle: bool) -> (RobustSummary, Vec<RobustTrial>) {
     let trials = (0..cfg.trials)
         .into_par_iter()
-        .map(|t| run_trial(cfg, t))
+        .map(|t| run_trial_on(cfg, t, oracle))
         .collect();
     summarize(cfg, trials)
 }
@@ -592,6 +619,29 @@ mod tests {
             .collect();
         assert_eq!(dropped, planted);
         assert_eq!(planted.len(), 2);
+    }
+
+    /// The oracle trial calibrates the clean set without the planted data: on the wide rig's
+    /// trial 9 (two gross ranges planted) it has nothing planted to catch and the 10 other
+    /// ranges, all good, against the same bound as the ordinary trial.
+    #[test]
+    fn the_oracle_trial_leaves_exactly_the_planted_data_out() {
+        let cfg = RobustConfig {
+            rig: RobustRig::Wide,
+            trials: 1,
+            views: 12,
+            seed: 1,
+            plant: true,
+            options: Options::default(),
+        };
+        let plain = run_trial_on(&cfg, 9, false);
+        let oracle = run_trial_on(&cfg, 9, true);
+        assert_eq!(plain.planted_ranges, 2);
+        assert_eq!(oracle.planted_ranges, 0);
+        assert_eq!(oracle.good_ranges, plain.good_ranges);
+        assert_eq!(oracle.good_ranges, 10);
+        assert!(oracle.ok);
+        assert_eq!(oracle.bound, plain.bound);
     }
 
     #[test]
