@@ -26,7 +26,8 @@
 //!    for gray images; the channels share one [`spot::Searcher`], and a channel is neither
 //!    searched nor fitted once an earlier one passed); corners near it are refined again with
 //!    the spot (shape known, amplitude free) in their model, then the spot is fitted again
-//!    with those corners (fine fit only; the coarse search is not repeated). With
+//!    with those corners (fine fit only; the coarse search is not repeated) when it fell short
+//!    of the threshold or a corner moved by more than 0.02 px. With
 //!    [`LaserMode::Auto`] it is kept only when its test against "no spot" passes at [`SpotParams::false_alarm`] per image
 //!    ([`spot::threshold`], Bonferroni over the searched positions and channels), its size is
 //!    at most [`SpotParams::max_sigma_mm`] and (colour images) it has the laser's colour
@@ -409,6 +410,8 @@ fn detect_planes(
             let near =
                 |c: &[f64; 2], s: &Spot| (c[0] - s.px[0]).hypot(c[1] - s.px[1]) < spot_reach(s);
             let mut fixed = corners.clone();
+            // the largest move of a corner (px)
+            let mut moved = 0.0f64;
             for (i, c) in raw.iter().enumerate() {
                 if near(c, &s0) {
                     let shape = subpix::SpotShape {
@@ -417,13 +420,20 @@ fn detect_planes(
                     };
                     if let Some(rf) = refine_one(&cg, board, &raw, i, Some(shape)) {
                         out.corners[i] = Some(rf.pos);
+                        moved = moved.max((rf.pos[0] - fixed[i][0]).hypot(rf.pos[1] - fixed[i][1]));
                         fixed[i] = rf.pos;
                     }
                 }
             }
             // then the spot again with the corrected corners (the coarse search is not
-            // repeated)
-            let refit = spot::fit(&chan, &fit_chans, board, &fixed, out.edge_width_px, &cand);
+            // repeated), when that can change something: it is decided on the better score
+            // when short of the threshold, and located anew when a corner moved by more than
+            // REFIT_MOVE. Otherwise the refit only jitters it (spot_variation -- 10 0: the 58
+            // of 113 refits skipped so moved the spot by <= 0.0054 px, the others by up to
+            // 0.78 px; tests/detect_accuracy.rs: 137 of 148 skipped, 0.0040 px RMS)
+            let refit = (s0.score < thr || moved > REFIT_MOVE)
+                .then(|| spot::fit(&chan, &fit_chans, board, &fixed, out.edge_width_px, &cand))
+                .flatten();
             if let Some(s1) = refit {
                 if (s1.px[0] - s0.px[0]).hypot(s1.px[1] - s0.px[1]) < 2.0 * s0.sigma_px + 2.0 {
                     sp = Some(s1);
@@ -464,6 +474,10 @@ fn detect_planes(
     }
     Ok(out)
 }
+
+/// Largest move (px) of a corner refit with the spot term below which the spot is not fitted
+/// again with the moved corners ([`detect_planes`]).
+const REFIT_MOVE: f64 = 0.02;
 
 /// The spot's sigma on the board (mm): its fitted sigma in px, less a typical 1 px of blur,
 /// over the local scale (px per mm) of the nearest grid cell.
