@@ -121,10 +121,9 @@ fn stages(det: &ChessboardDetector, reps: usize) {
                 f(im);
             }
         }
-        println!(
-            "  {name}: {:.2} ms CPU per image",
-            (cpu_seconds() - c0) * 1e3 / n
-        );
+        let ms = (cpu_seconds() - c0) * 1e3 / n;
+        println!("  {name}: {ms:.2} ms CPU per image");
+        ms
     };
     let (w, h) = (1024, 768);
     let g8: Vec<Vec<u8>> = imgs
@@ -193,9 +192,16 @@ fn stages(det: &ChessboardDetector, reps: usize) {
         std::hint::black_box(find_spot(&red[k % 8], &rig.board, &corners[k % 8], 0.8));
         k += 1;
     });
-    time("detect_image, laser invisible", &mut |im| {
+    let t_inv = time("detect_image, laser invisible", &mut |im| {
         std::hint::black_box(detect_image(im, &rig.board, LaserMode::Invisible, true, det).ok());
     });
+    let t_auto = time("detect_image, laser auto", &mut |im| {
+        std::hint::black_box(detect_image(im, &rig.board, LaserMode::Auto, true, det).ok());
+    });
+    println!(
+        "  the spot path (auto - invisible: search, fit, decision, corner refit): {:.2} ms CPU per image",
+        t_auto - t_inv
+    );
 }
 
 /// CPU time per real view (giubilato-odd, decoded beforehand) and the attempt that found each.

@@ -375,11 +375,14 @@ pub(super) fn add_row<const N: usize>(
     res: f64,
     wt: f64,
 ) {
-    for i in 0..ji.len() {
-        jtr[ji[i]] += jv[i] * res;
-        let wi = wt * jv[i];
-        for j in i..ji.len() {
-            jtj[(ji[i], ji[j])] += wi * jv[j];
+    // on the column-major storage (entry (r, c) at r + N c), one bounds check per entry: the
+    // inner loop of every full fit
+    let a = jtj.as_mut_slice();
+    for (i, (&ii, &vi)) in ji.iter().zip(jv).enumerate() {
+        jtr[ii] += vi * res;
+        let wi = wt * vi;
+        for (&jj, &vj) in ji[i..].iter().zip(&jv[i..]) {
+            a[ii + N * jj] += wi * vj;
         }
     }
 }
