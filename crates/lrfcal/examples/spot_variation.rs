@@ -13,7 +13,9 @@
 //! more than 1.5 px from the truth), RMS error of the rest, the Cramer-Rao bound of the spot centre
 //! (Fisher information of centre, amplitude and shape over all channels with the spot-free
 //! albedo known, censored where the noise-free value clips, noise sigma^2 + 1/12) and the
-//! ratio RMS / bound. Then the spot-free renders (half with glare on the board, a quarter
+//! ratio RMS / bound (env `NOISE=s`: every render at noise `s`, for the bias; `ONLY=Red/Edge`:
+//! one condition; `DIAG=1`: the stage of each missed spot; `ERRS=1`: each located spot). Then
+//! the spot-free renders (half with glare on the board, a quarter
 //! with a saturated object beside it): false spots.
 use lrfcal::detect::imgops::Plane;
 use lrfcal::detect::{
@@ -87,7 +89,11 @@ fn main() {
                 let Some((pose, _)) = rig.sample_pose(&mut rng) else {
                     continue;
                 };
-                let o = VarOptions::study(&mut rng, colour);
+                let mut o = VarOptions::study(&mut rng, colour);
+                // NOISE=s: every render at noise s (the bias, with s small)
+                if let Some(s) = std::env::var("NOISE").ok().and_then(|v| v.parse().ok()) {
+                    o.noise = s;
+                }
                 let b = spot_point(&rig.board, place, &mut rng);
                 let Some((t, jac)) = project_board(rig, &pose, b) else {
                     continue;
@@ -249,8 +255,8 @@ fn main() {
                         } else {
                             if std::env::var("ERRS").is_ok() {
                                 eprintln!(
-                                    "  {colour:?}/{place:?}: error {e:.3} px (white {:.0}, black {:.0}, sigma {:.2} mm, peak {:.2}, noise {:.1}, blur {:.2}): {} clipped, clip excess {}, near misfit {:.2}, sigma {:.2} px, score {:.1}, light {:?}",
-                                    o.white, o.black, o.spot_sigma_mm, o.peak, o.noise, o.blur_px, s.saturated, s.clip_excess, s.near_misfit, s.sigma_px, s.score, s.colour.map(|c| c.map(|v| v.round()))
+                                    "  {colour:?}/{place:?}: error {e:.3} px at ({:.2}, {:.2}) (white {:.0}, black {:.0}, sigma {:.2} mm, peak {:.2}, noise {:.1}, blur {:.2}): {} clipped, clip excess {}, near misfit {:.2}, sigma {:.2} px, score {:.1}, light {:?}",
+                                    t[0], t[1], o.white, o.black, o.spot_sigma_mm, o.peak, o.noise, o.blur_px, s.saturated, s.clip_excess, s.near_misfit, s.sigma_px, s.score, s.colour.map(|c| c.map(|v| v.round()))
                                 );
                             }
                             se += e * e;

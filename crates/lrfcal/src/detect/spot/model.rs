@@ -58,12 +58,14 @@ struct Eval {
     /// of [`Model::test`]; 0 without it) below the clip level.
     clip_excess: usize,
     /// Sum of squared residuals and count of the unclipped observations near the spot (its
-    /// Gaussian above 0.1) and far from it (below 0.01) and from the lines (> 2 px).
-    near_far: [f64; 4],
+    /// Gaussian above 0.1), far from it (below 0.01) and from the lines (> 2 px), and on its
+    /// rim (below 0.1, its light above [`NEAR_SD`] sd of noise).
+    near_far: [f64; 6],
 }
 
-/// Light of the spot (in sd of the noise) above which an unclipped pixel is "near" it in
-/// [`FullFit::near_misfit`].
+/// Light of the spot (in sd of the noise) above which an unclipped pixel with the spot's
+/// Gaussian below 0.1 is on its rim, which [`FullFit::near_misfit`] counts as near when fewer
+/// than 5 pixels are.
 const NEAR_SD: f64 = 3.0;
 
 /// A clipped pixel the no-spot model predicts this many sd below the clip level is evidence of
@@ -136,7 +138,7 @@ impl Model<'_> {
         let mut rss_ch = [0.0; NC];
         let mut clip_excess = 0;
         // squared residuals and counts near the spot (g > 0.1) and far from it and the lines
-        let mut near_far = [0.0f64; 4];
+        let mut near_far = [0.0f64; 6];
         let (mut gbest, mut lc) = (-1.0f64, [0.0; NC]);
         let w1 = p[IW];
         // variance of blur + pixel box (the blur cross term below)
@@ -182,13 +184,16 @@ impl Model<'_> {
                 } else {
                     let r = mu - q.v[k];
                     each(q, k, r);
-                    // near: where the spot's light is evident, its Gaussian above 0.1 or its
-                    // light above 3 sd of noise (the unclipped rim of a spot clipped beyond
-                    // g = 0.1; with the Gaussian alone such a spot had no near pixels, its
-                    // `near_misfit` NaN, and its clipped core did not count)
-                    if g > 0.1 || ak * g * m > NEAR_SD * self.sigma {
+                    // near: its Gaussian above 0.1; the rim: below, its light above 3 sd of
+                    // noise (the unclipped pixels of a spot clipped beyond g = 0.1: with the
+                    // near pixels alone such a spot had none, its `near_misfit` NaN, and its
+                    // clipped core did not count)
+                    if g > 0.1 {
                         near_far[0] += r * r;
                         near_far[1] += 1.0;
+                    } else if ak * g * m > NEAR_SD * self.sigma {
+                        near_far[4] += r * r;
+                        near_far[5] += 1.0;
                     } else if g < 0.01 && q.t[0].abs().min(q.t[1].abs()) > 2.0 {
                         near_far[2] += q.wt * r * r;
                         near_far[3] += q.wt;
@@ -575,7 +580,13 @@ pub(super) fn fit_full(
         sigma_sq,
         clip_excess: e1.clip_excess,
         near_misfit: {
-            let [rn, nn, rf, nf] = e1.near_far;
+            let [mut rn, mut nn, rf, nf, rr, nr] = e1.near_far;
+            // the rim only where the near pixels are too few (on it the Gaussian fits a heavily
+            // clipped spot worse: with it always, 1 more mono NIR corner spot of 30 missed)
+            if nn < 5.0 {
+                rn += rr;
+                nn += nr;
+            }
             if nn >= 5.0 && nf >= 10.0 {
                 (rn / nn) / (rf / nf).max(0.25)
             } else {

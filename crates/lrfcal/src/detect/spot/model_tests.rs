@@ -113,7 +113,11 @@ fn residual_bands(noise: f64, blur: f64, seed: u64, refined: bool) -> [[f64; 5];
 }
 
 /// The no-spot albedo fit's residual near the lines in units of the noise (1 = as good as the
-/// noise allows). Printed per blur and with the true or the refined corners.
+/// noise allows), printed per blur and with the true or the refined corners. Measured (noise 1,
+/// seed 7): windows on an edge or a corner 1.0-2.2 x the noise in every band at every blur
+/// (largest within 3 px of both lines of a corner, 2.0-2.3, and within 1 px of a line at blur
+/// 0.5, 2.0: the renderer's 4 x 4 point samples), the refined corners as good as the true
+/// ones; windows centred on a square 11-23 x at its lines (<= 2 px), 1.1-1.3 x inside.
 #[test]
 fn no_spot_albedo_residuals_at_the_lines() {
     for blur in [0.5, 0.8, 1.2, 1.5] {
@@ -126,6 +130,16 @@ fn no_spot_albedo_residuals_at_the_lines() {
                 r[1].map(|v| (v * 100.0).round() / 100.0),
                 r[2].map(|v| (v * 100.0).round() / 100.0),
             );
+            // edge and corner windows: the albedo at the lines within 2.5 x the noise (a model
+            // error of at most ~2 levels on a contrast of 200)
+            for (kind, bands) in r.iter().enumerate().skip(1) {
+                for (i, v) in bands.iter().enumerate() {
+                    assert!(
+                        *v < 2.5,
+                        "blur {blur} kind {kind} band {i}: {v:.2} x the noise"
+                    );
+                }
+            }
         }
     }
 }
