@@ -110,11 +110,11 @@ pub fn refine_gradient(img: &Plane, init: [f64; 2], hw: f64) -> Option<[f64; 2]>
     let s2 = (3.0 * hw).powi(2);
     let n = (2 * r + 3) as usize;
     let local = Local::new(img, init, 2 * r + 3);
+    // the Gaussian weight `exp(-(dx^2 + dy^2) / s2)` as the product of its two factors: 2r + 1
+    // exponentials per corner instead of (2r + 1)^2 (the same weights to rounding)
+    let g: Vec<f64> = (-r..=r).map(|d| (-((d * d) as f64) / s2).exp()).collect();
     let wts: Vec<f64> = (0..(2 * r + 1).pow(2))
-        .map(|k| {
-            let (dx, dy) = (k % (2 * r + 1) - r, k / (2 * r + 1) - r);
-            (-((dx * dx + dy * dy) as f64) / s2).exp()
-        })
+        .map(|k| g[(k % (2 * r + 1)) as usize] * g[(k / (2 * r + 1)) as usize])
         .collect();
     let mut patch = vec![0.0f64; n * n];
     let (mut qx, mut qy) = (init[0], init[1]);
