@@ -124,7 +124,7 @@ pub(super) fn inflate_to_sandwich(obs: &Observations, sol: &Solution, cal: &mut 
         let ratio = h / c;
         if ratio > f_crit(1e-2, nu, f64::INFINITY) {
             f[k] = ratio.sqrt();
-            named.push(format!("{} x{:.1}", PARAM_NAMES[k], f[k]));
+            named.push(format!("{} x{:.1}", param_label(k, sol.cfg.kind), f[k]));
         }
     }
     if named.is_empty() {

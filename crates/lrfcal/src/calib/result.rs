@@ -308,6 +308,23 @@ pub const PARAM_NAMES: [&str; NG] = [
     "range_offset",
 ];
 
+/// The user-facing label of global parameter `k` for camera model `kind`: the generic
+/// distortion slots `c0..c4` by their meaning (division: `l1 l2 du dv`; Brown, OpenCV's order:
+/// `k1 k2 p1 p2 k3`), `fx fy cx cy` for the pinhole, otherwise [`PARAM_NAMES`].
+pub fn param_label(k: usize, kind: ModelKind) -> &'static str {
+    const PINHOLE: [&str; 5] = ["fx", "fy", "skew", "cx", "cy"];
+    const DIVISION: [&str; 5] = ["l1", "l2", "du", "dv", "c4"];
+    const BROWN: [&str; 5] = ["k1", "k2", "p1", "p2", "k3"];
+    match k {
+        0..=4 => PINHOLE[k],
+        5..=9 => match kind {
+            ModelKind::Division => DIVISION[k - 5],
+            ModelKind::Brown => BROWN[k - 5],
+        },
+        _ => PARAM_NAMES.get(k).copied().unwrap_or("?"),
+    }
+}
+
 /// What a laser kind puts into the one [`Calibration`]: its `laser` part, its `metrics`, its
 /// per-view record and its own top-level fields (flattened into the file, reached through
 /// `Deref`). The 1-D beam is [`BeamParts`], a 2-D / 3-D scanner [`crate::lrf::ScanParts`].
@@ -448,6 +465,25 @@ impl Calibration {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The warning labels name what the user sees in the camera table: the division slots are
+    /// l1 l2 du dv, Brown's OpenCV's k1 k2 p1 p2 k3, the rest as in the covariance layout.
+    #[test]
+    fn parameter_labels_follow_the_camera_model() {
+        let div: Vec<&str> = (0..9)
+            .map(|k| param_label(k, ModelKind::Division))
+            .collect();
+        assert_eq!(
+            div,
+            ["fx", "fy", "skew", "cx", "cy", "l1", "l2", "du", "dv"]
+        );
+        let brown: Vec<&str> = (5..10).map(|k| param_label(k, ModelKind::Brown)).collect();
+        assert_eq!(brown, ["k1", "k2", "p1", "p2", "k3"]);
+        for (k, name) in PARAM_NAMES.iter().enumerate().skip(10) {
+            assert_eq!(param_label(k, ModelKind::Division), *name);
+        }
+        assert_eq!(param_label(NG, ModelKind::Brown), "?");
+    }
 
     fn keys(v: &serde_json::Value) -> Vec<String> {
         let mut k: Vec<String> = v
