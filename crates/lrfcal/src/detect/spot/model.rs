@@ -57,16 +57,69 @@ struct Eval {
     /// spot's light left out) lies more than [`CLIP_Z`] sd (noise plus the local model error
     /// of [`Model::test`]; 0 without it) below the clip level.
     clip_excess: usize,
-    /// Sum of squared residuals and count of the unclipped observations near the spot (its
-    /// Gaussian above 0.1), far from it (below 0.01) and from the lines (> 2 px), and on its
-    /// rim (below 0.1, its light above [`NEAR_SD`] sd of noise).
-    near_far: [f64; 6],
 }
 
 /// Light of the spot (in sd of the noise) above which an unclipped pixel with the spot's
 /// Gaussian below 0.1 is on its rim, which [`FullFit::near_misfit`] counts as near when fewer
 /// than 5 pixels are.
 const NEAR_SD: f64 = 3.0;
+
+/// One unclipped observation of [`Model::eval_with`]: its residual (levels), the spot's
+/// Gaussian `g` at the pixel and the spot's light there (levels, `a_k g m_k`).
+#[derive(Clone, Copy)]
+struct Resid {
+    r: f64,
+    g: f64,
+    light: f64,
+}
+
+/// Sums of squared residuals and counts of the unclipped observations near the spot (its
+/// Gaussian above 0.1), far from it (below 0.01) and from the lines (> 2 px, weighted as in
+/// the fit), and on its rim (below 0.1, its light above [`NEAR_SD`] sd of noise), for
+/// [`FullFit::near_misfit`].
+#[derive(Default)]
+struct NearFar {
+    near: [f64; 2],
+    far: [f64; 2],
+    rim: [f64; 2],
+}
+
+impl NearFar {
+    /// Count observation `o` of pixel `q` (`sigma`: the noise sd).
+    fn add(&mut self, q: &Px, o: Resid, sigma: f64) {
+        // the rim: the unclipped pixels of a spot clipped beyond g = 0.1 (with the near
+        // pixels alone such a spot had none, its `near_misfit` NaN, and its clipped core did
+        // not count)
+        let rr = o.r * o.r;
+        if o.g > 0.1 {
+            self.near[0] += rr;
+            self.near[1] += 1.0;
+        } else if o.light > NEAR_SD * sigma {
+            self.rim[0] += rr;
+            self.rim[1] += 1.0;
+        } else if o.g < 0.01 && q.t[0].abs().min(q.t[1].abs()) > 2.0 {
+            self.far[0] += q.wt * o.r * o.r;
+            self.far[1] += q.wt;
+        }
+    }
+
+    /// Mean squared residual near the spot over that far from it (NaN: too few of either).
+    fn misfit(&self) -> f64 {
+        let [mut rn, mut nn] = self.near;
+        let [rf, nf] = self.far;
+        // the rim only where the near pixels are too few (on it the Gaussian fits a heavily
+        // clipped spot worse: with it always, 1 more mono NIR corner spot of 30 missed)
+        if nn < 5.0 {
+            rn += self.rim[0];
+            nn += self.rim[1];
+        }
+        if nn >= 5.0 && nf >= 10.0 {
+            (rn / nn) / (rf / nf).max(0.25)
+        } else {
+            f64::NAN
+        }
+    }
+}
 
 /// A clipped pixel the no-spot model predicts this many sd below the clip level is evidence of
 /// light the checker cannot give (P < 3e-7 each under "no spot").
@@ -124,12 +177,13 @@ impl Model<'_> {
     }
 
     fn eval(&self, p: &Par, normal: bool) -> Eval {
-        self.eval_with(p, normal, |_, _, _| {})
+        self.eval_with(p, normal, |_, _| {})
     }
 
-    /// [`Model::eval`], calling `each(pixel, channel, residual)` for every unclipped
-    /// observation (the residual study of the no-spot model in the tests).
-    fn eval_with(&self, p: &Par, normal: bool, mut each: impl FnMut(&Px, usize, f64)) -> Eval {
+    /// [`Model::eval`], calling `each(pixel, residual)` for every unclipped observation (the
+    /// near / far statistics of [`NearFar`] once at the solution, not in every LM step; the
+    /// residual study of the no-spot model in the tests).
+    fn eval_with(&self, p: &Par, normal: bool, mut each: impl FnMut(&Px, Resid)) -> Eval {
         let mut jtj = Mat::zeros();
         let mut jtr = Par::zeros();
         let mut per_ch = [0.0; NC];
@@ -137,8 +191,6 @@ impl Model<'_> {
         let (mut rss, mut used) = (0.0, 0usize);
         let mut rss_ch = [0.0; NC];
         let mut clip_excess = 0;
-        // squared residuals and counts near the spot (g > 0.1) and far from it and the lines
-        let mut near_far = [0.0f64; 6];
         let (mut gbest, mut lc) = (-1.0f64, [0.0; NC]);
         let w1 = p[IW];
         // variance of blur + pixel box (the blur cross term below)
@@ -183,21 +235,14 @@ impl Model<'_> {
                     censored_term(mu, CLIP, self.sigma)
                 } else {
                     let r = mu - q.v[k];
-                    each(q, k, r);
-                    // near: its Gaussian above 0.1; the rim: below, its light above 3 sd of
-                    // noise (the unclipped pixels of a spot clipped beyond g = 0.1: with the
-                    // near pixels alone such a spot had none, its `near_misfit` NaN, and its
-                    // clipped core did not count)
-                    if g > 0.1 {
-                        near_far[0] += r * r;
-                        near_far[1] += 1.0;
-                    } else if ak * g * m > NEAR_SD * self.sigma {
-                        near_far[4] += r * r;
-                        near_far[5] += 1.0;
-                    } else if g < 0.01 && q.t[0].abs().min(q.t[1].abs()) > 2.0 {
-                        near_far[2] += q.wt * r * r;
-                        near_far[3] += q.wt;
-                    }
+                    each(
+                        q,
+                        Resid {
+                            r,
+                            g,
+                            light: ak * g * m,
+                        },
+                    );
                     rss += q.wt * r * r;
                     rss_ch[k] += q.wt * r * r;
                     used += q.wt as usize;
@@ -284,7 +329,6 @@ impl Model<'_> {
             used,
             lc,
             clip_excess,
-            near_far,
         }
     }
 
@@ -541,7 +585,9 @@ pub(super) fn fit_full(
         test: Some((s2, mv)),
         ..model
     };
-    let (e1, e0) = (tm.eval(&p, false), tm.eval(&p0, false));
+    let mut near_far = NearFar::default();
+    let e1 = tm.eval_with(&p, false, |q, o| near_far.add(q, o, tm.sigma));
+    let e0 = tm.eval(&p0, false);
     let lr_local = (e0.test_ch.iter().sum::<f64>() - e1.test_ch.iter().sum::<f64>() + prior) / s2;
     // the strongest channel's amplitude at the centre, relative to its albedo there
     let mut rel = f64::MIN;
@@ -579,20 +625,7 @@ pub(super) fn fit_full(
         rss_ch: ev.rss_ch,
         sigma_sq,
         clip_excess: e1.clip_excess,
-        near_misfit: {
-            let [mut rn, mut nn, rf, nf, rr, nr] = e1.near_far;
-            // the rim only where the near pixels are too few (on it the Gaussian fits a heavily
-            // clipped spot worse: with it always, 1 more mono NIR corner spot of 30 missed)
-            if nn < 5.0 {
-                rn += rr;
-                nn += nr;
-            }
-            if nn >= 5.0 && nf >= 10.0 {
-                (rn / nn) / (rf / nf).max(0.25)
-            } else {
-                f64::NAN
-            }
-        },
+        near_misfit: near_far.misfit(),
     })
 }
 

@@ -94,7 +94,8 @@ fn residual_bands(noise: f64, blur: f64, seed: u64, refined: bool) -> [[f64; 5];
                     test: None,
                 };
                 model.solve(&mut p, &fixed);
-                model.eval_with(&p, false, |q, _, res| {
+                model.eval_with(&p, false, |q, o| {
+                    let res = o.r;
                     let (a, b) = (q.t[0].abs(), q.t[1].abs());
                     let d = a.min(b);
                     let band = if a.max(b) < 3.0 {
